@@ -1,0 +1,66 @@
+"""The exceptions colony raises.
+
+Every class also inherits the builtin it refines, so callers may catch either::
+
+    ColonyError
+     +-- ConfigError(ValueError)          a parameter or configuration is invalid
+     |    +-- ActionError(ValueError)     an action given to an env is malformed
+     +-- WorldError(ValueError)           a world cannot be built or used
+     |    +-- MapFormatError(ValueError)  a text map is malformed (names line and column)
+     +-- DatasetError(ValueError)         a recorded dataset is missing, corrupt or of another version
+     +-- ControllerFileError(ValueError)  a saved controller file is malformed
+     +-- HardwareError(OSError)           the robots or their link cannot be used
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "ColonyError",
+    "ConfigError",
+    "ActionError",
+    "WorldError",
+    "MapFormatError",
+    "DatasetError",
+    "ControllerFileError",
+    "HardwareError",
+]
+
+
+class ColonyError(Exception):
+    """Base class of every error colony raises on purpose."""
+
+
+class ConfigError(ColonyError, ValueError):
+    """A parameter or configuration is invalid; the message names it and its value."""
+
+
+class ActionError(ConfigError):
+    """An action passed to an environment is malformed (shape, NaN, unknown agent)."""
+
+
+class WorldError(ColonyError, ValueError):
+    """A world cannot be built, generated or used."""
+
+
+class MapFormatError(WorldError):
+    """A text map is malformed; the message names the line and column (1-based)."""
+
+    def __init__(self, message: str, *, line: int | None = None, column: int | None = None):
+        where = ""
+        if line is not None:
+            where = f"line {line}" + (f", column {column}" if column is not None else "") + ": "
+        super().__init__(where + message)
+        self.line = line
+        self.column = column
+
+
+class DatasetError(ColonyError, ValueError):
+    """A recorded dataset is missing, corrupt, or of an unsupported format version."""
+
+
+class ControllerFileError(ColonyError, ValueError):
+    """A saved controller (weights) file is malformed or does not match its declared shape."""
+
+
+class HardwareError(ColonyError, OSError):
+    """The robots or the link to them cannot be used (port, interface, schema mismatch)."""
