@@ -1,3 +1,48 @@
-"""colony: grid-world robot colony simulation, controllers and learning."""
+"""colony: grid-world robot colony simulation, controllers and learning.
+
+The simulator follows Nelson, Grant & Lee, "Using Genetic Algorithms to Capture Behavioral
+Traits Exhibited by Knowledge Based Robot Agents": n differential-drive robots with seven
+forward range sensors in m-by-m grid worlds of solid and free cells.
+"""
+
+from colony.env import ColonyEnv, env, parallel_env
+from colony.errors import (
+    ActionError,
+    ColonyError,
+    ConfigError,
+    ControllerFileError,
+    DatasetError,
+    HardwareError,
+    MapFormatError,
+    WorldError,
+)
+from colony.robot import RobotSpec
+from colony.swarm import Swarm, random_poses
+from colony.world import Cell, World
+from colony.worldgen import WORLD_NAMES, aggregate_world, empty_world, make_world, maze_world
 
 __version__ = "0.1.0"
+
+__all__ = [
+    "ActionError",
+    "Cell",
+    "ColonyEnv",
+    "ColonyError",
+    "ConfigError",
+    "ControllerFileError",
+    "DatasetError",
+    "HardwareError",
+    "MapFormatError",
+    "RobotSpec",
+    "Swarm",
+    "WORLD_NAMES",
+    "World",
+    "WorldError",
+    "aggregate_world",
+    "empty_world",
+    "env",
+    "make_world",
+    "maze_world",
+    "parallel_env",
+    "random_poses",
+]
