@@ -20,16 +20,22 @@ _BIG = 1.0e300
 
 
 @numba.njit(cache=True, inline="always")
+def _blocked(solid, ix, iy):
+    """True for a solid cell or one outside the grid."""
+    rows, cols = solid.shape
+    return ix < 0 or iy < 0 or ix >= cols or iy >= rows or solid[iy, ix]
+
+
+@numba.njit(cache=True, inline="always")
 def cast_ray(solid, ox, oy, dx, dy, max_t):
     """Distance from (ox, oy) along the unit direction (dx, dy) to the first solid cell.
 
     Exact grid traversal (Amanatides & Woo, 1987) in cell units; returns ``max_t`` when no
     solid cell starts closer. A ray that starts in a solid cell or outside returns 0.
     """
-    rows, cols = solid.shape
     ix = int(math.floor(ox))
     iy = int(math.floor(oy))
-    if ix < 0 or iy < 0 or ix >= cols or iy >= rows or solid[iy, ix]:
+    if _blocked(solid, ix, iy):
         return 0.0
     if dx > 0.0:
         step_x = 1
@@ -56,19 +62,29 @@ def cast_ray(solid, ox, oy, dx, dy, max_t):
         t_max_y = _BIG
         t_delta_y = _BIG
     while True:
-        # On a tie (the ray meets a cell corner) y steps first and x next, so a ray cannot
-        # squeeze diagonally between two solid cells that touch at that corner.
-        if t_max_y <= t_max_x:
+        if t_max_x < t_max_y:
+            t = t_max_x
+            ix += step_x
+            t_max_x += t_delta_x
+        elif t_max_y < t_max_x:
             t = t_max_y
             iy += step_y
             t_max_y += t_delta_y
         else:
+            # The ray meets a cell corner exactly: it is stopped there if either cell it
+            # passes between is solid, so nothing slips diagonally through a corner.
             t = t_max_x
+            if t >= max_t:
+                return max_t
+            if _blocked(solid, ix + step_x, iy) or _blocked(solid, ix, iy + step_y):
+                return t
             ix += step_x
+            iy += step_y
             t_max_x += t_delta_x
+            t_max_y += t_delta_y
         if t >= max_t:
             return max_t
-        if ix < 0 or iy < 0 or ix >= cols or iy >= rows or solid[iy, ix]:
+        if _blocked(solid, ix, iy):
             return t
 
 
@@ -117,7 +133,6 @@ def _sense_impl(solid, cell_size, poses, angles, max_range, radius, robots, out)
 def _move_impl(solid, cell_size, poses, actions, wheel_base, dt, max_speed, new_poses, travelled):
     n = poses.shape[0]
     inv = 1.0 / cell_size
-    rows, cols = solid.shape
     for i in numba.prange(n):
         left = min(max(actions[i, 0], -max_speed), max_speed)
         right = min(max(actions[i, 1], -max_speed), max_speed)
@@ -138,9 +153,7 @@ def _move_impl(solid, cell_size, poses, actions, wheel_base, dt, max_speed, new_
         ok = True
         length = abs(chord)
         if length > 0.0:
-            ix = int(math.floor(nx * inv))
-            iy = int(math.floor(ny * inv))
-            if ix < 0 or iy < 0 or ix >= cols or iy >= rows or solid[iy, ix]:
+            if _blocked(solid, int(math.floor(nx * inv)), int(math.floor(ny * inv))):
                 ok = False
             else:
                 # The straight segment to the next position must not cross a solid cell.

@@ -1,0 +1,88 @@
+"""Range sensors against hand-computed geometry on a non-square map."""
+
+import math
+
+import numpy as np
+import pytest
+
+from colony import RobotSpec, Swarm, World
+
+# 5 rows x 8 columns: solid cells (ix=3, iy=1) and (ix=4, iy=2) touch at the corner (4, 2).
+TEXT = "########\n#......#\n#...#..#\n#..#...#\n########\n"
+WORLD = World.from_text(TEXT)
+
+
+def reading(x, y, heading, sensor=3, max_range=10.0):
+    spec = RobotSpec(max_range=max_range)
+    return float(Swarm(WORLD, np.array([[x, y, heading]]), spec).sense()[0, sensor])
+
+
+def test_sensor_directions():
+    angles = np.rad2deg(RobotSpec().sensor_angles)
+    np.testing.assert_allclose(angles, [-45, -30, -15, 0, 15, 30, 45])
+    assert RobotSpec(num_sensors=3, sensor_spacing_deg=20).sensor_angles.tolist() == pytest.approx(
+        np.deg2rad([-20, 0, 20]).tolist()
+    )
+
+
+@pytest.mark.parametrize(
+    ("x", "y", "heading", "expected"),
+    [
+        (1.5, 2.5, 0.0, 2.5),  # east along row 2 to the face of (4, 2) at x = 4
+        (1.5, 2.5, math.pi, 0.5),  # west to the border face at x = 1
+        (1.5, 2.5, math.pi / 2, 1.5),  # north to the border face at y = 4
+        (1.5, 2.5, -math.pi / 2, 1.5),  # south to the border face at y = 1
+        (3.5, 3.5, -math.pi / 2, 1.5),  # south onto the top face of (3, 1)
+        (6.5, 1.5, math.pi, 2.5),  # west along row 1 to the face of (3, 1) at x = 4
+        (6.5, 3.5, math.pi, 5.5),  # west along the top row to the border
+    ],
+)
+def test_axis_aligned(x, y, heading, expected):
+    assert reading(x, y, heading) == pytest.approx(expected, abs=1e-6)
+
+
+def test_capped_at_max_range():
+    assert reading(6.5, 3.5, math.pi, max_range=5.0) == pytest.approx(5.0)
+    assert reading(6.5, 3.5, math.pi, max_range=5.6) == pytest.approx(5.5, abs=1e-6)
+
+
+def test_diagonal_hits_a_face():
+    # Sensor 6 looks 45 degrees left of east: the line y = x - 0.25 passes above both inner
+    # solid cells and meets the top border face y = 4 at x = 4.25.
+    assert reading(1.5, 1.25, 0.0, sensor=6) == pytest.approx(2.75 * math.sqrt(2), abs=1e-6)
+    # Heading north, sensor 0 looks north-east along y = x, through free corners (2, 2) and
+    # (3, 3), to the border corner (4, 4).
+    assert reading(1.5, 1.5, math.pi / 2, sensor=0) == pytest.approx(2.5 * math.sqrt(2), abs=1e-6)
+
+
+def test_ray_through_the_corner_of_two_solid_cells_is_stopped():
+    # From (3.5, 2.5) heading south-east, the ray meets the corner (4, 2) shared by solid
+    # cells (4, 2) and (3, 1): it stops there.
+    value = reading(3.5, 2.5, -math.pi / 4)
+    assert value == pytest.approx(0.5 * math.sqrt(2), abs=1e-6)
+
+
+def test_grazing_a_face_does_not_stop_the_ray():
+    # Along y = 2 (the top face of solid (3, 1)) eastward: the ray passes over (3, 1) and stops
+    # at the face of (4, 2) at x = 4.
+    assert reading(1.5, 2.0, 0.0) == pytest.approx(2.5, abs=1e-9)
+
+
+def test_cell_size_scales_readings():
+    world = World(WORLD.solid, cell_size=2.0)
+    spec = RobotSpec(max_range=20.0, max_wheel_speed=2.0)
+    value = Swarm(world, np.array([[3.0, 5.0, 0.0]]), spec).sense()[0, 3]
+    assert value == pytest.approx(5.0, abs=1e-6)
+
+
+def test_readings_are_float32_within_range_and_noise_is_seeded():
+    spec = RobotSpec(max_range=5.0)
+    poses = np.array([[1.5, 2.5, 0.0], [6.5, 3.5, math.pi]])
+    clean = Swarm(WORLD, poses, spec).sense()
+    assert clean.dtype == np.float32 and clean.shape == (2, 7)
+    a = Swarm(WORLD, poses, spec, sensor_noise=0.1, rng=np.random.default_rng(5)).sense()
+    b = Swarm(WORLD, poses, spec, sensor_noise=0.1, rng=np.random.default_rng(5)).sense()
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a, clean)
+    assert (a >= 0).all() and (a <= 5.0).all()
+    assert np.abs(a - clean).max() < 0.6
