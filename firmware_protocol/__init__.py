@@ -1,1 +1,91 @@
-"""Wire protocol between the host and the robots of a colony: bytes and buses, no simulation."""
+"""Wire protocol between the host and the robots of a colony: bytes and buses, no simulation.
+
+Sans-IO: everything here turns messages into bytes and bytes into messages; transports, the
+link layer and its policy live elsewhere. The layout of every message is one table,
+:data:`~firmware_protocol.schema.LAYOUTS`; ``python -m firmware_protocol.generate`` produces
+``colony.dbc``, the firmware's C sources under ``c/`` and ``docs/protocol.md`` from it.
+
+Classic CAN::
+
+    arbitration_id, data = encode_can(Command(robot_id=3, seq=41, speed_mm_s=(120.0, -80.0)))
+    decoder, assembler = CanDecoder(), SensorAssembler()
+    message = decoder.decode(arbitration_id, data, is_fd=False)
+    report = assembler.push(message) if isinstance(message, (SensorLow, SensorHigh)) else None
+
+Serial::
+
+    wire = encode_frame(message, frame_seq=7)
+    messages = SerialDecoder().feed(wire)
+
+Values are physical: ``range_mm`` (7,) float32 mm, ``speed_mm_s`` (2,) float32 mm/s (left,
+right), ``travel_mm`` (2,) float64 mm. Errors form one tree, see :mod:`~firmware_protocol.errors`.
+"""
+
+from .assembler import SensorAssembler
+from .can_codec import CLASSIC_MAX_LENGTH, CanDecoder, decode_can, encode_can, to_can_message
+from .codec import decode_payload, encode_payload
+from .errors import (
+    ChecksumError,
+    DecodeError,
+    EncodeError,
+    ProtocolError,
+    UnknownMessageError,
+    VersionMismatchError,
+)
+from .messages import (
+    BLOCKED_RANGE_MM,
+    NO_ECHO_RANGE_MM,
+    Command,
+    EmergencyStop,
+    Heartbeat,
+    Message,
+    Odometry,
+    SensorHigh,
+    SensorLow,
+    SensorReport,
+    message_type,
+)
+from .scaling import OutOfRange, round_half_away
+from .schema import (
+    BROADCAST_ID,
+    COLONY_ROBOT_IDS,
+    LAYOUTS,
+    MAX_ROBOT_ID,
+    PROTOCOL_VERSION,
+    RANGE_COUNT,
+    RANGE_MAX_MM,
+    SCHEMA_HASH,
+    can_id,
+    layout,
+)
+from .serial_frame import MAX_FRAME_LENGTH, SerialDecoder, SerialFrame, decode_frame, encode_frame
+from .vocabulary import (
+    CommandFlags,
+    DropReason,
+    HealthFlags,
+    MessageKind,
+    RangeSentinel,
+    RobotState,
+    SensorStatus,
+    StopReason,
+)
+
+__all__ = [
+    # messages
+    "Message", "EmergencyStop", "Command", "SensorLow", "SensorHigh", "SensorReport", "Odometry",
+    "Heartbeat", "message_type", "NO_ECHO_RANGE_MM", "BLOCKED_RANGE_MM",
+    # vocabulary
+    "MessageKind", "CommandFlags", "SensorStatus", "RobotState", "HealthFlags", "StopReason",
+    "RangeSentinel", "DropReason",
+    # schema
+    "PROTOCOL_VERSION", "SCHEMA_HASH", "LAYOUTS", "layout", "can_id", "BROADCAST_ID", "MAX_ROBOT_ID",
+    "COLONY_ROBOT_IDS", "RANGE_COUNT", "RANGE_MAX_MM",
+    # codecs
+    "OutOfRange", "round_half_away", "encode_payload", "decode_payload",
+    "encode_can", "decode_can", "to_can_message", "CanDecoder", "CLASSIC_MAX_LENGTH",
+    "encode_frame", "decode_frame", "SerialFrame", "SerialDecoder", "MAX_FRAME_LENGTH",
+    "SensorAssembler",
+    # errors
+    "ProtocolError", "EncodeError", "DecodeError", "ChecksumError", "UnknownMessageError",
+    "VersionMismatchError",
+]

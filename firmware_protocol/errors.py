@@ -1,0 +1,53 @@
+"""The exceptions firmware_protocol raises.
+
+Every class also inherits the builtin it refines, so callers may catch either::
+
+    ProtocolError
+     +-- EncodeError(ValueError)              a value cannot be put on the wire (NaN, out of range, bad id)
+     +-- DecodeError(ValueError)              bytes do not form a valid message (length, reserved bits, COBS)
+     |    +-- ChecksumError(ValueError)        a serial frame's CRC-16 does not match its contents
+     |    +-- UnknownMessageError(LookupError) an identifier or kind code names no message of this schema
+     +-- VersionMismatchError(ValueError)     the peer speaks another protocol version or schema hash
+
+Decoders raise nothing outside this tree, whatever bytes they are given.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "ProtocolError",
+    "EncodeError",
+    "DecodeError",
+    "ChecksumError",
+    "UnknownMessageError",
+    "VersionMismatchError",
+]
+
+
+class ProtocolError(Exception):
+    """Base class of every error firmware_protocol raises on purpose."""
+
+
+class EncodeError(ProtocolError, ValueError):
+    """A message or value cannot be represented on the wire; the message names the field and value."""
+
+
+class DecodeError(ProtocolError, ValueError):
+    """Bytes received do not form a valid message of this schema."""
+
+
+class ChecksumError(DecodeError):
+    """A serial frame's CRC-16/CCITT-FALSE does not match the bytes it covers."""
+
+
+class UnknownMessageError(DecodeError, LookupError):
+    """A CAN identifier or serial kind code names no message of this schema."""
+
+
+class VersionMismatchError(ProtocolError, ValueError):
+    """The peer's protocol version or schema hash differs from this host's; reflash or upgrade one side."""
+
+    def __init__(self, message: str, *, expected: int | None = None, actual: int | None = None):
+        super().__init__(message)
+        self.expected = expected
+        self.actual = actual

@@ -1,0 +1,126 @@
+"""The closed sets of the protocol: message kinds, robot states, flag bits and sensor sentinels.
+
+Their numeric values are wire values; changing one changes the schema hash.
+"""
+
+from __future__ import annotations
+
+import enum
+
+__all__ = [
+    "MessageKind",
+    "Direction",
+    "CommandFlags",
+    "SensorStatus",
+    "RobotState",
+    "HealthFlags",
+    "StopReason",
+    "RangeSentinel",
+    "DropReason",
+]
+
+
+class MessageKind(enum.IntEnum):
+    """Kind of a message; its value is the top six bits of the CAN identifier, so lower wins arbitration."""
+
+    EMERGENCY_STOP = 0
+    COMMAND = 1
+    SENSOR_LOW = 2
+    SENSOR_HIGH = 3
+    SENSOR_REPORT = 4
+    ODOMETRY = 5
+    HEARTBEAT = 6
+
+
+class Direction(enum.Enum):
+    """Who sends a message to whom."""
+
+    HOST_TO_ALL = "host to all robots"
+    HOST_TO_ROBOT = "host to robot"
+    ROBOT_TO_HOST = "robot to host"
+
+
+class CommandFlags(enum.IntFlag):
+    """Flag bits of an actuator command."""
+
+    ENABLE = 0x01
+    """Motors may run; without it the robot holds its wheels at zero."""
+    STOP = 0x02
+    """Brake to zero now, whatever the speeds say."""
+    CLEAR_FAULTS = 0x04
+    """Release a latched watchdog or fault so later commands are obeyed again."""
+
+
+class SensorStatus(enum.IntFlag):
+    """Status bits of a sensor report."""
+
+    BUMPER = 0x01
+    """A bumper switch is pressed."""
+    STALE = 0x02
+    """At least one range did not refresh since the previous report."""
+    SENSOR_FAULT = 0x04
+    """A range sensor failed its self-test; its readings are flagged BLOCKED."""
+    MOTORS_ENABLED = 0x08
+    """The motors were enabled when the ranges were read."""
+
+
+class RobotState(enum.IntEnum):
+    """Operating state reported in a heartbeat."""
+
+    BOOT = 0
+    """Just reset; the first heartbeat after power-up doubles as the hello."""
+    IDLE = 1
+    """Ready, motors disabled."""
+    RUNNING = 2
+    """Obeying commands, motors enabled."""
+    STOPPED = 3
+    """Emergency stop or watchdog latched; wheels held at zero until CLEAR_FAULTS."""
+    FAULT = 4
+    """A hardware fault; see the error flags."""
+
+
+class HealthFlags(enum.IntFlag):
+    """Error flags reported in a heartbeat."""
+
+    WATCHDOG_TRIPPED = 0x01
+    """No valid command arrived within the watchdog time; latched until CLEAR_FAULTS."""
+    MOTOR_FAULT = 0x02
+    SENSOR_FAULT = 0x04
+    LOW_BATTERY = 0x08
+    BUS_ERROR = 0x10
+    """The robot's CAN controller went error-passive or bus-off since the last heartbeat."""
+
+
+class StopReason(enum.IntEnum):
+    """Why the host broadcast an emergency stop."""
+
+    OPERATOR = 0
+    HOST_SHUTDOWN = 1
+    HOST_FAULT = 2
+    LINK_LOST = 3
+
+
+class RangeSentinel(enum.IntEnum):
+    """Reserved range codes; a flagged range decodes to a documented value, never to a distance."""
+
+    BLOCKED = 4094
+    """The sensor is covered or saturated; decodes to 0.0 mm."""
+    NO_ECHO = 4095
+    """Nothing within range; decodes to the maximum range, RANGE_MAX_MM."""
+
+
+class DropReason(enum.Enum):
+    """Why a decoder or the sensor assembler discarded a frame instead of delivering it."""
+
+    EXTENDED_ID = "CAN frame with a 29-bit identifier"
+    REMOTE_FRAME = "CAN remote or error frame"
+    UNKNOWN_ID = "identifier or kind code of no message"
+    FOREIGN_ROBOT = "robot id outside the colony"
+    LENGTH = "payload length differs from the layout"
+    INVALID = "field value outside its enum, flags or reserved bits"
+    FRAMING = "malformed COBS or frame shorter than a header"
+    TOO_LONG = "more bytes than the largest frame before a delimiter"
+    CHECKSUM = "CRC-16 mismatch"
+    VERSION = "another protocol version"
+    UNPAIRED = "sensor half whose partner of the same cycle never came"
+    DUPLICATE = "sensor half of a cycle already seen"
