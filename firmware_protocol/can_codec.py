@@ -24,6 +24,7 @@ __all__ = ["CLASSIC_MAX_LENGTH", "encode_can", "decode_can", "to_can_message", "
 
 CLASSIC_MAX_LENGTH = 8
 _KIND_COUNT = len(LAYOUTS)
+_KINDS = tuple(MessageKind)
 
 
 def encode_can(
@@ -53,7 +54,7 @@ def _identify(arbitration_id: object, data: object, is_fd: bool) -> tuple[Messag
     kind_code, robot_id = arbitration_id >> ROBOT_ID_BITS, arbitration_id & MAX_ROBOT_ID
     if kind_code >= _KIND_COUNT:
         raise UnknownMessageError(f"CAN identifier {arbitration_id:#05x} names no message (kind code {kind_code})")
-    kind = MessageKind(kind_code)
+    kind = _KINDS[kind_code]
     if (kind is MessageKind.EMERGENCY_STOP) != (robot_id == BROADCAST_ID):
         raise UnknownMessageError(f"CAN identifier {arbitration_id:#05x} names no message (robot id {robot_id})")
     try:

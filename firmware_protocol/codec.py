@@ -10,13 +10,16 @@ from __future__ import annotations
 
 from collections import Counter
 
-from .errors import DecodeError, EncodeError
+from .errors import DecodeError, EncodeError, UnknownMessageError
 from .messages import Message, message_type
-from .scaling import OutOfRange, from_code, to_code
-from .schema import LAYOUTS, MessageLayout, Role
+from .scaling import OutOfRange, to_code
+from .schema import LAYOUTS, Field, MessageLayout, Role
 from .vocabulary import MessageKind, RangeSentinel
 
 __all__ = ["encode_payload", "decode_payload"]
+
+
+_PHYSICAL, _COUNT, _CHOICE = "physical", "count", "choice"
 
 
 class _Plan:
@@ -41,7 +44,8 @@ class _Plan:
             if f.role is Role.FLAGS:
                 for member in f.choices:
                     allowed |= int(member)
-            steps.append((f, f.role, f.start, mask, sign, sentinels, f.choices, ~allowed & mask))
+            tag = _PHYSICAL if f.role is Role.PHYSICAL else _COUNT if f.role is Role.COUNT else _CHOICE
+            steps.append((f.start, mask, sign, tag, f.scale, f.offset, f, sentinels, ~allowed & mask, {}))
         self.decode_steps = tuple(steps)
         reserved = 0
         for f in layout.fields:
@@ -51,6 +55,19 @@ class _Plan:
 
 
 _PLANS = tuple(_Plan(item) for item in LAYOUTS)
+_KINDS = frozenset(int(kind) for kind in MessageKind)
+
+
+def _member(owner: str, f: Field, code: int, forbidden: int) -> object:
+    choices = f.choices
+    if f.role is Role.FLAGS:
+        if code & forbidden:
+            raise DecodeError(f"{owner}.{f.name} = {code:#x} sets bits {choices.__name__} does not define")
+        return choices(code)
+    try:
+        return choices(code)
+    except ValueError:
+        raise DecodeError(f"{owner}.{f.name} = {code} is no {choices.__name__} value") from None
 
 
 def encode_payload(
@@ -90,11 +107,8 @@ def decode_payload(kind: MessageKind | int, robot_id: int, data: bytes | bytearr
         DecodeError: ``kind`` is unknown, the length differs from the layout, a field holds a
             value its enum, flags or reserved bits forbid, or the robot id is out of range.
     """
-    if type(kind) is not MessageKind:
-        try:
-            kind = MessageKind(kind)
-        except ValueError:
-            raise DecodeError(f"no message has kind code {kind!r}") from None
+    if type(kind) is not MessageKind and kind not in _KINDS:
+        raise UnknownMessageError(f"no message has kind code {kind!r}")
     plan = _PLANS[kind]
     if len(data) != plan.length:
         raise DecodeError(f"{plan.name} payload must be {plan.length} bytes, got {len(data)}")
@@ -102,26 +116,23 @@ def decode_payload(kind: MessageKind | int, robot_id: int, data: bytes | bytearr
     if packed & plan.reserved_mask:
         raise DecodeError(f"{plan.name} has reserved bits set: {bytes(data).hex()}")
     values = []
-    for f, role, start, mask, sign, sentinels, choices, forbidden in plan.decode_steps:
+    append = values.append
+    for start, mask, sign, tag, scale, offset, f, sentinels, forbidden, members in plan.decode_steps:
         code = (packed >> start) & mask
-        if role is Role.PHYSICAL:
+        if tag is _PHYSICAL:
             if code in sentinels:
-                values.append(sentinels[code])
+                append(sentinels[code])
                 continue
             if code & sign:
                 code -= mask + 1
-            values.append(from_code(code, f))
-        elif role is Role.COUNT:
-            values.append(code)
-        elif role is Role.FLAGS:
-            if code & forbidden:
-                raise DecodeError(f"{plan.name}.{f.name} = {code:#x} sets bits {choices.__name__} does not define")
-            values.append(choices(code))
+            append(code * scale + offset)
+        elif tag is _COUNT:
+            append(code)
         else:
-            try:
-                values.append(choices(code))
-            except ValueError:
-                raise DecodeError(f"{plan.name}.{f.name} = {code} is no {choices.__name__} value") from None
+            member = members.get(code)
+            if member is None:
+                member = members[code] = _member(plan.name, f, code, forbidden)
+            append(member)
     try:
         return plan.type._from_values(robot_id, tuple(values))
     except EncodeError as err:

@@ -63,34 +63,39 @@ def _count(owner: str, name: str, value: object, bits: int) -> None:
 
 
 def _member(owner: str, name: str, value: object, choices: type) -> object:
+    forbidden = _FORBIDDEN_BITS.get(choices, 0)
+    if type(value) is choices and not value._value_ & forbidden:  # type: ignore[attr-defined]
+        return value
     if isinstance(value, bool) or not isinstance(value, int):
         raise EncodeError(f"{owner}.{name} must be a {choices.__name__}, got {value!r}")
     try:
         member = choices(value)
     except ValueError:
         raise EncodeError(f"{owner}.{name} = {value!r} is no {choices.__name__} value") from None
-    if issubclass(choices, enum.IntFlag) and int(member) & ~_all_bits(choices):
+    if member._value_ & forbidden:
         raise EncodeError(f"{owner}.{name} = {value!r} sets bits no {choices.__name__} defines")
     return member
 
 
-def _all_bits(choices: type) -> int:
-    bits = 0
+def _forbidden_bits(choices: type[enum.IntFlag]) -> int:
+    allowed = 0
     for member in choices:
-        bits |= int(member)
-    return bits
+        allowed |= int(member)
+    return ~allowed
+
+
+_FORBIDDEN_BITS = {choices: _forbidden_bits(choices) for choices in (CommandFlags, SensorStatus, HealthFlags)}
 
 
 def _vector(owner: str, name: str, values: object, length: int, dtype: type) -> np.ndarray:
     try:
-        array = np.array(values, dtype=np.float64)
-    except (TypeError, ValueError):
+        array = np.array(values, dtype=dtype)
+    except (TypeError, ValueError, OverflowError):
         raise EncodeError(f"{owner}.{name} must be {length} numbers, got {values!r}") from None
     if array.shape != (length,):
         raise EncodeError(f"{owner}.{name} must have shape ({length},), got shape {array.shape}")
-    if not np.isfinite(array).all():
-        raise EncodeError(f"{owner}.{name} must be finite, got {array.tolist()}")
-    array = array.astype(dtype)
+    if not all(map(math.isfinite, array.tolist())):
+        raise EncodeError(f"{owner}.{name} must be finite in {np.dtype(dtype).name}, got {array.tolist()}")
     array.flags.writeable = False
     return array
 
@@ -117,6 +122,8 @@ def _range_values(range_mm: tuple[float, ...] | np.ndarray, no_echo: int, blocke
 
 
 def _split_range_values(values: tuple) -> tuple[tuple[float, ...], int, int]:
+    if RangeSentinel.NO_ECHO not in values and RangeSentinel.BLOCKED not in values:
+        return values, 0, 0
     ranges, no_echo, blocked = [], 0, 0
     for i, value in enumerate(values):
         if value is RangeSentinel.NO_ECHO:
@@ -132,7 +139,7 @@ def _split_range_values(values: tuple) -> tuple[tuple[float, ...], int, int]:
 
 def _ranges_tuple(owner: str, values: object, length: int) -> tuple[float, ...]:
     try:
-        ranges = tuple(float(v) for v in values)  # type: ignore[union-attr]
+        ranges = tuple(map(float, values))  # type: ignore[arg-type]
     except (TypeError, ValueError):
         raise EncodeError(f"{owner}.range_mm must be {length} numbers, got {values!r}") from None
     if len(ranges) != length or not all(map(math.isfinite, ranges)):
@@ -224,7 +231,9 @@ class SensorLow(_ValueObject):
         _count("SensorLow", "seq", self.seq, 16)
         _masks("SensorLow", self.no_echo, self.blocked, _LOW_COUNT)
         ranges = _ranges_tuple("SensorLow", self.range_mm, _LOW_COUNT)
-        object.__setattr__(self, "range_mm", _flagged_ranges(ranges, self.no_echo, self.blocked))
+        if self.no_echo or self.blocked:
+            ranges = _flagged_ranges(ranges, self.no_echo, self.blocked)
+        object.__setattr__(self, "range_mm", ranges)
 
     def _values(self) -> tuple:
         return (self.seq, *_range_values(self.range_mm, self.no_echo, self.blocked))
@@ -252,7 +261,9 @@ class SensorHigh(_ValueObject):
         _count("SensorHigh", "seq", self.seq, 16)
         _masks("SensorHigh", self.no_echo, self.blocked, RANGE_COUNT - _LOW_COUNT)
         ranges = _ranges_tuple("SensorHigh", self.range_mm, RANGE_COUNT - _LOW_COUNT)
-        object.__setattr__(self, "range_mm", _flagged_ranges(ranges, self.no_echo, self.blocked))
+        if self.no_echo or self.blocked:
+            ranges = _flagged_ranges(ranges, self.no_echo, self.blocked)
+        object.__setattr__(self, "range_mm", ranges)
         object.__setattr__(self, "status", _member("SensorHigh", "status", self.status, SensorStatus))
 
     def _values(self) -> tuple:

@@ -123,26 +123,20 @@ class Field:
     choices: type[enum.IntEnum] | type[enum.IntFlag] | None = None
     sentinels: tuple[RangeSentinel, ...] = ()
     start: int = 0
+    min_code: int = dataclass_field(init=False, default=0)
+    """Smallest integer that stands for a value."""
+    max_code: int = dataclass_field(init=False, default=0)
+    """Largest integer that stands for a value; sentinels sit above it."""
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "min_code", self.wire.min_code)
+        object.__setattr__(self, "max_code", min(self.sentinels) - 1 if self.sentinels else self.wire.max_code)
         if self.scale <= 0:
             raise ValueError(f"Field {self.name}: scale must be positive, got {self.scale}")
         if (self.choices is not None) != (self.role in (Role.ENUM, Role.FLAGS)):
             raise ValueError(f"Field {self.name}: choices go with ENUM and FLAGS fields only")
         if self.sentinels and self.role is not Role.PHYSICAL:
             raise ValueError(f"Field {self.name}: only PHYSICAL fields have sentinels")
-
-    @property
-    def min_code(self) -> int:
-        """Smallest integer that stands for a value (sentinels excluded)."""
-        return self.wire.min_code
-
-    @property
-    def max_code(self) -> int:
-        """Largest integer that stands for a value; sentinels sit above it."""
-        if self.sentinels:
-            return min(self.sentinels) - 1
-        return self.wire.max_code
 
     @property
     def min_value(self) -> float:

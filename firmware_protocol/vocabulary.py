@@ -108,6 +108,13 @@ class RangeSentinel(enum.IntEnum):
     NO_ECHO = 4095
     """Nothing within range; decodes to the maximum range, RANGE_MAX_MM."""
 
+    @property
+    def meaning(self) -> str:
+        """One line on what the code says and what it decodes to."""
+        if self is RangeSentinel.BLOCKED:
+            return "sensor covered or saturated; decodes to 0.0 mm, flagged in `blocked`"
+        return "nothing within range; decodes to RANGE_MAX_MM (4093.0 mm), flagged in `no_echo`"
+
 
 class DropReason(enum.Enum):
     """Why a decoder or the sensor assembler discarded a frame instead of delivering it."""
