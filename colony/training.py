@@ -59,6 +59,7 @@ __all__ = [
     "StopReason",
     "TrainingConfig",
     "TrainingResult",
+    "mutation_probability",
     "train",
 ]
 
@@ -199,6 +200,17 @@ class TrainingResult:
     def validation_error(self) -> float | None:
         """The final held-out error, or ``None`` without a validation set."""
         return None if self.validation_curve is None else float(self.validation_curve[-1])
+
+
+def mutation_probability(
+    current_error: float, base_error: float, n_weights: int, *, hb: float = 1.0, base_mutate_prob: float | None = None
+) -> float:
+    """Per-weight mutation probability of eq. 6: ``min(1, BaseMutateProb + HB * E_current / E_base)``.
+
+    ``BaseMutateProb`` defaults to ``1 / n_weights``; the compiled trials use the same formula.
+    """
+    base = 1.0 / n_weights if base_mutate_prob is None else base_mutate_prob
+    return min(1.0, base + hb * current_error / base_error)
 
 
 # --------------------------------------------------------------------------------------------
