@@ -110,14 +110,17 @@ def _sense_impl(solid, cell_size, poses, angles, max_range, radius, robots, out)
     s = angles.shape[0]
     inv = 1.0 / cell_size
     max_t = max_range * inv
+    cos_a = np.cos(angles)
+    sin_a = np.sin(angles)
     for i in numba.prange(n):
         ox = poses[i, 0] * inv
         oy = poses[i, 1] * inv
-        heading = poses[i, 2]
+        ch = math.cos(poses[i, 2])
+        sh = math.sin(poses[i, 2])
         for k in range(s):
-            a = heading + angles[k]
-            dx = math.cos(a)
-            dy = math.sin(a)
+            # Sensor direction = heading rotated by the sensor's fixed offset.
+            dx = ch * cos_a[k] - sh * sin_a[k]
+            dy = sh * cos_a[k] + ch * sin_a[k]
             t = cast_ray(solid, ox, oy, dx, dy, max_t) * cell_size
             if robots:
                 for j in range(n):

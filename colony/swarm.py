@@ -150,7 +150,7 @@ class Swarm:
 
     def sense(self) -> np.ndarray:
         """(N, S) float32 range readings at the current poses (paper step 1)."""
-        out = np.empty((self.num_robots, self.spec.num_sensors), dtype=np.float64)
+        out = np.empty((self.num_robots, self.spec.num_sensors), dtype=np.float32)
         kernels.sense(
             self._solid,
             self.world.cell_size,
@@ -162,9 +162,9 @@ class Swarm:
             out,
         )
         if self.sensor_noise > 0:
-            out += self.rng.normal(0.0, self.sensor_noise, size=out.shape)
-            np.clip(out, 0.0, self.spec.max_range, out=out)
-        return out.astype(np.float32)
+            out += self.rng.normal(0.0, self.sensor_noise, size=out.shape).astype(np.float32)
+            np.clip(out, 0.0, np.float32(self.spec.max_range), out=out)
+        return out
 
     def step(self, actions: np.ndarray) -> np.ndarray:
         """Apply (N, 2) wheel speeds for one time step (paper steps 2-4).

@@ -132,7 +132,7 @@ def aggregate_world(
     size: int = DEFAULT_WORLD_SIZE,
     *,
     seed: int | np.random.Generator | None = None,
-    density: float = 0.12,
+    density: float = 0.2,
     cluster_cells: int = 12,
     cell_size: float = 1.0,
 ) -> World:

@@ -1,0 +1,184 @@
+"""The ``colony`` command: reproduce the paper, render worlds, record data, train controllers."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from colony.errors import ColonyError, ConfigError
+
+__all__ = ["main", "load_controller"]
+
+
+def load_controller(name: str, *, world=None, spec=None, rng: np.random.Generator | None = None):
+    """``rule``, ``random`` (mean/spread measured from the rule controller in ``world``) or a weights file."""
+    from colony.controllers import RandomController, RuleController
+    from colony.mlp import MLPController
+    from colony.rollout import rule_speed_stats
+
+    if name == "rule":
+        return RuleController()
+    if name == "random":
+        if world is None or rng is None:
+            raise ConfigError("the random controller needs a world to measure the rule controller's speed in")
+        mean, spread = rule_speed_stats(world, RuleController(), spec, rng=rng)
+        return RandomController(mean, spread, rng)
+    path = Path(name)
+    if not path.exists():
+        raise ConfigError(f"controller {name!r} is neither 'rule', 'random' nor an existing weights file (.npz)")
+    return MLPController.load(path)
+
+
+def _reproduce(args: argparse.Namespace) -> int:
+    from colony.experiment import ExperimentConfig, check_findings, format_table, run_experiment, write_outputs
+    from colony.training import TrainingConfig
+
+    start = time.perf_counter()
+    training = TrainingConfig(max_trials=args.trials)
+    config = ExperimentConfig(seed=args.seed, training=training)
+    result = run_experiment(config, workdir=args.out, progress=not args.quiet)
+    paths = write_outputs(result, args.out)
+    print(format_table(result.distance))
+    failed = check_findings(result.distance)
+    print()
+    if failed:
+        print("Findings of the paper NOT reproduced by this run:")
+        for claim in failed:
+            print(f"  - {claim}")
+    else:
+        print("All findings of the paper checked here are reproduced.")
+    print(f"Training: {result.training.trials:,} trials, error {result.training.base_error:.3g} -> "
+          f"{result.training.train_error:.3g} in {result.training.elapsed:.1f} s")
+    print(f"Wrote {', '.join(p.name for p in paths.values())} to {args.out} in {time.perf_counter() - start:.1f} s")
+    return 0
+
+
+def _render(args: argparse.Namespace) -> int:
+    from colony import render
+    from colony.env import parallel_env
+    from colony.rollout import run
+
+    env = parallel_env(world=args.world, num_robots=args.robots, world_size=args.size, render_mode="rgb_array")
+    env.reset(seed=args.seed)
+    rng = np.random.default_rng(args.seed)
+    controller = load_controller(args.controller, world=env.world, spec=env.robot, rng=rng)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    poses = env.swarm.poses.copy()
+    trajectory = run(env.world, controller, poses, args.steps, env.robot)
+    frames = []
+    from colony.swarm import Swarm
+
+    for pose in trajectory.poses[:: max(1, args.every)]:
+        readings = Swarm(env.world, pose, env.robot).sense()
+        frames.append(render.draw_frame(env.world, pose, readings, env.robot))
+    png = render.save_png(frames[-1], out / f"{env.world.name}.png")
+    print(f"wrote {png}")
+    if args.gif:
+        gif = render.save_gif(frames, out / f"{env.world.name}.gif")
+        print(f"wrote {gif} ({len(frames)} frames)")
+    return 0
+
+
+def _record(args: argparse.Namespace) -> int:
+    from colony.dataset import DatasetWriter
+    from colony.env import resolve_world
+    from colony.robot import RobotSpec
+    from colony.rollout import recording_metadata, run
+    from colony.swarm import random_poses
+
+    spec = RobotSpec()
+    rng = np.random.default_rng(args.seed)
+    world = resolve_world(args.world, size=args.size, seed=rng)
+    controller = load_controller(args.controller, world=world, spec=spec, rng=rng)
+    poses = random_poses(world, args.robots, rng)
+    meta = recording_metadata(world, controller, spec, seed=args.seed)
+    with DatasetWriter(args.out, meta) as writer:
+        run(world, controller, poses, args.steps, spec, writer=writer)
+    print(f"recorded {writer.rows} rows ({args.robots} robots x {args.steps} steps) to {args.out}")
+    return 0
+
+
+def _train(args: argparse.Namespace) -> int:
+    from colony.dataset import load_dataset
+    from colony.robot import RobotSpec
+    from colony.training import TrainingConfig, train
+
+    dataset = load_dataset(args.datasets)
+    x, y = dataset.training_arrays()
+    spec = RobotSpec()
+    config = TrainingConfig(n_hidden=args.hidden, max_trials=args.trials, seed=args.seed,
+                            max_seconds=args.seconds)
+    result = train(x, y, config, input_scale=1.0 / spec.max_range, output_scale=spec.max_wheel_speed,
+                   progress=not args.quiet)
+    result.controller.save(args.out)
+    print(f"trained on {len(x)} rows: error {result.base_error:.3g} -> {result.train_error:.3g} "
+          f"({result.trials:,} trials, {result.stop_reason}); weights in {args.out}")
+    return 0
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="colony", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("reproduce", help="run the paper's whole experiment (Figure 4) and write its outputs")
+    p.add_argument("--out", default="results", help="results folder (default: results)")
+    p.add_argument("--seed", type=int, default=0, help="root seed of the whole study (default: 0)")
+    p.add_argument("--trials", type=int, default=1_000_000, help="genetic training trial budget")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.set_defaults(run=_reproduce)
+
+    p = sub.add_parser("render", help="render a world and a short episode to PNG (and GIF)")
+    p.add_argument("--world", default="maze", help="maze, aggregate, empty or a map file")
+    p.add_argument("--robots", type=int, default=10)
+    p.add_argument("--size", type=int, default=40, help="world side in cells")
+    p.add_argument("--steps", type=int, default=100)
+    p.add_argument("--every", type=int, default=2, help="keep every k-th frame in the GIF")
+    p.add_argument("--controller", default="rule", help="rule, random or a weights file")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--gif", action="store_true", help="also write an animated GIF")
+    p.add_argument("--out", default="renders")
+    p.set_defaults(run=_render)
+
+    p = sub.add_parser("record", help="record sensor/actuator data of a simulated run")
+    p.add_argument("--world", default="maze")
+    p.add_argument("--robots", type=int, default=10)
+    p.add_argument("--size", type=int, default=40)
+    p.add_argument("--steps", type=int, default=50)
+    p.add_argument("--controller", default="rule", help="rule, random or a weights file")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", required=True, help="dataset file to write (.cds)")
+    p.set_defaults(run=_record)
+
+    p = sub.add_parser("train", help="train an MLP controller on recorded data with the paper's GA")
+    p.add_argument("datasets", nargs="+", help="one or more .cds recordings (sim or hardware)")
+    p.add_argument("--out", required=True, help="weights file to write (.npz)")
+    p.add_argument("--hidden", type=int, default=10)
+    p.add_argument("--trials", type=int, default=1_000_000)
+    p.add_argument("--seconds", type=float, default=None, help="wall-time budget")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(run=_train)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``colony`` console script; returns the exit status."""
+    args = _parser().parse_args(argv)
+    try:
+        return args.run(args)
+    except ColonyError as err:
+        print(f"colony {args.command}: error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"colony {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
