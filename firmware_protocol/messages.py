@@ -50,6 +50,7 @@ NO_ECHO_RANGE_MM = float(RANGE_MAX_MM)
 BLOCKED_RANGE_MM = 0.0
 """What a range flagged BLOCKED reads."""
 _LOW_COUNT = 4
+_FLOAT32_MAX = float(np.finfo(np.float32).max)
 
 
 def _robot_id(owner: str, robot_id: object) -> None:
@@ -89,13 +90,15 @@ _FORBIDDEN_BITS = {choices: _forbidden_bits(choices) for choices in (CommandFlag
 
 def _vector(owner: str, name: str, values: object, length: int, dtype: type) -> np.ndarray:
     try:
-        array = np.array(values, dtype=dtype)
+        wide = np.array(values, dtype=np.float64)
     except (TypeError, ValueError, OverflowError):
         raise EncodeError(f"{owner}.{name} must be {length} numbers, got {values!r}") from None
-    if array.shape != (length,):
-        raise EncodeError(f"{owner}.{name} must have shape ({length},), got shape {array.shape}")
-    if not all(map(math.isfinite, array.tolist())):
-        raise EncodeError(f"{owner}.{name} must be finite in {np.dtype(dtype).name}, got {array.tolist()}")
+    if wide.shape != (length,):
+        raise EncodeError(f"{owner}.{name} must have shape ({length},), got shape {wide.shape}")
+    items = wide.tolist()
+    if not all(map(math.isfinite, items)) or max(map(abs, items)) > _FLOAT32_MAX:
+        raise EncodeError(f"{owner}.{name} must be finite float32 values, got {items}")
+    array = wide.astype(dtype) if dtype is not np.float64 else wide
     array.flags.writeable = False
     return array
 
