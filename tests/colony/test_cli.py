@@ -1,0 +1,29 @@
+import numpy as np
+
+from colony import cli
+from colony.dataset import load_dataset
+from colony.mlp import MLPController
+
+
+def test_record_train_and_render(tmp_path, capsys):
+    data = tmp_path / "run.cds"
+    assert cli.main(["record", "--out", str(data), "--steps", "30", "--robots", "5", "--size", "24"]) == 0
+    assert len(load_dataset(data)) == 150
+    weights = tmp_path / "net.npz"
+    assert cli.main(["train", str(data), "--out", str(weights), "--trials", "20000", "--hidden", "5", "--quiet"]) == 0
+    net = MLPController.load(weights)
+    assert net.n_hidden == 5
+    renders = tmp_path / "renders"
+    args = ["render", "--out", str(renders), "--steps", "6", "--controller", str(weights), "--gif", "--size", "20"]
+    assert cli.main(args) == 0
+    assert (renders / "maze.png").exists() and (renders / "maze.gif").read_bytes()[:3] == b"GIF"
+
+
+def test_errors_are_messages_not_tracebacks(tmp_path, capsys):
+    assert cli.main(["record", "--out", str(tmp_path / "x.cds"), "--world", "forest"]) == 2
+    err = capsys.readouterr().err
+    assert "unknown world 'forest'" in err and "Traceback" not in err
+    assert cli.main(["train", str(tmp_path / "missing.cds"), "--out", str(tmp_path / "n.npz")]) == 2
+    assert "does not exist" in capsys.readouterr().err
+    assert cli.main(["render", "--controller", "nonsense.npz", "--out", str(tmp_path)]) == 2
+    assert "neither 'rule', 'random'" in capsys.readouterr().err

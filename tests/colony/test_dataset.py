@@ -1,0 +1,154 @@
+import json
+import struct
+
+import numpy as np
+import pytest
+
+import colony
+from colony import DatasetError, make_world, random_poses
+from colony.controllers import RuleController
+from colony.dataset import FORMAT_VERSION, Dataset, DatasetWriter, load_dataset, write_dataset
+from colony.rollout import recording_metadata, run, run_env
+
+META = {"source": "sim", "num_sensors": 7, "num_actions": 2, "world": "maze", "seed": 1}
+
+
+def rows(n, offset=0.0):
+    rng = np.random.default_rng(n)
+    return rng.uniform(0, 5, (n, 7)).astype(np.float32) + offset, rng.uniform(-2, 2, (n, 2)).astype(np.float32)
+
+
+def test_recording_a_run_keeps_every_robot_and_step(tmp_path):
+    world = make_world("maze", 30, seed=0)
+    poses = random_poses(world, 10, np.random.default_rng(0))
+    spec = colony.RobotSpec()
+    rule = RuleController()
+    path = tmp_path / "run.cds"
+    with DatasetWriter(path, recording_metadata(world, rule, spec, seed=0)) as writer:
+        trajectory = run(world, rule, poses, 50, spec, writer=writer)
+    data = load_dataset(path)
+    assert len(data) == 500
+    assert data.observations.shape == (500, 7) and data.actions.shape == (500, 2)
+    assert data.X is data.observations and data.Y is data.actions
+    np.testing.assert_array_equal(data.robot, np.tile(np.arange(10), 50))
+    np.testing.assert_array_equal(data.step, np.repeat(np.arange(50), 10))
+    np.testing.assert_array_equal(data.actions.reshape(50, 10, 2), trajectory.actions)
+    # The recorded actions are what the rule controller makes of the recorded observations.
+    np.testing.assert_allclose(rule.act(data.observations), data.actions)
+    meta = data.metadata
+    assert meta["source"] == "sim" and meta["world"] == "maze" and meta["seed"] == 0
+    assert meta["controller"] == "RuleController" and meta["controller_params"]["threshold"] == rule.threshold
+    assert meta["format_version"] == FORMAT_VERSION and meta["complete"] is True
+    assert colony.World.from_text(meta["world_map"]) == world
+
+
+def test_recording_through_the_env_dict_api(tmp_path):
+    env = colony.parallel_env(world="empty", num_robots=3, max_cycles=20)
+    env.reset(seed=0)
+    path = tmp_path / "env.cds"
+    meta = recording_metadata(env.world, RuleController(), env.robot, seed=0)
+    with DatasetWriter(path, meta) as writer:
+        run_env(env, RuleController(), seed=0, writer=writer)
+    data = load_dataset(path)
+    assert len(data) == 60 and set(data.robot.tolist()) == {0, 1, 2}
+
+
+def test_concatenate_several_recordings(tmp_path):
+    paths = []
+    for i in range(3):
+        obs, act = rows(10 + i)
+        paths.append(tmp_path / f"{i}.cds")
+        with DatasetWriter(paths[-1], {**META, "seed": i}) as writer:
+            writer.append(obs, act, np.arange(len(obs)) % 4, np.arange(len(obs)))
+    data = load_dataset(paths)
+    assert len(data) == 33
+    assert [p["seed"] for p in data.metadata["parts"]] == [0, 1, 2]
+
+
+def test_invalid_rows_are_kept_as_nan_and_left_out_of_training(tmp_path):
+    obs, act = rows(6)
+    obs[2] = np.nan
+    valid = np.array([True, True, False, True, False, True])
+    path = tmp_path / "hw.cds"
+    with DatasetWriter(path, {**META, "source": "hardware"}) as writer:
+        writer.append(obs, act, np.arange(6), 0, valid)
+    data = load_dataset(path)
+    assert np.isnan(data.observations[2]).all()
+    assert data.valid.tolist() == valid.tolist()
+    x, y = data.training_arrays()
+    np.testing.assert_array_equal(x, obs[valid])
+
+
+def test_interrupted_file_loads_up_to_the_last_whole_chunk(tmp_path):
+    path = tmp_path / "cut.cds"
+    writer = DatasetWriter(path, META)
+    for i in range(4):
+        obs, act = rows(5, offset=i)
+        writer.append(obs, act, np.arange(5), i)
+    # No close(): the process "died". Cut the last chunk in half as a power loss would.
+    size = path.stat().st_size
+    chunk = 12 + 5 * (2 + 4 + 1 + 28 + 8) + 4
+    with open(path, "r+b") as handle:
+        handle.truncate(size - chunk // 2)
+    data = load_dataset(path)
+    assert len(data) == 15 and data.metadata["complete"] is False
+    np.testing.assert_array_equal(np.unique(data.step), [0, 1, 2])
+
+
+def test_corrupt_chunk_stops_loading_there(tmp_path):
+    path = tmp_path / "flip.cds"
+    with DatasetWriter(path, META) as writer:
+        for i in range(3):
+            obs, act = rows(4)
+            writer.append(obs, act, 0, i)
+    raw = bytearray(path.read_bytes())
+    raw[-30] ^= 0x01  # inside the last chunk's payload
+    path.write_bytes(bytes(raw))
+    data = load_dataset(path)
+    assert len(data) == 8 and data.metadata["complete"] is False
+
+
+def test_wrong_files_are_refused(tmp_path):
+    with pytest.raises(DatasetError, match="does not exist"):
+        load_dataset(tmp_path / "none.cds")
+    other = tmp_path / "other.cds"
+    other.write_bytes(b"PK\x03\x04 not ours")
+    with pytest.raises(DatasetError, match="not a colony dataset"):
+        load_dataset(other)
+    good = tmp_path / "good.cds"
+    with DatasetWriter(good, META):
+        pass
+    raw = bytearray(good.read_bytes())
+    raw[8:10] = struct.pack("<H", 99)
+    future = tmp_path / "future.cds"
+    future.write_bytes(bytes(raw))
+    with pytest.raises(DatasetError, match="version 99"):
+        load_dataset(future)
+    raw = bytearray(good.read_bytes())
+    raw[20] ^= 0xFF
+    damaged = tmp_path / "damaged.cds"
+    damaged.write_bytes(bytes(raw))
+    with pytest.raises(DatasetError, match="header is damaged"):
+        load_dataset(damaged)
+
+
+def test_writer_validates_metadata_and_rows(tmp_path):
+    with pytest.raises(DatasetError, match="lacks"):
+        DatasetWriter(tmp_path / "a.cds", {"source": "sim"})
+    with pytest.raises(DatasetError, match="JSON"):
+        DatasetWriter(tmp_path / "b.cds", {**META, "bad": object()})
+    with DatasetWriter(tmp_path / "c.cds", META) as writer:
+        with pytest.raises(DatasetError, match="layout"):
+            writer.append(np.zeros((3, 6)), np.zeros((3, 2)), 0, 0)
+    with pytest.raises(DatasetError, match="closed"):
+        writer.append(np.zeros((1, 7)), np.zeros((1, 2)), 0, 0)
+    writer.close()  # closing twice is harmless
+
+
+def test_write_dataset_round_trip(tmp_path):
+    obs, act = rows(9)
+    original = Dataset(obs, act, np.arange(9, dtype=np.int32), np.zeros(9, dtype=np.int64),
+                       np.ones(9, dtype=bool), META)
+    loaded = load_dataset(write_dataset(tmp_path / "w.cds", original))
+    np.testing.assert_array_equal(loaded.observations, obs)
+    assert json.loads(json.dumps(loaded.metadata))["world"] == "maze"
