@@ -31,7 +31,8 @@ def cast_ray(solid, ox, oy, dx, dy, max_t):
     """Distance from (ox, oy) along the unit direction (dx, dy) to the first solid cell.
 
     Exact grid traversal (Amanatides & Woo, 1987) in cell units; returns ``max_t`` when no
-    solid cell starts closer. A ray that starts in a solid cell or outside returns 0.
+    solid cell starts closer. A ray that starts in a solid cell or outside returns 0. The
+    grid's outer ring must be solid (every :class:`~colony.world.World` has one).
     """
     ix = int(math.floor(ox))
     iy = int(math.floor(oy))
@@ -76,7 +77,7 @@ def cast_ray(solid, ox, oy, dx, dy, max_t):
             t = t_max_x
             if t >= max_t:
                 return max_t
-            if _blocked(solid, ix + step_x, iy) or _blocked(solid, ix, iy + step_y):
+            if solid[iy, ix + step_x] or solid[iy + step_y, ix]:
                 return t
             ix += step_x
             iy += step_y
@@ -84,7 +85,8 @@ def cast_ray(solid, ox, oy, dx, dy, max_t):
             t_max_y += t_delta_y
         if t >= max_t:
             return max_t
-        if _blocked(solid, ix, iy):
+        # No bounds check: a World's border is solid, so the walk stops before leaving the grid.
+        if solid[iy, ix]:
             return t
 
 
