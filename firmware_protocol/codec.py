@@ -13,7 +13,7 @@ from collections import Counter
 from .errors import DecodeError, EncodeError, UnknownMessageError
 from .messages import Message, message_type
 from .scaling import OutOfRange, to_code
-from .schema import LAYOUTS, Field, MessageLayout, Role
+from .schema import BROADCAST_ID, LAYOUTS, MAX_ROBOT_ID, Field, MessageLayout, Role
 from .vocabulary import MessageKind, RangeSentinel
 
 __all__ = ["encode_payload", "decode_payload"]
@@ -56,6 +56,8 @@ class _Plan:
 
 _PLANS = tuple(_Plan(item) for item in LAYOUTS)
 _KINDS = frozenset(int(kind) for kind in MessageKind)
+_BROADCAST = frozenset({BROADCAST_ID})
+_ROBOT_IDS = frozenset(range(1, MAX_ROBOT_ID + 1))
 
 
 def _member(owner: str, f: Field, code: int, forbidden: int) -> object:
@@ -104,12 +106,15 @@ def decode_payload(kind: MessageKind | int, robot_id: int, data: bytes | bytearr
     """Return the message of ``kind`` from ``robot_id`` that payload ``data`` carries.
 
     Raises:
-        DecodeError: ``kind`` is unknown, the length differs from the layout, a field holds a
-            value its enum, flags or reserved bits forbid, or the robot id is out of range.
+        UnknownMessageError: ``kind`` names no message.
+        DecodeError: the robot id cannot send ``kind``, the length differs from the layout, or a
+            field holds a value its enum, flags or reserved bits forbid.
     """
     if type(kind) is not MessageKind and kind not in _KINDS:
         raise UnknownMessageError(f"no message has kind code {kind!r}")
     plan = _PLANS[kind]
+    if robot_id not in (_BROADCAST if kind == MessageKind.EMERGENCY_STOP else _ROBOT_IDS):
+        raise DecodeError(f"{plan.name} cannot come from robot id {robot_id!r}")
     if len(data) != plan.length:
         raise DecodeError(f"{plan.name} payload must be {plan.length} bytes, got {len(data)}")
     packed = int.from_bytes(data, "little")

@@ -150,6 +150,20 @@ def _ranges_tuple(owner: str, values: object, length: int) -> tuple[float, ...]:
     return ranges
 
 
+def _trusted(cls: type, *values: object) -> object:
+    """Build a message from values the decoder has already checked and normalised."""
+    message = object.__new__(cls)
+    for name, value in zip(cls.__slots__, values):
+        object.__setattr__(message, name, value)
+    return message
+
+
+def _frozen(values: object, dtype: type) -> np.ndarray:
+    array = np.array(values, dtype=dtype)
+    array.flags.writeable = False
+    return array
+
+
 class _ValueObject:
     """Equality and hashing by value for slotted dataclasses whose fields may be numpy arrays."""
 
@@ -215,7 +229,7 @@ class Command(_ValueObject):
 
     @classmethod
     def _from_values(cls, robot_id: int, values: tuple) -> Command:
-        return cls(robot_id, values[2], values[0:2], values[3])
+        return _trusted(cls, robot_id, values[2], _frozen(values[0:2], np.float32), values[3])
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -244,7 +258,7 @@ class SensorLow(_ValueObject):
     @classmethod
     def _from_values(cls, robot_id: int, values: tuple) -> SensorLow:
         ranges, no_echo, blocked = _split_range_values(values[1:])
-        return cls(robot_id, values[0], ranges, no_echo, blocked)
+        return _trusted(cls, robot_id, values[0], ranges, no_echo, blocked)
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -275,7 +289,7 @@ class SensorHigh(_ValueObject):
     @classmethod
     def _from_values(cls, robot_id: int, values: tuple) -> SensorHigh:
         ranges, no_echo, blocked = _split_range_values(values[1:-1])
-        return cls(robot_id, values[0], ranges, values[-1], no_echo, blocked)
+        return _trusted(cls, robot_id, values[0], ranges, values[-1], no_echo, blocked)
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -327,8 +341,9 @@ class SensorReport(_ValueObject):
                 f"sensor halves of robot {low.robot_id} seq {low.seq} and robot {high.robot_id} seq {high.seq} "
                 "belong to different reports"
             )
-        return cls(
-            low.robot_id, low.seq, low.range_mm + high.range_mm, high.status,
+        # Both halves validated themselves; their union is valid by construction.
+        return _trusted(  # type: ignore[return-value]
+            cls, low.robot_id, low.seq, _frozen(low.range_mm + high.range_mm, np.float32), high.status,
             low.no_echo | high.no_echo << _LOW_COUNT, low.blocked | high.blocked << _LOW_COUNT,
         )
 
@@ -338,7 +353,7 @@ class SensorReport(_ValueObject):
     @classmethod
     def _from_values(cls, robot_id: int, values: tuple) -> SensorReport:
         ranges, no_echo, blocked = _split_range_values(values[1:-1])
-        return cls(robot_id, values[0], ranges, values[-1], no_echo, blocked)
+        return _trusted(cls, robot_id, values[0], _frozen(ranges, np.float32), values[-1], no_echo, blocked)
 
 
 @dataclass(frozen=True, slots=True, eq=False)

@@ -133,3 +133,10 @@ def test_every_reserved_field_is_checked():
                 payload = (1 << f.start).to_bytes(layout(kind).length, "little")
                 with pytest.raises(DecodeError, match="reserved"):
                     decode_payload(kind, 1, payload)
+
+
+@pytest.mark.parametrize(("kind", "robot_id"), [(MessageKind.COMMAND, 0), (MessageKind.COMMAND, 32),
+                                                (MessageKind.COMMAND, "1"), (MessageKind.EMERGENCY_STOP, 3)])
+def test_a_robot_id_that_cannot_send_the_kind_is_a_decode_error(kind, robot_id):
+    with pytest.raises(DecodeError, match="robot id"):
+        decode_payload(kind, robot_id, bytes(layout(kind).length))
