@@ -60,7 +60,7 @@ from colony.swarm import Swarm, random_poses
 from colony.world import World
 from colony.worldgen import DEFAULT_WORLD_SIZE, WORLD_NAMES, make_world
 
-__all__ = ["ColonyEnv", "parallel_env", "env", "resolve_world"]
+__all__ = ["ColonyEnv", "parallel_env", "env", "resolve_world", "action_array"]
 
 
 def resolve_world(
@@ -215,40 +215,12 @@ class ColonyEnv(ParallelEnv):
             for agent, pose, dist in zip(self.agents, poses, self._distance.tolist())
         }
 
-    def _action_array(self, actions: Mapping[str, Any]) -> np.ndarray:
-        unknown = [a for a in actions if a not in self._live]
-        if unknown:
-            raise ActionError(
-                f"action for unknown or finished agent {unknown[0]!r}; live agents are "
-                f"robot_0 ... robot_{len(self.agents) - 1}" if self.agents else
-                f"action for {unknown[0]!r} but the episode is over; call reset()"
-            )
-        if len(actions) != len(self.agents):
-            missing = next(a for a in self.agents if a not in actions)
-            raise ActionError(f"no action for agent {missing!r}; every live robot needs (left, right)")
-        try:
-            array = np.array([actions[a] for a in self.agents], dtype=np.float64)
-        except (TypeError, ValueError):
-            array = None
-        if array is None or array.shape != (len(self.agents), 2):
-            for agent in self.agents:
-                value = np.asarray(actions[agent])
-                if value.shape != (2,):
-                    raise ActionError(
-                        f"action for {agent!r} must have shape (2,) (left, right); got {actions[agent]!r}"
-                    ) from None
-        bad = ~np.isfinite(array)
-        if bad.any():
-            agent = self.agents[int(np.argwhere(bad)[0, 0])]
-            raise ActionError(f"action for {agent!r} is not finite: {actions[agent]!r}")
-        return array
-
     def step(self, actions: Mapping[str, Any]):
         """Advance every robot one step; see the module docstring for the returned dicts."""
         if not self.agents:
             raise ConfigError("the episode is over (all agents truncated); call reset()")
         swarm = self.swarm
-        travelled = swarm.step(self._action_array(actions))
+        travelled = swarm.step(action_array(actions, self.agents, self._live))
         self._distance += travelled
         self._cycle += 1
         self._readings = swarm.sense()
@@ -302,6 +274,41 @@ class ColonyEnv(ParallelEnv):
 
             plt.close(self._window[0])
             self._window = None
+
+
+def action_array(actions: Mapping[str, Any], agents: list[str], live: frozenset[str]) -> np.ndarray:
+    """Stack a dict of per-agent (left, right) actions into an (N, 2) float64 array in ``agents`` order.
+
+    Raises:
+        ActionError: an unknown or finished agent, a live agent without an action, a wrong
+            shape, or a value that is NaN or infinite; the message names the agent.
+    """
+    unknown = [a for a in actions if a not in live]
+    if unknown:
+        if not agents:
+            raise ActionError(f"action for {unknown[0]!r} but the episode is over; call reset()")
+        raise ActionError(
+            f"action for unknown or finished agent {unknown[0]!r}; live agents are {agents[0]} ... {agents[-1]}"
+        )
+    if len(actions) != len(agents):
+        missing = next(a for a in agents if a not in actions)
+        raise ActionError(f"no action for agent {missing!r}; every live robot needs (left, right)")
+    try:
+        array = np.array([actions[a] for a in agents], dtype=np.float64)
+    except (TypeError, ValueError):
+        array = None
+    if array is None or array.shape != (len(agents), 2):
+        for agent in agents:
+            if np.shape(actions[agent]) != (2,):
+                raise ActionError(
+                    f"action for {agent!r} must have shape (2,) (left, right); got {actions[agent]!r}"
+                )
+        raise ActionError(f"actions could not be read as numbers: {dict(actions)!r}")
+    bad = ~np.isfinite(array)
+    if bad.any():
+        agent = agents[int(np.argwhere(bad)[0, 0])]
+        raise ActionError(f"action for {agent!r} is not finite: {actions[agent]!r}")
+    return array
 
 
 def parallel_env(**kwargs: Any) -> ColonyEnv:
