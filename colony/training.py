@@ -29,9 +29,11 @@ What a candidate is compared on (the paper leaves it open) is :class:`Acceptance
   than half the hidden units change); the cache is recomputed from scratch each epoch.
   The training curve never increases.
 * ``"example"``: the candidate's error on the presented example alone must be lower. Cheap
-  per trial, but it trades the set's error for the example's, and on the benchmark's
-  synthetic set it ends several times worse (see ``benchmarks/bench_training.py``), hence not
-  the default. ``E_current`` for eq. 6 is then the set's error at the end of the last epoch.
+  per trial, but a mutation that helps one example usually hurts the others, so the set's
+  error stalls: on the benchmark's synthetic set (``benchmarks/bench_training.py``, 10 hidden
+  units, 3 seeds) it ends 4.2 times worse than ``"dataset"`` after 500,000 trials and 8.1
+  times worse after 2,000,000, hence not the default. ``E_current`` for eq. 6 is then the
+  set's error at the end of the last epoch.
 
 All random draws come from one :class:`numpy.random.Generator` seeded through
 :class:`numpy.random.SeedSequence`, so a seed fixes the result bit for bit on one machine.
