@@ -262,7 +262,7 @@ def write_outputs(result: ExperimentResult, out: str | os.PathLike[str]) -> dict
                 "training": asdict(config.training),
             }
         ),
-        "units": "distance in cells (world units); stuck = robots that ended < 1 cell from their pose 100 steps earlier",
+        "units": "distance in cells (world units); stuck = robots (of num_robots x repetitions) that stayed within one cell of their final position for the last 100 steps",
     }
     paths["json"] = out / "results.json"
     paths["json"].write_text(json.dumps(summary, indent=2) + "\n")

@@ -18,7 +18,7 @@ from colony.world import World
 __all__ = ["Trajectory", "STUCK_WINDOW", "run", "run_env", "rule_speed_stats", "recording_metadata"]
 
 STUCK_WINDOW = 100
-"""A robot is stuck when it got less than one cell from where it was this many steps earlier."""
+"""A robot is stuck when it stayed within one cell for this many steps (the paper's "no progress")."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -41,10 +41,14 @@ class Trajectory:
         return self.travelled.sum(axis=0)
 
     def stuck(self, cell_size: float = 1.0, window: int = STUCK_WINDOW) -> np.ndarray:
-        """(N,) bool: robots that ended less than a cell from their pose ``window`` steps back."""
-        back = max(0, len(self.poses) - 1 - window)
-        shift = self.poses[-1, :, :2] - self.poses[back, :, :2]
-        return np.hypot(shift[:, 0], shift[:, 1]) < cell_size
+        """(N,) bool: robots that stayed within one cell of their final position for ``window`` steps.
+
+        Confinement, not net displacement: a robot circling a room is moving, a robot
+        jittering against a wall or in a corner is stuck.
+        """
+        recent = self.poses[max(0, len(self.poses) - 1 - window) :, :, :2]
+        offset = recent - recent[-1]
+        return (np.hypot(offset[..., 0], offset[..., 1]) < cell_size).all(axis=0)
 
 
 def recording_metadata(

@@ -95,3 +95,17 @@ def test_env_helper_matches_the_batched_core():
     totals = run_env(env, RuleController(), seed=9, options={"poses": poses})
     trajectory = run(env.world, RuleController(), poses, 200)
     np.testing.assert_allclose([totals[a] for a in env.possible_agents], trajectory.distance, rtol=0, atol=1e-9)
+
+
+def test_stuck_means_confined_not_back_where_it_was():
+    from colony.rollout import Trajectory
+
+    steps = 150
+    t = np.arange(steps + 1)
+    circling = np.stack([10 + 2 * np.cos(t / 10), 10 + 2 * np.sin(t / 10), t / 10], axis=1)
+    pinned = np.stack([5 + 0.05 * np.sin(t), np.full(steps + 1, 5.0), np.zeros(steps + 1)], axis=1)
+    escaped = pinned.copy()
+    escaped[-30:, 0] += np.linspace(0, 3, 30)
+    poses = np.stack([circling, pinned, escaped], axis=1)
+    trajectory = Trajectory(poses=poses, travelled=np.zeros((steps, 3)), actions=np.zeros((steps, 3, 2), np.float32))
+    assert trajectory.stuck().tolist() == [False, True, False]
