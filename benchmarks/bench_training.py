@@ -19,6 +19,9 @@ Run: ``python benchmarks/bench_training.py`` (about a minute) or ``--quick``.
 from __future__ import annotations
 
 import argparse
+import subprocess
+import sys
+import tempfile
 import time
 import warnings
 from collections.abc import Sequence
@@ -42,10 +45,9 @@ def rule_dataset(n: int, seed: int, max_range: float, max_speed: float) -> tuple
 
 def recorded_dataset(path: str, seed: int) -> tuple[tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]:
     """A recorded dataset split at random into 80% training and 20% held-out rows."""
-    from colony import load_dataset  # provided by the recording module
+    from colony import load_dataset
 
-    data = load_dataset(path)
-    x, y = np.asarray(data.observations), np.asarray(data.actions)
+    x, y = load_dataset(path).training_arrays()
     order = np.random.default_rng(seed).permutation(len(x))
     cut = int(0.8 * len(x))
     return (x[order[:cut]], y[order[:cut]]), (x[order[cut:]], y[order[cut:]])
@@ -128,7 +130,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"  {acceptance.value:>8}: " + "  ".join(f"{e:.5f}" for e in errors) + f"   mean {means[acceptance]:.5f}")
     ratio = means[Acceptance.EXAMPLE] / means[Acceptance.DATASET]
     print(f"  example / dataset = {ratio:.1f}x")
+    print(f"\ncolony reproduce (whole study, fresh process): {reproduce_seconds():.1f} s wall time")
     return 0
+
+
+def reproduce_seconds() -> float:
+    """Wall time of ``colony reproduce`` on its defaults, in a new process, as a user runs it."""
+    with tempfile.TemporaryDirectory() as out:
+        start = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "colony.cli", "reproduce", "--out", out, "--quiet"],
+                       check=True, capture_output=True)
+        return time.perf_counter() - start
 
 
 if __name__ == "__main__":

@@ -5,6 +5,7 @@ Traits Exhibited by Knowledge Based Robot Agents": n differential-drive robots w
 forward range sensors in m-by-m grid worlds of solid and free cells.
 """
 
+from colony.dataset import Dataset, load_dataset
 from colony.env import ColonyEnv, env, parallel_env
 from colony.errors import (
     ActionError,
@@ -29,6 +30,7 @@ __all__ = [
     "ColonyEnv",
     "ColonyError",
     "ConfigError",
+    "Dataset",
     "ControllerFileError",
     "DatasetError",
     "HardwareError",
@@ -41,6 +43,7 @@ __all__ = [
     "aggregate_world",
     "empty_world",
     "env",
+    "load_dataset",
     "make_world",
     "maze_world",
     "parallel_env",

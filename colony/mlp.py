@@ -47,6 +47,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from colony.errors import ConfigError, ControllerFileError
+from colony.robot import RobotSpec
 
 __all__ = [
     "DEFAULT_MAX_RANGE",
@@ -56,10 +57,10 @@ __all__ = [
     "MLPController",
 ]
 
-DEFAULT_MAX_RANGE = 5.0
+DEFAULT_MAX_RANGE = RobotSpec().max_range
 """Sensor range, cells, behind the default ``input_scale`` (the robot's default ``max_range``)."""
 
-DEFAULT_MAX_WHEEL_SPEED = 2.0
+DEFAULT_MAX_WHEEL_SPEED = RobotSpec().max_wheel_speed
 """Wheel speed, cells/s, behind the default ``output_scale`` (the robot's default limit)."""
 
 FILE_FORMAT = "colony.mlp"
