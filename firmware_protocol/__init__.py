@@ -17,6 +17,14 @@ Serial::
     wire = encode_frame(message, frame_seq=7)
     messages = SerialDecoder().feed(wire)
 
+Running a colony (transports, the link and its policy; see ``docs/bridge.md``)::
+
+    with Link(CanTransport(interface="socketcan", channel="can0")) as link:
+        link.start()
+        result = link.cycle(speeds_mm_s)   # (R, 2) mm/s in, CycleResult out
+
+:mod:`firmware_protocol.mock` serves mock robots on a virtual bus or pseudo-terminals.
+
 Values are physical: ``range_mm`` (7,) float32 mm, ``speed_mm_s`` (2,) float32 mm/s (left,
 right), ``travel_mm`` (2,) float64 mm. Errors form one tree, see :mod:`~firmware_protocol.errors`.
 """
@@ -28,7 +36,10 @@ from .errors import (
     ChecksumError,
     DecodeError,
     EncodeError,
+    LinkError,
+    LinkTimeoutError,
     ProtocolError,
+    TransportError,
     UnknownMessageError,
     VersionMismatchError,
 )
@@ -45,6 +56,11 @@ from .messages import (
     SensorReport,
     message_type,
 )
+from .counters import LinkCounters
+from .link import Link
+from .link_config import LinkConfig
+from .physics import Physics
+from .robot_state import RobotStatus
 from .scaling import OutOfRange, round_half_away
 from .schema import (
     BROADCAST_ID,
@@ -58,7 +74,10 @@ from .schema import (
     can_id,
     layout,
 )
+from .sequence import SeqEvent, SequenceTracker
 from .serial_frame import MAX_FRAME_LENGTH, SerialDecoder, SerialFrame, decode_frame, encode_frame
+from .session import CycleResult, LinkSession
+from .transport import CanTransport, SerialTransport, Transport, TransportCounters
 from .vocabulary import (
     CommandFlags,
     DropReason,
@@ -87,5 +106,9 @@ __all__ = [
     "SensorAssembler",
     # errors
     "ProtocolError", "EncodeError", "DecodeError", "ChecksumError", "UnknownMessageError",
-    "VersionMismatchError",
+    "VersionMismatchError", "LinkError", "TransportError", "LinkTimeoutError",
+    # transports and the link
+    "Transport", "TransportCounters", "CanTransport", "SerialTransport",
+    "Link", "LinkConfig", "LinkSession", "CycleResult", "RobotStatus", "LinkCounters",
+    "SequenceTracker", "SeqEvent", "Physics",
 ]

@@ -8,8 +8,12 @@ Every class also inherits the builtin it refines, so callers may catch either::
      |    +-- ChecksumError(ValueError)        a serial frame's CRC-16 does not match its contents
      |    +-- UnknownMessageError(LookupError) an identifier or kind code names no message of this schema
      +-- VersionMismatchError(ValueError)     the peer speaks another protocol version or schema hash
+     +-- LinkError(OSError)                   the link to the robots failed (dead receive thread, closed link)
+          +-- TransportError(OSError)          a bus or port failed: open, send, receive, bus-off
+          +-- LinkTimeoutError(TimeoutError)   robots did not answer in time (no heartbeat at start)
 
-Decoders raise nothing outside this tree, whatever bytes they are given.
+Decoders raise nothing outside this tree, whatever bytes they are given. Transports translate
+driver exceptions (python-can, pyserial, OS) into :class:`TransportError` once, ``from`` the cause.
 """
 
 from __future__ import annotations
@@ -21,6 +25,9 @@ __all__ = [
     "ChecksumError",
     "UnknownMessageError",
     "VersionMismatchError",
+    "LinkError",
+    "TransportError",
+    "LinkTimeoutError",
 ]
 
 
@@ -51,3 +58,15 @@ class VersionMismatchError(ProtocolError, ValueError):
         super().__init__(message)
         self.expected = expected
         self.actual = actual
+
+
+class LinkError(ProtocolError, OSError):
+    """The link to the robots cannot go on: its receive thread died, or it was used after stop()."""
+
+
+class TransportError(LinkError):
+    """A bus or port failed (open, send, receive, bus-off); ``__cause__`` holds the driver's exception."""
+
+
+class LinkTimeoutError(LinkError, TimeoutError):
+    """Robots did not answer within the time allowed; the message names them."""

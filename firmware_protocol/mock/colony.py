@@ -1,0 +1,320 @@
+"""A loopback colony: mock firmware for every robot, a plugged-in physics, served on a bus or ptys.
+
+Two threads run while it is started: the physics thread advances the world every ``dt_s`` with
+each robot's applied wheel speeds, and the I/O thread reads the host's frames, runs every
+robot's firmware (commands, watchdog, heartbeats) and writes the robots' frames through the
+fault injector. The host side is exactly the code that runs on hardware::
+
+    mock = MockColony(physics, faults=FaultPlan(drop=0.05))
+    mock.serve_can("test-channel-17")
+    with mock, Link(CanTransport(interface="virtual", channel="test-channel-17")) as link:
+        link.start()
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections.abc import Iterable
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from ..messages import Message
+from ..physics import Physics
+from ..schema import COLONY_ROBOT_IDS
+from ..vocabulary import HealthFlags, RobotState
+from .faults import FaultCounters, FaultInjector, FaultPlan, OutgoingFrame
+from .firmware import MockRobotFirmware
+from .media import Medium, PtySerialMedium, VirtualCanMedium
+
+__all__ = ["MockColony", "RobotSnapshot"]
+
+_IO_POLL_S = 0.005
+_JOIN_TIMEOUT_S = 2.0
+
+
+@dataclass(frozen=True, slots=True)
+class RobotSnapshot:
+    """One mock robot's firmware state at an instant.
+
+    Attributes:
+        robot_id: the robot.
+        state: operating state, as its heartbeat says.
+        errors: error flags, as its heartbeat says.
+        boot_id: id of the current boot.
+        last_command_seq: seq of the last command obeyed.
+        speed_mm_s: (2,) float64 wheel speeds applied, mm/s.
+        silent: the robot sends nothing.
+        commands_received: commands addressed to it since boot.
+    """
+
+    robot_id: int
+    state: RobotState
+    errors: HealthFlags
+    boot_id: int
+    last_command_seq: int
+    speed_mm_s: np.ndarray
+    silent: bool
+    commands_received: int
+
+    def __post_init__(self) -> None:
+        speeds = np.array(self.speed_mm_s, dtype=np.float64)
+        if speeds.shape != (2,):
+            raise ValueError(f"RobotSnapshot.speed_mm_s must have shape (2,), got {speeds.shape}")
+        speeds.flags.writeable = False
+        object.__setattr__(self, "speed_mm_s", speeds)
+
+    @property
+    def watchdog_tripped(self) -> bool:
+        """True while the watchdog trip is latched."""
+        return HealthFlags.WATCHDOG_TRIPPED in self.errors
+
+
+class MockColony:
+    """Mock robots around a physics, answering the host as the protocol says.
+
+    Args:
+        physics: the world; ``physics.num_robots`` must equal ``len(robot_ids)``.
+        robot_ids: the robots' ids, rows of the physics in this order.
+        faults: what to inject into mock-to-host traffic (None: nothing).
+        watchdog_s: every robot's command watchdog time, s.
+        heartbeat_s: every robot's heartbeat period, s.
+        odometry_every: each robot sends an Odometry after every this many commands.
+        seed: seeds the robots' boot ids.
+    """
+
+    def __init__(
+        self,
+        physics: Physics,
+        *,
+        robot_ids: Iterable[int] = COLONY_ROBOT_IDS,
+        faults: FaultPlan | None = None,
+        watchdog_s: float = 0.1,
+        heartbeat_s: float = 0.1,
+        odometry_every: int = 1,
+        seed: int = 0,
+    ):
+        ids = tuple(robot_ids)
+        if not ids or len(set(ids)) != len(ids):
+            raise ValueError(f"robot_ids must be distinct, at least one; got {ids!r}")
+        if physics.num_robots != len(ids):
+            raise ValueError(f"the physics has {physics.num_robots} robots, robot_ids names {len(ids)}: {ids}")
+        if not (isinstance(physics.dt_s, (int, float)) and math.isfinite(physics.dt_s) and physics.dt_s > 0):
+            raise ValueError(f"physics.dt_s must be a finite number > 0 (s), got {physics.dt_s!r}")
+        if faults is not None and not isinstance(faults, FaultPlan):
+            raise TypeError(f"faults must be a FaultPlan or None, got {type(faults).__name__}")
+        self.physics = physics
+        self.robot_ids = ids
+        self.faults = faults if faults is not None else FaultPlan()
+        seeds = np.random.SeedSequence(seed).spawn(len(ids))
+        self._firmware = [
+            MockRobotFirmware(
+                robot_id, watchdog_s=watchdog_s, heartbeat_s=heartbeat_s, odometry_every=odometry_every,
+                seed=seeds[row],
+            )
+            for row, robot_id in enumerate(ids)
+        ]
+        self._row = {robot_id: row for row, robot_id in enumerate(ids)}
+        self._lock = threading.Lock()
+        self._stopping = threading.Event()
+        self._threads: list[threading.Thread] = []
+        self._medium: Medium | None = None
+        self._injector: FaultInjector | None = None
+        self._silent: set[int] = set()
+        self._outbox: list[Message] = []
+        self._reboots = 0
+        self._silenced = 0
+        self._hang_up = False
+        self._started = False
+        self._stopped = False
+        self.failure: BaseException | None = None
+        """The exception that ended the I/O or physics thread, if one did."""
+        self._ranges = np.array(physics.ranges_mm(), dtype=np.float32)
+        self._travel = np.array(physics.wheel_travel_mm(), dtype=np.float64)
+
+    # --- serving --------------------------------------------------------------------------
+
+    def serve_can(self, channel: str, *, fd: bool = False) -> None:
+        """Serve the robots on python-can's ``virtual`` interface, ``channel`` (unique per test).
+
+        With ``fd`` robots send whole SensorReport frames (CAN FD), else two halves.
+        """
+        self._attach(VirtualCanMedium(self.robot_ids, channel, fd=fd))
+
+    def serve_serial(self, shared: bool = True) -> list[str]:
+        """Serve the robots on pseudo-terminals; return the host-side device paths for ``SerialTransport``.
+
+        One path when ``shared``, else one per robot in ``robot_ids`` order.
+        """
+        medium = PtySerialMedium(self.robot_ids, shared=shared)
+        self._attach(medium)
+        return list(medium.paths)
+
+    def _attach(self, medium: Medium) -> None:
+        if self._medium is not None:
+            medium.close()
+            raise RuntimeError("this MockColony already serves a bus or terminals; make another")
+        if self._stopped:
+            medium.close()
+            raise RuntimeError("this MockColony is stopped; make another")
+        self._medium = medium
+        self._injector = FaultInjector(self.faults, serial=medium.serial, bus_error=medium.bus_error)
+
+    # --- life cycle -----------------------------------------------------------------------
+
+    def __enter__(self) -> MockColony:
+        if not self._started:
+            self.start()
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.stop()
+
+    def start(self) -> None:
+        """Boot every robot (each sends its BOOT heartbeat) and start the physics and I/O threads."""
+        if self._medium is None:
+            raise RuntimeError("call serve_can() or serve_serial() before start()")
+        if self._started or self._stopped:
+            raise RuntimeError("a MockColony starts once")
+        self._started = True
+        now = time.monotonic()
+        with self._lock:
+            for row, firmware in enumerate(self._firmware):
+                self._outbox.extend(firmware.boot(now, self._travel[row]))
+        self._threads = [
+            threading.Thread(target=self._guard, args=(self._physics_loop,), name="mock-colony-physics", daemon=True),
+            threading.Thread(target=self._guard, args=(self._io_loop,), name="mock-colony-io", daemon=True),
+        ]
+        for thread in self._threads:
+            thread.start()
+
+    def stop(self) -> None:
+        """Stop the threads and release the bus or terminals; idempotent."""
+        if self._stopped:
+            return
+        self._stopped = True
+        self._stopping.set()
+        for thread in self._threads:
+            thread.join(_JOIN_TIMEOUT_S)
+        if self._medium is not None:
+            self._medium.close()
+
+    # --- inspection and faults ------------------------------------------------------------
+
+    def applied_speeds_mm_s(self) -> np.ndarray:
+        """Return the (R, 2) float64 wheel speeds the robots apply now, mm/s."""
+        with self._lock:
+            return np.array([firmware.speed_mm_s for firmware in self._firmware], dtype=np.float64)
+
+    def robot_state(self, robot_id: int) -> RobotSnapshot:
+        """Return a snapshot of one robot's firmware."""
+        firmware = self._firmware[self._index(robot_id)]
+        with self._lock:
+            return RobotSnapshot(
+                robot_id, firmware.state, firmware.errors, firmware.boot_id or 0, firmware.last_command_seq,
+                firmware.speed_mm_s.copy(), robot_id in self._silent, firmware.commands_received,
+            )
+
+    def reboot(self, robot_id: int) -> None:
+        """Reset one robot now: new boot id, motors off, BOOT heartbeat sent."""
+        row = self._index(robot_id)
+        with self._lock:
+            self._outbox.extend(self._firmware[row].reboot(time.monotonic(), self._travel[row]))
+            self._reboots += 1
+
+    def silence(self, robot_id: int, silent: bool = True) -> None:
+        """Make one robot send nothing (it still hears and obeys), or speak again."""
+        self._index(robot_id)
+        with self._lock:
+            if silent:
+                self._silent.add(robot_id)
+            else:
+                self._silent.discard(robot_id)
+
+    def bus_off(self) -> None:
+        """Fail the wire hard: a bus-off error frame on CAN, the terminals hung up on serial."""
+        self._hang_up = True
+
+    @property
+    def injected(self) -> FaultCounters:
+        """What was injected so far: the fault plan's counts, reboots and silenced frames."""
+        with self._lock:
+            base = self._injector.counters if self._injector is not None else FaultCounters()
+            return replace(base, reboots=self._reboots, silenced=self._silenced)
+
+    @property
+    def overruns(self) -> int:
+        """Writes cut short because the host did not read (serial); not injected faults."""
+        return self._medium.overruns if self._medium is not None else 0
+
+    def _index(self, robot_id: int) -> int:
+        try:
+            return self._row[robot_id]
+        except KeyError:
+            raise ValueError(f"robot {robot_id!r} is not in this colony {self.robot_ids}") from None
+
+    # --- threads --------------------------------------------------------------------------
+
+    def _guard(self, loop) -> None:
+        try:
+            loop()
+        except BaseException as err:  # noqa: BLE001 - kept for the test to inspect
+            if not self._stopping.is_set():
+                self.failure = err
+                self._stopping.set()
+
+    def _physics_loop(self) -> None:
+        dt = float(self.physics.dt_s)
+        start = time.monotonic()
+        tick = 0
+        while True:
+            tick += 1
+            wait = start + tick * dt - time.monotonic()
+            if wait < -dt:
+                tick = int((time.monotonic() - start) // dt) + 1
+                wait = start + tick * dt - time.monotonic()
+            if self._stopping.wait(max(0.0, wait)):
+                return
+            speeds = self.applied_speeds_mm_s()
+            self.physics.advance(speeds)
+            ranges = np.array(self.physics.ranges_mm(), dtype=np.float32)
+            travel = np.array(self.physics.wheel_travel_mm(), dtype=np.float64)
+            with self._lock:
+                self._ranges, self._travel = ranges, travel
+
+    def _io_loop(self) -> None:
+        medium, injector = self._medium, self._injector
+        firmware = self._firmware
+        while not self._stopping.is_set():
+            if self._hang_up:
+                self._hang_up = False
+                medium.hang_up()
+            with self._lock:
+                wake = min(min(fw.next_event_s() for fw in firmware), injector.next_due_s())
+                has_outbox = bool(self._outbox)
+            wait = 0.0 if has_outbox else min(_IO_POLL_S, max(0.0, wake - time.monotonic()))
+            incoming = medium.receive(wait)
+            now = time.monotonic()
+            frames: list[OutgoingFrame] = []
+            with self._lock:
+                ranges, travel = self._ranges, self._travel
+                out: list[Message] = self._outbox
+                self._outbox = []
+                for port, message in incoming:
+                    for robot_id in medium.recipients(port, message):
+                        row = self._row[robot_id]
+                        out.extend(firmware[row].receive(message, now, ranges[row], travel[row]))
+                for row, fw in enumerate(firmware):
+                    if fw.next_event_s() <= now:
+                        out.extend(fw.poll(now, travel[row]))
+                for message in out:
+                    if message.robot_id in self._silent:
+                        self._silenced += 1
+                        continue
+                    frames.extend(medium.encode(message))
+                injector.submit(frames, now)
+                due = injector.due(now)
+            if due:
+                medium.write(due)

@@ -1,0 +1,226 @@
+"""What a robot's firmware does according to the protocol, as a sans-IO state machine.
+
+The caller passes messages, times and sensor readings in and sends the returned messages out;
+nothing here touches a port or a clock. The rules:
+
+- **Boot.** :meth:`MockRobotFirmware.boot` (power-up, and :meth:`reboot`) draws a new
+  ``boot_id``, zeroes odometry, disables the motors and returns a heartbeat in state BOOT;
+  the state is IDLE from then on. Heartbeats follow every ``heartbeat_s``.
+- **Commands.** Every Command to this robot is answered with a SensorReport of the command's
+  seq (the medium splits it into halves on classic CAN), whether obeyed or not; every
+  ``odometry_every``-th command also with an Odometry. A command is *obeyed* unless the robot
+  is latched. Obeying: CLEAR_FAULTS first releases a latch; then STOP brakes and disables the
+  motors (IDLE), ENABLE runs the wheels at the commanded speeds (RUNNING), and neither flag
+  holds them at zero (IDLE).
+- **Latch.** An EmergencyStop, or the watchdog, latches the robot in STOPPED: wheels at zero,
+  every command ignored except one carrying CLEAR_FAULTS. Exactly that re-enables a robot:
+  a Command with CLEAR_FAULTS | ENABLE releases the latch and drives in the same step.
+- **Watchdog.** While RUNNING, if no command has been obeyed for ``watchdog_s``, the wheels
+  stop, the state becomes STOPPED with ``WATCHDOG_TRIPPED`` in the heartbeat's errors (latched
+  until CLEAR_FAULTS) and a heartbeat goes out at once.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..messages import Command, EmergencyStop, Heartbeat, Message, Odometry, SensorReport
+from ..schema import MAX_ROBOT_ID, RANGE_COUNT, RANGE_MAX_MM
+from ..vocabulary import CommandFlags, HealthFlags, RobotState, SensorStatus
+
+__all__ = ["MockRobotFirmware"]
+
+_BLOCKED_BELOW_MM = 0.0
+
+
+def _positive(name: str, value: object) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+        raise ValueError(f"MockRobotFirmware.{name} must be a finite number > 0, got {value!r}")
+    return float(value)
+
+
+class MockRobotFirmware:
+    """One robot's firmware.
+
+    Args:
+        robot_id: the robot's id, 1..31.
+        watchdog_s: command watchdog time, s.
+        heartbeat_s: heartbeat period, s.
+        odometry_every: send an Odometry after every this many commands.
+        seed: seeds the boot ids; None draws fresh entropy.
+
+    Attributes:
+        state: the heartbeat's operating state.
+        errors: the heartbeat's error flags.
+        boot_id: id of the current boot.
+        last_command_seq: seq of the last command obeyed.
+        speed_mm_s: (2,) float64 wheel speeds applied now, mm/s (left, right).
+        commands_received: commands addressed to this robot since boot, obeyed or not.
+    """
+
+    def __init__(
+        self,
+        robot_id: int,
+        *,
+        watchdog_s: float = 0.1,
+        heartbeat_s: float = 0.1,
+        odometry_every: int = 1,
+        seed: int | np.random.SeedSequence | None = None,
+    ):
+        if type(robot_id) is not int or not 1 <= robot_id <= MAX_ROBOT_ID:
+            raise ValueError(f"MockRobotFirmware.robot_id must be an int in 1..{MAX_ROBOT_ID}, got {robot_id!r}")
+        if type(odometry_every) is not int or odometry_every < 1:
+            raise ValueError(f"MockRobotFirmware.odometry_every must be an int >= 1, got {odometry_every!r}")
+        self.robot_id = robot_id
+        self.watchdog_s = _positive("watchdog_s", watchdog_s)
+        self.heartbeat_s = _positive("heartbeat_s", heartbeat_s)
+        self.odometry_every = odometry_every
+        self._rng = np.random.default_rng(seed)
+        self.state = RobotState.BOOT
+        self.errors = HealthFlags(0)
+        self.boot_id: int | None = None
+        self.last_command_seq = 0
+        self.speed_mm_s = np.zeros(2)
+        self.commands_received = 0
+        self.boots = 0
+        self._travel_at_boot = np.zeros(2)
+        self._last_obeyed_s = 0.0
+        self._next_heartbeat_s = math.inf
+
+    # --- life cycle -----------------------------------------------------------------------
+
+    @property
+    def booted(self) -> bool:
+        """True once :meth:`boot` ran."""
+        return self.boot_id is not None
+
+    @property
+    def latched(self) -> bool:
+        """True while STOPPED by an emergency stop or the watchdog: commands are ignored."""
+        return self.state is RobotState.STOPPED
+
+    @property
+    def watchdog_tripped(self) -> bool:
+        """True while the watchdog trip is latched."""
+        return HealthFlags.WATCHDOG_TRIPPED in self.errors
+
+    def boot(self, now_s: float, travel_mm: np.ndarray) -> list[Message]:
+        """Power up (again): new boot id, odometry from zero, motors off; return the BOOT heartbeat.
+
+        ``travel_mm`` is the (2,) wheel travel the world reports now; odometry counts from it.
+        """
+        previous = self.boot_id
+        boot_id = int(self._rng.integers(0, 1 << 16))
+        while boot_id == previous:
+            boot_id = int(self._rng.integers(0, 1 << 16))
+        self.boot_id = boot_id
+        self.boots += 1
+        self.state = RobotState.BOOT
+        self.errors = HealthFlags(0)
+        self.last_command_seq = 0
+        self.speed_mm_s = np.zeros(2)
+        self.commands_received = 0
+        self._travel_at_boot = np.array(travel_mm, dtype=np.float64)
+        hello = self.heartbeat()
+        self.state = RobotState.IDLE
+        self._next_heartbeat_s = now_s + self.heartbeat_s
+        return [hello]
+
+    def reboot(self, now_s: float, travel_mm: np.ndarray) -> list[Message]:
+        """Reset, as a brown-out or a watchdog reset of the microcontroller would; same as :meth:`boot`."""
+        return self.boot(now_s, travel_mm)
+
+    def heartbeat(self) -> Heartbeat:
+        """Return a heartbeat of the current state."""
+        return Heartbeat(
+            self.robot_id, self.state, self.errors, self.last_command_seq, self.boot_id or 0,
+        )
+
+    # --- inputs ---------------------------------------------------------------------------
+
+    def receive(
+        self, message: Message, now_s: float, ranges_mm: np.ndarray, travel_mm: np.ndarray,
+    ) -> list[Message]:
+        """Handle a message from the host; return the replies.
+
+        ``ranges_mm`` (7,) are the current range readings, mm (NaN or negative: BLOCKED; above
+        4093 or infinite: NO_ECHO); ``travel_mm`` (2,) the world's wheel travel, mm.
+        """
+        if not self.booted:
+            return []
+        replies = self.poll(now_s, travel_mm)
+        if type(message) is EmergencyStop:
+            self._latch()
+            replies.append(self.heartbeat())
+            self._next_heartbeat_s = now_s + self.heartbeat_s
+            return replies
+        if type(message) is not Command or message.robot_id != self.robot_id:
+            return replies
+        self.commands_received += 1
+        if CommandFlags.CLEAR_FAULTS in message.flags:
+            self.errors &= ~HealthFlags.WATCHDOG_TRIPPED
+            if self.latched:
+                self.state = RobotState.IDLE
+        if not self.latched:
+            self._obey(message, now_s)
+        replies.append(self._report(message.seq, ranges_mm))
+        if self.commands_received % self.odometry_every == 0:
+            replies.append(self.odometry(travel_mm))
+        return replies
+
+    def poll(self, now_s: float, travel_mm: np.ndarray) -> list[Message]:
+        """Run the timers at ``now_s``: watchdog and periodic heartbeat; return what they send."""
+        if not self.booted:
+            return []
+        out: list[Message] = []
+        if self.state is RobotState.RUNNING and now_s - self._last_obeyed_s > self.watchdog_s:
+            self.errors |= HealthFlags.WATCHDOG_TRIPPED
+            self._latch()
+            out.append(self.heartbeat())
+            self._next_heartbeat_s = now_s + self.heartbeat_s
+        elif now_s >= self._next_heartbeat_s:
+            out.append(self.heartbeat())
+            self._next_heartbeat_s = max(self._next_heartbeat_s + self.heartbeat_s, now_s)
+        return out
+
+    def next_event_s(self) -> float:
+        """The time :meth:`poll` next has something to do (heartbeat due or watchdog expiry), s."""
+        if self.state is RobotState.RUNNING:
+            return min(self._next_heartbeat_s, self._last_obeyed_s + self.watchdog_s)
+        return self._next_heartbeat_s
+
+    def odometry(self, travel_mm: np.ndarray) -> Odometry:
+        """Return the wheel travel since boot, given the world's cumulative travel (2,) mm."""
+        return Odometry(self.robot_id, np.asarray(travel_mm, dtype=np.float64) - self._travel_at_boot)
+
+    # --- rules ----------------------------------------------------------------------------
+
+    def _obey(self, command: Command, now_s: float) -> None:
+        self.last_command_seq = command.seq
+        self._last_obeyed_s = now_s
+        if CommandFlags.STOP in command.flags or CommandFlags.ENABLE not in command.flags:
+            self.state = RobotState.IDLE
+            self.speed_mm_s = np.zeros(2)
+        else:
+            self.state = RobotState.RUNNING
+            self.speed_mm_s = command.speed_mm_s.astype(np.float64)
+
+    def _latch(self) -> None:
+        self.state = RobotState.STOPPED
+        self.speed_mm_s = np.zeros(2)
+
+    def _report(self, seq: int, ranges_mm: np.ndarray) -> SensorReport:
+        ranges = np.asarray(ranges_mm, dtype=np.float64)
+        if ranges.shape != (RANGE_COUNT,):
+            raise ValueError(f"ranges_mm must have shape ({RANGE_COUNT},), got {ranges.shape}")
+        blocked_mask = np.isnan(ranges) | (ranges < _BLOCKED_BELOW_MM)
+        no_echo_mask = ~blocked_mask & (ranges >= RANGE_MAX_MM + 0.5)
+        flagged = blocked_mask | no_echo_mask
+        bits = 1 << np.arange(RANGE_COUNT)
+        status = SensorStatus.MOTORS_ENABLED if self.state is RobotState.RUNNING else SensorStatus(0)
+        return SensorReport(
+            self.robot_id, seq, np.where(flagged, 0.0, ranges), status,
+            int(bits[no_echo_mask].sum()), int(bits[blocked_mask].sum()),
+        )

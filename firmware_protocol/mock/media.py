@@ -1,0 +1,229 @@
+"""The mock colony's side of the wire: a python-can virtual bus, or pseudo-terminal pairs.
+
+A medium reads the host's frames, says which robots hear each message, encodes the robots'
+messages into wire units (CAN frames or serial frame bytes) and writes them. It does no policy:
+the fault injector sits between encoding and writing.
+"""
+
+from __future__ import annotations
+
+import abc
+import os
+import select
+import time
+import tty
+from collections.abc import Iterable, Sequence
+from typing import Any
+
+import can
+
+from ..can_codec import CanDecoder, to_can_message
+from ..messages import Message, SensorReport
+from ..schema import BROADCAST_ID
+from ..serial_frame import FRAME_DELIMITER, SerialDecoder, encode_frame
+from ..transport.can_bus import CAN_ERR_BUSOFF
+from .faults import OutgoingFrame
+
+__all__ = ["Medium", "VirtualCanMedium", "PtySerialMedium"]
+
+_CAN_ERR_CTRL = 0x04
+_MAX_DRAIN = 256
+_WRITE_STALL_S = 0.05
+_NOISE = b"\x55" * 7 + FRAME_DELIMITER
+"""Line noise: COBS says 84 bytes follow but 6 do, so the host drops exactly one frame (FRAMING)."""
+
+
+class Medium(abc.ABC):
+    """One mock colony's connection to the host."""
+
+    def __init__(self, robot_ids: Sequence[int]):
+        self.robot_ids = tuple(robot_ids)
+        self.overruns = 0
+
+    @abc.abstractmethod
+    def receive(self, timeout_s: float) -> list[tuple[int, Message]]:
+        """Wait up to ``timeout_s`` for the host; return (port, message) pairs of all that came."""
+
+    @abc.abstractmethod
+    def encode(self, message: Message) -> list[OutgoingFrame]:
+        """Return the wire frames that carry one robot message."""
+
+    @abc.abstractmethod
+    def write(self, units: Iterable[tuple[int, Any]]) -> None:
+        """Put (port, wire unit) pairs on the wire, in order."""
+
+    @abc.abstractmethod
+    def bus_error(self) -> Any:
+        """Return the wire unit of one bus error."""
+
+    @abc.abstractmethod
+    def hang_up(self) -> None:
+        """Fail the wire hard: CAN bus-off, or the serial line gone."""
+
+    @abc.abstractmethod
+    def close(self) -> None:
+        """Release the bus or terminals."""
+
+    def recipients(self, port: int, message: Message) -> tuple[int, ...]:
+        """Return the robots that hear ``message`` arriving on ``port``."""
+        if message.robot_id == BROADCAST_ID:
+            return self.robot_ids
+        return (message.robot_id,) if message.robot_id in self.robot_ids else ()
+
+
+class VirtualCanMedium(Medium):
+    """python-can's ``virtual`` interface on ``channel``; classic CAN splits sensor reports in halves."""
+
+    serial = False
+
+    def __init__(self, robot_ids: Sequence[int], channel: str, *, fd: bool = False):
+        super().__init__(robot_ids)
+        self.fd = fd
+        protocol = can.CanProtocol.CAN_FD if fd else can.CanProtocol.CAN_20
+        self.bus = can.Bus(interface="virtual", channel=channel, receive_own_messages=False, protocol=protocol)
+        self._decoder = CanDecoder(robot_ids)
+
+    def receive(self, timeout_s: float) -> list[tuple[int, Message]]:
+        frame = self.bus.recv(timeout_s)
+        out = []
+        while frame is not None and len(out) < _MAX_DRAIN:
+            message = self._decoder.decode_message(frame)
+            if message is not None:
+                out.append((0, message))
+            frame = self.bus.recv(0)
+        return out
+
+    def encode(self, message: Message) -> list[OutgoingFrame]:
+        if type(message) is SensorReport and not self.fd:
+            return [OutgoingFrame(half, to_can_message(half)) for half in message.halves()]
+        return [OutgoingFrame(message, to_can_message(message))]
+
+    def write(self, units: Iterable[tuple[int, Any]]) -> None:
+        for _, frame in units:
+            self.bus.send(frame)
+
+    def bus_error(self) -> can.Message:
+        return can.Message(arbitration_id=_CAN_ERR_CTRL, is_error_frame=True, is_extended_id=False, data=bytes(8))
+
+    def hang_up(self) -> None:
+        self.bus.send(
+            can.Message(arbitration_id=CAN_ERR_BUSOFF, is_error_frame=True, is_extended_id=False, data=bytes(8))
+        )
+
+    def close(self) -> None:
+        self.bus.shutdown()
+
+
+class PtySerialMedium(Medium):
+    """Pseudo-terminal pairs: one shared by all robots, or one per robot (``ports[i]`` is robot i's).
+
+    The host opens :attr:`paths`; the mock keeps both ends open until :meth:`close`.
+    """
+
+    serial = True
+
+    def __init__(self, robot_ids: Sequence[int], *, shared: bool = True):
+        super().__init__(robot_ids)
+        self.shared = shared
+        count = 1 if shared else len(self.robot_ids)
+        self._masters: list[int] = []
+        self._slaves: list[int] = []
+        self.paths: list[str] = []
+        try:
+            for _ in range(count):
+                master, slave = os.openpty()
+                self._masters.append(master)
+                self._slaves.append(slave)
+                tty.setraw(slave)
+                os.set_blocking(master, False)
+                self.paths.append(os.ttyname(slave))
+        except BaseException:
+            self.close()
+            raise
+        owners = [self.robot_ids] if shared else [(robot_id,) for robot_id in self.robot_ids]
+        self._decoders = [SerialDecoder(ids) for ids in owners]
+        self._port_of = {robot_id: 0 if shared else i for i, robot_id in enumerate(self.robot_ids)}
+        self._frame_seq = dict.fromkeys(self.robot_ids, 0)
+        self._broken = [False] * count
+        self._hung_up = False
+
+    def receive(self, timeout_s: float) -> list[tuple[int, Message]]:
+        if self._hung_up:
+            time.sleep(timeout_s)
+            return []
+        ready, _, _ = select.select(self._masters, [], [], timeout_s)
+        out = []
+        for port, master in enumerate(self._masters):
+            if master not in ready:
+                continue
+            try:
+                data = os.read(master, 4096)
+            except (BlockingIOError, InterruptedError):
+                continue
+            except OSError:  # EIO: no process holds the terminal side open
+                continue
+            out.extend((port, message) for message in self._decoders[port].feed(data))
+        return out
+
+    def recipients(self, port: int, message: Message) -> tuple[int, ...]:
+        if self.shared:
+            return super().recipients(port, message)
+        owner = self.robot_ids[port]
+        return (owner,) if message.robot_id in (BROADCAST_ID, owner) else ()
+
+    def encode(self, message: Message) -> list[OutgoingFrame]:
+        robot_id = message.robot_id
+        seq = self._frame_seq[robot_id]
+        self._frame_seq[robot_id] = (seq + 1) & 0xFFFF
+        return [OutgoingFrame(message, encode_frame(message, frame_seq=seq), self._port_of[robot_id])]
+
+    def write(self, units: Iterable[tuple[int, Any]]) -> None:
+        if self._hung_up:
+            return
+        chunks: dict[int, list[bytes]] = {}
+        for port, data in units:
+            chunks.setdefault(port, []).append(data)
+        for port, parts in chunks.items():
+            self._write_port(port, b"".join(parts))
+
+    def _write_port(self, port: int, data: bytes) -> None:
+        if self._broken[port]:
+            data = FRAME_DELIMITER + data
+            self._broken[port] = False
+        master = self._masters[port]
+        view = memoryview(data)
+        deadline = time.monotonic() + _WRITE_STALL_S
+        while view:
+            try:
+                written = os.write(master, view)
+                view = view[written:]
+                continue
+            except BlockingIOError:
+                pass
+            except OSError:
+                break
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                break
+            select.select([], [master], [], remaining)
+        if view:
+            # The host is not reading: the line drops the rest, and the next write resynchronises.
+            self.overruns += 1
+            self._broken[port] = True
+
+    def bus_error(self) -> bytes:
+        return _NOISE
+
+    def hang_up(self) -> None:
+        self._hung_up = True
+        for fd in self._masters:
+            os.close(fd)
+        self._masters = []
+
+    def close(self) -> None:
+        for fd in self._masters + self._slaves:
+            try:
+                os.close(fd)
+            except OSError:
+                pass
+        self._masters, self._slaves = [], []

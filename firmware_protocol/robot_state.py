@@ -1,0 +1,83 @@
+"""What the link knows about each robot: its status and the facts behind it.
+
+Status transitions (the link applies them; see ``docs/bridge.md``)::
+
+    UNKNOWN  --enable()-------------------------------> ENABLED
+    ENABLED  --stale_after cycles without a report----> STALE --fresh report--> ENABLED
+    ENABLED/STALE --heartbeat with WATCHDOG_TRIPPED---> WATCHDOG
+    any      --heartbeat with a new boot_id or BOOT---> REBOOTED  (UNKNOWN stays UNKNOWN)
+    ENABLED/STALE --no frame for offline_after_s------> OFFLINE
+    REBOOTED/WATCHDOG/OFFLINE --enable()--------------> ENABLED
+
+Robots in REBOOTED, WATCHDOG, OFFLINE and UNKNOWN are sent stop commands, never driven.
+"""
+
+from __future__ import annotations
+
+import enum
+
+from .messages import Heartbeat
+from .sequence import SequenceTracker
+
+__all__ = ["RobotStatus", "RobotRecord", "DRIVEN_STATUSES"]
+
+
+class RobotStatus(enum.Enum):
+    """The link's verdict on one robot."""
+
+    UNKNOWN = "unknown"
+    """Not enabled yet (before ``start()``)."""
+    ENABLED = "enabled"
+    """Driven, reporting."""
+    STALE = "stale"
+    """Driven, but its last ``stale_after`` or more reports did not arrive in time."""
+    OFFLINE = "offline"
+    """Silent for ``offline_after_s``; sent stop until re-enabled."""
+    REBOOTED = "rebooted"
+    """Reset since it was enabled (new boot_id); sent stop until re-enabled."""
+    WATCHDOG = "watchdog"
+    """Its command watchdog tripped; sent stop until re-enabled."""
+
+
+DRIVEN_STATUSES = frozenset({RobotStatus.ENABLED, RobotStatus.STALE})
+"""Statuses whose robots get the controller's speeds; all others get stop commands."""
+
+
+class RobotRecord:
+    """Mutable bookkeeping of one robot, owned by the link session.
+
+    Attributes:
+        robot_id: the robot.
+        status: the link's current verdict.
+        hello: the first heartbeat of the robot's current boot, or None before one came.
+        boot_id: boot id of that heartbeat.
+        last_heard_s: monotonic time of the last frame from the robot, s (None: never).
+        missed: consecutive closed cycles without a fresh report.
+        clearing: after ``enable()``, until a report says the motors are enabled: commands carry
+            CLEAR_FAULTS and heartbeats still showing the old watchdog trip are ignored.
+        reports: sequence tracker of the robot's sensor reports.
+    """
+
+    __slots__ = ("robot_id", "status", "hello", "boot_id", "last_state", "last_heard_s", "missed", "clearing", "reports")
+
+    def __init__(self, robot_id: int):
+        self.robot_id = robot_id
+        self.status = RobotStatus.UNKNOWN
+        self.hello: Heartbeat | None = None
+        self.boot_id: int | None = None
+        self.last_state = None
+        self.last_heard_s: float | None = None
+        self.missed = 0
+        self.clearing = False
+        self.reports = SequenceTracker()
+
+    @property
+    def driven(self) -> bool:
+        """True when the robot gets the controller's speeds."""
+        return self.status in DRIVEN_STATUSES
+
+    def enable(self) -> None:
+        """Mark the robot driven again; its commands carry CLEAR_FAULTS until it confirms."""
+        self.status = RobotStatus.ENABLED
+        self.missed = 0
+        self.clearing = True
