@@ -112,7 +112,7 @@ class Link:
         """
         self._check_running()
         with self._lock:
-            self._session.enable(robot_ids)
+            self._session.enable(robot_ids, time.monotonic())
 
     def stop(self) -> None:
         """Command every robot to stop, broadcast an emergency stop, end the receive thread, close.

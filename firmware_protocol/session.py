@@ -125,8 +125,10 @@ class LinkSession:
             if record.hello is not None:
                 record.hello.check_compatible()
 
-    def enable(self, robot_ids: Iterable[int] | None = None) -> None:
+    def enable(self, robot_ids: Iterable[int] | None = None, now_s: float | None = None) -> None:
         """Drive the robots (all when None) from the next cycle, clearing latched faults.
+
+        With ``now_s`` a robot silent until then gets ``offline_after_s`` from ``now_s`` to be heard.
 
         Raises:
             ValueError: a robot id is not in the colony.
@@ -141,7 +143,10 @@ class LinkSession:
             if hello is not None:
                 hello.check_compatible()
         for robot_id in ids:
-            self.records[robot_id].enable()
+            record = self.records[robot_id]
+            record.enable()
+            if now_s is not None and record.last_heard_s is not None:
+                record.last_heard_s = max(record.last_heard_s, now_s)
 
     # --- cycles ---------------------------------------------------------------------------
 

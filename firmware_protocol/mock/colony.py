@@ -16,14 +16,14 @@ from __future__ import annotations
 import math
 import threading
 import time
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, replace
 
 import numpy as np
 
 from ..messages import Message
 from ..physics import Physics
-from ..schema import COLONY_ROBOT_IDS
+from ..schema import COLONY_ROBOT_IDS, SCHEMA_HASH
 from ..vocabulary import HealthFlags, RobotState
 from .faults import FaultCounters, FaultInjector, FaultPlan, OutgoingFrame
 from .firmware import MockRobotFirmware
@@ -83,6 +83,8 @@ class MockColony:
         heartbeat_s: every robot's heartbeat period, s.
         odometry_every: each robot sends an Odometry after every this many commands.
         seed: seeds the robots' boot ids.
+        schema_hashes: robot id to the schema hash its firmware claims, to emulate robots
+            flashed from another schema (default: this host's).
     """
 
     def __init__(
@@ -95,8 +97,12 @@ class MockColony:
         heartbeat_s: float = 0.1,
         odometry_every: int = 1,
         seed: int = 0,
+        schema_hashes: Mapping[int, int] | None = None,
     ):
         ids = tuple(robot_ids)
+        hashes = dict(schema_hashes or {})
+        if not set(hashes) <= set(ids):
+            raise ValueError(f"schema_hashes names robots {sorted(set(hashes) - set(ids))} not in {ids}")
         if not ids or len(set(ids)) != len(ids):
             raise ValueError(f"robot_ids must be distinct, at least one; got {ids!r}")
         if physics.num_robots != len(ids):
@@ -112,7 +118,7 @@ class MockColony:
         self._firmware = [
             MockRobotFirmware(
                 robot_id, watchdog_s=watchdog_s, heartbeat_s=heartbeat_s, odometry_every=odometry_every,
-                seed=seeds[row],
+                seed=seeds[row], schema_hash=hashes.get(robot_id, SCHEMA_HASH),
             )
             for row, robot_id in enumerate(ids)
         ]

@@ -27,7 +27,7 @@ import math
 import numpy as np
 
 from ..messages import Command, EmergencyStop, Heartbeat, Message, Odometry, SensorReport
-from ..schema import MAX_ROBOT_ID, RANGE_COUNT, RANGE_MAX_MM
+from ..schema import MAX_ROBOT_ID, PROTOCOL_VERSION, RANGE_COUNT, RANGE_MAX_MM, SCHEMA_HASH
 from ..vocabulary import CommandFlags, HealthFlags, RobotState, SensorStatus
 
 __all__ = ["MockRobotFirmware"]
@@ -50,6 +50,8 @@ class MockRobotFirmware:
         heartbeat_s: heartbeat period, s.
         odometry_every: send an Odometry after every this many commands.
         seed: seeds the boot ids; None draws fresh entropy.
+        protocol_version: the version its heartbeats claim (another one emulates old firmware).
+        schema_hash: the schema hash its heartbeats claim.
 
     Attributes:
         state: the heartbeat's operating state.
@@ -68,6 +70,8 @@ class MockRobotFirmware:
         heartbeat_s: float = 0.1,
         odometry_every: int = 1,
         seed: int | np.random.SeedSequence | None = None,
+        protocol_version: int = PROTOCOL_VERSION,
+        schema_hash: int = SCHEMA_HASH,
     ):
         if type(robot_id) is not int or not 1 <= robot_id <= MAX_ROBOT_ID:
             raise ValueError(f"MockRobotFirmware.robot_id must be an int in 1..{MAX_ROBOT_ID}, got {robot_id!r}")
@@ -77,6 +81,8 @@ class MockRobotFirmware:
         self.watchdog_s = _positive("watchdog_s", watchdog_s)
         self.heartbeat_s = _positive("heartbeat_s", heartbeat_s)
         self.odometry_every = odometry_every
+        self.protocol_version = protocol_version
+        self.schema_hash = schema_hash
         self._rng = np.random.default_rng(seed)
         self.state = RobotState.BOOT
         self.errors = HealthFlags(0)
@@ -136,6 +142,7 @@ class MockRobotFirmware:
         """Return a heartbeat of the current state."""
         return Heartbeat(
             self.robot_id, self.state, self.errors, self.last_command_seq, self.boot_id or 0,
+            self.protocol_version, self.schema_hash,
         )
 
     # --- inputs ---------------------------------------------------------------------------
@@ -182,7 +189,9 @@ class MockRobotFirmware:
             self._next_heartbeat_s = now_s + self.heartbeat_s
         elif now_s >= self._next_heartbeat_s:
             out.append(self.heartbeat())
-            self._next_heartbeat_s = max(self._next_heartbeat_s + self.heartbeat_s, now_s)
+            self._next_heartbeat_s += self.heartbeat_s
+            if self._next_heartbeat_s <= now_s:
+                self._next_heartbeat_s = now_s + self.heartbeat_s
         return out
 
     def next_event_s(self) -> float:
