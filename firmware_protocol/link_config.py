@@ -39,9 +39,9 @@ class LinkConfig:
         stale_after: consecutive cycles without a fresh report after which a robot is STALE.
         offline_after_s: silence (no frame at all) after which a robot is OFFLINE, s.
         hello_timeout_s: how long ``start()`` waits for every robot's heartbeat, s.
-        heartbeat_s: the robots' heartbeat period, s (for the bus budget).
         bitrate: CAN bit rate, bit/s (for the bus budget).
         max_bus_load: largest fraction of the bit rate the control loop may use.
+        heartbeat_s: the robots' heartbeat period, s (for the bus budget).
         first_seq: sequence number of the first cycle (0..65535).
     """
 
@@ -51,9 +51,9 @@ class LinkConfig:
     stale_after: int = 3
     offline_after_s: float = 0.5
     hello_timeout_s: float = 2.0
-    heartbeat_s: float = 0.1
     bitrate: int = 1_000_000
     max_bus_load: float = 0.5
+    heartbeat_s: float = 0.1
     first_seq: int = 0
 
     def __post_init__(self) -> None:

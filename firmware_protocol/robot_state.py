@@ -53,12 +53,15 @@ class RobotRecord:
         boot_id: boot id of that heartbeat.
         last_heard_s: monotonic time of the last frame from the robot, s (None: never).
         missed: consecutive closed cycles without a fresh report.
-        clearing: after ``enable()``, until a report says the motors are enabled: commands carry
-            CLEAR_FAULTS and heartbeats still showing the old watchdog trip are ignored.
+        clearing: after ``enable()``, until a report of ``clear_seq`` or later says the motors
+            are enabled: commands carry CLEAR_FAULTS and heartbeats still showing the old
+            watchdog trip are ignored.
+        clear_seq: seq of the first command that carried CLEAR_FAULTS, or None before it went out.
         reports: sequence tracker of the robot's sensor reports.
     """
 
-    __slots__ = ("robot_id", "status", "hello", "boot_id", "last_state", "last_heard_s", "missed", "clearing", "reports")
+    __slots__ = ("robot_id", "status", "hello", "boot_id", "last_state", "last_heard_s", "missed", "clearing", "clear_seq",
+                 "reports")
 
     def __init__(self, robot_id: int):
         self.robot_id = robot_id
@@ -69,6 +72,7 @@ class RobotRecord:
         self.last_heard_s: float | None = None
         self.missed = 0
         self.clearing = False
+        self.clear_seq: int | None = None
         self.reports = SequenceTracker()
 
     @property
@@ -81,3 +85,4 @@ class RobotRecord:
         self.status = RobotStatus.ENABLED
         self.missed = 0
         self.clearing = True
+        self.clear_seq = None

@@ -20,7 +20,7 @@ from .link_config import LinkConfig
 from .messages import Command, EmergencyStop, Heartbeat, Message, Odometry, SensorHigh, SensorLow, SensorReport
 from .robot_state import RobotRecord, RobotStatus
 from .schema import RANGE_COUNT
-from .sequence import SeqEvent
+from .sequence import SeqEvent, seq_distance
 from .vocabulary import CommandFlags, DropReason, HealthFlags, RobotState, SensorStatus, StopReason
 
 __all__ = ["CycleResult", "LinkSession", "MAX_SPEED_MM_S"]
@@ -180,6 +180,8 @@ class LinkSession:
         for row, robot_id in enumerate(self.robot_ids):
             record = self.records[robot_id]
             if record.driven:
+                if record.clearing and record.clear_seq is None:
+                    record.clear_seq = seq
                 commands.append(Command(robot_id, seq, speeds[row], _DRIVE_CLEARING if record.clearing else _DRIVE))
             else:
                 commands.append(Command(robot_id, seq, _STOP_SPEED, _HALT))
@@ -228,10 +230,10 @@ class LinkSession:
     def receive(self, message: Message, now_s: float) -> bool:
         """Take one received message; return True if it completed the open cycle's reports."""
         record = self.records.get(message.robot_id)
-        if record is None:
+        kind = type(message)
+        if record is None or kind is Command:  # a command on the bus is no sign of the robot
             return False
         record.last_heard_s = now_s
-        kind = type(message)
         if kind is SensorLow or kind is SensorHigh or kind is SensorReport:
             duplicates_before = self.assembler.dropped[DropReason.DUPLICATE]
             report = self.assembler.push(message)  # type: ignore[arg-type]
@@ -251,6 +253,11 @@ class LinkSession:
         if observation.event is SeqEvent.REORDERED:
             self._count["reordered"] += 1
         self._count["seq_gaps"] += observation.skipped
+        if (
+            record.clearing and record.clear_seq is not None and SensorStatus.MOTORS_ENABLED in report.status
+            and seq_distance(report.seq, record.clear_seq) >= 0
+        ):
+            record.clearing = False  # late or not, the robot confirms the clear took effect
         row = self._row[record.robot_id]
         if report.seq != self._open_seq or self._fresh[row]:
             self._count["late_reports"] += 1
@@ -260,8 +267,6 @@ class LinkSession:
         self._blocked[row] = (report.blocked & _BITS) != 0
         self._fresh[row] = True
         self._count["reports_fresh"] += 1
-        if record.clearing and SensorStatus.MOTORS_ENABLED in report.status:
-            record.clearing = False
         self._waiting -= 1
         return self._waiting == 0
 

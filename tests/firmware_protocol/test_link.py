@@ -41,6 +41,13 @@ def eventually(predicate, timeout_s=3.0):
     return predicate()
 
 
+def quiesce(mock, settle_s=0.2):
+    """Silence every robot and let frames in flight arrive, so both sides' counts are final."""
+    for robot_id in mock.robot_ids:
+        mock.silence(robot_id)
+    time.sleep(settle_s)
+
+
 def cycle_until(link, predicate, limit=200, speeds=SPEEDS):
     for _ in range(limit):
         result = link.cycle(speeds)
@@ -150,7 +157,7 @@ def test_a_robot_that_never_speaks_times_out_start_naming_it(colony):
 def test_drops_and_corruption_are_counted_as_injected_and_never_delivered(colony, wire, plan):
     mock, link = colony(wire, faults=plan, config=LinkConfig(period_s=None, deadline_s=0.05, stale_after=1000))
     results = [link.cycle(SPEEDS) for _ in range(40)]
-    time.sleep(0.2)  # stragglers count as late before the snapshot
+    quiesce(mock)  # stragglers count as late before the snapshot
     counters, injected = link.counters, mock.injected
     assert injected.damaged_reports > 0
     assert counters.reports_missing - counters.late_reports == injected.damaged_reports
@@ -164,7 +171,7 @@ def test_drops_and_corruption_are_counted_as_injected_and_never_delivered(colony
 def test_duplicated_frames_are_counted_and_delivered_once(colony, wire):
     mock, link = colony(wire, faults=FaultPlan(duplicate=0.1, seed=5))
     results = [link.cycle(SPEEDS) for _ in range(30)]
-    time.sleep(0.1)
+    quiesce(mock)
     assert all(r.fresh.all() for r in results)
     counters = link.counters
     assert counters.duplicates == mock.injected.duplicated_sensor_frames > 0
@@ -181,7 +188,7 @@ def test_reordered_and_delayed_frames_still_deliver_exact_reports(colony, wire):
 def test_bus_errors_are_counted_and_survived(colony, wire):
     mock, link = colony(wire, faults=FaultPlan(bus_error_every=10))
     results = [link.cycle(SPEEDS) for _ in range(20)]
-    time.sleep(0.1)
+    quiesce(mock)
     assert all(r.fresh.all() for r in results)
     counters, injected = link.counters, mock.injected
     seen = counters.bus_errors if wire.startswith("can") else counters.dropped[DropReason.FRAMING]

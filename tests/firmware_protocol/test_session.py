@@ -210,3 +210,25 @@ def test_stop_messages_stop_every_robot_then_broadcast():
 def test_enable_refuses_robots_outside_the_colony():
     with pytest.raises(ValueError, match=r"robots \[9\]"):
         started().enable([9])
+
+
+def test_another_hosts_commands_do_not_keep_a_silent_robot_online():
+    session = started(LinkConfig(robot_ids=IDS, offline_after_s=0.5))
+    run_cycle(session, 1.0)
+    session.receive(Command(3, 99, (0.0, 0.0)), 1.55)
+    _, result = run_cycle(session, 1.6, answer=(1, 2))
+    assert result.status[2] is RobotStatus.OFFLINE
+
+
+def test_only_a_report_answering_a_clearing_command_confirms_the_clear():
+    session = started()
+    seq0, _ = session.open_cycle(np.zeros((3, 2)), 1.0)
+    session.close_cycle(1.01, started_s=1.0, late_s=0.0)
+    session.receive(report(1, seq0, motors=True), 1.02)  # late, but it answers the clearing command
+    assert not session.records[1].clearing
+    session.enable([1])
+    seq1, _ = session.open_cycle(np.zeros((3, 2)), 1.04)
+    session.receive(report(1, (seq1 - 5) % 65536, motors=True), 1.04)  # from before the new clear
+    assert session.records[1].clearing and session.counters({}, 0).reordered == 1
+    session.receive(report(1, seq1, motors=True), 1.04)
+    assert not session.records[1].clearing
