@@ -61,22 +61,21 @@ def _reproduce(args: argparse.Namespace) -> int:
 def _render(args: argparse.Namespace) -> int:
     from colony import render
     from colony.env import parallel_env
-    from colony.rollout import run
 
-    env = parallel_env(world=args.world, num_robots=args.robots, world_size=args.size, render_mode="rgb_array")
-    env.reset(seed=args.seed)
-    rng = np.random.default_rng(args.seed)
-    controller = load_controller(args.controller, world=env.world, spec=env.robot, rng=rng)
+    env = parallel_env(world=args.world, num_robots=args.robots, world_size=args.size,
+                       max_cycles=max(1, args.steps), render_mode="rgb_array")
+    env_seed, controller_seed = np.random.SeedSequence(args.seed).spawn(2)
+    observations, _ = env.reset(seed=int(env_seed.generate_state(1)[0]))
+    controller = load_controller(args.controller, world=env.world, spec=env.robot,
+                                 rng=np.random.default_rng(controller_seed))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    poses = env.swarm.poses.copy()
-    trajectory = run(env.world, controller, poses, args.steps, env.robot)
-    frames = []
-    from colony.swarm import Swarm
-
-    for pose in trajectory.poses[:: max(1, args.every)]:
-        readings = Swarm(env.world, pose, env.robot).sense()
-        frames.append(render.draw_frame(env.world, pose, readings, env.robot))
+    frames = [env.render()]
+    for step in range(1, args.steps + 1):
+        actions = controller.act(np.stack([observations[a] for a in env.agents]))
+        observations, *_ = env.step(dict(zip(env.agents, actions)))
+        if step % max(1, args.every) == 0 or step == args.steps:
+            frames.append(env.render())
     png = render.save_png(frames[-1], out / f"{env.world.name}.png")
     print(f"wrote {png}")
     if args.gif:
@@ -93,10 +92,10 @@ def _record(args: argparse.Namespace) -> int:
     from colony.swarm import random_poses
 
     spec = RobotSpec()
-    rng = np.random.default_rng(args.seed)
-    world = resolve_world(args.world, size=args.size, seed=rng)
-    controller = load_controller(args.controller, world=world, spec=spec, rng=rng)
-    poses = random_poses(world, args.robots, rng)
+    world_seed, pose_seed, controller_seed = np.random.SeedSequence(args.seed).spawn(3)
+    world = resolve_world(args.world, size=args.size, seed=np.random.default_rng(world_seed))
+    controller = load_controller(args.controller, world=world, spec=spec, rng=np.random.default_rng(controller_seed))
+    poses = random_poses(world, args.robots, np.random.default_rng(pose_seed))
     meta = recording_metadata(world, controller, spec, seed=args.seed)
     with DatasetWriter(args.out, meta) as writer:
         run(world, controller, poses, args.steps, spec, writer=writer)
@@ -111,7 +110,7 @@ def _train(args: argparse.Namespace) -> int:
 
     dataset = load_dataset(args.datasets)
     x, y = dataset.training_arrays()
-    spec = RobotSpec()
+    spec = recorded_robot(dataset.metadata)
     config = TrainingConfig(n_hidden=args.hidden, max_trials=args.trials, seed=args.seed,
                             max_seconds=args.seconds)
     result = train(x, y, config, input_scale=1.0 / spec.max_range, output_scale=spec.max_wheel_speed,
@@ -120,6 +119,22 @@ def _train(args: argparse.Namespace) -> int:
     print(f"trained on {len(x)} rows: error {result.base_error:.3g} -> {result.train_error:.3g} "
           f"({result.trials:,} trials, {result.stop_reason}); weights in {args.out}")
     return 0
+
+
+def recorded_robot(metadata: dict) -> "RobotSpec":
+    """The robot a recording was made with (its scales set the network's), default if unrecorded."""
+    from colony.robot import RobotSpec
+
+    parts = metadata.get("parts", [metadata])
+    specs = {tuple(sorted(p["robot"].items())) for p in parts if isinstance(p.get("robot"), dict)}
+    if len(specs) > 1:
+        raise ConfigError("the recordings were made with different robots (sensor range or speed); train on one kind")
+    if not specs:
+        return RobotSpec()
+    try:
+        return RobotSpec(**dict(specs.pop()))
+    except TypeError as err:
+        raise ConfigError(f"the recording's robot parameters are not understood: {err}") from err
 
 
 def _parser() -> argparse.ArgumentParser:

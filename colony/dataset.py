@@ -15,10 +15,12 @@ chunk      ``b"CHNK"``, u32 row count, u32 payload length, payload (packed rows)
 footer     ``b"DONE"``, u64 total rows, u32 CRC-32; written by a clean close
 =========  ==============================================================================
 
-A row packs ``robot`` (u16), ``step`` (u32), ``valid`` (u8), ``observations`` (S x f32)
+A row packs ``robot`` (u32), ``step`` (u32), ``valid`` (u8), ``observations`` (S x f32)
 and ``actions`` (A x f32); S and A are in the metadata (``num_sensors``, ``num_actions``).
-A file whose last chunk is cut short (power loss, SIGKILL) loads up to the last whole chunk,
-with ``metadata["complete"] = False``.
+A file whose last chunk is cut short or torn (power loss, SIGKILL) loads up to the last whole
+chunk, with ``metadata["complete"] = False``; so does a file whose writer was left by an
+exception other than KeyboardInterrupt (no footer). A damaged chunk followed by more data, or a
+footer whose row count disagrees with the chunks, is corruption and raises ``DatasetError``.
 """
 
 from __future__ import annotations
@@ -49,7 +51,7 @@ def row_dtype(num_sensors: int, num_actions: int) -> np.dtype:
     """The packed structured dtype of one recorded row."""
     return np.dtype(
         [
-            ("robot", "<u2"),
+            ("robot", "<u4"),
             ("step", "<u4"),
             ("valid", "u1"),
             ("observations", "<f4", (num_sensors,)),
@@ -112,13 +114,21 @@ class Dataset:
         widths = {(d.observations.shape[1], d.actions.shape[1]) for d in datasets}
         if len(widths) > 1:
             raise DatasetError(f"cannot concatenate recordings of different widths (sensors, actions): {sorted(widths)}")
+        sources = {d.metadata.get("source") for d in datasets}
+        (num_sensors, num_actions), = widths
         return Dataset(
             observations=np.concatenate([d.observations for d in datasets]),
             actions=np.concatenate([d.actions for d in datasets]),
             robot=np.concatenate([d.robot for d in datasets]),
             step=np.concatenate([d.step for d in datasets]),
             valid=np.concatenate([d.valid for d in datasets]),
-            metadata={"parts": [dict(d.metadata) for d in datasets]},
+            metadata={
+                "source": sources.pop() if len(sources) == 1 else "mixed",
+                "num_sensors": num_sensors,
+                "num_actions": num_actions,
+                "parts": [dict(d.metadata) for d in datasets],
+                "part_rows": [len(d) for d in datasets],
+            },
         )
 
 
@@ -138,7 +148,10 @@ class DatasetWriter:
     def __init__(self, path: str | os.PathLike[str], metadata: Mapping[str, Any], *, fsync: bool = False) -> None:
         missing = [key for key in _REQUIRED_METADATA if key not in metadata]
         if missing:
-            raise DatasetError(f"dataset metadata lacks {', '.join(missing)}")
+            raise DatasetError(
+                f"dataset metadata lacks {', '.join(missing)}; give source ('sim' or 'hardware') and "
+                "the sensor and actuator counts (see colony.rollout.recording_metadata)"
+            )
         meta = dict(metadata)
         meta["format_version"] = FORMAT_VERSION
         self.path = Path(path)
@@ -176,6 +189,12 @@ class DatasetWriter:
         obs = np.asarray(observations, dtype=np.float32)
         rows = len(obs)
         record = np.zeros(rows, dtype=self._dtype)
+        for name, values in (("robot", robot), ("step", step)):
+            ints = np.asarray(values)
+            if ints.size and (not np.issubdtype(ints.dtype, np.integer) or ints.min() < 0 or ints.max() >= 2**32):
+                raise DatasetError(
+                    f"{name} values must be integers in [0, 2**32); got {ints.min()!r}..{ints.max()!r}"
+                )
         try:
             record["observations"] = obs
             record["actions"] = np.asarray(actions, dtype=np.float32)
@@ -201,8 +220,17 @@ class DatasetWriter:
     def __enter__(self) -> DatasetWriter:
         return self
 
-    def __exit__(self, *exc: object) -> None:
-        self.close()
+    def __exit__(self, exc_type: type[BaseException] | None, *exc: object) -> None:
+        if exc_type is None or issubclass(exc_type, KeyboardInterrupt):
+            self.close()
+        else:
+            self.abort()
+
+    def abort(self) -> None:
+        """Close without the footer: the file loads, marked incomplete (the run did not end well)."""
+        if self._file is not None:
+            self._file.close()
+            self._file = None
 
 
 def write_dataset(path: str | os.PathLike[str], dataset: Dataset) -> Path:
@@ -224,13 +252,13 @@ def _read_one(path: Path) -> Dataset:
     if len(data) < len(_MAGIC) + 6:
         raise DatasetError(f"{path}: header is cut short")
     version, meta_len = struct.unpack_from("<HI", data, len(_MAGIC))
+    end = len(_MAGIC) + 6 + meta_len
+    if len(data) < end + 4 or struct.unpack_from("<I", data, end)[0] != _crc(data[:end]):
+        raise DatasetError(f"{path}: header is damaged (checksum mismatch or cut short)")
     if version != FORMAT_VERSION:
         raise DatasetError(
             f"{path} has dataset format version {version}; this colony reads version {FORMAT_VERSION}"
         )
-    end = len(_MAGIC) + 6 + meta_len
-    if len(data) < end + 4 or struct.unpack_from("<I", data, end)[0] != _crc(data[:end]):
-        raise DatasetError(f"{path}: header is damaged (checksum mismatch or cut short)")
     try:
         metadata = json.loads(data[len(_MAGIC) + 6 : end].decode("utf-8"))
         dtype = row_dtype(int(metadata["num_sensors"]), int(metadata["num_actions"]))
@@ -241,21 +269,36 @@ def _read_one(path: Path) -> Dataset:
     complete = False
     while offset < len(data):
         tag = data[offset : offset + 4]
-        if tag == _DONE and len(data) >= offset + 16:
+        if tag == _DONE and len(data) == offset + 16:
             total = data[offset + 4 : offset + 12]
-            complete = struct.unpack_from("<I", data, offset + 12)[0] == _crc(total)
+            rows_read = sum(len(c) for c in chunks)
+            if struct.unpack_from("<I", data, offset + 12)[0] != _crc(total) or struct.unpack("<Q", total)[0] != rows_read:
+                raise DatasetError(
+                    f"{path}: the footer does not match the {rows_read} rows read; the file was altered"
+                )
+            complete = True
             break
-        if tag != _CHUNK or len(data) < offset + 12:
-            break
-        rows, size = struct.unpack_from("<II", data, offset + 4)
-        stop = offset + 12 + size
-        if size != rows * dtype.itemsize or len(data) < stop + 4:
-            break
-        payload = data[offset + 12 : stop]
-        if struct.unpack_from("<I", data, stop)[0] != _crc(data[offset + 4 : offset + 12], payload):
-            break
-        chunks.append(np.frombuffer(payload, dtype=dtype))
-        offset = stop + 4
+        stop = offset + 12
+        if tag == _CHUNK and len(data) >= stop:
+            rows, size = struct.unpack_from("<II", data, offset + 4)
+            stop = offset + 12 + size + 4
+            payload = data[offset + 12 : stop - 4]
+            if (
+                size == rows * dtype.itemsize
+                and len(data) >= stop
+                and struct.unpack_from("<I", data, stop - 4)[0] == _crc(data[offset + 4 : offset + 12], payload)
+            ):
+                chunks.append(np.frombuffer(payload, dtype=dtype))
+                offset = stop
+                continue
+        # A chunk cut short or torn at the very end is what a crash leaves; anything after a
+        # bad chunk means the file was damaged in the middle.
+        if stop < len(data):
+            raise DatasetError(
+                f"{path}: damaged chunk at byte {offset} with data after it; the file is corrupt "
+                f"({sum(len(c) for c in chunks)} rows before it are intact)"
+            )
+        break
     record = np.concatenate(chunks) if chunks else np.zeros(0, dtype=dtype)
     metadata["complete"] = complete
     return Dataset(

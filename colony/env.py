@@ -41,7 +41,6 @@ Version history:
 
 from __future__ import annotations
 
-import functools
 import os
 from collections.abc import Mapping
 from pathlib import Path
@@ -60,7 +59,7 @@ from colony.swarm import Swarm, random_poses
 from colony.world import World
 from colony.worldgen import DEFAULT_WORLD_SIZE, WORLD_NAMES, make_world
 
-__all__ = ["ColonyEnv", "parallel_env", "env", "resolve_world", "action_array"]
+__all__ = ["ColonyEnv", "parallel_env", "env", "resolve_world", "action_array", "robot_spaces"]
 
 
 def resolve_world(
@@ -80,10 +79,7 @@ def resolve_world(
         path = Path(world)
         if path.suffix or path.exists() or os.sep in str(world):
             return World.load(path, cell_size=cell_size)
-    raise ConfigError(
-        f"unknown world {world!r}; choose one of {', '.join(WORLD_NAMES)}, "
-        "or pass a World or the path of a text map"
-    )
+    return make_world(world, size, seed=seed, cell_size=cell_size)  # raises, naming the valid worlds
 
 
 class ColonyEnv(ParallelEnv):
@@ -119,6 +115,8 @@ class ColonyEnv(ParallelEnv):
             )
         if not (np.isfinite(sensor_noise) and sensor_noise >= 0):
             raise ConfigError(f"sensor_noise must be a finite standard deviation >= 0, got {sensor_noise!r}")
+        if isinstance(world_size, bool) or not isinstance(world_size, (int, np.integer)) or world_size < 3:
+            raise ConfigError(f"world_size must be an integer of at least 3 cells, got {world_size!r}")
         self.robot = robot if robot is not None else RobotSpec()
         self.world_source = world
         self.world_size = int(world_size)
@@ -129,12 +127,16 @@ class ColonyEnv(ParallelEnv):
         self.interact = bool(interact)
         self.sensor_noise = float(sensor_noise)
         self.possible_agents = [f"robot_{i}" for i in range(int(num_robots))]
+        self._observation_spaces, self._action_spaces = robot_spaces(self.robot, self.possible_agents)
         self.agents: list[str] = []
         self._live: frozenset[str] = frozenset()
         # A fixed world is resolved now so bad paths fail at construction.
         self.world: World | None = None
         if not (isinstance(world, str) and world in WORLD_NAMES):
             self.world = resolve_world(world, cell_size=self.cell_size)
+        else:
+            # Generate once now so a bad world_size or world_params fails here, not at reset.
+            resolve_world(world, size=self.world_size, seed=0, cell_size=self.cell_size, params=self.world_params)
         self.robot.check_world(self.world.cell_size if self.world else self.cell_size)
         self._swarm: Swarm | None = None
         self._readings: np.ndarray | None = None
@@ -148,16 +150,13 @@ class ColonyEnv(ParallelEnv):
         high = np.tile(np.array([extent, extent_y, np.pi], dtype=np.float32), num_robots)
         self.state_space = gymnasium.spaces.Box(low, high, dtype=np.float32)
 
-    @functools.lru_cache(maxsize=None)
     def observation_space(self, agent: str) -> gymnasium.spaces.Box:
-        """Range readings of one robot, ``Box(0, max_range, (S,), float32)``."""
-        return gymnasium.spaces.Box(0.0, self.robot.max_range, (self.robot.num_sensors,), np.float32)
+        """Range readings of one robot, ``Box(0, max_range, (S,), float32)``; the same object every call."""
+        return self._observation_spaces[agent]
 
-    @functools.lru_cache(maxsize=None)
     def action_space(self, agent: str) -> gymnasium.spaces.Box:
-        """Wheel speeds of one robot, ``Box(-max, max, (2,), float32)``: left, right."""
-        limit = self.robot.max_wheel_speed
-        return gymnasium.spaces.Box(-limit, limit, (2,), np.float32)
+        """Wheel speeds of one robot, ``Box(-max, max, (2,), float32)``: left, right; the same object every call."""
+        return self._action_spaces[agent]
 
     @property
     def swarm(self) -> Swarm:
@@ -191,6 +190,15 @@ class ColonyEnv(ParallelEnv):
             poses = np.asarray(poses, dtype=np.float64)
             if poses.shape != (n, 3):
                 raise ConfigError(f"options['poses'] must have shape ({n}, 3); got {poses.shape}")
+            if self.interact and n > 1:
+                gaps = np.hypot(*(poses[:, None, :2] - poses[None, :, :2]).transpose(2, 0, 1))
+                np.fill_diagonal(gaps, np.inf)
+                if gaps.min() < 2 * self.robot.radius:
+                    i, j = np.unravel_index(np.argmin(gaps), gaps.shape)
+                    raise ConfigError(
+                        f"options['poses'] place robot_{i} and robot_{j} {gaps[i, j]:.3g} apart, closer than "
+                        f"two radii ({2 * self.robot.radius:g}); interacting discs must not overlap"
+                    )
         self._swarm = Swarm(
             self.world,
             poses,
@@ -274,6 +282,16 @@ class ColonyEnv(ParallelEnv):
 
             plt.close(self._window[0])
             self._window = None
+
+
+def robot_spaces(
+    spec: RobotSpec, agents: list[str]
+) -> tuple[dict[str, gymnasium.spaces.Box], dict[str, gymnasium.spaces.Box]]:
+    """Observation and action space of each agent: range readings and wheel speeds of ``spec``."""
+    limit = spec.max_wheel_speed
+    observations = {a: gymnasium.spaces.Box(0.0, spec.max_range, (spec.num_sensors,), np.float32) for a in agents}
+    actions = {a: gymnasium.spaces.Box(-limit, limit, (2,), np.float32) for a in agents}
+    return observations, actions
 
 
 def action_array(actions: Mapping[str, Any], agents: list[str], live: frozenset[str]) -> np.ndarray:

@@ -123,7 +123,12 @@ def _sense_impl(solid, cell_size, poses, angles, max_range, radius, robots, out)
             # Sensor direction = heading rotated by the sensor's fixed offset.
             dx = ch * cos_a[k] - sh * sin_a[k]
             dy = sh * cos_a[k] + ch * sin_a[k]
-            t = cast_ray(solid, ox, oy, dx, dy, max_t) * cell_size
+            # Rotation leaves ~1e-16 where an axis-aligned ray should have exactly 0.
+            if abs(dx) < 1e-12:
+                dx = 0.0
+            if abs(dy) < 1e-12:
+                dy = 0.0
+            t = abs(cast_ray(solid, ox, oy, dx, dy, max_t)) * cell_size
             if robots:
                 for j in range(n):
                     if j != i:

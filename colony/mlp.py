@@ -39,6 +39,7 @@ key                 dtype       shape              meaning
 
 from __future__ import annotations
 
+import hashlib
 import os
 import zipfile
 from typing import Any
@@ -371,6 +372,19 @@ class MLPController:
             input_scale=arrays["input_scale"],
             output_scale=arrays["output_scale"],
         )
+
+    def params(self) -> dict[str, Any]:
+        """Layer sizes, scaling and a digest of the weights, for recordings and reports."""
+        digest = hashlib.sha256(self.to_chromosome().tobytes()).hexdigest()[:16]
+        return {
+            "n_inputs": self.n_inputs,
+            "n_hidden": self.n_hidden,
+            "n_outputs": self.n_outputs,
+            "bias": self.bias,
+            "input_scale": self.input_scale.tolist(),
+            "output_scale": self.output_scale.tolist(),
+            "weights_sha256": digest,
+        }
 
     def __repr__(self) -> str:
         return (

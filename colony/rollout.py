@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
@@ -52,7 +52,15 @@ class Trajectory:
 
 
 def recording_metadata(
-    world: World, controller: Controller, spec: RobotSpec, *, seed: int | None, source: str = "sim", **extra: Any
+    world: World,
+    controller: Controller,
+    spec: RobotSpec,
+    *,
+    seed: int | None,
+    source: str = "sim",
+    interact: bool = False,
+    sensor_noise: float = 0.0,
+    **extra: Any,
 ) -> dict[str, Any]:
     """Metadata for a recording: world, seed, controller and its parameters, source, robot."""
     params = controller.params() if hasattr(controller, "params") else {}
@@ -64,14 +72,9 @@ def recording_metadata(
         "seed": seed,
         "controller": type(controller).__name__,
         "controller_params": params,
-        "robot": {
-            "wheel_base": spec.wheel_base,
-            "max_wheel_speed": spec.max_wheel_speed,
-            "dt": spec.dt,
-            "num_sensors": spec.num_sensors,
-            "sensor_spacing_deg": spec.sensor_spacing_deg,
-            "max_range": spec.max_range,
-        },
+        "robot": asdict(spec),
+        "interact": interact,
+        "sensor_noise": sensor_noise,
         "num_sensors": spec.num_sensors,
         "num_actions": 2,
         **extra,
@@ -132,14 +135,14 @@ def run_env(
     """
     observations, _ = env.reset(seed=seed, options=options)
     totals = dict.fromkeys(env.agents, 0.0)
+    index = {agent: i for i, agent in enumerate(env.possible_agents)}
     step = 0
     while env.agents:
         agents = list(env.agents)
         batch = np.stack([observations[a] for a in agents])
         actions = np.asarray(controller.act(batch), dtype=np.float32)
         if writer is not None:
-            ids = [env.possible_agents.index(a) for a in agents]
-            writer.append(batch, actions, np.asarray(ids), step)
+            writer.append(batch, actions, np.array([index[a] for a in agents]), step)
         observations, rewards, _, _, _ = env.step(dict(zip(agents, actions)))
         for agent, reward in rewards.items():
             totals[agent] += float(reward)

@@ -6,8 +6,10 @@ the mock robots all drive a :class:`Swarm`; users whose swarms are too large for
 dicts can drive it directly.
 
 Glossary of arrays (N robots, S sensors):
-    poses: (N, 3) float64, ``x, y`` in world units and ``heading`` in radians in (-pi, pi],
+    poses: (N, 3) float64, ``x, y`` in world units and ``heading`` in radians in [-pi, pi],
         counter-clockwise from +x.
+    interaction: with ``interact=True`` sensing and blocking compare every pair of robots,
+        O(N^2) per step; without it (the paper's setting) every robot costs the same.
     actions: (N, 2) wheel speeds ``left, right`` in world units per second.
     observations: (N, S) float32 range readings in world units, in ``[0, max_range]``.
     travelled: (N,) float64 path length of the last step, in world units.

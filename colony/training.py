@@ -99,7 +99,7 @@ class TrainingConfig:
         target_error: stop once the training error (eq. 5, scaled units) is at or below this;
             0 never stops early.
         max_seconds: wall-time budget, seconds; ``None`` for none. Checked between batches of
-            about 30,000 trials.
+            trials sized to take about 50 ms each.
         hb: HB of eq. 6, how strongly the current error raises the mutation probability.
         base_mutate_prob: BaseMutateProb of eq. 6; ``None`` means ``1 / n_weights``.
         mutation_fraction: mean mutation magnitude as a fraction of the mean initial weight
@@ -506,6 +506,10 @@ def _example_trials(
 # --------------------------------------------------------------------------------------------
 
 _CHUNK_TRIALS = 32_768
+_BATCH_SECONDS = 0.05
+"""Target wall time of one compiled batch of trials. The time budget is checked between
+batches, and a trial's cost varies a hundredfold (early trials mutate most weights, late ones
+one or two; large sets cost more per trial), so the batch size adapts to the measured rate."""
 
 
 class _Evaluation:
@@ -634,9 +638,10 @@ def train(
         )
     else:
         hidden = np.empty(hid + int(bias))
-    chunk = max(1, -(-_CHUNK_TRIALS // n)) * n
-    epochs_out = np.empty(chunk // n + 2)
-    vepochs_out = np.empty(chunk // n + 2)
+    max_chunk = 8 * _CHUNK_TRIALS
+    chunk = max(1, min(_CHUNK_TRIALS, (1 << 20) // n))
+    epochs_out = np.empty(max_chunk // n + 2)
+    vepochs_out = np.empty(max_chunk // n + 2)
     vs = val_set
 
     trials = accepted = pos = 0
@@ -645,6 +650,7 @@ def train(
     try:
         while reason is None:
             todo = chunk if config.max_trials is None else min(chunk, config.max_trials - trials)
+            batch_start = time.perf_counter()
             common = (rng, sigma, base_p, config.hb, sse_base, target_sse, todo, pos, sse,
                       vs.XT, vs.TT, vs.UT, vs.AT, vs.YT, vs.sse_m, epochs_out, vepochs_out)
             if dataset_mode:
@@ -657,6 +663,9 @@ def train(
                     c, perm, old, hid, t.X, t.T, hidden, t.XT, t.TT, t.UT, t.AT, t.YT, t.sse_m, *common)
             for e in range(n_curve):
                 curve_trials.append(trials + (e + 1) * n - (trials % n))
+            batch_seconds = time.perf_counter() - batch_start
+            if batch_seconds > 0:
+                chunk = int(min(max_chunk, max(1, done * _BATCH_SECONDS / batch_seconds)))
             trials += done
             accepted += acc
             curve.extend((epochs_out[:n_curve] / norm).tolist())

@@ -84,7 +84,7 @@ def _connect(solid: np.ndarray, rng: np.random.Generator) -> np.ndarray:
 def maze_world(
     size: int = DEFAULT_WORLD_SIZE,
     *,
-    seed: int | np.random.Generator | None = None,
+    seed: int | np.random.Generator | None = 0,
     min_room: int = 5,
     gap: int = 3,
     cell_size: float = 1.0,
@@ -131,7 +131,7 @@ def maze_world(
 def aggregate_world(
     size: int = DEFAULT_WORLD_SIZE,
     *,
-    seed: int | np.random.Generator | None = None,
+    seed: int | np.random.Generator | None = 0,
     density: float = 0.2,
     cluster_cells: int = 12,
     cell_size: float = 1.0,
@@ -188,7 +188,7 @@ def aggregate_world(
 def empty_world(
     size: int = DEFAULT_WORLD_SIZE,
     *,
-    seed: int | np.random.Generator | None = None,
+    seed: int | np.random.Generator | None = 0,
     cell_size: float = 1.0,
 ) -> World:
     """Empty World: only the solid border. ``seed`` is accepted for a uniform signature."""
@@ -210,7 +210,7 @@ def make_world(
     name: str,
     size: int = DEFAULT_WORLD_SIZE,
     *,
-    seed: int | np.random.Generator | None = None,
+    seed: int | np.random.Generator | None = 0,
     cell_size: float = 1.0,
     **params: object,
 ) -> World:
@@ -222,4 +222,7 @@ def make_world(
             f"unknown world {name!r}; choose one of {', '.join(WORLD_NAMES)}, "
             "or pass a World or the path of a text map"
         ) from None
-    return generator(size, seed=seed, cell_size=cell_size, **params)
+    try:
+        return generator(size, seed=seed, cell_size=cell_size, **params)
+    except TypeError as err:
+        raise ConfigError(f"bad parameter for the {name} world: {err}") from None

@@ -27,3 +27,16 @@ def test_errors_are_messages_not_tracebacks(tmp_path, capsys):
     assert "does not exist" in capsys.readouterr().err
     assert cli.main(["render", "--controller", "nonsense.npz", "--out", str(tmp_path)]) == 2
     assert "neither 'rule', 'random'" in capsys.readouterr().err
+
+
+def test_training_uses_the_robot_the_data_was_recorded_with():
+    import pytest
+
+    from colony import ConfigError
+    from colony.cli import recorded_robot
+
+    assert recorded_robot({"robot": {"max_range": 8.0, "max_wheel_speed": 3.0}}).max_range == 8.0
+    assert recorded_robot({}).max_range == 5.0
+    parts = {"parts": [{"robot": {"max_range": 8.0}}, {"robot": {"max_range": 5.0}}]}
+    with pytest.raises(ConfigError, match="different robots"):
+        recorded_robot(parts)

@@ -1,5 +1,6 @@
 import json
 import struct
+import zlib
 
 import numpy as np
 import pytest
@@ -95,17 +96,83 @@ def test_interrupted_file_loads_up_to_the_last_whole_chunk(tmp_path):
     np.testing.assert_array_equal(np.unique(data.step), [0, 1, 2])
 
 
-def test_corrupt_chunk_stops_loading_there(tmp_path):
-    path = tmp_path / "flip.cds"
-    with DatasetWriter(path, META) as writer:
-        for i in range(3):
-            obs, act = rows(4)
-            writer.append(obs, act, 0, i)
+def chunked_file(path, chunks=3, close=True):
+    writer = DatasetWriter(path, META)
+    for i in range(chunks):
+        obs, act = rows(4)
+        writer.append(obs, act, 0, i)
+    if close:
+        writer.close()
+    return path
+
+
+CHUNK_BYTES = 12 + 4 * (4 + 4 + 1 + 28 + 8) + 4
+
+
+def test_damage_in_the_middle_is_an_error_not_silent_loss(tmp_path):
+    path = chunked_file(tmp_path / "flip.cds")
     raw = bytearray(path.read_bytes())
-    raw[-30] ^= 0x01  # inside the last chunk's payload
+    raw[-16 - CHUNK_BYTES - 10] ^= 0x01  # inside the second chunk's payload
+    path.write_bytes(bytes(raw))
+    with pytest.raises(DatasetError, match=r"damaged chunk .*\(4 rows before it are intact\)"):
+        load_dataset(path)
+
+
+def test_a_torn_last_chunk_loads_as_incomplete(tmp_path):
+    path = chunked_file(tmp_path / "torn.cds", close=False)
+    raw = bytearray(path.read_bytes())
+    raw[-10] ^= 0x01  # the last write was torn
     path.write_bytes(bytes(raw))
     data = load_dataset(path)
     assert len(data) == 8 and data.metadata["complete"] is False
+
+
+def test_a_removed_chunk_is_caught_by_the_footer(tmp_path):
+    path = chunked_file(tmp_path / "cut.cds")
+    raw = path.read_bytes()
+    footer = raw[-16:]
+    path.write_bytes(raw[: -16 - CHUNK_BYTES] + footer)
+    with pytest.raises(DatasetError, match="footer does not match the 8 rows"):
+        load_dataset(path)
+
+
+def test_a_run_that_raised_is_not_marked_complete(tmp_path):
+    path = tmp_path / "crash.cds"
+    with pytest.raises(RuntimeError):
+        with DatasetWriter(path, META) as writer:
+            writer.append(*rows(3), 0, 0)
+            raise RuntimeError("link lost")
+    data = load_dataset(path)
+    assert len(data) == 3 and data.metadata["complete"] is False
+    with pytest.raises(KeyboardInterrupt):
+        with DatasetWriter(tmp_path / "stopped.cds", META) as writer:
+            writer.append(*rows(3), 0, 0)
+            raise KeyboardInterrupt
+    assert load_dataset(tmp_path / "stopped.cds").metadata["complete"] is True
+
+
+def test_robot_ids_and_steps_never_wrap(tmp_path):
+    with DatasetWriter(tmp_path / "big.cds", META) as writer:
+        obs, act = rows(3)
+        writer.append(obs, act, [0, 70_000, 99_999], [0, 1, 2**32 - 1])
+        with pytest.raises(DatasetError, match="robot values"):
+            writer.append(obs, act, [0, -1, 2], 0)
+        with pytest.raises(DatasetError, match="step values"):
+            writer.append(obs, act, 0, [0, 1, 2**32])
+    data = load_dataset(tmp_path / "big.cds")
+    assert data.robot.tolist() == [0, 70_000, 99_999] and data.step.tolist() == [0, 1, 2**32 - 1]
+
+
+def test_concatenated_recordings_can_be_written_and_traced(tmp_path):
+    parts = []
+    for i, source in enumerate(("sim", "hardware")):
+        obs, act = rows(5 + i)
+        parts.append(Dataset(obs, act, np.zeros(len(obs), np.int32), np.arange(len(obs)),
+                             np.ones(len(obs), bool), {**META, "source": source}))
+    joined = Dataset.concatenate(parts)
+    assert joined.metadata["source"] == "mixed" and joined.metadata["part_rows"] == [5, 6]
+    again = load_dataset(write_dataset(tmp_path / "joined.cds", joined))
+    assert len(again) == 11 and again.metadata["parts"][1]["source"] == "hardware"
 
 
 def test_wrong_files_are_refused(tmp_path):
@@ -120,6 +187,9 @@ def test_wrong_files_are_refused(tmp_path):
         pass
     raw = bytearray(good.read_bytes())
     raw[8:10] = struct.pack("<H", 99)
+    (meta_len,) = struct.unpack_from("<I", raw, 10)
+    end = 14 + meta_len
+    raw[end : end + 4] = struct.pack("<I", zlib.crc32(bytes(raw[:end])))
     future = tmp_path / "future.cds"
     future.write_bytes(bytes(raw))
     with pytest.raises(DatasetError, match="version 99"):

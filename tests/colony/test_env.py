@@ -1,6 +1,10 @@
 """The PettingZoo environment: PettingZoo's own checks plus our contract."""
 
+import functools
+import gc
+import types
 import warnings
+import weakref
 
 import numpy as np
 import pytest
@@ -31,9 +35,41 @@ def test_pettingzoo_checks(world, num_robots):
         )
 
 
-def test_max_cycles_and_render_checks():
-    max_cycles_test(colony)
-    render_test(lambda render_mode=None: colony.env(render_mode=render_mode, num_robots=3))
+@pytest.mark.parametrize("num_robots", [1, 8, 100])
+@pytest.mark.parametrize("world", WORLD_NAMES)
+def test_max_cycles_and_render_checks(world, num_robots):
+    kwargs = {"world": world, "num_robots": num_robots}
+    module = types.SimpleNamespace(
+        parallel_env=functools.partial(colony.parallel_env, **kwargs), env=functools.partial(colony.env, **kwargs)
+    )
+    max_cycles_test(module)
+    render_test(lambda render_mode=None: colony.env(render_mode=render_mode, **kwargs))
+
+
+def test_pettingzoo_checks_with_interacting_robots():
+    make = functools.partial(colony.parallel_env, world="maze", num_robots=20, interact=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        parallel_api_test(make(), num_cycles=60)
+        parallel_seed_test(make, num_cycles=60)
+        api_test(colony.env(world="maze", num_robots=20, interact=True), num_cycles=20)
+
+
+def test_envs_are_not_kept_alive_by_their_spaces():
+    env = colony.parallel_env(num_robots=2)
+    env.observation_space("robot_0")
+    ref = weakref.ref(env)
+    del env
+    gc.collect()
+    assert ref() is None
+
+
+def test_bad_world_params_and_overlapping_discs_are_refused():
+    with pytest.raises(ConfigError, match="aggregate world"):
+        colony.parallel_env(world="aggregate", world_params={"densty": 0.3})
+    env = colony.parallel_env(world="empty", num_robots=2, interact=True)
+    with pytest.raises(ConfigError, match="robot_0 and robot_1 .* closer than two radii"):
+        env.reset(seed=0, options={"poses": np.array([[5.0, 5.0, 0.0], [5.1, 5.0, 0.0]])})
 
 
 def rollout(env, seed, steps):
@@ -151,7 +187,8 @@ def test_unknown_world_lists_valid_names():
 
 
 @pytest.mark.parametrize(
-    "kwargs", [{"num_robots": 0}, {"max_cycles": 0}, {"render_mode": "ascii"}, {"sensor_noise": -1.0}]
+    "kwargs",
+    [{"num_robots": 0}, {"max_cycles": 0}, {"render_mode": "ascii"}, {"sensor_noise": -1.0}, {"world_size": 2}],
 )
 def test_bad_construction_arguments(kwargs):
     with pytest.raises(ConfigError):

@@ -73,3 +73,23 @@ def test_readings_end_at_the_first_solid_cell(scenario):
                 tip = origin + direction * (r + 1e-4)
                 near = tip[None, :] + 2e-4 * np.array([[0, 0], [1, 0], [-1, 0], [0, 1], [0, -1]])
                 assert not world.is_free(near[:, 0], near[:, 1]).all()
+
+
+@settings(max_examples=40, deadline=None)
+@given(scenarios())
+def test_interacting_discs_never_come_to_overlap(scenario):
+    world, seed, n, steps = scenario
+    spec = RobotSpec(max_wheel_speed=4.0, dt=0.2, max_range=6.0, radius=0.2)
+    rng = np.random.default_rng(seed)
+    try:
+        poses = random_poses(world, n, rng, min_separation=2 * spec.radius)
+    except ValueError:
+        return  # no room for that many discs in this world
+    swarm = Swarm(world, poses, spec, interact=True)
+    for _ in range(steps):
+        swarm.step(rng.uniform(-6.0, 6.0, size=(n, 2)))
+        p = swarm.poses[:, :2]
+        gaps = np.hypot(*(p[:, None] - p[None, :]).transpose(2, 0, 1))
+        np.fill_diagonal(gaps, np.inf)
+        assert gaps.min() >= 2 * spec.radius - 1e-12
+        assert world.is_free(p[:, 0], p[:, 1]).all()

@@ -86,3 +86,13 @@ def test_readings_are_float32_within_range_and_noise_is_seeded():
     assert not np.array_equal(a, clean)
     assert (a >= 0).all() and (a <= 5.0).all()
     assert np.abs(a - clean).max() < 0.6
+
+
+def test_axis_aligned_rays_from_a_grid_line_agree_for_every_sensor():
+    # From (3, 2), on the top face of solid (3, 1), every sensor turned to look due west must
+    # read the same 2.0 to the border: rotation round-off must not tip a ray into the wall below.
+    spec = RobotSpec(max_range=10.0)
+    for k, angle in enumerate(spec.sensor_angles):
+        pose = np.array([[3.0, 2.0, math.pi - angle]])
+        value = Swarm(WORLD, pose, spec).sense()[0, k]
+        assert value == pytest.approx(2.0, abs=1e-9), (k, value)

@@ -171,8 +171,12 @@ def test_mutation_probability_is_high_early_and_low_late_in_a_run(data):
     x, y = data
     n_w = MLPController.chromosome_length(7, 5, 2)
     result = run(x, y, max_trials=30_000)
-    assert mutation_probability(result.curve[0], result.base_error, n_w) == 1.0
+    # Eq. 6 itself: BaseMutateProb + HB * E_current / E_base, capped at 1.
+    assert mutation_probability(0.5, 2.0, 50, hb=0.8) == pytest.approx(1 / 50 + 0.8 * 0.25)
+    assert mutation_probability(3.0, 2.0, 50) == 1.0
+    early = mutation_probability(result.curve[1], result.base_error, n_w)
     late = mutation_probability(result.curve[-1], result.base_error, n_w)
+    assert early > 3 * late
     assert late < 0.2 and late >= 1 / n_w
 
 
