@@ -23,7 +23,7 @@ from firmware_protocol import (
 )
 from firmware_protocol.mock import FaultPlan, MockColony
 
-from conftest import open_wire, unique_channel
+from wires import open_wire, unique_channel
 from constant_physics import ConstantPhysics, constant_ranges_mm
 
 R = 8

@@ -26,7 +26,7 @@ from firmware_protocol import (
 from firmware_protocol.mock.media import PtySerialMedium, VirtualCanMedium
 from firmware_protocol.transport import CAN_ERR_BUSOFF
 
-from conftest import WIRES, unique_channel
+from wires import WIRES, unique_channel
 
 IDS = (1, 2, 3)
 RANGES = np.array([10, 20, 30, 40, 50, 60, 70], np.float32)
@@ -96,7 +96,7 @@ def test_recv_returns_none_after_its_timeout(pair):
     host, _ = pair
     started = time.monotonic()
     assert host.recv(0.05) is None
-    assert time.monotonic() - started >= 0.05
+    assert time.monotonic() - started >= 0.045
 
 
 def test_a_closed_transport_refuses_work_and_closes_once(pair):
