@@ -1,0 +1,173 @@
+"""The physical colony as a PettingZoo parallel environment (``colony_hardware_v0``).
+
+Same agents, spaces and step contract as :mod:`colony.env`, backed by a
+:class:`firmware_protocol.link.Link`: ``step`` sends one command per robot and returns the
+sensor vectors of that control cycle, in world units.
+
+========================  ===========================================================
+Agents                    ``robot_0`` ... ``robot_{R-1}`` for the link's robot ids in order
+Observation / action      as in the simulator: ``Box(0, max_range, (7,))`` and
+                          ``Box(-max_wheel_speed, max_wheel_speed, (2,))``, world units
+Reward                    path length from the robot's odometry since the last step
+Termination               never; truncation after ``max_cycles`` steps
+Infos                     ``"fresh"``: the reading is from this cycle; ``"status"``: link
+                          state (enabled, stale, offline, rebooted, watchdog, unknown);
+                          ``"robot_id"``; ``"age"``: cycles since the last fresh reading;
+                          ``"distance"``: cumulative odometry path; ``"no_echo"`` and
+                          ``"blocked"``: (7,) bool sensor flags
+========================  ===========================================================
+
+A robot whose reading is missing or stale keeps its last fresh reading, flagged with
+``fresh=False``; it is never zero-filled. Before its first reading it shows NaN.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import gymnasium
+import numpy as np
+from pettingzoo import ParallelEnv
+
+from colony.env import action_array, robot_spaces
+from colony.errors import ConfigError
+from colony.hardware.calibration import Calibration
+from colony.robot import RobotSpec
+
+__all__ = ["HardwareEnv", "hardware_env"]
+
+
+class HardwareEnv(ParallelEnv):
+    """PettingZoo parallel env over a link to real (or mock) robots; see the module docstring."""
+
+    metadata = {"name": "colony_hardware_v0", "render_modes": [], "is_parallelizable": False}
+
+    def __init__(
+        self,
+        link: Any,
+        *,
+        max_cycles: int = 1000,
+        robot: RobotSpec | None = None,
+        calibration: Calibration | None = None,
+    ) -> None:
+        if isinstance(max_cycles, bool) or not isinstance(max_cycles, int) or max_cycles < 1:
+            raise ConfigError(f"max_cycles must be a positive integer, got {max_cycles!r}")
+        self.link = link
+        self.robot = robot if robot is not None else RobotSpec()
+        self.calibration = calibration if calibration is not None else Calibration()
+        self.robot_ids = tuple(link.config.robot_ids)
+        self.max_cycles = max_cycles
+        self.render_mode = None
+        self.possible_agents = [f"robot_{i}" for i in range(len(self.robot_ids))]
+        self._observation_spaces, self._action_spaces = robot_spaces(self.robot, self.possible_agents)
+        self.agents: list[str] = []
+        self._live: frozenset[str] = frozenset()
+        self._started = False
+        n = len(self.robot_ids)
+        self._last = np.full((n, self.robot.num_sensors), np.nan, dtype=np.float32)
+        self._age = np.zeros(n, dtype=np.int64)
+        self._travel = np.full((n, 2), np.nan)
+        self._distance = np.zeros(n)
+        self._cycle = 0
+        self._last_start: float | None = None
+
+    def observation_space(self, agent: str) -> gymnasium.spaces.Box:
+        """Range readings of one robot, world units; the same object every call."""
+        return self._observation_spaces[agent]
+
+    def action_space(self, agent: str) -> gymnasium.spaces.Box:
+        """Wheel speeds of one robot (left, right), world units per second; the same object every call."""
+        return self._action_spaces[agent]
+
+    def reset(self, seed: int | None = None, options: Mapping[str, Any] | None = None):
+        """Start (first time) or re-enable the robots, stand still for one cycle and read them."""
+        del seed, options  # the real world cannot be reseeded
+        if not self._started:
+            self.link.start()
+            self._started = True
+        else:
+            self.link.enable()
+        self.agents = self.possible_agents[:]
+        self._live = frozenset(self.agents)
+        self._cycle = 0
+        self._distance = np.zeros(len(self.robot_ids))
+        self._travel = np.full((len(self.robot_ids), 2), np.nan)
+        self._last_start = None
+        result = self.link.cycle(np.zeros((len(self.robot_ids), 2)))
+        self._absorb(result)
+        return dict(zip(self.agents, self._last.copy())), self._infos(result)
+
+    def _absorb(self, result: Any) -> np.ndarray:
+        """Take in a cycle's readings and odometry; returns (R,) odometry path since last cycle."""
+        fresh = np.asarray(result.fresh, dtype=bool)
+        ranges = self.calibration.ranges_from_mm(result.ranges_mm, self.robot)
+        self._last[fresh] = ranges[fresh]
+        self._age = np.where(fresh, 0, self._age + 1)
+        travel = np.asarray(result.travel_mm, dtype=np.float64)
+        # Odometry counts from each robot's boot: after a reboot it starts again from zero,
+        # so a rebooted robot's baseline is dropped rather than read as a huge step.
+        rebooted = np.array([getattr(s, "value", s) == "rebooted" for s in result.status])
+        self._travel[rebooted] = np.nan
+        known = np.isfinite(travel).all(axis=1) & np.isfinite(self._travel).all(axis=1)
+        delta = np.where(known[:, None], travel - np.nan_to_num(self._travel), 0.0)
+        # Path length of an arc from wheel travel: |left + right| / 2, in world units; no
+        # step can be longer than top speed allows since the last cycle (a reset not yet seen).
+        step = np.abs(delta.sum(axis=1)) / 2.0 / self.calibration.cell_mm
+        if self._last_start is not None:
+            bound = 1.5 * self.robot.max_wheel_speed * max(result.started_s - self._last_start, 1e-3)
+            step = np.where(step > bound, 0.0, step)
+        self._last_start = result.started_s
+        have = np.isfinite(travel).all(axis=1)
+        self._travel[have] = travel[have]
+        self._distance += step
+        return step
+
+    def _infos(self, result: Any) -> dict[str, dict[str, Any]]:
+        fresh = np.asarray(result.fresh, dtype=bool)
+        return {
+            agent: {
+                "fresh": bool(fresh[i]),
+                "status": getattr(result.status[i], "value", str(result.status[i])),
+                "robot_id": self.robot_ids[i],
+                "age": int(self._age[i]),
+                "distance": float(self._distance[i]),
+                "no_echo": np.asarray(result.no_echo[i], dtype=bool),
+                "blocked": np.asarray(result.blocked[i], dtype=bool),
+            }
+            for i, agent in enumerate(self.agents)
+        }
+
+    def step(self, actions: Mapping[str, Any]):
+        """Send one command per robot, wait for the cycle's readings, and report them."""
+        if not self.agents:
+            raise ConfigError("the episode is over (all agents truncated); call reset()")
+        array = action_array(actions, self.agents, self._live)
+        limit = self.robot.max_wheel_speed
+        result = self.link.cycle(self.calibration.speeds_to_mm_s(np.clip(array, -limit, limit)))
+        reward = self._absorb(result)
+        self._cycle += 1
+        agents = self.agents
+        observations = dict(zip(agents, self._last.copy()))
+        rewards = dict(zip(agents, reward.tolist()))
+        infos = self._infos(result)
+        done = self._cycle >= self.max_cycles
+        terminations = dict.fromkeys(agents, False)
+        truncations = dict.fromkeys(agents, done)
+        if done:
+            self.agents = []
+            self._live = frozenset()
+        return observations, rewards, terminations, truncations, infos
+
+    def render(self) -> None:
+        """The physical colony has no rendering; look at the robots."""
+        return None
+
+    def close(self) -> None:
+        """Stop every robot and close the link (safe to call twice)."""
+        self.link.stop()
+
+
+def hardware_env(link: Any, **kwargs: Any) -> HardwareEnv:
+    """The robots behind ``link`` as a PettingZoo ``ParallelEnv``; keyword arguments as :class:`HardwareEnv`."""
+    return HardwareEnv(link, **kwargs)

@@ -1,0 +1,80 @@
+"""The simulator core as the physics of mock robots (``firmware_protocol.physics.Physics``)."""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+
+from colony.hardware.calibration import Calibration
+from colony.robot import RobotSpec
+from colony.swarm import Swarm, random_poses
+from colony.world import World
+
+__all__ = ["SimPhysics"]
+
+
+class SimPhysics:
+    """R robots of a :class:`~colony.swarm.Swarm`, seen in millimetres by the mock firmware.
+
+    Wheel travel counts only motion that happened: a robot whose move is refused by a wall
+    stalls, and its odometry does not advance, so odometry distance equals simulated distance.
+
+    Args:
+        world: the world the mock robots live in.
+        poses: (R, 3) initial poses, or None for random free poses drawn from ``rng``.
+        spec: robot parameters; its ``dt`` is the physics tick (default 0.02 s, 50 Hz).
+        calibration: millimetres per world unit.
+        num_robots: R when ``poses`` is None.
+        rng: generator for random poses.
+    """
+
+    def __init__(
+        self,
+        world: World,
+        poses: np.ndarray | None = None,
+        spec: RobotSpec | None = None,
+        *,
+        calibration: Calibration | None = None,
+        num_robots: int = 8,
+        rng: np.random.Generator | None = None,
+    ) -> None:
+        self.spec = spec if spec is not None else RobotSpec(dt=0.02)
+        self.calibration = calibration if calibration is not None else Calibration()
+        if poses is None:
+            poses = random_poses(world, num_robots, rng if rng is not None else np.random.default_rng(0))
+        self.swarm = Swarm(world, poses, self.spec)
+        self.dt_s = self.spec.dt
+        self._lock = threading.Lock()
+        self._travel_mm = np.zeros((self.swarm.num_robots, 2))
+        self._ranges_mm = self.calibration.ranges_to_mm(self.swarm.sense())
+        self.distance = np.zeros(self.swarm.num_robots)
+
+    @property
+    def num_robots(self) -> int:
+        """Number of robots R."""
+        return self.swarm.num_robots
+
+    def advance(self, speeds_mm_s: np.ndarray) -> None:
+        """Apply (R, 2) wheel speeds in mm/s for one tick of ``dt_s``."""
+        limit = self.spec.max_wheel_speed
+        speeds = np.clip(np.asarray(speeds_mm_s, dtype=np.float64) / self.calibration.cell_mm, -limit, limit)
+        with self._lock:
+            travelled = self.swarm.step(speeds)
+            moved = (travelled > 0)[:, None]
+            self._travel_mm = self._travel_mm + np.where(moved, speeds * self.dt_s * self.calibration.cell_mm, 0.0)
+            self.distance = self.distance + travelled
+            self._ranges_mm = self.calibration.ranges_to_mm(self.swarm.sense())
+
+    def ranges_mm(self) -> np.ndarray:
+        """(R, 7) float32 range readings at the current poses, mm."""
+        return self._ranges_mm
+
+    def wheel_travel_mm(self) -> np.ndarray:
+        """(R, 2) float64 cumulative wheel travel (left, right) since creation, mm."""
+        return self._travel_mm
+
+    def poses(self) -> np.ndarray:
+        """(R, 3) current poses in world units (for tests and pictures)."""
+        with self._lock:
+            return self.swarm.poses.copy()

@@ -1,0 +1,130 @@
+"""The colony side of the bridge: simulated physics for mock robots and the hardware env."""
+
+import uuid
+import warnings
+
+import numpy as np
+import pytest
+from pettingzoo.test import parallel_api_test
+
+from colony import RobotSpec, World
+from colony.hardware import Calibration, SimPhysics
+from colony.hardware.env import hardware_env
+from colony.hardware.mock import simulated_colony
+from firmware_protocol.link import Link, LinkConfig
+from firmware_protocol.transport import CanTransport, SerialTransport
+
+
+def test_sim_physics_speaks_millimetres_and_stalls_against_walls():
+    world = World.from_text("#######\n#.....#\n#.....#\n#######\n")
+    spec = RobotSpec(dt=0.02)
+    physics = SimPhysics(world, np.array([[1.5, 1.5, 0.0], [5.99, 2.5, 0.0]]), spec, calibration=Calibration(100.0))
+    assert physics.dt_s == 0.02 and physics.num_robots == 2
+    # Robot 0 faces 4.5 cells of free space east: 450 mm.
+    assert physics.ranges_mm()[0, 3] == pytest.approx(450.0, abs=1e-3)
+    for _ in range(10):
+        physics.advance(np.array([[100.0, 100.0], [150.0, 150.0]]))
+    travel = physics.wheel_travel_mm()
+    assert travel[0].tolist() == pytest.approx([20.0, 20.0])  # 100 mm/s for 0.2 s
+    assert travel[1].tolist() == [0.0, 0.0]  # nose against the east wall: stalled, no odometry
+    assert physics.poses()[0, 0] == pytest.approx(1.7)
+    assert physics.distance[0] == pytest.approx(0.2)
+
+
+def test_calibration_round_trips_and_caps_ranges():
+    cal = Calibration(cell_mm=50.0)
+    spec = RobotSpec()
+    assert cal.speeds_to_mm_s(np.array([[1.0, -2.0]])).tolist() == [[50.0, -100.0]]
+    assert cal.speeds_from_mm_s(np.array([[50.0, -100.0]])).tolist() == [[1.0, -2.0]]
+    ranges = cal.ranges_from_mm(np.array([[25.0, 4093.0, np.nan]]), spec)
+    assert ranges[0, 0] == pytest.approx(0.5) and ranges[0, 1] == spec.max_range and np.isnan(ranges[0, 2])
+    with pytest.raises(ValueError, match="cell_mm"):
+        Calibration(cell_mm=0)
+
+
+@pytest.fixture(params=["can", "serial"])
+def colony_link(request):
+    mock = simulated_colony("maze", seed=3)
+    if request.param == "can":
+        channel = f"test-hw-{uuid.uuid4().hex}"
+        mock.serve_can(channel)
+        transport = CanTransport(interface="virtual", channel=channel)
+    else:
+        transport = SerialTransport(mock.serve_serial(shared=True))
+    mock.start()
+    link = Link(transport, LinkConfig(hello_timeout_s=5.0))
+    yield mock, link
+    link.stop()
+    mock.stop()
+
+
+def test_hardware_env_passes_the_parallel_api_test(colony_link):
+    _, link = colony_link
+    env = hardware_env(link, max_cycles=25)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        parallel_api_test(env, num_cycles=25)
+    env.close()
+    env.close()  # safe twice
+
+
+def test_hardware_env_matches_the_mock_robots_physics(colony_link):
+    mock, link = colony_link
+    env = hardware_env(link, max_cycles=40)
+    obs, infos = env.reset()
+    assert env.agents == [f"robot_{i}" for i in range(8)]
+    assert [infos[a]["robot_id"] for a in env.agents] == list(range(1, 9))
+    total = np.zeros(8)
+    forward = {a: np.array([1.0, 1.0], np.float32) for a in env.agents}
+    while env.agents:
+        obs, rewards, terms, truncs, infos = env.step(forward)
+        total += [rewards[a] for a in rewards]
+        fresh = [infos[a]["fresh"] for a in infos]
+    assert all(fresh)
+    # Rewards come from odometry; the simulated robots travelled the same distance.
+    np.testing.assert_allclose(total, mock.physics.distance, atol=0.05)
+    assert total.max() > 0.5
+    # The readings are the physics' readings (mm on the wire, 1 mm resolution), in cells.
+    truth = mock.physics.ranges_mm() / 100.0
+    got = np.stack([obs[a] for a in obs])
+    assert np.abs(got - np.minimum(truth, 5.0)).max() < 0.25  # the robots kept moving after the report
+
+
+def test_a_silent_robot_is_flagged_not_zero_filled(colony_link):
+    mock, link = colony_link
+    env = hardware_env(link, max_cycles=60)
+    obs, _ = env.reset()
+    still = {a: np.zeros(2, np.float32) for a in env.agents}
+    for _ in range(3):
+        obs, *_ = env.step(still)
+    before = obs["robot_2"].copy()
+    mock.silence(3)
+    for _ in range(10):
+        obs, _, _, _, infos = env.step(still)
+    assert infos["robot_2"]["fresh"] is False
+    assert infos["robot_2"]["status"] in ("stale", "offline")
+    assert infos["robot_2"]["age"] >= 5
+    np.testing.assert_array_equal(obs["robot_2"], before)  # held, flagged, never zeros
+    assert all(infos[a]["fresh"] for a in env.agents if a != "robot_2")
+
+
+def test_a_rebooted_robot_is_not_driven_until_reset(colony_link):
+    mock, link = colony_link
+    env = hardware_env(link, max_cycles=200)
+    env.reset()
+    go = {a: np.array([1.5, 1.5], np.float32) for a in env.agents}
+    env.step(go)
+    mock.reboot(5)
+    statuses = []
+    for _ in range(30):
+        *_, infos = env.step(go)
+        statuses.append(infos["robot_4"]["status"])
+    assert "rebooted" in statuses
+    assert infos["robot_4"]["distance"] < 5.0  # the odometry reset is not read as a leap
+    assert mock.applied_speeds_mm_s()[4].tolist() == [0.0, 0.0]
+    assert mock.applied_speeds_mm_s()[0].tolist() != [0.0, 0.0]
+    env.reset()
+    for _ in range(3):
+        *_, infos = env.step(go)
+    assert infos["robot_4"]["status"] == "enabled"
+    assert mock.applied_speeds_mm_s()[4].tolist() != [0.0, 0.0]

@@ -1,0 +1,166 @@
+"""tools/collect_from_robots.py end to end against the mock colony, over CAN and serial."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from colony import cli, load_dataset
+from colony.hardware.mock import simulated_colony
+from colony.mlp import MLPController
+from tools.collect_from_robots import main, parse_faults
+
+TOOL = Path(__file__).resolve().parents[2] / "tools" / "collect_from_robots.py"
+
+
+@pytest.mark.parametrize("wire", ["can", "serial"])
+def test_collect_train_and_drive_with_the_trained_controller(wire, tmp_path, capsys):
+    data = tmp_path / "rule.cds"
+    assert main(["--mock", wire, "--steps", "60", "--out", str(data), "--quiet"]) == 0
+    recorded = load_dataset(data)
+    assert len(recorded) == 8 * 60 and recorded.metadata["source"] == "hardware"
+    assert recorded.metadata["complete"] is True
+    assert sorted(set(recorded.robot.tolist())) == list(range(8))
+    x, y = recorded.training_arrays()
+    assert len(x) >= 0.95 * len(recorded)
+    assert ((x >= 0) & (x <= 5.0)).all()
+    weights = tmp_path / "net.npz"
+    assert cli.main(["train", str(data), "--out", str(weights), "--trials", "30000", "--quiet"]) == 0
+    assert MLPController.load(weights).n_inputs == 7
+    driven = tmp_path / "neural.cds"
+    assert main(["--mock", wire, "--steps", "30", "--controller", str(weights), "--out", str(driven), "--quiet"]) == 0
+    again = load_dataset(driven)
+    assert len(again) == 8 * 30
+    np.testing.assert_allclose(
+        MLPController.load(weights).act(again.observations[again.valid]), again.actions[again.valid], atol=1e-6
+    )
+    assert "240 rows written" in capsys.readouterr().out
+
+
+def test_faults_never_reach_the_recording(tmp_path, capsys):
+    out = tmp_path / "faulty.cds"
+    args = ["--mock", "serial", "--steps", "150", "--out", str(out), "--quiet",
+            "--mock-faults", "drop=0.05,corrupt_serial=0.02"]
+    assert main(args) == 0
+    data = load_dataset(out)
+    missing = int(capsys.readouterr().out.split("(")[1].split()[0])
+    assert missing > 0
+    assert (~data.valid).sum() == missing  # every missing reading is recorded as missing ...
+    assert np.isnan(data.observations[~data.valid]).all()  # ... as NaN, never as zeros
+    valid = data.observations[data.valid]
+    assert np.isfinite(valid).all() and ((valid >= 0) & (valid <= 5.0)).all()
+    # A missing robot is told to stand still, not driven on a guess.
+    assert (data.actions[~data.valid] == 0).all()
+
+
+def test_bus_log_through_python_can(tmp_path):
+    log = tmp_path / "bus.asc"
+    assert main(["--mock", "can", "--steps", "20", "--out", str(tmp_path / "x.cds"), "--bus-log", str(log), "--quiet"]) == 0
+    text = log.read_text()
+    assert text.count(" Rx ") + text.count(" Tx ") >= 20 * 8 * 3
+
+
+@pytest.mark.parametrize(
+    ("argv", "phrase"),
+    [
+        (["--interface", "socketcan", "--channel", "nosuchcan0"], "cannot open CAN interface"),
+        (["--serial", "/dev/nonexistent-tty"], "cannot open serial port"),
+        (["--mock", "can", "--controller", "missing.npz"], "neither 'rule', 'random'"),
+        (["--mock", "can", "--rate", "5000"], "loads the bus"),
+        (["--mock", "can", "--mock-faults", "drop"], "name=value"),
+        (["--steps", "5"], "say where the robots are"),
+    ],
+)
+def test_clear_errors_not_tracebacks(argv, phrase, tmp_path, capsys):
+    args = argv + ["--out", str(tmp_path / "e.cds"), "--quiet"]
+    if "--steps" not in args:
+        args += ["--steps", "5"]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert phrase in err and "Traceback" not in err
+
+
+def test_a_bad_controller_file_is_refused_clearly(tmp_path, capsys):
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"not a zip")
+    assert main(["--mock", "can", "--steps", "5", "--controller", str(bad), "--out", str(tmp_path / "x.cds")]) == 2
+    assert "bad.npz" in capsys.readouterr().err
+
+
+def test_parse_faults():
+    assert parse_faults("drop=0.05, corrupt_serial=0.01") == {"drop": 0.05, "corrupt_serial": 0.01}
+    assert parse_faults(None) == {}
+
+
+def start_tool(tmp_path, *extra):
+    out = tmp_path / "run.cds"
+    proc = subprocess.Popen(
+        [sys.executable, str(TOOL), "--duration", "60", "--out", str(out), "--flush-s", "0.2", "--quiet", *extra],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+    return proc, out
+
+
+def wait_for_rows(proc, out, rows, timeout_s=30.0):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        assert proc.poll() is None, proc.communicate()
+        if out.exists():
+            try:
+                if len(load_dataset(out)) >= rows:
+                    return
+            except Exception:  # the header may not be on disk yet
+                pass
+        time.sleep(0.05)
+    raise AssertionError("the tool recorded nothing in time")
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_interrupted_run_leaves_a_complete_file_and_stopped_motors(sig, tmp_path):
+    proc, out = start_tool(tmp_path, "--mock", "serial")
+    wait_for_rows(proc, out, 80)
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 130, err
+    assert "robots stopped" in err
+    data = load_dataset(out)
+    assert data.metadata["complete"] is True and len(data) >= 80 and len(data) % 8 == 0
+
+
+def test_killed_run_is_readable_up_to_the_last_flush(tmp_path):
+    proc, out = start_tool(tmp_path, "--mock", "serial")
+    wait_for_rows(proc, out, 160)
+    flushed = len(load_dataset(out))
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.communicate(timeout=30)
+    data = load_dataset(out)
+    assert data.metadata["complete"] is False
+    assert len(data) >= flushed
+
+
+def test_killed_host_leaves_every_robot_stopped_within_the_watchdog(tmp_path):
+    mock = simulated_colony("empty", seed=1, watchdog_s=0.1)
+    (port,) = mock.serve_serial(shared=True)
+    mock.start()
+    try:
+        proc, out = start_tool(tmp_path, "--serial", port)
+        wait_for_rows(proc, out, 80)
+        assert np.abs(mock.applied_speeds_mm_s()).sum() > 0  # the robots are being driven
+        os.kill(proc.pid, signal.SIGKILL)
+        killed = time.monotonic()
+        while np.abs(mock.applied_speeds_mm_s()).sum() > 0 and time.monotonic() - killed < 2.0:
+            time.sleep(0.002)
+        stopped_after = time.monotonic() - killed
+        proc.communicate(timeout=30)
+        assert np.abs(mock.applied_speeds_mm_s()).sum() == 0
+        # Watchdog 100 ms after the last command, which came before the kill; allow for one
+        # 20 ms physics tick and scheduling on a loaded machine.
+        assert stopped_after <= 0.1 + 0.05
+        assert all(mock.robot_state(i).watchdog_tripped for i in range(1, 9))
+    finally:
+        mock.stop()

@@ -1,0 +1,302 @@
+"""Drive the robot colony with a controller and record training data in colony's dataset format.
+
+Examples::
+
+    # real robots on SocketCAN, the paper's rule controller, 30 s at 50 Hz
+    python tools/collect_from_robots.py --interface socketcan --channel can0 --bitrate 1000000 \\
+        --controller rule --duration 30 --out robots.cds --bus-log robots.asc
+
+    # one serial port per robot
+    python tools/collect_from_robots.py --serial /dev/ttyUSB0 --serial /dev/ttyUSB1 ... --out run.cds
+
+    # no hardware: the built-in mock colony (simulated physics) over virtual CAN or a pty
+    python tools/collect_from_robots.py --mock can --steps 500 --out mock.cds
+
+Each cycle pairs the sensor vector a robot reported with the wheel speeds the controller chose
+from it. Rows are written in checksummed chunks about once a second, so Ctrl-C or SIGTERM
+leaves a complete file and SIGKILL or power loss loses at most the last second. A robot whose
+reading is missing or stale is commanded to stand still and recorded with NaN readings and
+``valid = False``, never as zeros. Motors are stopped on every exit path.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import os
+import signal
+import sys
+import time
+import uuid
+from dataclasses import asdict
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from colony.cli import load_controller
+from colony.controllers import Controller
+from colony.dataset import DatasetWriter
+from colony.errors import ColonyError, ConfigError
+from colony.hardware.calibration import Calibration
+from colony.robot import RobotSpec
+from colony.worldgen import make_world
+from firmware_protocol import COLONY_ROBOT_IDS, ProtocolError
+
+__all__ = ["main", "parse_faults"]
+
+PROG = "collect_from_robots"
+
+
+def parse_faults(text: str | None) -> dict[str, float]:
+    """``"drop=0.05,corrupt_serial=0.01"`` -> keyword arguments of a mock FaultPlan."""
+    if not text:
+        return {}
+    out: dict[str, float] = {}
+    for item in text.split(","):
+        name, sep, value = item.partition("=")
+        if not sep:
+            raise ConfigError(f"--mock-faults item {item!r} must look like name=value (e.g. drop=0.05)")
+        try:
+            out[name.strip()] = float(value)
+        except ValueError:
+            raise ConfigError(f"--mock-faults value {value!r} of {name!r} is not a number") from None
+    return out
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n\n")[0])
+    source = parser.add_argument_group("robots (choose one)")
+    source.add_argument("--interface", help="python-can interface: socketcan, pcan, slcan, virtual, ...")
+    source.add_argument("--channel", help="CAN channel, e.g. can0")
+    source.add_argument("--bitrate", type=int, default=1_000_000, help="CAN bitrate (default 1000000)")
+    source.add_argument("--serial", action="append", metavar="PORT_OR_URL",
+                        help="serial port or pyserial URL; repeat for one port per robot")
+    source.add_argument("--baudrate", type=int, default=1_000_000, help="serial baud rate")
+    source.add_argument("--mock", choices=("can", "serial"), help="built-in mock colony, no hardware")
+    parser.add_argument("--controller", default="rule", help="rule, random, or a trained MLP weights file (.npz)")
+    length = parser.add_mutually_exclusive_group()
+    length.add_argument("--steps", type=int, help="control cycles to run")
+    length.add_argument("--duration", type=float, help="seconds to run")
+    parser.add_argument("--rate", type=float, default=50.0, help="control rate in Hz (default 50)")
+    parser.add_argument("--robots", default=None, help="robot ids, e.g. 1-8 or 1,2,5 (default 1-8)")
+    parser.add_argument("--out", required=True, help="dataset file to write (.cds)")
+    parser.add_argument("--bus-log", help="also log raw CAN frames with python-can (.asc, .log, .blf, .csv)")
+    parser.add_argument("--cell-mm", type=float, default=100.0, help="millimetres per simulator cell")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the random controller and the mock")
+    parser.add_argument("--mock-world", default="maze", help="world of the mock robots (maze, aggregate, empty)")
+    parser.add_argument("--mock-faults", help="mock fault plan, e.g. drop=0.05,corrupt_serial=0.01")
+    parser.add_argument("--flush-s", type=float, default=1.0, help="seconds between flushed chunks")
+    parser.add_argument("--quiet", action="store_true", help="no progress line")
+    return parser
+
+
+def _robot_ids(text: str | None) -> tuple[int, ...]:
+    if text is None:
+        return tuple(COLONY_ROBOT_IDS)
+    ids: list[int] = []
+    try:
+        for part in text.split(","):
+            low, _, high = part.partition("-")
+            ids.extend(range(int(low), int(high or low) + 1))
+    except ValueError:
+        raise ConfigError(f"--robots {text!r} must list ids like 1-8 or 1,2,5") from None
+    if not ids or len(set(ids)) != len(ids):
+        raise ConfigError(f"--robots {text!r} must list distinct robot ids")
+    return tuple(ids)
+
+
+@contextlib.contextmanager
+def _terminate_as_interrupt() -> Iterator[None]:
+    """Turn SIGTERM into KeyboardInterrupt so every exit path runs the same clean-up."""
+
+    def handler(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt(f"signal {signum}")
+
+    try:
+        previous = signal.signal(signal.SIGTERM, handler)
+    except ValueError:  # not the main thread: leave signals alone
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _open_transport(args: argparse.Namespace, robot_ids: tuple[int, ...], stack: contextlib.ExitStack):
+    from firmware_protocol.transport import CanTransport, SerialTransport
+
+    listeners = []
+    if args.bus_log:
+        if args.serial or args.mock == "serial":
+            raise ConfigError("--bus-log records CAN frames; it needs a CAN interface or --mock can")
+        import can
+
+        try:
+            logger = can.Logger(args.bus_log)
+        except (ValueError, OSError) as err:
+            raise ConfigError(f"cannot write bus log {args.bus_log!r}: {err}") from err
+        stack.callback(logger.stop)
+        listeners.append(logger)
+
+    if args.mock:
+        from colony.hardware.mock import simulated_colony
+        from firmware_protocol.mock import FaultPlan
+
+        faults = parse_faults(args.mock_faults)
+        try:
+            plan = FaultPlan(seed=args.seed, **faults) if faults else None
+        except TypeError as err:
+            raise ConfigError(f"--mock-faults: {err}") from None
+        mock = simulated_colony(args.mock_world, robot_ids=robot_ids, seed=args.seed, faults=plan,
+                                calibration=Calibration(args.cell_mm))
+        stack.callback(mock.stop)
+        if args.mock == "can":
+            channel = f"colony-mock-{os.getpid()}-{uuid.uuid4().hex[:8]}"
+            mock.serve_can(channel)
+            mock.start()
+            return CanTransport(interface="virtual", channel=channel, robot_ids=robot_ids, listeners=listeners), mock
+        ports = mock.serve_serial(shared=True)
+        mock.start()
+        return SerialTransport(ports, baudrate=args.baudrate, robot_ids=robot_ids), mock
+    if args.serial:
+        return SerialTransport(args.serial, baudrate=args.baudrate, robot_ids=robot_ids), None
+    if args.interface or args.channel:
+        if not (args.interface and args.channel):
+            raise ConfigError("CAN needs both --interface and --channel (e.g. --interface socketcan --channel can0)")
+        return CanTransport(interface=args.interface, channel=args.channel, bitrate=args.bitrate,
+                            robot_ids=robot_ids, listeners=listeners), None
+    raise ConfigError("say where the robots are: --interface/--channel, --serial PORT, or --mock can|serial")
+
+
+class _Progress:
+    """A live status line on stderr, refreshed at most every half second."""
+
+    def __init__(self, enabled: bool) -> None:
+        self.enabled = enabled and sys.stderr.isatty() or enabled and os.environ.get("COLONY_PROGRESS") == "1"
+        self.start = time.perf_counter()
+        self.last = 0.0
+
+    def update(self, cycles: int, link: Any, force: bool = False) -> None:
+        now = time.perf_counter()
+        if not self.enabled or (not force and now - self.last < 0.5):
+            return
+        self.last = now
+        counters = link.counters
+        statuses = [getattr(s, "value", str(s)) for s in link.status.values()]
+        rate = cycles / max(now - self.start, 1e-9)
+        sys.stderr.write(
+            f"\rcycles {cycles:>7}  rate {rate:6.1f} Hz  missing {counters.reports_missing:>5}  "
+            f"stale {statuses.count('stale'):>2}  offline {statuses.count('offline'):>2}   "
+        )
+        sys.stderr.flush()
+
+
+def collect(args: argparse.Namespace) -> int:
+    """Run the collection described by parsed arguments; returns the exit status."""
+    from firmware_protocol.link import Link, LinkConfig
+
+    if args.rate <= 0:
+        raise ConfigError(f"--rate must be positive, got {args.rate}")
+    if args.steps is None and args.duration is None:
+        raise ConfigError("say how long to run: --steps N or --duration SECONDS")
+    robot_ids = _robot_ids(args.robots)
+    calibration = Calibration(args.cell_mm)
+    spec = RobotSpec()
+    rng = np.random.default_rng(args.seed)
+    controller: Controller = load_controller(
+        args.controller, world=make_world("maze", seed=args.seed), spec=spec, rng=rng
+    )
+    n = len(robot_ids)
+    meta = {
+        "source": "hardware",
+        "transport": "mock-" + args.mock if args.mock else ("serial" if args.serial else f"can:{args.interface}"),
+        "robot_ids": list(robot_ids),
+        "rate_hz": args.rate,
+        "cell_mm": args.cell_mm,
+        "seed": args.seed,
+        "world": f"mock:{args.mock_world}" if args.mock else "physical",
+        "controller": type(controller).__name__ if args.controller in ("rule", "random") else str(args.controller),
+        "controller_params": controller.params() if hasattr(controller, "params") else {},
+        "robot": asdict(spec),
+        "num_sensors": spec.num_sensors,
+        "num_actions": 2,
+        "units": "observations in cells (cell_mm millimetres each), actions in cells/s",
+    }
+    progress = _Progress(not args.quiet)
+    cycles = 0
+    with contextlib.ExitStack() as stack, _terminate_as_interrupt():
+        writer = stack.enter_context(DatasetWriter(args.out, meta))
+        transport, _mock = _open_transport(args, robot_ids, stack)
+        link = Link(transport, LinkConfig(robot_ids=robot_ids, period_s=1.0 / args.rate, bitrate=args.bitrate))
+        stack.callback(link.stop)
+        link.start()
+        buffer: list[tuple[np.ndarray, np.ndarray, np.ndarray, int, np.ndarray]] = []
+        ids = np.arange(n)
+        speeds = np.zeros((n, 2))
+        deadline = None if args.duration is None else time.monotonic() + args.duration
+        last_flush = time.monotonic()
+        try:
+            while (args.steps is None or cycles < args.steps) and (deadline is None or time.monotonic() < deadline):
+                result = link.cycle(calibration.speeds_to_mm_s(speeds))
+                fresh = np.asarray(result.fresh, dtype=bool)
+                observations = calibration.ranges_from_mm(result.ranges_mm, spec)
+                observations[~fresh] = np.nan
+                actions = np.zeros((n, 2), dtype=np.float32)
+                if fresh.any():
+                    actions[fresh] = np.asarray(controller.act(observations[fresh]), dtype=np.float32)
+                limit = spec.max_wheel_speed
+                speeds = np.clip(actions, -limit, limit)
+                buffer.append((observations, speeds.astype(np.float32), ids, cycles, fresh))
+                cycles += 1
+                if time.monotonic() - last_flush >= args.flush_s:
+                    _flush(writer, buffer)
+                    last_flush = time.monotonic()
+                progress.update(cycles, link)
+        finally:
+            _flush(writer, buffer)
+            progress.update(cycles, link, force=True)
+            if progress.enabled:
+                sys.stderr.write("\n")
+    counters = link.counters
+    print(f"{PROG}: {cycles} cycles, {writer.rows} rows written to {args.out} "
+          f"({counters.reports_missing} readings missing)")
+    return 0
+
+
+def _flush(writer: DatasetWriter, buffer: list) -> None:
+    if not buffer:
+        return
+    writer.append(
+        np.concatenate([b[0] for b in buffer]),
+        np.concatenate([b[1] for b in buffer]),
+        np.concatenate([b[2] for b in buffer]),
+        np.concatenate([np.full(len(b[2]), b[3]) for b in buffer]),
+        np.concatenate([b[4] for b in buffer]),
+    )
+    buffer.clear()
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point; returns 0 on success, 2 on a usage or hardware error, 130 when interrupted."""
+    args = _parser().parse_args(argv)
+    try:
+        return collect(args)
+    except KeyboardInterrupt:
+        print(f"{PROG}: interrupted; robots stopped, {args.out} closed", file=sys.stderr)
+        return 130
+    except (ColonyError, ProtocolError, ValueError) as err:
+        print(f"{PROG}: error: {err}", file=sys.stderr)
+        return 2
+    except PermissionError as err:
+        print(f"{PROG}: error: permission denied: {err}; check the device's group or run with access", file=sys.stderr)
+        return 2
+    except OSError as err:
+        print(f"{PROG}: error: {err}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
