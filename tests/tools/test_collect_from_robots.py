@@ -44,10 +44,13 @@ def test_collect_train_and_drive_with_the_trained_controller(wire, tmp_path, cap
 
 def test_faults_never_reach_the_recording(tmp_path, capsys):
     out = tmp_path / "faulty.cds"
-    args = ["--mock", "serial", "--steps", "150", "--out", str(out), "--quiet",
+    args = ["--mock", "serial", "--duration", "3", "--out", str(out), "--quiet",
             "--mock-faults", "drop=0.05,corrupt_serial=0.02"]
     assert main(args) == 0
     data = load_dataset(out)
+    # The loop keeps its 50 Hz period through the faults (a slot is skipped, never bunched,
+    # when the machine stalls).
+    assert 0.8 * 150 <= len(data) / 8 <= 152
     missing = int(capsys.readouterr().out.split("(")[1].split()[0])
     assert missing > 0
     assert (~data.valid).sum() == missing  # every missing reading is recorded as missing ...

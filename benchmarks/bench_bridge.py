@@ -1,0 +1,137 @@
+"""Hardware bridge speed: 8 mock robots (simulated physics) over virtual CAN and a pseudo-terminal.
+
+Prints, per wire: the control rate held at 50 Hz with its cycle-time jitter and the host's CPU
+time per cycle (main thread plus the link's receive thread; the mock robots' own threads are
+not counted), and the unthrottled cycle rate.
+
+Run: ``python benchmarks/bench_bridge.py`` (``--quick`` for a short run).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import threading
+import time
+import uuid
+
+import numpy as np
+
+from colony.controllers import RuleController
+from colony.robot import RobotSpec
+from colony.hardware.calibration import Calibration
+from colony.hardware.mock import simulated_colony
+from firmware_protocol.link import Link, LinkConfig
+from firmware_protocol.transport import CanTransport, SerialTransport
+
+_TICK_S = 1.0 / os.sysconf("SC_CLK_TCK")
+
+
+def _thread_cpu_s(native_id: int) -> float:
+    """CPU time (user + system) of one thread of this process, s."""
+    with open(f"/proc/self/task/{native_id}/stat") as handle:
+        fields = handle.read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) * _TICK_S
+
+
+def _host_cpu_s() -> float:
+    """CPU time of every thread that is not one of the mock robots' threads, s."""
+    total = 0.0
+    for thread in threading.enumerate():
+        if thread.native_id is not None and not thread.name.startswith("mock-colony"):
+            try:
+                total += _thread_cpu_s(thread.native_id)
+            except FileNotFoundError:
+                pass
+    return total
+
+
+def _open(wire: str):
+    mock = simulated_colony("maze", seed=0)
+    if wire == "can":
+        channel = f"bench-{uuid.uuid4().hex}"
+        mock.serve_can(channel)
+        transport = CanTransport(interface="virtual", channel=channel)
+    else:
+        transport = SerialTransport(mock.serve_serial(shared=True))
+    mock.start()
+    return mock, transport
+
+
+def run(wire: str, cycles: int, period_s: float | None) -> dict[str, float]:
+    """Drive 8 mock robots with the rule controller for ``cycles`` cycles; returns the figures."""
+    mock, transport = _open(wire)
+    calibration = Calibration()
+    rule = RuleController()
+    spec = RobotSpec()
+    try:
+        with Link(transport, LinkConfig(period_s=period_s)) as link:
+            link.start()
+            speeds = np.zeros((8, 2))
+            for _ in range(10):  # settle
+                link.cycle(speeds)
+            starts = np.empty(cycles)
+            cpu0, wall0 = _host_cpu_s(), time.perf_counter()
+            for k in range(cycles):
+                result = link.cycle(calibration.speeds_to_mm_s(speeds))
+                starts[k] = result.started_s
+                observations = calibration.ranges_from_mm(result.ranges_mm, spec)
+                fresh = result.fresh
+                speeds = np.zeros((8, 2), dtype=np.float32)
+                if fresh.any():
+                    speeds[fresh] = rule.act(observations[fresh])
+            wall = time.perf_counter() - wall0
+            cpu = _host_cpu_s() - cpu0
+            missing = link.counters.reports_missing
+    finally:
+        mock.stop()
+    intervals = np.diff(starts)
+    out = {"rate_hz": (cycles - 1) / (starts[-1] - starts[0]), "cpu_ms": 1e3 * cpu / cycles,
+           "cpu_share": cpu / wall, "missing": missing}
+    if period_s is not None:
+        deviation = np.abs(intervals - period_s)
+        out.update(jitter_std_ms=1e3 * float(np.std(intervals)), jitter_p99_ms=1e3 * float(np.percentile(deviation, 99)),
+                   jitter_max_ms=1e3 * float(deviation.max()))
+    return out
+
+
+def sleep_loop_jitter(cycles: int, period_s: float = 0.02) -> dict[str, float]:
+    """Jitter of a bare ``time.sleep`` loop on an absolute 50 Hz schedule: this machine's floor."""
+    start = time.perf_counter()
+    starts = np.empty(cycles)
+    for k in range(cycles):
+        target = start + k * period_s
+        while (now := time.perf_counter()) < target:
+            time.sleep(target - now)
+        starts[k] = time.perf_counter()
+    deviation = np.abs(np.diff(starts) - period_s)
+    return {"std_ms": 1e3 * float(np.std(np.diff(starts))), "p99_ms": 1e3 * float(np.percentile(deviation, 99)),
+            "max_ms": 1e3 * float(deviation.max())}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="short runs")
+    args = parser.parse_args(argv)
+    held = 150 if args.quick else 1000
+    free = 300 if args.quick else 3000
+    print(f"8 mock robots, maze physics; {held} cycles at 50 Hz, {free} unthrottled "
+          f"(host CPU from /proc, {_TICK_S * 1e3:.0f} ms resolution per thread)\n")
+    floor = sleep_loop_jitter(held)
+    print(f"platform floor, bare sleep loop at 50 Hz: jitter std {floor['std_ms']:.2f} ms, "
+          f"p99 {floor['p99_ms']:.2f} ms, max {floor['max_ms']:.2f} ms")
+    for wire, label in (("can", "virtual CAN (python-can)"), ("serial", "pseudo-terminal serial")):
+        paced = run(wire, held, 0.02)
+        fast = run(wire, free, None)
+        print(f"{label}")
+        print(f"  50 Hz: held {paced['rate_hz']:.2f} Hz; jitter std {paced['jitter_std_ms']:.2f} ms, "
+              f"p99 {paced['jitter_p99_ms']:.2f} ms, max {paced['jitter_max_ms']:.2f} ms; "
+              f"host CPU {paced['cpu_ms']:.3f} ms/cycle = {100 * paced['cpu_share']:.1f}% of one core; "
+              f"missing reports {paced['missing']}")
+        print(f"  unthrottled: {fast['rate_hz']:.0f} cycles/s; host CPU {fast['cpu_ms']:.3f} ms/cycle; "
+              f"missing reports {fast['missing']}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
