@@ -89,9 +89,7 @@ def run(wire: str, cycles: int, period_s: float | None) -> dict[str, float]:
     out = {"rate_hz": (cycles - 1) / (starts[-1] - starts[0]), "cpu_ms": 1e3 * cpu / cycles,
            "cpu_share": cpu / wall, "missing": missing}
     if period_s is not None:
-        deviation = np.abs(intervals - period_s)
-        out.update(jitter_std_ms=1e3 * float(np.std(intervals)), jitter_p99_ms=1e3 * float(np.percentile(deviation, 99)),
-                   jitter_max_ms=1e3 * float(deviation.max()))
+        out.update(_jitter(intervals, period_s))
     return out
 
 
@@ -104,9 +102,20 @@ def sleep_loop_jitter(cycles: int, period_s: float = 0.02) -> dict[str, float]:
         while (now := time.perf_counter()) < target:
             time.sleep(target - now)
         starts[k] = time.perf_counter()
-    deviation = np.abs(np.diff(starts) - period_s)
-    return {"std_ms": 1e3 * float(np.std(np.diff(starts))), "p99_ms": 1e3 * float(np.percentile(deviation, 99)),
-            "max_ms": 1e3 * float(deviation.max())}
+    return _jitter(np.diff(starts), period_s)
+
+
+def _jitter(intervals: np.ndarray, period_s: float) -> dict[str, float]:
+    """Cycle-time jitter: spread of the start-to-start intervals and percentiles of |interval - period|, ms."""
+    deviation = 1e3 * np.abs(intervals - period_s)
+    return {"std_ms": 1e3 * float(np.std(intervals)), "p50_ms": float(np.percentile(deviation, 50)),
+            "p90_ms": float(np.percentile(deviation, 90)), "p99_ms": float(np.percentile(deviation, 99)),
+            "max_ms": float(deviation.max())}
+
+
+def _format(j: dict[str, float]) -> str:
+    return (f"jitter |interval - 20 ms| p50 {j['p50_ms']:.2f} ms, p90 {j['p90_ms']:.2f}, p99 {j['p99_ms']:.2f}, "
+            f"max {j['max_ms']:.2f}; std {j['std_ms']:.2f} ms")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -118,15 +127,13 @@ def main(argv: list[str] | None = None) -> int:
     print(f"8 mock robots, maze physics; {held} cycles at 50 Hz, {free} unthrottled "
           f"(host CPU from /proc, {_TICK_S * 1e3:.0f} ms resolution per thread)\n")
     floor = sleep_loop_jitter(held)
-    print(f"platform floor, bare sleep loop at 50 Hz: jitter std {floor['std_ms']:.2f} ms, "
-          f"p99 {floor['p99_ms']:.2f} ms, max {floor['max_ms']:.2f} ms")
+    print(f"platform floor, bare sleep loop at 50 Hz: {_format(floor)}")
     for wire, label in (("can", "virtual CAN (python-can)"), ("serial", "pseudo-terminal serial")):
         paced = run(wire, held, 0.02)
         fast = run(wire, free, None)
         print(f"{label}")
-        print(f"  50 Hz: held {paced['rate_hz']:.2f} Hz; jitter std {paced['jitter_std_ms']:.2f} ms, "
-              f"p99 {paced['jitter_p99_ms']:.2f} ms, max {paced['jitter_max_ms']:.2f} ms; "
-              f"host CPU {paced['cpu_ms']:.3f} ms/cycle = {100 * paced['cpu_share']:.1f}% of one core; "
+        print(f"  50 Hz: held {paced['rate_hz']:.2f} Hz; {_format(paced)}")
+        print(f"         host CPU {paced['cpu_ms']:.3f} ms/cycle = {100 * paced['cpu_share']:.1f}% of one core; "
               f"missing reports {paced['missing']}")
         print(f"  unthrottled: {fast['rate_hz']:.0f} cycles/s; host CPU {fast['cpu_ms']:.3f} ms/cycle; "
               f"missing reports {fast['missing']}")
