@@ -35,7 +35,9 @@ def load_controller(name: str, *, world=None, spec=None, rng: np.random.Generato
 
 
 def _reproduce(args: argparse.Namespace) -> int:
-    from colony.experiment import ExperimentConfig, check_findings, format_table, run_experiment, write_outputs
+    from colony.experiment import (
+        ExperimentConfig, check_findings, format_table, rule2_examples, run_experiment, write_outputs,
+    )
     from colony.training import TrainingConfig
 
     start = time.perf_counter()
@@ -54,6 +56,11 @@ def _reproduce(args: argparse.Namespace) -> int:
         print("All findings of the paper checked here are reproduced.")
     print(f"Training: {result.training.trials:,} trials, error {result.training.base_error:.3g} -> "
           f"{result.training.train_error:.3g} in {result.training.elapsed:.1f} s")
+    corners = rule2_examples(result)
+    print(f"Training set: {len(result.dataset)} examples, {corners} of them with Rule 2 (corner escape) firing")
+    if corners < 3:
+        print("  Too few corner escapes were recorded for the network to learn them; expect neural robots "
+              "to get stuck (try another --seed).")
     print(f"Wrote {', '.join(p.name for p in paths.values())} to {args.out} in {time.perf_counter() - start:.1f} s")
     return 0
 

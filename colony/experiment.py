@@ -42,6 +42,7 @@ __all__ = [
     "write_outputs",
     "check_findings",
     "format_table",
+    "rule2_examples",
 ]
 
 WORLDS = ("maze", "aggregate", "empty")
@@ -230,6 +231,15 @@ def _jsonable(value: Any) -> Any:
     return value
 
 
+def rule2_examples(result: ExperimentResult) -> int:
+    """Training examples in which the rule controller's Rule 2 (escape a corner) fired.
+
+    A network trained on a set with none has never seen a corner escape and gets stuck.
+    """
+    x, _ = result.dataset.training_arrays()
+    return int((x.sum(axis=1) < result.config.rule.threshold).sum())
+
+
 def write_outputs(result: ExperimentResult, out: str | os.PathLike[str]) -> dict[str, Path]:
     """Write results.json, results.csv, the figures and the trained weights into ``out``."""
     out = Path(out)
@@ -242,6 +252,7 @@ def write_outputs(result: ExperimentResult, out: str | os.PathLike[str]) -> dict
         "random_controller": {"mean": result.random_speed[0], "spread": result.random_speed[1]},
         "training": {
             "examples": len(result.dataset),
+            "rule2_examples": rule2_examples(result),
             "trials": result.training.trials,
             "accepted": result.training.accepted,
             "base_error": result.training.base_error,

@@ -60,6 +60,9 @@ def test_outputs_are_loadable(results):
     net = MLPController.load(out / "neural_controller.npz")
     assert net.n_inputs == 7 and net.n_outputs == 2
     assert summary["training"]["final_error"] < 0.01 * summary["training"]["base_error"]
+    # The recorded set holds corner escapes (Rule 2), which the network needs to learn.
+    x = data.observations
+    assert summary["training"]["rule2_examples"] == int((x.sum(axis=1) < 10.0).sum()) > 0
 
 
 def test_same_seed_same_study(results, tmp_path):
