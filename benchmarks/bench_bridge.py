@@ -13,16 +13,14 @@ import argparse
 import os
 import threading
 import time
-import uuid
 
 import numpy as np
 
 from colony.controllers import RuleController
 from colony.robot import RobotSpec
 from colony.hardware.calibration import Calibration
-from colony.hardware.mock import simulated_colony
+from colony.hardware.mock import serve, simulated_colony
 from firmware_protocol.link import Link, LinkConfig
-from firmware_protocol.transport import CanTransport, SerialTransport
 
 _TICK_S = 1.0 / os.sysconf("SC_CLK_TCK")
 
@@ -46,21 +44,10 @@ def _host_cpu_s() -> float:
     return total
 
 
-def _open(wire: str):
-    mock = simulated_colony("maze", seed=0)
-    if wire == "can":
-        channel = f"bench-{uuid.uuid4().hex}"
-        mock.serve_can(channel)
-        transport = CanTransport(interface="virtual", channel=channel)
-    else:
-        transport = SerialTransport(mock.serve_serial(shared=True))
-    mock.start()
-    return mock, transport
-
-
 def run(wire: str, cycles: int, period_s: float | None) -> dict[str, float]:
     """Drive 8 mock robots with the rule controller for ``cycles`` cycles; returns the figures."""
-    mock, transport = _open(wire)
+    mock = simulated_colony("maze", seed=0)
+    transport = serve(mock, wire)
     calibration = Calibration()
     rule = RuleController()
     spec = RobotSpec()

@@ -27,7 +27,6 @@ import os
 import signal
 import sys
 import time
-import uuid
 from dataclasses import asdict
 from collections.abc import Iterator, Sequence
 from pathlib import Path
@@ -142,7 +141,7 @@ def _open_transport(args: argparse.Namespace, robot_ids: tuple[int, ...], stack:
         listeners.append(logger)
 
     if args.mock:
-        from colony.hardware.mock import simulated_colony
+        from colony.hardware.mock import serve, simulated_colony
         from firmware_protocol.mock import FaultPlan
 
         faults = parse_faults(args.mock_faults)
@@ -153,14 +152,7 @@ def _open_transport(args: argparse.Namespace, robot_ids: tuple[int, ...], stack:
         mock = simulated_colony(args.mock_world, robot_ids=robot_ids, seed=args.seed, faults=plan,
                                 calibration=Calibration(args.cell_mm))
         stack.callback(mock.stop)
-        if args.mock == "can":
-            channel = f"colony-mock-{os.getpid()}-{uuid.uuid4().hex[:8]}"
-            mock.serve_can(channel)
-            mock.start()
-            return CanTransport(interface="virtual", channel=channel, robot_ids=robot_ids, listeners=listeners), mock
-        ports = mock.serve_serial(shared=True)
-        mock.start()
-        return SerialTransport(ports, baudrate=args.baudrate, robot_ids=robot_ids), mock
+        return serve(mock, args.mock, listeners=tuple(listeners)), mock
     if args.serial:
         return SerialTransport(args.serial, baudrate=args.baudrate, robot_ids=robot_ids), None
     if args.interface or args.channel:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import uuid
 from collections.abc import Iterable
 
 import numpy as np
@@ -12,8 +13,9 @@ from colony.robot import RobotSpec
 from colony.worldgen import make_world
 from firmware_protocol import COLONY_ROBOT_IDS
 from firmware_protocol.mock import FaultPlan, MockColony
+from firmware_protocol.transport import CanTransport, SerialTransport, Transport
 
-__all__ = ["simulated_colony"]
+__all__ = ["simulated_colony", "serve"]
 
 
 def simulated_colony(
@@ -40,3 +42,18 @@ def simulated_colony(
         rng=np.random.default_rng(pose_seed),
     )
     return MockColony(physics, robot_ids=ids, faults=faults, seed=seed, watchdog_s=watchdog_s)
+
+
+def serve(mock: MockColony, wire: str, *, listeners: tuple = ()) -> Transport:
+    """Serve ``mock`` on ``wire`` ("can": python-can virtual bus, "serial": one shared pty), start it,
+    and return the host's transport to it."""
+    if wire == "can":
+        channel = f"colony-mock-{uuid.uuid4().hex}"  # virtual channels are process-global
+        mock.serve_can(channel)
+        mock.start()
+        return CanTransport(interface="virtual", channel=channel, robot_ids=mock.robot_ids, listeners=listeners)
+    if wire == "serial":
+        ports = mock.serve_serial(shared=True)
+        mock.start()
+        return SerialTransport(ports, robot_ids=mock.robot_ids)
+    raise ValueError(f"wire must be 'can' or 'serial', got {wire!r}")

@@ -1,6 +1,5 @@
 """The colony side of the bridge: simulated physics for mock robots and the hardware env."""
 
-import uuid
 import warnings
 
 import numpy as np
@@ -10,9 +9,8 @@ from pettingzoo.test import parallel_api_test
 from colony import RobotSpec, World
 from colony.hardware import Calibration, SimPhysics
 from colony.hardware.env import hardware_env
-from colony.hardware.mock import simulated_colony
+from colony.hardware.mock import serve, simulated_colony
 from firmware_protocol.link import Link, LinkConfig
-from firmware_protocol.transport import CanTransport, SerialTransport
 
 
 def test_sim_physics_speaks_millimetres_and_stalls_against_walls():
@@ -45,13 +43,7 @@ def test_calibration_round_trips_and_caps_ranges():
 @pytest.fixture(params=["can", "serial"])
 def colony_link(request):
     mock = simulated_colony("maze", seed=3)
-    if request.param == "can":
-        channel = f"test-hw-{uuid.uuid4().hex}"
-        mock.serve_can(channel)
-        transport = CanTransport(interface="virtual", channel=channel)
-    else:
-        transport = SerialTransport(mock.serve_serial(shared=True))
-    mock.start()
+    transport = serve(mock, request.param)
     link = Link(transport, LinkConfig(hello_timeout_s=5.0))
     yield mock, link
     link.stop()
