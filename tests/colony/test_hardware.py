@@ -42,7 +42,8 @@ def test_calibration_round_trips_and_caps_ranges():
 
 @pytest.fixture(params=["can", "serial"])
 def colony_link(request):
-    mock = simulated_colony("maze", seed=3)
+    # A long watchdog: these tests are not about it, and a stalled VM must not latch the robots.
+    mock = simulated_colony("maze", seed=3, watchdog_s=2.0)
     transport = serve(mock, request.param)
     link = Link(transport, LinkConfig(hello_timeout_s=5.0))
     yield mock, link
