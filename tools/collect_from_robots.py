@@ -42,10 +42,16 @@ from colony.hardware.calibration import Calibration
 from colony.robot import RobotSpec
 from colony.worldgen import make_world
 from firmware_protocol import COLONY_ROBOT_IDS, ProtocolError
+from firmware_protocol.link import LinkConfig, RobotStatus
 
 __all__ = ["main", "parse_faults"]
 
 PROG = "collect_from_robots"
+_DRIVEN = frozenset({RobotStatus.ENABLED, RobotStatus.STALE})
+"""Robots the link is driving; readings of others (stopped by watchdog, reboot, silence) are not valid rows."""
+_HALTED = frozenset({RobotStatus.WATCHDOG, RobotStatus.REBOOTED})
+"""Robots stopped until re-enabled; ``--reenable`` re-enables them."""
+_SERIAL_BUDGET = "serial_baudrate" in LinkConfig.__dataclass_fields__
 
 
 def parse_faults(text: str | None) -> dict[str, float]:
@@ -87,6 +93,9 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--mock-world", default="maze", help="world of the mock robots (maze, aggregate, empty)")
     parser.add_argument("--mock-faults", help="mock fault plan, e.g. drop=0.05,corrupt_serial=0.01")
     parser.add_argument("--flush-s", type=float, default=1.0, help="seconds between flushed chunks")
+    parser.add_argument("--reenable", action="store_true",
+                        help="re-enable robots stopped by their watchdog or a reboot (default: leave them stopped)")
+    parser.add_argument("--mock-watchdog-s", type=float, default=0.1, help="command watchdog of the mock robots")
     parser.add_argument("--quiet", action="store_true", help="no progress line")
     return parser
 
@@ -150,7 +159,7 @@ def _open_transport(args: argparse.Namespace, robot_ids: tuple[int, ...], stack:
         except TypeError as err:
             raise ConfigError(f"--mock-faults: {err}") from None
         mock = simulated_colony(args.mock_world, robot_ids=robot_ids, seed=args.seed, faults=plan,
-                                calibration=Calibration(args.cell_mm))
+                                calibration=Calibration(args.cell_mm), watchdog_s=args.mock_watchdog_s)
         stack.callback(mock.stop)
         return serve(mock, args.mock, listeners=tuple(listeners)), mock
     if args.serial:
@@ -167,7 +176,7 @@ class _Progress:
     """A live status line on stderr, refreshed at most every half second."""
 
     def __init__(self, enabled: bool) -> None:
-        self.enabled = enabled and sys.stderr.isatty() or enabled and os.environ.get("COLONY_PROGRESS") == "1"
+        self.enabled = enabled and (sys.stderr.isatty() or os.environ.get("COLONY_PROGRESS") == "1")
         self.start = time.perf_counter()
         self.last = 0.0
 
@@ -177,29 +186,63 @@ class _Progress:
             return
         self.last = now
         counters = link.counters
-        statuses = [getattr(s, "value", str(s)) for s in link.status.values()]
+        statuses = list(link.status.values())
         rate = cycles / max(now - self.start, 1e-9)
         sys.stderr.write(
             f"\rcycles {cycles:>7}  rate {rate:6.1f} Hz  missing {counters.reports_missing:>5}  "
-            f"stale {statuses.count('stale'):>2}  offline {statuses.count('offline'):>2}   "
+            f"dropped frames {counters.dropped_total:>5}  stale {statuses.count(RobotStatus.STALE):>2}  "
+            f"offline {statuses.count(RobotStatus.OFFLINE):>2}  stopped "
+            f"{sum(s in _HALTED for s in statuses):>2}   "
         )
         sys.stderr.flush()
 
 
+class _Rows:
+    """Rows gathered between flushes, written as one checksummed chunk."""
+
+    def __init__(self, num_robots: int) -> None:
+        self.ids = np.arange(num_robots)
+        self.parts: list[tuple[np.ndarray, np.ndarray, int, np.ndarray]] = []
+
+    def add(self, observations: np.ndarray, actions: np.ndarray, step: int, valid: np.ndarray) -> None:
+        self.parts.append((observations, actions, step, valid))
+
+    def flush(self, writer: DatasetWriter) -> None:
+        # Take the rows first: an interrupt after the write must not write them twice.
+        parts, self.parts = self.parts, []
+        if not parts:
+            return
+        n = len(self.ids)
+        writer.append(
+            np.concatenate([p[0] for p in parts]),
+            np.concatenate([p[1] for p in parts]),
+            np.tile(self.ids, len(parts)),
+            np.repeat([p[2] for p in parts], n),
+            np.concatenate([p[3] for p in parts]),
+        )
+
+
 def collect(args: argparse.Namespace) -> int:
     """Run the collection described by parsed arguments; returns the exit status."""
-    from firmware_protocol.link import Link, LinkConfig
+    from firmware_protocol.link import Link
 
     if args.rate <= 0:
         raise ConfigError(f"--rate must be positive, got {args.rate}")
     if args.steps is None and args.duration is None:
         raise ConfigError("say how long to run: --steps N or --duration SECONDS")
+    if args.mock and (args.serial or args.interface or args.channel):
+        raise ConfigError("--mock runs without robots; drop --serial/--interface/--channel, or drop --mock")
     robot_ids = _robot_ids(args.robots)
+    serial = bool(args.serial) or args.mock == "serial"
+    # Validate the loop's budget before any port or bus is opened.
+    link_config = LinkConfig(robot_ids=robot_ids, period_s=1.0 / args.rate, bitrate=args.bitrate,
+                             **({"serial_baudrate": args.baudrate} if serial and _SERIAL_BUDGET else {}))
     calibration = Calibration(args.cell_mm)
     spec = RobotSpec()
-    rng = np.random.default_rng(args.seed)
+    world_seed, controller_seed = np.random.SeedSequence(args.seed).spawn(2)
     controller: Controller = load_controller(
-        args.controller, world=make_world("maze", seed=args.seed), spec=spec, rng=rng
+        args.controller, world=make_world("maze", seed=np.random.default_rng(world_seed)), spec=spec,
+        rng=np.random.default_rng(controller_seed),
     )
     n = len(robot_ids)
     meta = {
@@ -216,59 +259,54 @@ def collect(args: argparse.Namespace) -> int:
         "num_sensors": spec.num_sensors,
         "num_actions": 2,
         "units": "observations in cells (cell_mm millimetres each), actions in cells/s",
+        "valid": "a fresh reading of this cycle from a robot the link was driving",
     }
     progress = _Progress(not args.quiet)
-    cycles = 0
-    with contextlib.ExitStack() as stack, _terminate_as_interrupt():
-        writer = stack.enter_context(DatasetWriter(args.out, meta))
+    cycles = reenabled = 0
+    limit = spec.max_wheel_speed
+    # Signals first, so a second SIGTERM during clean-up still ends in the same clean-up.
+    with _terminate_as_interrupt(), contextlib.ExitStack() as stack:
+        writer = stack.enter_context(DatasetWriter(args.out, meta, fsync=True))
         transport, _mock = _open_transport(args, robot_ids, stack)
-        link = Link(transport, LinkConfig(robot_ids=robot_ids, period_s=1.0 / args.rate, bitrate=args.bitrate))
+        stack.callback(transport.close)
+        link = Link(transport, link_config)
         stack.callback(link.stop)
         link.start()
-        buffer: list[tuple[np.ndarray, np.ndarray, np.ndarray, int, np.ndarray]] = []
-        ids = np.arange(n)
+        rows = _Rows(n)
         speeds = np.zeros((n, 2))
         deadline = None if args.duration is None else time.monotonic() + args.duration
         last_flush = time.monotonic()
         try:
             while (args.steps is None or cycles < args.steps) and (deadline is None or time.monotonic() < deadline):
                 result = link.cycle(calibration.speeds_to_mm_s(speeds))
-                fresh = np.asarray(result.fresh, dtype=bool)
+                driven = np.array([status in _DRIVEN for status in result.status])
+                valid = np.asarray(result.fresh, dtype=bool) & driven
                 observations = calibration.ranges_from_mm(result.ranges_mm, spec)
-                observations[~fresh] = np.nan
+                observations[~valid] = np.nan
                 actions = np.zeros((n, 2), dtype=np.float32)
-                if fresh.any():
-                    actions[fresh] = np.asarray(controller.act(observations[fresh]), dtype=np.float32)
-                limit = spec.max_wheel_speed
-                speeds = np.clip(actions, -limit, limit)
-                buffer.append((observations, speeds.astype(np.float32), ids, cycles, fresh))
+                if valid.any():
+                    actions[valid] = np.clip(controller.act(observations[valid]), -limit, limit)
+                speeds = actions
+                rows.add(observations, actions, cycles, valid)
                 cycles += 1
+                halted = [robot for robot, status in zip(robot_ids, result.status) if status in _HALTED]
+                if halted and args.reenable:
+                    link.enable(halted)
+                    reenabled += len(halted)
                 if time.monotonic() - last_flush >= args.flush_s:
-                    _flush(writer, buffer)
+                    rows.flush(writer)
                     last_flush = time.monotonic()
                 progress.update(cycles, link)
         finally:
-            _flush(writer, buffer)
+            rows.flush(writer)
             progress.update(cycles, link, force=True)
             if progress.enabled:
                 sys.stderr.write("\n")
     counters = link.counters
     print(f"{PROG}: {cycles} cycles, {writer.rows} rows written to {args.out} "
-          f"({counters.reports_missing} readings missing)")
+          f"({counters.reports_missing} readings missing, {counters.watchdog_trips} watchdog trips, "
+          f"{counters.reboots} reboots, {reenabled} re-enables)")
     return 0
-
-
-def _flush(writer: DatasetWriter, buffer: list) -> None:
-    if not buffer:
-        return
-    writer.append(
-        np.concatenate([b[0] for b in buffer]),
-        np.concatenate([b[1] for b in buffer]),
-        np.concatenate([b[2] for b in buffer]),
-        np.concatenate([np.full(len(b[2]), b[3]) for b in buffer]),
-        np.concatenate([b[4] for b in buffer]),
-    )
-    buffer.clear()
 
 
 def main(argv: Sequence[str] | None = None) -> int:

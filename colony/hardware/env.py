@@ -18,7 +18,9 @@ Infos                     ``"fresh"``: the reading is from this cycle; ``"status
 ========================  ===========================================================
 
 A robot whose reading is missing or stale keeps its last fresh reading, flagged with
-``fresh=False``; it is never zero-filled. Before its first reading it shows NaN.
+``fresh=False``; it is never zero-filled, and it is told to stand still until it reports
+again (no robot is driven blind). ``reset`` waits a few cycles for every robot's first
+reading; one that has never reported shows NaN.
 """
 
 from __future__ import annotations
@@ -34,8 +36,14 @@ from colony.env import action_array, robot_spaces
 from colony.errors import ConfigError
 from colony.hardware.calibration import Calibration
 from colony.robot import RobotSpec
+from firmware_protocol.link import Link, RobotStatus
 
 __all__ = ["HardwareEnv", "hardware_env"]
+
+_RESET_CYCLES = 10
+"""Standing-still cycles ``reset`` waits at most for every robot's first reading."""
+_RESET_SLACK_S = 0.1
+"""Slack added to the time between cycles when telling an odometry reset from motion, s."""
 
 
 class HardwareEnv(ParallelEnv):
@@ -45,7 +53,7 @@ class HardwareEnv(ParallelEnv):
 
     def __init__(
         self,
-        link: Any,
+        link: Link,
         *,
         max_cycles: int = 1000,
         robot: RobotSpec | None = None,
@@ -94,8 +102,13 @@ class HardwareEnv(ParallelEnv):
         self._distance = np.zeros(len(self.robot_ids))
         self._travel = np.full((len(self.robot_ids), 2), np.nan)
         self._last_start = None
-        result = self.link.cycle(np.zeros((len(self.robot_ids), 2)))
-        self._absorb(result)
+        # Stand still until every robot has reported once (or give up after a few cycles, and
+        # let infos say which have not: their observations are NaN until they do).
+        for _ in range(_RESET_CYCLES):
+            result = self.link.cycle(np.zeros((len(self.robot_ids), 2)))
+            self._absorb(result)
+            if np.isfinite(self._last).all():
+                break
         return dict(zip(self.agents, self._last.copy())), self._infos(result)
 
     def _absorb(self, result: Any) -> np.ndarray:
@@ -107,16 +120,17 @@ class HardwareEnv(ParallelEnv):
         travel = np.asarray(result.travel_mm, dtype=np.float64)
         # Odometry counts from each robot's boot: after a reboot it starts again from zero,
         # so a rebooted robot's baseline is dropped rather than read as a huge step.
-        rebooted = np.array([getattr(s, "value", s) == "rebooted" for s in result.status])
+        rebooted = np.array([status is RobotStatus.REBOOTED for status in result.status])
         self._travel[rebooted] = np.nan
         known = np.isfinite(travel).all(axis=1) & np.isfinite(self._travel).all(axis=1)
         delta = np.where(known[:, None], travel - np.nan_to_num(self._travel), 0.0)
-        # Path length of an arc from wheel travel: |left + right| / 2, in world units; no
-        # step can be longer than top speed allows since the last cycle (a reset not yet seen).
+        # Path length of an arc from wheel travel: |left + right| / 2, in world units.
         step = np.abs(delta.sum(axis=1)) / 2.0 / self.calibration.cell_mm
         if self._last_start is not None:
-            bound = 1.5 * self.robot.max_wheel_speed * max(result.started_s - self._last_start, 1e-3)
-            step = np.where(step > bound, 0.0, step)
+            # A reset the link has not reported yet shows as a jump no robot could drive: twice
+            # top speed over the time since the last cycle plus a heartbeat period of slack.
+            elapsed_s = result.started_s - self._last_start + _RESET_SLACK_S
+            step = np.where(step > 2.0 * self.robot.max_wheel_speed * elapsed_s, 0.0, step)
         self._last_start = result.started_s
         have = np.isfinite(travel).all(axis=1)
         self._travel[have] = travel[have]
@@ -128,7 +142,7 @@ class HardwareEnv(ParallelEnv):
         return {
             agent: {
                 "fresh": bool(fresh[i]),
-                "status": getattr(result.status[i], "value", str(result.status[i])),
+                "status": result.status[i].value,
                 "robot_id": self.robot_ids[i],
                 "age": int(self._age[i]),
                 "distance": float(self._distance[i]),
@@ -144,6 +158,8 @@ class HardwareEnv(ParallelEnv):
             raise ConfigError("the episode is over (all agents truncated); call reset()")
         array = action_array(actions, self.agents, self._live)
         limit = self.robot.max_wheel_speed
+        # A robot whose last reading is not fresh is not driven blind: it is told to stand still.
+        array[self._age > 0] = 0.0
         result = self.link.cycle(self.calibration.speeds_to_mm_s(np.clip(array, -limit, limit)))
         reward = self._absorb(result)
         self._cycle += 1
@@ -168,6 +184,6 @@ class HardwareEnv(ParallelEnv):
         self.link.stop()
 
 
-def hardware_env(link: Any, **kwargs: Any) -> HardwareEnv:
+def hardware_env(link: Link, **kwargs: Any) -> HardwareEnv:
     """The robots behind ``link`` as a PettingZoo ``ParallelEnv``; keyword arguments as :class:`HardwareEnv`."""
     return HardwareEnv(link, **kwargs)

@@ -68,7 +68,8 @@ def test_hardware_env_matches_the_mock_robots_physics(colony_link):
     assert env.agents == [f"robot_{i}" for i in range(8)]
     assert [infos[a]["robot_id"] for a in env.agents] == list(range(1, 9))
     total = np.zeros(8)
-    forward = {a: np.array([1.0, 1.0], np.float32) for a in env.agents}
+    # Near top speed, where a cycle that spans two physics ticks travels almost 2 v dt.
+    forward = {a: np.array([1.9, 1.9], np.float32) for a in env.agents}
     while env.agents:
         obs, rewards, terms, truncs, infos = env.step(forward)
         total += [rewards[a] for a in rewards]
@@ -76,11 +77,30 @@ def test_hardware_env_matches_the_mock_robots_physics(colony_link):
     assert all(fresh)
     # Rewards come from odometry; the simulated robots travelled the same distance.
     np.testing.assert_allclose(total, mock.physics.distance, atol=0.05)
-    assert total.max() > 0.5
+    assert total.max() > 1.0
     # The readings are the physics' readings (mm on the wire, 1 mm resolution), in cells.
     truth = mock.physics.ranges_mm() / 100.0
     got = np.stack([obs[a] for a in obs])
     assert np.abs(got - np.minimum(truth, 5.0)).max() < 0.25  # the robots kept moving after the report
+
+
+def test_odometry_reward_survives_dropped_frames():
+    from firmware_protocol.mock import FaultPlan
+
+    mock = simulated_colony("empty", seed=4, watchdog_s=2.0, faults=FaultPlan(drop=0.05, seed=4))
+    link = Link(serve(mock, "can"), LinkConfig(hello_timeout_s=5.0))
+    try:
+        env = hardware_env(link, max_cycles=60)
+        env.reset()
+        total = np.zeros(8)
+        while env.agents:
+            _, rewards, *_ = env.step({a: np.array([1.8, 1.8], np.float32) for a in env.agents})
+            total += list(rewards.values())
+        # A dropped odometry frame only delays the count; the catch-up step is not thrown away.
+        np.testing.assert_allclose(total, mock.physics.distance, atol=0.1)
+    finally:
+        link.stop()
+        mock.stop()
 
 
 def test_a_silent_robot_is_flagged_not_zero_filled(colony_link):
@@ -103,17 +123,21 @@ def test_a_silent_robot_is_flagged_not_zero_filled(colony_link):
 
 def test_a_rebooted_robot_is_not_driven_until_reset(colony_link):
     mock, link = colony_link
-    env = hardware_env(link, max_cycles=200)
+    env = hardware_env(link, max_cycles=400)
     env.reset()
-    go = {a: np.array([1.5, 1.5], np.float32) for a in env.agents}
-    env.step(go)
+    go = {a: np.array([0.5, 0.5], np.float32) for a in env.agents}
+    for _ in range(60):  # long enough for odometry far beyond any one step
+        *_, infos = env.step(go)
+    before = infos["robot_4"]["distance"]
+    assert mock.physics.wheel_travel_mm()[4].max() > 40
     mock.reboot(5)
     statuses = []
     for _ in range(30):
         *_, infos = env.step(go)
         statuses.append(infos["robot_4"]["status"])
     assert "rebooted" in statuses
-    assert infos["robot_4"]["distance"] < 5.0  # the odometry reset is not read as a leap
+    # The odometry reset to zero is not read as a leap backwards or forwards.
+    assert before <= infos["robot_4"]["distance"] <= before + 0.1
     assert mock.applied_speeds_mm_s()[4].tolist() == [0.0, 0.0]
     assert mock.applied_speeds_mm_s()[0].tolist() != [0.0, 0.0]
     env.reset()

@@ -21,19 +21,22 @@ TOOL = Path(__file__).resolve().parents[2] / "tools" / "collect_from_robots.py"
 @pytest.mark.parametrize("wire", ["can", "serial"])
 def test_collect_train_and_drive_with_the_trained_controller(wire, tmp_path, capsys):
     data = tmp_path / "rule.cds"
-    assert main(["--mock", wire, "--steps", "60", "--out", str(data), "--quiet"]) == 0
+    # A long mock watchdog: this test is about the data path, and a stalled VM must not latch robots.
+    assert main(["--mock", wire, "--steps", "60", "--out", str(data), "--quiet", "--mock-watchdog-s", "2"]) == 0
+    missing = int(capsys.readouterr().out.split("(")[1].split()[0])
     recorded = load_dataset(data)
     assert len(recorded) == 8 * 60 and recorded.metadata["source"] == "hardware"
     assert recorded.metadata["complete"] is True
     assert sorted(set(recorded.robot.tolist())) == list(range(8))
     x, y = recorded.training_arrays()
-    assert len(x) >= 0.95 * len(recorded)
+    assert len(x) == len(recorded) - missing and len(x) > 0.5 * len(recorded)
     assert ((x >= 0) & (x <= 5.0)).all()
     weights = tmp_path / "net.npz"
     assert cli.main(["train", str(data), "--out", str(weights), "--trials", "30000", "--quiet"]) == 0
     assert MLPController.load(weights).n_inputs == 7
     driven = tmp_path / "neural.cds"
-    assert main(["--mock", wire, "--steps", "30", "--controller", str(weights), "--out", str(driven), "--quiet"]) == 0
+    assert main(["--mock", wire, "--steps", "30", "--controller", str(weights), "--out", str(driven), "--quiet",
+                 "--mock-watchdog-s", "2"]) == 0
     again = load_dataset(driven)
     assert len(again) == 8 * 30
     np.testing.assert_allclose(
@@ -44,7 +47,7 @@ def test_collect_train_and_drive_with_the_trained_controller(wire, tmp_path, cap
 
 def test_faults_never_reach_the_recording(tmp_path, capsys):
     out = tmp_path / "faulty.cds"
-    args = ["--mock", "serial", "--duration", "3", "--out", str(out), "--quiet",
+    args = ["--mock", "serial", "--duration", "3", "--out", str(out), "--quiet", "--mock-watchdog-s", "2",
             "--mock-faults", "drop=0.05,corrupt_serial=0.02"]
     assert main(args) == 0
     data = load_dataset(out)
@@ -59,6 +62,22 @@ def test_faults_never_reach_the_recording(tmp_path, capsys):
     assert np.isfinite(valid).all() and ((valid >= 0) & (valid <= 5.0)).all()
     # A missing robot is told to stand still, not driven on a guess.
     assert (data.actions[~data.valid] == 0).all()
+
+
+@pytest.mark.parametrize("reenable", [False, True])
+def test_robots_stopped_by_their_watchdog_are_not_recorded_as_driven(reenable, tmp_path, capsys):
+    # A watchdog shorter than the control period: every robot trips between two commands,
+    # as after a host stall. Their readings must not pass for driven behaviour.
+    out = tmp_path / "tripped.cds"
+    args = ["--mock", "can", "--steps", "40", "--out", str(out), "--quiet", "--mock-watchdog-s", "0.005"]
+    assert main(args + (["--reenable"] if reenable else [])) == 0
+    data = load_dataset(out)
+    printed = capsys.readouterr().out
+    assert int(printed.split(" watchdog trips")[0].split()[-1]) > 0
+    assert (~data.valid).sum() >= 0.4 * len(data)
+    assert np.isnan(data.observations[~data.valid]).all() and (data.actions[~data.valid] == 0).all()
+    reenables = int(printed.split(" re-enables")[0].split()[-1])
+    assert (reenables > 0) == reenable
 
 
 def test_bus_log_through_python_can(tmp_path):
@@ -77,6 +96,7 @@ def test_bus_log_through_python_can(tmp_path):
         (["--mock", "can", "--rate", "5000"], "loads the bus"),
         (["--mock", "can", "--mock-faults", "drop"], "name=value"),
         (["--steps", "5"], "say where the robots are"),
+        (["--mock", "can", "--serial", "/dev/ttyUSB0"], "--mock runs without robots"),
     ],
 )
 def test_clear_errors_not_tracebacks(argv, phrase, tmp_path, capsys):
@@ -144,6 +164,10 @@ def test_killed_run_is_readable_up_to_the_last_flush(tmp_path):
     data = load_dataset(out)
     assert data.metadata["complete"] is False
     assert len(data) >= flushed
+    # What survived is whole: every step from 0 on, each with all eight robots.
+    steps = np.unique(data.step)
+    np.testing.assert_array_equal(steps, np.arange(len(steps)))
+    np.testing.assert_array_equal(np.bincount(data.step), np.full(len(steps), 8))
 
 
 def test_killed_host_leaves_every_robot_stopped_within_the_watchdog(tmp_path):
