@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import uuid
 from collections.abc import Iterable
+from typing import Any
 
 import numpy as np
 
@@ -27,10 +28,12 @@ def simulated_colony(
     calibration: Calibration | None = None,
     spec: RobotSpec | None = None,
     watchdog_s: float = 0.1,
+    **mock_options: Any,
 ) -> MockColony:
     """A MockColony whose robots live in a generated world of the simulator (not yet serving).
 
-    Call ``serve_can(channel)`` or ``serve_serial()`` and then ``start()`` on the result.
+    Call :func:`serve` (or ``serve_can``/``serve_serial`` and ``start``) on the result;
+    ``mock_options`` go to :class:`~firmware_protocol.mock.MockColony` (e.g. ``schema_hashes``).
     """
     ids = tuple(robot_ids)
     world_seed, pose_seed = np.random.SeedSequence(seed).spawn(2)
@@ -41,7 +44,7 @@ def simulated_colony(
         num_robots=len(ids),
         rng=np.random.default_rng(pose_seed),
     )
-    return MockColony(physics, robot_ids=ids, faults=faults, seed=seed, watchdog_s=watchdog_s)
+    return MockColony(physics, robot_ids=ids, faults=faults, seed=seed, watchdog_s=watchdog_s, **mock_options)
 
 
 def serve(mock: MockColony, wire: str, *, listeners: tuple = ()) -> Transport:

@@ -108,6 +108,18 @@ def test_clear_errors_not_tracebacks(argv, phrase, tmp_path, capsys):
     assert phrase in err and "Traceback" not in err
 
 
+def test_robots_of_another_schema_are_refused_clearly(tmp_path, capsys, monkeypatch):
+    import functools
+
+    import colony.hardware.mock as mock_module
+
+    other = functools.partial(mock_module.simulated_colony, schema_hashes={3: 0x1234})
+    monkeypatch.setattr(mock_module, "simulated_colony", other)
+    assert main(["--mock", "can", "--steps", "5", "--out", str(tmp_path / "x.cds"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "robot 3" in err and "0x1234" in err.lower() and "Traceback" not in err
+
+
 def test_a_bad_controller_file_is_refused_clearly(tmp_path, capsys):
     bad = tmp_path / "bad.npz"
     bad.write_bytes(b"not a zip")
