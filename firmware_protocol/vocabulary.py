@@ -48,7 +48,7 @@ class CommandFlags(enum.IntFlag):
     STOP = 0x02
     """Brake to zero now, whatever the speeds say."""
     CLEAR_FAULTS = 0x04
-    """Release a latched watchdog or fault so later commands are obeyed again."""
+    """Release the latch (since boot, emergency stop, watchdog) so this and later commands are obeyed."""
 
 
 class SensorStatus(enum.IntFlag):
@@ -68,13 +68,13 @@ class RobotState(enum.IntEnum):
     """Operating state reported in a heartbeat."""
 
     BOOT = 0
-    """Just reset; the first heartbeat after power-up doubles as the hello."""
+    """Just reset; the first heartbeat after power-up doubles as the hello. STOPPED follows."""
     IDLE = 1
     """Ready, motors disabled."""
     RUNNING = 2
     """Obeying commands, motors enabled."""
     STOPPED = 3
-    """Emergency stop or watchdog latched; wheels held at zero until CLEAR_FAULTS."""
+    """Latched since boot, or by an emergency stop or the watchdog; wheels held at zero until CLEAR_FAULTS."""
     FAULT = 4
     """A hardware fault; see the error flags."""
 

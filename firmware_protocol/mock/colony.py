@@ -224,7 +224,7 @@ class MockColony:
             )
 
     def reboot(self, robot_id: int) -> None:
-        """Reset one robot now: new boot id, motors off, BOOT heartbeat sent."""
+        """Reset one robot now: new boot id, motors off and latched until CLEAR_FAULTS, BOOT heartbeat sent."""
         row = self._index(robot_id)
         with self._lock:
             self._outbox.extend(self._firmware[row].reboot(time.monotonic(), self._travel[row]))

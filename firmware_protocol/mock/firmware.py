@@ -5,16 +5,19 @@ nothing here touches a port or a clock. The rules:
 
 - **Boot.** :meth:`MockRobotFirmware.boot` (power-up, and :meth:`reboot`) draws a new
   ``boot_id``, zeroes odometry, disables the motors and returns a heartbeat in state BOOT;
-  the state is IDLE from then on. Heartbeats follow every ``heartbeat_s``.
+  from then on the robot is latched in STOPPED, "not enabled since boot", exactly as after a
+  watchdog trip (but without ``WATCHDOG_TRIPPED``): a host that missed the BOOT heartbeat and
+  still sends plain ENABLE commands cannot drive a robot that reset. Heartbeats follow every
+  ``heartbeat_s``.
 - **Commands.** Every Command to this robot is answered with a SensorReport of the command's
   seq (the medium splits it into halves on classic CAN), whether obeyed or not; every
   ``odometry_every``-th command also with an Odometry. A command is *obeyed* unless the robot
   is latched. Obeying: CLEAR_FAULTS first releases a latch; then STOP brakes and disables the
   motors (IDLE), ENABLE runs the wheels at the commanded speeds (RUNNING), and neither flag
   holds them at zero (IDLE).
-- **Latch.** An EmergencyStop, or the watchdog, latches the robot in STOPPED: wheels at zero,
-  every command ignored except one carrying CLEAR_FAULTS. Exactly that re-enables a robot:
-  a Command with CLEAR_FAULTS | ENABLE releases the latch and drives in the same step.
+- **Latch.** A boot, an EmergencyStop or the watchdog latches the robot in STOPPED: wheels at
+  zero, every command ignored except one carrying CLEAR_FAULTS. Exactly that re-enables a
+  robot: a Command with CLEAR_FAULTS | ENABLE releases the latch and drives in the same step.
 - **Watchdog.** While RUNNING, if no command has been obeyed for ``watchdog_s``, the wheels
   stop, the state becomes STOPPED with ``WATCHDOG_TRIPPED`` in the heartbeat's errors (latched
   until CLEAR_FAULTS) and a heartbeat goes out at once.
@@ -104,7 +107,7 @@ class MockRobotFirmware:
 
     @property
     def latched(self) -> bool:
-        """True while STOPPED by an emergency stop or the watchdog: commands are ignored."""
+        """True while STOPPED by a boot, an emergency stop or the watchdog: only CLEAR_FAULTS is obeyed."""
         return self.state is RobotState.STOPPED
 
     @property
@@ -113,7 +116,7 @@ class MockRobotFirmware:
         return HealthFlags.WATCHDOG_TRIPPED in self.errors
 
     def boot(self, now_s: float, travel_mm: np.ndarray) -> list[Message]:
-        """Power up (again): new boot id, odometry from zero, motors off; return the BOOT heartbeat.
+        """Power up (again): new boot id, odometry from zero, motors off and latched; return the BOOT heartbeat.
 
         ``travel_mm`` is the (2,) wheel travel the world reports now; odometry counts from it.
         """
@@ -130,7 +133,7 @@ class MockRobotFirmware:
         self.commands_received = 0
         self._travel_at_boot = np.array(travel_mm, dtype=np.float64)
         hello = self.heartbeat()
-        self.state = RobotState.IDLE
+        self._latch()  # not enabled since boot: only a command with CLEAR_FAULTS releases it
         self._next_heartbeat_s = now_s + self.heartbeat_s
         return [hello]
 

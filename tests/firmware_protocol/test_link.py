@@ -112,6 +112,29 @@ def test_a_rebooted_robot_is_detected_and_not_driven_until_enabled(colony, wire)
     cycle_until(link, lambda r: mock.applied_speeds_mm_s()[2].all() and r.status[2] is RobotStatus.ENABLED)
 
 
+def test_a_robot_whose_boot_heartbeat_is_lost_never_moves_before_enable(colony, wire):
+    # The next heartbeat, with the new boot id, comes 0.5 s after the reboot: cycles run meanwhile.
+    # The long watchdog keeps a stalled machine from tripping the other robots.
+    mock, link = colony(wire, watchdog_s=2.0, heartbeat_s=0.5)
+    cycle_until(link, lambda r: mock.applied_speeds_mm_s()[2].all())
+    mock.silence(3)
+    silenced = mock.injected.silenced
+    mock.reboot(3)
+    assert eventually(lambda: mock.injected.silenced > silenced)  # the BOOT heartbeat is lost
+    mock.silence(3, False)
+    moved, deadline = [], time.monotonic() + 10.0
+    while link.status[3] is not RobotStatus.REBOOTED and time.monotonic() < deadline:
+        link.cycle(SPEEDS)  # robot 3 still gets ENABLE until its next heartbeat shows the new boot
+        moved.append(bool(mock.applied_speeds_mm_s()[2].any()))
+    assert link.status[3] is RobotStatus.REBOOTED and link.counters.reboots == 1
+    for _ in range(3):
+        link.cycle(SPEEDS)
+        moved.append(bool(mock.applied_speeds_mm_s()[2].any()))
+    assert len(moved) > 3 and not any(moved)
+    link.enable([3])
+    cycle_until(link, lambda r: mock.applied_speeds_mm_s()[2].all() and r.status[2] is RobotStatus.ENABLED)
+
+
 def test_a_silent_robot_goes_offline_and_is_sent_stop(colony, wire):
     config = LinkConfig(period_s=None, deadline_s=0.02, offline_after_s=0.2)
     mock, link = colony(wire, config=config)

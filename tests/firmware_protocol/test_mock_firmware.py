@@ -1,4 +1,4 @@
-"""The mock firmware as a pure state machine: boot, enable, reports, watchdog latch, emergency stop."""
+"""The mock firmware as a pure state machine: boot latch, enable, reports, watchdog latch, emergency stop."""
 
 import numpy as np
 import pytest
@@ -37,11 +37,35 @@ def of(kind, messages):
     return [m for m in messages if type(m) is kind]
 
 
-def test_boot_sends_a_boot_heartbeat_then_idles_with_motors_off():
+def test_boot_sends_a_boot_heartbeat_then_latches_with_motors_off():
     firmware, out = booted()
     assert [type(m) for m in out] == [Heartbeat] and out[0].state is RobotState.BOOT
     assert out[0].schema_hash == SCHEMA_HASH and out[0].boot_id == firmware.boot_id
-    assert firmware.state is RobotState.IDLE and not firmware.speed_mm_s.any()
+    assert firmware.state is RobotState.STOPPED and firmware.latched and not firmware.speed_mm_s.any()
+    assert firmware.heartbeat().errors == HealthFlags(0)  # latched, but no watchdog trip to report
+
+
+def test_a_booted_robot_is_driven_only_by_a_command_with_clear_faults():
+    firmware, _ = booted()
+    out = command(firmware, 1, 0.01)  # plain ENABLE: ignored, still answered
+    assert not firmware.speed_mm_s.any() and firmware.state is RobotState.STOPPED
+    assert of(SensorReport, out)[0].seq == 1 and of(SensorReport, out)[0].status == SensorStatus(0)
+    command(firmware, 2, 0.02, flags=CLEAR)
+    assert firmware.speed_mm_s.tolist() == [100.0, -50.0] and firmware.state is RobotState.RUNNING
+
+
+def test_after_a_reboot_a_plain_enable_leaves_the_wheels_at_zero():
+    firmware, _ = booted()
+    command(firmware, 1, 0.01, flags=CLEAR)
+    command(firmware, 2, 0.02)
+    assert firmware.speed_mm_s.any()
+    firmware.reboot(0.03, TRAVEL)
+    for seq in range(3, 8):  # a host that missed the BOOT heartbeat keeps sending ENABLE
+        out = command(firmware, seq, 0.01 * seq)
+        assert not firmware.speed_mm_s.any() and firmware.state is RobotState.STOPPED
+        assert SensorStatus.MOTORS_ENABLED not in of(SensorReport, out)[0].status
+    command(firmware, 8, 0.08, flags=CLEAR)
+    assert firmware.speed_mm_s.any() and firmware.last_command_seq == 8
 
 
 def test_a_reboot_draws_a_new_boot_id_and_restarts_odometry():
@@ -55,7 +79,7 @@ def test_a_reboot_draws_a_new_boot_id_and_restarts_odometry():
 
 def test_motors_stay_off_without_enable_and_every_command_is_answered_with_its_seq():
     firmware, _ = booted()
-    out = command(firmware, 9, 0.01, flags=CommandFlags(0))
+    out = command(firmware, 9, 0.01, flags=CommandFlags.CLEAR_FAULTS)
     assert not firmware.speed_mm_s.any() and firmware.state is RobotState.IDLE
     (report,) = of(SensorReport, out)
     assert report.seq == 9 and np.array_equal(report.range_mm, RANGES) and report.status == SensorStatus(0)
@@ -67,7 +91,7 @@ def test_motors_stay_off_without_enable_and_every_command_is_answered_with_its_s
 
 def test_stop_flag_brakes_and_disables_without_latching():
     firmware, _ = booted()
-    command(firmware, 1, 0.01)
+    command(firmware, 1, 0.01, flags=CLEAR)
     command(firmware, 2, 0.02, flags=CommandFlags.STOP | ENABLE)
     assert not firmware.speed_mm_s.any() and firmware.state is RobotState.IDLE
     command(firmware, 3, 0.03)
@@ -84,7 +108,7 @@ def test_odometry_follows_every_nth_command_counted_from_boot():
 
 def test_the_watchdog_trips_latches_and_only_clear_faults_re_enables():
     firmware, _ = booted(watchdog_s=0.1)
-    command(firmware, 1, 1.0)
+    command(firmware, 1, 1.0, flags=CLEAR)
     assert firmware.poll(1.09, TRAVEL) == []
     (trip,) = firmware.poll(1.11, TRAVEL)
     assert trip.state is RobotState.STOPPED and HealthFlags.WATCHDOG_TRIPPED in trip.errors
@@ -99,13 +123,13 @@ def test_the_watchdog_trips_latches_and_only_clear_faults_re_enables():
 
 def test_the_watchdog_is_not_armed_while_motors_are_off():
     firmware, _ = booted(watchdog_s=0.1)
-    command(firmware, 1, 1.0, flags=CommandFlags(0))
+    command(firmware, 1, 1.0, flags=CommandFlags.CLEAR_FAULTS)
     assert not firmware.watchdog_tripped and all(not m.errors for m in firmware.poll(5.0, TRAVEL))
 
 
 def test_emergency_stop_latches_until_clear_faults():
     firmware, _ = booted()
-    command(firmware, 1, 0.01)
+    command(firmware, 1, 0.01, flags=CLEAR)
     (beat,) = firmware.receive(EmergencyStop(), 0.02, RANGES, TRAVEL)
     assert beat.state is RobotState.STOPPED and not firmware.speed_mm_s.any()
     command(firmware, 2, 0.03)

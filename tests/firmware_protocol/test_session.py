@@ -138,6 +138,20 @@ def test_a_new_boot_id_marks_the_robot_rebooted_and_it_gets_stop_until_enabled()
     assert result.status[1] is RobotStatus.ENABLED
 
 
+def test_a_reboot_seen_only_in_a_periodic_heartbeat_is_driven_again_only_after_enable():
+    session = started()
+    run_cycle(session, 1.0)
+    run_cycle(session, 1.02, motors=False)  # robot 2 reset, its BOOT heartbeat lost: motors off
+    session.receive(hello(2, boot_id=8, state=RobotState.STOPPED), 1.03)
+    for k in range(3):
+        commands, result = run_cycle(session, 1.04 + 0.02 * k, motors=False)
+        assert result.status[1] is RobotStatus.REBOOTED and commands[1].flags == CommandFlags.STOP
+    session.enable([2])
+    commands, _ = run_cycle(session, 1.2)
+    assert commands[1].flags == CommandFlags.ENABLE | CommandFlags.CLEAR_FAULTS
+    assert session.counters({}, 0).reboots == 1
+
+
 def test_a_watchdog_heartbeat_stops_driving_and_the_old_flag_is_ignored_while_clearing():
     session = started()
     run_cycle(session, 1.0)
