@@ -1,9 +1,10 @@
 """Pairs the two classic-CAN halves of each robot's sensor report by sequence number.
 
 A report is published only when both halves of the same cycle have arrived, in either order;
-halves of different cycles are never mixed. A half whose partner is overtaken by a newer cycle
-is dropped as UNPAIRED, and a half of the cycle last published, or a repeat of a waiting half,
-as DUPLICATE.
+halves of different cycles are never mixed. A waiting half overtaken by a half of a newer cycle
+is dropped as UNPAIRED; so is a half older than the one waiting (by u16 sequence distance), which
+never replaces it, so a straggler from an old cycle cannot cost the current cycle its report. A
+half of the cycle last published, or a repeat of a waiting half, is dropped as DUPLICATE.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from collections.abc import Iterable
 from .errors import DecodeError, EncodeError
 from .messages import SensorHigh, SensorLow, SensorReport
 from .schema import COLONY_ROBOT_IDS, MAX_ROBOT_ID
+from .sequence import seq_distance
 from .vocabulary import DropReason
 
 __all__ = ["SensorAssembler"]
@@ -61,7 +63,8 @@ class SensorAssembler:
             return None
         if waiting.seq != message.seq:
             self.dropped[DropReason.UNPAIRED] += 1
-            self._waiting[robot_id] = message
+            if seq_distance(message.seq, waiting.seq) > 0:  # else the arriving half is the stale one
+                self._waiting[robot_id] = message
             return None
         if type(waiting) is type(message):
             self.dropped[DropReason.DUPLICATE] += 1

@@ -129,5 +129,5 @@ class DropReason(enum.Enum):
     TOO_LONG = "more bytes than the largest frame before a delimiter"
     CHECKSUM = "CRC-16 mismatch"
     VERSION = "another protocol version"
-    UNPAIRED = "sensor half whose partner of the same cycle never came"
+    UNPAIRED = "sensor half left unpaired: a newer cycle's half overtook it, or it came after one"
     DUPLICATE = "sensor half of a cycle already seen"

@@ -25,12 +25,23 @@ def test_halves_of_different_cycles_are_never_mixed():
     assembler = SensorAssembler()
     low5, _ = _report(5).halves()
     low6, high6 = _report(6).halves()
-    _, high7 = _report(7).halves()
+    low7, high7 = _report(7).halves()
     assert assembler.push(low5) is None
     assert assembler.push(high7) is None  # overtakes low5
-    assert assembler.push(low6) is None  # overtakes high7
-    assert assembler.push(high6) == _report(6)
-    assert assembler.dropped == {DropReason.UNPAIRED: 2}
+    assert assembler.push(low6) is None  # older than high7: dropped, high7 keeps waiting
+    assert assembler.push(high6) is None
+    assert assembler.waiting(1) == high7
+    assert assembler.push(low7) == _report(7)
+    assert assembler.dropped == {DropReason.UNPAIRED: 3}
+
+
+@pytest.mark.parametrize(("old", "new"), [(5, 6), (65535, 0)])
+def test_a_late_half_of_an_old_cycle_does_not_displace_the_current_cycles_half(old, new):
+    assembler = SensorAssembler()
+    low_old, high_old = _report(old).halves()
+    low_new, high_new = _report(new).halves()
+    assert [assembler.push(m) for m in (low_old, high_new, high_old, low_new)] == [None, None, None, _report(new)]
+    assert assembler.dropped == {DropReason.UNPAIRED: 2}  # low_old overtaken, high_old stale
 
 
 def test_duplicates_of_a_waiting_half_or_a_published_cycle_are_dropped():
@@ -97,3 +108,35 @@ def test_halves_arriving_together_publish_every_report(reports):
     assembler = SensorAssembler()
     published = [assembler.push(half) for report in reports for half in report.halves()]
     assert [p for p in published if p is not None] == reports
+
+
+@st.composite
+def _interleaved_cycles(draw):
+    """Consecutive cycles (u16 wrap included) of one robot, and an arrival order of their halves."""
+    first, count = draw(st.integers(0, 0xFFFF)), draw(st.integers(1, 6))
+    reports = [_report((first + k) & 0xFFFF) for k in range(count)]
+    halves = [(k, half) for k, report in enumerate(reports) for half in report.halves()]
+    return reports, draw(st.permutations(halves))
+
+
+@PROPERTY
+@given(_interleaved_cycles())
+def test_a_cycle_no_newer_half_overtook_is_published_whatever_older_halves_do(cycles):
+    reports, arrivals = cycles
+    assembler = SensorAssembler()
+    published = []
+    for _, half in arrivals:
+        report = assembler.push(half)
+        if report is not None:
+            published.append(report)
+    assert all(report in reports for report in published)  # never a mix of two cycles
+    assert len(set(r.seq for r in published)) == len(published)
+    position = {}
+    for index, (k, _) in enumerate(arrivals):
+        position.setdefault(k, []).append(index)
+    for k, report in enumerate(reports):
+        complete_at = max(position[k])
+        if all(min(position[newer]) > complete_at for newer in range(k + 1, len(reports))):
+            assert report in published, f"cycle {report.seq} lost, arrivals {[(h.seq, type(h).__name__) for _, h in arrivals]}"
+    waiting = assembler.waiting(1) is not None
+    assert 2 * len(published) + assembler.dropped[DropReason.UNPAIRED] + waiting == len(arrivals)
