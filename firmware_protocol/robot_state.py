@@ -57,7 +57,7 @@ class RobotRecord:
             are enabled: commands carry CLEAR_FAULTS and heartbeats still showing the old
             watchdog trip are ignored.
         clear_seq: seq of the first command that carried CLEAR_FAULTS, or None before it went out.
-        reports: sequence tracker of the robot's sensor reports.
+        reports: sequence tracker of the robot's sensor reports; reset by :meth:`enable` and on reboot.
     """
 
     __slots__ = ("robot_id", "status", "hello", "boot_id", "last_state", "last_heard_s", "missed", "clearing", "clear_seq",
@@ -81,8 +81,13 @@ class RobotRecord:
         return self.status in DRIVEN_STATUSES
 
     def enable(self) -> None:
-        """Mark the robot driven again; its commands carry CLEAR_FAULTS until it confirms."""
+        """Mark the robot driven again; its commands carry CLEAR_FAULTS until it confirms.
+
+        The report sequence tracker starts afresh: a robot re-enabled after a long silence must
+        not have its new reports judged against numbers from before it.
+        """
         self.status = RobotStatus.ENABLED
         self.missed = 0
         self.clearing = True
         self.clear_seq = None
+        self.reports.reset()

@@ -246,7 +246,14 @@ class LinkSession:
         return False
 
     def _report(self, record: RobotRecord, report: SensorReport) -> bool:
+        row = self._row[record.robot_id]
+        current = report.seq == self._open_seq and not self._fresh[row]
         observation = record.reports.observe(report.seq)
+        if current and observation.event in (SeqEvent.DUPLICATE, SeqEvent.REORDERED):
+            # The open cycle's first report is new by definition; the tracker's history is from
+            # before a silence of half the sequence range or more. Start it afresh from here.
+            record.reports.reset()
+            observation = record.reports.observe(report.seq)
         if observation.event is SeqEvent.DUPLICATE:
             self._count["duplicates"] += 1
             return False
@@ -258,8 +265,7 @@ class LinkSession:
             and seq_distance(report.seq, record.clear_seq) >= 0
         ):
             record.clearing = False  # late or not, the robot confirms the clear took effect
-        row = self._row[record.robot_id]
-        if report.seq != self._open_seq or self._fresh[row]:
+        if not current:
             self._count["late_reports"] += 1
             return False
         self._ranges[row] = report.range_mm

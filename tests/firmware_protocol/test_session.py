@@ -19,6 +19,7 @@ from firmware_protocol import (
     SensorStatus,
     VersionMismatchError,
 )
+from firmware_protocol.sequence import SeqEvent
 
 IDS = (1, 2, 3)
 RANGES = np.arange(7, dtype=np.float32) * 10 + 100
@@ -243,6 +244,34 @@ def test_only_a_report_answering_a_clearing_command_confirms_the_clear():
     session.enable([1])
     seq1, _ = session.open_cycle(np.zeros((3, 2)), 1.04)
     session.receive(report(1, (seq1 - 5) % 65536, motors=True), 1.04)  # from before the new clear
-    assert session.records[1].clearing and session.counters({}, 0).reordered == 1
+    assert session.records[1].clearing
     session.receive(report(1, seq1, motors=True), 1.04)
     assert not session.records[1].clearing
+
+
+def test_after_a_silence_of_over_half_the_sequence_range_new_reports_are_fresh_not_reordered():
+    session = started()
+    for k in range(100):
+        run_cycle(session, 1.0 + 0.001 * k)  # seqs 0..99
+    now = 2.0
+    for _ in range(40000 - 100):  # every robot silent, so OFFLINE
+        session.open_cycle(np.zeros((3, 2)), now)
+        session.close_cycle(now, started_s=now, late_s=0.0)
+        now += 0.001
+    session.enable([1, 3], now)  # robot 2 stays OFFLINE, sent stop, and still answers
+    results = [run_cycle(session, now + 0.001 * k)[1] for k in range(200)]
+    assert [r.seq for r in (results[0], results[-1])] == [40000, 40199]
+    assert all(r.fresh.all() for r in results)
+    assert results[-1].status == (RobotStatus.ENABLED, RobotStatus.OFFLINE, RobotStatus.ENABLED)
+    c = session.counters({}, 0)
+    assert (c.reordered, c.duplicates, c.late_reports, c.seq_gaps) == (0, 0, 0, 0)
+
+
+def test_enable_restarts_the_report_sequence_tracker():
+    session = started()
+    record = session.records[2]
+    for seq in range(100):
+        record.reports.observe(seq)
+    record.enable()
+    events = {record.reports.observe(seq % 65536).event for seq in range(40000, 65536 + 200)}
+    assert events == {SeqEvent.FIRST, SeqEvent.NEXT}
