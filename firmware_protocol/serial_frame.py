@@ -31,6 +31,7 @@ __all__ = [
     "HEADER_LENGTH",
     "CRC_LENGTH",
     "MAX_FRAME_LENGTH",
+    "frame_wire_length",
     "SerialFrame",
     "encode_frame",
     "decode_frame",
@@ -44,6 +45,11 @@ MAX_FRAME_LENGTH = cobs_max_encoded_length(HEADER_LENGTH + max(item.length for i
 """Longest COBS-encoded frame, delimiter excluded: the decoder's buffer cap."""
 _HEADER = struct.Struct("<BBBH")
 _KIND_COUNT = len(LAYOUTS)
+
+
+def frame_wire_length(kind: MessageKind) -> int:
+    """Return the most bytes a frame of ``kind`` puts on the line, its 0x00 delimiter included."""
+    return cobs_max_encoded_length(HEADER_LENGTH + LAYOUTS[kind].length + CRC_LENGTH) + len(FRAME_DELIMITER)
 
 
 @dataclass(frozen=True, slots=True)

@@ -1,11 +1,13 @@
 """LinkConfig: defaults, validation naming the field, and the bus-load refusal."""
 
+import dataclasses
 import math
 
 import pytest
 
-from firmware_protocol import LinkConfig
-from firmware_protocol.link_config import WORST_CASE_FRAME_BITS
+from firmware_protocol import LinkConfig, MessageKind
+from firmware_protocol.link_config import SERIAL_BITS_PER_BYTE, WORST_CASE_FRAME_BITS
+from firmware_protocol.serial_frame import frame_wire_length
 
 
 def test_defaults_drive_eight_robots_at_50_hz_within_half_the_bus():
@@ -36,6 +38,43 @@ def test_a_rate_over_the_bus_budget_is_refused_with_the_numbers_and_the_lowest_p
     assert math.isclose(LinkConfig(period_s=lowest * 1.0001).bus_load, 0.5, rel_tol=1e-3)
 
 
+def test_serial_at_115200_baud_refuses_8_robots_at_50_hz_on_one_port_naming_the_numbers():
+    with pytest.raises(ValueError) as excinfo:
+        LinkConfig(period_s=0.02, serial_baudrate=115_200)
+    text = str(excinfo.value)
+    lowest = LinkConfig(period_s=None, serial_baudrate=115_200).min_period_s
+    assert "20 ms" in text and "50 Hz" in text and "8 robots" in text and "115200 baud" in text
+    assert "robots-to-host" in text and "max_bus_load = 50%" in text and f"{lowest * 1e3:.3g} ms" in text
+    LinkConfig(period_s=lowest * 1.0001, serial_baudrate=115_200)
+    with pytest.raises(ValueError, match="lowest allowed period"):
+        LinkConfig(period_s=lowest * 0.999, serial_baudrate=115_200)
+
+
+def test_serial_at_1_mbaud_accepts_50_hz_and_counts_the_largest_frames_each_way():
+    config = LinkConfig(period_s=0.02, serial_baudrate=1_000_000, bitrate=125_000)  # bitrate unused on serial
+    report, odometry = frame_wire_length(MessageKind.SENSOR_REPORT), frame_wire_length(MessageKind.ODOMETRY)
+    heartbeat, command = frame_wire_length(MessageKind.HEARTBEAT), frame_wire_length(MessageKind.COMMAND)
+    assert (report, odometry, heartbeat, command) == (25, 17, 17, 16)  # COBS byte and delimiter included
+    to_host = (8 * (report + odometry) * SERIAL_BITS_PER_BYTE / 0.02 + 8 * heartbeat * SERIAL_BITS_PER_BYTE / 0.1)
+    assert config.bus_load == pytest.approx(to_host / 1_000_000)
+    assert config.cycle_bits == 8 * (report + odometry) * SERIAL_BITS_PER_BYTE
+    to_robots = 8 * command * SERIAL_BITS_PER_BYTE / (0.5 * 1_000_000)
+    assert config.min_period_s >= to_robots  # each direction within its own budget
+
+
+def test_heartbeats_alone_over_the_budget_leave_no_allowed_period():
+    with pytest.raises(ValueError, match="the heartbeats alone exceed it"):
+        LinkConfig(serial_baudrate=9600)
+
+
+def test_serial_baudrate_comes_after_the_existing_fields():
+    names = [item.name for item in dataclasses.fields(LinkConfig)]
+    assert names == [
+        "robot_ids", "period_s", "deadline_s", "stale_after", "offline_after_s", "hello_timeout_s", "bitrate",
+        "max_bus_load", "heartbeat_s", "first_seq", "serial_baudrate",
+    ]
+
+
 def test_a_slower_bus_refuses_50_hz():
     with pytest.raises(ValueError, match="lowest allowed period"):
         LinkConfig(bitrate=125_000)
@@ -47,7 +86,8 @@ def test_a_slower_bus_refuses_50_hz():
         ("robot_ids", ()), ("robot_ids", (1, 1)), ("robot_ids", (0,)), ("robot_ids", (32,)),
         ("period_s", 0.0), ("period_s", float("nan")), ("deadline_s", -1.0), ("deadline_s", 0.5),
         ("stale_after", 0), ("offline_after_s", 0), ("hello_timeout_s", -2), ("bitrate", 0),
-        ("max_bus_load", 1.5), ("first_seq", 65536),
+        ("max_bus_load", 1.5), ("first_seq", 65536), ("serial_baudrate", 0), ("serial_baudrate", 9600.0),
+        ("serial_baudrate", True),
     ],
 )
 def test_invalid_fields_are_named(field, value):
