@@ -12,9 +12,9 @@ from __future__ import annotations
 from collections import Counter
 from collections.abc import Iterable
 
-from .errors import DecodeError, EncodeError
+from .errors import DecodeError
 from .messages import SensorHigh, SensorLow, SensorReport
-from .schema import COLONY_ROBOT_IDS, MAX_ROBOT_ID
+from .schema import COLONY_ROBOT_IDS, checked_robot_ids
 from .sequence import seq_distance
 from .vocabulary import DropReason
 
@@ -33,11 +33,7 @@ class SensorAssembler:
     """
 
     def __init__(self, robot_ids: Iterable[int] = COLONY_ROBOT_IDS):
-        ids = frozenset(robot_ids)
-        bad = sorted(i for i in ids if type(i) is not int or not 1 <= i <= MAX_ROBOT_ID)
-        if bad:
-            raise EncodeError(f"robot ids must be ints in 1..{MAX_ROBOT_ID}, got {bad}")
-        self.robot_ids = ids
+        self.robot_ids = checked_robot_ids(robot_ids)
         self.dropped: Counter[DropReason] = Counter()
         self.published = 0
         self._waiting: dict[int, SensorLow | SensorHigh] = {}

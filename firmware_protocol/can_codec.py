@@ -14,10 +14,10 @@ from collections.abc import Iterable
 import can
 
 from .codec import decode_payload, encode_payload
-from .errors import DecodeError, EncodeError, UnknownMessageError
+from .errors import DecodeError, UnknownMessageError
 from .messages import Message
 from .scaling import OutOfRange
-from .schema import BROADCAST_ID, COLONY_ROBOT_IDS, LAYOUTS, ROBOT_ID_BITS, MAX_ROBOT_ID, can_id
+from .schema import BROADCAST_ID, COLONY_ROBOT_IDS, LAYOUTS, ROBOT_ID_BITS, MAX_ROBOT_ID, can_id, checked_robot_ids
 from .vocabulary import DropReason, MessageKind
 
 __all__ = ["CLASSIC_MAX_LENGTH", "encode_can", "decode_can", "to_can_message", "CanDecoder"]
@@ -111,10 +111,7 @@ class CanDecoder:
     """
 
     def __init__(self, robot_ids: Iterable[int] = COLONY_ROBOT_IDS):
-        ids = frozenset(robot_ids)
-        bad = sorted(i for i in ids if type(i) is not int or not 1 <= i <= MAX_ROBOT_ID)
-        if bad:
-            raise EncodeError(f"robot ids must be ints in 1..{MAX_ROBOT_ID}, got {bad}")
+        ids = checked_robot_ids(robot_ids)
         self.robot_ids = ids | {BROADCAST_ID}
         self.dropped: Counter[DropReason] = Counter()
         self.decoded = 0

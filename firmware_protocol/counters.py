@@ -1,4 +1,7 @@
-"""The link's counters: one field per fault the link can see, as a frozen snapshot."""
+"""The link's counters: one field per fault the link can see, as a frozen snapshot.
+
+:func:`drop_counts` is the one way counters (these and the transports') hold drops by reason.
+"""
 
 from __future__ import annotations
 
@@ -8,10 +11,11 @@ from types import MappingProxyType
 
 from .vocabulary import DropReason
 
-__all__ = ["LinkCounters"]
+__all__ = ["LinkCounters", "drop_counts"]
 
 
-def _all_reasons(dropped: Mapping[DropReason, int]) -> Mapping[DropReason, int]:
+def drop_counts(dropped: Mapping[DropReason, int]) -> Mapping[DropReason, int]:
+    """Return ``dropped`` as a read-only mapping with every :class:`DropReason` a key (0 if absent)."""
     return MappingProxyType({reason: int(dropped.get(reason, 0)) for reason in DropReason})
 
 
@@ -52,7 +56,7 @@ class LinkCounters:
     stale_cycles: int = 0
     reboots: int = 0
     watchdog_trips: int = 0
-    dropped: Mapping[DropReason, int] = field(default_factory=lambda: _all_reasons({}))
+    dropped: Mapping[DropReason, int] = field(default_factory=lambda: drop_counts({}))
     bus_errors: int = 0
     transport_errors: int = 0
     deadline_misses: int = 0
@@ -66,7 +70,7 @@ class LinkCounters:
             value = getattr(self, item.name)
             if type(value) is not int or value < 0:
                 raise ValueError(f"LinkCounters.{item.name} must be an int >= 0, got {value!r}")
-        object.__setattr__(self, "dropped", _all_reasons(self.dropped))
+        object.__setattr__(self, "dropped", drop_counts(self.dropped))
 
     @property
     def dropped_total(self) -> int:

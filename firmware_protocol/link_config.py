@@ -20,12 +20,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .schema import COLONY_ROBOT_IDS, MAX_ROBOT_ID
+from .schema import COLONY_ROBOT_IDS, MAX_ROBOT_ID, is_robot_id
 from .serial_frame import frame_wire_length
 from .vocabulary import MessageKind
 
 __all__ = [
-    "LinkConfig", "WORST_CASE_FRAME_BITS", "SERIAL_BITS_PER_BYTE", "UNTHROTTLED_DEADLINE_S", "DEADLINE_FRACTION",
+    "LinkConfig", "positive_number", "WORST_CASE_FRAME_BITS", "SERIAL_BITS_PER_BYTE", "UNTHROTTLED_DEADLINE_S",
+    "DEADLINE_FRACTION",
 ]
 
 WORST_CASE_FRAME_BITS = 135
@@ -50,9 +51,17 @@ class _Traffic:
     """Bit rate of the robots' heartbeats, bit/s."""
 
 
-def _positive(name: str, value: object) -> None:
+def positive_number(owner: str, name: str, value: object) -> float:
+    """Return ``value`` as a float if it is a finite int or float > 0 (a bool is not).
+
+    The settings of the link and of the mock robots (periods, timeouts, fractions) share this check.
+
+    Raises:
+        ValueError: naming ``owner.name`` and the value.
+    """
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
-        raise ValueError(f"LinkConfig.{name} must be a finite number > 0, got {value!r}")
+        raise ValueError(f"{owner}.{name} must be a finite number > 0, got {value!r}")
+    return float(value)
 
 
 @dataclass(frozen=True, slots=True)
@@ -91,18 +100,18 @@ class LinkConfig:
 
     def __post_init__(self) -> None:
         ids = tuple(self.robot_ids)
-        bad = [i for i in ids if type(i) is not int or not 1 <= i <= MAX_ROBOT_ID]
+        bad = [i for i in ids if not is_robot_id(i)]
         if not ids or bad or len(set(ids)) != len(ids):
             raise ValueError(
                 f"LinkConfig.robot_ids must be distinct ints in 1..{MAX_ROBOT_ID}, at least one; got {self.robot_ids!r}"
             )
         object.__setattr__(self, "robot_ids", ids)
         if self.period_s is not None:
-            _positive("period_s", self.period_s)
+            positive_number("LinkConfig", "period_s", self.period_s)
         if self.deadline_s is None:
             default = UNTHROTTLED_DEADLINE_S if self.period_s is None else DEADLINE_FRACTION * self.period_s
             object.__setattr__(self, "deadline_s", default)
-        _positive("deadline_s", self.deadline_s)
+        positive_number("LinkConfig", "deadline_s", self.deadline_s)
         if self.period_s is not None and self.deadline_s > self.period_s:
             raise ValueError(
                 f"LinkConfig.deadline_s = {self.deadline_s} s is longer than period_s = {self.period_s} s; "
@@ -111,10 +120,10 @@ class LinkConfig:
         if type(self.stale_after) is not int or self.stale_after < 1:
             raise ValueError(f"LinkConfig.stale_after must be an int >= 1 (cycles), got {self.stale_after!r}")
         for name in ("offline_after_s", "hello_timeout_s", "heartbeat_s"):
-            _positive(name, getattr(self, name))
+            positive_number("LinkConfig", name, getattr(self, name))
         if type(self.bitrate) is not int or self.bitrate <= 0:
             raise ValueError(f"LinkConfig.bitrate must be an int > 0 (bit/s), got {self.bitrate!r}")
-        _positive("max_bus_load", self.max_bus_load)
+        positive_number("LinkConfig", "max_bus_load", self.max_bus_load)
         if self.max_bus_load > 1:
             raise ValueError(f"LinkConfig.max_bus_load must be at most 1, got {self.max_bus_load!r}")
         if type(self.first_seq) is not int or not 0 <= self.first_seq <= 0xFFFF:

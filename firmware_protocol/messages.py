@@ -20,7 +20,7 @@ from typing import ClassVar, Union
 import numpy as np
 
 from .errors import EncodeError, VersionMismatchError
-from .schema import BROADCAST_ID, MAX_ROBOT_ID, PROTOCOL_VERSION, RANGE_COUNT, RANGE_MAX_MM, SCHEMA_HASH
+from .schema import BROADCAST_ID, MAX_ROBOT_ID, PROTOCOL_VERSION, RANGE_COUNT, RANGE_MAX_MM, SCHEMA_HASH, is_robot_id
 from .vocabulary import (
     CommandFlags,
     HealthFlags,
@@ -43,18 +43,22 @@ __all__ = [
     "message_type",
     "NO_ECHO_RANGE_MM",
     "BLOCKED_RANGE_MM",
+    "RANGE_BITS",
 ]
 
 NO_ECHO_RANGE_MM = float(RANGE_MAX_MM)
 """What a range flagged NO_ECHO reads: nothing closer than the longest distance the wire carries."""
 BLOCKED_RANGE_MM = 0.0
 """What a range flagged BLOCKED reads."""
+RANGE_BITS = 1 << np.arange(RANGE_COUNT)
+"""(7,) int64 read-only, ``RANGE_BITS[i]`` is range ``i``'s bit in a ``no_echo`` or ``blocked`` mask."""
+RANGE_BITS.flags.writeable = False
 _LOW_COUNT = 4
 _FLOAT32_MAX = float(np.finfo(np.float32).max)
 
 
 def _robot_id(owner: str, robot_id: object) -> None:
-    if type(robot_id) is not int or not 1 <= robot_id <= MAX_ROBOT_ID:
+    if not is_robot_id(robot_id):
         raise EncodeError(f"{owner}.robot_id must be an int in 1..{MAX_ROBOT_ID}, got {robot_id!r}")
 
 

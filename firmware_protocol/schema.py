@@ -14,9 +14,11 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+from collections.abc import Iterable
 from dataclasses import dataclass, field as dataclass_field
 
 from .crc import crc16
+from .errors import EncodeError
 from .vocabulary import (
     CommandFlags,
     Direction,
@@ -35,6 +37,8 @@ __all__ = [
     "MAX_ROBOT_ID",
     "BROADCAST_ID",
     "COLONY_ROBOT_IDS",
+    "is_robot_id",
+    "checked_robot_ids",
     "RANGE_COUNT",
     "RANGE_MAX_MM",
     "FD_LENGTHS",
@@ -56,6 +60,24 @@ MAX_ROBOT_ID = (1 << ROBOT_ID_BITS) - 1
 BROADCAST_ID = 0
 COLONY_ROBOT_IDS = tuple(range(1, 9))
 """Robot ids of the default colony of 8; decoders ignore and count the others."""
+
+
+def is_robot_id(value: object) -> bool:
+    """Return True for a robot's id: an int in 1..MAX_ROBOT_ID (not a bool, not the broadcast 0)."""
+    return type(value) is int and 1 <= value <= MAX_ROBOT_ID
+
+
+def checked_robot_ids(robot_ids: Iterable[int]) -> frozenset[int]:
+    """Return a colony's robot ids as a frozenset, each checked with :func:`is_robot_id`.
+
+    Raises:
+        EncodeError: some ids are not robot ids; the message lists them.
+    """
+    ids = frozenset(robot_ids)
+    bad = sorted((i for i in ids if not is_robot_id(i)), key=repr)
+    if bad:
+        raise EncodeError(f"robot ids must be ints in 1..{MAX_ROBOT_ID}, got {bad}")
+    return ids
 RANGE_COUNT = 7
 RANGE_MAX_MM = 4093
 """Largest range that is a distance; codes 4094 and 4095 are :class:`RangeSentinel` values."""

@@ -23,7 +23,7 @@ from .crc import crc16
 from .errors import ChecksumError, DecodeError, EncodeError, UnknownMessageError, VersionMismatchError
 from .messages import Message
 from .scaling import OutOfRange
-from .schema import BROADCAST_ID, COLONY_ROBOT_IDS, LAYOUTS, MAX_ROBOT_ID, PROTOCOL_VERSION
+from .schema import BROADCAST_ID, COLONY_ROBOT_IDS, LAYOUTS, PROTOCOL_VERSION, checked_robot_ids
 from .vocabulary import DropReason, MessageKind
 
 __all__ = [
@@ -148,10 +148,7 @@ class SerialDecoder:
     """
 
     def __init__(self, robot_ids: Iterable[int] = COLONY_ROBOT_IDS):
-        ids = frozenset(robot_ids)
-        bad = sorted(i for i in ids if type(i) is not int or not 1 <= i <= MAX_ROBOT_ID)
-        if bad:
-            raise EncodeError(f"robot ids must be ints in 1..{MAX_ROBOT_ID}, got {bad}")
+        ids = checked_robot_ids(robot_ids)
         self.robot_ids = ids | {BROADCAST_ID}
         self.dropped: Counter[DropReason] = Counter()
         self.decoded = 0

@@ -17,7 +17,9 @@ import numpy as np
 from .assembler import SensorAssembler
 from .counters import LinkCounters
 from .link_config import LinkConfig
-from .messages import Command, EmergencyStop, Heartbeat, Message, Odometry, SensorHigh, SensorLow, SensorReport
+from .messages import (
+    RANGE_BITS, Command, EmergencyStop, Heartbeat, Message, Odometry, SensorHigh, SensorLow, SensorReport,
+)
 from .robot_state import RobotRecord, RobotStatus
 from .schema import RANGE_COUNT
 from .sequence import SeqEvent, seq_distance
@@ -31,7 +33,6 @@ _STOP_SPEED = np.zeros(2, np.float32)
 _DRIVE = CommandFlags.ENABLE
 _DRIVE_CLEARING = CommandFlags.ENABLE | CommandFlags.CLEAR_FAULTS
 _HALT = CommandFlags.STOP
-_BITS = 1 << np.arange(RANGE_COUNT)
 
 
 def _readonly(array: np.ndarray) -> np.ndarray:
@@ -269,8 +270,8 @@ class LinkSession:
             self._count["late_reports"] += 1
             return False
         self._ranges[row] = report.range_mm
-        self._no_echo[row] = (report.no_echo & _BITS) != 0
-        self._blocked[row] = (report.blocked & _BITS) != 0
+        self._no_echo[row] = (report.no_echo & RANGE_BITS) != 0
+        self._blocked[row] = (report.blocked & RANGE_BITS) != 0
         self._fresh[row] = True
         self._count["reports_fresh"] += 1
         self._waiting -= 1

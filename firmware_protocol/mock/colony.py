@@ -13,7 +13,6 @@ fault injector. The host side is exactly the code that runs on hardware::
 
 from __future__ import annotations
 
-import math
 import threading
 import time
 from collections.abc import Iterable, Mapping
@@ -21,6 +20,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ..link_config import positive_number
 from ..messages import Message
 from ..physics import Physics
 from ..schema import COLONY_ROBOT_IDS, SCHEMA_HASH
@@ -107,8 +107,7 @@ class MockColony:
             raise ValueError(f"robot_ids must be distinct, at least one; got {ids!r}")
         if physics.num_robots != len(ids):
             raise ValueError(f"the physics has {physics.num_robots} robots, robot_ids names {len(ids)}: {ids}")
-        if not (isinstance(physics.dt_s, (int, float)) and math.isfinite(physics.dt_s) and physics.dt_s > 0):
-            raise ValueError(f"physics.dt_s must be a finite number > 0 (s), got {physics.dt_s!r}")
+        positive_number("physics", "dt_s", physics.dt_s)
         if faults is not None and not isinstance(faults, FaultPlan):
             raise TypeError(f"faults must be a FaultPlan or None, got {type(faults).__name__}")
         self.physics = physics

@@ -29,19 +29,14 @@ import math
 
 import numpy as np
 
-from ..messages import Command, EmergencyStop, Heartbeat, Message, Odometry, SensorReport
-from ..schema import MAX_ROBOT_ID, PROTOCOL_VERSION, RANGE_COUNT, RANGE_MAX_MM, SCHEMA_HASH
+from ..link_config import positive_number
+from ..messages import RANGE_BITS, Command, EmergencyStop, Heartbeat, Message, Odometry, SensorReport
+from ..schema import MAX_ROBOT_ID, PROTOCOL_VERSION, RANGE_COUNT, RANGE_MAX_MM, SCHEMA_HASH, is_robot_id
 from ..vocabulary import CommandFlags, HealthFlags, RobotState, SensorStatus
 
 __all__ = ["MockRobotFirmware"]
 
 _BLOCKED_BELOW_MM = 0.0
-
-
-def _positive(name: str, value: object) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
-        raise ValueError(f"MockRobotFirmware.{name} must be a finite number > 0, got {value!r}")
-    return float(value)
 
 
 class MockRobotFirmware:
@@ -76,13 +71,13 @@ class MockRobotFirmware:
         protocol_version: int = PROTOCOL_VERSION,
         schema_hash: int = SCHEMA_HASH,
     ):
-        if type(robot_id) is not int or not 1 <= robot_id <= MAX_ROBOT_ID:
+        if not is_robot_id(robot_id):
             raise ValueError(f"MockRobotFirmware.robot_id must be an int in 1..{MAX_ROBOT_ID}, got {robot_id!r}")
         if type(odometry_every) is not int or odometry_every < 1:
             raise ValueError(f"MockRobotFirmware.odometry_every must be an int >= 1, got {odometry_every!r}")
         self.robot_id = robot_id
-        self.watchdog_s = _positive("watchdog_s", watchdog_s)
-        self.heartbeat_s = _positive("heartbeat_s", heartbeat_s)
+        self.watchdog_s = positive_number("MockRobotFirmware", "watchdog_s", watchdog_s)
+        self.heartbeat_s = positive_number("MockRobotFirmware", "heartbeat_s", heartbeat_s)
         self.odometry_every = odometry_every
         self.protocol_version = protocol_version
         self.schema_hash = schema_hash
@@ -230,9 +225,8 @@ class MockRobotFirmware:
         blocked_mask = np.isnan(ranges) | (ranges < _BLOCKED_BELOW_MM)
         no_echo_mask = ~blocked_mask & (ranges >= RANGE_MAX_MM + 0.5)
         flagged = blocked_mask | no_echo_mask
-        bits = 1 << np.arange(RANGE_COUNT)
         status = SensorStatus.MOTORS_ENABLED if self.state is RobotState.RUNNING else SensorStatus(0)
         return SensorReport(
             self.robot_id, seq, np.where(flagged, 0.0, ranges), status,
-            int(bits[no_echo_mask].sum()), int(bits[blocked_mask].sum()),
+            int(RANGE_BITS[no_echo_mask].sum()), int(RANGE_BITS[blocked_mask].sum()),
         )

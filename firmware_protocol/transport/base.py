@@ -14,17 +14,13 @@ import threading
 from collections import Counter
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
-from types import MappingProxyType
 
+from ..counters import drop_counts
 from ..errors import TransportError
 from ..messages import Message
 from ..vocabulary import DropReason
 
 __all__ = ["Transport", "TransportCounters", "merged_drops"]
-
-
-def _all_reasons(dropped: Mapping[DropReason, int]) -> Mapping[DropReason, int]:
-    return MappingProxyType({reason: int(dropped.get(reason, 0)) for reason in DropReason})
 
 
 @dataclass(frozen=True, slots=True)
@@ -42,7 +38,7 @@ class TransportCounters:
     frames_sent: int = 0
     frames_received: int = 0
     decoded: int = 0
-    dropped: Mapping[DropReason, int] = field(default_factory=lambda: _all_reasons({}))
+    dropped: Mapping[DropReason, int] = field(default_factory=lambda: drop_counts({}))
     bus_errors: int = 0
 
     def __post_init__(self) -> None:
@@ -50,7 +46,7 @@ class TransportCounters:
             value = getattr(self, name)
             if type(value) is not int or value < 0:
                 raise ValueError(f"TransportCounters.{name} must be an int >= 0, got {value!r}")
-        object.__setattr__(self, "dropped", _all_reasons(self.dropped))
+        object.__setattr__(self, "dropped", drop_counts(self.dropped))
 
     @property
     def dropped_total(self) -> int:

@@ -6,7 +6,8 @@ import math
 import pytest
 
 from firmware_protocol import LinkConfig, MessageKind
-from firmware_protocol.link_config import SERIAL_BITS_PER_BYTE, WORST_CASE_FRAME_BITS
+from firmware_protocol.link_config import SERIAL_BITS_PER_BYTE, WORST_CASE_FRAME_BITS, positive_number
+from firmware_protocol.mock import MockRobotFirmware
 from firmware_protocol.serial_frame import frame_wire_length
 
 
@@ -93,3 +94,17 @@ def test_a_slower_bus_refuses_50_hz():
 def test_invalid_fields_are_named(field, value):
     with pytest.raises(ValueError, match=f"LinkConfig.{field}|period_s"):
         LinkConfig(**{field: value})
+
+
+@pytest.mark.parametrize("value", [0, -1.0, float("nan"), float("inf"), True, "1", None])
+def test_the_link_and_the_mock_robots_check_positive_settings_alike(value):
+    with pytest.raises(ValueError, match=r"^LinkConfig\.heartbeat_s must be a finite number > 0, got "):
+        LinkConfig(heartbeat_s=value)
+    with pytest.raises(ValueError, match=r"^MockRobotFirmware\.heartbeat_s must be a finite number > 0, got "):
+        MockRobotFirmware(1, heartbeat_s=value)
+    with pytest.raises(ValueError, match=r"^owner\.name must"):
+        positive_number("owner", "name", value)
+
+
+def test_positive_number_returns_a_float():
+    assert positive_number("owner", "name", 2) == 2.0 and type(positive_number("owner", "name", 2)) is float

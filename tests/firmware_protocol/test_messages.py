@@ -116,3 +116,11 @@ def test_heartbeat_refuses_an_unknown_state():
 def test_messages_are_frozen():
     with pytest.raises(AttributeError):
         Command(1, 2, (3, 4)).seq = 3  # type: ignore[misc]
+
+
+def test_range_bits_are_the_mask_bit_of_each_range_and_read_only():
+    from firmware_protocol.messages import RANGE_BITS
+
+    assert RANGE_BITS.tolist() == [1, 2, 4, 8, 16, 32, 64] and not RANGE_BITS.flags.writeable
+    report = SensorReport(1, 0, np.full(7, 100.0), no_echo=0b1000001, blocked=0b10)
+    assert ((report.no_echo & RANGE_BITS) != 0).tolist() == [True, False, False, False, False, False, True]

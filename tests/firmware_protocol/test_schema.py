@@ -4,7 +4,7 @@ import dataclasses
 
 import pytest
 
-from firmware_protocol import schema
+from firmware_protocol import CanDecoder, EncodeError, SensorAssembler, SerialDecoder, schema
 from firmware_protocol.crc import crc16
 from firmware_protocol.schema import LAYOUTS, SCHEMA_HASH, Field, MessageLayout, Role, U8, canonical_definition
 from firmware_protocol.vocabulary import Direction, MessageKind
@@ -56,3 +56,23 @@ def test_identifiers_split_back_into_kind_and_robot():
         for robot in range(schema.MAX_ROBOT_ID + 1):
             assert schema.split_can_id(schema.can_id(kind, robot)) == (int(kind), robot)
             assert schema.can_id(kind, robot) < 1 << 11
+
+
+@pytest.mark.parametrize("value", [1, 8, 31])
+def test_robot_ids_are_ints_1_to_31(value):
+    assert schema.is_robot_id(value) and schema.checked_robot_ids([value, 2]) == frozenset({value, 2})
+
+
+@pytest.mark.parametrize("value", [0, 32, -1, True, 3.0, "3", None])
+def test_anything_else_is_no_robot_id(value):
+    assert not schema.is_robot_id(value)
+
+
+@pytest.mark.parametrize("owner", [CanDecoder, SerialDecoder, SensorAssembler])
+@pytest.mark.parametrize("bad", [[0, 1], [32], [True], ["3", 4]])
+def test_every_robot_id_set_is_checked_alike(owner, bad):
+    with pytest.raises(EncodeError) as excinfo:
+        owner(robot_ids=bad)
+    with pytest.raises(EncodeError) as expected:
+        schema.checked_robot_ids(bad)
+    assert str(excinfo.value) == str(expected.value) and "1..31" in str(excinfo.value)

@@ -16,6 +16,7 @@ def unique_channel() -> str:
     return f"firmware-protocol-test-{uuid.uuid4().hex}"
 
 
+# Duplicates colony.hardware.mock.serve on purpose: these tests must not import colony.
 def open_wire(wire: str, mock: MockColony):
     """Serve ``mock`` on ``wire`` and return the host's transport to it."""
     if wire.startswith("can"):
