@@ -7,8 +7,10 @@ import firmware_protocol
 
 
 def test_importing_the_protocol_never_imports_the_simulator():
+    modules = ("firmware_protocol", "firmware_protocol.generate", "firmware_protocol.mock", "firmware_protocol.link",
+               "firmware_protocol.transport")
     code = (
-        "import sys, firmware_protocol, firmware_protocol.generate; "
+        f"import sys, {', '.join(modules)}; "
         "sys.exit(any(m == 'colony' or m.startswith('colony.') for m in sys.modules))"
     )
     assert subprocess.run([sys.executable, "-c", code], check=False).returncode == 0
