@@ -43,6 +43,8 @@ class LinkCounters:
         deadline_misses: cycles that closed at their deadline with a report missing.
         schedule_overruns: cycles that started over a period late, so the schedule skipped ahead.
         heartbeats: heartbeats received.
+        frame_gaps: frames missing from the robots' serial ``frame_seq`` sequences, as the
+            transport saw them (CAN: always 0).
     """
 
     cycles: int = 0
@@ -62,6 +64,7 @@ class LinkCounters:
     deadline_misses: int = 0
     schedule_overruns: int = 0
     heartbeats: int = 0
+    frame_gaps: int = 0
 
     def __post_init__(self) -> None:
         for item in fields(self):

@@ -223,10 +223,10 @@ class Link:
 
     @property
     def counters(self) -> LinkCounters:
-        """A frozen snapshot of every counter, the transport's decoder drops included."""
+        """A frozen snapshot of every counter, the transport's decoder drops, bus errors and frame gaps included."""
         transport = self.transport.counters
         with self._lock:
-            return self._session.counters(dict(transport.dropped), transport.bus_errors)
+            return self._session.counters(dict(transport.dropped), transport.bus_errors, transport.frame_gaps)
 
     @property
     def status(self) -> dict[int, RobotStatus]:

@@ -330,10 +330,10 @@ class LinkSession:
             raise KeyError(f"the session counts {counter!r} itself")
         self._count[counter] += amount
 
-    def counters(self, dropped: dict[DropReason, int], bus_errors: int) -> LinkCounters:
-        """Return a snapshot, merging the transport's decoder drops and bus errors."""
+    def counters(self, dropped: dict[DropReason, int], bus_errors: int, frame_gaps: int = 0) -> LinkCounters:
+        """Return a snapshot, merging the transport's decoder drops, bus errors and frame gaps."""
         merged = dict(dropped)
         for reason, count in self.assembler.dropped.items():
             merged[reason] = merged.get(reason, 0) + count
-        return LinkCounters(**self._count, dropped=merged, bus_errors=bus_errors)
+        return LinkCounters(**self._count, dropped=merged, bus_errors=bus_errors, frame_gaps=frame_gaps)
 

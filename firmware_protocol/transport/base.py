@@ -33,6 +33,8 @@ class TransportCounters:
         decoded: frames delivered as messages.
         dropped: frames the decoders discarded, by reason; every :class:`DropReason` is a key.
         bus_errors: CAN error frames received (serial: always 0).
+        frame_gaps: frames missing from the robots' serial ``frame_seq`` sequences, as far as
+            seen (CAN: always 0).
     """
 
     frames_sent: int = 0
@@ -40,9 +42,10 @@ class TransportCounters:
     decoded: int = 0
     dropped: Mapping[DropReason, int] = field(default_factory=lambda: drop_counts({}))
     bus_errors: int = 0
+    frame_gaps: int = 0
 
     def __post_init__(self) -> None:
-        for name in ("frames_sent", "frames_received", "decoded", "bus_errors"):
+        for name in ("frames_sent", "frames_received", "decoded", "bus_errors", "frame_gaps"):
             value = getattr(self, name)
             if type(value) is not int or value < 0:
                 raise ValueError(f"TransportCounters.{name} must be an int >= 0, got {value!r}")

@@ -5,7 +5,7 @@ Any pyserial port or URL works (``/dev/ttyUSB0``, ``socket://host:port``, ``loop
 the transport writes one 0x00 to every port so its first frame is not glued to line noise.
 Ports that have a file descriptor are waited on with ``select``; others are polled every
 millisecond. ``frame_seq`` counts frames per port; gaps in a robot's received ``frame_seq`` are
-counted as ``frame_gaps``.
+counted as ``frame_gaps`` (also in :attr:`SerialTransport.counters`).
 """
 
 from __future__ import annotations
@@ -154,7 +154,7 @@ class SerialTransport(Transport):
         dropped = merged_drops(entry.decoder.dropped for entry in self._ports)
         return TransportCounters(
             frames_sent=self._sent, frames_received=decoded + sum(dropped.values()), decoded=decoded,
-            dropped=dropped,
+            dropped=dropped, frame_gaps=self._frame_gaps,
         )
 
     def _send_all(self, messages: tuple[Message, ...]) -> None:

@@ -189,6 +189,9 @@ def test_drops_and_corruption_are_counted_as_injected_and_never_delivered(colony
         assert np.array_equal(result.ranges_mm[result.fresh], RANGES[result.fresh])
         assert np.isnan(result.ranges_mm[~result.fresh]).all()
     assert counters.reports_fresh == 40 * R - counters.reports_missing
+    lost = injected.dropped + injected.corrupted + injected.truncated  # the last ones per robot: no gap seen
+    assert counters.frame_gaps == link.transport.counters.frame_gaps
+    assert (0 < counters.frame_gaps <= lost) if wire.startswith("serial") else counters.frame_gaps == 0
 
 
 def test_duplicated_frames_are_counted_and_delivered_once(colony, wire):

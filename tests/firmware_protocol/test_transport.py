@@ -178,6 +178,7 @@ def test_serial_noise_is_dropped_and_frame_gaps_are_counted():
         medium.write([(0, encode_frame(beat, frame_seq=0)), (0, medium.bus_error()), (0, encode_frame(beat, frame_seq=3))])
         assert collect_host(host, 2) == [beat, beat]
         assert host.counters.dropped[DropReason.FRAMING] == 1 and host.frame_gaps == 2
+        assert host.counters.frame_gaps == 2
     medium.close()
 
 
