@@ -51,7 +51,6 @@ _DRIVEN = frozenset({RobotStatus.ENABLED, RobotStatus.STALE})
 """Robots the link is driving; readings of others (stopped by watchdog, reboot, silence) are not valid rows."""
 _HALTED = frozenset({RobotStatus.WATCHDOG, RobotStatus.REBOOTED})
 """Robots stopped until re-enabled; ``--reenable`` re-enables them."""
-_SERIAL_BUDGET = "serial_baudrate" in LinkConfig.__dataclass_fields__
 
 
 def parse_faults(text: str | None) -> dict[str, float]:
@@ -236,7 +235,7 @@ def collect(args: argparse.Namespace) -> int:
     serial = bool(args.serial) or args.mock == "serial"
     # Validate the loop's budget before any port or bus is opened.
     link_config = LinkConfig(robot_ids=robot_ids, period_s=1.0 / args.rate, bitrate=args.bitrate,
-                             **({"serial_baudrate": args.baudrate} if serial and _SERIAL_BUDGET else {}))
+                             serial_baudrate=args.baudrate if serial else None)
     calibration = Calibration(args.cell_mm)
     spec = RobotSpec()
     world_seed, controller_seed = np.random.SeedSequence(args.seed).spawn(2)

@@ -94,6 +94,7 @@ def test_bus_log_through_python_can(tmp_path):
         (["--serial", "/dev/nonexistent-tty"], "cannot open serial port"),
         (["--mock", "can", "--controller", "missing.npz"], "neither 'rule', 'random'"),
         (["--mock", "can", "--rate", "5000"], "loads the bus"),
+        (["--mock", "serial", "--baudrate", "115200"], "115200"),
         (["--mock", "can", "--mock-faults", "drop"], "name=value"),
         (["--steps", "5"], "say where the robots are"),
         (["--mock", "can", "--serial", "/dev/ttyUSB0"], "--mock runs without robots"),
