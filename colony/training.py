@@ -640,8 +640,8 @@ def train(
         hidden = np.empty(hid + int(bias))
     max_chunk = 8 * _CHUNK_TRIALS
     chunk = max(1, min(_CHUNK_TRIALS, (1 << 20) // n))
-    epochs_out = np.empty(max_chunk // n + 2)
-    vepochs_out = np.empty(max_chunk // n + 2)
+    epochs_out = np.zeros(max_chunk // n + 2)
+    vepochs_out = np.zeros(max_chunk // n + 2)
     vs = val_set
 
     trials = accepted = pos = 0

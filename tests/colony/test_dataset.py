@@ -8,7 +8,7 @@ import pytest
 import colony
 from colony import DatasetError, make_world, random_poses
 from colony.controllers import RuleController
-from colony.dataset import FORMAT_VERSION, Dataset, DatasetWriter, load_dataset, write_dataset
+from colony.dataset import FORMAT_VERSION, Dataset, DatasetWriter, load_dataset, row_dtype, write_dataset
 from colony.rollout import recording_metadata, run, run_env
 
 META = {"source": "sim", "num_sensors": 7, "num_actions": 2, "world": "maze", "seed": 1}
@@ -86,9 +86,9 @@ def test_interrupted_file_loads_up_to_the_last_whole_chunk(tmp_path):
     for i in range(4):
         obs, act = rows(5, offset=i)
         writer.append(obs, act, np.arange(5), i)
-    # No close(): the process "died". Cut the last chunk in half as a power loss would.
+    writer.abort()  # no footer: the process "died". Cut the last chunk in half as a power loss would.
     size = path.stat().st_size
-    chunk = 12 + 5 * (2 + 4 + 1 + 28 + 8) + 4
+    chunk = 12 + 5 * row_dtype(7, 2).itemsize + 4
     with open(path, "r+b") as handle:
         handle.truncate(size - chunk // 2)
     data = load_dataset(path)
@@ -103,10 +103,12 @@ def chunked_file(path, chunks=3, close=True):
         writer.append(obs, act, 0, i)
     if close:
         writer.close()
+    else:
+        writer.abort()  # the process died: no footer
     return path
 
 
-CHUNK_BYTES = 12 + 4 * (4 + 4 + 1 + 28 + 8) + 4
+CHUNK_BYTES = 12 + 4 * row_dtype(7, 2).itemsize + 4
 
 
 def test_damage_in_the_middle_is_an_error_not_silent_loss(tmp_path):
