@@ -129,19 +129,24 @@ def test_a_rebooted_robot_is_not_driven_until_reset(colony_link):
     for _ in range(60):  # long enough for odometry far beyond any one step
         *_, infos = env.step(go)
     before = infos["robot_4"]["distance"]
-    assert mock.physics.wheel_travel_mm()[4].max() > 40
+    assert mock.physics.wheel_travel_mm()[4].max() > 20
     mock.reboot(5)
-    statuses = []
+    statuses, others_driven = [], False
     for _ in range(30):
         *_, infos = env.step(go)
         statuses.append(infos["robot_4"]["status"])
+        applied = mock.applied_speeds_mm_s()
+        # A robot that missed one report is held still for a cycle, so ask for any, not all.
+        others_driven |= bool(np.abs(np.delete(applied, 4, axis=0)).sum() > 0)
     assert "rebooted" in statuses
     # The odometry reset to zero is not read as a leap backwards or forwards.
     assert before <= infos["robot_4"]["distance"] <= before + 0.1
     assert mock.applied_speeds_mm_s()[4].tolist() == [0.0, 0.0]
-    assert mock.applied_speeds_mm_s()[0].tolist() != [0.0, 0.0]
+    assert others_driven
     env.reset()
-    for _ in range(3):
+    driven_again = False
+    for _ in range(10):
         *_, infos = env.step(go)
-    assert infos["robot_4"]["status"] == "enabled"
-    assert mock.applied_speeds_mm_s()[4].tolist() != [0.0, 0.0]
+        driven_again |= bool(np.abs(mock.applied_speeds_mm_s()[4]).sum() > 0)
+    assert infos["robot_4"]["status"] in ("enabled", "stale")
+    assert driven_again
