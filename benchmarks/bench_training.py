@@ -85,6 +85,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--max-range", type=float, default=DEFAULT_MAX_RANGE)
     parser.add_argument("--max-speed", type=float, default=DEFAULT_MAX_WHEEL_SPEED)
     args = parser.parse_args(argv)
+    try:
+        import sklearn  # noqa: F401  (the L-BFGS reference)
+    except ImportError:
+        print("bench_training needs scikit-learn for its L-BFGS reference: "
+              "python -m pip install -e '.[bench]'", file=sys.stderr)
+        return 2
     trials = args.trials or (400_000 if args.quick else 4_000_000)
     lbfgs_iter = 1_000 if args.quick else 5_000
 
