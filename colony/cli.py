@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from collections.abc import Sequence
@@ -34,6 +35,29 @@ def load_controller(name: str, *, world=None, spec=None, rng: np.random.Generato
     return MLPController.load(path)
 
 
+def _output_dir(path: str) -> Path:
+    """Create the output folder ``path`` (and its parents), or say why it cannot be one."""
+    out = Path(path)
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {path!r} is a file; give a folder for the outputs")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise ConfigError(f"cannot use {path!r} as the output folder: {err.strerror or err}") from err
+    return out
+
+
+def _check_output_file(path: str) -> None:
+    """Refuse an output file that cannot be written, before any work goes into it."""
+    target = Path(path)
+    if target.is_dir():
+        raise ConfigError(f"--out {path!r} is a folder; give a file name")
+    if not target.parent.is_dir():
+        raise ConfigError(f"--out {path!r}: the folder {str(target.parent)!r} does not exist")
+    if not os.access(target.parent, os.W_OK) or (target.exists() and not os.access(target, os.W_OK)):
+        raise ConfigError(f"--out {path!r} is not writable")
+
+
 def _reproduce(args: argparse.Namespace) -> int:
     from colony.experiment import (
         ExperimentConfig, check_findings, format_table, rule2_examples, run_experiment, write_outputs,
@@ -43,6 +67,7 @@ def _reproduce(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     training = TrainingConfig(max_trials=args.trials)
     config = ExperimentConfig(seed=args.seed, training=training)
+    _output_dir(args.out)
     result = run_experiment(config, workdir=args.out, progress=not args.quiet)
     paths = write_outputs(result, args.out)
     print(format_table(result.distance))
@@ -75,8 +100,7 @@ def _render(args: argparse.Namespace) -> int:
     observations, _ = env.reset(seed=int(env_seed.generate_state(1)[0]))
     controller = load_controller(args.controller, world=env.world, spec=env.robot,
                                  rng=np.random.default_rng(controller_seed))
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = _output_dir(args.out)
     frames = [env.render()]
     for step in range(1, args.steps + 1):
         actions = controller.act(np.stack([observations[a] for a in env.agents]))
@@ -98,6 +122,7 @@ def _record(args: argparse.Namespace) -> int:
     from colony.rollout import recording_metadata, run
     from colony.swarm import random_poses
 
+    _check_output_file(args.out)
     spec = RobotSpec()
     world_seed, pose_seed, controller_seed = np.random.SeedSequence(args.seed).spawn(3)
     world = resolve_world(args.world, size=args.size, seed=np.random.default_rng(world_seed))
@@ -115,6 +140,7 @@ def _train(args: argparse.Namespace) -> int:
     from colony.robot import RobotSpec
     from colony.training import TrainingConfig, train
 
+    _check_output_file(args.out)
     dataset = load_dataset(args.datasets)
     x, y = dataset.training_arrays()
     spec = recorded_robot(dataset.metadata)
@@ -144,46 +170,65 @@ def recorded_robot(metadata: dict) -> "RobotSpec":
         raise ConfigError(f"the recording's robot parameters are not understood: {err}") from err
 
 
+def _integer_at_least(minimum: int):
+    """An argparse type: an integer >= ``minimum``, refused with a message that says so."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            value = None
+        if value is None or value < minimum:
+            raise argparse.ArgumentTypeError(f"must be an integer >= {minimum}, got {text!r}")
+        return value
+
+    return parse
+
+
+_count = _integer_at_least(1)
+_natural = _integer_at_least(0)
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="colony", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("reproduce", help="run the paper's whole experiment (Figure 4) and write its outputs")
     p.add_argument("--out", default="results", help="results folder (default: results)")
-    p.add_argument("--seed", type=int, default=0, help="root seed of the whole study (default: 0)")
-    p.add_argument("--trials", type=int, default=1_000_000, help="genetic training trial budget")
+    p.add_argument("--seed", type=_natural, default=0, help="root seed of the whole study (default: 0)")
+    p.add_argument("--trials", type=_count, default=1_000_000, help="genetic training trial budget")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(run=_reproduce)
 
     p = sub.add_parser("render", help="render a world and a short episode to PNG (and GIF)")
     p.add_argument("--world", default="maze", help="maze, aggregate, empty or a map file")
-    p.add_argument("--robots", type=int, default=10)
-    p.add_argument("--size", type=int, default=40, help="world side in cells")
-    p.add_argument("--steps", type=int, default=100)
-    p.add_argument("--every", type=int, default=2, help="keep every k-th frame in the GIF")
+    p.add_argument("--robots", type=_count, default=10)
+    p.add_argument("--size", type=_count, default=40, help="world side in cells")
+    p.add_argument("--steps", type=_natural, default=100)
+    p.add_argument("--every", type=_count, default=2, help="keep every k-th frame in the GIF")
     p.add_argument("--controller", default="rule", help="rule, random or a weights file")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=_natural, default=0)
     p.add_argument("--gif", action="store_true", help="also write an animated GIF")
     p.add_argument("--out", default="renders")
     p.set_defaults(run=_render)
 
     p = sub.add_parser("record", help="record sensor/actuator data of a simulated run")
     p.add_argument("--world", default="maze")
-    p.add_argument("--robots", type=int, default=10)
-    p.add_argument("--size", type=int, default=40)
-    p.add_argument("--steps", type=int, default=50)
+    p.add_argument("--robots", type=_count, default=10)
+    p.add_argument("--size", type=_count, default=40)
+    p.add_argument("--steps", type=_count, default=50)
     p.add_argument("--controller", default="rule", help="rule, random or a weights file")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=_natural, default=0)
     p.add_argument("--out", required=True, help="dataset file to write (.cds)")
     p.set_defaults(run=_record)
 
     p = sub.add_parser("train", help="train an MLP controller on recorded data with the paper's GA")
     p.add_argument("datasets", nargs="+", help="one or more .cds recordings (sim or hardware)")
     p.add_argument("--out", required=True, help="weights file to write (.npz)")
-    p.add_argument("--hidden", type=int, default=10)
-    p.add_argument("--trials", type=int, default=1_000_000)
+    p.add_argument("--hidden", type=_count, default=10)
+    p.add_argument("--trials", type=_count, default=1_000_000)
     p.add_argument("--seconds", type=float, default=None, help="wall-time budget")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=_natural, default=0)
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(run=_train)
     return parser
@@ -195,6 +240,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return args.run(args)
     except ColonyError as err:
+        print(f"colony {args.command}: error: {err}", file=sys.stderr)
+        return 2
+    except OSError as err:  # a disk that filled up or a file that vanished mid-run
         print(f"colony {args.command}: error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -278,6 +278,8 @@ def _read_one(path: Path) -> Dataset:
                 )
             complete = True
             break
+        if tag == _DONE and len(data) < offset + 16:
+            break  # a footer torn by a crash: every chunk before it is whole
         stop = offset + 12
         if tag == _CHUNK and len(data) >= stop:
             rows, size = struct.unpack_from("<II", data, offset + 4)

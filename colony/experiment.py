@@ -87,6 +87,8 @@ class ExperimentConfig:
             raise ConfigError(
                 f"ExperimentConfig.steps must map worlds among {WORLDS} to positive step counts, got {dict(self.steps)}"
             )
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ConfigError(f"ExperimentConfig.seed must be an integer >= 0, got {self.seed!r}")
 
 
 @dataclass(frozen=True, slots=True)
@@ -300,7 +302,7 @@ def write_outputs(result: ExperimentResult, out: str | os.PathLike[str]) -> dict
 
 
 def quick_config(seed: int = 0) -> ExperimentConfig:
-    """A smaller study for tests and smoke runs: shorter simulations, smaller training budget."""
+    """The paper's study with a smaller training budget (300,000 trials), for tests and smoke runs."""
     return replace(
         ExperimentConfig(seed=seed),
         training=TrainingConfig(max_trials=300_000),

@@ -110,13 +110,13 @@ def _ray_disc(ox, oy, dx, dy, cx, cy, radius):
 def _sense_impl(solid, cell_size, poses, angles, max_range, radius, robots, out):
     n = poses.shape[0]
     s = angles.shape[0]
-    inv = 1.0 / cell_size
-    max_t = max_range * inv
+    # Cell coordinates divide by cell_size exactly as World.is_free does, so both agree on a cell.
+    max_t = max_range / cell_size
     cos_a = np.cos(angles)
     sin_a = np.sin(angles)
     for i in numba.prange(n):
-        ox = poses[i, 0] * inv
-        oy = poses[i, 1] * inv
+        ox = poses[i, 0] / cell_size
+        oy = poses[i, 1] / cell_size
         ch = math.cos(poses[i, 2])
         sh = math.sin(poses[i, 2])
         for k in range(s):
@@ -142,7 +142,6 @@ def _sense_impl(solid, cell_size, poses, angles, max_range, radius, robots, out)
 
 def _move_impl(solid, cell_size, poses, actions, wheel_base, dt, max_speed, new_poses, travelled):
     n = poses.shape[0]
-    inv = 1.0 / cell_size
     for i in numba.prange(n):
         left = min(max(actions[i, 0], -max_speed), max_speed)
         right = min(max(actions[i, 1], -max_speed), max_speed)
@@ -163,13 +162,14 @@ def _move_impl(solid, cell_size, poses, actions, wheel_base, dt, max_speed, new_
         ok = True
         length = abs(chord)
         if length > 0.0:
-            if _blocked(solid, int(math.floor(nx * inv)), int(math.floor(ny * inv))):
+            if _blocked(solid, int(math.floor(nx / cell_size)), int(math.floor(ny / cell_size))):
                 ok = False
             else:
                 # The straight segment to the next position must not cross a solid cell.
                 ux = (nx - x) / length
                 uy = (ny - y) / length
-                if cast_ray(solid, x * inv, y * inv, ux, uy, length * inv) < length * inv:
+                reach = length / cell_size
+                if cast_ray(solid, x / cell_size, y / cell_size, ux, uy, reach) < reach:
                     ok = False
         if ok:
             new_poses[i, 0] = nx

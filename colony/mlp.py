@@ -42,6 +42,7 @@ from __future__ import annotations
 import hashlib
 import os
 import zipfile
+import zlib
 from typing import Any
 
 import numpy as np
@@ -301,8 +302,16 @@ class MLPController:
 
     # ------------------------------------------------------------------ file
     def save(self, path: str | os.PathLike[str]) -> None:
-        """Write the controller to ``path`` as a portable ``.npz`` (no pickle), exactly at ``path``."""
-        with open(path, "wb") as fh:
+        """Write the controller to ``path`` as a portable ``.npz`` (no pickle), exactly at ``path``.
+
+        Raises:
+            ControllerFileError: ``path`` cannot be written (missing folder, a directory, no permission).
+        """
+        try:
+            fh = open(path, "wb")
+        except OSError as err:
+            raise ControllerFileError(f"cannot write controller file {os.fspath(path)}: {err.strerror or err}") from err
+        with fh:
             np.savez(
                 fh,
                 format=np.array(FILE_FORMAT),
@@ -406,8 +415,9 @@ def _read_npz(path: str | os.PathLike[str]) -> dict[str, NDArray[Any]]:
         raise
     except OSError as err:
         raise ControllerFileError(f"{name}: cannot read controller file: {err}") from err
-    except (ValueError, zipfile.BadZipFile, EOFError) as err:
-        # numpy raises ValueError for object arrays when pickle is disallowed, and for garbage.
+    except (ValueError, zipfile.BadZipFile, EOFError, zlib.error, KeyError, NotImplementedError) as err:
+        # numpy raises ValueError for object arrays when pickle is disallowed, and for garbage;
+        # zlib.error is a damaged compressed member, NotImplementedError an unsupported compression.
         raise ControllerFileError(f"{name}: not a valid controller .npz file: {err}") from err
 
 

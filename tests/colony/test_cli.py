@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 
 from colony import cli
 from colony.dataset import load_dataset
@@ -40,3 +41,46 @@ def test_training_uses_the_robot_the_data_was_recorded_with():
     parts = {"parts": [{"robot": {"max_range": 8.0}}, {"robot": {"max_range": 5.0}}]}
     with pytest.raises(ConfigError, match="different robots"):
         recorded_robot(parts)
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["record", "--steps", "-3"], "argument --steps: must be an integer >= 1, got '-3'"),
+        (["record", "--seed", "-1"], "argument --seed: must be an integer >= 0, got '-1'"),
+        (["record", "--robots", "0"], "argument --robots: must be an integer >= 1"),
+        (["render", "--seed", "-3"], "argument --seed: must be an integer >= 0"),
+        (["reproduce", "--seed", "x"], "argument --seed: must be an integer >= 0, got 'x'"),
+    ],
+)
+def test_bad_numbers_are_refused_before_anything_is_written(tmp_path, capsys, argv, message):
+    out = tmp_path / "y.cds"
+    with pytest.raises(SystemExit) as stop:
+        cli.main([*argv, "--out", str(out)])
+    assert stop.value.code == 2 and message in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_unusable_outputs_are_refused_before_the_work(tmp_path, capsys):
+    data = tmp_path / "run.cds"
+    assert cli.main(["record", "--out", str(data), "--steps", "3", "--robots", "2", "--size", "12"]) == 0
+    missing = tmp_path / "absent" / "w.npz"
+    assert cli.main(["train", str(data), "--out", str(missing), "--trials", "100", "--quiet"]) == 2
+    assert "does not exist" in capsys.readouterr().err
+    assert cli.main(["train", str(data), "--out", str(tmp_path), "--trials", "100", "--quiet"]) == 2
+    assert "is a folder" in capsys.readouterr().err
+    a_file = tmp_path / "afile"
+    a_file.write_text("keep me")
+    assert cli.main(["render", "--out", str(a_file), "--steps", "1", "--size", "12"]) == 2
+    assert cli.main(["reproduce", "--out", str(a_file), "--trials", "10", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("is a file; give a folder") == 2 and "Traceback" not in err
+    assert a_file.read_text() == "keep me"
+
+
+def test_experiment_config_refuses_a_negative_seed():
+    from colony import ConfigError
+    from colony.experiment import ExperimentConfig
+
+    with pytest.raises(ConfigError, match="seed must be an integer >= 0, got -1"):
+        ExperimentConfig(seed=-1)

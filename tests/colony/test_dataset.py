@@ -129,6 +129,13 @@ def test_a_torn_last_chunk_loads_as_incomplete(tmp_path):
     assert len(data) == 8 and data.metadata["complete"] is False
 
 
+@pytest.mark.parametrize("cut", [1, 3, 4, 8, 12, 15, 16])
+def test_a_torn_footer_loads_every_chunk_as_incomplete(tmp_path, cut):
+    path = chunked_file(tmp_path / "footer.cds")
+    path.write_bytes(path.read_bytes()[:-cut])
+    data = load_dataset(path)
+    assert len(data) == 12 and data.metadata["complete"] is False
+
 def test_a_removed_chunk_is_caught_by_the_footer(tmp_path):
     path = chunked_file(tmp_path / "cut.cds")
     raw = path.read_bytes()

@@ -221,3 +221,25 @@ def test_non_npz_files_refused(tmp_path: Path):
         MLPController.load(single)
     with pytest.raises(ControllerFileError, match="cannot read"):
         MLPController.load(tmp_path / "absent.npz")
+
+
+def test_a_damaged_compressed_file_is_refused(tmp_path: Path):
+    path = tmp_path / "compressed.npz"
+    net = MLPController(np.ones((8, 3)), np.ones((4, 2)))
+    net.save(tmp_path / "plain.npz")
+    with np.load(tmp_path / "plain.npz") as npz:
+        np.savez_compressed(path, **{key: npz[key] for key in npz.files})
+    MLPController.load(path)  # intact, it loads
+    raw = bytearray(path.read_bytes())
+    raw[200:260] = bytes(b ^ 0xFF for b in raw[200:260])
+    path.write_bytes(bytes(raw))
+    with pytest.raises(ControllerFileError, match="compressed.npz"):
+        MLPController.load(path)
+
+
+def test_save_to_an_unwritable_path_names_it(tmp_path: Path):
+    net = MLPController(np.ones((8, 3)), np.ones((4, 2)))
+    with pytest.raises(ControllerFileError, match="cannot write controller file .*missing"):
+        net.save(tmp_path / "missing" / "w.npz")
+    with pytest.raises(ControllerFileError, match="cannot write"):
+        net.save(tmp_path)

@@ -75,6 +75,43 @@ def test_cell_size_scales_readings():
     assert value == pytest.approx(5.0, abs=1e-6)
 
 
+
+@pytest.mark.parametrize("cell_size", [0.1, 0.3, 0.7, 1.1])
+def test_kernels_and_is_free_agree_on_the_cell_of_a_point_on_a_boundary(cell_size):
+    # x = 3 * cell_size computed in floating point lands a hair either side of the face of the
+    # solid column 3; sensing and motion must take the cell World.is_free takes.
+    solid = np.zeros((10, 10), bool)
+    solid[:, 3] = True
+    world = World(solid, cell_size=cell_size)
+    spec = RobotSpec(max_wheel_speed=2.0 * cell_size, dt=0.1, max_range=5.0 * cell_size)
+    y = 5.5 * cell_size
+    for x in np.nextafter(3 * cell_size, [-np.inf, np.inf]).tolist() + [3 * cell_size]:
+        if not world.is_free(np.array([x]), np.array([y]))[0]:
+            continue
+        swarm = Swarm(world, np.array([[x, y, math.pi]]), spec)
+        # Facing away from the wall, the centre sensor sees the border's inner face at x = cell_size.
+        assert swarm.sense()[0, 3] == pytest.approx(x - cell_size, rel=1e-5)
+        assert swarm.step(np.array([[spec.max_wheel_speed] * 2]))[0] > 0
+
+
+@pytest.mark.parametrize("cell_size", [0.1, 0.7])
+def test_motion_never_ends_where_is_free_says_solid(cell_size):
+    solid = np.zeros((12, 12), bool)
+    solid[:, 5] = True
+    world = World(solid, cell_size=cell_size)
+    spec = RobotSpec(max_wheel_speed=2.0 * cell_size, dt=0.1, max_range=5.0 * cell_size)
+    rng = np.random.default_rng(3)
+    n = 2000
+    poses = np.column_stack([
+        np.full(n, 5 * cell_size) - rng.uniform(0.0, 0.3 * cell_size, n),
+        rng.uniform(1.5, 10.5, n) * cell_size,
+        rng.uniform(-0.5, 0.5, n),
+    ])
+    swarm = Swarm(world, poses, spec)
+    for _ in range(20):
+        swarm.step(np.full((n, 2), spec.max_wheel_speed))
+        assert world.is_free(swarm.poses[:, 0], swarm.poses[:, 1]).all()
+
 def test_readings_are_float32_within_range_and_noise_is_seeded():
     spec = RobotSpec(max_range=5.0)
     poses = np.array([[1.5, 2.5, 0.0], [6.5, 3.5, math.pi]])
