@@ -26,7 +26,7 @@ import numpy as np
 from .counters import LinkCounters
 from .errors import LinkError, LinkTimeoutError, TransportError
 from .link_config import LinkConfig
-from .messages import Heartbeat
+from .messages import Command, Heartbeat
 from .robot_state import RobotStatus
 from .session import CycleResult, LinkSession
 from .transport.base import Transport
@@ -35,6 +35,28 @@ __all__ = ["Link", "LinkConfig", "CycleResult", "RobotStatus", "LinkCounters"]
 
 _RECV_POLL_S = 0.02
 _JOIN_TIMEOUT_S = 2.0
+_HELD_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+@contextlib.contextmanager
+def _signals_held() -> Iterator[None]:
+    """On the main thread, hold SIGINT and SIGTERM until the block ends, then deliver the first."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught: list[int] = []
+    previous = {}
+    for number in _HELD_SIGNALS:
+        handler = signal.getsignal(number)
+        if handler is not None and handler is not signal.SIG_IGN:  # None: not set from Python
+            previous[number] = signal.signal(number, lambda signum, frame: caught.append(signum))
+    try:
+        yield
+    finally:
+        for number, handler in previous.items():
+            signal.signal(number, handler)
+        if caught:
+            signal.raise_signal(caught[0])
 
 
 class Link:
@@ -115,30 +137,35 @@ class Link:
             self._session.enable(robot_ids, time.monotonic())
 
     def stop(self) -> None:
-        """Command every robot to stop, broadcast an emergency stop, end the receive thread, close.
+        """Broadcast an emergency stop, command every robot to stop, end the receive thread, close.
 
-        Idempotent; safe in ``finally`` and from a signal handler. Transport failures while
-        stopping are counted, not raised.
+        Idempotent; safe in ``finally`` and from a signal handler. Each frame is sent on its own,
+        so a failing one (counted in ``transport_errors``, not raised) does not keep the others
+        back. On the main thread SIGINT and SIGTERM wait until the link is stopped; a stop cut short
+        anyway (an exception raised into it) is done again by the next call.
         """
         if self._stopped:
             return
-        self._stopped = True
         self._stopping.set()
-        try:
-            stops = self._session.stop_messages()
-            self.transport.send_all(stops)
-            self._session.note("commands_sent", len(stops) - 1)
-        except (TransportError, OSError):
-            self._session.note("transport_errors")
-        thread = self._rx_thread
-        if thread is not None and thread is not threading.current_thread():
-            thread.join(_JOIN_TIMEOUT_S)
-        try:
-            self.transport.close()
-        except (TransportError, OSError):
-            self._session.note("transport_errors")
-        with self._wake:
-            self._wake.notify_all()
+        with _signals_held():
+            for message in self._session.stop_messages():
+                try:
+                    self.transport.send(message)
+                except (TransportError, OSError):
+                    self._session.note("transport_errors")
+                    continue
+                if type(message) is Command:
+                    self._session.note("commands_sent")
+            self._stopped = True
+            thread = self._rx_thread
+            if thread is not None and thread is not threading.current_thread():
+                thread.join(_JOIN_TIMEOUT_S)
+            try:
+                self.transport.close()
+            except (TransportError, OSError):
+                self._session.note("transport_errors")
+            with self._wake:
+                self._wake.notify_all()
 
     @contextlib.contextmanager
     def stop_on_signals(self, signals: Iterable[int] = (signal.SIGTERM,)) -> Iterator[Link]:

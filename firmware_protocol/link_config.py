@@ -11,8 +11,8 @@ With ``serial_baudrate`` set the budget is that of a serial line instead, at
 (COBS overhead and delimiter included). The line is full duplex, so each direction is checked
 against ``max_bus_load`` on its own: host to robots carries R commands per cycle; robots to host
 R sensor reports (whole, one frame each) and R odometry frames per cycle, plus R heartbeats per
-``heartbeat_s``. The figure is for R robots on ONE shared port; with one port per robot it is
-per port, each port carrying 1/R of it, so the check is conservative there.
+``heartbeat_s``. That is for R robots on ONE shared port; with ``serial_per_robot`` (one port
+per robot) the budget is per port, and each port carries one robot's traffic.
 """
 
 from __future__ import annotations
@@ -81,9 +81,10 @@ class LinkConfig:
             each direction's).
         heartbeat_s: the robots' heartbeat period, s (for the bus budget).
         first_seq: sequence number of the first cycle (0..65535).
-        serial_baudrate: None for a CAN budget at ``bitrate``; else the baud rate of a serial
-            line all robots share, and the budget is the line's (``bitrate`` is then unused).
-            With one port per robot the figure is per port (a conservative check).
+        serial_baudrate: None for a CAN budget at ``bitrate``; else the baud rate of the serial
+            line(s), and the budget is a line's (``bitrate`` is then unused).
+        serial_per_robot: with ``serial_baudrate``, each robot has a port of its own, which
+            carries only its traffic; False: all robots share one port.
     """
 
     robot_ids: tuple[int, ...] = tuple(COLONY_ROBOT_IDS)
@@ -97,6 +98,7 @@ class LinkConfig:
     heartbeat_s: float = 0.1
     first_seq: int = 0
     serial_baudrate: int | None = None
+    serial_per_robot: bool = False
 
     def __post_init__(self) -> None:
         ids = tuple(self.robot_ids)
@@ -131,6 +133,8 @@ class LinkConfig:
         baud = self.serial_baudrate
         if baud is not None and (type(baud) is not int or baud <= 0):
             raise ValueError(f"LinkConfig.serial_baudrate must be None or an int > 0 (baud), got {baud!r}")
+        if type(self.serial_per_robot) is not bool:
+            raise ValueError(f"LinkConfig.serial_per_robot must be True or False, got {self.serial_per_robot!r}")
         if self.period_s is not None and self.bus_load > self.max_bus_load:
             self._refuse_period()
 
@@ -150,8 +154,9 @@ class LinkConfig:
                 f"over max_bus_load = {self.max_bus_load:.0%}; the lowest allowed period is {lowest}"
             )
         heartbeats = " plus heartbeats" if traffic.heartbeat_bits_per_s else ""
+        port = "each robot's own serial port (one robot's traffic)" if self.serial_per_robot else "one serial port"
         raise ValueError(
-            f"a period of {rate} on one serial port loads its {traffic.name} direction to {load:.0%} of "
+            f"a period of {rate} on {port} loads its {traffic.name} direction to {load:.0%} of "
             f"{self.serial_baudrate} baud ({traffic.cycle_bits // SERIAL_BITS_PER_BYTE} bytes per cycle at "
             f"{SERIAL_BITS_PER_BYTE} bits a byte{heartbeats}), over max_bus_load = {self.max_bus_load:.0%}; "
             f"the lowest allowed period is {lowest}"
@@ -205,8 +210,10 @@ class LinkConfig:
                 ),
             )
 
+        per_port = 1 if self.serial_per_robot else robots
+
         def bits(kinds: tuple[MessageKind, ...]) -> int:
-            return robots * SERIAL_BITS_PER_BYTE * sum(frame_wire_length(kind) for kind in kinds)
+            return per_port * SERIAL_BITS_PER_BYTE * sum(frame_wire_length(kind) for kind in kinds)
 
         heartbeats = bits((MessageKind.HEARTBEAT,)) / self.heartbeat_s
         return _Traffic("host-to-robots", bits(_SERIAL_TO_ROBOTS), 0.0), _Traffic(

@@ -219,11 +219,12 @@ class LinkSession:
         )
 
     def stop_messages(self) -> list[Message]:
-        """Return what shutdown sends: a stop command to every robot, then a broadcast emergency stop."""
+        """Return what shutdown sends: a broadcast emergency stop (the highest CAN priority) first,
+        then a stop command to every robot."""
         seq = self._next_seq
         self._next_seq = (seq + 1) & 0xFFFF
-        stops: list[Message] = [Command(robot_id, seq, _STOP_SPEED, _HALT) for robot_id in self.robot_ids]
-        stops.append(EmergencyStop(StopReason.HOST_SHUTDOWN))
+        stops: list[Message] = [EmergencyStop(StopReason.HOST_SHUTDOWN)]
+        stops.extend(Command(robot_id, seq, _STOP_SPEED, _HALT) for robot_id in self.robot_ids)
         return stops
 
     # --- received messages ----------------------------------------------------------------

@@ -23,9 +23,11 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import math
 import os
 import signal
 import sys
+import threading
 import time
 from dataclasses import asdict
 from collections.abc import Iterator, Sequence
@@ -43,6 +45,7 @@ from colony.robot import RobotSpec
 from colony.worldgen import make_world
 from firmware_protocol import COLONY_ROBOT_IDS, ProtocolError
 from firmware_protocol.link import LinkConfig, RobotStatus
+from firmware_protocol.mock import FaultPlan
 
 __all__ = ["main", "parse_faults"]
 
@@ -53,20 +56,74 @@ _HALTED = frozenset({RobotStatus.WATCHDOG, RobotStatus.REBOOTED})
 """Robots stopped until re-enabled; ``--reenable`` re-enables them."""
 
 
-def parse_faults(text: str | None) -> dict[str, float]:
-    """``"drop=0.05,corrupt_serial=0.01"`` -> keyword arguments of a mock FaultPlan."""
+def _delay(text: str) -> tuple[float, float]:
+    """``"0:0.002"`` -> (0.0, 0.002)."""
+    low, sep, high = text.partition(":")
+    if not sep:
+        raise ValueError(text)
+    return float(low), float(high)
+
+
+_FAULT_VALUES = {
+    "drop": float, "duplicate": float, "reorder": float, "delay_s": _delay, "corrupt_serial": float,
+    "truncate_serial": float, "bus_error_every": int, "seed": int,
+}
+"""Every FaultPlan field and how its value is written."""
+_FAULT_SYNTAX = {float: "a number", int: "a whole number", _delay: "low:high seconds, e.g. 0:0.002"}
+
+
+def parse_faults(text: str | None) -> dict[str, Any]:
+    """``"drop=0.05,delay_s=0:0.002,bus_error_every=50"`` -> keyword arguments of a mock FaultPlan."""
     if not text:
         return {}
-    out: dict[str, float] = {}
+    out: dict[str, Any] = {}
     for item in text.split(","):
-        name, sep, value = item.partition("=")
+        name, sep, value = (part.strip() for part in item.partition("="))
         if not sep:
             raise ConfigError(f"--mock-faults item {item!r} must look like name=value (e.g. drop=0.05)")
+        convert = _FAULT_VALUES.get(name)
+        if convert is None:
+            raise ConfigError(f"--mock-faults has no fault {name!r}; the names are {', '.join(_FAULT_VALUES)}")
         try:
-            out[name.strip()] = float(value)
+            out[name] = convert(value)
         except ValueError:
-            raise ConfigError(f"--mock-faults value {value!r} of {name!r} is not a number") from None
+            raise ConfigError(f"--mock-faults {name}={value!r} must be {_FAULT_SYNTAX[convert]}") from None
     return out
+
+
+def _fault_plan(args: argparse.Namespace) -> FaultPlan | None:
+    """The mock's fault plan from ``--mock-faults`` (None without faults); its seed defaults to ``--seed``."""
+    faults = parse_faults(args.mock_faults)
+    if not faults:
+        return None
+    if not args.mock:
+        raise ConfigError("--mock-faults breaks the mock colony's traffic; it needs --mock can|serial")
+    try:
+        return FaultPlan(**{"seed": args.seed, **faults})
+    except ValueError as err:
+        raise ConfigError(f"--mock-faults: {err}") from None
+
+
+def _whole_number(text: str) -> int:
+    """argparse type: an int >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a whole number >= 1, got {text!r}")
+    return value
+
+
+def _positive(text: str) -> float:
+    """argparse type: a finite number > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
+    return value
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -81,20 +138,25 @@ def _parser() -> argparse.ArgumentParser:
     source.add_argument("--mock", choices=("can", "serial"), help="built-in mock colony, no hardware")
     parser.add_argument("--controller", default="rule", help="rule, random, or a trained MLP weights file (.npz)")
     length = parser.add_mutually_exclusive_group()
-    length.add_argument("--steps", type=int, help="control cycles to run")
-    length.add_argument("--duration", type=float, help="seconds to run")
-    parser.add_argument("--rate", type=float, default=50.0, help="control rate in Hz (default 50)")
+    length.add_argument("--steps", type=_whole_number, help="control cycles to run")
+    length.add_argument("--duration", type=_positive, help="seconds to run")
+    parser.add_argument("--rate", type=_positive, default=50.0, help="control rate in Hz (default 50)")
     parser.add_argument("--robots", default=None, help="robot ids, e.g. 1-8 or 1,2,5 (default 1-8)")
     parser.add_argument("--out", required=True, help="dataset file to write (.cds)")
     parser.add_argument("--bus-log", help="also log raw CAN frames with python-can (.asc, .log, .blf, .csv)")
-    parser.add_argument("--cell-mm", type=float, default=100.0, help="millimetres per simulator cell")
+    parser.add_argument("--cell-mm", type=_positive, default=100.0, help="millimetres per simulator cell")
     parser.add_argument("--seed", type=int, default=0, help="seed of the random controller and the mock")
     parser.add_argument("--mock-world", default="maze", help="world of the mock robots (maze, aggregate, empty)")
-    parser.add_argument("--mock-faults", help="mock fault plan, e.g. drop=0.05,corrupt_serial=0.01")
-    parser.add_argument("--flush-s", type=float, default=1.0, help="seconds between flushed chunks")
+    parser.add_argument(
+        "--mock-faults", metavar="NAME=VALUE,...",
+        help="mock fault plan, e.g. drop=0.05,delay_s=0:0.002: probabilities drop, duplicate, reorder, "
+             "corrupt_serial, truncate_serial; delay_s=LOW:HIGH seconds; bus_error_every=N frames; "
+             "seed=N (default: --seed)",
+    )
+    parser.add_argument("--flush-s", type=_positive, default=1.0, help="seconds between flushed chunks (default 1)")
     parser.add_argument("--reenable", action="store_true",
                         help="re-enable robots stopped by their watchdog or a reboot (default: leave them stopped)")
-    parser.add_argument("--mock-watchdog-s", type=float, default=0.1, help="command watchdog of the mock robots")
+    parser.add_argument("--mock-watchdog-s", type=_positive, default=0.1, help="command watchdog of the mock robots")
     parser.add_argument("--quiet", action="store_true", help="no progress line")
     return parser
 
@@ -114,31 +176,47 @@ def _robot_ids(text: str | None) -> tuple[int, ...]:
     return tuple(ids)
 
 
-@contextlib.contextmanager
-def _terminate_as_interrupt() -> Iterator[None]:
-    """Turn SIGTERM into KeyboardInterrupt so every exit path runs the same clean-up."""
+class _Signals:
+    """SIGINT and SIGTERM raise KeyboardInterrupt, once: from then on, and once :meth:`hold` was
+    called, they wait until the block ends, so every exit path runs the whole clean-up."""
 
-    def handler(signum: int, frame: Any) -> None:
+    def __init__(self) -> None:
+        self.holding = False
+        self.pending = False
+        self._previous: dict[int, Any] = {}
+
+    def __enter__(self) -> _Signals:
+        if threading.current_thread() is threading.main_thread():  # elsewhere: leave signals alone
+            for number in (signal.SIGINT, signal.SIGTERM):
+                self._previous[number] = signal.signal(number, self._handle)
+        return self
+
+    def _handle(self, signum: int, frame: Any) -> None:
+        if self.holding:
+            self.pending = True
+            return
+        self.holding = True
         raise KeyboardInterrupt(f"signal {signum}")
 
-    try:
-        previous = signal.signal(signal.SIGTERM, handler)
-    except ValueError:  # not the main thread: leave signals alone
-        yield
-        return
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
+    def hold(self) -> None:
+        """From now on signals wait until the block ends."""
+        self.holding = True
+
+    def __exit__(self, exc_type: Any, *exc: object) -> None:
+        for number, handler in self._previous.items():
+            if handler is not None:
+                signal.signal(number, handler)
+        if self.pending and exc_type is None:
+            raise KeyboardInterrupt("signal during clean-up")
 
 
-def _open_transport(args: argparse.Namespace, robot_ids: tuple[int, ...], stack: contextlib.ExitStack):
+def _open_transport(
+    args: argparse.Namespace, robot_ids: tuple[int, ...], plan: FaultPlan | None, stack: contextlib.ExitStack
+):
     from firmware_protocol.transport import CanTransport, SerialTransport
 
     listeners = []
     if args.bus_log:
-        if args.serial or args.mock == "serial":
-            raise ConfigError("--bus-log records CAN frames; it needs a CAN interface or --mock can")
         import can
 
         try:
@@ -150,25 +228,35 @@ def _open_transport(args: argparse.Namespace, robot_ids: tuple[int, ...], stack:
 
     if args.mock:
         from colony.hardware.mock import serve, simulated_colony
-        from firmware_protocol.mock import FaultPlan
 
-        faults = parse_faults(args.mock_faults)
-        try:
-            plan = FaultPlan(seed=args.seed, **faults) if faults else None
-        except TypeError as err:
-            raise ConfigError(f"--mock-faults: {err}") from None
         mock = simulated_colony(args.mock_world, robot_ids=robot_ids, seed=args.seed, faults=plan,
                                 calibration=Calibration(args.cell_mm), watchdog_s=args.mock_watchdog_s)
         stack.callback(mock.stop)
         return serve(mock, args.mock, listeners=tuple(listeners)), mock
     if args.serial:
         return SerialTransport(args.serial, baudrate=args.baudrate, robot_ids=robot_ids), None
-    if args.interface or args.channel:
-        if not (args.interface and args.channel):
-            raise ConfigError("CAN needs both --interface and --channel (e.g. --interface socketcan --channel can0)")
-        return CanTransport(interface=args.interface, channel=args.channel, bitrate=args.bitrate,
-                            robot_ids=robot_ids, listeners=listeners), None
-    raise ConfigError("say where the robots are: --interface/--channel, --serial PORT, or --mock can|serial")
+    return CanTransport(interface=args.interface, channel=args.channel, bitrate=args.bitrate,
+                        robot_ids=robot_ids, listeners=listeners), None
+
+
+def _check_source(args: argparse.Namespace, robot_ids: tuple[int, ...]) -> None:
+    """Refuse a missing or ambiguous choice of robots before anything is opened."""
+    can_options = args.interface or args.channel
+    if args.mock and (args.serial or can_options):
+        raise ConfigError("--mock runs without robots; drop --serial/--interface/--channel, or drop --mock")
+    if args.serial and can_options:
+        raise ConfigError("choose one wire: --serial, or --interface/--channel for CAN, not both")
+    if not (args.mock or args.serial or can_options):
+        raise ConfigError("say where the robots are: --interface/--channel, --serial PORT, or --mock can|serial")
+    if can_options and not (args.interface and args.channel):
+        raise ConfigError("CAN needs both --interface and --channel (e.g. --interface socketcan --channel can0)")
+    if args.serial and len(args.serial) not in (1, len(robot_ids)):
+        raise ConfigError(
+            f"give one --serial port for all robots or one per robot: {len(args.serial)} ports for "
+            f"{len(robot_ids)} robots {list(robot_ids)}"
+        )
+    if args.bus_log and (args.serial or args.mock == "serial"):
+        raise ConfigError("--bus-log records CAN frames; it needs a CAN interface or --mock can")
 
 
 class _Progress:
@@ -225,19 +313,19 @@ def collect(args: argparse.Namespace) -> int:
     """Run the collection described by parsed arguments; returns the exit status."""
     from firmware_protocol.link import Link
 
-    if args.rate <= 0:
-        raise ConfigError(f"--rate must be positive, got {args.rate}")
+    # Everything is checked before any port, bus or file is opened.
     if args.steps is None and args.duration is None:
         raise ConfigError("say how long to run: --steps N or --duration SECONDS")
-    if args.mock and (args.serial or args.interface or args.channel):
-        raise ConfigError("--mock runs without robots; drop --serial/--interface/--channel, or drop --mock")
     robot_ids = _robot_ids(args.robots)
+    _check_source(args, robot_ids)
+    plan = _fault_plan(args)
     serial = bool(args.serial) or args.mock == "serial"
-    # Validate the loop's budget before any port or bus is opened.
     link_config = LinkConfig(robot_ids=robot_ids, period_s=1.0 / args.rate, bitrate=args.bitrate,
-                             serial_baudrate=args.baudrate if serial else None)
+                             serial_baudrate=args.baudrate if serial else None,
+                             serial_per_robot=serial and len(args.serial or ()) > 1)
     calibration = Calibration(args.cell_mm)
     spec = RobotSpec()
+    calibration.check_top_speed(spec, "--cell-mm")
     world_seed, controller_seed = np.random.SeedSequence(args.seed).spawn(2)
     controller: Controller = load_controller(
         args.controller, world=make_world("maze", seed=np.random.default_rng(world_seed)), spec=spec,
@@ -263,19 +351,18 @@ def collect(args: argparse.Namespace) -> int:
     progress = _Progress(not args.quiet)
     cycles = reenabled = 0
     limit = spec.max_wheel_speed
-    # Signals first, so a second SIGTERM during clean-up still ends in the same clean-up.
-    with _terminate_as_interrupt(), contextlib.ExitStack() as stack:
-        writer = stack.enter_context(DatasetWriter(args.out, meta, fsync=True))
-        transport, _mock = _open_transport(args, robot_ids, stack)
-        stack.callback(transport.close)
-        link = Link(transport, link_config)
-        stack.callback(link.stop)
-        link.start()
-        rows = _Rows(n)
-        speeds = np.zeros((n, 2))
-        deadline = None if args.duration is None else time.monotonic() + args.duration
-        last_flush = time.monotonic()
+    link = writer = None
+    rows = _Rows(n)
+    with _Signals() as signals, contextlib.ExitStack() as stack:
         try:
+            transport, _mock = _open_transport(args, robot_ids, plan, stack)
+            stack.callback(transport.close)
+            link = Link(transport, link_config)
+            link.start()  # the robots answered and speak our protocol: only now is --out written
+            writer = stack.enter_context(DatasetWriter(args.out, meta, fsync=True))
+            speeds = np.zeros((n, 2))
+            deadline = None if args.duration is None else time.monotonic() + args.duration
+            last_flush = time.monotonic()
             while (args.steps is None or cycles < args.steps) and (deadline is None or time.monotonic() < deadline):
                 result = link.cycle(calibration.speeds_to_mm_s(speeds))
                 driven = np.array([status in _DRIVEN for status in result.status])
@@ -297,8 +384,13 @@ def collect(args: argparse.Namespace) -> int:
                     last_flush = time.monotonic()
                 progress.update(cycles, link)
         finally:
-            rows.flush(writer)
-            progress.update(cycles, link, force=True)
+            signals.hold()  # from here on every signal waits until the clean-up is done
+            if link is not None:
+                link.stop()  # the robots first, then the file
+            if writer is not None:
+                rows.flush(writer)
+            if link is not None:
+                progress.update(cycles, link, force=True)
             if progress.enabled:
                 sys.stderr.write("\n")
     counters = link.counters

@@ -9,6 +9,7 @@ import numpy as np
 
 from colony.errors import ConfigError
 from colony.robot import RobotSpec
+from firmware_protocol.session import MAX_SPEED_MM_S
 
 __all__ = ["Calibration"]
 
@@ -31,6 +32,15 @@ class Calibration:
             math.isfinite(self.cell_mm) and self.cell_mm > 0
         ):
             raise ConfigError(f"Calibration.cell_mm must be a positive number of millimetres, got {self.cell_mm!r}")
+
+    def check_top_speed(self, spec: RobotSpec, name: str = "Calibration.cell_mm") -> None:
+        """Raise ConfigError, naming ``name``, if the robot's top speed does not fit a command in mm/s."""
+        top = spec.max_wheel_speed * self.cell_mm
+        if top > MAX_SPEED_MM_S:
+            raise ConfigError(
+                f"{name} = {self.cell_mm:g} makes the top wheel speed {top:.0f} mm/s, beyond the "
+                f"+-{MAX_SPEED_MM_S:.0f} mm/s a command carries; use at most {MAX_SPEED_MM_S / spec.max_wheel_speed:g}"
+            )
 
     def speeds_to_mm_s(self, speeds: np.ndarray) -> np.ndarray:
         """(N, 2) wheel speeds in world units/s -> float64 mm/s."""

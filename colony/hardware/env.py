@@ -64,6 +64,7 @@ class HardwareEnv(ParallelEnv):
         self.link = link
         self.robot = robot if robot is not None else RobotSpec()
         self.calibration = calibration if calibration is not None else Calibration()
+        self.calibration.check_top_speed(self.robot)
         self.robot_ids = tuple(link.config.robot_ids)
         self.max_cycles = max_cycles
         self.render_mode = None

@@ -104,6 +104,7 @@ class CanTransport(Transport):
 
     def _send_all(self, messages: tuple[Message, ...]) -> None:
         frames = [to_can_message(message) for message in messages]
+        log_error: TransportError | None = None
         with self._send_lock:
             for frame in frames:
                 try:
@@ -114,7 +115,12 @@ class CanTransport(Transport):
                 if self._listeners:
                     frame.timestamp = time.time()
                     frame.is_rx = False
-                    self._notify(frame)
+                    try:
+                        self._notify(frame)
+                    except TransportError as err:  # the log failed, not the bus: send the rest first
+                        log_error = log_error or err
+        if log_error is not None:
+            raise log_error
 
     def _recv(self, timeout_s: float | None) -> Message | None:
         deadline = None if timeout_s is None else time.monotonic() + timeout_s

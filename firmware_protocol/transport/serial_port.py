@@ -163,11 +163,18 @@ class SerialTransport(Transport):
             targets = self._ports if message.robot_id == BROADCAST_ID else (self._target(message.robot_id),)
             for entry in targets:
                 chunks.setdefault(id(entry), []).append(encode_frame(message, frame_seq=entry.next_frame_seq()))
+        first: TransportError | None = None
         for entry in self._ports:
             frames = chunks.get(id(entry))
             if frames:
-                entry.write(b"".join(frames))
+                try:
+                    entry.write(b"".join(frames))
+                except TransportError as err:  # one robot's port failing must not silence the others
+                    first = first or err
+                    continue
                 self._sent += len(frames)
+        if first is not None:
+            raise first
 
     def _target(self, robot_id: int) -> _Port:
         try:

@@ -1,12 +1,14 @@
 """The colony side of the bridge: simulated physics for mock robots and the hardware env."""
 
 import warnings
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 from pettingzoo.test import parallel_api_test
 
 from colony import RobotSpec, World
+from colony.errors import ConfigError
 from colony.hardware import Calibration, SimPhysics
 from colony.hardware.env import hardware_env
 from colony.hardware.mock import serve, simulated_colony
@@ -38,6 +40,16 @@ def test_calibration_round_trips_and_caps_ranges():
     assert ranges[0, 0] == pytest.approx(0.5) and ranges[0, 1] == spec.max_range and np.isnan(ranges[0, 2])
     with pytest.raises(ValueError, match="cell_mm"):
         Calibration(cell_mm=0)
+
+
+def test_a_cell_size_whose_top_speed_no_command_carries_is_refused_up_front():
+    spec = RobotSpec()
+    Calibration(cell_mm=32767 / spec.max_wheel_speed).check_top_speed(spec)
+    too_big = Calibration(cell_mm=20000.0)
+    with pytest.raises(ConfigError, match=r"Calibration.cell_mm = 20000 .* 40000 mm/s.* at most 16383.5"):
+        too_big.check_top_speed(spec)
+    with pytest.raises(ConfigError, match="cell_mm = 20000"):
+        hardware_env(SimpleNamespace(config=LinkConfig()), calibration=too_big)
 
 
 @pytest.fixture(params=["can", "serial"])

@@ -5,22 +5,27 @@ import signal
 import threading
 import time
 
+import can
 import numpy as np
 import pytest
+import serial
 
 from firmware_protocol import (
     SCHEMA_HASH,
     CanTransport,
     DropReason,
+    EmergencyStop,
     Link,
     LinkConfig,
     LinkError,
     LinkTimeoutError,
     RobotState,
     RobotStatus,
+    StopReason,
     TransportError,
     VersionMismatchError,
 )
+from firmware_protocol.can_codec import to_can_message
 from firmware_protocol.mock import FaultPlan, MockColony
 
 from wires import open_wire, unique_channel
@@ -80,6 +85,109 @@ def test_stop_commands_every_robot_to_stop_and_is_idempotent(colony, wire):
     assert eventually(lambda: all(mock.robot_state(i).state is RobotState.STOPPED for i in mock.robot_ids))
     with pytest.raises(LinkError, match="stopped"):
         link.cycle(SPEEDS)
+
+
+def driving(colony, wire, **options):
+    """A colony whose robots are all driven, with a watchdog long enough to see what stop() did."""
+    mock, link = colony(wire, watchdog_s=5.0, **options)
+    cycle_until(link, lambda r: mock.applied_speeds_mm_s().all())
+    return mock, link
+
+
+def test_one_failed_can_send_at_stop_does_not_keep_the_other_frames_back(colony):
+    mock, link = driving(colony, "can")
+    bus, sent = link.transport.bus, []
+    send = bus.send
+
+    def flaky(frame, timeout=None):
+        sent.append(frame.arbitration_id)
+        if len(sent) == 1:
+            raise can.CanOperationError("Failed to transmit: [Errno 105] No buffer space available")
+        return send(frame, timeout)
+
+    bus.send = flaky
+    link.stop()
+    assert sent[0] == to_can_message(EmergencyStop(StopReason.HOST_SHUTDOWN)).arbitration_id  # first, it ranks highest
+    assert len(sent) == R + 1 and link.counters.transport_errors == 1
+    assert eventually(lambda: not mock.applied_speeds_mm_s().any())
+
+
+def test_one_robots_failed_port_at_stop_does_not_keep_the_others_from_stopping(colony):
+    mock, link = driving(colony, "serial_per_robot")
+
+    def broken(data):
+        raise serial.SerialException("device disconnected")
+
+    link.transport._ports[0].port.write = broken
+    link.stop()
+    assert eventually(lambda: not mock.applied_speeds_mm_s()[1:].any())
+    assert link.counters.transport_errors == 2  # robot 1's emergency stop and its stop command
+
+
+def test_a_failing_bus_log_does_not_cut_the_stop_short():
+    class FailingLog(can.Listener):
+        failing = False
+
+        def on_message_received(self, msg):
+            if self.failing:
+                raise OSError("disk full")
+
+    mock, log, channel = MockColony(ConstantPhysics(), watchdog_s=5.0), FailingLog(), unique_channel()
+    mock.serve_can(channel)
+    with mock, Link(CanTransport(interface="virtual", channel=channel, listeners=[log]),
+                    LinkConfig(period_s=None, deadline_s=0.5)) as link:
+        link.start()
+        cycle_until(link, lambda r: mock.applied_speeds_mm_s().all())
+        log.failing = True
+        sent = link.transport.counters.frames_sent
+        link.stop()
+        assert link.transport.counters.frames_sent - sent == R + 1
+        assert eventually(lambda: not mock.applied_speeds_mm_s().any())
+
+
+def test_a_signal_during_stop_is_held_until_every_stop_frame_is_out(colony):
+    mock, link = driving(colony, "can")
+    bus, sent = link.transport.bus, []
+    send = bus.send
+
+    def signalled(frame, timeout=None):
+        sent.append(frame)
+        if len(sent) == 1:
+            os.kill(os.getpid(), signal.SIGTERM)  # a second Ctrl-C or SIGTERM while stopping
+        return send(frame, timeout)
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    bus.send = signalled
+    previous = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            link.stop()
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    assert len(sent) == R + 1 and link.transport.closed
+    assert eventually(lambda: not mock.applied_speeds_mm_s().any())
+
+
+def test_a_stop_cut_short_is_done_again_by_the_next_call(colony):
+    mock, link = driving(colony, "can")
+    bus, sent = link.transport.bus, []
+    send = bus.send
+
+    def interrupted(frame, timeout=None):
+        sent.append(frame)
+        if len(sent) == 1:
+            raise KeyboardInterrupt  # as a signal off the main thread's hold would
+        return send(frame, timeout)
+
+    bus.send = interrupted
+    with pytest.raises(KeyboardInterrupt):
+        link.stop()
+    link.stop()
+    link.stop()
+    assert len(sent) == 1 + R + 1
+    assert eventually(lambda: not mock.applied_speeds_mm_s().any())
 
 
 def test_a_paused_host_trips_every_watchdog_and_enable_drives_again(colony, wire):

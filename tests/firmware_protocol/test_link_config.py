@@ -68,11 +68,20 @@ def test_heartbeats_alone_over_the_budget_leave_no_allowed_period():
         LinkConfig(serial_baudrate=9600)
 
 
-def test_serial_baudrate_comes_after_the_existing_fields():
+def test_one_port_per_robot_carries_one_robots_traffic():
+    per_robot = LinkConfig(period_s=0.02, serial_baudrate=115_200, serial_per_robot=True)
+    one_robot = LinkConfig(robot_ids=(1,), period_s=0.02, serial_baudrate=115_200)
+    assert per_robot.bus_load == pytest.approx(one_robot.bus_load) and per_robot.bus_load < 0.5
+    with pytest.raises(ValueError, match="each robot's own serial port") as excinfo:
+        LinkConfig(period_s=0.002, serial_baudrate=115_200, serial_per_robot=True)
+    assert f"{one_robot.min_period_s * 1e3:.3g} ms" in str(excinfo.value)
+
+
+def test_the_serial_fields_come_after_the_existing_fields():
     names = [item.name for item in dataclasses.fields(LinkConfig)]
     assert names == [
         "robot_ids", "period_s", "deadline_s", "stale_after", "offline_after_s", "hello_timeout_s", "bitrate",
-        "max_bus_load", "heartbeat_s", "first_seq", "serial_baudrate",
+        "max_bus_load", "heartbeat_s", "first_seq", "serial_baudrate", "serial_per_robot",
     ]
 
 
@@ -88,7 +97,7 @@ def test_a_slower_bus_refuses_50_hz():
         ("period_s", 0.0), ("period_s", float("nan")), ("deadline_s", -1.0), ("deadline_s", 0.5),
         ("stale_after", 0), ("offline_after_s", 0), ("hello_timeout_s", -2), ("bitrate", 0),
         ("max_bus_load", 1.5), ("first_seq", 65536), ("serial_baudrate", 0), ("serial_baudrate", 9600.0),
-        ("serial_baudrate", True),
+        ("serial_baudrate", True), ("serial_per_robot", 1),
     ],
 )
 def test_invalid_fields_are_named(field, value):

@@ -215,11 +215,11 @@ def test_an_incompatible_heartbeat_is_refused_naming_robot_and_hashes():
     assert session.missing_hello() == [3]
 
 
-def test_stop_messages_stop_every_robot_then_broadcast():
+def test_stop_messages_broadcast_the_emergency_stop_first_then_stop_every_robot():
     messages = started().stop_messages()
-    assert [m.robot_id for m in messages[:-1]] == list(IDS)
-    assert all(type(m) is Command and m.flags == CommandFlags.STOP for m in messages[:-1])
-    assert type(messages[-1]) is EmergencyStop
+    assert type(messages[0]) is EmergencyStop
+    assert [m.robot_id for m in messages[1:]] == list(IDS)
+    assert all(type(m) is Command and m.flags == CommandFlags.STOP for m in messages[1:])
 
 
 def test_enable_refuses_robots_outside_the_colony():

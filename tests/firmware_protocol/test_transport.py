@@ -146,6 +146,34 @@ def test_listeners_see_both_directions_and_a_bus_log_is_written(tmp_path):
     assert " 21 " in text.replace("021", "21") and "C1" in text.upper()
 
 
+def test_a_failing_listener_does_not_keep_the_remaining_frames_off_the_bus():
+    class FailingLog(can.Listener):
+        def on_message_received(self, msg):
+            raise OSError("disk full")
+
+    channel = unique_channel()
+    with can.Bus(interface="virtual", channel=channel) as peer:
+        with CanTransport(interface="virtual", channel=channel, listeners=[FailingLog()]) as host:
+            with pytest.raises(TransportError, match="bus log"):
+                host.send_all([Command(robot_id, 1, (0.0, 0.0)) for robot_id in IDS])
+            assert host.counters.frames_sent == len(IDS)
+        assert [peer.recv(1.0).arbitration_id for _ in IDS] == [0x021, 0x022, 0x023]
+
+
+def test_one_failing_serial_port_does_not_keep_the_others_from_being_written():
+    def unplugged(data):
+        raise serial.SerialException("unplugged")
+
+    medium = PtySerialMedium(IDS, shared=False)
+    with SerialTransport(medium.paths, robot_ids=IDS) as host:
+        host._ports[0].port.write = unplugged
+        with pytest.raises(TransportError, match="unplugged"):
+            host.send_all([Command(robot_id, 1, (0.0, 0.0)) for robot_id in IDS])
+        got = collect_peer(medium, len(IDS) - 1)
+        assert sorted(m.robot_id for _, m in got) == [2, 3] and host.counters.frames_sent == 2
+    medium.close()
+
+
 def test_opening_a_missing_interface_or_port_is_a_transport_error():
     with pytest.raises(TransportError, match="no-such-interface") as excinfo:
         CanTransport(interface="no-such-interface", channel="x")

@@ -13,9 +13,19 @@ import pytest
 from colony import cli, load_dataset
 from colony.hardware.mock import simulated_colony
 from colony.mlp import MLPController
+from firmware_protocol.mock import FaultPlan
 from tools.collect_from_robots import main, parse_faults
 
 TOOL = Path(__file__).resolve().parents[2] / "tools" / "collect_from_robots.py"
+
+
+def eventually(predicate, timeout_s=3.0):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(0.01)
+    return predicate()
 
 
 @pytest.mark.parametrize("wire", ["can", "serial"])
@@ -98,15 +108,44 @@ def test_bus_log_through_python_can(tmp_path):
         (["--mock", "can", "--mock-faults", "drop"], "name=value"),
         (["--steps", "5"], "say where the robots are"),
         (["--mock", "can", "--serial", "/dev/ttyUSB0"], "--mock runs without robots"),
+        (["--serial", "/dev/ttyUSB0", "--channel", "can0"], "choose one wire"),
+        (["--serial", "/dev/a", "--serial", "/dev/b"], "2 ports for 8 robots"),
+        (["--mock", "can", "--mock-faults", "bogus=1"], "the names are drop, duplicate"),
+        (["--mock", "can", "--mock-faults", "delay_s=0.1"], "low:high"),
+        (["--mock", "can", "--mock-faults", "bus_error_every=x"], "whole number"),
+        (["--mock", "can", "--mock-faults", "drop=2"], "--mock-faults: FaultPlan.drop"),
+        (["--serial", "/dev/ttyUSB0", "--mock-faults", "drop=0.1"], "needs --mock"),
+        (["--mock", "can", "--cell-mm", "20000"], "--cell-mm = 20000"),
+        # One port per robot: each carries one robot's traffic, which fits 115200 baud at 50 Hz.
+        ([arg for i in range(8) for arg in ("--serial", f"/dev/no-such-tty{i}")] + ["--baudrate", "115200"],
+         "cannot open serial port"),
     ],
 )
-def test_clear_errors_not_tracebacks(argv, phrase, tmp_path, capsys):
-    args = argv + ["--out", str(tmp_path / "e.cds"), "--quiet"]
+def test_clear_errors_not_tracebacks_and_the_out_file_untouched(argv, phrase, tmp_path, capsys):
+    out = tmp_path / "e.cds"
+    out.write_bytes(b"an earlier run")
+    args = argv + ["--out", str(out), "--quiet"]
     if "--steps" not in args:
         args += ["--steps", "5"]
     assert main(args) == 2
     err = capsys.readouterr().err
     assert phrase in err and "Traceback" not in err
+    assert out.read_bytes() == b"an earlier run"
+
+
+@pytest.mark.parametrize(
+    ("option", "value"),
+    [("--steps", "0"), ("--steps", "-5"), ("--duration", "0"), ("--duration", "-1"), ("--duration", "nan"),
+     ("--flush-s", "nan"), ("--flush-s", "-1"), ("--rate", "inf"), ("--cell-mm", "0")],
+)
+def test_bad_numbers_are_refused_naming_the_option(option, value, tmp_path, capsys):
+    args = ["--mock", "can", "--out", str(tmp_path / "x.cds"), option, value]
+    if option not in ("--steps", "--duration"):
+        args += ["--steps", "5"]
+    with pytest.raises(SystemExit) as excinfo:
+        main(args)
+    assert excinfo.value.code == 2
+    assert f"argument {option}: must be" in capsys.readouterr().err and not (tmp_path / "x.cds").exists()
 
 
 def test_robots_of_another_schema_are_refused_clearly(tmp_path, capsys, monkeypatch):
@@ -119,6 +158,34 @@ def test_robots_of_another_schema_are_refused_clearly(tmp_path, capsys, monkeypa
     assert main(["--mock", "can", "--steps", "5", "--out", str(tmp_path / "x.cds"), "--quiet"]) == 2
     err = capsys.readouterr().err
     assert "robot 3" in err and "0x1234" in err.lower() and "Traceback" not in err
+    assert not (tmp_path / "x.cds").exists()  # the heartbeat check comes before the file
+
+
+def test_robots_are_stopped_when_the_out_file_cannot_be_opened(tmp_path, capsys):
+    mock = simulated_colony("empty", seed=1, watchdog_s=2.0)
+    (port,) = mock.serve_serial(shared=True)
+    with mock:
+        out = tmp_path / "no-such-dir" / "x.cds"
+        assert main(["--serial", port, "--steps", "5", "--out", str(out), "--quiet"]) == 2
+        assert "no-such-dir" in capsys.readouterr().err
+        assert eventually(lambda: all(mock.robot_state(i).commands_received == 1 for i in mock.robot_ids))
+
+
+def test_a_signal_during_the_clean_up_waits_until_the_robots_are_stopped(tmp_path, monkeypatch, capsys):
+    from firmware_protocol.link import Link
+
+    stopped, stop = [], Link.stop
+
+    def stop_after_a_signal(link):
+        os.kill(os.getpid(), signal.SIGTERM)  # a second Ctrl-C or SIGTERM as the clean-up begins
+        stop(link)
+        stopped.append(link.transport.closed)
+
+    monkeypatch.setattr(Link, "stop", stop_after_a_signal)
+    out = tmp_path / "x.cds"
+    assert main(["--mock", "can", "--steps", "5", "--out", str(out), "--quiet"]) == 130
+    assert stopped[0] is True and "robots stopped" in capsys.readouterr().err
+    assert load_dataset(out).metadata["complete"] is True and len(load_dataset(out)) == 40
 
 
 def test_a_bad_controller_file_is_refused_clearly(tmp_path, capsys):
@@ -131,6 +198,16 @@ def test_a_bad_controller_file_is_refused_clearly(tmp_path, capsys):
 def test_parse_faults():
     assert parse_faults("drop=0.05, corrupt_serial=0.01") == {"drop": 0.05, "corrupt_serial": 0.01}
     assert parse_faults(None) == {}
+    every_field = "drop=0.1,duplicate=0.2,reorder=0.3,delay_s=0:0.002,corrupt_serial=0.4,truncate_serial=0.5," \
+                  "bus_error_every=5,seed=3"
+    assert FaultPlan(**parse_faults(every_field)) == FaultPlan(0.1, 0.2, 0.3, (0.0, 0.002), 0.4, 0.5, 5, 3)
+
+
+def test_integer_and_pair_faults_and_a_seed_reach_the_mock(tmp_path):
+    out = tmp_path / "x.cds"
+    args = ["--mock", "can", "--steps", "5", "--out", str(out), "--quiet",
+            "--mock-faults", "bus_error_every=5,delay_s=0:0.001,seed=3"]
+    assert main(args) == 0 and len(load_dataset(out)) == 40
 
 
 def start_tool(tmp_path, *extra):
