@@ -33,6 +33,7 @@ from .assembler import SensorAssembler
 from .can_codec import CLASSIC_MAX_LENGTH, CanDecoder, decode_can, encode_can, to_can_message
 from .codec import decode_payload, encode_payload
 from .errors import (
+    BusLogError,
     ChecksumError,
     DecodeError,
     EncodeError,
@@ -106,7 +107,7 @@ __all__ = [
     "SensorAssembler",
     # errors
     "ProtocolError", "EncodeError", "DecodeError", "ChecksumError", "UnknownMessageError",
-    "VersionMismatchError", "LinkError", "TransportError", "LinkTimeoutError",
+    "VersionMismatchError", "LinkError", "TransportError", "BusLogError", "LinkTimeoutError",
     # transports and the link
     "Transport", "TransportCounters", "CanTransport", "SerialTransport",
     "Link", "LinkConfig", "LinkSession", "CycleResult", "RobotStatus", "LinkCounters",

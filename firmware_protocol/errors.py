@@ -10,6 +10,7 @@ Every class also inherits the builtin it refines, so callers may catch either::
      +-- VersionMismatchError(ValueError)     the peer speaks another protocol version or schema hash
      +-- LinkError(OSError)                   the link to the robots failed (dead receive thread, closed link)
           +-- TransportError(OSError)          a bus or port failed: open, send, receive, bus-off
+          |    +-- BusLogError(OSError)         a bus log (python-can listener) failed; the frame itself went through
           +-- LinkTimeoutError(TimeoutError)   robots did not answer in time (no heartbeat at start)
 
 Decoders raise nothing outside this tree, whatever bytes they are given. Transports translate
@@ -27,6 +28,7 @@ __all__ = [
     "VersionMismatchError",
     "LinkError",
     "TransportError",
+    "BusLogError",
     "LinkTimeoutError",
 ]
 
@@ -66,6 +68,10 @@ class LinkError(ProtocolError, OSError):
 
 class TransportError(LinkError):
     """A bus or port failed (open, send, receive, bus-off); ``__cause__`` holds the driver's exception."""
+
+
+class BusLogError(TransportError):
+    """A bus log (a python-can listener) failed; the frame it was given was sent or received all the same."""
 
 
 class LinkTimeoutError(LinkError, TimeoutError):

@@ -24,7 +24,7 @@ from collections.abc import Iterable, Iterator
 import numpy as np
 
 from .counters import LinkCounters
-from .errors import LinkError, LinkTimeoutError, TransportError
+from .errors import BusLogError, LinkError, LinkTimeoutError, TransportError
 from .link_config import LinkConfig
 from .messages import Command, Heartbeat
 from .robot_state import RobotStatus
@@ -75,6 +75,7 @@ class Link:
         self._wake = threading.Condition(self._lock)
         self._stopping = threading.Event()
         self._stopped = False
+        self._stop_lock = threading.RLock()  # re-entrant: a signal handler may stop() inside stop()
         self._rx_thread: threading.Thread | None = None
         self._rx_error: BaseException | None = None
         self._t0: float | None = None
@@ -142,30 +143,38 @@ class Link:
         Idempotent; safe in ``finally`` and from a signal handler. Each frame is sent on its own,
         so a failing one (counted in ``transport_errors``, not raised) does not keep the others
         back. On the main thread SIGINT and SIGTERM wait until the link is stopped; a stop cut short
-        anyway (an exception raised into it) is done again by the next call.
+        anyway (an exception raised into it) is done again by the next call. A concurrent call
+        waits for the first and returns.
         """
-        if self._stopped:
-            return
-        self._stopping.set()
-        with _signals_held():
-            for message in self._session.stop_messages():
-                try:
-                    self.transport.send(message)
-                except (TransportError, OSError):
-                    self._session.note("transport_errors")
-                    continue
-                if type(message) is Command:
-                    self._session.note("commands_sent")
-            self._stopped = True
-            thread = self._rx_thread
-            if thread is not None and thread is not threading.current_thread():
-                thread.join(_JOIN_TIMEOUT_S)
+        with self._stop_lock:
+            if self._stopped:
+                return
+            self._stopping.set()
+            with _signals_held():
+                self._shut_down()
+
+    def _shut_down(self) -> None:
+        """Send the emergency stop and every robot's stop, each on its own; join the receive thread; close."""
+        for message in self._session.stop_messages():
             try:
-                self.transport.close()
+                self.transport.send(message)
+            except BusLogError:
+                self._session.note("transport_errors")  # the frame went out; its log entry did not
             except (TransportError, OSError):
                 self._session.note("transport_errors")
-            with self._wake:
-                self._wake.notify_all()
+                continue
+            if type(message) is Command:
+                self._session.note("commands_sent")
+        self._stopped = True
+        thread = self._rx_thread
+        if thread is not None and thread is not threading.current_thread():
+            thread.join(_JOIN_TIMEOUT_S)
+        try:
+            self.transport.close()
+        except (TransportError, OSError):
+            self._session.note("transport_errors")
+        with self._wake:
+            self._wake.notify_all()
 
     @contextlib.contextmanager
     def stop_on_signals(self, signals: Iterable[int] = (signal.SIGTERM,)) -> Iterator[Link]:
@@ -212,6 +221,8 @@ class Link:
                 self._session.close_cycle(time.monotonic(), started_s=started_s, late_s=late_s)
                 if isinstance(err, (TransportError, OSError)):
                     self._session.note("transport_errors")
+                if isinstance(err, BusLogError):
+                    self._session.note("commands_sent", len(commands))  # on the bus; only the log failed
             raise
         deadline = started_s + self.config.deadline_s
         with self._wake:

@@ -353,46 +353,51 @@ def collect(args: argparse.Namespace) -> int:
     limit = spec.max_wheel_speed
     link = writer = None
     rows = _Rows(n)
-    with _Signals() as signals, contextlib.ExitStack() as stack:
-        try:
-            transport, _mock = _open_transport(args, robot_ids, plan, stack)
-            stack.callback(transport.close)
-            link = Link(transport, link_config)
-            link.start()  # the robots answered and speak our protocol: only now is --out written
-            writer = stack.enter_context(DatasetWriter(args.out, meta, fsync=True))
-            speeds = np.zeros((n, 2))
-            deadline = None if args.duration is None else time.monotonic() + args.duration
-            last_flush = time.monotonic()
-            while (args.steps is None or cycles < args.steps) and (deadline is None or time.monotonic() < deadline):
-                result = link.cycle(calibration.speeds_to_mm_s(speeds))
-                driven = np.array([status in _DRIVEN for status in result.status])
-                valid = np.asarray(result.fresh, dtype=bool) & driven
-                observations = calibration.ranges_from_mm(result.ranges_mm, spec)
-                observations[~valid] = np.nan
-                actions = np.zeros((n, 2), dtype=np.float32)
-                if valid.any():
-                    actions[valid] = np.clip(controller.act(observations[valid]), -limit, limit)
-                speeds = actions
-                rows.add(observations, actions, cycles, valid)
-                cycles += 1
-                halted = [robot for robot, status in zip(robot_ids, result.status) if status in _HALTED]
-                if halted and args.reenable:
-                    link.enable(halted)
-                    reenabled += len(halted)
-                if time.monotonic() - last_flush >= args.flush_s:
+    try:
+        with _Signals() as signals, contextlib.ExitStack() as stack:
+            try:
+                transport, _mock = _open_transport(args, robot_ids, plan, stack)
+                stack.callback(transport.close)
+                link = Link(transport, link_config)
+                link.start()  # the robots answered and speak our protocol: only now is --out written
+                writer = stack.enter_context(DatasetWriter(args.out, meta, fsync=True))
+                speeds = np.zeros((n, 2))
+                deadline = None if args.duration is None else time.monotonic() + args.duration
+                last_flush = time.monotonic()
+                while (args.steps is None or cycles < args.steps) and (deadline is None or time.monotonic() < deadline):
+                    result = link.cycle(calibration.speeds_to_mm_s(speeds))
+                    driven = np.array([status in _DRIVEN for status in result.status])
+                    valid = np.asarray(result.fresh, dtype=bool) & driven
+                    observations = calibration.ranges_from_mm(result.ranges_mm, spec)
+                    observations[~valid] = np.nan
+                    actions = np.zeros((n, 2), dtype=np.float32)
+                    if valid.any():
+                        actions[valid] = np.clip(controller.act(observations[valid]), -limit, limit)
+                    speeds = actions
+                    rows.add(observations, actions, cycles, valid)
+                    cycles += 1
+                    halted = [robot for robot, status in zip(robot_ids, result.status) if status in _HALTED]
+                    if halted and args.reenable:
+                        link.enable(halted)
+                        reenabled += len(halted)
+                    if time.monotonic() - last_flush >= args.flush_s:
+                        rows.flush(writer)
+                        last_flush = time.monotonic()
+                    progress.update(cycles, link)
+            finally:
+                signals.hold()  # from here on every signal waits until the clean-up is done
+                if link is not None:
+                    link.stop()  # the robots first, then the file
+                if writer is not None:
                     rows.flush(writer)
-                    last_flush = time.monotonic()
-                progress.update(cycles, link)
-        finally:
-            signals.hold()  # from here on every signal waits until the clean-up is done
-            if link is not None:
-                link.stop()  # the robots first, then the file
-            if writer is not None:
-                rows.flush(writer)
-            if link is not None:
-                progress.update(cycles, link, force=True)
-            if progress.enabled:
-                sys.stderr.write("\n")
+                if link is not None:
+                    progress.update(cycles, link, force=True)
+                if progress.enabled:
+                    sys.stderr.write("\n")
+    except KeyboardInterrupt:
+        kept = f"{args.out} closed" if writer is not None else f"{args.out} not written"
+        print(f"{PROG}: interrupted; robots stopped, {kept}", file=sys.stderr)
+        return 130
     counters = link.counters
     print(f"{PROG}: {cycles} cycles, {writer.rows} rows written to {args.out} "
           f"({counters.reports_missing} readings missing, {counters.watchdog_trips} watchdog trips, "
@@ -406,7 +411,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return collect(args)
     except KeyboardInterrupt:
-        print(f"{PROG}: interrupted; robots stopped, {args.out} closed", file=sys.stderr)
+        print(f"{PROG}: interrupted before any robot was driven; {args.out} not written", file=sys.stderr)
         return 130
     except (ColonyError, ProtocolError, ValueError) as err:
         print(f"{PROG}: error: {err}", file=sys.stderr)

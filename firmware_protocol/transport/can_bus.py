@@ -15,7 +15,7 @@ from collections.abc import Iterable, Sequence
 import can
 
 from ..can_codec import CanDecoder, to_can_message
-from ..errors import TransportError
+from ..errors import BusLogError, TransportError
 from ..messages import Message
 from ..schema import COLONY_ROBOT_IDS
 from .base import Transport, TransportCounters
@@ -104,7 +104,7 @@ class CanTransport(Transport):
 
     def _send_all(self, messages: tuple[Message, ...]) -> None:
         frames = [to_can_message(message) for message in messages]
-        log_error: TransportError | None = None
+        log_error: BusLogError | None = None
         with self._send_lock:
             for frame in frames:
                 try:
@@ -117,7 +117,7 @@ class CanTransport(Transport):
                     frame.is_rx = False
                     try:
                         self._notify(frame)
-                    except TransportError as err:  # the log failed, not the bus: send the rest first
+                    except BusLogError as err:  # the log failed, not the bus: send the rest first
                         log_error = log_error or err
         if log_error is not None:
             raise log_error
@@ -153,7 +153,7 @@ class CanTransport(Transport):
                 try:
                     listener.on_message_received(frame)
                 except Exception as err:
-                    raise TransportError(f"bus log listener {listener!r} failed: {err}") from err
+                    raise BusLogError(f"bus log listener {listener!r} failed: {err}") from err
 
     def _close(self) -> None:
         errors = []

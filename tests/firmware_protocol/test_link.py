@@ -140,8 +140,10 @@ def test_a_failing_bus_log_does_not_cut_the_stop_short():
         cycle_until(link, lambda r: mock.applied_speeds_mm_s().all())
         log.failing = True
         sent = link.transport.counters.frames_sent
+        commands = link.counters.commands_sent
         link.stop()
         assert link.transport.counters.frames_sent - sent == R + 1
+        assert link.counters.commands_sent - commands == R  # they went out; only their log entries failed
         assert eventually(lambda: not mock.applied_speeds_mm_s().any())
 
 
@@ -406,3 +408,25 @@ def test_starting_and_stopping_100_times_leaves_no_threads_or_descriptors(wire):
         once()
     assert eventually(lambda: set(threading.enumerate()) <= threads, 2.0)
     assert set(os.listdir("/proc/self/fd")) <= fds
+
+
+def test_concurrent_stops_send_the_stop_frames_once(colony):
+    mock, link = driving(colony, "can")
+    bus, sent = link.transport.bus, []
+    send = bus.send
+
+    def slow(frame, timeout=None):
+        sent.append(frame)
+        time.sleep(0.005)
+        return send(frame, timeout)
+
+    bus.send = slow
+    commands = link.counters.commands_sent
+    threads = [threading.Thread(target=link.stop) for _ in range(2)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join(5.0)
+    assert len(sent) == R + 1 and link.counters.commands_sent - commands == R
+    assert link.counters.transport_errors == 0
+    assert eventually(lambda: not mock.applied_speeds_mm_s().any())

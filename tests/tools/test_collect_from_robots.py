@@ -184,8 +184,20 @@ def test_a_signal_during_the_clean_up_waits_until_the_robots_are_stopped(tmp_pat
     monkeypatch.setattr(Link, "stop", stop_after_a_signal)
     out = tmp_path / "x.cds"
     assert main(["--mock", "can", "--steps", "5", "--out", str(out), "--quiet"]) == 130
-    assert stopped[0] is True and "robots stopped" in capsys.readouterr().err
+    assert stopped[0] is True and f"robots stopped, {out} closed" in capsys.readouterr().err
     assert load_dataset(out).metadata["complete"] is True and len(load_dataset(out)) == 40
+
+
+def test_an_interrupt_before_the_robots_answer_says_the_file_was_not_written(tmp_path, monkeypatch, capsys):
+    from firmware_protocol.link import Link
+
+    def interrupted(link):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(Link, "start", interrupted)
+    out = tmp_path / "x.cds"
+    assert main(["--mock", "can", "--steps", "5", "--out", str(out), "--quiet"]) == 130
+    assert f"{out} not written" in capsys.readouterr().err and not out.exists()
 
 
 def test_a_bad_controller_file_is_refused_clearly(tmp_path, capsys):
