@@ -4,12 +4,14 @@ Status transitions (the link applies them; see ``docs/bridge.md``)::
 
     UNKNOWN  --enable()-------------------------------> ENABLED
     ENABLED  --stale_after cycles without a report----> STALE --fresh report--> ENABLED
-    ENABLED/STALE --heartbeat with WATCHDOG_TRIPPED---> WATCHDOG
+    ENABLED/STALE --heartbeat with WATCHDOG_TRIPPED---> WATCHDOG   (also from STOPPED)
+    ENABLED/STALE --report without MOTORS_ENABLED-----> STOPPED    (once the robot confirmed enable())
+    ENABLED/STALE --EmergencyStop seen on the bus-----> STOPPED    (another host's or an operator's)
     any      --heartbeat with a new boot_id or BOOT---> REBOOTED  (UNKNOWN stays UNKNOWN)
     ENABLED/STALE --no frame for offline_after_s------> OFFLINE
-    REBOOTED/WATCHDOG/OFFLINE --enable()--------------> ENABLED
+    REBOOTED/WATCHDOG/STOPPED/OFFLINE --enable()------> ENABLED
 
-Robots in REBOOTED, WATCHDOG, OFFLINE and UNKNOWN are sent stop commands, never driven.
+Robots in REBOOTED, WATCHDOG, STOPPED, OFFLINE and UNKNOWN are sent stop commands, never driven.
 """
 
 from __future__ import annotations
@@ -37,6 +39,9 @@ class RobotStatus(enum.Enum):
     """Reset since it was enabled (new boot_id); sent stop until re-enabled."""
     WATCHDOG = "watchdog"
     """Its command watchdog tripped; sent stop until re-enabled."""
+    STOPPED = "stopped"
+    """Its motors are off though it was driven (an emergency stop from anywhere, a latch the
+    host did not cause); sent stop until re-enabled."""
 
 
 DRIVEN_STATUSES = frozenset({RobotStatus.ENABLED, RobotStatus.STALE})

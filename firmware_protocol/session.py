@@ -231,8 +231,13 @@ class LinkSession:
 
     def receive(self, message: Message, now_s: float) -> bool:
         """Take one received message; return True if it completed the open cycle's reports."""
-        record = self.records.get(message.robot_id)
         kind = type(message)
+        if kind is EmergencyStop:  # another host's or an operator's: every robot has latched
+            for other in self.records.values():
+                if other.driven:
+                    other.status = RobotStatus.STOPPED
+            return False
+        record = self.records.get(message.robot_id)
         if record is None or kind is Command:  # a command on the bus is no sign of the robot
             return False
         record.last_heard_s = now_s
@@ -270,6 +275,8 @@ class LinkSession:
         if not current:
             self._count["late_reports"] += 1
             return False
+        if record.driven and not record.clearing and SensorStatus.MOTORS_ENABLED not in report.status:
+            record.status = RobotStatus.STOPPED  # latched by something the host did not send
         self._ranges[row] = report.range_mm
         self._no_echo[row] = (report.no_echo & RANGE_BITS) != 0
         self._blocked[row] = (report.blocked & RANGE_BITS) != 0
@@ -296,7 +303,8 @@ class LinkSession:
             if record.status is not RobotStatus.UNKNOWN:
                 record.status = RobotStatus.REBOOTED
             return
-        if HealthFlags.WATCHDOG_TRIPPED in heartbeat.errors and record.driven and not record.clearing:
+        watched = record.driven or record.status is RobotStatus.STOPPED
+        if HealthFlags.WATCHDOG_TRIPPED in heartbeat.errors and watched and not record.clearing:
             record.status = RobotStatus.WATCHDOG
             self._count["watchdog_trips"] += 1
 

@@ -51,9 +51,11 @@ __all__ = ["main", "parse_faults"]
 
 PROG = "collect_from_robots"
 _DRIVEN = frozenset({RobotStatus.ENABLED, RobotStatus.STALE})
-"""Robots the link is driving; readings of others (stopped by watchdog, reboot, silence) are not valid rows."""
+"""Robots the link is driving; readings of others (stopped by watchdog, reboot, emergency stop, silence) are not
+valid rows."""
 _HALTED = frozenset({RobotStatus.WATCHDOG, RobotStatus.REBOOTED})
-"""Robots stopped until re-enabled; ``--reenable`` re-enables them."""
+"""Robots stopped until re-enabled; ``--reenable`` re-enables them. An emergency stop (STOPPED) is never
+re-enabled here: whoever pressed it decides."""
 
 
 def _delay(text: str) -> tuple[float, float]:
@@ -155,7 +157,8 @@ def _parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--flush-s", type=_positive, default=1.0, help="seconds between flushed chunks (default 1)")
     parser.add_argument("--reenable", action="store_true",
-                        help="re-enable robots stopped by their watchdog or a reboot (default: leave them stopped)")
+                        help="re-enable robots stopped by their watchdog or a reboot, never after an emergency stop "
+                             "(default: leave them stopped)")
     parser.add_argument("--mock-watchdog-s", type=_positive, default=0.1, help="command watchdog of the mock robots")
     parser.add_argument("--quiet", action="store_true", help="no progress line")
     return parser
@@ -279,7 +282,7 @@ class _Progress:
             f"\rcycles {cycles:>7}  rate {rate:6.1f} Hz  missing {counters.reports_missing:>5}  "
             f"dropped frames {counters.dropped_total:>5}  stale {statuses.count(RobotStatus.STALE):>2}  "
             f"offline {statuses.count(RobotStatus.OFFLINE):>2}  stopped "
-            f"{sum(s in _HALTED for s in statuses):>2}   "
+            f"{sum(s in _HALTED or s is RobotStatus.STOPPED for s in statuses):>2}   "
         )
         sys.stderr.flush()
 

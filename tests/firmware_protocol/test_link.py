@@ -430,3 +430,20 @@ def test_concurrent_stops_send_the_stop_frames_once(colony):
     assert len(sent) == R + 1 and link.counters.commands_sent - commands == R
     assert link.counters.transport_errors == 0
     assert eventually(lambda: not mock.applied_speeds_mm_s().any())
+
+
+def test_an_operators_emergency_stop_on_the_bus_is_seen_and_not_overridden():
+    mock, channel = MockColony(ConstantPhysics(), watchdog_s=5.0), unique_channel()
+    mock.serve_can(channel)
+    with mock, Link(CanTransport(interface="virtual", channel=channel), LinkConfig(period_s=None, deadline_s=0.5)) as link, \
+            can.Bus(interface="virtual", channel=channel) as operator:
+        link.start()
+        cycle_until(link, lambda r: mock.applied_speeds_mm_s().all())
+        operator.send(to_can_message(EmergencyStop(StopReason.OPERATOR)))
+        cycle_until(link, lambda r: set(r.status) == {RobotStatus.STOPPED})
+        for _ in range(10):  # the link keeps commanding stop; nothing re-enables the robots
+            link.cycle(SPEEDS)
+        assert not mock.applied_speeds_mm_s().any()
+        link.enable()
+        cycle_until(link, lambda r: mock.applied_speeds_mm_s().all())
+        assert set(link.status.values()) == {RobotStatus.ENABLED}

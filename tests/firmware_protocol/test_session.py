@@ -275,3 +275,33 @@ def test_enable_restarts_the_report_sequence_tracker():
     record.enable()
     events = {record.reports.observe(seq % 65536).event for seq in range(40000, 65536 + 200)}
     assert events == {SeqEvent.FIRST, SeqEvent.NEXT}
+
+
+def test_an_emergency_stop_seen_on_the_bus_stops_driving_every_robot_until_enabled():
+    session = started()
+    run_cycle(session, 1.0)
+    session.receive(EmergencyStop(), 1.01)  # an operator's or another host's
+    commands, result = run_cycle(session, 1.02, motors=False)
+    assert result.status == (RobotStatus.STOPPED,) * 3
+    assert all(c.flags == CommandFlags.STOP and not c.speed_mm_s.any() for c in commands)
+    session.enable()
+    commands, result = run_cycle(session, 1.04)
+    assert all(c.flags == CommandFlags.ENABLE | CommandFlags.CLEAR_FAULTS for c in commands)
+    assert result.status == (RobotStatus.ENABLED,) * 3
+
+
+def test_a_driven_robot_reporting_its_motors_off_is_stopped_but_not_while_clearing():
+    session = started()
+    _, result = run_cycle(session, 1.0, motors=False)  # the clear has not taken effect yet
+    assert result.status == (RobotStatus.ENABLED,) * 3 and all(r.clearing for r in session.records.values())
+    run_cycle(session, 1.02)  # confirmed
+    seq, _ = session.open_cycle(np.zeros((3, 2)), 1.04)
+    for robot_id in IDS:
+        session.receive(report(robot_id, seq, motors=robot_id != 2), 1.04)
+    result = session.close_cycle(1.05, started_s=1.04, late_s=0.0)
+    assert result.status == (RobotStatus.ENABLED, RobotStatus.STOPPED, RobotStatus.ENABLED)
+    commands, _ = run_cycle(session, 1.06)
+    assert commands[1].flags == CommandFlags.STOP and commands[0].flags == CommandFlags.ENABLE
+    # A watchdog trip reported afterwards is still a watchdog trip.
+    session.receive(hello(2, state=RobotState.STOPPED, errors=HealthFlags.WATCHDOG_TRIPPED), 1.07)
+    assert session.records[2].status is RobotStatus.WATCHDOG and session.counters({}, 0).watchdog_trips == 1
