@@ -11,7 +11,7 @@ from __future__ import annotations
 import enum
 from dataclasses import dataclass
 
-__all__ = ["SEQ_MODULUS", "WINDOW", "SeqEvent", "SeqObservation", "SequenceTracker", "seq_distance"]
+__all__ = ["SEQ_MODULUS", "WINDOW", "GapCounter", "SeqEvent", "SeqObservation", "SequenceTracker", "seq_distance"]
 
 SEQ_MODULUS = 1 << 16
 WINDOW = 64
@@ -93,3 +93,31 @@ class SequenceTracker:
                 return _DUPLICATE
             self._seen |= bit
         return _REORDERED
+
+
+class GapCounter:
+    """Counts the numbers still missing from one stream: a late arrival takes back the gap it left.
+
+    Exact under duplication and reordering within :data:`WINDOW`; a number :data:`WINDOW` or more
+    behind the newest is taken as the sender restarting its count.
+    """
+
+    __slots__ = ("_tracker", "_first", "missing")
+
+    def __init__(self) -> None:
+        self._tracker = SequenceTracker()
+        self._first = 0
+        self.missing = 0
+
+    def observe(self, seq: int) -> None:
+        """Record ``seq`` (0..65535)."""
+        newest = self._tracker.newest
+        if newest is not None and -seq_distance(seq, newest) >= WINDOW:
+            self._tracker.reset()
+        seen = self._tracker.observe(seq)
+        if seen.event is SeqEvent.FIRST:
+            self._first = seq
+        elif seen.event is SeqEvent.NEXT:
+            self.missing += seen.skipped
+        elif seen.event is SeqEvent.REORDERED and seq_distance(seq, self._first) > 0:
+            self.missing -= 1  # it was counted missing when a newer number overtook it

@@ -4,8 +4,9 @@ Any pyserial port or URL works (``/dev/ttyUSB0``, ``socket://host:port``, ``loop
 ``rfc2217://host:port``). A port given open is owned by the transport from then on. On opening,
 the transport writes one 0x00 to every port so its first frame is not glued to line noise.
 Ports that have a file descriptor are waited on with ``select``; others are polled every
-millisecond. ``frame_seq`` counts frames per port; gaps in a robot's received ``frame_seq`` are
-counted as ``frame_gaps`` (also in :attr:`SerialTransport.counters`).
+millisecond. ``frame_seq`` counts frames per port; the numbers missing from a robot's received
+``frame_seq`` are counted as ``frame_gaps`` (also in :attr:`SerialTransport.counters`); a frame
+that arrives late or twice is no gap.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ import serial
 from ..errors import TransportError
 from ..messages import Message
 from ..schema import BROADCAST_ID, COLONY_ROBOT_IDS
+from ..sequence import GapCounter
 from ..serial_frame import FRAME_DELIMITER, SerialDecoder, encode_frame
 from .base import Transport, TransportCounters, merged_drops
 
@@ -102,8 +104,7 @@ class SerialTransport(Transport):
         self._pending: deque[Message] = deque()
         self._received = 0
         self._sent = 0
-        self._frame_gaps = 0
-        self._last_frame_seq: dict[int, int] = {}
+        self._frame_gaps = {robot_id: GapCounter() for robot_id in ids}  # fixed keys: read across threads
         try:
             for index, item in enumerate(ports):
                 owners = ids if self.shared else (ids[index],)
@@ -145,7 +146,7 @@ class SerialTransport(Transport):
     @property
     def frame_gaps(self) -> int:
         """Frames missing from the robots' ``frame_seq`` sequences, as far as seen."""
-        return self._frame_gaps
+        return sum(counter.missing for counter in self._frame_gaps.values())
 
     @property
     def counters(self) -> TransportCounters:
@@ -154,7 +155,7 @@ class SerialTransport(Transport):
         dropped = merged_drops(entry.decoder.dropped for entry in self._ports)
         return TransportCounters(
             frames_sent=self._sent, frames_received=decoded + sum(dropped.values()), decoded=decoded,
-            dropped=dropped, frame_gaps=self._frame_gaps,
+            dropped=dropped, frame_gaps=self.frame_gaps,
         )
 
     def _send_all(self, messages: tuple[Message, ...]) -> None:
@@ -227,12 +228,9 @@ class SerialTransport(Transport):
             time.sleep(_POLL_S)
 
     def _count_frame_seq(self, robot_id: int, frame_seq: int) -> None:
-        last = self._last_frame_seq.get(robot_id)
-        self._last_frame_seq[robot_id] = frame_seq
-        if last is not None:
-            step = (frame_seq - last) & 0xFFFF
-            if 1 < step < 0x8000:
-                self._frame_gaps += step - 1
+        counter = self._frame_gaps.get(robot_id)
+        if counter is not None:
+            counter.observe(frame_seq)
 
     def _close(self) -> None:
         first: BaseException | None = None

@@ -447,3 +447,14 @@ def test_an_operators_emergency_stop_on_the_bus_is_seen_and_not_overridden():
         link.enable()
         cycle_until(link, lambda r: mock.applied_speeds_mm_s().all())
         assert set(link.status.values()) == {RobotStatus.ENABLED}
+
+
+@pytest.mark.parametrize("wire", ["serial", "serial_per_robot"])
+def test_reordered_and_duplicated_serial_frames_are_no_frame_gaps(colony, wire):
+    plan = FaultPlan(reorder=0.2, duplicate=0.1, seed=21)
+    mock, link = colony(wire, faults=plan, config=LinkConfig(period_s=None, deadline_s=0.05, stale_after=1000))
+    for _ in range(40):
+        link.cycle(SPEEDS)
+    quiesce(mock)
+    assert mock.injected.reordered > 0 and mock.injected.duplicated > 0
+    assert link.counters.frame_gaps == 0

@@ -4,7 +4,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from firmware_protocol.sequence import WINDOW, SeqEvent, SequenceTracker, seq_distance
+from firmware_protocol.sequence import WINDOW, GapCounter, SeqEvent, SequenceTracker, seq_distance
 
 
 def events(tracker, seqs):
@@ -73,3 +73,38 @@ def test_every_number_is_classified_once_as_new_and_repeats_as_duplicates(start,
     new = sum(o.event is not SeqEvent.DUPLICATE for o in observations)
     assert new == len(set(seqs))
     assert sum(o.event is SeqEvent.DUPLICATE for o in observations) == len(seqs) - len(set(seqs))
+
+
+def gaps(numbers):
+    counter = GapCounter()
+    for seq in numbers:
+        counter.observe(seq)
+    return counter.missing
+
+
+def test_gap_counter_counts_only_what_never_arrived():
+    assert gaps([5, 6, 9]) == 2
+    assert gaps([5, 7, 6, 8]) == 0  # a swap is no loss
+    assert gaps([5, 7, 7, 6, 6, 8]) == 0  # nor are duplicates of either
+    assert gaps([5, 8, 6]) == 1
+    assert gaps([10, 9, 11]) == 0  # older than the first: never counted missing, nothing to take back
+    assert gaps([65534, 0, 65535, 1]) == 0  # across the wrap
+
+
+def test_gap_counter_takes_a_far_jump_back_as_a_restart():
+    assert gaps([500, 501, 0, 1, 3]) == 1
+
+
+@given(st.integers(0, 65535), st.lists(st.tuples(st.booleans(), st.booleans()), min_size=1, max_size=300))
+def test_gap_counter_equals_the_frames_dropped_from_a_locally_shuffled_stream(start, plan):
+    kept = [keep or i == 0 for i, (keep, _) in enumerate(plan)]
+    numbers = [(start + i) % 65536 for i, keep in enumerate(kept) if keep]
+    # Swap some neighbours after the first, so no number moves more than one place.
+    i = 1
+    while i < len(numbers) - 1:
+        if plan[i][1]:
+            numbers[i], numbers[i + 1] = numbers[i + 1], numbers[i]
+            i += 1
+        i += 1
+    last_kept = max(i for i, keep in enumerate(kept) if keep)
+    assert gaps(numbers) == last_kept + 1 - sum(kept)  # drops after the last arrival cannot be known
