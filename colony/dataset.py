@@ -169,8 +169,9 @@ class DatasetWriter:
             raise DatasetError(f"cannot create dataset file {str(self.path)!r}: {err}") from err
         self._write(head + struct.pack("<I", _crc(head)))
 
-    def _write(self, data: bytes) -> None:
+    def _write(self, data: bytes, rows: int = 0) -> None:
         self._file.write(data)
+        self.rows += rows  # counted as soon as the chunk is in the file, before a slow fsync
         self._file.flush()
         if self._fsync:
             os.fsync(self._file.fileno())
@@ -205,8 +206,7 @@ class DatasetWriter:
             raise DatasetError(f"rows do not match the recording's layout {self._dtype}: {err}") from err
         payload = record.tobytes()
         counts = struct.pack("<II", rows, len(payload))
-        self._write(_CHUNK + counts + payload + struct.pack("<I", _crc(counts, payload)))
-        self.rows += rows
+        self._write(_CHUNK + counts + payload + struct.pack("<I", _crc(counts, payload)), rows)
 
     def close(self) -> None:
         """Write the footer and close the file (idempotent)."""

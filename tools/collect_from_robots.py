@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import errno
 import math
 import os
 import signal
@@ -205,6 +206,21 @@ class _Signals:
         """From now on signals wait until the block ends."""
         self.holding = True
 
+    @contextlib.contextmanager
+    def deferred(self) -> Iterator[None]:
+        """Signals wait while the block runs (a chunk being written); one that came is raised after it."""
+        if self.holding:
+            yield
+            return
+        self.holding = True
+        try:
+            yield
+        finally:
+            self.holding = False
+        if self.pending:
+            self.pending, self.holding = False, True
+            raise KeyboardInterrupt("signal while a chunk was written")
+
     def __exit__(self, exc_type: Any, *exc: object) -> None:
         for number, handler in self._previous.items():
             if handler is not None:
@@ -384,7 +400,8 @@ def collect(args: argparse.Namespace) -> int:
                         link.enable(halted)
                         reenabled += len(halted)
                     if time.monotonic() - last_flush >= args.flush_s:
-                        rows.flush(writer)
+                        with signals.deferred():  # a chunk is written whole or not at all
+                            rows.flush(writer)
                         last_flush = time.monotonic()
                     progress.update(cycles, link)
             finally:
@@ -416,15 +433,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted before any robot was driven; {args.out} not written", file=sys.stderr)
         return 130
-    except (ColonyError, ProtocolError, ValueError) as err:
-        print(f"{PROG}: error: {err}", file=sys.stderr)
+    except (ColonyError, ProtocolError, ValueError, OSError) as err:
+        print(f"{PROG}: error: {err}{_permission_hint(err)}", file=sys.stderr)
         return 2
-    except PermissionError as err:
-        print(f"{PROG}: error: permission denied: {err}; check the device's group or run with access", file=sys.stderr)
-        return 2
-    except OSError as err:
-        print(f"{PROG}: error: {err}", file=sys.stderr)
-        return 2
+
+
+def _permission_hint(err: BaseException) -> str:
+    """A hint when the error was, at its root, the OS refusing access to a device or file."""
+    cause: BaseException | None = err
+    while cause is not None:
+        if isinstance(cause, PermissionError) or getattr(cause, "errno", None) in (errno.EACCES, errno.EPERM):
+            return ("; permission denied: add your user to the device's group (serial ports: usually "
+                    "'dialout'), or check the file's permissions")
+        cause = cause.__cause__ or cause.__context__
+    return ""
 
 
 if __name__ == "__main__":

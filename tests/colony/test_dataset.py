@@ -231,3 +231,25 @@ def test_write_dataset_round_trip(tmp_path):
     loaded = load_dataset(write_dataset(tmp_path / "w.cds", original))
     np.testing.assert_array_equal(loaded.observations, obs)
     assert json.loads(json.dumps(loaded.metadata))["world"] == "maze"
+
+
+def test_an_interrupt_during_fsync_still_leaves_a_consistent_file(tmp_path, monkeypatch):
+    import os
+
+    path = tmp_path / "sync.cds"
+    calls, fsync = [], os.fsync
+
+    def interrupted(fd):
+        fsync(fd)
+        calls.append(fd)
+        if len(calls) == 3:  # the header, the first chunk, then Ctrl-C arrives during the second
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(os, "fsync", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        with DatasetWriter(path, META, fsync=True) as writer:
+            for i in range(3):
+                obs, act = rows(4)
+                writer.append(obs, act, 0, i)
+    data = load_dataset(path)
+    assert data.metadata["complete"] is True and len(data) == 8

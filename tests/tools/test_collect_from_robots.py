@@ -294,3 +294,37 @@ def test_killed_host_leaves_every_robot_stopped_within_the_watchdog(tmp_path):
         assert all(mock.robot_state(i).watchdog_tripped for i in range(1, 9))
     finally:
         mock.stop()
+
+
+def test_a_port_the_user_may_not_open_gets_a_permission_hint(tmp_path, capsys, monkeypatch):
+    import serial
+
+    def refused(url, **kwargs):
+        raise serial.SerialException(13, f"could not open port {url}: [Errno 13] Permission denied: '{url}'")
+
+    monkeypatch.setattr(serial, "serial_for_url", refused)
+    out = tmp_path / "x.cds"
+    assert main(["--serial", "/dev/ttyUSB0", "--steps", "5", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "/dev/ttyUSB0" in err and "add your user to the device's group" in err and "Traceback" not in err
+    assert not out.exists()
+
+
+def test_a_signal_while_a_chunk_is_written_waits_for_the_chunk(tmp_path, monkeypatch, capsys):
+    from colony.dataset import DatasetWriter
+
+    append, signalled = DatasetWriter.append, []
+
+    def append_with_a_signal(writer, *args, **kwargs):
+        if not signalled:
+            signalled.append(True)
+            os.kill(os.getpid(), signal.SIGTERM)  # delivered while the chunk is written
+        append(writer, *args, **kwargs)
+
+    monkeypatch.setattr(DatasetWriter, "append", append_with_a_signal)
+    out = tmp_path / "x.cds"
+    args = ["--mock", "can", "--steps", "100000", "--flush-s", "0.05", "--out", str(out), "--quiet"]
+    assert main(args) == 130
+    assert f"robots stopped, {out} closed" in capsys.readouterr().err
+    data = load_dataset(out)
+    assert data.metadata["complete"] is True and len(data) > 0 and len(data) % 8 == 0
