@@ -53,6 +53,8 @@ class CycleResult:
             NaN before the first.
         no_echo: (R, 7) bool, range flagged NO_ECHO (reads 4093 mm); False where not fresh.
         blocked: (R, 7) bool, range flagged BLOCKED (reads 0 mm); False where not fresh.
+        sensor_status: (R,) uint8 :class:`SensorStatus` bits of each fresh report (STALE: the
+            robot says a range did not refresh; BUMPER; ...); 0 where not fresh.
         started_s: monotonic time the commands went out, s.
         elapsed_s: from ``started_s`` until the cycle closed, s.
         late_s: how far the cycle started after its slot on the schedule, s.
@@ -65,6 +67,7 @@ class CycleResult:
     travel_mm: np.ndarray
     no_echo: np.ndarray
     blocked: np.ndarray
+    sensor_status: np.ndarray
     started_s: float
     elapsed_s: float
     late_s: float
@@ -76,7 +79,7 @@ class CycleResult:
         shapes = {
             "ranges_mm": ((robots, RANGE_COUNT), np.float32), "fresh": ((robots,), np.bool_),
             "travel_mm": ((robots, 2), np.float64), "no_echo": ((robots, RANGE_COUNT), np.bool_),
-            "blocked": ((robots, RANGE_COUNT), np.bool_),
+            "blocked": ((robots, RANGE_COUNT), np.bool_), "sensor_status": ((robots,), np.uint8),
         }
         for name, (shape, dtype) in shapes.items():
             value = getattr(self, name)
@@ -103,6 +106,7 @@ class LinkSession:
         self._fresh = np.zeros(robots, bool)
         self._no_echo = np.zeros((robots, RANGE_COUNT), bool)
         self._blocked = np.zeros((robots, RANGE_COUNT), bool)
+        self._sensor_status = np.zeros(robots, np.uint8)
         self._travel = np.full((robots, 2), np.nan)
         self._next_seq = config.first_seq
         self._open_seq: int | None = None
@@ -177,6 +181,7 @@ class LinkSession:
         self._fresh.fill(False)
         self._no_echo.fill(False)
         self._blocked.fill(False)
+        self._sensor_status.fill(0)
         commands = []
         for row, robot_id in enumerate(self.robot_ids):
             record = self.records[robot_id]
@@ -214,7 +219,8 @@ class LinkSession:
             seq=seq, ranges_mm=_readonly(self._ranges.copy()), fresh=_readonly(self._fresh.copy()),
             status=tuple(self.records[robot_id].status for robot_id in self.robot_ids),
             travel_mm=_readonly(self._travel.copy()), no_echo=_readonly(self._no_echo.copy()),
-            blocked=_readonly(self._blocked.copy()), started_s=started_s, elapsed_s=now_s - started_s,
+            blocked=_readonly(self._blocked.copy()), sensor_status=_readonly(self._sensor_status.copy()),
+            started_s=started_s, elapsed_s=now_s - started_s,
             late_s=late_s,
         )
 
@@ -280,6 +286,7 @@ class LinkSession:
         self._ranges[row] = report.range_mm
         self._no_echo[row] = (report.no_echo & RANGE_BITS) != 0
         self._blocked[row] = (report.blocked & RANGE_BITS) != 0
+        self._sensor_status[row] = int(report.status)
         self._fresh[row] = True
         self._count["reports_fresh"] += 1
         self._waiting -= 1

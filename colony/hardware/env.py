@@ -14,13 +14,16 @@ Infos                     ``"fresh"``: the reading is from this cycle; ``"status
                           state (enabled, stale, offline, rebooted, watchdog, unknown);
                           ``"robot_id"``; ``"age"``: cycles since the last fresh reading;
                           ``"distance"``: cumulative odometry path; ``"no_echo"`` and
-                          ``"blocked"``: (7,) bool sensor flags
+                          ``"blocked"``: (7,) bool sensor flags; ``"sensor_stale"``: the
+                          robot says a range did not refresh; ``"bumper"``: pressed
 ========================  ===========================================================
 
 A robot whose reading is missing or stale keeps its last fresh reading, flagged with
 ``fresh=False``; it is never zero-filled, and it is told to stand still until it reports
 again (no robot is driven blind). ``reset`` waits a few cycles for every robot's first
-reading; one that has never reported shows NaN.
+reading of the new episode; one that has not reported by then shows NaN (outside the
+observation space, on purpose: there is no reading to give). When the episode is truncated
+the robots are told to stand still, as simulated robots stop with their episode.
 """
 
 from __future__ import annotations
@@ -37,6 +40,7 @@ from colony.errors import ConfigError
 from colony.hardware.calibration import Calibration
 from colony.robot import RobotSpec
 from firmware_protocol.link import Link, RobotStatus
+from firmware_protocol import SensorStatus
 
 __all__ = ["HardwareEnv", "hardware_env"]
 
@@ -103,6 +107,8 @@ class HardwareEnv(ParallelEnv):
         self._distance = np.zeros(len(self.robot_ids))
         self._travel = np.full((len(self.robot_ids), 2), np.nan)
         self._last_start = None
+        self._last.fill(np.nan)  # nothing from the last episode stands in for this one's readings
+        self._age.fill(0)
         # Stand still until every robot has reported once (or give up after a few cycles, and
         # let infos say which have not: their observations are NaN until they do).
         for _ in range(_RESET_CYCLES):
@@ -149,6 +155,8 @@ class HardwareEnv(ParallelEnv):
                 "distance": float(self._distance[i]),
                 "no_echo": np.asarray(result.no_echo[i], dtype=bool),
                 "blocked": np.asarray(result.blocked[i], dtype=bool),
+                "sensor_stale": bool(result.sensor_status[i] & SensorStatus.STALE),
+                "bumper": bool(result.sensor_status[i] & SensorStatus.BUMPER),
             }
             for i, agent in enumerate(self.agents)
         }
@@ -174,6 +182,7 @@ class HardwareEnv(ParallelEnv):
         if done:
             self.agents = []
             self._live = frozenset()
+            self.link.cycle(np.zeros((len(self.robot_ids), 2)))  # stand still once the episode is over
         return observations, rewards, terminations, truncations, infos
 
     def render(self) -> None:

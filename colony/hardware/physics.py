@@ -61,7 +61,9 @@ class SimPhysics:
         speeds = np.clip(np.asarray(speeds_mm_s, dtype=np.float64) / self.calibration.cell_mm, -limit, limit)
         with self._lock:
             travelled = self.swarm.step(speeds)
-            moved = (travelled > 0)[:, None]
+            # The wheels turn unless the move was refused (a wall ahead): a pivot in place turns them too.
+            refused = (travelled == 0.0) & (speeds.sum(axis=1) != 0.0)
+            moved = ~refused[:, None]
             self._travel_mm = self._travel_mm + np.where(moved, speeds * self.dt_s * self.calibration.cell_mm, 0.0)
             self.distance = self.distance + travelled
             self._ranges_mm = self.calibration.ranges_to_mm(self.swarm.sense())

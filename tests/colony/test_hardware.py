@@ -31,6 +31,15 @@ def test_sim_physics_speaks_millimetres_and_stalls_against_walls():
     assert physics.distance[0] == pytest.approx(0.2)
 
 
+def test_sim_physics_counts_the_wheels_of_a_pivot_in_place():
+    world = World.from_text("#####\n#...#\n#...#\n#####\n")
+    physics = SimPhysics(world, np.array([[2.5, 1.5, 0.0]]), RobotSpec(dt=0.02), calibration=Calibration(100.0))
+    for _ in range(10):
+        physics.advance(np.array([[-100.0, 100.0]]))
+    assert physics.wheel_travel_mm()[0].tolist() == pytest.approx([-20.0, 20.0])
+    assert physics.poses()[0, 2] != 0.0 and physics.distance[0] == 0.0
+
+
 def test_calibration_round_trips_and_caps_ranges():
     cal = Calibration(cell_mm=50.0)
     spec = RobotSpec()
@@ -162,3 +171,18 @@ def test_a_rebooted_robot_is_not_driven_until_reset(colony_link):
         driven_again |= bool(np.abs(mock.applied_speeds_mm_s()[4]).sum() > 0)
     assert infos["robot_4"]["status"] in ("enabled", "stale")
     assert driven_again
+
+
+def test_truncation_stops_the_robots_and_a_new_episode_waits_for_new_readings(colony_link):
+    mock, link = colony_link
+    env = hardware_env(link, max_cycles=5)
+    env.reset()
+    go = {a: np.array([0.5, 0.5], np.float32) for a in env.agents}
+    while env.agents:
+        env.step(go)
+    assert not mock.applied_speeds_mm_s().any()  # at once, not when a watchdog trips
+    mock.silence(3)
+    obs, infos = env.reset()
+    assert np.isnan(obs["robot_2"]).all() and infos["robot_2"]["fresh"] is False  # not last episode's
+    assert all(infos[a]["fresh"] for a in env.agents if a != "robot_2")
+    assert infos["robot_0"]["sensor_stale"] is False and infos["robot_0"]["bumper"] is False

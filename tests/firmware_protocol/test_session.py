@@ -305,3 +305,14 @@ def test_a_driven_robot_reporting_its_motors_off_is_stopped_but_not_while_cleari
     # A watchdog trip reported afterwards is still a watchdog trip.
     session.receive(hello(2, state=RobotState.STOPPED, errors=HealthFlags.WATCHDOG_TRIPPED), 1.07)
     assert session.records[2].status is RobotStatus.WATCHDOG and session.counters({}, 0).watchdog_trips == 1
+
+
+def test_each_fresh_reports_status_bits_are_delivered():
+    session = started()
+    seq, _ = session.open_cycle(np.zeros((3, 2)), 1.0)
+    stale = SensorStatus.MOTORS_ENABLED | SensorStatus.STALE
+    session.receive(SensorReport(1, seq, RANGES, stale), 1.0)
+    session.receive(report(2, seq), 1.0)
+    result = session.close_cycle(1.01, started_s=1.0, late_s=0.0)
+    assert result.sensor_status.dtype == np.uint8
+    assert result.sensor_status.tolist() == [int(stale), int(SensorStatus.MOTORS_ENABLED), 0]  # robot 3: none
