@@ -49,3 +49,12 @@ __all__ = [
     "parallel_env",
     "random_poses",
 ]
+
+
+def __getattr__(name: str):
+    # colony.hardware_env is loaded on first use, so `import colony` never imports python-can.
+    if name == "hardware_env":
+        from colony.hardware.env import hardware_env
+
+        return hardware_env
+    raise AttributeError(f"module 'colony' has no attribute {name!r}")

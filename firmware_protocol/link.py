@@ -199,7 +199,7 @@ class Link:
     def cycle(self, speeds_mm_s: np.ndarray) -> CycleResult:
         """Run one control cycle with (R, 2) wheel speeds in mm/s (left, right), rows as ``robot_ids``.
 
-        Robots not driven (REBOOTED, WATCHDOG, OFFLINE) are sent stop instead.
+        Robots not driven (UNKNOWN, REBOOTED, WATCHDOG, STOPPED, OFFLINE) are sent stop instead.
 
         Raises:
             ValueError: bad speeds (shape, NaN, beyond +-32767 mm/s).

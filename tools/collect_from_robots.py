@@ -7,7 +7,7 @@ Examples::
         --controller rule --duration 30 --out robots.cds --bus-log robots.asc
 
     # one serial port per robot
-    python tools/collect_from_robots.py --serial /dev/ttyUSB0 --serial /dev/ttyUSB1 ... --out run.cds
+    python tools/collect_from_robots.py --serial /dev/ttyUSB0 --serial /dev/ttyUSB1 ... --duration 30 --out run.cds
 
     # no hardware: the built-in mock colony (simulated physics) over virtual CAN or a pty
     python tools/collect_from_robots.py --mock can --steps 500 --out mock.cds

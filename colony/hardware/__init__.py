@@ -5,6 +5,7 @@ the simulator core into the protocol layer's mock colony, never the other way ro
 """
 
 from colony.hardware.calibration import Calibration
+from colony.hardware.env import HardwareEnv, hardware_env
 from colony.hardware.physics import SimPhysics
 
-__all__ = ["Calibration", "SimPhysics"]
+__all__ = ["Calibration", "HardwareEnv", "SimPhysics", "hardware_env"]

@@ -186,3 +186,12 @@ def test_truncation_stops_the_robots_and_a_new_episode_waits_for_new_readings(co
     assert np.isnan(obs["robot_2"]).all() and infos["robot_2"]["fresh"] is False  # not last episode's
     assert all(infos[a]["fresh"] for a in env.agents if a != "robot_2")
     assert infos["robot_0"]["sensor_stale"] is False and infos["robot_0"]["bumper"] is False
+
+
+def test_hardware_env_is_reachable_as_colony_hardware_env_without_importing_can_eagerly():
+    import subprocess
+    import sys
+
+    code = ("import sys, colony; assert 'can' not in sys.modules; "
+            "from colony.hardware.env import hardware_env; assert colony.hardware_env is hardware_env")
+    subprocess.run([sys.executable, "-c", code], check=True)
