@@ -94,20 +94,30 @@ def driving(colony, wire, **options):
     return mock, link
 
 
-def test_one_failed_can_send_at_stop_does_not_keep_the_other_frames_back(colony):
-    mock, link = driving(colony, "can")
+def watch_sends(link, before):
+    """Wrap the link's CAN bus send: each frame is listed, then ``before(sent)`` runs, then it is sent."""
     bus, sent = link.transport.bus, []
     send = bus.send
 
-    def flaky(frame, timeout=None):
-        sent.append(frame.arbitration_id)
-        if len(sent) == 1:
-            raise can.CanOperationError("Failed to transmit: [Errno 105] No buffer space available")
+    def watched(frame, timeout=None):
+        sent.append(frame)
+        before(sent)
         return send(frame, timeout)
 
-    bus.send = flaky
+    bus.send = watched
+    return sent
+
+
+def test_one_failed_can_send_at_stop_does_not_keep_the_other_frames_back(colony):
+    mock, link = driving(colony, "can")
+
+    def flaky(sent):
+        if len(sent) == 1:
+            raise can.CanOperationError("Failed to transmit: [Errno 105] No buffer space available")
+
+    sent = watch_sends(link, flaky)
     link.stop()
-    assert sent[0] == to_can_message(EmergencyStop(StopReason.HOST_SHUTDOWN)).arbitration_id  # first, it ranks highest
+    assert sent[0].arbitration_id == to_can_message(EmergencyStop(StopReason.HOST_SHUTDOWN)).arbitration_id  # first
     assert len(sent) == R + 1 and link.counters.transport_errors == 1
     assert eventually(lambda: not mock.applied_speeds_mm_s().any())
 
@@ -149,19 +159,15 @@ def test_a_failing_bus_log_does_not_cut_the_stop_short():
 
 def test_a_signal_during_stop_is_held_until_every_stop_frame_is_out(colony):
     mock, link = driving(colony, "can")
-    bus, sent = link.transport.bus, []
-    send = bus.send
 
-    def signalled(frame, timeout=None):
-        sent.append(frame)
+    def signalled(sent):
         if len(sent) == 1:
             os.kill(os.getpid(), signal.SIGTERM)  # a second Ctrl-C or SIGTERM while stopping
-        return send(frame, timeout)
 
     def interrupt(signum, frame):
         raise KeyboardInterrupt
 
-    bus.send = signalled
+    sent = watch_sends(link, signalled)
     previous = signal.signal(signal.SIGTERM, interrupt)
     try:
         with pytest.raises(KeyboardInterrupt):
@@ -174,16 +180,12 @@ def test_a_signal_during_stop_is_held_until_every_stop_frame_is_out(colony):
 
 def test_a_stop_cut_short_is_done_again_by_the_next_call(colony):
     mock, link = driving(colony, "can")
-    bus, sent = link.transport.bus, []
-    send = bus.send
 
-    def interrupted(frame, timeout=None):
-        sent.append(frame)
+    def interrupted(sent):
         if len(sent) == 1:
             raise KeyboardInterrupt  # as a signal off the main thread's hold would
-        return send(frame, timeout)
 
-    bus.send = interrupted
+    sent = watch_sends(link, interrupted)
     with pytest.raises(KeyboardInterrupt):
         link.stop()
     link.stop()
@@ -412,15 +414,7 @@ def test_starting_and_stopping_100_times_leaves_no_threads_or_descriptors(wire):
 
 def test_concurrent_stops_send_the_stop_frames_once(colony):
     mock, link = driving(colony, "can")
-    bus, sent = link.transport.bus, []
-    send = bus.send
-
-    def slow(frame, timeout=None):
-        sent.append(frame)
-        time.sleep(0.005)
-        return send(frame, timeout)
-
-    bus.send = slow
+    sent = watch_sends(link, lambda sent: time.sleep(0.005))
     commands = link.counters.commands_sent
     threads = [threading.Thread(target=link.stop) for _ in range(2)]
     for thread in threads:
