@@ -24,6 +24,8 @@ def colony():
     stack = contextlib.ExitStack()
 
     def make(wire, *, config=None, start=True, physics=None, **options):
+        # A long watchdog unless a test is about it: a VM stalled for 100 ms must not latch the robots.
+        options.setdefault("watchdog_s", 2.0)
         mock = MockColony(physics or ConstantPhysics(), **options)
         stack.callback(mock.stop)
         transport = open_wire(wire, mock)
