@@ -91,13 +91,16 @@ def test_hardware_env_matches_the_mock_robots_physics(colony_link):
     total = np.zeros(8)
     # Near top speed, where a cycle that spans two physics ticks travels almost 2 v dt.
     forward = {a: np.array([1.9, 1.9], np.float32) for a in env.agents}
-    while env.agents:
+    for _ in range(env.max_cycles - 1):
         obs, rewards, terms, truncs, infos = env.step(forward)
         total += [rewards[a] for a in rewards]
         fresh = [infos[a]["fresh"] for a in infos]
     assert all(fresh)
-    # Rewards come from odometry; the simulated robots travelled the same distance.
+    # Rewards come from odometry; the simulated robots travelled the same distance (compared
+    # mid-episode: after the last step the robots drive on until truncation's stop arrives).
     np.testing.assert_allclose(total, mock.physics.distance, atol=0.05)
+    obs, *_ = env.step(forward)
+    assert not env.agents
     assert total.max() > 1.0
     # The readings are the physics' readings (mm on the wire, 1 mm resolution), in cells.
     truth = mock.physics.ranges_mm() / 100.0
