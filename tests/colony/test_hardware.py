@@ -117,8 +117,9 @@ def test_odometry_reward_survives_dropped_frames():
         env = hardware_env(link, max_cycles=60)
         env.reset()
         total = np.zeros(8)
-        while env.agents:
-            _, rewards, *_ = env.step({a: np.array([1.8, 1.8], np.float32) for a in env.agents})
+        fast = {a: np.array([1.8, 1.8], np.float32) for a in env.agents}
+        for _ in range(env.max_cycles - 1):  # mid-episode, before truncation's stand-still cycle
+            _, rewards, *_ = env.step(fast)
             total += list(rewards.values())
         # A dropped odometry frame only delays the count; the catch-up step is not thrown away.
         np.testing.assert_allclose(total, mock.physics.distance, atol=0.1)
