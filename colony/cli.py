@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 import time
@@ -13,7 +14,7 @@ import numpy as np
 
 from colony.errors import ColonyError, ConfigError
 
-__all__ = ["main", "load_controller"]
+__all__ = ["main", "load_controller", "integer_at_least", "positive_number"]
 
 
 def load_controller(name: str, *, world=None, spec=None, rng: np.random.Generator | None = None):
@@ -170,7 +171,7 @@ def recorded_robot(metadata: dict) -> "RobotSpec":
         raise ConfigError(f"the recording's robot parameters are not understood: {err}") from err
 
 
-def _integer_at_least(minimum: int):
+def integer_at_least(minimum: int):
     """An argparse type: an integer >= ``minimum``, refused with a message that says so."""
 
     def parse(text: str) -> int:
@@ -185,8 +186,19 @@ def _integer_at_least(minimum: int):
     return parse
 
 
-_count = _integer_at_least(1)
-_natural = _integer_at_least(0)
+def positive_number(text: str) -> float:
+    """An argparse type: a finite number > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
+    return value
+
+
+_count = integer_at_least(1)
+_natural = integer_at_least(0)
 
 
 def _parser() -> argparse.ArgumentParser:

@@ -24,7 +24,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import errno
-import math
 import os
 import signal
 import sys
@@ -37,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from colony.cli import load_controller
+from colony.cli import integer_at_least, load_controller, positive_number
 from colony.controllers import Controller
 from colony.dataset import DatasetWriter
 from colony.errors import ColonyError, ConfigError
@@ -107,28 +106,6 @@ def _fault_plan(args: argparse.Namespace) -> FaultPlan | None:
         raise ConfigError(f"--mock-faults: {err}") from None
 
 
-def _whole_number(text: str) -> int:
-    """argparse type: an int >= 1."""
-    try:
-        value = int(text)
-    except ValueError:
-        value = 0
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be a whole number >= 1, got {text!r}")
-    return value
-
-
-def _positive(text: str) -> float:
-    """argparse type: a finite number > 0."""
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
-    return value
-
-
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n\n")[0])
     source = parser.add_argument_group("robots (choose one)")
@@ -141,14 +118,15 @@ def _parser() -> argparse.ArgumentParser:
     source.add_argument("--mock", choices=("can", "serial"), help="built-in mock colony, no hardware")
     parser.add_argument("--controller", default="rule", help="rule, random, or a trained MLP weights file (.npz)")
     length = parser.add_mutually_exclusive_group()
-    length.add_argument("--steps", type=_whole_number, help="control cycles to run")
-    length.add_argument("--duration", type=_positive, help="seconds to run")
-    parser.add_argument("--rate", type=_positive, default=50.0, help="control rate in Hz (default 50)")
+    length.add_argument("--steps", type=integer_at_least(1), help="control cycles to run")
+    length.add_argument("--duration", type=positive_number, help="seconds to run")
+    parser.add_argument("--rate", type=positive_number, default=50.0, help="control rate in Hz (default 50)")
     parser.add_argument("--robots", default=None, help="robot ids, e.g. 1-8 or 1,2,5 (default 1-8)")
     parser.add_argument("--out", required=True, help="dataset file to write (.cds)")
     parser.add_argument("--bus-log", help="also log raw CAN frames with python-can (.asc, .log, .blf, .csv)")
-    parser.add_argument("--cell-mm", type=_positive, default=100.0, help="millimetres per simulator cell")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the random controller and the mock")
+    parser.add_argument("--cell-mm", type=positive_number, default=100.0, help="millimetres per simulator cell")
+    parser.add_argument("--seed", type=integer_at_least(0), default=0,
+                        help="seed of the random controller and the mock")
     parser.add_argument("--mock-world", default="maze", help="world of the mock robots (maze, aggregate, empty)")
     parser.add_argument(
         "--mock-faults", metavar="NAME=VALUE,...",
@@ -156,11 +134,13 @@ def _parser() -> argparse.ArgumentParser:
              "corrupt_serial, truncate_serial; delay_s=LOW:HIGH seconds; bus_error_every=N frames; "
              "seed=N (default: --seed)",
     )
-    parser.add_argument("--flush-s", type=_positive, default=1.0, help="seconds between flushed chunks (default 1)")
+    parser.add_argument("--flush-s", type=positive_number, default=1.0,
+                        help="seconds between flushed chunks (default 1)")
     parser.add_argument("--reenable", action="store_true",
                         help="re-enable robots stopped by their watchdog or a reboot, never after an emergency stop "
                              "(default: leave them stopped)")
-    parser.add_argument("--mock-watchdog-s", type=_positive, default=0.1, help="command watchdog of the mock robots")
+    parser.add_argument("--mock-watchdog-s", type=positive_number, default=0.1,
+                        help="command watchdog of the mock robots")
     parser.add_argument("--quiet", action="store_true", help="no progress line")
     return parser
 
@@ -328,6 +308,20 @@ class _Rows:
         )
 
 
+def _act(result: Any, controller: Controller, calibration: Calibration, spec: RobotSpec):
+    """(observations, actions, valid) of one cycle: only fresh readings of driven robots go to the
+    controller; the others are NaN rows with zero actions (those robots are told to stand still)."""
+    driven = np.array([status in _DRIVEN for status in result.status])
+    valid = np.asarray(result.fresh, dtype=bool) & driven
+    observations = calibration.ranges_from_mm(result.ranges_mm, spec)
+    observations[~valid] = np.nan
+    actions = np.zeros((len(valid), 2), dtype=np.float32)
+    if valid.any():
+        limit = spec.max_wheel_speed
+        actions[valid] = np.clip(controller.act(observations[valid]), -limit, limit)
+    return observations, actions, valid
+
+
 def collect(args: argparse.Namespace) -> int:
     """Run the collection described by parsed arguments; returns the exit status."""
     from firmware_protocol.link import Link
@@ -369,7 +363,6 @@ def collect(args: argparse.Namespace) -> int:
     }
     progress = _Progress(not args.quiet)
     cycles = reenabled = 0
-    limit = spec.max_wheel_speed
     link = writer = None
     rows = _Rows(n)
     try:
@@ -385,15 +378,8 @@ def collect(args: argparse.Namespace) -> int:
                 last_flush = time.monotonic()
                 while (args.steps is None or cycles < args.steps) and (deadline is None or time.monotonic() < deadline):
                     result = link.cycle(calibration.speeds_to_mm_s(speeds))
-                    driven = np.array([status in _DRIVEN for status in result.status])
-                    valid = np.asarray(result.fresh, dtype=bool) & driven
-                    observations = calibration.ranges_from_mm(result.ranges_mm, spec)
-                    observations[~valid] = np.nan
-                    actions = np.zeros((n, 2), dtype=np.float32)
-                    if valid.any():
-                        actions[valid] = np.clip(controller.act(observations[valid]), -limit, limit)
-                    speeds = actions
-                    rows.add(observations, actions, cycles, valid)
+                    observations, speeds, valid = _act(result, controller, calibration, spec)
+                    rows.add(observations, speeds, cycles, valid)
                     cycles += 1
                     halted = [robot for robot, status in zip(robot_ids, result.status) if status in _HALTED]
                     if halted and args.reenable:
