@@ -16,11 +16,11 @@ import time
 
 import numpy as np
 
-from colony.controllers import RuleController
-from colony.robot import RobotSpec
+from colony.control.controllers import RuleController
+from colony.sim.robot import RobotSpec
 from colony.hardware.calibration import Calibration
 from colony.hardware.mock import serve, simulated_colony
-from firmware_protocol.link import Link, LinkConfig
+from firmware_protocol.host.link import Link, LinkConfig
 
 _TICK_S = 1.0 / os.sysconf("SC_CLK_TCK")
 

@@ -12,7 +12,7 @@ import collections
 import tempfile
 import time
 
-from colony.experiment import ExperimentConfig, check_findings, run_experiment
+from colony.learning.experiment import ExperimentConfig, check_findings, run_experiment
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -28,8 +28,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from colony.mlp import DEFAULT_MAX_RANGE, DEFAULT_MAX_WHEEL_SPEED
-from colony.training import Acceptance, TrainingConfig, train
+from colony.control.mlp import DEFAULT_MAX_RANGE, DEFAULT_MAX_WHEEL_SPEED
+from colony.learning.training import Acceptance, TrainingConfig, train
 
 
 def rule_dataset(n: int, seed: int, max_range: float, max_speed: float) -> tuple[np.ndarray, np.ndarray]:

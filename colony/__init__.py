@@ -5,8 +5,8 @@ Traits Exhibited by Knowledge Based Robot Agents": n differential-drive robots w
 forward range sensors in m-by-m grid worlds of solid and free cells.
 """
 
-from colony.dataset import Dataset, load_dataset
-from colony.env import ColonyEnv, env, parallel_env
+from colony.learning.dataset import Dataset, load_dataset
+from colony.sim.env import ColonyEnv, env, parallel_env
 from colony.errors import (
     ActionError,
     ColonyError,
@@ -17,10 +17,10 @@ from colony.errors import (
     MapFormatError,
     WorldError,
 )
-from colony.robot import RobotSpec
-from colony.swarm import Swarm, random_poses
-from colony.world import Cell, World
-from colony.worldgen import WORLD_NAMES, aggregate_world, empty_world, make_world, maze_world
+from colony.sim.robot import RobotSpec
+from colony.sim.swarm import Swarm, random_poses
+from colony.sim.world import Cell, World
+from colony.sim.worldgen import WORLD_NAMES, aggregate_world, empty_world, make_world, maze_world
 
 __version__ = "0.1.0"
 

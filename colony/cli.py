@@ -19,9 +19,9 @@ __all__ = ["main", "load_controller", "integer_at_least", "positive_number"]
 
 def load_controller(name: str, *, world=None, spec=None, rng: np.random.Generator | None = None):
     """``rule``, ``random`` (mean/spread measured from the rule controller in ``world``) or a weights file."""
-    from colony.controllers import RandomController, RuleController
-    from colony.mlp import MLPController
-    from colony.rollout import rule_speed_stats
+    from colony.control.controllers import RandomController, RuleController
+    from colony.control.mlp import MLPController
+    from colony.control.rollout import rule_speed_stats
 
     if name == "rule":
         return RuleController()
@@ -60,10 +60,10 @@ def _check_output_file(path: str) -> None:
 
 
 def _reproduce(args: argparse.Namespace) -> int:
-    from colony.experiment import (
+    from colony.learning.experiment import (
         ExperimentConfig, check_findings, format_table, rule2_examples, run_experiment, write_outputs,
     )
-    from colony.training import TrainingConfig
+    from colony.learning.training import TrainingConfig
 
     start = time.perf_counter()
     training = TrainingConfig(max_trials=args.trials)
@@ -92,8 +92,8 @@ def _reproduce(args: argparse.Namespace) -> int:
 
 
 def _render(args: argparse.Namespace) -> int:
-    from colony import render
-    from colony.env import parallel_env
+    from colony.sim import render
+    from colony.sim.env import parallel_env
 
     env = parallel_env(world=args.world, num_robots=args.robots, world_size=args.size,
                        max_cycles=max(1, args.steps), render_mode="rgb_array")
@@ -117,11 +117,11 @@ def _render(args: argparse.Namespace) -> int:
 
 
 def _record(args: argparse.Namespace) -> int:
-    from colony.dataset import DatasetWriter
-    from colony.env import resolve_world
-    from colony.robot import RobotSpec
-    from colony.rollout import recording_metadata, run
-    from colony.swarm import random_poses
+    from colony.learning.dataset import DatasetWriter
+    from colony.sim.env import resolve_world
+    from colony.sim.robot import RobotSpec
+    from colony.control.rollout import recording_metadata, run
+    from colony.sim.swarm import random_poses
 
     _check_output_file(args.out)
     spec = RobotSpec()
@@ -137,9 +137,9 @@ def _record(args: argparse.Namespace) -> int:
 
 
 def _train(args: argparse.Namespace) -> int:
-    from colony.dataset import load_dataset
-    from colony.robot import RobotSpec
-    from colony.training import TrainingConfig, train
+    from colony.learning.dataset import load_dataset
+    from colony.sim.robot import RobotSpec
+    from colony.learning.training import TrainingConfig, train
 
     _check_output_file(args.out)
     dataset = load_dataset(args.datasets)
@@ -157,7 +157,7 @@ def _train(args: argparse.Namespace) -> int:
 
 def recorded_robot(metadata: dict) -> "RobotSpec":
     """The robot a recording was made with (its scales set the network's), default if unrecorded."""
-    from colony.robot import RobotSpec
+    from colony.sim.robot import RobotSpec
 
     parts = metadata.get("parts", [metadata])
     specs = {tuple(sorted(p["robot"].items())) for p in parts if isinstance(p.get("robot"), dict)}

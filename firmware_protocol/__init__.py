@@ -2,7 +2,7 @@
 
 Sans-IO: everything here turns messages into bytes and bytes into messages; transports, the
 link layer and its policy live elsewhere. The layout of every message is one table,
-:data:`~firmware_protocol.schema.LAYOUTS`; ``python -m firmware_protocol.generate`` produces
+:data:`~firmware_protocol.wire.schema.LAYOUTS`; ``python -m firmware_protocol.generate`` produces
 ``colony.dbc``, the firmware's C sources under ``c/`` and ``docs/protocol.md`` from it.
 
 Classic CAN::
@@ -29,10 +29,10 @@ Values are physical: ``range_mm`` (7,) float32 mm, ``speed_mm_s`` (2,) float32 m
 right), ``travel_mm`` (2,) float64 mm. Errors form one tree, see :mod:`~firmware_protocol.errors`.
 """
 
-from .assembler import SensorAssembler
-from .can_codec import CLASSIC_MAX_LENGTH, CanDecoder, decode_can, encode_can, to_can_message
-from .codec import decode_payload, encode_payload
-from .errors import (
+from firmware_protocol.host.assembler import SensorAssembler
+from firmware_protocol.wire.can_codec import CLASSIC_MAX_LENGTH, CanDecoder, decode_can, encode_can, to_can_message
+from firmware_protocol.wire.codec import decode_payload, encode_payload
+from firmware_protocol.errors import (
     BusLogError,
     ChecksumError,
     DecodeError,
@@ -44,7 +44,7 @@ from .errors import (
     UnknownMessageError,
     VersionMismatchError,
 )
-from .messages import (
+from firmware_protocol.wire.messages import (
     BLOCKED_RANGE_MM,
     NO_ECHO_RANGE_MM,
     Command,
@@ -57,13 +57,13 @@ from .messages import (
     SensorReport,
     message_type,
 )
-from .counters import LinkCounters
-from .link import Link
-from .link_config import LinkConfig
-from .physics import Physics
-from .robot_state import RobotStatus
-from .scaling import OutOfRange, round_half_away
-from .schema import (
+from firmware_protocol.host.counters import LinkCounters
+from firmware_protocol.host.link import Link
+from firmware_protocol.host.link_config import LinkConfig
+from firmware_protocol.mock.physics import Physics
+from firmware_protocol.host.robot_state import RobotStatus
+from firmware_protocol.wire.scaling import OutOfRange, round_half_away
+from firmware_protocol.wire.schema import (
     BROADCAST_ID,
     COLONY_ROBOT_IDS,
     LAYOUTS,
@@ -75,11 +75,11 @@ from .schema import (
     can_id,
     layout,
 )
-from .sequence import SeqEvent, SequenceTracker
-from .serial_frame import MAX_FRAME_LENGTH, SerialDecoder, SerialFrame, decode_frame, encode_frame
-from .session import CycleResult, LinkSession
-from .transport import CanTransport, SerialTransport, Transport, TransportCounters
-from .vocabulary import (
+from firmware_protocol.wire.sequence import SeqEvent, SequenceTracker
+from firmware_protocol.wire.serial_frame import MAX_FRAME_LENGTH, SerialDecoder, SerialFrame, decode_frame, encode_frame
+from firmware_protocol.host.session import CycleResult, LinkSession
+from firmware_protocol.transport import CanTransport, SerialTransport, Transport, TransportCounters
+from firmware_protocol.wire.vocabulary import (
     CommandFlags,
     DropReason,
     HealthFlags,

@@ -37,14 +37,14 @@ from typing import Any
 import numpy as np
 
 from colony.cli import integer_at_least, load_controller, positive_number
-from colony.controllers import Controller
-from colony.dataset import DatasetWriter
+from colony.control.controllers import Controller
+from colony.learning.dataset import DatasetWriter
 from colony.errors import ColonyError, ConfigError
 from colony.hardware.calibration import Calibration
-from colony.robot import RobotSpec
-from colony.worldgen import make_world
+from colony.sim.robot import RobotSpec
+from colony.sim.worldgen import make_world
 from firmware_protocol import COLONY_ROBOT_IDS, ProtocolError
-from firmware_protocol.link import LinkConfig, RobotStatus
+from firmware_protocol.host.link import LinkConfig, RobotStatus
 from firmware_protocol.mock import FaultPlan
 
 __all__ = ["main", "parse_faults"]
@@ -324,7 +324,7 @@ def _act(result: Any, controller: Controller, calibration: Calibration, spec: Ro
 
 def collect(args: argparse.Namespace) -> int:
     """Run the collection described by parsed arguments; returns the exit status."""
-    from firmware_protocol.link import Link
+    from firmware_protocol.host.link import Link
 
     # Everything is checked before any port, bus or file is opened.
     if args.steps is None and args.duration is None:

@@ -8,8 +8,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from colony.errors import ConfigError
-from colony.robot import RobotSpec
-from firmware_protocol.session import MAX_SPEED_MM_S
+from colony.sim.robot import RobotSpec
+from firmware_protocol.host.session import MAX_SPEED_MM_S
 
 __all__ = ["Calibration"]
 

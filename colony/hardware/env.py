@@ -1,7 +1,7 @@
 """The physical colony as a PettingZoo parallel environment (``colony_hardware_v0``).
 
-Same agents, spaces and step contract as :mod:`colony.env`, backed by a
-:class:`firmware_protocol.link.Link`: ``step`` sends one command per robot and returns the
+Same agents, spaces and step contract as :mod:`colony.sim.env`, backed by a
+:class:`firmware_protocol.host.link.Link`: ``step`` sends one command per robot and returns the
 sensor vectors of that control cycle, in world units.
 
 ========================  ===========================================================
@@ -35,11 +35,11 @@ import gymnasium
 import numpy as np
 from pettingzoo import ParallelEnv
 
-from colony.env import action_array, robot_spaces
+from colony.sim.env import action_array, robot_spaces
 from colony.errors import ConfigError
 from colony.hardware.calibration import Calibration
-from colony.robot import RobotSpec
-from firmware_protocol.link import Link, RobotStatus
+from colony.sim.robot import RobotSpec
+from firmware_protocol.host.link import Link, RobotStatus
 from firmware_protocol import SensorStatus
 
 __all__ = ["HardwareEnv", "hardware_env"]

@@ -10,8 +10,8 @@ import numpy as np
 
 from colony.hardware.calibration import Calibration
 from colony.hardware.physics import SimPhysics
-from colony.robot import RobotSpec
-from colony.worldgen import make_world
+from colony.sim.robot import RobotSpec
+from colony.sim.worldgen import make_world
 from firmware_protocol import COLONY_ROBOT_IDS
 from firmware_protocol.mock import FaultPlan, MockColony
 from firmware_protocol.transport import CanTransport, SerialTransport, Transport

@@ -1,4 +1,4 @@
-"""The simulator core as the physics of mock robots (``firmware_protocol.physics.Physics``)."""
+"""The simulator core as the physics of mock robots (``firmware_protocol.mock.physics.Physics``)."""
 
 from __future__ import annotations
 
@@ -7,15 +7,15 @@ import threading
 import numpy as np
 
 from colony.hardware.calibration import Calibration
-from colony.robot import RobotSpec
-from colony.swarm import Swarm, random_poses
-from colony.world import World
+from colony.sim.robot import RobotSpec
+from colony.sim.swarm import Swarm, random_poses
+from colony.sim.world import World
 
 __all__ = ["SimPhysics"]
 
 
 class SimPhysics:
-    """R robots of a :class:`~colony.swarm.Swarm`, seen in millimetres by the mock firmware.
+    """R robots of a :class:`~colony.sim.swarm.Swarm`, seen in millimetres by the mock firmware.
 
     Wheel travel counts only motion that happened: a robot whose move is refused by a wall
     stalls, and its odometry does not advance, so odometry distance equals simulated distance.

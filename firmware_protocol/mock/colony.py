@@ -20,14 +20,14 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..link_config import positive_number
-from ..messages import Message
-from ..physics import Physics
-from ..schema import COLONY_ROBOT_IDS, SCHEMA_HASH
-from ..vocabulary import HealthFlags, RobotState
-from .faults import FaultCounters, FaultInjector, FaultPlan, OutgoingFrame
-from .firmware import MockRobotFirmware
-from .media import Medium, PtySerialMedium, VirtualCanMedium
+from firmware_protocol.host.link_config import positive_number
+from firmware_protocol.wire.messages import Message
+from firmware_protocol.mock.physics import Physics
+from firmware_protocol.wire.schema import COLONY_ROBOT_IDS, SCHEMA_HASH
+from firmware_protocol.wire.vocabulary import HealthFlags, RobotState
+from firmware_protocol.mock.faults import FaultCounters, FaultInjector, FaultPlan, OutgoingFrame
+from firmware_protocol.mock.firmware import MockRobotFirmware
+from firmware_protocol.mock.media import Medium, PtySerialMedium, VirtualCanMedium
 
 __all__ = ["MockColony", "RobotSnapshot"]
 

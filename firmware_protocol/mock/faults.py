@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from ..messages import Message, SensorHigh, SensorLow, SensorReport
+from firmware_protocol.wire.messages import Message, SensorHigh, SensorLow, SensorReport
 
 __all__ = ["FaultPlan", "FaultCounters", "FaultInjector", "OutgoingFrame"]
 

@@ -29,10 +29,10 @@ import math
 
 import numpy as np
 
-from ..link_config import positive_number
-from ..messages import RANGE_BITS, Command, EmergencyStop, Heartbeat, Message, Odometry, SensorReport
-from ..schema import MAX_ROBOT_ID, PROTOCOL_VERSION, RANGE_COUNT, RANGE_MAX_MM, SCHEMA_HASH, is_robot_id
-from ..vocabulary import CommandFlags, HealthFlags, RobotState, SensorStatus
+from firmware_protocol.host.link_config import positive_number
+from firmware_protocol.wire.messages import RANGE_BITS, Command, EmergencyStop, Heartbeat, Message, Odometry, SensorReport
+from firmware_protocol.wire.schema import MAX_ROBOT_ID, PROTOCOL_VERSION, RANGE_COUNT, RANGE_MAX_MM, SCHEMA_HASH, is_robot_id
+from firmware_protocol.wire.vocabulary import CommandFlags, HealthFlags, RobotState, SensorStatus
 
 __all__ = ["MockRobotFirmware"]
 

@@ -17,12 +17,12 @@ from typing import Any
 
 import can
 
-from ..can_codec import CanDecoder, to_can_message
-from ..messages import Message, SensorReport
-from ..schema import BROADCAST_ID
-from ..serial_frame import FRAME_DELIMITER, SerialDecoder, encode_frame
-from ..transport.can_bus import CAN_ERR_BUSOFF
-from .faults import OutgoingFrame
+from firmware_protocol.wire.can_codec import CanDecoder, to_can_message
+from firmware_protocol.wire.messages import Message, SensorReport
+from firmware_protocol.wire.schema import BROADCAST_ID
+from firmware_protocol.wire.serial_frame import FRAME_DELIMITER, SerialDecoder, encode_frame
+from firmware_protocol.transport.can_bus import CAN_ERR_BUSOFF
+from firmware_protocol.mock.faults import OutgoingFrame
 
 __all__ = ["Medium", "VirtualCanMedium", "PtySerialMedium"]
 

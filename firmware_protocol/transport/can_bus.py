@@ -14,11 +14,11 @@ from collections.abc import Iterable, Sequence
 
 import can
 
-from ..can_codec import CanDecoder, to_can_message
-from ..errors import BusLogError, TransportError
-from ..messages import Message
-from ..schema import COLONY_ROBOT_IDS
-from .base import Transport, TransportCounters
+from firmware_protocol.wire.can_codec import CanDecoder, to_can_message
+from firmware_protocol.errors import BusLogError, TransportError
+from firmware_protocol.wire.messages import Message
+from firmware_protocol.wire.schema import COLONY_ROBOT_IDS
+from firmware_protocol.transport.base import Transport, TransportCounters
 
 __all__ = ["CanTransport", "CAN_ERR_BUSOFF"]
 

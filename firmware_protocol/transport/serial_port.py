@@ -19,12 +19,12 @@ from collections.abc import Iterable, Sequence
 
 import serial
 
-from ..errors import TransportError
-from ..messages import Message
-from ..schema import BROADCAST_ID, COLONY_ROBOT_IDS
-from ..sequence import GapCounter
-from ..serial_frame import FRAME_DELIMITER, SerialDecoder, encode_frame
-from .base import Transport, TransportCounters, merged_drops
+from firmware_protocol.errors import TransportError
+from firmware_protocol.wire.messages import Message
+from firmware_protocol.wire.schema import BROADCAST_ID, COLONY_ROBOT_IDS
+from firmware_protocol.wire.sequence import GapCounter
+from firmware_protocol.wire.serial_frame import FRAME_DELIMITER, SerialDecoder, encode_frame
+from firmware_protocol.transport.base import Transport, TransportCounters, merged_drops
 
 __all__ = ["SerialTransport"]
 

@@ -2,8 +2,8 @@ import numpy as np
 import pytest
 
 from colony import cli
-from colony.dataset import load_dataset
-from colony.mlp import MLPController
+from colony.learning.dataset import load_dataset
+from colony.control.mlp import MLPController
 
 
 def test_record_train_and_render(tmp_path, capsys):
@@ -80,7 +80,7 @@ def test_unusable_outputs_are_refused_before_the_work(tmp_path, capsys):
 
 def test_experiment_config_refuses_a_negative_seed():
     from colony import ConfigError
-    from colony.experiment import ExperimentConfig
+    from colony.learning.experiment import ExperimentConfig
 
     with pytest.raises(ConfigError, match="seed must be an integer >= 0, got -1"):
         ExperimentConfig(seed=-1)

@@ -12,7 +12,7 @@ def constant_ranges_mm(num_robots: int) -> np.ndarray:
 
 
 class ConstantPhysics:
-    """Implements :class:`firmware_protocol.physics.Physics` with fixed ranges and exact travel."""
+    """Implements :class:`firmware_protocol.mock.physics.Physics` with fixed ranges and exact travel."""
 
     def __init__(self, num_robots: int = 8, dt_s: float = 0.01, ranges_mm: np.ndarray | None = None):
         self.dt_s = dt_s

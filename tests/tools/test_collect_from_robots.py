@@ -12,7 +12,7 @@ import pytest
 
 from colony import cli, load_dataset
 from colony.hardware.mock import simulated_colony
-from colony.mlp import MLPController
+from colony.control.mlp import MLPController
 from firmware_protocol.mock import FaultPlan
 from tools.collect_from_robots import main, parse_faults
 
@@ -172,7 +172,7 @@ def test_robots_are_stopped_when_the_out_file_cannot_be_opened(tmp_path, capsys)
 
 
 def test_a_signal_during_the_clean_up_waits_until_the_robots_are_stopped(tmp_path, monkeypatch, capsys):
-    from firmware_protocol.link import Link
+    from firmware_protocol.host.link import Link
 
     stopped, stop = [], Link.stop
 
@@ -189,7 +189,7 @@ def test_a_signal_during_the_clean_up_waits_until_the_robots_are_stopped(tmp_pat
 
 
 def test_an_interrupt_before_the_robots_answer_says_the_file_was_not_written(tmp_path, monkeypatch, capsys):
-    from firmware_protocol.link import Link
+    from firmware_protocol.host.link import Link
 
     def interrupted(link):
         raise KeyboardInterrupt
@@ -311,7 +311,7 @@ def test_a_port_the_user_may_not_open_gets_a_permission_hint(tmp_path, capsys, m
 
 
 def test_a_signal_while_a_chunk_is_written_waits_for_the_chunk(tmp_path, monkeypatch, capsys):
-    from colony.dataset import DatasetWriter
+    from colony.learning.dataset import DatasetWriter
 
     append, signalled = DatasetWriter.append, []
 

@@ -1,0 +1,428 @@
+"""The evolved neural controller: a fully connected one-hidden-layer perceptron (paper Fig. 3).
+
+Shapes and units (the package glossary):
+
+* observations: ``(N, n_inputs)`` float32 range readings, cells, in ``[0, max_range]``;
+* actions: ``(N, n_outputs)`` float32 wheel speeds, cells/s, ``(left, right)``.
+
+The network, with ``I`` inputs, ``H`` hidden units and ``M`` outputs::
+
+    x = observations * input_scale          (N, I)   scaled inputs, in [0, 1] by default
+    u = [x, 1] @ hidden_weights              (N, H)   eq. (3); the column of ones only if bias
+    y = [sigmoid(u), 1] @ output_weights     (N, M)   linear outputs, scaled units
+    actions = y * output_scale               (N, M)   cells/s
+
+A bias is a weight from a constant input of 1, so with ``bias=True`` (the default)
+``hidden_weights`` is ``(I + 1, H)`` and ``output_weights`` is ``(H + 1, M)``, the last row
+of each holding the biases. ``bias=False`` gives exactly the paper's equation (3):
+``(I, H)`` and ``(H, M)``, no biases.
+
+The chromosome (eq. 4) is ``hidden_weights.ravel()`` followed by ``output_weights.ravel()``
+(row-major): ``wh_11 .. wh_1H, .., wh_I1 .. wh_IH, [hidden biases], wo_11 .. wo_1M, ..,
+wo_H1 .. wo_HM, [output biases]``.
+
+Saved file (``.npz``, read with ``allow_pickle=False``; format version 1):
+
+==================  ==========  =================  ==========================================
+key                 dtype       shape              meaning
+==================  ==========  =================  ==========================================
+``format``          str         ()                 always ``"colony.control.mlp"``
+``version``         int         ()                 format version, 1
+``layer_sizes``     int         (3,)               ``(I, H, M)``
+``bias``            bool        ()                 whether the weight matrices carry a bias row
+``hidden_weights``  float       (I + bias, H)      input-to-hidden weights
+``output_weights``  float       (H + bias, M)      hidden-to-output weights
+``input_scale``     float       (I,)               factor applied to raw observations, > 0
+``output_scale``    float       (M,)               factor applied to network outputs, > 0
+==================  ==========  =================  ==========================================
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import zipfile
+import zlib
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from colony.errors import ConfigError, ControllerFileError
+from colony.sim.robot import RobotSpec
+
+__all__ = [
+    "DEFAULT_MAX_RANGE",
+    "DEFAULT_MAX_WHEEL_SPEED",
+    "FILE_FORMAT",
+    "FILE_VERSION",
+    "MLPController",
+]
+
+DEFAULT_MAX_RANGE = RobotSpec().max_range
+"""Sensor range, cells, behind the default ``input_scale`` (the robot's default ``max_range``)."""
+
+DEFAULT_MAX_WHEEL_SPEED = RobotSpec().max_wheel_speed
+"""Wheel speed, cells/s, behind the default ``output_scale`` (the robot's default limit)."""
+
+FILE_FORMAT = "colony.control.mlp"
+FILE_VERSION = 1
+
+_FILE_KEYS = frozenset(
+    {
+        "format",
+        "version",
+        "layer_sizes",
+        "bias",
+        "hidden_weights",
+        "output_weights",
+        "input_scale",
+        "output_scale",
+    }
+)
+
+
+def _scale_vector(value: ArrayLike, size: int, name: str) -> NDArray[np.float64]:
+    """Broadcast a scalar or ``(size,)`` scale to a read-only ``(size,)`` float64 vector > 0."""
+    try:
+        array = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as err:
+        raise ConfigError(f"{name} must be a number or an array of {size} numbers, got {value!r}") from err
+    if array.ndim == 0:
+        array = np.full(size, float(array))
+    if array.shape != (size,):
+        raise ConfigError(f"{name} must be a scalar or have shape ({size},), got shape {array.shape}")
+    if not np.all(np.isfinite(array)) or np.any(array <= 0):
+        raise ConfigError(f"{name} must be finite and > 0, got {array.tolist()}")
+    array = array.copy()
+    array.setflags(write=False)
+    return array
+
+
+def _weight_matrix(value: ArrayLike, name: str) -> NDArray[np.float64]:
+    """A read-only finite 2-D float64 copy of a weight matrix."""
+    try:
+        array = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError) as err:
+        raise ConfigError(f"{name} must be a 2-D array of numbers, got {value!r}") from err
+    if array.ndim != 2 or 0 in array.shape:
+        raise ConfigError(f"{name} must be a non-empty 2-D array, got shape {array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise ConfigError(f"{name} must be finite, got {np.count_nonzero(~np.isfinite(array))} NaN/inf values")
+    array.setflags(write=False)
+    return array
+
+
+def _sigmoid(u: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Logistic function, computed without overflow warnings for large ``|u|``."""
+    return 0.5 * (1.0 + np.tanh(0.5 * u))
+
+
+class MLPController:
+    """A batched one-hidden-layer perceptron mapping range readings to wheel speeds.
+
+    Args:
+        hidden_weights: ``(I + bias, H)`` input-to-hidden weights; with ``bias`` the last row
+            holds the hidden biases.
+        output_weights: ``(H + bias, M)`` hidden-to-output weights; with ``bias`` the last row
+            holds the output biases.
+        bias: whether both matrices carry a bias row (a weight from a constant input of 1).
+        input_scale: scalar or ``(I,)`` factor on raw observations, 1/cells; default
+            ``1 / DEFAULT_MAX_RANGE`` so inputs lie in ``[0, 1]``.
+        output_scale: scalar or ``(M,)`` factor on network outputs, cells/s; default
+            ``DEFAULT_MAX_WHEEL_SPEED``.
+
+    Raises:
+        ConfigError: shapes disagree, or a value is not finite, or a scale is not > 0.
+    """
+
+    __slots__ = ("_hidden_weights", "_output_weights", "_bias", "_input_scale", "_output_scale")
+
+    def __init__(
+        self,
+        hidden_weights: ArrayLike,
+        output_weights: ArrayLike,
+        *,
+        bias: bool = True,
+        input_scale: ArrayLike | None = None,
+        output_scale: ArrayLike | None = None,
+    ) -> None:
+        if not isinstance(bias, (bool, np.bool_)):
+            raise ConfigError(f"bias must be True or False, got {bias!r}")
+        wh = _weight_matrix(hidden_weights, "hidden_weights")
+        wo = _weight_matrix(output_weights, "output_weights")
+        extra = int(bool(bias))
+        n_inputs, n_hidden = wh.shape[0] - extra, wh.shape[1]
+        if n_inputs < 1:
+            raise ConfigError(f"hidden_weights with bias={bool(bias)} needs at least {1 + extra} rows, got {wh.shape}")
+        if wo.shape[0] != n_hidden + extra:
+            raise ConfigError(
+                f"output_weights must have {n_hidden + extra} rows ({n_hidden} hidden units"
+                f"{' + bias' if extra else ''}), got shape {wo.shape}"
+            )
+        self._hidden_weights = wh
+        self._output_weights = wo
+        self._bias = bool(bias)
+        self._input_scale = _scale_vector(
+            1.0 / DEFAULT_MAX_RANGE if input_scale is None else input_scale, n_inputs, "input_scale"
+        )
+        self._output_scale = _scale_vector(
+            DEFAULT_MAX_WHEEL_SPEED if output_scale is None else output_scale, wo.shape[1], "output_scale"
+        )
+
+    # ----------------------------------------------------------------- shape
+    @property
+    def n_inputs(self) -> int:
+        """Number of inputs ``I`` (sensors)."""
+        return self._input_scale.shape[0]
+
+    @property
+    def n_hidden(self) -> int:
+        """Number of hidden units ``H``."""
+        return self._hidden_weights.shape[1]
+
+    @property
+    def n_outputs(self) -> int:
+        """Number of outputs ``M`` (actuators)."""
+        return self._output_scale.shape[0]
+
+    @property
+    def bias(self) -> bool:
+        """Whether the weight matrices carry a bias row."""
+        return self._bias
+
+    @property
+    def n_weights(self) -> int:
+        """Length of the chromosome: ``(I + bias) * H + (H + bias) * M``."""
+        return self._hidden_weights.size + self._output_weights.size
+
+    @property
+    def hidden_weights(self) -> NDArray[np.float64]:
+        """Read-only ``(I + bias, H)`` float64 input-to-hidden weights."""
+        return self._hidden_weights
+
+    @property
+    def output_weights(self) -> NDArray[np.float64]:
+        """Read-only ``(H + bias, M)`` float64 hidden-to-output weights."""
+        return self._output_weights
+
+    @property
+    def input_scale(self) -> NDArray[np.float64]:
+        """Read-only ``(I,)`` float64 factor on raw observations, 1/cells."""
+        return self._input_scale
+
+    @property
+    def output_scale(self) -> NDArray[np.float64]:
+        """Read-only ``(M,)`` float64 factor on network outputs, cells/s."""
+        return self._output_scale
+
+    @staticmethod
+    def chromosome_length(n_inputs: int, n_hidden: int, n_outputs: int, bias: bool = True) -> int:
+        """Number of weights of a network of this shape: ``(I + bias) * H + (H + bias) * M``."""
+        extra = int(bool(bias))
+        return (n_inputs + extra) * n_hidden + (n_hidden + extra) * n_outputs
+
+    # --------------------------------------------------------------- control
+    def act(self, observations: ArrayLike) -> NDArray[np.float32]:
+        """Wheel speeds for a batch of sensor readings.
+
+        Args:
+            observations: ``(N, I)`` range readings, cells; any N, including 0.
+
+        Returns:
+            ``(N, M)`` float32 wheel speeds, cells/s.
+
+        Raises:
+            ConfigError: ``observations`` is not ``(N, I)``.
+        """
+        obs = np.asarray(observations, dtype=np.float64)
+        if obs.ndim != 2 or obs.shape[1] != self.n_inputs:
+            raise ConfigError(
+                f"observations must have shape (N, {self.n_inputs}), got {obs.shape}"
+                + ("; pass one robot as obs.reshape(1, -1)" if obs.ndim == 1 else "")
+            )
+        return (self.scaled_outputs(obs * self._input_scale) * self._output_scale).astype(np.float32)
+
+    def scaled_outputs(self, inputs: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Network outputs in scaled units for already scaled inputs.
+
+        Args:
+            inputs: ``(N, I)`` float64 scaled inputs (``observations * input_scale``).
+
+        Returns:
+            ``(N, M)`` float64 outputs before ``output_scale``; the units training's error uses.
+        """
+        wh, wo = self._hidden_weights, self._output_weights
+        if self._bias:
+            hidden = _sigmoid(inputs @ wh[:-1] + wh[-1])
+            return hidden @ wo[:-1] + wo[-1]
+        return _sigmoid(inputs @ wh) @ wo
+
+    # ------------------------------------------------------------ chromosome
+    def to_chromosome(self) -> NDArray[np.float64]:
+        """The weights as the paper's chromosome (eq. 4): a new ``(n_weights,)`` float64 vector."""
+        return np.concatenate([self._hidden_weights.ravel(), self._output_weights.ravel()])
+
+    @classmethod
+    def from_chromosome(
+        cls,
+        chromosome: ArrayLike,
+        *,
+        n_inputs: int = 7,
+        n_hidden: int = 10,
+        n_outputs: int = 2,
+        bias: bool = True,
+        input_scale: ArrayLike | None = None,
+        output_scale: ArrayLike | None = None,
+    ) -> MLPController:
+        """Build a controller from a chromosome laid out as :meth:`to_chromosome` makes it.
+
+        Raises:
+            ConfigError: the chromosome's length does not match the shape, or a size is < 1.
+        """
+        for name, value in (("n_inputs", n_inputs), ("n_hidden", n_hidden), ("n_outputs", n_outputs)):
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+                raise ConfigError(f"{name} must be an integer >= 1, got {value!r}")
+        c = np.asarray(chromosome, dtype=np.float64)
+        expected = cls.chromosome_length(n_inputs, n_hidden, n_outputs, bias)
+        if c.shape != (expected,):
+            raise ConfigError(
+                f"chromosome for {n_inputs}-{n_hidden}-{n_outputs} (bias={bool(bias)}) needs shape "
+                f"({expected},), got {c.shape}"
+            )
+        extra = int(bool(bias))
+        split = (n_inputs + extra) * n_hidden
+        return cls(
+            c[:split].reshape(n_inputs + extra, n_hidden),
+            c[split:].reshape(n_hidden + extra, n_outputs),
+            bias=bias,
+            input_scale=input_scale,
+            output_scale=output_scale,
+        )
+
+    # ------------------------------------------------------------------ file
+    def save(self, path: str | os.PathLike[str]) -> None:
+        """Write the controller to ``path`` as a portable ``.npz`` (no pickle), exactly at ``path``.
+
+        Raises:
+            ControllerFileError: ``path`` cannot be written (missing folder, a directory, no permission).
+        """
+        try:
+            fh = open(path, "wb")
+        except OSError as err:
+            raise ControllerFileError(f"cannot write controller file {os.fspath(path)}: {err.strerror or err}") from err
+        with fh:
+            np.savez(
+                fh,
+                format=np.array(FILE_FORMAT),
+                version=np.array(FILE_VERSION, dtype=np.int64),
+                layer_sizes=np.array([self.n_inputs, self.n_hidden, self.n_outputs], dtype=np.int64),
+                bias=np.array(self._bias),
+                hidden_weights=self._hidden_weights,
+                output_weights=self._output_weights,
+                input_scale=self._input_scale,
+                output_scale=self._output_scale,
+            )
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]) -> MLPController:
+        """Read a controller written by :meth:`save`, checking every key, dtype, shape and value.
+
+        Raises:
+            ControllerFileError: the file is unreadable, not an ``.npz``, of another format or
+                version, has missing or unknown keys, pickled objects, or bad shapes or values.
+        """
+        arrays = _read_npz(path)
+
+        def fail(problem: str) -> ControllerFileError:
+            return ControllerFileError(f"{os.fspath(path)}: {problem}")
+
+        missing = sorted(_FILE_KEYS - arrays.keys())
+        if missing:
+            raise fail(f"missing key(s) {missing}; not a {FILE_FORMAT} file written by MLPController.save")
+        unknown = sorted(arrays.keys() - _FILE_KEYS)
+        if unknown:
+            raise fail(f"unknown key(s) {unknown}")
+
+        fmt = arrays["format"]
+        if fmt.dtype.kind != "U" or fmt.shape != () or str(fmt) != FILE_FORMAT:
+            raise fail(f"format must be {FILE_FORMAT!r}, got {fmt!r}")
+        version = _scalar(arrays["version"], "i", "version", fail)
+        if version != FILE_VERSION:
+            raise fail(f"unsupported format version {version}; this colony reads version {FILE_VERSION}")
+        bias = _scalar(arrays["bias"], "b", "bias", fail)
+
+        sizes = arrays["layer_sizes"]
+        if sizes.dtype.kind not in "iu" or sizes.shape != (3,) or np.any(sizes < 1):
+            raise fail(f"layer_sizes must be 3 integers >= 1, got {sizes.dtype} {sizes.tolist()}")
+        n_in, n_hid, n_out = (int(s) for s in sizes)
+        extra = int(bias)
+        expected = {
+            "hidden_weights": (n_in + extra, n_hid),
+            "output_weights": (n_hid + extra, n_out),
+            "input_scale": (n_in,),
+            "output_scale": (n_out,),
+        }
+        for key, shape in expected.items():
+            value = arrays[key]
+            if value.dtype.kind != "f":
+                raise fail(f"{key} must be a float array, got dtype {value.dtype}")
+            if value.shape != shape:
+                raise fail(f"{key} must have shape {shape} for layer_sizes {[n_in, n_hid, n_out]}, got {value.shape}")
+            if not np.all(np.isfinite(value)):
+                raise fail(f"{key} contains NaN or infinite values")
+        for key in ("input_scale", "output_scale"):
+            if np.any(arrays[key] <= 0):
+                raise fail(f"{key} must be > 0, got {arrays[key].tolist()}")
+        return cls(
+            arrays["hidden_weights"],
+            arrays["output_weights"],
+            bias=bias,
+            input_scale=arrays["input_scale"],
+            output_scale=arrays["output_scale"],
+        )
+
+    def params(self) -> dict[str, Any]:
+        """Layer sizes, scaling and a digest of the weights, for recordings and reports."""
+        digest = hashlib.sha256(self.to_chromosome().tobytes()).hexdigest()[:16]
+        return {
+            "n_inputs": self.n_inputs,
+            "n_hidden": self.n_hidden,
+            "n_outputs": self.n_outputs,
+            "bias": self.bias,
+            "input_scale": self.input_scale.tolist(),
+            "output_scale": self.output_scale.tolist(),
+            "weights_sha256": digest,
+        }
+
+    def __repr__(self) -> str:
+        return (
+            f"MLPController({self.n_inputs}-{self.n_hidden}-{self.n_outputs}, bias={self._bias}, "
+            f"n_weights={self.n_weights})"
+        )
+
+
+def _read_npz(path: str | os.PathLike[str]) -> dict[str, NDArray[Any]]:
+    """Every array of an ``.npz`` file, read without pickle; errors become ControllerFileError."""
+    name = os.fspath(path)
+    try:
+        loaded = np.load(name, allow_pickle=False)
+        if not isinstance(loaded, np.lib.npyio.NpzFile):
+            raise ControllerFileError(f"{name}: not an .npz archive (a single .npy array?)")
+        with loaded as npz:
+            return {key: npz[key] for key in npz.files}
+    except ControllerFileError:
+        raise
+    except OSError as err:
+        raise ControllerFileError(f"{name}: cannot read controller file: {err}") from err
+    except (ValueError, zipfile.BadZipFile, EOFError, zlib.error, KeyError, NotImplementedError) as err:
+        # numpy raises ValueError for object arrays when pickle is disallowed, and for garbage;
+        # zlib.error is a damaged compressed member, NotImplementedError an unsupported compression.
+        raise ControllerFileError(f"{name}: not a valid controller .npz file: {err}") from err
+
+
+def _scalar(value: NDArray[Any], kinds: str, key: str, fail: Any) -> Any:
+    """The Python value of a 0-d array whose dtype kind is in ``kinds``."""
+    if value.shape != () or value.dtype.kind not in kinds:
+        raise fail(f"{key} must be a scalar of kind {kinds!r}, got dtype {value.dtype} shape {value.shape}")
+    return value.item()

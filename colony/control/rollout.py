@@ -1,0 +1,169 @@
+"""Running controllers: over the batched core, over the PettingZoo dict API, with recording."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+
+from colony.control.controllers import Controller, RuleController
+from colony.learning.dataset import DatasetWriter
+from colony.errors import ConfigError
+from colony.sim.robot import RobotSpec
+from colony.sim.swarm import Swarm, random_poses
+from colony.sim.world import World
+
+__all__ = ["Trajectory", "STUCK_WINDOW", "run", "run_env", "rule_speed_stats", "recording_metadata"]
+
+STUCK_WINDOW = 100
+"""A robot is stuck when it stayed within one cell for this many steps (the paper's "no progress")."""
+
+
+@dataclass(frozen=True, slots=True)
+class Trajectory:
+    """What one run of a controller did.
+
+    Attributes:
+        poses: (T+1, N, 3) float64 poses, the initial ones first.
+        travelled: (T, N) float64 path length per step, world units.
+        actions: (T, N, 2) float32 wheel speeds the controller chose.
+    """
+
+    poses: np.ndarray
+    travelled: np.ndarray
+    actions: np.ndarray
+
+    @property
+    def distance(self) -> np.ndarray:
+        """(N,) total path length per robot, world units (the paper's metric)."""
+        return self.travelled.sum(axis=0)
+
+    def stuck(self, cell_size: float = 1.0, window: int = STUCK_WINDOW) -> np.ndarray:
+        """(N,) bool: robots that stayed within one cell of their final position for ``window`` steps.
+
+        Confinement, not net displacement: a robot circling a room is moving, a robot
+        jittering against a wall or in a corner is stuck.
+        """
+        recent = self.poses[max(0, len(self.poses) - 1 - window) :, :, :2]
+        offset = recent - recent[-1]
+        return (np.hypot(offset[..., 0], offset[..., 1]) < cell_size).all(axis=0)
+
+
+def recording_metadata(
+    world: World,
+    controller: Controller,
+    spec: RobotSpec,
+    *,
+    seed: int | None,
+    source: str = "sim",
+    interact: bool = False,
+    sensor_noise: float = 0.0,
+    **extra: Any,
+) -> dict[str, Any]:
+    """Metadata for a recording: world, seed, controller and its parameters, source, robot."""
+    params = controller.params() if hasattr(controller, "params") else {}
+    return {
+        "source": source,
+        "world": world.name,
+        "world_map": world.to_text(),
+        "cell_size": world.cell_size,
+        "seed": seed,
+        "controller": type(controller).__name__,
+        "controller_params": params,
+        "robot": asdict(spec),
+        "interact": interact,
+        "sensor_noise": sensor_noise,
+        "num_sensors": spec.num_sensors,
+        "num_actions": 2,
+        **extra,
+    }
+
+
+def run(
+    world: World,
+    controller: Controller,
+    poses: np.ndarray,
+    steps: int,
+    spec: RobotSpec | None = None,
+    *,
+    writer: DatasetWriter | None = None,
+    interact: bool = False,
+    sensor_noise: float = 0.0,
+    rng: np.random.Generator | None = None,
+) -> Trajectory:
+    """Drive robots from ``poses`` for ``steps`` steps on the batched core (sense, act, move).
+
+    With a ``writer``, every robot's sensor vector and chosen actions are recorded each step.
+    """
+    if steps < 0:
+        raise ConfigError(f"steps must be >= 0, got {steps}")
+    swarm = Swarm(world, poses, spec, interact=interact, sensor_noise=sensor_noise, rng=rng)
+    n = swarm.num_robots
+    history = np.empty((steps + 1, n, 3))
+    history[0] = swarm.poses
+    travelled = np.empty((steps, n))
+    chosen = np.empty((steps, n, 2), dtype=np.float32)
+    robot_ids = np.arange(n)
+    for t in range(steps):
+        observations = swarm.sense()
+        actions = np.asarray(controller.act(observations), dtype=np.float32)
+        if actions.shape != (n, 2):
+            raise ConfigError(
+                f"{type(controller).__name__}.act returned shape {actions.shape}; expected ({n}, 2)"
+            )
+        if writer is not None:
+            writer.append(observations, actions, robot_ids, t)
+        chosen[t] = actions
+        travelled[t] = swarm.step(actions)
+        history[t + 1] = swarm.poses
+    return Trajectory(poses=history, travelled=travelled, actions=chosen)
+
+
+def run_env(
+    env: Any,
+    controller: Controller,
+    *,
+    seed: int | None = None,
+    options: Mapping[str, Any] | None = None,
+    writer: DatasetWriter | None = None,
+) -> dict[str, float]:
+    """Run a controller over a PettingZoo parallel env's dict API until the episode ends.
+
+    Returns each agent's total reward (for colony envs: distance travelled).
+    """
+    observations, _ = env.reset(seed=seed, options=options)
+    totals = dict.fromkeys(env.agents, 0.0)
+    index = {agent: i for i, agent in enumerate(env.possible_agents)}
+    step = 0
+    while env.agents:
+        agents = list(env.agents)
+        batch = np.stack([observations[a] for a in agents])
+        actions = np.asarray(controller.act(batch), dtype=np.float32)
+        if writer is not None:
+            writer.append(batch, actions, np.array([index[a] for a in agents]), step)
+        observations, rewards, _, _, _ = env.step(dict(zip(agents, actions)))
+        for agent, reward in rewards.items():
+            totals[agent] += float(reward)
+        step += 1
+    return totals
+
+
+def rule_speed_stats(
+    world: World,
+    controller: RuleController | None = None,
+    spec: RobotSpec | None = None,
+    *,
+    num_robots: int = 10,
+    steps: int = 1000,
+    rng: np.random.Generator,
+) -> tuple[float, float]:
+    """Mean and standard deviation of the wheel speeds a rule controller commands in ``world``.
+
+    This is how the paper sets its random controller: measured by simulation.
+    """
+    controller = controller if controller is not None else RuleController()
+    poses = random_poses(world, num_robots, rng)
+    speeds = run(world, controller, poses, steps, spec).actions
+    return float(speeds.mean()), float(speeds.std())

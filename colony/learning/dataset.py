@@ -1,0 +1,325 @@
+"""Recorded sensor/actuator data: one crash-safe file format for simulation and hardware.
+
+A recording holds one row per robot per step: the sensor vector the controller saw, the
+wheel speeds it chose, the robot id, the step index and a validity flag. Rows marked
+invalid (a reading that was missing or stale on hardware) keep NaN observations; they are
+never zero-filled, and :meth:`Dataset.training_arrays` leaves them out.
+
+File layout (``.cds``, little-endian), written incrementally so that nothing flushed is lost:
+
+=========  ==============================================================================
+header     ``b"COLONYDS"``, u16 format version, u32 metadata length, metadata (UTF-8
+           JSON), u32 CRC-32 of everything before it
+chunk      ``b"CHNK"``, u32 row count, u32 payload length, payload (packed rows), u32
+           CRC-32 of the chunk's count, length and payload; repeated
+footer     ``b"DONE"``, u64 total rows, u32 CRC-32; written by a clean close
+=========  ==============================================================================
+
+A row packs ``robot`` (u32), ``step`` (u32), ``valid`` (u8), ``observations`` (S x f32)
+and ``actions`` (A x f32); S and A are in the metadata (``num_sensors``, ``num_actions``).
+A file whose last chunk is cut short or torn (power loss, SIGKILL) loads up to the last whole
+chunk, with ``metadata["complete"] = False``; so does a file whose writer was left by an
+exception other than KeyboardInterrupt (no footer). A damaged chunk followed by more data, or a
+footer whose row count disagrees with the chunks, is corruption and raises ``DatasetError``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import struct
+import zlib
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, BinaryIO
+
+import numpy as np
+
+from colony.errors import DatasetError
+
+__all__ = ["FORMAT_VERSION", "Dataset", "DatasetWriter", "load_dataset", "row_dtype", "write_dataset"]
+
+FORMAT_VERSION = 1
+_MAGIC = b"COLONYDS"
+_CHUNK = b"CHNK"
+_DONE = b"DONE"
+_REQUIRED_METADATA = ("source", "num_sensors", "num_actions")
+
+
+def row_dtype(num_sensors: int, num_actions: int) -> np.dtype:
+    """The packed structured dtype of one recorded row."""
+    return np.dtype(
+        [
+            ("robot", "<u4"),
+            ("step", "<u4"),
+            ("valid", "u1"),
+            ("observations", "<f4", (num_sensors,)),
+            ("actions", "<f4", (num_actions,)),
+        ]
+    )
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Dataset:
+    """Recorded rows with their metadata.
+
+    Attributes:
+        observations: (R, S) float32 sensor vectors, world units; NaN where not valid.
+        actions: (R, 2) float32 wheel speeds (left, right), world units per second.
+        robot: (R,) int32 robot index.
+        step: (R,) int64 step index.
+        valid: (R,) bool, False where the reading was missing or stale.
+        metadata: world, seed, controller and parameters, source ("sim"/"hardware"), ...
+    """
+
+    observations: np.ndarray
+    actions: np.ndarray
+    robot: np.ndarray
+    step: np.ndarray
+    valid: np.ndarray
+    metadata: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        rows = len(self.observations)
+        for name in ("actions", "robot", "step", "valid"):
+            if len(getattr(self, name)) != rows:
+                raise DatasetError(
+                    f"dataset column {name!r} has {len(getattr(self, name))} rows, observations has {rows}"
+                )
+
+    def __len__(self) -> int:
+        return len(self.observations)
+
+    @property
+    def X(self) -> np.ndarray:  # noqa: N802 - the paper's name for the inputs
+        """The paper's X: the observations."""
+        return self.observations
+
+    @property
+    def Y(self) -> np.ndarray:  # noqa: N802 - the paper's name for the outputs
+        """The paper's Y: the actions."""
+        return self.actions
+
+    def training_arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """(observations, actions) of the valid rows only, ready for training."""
+        keep = self.valid & np.isfinite(self.observations).all(axis=1) & np.isfinite(self.actions).all(axis=1)
+        return self.observations[keep], self.actions[keep]
+
+    @staticmethod
+    def concatenate(datasets: Sequence[Dataset]) -> Dataset:
+        """Join recordings with the same sensor and actuator counts; metadata lists the parts."""
+        if not datasets:
+            raise DatasetError("no datasets to concatenate")
+        widths = {(d.observations.shape[1], d.actions.shape[1]) for d in datasets}
+        if len(widths) > 1:
+            raise DatasetError(f"cannot concatenate recordings of different widths (sensors, actions): {sorted(widths)}")
+        sources = {d.metadata.get("source") for d in datasets}
+        (num_sensors, num_actions), = widths
+        return Dataset(
+            observations=np.concatenate([d.observations for d in datasets]),
+            actions=np.concatenate([d.actions for d in datasets]),
+            robot=np.concatenate([d.robot for d in datasets]),
+            step=np.concatenate([d.step for d in datasets]),
+            valid=np.concatenate([d.valid for d in datasets]),
+            metadata={
+                "source": sources.pop() if len(sources) == 1 else "mixed",
+                "num_sensors": num_sensors,
+                "num_actions": num_actions,
+                "parts": [dict(d.metadata) for d in datasets],
+                "part_rows": [len(d) for d in datasets],
+            },
+        )
+
+
+def _crc(*parts: bytes) -> int:
+    value = 0
+    for part in parts:
+        value = zlib.crc32(part, value)
+    return value
+
+
+class DatasetWriter:
+    """Appends rows to a ``.cds`` file chunk by chunk; each chunk is flushed to disk whole.
+
+    Use as a context manager; ``close`` writes the footer and is safe to call twice.
+    """
+
+    def __init__(self, path: str | os.PathLike[str], metadata: Mapping[str, Any], *, fsync: bool = False) -> None:
+        missing = [key for key in _REQUIRED_METADATA if key not in metadata]
+        if missing:
+            raise DatasetError(
+                f"dataset metadata lacks {', '.join(missing)}; give source ('sim' or 'hardware') and "
+                "the sensor and actuator counts (see colony.control.rollout.recording_metadata)"
+            )
+        meta = dict(metadata)
+        meta["format_version"] = FORMAT_VERSION
+        self.path = Path(path)
+        self._dtype = row_dtype(int(meta["num_sensors"]), int(meta["num_actions"]))
+        self._fsync = fsync
+        self.rows = 0
+        try:
+            text = json.dumps(meta, sort_keys=True, allow_nan=False).encode("utf-8")
+        except (TypeError, ValueError) as err:
+            raise DatasetError(f"dataset metadata must be plain JSON data: {err}") from err
+        head = _MAGIC + struct.pack("<HI", FORMAT_VERSION, len(text)) + text
+        try:
+            self._file: BinaryIO | None = open(self.path, "wb")  # noqa: SIM115 - closed in close()
+        except OSError as err:
+            raise DatasetError(f"cannot create dataset file {str(self.path)!r}: {err}") from err
+        self._write(head + struct.pack("<I", _crc(head)))
+
+    def _write(self, data: bytes, rows: int = 0) -> None:
+        self._file.write(data)
+        self.rows += rows  # counted as soon as the chunk is in the file, before a slow fsync
+        self._file.flush()
+        if self._fsync:
+            os.fsync(self._file.fileno())
+
+    def append(
+        self,
+        observations: np.ndarray,
+        actions: np.ndarray,
+        robot: np.ndarray,
+        step: np.ndarray | int,
+        valid: np.ndarray | None = None,
+    ) -> None:
+        """Write one chunk: (R, S) observations, (R, A) actions, (R,) robot ids and steps."""
+        if self._file is None:
+            raise DatasetError(f"dataset {str(self.path)!r} is closed")
+        obs = np.asarray(observations, dtype=np.float32)
+        rows = len(obs)
+        record = np.zeros(rows, dtype=self._dtype)
+        for name, values in (("robot", robot), ("step", step)):
+            ints = np.asarray(values)
+            if ints.size and (not np.issubdtype(ints.dtype, np.integer) or ints.min() < 0 or ints.max() >= 2**32):
+                raise DatasetError(
+                    f"{name} values must be integers in [0, 2**32); got {ints.min()!r}..{ints.max()!r}"
+                )
+        try:
+            record["observations"] = obs
+            record["actions"] = np.asarray(actions, dtype=np.float32)
+            record["robot"] = np.broadcast_to(robot, (rows,))
+            record["step"] = np.broadcast_to(step, (rows,))
+            record["valid"] = True if valid is None else np.broadcast_to(valid, (rows,))
+        except ValueError as err:
+            raise DatasetError(f"rows do not match the recording's layout {self._dtype}: {err}") from err
+        payload = record.tobytes()
+        counts = struct.pack("<II", rows, len(payload))
+        self._write(_CHUNK + counts + payload + struct.pack("<I", _crc(counts, payload)), rows)
+
+    def close(self) -> None:
+        """Write the footer and close the file (idempotent)."""
+        if self._file is None:
+            return
+        total = struct.pack("<Q", self.rows)
+        self._write(_DONE + total + struct.pack("<I", _crc(total)))
+        self._file.close()
+        self._file = None
+
+    def __enter__(self) -> DatasetWriter:
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, *exc: object) -> None:
+        if exc_type is None or issubclass(exc_type, KeyboardInterrupt):
+            self.close()
+        else:
+            self.abort()
+
+    def abort(self) -> None:
+        """Close without the footer: the file loads, marked incomplete (the run did not end well)."""
+        if self._file is not None:
+            self._file.close()
+            self._file = None
+
+
+def write_dataset(path: str | os.PathLike[str], dataset: Dataset) -> Path:
+    """Write a whole Dataset as one file (metadata must name source, num_sensors, num_actions)."""
+    with DatasetWriter(path, dataset.metadata) as writer:
+        writer.append(dataset.observations, dataset.actions, dataset.robot, dataset.step, dataset.valid)
+    return Path(path)
+
+
+def _read_one(path: Path) -> Dataset:
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError as err:
+        raise DatasetError(f"dataset file {str(path)!r} does not exist") from err
+    except OSError as err:
+        raise DatasetError(f"cannot read dataset file {str(path)!r}: {err}") from err
+    if not data.startswith(_MAGIC):
+        raise DatasetError(f"{path} is not a colony dataset (no {_MAGIC!r} header)")
+    if len(data) < len(_MAGIC) + 6:
+        raise DatasetError(f"{path}: header is cut short")
+    version, meta_len = struct.unpack_from("<HI", data, len(_MAGIC))
+    end = len(_MAGIC) + 6 + meta_len
+    if len(data) < end + 4 or struct.unpack_from("<I", data, end)[0] != _crc(data[:end]):
+        raise DatasetError(f"{path}: header is damaged (checksum mismatch or cut short)")
+    if version != FORMAT_VERSION:
+        raise DatasetError(
+            f"{path} has dataset format version {version}; this colony reads version {FORMAT_VERSION}"
+        )
+    try:
+        metadata = json.loads(data[len(_MAGIC) + 6 : end].decode("utf-8"))
+        dtype = row_dtype(int(metadata["num_sensors"]), int(metadata["num_actions"]))
+    except (ValueError, KeyError, TypeError) as err:
+        raise DatasetError(f"{path}: metadata is not valid: {err}") from err
+    offset = end + 4
+    chunks: list[np.ndarray] = []
+    complete = False
+    while offset < len(data):
+        tag = data[offset : offset + 4]
+        if tag == _DONE and len(data) == offset + 16:
+            total = data[offset + 4 : offset + 12]
+            rows_read = sum(len(c) for c in chunks)
+            if struct.unpack_from("<I", data, offset + 12)[0] != _crc(total) or struct.unpack("<Q", total)[0] != rows_read:
+                raise DatasetError(
+                    f"{path}: the footer does not match the {rows_read} rows read; the file was altered"
+                )
+            complete = True
+            break
+        if tag == _DONE and len(data) < offset + 16:
+            break  # a footer torn by a crash: every chunk before it is whole
+        stop = offset + 12
+        if tag == _CHUNK and len(data) >= stop:
+            rows, size = struct.unpack_from("<II", data, offset + 4)
+            stop = offset + 12 + size + 4
+            payload = data[offset + 12 : stop - 4]
+            if (
+                size == rows * dtype.itemsize
+                and len(data) >= stop
+                and struct.unpack_from("<I", data, stop - 4)[0] == _crc(data[offset + 4 : offset + 12], payload)
+            ):
+                chunks.append(np.frombuffer(payload, dtype=dtype))
+                offset = stop
+                continue
+        # A chunk cut short or torn at the very end is what a crash leaves; anything after a
+        # bad chunk means the file was damaged in the middle.
+        if stop < len(data):
+            raise DatasetError(
+                f"{path}: damaged chunk at byte {offset} with data after it; the file is corrupt "
+                f"({sum(len(c) for c in chunks)} rows before it are intact)"
+            )
+        break
+    record = np.concatenate(chunks) if chunks else np.zeros(0, dtype=dtype)
+    metadata["complete"] = complete
+    return Dataset(
+        observations=record["observations"].astype(np.float32),
+        actions=record["actions"].astype(np.float32),
+        robot=record["robot"].astype(np.int32),
+        step=record["step"].astype(np.int64),
+        valid=record["valid"].astype(bool),
+        metadata=metadata,
+    )
+
+
+def load_dataset(path: str | os.PathLike[str] | Iterable[str | os.PathLike[str]]) -> Dataset:
+    """Load a ``.cds`` recording, or several concatenated, validating format and version.
+
+    A recording that was not closed cleanly loads up to its last whole chunk, with
+    ``metadata["complete"]`` False.
+    """
+    if isinstance(path, (str, os.PathLike)):
+        return _read_one(Path(path))
+    parts = [_read_one(Path(p)) for p in path]
+    return Dataset.concatenate(parts)

@@ -1,0 +1,702 @@
+"""The paper's genetic training algorithm for :class:`~colony.control.mlp.MLPController` (Section III).
+
+A population of one: the chromosome is the network's weight vector (eq. 4), initialised with
+small uniform random numbers. Each *trial* mutates the current chromosome into a candidate,
+evaluates it, and keeps it only if its error is strictly lower. One trial follows the
+presentation of each training example, cycling through the set; a pass over the set is an
+*epoch*, and the training curve holds the training error after each epoch.
+
+Mutation (eq. 6): every weight mutates with probability
+``min(1, BaseMutateProb + HB * E_current / E_base)``, ``BaseMutateProb = 1 / n_weights`` and
+``E_base`` the error of the initial chromosome. Drawing a Bernoulli per weight is replaced by
+drawing how many weights mutate from ``Binomial(n_weights, p)`` and then which ones uniformly
+without replacement (a partial Fisher-Yates shuffle); that gives exactly the same distribution
+over mutated sets at a cost proportional to the number mutated. Since the paper mutates "one or
+more" weights per iteration, a draw of zero is redrawn (a zero-truncated binomial), so no trial
+evaluates an unchanged candidate. Mutation sizes are normal with mean 0 and a mean *magnitude*
+``E|delta| = mutation_fraction * mean(|initial weights|)``, i.e.
+``sigma = mutation_fraction * mean|c0| * sqrt(pi / 2)``, fixed for the whole run.
+
+Error (eq. 5): the mean over outputs of the squared error, in scaled output units
+(``actions * output_scale**-1``), averaged over examples for the set's error.
+
+What a candidate is compared on (the paper leaves it open) is :class:`Acceptance`:
+
+* ``"dataset"`` (default): the candidate's error over the whole training set must be lower.
+  The example presented only paces the trials. Evaluation is incremental: the hidden
+  pre-activations, activations and outputs of every example are cached, and a trial
+  recomputes only the hidden units and outputs its mutations touch (all of them once more
+  than half the hidden units change); the cache is recomputed from scratch each epoch.
+  The training curve never increases.
+* ``"example"``: the candidate's error on the presented example alone must be lower. Cheap
+  per trial, but a mutation that helps one example usually hurts the others, so the set's
+  error stalls: on the benchmark's synthetic set (``benchmarks/bench_training.py``, 10 hidden
+  units, 3 seeds) it ends 4.2 times worse than ``"dataset"`` after 500,000 trials and 8.1
+  times worse after 2,000,000, hence not the default. ``E_current`` for eq. 6 is then the
+  set's error at the end of the last epoch.
+
+All random draws come from one :class:`numpy.random.Generator` seeded through
+:class:`numpy.random.SeedSequence`, so a seed fixes the result bit for bit on one machine.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from llvmlite import ir
+from numba import njit, types
+from numba.extending import intrinsic
+from numpy.typing import ArrayLike, NDArray
+from tqdm import tqdm
+
+from colony.errors import ConfigError, DatasetError
+from colony.control.mlp import MLPController
+
+__all__ = [
+    "Acceptance",
+    "StopReason",
+    "TrainingConfig",
+    "TrainingResult",
+    "mutation_probability",
+    "train",
+]
+
+
+class Acceptance(enum.StrEnum):
+    """What a mutated candidate's error is measured on before it may replace the current one."""
+
+    DATASET = "dataset"
+    """Error over the whole training set (default)."""
+    EXAMPLE = "example"
+    """Error on the currently presented example alone."""
+
+
+class StopReason(enum.StrEnum):
+    """Why training stopped."""
+
+    TRIALS = "trials"
+    """The trial budget ``max_trials`` was used up."""
+    TARGET = "target"
+    """The training error reached ``target_error``."""
+    TIME = "time"
+    """The wall-time budget ``max_seconds`` ran out."""
+
+
+@dataclass(frozen=True, slots=True)
+class TrainingConfig:
+    """Hyperparameters of the genetic training; the defaults follow the paper where it gives values.
+
+    Attributes:
+        n_hidden: hidden units of the network.
+        bias: give hidden and output units a bias (a weight from a constant input of 1);
+            ``False`` is the paper's eq. (3) exactly.
+        max_trials: trial budget (one trial = one mutation and the evaluation deciding on it);
+            ``None`` for no trial budget.
+        target_error: stop once the training error (eq. 5, scaled units) is at or below this;
+            0 never stops early.
+        max_seconds: wall-time budget, seconds; ``None`` for none. Checked between batches of
+            trials sized to take about 50 ms each.
+        hb: HB of eq. 6, how strongly the current error raises the mutation probability.
+        base_mutate_prob: BaseMutateProb of eq. 6; ``None`` means ``1 / n_weights``.
+        mutation_fraction: mean mutation magnitude as a fraction of the mean initial weight
+            magnitude; the paper used 1% to 5%.
+        init_scale: initial weights are uniform in ``[-init_scale, init_scale]``. Together with
+            ``mutation_fraction`` it sets the fixed mutation size; 0.1 ended lowest on the
+            benchmark's set at 2M trials (0.5 ended about 1.5x higher).
+        acceptance: what candidates are compared on; see :class:`Acceptance`.
+        seed: seed of the run's :class:`numpy.random.SeedSequence`.
+    """
+
+    n_hidden: int = 10
+    bias: bool = True
+    max_trials: int | None = 2_000_000
+    target_error: float = 0.0
+    max_seconds: float | None = None
+    hb: float = 1.0
+    base_mutate_prob: float | None = None
+    mutation_fraction: float = 0.03
+    init_scale: float = 0.1
+    acceptance: Acceptance = Acceptance.DATASET
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        def bad(field: str, rule: str) -> ConfigError:
+            return ConfigError(f"TrainingConfig.{field} {rule}, got {getattr(self, field)!r}")
+
+        def is_int(value: object) -> bool:
+            return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
+
+        def is_real(value: object) -> bool:
+            return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
+
+        if not is_int(self.n_hidden) or self.n_hidden < 1:
+            raise bad("n_hidden", "must be an integer >= 1")
+        if not isinstance(self.bias, (bool, np.bool_)):
+            raise bad("bias", "must be True or False")
+        if self.max_trials is not None and (not is_int(self.max_trials) or self.max_trials < 1):
+            raise bad("max_trials", "must be an integer >= 1 or None")
+        if not is_real(self.target_error) or not math.isfinite(self.target_error) or self.target_error < 0:
+            raise bad("target_error", "must be a finite number >= 0")
+        if self.max_seconds is not None and (
+            not is_real(self.max_seconds) or not math.isfinite(self.max_seconds) or self.max_seconds <= 0
+        ):
+            raise bad("max_seconds", "must be a finite number > 0 or None")
+        if self.max_trials is None and self.max_seconds is None:
+            raise bad("max_trials", "and max_seconds cannot both be None (training would never stop)")
+        if not is_real(self.hb) or not math.isfinite(self.hb) or self.hb < 0:
+            raise bad("hb", "must be a finite number >= 0 (the paper used values near 1)")
+        if self.base_mutate_prob is not None and (
+            not is_real(self.base_mutate_prob) or not 0 < self.base_mutate_prob <= 1
+        ):
+            raise bad("base_mutate_prob", "must be in (0, 1] or None (meaning 1 / n_weights)")
+        if not is_real(self.mutation_fraction) or not 0.01 <= self.mutation_fraction <= 0.05:
+            raise bad("mutation_fraction", "must be in [0.01, 0.05] (the paper's 1% to 5%)")
+        if not is_real(self.init_scale) or not math.isfinite(self.init_scale) or self.init_scale <= 0:
+            raise bad("init_scale", "must be a finite number > 0")
+        try:
+            object.__setattr__(self, "acceptance", Acceptance(self.acceptance))
+        except ValueError:
+            raise bad("acceptance", f"must be one of {[a.value for a in Acceptance]}") from None
+        if not is_int(self.seed) or self.seed < 0:
+            raise bad("seed", "must be an integer >= 0")
+
+
+@dataclass(frozen=True, slots=True)
+class TrainingResult:
+    """The outcome of :func:`train`.
+
+    Attributes:
+        controller: the trained network, with the scaling it was trained with.
+        curve: ``(E + 1,)`` float64 training error (eq. 5, scaled units): before the first trial,
+            then after each epoch, and after the last partial epoch if the run stopped mid-epoch.
+        curve_trials: ``(E + 1,)`` int64 number of trials done at each entry of ``curve``.
+        validation_curve: like ``curve`` for the held-out set, or ``None`` without one.
+        trials: trials done.
+        accepted: trials whose candidate was kept.
+        elapsed: wall time of the run, seconds (including any compilation).
+        stop_reason: why it stopped.
+    """
+
+    controller: MLPController
+    curve: NDArray[np.float64]
+    curve_trials: NDArray[np.int64]
+    validation_curve: NDArray[np.float64] | None
+    trials: int
+    accepted: int
+    elapsed: float
+    stop_reason: StopReason
+
+    @property
+    def base_error(self) -> float:
+        """E_base: the training error of the initial chromosome."""
+        return float(self.curve[0])
+
+    @property
+    def train_error(self) -> float:
+        """The final training error (eq. 5, scaled units)."""
+        return float(self.curve[-1])
+
+    @property
+    def validation_error(self) -> float | None:
+        """The final held-out error, or ``None`` without a validation set."""
+        return None if self.validation_curve is None else float(self.validation_curve[-1])
+
+
+def mutation_probability(
+    current_error: float, base_error: float, n_weights: int, *, hb: float = 1.0, base_mutate_prob: float | None = None
+) -> float:
+    """Per-weight mutation probability of eq. 6: ``min(1, BaseMutateProb + HB * E_current / E_base)``.
+
+    ``BaseMutateProb`` defaults to ``1 / n_weights``; the compiled trials use the same formula.
+    """
+    base = 1.0 / n_weights if base_mutate_prob is None else base_mutate_prob
+    return min(1.0, base + hb * current_error / base_error)
+
+
+# --------------------------------------------------------------------------------------------
+# Compiled kernels. Layout: the chromosome ``c`` is (I+b)*H hidden weights (row i, column h at
+# i*H + h) then (H+b)*M output weights (row h, column m at n_wh + h*M + m). Per-example arrays
+# are stored transposed, one contiguous row per input / unit / output: XT (I+b, N) scaled
+# inputs with a last row of ones when biased, UT (H, N) hidden pre-activations, AT (H+b, N)
+# activations with a last row of ones when biased, YT and TT (M, N) outputs and targets.
+# --------------------------------------------------------------------------------------------
+
+_FAST = {"reassoc", "contract", "nsz"}
+_LOG2E = 1.4426950408889634
+_LN2_HI = 6.93147180369123816490e-01
+_LN2_LO = 1.90821492927058770002e-10
+
+
+@intrinsic
+def _float_from_bits(typingctx, bits):
+    """Reinterpret an int64 bit pattern as a float64 (an LLVM bitcast, free in vector code)."""
+    if bits != types.int64:
+        return None
+
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], ir.DoubleType())
+
+    return types.float64(types.int64), codegen
+
+
+@njit(cache=True, fastmath=_FAST, error_model="numpy")
+def _sigmoid_into(u, out):
+    """out = 1 / (1 + exp(-u)) over 1-D arrays, with an exp that vectorises (rel. error < 1e-15).
+
+    exp(x) = 2**k * exp(r) with k = round(x / ln 2) and |r| <= ln(2) / 2: exp(r) by its Taylor
+    series to degree 12, 2**k from its IEEE bits. The numpy error model keeps the division
+    branch-free so the loop vectorises. Its callers must share its fast-math flags: numba
+    compiles a callee with its caller's flags.
+    """
+    for j in range(u.size):
+        x = min(max(-u[j], -708.0), 708.0)
+        k = math.floor(x * _LOG2E + 0.5)
+        r = (x - k * _LN2_HI) - k * _LN2_LO
+        p = 1.0 + r * (1.0 + r * (1.0 / 2 + r * (1.0 / 6 + r * (1.0 / 24 + r * (1.0 / 120 + r * (
+            1.0 / 720 + r * (1.0 / 5040 + r * (1.0 / 40320 + r * (1.0 / 362880 + r * (
+                1.0 / 3628800 + r * (1.0 / 39916800 + r * (1.0 / 479001600))))))))))))
+        out[j] = 1.0 / (1.0 + p * _float_from_bits((np.int64(k) + 1023) << 52))
+
+
+@njit(cache=True, fastmath=_FAST, error_model="numpy")
+def _full_eval(c, n_hidden, XT, TT, UT, AT, YT, sse_m):
+    """Recompute every cache from the chromosome; returns the sum of squared errors."""
+    n_in, n = XT.shape
+    n_out = TT.shape[0]
+    n_wh = n_in * n_hidden
+    for h in range(n_hidden):
+        u = UT[h]
+        for j in range(n):
+            u[j] = 0.0
+        for i in range(n_in):
+            w = c[i * n_hidden + h]
+            x = XT[i]
+            for j in range(n):
+                u[j] += w * x[j]
+        _sigmoid_into(u, AT[h])
+    total = 0.0
+    for m in range(n_out):
+        y = YT[m]
+        for j in range(n):
+            y[j] = 0.0
+        for h in range(AT.shape[0]):
+            w = c[n_wh + h * n_out + m]
+            a = AT[h]
+            for j in range(n):
+                y[j] += w * a[j]
+        t = TT[m]
+        s = 0.0
+        for j in range(n):
+            e = y[j] - t[j]
+            s += e * e
+        sse_m[m] = s
+        total += s
+    return total
+
+
+@njit(cache=True, fastmath=_FAST, error_model="numpy")
+def _mutate(c, perm, old, p, sigma, rng):
+    """Mutate k >= 1 distinct weights of ``c`` in place; their indices go to perm[:k], old values to old[:k]."""
+    n_w = c.size
+    k = 0
+    while k == 0:
+        k = rng.binomial(n_w, p)
+    for t in range(k):
+        j = rng.integers(t, n_w)
+        idx = perm[j]
+        perm[j] = perm[t]
+        perm[t] = idx
+        old[t] = c[idx]
+        c[idx] = old[t] + rng.normal(0.0, sigma)
+    return k
+
+
+@njit(cache=True, fastmath=_FAST, error_model="numpy")
+def _dataset_trials(
+    c, perm, old, n_hidden, XT, TT, UT, AT, YT, sse_m, UN, AN, YN, sse_new_m, slot, hlist, touched,
+    rng, sigma, base_p, hb, sse_base, target_sse, n_trials, pos, sse,
+    VXT, VTT, VUT, VAT, VYT, vsse_m, curve, vcurve,
+):
+    """Up to n_trials trials accepting on the whole set's error; returns (trials, accepted, pos, n_curve, sse, hit)."""
+    n_in, n = XT.shape
+    n_out = TT.shape[0]
+    n_wh = n_in * n_hidden
+    n_act = AT.shape[0]
+    trials = 0
+    accepted = 0
+    n_curve = 0
+    hit = False
+    while trials < n_trials:
+        p = min(1.0, base_p + hb * sse / sse_base)
+        k = _mutate(c, perm, old, p, sigma, rng)
+        # New pre-activations of the hidden units whose input weights changed.
+        nh = 0
+        for m in range(n_out):
+            touched[m] = False
+        for t in range(k):
+            idx = perm[t]
+            if idx < n_wh:
+                i = idx // n_hidden
+                h = idx - i * n_hidden
+                s = slot[h]
+                d = c[idx] - old[t]
+                x = XT[i]
+                if s < 0:
+                    un = UN[nh]
+                    slot[h] = nh
+                    hlist[nh] = h
+                    nh += 1
+                    ut = UT[h]
+                    for j in range(n):
+                        un[j] = ut[j] + d * x[j]
+                else:
+                    un = UN[s]
+                    for j in range(n):
+                        un[j] += d * x[j]
+            else:
+                touched[(idx - n_wh) % n_out] = True
+        for s in range(nh):
+            _sigmoid_into(UN[s], AN[s])
+        # New outputs: y' = y + sum_changed_h w'_hm (a'_h - a_h) + sum_mutated_hm (w'_hm - w_hm) a_h,
+        # or from scratch when most hidden units changed.
+        full = 2 * nh > n_hidden
+        sse_new = 0.0
+        for m in range(n_out):
+            if nh == 0 and not touched[m]:
+                sse_new += sse_m[m]
+                continue
+            yn = YN[m]
+            if full:
+                for j in range(n):
+                    yn[j] = 0.0
+                for h in range(n_act):
+                    w = c[n_wh + h * n_out + m]
+                    a = AN[slot[h]] if h < n_hidden and slot[h] >= 0 else AT[h]
+                    for j in range(n):
+                        yn[j] += w * a[j]
+            else:
+                yt = YT[m]
+                if nh > 0:
+                    w = c[n_wh + hlist[0] * n_out + m]
+                    an = AN[0]
+                    at = AT[hlist[0]]
+                    for j in range(n):
+                        yn[j] = yt[j] + w * (an[j] - at[j])
+                else:
+                    for j in range(n):
+                        yn[j] = yt[j]
+                for s in range(1, nh):
+                    h = hlist[s]
+                    w = c[n_wh + h * n_out + m]
+                    an = AN[s]
+                    at = AT[h]
+                    for j in range(n):
+                        yn[j] += w * (an[j] - at[j])
+                if touched[m]:
+                    for t in range(k):
+                        idx = perm[t]
+                        if idx >= n_wh and (idx - n_wh) % n_out == m:
+                            d = c[idx] - old[t]
+                            at = AT[(idx - n_wh) // n_out]
+                            for j in range(n):
+                                yn[j] += d * at[j]
+            tt = TT[m]
+            s2 = 0.0
+            for j in range(n):
+                e = yn[j] - tt[j]
+                s2 += e * e
+            sse_new_m[m] = s2
+            sse_new += s2
+        if sse_new < sse:
+            for s in range(nh):
+                h = hlist[s]
+                UT[h, :] = UN[s]
+                AT[h, :] = AN[s]
+            for m in range(n_out):
+                if nh > 0 or touched[m]:
+                    YT[m, :] = YN[m]
+                    sse_m[m] = sse_new_m[m]
+            sse = sse_new
+            accepted += 1
+        else:
+            for t in range(k):
+                c[perm[t]] = old[t]
+        for s in range(nh):
+            slot[hlist[s]] = -1
+        trials += 1
+        pos += 1
+        hit = sse <= target_sse
+        if pos == n:
+            pos = 0
+            sse = _full_eval(c, n_hidden, XT, TT, UT, AT, YT, sse_m)
+            curve[n_curve] = sse
+            if VXT.shape[1] > 0:
+                vcurve[n_curve] = _full_eval(c, n_hidden, VXT, VTT, VUT, VAT, VYT, vsse_m)
+            n_curve += 1
+        if hit:
+            break
+    return trials, accepted, pos, n_curve, sse, hit
+
+
+@njit(cache=True, fastmath=_FAST, error_model="numpy")
+def _example_error(c, n_hidden, x, t, hidden):
+    """Squared error summed over outputs of one example x (I+b,) against targets t (M,)."""
+    n_in = x.size
+    n_out = t.size
+    n_wh = n_in * n_hidden
+    for h in range(n_hidden):
+        u = 0.0
+        for i in range(n_in):
+            u += x[i] * c[i * n_hidden + h]
+        hidden[h] = 1.0 / (1.0 + math.exp(-min(max(u, -708.0), 708.0)))
+    for h in range(n_hidden, hidden.size):
+        hidden[h] = 1.0
+    e = 0.0
+    for m in range(n_out):
+        y = 0.0
+        for h in range(hidden.size):
+            y += hidden[h] * c[n_wh + h * n_out + m]
+        d = y - t[m]
+        e += d * d
+    return e
+
+
+@njit(cache=True, fastmath=_FAST, error_model="numpy")
+def _example_trials(
+    c, perm, old, n_hidden, X, T, hidden, XT, TT, UT, AT, YT, sse_m,
+    rng, sigma, base_p, hb, sse_base, target_sse, n_trials, pos, sse,
+    VXT, VTT, VUT, VAT, VYT, vsse_m, curve, vcurve,
+):
+    """Up to n_trials trials accepting on the presented example's error; same returns as _dataset_trials."""
+    n = X.shape[0]
+    trials = 0
+    accepted = 0
+    n_curve = 0
+    hit = False
+    while trials < n_trials:
+        e_cur = _example_error(c, n_hidden, X[pos], T[pos], hidden)
+        p = min(1.0, base_p + hb * sse / sse_base)
+        k = _mutate(c, perm, old, p, sigma, rng)
+        if _example_error(c, n_hidden, X[pos], T[pos], hidden) < e_cur:
+            accepted += 1
+        else:
+            for t in range(k):
+                c[perm[t]] = old[t]
+        trials += 1
+        pos += 1
+        if pos == n:
+            pos = 0
+            sse = _full_eval(c, n_hidden, XT, TT, UT, AT, YT, sse_m)
+            curve[n_curve] = sse
+            if VXT.shape[1] > 0:
+                vcurve[n_curve] = _full_eval(c, n_hidden, VXT, VTT, VUT, VAT, VYT, vsse_m)
+            n_curve += 1
+            if sse <= target_sse:
+                hit = True
+                break
+    return trials, accepted, pos, n_curve, sse, hit
+
+
+# --------------------------------------------------------------------------------------------
+# Driver.
+# --------------------------------------------------------------------------------------------
+
+_CHUNK_TRIALS = 32_768
+_BATCH_SECONDS = 0.05
+"""Target wall time of one compiled batch of trials. The time budget is checked between
+batches, and a trial's cost varies a hundredfold (early trials mutate most weights, late ones
+one or two; large sets cost more per trial), so the batch size adapts to the measured rate."""
+
+
+class _Evaluation:
+    """Scaled inputs and targets of one example set with the caches of its full evaluation."""
+
+    __slots__ = ("X", "T", "XT", "TT", "UT", "AT", "YT", "sse_m", "n")
+
+    def __init__(self, inputs: NDArray[np.float64], targets: NDArray[np.float64], n_hidden: int, bias: bool):
+        n = inputs.shape[0]
+        ones = np.ones((n, int(bias)))
+        self.n = n
+        self.X = np.ascontiguousarray(np.hstack([inputs, ones]))
+        self.T = np.ascontiguousarray(targets)
+        self.XT = np.ascontiguousarray(self.X.T)
+        self.TT = np.ascontiguousarray(self.T.T)
+        self.UT = np.zeros((n_hidden, n))
+        self.AT = np.ones((n_hidden + int(bias), n))
+        self.YT = np.zeros((targets.shape[1], n))
+        self.sse_m = np.zeros(targets.shape[1])
+
+    def sse(self, c: NDArray[np.float64], n_hidden: int) -> float:
+        """Recompute the caches for chromosome c; the sum of squared errors over the set."""
+        return _full_eval(c, n_hidden, self.XT, self.TT, self.UT, self.AT, self.YT, self.sse_m)
+
+
+def _check_set(observations: ArrayLike, actions: ArrayLike, what: str) -> tuple[NDArray, NDArray]:
+    """(N, I) and (N, M) finite float64 copies of a training or validation set."""
+    try:
+        x = np.array(observations, dtype=np.float64)
+        y = np.array(actions, dtype=np.float64)
+    except (TypeError, ValueError) as err:
+        raise DatasetError(f"{what}: observations and actions must be numeric arrays ({err})") from err
+    if x.ndim != 2 or x.shape[1] < 1:
+        raise DatasetError(f"{what}: observations must have shape (N, n_inputs), got {x.shape}")
+    if y.ndim != 2 or y.shape[1] < 1:
+        raise DatasetError(f"{what}: actions must have shape (N, n_outputs), got {y.shape}")
+    if x.shape[0] != y.shape[0]:
+        raise DatasetError(f"{what}: {x.shape[0]} observations but {y.shape[0]} actions; rows must pair up")
+    if x.shape[0] == 0:
+        raise DatasetError(f"{what} is empty; record at least one step")
+    for name, array in (("observations", x), ("actions", y)):
+        bad = ~np.isfinite(array)
+        if bad.any():
+            row = int(np.argwhere(bad)[0, 0])
+            raise DatasetError(f"{what}: {name} has {int(bad.sum())} NaN/infinite values (first in row {row})")
+    return x, y
+
+
+def train(
+    observations: ArrayLike,
+    actions: ArrayLike,
+    config: TrainingConfig | None = None,
+    *,
+    input_scale: ArrayLike,
+    output_scale: ArrayLike,
+    progress: bool = False,
+    validation: tuple[ArrayLike, ArrayLike] | None = None,
+) -> TrainingResult:
+    """Train an :class:`MLPController` on recorded behaviour with the paper's genetic algorithm.
+
+    Args:
+        observations: ``(N, I)`` range readings, cells.
+        actions: ``(N, M)`` wheel speeds, cells/s, the behaviour to reproduce.
+        config: hyperparameters; ``TrainingConfig()`` if ``None``.
+        input_scale: scalar or ``(I,)`` factor on observations, 1/cells (e.g. ``1 / max_range``).
+        output_scale: scalar or ``(M,)`` factor on outputs, cells/s (e.g. ``max_wheel_speed``);
+            errors are measured on ``actions / output_scale``.
+        progress: show a tqdm progress bar on stderr.
+        validation: optional held-out ``(observations, actions)``, evaluated after each epoch.
+
+    Returns:
+        The trained controller, its training curve and run statistics.
+
+    Raises:
+        DatasetError: a set is empty, misshapen, or not finite.
+        ConfigError: the config or a scale is invalid.
+    """
+    start = time.perf_counter()
+    config = TrainingConfig() if config is None else config
+    if not isinstance(config, TrainingConfig):
+        raise ConfigError(f"config must be a TrainingConfig, got {type(config).__name__}")
+    x, y = _check_set(observations, actions, "training set")
+    n, n_in = x.shape
+    n_out = y.shape[1]
+    hid, bias = config.n_hidden, config.bias
+    n_w = MLPController.chromosome_length(n_in, hid, n_out, bias)
+
+    rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(config.seed)))
+    c = rng.uniform(-config.init_scale, config.init_scale, n_w)
+    shape = dict(n_inputs=n_in, n_hidden=hid, n_outputs=n_out, bias=bias)
+    initial = MLPController.from_chromosome(c, **shape, input_scale=input_scale, output_scale=output_scale)
+    in_scale, out_scale = initial.input_scale, initial.output_scale
+    sigma = config.mutation_fraction * float(np.mean(np.abs(c))) * math.sqrt(math.pi / 2)
+    base_p = 1.0 / n_w if config.base_mutate_prob is None else float(config.base_mutate_prob)
+
+    train_set = _Evaluation(x * in_scale, y / out_scale, hid, bias)
+    if validation is None:
+        val_set = _Evaluation(np.zeros((0, n_in)), np.zeros((0, n_out)), hid, bias)
+    else:
+        if not isinstance(validation, tuple) or len(validation) != 2:
+            raise DatasetError("validation must be a tuple (observations, actions)")
+        vx, vy = _check_set(*validation, "validation set")
+        if vx.shape[1] != n_in or vy.shape[1] != n_out:
+            raise DatasetError(
+                f"validation set has {vx.shape[1]} inputs and {vy.shape[1]} outputs; "
+                f"the training set has {n_in} and {n_out}"
+            )
+        val_set = _Evaluation(vx * in_scale, vy / out_scale, hid, bias)
+
+    norm = n * n_out
+    vnorm = max(val_set.n, 1) * n_out
+    sse = train_set.sse(c, hid)
+    sse_base = sse
+    target_sse = config.target_error * norm
+    curve = [sse / norm]
+    vcurve = [val_set.sse(c, hid) / vnorm]
+    curve_trials = [0]
+
+    perm = np.arange(n_w, dtype=np.int64)
+    old = np.empty(n_w)
+    dataset_mode = config.acceptance is Acceptance.DATASET
+    if dataset_mode:
+        scratch = (
+            np.empty((hid, n)), np.empty((hid, n)), np.empty((n_out, n)), np.empty(n_out),
+            np.full(hid, -1, dtype=np.int64), np.empty(hid, dtype=np.int64), np.zeros(n_out, dtype=np.bool_),
+        )
+    else:
+        hidden = np.empty(hid + int(bias))
+    max_chunk = 8 * _CHUNK_TRIALS
+    chunk = max(1, min(_CHUNK_TRIALS, (1 << 20) // n))
+    epochs_out = np.zeros(max_chunk // n + 2)
+    vepochs_out = np.zeros(max_chunk // n + 2)
+    vs = val_set
+
+    trials = accepted = pos = 0
+    reason = StopReason.TARGET if sse <= target_sse else None
+    bar = tqdm(total=config.max_trials, disable=not progress, unit="trial", unit_scale=True, desc="training")
+    try:
+        while reason is None:
+            todo = chunk if config.max_trials is None else min(chunk, config.max_trials - trials)
+            batch_start = time.perf_counter()
+            common = (rng, sigma, base_p, config.hb, sse_base, target_sse, todo, pos, sse,
+                      vs.XT, vs.TT, vs.UT, vs.AT, vs.YT, vs.sse_m, epochs_out, vepochs_out)
+            if dataset_mode:
+                t = train_set
+                done, acc, pos, n_curve, sse, hit = _dataset_trials(
+                    c, perm, old, hid, t.XT, t.TT, t.UT, t.AT, t.YT, t.sse_m, *scratch, *common)
+            else:
+                t = train_set
+                done, acc, pos, n_curve, sse, hit = _example_trials(
+                    c, perm, old, hid, t.X, t.T, hidden, t.XT, t.TT, t.UT, t.AT, t.YT, t.sse_m, *common)
+            for e in range(n_curve):
+                curve_trials.append(trials + (e + 1) * n - (trials % n))
+            batch_seconds = time.perf_counter() - batch_start
+            if batch_seconds > 0:
+                chunk = int(min(max_chunk, max(1, done * _BATCH_SECONDS / batch_seconds)))
+            trials += done
+            accepted += acc
+            curve.extend((epochs_out[:n_curve] / norm).tolist())
+            vcurve.extend((vepochs_out[:n_curve] / vnorm).tolist())
+            bar.update(done)
+            bar.set_postfix(error=f"{sse / norm:.3g}", refresh=False)
+            if hit:
+                reason = StopReason.TARGET
+            elif config.max_trials is not None and trials >= config.max_trials:
+                reason = StopReason.TRIALS
+            elif config.max_seconds is not None and time.perf_counter() - start >= config.max_seconds:
+                reason = StopReason.TIME
+    finally:
+        bar.close()
+    if curve_trials[-1] != trials:
+        curve.append(train_set.sse(c, hid) / norm)
+        vcurve.append(val_set.sse(c, hid) / vnorm)
+        curve_trials.append(trials)
+
+    def frozen(values: list, dtype: type) -> NDArray:
+        array = np.array(values, dtype=dtype)
+        array.setflags(write=False)
+        return array
+
+    return TrainingResult(
+        controller=MLPController.from_chromosome(c, **shape, input_scale=in_scale, output_scale=out_scale),
+        curve=frozen(curve, np.float64),
+        curve_trials=frozen(curve_trials, np.int64),
+        validation_curve=None if validation is None else frozen(vcurve, np.float64),
+        trials=trials,
+        accepted=accepted,
+        elapsed=time.perf_counter() - start,
+        stop_reason=reason,
+    )

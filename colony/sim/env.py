@@ -1,0 +1,339 @@
+"""The colony as a PettingZoo parallel environment (``colony_v0``).
+
+n robots wander an m-by-m grid world under the paper's step rule (Nelson, Grant & Lee,
+Section II): each step every robot senses, acts, and moves unless its next position lies
+in a solid cell. The robots do not interact unless ``interact=True``.
+
+=====================  ==========================================================
+Agents                 ``robot_0`` ... ``robot_{n-1}``
+Observation space      ``Box(0, max_range, (7,), float32)``: range readings, world
+                       units; sensor i looks ``-45 + 15 i`` degrees off the heading
+Action space           ``Box(-max_wheel_speed, max_wheel_speed, (2,), float32)``:
+                       left and right wheel speeds, world units per second;
+                       out-of-range values are clipped, NaN/inf raise ``ActionError``
+Reward                 path length the robot actually travelled in the step
+Termination            never; truncation after ``max_cycles`` steps
+Infos                  ``"pose"``: (3,) float64 ``x, y, heading``; ``"distance"``:
+                       cumulative path length this episode
+State space            ``Box((3n,), float32)``: every pose, ``x0, y0, h0, x1, ...``
+=====================  ==========================================================
+
+Arguments:
+    world: ``"maze"``, ``"aggregate"``, ``"empty"``, a :class:`~colony.sim.world.World`, or the
+        path of a text map (``#`` solid, ``.`` free). Named worlds are generated from the
+        reset seed.
+    num_robots: n.
+    world_size: side m of a generated world, in cells.
+    max_cycles: steps before truncation.
+    render_mode: None, ``"rgb_array"`` or ``"human"``.
+    interact: robots are discs that block each other and show up on each other's sensors.
+    sensor_noise: standard deviation of Gaussian range noise, world units.
+    robot: :class:`~colony.sim.robot.RobotSpec` (speeds, wheel base, sensors, time step).
+    world_params: extra arguments for the world generator (e.g. ``density``).
+    cell_size: side of one cell in world units.
+
+``reset(seed=..., options={"poses": array (n, 3)})`` places the robots exactly; other
+option keys are ignored.
+
+Version history:
+    v0: initial release.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import gymnasium
+import numpy as np
+from gymnasium.utils import seeding
+from pettingzoo import ParallelEnv
+from pettingzoo.utils import parallel_to_aec
+
+from colony.sim import render
+from colony.errors import ActionError, ConfigError
+from colony.sim.robot import RobotSpec
+from colony.sim.swarm import Swarm, random_poses
+from colony.sim.world import World
+from colony.sim.worldgen import DEFAULT_WORLD_SIZE, WORLD_NAMES, make_world
+
+__all__ = ["ColonyEnv", "parallel_env", "env", "resolve_world", "action_array", "robot_spaces"]
+
+
+def resolve_world(
+    world: str | os.PathLike[str] | World,
+    *,
+    size: int = DEFAULT_WORLD_SIZE,
+    seed: int | np.random.Generator | None = None,
+    cell_size: float = 1.0,
+    params: Mapping[str, Any] | None = None,
+) -> World:
+    """Turn a world name, map path or World into a World (named worlds generated from ``seed``)."""
+    if isinstance(world, World):
+        return world
+    if isinstance(world, str) and world in WORLD_NAMES:
+        return make_world(world, size, seed=seed, cell_size=cell_size, **dict(params or {}))
+    if isinstance(world, (str, os.PathLike)):
+        path = Path(world)
+        if path.suffix or path.exists() or os.sep in str(world):
+            return World.load(path, cell_size=cell_size)
+    return make_world(world, size, seed=seed, cell_size=cell_size)  # raises, naming the valid worlds
+
+
+class ColonyEnv(ParallelEnv):
+    """PettingZoo parallel environment of a robot colony; see the module docstring."""
+
+    metadata = {
+        "name": "colony_v0",
+        "render_modes": ["human", "rgb_array"],
+        "render_fps": 10,
+        "is_parallelizable": True,
+    }
+
+    def __init__(
+        self,
+        world: str | os.PathLike[str] | World = "maze",
+        num_robots: int = 10,
+        world_size: int = DEFAULT_WORLD_SIZE,
+        max_cycles: int = 1000,
+        render_mode: str | None = None,
+        interact: bool = False,
+        sensor_noise: float = 0.0,
+        robot: RobotSpec | None = None,
+        world_params: Mapping[str, Any] | None = None,
+        cell_size: float = 1.0,
+    ) -> None:
+        if isinstance(num_robots, bool) or not isinstance(num_robots, (int, np.integer)) or num_robots < 1:
+            raise ConfigError(f"num_robots must be a positive integer, got {num_robots!r}")
+        if isinstance(max_cycles, bool) or not isinstance(max_cycles, (int, np.integer)) or max_cycles < 1:
+            raise ConfigError(f"max_cycles must be a positive integer, got {max_cycles!r}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ConfigError(
+                f"render_mode {render_mode!r} is not supported; use None, 'rgb_array' or 'human'"
+            )
+        if not (np.isfinite(sensor_noise) and sensor_noise >= 0):
+            raise ConfigError(f"sensor_noise must be a finite standard deviation >= 0, got {sensor_noise!r}")
+        if isinstance(world_size, bool) or not isinstance(world_size, (int, np.integer)) or world_size < 3:
+            raise ConfigError(f"world_size must be an integer of at least 3 cells, got {world_size!r}")
+        self.robot = robot if robot is not None else RobotSpec()
+        self.world_source = world
+        self.world_size = int(world_size)
+        self.world_params = dict(world_params or {})
+        self.cell_size = float(cell_size)
+        self.max_cycles = int(max_cycles)
+        self.render_mode = render_mode
+        self.interact = bool(interact)
+        self.sensor_noise = float(sensor_noise)
+        self.possible_agents = [f"robot_{i}" for i in range(int(num_robots))]
+        self._observation_spaces, self._action_spaces = robot_spaces(self.robot, self.possible_agents)
+        self.agents: list[str] = []
+        self._live: frozenset[str] = frozenset()
+        # A fixed world is resolved now so bad paths fail at construction.
+        self.world: World | None = None
+        if not (isinstance(world, str) and world in WORLD_NAMES):
+            self.world = resolve_world(world, cell_size=self.cell_size)
+        else:
+            # Generate once now so a bad world_size or world_params fails here, not at reset.
+            resolve_world(world, size=self.world_size, seed=0, cell_size=self.cell_size, params=self.world_params)
+        self.robot.check_world(self.world.cell_size if self.world else self.cell_size)
+        self._swarm: Swarm | None = None
+        self._readings: np.ndarray | None = None
+        self._np_random: np.random.Generator | None = None
+        self._cycle = 0
+        self._distance = np.zeros(num_robots, dtype=np.float64)
+        self._window = None
+        extent = self.world.width if self.world else self.world_size * self.cell_size
+        extent_y = self.world.height if self.world else self.world_size * self.cell_size
+        low = np.tile(np.array([0.0, 0.0, -np.pi], dtype=np.float32), num_robots)
+        high = np.tile(np.array([extent, extent_y, np.pi], dtype=np.float32), num_robots)
+        self.state_space = gymnasium.spaces.Box(low, high, dtype=np.float32)
+
+    def observation_space(self, agent: str) -> gymnasium.spaces.Box:
+        """Range readings of one robot, ``Box(0, max_range, (S,), float32)``; the same object every call."""
+        return self._observation_spaces[agent]
+
+    def action_space(self, agent: str) -> gymnasium.spaces.Box:
+        """Wheel speeds of one robot, ``Box(-max, max, (2,), float32)``: left, right; the same object every call."""
+        return self._action_spaces[agent]
+
+    @property
+    def swarm(self) -> Swarm:
+        """The batched simulator core behind this env (after ``reset``)."""
+        if self._swarm is None:
+            raise ConfigError("the environment has not been reset; call reset() first")
+        return self._swarm
+
+    def reset(
+        self, seed: int | None = None, options: Mapping[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, dict[str, Any]]]:
+        """Start an episode; ``seed`` fixes the world (if generated), the poses and the noise."""
+        if seed is not None or self._np_random is None:
+            self._np_random, _ = seeding.np_random(seed)
+            world_seed = int(self._np_random.integers(2**63))
+            if isinstance(self.world_source, str) and self.world_source in WORLD_NAMES:
+                self.world = resolve_world(
+                    self.world_source,
+                    size=self.world_size,
+                    seed=world_seed,
+                    cell_size=self.cell_size,
+                    params=self.world_params,
+                )
+        rng = self._np_random
+        n = len(self.possible_agents)
+        poses = (options or {}).get("poses")
+        if poses is None:
+            separation = 2 * self.robot.radius if self.interact else 0.0
+            poses = random_poses(self.world, n, rng, min_separation=separation)
+        else:
+            poses = np.asarray(poses, dtype=np.float64)
+            if poses.shape != (n, 3):
+                raise ConfigError(f"options['poses'] must have shape ({n}, 3); got {poses.shape}")
+            if self.interact and n > 1:
+                gaps = np.hypot(*(poses[:, None, :2] - poses[None, :, :2]).transpose(2, 0, 1))
+                np.fill_diagonal(gaps, np.inf)
+                if gaps.min() < 2 * self.robot.radius:
+                    i, j = np.unravel_index(np.argmin(gaps), gaps.shape)
+                    raise ConfigError(
+                        f"options['poses'] place robot_{i} and robot_{j} {gaps[i, j]:.3g} apart, closer than "
+                        f"two radii ({2 * self.robot.radius:g}); interacting discs must not overlap"
+                    )
+        self._swarm = Swarm(
+            self.world,
+            poses,
+            self.robot,
+            interact=self.interact,
+            sensor_noise=self.sensor_noise,
+            rng=rng,
+        )
+        self.agents = self.possible_agents[:]
+        self._live = frozenset(self.agents)
+        self._cycle = 0
+        self._distance = np.zeros(n, dtype=np.float64)
+        self._readings = self._swarm.sense()
+        if self.render_mode == "human":
+            self.render()
+        return dict(zip(self.agents, self._readings)), self._infos()
+
+    def _infos(self) -> dict[str, dict[str, Any]]:
+        poses = self._swarm.poses.copy()
+        return {
+            agent: {"pose": pose, "distance": dist}
+            for agent, pose, dist in zip(self.agents, poses, self._distance.tolist())
+        }
+
+    def step(self, actions: Mapping[str, Any]):
+        """Advance every robot one step; see the module docstring for the returned dicts."""
+        if not self.agents:
+            raise ConfigError("the episode is over (all agents truncated); call reset()")
+        swarm = self.swarm
+        travelled = swarm.step(action_array(actions, self.agents, self._live))
+        self._distance += travelled
+        self._cycle += 1
+        self._readings = swarm.sense()
+        agents = self.agents
+        observations = dict(zip(agents, self._readings))
+        rewards = dict(zip(agents, travelled.tolist()))
+        infos = self._infos()
+        terminations = dict.fromkeys(agents, False)
+        truncations = dict.fromkeys(agents, self._cycle >= self.max_cycles)
+        if self._cycle >= self.max_cycles:
+            self.agents = []
+            self._live = frozenset()
+        if self.render_mode == "human":
+            self.render()
+        return observations, rewards, terminations, truncations, infos
+
+    def state(self) -> np.ndarray:
+        """(3n,) float32 every robot's pose, ``x0, y0, heading0, x1, ...``."""
+        return self.swarm.poses.astype(np.float32).ravel()
+
+    def render(self) -> np.ndarray | None:
+        """The current frame; ``rgb_array`` returns it, ``human`` shows it in a window."""
+        if self.render_mode is None:
+            gymnasium.logger.warn("render() called with render_mode=None; pass render_mode='rgb_array'")
+            return None
+        if self.world is None or self._swarm is None:
+            raise ConfigError("the environment has not been reset; call reset() first")
+        frame = render.draw_frame(self.world, self._swarm.poses, self._readings, self.robot)
+        if self.render_mode == "rgb_array":
+            return frame
+        self._show(frame)
+        return None
+
+    def _show(self, frame: np.ndarray) -> None:
+        import matplotlib.pyplot as plt
+
+        if self._window is None:
+            plt.ion()
+            figure, axes = plt.subplots()
+            axes.set_axis_off()
+            self._window = (figure, axes.imshow(frame))
+        else:
+            self._window[1].set_data(frame)
+        self._window[0].canvas.draw_idle()
+        plt.pause(1.0 / self.metadata["render_fps"])
+
+    def close(self) -> None:
+        """Close the render window, if any."""
+        if self._window is not None:
+            import matplotlib.pyplot as plt
+
+            plt.close(self._window[0])
+            self._window = None
+
+
+def robot_spaces(
+    spec: RobotSpec, agents: list[str]
+) -> tuple[dict[str, gymnasium.spaces.Box], dict[str, gymnasium.spaces.Box]]:
+    """Observation and action space of each agent: range readings and wheel speeds of ``spec``."""
+    limit = spec.max_wheel_speed
+    observations = {a: gymnasium.spaces.Box(0.0, spec.max_range, (spec.num_sensors,), np.float32) for a in agents}
+    actions = {a: gymnasium.spaces.Box(-limit, limit, (2,), np.float32) for a in agents}
+    return observations, actions
+
+
+def action_array(actions: Mapping[str, Any], agents: list[str], live: frozenset[str]) -> np.ndarray:
+    """Stack a dict of per-agent (left, right) actions into an (N, 2) float64 array in ``agents`` order.
+
+    Raises:
+        ActionError: an unknown or finished agent, a live agent without an action, a wrong
+            shape, or a value that is NaN or infinite; the message names the agent.
+    """
+    unknown = [a for a in actions if a not in live]
+    if unknown:
+        if not agents:
+            raise ActionError(f"action for {unknown[0]!r} but the episode is over; call reset()")
+        raise ActionError(
+            f"action for unknown or finished agent {unknown[0]!r}; live agents are {agents[0]} ... {agents[-1]}"
+        )
+    if len(actions) != len(agents):
+        missing = next(a for a in agents if a not in actions)
+        raise ActionError(f"no action for agent {missing!r}; every live robot needs (left, right)")
+    try:
+        array = np.array([actions[a] for a in agents], dtype=np.float64)
+    except (TypeError, ValueError):
+        array = None
+    if array is None or array.shape != (len(agents), 2):
+        for agent in agents:
+            if np.shape(actions[agent]) != (2,):
+                raise ActionError(
+                    f"action for {agent!r} must have shape (2,) (left, right); got {actions[agent]!r}"
+                )
+        raise ActionError(f"actions could not be read as numbers: {dict(actions)!r}")
+    bad = ~np.isfinite(array)
+    if bad.any():
+        agent = agents[int(np.argwhere(bad)[0, 0])]
+        raise ActionError(f"action for {agent!r} is not finite: {actions[agent]!r}")
+    return array
+
+
+def parallel_env(**kwargs: Any) -> ColonyEnv:
+    """A colony as a PettingZoo ``ParallelEnv``; keyword arguments as :class:`ColonyEnv`."""
+    return ColonyEnv(**kwargs)
+
+
+def env(**kwargs: Any):
+    """A colony as a PettingZoo AEC env (PettingZoo's conversion of :func:`parallel_env`)."""
+    return parallel_to_aec(ColonyEnv(**kwargs))

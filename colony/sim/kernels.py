@@ -1,0 +1,241 @@
+"""Compiled kernels of the simulator core: ray casting, arc motion, collision.
+
+These are the only implementation of the robots' physics. They work on plain arrays
+(poses (N, 3) float64 ``x, y, heading`` in world units and radians; actions (N, 2)
+wheel speeds) so that :mod:`colony.sim.swarm` can batch any number of robots. Each kernel
+has a serial and a ``parallel`` (prange over robots) compilation; the serial one wins
+for small swarms, where starting threads costs more than the work.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+__all__ = ["cast_ray", "sense", "move", "block_robots"]
+
+_BIG = 1.0e300
+
+
+@numba.njit(cache=True, inline="always")
+def _blocked(solid, ix, iy):
+    """True for a solid cell or one outside the grid."""
+    rows, cols = solid.shape
+    return ix < 0 or iy < 0 or ix >= cols or iy >= rows or solid[iy, ix]
+
+
+@numba.njit(cache=True, inline="always")
+def cast_ray(solid, ox, oy, dx, dy, max_t):
+    """Distance from (ox, oy) along the unit direction (dx, dy) to the first solid cell.
+
+    Exact grid traversal (Amanatides & Woo, 1987) in cell units; returns ``max_t`` when no
+    solid cell starts closer. A ray that starts in a solid cell or outside returns 0. The
+    grid's outer ring must be solid (every :class:`~colony.sim.world.World` has one).
+    """
+    ix = int(math.floor(ox))
+    iy = int(math.floor(oy))
+    if _blocked(solid, ix, iy):
+        return 0.0
+    if dx > 0.0:
+        step_x = 1
+        t_max_x = (ix + 1 - ox) / dx
+        t_delta_x = 1.0 / dx
+    elif dx < 0.0:
+        step_x = -1
+        t_max_x = (ix - ox) / dx
+        t_delta_x = -1.0 / dx
+    else:
+        step_x = 0
+        t_max_x = _BIG
+        t_delta_x = _BIG
+    if dy > 0.0:
+        step_y = 1
+        t_max_y = (iy + 1 - oy) / dy
+        t_delta_y = 1.0 / dy
+    elif dy < 0.0:
+        step_y = -1
+        t_max_y = (iy - oy) / dy
+        t_delta_y = -1.0 / dy
+    else:
+        step_y = 0
+        t_max_y = _BIG
+        t_delta_y = _BIG
+    while True:
+        if t_max_x < t_max_y:
+            t = t_max_x
+            ix += step_x
+            t_max_x += t_delta_x
+        elif t_max_y < t_max_x:
+            t = t_max_y
+            iy += step_y
+            t_max_y += t_delta_y
+        else:
+            # The ray meets a cell corner exactly: it is stopped there if either cell it
+            # passes between is solid, so nothing slips diagonally through a corner.
+            t = t_max_x
+            if t >= max_t:
+                return max_t
+            if solid[iy, ix + step_x] or solid[iy + step_y, ix]:
+                return t
+            ix += step_x
+            iy += step_y
+            t_max_x += t_delta_x
+            t_max_y += t_delta_y
+        if t >= max_t:
+            return max_t
+        # No bounds check: a World's border is solid, so the walk stops before leaving the grid.
+        if solid[iy, ix]:
+            return t
+
+
+@numba.njit(cache=True, inline="always")
+def _ray_disc(ox, oy, dx, dy, cx, cy, radius):
+    """Distance along a unit ray to a disc's boundary, or _BIG when the ray misses it."""
+    px = cx - ox
+    py = cy - oy
+    b = px * dx + py * dy
+    c = px * px + py * py - radius * radius
+    if c <= 0.0:
+        return 0.0
+    if b <= 0.0:
+        return _BIG
+    disc = b * b - c
+    if disc < 0.0:
+        return _BIG
+    return b - math.sqrt(disc)
+
+
+def _sense_impl(solid, cell_size, poses, angles, max_range, radius, robots, out):
+    n = poses.shape[0]
+    s = angles.shape[0]
+    # Cell coordinates divide by cell_size exactly as World.is_free does, so both agree on a cell.
+    max_t = max_range / cell_size
+    cos_a = np.cos(angles)
+    sin_a = np.sin(angles)
+    for i in numba.prange(n):
+        ox = poses[i, 0] / cell_size
+        oy = poses[i, 1] / cell_size
+        ch = math.cos(poses[i, 2])
+        sh = math.sin(poses[i, 2])
+        for k in range(s):
+            # Sensor direction = heading rotated by the sensor's fixed offset.
+            dx = ch * cos_a[k] - sh * sin_a[k]
+            dy = sh * cos_a[k] + ch * sin_a[k]
+            # Rotation leaves ~1e-16 where an axis-aligned ray should have exactly 0.
+            if abs(dx) < 1e-12:
+                dx = 0.0
+            if abs(dy) < 1e-12:
+                dy = 0.0
+            t = abs(cast_ray(solid, ox, oy, dx, dy, max_t)) * cell_size
+            if robots:
+                for j in range(n):
+                    if j != i:
+                        hit = _ray_disc(
+                            poses[i, 0], poses[i, 1], dx, dy, poses[j, 0], poses[j, 1], radius
+                        )
+                        if hit < t:
+                            t = hit
+            out[i, k] = t
+
+
+def _move_impl(solid, cell_size, poses, actions, wheel_base, dt, max_speed, new_poses, travelled):
+    n = poses.shape[0]
+    for i in numba.prange(n):
+        left = min(max(actions[i, 0], -max_speed), max_speed)
+        right = min(max(actions[i, 1], -max_speed), max_speed)
+        v = 0.5 * (left + right)
+        omega = (right - left) / wheel_base
+        x = poses[i, 0]
+        y = poses[i, 1]
+        heading = poses[i, 2]
+        half = 0.5 * omega * dt
+        # Exact arc: the chord of length v*dt*sin(h)/h points along heading + h, h = omega*dt/2.
+        sinc = math.sin(half) / half if abs(half) > 1e-9 else 1.0 - half * half / 6.0
+        chord = v * dt * sinc
+        direction = heading + half
+        nx = x + chord * math.cos(direction)
+        ny = y + chord * math.sin(direction)
+        new_heading = heading + 2.0 * half
+        new_heading = math.atan2(math.sin(new_heading), math.cos(new_heading))
+        ok = True
+        length = abs(chord)
+        if length > 0.0:
+            if _blocked(solid, int(math.floor(nx / cell_size)), int(math.floor(ny / cell_size))):
+                ok = False
+            else:
+                # The straight segment to the next position must not cross a solid cell.
+                ux = (nx - x) / length
+                uy = (ny - y) / length
+                reach = length / cell_size
+                if cast_ray(solid, x / cell_size, y / cell_size, ux, uy, reach) < reach:
+                    ok = False
+        if ok:
+            new_poses[i, 0] = nx
+            new_poses[i, 1] = ny
+            travelled[i] = abs(v) * dt
+        else:
+            new_poses[i, 0] = x
+            new_poses[i, 1] = y
+            travelled[i] = 0.0
+        new_poses[i, 2] = new_heading
+
+
+def _block_impl(poses, new_poses, travelled, radius):
+    """Refuse moves that bring two discs into overlap (order-independent, one pass)."""
+    n = poses.shape[0]
+    limit = 4.0 * radius * radius
+    blocked = np.zeros(n, dtype=np.bool_)
+    for i in numba.prange(n):
+        if travelled[i] == 0.0:
+            continue
+        px = new_poses[i, 0]
+        py = new_poses[i, 1]
+        for j in range(n):
+            if j == i:
+                continue
+            before = (poses[i, 0] - poses[j, 0]) ** 2 + (poses[i, 1] - poses[j, 1]) ** 2
+            to_old = (px - poses[j, 0]) ** 2 + (py - poses[j, 1]) ** 2
+            to_new = (px - new_poses[j, 0]) ** 2 + (py - new_poses[j, 1]) ** 2
+            if (to_old < limit and to_old < before) or (to_new < limit and to_new < before):
+                blocked[i] = True
+                break
+    for i in numba.prange(n):
+        if blocked[i]:
+            new_poses[i, 0] = poses[i, 0]
+            new_poses[i, 1] = poses[i, 1]
+            travelled[i] = 0.0
+    return blocked
+
+
+_serial = numba.njit(cache=True, nogil=True)
+_parallel = numba.njit(cache=True, nogil=True, parallel=True)
+
+_sense_serial = _serial(_sense_impl)
+_sense_parallel = _parallel(_sense_impl)
+_move_serial = _serial(_move_impl)
+_move_parallel = _parallel(_move_impl)
+_block_serial = _serial(_block_impl)
+_block_parallel = _parallel(_block_impl)
+
+PARALLEL_THRESHOLD = 512
+"""Swarms of at least this many robots use the multi-threaded kernels."""
+
+
+def sense(solid, cell_size, poses, angles, max_range, radius, robots, out):
+    """Fill ``out`` (N, S) with range readings; ``robots`` makes other discs visible."""
+    kernel = _sense_parallel if len(poses) >= PARALLEL_THRESHOLD else _sense_serial
+    kernel(solid, cell_size, poses, angles, max_range, radius, robots, out)
+
+
+def move(solid, cell_size, poses, actions, wheel_base, dt, max_speed, new_poses, travelled):
+    """Fill ``new_poses`` (N, 3) and ``travelled`` (N,) from one step of clipped wheel speeds."""
+    kernel = _move_parallel if len(poses) >= PARALLEL_THRESHOLD else _move_serial
+    kernel(solid, cell_size, poses, actions, wheel_base, dt, max_speed, new_poses, travelled)
+
+
+def block_robots(poses, new_poses, travelled, radius):
+    """Undo moves into another disc; returns (N,) bool of the robots held back."""
+    kernel = _block_parallel if len(poses) >= PARALLEL_THRESHOLD else _block_serial
+    return kernel(poses, new_poses, travelled, radius)

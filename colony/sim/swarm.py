@@ -1,0 +1,207 @@
+"""The batched simulator core: arrays of robots in, arrays out.
+
+This is the one place the paper's step rule (Section II) runs: sense, act, move, and a
+move into a solid cell is refused. The PettingZoo environment, the experiment runner and
+the mock robots all drive a :class:`Swarm`; users whose swarms are too large for per-agent
+dicts can drive it directly.
+
+Glossary of arrays (N robots, S sensors):
+    poses: (N, 3) float64, ``x, y`` in world units and ``heading`` in radians in [-pi, pi],
+        counter-clockwise from +x.
+    interaction: with ``interact=True`` sensing and blocking compare every pair of robots,
+        O(N^2) per step; without it (the paper's setting) every robot costs the same.
+    actions: (N, 2) wheel speeds ``left, right`` in world units per second.
+    observations: (N, S) float32 range readings in world units, in ``[0, max_range]``.
+    travelled: (N,) float64 path length of the last step, in world units.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from colony.sim import kernels
+from colony.errors import ActionError, ConfigError
+from colony.sim.robot import RobotSpec
+from colony.sim.world import World
+
+__all__ = ["Swarm", "random_poses"]
+
+
+def _as_poses(poses: np.ndarray, world: World, *, name: str = "poses") -> np.ndarray:
+    array = np.asarray(poses, dtype=np.float64)
+    if array.ndim != 2 or array.shape[1] != 3:
+        raise ConfigError(f"{name} must have shape (N, 3) for x, y, heading; got {array.shape}")
+    if not np.isfinite(array).all():
+        row = int(np.argwhere(~np.isfinite(array))[0, 0])
+        raise ConfigError(f"{name}[{row}] = {array[row].tolist()} is not finite")
+    free = world.is_free(array[:, 0], array[:, 1])
+    if not free.all():
+        row = int(np.flatnonzero(~free)[0])
+        raise ConfigError(
+            f"{name}[{row}] = ({array[row, 0]:g}, {array[row, 1]:g}) lies in a solid cell or "
+            f"outside the {world.width:g}x{world.height:g} world; place robots in free cells"
+        )
+    out = np.array(array, dtype=np.float64, order="C", copy=True)
+    out[:, 2] = np.arctan2(np.sin(out[:, 2]), np.cos(out[:, 2]))
+    return out
+
+
+def random_poses(
+    world: World,
+    n: int,
+    rng: np.random.Generator,
+    *,
+    min_separation: float = 0.0,
+) -> np.ndarray:
+    """(n, 3) poses drawn uniformly in free cells, headings uniform in [-pi, pi).
+
+    With ``min_separation`` > 0 (interacting discs), robots are at least that far apart;
+    the draw is refused when the world has no room for them.
+    """
+    if n < 0:
+        raise ConfigError(f"number of robots must be >= 0, got {n}")
+    free = world.free_cells
+    poses = np.empty((n, 3), dtype=np.float64)
+    if min_separation <= 0.0:
+        cells = free[rng.integers(len(free), size=n)]
+        offsets = rng.random((n, 2))
+        poses[:, 0] = (cells[:, 1] + offsets[:, 0]) * world.cell_size
+        poses[:, 1] = (cells[:, 0] + offsets[:, 1]) * world.cell_size
+        poses[:, 2] = rng.uniform(-np.pi, np.pi, size=n)
+        return poses
+    placed = 0
+    for _ in range(200):
+        # Rejection sampling in batches: keep candidates far enough from those placed.
+        batch = max(2 * (n - placed), 16)
+        cells = free[rng.integers(len(free), size=batch)]
+        cand = (cells[:, ::-1] + rng.random((batch, 2))) * world.cell_size
+        for point in cand:
+            if placed == n:
+                break
+            if placed == 0 or np.min(np.hypot(*(poses[:placed, :2] - point).T)) >= min_separation:
+                poses[placed, :2] = point
+                placed += 1
+        if placed == n:
+            poses[:, 2] = rng.uniform(-np.pi, np.pi, size=n)
+            return poses
+    raise ConfigError(
+        f"could not place {n} robots {min_separation:g} apart in the free cells of this world; "
+        "use fewer robots, a smaller radius, or a larger world"
+    )
+
+
+class Swarm:
+    """N robots in one world, stepped together by compiled kernels.
+
+    Args:
+        world: the grid world.
+        poses: (N, 3) initial poses; each must lie in a free cell.
+        spec: robot parameters shared by all robots.
+        interact: robots are discs of ``spec.radius`` that block each other and appear to
+            each other's sensors (off in the paper).
+        sensor_noise: standard deviation of Gaussian noise on each reading, world units.
+        rng: the generator noise is drawn from; required when ``sensor_noise`` > 0.
+    """
+
+    def __init__(
+        self,
+        world: World,
+        poses: np.ndarray,
+        spec: RobotSpec | None = None,
+        *,
+        interact: bool = False,
+        sensor_noise: float = 0.0,
+        rng: np.random.Generator | None = None,
+    ) -> None:
+        self.world = world
+        self.spec = spec if spec is not None else RobotSpec()
+        self.spec.check_world(world.cell_size)
+        if not (np.isfinite(sensor_noise) and sensor_noise >= 0):
+            raise ConfigError(f"sensor_noise must be a finite standard deviation >= 0, got {sensor_noise!r}")
+        if sensor_noise > 0 and rng is None:
+            raise ConfigError("sensor_noise > 0 needs a seeded numpy.random.Generator as rng")
+        self.interact = bool(interact)
+        self.sensor_noise = float(sensor_noise)
+        self.rng = rng
+        self._solid = np.ascontiguousarray(world.solid)
+        self._angles = self.spec.sensor_angles
+        self._poses = _as_poses(poses, world)
+        self._spare = np.empty_like(self._poses)
+        self.travelled = np.zeros(len(self._poses), dtype=np.float64)
+
+    @property
+    def num_robots(self) -> int:
+        """Number of robots N."""
+        return len(self._poses)
+
+    @property
+    def poses(self) -> np.ndarray:
+        """(N, 3) float64 current poses; a read-only view, valid until the next step."""
+        view = self._poses.view()
+        view.flags.writeable = False
+        return view
+
+    def set_poses(self, poses: np.ndarray) -> None:
+        """Place the robots exactly; each pose must lie in a free cell."""
+        poses = _as_poses(poses, self.world)
+        if len(poses) != self.num_robots:
+            raise ConfigError(f"expected poses for {self.num_robots} robots, got {len(poses)}")
+        self._poses = poses
+        self._spare = np.empty_like(poses)
+        self.travelled = np.zeros(len(poses), dtype=np.float64)
+
+    def sense(self) -> np.ndarray:
+        """(N, S) float32 range readings at the current poses (paper step 1)."""
+        out = np.empty((self.num_robots, self.spec.num_sensors), dtype=np.float32)
+        kernels.sense(
+            self._solid,
+            self.world.cell_size,
+            self._poses,
+            self._angles,
+            self.spec.max_range,
+            self.spec.radius,
+            self.interact,
+            out,
+        )
+        if self.sensor_noise > 0:
+            out += self.rng.normal(0.0, self.sensor_noise, size=out.shape).astype(np.float32)
+            np.clip(out, 0.0, np.float32(self.spec.max_range), out=out)
+        return out
+
+    def step(self, actions: np.ndarray) -> np.ndarray:
+        """Apply (N, 2) wheel speeds for one time step (paper steps 2-4).
+
+        Speeds beyond ``spec.max_wheel_speed`` are clipped. Returns (N,) float64 path
+        length travelled (0 for a robot whose move was refused).
+
+        Raises:
+            ActionError: wrong shape, or a value that is NaN or infinite.
+        """
+        actions = np.asarray(actions, dtype=np.float64)
+        if actions.shape != (self.num_robots, 2):
+            raise ActionError(
+                f"actions must have shape ({self.num_robots}, 2) for left, right wheel speeds; "
+                f"got {actions.shape}"
+            )
+        if not np.isfinite(actions).all():
+            row = int(np.argwhere(~np.isfinite(actions))[0, 0])
+            raise ActionError(f"actions[{row}] = {actions[row].tolist()} is not finite")
+        new = self._spare
+        travelled = np.empty(self.num_robots, dtype=np.float64)
+        spec = self.spec
+        kernels.move(
+            self._solid,
+            self.world.cell_size,
+            self._poses,
+            np.ascontiguousarray(actions),
+            spec.wheel_base,
+            spec.dt,
+            spec.max_wheel_speed,
+            new,
+            travelled,
+        )
+        if self.interact:
+            kernels.block_robots(self._poses, new, travelled, spec.radius)
+        self._spare, self._poses = self._poses, new
+        self.travelled = travelled
+        return travelled

@@ -1,0 +1,87 @@
+"""The link's counters: one field per fault the link can see, as a frozen snapshot.
+
+:func:`drop_counts` is the one way counters (these and the transports') hold drops by reason.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields
+from types import MappingProxyType
+
+from firmware_protocol.wire.vocabulary import DropReason
+
+__all__ = ["LinkCounters", "drop_counts"]
+
+
+def drop_counts(dropped: Mapping[DropReason, int]) -> Mapping[DropReason, int]:
+    """Return ``dropped`` as a read-only mapping with every :class:`DropReason` a key (0 if absent)."""
+    return MappingProxyType({reason: int(dropped.get(reason, 0)) for reason in DropReason})
+
+
+@dataclass(frozen=True, slots=True)
+class LinkCounters:
+    """Snapshot of a link's statistics since it was created.
+
+    Attributes:
+        cycles: control cycles completed.
+        commands_sent: commands put on the wire (one per robot and cycle, plus the stop at shutdown).
+        reports_fresh: (robot, cycle) pairs whose report of the cycle's seq came by the deadline.
+        reports_missing: (robot, cycle) pairs without a fresh report.
+        late_reports: reports that came after their cycle closed (or of no cycle of this link).
+        duplicates: sensor data seen twice: whole reports by seq, plus halves the assembler
+            discarded as DUPLICATE.
+        reordered: reports older than a report of the same robot already received.
+        seq_gaps: sequence numbers skipped in a robot's reports (reports that never came, so far).
+        stale_cycles: (robot, cycle) pairs closed with the robot STALE.
+        reboots: new boot ids seen after a robot's first heartbeat.
+        watchdog_trips: heartbeats that put a driven robot into WATCHDOG.
+        dropped: frames discarded by the transport's decoders and by the sensor assembler, by
+            reason; every :class:`DropReason` is a key.
+        bus_errors: CAN error frames received.
+        transport_errors: transport failures seen by the link (send, receive, close).
+        deadline_misses: cycles that closed at their deadline with a report missing.
+        schedule_overruns: cycles that started over a period late, so the schedule skipped ahead.
+        heartbeats: heartbeats received.
+        frame_gaps: frames missing from the robots' serial ``frame_seq`` sequences, as the
+            transport saw them (CAN: always 0).
+    """
+
+    cycles: int = 0
+    commands_sent: int = 0
+    reports_fresh: int = 0
+    reports_missing: int = 0
+    late_reports: int = 0
+    duplicates: int = 0
+    reordered: int = 0
+    seq_gaps: int = 0
+    stale_cycles: int = 0
+    reboots: int = 0
+    watchdog_trips: int = 0
+    dropped: Mapping[DropReason, int] = field(default_factory=lambda: drop_counts({}))
+    bus_errors: int = 0
+    transport_errors: int = 0
+    deadline_misses: int = 0
+    schedule_overruns: int = 0
+    heartbeats: int = 0
+    frame_gaps: int = 0
+
+    def __post_init__(self) -> None:
+        for item in fields(self):
+            if item.name == "dropped":
+                continue
+            value = getattr(self, item.name)
+            if type(value) is not int or value < 0:
+                raise ValueError(f"LinkCounters.{item.name} must be an int >= 0, got {value!r}")
+        object.__setattr__(self, "dropped", drop_counts(self.dropped))
+
+    @property
+    def dropped_total(self) -> int:
+        """All frames discarded by the decoders and the assembler."""
+        return sum(self.dropped.values())
+
+    def as_dict(self) -> dict[str, int]:
+        """Return the counters as a flat dict; drops appear as ``dropped_<reason>``."""
+        flat = {item.name: getattr(self, item.name) for item in fields(self) if item.name != "dropped"}
+        flat.update({f"dropped_{reason.name.lower()}": count for reason, count in self.dropped.items()})
+        return flat

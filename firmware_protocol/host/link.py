@@ -1,0 +1,314 @@
+"""The link: drives a colony over a transport on a fixed schedule and owns the session's policy.
+
+One receive thread reads the transport and feeds a :class:`~firmware_protocol.host.session.LinkSession`;
+the caller's thread runs :meth:`Link.cycle`. A cycle waits for its slot on the absolute schedule
+``t0 + k * period_s``, sends one command per robot carrying the cycle's seq, waits until every
+report of that seq is in or the deadline passes, and returns a
+:class:`~firmware_protocol.host.session.CycleResult`. If the receive thread dies or the transport
+fails, the next ``cycle()`` raises; nothing waits longer than its deadline::
+
+    with Link(CanTransport(interface="socketcan", channel="can0")) as link:
+        link.start()
+        while running:
+            result = link.cycle(controller.act(observations))
+"""
+
+from __future__ import annotations
+
+import contextlib
+import signal
+import threading
+import time
+from collections.abc import Iterable, Iterator
+
+import numpy as np
+
+from firmware_protocol.host.counters import LinkCounters
+from firmware_protocol.errors import BusLogError, LinkError, LinkTimeoutError, TransportError
+from firmware_protocol.host.link_config import LinkConfig
+from firmware_protocol.wire.messages import Command, Heartbeat
+from firmware_protocol.host.robot_state import RobotStatus
+from firmware_protocol.host.session import CycleResult, LinkSession
+from firmware_protocol.transport.base import Transport
+
+__all__ = ["Link", "LinkConfig", "CycleResult", "RobotStatus", "LinkCounters"]
+
+_RECV_POLL_S = 0.02
+_JOIN_TIMEOUT_S = 2.0
+_HELD_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+@contextlib.contextmanager
+def _signals_held() -> Iterator[None]:
+    """On the main thread, hold SIGINT and SIGTERM until the block ends, then deliver the first."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught: list[int] = []
+    previous = {}
+    for number in _HELD_SIGNALS:
+        handler = signal.getsignal(number)
+        if handler is not None and handler is not signal.SIG_IGN:  # None: not set from Python
+            previous[number] = signal.signal(number, lambda signum, frame: caught.append(signum))
+    try:
+        yield
+    finally:
+        for number, handler in previous.items():
+            signal.signal(number, handler)
+        if caught:
+            signal.raise_signal(caught[0])
+
+
+class Link:
+    """A session with a colony over one transport; a context manager whose exit calls :meth:`stop`.
+
+    Args:
+        transport: the bus or ports; owned by the link and closed by :meth:`stop`.
+        config: robots, period, deadlines; the default drives robots 1..8 at 50 Hz.
+    """
+
+    def __init__(self, transport: Transport, config: LinkConfig | None = None):
+        self.transport = transport
+        self.config = config if config is not None else LinkConfig()
+        self._session = LinkSession(self.config)
+        self._lock = threading.RLock()
+        self._wake = threading.Condition(self._lock)
+        self._stopping = threading.Event()
+        self._stopped = False
+        self._stop_lock = threading.RLock()  # re-entrant: a signal handler may stop() inside stop()
+        self._rx_thread: threading.Thread | None = None
+        self._rx_error: BaseException | None = None
+        self._t0: float | None = None
+        self._slot = 0
+
+    def __enter__(self) -> Link:
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.stop()
+
+    # --- life cycle -----------------------------------------------------------------------
+
+    def start(self) -> None:
+        """Wait for every robot's heartbeat, check its protocol, then enable all robots.
+
+        On failure the link is stopped (robots commanded to stop, transport closed) first.
+
+        Raises:
+            LinkTimeoutError: some robots sent no heartbeat within ``hello_timeout_s``; names them.
+            VersionMismatchError: a robot speaks another protocol version or schema hash.
+            LinkError: the link was stopped, or its receive thread died.
+        """
+        self._check_running()
+        if self._rx_thread is not None:
+            raise LinkError("Link.start() was already called")
+        self._rx_thread = threading.Thread(target=self._receive_loop, name="firmware_protocol-link-rx", daemon=True)
+        self._rx_thread.start()
+        try:
+            with self._wake:
+                self._wake.wait_for(
+                    lambda: self._rx_error is not None or not self._session.missing_hello(),
+                    timeout=self.config.hello_timeout_s,
+                )
+                self._raise_receive_error()
+                missing = self._session.missing_hello()
+                if missing:
+                    raise LinkTimeoutError(
+                        f"no heartbeat from robots {missing} within {self.config.hello_timeout_s} s "
+                        f"(heard {sorted(set(self.config.robot_ids) - set(missing))}); check power, wiring, "
+                        "bit rate and robot ids"
+                    )
+                self._session.check_hello()
+                self._session.enable()
+        except BaseException:
+            self.stop()
+            raise
+
+    def enable(self, robot_ids: Iterable[int] | None = None) -> None:
+        """Drive robots again (all when None) from the next cycle, also after a watchdog trip or reboot.
+
+        Their commands carry ENABLE | CLEAR_FAULTS until a report confirms the motors are enabled.
+
+        Raises:
+            ValueError: a robot id is not in the colony.
+            VersionMismatchError: a robot's current boot speaks another protocol or schema.
+        """
+        self._check_running()
+        with self._lock:
+            self._session.enable(robot_ids, time.monotonic())
+
+    def stop(self) -> None:
+        """Broadcast an emergency stop, command every robot to stop, end the receive thread, close.
+
+        Idempotent; safe in ``finally`` and from a signal handler. Each frame is sent on its own,
+        so a failing one (counted in ``transport_errors``, not raised) does not keep the others
+        back. On the main thread SIGINT and SIGTERM wait until the link is stopped; a stop cut short
+        anyway (an exception raised into it) is done again by the next call. A concurrent call
+        waits for the first and returns.
+        """
+        with self._stop_lock:
+            if self._stopped:
+                return
+            self._stopping.set()
+            with _signals_held():
+                self._shut_down()
+
+    def _shut_down(self) -> None:
+        """Send the emergency stop and every robot's stop, each on its own; join the receive thread; close."""
+        for message in self._session.stop_messages():
+            try:
+                self.transport.send(message)
+            except BusLogError:
+                self._session.note("transport_errors")  # the frame went out; its log entry did not
+            except (TransportError, OSError):
+                self._session.note("transport_errors")
+                continue
+            if type(message) is Command:
+                self._session.note("commands_sent")
+        self._stopped = True
+        thread = self._rx_thread
+        if thread is not None and thread is not threading.current_thread():
+            thread.join(_JOIN_TIMEOUT_S)
+        try:
+            self.transport.close()
+        except (TransportError, OSError):
+            self._session.note("transport_errors")
+        with self._wake:
+            self._wake.notify_all()
+
+    @contextlib.contextmanager
+    def stop_on_signals(self, signals: Iterable[int] = (signal.SIGTERM,)) -> Iterator[Link]:
+        """Within the block, these signals stop the link and raise ``SystemExit(128 + signal)``.
+
+        Ctrl-C (SIGINT) already raises KeyboardInterrupt, which the context manager handles.
+        Call from the main thread; the previous handlers are restored on exit.
+        """
+        def handler(signum: int, frame: object) -> None:
+            self.stop()
+            raise SystemExit(128 + signum)
+
+        previous = {number: signal.signal(number, handler) for number in signals}
+        try:
+            yield self
+        finally:
+            for number, old in previous.items():
+                signal.signal(number, old)
+
+    # --- the control cycle ----------------------------------------------------------------
+
+    def cycle(self, speeds_mm_s: np.ndarray) -> CycleResult:
+        """Run one control cycle with (R, 2) wheel speeds in mm/s (left, right), rows as ``robot_ids``.
+
+        Robots not driven (UNKNOWN, REBOOTED, WATCHDOG, STOPPED, OFFLINE) are sent stop instead.
+
+        Raises:
+            ValueError: bad speeds (shape, NaN, beyond +-32767 mm/s).
+            TransportError: the transport failed (now or in the receive thread: bus-off, port gone).
+            LinkError: the receive thread died, or the link is not started or already stopped.
+        """
+        self._check_running()
+        if self._rx_thread is None:
+            raise LinkError("call Link.start() before Link.cycle()")
+        late_s = self._wait_for_slot()
+        with self._lock:
+            self._raise_receive_error()
+            started_s = time.monotonic()
+            _, commands = self._session.open_cycle(speeds_mm_s, started_s)
+        try:
+            self.transport.send_all(commands)
+        except BaseException as err:
+            with self._lock:
+                self._session.close_cycle(time.monotonic(), started_s=started_s, late_s=late_s)
+                if isinstance(err, (TransportError, OSError)):
+                    self._session.note("transport_errors")
+                if isinstance(err, BusLogError):
+                    self._session.note("commands_sent", len(commands))  # on the bus; only the log failed
+            raise
+        deadline = started_s + self.config.deadline_s
+        with self._wake:
+            self._session.note("commands_sent", len(commands))
+            while not self._session.complete and self._rx_error is None and not self._stopping.is_set():
+                remaining = deadline - time.monotonic()
+                if remaining <= 0:
+                    break
+                self._wake.wait(remaining)
+            result = self._session.close_cycle(time.monotonic(), started_s=started_s, late_s=late_s)
+            self._raise_receive_error()
+        return result
+
+    def _wait_for_slot(self) -> float:
+        period = self.config.period_s
+        now = time.monotonic()
+        if period is None:
+            return 0.0
+        if self._t0 is None:
+            self._t0, self._slot = now, 0
+            return 0.0
+        self._slot += 1
+        target = self._t0 + self._slot * period
+        if now < target:
+            time.sleep(target - now)
+            return max(0.0, time.monotonic() - target)
+        late = now - target
+        if late > period:
+            # Over a period behind: skip the missed slots instead of bursting to catch up.
+            self._slot = int((now - self._t0) // period)
+            with self._lock:
+                self._session.note("schedule_overruns")
+        return late
+
+    # --- inspection -----------------------------------------------------------------------
+
+    @property
+    def counters(self) -> LinkCounters:
+        """A frozen snapshot of every counter, the transport's decoder drops, bus errors and frame gaps included."""
+        transport = self.transport.counters
+        with self._lock:
+            return self._session.counters(dict(transport.dropped), transport.bus_errors, transport.frame_gaps)
+
+    @property
+    def status(self) -> dict[int, RobotStatus]:
+        """The link's verdict on each robot, by robot id."""
+        with self._lock:
+            return {robot_id: record.status for robot_id, record in self._session.records.items()}
+
+    @property
+    def running(self) -> bool:
+        """True between a successful :meth:`start` and :meth:`stop`, with the receive thread alive."""
+        thread = self._rx_thread
+        return not self._stopped and thread is not None and thread.is_alive() and self._rx_error is None
+
+    # --- receive thread -------------------------------------------------------------------
+
+    def _receive_loop(self) -> None:
+        try:
+            while not self._stopping.is_set():
+                message = self.transport.recv(_RECV_POLL_S)
+                if message is None:
+                    continue
+                with self._lock:
+                    if self._session.receive(message, time.monotonic()) or type(message) is Heartbeat:
+                        self._wake.notify_all()
+        except BaseException as err:  # noqa: BLE001 - reported to the caller by the next cycle()
+            if self._stopping.is_set():
+                return
+            with self._wake:
+                self._rx_error = err
+                if isinstance(err, (TransportError, OSError)):
+                    self._session.note("transport_errors")
+                self._wake.notify_all()
+
+    def _raise_receive_error(self) -> None:
+        err = self._rx_error
+        if err is None:
+            thread = self._rx_thread
+            if thread is not None and not thread.is_alive() and not self._stopping.is_set():
+                raise LinkError("the link's receive thread ended without an error")
+            return
+        if isinstance(err, TransportError):
+            raise TransportError(f"the link's transport failed: {err}") from err
+        raise LinkError(f"the link's receive thread died: {type(err).__name__}: {err}") from err
+
+    def _check_running(self) -> None:
+        if self._stopped:
+            raise LinkError("the link is stopped; create a new Link with a new transport")

@@ -1,0 +1,98 @@
+"""What the link knows about each robot: its status and the facts behind it.
+
+Status transitions (the link applies them; see ``docs/bridge.md``)::
+
+    UNKNOWN  --enable()-------------------------------> ENABLED
+    ENABLED  --stale_after cycles without a report----> STALE --fresh report--> ENABLED
+    ENABLED/STALE --heartbeat with WATCHDOG_TRIPPED---> WATCHDOG   (also from STOPPED)
+    ENABLED/STALE --report without MOTORS_ENABLED-----> STOPPED    (once the robot confirmed enable())
+    ENABLED/STALE --EmergencyStop seen on the bus-----> STOPPED    (another host's or an operator's)
+    any      --heartbeat with a new boot_id or BOOT---> REBOOTED  (UNKNOWN stays UNKNOWN)
+    ENABLED/STALE --no frame for offline_after_s------> OFFLINE
+    REBOOTED/WATCHDOG/STOPPED/OFFLINE --enable()------> ENABLED
+
+Robots in REBOOTED, WATCHDOG, STOPPED, OFFLINE and UNKNOWN are sent stop commands, never driven.
+"""
+
+from __future__ import annotations
+
+import enum
+
+from firmware_protocol.wire.messages import Heartbeat
+from firmware_protocol.wire.sequence import SequenceTracker
+
+__all__ = ["RobotStatus", "RobotRecord", "DRIVEN_STATUSES"]
+
+
+class RobotStatus(enum.Enum):
+    """The link's verdict on one robot."""
+
+    UNKNOWN = "unknown"
+    """Not enabled yet (before ``start()``)."""
+    ENABLED = "enabled"
+    """Driven, reporting."""
+    STALE = "stale"
+    """Driven, but its last ``stale_after`` or more reports did not arrive in time."""
+    OFFLINE = "offline"
+    """Silent for ``offline_after_s``; sent stop until re-enabled."""
+    REBOOTED = "rebooted"
+    """Reset since it was enabled (new boot_id); sent stop until re-enabled."""
+    WATCHDOG = "watchdog"
+    """Its command watchdog tripped; sent stop until re-enabled."""
+    STOPPED = "stopped"
+    """Its motors are off though it was driven (an emergency stop from anywhere, a latch the
+    host did not cause); sent stop until re-enabled."""
+
+
+DRIVEN_STATUSES = frozenset({RobotStatus.ENABLED, RobotStatus.STALE})
+"""Statuses whose robots get the controller's speeds; all others get stop commands."""
+
+
+class RobotRecord:
+    """Mutable bookkeeping of one robot, owned by the link session.
+
+    Attributes:
+        robot_id: the robot.
+        status: the link's current verdict.
+        hello: the first heartbeat of the robot's current boot, or None before one came.
+        boot_id: boot id of that heartbeat.
+        last_heard_s: monotonic time of the last frame from the robot, s (None: never).
+        missed: consecutive closed cycles without a fresh report.
+        clearing: after ``enable()``, until a report of ``clear_seq`` or later says the motors
+            are enabled: commands carry CLEAR_FAULTS and heartbeats still showing the old
+            watchdog trip are ignored.
+        clear_seq: seq of the first command that carried CLEAR_FAULTS, or None before it went out.
+        reports: sequence tracker of the robot's sensor reports; reset by :meth:`enable` and on reboot.
+    """
+
+    __slots__ = ("robot_id", "status", "hello", "boot_id", "last_state", "last_heard_s", "missed", "clearing", "clear_seq",
+                 "reports")
+
+    def __init__(self, robot_id: int):
+        self.robot_id = robot_id
+        self.status = RobotStatus.UNKNOWN
+        self.hello: Heartbeat | None = None
+        self.boot_id: int | None = None
+        self.last_state = None
+        self.last_heard_s: float | None = None
+        self.missed = 0
+        self.clearing = False
+        self.clear_seq: int | None = None
+        self.reports = SequenceTracker()
+
+    @property
+    def driven(self) -> bool:
+        """True when the robot gets the controller's speeds."""
+        return self.status in DRIVEN_STATUSES
+
+    def enable(self) -> None:
+        """Mark the robot driven again; its commands carry CLEAR_FAULTS until it confirms.
+
+        The report sequence tracker starts afresh: a robot re-enabled after a long silence must
+        not have its new reports judged against numbers from before it.
+        """
+        self.status = RobotStatus.ENABLED
+        self.missed = 0
+        self.clearing = True
+        self.clear_seq = None
+        self.reports.reset()

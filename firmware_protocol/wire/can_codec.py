@@ -1,0 +1,156 @@
+"""Messages on classic CAN and CAN FD: 11-bit identifiers, exact payload lengths.
+
+The pure functions :func:`encode_can` and :func:`decode_can` raise; :class:`CanDecoder` wraps
+the decoder for a receive loop, delivering messages of its colony and counting everything else
+by :class:`DropReason`. :func:`to_can_message` and :class:`CanDecoder.decode_message` speak
+python-can's :class:`can.Message`, always with ``is_extended_id=False``.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Iterable
+
+import can
+
+from firmware_protocol.wire.codec import decode_payload, encode_payload
+from firmware_protocol.errors import DecodeError, UnknownMessageError
+from firmware_protocol.wire.messages import Message
+from firmware_protocol.wire.scaling import OutOfRange
+from firmware_protocol.wire.schema import BROADCAST_ID, COLONY_ROBOT_IDS, LAYOUTS, ROBOT_ID_BITS, MAX_ROBOT_ID, can_id, checked_robot_ids
+from firmware_protocol.wire.vocabulary import DropReason, MessageKind
+
+__all__ = ["CLASSIC_MAX_LENGTH", "encode_can", "decode_can", "to_can_message", "CanDecoder"]
+
+CLASSIC_MAX_LENGTH = 8
+_KIND_COUNT = len(LAYOUTS)
+_KINDS = tuple(MessageKind)
+
+
+def encode_can(
+    message: Message,
+    *,
+    policy: OutOfRange = OutOfRange.RAISE,
+    saturated: Counter[str] | None = None,
+) -> tuple[int, bytes]:
+    """Return ``(arbitration_id, data)`` of ``message``: an 11-bit identifier and its exact payload.
+
+    A :class:`SensorReport` needs CAN FD (16 bytes); on classic CAN send its ``halves()``.
+
+    Raises:
+        EncodeError: see :func:`~firmware_protocol.wire.codec.encode_payload`.
+    """
+    data = encode_payload(message, policy=policy, saturated=saturated)
+    return can_id(message.kind, message.robot_id), data
+
+
+class _LengthError(DecodeError):
+    """The payload length does not fit the identifier's layout or the frame format."""
+
+
+def _identify(arbitration_id: object, data: object, is_fd: bool) -> tuple[MessageKind, int, bytes]:
+    if type(arbitration_id) is not int or not 0 <= arbitration_id < 1 << 11:
+        raise UnknownMessageError(f"CAN identifier {arbitration_id!r} is not an 11-bit identifier")
+    kind_code, robot_id = arbitration_id >> ROBOT_ID_BITS, arbitration_id & MAX_ROBOT_ID
+    if kind_code >= _KIND_COUNT:
+        raise UnknownMessageError(f"CAN identifier {arbitration_id:#05x} names no message (kind code {kind_code})")
+    kind = _KINDS[kind_code]
+    if (kind is MessageKind.EMERGENCY_STOP) != (robot_id == BROADCAST_ID):
+        raise UnknownMessageError(f"CAN identifier {arbitration_id:#05x} names no message (robot id {robot_id})")
+    try:
+        payload = bytes(data)  # type: ignore[call-overload]
+    except (TypeError, ValueError):
+        raise DecodeError(f"CAN data must be bytes, got {type(data).__name__}") from None
+    item = LAYOUTS[kind]
+    if not is_fd and len(payload) > CLASSIC_MAX_LENGTH:
+        raise _LengthError(f"classic CAN frame {arbitration_id:#05x} carries {len(payload)} bytes, at most 8")
+    if item.fd_only and not is_fd:
+        raise _LengthError(f"{item.name} (identifier {arbitration_id:#05x}) is sent on CAN FD only")
+    if len(payload) != item.length:
+        raise _LengthError(f"{item.name} payload must be {item.length} bytes, got {len(payload)}")
+    return kind, robot_id, payload
+
+
+def decode_can(arbitration_id: int, data: bytes | bytearray | memoryview, *, is_fd: bool = False) -> Message:
+    """Return the message an 11-bit CAN frame carries.
+
+    Raises:
+        UnknownMessageError: the identifier belongs to no message (kind code unused, an
+            emergency stop's identifier with robot bits, or a robot message with robot id 0).
+        DecodeError: the length differs from the layout, an FD-only message came on classic
+            CAN, classic CAN carried over 8 bytes, or a field value is invalid.
+    """
+    kind, robot_id, payload = _identify(arbitration_id, data, is_fd)
+    return decode_payload(kind, robot_id, payload)
+
+
+def to_can_message(
+    message: Message,
+    *,
+    policy: OutOfRange = OutOfRange.RAISE,
+    saturated: Counter[str] | None = None,
+) -> can.Message:
+    """Return ``message`` as a :class:`can.Message`; FD-only kinds get ``is_fd=True, bitrate_switch=True``."""
+    arbitration_id, data = encode_can(message, policy=policy, saturated=saturated)
+    fd = LAYOUTS[message.kind].fd_only
+    return can.Message(
+        arbitration_id=arbitration_id, data=data, is_extended_id=False, is_fd=fd, bitrate_switch=fd,
+    )
+
+
+class CanDecoder:
+    """Decodes received CAN frames for one colony, ignoring and counting what it cannot deliver.
+
+    Args:
+        robot_ids: the colony's robot ids; frames of other robots are dropped as FOREIGN_ROBOT.
+            The emergency stop (robot id 0) is always delivered.
+
+    Attributes:
+        dropped: frames discarded, by :class:`DropReason`.
+        decoded: frames delivered.
+    """
+
+    def __init__(self, robot_ids: Iterable[int] = COLONY_ROBOT_IDS):
+        ids = checked_robot_ids(robot_ids)
+        self.robot_ids = ids | {BROADCAST_ID}
+        self.dropped: Counter[DropReason] = Counter()
+        self.decoded = 0
+
+    def decode(
+        self,
+        arbitration_id: int,
+        data: bytes | bytearray | memoryview,
+        *,
+        is_fd: bool = False,
+        is_extended_id: bool = False,
+    ) -> Message | None:
+        """Return the frame's message, or None after counting why it was dropped."""
+        if is_extended_id:
+            self.dropped[DropReason.EXTENDED_ID] += 1
+            return None
+        try:
+            kind, robot_id, payload = _identify(arbitration_id, data, is_fd)
+            if robot_id not in self.robot_ids:
+                self.dropped[DropReason.FOREIGN_ROBOT] += 1
+                return None
+            message = decode_payload(kind, robot_id, payload)
+        except UnknownMessageError:
+            self.dropped[DropReason.UNKNOWN_ID] += 1
+            return None
+        except _LengthError:
+            self.dropped[DropReason.LENGTH] += 1
+            return None
+        except DecodeError:
+            self.dropped[DropReason.INVALID] += 1
+            return None
+        self.decoded += 1
+        return message
+
+    def decode_message(self, frame: can.Message) -> Message | None:
+        """Return the message of a received :class:`can.Message`, or None after counting the drop."""
+        if frame.is_remote_frame or frame.is_error_frame:
+            self.dropped[DropReason.REMOTE_FRAME] += 1
+            return None
+        return self.decode(
+            frame.arbitration_id, frame.data, is_fd=frame.is_fd, is_extended_id=frame.is_extended_id,
+        )

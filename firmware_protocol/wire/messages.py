@@ -1,0 +1,447 @@
+"""The messages of the protocol as frozen value objects that validate themselves.
+
+Vectors are read-only numpy arrays in physical units, as the simulator uses them:
+``speed_mm_s`` (2,) float32 mm/s (left, right), ``range_mm`` (7,) float32 mm (sensor 0 looks
+right-forward, sensor 6 left-forward), ``travel_mm`` (2,) float64 mm (left, right).
+
+A range flagged in ``no_echo`` (nothing within range) reads ``RANGE_MAX_MM``; one flagged in
+``blocked`` (sensor covered or saturated) reads 0.0. Bit ``i`` of a mask is range ``i``. The
+constructor writes those values into ``range_mm``, so equal messages have equal arrays.
+Constructors raise :class:`EncodeError` naming the field, the rule and the value.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass
+from typing import ClassVar, Union
+
+import numpy as np
+
+from firmware_protocol.errors import EncodeError, VersionMismatchError
+from firmware_protocol.wire.schema import BROADCAST_ID, MAX_ROBOT_ID, PROTOCOL_VERSION, RANGE_COUNT, RANGE_MAX_MM, SCHEMA_HASH, is_robot_id
+from firmware_protocol.wire.vocabulary import (
+    CommandFlags,
+    HealthFlags,
+    MessageKind,
+    RangeSentinel,
+    RobotState,
+    SensorStatus,
+    StopReason,
+)
+
+__all__ = [
+    "EmergencyStop",
+    "Command",
+    "SensorLow",
+    "SensorHigh",
+    "SensorReport",
+    "Odometry",
+    "Heartbeat",
+    "Message",
+    "message_type",
+    "NO_ECHO_RANGE_MM",
+    "BLOCKED_RANGE_MM",
+    "RANGE_BITS",
+]
+
+NO_ECHO_RANGE_MM = float(RANGE_MAX_MM)
+"""What a range flagged NO_ECHO reads: nothing closer than the longest distance the wire carries."""
+BLOCKED_RANGE_MM = 0.0
+"""What a range flagged BLOCKED reads."""
+RANGE_BITS = 1 << np.arange(RANGE_COUNT)
+"""(7,) int64 read-only, ``RANGE_BITS[i]`` is range ``i``'s bit in a ``no_echo`` or ``blocked`` mask."""
+RANGE_BITS.flags.writeable = False
+_LOW_COUNT = 4
+_FLOAT32_MAX = float(np.finfo(np.float32).max)
+
+
+def _robot_id(owner: str, robot_id: object) -> None:
+    if not is_robot_id(robot_id):
+        raise EncodeError(f"{owner}.robot_id must be an int in 1..{MAX_ROBOT_ID}, got {robot_id!r}")
+
+
+def _count(owner: str, name: str, value: object, bits: int) -> None:
+    if type(value) is not int or not 0 <= value < (1 << bits):
+        raise EncodeError(f"{owner}.{name} must be an int in 0..{(1 << bits) - 1}, got {value!r}")
+
+
+def _member(owner: str, name: str, value: object, choices: type) -> object:
+    forbidden = _FORBIDDEN_BITS.get(choices, 0)
+    if type(value) is choices and not value._value_ & forbidden:  # type: ignore[attr-defined]
+        return value
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise EncodeError(f"{owner}.{name} must be a {choices.__name__}, got {value!r}")
+    try:
+        member = choices(value)
+    except ValueError:
+        raise EncodeError(f"{owner}.{name} = {value!r} is no {choices.__name__} value") from None
+    if member._value_ & forbidden:
+        raise EncodeError(f"{owner}.{name} = {value!r} sets bits no {choices.__name__} defines")
+    return member
+
+
+def _forbidden_bits(choices: type[enum.IntFlag]) -> int:
+    allowed = 0
+    for member in choices:
+        allowed |= int(member)
+    return ~allowed
+
+
+_FORBIDDEN_BITS = {choices: _forbidden_bits(choices) for choices in (CommandFlags, SensorStatus, HealthFlags)}
+
+
+def _vector(owner: str, name: str, values: object, length: int, dtype: type) -> np.ndarray:
+    try:
+        wide = np.array(values, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError):
+        raise EncodeError(f"{owner}.{name} must be {length} numbers, got {values!r}") from None
+    if wide.shape != (length,):
+        raise EncodeError(f"{owner}.{name} must have shape ({length},), got shape {wide.shape}")
+    items = wide.tolist()
+    if not all(map(math.isfinite, items)) or max(map(abs, items)) > _FLOAT32_MAX:
+        raise EncodeError(f"{owner}.{name} must be finite float32 values, got {items}")
+    array = wide.astype(dtype) if dtype is not np.float64 else wide
+    array.flags.writeable = False
+    return array
+
+
+def _masks(owner: str, no_echo: object, blocked: object, count: int) -> None:
+    _count(owner, "no_echo", no_echo, count)
+    _count(owner, "blocked", blocked, count)
+    if no_echo & blocked:
+        raise EncodeError(f"{owner}: a range cannot be both no_echo and blocked (bits {no_echo & blocked:#x})")
+
+
+def _flagged_ranges(values: tuple[float, ...], no_echo: int, blocked: int) -> tuple[float, ...]:
+    return tuple(
+        NO_ECHO_RANGE_MM if no_echo >> i & 1 else BLOCKED_RANGE_MM if blocked >> i & 1 else float(v)
+        for i, v in enumerate(values)
+    )
+
+
+def _range_values(range_mm: tuple[float, ...] | np.ndarray, no_echo: int, blocked: int) -> tuple:
+    return tuple(
+        RangeSentinel.NO_ECHO if no_echo >> i & 1 else RangeSentinel.BLOCKED if blocked >> i & 1 else float(v)
+        for i, v in enumerate(range_mm)
+    )
+
+
+def _split_range_values(values: tuple) -> tuple[tuple[float, ...], int, int]:
+    if RangeSentinel.NO_ECHO not in values and RangeSentinel.BLOCKED not in values:
+        return values, 0, 0
+    ranges, no_echo, blocked = [], 0, 0
+    for i, value in enumerate(values):
+        if value is RangeSentinel.NO_ECHO:
+            ranges.append(NO_ECHO_RANGE_MM)
+            no_echo |= 1 << i
+        elif value is RangeSentinel.BLOCKED:
+            ranges.append(BLOCKED_RANGE_MM)
+            blocked |= 1 << i
+        else:
+            ranges.append(value)
+    return tuple(ranges), no_echo, blocked
+
+
+def _ranges_tuple(owner: str, values: object, length: int) -> tuple[float, ...]:
+    try:
+        ranges = tuple(map(float, values))  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise EncodeError(f"{owner}.range_mm must be {length} numbers, got {values!r}") from None
+    if len(ranges) != length or not all(map(math.isfinite, ranges)):
+        raise EncodeError(f"{owner}.range_mm must be {length} finite numbers, got {values!r}")
+    return ranges
+
+
+def _trusted(cls: type, *values: object) -> object:
+    """Build a message from values the decoder has already checked and normalised."""
+    message = object.__new__(cls)
+    for name, value in zip(cls.__slots__, values):
+        object.__setattr__(message, name, value)
+    return message
+
+
+def _frozen(values: object, dtype: type) -> np.ndarray:
+    array = np.array(values, dtype=dtype)
+    array.flags.writeable = False
+    return array
+
+
+class _ValueObject:
+    """Equality and hashing by value for slotted dataclasses whose fields may be numpy arrays."""
+
+    __slots__ = ()
+
+    def __eq__(self, other: object) -> bool:
+        if type(other) is not type(self):
+            return NotImplemented
+        for name in self.__slots__:
+            mine, theirs = getattr(self, name), getattr(other, name)
+            if isinstance(mine, np.ndarray):
+                if not np.array_equal(mine, theirs):
+                    return False
+            elif mine != theirs:
+                return False
+        return True
+
+    def __hash__(self) -> int:
+        return hash(tuple(
+            (v.dtype.str, v.tobytes()) if isinstance(v, np.ndarray) else v
+            for v in (getattr(self, name) for name in self.__slots__)
+        ))
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class EmergencyStop(_ValueObject):
+    """Broadcast from the host: every robot brakes and latches STOPPED. CAN id 0x000."""
+
+    kind: ClassVar[MessageKind] = MessageKind.EMERGENCY_STOP
+    robot_id: ClassVar[int] = BROADCAST_ID
+    reason: StopReason = StopReason.OPERATOR
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "reason", _member("EmergencyStop", "reason", self.reason, StopReason))
+
+    def _values(self) -> tuple:
+        return (self.reason,)
+
+    @classmethod
+    def _from_values(cls, robot_id: int, values: tuple) -> EmergencyStop:
+        return cls(values[0])
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Command(_ValueObject):
+    """Actuator vector for robot ``robot_id``: ``speed_mm_s`` (2,) float32 mm/s, left then right."""
+
+    kind: ClassVar[MessageKind] = MessageKind.COMMAND
+    robot_id: int
+    seq: int
+    speed_mm_s: np.ndarray
+    flags: CommandFlags = CommandFlags.ENABLE
+
+    def __post_init__(self) -> None:
+        _robot_id("Command", self.robot_id)
+        _count("Command", "seq", self.seq, 16)
+        object.__setattr__(self, "speed_mm_s", _vector("Command", "speed_mm_s", self.speed_mm_s, 2, np.float32))
+        object.__setattr__(self, "flags", _member("Command", "flags", self.flags, CommandFlags))
+
+    def _values(self) -> tuple:
+        left, right = self.speed_mm_s.tolist()
+        return (left, right, self.seq, self.flags)
+
+    @classmethod
+    def _from_values(cls, robot_id: int, values: tuple) -> Command:
+        return _trusted(cls, robot_id, values[2], _frozen(values[0:2], np.float32), values[3])
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class SensorLow(_ValueObject):
+    """First half of a classic-CAN sensor report: ``range_mm`` 4 floats in mm, ranges 0 to 3."""
+
+    kind: ClassVar[MessageKind] = MessageKind.SENSOR_LOW
+    robot_id: int
+    seq: int
+    range_mm: tuple[float, ...]
+    no_echo: int = 0
+    blocked: int = 0
+
+    def __post_init__(self) -> None:
+        _robot_id("SensorLow", self.robot_id)
+        _count("SensorLow", "seq", self.seq, 16)
+        _masks("SensorLow", self.no_echo, self.blocked, _LOW_COUNT)
+        ranges = _ranges_tuple("SensorLow", self.range_mm, _LOW_COUNT)
+        if self.no_echo or self.blocked:
+            ranges = _flagged_ranges(ranges, self.no_echo, self.blocked)
+        object.__setattr__(self, "range_mm", ranges)
+
+    def _values(self) -> tuple:
+        return (self.seq, *_range_values(self.range_mm, self.no_echo, self.blocked))
+
+    @classmethod
+    def _from_values(cls, robot_id: int, values: tuple) -> SensorLow:
+        ranges, no_echo, blocked = _split_range_values(values[1:])
+        return _trusted(cls, robot_id, values[0], ranges, no_echo, blocked)
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class SensorHigh(_ValueObject):
+    """Second half of a classic-CAN sensor report: ranges 4 to 6 (bit 0 of a mask is range 4) and status."""
+
+    kind: ClassVar[MessageKind] = MessageKind.SENSOR_HIGH
+    robot_id: int
+    seq: int
+    range_mm: tuple[float, ...]
+    status: SensorStatus = SensorStatus(0)
+    no_echo: int = 0
+    blocked: int = 0
+
+    def __post_init__(self) -> None:
+        _robot_id("SensorHigh", self.robot_id)
+        _count("SensorHigh", "seq", self.seq, 16)
+        _masks("SensorHigh", self.no_echo, self.blocked, RANGE_COUNT - _LOW_COUNT)
+        ranges = _ranges_tuple("SensorHigh", self.range_mm, RANGE_COUNT - _LOW_COUNT)
+        if self.no_echo or self.blocked:
+            ranges = _flagged_ranges(ranges, self.no_echo, self.blocked)
+        object.__setattr__(self, "range_mm", ranges)
+        object.__setattr__(self, "status", _member("SensorHigh", "status", self.status, SensorStatus))
+
+    def _values(self) -> tuple:
+        return (self.seq, *_range_values(self.range_mm, self.no_echo, self.blocked), self.status)
+
+    @classmethod
+    def _from_values(cls, robot_id: int, values: tuple) -> SensorHigh:
+        ranges, no_echo, blocked = _split_range_values(values[1:-1])
+        return _trusted(cls, robot_id, values[0], ranges, values[-1], no_echo, blocked)
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class SensorReport(_ValueObject):
+    """Sensor vector of one robot and one cycle: ``range_mm`` (7,) float32 mm, ``status`` flags."""
+
+    kind: ClassVar[MessageKind] = MessageKind.SENSOR_REPORT
+    robot_id: int
+    seq: int
+    range_mm: np.ndarray
+    status: SensorStatus = SensorStatus(0)
+    no_echo: int = 0
+    blocked: int = 0
+
+    def __post_init__(self) -> None:
+        _robot_id("SensorReport", self.robot_id)
+        _count("SensorReport", "seq", self.seq, 16)
+        _masks("SensorReport", self.no_echo, self.blocked, RANGE_COUNT)
+        ranges = _vector("SensorReport", "range_mm", self.range_mm, RANGE_COUNT, np.float32)
+        if self.no_echo or self.blocked:
+            ranges = np.array(_flagged_ranges(tuple(ranges.tolist()), self.no_echo, self.blocked), np.float32)
+            ranges.flags.writeable = False
+        object.__setattr__(self, "range_mm", ranges)
+        object.__setattr__(self, "status", _member("SensorReport", "status", self.status, SensorStatus))
+
+    @property
+    def is_distance(self) -> np.ndarray:
+        """(7,) bool: True where ``range_mm`` is a measured distance, False where a sentinel stands."""
+        flagged = self.no_echo | self.blocked
+        return np.array([not flagged >> i & 1 for i in range(RANGE_COUNT)])
+
+    def halves(self) -> tuple[SensorLow, SensorHigh]:
+        """Return the two classic-CAN frames' messages that carry this report."""
+        ranges = tuple(self.range_mm.tolist())
+        low_mask = (1 << _LOW_COUNT) - 1
+        return (
+            SensorLow(self.robot_id, self.seq, ranges[:_LOW_COUNT], self.no_echo & low_mask, self.blocked & low_mask),
+            SensorHigh(
+                self.robot_id, self.seq, ranges[_LOW_COUNT:], self.status,
+                self.no_echo >> _LOW_COUNT, self.blocked >> _LOW_COUNT,
+            ),
+        )
+
+    @classmethod
+    def from_halves(cls, low: SensorLow, high: SensorHigh) -> SensorReport:
+        """Join the two halves of one robot's cycle; raises :class:`EncodeError` if they differ in robot or seq."""
+        if (low.robot_id, low.seq) != (high.robot_id, high.seq):
+            raise EncodeError(
+                f"sensor halves of robot {low.robot_id} seq {low.seq} and robot {high.robot_id} seq {high.seq} "
+                "belong to different reports"
+            )
+        # Both halves validated themselves; their union is valid by construction.
+        return _trusted(  # type: ignore[return-value]
+            cls, low.robot_id, low.seq, _frozen(low.range_mm + high.range_mm, np.float32), high.status,
+            low.no_echo | high.no_echo << _LOW_COUNT, low.blocked | high.blocked << _LOW_COUNT,
+        )
+
+    def _values(self) -> tuple:
+        return (self.seq, *_range_values(self.range_mm.tolist(), self.no_echo, self.blocked), self.status)
+
+    @classmethod
+    def _from_values(cls, robot_id: int, values: tuple) -> SensorReport:
+        ranges, no_echo, blocked = _split_range_values(values[1:-1])
+        return _trusted(cls, robot_id, values[0], _frozen(ranges, np.float32), values[-1], no_echo, blocked)
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Odometry(_ValueObject):
+    """Net wheel travel since boot: ``travel_mm`` (2,) float64 mm, left then right, forward positive."""
+
+    kind: ClassVar[MessageKind] = MessageKind.ODOMETRY
+    robot_id: int
+    travel_mm: np.ndarray
+
+    def __post_init__(self) -> None:
+        _robot_id("Odometry", self.robot_id)
+        object.__setattr__(self, "travel_mm", _vector("Odometry", "travel_mm", self.travel_mm, 2, np.float64))
+
+    def _values(self) -> tuple:
+        return tuple(self.travel_mm.tolist())
+
+    @classmethod
+    def _from_values(cls, robot_id: int, values: tuple) -> Odometry:
+        return cls(robot_id, values)
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Heartbeat(_ValueObject):
+    """Boot-up and periodic health of one robot; the first after a reset has state BOOT."""
+
+    kind: ClassVar[MessageKind] = MessageKind.HEARTBEAT
+    robot_id: int
+    state: RobotState
+    errors: HealthFlags = HealthFlags(0)
+    last_command_seq: int = 0
+    boot_id: int = 0
+    protocol_version: int = PROTOCOL_VERSION
+    schema_hash: int = SCHEMA_HASH
+
+    def __post_init__(self) -> None:
+        _robot_id("Heartbeat", self.robot_id)
+        object.__setattr__(self, "state", _member("Heartbeat", "state", self.state, RobotState))
+        object.__setattr__(self, "errors", _member("Heartbeat", "errors", self.errors, HealthFlags))
+        _count("Heartbeat", "last_command_seq", self.last_command_seq, 16)
+        _count("Heartbeat", "boot_id", self.boot_id, 16)
+        _count("Heartbeat", "protocol_version", self.protocol_version, 8)
+        _count("Heartbeat", "schema_hash", self.schema_hash, 16)
+
+    @property
+    def compatible(self) -> bool:
+        """True when the robot speaks this host's protocol version and schema."""
+        return self.protocol_version == PROTOCOL_VERSION and self.schema_hash == SCHEMA_HASH
+
+    def check_compatible(self) -> None:
+        """Raise :class:`VersionMismatchError` unless the robot's version and schema hash are this host's."""
+        if self.protocol_version != PROTOCOL_VERSION:
+            raise VersionMismatchError(
+                f"robot {self.robot_id} speaks protocol version {self.protocol_version}, this host "
+                f"{PROTOCOL_VERSION}; flash firmware built from this firmware_protocol",
+                expected=PROTOCOL_VERSION, actual=self.protocol_version,
+            )
+        if self.schema_hash != SCHEMA_HASH:
+            raise VersionMismatchError(
+                f"robot {self.robot_id} has schema hash {self.schema_hash:#06x}, this host {SCHEMA_HASH:#06x}; "
+                "regenerate the firmware's C sources with `python -m firmware_protocol.generate` and reflash",
+                expected=SCHEMA_HASH, actual=self.schema_hash,
+            )
+
+    def _values(self) -> tuple:
+        return (self.protocol_version, self.schema_hash, self.boot_id, self.last_command_seq, self.state, self.errors)
+
+    @classmethod
+    def _from_values(cls, robot_id: int, values: tuple) -> Heartbeat:
+        version, schema_hash, boot_id, last_seq, state, errors = values
+        return cls(robot_id, state, errors, last_seq, boot_id, version, schema_hash)
+
+
+Message = Union[EmergencyStop, Command, SensorLow, SensorHigh, SensorReport, Odometry, Heartbeat]
+"""Any message of the protocol."""
+
+_TYPES = (EmergencyStop, Command, SensorLow, SensorHigh, SensorReport, Odometry, Heartbeat)
+
+
+def message_type(kind: MessageKind) -> type[Message]:
+    """Return the class of messages of ``kind``."""
+    return _TYPES[kind]
+
+
+for _index, _type in enumerate(_TYPES):
+    if _type.kind != _index:
+        raise RuntimeError(f"message classes must be ordered by kind; {_type.__name__} sits at {_index}")

@@ -1,0 +1,317 @@
+"""The one definition of the wire format: every message, field, wire type, scale, offset and unit.
+
+Everything else is produced from this table: the Python codec, ``colony.dbc``, the C header and
+source under ``c/``, and ``docs/protocol.md``. Fields are packed little-endian (Intel order) in
+the order listed, from bit 0 of byte 0; a CAN payload and a serial payload of the same kind are
+the same bytes. The schema hash is the CRC-16 of :func:`canonical_definition`.
+
+CAN identifiers are 11 bits, ``kind << 5 | robot_id``: robot ids 1..31 (0 is the broadcast
+address, used only by the emergency stop), so the emergency stop is identifier 0x000 and wins
+arbitration over everything else.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+from collections.abc import Iterable
+from dataclasses import dataclass, field as dataclass_field
+
+from firmware_protocol.wire.crc import crc16
+from firmware_protocol.errors import EncodeError
+from firmware_protocol.wire.vocabulary import (
+    CommandFlags,
+    Direction,
+    HealthFlags,
+    MessageKind,
+    RangeSentinel,
+    RobotState,
+    SensorStatus,
+    StopReason,
+)
+
+__all__ = [
+    "PROTOCOL_VERSION",
+    "SCHEMA_HASH",
+    "ROBOT_ID_BITS",
+    "MAX_ROBOT_ID",
+    "BROADCAST_ID",
+    "COLONY_ROBOT_IDS",
+    "is_robot_id",
+    "checked_robot_ids",
+    "RANGE_COUNT",
+    "RANGE_MAX_MM",
+    "FD_LENGTHS",
+    "Role",
+    "WireType",
+    "Field",
+    "MessageLayout",
+    "LAYOUTS",
+    "layout",
+    "can_id",
+    "split_can_id",
+    "canonical_definition",
+]
+
+PROTOCOL_VERSION = 1
+"""Bumped on every incompatible change; travels in every heartbeat and serial frame header."""
+ROBOT_ID_BITS = 5
+MAX_ROBOT_ID = (1 << ROBOT_ID_BITS) - 1
+BROADCAST_ID = 0
+COLONY_ROBOT_IDS = tuple(range(1, 9))
+"""Robot ids of the default colony of 8; decoders ignore and count the others."""
+
+
+def is_robot_id(value: object) -> bool:
+    """Return True for a robot's id: an int in 1..MAX_ROBOT_ID (not a bool, not the broadcast 0)."""
+    return type(value) is int and 1 <= value <= MAX_ROBOT_ID
+
+
+def checked_robot_ids(robot_ids: Iterable[int]) -> frozenset[int]:
+    """Return a colony's robot ids as a frozenset, each checked with :func:`is_robot_id`.
+
+    Raises:
+        EncodeError: some ids are not robot ids; the message lists them.
+    """
+    ids = frozenset(robot_ids)
+    bad = sorted((i for i in ids if not is_robot_id(i)), key=repr)
+    if bad:
+        raise EncodeError(f"robot ids must be ints in 1..{MAX_ROBOT_ID}, got {bad}")
+    return ids
+RANGE_COUNT = 7
+RANGE_MAX_MM = 4093
+"""Largest range that is a distance; codes 4094 and 4095 are :class:`RangeSentinel` values."""
+FD_LENGTHS = (0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 16, 20, 24, 32, 48, 64)
+"""Payload lengths a CAN FD frame can carry."""
+
+
+class Role(enum.Enum):
+    """How a field's integer relates to the value a program sees."""
+
+    PHYSICAL = "physical"
+    """A float in ``unit``: code = round((value - offset) / scale); out-of-range values follow the policy."""
+    COUNT = "count"
+    """An exact unsigned integer (sequence number, id, version, hash); never scaled or saturated."""
+    ENUM = "enum"
+    """A member of ``choices`` (an IntEnum); other codes fail to decode."""
+    FLAGS = "flags"
+    """A combination of ``choices`` (an IntFlag); undefined bits fail to decode."""
+    RESERVED = "reserved"
+    """Always zero; a non-zero value fails to decode."""
+
+
+@dataclass(frozen=True, slots=True)
+class WireType:
+    """An integer of ``bits`` bits, two's complement when ``signed``."""
+
+    bits: int
+    signed: bool
+
+    def __post_init__(self) -> None:
+        if not 1 <= self.bits <= 32:
+            raise ValueError(f"WireType.bits must be 1..32, got {self.bits}")
+
+    @property
+    def name(self) -> str:
+        """Short name such as ``u12`` or ``i16``."""
+        return f"{'i' if self.signed else 'u'}{self.bits}"
+
+    @property
+    def min_code(self) -> int:
+        """Smallest representable integer."""
+        return -(1 << (self.bits - 1)) if self.signed else 0
+
+    @property
+    def max_code(self) -> int:
+        """Largest representable integer."""
+        return (1 << (self.bits - 1)) - 1 if self.signed else (1 << self.bits) - 1
+
+
+U3, U4, U5, U8, U12, U16, U20 = (WireType(bits, False) for bits in (3, 4, 5, 8, 12, 16, 20))
+I16, I32 = WireType(16, True), WireType(32, True)
+
+
+@dataclass(frozen=True, slots=True)
+class Field:
+    """One field of a message layout; ``start`` is filled in by the layout."""
+
+    name: str
+    wire: WireType
+    role: Role
+    doc: str
+    unit: str = ""
+    scale: float = 1.0
+    offset: float = 0.0
+    choices: type[enum.IntEnum] | type[enum.IntFlag] | None = None
+    sentinels: tuple[RangeSentinel, ...] = ()
+    start: int = 0
+    min_code: int = dataclass_field(init=False, default=0)
+    """Smallest integer that stands for a value."""
+    max_code: int = dataclass_field(init=False, default=0)
+    """Largest integer that stands for a value; sentinels sit above it."""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "min_code", self.wire.min_code)
+        object.__setattr__(self, "max_code", min(self.sentinels) - 1 if self.sentinels else self.wire.max_code)
+        if self.scale <= 0:
+            raise ValueError(f"Field {self.name}: scale must be positive, got {self.scale}")
+        if (self.choices is not None) != (self.role in (Role.ENUM, Role.FLAGS)):
+            raise ValueError(f"Field {self.name}: choices go with ENUM and FLAGS fields only")
+        if self.sentinels and self.role is not Role.PHYSICAL:
+            raise ValueError(f"Field {self.name}: only PHYSICAL fields have sentinels")
+
+    @property
+    def min_value(self) -> float:
+        """Smallest physical value the wire can carry."""
+        return self.min_code * self.scale + self.offset
+
+    @property
+    def max_value(self) -> float:
+        """Largest physical value the wire can carry."""
+        return self.max_code * self.scale + self.offset
+
+
+
+@dataclass(frozen=True, slots=True)
+class MessageLayout:
+    """The bytes of one message kind: its fields in order and its exact payload length."""
+
+    kind: MessageKind
+    name: str
+    direction: Direction
+    length: int
+    fields: tuple[Field, ...]
+    doc: str
+    fd_only: bool = False
+    values: tuple[Field, ...] = dataclass_field(init=False, default=())
+
+    def __post_init__(self) -> None:
+        placed, start = [], 0
+        for item in self.fields:
+            placed.append(dataclasses.replace(item, start=start))
+            start += item.wire.bits
+        if start != 8 * self.length:
+            raise ValueError(f"{self.name}: fields cover {start} bits, payload has {8 * self.length}")
+        if self.length not in FD_LENGTHS or (self.length > 8 and not self.fd_only):
+            raise ValueError(f"{self.name}: length {self.length} needs fd_only=True and a CAN FD length")
+        if len({item.name for item in placed}) != len(placed):
+            raise ValueError(f"{self.name}: field names repeat")
+        object.__setattr__(self, "fields", tuple(placed))
+        object.__setattr__(self, "values", tuple(item for item in placed if item.role is not Role.RESERVED))
+
+    def field(self, name: str) -> Field:
+        """Return the field called ``name``."""
+        for item in self.fields:
+            if item.name == name:
+                return item
+        raise KeyError(f"{self.name} has no field {name!r}")
+
+
+def _range(index: int) -> Field:
+    return Field(
+        f"range_{index}_mm", U12, Role.PHYSICAL, f"Range sensor {index} (at {-45 + 15 * index:+d} degrees)",
+        unit="mm", sentinels=(RangeSentinel.BLOCKED, RangeSentinel.NO_ECHO),
+    )
+
+
+_SEQ = Field("seq", U16, Role.COUNT, "Sequence number of the control cycle")
+
+LAYOUTS: tuple[MessageLayout, ...] = (
+    MessageLayout(
+        MessageKind.EMERGENCY_STOP, "EmergencyStop", Direction.HOST_TO_ALL, 1,
+        (Field("reason", U8, Role.ENUM, "Why the host stops the colony", choices=StopReason),),
+        "Every robot brakes to zero and latches STOPPED until a command with CLEAR_FAULTS.",
+    ),
+    MessageLayout(
+        MessageKind.COMMAND, "Command", Direction.HOST_TO_ROBOT, 7,
+        (
+            Field("left_speed_mm_s", I16, Role.PHYSICAL, "Left wheel speed, forward positive", unit="mm/s"),
+            Field("right_speed_mm_s", I16, Role.PHYSICAL, "Right wheel speed, forward positive", unit="mm/s"),
+            _SEQ,
+            Field("flags", U8, Role.FLAGS, "Enable, stop, clear faults", choices=CommandFlags),
+        ),
+        "Actuator vector for one robot and one control cycle.",
+    ),
+    MessageLayout(
+        MessageKind.SENSOR_LOW, "SensorLow", Direction.ROBOT_TO_HOST, 8,
+        (_SEQ, *(_range(i) for i in range(0, 4))),
+        "First half of a sensor report: ranges 0 to 3.",
+    ),
+    MessageLayout(
+        MessageKind.SENSOR_HIGH, "SensorHigh", Direction.ROBOT_TO_HOST, 8,
+        (
+            _SEQ, *(_range(i) for i in range(4, 7)),
+            Field("status", U8, Role.FLAGS, "Bumper, stale and fault bits", choices=SensorStatus),
+            Field("reserved", U4, Role.RESERVED, "Zero"),
+        ),
+        "Second half of a sensor report: ranges 4 to 6 and the status byte.",
+    ),
+    MessageLayout(
+        MessageKind.SENSOR_REPORT, "SensorReport", Direction.ROBOT_TO_HOST, 16,
+        (
+            _SEQ, *(_range(i) for i in range(RANGE_COUNT)),
+            Field("status", U8, Role.FLAGS, "Bumper, stale and fault bits", choices=SensorStatus),
+            Field("reserved", U20, Role.RESERVED, "Zero"),
+        ),
+        "Whole sensor report in one frame: CAN FD and serial links.",
+        fd_only=True,
+    ),
+    MessageLayout(
+        MessageKind.ODOMETRY, "Odometry", Direction.ROBOT_TO_HOST, 8,
+        (
+            Field("left_travel_mm", I32, Role.PHYSICAL, "Net left wheel travel since boot, forward positive", unit="mm"),
+            Field("right_travel_mm", I32, Role.PHYSICAL, "Net right wheel travel since boot, forward positive", unit="mm"),
+        ),
+        "Wheel travel since boot, so the host can measure distance travelled on hardware.",
+    ),
+    MessageLayout(
+        MessageKind.HEARTBEAT, "Heartbeat", Direction.ROBOT_TO_HOST, 8,
+        (
+            Field("protocol_version", U8, Role.COUNT, "PROTOCOL_VERSION the firmware was built with"),
+            Field("schema_hash", U16, Role.COUNT, "SCHEMA_HASH the firmware was built with"),
+            Field("boot_id", U16, Role.COUNT, "Changes on every reset"),
+            Field("last_command_seq", U16, Role.COUNT, "Sequence number of the last command obeyed"),
+            Field("state", U3, Role.ENUM, "Operating state", choices=RobotState),
+            Field("errors", U5, Role.FLAGS, "Error flags, watchdog included", choices=HealthFlags),
+        ),
+        "Boot-up and periodic health; its first three fields keep their place in every version.",
+    ),
+)
+
+
+def layout(kind: MessageKind) -> MessageLayout:
+    """Return the layout of ``kind``."""
+    return LAYOUTS[kind]
+
+
+def can_id(kind: MessageKind, robot_id: int) -> int:
+    """Return the 11-bit CAN identifier of ``kind`` sent by or to ``robot_id``."""
+    return (int(kind) << ROBOT_ID_BITS) | robot_id
+
+
+def split_can_id(arbitration_id: int) -> tuple[int, int]:
+    """Return ``(kind code, robot id)`` of an 11-bit identifier; the kind code may name no kind."""
+    return arbitration_id >> ROBOT_ID_BITS, arbitration_id & MAX_ROBOT_ID
+
+
+def canonical_definition() -> str:
+    """Return the text the schema hash covers: every layout, field and enum value, one per line."""
+    lines = [f"colony protocol {PROTOCOL_VERSION}; id = kind << {ROBOT_ID_BITS} | robot; little-endian"]
+    for item in LAYOUTS:
+        lines.append(f"message {int(item.kind)} {item.name} {item.length} {item.direction.name} fd={item.fd_only}")
+        for f in item.fields:
+            line = f"  {f.start} {f.name} {f.wire.name} {f.role.name} scale={f.scale!r} offset={f.offset!r} unit={f.unit}"
+            if f.choices is not None:
+                line += " " + ",".join(f"{m.name}={int(m)}" for m in f.choices)
+            if f.sentinels:
+                line += " sentinels " + ",".join(f"{s.name}={int(s)}" for s in f.sentinels)
+            lines.append(line)
+    return "\n".join(lines) + "\n"
+
+
+SCHEMA_HASH = crc16(canonical_definition().encode("ascii"))
+"""CRC-16/CCITT-FALSE of the canonical definition; travels in every heartbeat."""
+
+for _index, _item in enumerate(LAYOUTS):
+    if _item.kind != _index:
+        raise RuntimeError(f"LAYOUTS must be ordered by kind; {_item.name} sits at {_index}")

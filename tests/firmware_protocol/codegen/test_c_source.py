@@ -1,0 +1,148 @@
+"""The generated C sources, compiled with the system C compiler, against the golden vectors."""
+
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+import firmware_protocol
+from firmware_protocol import MessageKind, layout
+from firmware_protocol.codegen.c_source import HEADER_NAME, SOURCE_NAME, c_type, snake
+from firmware_protocol.wire.schema import Role
+from firmware_protocol.codegen.vectors import load_vectors
+
+C_DIR = Path(firmware_protocol.__file__).parent / "c"
+COMPILER = shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
+FLAGS = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wconversion", "-Wshadow", "-O2"]
+STATUS = {"ok": "COLONY_OK", "saturated": "COLONY_SATURATED", "not_finite": "COLONY_ERR_NOT_FINITE"}
+
+pytestmark = pytest.mark.skipif(COMPILER is None, reason="no C compiler (cc, gcc or clang) on PATH")
+
+
+def _int(value: int) -> str:
+    return f"({value + 1} - 1)" if value < -(2**31) + 1 else f"({value})"
+
+
+def _bytes(hex_text: str) -> str:
+    return ", ".join(f"0x{b:02X}" for b in bytes.fromhex(hex_text)) or "0"
+
+
+def _double(text: str) -> str:
+    return {"nan": "NAN", "inf": "INFINITY", "-inf": "(-INFINITY)"}.get(text, text)
+
+
+def _case(case: dict) -> list[str]:
+    kind = MessageKind[case["kind"]]
+    item = layout(kind)
+    name, label = snake(item.name), case["name"]
+    lines = [
+        "    {",
+        f"        static const uint8_t payload[] = {{{_bytes(case['can']['data'])}}};",
+        f"        static const uint8_t wire[] = {{{_bytes(case['serial']['bytes'])}}};",
+        f"        colony_{name}_t msg, back;",
+        "        colony_frame_t frame;",
+        "        uint8_t data[64], out[64];",
+        "        int n;",
+        "        memset(&msg, 0, sizeof msg);",
+    ]
+    for f in item.values:
+        lines.append(f"        msg.{f.name} = ({c_type(f)}){_int(case['codes'][f.name])};")
+    lines += [
+        f'        CHECK(colony_{name}_pack(data, sizeof data, &msg) == (int)sizeof payload, "{label} pack length");',
+        f'        CHECK(memcmp(data, payload, sizeof payload) == 0, "{label} pack bytes");',
+        f'        CHECK(colony_{name}_unpack(&back, payload, sizeof payload) == COLONY_OK, "{label} unpack");',
+        *(f'        CHECK(back.{f.name} == msg.{f.name}, "{label} unpack {f.name}");' for f in item.values),
+        f'        CHECK(colony_{name}_unpack(&back, payload, sizeof payload - 1u) == COLONY_ERR_LENGTH, "{label} short");',
+        f"        n = colony_frame_encode(out, sizeof out, {int(kind)}u, {case['robot_id']}u, "
+        f"{case['serial']['frame_seq']}u, payload, sizeof payload);",
+        f'        CHECK(n == (int)sizeof wire && memcmp(out, wire, sizeof wire) == 0, "{label} frame encode");',
+        f'        CHECK(colony_frame_decode(&frame, wire, sizeof wire - 1u) == COLONY_OK, "{label} frame decode");',
+        f"        CHECK(frame.kind == {int(kind)}u && frame.robot_id == {case['robot_id']}u && "
+        f"frame.frame_seq == {case['serial']['frame_seq']}u && frame.length == sizeof payload && "
+        f'memcmp(frame.payload, payload, sizeof payload) == 0, "{label} frame fields");',
+        "        memcpy(out, wire, sizeof wire);",
+        "        out[1] = (uint8_t)(out[1] ^ 0x10u);",
+        f'        CHECK(colony_frame_decode(&frame, out, sizeof wire - 1u) != COLONY_OK, "{label} corrupted frame");',
+    ]
+    for f in item.values:
+        code = case["codes"][f.name]
+        if f.role is not Role.PHYSICAL or code in [int(s) for s in f.sentinels]:
+            continue
+        value = float.hex(code * f.scale + f.offset)
+        lines += [
+            "        {",
+            f"            {c_type(f)} code;",
+            f"            CHECK(colony_{name}_{f.name}_from_physical({value}, &code) == COLONY_OK && "
+            f'code == ({c_type(f)}){_int(code)}, "{label} {f.name} from physical");',
+            f"            CHECK(colony_{name}_{f.name}_to_physical(({c_type(f)}){_int(code)}) == {value}, "
+            f'"{label} {f.name} to physical");',
+            "        }",
+        ]
+    return lines + ["    }"]
+
+
+def _program(vectors: dict) -> str:
+    lines = [
+        f'#include "{HEADER_NAME}"',
+        "#include <math.h>",
+        "#include <stdio.h>",
+        "#include <string.h>",
+        "",
+        "static int failures = 0;",
+        "static int checks = 0;",
+        "#define CHECK(condition, what) do { ++checks; if (!(condition)) { ++failures; "
+        'printf("FAIL %s\\n", what); } } while (0)',
+        "",
+        "int main(void)",
+        "{",
+        f'    CHECK(COLONY_SCHEMA_HASH == {vectors["schema_hash"]}u, "schema hash");',
+        f'    CHECK(COLONY_PROTOCOL_VERSION == {vectors["protocol_version"]}u, "protocol version");',
+        '    CHECK(colony_crc16((const uint8_t *)"123456789", 9u, 0xFFFFu) == 0x29B1u, "crc check value");',
+    ]
+    for case in vectors["cases"]:
+        lines += _case(case)
+    for index, case in enumerate(vectors["rounding"]):
+        lines += [
+            "    {",
+            "        int32_t code = 0;",
+            f"        int status = colony_to_code({_double(case['value'])}, {case['scale']}, {case['offset']}, "
+            f"{_int(case['min_code'])}, {_int(case['max_code'])}, &code);",
+            f'        CHECK(status == {STATUS[case["status"]]}, "rounding {index} status ({case["field"]} {case["value"]})");',
+            f'        CHECK(status == COLONY_ERR_NOT_FINITE || code == {_int(case["code"])}, '
+            f'"rounding {index} code ({case["field"]} {case["value"]})");',
+            "    }",
+        ]
+    lines += ['    printf("checks %d failures %d\\n", checks, failures);', "    return failures != 0;", "}", ""]
+    return "\n".join(lines)
+
+
+@pytest.fixture(scope="module")
+def vector_program(tmp_path_factory) -> Path:
+    build = tmp_path_factory.mktemp("c_vectors")
+    source = build / "test_vectors.c"
+    source.write_text(_program(load_vectors()), encoding="ascii")
+    binary = build / "test_vectors"
+    result = subprocess.run(
+        [COMPILER, *FLAGS, f"-I{C_DIR}", str(source), str(C_DIR / SOURCE_NAME), "-o", str(binary)],
+        capture_output=True, text=True, check=False,
+    )
+    assert result.returncode == 0, result.stderr
+    return binary
+
+
+def test_c_sources_compile_cleanly_on_their_own(tmp_path):
+    result = subprocess.run(
+        [COMPILER, *FLAGS, "-c", str(C_DIR / SOURCE_NAME), "-o", str(tmp_path / "colony_protocol.o")],
+        capture_output=True, text=True, check=False,
+    )
+    assert result.returncode == 0, result.stderr
+
+
+def test_c_code_reproduces_every_golden_vector_and_rounding_case(vector_program):
+    result = subprocess.run([str(vector_program)], capture_output=True, text=True, check=False, timeout=30)
+    assert result.returncode == 0, result.stdout
+    vectors = load_vectors()
+    checks = int(result.stdout.split()[-3])
+    assert checks >= 10 * len(vectors["cases"]) + 2 * len(vectors["rounding"])
+    assert result.stdout.strip().endswith("failures 0")

@@ -1,0 +1,454 @@
+"""The link against the mock colony on every wire: driving, faults, shutdown, resources."""
+
+import os
+import signal
+import threading
+import time
+
+import can
+import numpy as np
+import pytest
+import serial
+
+from firmware_protocol import (
+    SCHEMA_HASH,
+    CanTransport,
+    DropReason,
+    EmergencyStop,
+    Link,
+    LinkConfig,
+    LinkError,
+    LinkTimeoutError,
+    RobotState,
+    RobotStatus,
+    StopReason,
+    TransportError,
+    VersionMismatchError,
+)
+from firmware_protocol.wire.can_codec import to_can_message
+from firmware_protocol.mock import FaultPlan, MockColony
+
+from wires import open_wire, unique_channel
+from constant_physics import ConstantPhysics, constant_ranges_mm
+
+R = 8
+SPEEDS = np.tile([120.0, 80.0], (R, 1))
+RANGES = constant_ranges_mm(R)
+DECODER_REASONS = [r for r in DropReason if r not in (DropReason.UNPAIRED, DropReason.DUPLICATE)]
+
+
+def eventually(predicate, timeout_s=3.0):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(0.01)
+    return predicate()
+
+
+def quiesce(mock, settle_s=0.2):
+    """Silence every robot and let frames in flight arrive, so both sides' counts are final."""
+    for robot_id in mock.robot_ids:
+        mock.silence(robot_id)
+    time.sleep(settle_s)
+
+
+def cycle_until(link, predicate, limit=200, speeds=SPEEDS):
+    for _ in range(limit):
+        result = link.cycle(speeds)
+        if predicate(result):
+            return result
+    raise AssertionError(f"condition not reached in {limit} cycles; status {link.status}")
+
+
+def test_cycles_drive_every_robot_and_deliver_its_ranges_and_odometry(colony, wire):
+    mock, link = colony(wire)
+    assert set(link.status.values()) == {RobotStatus.ENABLED}
+    results = [link.cycle(SPEEDS) for _ in range(20)]
+    assert all(r.fresh.all() for r in results)
+    assert all(np.array_equal(r.ranges_mm, RANGES) for r in results)
+    assert np.array_equal(mock.applied_speeds_mm_s(), SPEEDS)
+    assert [r.seq for r in results] == list(range(20))
+    assert (results[-1].travel_mm >= 0).all() and not np.isnan(results[-1].travel_mm).any()
+    counters = link.counters
+    assert (counters.cycles, counters.reports_fresh, counters.reports_missing) == (20, 160, 0)
+    assert counters.commands_sent == 160 and counters.dropped_total == 0
+
+
+def test_stop_commands_every_robot_to_stop_and_is_idempotent(colony, wire):
+    mock, link = colony(wire)
+    cycle_until(link, lambda r: True)
+    assert eventually(lambda: mock.applied_speeds_mm_s().any())
+    link.stop()
+    link.stop()
+    assert eventually(lambda: not mock.applied_speeds_mm_s().any())
+    assert eventually(lambda: all(mock.robot_state(i).state is RobotState.STOPPED for i in mock.robot_ids))
+    with pytest.raises(LinkError, match="stopped"):
+        link.cycle(SPEEDS)
+
+
+def driving(colony, wire, **options):
+    """A colony whose robots are all driven, with a watchdog long enough to see what stop() did."""
+    mock, link = colony(wire, watchdog_s=5.0, **options)
+    cycle_until(link, lambda r: mock.applied_speeds_mm_s().all())
+    return mock, link
+
+
+def watch_sends(link, before):
+    """Wrap the link's CAN bus send: each frame is listed, then ``before(sent)`` runs, then it is sent."""
+    bus, sent = link.transport.bus, []
+    send = bus.send
+
+    def watched(frame, timeout=None):
+        sent.append(frame)
+        before(sent)
+        return send(frame, timeout)
+
+    bus.send = watched
+    return sent
+
+
+def test_one_failed_can_send_at_stop_does_not_keep_the_other_frames_back(colony):
+    mock, link = driving(colony, "can")
+
+    def flaky(sent):
+        if len(sent) == 1:
+            raise can.CanOperationError("Failed to transmit: [Errno 105] No buffer space available")
+
+    sent = watch_sends(link, flaky)
+    link.stop()
+    assert sent[0].arbitration_id == to_can_message(EmergencyStop(StopReason.HOST_SHUTDOWN)).arbitration_id  # first
+    assert len(sent) == R + 1 and link.counters.transport_errors == 1
+    assert eventually(lambda: not mock.applied_speeds_mm_s().any())
+
+
+def test_one_robots_failed_port_at_stop_does_not_keep_the_others_from_stopping(colony):
+    mock, link = driving(colony, "serial_per_robot")
+
+    def broken(data):
+        raise serial.SerialException("device disconnected")
+
+    link.transport._ports[0].port.write = broken
+    link.stop()
+    assert eventually(lambda: not mock.applied_speeds_mm_s()[1:].any())
+    assert link.counters.transport_errors == 2  # robot 1's emergency stop and its stop command
+
+
+def test_a_failing_bus_log_does_not_cut_the_stop_short():
+    class FailingLog(can.Listener):
+        failing = False
+
+        def on_message_received(self, msg):
+            if self.failing:
+                raise OSError("disk full")
+
+    mock, log, channel = MockColony(ConstantPhysics(), watchdog_s=5.0), FailingLog(), unique_channel()
+    mock.serve_can(channel)
+    with mock, Link(CanTransport(interface="virtual", channel=channel, listeners=[log]),
+                    LinkConfig(period_s=None, deadline_s=0.5)) as link:
+        link.start()
+        cycle_until(link, lambda r: mock.applied_speeds_mm_s().all())
+        log.failing = True
+        sent = link.transport.counters.frames_sent
+        commands = link.counters.commands_sent
+        link.stop()
+        assert link.transport.counters.frames_sent - sent == R + 1
+        assert link.counters.commands_sent - commands == R  # they went out; only their log entries failed
+        assert eventually(lambda: not mock.applied_speeds_mm_s().any())
+
+
+def test_a_signal_during_stop_is_held_until_every_stop_frame_is_out(colony):
+    mock, link = driving(colony, "can")
+
+    def signalled(sent):
+        if len(sent) == 1:
+            os.kill(os.getpid(), signal.SIGTERM)  # a second Ctrl-C or SIGTERM while stopping
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    sent = watch_sends(link, signalled)
+    previous = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            link.stop()
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    assert len(sent) == R + 1 and link.transport.closed
+    assert eventually(lambda: not mock.applied_speeds_mm_s().any())
+
+
+def test_a_stop_cut_short_is_done_again_by_the_next_call(colony):
+    mock, link = driving(colony, "can")
+
+    def interrupted(sent):
+        if len(sent) == 1:
+            raise KeyboardInterrupt  # as a signal off the main thread's hold would
+
+    sent = watch_sends(link, interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        link.stop()
+    link.stop()
+    link.stop()
+    assert len(sent) == 1 + R + 1
+    assert eventually(lambda: not mock.applied_speeds_mm_s().any())
+
+
+def test_a_paused_host_trips_every_watchdog_and_enable_drives_again(colony, wire):
+    mock, link = colony(wire, watchdog_s=0.1)
+    link.cycle(SPEEDS)
+    assert eventually(lambda: all(mock.robot_state(i).watchdog_tripped for i in mock.robot_ids))
+    assert not mock.applied_speeds_mm_s().any()
+    result = cycle_until(link, lambda r: set(r.status) == {RobotStatus.WATCHDOG})
+    assert link.counters.watchdog_trips == R
+    link.cycle(SPEEDS)
+    assert not mock.applied_speeds_mm_s().any()  # stop commands, latched anyway
+    link.enable()
+    cycle_until(link, lambda r: mock.applied_speeds_mm_s().all())
+    assert not any(mock.robot_state(i).watchdog_tripped for i in mock.robot_ids)
+    assert set(link.cycle(SPEEDS).status) == {RobotStatus.ENABLED}
+    assert result.fresh.all()
+
+
+def test_a_rebooted_robot_is_detected_and_not_driven_until_enabled(colony, wire):
+    mock, link = colony(wire)
+    link.cycle(SPEEDS)
+    mock.reboot(3)
+    cycle_until(link, lambda r: r.status[2] is RobotStatus.REBOOTED)
+    for _ in range(3):
+        link.cycle(SPEEDS)
+    speeds = mock.applied_speeds_mm_s()
+    assert not speeds[2].any() and speeds[[0, 1, 3]].all()
+    assert link.counters.reboots == 1 and mock.injected.reboots == 1
+    link.enable([3])
+    cycle_until(link, lambda r: mock.applied_speeds_mm_s()[2].all() and r.status[2] is RobotStatus.ENABLED)
+
+
+def test_a_robot_whose_boot_heartbeat_is_lost_never_moves_before_enable(colony, wire):
+    # The next heartbeat, with the new boot id, comes 0.5 s after the reboot: cycles run meanwhile.
+    # The long watchdog keeps a stalled machine from tripping the other robots.
+    mock, link = colony(wire, watchdog_s=2.0, heartbeat_s=0.5)
+    cycle_until(link, lambda r: mock.applied_speeds_mm_s()[2].all())
+    mock.silence(3)
+    silenced = mock.injected.silenced
+    mock.reboot(3)
+    assert eventually(lambda: mock.injected.silenced > silenced)  # the BOOT heartbeat is lost
+    mock.silence(3, False)
+    moved, deadline = [], time.monotonic() + 10.0
+    while link.status[3] is not RobotStatus.REBOOTED and time.monotonic() < deadline:
+        link.cycle(SPEEDS)  # robot 3 still gets ENABLE until its next heartbeat shows the new boot
+        moved.append(bool(mock.applied_speeds_mm_s()[2].any()))
+    assert link.status[3] is RobotStatus.REBOOTED and link.counters.reboots == 1
+    for _ in range(3):
+        link.cycle(SPEEDS)
+        moved.append(bool(mock.applied_speeds_mm_s()[2].any()))
+    assert len(moved) > 3 and not any(moved)
+    link.enable([3])
+    cycle_until(link, lambda r: mock.applied_speeds_mm_s()[2].all() and r.status[2] is RobotStatus.ENABLED)
+
+
+def test_a_silent_robot_goes_offline_and_is_sent_stop(colony, wire):
+    config = LinkConfig(period_s=None, deadline_s=0.02, offline_after_s=0.2)
+    mock, link = colony(wire, config=config)
+    link.cycle(SPEEDS)
+    mock.silence(5)
+    cycle_until(link, lambda r: r.status[4] is RobotStatus.OFFLINE)
+    assert link.status[5] is RobotStatus.OFFLINE
+    for _ in range(3):
+        link.cycle(SPEEDS)
+    assert not mock.applied_speeds_mm_s()[4].any() and mock.injected.silenced > 0
+    mock.silence(5, False)
+    link.enable([5])
+    cycle_until(link, lambda r: r.fresh[4] and r.status[4] is RobotStatus.ENABLED)
+
+
+def test_a_robot_of_another_schema_is_refused_at_start(colony, wire):
+    mock, link = colony(wire, start=False, schema_hashes={4: SCHEMA_HASH ^ 0x0101})
+    with pytest.raises(VersionMismatchError, match=f"robot 4 has schema hash {SCHEMA_HASH ^ 0x0101:#06x}, this host"):
+        link.start()
+    assert not link.running
+    assert eventually(lambda: all(mock.robot_state(i).state is RobotState.STOPPED for i in mock.robot_ids))
+
+
+def test_a_robot_that_never_speaks_times_out_start_naming_it(colony):
+    mock = MockColony(ConstantPhysics())
+    mock.silence(6)
+    transport = open_wire("can", mock)
+    with mock, Link(transport, LinkConfig(hello_timeout_s=0.3)) as link:
+        with pytest.raises(LinkTimeoutError, match=r"no heartbeat from robots \[6\] within 0.3 s"):
+            link.start()
+    assert transport.closed
+
+
+@pytest.mark.parametrize(
+    ("wire", "plan"),
+    [
+        ("can", FaultPlan(drop=0.05, seed=11)),
+        ("can_fd", FaultPlan(drop=0.05, seed=12)),
+        ("serial", FaultPlan(drop=0.05, corrupt_serial=0.05, truncate_serial=0.01, seed=13)),
+        ("serial_per_robot", FaultPlan(drop=0.05, corrupt_serial=0.05, seed=14)),
+    ],
+)
+def test_drops_and_corruption_are_counted_as_injected_and_never_delivered(colony, wire, plan):
+    mock, link = colony(wire, faults=plan, config=LinkConfig(period_s=None, deadline_s=0.05, stale_after=1000))
+    results = [link.cycle(SPEEDS) for _ in range(40)]
+    quiesce(mock)  # stragglers count as late before the snapshot
+    counters, injected = link.counters, mock.injected
+    assert injected.damaged_reports > 0
+    assert counters.reports_missing - counters.late_reports == injected.damaged_reports
+    assert sum(counters.dropped[r] for r in DECODER_REASONS) == injected.corrupted + injected.truncated
+    for result in results:
+        assert np.array_equal(result.ranges_mm[result.fresh], RANGES[result.fresh])
+        assert np.isnan(result.ranges_mm[~result.fresh]).all()
+    assert counters.reports_fresh == 40 * R - counters.reports_missing
+    lost = injected.dropped + injected.corrupted + injected.truncated  # the last ones per robot: no gap seen
+    assert counters.frame_gaps == link.transport.counters.frame_gaps
+    assert (0 < counters.frame_gaps <= lost) if wire.startswith("serial") else counters.frame_gaps == 0
+
+
+def test_duplicated_frames_are_counted_and_delivered_once(colony, wire):
+    mock, link = colony(wire, faults=FaultPlan(duplicate=0.1, seed=5))
+    results = [link.cycle(SPEEDS) for _ in range(30)]
+    quiesce(mock)
+    assert all(r.fresh.all() for r in results)
+    counters = link.counters
+    assert counters.duplicates == mock.injected.duplicated_sensor_frames > 0
+    assert counters.reports_fresh == 30 * R and counters.late_reports == 0
+
+
+def test_reordered_and_delayed_frames_still_deliver_exact_reports(colony, wire):
+    mock, link = colony(wire, faults=FaultPlan(reorder=0.3, delay_s=(0.0, 0.004), seed=6))
+    results = [link.cycle(SPEEDS) for _ in range(30)]
+    assert all(r.fresh.all() and np.array_equal(r.ranges_mm, RANGES) for r in results)
+    assert mock.injected.reordered > 0 and mock.injected.delayed > 0
+
+
+def test_bus_errors_are_counted_and_survived(colony, wire):
+    mock, link = colony(wire, faults=FaultPlan(bus_error_every=10))
+    results = [link.cycle(SPEEDS) for _ in range(20)]
+    quiesce(mock)
+    assert all(r.fresh.all() for r in results)
+    counters, injected = link.counters, mock.injected
+    seen = counters.bus_errors if wire.startswith("can") else counters.dropped[DropReason.FRAMING]
+    assert seen == injected.bus_errors > 0
+
+
+def test_a_bus_off_or_hang_up_surfaces_as_a_transport_error(colony, wire):
+    mock, link = colony(wire, config=LinkConfig(period_s=None, deadline_s=0.02))
+    link.cycle(SPEEDS)
+    mock.bus_off()
+    with pytest.raises(TransportError) as excinfo:
+        for _ in range(200):
+            link.cycle(SPEEDS)
+    assert isinstance(excinfo.value, LinkError) and excinfo.value.__cause__ is not None
+    assert link.counters.transport_errors >= 1
+
+
+class _FailingTransport(CanTransport):
+    """A CAN transport whose receive breaks on demand, as a bug in a driver would."""
+
+    fail = False
+
+    def _recv(self, timeout_s):
+        if self.fail:
+            raise RuntimeError("driver bug")
+        return super()._recv(timeout_s)
+
+
+def test_a_dead_receive_thread_surfaces_as_a_link_error():
+    channel = unique_channel()
+    mock = MockColony(ConstantPhysics())
+    mock.serve_can(channel)
+    transport = _FailingTransport(interface="virtual", channel=channel)
+    with Link(transport, LinkConfig(period_s=None, deadline_s=0.05)) as link, mock:
+        link.start()
+        link.cycle(SPEEDS)
+        transport.fail = True
+        with pytest.raises(LinkError, match="receive thread died: RuntimeError: driver bug") as excinfo:
+            for _ in range(100):
+                link.cycle(SPEEDS)
+        assert not isinstance(excinfo.value, TransportError) and not link.running
+
+
+def test_sequence_numbers_wrap_without_gaps(colony):
+    mock, link = colony("can", config=LinkConfig(period_s=None, deadline_s=0.5, first_seq=65530))
+    seqs = [link.cycle(SPEEDS).seq for _ in range(12)]
+    assert seqs == [65530, 65531, 65532, 65533, 65534, 65535, 0, 1, 2, 3, 4, 5]
+    counters = link.counters
+    assert (counters.reports_fresh, counters.seq_gaps, counters.reordered) == (12 * R, 0, 0)
+
+
+def test_the_period_is_kept_on_an_absolute_schedule(colony):
+    mock, link = colony("can", config=LinkConfig(period_s=0.02))
+    results = [link.cycle(SPEEDS) for _ in range(10)]
+    assert results[-1].started_s - results[0].started_s >= 9 * 0.02 - 1e-3
+    assert all(r.late_s >= 0 for r in results)
+
+
+def test_sigterm_stops_the_link_and_the_robots(colony):
+    mock, link = colony("can")
+    with pytest.raises(SystemExit) as excinfo, link.stop_on_signals():
+        for _ in range(1000):
+            link.cycle(SPEEDS)
+            os.kill(os.getpid(), signal.SIGTERM)
+    assert excinfo.value.code == 128 + signal.SIGTERM and not link.running
+    assert eventually(lambda: not mock.applied_speeds_mm_s().any())
+
+
+@pytest.mark.parametrize("wire", ["can", "serial"])
+def test_starting_and_stopping_100_times_leaves_no_threads_or_descriptors(wire):
+    def once():
+        mock = MockColony(ConstantPhysics(), heartbeat_s=0.02)
+        transport = open_wire(wire, mock)
+        with Link(transport, LinkConfig(period_s=None, deadline_s=0.5)) as link, mock:
+            link.start()
+            link.cycle(SPEEDS)
+
+    once()
+    threads, fds = set(threading.enumerate()), set(os.listdir("/proc/self/fd"))
+    for _ in range(100):
+        once()
+    assert eventually(lambda: set(threading.enumerate()) <= threads, 2.0)
+    assert set(os.listdir("/proc/self/fd")) <= fds
+
+
+def test_concurrent_stops_send_the_stop_frames_once(colony):
+    mock, link = driving(colony, "can")
+    sent = watch_sends(link, lambda sent: time.sleep(0.005))
+    commands = link.counters.commands_sent
+    threads = [threading.Thread(target=link.stop) for _ in range(2)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join(5.0)
+    assert len(sent) == R + 1 and link.counters.commands_sent - commands == R
+    assert link.counters.transport_errors == 0
+    assert eventually(lambda: not mock.applied_speeds_mm_s().any())
+
+
+def test_an_operators_emergency_stop_on_the_bus_is_seen_and_not_overridden():
+    mock, channel = MockColony(ConstantPhysics(), watchdog_s=5.0), unique_channel()
+    mock.serve_can(channel)
+    with mock, Link(CanTransport(interface="virtual", channel=channel), LinkConfig(period_s=None, deadline_s=0.5)) as link, \
+            can.Bus(interface="virtual", channel=channel) as operator:
+        link.start()
+        cycle_until(link, lambda r: mock.applied_speeds_mm_s().all())
+        operator.send(to_can_message(EmergencyStop(StopReason.OPERATOR)))
+        cycle_until(link, lambda r: set(r.status) == {RobotStatus.STOPPED})
+        for _ in range(10):  # the link keeps commanding stop; nothing re-enables the robots
+            link.cycle(SPEEDS)
+        assert not mock.applied_speeds_mm_s().any()
+        link.enable()
+        cycle_until(link, lambda r: mock.applied_speeds_mm_s().all())
+        assert set(link.status.values()) == {RobotStatus.ENABLED}
+
+
+@pytest.mark.parametrize("wire", ["serial", "serial_per_robot"])
+def test_reordered_and_duplicated_serial_frames_are_no_frame_gaps(colony, wire):
+    plan = FaultPlan(reorder=0.2, duplicate=0.1, seed=21)
+    mock, link = colony(wire, faults=plan, config=LinkConfig(period_s=None, deadline_s=0.05, stale_after=1000))
+    for _ in range(40):
+        link.cycle(SPEEDS)
+    quiesce(mock)
+    assert mock.injected.reordered > 0 and mock.injected.duplicated > 0
+    assert link.counters.frame_gaps == 0

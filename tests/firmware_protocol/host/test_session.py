@@ -1,0 +1,318 @@
+"""The link's policy without threads or ports: cycles, reports, statuses and counters."""
+
+import numpy as np
+import pytest
+
+from firmware_protocol import (
+    SCHEMA_HASH,
+    Command,
+    CommandFlags,
+    EmergencyStop,
+    Heartbeat,
+    HealthFlags,
+    LinkConfig,
+    LinkSession,
+    Odometry,
+    RobotState,
+    RobotStatus,
+    SensorReport,
+    SensorStatus,
+    VersionMismatchError,
+)
+from firmware_protocol.wire.sequence import SeqEvent
+
+IDS = (1, 2, 3)
+RANGES = np.arange(7, dtype=np.float32) * 10 + 100
+
+
+def hello(robot_id, boot_id=7, state=RobotState.IDLE, errors=HealthFlags(0), **kw):
+    return Heartbeat(robot_id, state, errors, boot_id=boot_id, **kw)
+
+
+def report(robot_id, seq, motors=True, ranges=RANGES, **kw):
+    status = SensorStatus.MOTORS_ENABLED if motors else SensorStatus(0)
+    return SensorReport(robot_id, seq, ranges, status, **kw)
+
+
+def started(config=None):
+    session = LinkSession(config or LinkConfig(robot_ids=IDS))
+    for robot_id in IDS:
+        session.receive(hello(robot_id), 0.99)
+    session.check_hello()
+    session.enable()
+    return session
+
+
+def run_cycle(session, now, answer=IDS, speeds=None, **kw):
+    seq, commands = session.open_cycle(np.full((len(IDS), 2), 50.0) if speeds is None else speeds, now)
+    for robot_id in answer:
+        session.receive(report(robot_id, seq, **kw), now)
+    return commands, session.close_cycle(now + 0.001, started_s=now, late_s=0.0)
+
+
+def test_a_complete_cycle_delivers_every_report_and_drives_with_clear_faults_first():
+    session = started()
+    commands, result = run_cycle(session, 1.0)
+    assert [c.flags for c in commands] == [CommandFlags.ENABLE | CommandFlags.CLEAR_FAULTS] * 3
+    assert result.fresh.all() and np.array_equal(result.ranges_mm[1], RANGES)
+    assert result.status == (RobotStatus.ENABLED,) * 3
+    commands, _ = run_cycle(session, 1.02)
+    assert [c.flags for c in commands] == [CommandFlags.ENABLE] * 3
+    assert session.counters({}, 0).reports_fresh == 6
+
+
+def test_a_missing_report_is_nan_not_zero_and_counted():
+    session = started()
+    _, result = run_cycle(session, 1.0, answer=(1, 3))
+    assert result.fresh.tolist() == [True, False, True]
+    assert np.isnan(result.ranges_mm[1]).all() and not result.no_echo[1].any()
+    counters = session.counters({}, 0)
+    assert (counters.reports_missing, counters.deadline_misses) == (1, 1)
+
+
+def test_stale_after_three_missed_cycles_and_back_on_a_fresh_report():
+    session = started()
+    run_cycle(session, 1.0)
+    statuses = [run_cycle(session, 1.02 + k * 0.02, answer=(1, 3))[1].status[1] for k in range(3)]
+    assert statuses == [RobotStatus.ENABLED, RobotStatus.ENABLED, RobotStatus.STALE]
+    commands, result = run_cycle(session, 1.1)
+    assert commands[1].flags & CommandFlags.ENABLE and result.status[1] is RobotStatus.ENABLED
+    counters = session.counters({}, 0)
+    assert counters.stale_cycles == 1 and counters.seq_gaps == 3
+
+
+def test_late_reordered_and_duplicate_reports_are_counted_and_not_delivered():
+    session = started()
+    seq0, _ = session.open_cycle(np.zeros((3, 2)), 1.0)
+    session.close_cycle(1.01, started_s=1.0, late_s=0.0)
+    seq1, _ = session.open_cycle(np.zeros((3, 2)), 1.02)
+    session.receive(report(1, seq1), 1.02)
+    session.receive(report(1, seq1), 1.02)  # duplicate
+    session.receive(report(1, seq0), 1.02)  # reordered and late
+    session.receive(report(2, seq0), 1.02)  # late
+    result = session.close_cycle(1.03, started_s=1.02, late_s=0.0)
+    assert result.fresh.tolist() == [True, False, False]
+    c = session.counters({}, 0)
+    assert (c.duplicates, c.reordered, c.late_reports, c.reports_fresh) == (1, 1, 2, 1)
+
+
+def test_classic_can_halves_are_assembled_and_a_repeated_half_is_a_duplicate():
+    session = started()
+    seq, _ = session.open_cycle(np.zeros((3, 2)), 1.0)
+    low, high = report(2, seq).halves()
+    assert not session.receive(low, 1.0)
+    assert not session.receive(low, 1.0)
+    session.receive(high, 1.0)
+    result = session.close_cycle(1.01, started_s=1.0, late_s=0.0)
+    assert result.fresh.tolist() == [False, True, False]
+    assert session.counters({}, 0).duplicates == 1
+
+
+def test_the_cycle_completes_when_the_last_report_arrives():
+    session = started()
+    seq, _ = session.open_cycle(np.zeros((3, 2)), 1.0)
+    assert [session.receive(report(r, seq), 1.0) for r in IDS] == [False, False, True]
+
+
+def test_sentinel_flags_are_delivered_as_masks():
+    session = started()
+    _, result = run_cycle(session, 1.0, no_echo=0b1, blocked=0b100)
+    assert result.no_echo[0].tolist() == [True] + [False] * 6
+    assert result.blocked[0, 2] and result.ranges_mm[0, 2] == 0.0 and result.ranges_mm[0, 0] == 4093.0
+
+
+def test_a_new_boot_id_marks_the_robot_rebooted_and_it_gets_stop_until_enabled():
+    session = started()
+    run_cycle(session, 1.0)
+    seq, _ = session.open_cycle(np.zeros((3, 2)), 1.02)
+    session.receive(report(2, seq).halves()[0], 1.02)
+    session.receive(hello(2, boot_id=8, state=RobotState.BOOT), 1.02)
+    assert session.assembler.waiting(2) is None  # forgotten with the reboot
+    session.close_cycle(1.03, started_s=1.02, late_s=0.0)
+    commands, result = run_cycle(session, 1.04)
+    assert result.status[1] is RobotStatus.REBOOTED
+    assert commands[1].flags == CommandFlags.STOP and not commands[1].speed_mm_s.any()
+    assert session.counters({}, 0).reboots == 1
+    session.enable([2])
+    commands, result = run_cycle(session, 1.06)
+    assert commands[1].flags == CommandFlags.ENABLE | CommandFlags.CLEAR_FAULTS
+    assert result.status[1] is RobotStatus.ENABLED
+
+
+def test_a_reboot_seen_only_in_a_periodic_heartbeat_is_driven_again_only_after_enable():
+    session = started()
+    run_cycle(session, 1.0)
+    run_cycle(session, 1.02, motors=False)  # robot 2 reset, its BOOT heartbeat lost: motors off
+    session.receive(hello(2, boot_id=8, state=RobotState.STOPPED), 1.03)
+    for k in range(3):
+        commands, result = run_cycle(session, 1.04 + 0.02 * k, motors=False)
+        assert result.status[1] is RobotStatus.REBOOTED and commands[1].flags == CommandFlags.STOP
+    session.enable([2])
+    commands, _ = run_cycle(session, 1.2)
+    assert commands[1].flags == CommandFlags.ENABLE | CommandFlags.CLEAR_FAULTS
+    assert session.counters({}, 0).reboots == 1
+
+
+def test_a_watchdog_heartbeat_stops_driving_and_the_old_flag_is_ignored_while_clearing():
+    session = started()
+    run_cycle(session, 1.0)
+    tripped = hello(3, state=RobotState.STOPPED, errors=HealthFlags.WATCHDOG_TRIPPED)
+    session.receive(tripped, 1.01)
+    commands, result = run_cycle(session, 1.02, answer=(1, 2))
+    assert result.status[2] is RobotStatus.WATCHDOG and commands[2].flags == CommandFlags.STOP
+    session.enable([3])
+    session.receive(tripped, 1.03)  # sent before the clear arrived
+    seq, commands = session.open_cycle(np.zeros((3, 2)), 1.04)
+    assert commands[2].flags == CommandFlags.ENABLE | CommandFlags.CLEAR_FAULTS
+    session.receive(report(3, seq, motors=True), 1.04)
+    session.close_cycle(1.05, started_s=1.04, late_s=0.0)
+    assert session.records[3].status is RobotStatus.ENABLED and not session.records[3].clearing
+    session.receive(tripped, 1.06)  # a new trip
+    assert session.records[3].status is RobotStatus.WATCHDOG
+    assert session.counters({}, 0).watchdog_trips == 2
+
+
+def test_silence_beyond_offline_after_makes_a_robot_offline():
+    session = started(LinkConfig(robot_ids=IDS, offline_after_s=0.5))
+    run_cycle(session, 1.0)
+    commands, result = run_cycle(session, 1.45, answer=(1, 2))
+    assert result.status[2] is RobotStatus.ENABLED and commands[2].flags == CommandFlags.ENABLE
+    commands, result = run_cycle(session, 1.6, answer=(1, 2))
+    assert result.status[2] is RobotStatus.OFFLINE and commands[2].flags == CommandFlags.STOP
+
+
+def test_odometry_is_the_latest_travel_and_nan_before_any():
+    session = started()
+    _, result = run_cycle(session, 1.0)
+    assert np.isnan(result.travel_mm).all()
+    session.receive(Odometry(1, (12.0, 13.0)), 1.01)
+    _, result = run_cycle(session, 1.02)
+    assert result.travel_mm[0].tolist() == [12.0, 13.0] and np.isnan(result.travel_mm[1:]).all()
+
+
+def test_sequence_numbers_wrap():
+    session = started(LinkConfig(robot_ids=IDS, first_seq=65534))
+    seqs = [run_cycle(session, 1.0 + k * 0.02)[1].seq for k in range(4)]
+    assert seqs == [65534, 65535, 0, 1]
+    c = session.counters({}, 0)
+    assert (c.reports_fresh, c.seq_gaps, c.reordered, c.duplicates) == (12, 0, 0, 0)
+
+
+@pytest.mark.parametrize(
+    "speeds", [np.zeros((2, 2)), np.zeros((3,)), np.full((3, 2), np.nan), np.full((3, 2), 40000.0), "fast"],
+)
+def test_bad_speeds_are_refused(speeds):
+    with pytest.raises(ValueError, match="speeds_mm_s"):
+        started().open_cycle(speeds, 1.0)
+
+
+def test_an_incompatible_heartbeat_is_refused_naming_robot_and_hashes():
+    session = LinkSession(LinkConfig(robot_ids=IDS))
+    session.receive(hello(1), 0.0)
+    session.receive(hello(2, schema_hash=SCHEMA_HASH ^ 0x1234), 0.0)
+    with pytest.raises(VersionMismatchError, match=f"robot 2 has schema hash {SCHEMA_HASH ^ 0x1234:#06x}"):
+        session.check_hello()
+    assert session.missing_hello() == [3]
+
+
+def test_stop_messages_broadcast_the_emergency_stop_first_then_stop_every_robot():
+    messages = started().stop_messages()
+    assert type(messages[0]) is EmergencyStop
+    assert [m.robot_id for m in messages[1:]] == list(IDS)
+    assert all(type(m) is Command and m.flags == CommandFlags.STOP for m in messages[1:])
+
+
+def test_enable_refuses_robots_outside_the_colony():
+    with pytest.raises(ValueError, match=r"robots \[9\]"):
+        started().enable([9])
+
+
+def test_another_hosts_commands_do_not_keep_a_silent_robot_online():
+    session = started(LinkConfig(robot_ids=IDS, offline_after_s=0.5))
+    run_cycle(session, 1.0)
+    session.receive(Command(3, 99, (0.0, 0.0)), 1.55)
+    _, result = run_cycle(session, 1.6, answer=(1, 2))
+    assert result.status[2] is RobotStatus.OFFLINE
+
+
+def test_only_a_report_answering_a_clearing_command_confirms_the_clear():
+    session = started()
+    seq0, _ = session.open_cycle(np.zeros((3, 2)), 1.0)
+    session.close_cycle(1.01, started_s=1.0, late_s=0.0)
+    session.receive(report(1, seq0, motors=True), 1.02)  # late, but it answers the clearing command
+    assert not session.records[1].clearing
+    session.enable([1])
+    seq1, _ = session.open_cycle(np.zeros((3, 2)), 1.04)
+    session.receive(report(1, (seq1 - 5) % 65536, motors=True), 1.04)  # from before the new clear
+    assert session.records[1].clearing
+    session.receive(report(1, seq1, motors=True), 1.04)
+    assert not session.records[1].clearing
+
+
+def test_after_a_silence_of_over_half_the_sequence_range_new_reports_are_fresh_not_reordered():
+    session = started()
+    for k in range(100):
+        run_cycle(session, 1.0 + 0.001 * k)  # seqs 0..99
+    now = 2.0
+    for _ in range(40000 - 100):  # every robot silent, so OFFLINE
+        session.open_cycle(np.zeros((3, 2)), now)
+        session.close_cycle(now, started_s=now, late_s=0.0)
+        now += 0.001
+    session.enable([1, 3], now)  # robot 2 stays OFFLINE, sent stop, and still answers
+    results = [run_cycle(session, now + 0.001 * k)[1] for k in range(200)]
+    assert [r.seq for r in (results[0], results[-1])] == [40000, 40199]
+    assert all(r.fresh.all() for r in results)
+    assert results[-1].status == (RobotStatus.ENABLED, RobotStatus.OFFLINE, RobotStatus.ENABLED)
+    c = session.counters({}, 0)
+    assert (c.reordered, c.duplicates, c.late_reports, c.seq_gaps) == (0, 0, 0, 0)
+
+
+def test_enable_restarts_the_report_sequence_tracker():
+    session = started()
+    record = session.records[2]
+    for seq in range(100):
+        record.reports.observe(seq)
+    record.enable()
+    events = {record.reports.observe(seq % 65536).event for seq in range(40000, 65536 + 200)}
+    assert events == {SeqEvent.FIRST, SeqEvent.NEXT}
+
+
+def test_an_emergency_stop_seen_on_the_bus_stops_driving_every_robot_until_enabled():
+    session = started()
+    run_cycle(session, 1.0)
+    session.receive(EmergencyStop(), 1.01)  # an operator's or another host's
+    commands, result = run_cycle(session, 1.02, motors=False)
+    assert result.status == (RobotStatus.STOPPED,) * 3
+    assert all(c.flags == CommandFlags.STOP and not c.speed_mm_s.any() for c in commands)
+    session.enable()
+    commands, result = run_cycle(session, 1.04)
+    assert all(c.flags == CommandFlags.ENABLE | CommandFlags.CLEAR_FAULTS for c in commands)
+    assert result.status == (RobotStatus.ENABLED,) * 3
+
+
+def test_a_driven_robot_reporting_its_motors_off_is_stopped_but_not_while_clearing():
+    session = started()
+    _, result = run_cycle(session, 1.0, motors=False)  # the clear has not taken effect yet
+    assert result.status == (RobotStatus.ENABLED,) * 3 and all(r.clearing for r in session.records.values())
+    run_cycle(session, 1.02)  # confirmed
+    seq, _ = session.open_cycle(np.zeros((3, 2)), 1.04)
+    for robot_id in IDS:
+        session.receive(report(robot_id, seq, motors=robot_id != 2), 1.04)
+    result = session.close_cycle(1.05, started_s=1.04, late_s=0.0)
+    assert result.status == (RobotStatus.ENABLED, RobotStatus.STOPPED, RobotStatus.ENABLED)
+    commands, _ = run_cycle(session, 1.06)
+    assert commands[1].flags == CommandFlags.STOP and commands[0].flags == CommandFlags.ENABLE
+    # A watchdog trip reported afterwards is still a watchdog trip.
+    session.receive(hello(2, state=RobotState.STOPPED, errors=HealthFlags.WATCHDOG_TRIPPED), 1.07)
+    assert session.records[2].status is RobotStatus.WATCHDOG and session.counters({}, 0).watchdog_trips == 1
+
+
+def test_each_fresh_reports_status_bits_are_delivered():
+    session = started()
+    seq, _ = session.open_cycle(np.zeros((3, 2)), 1.0)
+    stale = SensorStatus.MOTORS_ENABLED | SensorStatus.STALE
+    session.receive(SensorReport(1, seq, RANGES, stale), 1.0)
+    session.receive(report(2, seq), 1.0)
+    result = session.close_cycle(1.01, started_s=1.0, late_s=0.0)
+    assert result.sensor_status.dtype == np.uint8
+    assert result.sensor_status.tolist() == [int(stale), int(SensorStatus.MOTORS_ENABLED), 0]  # robot 3: none
