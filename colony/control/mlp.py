@@ -21,34 +21,21 @@ The chromosome (eq. 4) is ``hidden_weights.ravel()`` followed by ``output_weight
 (row-major): ``wh_11 .. wh_1H, .., wh_I1 .. wh_IH, [hidden biases], wo_11 .. wo_1M, ..,
 wo_H1 .. wo_HM, [output biases]``.
 
-Saved file (``.npz``, read with ``allow_pickle=False``; format version 1):
-
-==================  ==========  =================  ==========================================
-key                 dtype       shape              meaning
-==================  ==========  =================  ==========================================
-``format``          str         ()                 always ``"colony.control.mlp"``
-``version``         int         ()                 format version, 1
-``layer_sizes``     int         (3,)               ``(I, H, M)``
-``bias``            bool        ()                 whether the weight matrices carry a bias row
-``hidden_weights``  float       (I + bias, H)      input-to-hidden weights
-``output_weights``  float       (H + bias, M)      hidden-to-output weights
-``input_scale``     float       (I,)               factor applied to raw observations, > 0
-``output_scale``    float       (M,)               factor applied to network outputs, > 0
-==================  ==========  =================  ==========================================
+Saved as a ``.npz`` weights file, read without pickle: see :mod:`colony.control.weights_file`.
 """
 
 from __future__ import annotations
 
 import hashlib
 import os
-import zipfile
-import zlib
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from colony.errors import ConfigError, ControllerFileError
+from colony.control import weights_file
+from colony.control.weights_file import FILE_FORMAT, FILE_VERSION
+from colony.errors import ConfigError
 from colony.sim.robot import RobotSpec
 
 __all__ = [
@@ -64,22 +51,6 @@ DEFAULT_MAX_RANGE = RobotSpec().max_range
 
 DEFAULT_MAX_WHEEL_SPEED = RobotSpec().max_wheel_speed
 """Wheel speed, cells/s, behind the default ``output_scale`` (the robot's default limit)."""
-
-FILE_FORMAT = "colony.control.mlp"
-FILE_VERSION = 1
-
-_FILE_KEYS = frozenset(
-    {
-        "format",
-        "version",
-        "layer_sizes",
-        "bias",
-        "hidden_weights",
-        "output_weights",
-        "input_scale",
-        "output_scale",
-    }
-)
 
 
 def _scale_vector(value: ArrayLike, size: int, name: str) -> NDArray[np.float64]:
@@ -307,22 +278,14 @@ class MLPController:
         Raises:
             ControllerFileError: ``path`` cannot be written (missing folder, a directory, no permission).
         """
-        try:
-            fh = open(path, "wb")
-        except OSError as err:
-            raise ControllerFileError(f"cannot write controller file {os.fspath(path)}: {err.strerror or err}") from err
-        with fh:
-            np.savez(
-                fh,
-                format=np.array(FILE_FORMAT),
-                version=np.array(FILE_VERSION, dtype=np.int64),
-                layer_sizes=np.array([self.n_inputs, self.n_hidden, self.n_outputs], dtype=np.int64),
-                bias=np.array(self._bias),
-                hidden_weights=self._hidden_weights,
-                output_weights=self._output_weights,
-                input_scale=self._input_scale,
-                output_scale=self._output_scale,
-            )
+        weights_file.write(
+            path,
+            bias=self._bias,
+            hidden_weights=self._hidden_weights,
+            output_weights=self._output_weights,
+            input_scale=self._input_scale,
+            output_scale=self._output_scale,
+        )
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> MLPController:
@@ -332,54 +295,13 @@ class MLPController:
             ControllerFileError: the file is unreadable, not an ``.npz``, of another format or
                 version, has missing or unknown keys, pickled objects, or bad shapes or values.
         """
-        arrays = _read_npz(path)
-
-        def fail(problem: str) -> ControllerFileError:
-            return ControllerFileError(f"{os.fspath(path)}: {problem}")
-
-        missing = sorted(_FILE_KEYS - arrays.keys())
-        if missing:
-            raise fail(f"missing key(s) {missing}; not a {FILE_FORMAT} file written by MLPController.save")
-        unknown = sorted(arrays.keys() - _FILE_KEYS)
-        if unknown:
-            raise fail(f"unknown key(s) {unknown}")
-
-        fmt = arrays["format"]
-        if fmt.dtype.kind != "U" or fmt.shape != () or str(fmt) != FILE_FORMAT:
-            raise fail(f"format must be {FILE_FORMAT!r}, got {fmt!r}")
-        version = _scalar(arrays["version"], "i", "version", fail)
-        if version != FILE_VERSION:
-            raise fail(f"unsupported format version {version}; this colony reads version {FILE_VERSION}")
-        bias = _scalar(arrays["bias"], "b", "bias", fail)
-
-        sizes = arrays["layer_sizes"]
-        if sizes.dtype.kind not in "iu" or sizes.shape != (3,) or np.any(sizes < 1):
-            raise fail(f"layer_sizes must be 3 integers >= 1, got {sizes.dtype} {sizes.tolist()}")
-        n_in, n_hid, n_out = (int(s) for s in sizes)
-        extra = int(bias)
-        expected = {
-            "hidden_weights": (n_in + extra, n_hid),
-            "output_weights": (n_hid + extra, n_out),
-            "input_scale": (n_in,),
-            "output_scale": (n_out,),
-        }
-        for key, shape in expected.items():
-            value = arrays[key]
-            if value.dtype.kind != "f":
-                raise fail(f"{key} must be a float array, got dtype {value.dtype}")
-            if value.shape != shape:
-                raise fail(f"{key} must have shape {shape} for layer_sizes {[n_in, n_hid, n_out]}, got {value.shape}")
-            if not np.all(np.isfinite(value)):
-                raise fail(f"{key} contains NaN or infinite values")
-        for key in ("input_scale", "output_scale"):
-            if np.any(arrays[key] <= 0):
-                raise fail(f"{key} must be > 0, got {arrays[key].tolist()}")
+        weights = weights_file.read(path)
         return cls(
-            arrays["hidden_weights"],
-            arrays["output_weights"],
-            bias=bias,
-            input_scale=arrays["input_scale"],
-            output_scale=arrays["output_scale"],
+            weights.hidden_weights,
+            weights.output_weights,
+            bias=weights.bias,
+            input_scale=weights.input_scale,
+            output_scale=weights.output_scale,
         )
 
     def params(self) -> dict[str, Any]:
@@ -400,29 +322,3 @@ class MLPController:
             f"MLPController({self.n_inputs}-{self.n_hidden}-{self.n_outputs}, bias={self._bias}, "
             f"n_weights={self.n_weights})"
         )
-
-
-def _read_npz(path: str | os.PathLike[str]) -> dict[str, NDArray[Any]]:
-    """Every array of an ``.npz`` file, read without pickle; errors become ControllerFileError."""
-    name = os.fspath(path)
-    try:
-        loaded = np.load(name, allow_pickle=False)
-        if not isinstance(loaded, np.lib.npyio.NpzFile):
-            raise ControllerFileError(f"{name}: not an .npz archive (a single .npy array?)")
-        with loaded as npz:
-            return {key: npz[key] for key in npz.files}
-    except ControllerFileError:
-        raise
-    except OSError as err:
-        raise ControllerFileError(f"{name}: cannot read controller file: {err}") from err
-    except (ValueError, zipfile.BadZipFile, EOFError, zlib.error, KeyError, NotImplementedError) as err:
-        # numpy raises ValueError for object arrays when pickle is disallowed, and for garbage;
-        # zlib.error is a damaged compressed member, NotImplementedError an unsupported compression.
-        raise ControllerFileError(f"{name}: not a valid controller .npz file: {err}") from err
-
-
-def _scalar(value: NDArray[Any], kinds: str, key: str, fail: Any) -> Any:
-    """The Python value of a 0-d array whose dtype kind is in ``kinds``."""
-    if value.shape != () or value.dtype.kind not in kinds:
-        raise fail(f"{key} must be a scalar of kind {kinds!r}, got dtype {value.dtype} shape {value.shape}")
-    return value.item()

@@ -132,7 +132,7 @@ def test_save_load_without_bias(tmp_path: Path):
 
 def _good_arrays() -> dict[str, np.ndarray]:
     return {
-        "format": np.array("colony.control.mlp"),
+        "format": np.array("colony.mlp"),
         "version": np.array(1, dtype=np.int64),
         "layer_sizes": np.array([7, 3, 2], dtype=np.int64),
         "bias": np.array(True),

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from colony.learning import training as tr
+from colony.learning import training_kernels as tk
 from colony.errors import ConfigError, DatasetError
 from colony.control.mlp import MLPController
 from colony.learning.training import Acceptance, StopReason, TrainingConfig, mutation_probability, train
@@ -138,7 +139,7 @@ def test_mutation_draws_match_independent_bernoullis(p):
     counts = np.empty(draws)
     hits = np.zeros(n_w)
     for i in range(draws):
-        k = tr._mutate(c, perm, old, p, 1.0, rng)
+        k = tk.mutate(c, perm, old, p, 1.0, rng)
         counts[i] = k
         hits[perm[:k]] += 1
         assert len(set(perm[:k].tolist())) == k
@@ -159,7 +160,7 @@ def test_mutation_magnitude_is_the_configured_fraction():
     old = np.empty(50)
     deltas = []
     for _ in range(2_000):
-        k = tr._mutate(c, perm, old, 1.0, 0.25, rng)
+        k = tk.mutate(c, perm, old, 1.0, 0.25, rng)
         deltas.append(c[perm[:k]].copy())
         c[:] = 0.0
     deltas = np.concatenate(deltas)
@@ -186,10 +187,10 @@ def test_mutation_probability_is_high_early_and_low_late_in_a_run(data):
 def test_sigmoid_kernel_matches_numpy():
     u = np.concatenate([np.linspace(-60, 60, 10_001), np.random.default_rng(0).normal(0, 5, 999)])
     out = np.empty_like(u)
-    tr._sigmoid_into(u, out)
+    tk._sigmoid_into(u, out)
     np.testing.assert_allclose(out, 1 / (1 + np.exp(-u)), rtol=1e-14, atol=1e-300)
     extreme = np.array([-1e4, -800.0, 800.0, 1e4])
-    tr._sigmoid_into(extreme, out[:4])
+    tk._sigmoid_into(extreme, out[:4])
     np.testing.assert_allclose(out[:4], [0.0, 0.0, 1.0, 1.0], atol=1e-300)
 
 
@@ -199,7 +200,7 @@ def test_full_evaluation_matches_numpy(data, bias):
     n_w = MLPController.chromosome_length(7, 6, 2, bias)
     c = np.random.default_rng(5).normal(0, 2, n_w)
     net = MLPController.from_chromosome(c, n_hidden=6, bias=bias, input_scale=0.2, output_scale=2.0)
-    ev = tr._Evaluation(np.asarray(x, np.float64) * 0.2, np.asarray(y, np.float64) / 2.0, 6, bias)
+    ev = tk.Evaluation(np.asarray(x, np.float64) * 0.2, np.asarray(y, np.float64) / 2.0, 6, bias)
     assert ev.sse(c, 6) / y.size == pytest.approx(reference_mse(net, x, y), rel=1e-12)
 
 
@@ -212,9 +213,9 @@ def test_incremental_trials_match_full_evaluation(data, n_hidden):
     n_w = MLPController.chromosome_length(7, n_hidden, 2)
     rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(9)))
     c = rng.uniform(-0.5, 0.5, n_w)
-    ev = tr._Evaluation(xs, ys, n_hidden, True)
+    ev = tk.Evaluation(xs, ys, n_hidden, True)
     sse0 = ev.sse(c, n_hidden)
-    empty = tr._Evaluation(np.zeros((0, 7)), np.zeros((0, 2)), n_hidden, True)
+    empty = tk.Evaluation(np.zeros((0, 7)), np.zeros((0, 2)), n_hidden, True)
     scratch = (
         np.empty((n_hidden, n)), np.empty((n_hidden, n)), np.empty((2, n)), np.empty(2),
         np.full(n_hidden, -1, dtype=np.int64), np.empty(n_hidden, dtype=np.int64), np.zeros(2, dtype=np.bool_),
@@ -223,7 +224,7 @@ def test_incremental_trials_match_full_evaluation(data, n_hidden):
     sse = sse0
     accepted_total = 0
     for p_scale in (1.0, 0.05, 0.0):  # many, then few, then about one mutation per trial
-        done, acc, pos, n_curve, sse, hit = tr._dataset_trials(
+        done, acc, pos, n_curve, sse, hit = tk.dataset_trials(
             c, perm, old, n_hidden, ev.XT, ev.TT, ev.UT, ev.AT, ev.YT, ev.sse_m, *scratch,
             rng, 0.05, 1.0 / n_w, p_scale, sse0, 0.0, 39, 0 if p_scale == 1.0 else pos, sse,
             empty.XT, empty.TT, empty.UT, empty.AT, empty.YT, empty.sse_m, np.empty(2), np.empty(2),

@@ -10,7 +10,7 @@ ROOT = PACKAGE_DIR.parent
 
 
 def test_checked_in_generated_files_match_the_schema_table():
-    assert stale(ROOT) == [], "run `python -m firmware_protocol.codegen.generate` and commit the result"
+    assert stale(ROOT) == [], "run `python -m firmware_protocol.generate` and commit the result"
 
 
 def test_check_reports_a_hand_edited_file_and_main_rewrites_it(tmp_path, capsys):
