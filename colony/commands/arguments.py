@@ -1,0 +1,119 @@
+"""What the subcommands share: argparse types, output checks and how a controller is named."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from colony.errors import ConfigError
+
+if TYPE_CHECKING:
+    from colony.control.controllers import Controller
+    from colony.sim.robot import RobotSpec
+    from colony.sim.world import World
+
+__all__ = [
+    "count",
+    "integer_at_least",
+    "load_controller",
+    "natural",
+    "output_dir",
+    "check_output_file",
+    "positive_number",
+    "recorded_robot",
+]
+
+
+def integer_at_least(minimum: int):
+    """An argparse type: an integer >= ``minimum``, refused with a message that says so."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            value = None
+        if value is None or value < minimum:
+            raise argparse.ArgumentTypeError(f"must be an integer >= {minimum}, got {text!r}")
+        return value
+
+    return parse
+
+
+def positive_number(text: str) -> float:
+    """An argparse type: a finite number > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
+    return value
+
+
+count = integer_at_least(1)
+natural = integer_at_least(0)
+
+
+def load_controller(
+    name: str, *, world: World | None = None, spec: RobotSpec | None = None, rng: np.random.Generator | None = None
+) -> Controller:
+    """``rule``, ``random`` (mean/spread measured from the rule controller in ``world``) or a weights file."""
+    from colony.control.controllers import RandomController, RuleController
+    from colony.control.mlp import MLPController
+    from colony.control.rollout import rule_speed_stats
+
+    if name == "rule":
+        return RuleController()
+    if name == "random":
+        if world is None or rng is None:
+            raise ConfigError("the random controller needs a world to measure the rule controller's speed in")
+        mean, spread = rule_speed_stats(world, RuleController(), spec, rng=rng)
+        return RandomController(mean, spread, rng)
+    path = Path(name)
+    if not path.exists():
+        raise ConfigError(f"controller {name!r} is neither 'rule', 'random' nor an existing weights file (.npz)")
+    return MLPController.load(path)
+
+
+def output_dir(path: str) -> Path:
+    """Create the output folder ``path`` (and its parents), or say why it cannot be one."""
+    out = Path(path)
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {path!r} is a file; give a folder for the outputs")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise ConfigError(f"cannot use {path!r} as the output folder: {err.strerror or err}") from err
+    return out
+
+
+def check_output_file(path: str) -> None:
+    """Refuse an output file that cannot be written, before any work goes into it."""
+    target = Path(path)
+    if target.is_dir():
+        raise ConfigError(f"--out {path!r} is a folder; give a file name")
+    if not target.parent.is_dir():
+        raise ConfigError(f"--out {path!r}: the folder {str(target.parent)!r} does not exist")
+    if not os.access(target.parent, os.W_OK) or (target.exists() and not os.access(target, os.W_OK)):
+        raise ConfigError(f"--out {path!r} is not writable")
+
+
+def recorded_robot(metadata: dict[str, Any]) -> RobotSpec:
+    """The robot a recording was made with (its scales set the network's), default if unrecorded."""
+    from colony.sim.robot import RobotSpec
+
+    parts = metadata.get("parts", [metadata])
+    specs = {tuple(sorted(p["robot"].items())) for p in parts if isinstance(p.get("robot"), dict)}
+    if len(specs) > 1:
+        raise ConfigError("the recordings were made with different robots (sensor range or speed); train on one kind")
+    if not specs:
+        return RobotSpec()
+    try:
+        return RobotSpec(**dict(specs.pop()))
+    except TypeError as err:
+        raise ConfigError(f"the recording's robot parameters are not understood: {err}") from err

@@ -1,0 +1,43 @@
+"""``colony record``: sensor/actuator data of a simulated run, in the dataset format (``.cds``)."""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from colony.commands.arguments import check_output_file, count, load_controller, natural
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("record", help="record sensor/actuator data of a simulated run")
+    p.add_argument("--world", default="maze", help="maze, aggregate, empty or a text map file (default: maze)")
+    p.add_argument("--robots", type=count, default=10, help="number of robots (default: 10)")
+    p.add_argument("--size", type=count, default=40, help="world side, in cells (default: 40)")
+    p.add_argument("--steps", type=count, default=50, help="steps of dt to record; rows = robots x steps (default: 50)")
+    p.add_argument("--controller", default="rule", help="rule, random or a weights file .npz (default: rule)")
+    p.add_argument("--seed", type=natural, default=0, help="seed of the world, poses and controller (default: 0)")
+    p.add_argument("--out", required=True, help="dataset file to write (.cds); required")
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from colony.control.rollout import recording_metadata, run as run_swarm
+    from colony.learning.dataset import DatasetWriter
+    from colony.sim.env import resolve_world
+    from colony.sim.robot import RobotSpec
+    from colony.sim.swarm import random_poses
+
+    check_output_file(args.out)
+    spec = RobotSpec()
+    world_seed, pose_seed, controller_seed = np.random.SeedSequence(args.seed).spawn(3)
+    world = resolve_world(args.world, size=args.size, seed=np.random.default_rng(world_seed))
+    controller = load_controller(args.controller, world=world, spec=spec, rng=np.random.default_rng(controller_seed))
+    poses = random_poses(world, args.robots, np.random.default_rng(pose_seed))
+    meta = recording_metadata(world, controller, spec, seed=args.seed)
+    with DatasetWriter(args.out, meta) as writer:
+        run_swarm(world, controller, poses, args.steps, spec, writer=writer)
+    print(f"recorded {writer.rows} rows ({args.robots} robots x {args.steps} steps) to {args.out}")
+    return 0

@@ -1,0 +1,50 @@
+"""``colony render``: a world and a short episode as PNG and, optionally, an animated GIF."""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from colony.commands.arguments import count, load_controller, natural, output_dir
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("render", help="render a world and a short episode to PNG (and GIF)")
+    p.add_argument("--world", default="maze", help="maze, aggregate, empty or a text map file (default: maze)")
+    p.add_argument("--robots", type=count, default=10, help="number of robots (default: 10)")
+    p.add_argument("--size", type=count, default=40, help="world side, in cells (default: 40)")
+    p.add_argument("--steps", type=natural, default=100, help="episode length, in steps of dt (default: 100)")
+    p.add_argument("--every", type=count, default=2, help="keep every k-th step as a GIF frame (default: 2)")
+    p.add_argument("--controller", default="rule", help="rule, random or a weights file .npz (default: rule)")
+    p.add_argument("--seed", type=natural, default=0, help="seed of the world, poses and controller (default: 0)")
+    p.add_argument("--gif", action="store_true", help="also write an animated GIF (default: PNG only)")
+    p.add_argument("--out", default="renders", help="output folder, created if missing (default: renders)")
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from colony.sim import render
+    from colony.sim.env import parallel_env
+
+    env = parallel_env(world=args.world, num_robots=args.robots, world_size=args.size,
+                       max_cycles=max(1, args.steps), render_mode="rgb_array")
+    env_seed, controller_seed = np.random.SeedSequence(args.seed).spawn(2)
+    observations, _ = env.reset(seed=int(env_seed.generate_state(1)[0]))
+    controller = load_controller(args.controller, world=env.world, spec=env.robot,
+                                 rng=np.random.default_rng(controller_seed))
+    out = output_dir(args.out)
+    frames = [env.render()]
+    for step in range(1, args.steps + 1):
+        actions = controller.act(np.stack([observations[a] for a in env.agents]))
+        observations, *_ = env.step(dict(zip(env.agents, actions)))
+        if step % max(1, args.every) == 0 or step == args.steps:
+            frames.append(env.render())
+    png = render.save_png(frames[-1], out / f"{env.world.name}.png")
+    print(f"wrote {png}")
+    if args.gif:
+        gif = render.save_gif(frames, out / f"{env.world.name}.gif")
+        print(f"wrote {gif} ({len(frames)} frames)")
+    return 0

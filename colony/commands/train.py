@@ -1,0 +1,41 @@
+"""``colony train``: an MLP controller trained on recordings with the paper's genetic algorithm."""
+
+from __future__ import annotations
+
+import argparse
+
+from colony.commands.arguments import check_output_file, count, natural, positive_number, recorded_robot
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("train", help="train an MLP controller on recorded data with the paper's GA")
+    p.add_argument("datasets", nargs="+", help="one or more .cds recordings (simulator or robots)")
+    p.add_argument("--out", required=True, help="weights file to write (.npz); required")
+    p.add_argument("--hidden", type=count, default=10, help="hidden units of the network (default: 10)")
+    p.add_argument("--trials", type=count, default=1_000_000,
+                   help="training budget, in trials (one mutation each; default: 1000000)")
+    p.add_argument("--seconds", type=positive_number, default=None,
+                   help="wall-time budget, in seconds (default: none, the trial budget alone)")
+    p.add_argument("--seed", type=natural, default=0, help="seed of the initial weights and mutations (default: 0)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar (default: shown)")
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from colony.learning.dataset import load_dataset
+    from colony.learning.training import TrainingConfig, train
+
+    check_output_file(args.out)
+    dataset = load_dataset(args.datasets)
+    x, y = dataset.training_arrays()
+    spec = recorded_robot(dataset.metadata)
+    config = TrainingConfig(n_hidden=args.hidden, max_trials=args.trials, seed=args.seed,
+                            max_seconds=args.seconds)
+    result = train(x, y, config, input_scale=1.0 / spec.max_range, output_scale=spec.max_wheel_speed,
+                   progress=not args.quiet)
+    result.controller.save(args.out)
+    print(f"trained on {len(x)} rows: error {result.base_error:.3g} -> {result.train_error:.3g} "
+          f"({result.trials:,} trials, {result.stop_reason}); weights in {args.out}")
+    return 0
