@@ -4,7 +4,9 @@ These are the only implementation of the robots' physics. They work on plain arr
 (poses (N, 3) float64 ``x, y, heading`` in world units and radians; actions (N, 2)
 wheel speeds) so that :mod:`colony.sim.swarm` can batch any number of robots. Each kernel
 has a serial and a ``parallel`` (prange over robots) compilation; the serial one wins
-for small swarms, where starting threads costs more than the work.
+for small swarms, where starting threads costs more than the work. The per-robot steps
+(:func:`sense_robot`, :func:`move_robot`, :func:`robot_blocked`) are compiled functions of
+their own, so other compiled loops (:mod:`colony.sim.population`) run the same physics.
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["cast_ray", "sense", "move", "block_robots"]
+__all__ = ["cast_ray", "sense", "move", "block_robots", "sense_robot", "move_robot", "robot_blocked"]
 
 _BIG = 1.0e300
 
@@ -107,79 +109,111 @@ def _ray_disc(ox, oy, dx, dy, cx, cy, radius):
     return b - math.sqrt(disc)
 
 
+@numba.njit(cache=True, inline="always")
+def sense_robot(solid, cell_size, poses, i, cos_a, sin_a, max_t, radius, robots, out):
+    """Fill ``out[i]`` with robot i's readings; ``cos_a, sin_a`` of the sensor angles, ``max_t`` in cells."""
+    n = poses.shape[0]
+    # Cell coordinates divide by cell_size exactly as World.is_free does, so both agree on a cell.
+    ox = poses[i, 0] / cell_size
+    oy = poses[i, 1] / cell_size
+    ch = math.cos(poses[i, 2])
+    sh = math.sin(poses[i, 2])
+    for k in range(cos_a.shape[0]):
+        # Sensor direction = heading rotated by the sensor's fixed offset.
+        dx = ch * cos_a[k] - sh * sin_a[k]
+        dy = sh * cos_a[k] + ch * sin_a[k]
+        # Rotation leaves ~1e-16 where an axis-aligned ray should have exactly 0.
+        if abs(dx) < 1e-12:
+            dx = 0.0
+        if abs(dy) < 1e-12:
+            dy = 0.0
+        t = abs(cast_ray(solid, ox, oy, dx, dy, max_t)) * cell_size
+        if robots:
+            for j in range(n):
+                if j != i:
+                    hit = _ray_disc(
+                        poses[i, 0], poses[i, 1], dx, dy, poses[j, 0], poses[j, 1], radius
+                    )
+                    if hit < t:
+                        t = hit
+        out[i, k] = t
+
+
 def _sense_impl(solid, cell_size, poses, angles, max_range, radius, robots, out):
     n = poses.shape[0]
-    s = angles.shape[0]
-    # Cell coordinates divide by cell_size exactly as World.is_free does, so both agree on a cell.
     max_t = max_range / cell_size
     cos_a = np.cos(angles)
     sin_a = np.sin(angles)
     for i in numba.prange(n):
-        ox = poses[i, 0] / cell_size
-        oy = poses[i, 1] / cell_size
-        ch = math.cos(poses[i, 2])
-        sh = math.sin(poses[i, 2])
-        for k in range(s):
-            # Sensor direction = heading rotated by the sensor's fixed offset.
-            dx = ch * cos_a[k] - sh * sin_a[k]
-            dy = sh * cos_a[k] + ch * sin_a[k]
-            # Rotation leaves ~1e-16 where an axis-aligned ray should have exactly 0.
-            if abs(dx) < 1e-12:
-                dx = 0.0
-            if abs(dy) < 1e-12:
-                dy = 0.0
-            t = abs(cast_ray(solid, ox, oy, dx, dy, max_t)) * cell_size
-            if robots:
-                for j in range(n):
-                    if j != i:
-                        hit = _ray_disc(
-                            poses[i, 0], poses[i, 1], dx, dy, poses[j, 0], poses[j, 1], radius
-                        )
-                        if hit < t:
-                            t = hit
-            out[i, k] = t
+        sense_robot(solid, cell_size, poses, i, cos_a, sin_a, max_t, radius, robots, out)
+
+
+@numba.njit(cache=True, inline="always")
+def move_robot(solid, cell_size, x, y, heading, left, right, wheel_base, dt, max_speed):
+    """One step of a robot at (x, y, heading) under clipped wheel speeds.
+
+    Returns ``(x, y, heading, travelled, refused)``: a refused move (into or across a solid
+    cell) keeps the position, still turns, and travels 0.
+    """
+    left = min(max(left, -max_speed), max_speed)
+    right = min(max(right, -max_speed), max_speed)
+    v = 0.5 * (left + right)
+    omega = (right - left) / wheel_base
+    half = 0.5 * omega * dt
+    # Exact arc: the chord of length v*dt*sin(h)/h points along heading + h, h = omega*dt/2.
+    sinc = math.sin(half) / half if abs(half) > 1e-9 else 1.0 - half * half / 6.0
+    chord = v * dt * sinc
+    direction = heading + half
+    nx = x + chord * math.cos(direction)
+    ny = y + chord * math.sin(direction)
+    new_heading = heading + 2.0 * half
+    new_heading = math.atan2(math.sin(new_heading), math.cos(new_heading))
+    ok = True
+    length = abs(chord)
+    if length > 0.0:
+        if _blocked(solid, int(math.floor(nx / cell_size)), int(math.floor(ny / cell_size))):
+            ok = False
+        else:
+            # The straight segment to the next position must not cross a solid cell.
+            ux = (nx - x) / length
+            uy = (ny - y) / length
+            reach = length / cell_size
+            if cast_ray(solid, x / cell_size, y / cell_size, ux, uy, reach) < reach:
+                ok = False
+    if ok:
+        return nx, ny, new_heading, abs(v) * dt, False
+    return x, y, new_heading, 0.0, True
 
 
 def _move_impl(solid, cell_size, poses, actions, wheel_base, dt, max_speed, new_poses, travelled):
     n = poses.shape[0]
     for i in numba.prange(n):
-        left = min(max(actions[i, 0], -max_speed), max_speed)
-        right = min(max(actions[i, 1], -max_speed), max_speed)
-        v = 0.5 * (left + right)
-        omega = (right - left) / wheel_base
-        x = poses[i, 0]
-        y = poses[i, 1]
-        heading = poses[i, 2]
-        half = 0.5 * omega * dt
-        # Exact arc: the chord of length v*dt*sin(h)/h points along heading + h, h = omega*dt/2.
-        sinc = math.sin(half) / half if abs(half) > 1e-9 else 1.0 - half * half / 6.0
-        chord = v * dt * sinc
-        direction = heading + half
-        nx = x + chord * math.cos(direction)
-        ny = y + chord * math.sin(direction)
-        new_heading = heading + 2.0 * half
-        new_heading = math.atan2(math.sin(new_heading), math.cos(new_heading))
-        ok = True
-        length = abs(chord)
-        if length > 0.0:
-            if _blocked(solid, int(math.floor(nx / cell_size)), int(math.floor(ny / cell_size))):
-                ok = False
-            else:
-                # The straight segment to the next position must not cross a solid cell.
-                ux = (nx - x) / length
-                uy = (ny - y) / length
-                reach = length / cell_size
-                if cast_ray(solid, x / cell_size, y / cell_size, ux, uy, reach) < reach:
-                    ok = False
-        if ok:
-            new_poses[i, 0] = nx
-            new_poses[i, 1] = ny
-            travelled[i] = abs(v) * dt
-        else:
-            new_poses[i, 0] = x
-            new_poses[i, 1] = y
-            travelled[i] = 0.0
-        new_poses[i, 2] = new_heading
+        nx, ny, nh, d, _ = move_robot(
+            solid, cell_size, poses[i, 0], poses[i, 1], poses[i, 2], actions[i, 0], actions[i, 1],
+            wheel_base, dt, max_speed,
+        )
+        new_poses[i, 0] = nx
+        new_poses[i, 1] = ny
+        new_poses[i, 2] = nh
+        travelled[i] = d
+
+
+@numba.njit(cache=True, inline="always")
+def robot_blocked(poses, new_poses, travelled, i, limit):
+    """True when robot i's move brings its disc closer than ``sqrt(limit)`` to another's, old or new."""
+    if travelled[i] == 0.0:
+        return False
+    px = new_poses[i, 0]
+    py = new_poses[i, 1]
+    for j in range(poses.shape[0]):
+        if j == i:
+            continue
+        before = (poses[i, 0] - poses[j, 0]) ** 2 + (poses[i, 1] - poses[j, 1]) ** 2
+        to_old = (px - poses[j, 0]) ** 2 + (py - poses[j, 1]) ** 2
+        to_new = (px - new_poses[j, 0]) ** 2 + (py - new_poses[j, 1]) ** 2
+        if (to_old < limit and to_old < before) or (to_new < limit and to_new < before):
+            return True
+    return False
 
 
 def _block_impl(poses, new_poses, travelled, radius):
@@ -188,19 +222,7 @@ def _block_impl(poses, new_poses, travelled, radius):
     limit = 4.0 * radius * radius
     blocked = np.zeros(n, dtype=np.bool_)
     for i in numba.prange(n):
-        if travelled[i] == 0.0:
-            continue
-        px = new_poses[i, 0]
-        py = new_poses[i, 1]
-        for j in range(n):
-            if j == i:
-                continue
-            before = (poses[i, 0] - poses[j, 0]) ** 2 + (poses[i, 1] - poses[j, 1]) ** 2
-            to_old = (px - poses[j, 0]) ** 2 + (py - poses[j, 1]) ** 2
-            to_new = (px - new_poses[j, 0]) ** 2 + (py - new_poses[j, 1]) ** 2
-            if (to_old < limit and to_old < before) or (to_new < limit and to_new < before):
-                blocked[i] = True
-                break
+        blocked[i] = robot_blocked(poses, new_poses, travelled, i, limit)
     for i in numba.prange(n):
         if blocked[i]:
             new_poses[i, 0] = poses[i, 0]
