@@ -199,3 +199,25 @@ def test_hardware_env_is_reachable_as_colony_hardware_env_without_importing_can_
     code = ("import sys, colony; assert 'can' not in sys.modules; "
             "from colony.hardware.env import hardware_env; assert colony.hardware_env is hardware_env")
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+@pytest.mark.parametrize("wire", ["can", "serial"])
+def test_a_robot_whose_reading_is_stale_is_not_driven_blind(wire):
+    # The link would still drive it: it is only STALE (never OFFLINE in this test); only the env holds it still.
+    mock = simulated_colony("empty", seed=5, watchdog_s=2.0)
+    link = Link(serve(mock, wire), LinkConfig(hello_timeout_s=5.0, offline_after_s=60.0))
+    try:
+        env = hardware_env(link, max_cycles=100)
+        env.reset()
+        go = {a: np.array([0.5, 0.5], np.float32) for a in env.agents}
+        for _ in range(3):
+            env.step(go)
+        mock.silence(3)  # hears and obeys every command, reports nothing
+        for _ in range(8):
+            *_, infos = env.step(go)
+        assert infos["robot_2"]["fresh"] is False and infos["robot_2"]["status"] in ("enabled", "stale")
+        assert mock.robot_state(3).commands_received > 0
+        assert mock.applied_speeds_mm_s()[2].tolist() == [0.0, 0.0]
+    finally:
+        link.stop()
+        mock.stop()
