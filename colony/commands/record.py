@@ -6,7 +6,7 @@ import argparse
 
 import numpy as np
 
-from colony.commands.arguments import check_output_file, count, load_controller, natural
+from colony.commands.arguments import check_new_output, count, load_controller, natural
 
 __all__ = ["add_parser", "run"]
 
@@ -20,6 +20,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--controller", default="rule", help="rule, random or a weights file .npz (default: rule)")
     p.add_argument("--seed", type=natural, default=0, help="seed of the world, poses and controller (default: 0)")
     p.add_argument("--out", required=True, help="dataset file to write (.cds); required")
+    p.add_argument("--force", action="store_true", help="replace an existing --out (default: refuse it)")
     p.set_defaults(run=run)
 
 
@@ -30,14 +31,16 @@ def run(args: argparse.Namespace) -> int:
     from colony.sim.robot import RobotSpec
     from colony.sim.swarm import random_poses
 
-    check_output_file(args.out)
+    check_new_output(args.out, force=args.force, inputs=(args.world, args.controller))
     spec = RobotSpec()
     world_seed, pose_seed, controller_seed = np.random.SeedSequence(args.seed).spawn(3)
     world = resolve_world(args.world, size=args.size, seed=np.random.default_rng(world_seed))
     controller = load_controller(args.controller, world=world, spec=spec, rng=np.random.default_rng(controller_seed))
     poses = random_poses(world, args.robots, np.random.default_rng(pose_seed))
     meta = recording_metadata(world, controller, spec, seed=args.seed)
-    with DatasetWriter(args.out, meta) as writer:
+    # Staged: the rows go to <out>.part, renamed to --out when the run ends (Ctrl-C included);
+    # a run that fails or is killed leaves --out as it was and its rows in the .part file.
+    with DatasetWriter(args.out, meta, staged=True) as writer:
         run_swarm(world, controller, poses, args.steps, spec, writer=writer)
     print(f"recorded {writer.rows} rows ({args.robots} robots x {args.steps} steps) to {args.out}")
     return 0

@@ -5,8 +5,10 @@ from __future__ import annotations
 import argparse
 
 import numpy as np
+from numpy.typing import NDArray
 
-from colony.commands.arguments import count, load_controller, natural, output_dir
+from colony.commands.arguments import atomic_output, check_new_output, count, load_controller, natural, output_dir
+from colony.errors import ConfigError
 
 __all__ = ["add_parser", "run"]
 
@@ -22,6 +24,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=natural, default=0, help="seed of the world, poses and controller (default: 0)")
     p.add_argument("--gif", action="store_true", help="also write an animated GIF (default: PNG only)")
     p.add_argument("--out", default="renders", help="output folder, created if missing (default: renders)")
+    p.add_argument("--force", action="store_true", help="replace existing pictures in --out (default: refuse them)")
     p.set_defaults(run=run)
 
 
@@ -36,15 +39,28 @@ def run(args: argparse.Namespace) -> int:
     controller = load_controller(args.controller, world=env.world, spec=env.robot,
                                  rng=np.random.default_rng(controller_seed))
     out = output_dir(args.out)
-    frames = [env.render()]
+    name = env.swarm.world.name
+    inputs = (args.world, args.controller)
+    png_path = check_new_output(out / f"{name}.png", force=args.force, inputs=inputs)
+    gif_path = check_new_output(out / f"{name}.gif", force=args.force, inputs=inputs) if args.gif else None
+
+    def frame() -> NDArray[np.uint8]:
+        image = env.render()
+        if image is None:  # unreachable: the env was made with render_mode="rgb_array"
+            raise ConfigError("the environment rendered no frame")
+        return image
+
+    frames = [frame()]
     for step in range(1, args.steps + 1):
         actions = controller.act(np.stack([observations[a] for a in env.agents]))
         observations, *_ = env.step(dict(zip(env.agents, actions)))
         if step % max(1, args.every) == 0 or step == args.steps:
-            frames.append(env.render())
-    png = render.save_png(frames[-1], out / f"{env.world.name}.png")
-    print(f"wrote {png}")
-    if args.gif:
-        gif = render.save_gif(frames, out / f"{env.world.name}.gif")
-        print(f"wrote {gif} ({len(frames)} frames)")
+            frames.append(frame())
+    with atomic_output(png_path) as temporary:
+        render.save_png(frames[-1], temporary)
+    print(f"wrote {png_path}")
+    if gif_path is not None:
+        with atomic_output(gif_path) as temporary:
+            render.save_gif(frames, temporary)
+        print(f"wrote {gif_path} ({len(frames)} frames)")
     return 0

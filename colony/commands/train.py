@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
-from colony.commands.arguments import check_output_file, count, natural, positive_number, recorded_robot
+from colony.commands.arguments import atomic_output, check_new_output, count, natural, positive_number, recorded_robot
 
 __all__ = ["add_parser", "run"]
 
@@ -13,6 +14,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("train", help="train an MLP controller on recorded data with the paper's GA")
     p.add_argument("datasets", nargs="+", help="one or more .cds recordings (simulator or robots)")
     p.add_argument("--out", required=True, help="weights file to write (.npz); required")
+    p.add_argument("--force", action="store_true", help="replace an existing --out (default: refuse it)")
     p.add_argument("--hidden", type=count, default=10, help="hidden units of the network (default: 10)")
     p.add_argument("--trials", type=count, default=1_000_000,
                    help="training budget, in trials (one mutation each; default: 1000000)")
@@ -27,15 +29,20 @@ def run(args: argparse.Namespace) -> int:
     from colony.learning.dataset import load_dataset
     from colony.learning.training import TrainingConfig, train
 
-    check_output_file(args.out)
+    check_new_output(args.out, force=args.force, inputs=args.datasets)
     dataset = load_dataset(args.datasets)
+    for name, part, rows in zip(args.datasets, dataset.metadata["parts"], dataset.metadata["part_rows"]):
+        if not part.get("complete", True):
+            print(f"colony train: warning: {name} is incomplete (its recording did not end cleanly); "
+                  f"training on the {rows} rows it holds", file=sys.stderr)
     x, y = dataset.training_arrays()
     spec = recorded_robot(dataset.metadata)
     config = TrainingConfig(n_hidden=args.hidden, max_trials=args.trials, seed=args.seed,
                             max_seconds=args.seconds)
     result = train(x, y, config, input_scale=1.0 / spec.max_range, output_scale=spec.max_wheel_speed,
                    progress=not args.quiet)
-    result.controller.save(args.out)
+    with atomic_output(args.out) as temporary:
+        result.controller.save(temporary)
     print(f"trained on {len(x)} rows: error {result.base_error:.3g} -> {result.train_error:.3g} "
           f"({result.trials:,} trials, {result.stop_reason}); weights in {args.out}")
     return 0

@@ -19,8 +19,10 @@ A row packs ``robot`` (u32), ``step`` (u32), ``valid`` (u8), ``observations`` (S
 and ``actions`` (A x f32); S and A are in the metadata (``num_sensors``, ``num_actions``).
 A file whose last chunk is cut short or torn (power loss, SIGKILL) loads up to the last whole
 chunk, with ``metadata["complete"] = False``; so does a file whose writer was left by an
-exception other than KeyboardInterrupt (no footer). A damaged chunk followed by more data, or a
-footer whose row count disagrees with the chunks, is corruption and raises ``DatasetError``.
+exception other than KeyboardInterrupt (no footer). A torn tail is only a tail: a damaged chunk
+after which a whole chunk or the footer can still be found (by magic and checksum), or a footer
+whose row count disagrees with the chunks, is corruption and raises ``DatasetError`` naming the
+chunk, its byte offset and the rows after it, so a flipped length field never drops rows silently.
 """
 
 from __future__ import annotations
@@ -67,7 +69,8 @@ class Dataset:
     Attributes:
         observations: (R, S) float32 sensor vectors, world units; NaN where not valid.
         actions: (R, 2) float32 wheel speeds (left, right), world units per second.
-        robot: (R,) int32 robot index.
+        robot: (R,) int64 robot id, as written (u32 in the file): the simulator numbers its
+            robots 0..n-1, a hardware recording stores each robot's bus id.
         step: (R,) int64 step index.
         valid: (R,) bool, False where the reading was missing or stale.
         metadata: world, seed, controller and parameters, source ("sim"/"hardware"), ...
@@ -142,10 +145,30 @@ def _crc(*parts: bytes) -> int:
 class DatasetWriter:
     """Appends rows to a ``.cds`` file chunk by chunk; each chunk is flushed to disk whole.
 
-    Use as a context manager; ``close`` writes the footer and is safe to call twice.
+    Use as a context manager; ``close`` writes the footer and is safe to call twice. Leaving
+    the block by KeyboardInterrupt closes the file as complete (the user chose to stop); any
+    other exception calls :meth:`abort`.
+
+    With ``staged=True`` (what the ``colony`` commands use) the rows go to ``<path>.part``, and
+    only a clean close, Ctrl-C included, renames it to ``path``: an existing ``path`` is
+    replaced by a whole file or not at all. A chunked, append-only recording cannot be held
+    back until the end without putting every row at risk, so the rows stay flushed chunk by
+    chunk in the ``.part`` file: after SIGKILL, power loss or an exception it holds every
+    flushed row and loads like any recording (``complete`` False). A ``.part`` left by an
+    earlier run is never overwritten. Without ``staged`` the rows are written at ``path`` itself.
+
+    Raises:
+        DatasetError: bad metadata, the file cannot be created, or a ``.part`` file exists.
     """
 
-    def __init__(self, path: str | os.PathLike[str], metadata: Mapping[str, Any], *, fsync: bool = False) -> None:
+    def __init__(
+        self,
+        path: str | os.PathLike[str],
+        metadata: Mapping[str, Any],
+        *,
+        fsync: bool = False,
+        staged: bool = False,
+    ) -> None:
         missing = [key for key in _REQUIRED_METADATA if key not in metadata]
         if missing:
             raise DatasetError(
@@ -155,6 +178,8 @@ class DatasetWriter:
         meta = dict(metadata)
         meta["format_version"] = FORMAT_VERSION
         self.path = Path(path)
+        self.partial_path = self.path.with_name(self.path.name + ".part") if staged else self.path
+        """Where the rows are written until a clean close (``path`` itself unless staged)."""
         self._dtype = row_dtype(int(meta["num_sensors"]), int(meta["num_actions"]))
         self._fsync = fsync
         self.rows = 0
@@ -164,9 +189,14 @@ class DatasetWriter:
             raise DatasetError(f"dataset metadata must be plain JSON data: {err}") from err
         head = _MAGIC + struct.pack("<HI", FORMAT_VERSION, len(text)) + text
         try:
-            self._file: BinaryIO | None = open(self.path, "wb")  # noqa: SIM115 - closed in close()
+            self._file: BinaryIO | None = open(self.partial_path, "xb" if staged else "wb")  # noqa: SIM115
+        except FileExistsError as err:
+            raise DatasetError(
+                f"{str(self.partial_path)!r} exists: the rows of an earlier run that did not finish; "
+                "load it (colony.load_dataset), then move or delete it"
+            ) from err
         except OSError as err:
-            raise DatasetError(f"cannot create dataset file {str(self.path)!r}: {err}") from err
+            raise DatasetError(f"cannot create dataset file {str(self.partial_path)!r}: {err}") from err
         self._write(head + struct.pack("<I", _crc(head)))
 
     def _write(self, data: bytes, rows: int = 0) -> None:
@@ -216,6 +246,8 @@ class DatasetWriter:
         self._write(_DONE + total + struct.pack("<I", _crc(total)))
         self._file.close()
         self._file = None
+        if self.partial_path != self.path:
+            os.replace(self.partial_path, self.path)
 
     def __enter__(self) -> DatasetWriter:
         return self
@@ -227,7 +259,10 @@ class DatasetWriter:
             self.abort()
 
     def abort(self) -> None:
-        """Close without the footer: the file loads, marked incomplete (the run did not end well)."""
+        """Close without the footer: the file loads, marked incomplete (the run did not end well).
+
+        A staged file stays at ``partial_path``: the run did not succeed, so ``path`` is left alone.
+        """
         if self._file is not None:
             self._file.close()
             self._file = None
@@ -238,6 +273,59 @@ def write_dataset(path: str | os.PathLike[str], dataset: Dataset) -> Path:
     with DatasetWriter(path, dataset.metadata) as writer:
         writer.append(dataset.observations, dataset.actions, dataset.robot, dataset.step, dataset.valid)
     return Path(path)
+
+
+def _chunk_at(data: bytes, offset: int, dtype: np.dtype) -> np.ndarray | None:
+    """The rows of the chunk starting at ``offset``, or None unless it is whole and its checksum holds."""
+    if data[offset : offset + 4] != _CHUNK or len(data) < offset + 16:
+        return None
+    rows, size = struct.unpack_from("<II", data, offset + 4)
+    stop = offset + 12 + size + 4
+    if size != rows * dtype.itemsize or len(data) < stop:
+        return None
+    payload = data[offset + 12 : stop - 4]
+    if struct.unpack_from("<I", data, stop - 4)[0] != _crc(data[offset + 4 : offset + 12], payload):
+        return None
+    return np.frombuffer(payload, dtype=dtype)
+
+
+def _footer_total(data: bytes) -> int | None:
+    """The row count of a whole, checksummed footer closing ``data``, or None."""
+    if len(data) < 16 or data[-16:-12] != _DONE:
+        return None
+    total = data[-12:-4]
+    return struct.unpack("<Q", total)[0] if struct.unpack_from("<I", data, len(data) - 4)[0] == _crc(total) else None
+
+
+def _check_torn_tail(path: Path, data: bytes, offset: int, number: int, before: int, dtype: np.dtype) -> None:
+    """Refuse a bad chunk at ``offset`` unless it is a torn tail, the only damage a crash leaves.
+
+    Any field of a chunk may be the damaged one (a length that claims more bytes than the file
+    holds looks like a torn tail), so the rest of the file is searched for whole chunks and a
+    footer by their magic and checksums: if one is found, rows were written after the damage.
+    """
+    following = chunks_after = 0
+    at = data.find(_CHUNK, offset + 1)
+    while at != -1:
+        chunk = _chunk_at(data, at, dtype)
+        if chunk is None:
+            at = data.find(_CHUNK, at + 1)
+            continue
+        following += len(chunk)
+        chunks_after += 1
+        at = data.find(_CHUNK, at + 12 + len(chunk) * dtype.itemsize + 4)
+    total = _footer_total(data[offset + 1 :])
+    declared = len(data) >= offset + 12 and data[offset : offset + 4] == _CHUNK
+    stop = offset + 12 + struct.unpack_from("<I", data, offset + 8)[0] + 4 if declared else offset + 12
+    if chunks_after == 0 and total is None and stop >= len(data):
+        return  # cut short or torn at the very end: what a crash leaves
+    found = f"{following} rows follow it in {chunks_after} intact chunk(s)"
+    if total is not None:
+        found += f" and the footer says the file held {total} rows ({total - before - following} in the damaged chunk)"
+    raise DatasetError(
+        f"{path}: damaged chunk {number} at byte {offset}: {found}; the file is corrupt, not cut short "
+        f"({before} rows before it are intact)"
+    )
 
 
 def _read_one(path: Path) -> Dataset:
@@ -280,33 +368,19 @@ def _read_one(path: Path) -> Dataset:
             break
         if tag == _DONE and len(data) < offset + 16:
             break  # a footer torn by a crash: every chunk before it is whole
-        stop = offset + 12
-        if tag == _CHUNK and len(data) >= stop:
-            rows, size = struct.unpack_from("<II", data, offset + 4)
-            stop = offset + 12 + size + 4
-            payload = data[offset + 12 : stop - 4]
-            if (
-                size == rows * dtype.itemsize
-                and len(data) >= stop
-                and struct.unpack_from("<I", data, stop - 4)[0] == _crc(data[offset + 4 : offset + 12], payload)
-            ):
-                chunks.append(np.frombuffer(payload, dtype=dtype))
-                offset = stop
-                continue
-        # A chunk cut short or torn at the very end is what a crash leaves; anything after a
-        # bad chunk means the file was damaged in the middle.
-        if stop < len(data):
-            raise DatasetError(
-                f"{path}: damaged chunk at byte {offset} with data after it; the file is corrupt "
-                f"({sum(len(c) for c in chunks)} rows before it are intact)"
-            )
+        chunk = _chunk_at(data, offset, dtype)
+        if chunk is not None:
+            chunks.append(chunk)
+            offset += 12 + len(chunk) * dtype.itemsize + 4
+            continue
+        _check_torn_tail(path, data, offset, len(chunks) + 1, sum(len(c) for c in chunks), dtype)
         break
     record = np.concatenate(chunks) if chunks else np.zeros(0, dtype=dtype)
     metadata["complete"] = complete
     return Dataset(
         observations=record["observations"].astype(np.float32),
         actions=record["actions"].astype(np.float32),
-        robot=record["robot"].astype(np.int32),
+        robot=record["robot"].astype(np.int64),
         step=record["step"].astype(np.int64),
         valid=record["valid"].astype(bool),
         metadata=metadata,

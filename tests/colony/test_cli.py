@@ -84,3 +84,105 @@ def test_experiment_config_refuses_a_negative_seed():
 
     with pytest.raises(ConfigError, match="seed must be an integer >= 0, got -1"):
         ExperimentConfig(seed=-1)
+
+
+def record_args(out, *extra):
+    return ["record", "--out", str(out), "--steps", "4", "--robots", "3", "--size", "12", *extra]
+
+
+def test_an_existing_output_is_kept_unless_forced(tmp_path, capsys):
+    data = tmp_path / "keep.cds"
+    assert cli.main(record_args(data, "--steps", "20")) == 0
+    before = data.read_bytes()
+    assert cli.main(record_args(data)) == 2
+    assert "keep.cds' exists; give --force to replace it" in capsys.readouterr().err
+    assert data.read_bytes() == before
+    weights = tmp_path / "net.npz"
+    weights.write_bytes(b"an older network")
+    assert cli.main(["train", str(data), "--out", str(weights), "--trials", "50", "--quiet"]) == 2
+    assert weights.read_bytes() == b"an older network"
+    renders = tmp_path / "renders"
+    assert cli.main(["render", "--out", str(renders), "--steps", "1", "--size", "12"]) == 0
+    png = (renders / "maze.png").read_bytes()
+    assert cli.main(["render", "--out", str(renders), "--steps", "2", "--size", "12", "--seed", "3"]) == 2
+    assert "maze.png' exists" in capsys.readouterr().err and (renders / "maze.png").read_bytes() == png
+    assert cli.main(record_args(data, "--force")) == 0 and len(load_dataset(data)) == 12
+    assert cli.main(["train", str(data), "--out", str(weights), "--trials", "50", "--quiet", "--force"]) == 0
+    assert MLPController.load(weights).n_inputs == 7
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["keep.cds", "net.npz", "renders"]  # no temporaries
+
+
+def test_an_input_is_never_taken_as_the_output(tmp_path, capsys):
+    data = tmp_path / "same.cds"
+    assert cli.main(record_args(data)) == 0
+    before = data.read_bytes()
+    alias = tmp_path / "." / "same.cds"
+    assert cli.main(["train", str(data), "--out", str(alias), "--trials", "50", "--quiet", "--force"]) == 2
+    assert "is also an input" in capsys.readouterr().err and data.read_bytes() == before
+
+
+def test_a_failed_run_leaves_the_old_output_and_the_recorded_rows(tmp_path, capsys, monkeypatch):
+    from colony.control import rollout
+
+    data = tmp_path / "keep.cds"
+    assert cli.main(record_args(data, "--steps", "20")) == 0
+    before = data.read_bytes()
+    real_run = rollout.run
+
+    def failing(*args, writer, **kwargs):
+        real_run(*args, writer=writer, **kwargs)
+        raise RuntimeError("the disk went away")
+
+    monkeypatch.setattr(rollout, "run", failing)
+    with pytest.raises(RuntimeError):
+        cli.main(record_args(data, "--force"))
+    assert data.read_bytes() == before  # renamed only on success
+    kept = load_dataset(tmp_path / "keep.cds.part")  # the rows of the failed run stay loadable
+    assert len(kept) == 12 and kept.metadata["complete"] is False
+    assert cli.main(record_args(data, "--force")) == 2
+    assert "keep.cds.part' exists: the rows of an earlier run" in capsys.readouterr().err
+
+
+def test_ctrl_c_while_recording_leaves_the_complete_file(tmp_path, monkeypatch):
+    from colony.control import rollout
+
+    real_run = rollout.run
+
+    def interrupted(*args, writer, **kwargs):
+        real_run(*args, writer=writer, **kwargs)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(rollout, "run", interrupted)
+    data = tmp_path / "stopped.cds"
+    assert cli.main(record_args(data)) == 130
+    loaded = load_dataset(data)
+    assert len(loaded) == 12 and loaded.metadata["complete"] is True
+    assert not (tmp_path / "stopped.cds.part").exists()
+
+
+def test_a_failed_training_keeps_the_old_weights(tmp_path, monkeypatch):
+    from colony.learning import training
+
+    data = tmp_path / "run.cds"
+    assert cli.main(record_args(data)) == 0
+    weights = tmp_path / "net.npz"
+    weights.write_bytes(b"an older network")
+
+    def broken_save(self, path):
+        open(path, "wb").write(b"half a network")
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(MLPController, "save", broken_save)
+    assert cli.main(["train", str(data), "--out", str(weights), "--trials", "50", "--quiet", "--force"]) == 2
+    assert weights.read_bytes() == b"an older network"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["net.npz", "run.cds"]
+
+
+def test_train_says_when_a_recording_is_incomplete(tmp_path, capsys):
+    data = tmp_path / "cut.cds"
+    assert cli.main(record_args(data)) == 0
+    data.write_bytes(data.read_bytes()[:-16])  # no footer: the recording did not end cleanly
+    weights = tmp_path / "net.npz"
+    assert cli.main(["train", str(data), "--out", str(weights), "--trials", "50", "--quiet"]) == 0
+    err = capsys.readouterr().err
+    assert f"{data} is incomplete" in err and "12 rows" in err

@@ -4,6 +4,8 @@ import zlib
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 import colony
 from colony import DatasetError, make_world, random_poses
@@ -253,3 +255,91 @@ def test_an_interrupt_during_fsync_still_leaves_a_consistent_file(tmp_path, monk
                 writer.append(obs, act, 0, i)
     data = load_dataset(path)
     assert data.metadata["complete"] is True and len(data) == 8
+
+
+# A chunk is b"CHNK", u32 row count, u32 payload length, payload, u32 CRC; the header ends where
+# the first chunk's magic starts.
+def chunk_offsets(raw):
+    offsets, at = [], raw.index(b"CHNK")
+    while raw[at : at + 4] == b"CHNK":
+        offsets.append(at)
+        rows_in, size = struct.unpack_from("<II", raw, at + 4)
+        at += 12 + size + 4
+    return offsets
+
+
+def test_a_length_claiming_more_than_the_file_holds_is_damage_when_chunks_follow(tmp_path):
+    path = chunked_file(tmp_path / "length.cds", chunks=5)
+    raw = bytearray(path.read_bytes())
+    second = chunk_offsets(raw)[1]
+    raw[second + 8 + 3] ^= 0x10  # the payload length now claims ~256 MB
+    path.write_bytes(bytes(raw))
+    with pytest.raises(DatasetError, match=rf"chunk 2 at byte {second}.*12 rows follow it") as caught:
+        load_dataset(path)
+    assert "4 rows before it" in str(caught.value)
+
+
+def test_damage_to_the_last_chunk_before_the_footer_is_not_a_torn_tail(tmp_path):
+    path = chunked_file(tmp_path / "last.cds", chunks=3)
+    raw = bytearray(path.read_bytes())
+    last = chunk_offsets(raw)[-1]
+    raw[last + 8 + 2] ^= 0x01
+    path.write_bytes(bytes(raw))
+    with pytest.raises(DatasetError, match=rf"chunk 3 at byte {last}.*0 rows follow it.*footer"):
+        load_dataset(path)
+
+
+def test_a_torn_tail_after_a_bad_length_still_loads_as_incomplete(tmp_path):
+    path = chunked_file(tmp_path / "tail.cds", chunks=3, close=False)
+    raw = bytearray(path.read_bytes())
+    last = chunk_offsets(raw)[-1]
+    raw[last + 8 + 3] ^= 0x01  # nothing valid follows: a torn tail, as a crash leaves
+    path.write_bytes(bytes(raw))
+    data = load_dataset(path)
+    assert len(data) == 8 and data.metadata["complete"] is False
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(chunk=st.integers(0, 3), byte=st.integers(4, 11), bit=st.integers(0, 7))
+def test_one_flipped_bit_in_a_chunk_count_or_length_never_loses_rows_silently(tmp_path, chunk, byte, bit):
+    path = tmp_path / "flips.cds"
+    if not path.exists():
+        chunked_file(path, chunks=4)
+    raw = bytearray(path.read_bytes())
+    raw[chunk_offsets(raw)[chunk] + byte] ^= 1 << bit
+    damaged = tmp_path / "damaged.cds"
+    damaged.write_bytes(bytes(raw))
+    try:
+        data = load_dataset(damaged)
+    except DatasetError as err:
+        assert f"chunk {chunk + 1} at byte" in str(err)
+    else:  # pragma: no cover - a flip the format cannot notice would have to keep every row
+        assert len(data) == 16 and data.metadata["complete"] is True
+
+
+def test_robot_ids_above_2_31_load_as_written(tmp_path):
+    ids = [9, 2**31 - 1, 2**31, 2**32 - 1]
+    with DatasetWriter(tmp_path / "ids.cds", META) as writer:
+        obs, act = rows(4)
+        writer.append(obs, act, ids, 0)
+    data = load_dataset(tmp_path / "ids.cds")
+    assert data.robot.tolist() == ids and data.robot.dtype == np.int64
+
+
+def test_a_staged_writer_replaces_the_file_only_when_it_closes(tmp_path):
+    path = tmp_path / "out.cds"
+    path.write_bytes(b"an older recording")
+    part = tmp_path / "out.cds.part"
+    with DatasetWriter(path, META, staged=True) as writer:
+        writer.append(*rows(3), 0, 0)
+        assert path.read_bytes() == b"an older recording"
+        assert len(load_dataset(part)) == 3  # flushed rows are loadable while the run goes on (SIGKILL)
+    assert len(load_dataset(path)) == 3 and not part.exists()
+    with pytest.raises(RuntimeError):
+        with DatasetWriter(path, META, staged=True) as writer:
+            writer.append(*rows(5), 0, 0)
+            raise RuntimeError("link lost")
+    assert len(load_dataset(path)) == 3 and load_dataset(part).metadata["complete"] is False
+    with pytest.raises(DatasetError, match="earlier run that did not finish"):
+        DatasetWriter(path, META, staged=True)
+    assert len(load_dataset(part)) == 5  # never overwritten
