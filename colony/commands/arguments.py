@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import os
+import secrets
+from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -18,6 +21,8 @@ if TYPE_CHECKING:
     from colony.sim.world import World
 
 __all__ = [
+    "atomic_output",
+    "check_new_output",
     "count",
     "integer_at_least",
     "load_controller",
@@ -103,7 +108,58 @@ def check_output_file(path: str) -> None:
         raise ConfigError(f"--out {path!r} is not writable")
 
 
-def recorded_robot(metadata: dict[str, Any]) -> RobotSpec:
+def check_new_output(
+    path: str | os.PathLike[str],
+    *,
+    force: bool,
+    inputs: Iterable[str | os.PathLike[str]] = (),
+    flag: str = "--out",
+) -> Path:
+    """Refuse an output file before any work goes into it, and return it as a Path.
+
+    Refused: a folder, a missing or read-only folder, an existing file unless ``force``, and,
+    even with ``force``, any of ``inputs`` (the same file under another name included).
+
+    Raises:
+        ConfigError: naming the output, why, and what to do.
+    """
+    name = os.fspath(path)
+    check_output_file(name)
+    target = Path(name)
+    for source in inputs:
+        with contextlib.suppress(OSError):  # an input that is not a file cannot be overwritten
+            if target.exists() and os.path.samefile(source, target):
+                raise ConfigError(f"{flag} {name!r} is also an input ({os.fspath(source)!r}); give another file name")
+    if target.exists() and not force:
+        raise ConfigError(f"{flag} {name!r} exists; give --force to replace it, or another file name")
+    return target
+
+
+@contextlib.contextmanager
+def atomic_output(path: str | os.PathLike[str]) -> Iterator[Path]:
+    """A fresh temporary name in ``path``'s folder, renamed to ``path`` only if the block succeeds.
+
+    The temporary file (hidden, same suffix, so writers that go by suffix still work) is
+    removed when the block raises, Ctrl-C included; an existing ``path`` is replaced only by
+    a whole new file, in one rename.
+    """
+    target = Path(path)
+    while True:
+        temporary = target.with_name(f".{target.stem}.{secrets.token_hex(4)}.tmp{target.suffix}")
+        try:
+            os.close(os.open(temporary, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o666))
+            break
+        except FileExistsError:
+            continue
+    try:
+        yield temporary
+        os.replace(temporary, target)
+    except BaseException:
+        temporary.unlink(missing_ok=True)
+        raise
+
+
+def recorded_robot(metadata: Mapping[str, Any]) -> RobotSpec:
     """The robot a recording was made with (its scales set the network's), default if unrecorded."""
     from colony.sim.robot import RobotSpec
 
