@@ -7,13 +7,14 @@ Every class also inherits the builtin it refines, so callers may catch either::
      +-- DecodeError(ValueError)              bytes do not form a valid message (length, reserved bits, COBS)
      |    +-- ChecksumError(ValueError)        a serial frame's CRC-16 does not match its contents
      |    +-- UnknownMessageError(LookupError) an identifier or kind code names no message of this schema
+     |    +-- DecodeTypeError(TypeError)       a decoder was given no bytes-like data, or an id that is no int
      +-- VersionMismatchError(ValueError)     the peer speaks another protocol version or schema hash
      +-- LinkError(OSError)                   the link to the robots failed (dead receive thread, closed link)
           +-- TransportError(OSError)          a bus or port failed: open, send, receive, bus-off
           |    +-- BusLogError(OSError)         a bus log (python-can listener) failed; the frame itself went through
           +-- LinkTimeoutError(TimeoutError)   robots did not answer in time (no heartbeat at start)
 
-Decoders raise nothing outside this tree, whatever bytes they are given. Transports translate
+Decoders raise nothing outside this tree, whatever they are given. Transports translate
 driver exceptions (python-can, pyserial, OS) into :class:`TransportError` once, ``from`` the cause.
 """
 
@@ -25,6 +26,7 @@ __all__ = [
     "DecodeError",
     "ChecksumError",
     "UnknownMessageError",
+    "DecodeTypeError",
     "VersionMismatchError",
     "LinkError",
     "TransportError",
@@ -51,6 +53,14 @@ class ChecksumError(DecodeError):
 
 class UnknownMessageError(DecodeError, LookupError):
     """A CAN identifier or serial kind code names no message of this schema."""
+
+
+class DecodeTypeError(DecodeError, TypeError):
+    """A decoder was given data that is not bytes, bytearray or memoryview, or a kind or id that is not an int.
+
+    Raised at each public decoder's entry, before anything is read: a caller's mistake, never
+    counted as a dropped frame.
+    """
 
 
 class VersionMismatchError(ProtocolError, ValueError):

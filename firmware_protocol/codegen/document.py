@@ -106,11 +106,15 @@ ProtocolError
  +-- DecodeError(ValueError)              bytes do not form a valid message (length, reserved bits, COBS)
  |    +-- ChecksumError(ValueError)        a serial frame's CRC-16 does not match its contents
  |    +-- UnknownMessageError(LookupError) an identifier or kind code names no message of this schema
+ |    +-- DecodeTypeError(TypeError)       a decoder was given no bytes-like data, or an id that is no int
  +-- VersionMismatchError(ValueError)     the peer speaks another protocol version or schema hash
 ```
 
-Decoders raise nothing outside this tree on any input; the stateful decoders (`CanDecoder`,
-`SerialDecoder`, `SensorAssembler`) raise nothing at all for bad frames and count them instead.
+Decoders raise nothing outside this tree on any input. They take data as `bytes`, `bytearray`
+or `memoryview` and kinds and ids as `int` (not `bool`); anything else raises `DecodeTypeError`
+before a byte is read (`bytes(7)` would be seven zero bytes). The stateful decoders
+(`CanDecoder`, `SerialDecoder`, `SensorAssembler`) raise nothing at all for bad frames and
+count them instead; a wrong argument type is the caller's mistake and raises all the same.
 A host checks each robot's first heartbeat with `Heartbeat.check_compatible()` before driving it.
 """
 

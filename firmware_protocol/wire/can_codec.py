@@ -13,9 +13,10 @@ from collections.abc import Iterable
 
 import can
 
-from firmware_protocol.wire.codec import decode_payload, encode_payload
+from firmware_protocol.wire.codec import decode_known, encode_payload
 from firmware_protocol.errors import DecodeError, UnknownMessageError
 from firmware_protocol.wire.messages import Message
+from firmware_protocol.wire.received import BytesLike, received_bytes, received_int
 from firmware_protocol.wire.scaling import OutOfRange
 from firmware_protocol.wire.schema import BROADCAST_ID, COLONY_ROBOT_IDS, LAYOUTS, ROBOT_ID_BITS, MAX_ROBOT_ID, can_id, checked_robot_ids
 from firmware_protocol.wire.vocabulary import DropReason, MessageKind
@@ -48,8 +49,13 @@ class _LengthError(DecodeError):
     """The payload length does not fit the identifier's layout or the frame format."""
 
 
-def _identify(arbitration_id: object, data: object, is_fd: bool) -> tuple[MessageKind, int, bytes]:
-    if type(arbitration_id) is not int or not 0 <= arbitration_id < 1 << 11:
+def _received(arbitration_id: object, data: object) -> tuple[int, bytes]:
+    return received_int(arbitration_id, "CAN identifier"), received_bytes(data, "CAN data")
+
+
+def _identify(arbitration_id: int, payload: bytes, is_fd: bool) -> MessageKind:
+    """Return the kind ``arbitration_id`` names, once the payload length fits it and the frame format."""
+    if not 0 <= arbitration_id < 1 << 11:
         raise UnknownMessageError(f"CAN identifier {arbitration_id!r} is not an 11-bit identifier")
     kind_code, robot_id = arbitration_id >> ROBOT_ID_BITS, arbitration_id & MAX_ROBOT_ID
     if kind_code >= _KIND_COUNT:
@@ -57,10 +63,6 @@ def _identify(arbitration_id: object, data: object, is_fd: bool) -> tuple[Messag
     kind = _KINDS[kind_code]
     if (kind is MessageKind.EMERGENCY_STOP) != (robot_id == BROADCAST_ID):
         raise UnknownMessageError(f"CAN identifier {arbitration_id:#05x} names no message (robot id {robot_id})")
-    try:
-        payload = bytes(data)  # type: ignore[call-overload]
-    except (TypeError, ValueError):
-        raise DecodeError(f"CAN data must be bytes, got {type(data).__name__}") from None
     item = LAYOUTS[kind]
     if not is_fd and len(payload) > CLASSIC_MAX_LENGTH:
         raise _LengthError(f"classic CAN frame {arbitration_id:#05x} carries {len(payload)} bytes, at most 8")
@@ -68,20 +70,21 @@ def _identify(arbitration_id: object, data: object, is_fd: bool) -> tuple[Messag
         raise _LengthError(f"{item.name} (identifier {arbitration_id:#05x}) is sent on CAN FD only")
     if len(payload) != item.length:
         raise _LengthError(f"{item.name} payload must be {item.length} bytes, got {len(payload)}")
-    return kind, robot_id, payload
+    return kind
 
 
-def decode_can(arbitration_id: int, data: bytes | bytearray | memoryview, *, is_fd: bool = False) -> Message:
+def decode_can(arbitration_id: int, data: BytesLike, *, is_fd: bool = False) -> Message:
     """Return the message an 11-bit CAN frame carries.
 
     Raises:
+        DecodeTypeError: ``arbitration_id`` is not an int or ``data`` is not bytes-like.
         UnknownMessageError: the identifier belongs to no message (kind code unused, an
             emergency stop's identifier with robot bits, or a robot message with robot id 0).
         DecodeError: the length differs from the layout, an FD-only message came on classic
             CAN, classic CAN carried over 8 bytes, or a field value is invalid.
     """
-    kind, robot_id, payload = _identify(arbitration_id, data, is_fd)
-    return decode_payload(kind, robot_id, payload)
+    arbitration_id, payload = _received(arbitration_id, data)
+    return decode_known(_identify(arbitration_id, payload, is_fd), arbitration_id & MAX_ROBOT_ID, payload)
 
 
 def to_can_message(
@@ -119,21 +122,28 @@ class CanDecoder:
     def decode(
         self,
         arbitration_id: int,
-        data: bytes | bytearray | memoryview,
+        data: BytesLike,
         *,
         is_fd: bool = False,
         is_extended_id: bool = False,
     ) -> Message | None:
-        """Return the frame's message, or None after counting why it was dropped."""
+        """Return the frame's message, or None after counting why it was dropped.
+
+        Raises:
+            DecodeTypeError: ``arbitration_id`` is not an int or ``data`` is not bytes-like (a
+                caller's mistake, not a frame to count).
+        """
+        arbitration_id, payload = _received(arbitration_id, data)
         if is_extended_id:
             self.dropped[DropReason.EXTENDED_ID] += 1
             return None
         try:
-            kind, robot_id, payload = _identify(arbitration_id, data, is_fd)
+            kind = _identify(arbitration_id, payload, is_fd)
+            robot_id = arbitration_id & MAX_ROBOT_ID
             if robot_id not in self.robot_ids:
                 self.dropped[DropReason.FOREIGN_ROBOT] += 1
                 return None
-            message = decode_payload(kind, robot_id, payload)
+            message = decode_known(kind, robot_id, payload)
         except UnknownMessageError:
             self.dropped[DropReason.UNKNOWN_ID] += 1
             return None

@@ -7,8 +7,9 @@ decoder rejects zero bytes and code bytes that overrun the frame.
 from __future__ import annotations
 
 from firmware_protocol.errors import DecodeError
+from firmware_protocol.wire.received import BytesLike, received_bytes
 
-__all__ = ["cobs_encode", "cobs_decode", "cobs_max_encoded_length"]
+__all__ = ["cobs_encode", "cobs_decode", "unstuff", "cobs_max_encoded_length"]
 
 
 def cobs_max_encoded_length(length: int) -> int:
@@ -36,13 +37,18 @@ def cobs_encode(data: bytes | bytearray | memoryview) -> bytes:
     return bytes(out)
 
 
-def cobs_decode(encoded: bytes | bytearray | memoryview) -> bytes:
+def cobs_decode(encoded: BytesLike) -> bytes:
     """Return the bytes that ``encoded`` (one frame, delimiter removed) stands for.
 
     Raises:
+        DecodeTypeError: ``encoded`` is not bytes, bytearray or memoryview.
         DecodeError: the input is empty, contains 0x00, or a code byte overruns the frame.
     """
-    encoded = bytes(encoded)
+    return unstuff(received_bytes(encoded, "a COBS frame"))
+
+
+def unstuff(encoded: bytes) -> bytes:
+    """:func:`cobs_decode` for a framing layer that has checked the type already."""
     if not encoded:
         raise DecodeError("COBS frame is empty")
     out = bytearray()

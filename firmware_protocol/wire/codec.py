@@ -12,11 +12,12 @@ from collections import Counter
 
 from firmware_protocol.errors import DecodeError, EncodeError, UnknownMessageError
 from firmware_protocol.wire.messages import Message, message_type
+from firmware_protocol.wire.received import BytesLike, received_bytes, received_int
 from firmware_protocol.wire.scaling import OutOfRange, to_code
 from firmware_protocol.wire.schema import BROADCAST_ID, LAYOUTS, MAX_ROBOT_ID, Field, MessageLayout, Role
 from firmware_protocol.wire.vocabulary import MessageKind, RangeSentinel
 
-__all__ = ["encode_payload", "decode_payload"]
+__all__ = ["encode_payload", "decode_payload", "decode_known"]
 
 
 _PHYSICAL, _COUNT, _CHOICE = "physical", "count", "choice"
@@ -55,7 +56,7 @@ class _Plan:
 
 
 _PLANS = tuple(_Plan(item) for item in LAYOUTS)
-_KINDS = frozenset(int(kind) for kind in MessageKind)
+_KIND_BY_CODE = {int(kind): kind for kind in MessageKind}
 _BROADCAST = frozenset({BROADCAST_ID})
 _ROBOT_IDS = frozenset(range(1, MAX_ROBOT_ID + 1))
 
@@ -102,24 +103,32 @@ def encode_payload(
     return packed.to_bytes(plan.length, "little")
 
 
-def decode_payload(kind: MessageKind | int, robot_id: int, data: bytes | bytearray | memoryview) -> Message:
+def decode_payload(kind: MessageKind | int, robot_id: int, data: BytesLike) -> Message:
     """Return the message of ``kind`` from ``robot_id`` that payload ``data`` carries.
 
     Raises:
+        DecodeTypeError: ``data`` is not bytes, bytearray or memoryview, or ``kind`` or
+            ``robot_id`` is not an int (a bool is not).
         UnknownMessageError: ``kind`` names no message.
         DecodeError: the robot id cannot send ``kind``, the length differs from the layout, or a
             field holds a value its enum, flags or reserved bits forbid.
     """
-    if type(kind) is not MessageKind and kind not in _KINDS:
+    known = _KIND_BY_CODE.get(received_int(kind, "message kind"))
+    if known is None:
         raise UnknownMessageError(f"no message has kind code {kind!r}")
+    return decode_known(known, received_int(robot_id, "robot id"), received_bytes(data, "payload data"))
+
+
+def decode_known(kind: MessageKind, robot_id: int, payload: bytes) -> Message:
+    """:func:`decode_payload` for a framing layer that has checked the argument types already."""
     plan = _PLANS[kind]
     if robot_id not in (_BROADCAST if kind == MessageKind.EMERGENCY_STOP else _ROBOT_IDS):
         raise DecodeError(f"{plan.name} cannot come from robot id {robot_id!r}")
-    if len(data) != plan.length:
-        raise DecodeError(f"{plan.name} payload must be {plan.length} bytes, got {len(data)}")
-    packed = int.from_bytes(data, "little")
+    if len(payload) != plan.length:
+        raise DecodeError(f"{plan.name} payload must be {plan.length} bytes, got {len(payload)}")
+    packed = int.from_bytes(payload, "little")
     if packed & plan.reserved_mask:
-        raise DecodeError(f"{plan.name} has reserved bits set: {bytes(data).hex()}")
+        raise DecodeError(f"{plan.name} has reserved bits set: {payload.hex()}")
     values = []
     append = values.append
     for start, mask, sign, tag, scale, offset, f, sentinels, forbidden, members in plan.decode_steps:

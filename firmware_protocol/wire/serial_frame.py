@@ -17,11 +17,12 @@ from collections import Counter
 from collections.abc import Iterable
 from dataclasses import dataclass
 
-from firmware_protocol.wire.cobs import cobs_decode, cobs_encode, cobs_max_encoded_length
-from firmware_protocol.wire.codec import decode_payload, encode_payload
+from firmware_protocol.wire.cobs import cobs_encode, cobs_max_encoded_length, unstuff
+from firmware_protocol.wire.codec import decode_known, encode_payload
 from firmware_protocol.wire.crc import crc16
 from firmware_protocol.errors import ChecksumError, DecodeError, EncodeError, UnknownMessageError, VersionMismatchError
 from firmware_protocol.wire.messages import Message
+from firmware_protocol.wire.received import BytesLike, received_bytes
 from firmware_protocol.wire.scaling import OutOfRange
 from firmware_protocol.wire.schema import BROADCAST_ID, COLONY_ROBOT_IDS, LAYOUTS, PROTOCOL_VERSION, checked_robot_ids
 from firmware_protocol.wire.vocabulary import DropReason, MessageKind
@@ -88,28 +89,25 @@ class _LengthError(DecodeError):
     """The payload length differs from the kind's layout."""
 
 
-def decode_frame(frame: bytes | bytearray | memoryview) -> SerialFrame:
+def decode_frame(frame: BytesLike) -> SerialFrame:
     """Return the frame and message of one COBS frame, delimiter removed.
 
     Raises:
+        DecodeTypeError: ``frame`` is not bytes, bytearray or memoryview.
         DecodeError: malformed COBS, too short, or a payload that does not decode.
         ChecksumError: the CRC does not match.
         VersionMismatchError: the frame is of another protocol version.
         UnknownMessageError: the kind code names no message.
     """
-    frame_seq, kind, robot_id, payload = _parse(frame)
-    return SerialFrame(frame_seq, decode_payload(kind, robot_id, payload))
+    frame_seq, kind, robot_id, payload = _parse(received_bytes(frame, "a serial frame"))
+    return SerialFrame(frame_seq, decode_known(kind, robot_id, payload))
 
 
-def _parse(frame: object) -> tuple[int, MessageKind, int, bytes]:
-    try:
-        encoded = bytes(frame)  # type: ignore[call-overload]
-    except (TypeError, ValueError):
-        raise DecodeError(f"a serial frame must be bytes, got {type(frame).__name__}") from None
+def _parse(encoded: bytes) -> tuple[int, MessageKind, int, bytes]:
     if len(encoded) > MAX_FRAME_LENGTH:
         raise _FramingError(f"frame of {len(encoded)} bytes is longer than the largest, {MAX_FRAME_LENGTH}")
     try:
-        raw = cobs_decode(encoded)
+        raw = unstuff(encoded)
     except DecodeError as err:
         raise _FramingError(str(err)) from None
     if len(raw) < HEADER_LENGTH + CRC_LENGTH:
@@ -165,16 +163,18 @@ class SerialDecoder:
         self._buffer.clear()
         self._overflow = False
 
-    def feed(self, chunk: bytes | bytearray | memoryview) -> list[Message]:
-        """Return the messages completed by ``chunk``, in order."""
+    def feed(self, chunk: BytesLike) -> list[Message]:
+        """Return the messages completed by ``chunk``, in order; raises as :meth:`feed_frames` does."""
         return [frame.message for frame in self.feed_frames(chunk)]
 
-    def feed_frames(self, chunk: bytes | bytearray | memoryview) -> list[SerialFrame]:
-        """Return the frames completed by ``chunk``, in order, with their ``frame_seq``."""
-        try:
-            pieces = bytes(chunk).split(FRAME_DELIMITER)
-        except (TypeError, ValueError):
-            raise DecodeError(f"SerialDecoder.feed takes bytes, got {type(chunk).__name__}") from None
+    def feed_frames(self, chunk: BytesLike) -> list[SerialFrame]:
+        """Return the frames completed by ``chunk``, in order, with their ``frame_seq``.
+
+        Raises:
+            DecodeTypeError: ``chunk`` is not bytes, bytearray or memoryview (a caller's
+                mistake, not a frame to count); nothing is buffered.
+        """
+        pieces = received_bytes(chunk, "SerialDecoder.feed chunk").split(FRAME_DELIMITER)
         frames = []
         for piece in pieces[:-1]:
             if self._overflow:
@@ -206,7 +206,7 @@ class SerialDecoder:
             if robot_id not in self.robot_ids:
                 self.dropped[DropReason.FOREIGN_ROBOT] += 1
                 return None
-            frame = SerialFrame(frame_seq, decode_payload(kind, robot_id, payload))
+            frame = SerialFrame(frame_seq, decode_known(kind, robot_id, payload))
         except ChecksumError:
             reason = DropReason.CHECKSUM
         except _FramingError:

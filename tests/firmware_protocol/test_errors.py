@@ -12,6 +12,7 @@ from firmware_protocol import errors
         (errors.DecodeError, ValueError),
         (errors.ChecksumError, ValueError),
         (errors.UnknownMessageError, LookupError),
+        (errors.DecodeTypeError, TypeError),
         (errors.VersionMismatchError, ValueError),
     ],
 )
@@ -20,9 +21,10 @@ def test_each_error_is_a_protocol_error_and_its_builtin(cls, builtin):
     assert issubclass(cls, builtin)
 
 
-def test_checksum_and_unknown_message_are_decode_errors():
+def test_checksum_unknown_message_and_decode_type_are_decode_errors():
     assert issubclass(errors.ChecksumError, errors.DecodeError)
     assert issubclass(errors.UnknownMessageError, errors.DecodeError)
+    assert issubclass(errors.DecodeTypeError, errors.DecodeError)
 
 
 def test_every_class_is_drawn_in_the_module_docstring():
