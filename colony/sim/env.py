@@ -1,39 +1,8 @@
 """The colony as a PettingZoo parallel environment (``colony_v0``).
 
-n robots wander an m-by-m grid world under the paper's step rule (Nelson, Grant & Lee,
-Section II): each step every robot senses, acts, and moves unless its next position lies
-in a solid cell. The robots do not interact unless ``interact=True``.
-
-=====================  ==========================================================
-Agents                 ``robot_0`` ... ``robot_{n-1}``
-Observation space      ``Box(0, max_range, (7,), float32)``: range readings, world
-                       units; sensor i looks ``-45 + 15 i`` degrees off the heading
-Action space           ``Box(-max_wheel_speed, max_wheel_speed, (2,), float32)``:
-                       left and right wheel speeds, world units per second;
-                       out-of-range values are clipped, NaN/inf raise ``ActionError``
-Reward                 path length the robot actually travelled in the step
-Termination            never; truncation after ``max_cycles`` steps
-Infos                  ``"pose"``: (3,) float64 ``x, y, heading``; ``"distance"``:
-                       cumulative path length this episode
-State space            ``Box((3n,), float32)``: every pose, ``x0, y0, h0, x1, ...``
-=====================  ==========================================================
-
-Arguments:
-    world: ``"maze"``, ``"aggregate"``, ``"empty"``, a :class:`~colony.sim.world.World`, or the
-        path of a text map (``#`` solid, ``.`` free). Named worlds are generated from the
-        reset seed.
-    num_robots: n.
-    world_size: side m of a generated world, in cells.
-    max_cycles: steps before truncation.
-    render_mode: None, ``"rgb_array"`` or ``"human"``.
-    interact: robots are discs that block each other and show up on each other's sensors.
-    sensor_noise: standard deviation of Gaussian range noise, world units.
-    robot: :class:`~colony.sim.robot.RobotSpec` (speeds, wheel base, sensors, time step).
-    world_params: extra arguments for the world generator (e.g. ``density``).
-    cell_size: side of one cell in world units.
-
-``reset(seed=..., options={"poses": array (n, 3)})`` places the robots exactly; other
-option keys are ignored.
+:func:`parallel_env` (also ``colony.parallel_env``) documents the agents, the observation and
+action spaces with their units, the reward, the infos, ``reset`` options, render modes and
+every argument; ``help(colony.parallel_env)`` shows it. :func:`env` is the AEC form.
 
 Version history:
     v0: initial release.
@@ -49,7 +18,8 @@ from typing import Any
 import gymnasium
 import numpy as np
 from gymnasium.utils import seeding
-from pettingzoo import ParallelEnv
+from numpy.typing import NDArray
+from pettingzoo import AECEnv, ParallelEnv
 from pettingzoo.utils import parallel_to_aec
 
 from colony.sim import render
@@ -79,13 +49,22 @@ def resolve_world(
         path = Path(world)
         if path.suffix or path.exists() or os.sep in str(world):
             return World.load(path, cell_size=cell_size)
-    return make_world(world, size, seed=seed, cell_size=cell_size)  # raises, naming the valid worlds
+    return make_world(os.fspath(world), size, seed=seed, cell_size=cell_size)  # raises, naming the valid worlds
 
 
-class ColonyEnv(ParallelEnv):
-    """PettingZoo parallel environment of a robot colony; see the module docstring."""
+Observation = NDArray[np.float32]
+"""One robot's range readings, (7,) float32, world units."""
 
-    metadata = {
+StepResult = tuple[
+    dict[str, Observation], dict[str, float], dict[str, bool], dict[str, bool], dict[str, dict[str, Any]]
+]
+"""What :meth:`ColonyEnv.step` returns: observations, rewards, terminations, truncations, infos."""
+
+
+class ColonyEnv(ParallelEnv[str, Observation, NDArray[np.float32]]):
+    """PettingZoo parallel environment of a robot colony; :func:`parallel_env` documents it."""
+
+    metadata: dict[str, Any] = {
         "name": "colony_v0",
         "render_modes": ["human", "rgb_array"],
         "render_fps": 10,
@@ -143,18 +122,18 @@ class ColonyEnv(ParallelEnv):
         self._np_random: np.random.Generator | None = None
         self._cycle = 0
         self._distance = np.zeros(num_robots, dtype=np.float64)
-        self._window = None
+        self._window: tuple[Any, Any] | None = None
         extent = self.world.width if self.world else self.world_size * self.cell_size
         extent_y = self.world.height if self.world else self.world_size * self.cell_size
         low = np.tile(np.array([0.0, 0.0, -np.pi], dtype=np.float32), num_robots)
         high = np.tile(np.array([extent, extent_y, np.pi], dtype=np.float32), num_robots)
         self.state_space = gymnasium.spaces.Box(low, high, dtype=np.float32)
 
-    def observation_space(self, agent: str) -> gymnasium.spaces.Box:
+    def observation_space(self, agent: str) -> gymnasium.spaces.Box[np.float32]:
         """Range readings of one robot, ``Box(0, max_range, (S,), float32)``; the same object every call."""
         return self._observation_spaces[agent]
 
-    def action_space(self, agent: str) -> gymnasium.spaces.Box:
+    def action_space(self, agent: str) -> gymnasium.spaces.Box[np.float32]:
         """Wheel speeds of one robot, ``Box(-max, max, (2,), float32)``: left, right; the same object every call."""
         return self._action_spaces[agent]
 
@@ -181,11 +160,14 @@ class ColonyEnv(ParallelEnv):
                     params=self.world_params,
                 )
         rng = self._np_random
+        world = self.world
+        if world is None:  # unreachable: a named world is generated above, any other at construction
+            raise ConfigError("no world to reset into")
         n = len(self.possible_agents)
         poses = (options or {}).get("poses")
         if poses is None:
             separation = 2 * self.robot.radius if self.interact else 0.0
-            poses = random_poses(self.world, n, rng, min_separation=separation)
+            poses = random_poses(world, n, rng, min_separation=separation)
         else:
             poses = np.asarray(poses, dtype=np.float64)
             if poses.shape != (n, 3):
@@ -200,7 +182,7 @@ class ColonyEnv(ParallelEnv):
                         f"two radii ({2 * self.robot.radius:g}); interacting discs must not overlap"
                     )
         self._swarm = Swarm(
-            self.world,
+            world,
             poses,
             self.robot,
             interact=self.interact,
@@ -217,14 +199,17 @@ class ColonyEnv(ParallelEnv):
         return dict(zip(self.agents, self._readings)), self._infos()
 
     def _infos(self) -> dict[str, dict[str, Any]]:
-        poses = self._swarm.poses.copy()
+        poses = self.swarm.poses.copy()
         return {
             agent: {"pose": pose, "distance": dist}
             for agent, pose, dist in zip(self.agents, poses, self._distance.tolist())
         }
 
-    def step(self, actions: Mapping[str, Any]):
-        """Advance every robot one step; see the module docstring for the returned dicts."""
+    def step(self, actions: Mapping[str, Any]) -> StepResult:
+        """Advance every robot one step: ``(observations, rewards, terminations, truncations, infos)``.
+
+        ``actions`` maps every live agent to its ``(left, right)`` wheel speeds; see :func:`parallel_env`.
+        """
         if not self.agents:
             raise ConfigError("the episode is over (all agents truncated); call reset()")
         swarm = self.swarm
@@ -286,7 +271,7 @@ class ColonyEnv(ParallelEnv):
 
 def robot_spaces(
     spec: RobotSpec, agents: list[str]
-) -> tuple[dict[str, gymnasium.spaces.Box], dict[str, gymnasium.spaces.Box]]:
+) -> tuple[dict[str, gymnasium.spaces.Box[np.float32]], dict[str, gymnasium.spaces.Box[np.float32]]]:
     """Observation and action space of each agent: range readings and wheel speeds of ``spec``."""
     limit = spec.max_wheel_speed
     observations = {a: gymnasium.spaces.Box(0.0, spec.max_range, (spec.num_sensors,), np.float32) for a in agents}
@@ -329,11 +314,122 @@ def action_array(actions: Mapping[str, Any], agents: list[str], live: frozenset[
     return array
 
 
-def parallel_env(**kwargs: Any) -> ColonyEnv:
-    """A colony as a PettingZoo ``ParallelEnv``; keyword arguments as :class:`ColonyEnv`."""
-    return ColonyEnv(**kwargs)
+def parallel_env(
+    world: str | os.PathLike[str] | World = "maze",
+    num_robots: int = 10,
+    world_size: int = DEFAULT_WORLD_SIZE,
+    max_cycles: int = 1000,
+    render_mode: str | None = None,
+    interact: bool = False,
+    sensor_noise: float = 0.0,
+    robot: RobotSpec | None = None,
+    world_params: Mapping[str, Any] | None = None,
+    cell_size: float = 1.0,
+) -> ColonyEnv:
+    """A robot colony as a PettingZoo ``ParallelEnv`` (``colony_v0``).
+
+    n robots wander an m-by-m grid world under the paper's step rule (Nelson, Grant & Lee,
+    Section II): each step every robot senses, acts, and moves unless its next position lies
+    in a solid cell; no step is longer than a cell.
+
+    Agents: ``robot_0`` ... ``robot_{n-1}``; all act every step.
+
+    Observation space: ``Box(0, max_range, (7,), float32)`` per agent, range readings in world
+    units (cells unless ``cell_size`` says otherwise); sensor i looks ``-45 + 15 i`` degrees off
+    the heading (sensor 0 right-forward, sensor 6 left-forward), exact distance to the first
+    solid cell, capped at ``max_range`` (5 cells by default).
+
+    Action space: ``Box(-max_wheel_speed, max_wheel_speed, (2,), float32)`` per agent, the left
+    and right wheel speeds in world units per second (2 by default). Values beyond the limit are
+    clipped; NaN, infinity, a wrong shape or a missing agent raise :class:`~colony.errors.ActionError`.
+
+    Reward: the path length the robot travelled in the step, world units (0 when the move
+    was refused). Terminations: never. Truncations: all agents after ``max_cycles`` steps.
+
+    Infos, per agent: ``"pose"`` (3,) float64 ``x, y, heading`` (world units, radians,
+    counter-clockwise from +x); ``"distance"`` float, path length so far this episode.
+
+    ``state()``: (3n,) float32, every pose ``x0, y0, h0, x1, ...``; ``state_space`` bounds it.
+
+    ``reset(seed=None, options=None)``: ``seed`` fixes the generated world, the starting poses
+    and the sensor noise; ``options={"poses": array (n, 3)}`` places the robots exactly (x, y,
+    heading; in free cells, and two radii apart when ``interact``); other keys are ignored.
+
+    Render modes: ``None``; ``"rgb_array"`` (``render()`` returns an (H, W, 3) uint8 frame);
+    ``"human"`` (a matplotlib window, redrawn every step).
+
+    Args:
+        world: ``"maze"``, ``"aggregate"``, ``"empty"`` (generated from the reset seed), a
+            :class:`~colony.sim.world.World`, or the path of a text map (``#`` solid, ``.`` free).
+        num_robots: n, the number of robots (>= 1).
+        world_size: side m of a generated world, in cells (>= 3; default 40).
+        max_cycles: steps before truncation (>= 1).
+        render_mode: ``None``, ``"rgb_array"`` or ``"human"``.
+        interact: robots are discs that block each other and show up on each other's sensors.
+        sensor_noise: standard deviation of Gaussian range noise, world units (>= 0).
+        robot: the robot's geometry and limits (:class:`~colony.sim.robot.RobotSpec`: wheel base,
+            speed limit, sensors, time step ``dt`` = 0.1 s by default).
+        world_params: extra arguments for the world generator (e.g. ``{"density": 0.2}``).
+        cell_size: side of one cell, in world units.
+
+    Raises:
+        ConfigError: an argument out of range; the message names it and the allowed values.
+
+    Example::
+
+        import numpy as np
+        import colony
+        from colony.controllers import RuleController
+
+        env = colony.parallel_env(world="maze", num_robots=10, max_cycles=1000)
+        observations, infos = env.reset(seed=0)
+        rule = RuleController()
+        while env.agents:
+            actions = dict(zip(env.agents, rule.act(np.stack([observations[a] for a in env.agents]))))
+            observations, rewards, terminations, truncations, infos = env.step(actions)
+    """
+    return ColonyEnv(
+        world=world,
+        num_robots=num_robots,
+        world_size=world_size,
+        max_cycles=max_cycles,
+        render_mode=render_mode,
+        interact=interact,
+        sensor_noise=sensor_noise,
+        robot=robot,
+        world_params=world_params,
+        cell_size=cell_size,
+    )
 
 
-def env(**kwargs: Any):
-    """A colony as a PettingZoo AEC env (PettingZoo's conversion of :func:`parallel_env`)."""
-    return parallel_to_aec(ColonyEnv(**kwargs))
+def env(
+    world: str | os.PathLike[str] | World = "maze",
+    num_robots: int = 10,
+    world_size: int = DEFAULT_WORLD_SIZE,
+    max_cycles: int = 1000,
+    render_mode: str | None = None,
+    interact: bool = False,
+    sensor_noise: float = 0.0,
+    robot: RobotSpec | None = None,
+    world_params: Mapping[str, Any] | None = None,
+    cell_size: float = 1.0,
+) -> AECEnv[str, NDArray[np.float32], NDArray[np.float32]]:
+    """The robot colony as a PettingZoo AEC env: PettingZoo's ``parallel_to_aec`` of :func:`parallel_env`.
+
+    Same arguments, agents, spaces, rewards and infos as :func:`parallel_env` (see its help);
+    agents act in turn, ``robot_0`` first, and the world steps once all have acted.
+    """
+    return parallel_to_aec(
+        parallel_env(
+            world=world,
+            num_robots=num_robots,
+            world_size=world_size,
+            max_cycles=max_cycles,
+            render_mode=render_mode,
+            interact=interact,
+            sensor_noise=sensor_noise,
+            robot=robot,
+            world_params=world_params,
+            cell_size=cell_size,
+        )
+    )
