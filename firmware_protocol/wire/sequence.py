@@ -1,7 +1,7 @@
 """Sequence-number bookkeeping for one robot's reports: gaps, duplicates, reordering, u16 wrap.
 
-Sequence numbers are u16 and wrap from 65535 to 0. A number up to half the range ahead of the
-newest seen is newer (the ones in between are a gap); anything else is older. The last
+Sequence numbers are u16 and wrap from 65535 to 0. A number 1 to 32767 ahead of the newest seen
+is newer (the ones in between are a gap); anything else, 32768 ahead included, is older. The last
 :data:`WINDOW` numbers are remembered, so an old number that was already seen is a duplicate
 and one that was not is reordered (it arrived after a newer one). Pure: no clocks, no I/O.
 """

@@ -44,6 +44,28 @@ def test_numbers_beyond_the_window_are_reordered():
     assert tracker.observe(0).event is SeqEvent.REORDERED
 
 
+def test_exactly_half_the_range_ahead_is_older_and_one_less_is_newer():
+    # The u16 circle splits at 32768: a number that far ahead is behind just as much.
+    assert seq_distance(32768, 0) == -32768
+    assert seq_distance(0, 32768) == -32768
+    assert seq_distance(32767, 0) == 32767
+    assert seq_distance(1, 32769) == -32768  # across the wrap
+    assert seq_distance(1, 32770) == 32767
+    assert events(SequenceTracker(), [0, 32768]) == [(SeqEvent.FIRST, 0), (SeqEvent.REORDERED, 0)]
+    assert events(SequenceTracker(), [0, 32767]) == [(SeqEvent.FIRST, 0), (SeqEvent.NEXT, 32766)]
+    assert events(SequenceTracker(), [40000, 7232]) == [(SeqEvent.FIRST, 0), (SeqEvent.REORDERED, 0)]
+
+
+def test_the_window_remembers_exactly_window_numbers_back_from_the_newest():
+    inside = SequenceTracker()
+    events(inside, [WINDOW - 1])
+    assert events(inside, [0, 0]) == [(SeqEvent.REORDERED, 0), (SeqEvent.DUPLICATE, 0)]
+    outside = SequenceTracker()
+    events(outside, [WINDOW])
+    # WINDOW back is no longer remembered: each arrival is reordered, none can be called a duplicate.
+    assert events(outside, [0, 0]) == [(SeqEvent.REORDERED, 0), (SeqEvent.REORDERED, 0)]
+
+
 def test_reset_forgets():
     tracker = SequenceTracker()
     events(tracker, [7, 8])
@@ -93,6 +115,11 @@ def test_gap_counter_counts_only_what_never_arrived():
 
 def test_gap_counter_takes_a_far_jump_back_as_a_restart():
     assert gaps([500, 501, 0, 1, 3]) == 1
+
+
+def test_gap_counter_restarts_at_exactly_window_numbers_back():
+    assert gaps([0, WINDOW, 1]) == WINDOW - 2  # WINDOW - 1 back: a late arrival filling its gap
+    assert gaps([WINDOW, 0, 2]) == 1  # WINDOW back: a restart at 0, then 1 missing
 
 
 @given(st.integers(0, 65535), st.lists(st.tuples(st.booleans(), st.booleans()), min_size=1, max_size=300))
