@@ -1,10 +1,13 @@
 """Pairs the two classic-CAN halves of each robot's sensor report by sequence number.
 
-A report is published only when both halves of the same cycle have arrived, in either order;
-halves of different cycles are never mixed. A waiting half overtaken by a half of a newer cycle
-is dropped as UNPAIRED; so is a half older than the one waiting (by u16 sequence distance), which
-never replaces it, so a straggler from an old cycle cannot cost the current cycle its report. A
-half of the cycle last published, or a repeat of a waiting half, is dropped as DUPLICATE.
+A report is published when both halves of the same cycle have arrived, in either order and
+however the halves of other cycles interleave with them: a half delayed past its cycle's
+partner, or past the next cycle's halves, still pairs (late is not lost; the link decides what
+a late report is worth). Halves of different cycles are never mixed. A half waits for its
+partner until a half :data:`PAIRING_WINDOW` or more cycles newer arrives; then it is dropped
+as UNPAIRED (its partner was lost). A half of a cycle already published, or a repeat of a
+waiting half, is dropped as DUPLICATE. A half a window or more behind the robot's newest is
+taken as the sender having restarted its count (its older state is dropped as UNPAIRED).
 """
 
 from __future__ import annotations
@@ -15,10 +18,25 @@ from collections.abc import Iterable
 from firmware_protocol.errors import DecodeError
 from firmware_protocol.wire.messages import SensorHigh, SensorLow, SensorReport
 from firmware_protocol.wire.schema import COLONY_ROBOT_IDS, checked_robot_ids
-from firmware_protocol.wire.sequence import seq_distance
+from firmware_protocol.wire.sequence import WINDOW, seq_distance
 from firmware_protocol.wire.vocabulary import DropReason
 
-__all__ = ["SensorAssembler"]
+__all__ = ["SensorAssembler", "PAIRING_WINDOW"]
+
+PAIRING_WINDOW = WINDOW
+"""Cycles a half waits for its partner, and how many published cycles a robot's duplicates are
+recognised over (the sequence tracker's window: 64 cycles, 1.3 s at 50 Hz)."""
+
+
+class _RobotHalves:
+    """One robot's halves waiting for their partners, and the cycles recently published."""
+
+    __slots__ = ("pending", "published", "newest")
+
+    def __init__(self) -> None:
+        self.pending: dict[int, SensorLow | SensorHigh] = {}
+        self.published: dict[int, None] = {}  # insertion-ordered set, at most PAIRING_WINDOW
+        self.newest: int | None = None
 
 
 class SensorAssembler:
@@ -36,8 +54,7 @@ class SensorAssembler:
         self.robot_ids = checked_robot_ids(robot_ids)
         self.dropped: Counter[DropReason] = Counter()
         self.published = 0
-        self._waiting: dict[int, SensorLow | SensorHigh] = {}
-        self._last_seq: dict[int, int] = {}
+        self._robots: dict[int, _RobotHalves] = {}
 
     def push(self, message: SensorLow | SensorHigh | SensorReport) -> SensorReport | None:
         """Take one sensor message; return the report it completes, or None."""
@@ -47,39 +64,63 @@ class SensorAssembler:
         if robot_id not in self.robot_ids:
             self.dropped[DropReason.FOREIGN_ROBOT] += 1
             return None
+        robot = self._robots.setdefault(robot_id, _RobotHalves())
+        seq = message.seq
+        self._advance(robot, seq)
         if type(message) is SensorReport:
-            self._waiting.pop(robot_id, None)
-            return self._publish(message)
-        if self._last_seq.get(robot_id) == message.seq:
+            robot.pending.pop(seq, None)
+            return self._publish(robot, message)
+        if seq in robot.published:
             self.dropped[DropReason.DUPLICATE] += 1
             return None
-        waiting = self._waiting.get(robot_id)
-        if waiting is None:
-            self._waiting[robot_id] = message
+        partner = robot.pending.get(seq)
+        if partner is None:
+            robot.pending[seq] = message
             return None
-        if waiting.seq != message.seq:
-            self.dropped[DropReason.UNPAIRED] += 1
-            if seq_distance(message.seq, waiting.seq) > 0:  # else the arriving half is the stale one
-                self._waiting[robot_id] = message
-            return None
-        if type(waiting) is type(message):
+        if type(partner) is type(message):
             self.dropped[DropReason.DUPLICATE] += 1
             return None
-        del self._waiting[robot_id]
+        del robot.pending[seq]
         if type(message) is SensorLow:
-            return self._publish(SensorReport.from_halves(message, waiting))  # type: ignore[arg-type]
-        return self._publish(SensorReport.from_halves(waiting, message))  # type: ignore[arg-type]
+            return self._publish(robot, SensorReport.from_halves(message, partner))  # type: ignore[arg-type]
+        return self._publish(robot, SensorReport.from_halves(partner, message))  # type: ignore[arg-type]
 
-    def waiting(self, robot_id: int) -> SensorLow | SensorHigh | None:
-        """Return the half of ``robot_id`` waiting for its partner, if any."""
-        return self._waiting.get(robot_id)
+    def waiting(self, robot_id: int) -> tuple[SensorLow | SensorHigh, ...]:
+        """Return the halves of ``robot_id`` waiting for their partners, oldest cycle first."""
+        robot = self._robots.get(robot_id)
+        if robot is None:
+            return ()
+        newest = robot.newest
+        return tuple(sorted(robot.pending.values(), key=lambda half: seq_distance(half.seq, newest)))
 
     def forget(self, robot_id: int) -> None:
         """Drop all state of ``robot_id``, as after it rebooted and restarted its sequence."""
-        self._waiting.pop(robot_id, None)
-        self._last_seq.pop(robot_id, None)
+        self._robots.pop(robot_id, None)
 
-    def _publish(self, report: SensorReport) -> SensorReport:
-        self._last_seq[report.robot_id] = report.seq
+    def _advance(self, robot: _RobotHalves, seq: int) -> None:
+        """Move the robot's newest cycle to ``seq`` if newer; drop halves a window behind it."""
+        if robot.newest is None:
+            robot.newest = seq
+            return
+        ahead = seq_distance(seq, robot.newest)
+        if -ahead >= PAIRING_WINDOW:  # far behind everything: the sender restarted its count
+            if robot.pending:
+                self.dropped[DropReason.UNPAIRED] += len(robot.pending)
+            robot.pending.clear()
+            robot.published.clear()
+            robot.newest = seq
+            return
+        if ahead <= 0:
+            return
+        robot.newest = seq
+        expired = [old for old in robot.pending if seq_distance(seq, old) >= PAIRING_WINDOW]
+        for old in expired:
+            del robot.pending[old]
+            self.dropped[DropReason.UNPAIRED] += 1
+
+    def _publish(self, robot: _RobotHalves, report: SensorReport) -> SensorReport:
+        robot.published[report.seq] = None
+        if len(robot.published) > PAIRING_WINDOW:
+            del robot.published[next(iter(robot.published))]
         self.published += 1
         return report

@@ -32,7 +32,8 @@ class LinkCounters:
         duplicates: sensor data seen twice: whole reports by seq, plus halves the assembler
             discarded as DUPLICATE.
         reordered: reports older than a report of the same robot already received.
-        seq_gaps: sequence numbers skipped in a robot's reports (reports that never came, so far).
+        seq_gaps: sequence numbers skipped in a robot's reports (reports that never came, so far: one
+            that comes late takes its gap back).
         stale_cycles: (robot, cycle) pairs closed with the robot STALE.
         reboots: new boot ids seen after a robot's first heartbeat.
         watchdog_trips: heartbeats that put a driven robot into WATCHDOG.

@@ -63,10 +63,11 @@ class RobotRecord:
             watchdog trip are ignored.
         clear_seq: seq of the first command that carried CLEAR_FAULTS, or None before it went out.
         reports: sequence tracker of the robot's sensor reports; reset by :meth:`enable` and on reboot.
+        first_report_seq: seq of the first report since ``reports`` was last reset (None before one).
     """
 
     __slots__ = ("robot_id", "status", "hello", "boot_id", "last_state", "last_heard_s", "missed", "clearing", "clear_seq",
-                 "reports")
+                 "reports", "first_report_seq")
 
     def __init__(self, robot_id: int):
         self.robot_id = robot_id
@@ -79,6 +80,7 @@ class RobotRecord:
         self.clearing = False
         self.clear_seq: int | None = None
         self.reports = SequenceTracker()
+        self.first_report_seq: int | None = None
 
     @property
     def driven(self) -> bool:

@@ -22,7 +22,7 @@ from firmware_protocol.wire.messages import (
 )
 from firmware_protocol.host.robot_state import RobotRecord, RobotStatus
 from firmware_protocol.wire.schema import RANGE_COUNT
-from firmware_protocol.wire.sequence import SeqEvent, seq_distance
+from firmware_protocol.wire.sequence import WINDOW, SeqEvent, seq_distance
 from firmware_protocol.wire.vocabulary import CommandFlags, DropReason, HealthFlags, RobotState, SensorStatus, StopReason
 
 __all__ = ["CycleResult", "LinkSession", "MAX_SPEED_MM_S"]
@@ -270,8 +270,16 @@ class LinkSession:
         if observation.event is SeqEvent.DUPLICATE:
             self._count["duplicates"] += 1
             return False
-        if observation.event is SeqEvent.REORDERED:
+        if observation.event is SeqEvent.FIRST:
+            record.first_report_seq = report.seq
+        elif observation.event is SeqEvent.REORDERED:
             self._count["reordered"] += 1
+            newest = record.reports.newest
+            if (
+                record.first_report_seq is not None and newest is not None and self._count["seq_gaps"] > 0
+                and seq_distance(report.seq, record.first_report_seq) > 0 and seq_distance(newest, report.seq) < WINDOW
+            ):
+                self._count["seq_gaps"] -= 1  # counted a gap when a newer report overtook it: late, not lost
         self._count["seq_gaps"] += observation.skipped
         if (
             record.clearing and record.clear_seq is not None and SensorStatus.MOTORS_ENABLED in report.status

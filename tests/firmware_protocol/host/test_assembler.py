@@ -6,6 +6,7 @@ from hypothesis import given, strategies as st
 from protocol_strategies import PROPERTY, sensor_reports
 
 from firmware_protocol import Command, DecodeError, DropReason, SensorAssembler, SensorReport
+from firmware_protocol.host.assembler import PAIRING_WINDOW
 
 
 def _report(seq: int, robot: int = 1) -> SensorReport:
@@ -21,27 +22,56 @@ def test_both_halves_of_a_cycle_publish_the_report_in_either_order(order):
     assert assembler.published == 1 and not assembler.dropped
 
 
-def test_halves_of_different_cycles_are_never_mixed():
+def test_halves_of_different_cycles_are_never_mixed_and_late_halves_still_pair():
     assembler = SensorAssembler()
-    low5, _ = _report(5).halves()
+    low5, high5 = _report(5).halves()
     low6, high6 = _report(6).halves()
     low7, high7 = _report(7).halves()
     assert assembler.push(low5) is None
-    assert assembler.push(high7) is None  # overtakes low5
-    assert assembler.push(low6) is None  # older than high7: dropped, high7 keeps waiting
-    assert assembler.push(high6) is None
-    assert assembler.waiting(1) == high7
+    assert assembler.push(high7) is None  # overtakes low5, which keeps waiting
+    assert assembler.push(low6) is None
+    assert assembler.waiting(1) == (low5, low6, high7)
+    assert assembler.push(high6) == _report(6)
     assert assembler.push(low7) == _report(7)
-    assert assembler.dropped == {DropReason.UNPAIRED: 3}
+    assert assembler.push(high5) == _report(5)  # late, not lost
+    assert not assembler.dropped and assembler.waiting(1) == ()
 
 
 @pytest.mark.parametrize(("old", "new"), [(5, 6), (65535, 0)])
-def test_a_late_half_of_an_old_cycle_does_not_displace_the_current_cycles_half(old, new):
+def test_halves_of_consecutive_cycles_interleaved_by_delay_all_pair(old, new):
+    # A delay over a period on classic CAN: the halves of two cycles arrive interleaved.
     assembler = SensorAssembler()
     low_old, high_old = _report(old).halves()
     low_new, high_new = _report(new).halves()
-    assert [assembler.push(m) for m in (low_old, high_new, high_old, low_new)] == [None, None, None, _report(new)]
-    assert assembler.dropped == {DropReason.UNPAIRED: 2}  # low_old overtaken, high_old stale
+    arrivals = [assembler.push(m) for m in (low_old, low_new, high_old, high_new)]
+    assert arrivals == [None, None, _report(old), _report(new)]
+    assert not assembler.dropped
+
+
+def test_a_half_whose_partner_never_comes_is_dropped_once_a_window_of_newer_cycles_passed():
+    assembler = SensorAssembler()
+    low0, _ = _report(0).halves()
+    assembler.push(low0)
+    for seq in range(1, PAIRING_WINDOW):
+        assembler.push(_report(seq).halves()[1])  # only high halves: nothing pairs
+    assert not assembler.dropped and len(assembler.waiting(1)) == PAIRING_WINDOW
+    assembler.push(_report(PAIRING_WINDOW).halves()[1])
+    assert assembler.dropped == {DropReason.UNPAIRED: 1}
+    assert low0 not in assembler.waiting(1) and len(assembler.waiting(1)) == PAIRING_WINDOW
+
+
+def test_a_half_far_behind_every_other_is_taken_as_a_restarted_sequence():
+    assembler = SensorAssembler()
+    assembler.push(_report(40000).halves()[0])
+    low, high = _report(3).halves()  # 40000 - 3 is beyond half the range: 3 is newer, 40000's half is dropped
+    assert assembler.push(low) is None
+    assert assembler.push(high) == _report(3)
+    assert assembler.dropped == {DropReason.UNPAIRED: 1}
+    restart = SensorAssembler()
+    restart.push(_report(1000).halves()[0])
+    low, high = _report(1000 - PAIRING_WINDOW).halves()  # a window behind: the sender restarted its count
+    assert restart.push(low) is None and restart.push(high) == _report(1000 - PAIRING_WINDOW)
+    assert restart.dropped == {DropReason.UNPAIRED: 1}
 
 
 def test_duplicates_of_a_waiting_half_or_a_published_cycle_are_dropped():
@@ -72,7 +102,7 @@ def test_forget_clears_a_rebooted_robot():
     assembler.push(low)
     assembler.push(high)
     assembler.forget(1)
-    assert assembler.waiting(1) is None
+    assert assembler.waiting(1) == ()
     assembler.push(low)
     assert assembler.push(high) == _report(0)
 
@@ -98,7 +128,7 @@ def test_any_arrival_order_publishes_only_reports_that_were_sent(reports, rng):
         published = assembler.push(half)
         if published is not None:
             assert published == sent[(published.robot_id, published.seq)]
-    waiting = sum(assembler.waiting(robot) is not None for robot in range(1, 9))
+    waiting = sum(len(assembler.waiting(robot)) for robot in range(1, 9))
     assert 2 * assembler.published + sum(assembler.dropped.values()) + waiting == len(halves)
 
 
@@ -121,22 +151,9 @@ def _interleaved_cycles(draw):
 
 @PROPERTY
 @given(_interleaved_cycles())
-def test_a_cycle_no_newer_half_overtook_is_published_whatever_older_halves_do(cycles):
+def test_every_cycle_is_published_whatever_the_order_of_its_halves(cycles):
     reports, arrivals = cycles
     assembler = SensorAssembler()
-    published = []
-    for _, half in arrivals:
-        report = assembler.push(half)
-        if report is not None:
-            published.append(report)
-    assert all(report in reports for report in published)  # never a mix of two cycles
-    assert len(set(r.seq for r in published)) == len(published)
-    position = {}
-    for index, (k, _) in enumerate(arrivals):
-        position.setdefault(k, []).append(index)
-    for k, report in enumerate(reports):
-        complete_at = max(position[k])
-        if all(min(position[newer]) > complete_at for newer in range(k + 1, len(reports))):
-            assert report in published, f"cycle {report.seq} lost, arrivals {[(h.seq, type(h).__name__) for _, h in arrivals]}"
-    waiting = assembler.waiting(1) is not None
-    assert 2 * len(published) + assembler.dropped[DropReason.UNPAIRED] + waiting == len(arrivals)
+    published = [report for _, half in arrivals if (report := assembler.push(half)) is not None]
+    assert sorted(published, key=reports.index) == reports  # each once, never a mix of two cycles
+    assert not assembler.dropped and assembler.waiting(1) == ()

@@ -323,6 +323,22 @@ def test_reordered_and_delayed_frames_still_deliver_exact_reports(colony, wire):
     assert mock.injected.reordered > 0 and mock.injected.delayed > 0
 
 
+def test_reports_delayed_over_a_period_are_late_not_lost(colony, wire):
+    # Up to 30 ms on a 20 ms period: on classic CAN the halves of consecutive cycles interleave.
+    config = LinkConfig(period_s=0.02, stale_after=1000)
+    mock, link = colony(wire, faults=FaultPlan(delay_s=(0.0, 0.03), seed=15), config=config)
+    results = [link.cycle(SPEEDS) for _ in range(60)]
+    quiesce(mock)
+    counters, injected = link.counters, mock.injected
+    assert injected.damaged_reports == 0 and injected.delayed > 0
+    assert counters.late_reports > 0  # the delay did push reports past their deadlines
+    assert counters.reports_missing - counters.late_reports == injected.damaged_reports
+    assert counters.dropped[DropReason.UNPAIRED] == 0 and counters.dropped_total == 0
+    assert counters.seq_gaps == 0 and counters.reports_fresh == 60 * R - counters.reports_missing
+    for result in results:
+        assert np.array_equal(result.ranges_mm[result.fresh], RANGES[result.fresh])
+
+
 def test_bus_errors_are_counted_and_survived(colony, wire):
     mock, link = colony(wire, faults=FaultPlan(bus_error_every=10))
     results = [link.cycle(SPEEDS) for _ in range(20)]

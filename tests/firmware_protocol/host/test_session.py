@@ -127,7 +127,7 @@ def test_a_new_boot_id_marks_the_robot_rebooted_and_it_gets_stop_until_enabled()
     seq, _ = session.open_cycle(np.zeros((3, 2)), 1.02)
     session.receive(report(2, seq).halves()[0], 1.02)
     session.receive(hello(2, boot_id=8, state=RobotState.BOOT), 1.02)
-    assert session.assembler.waiting(2) is None  # forgotten with the reboot
+    assert session.assembler.waiting(2) == ()  # forgotten with the reboot
     session.close_cycle(1.03, started_s=1.02, late_s=0.0)
     commands, result = run_cycle(session, 1.04)
     assert result.status[1] is RobotStatus.REBOOTED
