@@ -1,7 +1,7 @@
 """The CAN database (DBC) of a colony, produced from the schema table.
 
-One frame per message kind and robot (the emergency stop once, at 0x000), Intel byte order,
-reserved fields left out. FD-only kinds are marked with the ``VFrameFormat`` attribute.
+One frame per message kind and robot id the protocol allows, 1..31 (the emergency stop once, at
+0x000), so a bus log of any colony decodes; Intel byte order, reserved fields left out. FD-only kinds are marked with the ``VFrameFormat`` attribute.
 """
 
 from __future__ import annotations
@@ -9,8 +9,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 from firmware_protocol.wire.schema import (
+    ALL_ROBOT_IDS,
     BROADCAST_ID,
-    COLONY_ROBOT_IDS,
     LAYOUTS,
     PROTOCOL_VERSION,
     SCHEMA_HASH,
@@ -56,8 +56,8 @@ def _frames(item: MessageLayout, robot_ids: Sequence[int]) -> list[tuple[int, st
     return frames
 
 
-def dbc_text(robot_ids: Sequence[int] = COLONY_ROBOT_IDS) -> str:
-    """Return the DBC file describing every frame of a colony of ``robot_ids``."""
+def dbc_text(robot_ids: Sequence[int] = ALL_ROBOT_IDS) -> str:
+    """Return the DBC file describing every frame of a colony of ``robot_ids`` (by default every robot id)."""
     nodes = [_HOST, *map(_node, robot_ids)]
     lines = [
         'VERSION ""',

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from firmware_protocol.wire.messages import BLOCKED_RANGE_MM, NO_ECHO_RANGE_MM
 from firmware_protocol.wire.schema import (
+    ALL_ROBOT_IDS,
     BROADCAST_ID,
-    COLONY_ROBOT_IDS,
     LAYOUTS,
     MAX_ROBOT_ID,
     PROTOCOL_VERSION,
@@ -70,7 +70,8 @@ traffic. The data length must equal the layout's exactly. On classic CAN a senso
 as `SensorLow` + `SensorHigh`, both carrying the cycle's `seq`; `SensorAssembler` publishes a
 report only when both halves of the same `seq` have arrived, in either order, and never mixes
 cycles. `SensorReport` is the CAN FD single-frame variant (16 bytes, marked FD in the DBC).
-`colony.dbc` describes the default colony of robots {COLONY_ROBOT_IDS[0]}..{COLONY_ROBOT_IDS[-1]}.
+`colony.dbc` has a frame for every robot id, {ALL_ROBOT_IDS[0]}..{ALL_ROBOT_IDS[-1]}, so a bus log of any colony decodes with
+cantools or a CAN tool; `firmware_protocol.codegen.dbc.dbc_text(robot_ids)` writes one for fewer.
 
 """
 

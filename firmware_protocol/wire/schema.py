@@ -36,6 +36,7 @@ __all__ = [
     "ROBOT_ID_BITS",
     "MAX_ROBOT_ID",
     "BROADCAST_ID",
+    "ALL_ROBOT_IDS",
     "COLONY_ROBOT_IDS",
     "is_robot_id",
     "checked_robot_ids",
@@ -58,6 +59,8 @@ PROTOCOL_VERSION = 1
 ROBOT_ID_BITS = 5
 MAX_ROBOT_ID = (1 << ROBOT_ID_BITS) - 1
 BROADCAST_ID = 0
+ALL_ROBOT_IDS = tuple(range(1, MAX_ROBOT_ID + 1))
+"""Every robot id the protocol allows, 1..31; ``colony.dbc`` has frames for each."""
 COLONY_ROBOT_IDS = tuple(range(1, 9))
 """Robot ids of the default colony of 8; decoders ignore and count the others."""
 

@@ -3,21 +3,27 @@
 from pathlib import Path
 
 import cantools
+from cantools.database.namedsignalvalue import NamedSignalValue
 import pytest
 from hypothesis import given
 from protocol_strategies import PROPERTY, messages
 
 import firmware_protocol
-from firmware_protocol import COLONY_ROBOT_IDS, LAYOUTS, MessageKind, encode_can, layout
+from firmware_protocol import MAX_ROBOT_ID, LAYOUTS, MessageKind, RangeSentinel, decode_can, encode_can, layout
+from firmware_protocol.codegen.vectors import load_vectors
 from firmware_protocol.wire.schema import Role
 
 DBC = Path(firmware_protocol.__file__).parent / "colony.dbc"
 DATABASE = cantools.database.load_file(DBC)
 
 
-def test_database_has_one_frame_per_kind_and_robot():
+def test_database_has_one_frame_per_kind_and_every_robot_id_the_protocol_allows():
     robot_kinds = [item for item in LAYOUTS if item.kind is not MessageKind.EMERGENCY_STOP]
-    assert len(DATABASE.messages) == 1 + len(robot_kinds) * len(COLONY_ROBOT_IDS)
+    assert len(DATABASE.messages) == 1 + len(robot_kinds) * MAX_ROBOT_ID
+    for item in robot_kinds:
+        for robot_id in (1, 9, MAX_ROBOT_ID):
+            frame = DATABASE.get_message_by_name(f"{item.name}_{robot_id}")
+            assert frame.frame_id == int(item.kind) << 5 | robot_id
     stop = DATABASE.get_message_by_frame_id(0)
     assert (stop.name, stop.length, stop.is_extended_frame) == ("EmergencyStop", 1, False)
 
@@ -59,3 +65,37 @@ def test_sentinels_and_enums_are_named_in_the_database():
 
     decoded = DATABASE.decode_message(*encode_can(SensorLow(1, 0, (0, 0, 0, 0), no_echo=0b1, blocked=0b10)))
     assert (str(decoded["range_0_mm"]), str(decoded["range_1_mm"])) == ("NO_ECHO", "BLOCKED")
+
+
+def _python_values(message) -> dict[str, object]:
+    """The Python codec's value of every DBC signal: physical floats, ints, or a sentinel's name."""
+    ranges = getattr(message, "range_mm", ())
+    first = 4 if message.kind is MessageKind.SENSOR_HIGH else 0
+    no_echo, blocked = getattr(message, "no_echo", 0), getattr(message, "blocked", 0)
+    values: dict[str, object] = {}
+    for f in layout(message.kind).values:
+        if f.name.startswith("range_"):
+            i = int(f.name.split("_")[1]) - first
+            sentinel = RangeSentinel.NO_ECHO if no_echo >> i & 1 else RangeSentinel.BLOCKED if blocked >> i & 1 else None
+            values[f.name] = sentinel.name if sentinel else float(ranges[i])
+        elif f.name.startswith(("left_", "right_")):
+            vector = message.speed_mm_s if message.kind is MessageKind.COMMAND else message.travel_mm
+            values[f.name] = float(vector[0 if f.name.startswith("left_") else 1])
+        else:
+            values[f.name] = int(getattr(message, f.name))
+    return values
+
+
+def _cantools_values(decoded: dict) -> dict[str, object]:
+    return {
+        name: value.name if isinstance(value, NamedSignalValue) and value.name in RangeSentinel.__members__
+        else int(value.value) if isinstance(value, NamedSignalValue) else value
+        for name, value in decoded.items()
+    }
+
+
+@pytest.mark.parametrize("case", load_vectors()["cases"], ids=lambda c: c["name"])
+def test_cantools_decodes_every_golden_vector_to_the_python_codec_s_values(case):
+    arbitration_id, data = case["can"]["id"], bytes.fromhex(case["can"]["data"])
+    decoded = DATABASE.decode_message(arbitration_id, data)
+    assert _cantools_values(decoded) == _python_values(decode_can(arbitration_id, data, is_fd=case["can"]["fd"]))
