@@ -292,8 +292,8 @@ class MLPController:
         """Read a controller written by :meth:`save`, checking every key, dtype, shape and value.
 
         Raises:
-            ControllerFileError: the file is unreadable, not an ``.npz``, of another format or
-                version, has missing or unknown keys, pickled objects, or bad shapes or values.
+            ControllerFileError: anything wrong with the file, down to a flipped bit or a
+                hostile header (see :func:`colony.control.weights_file.read`); nothing else.
         """
         weights = weights_file.read(path)
         return cls(

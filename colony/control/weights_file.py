@@ -18,6 +18,8 @@ key                 dtype       shape              meaning
 
 from __future__ import annotations
 
+import lzma
+import math
 import os
 import zipfile
 import zlib
@@ -28,12 +30,24 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from colony.errors import ControllerFileError
+from colony.errors import ConfigError, ControllerFileError
+from colony.memory import check_memory
 
-__all__ = ["FILE_FORMAT", "FILE_VERSION", "Weights", "read", "write"]
+__all__ = ["FILE_FORMAT", "FILE_VERSION", "MAX_ABS_VALUE", "Weights", "read", "write"]
 
 FILE_FORMAT = "colony.mlp"
 FILE_VERSION = 1
+
+MAX_ABS_VALUE = 1e6
+"""Largest magnitude a weight or scale in a file may have. Trained networks stay within a few
+hundred; at 1e6 every hidden unit is saturated for any reading, and values such as 1e300 make
+``act()`` overflow to inf, so larger values mean a damaged file, not a network."""
+
+_MAX_ITEMSIZE = 64
+"""Bytes per element a member may declare: float64 and the ``format`` string's few characters."""
+
+_RECORDING_MAGIC = b"COLONYDS"
+"""How a ``.cds`` recording starts (colony.learning.dataset), named in the error for a mix-up."""
 
 _FILE_KEYS = frozenset(
     {"format", "version", "layer_sizes", "bias", "hidden_weights", "output_weights", "input_scale", "output_scale"}
@@ -63,9 +77,17 @@ def write(
     """Write a weights file exactly at ``path``.
 
     Raises:
-        ControllerFileError: ``path`` cannot be written (missing folder, a directory, no permission).
+        ControllerFileError: ``path`` cannot be written (missing folder, a directory, no permission),
+            or a value is not finite or beyond ``MAX_ABS_VALUE`` (nothing is written then).
     """
     layer_sizes = [hidden_weights.shape[0] - int(bias), hidden_weights.shape[1], output_weights.shape[1]]
+
+    def fail(problem: str) -> ControllerFileError:
+        return ControllerFileError(f"cannot write controller file {os.fspath(path)}: {problem}")
+
+    for key, value in (("hidden_weights", hidden_weights), ("output_weights", output_weights),
+                       ("input_scale", input_scale), ("output_scale", output_scale)):
+        _check_values(key, np.asarray(value, dtype=np.float64), fail)  # never write what read() refuses
     try:
         fh = open(path, "wb")
     except OSError as err:
@@ -85,34 +107,120 @@ def write(
 
 
 def read(path: str | os.PathLike[str]) -> Weights:
-    """Read a weights file, checking every key, dtype, shape and value.
+    """Read a weights file, checking every member's name, dtype, shape and values.
+
+    Names are checked before anything is read, and each member's ``.npy`` header (shape and
+    dtype) before its data, so a damaged or hostile file costs no more than the file itself.
 
     Raises:
-        ControllerFileError: the file is unreadable, not an ``.npz``, of another format or
-            version, has missing or unknown keys, pickled objects, or bad shapes or values.
+        ControllerFileError: the file is unreadable, a recording, not an ``.npz``, encrypted or
+            compressed other than by deflate, of another format or version, has missing,
+            unknown or non-``.npy`` members, pickled objects, bad shapes, or values that are
+            not finite or exceed ``MAX_ABS_VALUE``.
     """
-    arrays = _read_npz(path)
+    name = os.fspath(path)
 
     def fail(problem: str) -> ControllerFileError:
-        return ControllerFileError(f"{os.fspath(path)}: {problem}")
+        return ControllerFileError(f"{name}: {problem}")
 
-    missing = sorted(_FILE_KEYS - arrays.keys())
-    if missing:
-        raise fail(f"missing key(s) {missing}; not a {FILE_FORMAT} file written by MLPController.save")
-    unknown = sorted(arrays.keys() - _FILE_KEYS)
-    if unknown:
-        raise fail(f"unknown key(s) {unknown}")
+    try:
+        with open(name, "rb") as fh:
+            head = fh.read(8)
+    except OSError as err:
+        raise fail(f"cannot read controller file: {err.strerror or err}") from err
+    if head == _RECORDING_MAGIC:
+        raise ControllerFileError(
+            f"{name} is a recording (.cds), not a weights file (.npz); train weights from it with "
+            f"`colony train {name} --out net.npz`"
+        )
+    if head.startswith(np.lib.format.MAGIC_PREFIX):
+        raise fail("not an .npz archive (a single .npy array?); save controllers with MLPController.save")
+    try:
+        with zipfile.ZipFile(name) as archive:
+            return _read_members(_Members(archive, fail), fail)
+    except (ControllerFileError, MemoryError):
+        raise
+    except OSError as err:
+        raise fail(f"cannot read controller file: {err}") from err
+    except (ValueError, zipfile.BadZipFile, EOFError, zlib.error, KeyError, NotImplementedError,
+            RuntimeError, lzma.LZMAError) as err:
+        # BadZipFile covers a bad CRC or a damaged directory; RuntimeError is zipfile's answer to
+        # an encryption flag, lzma/zlib errors a damaged compressed stream.
+        raise fail(f"not a valid controller .npz file: {err}") from err
 
-    fmt = arrays["format"]
-    if fmt.dtype.kind != "U" or fmt.shape != () or str(fmt) != FILE_FORMAT:
+
+class _Members:
+    """The members of an open ``.npz`` archive, checked by name and zip flags before any is read."""
+
+    def __init__(self, archive: zipfile.ZipFile, fail: Callable[[str], ControllerFileError]) -> None:
+        self._archive = archive
+        self._fail = fail
+        self._infos: dict[str, zipfile.ZipInfo] = {}
+        for info in archive.infolist():
+            if not info.filename.endswith(".npy"):
+                raise fail(f"member {info.filename!r} is not an .npy array; not a {FILE_FORMAT} file")
+            key = info.filename[: -len(".npy")]
+            if key in self._infos:
+                raise fail(f"member {info.filename!r} appears twice")
+            self._infos[key] = info
+        missing = sorted(_FILE_KEYS - self._infos.keys())
+        if missing:
+            raise fail(f"missing key(s) {missing}; not a {FILE_FORMAT} file written by MLPController.save")
+        unknown = sorted(self._infos.keys() - _FILE_KEYS)
+        if unknown:
+            raise fail(f"unknown key(s) {unknown}")
+        for key, info in self._infos.items():
+            if info.flag_bits & 0x1:
+                raise fail(f"member {key!r} is marked encrypted; weights files are never encrypted (damaged file?)")
+            if info.compress_type not in (zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED):
+                raise fail(f"member {key!r} uses zip compression method {info.compress_type}; "
+                           "weights files are stored or deflated (np.savez, np.savez_compressed)")
+
+    def array(self, key: str, kinds: str, shape: tuple[int, ...] | None) -> NDArray[Any]:
+        """The member ``key``, refused unless its header declares a dtype of ``kinds`` and ``shape``.
+
+        ``shape`` None accepts any shape of at most 8 elements (the small scalar members).
+        """
+        fail = self._fail
+        with self._archive.open(self._infos[key]) as fh:
+            try:
+                version = np.lib.format.read_magic(fh)
+                if version == (1, 0):
+                    declared, fortran, dtype = np.lib.format.read_array_header_1_0(fh)
+                elif version == (2, 0):
+                    declared, fortran, dtype = np.lib.format.read_array_header_2_0(fh)
+                else:
+                    raise fail(f"{key} is in .npy format version {version}; numpy writes 1.0 or 2.0")
+            except ValueError as err:
+                raise fail(f"member {key!r} is not an .npy array: {err}") from err
+            if dtype.hasobject:
+                raise fail(f"{key} holds pickled Python objects; weights files hold numbers only")
+            if dtype.kind not in kinds or dtype.itemsize > _MAX_ITEMSIZE:
+                wanted = "a float array" if kinds == "f" else f"a scalar of kind {kinds!r}"
+                raise fail(f"{key} must be {wanted}, got dtype {dtype} shape {declared}")
+            size = math.prod(declared)
+            if (shape is None and size > 8) or (shape is not None and declared != shape):
+                wanted = "a scalar or a short vector" if shape is None else str(shape)
+                raise fail(f"{key} must have shape {wanted}, got {declared}")
+            nbytes = size * dtype.itemsize
+            data = fh.read(nbytes + 1)  # to the member's end, so zipfile checks its CRC
+        if len(data) != nbytes:
+            raise fail(f"{key} holds {len(data)}{'+' if len(data) > nbytes else ''} bytes of data; "
+                       f"its header declares {nbytes}")
+        return np.frombuffer(data, dtype=dtype).reshape(declared, order="F" if fortran else "C")
+
+
+def _read_members(members: _Members, fail: Callable[[str], ControllerFileError]) -> Weights:
+    fmt = members.array("format", "U", ())
+    if str(fmt) != FILE_FORMAT:
         raise fail(f"format must be {FILE_FORMAT!r}, got {fmt!r}")
-    version = _scalar(arrays["version"], "i", "version", fail)
+    version = _scalar(members.array("version", "iu", None), "iu", "version", fail)
     if version != FILE_VERSION:
         raise fail(f"unsupported format version {version}; this colony reads version {FILE_VERSION}")
-    bias = bool(_scalar(arrays["bias"], "b", "bias", fail))
+    bias = bool(_scalar(members.array("bias", "b", None), "b", "bias", fail))
 
-    sizes = arrays["layer_sizes"]
-    if sizes.dtype.kind not in "iu" or sizes.shape != (3,) or np.any(sizes < 1):
+    sizes = members.array("layer_sizes", "iu", None)
+    if sizes.shape != (3,) or np.any(sizes < 1):
         raise fail(f"layer_sizes must be 3 integers >= 1, got {sizes.dtype} {sizes.tolist()}")
     n_in, n_hid, n_out = (int(s) for s in sizes)
     extra = int(bias)
@@ -122,43 +230,29 @@ def read(path: str | os.PathLike[str]) -> Weights:
         "input_scale": (n_in,),
         "output_scale": (n_out,),
     }
-    for key, shape in expected.items():
-        value = arrays[key]
-        if value.dtype.kind != "f":
-            raise fail(f"{key} must be a float array, got dtype {value.dtype}")
-        if value.shape != shape:
-            raise fail(f"{key} must have shape {shape} for layer_sizes {[n_in, n_hid, n_out]}, got {value.shape}")
-        if not np.all(np.isfinite(value)):
-            raise fail(f"{key} contains NaN or infinite values")
-    for key in ("input_scale", "output_scale"):
-        if np.any(arrays[key] <= 0):
-            raise fail(f"{key} must be > 0, got {arrays[key].tolist()}")
-    return Weights(
-        bias=bias,
-        hidden_weights=arrays["hidden_weights"],
-        output_weights=arrays["output_weights"],
-        input_scale=arrays["input_scale"],
-        output_scale=arrays["output_scale"],
-    )
-
-
-def _read_npz(path: str | os.PathLike[str]) -> dict[str, NDArray[Any]]:
-    """Every array of an ``.npz`` file, read without pickle; errors become ControllerFileError."""
-    name = os.fspath(path)
     try:
-        loaded = np.load(name, allow_pickle=False)
-        if not isinstance(loaded, np.lib.npyio.NpzFile):
-            raise ControllerFileError(f"{name}: not an .npz archive (a single .npy array?)")
-        with loaded as npz:
-            return {key: npz[key] for key in npz.files}
-    except ControllerFileError:
-        raise
-    except OSError as err:
-        raise ControllerFileError(f"{name}: cannot read controller file: {err}") from err
-    except (ValueError, zipfile.BadZipFile, EOFError, zlib.error, KeyError, NotImplementedError) as err:
-        # numpy raises ValueError for object arrays when pickle is disallowed, and for garbage;
-        # zlib.error is a damaged compressed member, NotImplementedError an unsupported compression.
-        raise ControllerFileError(f"{name}: not a valid controller .npz file: {err}") from err
+        check_memory(8 * sum(math.prod(shape) for shape in expected.values()),
+                     f"a {n_in}-{n_hid}-{n_out} network")
+    except ConfigError as err:
+        raise fail(str(err)) from None
+    arrays: dict[str, NDArray[np.float64]] = {}
+    for key, shape in expected.items():
+        value = members.array(key, "f", shape).astype(np.float64)
+        _check_values(key, value, fail)
+        arrays[key] = value
+    return Weights(bias=bias, **arrays)
+
+
+def _check_values(key: str, value: NDArray[np.float64], fail: Callable[[str], ControllerFileError]) -> None:
+    """Refuse NaN, infinite or absurdly large weights and scales that are not > 0."""
+    if not np.all(np.isfinite(value)):
+        raise fail(f"{key} contains NaN or infinite values")
+    largest = float(np.max(np.abs(value), initial=0.0))
+    if largest > MAX_ABS_VALUE:
+        raise fail(f"{key} holds a value of magnitude {largest:g}, beyond the {MAX_ABS_VALUE:g} a weights "
+                   "file may hold; the file is damaged or not a trained network")
+    if key.endswith("_scale") and np.any(value <= 0):
+        raise fail(f"{key} must be > 0, got {value.tolist()}")
 
 
 def _scalar(value: NDArray[Any], kinds: str, key: str, fail: Callable[[str], ControllerFileError]) -> Any:

@@ -186,3 +186,11 @@ def test_train_says_when_a_recording_is_incomplete(tmp_path, capsys):
     assert cli.main(["train", str(data), "--out", str(weights), "--trials", "50", "--quiet"]) == 0
     err = capsys.readouterr().err
     assert f"{data} is incomplete" in err and "12 rows" in err
+
+
+def test_a_recording_given_as_the_controller_is_named_as_one(tmp_path, capsys):
+    data = tmp_path / "run.cds"
+    assert cli.main(record_args(data)) == 0
+    assert cli.main(record_args(tmp_path / "again.cds", "--controller", str(data))) == 2
+    err = capsys.readouterr().err
+    assert "run.cds is a recording (.cds), not a weights file" in err and "allow_pickle" not in err
