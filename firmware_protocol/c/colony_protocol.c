@@ -151,6 +151,9 @@ int colony_frame_encode(uint8_t *out, size_t size, unsigned kind, unsigned robot
     if (size < total + COLONY_FRAME_CRC + 2u) {
         return COLONY_ERR_LENGTH;
     }
+    if (robot_id > COLONY_MAX_ROBOT_ID || (kind == COLONY_KIND_EMERGENCY_STOP) != (robot_id == COLONY_BROADCAST_ID)) {
+        return COLONY_ERR_INVALID;
+    }
     raw[0] = (uint8_t)COLONY_PROTOCOL_VERSION;
     raw[1] = (uint8_t)kind;
     raw[2] = (uint8_t)robot_id;
@@ -194,6 +197,9 @@ int colony_frame_decode(colony_frame_t *frame, const uint8_t *in, size_t length)
     }
     if (body - COLONY_FRAME_HEADER != (size_t)expected) {
         return COLONY_ERR_LENGTH;
+    }
+    if (raw[2] > COLONY_MAX_ROBOT_ID) {
+        return COLONY_ERR_INVALID;
     }
     frame->version = raw[0];
     frame->kind = raw[1];
@@ -352,6 +358,14 @@ int colony_sensor_low_range_0_mm_from_physical(double value, uint16_t *code)
 
 double colony_sensor_low_range_0_mm_to_physical(uint16_t code)
 {
+    switch (code) {
+    case COLONY_RANGE_BLOCKED:
+        return COLONY_RANGE_BLOCKED_MM;
+    case COLONY_RANGE_NO_ECHO:
+        return COLONY_RANGE_NO_ECHO_MM;
+    default:
+        break;
+    }
     return colony_from_code((int32_t)code, COLONY_SENSOR_LOW_RANGE_0_MM_SCALE, COLONY_SENSOR_LOW_RANGE_0_MM_OFFSET);
 }
 
@@ -365,6 +379,14 @@ int colony_sensor_low_range_1_mm_from_physical(double value, uint16_t *code)
 
 double colony_sensor_low_range_1_mm_to_physical(uint16_t code)
 {
+    switch (code) {
+    case COLONY_RANGE_BLOCKED:
+        return COLONY_RANGE_BLOCKED_MM;
+    case COLONY_RANGE_NO_ECHO:
+        return COLONY_RANGE_NO_ECHO_MM;
+    default:
+        break;
+    }
     return colony_from_code((int32_t)code, COLONY_SENSOR_LOW_RANGE_1_MM_SCALE, COLONY_SENSOR_LOW_RANGE_1_MM_OFFSET);
 }
 
@@ -378,6 +400,14 @@ int colony_sensor_low_range_2_mm_from_physical(double value, uint16_t *code)
 
 double colony_sensor_low_range_2_mm_to_physical(uint16_t code)
 {
+    switch (code) {
+    case COLONY_RANGE_BLOCKED:
+        return COLONY_RANGE_BLOCKED_MM;
+    case COLONY_RANGE_NO_ECHO:
+        return COLONY_RANGE_NO_ECHO_MM;
+    default:
+        break;
+    }
     return colony_from_code((int32_t)code, COLONY_SENSOR_LOW_RANGE_2_MM_SCALE, COLONY_SENSOR_LOW_RANGE_2_MM_OFFSET);
 }
 
@@ -391,7 +421,51 @@ int colony_sensor_low_range_3_mm_from_physical(double value, uint16_t *code)
 
 double colony_sensor_low_range_3_mm_to_physical(uint16_t code)
 {
+    switch (code) {
+    case COLONY_RANGE_BLOCKED:
+        return COLONY_RANGE_BLOCKED_MM;
+    case COLONY_RANGE_NO_ECHO:
+        return COLONY_RANGE_NO_ECHO_MM;
+    default:
+        break;
+    }
     return colony_from_code((int32_t)code, COLONY_SENSOR_LOW_RANGE_3_MM_SCALE, COLONY_SENSOR_LOW_RANGE_3_MM_OFFSET);
+}
+
+uint8_t colony_sensor_low_blocked(const colony_sensor_low_t *msg)
+{
+    unsigned mask = 0u;
+    if (msg->range_0_mm == COLONY_RANGE_BLOCKED) {
+        mask |= 1u << 0u;
+    }
+    if (msg->range_1_mm == COLONY_RANGE_BLOCKED) {
+        mask |= 1u << 1u;
+    }
+    if (msg->range_2_mm == COLONY_RANGE_BLOCKED) {
+        mask |= 1u << 2u;
+    }
+    if (msg->range_3_mm == COLONY_RANGE_BLOCKED) {
+        mask |= 1u << 3u;
+    }
+    return (uint8_t)mask;
+}
+
+uint8_t colony_sensor_low_no_echo(const colony_sensor_low_t *msg)
+{
+    unsigned mask = 0u;
+    if (msg->range_0_mm == COLONY_RANGE_NO_ECHO) {
+        mask |= 1u << 0u;
+    }
+    if (msg->range_1_mm == COLONY_RANGE_NO_ECHO) {
+        mask |= 1u << 1u;
+    }
+    if (msg->range_2_mm == COLONY_RANGE_NO_ECHO) {
+        mask |= 1u << 2u;
+    }
+    if (msg->range_3_mm == COLONY_RANGE_NO_ECHO) {
+        mask |= 1u << 3u;
+    }
+    return (uint8_t)mask;
 }
 
 int colony_sensor_high_pack(uint8_t *data, size_t size, const colony_sensor_high_t *msg)
@@ -444,6 +518,14 @@ int colony_sensor_high_range_4_mm_from_physical(double value, uint16_t *code)
 
 double colony_sensor_high_range_4_mm_to_physical(uint16_t code)
 {
+    switch (code) {
+    case COLONY_RANGE_BLOCKED:
+        return COLONY_RANGE_BLOCKED_MM;
+    case COLONY_RANGE_NO_ECHO:
+        return COLONY_RANGE_NO_ECHO_MM;
+    default:
+        break;
+    }
     return colony_from_code((int32_t)code, COLONY_SENSOR_HIGH_RANGE_4_MM_SCALE, COLONY_SENSOR_HIGH_RANGE_4_MM_OFFSET);
 }
 
@@ -457,6 +539,14 @@ int colony_sensor_high_range_5_mm_from_physical(double value, uint16_t *code)
 
 double colony_sensor_high_range_5_mm_to_physical(uint16_t code)
 {
+    switch (code) {
+    case COLONY_RANGE_BLOCKED:
+        return COLONY_RANGE_BLOCKED_MM;
+    case COLONY_RANGE_NO_ECHO:
+        return COLONY_RANGE_NO_ECHO_MM;
+    default:
+        break;
+    }
     return colony_from_code((int32_t)code, COLONY_SENSOR_HIGH_RANGE_5_MM_SCALE, COLONY_SENSOR_HIGH_RANGE_5_MM_OFFSET);
 }
 
@@ -470,7 +560,45 @@ int colony_sensor_high_range_6_mm_from_physical(double value, uint16_t *code)
 
 double colony_sensor_high_range_6_mm_to_physical(uint16_t code)
 {
+    switch (code) {
+    case COLONY_RANGE_BLOCKED:
+        return COLONY_RANGE_BLOCKED_MM;
+    case COLONY_RANGE_NO_ECHO:
+        return COLONY_RANGE_NO_ECHO_MM;
+    default:
+        break;
+    }
     return colony_from_code((int32_t)code, COLONY_SENSOR_HIGH_RANGE_6_MM_SCALE, COLONY_SENSOR_HIGH_RANGE_6_MM_OFFSET);
+}
+
+uint8_t colony_sensor_high_blocked(const colony_sensor_high_t *msg)
+{
+    unsigned mask = 0u;
+    if (msg->range_4_mm == COLONY_RANGE_BLOCKED) {
+        mask |= 1u << 0u;
+    }
+    if (msg->range_5_mm == COLONY_RANGE_BLOCKED) {
+        mask |= 1u << 1u;
+    }
+    if (msg->range_6_mm == COLONY_RANGE_BLOCKED) {
+        mask |= 1u << 2u;
+    }
+    return (uint8_t)mask;
+}
+
+uint8_t colony_sensor_high_no_echo(const colony_sensor_high_t *msg)
+{
+    unsigned mask = 0u;
+    if (msg->range_4_mm == COLONY_RANGE_NO_ECHO) {
+        mask |= 1u << 0u;
+    }
+    if (msg->range_5_mm == COLONY_RANGE_NO_ECHO) {
+        mask |= 1u << 1u;
+    }
+    if (msg->range_6_mm == COLONY_RANGE_NO_ECHO) {
+        mask |= 1u << 2u;
+    }
+    return (uint8_t)mask;
 }
 
 int colony_sensor_report_pack(uint8_t *data, size_t size, const colony_sensor_report_t *msg)
@@ -535,6 +663,14 @@ int colony_sensor_report_range_0_mm_from_physical(double value, uint16_t *code)
 
 double colony_sensor_report_range_0_mm_to_physical(uint16_t code)
 {
+    switch (code) {
+    case COLONY_RANGE_BLOCKED:
+        return COLONY_RANGE_BLOCKED_MM;
+    case COLONY_RANGE_NO_ECHO:
+        return COLONY_RANGE_NO_ECHO_MM;
+    default:
+        break;
+    }
     return colony_from_code((int32_t)code, COLONY_SENSOR_REPORT_RANGE_0_MM_SCALE, COLONY_SENSOR_REPORT_RANGE_0_MM_OFFSET);
 }
 
@@ -548,6 +684,14 @@ int colony_sensor_report_range_1_mm_from_physical(double value, uint16_t *code)
 
 double colony_sensor_report_range_1_mm_to_physical(uint16_t code)
 {
+    switch (code) {
+    case COLONY_RANGE_BLOCKED:
+        return COLONY_RANGE_BLOCKED_MM;
+    case COLONY_RANGE_NO_ECHO:
+        return COLONY_RANGE_NO_ECHO_MM;
+    default:
+        break;
+    }
     return colony_from_code((int32_t)code, COLONY_SENSOR_REPORT_RANGE_1_MM_SCALE, COLONY_SENSOR_REPORT_RANGE_1_MM_OFFSET);
 }
 
@@ -561,6 +705,14 @@ int colony_sensor_report_range_2_mm_from_physical(double value, uint16_t *code)
 
 double colony_sensor_report_range_2_mm_to_physical(uint16_t code)
 {
+    switch (code) {
+    case COLONY_RANGE_BLOCKED:
+        return COLONY_RANGE_BLOCKED_MM;
+    case COLONY_RANGE_NO_ECHO:
+        return COLONY_RANGE_NO_ECHO_MM;
+    default:
+        break;
+    }
     return colony_from_code((int32_t)code, COLONY_SENSOR_REPORT_RANGE_2_MM_SCALE, COLONY_SENSOR_REPORT_RANGE_2_MM_OFFSET);
 }
 
@@ -574,6 +726,14 @@ int colony_sensor_report_range_3_mm_from_physical(double value, uint16_t *code)
 
 double colony_sensor_report_range_3_mm_to_physical(uint16_t code)
 {
+    switch (code) {
+    case COLONY_RANGE_BLOCKED:
+        return COLONY_RANGE_BLOCKED_MM;
+    case COLONY_RANGE_NO_ECHO:
+        return COLONY_RANGE_NO_ECHO_MM;
+    default:
+        break;
+    }
     return colony_from_code((int32_t)code, COLONY_SENSOR_REPORT_RANGE_3_MM_SCALE, COLONY_SENSOR_REPORT_RANGE_3_MM_OFFSET);
 }
 
@@ -587,6 +747,14 @@ int colony_sensor_report_range_4_mm_from_physical(double value, uint16_t *code)
 
 double colony_sensor_report_range_4_mm_to_physical(uint16_t code)
 {
+    switch (code) {
+    case COLONY_RANGE_BLOCKED:
+        return COLONY_RANGE_BLOCKED_MM;
+    case COLONY_RANGE_NO_ECHO:
+        return COLONY_RANGE_NO_ECHO_MM;
+    default:
+        break;
+    }
     return colony_from_code((int32_t)code, COLONY_SENSOR_REPORT_RANGE_4_MM_SCALE, COLONY_SENSOR_REPORT_RANGE_4_MM_OFFSET);
 }
 
@@ -600,6 +768,14 @@ int colony_sensor_report_range_5_mm_from_physical(double value, uint16_t *code)
 
 double colony_sensor_report_range_5_mm_to_physical(uint16_t code)
 {
+    switch (code) {
+    case COLONY_RANGE_BLOCKED:
+        return COLONY_RANGE_BLOCKED_MM;
+    case COLONY_RANGE_NO_ECHO:
+        return COLONY_RANGE_NO_ECHO_MM;
+    default:
+        break;
+    }
     return colony_from_code((int32_t)code, COLONY_SENSOR_REPORT_RANGE_5_MM_SCALE, COLONY_SENSOR_REPORT_RANGE_5_MM_OFFSET);
 }
 
@@ -613,7 +789,69 @@ int colony_sensor_report_range_6_mm_from_physical(double value, uint16_t *code)
 
 double colony_sensor_report_range_6_mm_to_physical(uint16_t code)
 {
+    switch (code) {
+    case COLONY_RANGE_BLOCKED:
+        return COLONY_RANGE_BLOCKED_MM;
+    case COLONY_RANGE_NO_ECHO:
+        return COLONY_RANGE_NO_ECHO_MM;
+    default:
+        break;
+    }
     return colony_from_code((int32_t)code, COLONY_SENSOR_REPORT_RANGE_6_MM_SCALE, COLONY_SENSOR_REPORT_RANGE_6_MM_OFFSET);
+}
+
+uint8_t colony_sensor_report_blocked(const colony_sensor_report_t *msg)
+{
+    unsigned mask = 0u;
+    if (msg->range_0_mm == COLONY_RANGE_BLOCKED) {
+        mask |= 1u << 0u;
+    }
+    if (msg->range_1_mm == COLONY_RANGE_BLOCKED) {
+        mask |= 1u << 1u;
+    }
+    if (msg->range_2_mm == COLONY_RANGE_BLOCKED) {
+        mask |= 1u << 2u;
+    }
+    if (msg->range_3_mm == COLONY_RANGE_BLOCKED) {
+        mask |= 1u << 3u;
+    }
+    if (msg->range_4_mm == COLONY_RANGE_BLOCKED) {
+        mask |= 1u << 4u;
+    }
+    if (msg->range_5_mm == COLONY_RANGE_BLOCKED) {
+        mask |= 1u << 5u;
+    }
+    if (msg->range_6_mm == COLONY_RANGE_BLOCKED) {
+        mask |= 1u << 6u;
+    }
+    return (uint8_t)mask;
+}
+
+uint8_t colony_sensor_report_no_echo(const colony_sensor_report_t *msg)
+{
+    unsigned mask = 0u;
+    if (msg->range_0_mm == COLONY_RANGE_NO_ECHO) {
+        mask |= 1u << 0u;
+    }
+    if (msg->range_1_mm == COLONY_RANGE_NO_ECHO) {
+        mask |= 1u << 1u;
+    }
+    if (msg->range_2_mm == COLONY_RANGE_NO_ECHO) {
+        mask |= 1u << 2u;
+    }
+    if (msg->range_3_mm == COLONY_RANGE_NO_ECHO) {
+        mask |= 1u << 3u;
+    }
+    if (msg->range_4_mm == COLONY_RANGE_NO_ECHO) {
+        mask |= 1u << 4u;
+    }
+    if (msg->range_5_mm == COLONY_RANGE_NO_ECHO) {
+        mask |= 1u << 5u;
+    }
+    if (msg->range_6_mm == COLONY_RANGE_NO_ECHO) {
+        mask |= 1u << 6u;
+    }
+    return (uint8_t)mask;
 }
 
 int colony_odometry_pack(uint8_t *data, size_t size, const colony_odometry_t *msg)

@@ -15,6 +15,7 @@ extern "C" {
 #define COLONY_SCHEMA_HASH 0x886Au
 #define COLONY_ROBOT_ID_BITS 5u
 #define COLONY_BROADCAST_ID 0u
+#define COLONY_MAX_ROBOT_ID 31u
 #define COLONY_CAN_ID(kind, robot_id) ((uint16_t)(((unsigned)(kind) << COLONY_ROBOT_ID_BITS) | (unsigned)(robot_id)))
 #define COLONY_MAX_PAYLOAD 16u
 #define COLONY_FRAME_HEADER 5u
@@ -75,6 +76,10 @@ enum colony_robot_state {
 
 #define COLONY_RANGE_BLOCKED 4094u /* sensor covered or saturated; decodes to 0.0 mm, flagged in `blocked` */
 #define COLONY_RANGE_NO_ECHO 4095u /* nothing within range; decodes to RANGE_MAX_MM (4093.0 mm), flagged in `no_echo` */
+#define COLONY_RANGE_BLOCKED_MM 0.0 /* what a BLOCKED range reads */
+#define COLONY_RANGE_NO_ECHO_MM 4093.0 /* what a NO_ECHO range reads */
+/* A range field's _to_physical returns the reading above for a sentinel code, as the Python
+ * decoder does; a message's _no_echo and _blocked masks (bit i: its i-th range) tell them apart. */
 
 /* EmergencyStop (kind 0, host to all robots): Every robot brakes to zero and latches STOPPED until a command with CLEAR_FAULTS. */
 #define COLONY_EMERGENCY_STOP_LENGTH 1u
@@ -142,6 +147,8 @@ double colony_sensor_low_range_2_mm_to_physical(uint16_t code);
 #define COLONY_SENSOR_LOW_RANGE_3_MM_MAX_CODE (4093)
 int colony_sensor_low_range_3_mm_from_physical(double value, uint16_t *code);
 double colony_sensor_low_range_3_mm_to_physical(uint16_t code);
+uint8_t colony_sensor_low_blocked(const colony_sensor_low_t *msg);
+uint8_t colony_sensor_low_no_echo(const colony_sensor_low_t *msg);
 
 /* SensorHigh (kind 3, robot to host): Second half of a sensor report: ranges 4 to 6 and the status byte. */
 #define COLONY_SENSOR_HIGH_LENGTH 8u
@@ -172,6 +179,8 @@ double colony_sensor_high_range_5_mm_to_physical(uint16_t code);
 #define COLONY_SENSOR_HIGH_RANGE_6_MM_MAX_CODE (4093)
 int colony_sensor_high_range_6_mm_from_physical(double value, uint16_t *code);
 double colony_sensor_high_range_6_mm_to_physical(uint16_t code);
+uint8_t colony_sensor_high_blocked(const colony_sensor_high_t *msg);
+uint8_t colony_sensor_high_no_echo(const colony_sensor_high_t *msg);
 
 /* SensorReport (kind 4, robot to host): Whole sensor report in one frame: CAN FD and serial links. */
 #define COLONY_SENSOR_REPORT_LENGTH 16u
@@ -230,6 +239,8 @@ double colony_sensor_report_range_5_mm_to_physical(uint16_t code);
 #define COLONY_SENSOR_REPORT_RANGE_6_MM_MAX_CODE (4093)
 int colony_sensor_report_range_6_mm_from_physical(double value, uint16_t *code);
 double colony_sensor_report_range_6_mm_to_physical(uint16_t code);
+uint8_t colony_sensor_report_blocked(const colony_sensor_report_t *msg);
+uint8_t colony_sensor_report_no_echo(const colony_sensor_report_t *msg);
 
 /* Odometry (kind 5, robot to host): Wheel travel since boot, so the host can measure distance travelled on hardware. */
 #define COLONY_ODOMETRY_LENGTH 8u
@@ -287,10 +298,13 @@ typedef struct {
     uint8_t length;
     uint8_t payload[COLONY_MAX_PAYLOAD];
 } colony_frame_t;
-/* Serial frame of a packed payload, COBS-encoded with its 0x00 delimiter; returns bytes written. */
+/* Serial frame of a packed payload, COBS-encoded with its 0x00 delimiter; returns bytes written,
+ * COLONY_ERR_LENGTH, or COLONY_ERR_INVALID for a robot id above COLONY_MAX_ROBOT_ID or one the kind
+ * cannot carry (the emergency stop goes to COLONY_BROADCAST_ID only, every other kind never). */
 int colony_frame_encode(uint8_t *out, size_t size, unsigned kind, unsigned robot_id, uint16_t frame_seq,
                         const uint8_t *payload, size_t length);
-/* Decodes one frame (delimiter excluded); returns COLONY_OK or a COLONY_ERR_ code. */
+/* Decodes one frame (delimiter excluded); returns COLONY_OK or a COLONY_ERR_ code, COLONY_ERR_INVALID
+ * for a robot id above COLONY_MAX_ROBOT_ID as the Python decoder refuses it. */
 int colony_frame_decode(colony_frame_t *frame, const uint8_t *in, size_t length);
 
 #ifdef __cplusplus

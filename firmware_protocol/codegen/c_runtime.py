@@ -156,6 +156,9 @@ int colony_frame_encode(uint8_t *out, size_t size, unsigned kind, unsigned robot
     if (size < total + COLONY_FRAME_CRC + 2u) {
         return COLONY_ERR_LENGTH;
     }
+    if (robot_id > COLONY_MAX_ROBOT_ID || (kind == COLONY_KIND_EMERGENCY_STOP) != (robot_id == COLONY_BROADCAST_ID)) {
+        return COLONY_ERR_INVALID;
+    }
     raw[0] = (uint8_t)COLONY_PROTOCOL_VERSION;
     raw[1] = (uint8_t)kind;
     raw[2] = (uint8_t)robot_id;
@@ -199,6 +202,9 @@ int colony_frame_decode(colony_frame_t *frame, const uint8_t *in, size_t length)
     }
     if (body - COLONY_FRAME_HEADER != (size_t)expected) {
         return COLONY_ERR_LENGTH;
+    }
+    if (raw[2] > COLONY_MAX_ROBOT_ID) {
+        return COLONY_ERR_INVALID;
     }
     frame->version = raw[0];
     frame->kind = raw[1];

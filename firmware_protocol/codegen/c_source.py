@@ -11,9 +11,11 @@ from __future__ import annotations
 
 import re
 
+from firmware_protocol.wire.messages import SENTINEL_READING_MM
 from firmware_protocol.wire.schema import (
     BROADCAST_ID,
     LAYOUTS,
+    MAX_ROBOT_ID,
     PROTOCOL_VERSION,
     RANGE_MAX_MM,
     ROBOT_ID_BITS,
@@ -77,6 +79,7 @@ def header_text() -> str:
         f"#define COLONY_SCHEMA_HASH 0x{SCHEMA_HASH:04X}u",
         f"#define COLONY_ROBOT_ID_BITS {ROBOT_ID_BITS}u",
         f"#define COLONY_BROADCAST_ID {BROADCAST_ID}u",
+        f"#define COLONY_MAX_ROBOT_ID {MAX_ROBOT_ID}u",
         "#define COLONY_CAN_ID(kind, robot_id) ((uint16_t)(((unsigned)(kind) << COLONY_ROBOT_ID_BITS) | (unsigned)(robot_id)))",
         f"#define COLONY_MAX_PAYLOAD {max(item.length for item in LAYOUTS)}u",
         f"#define COLONY_FRAME_HEADER {HEADER_LENGTH}u",
@@ -108,7 +111,13 @@ def header_text() -> str:
         out += [f"#define COLONY_{snake(choices.__name__).upper()}_{m.name} 0x{int(m):02X}u" for m in choices]
         out.append("")
     out += [f"#define COLONY_RANGE_{s.name} {int(s)}u /* {s.meaning} */" for s in RangeSentinel]
-    out.append("")
+    out += [f"#define COLONY_RANGE_{s.name}_MM {_double(SENTINEL_READING_MM[s])} /* what a {s.name} range reads */"
+            for s in RangeSentinel]
+    out += [
+        "/* A range field's _to_physical returns the reading above for a sentinel code, as the Python",
+        " * decoder does; a message's _no_echo and _blocked masks (bit i: its i-th range) tell them apart. */",
+        "",
+    ]
     for item in LAYOUTS:
         name = snake(item.name)
         out.append(f"/* {item.name} (kind {int(item.kind)}, {item.direction.value}): {item.doc} */")
@@ -130,6 +139,7 @@ def header_text() -> str:
                 f"int colony_{name}_{f.name}_from_physical(double value, {c_type(f)} *code);",
                 f"double colony_{name}_{f.name}_to_physical({c_type(f)} code);",
             ]
+        out += [f"uint8_t colony_{name}_{s.name.lower()}(const colony_{name}_t *msg);" for s in _sentinels(item)]
         out.append("")
     out += [
         "/* Physical value to wire integer: x = (value - offset) / scale, rounded half away from zero.",
@@ -154,10 +164,13 @@ def header_text() -> str:
         "    uint8_t length;",
         "    uint8_t payload[COLONY_MAX_PAYLOAD];",
         "} colony_frame_t;",
-        "/* Serial frame of a packed payload, COBS-encoded with its 0x00 delimiter; returns bytes written. */",
+        "/* Serial frame of a packed payload, COBS-encoded with its 0x00 delimiter; returns bytes written,",
+        " * COLONY_ERR_LENGTH, or COLONY_ERR_INVALID for a robot id above COLONY_MAX_ROBOT_ID or one the kind",
+        " * cannot carry (the emergency stop goes to COLONY_BROADCAST_ID only, every other kind never). */",
         "int colony_frame_encode(uint8_t *out, size_t size, unsigned kind, unsigned robot_id, uint16_t frame_seq,",
         "                        const uint8_t *payload, size_t length);",
-        "/* Decodes one frame (delimiter excluded); returns COLONY_OK or a COLONY_ERR_ code. */",
+        "/* Decodes one frame (delimiter excluded); returns COLONY_OK or a COLONY_ERR_ code, COLONY_ERR_INVALID",
+        " * for a robot id above COLONY_MAX_ROBOT_ID as the Python decoder refuses it. */",
         "int colony_frame_decode(colony_frame_t *frame, const uint8_t *in, size_t length);",
         "",
         "#ifdef __cplusplus",
@@ -216,6 +229,38 @@ def _unpack(item: MessageLayout) -> list[str]:
     return out
 
 
+def _sentinels(item: MessageLayout) -> tuple[RangeSentinel, ...]:
+    """The sentinels of ``item``'s range fields, each of which gets a mask function."""
+    return tuple(s for s in RangeSentinel if any(s in f.sentinels for f in item.values))
+
+
+def _to_physical(item: MessageLayout, f: Field) -> list[str]:
+    prefix, ctype = _prefix(item, f), c_type(f)
+    out = [f"double colony_{snake(item.name)}_{f.name}_to_physical({ctype} code)", "{"]
+    if f.sentinels:
+        out.append("    switch (code) {")
+        for s in f.sentinels:
+            out += [f"    case COLONY_RANGE_{s.name}:", f"        return COLONY_RANGE_{s.name}_MM;"]
+        out += ["    default:", "        break;", "    }"]
+    out += [f"    return colony_from_code((int32_t)code, {prefix}_SCALE, {prefix}_OFFSET);", "}", ""]
+    return out
+
+
+def _masks(item: MessageLayout) -> list[str]:
+    name, out = snake(item.name), []
+    ranges = [f for f in item.values if f.sentinels]
+    for s in _sentinels(item):
+        out += [
+            f"uint8_t colony_{name}_{s.name.lower()}(const colony_{name}_t *msg)",
+            "{",
+            "    unsigned mask = 0u;",
+        ]
+        for bit, f in enumerate(ranges):
+            out += [f"    if (msg->{f.name} == COLONY_RANGE_{s.name}) {{", f"        mask |= 1u << {bit}u;", "    }"]
+        out += ["    return (uint8_t)mask;", "}", ""]
+    return out
+
+
 def _conversions(item: MessageLayout) -> list[str]:
     name, out = snake(item.name), []
     for f in item.values:
@@ -231,13 +276,9 @@ def _conversions(item: MessageLayout) -> list[str]:
             "    return status;",
             "}",
             "",
-            f"double colony_{name}_{f.name}_to_physical({ctype} code)",
-            "{",
-            f"    return colony_from_code((int32_t)code, {prefix}_SCALE, {prefix}_OFFSET);",
-            "}",
-            "",
+            *_to_physical(item, f),
         ]
-    return out
+    return out + _masks(item)
 
 
 

@@ -59,7 +59,8 @@ Range codes 0..{RANGE_MAX_MM} are distances in mm; the top two codes are flags:
 `NO_ECHO` reads `{NO_ECHO_RANGE_MM}` and `BLOCKED` reads `{BLOCKED_RANGE_MM}` in `range_mm`, with bit
 `i` of the message's `no_echo` / `blocked` mask set for range `i`, so a controller sees a finite
 number and a careful consumer sees the flag. `SensorReport.is_distance` is the (7,) bool of
-ranges that are measured distances.
+ranges that are measured distances. In C, `colony_<message>_range_<i>_mm_to_physical` returns the
+same readings for the sentinel codes and `colony_<message>_no_echo` / `_blocked` the same masks.
 
 ## CAN
 

@@ -43,6 +43,7 @@ __all__ = [
     "message_type",
     "NO_ECHO_RANGE_MM",
     "BLOCKED_RANGE_MM",
+    "SENTINEL_READING_MM",
     "RANGE_BITS",
 ]
 
@@ -50,6 +51,8 @@ NO_ECHO_RANGE_MM = float(RANGE_MAX_MM)
 """What a range flagged NO_ECHO reads: nothing closer than the longest distance the wire carries."""
 BLOCKED_RANGE_MM = 0.0
 """What a range flagged BLOCKED reads."""
+SENTINEL_READING_MM = {RangeSentinel.NO_ECHO: NO_ECHO_RANGE_MM, RangeSentinel.BLOCKED: BLOCKED_RANGE_MM}
+"""What each sentinel code reads in ``range_mm``; the C decoder's conversions return the same."""
 RANGE_BITS = 1 << np.arange(RANGE_COUNT)
 """(7,) int64 read-only, ``RANGE_BITS[i]`` is range ``i``'s bit in a ``no_echo`` or ``blocked`` mask."""
 RANGE_BITS.flags.writeable = False

@@ -7,10 +7,12 @@ from pathlib import Path
 import pytest
 
 import firmware_protocol
-from firmware_protocol import MessageKind, layout
+from firmware_protocol import DecodeError, DropReason, MessageKind, SerialDecoder, decode_can, decode_frame, layout
 from firmware_protocol.codegen.c_source import HEADER_NAME, SOURCE_NAME, c_type, snake
-from firmware_protocol.wire.schema import Role
 from firmware_protocol.codegen.vectors import load_vectors
+from firmware_protocol.wire.cobs import cobs_decode, cobs_encode
+from firmware_protocol.wire.crc import crc16
+from firmware_protocol.wire.schema import MAX_ROBOT_ID, Role
 
 C_DIR = Path(firmware_protocol.__file__).parent / "c"
 COMPILER = shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
@@ -30,6 +32,31 @@ def _bytes(hex_text: str) -> str:
 
 def _double(text: str) -> str:
     return {"nan": "NAN", "inf": "INFINITY", "-inf": "(-INFINITY)"}.get(text, text)
+
+
+BAD_ROBOT_IDS = (MAX_ROBOT_ID + 1, 0xFF)
+
+
+def _with_robot_id(wire_hex: str, robot_id: int) -> bytes:
+    """The golden serial frame (delimiter removed) re-addressed to ``robot_id``, its CRC made valid again."""
+    raw = bytearray(cobs_decode(bytes.fromhex(wire_hex)[:-1]))
+    raw[2] = robot_id
+    body = bytes(raw[:-2])
+    return cobs_encode(body + crc16(body).to_bytes(2, "big"))
+
+
+def _python_readings(case: dict) -> dict[str, float]:
+    """What the Python decoder reads for each physical field: mm or mm/s, sentinels as their readings."""
+    message = decode_can(case["can"]["id"], bytes.fromhex(case["can"]["data"]), is_fd=case["can"]["fd"])
+    first = 4 if message.kind is MessageKind.SENSOR_HIGH else 0
+    readings = {}
+    for f in layout(message.kind).values:
+        if f.name.startswith("range_"):
+            readings[f.name] = float(message.range_mm[int(f.name.split("_")[1]) - first])
+        elif f.name.startswith(("left_", "right_")):
+            vector = message.speed_mm_s if message.kind is MessageKind.COMMAND else message.travel_mm
+            readings[f.name] = float(vector[0 if f.name.startswith("left_") else 1])
+    return readings
 
 
 def _case(case: dict) -> list[str]:
@@ -65,20 +92,42 @@ def _case(case: dict) -> list[str]:
         "        out[1] = (uint8_t)(out[1] ^ 0x10u);",
         f'        CHECK(colony_frame_decode(&frame, out, sizeof wire - 1u) != COLONY_OK, "{label} corrupted frame");',
     ]
+    readings = _python_readings(case)
     for f in item.values:
         code = case["codes"][f.name]
-        if f.role is not Role.PHYSICAL or code in [int(s) for s in f.sentinels]:
+        if f.role is not Role.PHYSICAL:
             continue
-        value = float.hex(code * f.scale + f.offset)
+        reading = float.hex(readings[f.name])
+        lines.append(
+            f"        CHECK(colony_{name}_{f.name}_to_physical(({c_type(f)}){_int(code)}) == {reading}, "
+            f'"{label} {f.name} to physical as Python reads it");'
+        )
+        if code in [int(s) for s in f.sentinels]:
+            continue
         lines += [
             "        {",
             f"            {c_type(f)} code;",
-            f"            CHECK(colony_{name}_{f.name}_from_physical({value}, &code) == COLONY_OK && "
+            f"            CHECK(colony_{name}_{f.name}_from_physical({reading}, &code) == COLONY_OK && "
             f'code == ({c_type(f)}){_int(code)}, "{label} {f.name} from physical");',
-            f"            CHECK(colony_{name}_{f.name}_to_physical(({c_type(f)}){_int(code)}) == {value}, "
-            f'"{label} {f.name} to physical");',
             "        }",
         ]
+    if "no_echo" in case["message"]:
+        for mask in ("no_echo", "blocked"):
+            lines.append(
+                f"        CHECK(colony_{name}_{mask}(&back) == {case['message'][mask]}u, "
+                f'"{label} {mask} mask as Python reads it");'
+            )
+    if case["robot_id"] != 0:
+        for robot_id in BAD_ROBOT_IDS:
+            lines += [
+                "        {",
+                f"            static const uint8_t readdressed[] = {{{_bytes(_with_robot_id(case['serial']['bytes'], robot_id).hex())}}};",
+                f"            CHECK(colony_frame_decode(&frame, readdressed, sizeof readdressed) == COLONY_ERR_INVALID, "
+                f'"{label} frame from robot {robot_id} refused");',
+                f"            CHECK(colony_frame_encode(out, sizeof out, {int(kind)}u, {robot_id}u, 0u, payload, sizeof payload) "
+                f'== COLONY_ERR_INVALID, "{label} frame to robot {robot_id} refused");',
+                "        }",
+            ]
     return lines + ["    }"]
 
 
@@ -146,3 +195,20 @@ def test_c_code_reproduces_every_golden_vector_and_rounding_case(vector_program)
     checks = int(result.stdout.split()[-3])
     assert checks >= 10 * len(vectors["cases"]) + 2 * len(vectors["rounding"])
     assert result.stdout.strip().endswith("failures 0")
+
+
+@pytest.mark.parametrize("case", [c for c in load_vectors()["cases"] if c["robot_id"] != 0], ids=lambda c: c["name"])
+def test_python_refuses_the_robot_ids_the_c_frame_decoder_refuses(case):
+    # The C program above expects COLONY_ERR_INVALID for these frames, Python's plain DecodeError.
+    for robot_id in BAD_ROBOT_IDS:
+        frame = _with_robot_id(case["serial"]["bytes"], robot_id)
+        with pytest.raises(DecodeError, match=f"robot id {robot_id}"):
+            decode_frame(frame)
+        decoder = SerialDecoder(range(1, MAX_ROBOT_ID + 1))
+        assert decoder.feed(frame + b"\x00") == [] and decoder.dropped == {DropReason.FOREIGN_ROBOT: 1}
+
+
+def test_sentinel_vectors_are_in_the_golden_set():
+    # The to_physical and mask checks of the C program bite only if some golden ranges are flagged.
+    cases = load_vectors()["cases"]
+    assert any(c["message"].get("no_echo") for c in cases) and any(c["message"].get("blocked") for c in cases)
