@@ -56,8 +56,10 @@ def test_diagonal_hits_a_face():
 
 
 def test_ray_through_the_corner_of_two_solid_cells_is_stopped():
-    # From (3.5, 2.5) heading south-east, the ray meets the corner (4, 2) shared by solid
-    # cells (4, 2) and (3, 1): it stops there.
+    # From (3.5, 2.5) heading south-east, the ray passes the corner (4, 2) shared by solid
+    # cells (4, 2) and (3, 1): it stops there. cos(-pi/4) and sin(-pi/4) differ by one ulp, so
+    # the walk steps into (4, 2) first rather than taking the corner rule; the tests below
+    # reach the rule itself.
     value = reading(3.5, 2.5, -math.pi / 4)
     assert value == pytest.approx(0.5 * math.sqrt(2), abs=1e-6)
 
@@ -133,3 +135,58 @@ def test_axis_aligned_rays_from_a_grid_line_agree_for_every_sensor():
         pose = np.array([[3.0, 2.0, math.pi - angle]])
         value = Swarm(WORLD, pose, spec).sense()[0, k]
         assert value == pytest.approx(2.0, abs=1e-9), (k, value)
+
+
+# The corner rule of the ray walk (kernels.cast_ray): a ray that meets a cell corner exactly is
+# stopped there if either cell it passes between is solid. cos(pi/4) and sin(pi/4) differ by one
+# ulp, so headings never hit a corner exactly; these rays use exactly equal components.
+DIAGONAL = math.sqrt(0.5)
+
+
+def corner_grid(*solid_cells):
+    """A 7x7 grid, border solid, with the given (ix, iy) cells solid."""
+    solid = np.zeros((7, 7), dtype=np.bool_)
+    solid[0, :] = solid[-1, :] = solid[:, 0] = solid[:, -1] = True
+    for ix, iy in solid_cells:
+        solid[iy, ix] = True
+    return solid
+
+
+def cast(solid, ox, oy, dx, dy, max_t=20.0):
+    from colony.sim import kernels
+
+    return kernels.cast_ray(solid, ox, oy, dx, dy, max_t)
+
+
+@pytest.mark.parametrize("blocker", [(3, 1), (2, 2)], ids=["solid-on-the-x-side", "solid-on-the-y-side"])
+def test_a_ray_through_a_corner_with_one_solid_side_stops_at_the_corner(blocker):
+    # From the centre of (2, 1) north-east: the ray meets corner (3, 2) between (3, 1) and (2, 2).
+    value = cast(corner_grid(blocker), 2.5, 1.5, DIAGONAL, DIAGONAL)
+    assert value == pytest.approx(0.5 / DIAGONAL, rel=1e-12)
+
+
+def test_a_ray_through_a_corner_between_free_cells_goes_on():
+    # Corners (3, 2), (4, 3) and (5, 4) lie between free cells; the ray stops at corner (6, 5),
+    # where the solid border begins: three and a half diagonals.
+    value = cast(corner_grid(), 2.5, 1.5, DIAGONAL, DIAGONAL)
+    assert value == pytest.approx(3.5 / DIAGONAL, rel=1e-12)
+
+
+def test_a_ray_through_the_corner_of_two_diagonal_solid_cells_stops_either_way():
+    # Solid (2, 2) and (3, 3) touch at corner (3, 3); rays through it from the two free cells
+    # beside them, (3, 2) going north-west and (2, 3) going south-east, are stopped there.
+    solid = corner_grid((2, 2), (3, 3))
+    assert cast(solid, 3.5, 2.5, -DIAGONAL, DIAGONAL) == pytest.approx(0.5 / DIAGONAL, rel=1e-12)
+    assert cast(solid, 2.5, 3.5, DIAGONAL, -DIAGONAL) == pytest.approx(0.5 / DIAGONAL, rel=1e-12)
+    # Capped by max_range before the corner is reached.
+    assert cast(solid, 3.5, 2.5, -DIAGONAL, DIAGONAL, max_t=0.25) == 0.25
+
+
+def test_a_robot_whose_ray_meets_a_corner_exactly_sees_the_corner_rule():
+    # Heading -pi/4 from (3.27, 2.73): the distances to x = 4 and to y = 2 come out equal in
+    # floating point, so the straight-ahead ray meets corner (4, 2) exactly, between the solid
+    # cells (4, 2) and (3, 1), and stops there instead of slipping on into (4, 1).
+    spec = RobotSpec(max_range=10.0)
+    assert (4 - 3.27) / math.cos(-math.pi / 4) == (2 - 2.73) / math.sin(-math.pi / 4)
+    value = float(Swarm(WORLD, np.array([[3.27, 2.73, -math.pi / 4]]), spec).sense()[0, 3])
+    assert value == pytest.approx(0.73 * math.sqrt(2), abs=1e-6)
