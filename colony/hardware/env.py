@@ -11,7 +11,8 @@ Observation / action      as in the simulator: ``Box(0, max_range, (7,))`` and
 Reward                    path length from the robot's odometry since the last step
 Termination               never; truncation after ``max_cycles`` steps
 Infos                     ``"fresh"``: the reading is from this cycle; ``"status"``: link
-                          state (enabled, stale, offline, rebooted, watchdog, stopped, unknown);
+                          state (enabled, stale, offline, rejoined, rebooted, watchdog,
+                          stopped, incompatible, unknown);
                           ``"robot_id"``; ``"age"``: cycles since the last fresh reading;
                           ``"distance"``: cumulative odometry path; ``"no_echo"`` and
                           ``"blocked"``: (7,) bool sensor flags; ``"sensor_stale"``: the

@@ -73,9 +73,10 @@ class SensorAssembler:
         if seq in robot.published:
             self.dropped[DropReason.DUPLICATE] += 1
             return None
+        half: SensorLow | SensorHigh = message  # type: ignore[assignment]  # not a whole report, checked above
         partner = robot.pending.get(seq)
         if partner is None:
-            robot.pending[seq] = message
+            robot.pending[seq] = half
             return None
         if type(partner) is type(message):
             self.dropped[DropReason.DUPLICATE] += 1
@@ -88,7 +89,7 @@ class SensorAssembler:
     def waiting(self, robot_id: int) -> tuple[SensorLow | SensorHigh, ...]:
         """Return the halves of ``robot_id`` waiting for their partners, oldest cycle first."""
         robot = self._robots.get(robot_id)
-        if robot is None:
+        if robot is None or robot.newest is None:
             return ()
         newest = robot.newest
         return tuple(sorted(robot.pending.values(), key=lambda half: seq_distance(half.seq, newest)))

@@ -36,7 +36,8 @@ class LinkCounters:
             that comes late takes its gap back).
         stale_cycles: (robot, cycle) pairs closed with the robot STALE.
         reboots: new boot ids seen after a robot's first heartbeat.
-        watchdog_trips: heartbeats that put a driven robot into WATCHDOG.
+        watchdog_trips: heartbeats that put a driven robot into WATCHDOG, or showed that an OFFLINE
+            robot heard again tripped while it was unheard.
         dropped: frames discarded by the transport's decoders and by the sensor assembler, by
             reason; every :class:`DropReason` is a key.
         bus_errors: CAN error frames received.
@@ -46,6 +47,8 @@ class LinkCounters:
         heartbeats: heartbeats received.
         frame_gaps: frames missing from the robots' serial ``frame_seq`` sequences, as the
             transport saw them (CAN: always 0).
+        rejoins: OFFLINE robots heard again and re-admitted (compatible heartbeat); each is
+            driven again only after ``enable()``.
     """
 
     cycles: int = 0
@@ -66,6 +69,7 @@ class LinkCounters:
     schedule_overruns: int = 0
     heartbeats: int = 0
     frame_gaps: int = 0
+    rejoins: int = 0
 
     def __post_init__(self) -> None:
         for item in fields(self):

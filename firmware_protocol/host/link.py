@@ -125,7 +125,7 @@ class Link:
             raise
 
     def enable(self, robot_ids: Iterable[int] | None = None) -> None:
-        """Drive robots again (all when None) from the next cycle, also after a watchdog trip or reboot.
+        """Drive robots again (all when None) from the next cycle, also after a watchdog trip, reboot or rejoin.
 
         Their commands carry ENABLE | CLEAR_FAULTS until a report confirms the motors are enabled.
 
@@ -199,7 +199,7 @@ class Link:
     def cycle(self, speeds_mm_s: np.ndarray) -> CycleResult:
         """Run one control cycle with (R, 2) wheel speeds in mm/s (left, right), rows as ``robot_ids``.
 
-        Robots not driven (UNKNOWN, REBOOTED, WATCHDOG, STOPPED, OFFLINE) are sent stop instead.
+        Robots not driven (every status but ENABLED and STALE) are sent stop instead.
 
         Raises:
             ValueError: bad speeds (shape, NaN, beyond +-32767 mm/s).

@@ -9,9 +9,13 @@ Status transitions (the link applies them; see ``docs/bridge.md``)::
     ENABLED/STALE --EmergencyStop seen on the bus-----> STOPPED    (another host's or an operator's)
     any      --heartbeat with a new boot_id or BOOT---> REBOOTED  (UNKNOWN stays UNKNOWN)
     ENABLED/STALE --no frame for offline_after_s------> OFFLINE
-    REBOOTED/WATCHDOG/STOPPED/OFFLINE --enable()------> ENABLED
+    OFFLINE  --heartbeat again (rejoin)---------------> REBOOTED (new boot), WATCHDOG (tripped),
+                                                        STOPPED (latched), REJOINED (neither),
+                                                        INCOMPATIBLE (another protocol or schema)
+    REBOOTED/WATCHDOG/STOPPED/OFFLINE/REJOINED --enable()--> ENABLED
 
-Robots in REBOOTED, WATCHDOG, STOPPED, OFFLINE and UNKNOWN are sent stop commands, never driven.
+Robots in any status but ENABLED and STALE are sent stop commands, never driven; ``enable()``
+refuses an INCOMPATIBLE robot as ``start()`` refuses it.
 """
 
 from __future__ import annotations
@@ -42,6 +46,10 @@ class RobotStatus(enum.Enum):
     STOPPED = "stopped"
     """Its motors are off though it was driven (an emergency stop from anywhere, a latch the
     host did not cause); sent stop until re-enabled."""
+    REJOINED = "rejoined"
+    """Heard again after OFFLINE, its heartbeat compatible and showing no latch; sent stop until re-enabled."""
+    INCOMPATIBLE = "incompatible"
+    """Heard again after OFFLINE speaking another protocol version or schema; never driven."""
 
 
 DRIVEN_STATUSES = frozenset({RobotStatus.ENABLED, RobotStatus.STALE})

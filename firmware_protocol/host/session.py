@@ -16,6 +16,7 @@ import numpy as np
 
 from firmware_protocol.host.assembler import SensorAssembler
 from firmware_protocol.host.counters import LinkCounters
+from firmware_protocol.errors import VersionMismatchError
 from firmware_protocol.host.link_config import LinkConfig
 from firmware_protocol.wire.messages import (
     RANGE_BITS, Command, EmergencyStop, Heartbeat, Message, Odometry, SensorHigh, SensorLow, SensorReport,
@@ -114,7 +115,7 @@ class LinkSession:
         self._count = dict.fromkeys(
             ("cycles", "commands_sent", "reports_fresh", "reports_missing", "late_reports", "duplicates",
              "reordered", "seq_gaps", "stale_cycles", "reboots", "watchdog_trips", "transport_errors",
-             "deadline_misses", "schedule_overruns", "heartbeats"),
+             "deadline_misses", "schedule_overruns", "heartbeats", "rejoins"),
             0,
         )
 
@@ -310,6 +311,9 @@ class LinkSession:
         if record.hello is None or rebooted:
             record.hello = heartbeat
             record.boot_id = heartbeat.boot_id
+        if record.status is RobotStatus.OFFLINE:
+            self._rejoin(record, heartbeat, rebooted)
+            return
         if rebooted:
             self._count["reboots"] += 1
             self.assembler.forget(record.robot_id)
@@ -322,6 +326,36 @@ class LinkSession:
         if HealthFlags.WATCHDOG_TRIPPED in heartbeat.errors and watched and not record.clearing:
             record.status = RobotStatus.WATCHDOG
             self._count["watchdog_trips"] += 1
+
+    def _rejoin(self, record: RobotRecord, heartbeat: Heartbeat, rebooted: bool) -> None:
+        """Re-admit an OFFLINE robot heard again, through the checks of ``start()``; it is not driven until enable().
+
+        Its heartbeat must speak this host's protocol and schema (else INCOMPATIBLE, and
+        ``enable()`` refuses it); its status then says why it is stopped: REBOOTED (a new boot),
+        WATCHDOG (its watchdog tripped while it was unheard), STOPPED (latched otherwise) or REJOINED.
+        """
+        record.hello = heartbeat  # the checks and enable() look at the robot as it is now
+        record.boot_id = heartbeat.boot_id
+        record.clearing = False
+        if rebooted:
+            self._count["reboots"] += 1
+            self.assembler.forget(record.robot_id)
+            record.reports.reset()
+        try:
+            heartbeat.check_compatible()
+        except VersionMismatchError:
+            record.status = RobotStatus.INCOMPATIBLE
+            return
+        self._count["rejoins"] += 1
+        if rebooted:
+            record.status = RobotStatus.REBOOTED
+        elif HealthFlags.WATCHDOG_TRIPPED in heartbeat.errors:
+            record.status = RobotStatus.WATCHDOG
+            self._count["watchdog_trips"] += 1
+        elif heartbeat.state is RobotState.STOPPED:
+            record.status = RobotStatus.STOPPED
+        else:
+            record.status = RobotStatus.REJOINED
 
     # --- helpers --------------------------------------------------------------------------
 

@@ -186,6 +186,8 @@ class MockColony:
         self._started = True
         now = time.monotonic()
         with self._lock:
+            if self._injector is not None:  # attached with the medium
+                self._injector.start(now)
             for row, firmware in enumerate(self._firmware):
                 self._outbox.extend(firmware.boot(now, self._travel[row]))
         self._threads = [
@@ -237,6 +239,16 @@ class MockColony:
                 self._silent.add(robot_id)
             else:
                 self._silent.discard(robot_id)
+
+    def unplug(self, robot_id: int, duration_s: float) -> None:
+        """Take one robot off the wire for ``duration_s`` s from now: it hears and sends nothing, its
+        firmware runs on (so its watchdog trips if it was driven), and then it is plugged back in."""
+        self._index(robot_id)
+        duration = positive_number("MockColony.unplug", "duration_s", duration_s)
+        if self._injector is None:
+            raise RuntimeError("call serve_can() or serve_serial() before unplug()")
+        with self._lock:
+            self._injector.unplug(robot_id, time.monotonic(), duration)
 
     def bus_off(self) -> None:
         """Fail the wire hard: a bus-off error frame on CAN, the terminals hung up on serial."""
@@ -309,12 +321,18 @@ class MockColony:
                 self._outbox = []
                 for port, message in incoming:
                     for robot_id in medium.recipients(port, message):
+                        if injector.unplugged(robot_id, now):
+                            injector.lose_incoming(message)
+                            continue
                         row = self._row[robot_id]
                         out.extend(firmware[row].receive(message, now, ranges[row], travel[row]))
                 for row, fw in enumerate(firmware):
                     if fw.next_event_s() <= now:
                         out.extend(fw.poll(now, travel[row]))
                 for message in out:
+                    if injector.unplugged(message.robot_id, now):
+                        injector.lose_outgoing(message)
+                        continue
                     if message.robot_id in self._silent:
                         self._silenced += 1
                         continue

@@ -8,7 +8,9 @@ the next frame survives); duplicate an intact frame; then, per batch of frames s
 swap neighbours (reorder); delay each frame by a uniform draw from ``delay_s``; and after every
 ``bus_error_every``-th frame put out a bus error (CAN: an error frame; serial: a burst of line
 noise ending in a delimiter). Each corrupted, truncated or noise frame is exactly one frame the
-host's decoder drops.
+host's decoder drops. Apart from the per-frame faults, ``unplug`` takes robots off the wire
+for a while (as a pulled connector would): an unplugged robot neither hears the host nor sends
+anything, while its firmware runs on (its watchdog trips, its heartbeats go nowhere).
 """
 
 from __future__ import annotations
@@ -21,11 +23,34 @@ from typing import Any
 
 import numpy as np
 
-from firmware_protocol.wire.messages import Message, SensorHigh, SensorLow, SensorReport
+from firmware_protocol.wire.messages import Command, Message, SensorHigh, SensorLow, SensorReport
 
 __all__ = ["FaultPlan", "FaultCounters", "FaultInjector", "OutgoingFrame"]
 
 _SENSOR_TYPES = (SensorLow, SensorHigh, SensorReport)
+
+
+def _unplugs(value: object) -> tuple[tuple[int, float, float], ...]:
+    """Check ``FaultPlan.unplug``: (robot_id, at_s, duration_s) triples, times finite and >= 0, durations > 0."""
+    try:
+        items = tuple(tuple(item) for item in value)  # type: ignore[attr-defined]
+    except TypeError:
+        raise ValueError(f"FaultPlan.unplug must be (robot_id, at_s, duration_s) triples, got {value!r}") from None
+    out = []
+    for item in items:
+        if len(item) != 3:
+            raise ValueError(f"FaultPlan.unplug entries are (robot_id, at_s, duration_s), got {item!r}")
+        robot_id, at_s, duration_s = item
+        if type(robot_id) is not int or robot_id < 1:
+            raise ValueError(f"FaultPlan.unplug robot id must be an int >= 1, got {robot_id!r} in {item!r}")
+        for name, number, low_ok in (("at_s", at_s, True), ("duration_s", duration_s, False)):
+            if isinstance(number, bool) or not isinstance(number, (int, float)) or not math.isfinite(number) or (
+                number < 0 if low_ok else number <= 0
+            ):
+                bound = ">= 0" if low_ok else "> 0"
+                raise ValueError(f"FaultPlan.unplug {name} must be a finite number {bound} of seconds, got {item!r}")
+        out.append((robot_id, float(at_s), float(duration_s)))
+    return tuple(out)
 
 
 def _probability(name: str, value: object) -> None:
@@ -45,6 +70,8 @@ class FaultPlan:
         corrupt_serial: probability one byte of a serial frame is altered.
         truncate_serial: probability a serial frame loses its tail.
         bus_error_every: put out a bus error after every this many frames (None: never).
+        unplug: (robot_id, at_s, duration_s) triples: that robot is off the wire (hears and sends
+            nothing) from ``at_s`` after the colony started, for ``duration_s``, s.
         seed: seeds the generator; the same seed and traffic give the same faults.
     """
 
@@ -55,6 +82,7 @@ class FaultPlan:
     corrupt_serial: float = 0.0
     truncate_serial: float = 0.0
     bus_error_every: int | None = None
+    unplug: tuple[tuple[int, float, float], ...] = ()
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -70,6 +98,7 @@ class FaultPlan:
         every = self.bus_error_every
         if every is not None and (type(every) is not int or every < 1):
             raise ValueError(f"FaultPlan.bus_error_every must be None or an int >= 1, got {every!r}")
+        object.__setattr__(self, "unplug", _unplugs(self.unplug))
         if type(self.seed) is not int or self.seed < 0:
             raise ValueError(f"FaultPlan.seed must be an int >= 0, got {self.seed!r}")
 
@@ -88,10 +117,14 @@ class FaultCounters:
         truncated: serial frames cut short.
         bus_errors: error frames (CAN) or noise bursts (serial) put out.
         damaged_reports: distinct (robot, seq) sensor reports of which a frame was dropped,
-            corrupted or truncated, so the host cannot have received them whole.
+            corrupted or truncated, or that an unplugged robot never sent (it did not hear the
+            command, or could not answer), so the host cannot have received them whole.
         duplicated_sensor_frames: extra copies of sensor frames (halves or whole reports).
         reboots: robot reboots made by ``MockColony.reboot``.
         silenced: messages a silenced robot did not send.
+        unplugs: times a robot was unplugged (by the plan or ``MockColony.unplug``).
+        unplugged_commands: host commands an unplugged robot did not hear.
+        unplugged_messages: messages an unplugged robot did not send.
     """
 
     frames: int = 0
@@ -106,6 +139,9 @@ class FaultCounters:
     duplicated_sensor_frames: int = 0
     reboots: int = 0
     silenced: int = 0
+    unplugs: int = 0
+    unplugged_commands: int = 0
+    unplugged_messages: int = 0
 
     def __post_init__(self) -> None:
         for item in fields(self):
@@ -143,6 +179,41 @@ class FaultInjector:
         self._damaged: set[Hashable] = set()
         self._count = {item.name: 0 for item in fields(FaultCounters)}
         self._delay = plan.delay_s[1] > 0
+        self._unplugged: dict[int, float] = {}  # robot id -> monotonic time it is plugged back in, s
+        self._scheduled: list[tuple[float, int, float]] = []  # (at, robot id, duration s), from start()
+
+    def start(self, now_s: float) -> None:
+        """Anchor the plan's unplug times at ``now_s``, the moment the colony started."""
+        self._scheduled = sorted((now_s + at_s, robot_id, duration_s) for robot_id, at_s, duration_s in self.plan.unplug)
+
+    def unplug(self, robot_id: int, now_s: float, duration_s: float) -> None:
+        """Take ``robot_id`` off the wire from ``now_s`` for ``duration_s`` s (longer if it already is)."""
+        self._unplugged[robot_id] = max(self._unplugged.get(robot_id, now_s), now_s + duration_s)
+        self._count["unplugs"] += 1
+
+    def unplugged(self, robot_id: int, now_s: float) -> bool:
+        """True while ``robot_id`` is off the wire at ``now_s`` (the plan's unplugs start when due)."""
+        while self._scheduled and self._scheduled[0][0] <= now_s:
+            at_s, robot, duration_s = self._scheduled.pop(0)
+            self.unplug(robot, at_s, duration_s)
+        until = self._unplugged.get(robot_id)
+        if until is None:
+            return False
+        if now_s < until:
+            return True
+        del self._unplugged[robot_id]
+        return False
+
+    def lose_incoming(self, message: Message) -> None:
+        """Count a host message an unplugged robot did not hear; a command's report will never come."""
+        if isinstance(message, Command):
+            self._count["unplugged_commands"] += 1
+            self._damaged.add((message.robot_id, message.seq))
+
+    def lose_outgoing(self, message: Message) -> None:
+        """Count a message an unplugged robot could not send."""
+        self._count["unplugged_messages"] += 1
+        self._damage(message)
 
     @property
     def counters(self) -> FaultCounters:
@@ -205,8 +276,9 @@ class FaultInjector:
         return out
 
     def next_due_s(self) -> float:
-        """When the next held frame is due, s (infinity when none is held)."""
-        return self._queue[0][0] if self._queue else math.inf
+        """When the next held frame or unplug is due, s (infinity when none is)."""
+        due = self._queue[0][0] if self._queue else math.inf
+        return min(due, self._scheduled[0][0]) if self._scheduled else due
 
     def _push(self, due: float, port: int, wire: Any) -> None:
         heapq.heappush(self._queue, (due, self._order, port, wire))

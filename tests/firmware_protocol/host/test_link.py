@@ -262,6 +262,46 @@ def test_a_silent_robot_goes_offline_and_is_sent_stop(colony, wire):
     cycle_until(link, lambda r: r.fresh[4] and r.status[4] is RobotStatus.ENABLED)
 
 
+@pytest.mark.parametrize("wire", ["can", "serial"])
+def test_an_unplugged_robot_goes_offline_trips_and_rejoins_after_enable(colony, wire):
+    # A robot watchdog shorter than the unplug: it trips while the host cannot reach it.
+    config = LinkConfig(period_s=0.02, stale_after=1000)
+    mock, link = colony(wire, config=config, watchdog_s=0.5)
+    cycle_until(link, lambda r: mock.applied_speeds_mm_s().all())
+    mock.unplug(3, 1.5)
+    cycle_until(link, lambda r: r.status[2] is RobotStatus.OFFLINE)
+    assert eventually(lambda: mock.robot_state(3).watchdog_tripped)
+    result = cycle_until(link, lambda r: r.status[2] is not RobotStatus.OFFLINE, limit=500)
+    assert result.status[2] is RobotStatus.WATCHDOG  # re-admitted: its heartbeat is compatible and says why it stopped
+    assert not mock.applied_speeds_mm_s()[2].any()
+    counters = link.counters
+    assert counters.rejoins == 1 and counters.watchdog_trips == 1
+    link.enable([3])
+    cycle_until(link, lambda r: mock.applied_speeds_mm_s()[2].all() and r.status[2] is RobotStatus.ENABLED)
+    quiesce(mock)
+    counters, injected = link.counters, mock.injected
+    assert injected.unplugs == 1 and injected.unplugged_commands > 0
+    assert counters.reports_missing - counters.late_reports == injected.damaged_reports > 0
+
+
+@pytest.mark.parametrize("wire", ["can", "serial"])
+def test_a_robot_unplugged_by_the_fault_plan_rejoins_with_its_watchdog_untripped(colony, wire):
+    plan = FaultPlan(unplug=((3, 0.5, 1.0),), seed=16)  # robot 3, from 0.5 s after the mock started, for 1 s
+    mock, link = colony(wire, faults=plan, config=LinkConfig(period_s=0.02, stale_after=1000), watchdog_s=5.0)
+    cycle_until(link, lambda r: r.status[2] is RobotStatus.OFFLINE, limit=500)
+    result = cycle_until(link, lambda r: r.status[2] is not RobotStatus.OFFLINE, limit=500)
+    assert result.status[2] is RobotStatus.REJOINED and link.counters.rejoins == 1
+    assert not mock.robot_state(3).watchdog_tripped
+    # Its watchdog outlasted the unplug, so it drove on until the host's stop commands reached it again.
+    cycle_until(link, lambda r: not mock.applied_speeds_mm_s()[2].any() and r.status[2] is RobotStatus.REJOINED)
+    link.enable([3])
+    cycle_until(link, lambda r: mock.applied_speeds_mm_s()[2].all() and r.status[2] is RobotStatus.ENABLED)
+    quiesce(mock)
+    counters, injected = link.counters, mock.injected
+    assert injected.unplugs == 1 and counters.watchdog_trips == 0
+    assert counters.reports_missing - counters.late_reports == injected.damaged_reports > 0
+
+
 def test_a_robot_of_another_schema_is_refused_at_start(colony, wire):
     mock, link = colony(wire, start=False, schema_hashes={4: SCHEMA_HASH ^ 0x0101})
     with pytest.raises(VersionMismatchError, match=f"robot 4 has schema hash {SCHEMA_HASH ^ 0x0101:#06x}, this host"):

@@ -316,3 +316,53 @@ def test_each_fresh_reports_status_bits_are_delivered():
     result = session.close_cycle(1.01, started_s=1.0, late_s=0.0)
     assert result.sensor_status.dtype == np.uint8
     assert result.sensor_status.tolist() == [int(stale), int(SensorStatus.MOTORS_ENABLED), 0]  # robot 3: none
+
+
+def offline(robot_id=3):
+    """A started session in which ``robot_id`` went silent until it was OFFLINE (at t = 1.6 s)."""
+    session = started(LinkConfig(robot_ids=IDS, offline_after_s=0.5))
+    run_cycle(session, 1.0)
+    others = tuple(i for i in IDS if i != robot_id)
+    for robot_id_ in others:
+        session.receive(hello(robot_id_), 1.55)
+    _, result = run_cycle(session, 1.6, answer=others)
+    assert result.status[IDS.index(robot_id)] is RobotStatus.OFFLINE
+    return session
+
+
+@pytest.mark.parametrize(
+    ("heartbeat", "status"),
+    [
+        (hello(3, state=RobotState.STOPPED, errors=HealthFlags.WATCHDOG_TRIPPED), RobotStatus.WATCHDOG),
+        (hello(3, state=RobotState.IDLE), RobotStatus.REJOINED),
+        (hello(3, state=RobotState.STOPPED), RobotStatus.STOPPED),  # latched by an emergency stop meanwhile
+        (hello(3, boot_id=8, state=RobotState.STOPPED), RobotStatus.REBOOTED),
+    ],
+)
+def test_an_offline_robot_heard_again_is_readmitted_as_its_heartbeat_says_and_driven_after_enable(heartbeat, status):
+    session = offline()
+    session.receive(report(3, 40, motors=False), 1.7)  # a report alone carries no schema hash: no rejoin yet
+    assert session.records[3].status is RobotStatus.OFFLINE
+    session.receive(heartbeat, 1.71)
+    commands, result = run_cycle(session, 1.72)
+    assert result.status[2] is status and commands[2].flags == CommandFlags.STOP  # not driven before enable()
+    counters = session.counters({}, 0)
+    assert counters.rejoins == 1
+    assert counters.watchdog_trips == (status is RobotStatus.WATCHDOG)
+    assert counters.reboots == (status is RobotStatus.REBOOTED)
+    session.receive(heartbeat, 1.73)  # the next heartbeat is no second rejoin
+    assert session.counters({}, 0).rejoins == 1
+    session.enable([3], 1.74)
+    commands, result = run_cycle(session, 1.75)
+    assert commands[2].flags == CommandFlags.ENABLE | CommandFlags.CLEAR_FAULTS and result.status[2] is RobotStatus.ENABLED
+
+
+def test_an_offline_robot_heard_again_with_another_schema_is_not_readmitted():
+    session = offline()
+    session.receive(hello(3, boot_id=9, schema_hash=SCHEMA_HASH ^ 0x0101), 1.7)
+    commands, result = run_cycle(session, 1.72)
+    assert result.status[2] is RobotStatus.INCOMPATIBLE and commands[2].flags == CommandFlags.STOP
+    assert session.counters({}, 0).rejoins == 0
+    with pytest.raises(VersionMismatchError, match=f"robot 3 has schema hash {SCHEMA_HASH ^ 0x0101:#06x}"):
+        session.enable([3])
+    assert session.records[3].status is RobotStatus.INCOMPATIBLE
