@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from firmware_protocol import (
+    Command,
     DropReason,
     Heartbeat,
     RobotState,
@@ -94,11 +95,28 @@ def test_the_same_seed_injects_the_same_faults():
 @pytest.mark.parametrize(
     ("field", "value"),
     [("drop", 1.5), ("duplicate", -0.1), ("reorder", True), ("delay_s", (0.2, 0.1)), ("delay_s", "x"),
-     ("bus_error_every", 0), ("seed", -1), ("corrupt_serial", float("nan"))],
+     ("bus_error_every", 0), ("seed", -1), ("corrupt_serial", float("nan")), ("unplug", 3), ("unplug", ((3, 1.0),)),
+     ("unplug", ((0, 1.0, 1.0),)), ("unplug", ((3, -1.0, 1.0),)), ("unplug", ((3, 1.0, 0.0),)),
+     ("unplug", ((3, 1.0, float("inf")),)), ("unplug", ((True, 1.0, 1.0),))],
 )
 def test_bad_plans_are_refused(field, value):
     with pytest.raises(ValueError, match=f"FaultPlan.{field}"):
         FaultPlan(**{field: value})
+
+
+def test_an_unplugged_robot_is_off_the_wire_for_its_duration_and_its_lost_reports_count_as_damaged():
+    injector = FaultInjector(FaultPlan(unplug=[(3, 1.0, 0.5)]), serial=False, bus_error=lambda: None)
+    injector.start(100.0)
+    assert not injector.unplugged(3, 100.99) and injector.next_due_s() == 101.0
+    assert injector.unplugged(3, 101.0) and not injector.unplugged(2, 101.0)
+    assert injector.unplugged(3, 101.49) and not injector.unplugged(3, 101.5)
+    injector.unplug(2, 200.0, 1.0)
+    injector.lose_incoming(Command(2, 7, (0, 0)))  # no report of seq 7 will come
+    injector.lose_outgoing(SensorReport(2, 8, RANGES))
+    injector.lose_outgoing(Heartbeat(2, RobotState.RUNNING))
+    counters = injector.counters
+    assert (counters.unplugs, counters.unplugged_commands, counters.unplugged_messages) == (2, 1, 2)
+    assert counters.damaged_reports == 2
 
 
 def test_decoder_drop_reasons_for_noise():
