@@ -79,7 +79,11 @@ class MockColony:
         physics: the world; ``physics.num_robots`` must equal ``len(robot_ids)``.
         robot_ids: the robots' ids, rows of the physics in this order.
         faults: what to inject into mock-to-host traffic (None: nothing).
-        watchdog_s: every robot's command watchdog time, s.
+        watchdog_s: every robot's command watchdog time, s. The default 0.1 s is the firmware's:
+            five periods at 50 Hz, so four lost commands in a row are tolerated while a robot at
+            its top speed (200 mm/s) travels about 20 mm at most once its host is gone. A host
+            that stalls for 100 ms therefore stops every robot, as it must; tests that are not
+            about the watchdog pass a longer one (see docs/bridge.md).
         heartbeat_s: every robot's heartbeat period, s.
         odometry_every: each robot sends an Odometry after every this many commands.
         seed: seeds the robots' boot ids.

@@ -44,7 +44,7 @@ class MockRobotFirmware:
 
     Args:
         robot_id: the robot's id, 1..31.
-        watchdog_s: command watchdog time, s.
+        watchdog_s: command watchdog time, s (default 0.1: five 50 Hz periods; see ``MockColony``).
         heartbeat_s: heartbeat period, s.
         odometry_every: send an Odometry after every this many commands.
         seed: seeds the boot ids; None draws fresh entropy.
