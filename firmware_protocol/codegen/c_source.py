@@ -107,8 +107,8 @@ def header_text() -> str:
         out.append(f"enum colony_{snake(choices.__name__)} {{")
         out += [f"    COLONY_{snake(choices.__name__).upper()}_{m.name} = {int(m)}," for m in choices]
         out += ["};", ""]
-    for choices in _FLAGS:
-        out += [f"#define COLONY_{snake(choices.__name__).upper()}_{m.name} 0x{int(m):02X}u" for m in choices]
+    for flags in _FLAGS:
+        out += [f"#define COLONY_{snake(flags.__name__).upper()}_{m.name} 0x{int(m):02X}u" for m in flags]
         out.append("")
     out += [f"#define COLONY_RANGE_{s.name} {int(s)}u /* {s.meaning} */" for s in RangeSentinel]
     out += [f"#define COLONY_RANGE_{s.name}_MM {_double(SENTINEL_READING_MM[s])} /* what a {s.name} range reads */"
@@ -214,11 +214,11 @@ def _unpack(item: MessageLayout) -> list[str]:
             out += ["    if (raw != 0u) {", "        return COLONY_ERR_INVALID;", "    }"]
             continue
         if f.role is Role.ENUM:
-            codes = " && ".join(f"raw != {int(m)}u" for m in f.choices)
+            codes = " && ".join(f"raw != {int(m)}u" for m in f.choice_type)
             out += [f"    if ({codes}) {{", "        return COLONY_ERR_INVALID;", "    }"]
         if f.role is Role.FLAGS:
             allowed = 0
-            for m in f.choices:
+            for m in f.choice_type:
                 allowed |= int(m)
             out += [f"    if ((raw & ~0x{allowed:X}u) != 0u) {{", "        return COLONY_ERR_INVALID;", "    }"]
         if f.wire.signed:

@@ -84,7 +84,7 @@ def dbc_text(robot_ids: Sequence[int] = ALL_ROBOT_IDS) -> str:
                     comments.append(f'CM_ SG_ {frame_id} {f.name} "{f.doc}";')
                 members = [(int(s), s.name) for s in f.sentinels]
                 if f.role is Role.ENUM:
-                    members = [(int(m), m.name) for m in f.choices]
+                    members = [(int(m), str(m.name)) for m in f.choice_type]
                 if members:
                     choices.append(
                         f"VAL_ {frame_id} {f.name} " + " ".join(f'{code} "{label}"' for code, label in members) + " ;"

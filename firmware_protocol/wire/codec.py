@@ -8,6 +8,7 @@ reserved bits are checked on decode, so a payload decodes to one message or rais
 
 from __future__ import annotations
 
+import enum
 from collections import Counter
 
 from firmware_protocol.errors import DecodeError, EncodeError, UnknownMessageError
@@ -23,6 +24,10 @@ __all__ = ["encode_payload", "decode_payload", "decode_known"]
 _PHYSICAL, _COUNT, _CHOICE = "physical", "count", "choice"
 
 
+_DecodeStep = tuple[int, int, int, str, float, float, Field, dict[int, RangeSentinel], int, dict[int, enum.Enum]]
+"""start bit, mask, sign bit, tag, scale, offset, field, sentinel by code, forbidden flag bits, member cache."""
+
+
 class _Plan:
     """Per-layout shift, mask and check of every field, precomputed for the hot path."""
 
@@ -36,14 +41,14 @@ class _Plan:
         self.encode_steps = tuple(
             (f, f.role is Role.PHYSICAL, f.start, (1 << f.wire.bits) - 1) for f in layout.values
         )
-        steps = []
+        steps: list[_DecodeStep] = []
         for f in layout.values:
             mask = (1 << f.wire.bits) - 1
             sign = 1 << (f.wire.bits - 1) if f.wire.signed else 0
             sentinels = {int(s): s for s in f.sentinels}
             allowed = 0
             if f.role is Role.FLAGS:
-                for member in f.choices:
+                for member in f.choice_type:
                     allowed |= int(member)
             tag = _PHYSICAL if f.role is Role.PHYSICAL else _COUNT if f.role is Role.COUNT else _CHOICE
             steps.append((f.start, mask, sign, tag, f.scale, f.offset, f, sentinels, ~allowed & mask, {}))
@@ -61,8 +66,8 @@ _BROADCAST = frozenset({BROADCAST_ID})
 _ROBOT_IDS = frozenset(range(1, MAX_ROBOT_ID + 1))
 
 
-def _member(owner: str, f: Field, code: int, forbidden: int) -> object:
-    choices = f.choices
+def _member(owner: str, f: Field, code: int, forbidden: int) -> enum.Enum:
+    choices = f.choice_type
     if f.role is Role.FLAGS:
         if code & forbidden:
             raise DecodeError(f"{owner}.{f.name} = {code:#x} sets bits {choices.__name__} does not define")
@@ -129,7 +134,7 @@ def decode_known(kind: MessageKind, robot_id: int, payload: bytes) -> Message:
     packed = int.from_bytes(payload, "little")
     if packed & plan.reserved_mask:
         raise DecodeError(f"{plan.name} has reserved bits set: {payload.hex()}")
-    values = []
+    values: list[object] = []
     append = values.append
     for start, mask, sign, tag, scale, offset, f, sentinels, forbidden, members in plan.decode_steps:
         code = (packed >> start) & mask

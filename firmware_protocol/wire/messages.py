@@ -12,15 +12,23 @@ Constructors raise :class:`EncodeError` naming the field, the rule and the value
 
 from __future__ import annotations
 
-import enum
-import math
 from dataclasses import dataclass
-from typing import ClassVar, Union
+from typing import ClassVar, TypeVar, Union
 
 import numpy as np
+import numpy.typing as npt
 
 from firmware_protocol.errors import EncodeError, VersionMismatchError
-from firmware_protocol.wire.schema import BROADCAST_ID, MAX_ROBOT_ID, PROTOCOL_VERSION, RANGE_COUNT, RANGE_MAX_MM, SCHEMA_HASH, is_robot_id
+from firmware_protocol.wire.field_checks import (
+    check_robot_id,
+    checked_count,
+    checked_masks,
+    checked_member,
+    checked_ranges,
+    checked_vector,
+    frozen,
+)
+from firmware_protocol.wire.schema import BROADCAST_ID, PROTOCOL_VERSION, RANGE_COUNT, RANGE_MAX_MM, SCHEMA_HASH
 from firmware_protocol.wire.vocabulary import (
     CommandFlags,
     HealthFlags,
@@ -57,64 +65,6 @@ RANGE_BITS = 1 << np.arange(RANGE_COUNT)
 """(7,) int64 read-only, ``RANGE_BITS[i]`` is range ``i``'s bit in a ``no_echo`` or ``blocked`` mask."""
 RANGE_BITS.flags.writeable = False
 _LOW_COUNT = 4
-_FLOAT32_MAX = float(np.finfo(np.float32).max)
-
-
-def _robot_id(owner: str, robot_id: object) -> None:
-    if not is_robot_id(robot_id):
-        raise EncodeError(f"{owner}.robot_id must be an int in 1..{MAX_ROBOT_ID}, got {robot_id!r}")
-
-
-def _count(owner: str, name: str, value: object, bits: int) -> None:
-    if type(value) is not int or not 0 <= value < (1 << bits):
-        raise EncodeError(f"{owner}.{name} must be an int in 0..{(1 << bits) - 1}, got {value!r}")
-
-
-def _member(owner: str, name: str, value: object, choices: type) -> object:
-    forbidden = _FORBIDDEN_BITS.get(choices, 0)
-    if type(value) is choices and not value._value_ & forbidden:  # type: ignore[attr-defined]
-        return value
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise EncodeError(f"{owner}.{name} must be a {choices.__name__}, got {value!r}")
-    try:
-        member = choices(value)
-    except ValueError:
-        raise EncodeError(f"{owner}.{name} = {value!r} is no {choices.__name__} value") from None
-    if member._value_ & forbidden:
-        raise EncodeError(f"{owner}.{name} = {value!r} sets bits no {choices.__name__} defines")
-    return member
-
-
-def _forbidden_bits(choices: type[enum.IntFlag]) -> int:
-    allowed = 0
-    for member in choices:
-        allowed |= int(member)
-    return ~allowed
-
-
-_FORBIDDEN_BITS = {choices: _forbidden_bits(choices) for choices in (CommandFlags, SensorStatus, HealthFlags)}
-
-
-def _vector(owner: str, name: str, values: object, length: int, dtype: type) -> np.ndarray:
-    try:
-        wide = np.array(values, dtype=np.float64)
-    except (TypeError, ValueError, OverflowError):
-        raise EncodeError(f"{owner}.{name} must be {length} numbers, got {values!r}") from None
-    if wide.shape != (length,):
-        raise EncodeError(f"{owner}.{name} must have shape ({length},), got shape {wide.shape}")
-    items = wide.tolist()
-    if not all(map(math.isfinite, items)) or max(map(abs, items)) > _FLOAT32_MAX:
-        raise EncodeError(f"{owner}.{name} must be finite float32 values, got {items}")
-    array = wide.astype(dtype) if dtype is not np.float64 else wide
-    array.flags.writeable = False
-    return array
-
-
-def _masks(owner: str, no_echo: object, blocked: object, count: int) -> None:
-    _count(owner, "no_echo", no_echo, count)
-    _count(owner, "blocked", blocked, count)
-    if no_echo & blocked:
-        raise EncodeError(f"{owner}: a range cannot be both no_echo and blocked (bits {no_echo & blocked:#x})")
 
 
 def _flagged_ranges(values: tuple[float, ...], no_echo: int, blocked: int) -> tuple[float, ...]:
@@ -147,17 +97,10 @@ def _split_range_values(values: tuple) -> tuple[tuple[float, ...], int, int]:
     return tuple(ranges), no_echo, blocked
 
 
-def _ranges_tuple(owner: str, values: object, length: int) -> tuple[float, ...]:
-    try:
-        ranges = tuple(map(float, values))  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise EncodeError(f"{owner}.range_mm must be {length} numbers, got {values!r}") from None
-    if len(ranges) != length or not all(map(math.isfinite, ranges)):
-        raise EncodeError(f"{owner}.range_mm must be {length} finite numbers, got {values!r}")
-    return ranges
+_Message = TypeVar("_Message", bound="_ValueObject")
 
 
-def _trusted(cls: type, *values: object) -> object:
+def _trusted(cls: type[_Message], *values: object) -> _Message:
     """Build a message from values the decoder has already checked and normalised."""
     message = object.__new__(cls)
     for name, value in zip(cls.__slots__, values):
@@ -165,16 +108,16 @@ def _trusted(cls: type, *values: object) -> object:
     return message
 
 
-def _frozen(values: object, dtype: type) -> np.ndarray:
-    array = np.array(values, dtype=dtype)
-    array.flags.writeable = False
-    return array
+def _set(message: _ValueObject, **values: object) -> None:
+    """Store a constructor's checked values on its frozen message."""
+    for name, value in values.items():
+        object.__setattr__(message, name, value)
 
 
 class _ValueObject:
     """Equality and hashing by value for slotted dataclasses whose fields may be numpy arrays."""
 
-    __slots__ = ()
+    __slots__: tuple[str, ...] = ()
 
     def __eq__(self, other: object) -> bool:
         if type(other) is not type(self):
@@ -204,7 +147,7 @@ class EmergencyStop(_ValueObject):
     reason: StopReason = StopReason.OPERATOR
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "reason", _member("EmergencyStop", "reason", self.reason, StopReason))
+        _set(self, reason=checked_member("EmergencyStop", "reason", self.reason, StopReason))
 
     def _values(self) -> tuple:
         return (self.reason,)
@@ -214,21 +157,23 @@ class EmergencyStop(_ValueObject):
         return cls(values[0])
 
 
-@dataclass(frozen=True, slots=True, eq=False)
+@dataclass(frozen=True, slots=True, eq=False, init=False)
 class Command(_ValueObject):
     """Actuator vector for robot ``robot_id``: ``speed_mm_s`` (2,) float32 mm/s, left then right."""
 
     kind: ClassVar[MessageKind] = MessageKind.COMMAND
     robot_id: int
     seq: int
-    speed_mm_s: np.ndarray
-    flags: CommandFlags = CommandFlags.ENABLE
+    speed_mm_s: npt.NDArray[np.float32]
+    flags: CommandFlags
 
-    def __post_init__(self) -> None:
-        _robot_id("Command", self.robot_id)
-        _count("Command", "seq", self.seq, 16)
-        object.__setattr__(self, "speed_mm_s", _vector("Command", "speed_mm_s", self.speed_mm_s, 2, np.float32))
-        object.__setattr__(self, "flags", _member("Command", "flags", self.flags, CommandFlags))
+    def __init__(self, robot_id: int, seq: int, speed_mm_s: npt.ArrayLike, flags: CommandFlags = CommandFlags.ENABLE):
+        check_robot_id("Command", robot_id)
+        _set(
+            self, robot_id=robot_id, seq=checked_count("Command", "seq", seq, 16),
+            speed_mm_s=checked_vector("Command", "speed_mm_s", speed_mm_s, 2, np.float32),
+            flags=checked_member("Command", "flags", flags, CommandFlags),
+        )
 
     def _values(self) -> tuple:
         left, right = self.speed_mm_s.tolist()
@@ -236,7 +181,7 @@ class Command(_ValueObject):
 
     @classmethod
     def _from_values(cls, robot_id: int, values: tuple) -> Command:
-        return _trusted(cls, robot_id, values[2], _frozen(values[0:2], np.float32), values[3])
+        return _trusted(cls, robot_id, values[2], frozen(values[0:2], np.float32), values[3])
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -251,13 +196,11 @@ class SensorLow(_ValueObject):
     blocked: int = 0
 
     def __post_init__(self) -> None:
-        _robot_id("SensorLow", self.robot_id)
-        _count("SensorLow", "seq", self.seq, 16)
-        _masks("SensorLow", self.no_echo, self.blocked, _LOW_COUNT)
-        ranges = _ranges_tuple("SensorLow", self.range_mm, _LOW_COUNT)
-        if self.no_echo or self.blocked:
-            ranges = _flagged_ranges(ranges, self.no_echo, self.blocked)
-        object.__setattr__(self, "range_mm", ranges)
+        check_robot_id("SensorLow", self.robot_id)
+        checked_count("SensorLow", "seq", self.seq, 16)
+        no_echo, blocked = checked_masks("SensorLow", self.no_echo, self.blocked, _LOW_COUNT)
+        ranges = checked_ranges("SensorLow", self.range_mm, _LOW_COUNT)
+        _set(self, range_mm=_flagged_ranges(ranges, no_echo, blocked) if no_echo or blocked else ranges)
 
     def _values(self) -> tuple:
         return (self.seq, *_range_values(self.range_mm, self.no_echo, self.blocked))
@@ -281,14 +224,14 @@ class SensorHigh(_ValueObject):
     blocked: int = 0
 
     def __post_init__(self) -> None:
-        _robot_id("SensorHigh", self.robot_id)
-        _count("SensorHigh", "seq", self.seq, 16)
-        _masks("SensorHigh", self.no_echo, self.blocked, RANGE_COUNT - _LOW_COUNT)
-        ranges = _ranges_tuple("SensorHigh", self.range_mm, RANGE_COUNT - _LOW_COUNT)
-        if self.no_echo or self.blocked:
-            ranges = _flagged_ranges(ranges, self.no_echo, self.blocked)
-        object.__setattr__(self, "range_mm", ranges)
-        object.__setattr__(self, "status", _member("SensorHigh", "status", self.status, SensorStatus))
+        check_robot_id("SensorHigh", self.robot_id)
+        checked_count("SensorHigh", "seq", self.seq, 16)
+        no_echo, blocked = checked_masks("SensorHigh", self.no_echo, self.blocked, RANGE_COUNT - _LOW_COUNT)
+        ranges = checked_ranges("SensorHigh", self.range_mm, RANGE_COUNT - _LOW_COUNT)
+        _set(
+            self, range_mm=_flagged_ranges(ranges, no_echo, blocked) if no_echo or blocked else ranges,
+            status=checked_member("SensorHigh", "status", self.status, SensorStatus),
+        )
 
     def _values(self) -> tuple:
         return (self.seq, *_range_values(self.range_mm, self.no_echo, self.blocked), self.status)
@@ -299,31 +242,39 @@ class SensorHigh(_ValueObject):
         return _trusted(cls, robot_id, values[0], ranges, values[-1], no_echo, blocked)
 
 
-@dataclass(frozen=True, slots=True, eq=False)
+@dataclass(frozen=True, slots=True, eq=False, init=False)
 class SensorReport(_ValueObject):
     """Sensor vector of one robot and one cycle: ``range_mm`` (7,) float32 mm, ``status`` flags."""
 
     kind: ClassVar[MessageKind] = MessageKind.SENSOR_REPORT
     robot_id: int
     seq: int
-    range_mm: np.ndarray
-    status: SensorStatus = SensorStatus(0)
-    no_echo: int = 0
-    blocked: int = 0
+    range_mm: npt.NDArray[np.float32]
+    status: SensorStatus
+    no_echo: int
+    blocked: int
 
-    def __post_init__(self) -> None:
-        _robot_id("SensorReport", self.robot_id)
-        _count("SensorReport", "seq", self.seq, 16)
-        _masks("SensorReport", self.no_echo, self.blocked, RANGE_COUNT)
-        ranges = _vector("SensorReport", "range_mm", self.range_mm, RANGE_COUNT, np.float32)
-        if self.no_echo or self.blocked:
-            ranges = np.array(_flagged_ranges(tuple(ranges.tolist()), self.no_echo, self.blocked), np.float32)
-            ranges.flags.writeable = False
-        object.__setattr__(self, "range_mm", ranges)
-        object.__setattr__(self, "status", _member("SensorReport", "status", self.status, SensorStatus))
+    def __init__(
+        self,
+        robot_id: int,
+        seq: int,
+        range_mm: npt.ArrayLike,
+        status: SensorStatus = SensorStatus(0),
+        no_echo: int = 0,
+        blocked: int = 0,
+    ):
+        check_robot_id("SensorReport", robot_id)
+        no_echo, blocked = checked_masks("SensorReport", no_echo, blocked, RANGE_COUNT)
+        ranges = checked_vector("SensorReport", "range_mm", range_mm, RANGE_COUNT, np.float32)
+        if no_echo or blocked:
+            ranges = frozen(_flagged_ranges(tuple(ranges.tolist()), no_echo, blocked), np.float32)
+        _set(
+            self, robot_id=robot_id, seq=checked_count("SensorReport", "seq", seq, 16), range_mm=ranges,
+            status=checked_member("SensorReport", "status", status, SensorStatus), no_echo=no_echo, blocked=blocked,
+        )
 
     @property
-    def is_distance(self) -> np.ndarray:
+    def is_distance(self) -> npt.NDArray[np.bool_]:
         """(7,) bool: True where ``range_mm`` is a measured distance, False where a sentinel stands."""
         flagged = self.no_echo | self.blocked
         return np.array([not flagged >> i & 1 for i in range(RANGE_COUNT)])
@@ -349,8 +300,8 @@ class SensorReport(_ValueObject):
                 "belong to different reports"
             )
         # Both halves validated themselves; their union is valid by construction.
-        return _trusted(  # type: ignore[return-value]
-            cls, low.robot_id, low.seq, _frozen(low.range_mm + high.range_mm, np.float32), high.status,
+        return _trusted(
+            cls, low.robot_id, low.seq, frozen(low.range_mm + high.range_mm, np.float32), high.status,
             low.no_echo | high.no_echo << _LOW_COUNT, low.blocked | high.blocked << _LOW_COUNT,
         )
 
@@ -360,20 +311,20 @@ class SensorReport(_ValueObject):
     @classmethod
     def _from_values(cls, robot_id: int, values: tuple) -> SensorReport:
         ranges, no_echo, blocked = _split_range_values(values[1:-1])
-        return _trusted(cls, robot_id, values[0], _frozen(ranges, np.float32), values[-1], no_echo, blocked)
+        return _trusted(cls, robot_id, values[0], frozen(ranges, np.float32), values[-1], no_echo, blocked)
 
 
-@dataclass(frozen=True, slots=True, eq=False)
+@dataclass(frozen=True, slots=True, eq=False, init=False)
 class Odometry(_ValueObject):
     """Net wheel travel since boot: ``travel_mm`` (2,) float64 mm, left then right, forward positive."""
 
     kind: ClassVar[MessageKind] = MessageKind.ODOMETRY
     robot_id: int
-    travel_mm: np.ndarray
+    travel_mm: npt.NDArray[np.float64]
 
-    def __post_init__(self) -> None:
-        _robot_id("Odometry", self.robot_id)
-        object.__setattr__(self, "travel_mm", _vector("Odometry", "travel_mm", self.travel_mm, 2, np.float64))
+    def __init__(self, robot_id: int, travel_mm: npt.ArrayLike):
+        check_robot_id("Odometry", robot_id)
+        _set(self, robot_id=robot_id, travel_mm=checked_vector("Odometry", "travel_mm", travel_mm, 2, np.float64))
 
     def _values(self) -> tuple:
         return tuple(self.travel_mm.tolist())
@@ -397,13 +348,15 @@ class Heartbeat(_ValueObject):
     schema_hash: int = SCHEMA_HASH
 
     def __post_init__(self) -> None:
-        _robot_id("Heartbeat", self.robot_id)
-        object.__setattr__(self, "state", _member("Heartbeat", "state", self.state, RobotState))
-        object.__setattr__(self, "errors", _member("Heartbeat", "errors", self.errors, HealthFlags))
-        _count("Heartbeat", "last_command_seq", self.last_command_seq, 16)
-        _count("Heartbeat", "boot_id", self.boot_id, 16)
-        _count("Heartbeat", "protocol_version", self.protocol_version, 8)
-        _count("Heartbeat", "schema_hash", self.schema_hash, 16)
+        check_robot_id("Heartbeat", self.robot_id)
+        _set(
+            self, state=checked_member("Heartbeat", "state", self.state, RobotState),
+            errors=checked_member("Heartbeat", "errors", self.errors, HealthFlags),
+        )
+        checked_count("Heartbeat", "last_command_seq", self.last_command_seq, 16)
+        checked_count("Heartbeat", "boot_id", self.boot_id, 16)
+        checked_count("Heartbeat", "protocol_version", self.protocol_version, 8)
+        checked_count("Heartbeat", "schema_hash", self.schema_hash, 16)
 
     @property
     def compatible(self) -> bool:
@@ -437,7 +390,7 @@ class Heartbeat(_ValueObject):
 Message = Union[EmergencyStop, Command, SensorLow, SensorHigh, SensorReport, Odometry, Heartbeat]
 """Any message of the protocol."""
 
-_TYPES = (EmergencyStop, Command, SensorLow, SensorHigh, SensorReport, Odometry, Heartbeat)
+_TYPES: tuple[type[Message], ...] = (EmergencyStop, Command, SensorLow, SensorHigh, SensorReport, Odometry, Heartbeat)
 
 
 def message_type(kind: MessageKind) -> type[Message]:

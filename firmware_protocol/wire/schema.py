@@ -164,6 +164,13 @@ class Field:
             raise ValueError(f"Field {self.name}: only PHYSICAL fields have sentinels")
 
     @property
+    def choice_type(self) -> type[enum.IntEnum] | type[enum.IntFlag]:
+        """``choices`` of an ENUM or FLAGS field; raises TypeError for a field of another role."""
+        if self.choices is None:
+            raise TypeError(f"Field {self.name} is a {self.role.name} field, which has no choices")
+        return self.choices
+
+    @property
     def min_value(self) -> float:
         """Smallest physical value the wire can carry."""
         return self.min_code * self.scale + self.offset
