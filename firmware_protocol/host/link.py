@@ -20,6 +20,7 @@ import signal
 import threading
 import time
 from collections.abc import Iterable, Iterator
+from typing import cast
 
 import numpy as np
 
@@ -224,7 +225,7 @@ class Link:
                 if isinstance(err, BusLogError):
                     self._session.note("commands_sent", len(commands))  # on the bus; only the log failed
             raise
-        deadline = started_s + self.config.deadline_s
+        deadline = started_s + cast(float, self.config.deadline_s)  # LinkConfig fills in the default
         with self._wake:
             self._session.note("commands_sent", len(commands))
             while not self._session.complete and self._rx_error is None and not self._stopping.is_set():

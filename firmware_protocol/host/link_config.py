@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import cast
 
 from firmware_protocol.wire.schema import COLONY_ROBOT_IDS, MAX_ROBOT_ID, is_robot_id
 from firmware_protocol.wire.serial_frame import frame_wire_length
@@ -114,7 +115,7 @@ class LinkConfig:
             default = UNTHROTTLED_DEADLINE_S if self.period_s is None else DEADLINE_FRACTION * self.period_s
             object.__setattr__(self, "deadline_s", default)
         positive_number("LinkConfig", "deadline_s", self.deadline_s)
-        if self.period_s is not None and self.deadline_s > self.period_s:
+        if self.period_s is not None and cast(float, self.deadline_s) > self.period_s:  # set just above
             raise ValueError(
                 f"LinkConfig.deadline_s = {self.deadline_s} s is longer than period_s = {self.period_s} s; "
                 "reports must be in before the next cycle starts"
@@ -139,7 +140,7 @@ class LinkConfig:
             self._refuse_period()
 
     def _refuse_period(self) -> None:
-        period = self.period_s
+        period = cast(float, self.period_s)  # called only when period_s is set
         traffic = max(self._traffic(), key=lambda item: self._load(item, period))
         load = self._load(traffic, period)
         lowest = (

@@ -24,6 +24,7 @@ import enum
 
 from firmware_protocol.wire.messages import Heartbeat
 from firmware_protocol.wire.sequence import SequenceTracker
+from firmware_protocol.wire.vocabulary import RobotState
 
 __all__ = ["RobotStatus", "RobotRecord", "DRIVEN_STATUSES"]
 
@@ -82,7 +83,7 @@ class RobotRecord:
         self.status = RobotStatus.UNKNOWN
         self.hello: Heartbeat | None = None
         self.boot_id: int | None = None
-        self.last_state = None
+        self.last_state: RobotState | None = None
         self.last_heard_s: float | None = None
         self.missed = 0
         self.clearing = False

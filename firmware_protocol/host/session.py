@@ -13,6 +13,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 from firmware_protocol.host.assembler import SensorAssembler
 from firmware_protocol.host.counters import LinkCounters
@@ -62,13 +63,13 @@ class CycleResult:
     """
 
     seq: int
-    ranges_mm: np.ndarray
-    fresh: np.ndarray
+    ranges_mm: npt.NDArray[np.float32]
+    fresh: npt.NDArray[np.bool_]
     status: tuple[RobotStatus, ...]
-    travel_mm: np.ndarray
-    no_echo: np.ndarray
-    blocked: np.ndarray
-    sensor_status: np.ndarray
+    travel_mm: npt.NDArray[np.float64]
+    no_echo: npt.NDArray[np.bool_]
+    blocked: npt.NDArray[np.bool_]
+    sensor_status: npt.NDArray[np.uint8]
     started_s: float
     elapsed_s: float
     late_s: float

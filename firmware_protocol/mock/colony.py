@@ -17,6 +17,7 @@ import threading
 import time
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, replace
+from typing import cast
 
 import numpy as np
 
@@ -306,7 +307,8 @@ class MockColony:
                 self._ranges, self._travel = ranges, travel
 
     def _io_loop(self) -> None:
-        medium, injector = self._medium, self._injector
+        # The loop starts only after _attach has set both.
+        medium, injector = cast(Medium, self._medium), cast(FaultInjector, self._injector)
         firmware = self._firmware
         while not self._stopping.is_set():
             if self._hang_up:

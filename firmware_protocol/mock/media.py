@@ -13,7 +13,7 @@ import select
 import time
 import tty
 from collections.abc import Iterable, Sequence
-from typing import Any
+from typing import Any, ClassVar
 
 import can
 
@@ -35,6 +35,9 @@ _NOISE = b"\x55" * 7 + FRAME_DELIMITER
 
 class Medium(abc.ABC):
     """One mock colony's connection to the host."""
+
+    serial: ClassVar[bool]
+    """True for a byte stream (pseudo-terminals), False for CAN frames."""
 
     def __init__(self, robot_ids: Sequence[int]):
         self.robot_ids = tuple(robot_ids)
@@ -85,7 +88,7 @@ class VirtualCanMedium(Medium):
 
     def receive(self, timeout_s: float) -> list[tuple[int, Message]]:
         frame = self.bus.recv(timeout_s)
-        out = []
+        out: list[tuple[int, Message]] = []
         while frame is not None and len(out) < _MAX_DRAIN:
             message = self._decoder.decode_message(frame)
             if message is not None:
@@ -152,7 +155,7 @@ class PtySerialMedium(Medium):
             time.sleep(timeout_s)
             return []
         ready, _, _ = select.select(self._masters, [], [], timeout_s)
-        out = []
+        out: list[tuple[int, Message]] = []
         for port, master in enumerate(self._masters):
             if master not in ready:
                 continue

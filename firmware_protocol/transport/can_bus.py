@@ -11,6 +11,7 @@ from __future__ import annotations
 import threading
 import time
 from collections.abc import Iterable, Sequence
+from typing import Any
 
 import can
 
@@ -77,7 +78,7 @@ class CanTransport(Transport):
                 f"CanTransport needs a bus, or an interface and a channel; got interface={interface!r}, "
                 f"channel={channel!r}"
             )
-        options: dict[str, object] = {"interface": interface, "channel": channel}
+        options: dict[str, Any] = {"interface": interface, "channel": channel}  # can.Bus(**kwargs: Any)
         if bitrate is not None:
             options["bitrate"] = bitrate
         if fd:

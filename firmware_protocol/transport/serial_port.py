@@ -16,6 +16,7 @@ import threading
 import time
 from collections import deque
 from collections.abc import Iterable, Sequence
+from typing import cast
 
 import serial
 
@@ -197,7 +198,7 @@ class SerialTransport(Transport):
         """Read what the ports hold, waiting up to ``wait_s`` for the first byte; True if bytes came."""
         if self._selectable:
             try:
-                ready, _, _ = select.select(self._filenos, [], [], wait_s)
+                ready, _, _ = select.select(cast("list[int]", self._filenos), [], [], wait_s)  # all set: selectable
             except (OSError, ValueError) as err:
                 raise TransportError(f"waiting on serial ports {self.port_names} failed: {err}") from err
             entries = [entry for entry in self._ports if entry.fileno in ready]
