@@ -1,9 +1,10 @@
-"""``colony reproduce``: the paper's whole experiment (Figure 4) and its outputs."""
+"""``colony reproduce``: the paper's experiment (Figure 4) as independent replicates, with each claim's statistics."""
 
 from __future__ import annotations
 
 import argparse
 import time
+from pathlib import Path
 
 from colony.commands.arguments import count, natural, output_dir
 
@@ -11,42 +12,85 @@ __all__ = ["add_parser", "run"]
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("reproduce", help="run the paper's whole experiment (Figure 4) and write its outputs")
+    from colony.study.options import add_run_flags, add_setting_flags
+
+    p = sub.add_parser(
+        "reproduce", help="run the paper's experiment over independent seeds and test each of its claims",
+        description="Each seed is one replicate: its own worlds, recording, training and test. Writes "
+                    "results.json, robots.csv, figure4_distance.png, findings.png and the first seed's network.",
+    )
     p.add_argument("--out", default="results", help="results folder, created if missing (default: results)")
-    p.add_argument("--seed", type=natural, default=0, help="root seed of the whole experiment (default: 0)")
-    p.add_argument("--trials", type=count, default=1_000_000,
-                   help="genetic training budget, in trials (one mutation each; default: 1000000)")
-    p.add_argument("--quiet", action="store_true", help="no progress bars (default: shown)")
+    p.add_argument("--config", default=None, help="TOML file of settings (keys as the flags below, with _)")
+    p.add_argument("--seed", type=natural, default=None, help="a single seed (same as --seeds N)")
+    add_run_flags(p)
+    add_setting_flags(p)
+    for action in p._actions:  # --trials keeps its message for a bad count
+        if action.dest == "trials":
+            action.type = count
     p.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    from colony.learning.experiment import (
-        ExperimentConfig, check_findings, format_table, rule2_examples, run_experiment, write_outputs,
-    )
-    from colony.learning.training import TrainingConfig
+    from colony.study.config import config_from_mapping
+    from colony.study.figures import effects_figure, figure4
+    from colony.study.options import config_from_args
+    from colony.study.report import summary_lines, variant_report, write_results, write_robots_csv
+    from colony.study.runner import Task, run_tasks
 
     start = time.perf_counter()
-    training = TrainingConfig(max_trials=args.trials)
-    config = ExperimentConfig(seed=args.seed, training=training)
-    output_dir(args.out)
-    result = run_experiment(config, workdir=args.out, progress=not args.quiet)
-    paths = write_outputs(result, args.out)
-    print(format_table(result.distance))
-    failed = check_findings(result.distance)
+    if args.seed is not None and args.seeds is None:
+        args.seeds = (args.seed,)
+    base, _ = config_from_args(args)
+    config = config_from_mapping(base)
+    out = output_dir(args.out)
+    tasks = [Task("default", config, s) for s in config.seeds]
+    summary = run_tasks(tasks, out, jobs=args.jobs, ray=args.ray, ray_address=args.ray_address,
+                        resume=args.resume, progress=not args.quiet)
+    results = list(summary.results.values())
+    report = variant_report(config, results)
+    written = [
+        write_results(report, out / "results.json"),
+        write_robots_csv({"default": results}, out / "robots.csv"),
+        figure4(report, out / "figure4_distance.png"),
+        effects_figure(report["findings"], out / "findings.png",
+                       title=f"Effect sizes over {len(results)} seeds"),
+    ]
+    written += _first_networks(config, results[0], out)
+    print(format_table(report["distance"]))
     print()
-    if failed:
-        print("Findings of the paper NOT reproduced by this run:")
-        for claim in failed:
-            print(f"  - {claim}")
-    else:
-        print("All findings of the paper checked here are reproduced.")
-    print(f"Training: {result.training.trials:,} trials, error {result.training.base_error:.3g} -> "
-          f"{result.training.train_error:.3g} in {result.training.elapsed:.1f} s")
-    corners = rule2_examples(result)
-    print(f"Training set: {len(result.dataset)} examples, {corners} of them with Rule 2 (corner escape) firing")
-    if corners < 3:
-        print("  Too few corner escapes were recorded for the network to learn them; expect neural robots "
-              "to get stuck (try another --seed).")
-    print(f"Wrote {', '.join(p.name for p in paths.values())} to {args.out} in {time.perf_counter() - start:.1f} s")
+    print("\n".join(summary_lines(report)))
+    print(f"Tasks: {summary.computed} computed, {summary.reused} reused from {out / 'tasks'}")
+    print(f"Wrote {', '.join(p.name for p in written)} to {out} in {time.perf_counter() - start:.1f} s")
     return 0
+
+
+def _first_networks(config, result, out: Path) -> list[Path]:
+    """The first seed's trained networks as weights files (``neural_controller.npz`` for the paper's)."""
+    import numpy as np
+
+    from colony.control.mlp import MLPController
+    from colony.sim.robot import RobotSpec
+
+    spec = RobotSpec()
+    paths = []
+    for name, info in result["training"].items():
+        if "chromosome" not in info:
+            continue
+        net = MLPController.from_chromosome(
+            np.asarray(info["chromosome"]), n_inputs=spec.num_sensors, n_hidden=info["n_hidden"], n_outputs=2,
+            bias=info["bias"], input_scale=1.0 / spec.max_range, output_scale=spec.max_wheel_speed,
+        )
+        path = out / f"{name}_controller.npz"
+        net.save(path)
+        paths.append(path)
+    return paths
+
+
+def format_table(distance) -> str:
+    """The pooled distance table as aligned text."""
+    lines = [f"{'world':<10} {'controller':<10} {'steps':>6} {'mean':>9} {'std':>9} {'stuck':>6}"]
+    for world, row in distance.items():
+        for name, cell in row.items():
+            lines.append(f"{world:<10} {name:<10} {cell['steps']:>6} {cell['mean']:>9.2f} {cell['std']:>9.2f} "
+                         f"{cell['stuck']:>6}")
+    return "\n".join(lines)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -15,7 +15,9 @@ from colony.sim.robot import RobotSpec
 from colony.sim.swarm import Swarm, random_poses
 from colony.sim.world import World
 
-__all__ = ["Trajectory", "STUCK_WINDOW", "run", "run_env", "rule_speed_stats", "recording_metadata"]
+__all__ = [
+    "Trajectory", "STUCK_WINDOW", "run", "run_side_by_side", "run_env", "rule_speed_stats", "recording_metadata",
+]
 
 STUCK_WINDOW = 100
 """A robot is stuck when it stayed within one cell for this many steps (the paper's "no progress")."""
@@ -119,6 +121,85 @@ def run(
         travelled[t] = swarm.step(actions)
         history[t + 1] = swarm.poses
     return Trajectory(poses=history, travelled=travelled, actions=chosen)
+
+
+def run_side_by_side(
+    world: World,
+    controllers: Sequence[Controller],
+    poses: np.ndarray,
+    steps: int,
+    spec: RobotSpec | None = None,
+    *,
+    sensor_noise: float = 0.0,
+    actuator_noise: float = 0.0,
+    interact: bool = False,
+    rng: np.random.Generator | None = None,
+) -> list[Trajectory]:
+    """Run every controller from the same (R, N, 3) poses for ``steps`` steps; one Trajectory per controller.
+
+    Each controller drives R x N robots, repetition-major (robot ``r * N + i`` starts at
+    ``poses[r, i]``), so robot k of one controller and robot k of another share a start.
+    Without interaction all controllers' robots step in one batched swarm (they cannot see
+    each other, so this equals separate runs); with ``interact`` each (controller, repetition)
+    group of N robots runs in a swarm of its own. ``sensor_noise`` (cells) is added to each
+    reading and ``actuator_noise`` (cells/s) to each commanded wheel speed, Gaussian, from ``rng``.
+    """
+    poses = np.asarray(poses, dtype=np.float64)
+    if poses.ndim != 3 or poses.shape[2] != 3:
+        raise ConfigError(f"poses must have shape (repetitions, N, 3); got {poses.shape}")
+    if steps < 0:
+        raise ConfigError(f"steps must be >= 0, got {steps}")
+    if (sensor_noise > 0 or actuator_noise > 0) and rng is None:
+        raise ConfigError("sensor or actuator noise needs a seeded numpy.random.Generator as rng")
+    if not (np.isfinite(actuator_noise) and actuator_noise >= 0):
+        raise ConfigError(f"actuator_noise must be a finite standard deviation >= 0, got {actuator_noise!r}")
+    reps, n, _ = poses.shape
+    flat = poses.reshape(reps * n, 3)
+    per = reps * n
+    if interact:
+        groups = [(c, [r]) for c in range(len(controllers)) for r in range(reps)]
+    else:
+        groups = [(None, list(range(reps)))]
+    history = np.empty((steps + 1, len(controllers) * per, 3))
+    travelled = np.empty((steps, len(controllers) * per))
+    chosen = np.empty((steps, len(controllers) * per, 2), dtype=np.float32)
+    swarms, rows = [], []
+    for c, reps_in in groups:
+        if c is None:
+            start = np.tile(flat, (len(controllers), 1))
+            index = np.arange(len(controllers) * per)
+        else:
+            start = poses[reps_in[0]]
+            index = c * per + reps_in[0] * n + np.arange(n)
+        swarms.append(Swarm(world, start, spec, interact=interact, sensor_noise=sensor_noise, rng=rng))
+        rows.append(index)
+    for swarm, index in zip(swarms, rows):
+        history[0, index] = swarm.poses
+    owners = [(k, slice(k * per, (k + 1) * per)) for k in range(len(controllers))]
+    for t in range(steps):
+        for g, (swarm, index) in enumerate(zip(swarms, rows)):
+            observations = swarm.sense()
+            if groups[g][0] is None:
+                actions = np.concatenate([_act(controllers[k], observations[part]) for k, part in owners])
+            else:
+                actions = _act(controllers[groups[g][0]], observations)
+            chosen[t, index] = actions
+            if actuator_noise > 0:
+                actions = actions + rng.normal(0.0, actuator_noise, size=actions.shape)
+            travelled[t, index] = swarm.step(actions)
+            history[t + 1, index] = swarm.poses
+    return [
+        Trajectory(poses=history[:, part], travelled=travelled[:, part], actions=chosen[:, part]) for _, part in owners
+    ]
+
+
+def _act(controller: Controller, observations: np.ndarray) -> np.ndarray:
+    actions = np.asarray(controller.act(observations), dtype=np.float32)
+    if actions.shape != (len(observations), 2):
+        raise ConfigError(
+            f"{type(controller).__name__}.act returned shape {actions.shape}; expected ({len(observations)}, 2)"
+        )
+    return actions
 
 
 def run_env(

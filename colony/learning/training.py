@@ -44,6 +44,7 @@ from __future__ import annotations
 import enum
 import math
 import time
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -101,7 +102,7 @@ class TrainingConfig:
         hb: HB of eq. 6, how strongly the current error raises the mutation probability.
         base_mutate_prob: BaseMutateProb of eq. 6; ``None`` means ``1 / n_weights``.
         mutation_fraction: mean mutation magnitude as a fraction of the mean initial weight
-            magnitude; the paper used 1% to 5%.
+            magnitude; the paper used 1% to 5% (a value outside that range warns).
         init_scale: initial weights are uniform in ``[-init_scale, init_scale]``. Together with
             ``mutation_fraction`` it sets the fixed mutation size; 0.1 ended lowest on the
             benchmark's set at 2M trials (0.5 ended about 1.5x higher).
@@ -151,8 +152,13 @@ class TrainingConfig:
             not is_real(self.base_mutate_prob) or not 0 < self.base_mutate_prob <= 1
         ):
             raise bad("base_mutate_prob", "must be in (0, 1] or None (meaning 1 / n_weights)")
-        if not is_real(self.mutation_fraction) or not 0.01 <= self.mutation_fraction <= 0.05:
-            raise bad("mutation_fraction", "must be in [0.01, 0.05] (the paper's 1% to 5%)")
+        if not is_real(self.mutation_fraction) or not 0 < self.mutation_fraction <= 1:
+            raise bad("mutation_fraction", "must be a number in (0, 1] (the paper used 0.01 to 0.05)")
+        if not 0.01 <= self.mutation_fraction <= 0.05:
+            warnings.warn(
+                f"TrainingConfig.mutation_fraction = {self.mutation_fraction!r} lies outside the paper's "
+                "1% to 5% of the initial weight magnitude", stacklevel=3,
+            )
         if not is_real(self.init_scale) or not math.isfinite(self.init_scale) or self.init_scale <= 0:
             raise bad("init_scale", "must be a finite number > 0")
         try:
@@ -177,6 +183,8 @@ class TrainingResult:
         accepted: trials whose candidate was kept.
         elapsed: wall time of the run, seconds (including any compilation).
         stop_reason: why it stopped.
+        mutation_sigma: standard deviation of every mutation, weight units (fixed for the run).
+        base_mutate_prob: BaseMutateProb of eq. 6 that the run used.
     """
 
     controller: MLPController
@@ -187,6 +195,8 @@ class TrainingResult:
     accepted: int
     elapsed: float
     stop_reason: StopReason
+    mutation_sigma: float = math.nan
+    base_mutate_prob: float = math.nan
 
     @property
     def base_error(self) -> float:
@@ -219,6 +229,9 @@ def mutation_probability(
 # Driver.
 # --------------------------------------------------------------------------------------------
 
+_MIN_EXPECTED_MUTATIONS = 1e-3
+"""Smallest n_weights * BaseMutateProb accepted: below it the zero-truncated draw of how many
+weights mutate would be redrawn over a thousand times per trial on average."""
 _CHUNK_TRIALS = 32_768
 _BATCH_SECONDS = 0.05
 """Target wall time of one compiled batch of trials. The time budget is checked between
@@ -295,6 +308,14 @@ def train(
     in_scale, out_scale = initial.input_scale, initial.output_scale
     sigma = config.mutation_fraction * float(np.mean(np.abs(c))) * math.sqrt(math.pi / 2)
     base_p = 1.0 / n_w if config.base_mutate_prob is None else float(config.base_mutate_prob)
+    if n_w * base_p < _MIN_EXPECTED_MUTATIONS:
+        # Each trial mutates one or more weights: the count is redrawn while it is 0, about
+        # 1 / (n_weights * p) times, which never ends as p approaches 0.
+        raise ConfigError(
+            f"TrainingConfig.base_mutate_prob = {base_p!r} with {n_w} weights expects "
+            f"{n_w * base_p:.2g} mutations per trial; use at least {_MIN_EXPECTED_MUTATIONS / n_w:.3g} "
+            "(or None for 1 / n_weights)"
+        )
 
     train_set = Evaluation(x * in_scale, y / out_scale, hid, bias)
     if validation is None:
@@ -390,4 +411,6 @@ def train(
         accepted=accepted,
         elapsed=time.perf_counter() - start,
         stop_reason=reason,
+        mutation_sigma=sigma,
+        base_mutate_prob=base_p,
     )

@@ -167,6 +167,87 @@ def test_mutation_magnitude_is_the_configured_fraction():
     assert np.mean(np.abs(deltas)) == pytest.approx(0.25 * np.sqrt(2 / np.pi), rel=0.02)
 
 
+def _clone(rng: np.random.Generator) -> np.random.Generator:
+    twin = np.random.Generator(np.random.PCG64())
+    twin.bit_generator.state = rng.bit_generator.state
+    return twin
+
+
+@pytest.mark.parametrize("ratio", [0.25, 0.04])
+@pytest.mark.parametrize("acceptance", list(Acceptance))
+def test_compiled_trials_mutate_with_the_probability_of_equation_6(data, ratio, acceptance):
+    """The compiled trainers draw each trial's mutation with p = BaseMutateProb + HB * E_current / E_base.
+
+    Replaying the generator through ``mutate`` with eq. 6's p for each trial's current error
+    must leave it in the state the compiled trials leave it in (a trial draws nothing else).
+    """
+    x, y = data
+    n, hid = 120, 5
+    xs, ys = np.asarray(x, np.float64) * 0.2, np.asarray(y, np.float64) / 2.0
+    n_w = MLPController.chromosome_length(7, hid, 2)
+    c = np.random.default_rng(2).uniform(-0.1, 0.1, n_w)
+    ev = tk.Evaluation(xs, ys, hid, True)
+    empty = tk.Evaluation(np.zeros((0, 7)), np.zeros((0, 2)), hid, True)
+    hb, base_p, sigma = 0.7, 1.0 / n_w, 0.01
+    current = ev.sse(c, hid)
+    sse_base = current / ratio
+    scratch = (np.empty((hid, n)), np.empty((hid, n)), np.empty((2, n)), np.empty(2),
+               np.full(hid, -1, dtype=np.int64), np.empty(hid, dtype=np.int64), np.zeros(2, dtype=np.bool_))
+    perm, old = np.arange(n_w, dtype=np.int64), np.empty(n_w)
+    rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(11)))
+    twin = _clone(rng)
+    replay_c, replay_perm = c.copy(), np.arange(n_w, dtype=np.int64)
+    for trial in range(6):
+        tail = (rng, sigma, base_p, hb, sse_base, 0.0, 1, trial, current, empty.XT, empty.TT, empty.UT,
+                empty.AT, empty.YT, empty.sse_m, np.empty(2), np.empty(2))
+        if acceptance is Acceptance.DATASET:
+            done, *_, after, _ = tk.dataset_trials(c, perm, old, hid, ev.XT, ev.TT, ev.UT, ev.AT, ev.YT, ev.sse_m,
+                                                   *scratch, *tail)
+        else:
+            done, *_, after, _ = tk.example_trials(c, perm, old, hid, ev.X, ev.T, np.empty(hid + 1), ev.XT, ev.TT,
+                                                   ev.UT, ev.AT, ev.YT, ev.sse_m, *tail)
+        assert done == 1
+        p = mutation_probability(current, sse_base, n_w, hb=hb)
+        if trial == 0:
+            assert p == pytest.approx(base_p + hb * ratio)
+        tk.mutate(replay_c, replay_perm, np.empty(n_w), p, sigma, twin)
+        assert rng.bit_generator.state == twin.bit_generator.state, f"trial {trial}"
+        replay_c[:] = c
+        replay_perm[:] = perm
+        current = after
+
+
+def test_train_mutates_by_the_configured_fraction_of_the_initial_weights():
+    """E|delta| = mutation_fraction * mean|c0| (Section III): seen in the weights a trial changed."""
+    x, y = rule_data(60, seed=4)
+    fraction, hid = 0.04, 60
+    n_w = MLPController.chromosome_length(7, hid, 2)
+    deltas, sizes = [], []
+    for seed in range(40):
+        config = TrainingConfig(n_hidden=hid, max_trials=1, seed=seed, mutation_fraction=fraction, hb=0.0,
+                                base_mutate_prob=1.0)
+        result = train(x, y, config, input_scale=1 / MAX_RANGE, output_scale=MAX_SPEED)
+        c0 = np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed))).uniform(-0.1, 0.1, n_w)
+        assert result.mutation_sigma == pytest.approx(fraction * np.mean(np.abs(c0)) * np.sqrt(np.pi / 2), rel=1e-12)
+        if result.accepted:
+            deltas.append(np.abs(result.controller.to_chromosome() - c0))
+            sizes.append(np.mean(np.abs(c0)))
+    assert len(deltas) >= 5
+    measured = np.mean(np.concatenate(deltas)) / np.mean(sizes)
+    assert measured == pytest.approx(fraction, rel=0.1)
+
+
+def test_a_mutation_probability_that_could_be_zero_is_refused(data):
+    with pytest.raises(ConfigError, match="base_mutate_prob .* mutations per trial"):
+        run(*data, base_mutate_prob=1e-300, max_trials=10)
+
+
+def test_mutation_size_outside_the_papers_range_warns(data):
+    with pytest.warns(UserWarning, match="outside the paper's 1% to 5%"):
+        config = TrainingConfig(mutation_fraction=0.2, max_trials=10)
+    assert train(*data, config, input_scale=0.2, output_scale=2.0).trials == 10
+
+
 def test_mutation_probability_is_high_early_and_low_late_in_a_run(data):
     """Early trials mutate most weights (many accepted big moves); late ones only a few."""
     x, y = data
@@ -284,8 +365,8 @@ def test_progress_bar(data, capsys):
         ("hb", -0.1),
         ("base_mutate_prob", 0.0),
         ("base_mutate_prob", 1.5),
-        ("mutation_fraction", 0.2),
-        ("mutation_fraction", 0.001),
+        ("mutation_fraction", 0.0),
+        ("mutation_fraction", 1.5),
         ("init_scale", 0.0),
         ("acceptance", "population"),
         ("seed", -1),

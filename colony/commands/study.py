@@ -1,0 +1,51 @@
+"""``colony study CONFIG``: a grid of variants x seeds, every variant's findings side by side."""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+from colony.commands.arguments import output_dir
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    from colony.study.options import add_run_flags, add_setting_flags
+
+    p = sub.add_parser(
+        "study", help="run a grid of variants x seeds from a TOML config and compare their findings",
+        description="CONFIG holds base settings (the keys of `colony reproduce --config`) and [variants.NAME] "
+                    "tables of overrides. Flags override the base of every variant. Writes study.json, "
+                    "study.md (the side-by-side table), robots.csv, variants.png, a transfer heatmap when "
+                    "variants differ in train_world, and each variant's results under variants/NAME/.",
+    )
+    p.add_argument("config", help="study TOML file (see studies/)")
+    p.add_argument("--out", required=True, help="results folder, created if missing")
+    add_run_flags(p)
+    add_setting_flags(p)
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from colony.study.comparison import write_study
+    from colony.study.config import config_from_mapping
+    from colony.study.options import config_from_args
+    from colony.study.runner import Task, run_tasks
+
+    start = time.perf_counter()
+    base, variants = config_from_args(args, allow_variants=True)
+    if not variants:
+        variants = {"base": {}}
+    configs = {name: config_from_mapping({**base, **over}, where=f"{args.config} [variants.{name}]")
+               for name, over in variants.items()}
+    out = output_dir(args.out)
+    tasks = [Task(name, config, s) for name, config in configs.items() for s in config.seeds]
+    summary = run_tasks(tasks, out, jobs=args.jobs, ray=args.ray, ray_address=args.ray_address,
+                        resume=args.resume, progress=not args.quiet)
+    by_variant = {name: [summary.results[(name, s)] for s in config.seeds] for name, config in configs.items()}
+    table, written = write_study(configs, by_variant, out)
+    print(table)
+    print(f"Tasks: {summary.computed} computed, {summary.reused} reused from {out / 'tasks'}")
+    print(f"Wrote {', '.join(p.name for p in written)} to {out} in {time.perf_counter() - start:.1f} s")
+    return 0

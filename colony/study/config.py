@@ -1,0 +1,361 @@
+"""Every setting a study's results depend on, as one frozen, validated :class:`StudyConfig`.
+
+Defaults follow the paper where it is explicit (Sections III-V): 10 robots, 3 repetitions,
+a training set of 50 steps in Maze World, 1000/1000/100 test steps, no bias term (eq. 3),
+one mutation after each example, BaseMutateProb = 1 / n_weights, HB = 1, mutations of 1-5%
+of the initial weight magnitude. Where the paper is silent the project's documented choice
+is used (hidden units, world size, rule threshold, the trial budget, the equivalence margin).
+
+A config is read from TOML (:func:`load_toml`); every key is checked, an unknown key is
+refused, and a bad value raises :class:`~colony.errors.ConfigError` naming the key, the value
+and the allowed range. A mutation size outside the paper's 1-5% is allowed with a warning.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import tomllib
+import warnings
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from colony.errors import ConfigError
+
+__all__ = [
+    "WORLDS",
+    "BASELINES",
+    "StudyConfig",
+    "parse_seeds",
+    "format_seeds",
+    "load_toml",
+    "config_from_mapping",
+    "PAPER_MUTATION_RANGE",
+    "PAPER_SETTINGS",
+    "departures",
+]
+
+WORLDS = ("maze", "aggregate", "empty")
+"""The paper's three worlds, in Figure 4's order."""
+BASELINES = ("rule", "random")
+"""Controllers that need no training: the paper's rule-based and random controllers."""
+PAPER_MUTATION_RANGE = (0.01, 0.05)
+"""Section III: mutation magnitudes were on average 1% to 5% of the initial weight magnitudes."""
+_ACCEPTANCE = ("example", "dataset")
+_LAYOUTS = ("training", "unseen")
+
+
+def parse_seeds(text: str | int | list[int] | tuple[int, ...]) -> tuple[int, ...]:
+    """``"0-9"``, ``"3,5,20-29"``, an int or a list of ints -> a sorted tuple of distinct seeds >= 0."""
+    if isinstance(text, bool):
+        raise ConfigError(f"seeds = {text!r}: give seeds like '0-9' or '3,5,20-29' or a list of integers >= 0")
+    if isinstance(text, int):
+        items: list[int] = [text]
+    elif isinstance(text, (list, tuple)):
+        items = list(text)
+    else:
+        items = []
+        for part in str(text).replace(" ", "").split(","):
+            try:
+                if "-" in part:
+                    lo, hi = (int(v) for v in part.split("-", 1))
+                    if hi < lo:
+                        raise ValueError
+                    items.extend(range(lo, hi + 1))
+                else:
+                    items.append(int(part))
+            except ValueError:
+                raise ConfigError(
+                    f"seeds = {text!r}: {part!r} is not a seed or a range lo-hi; write e.g. '0-9' or '3,5,20-29'"
+                ) from None
+    if not items or any(isinstance(s, bool) or not isinstance(s, int) or s < 0 for s in items):
+        raise ConfigError(f"seeds = {text!r}: give one or more integers >= 0, e.g. '0-9' or '3,5,20-29'")
+    return tuple(sorted(set(items)))
+
+
+def format_seeds(seeds: tuple[int, ...]) -> str:
+    """The compact text form of seeds: ``(0, 1, 2, 5)`` -> ``"0-2,5"``."""
+    parts, start = [], None
+    for i, s in enumerate(seeds):
+        if start is None:
+            start = s
+        if i + 1 == len(seeds) or seeds[i + 1] != s + 1:
+            parts.append(str(start) if start == s else f"{start}-{s}")
+            start = None
+    return ",".join(parts)
+
+
+@dataclass(frozen=True, slots=True)
+class StudyConfig:
+    """The settings of one variant of the study (all seeds share them).
+
+    Attributes:
+        seeds: root seeds; each seed is one independent replicate (worlds, recording, training, test).
+        robots: robots per simulation (paper: 10).
+        repetitions: simulations per world and controller, each from new poses (paper: 3).
+        world_size: side of each generated world, cells.
+        train_world: the world the training set is recorded in (paper: maze).
+        train_steps: steps recorded for the training set (paper: 50).
+        min_corner_escapes: coverage rule: keep recording past ``train_steps`` until at least this
+            many examples have the rule controller's Rule 2 firing (0: the paper's fixed 50 steps).
+        max_record_steps: the coverage rule's cap on recorded steps.
+        test_layouts: ``"training"``: test in the layout the training set was recorded in (the paper);
+            ``"unseen"``: every test world is a layout the recording never saw.
+        steps_maze, steps_aggregate, steps_empty: test steps per world (paper: 1000, 1000, 100).
+        sensor_noise: standard deviation of Gaussian noise on each range reading, cells.
+        actuator_noise: standard deviation of Gaussian noise added to each wheel speed, cells/s.
+        interact: robots block and sense each other (paper: no); each controller and repetition
+            then runs in its own swarm.
+        controllers: controllers compared: ``rule``, ``random`` and learned ones registered in
+            :mod:`colony.study.learners`.
+        rule_threshold: Rule 2 fires when the summed readings fall below this, cells.
+        hidden: hidden units of the network (paper: not stated).
+        bias: bias terms in the network (paper, eq. 3: none).
+        acceptance: ``"example"``: a mutation made after an example is kept if it lowers that
+            example's error (eq. 5 per example, Section III); ``"dataset"``: if it lowers the whole set's.
+        trials: training budget, trials (one mutation each).
+        mutation_fraction: mean mutation magnitude / mean initial weight magnitude (paper: 1-5%).
+        hb: HB of eq. 6 (paper: close to 1).
+        base_mutate_prob: BaseMutateProb of eq. 6; ``None`` (a key left out of the TOML) means the
+            paper's 1 / n_weights. 0 is refused: the draw of "one or more" mutated weights would never end.
+        init_scale: initial weights uniform in [-init_scale, init_scale].
+        margin: "performs as well as" means within this fraction of the rule controller's distance.
+        alpha: significance level of every test; intervals are at 1 - alpha.
+        resamples: bootstrap resamples per interval.
+    """
+
+    seeds: tuple[int, ...] = tuple(range(10))
+    robots: int = 10
+    repetitions: int = 3
+    world_size: int = 40
+    train_world: str = "maze"
+    train_steps: int = 50
+    min_corner_escapes: int = 0
+    max_record_steps: int = 1000
+    test_layouts: str = "training"
+    steps_maze: int = 1000
+    steps_aggregate: int = 1000
+    steps_empty: int = 100
+    sensor_noise: float = 0.0
+    actuator_noise: float = 0.0
+    interact: bool = False
+    controllers: tuple[str, ...] = ("rule", "random", "neural")
+    rule_threshold: float = 10.0
+    hidden: int = 10
+    bias: bool = False
+    acceptance: str = "example"
+    trials: int = 1_000_000
+    mutation_fraction: float = 0.03
+    hb: float = 1.0
+    base_mutate_prob: float | None = None
+    init_scale: float = 0.1
+    margin: float = 0.25
+    alpha: float = 0.05
+    resamples: int = 9999
+    _warnings: tuple[str, ...] = field(default=(), repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "seeds", parse_seeds(self.seeds))
+        if isinstance(self.controllers, str) or not isinstance(self.controllers, (list, tuple)):
+            raise ConfigError(f"controllers = {self.controllers!r}: give a list of names, e.g. ['rule', 'random', 'neural']")
+        object.__setattr__(self, "controllers", tuple(self.controllers))
+        for name, (kind, lo, hi) in _RANGES.items():
+            _check(name, getattr(self, name), kind, lo, hi)
+        _choice("train_world", self.train_world, WORLDS)
+        _choice("test_layouts", self.test_layouts, _LAYOUTS)
+        _choice("acceptance", self.acceptance, _ACCEPTANCE)
+        from colony.study.learners import LEARNERS
+
+        known = BASELINES + tuple(LEARNERS)
+        if not self.controllers or len(set(self.controllers)) != len(self.controllers):
+            raise ConfigError(f"controllers = {list(self.controllers)!r}: give distinct names among {list(known)}")
+        for name in self.controllers:
+            _choice("controllers", name, known)
+        if "rule" not in self.controllers:
+            raise ConfigError(f"controllers = {list(self.controllers)!r}: 'rule' is needed (it is recorded and compared against)")
+        if self.max_record_steps < self.train_steps:
+            raise ConfigError(
+                f"max_record_steps = {self.max_record_steps} is below train_steps = {self.train_steps}; "
+                "allowed: max_record_steps >= train_steps"
+            )
+        lo, hi = PAPER_MUTATION_RANGE
+        notes = []
+        if not lo <= self.mutation_fraction <= hi:
+            notes.append(
+                f"mutation_fraction = {self.mutation_fraction:g} lies outside the paper's 1-5% "
+                f"({lo:g} to {hi:g}) of the initial weight magnitude"
+            )
+            warnings.warn(notes[-1], stacklevel=3)
+        object.__setattr__(self, "_warnings", tuple(notes))
+
+    @property
+    def steps(self) -> dict[str, int]:
+        """Test steps per world."""
+        return {"maze": self.steps_maze, "aggregate": self.steps_aggregate, "empty": self.steps_empty}
+
+    @property
+    def learned(self) -> tuple[str, ...]:
+        """The controllers trained on the recorded examples, in the configured order."""
+        return tuple(c for c in self.controllers if c not in BASELINES)
+
+    @property
+    def notes(self) -> tuple[str, ...]:
+        """Warnings about settings outside the paper's stated ranges."""
+        return self._warnings
+
+    def settings(self, *, with_seeds: bool = True) -> dict[str, Any]:
+        """Every setting as plain JSON values (the ``settings`` of results.json)."""
+        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if not f.name.startswith("_")}
+        out["controllers"] = list(self.controllers)
+        out["seeds"] = list(self.seeds)
+        if not with_seeds:
+            del out["seeds"]
+        return out
+
+    def key(self) -> str:
+        """A digest of every setting a task's result depends on (seeds and statistics excluded)."""
+        task = {k: v for k, v in self.settings(with_seeds=False).items() if k not in _STATISTICS}
+        return hashlib.sha256(json.dumps(task, sort_keys=True).encode()).hexdigest()[:16]
+
+    def replace(self, **changes: Any) -> StudyConfig:
+        """A copy with ``changes`` applied and validated."""
+        return config_from_mapping({**self.settings(), **changes}, where="override")
+
+
+PAPER_SETTINGS: dict[str, tuple[Any, str]] = {
+    "robots": (10, "ten robot agents in every case (Sec. V)"),
+    "repetitions": (3, "three simulations per environment (Sec. V)"),
+    "train_world": ("maze", "training set derived in Maze World (Sec. IV)"),
+    "train_steps": (50, "training set from 50 time steps (Sec. IV)"),
+    "min_corner_escapes": (0, "a fixed 50-step recording (Sec. IV)"),
+    "test_layouts": ("training", "controllers used in the environments the data came from (Sec. I)"),
+    "steps_maze": (1000, "1000 time steps in Maze World (Sec. V)"),
+    "steps_aggregate": (1000, "1000 time steps in Aggregate World (Sec. V)"),
+    "steps_empty": (100, "100 time steps in Empty World (Sec. V)"),
+    "sensor_noise": (0.0, "exact range readings (Sec. II)"),
+    "actuator_noise": (0.0, "exact wheel motion (Sec. II)"),
+    "interact": (False, "the robot agents do not interact (Sec. V)"),
+    "bias": (False, "no bias term in eq. 3"),
+    "acceptance": ("example", "mutation after each example, kept if it reduces error for that example (Sec. III)"),
+    "base_mutate_prob": (None, "BaseMutateProb = one mutation out of all weights on average (Sec. III)"),
+}
+"""Settings the paper states explicitly: value and where. A config that departs from one says so."""
+
+
+def departures(config: StudyConfig) -> list[str]:
+    """The settings of ``config`` that differ from an explicit statement of the paper, in words."""
+    out = []
+    for name, (value, where) in PAPER_SETTINGS.items():
+        if getattr(config, name) != value:
+            out.append(f"{name} = {getattr(config, name)!r} (paper: {value!r}, {where})")
+    if not 0.5 <= config.hb <= 2.0:
+        out.append(f"hb = {config.hb!r} (paper: close to unity, Sec. III)")
+    lo, hi = PAPER_MUTATION_RANGE
+    if not lo <= config.mutation_fraction <= hi:
+        out.append(f"mutation_fraction = {config.mutation_fraction!r} (paper: {lo:g} to {hi:g}, Sec. III)")
+    return out
+
+
+_STATISTICS = ("margin", "alpha", "resamples")
+_INF = math.inf
+_RANGES: dict[str, tuple[str, float, float]] = {
+    "robots": ("int", 1, 10_000),
+    "repetitions": ("int", 1, 1_000),
+    "world_size": ("int", 8, 1_000),
+    "train_steps": ("int", 1, 1_000_000),
+    "min_corner_escapes": ("int", 0, 1_000_000),
+    "max_record_steps": ("int", 1, 1_000_000),
+    "steps_maze": ("int", 1, 1_000_000),
+    "steps_aggregate": ("int", 1, 1_000_000),
+    "steps_empty": ("int", 1, 1_000_000),
+    "sensor_noise": ("float", 0.0, 5.0),
+    "actuator_noise": ("float", 0.0, 2.0),
+    "interact": ("bool", 0, 0),
+    "rule_threshold": ("float", 0.0, 35.0),
+    "hidden": ("int", 1, 1_000),
+    "bias": ("bool", 0, 0),
+    "trials": ("int", 1, 1_000_000_000),
+    "mutation_fraction": ("float", 1e-6, 1.0),
+    "hb": ("float", 0.0, 100.0),
+    "base_mutate_prob": ("prob", 1e-4, 1.0),
+    "init_scale": ("float", 1e-6, 100.0),
+    "margin": ("float", 0.01, 0.99),
+    "alpha": ("float", 1e-6, 0.5),
+    "resamples": ("int", 99, 1_000_000),
+}
+"""Allowed values per key: kind and inclusive range."""
+
+
+def _check(name: str, value: Any, kind: str, lo: float, hi: float) -> None:
+    if kind == "bool":
+        if not isinstance(value, bool):
+            raise ConfigError(f"{name} = {value!r}: allowed values are true and false")
+        return
+    if kind == "int":
+        ok = isinstance(value, int) and not isinstance(value, bool) and lo <= value <= hi
+        if not ok:
+            raise ConfigError(f"{name} = {value!r}: allowed is an integer from {lo:g} to {hi:g}")
+        return
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    if kind == "prob":
+        # None stands for the paper's 1 / n_weights; a value must keep a mutation likely enough
+        # that the zero-truncated draw of "one or more" mutated weights ends.
+        if value is None:
+            return
+        if not (ok and lo <= value <= hi):
+            raise ConfigError(
+                f"{name} = {value!r}: allowed is a probability from {lo:g} to {hi:g} (leave the key out for "
+                "the paper's 1 / n_weights); a mutation probability that could be 0 never ends the draw"
+            )
+        return
+    if not (ok and lo <= value <= hi):
+        raise ConfigError(f"{name} = {value!r}: allowed is a number from {lo:g} to {hi:g}")
+
+
+def _choice(name: str, value: Any, allowed: tuple[str, ...]) -> None:
+    if value not in allowed:
+        raise ConfigError(f"{name} = {value!r}: allowed values are {', '.join(repr(a) for a in allowed)}")
+
+
+_KEYS = tuple(f.name for f in dataclasses.fields(StudyConfig) if not f.name.startswith("_"))
+
+
+def config_from_mapping(values: Mapping[str, Any], *, where: str = "config") -> StudyConfig:
+    """A :class:`StudyConfig` from a mapping of keys to values, refusing unknown keys."""
+    unknown = sorted(set(values) - set(_KEYS))
+    if unknown:
+        raise ConfigError(f"{where}: unknown key {unknown[0]!r}; known keys are {', '.join(_KEYS)}")
+    values = dict(values)
+    for name in ("mutation_fraction", "hb", "base_mutate_prob", "init_scale", "sensor_noise", "actuator_noise",
+                 "rule_threshold", "margin", "alpha"):
+        if isinstance(values.get(name), int) and not isinstance(values.get(name), bool):
+            values[name] = float(values[name])
+    return StudyConfig(**values)
+
+
+def load_toml(path: str | Path) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
+    """Read a study TOML: top-level keys (the base settings) and ``[variants.NAME]`` tables of overrides.
+
+    Only the syntax and the key names are checked here; values are checked when a
+    :class:`StudyConfig` is built from them.
+    """
+    try:
+        data = tomllib.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise ConfigError(f"config {str(path)!r} does not exist") from None
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"config {str(path)!r} is not valid TOML: {err}") from None
+    variants = data.pop("variants", {})
+    if not isinstance(variants, dict) or any(not isinstance(v, dict) for v in variants.values()):
+        raise ConfigError(f"config {str(path)!r}: [variants.NAME] must be tables of settings")
+    for name, table in [("(top level)", data), *variants.items()]:
+        unknown = sorted(set(table) - set(_KEYS))
+        if unknown:
+            raise ConfigError(
+                f"config {str(path)!r}, {name}: unknown key {unknown[0]!r}; known keys are {', '.join(_KEYS)}"
+            )
+    return data, variants

@@ -1,0 +1,114 @@
+"""The study's settings as command-line flags, and the options shared by ``colony reproduce`` and ``colony study``.
+
+Every key of :class:`~colony.study.config.StudyConfig` is a flag (``train_steps`` ->
+``--train-steps``); a flag given on the command line overrides the same key of ``--config``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+from typing import Any
+
+from colony.commands.arguments import integer_at_least
+from colony.study.config import StudyConfig, config_from_mapping, load_toml, parse_seeds
+
+__all__ = ["add_setting_flags", "add_run_flags", "settings_from_flags", "config_from_args"]
+
+_HELP = {
+    "seeds": "replicates, e.g. 0-9 or 3,5,20-29 (default: 0-9)",
+    "robots": "robots per simulation (paper: 10)",
+    "repetitions": "simulations per world and controller (paper: 3)",
+    "world_size": "side of each world, cells (default: 40)",
+    "train_world": "world the training set is recorded in (paper: maze)",
+    "train_steps": "steps recorded for the training set (paper: 50)",
+    "min_corner_escapes": "record on until this many Rule-2 examples (default: 0, the paper's fixed steps)",
+    "max_record_steps": "cap of the recording under --min-corner-escapes, steps (default: 1000)",
+    "test_layouts": "test in the training layout ('training', the paper) or in 'unseen' layouts",
+    "steps_maze": "test steps in Maze World (paper: 1000)",
+    "steps_aggregate": "test steps in Aggregate World (paper: 1000)",
+    "steps_empty": "test steps in Empty World (paper: 100)",
+    "sensor_noise": "Gaussian noise on each range reading, standard deviation in cells (default: 0)",
+    "actuator_noise": "Gaussian noise on each wheel speed, standard deviation in cells/s (default: 0)",
+    "interact": "robots block and sense each other (paper: no)",
+    "controllers": "comma-separated controllers compared (default: rule,random,neural)",
+    "rule_threshold": "Rule 2 fires below this summed reading, cells (default: 10)",
+    "hidden": "hidden units (default: 10)",
+    "bias": "bias terms in the network (paper, eq. 3: none)",
+    "acceptance": "keep a mutation if it lowers the presented 'example''s error (paper) or the whole 'dataset''s",
+    "trials": "training budget per network, trials (default: %(default)s)",
+    "mutation_fraction": "mean mutation size / mean initial weight size (paper: 0.01-0.05; outside warns)",
+    "hb": "HB of eq. 6 (paper: close to 1)",
+    "base_mutate_prob": "BaseMutateProb of eq. 6 (default: 1 / n_weights, the paper's)",
+    "init_scale": "initial weights uniform in [-s, s] (default: 0.1)",
+    "margin": "'as well as' means within this fraction (default: 0.25)",
+    "alpha": "significance level; intervals at 1 - alpha (default: 0.05)",
+    "resamples": "bootstrap resamples per interval (default: 9999)",
+}
+
+
+def _type(name: str, default: Any):
+    if name == "seeds":
+        return parse_seeds
+    if name == "controllers":
+        return lambda text: tuple(part.strip() for part in text.split(",") if part.strip())
+    if isinstance(default, bool):
+        return None
+    if isinstance(default, int):
+        return integer_at_least(0)
+    if isinstance(default, float) or default is None:
+        return float
+    return str
+
+
+def add_setting_flags(parser: argparse.ArgumentParser) -> None:
+    """One flag per setting; unset flags stay ``None`` so the config file or the default applies."""
+    group = parser.add_argument_group("settings (each also a key of --config)")
+    for f in dataclasses.fields(StudyConfig):
+        if f.name.startswith("_"):
+            continue
+        default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
+        flag = "--" + f.name.replace("_", "-")
+        text = _HELP[f.name].replace("%(default)s", str(default))
+        if isinstance(default, bool):
+            group.add_argument(flag, dest=f.name, action=argparse.BooleanOptionalAction, default=None, help=text)
+        else:
+            group.add_argument(flag, dest=f.name, type=_type(f.name, default), default=None, help=text)
+
+
+def add_run_flags(parser: argparse.ArgumentParser) -> None:
+    """--jobs, --ray, --ray-address, --resume, --quiet."""
+    parser.add_argument("--jobs", type=integer_at_least(1), default=None,
+                        help="local worker processes (default: all cores)")
+    parser.add_argument("--ray", action="store_true", help="run the tasks on Ray (pip install 'colony[cluster]')")
+    parser.add_argument("--ray-address", default=None,
+                        help="address of a running Ray cluster (default with --ray: a local Ray instance)")
+    parser.add_argument("--resume", action="store_true",
+                        help="keep the tasks already finished in --out instead of recomputing them")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar (default: shown)")
+
+
+def settings_from_flags(args: argparse.Namespace) -> dict[str, Any]:
+    """The settings given as flags (those left unset are absent)."""
+    out = {}
+    for f in dataclasses.fields(StudyConfig):
+        value = getattr(args, f.name, None)
+        if not f.name.startswith("_") and value is not None:
+            out[f.name] = value
+    return out
+
+
+def config_from_args(args: argparse.Namespace, *, allow_variants: bool = False) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
+    """(base settings, variants) from ``--config`` (if any) with the flags laid over the base."""
+    base: dict[str, Any] = {}
+    variants: dict[str, dict[str, Any]] = {}
+    path = getattr(args, "config", None)
+    if path:
+        base, variants = load_toml(path)
+        if variants and not allow_variants:
+            from colony.errors import ConfigError
+
+            raise ConfigError(f"config {path!r} has [variants.*]; run it with `colony study {path}`")
+    base = {**base, **settings_from_flags(args)}
+    config_from_mapping(base, where=str(path or "flags"))  # refuse a bad base before any work
+    return base, variants

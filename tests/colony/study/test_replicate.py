@@ -1,0 +1,86 @@
+"""One replicate: seeded, controllers share starting poses, the random controller is the paper's."""
+
+import numpy as np
+import pytest
+
+from colony.control.rollout import run_side_by_side
+from colony.study import learners
+from colony.study.learners import Learned
+from colony.study.replicate import run_task, task_worlds
+
+
+def test_same_seed_same_result_and_another_seed_differs(tiny):
+    a, b, c = run_task(tiny, 0), run_task(tiny, 0), run_task(tiny, 1)
+    for r in (a, b, c):
+        r.pop("seconds")
+    assert a == b
+    assert a["worlds"]["maze"] != c["worlds"]["maze"]
+
+
+def test_every_controller_starts_from_the_same_poses(tiny, monkeypatch):
+    """A second copy of the rule controller must travel exactly what the first does, robot by robot."""
+    monkeypatch.setitem(learners.LEARNERS, "rule_copy", lambda data: Learned(data.rule, {}))
+    config = tiny.replace(controllers=("rule", "random", "neural", "rule_copy"))
+    result = run_task(config, 3)
+    for world in ("maze", "aggregate", "empty"):
+        cells = result["worlds"][world]["controllers"]
+        assert cells["rule_copy"]["distance"] == cells["rule"]["distance"]
+        assert cells["rule_copy"]["stuck"] == cells["rule"]["stuck"]
+        assert cells["rule"]["distance"] != cells["neural"]["distance"]
+    # Registering a learner changes no other controller's result.
+    plain = run_task(tiny, 3)
+    assert plain["worlds"]["maze"]["controllers"]["neural"] == result["worlds"]["maze"]["controllers"]["neural"]
+
+
+def test_random_controller_moves_as_fast_and_as_variably_as_the_rule_one(tiny):
+    """Section IV: wheel speeds N(mean, spread) of the rule controller's in the training world."""
+    config = tiny.replace(robots=6, steps_maze=400)
+    result = run_task(config, 2)
+    mean, spread = result["random_speed"]
+    maze = result["worlds"]["maze"]["controllers"]
+    assert maze["random"]["speed_mean"] == pytest.approx(mean, abs=0.05)
+    assert maze["random"]["speed_std"] == pytest.approx(spread, rel=0.05)
+    # The rule controller's own commanded speeds in that world (other poses): same size.
+    assert spread == pytest.approx(maze["rule"]["speed_std"], rel=0.25)
+    assert mean == pytest.approx(maze["rule"]["speed_mean"], rel=0.25)
+
+
+def test_the_coverage_rule_records_until_enough_corner_escapes(tiny):
+    fixed = run_task(tiny.replace(controllers=("rule",)), 0)["recording"]
+    assert fixed["steps"] == tiny.train_steps and fixed["examples"] == tiny.train_steps * tiny.robots
+    wanted = fixed["corner_escapes"] + 25
+    more = run_task(tiny.replace(controllers=("rule",), min_corner_escapes=wanted), 0)["recording"]
+    assert more["corner_escapes"] >= wanted and more["steps"] > tiny.train_steps
+    capped = run_task(tiny.replace(controllers=("rule",), min_corner_escapes=10**6, max_record_steps=45), 0)
+    assert capped["recording"]["steps"] == 45
+
+
+def test_unseen_layouts_are_other_worlds(tiny):
+    train, same = task_worlds(tiny, 0)
+    assert same["maze"] is train
+    train2, unseen = task_worlds(tiny.replace(test_layouts="unseen"), 0)
+    assert train2 == train and unseen["maze"] != train
+
+
+def test_noise_changes_the_runs_and_stays_seeded(tiny):
+    base = run_task(tiny, 0)["worlds"]["maze"]["controllers"]["rule"]["distance"]
+    noisy = [run_task(tiny.replace(sensor_noise=0.5, actuator_noise=0.2), 0) for _ in range(2)]
+    assert noisy[0]["worlds"] == noisy[1]["worlds"]
+    assert noisy[0]["worlds"]["maze"]["controllers"]["rule"]["distance"] != base
+
+
+def test_side_by_side_equals_separate_runs_and_refuses_bad_poses(tiny):
+    from colony.control.controllers import RuleController
+    from colony.control.rollout import run
+
+    _, worlds = task_worlds(tiny, 0)
+    world = worlds["aggregate"]
+    poses = np.stack([np.array([[w.free_cells[i][1] + 0.5, w.free_cells[i][0] + 0.5, 0.3 * i] for i in range(4)])
+                      for w in (world, world)])
+    poses[1, :, 2] += 1.0
+    both = run_side_by_side(world, [RuleController(), RuleController(threshold=5.0)], poses, 50)
+    for k, rule in enumerate([RuleController(), RuleController(threshold=5.0)]):
+        alone = np.concatenate([run(world, rule, p, 50).distance for p in poses])
+        np.testing.assert_array_equal(both[k].distance, alone)
+    with pytest.raises(Exception, match="repetitions, N, 3"):
+        run_side_by_side(world, [RuleController()], poses[0], 5)
