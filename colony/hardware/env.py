@@ -24,7 +24,9 @@ A robot whose reading is missing or stale keeps its last fresh reading, flagged 
 again (no robot is driven blind). ``reset`` waits a few cycles for every robot's first
 reading of the new episode; one that has not reported by then shows NaN (outside the
 observation space, on purpose: there is no reading to give). When the episode is truncated
-the robots are told to stand still, as simulated robots stop with their episode.
+the robots are told to stand still, as simulated robots stop with their episode, and the last
+step's reward and observation include the cycle they drove on until the stop reached them
+(the step waits, a few cycles at most, for every robot to answer the stop).
 """
 
 from __future__ import annotations
@@ -181,9 +183,19 @@ class HardwareEnv(ParallelEnv):
         terminations = dict.fromkeys(agents, False)
         truncations = dict.fromkeys(agents, done)
         if done:
+            # Stand still once the episode is over. The robots drove on with this step's speeds
+            # until the stop reached them: the stop's answer says how far and where they are now,
+            # so the last step's reward and observation are of the world at rest.
+            for _ in range(_RESET_CYCLES):
+                result = self.link.cycle(np.zeros((len(self.robot_ids), 2)))
+                reward = reward + self._absorb(result)
+                if np.asarray(result.fresh, dtype=bool).all():
+                    break
+            observations = dict(zip(agents, self._last.copy()))
+            rewards = dict(zip(agents, reward.tolist()))
+            infos = self._infos(result)
             self.agents = []
             self._live = frozenset()
-            self.link.cycle(np.zeros((len(self.robot_ids), 2)))  # stand still once the episode is over
         return observations, rewards, terminations, truncations, infos
 
     def render(self) -> None:

@@ -299,12 +299,14 @@ class MockColony:
                 wait = start + tick * dt - time.monotonic()
             if self._stopping.wait(max(0.0, wait)):
                 return
-            speeds = self.applied_speeds_mm_s()
-            self.physics.advance(speeds)
-            ranges = np.array(self.physics.ranges_mm(), dtype=np.float32)
-            travel = np.array(self.physics.wheel_travel_mm(), dtype=np.float64)
+            # One tick is atomic for the firmware: a command is handled wholly before it (the tick
+            # drives with its speeds) or after it (its report sees the tick's world), never while
+            # a tick with the old speeds is under way that its report would not show.
             with self._lock:
-                self._ranges, self._travel = ranges, travel
+                speeds = np.array([firmware.speed_mm_s for firmware in self._firmware], dtype=np.float64)
+                self.physics.advance(speeds)
+                self._ranges = np.array(self.physics.ranges_mm(), dtype=np.float32)
+                self._travel = np.array(self.physics.wheel_travel_mm(), dtype=np.float64)
 
     def _io_loop(self) -> None:
         # The loop starts only after _attach has set both.

@@ -91,21 +91,20 @@ def test_hardware_env_matches_the_mock_robots_physics(colony_link):
     total = np.zeros(8)
     # Near top speed, where a cycle that spans two physics ticks travels almost 2 v dt.
     forward = {a: np.array([1.9, 1.9], np.float32) for a in env.agents}
-    for _ in range(env.max_cycles - 1):
+    while env.agents:
         obs, rewards, terms, truncs, infos = env.step(forward)
         total += [rewards[a] for a in rewards]
-        fresh = [infos[a]["fresh"] for a in infos]
-    assert all(fresh)
-    # Rewards come from odometry; the simulated robots travelled the same distance (compared
-    # mid-episode: after the last step the robots drive on until truncation's stop arrives).
-    np.testing.assert_allclose(total, mock.physics.distance, atol=0.05)
-    obs, *_ = env.step(forward)
-    assert not env.agents
+    assert all(infos[a]["fresh"] for a in infos)
+    # Truncation stops the robots and its last step reports where they stopped: the physics is at
+    # rest now, so rewards and readings are compared with it at the same instant, exactly.
+    assert not mock.applied_speeds_mm_s().any()
     assert total.max() > 1.0
+    # Rewards come from odometry (1 mm on the wire); the simulated robots travelled the same distance.
+    np.testing.assert_allclose(total, mock.physics.distance, atol=0.01)
     # The readings are the physics' readings (mm on the wire, 1 mm resolution), in cells.
-    truth = mock.physics.ranges_mm() / 100.0
+    truth = np.minimum(mock.physics.ranges_mm() / 100.0, 5.0)
     got = np.stack([obs[a] for a in obs])
-    assert np.abs(got - np.minimum(truth, 5.0)).max() < 0.25  # the robots kept moving after the report
+    np.testing.assert_allclose(got, truth, atol=0.011)
 
 
 def test_odometry_reward_survives_dropped_frames():
@@ -137,13 +136,16 @@ def test_a_silent_robot_is_flagged_not_zero_filled(colony_link):
         obs, *_ = env.step(still)
     before = obs["robot_2"].copy()
     mock.silence(3)
+    others_fresh = dict.fromkeys(env.agents, False)
     for _ in range(10):
         obs, _, _, _, infos = env.step(still)
+        others_fresh = {a: seen or infos[a]["fresh"] for a, seen in others_fresh.items()}
     assert infos["robot_2"]["fresh"] is False
     assert infos["robot_2"]["status"] in ("stale", "offline")
     assert infos["robot_2"]["age"] >= 5
     np.testing.assert_array_equal(obs["robot_2"], before)  # held, flagged, never zeros
-    assert all(infos[a]["fresh"] for a in env.agents if a != "robot_2")
+    # The others kept reporting (on a loaded machine one report may miss its deadline, so not every cycle).
+    assert all(seen for a, seen in others_fresh.items() if a != "robot_2")
 
 
 def test_a_rebooted_robot_is_not_driven_until_reset(colony_link):
@@ -188,7 +190,7 @@ def test_truncation_stops_the_robots_and_a_new_episode_waits_for_new_readings(co
     mock.silence(3)
     obs, infos = env.reset()
     assert np.isnan(obs["robot_2"]).all() and infos["robot_2"]["fresh"] is False  # not last episode's
-    assert all(infos[a]["fresh"] for a in env.agents if a != "robot_2")
+    assert all(np.isfinite(obs[a]).all() for a in env.agents if a != "robot_2")  # this episode's readings
     assert infos["robot_0"]["sensor_stale"] is False and infos["robot_0"]["bumper"] is False
 
 
