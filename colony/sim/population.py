@@ -1,0 +1,388 @@
+"""Whole populations of controllers run in one compiled call of the simulator core.
+
+Fitness-based evolution evaluates many candidate networks, each on several robots, for a
+thousand steps. Stepping a :class:`~colony.sim.swarm.Swarm` and calling the controller in
+numpy between steps costs a Python round trip per step; here the controller is compiled into
+the step loop instead. P controllers drive R robots each, ``P x R`` robots in one world, for T
+steps, and the sensing, motion and collision are the core's own compiled functions
+(:func:`~colony.sim.kernels.sense_robot`, :func:`~colony.sim.kernels.move_robot`,
+:func:`~colony.sim.kernels.robot_blocked`), so a robot moves exactly as under the
+PettingZoo env.
+
+Two controllers are compiled in: the MLP of :class:`~colony.control.mlp.MLPController`
+(:func:`evaluate_networks`) and the paper's :class:`~colony.control.controllers.RuleController`
+(:func:`evaluate_rule`, the reference and the benchmark's load). Readings are rounded to
+float32 and actions computed in the float32 and float64 steps the numpy controllers take, so
+the results equal those of the env driven by the same controller from the same poses; see
+``tests/colony/sim/test_population.py``.
+
+Without ``interact`` (the paper's setting) every robot is independent, and each thread runs
+whole robots through all T steps. With ``interact`` all ``P x R`` robots see and block each
+other, as the core's discs do, and the threads meet after each step. Either way each robot's
+arithmetic is the same whatever thread runs it, so a seed gives the same numbers bit for bit
+at any ``numba.set_num_threads``.
+
+Shapes (P controllers, R robots each, W weights):
+    chromosomes: (P, W) float64, laid out as :meth:`MLPController.to_chromosome`.
+    poses: (P, R, 3) float64 ``x, y, heading`` (world units, radians); (R, 3) gives every
+        controller the same starting poses (only without ``interact``).
+    results: (P, R) arrays, see :class:`PopulationResult`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from colony.control.controllers import Centre, RuleController
+from colony.control.mlp import MLPController
+from colony.control.rollout import STUCK_WINDOW
+from colony.errors import ConfigError
+from colony.sim.kernels import move_robot, robot_blocked, sense_robot
+from colony.sim.robot import RobotSpec
+from colony.sim.swarm import Swarm
+from colony.sim.world import World
+
+__all__ = ["PopulationResult", "evaluate_networks", "evaluate_controllers", "evaluate_rule"]
+
+_MLP = 0
+_RULE = 1
+_CHUNK_ROBOTS = 8
+"""Robots per chunk of work handed to a thread."""
+
+
+@dataclass(frozen=True, slots=True)
+class PopulationResult:
+    """What each robot of a population run did.
+
+    Attributes:
+        distance: (P, R) float64 path length travelled, world units (the paper's measure).
+        refused: (P, R) int64 steps whose move was refused (by a solid cell, or with
+            ``interact`` another robot): the robot was driven but stayed in place.
+        stuck: (P, R) bool, stayed within one cell of its final position for the last
+            ``stuck_window`` steps, as :meth:`colony.control.rollout.Trajectory.stuck`.
+        steps: T, the steps simulated.
+    """
+
+    distance: NDArray[np.float64]
+    refused: NDArray[np.int64]
+    stuck: NDArray[np.bool_]
+    steps: int
+
+
+@numba.njit(cache=True, inline="always")
+def _control(kind, weights, p, n_hidden, bias, in_scale, out_scale, gain, threshold, centre_both, obs, i, hidden):
+    """Wheel speeds (left, right) of robot i from its float32 readings ``obs[i]``, as controller p.
+
+    The MLP computes as :meth:`MLPController.act`, float64 inside and float32 out (the float64
+    sums may differ from numpy's BLAS and vector tanh in the last bit, which the float32
+    rounding of the action absorbs); the rule as :meth:`RuleController.act`, float32 sums
+    left to right, bit for bit.
+    """
+    n_in = obs.shape[1]
+    if kind == _MLP:
+        w = weights[p]
+        a = hidden[i]
+        n_wh = (n_in + bias) * n_hidden
+        for h in range(n_hidden):
+            a[h] = w[n_in * n_hidden + h] if bias else 0.0
+        for k in range(n_in):
+            x = np.float64(obs[i, k]) * in_scale[k]
+            row = k * n_hidden
+            for h in range(n_hidden):
+                a[h] += x * w[row + h]
+        for h in range(n_hidden):
+            # The logistic function as 1 / (1 + exp(-u)), three times cheaper than by tanh.
+            a[h] = 1.0 / (1.0 + math.exp(-a[h]))
+        left = 0.0
+        right = 0.0
+        for h in range(n_hidden):
+            left += a[h] * w[n_wh + 2 * h]
+            right += a[h] * w[n_wh + 2 * h + 1]
+        if bias:
+            left += w[n_wh + 2 * n_hidden]
+            right += w[n_wh + 2 * n_hidden + 1]
+        return np.float64(np.float32(left * out_scale[0])), np.float64(np.float32(right * out_scale[1]))
+    half = n_in // 2
+    right_side = np.float32(0.0)
+    for k in range(half):
+        right_side += obs[i, k]
+    left_side = np.float32(0.0)
+    for k in range(n_in - half, n_in):
+        left_side += obs[i, k]
+    if n_in % 2 == 1 and centre_both:
+        middle = np.float32(0.5) * obs[i, half]
+        right_side += middle
+        left_side += middle
+    total = np.float32(0.0)
+    for k in range(n_in):
+        total += obs[i, k]
+    left32 = gain * right_side
+    right32 = gain * left_side
+    if total < threshold:
+        right32 = -right32
+    return np.float64(left32), np.float64(right32)
+
+
+@numba.njit(cache=True, parallel=True, nogil=True)
+def _run_independent(
+    solid, cell_size, poses, owner, kind, weights, n_hidden, bias, in_scale, out_scale, gain, threshold,
+    centre_both, cos_a, sin_a, max_t, radius, wheel_base, dt, max_speed, steps, obs, hidden, ring,
+    distance, refused,
+):
+    """Robots that do not interact: each thread runs whole robots through all steps, in place on poses."""
+    keep = ring.shape[1]
+    first = steps + 1 - keep  # the first pose index the stuck test looks at
+    for i in numba.prange(poses.shape[0]):
+        p = owner[i]
+        dist = 0.0
+        count = 0
+        if first == 0:
+            ring[i, 0, 0] = poses[i, 0]
+            ring[i, 0, 1] = poses[i, 1]
+        for t in range(steps):
+            sense_robot(solid, cell_size, poses, i, cos_a, sin_a, max_t, radius, False, obs)
+            left, right = _control(
+                kind, weights, p, n_hidden, bias, in_scale, out_scale, gain, threshold, centre_both, obs, i, hidden
+            )
+            x, y, h, d, no = move_robot(
+                solid, cell_size, poses[i, 0], poses[i, 1], poses[i, 2], left, right, wheel_base, dt, max_speed
+            )
+            poses[i, 0] = x
+            poses[i, 1] = y
+            poses[i, 2] = h
+            dist += d
+            if no:
+                count += 1
+            if t + 1 >= first:
+                slot = (t + 1) % keep
+                ring[i, slot, 0] = x
+                ring[i, slot, 1] = y
+        distance[i] = dist
+        refused[i] = count
+
+
+# The interacting loop calls the same functions compiled as calls, not inlined: its step
+# is dominated by the O(N^2) pair tests anyway, and it builds in half the time.
+_sense_call = numba.njit(cache=True)(sense_robot.py_func)
+_move_call = numba.njit(cache=True)(move_robot.py_func)
+_blocked_call = numba.njit(cache=True)(robot_blocked.py_func)
+_control_call = numba.njit(cache=True)(_control.py_func)
+
+
+@numba.njit(cache=True, parallel=True, nogil=True)
+def _run_interacting(
+    solid, cell_size, poses, owner, kind, weights, n_hidden, bias, in_scale, out_scale, gain, threshold,
+    centre_both, cos_a, sin_a, max_t, radius, wheel_base, dt, max_speed, steps, obs, hidden, ring,
+    distance, refused,
+):
+    """Robots as discs that see and block each other: all sense and move, then moves into a disc are undone."""
+    n = poses.shape[0]
+    keep = ring.shape[1]
+    first = steps + 1 - keep
+    new = np.empty_like(poses)
+    travelled = np.empty(n)
+    held = np.empty(n, dtype=np.bool_)
+    blocked = np.empty(n, dtype=np.bool_)
+    limit = 4.0 * radius * radius
+    if first == 0:
+        ring[:, 0, :] = poses[:, :2]
+    for t in range(steps):
+        for i in numba.prange(n):
+            _sense_call(solid, cell_size, poses, i, cos_a, sin_a, max_t, radius, True, obs)
+            left, right = _control_call(
+                kind, weights, owner[i], n_hidden, bias, in_scale, out_scale, gain, threshold, centre_both,
+                obs, i, hidden,
+            )
+            x, y, h, d, no = _move_call(
+                solid, cell_size, poses[i, 0], poses[i, 1], poses[i, 2], left, right, wheel_base, dt, max_speed
+            )
+            new[i, 0] = x
+            new[i, 1] = y
+            new[i, 2] = h
+            travelled[i] = d
+            held[i] = no
+        # Two passes as in kernels.block_robots: every robot is judged on the same new poses.
+        for i in numba.prange(n):
+            blocked[i] = _blocked_call(poses, new, travelled, i, limit)
+        for i in numba.prange(n):
+            if blocked[i]:
+                new[i, 0] = poses[i, 0]
+                new[i, 1] = poses[i, 1]
+                travelled[i] = 0.0
+                held[i] = True
+            poses[i, 0] = new[i, 0]
+            poses[i, 1] = new[i, 1]
+            poses[i, 2] = new[i, 2]
+            distance[i] += travelled[i]
+            if held[i]:
+                refused[i] += 1
+            if t + 1 >= first:
+                slot = (t + 1) % keep
+                ring[i, slot, 0] = poses[i, 0]
+                ring[i, slot, 1] = poses[i, 1]
+
+
+@numba.njit(cache=True, parallel=True, nogil=True)
+def _confined(ring, final, cell_size, stuck):
+    """stuck[i]: every pose robot i kept in ``ring`` lies within a cell of the one in slot ``final``."""
+    for i in numba.prange(ring.shape[0]):
+        confined = True
+        for s in range(ring.shape[1]):
+            if not math.hypot(ring[i, s, 0] - ring[i, final, 0], ring[i, s, 1] - ring[i, final, 1]) < cell_size:
+                confined = False
+                break
+        stuck[i] = confined
+
+
+def _start_poses(world: World, poses: ArrayLike, groups: int | None, spec: RobotSpec, interact: bool) -> NDArray:
+    """(P, R, 3) validated poses, headings wrapped to [-pi, pi] as the Swarm does."""
+    array = np.asarray(poses, dtype=np.float64)
+    if array.ndim == 2 and groups is not None:
+        if interact and groups > 1:
+            raise ConfigError(
+                "with interact=True every controller's robots need poses of their own, (P, R, 3): "
+                "shared (R, 3) poses would put discs on top of each other"
+            )
+        array = np.broadcast_to(array, (groups, *array.shape))
+    if array.ndim != 3 or array.shape[2] != 3 or (groups is not None and array.shape[0] != groups):
+        want = f"({groups}, R, 3) or (R, 3)" if groups is not None else "(P, R, 3) or (R, 3)"
+        raise ConfigError(f"poses must have shape {want} for x, y, heading; got {np.shape(poses)}")
+    # The Swarm checks each pose lies in a free cell and wraps the headings, as the env's does.
+    swarm = Swarm(world, array.reshape(-1, 3), spec, interact=interact)
+    return np.array(swarm.poses, dtype=np.float64).reshape(array.shape)
+
+
+def _simulate(world, poses, spec, steps, interact, stuck_window, kind, weights, n_hidden, bias, in_scale,
+              out_scale, gain, threshold, centre_both) -> PopulationResult:
+    for name, value, low in (("steps", steps, 0), ("stuck_window", stuck_window, 0)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+            raise ConfigError(f"{name} must be an integer >= {low}, got {value!r}")
+    groups, robots = poses.shape[:2]
+    flat = np.ascontiguousarray(poses.reshape(-1, 3))
+    n = len(flat)
+    owner = np.repeat(np.arange(groups, dtype=np.int64), robots)
+    distance = np.zeros(n)
+    refused = np.zeros(n, dtype=np.int64)
+    stuck = np.zeros(n, dtype=np.bool_)
+    angles = spec.sensor_angles
+    keep = min(steps, stuck_window) + 1
+    ring = np.empty((n, keep, 2))
+    kernel = _run_interacting if interact else _run_independent
+    # Small chunks handed out as threads free up: a thread slowed by other work on the machine
+    # holds up the rest by a few robots, not by half of them.
+    with numba.parallel_chunksize(_CHUNK_ROBOTS):
+        kernel(
+            np.ascontiguousarray(world.solid), float(world.cell_size), flat, owner, kind,
+            np.array(weights, dtype=np.float64, order="C"), int(n_hidden), int(bias),
+            np.array(in_scale, dtype=np.float64), np.array(out_scale, dtype=np.float64),
+            np.float32(gain), np.float32(threshold), bool(centre_both), np.cos(angles), np.sin(angles),
+            spec.max_range / world.cell_size, float(spec.radius),
+            float(spec.wheel_base), float(spec.dt), float(spec.max_wheel_speed), int(steps),
+            np.empty((n, spec.num_sensors), dtype=np.float32), np.empty((n, max(int(n_hidden), 1))), ring,
+            distance, refused,
+        )
+    _confined(ring, steps % keep, float(world.cell_size), stuck)
+    shape = (groups, robots)
+    return PopulationResult(distance.reshape(shape), refused.reshape(shape), stuck.reshape(shape), int(steps))
+
+
+def evaluate_networks(
+    world: World,
+    chromosomes: ArrayLike,
+    poses: ArrayLike,
+    steps: int,
+    spec: RobotSpec | None = None,
+    *,
+    n_hidden: int = 10,
+    bias: bool = True,
+    input_scale: ArrayLike | None = None,
+    output_scale: ArrayLike | None = None,
+    interact: bool = False,
+    stuck_window: int = STUCK_WINDOW,
+) -> PopulationResult:
+    """Run P networks, each driving its R robots, for ``steps`` steps in one compiled call.
+
+    Args:
+        world: the grid world all robots share.
+        chromosomes: (P, W) weights, each as :meth:`MLPController.to_chromosome` lays them out.
+        poses: (P, R, 3) starting poses, or (R, 3) for the same poses for every network.
+        steps: T, steps to simulate.
+        spec: the robot; its sensors are the network's inputs, its two wheels the outputs.
+        n_hidden, bias: the network's shape, as :meth:`MLPController.from_chromosome`.
+        input_scale: factor on readings, 1/world units; default ``1 / spec.max_range``.
+        output_scale: factor on outputs, world units/s; default ``spec.max_wheel_speed``.
+        interact: all ``P x R`` robots are discs that see and block each other.
+        stuck_window: steps of confinement that make a robot stuck.
+
+    Raises:
+        ConfigError: shapes disagree, a pose lies in a solid cell, or a number is out of range.
+    """
+    spec = spec if spec is not None else RobotSpec()
+    weights = np.asarray(chromosomes, dtype=np.float64)
+    if weights.ndim != 2:
+        raise ConfigError(f"chromosomes must have shape (P, n_weights), got {weights.shape}")
+    # Building the first network checks the shape and the scales once for all of them.
+    first = MLPController.from_chromosome(
+        weights[0] if len(weights) else np.zeros(0), n_inputs=spec.num_sensors, n_hidden=n_hidden, n_outputs=2,
+        bias=bias, input_scale=1.0 / spec.max_range if input_scale is None else input_scale,
+        output_scale=spec.max_wheel_speed if output_scale is None else output_scale,
+    )
+    if not np.isfinite(weights).all():
+        row = int(np.argwhere(~np.isfinite(weights))[0, 0])
+        raise ConfigError(f"chromosomes[{row}] holds NaN or infinite weights")
+    start = _start_poses(world, poses, len(weights), spec, interact)
+    return _simulate(world, start, spec, steps, interact, stuck_window, _MLP, weights, first.n_hidden, first.bias,
+                     first.input_scale, first.output_scale, 0.0, 0.0, False)
+
+
+def evaluate_controllers(
+    world: World,
+    controllers: Sequence[MLPController],
+    poses: ArrayLike,
+    steps: int,
+    spec: RobotSpec | None = None,
+    *,
+    interact: bool = False,
+    stuck_window: int = STUCK_WINDOW,
+) -> PopulationResult:
+    """:func:`evaluate_networks` for MLPController objects of one shape and scaling."""
+    if not controllers:
+        raise ConfigError("controllers is empty; give at least one MLPController")
+    head = controllers[0]
+    for index, c in enumerate(controllers):
+        if not isinstance(c, MLPController):
+            raise ConfigError(f"controllers[{index}] is a {type(c).__name__}; only MLPController is compiled in")
+        if (c.n_inputs, c.n_hidden, c.n_outputs, c.bias) != (head.n_inputs, head.n_hidden, head.n_outputs, head.bias) or \
+                not (np.array_equal(c.input_scale, head.input_scale) and np.array_equal(c.output_scale, head.output_scale)):
+            raise ConfigError(f"controllers[{index}] ({c!r}) differs in shape or scaling from controllers[0] ({head!r})")
+    return evaluate_networks(
+        world, np.stack([c.to_chromosome() for c in controllers]), poses, steps, spec, n_hidden=head.n_hidden,
+        bias=head.bias, input_scale=head.input_scale, output_scale=head.output_scale, interact=interact,
+        stuck_window=stuck_window,
+    )
+
+
+def evaluate_rule(
+    world: World,
+    poses: ArrayLike,
+    steps: int,
+    spec: RobotSpec | None = None,
+    *,
+    rule: RuleController | None = None,
+    interact: bool = False,
+    stuck_window: int = STUCK_WINDOW,
+) -> PopulationResult:
+    """Run the rule controller on (G, R, 3) or (R, 3) poses in one compiled call; results (G, R)."""
+    spec = spec if spec is not None else RobotSpec()
+    rule = rule if rule is not None else RuleController()
+    array = np.asarray(poses, dtype=np.float64)
+    start = _start_poses(world, array[None] if array.ndim == 2 else array, None, spec, interact)
+    dummy = np.zeros((1, 1))
+    return _simulate(world, start, spec, steps, interact, stuck_window, _RULE, dummy, 0, False, np.ones(1),
+                     np.ones(2), rule.gain, rule.threshold, rule.centre is Centre.BOTH)

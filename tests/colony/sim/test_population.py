@@ -1,0 +1,164 @@
+"""Population evaluation: the compiled controllers move robots exactly as the env and the core do."""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+import pytest
+
+import colony
+from colony.control.controllers import Centre, RuleController
+from colony.control.mlp import MLPController
+from colony.control.rollout import Trajectory, run
+from colony.errors import ConfigError
+from colony.sim.population import evaluate_controllers, evaluate_networks, evaluate_rule
+
+STEPS = 150
+N_WEIGHTS = MLPController.chromosome_length(7, 10, 2)
+
+
+@pytest.fixture(scope="module")
+def maze() -> colony.World:
+    return colony.make_world("maze", 16, seed=4)
+
+
+def _networks(count: int, seed: int) -> np.ndarray:
+    """Random networks that drive forward (positive output biases) and turn on what they see.
+
+    The first ignores its sensors, so it runs into walls and has moves refused.
+    """
+    rng = np.random.default_rng(seed)
+    chromosomes = rng.normal(0.0, 0.7, (count, N_WEIGHTS))
+    chromosomes[:, -2:] = rng.uniform(0.3, 0.8, (count, 2))
+    chromosomes[0, :-2] = 0.0
+    return chromosomes
+
+
+def _env_run(world, controller, poses, steps, interact=False):
+    """Distance, refused moves and stuck flags of one controller driven through the PettingZoo env."""
+    n = len(poses)
+    env = colony.parallel_env(world=world, num_robots=n, max_cycles=steps, interact=interact)
+    obs, infos = env.reset(seed=0, options={"poses": poses})
+    history = [np.stack([infos[a]["pose"] for a in env.possible_agents])]
+    travelled, chosen = [], []
+    while env.agents:
+        actions = controller.act(np.stack([obs[a] for a in env.agents]))
+        obs, rewards, _, _, infos = env.step(dict(zip(env.agents, actions)))
+        travelled.append([rewards[a] for a in env.possible_agents])
+        chosen.append(actions)
+        history.append(np.stack([infos[a]["pose"] for a in env.possible_agents]))
+    trajectory = Trajectory(np.array(history), np.array(travelled), np.array(chosen))
+    wheels = np.clip(trajectory.actions.astype(np.float64), -2.0, 2.0)
+    driven = 0.5 * (wheels[..., 0] + wheels[..., 1]) != 0.0
+    refused = (driven & (trajectory.travelled == 0.0)).sum(axis=0)
+    distance = np.zeros(n)
+    for step in trajectory.travelled:  # summed step by step, as the env's infos["distance"]
+        distance += step
+    return distance, refused, trajectory.stuck()
+
+
+def test_each_network_moves_its_robots_as_the_env_does(maze):
+    rng = np.random.default_rng(1)
+    chromosomes = _networks(3, seed=2)
+    poses = np.stack([colony.random_poses(maze, 4, rng) for _ in range(3)])
+    result = evaluate_networks(maze, chromosomes, poses, STEPS)
+    assert result.distance.shape == result.refused.shape == result.stuck.shape == (3, 4)
+    for p in range(3):
+        distance, refused, stuck = _env_run(maze, MLPController.from_chromosome(chromosomes[p]), poses[p], STEPS)
+        np.testing.assert_array_equal(result.distance[p], distance)
+        np.testing.assert_array_equal(result.refused[p], refused)
+        np.testing.assert_array_equal(result.stuck[p], stuck)
+    # The comparison means something: robots moved, some were refused, not all ended stuck.
+    assert (result.distance > 1.0).mean() > 0.5
+    assert result.refused.sum() > 0
+    assert not result.stuck.all()
+
+
+def test_interacting_robots_match_the_env_with_interaction(maze):
+    rng = np.random.default_rng(3)
+    poses = colony.random_poses(maze, 6, rng, min_separation=0.5)
+    chromosomes = _networks(1, seed=5)
+    result = evaluate_networks(maze, chromosomes, poses[None], STEPS, interact=True)
+    distance, refused, stuck = _env_run(maze, MLPController.from_chromosome(chromosomes[0]), poses, STEPS, True)
+    np.testing.assert_array_equal(result.distance[0], distance)
+    np.testing.assert_array_equal(result.refused[0], refused)
+    np.testing.assert_array_equal(result.stuck[0], stuck)
+
+
+def test_controllers_block_each_other_only_when_interacting():
+    world = colony.make_world("empty", 12)
+    # Two robots of two controllers drive head on along one row.
+    poses = np.array([[[3.5, 5.5, 0.0]], [[5.0, 5.5, np.pi]]])
+    forward = np.zeros((2, N_WEIGHTS))
+    forward[:, -2:] = 0.5  # both wheels at 1 cell/s, whatever the readings
+    apart = evaluate_networks(world, forward, poses, 20)
+    together = evaluate_networks(world, forward, poses, 20, interact=True)
+    np.testing.assert_allclose(apart.distance, 2.0)
+    assert apart.refused.sum() == 0
+    assert (together.distance < 1.5).all() and (together.refused > 0).all()
+
+
+def test_a_network_does_the_same_alone_or_in_a_population(maze):
+    rng = np.random.default_rng(6)
+    chromosomes = _networks(4, seed=7)
+    poses = colony.random_poses(maze, 5, rng)
+    together = evaluate_networks(maze, chromosomes, poses, STEPS)
+    alone = evaluate_networks(maze, chromosomes[2:3], poses, STEPS)
+    np.testing.assert_array_equal(together.distance[2], alone.distance[0])
+    np.testing.assert_array_equal(together.refused[2], alone.refused[0])
+    # Shared (R, 3) poses give every network the same start: different networks, different runs.
+    assert not np.array_equal(together.distance[0], together.distance[1])
+
+
+@pytest.mark.parametrize("interact", [False, True])
+def test_results_do_not_depend_on_the_thread_count(maze, interact):
+    rng = np.random.default_rng(8)
+    chromosomes = _networks(6, seed=9)
+    poses = colony.random_poses(maze, 36, rng, min_separation=0.5).reshape(6, 6, 3)
+    before = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        one = evaluate_networks(maze, chromosomes, poses, 60, interact=interact)
+        numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+        many = evaluate_networks(maze, chromosomes, poses, 60, interact=interact)
+    finally:
+        numba.set_num_threads(before)
+    np.testing.assert_array_equal(one.distance, many.distance)
+    np.testing.assert_array_equal(one.refused, many.refused)
+    np.testing.assert_array_equal(one.stuck, many.stuck)
+
+
+@pytest.mark.parametrize("rule", [RuleController(), RuleController(gain=0.11, threshold=9.7, centre=Centre.BOTH)])
+def test_compiled_rule_matches_the_rule_controller_on_the_core(maze, rule):
+    poses = colony.random_poses(maze, 8, np.random.default_rng(10))
+    result = evaluate_rule(maze, poses, 300, rule=rule)
+    trajectory = run(maze, rule, poses, 300)
+    np.testing.assert_array_equal(result.distance[0], trajectory.distance)
+    np.testing.assert_array_equal(result.stuck[0], trajectory.stuck())
+    assert result.distance.min() > 5.0
+
+
+def test_controller_objects_are_run_as_their_chromosomes(maze):
+    chromosomes = _networks(2, seed=11)
+    controllers = [MLPController.from_chromosome(c) for c in chromosomes]
+    poses = colony.random_poses(maze, 3, np.random.default_rng(12))
+    a = evaluate_controllers(maze, controllers, poses, 50)
+    b = evaluate_networks(maze, chromosomes, poses, 50)
+    np.testing.assert_array_equal(a.distance, b.distance)
+    other = MLPController.from_chromosome(chromosomes[0], output_scale=1.0)
+    with pytest.raises(ConfigError, match="differs in shape or scaling"):
+        evaluate_controllers(maze, [controllers[0], other], poses, 5)
+
+
+def test_bad_input_is_refused_with_the_value(maze):
+    poses = colony.random_poses(maze, 2, np.random.default_rng(13))
+    with pytest.raises(ConfigError, match=r"needs shape \(102,\)"):
+        evaluate_networks(maze, np.zeros((2, 101)), poses, 5)
+    with pytest.raises(ConfigError, match="solid cell"):
+        evaluate_networks(maze, np.zeros((1, N_WEIGHTS)), np.array([[0.5, 0.5, 0.0]]), 5)
+    with pytest.raises(ConfigError, match="poses of their own"):
+        evaluate_networks(maze, np.zeros((2, N_WEIGHTS)), poses, 5, interact=True)
+    with pytest.raises(ConfigError, match="steps must be an integer"):
+        evaluate_networks(maze, np.zeros((1, N_WEIGHTS)), poses, -1)
+    with pytest.raises(ConfigError, match="NaN"):
+        evaluate_networks(maze, np.full((1, N_WEIGHTS), np.nan), poses, 5)
