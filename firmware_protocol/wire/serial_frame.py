@@ -12,6 +12,7 @@ the port, so the first frame is not glued to line noise.
 
 from __future__ import annotations
 
+import re
 import struct
 from collections import Counter
 from collections.abc import Iterable
@@ -45,6 +46,8 @@ CRC_LENGTH = 2
 MAX_FRAME_LENGTH = cobs_max_encoded_length(HEADER_LENGTH + max(item.length for item in LAYOUTS) + CRC_LENGTH)
 """Longest COBS-encoded frame, delimiter excluded: the decoder's buffer cap."""
 _HEADER = struct.Struct("<BBBH")
+_RUNS = re.compile(b"[^\x00]+")
+"""A run of non-zero bytes: all or part of one frame."""
 _KIND_COUNT = len(LAYOUTS)
 
 
@@ -174,33 +177,52 @@ class SerialDecoder:
             DecodeTypeError: ``chunk`` is not bytes, bytearray or memoryview (a caller's
                 mistake, not a frame to count); nothing is buffered.
         """
-        pieces = received_bytes(chunk, "SerialDecoder.feed chunk").split(FRAME_DELIMITER)
-        frames = []
-        for piece in pieces[:-1]:
-            if self._overflow:
-                self.reset()
+        data = received_bytes(chunk, "SerialDecoder.feed chunk")
+        frames: list[SerialFrame] = []
+        end = len(data)
+        after = 0  # where the bytes not yet looked at begin
+        # Walk the runs of non-zero bytes: memory stays one frame, however long the chunk or its
+        # runs of delimiters and garbage are.
+        for run in _RUNS.finditer(data):
+            start, stop = run.span()
+            if start > after:  # a delimiter ends what is pending
+                self._end_frame(frames)
+            if stop < end and not self._buffer and not self._overflow and stop - start <= MAX_FRAME_LENGTH:
+                self._deliver(data[start:stop], frames)  # a whole frame: no copy into the buffer
+                after = stop + 1
                 continue
-            if self._buffer:
-                self._buffer += piece
-                piece = bytes(self._buffer)
-                self._buffer.clear()
-            if piece:
-                frame = self._decode(piece)
-                if frame is not None:
-                    frames.append(frame)
-        tail = pieces[-1]
-        if not self._overflow and tail:
-            self._buffer += tail
-            if len(self._buffer) > MAX_FRAME_LENGTH:
-                self.dropped[DropReason.TOO_LONG] += 1
-                self._buffer.clear()
-                self._overflow = True
+            self._extend(data, start, stop)
+            after = stop
+        if end > after:
+            self._end_frame(frames)
         return frames
 
-    def _decode(self, piece: bytes) -> SerialFrame | None:
-        if len(piece) > MAX_FRAME_LENGTH:
+    def _extend(self, data: bytes, start: int, stop: int) -> None:
+        """Add ``data[start:stop]`` to the pending frame, or drop the frame once it is too long."""
+        if self._overflow:
+            return
+        if len(self._buffer) + stop - start > MAX_FRAME_LENGTH:
             self.dropped[DropReason.TOO_LONG] += 1
-            return None
+            self._buffer.clear()
+            self._overflow = True
+            return
+        self._buffer += data[start:stop]
+
+    def _end_frame(self, frames: list[SerialFrame]) -> None:
+        """A delimiter came: decode the pending frame, or resynchronise after a dropped one."""
+        if self._overflow:
+            self.reset()
+        elif self._buffer:
+            piece = bytes(self._buffer)
+            self._buffer.clear()
+            self._deliver(piece, frames)
+
+    def _deliver(self, piece: bytes, frames: list[SerialFrame]) -> None:
+        frame = self._decode(piece)
+        if frame is not None:
+            frames.append(frame)
+
+    def _decode(self, piece: bytes) -> SerialFrame | None:
         try:
             frame_seq, kind, robot_id, payload = _parse(piece)
             if robot_id not in self.robot_ids:

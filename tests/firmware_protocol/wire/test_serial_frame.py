@@ -1,5 +1,7 @@
 """Serial framing: golden frames, CRC on every bit, chunking, truncation, garbage and resync."""
 
+import tracemalloc
+
 import pytest
 from hypothesis import given, strategies as st
 from protocol_strategies import PROPERTY, messages, on_the_wire
@@ -135,6 +137,29 @@ def test_buffer_is_capped_and_the_decoder_resynchronises_at_the_next_delimiter()
     assert decoder.pending <= MAX_FRAME_LENGTH
     assert decoder.feed(b"\x01" * 100 + b"\x00" + encode_frame(COMMAND)) == [COMMAND]
     assert decoder.dropped == {DropReason.TOO_LONG: 1}
+
+
+def _peak_bytes_of(work) -> int:
+    tracemalloc.start()
+    try:
+        work()
+        return tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+
+
+@pytest.mark.parametrize("filler", [b"\x00", b"\x01"], ids=["delimiters", "garbage"])
+def test_a_large_chunk_costs_no_memory_beyond_one_frame(filler):
+    # 10 MB of delimiters (empty frames) or of bytes with no delimiter: the decoder holds one
+    # frame at most, so nothing proportional to the chunk may be allocated.
+    chunk = filler * 10_000_000 + encode_frame(COMMAND)
+    decoder = SerialDecoder()
+    delivered = []
+    peak = _peak_bytes_of(lambda: delivered.extend(decoder.feed(chunk)))
+    assert peak < 1 << 20
+    assert delivered == ([COMMAND] if filler == b"\x00" else [])
+    assert decoder.dropped == ({} if filler == b"\x00" else {DropReason.TOO_LONG: 1})
+    assert decoder.feed(encode_frame(COMMAND)) == [COMMAND]
 
 
 def test_empty_frames_are_ignored_and_foreign_robots_are_counted():
