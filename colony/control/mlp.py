@@ -304,6 +304,55 @@ class MLPController:
             output_scale=weights.output_scale,
         )
 
+    def loss_and_gradient(
+        self, chromosome: ArrayLike, inputs: ArrayLike, targets: ArrayLike
+    ) -> tuple[float, NDArray[np.float64]]:
+        """Training error (eq. 5) of ``chromosome`` in this network's shape, and its gradient.
+
+        For gradient training (:mod:`colony.learning.gradient`): the error is the genetic
+        training's, the mean over examples and outputs of the squared error in scaled units.
+
+        Args:
+            chromosome: ``(n_weights,)`` weights laid out as :meth:`to_chromosome`.
+            inputs: ``(N, I)`` scaled inputs (``observations * input_scale``).
+            targets: ``(N, M)`` scaled targets (``actions / output_scale``).
+
+        Returns:
+            ``(E, dE/dc)``: the error and its ``(n_weights,)`` float64 gradient, by backpropagation.
+
+        Raises:
+            ConfigError: a shape does not match this network.
+        """
+        c = np.asarray(chromosome, dtype=np.float64)
+        if c.shape != (self.n_weights,):
+            raise ConfigError(f"chromosome must have shape ({self.n_weights},) for {self!r}, got {c.shape}")
+        x = np.asarray(inputs, dtype=np.float64)
+        t = np.asarray(targets, dtype=np.float64)
+        if x.ndim != 2 or x.shape[1] != self.n_inputs or t.shape != (len(x), self.n_outputs) or len(x) == 0:
+            raise ConfigError(
+                f"inputs and targets must have shapes (N, {self.n_inputs}) and (N, {self.n_outputs}) with "
+                f"N >= 1, got {x.shape} and {t.shape}"
+            )
+        extra = int(self._bias)
+        split = self._hidden_weights.size
+        wh = c[:split].reshape(self._hidden_weights.shape)
+        wo = c[split:].reshape(self._output_weights.shape)
+        n_in, n_hid = self.n_inputs, self.n_hidden
+        hidden = _sigmoid(x @ wh[:n_in] + (wh[n_in] if extra else 0.0))
+        residual = hidden @ wo[:n_hid] + (wo[n_hid] if extra else 0.0) - t
+        scale = 2.0 / residual.size
+        d_out = scale * residual  # dE/dy
+        d_pre = (d_out @ wo[:n_hid].T) * hidden * (1.0 - hidden)  # dE/du, through the sigmoid
+        grad_wh = np.empty_like(wh)
+        grad_wo = np.empty_like(wo)
+        grad_wh[:n_in] = x.T @ d_pre
+        grad_wo[:n_hid] = hidden.T @ d_out
+        if extra:
+            grad_wh[n_in] = d_pre.sum(axis=0)
+            grad_wo[n_hid] = d_out.sum(axis=0)
+        error = float(np.mean(residual * residual))
+        return error, np.concatenate([grad_wh.ravel(), grad_wo.ravel()])
+
     def params(self) -> dict[str, Any]:
         """Layer sizes, scaling and a digest of the weights, for recordings and reports."""
         digest = hashlib.sha256(self.to_chromosome().tobytes()).hexdigest()[:16]
