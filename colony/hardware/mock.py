@@ -51,7 +51,9 @@ def serve(mock: MockColony, wire: str, *, listeners: tuple = ()) -> Transport:
     """Serve ``mock`` on ``wire`` ("can": python-can virtual bus, "serial": one shared pty), start it,
     and return the host's transport to it."""
     if wire == "can":
-        channel = f"colony-mock-{uuid.uuid4().hex}"  # virtual channels are process-global
+        # Virtual channels are process-global, hence unique. Log writers read a channel number from the
+        # name's trailing digits (BLF stores it in 16 bits), so it ends in a small one, as can0 does.
+        channel = f"colony-mock-{uuid.uuid4().hex}-0"
         mock.serve_can(channel)
         mock.start()
         return CanTransport(interface="virtual", channel=channel, robot_ids=mock.robot_ids, listeners=listeners)

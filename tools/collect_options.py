@@ -1,0 +1,237 @@
+"""The collection tool's flags, and every check made before a port, bus or file is opened: the
+mock's fault plan, the robots, the wire, the timing against the robots' watchdog, the outputs."""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import os
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from colony.commands.arguments import check_new_output, integer_at_least, positive_number
+from colony.errors import ConfigError
+from colony.hardware.calibration import Calibration
+from colony.sim.robot import RobotSpec
+from firmware_protocol import COLONY_ROBOT_IDS
+from firmware_protocol.mock import FaultPlan
+from firmware_protocol.wire.messages import MessageKind
+from firmware_protocol.wire.schema import layout
+
+__all__ = ["Output", "check_outputs", "check_source", "check_timing", "fault_plan", "parse_faults", "parser",
+           "parse_robot_ids"]
+
+_DEFAULT_WATCHDOG_S = 0.1
+"""The robots' command watchdog unless --watchdog-s says otherwise: the firmware's default, s."""
+_RANGE_STEP_MM = layout(MessageKind.SENSOR_LOW).field("range_0_mm").scale
+_RANGE_STEPS = 100
+"""A cell must be large enough that the sensors' reach spans this many range steps (1 mm each)."""
+
+
+def _delay(text: str) -> tuple[float, float]:
+    """``"0:0.002"`` -> (0.0, 0.002)."""
+    low, sep, high = text.partition(":")
+    if not sep:
+        raise ValueError(text)
+    return float(low), float(high)
+
+
+def _unplug(text: str) -> tuple[int, float, float]:
+    """``"3:1:0.5"`` -> (3, 1.0, 0.5): robot 3 off the wire 1 s after the mock started, for 0.5 s."""
+    robot, at_s, duration_s = text.split(":")
+    return int(robot), float(at_s), float(duration_s)
+
+
+_FAULT_VALUES = {
+    "drop": float, "duplicate": float, "reorder": float, "delay_s": _delay, "corrupt_serial": float,
+    "truncate_serial": float, "bus_error_every": int, "unplug": _unplug, "seed": int,
+}
+"""Every FaultPlan field and how its value is written; ``unplug`` may be repeated."""
+_FAULT_SYNTAX = {float: "a number", int: "a whole number", _delay: "low:high seconds, e.g. 0:0.002",
+                 _unplug: "ROBOT:AT:DURATION (robot id, seconds after start, seconds), e.g. 3:1:0.5"}
+
+
+def parse_faults(text: str | None) -> dict[str, Any]:
+    """``"drop=0.05,delay_s=0:0.002,unplug=3:1:0.5"`` -> keyword arguments of a mock FaultPlan."""
+    if not text:
+        return {}
+    out: dict[str, Any] = {}
+    for item in text.split(","):
+        name, sep, value = (part.strip() for part in item.partition("="))
+        if not sep:
+            raise ConfigError(f"--mock-faults item {item!r} must look like name=value (e.g. drop=0.05)")
+        convert = _FAULT_VALUES.get(name)
+        if convert is None:
+            raise ConfigError(f"--mock-faults has no fault {name!r}; the names are {', '.join(_FAULT_VALUES)}")
+        try:
+            parsed = convert(value)
+        except ValueError:
+            raise ConfigError(f"--mock-faults {name}={value!r} must be {_FAULT_SYNTAX[convert]}") from None
+        out[name] = (*out.get(name, ()), parsed) if convert is _unplug else parsed
+    return out
+
+
+def fault_plan(args: argparse.Namespace) -> FaultPlan | None:
+    """The mock's fault plan from ``--mock-faults`` (None without faults); its seed defaults to ``--seed``."""
+    faults = parse_faults(args.mock_faults)
+    if not faults:
+        return None
+    if not args.mock:
+        raise ConfigError("--mock-faults breaks the mock colony's traffic; it needs --mock can|serial")
+    try:
+        return FaultPlan(**{"seed": args.seed, **faults})
+    except ValueError as err:
+        raise ConfigError(f"--mock-faults: {err}") from None
+
+
+def parser(prog: str, description: str) -> argparse.ArgumentParser:
+    """Every flag of the tool, each with its unit and default."""
+    parser = argparse.ArgumentParser(prog=prog, description=description)
+    source = parser.add_argument_group("robots (choose one)")
+    source.add_argument("--interface", help="python-can interface: socketcan, pcan, slcan, virtual, ... "
+                                            "(default: none; with --channel, robots on CAN)")
+    source.add_argument("--channel", help="CAN channel, e.g. can0 (default: none)")
+    source.add_argument("--bitrate", type=int, default=1_000_000, help="CAN bit rate, bit/s (default 1000000)")
+    source.add_argument("--serial", action="append", metavar="PORT_OR_URL",
+                        help="serial port or pyserial URL; repeat for one port per robot (default: none)")
+    source.add_argument("--baudrate", type=int, default=1_000_000, help="serial baud rate, baud (default 1000000)")
+    source.add_argument("--mock", choices=("can", "serial"),
+                        help="built-in mock colony over virtual CAN or a pty, no hardware (default: none)")
+    parser.add_argument("--controller", default="rule",
+                        help="rule, random, or a trained MLP weights file (.npz) (default rule)")
+    length = parser.add_mutually_exclusive_group()
+    length.add_argument("--steps", type=integer_at_least(1), help="control cycles to run (default: give this "
+                                                                   "or --duration)")
+    length.add_argument("--duration", type=positive_number, help="seconds to run, s (default: give this or --steps)")
+    parser.add_argument("--rate", type=positive_number, default=50.0,
+                        help="control rate, Hz; the period must be at most half the robots' watchdog (default 50)")
+    parser.add_argument("--robots", default=None, help="robot ids, e.g. 1-8 or 1,2,5 (default 1-8)")
+    parser.add_argument("--out", required=True, help="dataset file to write (.cds) (no default: required)")
+    parser.add_argument("--bus-log", help="also log raw CAN frames with python-can (.asc, .log, .blf, .csv) "
+                                          "(default: no log)")
+    parser.add_argument("--force", action="store_true",
+                        help="replace an existing --out or --bus-log once the run is done (default: refuse them)")
+    parser.add_argument("--cell-mm", type=positive_number, default=100.0,
+                        help="millimetres per simulator cell, mm (default 100)")
+    parser.add_argument("--seed", type=integer_at_least(0), default=0,
+                        help="seed of the random controller and the mock (default 0)")
+    parser.add_argument("--mock-world", default="maze", help="world of the mock robots: maze, aggregate, empty "
+                                                             "(default maze)")
+    parser.add_argument(
+        "--mock-faults", metavar="NAME=VALUE,...",
+        help="mock fault plan, e.g. drop=0.05,delay_s=0:0.002: probabilities drop, duplicate, reorder, "
+             "corrupt_serial, truncate_serial; delay_s=LOW:HIGH seconds; bus_error_every=N frames; "
+             "unplug=ROBOT:AT:DURATION seconds, repeatable; seed=N (default: no faults, seed --seed)",
+    )
+    parser.add_argument("--flush-s", type=positive_number, default=1.0,
+                        help="seconds between flushed chunks, s: what SIGKILL can lose (default 1)")
+    parser.add_argument("--reenable", action="store_true",
+                        help="re-enable robots stopped by their watchdog, a reboot or a rejoin, never after an "
+                             "emergency stop (default: leave them stopped)")
+    parser.add_argument("--watchdog-s", "--mock-watchdog-s", type=positive_number, default=None,
+                        help="the robots' command watchdog, s; with --mock, the mock robots get it "
+                             f"(default {_DEFAULT_WATCHDOG_S:g}, the firmware's)")
+    parser.add_argument("--quiet", action="store_true", help="no progress line (default: a line on a terminal)")
+    return parser
+
+
+def parse_robot_ids(text: str | None) -> tuple[int, ...]:
+    if text is None:
+        return tuple(COLONY_ROBOT_IDS)
+    ids: list[int] = []
+    try:
+        for part in text.split(","):
+            low, _, high = part.partition("-")
+            ids.extend(range(int(low), int(high or low) + 1))
+    except ValueError:
+        raise ConfigError(f"--robots {text!r} must list ids like 1-8 or 1,2,5") from None
+    if not ids or len(set(ids)) != len(ids):
+        raise ConfigError(f"--robots {text!r} must list distinct robot ids")
+    return tuple(ids)
+
+
+def check_source(args: argparse.Namespace, robot_ids: tuple[int, ...]) -> None:
+    """Refuse a missing or ambiguous choice of robots before anything is opened."""
+    can_options = args.interface or args.channel
+    if args.mock and (args.serial or can_options):
+        raise ConfigError("--mock runs without robots; drop --serial/--interface/--channel, or drop --mock")
+    if args.serial and can_options:
+        raise ConfigError("choose one wire: --serial, or --interface/--channel for CAN, not both")
+    if not (args.mock or args.serial or can_options):
+        raise ConfigError("say where the robots are: --interface/--channel, --serial PORT, or --mock can|serial")
+    if can_options and not (args.interface and args.channel):
+        raise ConfigError("CAN needs both --interface and --channel (e.g. --interface socketcan --channel can0)")
+    if args.serial and len(args.serial) not in (1, len(robot_ids)):
+        raise ConfigError(
+            f"give one --serial port for all robots or one per robot: {len(args.serial)} ports for "
+            f"{len(robot_ids)} robots {list(robot_ids)}"
+        )
+    if args.bus_log and (args.serial or args.mock == "serial"):
+        raise ConfigError("--bus-log records CAN frames; it needs a CAN interface or --mock can")
+
+
+def check_outputs(args: argparse.Namespace) -> tuple[Output, Output | None]:
+    """The outputs, checked: new (or --force), writable, and none of them an input or the other output."""
+    out = Output("--out", args.out)
+    inputs = [*(args.serial or ()), *([args.controller] if args.controller not in ("rule", "random") else [])]
+    out.check(args.force, inputs)
+    if not args.bus_log:
+        return out, None
+    log = Output("--bus-log", args.bus_log)
+    if log.path.resolve() == out.path.resolve():
+        raise ConfigError(f"--bus-log {args.bus_log!r} is also the --out file; give each its own name")
+    log.check(args.force, [*inputs, args.out])
+    return out, log
+
+
+def check_timing(args: argparse.Namespace, calibration: Calibration, spec: RobotSpec) -> float:
+    """Refuse a period the robots' watchdog would trip on, and cells the range sensors cannot resolve."""
+    watchdog_s = args.watchdog_s or _DEFAULT_WATCHDOG_S
+    period_s = 1.0 / args.rate
+    if period_s > watchdog_s / 2:
+        hint = "" if args.mock else " (give the robots' own with --watchdog-s)"
+        raise ConfigError(
+            f"--rate {args.rate:g} Hz gives a {period_s * 1000:.4g} ms period, too long for the robots' "
+            f"{watchdog_s * 1000:.4g} ms command watchdog: use --rate {2 / watchdog_s:.3g} Hz or more, so one late "
+            f"cycle does not trip it{hint}"
+        )
+    smallest = _RANGE_STEPS * _RANGE_STEP_MM / spec.max_range
+    if calibration.cell_mm < smallest:
+        raise ConfigError(
+            f"--cell-mm {calibration.cell_mm:g} mm is below the {smallest:g} mm the range sensors resolve: their "
+            f"{spec.max_range:g}-cell reach must span {_RANGE_STEPS} steps of {_RANGE_STEP_MM:g} mm"
+        )
+    calibration.check_top_speed(spec, "--cell-mm")
+    return watchdog_s
+
+
+class Output:
+    """A file written under a temporary name beside ``path`` and renamed over it when the run is done.
+
+    Not ``colony.commands.arguments.atomic_output``, which removes its file when the block raises:
+    here an interrupted run keeps its complete file, and a failed or killed one leaves its rows
+    under a name that says whose they are (``run.partial-<pid>.cds``).
+    """
+
+    def __init__(self, option: str, path: str) -> None:
+        self.option, self.path = option, Path(path)
+        keep = self.path.suffixes[-2:] if self.path.suffix.lower() == ".gz" else self.path.suffixes[-1:]
+        suffix = "".join(keep)  # kept last: python-can picks the log format by it
+        base = self.path.name[: len(self.path.name) - len(suffix)]
+        self.partial = self.path.with_name(f"{base}.partial-{os.getpid()}{suffix}")
+
+    def check(self, force: bool, inputs: Sequence[str]) -> None:
+        """Refuse an output that exists (unless ``force``), is an input, is a folder, or cannot be written."""
+        check_new_output(self.path, force=force, inputs=inputs, flag=self.option)
+        if self.partial.exists():
+            raise ConfigError(f"{self.option} {str(self.path)!r}: {str(self.partial)!r} is in the way (an "
+                              "earlier run's?); move it")
+
+    def commit(self) -> None:
+        if self.partial.exists():
+            os.replace(self.partial, self.path)
+
+    def discard(self) -> None:
+        with contextlib.suppress(FileNotFoundError):
+            self.partial.unlink()

@@ -1,0 +1,208 @@
+"""What a collection run keeps track of: signals, the progress line, the rows between flushes, and
+when and why robots stopped, told in the closing summary."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import sys
+import threading
+import time
+from collections.abc import Iterator, Sequence
+from typing import Any
+
+import numpy as np
+
+from colony.learning.dataset import DatasetWriter
+from firmware_protocol.host.link import RobotStatus
+
+__all__ = ["DRIVEN", "HALTED", "Progress", "Run", "Signals", "robots_text", "print_summary"]
+
+DRIVEN = frozenset({RobotStatus.ENABLED, RobotStatus.STALE})
+"""Robots the link is driving; readings of others (stopped by watchdog, reboot, emergency stop, silence) are not
+valid rows."""
+HALTED = frozenset({RobotStatus.WATCHDOG, RobotStatus.REBOOTED, RobotStatus.REJOINED})
+"""Robots stopped until re-enabled; ``--reenable`` re-enables them. An emergency stop (STOPPED) is never
+re-enabled here: whoever pressed it decides."""
+WHY = {
+    RobotStatus.WATCHDOG: "their watchdog tripped (no command reached them in time: a host stall or lost commands)",
+    RobotStatus.REBOOTED: "they rebooted",
+    RobotStatus.STOPPED: "an emergency stop or their motors went off (never re-enabled by this tool)",
+    RobotStatus.OFFLINE: "they went silent (offline)",
+    RobotStatus.INCOMPATIBLE: "rejoined speaking another protocol (never driven again)",
+}
+
+
+class Signals:
+    """SIGINT and SIGTERM end the run: the first raises KeyboardInterrupt, or once :meth:`hold` was
+    called waits until the block ends; later ones are ignored, so every exit path runs the whole
+    clean-up. :attr:`status` is the exit status, 128 + the first signal."""
+
+    def __init__(self) -> None:
+        self.holding = False
+        self.first: int | None = None
+        self.raised = False
+        self._previous: dict[int, Any] = {}
+
+    def __enter__(self) -> Signals:
+        if threading.current_thread() is threading.main_thread():  # elsewhere: leave signals alone
+            for number in (signal.SIGINT, signal.SIGTERM):
+                self._previous[number] = signal.signal(number, self._handle)
+        return self
+
+    def _handle(self, signum: int, frame: Any) -> None:
+        if self.first is not None:
+            return  # the run is ending already: let the clean-up finish
+        self.first = signum
+        if not self.holding:
+            self._raise()
+
+    def _raise(self) -> None:
+        self.raised = True
+        raise KeyboardInterrupt(f"signal {self.first}")
+
+    @property
+    def status(self) -> int:
+        return 128 + (self.first or signal.SIGINT)
+
+    def hold(self) -> None:
+        """From now on signals wait until the block ends."""
+        self.holding = True
+
+    @contextlib.contextmanager
+    def deferred(self) -> Iterator[None]:
+        """Signals wait while the block runs (a chunk being written); one that came is raised after it."""
+        if self.holding:
+            yield
+            return
+        self.holding = True
+        try:
+            yield
+        finally:
+            self.holding = False
+        if self.first is not None and not self.raised:
+            self.holding = True
+            self._raise()
+
+    def __exit__(self, *exc: object) -> None:
+        for number, handler in self._previous.items():
+            if handler is not None:
+                signal.signal(number, handler)
+
+
+class Progress:
+    """A live status line on stderr, refreshed at most every half second; its rate is the control loop's."""
+
+    def __init__(self, enabled: bool) -> None:
+        self.enabled = enabled and (sys.stderr.isatty() or os.environ.get("COLONY_PROGRESS") == "1")
+        self.start: float | None = None
+        self.last = 0.0
+
+    def begin(self) -> None:
+        """The control loop starts now: start-up (robots answering, files opening) is not in the rate."""
+        self.start = time.perf_counter()
+
+    def update(self, cycles: int, link: Any, force: bool = False) -> None:
+        now = time.perf_counter()
+        if not self.enabled or self.start is None or (not force and now - self.last < 0.5):
+            return
+        self.last = now
+        counters = link.counters
+        statuses = list(link.status.values())
+        rate = cycles / max(now - self.start, 1e-9)
+        sys.stderr.write(
+            f"\rcycles {cycles:>7}  rate {rate:6.1f} Hz  missing {counters.reports_missing:>5}  "
+            f"dropped frames {counters.dropped_total:>5}  stale {statuses.count(RobotStatus.STALE):>2}  "
+            f"offline {statuses.count(RobotStatus.OFFLINE):>2}  stopped "
+            f"{sum(s not in DRIVEN and s is not RobotStatus.OFFLINE for s in statuses):>2}   "
+        )
+        sys.stderr.flush()
+
+    def end(self) -> None:
+        if self.enabled and self.start is not None:
+            sys.stderr.write("\n")
+
+
+class Run:
+    """Rows gathered between flushes (written as one checksummed chunk), and what the run saw happen."""
+
+    def __init__(self, robot_ids: tuple[int, ...], period_s: float) -> None:
+        self.ids = np.array(robot_ids, dtype=np.int64)
+        self.period_s = period_s
+        self.parts: list[tuple[np.ndarray, np.ndarray, int, np.ndarray]] = []
+        self.cycles = self.skipped = self.valid = self.reenables = 0
+        self.driven = np.ones(len(robot_ids), dtype=bool)
+        self.events: list[tuple[int, float, RobotStatus, int]] = []
+        """(step, s into the run, status, robot id) each time a driven robot stopped being driven."""
+        self.start_s: float | None = None
+
+    def add(self, result: Any, observations: np.ndarray, actions: np.ndarray, valid: np.ndarray,
+            driven: np.ndarray) -> None:
+        step = self.cycles
+        self.parts.append((observations, actions, step, valid))
+        self.cycles += 1
+        self.valid += int(valid.sum())
+        if self.start_s is None:
+            self.start_s = result.started_s
+        if result.late_s > self.period_s:  # the schedule skipped the slots it missed
+            self.skipped += int(result.late_s // self.period_s)
+        for row in np.flatnonzero(self.driven & ~driven):
+            self.events.append((step, result.started_s - self.start_s, result.status[row], int(self.ids[row])))
+        self.driven = driven
+
+    def flush(self, writer: DatasetWriter) -> None:
+        # Take the rows first: an interrupt after the write must not write them twice.
+        parts, self.parts = self.parts, []
+        if not parts:
+            return
+        n = len(self.ids)
+        writer.append(
+            np.concatenate([p[0] for p in parts]),
+            np.concatenate([p[1] for p in parts]),
+            np.tile(self.ids, len(parts)),
+            np.repeat([p[2] for p in parts], n),
+            np.concatenate([p[3] for p in parts]),
+        )
+
+    def stops(self, final: Sequence[RobotStatus], reenable: bool) -> list[str]:
+        """When and why robots stopped being driven, and which are stopped still, in plain words."""
+        lines, groups = [], {}
+        for step, at_s, status, robot in self.events:
+            groups.setdefault((step, status), (at_s, []))[1].append(robot)
+        for (step, status), (at_s, robots) in list(groups.items())[:10]:
+            lines.append(f"{robots_text(robots)} stopped at step {step} ({at_s:.2f} s into the run): "
+                         f"{WHY.get(status, status.value)}")
+        if len(groups) > 10:
+            lines.append(f"... and {len(groups) - 10} more stops")
+        halted = [int(robot) for robot, status in zip(self.ids, final) if status in HALTED]
+        if halted and not reenable:
+            lines.append(f"{robots_text(halted)} were still stopped when the run ended; --reenable would have "
+                         "resumed them")
+        return lines
+
+
+def robots_text(ids: Sequence[int]) -> str:
+    """[1, 2, 3, 5] -> "robots 1-3, 5"; [4] -> "robot 4"."""
+    ids = sorted(ids)
+    if len(ids) == 1:
+        return f"robot {ids[0]}"
+    spans, first = [], ids[0]
+    for previous, current in zip(ids, [*ids[1:], None]):
+        if current != previous + 1:
+            spans.append(f"{first}-{previous}" if previous > first else f"{first}")
+            first = current
+    return "robots " + ", ".join(spans)
+
+
+def print_summary(prog: str, out: str, run: Run, link: Any, rows: int, reenable: bool) -> None:
+    """The run's closing lines on stdout: rows and how many are valid, the link's counts, the stops."""
+    counters = link.counters
+    share = f" ({100 * run.valid / rows:.0f}%)" if rows else ""
+    print(f"{prog}: {run.cycles} cycles, {run.skipped} slots skipped, {rows} rows written to {out}; "
+          f"{run.valid} of {rows} rows valid{share}")
+    print(f"{prog}: {counters.reports_missing} readings missing ({counters.late_reports} late), "
+          f"{counters.watchdog_trips} watchdog trips, {counters.reboots} reboots, {counters.rejoins} rejoins, "
+          f"{run.reenables} re-enables")
+    for line in run.stops([link.status[robot] for robot in run.ids.tolist()], reenable):
+        print(f"{prog}: {line}")
