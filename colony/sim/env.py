@@ -25,7 +25,7 @@ from pettingzoo.utils import parallel_to_aec
 from colony.sim import render
 from colony.errors import ActionError, ConfigError
 from colony.sim.robot import RobotSpec
-from colony.sim.swarm import Swarm, random_poses
+from colony.sim.swarm import Swarm, check_separation, random_poses
 from colony.sim.world import World
 from colony.sim.worldgen import DEFAULT_WORLD_SIZE, WORLD_NAMES, make_world
 
@@ -164,23 +164,30 @@ class ColonyEnv(ParallelEnv[str, Observation, NDArray[np.float32]]):
         if world is None:  # unreachable: a named world is generated above, any other at construction
             raise ConfigError("no world to reset into")
         n = len(self.possible_agents)
+        if options is not None and not isinstance(options, Mapping):
+            raise ConfigError(f"options must be a dict such as {{'poses': array (n, 3)}} or None; got {options!r}")
         poses = (options or {}).get("poses")
         if poses is None:
             separation = 2 * self.robot.radius if self.interact else 0.0
             poses = random_poses(world, n, rng, min_separation=separation)
         else:
-            poses = np.asarray(poses, dtype=np.float64)
+            given = poses
+            try:
+                poses = np.asarray(given)
+            except (TypeError, ValueError):  # ragged rows
+                poses = np.asarray(given, dtype=object)
+            if poses.dtype.kind not in "iuf":
+                raise ConfigError(
+                    f"options['poses'] must be numbers (x, y in world units, heading in radians); got {given!r}"
+                )
+            poses = poses.astype(np.float64)
             if poses.shape != (n, 3):
                 raise ConfigError(f"options['poses'] must have shape ({n}, 3); got {poses.shape}")
-            if self.interact and n > 1:
-                gaps = np.hypot(*(poses[:, None, :2] - poses[None, :, :2]).transpose(2, 0, 1))
-                np.fill_diagonal(gaps, np.inf)
-                if gaps.min() < 2 * self.robot.radius:
-                    i, j = np.unravel_index(np.argmin(gaps), gaps.shape)
-                    raise ConfigError(
-                        f"options['poses'] place robot_{i} and robot_{j} {gaps[i, j]:.3g} apart, closer than "
-                        f"two radii ({2 * self.robot.radius:g}); interacting discs must not overlap"
-                    )
+            if self.interact:
+                try:
+                    check_separation(poses, self.robot.radius, label="robot_{}")
+                except ConfigError as err:
+                    raise ConfigError(f"options['poses'] place {err}") from None
         self._swarm = Swarm(
             world,
             poses,
@@ -210,6 +217,8 @@ class ColonyEnv(ParallelEnv[str, Observation, NDArray[np.float32]]):
 
         ``actions`` maps every live agent to its ``(left, right)`` wheel speeds; see :func:`parallel_env`.
         """
+        if self._swarm is None:
+            raise ConfigError("the environment has not been reset; call reset() first")
         if not self.agents:
             raise ConfigError("the episode is over (all agents truncated); call reset()")
         swarm = self.swarm
@@ -286,6 +295,11 @@ def action_array(actions: Mapping[str, Any], agents: list[str], live: frozenset[
         ActionError: an unknown or finished agent, a live agent without an action, a wrong
             shape, or a value that is NaN or infinite; the message names the agent.
     """
+    if not isinstance(actions, Mapping):
+        raise ActionError(
+            f"actions must be a dict mapping each agent name to its (left, right) wheel speeds, "
+            f"e.g. {{'robot_0': [1.0, 1.0]}}; got {type(actions).__name__}"
+        )
     unknown = [a for a in actions if a not in live]
     if unknown:
         if not agents:
@@ -296,6 +310,15 @@ def action_array(actions: Mapping[str, Any], agents: list[str], live: frozenset[
     if len(actions) != len(agents):
         missing = next(a for a in agents if a not in actions)
         raise ActionError(f"no action for agent {missing!r}; every live robot needs (left, right)")
+    for agent in agents:
+        try:
+            kind = np.asarray(actions[agent]).dtype.kind
+        except (TypeError, ValueError):  # ragged nesting: reported as a shape below
+            continue
+        if kind not in "iufO":
+            raise ActionError(
+                f"action for {agent!r} must be two numbers (left, right wheel speeds); got {actions[agent]!r}"
+            )
     try:
         array = np.array([actions[a] for a in agents], dtype=np.float64)
     except (TypeError, ValueError):

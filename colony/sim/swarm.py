@@ -24,11 +24,24 @@ from colony.errors import ActionError, ConfigError
 from colony.sim.robot import RobotSpec
 from colony.sim.world import World
 
-__all__ = ["Swarm", "random_poses"]
+__all__ = ["Swarm", "check_separation", "random_poses"]
+
+
+def _numbers(values: object) -> np.ndarray | None:
+    """``values`` as a float64 array if they are real numbers (not bool, str, complex), else None."""
+    try:
+        array = np.asarray(values)
+    except (TypeError, ValueError):  # ragged nesting
+        return None
+    if array.dtype.kind not in "iuf":
+        return None
+    return array.astype(np.float64)
 
 
 def _as_poses(poses: np.ndarray, world: World, *, name: str = "poses") -> np.ndarray:
-    array = np.asarray(poses, dtype=np.float64)
+    array = _numbers(poses)
+    if array is None:
+        raise ConfigError(f"{name} must be numbers (x, y in world units, heading in radians); got {poses!r}")
     if array.ndim != 2 or array.shape[1] != 3:
         raise ConfigError(f"{name} must have shape (N, 3) for x, y, heading; got {array.shape}")
     if not np.isfinite(array).all():
@@ -44,6 +57,26 @@ def _as_poses(poses: np.ndarray, world: World, *, name: str = "poses") -> np.nda
     out = np.array(array, dtype=np.float64, order="C", copy=True)
     out[:, 2] = np.arctan2(np.sin(out[:, 2]), np.cos(out[:, 2]))
     return out
+
+
+def check_separation(poses: np.ndarray, radius: float, *, label: str = "robot {}") -> None:
+    """Refuse poses that put two interacting discs of ``radius`` closer than two radii.
+
+    Raises:
+        ConfigError: naming the closest pair (``label`` formatted with each index) and their distance.
+    """
+    if len(poses) < 2:
+        return
+    from scipy.spatial import KDTree  # O(N log N); a pairwise matrix would need N^2 memory
+
+    distance, nearest = KDTree(poses[:, :2]).query(poses[:, :2], k=2)
+    i = int(np.argmin(distance[:, 1]))
+    if distance[i, 1] < 2 * radius:
+        i, j = sorted((i, int(nearest[i, 1])))
+        raise ConfigError(
+            f"{label.format(i)} and {label.format(j)} are {distance[i, 1]:.3g} apart, closer than two radii "
+            f"({2 * radius:g}); interacting discs must not overlap"
+        )
 
 
 def random_poses(
@@ -95,7 +128,8 @@ class Swarm:
 
     Args:
         world: the grid world.
-        poses: (N, 3) initial poses; each must lie in a free cell.
+        poses: (N, 3) initial poses; each must lie in a free cell and, with ``interact``,
+            at least two radii from every other.
         spec: robot parameters shared by all robots.
         interact: robots are discs of ``spec.radius`` that block each other and appear to
             each other's sensors (off in the paper).
@@ -126,6 +160,8 @@ class Swarm:
         self._solid = np.ascontiguousarray(world.solid)
         self._angles = self.spec.sensor_angles
         self._poses = _as_poses(poses, world)
+        if self.interact:
+            check_separation(self._poses, self.spec.radius)
         self._spare = np.empty_like(self._poses)
         self.travelled = np.zeros(len(self._poses), dtype=np.float64)
 
@@ -142,10 +178,12 @@ class Swarm:
         return view
 
     def set_poses(self, poses: np.ndarray) -> None:
-        """Place the robots exactly; each pose must lie in a free cell."""
+        """Place the robots exactly; each pose must lie in a free cell (discs apart if interacting)."""
         poses = _as_poses(poses, self.world)
         if len(poses) != self.num_robots:
             raise ConfigError(f"expected poses for {self.num_robots} robots, got {len(poses)}")
+        if self.interact:
+            check_separation(poses, self.spec.radius)
         self._poses = poses
         self._spare = np.empty_like(poses)
         self.travelled = np.zeros(len(poses), dtype=np.float64)
@@ -177,7 +215,10 @@ class Swarm:
         Raises:
             ActionError: wrong shape, or a value that is NaN or infinite.
         """
-        actions = np.asarray(actions, dtype=np.float64)
+        numbers = _numbers(actions)
+        if numbers is None:
+            raise ActionError(f"actions must be numbers (left, right wheel speeds); got {actions!r}")
+        actions = numbers
         if actions.shape != (self.num_robots, 2):
             raise ActionError(
                 f"actions must have shape ({self.num_robots}, 2) for left, right wheel speeds; "

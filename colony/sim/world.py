@@ -130,8 +130,10 @@ class World:
                 character other than ``#`` and ``.``, or has no free cell; the message
                 names the line and column.
         """
-        lines = text.splitlines()
-        while lines and not lines[-1].strip():
+        # Rows end at "\n" (or "\r\n") only: str.splitlines would also break rows at form feeds,
+        # \x1c-\x1e, \x85 and U+2028, hiding them, and at a stray "\r", misnumbering the lines.
+        lines = [line.removesuffix("\r") for line in text.split("\n")]
+        while lines and not lines[-1].strip(" \t"):
             lines.pop()
         if not lines:
             raise MapFormatError("the map is empty; draw rows of '#' (solid) and '.' (free)")

@@ -214,3 +214,36 @@ def test_interacting_env_places_discs_apart():
     gaps = np.hypot(*(poses[:, None, :2] - poses[None, :, :2]).transpose(2, 0, 1))
     np.fill_diagonal(gaps, np.inf)
     assert gaps.min() >= 2 * env.robot.radius
+
+
+@pytest.mark.parametrize(
+    ("actions", "phrase"),
+    [
+        ({"robot_0": ["1", "2"], "robot_1": [0.0, 0.0]}, "'robot_0' must be two numbers"),
+        ({"robot_0": [0.0, 0.0], "robot_1": [1 + 1j, 0]}, "'robot_1' must be two numbers"),
+        ({"robot_0": [True, False], "robot_1": [0.0, 0.0]}, "'robot_0' must be two numbers"),
+        ([[0.0, 0.0], [0.0, 0.0]], "actions must be a dict"),
+        (np.zeros((2, 2)), "actions must be a dict"),
+    ],
+)
+def test_actions_that_are_not_numbers_or_not_a_dict_are_refused(actions, phrase):
+    env = colony.parallel_env(world="empty", num_robots=2)
+    env.reset(seed=0)
+    with pytest.raises(ActionError, match=phrase):
+        env.step(actions)
+
+
+def test_reset_options_and_poses_must_be_what_they_say():
+    env = colony.parallel_env(world="empty", num_robots=2)
+    with pytest.raises(ConfigError, match=r"options must be a dict.*got \[1, 2\]"):
+        env.reset(seed=0, options=[1, 2])
+    with pytest.raises(ConfigError, match="options\\['poses'\\] must be numbers"):
+        env.reset(seed=0, options={"poses": [["a", "b", "c"], ["1", "2", "3"]]})
+    with pytest.raises(ConfigError, match="options\\['poses'\\] must be numbers"):
+        env.reset(seed=0, options={"poses": [["5", "5", "0"], ["6", "6", "0"]]})
+
+
+def test_step_before_reset_says_to_reset():
+    env = colony.parallel_env(world="empty", num_robots=1)
+    with pytest.raises(ConfigError, match="has not been reset; call reset\\(\\) first"):
+        env.step({"robot_0": [0.0, 0.0]})

@@ -139,3 +139,26 @@ def test_interacting_discs_block_each_other():
     ghost = Swarm(world, poses, spec)
     assert ghost.step(np.array([[2.0, 2.0], [2.0, 2.0]])).tolist() == [pytest.approx(0.2)] * 2
     assert ghost.sense()[0, 3] == pytest.approx(spec.max_range)
+
+
+def test_swarm_refuses_what_is_not_numbers():
+    world = make_world("empty", 10)
+    with pytest.raises(ConfigError, match="poses must be numbers"):
+        Swarm(world, [["a", "b", "c"]], SPEC)
+    with pytest.raises(ConfigError, match="poses must be numbers"):
+        Swarm(world, np.array([["5", "5", "0"]]), SPEC)
+    swarm = Swarm(world, np.array([[5.0, 5.0, 0.0]]), SPEC)
+    for bad in (np.array([["1", "2"]]), [[1 + 1j, 0]], [[None, 0.0]]):
+        with pytest.raises(ActionError, match="actions must be numbers"):
+            swarm.step(bad)
+
+
+def test_interacting_swarm_refuses_overlapping_discs():
+    world = make_world("empty", 10)
+    poses = np.array([[5.0, 5.0, 0.0], [2.0, 2.0, 0.0], [5.1, 5.0, 1.0]])
+    with pytest.raises(ConfigError, match=r"robot 0 and robot 2 are 0.1 apart, closer than two radii"):
+        Swarm(world, poses, SPEC, interact=True)
+    Swarm(world, poses, SPEC)  # discs that do not interact may share a spot
+    swarm = Swarm(world, poses[:2], SPEC, interact=True)
+    with pytest.raises(ConfigError, match="closer than two radii"):
+        swarm.set_poses(np.array([[5.0, 5.0, 0.0], [5.0, 5.2, 0.0]]))

@@ -1,3 +1,5 @@
+import re
+
 import numpy as np
 import pytest
 
@@ -84,3 +86,17 @@ def test_invalid_construction():
         World(np.zeros(5, dtype=bool))
     with pytest.raises(WorldError, match="cell_size"):
         World(np.zeros((4, 4), dtype=bool), cell_size=0.0)
+
+
+@pytest.mark.parametrize("separator", ["\f", "\x1c", "\x1d", "\x1e", "\x85", "\u2028", "\u2029", "\v"])
+def test_only_newlines_end_rows(separator):
+    text = "#####\n#..." + separator + "#\n#...#\n#####\n"
+    with pytest.raises(MapFormatError, match=rf"line 2, column 5: unexpected character {re.escape(repr(separator))}"):
+        World.from_text(text)
+
+
+def test_a_stray_carriage_return_is_named_on_its_own_line():
+    with pytest.raises(MapFormatError, match=r"line 3, column 3: unexpected character '\\r'"):
+        World.from_text("#####\n#...#\n#.\r.#\n#####\n")
+    # Windows line ends are line ends.
+    assert World.from_text("#####\r\n#...#\r\n#####\r\n").rows == 3
