@@ -192,6 +192,7 @@ def collect(args: argparse.Namespace, signals: Signals) -> int:
                     progress.update(run.cycles, link)
             finally:
                 signals.hold()  # from here on every signal waits until the clean-up is done
+                progress.end_loop()
                 if link is not None:
                     link.stop()  # the robots first, then the file
                 if writer is not None:

@@ -97,11 +97,17 @@ class Progress:
     def __init__(self, enabled: bool) -> None:
         self.enabled = enabled and (sys.stderr.isatty() or os.environ.get("COLONY_PROGRESS") == "1")
         self.start: float | None = None
+        self.stop: float | None = None
         self.last = 0.0
 
     def begin(self) -> None:
         """The control loop starts now: start-up (robots answering, files opening) is not in the rate."""
         self.start = time.perf_counter()
+
+    def end_loop(self) -> None:
+        """The control loop ended: the shutdown that follows is not in the rate either."""
+        if self.start is not None and self.stop is None:
+            self.stop = time.perf_counter()
 
     def update(self, cycles: int, link: Any, force: bool = False) -> None:
         now = time.perf_counter()
@@ -110,7 +116,7 @@ class Progress:
         self.last = now
         counters = link.counters
         statuses = list(link.status.values())
-        rate = cycles / max(now - self.start, 1e-9)
+        rate = cycles / max((self.stop or now) - self.start, 1e-9)
         sys.stderr.write(
             f"\rcycles {cycles:>7}  rate {rate:6.1f} Hz  missing {counters.reports_missing:>5}  "
             f"dropped frames {counters.dropped_total:>5}  stale {statuses.count(RobotStatus.STALE):>2}  "
@@ -133,8 +139,9 @@ class Run:
         self.parts: list[tuple[np.ndarray, np.ndarray, int, np.ndarray]] = []
         self.cycles = self.skipped = self.valid = self.reenables = 0
         self.driven = np.ones(len(robot_ids), dtype=bool)
-        self.events: list[tuple[int, float, RobotStatus, int]] = []
-        """(step, s into the run, status, robot id) each time a driven robot stopped being driven."""
+        self.events: list[tuple[int, float, float, RobotStatus, int]] = []
+        """(step, s into the run, s the cycle was late, status, robot id) each time a driven robot stopped
+        being driven."""
         self.start_s: float | None = None
 
     def add(self, result: Any, observations: np.ndarray, actions: np.ndarray, valid: np.ndarray,
@@ -148,7 +155,8 @@ class Run:
         if result.late_s > self.period_s:  # the schedule skipped the slots it missed
             self.skipped += int(result.late_s // self.period_s)
         for row in np.flatnonzero(self.driven & ~driven):
-            self.events.append((step, result.started_s - self.start_s, result.status[row], int(self.ids[row])))
+            self.events.append((step, result.started_s - self.start_s, result.late_s, result.status[row],
+                                int(self.ids[row])))
         self.driven = driven
 
     def flush(self, writer: DatasetWriter) -> None:
@@ -168,10 +176,11 @@ class Run:
     def stops(self, final: Sequence[RobotStatus], reenable: bool) -> list[str]:
         """When and why robots stopped being driven, and which are stopped still, in plain words."""
         lines, groups = [], {}
-        for step, at_s, status, robot in self.events:
-            groups.setdefault((step, status), (at_s, []))[1].append(robot)
-        for (step, status), (at_s, robots) in list(groups.items())[:10]:
-            lines.append(f"{robots_text(robots)} stopped at step {step} ({at_s:.2f} s into the run): "
+        for step, at_s, late_s, status, robot in self.events:
+            groups.setdefault((step, status), (at_s, late_s, []))[2].append(robot)
+        for (step, status), (at_s, late_s, robots) in list(groups.items())[:10]:
+            late = f"; this cycle started {late_s:.2f} s late" if late_s > self.period_s else ""
+            lines.append(f"{robots_text(robots)} stopped at step {step} ({at_s:.2f} s into the run{late}): "
                          f"{WHY.get(status, status.value)}")
         if len(groups) > 10:
             lines.append(f"... and {len(groups) - 10} more stops")

@@ -67,9 +67,10 @@ def stall_once(monkeypatch, at_cycle, seconds):
 
 
 def test_a_host_stall_trips_every_watchdog_and_the_tool_says_so(monkeypatch, tmp_path, capsys):
-    stall_once(monkeypatch, 10, 0.3)  # three times the robots' 100 ms watchdog
+    # Three times the robots' 250 ms watchdog (long enough that this machine's own stalls do not trip it).
+    stall_once(monkeypatch, 10, 0.75)
     out = tmp_path / "stalled.cds"
-    assert main(["--mock", "can", "--steps", "40", "--out", str(out), "--quiet"]) == 0
+    assert main(["--mock", "can", "--steps", "40", "--out", str(out), "--quiet", "--mock-watchdog-s", "0.25"]) == 0
     data = load_dataset(out)
     printed = capsys.readouterr().out
     assert number(printed, "watchdog trips") == 8 and number(printed, "re-enables") == 0
@@ -81,9 +82,10 @@ def test_a_host_stall_trips_every_watchdog_and_the_tool_says_so(monkeypatch, tmp
 
 
 def test_with_reenable_the_robots_are_driven_again_after_a_stall(monkeypatch, tmp_path, capsys):
-    stall_once(monkeypatch, 10, 0.3)
+    stall_once(monkeypatch, 10, 0.75)
     out = tmp_path / "resumed.cds"
-    assert main(["--mock", "can", "--steps", "60", "--out", str(out), "--quiet", "--reenable"]) == 0
+    assert main(["--mock", "can", "--steps", "60", "--out", str(out), "--quiet", "--reenable",
+                 "--mock-watchdog-s", "0.25"]) == 0
     data = load_dataset(out)
     printed = capsys.readouterr().out
     assert number(printed, "watchdog trips") >= 8 and number(printed, "re-enables") >= 8

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from tool_runs import TOOL, eventually, partial_files, start_tool, wait_for_rows
+from tool_runs import TOOL, eventually, number, partial_files, start_tool, wait_for_rows
 
 from colony import load_dataset
 from colony.hardware.mock import simulated_colony
@@ -119,9 +119,12 @@ def test_the_progress_rate_is_the_control_loops_own(tmp_path, monkeypatch, capsy
     monkeypatch.setattr(Link, "start", slow_start)
     monkeypatch.setenv("COLONY_PROGRESS", "1")
     assert main(["--mock", "can", "--steps", "100", "--out", str(tmp_path / "x.cds"), "--mock-watchdog-s", "2"]) == 0
-    rates = [float(rate) for rate in re.findall(r"rate +([\d.]+) Hz", capsys.readouterr().err)]
-    # 100 cycles at 50 Hz take 2 s; counting the 1.5 s start-up would show under 29 Hz.
-    assert rates and 40 <= rates[-1] <= 51
+    printed = capsys.readouterr()
+    rates = [float(rate) for rate in re.findall(r"rate +([\d.]+) Hz", printed.err)]
+    # 100 cycles at 50 Hz take 2 s, plus a period for every slot a stall of this machine skipped;
+    # counting the 1.5 s start-up would show under 29 Hz.
+    skipped = number(printed.out, "slots skipped")
+    assert rates and 0.9 * 50 * 100 / (100 + skipped) <= rates[-1] <= 51
 
 
 def test_killed_run_is_readable_up_to_the_last_flush(tmp_path):
