@@ -6,13 +6,13 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from colony.commands import record, render, reproduce, study, train
+from colony.commands import evolve, mock_robots, record, render, reproduce, study, train
 from colony.commands.arguments import integer_at_least, load_controller, positive_number, recorded_robot
 from colony.errors import ColonyError
 
 __all__ = ["main", "load_controller", "integer_at_least", "positive_number", "recorded_robot"]
 
-COMMANDS = (reproduce, study, render, record, train)
+COMMANDS = (reproduce, study, render, record, train, evolve, mock_robots)
 """The subcommand modules, in the order ``colony --help`` lists them."""
 
 

@@ -17,7 +17,7 @@ import threading
 import time
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, replace
-from typing import cast
+from typing import Any, cast
 
 import numpy as np
 
@@ -28,7 +28,7 @@ from firmware_protocol.wire.schema import COLONY_ROBOT_IDS, SCHEMA_HASH
 from firmware_protocol.wire.vocabulary import HealthFlags, RobotState
 from firmware_protocol.mock.faults import FaultCounters, FaultInjector, FaultPlan, OutgoingFrame
 from firmware_protocol.mock.firmware import MockRobotFirmware
-from firmware_protocol.mock.media import Medium, PtySerialMedium, VirtualCanMedium
+from firmware_protocol.mock.media import CanBusMedium, Medium, PtySerialMedium
 
 __all__ = ["MockColony", "RobotSnapshot"]
 
@@ -49,6 +49,10 @@ class RobotSnapshot:
         speed_mm_s: (2,) float64 wheel speeds applied, mm/s.
         silent: the robot sends nothing.
         commands_received: commands addressed to it since boot.
+        last_command_s: monotonic time it last obeyed a command, s (0 before one).
+        wheels_stopped_s: monotonic time its wheels last came to rest, s: the end of the last
+            physics tick that drove it (None: never stopped since the colony started).
+        moving: its wheels turned in the last physics tick.
     """
 
     robot_id: int
@@ -59,6 +63,9 @@ class RobotSnapshot:
     speed_mm_s: np.ndarray
     silent: bool
     commands_received: int
+    last_command_s: float = 0.0
+    wheels_stopped_s: float | None = None
+    moving: bool = False
 
     def __post_init__(self) -> None:
         speeds = np.array(self.speed_mm_s, dtype=np.float64)
@@ -143,15 +150,20 @@ class MockColony:
         """The exception that ended the I/O or physics thread, if one did."""
         self._ranges = np.array(physics.ranges_mm(), dtype=np.float32)
         self._travel = np.array(physics.wheel_travel_mm(), dtype=np.float64)
+        self._moving = np.zeros(len(ids), bool)
+        self._moved_until_s = np.zeros(len(ids))  # end of each robot's last tick with its wheels turning, s
+        self._wheels_stopped_s: dict[int, float] = {}
 
     # --- serving --------------------------------------------------------------------------
 
-    def serve_can(self, channel: str, *, fd: bool = False) -> None:
-        """Serve the robots on python-can's ``virtual`` interface, ``channel`` (unique per test).
+    def serve_can(self, channel: str, *, fd: bool = False, interface: str = "virtual", **bus_options: Any) -> None:
+        """Serve the robots on a python-can bus: ``virtual`` (this process; ``channel`` unique per
+        test) or ``udp_multicast`` (other processes too; ``channel`` a multicast group, and a
+        ``port`` among ``bus_options``).
 
         With ``fd`` robots send whole SensorReport frames (CAN FD), else two halves.
         """
-        self._attach(VirtualCanMedium(self.robot_ids, channel, fd=fd))
+        self._attach(CanBusMedium(self.robot_ids, channel, fd=fd, interface=interface, **bus_options))
 
     def serve_serial(self, shared: bool = True) -> list[str]:
         """Serve the robots on pseudo-terminals; return the host-side device paths for ``SerialTransport``.
@@ -227,6 +239,7 @@ class MockColony:
             return RobotSnapshot(
                 robot_id, firmware.state, firmware.errors, firmware.boot_id or 0, firmware.last_command_seq,
                 firmware.speed_mm_s.copy(), robot_id in self._silent, firmware.commands_received,
+                firmware.last_obeyed_s, self._wheels_stopped_s.get(robot_id), bool(self._moving[self._row[robot_id]]),
             )
 
     def reboot(self, robot_id: int) -> None:
@@ -302,8 +315,19 @@ class MockColony:
             # One tick is atomic for the firmware: a command is handled wholly before it (the tick
             # drives with its speeds) or after it (its report sees the tick's world), never while
             # a tick with the old speeds is under way that its report would not show.
+            # The firmware's timers run at the tick's time too, as a robot's timer interrupt would:
+            # no tick drives a robot whose watchdog expired, however late the I/O thread is.
+            tick_s = start + tick * dt
             with self._lock:
+                for row, firmware in enumerate(self._firmware):
+                    if firmware.next_event_s() <= tick_s:
+                        self._outbox.extend(firmware.poll(tick_s, self._travel[row]))
                 speeds = np.array([firmware.speed_mm_s for firmware in self._firmware], dtype=np.float64)
+                moving = speeds.any(axis=1)
+                for row in np.flatnonzero(self._moving & ~moving):  # came to rest when its last driven tick ended
+                    self._wheels_stopped_s[self.robot_ids[row]] = float(self._moved_until_s[row])
+                self._moving = moving
+                self._moved_until_s[moving] = tick_s + dt
                 self.physics.advance(speeds)
                 self._ranges = np.array(self.physics.ranges_mm(), dtype=np.float32)
                 self._travel = np.array(self.physics.wheel_travel_mm(), dtype=np.float64)

@@ -106,6 +106,11 @@ class MockRobotFirmware:
         return self.state is RobotState.STOPPED
 
     @property
+    def last_obeyed_s(self) -> float:
+        """When the last command was obeyed (the watchdog counts from it), s; 0 before one."""
+        return self._last_obeyed_s
+
+    @property
     def watchdog_tripped(self) -> bool:
         """True while the watchdog trip is latched."""
         return HealthFlags.WATCHDOG_TRIPPED in self.errors

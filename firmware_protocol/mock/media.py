@@ -1,4 +1,4 @@
-"""The mock colony's side of the wire: a python-can virtual bus, or pseudo-terminal pairs.
+"""The mock colony's side of the wire: a python-can bus (virtual or UDP multicast), or pseudo-terminal pairs.
 
 A medium reads the host's frames, says which robots hear each message, encodes the robots'
 messages into wire units (CAN frames or serial frame bytes) and writes them. It does no policy:
@@ -18,19 +18,21 @@ from typing import Any, ClassVar
 import can
 
 from firmware_protocol.wire.can_codec import CanDecoder, to_can_message
-from firmware_protocol.wire.messages import Message, SensorReport
+from firmware_protocol.wire.messages import Command, EmergencyStop, Message, SensorReport
 from firmware_protocol.wire.schema import BROADCAST_ID
 from firmware_protocol.wire.serial_frame import FRAME_DELIMITER, SerialDecoder, encode_frame
 from firmware_protocol.transport.can_bus import CAN_ERR_BUSOFF
 from firmware_protocol.mock.faults import OutgoingFrame
 
-__all__ = ["Medium", "VirtualCanMedium", "PtySerialMedium"]
+__all__ = ["Medium", "CanBusMedium", "PtySerialMedium"]
 
 _CAN_ERR_CTRL = 0x04
 _MAX_DRAIN = 256
 _WRITE_STALL_S = 0.05
 _NOISE = b"\x55" * 7 + FRAME_DELIMITER
 """Line noise: COBS says 84 bytes follow but 6 do, so the host drops exactly one frame (FRAMING)."""
+_FROM_HOST = (Command, EmergencyStop)
+"""What the host sends the robots; everything else on a bus is another robot's."""
 
 
 class Medium(abc.ABC):
@@ -74,25 +76,40 @@ class Medium(abc.ABC):
         return (message.robot_id,) if message.robot_id in self.robot_ids else ()
 
 
-class VirtualCanMedium(Medium):
-    """python-can's ``virtual`` interface on ``channel``; classic CAN splits sensor reports in halves."""
+class CanBusMedium(Medium):
+    """A python-can bus: ``virtual`` (one process) or ``udp_multicast`` (across processes) on
+    ``channel``; classic CAN splits sensor reports in halves.
+
+    Only the host's frames (commands, emergency stops) reach the firmware: on a bus that echoes
+    a sender's own frames (``udp_multicast`` on one machine does) the robots' frames are ignored.
+    ``bus_options`` go to ``can.Bus`` (for ``udp_multicast``: ``port``).
+    """
 
     serial = False
 
-    def __init__(self, robot_ids: Sequence[int], channel: str, *, fd: bool = False):
+    def __init__(
+        self, robot_ids: Sequence[int], channel: str, *, fd: bool = False, interface: str = "virtual",
+        **bus_options: Any,
+    ):
         super().__init__(robot_ids)
         self.fd = fd
-        protocol = can.CanProtocol.CAN_FD if fd else can.CanProtocol.CAN_20
-        self.bus = can.Bus(interface="virtual", channel=channel, receive_own_messages=False, protocol=protocol)
+        if interface == "virtual":
+            protocol = can.CanProtocol.CAN_FD if fd else can.CanProtocol.CAN_20
+            bus_options = {"receive_own_messages": False, "protocol": protocol, **bus_options}
+        else:
+            bus_options = {"fd": fd, **bus_options}
+        self.bus = can.Bus(interface=interface, channel=channel, **bus_options)
         self._decoder = CanDecoder(robot_ids)
 
     def receive(self, timeout_s: float) -> list[tuple[int, Message]]:
         frame = self.bus.recv(timeout_s)
         out: list[tuple[int, Message]] = []
-        while frame is not None and len(out) < _MAX_DRAIN:
+        drained = 0
+        while frame is not None and drained < _MAX_DRAIN:
+            drained += 1
             message = self._decoder.decode_message(frame)
-            if message is not None:
-                out.append((0, message))
+            if type(message) in _FROM_HOST:
+                out.append((0, message))  # type: ignore[arg-type]
             frame = self.bus.recv(0)
         return out
 

@@ -98,7 +98,9 @@ def test_hardware_env_matches_the_mock_robots_physics(colony_link):
     # Truncation stops the robots and its last step reports where they stopped: the physics is at
     # rest now, so rewards and readings are compared with it at the same instant, exactly.
     assert not mock.applied_speeds_mm_s().any()
-    assert total.max() > 1.0
+    # They did drive: 40 cycles at 1.9 cells/s is 1.5 cells; a robot whose report is late stands
+    # still for a cycle, so a loaded machine drives less, but never nothing.
+    assert total.max() > 0.3
     # Rewards come from odometry (1 mm on the wire); the simulated robots travelled the same distance.
     np.testing.assert_allclose(total, mock.physics.distance, atol=0.01)
     # The readings are the physics' readings (mm on the wire, 1 mm resolution), in cells.

@@ -53,6 +53,12 @@ def quiesce(mock, settle_s=0.2):
     time.sleep(settle_s)
 
 
+def counts_match(link, mock):
+    """The counter table's first row: every report the link misses, and is not late, was damaged."""
+    counters = link.counters
+    return counters.reports_missing - counters.late_reports == mock.injected.damaged_reports
+
+
 def cycle_until(link, predicate, limit=200, speeds=SPEEDS):
     for _ in range(limit):
         result = link.cycle(speeds)
@@ -279,6 +285,7 @@ def test_an_unplugged_robot_goes_offline_trips_and_rejoins_after_enable(colony, 
     link.enable([3])
     cycle_until(link, lambda r: mock.applied_speeds_mm_s()[2].all() and r.status[2] is RobotStatus.ENABLED)
     quiesce(mock)
+    assert eventually(lambda: counts_match(link, mock), timeout_s=5.0)
     counters, injected = link.counters, mock.injected
     assert injected.unplugs == 1 and injected.unplugged_commands > 0
     assert counters.reports_missing - counters.late_reports == injected.damaged_reports > 0
@@ -297,6 +304,7 @@ def test_a_robot_unplugged_by_the_fault_plan_rejoins_with_its_watchdog_untripped
     link.enable([3])
     cycle_until(link, lambda r: mock.applied_speeds_mm_s()[2].all() and r.status[2] is RobotStatus.ENABLED)
     quiesce(mock)
+    assert eventually(lambda: counts_match(link, mock), timeout_s=5.0)
     counters, injected = link.counters, mock.injected
     assert injected.unplugs == 1 and counters.watchdog_trips == 0
     assert counters.reports_missing - counters.late_reports == injected.damaged_reports > 0
@@ -369,6 +377,8 @@ def test_reports_delayed_over_a_period_are_late_not_lost(colony, wire):
     mock, link = colony(wire, faults=FaultPlan(delay_s=(0.0, 0.03), seed=15), config=config)
     results = [link.cycle(SPEEDS) for _ in range(60)]
     quiesce(mock)
+    # On a loaded machine the last reports may take longer than quiesce() waits: late, still.
+    assert eventually(lambda: counts_match(link, mock), timeout_s=5.0)
     counters, injected = link.counters, mock.injected
     assert injected.damaged_reports == 0 and injected.delayed > 0
     assert counters.late_reports > 0  # the delay did push reports past their deadlines

@@ -23,7 +23,7 @@ from firmware_protocol import (
     TransportError,
     encode_frame,
 )
-from firmware_protocol.mock.media import PtySerialMedium, VirtualCanMedium
+from firmware_protocol.mock.media import PtySerialMedium, CanBusMedium
 from firmware_protocol.transport import CAN_ERR_BUSOFF
 
 from wires import WIRES, unique_channel
@@ -38,7 +38,7 @@ def pair(request):
     wire = request.param
     if wire.startswith("can"):
         channel, fd = unique_channel(), wire == "can_fd"
-        medium = VirtualCanMedium(IDS, channel, fd=fd)
+        medium = CanBusMedium(IDS, channel, fd=fd)
         host = CanTransport(interface="virtual", channel=channel, fd=fd, robot_ids=IDS)
     else:
         medium = PtySerialMedium(IDS, shared=wire == "serial")
@@ -81,7 +81,7 @@ def test_robot_messages_reach_the_host_as_decoded_not_assembled(pair):
     host, medium = pair
     messages = [Heartbeat(2, RobotState.IDLE, boot_id=5), Odometry(3, (1.0, -2.0)), SensorReport(1, 9, RANGES)]
     medium.write((f.port, f.wire) for m in messages for f in medium.encode(m))
-    split = isinstance(medium, VirtualCanMedium) and not medium.fd
+    split = isinstance(medium, CanBusMedium) and not medium.fd
     expected = messages[:2] + (list(messages[2].halves()) if split else [messages[2]])
     got = collect_host(host, len(expected))
     if not getattr(medium, "shared", True):  # one port per robot: no order across ports

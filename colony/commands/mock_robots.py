@@ -1,0 +1,189 @@
+"""``colony mock-robots``: the mock colony as a process of its own, to be driven like hardware.
+
+Start the robots in one terminal and the host (``tools/collect_from_robots.py``, or any program
+using ``firmware_protocol.Link``) in another, exactly as with real robots: over pseudo-terminals
+(``--serial``, the paths are printed) or over python-can's ``udp_multicast`` interface (``--can``),
+which every process on this machine can open. The robots live in a simulated world; their
+firmware is the mock's (``docs/bridge.md``), watchdog included, so a host that dies leaves them
+stopped. Each watchdog trip is printed with how long after the robot's last command its wheels
+came to rest.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import threading
+import time
+from typing import Any
+
+from colony.commands.arguments import natural, positive_number
+from colony.errors import ConfigError
+
+__all__ = ["add_parser", "run"]
+
+PROG = "colony mock-robots"
+DEFAULT_GROUP = "239.74.163.2"
+"""python-can's default IPv4 multicast group for ``udp_multicast``."""
+DEFAULT_PORT = 43113
+"""python-can's default UDP port for ``udp_multicast``."""
+_MONITOR_S = 0.02
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("mock-robots", help="run the mock robots as their own process, to drive like hardware")
+    wire = p.add_mutually_exclusive_group(required=True)
+    wire.add_argument("--serial", action="store_true",
+                      help="serve on pseudo-terminals and print their paths (default: one shared by all robots)")
+    wire.add_argument("--can", action="store_true",
+                      help="serve over python-can's udp_multicast interface, open to other processes (default: off)")
+    p.add_argument("--per-robot", action="store_true",
+                   help="with --serial: one pseudo-terminal per robot, as one USB adapter each (default: one shared)")
+    p.add_argument("--channel", default=DEFAULT_GROUP,
+                   help=f"with --can: the multicast group, an IP address (default: {DEFAULT_GROUP}, python-can's)")
+    p.add_argument("--port", type=_udp_port, default=DEFAULT_PORT,
+                   help=f"with --can: the UDP port (default: {DEFAULT_PORT}, python-can's)")
+    p.add_argument("--fd", action="store_true",
+                   help="with --can: CAN FD, a sensor report in one frame (default: classic CAN, two halves)")
+    p.add_argument("--robots", type=_robot_ids, default=None, help="robot ids, e.g. 1-8 or 1,2,5 (default: 1-8)")
+    p.add_argument("--world", default="maze", help="world the robots live in: maze, aggregate or empty (default: maze)")
+    p.add_argument("--seed", type=natural, default=0, help="seed of the world, the poses and the boot ids (default: 0)")
+    p.add_argument("--cell-mm", type=positive_number, default=100.0,
+                   help="millimetres per simulator cell (default: 100 mm)")
+    p.add_argument("--watchdog-s", type=positive_number, default=0.1,
+                   help="each robot's command watchdog, s (default: 0.1 s, the firmware's)")
+    p.add_argument("--heartbeat-s", type=positive_number, default=0.1,
+                   help="each robot's heartbeat period, s (default: 0.1 s)")
+    p.add_argument("--duration", type=positive_number, default=None,
+                   help="stop after this many seconds (default: run until Ctrl-C or SIGTERM)")
+    p.set_defaults(run=run)
+
+
+def _udp_port(text: str) -> int:
+    try:
+        port = int(text)
+    except ValueError:
+        port = 0
+    if not 1 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"must be a UDP port 1..65535, got {text!r}")
+    return port
+
+
+def _robot_ids(text: str) -> tuple[int, ...]:
+    """``"1-8"`` or ``"1,2,5"`` -> ids, each checked against 1..31 before any range is expanded."""
+    from firmware_protocol.wire.schema import MAX_ROBOT_ID
+
+    ids: list[int] = []
+    for part in text.split(","):
+        low, _, high = part.partition("-")
+        try:
+            first, last = int(low), int(high or low)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must list ids like 1-8 or 1,2,5, got {text!r}") from None
+        if not 1 <= first <= last <= MAX_ROBOT_ID:
+            raise argparse.ArgumentTypeError(f"ids must be ranges within 1..{MAX_ROBOT_ID}, got {part!r} in {text!r}")
+        ids.extend(range(first, last + 1))
+    if len(set(ids)) != len(ids):
+        raise argparse.ArgumentTypeError(f"must list distinct robot ids, got {text!r}")
+    return tuple(ids)
+
+
+def _id_text(ids: tuple[int, ...]) -> str:
+    return f"{ids[0]}-{ids[-1]}" if ids == tuple(range(ids[0], ids[-1] + 1)) else ",".join(map(str, ids))
+
+
+def _serve(mock: Any, args: argparse.Namespace, ids: tuple[int, ...]) -> list[str]:
+    """Attach the mock to its wire; return the lines that tell a host how to reach it."""
+    watchdog = f"--watchdog-s {args.watchdog_s:g}"
+    if args.serial:
+        paths = mock.serve_serial(shared=not args.per_robot)
+        if args.per_robot:
+            lines = [f"serial robot {robot_id}: {path}" for robot_id, path in zip(ids, paths)]
+        else:
+            lines = [f"serial: {paths[0]}"]
+        ports = " ".join(f"--serial {path}" for path in paths)
+        return [*lines, f"try: python tools/collect_from_robots.py {ports} {watchdog} --duration 30 --out robots.cds"]
+    import can
+
+    try:
+        mock.serve_can(args.channel, fd=args.fd, interface="udp_multicast", port=args.port)
+    except (can.CanError, ValueError) as err:
+        raise ConfigError(f"cannot serve on udp_multicast group {args.channel!r} port {args.port}: {err}") from err
+    return [
+        f"can: --interface udp_multicast --channel {args.channel} (UDP port {args.port}"
+        f"{', CAN FD' if args.fd else ''})",
+        f"try: python tools/collect_from_robots.py --interface udp_multicast --channel {args.channel} {watchdog} "
+        "--duration 30 --out robots.cds",
+    ]
+
+
+class _TripReporter:
+    """Prints when each robot is first driven, and each watchdog trip once its wheels are at rest,
+    with the time since its last command."""
+
+    def __init__(self, mock: Any, ids: tuple[int, ...]) -> None:
+        self.mock = mock
+        self.ids = ids
+        self._reported: dict[int, float] = {}  # robot -> last_command_s of the trip already printed
+        self._driving: set[int] = set()
+
+    def poll(self) -> None:
+        for robot_id in self.ids:
+            state = self.mock.robot_state(robot_id)
+            if robot_id not in self._driving and state.speed_mm_s.any():
+                self._driving.add(robot_id)
+                print(f"robot {robot_id}: driven by a host", flush=True)
+            if not state.watchdog_tripped or self._reported.get(robot_id) == state.last_command_s:
+                continue
+            if state.moving:
+                continue  # latched, but the physics has not ticked since
+            stopped = state.wheels_stopped_s
+            if stopped is None or stopped < state.last_command_s:
+                print(f"robot {robot_id}: watchdog tripped; its wheels were already at rest", flush=True)
+            else:
+                print(f"robot {robot_id}: watchdog tripped; wheels at zero {stopped - state.last_command_s:.3f} s "
+                      "after its last command", flush=True)
+            self._reported[robot_id] = state.last_command_s
+            self._driving.discard(robot_id)
+
+
+def run(args: argparse.Namespace) -> int:
+    from colony.hardware.calibration import Calibration
+    from colony.hardware.mock import simulated_colony
+    from firmware_protocol import COLONY_ROBOT_IDS
+
+    if args.per_robot and not args.serial:
+        raise ConfigError("--per-robot is for --serial (one pseudo-terminal per robot)")
+    if args.serial and (args.fd or args.channel != DEFAULT_GROUP or args.port != DEFAULT_PORT):
+        raise ConfigError("--channel, --port and --fd are for --can")
+    ids = args.robots if args.robots is not None else tuple(COLONY_ROBOT_IDS)
+    mock = simulated_colony(args.world, robot_ids=ids, seed=args.seed, calibration=Calibration(args.cell_mm),
+                            watchdog_s=args.watchdog_s, heartbeat_s=args.heartbeat_s)
+    ending = threading.Event()
+    previous = {}
+    if threading.current_thread() is threading.main_thread():
+        for number in (signal.SIGINT, signal.SIGTERM):
+            previous[number] = signal.signal(number, lambda signum, frame: ending.set())
+    try:
+        lines = _serve(mock, args, ids)
+        with mock:
+            print(f"{PROG}: robots {_id_text(ids)}, world {args.world} (seed {args.seed}), watchdog "
+                  f"{args.watchdog_s:g} s, heartbeat {args.heartbeat_s:g} s", flush=True)
+            for line in lines:
+                print(line, flush=True)
+            print("Ctrl-C or SIGTERM stops the robots.", flush=True)
+            reporter = _TripReporter(mock, ids)
+            started = time.monotonic()
+            while not ending.wait(_MONITOR_S):
+                if mock.failure is not None:
+                    raise ConfigError(f"the mock robots failed: {type(mock.failure).__name__}: {mock.failure}")
+                reporter.poll()
+                if args.duration is not None and time.monotonic() - started >= args.duration:
+                    break
+            reporter.poll()
+    finally:
+        mock.stop()
+        for number, handler in previous.items():
+            signal.signal(number, handler)
+    print(f"{PROG}: stopped", flush=True)
+    return 0

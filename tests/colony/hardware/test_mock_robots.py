@@ -1,0 +1,165 @@
+"""``colony mock-robots``: the mock colony in a process of its own, driven and killed like hardware's host."""
+
+import queue
+import re
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from colony.cli import main
+
+TOOL = Path(__file__).resolve().parents[3] / "tools" / "collect_from_robots.py"
+WATCHDOG_S = 0.1
+TICK_S = 0.02
+"""The mock's physics tick (SimPhysics' default RobotSpec dt): the world moves in steps of it."""
+_TRIP = re.compile(r"robot (\d+): watchdog tripped; wheels at zero ([0-9.]+) s after its last command")
+
+# A host in a process of its own, driving robots 1-8 over udp_multicast until it is killed.
+_CAN_HOST = """
+import sys, can, numpy as np
+from firmware_protocol import CanTransport, Link, LinkConfig
+bus = can.Bus(interface="udp_multicast", channel=sys.argv[1], port=int(sys.argv[2]), fd=False)
+with Link(CanTransport(bus), LinkConfig(hello_timeout_s=20.0)) as link:
+    link.start()
+    while True:
+        link.cycle(np.full((8, 2), 150.0))
+"""
+
+
+class Lines:
+    """A process's stdout, line by line, read on a thread so a test can wait with a timeout."""
+
+    def __init__(self, proc):
+        self.proc = proc
+        self.seen: list[str] = []
+        self._queue: queue.Queue = queue.Queue()
+        threading.Thread(target=self._read, daemon=True).start()
+
+    def _read(self):
+        for line in self.proc.stdout:
+            self._queue.put(line.rstrip("\n"))
+        self._queue.put(None)
+
+    def until(self, predicate, timeout_s=60.0):
+        """Read lines until ``predicate(all lines so far)`` holds; return the lines."""
+        deadline = time.monotonic() + timeout_s
+        while not predicate(self.seen):
+            try:
+                line = self._queue.get(timeout=max(0.0, deadline - time.monotonic()))
+            except queue.Empty:
+                raise AssertionError(f"timed out; the process printed {self.seen}") from None
+            if line is None:
+                raise AssertionError(f"the process ended (status {self.proc.wait()}); it printed {self.seen}")
+            self.seen.append(line)
+        return self.seen
+
+
+def start_mock_robots(*options):
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "colony.cli", "mock-robots", "--world", "empty", "--watchdog-s", str(WATCHDOG_S),
+         *options],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+    return proc, Lines(proc)
+
+
+def driven(lines):
+    return {int(m.group(1)) for line in lines if (m := re.match(r"robot (\d+): driven by a host", line))}
+
+
+def trips(lines):
+    return {int(m.group(1)): float(m.group(2)) for line in lines if (m := _TRIP.match(line))}
+
+
+def check_killed_host_leaves_every_robot_stopped(robots, lines, host):
+    lines.until(lambda seen: driven(seen) == set(range(1, 9)))
+    host.send_signal(signal.SIGKILL)
+    host.wait(timeout=30)
+    stopped = trips(lines.until(lambda seen: len(trips(seen)) == 8, timeout_s=30.0))
+    # Measured in the robots' process: the end of the last physics tick that turned each robot's
+    # wheels, after the last command it obeyed. A tick starting at the watchdog's expiry or later
+    # never drives, so the wheels are at zero within the watchdog time, to the world's tick.
+    assert all(after <= WATCHDOG_S + TICK_S + 1e-3 for after in stopped.values()), stopped
+    robots.send_signal(signal.SIGTERM)
+    assert robots.wait(timeout=30) == 0
+    assert lines.until(lambda seen: seen[-1:] == ["colony mock-robots: stopped"])
+
+
+def test_a_killed_host_leaves_every_serial_mock_robot_stopped_within_its_watchdog(tmp_path):
+    robots, lines = start_mock_robots("--serial")
+    try:
+        (port,) = [line.split(": ", 1)[1] for line in lines.until(lambda seen: any(l.startswith("serial: ") for l in seen))
+                   if line.startswith("serial: ")]
+        tool = subprocess.Popen(
+            [sys.executable, str(TOOL), "--serial", port, "--watchdog-s", str(WATCHDOG_S), "--duration", "120",
+             "--out", str(tmp_path / "run.cds"), "--quiet"],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        )
+        try:
+            check_killed_host_leaves_every_robot_stopped(robots, lines, tool)
+        finally:
+            tool.kill()
+            tool.communicate()
+    finally:
+        robots.kill()
+        robots.communicate()
+
+
+def free_udp_port():
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        probe.bind(("", 0))
+        return probe.getsockname()[1]
+
+
+def test_a_killed_host_leaves_every_udp_multicast_mock_robot_stopped_within_its_watchdog():
+    port = str(free_udp_port())  # udp_multicast echoes across the machine: a port of this test's own
+    robots, lines = start_mock_robots("--can", "--port", port)
+    try:
+        (channel,) = [re.search(r"--channel (\S+)", line).group(1)
+                      for line in lines.until(lambda seen: any(l.startswith("can: ") for l in seen))
+                      if line.startswith("can: ")]
+        host = subprocess.Popen([sys.executable, "-c", _CAN_HOST, channel, port],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            check_killed_host_leaves_every_robot_stopped(robots, lines, host)
+        finally:
+            host.kill()
+            host.communicate()
+    finally:
+        robots.kill()
+        robots.communicate()
+
+
+@pytest.mark.parametrize(
+    ("argv", "phrase"),
+    [
+        (["--can", "--per-robot"], "--per-robot is for --serial"),
+        (["--serial", "--port", "5000"], "are for --can"),
+    ],
+)
+def test_options_of_the_other_wire_are_refused(argv, phrase, capsys):
+    assert main(["mock-robots", *argv]) == 2
+    assert phrase in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(("option", "value"), [("--robots", "1-100000000"), ("--robots", "0-3"), ("--port", "70000"),
+                                               ("--watchdog-s", "0"), ("--robots", "2,2")])
+def test_bad_values_are_refused_naming_the_option(option, value, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(["mock-robots", "--serial", option, value])
+    assert exit_.value.code == 2 and option in capsys.readouterr().err
+
+
+def test_every_flag_has_a_help_text_with_its_default():
+    from colony.cli import _parser
+
+    sub = next(a for a in _parser()._actions if a.dest == "command").choices["mock-robots"]
+    for action in sub._actions:
+        if action.dest != "help":
+            assert action.help and "default" in action.help, action.option_strings
