@@ -162,3 +162,21 @@ def test_out_of_range_readings_become_sentinels():
 def test_bad_settings_are_refused(field, value):
     with pytest.raises(ValueError, match=field):
         MockRobotFirmware(1, **{field: value})
+
+
+def test_the_default_watchdog_is_the_documented_one_and_stops_a_robot_within_it():
+    import inspect
+    import re
+    from pathlib import Path
+
+    from firmware_protocol.mock import MockColony
+
+    docs = (Path(__file__).resolve().parents[3] / "docs" / "bridge.md").read_text()
+    documented = float(re.search(r"\*\*The default watchdog is ([0-9.]+) s\*\*", docs).group(1))
+    assert inspect.signature(MockColony).parameters["watchdog_s"].default == documented
+    assert inspect.signature(MockRobotFirmware).parameters["watchdog_s"].default == documented
+    firmware, _ = booted()
+    command(firmware, 1, 1.0, flags=CLEAR)
+    assert firmware.poll(1.0 + documented * 0.99, TRAVEL) == [] and firmware.speed_mm_s.any()
+    tripped = firmware.poll(1.0 + documented * 1.01, TRAVEL)
+    assert firmware.watchdog_tripped and not firmware.speed_mm_s.any() and of(Heartbeat, tripped)
