@@ -1,0 +1,124 @@
+"""``colony evolve``: evolve the paper's network on a fitness measured in the world (CMA-ES or mutation).
+
+Writes, beside the weights file ``NAME.npz``: ``NAME.curve.csv`` (one row per generation, the
+columns of :data:`colony.learning.evolution.CURVE_COLUMNS`), ``NAME.curve.png`` (its plot),
+``NAME.state.npz`` (what ``--resume`` continues from; no pickle) and ``NAME.evolve.json`` (the
+settings and how the network and the rule controller do in unseen layouts).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+from pathlib import Path
+
+from colony.commands.arguments import check_output_file, count, natural, positive_number
+from colony.errors import ConfigError
+
+__all__ = ["add_parser", "run", "output_paths"]
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    from colony.sim.worldgen import WORLD_NAMES
+
+    p = sub.add_parser("evolve", help="evolve an MLP controller on distance travelled (CMA-ES or the paper's mutation)")
+    p.add_argument("--out", required=True, help="weights file to write (.npz); required")
+    p.add_argument("--world", choices=WORLD_NAMES, default=None,
+                   help="world the fitness is measured in, fresh layouts every generation (default: maze)")
+    p.add_argument("--seed", type=natural, default=None,
+                   help="seed of the layouts, poses, initial weights and samples (default: 0)")
+    p.add_argument("--config", default=None,
+                   help="TOML or JSON file of EvolutionConfig settings (penalties in world units, steps, "
+                        "population, ...); flags given here override it (default: none, the defaults)")
+    p.add_argument("--optimizer", choices=("cmaes", "mutation"), default=None,
+                   help="cmaes (the cma package's CMA-ES) or mutation (the paper's eq. 6 operator as a "
+                        "(1 + lambda) strategy) (default: cmaes)")
+    p.add_argument("--generations", type=count, default=None, help="generation budget, in generations (default: 100)")
+    p.add_argument("--seconds", type=positive_number, default=None,
+                   help="wall-time budget, in seconds, checked between generations (default: none)")
+    p.add_argument("--resume", action="store_true",
+                   help="continue from the state file beside --out after its last finished generation (default: off)")
+    p.add_argument("--force", action="store_true",
+                   help="start afresh even if --out or its state file exists, replacing them (default: off)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar (default: shown)")
+    p.set_defaults(run=run)
+
+
+def output_paths(out: str) -> dict[str, Path]:
+    """The files ``colony evolve --out OUT`` writes: weights, curve, plot, state and summary."""
+    weights = Path(out)
+    stem = weights.with_suffix("") if weights.suffix == ".npz" else weights
+    return {
+        "weights": weights,
+        "curve": stem.with_name(stem.name + ".curve.csv"),
+        "plot": stem.with_name(stem.name + ".curve.png"),
+        "state": stem.with_name(stem.name + ".state.npz"),
+        "summary": stem.with_name(stem.name + ".evolve.json"),
+    }
+
+
+def _config(args: argparse.Namespace):
+    from colony.learning.evolution import EvolutionConfig
+
+    flags = {"world": args.world, "seed": args.seed, "optimizer": args.optimizer, "generations": args.generations,
+             "max_seconds": args.seconds}
+    given = {k: v for k, v in flags.items() if v is not None}
+    defaults = {"generations": 100}
+    if args.config is not None:
+        return EvolutionConfig.load(args.config, **given)
+    return EvolutionConfig.from_mapping({**defaults, **given})
+
+
+def _write_curve(path: Path, curve) -> None:
+    from colony.learning.evolution import CURVE_COLUMNS
+
+    with path.open("w", newline="", encoding="utf-8") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(CURVE_COLUMNS)
+        for row in curve:
+            writer.writerow([int(row[0])] + [f"{v:.6g}" for v in row[1:]])
+
+
+def _plot_curve(path: Path, curve, optimizer: str) -> None:
+    from matplotlib.figure import Figure
+
+    figure = Figure(figsize=(6.0, 3.6), layout="constrained")
+    ax = figure.subplots()
+    gens = curve[:, 0]
+    ax.plot(gens, curve[:, 2], label="best candidate", color="#55a868")
+    ax.plot(gens, curve[:, 3], label="mean candidate", color="#8c8c8c")
+    ax.plot(gens, curve[:, 4], label="kept network", color="#dd8452")
+    ax.plot(gens, curve[:, 6], label="rule controller (distance)", color="#4c72b0", linestyle="--")
+    ax.set_xlabel("generation")
+    ax.set_ylabel("fitness, world units")
+    ax.set_title(f"colony evolve ({optimizer})")
+    ax.legend(fontsize="small")
+    figure.savefig(path, dpi=110)
+
+
+def run(args: argparse.Namespace) -> int:
+    from colony.learning.evolution import evolve, held_out
+
+    check_output_file(args.out)
+    paths = output_paths(args.out)
+    if args.resume and args.force:
+        raise ConfigError("--resume continues a run and --force starts one afresh; give one of them")
+    if not args.resume and not args.force:
+        present = [str(p) for key, p in paths.items() if key in ("weights", "state") and p.exists()]
+        if present:
+            raise ConfigError(f"{present[0]!r} exists; --resume to continue that run, or --force to start afresh")
+    config = _config(args)
+    result = evolve(config, state_path=paths["state"], resume=args.resume, progress=not args.quiet)
+    result.controller.save(paths["weights"])
+    _write_curve(paths["curve"], result.curve)
+    _plot_curve(paths["plot"], result.curve, config.optimizer.value)
+    check = held_out(config, result.controller)
+    summary = {"config": config.to_dict(), "generations": result.generations, "resumed_from": result.resumed_from,
+               "seconds": float(result.curve[-1, 1]) if len(result.curve) else 0.0, "held_out": check}
+    paths["summary"].write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    print(f"evolved {result.generations} generations ({config.optimizer.value}); weights in {paths['weights']}")
+    print(f"unseen {config.world} layouts, {check['robots']} robots, {config.steps} steps: network "
+          f"{check['network_distance']:.1f} world units, {check['network_stuck']} stuck; rule controller "
+          f"{check['rule_distance']:.1f}, {check['rule_stuck']} stuck")
+    return 0

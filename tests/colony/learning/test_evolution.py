@@ -1,0 +1,118 @@
+"""Fitness evolution: reproducible, resumable to the bit, the paper's mutation rule, and the CLI's files."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from colony import cli
+from colony.commands.evolve import output_paths
+from colony.control.mlp import MLPController
+from colony.errors import ConfigError
+from colony.learning import evolution
+from colony.learning.evolution import EvolutionConfig, Optimizer, evolve
+
+SMALL = dict(world_size=12, worlds=2, robots=2, steps=60, generations=4, population=4)
+
+
+def _config(**changes) -> EvolutionConfig:
+    return EvolutionConfig(**{**SMALL, **changes})
+
+
+@pytest.mark.parametrize("optimizer", ["cmaes", "mutation"])
+def test_same_seed_same_run_and_another_seed_another(optimizer):
+    a = evolve(_config(optimizer=optimizer))
+    b = evolve(_config(optimizer=optimizer))
+    c = evolve(_config(optimizer=optimizer, seed=1))
+    np.testing.assert_array_equal(a.controller.to_chromosome(), b.controller.to_chromosome())
+    np.testing.assert_array_equal(a.curve[:, 2:], b.curve[:, 2:])
+    assert not np.array_equal(a.controller.to_chromosome(), c.controller.to_chromosome())
+    assert a.curve.shape == (4, len(evolution.CURVE_COLUMNS))
+
+
+@pytest.mark.parametrize("optimizer", ["cmaes", "mutation"])
+def test_resumed_run_equals_an_uninterrupted_one(tmp_path, optimizer):
+    whole = evolve(_config(optimizer=optimizer))
+    state = tmp_path / "run.state.npz"
+    first = evolve(_config(optimizer=optimizer, generations=2), state_path=state)
+    assert first.generations == 2
+    rest = evolve(_config(optimizer=optimizer), state_path=state, resume=True)
+    assert rest.resumed_from == 2 and rest.generations == 4
+    np.testing.assert_array_equal(rest.controller.to_chromosome(), whole.controller.to_chromosome())
+    np.testing.assert_array_equal(rest.curve[:, 2:], whole.curve[:, 2:])
+    with pytest.raises(ConfigError, match="other settings .*stuck_penalty"):
+        evolve(_config(optimizer=optimizer, stuck_penalty=1.0), state_path=state, resume=True)
+
+
+def test_a_standing_network_scores_minus_the_stuck_penalty():
+    config = _config(stuck_penalty=7.5)
+    standing = np.zeros((1, MLPController.chromosome_length(7, 10, 2)))
+    fitness, distance = evolution._evaluate(config, standing, evolution.scenarios(config, 0))
+    assert distance[0] == 0.0
+    assert fitness[0] == -7.5
+
+
+def test_mutation_follows_eq6_and_keeps_only_a_better_child():
+    config = _config(optimizer="mutation", population=6)
+    x0 = np.linspace(-0.1, 0.1, MLPController.chromosome_length(7, 10, 2))
+    strategy = evolution._OnePlusLambda(config, x0)
+    first = strategy.ask(0)
+    np.testing.assert_array_equal(first[0], x0)  # the parent is evaluated again beside its children
+    # E_current = E_base: probability min(1, 1/n + HB) = 1, every weight mutates.
+    assert (first[1:] != x0).all()
+    fitness = np.array([10.0, 3.0, 9.0, 11.0, 2.0, 1.0, 0.0])
+    strategy.tell(first, fitness)
+    np.testing.assert_array_equal(strategy.centre, first[3])
+    # Near the longest path the shortfall is small, and mostly a single weight mutates.
+    strategy.tell(first, np.array([config.longest_path - 0.01, 0, 0, 0, 0, 0, 0.0]))
+    np.testing.assert_array_equal(strategy.centre, first[0])
+    changed = (strategy.ask(1)[1:] != first[0]).sum(axis=1)
+    assert changed.min() >= 1 and np.median(changed) <= 2
+
+
+@pytest.mark.parametrize("optimizer", ["cmaes", "mutation"])
+def test_evolution_raises_the_distance_of_the_kept_network(optimizer):
+    # Empty world, distance alone: the fitness rewards driving fast, at most 20 world units here.
+    config = _config(optimizer=optimizer, world="empty", world_size=16, worlds=1, robots=3, steps=100,
+                     generations=10, population=8, stuck_penalty=0.0, refused_penalty=0.0)
+    curve = evolve(config).curve
+    assert curve[-1, 5] > 3 * curve[0, 5]
+    np.testing.assert_array_equal(curve[:, 4], curve[:, 5])  # no penalties: fitness is distance
+
+
+def test_config_file_and_flags(tmp_path):
+    path = tmp_path / "evolve.toml"
+    path.write_text('optimizer = "mutation"\nsteps = 50\nstuck_penalty = 3.0\n')
+    config = EvolutionConfig.load(path, seed=9)
+    assert (config.optimizer, config.steps, config.stuck_penalty, config.seed) == (Optimizer.MUTATION, 50, 3.0, 9)
+    path.write_text('steps = 50\nspeed = 2\n')
+    with pytest.raises(ConfigError, match=r"unknown setting\(s\) \['speed'\]"):
+        EvolutionConfig.load(path)
+    with pytest.raises(ConfigError, match="population must be an integer >= 2"):
+        EvolutionConfig(population=1)
+
+
+def test_cli_writes_weights_curve_plot_state_and_resumes(tmp_path, capsys):
+    config = tmp_path / "small.json"
+    config.write_text(json.dumps({**SMALL, "generations": 2}))
+    out = tmp_path / "net.npz"
+    argv = ["evolve", "--out", str(out), "--config", str(config), "--quiet"]
+    assert cli.main(argv) == 0
+    paths = output_paths(str(out))
+    net = MLPController.load(paths["weights"])
+    assert (net.n_inputs, net.n_hidden, net.n_outputs) == (7, 10, 2)
+    rows = paths["curve"].read_text().splitlines()
+    assert rows[0].split(",") == list(evolution.CURVE_COLUMNS) and len(rows) == 3
+    assert paths["plot"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    summary = json.loads(paths["summary"].read_text())
+    assert summary["generations"] == 2 and summary["held_out"]["robots"] == 10
+    assert "unseen maze layouts" in capsys.readouterr().out
+    assert cli.main(argv) == 2  # an existing run is neither overwritten nor continued by default
+    assert "--resume" in capsys.readouterr().err
+    assert cli.main(argv + ["--resume", "--generations", "3"]) == 0
+    summary = json.loads(paths["summary"].read_text())
+    assert (summary["resumed_from"], summary["generations"]) == (2, 3)
+    assert cli.main(argv + ["--force", "--seed", "4"]) == 0
+    assert json.loads(paths["summary"].read_text())["config"]["seed"] == 4
