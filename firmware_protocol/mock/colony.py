@@ -20,6 +20,7 @@ from dataclasses import dataclass, replace
 from typing import Any, cast
 
 import numpy as np
+import numpy.typing as npt
 
 from firmware_protocol.host.link_config import positive_number
 from firmware_protocol.wire.messages import Message
@@ -150,7 +151,7 @@ class MockColony:
         """The exception that ended the I/O or physics thread, if one did."""
         self._ranges = np.array(physics.ranges_mm(), dtype=np.float32)
         self._travel = np.array(physics.wheel_travel_mm(), dtype=np.float64)
-        self._moving = np.zeros(len(ids), bool)
+        self._moving: npt.NDArray[np.bool_] = np.zeros(len(ids), bool)
         self._moved_until_s = np.zeros(len(ids))  # end of each robot's last tick with its wheels turning, s
         self._wheels_stopped_s: dict[int, float] = {}
 
@@ -323,8 +324,8 @@ class MockColony:
                     if firmware.next_event_s() <= tick_s:
                         self._outbox.extend(firmware.poll(tick_s, self._travel[row]))
                 speeds = np.array([firmware.speed_mm_s for firmware in self._firmware], dtype=np.float64)
-                moving = speeds.any(axis=1)
-                for row in np.flatnonzero(self._moving & ~moving):  # came to rest when its last driven tick ended
+                moving = cast("npt.NDArray[np.bool_]", speeds.any(axis=1))  # (R,) from (R, 2)
+                for row in np.flatnonzero(self._moving & ~moving).tolist():  # came to rest when its last driven tick ended
                     self._wheels_stopped_s[self.robot_ids[row]] = float(self._moved_until_s[row])
                 self._moving = moving
                 self._moved_until_s[moving] = tick_s + dt
