@@ -17,7 +17,7 @@ from colony.sim.robot import RobotSpec
 from firmware_protocol import COLONY_ROBOT_IDS
 from firmware_protocol.mock import FaultPlan
 from firmware_protocol.wire.messages import MessageKind
-from firmware_protocol.wire.schema import layout
+from firmware_protocol.wire.schema import MAX_ROBOT_ID, layout
 
 __all__ = ["Output", "check_outputs", "check_source", "check_timing", "fault_plan", "parse_faults", "parser",
            "parse_robot_ids"]
@@ -137,15 +137,19 @@ def parser(prog: str, description: str) -> argparse.ArgumentParser:
 
 
 def parse_robot_ids(text: str | None) -> tuple[int, ...]:
+    """``"1-3,5"`` -> (1, 2, 3, 5); each id is checked before a range is expanded."""
     if text is None:
         return tuple(COLONY_ROBOT_IDS)
     ids: list[int] = []
-    try:
-        for part in text.split(","):
-            low, _, high = part.partition("-")
-            ids.extend(range(int(low), int(high or low) + 1))
-    except ValueError:
-        raise ConfigError(f"--robots {text!r} must list ids like 1-8 or 1,2,5") from None
+    for part in text.split(","):
+        low, _, high = part.partition("-")
+        try:
+            first, last = int(low), int(high or low)
+        except ValueError:
+            raise ConfigError(f"--robots {text!r} must list ids like 1-8 or 1,2,5") from None
+        if not 1 <= first <= last <= MAX_ROBOT_ID:
+            raise ConfigError(f"--robots {text!r}: {part!r} must be ids in 1..{MAX_ROBOT_ID}, low to high")
+        ids.extend(range(first, last + 1))
     if not ids or len(set(ids)) != len(ids):
         raise ConfigError(f"--robots {text!r} must list distinct robot ids")
     return tuple(ids)
