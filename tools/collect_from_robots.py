@@ -210,6 +210,7 @@ def collect(args: argparse.Namespace, signals: Signals) -> int:
         else:
             for output in outputs:
                 output.commit()
+            print_summary(PROG, args.out, run, link, writer.rows, args.reenable)
             print(f"{PROG}: interrupted; robots stopped, {args.out} written ({writer.rows} rows)", file=sys.stderr)
         return signals.status
     except BaseException:
@@ -226,6 +227,7 @@ def collect(args: argparse.Namespace, signals: Signals) -> int:
 
 
 def _parser():
+    """The tool's argument parser (its flags live in collect_options)."""
     return parser(PROG, __doc__.split("\n\n")[0])
 
 

@@ -64,6 +64,7 @@ class Signals:
 
     @property
     def status(self) -> int:
+        """The exit status of an interrupted run: 128 + the first signal (130 for Ctrl-C, 143 for SIGTERM)."""
         return 128 + (self.first or signal.SIGINT)
 
     def hold(self) -> None:

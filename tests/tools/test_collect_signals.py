@@ -22,11 +22,12 @@ def test_interrupted_run_leaves_a_complete_file_and_stopped_motors(sig, status, 
     proc, out = start_tool(tmp_path, "--mock", "serial")
     wait_for_rows(proc, out, 80)
     proc.send_signal(sig)
-    _, err = proc.communicate(timeout=30)
+    printed, err = proc.communicate(timeout=30)
     assert proc.returncode == status, err
     assert "robots stopped" in err and partial_files(out) == []
     data = load_dataset(out)
     assert data.metadata["complete"] is True and len(data) >= 80 and len(data) % 8 == 0
+    assert f"{data.valid.sum()} of {len(data)} rows valid" in printed  # the summary, as after a run to its end
 
 
 def test_more_signals_while_the_run_ends_change_nothing(tmp_path):
