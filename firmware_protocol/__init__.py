@@ -36,6 +36,7 @@ from firmware_protocol.errors import (
     BusLogError,
     ChecksumError,
     DecodeError,
+    DecodeTypeError,
     EncodeError,
     LinkError,
     LinkTimeoutError,
@@ -106,7 +107,7 @@ __all__ = [
     "encode_frame", "decode_frame", "SerialFrame", "SerialDecoder", "MAX_FRAME_LENGTH",
     "SensorAssembler",
     # errors
-    "ProtocolError", "EncodeError", "DecodeError", "ChecksumError", "UnknownMessageError",
+    "ProtocolError", "EncodeError", "DecodeError", "DecodeTypeError", "ChecksumError", "UnknownMessageError",
     "VersionMismatchError", "LinkError", "TransportError", "BusLogError", "LinkTimeoutError",
     # transports and the link
     "Transport", "TransportCounters", "CanTransport", "SerialTransport",
