@@ -100,6 +100,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         start = time.perf_counter()
         for cycle in range(n):
             seq = cycle & 63
+            if seq == 0:  # the 64 precomputed cycles repeat; in a run the sequence numbers go on
+                assembler = SensorAssembler(ROBOTS)
             for i, robot in enumerate(ROBOTS):
                 encode_can(
                     Command(robot, seq, speeds[i], CommandFlags.ENABLE),

@@ -18,7 +18,7 @@ from collections.abc import Iterable
 from firmware_protocol.errors import DecodeError
 from firmware_protocol.wire.messages import SensorHigh, SensorLow, SensorReport
 from firmware_protocol.wire.schema import COLONY_ROBOT_IDS, checked_robot_ids
-from firmware_protocol.wire.sequence import WINDOW, seq_distance
+from firmware_protocol.wire.sequence import SEQ_MODULUS, WINDOW, seq_distance
 from firmware_protocol.wire.vocabulary import DropReason
 
 __all__ = ["SensorAssembler", "PAIRING_WINDOW"]
@@ -26,6 +26,7 @@ __all__ = ["SensorAssembler", "PAIRING_WINDOW"]
 PAIRING_WINDOW = WINDOW
 """Cycles a half waits for its partner, and how many published cycles a robot's duplicates are
 recognised over (the sequence tracker's window: 64 cycles, 1.3 s at 50 Hz)."""
+_HALF_RANGE = SEQ_MODULUS // 2
 
 
 class _RobotHalves:
@@ -64,9 +65,12 @@ class SensorAssembler:
         if robot_id not in self.robot_ids:
             self.dropped[DropReason.FOREIGN_ROBOT] += 1
             return None
-        robot = self._robots.setdefault(robot_id, _RobotHalves())
+        robot = self._robots.get(robot_id)
+        if robot is None:
+            robot = self._robots[robot_id] = _RobotHalves()
         seq = message.seq
-        self._advance(robot, seq)
+        if seq != robot.newest:
+            self._advance(robot, seq)
         if type(message) is SensorReport:
             robot.pending.pop(seq, None)
             return self._publish(robot, message)
@@ -100,24 +104,27 @@ class SensorAssembler:
 
     def _advance(self, robot: _RobotHalves, seq: int) -> None:
         """Move the robot's newest cycle to ``seq`` if newer; drop halves a window behind it."""
-        if robot.newest is None:
+        newest = robot.newest
+        if newest is None:
             robot.newest = seq
             return
-        ahead = seq_distance(seq, robot.newest)
-        if -ahead >= PAIRING_WINDOW:  # far behind everything: the sender restarted its count
-            if robot.pending:
-                self.dropped[DropReason.UNPAIRED] += len(robot.pending)
-            robot.pending.clear()
-            robot.published.clear()
-            robot.newest = seq
+        ahead = (seq - newest) % SEQ_MODULUS  # seq_distance, inlined: this runs for every half
+        if ahead == 0:
             return
-        if ahead <= 0:
+        if ahead >= _HALF_RANGE:
+            if SEQ_MODULUS - ahead >= PAIRING_WINDOW:  # far behind everything: the sender restarted its count
+                if robot.pending:
+                    self.dropped[DropReason.UNPAIRED] += len(robot.pending)
+                robot.pending.clear()
+                robot.published.clear()
+                robot.newest = seq
             return
         robot.newest = seq
-        expired = [old for old in robot.pending if seq_distance(seq, old) >= PAIRING_WINDOW]
-        for old in expired:
-            del robot.pending[old]
-            self.dropped[DropReason.UNPAIRED] += 1
+        if robot.pending:
+            expired = [old for old in robot.pending if (seq - old) % SEQ_MODULUS >= PAIRING_WINDOW]
+            for old in expired:
+                del robot.pending[old]
+                self.dropped[DropReason.UNPAIRED] += 1
 
     def _publish(self, robot: _RobotHalves, report: SensorReport) -> SensorReport:
         robot.published[report.seq] = None
