@@ -10,6 +10,7 @@ and figure then covers it.
 
 from __future__ import annotations
 
+import zlib
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
@@ -23,7 +24,8 @@ from colony.sim.world import World
 if TYPE_CHECKING:
     from colony.study.config import StudyConfig
 
-__all__ = ["LearningInput", "Learned", "Learner", "LEARNERS", "paper_network"]
+__all__ = ["LearningInput", "Learned", "Learner", "LEARNERS", "paper_network", "gradient_network", "evolved_network",
+           "held_out_action_error"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -81,13 +83,75 @@ def paper_network(data: LearningInput) -> Learned:
         "final_error": result.train_error,
         "mutation_sigma": result.mutation_sigma,
         "base_mutate_prob": result.base_mutate_prob,
+        "held_out_action_error": held_out_action_error(net, data),
         "n_hidden": net.n_hidden,
         "bias": bool(net.bias),
         "chromosome": net.to_chromosome().tolist(),
     })
 
 
+HELD_OUT_STEPS = 200
+"""Steps of rule-controlled robots recorded in a held-out layout to measure how closely a network copies them."""
+
+
+def held_out_action_error(controller: Controller, data: LearningInput) -> float:
+    """Eq. 5 error (scaled units) of ``controller`` on rule states of a layout no learner trained in.
+
+    The layout is a new one of the training world's kind, seeded from the training layout, so
+    every learner of a replicate is measured on the same states.
+    """
+    from colony.sim.swarm import Swarm, random_poses
+    from colony.sim.worldgen import make_world
+
+    seed = np.random.SeedSequence([zlib.crc32(data.world.solid.tobytes()), 2])
+    world_seq, pose_seq = seed.spawn(2)
+    world = make_world(data.world.name, data.config.world_size, seed=np.random.default_rng(world_seq))
+    swarm = Swarm(world, random_poses(world, data.config.robots, np.random.default_rng(pose_seq)), data.spec)
+    errors = []
+    for _ in range(HELD_OUT_STEPS):
+        readings = swarm.sense()
+        wheels = data.rule.act(readings)
+        errors.append(((np.asarray(controller.act(readings), np.float64) - wheels) / data.spec.max_wheel_speed) ** 2)
+        swarm.step(wheels)
+    return float(np.mean(errors))
+
+
+def gradient_network(data: LearningInput) -> Learned:
+    """The paper's network fitted to the same examples by L-BFGS instead of the GA (:mod:`colony.learning.gradient`)."""
+    from colony.learning.gradient import GradientConfig, fit_gradient
+
+    c = data.config
+    net = fit_gradient(data.observations, data.actions,
+                       GradientConfig(n_hidden=c.hidden, bias=c.bias, init_scale=c.init_scale, seed=data.seed),
+                       input_scale=1.0 / data.spec.max_range, output_scale=data.spec.max_wheel_speed)
+    error = net.loss_and_gradient(net.to_chromosome(), data.observations / data.spec.max_range,
+                                  data.actions / data.spec.max_wheel_speed)[0]
+    return Learned(net, {"final_error": error, "held_out_action_error": held_out_action_error(net, data),
+                         "n_hidden": net.n_hidden, "bias": bool(net.bias), "chromosome": net.to_chromosome().tolist()})
+
+
+EVOLVE_GENERATIONS = 100
+"""CMA-ES generations of the study's fitness-evolved network (``colony evolve``'s default budget)."""
+
+
+def evolved_network(data: LearningInput) -> Learned:
+    """The network evolved on distance travelled in fresh layouts of the training world by CMA-ES; ignores the examples."""
+    from colony.learning.evolution import EvolutionConfig, evolve
+
+    c = data.config
+    config = EvolutionConfig(world=data.world.name, world_size=c.world_size, steps=c.steps[data.world.name],
+                             generations=EVOLVE_GENERATIONS, n_hidden=c.hidden, bias=c.bias,
+                             init_scale=c.init_scale, seed=data.seed)
+    result = evolve(config)
+    net = result.controller
+    return Learned(net, {"generations": result.generations, "final_fitness": float(result.curve[-1, 4]),
+                         "held_out_action_error": held_out_action_error(net, data), "n_hidden": net.n_hidden,
+                         "bias": bool(net.bias), "chromosome": net.to_chromosome().tolist()})
+
+
 LEARNERS: dict[str, Learner] = {
     "neural": paper_network,
+    "gradient": gradient_network,
+    "evolved": evolved_network,
 }
 """Learned controllers by name. Register a new one here (e.g. ``"gradient": fit_by_lbfgs``)."""

@@ -116,3 +116,27 @@ def test_cli_writes_weights_curve_plot_state_and_resumes(tmp_path, capsys):
     assert (summary["resumed_from"], summary["generations"]) == (2, 3)
     assert cli.main(argv + ["--force", "--seed", "4"]) == 0
     assert json.loads(paths["summary"].read_text())["config"]["seed"] == 4
+
+
+def test_the_study_runs_the_gradient_and_evolved_networks_beside_the_paper_network(monkeypatch):
+    from colony.study import learners
+    from colony.study.config import StudyConfig
+    from colony.study.replicate import run_task
+
+    monkeypatch.setattr(learners, "EVOLVE_GENERATIONS", 2)
+    monkeypatch.setattr(learners, "HELD_OUT_STEPS", 30)
+    config = StudyConfig(seeds=(0,), robots=3, repetitions=2, world_size=16, train_steps=20, steps_maze=60,
+                         steps_aggregate=60, steps_empty=20, trials=3000, resamples=199,
+                         controllers=("rule", "random", "neural", "gradient", "evolved"))
+    result = run_task(config, 0)
+    for world in ("maze", "aggregate", "empty"):
+        cells = result["worlds"][world]["controllers"]
+        assert set(cells) == {"rule", "random", "neural", "gradient", "evolved"}
+    training = result["training"]
+    assert training["evolved"]["generations"] == 2
+    # L-BFGS fits the recorded examples more closely than the GA's short budget.
+    assert training["gradient"]["final_error"] < training["neural"]["final_error"]
+    for name in ("neural", "gradient", "evolved"):
+        assert training[name]["held_out_action_error"] > 0.0
+    # The copies of the rule controller copy it more closely than the network that never saw it.
+    assert training["gradient"]["held_out_action_error"] < training["evolved"]["held_out_action_error"]
