@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.ticker import ScalarFormatter
 
 from colony.study.config import WORLDS
 
@@ -25,7 +26,8 @@ def figure4(report: Mapping[str, Any], path: Path) -> Path:
     """Figure 4: mean distance per controller and world (bars, std over all robots) with each seed's mean as a dot."""
     distance = report["distance"]
     per_seed = report["per_seed"]
-    figure = Figure(figsize=(3.3 * len(WORLDS), 3.6), layout="constrained")
+    figure = Figure(figsize=(3.3 * len(WORLDS), 3.6))
+    figure.subplots_adjust(left=0.07, right=0.99, bottom=0.2, top=0.85, wspace=0.3)
     axes = figure.subplots(1, len(WORLDS), squeeze=False)[0]
     jitter = np.random.default_rng(0)
     for ax, world in zip(axes, WORLDS):
@@ -45,73 +47,82 @@ def figure4(report: Mapping[str, Any], path: Path) -> Path:
     return path
 
 
-def _claim_axis(ax, findings: Sequence[Mapping[str, Any]], offset: float = 0.0, colour: str | None = None,
-                label: str | None = None, height: float = 0.0) -> None:
-    for i, f in enumerate(findings):
-        e = f["effect"]
-        lo, hi = e["ci"]
-        c = colour or _VERDICT_COLOURS[f["verdict"]]
-        y = i + offset
-        ax.plot([lo, hi], [y, y], color=c, lw=2)
-        ax.plot([e["value"]], [y], "o", color=c, label=label if i == 0 else None)
+_GROUPS = (
+    ("ratio (A / B); 1 = no difference", lambda f: f["effect"]["null"] == 1.0, True),
+    ("fraction of robots stuck; 0 = none", lambda f: "stuck" in f["effect"]["name"], False),
+    ("cells", lambda f: f["effect"]["name"].endswith("cells"), False),
+)
+"""Claims are drawn in panels by the unit of their effect size: ratios, stuck fractions, distances."""
+
+
+def _grouped(keys: Sequence[str], first: Mapping[str, Mapping[str, Any]]) -> list[tuple[str, list[str], bool]]:
+    groups = []
+    for title, member, log in _GROUPS:
+        chosen = [k for k in keys if member(first[k])]
+        if chosen:
+            groups.append((title, chosen, log))
+    return groups
+
+
+def _draw(findings_by_variant: Mapping[str, Sequence[Mapping[str, Any]]], path: Path, title: str,
+          *, colour_by_verdict: bool) -> Path:
+    variants = list(findings_by_variant)
+    tables = {v: {f["key"]: f for f in fs} for v, fs in findings_by_variant.items()}
+    first = tables[variants[0]]
+    keys = list(first)
+    groups = _grouped(keys, first)
+    heights = [len(k) * max(1, len(variants)) * 0.22 + 0.6 for _, k, _ in groups]
+    figure = Figure(figsize=(9, sum(heights) + 0.8))
+    axes = figure.subplots(len(groups), 1, squeeze=False, gridspec_kw={"height_ratios": heights})[:, 0]
+    figure.subplots_adjust(left=0.42, right=0.97, top=1 - 0.45 / (sum(heights) + 0.8), bottom=0.06, hspace=0.5)
+    palette = ["#4c72b0", "#dd8452", "#55a868", "#c44e52", "#8172b3", "#937860", "#da8bc3", "#8c8c8c"]
+    markers = {"holds": "o", "not significant": "s", "reversed": "X"}
+    for ax, (unit, chosen, log) in zip(axes, groups):
+        ticks = []
+        for i, key in enumerate(chosen):
+            for v, name in enumerate(variants):
+                f = tables[name].get(key)
+                if f is None:
+                    continue
+                y = -(i * (len(variants) + 1) + v)
+                lo, hi = f["effect"]["ci"]
+                colour = _VERDICT_COLOURS[f["verdict"]] if colour_by_verdict else palette[v % len(palette)]
+                ax.plot([lo, hi], [y, y], color=colour, lw=2.5)
+                ax.plot([f["effect"]["value"]], [y], markers[f["verdict"]], color=colour,
+                        label=name if (i == 0 and not colour_by_verdict) else None)
+            ticks.append((-(i * (len(variants) + 1) + (len(variants) - 1) / 2), first[key]["claim"]))
+        ax.axvline(first[chosen[0]]["effect"]["null"], color="black", lw=0.8, ls=":")
+        if log:
+            ax.set_xscale("log")
+            ax.xaxis.set_major_formatter(ScalarFormatter())
+            ax.xaxis.set_minor_formatter(ScalarFormatter())
+        ax.set_yticks([t for t, _ in ticks], [label for _, label in ticks], fontsize=7)
+        ax.tick_params(axis="x", labelsize=7)
+        ax.set_xlabel(unit, fontsize=7)
+    if not colour_by_verdict and len(variants) > 1:
+        axes[0].legend(fontsize=7, loc="best", framealpha=0.8)
+    figure.suptitle(title, fontsize=9)
+    figure.savefig(path, dpi=100)
+    return path
 
 
 def effects_figure(findings: Sequence[Mapping[str, Any]], path: Path, *, title: str = "") -> Path:
-    """Every claim's effect size with its interval, one panel per claim, coloured by verdict."""
-    n = len(findings)
-    figure = Figure(figsize=(7.5, 0.55 * n + 1.0), layout="constrained")
-    axes = figure.subplots(n, 1, squeeze=False)[:, 0]
-    for ax, f in zip(axes, findings):
-        e = f["effect"]
-        lo, hi = e["ci"]
-        colour = _VERDICT_COLOURS[f["verdict"]]
-        ax.plot([lo, hi], [0, 0], color=colour, lw=3)
-        ax.plot([e["value"]], [0], "o", color=colour)
-        ax.axvline(e["null"], color="black", lw=0.8, ls=":")
-        ax.set_yticks([])
-        ax.set_ylabel(f["key"], rotation=0, ha="right", va="center", fontsize=7)
-        ax.tick_params(axis="x", labelsize=7)
-        ax.set_title(f"{f['claim']}: {f['verdict']} ({e['name']})", fontsize=7, loc="left")
-    if title:
-        figure.suptitle(title, fontsize=9)
-    figure.savefig(path, dpi=110)
-    return path
+    """Every claim's effect size with its interval, coloured by verdict (green holds, grey n.s., red reversed)."""
+    return _draw({"": findings}, path, title or "Effect size and 95% interval per claim", colour_by_verdict=True)
 
 
 def variants_figure(reports: Mapping[str, Mapping[str, Any]], path: Path) -> Path:
     """Variants side by side: each claim's effect and interval per variant (colour), verdict as marker."""
-    variants = list(reports)
-    keys = [f["key"] for f in next(iter(reports.values()))["findings"]]
-    palette = ["#4c72b0", "#dd8452", "#55a868", "#c44e52", "#8172b3", "#937860", "#da8bc3", "#8c8c8c"]
-    markers = {"holds": "o", "not significant": "s", "reversed": "X"}
-    figure = Figure(figsize=(8, 0.75 * len(keys) + 1.4), layout="constrained")
-    axes = figure.subplots(len(keys), 1, squeeze=False)[:, 0]
-    for ax, key in zip(axes, keys):
-        for v, name in enumerate(variants):
-            f = next((g for g in reports[name]["findings"] if g["key"] == key), None)
-            if f is None:
-                continue
-            y = -v
-            lo, hi = f["effect"]["ci"]
-            colour = palette[v % len(palette)]
-            ax.plot([lo, hi], [y, y], color=colour, lw=2)
-            ax.plot([f["effect"]["value"]], [y], markers[f["verdict"]], color=colour,
-                    label=name if key == keys[0] else None)
-            ax.axvline(f["effect"]["null"], color="black", lw=0.8, ls=":")
-        ax.set_yticks([])
-        ax.set_ylabel(key, rotation=0, ha="right", va="center", fontsize=7)
-        ax.tick_params(axis="x", labelsize=7)
-    axes[0].legend(fontsize=7, ncol=min(4, len(variants)), loc="lower left", bbox_to_anchor=(0, 1.02))
-    figure.suptitle("Effect size and interval per claim and variant (o holds, s not significant, X reversed)",
-                    fontsize=8)
-    figure.savefig(path, dpi=110)
-    return path
+    return _draw({name: r["findings"] for name, r in reports.items()}, path,
+                 "Effect size and interval per claim and variant (o holds, s not significant, X reversed)",
+                 colour_by_verdict=False)
 
 
 def transfer_heatmap(matrix: np.ndarray, rows: Sequence[str], cols: Sequence[str], path: Path, *,
                      title: str, label: str, annotations: Sequence[Sequence[str]] | None = None) -> Path:
     """A train-world x test-world heatmap (e.g. neural / rule distance), each cell annotated."""
-    figure = Figure(figsize=(5.2, 4.2), layout="constrained")
+    figure = Figure(figsize=(5.6, 4.4))
+    figure.subplots_adjust(left=0.18, right=0.95, bottom=0.13, top=0.9)
     ax = figure.subplots()
     image = ax.imshow(matrix, cmap="viridis", vmin=0.0, vmax=max(1.0, float(np.nanmax(matrix))))
     ax.set_xticks(range(len(cols)), [c.capitalize() for c in cols])

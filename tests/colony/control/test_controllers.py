@@ -67,6 +67,7 @@ def test_random_speed_is_measured_from_the_rule_controller():
     mean, spread = rule_speed_stats(world, num_robots=5, steps=300, rng=np.random.default_rng(0))
     trajectory = run(world, RuleController(), random_poses(world, 5, np.random.default_rng(0)), 300)
     assert mean == pytest.approx(float(trajectory.actions.mean()))
+    assert spread == pytest.approx(float(trajectory.actions.std()))
     assert 0 < mean < colony.RobotSpec().max_wheel_speed and spread > 0
 
 

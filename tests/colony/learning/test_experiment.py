@@ -1,75 +1,79 @@
-"""The paper's experiment end to end, at its full (small) size, with its findings checked."""
+"""``colony reproduce``: replicates over seeds, each claim's statistics, outputs a researcher can load."""
 
+import csv
 import json
 
 import numpy as np
 import pytest
 
 from colony import cli
-from colony.learning.dataset import load_dataset
-from colony.learning.experiment import CONTROLLERS, WORLDS, check_findings
 from colony.control.mlp import MLPController
+from colony.study.report import summary_lines
+
+TINY = ["--robots", "3", "--repetitions", "2", "--world-size", "16", "--train-steps", "20", "--steps-maze", "60",
+        "--steps-aggregate", "60", "--steps-empty", "20", "--trials", "3000", "--resamples", "199"]
 
 
 @pytest.fixture(scope="module")
 def results(tmp_path_factory):
     out = tmp_path_factory.mktemp("reproduce")
-    assert cli.main(["reproduce", "--out", str(out), "--quiet"]) == 0
+    assert cli.main(["reproduce", "--out", str(out), "--quiet", "--seeds", "0-2", "--jobs", "1", *TINY]) == 0
     return out, json.loads((out / "results.json").read_text())
 
 
 def test_results_have_the_documented_shape(results):
     out, summary = results
-    distance = summary["distance"]
-    assert list(distance) == list(WORLDS)
-    for world in WORLDS:
-        assert list(distance[world]) == list(CONTROLLERS)
-        for cell in distance[world].values():
+    assert set(summary) >= {"distance", "per_seed", "findings", "settings", "departures"}
+    assert list(summary["distance"]) == ["maze", "aggregate", "empty"]
+    assert list(summary["per_seed"]) == ["0", "1", "2"]
+    for world, row in summary["distance"].items():
+        assert list(row) == ["rule", "random", "neural"]
+        for name, cell in row.items():
             assert set(cell) == {"mean", "std", "steps", "stuck"}
-            assert cell["mean"] >= 0 and cell["std"] >= 0 and 0 <= cell["stuck"] <= 30
-    assert distance["empty"]["rule"]["steps"] == 100
-    assert distance["maze"]["rule"]["steps"] == distance["aggregate"]["rule"]["steps"] == 1000
-    csv_rows = (out / "results.csv").read_text().strip().splitlines()
-    assert len(csv_rows) == 1 + len(WORLDS) * len(CONTROLLERS)
-    for name in ("figure4_distance.png", "figure2_worlds.png", "figure1_robot.png", "training_curve.png"):
+            seeds = [summary["per_seed"][s][world][name]["mean"] for s in summary["per_seed"]]
+            assert cell["mean"] == pytest.approx(np.mean(seeds))  # equal robots per seed: pooled = mean of seeds
+            assert cell["stuck"] == sum(summary["per_seed"][s][world][name]["stuck"] for s in summary["per_seed"])
+    assert summary["settings"]["seeds"] == [0, 1, 2] and summary["settings"]["trials"] == 3000
+    for f in summary["findings"]:
+        assert f["verdict"] in ("holds", "not significant", "reversed")
+        assert f["seeds"] == 3 and len(f["per_seed"]) == 3 and 0 <= f["p_value"] <= 1
+        lo, hi = f["effect"]["ci"]
+        assert lo <= hi
+    for name in ("figure4_distance.png", "findings.png"):
         assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-
-
-def test_the_papers_findings_are_reproduced(results):
-    _, summary = results
-    d = {w: {c: v["mean"] for c, v in row.items()} for w, row in summary["distance"].items()}
-    # Maze: rule and neural both travel far more than random; neural comes close to rule.
-    assert d["maze"]["rule"] > 2 * d["maze"]["random"]
-    assert d["maze"]["neural"] > 2 * d["maze"]["random"]
-    assert d["maze"]["neural"] >= 0.75 * d["maze"]["rule"]
-    # Aggregate: rule > neural > random.
-    assert d["aggregate"]["rule"] > d["aggregate"]["neural"] > d["aggregate"]["random"]
-    # Empty: all three move, and the rule controller is faster there than in the maze.
-    assert min(d["empty"].values()) > 0
-    assert d["empty"]["rule"] / 100 > d["maze"]["rule"] / 1000
-    # Neural robots do not get stuck in Maze World; random ones do.
-    assert summary["distance"]["maze"]["neural"]["stuck"] <= 2
-    assert summary["distance"]["maze"]["random"]["stuck"] > 5
-    assert summary["findings_not_met"] == [] == check_findings(summary["distance"])
-
-
-def test_outputs_are_loadable(results):
-    out, summary = results
-    data = load_dataset(out / "dataset.cds")
-    assert len(data) == 500 and data.metadata["world"] == "maze"
     net = MLPController.load(out / "neural_controller.npz")
-    assert net.n_inputs == 7 and net.n_outputs == 2
-    assert summary["training"]["final_error"] < 0.01 * summary["training"]["base_error"]
-    # The recorded set holds corner escapes (Rule 2), which the network needs to learn.
-    x = data.observations
-    assert summary["training"]["rule2_examples"] == int((x.sum(axis=1) < 10.0).sum()) > 0
+    assert net.n_inputs == 7 and not net.bias
 
 
-def test_same_seed_same_study(results, tmp_path):
+def test_robots_csv_is_a_tidy_table_matching_results(results):
+    out, summary = results
+    with (out / "robots.csv").open() as handle:
+        rows = list(csv.DictReader(handle))
+    assert list(rows[0]) == ["seed", "world", "controller", "repetition", "robot", "distance", "stuck"]
+    assert len(rows) == 3 * 3 * 3 * 2 * 3  # seeds x worlds x controllers x repetitions x robots
+    maze_rule = [float(r["distance"]) for r in rows if r["world"] == "maze" and r["controller"] == "rule"]
+    assert np.mean(maze_rule) == pytest.approx(summary["distance"]["maze"]["rule"]["mean"], rel=1e-12)
+    stuck = sum(int(r["stuck"]) for r in rows if r["world"] == "aggregate" and r["controller"] == "random")
+    assert stuck == summary["distance"]["aggregate"]["random"]["stuck"]
+
+
+def test_same_seeds_same_results_json(results, tmp_path):
+    out, _ = results
+    assert cli.main(["reproduce", "--out", str(tmp_path), "--quiet", "--seeds", "0-2", "--jobs", "2", *TINY]) == 0
+    assert (tmp_path / "results.json").read_bytes() == (out / "results.json").read_bytes()
+    assert cli.main(["reproduce", "--out", str(tmp_path / "b"), "--quiet", "--seed", "4", *TINY]) == 0
+    other = json.loads((tmp_path / "b" / "results.json").read_text())
+    assert other["settings"]["seeds"] == [4]
+
+
+def test_the_summary_claims_all_reproduced_only_when_every_claim_holds(results, capsys):
     _, summary = results
-    assert cli.main(["reproduce", "--out", str(tmp_path), "--quiet"]) == 0
-    again = json.loads((tmp_path / "results.json").read_text())
-    assert again["distance"] == summary["distance"]
-    assert cli.main(["reproduce", "--out", str(tmp_path / "other"), "--quiet", "--seed", "4"]) == 0
-    other = json.loads((tmp_path / "other" / "results.json").read_text())
-    assert other["distance"] != summary["distance"]
+    lines = summary_lines(summary)
+    assert len([line for line in lines if "effect" in line and "p=" in line]) == len(summary["findings"])
+    assert not any(line.startswith("All ") for line in lines)  # 3 seeds cannot make every claim significant
+    every = {**summary, "findings": [{**f, "verdict": "holds"} for f in summary["findings"]]}
+    assert summary_lines(every)[-2].startswith(f"All {len(summary['findings'])} claims")
+    one_short = {**summary, "findings": [{**f, "verdict": "holds"} for f in summary["findings"][1:]]
+                 + [{**summary["findings"][0], "verdict": "not significant"}]}
+    assert not any(line.startswith("All ") for line in summary_lines(one_short))
+    assert any("robots = 3 (paper: 10" in line for line in lines)  # departures are named
