@@ -1,41 +1,39 @@
-"""How robust the reproduced findings are: the paper's study over many root seeds.
+"""How robust the reproduced findings are: each of the paper's claims over many seeds.
 
-For each seed, runs the whole study (``colony reproduce`` without writing files) and prints
-the Maze and Aggregate ratios and which of the paper's findings fail; then how often each
-finding held. Run: ``python benchmarks/bench_findings.py [--seeds 10]``.
+Runs the study on ``colony reproduce``'s settings over seeds 0 .. N-1 and prints, per claim,
+its verdict, effect size with interval, and on how many seeds it held; then the seeds on which
+the neural controller's training set held few corner escapes. Run:
+``python benchmarks/bench_findings.py [--seeds 20] [--jobs N]``.
 """
 
 from __future__ import annotations
 
 import argparse
-import collections
 import tempfile
 import time
+from pathlib import Path
 
-from colony.learning.experiment import ExperimentConfig, check_findings, run_experiment
+from colony.study.config import StudyConfig
+from colony.study.report import finding_line, variant_report
+from colony.study.runner import Task, run_tasks
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", type=int, default=10, help="root seeds 0 .. N-1 (default 10)")
+    parser.add_argument("--seeds", type=int, default=20, help="root seeds 0 .. N-1 (default 20)")
+    parser.add_argument("--jobs", type=int, default=None, help="worker processes (default: all cores)")
     args = parser.parse_args(argv)
-    failures: collections.Counter[str] = collections.Counter()
+    config = StudyConfig(seeds=tuple(range(args.seeds)))
     start = time.perf_counter()
-    print(f"{'seed':>4} {'maze neural/rule':>16} {'aggregate neural/rule':>21} {'maze neural stuck':>17}  findings not met")
-    with tempfile.TemporaryDirectory() as workdir:
-        for seed in range(args.seeds):
-            result = run_experiment(ExperimentConfig(seed=seed), workdir=workdir)
-            d = result.distance
-            failed = check_findings(d)
-            failures.update(failed)
-            print(f"{seed:>4} {d['maze']['neural']['mean'] / d['maze']['rule']['mean']:>16.2f} "
-                  f"{d['aggregate']['neural']['mean'] / d['aggregate']['rule']['mean']:>21.2f} "
-                  f"{d['maze']['neural']['stuck']:>17}  {'; '.join(failed) or '-'}")
-    print(f"\n{args.seeds} seeds in {time.perf_counter() - start:.0f} s; findings that failed:")
-    for claim, count in failures.most_common():
-        print(f"  {count:>2} of {args.seeds}: {claim}")
-    if not failures:
-        print("  none")
+    with tempfile.TemporaryDirectory() as out:
+        summary = run_tasks([Task("default", config, s) for s in config.seeds], Path(out), jobs=args.jobs)
+    results = list(summary.results.values())
+    report = variant_report(config, results)
+    print(f"{args.seeds} seeds in {time.perf_counter() - start:.0f} s")
+    for finding in report["findings"]:
+        print("  " + finding_line(finding))
+    few = [r["seed"] for r in results if r["recording"]["corner_escapes"] < 3]
+    print(f"seeds whose training set held fewer than 3 corner escapes: {few or 'none'}")
     return 0
 
 

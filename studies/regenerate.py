@@ -37,7 +37,7 @@ def main(argv: list[str] | None = None) -> int:
         command = [sys.executable, "-m", "colony.cli", "study", str(ROOT / "studies" / f"{name}.toml"),
                    "--out", str(out), "--quiet"]
         command += ["--jobs", args.jobs] if args.jobs else []
-        command += ["--resume"] if args.resume else []
+        command += ["--resume"] if args.resume else ["--force"]
         print("$", " ".join(command[2:]), flush=True)
         subprocess.run(command, check=True, stdout=subprocess.DEVNULL)
         table = (out / "study.md").read_text().strip()

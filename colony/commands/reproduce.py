@@ -6,7 +6,7 @@ import argparse
 import time
 from pathlib import Path
 
-from colony.commands.arguments import count, natural, output_dir
+from colony.commands.arguments import count, natural
 
 __all__ = ["add_parser", "run"]
 
@@ -33,7 +33,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from colony.study.config import config_from_mapping
     from colony.study.figures import effects_figure, figure4
-    from colony.study.options import config_from_args
+    from colony.study.options import check_study_out, config_from_args
     from colony.study.report import summary_lines, variant_report, write_results, write_robots_csv
     from colony.study.runner import Task, run_tasks
 
@@ -42,7 +42,7 @@ def run(args: argparse.Namespace) -> int:
         args.seeds = (args.seed,)
     base, _ = config_from_args(args)
     config = config_from_mapping(base)
-    out = output_dir(args.out)
+    out = check_study_out(args.out, "results.json", args)
     tasks = [Task("default", config, s) for s in config.seeds]
     summary = run_tasks(tasks, out, jobs=args.jobs, ray=args.ray, ray_address=args.ray_address,
                         resume=args.resume, progress=not args.quiet)

@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import time
 
-from colony.commands.arguments import output_dir
 
 __all__ = ["add_parser", "run"]
 
@@ -30,7 +29,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from colony.study.comparison import write_study
     from colony.study.config import config_from_mapping
-    from colony.study.options import config_from_args
+    from colony.study.options import check_study_out, config_from_args
     from colony.study.runner import Task, run_tasks
 
     start = time.perf_counter()
@@ -39,7 +38,7 @@ def run(args: argparse.Namespace) -> int:
         variants = {"base": {}}
     configs = {name: config_from_mapping({**base, **over}, where=f"{args.config} [variants.{name}]")
                for name, over in variants.items()}
-    out = output_dir(args.out)
+    out = check_study_out(args.out, "study.json", args)
     tasks = [Task(name, config, s) for name, config in configs.items() for s in config.seeds]
     summary = run_tasks(tasks, out, jobs=args.jobs, ray=args.ray, ray_address=args.ray_address,
                         resume=args.resume, progress=not args.quiet)

@@ -10,10 +10,13 @@ import argparse
 import dataclasses
 from typing import Any
 
-from colony.commands.arguments import integer_at_least
+import shutil
+from pathlib import Path
+
+from colony.commands.arguments import check_new_output, integer_at_least, output_dir
 from colony.study.config import StudyConfig, config_from_mapping, load_toml, parse_seeds
 
-__all__ = ["add_setting_flags", "add_run_flags", "settings_from_flags", "config_from_args"]
+__all__ = ["add_setting_flags", "add_run_flags", "settings_from_flags", "config_from_args", "check_study_out"]
 
 _HELP = {
     "seeds": "replicates, e.g. 0-9 or 3,5,20-29 (default: 0-9)",
@@ -77,7 +80,7 @@ def add_setting_flags(parser: argparse.ArgumentParser) -> None:
 
 
 def add_run_flags(parser: argparse.ArgumentParser) -> None:
-    """--jobs, --ray, --ray-address, --resume, --quiet."""
+    """--jobs, --ray, --ray-address, --resume, --force, --quiet."""
     parser.add_argument("--jobs", type=integer_at_least(1), default=None,
                         help="local worker processes (default: all cores)")
     parser.add_argument("--ray", action="store_true", help="run the tasks on Ray (pip install 'colony[cluster]')")
@@ -85,7 +88,26 @@ def add_run_flags(parser: argparse.ArgumentParser) -> None:
                         help="address of a running Ray cluster (default with --ray: a local Ray instance)")
     parser.add_argument("--resume", action="store_true",
                         help="keep the tasks already finished in --out instead of recomputing them")
+    parser.add_argument("--force", action="store_true",
+                        help="replace the results of an earlier run in --out (default: refuse them)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar (default: shown)")
+
+
+def check_study_out(path: str, marker: str, args: argparse.Namespace) -> Path:
+    """The --out folder, refused when it holds an earlier run's results unless --force or --resume."""
+    from colony.errors import ConfigError
+
+    out = output_dir(path)
+    if args.force and args.resume:
+        raise ConfigError("--resume keeps an earlier run's tasks and --force replaces them; give one of them")
+    check_new_output(out / marker, force=args.force or args.resume)
+    tasks = out / "tasks"
+    if not (args.force or args.resume) and tasks.is_dir() and any(tasks.glob("*/seed_*.json")):
+        raise ConfigError(f"--out {path!r} holds finished tasks of an earlier run; give --resume to keep them "
+                          "or --force to start afresh")
+    if args.force and tasks.is_dir():
+        shutil.rmtree(tasks)
+    return out
 
 
 def settings_from_flags(args: argparse.Namespace) -> dict[str, Any]:

@@ -1,0 +1,97 @@
+"""Backends agree bit for bit; a killed study resumes and recomputes only what was missing."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from colony import cli
+
+from conftest import tiny_toml
+
+
+def study_file(tmp_path, seeds="0-1"):
+    path = tmp_path / "tiny.toml"
+    path.write_text(f'seeds = "{seeds}"\n' + tiny_toml() + "[variants.paper]\n[variants.bias]\nbias = true\n")
+    return path
+
+
+def outputs(out):
+    """The files whose bytes must not depend on the backend."""
+    names = ["study.json", "study.md", "robots.csv", "variants/paper/results.json", "variants/bias/results.json"]
+    return {name: (out / name).read_bytes() for name in names}
+
+
+def test_local_pool_in_process_and_ray_give_identical_results(tmp_path, capsys):
+    pytest.importorskip("ray")
+    config = study_file(tmp_path)
+    runs = {"inline": ["--jobs", "1"], "pool": ["--jobs", "2"], "ray": ["--ray", "--jobs", "2"]}
+    got = {}
+    for name, flags in runs.items():
+        out = tmp_path / name
+        assert cli.main(["study", str(config), "--out", str(out), "--quiet", *flags]) == 0
+        got[name] = outputs(out)
+        assert "4 computed, 0 reused" in capsys.readouterr().out
+    assert got["pool"] == got["inline"]
+    assert got["ray"] == got["inline"]
+    findings = json.loads(got["inline"]["study.json"])["variants"]["paper"]["findings"]
+    assert {f["seeds"] for f in findings} == {2}
+
+
+def test_a_killed_study_resumes_with_only_the_missing_tasks(tmp_path):
+    config = study_file(tmp_path, seeds="0-5")
+    out = tmp_path / "out"
+    command = [sys.executable, "-m", "colony.cli", "study", str(config), "--out", str(out), "--jobs", "1", "--quiet"]
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    tasks = out / "tasks"
+    deadline = time.monotonic() + 120
+    while not list(tasks.glob("*/seed_*.json")) and time.monotonic() < deadline and process.poll() is None:
+        time.sleep(0.02)
+    process.send_signal(signal.SIGKILL)
+    process.wait()
+    before = {p: p.stat().st_mtime_ns for p in tasks.glob("*/seed_*.json")}
+    assert 1 <= len(before) < 12, "the study should have been killed part-way"
+    assert not (out / "study.json").exists()
+    result = subprocess.run([*command, "--resume"], capture_output=True, text=True, check=True)
+    assert f"{12 - len(before)} computed, {len(before)} reused" in result.stdout
+    for path, mtime in before.items():
+        assert path.stat().st_mtime_ns == mtime
+    assert len(list(tasks.glob("*/seed_*.json"))) == 12
+    # The resumed study equals one run from scratch.
+    fresh = tmp_path / "fresh"
+    assert cli.main(["study", str(config), "--out", str(fresh), "--jobs", "1", "--quiet"]) == 0
+    assert outputs(out) == outputs(fresh)
+
+
+def test_resume_recomputes_a_task_made_with_other_settings(tmp_path, capsys):
+    config = study_file(tmp_path, seeds="0")
+    out = tmp_path / "out"
+    assert cli.main(["study", str(config), "--out", str(out), "--quiet", "--jobs", "1"]) == 0
+    capsys.readouterr()
+    assert cli.main(["study", str(config), "--out", str(out), "--quiet", "--jobs", "1", "--resume"]) == 0
+    assert "0 computed, 2 reused" in capsys.readouterr().out
+    assert cli.main(["study", str(config), "--out", str(out), "--quiet", "--jobs", "1", "--resume",
+                     "--trials", "2000"]) == 0
+    assert "2 computed, 0 reused" in capsys.readouterr().out
+    (out / "tasks" / "paper" / "seed_0.json").write_text('{"format": 1, "seed"')  # torn by a crash
+    assert cli.main(["study", str(config), "--out", str(out), "--quiet", "--jobs", "1", "--resume",
+                     "--trials", "2000"]) == 0
+    assert "1 computed, 1 reused" in capsys.readouterr().out
+
+
+def test_an_earlier_run_is_refused_without_force_or_resume(tmp_path, capsys):
+    config = study_file(tmp_path, seeds="0")
+    out = tmp_path / "out"
+    assert cli.main(["study", str(config), "--out", str(out), "--quiet", "--jobs", "1"]) == 0
+    capsys.readouterr()
+    assert cli.main(["study", str(config), "--out", str(out), "--quiet", "--jobs", "1"]) == 2
+    assert "exists; give --force" in capsys.readouterr().err
+    (out / "study.json").unlink()  # a killed run leaves tasks but no study.json
+    assert cli.main(["study", str(config), "--out", str(out), "--quiet", "--jobs", "1"]) == 2
+    assert "--resume to keep them or --force" in capsys.readouterr().err
+    assert cli.main(["study", str(config), "--out", str(out), "--quiet", "--jobs", "1", "--force"]) == 0
+    assert "2 computed, 0 reused" in capsys.readouterr().out
