@@ -53,6 +53,7 @@ from tqdm import tqdm
 
 from colony.errors import ConfigError, DatasetError
 from colony.control.mlp import MLPController
+from colony.memory import check_memory
 from colony.learning.training_kernels import Evaluation, dataset_trials, example_trials
 
 __all__ = [
@@ -300,6 +301,11 @@ def train(
     n_out = y.shape[1]
     hid, bias = config.n_hidden, config.bias
     n_w = MLPController.chromosome_length(n_in, hid, n_out, bias)
+    # The (H, N) activation caches of the training and validation sets (four more in dataset
+    # acceptance) and a handful of chromosome-sized vectors, float64.
+    n_val = len(validation[0]) if isinstance(validation, tuple) and len(validation) == 2 else 0
+    caches = (2 + 2 * (config.acceptance is Acceptance.DATASET)) * (n + n_val)
+    check_memory(8 * ((hid + 1) * caches + 8 * n_w), f"a network of {hid} hidden units on {n} rows")
 
     rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(config.seed)))
     c = rng.uniform(-config.init_scale, config.init_scale, n_w)

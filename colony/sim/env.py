@@ -25,7 +25,8 @@ from pettingzoo.utils import parallel_to_aec
 from colony.sim import render
 from colony.errors import ActionError, ConfigError
 from colony.sim.robot import RobotSpec
-from colony.sim.swarm import Swarm, check_separation, random_poses
+from colony.memory import check_memory
+from colony.sim.swarm import Swarm, check_separation, random_poses, robot_memory
 from colony.sim.world import World
 from colony.sim.worldgen import DEFAULT_WORLD_SIZE, WORLD_NAMES, make_world
 
@@ -86,6 +87,8 @@ class ColonyEnv(ParallelEnv[str, Observation, NDArray[np.float32]]):
     ) -> None:
         if isinstance(num_robots, bool) or not isinstance(num_robots, (int, np.integer)) or num_robots < 1:
             raise ConfigError(f"num_robots must be a positive integer, got {num_robots!r}")
+        # Each agent has a name, two spaces and dict entries (about 1.6 kB measured), beside the core's arrays.
+        check_memory(int(num_robots) * 2048 + robot_memory(num_robots), f"{num_robots} agents")
         if isinstance(max_cycles, bool) or not isinstance(max_cycles, (int, np.integer)) or max_cycles < 1:
             raise ConfigError(f"max_cycles must be a positive integer, got {max_cycles!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:

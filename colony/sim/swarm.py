@@ -21,10 +21,11 @@ import numpy as np
 
 from colony.sim import kernels
 from colony.errors import ActionError, ConfigError
+from colony.memory import check_memory
 from colony.sim.robot import RobotSpec
 from colony.sim.world import World
 
-__all__ = ["Swarm", "check_separation", "random_poses"]
+__all__ = ["Swarm", "check_robot_count", "check_separation", "random_poses", "robot_memory"]
 
 
 def _numbers(values: object) -> np.ndarray | None:
@@ -79,6 +80,17 @@ def check_separation(poses: np.ndarray, radius: float, *, label: str = "robot {}
         )
 
 
+def robot_memory(n: int, num_sensors: int = 7) -> int:
+    """Bytes the core and a rollout allocate for ``n`` robots: poses (twice, plus the draw),
+    travelled distances, actions, and (N, S) float32 readings with the caller's copies."""
+    return int(n) * (8 * (3 * 4 + 2 * 3 + 2) + 4 * num_sensors * 3)
+
+
+def check_robot_count(n: int, num_sensors: int = 7) -> None:
+    """Refuse a swarm of ``n`` robots whose arrays would not fit in this machine's memory."""
+    check_memory(robot_memory(n, num_sensors), f"{n} robots")
+
+
 def random_poses(
     world: World,
     n: int,
@@ -93,6 +105,7 @@ def random_poses(
     """
     if n < 0:
         raise ConfigError(f"number of robots must be >= 0, got {n}")
+    check_robot_count(n)
     free = world.free_cells
     poses = np.empty((n, 3), dtype=np.float64)
     if min_separation <= 0.0:
@@ -160,6 +173,7 @@ class Swarm:
         self._solid = np.ascontiguousarray(world.solid)
         self._angles = self.spec.sensor_angles
         self._poses = _as_poses(poses, world)
+        check_robot_count(len(self._poses), self.spec.num_sensors)
         if self.interact:
             check_separation(self._poses, self.spec.radius)
         self._spare = np.empty_like(self._poses)

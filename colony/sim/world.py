@@ -19,11 +19,16 @@ from pathlib import Path
 import numpy as np
 
 from colony.errors import MapFormatError, WorldError
+from colony.memory import check_memory
 
 __all__ = ["Cell", "World", "MIN_MAP_SIZE"]
 
 MIN_MAP_SIZE = 3
 """Smallest number of rows and of columns a map may have (a border around one cell)."""
+
+
+_BYTES_PER_CELL = 18
+"""Memory a World holds per cell, bytes: its boolean grid and the (iy, ix) int64 free-cell indices."""
 
 
 class Cell(enum.Enum):
@@ -59,6 +64,7 @@ class World:
             )
         if not (np.isfinite(self.cell_size) and self.cell_size > 0):
             raise WorldError(f"cell_size must be a positive number, got {self.cell_size!r}")
+        check_memory(rows * cols * _BYTES_PER_CELL, f"a {rows}x{cols}-cell world")
         grid = np.array(grid, dtype=np.bool_, copy=True)
         # The border is always solid so no robot can leave the world.
         grid[0, :] = grid[-1, :] = True

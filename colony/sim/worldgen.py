@@ -7,6 +7,7 @@ from collections.abc import Callable
 import numpy as np
 
 from colony.errors import ConfigError, WorldError
+from colony.memory import check_memory
 from colony.sim.world import World
 
 __all__ = [
@@ -23,9 +24,15 @@ DEFAULT_WORLD_SIZE = 40
 """Default side m of the m-by-m worlds, in cells; close to the look of the paper's Figure 2."""
 
 
+GENERATOR_BYTES_PER_CELL = 48
+"""Memory a generator uses per cell, bytes: a dozen boolean grids of the flood fill and door
+search, and (iy, ix) int64 indices of the free cells, in the generator and in the World."""
+
+
 def _check_size(size: int) -> int:
     if isinstance(size, bool) or not isinstance(size, (int, np.integer)) or size < 3:
         raise ConfigError(f"world_size must be an integer of at least 3 cells, got {size!r}")
+    check_memory(int(size) ** 2 * GENERATOR_BYTES_PER_CELL, f"a {size}x{size}-cell world")
     return int(size)
 
 
