@@ -270,11 +270,12 @@ def test_a_silent_robot_goes_offline_and_is_sent_stop(colony, wire):
 
 @pytest.mark.parametrize("wire", ["can", "serial"])
 def test_an_unplugged_robot_goes_offline_trips_and_rejoins_after_enable(colony, wire):
-    # A robot watchdog shorter than the unplug: it trips while the host cannot reach it.
-    config = LinkConfig(period_s=0.02, stale_after=1000)
-    mock, link = colony(wire, config=config, watchdog_s=0.5)
+    # A robot watchdog shorter than the unplug: it trips while the host cannot reach it. Watchdog
+    # and offline limits of a second: a stalled machine must not trip or lose the other robots.
+    config = LinkConfig(period_s=0.02, stale_after=1000, offline_after_s=1.0)
+    mock, link = colony(wire, config=config, watchdog_s=1.0)
     cycle_until(link, lambda r: mock.applied_speeds_mm_s().all())
-    mock.unplug(3, 1.5)
+    mock.unplug(3, 2.5)
     cycle_until(link, lambda r: r.status[2] is RobotStatus.OFFLINE)
     assert eventually(lambda: mock.robot_state(3).watchdog_tripped)
     result = cycle_until(link, lambda r: r.status[2] is not RobotStatus.OFFLINE, limit=500)
@@ -293,8 +294,9 @@ def test_an_unplugged_robot_goes_offline_trips_and_rejoins_after_enable(colony, 
 
 @pytest.mark.parametrize("wire", ["can", "serial"])
 def test_a_robot_unplugged_by_the_fault_plan_rejoins_with_its_watchdog_untripped(colony, wire):
-    plan = FaultPlan(unplug=((3, 0.5, 1.0),), seed=16)  # robot 3, from 0.5 s after the mock started, for 1 s
-    mock, link = colony(wire, faults=plan, config=LinkConfig(period_s=0.02, stale_after=1000), watchdog_s=5.0)
+    plan = FaultPlan(unplug=((3, 1.0, 2.0),), seed=16)  # robot 3, from 1 s after the mock started, for 2 s
+    config = LinkConfig(period_s=0.02, stale_after=1000, offline_after_s=1.0)
+    mock, link = colony(wire, faults=plan, config=config, watchdog_s=5.0)
     cycle_until(link, lambda r: r.status[2] is RobotStatus.OFFLINE, limit=500)
     result = cycle_until(link, lambda r: r.status[2] is not RobotStatus.OFFLINE, limit=500)
     assert result.status[2] is RobotStatus.REJOINED and link.counters.rejoins == 1
