@@ -325,7 +325,8 @@ class MockColony:
                         self._outbox.extend(firmware.poll(tick_s, self._travel[row]))
                 speeds = np.array([firmware.speed_mm_s for firmware in self._firmware], dtype=np.float64)
                 moving = cast("npt.NDArray[np.bool_]", speeds.any(axis=1))  # (R,) from (R, 2)
-                for row in np.flatnonzero(self._moving & ~moving).tolist():  # came to rest when its last driven tick ended
+                # A robot that came to rest did so when its last driven tick ended.
+                for row in np.flatnonzero(self._moving & ~moving).tolist():
                     self._wheels_stopped_s[self.robot_ids[row]] = float(self._moved_until_s[row])
                 self._moving = moving
                 self._moved_until_s[moving] = tick_s + dt

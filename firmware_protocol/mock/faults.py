@@ -184,7 +184,7 @@ class FaultInjector:
 
     def start(self, now_s: float) -> None:
         """Anchor the plan's unplug times at ``now_s``, the moment the colony started."""
-        self._scheduled = sorted((now_s + at_s, robot_id, duration_s) for robot_id, at_s, duration_s in self.plan.unplug)
+        self._scheduled = sorted((now_s + at_s, robot, duration_s) for robot, at_s, duration_s in self.plan.unplug)
 
     def unplug(self, robot_id: int, now_s: float, duration_s: float) -> None:
         """Take ``robot_id`` off the wire from ``now_s`` for ``duration_s`` s (longer if it already is)."""

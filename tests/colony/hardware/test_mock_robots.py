@@ -94,8 +94,8 @@ def check_killed_host_leaves_every_robot_stopped(robots, lines, host):
 def test_a_killed_host_leaves_every_serial_mock_robot_stopped_within_its_watchdog(tmp_path):
     robots, lines = start_mock_robots("--serial")
     try:
-        (port,) = [line.split(": ", 1)[1] for line in lines.until(lambda seen: any(l.startswith("serial: ") for l in seen))
-                   if line.startswith("serial: ")]
+        printed = lines.until(lambda seen: any(line.startswith("serial: ") for line in seen))
+        (port,) = [line.split(": ", 1)[1] for line in printed if line.startswith("serial: ")]
         tool = subprocess.Popen(
             [sys.executable, str(TOOL), "--serial", port, "--watchdog-s", str(WATCHDOG_S), "--duration", "120",
              "--out", str(tmp_path / "run.cds"), "--quiet"],
@@ -121,9 +121,8 @@ def test_a_killed_host_leaves_every_udp_multicast_mock_robot_stopped_within_its_
     port = str(free_udp_port())  # udp_multicast echoes across the machine: a port of this test's own
     robots, lines = start_mock_robots("--can", "--port", port)
     try:
-        (channel,) = [re.search(r"--channel (\S+)", line).group(1)
-                      for line in lines.until(lambda seen: any(l.startswith("can: ") for l in seen))
-                      if line.startswith("can: ")]
+        printed = lines.until(lambda seen: any(line.startswith("can: ") for line in seen))
+        (channel,) = [re.search(r"--channel (\S+)", line).group(1) for line in printed if line.startswith("can: ")]
         host = subprocess.Popen([sys.executable, "-c", _CAN_HOST, channel, port],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         try:

@@ -354,7 +354,8 @@ def test_an_offline_robot_heard_again_is_readmitted_as_its_heartbeat_says_and_dr
     assert session.counters({}, 0).rejoins == 1
     session.enable([3], 1.74)
     commands, result = run_cycle(session, 1.75)
-    assert commands[2].flags == CommandFlags.ENABLE | CommandFlags.CLEAR_FAULTS and result.status[2] is RobotStatus.ENABLED
+    assert commands[2].flags == CommandFlags.ENABLE | CommandFlags.CLEAR_FAULTS
+    assert result.status[2] is RobotStatus.ENABLED
 
 
 def test_an_offline_robot_heard_again_with_another_schema_is_not_readmitted():
