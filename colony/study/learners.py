@@ -95,7 +95,7 @@ HELD_OUT_STEPS = 200
 
 
 def held_out_action_error(controller: Controller, data: LearningInput) -> float:
-    """Eq. 5 error (scaled units) of ``controller`` on rule states of a layout no learner trained in.
+    """Eq. 5 error (scaled units) of ``controller``'s clipped actions on rule states of a layout no learner trained in.
 
     The layout is a new one of the training world's kind, seeded from the training layout, so
     every learner of a replicate is measured on the same states.
@@ -111,7 +111,10 @@ def held_out_action_error(controller: Controller, data: LearningInput) -> float:
     for _ in range(HELD_OUT_STEPS):
         readings = swarm.sense()
         wheels = data.rule.act(readings)
-        errors.append(((np.asarray(controller.act(readings), np.float64) - wheels) / data.spec.max_wheel_speed) ** 2)
+        # Compared as the robot executes them: clipped to the wheels' limit.
+        limit = data.spec.max_wheel_speed
+        chosen = np.clip(np.asarray(controller.act(readings), np.float64), -limit, limit)
+        errors.append(((chosen - wheels) / limit) ** 2)
         swarm.step(wheels)
     return float(np.mean(errors))
 
