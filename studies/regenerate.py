@@ -41,10 +41,10 @@ def main(argv: list[str] | None = None) -> int:
         print("$", " ".join(command[2:]), flush=True)
         subprocess.run(command, check=True, stdout=subprocess.DEVNULL)
         table = (out / "study.md").read_text().strip()
-        marker = re.compile(rf"(<!-- study:{name} -->\n).*?(\n<!-- /study:{name} -->)", re.S)
+        marker = re.compile(rf"(<!-- study:{name} -->\n).*?(<!-- /study:{name} -->)", re.S)
         if not marker.search(text):
             raise SystemExit(f"docs/study.md has no <!-- study:{name} --> ... <!-- /study:{name} --> block")
-        text = marker.sub(lambda m: m.group(1) + table + m.group(2), text)
+        text = marker.sub(lambda m: m.group(1) + table + "\n" + m.group(2), text)
         for figure in FIGURES:
             if (out / figure).exists():
                 shutil.copyfile(out / figure, figures / f"{name}_{figure}")

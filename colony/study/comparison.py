@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from colony.study.config import WORLDS, StudyConfig
-from colony.study.figures import effects_figure, figure4, transfer_heatmap, variants_figure
+from colony.study.figures import figure4, transfer_heatmap, variants_figure
 from colony.study.report import summary_lines, variant_report, write_results, write_robots_csv
 
 __all__ = ["side_by_side", "transfer_matrix", "write_study"]
@@ -81,7 +81,6 @@ def write_study(
         folder.mkdir(parents=True, exist_ok=True)
         write_results(report, folder / "results.json")
         figure4(report, folder / "figure4_distance.png")
-        effects_figure(report["findings"], folder / "findings.png", title=name)
         text += [f"== {name}", *summary_lines(report), ""]
     table = side_by_side(reports)
     written.append(out / "study.md")

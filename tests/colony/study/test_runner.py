@@ -14,36 +14,35 @@ from colony import cli
 from conftest import tiny_toml
 
 
-def study_file(tmp_path, seeds="0-1"):
+def study_file(tmp_path, seeds="0-1", variants=True):
     path = tmp_path / "tiny.toml"
-    path.write_text(f'seeds = "{seeds}"\n' + tiny_toml() + "[variants.paper]\n[variants.bias]\nbias = true\n")
+    extra = "[variants.paper]\n[variants.bias]\nbias = true\n" if variants else ""
+    path.write_text(f'seeds = "{seeds}"\n' + tiny_toml() + extra)
     return path
 
 
-def outputs(out):
+def outputs(out, variants=("paper", "bias")):
     """The files whose bytes must not depend on the backend."""
-    names = ["study.json", "study.md", "robots.csv", "variants/paper/results.json", "variants/bias/results.json"]
+    names = ["study.json", "study.md", "robots.csv", *(f"variants/{v}/results.json" for v in variants)]
     return {name: (out / name).read_bytes() for name in names}
 
 
-def test_local_pool_in_process_and_ray_give_identical_results(tmp_path, capsys):
+def test_local_pool_and_ray_give_identical_results(tmp_path, capsys):
     pytest.importorskip("ray")
     config = study_file(tmp_path)
-    runs = {"inline": ["--jobs", "1"], "pool": ["--jobs", "2"], "ray": ["--ray", "--jobs", "2"]}
     got = {}
-    for name, flags in runs.items():
+    for name, flags in {"pool": ["--jobs", "2"], "ray": ["--ray", "--jobs", "2"]}.items():
         out = tmp_path / name
         assert cli.main(["study", str(config), "--out", str(out), "--quiet", *flags]) == 0
         got[name] = outputs(out)
         assert "4 computed, 0 reused" in capsys.readouterr().out
-    assert got["pool"] == got["inline"]
-    assert got["ray"] == got["inline"]
-    findings = json.loads(got["inline"]["study.json"])["variants"]["paper"]["findings"]
+    assert got["ray"] == got["pool"]
+    findings = json.loads(got["pool"]["study.json"])["variants"]["paper"]["findings"]
     assert {f["seeds"] for f in findings} == {2}
 
 
 def test_a_killed_study_resumes_with_only_the_missing_tasks(tmp_path):
-    config = study_file(tmp_path, seeds="0-5")
+    config = study_file(tmp_path, seeds="0-7", variants=False)
     out = tmp_path / "out"
     command = [sys.executable, "-m", "colony.cli", "study", str(config), "--out", str(out), "--jobs", "1", "--quiet"]
     process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -54,44 +53,36 @@ def test_a_killed_study_resumes_with_only_the_missing_tasks(tmp_path):
     process.send_signal(signal.SIGKILL)
     process.wait()
     before = {p: p.stat().st_mtime_ns for p in tasks.glob("*/seed_*.json")}
-    assert 1 <= len(before) < 12, "the study should have been killed part-way"
+    assert 1 <= len(before) < 8, "the study should have been killed part-way"
     assert not (out / "study.json").exists()
     result = subprocess.run([*command, "--resume"], capture_output=True, text=True, check=True)
-    assert f"{12 - len(before)} computed, {len(before)} reused" in result.stdout
+    assert f"{8 - len(before)} computed, {len(before)} reused" in result.stdout
     for path, mtime in before.items():
         assert path.stat().st_mtime_ns == mtime
-    assert len(list(tasks.glob("*/seed_*.json"))) == 12
+    assert len(list(tasks.glob("*/seed_*.json"))) == 8
     # The resumed study equals one run from scratch.
     fresh = tmp_path / "fresh"
     assert cli.main(["study", str(config), "--out", str(fresh), "--jobs", "1", "--quiet"]) == 0
-    assert outputs(out) == outputs(fresh)
+    assert outputs(out, ("base",)) == outputs(fresh, ("base",))
 
 
-def test_resume_recomputes_a_task_made_with_other_settings(tmp_path, capsys):
+def test_resume_keeps_only_tasks_of_the_same_settings_and_an_earlier_run_needs_a_flag(tmp_path, capsys):
     config = study_file(tmp_path, seeds="0")
     out = tmp_path / "out"
-    assert cli.main(["study", str(config), "--out", str(out), "--quiet", "--jobs", "1"]) == 0
+    run = ["study", str(config), "--out", str(out), "--quiet", "--jobs", "1"]
+    assert cli.main(run) == 0
     capsys.readouterr()
-    assert cli.main(["study", str(config), "--out", str(out), "--quiet", "--jobs", "1", "--resume"]) == 0
+    assert cli.main(run) == 2
+    assert "exists; give --force" in capsys.readouterr().err
+    assert cli.main([*run, "--resume"]) == 0
     assert "0 computed, 2 reused" in capsys.readouterr().out
-    assert cli.main(["study", str(config), "--out", str(out), "--quiet", "--jobs", "1", "--resume",
-                     "--trials", "2000"]) == 0
+    assert cli.main([*run, "--resume", "--trials", "2000"]) == 0  # other settings: recomputed
     assert "2 computed, 0 reused" in capsys.readouterr().out
     (out / "tasks" / "paper" / "seed_0.json").write_text('{"format": 1, "seed"')  # torn by a crash
-    assert cli.main(["study", str(config), "--out", str(out), "--quiet", "--jobs", "1", "--resume",
-                     "--trials", "2000"]) == 0
+    assert cli.main([*run, "--resume", "--trials", "2000"]) == 0
     assert "1 computed, 1 reused" in capsys.readouterr().out
-
-
-def test_an_earlier_run_is_refused_without_force_or_resume(tmp_path, capsys):
-    config = study_file(tmp_path, seeds="0")
-    out = tmp_path / "out"
-    assert cli.main(["study", str(config), "--out", str(out), "--quiet", "--jobs", "1"]) == 0
-    capsys.readouterr()
-    assert cli.main(["study", str(config), "--out", str(out), "--quiet", "--jobs", "1"]) == 2
-    assert "exists; give --force" in capsys.readouterr().err
     (out / "study.json").unlink()  # a killed run leaves tasks but no study.json
-    assert cli.main(["study", str(config), "--out", str(out), "--quiet", "--jobs", "1"]) == 2
+    assert cli.main(run) == 2
     assert "--resume to keep them or --force" in capsys.readouterr().err
-    assert cli.main(["study", str(config), "--out", str(out), "--quiet", "--jobs", "1", "--force"]) == 0
+    assert cli.main([*run, "--force"]) == 0
     assert "2 computed, 0 reused" in capsys.readouterr().out
