@@ -64,10 +64,9 @@ def _config(args: argparse.Namespace):
     flags = {"world": args.world, "seed": args.seed, "optimizer": args.optimizer, "generations": args.generations,
              "max_seconds": args.seconds}
     given = {k: v for k, v in flags.items() if v is not None}
-    defaults = {"generations": 100}
     if args.config is not None:
         return EvolutionConfig.load(args.config, **given)
-    return EvolutionConfig.from_mapping({**defaults, **given})
+    return EvolutionConfig.from_mapping(given)
 
 
 def _write_curve(path: Path, curve) -> None:

@@ -117,7 +117,7 @@ class EvolutionConfig:
     fresh_worlds: bool = True
     robots: int = 10
     steps: int = 1000
-    generations: int = 150
+    generations: int = 100
     population: int = 24
     max_seconds: float | None = None
     refused_penalty: float = 0.1
