@@ -8,6 +8,7 @@ will allocate and calls :func:`check_memory` first.
 
 from __future__ import annotations
 
+import importlib
 import os
 
 from colony.errors import ConfigError
@@ -18,7 +19,7 @@ __all__ = ["check_memory", "format_bytes", "machine_memory"]
 def machine_memory() -> int | None:
     """Physical memory of this machine, bytes (psutil if installed, else sysconf); None if unknown."""
     try:
-        import psutil  # optional: also knows Windows and macOS
+        psutil = importlib.import_module("psutil")  # optional: also knows Windows and macOS
     except ImportError:
         psutil = None
     if psutil is not None:

@@ -200,11 +200,14 @@ class DatasetWriter:
         self._write(head + struct.pack("<I", _crc(head)))
 
     def _write(self, data: bytes, rows: int = 0) -> None:
-        self._file.write(data)
+        file = self._file
+        if file is None:
+            raise DatasetError(f"dataset {str(self.path)!r} is closed")
+        file.write(data)
         self.rows += rows  # counted as soon as the chunk is in the file, before a slow fsync
-        self._file.flush()
+        file.flush()
         if self._fsync:
-            os.fsync(self._file.fileno())
+            os.fsync(file.fileno())
 
     def append(
         self,

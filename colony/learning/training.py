@@ -303,7 +303,8 @@ def train(
     n_w = MLPController.chromosome_length(n_in, hid, n_out, bias)
     # The (H, N) activation caches of the training and validation sets (four more in dataset
     # acceptance) and a handful of chromosome-sized vectors, float64.
-    n_val = len(validation[0]) if isinstance(validation, tuple) and len(validation) == 2 else 0
+    val_shape = np.shape(validation[0]) if isinstance(validation, tuple) and len(validation) == 2 else ()
+    n_val = int(val_shape[0]) if val_shape else 0
     caches = (2 + 2 * (config.acceptance is Acceptance.DATASET)) * (n + n_val)
     check_memory(8 * ((hid + 1) * caches + 8 * n_w), f"a network of {hid} hidden units on {n} rows")
 

@@ -215,7 +215,7 @@ class Swarm:
             self.interact,
             out,
         )
-        if self.sensor_noise > 0:
+        if self.sensor_noise > 0 and self.rng is not None:  # __init__ refuses noise without an rng
             out += self.rng.normal(0.0, self.sensor_noise, size=out.shape).astype(np.float32)
             np.clip(out, 0.0, np.float32(self.spec.max_range), out=out)
         return out
