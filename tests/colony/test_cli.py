@@ -194,3 +194,31 @@ def test_a_recording_given_as_the_controller_is_named_as_one(tmp_path, capsys):
     assert cli.main(record_args(tmp_path / "again.cds", "--controller", str(data))) == 2
     err = capsys.readouterr().err
     assert "run.cds is a recording (.cds), not a weights file" in err and "allow_pickle" not in err
+
+
+def test_a_killed_recording_leaves_its_flushed_rows_and_the_old_output(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    data = tmp_path / "keep.cds"
+    assert cli.main(record_args(data)) == 0
+    before = data.read_bytes()
+    part = tmp_path / "keep.cds.part"
+    argv = [sys.executable, "-m", "colony.cli", *record_args(data, "--steps", "10000000", "--force")]
+    proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and not (part.exists() and part.stat().st_size > 20_000):
+            time.sleep(0.05)
+        assert part.exists(), proc.stderr.read().decode() if proc.poll() is not None else "no .part file"
+    finally:
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+        proc.stderr.close()
+    assert data.read_bytes() == before
+    kept = load_dataset(part)
+    assert len(kept) >= 300 and kept.metadata["complete"] is False
+    np.testing.assert_array_equal(kept.robot[:6], [0, 1, 2, 0, 1, 2])
