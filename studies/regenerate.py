@@ -18,7 +18,7 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-STUDIES = ("paper_vs_project", "transfer", "robustness", "coverage")
+STUDIES = ("paper_vs_project", "transfer", "robustness", "coverage", "budget")
 FIGURES = ("variants.png", "transfer_heatmap.png")
 
 

@@ -52,7 +52,13 @@ _HELP = {
 
 def _type(name: str, default: Any):
     if name == "seeds":
-        return parse_seeds
+        def seeds(text: str) -> tuple[int, ...]:
+            try:
+                return parse_seeds(text)
+            except ValueError as err:
+                raise argparse.ArgumentTypeError(str(err)) from None
+
+        return seeds
     if name == "controllers":
         return lambda text: tuple(part.strip() for part in text.split(",") if part.strip())
     if isinstance(default, bool):
