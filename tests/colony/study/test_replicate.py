@@ -84,3 +84,10 @@ def test_side_by_side_equals_separate_runs_and_refuses_bad_poses(tiny):
         np.testing.assert_array_equal(both[k].distance, alone)
     with pytest.raises(Exception, match="repetitions, N, 3"):
         run_side_by_side(world, [RuleController()], poses[0], 5)
+
+
+def test_interacting_robots_run_in_a_swarm_per_controller_and_repetition(tiny):
+    apart = run_task(tiny, 0)["worlds"]["maze"]["controllers"]["rule"]["distance"]
+    together = [run_task(tiny.replace(interact=True), 0)["worlds"]["maze"]["controllers"] for _ in range(2)]
+    assert together[0] == together[1]
+    assert together[0]["rule"]["distance"] != apart
