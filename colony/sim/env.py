@@ -313,17 +313,26 @@ def action_array(actions: Mapping[str, Any], agents: list[str], live: frozenset[
     if len(actions) != len(agents):
         missing = next(a for a in agents if a not in actions)
         raise ActionError(f"no action for agent {missing!r}; every live robot needs (left, right)")
-    for agent in agents:
-        try:
-            kind = np.asarray(actions[agent]).dtype.kind
-        except (TypeError, ValueError):  # ragged nesting: reported as a shape below
-            continue
-        if kind not in "iufO":
-            raise ActionError(
-                f"action for {agent!r} must be two numbers (left, right wheel speeds); got {actions[agent]!r}"
-            )
     try:
-        array = np.array([actions[a] for a in agents], dtype=np.float64)
+        raw = np.array([actions[a] for a in agents])
+    except (TypeError, ValueError):  # ragged nesting: reported as a shape below
+        raw = np.empty(0, dtype=object)
+    if raw.dtype.kind not in "iuf":
+        # Strings, complex or bool (which np.array(..., dtype=float64) would quietly convert),
+        # or objects: name the first agent whose action is not two real numbers.
+        for agent in agents:
+            try:
+                kind = np.asarray(actions[agent]).dtype.kind
+            except (TypeError, ValueError):
+                continue
+            if kind not in "iufO":
+                raise ActionError(
+                    f"action for {agent!r} must be two numbers (left, right wheel speeds); got {actions[agent]!r}"
+                )
+    try:
+        array = raw.astype(np.float64) if raw.dtype.kind in "iuf" else np.array(
+            [actions[a] for a in agents], dtype=np.float64
+        )
     except (TypeError, ValueError):
         array = None
     if array is None or array.shape != (len(agents), 2):

@@ -221,7 +221,8 @@ def test_interacting_env_places_discs_apart():
     [
         ({"robot_0": ["1", "2"], "robot_1": [0.0, 0.0]}, "'robot_0' must be two numbers"),
         ({"robot_0": [0.0, 0.0], "robot_1": [1 + 1j, 0]}, "'robot_1' must be two numbers"),
-        ({"robot_0": [True, False], "robot_1": [0.0, 0.0]}, "'robot_0' must be two numbers"),
+        ({"robot_0": [True, False], "robot_1": [True, True]}, "'robot_0' must be two numbers"),
+        ({"robot_0": [0.0, 0.0], "robot_1": ["1", 2.0]}, "'robot_1' must be two numbers"),
         ([[0.0, 0.0], [0.0, 0.0]], "actions must be a dict"),
         (np.zeros((2, 2)), "actions must be a dict"),
     ],
