@@ -36,7 +36,7 @@ def _numbers(values: object) -> np.ndarray | None:
         return None
     if array.dtype.kind not in "iuf":
         return None
-    return array.astype(np.float64)
+    return array.astype(np.float64, copy=False)
 
 
 def _as_poses(poses: np.ndarray, world: World, *, name: str = "poses") -> np.ndarray:
