@@ -6,6 +6,10 @@
    World, from the same initial poses for every controller in a world, for 1000, 1000 and
    100 steps, 3 repetitions each.
 4. Report mean and standard deviation of distance travelled, and how many robots end stuck.
+
+This is one seed of the experiment, kept for scripts that use it. ``colony reproduce`` runs
+the study in :mod:`colony.study` instead: independent replicates over many seeds on the
+paper's settings, with each claim's statistics.
 """
 
 from __future__ import annotations
