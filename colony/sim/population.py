@@ -14,7 +14,10 @@ Two controllers are compiled in: the MLP of :class:`~colony.control.mlp.MLPContr
 (:func:`evaluate_rule`, the reference and the benchmark's load). Readings are rounded to
 float32 and actions computed in the float32 and float64 steps the numpy controllers take, so
 the results equal those of the env driven by the same controller from the same poses; see
-``tests/colony/sim/test_population.py``.
+``tests/colony/sim/test_population.py``. The network's float64 sums and logistic function
+cannot follow numpy's BLAS and vector tanh to the last bit, so equality rests on the float32
+rounding of its actions: over 64 random networks x 10 robots x 1000 steps in a 64x64 maze, all
+640 distances equal those of :func:`colony.control.rollout.run` with the MLPController.
 
 Without ``interact`` (the paper's setting) every robot is independent, and each thread runs
 whole robots through all T steps. With ``interact`` all ``P x R`` robots see and block each
