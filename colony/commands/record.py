@@ -27,7 +27,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from colony.control.rollout import recording_metadata, run as run_swarm
     from colony.learning.dataset import DatasetWriter
-    from colony.sim.env import resolve_world
+    from colony.sim.worldgen import resolve_world
     from colony.sim.robot import RobotSpec
     from colony.sim.swarm import random_poses
 

@@ -156,6 +156,7 @@ def run_side_by_side(
     reps, n, _ = poses.shape
     flat = poses.reshape(reps * n, 3)
     per = reps * n
+    groups: list[tuple[int | None, list[int]]]
     if interact:
         groups = [(c, [r]) for c in range(len(controllers)) for r in range(reps)]
     else:
@@ -177,14 +178,14 @@ def run_side_by_side(
         history[0, index] = swarm.poses
     owners = [(k, slice(k * per, (k + 1) * per)) for k in range(len(controllers))]
     for t in range(steps):
-        for g, (swarm, index) in enumerate(zip(swarms, rows)):
+        for (owner, _), swarm, index in zip(groups, swarms, rows):
             observations = swarm.sense()
-            if groups[g][0] is None:
+            if owner is None:
                 actions = np.concatenate([_act(controllers[k], observations[part]) for k, part in owners])
             else:
-                actions = _act(controllers[groups[g][0]], observations)
+                actions = _act(controllers[owner], observations)
             chosen[t, index] = actions
-            if actuator_noise > 0:
+            if actuator_noise > 0 and rng is not None:  # rng is checked above whenever there is noise
                 actions = actions + rng.normal(0.0, actuator_noise, size=actions.shape)
             travelled[t, index] = swarm.step(actions)
             history[t + 1, index] = swarm.poses

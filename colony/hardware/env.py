@@ -38,7 +38,7 @@ import gymnasium
 import numpy as np
 from pettingzoo import ParallelEnv
 
-from colony.sim.env import action_array, robot_spaces
+from colony.sim.agents import action_array, robot_spaces
 from colony.errors import ConfigError
 from colony.hardware.calibration import Calibration
 from colony.sim.robot import RobotSpec

@@ -46,6 +46,7 @@ import math
 import time
 import warnings
 from dataclasses import dataclass
+from typing import TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -64,6 +65,8 @@ __all__ = [
     "mutation_probability",
     "train",
 ]
+
+_Number = TypeVar("_Number", np.float64, np.int64)
 
 
 class Acceptance(enum.StrEnum):
@@ -404,16 +407,15 @@ def train(
         vcurve.append(val_set.sse(c, hid) / vnorm)
         curve_trials.append(trials)
 
-    def frozen(values: list, dtype: type) -> NDArray:
-        array = np.array(values, dtype=dtype)
+    def frozen(array: NDArray[_Number]) -> NDArray[_Number]:
         array.setflags(write=False)
         return array
 
     return TrainingResult(
         controller=MLPController.from_chromosome(c, **shape, input_scale=in_scale, output_scale=out_scale),
-        curve=frozen(curve, np.float64),
-        curve_trials=frozen(curve_trials, np.int64),
-        validation_curve=None if validation is None else frozen(vcurve, np.float64),
+        curve=frozen(np.array(curve, dtype=np.float64)),
+        curve_trials=frozen(np.array(curve_trials, dtype=np.int64)),
+        validation_curve=None if validation is None else frozen(np.array(vcurve, dtype=np.float64)),
         trials=trials,
         accepted=accepted,
         elapsed=time.perf_counter() - start,

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import os
 from collections.abc import Mapping
-from pathlib import Path
 from typing import Any
 
 import gymnasium
@@ -23,34 +22,15 @@ from pettingzoo import AECEnv, ParallelEnv
 from pettingzoo.utils import parallel_to_aec
 
 from colony.sim import render
-from colony.errors import ActionError, ConfigError
+from colony.errors import ConfigError
+from colony.sim.agents import action_array, robot_spaces
 from colony.sim.robot import RobotSpec
 from colony.memory import check_memory
 from colony.sim.swarm import Swarm, check_separation, random_poses, robot_memory
 from colony.sim.world import World
-from colony.sim.worldgen import DEFAULT_WORLD_SIZE, WORLD_NAMES, make_world
+from colony.sim.worldgen import DEFAULT_WORLD_SIZE, WORLD_NAMES, resolve_world
 
-__all__ = ["ColonyEnv", "parallel_env", "env", "resolve_world", "action_array", "robot_spaces"]
-
-
-def resolve_world(
-    world: str | os.PathLike[str] | World,
-    *,
-    size: int = DEFAULT_WORLD_SIZE,
-    seed: int | np.random.Generator | None = None,
-    cell_size: float = 1.0,
-    params: Mapping[str, Any] | None = None,
-) -> World:
-    """Turn a world name, map path or World into a World (named worlds generated from ``seed``)."""
-    if isinstance(world, World):
-        return world
-    if isinstance(world, str) and world in WORLD_NAMES:
-        return make_world(world, size, seed=seed, cell_size=cell_size, **dict(params or {}))
-    if isinstance(world, (str, os.PathLike)):
-        path = Path(world)
-        if path.suffix or path.exists() or os.sep in str(world):
-            return World.load(path, cell_size=cell_size)
-    return make_world(os.fspath(world), size, seed=seed, cell_size=cell_size)  # raises, naming the valid worlds
+__all__ = ["ColonyEnv", "Observation", "StepResult", "env", "parallel_env"]
 
 
 Observation = NDArray[np.float32]
@@ -279,74 +259,6 @@ class ColonyEnv(ParallelEnv[str, Observation, NDArray[np.float32]]):
 
             plt.close(self._window[0])
             self._window = None
-
-
-def robot_spaces(
-    spec: RobotSpec, agents: list[str]
-) -> tuple[dict[str, gymnasium.spaces.Box[np.float32]], dict[str, gymnasium.spaces.Box[np.float32]]]:
-    """Observation and action space of each agent: range readings and wheel speeds of ``spec``."""
-    limit = spec.max_wheel_speed
-    observations = {a: gymnasium.spaces.Box(0.0, spec.max_range, (spec.num_sensors,), np.float32) for a in agents}
-    actions = {a: gymnasium.spaces.Box(-limit, limit, (2,), np.float32) for a in agents}
-    return observations, actions
-
-
-def action_array(actions: Mapping[str, Any], agents: list[str], live: frozenset[str]) -> np.ndarray:
-    """Stack a dict of per-agent (left, right) actions into an (N, 2) float64 array in ``agents`` order.
-
-    Raises:
-        ActionError: an unknown or finished agent, a live agent without an action, a wrong
-            shape, or a value that is NaN or infinite; the message names the agent.
-    """
-    if not isinstance(actions, Mapping):
-        raise ActionError(
-            f"actions must be a dict mapping each agent name to its (left, right) wheel speeds, "
-            f"e.g. {{'robot_0': [1.0, 1.0]}}; got {type(actions).__name__}"
-        )
-    unknown = [a for a in actions if a not in live]
-    if unknown:
-        if not agents:
-            raise ActionError(f"action for {unknown[0]!r} but the episode is over; call reset()")
-        raise ActionError(
-            f"action for unknown or finished agent {unknown[0]!r}; live agents are {agents[0]} ... {agents[-1]}"
-        )
-    if len(actions) != len(agents):
-        missing = next(a for a in agents if a not in actions)
-        raise ActionError(f"no action for agent {missing!r}; every live robot needs (left, right)")
-    try:
-        raw = np.array([actions[a] for a in agents])
-    except (TypeError, ValueError):  # ragged nesting: reported as a shape below
-        raw = np.empty(0, dtype=object)
-    if raw.dtype.kind not in "iuf":
-        # Strings, complex or bool (which np.array(..., dtype=float64) would quietly convert),
-        # or objects: name the first agent whose action is not two real numbers.
-        for agent in agents:
-            try:
-                kind = np.asarray(actions[agent]).dtype.kind
-            except (TypeError, ValueError):
-                continue
-            if kind not in "iufO":
-                raise ActionError(
-                    f"action for {agent!r} must be two numbers (left, right wheel speeds); got {actions[agent]!r}"
-                )
-    try:
-        array = raw.astype(np.float64) if raw.dtype.kind in "iuf" else np.array(
-            [actions[a] for a in agents], dtype=np.float64
-        )
-    except (TypeError, ValueError):
-        array = None
-    if array is None or array.shape != (len(agents), 2):
-        for agent in agents:
-            if np.shape(actions[agent]) != (2,):
-                raise ActionError(
-                    f"action for {agent!r} must have shape (2,) (left, right); got {actions[agent]!r}"
-                )
-        raise ActionError(f"actions could not be read as numbers: {dict(actions)!r}")
-    bad = ~np.isfinite(array)
-    if bad.any():
-        agent = agents[int(np.argwhere(bad)[0, 0])]
-        raise ActionError(f"action for {agent!r} is not finite: {actions[agent]!r}")
-    return array
 
 
 def parallel_env(

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import os
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -17,6 +20,7 @@ __all__ = [
     "aggregate_world",
     "empty_world",
     "make_world",
+    "resolve_world",
     "reachable",
 ]
 
@@ -233,3 +237,23 @@ def make_world(
         return generator(size, seed=seed, cell_size=cell_size, **params)
     except TypeError as err:
         raise ConfigError(f"bad parameter for the {name} world: {err}") from None
+
+
+def resolve_world(
+    world: str | os.PathLike[str] | World,
+    *,
+    size: int = DEFAULT_WORLD_SIZE,
+    seed: int | np.random.Generator | None = None,
+    cell_size: float = 1.0,
+    params: Mapping[str, Any] | None = None,
+) -> World:
+    """Turn a world name, map path or World into a World (named worlds generated from ``seed``)."""
+    if isinstance(world, World):
+        return world
+    if isinstance(world, str) and world in WORLD_NAMES:
+        return make_world(world, size, seed=seed, cell_size=cell_size, **dict(params or {}))
+    if isinstance(world, (str, os.PathLike)):
+        path = Path(world)
+        if path.suffix or path.exists() or os.sep in str(world):
+            return World.load(path, cell_size=cell_size)
+    return make_world(os.fspath(world), size, seed=seed, cell_size=cell_size)  # raises, naming the valid worlds

@@ -85,7 +85,7 @@ def write_study(
     table = side_by_side(reports)
     written.append(out / "study.md")
     (out / "study.md").write_text(table + "\n")
-    study = {"variants": {name: {"settings": r["settings"], "departures": r["departures"],
+    study: dict[str, Any] = {"variants": {name: {"settings": r["settings"], "departures": r["departures"],
                                  "findings": r["findings"], "distance": r["distance"]}
                           for name, r in reports.items()}}
     transfer = transfer_matrix(configs, reports)

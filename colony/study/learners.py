@@ -64,12 +64,12 @@ Learner = Callable[[LearningInput], Learned]
 
 def paper_network(data: LearningInput) -> Learned:
     """The paper's network: an MLP fitted to the examples by its genetic algorithm (Section III)."""
-    from colony.learning.training import TrainingConfig, train
+    from colony.learning.training import Acceptance, TrainingConfig, train
 
     c = data.config
     training = TrainingConfig(
         n_hidden=c.hidden, bias=c.bias, max_trials=c.trials, hb=c.hb, base_mutate_prob=c.base_mutate_prob,
-        mutation_fraction=c.mutation_fraction, init_scale=c.init_scale, acceptance=c.acceptance, seed=data.seed,
+        mutation_fraction=c.mutation_fraction, init_scale=c.init_scale, acceptance=Acceptance(c.acceptance), seed=data.seed,
     )
     result = train(
         data.observations, data.actions, training,

@@ -76,7 +76,7 @@ def add_setting_flags(parser: argparse.ArgumentParser) -> None:
     for f in dataclasses.fields(StudyConfig):
         if f.name.startswith("_"):
             continue
-        default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
+        default = f.default if f.default_factory is dataclasses.MISSING else f.default_factory()
         flag = "--" + f.name.replace("_", "-")
         text = _HELP[f.name].replace("%(default)s", str(default))
         if isinstance(default, bool):

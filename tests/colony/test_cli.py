@@ -161,7 +161,6 @@ def test_ctrl_c_while_recording_leaves_the_complete_file(tmp_path, monkeypatch):
 
 
 def test_a_failed_training_keeps_the_old_weights(tmp_path, monkeypatch):
-    from colony.learning import training
 
     data = tmp_path / "run.cds"
     assert cli.main(record_args(data)) == 0

@@ -6,7 +6,6 @@ import re
 import struct
 import tracemalloc
 import zipfile
-import zlib
 from pathlib import Path
 
 import numpy as np

@@ -1,4 +1,3 @@
-import numpy as np
 import pytest
 
 from colony import ConfigError, WORLD_NAMES, make_world

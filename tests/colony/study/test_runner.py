@@ -1,7 +1,6 @@
 """Backends agree bit for bit; a killed study resumes and recomputes only what was missing."""
 
 import json
-import os
 import signal
 import subprocess
 import sys
