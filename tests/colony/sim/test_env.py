@@ -27,7 +27,8 @@ def test_pettingzoo_checks(world, num_robots):
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # any PettingZoo warning is a failure
         parallel_api_test(colony.parallel_env(world=world, num_robots=num_robots), num_cycles=60)
-        parallel_seed_test(lambda: colony.parallel_env(world=world, num_robots=num_robots), num_cycles=60)
+        # PettingZoo's seed test plays whole episodes whatever num_cycles says: keep them short.
+        parallel_seed_test(lambda: colony.parallel_env(world=world, num_robots=num_robots, max_cycles=60), num_cycles=60)
         api_test(colony.env(world=world, num_robots=num_robots), num_cycles=20)
         state_test(
             colony.env(world=world, num_robots=num_robots),
@@ -51,7 +52,7 @@ def test_pettingzoo_checks_with_interacting_robots():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         parallel_api_test(make(), num_cycles=60)
-        parallel_seed_test(make, num_cycles=60)
+        parallel_seed_test(functools.partial(make, max_cycles=60), num_cycles=60)
         api_test(colony.env(world="maze", num_robots=20, interact=True), num_cycles=20)
 
 
