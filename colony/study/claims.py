@@ -11,7 +11,7 @@ from __future__ import annotations
 import enum
 from dataclasses import dataclass
 
-__all__ = ["Kind", "Claim", "CLAIMS", "claims_for"]
+__all__ = ["Kind", "Claim", "CLAIMS", "claims_for", "comparisons"]
 
 
 class Kind(enum.StrEnum):
@@ -88,8 +88,37 @@ CLAIMS: tuple[Claim, ...] = (
 """The paper's claims, in the order of its Section VI."""
 
 
+def comparisons(learner: str, *, paper_network: str = "neural") -> tuple[Claim, ...]:
+    """The paper's claims about its network, asked of another learned controller, and how it compares with it.
+
+    Not claims of the paper: they put a controller the paper does not have (a gradient fit, a
+    fitness-evolved network) through the same tests, so their verdicts read the same way.
+    """
+    n = paper_network
+    return (
+        Claim(f"maze_{learner}_as_rule", f"Maze: {learner} performs as well as rule (comparison)", Kind.AS_FAR,
+              "maze", learner, "rule"),
+        Claim(f"maze_{learner}_never_stuck", f"Maze: {learner} robots never get stuck (comparison)",
+              Kind.NEVER_STUCK, "maze", learner),
+        Claim(f"maze_{learner}_vs_{n}", f"Maze: {learner} travels farther than {n} (comparison)", Kind.FARTHER,
+              "maze", learner, n),
+        Claim(f"aggregate_{learner}_as_rule", f"Aggregate: {learner} performs as well as rule (comparison)",
+              Kind.AS_FAR, "aggregate", learner, "rule"),
+        Claim(f"aggregate_{learner}_vs_{n}", f"Aggregate: {learner} travels farther than {n} (comparison)",
+              Kind.FARTHER, "aggregate", learner, n),
+    )
+
+
 def claims_for(controllers: tuple[str, ...], *, paper_network: str = "neural") -> tuple[Claim, ...]:
-    """The claims a study with ``controllers`` can test (those about absent controllers are left out)."""
+    """The claims a study with ``controllers`` can test (those about absent controllers are left out).
+
+    Learned controllers other than the paper's network and the reference ones (rule, random)
+    add their :func:`comparisons`.
+    """
     present = set(controllers)
-    return tuple(c for c in CLAIMS if set(c.controllers) <= present and (c.kind is not Kind.ALL_MOVE
-                                                                         or {"rule", "random", paper_network} <= present))
+    paper = tuple(c for c in CLAIMS if set(c.controllers) <= present and (c.kind is not Kind.ALL_MOVE
+                                                                          or {"rule", "random", paper_network} <= present))
+    extra = tuple(c for learner in controllers if learner not in {"rule", "random", paper_network}
+                  for c in comparisons(learner, paper_network=paper_network)
+                  if set(c.controllers) <= present)
+    return paper + extra

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from colony.study.claims import claims_for
+from colony.study.claims import CLAIMS, claims_for
 from colony.study.config import WORLDS, StudyConfig, departures
 from colony.study.stats import HOLDS, SeedData, evaluate_all
 
@@ -125,13 +125,18 @@ def summary_lines(report: Mapping[str, Any]) -> list[str]:
     lines = [f"Findings over {len(seeds)} seeds (effect [{conf}% bootstrap interval over seeds], paired "
              f"sign-flip test p, seeds on which the claim holds):"]
     lines += ["  " + finding_line(f) for f in findings]
-    held = sum(f["verdict"] == HOLDS for f in findings)
-    if held == len(findings):
-        lines.append(f"All {len(findings)} claims of the paper checked here hold significantly over these seeds.")
+    paper_keys = {c.key for c in CLAIMS}
+    claims = [f for f in findings if f["key"] in paper_keys]  # comparisons of other learners are not the paper's
+    held = sum(f["verdict"] == HOLDS for f in claims)
+    if held == len(claims):
+        lines.append(f"All {len(claims)} claims of the paper checked here hold significantly over these seeds.")
     else:
-        other = [f["verdict"] for f in findings if f["verdict"] != HOLDS]
+        other = [f["verdict"] for f in claims if f["verdict"] != HOLDS]
         counts = ", ".join(f"{other.count(v)} {v}" for v in dict.fromkeys(other))
-        lines.append(f"{held} of {len(findings)} claims hold significantly; {counts}.")
+        lines.append(f"{held} of {len(claims)} claims of the paper hold significantly; {counts}.")
+    if len(claims) < len(findings):
+        lines.append(f"The other {len(findings) - len(claims)} lines compare further learned controllers; "
+                     "they are not claims of the paper.")
     if report["departures"]:
         lines.append("Settings that depart from the paper's stated ones: " + "; ".join(report["departures"]))
     else:

@@ -77,3 +77,14 @@ def test_the_summary_claims_all_reproduced_only_when_every_claim_holds(results, 
                  + [{**summary["findings"][0], "verdict": "not significant"}]}
     assert not any(line.startswith("All ") for line in summary_lines(one_short))
     assert any("robots = 3 (paper: 10" in line for line in lines)  # departures are named
+
+
+def test_comparisons_of_other_learners_never_count_as_the_papers_claims(results):
+    _, summary = results
+    every = [{**f, "verdict": "holds"} for f in summary["findings"]]
+    failing = {"key": "maze_gradient_as_rule", "claim": "Maze: gradient performs as well as rule (comparison)",
+               "verdict": "not significant", "effect": {"value": 0.5, "ci": [0.4, 0.6]}, "p_value": 0.3,
+               "passes": 0, "seeds": 3}
+    lines = summary_lines({**summary, "findings": every + [failing]})
+    assert any(line.startswith(f"All {len(every)} claims of the paper") for line in lines)
+    assert any("1 lines compare further learned controllers" in line for line in lines)

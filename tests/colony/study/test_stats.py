@@ -90,3 +90,17 @@ def test_the_papers_claims_cover_section_vi():
     assert {c.key for c in claims_for(("rule", "random"))} == {
         "maze_rule_vs_random", "maze_random_stuck", "aggregate_rule_vs_random", "aggregate_random_stuck",
         "empty_rule_faster"}
+
+
+def test_further_learners_get_the_papers_network_tests_as_comparisons():
+    controllers = ("rule", "random", "neural", "gradient", "evolved")
+    keys = [c.key for c in claims_for(controllers)]
+    assert keys[: len(CLAIMS)] == [c.key for c in CLAIMS]
+    for learner in ("gradient", "evolved"):
+        assert {f"maze_{learner}_as_rule", f"maze_{learner}_never_stuck", f"maze_{learner}_vs_neural",
+                f"aggregate_{learner}_as_rule", f"aggregate_{learner}_vs_neural"} <= set(keys)
+    as_rule = next(c for c in claims_for(controllers) if c.key == "maze_evolved_as_rule")
+    assert (as_rule.kind, as_rule.a, as_rule.b, as_rule.world) == (Kind.AS_FAR, "evolved", "rule", "maze")
+    # Without the paper's network, a learner is compared with rule only.
+    assert {c.key for c in claims_for(("rule", "gradient"))} == {
+        "empty_rule_faster", "maze_gradient_as_rule", "aggregate_gradient_as_rule", "maze_gradient_never_stuck"}
