@@ -18,7 +18,7 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-STUDIES = ("paper_vs_project", "transfer", "robustness", "coverage", "budget")
+STUDIES = ("paper_vs_project", "transfer", "robustness", "coverage", "budget", "learned")
 FIGURES = ("variants.png", "transfer_heatmap.png")
 
 

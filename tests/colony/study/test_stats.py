@@ -103,4 +103,5 @@ def test_further_learners_get_the_papers_network_tests_as_comparisons():
     assert (as_rule.kind, as_rule.a, as_rule.b, as_rule.world) == (Kind.AS_FAR, "evolved", "rule", "maze")
     # Without the paper's network, a learner is compared with rule only.
     assert {c.key for c in claims_for(("rule", "gradient"))} == {
-        "empty_rule_faster", "maze_gradient_as_rule", "aggregate_gradient_as_rule", "maze_gradient_never_stuck"}
+        "empty_rule_faster", "maze_gradient_as_rule", "aggregate_gradient_as_rule", "maze_gradient_never_stuck",
+        "maze_gradient_vs_rule", "aggregate_gradient_vs_rule"}
