@@ -110,33 +110,34 @@ def _ray_disc(ox, oy, dx, dy, cx, cy, radius):
 
 
 @numba.njit(cache=True, inline="always")
+def sensor_reading(solid, cell_size, poses, i, ch, sh, cos_k, sin_k, max_t, radius, robots):
+    """One reading of robot i, world units: heading (cos ``ch``, sin ``sh``) turned by the sensor's offset."""
+    # Sensor direction = heading rotated by the sensor's fixed offset.
+    dx = ch * cos_k - sh * sin_k
+    dy = sh * cos_k + ch * sin_k
+    # Rotation leaves ~1e-16 where an axis-aligned ray should have exactly 0.
+    if abs(dx) < 1e-12:
+        dx = 0.0
+    if abs(dy) < 1e-12:
+        dy = 0.0
+    # Cell coordinates divide by cell_size exactly as World.is_free does, so both agree on a cell.
+    t = abs(cast_ray(solid, poses[i, 0] / cell_size, poses[i, 1] / cell_size, dx, dy, max_t)) * cell_size
+    if robots:
+        for j in range(poses.shape[0]):
+            if j != i:
+                hit = _ray_disc(poses[i, 0], poses[i, 1], dx, dy, poses[j, 0], poses[j, 1], radius)
+                if hit < t:
+                    t = hit
+    return t
+
+
+@numba.njit(cache=True, inline="always")
 def sense_robot(solid, cell_size, poses, i, cos_a, sin_a, max_t, radius, robots, out):
     """Fill ``out[i]`` with robot i's readings; ``cos_a, sin_a`` of the sensor angles, ``max_t`` in cells."""
-    n = poses.shape[0]
-    # Cell coordinates divide by cell_size exactly as World.is_free does, so both agree on a cell.
-    ox = poses[i, 0] / cell_size
-    oy = poses[i, 1] / cell_size
     ch = math.cos(poses[i, 2])
     sh = math.sin(poses[i, 2])
     for k in range(cos_a.shape[0]):
-        # Sensor direction = heading rotated by the sensor's fixed offset.
-        dx = ch * cos_a[k] - sh * sin_a[k]
-        dy = sh * cos_a[k] + ch * sin_a[k]
-        # Rotation leaves ~1e-16 where an axis-aligned ray should have exactly 0.
-        if abs(dx) < 1e-12:
-            dx = 0.0
-        if abs(dy) < 1e-12:
-            dy = 0.0
-        t = abs(cast_ray(solid, ox, oy, dx, dy, max_t)) * cell_size
-        if robots:
-            for j in range(n):
-                if j != i:
-                    hit = _ray_disc(
-                        poses[i, 0], poses[i, 1], dx, dy, poses[j, 0], poses[j, 1], radius
-                    )
-                    if hit < t:
-                        t = hit
-        out[i, k] = t
+        out[i, k] = sensor_reading(solid, cell_size, poses, i, ch, sh, cos_a[k], sin_a[k], max_t, radius, robots)
 
 
 def _sense_impl(solid, cell_size, poses, angles, max_range, radius, robots, out):
@@ -144,8 +145,13 @@ def _sense_impl(solid, cell_size, poses, angles, max_range, radius, robots, out)
     max_t = max_range / cell_size
     cos_a = np.cos(angles)
     sin_a = np.sin(angles)
+    # The loop over sensors stays here, writing ``out`` directly: behind a call that writes
+    # ``out`` (sense_robot) the compiled loop ran at half this speed.
     for i in numba.prange(n):
-        sense_robot(solid, cell_size, poses, i, cos_a, sin_a, max_t, radius, robots, out)
+        ch = math.cos(poses[i, 2])
+        sh = math.sin(poses[i, 2])
+        for k in range(cos_a.shape[0]):
+            out[i, k] = sensor_reading(solid, cell_size, poses, i, ch, sh, cos_a[k], sin_a[k], max_t, radius, robots)
 
 
 @numba.njit(cache=True, inline="always")
