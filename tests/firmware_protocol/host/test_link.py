@@ -47,7 +47,12 @@ def eventually(predicate, timeout_s=3.0):
 
 
 def quiesce(mock, settle_s=0.2):
-    """Silence every robot and let frames in flight arrive, so both sides' counts are final."""
+    """Silence every robot and let frames in flight arrive, so both sides' counts are final.
+
+    The robots first get ``settle_s`` to answer the last commands: a report the mock makes after
+    silence() is never sent and would be neither late nor damaged.
+    """
+    time.sleep(settle_s)
     for robot_id in mock.robot_ids:
         mock.silence(robot_id)
     time.sleep(settle_s)
