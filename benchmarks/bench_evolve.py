@@ -1,6 +1,7 @@
 """Population evaluation and fitness evolution speed: compiled controllers against the numpy loop.
 
-Prints, in one run:
+Prints, in one run, after another process filled numba's cache with every kernel (``load.py``),
+each figure quiet and beside ``--neighbours`` CPU-bound processes:
 
 1. agent-steps/s of :func:`colony.sim.population.evaluate_networks` at P=64 networks x R=10
    robots x T=1000 steps in a 64x64 maze, beside the batched core (``colony.Swarm``) driven by
@@ -10,9 +11,13 @@ Prints, in one run:
    1 and 2 threads (and of the numpy loop, for comparison);
 3. generations per second of ``colony evolve`` at its defaults, and the wall time until the
    evolved network's Maze distance (on that generation's fresh layouts) reaches the rule
-   controller's on the same layouts, with the final check on unseen layouts.
+   controller's on the same layouts, with the final check on unseen layouts (quiet only: a
+   quality figure; generations per second are also measured beside the neighbours).
 
-Run: ``python benchmarks/bench_evolve.py`` (``--quick`` for short runs).
+Targets on 2 cores: population evaluation beside one neighbour never below 0.9x of its quiet
+single-thread rate; quiet, 2 threads over 1 at least 1.8x at 100,000 robots.
+
+Run: ``python benchmarks/bench_evolve.py [--quick] [--neighbours K]``.
 """
 
 from __future__ import annotations
@@ -21,23 +26,32 @@ import argparse
 import os
 import time
 
-import numba
 import numpy as np
 
 import colony
 from colony.control.controllers import RuleController
 from colony.learning.evolution import EvolutionConfig, evolve, held_out
 from colony.sim.population import evaluate_networks, evaluate_rule
+from load import add_arguments, columns, header, quiet_and_loaded, row
 
 
-def _best_of(repeats: int, run) -> float:
-    """Shortest wall time of ``repeats`` runs, seconds (the machine is shared: the least disturbed)."""
-    best = float("inf")
-    for _ in range(repeats):
+def _rate(work: int, run):
+    """A measurement: ``work`` agent-steps over the wall time of one ``run()``."""
+    def measure() -> float:
         start = time.perf_counter()
         run()
-        best = min(best, time.perf_counter() - start)
-    return best
+        return work / (time.perf_counter() - start)
+    return measure
+
+
+def _on(threads: int, measure):
+    def run() -> float:
+        colony.set_threads(threads)
+        try:
+            return measure()
+        finally:
+            colony.set_threads(None)
+    return run
 
 
 def _numpy_rule_loop(world, poses, steps: int) -> None:
@@ -47,45 +61,60 @@ def _numpy_rule_loop(world, poses, steps: int) -> None:
         swarm.step(rule.act(swarm.sense()))
 
 
-def bench_population(steps: int, repeats: int) -> None:
+def bench_population(steps: int, k: int) -> None:
     world = colony.make_world("maze", 64, seed=0)
     rng = np.random.default_rng(0)
     chromosomes = rng.normal(0.0, 0.7, (64, 102))
     chromosomes[:, -2:] = 0.5
     poses = np.stack([colony.random_poses(world, 10, rng) for _ in range(64)])
-    evaluate_networks(world, chromosomes, poses, 2)  # compile
+    evaluate_networks(world, chromosomes, poses, 2)  # compile or load
     evaluate_rule(world, poses, 2)
     work = 640 * steps
-    mlp = work / _best_of(repeats, lambda: evaluate_networks(world, chromosomes, poses, steps))
-    fused_rule = work / _best_of(repeats, lambda: evaluate_rule(world, poses, steps))
-    loop = work / _best_of(repeats, lambda: _numpy_rule_loop(world, poses.reshape(-1, 3), steps))
-    print(f"Population evaluation, P=64 x R=10 = 640 robots, T={steps}, maze 64x64, "
-          f"{numba.get_num_threads()} threads")
-    print(f"  compiled MLP networks          : {mlp:>12,.0f} agent-steps/s")
-    print(f"  compiled rule controller       : {fused_rule:>12,.0f} agent-steps/s")
-    print(f"  Swarm + RuleController (numpy) : {loop:>12,.0f} agent-steps/s  (MLP {mlp / loop:.1f}x)")
+    print(f"Population evaluation, P=64 x R=10 = 640 robots, T={steps}, maze 64x64")
+    print(columns(k))
+    mlp = _rate(work, lambda: evaluate_networks(world, chromosomes, poses, steps))
+    one = quiet_and_loaded(_on(1, mlp), 0)[0]
+    print(row("compiled MLP networks, 1 thread", one, None, "agent-steps/s"))
+    figures = quiet_and_loaded(mlp, k)
+    print(row(f"compiled MLP networks, {colony.get_threads()} threads", *figures, "agent-steps/s"))
+    if figures[1] is not None:
+        print(f"  beside {k} neighbour(s) / quiet 1 thread: {figures[1] / one:.2f}x (target >= 0.9x)")
+    fused = quiet_and_loaded(_rate(work, lambda: evaluate_rule(world, poses, steps)), k)
+    print(row("compiled rule controller", *fused, "agent-steps/s"))
+    loop = quiet_and_loaded(_rate(work, lambda: _numpy_rule_loop(world, poses.reshape(-1, 3), steps)), k, rounds=1)
+    print(row("Swarm + RuleController (numpy)", *loop, "agent-steps/s"))
+    print(f"  quiet, compiled MLP / numpy loop: {figures[0] / loop[0]:.1f}x")
 
 
-def bench_scaling(robots: int, steps: int, repeats: int) -> None:
+def bench_scaling(robots: int, steps: int, k: int) -> None:
     world = colony.make_world("maze", 64, seed=0)
     poses = colony.random_poses(world, robots, np.random.default_rng(1))
     evaluate_rule(world, poses[:16], 2)
-    threads = numba.get_num_threads()
-    print(f"Batched core scaling, {robots:,} robots, rule controller, maze 64x64")
+    print(f"Batched core scaling, {robots:,} robots, rule controller compiled in, maze 64x64")
+    print(columns(k))
     rates = {}
-    try:
-        for n in sorted({1, min(2, numba.config.NUMBA_NUM_THREADS)}):
-            numba.set_num_threads(n)
-            fused = robots * steps / _best_of(repeats, lambda: evaluate_rule(world, poses, steps))
-            loop = robots * max(steps // 5, 2) / _best_of(
-                repeats, lambda: _numpy_rule_loop(world, poses, max(steps // 5, 2)))
-            rates[n] = (fused, loop)
-            print(f"  {n} thread(s): compiled {fused:>12,.0f} agent-steps/s   numpy loop {loop:>12,.0f} agent-steps/s")
-    finally:
-        numba.set_num_threads(threads)
+    for n in sorted({1, min(2, colony.threads.team_size())}):
+        rates[n] = quiet_and_loaded(_on(n, _rate(robots * steps, lambda: evaluate_rule(world, poses, steps))), k)
+        print(row(f"{n} thread(s)", *rates[n], "agent-steps/s"))
     if 2 in rates:
-        print(f"  2 threads / 1 thread: compiled {rates[2][0] / rates[1][0]:.2f}x, "
-              f"numpy loop {rates[2][1] / rates[1][1]:.2f}x")
+        print(f"  quiet, 2 threads / 1 thread: {rates[2][0] / rates[1][0]:.2f}x (target >= 1.8x)")
+        if rates[2][1] is not None:
+            print(f"  beside {k} neighbour(s), 2 threads / quiet 1 thread: {rates[2][1] / rates[1][0]:.2f}x "
+                  "(target >= 0.9x)")
+
+
+def generations_per_second(generations: int, k: int) -> None:
+    config = EvolutionConfig(generations=generations)
+
+    def measure() -> float:
+        start = time.perf_counter()
+        evolve(config)
+        return generations / (time.perf_counter() - start)
+
+    measure()  # compile or load
+    rate = quiet_and_loaded(measure, k, rounds=1)
+    print(columns(k))
+    print(row(f"colony evolve, {generations} generations", *rate, "generations/s", spec=".2f"))
 
 
 def bench_evolve(generations: int | None) -> None:
@@ -115,11 +144,14 @@ def bench_evolve(generations: int | None) -> None:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="short runs (T=200, 20 generations)")
+    add_arguments(parser)
     args = parser.parse_args(argv)
-    print(f"colony evolution benchmark ({os.cpu_count()} cores, numba threads: {numba.get_num_threads()}, "
-          f"load average {os.getloadavg()[0]:.1f})")
-    bench_population(200 if args.quick else 1000, 1 if args.quick else 3)
-    bench_scaling(100_000, 20 if args.quick else 50, 1 if args.quick else 2)
+    header("colony evolution benchmark", args.neighbours)
+    bench_population(200 if args.quick else 1000, args.neighbours)
+    print()
+    bench_scaling(100_000, 20 if args.quick else 50, args.neighbours)
+    print()
+    generations_per_second(5 if args.quick else 10, args.neighbours)
     bench_evolve(20 if args.quick else None)
     print(f"load average at the end {os.getloadavg()[0]:.1f}")
     return 0

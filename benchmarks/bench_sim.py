@@ -1,6 +1,13 @@
-"""Simulator speed: PettingZoo dict API and the batched core, with peak memory and compile cost.
+"""Simulator speed: PettingZoo dict API and the batched core, quiet and beside CPU-bound neighbours.
 
-Run: ``python benchmarks/bench_sim.py`` (``--quick`` for a short run).
+Prints, in one run, after another process filled numba's cache with every kernel (``load.py``):
+the first-run cost with a cold and a warm cache; env-steps/s of the dict API; agent-steps/s of
+the batched core (``Swarm.sense`` + ``Swarm.step``) on the default thread budget; and at 100,000
+robots the core on 1 and 2 threads. Targets on 2 cores: the dict API at 10 robots keeps at least
+40% of its quiet rate beside one neighbour; the core beside one neighbour never falls below 0.9x
+of its quiet single-thread rate; quiet, 2 threads over 1 is at least 1.8x at 100,000 robots.
+
+Run: ``python benchmarks/bench_sim.py [--quick] [--neighbours K]``.
 """
 
 from __future__ import annotations
@@ -17,28 +24,30 @@ import numpy as np
 
 import colony
 from colony import Swarm, make_world, random_poses
+from load import add_arguments, columns, header, quiet_and_loaded, row
 
 
-def _rate(run, seconds: float) -> tuple[float, int]:
+def _rate(run, seconds: float) -> float:
     run()  # warm up (and compile)
     count = 0
     start = time.perf_counter()
     while (elapsed := time.perf_counter() - start) < seconds:
         run()
         count += 1
-    return count / elapsed, count
+    return count / elapsed
 
 
-def bench_env(num_robots: int, seconds: float) -> float:
+def env_rate(num_robots: int, seconds: float) -> float:
+    """env-steps/s of ``parallel_env`` stepped with fixed actions (maze 40x40)."""
     env = colony.parallel_env(world="maze", num_robots=num_robots, max_cycles=10**9)
     env.reset(seed=0)
     rng = np.random.default_rng(0)
     actions = {a: rng.uniform(-2, 2, 2).astype(np.float32) for a in env.agents}
-    rate, _ = _rate(lambda: env.step(actions), seconds)
-    return rate
+    return _rate(lambda: env.step(actions), seconds)
 
 
-def bench_core(num_robots: int, seconds: float) -> float:
+def core_rate(num_robots: int, seconds: float) -> float:
+    """agent-steps/s of ``Swarm.sense`` + ``Swarm.step`` (maze 64x64)."""
     world = make_world("maze", 64, seed=0)
     rng = np.random.default_rng(0)
     swarm = Swarm(world, random_poses(world, num_robots, rng))
@@ -48,8 +57,7 @@ def bench_core(num_robots: int, seconds: float) -> float:
         swarm.sense()
         swarm.step(actions)
 
-    rate, _ = _rate(step, seconds)
-    return rate * num_robots
+    return _rate(step, seconds) * num_robots
 
 
 _FIRST_RUN = (
@@ -70,26 +78,48 @@ def first_run_seconds(cache_dir: str | None) -> float:
     return float(out.stdout.strip().splitlines()[-1])
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--quick", action="store_true", help="short measurement windows")
-    args = parser.parse_args(argv)
-    seconds = 0.5 if args.quick else 3.0
+def on_threads(threads: int, measure):
+    """``measure`` on a thread budget of ``threads``."""
+    def run() -> float:
+        colony.set_threads(threads)
+        try:
+            return measure()
+        finally:
+            colony.set_threads(None)
+    return run
 
-    print(f"colony simulator benchmark ({os.cpu_count()} cores, numba threads: "
-          f"{__import__('numba').config.NUMBA_NUM_THREADS})")
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="short measurement windows")
+    add_arguments(parser)
+    args = parser.parse_args(argv)
+    seconds = 0.5 if args.quick else 2.0
+    k = args.neighbours
+
+    header("colony simulator benchmark", k)
     with tempfile.TemporaryDirectory() as cold:
         print(f"first run, cold numba cache : {first_run_seconds(cold):7.2f} s (compiles every kernel)")
-    print(f"first run, warm numba cache : {first_run_seconds(None):7.2f} s")
-    print()
+    print(f"first run, warm numba cache : {first_run_seconds(None):7.2f} s\n")
+    print(columns(k))
     print("PettingZoo dict API (maze 40x40)")
     for n in (10, 100):
-        rate = bench_env(n, seconds)
-        print(f"  {n:>6} robots: {rate:>12,.0f} env-steps/s  {rate * n:>14,.0f} agent-steps/s")
-    print("Batched core, sense + step (maze 64x64)")
+        quiet, loaded = quiet_and_loaded(lambda: env_rate(n, seconds), k)
+        print(row(f"{n:>7} robots", quiet, loaded, "env-steps/s"))
+    print(f"Batched core, sense + step (maze 64x64), {colony.get_threads()} threads")
     for n in (10, 1_000, 100_000):
-        rate = bench_core(n, seconds)
-        print(f"  {n:>6} robots: {rate:>14,.0f} agent-steps/s")
+        quiet, loaded = quiet_and_loaded(lambda: core_rate(n, seconds), k)
+        print(row(f"{n:>7} robots", quiet, loaded, "agent-steps/s"))
+    print("Batched core at 100,000 robots by thread budget")
+    rates = {}
+    for threads in sorted({1, min(2, colony.threads.team_size())}):
+        rates[threads] = quiet_and_loaded(on_threads(threads, lambda: core_rate(100_000, seconds)), k)
+        print(row(f"{threads} thread{'s' if threads > 1 else ''}", *rates[threads], "agent-steps/s"))
+    if 2 in rates:
+        print(f"  quiet, 2 threads / 1 thread: {rates[2][0] / rates[1][0]:.2f}x (target >= 1.8x)")
+        if rates[2][1] is not None:
+            print(f"  beside {k} neighbour(s), 2 threads / quiet 1 thread: {rates[2][1] / rates[1][0]:.2f}x "
+                  "(target >= 0.9x)")
     peak_mib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"peak memory (max RSS): {peak_mib:.0f} MiB")
     return 0

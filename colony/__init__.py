@@ -5,6 +5,8 @@ Traits Exhibited by Knowledge Based Robot Agents": n differential-drive robots w
 forward range sensors in m-by-m grid worlds of solid and free cells.
 """
 
+# First: COLONY_THREADS, when set, sizes numba's thread team before anything imports numba.
+from colony.threads import get_threads, set_threads  # isort: skip
 from colony.learning.dataset import Dataset, load_dataset
 from colony.sim.env import ColonyEnv, env, parallel_env
 from colony.errors import (
@@ -43,11 +45,13 @@ __all__ = [
     "aggregate_world",
     "empty_world",
     "env",
+    "get_threads",
     "load_dataset",
     "make_world",
     "maze_world",
     "parallel_env",
     "random_poses",
+    "set_threads",
 ]
 
 

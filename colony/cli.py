@@ -28,6 +28,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``colony`` console script; returns the exit status."""
     args = _parser().parse_args(argv)
     try:
+        if "threads" in args:  # the compute-heavy commands: one thread budget for the run and its workers
+            from colony.threads import set_threads
+
+            set_threads(args.threads)
         return int(args.run(args))
     except ColonyError as err:
         print(f"colony {args.command}: error: {err}", file=sys.stderr)

@@ -21,6 +21,7 @@ if TYPE_CHECKING:
     from colony.sim.world import World
 
 __all__ = [
+    "add_threads_flag",
     "atomic_output",
     "check_new_output",
     "count",
@@ -62,6 +63,15 @@ def positive_number(text: str) -> float:
 
 count = integer_at_least(1)
 natural = integer_at_least(0)
+
+
+def add_threads_flag(parser: argparse.ArgumentParser) -> None:
+    """``--threads N``: the thread budget of colony's kernels (:mod:`colony.threads`), applied by the CLI."""
+    parser.add_argument(
+        "--threads", type=count, default=None,
+        help="threads colony's compiled kernels use, in all (default: all cores, or COLONY_THREADS); "
+             "with --jobs J each worker gets THREADS // J, at least 1",
+    )
 
 
 def load_controller(

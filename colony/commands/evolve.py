@@ -13,7 +13,7 @@ import csv
 import json
 from pathlib import Path
 
-from colony.commands.arguments import check_output_file, count, natural, positive_number
+from colony.commands.arguments import add_threads_flag, check_output_file, count, natural, positive_number
 from colony.errors import ConfigError
 
 __all__ = ["add_parser", "run", "output_paths"]
@@ -42,6 +42,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--force", action="store_true",
                    help="start afresh even if --out or its state file exists, replacing them (default: off)")
     p.add_argument("--quiet", action="store_true", help="no progress bar (default: shown)")
+    add_threads_flag(p)
     p.set_defaults(run=run)
 
 

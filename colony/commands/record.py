@@ -6,7 +6,7 @@ import argparse
 
 import numpy as np
 
-from colony.commands.arguments import check_new_output, count, load_controller, natural
+from colony.commands.arguments import add_threads_flag, check_new_output, count, load_controller, natural
 
 __all__ = ["add_parser", "run"]
 
@@ -21,6 +21,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=natural, default=0, help="seed of the world, poses and controller (default: 0)")
     p.add_argument("--out", required=True, help="dataset file to write (.cds); required")
     p.add_argument("--force", action="store_true", help="replace an existing --out (default: refuse it)")
+    add_threads_flag(p)
     p.set_defaults(run=run)
 
 

@@ -7,7 +7,9 @@ import argparse
 import numpy as np
 from numpy.typing import NDArray
 
-from colony.commands.arguments import atomic_output, check_new_output, count, load_controller, natural, output_dir
+from colony.commands.arguments import (
+    add_threads_flag, atomic_output, check_new_output, count, load_controller, natural, output_dir,
+)
 from colony.errors import ConfigError
 
 __all__ = ["add_parser", "run"]
@@ -25,6 +27,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--gif", action="store_true", help="also write an animated GIF (default: PNG only)")
     p.add_argument("--out", default="renders", help="output folder, created if missing (default: renders)")
     p.add_argument("--force", action="store_true", help="replace existing pictures in --out (default: refuse them)")
+    add_threads_flag(p)
     p.set_defaults(run=run)
 
 

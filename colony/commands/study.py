@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import time
 
+from colony.commands.arguments import add_threads_flag
 
 __all__ = ["add_parser", "run"]
 
@@ -22,6 +23,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("config", help="study TOML file (see studies/)")
     p.add_argument("--out", required=True, help="results folder, created if missing")
     add_run_flags(p)
+    add_threads_flag(p)
     add_setting_flags(p)
     p.set_defaults(run=run)
 

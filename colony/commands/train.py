@@ -5,7 +5,9 @@ from __future__ import annotations
 import argparse
 import sys
 
-from colony.commands.arguments import atomic_output, check_new_output, count, natural, positive_number, recorded_robot
+from colony.commands.arguments import (
+    add_threads_flag, atomic_output, check_new_output, count, natural, positive_number, recorded_robot,
+)
 
 __all__ = ["add_parser", "run"]
 
@@ -22,6 +24,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="wall-time budget, in seconds (default: none, the trial budget alone)")
     p.add_argument("--seed", type=natural, default=0, help="seed of the initial weights and mutations (default: 0)")
     p.add_argument("--quiet", action="store_true", help="no progress bar (default: shown)")
+    add_threads_flag(p)
     p.set_defaults(run=run)
 
 

@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from colony import threads
 from colony.control import weights_file
 from colony.control.weights_file import FILE_FORMAT, FILE_VERSION
 from colony.errors import ConfigError
@@ -224,10 +225,11 @@ class MLPController:
             ``(N, M)`` float64 outputs before ``output_scale``; the units training's error uses.
         """
         wh, wo = self._hidden_weights, self._output_weights
-        if self._bias:
-            hidden = _sigmoid(inputs @ wh[:-1] + wh[-1])
-            return hidden @ wo[:-1] + wo[-1]
-        return _sigmoid(inputs @ wh) @ wo
+        with threads.one_blas_thread(len(inputs) * self.n_weights):
+            if self._bias:
+                hidden = _sigmoid(inputs @ wh[:-1] + wh[-1])
+                return hidden @ wo[:-1] + wo[-1]
+            return _sigmoid(inputs @ wh) @ wo
 
     # ------------------------------------------------------------ chromosome
     def to_chromosome(self) -> NDArray[np.float64]:
@@ -338,15 +340,15 @@ class MLPController:
         wh = c[:split].reshape(self._hidden_weights.shape)
         wo = c[split:].reshape(self._output_weights.shape)
         n_in, n_hid = self.n_inputs, self.n_hidden
-        hidden = _sigmoid(x @ wh[:n_in] + (wh[n_in] if extra else 0.0))
-        residual = hidden @ wo[:n_hid] + (wo[n_hid] if extra else 0.0) - t
-        scale = 2.0 / residual.size
-        d_out = scale * residual  # dE/dy
-        d_pre = (d_out @ wo[:n_hid].T) * hidden * (1.0 - hidden)  # dE/du, through the sigmoid
         grad_wh = np.empty_like(wh)
         grad_wo = np.empty_like(wo)
-        grad_wh[:n_in] = x.T @ d_pre
-        grad_wo[:n_hid] = hidden.T @ d_out
+        with threads.one_blas_thread(3 * len(x) * self.n_weights):
+            hidden = _sigmoid(x @ wh[:n_in] + (wh[n_in] if extra else 0.0))
+            residual = hidden @ wo[:n_hid] + (wo[n_hid] if extra else 0.0) - t
+            d_out = (2.0 / residual.size) * residual  # dE/dy
+            d_pre = (d_out @ wo[:n_hid].T) * hidden * (1.0 - hidden)  # dE/du, through the sigmoid
+            grad_wh[:n_in] = x.T @ d_pre
+            grad_wo[:n_hid] = hidden.T @ d_out
         if extra:
             grad_wh[n_in] = d_pre.sum(axis=0)
             grad_wo[n_hid] = d_out.sum(axis=0)

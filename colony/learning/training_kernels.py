@@ -38,7 +38,7 @@ def _float_from_bits(typingctx, bits):
     return types.float64(types.int64), codegen
 
 
-@njit(cache=True, fastmath=_FAST, error_model="numpy")
+@njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy")
 def _sigmoid_into(u, out):
     """out = 1 / (1 + exp(-u)) over 1-D arrays, with an exp that vectorises (rel. error < 1e-15).
 
@@ -57,7 +57,7 @@ def _sigmoid_into(u, out):
         out[j] = 1.0 / (1.0 + p * _float_from_bits((np.int64(k) + 1023) << 52))
 
 
-@njit(cache=True, fastmath=_FAST, error_model="numpy")
+@njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy")
 def full_eval(c, n_hidden, XT, TT, UT, AT, YT, sse_m):
     """Recompute every cache from the chromosome; returns the sum of squared errors."""
     n_in, n = XT.shape
@@ -93,7 +93,7 @@ def full_eval(c, n_hidden, XT, TT, UT, AT, YT, sse_m):
     return total
 
 
-@njit(cache=True, fastmath=_FAST, error_model="numpy")
+@njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy")
 def mutate(c, perm, old, p, sigma, rng):
     """Mutate k >= 1 distinct weights of ``c`` in place; their indices go to perm[:k], old values to old[:k]."""
     n_w = c.size
@@ -110,7 +110,7 @@ def mutate(c, perm, old, p, sigma, rng):
     return k
 
 
-@njit(cache=True, fastmath=_FAST, error_model="numpy")
+@njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy")
 def dataset_trials(
     c, perm, old, n_hidden, XT, TT, UT, AT, YT, sse_m, UN, AN, YN, sse_new_m, slot, hlist, touched,
     rng, sigma, base_p, hb, sse_base, target_sse, n_trials, pos, sse,
@@ -237,7 +237,7 @@ def dataset_trials(
     return trials, accepted, pos, n_curve, sse, hit
 
 
-@njit(cache=True, fastmath=_FAST, error_model="numpy")
+@njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy")
 def example_error(c, n_hidden, x, t, hidden):
     """Squared error summed over outputs of one example x (I+b,) against targets t (M,)."""
     n_in = x.size
@@ -260,7 +260,7 @@ def example_error(c, n_hidden, x, t, hidden):
     return e
 
 
-@njit(cache=True, fastmath=_FAST, error_model="numpy")
+@njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy")
 def example_trials(
     c, perm, old, n_hidden, X, T, hidden, XT, TT, UT, AT, YT, sse_m,
     rng, sigma, base_p, hb, sse_base, target_sse, n_trials, pos, sse,

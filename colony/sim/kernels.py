@@ -3,8 +3,9 @@
 These are the only implementation of the robots' physics. They work on plain arrays
 (poses (N, 3) float64 ``x, y, heading`` in world units and radians; actions (N, 2)
 wheel speeds) so that :mod:`colony.sim.swarm` can batch any number of robots. Each kernel
-has a serial and a ``parallel`` (prange over robots) compilation; the serial one wins
-for small swarms, where starting threads costs more than the work. The per-robot steps
+has a serial and a ``parallel`` (prange over robots) compilation, each from a function of its
+own; :mod:`colony.sim.dispatch` runs the serial one for small swarms and one-thread budgets, and
+otherwise whichever has lately been faster on this machine. The per-robot steps
 (:func:`sense_robot`, :func:`move_robot`, :func:`robot_blocked`) are compiled functions of
 their own, so other compiled loops (:mod:`colony.sim.population`) run the same physics.
 """
@@ -16,7 +17,12 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["cast_ray", "sense", "move", "block_robots", "sense_robot", "move_robot", "robot_blocked"]
+from colony.sim.dispatch import PARALLEL_THRESHOLD, Dispatch
+
+__all__ = [
+    "PARALLEL_THRESHOLD",
+    "cast_ray", "sense", "move", "block_robots", "sense_robot", "move_robot", "robot_blocked", "sensor_directions",
+]
 
 _BIG = 1.0e300
 
@@ -131,6 +137,12 @@ def sensor_reading(solid, cell_size, poses, i, ch, sh, cos_k, sin_k, max_t, radi
     return t
 
 
+@numba.njit(cache=True)
+def sensor_directions(angles):
+    """(cos, sin) of the sensor angles, computed here so that every caller gets the same bits."""
+    return np.cos(angles), np.sin(angles)
+
+
 @numba.njit(cache=True, inline="always")
 def sense_robot(solid, cell_size, poses, i, cos_a, sin_a, max_t, radius, robots, out):
     """Fill ``out[i]`` with robot i's readings; ``cos_a, sin_a`` of the sensor angles, ``max_t`` in cells."""
@@ -138,20 +150,6 @@ def sense_robot(solid, cell_size, poses, i, cos_a, sin_a, max_t, radius, robots,
     sh = math.sin(poses[i, 2])
     for k in range(cos_a.shape[0]):
         out[i, k] = sensor_reading(solid, cell_size, poses, i, ch, sh, cos_a[k], sin_a[k], max_t, radius, robots)
-
-
-def _sense_impl(solid, cell_size, poses, angles, max_range, radius, robots, out):
-    n = poses.shape[0]
-    max_t = max_range / cell_size
-    cos_a = np.cos(angles)
-    sin_a = np.sin(angles)
-    # The loop over sensors stays here, writing ``out`` directly: behind a call that writes
-    # ``out`` (sense_robot) the compiled loop ran at half this speed.
-    for i in numba.prange(n):
-        ch = math.cos(poses[i, 2])
-        sh = math.sin(poses[i, 2])
-        for k in range(cos_a.shape[0]):
-            out[i, k] = sensor_reading(solid, cell_size, poses, i, ch, sh, cos_a[k], sin_a[k], max_t, radius, robots)
 
 
 @numba.njit(cache=True, inline="always")
@@ -191,19 +189,6 @@ def move_robot(solid, cell_size, x, y, heading, left, right, wheel_base, dt, max
     return x, y, new_heading, 0.0, True
 
 
-def _move_impl(solid, cell_size, poses, actions, wheel_base, dt, max_speed, new_poses, travelled):
-    n = poses.shape[0]
-    for i in numba.prange(n):
-        nx, ny, nh, d, _ = move_robot(
-            solid, cell_size, poses[i, 0], poses[i, 1], poses[i, 2], actions[i, 0], actions[i, 1],
-            wheel_base, dt, max_speed,
-        )
-        new_poses[i, 0] = nx
-        new_poses[i, 1] = ny
-        new_poses[i, 2] = nh
-        travelled[i] = d
-
-
 @numba.njit(cache=True, inline="always")
 def robot_blocked(poses, new_poses, travelled, i, limit):
     """True when robot i's move brings its disc closer than ``sqrt(limit)`` to another's, old or new."""
@@ -222,48 +207,93 @@ def robot_blocked(poses, new_poses, travelled, i, limit):
     return False
 
 
-def _block_impl(poses, new_poses, travelled, radius):
-    """Refuse moves that bring two discs into overlap (order-independent, one pass)."""
-    n = poses.shape[0]
-    limit = 4.0 * radius * radius
-    blocked = np.zeros(n, dtype=np.bool_)
-    for i in numba.prange(n):
-        blocked[i] = robot_blocked(poses, new_poses, travelled, i, limit)
-    for i in numba.prange(n):
-        if blocked[i]:
-            new_poses[i, 0] = poses[i, 0]
-            new_poses[i, 1] = poses[i, 1]
-            travelled[i] = 0.0
-    return blocked
-
-
+# Every kernel has a serial and a parallel compilation, each its own Python function: numba's disk
+# cache keys an entry by function and signature, not by options, so two dispatchers made from one
+# function would load whichever of the two was saved last. Drivers stay this thin so that the
+# per-robot steps above remain the one copy of the physics.
 _serial = numba.njit(cache=True, nogil=True)
 _parallel = numba.njit(cache=True, nogil=True, parallel=True)
 
-_sense_serial = _serial(_sense_impl)
-_sense_parallel = _parallel(_sense_impl)
-_move_serial = _serial(_move_impl)
-_move_parallel = _parallel(_move_impl)
-_block_serial = _serial(_block_impl)
-_block_parallel = _parallel(_block_impl)
 
-PARALLEL_THRESHOLD = 512
-"""Swarms of at least this many robots use the multi-threaded kernels."""
+@_serial
+def _sense_serial(solid, cell_size, poses, cos_a, sin_a, max_t, radius, robots, out):
+    for i in range(poses.shape[0]):
+        sense_robot(solid, cell_size, poses, i, cos_a, sin_a, max_t, radius, robots, out)
 
 
-def sense(solid, cell_size, poses, angles, max_range, radius, robots, out):
-    """Fill ``out`` (N, S) with range readings; ``robots`` makes other discs visible."""
-    kernel = _sense_parallel if len(poses) >= PARALLEL_THRESHOLD else _sense_serial
-    kernel(solid, cell_size, poses, angles, max_range, radius, robots, out)
+@_parallel
+def _sense_parallel(solid, cell_size, poses, cos_a, sin_a, max_t, radius, robots, out):
+    for i in numba.prange(poses.shape[0]):
+        sense_robot(solid, cell_size, poses, i, cos_a, sin_a, max_t, radius, robots, out)
+
+
+@numba.njit(cache=True, inline="always")
+def _move_one(solid, cell_size, poses, actions, i, wheel_base, dt, max_speed, new_poses, travelled):
+    nx, ny, nh, d, _ = move_robot(
+        solid, cell_size, poses[i, 0], poses[i, 1], poses[i, 2], actions[i, 0], actions[i, 1],
+        wheel_base, dt, max_speed,
+    )
+    new_poses[i, 0] = nx
+    new_poses[i, 1] = ny
+    new_poses[i, 2] = nh
+    travelled[i] = d
+
+
+@_serial
+def _move_serial(solid, cell_size, poses, actions, wheel_base, dt, max_speed, new_poses, travelled):
+    for i in range(poses.shape[0]):
+        _move_one(solid, cell_size, poses, actions, i, wheel_base, dt, max_speed, new_poses, travelled)
+
+
+@_parallel
+def _move_parallel(solid, cell_size, poses, actions, wheel_base, dt, max_speed, new_poses, travelled):
+    for i in numba.prange(poses.shape[0]):
+        _move_one(solid, cell_size, poses, actions, i, wheel_base, dt, max_speed, new_poses, travelled)
+
+
+@numba.njit(cache=True, inline="always")
+def _hold_back(poses, new_poses, travelled, blocked, i):
+    if blocked[i]:
+        new_poses[i, 0] = poses[i, 0]
+        new_poses[i, 1] = poses[i, 1]
+        travelled[i] = 0.0
+
+
+# Blocking is two passes, so that every robot is judged on the same new poses (order-independent).
+@_serial
+def _block_serial(poses, new_poses, travelled, limit, blocked):
+    for i in range(poses.shape[0]):
+        blocked[i] = robot_blocked(poses, new_poses, travelled, i, limit)
+    for i in range(poses.shape[0]):
+        _hold_back(poses, new_poses, travelled, blocked, i)
+
+
+@_parallel
+def _block_parallel(poses, new_poses, travelled, limit, blocked):
+    for i in numba.prange(poses.shape[0]):
+        blocked[i] = robot_blocked(poses, new_poses, travelled, i, limit)
+    for i in numba.prange(poses.shape[0]):
+        _hold_back(poses, new_poses, travelled, blocked, i)
+
+
+_SENSE = Dispatch(_sense_serial, _sense_parallel)
+_MOVE = Dispatch(_move_serial, _move_parallel)
+_BLOCK = Dispatch(_block_serial, _block_parallel)
+
+
+def sense(solid, cell_size, poses, cos_a, sin_a, max_t, radius, robots, out):
+    """Fill ``out`` (N, S) with range readings; ``cos_a, sin_a`` of the sensor angles, ``max_t`` in cells;
+    ``robots`` makes other discs visible."""
+    _SENSE(len(poses), solid, cell_size, poses, cos_a, sin_a, max_t, radius, robots, out)
 
 
 def move(solid, cell_size, poses, actions, wheel_base, dt, max_speed, new_poses, travelled):
     """Fill ``new_poses`` (N, 3) and ``travelled`` (N,) from one step of clipped wheel speeds."""
-    kernel = _move_parallel if len(poses) >= PARALLEL_THRESHOLD else _move_serial
-    kernel(solid, cell_size, poses, actions, wheel_base, dt, max_speed, new_poses, travelled)
+    _MOVE(len(poses), solid, cell_size, poses, actions, wheel_base, dt, max_speed, new_poses, travelled)
 
 
 def block_robots(poses, new_poses, travelled, radius):
     """Undo moves into another disc; returns (N,) bool of the robots held back."""
-    kernel = _block_parallel if len(poses) >= PARALLEL_THRESHOLD else _block_serial
-    return kernel(poses, new_poses, travelled, radius)
+    blocked = np.empty(len(poses), dtype=np.bool_)
+    _BLOCK(len(poses), poses, new_poses, travelled, 4.0 * radius * radius, blocked)
+    return blocked

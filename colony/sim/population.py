@@ -23,7 +23,7 @@ Without ``interact`` (the paper's setting) every robot is independent, and each 
 whole robots through all T steps. With ``interact`` all ``P x R`` robots see and block each
 other, as the core's discs do, and the threads meet after each step. Either way each robot's
 arithmetic is the same whatever thread runs it, so a seed gives the same numbers bit for bit
-at any ``numba.set_num_threads``.
+at any thread budget (:func:`colony.set_threads`); a budget of one runs the serial kernels.
 
 Shapes (P controllers, R robots each, W weights):
     chromosomes: (P, W) float64, laid out as :meth:`MLPController.to_chromosome`.
@@ -46,7 +46,8 @@ from colony.control.controllers import Centre, RuleController
 from colony.control.mlp import MLPController
 from colony.control.rollout import STUCK_WINDOW
 from colony.errors import ConfigError
-from colony.sim.kernels import move_robot, robot_blocked, sense_robot
+from colony import threads
+from colony.sim.kernels import move_robot, robot_blocked, sense_robot, sensor_directions
 from colony.sim.robot import RobotSpec
 from colony.sim.swarm import Swarm
 from colony.sim.world import World
@@ -132,115 +133,167 @@ def _control(kind, weights, p, n_hidden, bias, in_scale, out_scale, gain, thresh
     return np.float64(left32), np.float64(right32)
 
 
-@numba.njit(cache=True, parallel=True, nogil=True)
-def _run_independent(
-    solid, cell_size, poses, owner, kind, weights, n_hidden, bias, in_scale, out_scale, gain, threshold,
-    centre_both, cos_a, sin_a, max_t, radius, wheel_base, dt, max_speed, steps, obs, hidden, ring,
-    distance, refused,
-):
-    """Robots that do not interact: each thread runs whole robots through all steps, in place on poses."""
+# Kernel arguments travel in two tuples:
+#   body  = (solid, cell_size, cos_a, sin_a, max_t, radius, wheel_base, dt, max_speed), the world and robot;
+#   brain = (kind, weights, n_hidden, bias, in_scale, out_scale, gain, threshold, centre_both), the controllers.
+# Each kernel has a serial and a parallel driver, each a function of its own (numba's disk cache
+# keys by function, not by options); the serial ones run when the thread budget is one thread.
+_serial = numba.njit(cache=True, nogil=True)
+_parallel = numba.njit(cache=True, nogil=True, parallel=True)
+
+
+@numba.njit(cache=True, inline="always")
+def _act(brain, p, obs, i, hidden):
+    kind, weights, n_hidden, bias, in_scale, out_scale, gain, threshold, centre_both = brain
+    return _control(kind, weights, p, n_hidden, bias, in_scale, out_scale, gain, threshold, centre_both, obs, i, hidden)
+
+
+@numba.njit(cache=True, inline="always")
+def _run_robot(i, body, brain, poses, owner, steps, obs, hidden, ring, distance, refused):
+    """Robot i through all steps, in place on poses (robots that do not interact)."""
+    solid, cell_size, cos_a, sin_a, max_t, radius, wheel_base, dt, max_speed = body
     keep = ring.shape[1]
     first = steps + 1 - keep  # the first pose index the stuck test looks at
-    for i in numba.prange(poses.shape[0]):
-        p = owner[i]
-        dist = 0.0
-        count = 0
-        if first == 0:
-            ring[i, 0, 0] = poses[i, 0]
-            ring[i, 0, 1] = poses[i, 1]
-        for t in range(steps):
-            sense_robot(solid, cell_size, poses, i, cos_a, sin_a, max_t, radius, False, obs)
-            left, right = _control(
-                kind, weights, p, n_hidden, bias, in_scale, out_scale, gain, threshold, centre_both, obs, i, hidden
-            )
-            x, y, h, d, no = move_robot(
-                solid, cell_size, poses[i, 0], poses[i, 1], poses[i, 2], left, right, wheel_base, dt, max_speed
-            )
-            poses[i, 0] = x
-            poses[i, 1] = y
-            poses[i, 2] = h
-            dist += d
-            if no:
-                count += 1
-            if t + 1 >= first:
-                slot = (t + 1) % keep
-                ring[i, slot, 0] = x
-                ring[i, slot, 1] = y
-        distance[i] = dist
-        refused[i] = count
-
-
-# The interacting loop calls the same functions compiled as calls, not inlined: its step
-# is dominated by the O(N^2) pair tests anyway, and it builds in half the time.
-_sense_call = numba.njit(cache=True)(sense_robot.py_func)
-_move_call = numba.njit(cache=True)(move_robot.py_func)
-_blocked_call = numba.njit(cache=True)(robot_blocked.py_func)
-_control_call = numba.njit(cache=True)(_control.py_func)
-
-
-@numba.njit(cache=True, parallel=True, nogil=True)
-def _run_interacting(
-    solid, cell_size, poses, owner, kind, weights, n_hidden, bias, in_scale, out_scale, gain, threshold,
-    centre_both, cos_a, sin_a, max_t, radius, wheel_base, dt, max_speed, steps, obs, hidden, ring,
-    distance, refused,
-):
-    """Robots as discs that see and block each other: all sense and move, then moves into a disc are undone."""
-    n = poses.shape[0]
-    keep = ring.shape[1]
-    first = steps + 1 - keep
-    new = np.empty_like(poses)
-    travelled = np.empty(n)
-    held = np.empty(n, dtype=np.bool_)
-    blocked = np.empty(n, dtype=np.bool_)
-    limit = 4.0 * radius * radius
+    p = owner[i]
+    dist = 0.0
+    count = 0
     if first == 0:
-        ring[:, 0, :] = poses[:, :2]
+        ring[i, 0, 0] = poses[i, 0]
+        ring[i, 0, 1] = poses[i, 1]
     for t in range(steps):
-        for i in numba.prange(n):
-            _sense_call(solid, cell_size, poses, i, cos_a, sin_a, max_t, radius, True, obs)
-            left, right = _control_call(
-                kind, weights, owner[i], n_hidden, bias, in_scale, out_scale, gain, threshold, centre_both,
-                obs, i, hidden,
-            )
-            x, y, h, d, no = _move_call(
-                solid, cell_size, poses[i, 0], poses[i, 1], poses[i, 2], left, right, wheel_base, dt, max_speed
-            )
-            new[i, 0] = x
-            new[i, 1] = y
-            new[i, 2] = h
-            travelled[i] = d
-            held[i] = no
-        # Two passes as in kernels.block_robots: every robot is judged on the same new poses.
-        for i in numba.prange(n):
-            blocked[i] = _blocked_call(poses, new, travelled, i, limit)
-        for i in numba.prange(n):
-            if blocked[i]:
-                new[i, 0] = poses[i, 0]
-                new[i, 1] = poses[i, 1]
-                travelled[i] = 0.0
-                held[i] = True
-            poses[i, 0] = new[i, 0]
-            poses[i, 1] = new[i, 1]
-            poses[i, 2] = new[i, 2]
-            distance[i] += travelled[i]
-            if held[i]:
-                refused[i] += 1
-            if t + 1 >= first:
-                slot = (t + 1) % keep
-                ring[i, slot, 0] = poses[i, 0]
-                ring[i, slot, 1] = poses[i, 1]
+        sense_robot(solid, cell_size, poses, i, cos_a, sin_a, max_t, radius, False, obs)
+        left, right = _act(brain, p, obs, i, hidden)
+        x, y, h, d, no = move_robot(
+            solid, cell_size, poses[i, 0], poses[i, 1], poses[i, 2], left, right, wheel_base, dt, max_speed
+        )
+        poses[i, 0] = x
+        poses[i, 1] = y
+        poses[i, 2] = h
+        dist += d
+        if no:
+            count += 1
+        if t + 1 >= first:
+            slot = (t + 1) % keep
+            ring[i, slot, 0] = x
+            ring[i, slot, 1] = y
+    distance[i] = dist
+    refused[i] = count
 
 
-@numba.njit(cache=True, parallel=True, nogil=True)
-def _confined(ring, final, cell_size, stuck):
+@_serial
+def _independent_serial(body, brain, poses, owner, steps, obs, hidden, ring, distance, refused):
+    for i in range(poses.shape[0]):
+        _run_robot(i, body, brain, poses, owner, steps, obs, hidden, ring, distance, refused)
+
+
+@_parallel
+def _independent_parallel(body, brain, poses, owner, steps, obs, hidden, ring, distance, refused):
+    """Each thread runs whole robots through all steps."""
+    for i in numba.prange(poses.shape[0]):
+        _run_robot(i, body, brain, poses, owner, steps, obs, hidden, ring, distance, refused)
+
+
+# The interacting loop's per-robot phases are compiled as calls, not inlined: its step is
+# dominated by the O(N^2) pair tests anyway, and it builds in half the time.
+@numba.njit(cache=True)
+def _propose(i, body, brain, poses, owner, obs, hidden, new, travelled, held):
+    """Robot i senses every disc, acts and moves into ``new``; ``held``: its move was refused by a cell."""
+    solid, cell_size, cos_a, sin_a, max_t, radius, wheel_base, dt, max_speed = body
+    sense_robot(solid, cell_size, poses, i, cos_a, sin_a, max_t, radius, True, obs)
+    left, right = _act(brain, owner[i], obs, i, hidden)
+    x, y, h, d, no = move_robot(
+        solid, cell_size, poses[i, 0], poses[i, 1], poses[i, 2], left, right, wheel_base, dt, max_speed
+    )
+    new[i, 0] = x
+    new[i, 1] = y
+    new[i, 2] = h
+    travelled[i] = d
+    held[i] = no
+
+
+@numba.njit(cache=True)
+def _judge(i, poses, new, travelled, limit, blocked):
+    blocked[i] = robot_blocked(poses, new, travelled, i, limit)
+
+
+@numba.njit(cache=True)
+def _settle(i, t, steps, poses, new, travelled, held, blocked, ring, distance, refused):
+    """Robot i's move, undone if it was blocked by a disc, becomes its pose; its tallies and ring follow."""
+    keep = ring.shape[1]
+    if blocked[i]:
+        new[i, 0] = poses[i, 0]
+        new[i, 1] = poses[i, 1]
+        travelled[i] = 0.0
+        held[i] = True
+    poses[i, 0] = new[i, 0]
+    poses[i, 1] = new[i, 1]
+    poses[i, 2] = new[i, 2]
+    distance[i] += travelled[i]
+    if held[i]:
+        refused[i] += 1
+    if t + 1 >= steps + 1 - keep:
+        slot = (t + 1) % keep
+        ring[i, slot, 0] = poses[i, 0]
+        ring[i, slot, 1] = poses[i, 1]
+
+
+@numba.njit(cache=True, inline="always")
+def _interacting_start(body, poses, ring, steps):
+    """Scratch arrays (new, travelled, held, blocked) and the disc limit; the ring's first pose if kept."""
+    n = poses.shape[0]
+    if steps + 1 - ring.shape[1] == 0:
+        ring[:, 0, :] = poses[:, :2]
+    scratch = (np.empty_like(poses), np.empty(n), np.empty(n, dtype=np.bool_), np.empty(n, dtype=np.bool_))
+    return scratch, 4.0 * body[5] * body[5]
+
+
+# Two passes as in kernels.block_robots: every robot is judged on the same new poses.
+@_serial
+def _interacting_serial(body, brain, poses, owner, steps, obs, hidden, ring, distance, refused):
+    (new, travelled, held, blocked), limit = _interacting_start(body, poses, ring, steps)
+    for t in range(steps):
+        for i in range(poses.shape[0]):
+            _propose(i, body, brain, poses, owner, obs, hidden, new, travelled, held)
+        for i in range(poses.shape[0]):
+            _judge(i, poses, new, travelled, limit, blocked)
+        for i in range(poses.shape[0]):
+            _settle(i, t, steps, poses, new, travelled, held, blocked, ring, distance, refused)
+
+
+@_parallel
+def _interacting_parallel(body, brain, poses, owner, steps, obs, hidden, ring, distance, refused):
+    """All robots sense and move, then moves into a disc are undone; the threads meet after each phase."""
+    (new, travelled, held, blocked), limit = _interacting_start(body, poses, ring, steps)
+    for t in range(steps):
+        for i in numba.prange(poses.shape[0]):
+            _propose(i, body, brain, poses, owner, obs, hidden, new, travelled, held)
+        for i in numba.prange(poses.shape[0]):
+            _judge(i, poses, new, travelled, limit, blocked)
+        for i in numba.prange(poses.shape[0]):
+            _settle(i, t, steps, poses, new, travelled, held, blocked, ring, distance, refused)
+
+
+@numba.njit(cache=True, inline="always")
+def _confine(i, ring, final, cell_size, stuck):
     """stuck[i]: every pose robot i kept in ``ring`` lies within a cell of the one in slot ``final``."""
+    confined = True
+    for s in range(ring.shape[1]):
+        if not math.hypot(ring[i, s, 0] - ring[i, final, 0], ring[i, s, 1] - ring[i, final, 1]) < cell_size:
+            confined = False
+            break
+    stuck[i] = confined
+
+
+@_serial
+def _confined_serial(ring, final, cell_size, stuck):
+    for i in range(ring.shape[0]):
+        _confine(i, ring, final, cell_size, stuck)
+
+
+@_parallel
+def _confined_parallel(ring, final, cell_size, stuck):
     for i in numba.prange(ring.shape[0]):
-        confined = True
-        for s in range(ring.shape[1]):
-            if not math.hypot(ring[i, s, 0] - ring[i, final, 0], ring[i, s, 1] - ring[i, final, 1]) < cell_size:
-                confined = False
-                break
-        stuck[i] = confined
+        _confine(i, ring, final, cell_size, stuck)
 
 
 def _start_poses(world: World, poses: ArrayLike, groups: int | None, spec: RobotSpec, interact: bool) -> NDArray:
@@ -273,24 +326,27 @@ def _simulate(world, poses, spec, steps, interact, stuck_window, kind, weights, 
     distance = np.zeros(n)
     refused = np.zeros(n, dtype=np.int64)
     stuck = np.zeros(n, dtype=np.bool_)
-    angles = spec.sensor_angles
+    cos_a, sin_a = sensor_directions(spec.sensor_angles)
     keep = min(steps, stuck_window) + 1
     ring = np.empty((n, keep, 2))
-    kernel = _run_interacting if interact else _run_independent
-    # Small chunks handed out as threads free up: a thread slowed by other work on the machine
-    # holds up the rest by a few robots, not by half of them.
-    with numba.parallel_chunksize(_CHUNK_ROBOTS):
-        kernel(
-            np.ascontiguousarray(world.solid), float(world.cell_size), flat, owner, kind,
-            np.array(weights, dtype=np.float64, order="C"), int(n_hidden), int(bias),
-            np.array(in_scale, dtype=np.float64), np.array(out_scale, dtype=np.float64),
-            np.float32(gain), np.float32(threshold), bool(centre_both), np.cos(angles), np.sin(angles),
-            spec.max_range / world.cell_size, float(spec.radius),
-            float(spec.wheel_base), float(spec.dt), float(spec.max_wheel_speed), int(steps),
-            np.empty((n, spec.num_sensors), dtype=np.float32), np.empty((n, max(int(n_hidden), 1))), ring,
-            distance, refused,
-        )
-    _confined(ring, steps % keep, float(world.cell_size), stuck)
+    body = (np.ascontiguousarray(world.solid), float(world.cell_size), cos_a, sin_a, spec.max_range / world.cell_size,
+            float(spec.radius), float(spec.wheel_base), float(spec.dt), float(spec.max_wheel_speed))
+    brain = (kind, np.array(weights, dtype=np.float64, order="C"), int(n_hidden), int(bias),
+             np.array(in_scale, dtype=np.float64), np.array(out_scale, dtype=np.float64),
+             np.float32(gain), np.float32(threshold), bool(centre_both))
+    obs = np.empty((n, spec.num_sensors), dtype=np.float32)
+    hidden = np.empty((n, max(int(n_hidden), 1)))
+    if threads.claim() > 1:
+        kernel = _interacting_parallel if interact else _independent_parallel
+        # Small chunks handed out as threads free up: a thread slowed by other work on the machine
+        # holds up the rest by a few robots, not by half of them.
+        with numba.parallel_chunksize(_CHUNK_ROBOTS):
+            kernel(body, brain, flat, owner, int(steps), obs, hidden, ring, distance, refused)
+        _confined_parallel(ring, steps % keep, float(world.cell_size), stuck)
+    else:
+        kernel = _interacting_serial if interact else _independent_serial
+        kernel(body, brain, flat, owner, int(steps), obs, hidden, ring, distance, refused)
+        _confined_serial(ring, steps % keep, float(world.cell_size), stuck)
     shape = (groups, robots)
     return PopulationResult(distance.reshape(shape), refused.reshape(shape), stuck.reshape(shape), int(steps))
 

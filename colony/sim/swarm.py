@@ -171,7 +171,7 @@ class Swarm:
         self.sensor_noise = float(sensor_noise)
         self.rng = rng
         self._solid = np.ascontiguousarray(world.solid)
-        self._angles = self.spec.sensor_angles
+        self._cos_a, self._sin_a = kernels.sensor_directions(self.spec.sensor_angles)
         self._poses = _as_poses(poses, world)
         check_robot_count(len(self._poses), self.spec.num_sensors)
         if self.interact:
@@ -209,8 +209,9 @@ class Swarm:
             self._solid,
             self.world.cell_size,
             self._poses,
-            self._angles,
-            self.spec.max_range,
+            self._cos_a,
+            self._sin_a,
+            self.spec.max_range / self.world.cell_size,
             self.spec.radius,
             self.interact,
             out,

@@ -6,23 +6,29 @@ jobs change only the wall time, never a result. Each finished task is written to
 comes back; with ``resume`` a task whose file exists and was made with the same settings is
 read instead of recomputed, so a killed study loses only the tasks that were running.
 
-Numba's compiled kernels are cached on disk (``cache=True``): :func:`warm` runs a tiny task in
-the parent first, so workers load the kernels instead of each compiling them.
+Workers share the thread budget (:mod:`colony.threads`): each of ``jobs`` workers starts with
+``budget // jobs`` threads (at least one) in its environment, so its numba team is no larger,
+and loads the compiled kernels once, on its first task, from numba's disk cache when an earlier
+run filled it.
 """
 
 from __future__ import annotations
 
+import collections
+import contextlib
 import json
 import multiprocessing
 import os
-from collections.abc import Callable, Sequence
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+import threading
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from tqdm import tqdm
 
+from colony import threads
 from colony.errors import ConfigError
 from colony.study.config import StudyConfig, config_from_mapping
 from colony.study.replicate import TASK_FORMAT, run_task
@@ -49,11 +55,8 @@ class RunSummary:
 
 
 def default_jobs() -> int:
-    """All cores this process may use."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not Linux
-        return os.cpu_count() or 1
+    """One job per thread of the budget: all cores this process may use, unless ``--threads`` says less."""
+    return threads.get_threads()
 
 
 def task_path(out: Path, variant: str, seed: int) -> Path:
@@ -93,6 +96,32 @@ def warm() -> None:
     run_task(tiny, 0)
 
 
+def _start_worker(budget: int) -> None:
+    """A pool worker's start: its share of the thread budget (its first task loads the kernels, once)."""
+    threads.set_threads(budget)
+
+
+def _ray_task(settings: dict[str, Any], seed: int, budget: int) -> dict[str, Any]:
+    """A Ray worker's entry point: :func:`_run_settings` on the task's share of threads."""
+    threads.set_threads(min(budget, threads.team_size()))
+    return _run_settings(settings, seed)
+
+
+@contextlib.contextmanager
+def _environment(values: Mapping[str, str]) -> Iterator[None]:
+    """``values`` in os.environ while the block runs (child processes started in it inherit them)."""
+    saved = {name: os.environ.get(name) for name in values}
+    os.environ.update(values)
+    try:
+        yield
+    finally:
+        for name, value in saved.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
+
+
 def run_tasks(
     tasks: Sequence[Task],
     out: Path,
@@ -102,8 +131,13 @@ def run_tasks(
     ray_address: str | None = None,
     resume: bool = False,
     progress: bool = True,
+    meanwhile: Callable[[], object] | None = None,
 ) -> RunSummary:
-    """Run ``tasks`` (or read the finished ones with ``resume``) and write each to ``out``."""
+    """Run ``tasks`` (or read the finished ones with ``resume``) and write each to ``out``.
+
+    ``meanwhile`` is called once while workers run the tasks (before them when they run in this
+    process): work the caller needs next, such as loading the modules of its report.
+    """
     jobs = default_jobs() if jobs is None else jobs
     if jobs < 1:
         raise ConfigError(f"--jobs {jobs}: allowed is an integer >= 1")
@@ -123,56 +157,127 @@ def run_tasks(
         results[(task.variant, task.seed)] = result
         bar.update(1)
 
+    meanwhile = meanwhile if meanwhile is not None else (lambda: None)
     try:
-        if todo and ray:
-            _run_ray(todo, finish, jobs=jobs, address=ray_address)
-        elif todo and (jobs == 1 or len(todo) == 1):
+        if not todo:
+            meanwhile()
+        elif ray:
+            _run_ray(todo, finish, meanwhile, jobs=jobs, address=ray_address)
+        elif jobs == 1 or len(todo) == 1:
+            meanwhile()
             for task in todo:
                 finish(task, run_task(task.config, task.seed))
-        elif todo:
-            _run_pool(todo, finish, jobs)
+        else:
+            _run_pool(todo, finish, meanwhile, jobs)
     finally:
         bar.close()
     ordered = {(t.variant, t.seed): results[(t.variant, t.seed)] for t in tasks}
     return RunSummary(results=ordered, computed=len(todo), reused=reused)
 
 
-def _run_pool(todo: Sequence[Task], finish: Callable[[Task, dict[str, Any]], None], jobs: int) -> None:
-    warm()
-    context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=min(jobs, len(todo)), mp_context=context) as pool:
-        pending = {pool.submit(_run_settings, t.config.settings(), t.seed): t for t in todo}
+Slot = Callable[[Task], "Future[dict[str, Any]]"]
+"""Starts one task somewhere (this process, a pool worker, Ray) and returns its future."""
+
+
+def _here(task: Task) -> Future[dict[str, Any]]:
+    """Run ``task`` in a thread of this process: the calling process is one of the jobs.
+
+    A daemon thread, so that an interrupted run does not wait for the task it leaves behind.
+    """
+    future: Future[dict[str, Any]] = Future()
+
+    def run() -> None:
         try:
-            while pending:
-                done, _ = wait(pending, return_when=FIRST_COMPLETED)
-                for future in done:
-                    finish(pending.pop(future), future.result())
-        except BaseException:
-            for future in pending:
-                future.cancel()
-            raise
+            future.set_result(_run_settings(task.config.settings(), task.seed))
+        except BaseException as err:  # handed to the waiting thread, which raises it
+            future.set_exception(err)
+
+    threading.Thread(target=run, name=f"colony-task-{task.seed}", daemon=True).start()
+    return future
 
 
-def _run_ray(todo: Sequence[Task], finish: Callable[[Task, dict[str, Any]], None], *, jobs: int,
-             address: str | None) -> None:
+def _run_slots(todo: Sequence[Task], slots: Sequence[Slot], finish: Callable[[Task, dict[str, Any]], None],
+               meanwhile: Callable[[], object]) -> None:
+    """Keep one task running on every slot until all are done, finishing each as it comes back.
+
+    ``meanwhile`` runs once every task is handed out, beside the last ones.
+    """
+    queue = collections.deque(todo)
+    pending: dict[Future[dict[str, Any]], tuple[Task, Slot]] = {}
+
+    def start(slot: Slot) -> None:
+        if queue:
+            task = queue.popleft()
+            pending[slot(task)] = (task, slot)
+
+    for slot in slots:
+        start(slot)
+    waited = False
+    try:
+        while pending:
+            if not waited and not queue:
+                meanwhile()
+                waited = True
+            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for future in done:
+                task, slot = pending.pop(future)
+                finish(task, future.result())
+                start(slot)
+    except BaseException:
+        for future in pending:
+            future.cancel()
+        raise
+
+
+def _run_pool(todo: Sequence[Task], finish: Callable[[Task, dict[str, Any]], None], meanwhile: Callable[[], object],
+              jobs: int) -> None:
+    """``jobs`` tasks at a time: one in this process, the others in spawned worker processes."""
+    jobs = min(jobs, len(todo))
+    share = threads.worker_threads(jobs)
+    pool = ProcessPoolExecutor(max_workers=jobs - 1, mp_context=multiprocessing.get_context("spawn"),
+                               initializer=_start_worker, initargs=(share,))
+
+    def worker(task: Task) -> Future[dict[str, Any]]:
+        return pool.submit(_run_settings, task.config.settings(), task.seed)
+
+    try:
+        # The workers start at their first tasks, with their share in the environment before they import numba.
+        with threads.limited(share), _environment(threads.worker_environment(share)):
+            _run_slots(todo, [_here] + [worker] * (jobs - 1), finish, meanwhile)
+    except BaseException:
+        pool.shutdown(wait=True, cancel_futures=True)
+        raise
+    # Every task is back: the workers exit on their own while this process writes its report.
+    pool.shutdown(wait=False)
+
+
+def _run_ray(todo: Sequence[Task], finish: Callable[[Task, dict[str, Any]], None], meanwhile: Callable[[], object],
+             *, jobs: int, address: str | None) -> None:
+    """On Ray: a local instance of ``jobs`` CPUs (this process one of the jobs), or the cluster at ``address``."""
     try:
         import ray
     except ImportError:
         raise ConfigError("--ray needs Ray: pip install 'colony[cluster]'") from None
+    share = threads.worker_threads(jobs)
     started = not ray.is_initialized()
-    if started:
+    if started:  # the job's workers start with their share of threads in their environment
+        environment = {"env_vars": threads.worker_environment(share)}
         if address:
-            ray.init(address=address, include_dashboard=False, log_to_driver=False)
+            ray.init(address=address, include_dashboard=False, log_to_driver=False, runtime_env=environment)
         else:
-            ray.init(num_cpus=jobs, include_dashboard=False, log_to_driver=False)
+            ray.init(num_cpus=jobs - 1, include_dashboard=False, log_to_driver=False, runtime_env=environment)
     try:
-        warm()
-        remote = ray.remote(num_cpus=1)(_run_settings)
-        pending = {remote.remote(t.config.settings(), t.seed): t for t in todo}
-        while pending:
-            done, _ = ray.wait(list(pending), num_returns=1)
-            for ref in done:
-                finish(pending.pop(ref), ray.get(ref))
+        # Each Ray worker loads the kernels on its first task and keeps them for the next ones.
+        remote = ray.remote(num_cpus=share)(_ray_task)
+
+        def worker(task: Task) -> Future[dict[str, Any]]:
+            return remote.remote(task.config.settings(), task.seed, share).future()
+
+        if address:  # the cluster decides how many run at once
+            _run_slots(todo, [worker] * len(todo), finish, meanwhile)
+        else:
+            with threads.limited(share):
+                _run_slots(todo, [_here] + [worker] * (jobs - 1), finish, meanwhile)
     finally:
         if started:
             ray.shutdown()
