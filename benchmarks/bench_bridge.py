@@ -4,7 +4,9 @@ Prints, per wire: the control rate held at 50 Hz with its cycle-time jitter and 
 time per cycle (main thread plus the link's receive thread; the mock robots' own threads are
 not counted), and the unthrottled cycle rate.
 
-Run: ``python benchmarks/bench_bridge.py`` (``--quick`` for a short run).
+Each figure is measured quiet and beside ``--neighbours`` CPU-bound processes (default 1).
+
+Run: ``python benchmarks/bench_bridge.py`` (``--quick`` for a short run; ``--neighbours K``).
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from colony.sim.robot import RobotSpec
 from colony.hardware.calibration import Calibration
 from colony.hardware.mock import serve, simulated_colony
 from firmware_protocol.host.link import Link, LinkConfig
+from load import add_arguments, neighbours
 
 _TICK_S = 1.0 / os.sysconf("SC_CLK_TCK")
 
@@ -105,25 +108,42 @@ def _format(j: dict[str, float]) -> str:
             f"max {j['max_ms']:.2f}; std {j['std_ms']:.2f} ms")
 
 
+def _loaded(count: int, measure):
+    """(quiet, loaded) results of ``measure()``; loaded is None without neighbours."""
+    quiet = measure()
+    if count == 0:
+        return quiet, None
+    with neighbours(count):
+        return quiet, measure()
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="short runs")
+    add_arguments(parser)
     args = parser.parse_args(argv)
+    k = args.neighbours
     held = 150 if args.quick else 1000
     free = 300 if args.quick else 3000
     print(f"8 mock robots, maze physics; {held} cycles at 50 Hz, {free} unthrottled "
-          f"(host CPU from /proc, {_TICK_S * 1e3:.0f} ms resolution per thread)\n")
-    floor = sleep_loop_jitter(held)
-    print(f"platform floor, bare sleep loop at 50 Hz: {_format(floor)}")
+          f"(host CPU from /proc, {_TICK_S * 1e3:.0f} ms resolution per thread); "
+          f"load average {os.getloadavg()[0]:.1f}; loaded = beside {k} CPU-bound process(es)\n")
+    quiet, loaded = _loaded(k, lambda: sleep_loop_jitter(held))
+    print(f"platform floor, bare sleep loop at 50 Hz, quiet : {_format(quiet)}")
+    if loaded is not None:
+        print(f"platform floor, bare sleep loop at 50 Hz, loaded: {_format(loaded)}")
     for wire, label in (("can", "virtual CAN (python-can)"), ("serial", "pseudo-terminal serial")):
-        paced = run(wire, held, 0.02)
-        fast = run(wire, free, None)
         print(f"{label}")
-        print(f"  50 Hz: held {paced['rate_hz']:.2f} Hz; {_format(paced)}")
-        print(f"         host CPU {paced['cpu_ms']:.3f} ms/cycle = {100 * paced['cpu_share']:.1f}% of one core; "
-              f"missing reports {paced['missing']}")
-        print(f"  unthrottled: {fast['rate_hz']:.0f} cycles/s; host CPU {fast['cpu_ms']:.3f} ms/cycle; "
-              f"missing reports {fast['missing']}")
+        paced = _loaded(k, lambda: run(wire, held, 0.02))
+        fast = _loaded(k, lambda: run(wire, free, None))
+        for name, p, f in (("quiet", paced[0], fast[0]), ("loaded", paced[1], fast[1])):
+            if p is None or f is None:
+                continue
+            print(f"  {name:<6} 50 Hz: held {p['rate_hz']:.2f} Hz; {_format(p)}")
+            print(f"         host CPU {p['cpu_ms']:.3f} ms/cycle = {100 * p['cpu_share']:.1f}% of one core; "
+                  f"missing reports {p['missing']}")
+            print(f"         unthrottled: {f['rate_hz']:.0f} cycles/s; host CPU {f['cpu_ms']:.3f} ms/cycle; "
+                  f"missing reports {f['missing']}")
     return 0
 
 

@@ -32,7 +32,7 @@ import colony
 from colony.control.controllers import RuleController
 from colony.learning.evolution import EvolutionConfig, evolve, held_out
 from colony.sim.population import evaluate_networks, evaluate_rule
-from load import add_arguments, columns, header, quiet_and_loaded, row
+from load import add_arguments, columns, header, on_threads, quiet_and_loaded, row, thread_scaling
 
 
 def _rate(work: int, run):
@@ -42,16 +42,6 @@ def _rate(work: int, run):
         run()
         return work / (time.perf_counter() - start)
     return measure
-
-
-def _on(threads: int, measure):
-    def run() -> float:
-        colony.set_threads(threads)
-        try:
-            return measure()
-        finally:
-            colony.set_threads(None)
-    return run
 
 
 def _numpy_rule_loop(world, poses, steps: int) -> None:
@@ -73,7 +63,7 @@ def bench_population(steps: int, k: int) -> None:
     print(f"Population evaluation, P=64 x R=10 = 640 robots, T={steps}, maze 64x64")
     print(columns(k))
     mlp = _rate(work, lambda: evaluate_networks(world, chromosomes, poses, steps))
-    one = quiet_and_loaded(_on(1, mlp), 0)[0]
+    one = quiet_and_loaded(on_threads(1, mlp), 0)[0]
     print(row("compiled MLP networks, 1 thread", one, None, "agent-steps/s"))
     figures = quiet_and_loaded(mlp, k)
     print(row(f"compiled MLP networks, {colony.get_threads()} threads", *figures, "agent-steps/s"))
@@ -92,15 +82,7 @@ def bench_scaling(robots: int, steps: int, k: int) -> None:
     evaluate_rule(world, poses[:16], 2)
     print(f"Batched core scaling, {robots:,} robots, rule controller compiled in, maze 64x64")
     print(columns(k))
-    rates = {}
-    for n in sorted({1, min(2, colony.threads.team_size())}):
-        rates[n] = quiet_and_loaded(_on(n, _rate(robots * steps, lambda: evaluate_rule(world, poses, steps))), k)
-        print(row(f"{n} thread(s)", *rates[n], "agent-steps/s"))
-    if 2 in rates:
-        print(f"  quiet, 2 threads / 1 thread: {rates[2][0] / rates[1][0]:.2f}x (target >= 1.8x)")
-        if rates[2][1] is not None:
-            print(f"  beside {k} neighbour(s), 2 threads / quiet 1 thread: {rates[2][1] / rates[1][0]:.2f}x "
-                  "(target >= 0.9x)")
+    thread_scaling(_rate(robots * steps, lambda: evaluate_rule(world, poses, steps)), k, "agent-steps/s")
 
 
 def generations_per_second(generations: int, k: int) -> None:

@@ -2,7 +2,9 @@
 
 Usage::
 
-    python benchmarks/bench_protocol.py [--cycles N] [--repeats R]
+    python benchmarks/bench_protocol.py [--cycles N] [--repeats R] [--neighbours K]
+
+Each figure is measured quiet and beside K CPU-bound processes (default 1).
 
 A control cycle of 8 robots is 8 commands built and encoded plus 16 classic-CAN sensor frames
 decoded and assembled into 8 reports. Its bus time at 1 Mbit/s is 24 worst-case frames of 135
@@ -18,6 +20,7 @@ import time
 from collections.abc import Callable, Sequence
 
 import numpy as np
+from load import add_arguments, columns, neighbours, row
 
 from firmware_protocol import (
     CanDecoder,
@@ -50,7 +53,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cycles", type=int, default=2000, help="control cycles per repeat")
     parser.add_argument("--repeats", type=int, default=5, help="repeats; the best is reported")
+    add_arguments(parser)
     args = parser.parse_args(argv)
+    k = args.neighbours
     rng = np.random.default_rng(0)
     speeds = rng.uniform(-300.0, 300.0, size=(len(ROBOTS), 2)).astype(np.float32)
     reports = [SensorReport(r, 7, rng.uniform(0.0, 4000.0, 7)) for r in ROBOTS]
@@ -86,42 +91,63 @@ def main(argv: Sequence[str] | None = None) -> int:
             frames += len(decoder.feed(stream))
         return frames
 
-    print(f"CAN encode     {_best_rate(can_encode, args.repeats):>10,.0f} frames/s  (Command)")
-    print(f"CAN decode     {_best_rate(can_decode, args.repeats):>10,.0f} frames/s  (SensorLow/SensorHigh)")
-    print(f"serial encode  {_best_rate(serial_encode, args.repeats):>10,.0f} frames/s  (SensorReport)")
-    print(f"serial decode  {_best_rate(serial_decode, args.repeats):>10,.0f} frames/s  (SensorReport, streamed)")
+    def both(work: Callable[[], int]) -> tuple[float, float | None]:
+        quiet = _best_rate(work, args.repeats)
+        if k == 0:
+            return quiet, None
+        with neighbours(k):
+            return quiet, _best_rate(work, args.repeats)
 
-    decoder, assembler = CanDecoder(ROBOTS), SensorAssembler(ROBOTS)
+    print(columns(k, width=30))
+    print(row("CAN encode (Command)", *both(can_encode), "frames/s", width=30))
+    print(row("CAN decode (SensorLow/High)", *both(can_decode), "frames/s", width=30))
+    print(row("serial encode (SensorReport)", *both(serial_encode), "frames/s", width=30))
+    print(row("serial decode (streamed)", *both(serial_decode), "frames/s", width=30))
+
+    decoder = CanDecoder(ROBOTS)
     saturated: dict = {}
     cycle_frames = [[encode_can(h) for r in reports for h in SensorReport(r.robot_id, seq, r.range_mm).halves()]
                     for seq in range(64)]
-    samples = []
-    for repeat in range(args.repeats):
-        start = time.perf_counter()
-        for cycle in range(n):
-            seq = cycle & 63
-            if seq == 0:  # the 64 precomputed cycles repeat; in a run the sequence numbers go on
-                assembler = SensorAssembler(ROBOTS)
-            for i, robot in enumerate(ROBOTS):
-                encode_can(
-                    Command(robot, seq, speeds[i], CommandFlags.ENABLE),
-                    policy=OutOfRange.SATURATE, saturated=saturated,
-                )
-            published = 0
-            for arbitration_id, data in cycle_frames[seq]:
-                if assembler.push(decoder.decode(arbitration_id, data)) is not None:
-                    published += 1
-            if published != len(ROBOTS):
-                raise RuntimeError(f"cycle {cycle} published {published} reports, expected {len(ROBOTS)}")
-        samples.append((time.perf_counter() - start) / n * 1e6)
+
+    def control_cycles() -> list[float]:
+        return [_cycle_us(decoder, cycle_frames, speeds, saturated, n) for _ in range(args.repeats)]
+
+    samples = control_cycles()
+    loaded_samples = None
+    if k:
+        with neighbours(k):
+            loaded_samples = control_cycles()
     best, median = min(samples), statistics.median(samples)
     print(
         f"control cycle  {best:>10.1f} us best, {median:.1f} us median of {args.repeats} x {n} cycles "
         f"(8 commands encoded, 16 frames decoded and assembled)"
     )
+    if loaded_samples:
+        print(f"  beside {k} neighbour(s): {min(loaded_samples):.1f} us best, "
+              f"{statistics.median(loaded_samples):.1f} us median")
     print(f"bus time       {BUS_TIME_US:>10.1f} us at 1 Mbit/s (24 x 135 bits); host share {100 * best / BUS_TIME_US:.1f}% "
           f"(target < {TARGET_US:.0f} us, {'met' if best < TARGET_US else 'NOT met'})")
     return 0
+
+
+def _cycle_us(decoder, cycle_frames, speeds, saturated, n: int) -> float:
+    """Microseconds per control cycle over ``n`` cycles: 8 commands encoded, 16 frames decoded and assembled."""
+    assembler = SensorAssembler(ROBOTS)
+    start = time.perf_counter()
+    for cycle in range(n):
+        seq = cycle & 63
+        if seq == 0:  # the 64 precomputed cycles repeat; in a run the sequence numbers go on
+            assembler = SensorAssembler(ROBOTS)
+        for i, robot in enumerate(ROBOTS):
+            encode_can(Command(robot, seq, speeds[i], CommandFlags.ENABLE), policy=OutOfRange.SATURATE,
+                       saturated=saturated)
+        published = 0
+        for arbitration_id, data in cycle_frames[seq]:
+            if assembler.push(decoder.decode(arbitration_id, data)) is not None:
+                published += 1
+        if published != len(ROBOTS):
+            raise RuntimeError(f"cycle {cycle} published {published} reports, expected {len(ROBOTS)}")
+    return (time.perf_counter() - start) / n * 1e6
 
 
 if __name__ == "__main__":

@@ -24,7 +24,7 @@ import numpy as np
 
 import colony
 from colony import Swarm, make_world, random_poses
-from load import add_arguments, columns, header, quiet_and_loaded, row
+from load import add_arguments, columns, header, quiet_and_loaded, row, thread_scaling
 
 
 def _rate(run, seconds: float) -> float:
@@ -78,17 +78,6 @@ def first_run_seconds(cache_dir: str | None) -> float:
     return float(out.stdout.strip().splitlines()[-1])
 
 
-def on_threads(threads: int, measure):
-    """``measure`` on a thread budget of ``threads``."""
-    def run() -> float:
-        colony.set_threads(threads)
-        try:
-            return measure()
-        finally:
-            colony.set_threads(None)
-    return run
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="short measurement windows")
@@ -111,15 +100,7 @@ def main(argv: list[str] | None = None) -> int:
         quiet, loaded = quiet_and_loaded(lambda: core_rate(n, seconds), k)
         print(row(f"{n:>7} robots", quiet, loaded, "agent-steps/s"))
     print("Batched core at 100,000 robots by thread budget")
-    rates = {}
-    for threads in sorted({1, min(2, colony.threads.team_size())}):
-        rates[threads] = quiet_and_loaded(on_threads(threads, lambda: core_rate(100_000, seconds)), k)
-        print(row(f"{threads} thread{'s' if threads > 1 else ''}", *rates[threads], "agent-steps/s"))
-    if 2 in rates:
-        print(f"  quiet, 2 threads / 1 thread: {rates[2][0] / rates[1][0]:.2f}x (target >= 1.8x)")
-        if rates[2][1] is not None:
-            print(f"  beside {k} neighbour(s), 2 threads / quiet 1 thread: {rates[2][1] / rates[1][0]:.2f}x "
-                  "(target >= 0.9x)")
+    thread_scaling(lambda: core_rate(100_000, seconds), k, "agent-steps/s")
     peak_mib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"peak memory (max RSS): {peak_mib:.0f} MiB")
     return 0

@@ -13,7 +13,10 @@ left wheel ``gain * (r0 + r1 + r2)``, right wheel ``gain * (r4 + r5 + r6)`` with
 seven is below ``0.45 * 7 * max_range`` (about a third of the examples), a discontinuity
 neither learner fits exactly. ``--data PATH`` uses a recorded dataset instead.
 
-Run: ``python benchmarks/bench_training.py`` (about a minute) or ``--quick``.
+Trials per second are also measured beside ``--neighbours`` CPU-bound processes (default 1),
+after another process filled numba's cache with every kernel (``load.py``).
+
+Run: ``python benchmarks/bench_training.py`` (about a minute) or ``--quick``; ``--neighbours K``.
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ import numpy as np
 
 from colony.control.mlp import DEFAULT_MAX_RANGE, DEFAULT_MAX_WHEEL_SPEED
 from colony.learning.training import Acceptance, TrainingConfig, train
+from load import add_arguments, columns, header, quiet_and_loaded, row
 
 
 def rule_dataset(n: int, seed: int, max_range: float, max_speed: float) -> tuple[np.ndarray, np.ndarray]:
@@ -84,6 +88,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--max-range", type=float, default=DEFAULT_MAX_RANGE)
     parser.add_argument("--max-speed", type=float, default=DEFAULT_MAX_WHEEL_SPEED)
+    add_arguments(parser)
     args = parser.parse_args(argv)
     try:
         import sklearn  # noqa: F401  (the L-BFGS reference)
@@ -107,9 +112,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(f"data: {source}; {len(x)} training and {len(xv)} held-out examples, {x.shape[1]} inputs, "
           f"{y.shape[1]} outputs; budget {trials:,} trials per run\n")
 
+    header("colony training benchmark", args.neighbours)
     # Compile (or load the cached kernels) before timing anything.
     for acceptance in Acceptance:
         train(x[:20], y[:20], TrainingConfig(n_hidden=2, max_trials=100, acceptance=acceptance), **scales)
+
+    def rate() -> float:
+        result = train(x, y, TrainingConfig(n_hidden=10, max_trials=trials // 10, seed=args.seed), **scales)
+        return result.trials / result.elapsed
+
+    print(columns(args.neighbours))
+    print(row(f"hidden 10, {trials // 10:,} trials", *quiet_and_loaded(rate, args.neighbours), "trials/s"))
+    print()
 
     header = (f"{'hidden':>6} {'weights':>7} {'trials/s':>10} {'GA train':>10} {'GA held':>10} "
               f"{'LBFGS train':>11} {'LBFGS held':>10} {'ratio':>6} {'GA s':>6} {'LBFGS s':>7}")

@@ -18,7 +18,10 @@ import textwrap
 import time
 from collections.abc import Callable, Iterator
 
-__all__ = ["add_arguments", "columns", "header", "neighbours", "prime_kernel_cache", "quiet_and_loaded", "row"]
+__all__ = [
+    "add_arguments", "columns", "header", "neighbours", "on_threads", "prime_kernel_cache", "quiet_and_loaded", "row",
+    "thread_scaling",
+]
 
 _SPIN = "import sys; sys.stdout.write('spinning\\n'); sys.stdout.flush()\nwhile True: pass"
 
@@ -74,6 +77,33 @@ def quiet_and_loaded(measure: Callable[[], float], count: int, *, rounds: int = 
     return statistics.median(quiet), statistics.median(loaded) if loaded else None
 
 
+def on_threads(threads: int, measure: Callable[[], float]) -> Callable[[], float]:
+    """``measure`` run on a thread budget of ``threads`` (the default budget restored after)."""
+    import colony
+
+    def run() -> float:
+        with colony.threads.budget(threads):
+            return measure()
+
+    return run
+
+
+def thread_scaling(measure: Callable[[], float], count: int, unit: str) -> None:
+    """``measure`` on 1 and 2 threads, quiet and loaded, with the ratios the targets are stated in."""
+    import colony
+
+    rates = {}
+    for threads in sorted({1, min(2, colony.threads.team_size())}):
+        rates[threads] = quiet_and_loaded(on_threads(threads, measure), count)
+        print(row(f"{threads} thread{'s' if threads > 1 else ''}", *rates[threads], unit))
+    if 2 in rates:
+        print(f"  quiet, 2 threads / 1 thread: {rates[2][0] / rates[1][0]:.2f}x (target >= 1.8x)")
+        loaded = rates[2][1]
+        if loaded is not None:
+            print(f"  beside {count} neighbour(s), 2 threads / quiet 1 thread: {loaded / rates[1][0]:.2f}x "
+                  "(target >= 0.9x)")
+
+
 def prime_kernel_cache() -> float:
     """Run every kernel in a separate process (the parallel variants last); returns its wall time, s."""
     start = time.perf_counter()
@@ -88,9 +118,9 @@ def header(title: str, count: int) -> None:
     import colony
 
     primed = prime_kernel_cache()
+    layer = numba.threading_layer() if colony.threads.claim() > 1 else "none (one thread)"
     print(f"{title}: {os.cpu_count()} cores, colony threads {colony.get_threads()}, numba team "
-          f"{numba.config.NUMBA_NUM_THREADS}, layer {numba.config.THREADING_LAYER}, load average "
-          f"{os.getloadavg()[0]:.1f}")
+          f"{numba.config.NUMBA_NUM_THREADS}, threading layer {layer}, load average {os.getloadavg()[0]:.1f}")
     print(f"kernel cache: filled by another process running every kernel, parallel last ({primed:.1f} s)")
     if count > 0:
         print(f"loaded: beside {count} CPU-bound neighbour process{'es' if count > 1 else ''}")

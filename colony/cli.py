@@ -9,6 +9,7 @@ from collections.abc import Sequence
 from colony.commands import evolve, mock_robots, record, render, reproduce, study, train
 from colony.commands.arguments import integer_at_least, load_controller, positive_number, recorded_robot
 from colony.errors import ColonyError
+from colony.threads import budget
 
 __all__ = ["main", "load_controller", "integer_at_least", "positive_number", "recorded_robot"]
 
@@ -28,11 +29,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``colony`` console script; returns the exit status."""
     args = _parser().parse_args(argv)
     try:
-        if "threads" in args:  # the compute-heavy commands: one thread budget for the run and its workers
-            from colony.threads import set_threads
-
-            set_threads(args.threads)
-        return int(args.run(args))
+        # The compute-heavy commands have --threads: one budget for the run and its workers.
+        with budget(getattr(args, "threads", None)):
+            return int(args.run(args))
     except ColonyError as err:
         print(f"colony {args.command}: error: {err}", file=sys.stderr)
         return 2

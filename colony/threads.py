@@ -32,8 +32,8 @@ __all__ = [
     "ENV_VAR",
     "available_cores",
     "claim",
+    "budget",
     "get_threads",
-    "limited",
     "one_blas_thread",
     "set_threads",
     "team_size",
@@ -121,13 +121,14 @@ def get_threads() -> int:
 
 
 @contextlib.contextmanager
-def limited(n: int) -> Iterator[int]:
-    """The budget set to ``n`` (at most numba's team) inside the block, and set back after it."""
+def budget(n: int | None) -> Iterator[int]:
+    """The thread budget ``n`` inside the block, as :func:`set_threads` sets it (None: unchanged); restored after."""
     global _budget
     saved = _budget
-    _budget = min(_check(n, "threads"), team_size())
     try:
-        yield _budget
+        if n is not None:
+            set_threads(n)
+        yield get_threads()
     finally:
         _budget = saved
 

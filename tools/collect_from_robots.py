@@ -24,54 +24,55 @@ every exit path, and the run ends saying how many rows are valid and when and wh
 
 from __future__ import annotations
 
+import signal
+
+_STARTING: list[int] = []
+"""Signals that came while the modules below loaded (a second or more)."""
+
+
+def _while_loading(signum, frame):
+    # Only noted: an exception raised inside an import may surface as another (a C extension's
+    # import_array() turns any error into ImportError), so the run ends once the imports are done.
+    _STARTING.append(signum)
+
+
+if __name__ == "__main__":  # first of all, so that no module loads before it
+    for _number in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(_number, _while_loading)
+
 import argparse
 import contextlib
 import errno
 import os
-import signal
 import sys
 import time
 from collections.abc import Sequence
 from dataclasses import asdict
 from typing import Any
 
+import numpy as np
+
+from colony.commands.arguments import load_controller
+from colony.control.controllers import Controller
+from colony.errors import ColonyError, ConfigError
+from colony.hardware.calibration import Calibration
+from colony.learning.dataset import DatasetWriter
+from colony.sim.robot import RobotSpec
+from colony.sim.worldgen import make_world
+from firmware_protocol import ProtocolError
+from firmware_protocol.host.link import LinkConfig
+from firmware_protocol.mock import FaultPlan
+
 PROG = "collect_from_robots"
 
-
-def _interrupted_while_loading(signum: int, frame: Any) -> None:
-    raise KeyboardInterrupt(signum)
-
-
-if __name__ == "__main__":  # the modules below load for a second or more: a signal then ends quietly
-    for _number in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(_number, _interrupted_while_loading)
-try:
-    import numpy as np
-
-    from colony.commands.arguments import load_controller
-    from colony.control.controllers import Controller
-    from colony.errors import ColonyError, ConfigError
-    from colony.hardware.calibration import Calibration
-    from colony.learning.dataset import DatasetWriter
-    from colony.sim.robot import RobotSpec
-    from colony.sim.worldgen import make_world
-    from firmware_protocol import ProtocolError
-    from firmware_protocol.host.link import LinkConfig
-    from firmware_protocol.mock import FaultPlan
-
-    if __package__:  # imported as tools.collect_from_robots
-        from .collect_options import Output, check_outputs, check_source, check_timing, fault_plan, parse_faults
-        from .collect_options import parse_robot_ids, parser
-        from .collect_run import DRIVEN, HALTED, Progress, Run, Signals, print_summary
-    else:  # run as a script: its folder is on sys.path
-        from collect_options import Output, check_outputs, check_source, check_timing, fault_plan, parse_faults
-        from collect_options import parse_robot_ids, parser
-        from collect_run import DRIVEN, HALTED, Progress, Run, Signals, print_summary
-except KeyboardInterrupt as _err:
-    if __name__ != "__main__":
-        raise
-    sys.stderr.write(f"{PROG}: interrupted while starting; no robot driven, nothing written\n")
-    raise SystemExit(128 + (_err.args[0] if _err.args and isinstance(_err.args[0], int) else signal.SIGINT)) from None
+if __package__:  # imported as tools.collect_from_robots
+    from .collect_options import Output, check_outputs, check_source, check_timing, fault_plan, parse_faults
+    from .collect_options import parse_robot_ids, parser
+    from .collect_run import DRIVEN, HALTED, Progress, Run, Signals, print_summary
+else:  # run as a script: its folder is on sys.path
+    from collect_options import Output, check_outputs, check_source, check_timing, fault_plan, parse_faults
+    from collect_options import parse_robot_ids, parser
+    from collect_run import DRIVEN, HALTED, Progress, Run, Signals, print_summary
 
 __all__ = ["main", "parse_faults"]
 
@@ -234,6 +235,9 @@ def _parser():
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns 0 on success, 2 on a usage or hardware error, 128 + the signal when interrupted."""
     with Signals() as signals:
+        if _STARTING:  # it came while the modules loaded; from here on Signals handles them
+            print(f"{PROG}: interrupted while starting; no robot driven, nothing written", file=sys.stderr)
+            return 128 + _STARTING[0]
         args = _parser().parse_args(argv)
         try:
             return collect(args, signals)

@@ -242,7 +242,7 @@ def _run_pool(todo: Sequence[Task], finish: Callable[[Task, dict[str, Any]], Non
 
     try:
         # The workers start at their first tasks, with their share in the environment before they import numba.
-        with threads.limited(share), _environment(threads.worker_environment(share)):
+        with threads.budget(min(share, threads.team_size())), _environment(threads.worker_environment(share)):
             _run_slots(todo, [_here] + [worker] * (jobs - 1), finish, meanwhile)
     except BaseException:
         pool.shutdown(wait=True, cancel_futures=True)
@@ -276,7 +276,7 @@ def _run_ray(todo: Sequence[Task], finish: Callable[[Task, dict[str, Any]], None
         if address:  # the cluster decides how many run at once
             _run_slots(todo, [worker] * len(todo), finish, meanwhile)
         else:
-            with threads.limited(share):
+            with threads.budget(min(share, threads.team_size())):
                 _run_slots(todo, [_here] + [worker] * (jobs - 1), finish, meanwhile)
     finally:
         if started:

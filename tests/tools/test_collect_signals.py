@@ -3,14 +3,11 @@
 import os
 import re
 import signal
-import subprocess
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
-from tool_runs import TOOL, eventually, number, partial_files, start_tool, wait_for_rows
+from tool_runs import eventually, number, partial_files, run_interrupted_at, start_tool, wait_for_rows
 
 from colony import load_dataset
 from colony.hardware.mock import simulated_colony
@@ -43,20 +40,20 @@ def test_more_signals_while_the_run_ends_change_nothing(tmp_path):
     assert load_dataset(out).metadata["complete"] is True
 
 
-@pytest.mark.skipif(not Path("/proc/self/maps").exists(), reason="watches the process's mapped libraries in /proc")
-def test_ctrl_c_while_the_modules_load_is_a_message_not_a_traceback(tmp_path):
+# Modules the tool loads as it starts, from its first standard-library import to its own last.
+# numpy's exceptions load inside its compiled core's initialisation; numba._devicearray (and
+# datetime, inside numpy's core) is a C extension whose import_array() turns an exception raised
+# while it loads into an ImportError, which a handler raising KeyboardInterrupt never sees.
+@pytest.mark.parametrize(
+    "module", ["argparse", "datetime", "numpy._core._exceptions", "numba._devicearray", "can", "collect_run"]
+)
+def test_ctrl_c_while_the_modules_load_is_a_message_not_a_traceback(module, tmp_path):
     out = tmp_path / "x.cds"
-    proc = subprocess.Popen([sys.executable, str(TOOL), "--mock", "can", "--steps", "5", "--out", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    # numpy's compiled core is mapped: the tool's modules are loading (numba and the simulator take a second more).
-    maps = Path(f"/proc/{proc.pid}/maps")
-    while proc.poll() is None and "_multiarray_umath" not in maps.read_text():
-        time.sleep(0.005)
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=30)
-    assert proc.returncode == 130, err
-    assert "interrupted" in err and "nothing written" in err and "Traceback" not in err
-    assert not out.exists()
+    run = run_interrupted_at(module, "--mock", "can", "--steps", "5", "--out", str(out))
+    assert run.returncode == 130, run.stderr
+    assert "interrupted while starting" in run.stderr and "nothing written" in run.stderr
+    assert "Traceback" not in run.stderr
+    assert not out.exists() and partial_files(out) == []
 
 
 def test_a_signal_during_the_clean_up_waits_until_the_robots_are_stopped(tmp_path, monkeypatch, capsys):

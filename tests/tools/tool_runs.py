@@ -33,6 +33,30 @@ def partial_files(out):
     return sorted(out.parent.glob(f"{out.stem}.partial-*{out.suffix}"))
 
 
+_INTERRUPT_AT = """
+import importlib.abc, os, runpy, signal, sys
+target, tool = sys.argv[1], sys.argv[2]
+sys.argv = [tool, *sys.argv[3:]]
+
+class InterruptAt(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path, target_module=None):
+        if name == target:
+            sys.meta_path.remove(self)
+            os.kill(os.getpid(), signal.SIGINT)  # handled while this very import runs
+        return None
+
+sys.meta_path.insert(0, InterruptAt())
+sys.path.insert(0, os.path.dirname(tool))
+runpy.run_path(tool, run_name="__main__")
+"""
+
+
+def run_interrupted_at(module, *args, timeout_s=120):
+    """Run the tool as a script with a Ctrl-C delivered the moment it starts to import ``module``."""
+    return subprocess.run([sys.executable, "-c", _INTERRUPT_AT, module, str(TOOL), *args],
+                          capture_output=True, text=True, timeout=timeout_s)
+
+
 def start_tool(tmp_path, *extra, name="run.cds"):
     out = tmp_path / name
     proc = subprocess.Popen(

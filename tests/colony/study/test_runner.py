@@ -1,6 +1,7 @@
 """Backends agree bit for bit; a killed study resumes and recomputes only what was missing."""
 
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -9,6 +10,7 @@ import time
 import pytest
 
 from colony import cli
+from colony.study.config import StudyConfig
 
 from conftest import tiny_toml
 
@@ -85,3 +87,27 @@ def test_resume_keeps_only_tasks_of_the_same_settings_and_an_earlier_run_needs_a
     assert "--resume to keep them or --force" in capsys.readouterr().err
     assert cli.main([*run, "--force"]) == 0
     assert "2 computed, 0 reused" in capsys.readouterr().out
+
+
+def test_pool_workers_and_this_process_share_the_thread_budget(tmp_path, monkeypatch):
+    import numba
+
+    import colony
+    from colony.study import runner
+    from tests.colony.study.thread_probe import probe
+
+    monkeypatch.setattr(runner, "_run_settings", probe)  # pickled by name: the workers run it too
+    tasks = [runner.Task("default", StudyConfig(seeds=(0, 1, 2, 3)), s) for s in range(4)]
+    colony.set_threads(min(2, numba.config.NUMBA_NUM_THREADS))
+    try:
+        summary = runner.run_tasks(tasks, tmp_path, jobs=2, progress=False)
+        assert colony.get_threads() == min(2, numba.config.NUMBA_NUM_THREADS)  # this process's budget is back
+    finally:
+        colony.set_threads(None)
+    seen = list(summary.results.values())
+    here = [r for r in seen if r["pid"] == os.getpid()]
+    there = [r for r in seen if r["pid"] != os.getpid()]
+    assert here and there, "this process and one worker each ran tasks"
+    assert {r["budget"] for r in seen} == {1}
+    # The worker's numba team, OpenMP and BLAS were sized to its share before they loaded.
+    assert {(r["team"], r["omp"], r["openblas"]) for r in there} == {(1, "1", "1")}

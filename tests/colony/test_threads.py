@@ -1,0 +1,122 @@
+"""The thread budget: set, read from the environment, shared out to workers, applied to numba."""
+
+import os
+import subprocess
+import sys
+
+import numba
+import pytest
+
+import colony
+from colony import threads
+from colony.errors import ConfigError
+
+
+@pytest.fixture(autouse=True)
+def default_budget(monkeypatch):
+    monkeypatch.delenv(threads.ENV_VAR, raising=False)
+    yield
+    colony.set_threads(None)
+
+
+@pytest.mark.parametrize("bad", [0, -1, 1.5, True, "2", None.__class__])
+def test_a_budget_is_a_whole_number_of_threads(bad):
+    with pytest.raises(ConfigError, match="whole number of threads"):
+        colony.set_threads(bad)
+
+
+def test_a_budget_beyond_numbas_team_says_how_to_get_one():
+    team = numba.config.NUMBA_NUM_THREADS
+    with pytest.raises(ConfigError, match=f"at most {team} threads.*NUMBA_NUM_THREADS"):
+        colony.set_threads(team + 1)
+
+
+def test_the_default_is_every_core_and_set_threads_none_restores_it():
+    default = colony.get_threads()
+    assert default == min(threads.available_cores(), numba.config.NUMBA_NUM_THREADS)
+    assert colony.set_threads(1) == 1 == colony.get_threads()
+    assert colony.set_threads(None) == default
+
+
+def test_the_environment_variable_sets_the_default(monkeypatch):
+    monkeypatch.setenv(threads.ENV_VAR, "1")
+    assert colony.get_threads() == 1
+    colony.set_threads(min(2, numba.config.NUMBA_NUM_THREADS))  # set_threads wins over the variable
+    assert colony.get_threads() == min(2, numba.config.NUMBA_NUM_THREADS)
+    colony.set_threads(None)
+    monkeypatch.setenv(threads.ENV_VAR, "many")
+    with pytest.raises(ConfigError, match="COLONY_THREADS='many'"):
+        colony.get_threads()
+    monkeypatch.delenv(threads.ENV_VAR)
+
+
+def test_the_environment_variable_sizes_numbas_team_in_a_new_process():
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_NUM_THREADS"}
+    env[threads.ENV_VAR] = "1"
+    code = "import colony, numba; print(numba.config.NUMBA_NUM_THREADS, colony.get_threads())"
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["1", "1"]
+
+
+def test_workers_share_the_budget():
+    colony.set_threads(1)
+    assert [threads.worker_threads(j) for j in (1, 2, 3)] == [1, 1, 1]
+    if numba.config.NUMBA_NUM_THREADS >= 2:
+        colony.set_threads(2)
+        assert [threads.worker_threads(j) for j in (1, 2, 3)] == [2, 1, 1]
+    env = threads.worker_environment(3)
+    assert {env[name] for name in ("COLONY_THREADS", "NUMBA_NUM_THREADS", "OMP_NUM_THREADS",
+                                   "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")} == {"3"}
+
+
+def test_budget_is_restored_after_the_block():
+    colony.set_threads(1)
+    with threads.budget(None) as inside:
+        assert inside == 1
+    if numba.config.NUMBA_NUM_THREADS >= 2:
+        with threads.budget(2):
+            assert colony.get_threads() == 2
+        assert colony.get_threads() == 1
+    with pytest.raises(ConfigError), threads.budget(0):
+        pass
+    assert colony.get_threads() == 1
+
+
+def test_claim_applies_the_budget_to_numba_in_the_calling_thread():
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("needs a numba team of two threads")
+    colony.set_threads(1)
+    assert threads.claim() == 1
+    colony.set_threads(2)
+    assert threads.claim() == 2 and numba.get_num_threads() == 2
+    assert numba.threading_layer() in ("tbb", "omp")  # thread-safe: never workqueue
+
+
+class _Recorder:
+    def __init__(self):
+        self.limits = []
+
+    def limit(self, limits):
+        self.limits.append(limits)
+        import contextlib
+
+        return contextlib.nullcontext()
+
+
+def test_large_network_products_run_on_one_blas_thread(monkeypatch):
+    import numpy as np
+
+    from colony.control.mlp import MLPController
+
+    recorder = _Recorder()
+    monkeypatch.setattr(threads, "_blas", recorder)
+    net = MLPController.from_chromosome(np.zeros(MLPController.chromosome_length(7, 10, 2)), n_inputs=7,
+                                        n_hidden=10, n_outputs=2)
+    small = np.ones((10, 7), np.float32)
+    large = np.ones((4096, 7), np.float32)
+    net.act(small)
+    assert recorder.limits == []  # below what BLAS would thread, the limit is not worth its cost
+    np.testing.assert_array_equal(net.act(large)[:10], net.act(small))
+    assert recorder.limits == [1]
+    net.loss_and_gradient(net.to_chromosome(), large.astype(float) / 5, np.zeros((4096, 2)))
+    assert recorder.limits == [1, 1]
