@@ -265,7 +265,8 @@ def _run_ray(todo: Sequence[Task], finish: Callable[[Task, dict[str, Any]], None
         if address:
             ray.init(address=address, include_dashboard=False, log_to_driver=False, runtime_env=environment)
         else:
-            ray.init(num_cpus=max(1, jobs - 1), include_dashboard=False, log_to_driver=False, runtime_env=environment)
+            ray.init(num_cpus=max(1, jobs - 1), include_dashboard=False, log_to_driver=False,
+                     runtime_env=environment)
     try:
         # Each Ray worker loads the kernels on its first task and keeps them for the next ones.
         remote = ray.remote(num_cpus=share)(_ray_task)
