@@ -3,7 +3,7 @@
 Prints, in one run, after another process filled numba's cache with every kernel (``load.py``),
 each figure quiet and beside ``--neighbours`` CPU-bound processes:
 
-1. agent-steps/s of :func:`colony.sim.population.evaluate_networks` at P=64 networks x R=10
+1. agent-steps/s of :func:`colony.learning.population.evaluate_networks` at P=64 networks x R=10
    robots x T=1000 steps in a 64x64 maze, beside the batched core (``colony.Swarm``) driven by
    the rule controller in numpy between steps over the same 640 robots, and the rule
    controller compiled into the population loop;
@@ -31,7 +31,7 @@ import numpy as np
 import colony
 from colony.control.controllers import RuleController
 from colony.learning.evolution import EvolutionConfig, evolve, held_out
-from colony.sim.population import evaluate_networks, evaluate_rule
+from colony.learning.population import evaluate_networks, evaluate_rule
 from load import add_arguments, columns, header, on_threads, quiet_and_loaded, row, thread_scaling
 
 

@@ -49,7 +49,7 @@ def _core(n: int, seconds: float):
 
 def _population(steps: int):
     import colony
-    from colony.sim.population import evaluate_networks
+    from colony.learning.population import evaluate_networks
 
     world = colony.make_world("maze", 64, seed=0)
     rng = np.random.default_rng(0)

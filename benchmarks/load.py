@@ -28,7 +28,7 @@ _SPIN = "import sys; sys.stdout.write('spinning\\n'); sys.stdout.flush()\nwhile 
 _PRIME = """
 import numpy as np, colony
 from colony.sim import kernels
-from colony.sim.population import evaluate_networks, evaluate_rule
+from colony.learning.population import evaluate_networks, evaluate_rule
 world = colony.make_world("maze", 64, seed=0)
 rng = np.random.default_rng(0)
 for threads in (1, colony.get_threads()):  # serial kernels first, the parallel ones last

@@ -78,17 +78,16 @@ def load_controller(
     name: str, *, world: World | None = None, spec: RobotSpec | None = None, rng: np.random.Generator | None = None
 ) -> Controller:
     """``rule``, ``random`` (mean/spread measured from the rule controller in ``world``) or a weights file."""
-    from colony.control.controllers import RandomController, RuleController
+    from colony.control.controllers import RuleController
     from colony.control.mlp import MLPController
-    from colony.control.rollout import rule_speed_stats
+    from colony.control.random_speed import calibrated_random
 
     if name == "rule":
         return RuleController()
     if name == "random":
         if world is None or rng is None:
             raise ConfigError("the random controller needs a world to measure the rule controller's speed in")
-        mean, spread = rule_speed_stats(world, RuleController(), spec, rng=rng)
-        return RandomController(mean, spread, rng)
+        return calibrated_random(world, RuleController(), spec, speed_rng=rng, draw_rng=rng)
     path = Path(name)
     if not path.exists():
         raise ConfigError(f"controller {name!r} is neither 'rule', 'random' nor an existing weights file (.npz)")

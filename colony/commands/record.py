@@ -26,7 +26,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from colony.control.rollout import recording_metadata, run as run_swarm
+    from colony.control.rollout import run as run_swarm
+    from colony.learning.recording import recording_metadata
     from colony.learning.dataset import DatasetWriter
     from colony.sim.worldgen import resolve_world
     from colony.sim.robot import RobotSpec

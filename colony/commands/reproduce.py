@@ -12,7 +12,7 @@ __all__ = ["add_parser", "run"]
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    from colony.study.options import add_run_flags, add_setting_flags
+    from colony.commands.study_flags import add_run_flags, add_setting_flags
 
     p = sub.add_parser(
         "reproduce", help="run the paper's experiment over independent seeds and test each of its claims",
@@ -33,7 +33,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from colony.study.config import config_from_mapping
     from colony.study.figures import effects_figure, figure4
-    from colony.study.options import check_study_out, config_from_args
+    from colony.commands.study_flags import check_study_out, config_from_args
     from colony.study.report import summary_lines, variant_report, write_results, write_robots_csv
     from colony.study.runner import Task, run_tasks
 

@@ -11,7 +11,7 @@ __all__ = ["add_parser", "run"]
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    from colony.study.options import add_run_flags, add_setting_flags
+    from colony.commands.study_flags import add_run_flags, add_setting_flags
 
     p = sub.add_parser(
         "study", help="run a grid of variants x seeds from a TOML config and compare their findings",
@@ -31,7 +31,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from colony.study.comparison import write_study
     from colony.study.config import config_from_mapping
-    from colony.study.options import check_study_out, config_from_args
+    from colony.commands.study_flags import check_study_out, config_from_args
     from colony.study.runner import Task, run_tasks
 
     start = time.perf_counter()

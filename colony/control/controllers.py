@@ -11,8 +11,10 @@ import enum
 from dataclasses import asdict, dataclass, field
 from typing import Any, Protocol, runtime_checkable
 
+import numba
 import numpy as np
 
+from colony.control import twin
 from colony.errors import ConfigError
 
 __all__ = ["Controller", "Centre", "RuleController", "RandomController", "check_observations"]
@@ -105,6 +107,38 @@ class RuleController:
         out["centre"] = self.centre.value
         return out
 
+    def twin(self) -> twin.Twin:
+        """Rules 1 and 2 compiled, for population loops (:mod:`colony.control.twin`)."""
+        params = np.array([np.float32(self.gain), np.float32(self.threshold), float(self.centre is Centre.BOTH)])
+        return twin.Twin(_rule_twin, params)
+
+
+@numba.njit(twin.SIGNATURE, cache=True)
+def _rule_twin(params, obs, i, scratch):
+    """:meth:`RuleController.act` for robot i: float32 sums left to right, as numpy's, bit for bit."""
+    gain = np.float32(params[0])
+    threshold = np.float32(params[1])
+    n_in = obs.shape[1]
+    half = n_in // 2
+    right_side = np.float32(0.0)
+    for k in range(half):
+        right_side += obs[i, k]
+    left_side = np.float32(0.0)
+    for k in range(n_in - half, n_in):
+        left_side += obs[i, k]
+    if n_in % 2 == 1 and params[2] != 0.0:
+        middle = np.float32(0.5) * obs[i, half]
+        right_side += middle
+        left_side += middle
+    total = np.float32(0.0)
+    for k in range(n_in):
+        total += obs[i, k]
+    left = gain * right_side
+    right = gain * left_side
+    if total < threshold:
+        right = -right
+    return np.float64(left), np.float64(right)
+
 
 @dataclass(slots=True)
 class RandomController:
@@ -112,7 +146,7 @@ class RandomController:
 
     Each wheel of each robot gets a fresh draw every step. The paper sets the mean to the
     mean wheel speed of the rule controller in Maze World (see
-    :func:`colony.control.rollout.rule_speed_stats`); the default spread is that controller's
+    :func:`colony.control.random_speed.rule_speed_stats`); the default spread is that controller's
     standard deviation of wheel speed there, so the random robots move about as fast and as
     variably as the rule-driven ones, only without regard to what they sense.
 

@@ -30,16 +30,20 @@ import hashlib
 import os
 from typing import Any
 
+import math
+
+import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from colony import threads
-from colony.control import weights_file
+from colony.control import twin, weights_file
 from colony.control.weights_file import FILE_FORMAT, FILE_VERSION
 from colony.errors import ConfigError
 from colony.sim.robot import RobotSpec
 
 __all__ = [
+    "pack_twin",
     "DEFAULT_MAX_RANGE",
     "DEFAULT_MAX_WHEEL_SPEED",
     "FILE_FORMAT",
@@ -231,6 +235,11 @@ class MLPController:
                 return hidden @ wo[:-1] + wo[-1]
             return _sigmoid(inputs @ wh) @ wo
 
+    def twin(self) -> twin.Twin:
+        """The network compiled, for population loops (:mod:`colony.control.twin`)."""
+        return twin.Twin(_mlp_twin, pack_twin(self.to_chromosome(), self.n_hidden, self.bias, self.input_scale,
+                                              self.output_scale), max(self.n_hidden, 1))
+
     # ------------------------------------------------------------ chromosome
     def to_chromosome(self) -> NDArray[np.float64]:
         """The weights as the paper's chromosome (eq. 4): a new ``(n_weights,)`` float64 vector."""
@@ -373,3 +382,43 @@ class MLPController:
             f"MLPController({self.n_inputs}-{self.n_hidden}-{self.n_outputs}, bias={self._bias}, "
             f"n_weights={self.n_weights})"
         )
+
+
+def pack_twin(chromosome: ArrayLike, n_hidden: int, bias: bool, input_scale: ArrayLike,
+              output_scale: ArrayLike) -> NDArray[np.float64]:
+    """The twin's parameters: ``[n_hidden, bias, input_scale (I), output_scale (2), chromosome]``."""
+    return np.concatenate([[float(n_hidden), float(bool(bias))], np.asarray(input_scale, dtype=np.float64),
+                           np.asarray(output_scale, dtype=np.float64), np.asarray(chromosome, dtype=np.float64)])
+
+
+@numba.njit(twin.SIGNATURE, cache=True)
+def _mlp_twin(params, obs, i, hidden):
+    """:meth:`MLPController.act` for robot i, float64 inside and float32 out.
+
+    The float64 sums may differ from numpy's BLAS and vector functions in the last bit, which
+    the float32 rounding of the action absorbs (see :mod:`colony.learning.population`).
+    """
+    n_in = obs.shape[1]
+    n_hidden = int(params[0])
+    bias = params[1] != 0.0
+    w = params[4 + n_in:]
+    n_wh = (n_in + bias) * n_hidden
+    for h in range(n_hidden):
+        hidden[h] = w[n_in * n_hidden + h] if bias else 0.0
+    for k in range(n_in):
+        x = np.float64(obs[i, k]) * params[2 + k]
+        row = k * n_hidden
+        for h in range(n_hidden):
+            hidden[h] += x * w[row + h]
+    for h in range(n_hidden):
+        # The logistic function as 1 / (1 + exp(-u)), three times cheaper than by tanh.
+        hidden[h] = 1.0 / (1.0 + math.exp(-hidden[h]))
+    left = 0.0
+    right = 0.0
+    for h in range(n_hidden):
+        left += hidden[h] * w[n_wh + 2 * h]
+        right += hidden[h] * w[n_wh + 2 * h + 1]
+    if bias:
+        left += w[n_wh + 2 * n_hidden]
+        right += w[n_wh + 2 * n_hidden + 1]
+    return np.float64(np.float32(left * params[2 + n_in])), np.float64(np.float32(right * params[3 + n_in]))

@@ -3,24 +3,29 @@
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass
-from typing import Any
+from dataclasses import dataclass
+from typing import Any, Protocol
 
 import numpy as np
 
-from colony.control.controllers import Controller, RuleController
-from colony.learning.dataset import DatasetWriter
+from colony.control.controllers import Controller
 from colony.errors import ConfigError
 from colony.sim.robot import RobotSpec
-from colony.sim.swarm import Swarm, random_poses
+from colony.sim.swarm import Swarm
 from colony.sim.world import World
 
-__all__ = [
-    "Trajectory", "STUCK_WINDOW", "run", "run_side_by_side", "run_env", "rule_speed_stats", "recording_metadata",
-]
+__all__ = ["Recorder", "Trajectory", "STUCK_WINDOW", "run", "run_side_by_side", "run_env"]
 
 STUCK_WINDOW = 100
 """A robot is stuck when it stayed within one cell for this many steps (the paper's "no progress")."""
+
+
+class Recorder(Protocol):
+    """Where a rollout records every robot's readings and actions (a :class:`colony.learning.dataset.DatasetWriter`)."""
+
+    def append(self, observations: np.ndarray, actions: np.ndarray, robot_ids: np.ndarray, step: int) -> None:
+        """One step: (N, S) float32 readings, (N, 2) float32 actions, (N,) robot ids."""
+        ...
 
 
 @dataclass(frozen=True, slots=True)
@@ -53,36 +58,6 @@ class Trajectory:
         return (np.hypot(offset[..., 0], offset[..., 1]) < cell_size).all(axis=0)
 
 
-def recording_metadata(
-    world: World,
-    controller: Controller,
-    spec: RobotSpec,
-    *,
-    seed: int | None,
-    source: str = "sim",
-    interact: bool = False,
-    sensor_noise: float = 0.0,
-    **extra: Any,
-) -> dict[str, Any]:
-    """Metadata for a recording: world, seed, controller and its parameters, source, robot."""
-    params = controller.params() if hasattr(controller, "params") else {}
-    return {
-        "source": source,
-        "world": world.name,
-        "world_map": world.to_text(),
-        "cell_size": world.cell_size,
-        "seed": seed,
-        "controller": type(controller).__name__,
-        "controller_params": params,
-        "robot": asdict(spec),
-        "interact": interact,
-        "sensor_noise": sensor_noise,
-        "num_sensors": spec.num_sensors,
-        "num_actions": 2,
-        **extra,
-    }
-
-
 def run(
     world: World,
     controller: Controller,
@@ -90,7 +65,7 @@ def run(
     steps: int,
     spec: RobotSpec | None = None,
     *,
-    writer: DatasetWriter | None = None,
+    writer: Recorder | None = None,
     interact: bool = False,
     sensor_noise: float = 0.0,
     rng: np.random.Generator | None = None,
@@ -209,7 +184,7 @@ def run_env(
     *,
     seed: int | None = None,
     options: Mapping[str, Any] | None = None,
-    writer: DatasetWriter | None = None,
+    writer: Recorder | None = None,
 ) -> dict[str, float]:
     """Run a controller over a PettingZoo parallel env's dict API until the episode ends.
 
@@ -230,22 +205,3 @@ def run_env(
             totals[agent] += float(reward)
         step += 1
     return totals
-
-
-def rule_speed_stats(
-    world: World,
-    controller: RuleController | None = None,
-    spec: RobotSpec | None = None,
-    *,
-    num_robots: int = 10,
-    steps: int = 1000,
-    rng: np.random.Generator,
-) -> tuple[float, float]:
-    """Mean and standard deviation of the wheel speeds a rule controller commands in ``world``.
-
-    This is how the paper sets its random controller: measured by simulation.
-    """
-    controller = controller if controller is not None else RuleController()
-    poses = random_poses(world, num_robots, rng)
-    speeds = run(world, controller, poses, steps, spec).actions
-    return float(speeds.mean()), float(speeds.std())

@@ -1,3 +1,3 @@
-"""Learning: recordings of sensor/actuator data, the paper's genetic training, the experiment
-of Figure 4 and its plots.
+"""Learning: recordings of sensor/actuator data, the paper's genetic training, fitness evolution and
+the compiled population evaluation it runs on.
 """

@@ -173,7 +173,7 @@ class DatasetWriter:
         if missing:
             raise DatasetError(
                 f"dataset metadata lacks {', '.join(missing)}; give source ('sim' or 'hardware') and "
-                "the sensor and actuator counts (see colony.control.rollout.recording_metadata)"
+                "the sensor and actuator counts (see colony.learning.recording.recording_metadata)"
             )
         meta = dict(metadata)
         meta["format_version"] = FORMAT_VERSION

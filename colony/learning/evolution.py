@@ -15,7 +15,7 @@ but a wall held it; stuck as :meth:`colony.control.rollout.Trajectory.stuck`), a
 generation draws new layouts (a network cannot learn one maze by heart); without it the
 layouts are drawn once from the seed and only the poses change. All candidates of a
 generation meet the same layouts and poses, and all run in one compiled call per layout
-(:func:`colony.sim.population.evaluate_networks`).
+(:func:`colony.learning.population.evaluate_networks`).
 
 Optimisers (:class:`Optimizer`):
 
@@ -56,7 +56,7 @@ from colony.control.mlp import MLPController
 from colony.errors import ConfigError
 from colony.learning.training import mutation_probability
 from colony.learning.training_kernels import mutate
-from colony.sim.population import evaluate_networks, evaluate_rule
+from colony.learning.population import evaluate_networks, evaluate_rule
 from colony.sim.robot import RobotSpec
 from colony.sim.swarm import random_poses
 from colony.sim.world import World

@@ -7,7 +7,7 @@ has a serial and a ``parallel`` (prange over robots) compilation, each from a fu
 own; :mod:`colony.sim.dispatch` runs the serial one for small swarms and one-thread budgets, and
 otherwise whichever has lately been faster on this machine. The per-robot steps
 (:func:`sense_robot`, :func:`move_robot`, :func:`robot_blocked`) are compiled functions of
-their own, so other compiled loops (:mod:`colony.sim.population`) run the same physics.
+their own, so other compiled loops (:mod:`colony.learning.population`) run the same physics.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """The batched simulator core: arrays of robots in, arrays out.
 
 This is the one place the paper's step rule (Section II) runs: sense, act, move, and a
-move into a solid cell is refused. The PettingZoo environment, the experiment runner and
+move into a solid cell is refused. The PettingZoo environment, the study's replicates and
 the mock robots all drive a :class:`Swarm`; users whose swarms are too large for per-agent
 dicts can drive it directly.
 

@@ -28,7 +28,6 @@ from colony.errors import ConfigError
 
 __all__ = [
     "WORLDS",
-    "BASELINES",
     "StudyConfig",
     "parse_seeds",
     "format_seeds",
@@ -41,8 +40,6 @@ __all__ = [
 
 WORLDS = ("maze", "aggregate", "empty")
 """The paper's three worlds, in Figure 4's order."""
-BASELINES = ("rule", "random")
-"""Controllers that need no training: the paper's rule-based and random controllers."""
 PAPER_MUTATION_RANGE = (0.01, 0.05)
 """Section III: mutation magnitudes were on average 1% to 5% of the initial weight magnitudes."""
 _ACCEPTANCE = ("example", "dataset")
@@ -168,9 +165,9 @@ class StudyConfig:
         _choice("train_world", self.train_world, WORLDS)
         _choice("test_layouts", self.test_layouts, _LAYOUTS)
         _choice("acceptance", self.acceptance, _ACCEPTANCE)
-        from colony.study.learners import LEARNERS
+        from colony.study.controllers import names
 
-        known = BASELINES + tuple(LEARNERS)
+        known = names()
         if not self.controllers or len(set(self.controllers)) != len(self.controllers):
             raise ConfigError(f"controllers = {list(self.controllers)!r}: give distinct names among {list(known)}")
         for name in self.controllers:
@@ -200,7 +197,9 @@ class StudyConfig:
     @property
     def learned(self) -> tuple[str, ...]:
         """The controllers trained on the recorded examples, in the configured order."""
-        return tuple(c for c in self.controllers if c not in BASELINES)
+        from colony.study.controllers import entry
+
+        return tuple(c for c in self.controllers if entry(c).learned)
 
     @property
     def notes(self) -> tuple[str, ...]:

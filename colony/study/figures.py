@@ -14,11 +14,10 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import ScalarFormatter
 
 from colony.study.config import WORLDS
+from colony.study.controllers import entry
 
 __all__ = ["figure4", "effects_figure", "variants_figure", "transfer_heatmap"]
 
-LABELS = {"rule": "rule-based", "random": "random", "neural": "neural network"}
-COLOURS = {"rule": "#4c72b0", "random": "#c44e52", "neural": "#55a868"}
 _VERDICT_COLOURS = {"holds": "#2a9d4b", "not significant": "#888888", "reversed": "#c0392b"}
 
 
@@ -34,11 +33,11 @@ def figure4(report: Mapping[str, Any], path: Path) -> Path:
         names = list(distance[world])
         x = np.arange(len(names))
         ax.bar(x, [distance[world][c]["mean"] for c in names], yerr=[distance[world][c]["std"] for c in names],
-               capsize=4, color=[COLOURS.get(c, "#999999") for c in names], alpha=0.75)
+               capsize=4, color=[entry(c).colour for c in names], alpha=0.75)
         for i, c in enumerate(names):
             means = [table[world][c]["mean"] for table in per_seed.values()]
             ax.scatter(i + jitter.uniform(-0.18, 0.18, len(means)), means, s=12, color="black", zorder=3)
-        ax.set_xticks(x, [LABELS.get(c, c) for c in names], rotation=20)
+        ax.set_xticks(x, [entry(c).label for c in names], rotation=20)
         ax.set_title(f"{world.capitalize()} World ({distance[world][names[0]]['steps']} steps)")
         ax.set_ylabel("distance travelled (cells)")
     figure.suptitle(f"Mean distance over {len(per_seed)} seeds (bars: all robots, dots: each seed's mean)",

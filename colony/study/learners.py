@@ -1,17 +1,15 @@
-"""The learned controllers a study compares, as a registry: name -> function of the seed's examples.
+"""How a study's learned controllers are made from what one replicate recorded.
 
-A learner takes what one replicate recorded (:class:`LearningInput`: the rule controller's
-examples in the training world, the world, the robot and the settings, and a seed of its
-own) and returns a :class:`Learned`: a :class:`~colony.control.controllers.Controller` and
-JSON-able facts about its training. Adding a controller to the study is one entry in
-:data:`LEARNERS` plus its name in the config's ``controllers`` list; every world, statistic
-and figure then covers it.
+A learner takes :class:`LearningInput` (the rule controller's examples in the training world,
+the world, the robot and the settings, and a seed of its own) and returns a :class:`Learned`:
+a :class:`~colony.control.controllers.Controller` and JSON-able facts about its training. Each
+is registered under its name in :mod:`colony.study.controllers`.
 """
 
 from __future__ import annotations
 
 import zlib
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -24,7 +22,7 @@ from colony.sim.world import World
 if TYPE_CHECKING:
     from colony.study.config import StudyConfig
 
-__all__ = ["LearningInput", "Learned", "Learner", "LEARNERS", "paper_network", "gradient_network", "evolved_network",
+__all__ = ["LearningInput", "Learned", "Learner", "paper_network", "gradient_network", "evolved_network",
            "held_out_action_error"]
 
 
@@ -40,6 +38,8 @@ class LearningInput:
         rule: the rule controller whose behaviour is captured.
         config: the study's settings.
         seed: the learner's own seed (independent of the other learners').
+        streams: the replicate's named seed streams, for a controller drawn from one of them
+            (the random controller's ``speed`` and ``random``).
     """
 
     observations: np.ndarray
@@ -49,6 +49,11 @@ class LearningInput:
     rule: RuleController
     config: StudyConfig
     seed: int
+    streams: Mapping[str, np.random.SeedSequence] = field(default_factory=dict)
+
+    def rng(self, stream: str) -> np.random.Generator:
+        """A generator of the replicate's seed stream ``stream``."""
+        return np.random.default_rng(self.streams[stream])
 
 
 @dataclass(frozen=True, slots=True)
@@ -150,11 +155,3 @@ def evolved_network(data: LearningInput) -> Learned:
     return Learned(net, {"generations": result.generations, "final_fitness": float(result.curve[-1, 4]),
                          "held_out_action_error": held_out_action_error(net, data), "n_hidden": net.n_hidden,
                          "bias": bool(net.bias), "chromosome": net.to_chromosome().tolist()})
-
-
-LEARNERS: dict[str, Learner] = {
-    "neural": paper_network,
-    "gradient": gradient_network,
-    "evolved": evolved_network,
-}
-"""Learned controllers by name. Register a new one here (e.g. ``"gradient": fit_by_lbfgs``)."""

@@ -24,15 +24,16 @@ from typing import Any
 import numpy as np
 
 from colony.control.controllers import Controller, RandomController, RuleController
-from colony.control.rollout import rule_speed_stats, run_side_by_side
+from colony.control.rollout import run_side_by_side
 from colony.sim.robot import RobotSpec
 from colony.sim.swarm import Swarm, random_poses
 from colony.sim.world import World
 from colony.sim.worldgen import make_world
 from colony.study.config import WORLDS, StudyConfig
-from colony.study.learners import LEARNERS, LearningInput
+from colony.study.controllers import entry
+from colony.study.learners import LearningInput
 
-__all__ = ["Recording", "task_worlds", "record", "random_controller", "run_task", "TASK_FORMAT"]
+__all__ = ["Recording", "task_worlds", "record", "run_task", "TASK_FORMAT"]
 
 TASK_FORMAT = 1
 """Version of the task result layout written to a study's folder."""
@@ -102,16 +103,6 @@ def record(
     return Recording(observations=x, actions=y, steps=steps, corner_escapes=escapes)
 
 
-def random_controller(
-    world: World, rule: RuleController, spec: RobotSpec, config: StudyConfig, speed_rng: np.random.Generator,
-    draw_rng: np.random.Generator,
-) -> RandomController:
-    """The paper's random controller: wheel speeds N(mean, spread) of the rule controller's in ``world``."""
-    mean, spread = rule_speed_stats(world, rule, spec, num_robots=config.robots,
-                                    steps=config.steps[world.name], rng=speed_rng)
-    return RandomController(mean, spread, draw_rng)
-
-
 def _learner_seed(seed: int, name: str) -> int:
     sequence = np.random.SeedSequence(seed, spawn_key=(1, zlib.crc32(name.encode())))
     return int(sequence.generate_state(1)[0])
@@ -138,18 +129,14 @@ def run_task(config: StudyConfig, seed: int) -> dict[str, Any]:
     training: dict[str, Any] = {}
     random_speed = [0.0, 0.0]
     for name in config.controllers:
-        if name == "rule":
-            controllers[name] = rule
-        elif name == "random":
-            rnd = random_controller(train_world, rule, spec, config, _rng(seeds["speed"]), _rng(seeds["random"]))
-            random_speed = [rnd.mean, rnd.spread]
-            controllers[name] = rnd
-        else:
-            data = LearningInput(recording.observations, recording.actions, train_world, spec, rule, config,
-                                 _learner_seed(seed, name))
-            learned = LEARNERS[name](data)
-            controllers[name] = learned.controller
-            training[name] = learned.info
+        registered = entry(name)
+        built = registered.build(LearningInput(recording.observations, recording.actions, train_world, spec, rule,
+                                               config, _learner_seed(seed, name), seeds))
+        controllers[name] = built.controller
+        if registered.learned:
+            training[name] = built.info
+        if isinstance(built.controller, RandomController):  # the calibration the paper describes, kept per seed
+            random_speed = [built.controller.mean, built.controller.spread]
 
     noise = _rng(seeds["noise"])
     pose_seeds = dict(zip(WORLDS, seeds["poses"].spawn(len(WORLDS))))

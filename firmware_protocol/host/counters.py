@@ -1,22 +1,17 @@
 """The link's counters: one field per fault the link can see, as a frozen snapshot.
 
-:func:`drop_counts` is the one way counters (these and the transports') hold drops by reason.
+:func:`~firmware_protocol.wire.vocabulary.drop_counts` is the one way counters (these and the
+transports') hold drops by reason.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
-from types import MappingProxyType
 
-from firmware_protocol.wire.vocabulary import DropReason
+from firmware_protocol.wire.vocabulary import DropReason, drop_counts
 
 __all__ = ["LinkCounters", "drop_counts"]
-
-
-def drop_counts(dropped: Mapping[DropReason, int]) -> Mapping[DropReason, int]:
-    """Return ``dropped`` as a read-only mapping with every :class:`DropReason` a key (0 if absent)."""
-    return MappingProxyType({reason: int(dropped.get(reason, 0)) for reason in DropReason})
 
 
 @dataclass(frozen=True, slots=True)

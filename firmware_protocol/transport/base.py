@@ -15,10 +15,9 @@ from collections import Counter
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 
-from firmware_protocol.host.counters import drop_counts
 from firmware_protocol.errors import TransportError
 from firmware_protocol.wire.messages import Message
-from firmware_protocol.wire.vocabulary import DropReason
+from firmware_protocol.wire.vocabulary import DropReason, drop_counts
 
 __all__ = ["Transport", "TransportCounters", "merged_drops"]
 

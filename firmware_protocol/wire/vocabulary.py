@@ -6,8 +6,11 @@ Their numeric values are wire values; changing one changes the schema hash.
 from __future__ import annotations
 
 import enum
+from collections.abc import Mapping
+from types import MappingProxyType
 
 __all__ = [
+    "drop_counts",
     "MessageKind",
     "Direction",
     "CommandFlags",
@@ -131,3 +134,8 @@ class DropReason(enum.Enum):
     VERSION = "another protocol version"
     UNPAIRED = "sensor half left unpaired: a newer cycle's half overtook it, or it came after one"
     DUPLICATE = "sensor half of a cycle already seen"
+
+
+def drop_counts(dropped: Mapping[DropReason, int]) -> Mapping[DropReason, int]:
+    """Return ``dropped`` as a read-only mapping with every :class:`DropReason` a key (0 if absent)."""
+    return MappingProxyType({reason: int(dropped.get(reason, 0)) for reason in DropReason})

@@ -78,14 +78,6 @@ def test_unusable_outputs_are_refused_before_the_work(tmp_path, capsys):
     assert a_file.read_text() == "keep me"
 
 
-def test_experiment_config_refuses_a_negative_seed():
-    from colony import ConfigError
-    from colony.learning.experiment import ExperimentConfig
-
-    with pytest.raises(ConfigError, match="seed must be an integer >= 0, got -1"):
-        ExperimentConfig(seed=-1)
-
-
 def record_args(out, *extra):
     return ["record", "--out", str(out), "--steps", "4", "--robots", "3", "--size", "12", *extra]
 

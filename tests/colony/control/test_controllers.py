@@ -5,7 +5,8 @@ import colony
 from colony import ConfigError, make_world, random_poses
 from colony.control.controllers import Centre, Controller, RandomController, RuleController
 from colony.control.mlp import MLPController
-from colony.control.rollout import rule_speed_stats, run, run_env
+from colony.control.random_speed import rule_speed_stats
+from colony.control.rollout import run, run_env
 
 
 def test_all_controllers_satisfy_the_protocol():

@@ -11,7 +11,8 @@ import colony
 from colony import DatasetError, make_world, random_poses
 from colony.control.controllers import RuleController
 from colony.learning.dataset import FORMAT_VERSION, Dataset, DatasetWriter, load_dataset, row_dtype, write_dataset
-from colony.control.rollout import recording_metadata, run, run_env
+from colony.control.rollout import run, run_env
+from colony.learning.recording import recording_metadata
 
 META = {"source": "sim", "num_sensors": 7, "num_actions": 2, "world": "maze", "seed": 1}
 

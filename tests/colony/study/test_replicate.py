@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from colony.control.rollout import run_side_by_side
-from colony.study import learners
+from colony.study import controllers
 from colony.study.learners import Learned
 from colony.study.replicate import run_task, task_worlds
 
@@ -19,7 +19,8 @@ def test_same_seed_same_result_and_another_seed_differs(tiny):
 
 def test_every_controller_starts_from_the_same_poses(tiny, monkeypatch):
     """A second copy of the rule controller must travel exactly what the first does, robot by robot."""
-    monkeypatch.setitem(learners.LEARNERS, "rule_copy", lambda data: Learned(data.rule, {}))
+    monkeypatch.setitem(controllers.REGISTRY, "rule_copy",
+                        controllers.ControllerEntry("rule_copy", "rule copy", "k", lambda data: Learned(data.rule, {})))
     config = tiny.replace(controllers=("rule", "random", "neural", "rule_copy"))
     result = run_task(config, 3)
     for world in ("maze", "aggregate", "empty"):

@@ -43,13 +43,13 @@ def test_every_cached_kernel_is_compiled_from_a_function_of_its_own():
     # The walk found the kernels it is meant to guard.
     names = {name for name, _ in dispatchers}
     assert {"colony.sim.kernels._sense_serial", "colony.sim.kernels._sense_parallel",
-            "colony.sim.population._independent_serial", "colony.learning.training_kernels.full_eval"} <= names
+            "colony.learning.population._independent_serial", "colony.learning.training_kernels.full_eval"} <= names
 
 
 _FILL = """
 import numpy as np, colony
 from colony.sim import kernels
-from colony.sim.population import evaluate_rule
+from colony.learning.population import evaluate_rule
 n = kernels.PARALLEL_THRESHOLD
 world = colony.make_world("maze", 40, seed=0)
 for interact in (False, True):
@@ -145,7 +145,7 @@ def test_a_budget_of_one_thread_never_calls_the_parallel_kernels(monkeypatch):
 def test_population_runs_serial_kernels_on_a_budget_of_one_thread(monkeypatch):
     import numpy as np
 
-    from colony.sim import population
+    from colony.learning import population
 
     world = colony.make_world("maze", 20, seed=0)
     poses = colony.random_poses(world, 6, np.random.default_rng(1), min_separation=0.6)

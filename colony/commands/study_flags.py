@@ -34,7 +34,8 @@ _HELP = {
     "sensor_noise": "Gaussian noise on each range reading, standard deviation in cells (default: 0)",
     "actuator_noise": "Gaussian noise on each wheel speed, standard deviation in cells/s (default: 0)",
     "interact": "robots block and sense each other (paper: no)",
-    "controllers": "comma-separated controllers compared (default: rule,random,neural)",
+    "controllers": "comma-separated controllers compared, among those registered: {registered} "
+                   "(default: rule,random,neural)",
     "rule_threshold": "Rule 2 fires below this summed reading, cells (default: 10)",
     "hidden": "hidden units (default: 10)",
     "bias": "bias terms in the network (paper, eq. 3: none)",
@@ -79,6 +80,10 @@ def add_setting_flags(parser: argparse.ArgumentParser) -> None:
         default = f.default if f.default_factory is dataclasses.MISSING else f.default_factory()
         flag = "--" + f.name.replace("_", "-")
         text = _HELP[f.name].replace("%(default)s", str(default))
+        if f.name == "controllers":
+            from colony.study.controllers import names
+
+            text = text.format(registered=", ".join(names()))
         if isinstance(default, bool):
             group.add_argument(flag, dest=f.name, action=argparse.BooleanOptionalAction, default=None, help=text)
         else:

@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 
 import colony
-from colony.control.controllers import Centre, RuleController
+from colony.control.controllers import Centre, RandomController, RuleController
 from colony.control.mlp import MLPController
 from colony.control.rollout import Trajectory, run
 from colony.errors import ConfigError
-from colony.sim.population import evaluate_controllers, evaluate_networks, evaluate_rule
+from colony.learning.population import evaluate_controllers, evaluate_networks, evaluate_rule
 
 STEPS = 150
 N_WEIGHTS = MLPController.chromosome_length(7, 10, 2)
@@ -145,9 +145,16 @@ def test_controller_objects_are_run_as_their_chromosomes(maze):
     a = evaluate_controllers(maze, controllers, poses, 50)
     b = evaluate_networks(maze, chromosomes, poses, 50)
     np.testing.assert_array_equal(a.distance, b.distance)
-    other = MLPController.from_chromosome(chromosomes[0], output_scale=1.0)
-    with pytest.raises(ConfigError, match="differs in shape or scaling"):
-        evaluate_controllers(maze, [controllers[0], other], poses, 5)
+    # Each controller's twin carries its own scaling: one run of two, as two runs of one.
+    slower = MLPController.from_chromosome(chromosomes[1], output_scale=1.0)
+    both = evaluate_controllers(maze, [controllers[0], slower], poses, 50)
+    np.testing.assert_array_equal(both.distance[1], evaluate_controllers(maze, [slower], poses, 50).distance[0])
+    np.testing.assert_array_equal(both.distance[0], a.distance[0])
+    smaller = MLPController.from_chromosome(np.zeros(MLPController.chromosome_length(7, 4, 2)), n_hidden=4)
+    with pytest.raises(ConfigError, match="differs in kind or shape"):
+        evaluate_controllers(maze, [controllers[0], smaller], poses, 5)
+    with pytest.raises(ConfigError, match="no compiled twin"):
+        evaluate_controllers(maze, [RandomController(1.0, 0.1, np.random.default_rng(0))], poses, 5)
 
 
 def test_bad_input_is_refused_with_the_value(maze):

@@ -2,22 +2,21 @@
 
 Fitness-based evolution evaluates many candidate networks, each on several robots, for a
 thousand steps. Stepping a :class:`~colony.sim.swarm.Swarm` and calling the controller in
-numpy between steps costs a Python round trip per step; here the controller is compiled into
-the step loop instead. P controllers drive R robots each, ``P x R`` robots in one world, for T
-steps, and the sensing, motion and collision are the core's own compiled functions
-(:func:`~colony.sim.kernels.sense_robot`, :func:`~colony.sim.kernels.move_robot`,
-:func:`~colony.sim.kernels.robot_blocked`), so a robot moves exactly as under the
-PettingZoo env.
+numpy between steps costs a Python round trip per step; here the controller's compiled twin
+(:mod:`colony.control.twin`) runs inside the step loop instead. P controllers drive R robots
+each, ``P x R`` robots in one world, for T steps, and the sensing, motion and collision are the
+core's own compiled functions (:func:`~colony.sim.kernels.sense_robot`,
+:func:`~colony.sim.kernels.move_robot`, :func:`~colony.sim.kernels.robot_blocked`), so a robot
+moves exactly as under the PettingZoo env.
 
-Two controllers are compiled in: the MLP of :class:`~colony.control.mlp.MLPController`
-(:func:`evaluate_networks`) and the paper's :class:`~colony.control.controllers.RuleController`
-(:func:`evaluate_rule`, the reference and the benchmark's load). Readings are rounded to
-float32 and actions computed in the float32 and float64 steps the numpy controllers take, so
-the results equal those of the env driven by the same controller from the same poses; see
-``tests/colony/sim/test_population.py``. The network's float64 sums and logistic function
-cannot follow numpy's BLAS and vector tanh to the last bit, so equality rests on the float32
-rounding of its actions: over 64 random networks x 10 robots x 1000 steps in a 64x64 maze, all
-640 distances equal those of :func:`colony.control.rollout.run` with the MLPController.
+Any controller with a twin can be evaluated here (:func:`evaluate_controllers`); the network
+(:func:`evaluate_networks`) and the paper's rule controller (:func:`evaluate_rule`) have theirs.
+Readings are rounded to float32 and each twin returns the float32 actions its ``act`` would,
+so the results equal those of the env driven by the same controller from the same poses; see
+``tests/colony/learning/test_population.py``. The network's float64 sums and logistic
+function cannot follow numpy's BLAS and vector tanh to the last bit, so equality rests on the
+float32 rounding of its actions: over 64 random networks x 10 robots x 1000 steps in a 64x64
+maze, all 640 distances equal those of :func:`colony.control.rollout.run` with the MLPController.
 
 Without ``interact`` (the paper's setting) every robot is independent, and each thread runs
 whole robots through all T steps. With ``interact`` all ``P x R`` robots see and block each
@@ -40,13 +39,15 @@ from dataclasses import dataclass
 
 import numba
 import numpy as np
+from numba import types
 from numpy.typing import ArrayLike, NDArray
 
-from colony.control.controllers import Centre, RuleController
-from colony.control.mlp import MLPController
-from colony.control.rollout import STUCK_WINDOW
-from colony.errors import ConfigError
 from colony import threads
+from colony.control.controllers import RuleController
+from colony.control.mlp import MLPController, pack_twin
+from colony.control.rollout import STUCK_WINDOW
+from colony.control.twin import FUNCTION_TYPE, Twin, twin_of
+from colony.errors import ConfigError
 from colony.sim.kernels import move_robot, robot_blocked, sense_robot, sensor_directions
 from colony.sim.robot import RobotSpec
 from colony.sim.swarm import Swarm
@@ -54,8 +55,6 @@ from colony.sim.world import World
 
 __all__ = ["PopulationResult", "evaluate_networks", "evaluate_controllers", "evaluate_rule"]
 
-_MLP = 0
-_RULE = 1
 _CHUNK_ROBOTS = 8
 """Robots per chunk of work handed to a thread."""
 
@@ -79,82 +78,26 @@ class PopulationResult:
     steps: int
 
 
-@numba.njit(cache=True, inline="always")
-def _control(kind, weights, p, n_hidden, bias, in_scale, out_scale, gain, threshold, centre_both, obs, i, hidden):
-    """Wheel speeds (left, right) of robot i from its float32 readings ``obs[i]``, as controller p.
-
-    The MLP computes as :meth:`MLPController.act`, float64 inside and float32 out (the float64
-    sums may differ from numpy's BLAS and vector tanh in the last bit, which the float32
-    rounding of the action absorbs); the rule as :meth:`RuleController.act`, float32 sums
-    left to right, bit for bit.
-    """
-    n_in = obs.shape[1]
-    if kind == _MLP:
-        w = weights[p]
-        a = hidden[i]
-        n_wh = (n_in + bias) * n_hidden
-        for h in range(n_hidden):
-            a[h] = w[n_in * n_hidden + h] if bias else 0.0
-        for k in range(n_in):
-            x = np.float64(obs[i, k]) * in_scale[k]
-            row = k * n_hidden
-            for h in range(n_hidden):
-                a[h] += x * w[row + h]
-        for h in range(n_hidden):
-            # The logistic function as 1 / (1 + exp(-u)), three times cheaper than by tanh.
-            a[h] = 1.0 / (1.0 + math.exp(-a[h]))
-        left = 0.0
-        right = 0.0
-        for h in range(n_hidden):
-            left += a[h] * w[n_wh + 2 * h]
-            right += a[h] * w[n_wh + 2 * h + 1]
-        if bias:
-            left += w[n_wh + 2 * n_hidden]
-            right += w[n_wh + 2 * n_hidden + 1]
-        return np.float64(np.float32(left * out_scale[0])), np.float64(np.float32(right * out_scale[1]))
-    half = n_in // 2
-    right_side = np.float32(0.0)
-    for k in range(half):
-        right_side += obs[i, k]
-    left_side = np.float32(0.0)
-    for k in range(n_in - half, n_in):
-        left_side += obs[i, k]
-    if n_in % 2 == 1 and centre_both:
-        middle = np.float32(0.5) * obs[i, half]
-        right_side += middle
-        left_side += middle
-    total = np.float32(0.0)
-    for k in range(n_in):
-        total += obs[i, k]
-    left32 = gain * right_side
-    right32 = gain * left_side
-    if total < threshold:
-        right32 = -right32
-    return np.float64(left32), np.float64(right32)
-
-
-# Kernel arguments travel in two tuples:
-#   body  = (solid, cell_size, cos_a, sin_a, max_t, radius, wheel_base, dt, max_speed), the world and robot;
-#   brain = (kind, weights, n_hidden, bias, in_scale, out_scale, gain, threshold, centre_both), the controllers.
-# Each kernel has a serial and a parallel driver, each a function of its own (numba's disk cache
-# keys by function, not by options); the serial ones run when the thread budget is one thread.
+# Kernel arguments: body = (solid, cell_size, cos_a, sin_a, max_t, radius, wheel_base, dt,
+# max_speed), the world and robot; twin, the controllers' compiled act; params (P, K), one row per
+# controller. Each kernel has a serial and a parallel driver, each a function of its own (numba's
+# disk cache keys by function, not by options); the serial ones run on a one-thread budget.
+_BODY = types.Tuple((types.boolean[:, ::1], types.float64, types.float64[::1], types.float64[::1], types.float64,
+                     types.float64, types.float64, types.float64, types.float64))
+_RUN = (_BODY, FUNCTION_TYPE, types.float64[:, ::1], types.int64[::1], types.float64[:, ::1], types.int64,
+        types.float32[:, ::1], types.float64[:, ::1], types.float64[:, :, ::1], types.float64[::1], types.int64[::1])
+"""Argument types of the drivers: body, twin, params, owner, poses, steps, obs, scratch, ring, distance, refused."""
 _serial = numba.njit(cache=True, nogil=True)
 _parallel = numba.njit(cache=True, nogil=True, parallel=True)
 
 
 @numba.njit(cache=True, inline="always")
-def _act(brain, p, obs, i, hidden):
-    kind, weights, n_hidden, bias, in_scale, out_scale, gain, threshold, centre_both = brain
-    return _control(kind, weights, p, n_hidden, bias, in_scale, out_scale, gain, threshold, centre_both, obs, i, hidden)
-
-
-@numba.njit(cache=True, inline="always")
-def _run_robot(i, body, brain, poses, owner, steps, obs, hidden, ring, distance, refused):
+def _run_robot(i, body, twin, params, owner, poses, steps, obs, scratch, ring, distance, refused):
     """Robot i through all steps, in place on poses (robots that do not interact)."""
     solid, cell_size, cos_a, sin_a, max_t, radius, wheel_base, dt, max_speed = body
     keep = ring.shape[1]
     first = steps + 1 - keep  # the first pose index the stuck test looks at
-    p = owner[i]
+    row = params[owner[i]]
     dist = 0.0
     count = 0
     if first == 0:
@@ -162,7 +105,7 @@ def _run_robot(i, body, brain, poses, owner, steps, obs, hidden, ring, distance,
         ring[i, 0, 1] = poses[i, 1]
     for t in range(steps):
         sense_robot(solid, cell_size, poses, i, cos_a, sin_a, max_t, radius, False, obs)
-        left, right = _act(brain, p, obs, i, hidden)
+        left, right = twin(row, obs, np.int64(i), scratch[i])
         x, y, h, d, no = move_robot(
             solid, cell_size, poses[i, 0], poses[i, 1], poses[i, 2], left, right, wheel_base, dt, max_speed
         )
@@ -181,26 +124,26 @@ def _run_robot(i, body, brain, poses, owner, steps, obs, hidden, ring, distance,
 
 
 @_serial
-def _independent_serial(body, brain, poses, owner, steps, obs, hidden, ring, distance, refused):
+def _independent_serial(body, twin, params, owner, poses, steps, obs, scratch, ring, distance, refused):
     for i in range(poses.shape[0]):
-        _run_robot(i, body, brain, poses, owner, steps, obs, hidden, ring, distance, refused)
+        _run_robot(i, body, twin, params, owner, poses, steps, obs, scratch, ring, distance, refused)
 
 
 @_parallel
-def _independent_parallel(body, brain, poses, owner, steps, obs, hidden, ring, distance, refused):
+def _independent_parallel(body, twin, params, owner, poses, steps, obs, scratch, ring, distance, refused):
     """Each thread runs whole robots through all steps."""
     for i in numba.prange(poses.shape[0]):
-        _run_robot(i, body, brain, poses, owner, steps, obs, hidden, ring, distance, refused)
+        _run_robot(i, body, twin, params, owner, poses, steps, obs, scratch, ring, distance, refused)
 
 
 # The interacting loop's per-robot phases are compiled as calls, not inlined: its step is
 # dominated by the O(N^2) pair tests anyway, and it builds in half the time.
 @numba.njit(cache=True)
-def _propose(i, body, brain, poses, owner, obs, hidden, new, travelled, held):
+def _propose(i, body, twin, params, owner, poses, obs, scratch, new, travelled, held):
     """Robot i senses every disc, acts and moves into ``new``; ``held``: its move was refused by a cell."""
     solid, cell_size, cos_a, sin_a, max_t, radius, wheel_base, dt, max_speed = body
     sense_robot(solid, cell_size, poses, i, cos_a, sin_a, max_t, radius, True, obs)
-    left, right = _act(brain, owner[i], obs, i, hidden)
+    left, right = twin(params[owner[i]], obs, np.int64(i), scratch[i])
     x, y, h, d, no = move_robot(
         solid, cell_size, poses[i, 0], poses[i, 1], poses[i, 2], left, right, wheel_base, dt, max_speed
     )
@@ -249,11 +192,11 @@ def _interacting_start(body, poses, ring, steps):
 
 # Two passes as in kernels.block_robots: every robot is judged on the same new poses.
 @_serial
-def _interacting_serial(body, brain, poses, owner, steps, obs, hidden, ring, distance, refused):
+def _interacting_serial(body, twin, params, owner, poses, steps, obs, scratch, ring, distance, refused):
     (new, travelled, held, blocked), limit = _interacting_start(body, poses, ring, steps)
     for t in range(steps):
         for i in range(poses.shape[0]):
-            _propose(i, body, brain, poses, owner, obs, hidden, new, travelled, held)
+            _propose(i, body, twin, params, owner, poses, obs, scratch, new, travelled, held)
         for i in range(poses.shape[0]):
             _judge(i, poses, new, travelled, limit, blocked)
         for i in range(poses.shape[0]):
@@ -261,12 +204,12 @@ def _interacting_serial(body, brain, poses, owner, steps, obs, hidden, ring, dis
 
 
 @_parallel
-def _interacting_parallel(body, brain, poses, owner, steps, obs, hidden, ring, distance, refused):
+def _interacting_parallel(body, twin, params, owner, poses, steps, obs, scratch, ring, distance, refused):
     """All robots sense and move, then moves into a disc are undone; the threads meet after each phase."""
     (new, travelled, held, blocked), limit = _interacting_start(body, poses, ring, steps)
     for t in range(steps):
         for i in numba.prange(poses.shape[0]):
-            _propose(i, body, brain, poses, owner, obs, hidden, new, travelled, held)
+            _propose(i, body, twin, params, owner, poses, obs, scratch, new, travelled, held)
         for i in numba.prange(poses.shape[0]):
             _judge(i, poses, new, travelled, limit, blocked)
         for i in numba.prange(poses.shape[0]):
@@ -296,6 +239,17 @@ def _confined_parallel(ring, final, cell_size, stuck):
         _confine(i, ring, final, cell_size, stuck)
 
 
+def _entry(driver):
+    """``driver`` compiled (or loaded from the disk cache) for :data:`_RUN`, its twin a first-class function.
+
+    Declared, not inferred: passed a dispatcher, numba would compile (and cache) the loop anew for
+    every twin; typed as a function of the twin's signature, one compilation serves them all.
+    """
+    if _RUN not in driver.overloads:
+        driver.compile(_RUN)
+    return driver.get_overload(_RUN)
+
+
 def _start_poses(world: World, poses: ArrayLike, groups: int | None, spec: RobotSpec, interact: bool) -> NDArray:
     """(P, R, 3) validated poses, headings wrapped to [-pi, pi] as the Swarm does."""
     array = np.asarray(poses, dtype=np.float64)
@@ -314,8 +268,8 @@ def _start_poses(world: World, poses: ArrayLike, groups: int | None, spec: Robot
     return np.array(swarm.poses, dtype=np.float64).reshape(array.shape)
 
 
-def _simulate(world, poses, spec, steps, interact, stuck_window, kind, weights, n_hidden, bias, in_scale,
-              out_scale, gain, threshold, centre_both) -> PopulationResult:
+def _simulate(world: World, poses: NDArray, spec: RobotSpec, steps: int, interact: bool, stuck_window: int,
+              function, params: NDArray, scratch: int) -> PopulationResult:
     for name, value, low in (("steps", steps, 0), ("stuck_window", stuck_window, 0)):
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
             raise ConfigError(f"{name} must be an integer >= {low}, got {value!r}")
@@ -331,21 +285,18 @@ def _simulate(world, poses, spec, steps, interact, stuck_window, kind, weights, 
     ring = np.empty((n, keep, 2))
     body = (np.ascontiguousarray(world.solid), float(world.cell_size), cos_a, sin_a, spec.max_range / world.cell_size,
             float(spec.radius), float(spec.wheel_base), float(spec.dt), float(spec.max_wheel_speed))
-    brain = (kind, np.array(weights, dtype=np.float64, order="C"), int(n_hidden), int(bias),
-             np.array(in_scale, dtype=np.float64), np.array(out_scale, dtype=np.float64),
-             np.float32(gain), np.float32(threshold), bool(centre_both))
-    obs = np.empty((n, spec.num_sensors), dtype=np.float32)
-    hidden = np.empty((n, max(int(n_hidden), 1)))
+    args = (body, function, np.ascontiguousarray(params, dtype=np.float64), owner, flat, int(steps),
+            np.empty((n, spec.num_sensors), dtype=np.float32), np.zeros((n, max(int(scratch), 1))), ring, distance,
+            refused)
     if threads.claim() > 1:
         kernel = _interacting_parallel if interact else _independent_parallel
         # Small chunks handed out as threads free up: a thread slowed by other work on the machine
         # holds up the rest by a few robots, not by half of them.
         with numba.parallel_chunksize(_CHUNK_ROBOTS):
-            kernel(body, brain, flat, owner, int(steps), obs, hidden, ring, distance, refused)
+            _entry(kernel)(*args)
         _confined_parallel(ring, steps % keep, float(world.cell_size), stuck)
     else:
-        kernel = _interacting_serial if interact else _independent_serial
-        kernel(body, brain, flat, owner, int(steps), obs, hidden, ring, distance, refused)
+        _entry(_interacting_serial if interact else _independent_serial)(*args)
         _confined_serial(ring, steps % keep, float(world.cell_size), stuck)
     shape = (groups, robots)
     return PopulationResult(distance.reshape(shape), refused.reshape(shape), stuck.reshape(shape), int(steps))
@@ -396,13 +347,15 @@ def evaluate_networks(
         row = int(np.argwhere(~np.isfinite(weights))[0, 0])
         raise ConfigError(f"chromosomes[{row}] holds NaN or infinite weights")
     start = _start_poses(world, poses, len(weights), spec, interact)
-    return _simulate(world, start, spec, steps, interact, stuck_window, _MLP, weights, first.n_hidden, first.bias,
-                     first.input_scale, first.output_scale, 0.0, 0.0, False)
+    head = first.twin()
+    params = np.stack([pack_twin(w, first.n_hidden, first.bias, first.input_scale, first.output_scale)
+                       for w in weights]) if len(weights) else np.zeros((0, len(head.params)))
+    return _simulate(world, start, spec, steps, interact, stuck_window, head.function, params, head.scratch)
 
 
 def evaluate_controllers(
     world: World,
-    controllers: Sequence[MLPController],
+    controllers: Sequence[object],
     poses: ArrayLike,
     steps: int,
     spec: RobotSpec | None = None,
@@ -410,21 +363,29 @@ def evaluate_controllers(
     interact: bool = False,
     stuck_window: int = STUCK_WINDOW,
 ) -> PopulationResult:
-    """:func:`evaluate_networks` for MLPController objects of one shape and scaling."""
+    """Run P controllers with compiled twins (:mod:`colony.control.twin`) of one kind, R robots each.
+
+    Raises:
+        ConfigError: a controller has no twin, or its twin differs in kind or shape from the first's.
+    """
     if not controllers:
-        raise ConfigError("controllers is empty; give at least one MLPController")
-    head = controllers[0]
-    for index, c in enumerate(controllers):
-        if not isinstance(c, MLPController):
-            raise ConfigError(f"controllers[{index}] is a {type(c).__name__}; only MLPController is compiled in")
-        if (c.n_inputs, c.n_hidden, c.n_outputs, c.bias) != (head.n_inputs, head.n_hidden, head.n_outputs, head.bias) or \
-                not (np.array_equal(c.input_scale, head.input_scale) and np.array_equal(c.output_scale, head.output_scale)):
-            raise ConfigError(f"controllers[{index}] ({c!r}) differs in shape or scaling from controllers[0] ({head!r})")
-    return evaluate_networks(
-        world, np.stack([c.to_chromosome() for c in controllers]), poses, steps, spec, n_hidden=head.n_hidden,
-        bias=head.bias, input_scale=head.input_scale, output_scale=head.output_scale, interact=interact,
-        stuck_window=stuck_window,
-    )
+        raise ConfigError("controllers is empty; give at least one controller with a compiled twin")
+    twins: list[Twin] = []
+    for index, controller in enumerate(controllers):
+        found = twin_of(controller)
+        if found is None:
+            raise ConfigError(f"controllers[{index}] is a {type(controller).__name__}, which has no compiled twin "
+                              "(a twin() method, see colony.control.twin); run it with colony.control.rollout.run")
+        head = twins[0] if twins else found
+        if found.function is not head.function or found.params.shape != head.params.shape \
+                or found.scratch != head.scratch or not isinstance(controller, type(controllers[0])):
+            raise ConfigError(f"controllers[{index}] ({controller!r}) differs in kind or shape from controllers[0] "
+                              f"({controllers[0]!r}); evaluate controllers of one kind together")
+        twins.append(found)
+    spec = spec if spec is not None else RobotSpec()
+    start = _start_poses(world, poses, len(controllers), spec, interact)
+    return _simulate(world, start, spec, steps, interact, stuck_window, twins[0].function,
+                     np.stack([t.params for t in twins]), twins[0].scratch)
 
 
 def evaluate_rule(
@@ -439,9 +400,8 @@ def evaluate_rule(
 ) -> PopulationResult:
     """Run the rule controller on (G, R, 3) or (R, 3) poses in one compiled call; results (G, R)."""
     spec = spec if spec is not None else RobotSpec()
-    rule = rule if rule is not None else RuleController()
+    found = (rule if rule is not None else RuleController()).twin()
     array = np.asarray(poses, dtype=np.float64)
     start = _start_poses(world, array[None] if array.ndim == 2 else array, None, spec, interact)
-    dummy = np.zeros((1, 1))
-    return _simulate(world, start, spec, steps, interact, stuck_window, _RULE, dummy, 0, False, np.ones(1),
-                     np.ones(2), rule.gain, rule.threshold, rule.centre is Centre.BOTH)
+    params = np.broadcast_to(found.params, (len(start), len(found.params)))
+    return _simulate(world, start, spec, steps, interact, stuck_window, found.function, params, found.scratch)

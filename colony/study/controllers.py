@@ -1,0 +1,136 @@
+"""The controllers a study compares, each registered once: its name, how a replicate builds it, its label and colour.
+
+The study's config checks ``controllers`` against this registry, a replicate builds each
+controller through its entry, the figures take their labels and colours from it, and the CLI
+lists its names. A controller's compiled twin for population evaluation, if it has one, lives
+beside its class (:mod:`colony.control.twin`). Adding a controller to the study is one entry::
+
+    from colony.study.controllers import ControllerEntry, register
+
+    register(ControllerEntry("straight", "straight ahead", "#8172b2", build=lambda data: Learned(Straight())))
+
+and ``controllers = ["rule", "straight"]`` in a study's TOML (``--controllers rule,straight``).
+An entry registered at run time is seen by this process only; for a study's worker processes,
+put the entry in a module of your own and name it in your package's ``colony.controllers``
+entry points (``straight = "mypackage.controllers:STRAIGHT"``), which every process loads.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Callable
+from dataclasses import dataclass
+from importlib import metadata
+
+from colony.control.random_speed import calibrated_random
+from colony.errors import ConfigError
+from colony.study.learners import Learned, LearningInput, evolved_network, gradient_network, paper_network
+
+__all__ = ["ControllerEntry", "REGISTRY", "register", "entry", "names", "ENTRY_POINTS"]
+
+ENTRY_POINTS = "colony.controllers"
+"""The entry-point group from which every process loads further registered controllers."""
+
+_NAME = re.compile(r"[a-z][a-z0-9_]*")
+
+
+@dataclass(frozen=True, slots=True)
+class ControllerEntry:
+    """One controller a study can compare.
+
+    Attributes:
+        name: its name in configs, results and on the command line (lower case, digits, ``_``).
+        label: its name in figures.
+        colour: its colour in figures (a matplotlib colour).
+        build: makes the controller of one replicate from what the replicate recorded.
+        learned: trained on the replicate's recording (its training facts go into the results).
+    """
+
+    name: str
+    label: str
+    colour: str
+    build: Callable[[LearningInput], Learned]
+    learned: bool = True
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not _NAME.fullmatch(self.name):
+            raise ConfigError(f"controller name {self.name!r}: use lower-case letters, digits and '_', "
+                              "starting with a letter")
+        if not callable(self.build):
+            raise ConfigError(f"controller {self.name!r}: build must be a function of the replicate's LearningInput")
+
+
+def _rule(data: LearningInput) -> Learned:
+    """The paper's two rules, as the replicate recorded them."""
+    return Learned(data.rule)
+
+
+def _random(data: LearningInput) -> Learned:
+    """Section IV: wheel speeds N(mean, spread) of the rule controller's in the training world."""
+    controller = calibrated_random(data.world, data.rule, data.spec, num_robots=data.config.robots,
+                                   steps=data.config.steps[data.world.name], speed_rng=data.rng("speed"),
+                                   draw_rng=data.rng("random"))
+    return Learned(controller)
+
+
+REGISTRY: dict[str, ControllerEntry] = {}
+"""Registered controllers by name, in the order they were registered."""
+
+
+def register(new: ControllerEntry) -> ControllerEntry:
+    """Add ``new`` to the registry; returns it.
+
+    Raises:
+        ConfigError: another controller is registered under its name.
+    """
+    if not isinstance(new, ControllerEntry):
+        raise ConfigError(f"register() takes a ControllerEntry, got {type(new).__name__}")
+    if new.name in REGISTRY and REGISTRY[new.name] != new:
+        raise ConfigError(f"a controller named {new.name!r} is registered already")
+    REGISTRY[new.name] = new
+    return new
+
+
+for _entry in (
+    ControllerEntry("rule", "rule-based", "#4c72b0", _rule, learned=False),
+    ControllerEntry("random", "random", "#c44e52", _random, learned=False),
+    ControllerEntry("neural", "neural network", "#55a868", paper_network),
+    ControllerEntry("gradient", "gradient-fitted network", "#dd8452", gradient_network),
+    ControllerEntry("evolved", "fitness-evolved network", "#8172b2", evolved_network),
+):
+    register(_entry)
+
+_plugins_loaded = False
+
+
+def _load_plugins() -> None:
+    """Register the entries named in installed packages' ``colony.controllers`` entry points, once."""
+    global _plugins_loaded
+    if _plugins_loaded:
+        return
+    _plugins_loaded = True
+    for point in metadata.entry_points(group=ENTRY_POINTS):
+        try:
+            loaded = point.load()
+        except Exception as err:  # a broken plug-in names itself, it does not stop the study
+            raise ConfigError(f"entry point {point.name!r} ({point.value}) of {ENTRY_POINTS!r} "
+                              f"failed to load: {err}") from err
+        register(loaded)
+
+
+def names() -> tuple[str, ...]:
+    """Every registered controller's name."""
+    _load_plugins()
+    return tuple(REGISTRY)
+
+
+def entry(name: str) -> ControllerEntry:
+    """The entry of the controller called ``name``.
+
+    Raises:
+        ConfigError: no controller of that name is registered.
+    """
+    _load_plugins()
+    if name not in REGISTRY:
+        raise ConfigError(f"unknown controller {name!r}; registered are {', '.join(REGISTRY)}")
+    return REGISTRY[name]

@@ -1,0 +1,92 @@
+"""The controller registry: one entry adds a controller to the study, its figures and population evaluation."""
+
+import csv
+import json
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+import pytest
+
+import colony
+from colony import cli
+from colony.control import twin
+from colony.control.rollout import run
+from colony.errors import ConfigError
+from colony.learning.population import evaluate_controllers
+from colony.study import controllers
+from colony.study.config import StudyConfig
+from colony.study.controllers import ControllerEntry, entry, register
+from colony.study.learners import Learned
+
+from conftest import TINY
+
+
+@numba.njit(twin.SIGNATURE)
+def _straight_twin(params, obs, i, scratch):
+    speed = np.float64(np.float32(params[0]))
+    return speed, speed
+
+
+@dataclass(frozen=True)
+class Straight:
+    """Both wheels at one speed, whatever the sensors say; its twin beside it."""
+
+    speed: float
+
+    def act(self, observations):
+        return np.full((len(observations), 2), self.speed, dtype=np.float32)
+
+    def twin(self):
+        return twin.Twin(_straight_twin, np.array([self.speed]))
+
+
+@pytest.fixture
+def straight(monkeypatch):
+    monkeypatch.setattr(controllers, "REGISTRY", dict(controllers.REGISTRY))
+    return register(ControllerEntry("straight", "straight ahead", "#937860", lambda data: Learned(Straight(1.5))))
+
+
+def test_a_registered_controller_runs_through_colony_reproduce(straight, tmp_path):
+    flags = [f"--{k.replace('_', '-')}={v}" for k, v in TINY.items()]
+    status = cli.main(["reproduce", "--out", str(tmp_path), "--quiet", "--seeds", "0-1", "--jobs", "1",
+                       "--controllers", "rule,straight", *flags])
+    assert status == 0
+    results = json.loads((tmp_path / "results.json").read_text())
+    assert {world: list(row) for world, row in results["distance"].items()} == {
+        world: ["rule", "straight"] for world in ("maze", "aggregate", "empty")}
+    # In Empty World only the border stops it: no robot travels more than its speed for every step.
+    with (tmp_path / "robots.csv").open() as handle:
+        empty = [float(row["distance"]) for row in csv.DictReader(handle)
+                 if row["world"] == "empty" and row["controller"] == "straight"]
+    assert len(empty) == 2 * TINY["repetitions"] * TINY["robots"]
+    assert max(empty) == pytest.approx(1.5 * 0.1 * TINY["steps_empty"]) and min(empty) >= 0
+    assert results["settings"]["controllers"] == ["rule", "straight"]
+    assert "straight" in json.loads((tmp_path / "tasks" / "default" / "seed_0.json").read_text())["training"]
+    assert (tmp_path / "figure4_distance.png").stat().st_size > 0
+
+
+def test_a_twin_beside_the_class_is_enough_for_population_evaluation():
+    world = colony.make_world("maze", 24, seed=5)
+    poses = colony.random_poses(world, 6, np.random.default_rng(6))
+    pair = [Straight(1.0), Straight(0.4)]
+    result = evaluate_controllers(world, pair, poses, 120)
+    for p, controller in enumerate(pair):
+        trajectory = run(world, controller, poses, 120)
+        np.testing.assert_array_equal(result.distance[p], trajectory.distance)
+        np.testing.assert_array_equal(result.stuck[p], trajectory.stuck())
+
+
+def test_the_registry_names_every_controller_and_refuses_a_clash(straight):
+    assert controllers.names()[:5] == ("rule", "random", "neural", "gradient", "evolved")
+    assert entry("straight") is straight and entry("rule").label == "rule-based"
+    assert not entry("random").learned and entry("neural").learned
+    with pytest.raises(ConfigError, match="registered already"):
+        register(ControllerEntry("straight", "other", "k", lambda data: Learned(Straight(1.0))))
+    with pytest.raises(ConfigError, match="lower-case letters"):
+        ControllerEntry("../escape", "x", "k", lambda data: None)
+    with pytest.raises(ConfigError, match="unknown controller 'nope'; registered are rule, random"):
+        entry("nope")
+    with pytest.raises(ConfigError, match="allowed values are .*'straight'"):
+        StudyConfig(controllers=("rule", "nope"))
+    assert StudyConfig(controllers=("rule", "straight")).learned == ("straight",)
