@@ -115,10 +115,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     header("colony training benchmark", args.neighbours)
     # Compile (or load the cached kernels) before timing anything.
     for acceptance in Acceptance:
-        train(x[:20], y[:20], TrainingConfig(n_hidden=2, max_trials=100, acceptance=acceptance), **scales)
+        train(x[:20], y[:20], TrainingConfig(hidden=2, trials=100, acceptance=acceptance), **scales)
 
     def rate() -> float:
-        result = train(x, y, TrainingConfig(n_hidden=10, max_trials=trials // 10, seed=args.seed), **scales)
+        result = train(x, y, TrainingConfig(hidden=10, trials=trials // 10, seed=args.seed), **scales)
         return result.trials / result.elapsed
 
     print(columns(args.neighbours))
@@ -130,7 +130,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(header)
     print("-" * len(header))
     for hidden in args.hidden:
-        config = TrainingConfig(n_hidden=hidden, max_trials=trials, seed=args.seed)
+        config = TrainingConfig(hidden=hidden, trials=trials, seed=args.seed)
         result = train(x, y, config, **scales, validation=(xv, yv))
         ref_train, ref_held, ref_s = lbfgs_reference(xs, ys, xvs, yvs, hidden, lbfgs_iter)
         print(f"{hidden:>6} {result.controller.n_weights:>7} {result.trials / result.elapsed:>10,.0f} "
@@ -144,7 +144,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     for acceptance in Acceptance:
         errors = []
         for seed in range(3):
-            config = TrainingConfig(n_hidden=10, max_trials=budget, acceptance=acceptance, seed=seed)
+            config = TrainingConfig(hidden=10, trials=budget, acceptance=acceptance, seed=seed)
             errors.append(train(x, y, config, **scales).train_error)
         means[acceptance] = float(np.mean(errors))
         print(f"  {acceptance.value:>8}: " + "  ".join(f"{e:.5f}" for e in errors) + f"   mean {means[acceptance]:.5f}")

@@ -20,12 +20,12 @@ runs ``jobs x cores`` threads on ``cores`` cores. colony therefore counts thread
 from __future__ import annotations
 
 import contextlib
-import operator
 import os
 import sys
 import warnings
 from collections.abc import Iterator
 
+from colony import validate
 from colony.errors import ConfigError
 
 __all__ = [
@@ -64,12 +64,9 @@ def team_size() -> int:
 
 def _check(n: object, where: str) -> int:
     try:
-        value = operator.index(n)  # type: ignore[arg-type]
-    except TypeError:
-        value = 0
-    if isinstance(n, bool) or value < 1:
-        raise ConfigError(f"{where} must be a whole number of threads >= 1, got {n!r}")
-    return value
+        return validate.integer(n, where, low=1)
+    except ConfigError:
+        raise ConfigError(f"{where} must be a whole number of threads >= 1, got {n!r}") from None
 
 
 def _from_environment() -> int | None:

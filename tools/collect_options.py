@@ -4,14 +4,15 @@ mock's fault plan, the robots, the wire, the timing against the robots' watchdog
 from __future__ import annotations
 
 import argparse
-import contextlib
 import os
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from colony import validate
 from colony.commands.arguments import check_new_output, integer_at_least, positive_number
 from colony.errors import ConfigError
+from colony.files import Staged
 from colony.hardware.calibration import Calibration
 from colony.sim.robot import RobotSpec
 from firmware_protocol import COLONY_ROBOT_IDS
@@ -140,19 +141,7 @@ def parse_robot_ids(text: str | None) -> tuple[int, ...]:
     """``"1-3,5"`` -> (1, 2, 3, 5); each id is checked before a range is expanded."""
     if text is None:
         return tuple(COLONY_ROBOT_IDS)
-    ids: list[int] = []
-    for part in text.split(","):
-        low, _, high = part.partition("-")
-        try:
-            first, last = int(low), int(high or low)
-        except ValueError:
-            raise ConfigError(f"--robots {text!r} must list ids like 1-8 or 1,2,5") from None
-        if not 1 <= first <= last <= MAX_ROBOT_ID:
-            raise ConfigError(f"--robots {text!r}: {part!r} must be ids in 1..{MAX_ROBOT_ID}, low to high")
-        ids.extend(range(first, last + 1))
-    if not ids or len(set(ids)) != len(ids):
-        raise ConfigError(f"--robots {text!r} must list distinct robot ids")
-    return tuple(ids)
+    return validate.id_list(text, "--robots", low=1, high=MAX_ROBOT_ID)
 
 
 def check_source(args: argparse.Namespace, robot_ids: tuple[int, ...]) -> None:
@@ -210,20 +199,22 @@ def check_timing(args: argparse.Namespace, calibration: Calibration, spec: Robot
     return watchdog_s
 
 
-class Output:
-    """A file written under a temporary name beside ``path`` and renamed over it when the run is done.
+class Output(Staged):
+    """A :class:`colony.files.Staged` file of this run: ``run.partial-<pid>.cds`` beside ``path``.
 
-    Not ``colony.commands.arguments.atomic_output``, which removes its file when the block raises:
-    here an interrupted run keeps its complete file, and a failed or killed one leaves its rows
-    under a name that says whose they are (``run.partial-<pid>.cds``).
+    An interrupted run keeps its complete file, and a failed or killed one leaves its rows
+    under a name that says whose they are.
     """
 
+    option: str
+
     def __init__(self, option: str, path: str) -> None:
-        self.option, self.path = option, Path(path)
-        keep = self.path.suffixes[-2:] if self.path.suffix.lower() == ".gz" else self.path.suffixes[-1:]
+        target = Path(path)
+        keep = target.suffixes[-2:] if target.suffix.lower() == ".gz" else target.suffixes[-1:]
         suffix = "".join(keep)  # kept last: python-can picks the log format by it
-        base = self.path.name[: len(self.path.name) - len(suffix)]
-        self.partial = self.path.with_name(f"{base}.partial-{os.getpid()}{suffix}")
+        base = target.name[: len(target.name) - len(suffix)]
+        super().__init__(target, target.with_name(f"{base}.partial-{os.getpid()}{suffix}"))
+        object.__setattr__(self, "option", option)
 
     def check(self, force: bool, inputs: Sequence[str]) -> None:
         """Refuse an output that exists (unless ``force``), is an input, is a folder, or cannot be written."""
@@ -232,10 +223,4 @@ class Output:
             raise ConfigError(f"{self.option} {str(self.path)!r}: {str(self.partial)!r} is in the way (an "
                               "earlier run's?); move it")
 
-    def commit(self) -> None:
-        if self.partial.exists():
-            os.replace(self.partial, self.path)
 
-    def discard(self) -> None:
-        with contextlib.suppress(FileNotFoundError):
-            self.partial.unlink()

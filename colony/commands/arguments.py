@@ -4,16 +4,16 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import math
 import os
-import secrets
 from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from colony import validate
 from colony.errors import ConfigError
+from colony.files import atomic_output
 
 if TYPE_CHECKING:
     from colony.control.controllers import Controller
@@ -37,28 +37,12 @@ __all__ = [
 
 def integer_at_least(minimum: int):
     """An argparse type: an integer >= ``minimum``, refused with a message that says so."""
-
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            value = None
-        if value is None or value < minimum:
-            raise argparse.ArgumentTypeError(f"must be an integer >= {minimum}, got {text!r}")
-        return value
-
-    return parse
+    return validate.command_line(validate.integer, int, low=minimum)
 
 
 def positive_number(text: str) -> float:
     """An argparse type: a finite number > 0."""
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
-    return value
+    return validate.command_line(validate.real, float, above=0)(text)
 
 
 count = integer_at_least(1)
@@ -142,30 +126,6 @@ def check_new_output(
     if target.exists() and not force:
         raise ConfigError(f"{flag} {name!r} exists; give --force to replace it, or another file name")
     return target
-
-
-@contextlib.contextmanager
-def atomic_output(path: str | os.PathLike[str]) -> Iterator[Path]:
-    """A fresh temporary name in ``path``'s folder, renamed to ``path`` only if the block succeeds.
-
-    The temporary file (hidden, same suffix, so writers that go by suffix still work) is
-    removed when the block raises, Ctrl-C included; an existing ``path`` is replaced only by
-    a whole new file, in one rename.
-    """
-    target = Path(path)
-    while True:
-        temporary = target.with_name(f".{target.stem}.{secrets.token_hex(4)}.tmp{target.suffix}")
-        try:
-            os.close(os.open(temporary, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o666))
-            break
-        except FileExistsError:
-            continue
-    try:
-        yield temporary
-        os.replace(temporary, target)
-    except BaseException:
-        temporary.unlink(missing_ok=True)
-        raise
 
 
 def recorded_robot(metadata: Mapping[str, Any]) -> RobotSpec:

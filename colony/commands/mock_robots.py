@@ -17,6 +17,7 @@ import threading
 import time
 from typing import Any
 
+from colony import validate
 from colony.commands.arguments import natural, positive_number
 from colony.errors import ConfigError
 
@@ -73,19 +74,7 @@ def _robot_ids(text: str) -> tuple[int, ...]:
     """``"1-8"`` or ``"1,2,5"`` -> ids, each checked against 1..31 before any range is expanded."""
     from firmware_protocol.wire.schema import MAX_ROBOT_ID
 
-    ids: list[int] = []
-    for part in text.split(","):
-        low, _, high = part.partition("-")
-        try:
-            first, last = int(low), int(high or low)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"must list ids like 1-8 or 1,2,5, got {text!r}") from None
-        if not 1 <= first <= last <= MAX_ROBOT_ID:
-            raise argparse.ArgumentTypeError(f"ids must be ranges within 1..{MAX_ROBOT_ID}, got {part!r} in {text!r}")
-        ids.extend(range(first, last + 1))
-    if len(set(ids)) != len(ids):
-        raise argparse.ArgumentTypeError(f"must list distinct robot ids, got {text!r}")
-    return tuple(ids)
+    return validate.command_line(validate.id_list, low=1, high=MAX_ROBOT_ID)(text)
 
 
 def _id_text(ids: tuple[int, ...]) -> str:

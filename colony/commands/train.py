@@ -40,7 +40,7 @@ def run(args: argparse.Namespace) -> int:
                   f"training on the {rows} rows it holds", file=sys.stderr)
     x, y = dataset.training_arrays()
     spec = recorded_robot(dataset.metadata)
-    config = TrainingConfig(n_hidden=args.hidden, max_trials=args.trials, seed=args.seed,
+    config = TrainingConfig(hidden=args.hidden, trials=args.trials, seed=args.seed,
                             max_seconds=args.seconds)
     result = train(x, y, config, input_scale=1.0 / spec.max_range, output_scale=spec.max_wheel_speed,
                    progress=not args.quiet)

@@ -15,6 +15,7 @@ import numba
 import numpy as np
 
 from colony.control import twin
+from colony import validate
 from colony.errors import ConfigError
 
 __all__ = ["Controller", "Centre", "RuleController", "RandomController", "check_observations"]
@@ -78,11 +79,9 @@ class RuleController:
     centre: Centre = Centre.IGNORE
 
     def __post_init__(self) -> None:
-        if not (np.isfinite(self.gain) and self.gain > 0):
-            raise ConfigError(f"RuleController.gain must be a positive number, got {self.gain!r}")
-        if not (np.isfinite(self.threshold) and self.threshold >= 0):
-            raise ConfigError(f"RuleController.threshold must be >= 0, got {self.threshold!r}")
-        object.__setattr__(self, "centre", Centre(self.centre))
+        validate.real(self.gain, "RuleController.gain", above=0)
+        validate.real(self.threshold, "RuleController.threshold", low=0)
+        object.__setattr__(self, "centre", validate.choice(self.centre, "RuleController.centre", Centre))
 
     def act(self, observations: np.ndarray) -> np.ndarray:
         """(N, S) readings -> (N, 2) wheel speeds by Rules 1 and 2."""
@@ -161,10 +160,8 @@ class RandomController:
     rng: np.random.Generator = field(repr=False)
 
     def __post_init__(self) -> None:
-        if not np.isfinite(self.mean):
-            raise ConfigError(f"RandomController.mean must be finite, got {self.mean!r}")
-        if not (np.isfinite(self.spread) and self.spread >= 0):
-            raise ConfigError(f"RandomController.spread must be >= 0, got {self.spread!r}")
+        validate.real(self.mean, "RandomController.mean")
+        validate.real(self.spread, "RandomController.spread", low=0)
         if not isinstance(self.rng, np.random.Generator):
             raise ConfigError("RandomController.rng must be a seeded numpy.random.Generator")
 

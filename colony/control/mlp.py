@@ -39,6 +39,7 @@ from numpy.typing import ArrayLike, NDArray
 from colony import threads
 from colony.control import twin, weights_file
 from colony.control.weights_file import FILE_FORMAT, FILE_VERSION
+from colony import validate
 from colony.errors import ConfigError
 from colony.sim.robot import RobotSpec
 
@@ -263,8 +264,7 @@ class MLPController:
             ConfigError: the chromosome's length does not match the shape, or a size is < 1.
         """
         for name, value in (("n_inputs", n_inputs), ("n_hidden", n_hidden), ("n_outputs", n_outputs)):
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-                raise ConfigError(f"{name} must be an integer >= 1, got {value!r}")
+            validate.integer(value, name, low=1)
         c = np.asarray(chromosome, dtype=np.float64)
         expected = cls.chromosome_length(n_inputs, n_hidden, n_outputs, bias)
         if c.shape != (expected,):

@@ -9,6 +9,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from colony.control.controllers import Controller
+from colony import validate
 from colony.errors import ConfigError
 from colony.sim.robot import RobotSpec
 from colony.sim.swarm import Swarm
@@ -74,8 +75,7 @@ def run(
 
     With a ``writer``, every robot's sensor vector and chosen actions are recorded each step.
     """
-    if steps < 0:
-        raise ConfigError(f"steps must be >= 0, got {steps}")
+    steps = validate.integer(steps, "steps", low=0)
     swarm = Swarm(world, poses, spec, interact=interact, sensor_noise=sensor_noise, rng=rng)
     n = swarm.num_robots
     history = np.empty((steps + 1, n, 3))
@@ -122,12 +122,10 @@ def run_side_by_side(
     poses = np.asarray(poses, dtype=np.float64)
     if poses.ndim != 3 or poses.shape[2] != 3:
         raise ConfigError(f"poses must have shape (repetitions, N, 3); got {poses.shape}")
-    if steps < 0:
-        raise ConfigError(f"steps must be >= 0, got {steps}")
+    steps = validate.integer(steps, "steps", low=0)
     if (sensor_noise > 0 or actuator_noise > 0) and rng is None:
         raise ConfigError("sensor or actuator noise needs a seeded numpy.random.Generator as rng")
-    if not (np.isfinite(actuator_noise) and actuator_noise >= 0):
-        raise ConfigError(f"actuator_noise must be a finite standard deviation >= 0, got {actuator_noise!r}")
+    validate.real(actuator_noise, "actuator_noise", low=0)
     reps, n, _ = poses.shape
     flat = poses.reshape(reps * n, 3)
     per = reps * n

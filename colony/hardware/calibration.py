@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from colony import validate
 from colony.errors import ConfigError
 from colony.sim.robot import RobotSpec
 from firmware_protocol.host.session import MAX_SPEED_MM_S
@@ -28,10 +28,7 @@ class Calibration:
     cell_mm: float = 100.0
 
     def __post_init__(self) -> None:
-        if isinstance(self.cell_mm, bool) or not isinstance(self.cell_mm, (int, float)) or not (
-            math.isfinite(self.cell_mm) and self.cell_mm > 0
-        ):
-            raise ConfigError(f"Calibration.cell_mm must be a positive number of millimetres, got {self.cell_mm!r}")
+        validate.real(self.cell_mm, "Calibration.cell_mm", above=0)
 
     def check_top_speed(self, spec: RobotSpec, name: str = "Calibration.cell_mm") -> None:
         """Raise ConfigError, naming ``name``, if the robot's top speed does not fit a command in mm/s."""

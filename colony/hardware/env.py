@@ -39,6 +39,7 @@ import numpy as np
 from pettingzoo import ParallelEnv
 
 from colony.sim.agents import action_array, robot_spaces
+from colony import validate
 from colony.errors import ConfigError
 from colony.hardware.calibration import Calibration
 from colony.sim.robot import RobotSpec
@@ -66,8 +67,7 @@ class HardwareEnv(ParallelEnv):
         robot: RobotSpec | None = None,
         calibration: Calibration | None = None,
     ) -> None:
-        if isinstance(max_cycles, bool) or not isinstance(max_cycles, int) or max_cycles < 1:
-            raise ConfigError(f"max_cycles must be a positive integer, got {max_cycles!r}")
+        max_cycles = validate.integer(max_cycles, "max_cycles", low=1)
         self.link = link
         self.robot = robot if robot is not None else RobotSpec()
         self.calibration = calibration if calibration is not None else Calibration()

@@ -39,6 +39,7 @@ from typing import Any, BinaryIO
 import numpy as np
 
 from colony.errors import DatasetError
+from colony.files import Staged
 
 __all__ = ["FORMAT_VERSION", "Dataset", "DatasetWriter", "load_dataset", "row_dtype", "write_dataset"]
 
@@ -250,7 +251,7 @@ class DatasetWriter:
         self._file.close()
         self._file = None
         if self.partial_path != self.path:
-            os.replace(self.partial_path, self.path)
+            Staged(self.path, self.partial_path).commit()
 
     def __enter__(self) -> DatasetWriter:
         return self

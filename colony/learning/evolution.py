@@ -53,14 +53,16 @@ from numpy.typing import NDArray
 from tqdm import tqdm
 
 from colony.control.mlp import MLPController
+from colony import validate
 from colony.errors import ConfigError
+from colony.files import atomic_output
 from colony.learning.training import mutation_probability
 from colony.learning.training_kernels import mutate
 from colony.learning.population import evaluate_networks, evaluate_rule
 from colony.sim.robot import RobotSpec
 from colony.sim.swarm import random_poses
 from colony.sim.world import World
-from colony.sim.worldgen import DEFAULT_WORLD_SIZE, WORLD_NAMES, make_world
+from colony.sim.worldgen import DEFAULT_WORLD_SIZE, WorldName, make_world
 
 __all__ = ["Optimizer", "EvolutionConfig", "EvolutionResult", "CURVE_COLUMNS", "evolve", "scenarios", "held_out"]
 
@@ -100,7 +102,7 @@ class EvolutionConfig:
         max_seconds: wall-time budget, seconds, checked between generations; None for none.
         refused_penalty: fitness lost per refused move, world units.
         stuck_penalty: fitness lost by a robot that ends stuck, world units.
-        n_hidden: hidden units; with ``bias``, the paper's network as ``colony train`` makes it.
+        hidden: hidden units; with ``bias``, the paper's network as ``colony train`` makes it.
         bias: hidden and output units carry a bias.
         init_scale: initial weights uniform in ``[-init_scale, init_scale]``, as the GA's.
         sigma0: CMA-ES initial step size, weight units.
@@ -122,7 +124,7 @@ class EvolutionConfig:
     max_seconds: float | None = None
     refused_penalty: float = 0.1
     stuck_penalty: float = 20.0
-    n_hidden: int = 10
+    hidden: int = 10
     bias: bool = True
     init_scale: float = 0.1
     sigma0: float = 0.5
@@ -131,31 +133,20 @@ class EvolutionConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        def bad(name: str, rule: str) -> ConfigError:
-            return ConfigError(f"EvolutionConfig.{name} {rule}, got {getattr(self, name)!r}")
-
-        try:
-            object.__setattr__(self, "optimizer", Optimizer(self.optimizer))
-        except ValueError:
-            raise bad("optimizer", f"must be one of {[o.value for o in Optimizer]}") from None
-        if self.world not in WORLD_NAMES:
-            raise bad("world", f"must be one of {list(WORLD_NAMES)}")
+        set_ = object.__setattr__
+        set_(self, "optimizer", validate.choice(self.optimizer, "EvolutionConfig.optimizer", Optimizer))
+        set_(self, "world", validate.choice(self.world, "EvolutionConfig.world", WorldName))
         for name, low in (("world_size", 5), ("worlds", 1), ("robots", 1), ("steps", 1), ("generations", 1),
-                          ("population", 2), ("n_hidden", 1), ("seed", 0)):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
-                raise bad(name, f"must be an integer >= {low}")
+                          ("population", 2), ("hidden", 1), ("seed", 0)):
+            set_(self, name, validate.integer(getattr(self, name), f"EvolutionConfig.{name}", low=low))
         for name in ("fresh_worlds", "bias"):
-            if not isinstance(getattr(self, name), (bool, np.bool_)):
-                raise bad(name, "must be true or false")
+            set_(self, name, validate.flag(getattr(self, name), f"EvolutionConfig.{name}"))
         for name, positive in (("refused_penalty", False), ("stuck_penalty", False), ("init_scale", True),
                                ("sigma0", True), ("hb", False), ("mutation_fraction", True)):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or \
-                    value < 0 or (positive and value == 0):
-                raise bad(name, f"must be a finite number {'>' if positive else '>='} 0")
-        if self.max_seconds is not None and not (isinstance(self.max_seconds, (int, float)) and self.max_seconds > 0):
-            raise bad("max_seconds", "must be a number > 0 or null")
+            bounds = {"above": 0.0} if positive else {"low": 0.0}
+            set_(self, name, validate.real(getattr(self, name), f"EvolutionConfig.{name}", **bounds))
+        if self.max_seconds is not None:
+            set_(self, "max_seconds", validate.real(self.max_seconds, "EvolutionConfig.max_seconds", above=0))
 
     @classmethod
     def load(cls, path: str | os.PathLike[str], **overrides: Any) -> EvolutionConfig:
@@ -182,6 +173,9 @@ class EvolutionConfig:
         if not isinstance(values, Mapping):
             raise ConfigError(f"{source} must hold a table of settings, got {type(values).__name__}")
         known = {f.name for f in fields(cls)}
+        values = dict(values)
+        if "n_hidden" in values and "hidden" not in values:  # the name of this setting before version 0.2
+            values["hidden"] = values.pop("n_hidden")
         unknown = sorted(set(values) - known)
         if unknown:
             raise ConfigError(f"{source}: unknown setting(s) {unknown}; known are {sorted(known)}")
@@ -238,7 +232,7 @@ def _evaluate(config: EvolutionConfig, chromosomes: NDArray, cases) -> tuple[NDA
     fitness = np.zeros(len(chromosomes))
     distance = np.zeros(len(chromosomes))
     for world, poses in cases:
-        r = evaluate_networks(world, chromosomes, poses, config.steps, n_hidden=config.n_hidden, bias=config.bias)
+        r = evaluate_networks(world, chromosomes, poses, config.steps, n_hidden=config.hidden, bias=config.bias)
         score = r.distance - config.refused_penalty * r.refused - config.stuck_penalty * r.stuck
         fitness += score.mean(axis=1)
         distance += r.distance.mean(axis=1)
@@ -333,16 +327,15 @@ class _OnePlusLambda:
 
 def _controller(config: EvolutionConfig, chromosome: NDArray) -> MLPController:
     spec = RobotSpec()
-    return MLPController.from_chromosome(chromosome, n_inputs=spec.num_sensors, n_hidden=config.n_hidden,
+    return MLPController.from_chromosome(chromosome, n_inputs=spec.num_sensors, n_hidden=config.hidden,
                                          n_outputs=2, bias=config.bias, input_scale=1.0 / spec.max_range,
                                          output_scale=spec.max_wheel_speed)
 
 
 def _save_state(path: Path, config: EvolutionConfig, curve, candidates, fitness) -> None:
-    tmp = path.with_name(path.name + ".tmp.npz")
-    np.savez(tmp, config=np.array(json.dumps(config.to_dict())), curve=np.array(curve, dtype=np.float64),
-             candidates=np.array(candidates, dtype=np.float64), fitness=np.array(fitness, dtype=np.float64))
-    os.replace(tmp, path)
+    with atomic_output(path) as tmp:  # its suffix is .npz, so np.savez adds none
+        np.savez(tmp, config=np.array(json.dumps(config.to_dict())), curve=np.array(curve, dtype=np.float64),
+                 candidates=np.array(candidates, dtype=np.float64), fitness=np.array(fitness, dtype=np.float64))
 
 
 def _load_state(path: Path, config: EvolutionConfig) -> tuple[list, list, list]:
@@ -382,7 +375,7 @@ def evolve(
     """
     config = EvolutionConfig() if config is None else config
     start = time.perf_counter()
-    n_w = MLPController.chromosome_length(RobotSpec().num_sensors, config.n_hidden, 2, config.bias)
+    n_w = MLPController.chromosome_length(RobotSpec().num_sensors, config.hidden, 2, config.bias)
     init_rng = np.random.default_rng(np.random.SeedSequence(config.seed, spawn_key=(_INIT,)))
     x0 = init_rng.uniform(-config.init_scale, config.init_scale, n_w)
     strategy = (_Cmaes if config.optimizer is Optimizer.CMAES else _OnePlusLambda)(config, x0)

@@ -20,6 +20,7 @@ from scipy.optimize import minimize
 from threadpoolctl import threadpool_limits
 
 from colony.control.mlp import MLPController
+from colony import validate
 from colony.errors import ConfigError
 from colony.learning.training import _check_set
 
@@ -31,7 +32,7 @@ class GradientConfig:
     """Settings of the gradient fit.
 
     Attributes:
-        n_hidden: hidden units of the network.
+        hidden: hidden units of the network.
         bias: hidden and output units carry a bias, as :class:`~colony.learning.training.TrainingConfig`.
         max_iterations: L-BFGS iterations at most.
         tolerance: stop when the error (eq. 5, scaled units) falls by less than this fraction
@@ -40,7 +41,7 @@ class GradientConfig:
         seed: seed of the initial weights' :class:`numpy.random.SeedSequence`.
     """
 
-    n_hidden: int = 10
+    hidden: int = 10
     bias: bool = True
     max_iterations: int = 2000
     tolerance: float = 1e-12
@@ -48,16 +49,11 @@ class GradientConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        for name, low in (("n_hidden", 1), ("max_iterations", 1), ("seed", 0)):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
-                raise ConfigError(f"GradientConfig.{name} must be an integer >= {low}, got {value!r}")
-        if not isinstance(self.bias, (bool, np.bool_)):
-            raise ConfigError(f"GradientConfig.bias must be True or False, got {self.bias!r}")
+        for name, low in (("hidden", 1), ("max_iterations", 1), ("seed", 0)):
+            object.__setattr__(self, name, validate.integer(getattr(self, name), f"GradientConfig.{name}", low=low))
+        object.__setattr__(self, "bias", validate.flag(self.bias, "GradientConfig.bias"))
         for name in ("tolerance", "init_scale"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value) and value > 0):
-                raise ConfigError(f"GradientConfig.{name} must be a finite number > 0, got {value!r}")
+            object.__setattr__(self, name, validate.real(getattr(self, name), f"GradientConfig.{name}", above=0))
 
 
 def fit_gradient(
@@ -86,7 +82,7 @@ def fit_gradient(
     if not isinstance(config, GradientConfig):
         raise ConfigError(f"config must be a GradientConfig, got {type(config).__name__}")
     x, y = _check_set(observations, actions, "training set")
-    shape = dict(n_inputs=x.shape[1], n_hidden=config.n_hidden, n_outputs=y.shape[1], bias=config.bias)
+    shape = dict(n_inputs=x.shape[1], n_hidden=config.hidden, n_outputs=y.shape[1], bias=config.bias)
     n_w = MLPController.chromosome_length(**shape)
     # The initial weights are drawn exactly as the genetic training draws them from its seed.
     rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(config.seed)))

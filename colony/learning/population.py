@@ -47,6 +47,7 @@ from colony.control.controllers import RuleController
 from colony.control.mlp import MLPController, pack_twin
 from colony.control.rollout import STUCK_WINDOW
 from colony.control.twin import FUNCTION_TYPE, Twin, twin_of
+from colony import validate
 from colony.errors import ConfigError
 from colony.sim.kernels import move_robot, robot_blocked, sense_robot, sensor_directions
 from colony.sim.robot import RobotSpec
@@ -270,9 +271,8 @@ def _start_poses(world: World, poses: ArrayLike, groups: int | None, spec: Robot
 
 def _simulate(world: World, poses: NDArray, spec: RobotSpec, steps: int, interact: bool, stuck_window: int,
               function, params: NDArray, scratch: int) -> PopulationResult:
-    for name, value, low in (("steps", steps, 0), ("stuck_window", stuck_window, 0)):
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
-            raise ConfigError(f"{name} must be an integer >= {low}, got {value!r}")
+    steps = validate.integer(steps, "steps", low=0)
+    stuck_window = validate.integer(stuck_window, "stuck_window", low=0)
     groups, robots = poses.shape[:2]
     flat = np.ascontiguousarray(poses.reshape(-1, 3))
     n = len(flat)

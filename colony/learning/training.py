@@ -53,6 +53,7 @@ from numpy.typing import ArrayLike, NDArray
 from tqdm import tqdm
 
 from colony.errors import ConfigError, DatasetError
+from colony import validate
 from colony.control.mlp import MLPController
 from colony.memory import check_memory
 from colony.learning.training_kernels import Evaluation, dataset_trials, example_trials
@@ -82,7 +83,7 @@ class StopReason(enum.StrEnum):
     """Why training stopped."""
 
     TRIALS = "trials"
-    """The trial budget ``max_trials`` was used up."""
+    """The trial budget ``trials`` was used up."""
     TARGET = "target"
     """The training error reached ``target_error``."""
     TIME = "time"
@@ -94,10 +95,10 @@ class TrainingConfig:
     """Hyperparameters of the genetic training; the defaults follow the paper where it gives values.
 
     Attributes:
-        n_hidden: hidden units of the network.
+        hidden: hidden units of the network.
         bias: give hidden and output units a bias (a weight from a constant input of 1);
             ``False`` is the paper's eq. (3) exactly.
-        max_trials: trial budget (one trial = one mutation and the evaluation deciding on it);
+        trials: trial budget (one trial = one mutation and the evaluation deciding on it);
             ``None`` for no trial budget.
         target_error: stop once the training error (eq. 5, scaled units) is at or below this;
             0 never stops early.
@@ -114,9 +115,9 @@ class TrainingConfig:
         seed: seed of the run's :class:`numpy.random.SeedSequence`.
     """
 
-    n_hidden: int = 10
+    hidden: int = 10
     bias: bool = True
-    max_trials: int | None = 2_000_000
+    trials: int | None = 2_000_000
     target_error: float = 0.0
     max_seconds: float | None = None
     hb: float = 1.0
@@ -127,50 +128,33 @@ class TrainingConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        def bad(field: str, rule: str) -> ConfigError:
-            return ConfigError(f"TrainingConfig.{field} {rule}, got {getattr(self, field)!r}")
+        def name(field: str) -> str:
+            return f"TrainingConfig.{field}"
 
-        def is_int(value: object) -> bool:
-            return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
-
-        def is_real(value: object) -> bool:
-            return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
-
-        if not is_int(self.n_hidden) or self.n_hidden < 1:
-            raise bad("n_hidden", "must be an integer >= 1")
-        if not isinstance(self.bias, (bool, np.bool_)):
-            raise bad("bias", "must be True or False")
-        if self.max_trials is not None and (not is_int(self.max_trials) or self.max_trials < 1):
-            raise bad("max_trials", "must be an integer >= 1 or None")
-        if not is_real(self.target_error) or not math.isfinite(self.target_error) or self.target_error < 0:
-            raise bad("target_error", "must be a finite number >= 0")
-        if self.max_seconds is not None and (
-            not is_real(self.max_seconds) or not math.isfinite(self.max_seconds) or self.max_seconds <= 0
-        ):
-            raise bad("max_seconds", "must be a finite number > 0 or None")
-        if self.max_trials is None and self.max_seconds is None:
-            raise bad("max_trials", "and max_seconds cannot both be None (training would never stop)")
-        if not is_real(self.hb) or not math.isfinite(self.hb) or self.hb < 0:
-            raise bad("hb", "must be a finite number >= 0 (the paper used values near 1)")
-        if self.base_mutate_prob is not None and (
-            not is_real(self.base_mutate_prob) or not 0 < self.base_mutate_prob <= 1
-        ):
-            raise bad("base_mutate_prob", "must be in (0, 1] or None (meaning 1 / n_weights)")
-        if not is_real(self.mutation_fraction) or not 0 < self.mutation_fraction <= 1:
-            raise bad("mutation_fraction", "must be a number in (0, 1] (the paper used 0.01 to 0.05)")
+        set_ = object.__setattr__
+        set_(self, "hidden", validate.integer(self.hidden, name("hidden"), low=1))
+        set_(self, "bias", validate.flag(self.bias, name("bias")))
+        if self.trials is not None:
+            set_(self, "trials", validate.integer(self.trials, name("trials"), low=1))
+        set_(self, "target_error", validate.real(self.target_error, name("target_error"), low=0))
+        if self.max_seconds is not None:
+            set_(self, "max_seconds", validate.real(self.max_seconds, name("max_seconds"), above=0))
+        if self.trials is None and self.max_seconds is None:
+            raise ConfigError("TrainingConfig.trials and max_seconds cannot both be None (training would never stop)")
+        set_(self, "hb", validate.real(self.hb, name("hb"), low=0))
+        if self.base_mutate_prob is not None:
+            set_(self, "base_mutate_prob", validate.real(self.base_mutate_prob, name("base_mutate_prob"), above=0,
+                                                        high=1))
+        set_(self, "mutation_fraction", validate.real(self.mutation_fraction, name("mutation_fraction"), above=0,
+                                                     high=1))
         if not 0.01 <= self.mutation_fraction <= 0.05:
             warnings.warn(
                 f"TrainingConfig.mutation_fraction = {self.mutation_fraction!r} lies outside the paper's "
                 "1% to 5% of the initial weight magnitude", stacklevel=3,
             )
-        if not is_real(self.init_scale) or not math.isfinite(self.init_scale) or self.init_scale <= 0:
-            raise bad("init_scale", "must be a finite number > 0")
-        try:
-            object.__setattr__(self, "acceptance", Acceptance(self.acceptance))
-        except ValueError:
-            raise bad("acceptance", f"must be one of {[a.value for a in Acceptance]}") from None
-        if not is_int(self.seed) or self.seed < 0:
-            raise bad("seed", "must be an integer >= 0")
+        set_(self, "init_scale", validate.real(self.init_scale, name("init_scale"), above=0))
+        set_(self, "acceptance", validate.choice(self.acceptance, name("acceptance"), Acceptance))
+        set_(self, "seed", validate.integer(self.seed, name("seed"), low=0))
 
 
 @dataclass(frozen=True, slots=True)
@@ -302,7 +286,7 @@ def train(
     x, y = _check_set(observations, actions, "training set")
     n, n_in = x.shape
     n_out = y.shape[1]
-    hid, bias = config.n_hidden, config.bias
+    hid, bias = config.hidden, config.bias
     n_w = MLPController.chromosome_length(n_in, hid, n_out, bias)
     # The (H, N) activation caches of the training and validation sets (four more in dataset
     # acceptance) and a handful of chromosome-sized vectors, float64.
@@ -368,10 +352,10 @@ def train(
 
     trials = accepted = pos = 0
     reason = StopReason.TARGET if sse <= target_sse else None
-    bar = tqdm(total=config.max_trials, disable=not progress, unit="trial", unit_scale=True, desc="training")
+    bar = tqdm(total=config.trials, disable=not progress, unit="trial", unit_scale=True, desc="training")
     try:
         while reason is None:
-            todo = chunk if config.max_trials is None else min(chunk, config.max_trials - trials)
+            todo = chunk if config.trials is None else min(chunk, config.trials - trials)
             batch_start = time.perf_counter()
             common = (rng, sigma, base_p, config.hb, sse_base, target_sse, todo, pos, sse,
                       vs.XT, vs.TT, vs.UT, vs.AT, vs.YT, vs.sse_m, epochs_out, vepochs_out)
@@ -396,7 +380,7 @@ def train(
             bar.set_postfix(error=f"{sse / norm:.3g}", refresh=False)
             if hit:
                 reason = StopReason.TARGET
-            elif config.max_trials is not None and trials >= config.max_trials:
+            elif config.trials is not None and trials >= config.trials:
                 reason = StopReason.TRIALS
             elif config.max_seconds is not None and time.perf_counter() - start >= config.max_seconds:
                 reason = StopReason.TIME

@@ -22,6 +22,7 @@ from pettingzoo import AECEnv, ParallelEnv
 from pettingzoo.utils import parallel_to_aec
 
 from colony.sim import render
+from colony import validate
 from colony.errors import ConfigError
 from colony.sim.agents import action_array, robot_spaces
 from colony.sim.robot import RobotSpec
@@ -65,20 +66,14 @@ class ColonyEnv(ParallelEnv[str, Observation, NDArray[np.float32]]):
         world_params: Mapping[str, Any] | None = None,
         cell_size: float = 1.0,
     ) -> None:
-        if isinstance(num_robots, bool) or not isinstance(num_robots, (int, np.integer)) or num_robots < 1:
-            raise ConfigError(f"num_robots must be a positive integer, got {num_robots!r}")
+        num_robots = validate.integer(num_robots, "num_robots", low=1)
         # Each agent has a name, two spaces and dict entries (about 1.6 kB measured), beside the core's arrays.
         check_memory(int(num_robots) * 2048 + robot_memory(num_robots), f"{num_robots} agents")
-        if isinstance(max_cycles, bool) or not isinstance(max_cycles, (int, np.integer)) or max_cycles < 1:
-            raise ConfigError(f"max_cycles must be a positive integer, got {max_cycles!r}")
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ConfigError(
-                f"render_mode {render_mode!r} is not supported; use None, 'rgb_array' or 'human'"
-            )
-        if not (np.isfinite(sensor_noise) and sensor_noise >= 0):
-            raise ConfigError(f"sensor_noise must be a finite standard deviation >= 0, got {sensor_noise!r}")
-        if isinstance(world_size, bool) or not isinstance(world_size, (int, np.integer)) or world_size < 3:
-            raise ConfigError(f"world_size must be an integer of at least 3 cells, got {world_size!r}")
+        max_cycles = validate.integer(max_cycles, "max_cycles", low=1)
+        if render_mode is not None:
+            validate.choice(render_mode, "render_mode", self.metadata["render_modes"])
+        sensor_noise = validate.real(sensor_noise, "sensor_noise", low=0)
+        world_size = validate.integer(world_size, "world_size", low=3)
         self.robot = robot if robot is not None else RobotSpec()
         self.world_source = world
         self.world_size = int(world_size)

@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from colony import validate
 from colony.errors import ConfigError
 
 __all__ = ["RobotSpec"]
@@ -40,16 +40,10 @@ class RobotSpec:
 
     def __post_init__(self) -> None:
         for name in ("wheel_base", "max_wheel_speed", "dt", "max_range", "radius"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
-                math.isfinite(value) and value > 0
-            ):
-                raise ConfigError(f"RobotSpec.{name} must be a positive finite number, got {value!r}")
-        if isinstance(self.num_sensors, bool) or not isinstance(self.num_sensors, int) or self.num_sensors < 1:
-            raise ConfigError(f"RobotSpec.num_sensors must be a positive integer, got {self.num_sensors!r}")
+            validate.real(getattr(self, name), f"RobotSpec.{name}", above=0)
+        validate.integer(self.num_sensors, "RobotSpec.num_sensors", low=1)
         spacing = self.sensor_spacing_deg
-        if not (isinstance(spacing, (int, float)) and math.isfinite(spacing) and spacing >= 0):
-            raise ConfigError(f"RobotSpec.sensor_spacing_deg must be a finite angle >= 0, got {spacing!r}")
+        validate.real(spacing, "RobotSpec.sensor_spacing_deg", low=0)
         if (self.num_sensors - 1) * spacing > 360:
             raise ConfigError(
                 f"{self.num_sensors} sensors {spacing} degrees apart span more than a full turn"

@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from colony.sim import kernels
+from colony import validate
 from colony.errors import ActionError, ConfigError
 from colony.memory import check_memory
 from colony.sim.robot import RobotSpec
@@ -103,8 +104,7 @@ def random_poses(
     With ``min_separation`` > 0 (interacting discs), robots are at least that far apart;
     the draw is refused when the world has no room for them.
     """
-    if n < 0:
-        raise ConfigError(f"number of robots must be >= 0, got {n}")
+    n = validate.integer(n, "number of robots", low=0)
     check_robot_count(n)
     free = world.free_cells
     poses = np.empty((n, 3), dtype=np.float64)
@@ -163,8 +163,7 @@ class Swarm:
         self.world = world
         self.spec = spec if spec is not None else RobotSpec()
         self.spec.check_world(world.cell_size)
-        if not (np.isfinite(sensor_noise) and sensor_noise >= 0):
-            raise ConfigError(f"sensor_noise must be a finite standard deviation >= 0, got {sensor_noise!r}")
+        validate.real(sensor_noise, "sensor_noise", low=0)
         if sensor_noise > 0 and rng is None:
             raise ConfigError("sensor_noise > 0 needs a seeded numpy.random.Generator as rng")
         self.interact = bool(interact)

@@ -18,7 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
-from colony.errors import MapFormatError, WorldError
+from colony import validate
+from colony.errors import ConfigError, MapFormatError, WorldError
 from colony.memory import check_memory
 
 __all__ = ["Cell", "World", "MIN_MAP_SIZE"]
@@ -62,8 +63,10 @@ class World:
             raise WorldError(
                 f"a world needs at least {MIN_MAP_SIZE}x{MIN_MAP_SIZE} cells, got {rows}x{cols}"
             )
-        if not (np.isfinite(self.cell_size) and self.cell_size > 0):
-            raise WorldError(f"cell_size must be a positive number, got {self.cell_size!r}")
+        try:
+            validate.real(self.cell_size, "cell_size", above=0)
+        except ConfigError as err:
+            raise WorldError(str(err)) from None
         check_memory(rows * cols * _BYTES_PER_CELL, f"a {rows}x{cols}-cell world")
         grid = np.array(grid, dtype=np.bool_, copy=True)
         # The border is always solid so no robot can leave the world.

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import enum
 import os
 from collections.abc import Callable, Mapping
 from pathlib import Path
@@ -9,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from colony import validate
 from colony.errors import ConfigError, WorldError
 from colony.memory import check_memory
 from colony.sim.world import World
@@ -16,6 +18,7 @@ from colony.sim.world import World
 __all__ = [
     "DEFAULT_WORLD_SIZE",
     "WORLD_NAMES",
+    "WorldName",
     "maze_world",
     "aggregate_world",
     "empty_world",
@@ -34,10 +37,9 @@ search, and (iy, ix) int64 indices of the free cells, in the generator and in th
 
 
 def _check_size(size: int) -> int:
-    if isinstance(size, bool) or not isinstance(size, (int, np.integer)) or size < 3:
-        raise ConfigError(f"world_size must be an integer of at least 3 cells, got {size!r}")
-    check_memory(int(size) ** 2 * GENERATOR_BYTES_PER_CELL, f"a {size}x{size}-cell world")
-    return int(size)
+    size = validate.integer(size, "world_size", low=3)
+    check_memory(size**2 * GENERATOR_BYTES_PER_CELL, f"a {size}x{size}-cell world")
+    return size
 
 
 def _bordered(size: int) -> np.ndarray:
@@ -207,13 +209,21 @@ def empty_world(
     return World(_bordered(_check_size(size)), cell_size=cell_size, name="empty")
 
 
+class WorldName(enum.StrEnum):
+    """The generated worlds (the paper's three, Figure 2), in Figure 4's order."""
+
+    MAZE = "maze"
+    AGGREGATE = "aggregate"
+    EMPTY = "empty"
+
+
 _GENERATORS: dict[str, Callable[..., World]] = {
-    "maze": maze_world,
-    "aggregate": aggregate_world,
-    "empty": empty_world,
+    WorldName.MAZE: maze_world,
+    WorldName.AGGREGATE: aggregate_world,
+    WorldName.EMPTY: empty_world,
 }
 
-WORLD_NAMES: tuple[str, ...] = tuple(_GENERATORS)
+WORLD_NAMES: tuple[WorldName, ...] = tuple(WorldName)
 """Names accepted by :func:`make_world`."""
 
 

@@ -15,13 +15,14 @@ from typing import Any
 
 import numpy as np
 
-from colony.study.config import WORLDS, StudyConfig
+from colony.sim.worldgen import WORLD_NAMES, WorldName
+from colony.study.config import StudyConfig
 from colony.study.figures import figure4, transfer_heatmap, variants_figure
 from colony.study.report import summary_lines, variant_report, write_results, write_robots_csv
+from colony.study.stats import Verdict
 
 __all__ = ["side_by_side", "transfer_matrix", "write_study"]
 
-_SHORT = {"holds": "holds", "not significant": "n.s.", "reversed": "REVERSED"}
 
 
 def side_by_side(reports: Mapping[str, Mapping[str, Any]]) -> str:
@@ -40,7 +41,7 @@ def side_by_side(reports: Mapping[str, Mapping[str, Any]]) -> str:
                 cells.append("-")
                 continue
             lo, hi = f["effect"]["ci"]
-            cells.append(f"{_SHORT[f['verdict']]} {f['effect']['value']:.3g} [{lo:.3g}, {hi:.3g}] "
+            cells.append(f"{Verdict(f['verdict']).short} {f['effect']['value']:.3g} [{lo:.3g}, {hi:.3g}] "
                          f"{f['passes']}/{f['seeds']}")
         lines.append(f"| {text} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
@@ -48,17 +49,17 @@ def side_by_side(reports: Mapping[str, Mapping[str, Any]]) -> str:
 
 def transfer_matrix(
     configs: Mapping[str, StudyConfig], reports: Mapping[str, Mapping[str, Any]], *, a: str = "neural", b: str = "rule"
-) -> tuple[np.ndarray, list[str], list[list[str]]] | None:
+) -> tuple[np.ndarray, list[WorldName], list[list[str]]] | None:
     """(train world x test world) ratio of ``a``'s to ``b``'s mean distance, or None without such variants."""
     by_world = {c.train_world: name for name, c in configs.items()}
     if len(by_world) < 2 or len(by_world) != len(configs):
         return None
-    rows = [w for w in WORLDS if w in by_world]
-    matrix = np.full((len(rows), len(WORLDS)), np.nan)
-    notes = [["" for _ in WORLDS] for _ in rows]
+    rows = [w for w in WORLD_NAMES if w in by_world]
+    matrix = np.full((len(rows), len(WORLD_NAMES)), np.nan)
+    notes = [["" for _ in WORLD_NAMES] for _ in rows]
     for i, train in enumerate(rows):
         report = reports[by_world[train]]
-        for j, test in enumerate(WORLDS):
+        for j, test in enumerate(WORLD_NAMES):
             per_seed = [table[test] for table in report["per_seed"].values()]
             if a not in per_seed[0] or b not in per_seed[0]:
                 return None
@@ -91,8 +92,8 @@ def write_study(
     transfer = transfer_matrix(configs, reports)
     if transfer is not None:
         matrix, rows, notes = transfer
-        study["transfer"] = {"rows": rows, "cols": list(WORLDS), "neural_over_rule": matrix.tolist()}
-        written.append(transfer_heatmap(matrix, rows, WORLDS, out / "transfer_heatmap.png",
+        study["transfer"] = {"rows": rows, "cols": list(WORLD_NAMES), "neural_over_rule": matrix.tolist()}
+        written.append(transfer_heatmap(matrix, rows, WORLD_NAMES, out / "transfer_heatmap.png",
                                         title="Neural / rule mean distance (range over seeds)",
                                         label="neural / rule distance", annotations=notes))
     written.insert(0, out / "study.json")

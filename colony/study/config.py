@@ -14,6 +14,7 @@ and the allowed range. A mutation size outside the paper's 1-5% is allowed with 
 from __future__ import annotations
 
 import dataclasses
+import enum
 import hashlib
 import json
 import math
@@ -24,10 +25,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from colony import validate
 from colony.errors import ConfigError
+from colony.learning.training import Acceptance
+from colony.sim.worldgen import WorldName
 
 __all__ = [
-    "WORLDS",
+    "Layouts",
     "StudyConfig",
     "parse_seeds",
     "format_seeds",
@@ -38,40 +42,22 @@ __all__ = [
     "departures",
 ]
 
-WORLDS = ("maze", "aggregate", "empty")
-"""The paper's three worlds, in Figure 4's order."""
 PAPER_MUTATION_RANGE = (0.01, 0.05)
 """Section III: mutation magnitudes were on average 1% to 5% of the initial weight magnitudes."""
-_ACCEPTANCE = ("example", "dataset")
-_LAYOUTS = ("training", "unseen")
+
+
+class Layouts(enum.StrEnum):
+    """Where a replicate's controllers are tested."""
+
+    TRAINING = "training"
+    """In the layouts the training set was recorded in (the paper)."""
+    UNSEEN = "unseen"
+    """In layouts of the same kinds that the recording never saw."""
 
 
 def parse_seeds(text: str | int | list[int] | tuple[int, ...]) -> tuple[int, ...]:
     """``"0-9"``, ``"3,5,20-29"``, an int or a list of ints -> a sorted tuple of distinct seeds >= 0."""
-    if isinstance(text, bool):
-        raise ConfigError(f"seeds = {text!r}: give seeds like '0-9' or '3,5,20-29' or a list of integers >= 0")
-    if isinstance(text, int):
-        items: list[int] = [text]
-    elif isinstance(text, (list, tuple)):
-        items = list(text)
-    else:
-        items = []
-        for part in str(text).replace(" ", "").split(","):
-            try:
-                if "-" in part:
-                    lo, hi = (int(v) for v in part.split("-", 1))
-                    if hi < lo:
-                        raise ValueError
-                    items.extend(range(lo, hi + 1))
-                else:
-                    items.append(int(part))
-            except ValueError:
-                raise ConfigError(
-                    f"seeds = {text!r}: {part!r} is not a seed or a range lo-hi; write e.g. '0-9' or '3,5,20-29'"
-                ) from None
-    if not items or any(isinstance(s, bool) or not isinstance(s, int) or s < 0 for s in items):
-        raise ConfigError(f"seeds = {text!r}: give one or more integers >= 0, e.g. '0-9' or '3,5,20-29'")
-    return tuple(sorted(set(items)))
+    return validate.id_list(text, "seeds", low=0, merge=True, example="'0-9' or '3,5,20-29'")
 
 
 def format_seeds(seeds: tuple[int, ...]) -> str:
@@ -129,11 +115,11 @@ class StudyConfig:
     robots: int = 10
     repetitions: int = 3
     world_size: int = 40
-    train_world: str = "maze"
+    train_world: WorldName = WorldName.MAZE
     train_steps: int = 50
     min_corner_escapes: int = 0
     max_record_steps: int = 1000
-    test_layouts: str = "training"
+    test_layouts: Layouts = Layouts.TRAINING
     steps_maze: int = 1000
     steps_aggregate: int = 1000
     steps_empty: int = 100
@@ -144,7 +130,7 @@ class StudyConfig:
     rule_threshold: float = 10.0
     hidden: int = 10
     bias: bool = False
-    acceptance: str = "example"
+    acceptance: Acceptance = Acceptance.EXAMPLE
     trials: int = 1_000_000
     mutation_fraction: float = 0.03
     hb: float = 1.0
@@ -156,22 +142,23 @@ class StudyConfig:
     _warnings: tuple[str, ...] = field(default=(), repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "seeds", parse_seeds(self.seeds))
+        set_ = object.__setattr__
+        set_(self, "seeds", parse_seeds(self.seeds))
         if isinstance(self.controllers, str) or not isinstance(self.controllers, (list, tuple)):
             raise ConfigError(f"controllers = {self.controllers!r}: give a list of names, e.g. ['rule', 'random', 'neural']")
-        object.__setattr__(self, "controllers", tuple(self.controllers))
+        set_(self, "controllers", tuple(self.controllers))
         for name, (kind, lo, hi) in _RANGES.items():
-            _check(name, getattr(self, name), kind, lo, hi)
-        _choice("train_world", self.train_world, WORLDS)
-        _choice("test_layouts", self.test_layouts, _LAYOUTS)
-        _choice("acceptance", self.acceptance, _ACCEPTANCE)
+            set_(self, name, _check(name, getattr(self, name), kind, lo, hi))
+        set_(self, "train_world", validate.choice(self.train_world, "train_world", WorldName))
+        set_(self, "test_layouts", validate.choice(self.test_layouts, "test_layouts", Layouts))
+        set_(self, "acceptance", validate.choice(self.acceptance, "acceptance", Acceptance))
         from colony.study.controllers import names
 
         known = names()
         if not self.controllers or len(set(self.controllers)) != len(self.controllers):
             raise ConfigError(f"controllers = {list(self.controllers)!r}: give distinct names among {list(known)}")
         for name in self.controllers:
-            _choice("controllers", name, known)
+            validate.choice(name, "controllers", known)
         if "rule" not in self.controllers:
             raise ConfigError(f"controllers = {list(self.controllers)!r}: 'rule' is needed (it is recorded and compared against)")
         if self.max_record_steps < self.train_steps:
@@ -289,35 +276,22 @@ _RANGES: dict[str, tuple[str, float, float]] = {
 """Allowed values per key: kind and inclusive range."""
 
 
-def _check(name: str, value: Any, kind: str, lo: float, hi: float) -> None:
+def _check(name: str, value: Any, kind: str, lo: float, hi: float) -> Any:
     if kind == "bool":
-        if not isinstance(value, bool):
-            raise ConfigError(f"{name} = {value!r}: allowed values are true and false")
-        return
+        return validate.flag(value, name)
     if kind == "int":
-        ok = isinstance(value, int) and not isinstance(value, bool) and lo <= value <= hi
-        if not ok:
-            raise ConfigError(f"{name} = {value!r}: allowed is an integer from {lo:g} to {hi:g}")
-        return
-    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+        return validate.integer(value, name, low=int(lo), high=int(hi))
     if kind == "prob":
         # None stands for the paper's 1 / n_weights; a value must keep a mutation likely enough
         # that the zero-truncated draw of "one or more" mutated weights ends.
         if value is None:
-            return
-        if not (ok and lo <= value <= hi):
-            raise ConfigError(
-                f"{name} = {value!r}: allowed is a probability from {lo:g} to {hi:g} (leave the key out for "
-                "the paper's 1 / n_weights); a mutation probability that could be 0 never ends the draw"
-            )
-        return
-    if not (ok and lo <= value <= hi):
-        raise ConfigError(f"{name} = {value!r}: allowed is a number from {lo:g} to {hi:g}")
-
-
-def _choice(name: str, value: Any, allowed: tuple[str, ...]) -> None:
-    if value not in allowed:
-        raise ConfigError(f"{name} = {value!r}: allowed values are {', '.join(repr(a) for a in allowed)}")
+            return None
+        try:
+            return validate.real(value, name, low=lo, high=hi)
+        except ConfigError as err:
+            raise ConfigError(f"{err} (leave the key out for the paper's 1 / n_weights); a mutation probability "
+                              "that could be 0 never ends the draw") from None
+    return validate.real(value, name, low=lo, high=hi)
 
 
 _KEYS = tuple(f.name for f in dataclasses.fields(StudyConfig) if not f.name.startswith("_"))

@@ -13,23 +13,23 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.ticker import ScalarFormatter
 
-from colony.study.config import WORLDS
+from colony.sim.worldgen import WORLD_NAMES
 from colony.study.controllers import entry
+from colony.study.stats import Verdict
 
 __all__ = ["figure4", "effects_figure", "variants_figure", "transfer_heatmap"]
 
-_VERDICT_COLOURS = {"holds": "#2a9d4b", "not significant": "#888888", "reversed": "#c0392b"}
 
 
 def figure4(report: Mapping[str, Any], path: Path) -> Path:
     """Figure 4: mean distance per controller and world (bars, std over all robots) with each seed's mean as a dot."""
     distance = report["distance"]
     per_seed = report["per_seed"]
-    figure = Figure(figsize=(3.3 * len(WORLDS), 3.6))
+    figure = Figure(figsize=(3.3 * len(WORLD_NAMES), 3.6))
     figure.subplots_adjust(left=0.07, right=0.99, bottom=0.2, top=0.85, wspace=0.3)
-    axes = figure.subplots(1, len(WORLDS), squeeze=False)[0]
+    axes = figure.subplots(1, len(WORLD_NAMES), squeeze=False)[0]
     jitter = np.random.default_rng(0)
-    for ax, world in zip(axes, WORLDS):
+    for ax, world in zip(axes, WORLD_NAMES):
         names = list(distance[world])
         x = np.arange(len(names))
         ax.bar(x, [distance[world][c]["mean"] for c in names], yerr=[distance[world][c]["std"] for c in names],
@@ -75,7 +75,6 @@ def _draw(findings_by_variant: Mapping[str, Sequence[Mapping[str, Any]]], path: 
     axes = figure.subplots(len(groups), 1, squeeze=False, gridspec_kw={"height_ratios": heights})[:, 0]
     figure.subplots_adjust(left=0.42, right=0.97, top=1 - 0.45 / (sum(heights) + 0.8), bottom=0.06, hspace=0.5)
     palette = ["#4c72b0", "#dd8452", "#55a868", "#c44e52", "#8172b3", "#937860", "#da8bc3", "#8c8c8c"]
-    markers = {"holds": "o", "not significant": "s", "reversed": "X"}
     for ax, (unit, chosen, log) in zip(axes, groups):
         ticks = []
         for i, key in enumerate(chosen):
@@ -85,9 +84,9 @@ def _draw(findings_by_variant: Mapping[str, Sequence[Mapping[str, Any]]], path: 
                     continue
                 y = -(i * (len(variants) + 1) + v)
                 lo, hi = f["effect"]["ci"]
-                colour = _VERDICT_COLOURS[f["verdict"]] if colour_by_verdict else palette[v % len(palette)]
+                colour = Verdict(f["verdict"]).colour if colour_by_verdict else palette[v % len(palette)]
                 ax.plot([lo, hi], [y, y], color=colour, lw=2.5)
-                ax.plot([f["effect"]["value"]], [y], markers[f["verdict"]], color=colour,
+                ax.plot([f["effect"]["value"]], [y], Verdict(f["verdict"]).marker, color=colour,
                         label=name if (i == 0 and not colour_by_verdict) else None)
             ticks.append((-(i * (len(variants) + 1) + (len(variants) - 1) / 2), first[key]["claim"]))
         ax.axvline(first[chosen[0]]["effect"]["null"], color="black", lw=0.8, ls=":")

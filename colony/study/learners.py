@@ -8,10 +8,11 @@ is registered under its name in :mod:`colony.study.controllers`.
 
 from __future__ import annotations
 
+import dataclasses
 import zlib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
 
@@ -65,17 +66,21 @@ class Learned:
 
 
 Learner = Callable[[LearningInput], Learned]
+T = TypeVar("T")
+
+
+def shared_settings(study: StudyConfig, target: type[T], **given: Any) -> T:
+    """A ``target`` config with every setting it shares with the study's (a knob has one name in every
+    config), then ``given``."""
+    shared = {f.name for f in dataclasses.fields(target)} & {f.name for f in dataclasses.fields(study)}  # type: ignore[arg-type]
+    return target(**{name: getattr(study, name) for name in shared - set(given)}, **given)
 
 
 def paper_network(data: LearningInput) -> Learned:
     """The paper's network: an MLP fitted to the examples by its genetic algorithm (Section III)."""
-    from colony.learning.training import Acceptance, TrainingConfig, train
+    from colony.learning.training import TrainingConfig, train
 
-    c = data.config
-    training = TrainingConfig(
-        n_hidden=c.hidden, bias=c.bias, max_trials=c.trials, hb=c.hb, base_mutate_prob=c.base_mutate_prob,
-        mutation_fraction=c.mutation_fraction, init_scale=c.init_scale, acceptance=Acceptance(c.acceptance), seed=data.seed,
-    )
+    training = shared_settings(data.config, TrainingConfig, seed=data.seed)
     result = train(
         data.observations, data.actions, training,
         input_scale=1.0 / data.spec.max_range, output_scale=data.spec.max_wheel_speed,
@@ -130,7 +135,7 @@ def gradient_network(data: LearningInput) -> Learned:
 
     c = data.config
     net = fit_gradient(data.observations, data.actions,
-                       GradientConfig(n_hidden=c.hidden, bias=c.bias, init_scale=c.init_scale, seed=data.seed),
+                       shared_settings(c, GradientConfig, seed=data.seed),
                        input_scale=1.0 / data.spec.max_range, output_scale=data.spec.max_wheel_speed)
     error = net.loss_and_gradient(net.to_chromosome(), data.observations / data.spec.max_range,
                                   data.actions / data.spec.max_wheel_speed)[0]
@@ -148,7 +153,7 @@ def evolved_network(data: LearningInput) -> Learned:
 
     c = data.config
     config = EvolutionConfig(world=data.world.name, world_size=c.world_size, steps=c.steps[data.world.name],
-                             generations=EVOLVE_GENERATIONS, n_hidden=c.hidden, bias=c.bias,
+                             generations=EVOLVE_GENERATIONS, hidden=c.hidden, bias=c.bias,
                              init_scale=c.init_scale, seed=data.seed)
     result = evolve(config)
     net = result.controller

@@ -28,8 +28,8 @@ from colony.control.rollout import run_side_by_side
 from colony.sim.robot import RobotSpec
 from colony.sim.swarm import Swarm, random_poses
 from colony.sim.world import World
-from colony.sim.worldgen import make_world
-from colony.study.config import WORLDS, StudyConfig
+from colony.sim.worldgen import WORLD_NAMES, WorldName, make_world
+from colony.study.config import Layouts, StudyConfig
 from colony.study.controllers import entry
 from colony.study.learners import LearningInput
 
@@ -58,14 +58,14 @@ def _rng(seq: np.random.SeedSequence) -> np.random.Generator:
     return np.random.default_rng(seq)
 
 
-def task_worlds(config: StudyConfig, seed: int) -> tuple[World, dict[str, World]]:
+def task_worlds(config: StudyConfig, seed: int) -> tuple[World, dict[WorldName, World]]:
     """The training world and the test worlds by name of one seed."""
     seeds = _seeds(seed)
-    layouts = {w: make_world(w, config.world_size, seed=_rng(s)) for w, s in zip(WORLDS, seeds["layouts"].spawn(3))}
+    layouts = {w: make_world(w, config.world_size, seed=_rng(s)) for w, s in zip(WORLD_NAMES, seeds["layouts"].spawn(3))}
     train_world = layouts[config.train_world]
-    if config.test_layouts == "training":
+    if config.test_layouts is Layouts.TRAINING:
         return train_world, layouts
-    unseen = {w: make_world(w, config.world_size, seed=_rng(s)) for w, s in zip(WORLDS, seeds["unseen"].spawn(3))}
+    unseen = {w: make_world(w, config.world_size, seed=_rng(s)) for w, s in zip(WORLD_NAMES, seeds["unseen"].spawn(3))}
     return train_world, unseen
 
 
@@ -139,10 +139,10 @@ def run_task(config: StudyConfig, seed: int) -> dict[str, Any]:
             random_speed = [built.controller.mean, built.controller.spread]
 
     noise = _rng(seeds["noise"])
-    pose_seeds = dict(zip(WORLDS, seeds["poses"].spawn(len(WORLDS))))
+    pose_seeds = dict(zip(WORLD_NAMES, seeds["poses"].spawn(len(WORLD_NAMES))))
     worlds: dict[str, Any] = {}
     names = list(controllers)
-    for w in WORLDS:
+    for w in WORLD_NAMES:
         world = test_worlds[w]
         rngs = [_rng(s) for s in pose_seeds[w].spawn(config.repetitions)]
         poses = np.stack([_start_poses(world, config.robots, r, config, spec) for r in rngs])

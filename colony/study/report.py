@@ -19,7 +19,8 @@ from typing import Any
 import numpy as np
 
 from colony.study.claims import CLAIMS, claims_for
-from colony.study.config import WORLDS, StudyConfig, departures
+from colony.sim.worldgen import WORLD_NAMES
+from colony.study.config import StudyConfig, departures
 from colony.study.stats import HOLDS, SeedData, evaluate_all
 
 __all__ = ["seed_data", "distance_table", "variant_report", "write_results", "write_robots_csv", "summary_lines"]
@@ -43,7 +44,7 @@ def seed_data(result: Mapping[str, Any]) -> SeedData:
 def distance_table(results: Sequence[Mapping[str, Any]]) -> dict[str, dict[str, dict[str, float]]]:
     """world -> controller -> mean, std (over every robot of every given seed), steps, stuck (robots)."""
     table: dict[str, dict[str, dict[str, float]]] = {}
-    for world in WORLDS:
+    for world in WORLD_NAMES:
         controllers = results[0]["worlds"][world]["controllers"]
         table[world] = {}
         for c in controllers:

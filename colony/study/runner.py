@@ -30,6 +30,7 @@ from tqdm import tqdm
 
 from colony import threads
 from colony.errors import ConfigError
+from colony.files import atomic_output
 from colony.study.config import StudyConfig, config_from_mapping
 from colony.study.replicate import TASK_FORMAT, run_task
 
@@ -66,9 +67,8 @@ def task_path(out: Path, variant: str, seed: int) -> Path:
 
 def _write(path: Path, result: dict[str, Any]) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
-    aside = path.with_suffix(".json.part")
-    aside.write_text(json.dumps(result) + "\n")
-    os.replace(aside, path)
+    with atomic_output(path) as aside:
+        aside.write_text(json.dumps(result) + "\n")
 
 
 def _finished(path: Path, task: Task) -> dict[str, Any] | None:

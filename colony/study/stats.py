@@ -18,6 +18,7 @@ so a seed's comparison is the mean of its robots' paired differences.
 
 from __future__ import annotations
 
+import enum
 import math
 import warnings
 from collections.abc import Mapping, Sequence
@@ -28,11 +29,40 @@ from scipy import stats
 
 from colony.study.claims import Claim, Kind
 
-__all__ = ["HOLDS", "NOT_SIGNIFICANT", "REVERSED", "SeedData", "evaluate", "evaluate_all", "sign_flip_p"]
+__all__ = ["Verdict", "HOLDS", "NOT_SIGNIFICANT", "REVERSED", "SeedData", "evaluate", "evaluate_all", "sign_flip_p"]
 
-HOLDS = "holds"
-NOT_SIGNIFICANT = "not significant"
-REVERSED = "reversed"
+
+class Verdict(enum.StrEnum):
+    """What the statistics say of a claim."""
+
+    HOLDS = "holds"
+    """Significant in the claimed direction."""
+    NOT_SIGNIFICANT = "not significant"
+    """Neither way at the study's alpha."""
+    REVERSED = "reversed"
+    """Significant against the claim."""
+
+    @property
+    def short(self) -> str:
+        """The verdict in a table cell."""
+        return _LOOK[self][0]
+
+    @property
+    def colour(self) -> str:
+        """The verdict's colour in figures."""
+        return _LOOK[self][1]
+
+    @property
+    def marker(self) -> str:
+        """The verdict's marker in figures."""
+        return _LOOK[self][2]
+
+
+_LOOK = {Verdict.HOLDS: ("holds", "#2a9d4b", "o"), Verdict.NOT_SIGNIFICANT: ("n.s.", "#888888", "s"),
+         Verdict.REVERSED: ("REVERSED", "#c0392b", "X")}
+
+
+HOLDS, NOT_SIGNIFICANT, REVERSED = Verdict.HOLDS, Verdict.NOT_SIGNIFICANT, Verdict.REVERSED
 
 SeedData = Mapping[str, Mapping[str, Mapping[str, np.ndarray]]]
 """One seed's results: ``{world: {controller: {"distance": (R*N,) cells, "stuck": (R*N,) bool}}}``,

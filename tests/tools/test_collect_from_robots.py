@@ -65,8 +65,8 @@ def test_collect_train_and_drive_with_the_trained_controller(wire, tmp_path, cap
         # Cells the range sensors cannot resolve (1 mm steps) would record constant rows.
         (["--mock", "can", "--cell-mm", "1e-9"], "--cell-mm 1e-09 mm is below the 20 mm"),
         (["--mock", "can", "--mock-faults", "unplug=3"], "ROBOT:AT:DURATION"),
-        (["--mock", "can", "--robots", "1-100000000"], "'1-100000000' must be ids in 1..31"),
-        (["--mock", "can", "--robots", "0,1"], "must be ids in 1..31"),
+        (["--mock", "can", "--robots", "1-100000000"], "--robots = '1-100000000': allowed is ids like 1-8"),
+        (["--mock", "can", "--robots", "0,1"], "each an integer from 1 to 31"),
         (["--mock", "can", "--bus-log", "/no-such-dir/bus.asc"], "the folder '/no-such-dir' does not exist"),
         # One port per robot: each carries one robot's traffic, which fits 115200 baud at 50 Hz.
         ([arg for i in range(8) for arg in ("--serial", f"/dev/no-such-tty{i}")] + ["--baudrate", "115200"],

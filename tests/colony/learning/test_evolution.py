@@ -90,7 +90,7 @@ def test_config_file_and_flags(tmp_path):
     path.write_text('steps = 50\nspeed = 2\n')
     with pytest.raises(ConfigError, match=r"unknown setting\(s\) \['speed'\]"):
         EvolutionConfig.load(path)
-    with pytest.raises(ConfigError, match="population must be an integer >= 2"):
+    with pytest.raises(ConfigError, match="population = 1: allowed is an integer >= 2"):
         EvolutionConfig(population=1)
 
 

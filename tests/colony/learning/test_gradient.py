@@ -50,7 +50,7 @@ def test_gradient_matches_finite_differences(bias):
 
 def test_lbfgs_reaches_a_lower_error_than_the_ga_on_a_small_set():
     x, y = _rule_examples()
-    ga = train(x, y, TrainingConfig(max_trials=60_000, seed=3), input_scale=0.2, output_scale=2.0)
+    ga = train(x, y, TrainingConfig(trials=60_000, seed=3), input_scale=0.2, output_scale=2.0)
     fitted = fit_gradient(x, y, GradientConfig(seed=3, max_iterations=500))
     error = fitted.loss_and_gradient(fitted.to_chromosome(), x * 0.2, y / 2.0)[0]
     assert error < ga.train_error

@@ -165,7 +165,7 @@ def test_bad_input_is_refused_with_the_value(maze):
         evaluate_networks(maze, np.zeros((1, N_WEIGHTS)), np.array([[0.5, 0.5, 0.0]]), 5)
     with pytest.raises(ConfigError, match="poses of their own"):
         evaluate_networks(maze, np.zeros((2, N_WEIGHTS)), poses, 5, interact=True)
-    with pytest.raises(ConfigError, match="steps must be an integer"):
+    with pytest.raises(ConfigError, match="steps = -1: allowed is an integer >= 0"):
         evaluate_networks(maze, np.zeros((1, N_WEIGHTS)), poses, -1)
     with pytest.raises(ConfigError, match="NaN"):
         evaluate_networks(maze, np.full((1, N_WEIGHTS), np.nan), poses, 5)

@@ -29,7 +29,7 @@ def rule_data(n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def run(x, y, **overrides) -> tr.TrainingResult:
-    config = TrainingConfig(**{"max_trials": 20_000, "n_hidden": 5, **overrides})
+    config = TrainingConfig(**{"trials": 20_000, "hidden": 5, **overrides})
     return train(x, y, config, input_scale=1 / MAX_RANGE, output_scale=MAX_SPEED)
 
 
@@ -50,7 +50,7 @@ def data():
 def test_training_reduces_error_on_a_synthetic_mapping(data):
     x, y = data
     xv, yv = rule_data(120, seed=1)
-    config = TrainingConfig(n_hidden=5, max_trials=60_000)
+    config = TrainingConfig(hidden=5, trials=60_000)
     result = train(x, y, config, input_scale=0.2, output_scale=2.0, validation=(xv, yv))
     assert result.stop_reason is StopReason.TRIALS
     assert result.trials == 60_000
@@ -62,20 +62,20 @@ def test_training_reduces_error_on_a_synthetic_mapping(data):
 
 
 def test_dataset_acceptance_never_increases_the_training_error(data):
-    result = run(*data, max_trials=30_000, acceptance="dataset")
+    result = run(*data, trials=30_000, acceptance="dataset")
     assert np.all(np.diff(result.curve) <= 0)
     assert result.curve[-1] < result.curve[0]
 
 
 def test_example_acceptance_trains_too(data):
-    result = run(*data, max_trials=30_000, acceptance=Acceptance.EXAMPLE)
+    result = run(*data, trials=30_000, acceptance=Acceptance.EXAMPLE)
     assert result.train_error < 0.5 * result.base_error
     assert result.train_error == pytest.approx(reference_mse(result.controller, *data), rel=1e-9)
 
 
 def test_curve_records_each_epoch_and_the_final_partial_one(data):
     x, y = data
-    result = run(x, y, max_trials=1_000)  # 8 whole epochs of 120, then 40 trials
+    result = run(x, y, trials=1_000)  # 8 whole epochs of 120, then 40 trials
     np.testing.assert_array_equal(result.curve_trials, [0, 120, 240, 360, 480, 600, 720, 840, 960, 1000])
     assert result.curve.shape == result.curve_trials.shape
     assert result.validation_curve is None and result.validation_error is None
@@ -83,7 +83,7 @@ def test_curve_records_each_epoch_and_the_final_partial_one(data):
 
 
 def test_no_bias_network_trains(data):
-    result = run(*data, bias=False, max_trials=10_000)
+    result = run(*data, bias=False, trials=10_000)
     assert not result.controller.bias
     assert result.controller.n_weights == 7 * 5 + 5 * 2
     assert result.train_error < result.base_error
@@ -94,23 +94,23 @@ def test_no_bias_network_trains(data):
 
 def test_same_seed_same_weights_bit_for_bit(data):
     # Over 40,000 trials, so the run spans more than one compiled batch.
-    a = run(*data, max_trials=40_000, seed=7)
-    b = run(*data, max_trials=40_000, seed=7)
+    a = run(*data, trials=40_000, seed=7)
+    b = run(*data, trials=40_000, seed=7)
     np.testing.assert_array_equal(a.controller.to_chromosome(), b.controller.to_chromosome())
     np.testing.assert_array_equal(a.curve, b.curve)
     assert a.accepted == b.accepted
 
 
 def test_different_seed_different_weights(data):
-    a = run(*data, max_trials=5_000, seed=1)
-    b = run(*data, max_trials=5_000, seed=2)
+    a = run(*data, trials=5_000, seed=1)
+    b = run(*data, trials=5_000, seed=2)
     assert not np.array_equal(a.controller.to_chromosome(), b.controller.to_chromosome())
 
 
 @pytest.mark.parametrize("acceptance", list(Acceptance))
 def test_example_mode_is_deterministic(data, acceptance):
-    a = run(*data, max_trials=3_000, seed=3, acceptance=acceptance)
-    b = run(*data, max_trials=3_000, seed=3, acceptance=acceptance)
+    a = run(*data, trials=3_000, seed=3, acceptance=acceptance)
+    b = run(*data, trials=3_000, seed=3, acceptance=acceptance)
     np.testing.assert_array_equal(a.controller.to_chromosome(), b.controller.to_chromosome())
 
 
@@ -224,7 +224,7 @@ def test_train_mutates_by_the_configured_fraction_of_the_initial_weights():
     n_w = MLPController.chromosome_length(7, hid, 2)
     deltas, sizes = [], []
     for seed in range(40):
-        config = TrainingConfig(n_hidden=hid, max_trials=1, seed=seed, mutation_fraction=fraction, hb=0.0,
+        config = TrainingConfig(hidden=hid, trials=1, seed=seed, mutation_fraction=fraction, hb=0.0,
                                 base_mutate_prob=1.0)
         result = train(x, y, config, input_scale=1 / MAX_RANGE, output_scale=MAX_SPEED)
         c0 = np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed))).uniform(-0.1, 0.1, n_w)
@@ -239,12 +239,12 @@ def test_train_mutates_by_the_configured_fraction_of_the_initial_weights():
 
 def test_a_mutation_probability_that_could_be_zero_is_refused(data):
     with pytest.raises(ConfigError, match="base_mutate_prob .* mutations per trial"):
-        run(*data, base_mutate_prob=1e-300, max_trials=10)
+        run(*data, base_mutate_prob=1e-300, trials=10)
 
 
 def test_mutation_size_outside_the_papers_range_warns(data):
     with pytest.warns(UserWarning, match="outside the paper's 1% to 5%"):
-        config = TrainingConfig(mutation_fraction=0.2, max_trials=10)
+        config = TrainingConfig(mutation_fraction=0.2, trials=10)
     assert train(*data, config, input_scale=0.2, output_scale=2.0).trials == 10
 
 
@@ -252,7 +252,7 @@ def test_mutation_probability_is_high_early_and_low_late_in_a_run(data):
     """Early trials mutate most weights (many accepted big moves); late ones only a few."""
     x, y = data
     n_w = MLPController.chromosome_length(7, 5, 2)
-    result = run(x, y, max_trials=30_000)
+    result = run(x, y, trials=30_000)
     # Eq. 6 itself: BaseMutateProb + HB * E_current / E_base, capped at 1.
     assert mutation_probability(0.5, 2.0, 50, hb=0.8) == pytest.approx(1 / 50 + 0.8 * 0.25)
     assert mutation_probability(3.0, 2.0, 50) == 1.0
@@ -326,14 +326,14 @@ def test_incremental_trials_match_full_evaluation(data, n_hidden):
 
 
 def test_stops_on_target_error(data):
-    result = run(*data, max_trials=1_000_000, target_error=0.01)
+    result = run(*data, trials=1_000_000, target_error=0.01)
     assert result.stop_reason is StopReason.TARGET
     assert result.train_error <= 0.01 * (1 + 1e-9)
     assert result.trials < 1_000_000
 
 
 def test_stops_on_time_budget(data):
-    config = TrainingConfig(n_hidden=5, max_trials=None, max_seconds=0.2)
+    config = TrainingConfig(hidden=5, trials=None, max_seconds=0.2)
     result = train(*data, config, input_scale=0.2, output_scale=2.0)
     assert result.stop_reason is StopReason.TIME
     assert 0.2 <= result.elapsed < 5.0
@@ -341,7 +341,7 @@ def test_stops_on_time_budget(data):
 
 
 def test_progress_bar(data, capsys):
-    config = TrainingConfig(n_hidden=3, max_trials=2_000)
+    config = TrainingConfig(hidden=3, trials=2_000)
     train(*data, config, input_scale=0.2, output_scale=2.0, progress=False)
     assert "training" not in capsys.readouterr().err
     train(*data, config, input_scale=0.2, output_scale=2.0, progress=True)
@@ -354,11 +354,11 @@ def test_progress_bar(data, capsys):
 @pytest.mark.parametrize(
     ("field", "value"),
     [
-        ("n_hidden", 0),
-        ("n_hidden", 2.5),
-        ("n_hidden", True),
+        ("hidden", 0),
+        ("hidden", 2.5),
+        ("hidden", True),
         ("bias", 1),
-        ("max_trials", 0),
+        ("trials", 0),
         ("target_error", -1.0),
         ("target_error", float("nan")),
         ("max_seconds", 0.0),
@@ -379,7 +379,7 @@ def test_config_refuses_bad_values(field, value):
 
 def test_config_needs_a_stopping_budget():
     with pytest.raises(ConfigError, match="never stop"):
-        TrainingConfig(max_trials=None, max_seconds=None)
+        TrainingConfig(trials=None, max_seconds=None)
 
 
 def test_config_is_frozen_and_takes_acceptance_strings():
@@ -408,4 +408,4 @@ def test_train_refuses_bad_data(data):
     with pytest.raises(ConfigError, match="input_scale"):
         train(x, y, input_scale=[0.2, 0.2], output_scale=2.0)
     with pytest.raises(ConfigError, match="config must be a TrainingConfig"):
-        train(x, y, {"max_trials": 5}, **kw)  # type: ignore[arg-type]
+        train(x, y, {"trials": 5}, **kw)  # type: ignore[arg-type]

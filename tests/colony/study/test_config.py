@@ -41,14 +41,14 @@ def test_seeds_format_back():
     ("trials", True, "integer from 1"),
     ("sensor_noise", -0.1, "number from 0 to 5"),
     ("sensor_noise", float("nan"), "number from 0"),
-    ("bias", 1, "true and false"),
-    ("acceptance", "population", "'example', 'dataset'"),
+    ("bias", 1, "true or false"),
+    ("acceptance", "population", "'dataset', 'example'"),
     ("train_world", "forest", "'maze', 'aggregate', 'empty'"),
     ("test_layouts", "new", "'training', 'unseen'"),
     ("base_mutate_prob", 0.0, "could be 0 never ends"),
-    ("base_mutate_prob", 1e-9, "probability from 0.0001 to 1"),
+    ("base_mutate_prob", 1e-9, "number from 0.0001 to 1"),
     ("controllers", ("random", "neural"), "'rule' is needed"),
-    ("controllers", ("rule", "gradient_lbfgs"), "allowed values are 'rule', 'random', 'neural'"),
+    ("controllers", ("rule", "gradient_lbfgs"), "allowed is one of 'rule', 'random', 'neural'"),
 ])
 def test_bad_values_name_key_value_and_range(key, value, allowed):
     with pytest.raises(ConfigError) as err:

@@ -19,7 +19,6 @@ from colony.study.config import StudyConfig
 from colony.study.controllers import ControllerEntry, entry, register
 from colony.study.learners import Learned
 
-from conftest import TINY
 
 
 @numba.njit(twin.SIGNATURE)
@@ -45,6 +44,10 @@ class Straight:
 def straight(monkeypatch):
     monkeypatch.setattr(controllers, "REGISTRY", dict(controllers.REGISTRY))
     return register(ControllerEntry("straight", "straight ahead", "#937860", lambda data: Learned(Straight(1.5))))
+
+
+TINY = dict(robots=3, repetitions=2, world_size=16, train_steps=20, steps_maze=60, steps_aggregate=60,
+            steps_empty=20, trials=3000, resamples=199)
 
 
 def test_a_registered_controller_runs_through_colony_reproduce(straight, tmp_path):
@@ -87,6 +90,6 @@ def test_the_registry_names_every_controller_and_refuses_a_clash(straight):
         ControllerEntry("../escape", "x", "k", lambda data: None)
     with pytest.raises(ConfigError, match="unknown controller 'nope'; registered are rule, random"):
         entry("nope")
-    with pytest.raises(ConfigError, match="allowed values are .*'straight'"):
+    with pytest.raises(ConfigError, match="allowed is one of .*'straight'"):
         StudyConfig(controllers=("rule", "nope"))
     assert StudyConfig(controllers=("rule", "straight")).learned == ("straight",)
