@@ -345,6 +345,8 @@ def _load_state(path: Path, config: EvolutionConfig) -> tuple[list, list, list]:
             curve, candidates, fitness = data["curve"], data["candidates"], data["fitness"]
     except (OSError, KeyError, ValueError) as err:
         raise ConfigError(f"cannot resume from {str(path)!r}: not a readable evolution state ({err})") from err
+    if isinstance(saved, dict) and "n_hidden" in saved and "hidden" not in saved:  # saved before version 0.2
+        saved["hidden"] = saved.pop("n_hidden")
     budget = {"generations", "max_seconds"}
     differs = sorted(k for k in config.to_dict() if k not in budget and saved.get(k) != config.to_dict()[k])
     if differs:
