@@ -56,6 +56,7 @@ from colony.commands.arguments import load_controller
 from colony.control.controllers import Controller
 from colony.errors import ColonyError, ConfigError
 from colony.hardware.calibration import Calibration
+from colony.hardware.drive import HALTED, Drive
 from colony.learning.dataset import DatasetWriter
 from colony.sim.robot import RobotSpec
 from colony.sim.worldgen import make_world
@@ -68,11 +69,11 @@ PROG = "collect_from_robots"
 if __package__:  # imported as tools.collect_from_robots
     from .collect_options import Output, check_outputs, check_source, check_timing, fault_plan, parse_faults
     from .collect_options import parse_robot_ids, parser
-    from .collect_run import DRIVEN, HALTED, Progress, Run, Signals, print_summary
+    from .collect_run import Progress, Run, Signals, print_summary
 else:  # run as a script: its folder is on sys.path
     from collect_options import Output, check_outputs, check_source, check_timing, fault_plan, parse_faults
     from collect_options import parse_robot_ids, parser
-    from collect_run import DRIVEN, HALTED, Progress, Run, Signals, print_summary
+    from collect_run import Progress, Run, Signals, print_summary
 
 __all__ = ["main", "parse_faults"]
 
@@ -105,20 +106,6 @@ def _open_transport(args: argparse.Namespace, robot_ids: tuple[int, ...], plan: 
         for listener in listeners:  # no transport took it over
             listener.stop()
         raise
-
-
-def _act(result: Any, controller: Controller, calibration: Calibration, spec: RobotSpec):
-    """(observations, actions, valid, driven) of one cycle: only fresh readings of driven robots go to
-    the controller; the others are NaN rows with zero actions (those robots are told to stand still)."""
-    driven = np.array([status in DRIVEN for status in result.status])
-    valid = np.asarray(result.fresh, dtype=bool) & driven
-    observations = calibration.ranges_from_mm(result.ranges_mm, spec)
-    observations[~valid] = np.nan
-    actions = np.zeros((len(valid), 2), dtype=np.float32)
-    if valid.any():
-        limit = spec.max_wheel_speed
-        actions[valid] = np.clip(controller.act(observations[valid]), -limit, limit)
-    return observations, actions, valid, driven
 
 
 def collect(args: argparse.Namespace, signals: Signals) -> int:
@@ -180,8 +167,9 @@ def collect(args: argparse.Namespace, signals: Signals) -> int:
                     deadline is None or time.monotonic() < deadline
                 ):
                     result = link.cycle(calibration.speeds_to_mm_s(speeds))
-                    observations, speeds, valid, driven = _act(result, controller, calibration, spec)
-                    run.add(result, observations, speeds, valid, driven)
+                    drive = Drive.of(result, calibration, spec)  # docs/bridge.md: who is driven, with what
+                    speeds = drive.act(controller, spec)
+                    run.add(result, drive.readings, speeds, drive.valid, drive.driven)
                     halted = [robot for robot, status in zip(robot_ids, result.status) if status in HALTED]
                     if halted and args.reenable:
                         link.enable(halted)

@@ -14,17 +14,11 @@ from typing import Any
 
 import numpy as np
 
+from colony.hardware.drive import DRIVEN, HALTED
 from colony.learning.dataset import DatasetWriter
 from firmware_protocol.host.link import RobotStatus
 
-__all__ = ["DRIVEN", "HALTED", "Progress", "Run", "Signals", "robots_text", "print_summary"]
-
-DRIVEN = frozenset({RobotStatus.ENABLED, RobotStatus.STALE})
-"""Robots the link is driving; readings of others (stopped by watchdog, reboot, emergency stop, silence) are not
-valid rows."""
-HALTED = frozenset({RobotStatus.WATCHDOG, RobotStatus.REBOOTED, RobotStatus.REJOINED})
-"""Robots stopped until re-enabled; ``--reenable`` re-enables them. An emergency stop (STOPPED) is never
-re-enabled here: whoever pressed it decides."""
+__all__ = ["Progress", "Run", "Signals", "robots_text", "print_summary"]
 WHY = {
     RobotStatus.WATCHDOG: "their watchdog tripped (no command reached them in time: a host stall or lost commands)",
     RobotStatus.REBOOTED: "they rebooted",

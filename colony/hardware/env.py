@@ -42,6 +42,7 @@ from colony.sim.agents import action_array, robot_spaces
 from colony import validate
 from colony.errors import ConfigError
 from colony.hardware.calibration import Calibration
+from colony.hardware.drive import Drive
 from colony.sim.robot import RobotSpec
 from firmware_protocol.host.link import Link, RobotStatus
 from firmware_protocol import SensorStatus
@@ -87,6 +88,7 @@ class HardwareEnv(ParallelEnv):
         self._distance = np.zeros(n)
         self._cycle = 0
         self._last_start: float | None = None
+        self._drive: Drive | None = None  # the last cycle's policy: who the next command drives
 
     def observation_space(self, agent: str) -> gymnasium.spaces.Box:
         """Range readings of one robot, world units; the same object every call."""
@@ -123,7 +125,8 @@ class HardwareEnv(ParallelEnv):
 
     def _absorb(self, result: Any) -> np.ndarray:
         """Take in a cycle's readings and odometry; returns (R,) odometry path since last cycle."""
-        fresh = np.asarray(result.fresh, dtype=bool)
+        self._drive = Drive.of(result, self.calibration, self.robot)
+        fresh = self._drive.fresh
         ranges = self.calibration.ranges_from_mm(result.ranges_mm, self.robot)
         self._last[fresh] = ranges[fresh]
         self._age = np.where(fresh, 0, self._age + 1)
@@ -169,10 +172,9 @@ class HardwareEnv(ParallelEnv):
         if not self.agents:
             raise ConfigError("the episode is over (all agents truncated); call reset()")
         array = action_array(actions, self.agents, self._live)
-        limit = self.robot.max_wheel_speed
-        # A robot whose last reading is not fresh is not driven blind: it is told to stand still.
-        array[self._age > 0] = 0.0
-        result = self.link.cycle(self.calibration.speeds_to_mm_s(np.clip(array, -limit, limit)))
+        # docs/bridge.md: a robot without a fresh reading it was driven on is told to stand still.
+        speeds = self._drive.speeds(array, self.robot) if self._drive is not None else np.zeros_like(array)
+        result = self.link.cycle(self.calibration.speeds_to_mm_s(speeds))
         reward = self._absorb(result)
         self._cycle += 1
         agents = self.agents
