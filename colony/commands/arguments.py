@@ -21,6 +21,7 @@ if TYPE_CHECKING:
     from colony.sim.world import World
 
 __all__ = [
+    "add_episode_flags",
     "add_threads_flag",
     "atomic_output",
     "check_new_output",
@@ -47,6 +48,16 @@ def positive_number(text: str) -> float:
 
 count = integer_at_least(1)
 natural = integer_at_least(0)
+
+
+def add_episode_flags(parser: argparse.ArgumentParser) -> None:
+    """``--world --robots --size --controller --seed``: the simulated run of ``record`` and ``render``."""
+    parser.add_argument("--world", default="maze", help="maze, aggregate, empty or a text map file (default: maze)")
+    parser.add_argument("--robots", type=count, default=10, help="number of robots (default: 10)")
+    parser.add_argument("--size", type=count, default=40, help="world side, in cells (default: 40)")
+    parser.add_argument("--controller", default="rule", help="rule, random or a weights file .npz (default: rule)")
+    parser.add_argument("--seed", type=natural, default=0,
+                        help="seed of the world, poses and controller (default: 0)")
 
 
 def add_threads_flag(parser: argparse.ArgumentParser) -> None:

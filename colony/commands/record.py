@@ -6,19 +6,15 @@ import argparse
 
 import numpy as np
 
-from colony.commands.arguments import add_threads_flag, check_new_output, count, load_controller, natural
+from colony.commands.arguments import add_episode_flags, add_threads_flag, check_new_output, count, load_controller
 
 __all__ = ["add_parser", "run"]
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("record", help="record sensor/actuator data of a simulated run")
-    p.add_argument("--world", default="maze", help="maze, aggregate, empty or a text map file (default: maze)")
-    p.add_argument("--robots", type=count, default=10, help="number of robots (default: 10)")
-    p.add_argument("--size", type=count, default=40, help="world side, in cells (default: 40)")
+    add_episode_flags(p)
     p.add_argument("--steps", type=count, default=50, help="steps of dt to record; rows = robots x steps (default: 50)")
-    p.add_argument("--controller", default="rule", help="rule, random or a weights file .npz (default: rule)")
-    p.add_argument("--seed", type=natural, default=0, help="seed of the world, poses and controller (default: 0)")
     p.add_argument("--out", required=True, help="dataset file to write (.cds); required")
     p.add_argument("--force", action="store_true", help="replace an existing --out (default: refuse it)")
     add_threads_flag(p)

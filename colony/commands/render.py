@@ -8,7 +8,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from colony.commands.arguments import (
-    add_threads_flag, atomic_output, check_new_output, count, load_controller, natural, output_dir,
+    add_episode_flags, add_threads_flag, atomic_output, check_new_output, count, load_controller, natural,
+    output_dir,
 )
 from colony.errors import ConfigError
 
@@ -17,13 +18,9 @@ __all__ = ["add_parser", "run"]
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("render", help="render a world and a short episode to PNG (and GIF)")
-    p.add_argument("--world", default="maze", help="maze, aggregate, empty or a text map file (default: maze)")
-    p.add_argument("--robots", type=count, default=10, help="number of robots (default: 10)")
-    p.add_argument("--size", type=count, default=40, help="world side, in cells (default: 40)")
+    add_episode_flags(p)
     p.add_argument("--steps", type=natural, default=100, help="episode length, in steps of dt (default: 100)")
     p.add_argument("--every", type=count, default=2, help="keep every k-th step as a GIF frame (default: 2)")
-    p.add_argument("--controller", default="rule", help="rule, random or a weights file .npz (default: rule)")
-    p.add_argument("--seed", type=natural, default=0, help="seed of the world, poses and controller (default: 0)")
     p.add_argument("--gif", action="store_true", help="also write an animated GIF (default: PNG only)")
     p.add_argument("--out", default="renders", help="output folder, created if missing (default: renders)")
     p.add_argument("--force", action="store_true", help="replace existing pictures in --out (default: refuse them)")

@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from colony.errors import ConfigError
 from colony.hardware.calibration import Calibration
 from colony.hardware.physics import SimPhysics
 from colony.sim.robot import RobotSpec
@@ -61,4 +62,4 @@ def serve(mock: MockColony, wire: str, *, listeners: tuple = ()) -> Transport:
         ports = mock.serve_serial(shared=True)
         mock.start()
         return SerialTransport(ports, robot_ids=mock.robot_ids)
-    raise ValueError(f"wire must be 'can' or 'serial', got {wire!r}")
+    raise ConfigError(f"wire must be 'can' or 'serial', got {wire!r}")

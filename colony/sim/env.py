@@ -44,7 +44,68 @@ StepResult = tuple[
 
 
 class ColonyEnv(ParallelEnv[str, Observation, NDArray[np.float32]]):
-    """PettingZoo parallel environment of a robot colony; :func:`parallel_env` documents it."""
+    """A robot colony as a PettingZoo ``ParallelEnv`` (``colony_v0``).
+
+    n robots wander an m-by-m grid world under the paper's step rule (Nelson, Grant & Lee,
+    Section II): each step every robot senses, acts, and moves unless its next position lies
+    in a solid cell; no step is longer than a cell.
+
+    Agents: ``robot_0`` ... ``robot_{n-1}``; all act every step.
+
+    Observation space: ``Box(0, max_range, (7,), float32)`` per agent, range readings in world
+    units (cells unless ``cell_size`` says otherwise); sensor i looks ``-45 + 15 i`` degrees off
+    the heading (sensor 0 right-forward, sensor 6 left-forward), exact distance to the first
+    solid cell, capped at ``max_range`` (5 cells by default).
+
+    Action space: ``Box(-max_wheel_speed, max_wheel_speed, (2,), float32)`` per agent, the left
+    and right wheel speeds in world units per second (2 by default). Values beyond the limit are
+    clipped; NaN, infinity, a wrong shape or a missing agent raise :class:`~colony.errors.ActionError`.
+
+    Reward: the path length the robot travelled in the step, world units (0 when the move
+    was refused). Terminations: never. Truncations: all agents after ``max_cycles`` steps.
+
+    Infos, per agent: ``"pose"`` (3,) float64 ``x, y, heading`` (world units, radians,
+    counter-clockwise from +x); ``"distance"`` float, path length so far this episode.
+
+    ``state()``: (3n,) float32, every pose ``x0, y0, h0, x1, ...``; ``state_space`` bounds it.
+
+    ``reset(seed=None, options=None)``: ``seed`` fixes the generated world, the starting poses
+    and the sensor noise; ``options={"poses": array (n, 3)}`` places the robots exactly (x, y,
+    heading; in free cells, and two radii apart when ``interact``); other keys are ignored.
+
+    Render modes: ``None``; ``"rgb_array"`` (``render()`` returns an (H, W, 3) uint8 frame);
+    ``"human"`` (a matplotlib window, redrawn every step).
+
+    Args:
+        world: ``"maze"``, ``"aggregate"``, ``"empty"`` (generated from the reset seed), a
+            :class:`~colony.sim.world.World`, or the path of a text map (``#`` solid, ``.`` free).
+        num_robots: n, the number of robots (>= 1).
+        world_size: side m of a generated world, in cells (>= 3; default 40).
+        max_cycles: steps before truncation (>= 1).
+        render_mode: ``None``, ``"rgb_array"`` or ``"human"``.
+        interact: robots are discs that block each other and show up on each other's sensors.
+        sensor_noise: standard deviation of Gaussian range noise, world units (>= 0).
+        robot: the robot's geometry and limits (:class:`~colony.sim.robot.RobotSpec`: wheel base,
+            speed limit, sensors, time step ``dt`` = 0.1 s by default).
+        world_params: extra arguments for the world generator (e.g. ``{"density": 0.2}``).
+        cell_size: side of one cell, in world units.
+
+    Raises:
+        ConfigError: an argument out of range; the message names it and the allowed values.
+
+    Example::
+
+        import numpy as np
+        import colony
+        from colony.controllers import RuleController
+
+        env = colony.parallel_env(world="maze", num_robots=10, max_cycles=1000)
+        observations, infos = env.reset(seed=0)
+        rule = RuleController()
+        while env.agents:
+            actions = dict(zip(env.agents, rule.act(np.stack([observations[a] for a in env.agents]))))
+            observations, rewards, terminations, truncations, infos = env.step(actions)
+    """
 
     metadata: dict[str, Any] = {
         "name": "colony_v0",
@@ -256,122 +317,14 @@ class ColonyEnv(ParallelEnv[str, Observation, NDArray[np.float32]]):
             self._window = None
 
 
-def parallel_env(
-    world: str | os.PathLike[str] | World = "maze",
-    num_robots: int = 10,
-    world_size: int = DEFAULT_WORLD_SIZE,
-    max_cycles: int = 1000,
-    render_mode: str | None = None,
-    interact: bool = False,
-    sensor_noise: float = 0.0,
-    robot: RobotSpec | None = None,
-    world_params: Mapping[str, Any] | None = None,
-    cell_size: float = 1.0,
-) -> ColonyEnv:
-    """A robot colony as a PettingZoo ``ParallelEnv`` (``colony_v0``).
-
-    n robots wander an m-by-m grid world under the paper's step rule (Nelson, Grant & Lee,
-    Section II): each step every robot senses, acts, and moves unless its next position lies
-    in a solid cell; no step is longer than a cell.
-
-    Agents: ``robot_0`` ... ``robot_{n-1}``; all act every step.
-
-    Observation space: ``Box(0, max_range, (7,), float32)`` per agent, range readings in world
-    units (cells unless ``cell_size`` says otherwise); sensor i looks ``-45 + 15 i`` degrees off
-    the heading (sensor 0 right-forward, sensor 6 left-forward), exact distance to the first
-    solid cell, capped at ``max_range`` (5 cells by default).
-
-    Action space: ``Box(-max_wheel_speed, max_wheel_speed, (2,), float32)`` per agent, the left
-    and right wheel speeds in world units per second (2 by default). Values beyond the limit are
-    clipped; NaN, infinity, a wrong shape or a missing agent raise :class:`~colony.errors.ActionError`.
-
-    Reward: the path length the robot travelled in the step, world units (0 when the move
-    was refused). Terminations: never. Truncations: all agents after ``max_cycles`` steps.
-
-    Infos, per agent: ``"pose"`` (3,) float64 ``x, y, heading`` (world units, radians,
-    counter-clockwise from +x); ``"distance"`` float, path length so far this episode.
-
-    ``state()``: (3n,) float32, every pose ``x0, y0, h0, x1, ...``; ``state_space`` bounds it.
-
-    ``reset(seed=None, options=None)``: ``seed`` fixes the generated world, the starting poses
-    and the sensor noise; ``options={"poses": array (n, 3)}`` places the robots exactly (x, y,
-    heading; in free cells, and two radii apart when ``interact``); other keys are ignored.
-
-    Render modes: ``None``; ``"rgb_array"`` (``render()`` returns an (H, W, 3) uint8 frame);
-    ``"human"`` (a matplotlib window, redrawn every step).
-
-    Args:
-        world: ``"maze"``, ``"aggregate"``, ``"empty"`` (generated from the reset seed), a
-            :class:`~colony.sim.world.World`, or the path of a text map (``#`` solid, ``.`` free).
-        num_robots: n, the number of robots (>= 1).
-        world_size: side m of a generated world, in cells (>= 3; default 40).
-        max_cycles: steps before truncation (>= 1).
-        render_mode: ``None``, ``"rgb_array"`` or ``"human"``.
-        interact: robots are discs that block each other and show up on each other's sensors.
-        sensor_noise: standard deviation of Gaussian range noise, world units (>= 0).
-        robot: the robot's geometry and limits (:class:`~colony.sim.robot.RobotSpec`: wheel base,
-            speed limit, sensors, time step ``dt`` = 0.1 s by default).
-        world_params: extra arguments for the world generator (e.g. ``{"density": 0.2}``).
-        cell_size: side of one cell, in world units.
-
-    Raises:
-        ConfigError: an argument out of range; the message names it and the allowed values.
-
-    Example::
-
-        import numpy as np
-        import colony
-        from colony.controllers import RuleController
-
-        env = colony.parallel_env(world="maze", num_robots=10, max_cycles=1000)
-        observations, infos = env.reset(seed=0)
-        rule = RuleController()
-        while env.agents:
-            actions = dict(zip(env.agents, rule.act(np.stack([observations[a] for a in env.agents]))))
-            observations, rewards, terminations, truncations, infos = env.step(actions)
-    """
-    return ColonyEnv(
-        world=world,
-        num_robots=num_robots,
-        world_size=world_size,
-        max_cycles=max_cycles,
-        render_mode=render_mode,
-        interact=interact,
-        sensor_noise=sensor_noise,
-        robot=robot,
-        world_params=world_params,
-        cell_size=cell_size,
-    )
+parallel_env = ColonyEnv
+"""``colony.parallel_env(...)``: the robot colony as a PettingZoo ``ParallelEnv``; ``help(parallel_env)`` tells all."""
 
 
-def env(
-    world: str | os.PathLike[str] | World = "maze",
-    num_robots: int = 10,
-    world_size: int = DEFAULT_WORLD_SIZE,
-    max_cycles: int = 1000,
-    render_mode: str | None = None,
-    interact: bool = False,
-    sensor_noise: float = 0.0,
-    robot: RobotSpec | None = None,
-    world_params: Mapping[str, Any] | None = None,
-    cell_size: float = 1.0,
-) -> AECEnv[str, NDArray[np.float32], NDArray[np.float32]]:
+def env(**kwargs: Any) -> AECEnv[str, NDArray[np.float32], NDArray[np.float32]]:
     """The robot colony as a PettingZoo AEC env: PettingZoo's ``parallel_to_aec`` of :func:`parallel_env`.
 
     Same arguments, agents, spaces, rewards and infos as :func:`parallel_env` (see its help);
     agents act in turn, ``robot_0`` first, and the world steps once all have acted.
     """
-    return parallel_to_aec(
-        parallel_env(
-            world=world,
-            num_robots=num_robots,
-            world_size=world_size,
-            max_cycles=max_cycles,
-            render_mode=render_mode,
-            interact=interact,
-            sensor_noise=sensor_noise,
-            robot=robot,
-            world_params=world_params,
-            cell_size=cell_size,
-        )
-    )
+    return parallel_to_aec(ColonyEnv(**kwargs))
