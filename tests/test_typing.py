@@ -25,7 +25,7 @@ def _entry_points():
     from colony.sim.env import ColonyEnv
     from firmware_protocol import Link
 
-    yield colony.parallel_env
+    assert colony.parallel_env is ColonyEnv  # a class: what it returns is itself
     yield colony.env
     yield colony.load_dataset
     yield colony.make_world
