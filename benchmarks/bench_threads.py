@@ -27,20 +27,33 @@ LAYERS = ("workqueue", "omp", "tbb")
 
 
 def _core(n: int, seconds: float):
+    """agent-steps/s of the core's sense and move kernels, the parallel ones on the budget's threads
+    (called directly: the dispatcher would pick the serial ones where they are faster)."""
     import colony
+    from colony import threads
+    from colony.sim import kernels
 
     world = colony.make_world("maze", 64, seed=0)
     rng = np.random.default_rng(0)
     swarm = colony.Swarm(world, colony.random_poses(world, n, rng))
     actions = rng.uniform(-2, 2, size=(n, 2))
+    out, new, travelled = np.empty((n, 7), np.float32), np.empty((n, 3)), np.empty(n)
+    spec = swarm.spec
+
+    def step() -> None:
+        count = threads.get_threads()
+        sense, move = (kernels._SENSE.parallel, kernels._MOVE.parallel) if count > 1 else \
+            (kernels._SENSE.serial, kernels._MOVE.serial)
+        with threads.numba_threads(count):
+            sense(swarm._solid, 1.0, swarm._poses, swarm._cos_a, swarm._sin_a, spec.max_range, spec.radius, False, out)
+            move(swarm._solid, 1.0, swarm._poses, actions, spec.wheel_base, spec.dt, spec.max_wheel_speed, new,
+                 travelled)
 
     def measure() -> float:
-        swarm.sense()
-        swarm.step(actions)
+        step()
         count, start = 0, time.perf_counter()
         while time.perf_counter() - start < seconds:
-            swarm.sense()
-            swarm.step(actions)
+            step()
             count += 1
         return count * n / (time.perf_counter() - start)
 

@@ -27,19 +27,28 @@ _SPIN = "import sys; sys.stdout.write('spinning\\n'); sys.stdout.flush()\nwhile 
 
 _PRIME = """
 import numpy as np, colony
+from colony import threads
 from colony.sim import kernels
 from colony.learning.population import evaluate_networks, evaluate_rule
 world = colony.make_world("maze", 64, seed=0)
 rng = np.random.default_rng(0)
-for threads in (1, colony.get_threads()):  # serial kernels first, the parallel ones last
-    colony.set_threads(threads)
-    for n in (10, max(kernels.PARALLEL_THRESHOLD, 2000)):
-        for interact in (False, True):
-            poses = colony.random_poses(world, n, rng, min_separation=0.6 if interact else 0.0)
-            swarm = colony.Swarm(world, poses, interact=interact)
+n = max(kernels.PARALLEL_THRESHOLD, 2000)
+for budget in (1, colony.get_threads()):  # serial kernels first, the parallel ones last
+    colony.set_threads(budget)
+    for interact in (False, True):
+        poses = colony.random_poses(world, n, rng, min_separation=0.6 if interact else 0.0)
+        swarm = colony.Swarm(world, poses, interact=interact)
+        for _ in range(4):  # the core's dispatcher loads and times each variant before it settles
             swarm.step(swarm.sense()[:, :2])
-            evaluate_rule(world, poses[:640], 2, interact=interact)
-    evaluate_networks(world, rng.normal(0.0, 0.5, (64, 102)), colony.random_poses(world, 10, rng), 2)
+        evaluate_rule(world, poses[:640], 2, interact=interact)
+    evaluate_networks(world, rng.normal(0.0, 0.5, (64, 102)), np.stack([poses[:10]] * 64), 2)
+# Whatever the dispatcher chose, the parallel variants of the core run last.
+out = np.empty((n, 7), np.float32)
+with threads.numba_threads(max(1, colony.get_threads())):
+    kernels._SENSE.parallel(swarm._solid, 1.0, swarm._poses, swarm._cos_a, swarm._sin_a, 5.0, 0.25, True, out)
+    new, travelled = np.empty_like(swarm._poses), np.empty(n)
+    kernels._MOVE.parallel(swarm._solid, 1.0, swarm._poses, np.ones((n, 2)), 0.5, 0.1, 2.0, new, travelled)
+    kernels._BLOCK.parallel(swarm._poses, new, travelled, 0.25, np.empty(n, dtype=np.bool_))
 """
 
 
@@ -118,7 +127,12 @@ def header(title: str, count: int) -> None:
     import colony
 
     primed = prime_kernel_cache()
-    layer = numba.threading_layer() if colony.threads.claim() > 1 else "none (one thread)"
+    count = colony.threads.parallel_threads()
+    if count > 1:
+        with colony.threads.numba_threads(count):
+            layer = numba.threading_layer()
+    else:
+        layer = "none (one thread)"
     print(f"{title}: {os.cpu_count()} cores, colony threads {colony.get_threads()}, numba team "
           f"{numba.config.NUMBA_NUM_THREADS}, threading layer {layer}, load average {os.getloadavg()[0]:.1f}")
     print(f"kernel cache: filled by another process running every kernel, parallel last ({primed:.1f} s)")

@@ -9,7 +9,7 @@ from collections.abc import Sequence
 from colony.commands import evolve, mock_robots, record, render, reproduce, study, train
 from colony.commands.arguments import integer_at_least, load_controller, positive_number, recorded_robot
 from colony.errors import ColonyError
-from colony.threads import budget
+from colony import threads
 
 __all__ = ["main", "load_controller", "integer_at_least", "positive_number", "recorded_robot"]
 
@@ -28,10 +28,12 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``colony`` console script; returns the exit status."""
     args = _parser().parse_args(argv)
+    previous = threads.setting()
     try:
         # The compute-heavy commands have --threads: one budget for the run and its workers.
-        with budget(getattr(args, "threads", None)):
-            return int(args.run(args))
+        if getattr(args, "threads", None) is not None:
+            threads.set_threads(args.threads)
+        return int(args.run(args))
     except ColonyError as err:
         print(f"colony {args.command}: error: {err}", file=sys.stderr)
         return 2
@@ -41,6 +43,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"colony {args.command}: interrupted", file=sys.stderr)
         return 130
+    finally:
+        threads.set_threads(previous)
 
 
 if __name__ == "__main__":

@@ -49,10 +49,12 @@ class Staged:
     path: Path
     partial: Path
 
-    def commit(self) -> None:
-        """Move the partial file over ``path`` (nothing happens if it was never written)."""
-        if self.partial.exists():
-            os.replace(self.partial, self.path)
+    def commit(self, *, missing_ok: bool = True) -> None:
+        """Move the partial file over ``path``; if it was never written, nothing happens, or with
+        ``missing_ok=False`` FileNotFoundError (the file vanished under a writer that made it)."""
+        if missing_ok and not self.partial.exists():
+            return
+        os.replace(self.partial, self.path)
 
     def discard(self) -> None:
         """Remove the partial file: the run recorded nothing worth keeping."""

@@ -6,22 +6,29 @@ with other work, a team larger than the cores that are free waits at every barri
 thread the system has descheduled, and a process pool whose workers each start a full team
 runs ``jobs x cores`` threads on ``cores`` cores. colony therefore counts threads as one budget:
 
-* one process uses all the cores it may run on (its CPU affinity), or ``COLONY_THREADS``, or
-  what :func:`set_threads` (``--threads`` on the command line) says;
+* a process uses all the cores it may run on (its CPU affinity), or ``COLONY_THREADS``, or what
+  :func:`set_threads` says (``--threads`` on the command line); :func:`budget` sets it for the
+  calling thread alone, for a block;
 * a pool of ``jobs`` workers gives each ``budget // jobs`` threads (at least one), through the
   environment the worker starts with (:func:`worker_environment`), so its numba team is no larger;
-* a budget of one thread runs the serial kernels only: no thread team is ever started.
+* a budget of one runs the serial kernels only: no thread team is ever started.
 
-``COLONY_THREADS`` set before colony (and numba) is imported also sizes numba's team, unless
-``NUMBA_NUM_THREADS`` is set too. The network's matrix products run on one BLAS thread
-(:func:`one_blas_thread`): they are small, and the sums then never depend on the thread count.
+Side effects, all before the first parallel kernel and none if one is never run: ``COLONY_THREADS``
+set before colony (and numba) is imported becomes ``NUMBA_NUM_THREADS`` too (unless that is set);
+the team starts on numba's tbb layer, else on OpenMP with ``OMP_WAIT_POLICY=PASSIVE`` put in the
+environment (unless it is set), since OpenMP's idle threads otherwise spin for the CPU other work
+wants. Numba's own last resort, workqueue, is never chosen: it aborts the process when two threads
+launch kernels at once. ``NUMBA_THREADING_LAYER`` or a set ``numba.config.THREADING_LAYER`` wins.
+The network's matrix products run on one BLAS thread (:func:`one_blas_thread`).
 """
 
 from __future__ import annotations
 
 import contextlib
+import functools
 import os
 import sys
+import threading
 import warnings
 from collections.abc import Iterator
 
@@ -31,11 +38,13 @@ from colony.errors import ConfigError
 __all__ = [
     "ENV_VAR",
     "available_cores",
-    "claim",
     "budget",
     "get_threads",
+    "numba_threads",
     "one_blas_thread",
+    "parallel_threads",
     "set_threads",
+    "setting",
     "team_size",
     "worker_environment",
     "worker_threads",
@@ -44,9 +53,13 @@ __all__ = [
 ENV_VAR = "COLONY_THREADS"
 """Environment variable with the default thread budget of a colony process."""
 
-_budget: int | None = None  # None: the default (ENV_VAR, else all available cores)
+_process: int | None = None  # set_threads(); None: the default (ENV_VAR, else all available cores)
+_local = threading.local()  # .budget: a block's budget in this thread (budget())
+_team_lock = threading.Lock()
+_no_team: str | None = None  # why numba's team could not start, once it failed
 
 
+@functools.cache
 def available_cores() -> int:
     """Cores this process may run on (its CPU affinity where the system has one)."""
     try:
@@ -69,17 +82,17 @@ def _check(n: object, where: str) -> int:
         raise ConfigError(f"{where} must be a whole number of threads >= 1, got {n!r}") from None
 
 
-def _from_environment() -> int | None:
-    text = os.environ.get(ENV_VAR, "").strip()
-    if not text:
+@functools.cache
+def _from_environment(text: str) -> int | None:
+    """``COLONY_THREADS`` as a number of threads; an unusable value is ignored, with one warning."""
+    if not text.strip():
         return None
     try:
-        value = int(text)
-    except ValueError:
-        value = 0
-    if value < 1:
-        raise ConfigError(f"{ENV_VAR}={text!r}: give a whole number of threads >= 1, or unset it")
-    return value
+        return _check(int(text), ENV_VAR)
+    except (ValueError, ConfigError):
+        warnings.warn(f"{ENV_VAR}={text!r} is not a whole number of threads >= 1; it is ignored",
+                      RuntimeWarning, stacklevel=3)
+        return None
 
 
 def set_threads(n: int | None) -> int:
@@ -91,9 +104,9 @@ def set_threads(n: int | None) -> int:
         ConfigError: ``n`` is not a whole number >= 1, or exceeds numba's team in this process
             (``NUMBA_NUM_THREADS``, fixed when numba was imported).
     """
-    global _budget
+    global _process
     if n is None:
-        _budget = None
+        _process = None
         return get_threads()
     value = _check(n, "threads")
     team = team_size()
@@ -102,83 +115,110 @@ def set_threads(n: int | None) -> int:
             f"threads={value}: numba runs at most {team} threads in this process (NUMBA_NUM_THREADS={team}, "
             f"fixed when numba was imported); give 1 to {team}, or set {ENV_VAR} before starting Python"
         )
-    _budget = value
+    _process = value
     return value
 
 
-def get_threads() -> int:
-    """The thread budget of this process: what :func:`set_threads` set, else ``COLONY_THREADS``, else all cores.
+def setting() -> int | None:
+    """What :func:`set_threads` last set (None: the default), to set it back later."""
+    return _process
 
-    Never more than numba's team in this process.
-    """
-    if _budget is not None:
-        return _budget
-    value = _from_environment()
+
+def get_threads() -> int:
+    """The calling thread's budget: :func:`budget`'s, else :func:`set_threads`', else ``COLONY_THREADS``,
+    else all cores; never more than numba's team in this process."""
+    override = getattr(_local, "budget", None)
+    if override is not None:
+        return override
+    if _process is not None:
+        return _process
+    value = _from_environment(os.environ.get(ENV_VAR, ""))
     return max(1, min(value if value is not None else available_cores(), team_size()))
 
 
 @contextlib.contextmanager
 def budget(n: int | None) -> Iterator[int]:
-    """The thread budget ``n`` inside the block, as :func:`set_threads` sets it (None: unchanged); restored after."""
-    global _budget
-    saved = _budget
+    """The calling thread's budget ``n`` inside the block (None: unchanged), set back after it.
+
+    Raises:
+        ConfigError: as :func:`set_threads`.
+    """
+    saved = getattr(_local, "budget", None)
     try:
         if n is not None:
-            set_threads(n)
+            value = _check(n, "threads")
+            if value > team_size():
+                set_threads(value)  # raises, saying how to get a larger team
+            _local.budget = value
         yield get_threads()
     finally:
-        _budget = saved
-
-
-_no_team: str | None = None  # why numba's team could not start, once it failed
+        _local.budget = saved
 
 
 def _start_team() -> None:
-    """Start numba's team on a thread-safe layer: tbb, else OpenMP (whose threads then sleep when idle).
-
-    numba's own fallback, the workqueue layer, aborts the process when two threads launch kernels
-    at once (the mock colony's and the hardware env's threads can), so colony never uses it
-    unless NUMBA_THREADING_LAYER asks for it.
-    """
+    """Start numba's team on tbb, else OpenMP with passive waiting, unless the user chose a layer."""
     import numba
     from numba.np.ufunc import parallel
 
-    if getattr(parallel, "_is_initialized", False):
-        return
-    if "NUMBA_THREADING_LAYER" not in os.environ:
-        setattr(numba.config, "THREADING_LAYER", "threadsafe")  # read when the team starts
-    # OpenMP's threads spin for a while after each kernel by default, taking the CPU from other
-    # work on a busy machine; read when libgomp loads, so set before the first kernel.
-    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
-    numba.get_num_threads()  # starts the team
+    with _team_lock:
+        if getattr(parallel, "_is_initialized", False):
+            return
+        config = numba.config
+        if "NUMBA_THREADING_LAYER" in os.environ or getattr(config, "THREADING_LAYER") != "default":
+            numba.get_num_threads()  # the user's layer
+            return
+        try:
+            setattr(config, "THREADING_LAYER", "tbb")
+            numba.get_num_threads()
+        except (ValueError, ImportError):
+            # Read by libgomp when it loads, which is now.
+            os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+            setattr(config, "THREADING_LAYER", "omp")
+            numba.get_num_threads()
 
 
-def claim() -> int:
-    """The budget, applied to numba in the calling thread; call it just before a parallel kernel.
-
-    numba's thread count is per calling thread, so a kernel launched from any thread (the mock
-    colony's, a user's) runs on the budget, not on the whole team. Where no thread-safe layer
-    can start (neither tbb nor OpenMP is installed), kernels run serially, with one warning.
-    """
-    global _no_team
+def parallel_threads() -> int:
+    """Threads a parallel kernel launched from this thread may use: its budget, or 1 where no
+    thread-safe team can start (then kernels run serially, after one warning)."""
     threads = get_threads()
     if threads == 1 or _no_team is not None:
         return 1
+    return threads
+
+
+@contextlib.contextmanager
+def numba_threads(count: int) -> Iterator[int]:
+    """Run the block's parallel kernels on ``count`` threads of numba's team, started if need be.
+
+    numba's count is per calling thread; it is set back after the block, so a caller's own
+    ``numba.set_num_threads`` survives colony's kernels.
+    """
+    global _no_team
     import numba
 
+    if count <= 1:  # a serial kernel needs no team
+        yield 1
+        return
     try:
         _start_team()
     except (ValueError, ImportError) as err:  # numba: "No threading layer could be loaded"
         _no_team = str(err)
         warnings.warn(f"colony runs its kernels on one thread: numba found no thread-safe threading layer "
-                      f"({_no_team.splitlines()[0]}); pip install tbb", RuntimeWarning, stacklevel=2)
-        return 1
-    numba.set_num_threads(threads)
-    return threads
+                      f"({_no_team.splitlines()[0]}); pip install tbb", RuntimeWarning, stacklevel=3)
+        count = 1
+    if count == 1 and _no_team is not None:
+        yield 1
+        return
+    previous = numba.get_num_threads()
+    numba.set_num_threads(count)
+    try:
+        yield count
+    finally:
+        numba.set_num_threads(previous)
 
 
 def worker_threads(jobs: int) -> int:
-    """Threads of each of ``jobs`` workers sharing this process's budget: ``budget // jobs``, at least one."""
+    """Threads of each of ``jobs`` workers sharing this thread's budget: ``budget // jobs``, at least one."""
     return max(1, get_threads() // max(1, int(jobs)))
 
 
@@ -203,28 +243,32 @@ _blas = None  # threadpoolctl's view of the loaded BLAS libraries, found once
 def one_blas_thread(work: int) -> Iterator[None]:
     """Run the matrix products of ``work`` multiply-adds inside on one BLAS thread.
 
-    Products too small for BLAS to thread skip the limit (setting it costs about 15 us).
+    Products too small for BLAS to thread skip the limit (setting it costs about 15 us), and so
+    does a block inside another one. The limit is BLAS's own, for the whole process.
     """
     global _blas
-    if work < _BLAS_MIN_WORK:
+    if work < _BLAS_MIN_WORK or getattr(_local, "blas_limited", False):
         yield
         return
     if _blas is None:
         from threadpoolctl import ThreadpoolController
 
         _blas = ThreadpoolController().select(user_api="blas")
-    with _blas.limit(limits=1):
-        yield
+    _local.blas_limited = True
+    try:
+        with _blas.limit(limits=1):
+            yield
+    finally:
+        _local.blas_limited = False
 
 
 def _size_numba_team() -> None:
     """COLONY_THREADS set before numba is imported sizes numba's team too."""
     if "numba" in sys.modules or "NUMBA_NUM_THREADS" in os.environ:
         return
-    try:
-        value = _from_environment()
-    except ConfigError:
-        return  # reported by get_threads() on first use, where the caller can say so cleanly
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # said when the budget is first read, where the caller sees it
+        value = _from_environment.__wrapped__(os.environ.get(ENV_VAR, ""))
     if value is not None:
         os.environ["NUMBA_NUM_THREADS"] = str(value)
 

@@ -199,22 +199,28 @@ def check_timing(args: argparse.Namespace, calibration: Calibration, spec: Robot
     return watchdog_s
 
 
-class Output(Staged):
-    """A :class:`colony.files.Staged` file of this run: ``run.partial-<pid>.cds`` beside ``path``.
+class Output:
+    """An output of this run, staged (:class:`colony.files.Staged`) as ``run.partial-<pid>.cds`` beside ``path``.
 
     An interrupted run keeps its complete file, and a failed or killed one leaves its rows
     under a name that says whose they are.
     """
 
-    option: str
-
     def __init__(self, option: str, path: str) -> None:
-        target = Path(path)
-        keep = target.suffixes[-2:] if target.suffix.lower() == ".gz" else target.suffixes[-1:]
+        self.option, self.path = option, Path(path)
+        keep = self.path.suffixes[-2:] if self.path.suffix.lower() == ".gz" else self.path.suffixes[-1:]
         suffix = "".join(keep)  # kept last: python-can picks the log format by it
-        base = target.name[: len(target.name) - len(suffix)]
-        super().__init__(target, target.with_name(f"{base}.partial-{os.getpid()}{suffix}"))
-        object.__setattr__(self, "option", option)
+        base = self.path.name[: len(self.path.name) - len(suffix)]
+        self.partial = self.path.with_name(f"{base}.partial-{os.getpid()}{suffix}")
+        self._staged = Staged(self.path, self.partial)
+
+    def commit(self) -> None:
+        """The partial file becomes ``path``."""
+        self._staged.commit()
+
+    def discard(self) -> None:
+        """The partial file is removed: nothing was recorded."""
+        self._staged.discard()
 
     def check(self, force: bool, inputs: Sequence[str]) -> None:
         """Refuse an output that exists (unless ``force``), is an input, is a folder, or cannot be written."""

@@ -30,11 +30,15 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(run=run)
 
 
+def _report_modules() -> None:
+    """Load the report's modules (scipy.stats, matplotlib: about a second) while the last tasks run."""
+    import colony.study.figures
+    import colony.study.report  # noqa: F401
+
+
 def run(args: argparse.Namespace) -> int:
-    from colony.study.config import config_from_mapping
-    from colony.study.figures import effects_figure, figure4
     from colony.commands.study_flags import check_study_out, config_from_args
-    from colony.study.report import summary_lines, variant_report, write_results, write_robots_csv
+    from colony.study.config import config_from_mapping
     from colony.study.runner import Task, run_tasks
 
     start = time.perf_counter()
@@ -45,7 +49,10 @@ def run(args: argparse.Namespace) -> int:
     out = check_study_out(args.out, "results.json", args)
     tasks = [Task("default", config, s) for s in config.seeds]
     summary = run_tasks(tasks, out, jobs=args.jobs, ray=args.ray, ray_address=args.ray_address,
-                        resume=args.resume, progress=not args.quiet)
+                        resume=args.resume, progress=not args.quiet, meanwhile=_report_modules)
+    from colony.study.figures import effects_figure, figure4
+    from colony.study.report import summary_lines, variant_report, write_results, write_robots_csv
+
     results = list(summary.results.values())
     report = variant_report(config, results)
     written = [

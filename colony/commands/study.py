@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import time
 
-from colony.commands.arguments import add_threads_flag
 
 __all__ = ["add_parser", "run"]
 
@@ -23,13 +22,16 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("config", help="study TOML file (see studies/)")
     p.add_argument("--out", required=True, help="results folder, created if missing")
     add_run_flags(p)
-    add_threads_flag(p)
     add_setting_flags(p)
     p.set_defaults(run=run)
 
 
+def _report_modules() -> None:
+    """Load the comparison's modules (scipy.stats, matplotlib: about a second) while the last tasks run."""
+    import colony.study.comparison  # noqa: F401
+
+
 def run(args: argparse.Namespace) -> int:
-    from colony.study.comparison import write_study
     from colony.study.config import config_from_mapping
     from colony.commands.study_flags import check_study_out, config_from_args
     from colony.study.runner import Task, run_tasks
@@ -43,8 +45,10 @@ def run(args: argparse.Namespace) -> int:
     out = check_study_out(args.out, "study.json", args)
     tasks = [Task(name, config, s) for name, config in configs.items() for s in config.seeds]
     summary = run_tasks(tasks, out, jobs=args.jobs, ray=args.ray, ray_address=args.ray_address,
-                        resume=args.resume, progress=not args.quiet)
+                        resume=args.resume, progress=not args.quiet, meanwhile=_report_modules)
     by_variant = {name: [summary.results[(name, s)] for s in config.seeds] for name, config in configs.items()}
+    from colony.study.comparison import write_study
+
     table, written = write_study(configs, by_variant, out)
     print(table)
     print(f"Tasks: {summary.computed} computed, {summary.reused} reused from {out / 'tasks'}")

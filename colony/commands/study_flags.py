@@ -13,7 +13,7 @@ from typing import Any
 import shutil
 from pathlib import Path
 
-from colony.commands.arguments import check_new_output, integer_at_least, output_dir
+from colony.commands.arguments import add_threads_flag, check_new_output, integer_at_least, output_dir
 from colony.study.config import StudyConfig, config_from_mapping, load_toml, parse_seeds
 
 __all__ = ["add_setting_flags", "add_run_flags", "settings_from_flags", "config_from_args", "check_study_out"]
@@ -81,9 +81,9 @@ def add_setting_flags(parser: argparse.ArgumentParser) -> None:
         flag = "--" + f.name.replace("_", "-")
         text = _HELP[f.name].replace("%(default)s", str(default))
         if f.name == "controllers":
-            from colony.study.controllers import names
+            from colony.study.controllers import REGISTRY
 
-            text = text.format(registered=", ".join(names()))
+            text = text.format(registered=", ".join(REGISTRY))
         if isinstance(default, bool):
             group.add_argument(flag, dest=f.name, action=argparse.BooleanOptionalAction, default=None, help=text)
         else:
@@ -91,9 +91,10 @@ def add_setting_flags(parser: argparse.ArgumentParser) -> None:
 
 
 def add_run_flags(parser: argparse.ArgumentParser) -> None:
-    """--jobs, --ray, --ray-address, --resume, --force, --quiet."""
+    """--jobs, --threads, --ray, --ray-address, --resume, --force, --quiet."""
     parser.add_argument("--jobs", type=integer_at_least(1), default=None,
                         help="local worker processes (default: all cores)")
+    add_threads_flag(parser)
     parser.add_argument("--ray", action="store_true", help="run the tasks on Ray (pip install 'colony[cluster]')")
     parser.add_argument("--ray-address", default=None,
                         help="address of a running Ray cluster (default with --ray: a local Ray instance)")

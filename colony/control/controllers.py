@@ -79,8 +79,9 @@ class RuleController:
     centre: Centre = Centre.IGNORE
 
     def __post_init__(self) -> None:
-        validate.real(self.gain, "RuleController.gain", above=0)
-        validate.real(self.threshold, "RuleController.threshold", low=0)
+        # Plain floats: a numpy float64 gain would make act() multiply in float64, the twin in float32.
+        object.__setattr__(self, "gain", validate.real(self.gain, "RuleController.gain", above=0))
+        object.__setattr__(self, "threshold", validate.real(self.threshold, "RuleController.threshold", low=0))
         object.__setattr__(self, "centre", validate.choice(self.centre, "RuleController.centre", Centre))
 
     def act(self, observations: np.ndarray) -> np.ndarray:
@@ -88,15 +89,17 @@ class RuleController:
         obs = check_observations(observations)
         s = obs.shape[1]
         half = s // 2
-        right_side = obs[:, :half].sum(axis=1)  # sensors 0.. look right of the heading
-        left_side = obs[:, s - half :].sum(axis=1)
+        # Sums left to right, sensor by sensor, as the compiled twin adds them (numpy's sum of a
+        # row of 8 or more adds pairwise, in another order).
+        right_side = _row_sum(obs, range(half))  # sensors 0.. look right of the heading
+        left_side = _row_sum(obs, range(s - half, s))
         if s % 2 == 1 and self.centre is Centre.BOTH:
-            right_side = right_side + 0.5 * obs[:, half]
-            left_side = left_side + 0.5 * obs[:, half]
+            right_side = right_side + np.float32(0.5) * obs[:, half]
+            left_side = left_side + np.float32(0.5) * obs[:, half]
         actions = np.empty((len(obs), 2), dtype=np.float32)
         actions[:, 0] = self.gain * right_side
         actions[:, 1] = self.gain * left_side
-        cornered = obs.sum(axis=1) < self.threshold
+        cornered = _row_sum(obs, range(s)) < self.threshold
         actions[cornered, 1] *= -1.0
         return actions
 
@@ -109,10 +112,10 @@ class RuleController:
     def twin(self) -> twin.Twin:
         """Rules 1 and 2 compiled, for population loops (:mod:`colony.control.twin`)."""
         params = np.array([np.float32(self.gain), np.float32(self.threshold), float(self.centre is Centre.BOTH)])
-        return twin.Twin(_rule_twin, params)
+        return twin.Twin(twin.compiled(_rule_twin), params)
 
 
-@numba.njit(twin.SIGNATURE, cache=True)
+@numba.njit(cache=True)
 def _rule_twin(params, obs, i, scratch):
     """:meth:`RuleController.act` for robot i: float32 sums left to right, as numpy's, bit for bit."""
     gain = np.float32(params[0])
@@ -137,6 +140,14 @@ def _rule_twin(params, obs, i, scratch):
     if total < threshold:
         right = -right
     return np.float64(left), np.float64(right)
+
+
+def _row_sum(obs: np.ndarray, columns: range) -> np.ndarray:
+    """(N,) float32 sums of the given columns of each row, added in column order."""
+    total = np.zeros(len(obs), dtype=np.float32)
+    for k in columns:
+        total += obs[:, k]
+    return total
 
 
 @dataclass(slots=True)

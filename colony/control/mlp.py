@@ -238,7 +238,7 @@ class MLPController:
 
     def twin(self) -> twin.Twin:
         """The network compiled, for population loops (:mod:`colony.control.twin`)."""
-        return twin.Twin(_mlp_twin, pack_twin(self.to_chromosome(), self.n_hidden, self.bias, self.input_scale,
+        return twin.Twin(twin.compiled(_mlp_twin), pack_twin(self.to_chromosome(), self.n_hidden, self.bias, self.input_scale,
                                               self.output_scale), max(self.n_hidden, 1))
 
     # ------------------------------------------------------------ chromosome
@@ -391,7 +391,7 @@ def pack_twin(chromosome: ArrayLike, n_hidden: int, bias: bool, input_scale: Arr
                            np.asarray(output_scale, dtype=np.float64), np.asarray(chromosome, dtype=np.float64)])
 
 
-@numba.njit(twin.SIGNATURE, cache=True)
+@numba.njit(cache=True)
 def _mlp_twin(params, obs, i, hidden):
     """:meth:`MLPController.act` for robot i, float64 inside and float32 out.
 

@@ -9,8 +9,9 @@ readings and ``scratch`` is float64 working space of that robot, and gets the wh
 ``(left, right)``; they must equal ``act``'s float32 actions (widened to float64) to the bit,
 so that a population run and a rollout of the same controllers agree.
 
-A new controller gets a twin by defining ``twin()`` beside its class; one compiled loop
-serves every twin, since the function is passed as a first-class function of this signature.
+A new controller gets a twin by defining ``twin()`` beside its class (returning
+``Twin(compiled(its_function), params)``); one compiled loop serves every twin, since the
+function is passed as a first-class function of this signature.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 from numba import types
 
-__all__ = ["SIGNATURE", "FUNCTION_TYPE", "Twin", "HasTwin", "twin_of"]
+__all__ = ["SIGNATURE", "FUNCTION_TYPE", "Twin", "HasTwin", "twin_of", "compiled"]
 
 SIGNATURE = types.UniTuple(types.float64, 2)(
     types.float64[::1], types.float32[:, ::1], types.int64, types.float64[::1]
@@ -30,6 +31,14 @@ SIGNATURE = types.UniTuple(types.float64, 2)(
 
 FUNCTION_TYPE = types.FunctionType(SIGNATURE)
 """The type a compiled loop declares for its twin argument."""
+
+
+def compiled(function: Any) -> Any:
+    """``function`` (a numba dispatcher) compiled for :data:`SIGNATURE`, or loaded from the disk cache,
+    once: twins are compiled when first asked for, not when their module is imported."""
+    if SIGNATURE.args not in function.overloads:
+        function.compile(SIGNATURE)
+    return function
 
 
 @dataclass(frozen=True, slots=True)

@@ -251,7 +251,7 @@ class DatasetWriter:
         self._file.close()
         self._file = None
         if self.partial_path != self.path:
-            Staged(self.path, self.partial_path).commit()
+            Staged(self.path, self.partial_path).commit(missing_ok=False)
 
     def __enter__(self) -> DatasetWriter:
         return self

@@ -333,8 +333,8 @@ def _controller(config: EvolutionConfig, chromosome: NDArray) -> MLPController:
 
 
 def _save_state(path: Path, config: EvolutionConfig, curve, candidates, fitness) -> None:
-    with atomic_output(path) as tmp:  # its suffix is .npz, so np.savez adds none
-        np.savez(tmp, config=np.array(json.dumps(config.to_dict())), curve=np.array(curve, dtype=np.float64),
+    with atomic_output(path) as tmp, open(tmp, "wb") as handle:  # a file object: np.savez adds no suffix
+        np.savez(handle, config=np.array(json.dumps(config.to_dict())), curve=np.array(curve, dtype=np.float64),
                  candidates=np.array(candidates, dtype=np.float64), fitness=np.array(fitness, dtype=np.float64))
 
 

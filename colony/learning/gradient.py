@@ -17,10 +17,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 from scipy.optimize import minimize
-from threadpoolctl import threadpool_limits
 
 from colony.control.mlp import MLPController
-from colony import validate
+from colony import threads, validate
 from colony.errors import ConfigError
 from colony.learning.training import _check_set
 
@@ -92,7 +91,7 @@ def fit_gradient(
     targets = y / net.output_scale
     # One BLAS thread: the products are small, where threads only wait on each other (ten
     # times slower on a busy 2-core machine), and the sums then never depend on the thread count.
-    with threadpool_limits(limits=1, user_api="blas"):
+    with threads.one_blas_thread(3 * len(inputs) * n_w):  # as loss_and_gradient counts: one limit for the fit
         found = minimize(
             net.loss_and_gradient,
             c0,

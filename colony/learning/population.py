@@ -49,7 +49,7 @@ from colony.control.rollout import STUCK_WINDOW
 from colony.control.twin import FUNCTION_TYPE, Twin, twin_of
 from colony import validate
 from colony.errors import ConfigError
-from colony.sim.kernels import move_robot, robot_blocked, sense_robot, sensor_directions
+from colony.sim.kernels import PARALLEL_THRESHOLD, move_robot, robot_blocked, sense_robot, sensor_directions
 from colony.sim.robot import RobotSpec
 from colony.sim.swarm import Swarm
 from colony.sim.world import World
@@ -58,6 +58,9 @@ __all__ = ["PopulationResult", "evaluate_networks", "evaluate_controllers", "eva
 
 _CHUNK_ROBOTS = 8
 """Robots per chunk of work handed to a thread."""
+_MIN_PARALLEL = 4 * _CHUNK_ROBOTS
+"""Independent robots below which the serial loop runs: fewer chunks than would keep two threads busy.
+Interacting robots meet after every step, so they go parallel only from the core's PARALLEL_THRESHOLD."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -229,14 +232,8 @@ def _confine(i, ring, final, cell_size, stuck):
 
 
 @_serial
-def _confined_serial(ring, final, cell_size, stuck):
+def _confined(ring, final, cell_size, stuck):
     for i in range(ring.shape[0]):
-        _confine(i, ring, final, cell_size, stuck)
-
-
-@_parallel
-def _confined_parallel(ring, final, cell_size, stuck):
-    for i in numba.prange(ring.shape[0]):
         _confine(i, ring, final, cell_size, stuck)
 
 
@@ -288,16 +285,16 @@ def _simulate(world: World, poses: NDArray, spec: RobotSpec, steps: int, interac
     args = (body, function, np.ascontiguousarray(params, dtype=np.float64), owner, flat, int(steps),
             np.empty((n, spec.num_sensors), dtype=np.float32), np.zeros((n, max(int(scratch), 1))), ring, distance,
             refused)
-    if threads.claim() > 1:
+    count = threads.parallel_threads() if n >= (PARALLEL_THRESHOLD if interact else _MIN_PARALLEL) else 1
+    if count > 1:
         kernel = _interacting_parallel if interact else _independent_parallel
         # Small chunks handed out as threads free up: a thread slowed by other work on the machine
         # holds up the rest by a few robots, not by half of them.
-        with numba.parallel_chunksize(_CHUNK_ROBOTS):
+        with threads.numba_threads(count), numba.parallel_chunksize(_CHUNK_ROBOTS):
             _entry(kernel)(*args)
-        _confined_parallel(ring, steps % keep, float(world.cell_size), stuck)
     else:
         _entry(_interacting_serial if interact else _independent_serial)(*args)
-        _confined_serial(ring, steps % keep, float(world.cell_size), stuck)
+    _confined(ring, steps % keep, float(world.cell_size), stuck)
     shape = (groups, robots)
     return PopulationResult(distance.reshape(shape), refused.reshape(shape), stuck.reshape(shape), int(steps))
 

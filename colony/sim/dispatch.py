@@ -47,7 +47,10 @@ class Dispatch:
         self._warm = [False, False]  # a variant's first call compiles or loads it, and is not timed
 
     def __call__(self, n: int, *args: Any) -> Any:
-        if n < PARALLEL_THRESHOLD or threads.claim() == 1:
+        if n < PARALLEL_THRESHOLD:
+            return self.serial(*args)
+        count = threads.parallel_threads()
+        if count == 1:
             return self.serial(*args)
         state = self._sizes.setdefault(n.bit_length(), [math.nan, math.nan, 0.0])
         serial_s, parallel_s, since = state
@@ -57,18 +60,23 @@ class Dispatch:
             pick, state[2] = int(serial_s <= parallel_s), 0.0
         else:
             pick, state[2] = int(parallel_s < serial_s), since + 1
-        kernel = self.parallel if pick else self.serial
         if not self._warm[pick]:
             self._warm[pick] = True
-            return kernel(*args)
+            return self._run(pick, count, args)
         start = self._clock()
-        result = kernel(*args)
+        result = self._run(pick, count, args)
         elapsed = self._clock() - start
         # The variant chosen follows its timings smoothly; the other's estimate is replaced at each recheck.
         previous = state[pick]
         chosen = pick == int(parallel_s < serial_s)
         state[pick] = 0.5 * (previous + elapsed) if chosen and not math.isnan(previous) else elapsed
         return result
+
+    def _run(self, pick: int, count: int, args: tuple) -> Any:
+        if not pick:
+            return self.serial(*args)
+        with threads.numba_threads(count):
+            return self.parallel(*args)
 
     def choice(self, n: int) -> str:
         """``'serial'`` or ``'parallel'``: what a call for ``n`` robots would run now (rechecks aside)."""

@@ -10,6 +10,7 @@ Version history:
 
 from __future__ import annotations
 
+import inspect
 import os
 from collections.abc import Mapping
 from typing import Any
@@ -321,10 +322,16 @@ parallel_env = ColonyEnv
 """``colony.parallel_env(...)``: the robot colony as a PettingZoo ``ParallelEnv``; ``help(parallel_env)`` tells all."""
 
 
-def env(**kwargs: Any) -> AECEnv[str, NDArray[np.float32], NDArray[np.float32]]:
+def env(*args: Any, **kwargs: Any) -> AECEnv[str, NDArray[np.float32], NDArray[np.float32]]:
     """The robot colony as a PettingZoo AEC env: PettingZoo's ``parallel_to_aec`` of :func:`parallel_env`.
 
     Same arguments, agents, spaces, rewards and infos as :func:`parallel_env` (see its help);
     agents act in turn, ``robot_0`` first, and the world steps once all have acted.
     """
-    return parallel_to_aec(ColonyEnv(**kwargs))
+    return parallel_to_aec(ColonyEnv(*args, **kwargs))
+
+
+# help(env) shows the env's own arguments.
+env.__signature__ = inspect.signature(ColonyEnv).replace(  # type: ignore[attr-defined]
+    return_annotation=inspect.signature(env).return_annotation
+)

@@ -108,14 +108,14 @@ def _load_plugins() -> None:
     global _plugins_loaded
     if _plugins_loaded:
         return
-    _plugins_loaded = True
     for point in metadata.entry_points(group=ENTRY_POINTS):
         try:
             loaded = point.load()
-        except Exception as err:  # a broken plug-in names itself, it does not stop the study
-            raise ConfigError(f"entry point {point.name!r} ({point.value}) of {ENTRY_POINTS!r} "
-                              f"failed to load: {err}") from err
+        except Exception as err:  # a broken plug-in is named, with what to do
+            raise ConfigError(f"entry point {point.name!r} ({point.value}) of {ENTRY_POINTS!r} failed to load: "
+                              f"{err}; mend or uninstall the package that declares it") from err
         register(loaded)
+    _plugins_loaded = True
 
 
 def names() -> tuple[str, ...]:

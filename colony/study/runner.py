@@ -179,28 +179,38 @@ Slot = Callable[[Task], "Future[dict[str, Any]]"]
 """Starts one task somewhere (this process, a pool worker, Ray) and returns its future."""
 
 
-def _here(task: Task) -> Future[dict[str, Any]]:
-    """Run ``task`` in a thread of this process: the calling process is one of the jobs.
+def _here(share: int) -> Slot:
+    """Tasks run in a thread of this process, on ``share`` threads: the calling process is one of the jobs.
 
     A daemon thread, so that an interrupted run does not wait for the task it leaves behind.
     """
-    future: Future[dict[str, Any]] = Future()
+    def slot(task: Task) -> Future[dict[str, Any]]:
+        future: Future[dict[str, Any]] = Future()
 
-    def run() -> None:
-        try:
-            future.set_result(_run_settings(task.config.settings(), task.seed))
-        except BaseException as err:  # handed to the waiting thread, which raises it
-            future.set_exception(err)
+        def run() -> None:
+            if not future.set_running_or_notify_cancel():  # cancelled before it began
+                return
+            try:
+                with threads.budget(min(share, threads.team_size())):
+                    result = _run_settings(task.config.settings(), task.seed)
+            except BaseException as err:  # handed to the waiting thread, which raises it
+                future.set_exception(err)
+            else:
+                future.set_result(result)
 
-    threading.Thread(target=run, name=f"colony-task-{task.seed}", daemon=True).start()
-    return future
+        threading.Thread(target=run, name=f"colony-task-{task.seed}", daemon=True).start()
+        return future
+
+    return slot
 
 
 def _run_slots(todo: Sequence[Task], slots: Sequence[Slot], finish: Callable[[Task, dict[str, Any]], None],
-               meanwhile: Callable[[], object]) -> None:
+               meanwhile: Callable[[], object], starting: contextlib.AbstractContextManager = contextlib.nullcontext(),
+               ) -> None:
     """Keep one task running on every slot until all are done, finishing each as it comes back.
 
-    ``meanwhile`` runs once every task is handed out, beside the last ones.
+    ``starting`` holds while every slot gets its first task; ``meanwhile`` runs once every task
+    is handed out, beside the last ones.
     """
     queue = collections.deque(todo)
     pending: dict[Future[dict[str, Any]], tuple[Task, Slot]] = {}
@@ -210,8 +220,9 @@ def _run_slots(todo: Sequence[Task], slots: Sequence[Slot], finish: Callable[[Ta
             task = queue.popleft()
             pending[slot(task)] = (task, slot)
 
-    for slot in slots:
-        start(slot)
+    with starting:
+        for slot in slots:
+            start(slot)
     waited = False
     try:
         while pending:
@@ -242,8 +253,8 @@ def _run_pool(todo: Sequence[Task], finish: Callable[[Task, dict[str, Any]], Non
 
     try:
         # The workers start at their first tasks, with their share in the environment before they import numba.
-        with threads.budget(min(share, threads.team_size())), _environment(threads.worker_environment(share)):
-            _run_slots(todo, [_here] + [worker] * (jobs - 1), finish, meanwhile)
+        _run_slots(todo, [_here(share)] + [worker] * (jobs - 1), finish, meanwhile,
+                   starting=_environment(threads.worker_environment(share)))
     except BaseException:
         pool.shutdown(wait=True, cancel_futures=True)
         raise
@@ -265,7 +276,7 @@ def _run_ray(todo: Sequence[Task], finish: Callable[[Task, dict[str, Any]], None
         if address:
             ray.init(address=address, include_dashboard=False, log_to_driver=False, runtime_env=environment)
         else:
-            ray.init(num_cpus=max(1, jobs - 1), include_dashboard=False, log_to_driver=False,
+            ray.init(num_cpus=max(1, jobs - 1) * share, include_dashboard=False, log_to_driver=False,
                      runtime_env=environment)
     try:
         # Each Ray worker loads the kernels on its first task and keeps them for the next ones.
@@ -277,8 +288,7 @@ def _run_ray(todo: Sequence[Task], finish: Callable[[Task, dict[str, Any]], None
         if address:  # the cluster decides how many run at once
             _run_slots(todo, [worker] * len(todo), finish, meanwhile)
         else:
-            with threads.budget(min(share, threads.team_size())):
-                _run_slots(todo, [_here] + [worker] * (jobs - 1), finish, meanwhile)
+            _run_slots(todo, [_here(share)] + [worker] * (jobs - 1), finish, meanwhile)
     finally:
         if started:
             ray.shutdown()

@@ -48,14 +48,20 @@ def test_every_cached_kernel_is_compiled_from_a_function_of_its_own():
 
 _FILL = """
 import numpy as np, colony
+from colony import threads
 from colony.sim import kernels
 from colony.learning.population import evaluate_rule
 n = kernels.PARALLEL_THRESHOLD
 world = colony.make_world("maze", 40, seed=0)
-for interact in (False, True):
-    poses = colony.random_poses(world, n, np.random.default_rng(0), min_separation=0.5 if interact else 0.0)
-    swarm = colony.Swarm(world, poses, interact=interact)
-    swarm.step(np.ones((n, 2)) + swarm.sense()[:, :2])
+poses = colony.random_poses(world, n, np.random.default_rng(0), min_separation=0.5)
+swarm = colony.Swarm(world, poses, interact=True)
+out, new, travelled = np.empty((n, 7), np.float32), np.empty((n, 3)), np.empty(n)
+with threads.numba_threads(2):  # the core's parallel kernels themselves, whatever the dispatcher would choose
+    for robots in (False, True):
+        kernels._SENSE.parallel(swarm._solid, 1.0, swarm._poses, swarm._cos_a, swarm._sin_a, 5.0, 0.25, robots, out)
+    kernels._MOVE.parallel(swarm._solid, 1.0, swarm._poses, np.ones((n, 2)), 0.5, 0.1, 2.0, new, travelled)
+    kernels._BLOCK.parallel(swarm._poses, new, travelled, 0.25, np.empty(n, dtype=np.bool_))
+colony.set_threads(2)
 evaluate_rule(world, poses[:n], 3)
 evaluate_rule(world, poses[:n], 3, interact=True)
 """
@@ -109,7 +115,9 @@ def test_small_swarms_stay_serial_after_another_process_cached_the_parallel_kern
     env.pop("COLONY_THREADS", None)
     run = dict(env=env, capture_output=True, text=True, timeout=600, check=True)
     subprocess.run([sys.executable, "-c", textwrap.dedent(_FILL)], **run)
-    assert any(tmp_path.rglob("kernels.*.nbi")), "the first process cached no kernel"
+    for name in ("_sense_parallel", "_move_parallel", "_block_parallel", "_independent_parallel",
+                 "_interacting_parallel"):
+        assert any(tmp_path.rglob(f"*.{name}-*.nbi")), f"the first process cached no {name}"
     out = subprocess.run([sys.executable, "-c", textwrap.dedent(_SMALL)], **run)
     seen = json.loads(out.stdout.strip().splitlines()[-1])
     assert seen["layer"] is None, f"small swarms started numba's {seen['layer']} thread team"
@@ -122,9 +130,12 @@ def test_small_swarms_stay_serial_after_another_process_cached_the_parallel_kern
 def test_a_budget_of_one_thread_never_calls_the_parallel_kernels(monkeypatch):
     import numpy as np
 
+    from colony.sim.dispatch import Dispatch
+
     calls = []
-    for name in ("_SENSE", "_MOVE", "_BLOCK"):
-        monkeypatch.setattr(getattr(kernels, name), "parallel", lambda *args, _name=name: calls.append(_name))
+    for name in ("_SENSE", "_MOVE", "_BLOCK"):  # fresh choosers: no timing from earlier tests decides
+        real = getattr(kernels, name)
+        monkeypatch.setattr(kernels, name, Dispatch(real.serial, lambda *args, _name=name: calls.append(_name)))
     world = colony.make_world("empty", 40, seed=0)
     n = kernels.PARALLEL_THRESHOLD
     swarm = colony.Swarm(world, colony.random_poses(world, n, np.random.default_rng(0), min_separation=0.6),
@@ -147,10 +158,10 @@ def test_population_runs_serial_kernels_on_a_budget_of_one_thread(monkeypatch):
 
     from colony.learning import population
 
-    world = colony.make_world("maze", 20, seed=0)
-    poses = colony.random_poses(world, 6, np.random.default_rng(1), min_separation=0.6)
+    world = colony.make_world("maze", 64, seed=0)
+    poses = colony.random_poses(world, population.PARALLEL_THRESHOLD, np.random.default_rng(1), min_separation=0.6)
     expected = {interact: population.evaluate_rule(world, poses, 30, interact=interact) for interact in (False, True)}
-    for name in ("_independent_parallel", "_interacting_parallel", "_confined_parallel"):
+    for name in ("_independent_parallel", "_interacting_parallel"):
         monkeypatch.setattr(population, name, lambda *args, _name=name: pytest.fail(f"{_name} ran on one thread"))
     colony.set_threads(1)
     try:

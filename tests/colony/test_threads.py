@@ -45,9 +45,8 @@ def test_the_environment_variable_sets_the_default(monkeypatch):
     assert colony.get_threads() == min(2, numba.config.NUMBA_NUM_THREADS)
     colony.set_threads(None)
     monkeypatch.setenv(threads.ENV_VAR, "many")
-    with pytest.raises(ConfigError, match="COLONY_THREADS='many'"):
-        colony.get_threads()
-    monkeypatch.delenv(threads.ENV_VAR)
+    with pytest.warns(RuntimeWarning, match="COLONY_THREADS='many' is not a whole number of threads"):
+        assert colony.get_threads() == min(threads.available_cores(), numba.config.NUMBA_NUM_THREADS)
 
 
 def test_the_environment_variable_sizes_numbas_team_in_a_new_process():
@@ -82,14 +81,46 @@ def test_budget_is_restored_after_the_block():
     assert colony.get_threads() == 1
 
 
-def test_claim_applies_the_budget_to_numba_in_the_calling_thread():
+def test_kernels_run_on_the_budget_and_leave_numbas_count_as_it_was():
     if numba.config.NUMBA_NUM_THREADS < 2:
         pytest.skip("needs a numba team of two threads")
     colony.set_threads(1)
-    assert threads.claim() == 1
+    assert threads.parallel_threads() == 1
     colony.set_threads(2)
-    assert threads.claim() == 2 and numba.get_num_threads() == 2
+    assert threads.parallel_threads() == 2
+    with threads.numba_threads(2):
+        pass  # starts the team
+    numba.set_num_threads(1)  # a caller's own setting, made before colony's next kernels
+    with threads.numba_threads(2) as count:
+        assert count == 2 and numba.get_num_threads() == 2
+    assert numba.get_num_threads() == 1
+    numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
     assert numba.threading_layer() in ("tbb", "omp")  # thread-safe: never workqueue
+
+
+def test_a_block_budget_is_the_calling_threads_alone():
+    import threading
+
+    colony.set_threads(1)
+    seen = {}
+    inside, outside = threading.Event(), threading.Event()
+
+    def other():
+        inside.wait(30)
+        seen["other"] = colony.get_threads()
+        outside.set()
+
+    worker = threading.Thread(target=other)
+    worker.start()
+    if numba.config.NUMBA_NUM_THREADS >= 2:
+        with threads.budget(2):
+            inside.set()
+            assert outside.wait(30)
+            assert colony.get_threads() == 2
+    else:
+        inside.set()
+    worker.join(30)
+    assert seen["other"] == 1 and colony.get_threads() == 1
 
 
 class _Recorder:

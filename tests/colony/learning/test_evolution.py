@@ -140,3 +140,12 @@ def test_the_study_runs_the_gradient_and_evolved_networks_beside_the_paper_netwo
         assert training[name]["held_out_action_error"] > 0.0
     # The copies of the rule controller copy it more closely than the network that never saw it.
     assert training["gradient"]["held_out_action_error"] < training["evolved"]["held_out_action_error"]
+
+
+def test_a_state_file_not_named_npz_is_written_and_resumed_in_place(tmp_path):
+    state = tmp_path / "run.state"
+    config = _config(generations=2)
+    first = evolve(config, state_path=state)
+    assert state.is_file() and not (tmp_path / "run.state.npz").exists()
+    again = evolve(_config(generations=3), state_path=state, resume=True)
+    assert again.resumed_from == first.generations and again.generations == 3

@@ -11,6 +11,7 @@ from colony.control.controllers import Centre, RandomController, RuleController
 from colony.control.mlp import MLPController
 from colony.control.rollout import Trajectory, run
 from colony.errors import ConfigError
+from colony.sim.robot import RobotSpec
 from colony.learning.population import evaluate_controllers, evaluate_networks, evaluate_rule
 
 STEPS = 150
@@ -111,28 +112,64 @@ def test_a_network_does_the_same_alone_or_in_a_population(maze):
 
 
 @pytest.mark.parametrize("interact", [False, True])
-def test_results_do_not_depend_on_the_thread_count(maze, interact):
+def test_results_do_not_depend_on_the_thread_count(monkeypatch, interact):
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("needs a numba team of two threads")
+    from colony.learning import population
+
+    world = colony.make_world("maze", 64, seed=1)
     rng = np.random.default_rng(8)
-    chromosomes = _networks(6, seed=9)
-    poses = colony.random_poses(maze, 36, rng, min_separation=0.5).reshape(6, 6, 3)
-    before = numba.get_num_threads()
-    try:
-        numba.set_num_threads(1)
-        one = evaluate_networks(maze, chromosomes, poses, 60, interact=interact)
-        numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
-        many = evaluate_networks(maze, chromosomes, poses, 60, interact=interact)
-    finally:
-        numba.set_num_threads(before)
+    chromosomes = _networks(8, seed=9)
+    # Enough robots for the parallel loops (with interaction, the core's threshold), in many chunks.
+    per = population.PARALLEL_THRESHOLD // 8 if interact else 8
+    poses = colony.random_poses(world, 8 * per, rng, min_separation=0.5).reshape(8, per, 3)
+    ran = []
+    for name in ("_independent_parallel", "_interacting_parallel", "_independent_serial", "_interacting_serial"):
+        monkeypatch.setattr(population, name, _logged(getattr(population, name), name, ran))
+    with colony.threads.budget(1):
+        one = evaluate_networks(world, chromosomes, poses, 40, interact=interact)
+    with colony.threads.budget(2):
+        many = evaluate_networks(world, chromosomes, poses, 40, interact=interact)
+    kind = "interacting" if interact else "independent"
+    assert ran == [f"_{kind}_serial", f"_{kind}_parallel"]
     np.testing.assert_array_equal(one.distance, many.distance)
     np.testing.assert_array_equal(one.refused, many.refused)
     np.testing.assert_array_equal(one.stuck, many.stuck)
 
 
-@pytest.mark.parametrize("rule", [RuleController(), RuleController(gain=0.11, threshold=9.7, centre=Centre.BOTH)])
-def test_compiled_rule_matches_the_rule_controller_on_the_core(maze, rule):
+class _Logged:
+    """A compiled driver that notes its name each time population evaluation takes it."""
+
+    def __init__(self, driver, name, ran):
+        self.driver, self.name, self.ran = driver, name, ran
+
+    @property
+    def overloads(self):
+        return self.driver.overloads
+
+    def compile(self, signature):
+        return self.driver.compile(signature)
+
+    def get_overload(self, signature):
+        self.ran.append(self.name)
+        return self.driver.get_overload(signature)
+
+
+def _logged(driver, name, ran):
+    return _Logged(driver, name, ran)
+
+
+@pytest.mark.parametrize(("rule", "sensors"), [
+    (RuleController(), 7),
+    (RuleController(gain=0.11, threshold=9.7, centre=Centre.BOTH), 7),
+    # Rows of 8 or more readings, which numpy's sum adds pairwise, and a numpy float gain.
+    (RuleController(gain=np.float64(2 / 15), centre=Centre.BOTH), 17),
+])
+def test_compiled_rule_matches_the_rule_controller_on_the_core(maze, rule, sensors):
+    spec = RobotSpec(num_sensors=sensors, sensor_spacing_deg=90 / (sensors - 1))
     poses = colony.random_poses(maze, 8, np.random.default_rng(10))
-    result = evaluate_rule(maze, poses, 300, rule=rule)
-    trajectory = run(maze, rule, poses, 300)
+    result = evaluate_rule(maze, poses, 300, spec, rule=rule)
+    trajectory = run(maze, rule, poses, 300, spec)
     np.testing.assert_array_equal(result.distance[0], trajectory.distance)
     np.testing.assert_array_equal(result.stuck[0], trajectory.stuck())
     assert result.distance.min() > 5.0

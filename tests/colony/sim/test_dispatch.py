@@ -1,5 +1,6 @@
 """The choice between a kernel's serial and parallel compilations follows their measured speed."""
 
+import contextlib
 import numpy as np
 import pytest
 
@@ -33,8 +34,9 @@ def fake_kernels(clock, cost):
 
 @pytest.fixture
 def two_threads(monkeypatch):
-    monkeypatch.setattr(dispatch.threads, "claim", lambda: 2)
+    monkeypatch.setattr(dispatch.threads, "parallel_threads", lambda: 2)
     monkeypatch.setattr(dispatch.threads, "get_threads", lambda: 2)
+    monkeypatch.setattr(dispatch.threads, "numba_threads", lambda count: contextlib.nullcontext(count))
 
 
 def test_the_faster_variant_runs_and_the_other_is_timed_again_every_recheck(two_threads):
@@ -91,7 +93,7 @@ def test_small_swarms_and_a_budget_of_one_never_ask_for_threads(monkeypatch):
     serial, parallel, calls = fake_kernels(clock, {"serial": 1.0, "parallel": 0.1})
     chooser = Dispatch(serial, parallel, clock)
     claimed = []
-    monkeypatch.setattr(dispatch.threads, "claim", lambda: claimed.append(1) or 1)
+    monkeypatch.setattr(dispatch.threads, "parallel_threads", lambda: claimed.append(1) or 1)
     for _ in range(10):
         chooser(PARALLEL_THRESHOLD - 1)
     assert claimed == [] and set(calls) == {"serial"}

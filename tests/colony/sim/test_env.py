@@ -249,3 +249,14 @@ def test_step_before_reset_says_to_reset():
     env = colony.parallel_env(world="empty", num_robots=1)
     with pytest.raises(ConfigError, match="has not been reset; call reset\\(\\) first"):
         env.step({"robot_0": [0.0, 0.0]})
+
+
+def test_the_aec_env_takes_the_parallel_envs_arguments_by_position_and_name():
+    import inspect
+
+    import colony
+
+    aec = colony.env("empty", 3, max_cycles=5)
+    aec.reset(seed=0)
+    assert aec.possible_agents == ["robot_0", "robot_1", "robot_2"]
+    assert list(inspect.signature(colony.env).parameters)[:2] == ["world", "num_robots"]

@@ -21,7 +21,7 @@ from colony.study.learners import Learned
 
 
 
-@numba.njit(twin.SIGNATURE)
+@numba.njit
 def _straight_twin(params, obs, i, scratch):
     speed = np.float64(np.float32(params[0]))
     return speed, speed
@@ -37,7 +37,7 @@ class Straight:
         return np.full((len(observations), 2), self.speed, dtype=np.float32)
 
     def twin(self):
-        return twin.Twin(_straight_twin, np.array([self.speed]))
+        return twin.Twin(twin.compiled(_straight_twin), np.array([self.speed]))
 
 
 @pytest.fixture
@@ -93,3 +93,17 @@ def test_the_registry_names_every_controller_and_refuses_a_clash(straight):
     with pytest.raises(ConfigError, match="allowed is one of .*'straight'"):
         StudyConfig(controllers=("rule", "nope"))
     assert StudyConfig(controllers=("rule", "straight")).learned == ("straight",)
+
+
+def test_a_broken_entry_point_is_named_and_tried_again(monkeypatch):
+    class Broken:
+        name, value = "wobbly", "nowhere:WOBBLY"
+
+        def load(self):
+            raise ImportError("no module named 'nowhere'")
+
+    monkeypatch.setattr(controllers, "_plugins_loaded", False)
+    monkeypatch.setattr(controllers.metadata, "entry_points", lambda group: [Broken()])
+    for _ in range(2):  # not marked loaded after a failure: every lookup says so
+        with pytest.raises(ConfigError, match="entry point 'wobbly' .* failed to load: no module named 'nowhere'"):
+            controllers.names()

@@ -111,3 +111,22 @@ def test_pool_workers_and_this_process_share_the_thread_budget(tmp_path, monkeyp
     assert {r["budget"] for r in seen} == {1}
     # The worker's numba team, OpenMP and BLAS were sized to its share before they loaded.
     assert {(r["team"], r["omp"], r["openblas"]) for r in there} == {(1, "1", "1")}
+
+
+def test_a_failing_task_ends_the_run_with_its_error_and_no_thread_traceback(tmp_path, monkeypatch):
+    import threading
+
+    from colony.study import runner
+    from tests.colony.study.thread_probe import fail_on_seed_zero
+
+    monkeypatch.setattr(runner, "_run_settings", fail_on_seed_zero)
+    uncaught = []
+    monkeypatch.setattr(threading, "excepthook", lambda report: uncaught.append(report.exc_value))
+    tasks = [runner.Task("default", StudyConfig(seeds=(0, 1, 2, 3)), s) for s in range(4)]
+    with pytest.raises(ValueError, match="seed 0 fails on purpose"):
+        runner.run_tasks(tasks, tmp_path, jobs=2, progress=False)
+    # The tasks left behind in this process's thread finish, or never start, without an error of their own.
+    for thread in threading.enumerate():
+        if thread.name.startswith("colony-task-"):
+            thread.join(30)
+    assert uncaught == []
