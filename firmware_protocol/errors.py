@@ -5,7 +5,7 @@ Every class also inherits the builtin it refines, so callers may catch either::
     ProtocolError
      +-- EncodeError(ValueError)              a value cannot be put on the wire (NaN, out of range, bad id)
      +-- DecodeError(ValueError)              bytes do not form a valid message (length, reserved bits, COBS)
-     |    +-- ChecksumError(ValueError)        a serial frame's CRC-16 does not match its contents
+     |    +-- ChecksumError(ValueError)        a serial frame's CRC-16 or a command's CRC-8 does not match
      |    +-- UnknownMessageError(LookupError) an identifier or kind code names no message of this schema
      |    +-- DecodeTypeError(TypeError)       a decoder was given no bytes-like data, or an id that is no int
      +-- VersionMismatchError(ValueError)     the peer speaks another protocol version or schema hash
@@ -48,7 +48,7 @@ class DecodeError(ProtocolError, ValueError):
 
 
 class ChecksumError(DecodeError):
-    """A serial frame's CRC-16/CCITT-FALSE does not match the bytes it covers."""
+    """A serial frame's CRC-16/CCITT-FALSE, or a command payload's CRC-8, does not match the bytes it covers."""
 
 
 class UnknownMessageError(DecodeError, LookupError):

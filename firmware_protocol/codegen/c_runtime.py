@@ -88,6 +88,23 @@ uint16_t colony_crc16(const uint8_t *data, size_t length, uint16_t crc)
     return crc;
 }
 
+uint8_t colony_payload_crc8(unsigned can_id, const uint8_t *payload, size_t length)
+{
+    uint8_t crc = 0xFFu;
+    size_t i;
+    unsigned bit;
+    uint8_t head[2];
+    head[0] = (uint8_t)(can_id & 0xFFu);
+    head[1] = (uint8_t)((can_id >> 8) & 0xFFu);
+    for (i = 0u; i < 2u + length - 1u; ++i) {
+        crc = (uint8_t)(crc ^ (i < 2u ? head[i] : payload[i - 2u]));
+        for (bit = 0u; bit < 8u; ++bit) {
+            crc = (uint8_t)((crc & 0x80u) ? (((unsigned)crc << 1) ^ 0x2Fu) : ((unsigned)crc << 1));
+        }
+    }
+    return (uint8_t)(crc ^ 0xFFu);
+}
+
 size_t colony_cobs_encode(uint8_t *out, const uint8_t *data, size_t length)
 {
     size_t code_at = 0u;
@@ -187,13 +204,17 @@ int colony_frame_decode(colony_frame_t *frame, const uint8_t *in, size_t length)
         return COLONY_ERR_FRAMING;
     }
     body = (size_t)decoded - COLONY_FRAME_CRC;
+    expected = colony_payload_length(raw[1]);
+    /* The length first: a CRC without final XOR also checks a frame with zero bytes appended. */
+    if (raw[0] == COLONY_PROTOCOL_VERSION && expected >= 0 && body - COLONY_FRAME_HEADER != (size_t)expected) {
+        return COLONY_ERR_LENGTH;
+    }
     if (colony_crc16(raw, body, 0xFFFFu) != (uint16_t)((raw[body] << 8) | raw[body + 1u])) {
         return COLONY_ERR_CHECKSUM;
     }
     if (raw[0] != COLONY_PROTOCOL_VERSION) {
         return COLONY_ERR_VERSION;
     }
-    expected = colony_payload_length(raw[1]);
     if (expected < 0) {
         return COLONY_ERR_UNKNOWN;
     }

@@ -1,7 +1,7 @@
 """The firmware's C header and source, produced from the schema table.
 
 The C side works on wire integers: one struct per message with pack and unpack functions that
-check lengths, reserved bits, enums and flags exactly as the Python decoder does; per physical
+check lengths, checksums, reserved bits, enums and flags exactly as the Python decoder does; per physical
 field a conversion from a double that rounds half away from zero and saturates the way
 :mod:`~firmware_protocol.wire.scaling` does; CRC-16, COBS and serial frame encode and decode. C99,
 no allocation, no libm.
@@ -125,8 +125,11 @@ def header_text() -> str:
         out.append("typedef struct {")
         out += [f"    {c_type(f)} {f.name}; /* {f.doc}{', ' + f.unit if f.unit else ''} */" for f in item.values]
         out.append(f"}} colony_{name}_t;")
-        out.append(f"int colony_{name}_pack(uint8_t *data, size_t size, const colony_{name}_t *msg);")
-        out.append(f"int colony_{name}_unpack(colony_{name}_t *msg, const uint8_t *data, size_t length);")
+        if item.checksum is not None:
+            out.append(f"/* {item.checksum.name}: {item.checksum.doc}; pack fills it in, unpack checks it"
+                       " (COLONY_ERR_CHECKSUM). */")
+        out.append(f"int colony_{name}_pack(uint8_t *data, size_t size, {_id_param(item)}const colony_{name}_t *msg);")
+        out.append(f"int colony_{name}_unpack(colony_{name}_t *msg, {_id_param(item)}const uint8_t *data, size_t length);")
         for f in item.values:
             if f.role is not Role.PHYSICAL:
                 continue
@@ -149,6 +152,9 @@ def header_text() -> str:
         "",
         "/* CRC-16/CCITT-FALSE; start with crc = 0xFFFF. */",
         "uint16_t colony_crc16(const uint8_t *data, size_t length, uint16_t crc);",
+        "/* CRC-8/AUTOSAR (poly 0x2F, init 0xFF, final XOR 0xFF) of a payload's CHECKSUM byte: over the CAN",
+        " * identifier (u16 little-endian) and the length - 1 payload bytes before the checksum. */",
+        "uint8_t colony_payload_crc8(unsigned can_id, const uint8_t *payload, size_t length);",
         "/* COBS: out needs length + 1 + length / 254 bytes; returns the encoded length, no delimiter. */",
         "size_t colony_cobs_encode(uint8_t *out, const uint8_t *data, size_t length);",
         "/* Returns the decoded length or COLONY_ERR_FRAMING; in excludes the 0x00 delimiter. */",
@@ -183,10 +189,15 @@ def header_text() -> str:
     return "\n".join(out)
 
 
+def _id_param(item: MessageLayout) -> str:
+    """The robot id parameter of a checksummed message's pack and unpack (the CRC covers the identifier)."""
+    return "unsigned robot_id, " if item.checksum is not None else ""
+
+
 def _pack(item: MessageLayout) -> list[str]:
     name = snake(item.name)
     out = [
-        f"int colony_{name}_pack(uint8_t *data, size_t size, const colony_{name}_t *msg)",
+        f"int colony_{name}_pack(uint8_t *data, size_t size, {_id_param(item)}const colony_{name}_t *msg)",
         "{",
         f"    if (size < {_prefix(item)}_LENGTH) {{",
         "        return COLONY_ERR_LENGTH;",
@@ -194,6 +205,9 @@ def _pack(item: MessageLayout) -> list[str]:
         f"    memset(data, 0, {_prefix(item)}_LENGTH);",
     ]
     out += [f"    put_bits(data, {f.start}u, {f.wire.bits}u, (uint32_t)msg->{f.name});" for f in item.values]
+    if item.checksum is not None:
+        out.append(f"    data[{_prefix(item)}_LENGTH - 1u] = colony_payload_crc8(COLONY_CAN_ID(COLONY_KIND_{item.kind.name}, "
+                   f"robot_id), data, {_prefix(item)}_LENGTH);")
     out += [f"    return (int){_prefix(item)}_LENGTH;", "}", ""]
     return out
 
@@ -201,14 +215,23 @@ def _pack(item: MessageLayout) -> list[str]:
 def _unpack(item: MessageLayout) -> list[str]:
     name = snake(item.name)
     out = [
-        f"int colony_{name}_unpack(colony_{name}_t *msg, const uint8_t *data, size_t length)",
+        f"int colony_{name}_unpack(colony_{name}_t *msg, {_id_param(item)}const uint8_t *data, size_t length)",
         "{",
         "    uint32_t raw;",
         f"    if (length != {_prefix(item)}_LENGTH) {{",
         "        return COLONY_ERR_LENGTH;",
         "    }",
     ]
+    if item.checksum is not None:
+        out += [
+            f"    if (data[{_prefix(item)}_LENGTH - 1u] != colony_payload_crc8(COLONY_CAN_ID(COLONY_KIND_{item.kind.name}, "
+            f"robot_id), data, {_prefix(item)}_LENGTH)) {{",
+            "        return COLONY_ERR_CHECKSUM;",
+            "    }",
+        ]
     for f in item.fields:
+        if f.role is Role.CHECKSUM:
+            continue
         out.append(f"    raw = get_bits(data, {f.start}u, {f.wire.bits}u);")
         if f.role is Role.RESERVED:
             out += ["    if (raw != 0u) {", "        return COLONY_ERR_INVALID;", "    }"]

@@ -78,7 +78,7 @@ def dbc_text(robot_ids: Sequence[int] = ALL_ROBOT_IDS) -> str:
     for item in LAYOUTS:
         for frame_id, name, sender, receiver in _frames(item, robot_ids):
             lines.append(f"BO_ {frame_id} {name}: {item.length} {sender}")
-            for f in item.values:
+            for f in item.signals:
                 lines.append(_signal(f, receiver))
                 if f.doc:
                     comments.append(f'CM_ SG_ {frame_id} {f.name} "{f.doc}";')

@@ -89,11 +89,46 @@ Each message is one frame; before COBS it is
 | layout length | payload, as on CAN (`SensorReport` carries a whole sensor vector) |
 | 2 | CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF, big-endian) of all bytes before it |
 
+A decoder checks, in this order: COBS, the header's length, then for a frame of this protocol
+version and a known kind that its payload has exactly the layout's length, then the CRC-16, the
+version, the kind and robot id, and the payload. The length comes before the CRC on purpose (see
+"Wire margins" below).
+
 The frame is COBS-encoded and followed by one 0x00 delimiter; the longest encoded frame is
 {MAX_FRAME_LENGTH} bytes plus the delimiter. `SerialDecoder.feed(chunk)` accepts any chunking,
 ignores empty frames, caps its buffer at {MAX_FRAME_LENGTH} bytes, resynchronises at the next 0x00 after
 garbage, and counts every dropped frame by reason. A transport should write one 0x00 when it
 opens a port, so the first frame is not glued to line noise.
+
+## Wire margins
+
+Two properties of the wire were measured and decided on in protocol version 2:
+
+- **A CAN payload has no checksum of its own.** Classic CAN protects every frame with a 15-bit CRC,
+  bit stuffing and error frames in the controllers, so a frame damaged on the cable is destroyed
+  and retransmitted before software sees it; a random payload, though, is a valid message of
+  some kind about one time in four (the decoders refuse only reserved bits, undefined enum values
+  and wrong lengths). What remains is the rare corruption the bus CRC misses (a stuff-bit error
+  can shorten its Hamming distance to 2) and a buggy node or gateway that puts wrong bytes or a
+  wrong identifier on a sound frame. **Decision:** the frame that moves the motors, `Command`, carries
+  an end-to-end CRC-8/AUTOSAR (poly 0x2F, init 0xFF, final XOR 0xFF; Hamming distance 4 over its
+  72 bits) in its last byte, computed over the 11-bit identifier (u16 little-endian) and payload
+  bytes 0..6, as AUTOSAR's end-to-end profiles do; so a command is only obeyed by the robot it
+  was addressed to, as it was sent (1 in 256 random payloads passes instead of every one).
+  A command that fails it is dropped as `CHECKSUM` by every decoder, the firmware's included, and
+  answered by nothing: the host counts a missing report, and the watchdog stops the robot if they
+  go on failing. Robot-to-host frames keep no payload CRC: a classic frame has no spare byte
+  (`SensorLow`, `Odometry`, `Heartbeat` fill 64 bits), a bad one costs one reading, never a
+  motion, and each is cross-checked all the same (sensor halves pair only by equal `seq`, reports
+  and odometry must carry the seq of a command the host sent, a heartbeat's schema hash must match).
+  `EmergencyStop` needs none: on CAN the firmware latches on any frame with identifier 0x000,
+  whatever its payload, since a stop is always safe.
+- **A serial frame with `00 00` appended kept a valid CRC-16.** CRC-16/CCITT-FALSE has no final XOR,
+  so a message followed by its own CRC checks to zero, and so does that message followed by the CRC
+  and any number of zero bytes read as a new CRC. **Decision:** the decoders (Python and C) check the
+  payload length of a frame of this version and a known kind *before* its CRC; such a frame is
+  dropped as `LENGTH`, never decoded. The CRC itself is unchanged, so the frame format stays
+  simple for firmware.
 
 ## Drop reasons
 
@@ -106,7 +141,7 @@ opens a port, so the first frame is not glued to line noise.
 ProtocolError
  +-- EncodeError(ValueError)              a value cannot be put on the wire (NaN, out of range, bad id)
  +-- DecodeError(ValueError)              bytes do not form a valid message (length, reserved bits, COBS)
- |    +-- ChecksumError(ValueError)        a serial frame's CRC-16 does not match its contents
+ |    +-- ChecksumError(ValueError)        a serial frame's CRC-16 or a command's CRC-8 does not match
  |    +-- UnknownMessageError(LookupError) an identifier or kind code names no message of this schema
  |    +-- DecodeTypeError(TypeError)       a decoder was given no bytes-like data, or an id that is no int
  +-- VersionMismatchError(ValueError)     the peer speaks another protocol version or schema hash
@@ -139,6 +174,8 @@ def _limits(f: Field) -> str:
         return f"{f.min_value:g} .. {f.max_value:g}"
     if f.role is Role.RESERVED:
         return "0"
+    if f.role is Role.CHECKSUM:
+        return "CRC-8"
     return f"{f.wire.min_code} .. {f.wire.max_code}"
 
 

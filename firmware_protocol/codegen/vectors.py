@@ -21,7 +21,7 @@ from firmware_protocol.wire.codec import encode_payload
 from firmware_protocol.errors import EncodeError
 from firmware_protocol.wire.messages import Command, EmergencyStop, Heartbeat, Message, Odometry, SensorHigh, SensorLow, SensorReport, message_type
 from firmware_protocol.wire.scaling import OutOfRange, to_code
-from firmware_protocol.wire.schema import LAYOUTS, PROTOCOL_VERSION, SCHEMA_HASH, I16, I32, U12, Field, RANGE_MAX_MM, Role
+from firmware_protocol.wire.schema import LAYOUTS, PROTOCOL_VERSION, SCHEMA_HASH, I16, I24, I32, U12, Field, RANGE_MAX_MM, Role
 from firmware_protocol.wire.serial_frame import encode_frame
 from firmware_protocol.wire.vocabulary import CommandFlags, HealthFlags, MessageKind, RobotState, SensorStatus, StopReason
 
@@ -29,7 +29,7 @@ __all__ = ["VECTORS_PATH", "golden_cases", "rounding_cases", "vectors_text", "lo
 
 VECTORS_PATH = Path(__file__).resolve().parents[1] / "golden" / "vectors.json"
 _ALL_COMMAND = CommandFlags.ENABLE | CommandFlags.STOP | CommandFlags.CLEAR_FAULTS
-_ALL_STATUS = SensorStatus.BUMPER | SensorStatus.STALE | SensorStatus.SENSOR_FAULT | SensorStatus.MOTORS_ENABLED
+_ALL_STATUS = SensorStatus(sum(int(m) for m in SensorStatus))
 _ALL_HEALTH = HealthFlags(0b11111)
 _M = float(RANGE_MAX_MM)
 
@@ -44,6 +44,7 @@ def golden_cases() -> list[tuple[str, Message, int]]:
         ("command_min", Command(1, 0, (-32768.0, -32768.0), CommandFlags(0)), 0),
         ("command_max", Command(31, 65535, (32767.0, 32767.0), _ALL_COMMAND), 65535),
         ("command_typical", Command(3, 41, (120.0, -80.0), CommandFlags.ENABLE), 1234),
+        ("command_clearing", Command(8, 7, (-3.0, 200.0), CommandFlags.ENABLE | CommandFlags.CLEAR_FAULTS), 2),
         ("sensor_low_zero", SensorLow(1, 0, (0.0, 0.0, 0.0, 0.0)), 0),
         ("sensor_low_max", SensorLow(31, 65535, (_M, _M, _M, _M)), 65535),
         ("sensor_low_typical", SensorLow(5, 300, (251.0, 0.0, _M, 87.0), no_echo=0b0100, blocked=0b0010), 9),
@@ -58,10 +59,10 @@ def golden_cases() -> list[tuple[str, Message, int]]:
                          no_echo=0b0000100, blocked=0b0100010),
             11,
         ),
-        ("odometry_zero", Odometry(1, (0.0, 0.0)), 0),
-        ("odometry_min", Odometry(1, (-2147483648.0, -2147483648.0)), 0),
-        ("odometry_max", Odometry(31, (2147483647.0, 2147483647.0)), 65535),
-        ("odometry_typical", Odometry(8, (15342.0, -87.0)), 40000),
+        ("odometry_zero", Odometry(1, 0, (0.0, 0.0)), 0),
+        ("odometry_min", Odometry(1, 0, (-8388608.0, -8388608.0)), 0),
+        ("odometry_max", Odometry(31, 65535, (8388607.0, 8388607.0)), 65535),
+        ("odometry_typical", Odometry(8, 40001, (15342.0, -87.0)), 40000),
         ("heartbeat_zero", Heartbeat(1, RobotState.BOOT, HealthFlags(0), 0, 0, 0, 0), 0),
         ("heartbeat_max", Heartbeat(31, RobotState.FAULT, _ALL_HEALTH, 65535, 65535, 255, 65535), 65535),
         (
@@ -77,7 +78,8 @@ def _rounding_fields() -> list[Field]:
         Field("range_mm", U12, Role.PHYSICAL, "u12 with sentinels", unit="mm",
               sentinels=LAYOUTS[MessageKind.SENSOR_LOW].field("range_0_mm").sentinels),
         Field("speed_mm_s", I16, Role.PHYSICAL, "i16", unit="mm/s"),
-        Field("travel_mm", I32, Role.PHYSICAL, "i32", unit="mm"),
+        Field("travel_mm", I24, Role.PHYSICAL, "i24", unit="mm"),
+        Field("wide_mm", I32, Role.PHYSICAL, "i32", unit="mm"),
         Field("tenth", I16, Role.PHYSICAL, "i16 at 0.1 per count", scale=0.1),
         Field("half_offset", I16, Role.PHYSICAL, "i16 at 0.5 per count from 1.0", scale=0.5, offset=1.0),
     ]
@@ -86,6 +88,7 @@ def _rounding_fields() -> list[Field]:
 _ROUNDING_VALUES = (
     0.0, 0.5, -0.5, 1.5, -1.5, 2.5, -2.5, 0.49999999999999994, -0.49999999999999994, 2.4999999999999996,
     12.35, -12.35, 1.05, -7.25, 4093.4, 4093.5, -0.4, -0.6, 32767.49, 32767.5, -32768.5, -32768.49,
+    8388607.4, 8388607.5, -8388608.5, -8388608.49,
     2147483647.4, 2147483647.5, -2147483648.5, 1e300, -1e300, math.nan, math.inf, -math.inf,
 )
 
@@ -137,7 +140,7 @@ def vectors_text() -> str:
         payload = encode_payload(message)
         packed = int.from_bytes(payload, "little")
         codes = {}
-        for f in item.values:
+        for f in item.signals:
             code = (packed >> f.start) & ((1 << f.wire.bits) - 1)
             if f.wire.signed and code >> (f.wire.bits - 1):
                 code -= 1 << f.wire.bits

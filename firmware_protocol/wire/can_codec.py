@@ -14,7 +14,7 @@ from collections.abc import Iterable
 import can
 
 from firmware_protocol.wire.codec import decode_known, encode_payload
-from firmware_protocol.errors import DecodeError, UnknownMessageError
+from firmware_protocol.errors import ChecksumError, DecodeError, UnknownMessageError
 from firmware_protocol.wire.messages import Message
 from firmware_protocol.wire.received import BytesLike, received_bytes, received_int
 from firmware_protocol.wire.scaling import OutOfRange
@@ -82,6 +82,7 @@ def decode_can(arbitration_id: int, data: BytesLike, *, is_fd: bool = False) -> 
             emergency stop's identifier with robot bits, or a robot message with robot id 0).
         DecodeError: the length differs from the layout, an FD-only message came on classic
             CAN, classic CAN carried over 8 bytes, or a field value is invalid.
+        ChecksumError: a command's CRC-8 does not match its identifier and bytes.
     """
     arbitration_id, payload = _received(arbitration_id, data)
     return decode_known(_identify(arbitration_id, payload, is_fd), arbitration_id & MAX_ROBOT_ID, payload)
@@ -149,6 +150,9 @@ class CanDecoder:
             return None
         except _LengthError:
             self.dropped[DropReason.LENGTH] += 1
+            return None
+        except ChecksumError:
+            self.dropped[DropReason.CHECKSUM] += 1
             return None
         except DecodeError:
             self.dropped[DropReason.INVALID] += 1

@@ -3,7 +3,8 @@
 A payload is the same on CAN and serial: the layout's fields packed little-endian from bit 0.
 Physical fields pass through :mod:`~firmware_protocol.wire.scaling`; sentinel codes, enums, flags and
 reserved bits are checked on decode, so a payload decodes to one message or raises
-:class:`DecodeError`, never to a wrong value.
+:class:`DecodeError`, never to a wrong value. A layout's CHECKSUM byte is computed on encode and
+checked first on decode (:class:`ChecksumError`).
 """
 
 from __future__ import annotations
@@ -11,11 +12,12 @@ from __future__ import annotations
 import enum
 from collections import Counter
 
-from firmware_protocol.errors import DecodeError, EncodeError, UnknownMessageError
+from firmware_protocol.errors import ChecksumError, DecodeError, EncodeError, UnknownMessageError
 from firmware_protocol.wire.messages import Message, message_type
 from firmware_protocol.wire.received import BytesLike, received_bytes, received_int
 from firmware_protocol.wire.scaling import OutOfRange, to_code
-from firmware_protocol.wire.schema import BROADCAST_ID, LAYOUTS, MAX_ROBOT_ID, Field, MessageLayout, Role
+from firmware_protocol.wire.crc import crc8
+from firmware_protocol.wire.schema import BROADCAST_ID, LAYOUTS, MAX_ROBOT_ID, Field, MessageLayout, Role, can_id, checksum_input
 from firmware_protocol.wire.vocabulary import MessageKind, RangeSentinel
 
 __all__ = ["encode_payload", "decode_payload", "decode_known"]
@@ -31,13 +33,14 @@ _DecodeStep = tuple[int, int, int, str, float, float, Field, dict[int, RangeSent
 class _Plan:
     """Per-layout shift, mask and check of every field, precomputed for the hot path."""
 
-    __slots__ = ("layout", "name", "length", "type", "encode_steps", "decode_steps", "reserved_mask")
+    __slots__ = ("layout", "name", "length", "type", "encode_steps", "decode_steps", "reserved_mask", "checked")
 
     def __init__(self, layout: MessageLayout):
         self.layout = layout
         self.name = layout.name
         self.length = layout.length
         self.type = message_type(layout.kind)
+        self.checked = layout.checksum is not None
         self.encode_steps = tuple(
             (f, f.role is Role.PHYSICAL, f.start, (1 << f.wire.bits) - 1) for f in layout.values
         )
@@ -105,7 +108,10 @@ def encode_payload(
         if physical and type(value) is not RangeSentinel:
             value = to_code(value, f, policy, saturated, plan.name)
         packed |= (int(value) & mask) << start
-    return packed.to_bytes(plan.length, "little")
+    payload = packed.to_bytes(plan.length, "little")
+    if plan.checked:
+        payload = payload[:-1] + bytes((crc8(checksum_input(can_id(message.kind, message.robot_id), payload)),))
+    return payload
 
 
 def decode_payload(kind: MessageKind | int, robot_id: int, data: BytesLike) -> Message:
@@ -131,6 +137,12 @@ def decode_known(kind: MessageKind, robot_id: int, payload: bytes) -> Message:
         raise DecodeError(f"{plan.name} cannot come from robot id {robot_id!r}")
     if len(payload) != plan.length:
         raise DecodeError(f"{plan.name} payload must be {plan.length} bytes, got {len(payload)}")
+    if plan.checked:
+        expected = crc8(checksum_input(can_id(kind, robot_id), payload))
+        if payload[-1] != expected:
+            raise ChecksumError(
+                f"{plan.name} to robot {robot_id} has CRC-8 {payload[-1]:#04x}, its identifier and bytes give {expected:#04x}"
+            )
     packed = int.from_bytes(payload, "little")
     if packed & plan.reserved_mask:
         raise DecodeError(f"{plan.name} has reserved bits set: {payload.hex()}")

@@ -316,22 +316,30 @@ class SensorReport(_ValueObject):
 
 @dataclass(frozen=True, slots=True, eq=False, init=False)
 class Odometry(_ValueObject):
-    """Net wheel travel since boot: ``travel_mm`` (2,) float64 mm, left then right, forward positive."""
+    """Net wheel travel since boot: ``travel_mm`` (2,) float64 mm, left then right, forward positive.
+
+    ``seq`` is the sequence number of the command it answers, so a host can tell an older
+    odometry that arrives late from a newer one.
+    """
 
     kind: ClassVar[MessageKind] = MessageKind.ODOMETRY
     robot_id: int
+    seq: int
     travel_mm: npt.NDArray[np.float64]
 
-    def __init__(self, robot_id: int, travel_mm: npt.ArrayLike):
+    def __init__(self, robot_id: int, seq: int, travel_mm: npt.ArrayLike):
         check_robot_id("Odometry", robot_id)
-        _set(self, robot_id=robot_id, travel_mm=checked_vector("Odometry", "travel_mm", travel_mm, 2, np.float64))
+        _set(
+            self, robot_id=robot_id, seq=checked_count("Odometry", "seq", seq, 16),
+            travel_mm=checked_vector("Odometry", "travel_mm", travel_mm, 2, np.float64),
+        )
 
     def _values(self) -> tuple:
-        return tuple(self.travel_mm.tolist())
+        return (self.seq, *self.travel_mm.tolist())
 
     @classmethod
     def _from_values(cls, robot_id: int, values: tuple) -> Odometry:
-        return cls(robot_id, values)
+        return cls(robot_id, values[0], values[1:])
 
 
 @dataclass(frozen=True, slots=True, eq=False)

@@ -8,6 +8,10 @@ the same bytes. The schema hash is the CRC-16 of :func:`canonical_definition`.
 CAN identifiers are 11 bits, ``kind << 5 | robot_id``: robot ids 1..31 (0 is the broadcast
 address, used only by the emergency stop), so the emergency stop is identifier 0x000 and wins
 arbitration over everything else.
+
+A CHECKSUM field (the Command's last byte) is the CRC-8/AUTOSAR of the 11-bit identifier (two
+bytes, little-endian) and the payload bytes before it: the frame that moves the motors carries a
+check of its own beside the bus's CRC, covering which robot it is for (docs/protocol.md, "Wire margins").
 """
 
 from __future__ import annotations
@@ -52,9 +56,10 @@ __all__ = [
     "can_id",
     "split_can_id",
     "canonical_definition",
+    "checksum_input",
 ]
 
-PROTOCOL_VERSION = 1
+PROTOCOL_VERSION = 2
 """Bumped on every incompatible change; travels in every heartbeat and serial frame header."""
 ROBOT_ID_BITS = 5
 MAX_ROBOT_ID = (1 << ROBOT_ID_BITS) - 1
@@ -101,6 +106,9 @@ class Role(enum.Enum):
     """A combination of ``choices`` (an IntFlag); undefined bits fail to decode."""
     RESERVED = "reserved"
     """Always zero; a non-zero value fails to decode."""
+    CHECKSUM = "checksum"
+    """CRC-8/AUTOSAR of the identifier and the bytes before it; the last byte of its payload,
+    filled in by the encoder, checked by the decoder (ChecksumError), never a message attribute."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -131,7 +139,7 @@ class WireType:
 
 
 U3, U4, U5, U8, U12, U16, U20 = (WireType(bits, False) for bits in (3, 4, 5, 8, 12, 16, 20))
-I16, I32 = WireType(16, True), WireType(32, True)
+I16, I24, I32 = WireType(16, True), WireType(24, True), WireType(32, True)
 
 
 @dataclass(frozen=True, slots=True)
@@ -194,6 +202,9 @@ class MessageLayout:
     doc: str
     fd_only: bool = False
     values: tuple[Field, ...] = dataclass_field(init=False, default=())
+    """The fields a message carries as attributes: all but RESERVED and CHECKSUM."""
+    checksum: Field | None = dataclass_field(init=False, default=None)
+    """The CHECKSUM field, if the layout has one (always its last byte)."""
 
     def __post_init__(self) -> None:
         placed, start = [], 0
@@ -206,8 +217,19 @@ class MessageLayout:
             raise ValueError(f"{self.name}: length {self.length} needs fd_only=True and a CAN FD length")
         if len({item.name for item in placed}) != len(placed):
             raise ValueError(f"{self.name}: field names repeat")
+        checks = [item for item in placed if item.role is Role.CHECKSUM]
+        if checks and (len(checks) > 1 or checks[0] is not placed[-1] or checks[0].wire.bits != 8):
+            raise ValueError(f"{self.name}: a CHECKSUM field is one u8, the payload's last byte")
         object.__setattr__(self, "fields", tuple(placed))
-        object.__setattr__(self, "values", tuple(item for item in placed if item.role is not Role.RESERVED))
+        object.__setattr__(self, "values", tuple(
+            item for item in placed if item.role not in (Role.RESERVED, Role.CHECKSUM)
+        ))
+        object.__setattr__(self, "checksum", checks[0] if checks else None)
+
+    @property
+    def signals(self) -> tuple[Field, ...]:
+        """The fields a CAN database lists: the values and the checksum (reserved bits left out)."""
+        return self.values + ((self.checksum,) if self.checksum is not None else ())
 
     def field(self, name: str) -> Field:
         """Return the field called ``name``."""
@@ -233,14 +255,15 @@ LAYOUTS: tuple[MessageLayout, ...] = (
         "Every robot brakes to zero and latches STOPPED until a command with CLEAR_FAULTS.",
     ),
     MessageLayout(
-        MessageKind.COMMAND, "Command", Direction.HOST_TO_ROBOT, 7,
+        MessageKind.COMMAND, "Command", Direction.HOST_TO_ROBOT, 8,
         (
             Field("left_speed_mm_s", I16, Role.PHYSICAL, "Left wheel speed, forward positive", unit="mm/s"),
             Field("right_speed_mm_s", I16, Role.PHYSICAL, "Right wheel speed, forward positive", unit="mm/s"),
             _SEQ,
             Field("flags", U8, Role.FLAGS, "Enable, stop, clear faults", choices=CommandFlags),
+            Field("crc8", U8, Role.CHECKSUM, "CRC-8/AUTOSAR of the CAN identifier and bytes 0..6"),
         ),
-        "Actuator vector for one robot and one control cycle.",
+        "Actuator vector for one robot and one control cycle; checked by its own CRC-8.",
     ),
     MessageLayout(
         MessageKind.SENSOR_LOW, "SensorLow", Direction.ROBOT_TO_HOST, 8,
@@ -269,10 +292,12 @@ LAYOUTS: tuple[MessageLayout, ...] = (
     MessageLayout(
         MessageKind.ODOMETRY, "Odometry", Direction.ROBOT_TO_HOST, 8,
         (
-            Field("left_travel_mm", I32, Role.PHYSICAL, "Net left wheel travel since boot, forward positive", unit="mm"),
-            Field("right_travel_mm", I32, Role.PHYSICAL, "Net right wheel travel since boot, forward positive", unit="mm"),
+            Field("seq", U16, Role.COUNT, "Sequence number of the command this odometry answers"),
+            Field("left_travel_mm", I24, Role.PHYSICAL, "Net left wheel travel since boot, forward positive", unit="mm"),
+            Field("right_travel_mm", I24, Role.PHYSICAL, "Net right wheel travel since boot, forward positive", unit="mm"),
         ),
-        "Wheel travel since boot, so the host can measure distance travelled on hardware.",
+        "Wheel travel since boot, so the host can measure distance travelled on hardware; its seq "
+        "lets the host ignore an older odometry that arrives after a newer one.",
     ),
     MessageLayout(
         MessageKind.HEARTBEAT, "Heartbeat", Direction.ROBOT_TO_HOST, 8,
@@ -302,6 +327,11 @@ def can_id(kind: MessageKind, robot_id: int) -> int:
 def split_can_id(arbitration_id: int) -> tuple[int, int]:
     """Return ``(kind code, robot id)`` of an 11-bit identifier; the kind code may name no kind."""
     return arbitration_id >> ROBOT_ID_BITS, arbitration_id & MAX_ROBOT_ID
+
+
+def checksum_input(arbitration_id: int, payload: bytes) -> bytes:
+    """Return the bytes a CHECKSUM field covers: the identifier (u16 little-endian) and the payload before it."""
+    return arbitration_id.to_bytes(2, "little") + payload[:-1]
 
 
 def canonical_definition() -> str:

@@ -5,7 +5,9 @@ Before COBS a frame is::
     version u8 | kind u8 | robot_id u8 | frame_seq u16 LE | payload (layout length) | CRC-16 BE
 
 The CRC-16/CCITT-FALSE covers everything before it. The payload is the CAN payload of the same
-kind; a sensor report travels whole, as kind SENSOR_REPORT. ``frame_seq`` is the sender's frame
+kind; a sensor report travels whole, as kind SENSOR_REPORT. A frame of this version and a known
+kind has its length checked before its CRC: a CRC-16 without final XOR also checks a frame with
+zero bytes appended (``00 00`` after the CRC), and only the length tells it apart. ``frame_seq`` is the sender's frame
 counter, for the link layer to spot lost frames. A transport should write one 0x00 when it opens
 the port, so the first frame is not glued to line noise.
 """
@@ -116,10 +118,13 @@ def _parse(encoded: bytes) -> tuple[int, MessageKind, int, bytes]:
     if len(raw) < HEADER_LENGTH + CRC_LENGTH:
         raise _FramingError(f"frame of {len(raw)} bytes is shorter than header and CRC")
     body = raw[:-CRC_LENGTH]
+    version, kind_code, robot_id, frame_seq = _HEADER.unpack_from(body)
+    if version == PROTOCOL_VERSION and kind_code < _KIND_COUNT and len(body) - HEADER_LENGTH != LAYOUTS[kind_code].length:
+        item = LAYOUTS[kind_code]
+        raise _LengthError(f"{item.name} payload must be {item.length} bytes, got {len(body) - HEADER_LENGTH}")
     expected, actual = crc16(body), int.from_bytes(raw[-CRC_LENGTH:], "big")
     if expected != actual:
         raise ChecksumError(f"frame CRC is {actual:#06x}, its bytes give {expected:#06x}")
-    version, kind_code, robot_id, frame_seq = _HEADER.unpack_from(body)
     if version != PROTOCOL_VERSION:
         raise VersionMismatchError(
             f"frame of protocol version {version}, this host speaks {PROTOCOL_VERSION}",

@@ -62,6 +62,9 @@ class SensorStatus(enum.IntFlag):
     """A range sensor failed its self-test; its readings are flagged BLOCKED."""
     MOTORS_ENABLED = 0x08
     """The motors were enabled when the ranges were read."""
+    FAULT = 0x10
+    """The robot is in FAULT (see its heartbeat's errors): motors off until a CLEAR_FAULTS command
+    finds the fault gone. In every report, so the answer to a clearing command says whether it took."""
 
 
 class RobotState(enum.IntEnum):
@@ -76,7 +79,8 @@ class RobotState(enum.IntEnum):
     STOPPED = 3
     """Latched since boot, or by an emergency stop or the watchdog; wheels held at zero until CLEAR_FAULTS."""
     FAULT = 4
-    """A hardware fault; see the error flags."""
+    """A hardware fault (MOTOR_FAULT): wheels held at zero, every command ignored until one with
+    CLEAR_FAULTS arrives while the hardware no longer reports the fault."""
 
 
 class HealthFlags(enum.IntFlag):
@@ -85,8 +89,11 @@ class HealthFlags(enum.IntFlag):
     WATCHDOG_TRIPPED = 0x01
     """No valid command arrived within the watchdog time; latched until CLEAR_FAULTS."""
     MOTOR_FAULT = 0x02
+    """A motor driver reports a fault (over-current, stall, driver error): the robot goes to FAULT."""
     SENSOR_FAULT = 0x04
+    """A range sensor failed its self-test; reports carry SensorStatus.SENSOR_FAULT. The robot still obeys."""
     LOW_BATTERY = 0x08
+    """The battery is below its working voltage; the robot still obeys, the host should retire it soon."""
     BUS_ERROR = 0x10
     """The robot's CAN controller went error-passive or bus-off since the last heartbeat."""
 
@@ -127,7 +134,7 @@ class DropReason(enum.Enum):
     INVALID = "field value outside its enum, flags or reserved bits"
     FRAMING = "malformed COBS or frame shorter than a header"
     TOO_LONG = "more bytes than the largest frame before a delimiter"
-    CHECKSUM = "CRC-16 mismatch"
+    CHECKSUM = "CRC-16 (serial frame) or CRC-8 (command payload) mismatch"
     VERSION = "another protocol version"
     UNPAIRED = "sensor half left unpaired: a newer cycle's half overtook it, or it came after one"
     DUPLICATE = "sensor half of a cycle already seen"

@@ -67,7 +67,7 @@ messages = st.one_of(
         lambda r, s, v, f, m: SensorHigh(r, s, v, f, *m), robot_ids, seqs, _ranges(3), _flags(SensorStatus), _masks(3),
     ),
     sensor_reports,
-    st.builds(Odometry, robot_ids, st.tuples(_floats(-2.0**31, 2.0**31 - 1), _floats(-2.0**31, 2.0**31 - 1))),
+    st.builds(Odometry, robot_ids, seqs, st.tuples(_floats(-2.0**23, 2.0**23 - 1), _floats(-2.0**23, 2.0**23 - 1))),
     st.builds(
         Heartbeat, robot_ids, st.sampled_from(list(RobotState)), _flags(HealthFlags), seqs, seqs,
         st.integers(0, 255), seqs,

@@ -75,12 +75,24 @@ def _case(case: dict) -> list[str]:
     ]
     for f in item.values:
         lines.append(f"        msg.{f.name} = ({c_type(f)}){_int(case['codes'][f.name])};")
+    robot = f"{case['robot_id']}u, " if item.checksum is not None else ""
     lines += [
-        f'        CHECK(colony_{name}_pack(data, sizeof data, &msg) == (int)sizeof payload, "{label} pack length");',
+        f'        CHECK(colony_{name}_pack(data, sizeof data, {robot}&msg) == (int)sizeof payload, "{label} pack length");',
         f'        CHECK(memcmp(data, payload, sizeof payload) == 0, "{label} pack bytes");',
-        f'        CHECK(colony_{name}_unpack(&back, payload, sizeof payload) == COLONY_OK, "{label} unpack");',
+        f'        CHECK(colony_{name}_unpack(&back, {robot}payload, sizeof payload) == COLONY_OK, "{label} unpack");',
         *(f'        CHECK(back.{f.name} == msg.{f.name}, "{label} unpack {f.name}");' for f in item.values),
-        f'        CHECK(colony_{name}_unpack(&back, payload, sizeof payload - 1u) == COLONY_ERR_LENGTH, "{label} short");',
+        f'        CHECK(colony_{name}_unpack(&back, {robot}payload, sizeof payload - 1u) == COLONY_ERR_LENGTH, "{label} short");',
+    ]
+    if item.checksum is not None:
+        other = case["robot_id"] % MAX_ROBOT_ID + 1
+        lines += [
+            "        memcpy(data, payload, sizeof payload);",
+            "        data[0] = (uint8_t)(data[0] ^ 0x01u);",
+            f'        CHECK(colony_{name}_unpack(&back, {robot}data, sizeof payload) == COLONY_ERR_CHECKSUM, "{label} crc8 bit");',
+            f'        CHECK(colony_{name}_unpack(&back, {other}u, payload, sizeof payload) == COLONY_ERR_CHECKSUM, '
+            f'"{label} crc8 covers the robot id");',
+        ]
+    lines += [
         f"        n = colony_frame_encode(out, sizeof out, {int(kind)}u, {case['robot_id']}u, "
         f"{case['serial']['frame_seq']}u, payload, sizeof payload);",
         f'        CHECK(n == (int)sizeof wire && memcmp(out, wire, sizeof wire) == 0, "{label} frame encode");',
@@ -148,6 +160,8 @@ def _program(vectors: dict) -> str:
         f'    CHECK(COLONY_SCHEMA_HASH == {vectors["schema_hash"]}u, "schema hash");',
         f'    CHECK(COLONY_PROTOCOL_VERSION == {vectors["protocol_version"]}u, "protocol version");',
         '    CHECK(colony_crc16((const uint8_t *)"123456789", 9u, 0xFFFFu) == 0x29B1u, "crc check value");',
+        # colony_payload_crc8 covers the identifier's two bytes and length - 1 payload bytes: "12" + "3456789?".
+        '    CHECK(colony_payload_crc8(0x3231u, (const uint8_t *)"3456789?", 8u) == 0xDFu, "crc8 check value");',
     ]
     for case in vectors["cases"]:
         lines += _case(case)

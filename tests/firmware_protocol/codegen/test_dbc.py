@@ -37,7 +37,7 @@ def _wire_values(message) -> dict[str, float]:
     item = layout(message.kind)
     packed = int.from_bytes(encode_can(message)[1], "little")
     values = {}
-    for f in item.values:
+    for f in item.signals:
         code = (packed >> f.start) & ((1 << f.wire.bits) - 1)
         if f.wire.signed and code >> (f.wire.bits - 1):
             code -= 1 << f.wire.bits
@@ -98,4 +98,7 @@ def _cantools_values(decoded: dict) -> dict[str, object]:
 def test_cantools_decodes_every_golden_vector_to_the_python_codec_s_values(case):
     arbitration_id, data = case["can"]["id"], bytes.fromhex(case["can"]["data"])
     decoded = DATABASE.decode_message(arbitration_id, data)
+    checksum = layout(MessageKind[case["kind"]]).checksum
+    if checksum is not None:  # the DBC lists the CRC-8 byte: a bus tool shows it, the message does not carry it
+        assert decoded.pop(checksum.name) == data[-1]
     assert _cantools_values(decoded) == _python_values(decode_can(arbitration_id, data, is_fd=case["can"]["fd"]))

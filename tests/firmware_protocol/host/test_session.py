@@ -185,7 +185,7 @@ def test_odometry_is_the_latest_travel_and_nan_before_any():
     session = started()
     _, result = run_cycle(session, 1.0)
     assert np.isnan(result.travel_mm).all()
-    session.receive(Odometry(1, (12.0, 13.0)), 1.01)
+    session.receive(Odometry(1, 0, (12.0, 13.0)), 1.01)
     _, result = run_cycle(session, 1.02)
     assert result.travel_mm[0].tolist() == [12.0, 13.0] and np.isnan(result.travel_mm[1:]).all()
 

@@ -79,7 +79,7 @@ def test_host_messages_reach_the_robots(pair):
 
 def test_robot_messages_reach_the_host_as_decoded_not_assembled(pair):
     host, medium = pair
-    messages = [Heartbeat(2, RobotState.IDLE, boot_id=5), Odometry(3, (1.0, -2.0)), SensorReport(1, 9, RANGES)]
+    messages = [Heartbeat(2, RobotState.IDLE, boot_id=5), Odometry(3, 4, (1.0, -2.0)), SensorReport(1, 9, RANGES)]
     medium.write((f.port, f.wire) for m in messages for f in medium.encode(m))
     split = isinstance(medium, CanBusMedium) and not medium.fd
     expected = messages[:2] + (list(messages[2].halves()) if split else [messages[2]])

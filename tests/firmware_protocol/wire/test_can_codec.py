@@ -8,7 +8,9 @@ from protocol_strategies import PROPERTY, messages
 
 from firmware_protocol import (
     CanDecoder,
+    ChecksumError,
     Command,
+    CommandFlags,
     DecodeError,
     DropReason,
     EmergencyStop,
@@ -25,6 +27,8 @@ from firmware_protocol import (
     to_can_message,
 )
 from firmware_protocol.codegen.vectors import load_vectors, message_from_json
+from firmware_protocol.wire.crc import crc8
+from firmware_protocol.wire.schema import checksum_input
 
 
 def test_emergency_stop_has_the_lowest_identifier_of_all():
@@ -57,11 +61,12 @@ def test_golden_frames_both_ways(case):
     [
         (0x7FF, bytes(8), False, UnknownMessageError),  # kind code 63
         (0x001, bytes(1), False, UnknownMessageError),  # emergency stop id with robot bits
-        (0x020, bytes(7), False, UnknownMessageError),  # command to broadcast id
-        (0x800, bytes(7), False, UnknownMessageError),  # not 11 bits
-        (-1, bytes(7), False, UnknownMessageError),
-        (0x021, bytes(6), False, DecodeError),  # command one byte short
-        (0x021, bytes(8), False, DecodeError),  # command one byte long
+        (0x020, bytes(8), False, UnknownMessageError),  # command to broadcast id
+        (0x800, bytes(8), False, UnknownMessageError),  # not 11 bits
+        (-1, bytes(8), False, UnknownMessageError),
+        (0x021, bytes(7), False, DecodeError),  # command one byte short
+        (0x021, bytes(9), False, DecodeError),  # command one byte long
+        (0x021, bytes(8), False, ChecksumError),  # zeros do not check: the CRC-8 has a final XOR
         (0x081, bytes(16), False, DecodeError),  # FD-only report on classic CAN
         (0x021, bytes(12), True, DecodeError),
     ],
@@ -79,14 +84,42 @@ def test_decoder_drops_foreign_unknown_and_malformed_frames_and_counts_them():
     assert decoder.decode(foreign_id, foreign) is None
     assert decoder.decode(0x7E1, bytes(8)) is None
     assert decoder.decode(good_id, good[:-1]) is None
-    assert decoder.decode(good_id, good[:-1] + b"\x80") is None
+    assert decoder.decode(good_id, good[:-1] + bytes([good[-1] ^ 0x01])) is None  # CRC-8 broken
+    bad_flags = good[:6] + b"\x80"
+    assert decoder.decode(good_id, bad_flags + bytes([crc8(checksum_input(good_id, bad_flags + b"?"))])) is None
     assert decoder.decode(good_id, good, is_extended_id=True) is None
     assert decoder.decode(0, b"\x00") == EmergencyStop()
     assert decoder.decoded == 2
     assert decoder.dropped == {
         DropReason.FOREIGN_ROBOT: 1, DropReason.UNKNOWN_ID: 1, DropReason.LENGTH: 1,
-        DropReason.INVALID: 1, DropReason.EXTENDED_ID: 1,
+        DropReason.INVALID: 1, DropReason.EXTENDED_ID: 1, DropReason.CHECKSUM: 1,
     }
+
+
+def test_a_command_s_crc8_covers_its_identifier_so_another_robot_s_id_is_refused():
+    arbitration_id, data = encode_can(Command(2, 1, (10, 10)))
+    with pytest.raises(ChecksumError, match="CRC-8"):
+        decode_can(arbitration_id + 1, data)  # the same bytes, as if for robot 3
+    assert decode_can(arbitration_id, data) == Command(2, 1, (10, 10))
+
+
+def test_every_single_bit_flip_of_a_command_payload_is_caught_by_its_crc8():
+    arbitration_id, data = encode_can(Command(5, 300, (-120.0, 75.0), CommandFlags.ENABLE | CommandFlags.CLEAR_FAULTS))
+    for bit in range(8 * len(data)):
+        flipped = bytearray(data)
+        flipped[bit // 8] ^= 1 << (bit % 8)
+        with pytest.raises(ChecksumError):
+            decode_can(arbitration_id, bytes(flipped))
+
+
+def test_random_command_payloads_pass_the_crc8_about_once_in_256():
+    rng = np.random.default_rng(7)
+    trials = 20_000
+    passed = sum(
+        crc8(checksum_input(0x021, payload)) == payload[-1]
+        for payload in (rng.integers(0, 256, 8, dtype=np.uint8).tobytes() for _ in range(trials))
+    )
+    assert 30 <= passed <= 130  # 78 expected
 
 
 @PROPERTY

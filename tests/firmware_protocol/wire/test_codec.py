@@ -10,6 +10,7 @@ from firmware_protocol import (
     DecodeError,
     EncodeError,
     MessageKind,
+    Odometry,
     OutOfRange,
     SensorLow,
     UnknownMessageError,
@@ -17,6 +18,7 @@ from firmware_protocol import (
     encode_payload,
     layout,
 )
+from firmware_protocol.wire.crc import crc8
 from firmware_protocol.wire.schema import SCHEMA_HASH, PROTOCOL_VERSION, Role
 from firmware_protocol.codegen.vectors import load_vectors, message_from_json
 
@@ -56,8 +58,17 @@ def test_golden_bytes_decode_to_their_message(name):
 
 
 def test_command_bytes_by_hand():
-    # left 100 = 0x0064, right -100 = 0xFF9C, seq 5, flags ENABLE; little-endian.
-    assert encode_payload(Command(1, 5, (100, -100))) == bytes([0x64, 0x00, 0x9C, 0xFF, 0x05, 0x00, 0x01])
+    # left 100 = 0x0064, right -100 = 0xFF9C, seq 5, flags ENABLE; little-endian; then the CRC-8/AUTOSAR
+    # of identifier 0x021 (21 00) and those 7 bytes.
+    body = bytes([0x64, 0x00, 0x9C, 0xFF, 0x05, 0x00, 0x01])
+    assert crc8(b"123456789") == 0xDF  # the catalogue check value of CRC-8/AUTOSAR
+    assert encode_payload(Command(1, 5, (100, -100))) == body + bytes([crc8(bytes([0x21, 0x00]) + body)])
+
+
+def test_odometry_bytes_by_hand():
+    # seq 0x1234, then i24 travel 1000 = 0x0003E8 and -2 = 0xFFFFFE, little-endian.
+    payload = encode_payload(Odometry(4, 0x1234, (1000.0, -2.0)))
+    assert payload == bytes([0x34, 0x12, 0xE8, 0x03, 0x00, 0xFE, 0xFF, 0xFF])
 
 
 def test_sensor_low_bytes_by_hand():

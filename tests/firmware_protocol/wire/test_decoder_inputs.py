@@ -80,14 +80,14 @@ def test_bytes_bytearray_and_memoryview_are_accepted_by_every_decoder(wrap):
     assert CanDecoder().decode(CAN_ID, wrap(PAYLOAD)) == COMMAND
     assert decode_frame(wrap(WIRE[:-1])).message == COMMAND
     assert SerialDecoder().feed(wrap(WIRE)) == [COMMAND]
-    assert cobs_decode(wrap(WIRE[:-1]))[:3] == bytes([1, 1, 2])
+    assert cobs_decode(wrap(WIRE[:-1]))[:3] == bytes([2, 1, 2])
 
 
 def test_a_memoryview_of_wider_items_is_read_as_its_bytes():
     words = array("H", [0] * 4)
-    words.frombytes(PAYLOAD + b"\x00")
-    view = memoryview(words)[4:]  # 7 payload bytes + 1 padding byte, seen as 4 u16 items
-    with pytest.raises(DecodeError, match="7 bytes, got 8"):
+    words.frombytes(PAYLOAD + b"\x00\x00")
+    view = memoryview(words)[4:]  # 8 payload bytes + 2 padding bytes, seen as 5 u16 items
+    with pytest.raises(DecodeError, match="8 bytes, got 10"):
         decode_payload(MessageKind.COMMAND, 2, view)
 
 

@@ -88,7 +88,7 @@ def test_equal_messages_hash_equal_and_differ_when_a_field_differs():
     a, b = Command(1, 2, (3, 4)), Command(1, 2, (3.0, 4.0))
     assert a == b and hash(a) == hash(b)
     assert a != Command(1, 2, (3, 5)) and a != Command(1, 2, (3, 4), CommandFlags.STOP)
-    assert Odometry(1, (1, 2)) != Command(1, 2, (1, 2))
+    assert Odometry(1, 2, (1, 2)) != Command(1, 2, (1, 2))
 
 
 def test_emergency_stop_is_a_broadcast():

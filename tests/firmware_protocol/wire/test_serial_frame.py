@@ -21,7 +21,8 @@ from firmware_protocol import (
     encode_frame,
 )
 from firmware_protocol.wire.cobs import cobs_decode, cobs_encode
-from firmware_protocol.wire.crc import crc16
+from firmware_protocol.wire.crc import crc8, crc16
+from firmware_protocol.wire.schema import PROTOCOL_VERSION
 from firmware_protocol.codegen.vectors import load_vectors, message_from_json
 
 COMMAND = Command(2, 9, (150.0, -150.0))
@@ -42,8 +43,9 @@ def test_golden_frames_both_ways(case):
 
 def test_frame_layout_by_hand():
     raw = cobs_decode(encode_frame(COMMAND, frame_seq=0x0102)[:-1])
-    assert raw[:5] == bytes([1, 1, 2, 0x02, 0x01])
-    assert raw[5:-2] == bytes([0x96, 0x00, 0x6A, 0xFF, 0x09, 0x00, 0x01])
+    assert raw[:5] == bytes([PROTOCOL_VERSION, 1, 2, 0x02, 0x01])
+    assert raw[5:-3] == bytes([0x96, 0x00, 0x6A, 0xFF, 0x09, 0x00, 0x01])
+    assert raw[-3] == crc8(bytes([0x22, 0x00]) + raw[5:-3])  # the payload's own CRC-8, as on CAN
     assert int.from_bytes(raw[-2:], "big") == crc16(raw[:-2])
 
 
@@ -55,11 +57,12 @@ def test_frame_seq_is_range_checked():
 @pytest.mark.parametrize(
     ("raw", "error"),
     [
-        (bytes([2, 1, 2, 0, 0]) + bytes(7), VersionMismatchError),
-        (bytes([1, 42, 2, 0, 0]) + bytes(7), UnknownMessageError),
-        (bytes([1, 1, 0, 0, 0]) + bytes(7), UnknownMessageError),  # command to the broadcast id
-        (bytes([1, 1, 2, 0, 0]) + bytes(6), DecodeError),
-        (bytes([1, 1, 2, 0]), DecodeError),
+        (bytes([PROTOCOL_VERSION + 1, 1, 2, 0, 0]) + bytes(8), VersionMismatchError),
+        (bytes([PROTOCOL_VERSION, 42, 2, 0, 0]) + bytes(8), UnknownMessageError),
+        (bytes([PROTOCOL_VERSION, 1, 0, 0, 0]) + bytes(8), UnknownMessageError),  # command to the broadcast id
+        (bytes([PROTOCOL_VERSION, 1, 2, 0, 0]) + bytes(7), DecodeError),
+        (bytes([PROTOCOL_VERSION, 1, 1, 0, 0]) + bytes(8), ChecksumError),  # the command's CRC-8 (zeros: 0x7B)
+        (bytes([PROTOCOL_VERSION, 1, 2, 0]), DecodeError),
     ],
 )
 def test_frames_with_a_valid_crc_but_bad_contents_raise_the_matching_error(raw, error):
@@ -74,8 +77,22 @@ def test_every_single_bit_flip_of_a_frame_is_caught_by_the_crc(message, frame_se
     for bit in range(8 * len(raw)):
         flipped = bytearray(raw)
         flipped[bit // 8] ^= 1 << (bit % 8)
-        with pytest.raises(ChecksumError):
+        # A flip in the kind byte may name a kind of another length: refused by the length, before the CRC.
+        with pytest.raises(DecodeError if bit // 8 == 1 else ChecksumError):
             decode_frame(cobs_encode(flipped))
+
+
+@pytest.mark.parametrize("zeros", [1, 2, 3, 8])
+def test_zero_bytes_appended_after_the_crc_are_refused_by_the_length_check(zeros):
+    raw = cobs_decode(encode_frame(COMMAND, frame_seq=4)[:-1])
+    # Without a final XOR a CRC-16 checks M + crc(M) + 00 00 too: only the length tells it apart.
+    assert crc16(raw + bytes(zeros)[:zeros - 2]) == int.from_bytes(bytes(zeros)[-2:], "big") or zeros < 2
+    padded = cobs_encode(raw + bytes(zeros))
+    with pytest.raises(DecodeError, match="payload must be 8 bytes"):
+        decode_frame(padded)
+    decoder = SerialDecoder()
+    assert decoder.feed(padded + b"\x00") == []
+    assert decoder.dropped == {DropReason.LENGTH: 1}
 
 
 @PROPERTY
@@ -178,7 +195,7 @@ def test_corrupted_frame_is_counted_as_a_checksum_drop():
 
 def test_other_version_is_counted_as_a_version_drop():
     decoder = SerialDecoder()
-    decoder.feed(_reframe(bytes([7, 1, 2, 0, 0]) + bytes(7)) + b"\x00")
+    decoder.feed(_reframe(bytes([7, 1, 2, 0, 0]) + bytes(8)) + b"\x00")
     assert decoder.dropped == {DropReason.VERSION: 1}
 
 
