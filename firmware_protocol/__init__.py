@@ -38,6 +38,7 @@ from firmware_protocol.errors import (
     DecodeError,
     DecodeTypeError,
     EncodeError,
+    FirmwareBuildError,
     LinkError,
     LinkTimeoutError,
     ProtocolError,
@@ -108,7 +109,7 @@ __all__ = [
     "SensorAssembler",
     # errors
     "ProtocolError", "EncodeError", "DecodeError", "DecodeTypeError", "ChecksumError", "UnknownMessageError",
-    "VersionMismatchError", "LinkError", "TransportError", "BusLogError", "LinkTimeoutError",
+    "VersionMismatchError", "FirmwareBuildError", "LinkError", "TransportError", "BusLogError", "LinkTimeoutError",
     # transports and the link
     "Transport", "TransportCounters", "CanTransport", "SerialTransport",
     "Link", "LinkConfig", "LinkSession", "CycleResult", "RobotStatus", "LinkCounters",

@@ -9,6 +9,7 @@ Every class also inherits the builtin it refines, so callers may catch either::
      |    +-- UnknownMessageError(LookupError) an identifier or kind code names no message of this schema
      |    +-- DecodeTypeError(TypeError)       a decoder was given no bytes-like data, or an id that is no int
      +-- VersionMismatchError(ValueError)     the peer speaks another protocol version or schema hash
+ +-- FirmwareBuildError(RuntimeError)     the C firmware could not be built or loaded for the mock
      +-- LinkError(OSError)                   the link to the robots failed (dead receive thread, closed link)
           +-- TransportError(OSError)          a bus or port failed: open, send, receive, bus-off
           |    +-- BusLogError(OSError)         a bus log (python-can listener) failed; the frame itself went through
@@ -28,6 +29,7 @@ __all__ = [
     "UnknownMessageError",
     "DecodeTypeError",
     "VersionMismatchError",
+    "FirmwareBuildError",
     "LinkError",
     "TransportError",
     "BusLogError",
@@ -70,6 +72,10 @@ class VersionMismatchError(ProtocolError, ValueError):
         super().__init__(message)
         self.expected = expected
         self.actual = actual
+
+
+class FirmwareBuildError(ProtocolError, RuntimeError):
+    """The C firmware could not be compiled or loaded to run in the mock (no C compiler, a compile error)."""
 
 
 class LinkError(ProtocolError, OSError):

@@ -6,11 +6,12 @@ one per robot around a :class:`~firmware_protocol.mock.physics.Physics` and serv
 to the host, and ``MockColony.injected`` counts what was broken.
 """
 
-from firmware_protocol.mock.colony import MockColony, RobotSnapshot
+from firmware_protocol.mock.c_firmware import CRobotFirmware
+from firmware_protocol.mock.colony import FIRMWARES, MockColony, RobotSnapshot
 from firmware_protocol.mock.faults import FaultCounters, FaultInjector, FaultPlan, OutgoingFrame
 from firmware_protocol.mock.firmware import MockRobotFirmware
 
 __all__ = [
-    "MockColony", "RobotSnapshot", "MockRobotFirmware", "FaultPlan", "FaultCounters", "FaultInjector",
+    "MockColony", "RobotSnapshot", "MockRobotFirmware", "CRobotFirmware", "FIRMWARES", "FaultPlan", "FaultCounters", "FaultInjector",
     "OutgoingFrame",
 ]

@@ -1,5 +1,9 @@
 """A loopback colony: mock firmware for every robot, a plugged-in physics, served on a bus or ptys.
 
+Each robot runs the Python firmware (:class:`MockRobotFirmware`) or, with ``firmware="c"``, the
+robots' C firmware itself (:class:`~firmware_protocol.mock.c_firmware.CRobotFirmware`), which then
+reads the host's frames and writes its own as wire bytes.
+
 Two threads run while it is started: the physics thread advances the world every ``dt_s`` with
 each robot's applied wheel speeds, and the I/O thread reads the host's frames, runs every
 robot's firmware (commands, watchdog, heartbeats) and writes the robots' frames through the
@@ -27,11 +31,16 @@ from firmware_protocol.wire.messages import Message
 from firmware_protocol.mock.physics import Physics
 from firmware_protocol.wire.schema import COLONY_ROBOT_IDS, SCHEMA_HASH
 from firmware_protocol.wire.vocabulary import HealthFlags, RobotState
+from firmware_protocol.mock.c_firmware import CRobotFirmware, SentFrame
 from firmware_protocol.mock.faults import FaultCounters, FaultInjector, FaultPlan, OutgoingFrame
 from firmware_protocol.mock.firmware import MockRobotFirmware
 from firmware_protocol.mock.media import CanBusMedium, Medium, PtySerialMedium
 
-__all__ = ["MockColony", "RobotSnapshot"]
+__all__ = ["MockColony", "RobotSnapshot", "FIRMWARES"]
+
+FIRMWARES = ("python", "c")
+"""The firmwares a mock robot can run: the Python state machine, or the robots' C code."""
+_HARDWARE_FLAGS = HealthFlags.MOTOR_FAULT | HealthFlags.SENSOR_FAULT | HealthFlags.LOW_BATTERY | HealthFlags.BUS_ERROR
 
 _IO_POLL_S = 0.005
 _JOIN_TIMEOUT_S = 2.0
@@ -54,6 +63,7 @@ class RobotSnapshot:
         wheels_stopped_s: monotonic time its wheels last came to rest, s: the end of the last
             physics tick that drove it (None: never stopped since the colony started).
         moving: its wheels turned in the last physics tick.
+        hardware: the health flags its hardware reports (set by :meth:`MockColony.inject_health`).
     """
 
     robot_id: int
@@ -67,6 +77,7 @@ class RobotSnapshot:
     last_command_s: float = 0.0
     wheels_stopped_s: float | None = None
     moving: bool = False
+    hardware: HealthFlags = HealthFlags(0)
 
     def __post_init__(self) -> None:
         speeds = np.array(self.speed_mm_s, dtype=np.float64)
@@ -98,6 +109,8 @@ class MockColony:
         seed: seeds the robots' boot ids.
         schema_hashes: robot id to the schema hash its firmware claims, to emulate robots
             flashed from another schema (default: this host's).
+        firmware: "python" (:class:`MockRobotFirmware`) or "c" (the robots' C firmware, built
+            with the system C compiler on first use; see ``firmware_protocol.mock.c_library``).
     """
 
     def __init__(
@@ -111,7 +124,10 @@ class MockColony:
         odometry_every: int = 1,
         seed: int = 0,
         schema_hashes: Mapping[int, int] | None = None,
+        firmware: str = "python",
     ):
+        if firmware not in FIRMWARES:
+            raise ValueError(f"firmware must be one of {FIRMWARES}, got {firmware!r}")
         ids = tuple(robot_ids)
         hashes = dict(schema_hashes or {})
         if not set(hashes) <= set(ids):
@@ -127,8 +143,10 @@ class MockColony:
         self.robot_ids = ids
         self.faults = faults if faults is not None else FaultPlan()
         seeds = np.random.SeedSequence(seed).spawn(len(ids))
-        self._firmware = [
-            MockRobotFirmware(
+        self.firmware = firmware
+        kind = CRobotFirmware if firmware == "c" else MockRobotFirmware
+        self._firmware: list[MockRobotFirmware | CRobotFirmware] = [
+            kind(
                 robot_id, watchdog_s=watchdog_s, heartbeat_s=heartbeat_s, odometry_every=odometry_every,
                 seed=seeds[row], schema_hash=hashes.get(robot_id, SCHEMA_HASH),
             )
@@ -141,9 +159,10 @@ class MockColony:
         self._medium: Medium | None = None
         self._injector: FaultInjector | None = None
         self._silent: set[int] = set()
-        self._outbox: list[Message] = []
+        self._outbox: list[Message | SentFrame] = []
         self._reboots = 0
         self._silenced = 0
+        self._health_injections = 0
         self._hang_up = False
         self._started = False
         self._stopped = False
@@ -184,6 +203,10 @@ class MockColony:
             raise RuntimeError("this MockColony is stopped; make another")
         self._medium = medium
         self._injector = FaultInjector(self.faults, serial=medium.serial, bus_error=medium.bus_error)
+        wire = "serial" if medium.serial else "can_fd" if getattr(medium, "fd", False) else "can"
+        for firmware in self._firmware:
+            if isinstance(firmware, CRobotFirmware):
+                firmware.use_wire(wire)
 
     # --- life cycle -----------------------------------------------------------------------
 
@@ -241,6 +264,7 @@ class MockColony:
                 robot_id, firmware.state, firmware.errors, firmware.boot_id or 0, firmware.last_command_seq,
                 firmware.speed_mm_s.copy(), robot_id in self._silent, firmware.commands_received,
                 firmware.last_obeyed_s, self._wheels_stopped_s.get(robot_id), bool(self._moving[self._row[robot_id]]),
+                firmware.hardware,
             )
 
     def reboot(self, robot_id: int) -> None:
@@ -249,6 +273,23 @@ class MockColony:
         with self._lock:
             self._outbox.extend(self._firmware[row].reboot(time.monotonic(), self._travel[row]))
             self._reboots += 1
+
+    def inject_health(self, robot_id: int, flags: HealthFlags) -> None:
+        """Make one robot's hardware report ``flags`` from now on (``HealthFlags(0)`` clears them).
+
+        MOTOR_FAULT puts the robot in FAULT until a CLEAR_FAULTS command finds it cleared;
+        SENSOR_FAULT, LOW_BATTERY and BUS_ERROR are reported in its heartbeats (a heartbeat goes
+        out at once when a flag appears) and SENSOR_FAULT in its sensor reports.
+        """
+        row = self._index(robot_id)
+        if not isinstance(flags, HealthFlags) or flags & ~_HARDWARE_FLAGS:
+            raise ValueError(f"inject_health takes HealthFlags of {_HARDWARE_FLAGS!r}, got {flags!r}")
+        with self._lock:
+            firmware = self._firmware[row]
+            firmware.hardware = flags
+            self._health_injections += flags != 0
+            if firmware.booted:
+                self._outbox.extend(firmware.poll(time.monotonic(), self._travel[row]))
 
     def silence(self, robot_id: int, silent: bool = True) -> None:
         """Make one robot send nothing (it still hears and obeys), or speak again."""
@@ -278,7 +319,7 @@ class MockColony:
         """What was injected so far: the fault plan's counts, reboots and silenced frames."""
         with self._lock:
             base = self._injector.counters if self._injector is not None else FaultCounters()
-            return replace(base, reboots=self._reboots, silenced=self._silenced)
+            return replace(base, reboots=self._reboots, silenced=self._silenced, health=self._health_injections)
 
     @property
     def overruns(self) -> int:
@@ -351,26 +392,34 @@ class MockColony:
             frames: list[OutgoingFrame] = []
             with self._lock:
                 ranges, travel = self._ranges, self._travel
-                out: list[Message] = self._outbox
+                out: list[Message | SentFrame] = self._outbox
                 self._outbox = []
-                for port, message in incoming:
+                for port, message, wire in incoming:
                     for robot_id in medium.recipients(port, message):
                         if injector.unplugged(robot_id, now):
                             injector.lose_incoming(message)
                             continue
                         row = self._row[robot_id]
-                        out.extend(firmware[row].receive(message, now, ranges[row], travel[row]))
+                        robot = firmware[row]
+                        if isinstance(robot, CRobotFirmware):
+                            out.extend(robot.receive_wire(wire, now, ranges[row], travel[row]))
+                        else:
+                            out.extend(robot.receive(message, now, ranges[row], travel[row]))
                 for row, fw in enumerate(firmware):
                     if fw.next_event_s() <= now:
                         out.extend(fw.poll(now, travel[row]))
-                for message in out:
+                for item in out:
+                    message = item.message if isinstance(item, SentFrame) else item
                     if injector.unplugged(message.robot_id, now):
                         injector.lose_outgoing(message)
                         continue
                     if message.robot_id in self._silent:
                         self._silenced += 1
                         continue
-                    frames.extend(medium.encode(message))
+                    if isinstance(item, SentFrame):
+                        frames.append(medium.frame(item.message, item.wire))
+                    else:
+                        frames.extend(medium.encode(item))
                 injector.submit(frames, now)
                 due = injector.due(now)
             if due:

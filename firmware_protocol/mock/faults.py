@@ -125,6 +125,7 @@ class FaultCounters:
         unplugs: times a robot was unplugged (by the plan or ``MockColony.unplug``).
         unplugged_commands: host commands an unplugged robot did not hear.
         unplugged_messages: messages an unplugged robot did not send.
+        health: ``MockColony.inject_health`` calls that set flags (not the ones clearing them).
     """
 
     frames: int = 0
@@ -142,6 +143,7 @@ class FaultCounters:
     unplugs: int = 0
     unplugged_commands: int = 0
     unplugged_messages: int = 0
+    health: int = 0
 
     def __post_init__(self) -> None:
         for item in fields(self):

@@ -21,6 +21,15 @@ nothing here touches a port or a clock. The rules:
 - **Watchdog.** While RUNNING, if no command has been obeyed for ``watchdog_s``, the wheels
   stop, the state becomes STOPPED with ``WATCHDOG_TRIPPED`` in the heartbeat's errors (latched
   until CLEAR_FAULTS) and a heartbeat goes out at once.
+- **Health.** :attr:`MockRobotFirmware.hardware` is what the robot's hardware reports
+  (MOTOR_FAULT, SENSOR_FAULT, LOW_BATTERY, BUS_ERROR), read before every command and timer.
+  MOTOR_FAULT puts the robot in FAULT: wheels at zero, latched like STOPPED, and CLEAR_FAULTS
+  leaves it only once the hardware no longer reports the fault. Any flag that newly appears in
+  the heartbeat's errors sends a heartbeat at once; BUS_ERROR stays in them until a heartbeat
+  carried it. Reports carry SENSOR_FAULT while the hardware reports it, and FAULT while in FAULT.
+
+``firmware_protocol/c/colony_firmware.c`` implements the same rules in C for the robots, and
+:class:`~firmware_protocol.mock.c_firmware.CRobotFirmware` runs it in the mock in place of this class.
 """
 
 from __future__ import annotations
@@ -89,6 +98,9 @@ class MockRobotFirmware:
         self.speed_mm_s = np.zeros(2)
         self.commands_received = 0
         self.boots = 0
+        self.hardware = HealthFlags(0)
+        """What the hardware reports now (MOTOR_FAULT, SENSOR_FAULT, LOW_BATTERY, BUS_ERROR); the mock sets it."""
+        self._bus_error = False
         self._travel_at_boot = np.zeros(2)
         self._last_obeyed_s = 0.0
         self._next_heartbeat_s = math.inf
@@ -102,8 +114,8 @@ class MockRobotFirmware:
 
     @property
     def latched(self) -> bool:
-        """True while STOPPED by a boot, an emergency stop or the watchdog: only CLEAR_FAULTS is obeyed."""
-        return self.state is RobotState.STOPPED
+        """True while STOPPED (boot, emergency stop, watchdog) or in FAULT: only CLEAR_FAULTS is obeyed."""
+        return self.state is RobotState.STOPPED or self.state is RobotState.FAULT
 
     @property
     def last_obeyed_s(self) -> float:
@@ -128,6 +140,7 @@ class MockRobotFirmware:
         self.boots += 1
         self.state = RobotState.BOOT
         self.errors = HealthFlags(0)
+        self._bus_error = False
         self.last_command_seq = 0
         self.speed_mm_s = np.zeros(2)
         self.commands_received = 0
@@ -135,7 +148,7 @@ class MockRobotFirmware:
         hello = self.heartbeat()
         self._latch()  # not enabled since boot: only a command with CLEAR_FAULTS releases it
         self._next_heartbeat_s = now_s + self.heartbeat_s
-        return [hello]
+        return [hello, *self._check_health(now_s)]
 
     def reboot(self, now_s: float, travel_mm: np.ndarray) -> list[Message]:
         """Reset, as a brown-out or a watchdog reset of the microcontroller would; same as :meth:`boot`."""
@@ -163,38 +176,37 @@ class MockRobotFirmware:
         replies = self.poll(now_s, travel_mm)
         if type(message) is EmergencyStop:
             self._latch()
-            replies.append(self.heartbeat())
-            self._next_heartbeat_s = now_s + self.heartbeat_s
+            replies.append(self._send_heartbeat(now_s))
             return replies
         if type(message) is not Command or message.robot_id != self.robot_id:
             return replies
         self.commands_received += 1
         if CommandFlags.CLEAR_FAULTS in message.flags:
             self.errors &= ~HealthFlags.WATCHDOG_TRIPPED
-            if self.latched:
+            if self.state is RobotState.STOPPED or (
+                self.state is RobotState.FAULT and HealthFlags.MOTOR_FAULT not in self.hardware
+            ):
                 self.state = RobotState.IDLE
         if not self.latched:
             self._obey(message, now_s)
         replies.append(self._report(message.seq, ranges_mm))
         if self.commands_received % self.odometry_every == 0:
-            replies.append(self.odometry(travel_mm))
+            replies.append(self.odometry(message.seq, travel_mm))
         return replies
 
     def poll(self, now_s: float, travel_mm: np.ndarray) -> list[Message]:
         """Run the timers at ``now_s``: watchdog and periodic heartbeat; return what they send."""
         if not self.booted:
             return []
-        out: list[Message] = []
+        out: list[Message] = self._check_health(now_s)
         if self.state is RobotState.RUNNING and now_s - self._last_obeyed_s > self.watchdog_s:
             self.errors |= HealthFlags.WATCHDOG_TRIPPED
             self._latch()
-            out.append(self.heartbeat())
-            self._next_heartbeat_s = now_s + self.heartbeat_s
+            out.append(self._send_heartbeat(now_s))
         elif now_s >= self._next_heartbeat_s:
-            out.append(self.heartbeat())
-            self._next_heartbeat_s += self.heartbeat_s
-            if self._next_heartbeat_s <= now_s:
-                self._next_heartbeat_s = now_s + self.heartbeat_s
+            due = self._next_heartbeat_s + self.heartbeat_s
+            out.append(self._send_heartbeat(now_s))
+            self._next_heartbeat_s = due if due > now_s else now_s + self.heartbeat_s
         return out
 
     def next_event_s(self) -> float:
@@ -203,9 +215,9 @@ class MockRobotFirmware:
             return min(self._next_heartbeat_s, self._last_obeyed_s + self.watchdog_s)
         return self._next_heartbeat_s
 
-    def odometry(self, travel_mm: np.ndarray) -> Odometry:
-        """Return the wheel travel since boot, given the world's cumulative travel (2,) mm."""
-        return Odometry(self.robot_id, np.asarray(travel_mm, dtype=np.float64) - self._travel_at_boot)
+    def odometry(self, seq: int, travel_mm: np.ndarray) -> Odometry:
+        """Return the wheel travel since boot answering command ``seq``, given the world's cumulative travel (2,) mm."""
+        return Odometry(self.robot_id, seq, np.asarray(travel_mm, dtype=np.float64) - self._travel_at_boot)
 
     # --- rules ----------------------------------------------------------------------------
 
@@ -220,8 +232,36 @@ class MockRobotFirmware:
             self.speed_mm_s = command.speed_mm_s.astype(np.float64)
 
     def _latch(self) -> None:
-        self.state = RobotState.STOPPED
+        if self.state is not RobotState.FAULT:
+            self.state = RobotState.STOPPED
         self.speed_mm_s = np.zeros(2)
+
+    def _send_heartbeat(self, now_s: float) -> Heartbeat:
+        """A heartbeat now (BUS_ERROR then reported), the next one a period later."""
+        beat = self.heartbeat()
+        self._bus_error = False
+        self.errors = self._current_errors()
+        self._next_heartbeat_s = now_s + self.heartbeat_s
+        return beat
+
+    def _current_errors(self) -> HealthFlags:
+        hardware = self.hardware & ~HealthFlags.BUS_ERROR & ~HealthFlags.WATCHDOG_TRIPPED
+        latched = self.errors & HealthFlags.WATCHDOG_TRIPPED
+        return HealthFlags(latched | hardware | (HealthFlags.BUS_ERROR if self._bus_error else 0))
+
+    def _check_health(self, now_s: float) -> list[Message]:
+        """Read the hardware: FAULT on MOTOR_FAULT, and a heartbeat at once for any new flag."""
+        before = self.errors
+        if HealthFlags.BUS_ERROR in self.hardware:
+            self._bus_error = True
+        self.errors = self._current_errors()
+        if HealthFlags.MOTOR_FAULT in self.hardware and self.state is not RobotState.FAULT:
+            self.state = RobotState.FAULT
+            self.speed_mm_s = np.zeros(2)
+            return [self._send_heartbeat(now_s)]
+        if self.errors & ~before:
+            return [self._send_heartbeat(now_s)]
+        return []
 
     def _report(self, seq: int, ranges_mm: np.ndarray) -> SensorReport:
         ranges = np.asarray(ranges_mm, dtype=np.float64)
@@ -231,6 +271,10 @@ class MockRobotFirmware:
         no_echo_mask = ~blocked_mask & (ranges >= RANGE_MAX_MM + 0.5)
         flagged = blocked_mask | no_echo_mask
         status = SensorStatus.MOTORS_ENABLED if self.state is RobotState.RUNNING else SensorStatus(0)
+        if HealthFlags.SENSOR_FAULT in self.hardware:
+            status |= SensorStatus.SENSOR_FAULT
+        if self.state is RobotState.FAULT:
+            status |= SensorStatus.FAULT
         return SensorReport(
             self.robot_id, seq, np.where(flagged, 0.0, ranges), status,
             int(RANGE_BITS[no_echo_mask].sum()), int(RANGE_BITS[blocked_mask].sum()),

@@ -46,12 +46,20 @@ class Medium(abc.ABC):
         self.overruns = 0
 
     @abc.abstractmethod
-    def receive(self, timeout_s: float) -> list[tuple[int, Message]]:
-        """Wait up to ``timeout_s`` for the host; return (port, message) pairs of all that came."""
+    def receive(self, timeout_s: float) -> list[tuple[int, Message, Any]]:
+        """Wait up to ``timeout_s`` for the host; return (port, message, wire unit) of all that came.
+
+        The wire unit is what a robot's firmware receives: the ``can.Message``, or the serial
+        frame's bytes with their delimiter.
+        """
 
     @abc.abstractmethod
     def encode(self, message: Message) -> list[OutgoingFrame]:
         """Return the wire frames that carry one robot message."""
+
+    @abc.abstractmethod
+    def frame(self, message: Message, wire: Any) -> OutgoingFrame:
+        """Return a frame a firmware encoded itself (``(id, data, fd)`` on CAN, bytes on serial) ready to write."""
 
     @abc.abstractmethod
     def write(self, units: Iterable[tuple[int, Any]]) -> None:
@@ -101,17 +109,25 @@ class CanBusMedium(Medium):
         self.bus = can.Bus(interface=interface, channel=channel, **bus_options)
         self._decoder = CanDecoder(robot_ids)
 
-    def receive(self, timeout_s: float) -> list[tuple[int, Message]]:
+    def receive(self, timeout_s: float) -> list[tuple[int, Message, Any]]:
         frame = self.bus.recv(timeout_s)
-        out: list[tuple[int, Message]] = []
+        out: list[tuple[int, Message, Any]] = []
         drained = 0
         while frame is not None and drained < _MAX_DRAIN:
             drained += 1
             message = self._decoder.decode_message(frame)
+            if message is None and _is_stop_identifier(frame):
+                message = EmergencyStop()  # whatever its payload: a stop is always safe
             if type(message) in _FROM_HOST:
-                out.append((0, message))  # type: ignore[arg-type]
+                out.append((0, message, frame))  # type: ignore[arg-type]
             frame = self.bus.recv(0)
         return out
+
+    def frame(self, message: Message, wire: Any) -> OutgoingFrame:
+        arbitration_id, data, fd = wire
+        return OutgoingFrame(message, can.Message(
+            arbitration_id=arbitration_id, data=data, is_extended_id=False, is_fd=fd, bitrate_switch=fd,
+        ))
 
     def encode(self, message: Message) -> list[OutgoingFrame]:
         if type(message) is SensorReport and not self.fd:
@@ -132,6 +148,10 @@ class CanBusMedium(Medium):
 
     def close(self) -> None:
         self.bus.shutdown()
+
+
+def _is_stop_identifier(frame: can.Message) -> bool:
+    return frame.arbitration_id == 0 and not (frame.is_extended_id or frame.is_remote_frame or frame.is_error_frame)
 
 
 class PtySerialMedium(Medium):
@@ -167,12 +187,12 @@ class PtySerialMedium(Medium):
         self._broken = [False] * count
         self._hung_up = False
 
-    def receive(self, timeout_s: float) -> list[tuple[int, Message]]:
+    def receive(self, timeout_s: float) -> list[tuple[int, Message, Any]]:
         if self._hung_up:
             time.sleep(timeout_s)
             return []
         ready, _, _ = select.select(self._masters, [], [], timeout_s)
-        out: list[tuple[int, Message]] = []
+        out: list[tuple[int, Message, Any]] = []
         for port, master in enumerate(self._masters):
             if master not in ready:
                 continue
@@ -182,7 +202,11 @@ class PtySerialMedium(Medium):
                 continue
             except OSError:  # EIO: no process holds the terminal side open
                 continue
-            out.extend((port, message) for message in self._decoders[port].feed(data))
+            # The host's frames are canonical: encoding a decoded one gives back the bytes it sent.
+            out.extend(
+                (port, frame.message, encode_frame(frame.message, frame_seq=frame.frame_seq))
+                for frame in self._decoders[port].feed_frames(data)
+            )
         return out
 
     def recipients(self, port: int, message: Message) -> tuple[int, ...]:
@@ -196,6 +220,9 @@ class PtySerialMedium(Medium):
         seq = self._frame_seq[robot_id]
         self._frame_seq[robot_id] = (seq + 1) & 0xFFFF
         return [OutgoingFrame(message, encode_frame(message, frame_seq=seq), self._port_of[robot_id])]
+
+    def frame(self, message: Message, wire: Any) -> OutgoingFrame:
+        return OutgoingFrame(message, bytes(wire), self._port_of[message.robot_id])
 
     def write(self, units: Iterable[tuple[int, Any]]) -> None:
         if self._hung_up:
