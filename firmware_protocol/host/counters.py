@@ -9,14 +9,22 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from types import MappingProxyType
 
-from firmware_protocol.wire.vocabulary import DropReason
+from firmware_protocol.wire.vocabulary import DropReason, HealthFlags
 
-__all__ = ["LinkCounters", "drop_counts"]
+__all__ = ["LinkCounters", "drop_counts", "health_counts", "REPORTED_HEALTH"]
+
+REPORTED_HEALTH = (HealthFlags.MOTOR_FAULT, HealthFlags.SENSOR_FAULT, HealthFlags.LOW_BATTERY, HealthFlags.BUS_ERROR)
+"""The hardware's health flags a robot reports (WATCHDOG_TRIPPED is counted in ``watchdog_trips``)."""
 
 
 def drop_counts(dropped: Mapping[DropReason, int]) -> Mapping[DropReason, int]:
     """Return ``dropped`` as a read-only mapping with every :class:`DropReason` a key (0 if absent)."""
     return MappingProxyType({reason: int(dropped.get(reason, 0)) for reason in DropReason})
+
+
+def health_counts(raised: Mapping[HealthFlags, int]) -> Mapping[HealthFlags, int]:
+    """Return ``raised`` as a read-only mapping with every flag of :data:`REPORTED_HEALTH` a key (0 if absent)."""
+    return MappingProxyType({flag: int(raised.get(flag, 0)) for flag in REPORTED_HEALTH})
 
 
 @dataclass(frozen=True, slots=True)
@@ -49,6 +57,10 @@ class LinkCounters:
             transport saw them (CAN: always 0).
         rejoins: OFFLINE robots heard again and re-admitted (compatible heartbeat); each is
             driven again only after ``enable()``.
+        faults: times a robot went to FAULT (a heartbeat in state FAULT, or a report saying so).
+        health_raised: times each health flag of :data:`REPORTED_HEALTH` appeared in a robot's
+            heartbeats (was absent from its previous one); every flag is a key.
+        stale_odometry: odometry frames older than one already taken from the same robot (by seq), ignored.
     """
 
     cycles: int = 0
@@ -70,15 +82,19 @@ class LinkCounters:
     heartbeats: int = 0
     frame_gaps: int = 0
     rejoins: int = 0
+    faults: int = 0
+    health_raised: Mapping[HealthFlags, int] = field(default_factory=lambda: health_counts({}))
+    stale_odometry: int = 0
 
     def __post_init__(self) -> None:
         for item in fields(self):
-            if item.name == "dropped":
+            if item.name in ("dropped", "health_raised"):
                 continue
             value = getattr(self, item.name)
             if type(value) is not int or value < 0:
                 raise ValueError(f"LinkCounters.{item.name} must be an int >= 0, got {value!r}")
         object.__setattr__(self, "dropped", drop_counts(self.dropped))
+        object.__setattr__(self, "health_raised", health_counts(self.health_raised))
 
     @property
     def dropped_total(self) -> int:
@@ -86,7 +102,8 @@ class LinkCounters:
         return sum(self.dropped.values())
 
     def as_dict(self) -> dict[str, int]:
-        """Return the counters as a flat dict; drops appear as ``dropped_<reason>``."""
-        flat = {item.name: getattr(self, item.name) for item in fields(self) if item.name != "dropped"}
+        """Return the counters as a flat dict; drops appear as ``dropped_<reason>``, health flags as ``health_<flag>``."""
+        flat = {item.name: getattr(self, item.name) for item in fields(self) if item.name not in ("dropped", "health_raised")}
         flat.update({f"dropped_{reason.name.lower()}": count for reason, count in self.dropped.items()})
+        flat.update({f"health_{str(flag.name).lower()}": count for flag, count in self.health_raised.items()})
         return flat

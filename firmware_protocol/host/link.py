@@ -203,7 +203,7 @@ class Link:
         Robots not driven (every status but ENABLED and STALE) are sent stop instead.
 
         Raises:
-            ValueError: bad speeds (shape, NaN, beyond +-32767 mm/s).
+            EncodeError: bad speeds (shape, NaN, beyond +-32767 mm/s); a ValueError too.
             TransportError: the transport failed (now or in the receive thread: bus-off, port gone).
             LinkError: the receive thread died, or the link is not started or already stopped.
         """

@@ -12,7 +12,11 @@ Status transitions (the link applies them; see ``docs/bridge.md``)::
     OFFLINE  --heartbeat again (rejoin)---------------> REBOOTED (new boot), WATCHDOG (tripped),
                                                         STOPPED (latched), REJOINED (neither),
                                                         INCOMPATIBLE (another protocol or schema)
-    REBOOTED/WATCHDOG/STOPPED/OFFLINE/REJOINED --enable()--> ENABLED
+    any known --heartbeat in state FAULT, or a report---> FAULT     (a hardware fault: MOTOR_FAULT)
+               with SensorStatus.FAULT
+    REBOOTED/WATCHDOG/STOPPED/OFFLINE/REJOINED/FAULT --enable()--> ENABLED
+                                                        (FAULT again if the robot's answer to
+                                                        CLEAR_FAULTS still says FAULT)
 
 Robots in any status but ENABLED and STALE are sent stop commands, never driven; ``enable()``
 refuses an INCOMPATIBLE robot as ``start()`` refuses it.
@@ -24,7 +28,7 @@ import enum
 
 from firmware_protocol.wire.messages import Heartbeat
 from firmware_protocol.wire.sequence import SequenceTracker
-from firmware_protocol.wire.vocabulary import RobotState
+from firmware_protocol.wire.vocabulary import HealthFlags, RobotState
 
 __all__ = ["RobotStatus", "RobotRecord", "DRIVEN_STATUSES"]
 
@@ -51,6 +55,9 @@ class RobotStatus(enum.Enum):
     """Heard again after OFFLINE, its heartbeat compatible and showing no latch; sent stop until re-enabled."""
     INCOMPATIBLE = "incompatible"
     """Heard again after OFFLINE speaking another protocol version or schema; never driven."""
+    FAULT = "fault"
+    """The robot reports a hardware fault (its state FAULT; its health flags say which); never driven
+    until ``enable()`` and a report showing the robot left FAULT."""
 
 
 DRIVEN_STATUSES = frozenset({RobotStatus.ENABLED, RobotStatus.STALE})
@@ -73,10 +80,12 @@ class RobotRecord:
         clear_seq: seq of the first command that carried CLEAR_FAULTS, or None before it went out.
         reports: sequence tracker of the robot's sensor reports; reset by :meth:`enable` and on reboot.
         first_report_seq: seq of the first report since ``reports`` was last reset (None before one).
+        health: error flags of the robot's latest heartbeat.
+        odometry_seq: seq of the newest odometry taken (None before one, and after a reset of ``reports``).
     """
 
     __slots__ = ("robot_id", "status", "hello", "boot_id", "last_state", "last_heard_s", "missed", "clearing", "clear_seq",
-                 "reports", "first_report_seq")
+                 "reports", "first_report_seq", "health", "odometry_seq")
 
     def __init__(self, robot_id: int):
         self.robot_id = robot_id
@@ -90,6 +99,8 @@ class RobotRecord:
         self.clear_seq: int | None = None
         self.reports = SequenceTracker()
         self.first_report_seq: int | None = None
+        self.health = HealthFlags(0)
+        self.odometry_seq: int | None = None
 
     @property
     def driven(self) -> bool:
@@ -107,3 +118,4 @@ class RobotRecord:
         self.clearing = True
         self.clear_seq = None
         self.reports.reset()
+        self.odometry_seq = None

@@ -16,8 +16,8 @@ import numpy as np
 import numpy.typing as npt
 
 from firmware_protocol.host.assembler import SensorAssembler
-from firmware_protocol.host.counters import LinkCounters
-from firmware_protocol.errors import VersionMismatchError
+from firmware_protocol.host.counters import REPORTED_HEALTH, LinkCounters
+from firmware_protocol.errors import EncodeError, VersionMismatchError
 from firmware_protocol.host.link_config import LinkConfig
 from firmware_protocol.wire.messages import (
     RANGE_BITS, Command, EmergencyStop, Heartbeat, Message, Odometry, SensorHigh, SensorLow, SensorReport,
@@ -56,7 +56,9 @@ class CycleResult:
         no_echo: (R, 7) bool, range flagged NO_ECHO (reads 4093 mm); False where not fresh.
         blocked: (R, 7) bool, range flagged BLOCKED (reads 0 mm); False where not fresh.
         sensor_status: (R,) uint8 :class:`SensorStatus` bits of each fresh report (STALE: the
-            robot says a range did not refresh; BUMPER; ...); 0 where not fresh.
+            robot says a range did not refresh; BUMPER; FAULT; ...); 0 where not fresh.
+        health: (R,) uint8 :class:`HealthFlags` of each robot's latest heartbeat (MOTOR_FAULT,
+            LOW_BATTERY, ...); 0 before one.
         started_s: monotonic time the commands went out, s.
         elapsed_s: from ``started_s`` until the cycle closed, s.
         late_s: how far the cycle started after its slot on the schedule, s.
@@ -73,6 +75,7 @@ class CycleResult:
     started_s: float
     elapsed_s: float
     late_s: float
+    health: npt.NDArray[np.uint8]
 
     def __post_init__(self) -> None:
         if type(self.seq) is not int or not 0 <= self.seq <= 0xFFFF:
@@ -82,6 +85,7 @@ class CycleResult:
             "ranges_mm": ((robots, RANGE_COUNT), np.float32), "fresh": ((robots,), np.bool_),
             "travel_mm": ((robots, 2), np.float64), "no_echo": ((robots, RANGE_COUNT), np.bool_),
             "blocked": ((robots, RANGE_COUNT), np.bool_), "sensor_status": ((robots,), np.uint8),
+            "health": ((robots,), np.uint8),
         }
         for name, (shape, dtype) in shapes.items():
             value = getattr(self, name)
@@ -116,9 +120,10 @@ class LinkSession:
         self._count = dict.fromkeys(
             ("cycles", "commands_sent", "reports_fresh", "reports_missing", "late_reports", "duplicates",
              "reordered", "seq_gaps", "stale_cycles", "reboots", "watchdog_trips", "transport_errors",
-             "deadline_misses", "schedule_overruns", "heartbeats", "rejoins"),
+             "deadline_misses", "schedule_overruns", "heartbeats", "rejoins", "faults", "stale_odometry"),
             0,
         )
+        self._health_raised = dict.fromkeys(REPORTED_HEALTH, 0)
 
     # --- start-up -------------------------------------------------------------------------
 
@@ -171,7 +176,8 @@ class LinkSession:
         """Start a cycle; return its seq and one command per robot (stop for robots not driven).
 
         Raises:
-            ValueError: ``speeds_mm_s`` is not (R, 2) finite numbers within +-32767 mm/s.
+            EncodeError: ``speeds_mm_s`` is not (R, 2) finite numbers within +-32767 mm/s (a
+                ValueError, and a ProtocolError like every error of the package).
         """
         speeds = self._checked_speeds(speeds_mm_s)
         self._refresh(now_s)
@@ -224,6 +230,7 @@ class LinkSession:
             blocked=_readonly(self._blocked.copy()), sensor_status=_readonly(self._sensor_status.copy()),
             started_s=started_s, elapsed_s=now_s - started_s,
             late_s=late_s,
+            health=_readonly(np.array([int(self.records[r].health) for r in self.robot_ids], dtype=np.uint8)),
         )
 
     def stop_messages(self) -> list[Message]:
@@ -257,8 +264,24 @@ class LinkSession:
         if kind is Heartbeat:
             self._heartbeat(record, message)  # type: ignore[arg-type]
         elif kind is Odometry:
-            self._travel[self._row[record.robot_id]] = message.travel_mm  # type: ignore[union-attr]
+            self._odometry(record, message)  # type: ignore[arg-type]
         return False
+
+    def _odometry(self, record: RobotRecord, odometry: Odometry) -> None:
+        """Take the newest odometry by seq; one older than the newest taken arrived late and is ignored."""
+        newest = record.odometry_seq
+        if newest is not None and seq_distance(odometry.seq, newest) <= 0 and abs(seq_distance(odometry.seq, newest)) < WINDOW:
+            self._count["stale_odometry"] += 1
+            return
+        record.odometry_seq = odometry.seq
+        self._travel[self._row[record.robot_id]] = odometry.travel_mm
+
+    def _fault(self, record: RobotRecord) -> None:
+        """The robot says it is in FAULT: never driven until enable() and its confirmation."""
+        record.clearing = False
+        if record.status not in (RobotStatus.FAULT, RobotStatus.UNKNOWN, RobotStatus.OFFLINE, RobotStatus.INCOMPATIBLE):
+            record.status = RobotStatus.FAULT
+            self._count["faults"] += 1
 
     def _report(self, record: RobotRecord, report: SensorReport) -> bool:
         row = self._row[record.robot_id]
@@ -288,6 +311,10 @@ class LinkSession:
             and seq_distance(report.seq, record.clear_seq) >= 0
         ):
             record.clearing = False  # late or not, the robot confirms the clear took effect
+        if SensorStatus.FAULT in report.status and (
+            not record.clearing or (record.clear_seq is not None and seq_distance(report.seq, record.clear_seq) >= 0)
+        ):
+            self._fault(record)  # in FAULT, or its answer to CLEAR_FAULTS says the fault is still there
         if not current:
             self._count["late_reports"] += 1
             return False
@@ -304,6 +331,10 @@ class LinkSession:
 
     def _heartbeat(self, record: RobotRecord, heartbeat: Heartbeat) -> None:
         self._count["heartbeats"] += 1
+        for flag in REPORTED_HEALTH:
+            if flag in heartbeat.errors and flag not in record.health:
+                self._health_raised[flag] += 1
+        record.health = heartbeat.errors
         rebooted = record.boot_id is not None and (
             heartbeat.boot_id != record.boot_id
             or (heartbeat.state is RobotState.BOOT and record.last_state is not RobotState.BOOT)
@@ -319,9 +350,13 @@ class LinkSession:
             self._count["reboots"] += 1
             self.assembler.forget(record.robot_id)
             record.reports.reset()
+            record.odometry_seq = None
             record.clearing = False
             if record.status is not RobotStatus.UNKNOWN:
                 record.status = RobotStatus.REBOOTED
+            return
+        if heartbeat.state is RobotState.FAULT and not record.clearing:
+            self._fault(record)  # while clearing, a heartbeat may predate the clear: its report tells
             return
         watched = record.driven or record.status is RobotStatus.STOPPED
         if HealthFlags.WATCHDOG_TRIPPED in heartbeat.errors and watched and not record.clearing:
@@ -342,13 +377,17 @@ class LinkSession:
             self._count["reboots"] += 1
             self.assembler.forget(record.robot_id)
             record.reports.reset()
+            record.odometry_seq = None
         try:
             heartbeat.check_compatible()
         except VersionMismatchError:
             record.status = RobotStatus.INCOMPATIBLE
             return
         self._count["rejoins"] += 1
-        if rebooted:
+        if heartbeat.state is RobotState.FAULT:
+            record.status = RobotStatus.FAULT
+            self._count["faults"] += 1
+        elif rebooted:
             record.status = RobotStatus.REBOOTED
         elif HealthFlags.WATCHDOG_TRIPPED in heartbeat.errors:
             record.status = RobotStatus.WATCHDOG
@@ -371,13 +410,13 @@ class LinkSession:
         try:
             speeds = np.asarray(speeds_mm_s, dtype=np.float64)
         except (TypeError, ValueError):
-            raise ValueError(f"speeds_mm_s must be ({robots}, 2) numbers, got {speeds_mm_s!r}") from None
+            raise EncodeError(f"speeds_mm_s must be ({robots}, 2) numbers, got {speeds_mm_s!r}") from None
         if speeds.shape != (robots, 2):
-            raise ValueError(f"speeds_mm_s must have shape ({robots}, 2) (robots, left/right), got {speeds.shape}")
+            raise EncodeError(f"speeds_mm_s must have shape ({robots}, 2) (robots, left/right), got {speeds.shape}")
         bad = ~np.isfinite(speeds) | (np.abs(speeds) > MAX_SPEED_MM_S)
         if bad.any():
             row = int(np.argwhere(bad)[0][0])
-            raise ValueError(
+            raise EncodeError(
                 f"speeds_mm_s of robot {self.robot_ids[row]} must be finite and within +-{MAX_SPEED_MM_S:.0f} "
                 f"mm/s, got {speeds[row].tolist()}"
             )
@@ -394,5 +433,7 @@ class LinkSession:
         merged = dict(dropped)
         for reason, count in self.assembler.dropped.items():
             merged[reason] = merged.get(reason, 0) + count
-        return LinkCounters(**self._count, dropped=merged, bus_errors=bus_errors, frame_gaps=frame_gaps)
+        return LinkCounters(
+            **self._count, dropped=merged, bus_errors=bus_errors, frame_gaps=frame_gaps, health_raised=self._health_raised,
+        )
 
