@@ -55,7 +55,7 @@ def test_serial_at_1_mbaud_accepts_50_hz_and_counts_the_largest_frames_each_way(
     config = LinkConfig(period_s=0.02, serial_baudrate=1_000_000, bitrate=125_000)  # bitrate unused on serial
     report, odometry = frame_wire_length(MessageKind.SENSOR_REPORT), frame_wire_length(MessageKind.ODOMETRY)
     heartbeat, command = frame_wire_length(MessageKind.HEARTBEAT), frame_wire_length(MessageKind.COMMAND)
-    assert (report, odometry, heartbeat, command) == (25, 17, 17, 16)  # COBS byte and delimiter included
+    assert (report, odometry, heartbeat, command) == (25, 17, 17, 17)  # COBS byte and delimiter included
     to_host = (8 * (report + odometry) * SERIAL_BITS_PER_BYTE / 0.02 + 8 * heartbeat * SERIAL_BITS_PER_BYTE / 0.1)
     assert config.bus_load == pytest.approx(to_host / 1_000_000)
     assert config.cycle_bits == 8 * (report + odometry) * SERIAL_BITS_PER_BYTE

@@ -74,7 +74,7 @@ def test_a_reboot_draws_a_new_boot_id_and_restarts_odometry():
     again = firmware.reboot(0.02, TRAVEL + 50)
     assert again[0].boot_id != out[0].boot_id and again[0].state is RobotState.BOOT
     assert not firmware.speed_mm_s.any() and firmware.last_command_seq == 0
-    assert firmware.odometry(TRAVEL + 60).travel_mm.tolist() == [10.0, 10.0]
+    assert firmware.odometry(3, TRAVEL + 60).travel_mm.tolist() == [10.0, 10.0]
 
 
 def test_motors_stay_off_without_enable_and_every_command_is_answered_with_its_seq():

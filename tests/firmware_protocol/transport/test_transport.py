@@ -51,7 +51,7 @@ def pair(request):
 def collect_peer(medium, count, timeout_s=5.0):
     got, deadline = [], time.monotonic() + timeout_s
     while len(got) < count and time.monotonic() < deadline:
-        got.extend(medium.receive(0.05))
+        got.extend((port, message) for port, message, _ in medium.receive(0.05))
     return got
 
 
