@@ -12,14 +12,22 @@ Examples::
     # no hardware: the built-in mock colony (simulated physics) over virtual CAN or a pty
     python tools/collect_from_robots.py --mock can --steps 500 --out mock.cds
 
+    # the robots' C firmware in the mock, and a drive-only run (no --out: nothing recorded)
+    python tools/collect_from_robots.py --mock can --mock-firmware c --controller net.npz --duration 30
+
+    # CAN from python-can's own configuration (~/.canrc, or CAN_INTERFACE and CAN_CHANNEL)
+    CAN_INTERFACE=socketcan CAN_CHANNEL=can0 python tools/collect_from_robots.py --duration 30 --out robots.cds
+
 Each cycle pairs the sensor vector a robot reported with the wheel speeds the controller chose
 from it. An existing ``--out`` or ``--bus-log`` is refused unless ``--force`` is given. Both are
 written under a temporary name beside them (``run.partial-<pid>.cds``) and renamed when the run
 ends, also by Ctrl-C or SIGTERM (exit 130 or 143); a run that fails midway leaves them there,
 and so does SIGKILL or power loss, losing at most the last ``--flush-s`` of rows: rows are
 written in checksummed chunks. A robot whose reading is missing or stale is commanded to stand
-still and recorded with NaN readings and ``valid = False``, never as zeros. Motors are stopped on
-every exit path, and the run ends saying how many rows are valid and when and why robots stopped.
+still and recorded with NaN readings and ``valid = False``, never as zeros. A robot in FAULT (its
+hardware reports MOTOR_FAULT) is never driven again in the run. Without ``--out`` the robots are
+driven and nothing is recorded. Motors are stopped on every exit path, and the run ends saying how
+many rows are valid and when and why robots stopped (a fault by its flags).
 """
 
 from __future__ import annotations
@@ -94,7 +102,8 @@ def _open_transport(args: argparse.Namespace, robot_ids: tuple[int, ...], plan: 
             from colony.hardware.mock import serve, simulated_colony
 
             mock = simulated_colony(args.mock_world, robot_ids=robot_ids, seed=args.seed, faults=plan,
-                                    calibration=Calibration(args.cell_mm), watchdog_s=watchdog_s)
+                                    calibration=Calibration(args.cell_mm), watchdog_s=watchdog_s,
+                                    firmware=args.mock_firmware)
             stack.callback(mock.stop)
             return serve(mock, args.mock, listeners=tuple(listeners))
         if args.serial:
@@ -147,6 +156,7 @@ def collect(args: argparse.Namespace, signals: Signals) -> int:
     meta = {
         "source": "hardware",
         "transport": "mock-" + args.mock if args.mock else ("serial" if args.serial else f"can:{args.interface}"),
+        "firmware": args.mock_firmware if args.mock else "robots'",
         "robot_ids": list(robot_ids),
         "rate_hz": args.rate,
         "cell_mm": args.cell_mm,
@@ -163,6 +173,7 @@ def collect(args: argparse.Namespace, signals: Signals) -> int:
     progress = Progress(not args.quiet)
     run = Run(robot_ids, link_config.period_s)
     link = writer = None
+    started = False  # the robots answered: from here on what the run did is worth keeping
     outputs = [output for output in (out, log) if output is not None]
     try:
         with contextlib.ExitStack() as stack:
@@ -171,7 +182,9 @@ def collect(args: argparse.Namespace, signals: Signals) -> int:
                 stack.callback(transport.close)
                 link = Link(transport, link_config)
                 link.start()  # the robots answered and speak our protocol: only now is --out written
-                writer = stack.enter_context(DatasetWriter(out.partial, meta, fsync=True))
+                started = True
+                if out is not None:
+                    writer = stack.enter_context(DatasetWriter(out.partial, meta, fsync=True))
                 speeds = np.zeros((len(robot_ids), 2))
                 deadline = None if args.duration is None else time.monotonic() + args.duration
                 last_flush = time.monotonic()
@@ -204,27 +217,38 @@ def collect(args: argparse.Namespace, signals: Signals) -> int:
         if signals.first is not None:  # it came during the clean-up, and waited for it
             raise KeyboardInterrupt
     except KeyboardInterrupt:
-        if writer is None:
+        if not started:
             for output in outputs:
                 output.discard()
-            print(f"{PROG}: interrupted; robots stopped, {args.out} not written", file=sys.stderr)
+            print(f"{PROG}: interrupted; robots stopped, {_written(args, None)}", file=sys.stderr)
         else:
             for output in outputs:
                 output.commit()
-            print_summary(PROG, args.out, run, link, writer.rows, args.reenable)
-            print(f"{PROG}: interrupted; robots stopped, {args.out} written ({writer.rows} rows)", file=sys.stderr)
+            print_summary(PROG, args.out, run, link, _rows(writer), args.reenable)
+            print(f"{PROG}: interrupted; robots stopped, {_written(args, writer)}", file=sys.stderr)
         return signals.status
     except BaseException:
         for output in outputs:
-            if writer is None:
+            if not started:
                 output.discard()  # no robot answered: nothing was recorded
             elif output.partial.exists():
                 print(f"{PROG}: the run failed; what it recorded is in {output.partial}", file=sys.stderr)
         raise
     for output in outputs:
         output.commit()
-    print_summary(PROG, args.out, run, link, writer.rows, args.reenable)
+    print_summary(PROG, args.out, run, link, _rows(writer), args.reenable)
     return 0
+
+
+def _rows(writer: DatasetWriter | None) -> int | None:
+    """Rows written, or None for a drive-only run."""
+    return None if writer is None else writer.rows
+
+
+def _written(args: argparse.Namespace, writer: DatasetWriter | None) -> str:
+    if args.out is None:
+        return "nothing recorded (no --out)"
+    return f"{args.out} not written" if writer is None else f"{args.out} written ({writer.rows} rows)"
 
 
 def _parser():
@@ -242,7 +266,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         try:
             return collect(args, signals)
         except KeyboardInterrupt:
-            print(f"{PROG}: interrupted before any robot was driven; {args.out} not written", file=sys.stderr)
+            print(f"{PROG}: interrupted before any robot was driven; {_written(args, None)}", file=sys.stderr)
             return signals.status
         except (ColonyError, ProtocolError, ValueError, OSError) as err:
             print(f"{PROG}: error: {err}{_permission_hint(err)}", file=sys.stderr)

@@ -1,5 +1,6 @@
 """The collection tool's flags, and every check made before a port, bus or file is opened: the
-mock's fault plan, the robots, the wire, the timing against the robots' watchdog, the outputs."""
+mock's fault plan, the robots, the wire (python-can's own configuration when no --interface is
+given), the timing against the robots' watchdog, the outputs."""
 
 from __future__ import annotations
 
@@ -15,12 +16,15 @@ from colony.errors import ConfigError
 from colony.hardware.calibration import Calibration
 from colony.sim.robot import RobotSpec
 from firmware_protocol import COLONY_ROBOT_IDS
-from firmware_protocol.mock import FaultPlan
+from firmware_protocol.mock import FIRMWARES, FaultPlan
 from firmware_protocol.wire.messages import MessageKind
 from firmware_protocol.wire.schema import MAX_ROBOT_ID, layout
 
 __all__ = ["Output", "check_outputs", "check_source", "check_timing", "fault_plan", "parse_faults", "parser",
-           "parse_robot_ids"]
+           "parse_robot_ids", "DEFAULT_BITRATE"]
+
+DEFAULT_BITRATE = 1_000_000
+"""The CAN bit rate unless --bitrate or python-can's configuration says otherwise, bit/s."""
 
 _DEFAULT_WATCHDOG_S = 0.1
 """The robots' command watchdog unless --watchdog-s says otherwise: the firmware's default, s."""
@@ -90,14 +94,19 @@ def parser(prog: str, description: str) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog=prog, description=description)
     source = parser.add_argument_group("robots (choose one)")
     source.add_argument("--interface", help="python-can interface: socketcan, pcan, slcan, virtual, ... "
-                                            "(default: none; with --channel, robots on CAN)")
-    source.add_argument("--channel", help="CAN channel, e.g. can0 (default: none)")
-    source.add_argument("--bitrate", type=int, default=1_000_000, help="CAN bit rate, bit/s (default 1000000)")
+                                            "(default: python-can's configuration, ~/.canrc or CAN_INTERFACE)")
+    source.add_argument("--channel", help="CAN channel, e.g. can0 (default: python-can's configuration, "
+                                          "~/.canrc or CAN_CHANNEL)")
+    source.add_argument("--bitrate", type=int, default=None,
+                        help=f"CAN bit rate, bit/s (default: python-can's configuration, else {DEFAULT_BITRATE})")
     source.add_argument("--serial", action="append", metavar="PORT_OR_URL",
                         help="serial port or pyserial URL; repeat for one port per robot (default: none)")
     source.add_argument("--baudrate", type=int, default=1_000_000, help="serial baud rate, baud (default 1000000)")
     source.add_argument("--mock", choices=("can", "serial"),
                         help="built-in mock colony over virtual CAN or a pty, no hardware (default: none)")
+    source.add_argument("--mock-firmware", choices=FIRMWARES, default="python",
+                        help="with --mock: the mock robots run the Python firmware or the robots' C firmware, "
+                             "compiled with the system C compiler (default python)")
     parser.add_argument("--controller", default="rule",
                         help="rule, random, or a trained MLP weights file (.npz) (default rule)")
     length = parser.add_mutually_exclusive_group()
@@ -107,7 +116,8 @@ def parser(prog: str, description: str) -> argparse.ArgumentParser:
     parser.add_argument("--rate", type=positive_number, default=50.0,
                         help="control rate, Hz; the period must be at most half the robots' watchdog (default 50)")
     parser.add_argument("--robots", default=None, help="robot ids, e.g. 1-8 or 1,2,5 (default 1-8)")
-    parser.add_argument("--out", required=True, help="dataset file to write (.cds) (no default: required)")
+    parser.add_argument("--out", help="dataset file to write (.cds) (default: none, drive the robots without "
+                                      "recording)")
     parser.add_argument("--bus-log", help="also log raw CAN frames with python-can (.asc, .log, .blf, .csv) "
                                           "(default: no log)")
     parser.add_argument("--force", action="store_true",
@@ -155,17 +165,55 @@ def parse_robot_ids(text: str | None) -> tuple[int, ...]:
     return tuple(ids)
 
 
+def _python_can_config() -> dict[str, Any]:
+    """python-can's own configuration (CAN_INTERFACE / CAN_CHANNEL / CAN_BITRATE / CAN_CONFIG, then
+    ~/can.conf, /etc/can.conf, ~/.can, ~/.canrc), as ``can.Bus()`` reads it; {} when it names no interface."""
+    import can
+
+    try:
+        return dict(can.util.load_config())
+    except can.CanInterfaceNotImplementedError as err:
+        if 'interface type "None"' in str(err):
+            return {}
+        raise ConfigError(f"python-can's configuration names an interface it does not know: {err}") from None
+    except (ValueError, KeyError, OSError) as err:  # a malformed CAN_CONFIG or config file
+        raise ConfigError(f"cannot read python-can's configuration (CAN_CONFIG, ~/.canrc, ...): {err}") from None
+
+
 def check_source(args: argparse.Namespace, robot_ids: tuple[int, ...]) -> None:
-    """Refuse a missing or ambiguous choice of robots before anything is opened."""
+    """Refuse a missing or ambiguous choice of robots before anything is opened.
+
+    Without --serial or --mock the robots are on CAN: ``args.interface``, ``args.channel`` and
+    ``args.bitrate`` are completed from python-can's configuration where not given, and
+    ``args.can_source`` says where they came from.
+    """
     can_options = args.interface or args.channel
     if args.mock and (args.serial or can_options):
         raise ConfigError("--mock runs without robots; drop --serial/--interface/--channel, or drop --mock")
     if args.serial and can_options:
         raise ConfigError("choose one wire: --serial, or --interface/--channel for CAN, not both")
-    if not (args.mock or args.serial or can_options):
-        raise ConfigError("say where the robots are: --interface/--channel, --serial PORT, or --mock can|serial")
-    if can_options and not (args.interface and args.channel):
-        raise ConfigError("CAN needs both --interface and --channel (e.g. --interface socketcan --channel can0)")
+    if args.mock_firmware != "python" and not args.mock:
+        raise ConfigError("--mock-firmware chooses the mock robots' firmware; it needs --mock can|serial")
+    args.can_source = None
+    if not (args.mock or args.serial):
+        config = {} if args.interface and args.channel else _python_can_config()
+        args.can_source = "flags" if args.interface and args.channel else "python-can configuration"
+        args.interface = args.interface or config.get("interface")
+        args.channel = args.channel or config.get("channel")
+        if args.bitrate is None and config.get("bitrate") is not None:
+            args.bitrate = int(config["bitrate"])
+        if not args.interface:
+            raise ConfigError(
+                "say where the robots are: --interface/--channel, --serial PORT, or --mock can|serial "
+                "(or name a CAN interface in python-can's configuration: CAN_INTERFACE and CAN_CHANNEL, or ~/.canrc)"
+            )
+        if not args.channel:
+            raise ConfigError(
+                f"CAN interface {args.interface!r} needs a channel: --channel (e.g. can0), or CAN_CHANNEL or "
+                "~/.canrc in python-can's configuration"
+            )
+    if args.bitrate is None:
+        args.bitrate = DEFAULT_BITRATE
     if args.serial and len(args.serial) not in (1, len(robot_ids)):
         raise ConfigError(
             f"give one --serial port for all robots or one per robot: {len(args.serial)} ports for "
@@ -175,17 +223,22 @@ def check_source(args: argparse.Namespace, robot_ids: tuple[int, ...]) -> None:
         raise ConfigError("--bus-log records CAN frames; it needs a CAN interface or --mock can")
 
 
-def check_outputs(args: argparse.Namespace) -> tuple[Output, Output | None]:
-    """The outputs, checked: new (or --force), writable, and none of them an input or the other output."""
-    out = Output("--out", args.out)
+def check_outputs(args: argparse.Namespace) -> tuple[Output | None, Output | None]:
+    """The outputs, checked: new (or --force), writable, and none of them an input or the other output.
+
+    Without --out the run only drives the robots (``None``).
+    """
     inputs = [*(args.serial or ()), *([args.controller] if args.controller not in ("rule", "random") else [])]
-    out.check(args.force, inputs)
+    out = None
+    if args.out is not None:
+        out = Output("--out", args.out)
+        out.check(args.force, inputs)
     if not args.bus_log:
         return out, None
     log = Output("--bus-log", args.bus_log)
-    if log.path.resolve() == out.path.resolve():
+    if out is not None and log.path.resolve() == out.path.resolve():
         raise ConfigError(f"--bus-log {args.bus_log!r} is also the --out file; give each its own name")
-    log.check(args.force, [*inputs, args.out])
+    log.check(args.force, [*inputs, *([args.out] if args.out is not None else [])])
     return out, log
 
 

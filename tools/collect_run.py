@@ -15,7 +15,9 @@ from typing import Any
 import numpy as np
 
 from colony.learning.dataset import DatasetWriter
+from firmware_protocol.host.counters import REPORTED_HEALTH
 from firmware_protocol.host.link import RobotStatus
+from firmware_protocol.wire.vocabulary import HealthFlags
 
 __all__ = ["DRIVEN", "HALTED", "Progress", "Run", "Signals", "robots_text", "print_summary"]
 
@@ -24,14 +26,20 @@ DRIVEN = frozenset({RobotStatus.ENABLED, RobotStatus.STALE})
 valid rows."""
 HALTED = frozenset({RobotStatus.WATCHDOG, RobotStatus.REBOOTED, RobotStatus.REJOINED})
 """Robots stopped until re-enabled; ``--reenable`` re-enables them. An emergency stop (STOPPED) is never
-re-enabled here: whoever pressed it decides."""
+re-enabled here: whoever pressed it decides; nor is a robot in FAULT: its hardware must be mended first."""
 WHY = {
     RobotStatus.WATCHDOG: "their watchdog tripped (no command reached them in time: a host stall or lost commands)",
     RobotStatus.REBOOTED: "they rebooted",
     RobotStatus.STOPPED: "an emergency stop or their motors went off (never re-enabled by this tool)",
     RobotStatus.OFFLINE: "they went silent (offline)",
     RobotStatus.INCOMPATIBLE: "rejoined speaking another protocol (never driven again)",
+    RobotStatus.FAULT: "they reported a hardware fault (never driven again in this run; mend it, then re-enable)",
 }
+
+
+def health_text(flags: int) -> str:
+    """HealthFlags bits as names: 0x0A -> "MOTOR_FAULT, LOW_BATTERY"; "" for none."""
+    return ", ".join(str(flag.name) for flag in (HealthFlags.WATCHDOG_TRIPPED, *REPORTED_HEALTH) if flags & flag)
 
 
 class Signals:
@@ -140,9 +148,11 @@ class Run:
         self.parts: list[tuple[np.ndarray, np.ndarray, int, np.ndarray]] = []
         self.cycles = self.skipped = self.valid = self.reenables = 0
         self.driven = np.ones(len(robot_ids), dtype=bool)
-        self.events: list[tuple[int, float, float, RobotStatus, int]] = []
-        """(step, s into the run, s the cycle was late, status, robot id) each time a driven robot stopped
-        being driven."""
+        self.events: list[tuple[int, float, float, RobotStatus, int, int]] = []
+        """(step, s into the run, s the cycle was late, status, robot id, health flags) each time a driven
+        robot stopped being driven."""
+        self.health = np.zeros(len(robot_ids), dtype=np.uint8)
+        """The health flags each robot's heartbeats carried at some point of the run (or-ed together)."""
         self.start_s: float | None = None
 
     def add(self, result: Any, observations: np.ndarray, actions: np.ndarray, valid: np.ndarray,
@@ -155,15 +165,17 @@ class Run:
             self.start_s = result.started_s
         if result.late_s > self.period_s:  # the schedule skipped the slots it missed
             self.skipped += int(result.late_s // self.period_s)
+        self.health |= result.health
         for row in np.flatnonzero(self.driven & ~driven):
             self.events.append((step, result.started_s - self.start_s, result.late_s, result.status[row],
-                                int(self.ids[row])))
+                                int(self.ids[row]), int(result.health[row])))
         self.driven = driven
 
-    def flush(self, writer: DatasetWriter) -> None:
+    def flush(self, writer: DatasetWriter | None) -> None:
+        """Write the rows gathered since the last flush as one chunk (a drive-only run, no writer, drops them)."""
         # Take the rows first: an interrupt after the write must not write them twice.
         parts, self.parts = self.parts, []
-        if not parts:
+        if not parts or writer is None:
             return
         n = len(self.ids)
         writer.append(
@@ -176,19 +188,31 @@ class Run:
 
     def stops(self, final: Sequence[RobotStatus], reenable: bool) -> list[str]:
         """When and why robots stopped being driven, and which are stopped still, in plain words."""
-        lines, groups = [], {}
-        for step, at_s, late_s, status, robot in self.events:
-            groups.setdefault((step, status), (at_s, late_s, []))[2].append(robot)
-        for (step, status), (at_s, late_s, robots) in list(groups.items())[:10]:
+        lines: list[str] = []
+        groups: dict[tuple[int, RobotStatus, int], tuple[float, float, list[int]]] = {}
+        for step, at_s, late_s, status, robot, health in self.events:
+            flags = health if status is RobotStatus.FAULT else 0
+            groups.setdefault((step, status, flags), (at_s, late_s, []))[2].append(robot)
+        for (step, status, flags), (at_s, late_s, robots) in list(groups.items())[:10]:
             late = f"; this cycle started {late_s:.2f} s late" if late_s > self.period_s else ""
-            lines.append(f"{robots_text(robots)} stopped at step {step} ({at_s:.2f} s into the run{late}): "
-                         f"{WHY.get(status, status.value)}")
+            why = WHY.get(status, status.value)
+            if status is RobotStatus.FAULT:
+                why = f"{why}: {health_text(flags) or 'state FAULT'}"
+            lines.append(f"{robots_text(robots)} stopped at step {step} ({at_s:.2f} s into the run{late}): {why}")
         if len(groups) > 10:
             lines.append(f"... and {len(groups) - 10} more stops")
         halted = [int(robot) for robot, status in zip(self.ids, final) if status in HALTED]
         if halted and not reenable:
             lines.append(f"{robots_text(halted)} were still stopped when the run ended; --reenable would have "
                          "resumed them")
+        faulty = [int(robot) for robot, status in zip(self.ids, final) if status is RobotStatus.FAULT]
+        if faulty:
+            lines.append(f"{robots_text(faulty)} in FAULT when the run ended: not driven since; mend the hardware "
+                         "and re-enable")
+        for row, robot in enumerate(self.ids.tolist()):
+            warnings = int(self.health[row]) & ~int(HealthFlags.MOTOR_FAULT | HealthFlags.WATCHDOG_TRIPPED)
+            if warnings:
+                lines.append(f"robot {robot} reported {health_text(warnings)}")
         return lines
 
 
@@ -205,14 +229,20 @@ def robots_text(ids: Sequence[int]) -> str:
     return "robots " + ", ".join(spans)
 
 
-def print_summary(prog: str, out: str, run: Run, link: Any, rows: int, reenable: bool) -> None:
-    """The run's closing lines on stdout: rows and how many are valid, the link's counts, the stops."""
+def print_summary(prog: str, out: str | None, run: Run, link: Any, rows: int | None, reenable: bool) -> None:
+    """The run's closing lines on stdout: rows and how many are valid (or a drive-only run's cycles),
+    the link's counts, the stops."""
     counters = link.counters
-    share = f" ({100 * run.valid / rows:.0f}%)" if rows else ""
-    print(f"{prog}: {run.cycles} cycles, {run.skipped} slots skipped, {rows} rows written to {out}; "
-          f"{run.valid} of {rows} rows valid{share}")
+    if rows is None:
+        total = run.cycles * len(run.ids)
+        print(f"{prog}: {run.cycles} cycles, {run.skipped} slots skipped, drive only (no --out, nothing recorded); "
+              f"{run.valid} of {total} robot-cycles driven on a fresh reading")
+    else:
+        share = f" ({100 * run.valid / rows:.0f}%)" if rows else ""
+        print(f"{prog}: {run.cycles} cycles, {run.skipped} slots skipped, {rows} rows written to {out}; "
+              f"{run.valid} of {rows} rows valid{share}")
     print(f"{prog}: {counters.reports_missing} readings missing ({counters.late_reports} late), "
           f"{counters.watchdog_trips} watchdog trips, {counters.reboots} reboots, {counters.rejoins} rejoins, "
-          f"{run.reenables} re-enables")
+          f"{counters.faults} faults, {run.reenables} re-enables")
     for line in run.stops([link.status[robot] for robot in run.ids.tolist()], reenable):
         print(f"{prog}: {line}")

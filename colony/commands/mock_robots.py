@@ -4,8 +4,9 @@ Start the robots in one terminal and the host (``tools/collect_from_robots.py``,
 using ``firmware_protocol.Link``) in another, exactly as with real robots: over pseudo-terminals
 (``--serial``, the paths are printed) or over python-can's ``udp_multicast`` interface (``--can``),
 which every process on this machine can open. The robots live in a simulated world; their
-firmware is the mock's (``docs/bridge.md``), watchdog included, so a host that dies leaves them
-stopped. Each watchdog trip is printed with how long after the robot's last command its wheels
+firmware is the mock's Python firmware, or with ``--firmware c`` the robots' own C firmware
+compiled for this machine (``docs/bridge.md``), watchdog included, so a host that dies leaves
+them stopped. Each watchdog trip is printed with how long after the robot's last command its wheels
 came to rest.
 """
 
@@ -54,6 +55,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="each robot's command watchdog, s (default: 0.1 s, the firmware's)")
     p.add_argument("--heartbeat-s", type=positive_number, default=0.1,
                    help="each robot's heartbeat period, s (default: 0.1 s)")
+    p.add_argument("--firmware", choices=("python", "c"), default="python",
+                   help="the robots' firmware: the mock's Python state machine, or the robots' C firmware "
+                        "(firmware_protocol/c, built with the system C compiler) (default: python)")
     p.add_argument("--duration", type=positive_number, default=None,
                    help="stop after this many seconds (default: run until Ctrl-C or SIGTERM)")
     p.set_defaults(run=run)
@@ -157,8 +161,13 @@ def run(args: argparse.Namespace) -> int:
     if args.serial and (args.fd or args.channel != DEFAULT_GROUP or args.port != DEFAULT_PORT):
         raise ConfigError("--channel, --port and --fd are for --can")
     ids = args.robots if args.robots is not None else tuple(COLONY_ROBOT_IDS)
-    mock = simulated_colony(args.world, robot_ids=ids, seed=args.seed, calibration=Calibration(args.cell_mm),
-                            watchdog_s=args.watchdog_s, heartbeat_s=args.heartbeat_s)
+    from firmware_protocol.errors import FirmwareBuildError
+
+    try:
+        mock = simulated_colony(args.world, robot_ids=ids, seed=args.seed, calibration=Calibration(args.cell_mm),
+                                watchdog_s=args.watchdog_s, heartbeat_s=args.heartbeat_s, firmware=args.firmware)
+    except (FirmwareBuildError, ValueError) as err:
+        raise ConfigError(f"cannot start the mock robots: {err}") from err
     ending = threading.Event()
     previous = {}
     if threading.current_thread() is threading.main_thread():
@@ -167,8 +176,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         lines = _serve(mock, args, ids)
         with mock:
-            print(f"{PROG}: robots {_id_text(ids)}, world {args.world} (seed {args.seed}), watchdog "
-                  f"{args.watchdog_s:g} s, heartbeat {args.heartbeat_s:g} s", flush=True)
+            print(f"{PROG}: robots {_id_text(ids)}, world {args.world} (seed {args.seed}), {args.firmware} firmware, "
+                  f"watchdog {args.watchdog_s:g} s, heartbeat {args.heartbeat_s:g} s", flush=True)
             for line in lines:
                 print(line, flush=True)
             print("Ctrl-C or SIGTERM stops the robots.", flush=True)

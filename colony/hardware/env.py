@@ -12,7 +12,9 @@ Reward                    path length from the robot's odometry since the last s
 Termination               never; truncation after ``max_cycles`` steps
 Infos                     ``"fresh"``: the reading is from this cycle; ``"status"``: link
                           state (enabled, stale, offline, rejoined, rebooted, watchdog,
-                          stopped, incompatible, unknown);
+                          stopped, fault, incompatible, unknown); ``"health"``: the flags of
+                          the robot's latest heartbeat by name (``("LOW_BATTERY",)``; a
+                          robot in ``"fault"`` is never driven until re-enabled);
                           ``"robot_id"``; ``"age"``: cycles since the last fresh reading;
                           ``"distance"``: cumulative odometry path; ``"no_echo"`` and
                           ``"blocked"``: (7,) bool sensor flags; ``"sensor_stale"``: the
@@ -43,7 +45,7 @@ from colony.errors import ConfigError
 from colony.hardware.calibration import Calibration
 from colony.sim.robot import RobotSpec
 from firmware_protocol.host.link import Link, RobotStatus
-from firmware_protocol import SensorStatus
+from firmware_protocol import HealthFlags, SensorStatus
 
 __all__ = ["HardwareEnv", "hardware_env"]
 
@@ -160,6 +162,7 @@ class HardwareEnv(ParallelEnv):
                 "blocked": np.asarray(result.blocked[i], dtype=bool),
                 "sensor_stale": bool(result.sensor_status[i] & SensorStatus.STALE),
                 "bumper": bool(result.sensor_status[i] & SensorStatus.BUMPER),
+                "health": tuple(str(flag.name) for flag in HealthFlags if result.health[i] & flag),
             }
             for i, agent in enumerate(self.agents)
         }
