@@ -17,6 +17,8 @@ from colony.hardware.calibration import Calibration
 from colony.sim.robot import RobotSpec
 from firmware_protocol import COLONY_ROBOT_IDS
 from firmware_protocol.mock import FIRMWARES, FaultPlan
+from firmware_protocol.mock.faults import HARDWARE_HEALTH
+from firmware_protocol.wire.vocabulary import HealthFlags
 from firmware_protocol.wire.messages import MessageKind
 from firmware_protocol.wire.schema import MAX_ROBOT_ID, layout
 
@@ -47,13 +49,30 @@ def _unplug(text: str) -> tuple[int, float, float]:
     return int(robot), float(at_s), float(duration_s)
 
 
+_HEALTH_NAMES = {str(flag.name).lower(): flag for flag in HARDWARE_HEALTH}
+
+
+def _health(text: str) -> tuple[int, float, HealthFlags]:
+    """``"3:1:motor_fault"`` -> (3, 1.0, MOTOR_FAULT): robot 3's hardware reports it from 1 s after start;
+    flags joined by ``+``, ``none`` clears them."""
+    robot, at_s, names = text.split(":")
+    flags = HealthFlags(0)
+    for name in names.lower().split("+"):
+        if name != "none":
+            flags |= _HEALTH_NAMES[name]  # KeyError: not a flag
+    return int(robot), float(at_s), flags
+
+
 _FAULT_VALUES = {
     "drop": float, "duplicate": float, "reorder": float, "delay_s": _delay, "corrupt_serial": float,
-    "truncate_serial": float, "bus_error_every": int, "unplug": _unplug, "seed": int,
+    "truncate_serial": float, "bus_error_every": int, "unplug": _unplug, "health": _health, "seed": int,
 }
-"""Every FaultPlan field and how its value is written; ``unplug`` may be repeated."""
+"""Every FaultPlan field and how its value is written; ``unplug`` and ``health`` may be repeated."""
 _FAULT_SYNTAX = {float: "a number", int: "a whole number", _delay: "low:high seconds, e.g. 0:0.002",
-                 _unplug: "ROBOT:AT:DURATION (robot id, seconds after start, seconds), e.g. 3:1:0.5"}
+                 _unplug: "ROBOT:AT:DURATION (robot id, seconds after start, seconds), e.g. 3:1:0.5",
+                 _health: f"ROBOT:AT:FLAGS (robot id, seconds after start, {'+'.join(_HEALTH_NAMES)} or none), "
+                          "e.g. 3:1:motor_fault"}
+_REPEATED = (_unplug, _health)
 
 
 def parse_faults(text: str | None) -> dict[str, Any]:
@@ -70,9 +89,9 @@ def parse_faults(text: str | None) -> dict[str, Any]:
             raise ConfigError(f"--mock-faults has no fault {name!r}; the names are {', '.join(_FAULT_VALUES)}")
         try:
             parsed = convert(value)
-        except ValueError:
+        except (ValueError, KeyError):
             raise ConfigError(f"--mock-faults {name}={value!r} must be {_FAULT_SYNTAX[convert]}") from None
-        out[name] = (*out.get(name, ()), parsed) if convert is _unplug else parsed
+        out[name] = (*out.get(name, ()), parsed) if convert in _REPEATED else parsed
     return out
 
 
@@ -132,7 +151,9 @@ def parser(prog: str, description: str) -> argparse.ArgumentParser:
         "--mock-faults", metavar="NAME=VALUE,...",
         help="mock fault plan, e.g. drop=0.05,delay_s=0:0.002: probabilities drop, duplicate, reorder, "
              "corrupt_serial, truncate_serial; delay_s=LOW:HIGH seconds; bus_error_every=N frames; "
-             "unplug=ROBOT:AT:DURATION seconds, repeatable; seed=N (default: no faults, seed --seed)",
+             "unplug=ROBOT:AT:DURATION seconds, repeatable; health=ROBOT:AT:FLAGS, the robot's hardware reports "
+             "motor_fault, sensor_fault, low_battery, bus_error (joined by +, none clears) from AT s, repeatable; "
+             "seed=N (default: no faults, seed --seed)",
     )
     parser.add_argument("--flush-s", type=positive_number, default=1.0,
                         help="seconds between flushed chunks, s: what SIGKILL can lose (default 1)")

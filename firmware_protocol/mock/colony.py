@@ -32,7 +32,7 @@ from firmware_protocol.mock.physics import Physics
 from firmware_protocol.wire.schema import COLONY_ROBOT_IDS, SCHEMA_HASH
 from firmware_protocol.wire.vocabulary import HealthFlags, RobotState
 from firmware_protocol.mock.c_firmware import CRobotFirmware, SentFrame
-from firmware_protocol.mock.faults import FaultCounters, FaultInjector, FaultPlan, OutgoingFrame
+from firmware_protocol.mock.faults import HARDWARE_HEALTH, FaultCounters, FaultInjector, FaultPlan, OutgoingFrame
 from firmware_protocol.mock.firmware import MockRobotFirmware
 from firmware_protocol.mock.media import CanBusMedium, Medium, PtySerialMedium
 
@@ -40,7 +40,6 @@ __all__ = ["MockColony", "RobotSnapshot", "FIRMWARES"]
 
 FIRMWARES = ("python", "c")
 """The firmwares a mock robot can run: the Python state machine, or the robots' C code."""
-_HARDWARE_FLAGS = HealthFlags.MOTOR_FAULT | HealthFlags.SENSOR_FAULT | HealthFlags.LOW_BATTERY | HealthFlags.BUS_ERROR
 
 _IO_POLL_S = 0.005
 _JOIN_TIMEOUT_S = 2.0
@@ -134,6 +133,10 @@ class MockColony:
             raise ValueError(f"schema_hashes names robots {sorted(set(hashes) - set(ids))} not in {ids}")
         if not ids or len(set(ids)) != len(ids):
             raise ValueError(f"robot_ids must be distinct, at least one; got {ids!r}")
+        if faults is not None and isinstance(faults, FaultPlan):
+            strangers = sorted({robot for robot, _, _ in faults.health} - set(ids))
+            if strangers:
+                raise ValueError(f"FaultPlan.health names robots {strangers} not in {ids}")
         if physics.num_robots != len(ids):
             raise ValueError(f"the physics has {physics.num_robots} robots, robot_ids names {len(ids)}: {ids}")
         positive_number("physics", "dt_s", physics.dt_s)
@@ -163,6 +166,7 @@ class MockColony:
         self._reboots = 0
         self._silenced = 0
         self._health_injections = 0
+        self._health_due: list[tuple[float, int, HealthFlags]] = []  # (monotonic s, row, flags) of the plan
         self._hang_up = False
         self._started = False
         self._stopped = False
@@ -229,6 +233,7 @@ class MockColony:
         with self._lock:
             if self._injector is not None:  # attached with the medium
                 self._injector.start(now)
+            self._health_due = sorted((now + at_s, self._row[robot], flags) for robot, at_s, flags in self.faults.health)
             for row, firmware in enumerate(self._firmware):
                 self._outbox.extend(firmware.boot(now, self._travel[row]))
         self._threads = [
@@ -282,14 +287,18 @@ class MockColony:
         out at once when a flag appears) and SENSOR_FAULT in its sensor reports.
         """
         row = self._index(robot_id)
-        if not isinstance(flags, HealthFlags) or flags & ~_HARDWARE_FLAGS:
-            raise ValueError(f"inject_health takes HealthFlags of {_HARDWARE_FLAGS!r}, got {flags!r}")
+        if not isinstance(flags, HealthFlags) or flags & ~HARDWARE_HEALTH:
+            raise ValueError(f"inject_health takes HealthFlags of {HARDWARE_HEALTH!r}, got {flags!r}")
         with self._lock:
-            firmware = self._firmware[row]
-            firmware.hardware = flags
-            self._health_injections += flags != 0
-            if firmware.booted:
-                self._outbox.extend(firmware.poll(time.monotonic(), self._travel[row]))
+            self._set_health(row, flags, time.monotonic())
+
+    def _set_health(self, row: int, flags: HealthFlags, now_s: float) -> None:
+        """With the lock held: the robot's hardware reports ``flags`` from ``now_s``; its firmware reads them at once."""
+        firmware = self._firmware[row]
+        firmware.hardware = flags
+        self._health_injections += flags != 0
+        if firmware.booted:
+            self._outbox.extend(firmware.poll(now_s, self._travel[row]))
 
     def silence(self, robot_id: int, silent: bool = True) -> None:
         """Make one robot send nothing (it still hears and obeys), or speak again."""
@@ -385,12 +394,17 @@ class MockColony:
                 medium.hang_up()
             with self._lock:
                 wake = min(min(fw.next_event_s() for fw in firmware), injector.next_due_s())
+                if self._health_due:
+                    wake = min(wake, self._health_due[0][0])
                 has_outbox = bool(self._outbox)
             wait = 0.0 if has_outbox else min(_IO_POLL_S, max(0.0, wake - time.monotonic()))
             incoming = medium.receive(wait)
             now = time.monotonic()
             frames: list[OutgoingFrame] = []
             with self._lock:
+                while self._health_due and self._health_due[0][0] <= now:
+                    _, row, flags = self._health_due.pop(0)
+                    self._set_health(row, flags, now)
                 ranges, travel = self._ranges, self._travel
                 out: list[Message | SentFrame] = self._outbox
                 self._outbox = []

@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from firmware_protocol.wire.messages import Command, Message, SensorHigh, SensorLow, SensorReport
+from firmware_protocol.wire.vocabulary import HealthFlags
 
 __all__ = ["FaultPlan", "FaultCounters", "FaultInjector", "OutgoingFrame"]
 
@@ -53,6 +54,31 @@ def _unplugs(value: object) -> tuple[tuple[int, float, float], ...]:
     return tuple(out)
 
 
+HARDWARE_HEALTH = HealthFlags.MOTOR_FAULT | HealthFlags.SENSOR_FAULT | HealthFlags.LOW_BATTERY | HealthFlags.BUS_ERROR
+"""The health flags a robot's hardware reports (and the mock can inject); WATCHDOG_TRIPPED is the firmware's."""
+
+
+def _health(value: object) -> tuple[tuple[int, float, HealthFlags], ...]:
+    """Check ``FaultPlan.health``: (robot_id, at_s, flags) triples, flags within HARDWARE_HEALTH."""
+    try:
+        items = tuple(tuple(item) for item in value)  # type: ignore[attr-defined]
+    except TypeError:
+        raise ValueError(f"FaultPlan.health must be (robot_id, at_s, flags) triples, got {value!r}") from None
+    out = []
+    for item in items:
+        if len(item) != 3:
+            raise ValueError(f"FaultPlan.health entries are (robot_id, at_s, flags), got {item!r}")
+        robot_id, at_s, flags = item
+        if type(robot_id) is not int or robot_id < 1:
+            raise ValueError(f"FaultPlan.health robot id must be an int >= 1, got {robot_id!r} in {item!r}")
+        if isinstance(at_s, bool) or not isinstance(at_s, (int, float)) or not math.isfinite(at_s) or at_s < 0:
+            raise ValueError(f"FaultPlan.health at_s must be a finite number >= 0 of seconds, got {item!r}")
+        if type(flags) not in (int, HealthFlags) or flags < 0 or flags & ~HARDWARE_HEALTH:
+            raise ValueError(f"FaultPlan.health flags must be HealthFlags of {HARDWARE_HEALTH!r}, got {item!r}")
+        out.append((robot_id, float(at_s), HealthFlags(flags)))
+    return tuple(out)
+
+
 def _probability(name: str, value: object) -> None:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 <= value <= 1:
         raise ValueError(f"FaultPlan.{name} must be a probability in 0..1, got {value!r}")
@@ -72,6 +98,8 @@ class FaultPlan:
         bus_error_every: put out a bus error after every this many frames (None: never).
         unplug: (robot_id, at_s, duration_s) triples: that robot is off the wire (hears and sends
             nothing) from ``at_s`` after the colony started, for ``duration_s``, s.
+        health: (robot_id, at_s, flags) triples: from ``at_s`` after the colony started that
+            robot's hardware reports ``flags`` (HealthFlags; 0 clears), as ``MockColony.inject_health``.
         seed: seeds the generator; the same seed and traffic give the same faults.
     """
 
@@ -83,6 +111,7 @@ class FaultPlan:
     truncate_serial: float = 0.0
     bus_error_every: int | None = None
     unplug: tuple[tuple[int, float, float], ...] = ()
+    health: tuple[tuple[int, float, HealthFlags], ...] = ()
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -99,6 +128,7 @@ class FaultPlan:
         if every is not None and (type(every) is not int or every < 1):
             raise ValueError(f"FaultPlan.bus_error_every must be None or an int >= 1, got {every!r}")
         object.__setattr__(self, "unplug", _unplugs(self.unplug))
+        object.__setattr__(self, "health", _health(self.health))
         if type(self.seed) is not int or self.seed < 0:
             raise ValueError(f"FaultPlan.seed must be an int >= 0, got {self.seed!r}")
 
