@@ -164,7 +164,9 @@ static void latch(colony_firmware_t *fw)
     set_wheels(fw, 0, 0);
 }
 
-/* Read the hardware's health; enter FAULT on a motor fault, and tell the host at once of any new flag. */
+/* Read the hardware's health; enter FAULT on a motor fault, and tell the host at once of a new
+ * SENSOR_FAULT or LOW_BATTERY (BUS_ERROR waits for the next heartbeat: a bus in trouble is told
+ * no more than it must). */
 static void check_health(colony_firmware_t *fw)
 {
     uint8_t before = colony_fw_errors(fw);
@@ -179,7 +181,7 @@ static void check_health(colony_firmware_t *fw)
         send_heartbeat(fw, fw->state);
         return;
     }
-    if ((uint8_t)(colony_fw_errors(fw) & ~before) != 0u) {
+    if ((colony_fw_errors(fw) & ~before & ~COLONY_HEALTH_FLAGS_BUS_ERROR) != 0u) {
         send_heartbeat(fw, fw->state);
     }
 }

@@ -51,7 +51,8 @@ class SentFrame:
 def range_codes(ranges_mm: np.ndarray) -> np.ndarray:
     """(7,) float mm to (7,) uint16 wire codes as the Python firmware sends them: NaN or negative is
     BLOCKED, above the wire's reach NO_ECHO, else rounded half away from zero."""
-    ranges = np.asarray(ranges_mm, dtype=np.float64)
+    # Through float32, as a SensorReport holds its ranges, so the two firmwares round alike.
+    ranges = np.asarray(ranges_mm, dtype=np.float32).astype(np.float64)
     with np.errstate(invalid="ignore"):
         blocked = np.isnan(ranges) | (ranges < 0.0)
         no_echo = ~blocked & (ranges >= RANGE_MAX_MM + 0.5)

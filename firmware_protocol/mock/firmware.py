@@ -24,9 +24,9 @@ nothing here touches a port or a clock. The rules:
 - **Health.** :attr:`MockRobotFirmware.hardware` is what the robot's hardware reports
   (MOTOR_FAULT, SENSOR_FAULT, LOW_BATTERY, BUS_ERROR), read before every command and timer.
   MOTOR_FAULT puts the robot in FAULT: wheels at zero, latched like STOPPED, and CLEAR_FAULTS
-  leaves it only once the hardware no longer reports the fault. Any flag that newly appears in
-  the heartbeat's errors sends a heartbeat at once; BUS_ERROR stays in them until a heartbeat
-  carried it. Reports carry SENSOR_FAULT while the hardware reports it, and FAULT while in FAULT.
+  leaves it only once the hardware no longer reports the fault, and sends a heartbeat at once, as
+  a newly reported SENSOR_FAULT or LOW_BATTERY does. BUS_ERROR waits for the next heartbeat
+  and stays in the errors until a heartbeat carried it. Reports carry SENSOR_FAULT while the hardware reports it, and FAULT while in FAULT.
 
 ``firmware_protocol/c/colony_firmware.c`` implements the same rules in C for the robots, and
 :class:`~firmware_protocol.mock.c_firmware.CRobotFirmware` runs it in the mock in place of this class.
@@ -180,6 +180,7 @@ class MockRobotFirmware:
             return replies
         if type(message) is not Command or message.robot_id != self.robot_id:
             return replies
+        replies.extend(self._check_health(now_s))  # the hardware as it is when the command is obeyed
         self.commands_received += 1
         if CommandFlags.CLEAR_FAULTS in message.flags:
             self.errors &= ~HealthFlags.WATCHDOG_TRIPPED
@@ -259,7 +260,7 @@ class MockRobotFirmware:
             self.state = RobotState.FAULT
             self.speed_mm_s = np.zeros(2)
             return [self._send_heartbeat(now_s)]
-        if self.errors & ~before:
+        if self.errors & ~before & ~HealthFlags.BUS_ERROR:  # BUS_ERROR waits for the next heartbeat
             return [self._send_heartbeat(now_s)]
         return []
 
