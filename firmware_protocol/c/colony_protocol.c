@@ -22,7 +22,7 @@ static uint32_t get_bits(const uint8_t *data, unsigned start, unsigned bits)
     unsigned i;
     for (i = 0u; i < bits; ++i) {
         unsigned bit = start + i;
-        value |= (uint32_t)((data[bit >> 3] >> (bit & 7u)) & 1u) << i;
+        value |= (uint32_t)(((unsigned)data[bit >> 3] >> (bit & 7u)) & 1u) << i;
     }
     return value;
 }

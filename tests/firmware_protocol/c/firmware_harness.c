@@ -1,0 +1,340 @@
+/* A stand-alone driver of colony_firmware.c for the sanitizer and timing tests.
+ *
+ * It runs one robot over each wire with a test HAL and feeds it, from a seeded generator, valid
+ * commands, emergency stops, damaged and random CAN frames, serial bytes in random chunks with
+ * garbage, health changes and clock jumps, checking after every step what must always hold: no
+ * wheel turns unless RUNNING, every valid command is answered by exactly one report of its seq,
+ * every frame sent decodes. Built with -fsanitize=address,undefined it also proves the code free of
+ * out-of-bounds access and undefined behaviour on those inputs. Then it times the handling of
+ * commands (colony_fw_on_can / colony_fw_on_serial until the replies are handed to the HAL) and
+ * prints the minimum over batches, in nanoseconds per command.
+ *
+ * Usage: firmware_harness STEPS SEED; prints "steps N failures F", then "ns_per_command WIRE X".
+ * firmware_harness 0 0 overflow (or signed) plants a bug on purpose: a sanitized build must abort.
+ */
+
+#define _POSIX_C_SOURCE 199309L
+
+#include "colony_firmware.h"
+
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+static unsigned long failures = 0;
+#define CHECK(condition, what) do { if (!(condition)) { ++failures; if (failures < 20) printf("FAIL %s\n", what); } } while (0)
+
+typedef struct {
+    uint32_t now;
+    uint16_t ranges[COLONY_FW_RANGE_COUNT];
+    int32_t travel[2];
+    uint8_t health;
+    uint8_t status;
+    int16_t wheels[2];
+    uint32_t random;
+    unsigned reports;
+    uint16_t last_report_seq;
+    unsigned sent;
+} test_hal_t;
+
+static uint32_t rng_state = 1u;
+static uint32_t next_random(void)
+{
+    rng_state ^= rng_state << 13;
+    rng_state ^= rng_state >> 17;
+    rng_state ^= rng_state << 5;
+    return rng_state;
+}
+
+static test_hal_t *hal_of(void *context) { return (test_hal_t *)context; }
+static uint32_t now_ms(void *context) { return hal_of(context)->now; }
+static void read_ranges(void *context, uint16_t codes[COLONY_FW_RANGE_COUNT])
+{
+    memcpy(codes, hal_of(context)->ranges, sizeof hal_of(context)->ranges);
+}
+static uint8_t read_sensor_status(void *context) { return hal_of(context)->status; }
+static void set_wheels(void *context, int16_t left, int16_t right)
+{
+    hal_of(context)->wheels[0] = left;
+    hal_of(context)->wheels[1] = right;
+}
+static void read_odometry(void *context, int32_t travel[2])
+{
+    travel[0] = hal_of(context)->travel[0];
+    travel[1] = hal_of(context)->travel[1];
+}
+static uint8_t read_health(void *context) { return hal_of(context)->health; }
+static uint16_t random16(void *context) { (void)context; return (uint16_t)next_random(); }
+
+static void note_payload(test_hal_t *hal, unsigned kind, const uint8_t *payload, size_t length)
+{
+    ++hal->sent;
+    if (kind == COLONY_KIND_SENSOR_REPORT) {
+        colony_sensor_report_t report;
+        CHECK(colony_sensor_report_unpack(&report, payload, length) == COLONY_OK, "report decodes");
+        ++hal->reports;
+        hal->last_report_seq = report.seq;
+    } else if (kind == COLONY_KIND_SENSOR_HIGH) {
+        colony_sensor_high_t high;
+        CHECK(colony_sensor_high_unpack(&high, payload, length) == COLONY_OK, "high half decodes");
+        ++hal->reports;
+        hal->last_report_seq = high.seq;
+    } else if (kind == COLONY_KIND_SENSOR_LOW) {
+        colony_sensor_low_t low;
+        CHECK(colony_sensor_low_unpack(&low, payload, length) == COLONY_OK, "low half decodes");
+    } else if (kind == COLONY_KIND_HEARTBEAT) {
+        colony_heartbeat_t beat;
+        CHECK(colony_heartbeat_unpack(&beat, payload, length) == COLONY_OK, "heartbeat decodes");
+    } else if (kind == COLONY_KIND_ODOMETRY) {
+        colony_odometry_t odometry;
+        CHECK(colony_odometry_unpack(&odometry, payload, length) == COLONY_OK, "odometry decodes");
+    } else {
+        CHECK(0, "a robot sends only robot-to-host kinds");
+    }
+}
+
+static int send_can(void *context, uint16_t id, const uint8_t *data, uint8_t length, int fd)
+{
+    unsigned kind = (unsigned)id >> COLONY_ROBOT_ID_BITS;
+    CHECK((id & COLONY_MAX_ROBOT_ID) == 3u, "frames carry the robot's id");
+    CHECK(fd == (kind == COLONY_KIND_SENSOR_REPORT), "only the whole report is an FD frame");
+    CHECK(length <= (fd ? 64u : 8u), "classic frames carry at most 8 bytes");
+    note_payload(hal_of(context), kind, data, length);
+    return 0;
+}
+
+static int send_serial(void *context, const uint8_t *bytes, size_t length)
+{
+    colony_frame_t frame;
+    CHECK(length >= 2u && bytes[length - 1u] == 0u, "a serial frame ends in its delimiter");
+    CHECK(colony_frame_decode(&frame, bytes, length - 1u) == COLONY_OK, "serial frame decodes");
+    CHECK(frame.robot_id == 3u, "serial frames carry the robot's id");
+    note_payload(hal_of(context), frame.kind, frame.payload, frame.length);
+    return 0;
+}
+
+static void random_inputs(test_hal_t *hal)
+{
+    unsigned i;
+    for (i = 0u; i < COLONY_FW_RANGE_COUNT; ++i) {
+        hal->ranges[i] = (uint16_t)(next_random() % 4200u); /* beyond 4095 too: the firmware must refuse those */
+    }
+    hal->travel[0] += (int32_t)(next_random() % 41u) - 20;
+    hal->travel[1] += (int32_t)(next_random() % 41u) - 20;
+    hal->status = (uint8_t)next_random();
+}
+
+static void command_payload(uint8_t *payload, uint16_t seq, uint8_t flags)
+{
+    colony_command_t command;
+    command.left_speed_mm_s = (int16_t)((int32_t)(next_random() % 601u) - 300);
+    command.right_speed_mm_s = (int16_t)((int32_t)(next_random() % 601u) - 300);
+    command.seq = seq;
+    command.flags = flags;
+    (void)colony_command_pack(payload, COLONY_COMMAND_LENGTH, 3u, &command);
+}
+
+static void check_invariants(const colony_firmware_t *fw, const test_hal_t *hal)
+{
+    if (fw->state != COLONY_ROBOT_STATE_RUNNING) {
+        CHECK(hal->wheels[0] == 0 && hal->wheels[1] == 0, "no wheel turns unless RUNNING");
+    }
+    if (hal->health & COLONY_HEALTH_FLAGS_MOTOR_FAULT) {
+        CHECK(fw->state == COLONY_ROBOT_STATE_FAULT, "a motor fault means FAULT");
+    }
+    CHECK(fw->state <= COLONY_ROBOT_STATE_FAULT, "a known state");
+}
+
+static void deliver(colony_firmware_t *fw, colony_wire_t wire, uint16_t id, const uint8_t *payload, size_t length,
+                    uint16_t frame_seq)
+{
+    if (wire == COLONY_WIRE_SERIAL) {
+        uint8_t frame[COLONY_MAX_FRAME + 1u];
+        int n = colony_frame_encode(frame, sizeof frame, (unsigned)id >> COLONY_ROBOT_ID_BITS, id & COLONY_MAX_ROBOT_ID,
+                                    frame_seq, payload, length);
+        size_t at = 0u;
+        CHECK(n > 0, "host frame encodes");
+        while (n > 0 && at < (size_t)n) { /* in random chunks */
+            size_t chunk = 1u + next_random() % 9u;
+            if (chunk > (size_t)n - at) {
+                chunk = (size_t)n - at;
+            }
+            colony_fw_on_serial(fw, frame + at, chunk);
+            at += chunk;
+        }
+    } else {
+        colony_fw_on_can(fw, id, payload, (uint8_t)length, 0);
+    }
+}
+
+static void run(colony_wire_t wire, unsigned long steps)
+{
+    colony_firmware_t fw;
+    colony_hal_t hal;
+    colony_fw_config_t config;
+    test_hal_t state;
+    unsigned long step;
+    uint16_t seq = 0u;
+    memset(&state, 0, sizeof state);
+    hal.context = &state;
+    hal.now_ms = now_ms;
+    hal.read_ranges = read_ranges;
+    hal.read_sensor_status = read_sensor_status;
+    hal.set_wheels = set_wheels;
+    hal.read_odometry = read_odometry;
+    hal.read_health = read_health;
+    hal.random16 = random16;
+    hal.send_can = send_can;
+    hal.send_serial = send_serial;
+    colony_fw_default_config(&config, 3u, wire);
+    config.odometry_every = 2u;
+    state.now = 0xFFFFF000u; /* the clock wraps during the run */
+    CHECK(colony_fw_init(&fw, &hal, &config) == COLONY_OK, "init");
+    colony_fw_boot(&fw);
+    for (step = 0u; step < steps; ++step) {
+        uint32_t roll = next_random() % 100u;
+        uint8_t payload[COLONY_MAX_PAYLOAD + 8u];
+        state.now += next_random() % 100u < 95u ? next_random() % 30u : 90u + next_random() % 200u;
+        random_inputs(&state);
+        if (roll < 60u) {
+            unsigned before = state.reports;
+            static const uint8_t flags[] = {0x05u, 0x05u, 0x05u, 0x01u, 0x02u, 0x04u, 0x00u, 0x07u};
+            seq = (uint16_t)(seq + 1u);
+            command_payload(payload, seq, flags[next_random() % 8u]);
+            deliver(&fw, wire, COLONY_CAN_ID(COLONY_KIND_COMMAND, 3u), payload, COLONY_COMMAND_LENGTH, seq);
+            if (state.reports != before + 1u || state.last_report_seq != seq) {
+                printf("wire %d step %lu: %u reports, last seq %u, expected %u\n", (int)wire, step,
+                       state.reports - before, state.last_report_seq, seq);
+            }
+            CHECK(state.reports == before + 1u && state.last_report_seq == seq, "one report of the command's seq");
+        } else if (roll < 65u) {
+            payload[0] = (uint8_t)(next_random() % 4u);
+            deliver(&fw, wire, 0u, payload, 1u, seq);
+            CHECK(fw.state == COLONY_ROBOT_STATE_STOPPED || fw.state == COLONY_ROBOT_STATE_FAULT, "a stop latches");
+        } else if (roll < 75u) {
+            unsigned before = state.reports;
+            unsigned i;
+            command_payload(payload, (uint16_t)(seq + 1u), 0x05u);
+            payload[next_random() % COLONY_COMMAND_LENGTH] ^= (uint8_t)(1u << (next_random() % 8u));
+            deliver(&fw, wire, COLONY_CAN_ID(COLONY_KIND_COMMAND, 3u), payload, COLONY_COMMAND_LENGTH, seq);
+            CHECK(state.reports == before, "a damaged command is answered by nothing");
+            for (i = 0u; i < sizeof payload; ++i) {
+                payload[i] = (uint8_t)next_random();
+            }
+            if (wire == COLONY_WIRE_SERIAL) {
+                static const uint8_t delimiter = 0u;
+                colony_fw_on_serial(&fw, payload, 1u + next_random() % sizeof payload);
+                colony_fw_on_serial(&fw, &delimiter, 1u); /* line noise ends at a delimiter, as the mock's does */
+            } else {
+                colony_fw_on_can(&fw, (uint16_t)(next_random() % 0x800u), payload, (uint8_t)(next_random() % 70u),
+                                 (int)(next_random() & 1u));
+            }
+        } else if (roll < 80u) {
+            static const uint8_t health[] = {0u, 0u, 0u, COLONY_HEALTH_FLAGS_MOTOR_FAULT, COLONY_HEALTH_FLAGS_SENSOR_FAULT,
+                                             COLONY_HEALTH_FLAGS_LOW_BATTERY, COLONY_HEALTH_FLAGS_BUS_ERROR, 0xFFu};
+            state.health = health[next_random() % 8u];
+        } else if (roll < 81u) {
+            colony_fw_boot(&fw);
+        }
+        colony_fw_poll(&fw);
+        check_invariants(&fw, &state);
+        CHECK(colony_fw_ms_until_event(&fw) <= 0xFFFFu, "the next event is within a timer's reach");
+    }
+}
+
+static double seconds(void)
+{
+    struct timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return (double)t.tv_sec + (double)t.tv_nsec * 1e-9;
+}
+
+/* Minimum over batches of the time to handle one command (decode, obey, report, odometry), ns. */
+static double time_commands(colony_wire_t wire)
+{
+    colony_firmware_t fw;
+    colony_hal_t hal;
+    colony_fw_config_t config;
+    test_hal_t state;
+    uint8_t payload[COLONY_COMMAND_LENGTH];
+    uint8_t frame[COLONY_MAX_FRAME + 1u];
+    double best = 1e30;
+    unsigned batch, i;
+    uint16_t seq = 0u;
+    memset(&state, 0, sizeof state);
+    hal.context = &state;
+    hal.now_ms = now_ms;
+    hal.read_ranges = read_ranges;
+    hal.read_sensor_status = read_sensor_status;
+    hal.set_wheels = set_wheels;
+    hal.read_odometry = read_odometry;
+    hal.read_health = read_health;
+    hal.random16 = random16;
+    hal.send_can = send_can;
+    hal.send_serial = send_serial;
+    colony_fw_default_config(&config, 3u, wire);
+    (void)colony_fw_init(&fw, &hal, &config);
+    colony_fw_boot(&fw);
+    for (batch = 0u; batch < 30u; ++batch) {
+        double start = seconds();
+        double took;
+        for (i = 0u; i < 1000u; ++i) {
+            int n = 0;
+            seq = (uint16_t)(seq + 1u);
+            command_payload(payload, seq, 0x05u);
+            if (wire == COLONY_WIRE_SERIAL) {
+                n = colony_frame_encode(frame, sizeof frame, COLONY_KIND_COMMAND, 3u, seq, payload, sizeof payload);
+                colony_fw_on_serial(&fw, frame, (size_t)n);
+            } else {
+                colony_fw_on_can(&fw, COLONY_CAN_ID(COLONY_KIND_COMMAND, 3u), payload, COLONY_COMMAND_LENGTH, 0);
+            }
+            ++state.now;
+        }
+        took = (seconds() - start) / 1000.0 * 1e9;
+        if (took < best) {
+            best = took;
+        }
+    }
+    return best;
+}
+
+/* Planted bugs, for the test that checks the sanitizers are in the build at all: a heap read past
+ * the end (AddressSanitizer) and a signed overflow (UndefinedBehaviorSanitizer). */
+static int planted_overflow(size_t size)
+{
+    volatile uint8_t *buffer = malloc(size);
+    int value;
+    if (buffer == NULL) {
+        return 0;
+    }
+    memset((void *)buffer, 1, size);
+    value = buffer[size]; /* one past the end */
+    free((void *)buffer);
+    return value;
+}
+
+static int planted_signed_overflow(int steps)
+{
+    volatile int big = 0x7FFFFFFF;
+    return big + steps;
+}
+
+int main(int argc, char **argv)
+{
+    unsigned long steps = argc > 1 ? strtoul(argv[1], NULL, 10) : 20000u;
+    rng_state = argc > 2 ? (uint32_t)strtoul(argv[2], NULL, 10) | 1u : 1u;
+    if (argc > 3 && strcmp(argv[3], "overflow") == 0) {
+        return planted_overflow(COLONY_MAX_FRAME + (size_t)steps);
+    }
+    if (argc > 3 && strcmp(argv[3], "signed") == 0) {
+        return planted_signed_overflow(1 + (int)steps) != 0;
+    }
+    run(COLONY_WIRE_CAN, steps);
+    run(COLONY_WIRE_CAN_FD, steps);
+    run(COLONY_WIRE_SERIAL, steps);
+    printf("steps %lu failures %lu\n", 3u * steps, failures);
+    printf("ns_per_command can %.0f\n", time_commands(COLONY_WIRE_CAN));
+    printf("ns_per_command serial %.0f\n", time_commands(COLONY_WIRE_SERIAL));
+    return failures != 0;
+}

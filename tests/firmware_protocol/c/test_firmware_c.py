@@ -1,0 +1,129 @@
+"""The C firmware as C: warning-free builds, clean under ASan and UBSan, its reply time, and a Cortex-M build.
+
+The Cortex-M check needs Debian's gcc-arm-none-eabi and libnewlib-arm-none-eabi (CI installs
+them); without them it is skipped, saying so.
+"""
+
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from firmware_protocol.mock.c_library import C_DIR, SANITIZERS, WARNINGS
+
+HERE = Path(__file__).resolve().parent
+COMPILER = shutil.which("cc") or shutil.which("gcc")
+ARM = shutil.which("arm-none-eabi-gcc")
+FIRMWARE = [C_DIR / "colony_firmware.c", C_DIR / "colony_protocol.c"]
+REPLY_BUDGET_NS = 1_000_000
+"""docs/bridge.md's reply-time budget: a command's replies handed to the HAL within 1 ms of its frame."""
+HOST_MARGIN = 20
+"""The host must meet the budget twenty times over, the margin docs/bridge.md gives a 48 MHz Cortex-M0+."""
+FLASH_LIMIT, RAM_LIMIT = 8 * 1024, 1024
+"""The example robot image's flash and static RAM stay within what docs/bridge.md promises."""
+
+pytestmark = pytest.mark.skipif(COMPILER is None, reason="no C compiler (cc or gcc) on PATH")
+
+
+def _compile(out: Path, *flags: str, sources=()) -> Path:
+    result = subprocess.run(
+        [COMPILER, *WARNINGS, *flags, f"-I{C_DIR}", *map(str, sources), "-o", str(out)],
+        capture_output=True, text=True, check=False, timeout=120,
+    )
+    assert result.returncode == 0, result.stderr
+    return out
+
+
+@pytest.fixture(scope="module")
+def harnesses(tmp_path_factory):
+    """The harness built plain (-O2, for timing) and with AddressSanitizer and UndefinedBehaviorSanitizer."""
+    folder = tmp_path_factory.mktemp("c_harness")
+    sources = [HERE / "firmware_harness.c", *FIRMWARE]
+    return {
+        "plain": _compile(folder / "harness", "-O2", sources=sources),
+        "sanitized": _compile(folder / "harness_sanitized", "-O1", *SANITIZERS, sources=sources),
+    }
+
+
+def test_the_firmware_compiles_without_a_warning_for_the_host(tmp_path):
+    for source in [*FIRMWARE, C_DIR / "colony_mock_hal.c"]:
+        _compile(tmp_path / (source.stem + ".o"), "-O2", "-c", sources=[source])
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_the_firmware_is_clean_under_asan_and_ubsan_on_random_traffic(harnesses, seed):
+    result = subprocess.run([str(harnesses["sanitized"]), "20000", str(seed)], capture_output=True, text=True,
+                            timeout=300, check=False)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "runtime error" not in result.stderr and "Sanitizer" not in result.stderr, result.stderr
+    assert "steps 60000 failures 0" in result.stdout
+
+
+@pytest.mark.parametrize(("bug", "report"), [
+    ("overflow", "AddressSanitizer: heap-buffer-overflow"), ("signed", "runtime error: signed integer overflow"),
+])
+def test_the_sanitized_build_does_catch_a_planted_bug(harnesses, bug, report):
+    # The control for the test above: a sanitizer missing from the build would pass it too.
+    result = subprocess.run([str(harnesses["sanitized"]), "0", "0", bug], capture_output=True, text=True,
+                            timeout=60, check=False)
+    assert result.returncode != 0 and report in result.stderr, result.stderr
+
+
+def test_a_command_is_answered_well_within_the_reply_time_budget(harnesses):
+    result = subprocess.run([str(harnesses["plain"]), "1000", "1"], capture_output=True, text=True, timeout=120,
+                            check=False)
+    assert result.returncode == 0, result.stdout
+    times = {wire: float(ns) for wire, ns in re.findall(r"ns_per_command (\w+) (\d+)", result.stdout)}
+    assert set(times) == {"can", "serial"}
+    for wire, ns in times.items():  # the fastest batch of 1000: the machine's load does not move it up
+        assert 0 < ns * HOST_MARGIN < REPLY_BUDGET_NS, f"{wire}: {ns:.0f} ns a command on this host"
+
+
+def test_the_mock_runs_clean_under_asan_and_ubsan(tmp_path):
+    # The sanitized shared library inside Python: ASan's runtime must be loaded first (LD_PRELOAD).
+    from firmware_protocol.mock.c_library import build_library
+
+    library = build_library(tmp_path / "sanitized", sanitize=True)
+    runtime = subprocess.run([COMPILER, "-print-file-name=libasan.so"], capture_output=True, text=True).stdout.strip()
+    if not os.path.isabs(runtime):
+        pytest.skip(f"{COMPILER} has no libasan.so to preload")
+    env = {
+        **os.environ, "LD_PRELOAD": runtime, "ASAN_OPTIONS": "detect_leaks=0",
+        "UBSAN_OPTIONS": "halt_on_error=1:print_stacktrace=1", "COLONY_C_FIRMWARE_LIBRARY": str(library),
+        "PYTHONPATH": os.pathsep.join([str(HERE.parents[2]), str(HERE.parent)]),
+    }
+    result = subprocess.run([sys.executable, str(HERE / "sanitized_mock.py")], capture_output=True, text=True,
+                            timeout=300, env=env, check=False)
+    assert result.returncode == 0, result.stdout + result.stderr[-3000:]
+    assert "Sanitizer" not in result.stderr and "runtime error" not in result.stderr, result.stderr[-3000:]
+    assert result.stdout.split() == ["can", "ok", "can_fd", "ok", "serial", "ok"], result.stdout
+
+
+def _arm_build(tmp_path: Path, cpu: str) -> Path:
+    elf = tmp_path / f"robot-{cpu}.elf"
+    result = subprocess.run(
+        [ARM, "-std=c99", f"-mcpu={cpu}", "-mthumb", "-Os", "-Wall", "-Wextra", "-Werror", "-pedantic",
+         "-ffunction-sections", "-fdata-sections", "-Wl,--gc-sections", "--specs=nano.specs", "--specs=nosys.specs",
+         f"-I{C_DIR}", str(C_DIR / "colony_hal_example.c"), *map(str, FIRMWARE), "-o", str(elf)],
+        capture_output=True, text=True, check=False, timeout=120,
+    )
+    assert result.returncode == 0, result.stderr
+    return elf
+
+
+@pytest.mark.skipif(ARM is None, reason="no arm-none-eabi-gcc: apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi")
+@pytest.mark.parametrize("cpu", ["cortex-m0plus", "cortex-m4"])
+def test_the_firmware_builds_for_a_cortex_m_without_warnings_or_floating_point(tmp_path, cpu):
+    elf = _arm_build(tmp_path, cpu)
+    sizes = subprocess.run([ARM.replace("gcc", "size"), str(elf)], capture_output=True, text=True, check=True).stdout
+    text, data, bss = (int(n) for n in sizes.splitlines()[1].split()[:3])
+    assert text + data <= FLASH_LIMIT and data + bss <= RAM_LIMIT, sizes
+    symbols = subprocess.run([ARM.replace("gcc", "nm"), str(elf)], capture_output=True, text=True, check=True).stdout
+    names = {line.split()[-1] for line in symbols.splitlines() if line.strip()}
+    assert {"colony_fw_on_can", "colony_fw_poll", "main"} <= names
+    # No soft-float routine linked in: the firmware needs no floating point on the target.
+    assert not [n for n in names if re.match(r"__aeabi_[df]|__(add|sub|mul|div)[sd]f3", n)]
