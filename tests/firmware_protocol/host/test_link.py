@@ -15,12 +15,14 @@ from firmware_protocol import (
     CanTransport,
     DropReason,
     EmergencyStop,
+    HealthFlags,
     Link,
     LinkConfig,
     LinkError,
     LinkTimeoutError,
     RobotState,
     RobotStatus,
+    SensorStatus,
     StopReason,
     TransportError,
     VersionMismatchError,
@@ -525,3 +527,67 @@ def test_reordered_and_duplicated_serial_frames_are_no_frame_gaps(colony, wire):
     quiesce(mock)
     assert mock.injected.reordered > 0 and mock.injected.duplicated > 0
     assert link.counters.frame_gaps == 0
+
+
+# --- health and FAULT, end to end -------------------------------------------------------------
+
+
+def test_a_robot_that_reports_a_motor_fault_is_never_driven_until_it_is_mended_and_enabled(colony, wire):
+    mock, link = colony(wire)
+    cycle_until(link, lambda r: mock.applied_speeds_mm_s().all())
+    mock.inject_health(3, HealthFlags.MOTOR_FAULT)
+    result = cycle_until(link, lambda r: r.status[2] is RobotStatus.FAULT)
+    assert result.health[2] & HealthFlags.MOTOR_FAULT and link.counters.faults == 1
+    assert link.counters.health_raised[HealthFlags.MOTOR_FAULT] == 1
+    assert mock.robot_state(3).state is RobotState.FAULT
+    for _ in range(5):  # the others drive on; robot 3 is sent stop and its wheels stay at zero
+        result = link.cycle(SPEEDS)
+        speeds = mock.applied_speeds_mm_s()
+        assert not speeds[2].any() and speeds[[0, 1, 3]].all() and result.status[2] is RobotStatus.FAULT
+    link.enable([3])  # the fault is still there: CLEAR_FAULTS is refused, the report says so
+    result = cycle_until(link, lambda r: r.status[2] is RobotStatus.FAULT and link.counters.faults == 2)
+    assert not mock.applied_speeds_mm_s()[2].any() and result.sensor_status[2] & SensorStatus.FAULT
+    mock.inject_health(3, HealthFlags(0))
+    for _ in range(3):
+        link.cycle(SPEEDS)
+    assert not mock.applied_speeds_mm_s()[2].any() and link.status[3] is RobotStatus.FAULT  # mended, not enabled
+    link.enable([3])
+    cycle_until(link, lambda r: mock.applied_speeds_mm_s()[2].all() and r.status[2] is RobotStatus.ENABLED)
+    assert mock.robot_state(3).state is RobotState.RUNNING and link.counters.faults == 2
+
+
+@pytest.mark.parametrize("flag", [HealthFlags.SENSOR_FAULT, HealthFlags.LOW_BATTERY, HealthFlags.BUS_ERROR])
+def test_warnings_are_reported_and_counted_while_the_robot_is_driven_on(colony, wire, flag):
+    mock, link = colony(wire)
+    cycle_until(link, lambda r: mock.applied_speeds_mm_s().all())
+    mock.inject_health(5, flag)
+    result = cycle_until(link, lambda r: r.health[4] & flag)
+    assert link.counters.health_raised[flag] == 1 and link.counters.faults == 0
+    assert sum(link.counters.health_raised.values()) == 1 and mock.injected.health == 1
+    for _ in range(3):
+        result = link.cycle(SPEEDS)
+    assert mock.applied_speeds_mm_s()[4].all() and result.status[4] is RobotStatus.ENABLED
+    assert bool(result.sensor_status[4] & SensorStatus.SENSOR_FAULT) == (flag is HealthFlags.SENSOR_FAULT)
+    assert not result.health[[0, 1, 2, 3, 5, 6, 7]].any()
+
+
+def test_a_fault_planned_at_a_time_reaches_the_host(colony, wire):
+    plan = FaultPlan(health=((2, 0.3, HealthFlags.MOTOR_FAULT | HealthFlags.LOW_BATTERY),))
+    mock, link = colony(wire, faults=plan)
+    result = cycle_until(link, lambda r: r.status[1] is RobotStatus.FAULT, limit=2000)
+    assert result.health[1] == HealthFlags.MOTOR_FAULT | HealthFlags.LOW_BATTERY
+    assert mock.injected.health == 1 and link.counters.faults == 1
+
+
+def test_a_robot_in_fault_after_a_reboot_is_never_driven_by_enable(colony, wire):
+    mock, link = colony(wire)
+    mock.inject_health(2, HealthFlags.MOTOR_FAULT)
+    mock.reboot(2)
+    cycle_until(link, lambda r: r.status[1] in (RobotStatus.REBOOTED, RobotStatus.FAULT) and link.counters.reboots)
+    link.enable([2])
+    result = cycle_until(link, lambda r: r.status[1] is RobotStatus.FAULT)
+    for _ in range(3):
+        result = link.cycle(SPEEDS)
+        assert not mock.applied_speeds_mm_s()[1].any()
+    assert result.status[1] is RobotStatus.FAULT and mock.robot_state(2).state is RobotState.FAULT
+

@@ -190,6 +190,83 @@ def test_odometry_is_the_latest_travel_and_nan_before_any():
     assert result.travel_mm[0].tolist() == [12.0, 13.0] and np.isnan(result.travel_mm[1:]).all()
 
 
+def test_an_older_odometry_arriving_after_a_newer_one_is_ignored_and_counted():
+    session = started()
+    run_cycle(session, 1.0)
+    session.receive(Odometry(1, 10, (50.0, 60.0)), 1.01)
+    session.receive(Odometry(1, 9, (40.0, 45.0)), 1.011)  # delayed past its successor
+    session.receive(Odometry(1, 10, (40.0, 45.0)), 1.012)  # a repeat of the newest
+    _, result = run_cycle(session, 1.02)
+    assert result.travel_mm[0].tolist() == [50.0, 60.0]
+    assert session.counters({}, 0).stale_odometry == 2
+    session.receive(Odometry(1, 11, (51.0, 61.0)), 1.03)
+    session.receive(Odometry(1, 40000, (1.0, 1.0)), 1.031)  # far from any recent seq: a restarted count
+    _, result = run_cycle(session, 1.04)
+    assert result.travel_mm[0].tolist() == [1.0, 1.0] and session.counters({}, 0).stale_odometry == 2
+
+
+def test_after_a_reboot_odometry_counts_from_its_first_seq_again():
+    session = started()
+    session.receive(Odometry(2, 500, (900.0, 900.0)), 1.0)
+    session.receive(hello(2, boot_id=8, state=RobotState.BOOT), 1.01)
+    session.receive(Odometry(2, 3, (1.0, 2.0)), 1.02)
+    _, result = run_cycle(session, 1.03)
+    assert result.travel_mm[1].tolist() == [1.0, 2.0] and session.counters({}, 0).stale_odometry == 0
+
+
+def test_a_fault_heartbeat_stops_driving_and_only_a_report_after_the_clear_re_admits():
+    session = started()
+    run_cycle(session, 1.0)
+    session.receive(hello(2, state=RobotState.FAULT, errors=HealthFlags.MOTOR_FAULT), 1.01)
+    commands, result = run_cycle(session, 1.02, answer=(1, 3))
+    assert result.status[1] is RobotStatus.FAULT and commands[1].flags == CommandFlags.STOP
+    assert result.health[1] == HealthFlags.MOTOR_FAULT and session.counters({}, 0).faults == 1
+    session.enable([2])
+    # A heartbeat sent before the clear reached the robot still says FAULT: ignored while clearing.
+    session.receive(hello(2, state=RobotState.FAULT, errors=HealthFlags.MOTOR_FAULT), 1.03)
+    seq, commands = session.open_cycle(np.full((3, 2), 50.0), 1.04)
+    assert commands[1].flags == CommandFlags.ENABLE | CommandFlags.CLEAR_FAULTS
+    session.receive(SensorReport(2, seq, RANGES, SensorStatus.FAULT), 1.041)  # the clear did not take
+    session.close_cycle(1.05, started_s=1.04, late_s=0.0)
+    assert session.records[2].status is RobotStatus.FAULT and session.counters({}, 0).faults == 2
+    session.enable([2])
+    seq, _ = session.open_cycle(np.full((3, 2), 50.0), 1.06)
+    session.receive(report(2, seq), 1.061)  # motors enabled, no FAULT: driven again
+    result = session.close_cycle(1.07, started_s=1.06, late_s=0.0)
+    assert result.status[1] is RobotStatus.ENABLED and not session.records[2].clearing
+
+
+def test_a_fault_report_before_any_heartbeat_says_so_is_enough():
+    session = started()
+    run_cycle(session, 1.0)
+    _, result = run_cycle(session, 1.02)  # confirmed: no longer clearing
+    seq, _ = session.open_cycle(np.full((3, 2), 50.0), 1.04)
+    session.receive(SensorReport(3, seq, RANGES, SensorStatus.FAULT), 1.041)
+    result = session.close_cycle(1.05, started_s=1.04, late_s=0.0)
+    assert result.status[2] is RobotStatus.FAULT
+
+
+def test_health_flags_are_counted_when_they_appear_not_while_they_stay():
+    session = started()
+    for at, errors in enumerate([HealthFlags.LOW_BATTERY, HealthFlags.LOW_BATTERY, HealthFlags(0),
+                                 HealthFlags.LOW_BATTERY | HealthFlags.BUS_ERROR]):
+        session.receive(hello(1, errors=errors), 1.0 + at / 10)
+    raised = session.counters({}, 0).health_raised
+    assert raised[HealthFlags.LOW_BATTERY] == 2 and raised[HealthFlags.BUS_ERROR] == 1
+    assert raised[HealthFlags.MOTOR_FAULT] == raised[HealthFlags.SENSOR_FAULT] == 0
+    assert session.counters({}, 0).as_dict()["health_low_battery"] == 2
+
+
+def test_a_bad_speed_raises_the_package_s_encode_error():
+    from firmware_protocol import EncodeError, ProtocolError
+
+    session = started()
+    for speeds in (np.full((3, 2), np.nan), np.full((3, 2), 4e4), np.zeros((2, 2)), "fast"):
+        with pytest.raises(EncodeError, match="speeds_mm_s") as caught:
+            session.open_cycle(speeds, 1.0)
+        assert isinstance(caught.value, ProtocolError) and isinstance(caught.value, ValueError)
+
+
 def test_sequence_numbers_wrap():
     session = started(LinkConfig(robot_ids=IDS, first_seq=65534))
     seqs = [run_cycle(session, 1.0 + k * 0.02)[1].seq for k in range(4)]
