@@ -1,5 +1,6 @@
 """The collection tool against a faulty colony: counts that match what was injected, stops explained, rejoins."""
 
+import re
 import time
 
 import numpy as np
@@ -26,10 +27,10 @@ def counted(monkeypatch):
     return snapshots
 
 
-def test_faults_never_reach_the_recording_and_every_one_is_counted(counted, tmp_path, capsys):
+def test_faults_never_reach_the_recording_and_every_one_is_counted(counted, firmware, tmp_path, capsys):
     out = tmp_path / "faulty.cds"
-    args = ["--mock", "serial", "--duration", "3", "--out", str(out), "--quiet", "--mock-watchdog-s", "2",
-            "--mock-faults", "drop=0.05,corrupt_serial=0.02"]
+    args = ["--mock", "serial", "--mock-firmware", firmware, "--duration", "3", "--out", str(out), "--quiet",
+            "--mock-watchdog-s", "2", "--mock-faults", "drop=0.05,corrupt_serial=0.02"]
     assert main(args) == 0
     data = load_dataset(out)
     printed = capsys.readouterr().out
@@ -66,11 +67,12 @@ def stall_once(monkeypatch, at_cycle, seconds):
     monkeypatch.setattr(Link, "cycle", stalled)
 
 
-def test_a_host_stall_trips_every_watchdog_and_the_tool_says_so(monkeypatch, tmp_path, capsys):
+def test_a_host_stall_trips_every_watchdog_and_the_tool_says_so(monkeypatch, firmware, tmp_path, capsys):
     # Three times the robots' 250 ms watchdog (long enough that this machine's own stalls do not trip it).
     stall_once(monkeypatch, 10, 0.75)
     out = tmp_path / "stalled.cds"
-    assert main(["--mock", "can", "--steps", "40", "--out", str(out), "--quiet", "--mock-watchdog-s", "0.25"]) == 0
+    assert main(["--mock", "can", "--mock-firmware", firmware, "--steps", "40", "--out", str(out), "--quiet",
+                 "--mock-watchdog-s", "0.25"]) == 0
     data = load_dataset(out)
     printed = capsys.readouterr().out
     assert number(printed, "watchdog trips") == 8 and number(printed, "re-enables") == 0
@@ -94,11 +96,11 @@ def test_with_reenable_the_robots_are_driven_again_after_a_stall(monkeypatch, tm
 
 
 @pytest.mark.parametrize("wire", ["can", "serial"])
-def test_an_unplugged_robot_rejoins_and_is_counted(wire, counted, tmp_path, capsys):
+def test_an_unplugged_robot_rejoins_and_is_counted(wire, firmware, counted, tmp_path, capsys):
     out = tmp_path / "unplugged.cds"
     # Robot 3 off the wire for 1 s, from 1 s after the mock started: its watchdog trips, it goes OFFLINE.
-    args = ["--mock", wire, "--duration", "3.5", "--out", str(out), "--quiet", "--reenable",
-            "--mock-faults", "unplug=3:1:1"]
+    args = ["--mock", wire, "--mock-firmware", firmware, "--duration", "3.5", "--out", str(out), "--quiet",
+            "--reenable", "--mock-faults", "unplug=3:1:1"]
     assert main(args) == 0
     data = load_dataset(out)
     printed = capsys.readouterr().out
@@ -109,3 +111,25 @@ def test_an_unplugged_robot_rejoins_and_is_counted(wire, counted, tmp_path, caps
     last_steps = data.step >= data.step.max() - 25
     assert data.valid[three & last_steps].any() and not data.valid[three].all()  # driven again after its rejoin
     assert "robot 3 stopped at step" in printed and "went silent" in printed
+
+
+@pytest.mark.parametrize("wire", ["can", "serial"])
+def test_a_robot_reporting_a_motor_fault_is_never_driven_again_and_the_summary_says_why(
+    wire, firmware, counted, tmp_path, capsys,
+):
+    out = tmp_path / "fault.cds"
+    args = ["--mock", wire, "--mock-firmware", firmware, "--duration", "2", "--out", str(out), "--quiet",
+            "--reenable", "--mock-watchdog-s", "2", "--mock-faults", "health=3:0.8:motor_fault,health=6:0.5:low_battery"]
+    assert main(args) == 0
+    data = load_dataset(out)
+    printed = capsys.readouterr().out
+    (counters, injected), = counted
+    assert counters.faults == 1 and injected.health == 2 and number(printed, "faults") == 1
+    stopped = re.search(r"robot 3 stopped at step (\d+) \([^)]*\): they reported a hardware fault.*: MOTOR_FAULT", printed)
+    assert stopped, printed
+    at, three = int(stopped.group(1)), data.robot == 3
+    assert 0 < at < data.step.max() - 10 and data.valid[three & (data.step < at)].any()
+    assert not data.valid[three & (data.step >= at)].any()  # --reenable never re-enables a FAULT
+    assert (data.actions[three & (data.step > at)] == 0).all()  # told to stand still from then on
+    assert data.valid[(data.robot == 6) & (data.step > at)].mean() > 0.8  # a low battery is reported, not stopped
+    assert "robot 3 in FAULT when the run ended" in printed and "robot 6 reported LOW_BATTERY" in printed

@@ -1,8 +1,10 @@
 """tools/collect_from_robots.py end to end against the mock colony, over CAN and serial."""
 
+import re
+
 import numpy as np
 import pytest
-from tool_runs import eventually, number
+from tool_runs import capture_mocks, eventually, number
 
 from colony import cli, load_dataset
 from colony.hardware.mock import simulated_colony
@@ -12,10 +14,11 @@ from tools.collect_from_robots import _parser, main, parse_faults
 
 
 @pytest.mark.parametrize("wire", ["can", "serial"])
-def test_collect_train_and_drive_with_the_trained_controller(wire, tmp_path, capsys):
+def test_collect_train_and_drive_with_the_trained_controller(wire, firmware, tmp_path, capsys):
     data = tmp_path / "rule.cds"
     # A long mock watchdog: this test is about the data path, and a stalled VM must not latch robots.
-    assert main(["--mock", wire, "--steps", "60", "--out", str(data), "--quiet", "--mock-watchdog-s", "2"]) == 0
+    assert main(["--mock", wire, "--mock-firmware", firmware, "--steps", "60", "--out", str(data), "--quiet",
+                 "--mock-watchdog-s", "2"]) == 0
     missing = number(capsys.readouterr().out, "readings missing")
     recorded = load_dataset(data)
     assert len(recorded) == 8 * 60 and recorded.metadata["source"] == "hardware"
@@ -28,8 +31,8 @@ def test_collect_train_and_drive_with_the_trained_controller(wire, tmp_path, cap
     assert cli.main(["train", str(data), "--out", str(weights), "--trials", "30000", "--quiet"]) == 0
     assert MLPController.load(weights).n_inputs == 7
     driven = tmp_path / "neural.cds"
-    assert main(["--mock", wire, "--steps", "30", "--controller", str(weights), "--out", str(driven), "--quiet",
-                 "--mock-watchdog-s", "2"]) == 0
+    assert main(["--mock", wire, "--mock-firmware", firmware, "--steps", "30", "--controller", str(weights),
+                 "--out", str(driven), "--quiet", "--mock-watchdog-s", "2"]) == 0
     again = load_dataset(driven)
     assert len(again) == 8 * 30
     np.testing.assert_allclose(
@@ -193,3 +196,90 @@ def test_a_port_the_user_may_not_open_gets_a_permission_hint(tmp_path, capsys, m
     err = capsys.readouterr().err
     assert "/dev/ttyUSB0" in err and "add your user to the device's group" in err and "Traceback" not in err
     assert not out.exists()
+
+
+def test_without_out_the_robots_are_driven_and_nothing_is_written(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    made = capture_mocks(monkeypatch)
+    assert main(["--mock", "can", "--steps", "40", "--quiet", "--mock-watchdog-s", "2"]) == 0
+    printed = capsys.readouterr().out
+    assert "drive only (no --out, nothing recorded)" in printed and "rows written" not in printed
+    assert list(tmp_path.iterdir()) == []
+    assert made and made[0].robot_state(1).commands_received >= 40  # driven all the same
+    driven = re.search(r"(\d+) of 320 robot-cycles driven on a fresh reading", printed)
+    assert driven and int(driven.group(1)) > 160, printed
+
+
+def test_a_drive_only_run_may_still_log_the_bus(tmp_path, capsys):
+    log = tmp_path / "bus.asc"
+    assert main(["--mock", "can", "--steps", "10", "--quiet", "--mock-watchdog-s", "2", "--bus-log", str(log)]) == 0
+    assert log.stat().st_size > 0 and sorted(p.name for p in tmp_path.iterdir()) == ["bus.asc"]
+
+
+@pytest.fixture()
+def no_can_config(monkeypatch, tmp_path):
+    """python-can's configuration emptied: no CAN_* variables, a home folder without ~/.canrc, a clean cwd."""
+    for name in ("CAN_INTERFACE", "CAN_CHANNEL", "CAN_BITRATE", "CAN_CONFIG"):
+        monkeypatch.delenv(name, raising=False)
+    home = tmp_path / "home"
+    home.mkdir()
+    monkeypatch.setenv("HOME", str(home))
+    monkeypatch.chdir(tmp_path)
+    import can.util
+
+    monkeypatch.setattr(can.util, "CONFIG_FILES", [str(home / ".canrc")])
+    return home
+
+
+@pytest.mark.parametrize("source", ["environment", "canrc"])
+def test_without_interface_the_tool_uses_python_can_s_configuration(source, no_can_config, monkeypatch, tmp_path):
+    from firmware_protocol.mock import MockColony
+    from wires import unique_channel
+    from constant_physics import ConstantPhysics
+
+    channel = unique_channel()
+    if source == "environment":
+        monkeypatch.setenv("CAN_INTERFACE", "virtual")
+        monkeypatch.setenv("CAN_CHANNEL", channel)
+    else:
+        (no_can_config / ".canrc").write_text(f"[default]\ninterface = virtual\nchannel = {channel}\n")
+    mock = MockColony(ConstantPhysics(), watchdog_s=2.0)
+    mock.serve_can(channel)
+    out = tmp_path / "configured.cds"
+    with mock:
+        assert main(["--steps", "10", "--out", str(out), "--quiet", "--watchdog-s", "2"]) == 0
+        assert mock.robot_state(1).commands_received >= 10
+    assert load_dataset(out).metadata["transport"] == "can:virtual"
+
+
+@pytest.mark.parametrize(
+    ("config", "phrase"),
+    [
+        ({}, "python-can's configuration: CAN_INTERFACE and CAN_CHANNEL, or ~/.canrc"),
+        ({"CAN_INTERFACE": "virtual"}, "'virtual' needs a channel"),
+        ({"CAN_INTERFACE": "no-such-interface", "CAN_CHANNEL": "x"}, "names an interface it does not know"),
+        ({"CAN_CONFIG": "{not json"}, "cannot read python-can's configuration"),
+    ],
+)
+def test_an_incomplete_python_can_configuration_is_a_clear_error(config, phrase, no_can_config, monkeypatch, capsys):
+    for name, value in config.items():
+        monkeypatch.setenv(name, value)
+    assert main(["--steps", "5", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert phrase in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize(
+    ("argv", "phrase"),
+    [
+        (["--serial", "/dev/ttyUSB0", "--mock-firmware", "c"], "--mock-firmware chooses the mock robots' firmware"),
+        (["--mock", "can", "--mock-faults", "health=3:1:melted"], "ROBOT:AT:FLAGS"),
+        (["--mock", "can", "--mock-faults", "health=3:1"], "ROBOT:AT:FLAGS"),
+        (["--mock", "can", "--mock-faults", "health=40:1:motor_fault"], "not in"),
+        (["--mock", "can", "--mock-faults", "health=3:-1:low_battery"], "at_s must be a finite number"),
+    ],
+)
+def test_firmware_and_health_options_are_checked(argv, phrase, tmp_path, capsys):
+    assert main([*argv, "--steps", "5", "--out", str(tmp_path / "x.cds"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert phrase in err and "Traceback" not in err and not (tmp_path / "x.cds").exists()

@@ -146,8 +146,8 @@ def test_killed_run_is_readable_up_to_the_last_flush(tmp_path):
     assert cycles_run - len(steps) <= 0.2 * 50 + 2
 
 
-def test_killed_host_leaves_every_robot_stopped_within_the_watchdog(tmp_path):
-    mock = simulated_colony("empty", seed=1, watchdog_s=0.1)
+def test_killed_host_leaves_every_robot_stopped_within_the_watchdog(firmware, tmp_path):
+    mock = simulated_colony("empty", seed=1, watchdog_s=0.1, firmware=firmware)
     (port,) = mock.serve_serial(shared=True)
     mock.start()
     try:

@@ -225,3 +225,31 @@ def test_a_robot_whose_reading_is_stale_is_not_driven_blind(wire):
     finally:
         link.stop()
         mock.stop()
+
+
+@pytest.mark.parametrize("wire", ["can", "serial"])
+def test_a_faulty_robot_shows_its_health_in_the_infos_and_is_never_driven(wire, firmware):
+    from firmware_protocol import HealthFlags
+
+    mock = simulated_colony("empty", seed=5, watchdog_s=2.0, firmware=firmware)
+    link = Link(serve(mock, wire), LinkConfig(hello_timeout_s=5.0))
+    try:
+        env = hardware_env(link, max_cycles=400)
+        env.reset()
+        go = {a: np.array([0.5, 0.5], np.float32) for a in env.agents}
+        mock.inject_health(3, HealthFlags.MOTOR_FAULT)
+        mock.inject_health(6, HealthFlags.LOW_BATTERY)
+        for _ in range(40):
+            *_, infos = env.step(go)
+            if infos["robot_2"]["status"] == "fault" and infos["robot_5"]["health"]:
+                break
+        assert infos["robot_2"]["status"] == "fault" and infos["robot_2"]["health"] == ("MOTOR_FAULT",)
+        assert infos["robot_5"]["health"] == ("LOW_BATTERY",) and infos["robot_0"]["health"] == ()
+        env.reset()  # re-enables every robot; robot 3's hardware still reports the fault
+        for _ in range(10):
+            *_, infos = env.step(go)
+            assert not mock.applied_speeds_mm_s()[2].any()
+        assert infos["robot_2"]["status"] == "fault" and infos["robot_5"]["status"] in ("enabled", "stale")
+    finally:
+        link.stop()
+        mock.stop()

@@ -91,10 +91,11 @@ def check_killed_host_leaves_every_robot_stopped(robots, lines, host):
     assert lines.until(lambda seen: seen[-1:] == ["colony mock-robots: stopped"])
 
 
-def test_a_killed_host_leaves_every_serial_mock_robot_stopped_within_its_watchdog(tmp_path):
-    robots, lines = start_mock_robots("--serial")
+def test_a_killed_host_leaves_every_serial_mock_robot_stopped_within_its_watchdog(firmware, tmp_path):
+    robots, lines = start_mock_robots("--serial", "--firmware", firmware)
     try:
         printed = lines.until(lambda seen: any(line.startswith("serial: ") for line in seen))
+        assert f"{firmware} firmware" in printed[0]
         (port,) = [line.split(": ", 1)[1] for line in printed if line.startswith("serial: ")]
         tool = subprocess.Popen(
             [sys.executable, str(TOOL), "--serial", port, "--watchdog-s", str(WATCHDOG_S), "--duration", "120",
@@ -117,9 +118,9 @@ def free_udp_port():
         return probe.getsockname()[1]
 
 
-def test_a_killed_host_leaves_every_udp_multicast_mock_robot_stopped_within_its_watchdog():
+def test_a_killed_host_leaves_every_udp_multicast_mock_robot_stopped_within_its_watchdog(firmware):
     port = str(free_udp_port())  # udp_multicast echoes across the machine: a port of this test's own
-    robots, lines = start_mock_robots("--can", "--port", port)
+    robots, lines = start_mock_robots("--can", "--port", port, "--firmware", firmware)
     try:
         printed = lines.until(lambda seen: any(line.startswith("can: ") for line in seen))
         (channel,) = [re.search(r"--channel (\S+)", line).group(1) for line in printed if line.startswith("can: ")]
@@ -162,3 +163,14 @@ def test_every_flag_has_a_help_text_with_its_default():
     for action in sub._actions:
         if action.dest != "help":
             assert action.help and "default" in action.help, action.option_strings
+
+
+def test_a_c_firmware_that_cannot_be_built_is_a_clear_error(monkeypatch, tmp_path, capsys):
+    from firmware_protocol.mock.c_library import LIBRARY_ENV
+
+    monkeypatch.delenv(LIBRARY_ENV, raising=False)
+    monkeypatch.setenv("COLONY_C_FIRMWARE_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setenv("CC", str(tmp_path / "no-such-compiler"))
+    assert main(["mock-robots", "--serial", "--firmware", "c", "--duration", "1"]) == 2
+    err = capsys.readouterr().err
+    assert "cannot start the mock robots" in err and "C firmware" in err and "Traceback" not in err
