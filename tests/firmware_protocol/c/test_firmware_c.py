@@ -21,8 +21,9 @@ ARM = shutil.which("arm-none-eabi-gcc")
 FIRMWARE = [C_DIR / "colony_firmware.c", C_DIR / "colony_protocol.c"]
 REPLY_BUDGET_NS = 1_000_000
 """docs/bridge.md's reply-time budget: a command's replies handed to the HAL within 1 ms of its frame."""
-HOST_MARGIN = 20
-"""The host must meet the budget twenty times over, the margin docs/bridge.md gives a 48 MHz Cortex-M0+."""
+HOST_MARGIN = 200
+"""The host must meet the budget 200 times over: docs/bridge.md's estimate of how many more instructions a
+second this host retires than a 48 MHz Cortex-M0+."""
 FLASH_LIMIT, RAM_LIMIT = 8 * 1024, 1024
 """The example robot image's flash and static RAM stay within what docs/bridge.md promises."""
 
