@@ -31,26 +31,43 @@ __all__ = ["FaultPlan", "FaultCounters", "FaultInjector", "OutgoingFrame"]
 _SENSOR_TYPES = (SensorLow, SensorHigh, SensorReport)
 
 
-def _unplugs(value: object) -> tuple[tuple[int, float, float], ...]:
-    """Check ``FaultPlan.unplug``: (robot_id, at_s, duration_s) triples, times finite and >= 0, durations > 0."""
+def _timed(field: str, value: object, third: str) -> list[tuple[int, float, object]]:
+    """Check ``FaultPlan.<field>``: (robot_id, at_s, <third>) triples, robot ids >= 1, times finite and >= 0."""
     try:
         items = tuple(tuple(item) for item in value)  # type: ignore[attr-defined]
     except TypeError:
-        raise ValueError(f"FaultPlan.unplug must be (robot_id, at_s, duration_s) triples, got {value!r}") from None
+        raise ValueError(f"FaultPlan.{field} must be (robot_id, at_s, {third}) triples, got {value!r}") from None
     out = []
     for item in items:
         if len(item) != 3:
-            raise ValueError(f"FaultPlan.unplug entries are (robot_id, at_s, duration_s), got {item!r}")
-        robot_id, at_s, duration_s = item
+            raise ValueError(f"FaultPlan.{field} entries are (robot_id, at_s, {third}), got {item!r}")
+        robot_id, at_s, other = item
         if type(robot_id) is not int or robot_id < 1:
-            raise ValueError(f"FaultPlan.unplug robot id must be an int >= 1, got {robot_id!r} in {item!r}")
-        for name, number, low_ok in (("at_s", at_s, True), ("duration_s", duration_s, False)):
-            if isinstance(number, bool) or not isinstance(number, (int, float)) or not math.isfinite(number) or (
-                number < 0 if low_ok else number <= 0
-            ):
-                bound = ">= 0" if low_ok else "> 0"
-                raise ValueError(f"FaultPlan.unplug {name} must be a finite number {bound} of seconds, got {item!r}")
-        out.append((robot_id, float(at_s), float(duration_s)))
+            raise ValueError(f"FaultPlan.{field} robot id must be an int >= 1, got {robot_id!r} in {item!r}")
+        seconds = _seconds(at_s)
+        if seconds is None or seconds < 0:
+            raise ValueError(f"FaultPlan.{field} at_s must be a finite number >= 0 of seconds, got {item!r}")
+        out.append((robot_id, seconds, other))
+    return out
+
+
+def _seconds(value: object) -> float | None:
+    """``value`` as a float if it is a finite int or float (not a bool), else None."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        return None
+    return float(value)
+
+
+def _unplugs(value: object) -> tuple[tuple[int, float, float], ...]:
+    """Check ``FaultPlan.unplug``: (robot_id, at_s, duration_s) triples, durations finite and > 0."""
+    out = []
+    for robot_id, at_s, duration_s in _timed("unplug", value, "duration_s"):
+        seconds = _seconds(duration_s)
+        if seconds is None or seconds <= 0:
+            raise ValueError(
+                f"FaultPlan.unplug duration_s must be a finite number > 0 of seconds, got {(robot_id, at_s, duration_s)!r}"
+            )
+        out.append((robot_id, at_s, seconds))
     return tuple(out)
 
 
@@ -60,22 +77,13 @@ HARDWARE_HEALTH = HealthFlags.MOTOR_FAULT | HealthFlags.SENSOR_FAULT | HealthFla
 
 def _health(value: object) -> tuple[tuple[int, float, HealthFlags], ...]:
     """Check ``FaultPlan.health``: (robot_id, at_s, flags) triples, flags within HARDWARE_HEALTH."""
-    try:
-        items = tuple(tuple(item) for item in value)  # type: ignore[attr-defined]
-    except TypeError:
-        raise ValueError(f"FaultPlan.health must be (robot_id, at_s, flags) triples, got {value!r}") from None
     out = []
-    for item in items:
-        if len(item) != 3:
-            raise ValueError(f"FaultPlan.health entries are (robot_id, at_s, flags), got {item!r}")
-        robot_id, at_s, flags = item
-        if type(robot_id) is not int or robot_id < 1:
-            raise ValueError(f"FaultPlan.health robot id must be an int >= 1, got {robot_id!r} in {item!r}")
-        if isinstance(at_s, bool) or not isinstance(at_s, (int, float)) or not math.isfinite(at_s) or at_s < 0:
-            raise ValueError(f"FaultPlan.health at_s must be a finite number >= 0 of seconds, got {item!r}")
-        if type(flags) not in (int, HealthFlags) or flags < 0 or flags & ~HARDWARE_HEALTH:
-            raise ValueError(f"FaultPlan.health flags must be HealthFlags of {HARDWARE_HEALTH!r}, got {item!r}")
-        out.append((robot_id, float(at_s), HealthFlags(flags)))
+    for robot_id, at_s, flags in _timed("health", value, "flags"):
+        if isinstance(flags, bool) or not isinstance(flags, int) or flags < 0 or flags & ~int(HARDWARE_HEALTH):
+            raise ValueError(
+                f"FaultPlan.health flags must be HealthFlags of {HARDWARE_HEALTH!r}, got {(robot_id, at_s, flags)!r}"
+            )
+        out.append((robot_id, at_s, HealthFlags(flags)))
     return tuple(out)
 
 

@@ -114,6 +114,24 @@ static int send_serial(void *context, const uint8_t *bytes, size_t length)
     return 0;
 }
 
+/* The test HAL over `state`, zeroed. */
+static colony_hal_t test_hal(test_hal_t *state)
+{
+    colony_hal_t hal;
+    memset(state, 0, sizeof *state);
+    hal.context = state;
+    hal.now_ms = now_ms;
+    hal.read_ranges = read_ranges;
+    hal.read_sensor_status = read_sensor_status;
+    hal.set_wheels = set_wheels;
+    hal.read_odometry = read_odometry;
+    hal.read_health = read_health;
+    hal.random16 = random16;
+    hal.send_can = send_can;
+    hal.send_serial = send_serial;
+    return hal;
+}
+
 static void random_inputs(test_hal_t *hal)
 {
     unsigned i;
@@ -176,17 +194,7 @@ static void run(colony_wire_t wire, unsigned long steps)
     test_hal_t state;
     unsigned long step;
     uint16_t seq = 0u;
-    memset(&state, 0, sizeof state);
-    hal.context = &state;
-    hal.now_ms = now_ms;
-    hal.read_ranges = read_ranges;
-    hal.read_sensor_status = read_sensor_status;
-    hal.set_wheels = set_wheels;
-    hal.read_odometry = read_odometry;
-    hal.read_health = read_health;
-    hal.random16 = random16;
-    hal.send_can = send_can;
-    hal.send_serial = send_serial;
+    hal = test_hal(&state);
     colony_fw_default_config(&config, 3u, wire);
     config.odometry_every = 2u;
     state.now = 0xFFFFF000u; /* the clock wraps during the run */
@@ -262,17 +270,7 @@ static double time_commands(colony_wire_t wire)
     double best = 1e30;
     unsigned batch, i;
     uint16_t seq = 0u;
-    memset(&state, 0, sizeof state);
-    hal.context = &state;
-    hal.now_ms = now_ms;
-    hal.read_ranges = read_ranges;
-    hal.read_sensor_status = read_sensor_status;
-    hal.set_wheels = set_wheels;
-    hal.read_odometry = read_odometry;
-    hal.read_health = read_health;
-    hal.random16 = random16;
-    hal.send_can = send_can;
-    hal.send_serial = send_serial;
+    hal = test_hal(&state);
     colony_fw_default_config(&config, 3u, wire);
     (void)colony_fw_init(&fw, &hal, &config);
     colony_fw_boot(&fw);

@@ -97,7 +97,10 @@ def test_the_same_seed_injects_the_same_faults():
     [("drop", 1.5), ("duplicate", -0.1), ("reorder", True), ("delay_s", (0.2, 0.1)), ("delay_s", "x"),
      ("bus_error_every", 0), ("seed", -1), ("corrupt_serial", float("nan")), ("unplug", 3), ("unplug", ((3, 1.0),)),
      ("unplug", ((0, 1.0, 1.0),)), ("unplug", ((3, -1.0, 1.0),)), ("unplug", ((3, 1.0, 0.0),)),
-     ("unplug", ((3, 1.0, float("inf")),)), ("unplug", ((True, 1.0, 1.0),))],
+     ("unplug", ((3, 1.0, float("inf")),)), ("unplug", ((True, 1.0, 1.0),)),
+     ("health", 3), ("health", ((3, 1.0),)), ("health", ((0, 1.0, 2),)), ("health", ((3, -1.0, 2),)),
+     ("health", ((3, 1.0, 1),)), ("health", ((3, 1.0, 0x40),)), ("health", ((3, 1.0, True),)),
+     ("health", ((3, float("nan"), 2),))],
 )
 def test_bad_plans_are_refused(field, value):
     with pytest.raises(ValueError, match=f"FaultPlan.{field}"):
@@ -123,3 +126,11 @@ def test_decoder_drop_reasons_for_noise():
     decoder = SerialDecoder()
     decoder.feed(b"\x55" * 7 + b"\x00")
     assert decoder.dropped == {DropReason.FRAMING: 1}
+
+
+def test_a_health_plan_keeps_its_entries_as_health_flags():
+    from firmware_protocol import HealthFlags
+
+    plan = FaultPlan(health=[(3, 1, 0x0A), (3, 2.5, HealthFlags(0))])
+    assert plan.health == ((3, 1.0, HealthFlags.MOTOR_FAULT | HealthFlags.LOW_BATTERY), (3, 2.5, HealthFlags(0)))
+    assert all(type(flags) is HealthFlags for _, _, flags in plan.health)
