@@ -556,6 +556,7 @@ def test_a_robot_that_reports_a_motor_fault_is_never_driven_until_it_is_mended_a
     assert mock.robot_state(3).state is RobotState.RUNNING and link.counters.faults == 2
 
 
+@pytest.mark.parametrize("wire", ["can", "serial_per_robot"])  # two wires of the four: the flags are wire-blind
 @pytest.mark.parametrize("flag", [HealthFlags.SENSOR_FAULT, HealthFlags.LOW_BATTERY, HealthFlags.BUS_ERROR])
 def test_warnings_are_reported_and_counted_while_the_robot_is_driven_on(colony, wire, flag):
     mock, link = colony(wire)
