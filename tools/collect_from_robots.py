@@ -156,7 +156,7 @@ def collect(args: argparse.Namespace, signals: Signals) -> int:
     meta = {
         "source": "hardware",
         "transport": "mock-" + args.mock if args.mock else ("serial" if args.serial else f"can:{args.interface}"),
-        "firmware": args.mock_firmware if args.mock else "robots'",
+        "mock_firmware": args.mock_firmware if args.mock else None,
         "robot_ids": list(robot_ids),
         "rate_hz": args.rate,
         "cell_mm": args.cell_mm,

@@ -205,8 +205,7 @@ def check_source(args: argparse.Namespace, robot_ids: tuple[int, ...]) -> None:
     """Refuse a missing or ambiguous choice of robots before anything is opened.
 
     Without --serial or --mock the robots are on CAN: ``args.interface``, ``args.channel`` and
-    ``args.bitrate`` are completed from python-can's configuration where not given, and
-    ``args.can_source`` says where they came from.
+    ``args.bitrate`` are completed from python-can's configuration where not given.
     """
     can_options = args.interface or args.channel
     if args.mock and (args.serial or can_options):
@@ -215,10 +214,8 @@ def check_source(args: argparse.Namespace, robot_ids: tuple[int, ...]) -> None:
         raise ConfigError("choose one wire: --serial, or --interface/--channel for CAN, not both")
     if args.mock_firmware != "python" and not args.mock:
         raise ConfigError("--mock-firmware chooses the mock robots' firmware; it needs --mock can|serial")
-    args.can_source = None
     if not (args.mock or args.serial):
         config = {} if args.interface and args.channel else _python_can_config()
-        args.can_source = "flags" if args.interface and args.channel else "python-can configuration"
         args.interface = args.interface or config.get("interface")
         args.channel = args.channel or config.get("channel")
         if args.bitrate is None and config.get("bitrate") is not None:

@@ -22,6 +22,7 @@ def test_collect_train_and_drive_with_the_trained_controller(wire, firmware, tmp
     missing = number(capsys.readouterr().out, "readings missing")
     recorded = load_dataset(data)
     assert len(recorded) == 8 * 60 and recorded.metadata["source"] == "hardware"
+    assert recorded.metadata["mock_firmware"] == firmware
     assert recorded.metadata["complete"] is True
     np.testing.assert_array_equal(recorded.robot, np.tile(np.arange(1, 9), 60))  # robot ids, in row order
     x, y = recorded.training_arrays()
