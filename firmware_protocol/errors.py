@@ -5,10 +5,11 @@ Every class also inherits the builtin it refines, so callers may catch either::
     ProtocolError
      +-- EncodeError(ValueError)              a value cannot be put on the wire (NaN, out of range, bad id)
      +-- DecodeError(ValueError)              bytes do not form a valid message (length, reserved bits, COBS)
-     |    +-- ChecksumError(ValueError)        a serial frame's CRC-16 does not match its contents
+     |    +-- ChecksumError(ValueError)        a serial frame's CRC-16 or a command's CRC-8 does not match
      |    +-- UnknownMessageError(LookupError) an identifier or kind code names no message of this schema
      |    +-- DecodeTypeError(TypeError)       a decoder was given no bytes-like data, or an id that is no int
      +-- VersionMismatchError(ValueError)     the peer speaks another protocol version or schema hash
+ +-- FirmwareBuildError(RuntimeError)     the C firmware could not be built or loaded for the mock
      +-- LinkError(OSError)                   the link to the robots failed (dead receive thread, closed link)
           +-- TransportError(OSError)          a bus or port failed: open, send, receive, bus-off
           |    +-- BusLogError(OSError)         a bus log (python-can listener) failed; the frame itself went through
@@ -28,6 +29,7 @@ __all__ = [
     "UnknownMessageError",
     "DecodeTypeError",
     "VersionMismatchError",
+    "FirmwareBuildError",
     "LinkError",
     "TransportError",
     "BusLogError",
@@ -48,7 +50,7 @@ class DecodeError(ProtocolError, ValueError):
 
 
 class ChecksumError(DecodeError):
-    """A serial frame's CRC-16/CCITT-FALSE does not match the bytes it covers."""
+    """A serial frame's CRC-16/CCITT-FALSE, or a command payload's CRC-8, does not match the bytes it covers."""
 
 
 class UnknownMessageError(DecodeError, LookupError):
@@ -70,6 +72,10 @@ class VersionMismatchError(ProtocolError, ValueError):
         super().__init__(message)
         self.expected = expected
         self.actual = actual
+
+
+class FirmwareBuildError(ProtocolError, RuntimeError):
+    """The C firmware could not be compiled or loaded to run in the mock (no C compiler, a compile error)."""
 
 
 class LinkError(ProtocolError, OSError):

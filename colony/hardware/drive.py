@@ -26,7 +26,8 @@ DRIVEN = frozenset({RobotStatus.ENABLED, RobotStatus.STALE})
 silence) are not valid for a controller."""
 HALTED = frozenset({RobotStatus.WATCHDOG, RobotStatus.REBOOTED, RobotStatus.REJOINED})
 """Robots stopped until re-enabled. An emergency stop (STOPPED) is never among them: whoever
-pressed it decides when the robot moves again."""
+pressed it decides when the robot moves again; nor is a robot in FAULT: its hardware must be
+mended first."""
 
 
 @dataclass(frozen=True, slots=True)

@@ -24,32 +24,66 @@ from typing import Any
 import numpy as np
 
 from firmware_protocol.wire.messages import Command, Message, SensorHigh, SensorLow, SensorReport
+from firmware_protocol.wire.vocabulary import HealthFlags
 
 __all__ = ["FaultPlan", "FaultCounters", "FaultInjector", "OutgoingFrame"]
 
 _SENSOR_TYPES = (SensorLow, SensorHigh, SensorReport)
 
 
-def _unplugs(value: object) -> tuple[tuple[int, float, float], ...]:
-    """Check ``FaultPlan.unplug``: (robot_id, at_s, duration_s) triples, times finite and >= 0, durations > 0."""
+def _timed(field: str, value: object, third: str) -> list[tuple[int, float, object]]:
+    """Check ``FaultPlan.<field>``: (robot_id, at_s, <third>) triples, robot ids >= 1, times finite and >= 0."""
     try:
         items = tuple(tuple(item) for item in value)  # type: ignore[attr-defined]
     except TypeError:
-        raise ValueError(f"FaultPlan.unplug must be (robot_id, at_s, duration_s) triples, got {value!r}") from None
+        raise ValueError(f"FaultPlan.{field} must be (robot_id, at_s, {third}) triples, got {value!r}") from None
     out = []
     for item in items:
         if len(item) != 3:
-            raise ValueError(f"FaultPlan.unplug entries are (robot_id, at_s, duration_s), got {item!r}")
-        robot_id, at_s, duration_s = item
+            raise ValueError(f"FaultPlan.{field} entries are (robot_id, at_s, {third}), got {item!r}")
+        robot_id, at_s, other = item
         if type(robot_id) is not int or robot_id < 1:
-            raise ValueError(f"FaultPlan.unplug robot id must be an int >= 1, got {robot_id!r} in {item!r}")
-        for name, number, low_ok in (("at_s", at_s, True), ("duration_s", duration_s, False)):
-            if isinstance(number, bool) or not isinstance(number, (int, float)) or not math.isfinite(number) or (
-                number < 0 if low_ok else number <= 0
-            ):
-                bound = ">= 0" if low_ok else "> 0"
-                raise ValueError(f"FaultPlan.unplug {name} must be a finite number {bound} of seconds, got {item!r}")
-        out.append((robot_id, float(at_s), float(duration_s)))
+            raise ValueError(f"FaultPlan.{field} robot id must be an int >= 1, got {robot_id!r} in {item!r}")
+        seconds = _seconds(at_s)
+        if seconds is None or seconds < 0:
+            raise ValueError(f"FaultPlan.{field} at_s must be a finite number >= 0 of seconds, got {item!r}")
+        out.append((robot_id, seconds, other))
+    return out
+
+
+def _seconds(value: object) -> float | None:
+    """``value`` as a float if it is a finite int or float (not a bool), else None."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        return None
+    return float(value)
+
+
+def _unplugs(value: object) -> tuple[tuple[int, float, float], ...]:
+    """Check ``FaultPlan.unplug``: (robot_id, at_s, duration_s) triples, durations finite and > 0."""
+    out = []
+    for robot_id, at_s, duration_s in _timed("unplug", value, "duration_s"):
+        seconds = _seconds(duration_s)
+        if seconds is None or seconds <= 0:
+            raise ValueError(
+                f"FaultPlan.unplug duration_s must be a finite number > 0 of seconds, got {(robot_id, at_s, duration_s)!r}"
+            )
+        out.append((robot_id, at_s, seconds))
+    return tuple(out)
+
+
+HARDWARE_HEALTH = HealthFlags.MOTOR_FAULT | HealthFlags.SENSOR_FAULT | HealthFlags.LOW_BATTERY | HealthFlags.BUS_ERROR
+"""The health flags a robot's hardware reports (and the mock can inject); WATCHDOG_TRIPPED is the firmware's."""
+
+
+def _health(value: object) -> tuple[tuple[int, float, HealthFlags], ...]:
+    """Check ``FaultPlan.health``: (robot_id, at_s, flags) triples, flags within HARDWARE_HEALTH."""
+    out = []
+    for robot_id, at_s, flags in _timed("health", value, "flags"):
+        if isinstance(flags, bool) or not isinstance(flags, int) or flags < 0 or flags & ~int(HARDWARE_HEALTH):
+            raise ValueError(
+                f"FaultPlan.health flags must be HealthFlags of {HARDWARE_HEALTH!r}, got {(robot_id, at_s, flags)!r}"
+            )
+        out.append((robot_id, at_s, HealthFlags(flags)))
     return tuple(out)
 
 
@@ -72,6 +106,8 @@ class FaultPlan:
         bus_error_every: put out a bus error after every this many frames (None: never).
         unplug: (robot_id, at_s, duration_s) triples: that robot is off the wire (hears and sends
             nothing) from ``at_s`` after the colony started, for ``duration_s``, s.
+        health: (robot_id, at_s, flags) triples: from ``at_s`` after the colony started that
+            robot's hardware reports ``flags`` (HealthFlags; 0 clears), as ``MockColony.inject_health``.
         seed: seeds the generator; the same seed and traffic give the same faults.
     """
 
@@ -83,6 +119,7 @@ class FaultPlan:
     truncate_serial: float = 0.0
     bus_error_every: int | None = None
     unplug: tuple[tuple[int, float, float], ...] = ()
+    health: tuple[tuple[int, float, HealthFlags], ...] = ()
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -99,6 +136,7 @@ class FaultPlan:
         if every is not None and (type(every) is not int or every < 1):
             raise ValueError(f"FaultPlan.bus_error_every must be None or an int >= 1, got {every!r}")
         object.__setattr__(self, "unplug", _unplugs(self.unplug))
+        object.__setattr__(self, "health", _health(self.health))
         if type(self.seed) is not int or self.seed < 0:
             raise ValueError(f"FaultPlan.seed must be an int >= 0, got {self.seed!r}")
 
@@ -125,6 +163,7 @@ class FaultCounters:
         unplugs: times a robot was unplugged (by the plan or ``MockColony.unplug``).
         unplugged_commands: host commands an unplugged robot did not hear.
         unplugged_messages: messages an unplugged robot did not send.
+        health: ``MockColony.inject_health`` calls that set flags (not the ones clearing them).
     """
 
     frames: int = 0
@@ -142,6 +181,7 @@ class FaultCounters:
     unplugs: int = 0
     unplugged_commands: int = 0
     unplugged_messages: int = 0
+    health: int = 0
 
     def __post_init__(self) -> None:
         for item in fields(self):
