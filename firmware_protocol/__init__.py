@@ -42,8 +42,11 @@ from firmware_protocol.errors import (
     LinkError,
     LinkTimeoutError,
     ProtocolError,
+    SettingError,
+    SettingTypeError,
     TransportError,
     UnknownMessageError,
+    UsageError,
     VersionMismatchError,
 )
 from firmware_protocol.wire.messages import (
@@ -110,6 +113,7 @@ __all__ = [
     # errors
     "ProtocolError", "EncodeError", "DecodeError", "DecodeTypeError", "ChecksumError", "UnknownMessageError",
     "VersionMismatchError", "FirmwareBuildError", "LinkError", "TransportError", "BusLogError", "LinkTimeoutError",
+    "SettingError", "SettingTypeError", "UsageError",
     # transports and the link
     "Transport", "TransportCounters", "CanTransport", "SerialTransport",
     "Link", "LinkConfig", "LinkSession", "CycleResult", "RobotStatus", "LinkCounters",

@@ -3,6 +3,9 @@
 Every class also inherits the builtin it refines, so callers may catch either::
 
     ProtocolError
+     +-- SettingError(ValueError)             a setting of the link, a transport or the mock is out of range
+     |    +-- SettingTypeError(TypeError)      ... or of the wrong kind
+     +-- UsageError(RuntimeError)             an object used out of order (a mock colony started twice)
      +-- EncodeError(ValueError)              a value cannot be put on the wire (NaN, out of range, bad id)
      +-- DecodeError(ValueError)              bytes do not form a valid message (length, reserved bits, COBS)
      |    +-- ChecksumError(ValueError)        a serial frame's CRC-16 or a command's CRC-8 does not match
@@ -23,6 +26,9 @@ from __future__ import annotations
 
 __all__ = [
     "ProtocolError",
+    "SettingError",
+    "SettingTypeError",
+    "UsageError",
     "EncodeError",
     "DecodeError",
     "ChecksumError",
@@ -39,6 +45,18 @@ __all__ = [
 
 class ProtocolError(Exception):
     """Base class of every error firmware_protocol raises on purpose."""
+
+
+class SettingError(ProtocolError, ValueError):
+    """A setting (of the link, a transport, the mock colony, a fault plan) is out of range; the message names it."""
+
+
+class SettingTypeError(SettingError, TypeError):
+    """A setting is of the wrong kind (a fault plan that is no FaultPlan)."""
+
+
+class UsageError(ProtocolError, RuntimeError):
+    """An object was used out of order (a mock colony started twice, a cycle closed before it opened)."""
 
 
 class EncodeError(ProtocolError, ValueError):

@@ -21,6 +21,7 @@ import math
 from dataclasses import dataclass
 from typing import cast
 
+from firmware_protocol.errors import SettingError
 from firmware_protocol.wire.schema import COLONY_ROBOT_IDS, MAX_ROBOT_ID, is_robot_id
 from firmware_protocol.wire.serial_frame import frame_wire_length
 from firmware_protocol.wire.vocabulary import MessageKind
@@ -61,7 +62,7 @@ def positive_number(owner: str, name: str, value: object) -> float:
         ValueError: naming ``owner.name`` and the value.
     """
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
-        raise ValueError(f"{owner}.{name} must be a finite number > 0, got {value!r}")
+        raise SettingError(f"{owner}.{name} must be a finite number > 0, got {value!r}")
     return float(value)
 
 
@@ -105,7 +106,7 @@ class LinkConfig:
         ids = tuple(self.robot_ids)
         bad = [i for i in ids if not is_robot_id(i)]
         if not ids or bad or len(set(ids)) != len(ids):
-            raise ValueError(
+            raise SettingError(
                 f"LinkConfig.robot_ids must be distinct ints in 1..{MAX_ROBOT_ID}, at least one; got {self.robot_ids!r}"
             )
         object.__setattr__(self, "robot_ids", ids)
@@ -116,26 +117,26 @@ class LinkConfig:
             object.__setattr__(self, "deadline_s", default)
         positive_number("LinkConfig", "deadline_s", self.deadline_s)
         if self.period_s is not None and cast(float, self.deadline_s) > self.period_s:  # set just above
-            raise ValueError(
+            raise SettingError(
                 f"LinkConfig.deadline_s = {self.deadline_s} s is longer than period_s = {self.period_s} s; "
                 "reports must be in before the next cycle starts"
             )
         if type(self.stale_after) is not int or self.stale_after < 1:
-            raise ValueError(f"LinkConfig.stale_after must be an int >= 1 (cycles), got {self.stale_after!r}")
+            raise SettingError(f"LinkConfig.stale_after must be an int >= 1 (cycles), got {self.stale_after!r}")
         for name in ("offline_after_s", "hello_timeout_s", "heartbeat_s"):
             positive_number("LinkConfig", name, getattr(self, name))
         if type(self.bitrate) is not int or self.bitrate <= 0:
-            raise ValueError(f"LinkConfig.bitrate must be an int > 0 (bit/s), got {self.bitrate!r}")
+            raise SettingError(f"LinkConfig.bitrate must be an int > 0 (bit/s), got {self.bitrate!r}")
         positive_number("LinkConfig", "max_bus_load", self.max_bus_load)
         if self.max_bus_load > 1:
-            raise ValueError(f"LinkConfig.max_bus_load must be at most 1, got {self.max_bus_load!r}")
+            raise SettingError(f"LinkConfig.max_bus_load must be at most 1, got {self.max_bus_load!r}")
         if type(self.first_seq) is not int or not 0 <= self.first_seq <= 0xFFFF:
-            raise ValueError(f"LinkConfig.first_seq must be an int in 0..65535, got {self.first_seq!r}")
+            raise SettingError(f"LinkConfig.first_seq must be an int in 0..65535, got {self.first_seq!r}")
         baud = self.serial_baudrate
         if baud is not None and (type(baud) is not int or baud <= 0):
-            raise ValueError(f"LinkConfig.serial_baudrate must be None or an int > 0 (baud), got {baud!r}")
+            raise SettingError(f"LinkConfig.serial_baudrate must be None or an int > 0 (baud), got {baud!r}")
         if type(self.serial_per_robot) is not bool:
-            raise ValueError(f"LinkConfig.serial_per_robot must be True or False, got {self.serial_per_robot!r}")
+            raise SettingError(f"LinkConfig.serial_per_robot must be True or False, got {self.serial_per_robot!r}")
         if self.period_s is not None and self.bus_load > self.max_bus_load:
             self._refuse_period()
 
@@ -149,14 +150,14 @@ class LinkConfig:
         )
         rate = f"{period * 1e3:.3g} ms ({1 / period:.4g} Hz) for {self.num_robots} robots"
         if self.serial_baudrate is None:
-            raise ValueError(
+            raise SettingError(
                 f"a period of {rate} loads the bus to {load:.0%} of {self.bitrate} bit/s "
                 f"({traffic.cycle_bits} bits per cycle of {WORST_CASE_FRAME_BITS}-bit frames plus heartbeats), "
                 f"over max_bus_load = {self.max_bus_load:.0%}; the lowest allowed period is {lowest}"
             )
         heartbeats = " plus heartbeats" if traffic.heartbeat_bits_per_s else ""
         port = "each robot's own serial port (one robot's traffic)" if self.serial_per_robot else "one serial port"
-        raise ValueError(
+        raise SettingError(
             f"a period of {rate} on {port} loads its {traffic.name} direction to {load:.0%} of "
             f"{self.serial_baudrate} baud ({traffic.cycle_bits // SERIAL_BITS_PER_BYTE} bytes per cycle at "
             f"{SERIAL_BITS_PER_BYTE} bits a byte{heartbeats}), over max_bus_load = {self.max_bus_load:.0%}; "

@@ -17,7 +17,7 @@ import numpy.typing as npt
 
 from firmware_protocol.host.assembler import SensorAssembler
 from firmware_protocol.host.counters import REPORTED_HEALTH, LinkCounters
-from firmware_protocol.errors import EncodeError, VersionMismatchError
+from firmware_protocol.errors import EncodeError, SettingError, UsageError, VersionMismatchError
 from firmware_protocol.host.link_config import LinkConfig
 from firmware_protocol.wire.messages import (
     RANGE_BITS, Command, EmergencyStop, Heartbeat, Message, Odometry, SensorHigh, SensorLow, SensorReport,
@@ -79,7 +79,7 @@ class CycleResult:
 
     def __post_init__(self) -> None:
         if type(self.seq) is not int or not 0 <= self.seq <= 0xFFFF:
-            raise ValueError(f"CycleResult.seq must be an int in 0..65535, got {self.seq!r}")
+            raise SettingError(f"CycleResult.seq must be an int in 0..65535, got {self.seq!r}")
         robots = len(self.status)
         shapes = {
             "ranges_mm": ((robots, RANGE_COUNT), np.float32), "fresh": ((robots,), np.bool_),
@@ -91,7 +91,7 @@ class CycleResult:
             value = getattr(self, name)
             if not isinstance(value, np.ndarray) or value.shape != shape or value.dtype != dtype:
                 got = (value.shape, value.dtype) if isinstance(value, np.ndarray) else type(value).__name__
-                raise ValueError(f"CycleResult.{name} must be a {shape} {np.dtype(dtype).name} array, got {got}")
+                raise SettingError(f"CycleResult.{name} must be a {shape} {np.dtype(dtype).name} array, got {got}")
 
 
 class LinkSession:
@@ -149,7 +149,7 @@ class LinkSession:
         ids = self.robot_ids if robot_ids is None else tuple(robot_ids)
         unknown = [robot_id for robot_id in ids if robot_id not in self.records]
         if unknown:
-            raise ValueError(f"robots {unknown} are not in this link's colony {self.robot_ids}")
+            raise SettingError(f"robots {unknown} are not in this link's colony {self.robot_ids}")
         for robot_id in ids:
             hello = self.records[robot_id].hello
             if hello is not None:
@@ -204,7 +204,7 @@ class LinkSession:
     def close_cycle(self, now_s: float, *, started_s: float, late_s: float) -> CycleResult:
         """End the open cycle at ``now_s`` and return what it brought back."""
         if self._open_seq is None:
-            raise RuntimeError("close_cycle() without open_cycle()")
+            raise UsageError("close_cycle() without open_cycle()")
         seq, self._open_seq = self._open_seq, None
         missing = 0
         for row, robot_id in enumerate(self.robot_ids):

@@ -19,6 +19,7 @@ from typing import Any
 import can
 import numpy as np
 
+from firmware_protocol.errors import SettingError, UsageError
 from firmware_protocol.host.link_config import positive_number
 from firmware_protocol.mock.c_library import load_library
 from firmware_protocol.wire.can_codec import decode_can
@@ -88,9 +89,9 @@ class CRobotFirmware:
         library: ctypes.CDLL | None = None,
     ):
         if not is_robot_id(robot_id):
-            raise ValueError(f"CRobotFirmware.robot_id must be an int in 1..{MAX_ROBOT_ID}, got {robot_id!r}")
+            raise SettingError(f"CRobotFirmware.robot_id must be an int in 1..{MAX_ROBOT_ID}, got {robot_id!r}")
         if type(odometry_every) is not int or not 1 <= odometry_every <= 0xFFFF:
-            raise ValueError(f"CRobotFirmware.odometry_every must be an int in 1..65535, got {odometry_every!r}")
+            raise SettingError(f"CRobotFirmware.odometry_every must be an int in 1..65535, got {odometry_every!r}")
         self.robot_id = robot_id
         self.watchdog_s = positive_number("CRobotFirmware", "watchdog_s", watchdog_s)
         self.heartbeat_s = positive_number("CRobotFirmware", "heartbeat_s", heartbeat_s)
@@ -121,19 +122,19 @@ class CRobotFirmware:
     def _milliseconds(name: str, seconds: float) -> int:
         ms = round(seconds * 1000)
         if not 1 <= ms <= 0xFFFF:
-            raise ValueError(f"CRobotFirmware.{name} must be 0.001..65.535 s for the C firmware, got {seconds!r}")
+            raise SettingError(f"CRobotFirmware.{name} must be 0.001..65.535 s for the C firmware, got {seconds!r}")
         return ms
 
     def use_wire(self, wire: str) -> None:
         """Speak ``wire`` ("can", "can_fd" or "serial"); before the first :meth:`boot`."""
         if wire not in WIRES:
-            raise ValueError(f"wire must be one of {sorted(WIRES)}, got {wire!r}")
+            raise SettingError(f"wire must be one of {sorted(WIRES)}, got {wire!r}")
         status = self._lib.colony_mock_robot_init(
             self._robot, self.robot_id, WIRES[wire], self._watchdog_ms, self._heartbeat_ms, self.odometry_every,
             self.schema_hash,
         )
         if status != 0:
-            raise ValueError(f"the C firmware refused its configuration (status {status}) for robot {self.robot_id}")
+            raise SettingError(f"the C firmware refused its configuration (status {status}) for robot {self.robot_id}")
         self._wire = wire
         self._refresh()
 
@@ -190,7 +191,7 @@ class CRobotFirmware:
     def boot(self, now_s: float, travel_mm: np.ndarray) -> list[SentFrame]:
         """Power up (again): new boot id, odometry from zero, latched; return the BOOT heartbeat's frame."""
         if self._wire is None:
-            raise RuntimeError("call use_wire() before boot()")
+            raise UsageError("call use_wire() before boot()")
         if self._epoch is None:
             self._epoch = now_s
         self._lib.colony_mock_robot_set_random(self._robot, int(self._rng.integers(0, 1 << 16)))
@@ -254,7 +255,7 @@ class CRobotFirmware:
         length = int(self._lib.colony_mock_robot_take_outbox(self._robot, self._outbox, _OUTBOX))
         self._refresh()
         if self._state[10]:
-            raise RuntimeError(f"robot {self.robot_id}: the C firmware's outbox overflowed")
+            raise UsageError(f"robot {self.robot_id}: the C firmware's outbox overflowed")
         raw = self._outbox.raw[:length]
         sent = []
         at = 0

@@ -26,6 +26,7 @@ from typing import Any, cast
 import numpy as np
 import numpy.typing as npt
 
+from firmware_protocol.errors import SettingError, SettingTypeError, UsageError
 from firmware_protocol.host.link_config import positive_number
 from firmware_protocol.wire.messages import Message
 from firmware_protocol.mock.physics import Physics
@@ -81,7 +82,7 @@ class RobotSnapshot:
     def __post_init__(self) -> None:
         speeds = np.array(self.speed_mm_s, dtype=np.float64)
         if speeds.shape != (2,):
-            raise ValueError(f"RobotSnapshot.speed_mm_s must have shape (2,), got {speeds.shape}")
+            raise SettingError(f"RobotSnapshot.speed_mm_s must have shape (2,), got {speeds.shape}")
         speeds.flags.writeable = False
         object.__setattr__(self, "speed_mm_s", speeds)
 
@@ -126,22 +127,22 @@ class MockColony:
         firmware: str = "python",
     ):
         if firmware not in FIRMWARES:
-            raise ValueError(f"firmware must be one of {FIRMWARES}, got {firmware!r}")
+            raise SettingError(f"firmware must be one of {FIRMWARES}, got {firmware!r}")
         ids = tuple(robot_ids)
         hashes = dict(schema_hashes or {})
         if not set(hashes) <= set(ids):
-            raise ValueError(f"schema_hashes names robots {sorted(set(hashes) - set(ids))} not in {ids}")
+            raise SettingError(f"schema_hashes names robots {sorted(set(hashes) - set(ids))} not in {ids}")
         if not ids or len(set(ids)) != len(ids):
-            raise ValueError(f"robot_ids must be distinct, at least one; got {ids!r}")
+            raise SettingError(f"robot_ids must be distinct, at least one; got {ids!r}")
         if faults is not None and isinstance(faults, FaultPlan):
             strangers = sorted({robot for robot, _, _ in faults.health} - set(ids))
             if strangers:
-                raise ValueError(f"FaultPlan.health names robots {strangers} not in {ids}")
+                raise SettingError(f"FaultPlan.health names robots {strangers} not in {ids}")
         if physics.num_robots != len(ids):
-            raise ValueError(f"the physics has {physics.num_robots} robots, robot_ids names {len(ids)}: {ids}")
+            raise SettingError(f"the physics has {physics.num_robots} robots, robot_ids names {len(ids)}: {ids}")
         positive_number("physics", "dt_s", physics.dt_s)
         if faults is not None and not isinstance(faults, FaultPlan):
-            raise TypeError(f"faults must be a FaultPlan or None, got {type(faults).__name__}")
+            raise SettingTypeError(f"faults must be a FaultPlan or None, got {type(faults).__name__}")
         self.physics = physics
         self.robot_ids = ids
         self.faults = faults if faults is not None else FaultPlan()
@@ -201,10 +202,10 @@ class MockColony:
     def _attach(self, medium: Medium) -> None:
         if self._medium is not None:
             medium.close()
-            raise RuntimeError("this MockColony already serves a bus or terminals; make another")
+            raise UsageError("this MockColony already serves a bus or terminals; make another")
         if self._stopped:
             medium.close()
-            raise RuntimeError("this MockColony is stopped; make another")
+            raise UsageError("this MockColony is stopped; make another")
         self._medium = medium
         self._injector = FaultInjector(self.faults, serial=medium.serial, bus_error=medium.bus_error)
         wire = "serial" if medium.serial else "can_fd" if getattr(medium, "fd", False) else "can"
@@ -225,9 +226,9 @@ class MockColony:
     def start(self) -> None:
         """Boot every robot (each sends its BOOT heartbeat) and start the physics and I/O threads."""
         if self._medium is None:
-            raise RuntimeError("call serve_can() or serve_serial() before start()")
+            raise UsageError("call serve_can() or serve_serial() before start()")
         if self._started or self._stopped:
-            raise RuntimeError("a MockColony starts once")
+            raise UsageError("a MockColony starts once")
         self._started = True
         now = time.monotonic()
         with self._lock:
@@ -288,7 +289,7 @@ class MockColony:
         """
         row = self._index(robot_id)
         if not isinstance(flags, HealthFlags) or flags & ~HARDWARE_HEALTH:
-            raise ValueError(f"inject_health takes HealthFlags of {HARDWARE_HEALTH!r}, got {flags!r}")
+            raise SettingError(f"inject_health takes HealthFlags of {HARDWARE_HEALTH!r}, got {flags!r}")
         with self._lock:
             self._set_health(row, flags, time.monotonic())
 
@@ -315,7 +316,7 @@ class MockColony:
         self._index(robot_id)
         duration = positive_number("MockColony.unplug", "duration_s", duration_s)
         if self._injector is None:
-            raise RuntimeError("call serve_can() or serve_serial() before unplug()")
+            raise UsageError("call serve_can() or serve_serial() before unplug()")
         with self._lock:
             self._injector.unplug(robot_id, time.monotonic(), duration)
 
@@ -339,7 +340,7 @@ class MockColony:
         try:
             return self._row[robot_id]
         except KeyError:
-            raise ValueError(f"robot {robot_id!r} is not in this colony {self.robot_ids}") from None
+            raise SettingError(f"robot {robot_id!r} is not in this colony {self.robot_ids}") from None
 
     # --- threads --------------------------------------------------------------------------
 

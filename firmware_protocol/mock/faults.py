@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from firmware_protocol.errors import SettingError
 from firmware_protocol.wire.messages import Command, Message, SensorHigh, SensorLow, SensorReport
 from firmware_protocol.wire.vocabulary import HealthFlags
 
@@ -36,17 +37,17 @@ def _timed(field: str, value: object, third: str) -> list[tuple[int, float, obje
     try:
         items = tuple(tuple(item) for item in value)  # type: ignore[attr-defined]
     except TypeError:
-        raise ValueError(f"FaultPlan.{field} must be (robot_id, at_s, {third}) triples, got {value!r}") from None
+        raise SettingError(f"FaultPlan.{field} must be (robot_id, at_s, {third}) triples, got {value!r}") from None
     out = []
     for item in items:
         if len(item) != 3:
-            raise ValueError(f"FaultPlan.{field} entries are (robot_id, at_s, {third}), got {item!r}")
+            raise SettingError(f"FaultPlan.{field} entries are (robot_id, at_s, {third}), got {item!r}")
         robot_id, at_s, other = item
         if type(robot_id) is not int or robot_id < 1:
-            raise ValueError(f"FaultPlan.{field} robot id must be an int >= 1, got {robot_id!r} in {item!r}")
+            raise SettingError(f"FaultPlan.{field} robot id must be an int >= 1, got {robot_id!r} in {item!r}")
         seconds = _seconds(at_s)
         if seconds is None or seconds < 0:
-            raise ValueError(f"FaultPlan.{field} at_s must be a finite number >= 0 of seconds, got {item!r}")
+            raise SettingError(f"FaultPlan.{field} at_s must be a finite number >= 0 of seconds, got {item!r}")
         out.append((robot_id, seconds, other))
     return out
 
@@ -64,7 +65,7 @@ def _unplugs(value: object) -> tuple[tuple[int, float, float], ...]:
     for robot_id, at_s, duration_s in _timed("unplug", value, "duration_s"):
         seconds = _seconds(duration_s)
         if seconds is None or seconds <= 0:
-            raise ValueError(
+            raise SettingError(
                 f"FaultPlan.unplug duration_s must be a finite number > 0 of seconds, got {(robot_id, at_s, duration_s)!r}"
             )
         out.append((robot_id, at_s, seconds))
@@ -80,7 +81,7 @@ def _health(value: object) -> tuple[tuple[int, float, HealthFlags], ...]:
     out = []
     for robot_id, at_s, flags in _timed("health", value, "flags"):
         if isinstance(flags, bool) or not isinstance(flags, int) or flags < 0 or flags & ~int(HARDWARE_HEALTH):
-            raise ValueError(
+            raise SettingError(
                 f"FaultPlan.health flags must be HealthFlags of {HARDWARE_HEALTH!r}, got {(robot_id, at_s, flags)!r}"
             )
         out.append((robot_id, at_s, HealthFlags(flags)))
@@ -89,7 +90,7 @@ def _health(value: object) -> tuple[tuple[int, float, HealthFlags], ...]:
 
 def _probability(name: str, value: object) -> None:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 <= value <= 1:
-        raise ValueError(f"FaultPlan.{name} must be a probability in 0..1, got {value!r}")
+        raise SettingError(f"FaultPlan.{name} must be a probability in 0..1, got {value!r}")
 
 
 @dataclass(frozen=True, slots=True)
@@ -128,17 +129,17 @@ class FaultPlan:
         try:
             low, high = (float(v) for v in self.delay_s)
         except (TypeError, ValueError):
-            raise ValueError(f"FaultPlan.delay_s must be (low, high) seconds, got {self.delay_s!r}") from None
+            raise SettingError(f"FaultPlan.delay_s must be (low, high) seconds, got {self.delay_s!r}") from None
         if not (math.isfinite(low) and math.isfinite(high) and 0 <= low <= high):
-            raise ValueError(f"FaultPlan.delay_s must satisfy 0 <= low <= high, finite; got {self.delay_s!r}")
+            raise SettingError(f"FaultPlan.delay_s must satisfy 0 <= low <= high, finite; got {self.delay_s!r}")
         object.__setattr__(self, "delay_s", (low, high))
         every = self.bus_error_every
         if every is not None and (type(every) is not int or every < 1):
-            raise ValueError(f"FaultPlan.bus_error_every must be None or an int >= 1, got {every!r}")
+            raise SettingError(f"FaultPlan.bus_error_every must be None or an int >= 1, got {every!r}")
         object.__setattr__(self, "unplug", _unplugs(self.unplug))
         object.__setattr__(self, "health", _health(self.health))
         if type(self.seed) is not int or self.seed < 0:
-            raise ValueError(f"FaultPlan.seed must be an int >= 0, got {self.seed!r}")
+            raise SettingError(f"FaultPlan.seed must be an int >= 0, got {self.seed!r}")
 
 
 @dataclass(frozen=True, slots=True)
@@ -187,7 +188,7 @@ class FaultCounters:
         for item in fields(self):
             value = getattr(self, item.name)
             if type(value) is not int or value < 0:
-                raise ValueError(f"FaultCounters.{item.name} must be an int >= 0, got {value!r}")
+                raise SettingError(f"FaultCounters.{item.name} must be an int >= 0, got {value!r}")
 
 
 @dataclass(frozen=True, slots=True)

@@ -38,6 +38,7 @@ import math
 
 import numpy as np
 
+from firmware_protocol.errors import SettingError
 from firmware_protocol.host.link_config import positive_number
 from firmware_protocol.wire.messages import RANGE_BITS, Command, EmergencyStop, Heartbeat, Message, Odometry, SensorReport
 from firmware_protocol.wire.schema import MAX_ROBOT_ID, PROTOCOL_VERSION, RANGE_COUNT, RANGE_MAX_MM, SCHEMA_HASH, is_robot_id
@@ -81,9 +82,9 @@ class MockRobotFirmware:
         schema_hash: int = SCHEMA_HASH,
     ):
         if not is_robot_id(robot_id):
-            raise ValueError(f"MockRobotFirmware.robot_id must be an int in 1..{MAX_ROBOT_ID}, got {robot_id!r}")
+            raise SettingError(f"MockRobotFirmware.robot_id must be an int in 1..{MAX_ROBOT_ID}, got {robot_id!r}")
         if type(odometry_every) is not int or odometry_every < 1:
-            raise ValueError(f"MockRobotFirmware.odometry_every must be an int >= 1, got {odometry_every!r}")
+            raise SettingError(f"MockRobotFirmware.odometry_every must be an int >= 1, got {odometry_every!r}")
         self.robot_id = robot_id
         self.watchdog_s = positive_number("MockRobotFirmware", "watchdog_s", watchdog_s)
         self.heartbeat_s = positive_number("MockRobotFirmware", "heartbeat_s", heartbeat_s)
@@ -267,7 +268,7 @@ class MockRobotFirmware:
     def _report(self, seq: int, ranges_mm: np.ndarray) -> SensorReport:
         ranges = np.asarray(ranges_mm, dtype=np.float64)
         if ranges.shape != (RANGE_COUNT,):
-            raise ValueError(f"ranges_mm must have shape ({RANGE_COUNT},), got {ranges.shape}")
+            raise SettingError(f"ranges_mm must have shape ({RANGE_COUNT},), got {ranges.shape}")
         blocked_mask = np.isnan(ranges) | (ranges < _BLOCKED_BELOW_MM)
         no_echo_mask = ~blocked_mask & (ranges >= RANGE_MAX_MM + 0.5)
         flagged = blocked_mask | no_echo_mask

@@ -15,7 +15,7 @@ from collections import Counter
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 
-from firmware_protocol.errors import TransportError
+from firmware_protocol.errors import SettingError, TransportError
 from firmware_protocol.wire.messages import Message
 from firmware_protocol.wire.vocabulary import DropReason, drop_counts
 
@@ -47,7 +47,7 @@ class TransportCounters:
         for name in ("frames_sent", "frames_received", "decoded", "bus_errors", "frame_gaps"):
             value = getattr(self, name)
             if type(value) is not int or value < 0:
-                raise ValueError(f"TransportCounters.{name} must be an int >= 0, got {value!r}")
+                raise SettingError(f"TransportCounters.{name} must be an int >= 0, got {value!r}")
         object.__setattr__(self, "dropped", drop_counts(self.dropped))
 
     @property
@@ -102,7 +102,7 @@ class Transport(abc.ABC):
             TransportError: the driver failed, the bus went bus-off, or the transport is closed.
         """
         if timeout_s is not None and not timeout_s >= 0:
-            raise ValueError(f"timeout_s must be >= 0 or None, got {timeout_s!r}")
+            raise SettingError(f"timeout_s must be >= 0 or None, got {timeout_s!r}")
         self._check_open()
         return self._recv(timeout_s)
 

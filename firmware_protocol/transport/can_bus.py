@@ -16,7 +16,7 @@ from typing import Any
 import can
 
 from firmware_protocol.wire.can_codec import CanDecoder, to_can_message
-from firmware_protocol.errors import BusLogError, TransportError
+from firmware_protocol.errors import BusLogError, SettingError, TransportError
 from firmware_protocol.wire.messages import Message
 from firmware_protocol.wire.schema import COLONY_ROBOT_IDS
 from firmware_protocol.transport.base import Transport, TransportCounters
@@ -59,7 +59,7 @@ class CanTransport(Transport):
     ):
         super().__init__()
         if not send_timeout_s > 0:
-            raise ValueError(f"send_timeout_s must be > 0, got {send_timeout_s!r}")
+            raise SettingError(f"send_timeout_s must be > 0, got {send_timeout_s!r}")
         self._decoder = CanDecoder(robot_ids)
         self._listeners = tuple(listeners)
         self._listener_lock = threading.Lock()
@@ -74,7 +74,7 @@ class CanTransport(Transport):
     @staticmethod
     def _open(interface: str | None, channel: str | None, bitrate: int | None, fd: bool) -> can.BusABC:
         if interface is None or channel is None:
-            raise ValueError(
+            raise SettingError(
                 f"CanTransport needs a bus, or an interface and a channel; got interface={interface!r}, "
                 f"channel={channel!r}"
             )

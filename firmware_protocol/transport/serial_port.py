@@ -20,7 +20,7 @@ from typing import cast
 
 import serial
 
-from firmware_protocol.errors import TransportError
+from firmware_protocol.errors import SettingError, TransportError
 from firmware_protocol.wire.messages import Message
 from firmware_protocol.wire.schema import BROADCAST_ID, COLONY_ROBOT_IDS
 from firmware_protocol.wire.sequence import GapCounter
@@ -94,9 +94,9 @@ class SerialTransport(Transport):
         super().__init__()
         ids = tuple(robot_ids)
         if isinstance(ports, (str, bytes)) or len(ports) == 0:
-            raise ValueError(f"ports must be a non-empty sequence of ports or URLs, got {ports!r}")
+            raise SettingError(f"ports must be a non-empty sequence of ports or URLs, got {ports!r}")
         if len(ports) != 1 and len(ports) != len(ids):
-            raise ValueError(
+            raise SettingError(
                 f"give one shared port or one port per robot: {len(ports)} ports for {len(ids)} robots {ids}"
             )
         self.robot_ids = ids
@@ -182,7 +182,7 @@ class SerialTransport(Transport):
         try:
             return self._by_robot[robot_id]
         except KeyError:
-            raise ValueError(f"robot {robot_id} is not on this transport (robots {self.robot_ids})") from None
+            raise SettingError(f"robot {robot_id} is not on this transport (robots {self.robot_ids})") from None
 
     def _recv(self, timeout_s: float | None) -> Message | None:
         deadline = None if timeout_s is None else time.monotonic() + timeout_s
