@@ -240,14 +240,16 @@ _blas = None  # threadpoolctl's view of the loaded BLAS libraries, found once
 
 
 @contextlib.contextmanager
-def one_blas_thread(work: int) -> Iterator[None]:
-    """Run the matrix products of ``work`` multiply-adds inside on one BLAS thread.
+def one_blas_thread(work: int | None = None) -> Iterator[None]:
+    """Run the matrix products of ``work`` multiply-adds inside (None: any) on one BLAS thread.
 
-    Products too small for BLAS to thread skip the limit (setting it costs about 15 us), and so
-    does a block inside another one. The limit is BLAS's own, for the whole process.
+    BLAS splits a large product's sums differently on more threads, so results that must not
+    depend on where they run (a study's task runs in this process or in a worker of one thread)
+    come from one. Products too small for BLAS to thread skip the limit (setting it costs about
+    15 us), and so does a block inside another one. The limit is BLAS's own, for the whole process.
     """
     global _blas
-    if work < _BLAS_MIN_WORK or getattr(_local, "blas_limited", False):
+    if (work is not None and work < _BLAS_MIN_WORK) or getattr(_local, "blas_limited", False):
         yield
         return
     if _blas is None:

@@ -53,7 +53,7 @@ from numpy.typing import NDArray
 from tqdm import tqdm
 
 from colony.control.mlp import MLPController
-from colony import validate
+from colony import threads, validate
 from colony.errors import ConfigError
 from colony.files import atomic_output
 from colony.learning.training import mutation_probability
@@ -279,12 +279,16 @@ class _Cmaes:
         self.es = cma.CMAEvolutionStrategy(x0, config.sigma0, options)
         self.config = config
 
+    # cma's linear algebra (the covariance's eigendecomposition) on one BLAS thread: on more it
+    # sums in another order, and the run would depend on where it runs.
     def ask(self, generation: int) -> NDArray:
         self._source[:] = [_generation_rng(self.config, generation)]
-        return np.array(self.es.ask())
+        with threads.one_blas_thread():
+            return np.array(self.es.ask())
 
     def tell(self, candidates: NDArray, fitness: NDArray) -> None:
-        self.es.tell(list(candidates), (-fitness).tolist())
+        with threads.one_blas_thread():
+            self.es.tell(list(candidates), (-fitness).tolist())
 
     @property
     def centre(self) -> NDArray:

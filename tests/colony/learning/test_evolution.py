@@ -149,3 +149,18 @@ def test_a_state_file_not_named_npz_is_written_and_resumed_in_place(tmp_path):
     assert state.is_file() and not (tmp_path / "run.state.npz").exists()
     again = evolve(_config(generations=3), state_path=state, resume=True)
     assert again.resumed_from == first.generations and again.generations == 3
+
+
+def test_a_run_does_not_depend_on_the_blas_thread_count():
+    # A study's task runs in the calling process (BLAS on every core) or in a worker (one thread):
+    # CMA-ES's eigendecompositions sum in another order on more threads unless held to one.
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    if max((lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"), default=1) < 2:
+        pytest.skip("BLAS runs on one thread here")
+    config = _config(generations=12, steps=60)
+    weights = []
+    for count in (1, 2):
+        with threadpool_limits(limits=count, user_api="blas"):
+            weights.append(evolve(config).controller.to_chromosome())
+    np.testing.assert_array_equal(weights[0], weights[1])
