@@ -9,6 +9,7 @@ forward range sensors in m-by-m grid worlds of solid and free cells.
 from colony.threads import get_threads, set_threads  # isort: skip
 from colony.learning.dataset import Dataset, load_dataset
 from colony.sim.env import ColonyEnv, env, parallel_env
+from colony.rl import sb3_vec_env, vector_env
 from colony.errors import (
     ActionError,
     ColonyError,
@@ -51,7 +52,9 @@ __all__ = [
     "maze_world",
     "parallel_env",
     "random_poses",
+    "sb3_vec_env",
     "set_threads",
+    "vector_env",
 ]
 
 

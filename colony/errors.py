@@ -10,6 +10,7 @@ Every class also inherits the builtin it refines, so callers may catch either::
      +-- DatasetError(ValueError)         a recorded dataset is missing, corrupt or of another version
      +-- ControllerFileError(ValueError)  a saved controller file is malformed
      +-- HardwareError(OSError)           the robots or their link cannot be used
+     +-- MissingExtraError(ImportError)   an optional dependency (an extra such as colony[rl]) is not installed
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ __all__ = [
     "DatasetError",
     "ControllerFileError",
     "HardwareError",
+    "MissingExtraError",
 ]
 
 
@@ -64,3 +66,7 @@ class ControllerFileError(ColonyError, ValueError):
 
 class HardwareError(ColonyError, OSError):
     """The robots or the link to them cannot be used (port, interface, schema mismatch)."""
+
+
+class MissingExtraError(ColonyError, ImportError):
+    """A feature needs an optional dependency that is not installed; the message names the pip command."""

@@ -1,0 +1,97 @@
+"""Stable-Baselines3 on the vector env without glue: a ``VecEnv`` over one :class:`ColonyVectorEnv`.
+
+Importing this module imports stable_baselines3 (and PyTorch); :func:`colony.sb3_vec_env` imports
+it only when called, so ``import colony`` never does.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import gymnasium
+import numpy as np
+from gymnasium.vector import AutoresetMode
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvObs, VecEnvStepReturn
+
+from colony.errors import ConfigError
+from colony.rl.vector_env import ColonyVectorEnv, vector_env
+
+__all__ = ["ColonySB3VecEnv", "sb3_vec_env"]
+
+
+class ColonySB3VecEnv(VecEnv):
+    """SB3's ``VecEnv`` interface over a same-step-autoreset :class:`ColonyVectorEnv`: one row per robot.
+
+    ``seed(s)`` (which ``PPO(..., seed=s)`` calls) seeds the next ``reset()`` with ``s``: the whole
+    run then follows from it, as ``ColonyVectorEnv.reset(seed=s)`` does. A robot's episode ends
+    with ``done`` True, its last observation in ``infos[i]["terminal_observation"]`` and
+    ``infos[i]["TimeLimit.truncated"]`` True (colony episodes end by truncation only), as SB3's
+    own vector envs report it. Rewards are float32, as SB3 stores them.
+    """
+
+    def __init__(self, env: ColonyVectorEnv) -> None:
+        if env.autoreset_mode is not AutoresetMode.SAME_STEP:
+            raise ConfigError("ColonySB3VecEnv needs a vector env with autoreset_mode=AutoresetMode.SAME_STEP")
+        self.env = env
+        self.render_mode = None
+        super().__init__(env.num_envs, env.single_observation_space, env.single_action_space)
+        self._actions: np.ndarray | None = None
+
+    def reset(self) -> VecEnvObs:
+        """First observations of every robot, (N, 7) float32; seeded by the last ``seed()`` call, if any."""
+        seed = self._seeds[0]
+        observations, _ = self.env.reset(seed=seed, options=self._options[0] or None)
+        self._reset_seeds()
+        self._reset_options()
+        return observations
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = actions
+
+    def step_wait(self) -> VecEnvStepReturn:
+        if self._actions is None:
+            raise ConfigError("step_wait() without step_async(actions)")
+        observations, rewards, terminations, truncations, infos = self.env.step(self._actions)
+        self._actions = None
+        dones = terminations | truncations
+        out: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+        if dones.any():
+            final = infos["final_obs"]
+            for i in np.flatnonzero(dones).tolist():
+                out[i] = {"terminal_observation": final[i], "TimeLimit.truncated": bool(truncations[i])}
+        return observations, rewards.astype(np.float32), dones, out
+
+    def close(self) -> None:
+        self.env.close()
+
+    def _indices(self, indices: VecEnvIndices) -> list[int]:
+        return list(self._get_indices(indices))
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        """The vector env's attribute, once per index (every robot shares one env)."""
+        value = getattr(self.env, attr_name) if attr_name != "render_mode" else self.render_mode
+        return [value for _ in self._indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        setattr(self.env, attr_name, value)
+
+    def env_method(self, method_name: str, *method_args: Any, indices: VecEnvIndices = None,
+                   **method_kwargs: Any) -> list[Any]:
+        result = getattr(self.env, method_name)(*method_args, **method_kwargs)
+        return [result for _ in self._indices(indices)]
+
+    def env_is_wrapped(self, wrapper_class: type[gymnasium.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
+        return [False for _ in self._indices(indices)]
+
+    def get_images(self) -> Sequence[np.ndarray | None]:
+        return [None for _ in range(self.num_envs)]
+
+
+def sb3_vec_env(*args: Any, **kwargs: Any) -> ColonySB3VecEnv:
+    """:func:`colony.vector_env` (same arguments) behind SB3's ``VecEnv`` interface; see :class:`ColonySB3VecEnv`."""
+    if "autoreset_mode" in kwargs:
+        raise ConfigError("sb3_vec_env sets autoreset_mode itself (SB3 resets in the same step)")
+    return ColonySB3VecEnv(vector_env(*args, autoreset_mode=AutoresetMode.SAME_STEP, **kwargs))
+
+
