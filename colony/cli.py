@@ -6,14 +6,14 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from colony.commands import evolve, mock_robots, record, render, reproduce, study, train
+from colony.commands import evolve, export, mock_robots, record, render, reproduce, study, train
 from colony.commands.arguments import integer_at_least, load_controller, positive_number, recorded_robot
 from colony.errors import ColonyError
 from colony.threads import budget
 
 __all__ = ["main", "load_controller", "integer_at_least", "positive_number", "recorded_robot"]
 
-COMMANDS = (reproduce, study, render, record, train, evolve, mock_robots)
+COMMANDS = (reproduce, study, render, record, train, evolve, export, mock_robots)
 """The subcommand modules, in the order ``colony --help`` lists them."""
 
 

@@ -157,7 +157,9 @@ def collect(args: argparse.Namespace, signals: Signals) -> int:
         "robot": asdict(spec),
         "num_sensors": spec.num_sensors,
         "num_actions": 2,
-        "units": "observations in cells (cell_mm millimetres each), actions in cells/s; robot holds robot ids",
+        "columns": ["odometry"],
+        "units": "observations in cells (cell_mm millimetres each), actions in cells/s; robot holds robot ids; "
+                 "odometry: (left, right) wheel travel since the robot's boot, mm, NaN before the first",
         "valid": "a fresh reading of this cycle from a robot the link was driving",
     }
     progress = Progress(not args.quiet)

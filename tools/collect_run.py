@@ -137,7 +137,7 @@ class Run:
     def __init__(self, robot_ids: tuple[int, ...], period_s: float) -> None:
         self.ids = np.array(robot_ids, dtype=np.int64)
         self.period_s = period_s
-        self.parts: list[tuple[np.ndarray, np.ndarray, int, np.ndarray]] = []
+        self.parts: list[tuple[np.ndarray, np.ndarray, int, np.ndarray, np.ndarray]] = []
         self.cycles = self.skipped = self.valid = self.reenables = 0
         self.driven = np.ones(len(robot_ids), dtype=bool)
         self.events: list[tuple[int, float, float, RobotStatus, int]] = []
@@ -148,7 +148,7 @@ class Run:
     def add(self, result: Any, observations: np.ndarray, actions: np.ndarray, valid: np.ndarray,
             driven: np.ndarray) -> None:
         step = self.cycles
-        self.parts.append((observations, actions, step, valid))
+        self.parts.append((observations, actions, step, valid, np.array(result.travel_mm, dtype=np.float64)))
         self.cycles += 1
         self.valid += int(valid.sum())
         if self.start_s is None:
@@ -172,6 +172,7 @@ class Run:
             np.tile(self.ids, len(parts)),
             np.repeat([p[2] for p in parts], n),
             np.concatenate([p[3] for p in parts]),
+            odometry=np.concatenate([p[4] for p in parts]),
         )
 
     def stops(self, final: Sequence[RobotStatus], reenable: bool) -> list[str]:

@@ -64,9 +64,14 @@ def recording_metadata(
     sensor_noise: float = 0.0,
     **extra: Any,
 ) -> dict[str, Any]:
-    """Metadata for a recording: world, seed, controller and its parameters, source, robot."""
+    """Metadata for a recording: world, seed, controller and its parameters, source, robot.
+
+    A simulated recording (``source="sim"``) keeps each row's reward and pose besides
+    (``columns``: see :data:`colony.learning.dataset.COLUMNS`).
+    """
     params = controller.params() if hasattr(controller, "params") else {}
     return {
+        **({"columns": ["reward", "pose"]} if source == "sim" else {}),
         "source": source,
         "world": world.name,
         "world_map": world.to_text(),
@@ -97,7 +102,9 @@ def run(
 ) -> Trajectory:
     """Drive robots from ``poses`` for ``steps`` steps on the batched core (sense, act, move).
 
-    With a ``writer``, every robot's sensor vector and chosen actions are recorded each step.
+    With a ``writer``, every robot's sensor vector and chosen actions are recorded each step, with
+    the columns the writer declares of ``reward`` (path travelled in the step) and ``pose`` (where
+    the sensor vector was read).
     """
     if steps < 0:
         raise ConfigError(f"steps must be >= 0, got {steps}")
@@ -115,12 +122,21 @@ def run(
             raise ConfigError(
                 f"{type(controller).__name__}.act returned shape {actions.shape}; expected ({n}, 2)"
             )
-        if writer is not None:
-            writer.append(observations, actions, robot_ids, t)
         chosen[t] = actions
         travelled[t] = swarm.step(actions)
         history[t + 1] = swarm.poses
+        if writer is not None:
+            _append(writer, observations, actions, robot_ids, t, reward=travelled[t], pose=history[t])
     return Trajectory(poses=history, travelled=travelled, actions=chosen)
+
+
+def _append(writer: DatasetWriter, observations: np.ndarray, actions: np.ndarray, robots: np.ndarray, step: int,
+            **columns: Any) -> None:
+    """Write one step's rows with the optional columns the writer declares (of those given)."""
+    missing = [name for name in writer.columns if name not in columns or columns[name] is None]
+    if missing:
+        raise ConfigError(f"the recording declares columns {missing} that this run cannot provide")
+    writer.append(observations, actions, robots, step, **{name: columns[name] for name in writer.columns})
 
 
 def run_side_by_side(
@@ -213,9 +229,11 @@ def run_env(
 ) -> dict[str, float]:
     """Run a controller over a PettingZoo parallel env's dict API until the episode ends.
 
-    Returns each agent's total reward (for colony envs: distance travelled).
+    Returns each agent's total reward (for colony envs: distance travelled). A ``writer`` records each
+    step's rows after the step, with the columns it declares of ``reward`` and ``pose`` (from the
+    infos before the step, where the env gives one).
     """
-    observations, _ = env.reset(seed=seed, options=options)
+    observations, infos = env.reset(seed=seed, options=options)
     totals = dict.fromkeys(env.agents, 0.0)
     index = {agent: i for i, agent in enumerate(env.possible_agents)}
     step = 0
@@ -223,9 +241,12 @@ def run_env(
         agents = list(env.agents)
         batch = np.stack([observations[a] for a in agents])
         actions = np.asarray(controller.act(batch), dtype=np.float32)
+        poses = [infos.get(a, {}).get("pose") for a in agents]
+        observations, rewards, _, _, infos = env.step(dict(zip(agents, actions)))
         if writer is not None:
-            writer.append(batch, actions, np.array([index[a] for a in agents]), step)
-        observations, rewards, _, _, _ = env.step(dict(zip(agents, actions)))
+            _append(writer, batch, actions, np.array([index[a] for a in agents]), step,
+                    reward=np.array([rewards[a] for a in agents], dtype=np.float64),
+                    pose=None if any(p is None for p in poses) else np.stack(poses))
         for agent, reward in rewards.items():
             totals[agent] += float(reward)
         step += 1

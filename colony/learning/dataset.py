@@ -17,6 +17,9 @@ footer     ``b"DONE"``, u64 total rows, u32 CRC-32; written by a clean close
 
 A row packs ``robot`` (u32), ``step`` (u32), ``valid`` (u8), ``observations`` (S x f32)
 and ``actions`` (A x f32); S and A are in the metadata (``num_sensors``, ``num_actions``).
+Format version 2 adds, after them, the optional columns the metadata's ``columns`` list names,
+in :data:`COLUMNS` order: ``reward`` (f64), ``pose`` (3 x f64) and ``odometry`` (2 x f64); a
+recording without them is written as version 1, and both versions load.
 A file whose last chunk is cut short or torn (power loss, SIGKILL) loads up to the last whole
 chunk, with ``metadata["complete"] = False``; so does a file whose writer was left by an
 exception other than KeyboardInterrupt (no footer). A torn tail is only a tail: a damaged chunk
@@ -40,17 +43,24 @@ import numpy as np
 
 from colony.errors import DatasetError
 
-__all__ = ["FORMAT_VERSION", "Dataset", "DatasetWriter", "load_dataset", "row_dtype", "write_dataset"]
+__all__ = ["COLUMNS", "FORMAT_VERSION", "Dataset", "DatasetWriter", "load_dataset", "row_dtype", "write_dataset"]
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+"""The newest format version written (for recordings with optional columns; without them, 1)."""
+_READABLE = (1, 2)
+COLUMNS: dict[str, tuple[int, ...]] = {"reward": (), "pose": (3,), "odometry": (2,)}
+"""Optional float64 columns by name and per-row shape, in file order:
+``reward`` the step's reward (the simulator's: path length travelled, world units);
+``pose`` (3,) ``x, y, heading`` when the observation was sensed (world units, radians; simulation);
+``odometry`` (2,) ``left, right`` wheel travel since the robot's boot, mm (robots)."""
 _MAGIC = b"COLONYDS"
 _CHUNK = b"CHNK"
 _DONE = b"DONE"
 _REQUIRED_METADATA = ("source", "num_sensors", "num_actions")
 
 
-def row_dtype(num_sensors: int, num_actions: int) -> np.dtype:
-    """The packed structured dtype of one recorded row."""
+def row_dtype(num_sensors: int, num_actions: int, columns: Sequence[str] = ()) -> np.dtype:
+    """The packed structured dtype of one recorded row, with the optional ``columns`` (names in :data:`COLUMNS`)."""
     return np.dtype(
         [
             ("robot", "<u4"),
@@ -59,7 +69,16 @@ def row_dtype(num_sensors: int, num_actions: int) -> np.dtype:
             ("observations", "<f4", (num_sensors,)),
             ("actions", "<f4", (num_actions,)),
         ]
+        + [(name, "<f8", COLUMNS[name]) for name in COLUMNS if name in columns]
     )
+
+
+def _columns(metadata: Mapping[str, Any]) -> tuple[str, ...]:
+    """The optional columns ``metadata`` declares, in file order; refuses an unknown one."""
+    names = metadata.get("columns", [])
+    if isinstance(names, str) or not isinstance(names, Sequence) or any(n not in COLUMNS for n in names):
+        raise DatasetError(f"dataset columns must be a list of names among {list(COLUMNS)}; got {names!r}")
+    return tuple(name for name in COLUMNS if name in names)
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -74,6 +93,9 @@ class Dataset:
         step: (R,) int64 step index.
         valid: (R,) bool, False where the reading was missing or stale.
         metadata: world, seed, controller and parameters, source ("sim"/"hardware"), ...
+        rewards: (R,) float64 reward of the step, or None where not recorded (see :data:`COLUMNS`).
+        poses: (R, 3) float64 pose the observation was sensed at (simulation), or None.
+        odometry: (R, 2) float64 wheel travel since boot, mm (robots), or None.
     """
 
     observations: np.ndarray
@@ -82,17 +104,29 @@ class Dataset:
     step: np.ndarray
     valid: np.ndarray
     metadata: Mapping[str, Any] = field(default_factory=dict)
+    rewards: np.ndarray | None = None
+    poses: np.ndarray | None = None
+    odometry: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         rows = len(self.observations)
-        for name in ("actions", "robot", "step", "valid"):
-            if len(getattr(self, name)) != rows:
+        for name in ("actions", "robot", "step", "valid", "rewards", "poses", "odometry"):
+            if getattr(self, name) is not None and len(getattr(self, name)) != rows:
                 raise DatasetError(
                     f"dataset column {name!r} has {len(getattr(self, name))} rows, observations has {rows}"
                 )
 
     def __len__(self) -> int:
         return len(self.observations)
+
+    def column(self, name: str) -> np.ndarray | None:
+        """The optional column ``name`` of :data:`COLUMNS` (``reward`` is :attr:`rewards`), or None."""
+        return {"reward": self.rewards, "pose": self.poses, "odometry": self.odometry}[name]
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        """The optional columns this dataset holds, in file order."""
+        return tuple(name for name in COLUMNS if self.column(name) is not None)
 
     @property
     def X(self) -> np.ndarray:  # noqa: N802 - the paper's name for the inputs
@@ -111,7 +145,10 @@ class Dataset:
 
     @staticmethod
     def concatenate(datasets: Sequence[Dataset]) -> Dataset:
-        """Join recordings with the same sensor and actuator counts; metadata lists the parts."""
+        """Join recordings with the same sensor and actuator counts; metadata lists the parts.
+
+        An optional column that some parts hold is kept, NaN in the rows of the parts without it.
+        """
         if not datasets:
             raise DatasetError("no datasets to concatenate")
         widths = {(d.observations.shape[1], d.actions.shape[1]) for d in datasets}
@@ -119,6 +156,16 @@ class Dataset:
             raise DatasetError(f"cannot concatenate recordings of different widths (sensors, actions): {sorted(widths)}")
         sources = {d.metadata.get("source") for d in datasets}
         (num_sensors, num_actions), = widths
+        kept = {name for d in datasets for name in d.columns}
+
+        def joined(name: str) -> np.ndarray | None:
+            if name not in kept:
+                return None
+            return np.concatenate([
+                d.column(name) if d.column(name) is not None else np.full((len(d), *COLUMNS[name]), np.nan)
+                for d in datasets
+            ])
+
         return Dataset(
             observations=np.concatenate([d.observations for d in datasets]),
             actions=np.concatenate([d.actions for d in datasets]),
@@ -131,7 +178,11 @@ class Dataset:
                 "num_actions": num_actions,
                 "parts": [dict(d.metadata) for d in datasets],
                 "part_rows": [len(d) for d in datasets],
+                **({"columns": [name for name in COLUMNS if name in kept]} if kept else {}),
             },
+            rewards=joined("reward"),
+            poses=joined("pose"),
+            odometry=joined("odometry"),
         )
 
 
@@ -176,18 +227,22 @@ class DatasetWriter:
                 "the sensor and actuator counts (see colony.control.rollout.recording_metadata)"
             )
         meta = dict(metadata)
-        meta["format_version"] = FORMAT_VERSION
+        self.columns = _columns(meta)
+        """The optional columns every :meth:`append` must give, in file order."""
+        if self.columns:
+            meta["columns"] = list(self.columns)
+        meta["format_version"] = version = FORMAT_VERSION if self.columns else 1
         self.path = Path(path)
         self.partial_path = self.path.with_name(self.path.name + ".part") if staged else self.path
         """Where the rows are written until a clean close (``path`` itself unless staged)."""
-        self._dtype = row_dtype(int(meta["num_sensors"]), int(meta["num_actions"]))
+        self._dtype = row_dtype(int(meta["num_sensors"]), int(meta["num_actions"]), self.columns)
         self._fsync = fsync
         self.rows = 0
         try:
             text = json.dumps(meta, sort_keys=True, allow_nan=False).encode("utf-8")
         except (TypeError, ValueError) as err:
             raise DatasetError(f"dataset metadata must be plain JSON data: {err}") from err
-        head = _MAGIC + struct.pack("<HI", FORMAT_VERSION, len(text)) + text
+        head = _MAGIC + struct.pack("<HI", version, len(text)) + text
         try:
             self._file: BinaryIO | None = open(self.partial_path, "xb" if staged else "wb")  # noqa: SIM115
         except FileExistsError as err:
@@ -216,10 +271,18 @@ class DatasetWriter:
         robot: np.ndarray,
         step: np.ndarray | int,
         valid: np.ndarray | None = None,
+        **columns: np.ndarray,
     ) -> None:
-        """Write one chunk: (R, S) observations, (R, A) actions, (R,) robot ids and steps."""
+        """Write one chunk: (R, S) observations, (R, A) actions, (R,) robot ids and steps, and each
+        declared optional column by name (``reward=`` (R,), ``pose=`` (R, 3), ``odometry=`` (R, 2))."""
         if self._file is None:
             raise DatasetError(f"dataset {str(self.path)!r} is closed")
+        if set(columns) != set(self.columns):
+            missing, extra = set(self.columns) - set(columns), set(columns) - set(self.columns)
+            raise DatasetError(
+                f"this recording's columns are {list(self.columns)} (its metadata's 'columns'); "
+                + (f"append() lacks {sorted(missing)}" if missing else f"append() got undeclared {sorted(extra)}")
+            )
         obs = np.asarray(observations, dtype=np.float32)
         rows = len(obs)
         record = np.zeros(rows, dtype=self._dtype)
@@ -235,6 +298,8 @@ class DatasetWriter:
             record["robot"] = np.broadcast_to(robot, (rows,))
             record["step"] = np.broadcast_to(step, (rows,))
             record["valid"] = True if valid is None else np.broadcast_to(valid, (rows,))
+            for name, values in columns.items():
+                record[name] = np.broadcast_to(np.asarray(values, dtype=np.float64), (rows, *COLUMNS[name]))
         except ValueError as err:
             raise DatasetError(f"rows do not match the recording's layout {self._dtype}: {err}") from err
         payload = record.tobytes()
@@ -273,8 +338,10 @@ class DatasetWriter:
 
 def write_dataset(path: str | os.PathLike[str], dataset: Dataset) -> Path:
     """Write a whole Dataset as one file (metadata must name source, num_sensors, num_actions)."""
-    with DatasetWriter(path, dataset.metadata) as writer:
-        writer.append(dataset.observations, dataset.actions, dataset.robot, dataset.step, dataset.valid)
+    metadata = {**dataset.metadata, "columns": list(dataset.columns)}
+    with DatasetWriter(path, metadata) as writer:
+        writer.append(dataset.observations, dataset.actions, dataset.robot, dataset.step, dataset.valid,
+                      **{name: dataset.column(name) for name in dataset.columns})
     return Path(path)
 
 
@@ -346,14 +413,15 @@ def _read_one(path: Path) -> Dataset:
     end = len(_MAGIC) + 6 + meta_len
     if len(data) < end + 4 or struct.unpack_from("<I", data, end)[0] != _crc(data[:end]):
         raise DatasetError(f"{path}: header is damaged (checksum mismatch or cut short)")
-    if version != FORMAT_VERSION:
+    if version not in _READABLE:
         raise DatasetError(
-            f"{path} has dataset format version {version}; this colony reads version {FORMAT_VERSION}"
+            f"{path} has dataset format version {version}; this colony reads versions {_READABLE[0]} to {_READABLE[-1]}"
         )
     try:
         metadata = json.loads(data[len(_MAGIC) + 6 : end].decode("utf-8"))
-        dtype = row_dtype(int(metadata["num_sensors"]), int(metadata["num_actions"]))
-    except (ValueError, KeyError, TypeError) as err:
+        columns = _columns(metadata) if version >= 2 else ()
+        dtype = row_dtype(int(metadata["num_sensors"]), int(metadata["num_actions"]), columns)
+    except (ValueError, KeyError, TypeError, DatasetError) as err:
         raise DatasetError(f"{path}: metadata is not valid: {err}") from err
     offset = end + 4
     chunks: list[np.ndarray] = []
@@ -387,6 +455,9 @@ def _read_one(path: Path) -> Dataset:
         step=record["step"].astype(np.int64),
         valid=record["valid"].astype(bool),
         metadata=metadata,
+        rewards=record["reward"].copy() if "reward" in columns else None,
+        poses=record["pose"].copy() if "pose" in columns else None,
+        odometry=record["odometry"].copy() if "odometry" in columns else None,
     )
 
 

@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from colony.control.controllers import Controller, RuleController
+from colony.rl.ppo import ppo_policy
 from colony.sim.robot import RobotSpec
 from colony.sim.world import World
 
@@ -156,5 +157,6 @@ LEARNERS: dict[str, Learner] = {
     "neural": paper_network,
     "gradient": gradient_network,
     "evolved": evolved_network,
+    "ppo": ppo_policy,  # PPO on the vector env; needs the rl extra (MissingExtraError names pip install 'colony[rl]')
 }
 """Learned controllers by name. Register a new one here (e.g. ``"gradient": fit_by_lbfgs``)."""

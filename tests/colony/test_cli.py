@@ -210,7 +210,7 @@ def test_a_killed_recording_leaves_its_flushed_rows_and_the_old_output(tmp_path)
     proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     try:
         deadline = time.monotonic() + 60
-        while time.monotonic() < deadline and not (part.exists() and part.stat().st_size > 20_000):
+        while time.monotonic() < deadline and not (part.exists() and part.stat().st_size > 40_000):
             time.sleep(0.05)
         assert part.exists(), proc.stderr.read().decode() if proc.poll() is not None else "no .part file"
     finally:

@@ -1,0 +1,60 @@
+"""``colony export``: a recording (``.cds``) as a Minari dataset or a tidy Parquet or CSV table."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from colony.commands.arguments import atomic_output, check_new_output
+
+__all__ = ["add_parser", "run"]
+
+FORMATS = ("minari", "parquet", "csv")
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("export", help="write a recording as a Minari dataset or a Parquet or CSV table")
+    p.add_argument("recording", help="the .cds recording to export")
+    p.add_argument("--to", required=True, choices=FORMATS,
+                   help="minari: one episode per robot; parquet, csv: one row per robot per step")
+    p.add_argument("--out", default=None,
+                   help="parquet, csv: the file to write (default: RECORDING with the format's suffix); "
+                        "minari: the datasets folder (default: Minari's, MINARI_DATASETS_PATH or ~/.minari/datasets)")
+    p.add_argument("--dataset-id", default=None,
+                   help="minari: the dataset's id (default: colony/WORLD/RECORDING-v0)")
+    p.add_argument("--force", action="store_true", help="replace an existing output (default: refuse it)")
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from colony.errors import ConfigError
+    from colony.learning.dataset import load_dataset
+
+    source = Path(args.recording)
+    if args.to == "minari":
+        from colony.export.minari_dataset import default_dataset_id, write_minari
+
+        dataset = load_dataset(source)
+        dataset_id = args.dataset_id or default_dataset_id(dataset, source.stem)
+        path = write_minari(dataset, dataset_id, args.out, force=args.force)
+        print(f"exported {len(dataset)} rows of {source} to Minari dataset {dataset_id!r} ({path}); "
+              f"one episode per robot")
+        return 0
+    if args.dataset_id is not None:
+        raise ConfigError("--dataset-id names a Minari dataset; it goes with --to minari")
+    from colony.export.table import metadata_text, require_pyarrow, write_csv, write_parquet
+
+    require_pyarrow()
+    out = Path(args.out) if args.out is not None else source.with_suffix("." + args.to)
+    check_new_output(out, force=args.force, inputs=(source,))
+    dataset = load_dataset(source)
+    with atomic_output(out) as temporary:
+        (write_parquet if args.to == "parquet" else write_csv)(dataset, temporary)
+    written = [str(out)]
+    if args.to == "csv":
+        sidecar = out.with_name(out.name + ".json")
+        with atomic_output(sidecar) as temporary:
+            temporary.write_text(metadata_text(dataset))
+        written.append(str(sidecar))
+    print(f"exported {len(dataset)} rows of {source} to {' and '.join(written)}")
+    return 0

@@ -1,0 +1,78 @@
+"""A recording as a tidy table: one row per robot per step, one named column per value.
+
+Columns, in order: ``robot``, ``step``, ``valid``, ``obs_0`` ... ``obs_6`` (range readings,
+world units; NaN where not valid), ``left``, ``right`` (wheel speeds, world units per second),
+then those the recording holds of ``reward`` (world units), ``x``, ``y``, ``heading`` (pose
+the readings were sensed at; world units, radians) and ``odometry_left_mm``,
+``odometry_right_mm`` (wheel travel since the robot's boot). Parquet keeps the recording's
+metadata as JSON under the schema key ``colony``; CSV gets it beside it in ``OUT.json``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+from colony.errors import MissingExtraError
+from colony.learning.dataset import Dataset
+
+__all__ = ["metadata_text", "require_pyarrow", "tidy_columns", "write_csv", "write_parquet"]
+
+_SPLIT = {"pose": ("x", "y", "heading"), "odometry": ("odometry_left_mm", "odometry_right_mm")}
+
+
+def tidy_columns(dataset: Dataset) -> dict[str, np.ndarray]:
+    """Every column of the tidy table by name, each (R,) in the recording's row order."""
+    columns: dict[str, np.ndarray] = {
+        "robot": dataset.robot, "step": dataset.step, "valid": dataset.valid,
+    }
+    for k in range(dataset.observations.shape[1]):
+        columns[f"obs_{k}"] = dataset.observations[:, k]
+    columns["left"], columns["right"] = dataset.actions[:, 0], dataset.actions[:, 1]
+    for name in dataset.columns:
+        values = dataset.column(name)
+        if values is None:  # dataset.columns lists only the columns it holds
+            continue
+        if name in _SPLIT:
+            for k, label in enumerate(_SPLIT[name]):
+                columns[label] = values[:, k]
+        else:
+            columns[name] = values
+    return columns
+
+
+def require_pyarrow() -> None:
+    """Refuse a table export unless pyarrow imports."""
+    try:
+        import pyarrow  # noqa: F401
+    except ImportError as err:
+        raise MissingExtraError(f"exporting a recording needs pyarrow: pip install 'colony[export]' ({err})") from err
+
+
+def write_parquet(dataset: Dataset, path: str | os.PathLike[str]) -> Path:
+    """Write the tidy table as Parquet (``pandas.read_parquet`` reads it); metadata under the key ``colony``."""
+    require_pyarrow()
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    table = pa.table(tidy_columns(dataset))
+    pq.write_table(table.replace_schema_metadata({"colony": json.dumps(dict(dataset.metadata), sort_keys=True)}), path)
+    return Path(path)
+
+
+def write_csv(dataset: Dataset, path: str | os.PathLike[str]) -> Path:
+    """Write the tidy table as CSV with a header line (``pandas.read_csv`` reads it); see :func:`metadata_text`."""
+    require_pyarrow()
+    import pyarrow as pa
+    import pyarrow.csv as pcsv
+
+    pcsv.write_csv(pa.table(tidy_columns(dataset)), path)
+    return Path(path)
+
+
+def metadata_text(dataset: Dataset) -> str:
+    """The recording's metadata as JSON text: what a CSV export writes beside the table (``OUT.json``)."""
+    return json.dumps(dict(dataset.metadata), indent=1, sort_keys=True) + "\n"

@@ -1,0 +1,165 @@
+"""The study's ``ppo`` learner: Stable-Baselines3 PPO on the vector env, a fixed budget per seed.
+
+PPO maximises the env's reward (path length travelled) in fresh layouts of the training world's
+kind; it never sees the rule controller's examples. The trained policy's deterministic action
+(the Gaussian's mean, clipped to the wheels' limit) becomes a :class:`PolicyController` that
+runs in NumPy, so testing it needs no PyTorch and costs what the paper's network costs.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from colony.errors import ConfigError
+from colony.rl import require_rl_extra
+
+if TYPE_CHECKING:
+    from colony.study.learners import Learned, LearningInput
+
+__all__ = ["PPO_SETTINGS", "PPOSettings", "PolicyController", "policy_controller", "ppo_policy", "train_ppo"]
+
+
+@dataclass(frozen=True, slots=True)
+class PPOSettings:
+    """PPO's budget and hyperparameters (SB3's names); the defaults are the study's.
+
+    Attributes:
+        timesteps: agent-steps of experience (robots x steps) per seed.
+        num_worlds, robots_per_world: the vector env: worlds x robots sub-environments.
+        n_steps: steps of every robot per rollout (rollout = n_steps x robots).
+        batch_size, n_epochs, learning_rate, gamma, gae_lambda, ent_coef: as SB3's ``PPO``.
+        hidden: units of the policy's and the value function's two tanh layers.
+    """
+
+    timesteps: int = 3_000_000
+    num_worlds: int = 8
+    robots_per_world: int = 16
+    n_steps: int = 128
+    batch_size: int = 2048
+    n_epochs: int = 5
+    learning_rate: float = 3e-4
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    ent_coef: float = 0.0
+    hidden: int = 64
+
+    def __post_init__(self) -> None:
+        for name in ("timesteps", "num_worlds", "robots_per_world", "n_steps", "batch_size", "n_epochs", "hidden"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ConfigError(f"PPOSettings.{name} must be a positive integer, got {value!r}")
+        for name in ("learning_rate", "gamma", "gae_lambda"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and 0 < value <= 1):
+                raise ConfigError(f"PPOSettings.{name} must be a number in (0, 1], got {value!r}")
+        if not (isinstance(self.ent_coef, (int, float)) and self.ent_coef >= 0):
+            raise ConfigError(f"PPOSettings.ent_coef must be a number >= 0, got {self.ent_coef!r}")
+
+
+class PolicyController:
+    """A trained PPO policy's deterministic action in NumPy: two tanh layers, a linear mean, clipped.
+
+    Args:
+        layers: ``[(W, b), ...]`` of the policy network, ``W`` (out, in) as PyTorch stores it;
+            every layer but the last is followed by tanh.
+        limit: the wheels' speed limit, world units per second; actions are clipped to it.
+    """
+
+    def __init__(self, layers: list[tuple[np.ndarray, np.ndarray]], limit: float) -> None:
+        self.layers = [(np.asarray(w, np.float32), np.asarray(b, np.float32)) for w, b in layers]
+        self.limit = float(limit)
+
+    def act(self, observations: np.ndarray) -> np.ndarray:
+        """(N, 7) range readings -> (N, 2) float32 wheel speeds ``left, right``, clipped to the limit."""
+        x = np.asarray(observations, dtype=np.float32)
+        for i, (w, b) in enumerate(self.layers):
+            x = x @ w.T + b
+            if i < len(self.layers) - 1:
+                x = np.tanh(x)
+        return np.clip(x, -self.limit, self.limit)
+
+    def params(self) -> dict[str, Any]:
+        """The layers as plain lists (JSON), as a recording's metadata keeps a controller's parameters."""
+        return {"layers": [[w.tolist(), b.tolist()] for w, b in self.layers], "limit": self.limit}
+
+
+def policy_controller(policy: Any, limit: float) -> PolicyController:
+    """The deterministic action of an SB3 ``MlpPolicy`` (tanh layers, Gaussian mean) as a NumPy controller."""
+    linear = [m for m in policy.mlp_extractor.policy_net if hasattr(m, "weight")] + [policy.action_net]
+    return PolicyController([(m.weight.detach().numpy().copy(), m.bias.detach().numpy().copy()) for m in linear],
+                            limit)
+
+
+@contextlib.contextmanager
+def _torch_threads(n: int) -> Iterator[None]:
+    """PyTorch on ``n`` threads for the block: one thread keeps its sums independent of the machine."""
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
+
+
+def train_ppo(
+    world: str, world_size: int, max_cycles: int, seed: int, settings: PPOSettings | None = None,
+) -> tuple[PolicyController, dict[str, Any]]:
+    """Train PPO on ``colony.sb3_vec_env`` in fresh layouts of ``world``; returns the policy and facts.
+
+    The same arguments give the same policy, bit for bit (PyTorch on one thread, seeded by ``seed``).
+
+    Raises:
+        MissingExtraError: Stable-Baselines3 is not installed (``pip install 'colony[rl]'``).
+    """
+    require_rl_extra("the ppo learner")
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    from colony.rl.sb3 import sb3_vec_env
+
+    s = settings if settings is not None else PPOSettings()
+    env = VecMonitor(sb3_vec_env(world, s.robots_per_world, num_worlds=s.num_worlds, world_size=world_size,
+                                 max_cycles=max_cycles, fresh_layouts=True))
+    start = time.perf_counter()
+    with _torch_threads(1):
+        model = PPO(
+            "MlpPolicy", env, seed=seed, device="cpu", n_steps=s.n_steps, batch_size=s.batch_size,
+            n_epochs=s.n_epochs, learning_rate=s.learning_rate, gamma=s.gamma, gae_lambda=s.gae_lambda,
+            ent_coef=s.ent_coef, policy_kwargs={"net_arch": [s.hidden, s.hidden]},
+        )
+        model.learn(s.timesteps)
+    seconds = time.perf_counter() - start
+    controller = policy_controller(model.policy, float(env.action_space.high.max()))
+    episodes = [float(e["r"]) / float(e["l"]) for e in model.ep_info_buffer]
+    info = {
+        "timesteps": int(model.num_timesteps),
+        "seconds": seconds,
+        "agent_steps_per_s": model.num_timesteps / seconds,
+        "last_episodes_reward_per_step": float(np.mean(episodes)) if episodes else None,
+        "settings": {name: getattr(s, name) for name in s.__slots__},
+    }
+    return controller, info
+
+
+PPO_SETTINGS = PPOSettings()
+"""The study's PPO budget per seed."""
+
+
+def ppo_policy(data: LearningInput, settings: PPOSettings | None = None) -> Learned:
+    """The study's ``ppo`` learner: PPO trained on distance travelled in fresh layouts of the training world's kind."""
+    from colony.study.learners import Learned, held_out_action_error
+
+    c = data.config
+    controller, info = train_ppo(data.world.name, c.world_size, c.steps[data.world.name], data.seed,
+                                 settings if settings is not None else PPO_SETTINGS)
+    info["held_out_action_error"] = held_out_action_error(controller, data)
+    info["layers"] = controller.params()["layers"]
+    return Learned(controller, info)
