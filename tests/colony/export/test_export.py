@@ -1,0 +1,103 @@
+"""colony export: a recording as a Minari dataset Minari loads, and as tidy Parquet and CSV tables."""
+
+import json
+import sys
+
+import minari
+import numpy as np
+import pyarrow.csv as pcsv
+import pyarrow.parquet as pq
+import pytest
+
+from colony import cli, load_dataset
+from colony.errors import MissingExtraError
+from colony.export.minari_dataset import robot_episodes, write_minari
+from colony.learning.dataset import Dataset
+
+ROBOTS, STEPS = 3, 6
+
+
+@pytest.fixture
+def recording(tmp_path):
+    path = tmp_path / "run.cds"
+    assert cli.main(["record", "--out", str(path), "--steps", str(STEPS), "--robots", str(ROBOTS), "--size", "14"]) == 0
+    return path
+
+
+def test_minari_loads_one_episode_per_robot_with_rewards_and_poses(recording, tmp_path, monkeypatch, capsys):
+    root = tmp_path / "datasets"
+    assert cli.main(["export", str(recording), "--to", "minari", "--out", str(root)]) == 0
+    assert "colony/maze/run-v0" in capsys.readouterr().out
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(root))
+    loaded = minari.load_dataset("colony/maze/run-v0")
+    data = load_dataset(recording)
+    assert loaded.total_episodes == ROBOTS and loaded.total_steps == ROBOTS * (STEPS - 1)
+    assert json.loads(loaded.storage.metadata["description"])["seed"] == 0
+    for robot, episode in enumerate(loaded.iterate_episodes()):
+        rows = np.flatnonzero(data.robot == robot)  # steps 0..5 of this robot, in order
+        np.testing.assert_array_equal(episode.observations, data.observations[rows])
+        np.testing.assert_array_equal(episode.actions, data.actions[rows[:-1]])
+        np.testing.assert_array_equal(episode.rewards, data.rewards[rows[:-1]])
+        np.testing.assert_array_equal(episode.infos["pose"], data.poses[rows])
+        np.testing.assert_array_equal(episode.infos["robot"].ravel(), np.full(STEPS, robot))
+        assert episode.truncations.tolist() == [False] * (STEPS - 2) + [True] and not episode.terminations.any()
+        assert episode.rewards.any()
+    # An existing dataset is kept unless --force.
+    assert cli.main(["export", str(recording), "--to", "minari", "--out", str(root)]) == 2
+    assert "exists" in capsys.readouterr().err
+    assert cli.main(["export", str(recording), "--to", "minari", "--out", str(root), "--force",
+                     "--dataset-id", "colony/maze/again-v0"]) == 0
+
+
+def test_a_robot_recording_exports_with_nan_rewards_and_its_odometry(tmp_path, monkeypatch):
+    data = Dataset(np.arange(28, dtype=np.float32).reshape(4, 7), np.ones((4, 2), np.float32), np.array([7, 9, 7, 9]),
+                   np.array([0, 0, 1, 1]), np.array([True, False, True, True]), {"source": "hardware", "world": "physical"},
+                   odometry=np.array([[0.0, 0.0], [np.nan, np.nan], [3.0, 4.0], [5.0, 6.0]]))
+    data.observations[1] = np.nan
+    episodes = robot_episodes(data)
+    assert [e["infos"]["robot"][0, 0] for e in episodes] == [7, 9]
+    assert np.isnan(episodes[0]["rewards"]).all()
+    np.testing.assert_array_equal(episodes[1]["infos"]["odometry"], [[np.nan, np.nan], [5.0, 6.0]])
+    write_minari(data, "colony/physical/robots-v0", tmp_path)
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path))
+    loaded = minari.load_dataset("colony/physical/robots-v0")
+    second = list(loaded.iterate_episodes())[1]
+    assert np.isnan(second.observations[0]).all() and second.infos["valid"].ravel().tolist() == [False, True]
+
+
+@pytest.mark.parametrize("fmt", ["parquet", "csv"])
+def test_the_tidy_table_has_every_row_and_value(recording, fmt, capsys):
+    assert cli.main(["export", str(recording), "--to", fmt]) == 0
+    out = recording.with_suffix("." + fmt)
+    table = pq.read_table(out) if fmt == "parquet" else pcsv.read_csv(out)
+    data = load_dataset(recording)
+    assert table.num_rows == len(data) == ROBOTS * STEPS
+    assert table.column_names == ["robot", "step", "valid", *[f"obs_{k}" for k in range(7)], "left", "right",
+                                  "reward", "x", "y", "heading"]
+    columns = table.to_pydict()
+    np.testing.assert_array_equal(columns["robot"], data.robot)
+    # float32 values survive the text exactly (read back as float32; reward and pose are float64).
+    np.testing.assert_array_equal(np.float32(columns["obs_3"]), data.observations[:, 3])
+    np.testing.assert_array_equal(np.float32(columns["right"]), data.actions[:, 1])
+    np.testing.assert_array_equal(columns["reward"], data.rewards)
+    np.testing.assert_array_equal(columns["heading"], data.poses[:, 2])
+    metadata = (json.loads(table.schema.metadata[b"colony"]) if fmt == "parquet"
+                else json.loads(out.with_name(out.name + ".json").read_text()))
+    assert metadata["world_map"] == data.metadata["world_map"]
+    assert cli.main(["export", str(recording), "--to", fmt]) == 2  # an existing output is refused
+    assert "--force" in capsys.readouterr().err
+
+
+def test_bad_requests_are_refused_by_name(recording, tmp_path, capsys, monkeypatch):
+    assert cli.main(["export", str(tmp_path / "none.cds"), "--to", "csv"]) == 2
+    assert "does not exist" in capsys.readouterr().err
+    assert cli.main(["export", str(recording), "--to", "csv", "--out", str(recording)]) == 2
+    assert cli.main(["export", str(recording), "--to", "parquet", "--dataset-id", "x"]) == 2
+    assert "--to minari" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        cli.main(["export", str(recording), "--to", "hdf5"])
+    monkeypatch.setitem(sys.modules, "minari", None)
+    assert cli.main(["export", str(recording), "--to", "minari", "--out", str(tmp_path)]) == 2
+    assert "pip install 'colony[export]'" in capsys.readouterr().err
+    with pytest.raises(MissingExtraError):
+        write_minari(load_dataset(recording), "colony/x/y-v0", tmp_path)

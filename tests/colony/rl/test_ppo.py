@@ -1,0 +1,66 @@
+"""The study's ppo learner: seeded and repeatable, its NumPy policy is SB3's deterministic action."""
+
+import sys
+
+import numpy as np
+import pytest
+import torch
+from stable_baselines3 import PPO
+
+import colony
+from colony.control.controllers import RuleController
+from colony.errors import ConfigError, MissingExtraError
+from colony.rl.ppo import PPOSettings, PolicyController, policy_controller, ppo_policy, train_ppo
+from colony.study.config import StudyConfig
+from colony.study.learners import LEARNERS, LearningInput
+from colony.study.replicate import record
+
+TINY = PPOSettings(timesteps=512, num_worlds=2, robots_per_world=4, n_steps=32, batch_size=128, n_epochs=2)
+
+
+def test_the_policy_in_numpy_is_sb3s_deterministic_action():
+    model = PPO("MlpPolicy", colony.sb3_vec_env("maze", 4, world_size=12), seed=3, device="cpu")
+    # Move the weights away from their initial values so that every layer matters.
+    with torch.no_grad():
+        for parameter in model.policy.parameters():
+            parameter.add_(torch.randn_like(parameter) * 0.5)
+    controller = policy_controller(model.policy, 2.0)
+    readings = np.random.default_rng(0).uniform(0, 5, (200, 7)).astype(np.float32)
+    expected, _ = model.predict(readings, deterministic=True)  # SB3 clips to the action space
+    np.testing.assert_allclose(controller.act(readings), expected, rtol=0, atol=1e-5)
+    assert np.abs(expected).max() == 2.0  # some actions were clipped, and the controller clipped them too
+
+
+def test_training_with_the_same_seed_gives_the_same_policy():
+    first, info = train_ppo("maze", 12, 16, 7, TINY)
+    second, _ = train_ppo("maze", 12, 16, 7, TINY)
+    other, _ = train_ppo("maze", 12, 16, 8, TINY)
+    for (w1, b1), (w2, b2) in zip(first.layers, second.layers):
+        assert np.array_equal(w1, w2) and np.array_equal(b1, b2)
+    assert not np.array_equal(first.layers[0][0], other.layers[0][0])
+    assert info["timesteps"] >= TINY.timesteps and info["settings"]["robots_per_world"] == 4
+
+
+def test_the_study_learner_returns_a_controller_and_json_facts():
+    config = StudyConfig(seeds=(0,), controllers=("rule", "ppo"), world_size=12, steps_maze=16, train_steps=5)
+    assert "ppo" in LEARNERS and config.learned == ("ppo",)
+    world = colony.make_world("maze", 12, seed=0)
+    rule = RuleController()
+    recording = record(world, rule, colony.RobotSpec(), config, np.random.default_rng(0))
+    data = LearningInput(recording.observations, recording.actions, world, colony.RobotSpec(), rule, config, 5)
+    learned = ppo_policy(data, TINY)
+    assert isinstance(learned.controller, PolicyController)
+    assert learned.controller.act(recording.observations).shape == (len(recording.observations), 2)
+    assert 0 <= learned.info["held_out_action_error"] and len(learned.info["layers"]) == 3
+    rebuilt = PolicyController([tuple(map(np.array, layer)) for layer in learned.info["layers"]], 2.0)
+    np.testing.assert_array_equal(rebuilt.act(recording.observations), learned.controller.act(recording.observations))
+
+
+def test_settings_are_checked_and_a_missing_extra_named(monkeypatch):
+    with pytest.raises(ConfigError, match="timesteps"):
+        PPOSettings(timesteps=0)
+    with pytest.raises(ConfigError, match="gamma"):
+        PPOSettings(gamma=1.5)
+    monkeypatch.setitem(sys.modules, "stable_baselines3", None)
+    with pytest.raises(MissingExtraError, match=r"ppo learner.*pip install 'colony\[rl\]'"):
+        train_ppo("maze", 12, 16, 0, TINY)
