@@ -339,9 +339,9 @@ class DatasetWriter:
 def write_dataset(path: str | os.PathLike[str], dataset: Dataset) -> Path:
     """Write a whole Dataset as one file (metadata must name source, num_sensors, num_actions)."""
     metadata = {**dataset.metadata, "columns": list(dataset.columns)}
+    columns = {name: values for name in dataset.columns if (values := dataset.column(name)) is not None}
     with DatasetWriter(path, metadata) as writer:
-        writer.append(dataset.observations, dataset.actions, dataset.robot, dataset.step, dataset.valid,
-                      **{name: dataset.column(name) for name in dataset.columns})
+        writer.append(dataset.observations, dataset.actions, dataset.robot, dataset.step, dataset.valid, **columns)
     return Path(path)
 
 

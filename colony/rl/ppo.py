@@ -18,6 +18,7 @@ import numpy as np
 
 from colony.errors import ConfigError
 from colony.rl import require_rl_extra
+from colony.sim.robot import RobotSpec
 
 if TYPE_CHECKING:
     from colony.study.learners import Learned, LearningInput
@@ -126,6 +127,7 @@ def train_ppo(
     from colony.rl.sb3 import sb3_vec_env
 
     s = settings if settings is not None else PPOSettings()
+    limit = RobotSpec().max_wheel_speed
     env = VecMonitor(sb3_vec_env(world, s.robots_per_world, num_worlds=s.num_worlds, world_size=world_size,
                                  max_cycles=max_cycles, fresh_layouts=True))
     start = time.perf_counter()
@@ -137,8 +139,8 @@ def train_ppo(
         )
         model.learn(s.timesteps)
     seconds = time.perf_counter() - start
-    controller = policy_controller(model.policy, float(env.action_space.high.max()))
-    episodes = [float(e["r"]) / float(e["l"]) for e in model.ep_info_buffer]
+    controller = policy_controller(model.policy, limit)
+    episodes = [float(e["r"]) / float(e["l"]) for e in model.ep_info_buffer or ()]
     info = {
         "timesteps": int(model.num_timesteps),
         "seconds": seconds,

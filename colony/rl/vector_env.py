@@ -140,7 +140,7 @@ class ColonyVectorEnv(gymnasium.vector.VectorEnv):
             self._np_random, self._np_random_seed = seeding.np_random(seed)
             rng = self._np_random
             fixed = self._settings.world
-            self.worlds = [self._new_world(rng) if self._generated else fixed for _ in range(self.num_worlds)]
+            self.worlds = [fixed if fixed is not None else self._new_world(rng) for _ in range(self.num_worlds)]
         if options is not None and not isinstance(options, Mapping):
             raise ConfigError(f"options must be a dict such as {{'poses': array (N, 3)}} or None; got {options!r}")
         given = self._given_poses((options or {}).get("poses"))

@@ -25,6 +25,24 @@ def test_ppo_with_the_same_seed_gives_identical_weights():
     assert not np.array_equal(first, other)
 
 
+def test_the_readmes_supersuit_workaround_repeats_itself_too():
+    ss = pytest.importorskip("supersuit")
+    from stable_baselines3.common.utils import set_random_seed
+
+    def train():
+        env = colony.parallel_env(world="maze", num_robots=4, world_size=12, max_cycles=16)
+        vec = ss.concat_vec_envs_v1(ss.pettingzoo_env_to_vec_env_v1(env), 2, num_cpus=0, base_class="stable_baselines3")
+        with pytest.raises(AttributeError, match="seed"):  # why the README needs the two lines
+            PPO("MlpPolicy", vec, seed=0, device="cpu")
+        set_random_seed(0)
+        vec.venv.reset(seed=0)
+        model = PPO("MlpPolicy", vec, n_steps=16, batch_size=64, n_epochs=2, device="cpu")
+        model.learn(256)
+        return torch.nn.utils.parameters_to_vector(model.policy.parameters()).detach().numpy().copy()
+
+    assert np.array_equal(train(), train())
+
+
 def test_seed_reaches_the_first_reset():
     env = colony.sb3_vec_env("maze", 4, world_size=12)
     env.seed(5)
