@@ -90,6 +90,15 @@ def test_the_attribute_interface_reaches_the_vector_env():
         colony.sb3_vec_env(autoreset_mode="NextStep")
 
 
+def test_importing_colony_and_its_study_imports_neither_sb3_nor_torch():
+    import subprocess
+
+    code = ("import sys, colony, colony.study.runner, colony.rl.ppo; "
+            "print(sorted(m for m in ('stable_baselines3', 'torch') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"
+
+
 def test_without_the_rl_extra_the_error_names_the_install_command(monkeypatch):
     monkeypatch.setitem(sys.modules, "stable_baselines3", None)  # import fails as when not installed
     with pytest.raises(MissingExtraError, match=r"pip install 'colony\[rl\]'") as caught:
