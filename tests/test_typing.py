@@ -30,7 +30,8 @@ def _entry_points():
     yield colony.load_dataset
     yield colony.make_world
     yield colony.random_poses
-    for cls in (colony.Swarm, ColonyEnv, Dataset, Link):
+    yield colony.vector_env
+    for cls in (colony.Swarm, ColonyEnv, Dataset, Link, colony.rl.ColonyVectorEnv):
         for name, member in inspect.getmembers(cls, inspect.isfunction):
             if not name.startswith("_"):
                 yield member
