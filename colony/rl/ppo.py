@@ -36,6 +36,8 @@ class PPOSettings:
         n_steps: steps of every robot per rollout (rollout = n_steps x robots).
         batch_size, n_epochs, learning_rate, gamma, gae_lambda, ent_coef: as SB3's ``PPO``.
         hidden: units of the policy's and the value function's two tanh layers.
+        scale_observations: the networks see readings / max_range, in [0, 1] (folded into the
+            first layer of the trained :class:`PolicyController`, which takes readings as they are).
     """
 
     timesteps: int = 3_000_000
@@ -49,6 +51,7 @@ class PPOSettings:
     gae_lambda: float = 0.95
     ent_coef: float = 0.0
     hidden: int = 64
+    scale_observations: bool = True
 
     def __post_init__(self) -> None:
         for name in ("timesteps", "num_worlds", "robots_per_world", "n_steps", "batch_size", "n_epochs", "hidden"):
@@ -90,11 +93,15 @@ class PolicyController:
         return {"layers": [[w.tolist(), b.tolist()] for w, b in self.layers], "limit": self.limit}
 
 
-def policy_controller(policy: Any, limit: float) -> PolicyController:
-    """The deterministic action of an SB3 ``MlpPolicy`` (tanh layers, Gaussian mean) as a NumPy controller."""
+def policy_controller(policy: Any, limit: float, *, input_scale: float = 1.0) -> PolicyController:
+    """The deterministic action of an SB3 ``MlpPolicy`` (tanh layers, Gaussian mean) as a NumPy controller.
+
+    ``input_scale``: what the policy's observations were multiplied by; folded into the first layer.
+    """
     linear = [m for m in policy.mlp_extractor.policy_net if hasattr(m, "weight")] + [policy.action_net]
-    return PolicyController([(m.weight.detach().numpy().copy(), m.bias.detach().numpy().copy()) for m in linear],
-                            limit)
+    layers = [(m.weight.detach().numpy().astype(np.float64), m.bias.detach().numpy().copy()) for m in linear]
+    layers[0] = (layers[0][0] * input_scale, layers[0][1])
+    return PolicyController(layers, limit)
 
 
 @contextlib.contextmanager
@@ -124,12 +131,15 @@ def train_ppo(
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecMonitor
 
-    from colony.rl.sb3 import sb3_vec_env
+    from colony.rl.sb3 import ScaledObservations, sb3_vec_env
 
     s = settings if settings is not None else PPOSettings()
-    limit = RobotSpec().max_wheel_speed
+    spec = RobotSpec()
+    scale = 1.0 / spec.max_range if s.scale_observations else 1.0
     env = VecMonitor(sb3_vec_env(world, s.robots_per_world, num_worlds=s.num_worlds, world_size=world_size,
                                  max_cycles=max_cycles, fresh_layouts=True))
+    if s.scale_observations:
+        env = ScaledObservations(env, scale)
     start = time.perf_counter()
     with _torch_threads(1):
         model = PPO(
@@ -139,7 +149,7 @@ def train_ppo(
         )
         model.learn(s.timesteps)
     seconds = time.perf_counter() - start
-    controller = policy_controller(model.policy, limit)
+    controller = policy_controller(model.policy, spec.max_wheel_speed, input_scale=scale)
     episodes = [float(e["r"]) / float(e["l"]) for e in model.ep_info_buffer or ()]
     info = {
         "timesteps": int(model.num_timesteps),

@@ -12,12 +12,14 @@ from typing import Any
 import gymnasium
 import numpy as np
 from gymnasium.vector import AutoresetMode
-from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvObs, VecEnvStepReturn
+from stable_baselines3.common.vec_env.base_vec_env import (
+    VecEnv, VecEnvIndices, VecEnvObs, VecEnvStepReturn, VecEnvWrapper,
+)
 
 from colony.errors import ConfigError
 from colony.rl.vector_env import ColonyVectorEnv, vector_env
 
-__all__ = ["ColonySB3VecEnv", "sb3_vec_env"]
+__all__ = ["ColonySB3VecEnv", "ScaledObservations", "sb3_vec_env"]
 
 
 class ColonySB3VecEnv(VecEnv):
@@ -86,6 +88,28 @@ class ColonySB3VecEnv(VecEnv):
 
     def get_images(self) -> Sequence[np.ndarray | None]:
         return [None for _ in range(self.num_envs)]
+
+
+class ScaledObservations(VecEnvWrapper):
+    """Observations (and terminal observations) multiplied by ``scale``: range readings in [0, 1] for a network."""
+
+    def __init__(self, venv: VecEnv, scale: float) -> None:
+        space = venv.observation_space
+        if not isinstance(space, gymnasium.spaces.Box):
+            raise ConfigError(f"ScaledObservations needs a Box observation space, got {space!r}")
+        self.scale = np.float32(scale)
+        scaled = gymnasium.spaces.Box(space.low * self.scale, space.high * self.scale, space.shape, np.float32)
+        super().__init__(venv, observation_space=scaled)
+
+    def reset(self) -> VecEnvObs:
+        return np.asarray(self.venv.reset()) * self.scale
+
+    def step_wait(self) -> VecEnvStepReturn:
+        observations, rewards, dones, infos = self.venv.step_wait()
+        for i in np.flatnonzero(dones).tolist():
+            if "terminal_observation" in infos[i]:
+                infos[i]["terminal_observation"] = infos[i]["terminal_observation"] * self.scale
+        return np.asarray(observations) * self.scale, rewards, dones, infos
 
 
 def sb3_vec_env(*args: Any, **kwargs: Any) -> ColonySB3VecEnv:

@@ -10,6 +10,7 @@ from stable_baselines3 import PPO
 import colony
 from colony.control.controllers import RuleController
 from colony.errors import ConfigError, MissingExtraError
+from colony.rl.sb3 import ScaledObservations
 from colony.rl.ppo import PPOSettings, PolicyController, policy_controller, ppo_policy, train_ppo
 from colony.study.config import StudyConfig
 from colony.study.learners import LEARNERS, LearningInput
@@ -18,17 +19,34 @@ from colony.study.replicate import record
 TINY = PPOSettings(timesteps=512, num_worlds=2, robots_per_world=4, n_steps=32, batch_size=128, n_epochs=2)
 
 
-def test_the_policy_in_numpy_is_sb3s_deterministic_action():
-    model = PPO("MlpPolicy", colony.sb3_vec_env("maze", 4, world_size=12), seed=3, device="cpu")
+@pytest.mark.parametrize("scale", [1.0, 0.2])
+def test_the_policy_in_numpy_is_sb3s_deterministic_action(scale):
+    env = colony.sb3_vec_env("maze", 4, world_size=12)
+    model = PPO("MlpPolicy", ScaledObservations(env, scale) if scale != 1 else env, seed=3, device="cpu")
     # Move the weights away from their initial values so that every layer matters.
     with torch.no_grad():
         for parameter in model.policy.parameters():
             parameter.add_(torch.randn_like(parameter) * 0.5)
-    controller = policy_controller(model.policy, 2.0)
+    controller = policy_controller(model.policy, 2.0, input_scale=scale)  # takes readings as they are
     readings = np.random.default_rng(0).uniform(0, 5, (200, 7)).astype(np.float32)
-    expected, _ = model.predict(readings, deterministic=True)  # SB3 clips to the action space
+    expected, _ = model.predict(readings * np.float32(scale), deterministic=True)  # SB3 clips to the action space
     np.testing.assert_allclose(controller.act(readings), expected, rtol=0, atol=1e-5)
     assert np.abs(expected).max() == 2.0  # some actions were clipped, and the controller clipped them too
+
+
+def test_scaled_observations_scale_the_last_observation_of_an_episode_too():
+    scaled = ScaledObservations(colony.sb3_vec_env("maze", 3, world_size=12, max_cycles=2), 0.2)
+    plain = colony.vector_env("maze", 3, world_size=12, max_cycles=2)
+    scaled.seed(4)
+    np.testing.assert_array_equal(scaled.reset(), plain.reset(seed=4)[0] * np.float32(0.2))
+    assert scaled.observation_space.high.max() == np.float32(1.0)
+    actions = np.ones((3, 2), np.float32)
+    for _ in range(2):
+        observations, _, dones, infos = scaled.step(actions)
+        expected = plain.step(actions)[0]
+    assert dones.all()
+    np.testing.assert_array_equal(np.stack([i["terminal_observation"] for i in infos]), expected * np.float32(0.2))
+    np.testing.assert_array_equal(observations, plain.step(actions)[0] * np.float32(0.2))
 
 
 def test_training_with_the_same_seed_gives_the_same_policy():
