@@ -37,8 +37,9 @@ def run(args: argparse.Namespace) -> int:
         dataset = load_dataset(source)
         dataset_id = args.dataset_id or default_dataset_id(dataset, source.stem)
         path = write_minari(dataset, dataset_id, args.out, force=args.force)
-        print(f"exported {len(dataset)} rows of {source} to Minari dataset {dataset_id!r} ({path}); "
-              f"one episode per robot")
+        root = path.parents[len(Path(dataset_id).parts) - 1]
+        print(f"exported {len(dataset)} rows of {source} to Minari dataset {dataset_id!r} ({path}), one episode "
+              f"per robot; load it with MINARI_DATASETS_PATH={root} and minari.load_dataset({dataset_id!r})")
         return 0
     if args.dataset_id is not None:
         raise ConfigError("--dataset-id names a Minari dataset; it goes with --to minari")

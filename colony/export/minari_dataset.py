@@ -14,6 +14,7 @@ with ``MINARI_DATASETS_PATH`` set to the folder it was written to.
 from __future__ import annotations
 
 import contextlib
+import io
 import json
 import os
 import re
@@ -119,7 +120,8 @@ def write_minari(dataset: Dataset, dataset_id: str, root: str | os.PathLike[str]
         if path.exists():
             if not force:
                 raise ConfigError(f"Minari dataset {dataset_id!r} exists in {path.parent}; give --force to replace it")
-            minari.delete_dataset(dataset_id)
+            with contextlib.redirect_stdout(io.StringIO()):  # Minari prints that it deleted it
+                minari.delete_dataset(dataset_id)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)  # Minari asks for an author email and an env spec
             minari.create_dataset_from_buffers(
