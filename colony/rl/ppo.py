@@ -129,15 +129,15 @@ def train_ppo(
     """
     require_rl_extra("the ppo learner")
     from stable_baselines3 import PPO
-    from stable_baselines3.common.vec_env import VecMonitor
+    from stable_baselines3.common.vec_env import VecEnv, VecMonitor
 
     from colony.rl.sb3 import ScaledObservations, sb3_vec_env
 
     s = settings if settings is not None else PPOSettings()
     spec = RobotSpec()
     scale = 1.0 / spec.max_range if s.scale_observations else 1.0
-    env = VecMonitor(sb3_vec_env(world, s.robots_per_world, num_worlds=s.num_worlds, world_size=world_size,
-                                 max_cycles=max_cycles, fresh_layouts=True))
+    env: VecEnv = VecMonitor(sb3_vec_env(world, s.robots_per_world, num_worlds=s.num_worlds, world_size=world_size,
+                                         max_cycles=max_cycles, fresh_layouts=True))
     if s.scale_observations:
         env = ScaledObservations(env, scale)
     start = time.perf_counter()
