@@ -23,9 +23,14 @@ def recording_metadata(
     sensor_noise: float = 0.0,
     **extra: Any,
 ) -> dict[str, Any]:
-    """Metadata for a recording: world, seed, controller and its parameters, source, robot."""
+    """Metadata for a recording: world, seed, controller and its parameters, source, robot.
+
+    A simulated recording (``source="sim"``) keeps each row's reward and pose besides
+    (``columns``: see :data:`colony.learning.dataset.COLUMNS`).
+    """
     params = controller.params() if hasattr(controller, "params") else {}
     return {
+        **({"columns": ["reward", "pose"]} if source == "sim" else {}),
         "source": source,
         "world": world.name,
         "world_map": world.to_text(),

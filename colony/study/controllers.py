@@ -24,7 +24,7 @@ from importlib import metadata
 
 from colony.control.random_speed import calibrated_random
 from colony.errors import ConfigError
-from colony.study.learners import Learned, LearningInput, evolved_network, gradient_network, paper_network
+from colony.study.learners import Learned, LearningInput, evolved_network, gradient_network, paper_network, ppo_policy
 
 __all__ = ["ControllerEntry", "REGISTRY", "register", "entry", "names", "ENTRY_POINTS"]
 
@@ -97,6 +97,8 @@ for _entry in (
     ControllerEntry("neural", "neural network", "#55a868", paper_network),
     ControllerEntry("gradient", "gradient-fitted network", "#dd8452", gradient_network),
     ControllerEntry("evolved", "fitness-evolved network", "#8172b2", evolved_network),
+    # Needs the rl extra: without it, building one says pip install 'colony[rl]'.
+    ControllerEntry("ppo", "PPO policy", "#937860", ppo_policy),
 ):
     register(_entry)
 

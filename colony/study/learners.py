@@ -24,7 +24,7 @@ if TYPE_CHECKING:
     from colony.study.config import StudyConfig
 
 __all__ = ["LearningInput", "Learned", "Learner", "paper_network", "gradient_network", "evolved_network",
-           "held_out_action_error"]
+           "ppo_policy", "held_out_action_error"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -160,3 +160,18 @@ def evolved_network(data: LearningInput) -> Learned:
     return Learned(net, {"generations": result.generations, "final_fitness": float(result.curve[-1, 4]),
                          "held_out_action_error": held_out_action_error(net, data), "n_hidden": net.n_hidden,
                          "bias": bool(net.bias), "chromosome": net.to_chromosome().tolist()})
+
+
+def ppo_policy(data: LearningInput, settings: Any = None) -> Learned:
+    """PPO trained on distance travelled in fresh layouts of the training world's kind (needs the rl extra).
+
+    ``settings`` are a :class:`colony.rl.ppo.PPOSettings` (default: the study's budget per seed).
+    """
+    from colony.rl.ppo import PPO_SETTINGS, train_ppo
+
+    c = data.config
+    controller, info = train_ppo(data.world.name, c.world_size, c.steps[data.world.name], data.seed,
+                                 settings if settings is not None else PPO_SETTINGS)
+    info["held_out_action_error"] = held_out_action_error(controller, data)
+    info["layers"] = controller.params()["layers"]
+    return Learned(controller, info)

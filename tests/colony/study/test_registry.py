@@ -43,7 +43,7 @@ class Straight:
 @pytest.fixture
 def straight(monkeypatch):
     monkeypatch.setattr(controllers, "REGISTRY", dict(controllers.REGISTRY))
-    return register(ControllerEntry("straight", "straight ahead", "#937860", lambda data: Learned(Straight(1.5))))
+    return register(ControllerEntry("straight", "straight ahead", "#64b5cd", lambda data: Learned(Straight(1.5))))
 
 
 TINY = dict(robots=3, repetitions=2, world_size=16, train_steps=20, steps_maze=60, steps_aggregate=60,
