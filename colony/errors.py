@@ -10,6 +10,8 @@ Every class also inherits the builtin it refines, so callers may catch either::
      +-- DatasetError(ValueError)         a recorded dataset is missing, corrupt or of another version
      +-- ControllerFileError(ValueError)  a saved controller file is malformed
      +-- HardwareError(OSError)           the robots or their link cannot be used
+     +-- OutputError(OSError)             an output cannot be written (disk full, permissions)
+          +-- OutputBusyError(OSError)    another run is writing the same output (names its process)
 """
 
 from __future__ import annotations
@@ -23,6 +25,8 @@ __all__ = [
     "DatasetError",
     "ControllerFileError",
     "HardwareError",
+    "OutputError",
+    "OutputBusyError",
 ]
 
 
@@ -64,3 +68,15 @@ class ControllerFileError(ColonyError, ValueError):
 
 class HardwareError(ColonyError, OSError):
     """The robots or the link to them cannot be used (port, interface, schema mismatch)."""
+
+
+class OutputError(ColonyError, OSError):
+    """An output cannot be written: the message names the file and the reason (``errno`` is kept)."""
+
+
+class OutputBusyError(OutputError):
+    """Another run is writing the same output; ``pid`` is that run's process id."""
+
+    def __init__(self, message: str, *, pid: int | None = None):
+        super().__init__(message)
+        self.pid = pid
