@@ -12,12 +12,14 @@ import argparse
 import enum
 import math
 import operator
+import os
+import re
 from collections.abc import Callable, Iterable
 from typing import Any, TypeVar
 
-from colony.errors import ConfigError
+from colony.errors import ColonyError, ConfigError
 
-__all__ = ["integer", "real", "choice", "flag", "id_list", "command_line"]
+__all__ = ["integer", "real", "choice", "flag", "id_list", "path_component", "text", "file_text", "command_line"]
 
 T = TypeVar("T")
 
@@ -90,12 +92,29 @@ def flag(value: Any, name: str) -> bool:
     raise _refuse(name, value, "true or false")
 
 
-def id_list(text: Any, name: str, *, low: int, high: int | None = None, merge: bool = False,
-            example: str = "1-8 or 1,2,5") -> tuple[int, ...]:
-    """``"1-3,5"`` (or an int, or a list of ints) as ids in ``[low, high]``.
+_ID_PART = re.compile(r"(\d{1,20})(?:-(\d{1,20}))?", re.ASCII)
+"""One part of an id list: ``7`` or ``3-9``, ASCII digits only (int() would take ``1_000`` and other scripts' digits)."""
 
-    Each part is checked before a range is expanded. With ``merge``, ids are returned sorted
-    and once each; without, in the order given and a repeated id is refused.
+
+def _distinct(parts: list[tuple[int, int]]) -> int:
+    """How many distinct ids the inclusive ranges ``parts`` cover, counted without listing them."""
+    count, reach = 0, None
+    for first, last in sorted(parts):
+        if reach is not None and first <= reach:
+            first = reach + 1
+        if first <= last:
+            count += last - first + 1
+        reach = last if reach is None else max(reach, last)
+    return count
+
+
+def id_list(text: Any, name: str, *, low: int, high: int | None = None, merge: bool = False,
+            example: str = "1-8 or 1,2,5", most: int | None = None) -> tuple[int, ...]:
+    """``"1-3,5"`` (or an int, or a list of ints) as ids in ``[low, high]``, at most ``most`` of them.
+
+    Each part is checked, and the ids are counted, before a range is expanded, so a range of a
+    billion ids costs no more than its text. With ``merge``, ids are returned sorted and once
+    each; without, in the order given and a repeated id is refused.
     """
     allowed = f"ids like {example}, each an integer {_bounds(low, high)}"
     if isinstance(text, bool):
@@ -108,14 +127,16 @@ def id_list(text: Any, name: str, *, low: int, high: int | None = None, merge: b
             parts.append((one, one))
     else:
         for part in text.replace(" ", "").split(","):
-            first, dash, last = part.partition("-")
-            try:
-                pair = (int(first), int(last) if dash else int(first))
-            except ValueError:
-                raise _refuse(name, text, allowed) from None
+            match = _ID_PART.fullmatch(part)
+            if match is None:
+                raise _refuse(name, text, allowed)
+            first, last = match.groups()
+            pair = (int(first), int(last if last is not None else first))
             if not low <= pair[0] <= pair[1] or (high is not None and pair[1] > high):
                 raise _refuse(name, text, allowed + ", each range low to high")
             parts.append(pair)
+    if most is not None and (_distinct(parts) if merge else sum(b - a + 1 for a, b in parts)) > most:
+        raise _refuse(name, text, f"at most {most} ids in all")
     ids = [i for first, last in parts for i in range(first, last + 1)]
     if not ids:
         raise _refuse(name, text, allowed)
@@ -124,6 +145,56 @@ def id_list(text: Any, name: str, *, low: int, high: int | None = None, merge: b
     if len(set(ids)) != len(ids):
         raise _refuse(name, text, allowed + ", each once")
     return tuple(ids)
+
+
+_RESERVED_NAMES = frozenset({"con", "prn", "aux", "nul", *(f"{port}{n}" for port in ("com", "lpt") for n in range(10))})
+"""Names Windows keeps for devices, with or without an extension (``nul.json`` is the device too)."""
+_NAME_CHARACTERS = re.compile(r"[^\x00-\x1f\x7f/\\<>:\"|?*]+")
+_MAX_NAME = 100
+
+
+def path_component(value: Any, name: str) -> str:
+    """``value`` if it can name one file or folder inside an output folder, and nothing outside it.
+
+    Refused: anything but a string, an empty name, ``.`` and ``..``, a separator (``/``, ``\\``)
+    and so any absolute path, control characters and the characters Windows forbids
+    (``<>:"|?*``), a leading ``.`` (hidden, and the lock files' names), a trailing ``.`` or
+    space (Windows drops them), reserved device names (``con``, ``nul``, ``com1``, ...), and
+    names longer than 100 characters.
+    """
+    allowed = (f"a single file name of 1 to {_MAX_NAME} characters: no '/', '\\', '..', control characters or "
+               "any of <>:\"|?*, not starting with '.', not ending with '.' or a space, not a device name (con, nul, ...)")
+    if not isinstance(value, str) or not 1 <= len(value) <= _MAX_NAME or not _NAME_CHARACTERS.fullmatch(value):
+        raise _refuse(name, value, allowed)
+    if value.startswith(".") or value.endswith((".", " ")) or value.split(".")[0].strip().lower() in _RESERVED_NAMES:
+        raise _refuse(name, value, allowed)
+    return value
+
+
+def text(data: bytes, name: str, *, error: type[ColonyError] = ConfigError) -> str:
+    """``data`` decoded as UTF-8, or ``error`` naming ``name`` and the first bad byte: offset, line and column."""
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as err:
+        line = data.count(b"\n", 0, err.start) + 1
+        column = len(data[data.rfind(b"\n", 0, err.start) + 1 : err.start].decode("utf-8")) + 1  # in characters
+        raise error(f"{name} is not UTF-8 text: byte 0x{data[err.start]:02x} at offset {err.start} "
+                    f"(line {line}, column {column}) cannot be decoded ({err.reason})") from None
+
+
+def file_text(path: str | os.PathLike[str], name: str, *, limit: int, error: type[ColonyError] = ConfigError) -> str:
+    """The UTF-8 text of the file ``path``, refused with ``error`` naming ``name`` if it is missing,
+    unreadable, larger than ``limit`` bytes (read no further) or not UTF-8 (see :func:`text`)."""
+    try:
+        with open(path, "rb") as handle:
+            data = handle.read(limit + 1)
+    except FileNotFoundError:
+        raise error(f"{name} does not exist") from None
+    except OSError as err:
+        raise error(f"cannot read {name}: {err.strerror or err}") from err
+    if len(data) > limit:
+        raise error(f"{name} is larger than {limit:,} bytes, more than a file of its kind holds")
+    return text(data, name, error=error)
 
 
 def command_line(check: Callable[..., T], parse: Callable[[str], Any] = str, **bounds: Any) -> Callable[[str], T]:

@@ -18,11 +18,8 @@ key                 dtype       shape              meaning
 
 from __future__ import annotations
 
-import lzma
 import math
 import os
-import zipfile
-import zlib
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -30,8 +27,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from colony.errors import ConfigError, ControllerFileError
+from colony.errors import ConfigError, ControllerFileError, OutputError
+from colony.files import atomic_output
 from colony.memory import check_memory
+from colony.npz import Archive, read_archive
 
 __all__ = ["FILE_FORMAT", "FILE_VERSION", "MAX_ABS_VALUE", "Weights", "read", "write"]
 
@@ -42,9 +41,6 @@ MAX_ABS_VALUE = 1e6
 """Largest magnitude a weight or scale in a file may have. Trained networks stay within a few
 hundred; at 1e6 every hidden unit is saturated for any reading, and values such as 1e300 make
 ``act()`` overflow to inf, so larger values mean a damaged file, not a network."""
-
-_MAX_ITEMSIZE = 64
-"""Bytes per element a member may declare: float64 and the ``format`` string's few characters."""
 
 _RECORDING_MAGIC = b"COLONYDS"
 """How a ``.cds`` recording starts (colony.learning.dataset), named in the error for a mix-up."""
@@ -74,7 +70,7 @@ def write(
     input_scale: NDArray[np.float64],
     output_scale: NDArray[np.float64],
 ) -> None:
-    """Write a weights file exactly at ``path``.
+    """Write a weights file exactly at ``path`` (no suffix added), whole: written aside and renamed over it.
 
     Raises:
         ControllerFileError: ``path`` cannot be written (missing folder, a directory, no permission),
@@ -88,35 +84,39 @@ def write(
     for key, value in (("hidden_weights", hidden_weights), ("output_weights", output_weights),
                        ("input_scale", input_scale), ("output_scale", output_scale)):
         _check_values(key, np.asarray(value, dtype=np.float64), fail)  # never write what read() refuses
+    if os.path.isdir(path):
+        raise fail("it is a folder")
     try:
-        fh = open(path, "wb")
-    except OSError as err:
-        raise ControllerFileError(f"cannot write controller file {os.fspath(path)}: {err.strerror or err}") from err
-    with fh:
-        np.savez(
-            fh,
-            format=np.array(FILE_FORMAT),
-            version=np.array(FILE_VERSION, dtype=np.int64),
-            layer_sizes=np.array(layer_sizes, dtype=np.int64),
-            bias=np.array(bias),
-            hidden_weights=hidden_weights,
-            output_weights=output_weights,
-            input_scale=input_scale,
-            output_scale=output_scale,
-        )
+        with atomic_output(path) as aside, open(aside, "wb") as fh:
+            np.savez(
+                fh,
+                format=np.array(FILE_FORMAT),
+                version=np.array(FILE_VERSION, dtype=np.int64),
+                layer_sizes=np.array(layer_sizes, dtype=np.int64),
+                bias=np.array(bias),
+                hidden_weights=hidden_weights,
+                output_weights=output_weights,
+                input_scale=input_scale,
+                output_scale=output_scale,
+            )
+    except OutputError as err:
+        cause = err.__cause__ if isinstance(err.__cause__, OSError) else err
+        raise fail(str(cause.strerror or cause)) from err
 
 
 def read(path: str | os.PathLike[str]) -> Weights:
     """Read a weights file, checking every member's name, dtype, shape and values.
 
-    Names are checked before anything is read, and each member's ``.npy`` header (shape and
-    dtype) before its data, so a damaged or hostile file costs no more than the file itself.
+    Names, zip flags and every member's ``.npy`` header (shape and dtype) are checked before
+    any data is read, and the data they declare is bounded by the machine's memory and by
+    :data:`colony.npz.INFLATION` times the file's size, so a damaged or hostile file (a
+    compression bomb included) costs no more than a small multiple of the file itself.
 
     Raises:
         ControllerFileError: the file is unreadable, a recording, not an ``.npz``, encrypted or
             compressed other than by deflate, of another format or version, has missing,
-            unknown or non-``.npy`` members, pickled objects, bad shapes, or values that are
-            not finite or exceed ``MAX_ABS_VALUE``.
+            unknown or non-``.npy`` members, pickled objects, bad shapes, declares more data
+            than the bound, or has values that are not finite or exceed ``MAX_ABS_VALUE``.
     """
     name = os.fspath(path)
 
@@ -135,82 +135,11 @@ def read(path: str | os.PathLike[str]) -> Weights:
         )
     if head.startswith(np.lib.format.MAGIC_PREFIX):
         raise fail("not an .npz archive (a single .npy array?); save controllers with MLPController.save")
-    try:
-        with zipfile.ZipFile(name) as archive:
-            return _read_members(_Members(archive, fail), fail)
-    except (ControllerFileError, MemoryError):
-        raise
-    except OSError as err:
-        raise fail(f"cannot read controller file: {err}") from err
-    except (ValueError, zipfile.BadZipFile, EOFError, zlib.error, KeyError, NotImplementedError,
-            RuntimeError, lzma.LZMAError) as err:
-        # BadZipFile covers a bad CRC or a damaged directory; RuntimeError is zipfile's answer to
-        # an encryption flag, lzma/zlib errors a damaged compressed stream.
-        raise fail(f"not a valid controller .npz file: {err}") from err
+    return read_archive(name, fail, lambda archive: _read_members(archive, fail), keys=_FILE_KEYS,
+                        kind=f"{FILE_FORMAT} (MLPController.save)")
 
 
-class _Members:
-    """The members of an open ``.npz`` archive, checked by name and zip flags before any is read."""
-
-    def __init__(self, archive: zipfile.ZipFile, fail: Callable[[str], ControllerFileError]) -> None:
-        self._archive = archive
-        self._fail = fail
-        self._infos: dict[str, zipfile.ZipInfo] = {}
-        for info in archive.infolist():
-            if not info.filename.endswith(".npy"):
-                raise fail(f"member {info.filename!r} is not an .npy array; not a {FILE_FORMAT} file")
-            key = info.filename[: -len(".npy")]
-            if key in self._infos:
-                raise fail(f"member {info.filename!r} appears twice")
-            self._infos[key] = info
-        missing = sorted(_FILE_KEYS - self._infos.keys())
-        if missing:
-            raise fail(f"missing key(s) {missing}; not a {FILE_FORMAT} file written by MLPController.save")
-        unknown = sorted(self._infos.keys() - _FILE_KEYS)
-        if unknown:
-            raise fail(f"unknown key(s) {unknown}")
-        for key, info in self._infos.items():
-            if info.flag_bits & 0x1:
-                raise fail(f"member {key!r} is marked encrypted; weights files are never encrypted (damaged file?)")
-            if info.compress_type not in (zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED):
-                raise fail(f"member {key!r} uses zip compression method {info.compress_type}; "
-                           "weights files are stored or deflated (np.savez, np.savez_compressed)")
-
-    def array(self, key: str, kinds: str, shape: tuple[int, ...] | None) -> NDArray[Any]:
-        """The member ``key``, refused unless its header declares a dtype of ``kinds`` and ``shape``.
-
-        ``shape`` None accepts any shape of at most 8 elements (the small scalar members).
-        """
-        fail = self._fail
-        with self._archive.open(self._infos[key]) as fh:
-            try:
-                version = np.lib.format.read_magic(fh)
-                if version == (1, 0):
-                    declared, fortran, dtype = np.lib.format.read_array_header_1_0(fh)
-                elif version == (2, 0):
-                    declared, fortran, dtype = np.lib.format.read_array_header_2_0(fh)
-                else:
-                    raise fail(f"{key} is in .npy format version {version}; numpy writes 1.0 or 2.0")
-            except ValueError as err:
-                raise fail(f"member {key!r} is not an .npy array: {err}") from err
-            if dtype.hasobject:
-                raise fail(f"{key} holds pickled Python objects; weights files hold numbers only")
-            if dtype.kind not in kinds or dtype.itemsize > _MAX_ITEMSIZE:
-                wanted = "a float array" if kinds == "f" else f"a scalar of kind {kinds!r}"
-                raise fail(f"{key} must be {wanted}, got dtype {dtype} shape {declared}")
-            size = math.prod(declared)
-            if (shape is None and size > 8) or (shape is not None and declared != shape):
-                wanted = "a scalar or a short vector" if shape is None else str(shape)
-                raise fail(f"{key} must have shape {wanted}, got {declared}")
-            nbytes = size * dtype.itemsize
-            data = fh.read(nbytes + 1)  # to the member's end, so zipfile checks its CRC
-        if len(data) != nbytes:
-            raise fail(f"{key} holds {len(data)}{'+' if len(data) > nbytes else ''} bytes of data; "
-                       f"its header declares {nbytes}")
-        return np.frombuffer(data, dtype=dtype).reshape(declared, order="F" if fortran else "C")
-
-
-def _read_members(members: _Members, fail: Callable[[str], ControllerFileError]) -> Weights:
+def _read_members(members: Archive, fail: Callable[[str], ControllerFileError]) -> Weights:
     fmt = members.array("format", "U", ())
     if str(fmt) != FILE_FORMAT:
         raise fail(f"format must be {FILE_FORMAT!r}, got {fmt!r}")

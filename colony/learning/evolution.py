@@ -39,6 +39,7 @@ identical), and the (1 + lambda) parent from the last generation.
 from __future__ import annotations
 
 import enum
+import hashlib
 import json
 import math
 import os
@@ -56,6 +57,7 @@ from colony.control.mlp import MLPController
 from colony import validate
 from colony.errors import ConfigError
 from colony.files import atomic_output
+from colony.npz import Archive, read_archive
 from colony.learning.training import mutation_probability
 from colony.learning.training_kernels import mutate
 from colony.learning.population import evaluate_networks, evaluate_rule
@@ -152,10 +154,7 @@ class EvolutionConfig:
     def load(cls, path: str | os.PathLike[str], **overrides: Any) -> EvolutionConfig:
         """Read a config from a ``.toml`` or ``.json`` file of these field names; ``overrides`` win."""
         target = Path(path)
-        try:
-            text = target.read_text(encoding="utf-8")
-        except OSError as err:
-            raise ConfigError(f"cannot read the config file {str(target)!r}: {err.strerror or err}") from err
+        text = validate.file_text(target, f"the config file {str(target)!r}", limit=1 << 20)
         try:
             if target.suffix == ".toml":
                 import tomllib
@@ -163,8 +162,9 @@ class EvolutionConfig:
                 values = tomllib.loads(text)
             else:
                 values = json.loads(text)
-        except ValueError as err:
-            raise ConfigError(f"{str(target)!r} is not valid {target.suffix.lstrip('.') or 'JSON'}: {err}") from err
+        except (ValueError, RecursionError) as err:  # RecursionError: arrays nested thousands deep
+            raise ConfigError(f"{str(target)!r} is not valid {target.suffix.lstrip('.') or 'JSON'}: "
+                              f"{err if isinstance(err, ValueError) else 'nested too deeply'}") from None
         return cls.from_mapping({**values, **overrides}, source=str(target))
 
     @classmethod
@@ -332,27 +332,79 @@ def _controller(config: EvolutionConfig, chromosome: NDArray) -> MLPController:
                                          output_scale=spec.max_wheel_speed)
 
 
+_STATE_KEYS = ("config", "curve", "candidates", "fitness")
+_MAX_STATE_CONFIG = 4096
+"""Longest config text a state file may hold, characters: the settings' JSON is a few hundred."""
+
+
+def _state_digest(arrays: Mapping[str, NDArray]) -> str:
+    """SHA-256 of the state's members: each one's name, dtype, shape and bytes, in a fixed order."""
+    digest = hashlib.sha256()
+    for key in _STATE_KEYS:
+        value = np.ascontiguousarray(arrays[key])
+        digest.update(f"{key}:{value.dtype.str}:{value.shape}:".encode())
+        digest.update(value.tobytes())
+    return "sha256:" + digest.hexdigest()
+
+
 def _save_state(path: Path, config: EvolutionConfig, curve, candidates, fitness) -> None:
+    """The state after a generation, whole (written aside and renamed) and with the digest of its members."""
+    arrays = {"config": np.array(json.dumps(config.to_dict())), "curve": np.array(curve, dtype=np.float64),
+              "candidates": np.array(candidates, dtype=np.float64), "fitness": np.array(fitness, dtype=np.float64)}
+    arrays["digest"] = np.array(_state_digest(arrays))
     with atomic_output(path) as tmp:  # its suffix is .npz, so np.savez adds none
-        np.savez(tmp, config=np.array(json.dumps(config.to_dict())), curve=np.array(curve, dtype=np.float64),
-                 candidates=np.array(candidates, dtype=np.float64), fitness=np.array(fitness, dtype=np.float64))
+        np.savez(tmp, **arrays)
 
 
 def _load_state(path: Path, config: EvolutionConfig) -> tuple[list, list, list]:
+    """The curve, candidates and fitness of a state file, every member checked before it is used.
+
+    Checked: the archive (see :mod:`colony.npz`: sizes bounded before anything is inflated),
+    the digest (files written before digests have none), the saved config (a table of
+    settings equal to ``config`` but for the budget), and that every member has one row per
+    generation, the shapes this config gives and finite values.
+    """
+    name = str(path)
+
+    def fail(problem: str) -> ConfigError:
+        return ConfigError(f"cannot resume from {name!r}: {problem}; start afresh with --force")
+
+    def read(archive: Archive) -> dict[str, Any]:
+        generations = archive.shape("candidates")[0] if archive.shape("candidates") else 0
+        width = config.population + (config.optimizer is Optimizer.MUTATION)  # (1 + lambda) keeps the parent
+        n_w = MLPController.chromosome_length(RobotSpec().num_sensors, config.hidden, 2, config.bias)
+        text = archive.array("config", "U", ())
+        arrays: dict[str, Any] = {"config": text}
+        for key, shape in (("curve", (generations, len(CURVE_COLUMNS))), ("candidates", (generations, width, n_w)),
+                           ("fitness", (generations, width))):
+            arrays[key] = archive.array(key, "f", shape).astype(np.float64, copy=False)
+        if archive.has("digest") and str(archive.array("digest", "U", ())) != _state_digest(arrays):
+            raise fail("its members do not match its digest (the file was edited or damaged)")
+        return arrays
+
+    arrays = read_archive(path, fail, read, keys=_STATE_KEYS, optional=("digest",), kind="colony evolve state",
+                          itemsize=4 * _MAX_STATE_CONFIG)
     try:
-        with np.load(path, allow_pickle=False) as data:
-            saved = json.loads(str(data["config"]))
-            curve, candidates, fitness = data["curve"], data["candidates"], data["fitness"]
-    except (OSError, KeyError, ValueError) as err:
-        raise ConfigError(f"cannot resume from {str(path)!r}: not a readable evolution state ({err})") from err
-    if isinstance(saved, dict) and "n_hidden" in saved and "hidden" not in saved:  # saved before version 0.2
+        saved = json.loads(str(arrays["config"]))
+    except (ValueError, RecursionError) as err:
+        raise fail(f"its config is not JSON ({err})") from None
+    if not isinstance(saved, dict):
+        raise fail(f"its config is a {type(saved).__name__}, not a table of settings")
+    if "n_hidden" in saved and "hidden" not in saved:  # saved before version 0.2
         saved["hidden"] = saved.pop("n_hidden")
     budget = {"generations", "max_seconds"}
     differs = sorted(k for k in config.to_dict() if k not in budget and saved.get(k) != config.to_dict()[k])
     if differs:
-        raise ConfigError(f"cannot resume from {str(path)!r}: it was run with other settings ({', '.join(differs)}); "
+        raise ConfigError(f"cannot resume from {name!r}: it was run with other settings ({', '.join(differs)}); "
                           "resume with the same config, or start afresh with --force")
-    return list(curve), list(candidates), list(fitness)
+    for key in ("curve", "candidates", "fitness"):
+        if not np.all(np.isfinite(arrays[key])):
+            raise fail(f"{key} holds NaN or infinite values")
+    curve = arrays["curve"]
+    if not np.array_equal(curve[:, 0], np.arange(len(curve))) or np.any(curve[:, 1] < 0) \
+            or np.any(np.diff(curve[:, 1]) < 0):
+        raise fail("its curve does not count generations 0, 1, ... with seconds that never decrease")
+    return list(curve), list(arrays["candidates"]), list(arrays["fitness"])
 
 
 def evolve(

@@ -40,6 +40,8 @@ __all__ = [
     "PAPER_MUTATION_RANGE",
     "PAPER_SETTINGS",
     "departures",
+    "MAX_SEEDS",
+    "MAX_CONFIG_BYTES",
 ]
 
 PAPER_MUTATION_RANGE = (0.01, 0.05)
@@ -55,9 +57,17 @@ class Layouts(enum.StrEnum):
     """In layouts of the same kinds that the recording never saw."""
 
 
+MAX_SEEDS = 100_000
+"""Most seeds one config may hold: each is a replicate that runs for seconds to minutes."""
+
+
 def parse_seeds(text: str | int | list[int] | tuple[int, ...]) -> tuple[int, ...]:
-    """``"0-9"``, ``"3,5,20-29"``, an int or a list of ints -> a sorted tuple of distinct seeds >= 0."""
-    return validate.id_list(text, "seeds", low=0, merge=True, example="'0-9' or '3,5,20-29'")
+    """``"0-9"``, ``"3,5,20-29"``, an int or a list of ints -> a sorted tuple of distinct seeds in [0, 2**64).
+
+    A range is counted before it is listed: more than :data:`MAX_SEEDS` seeds are refused.
+    """
+    return validate.id_list(text, "seeds", low=0, high=2**64 - 1, merge=True, example="'0-9' or '3,5,20-29'",
+                            most=MAX_SEEDS)
 
 
 def format_seeds(seeds: tuple[int, ...]) -> str:
@@ -144,7 +154,8 @@ class StudyConfig:
     def __post_init__(self) -> None:
         set_ = object.__setattr__
         set_(self, "seeds", parse_seeds(self.seeds))
-        if isinstance(self.controllers, str) or not isinstance(self.controllers, (list, tuple)):
+        if isinstance(self.controllers, str) or not isinstance(self.controllers, (list, tuple)) \
+                or not all(isinstance(name, str) for name in self.controllers):
             raise ConfigError(f"controllers = {self.controllers!r}: give a list of names, e.g. ['rule', 'random', 'neural']")
         set_(self, "controllers", tuple(self.controllers))
         for name, (kind, lo, hi) in _RANGES.items():
@@ -310,25 +321,42 @@ def config_from_mapping(values: Mapping[str, Any], *, where: str = "config") -> 
     return StudyConfig(**values)
 
 
+MAX_CONFIG_BYTES = 1 << 20
+"""Largest study TOML read: a config is a few hundred bytes of settings."""
+
+
 def load_toml(path: str | Path) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
     """Read a study TOML: top-level keys (the base settings) and ``[variants.NAME]`` tables of overrides.
 
-    Only the syntax and the key names are checked here; values are checked when a
-    :class:`StudyConfig` is built from them.
+    Only the syntax, the key names and the variant names are checked here (each names a folder
+    of the results, so it must be a single file name: :func:`colony.validate.path_component`);
+    values are checked when a :class:`StudyConfig` is built from them.
+
+    Raises:
+        ConfigError: the file is missing, unreadable, over 1 MiB, not UTF-8 (naming the byte),
+            not TOML, nested too deeply, or has an unknown key or a variant name that is not a file name.
     """
+    where = f"config {str(path)!r}"
+    text = validate.file_text(path, where, limit=MAX_CONFIG_BYTES)
     try:
-        data = tomllib.loads(Path(path).read_text())
-    except FileNotFoundError:
-        raise ConfigError(f"config {str(path)!r} does not exist") from None
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
-        raise ConfigError(f"config {str(path)!r} is not valid TOML: {err}") from None
+        raise ConfigError(f"{where} is not valid TOML: {err}") from None
+    except RecursionError:
+        raise ConfigError(f"{where} nests arrays or tables too deeply to be a study config") from None
     variants = data.pop("variants", {})
     if not isinstance(variants, dict) or any(not isinstance(v, dict) for v in variants.values()):
-        raise ConfigError(f"config {str(path)!r}: [variants.NAME] must be tables of settings")
+        raise ConfigError(f"{where}: [variants.NAME] must be tables of settings")
+    folded: dict[str, str] = {}
+    for name in variants:
+        validate.path_component(name, f"{where}: variant name")
+        if folded.setdefault(name.casefold(), name) != name:
+            raise ConfigError(f"{where}: variants {folded[name.casefold()]!r} and {name!r} differ only in case; "
+                              "some file systems would keep their results in one folder")
     for name, table in [("(top level)", data), *variants.items()]:
         unknown = sorted(set(table) - set(_KEYS))
         if unknown:
             raise ConfigError(
-                f"config {str(path)!r}, {name}: unknown key {unknown[0]!r}; known keys are {', '.join(_KEYS)}"
+                f"{where}, {name}: unknown key {unknown[0]!r}; known keys are {', '.join(_KEYS)}"
             )
     return data, variants

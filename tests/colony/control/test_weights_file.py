@@ -77,7 +77,7 @@ def test_a_damaged_lzma_member_is_refused(tmp_path):
 @pytest.mark.parametrize("name", ["junk.npy", "hidden_weights.npy"])
 def test_a_header_declaring_a_huge_shape_is_refused_before_reading(tmp_path, name):
     path = rewritten(saved(tmp_path / "good.npz"), tmp_path / "w.npz", {name: npy_header((10**6, 10**6))})
-    with pytest.raises(ControllerFileError, match=r"w.npz.*(unknown key.*junk|hidden_weights must have shape)"):
+    with pytest.raises(ControllerFileError, match=r"w.npz.*(unknown key.*junk|declare 7.3 TiB \(hidden_weights alone float64 \(1000000, 1000000\)\))"):
         MLPController.load(path)
 
 
@@ -146,3 +146,67 @@ def test_every_single_byte_flip_is_refused_or_loads_the_same_network(tmp_path):
             continue
         # zip metadata nobody checks (times, extra fields) may change; the weights may not silently
         np.testing.assert_array_equal(net.to_chromosome(), expected)
+
+
+def zero_network(path: Path, hidden: int, compression) -> Path:
+    """A 7-``hidden``-2 network of zeros written member by member (nothing of its size is held in memory)."""
+    shapes = {"hidden_weights": (7, hidden), "output_weights": (hidden, 2)}
+    small = {"format": np.array("colony.mlp"), "version": np.array(1), "layer_sizes": np.array([7, hidden, 2]),
+             "bias": np.array(False), "input_scale": np.full(7, 0.2), "output_scale": np.full(2, 2.0)}
+    with zipfile.ZipFile(path, "w", compression) as archive:
+        for key, value in small.items():
+            with archive.open(f"{key}.npy", "w") as member:
+                np.lib.format.write_array(member, value)
+        for key, shape in shapes.items():
+            with archive.open(f"{key}.npy", "w", force_zip64=True) as member:
+                member.write(npy_header(shape))
+                for _ in range(shape[0] * shape[1] * 8 // 2**20):
+                    member.write(bytes(2**20))
+                member.write(bytes(shape[0] * shape[1] * 8 % 2**20))
+    return path
+
+
+def test_a_deflated_network_of_zeros_a_thousand_times_its_file_is_refused_unread(tmp_path):
+    """The weights bomb, scaled down: a 7-200000-2 network of zeros, 15 kB deflated, 14 MB inflated."""
+    bomb = zero_network(tmp_path / "bomb.npz", 200_000, zipfile.ZIP_DEFLATED)
+    assert bomb.stat().st_size < 20_000
+    tracemalloc.start()
+    try:
+        with pytest.raises(ControllerFileError, match=r"bomb.npz: its arrays declare 13.7 MiB .*more than 64 times "
+                                                      r"the file's .* compression bomb"):
+            MLPController.load(bomb)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 2 * 2**20, f"{peak / 2**20:.1f} MiB allocated to refuse the file"
+    stored = zero_network(tmp_path / "stored.npz", 200_000, zipfile.ZIP_STORED)  # the same network, not deflated
+    assert MLPController.load(stored).n_hidden == 200_000
+
+
+def test_mutated_weights_files_are_refused_or_load_the_same_network(tmp_path):
+    """Seeded mutations of a saved network (stored and deflated): ControllerFileError, or the network unchanged."""
+    from mutation import Mutator, fuzz
+
+    net = MLPController(np.linspace(-1, 1, 24).reshape(8, 3), np.linspace(-0.5, 0.5, 8).reshape(4, 2))
+    net.save(tmp_path / "net.npz")
+    tokens = (npy_header((10**9, 6, 102)), npy_header((7, 3), "|O"), b"PK\x03\x04", b"PK\x01\x02", b"\xff" * 8,
+              b"\x00" * 8, b"'shape': (", b"<f8", b"|b1", b"True")
+
+    def load(data, index):
+        mutant = tmp_path / f"mutant_{index}.npz"  # a new name: rewriting one file waits for the disk each time
+        mutant.write_bytes(data)
+        try:
+            return MLPController.load(mutant)
+        finally:
+            mutant.unlink()
+
+    def check(loaded, data):
+        np.testing.assert_array_equal(loaded.to_chromosome(), net.to_chromosome())
+
+    for compression in (zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED):
+        good = rewritten(tmp_path / "net.npz", tmp_path / f"good{compression}.npz", {}, compression)
+        outcome = fuzz(load, good.read_bytes(), count=1000, mutator=Mutator(compression, tokens),
+                       allowed=ControllerFileError, check=check)
+        print(f"weights ({'deflated' if compression else 'stored'}): {outcome}")
+        assert outcome.escapes == [], outcome.escapes[:5]
+        assert outcome.refused > 900

@@ -140,3 +140,125 @@ def test_the_study_runs_the_gradient_and_evolved_networks_beside_the_paper_netwo
         assert training[name]["held_out_action_error"] > 0.0
     # The copies of the rule controller copy it more closely than the network that never saw it.
     assert training["gradient"]["held_out_action_error"] < training["evolved"]["held_out_action_error"]
+
+
+@pytest.fixture(scope="module")
+def two_generations(tmp_path_factory):
+    """The state file of a two-generation run, and its config."""
+    state = tmp_path_factory.mktemp("state") / "run.state.npz"
+    config = _config(generations=2)
+    evolve(config, state_path=state)
+    return state, config
+
+
+def edited_state(source, target, **arrays):
+    """``source``'s members with ``arrays`` replaced, dropped (None) or added, saved as numpy saves them."""
+    with np.load(source) as data:
+        members = {key: data[key] for key in data.files}
+    members.update(arrays)
+    np.savez(target, **{key: value for key, value in members.items() if value is not None})
+    return target
+
+
+@pytest.mark.parametrize(("change", "message"), [
+    ({"config": np.array(json.dumps([1, 2]))}, "its config is a list, not a table of settings"),
+    ({"config": np.array("{\"optimizer\": ")}, "its config is not JSON"),
+    ({"curve": np.zeros(7)}, r"curve must have shape \(2, 7\), got \(7,\)"),
+    ({"curve": np.zeros((4, 7))}, r"curve must have shape \(2, 7\), got \(4, 7\)"),
+    ({"fitness": np.full((2, 4), np.nan)}, "fitness holds NaN or infinite values"),
+    ({"candidates": np.zeros((2, 4, 5))}, r"candidates must have shape \(2, 4, 102\)"),
+])
+def test_a_state_file_that_does_not_hold_together_is_refused(tmp_path, two_generations, change, message):
+    state, config = two_generations
+    bad = edited_state(state, tmp_path / "bad.state.npz", digest=None, **change)  # as a file from before digests
+    with pytest.raises(ConfigError, match=rf"cannot resume from '.*bad.state.npz': {message}"):
+        evolve(_config(generations=3), state_path=bad, resume=True)
+
+
+def test_a_state_with_two_generations_of_history_and_four_of_curve_does_not_resume_from_four(tmp_path, two_generations):
+    state, _ = two_generations
+    with np.load(state) as data:
+        curve = data["curve"]
+    bad = edited_state(state, tmp_path / "bad.state.npz", digest=None, curve=np.vstack([curve, curve]))
+    with pytest.raises(ConfigError, match="curve must have shape"):
+        evolve(_config(generations=6), state_path=bad, resume=True)
+
+
+def test_an_edited_value_breaks_the_digest(tmp_path, two_generations):
+    state, _ = two_generations
+    with np.load(state) as data:
+        fitness = data["fitness"].copy()
+        assert str(data["digest"]).startswith("sha256:")
+    fitness[1, 2] += 1.0
+    bad = edited_state(state, tmp_path / "bad.state.npz", fitness=fitness)
+    with pytest.raises(ConfigError, match="do not match its digest"):
+        evolve(_config(generations=3), state_path=bad, resume=True)
+
+
+def test_a_declared_billion_generations_is_refused_before_allocation(tmp_path, two_generations):
+    import tracemalloc
+    import zipfile
+
+    state, _ = two_generations
+    bad = tmp_path / "bomb.state.npz"
+    with zipfile.ZipFile(state) as old, zipfile.ZipFile(bad, "w", zipfile.ZIP_DEFLATED) as new:
+        for name in old.namelist():
+            if name != "candidates.npy":
+                new.writestr(name, old.read(name))
+        with new.open("candidates.npy", "w", force_zip64=True) as member:
+            np.lib.format.write_array_header_1_0(member, {"descr": "<f8", "fortran_order": False,
+                                                          "shape": (10**9, 6, 102)})
+            member.write(bytes(2**20))
+    tracemalloc.start()
+    try:
+        with pytest.raises(ConfigError, match=r"bomb.state.npz.*declare 4.5 TiB"):
+            evolve(_config(generations=3), state_path=bad, resume=True)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 20 * 2**20
+
+
+def test_a_config_file_that_is_not_utf8_names_the_byte(tmp_path):
+    path = tmp_path / "evolve.toml"
+    path.write_bytes(b'steps = 50\noptimizer = "mutati\xe9n"\n')
+    with pytest.raises(ConfigError, match=r"evolve.toml' is not UTF-8 text: byte 0xe9 at offset 30 \(line 2, column 20\)"):
+        EvolutionConfig.load(path)
+    path.write_bytes(b"[" * 100_000)
+    with pytest.raises(ConfigError, match="evolve.toml"):
+        EvolutionConfig.load(path)
+
+
+def test_mutated_state_files_are_refused_or_resume_exactly(tmp_path, two_generations):
+    """Seeded mutations of a real state file: ConfigError, or exactly the generations that were saved."""
+    import zipfile
+
+    from mutation import Mutator, fuzz
+
+    state, config = two_generations
+    expected = evolution._load_state(state, config)
+    deflated = tmp_path / "deflated.state.npz"
+    with zipfile.ZipFile(state) as old, zipfile.ZipFile(deflated, "w", zipfile.ZIP_DEFLATED) as new:
+        for name in old.namelist():
+            new.writestr(name, old.read(name))
+    tokens = (b"\x93NUMPY\x01\x00", b"'shape': (1000000000, 6, 102), ", b"|O", b"<U99999", b"PK\x01\x02", b"\xff" * 8,
+              b"[1, 2]", b"NaN", b"\x00" * 16)
+
+    def load(data, index):
+        mutant = tmp_path / f"mutant_{index}.state.npz"  # a new name: rewriting one file waits for the disk
+        mutant.write_bytes(data)
+        try:
+            return evolution._load_state(mutant, config)
+        finally:
+            mutant.unlink()
+
+    def check(loaded, data):
+        for got, want in zip(loaded, expected):
+            np.testing.assert_array_equal(np.array(got), np.array(want))
+
+    for original in (state, deflated):
+        outcome = fuzz(load, original.read_bytes(), count=1000, mutator=Mutator(6, tokens), allowed=ConfigError,
+                       check=check)
+        print(f"evolve state ({original.name}): {outcome}")
+        assert outcome.escapes == [], outcome.escapes[:5]
+        assert outcome.refused > 900

@@ -82,3 +82,107 @@ def test_flags_override_the_config_file(tmp_path, capsys):
     path.write_text('seeds = "0-1"\n[variants.x]\nbias = true\n')
     assert cli.main(["reproduce", "--config", str(path), "--out", str(tmp_path / "o")]) == 2
     assert "colony study" in capsys.readouterr().err
+
+
+STUDY_TOML = b"""seeds = "0-9"
+robots = 10
+world_size = 40
+train_world = "maze"
+sensor_noise = 0.1
+controllers = ["rule", "random", "neural"]
+bias = false
+trials = 1_000_000
+
+[variants.paper]
+
+[variants.noisy]
+sensor_noise = 0.5
+actuator_noise = 0.2
+"""
+TOML_TOKENS = (b"1e999", b"inf", b"nan", b"-1", b"99999999999999999999", b"1_000_000_000", b'"0-1000000000"',
+               b'"0-1_000_000_000"', b"[[", b"]]", b"{}", b"[]", b"true", b'"/srv/x"', b'"../.."', b"\xff\xfe",
+               b"1979-05-27T07:32:00Z", b"0x7fffffff", b"[" * 60, b"[variants.x]\n", b'"con"', b"seeds = ")
+
+
+def test_mutated_study_configs_are_refused_with_config_errors_only(tmp_path):
+    """Seeded mutations of a valid study TOML: each loads to valid configs or raises ConfigError."""
+    import warnings
+
+    from colony import validate
+    from mutation import Mutator, fuzz
+
+    def load(data, index):
+        path = tmp_path / f"mutant_{index}.toml"  # a new name: rewriting one file waits for the disk each time
+        path.write_bytes(data)
+        try:
+            base, variants = load_toml(path)
+        finally:
+            path.unlink()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return [config_from_mapping({**base, **over}, where=name) for name, over in (variants or {"": {}}).items()] \
+                + [list(variants)]
+
+    def check(loaded, data):
+        for name in loaded[-1]:
+            assert validate.path_component(name, "variant") == name
+
+    outcome = fuzz(load, STUDY_TOML, count=3000, mutator=Mutator(7, TOML_TOKENS), allowed=ConfigError, check=check)
+    print(outcome)
+    assert outcome.escapes == [], outcome.escapes[:5]
+    assert outcome.accepted > 30 and outcome.refused > 1000  # the mutants reach the checks of both kinds
+
+
+@pytest.mark.parametrize("name", ["{elsewhere}", "../../escaped", "..", "a/b", "con", ".colony.lock"])
+def test_a_variant_name_that_is_not_one_folder_name_is_refused_before_anything_is_written(tmp_path, capsys, name):
+    elsewhere = tmp_path / "srv" / "elsewhere"
+    name = name.format(elsewhere=elsewhere)
+    config = tmp_path / "v.toml"
+    config.write_text(f'seeds = "0"\n[variants."{name}"]\n')
+    out = tmp_path / "deep" / "o"
+    assert cli.main(["study", str(config), "--out", str(out), "--quiet", "--jobs", "1"]) == 2
+    assert f"variant name = {name!r}: allowed is a single file name" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["v.toml"]  # neither --out nor anything beside it
+
+
+def test_variant_names_that_differ_only_in_case_are_refused(tmp_path):
+    config = tmp_path / "v.toml"
+    config.write_text('[variants.Paper]\n[variants.paper]\nbias = true\n')
+    with pytest.raises(ConfigError, match="'Paper' and 'paper' differ only in case"):
+        load_toml(config)
+
+
+@pytest.mark.parametrize("seeds", ['"0-1_000_000_000"', '"0-1000000000"', '"0-20000000"'])
+def test_a_huge_seeds_range_is_refused_at_once(tmp_path, seeds):
+    import time
+
+    config = tmp_path / "s.toml"
+    config.write_text(f"seeds = {seeds}\n")
+    start = time.process_time()
+    with pytest.raises(ConfigError, match=r"^seeds = .*allowed is"):
+        config_from_mapping(load_toml(config)[0])
+    assert time.process_time() - start < 1.0
+
+
+def test_a_huge_seeds_flag_is_a_message(tmp_path, capsys):
+    with pytest.raises(SystemExit):
+        cli.main(["reproduce", "--seeds", "0-20000000", "--out", str(tmp_path / "o")])
+    assert "at most 100000 ids" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_config_that_is_not_utf8_names_the_byte(tmp_path):
+    config = tmp_path / "bad.toml"
+    config.write_bytes(b'seeds = "0-2"\nrobots = 1\xff0\n')
+    with pytest.raises(ConfigError, match=r"bad.toml' is not UTF-8 text: byte 0xff at offset 24 \(line 2, column 11\)"):
+        load_toml(config)
+
+
+def test_an_oversized_or_deeply_nested_config_is_refused(tmp_path):
+    config = tmp_path / "big.toml"
+    config.write_text("# " + "x" * (1 << 20) + "\n")
+    with pytest.raises(ConfigError, match="larger than 1,048,576 bytes"):
+        load_toml(config)
+    config.write_text("x = " + "[" * 100_000 + "]" * 100_000 + "\n")
+    with pytest.raises(ConfigError, match="big.toml"):
+        load_toml(config)
