@@ -38,7 +38,8 @@ from typing import Any, BinaryIO
 
 import numpy as np
 
-from colony.errors import DatasetError
+from colony import validate
+from colony.errors import ConfigError, DatasetError
 from colony.files import Staged
 
 __all__ = ["FORMAT_VERSION", "Dataset", "DatasetWriter", "load_dataset", "row_dtype", "write_dataset"]
@@ -332,6 +333,31 @@ def _check_torn_tail(path: Path, data: bytes, offset: int, number: int, before: 
     )
 
 
+MAX_WIDTH = 1024
+"""Most sensors, and most actions, a row may declare (the robots have 7 and 2)."""
+
+
+def _metadata(path: Path, raw: bytes) -> tuple[dict[str, Any], np.dtype]:
+    """The header's metadata, a JSON table whose sensor and action counts are integers from 1 to MAX_WIDTH."""
+    text = validate.text(raw, f"{path}: metadata", error=DatasetError)
+    try:
+        metadata = json.loads(text)
+    except ValueError as err:
+        raise DatasetError(f"{path}: metadata is not valid JSON: {err}") from None
+    except RecursionError:
+        raise DatasetError(f"{path}: metadata is not valid JSON: nested too deeply") from None
+    if not isinstance(metadata, dict):
+        raise DatasetError(f"{path}: metadata is a {type(metadata).__name__}, not a table")
+    missing = [key for key in ("num_sensors", "num_actions") if key not in metadata]
+    if missing:
+        raise DatasetError(f"{path}: metadata lacks {', '.join(missing)}; the rows cannot be read without it")
+    try:
+        widths = [validate.integer(metadata[key], key, low=1, high=MAX_WIDTH) for key in ("num_sensors", "num_actions")]
+    except ConfigError as err:
+        raise DatasetError(f"{path}: metadata {err}") from None
+    return metadata, row_dtype(*widths)
+
+
 def _read_one(path: Path) -> Dataset:
     try:
         data = path.read_bytes()
@@ -351,11 +377,7 @@ def _read_one(path: Path) -> Dataset:
         raise DatasetError(
             f"{path} has dataset format version {version}; this colony reads version {FORMAT_VERSION}"
         )
-    try:
-        metadata = json.loads(data[len(_MAGIC) + 6 : end].decode("utf-8"))
-        dtype = row_dtype(int(metadata["num_sensors"]), int(metadata["num_actions"]))
-    except (ValueError, KeyError, TypeError) as err:
-        raise DatasetError(f"{path}: metadata is not valid: {err}") from err
+    metadata, dtype = _metadata(path, data[len(_MAGIC) + 6 : end])
     offset = end + 4
     chunks: list[np.ndarray] = []
     complete = False

@@ -344,3 +344,66 @@ def test_a_staged_writer_replaces_the_file_only_when_it_closes(tmp_path):
     with pytest.raises(DatasetError, match="earlier run that did not finish"):
         DatasetWriter(path, META, staged=True)
     assert len(load_dataset(part)) == 5  # never overwritten
+
+
+def with_metadata(source, target, text: bytes):
+    """``source`` with its metadata replaced by ``text`` and the header's checksum made to match."""
+    raw = source.read_bytes()
+    (meta_len,) = struct.unpack_from("<I", raw, 10)
+    head = raw[:8] + struct.pack("<HI", FORMAT_VERSION, len(text)) + text
+    target.write_bytes(head + struct.pack("<I", zlib.crc32(head)) + raw[14 + meta_len + 4 :])
+    return target
+
+
+@pytest.fixture
+def recording(tmp_path):
+    path = tmp_path / "good.cds"
+    with DatasetWriter(path, META) as writer:
+        for n in (3, 4):
+            writer.append(*rows(n), np.arange(n), n)
+    return path
+
+
+@pytest.mark.parametrize(("text", "message"), [
+    (b'{"source": "sim", "num_sensors": Infinity, "num_actions": 2}', "num_sensors = inf: allowed is an integer"),
+    (b'{"source": "sim", "num_sensors": 1000000000, "num_actions": 2}', "num_sensors = 1000000000: allowed"),
+    (b'{"source": "sim", "num_sensors": -7, "num_actions": 2}', "num_sensors = -7"),
+    (b'{"source": "sim", "num_sensors": 7.0, "num_actions": 2}', "num_sensors = 7.0"),
+    (b'{"source": "sim", "num_sensors": 7}', "metadata lacks num_actions"),
+    (b'[7, 2]', "metadata is a list, not a table"),
+    (b'[' * 100_000 + b']' * 100_000, "metadata is not valid JSON"),
+    (b'{"source": "sim\xff", "num_sensors": 7, "num_actions": 2}', r"not UTF-8 text: byte 0xff at offset 15 \(line 1"),
+])
+def test_metadata_that_cannot_describe_the_rows_is_refused(tmp_path, recording, text, message):
+    bad = with_metadata(recording, tmp_path / "bad.cds", text)
+    with pytest.raises(DatasetError, match=rf"bad.cds.*{message}"):
+        load_dataset(bad)
+
+
+def test_mutated_metadata_is_refused_or_loads_the_same_rows(tmp_path, recording):
+    """Seeded mutations of the metadata (its checksum made to match, so every one reaches the parser)."""
+    from mutation import Mutator, fuzz
+
+    expected = load_dataset(recording)
+    meta = json.dumps({**META, "robot": {"max_range": 5.0}, "controller_params": {"threshold": 10.0}}).encode()
+    tokens = (b"Infinity", b"NaN", b"-Infinity", b"1e999", b"1000000000", b"-1", b"[" * 50, b"{}", b"null", b"true",
+              b'"num_sensors": Infinity, ', b'"num_actions": 1e999, ', b'"num_sensors": 7.5, ', b"[" * 5000,
+              b'"num_sensors": [], ', b"\xff", b"\xed\xa0\x80", b"7.5")
+
+    def load(data, index):
+        mutant = tmp_path / f"mutant_{index}.cds"  # a new name: rewriting one file waits for the disk each time
+        with_metadata(recording, mutant, data)
+        try:
+            return load_dataset(mutant)
+        finally:
+            mutant.unlink()
+
+    def check(loaded, data):
+        np.testing.assert_array_equal(loaded.observations, expected.observations)
+        np.testing.assert_array_equal(loaded.actions, expected.actions)
+        np.testing.assert_array_equal(loaded.step, expected.step)
+
+    outcome = fuzz(load, meta, count=3000, mutator=Mutator(9, tokens), allowed=DatasetError, check=check)
+    print(f"recording metadata: {outcome}")
+    assert outcome.escapes == [], outcome.escapes[:5]
+    assert outcome.accepted > 150 and outcome.refused > 1000
