@@ -182,9 +182,10 @@ def text(data: bytes, name: str, *, error: type[ColonyError] = ConfigError) -> s
                     f"(line {line}, column {column}) cannot be decoded ({err.reason})") from None
 
 
-def file_text(path: str | os.PathLike[str], name: str, *, limit: int, error: type[ColonyError] = ConfigError) -> str:
+def file_text(path: str | os.PathLike[str], name: str, *, limit: int, error: type[ColonyError] = ConfigError,
+              kind: str = "a file of its kind") -> str:
     """The UTF-8 text of the file ``path``, refused with ``error`` naming ``name`` if it is missing,
-    unreadable, larger than ``limit`` bytes (read no further) or not UTF-8 (see :func:`text`)."""
+    unreadable, larger than ``limit`` bytes (read no further: ``kind`` holds less) or not UTF-8 (see :func:`text`)."""
     try:
         with open(path, "rb") as handle:
             data = handle.read(limit + 1)
@@ -193,7 +194,7 @@ def file_text(path: str | os.PathLike[str], name: str, *, limit: int, error: typ
     except OSError as err:
         raise error(f"cannot read {name}: {err.strerror or err}") from err
     if len(data) > limit:
-        raise error(f"{name} is larger than {limit:,} bytes, more than a file of its kind holds")
+        raise error(f"{name} is larger than {limit:,} bytes, more than {kind} holds")
     return text(data, name, error=error)
 
 

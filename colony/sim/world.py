@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import enum
 import os
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -20,12 +21,17 @@ import numpy as np
 
 from colony import validate
 from colony.errors import ConfigError, MapFormatError, WorldError
+from colony.files import write_text
 from colony.memory import check_memory
 
-__all__ = ["Cell", "World", "MIN_MAP_SIZE"]
+__all__ = ["Cell", "World", "MIN_MAP_SIZE", "MAX_MAP_SIZE"]
 
 MIN_MAP_SIZE = 3
 """Smallest number of rows and of columns a map may have (a border around one cell)."""
+MAX_MAP_SIZE = 4096
+"""Largest number of rows and of columns a text map may have: a 4096 x 4096 world holds 300 MB."""
+_MAX_MAP_BYTES = (MAX_MAP_SIZE + 2) * (MAX_MAP_SIZE + 1) + 64
+_HEADER = re.compile(r"map rows=(\d{1,12}) cols=(\d{1,12})", re.ASCII)
 
 
 _BYTES_PER_CELL = 18
@@ -37,6 +43,9 @@ class Cell(enum.Enum):
 
     FREE = "."
     SOLID = "#"
+
+
+_NOT_A_CELL = re.compile("[^" + re.escape("".join(c.value for c in Cell)) + "]")
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -132,48 +141,65 @@ class World:
 
     @classmethod
     def from_text(cls, text: str, *, cell_size: float = 1.0, name: str = "custom") -> World:
-        """Parse a text map (first line = top row).
+        """Parse a text map (first line = top row), optionally after a header ``map rows=R cols=C``.
+
+        A map with the header (what :meth:`save` writes) must hold exactly that many rows and
+        columns, so a file cut short, even at a line's end, is refused instead of read as a
+        smaller map. Declared or not, a map may have at most :data:`MAX_MAP_SIZE` rows and columns.
 
         Raises:
-            MapFormatError: the map is empty, not rectangular, smaller than 3x3, uses a
-                character other than ``#`` and ``.``, or has no free cell; the message
-                names the line and column.
+            MapFormatError: the map is empty, not rectangular, smaller than 3x3 or larger than
+                allowed, of another size than its header declares, uses a character other than
+                ``#`` and ``.``, or has no free cell; the message names the line and column.
         """
         # Rows end at "\n" (or "\r\n") only: str.splitlines would also break rows at form feeds,
         # \x1c-\x1e, \x85 and U+2028, hiding them, and at a stray "\r", misnumbering the lines.
         lines = [line.removesuffix("\r") for line in text.split("\n")]
         while lines and not lines[-1].strip(" \t"):
             lines.pop()
+        declared, first = None, 1
+        if lines and lines[0].startswith("map"):
+            declared, lines, first = _header(lines[0]), lines[1:], 2
         if not lines:
             raise MapFormatError("the map is empty; draw rows of '#' (solid) and '.' (free)")
-        width = len(lines[0])
-        allowed = {c.value for c in Cell}
-        for number, line in enumerate(lines, start=1):
-            for column, char in enumerate(line, start=1):
-                if char not in allowed:
-                    raise MapFormatError(
-                        f"unexpected character {char!r}; use '#' for solid and '.' for free cells",
-                        line=number,
-                        column=column,
-                    )
-            if len(line) != width:
+        width = declared[1] if declared else len(lines[0])
+        if width > MAX_MAP_SIZE or len(lines) > MAX_MAP_SIZE:
+            raise MapFormatError(f"the map is {len(lines)}x{width} cells; at most {MAX_MAP_SIZE} rows and columns "
+                                 "are allowed", line=first, column=1)
+        for number, line in enumerate(lines, start=first):
+            found = _NOT_A_CELL.search(line)
+            if found is not None:
                 raise MapFormatError(
-                    f"row has {len(line)} cells but the first row has {width}; maps must be rectangular",
+                    f"unexpected character {found.group()!r}; use '#' for solid and '.' for free cells",
+                    line=number,
+                    column=found.start() + 1,
+                )
+            if len(line) != width:
+                against = f"the header declares {width}" if declared else f"the first row has {width}"
+                raise MapFormatError(
+                    f"row has {len(line)} cells but {against}; maps must be rectangular",
                     line=number,
                     column=min(len(line), width) + 1,
                 )
+        if declared and len(lines) != declared[0]:
+            raise MapFormatError(
+                f"the header declares {declared[0]} rows but the map holds {len(lines)}"
+                + (" (the file was cut short?)" if len(lines) < declared[0] else ""),
+                line=first + len(lines),
+                column=1,
+            )
         if len(lines) < MIN_MAP_SIZE or width < MIN_MAP_SIZE:
             raise MapFormatError(
                 f"the map is {len(lines)}x{width} cells; it must be at least {MIN_MAP_SIZE}x{MIN_MAP_SIZE}",
-                line=min(len(lines), MIN_MAP_SIZE),
+                line=min(len(lines), MIN_MAP_SIZE) + first - 1,
                 column=1,
             )
-        grid = np.array([[c == Cell.SOLID.value for c in line] for line in lines], dtype=np.bool_)
-        inner = grid[1:-1, 1:-1]
-        if inner.all():
+        cells = np.frombuffer("".join(lines).encode("ascii"), dtype=np.uint8).reshape(len(lines), width)
+        grid = cells == ord(Cell.SOLID.value)
+        if grid[1:-1, 1:-1].all():
             raise MapFormatError(
                 "the map has no free cell inside its border (the outer ring is always solid)",
-                line=1,
+                line=first,
                 column=1,
             )
         return cls(grid[::-1].copy(), cell_size=cell_size, name=name)
@@ -182,12 +208,8 @@ class World:
     def load(cls, path: str | os.PathLike[str], *, cell_size: float = 1.0) -> World:
         """Read a text map file; errors name the file, line and column."""
         path = Path(path)
-        try:
-            text = path.read_text(encoding="utf-8")
-        except FileNotFoundError as err:
-            raise WorldError(f"map file {str(path)!r} does not exist") from err
-        except (OSError, UnicodeDecodeError) as err:
-            raise WorldError(f"cannot read map file {str(path)!r}: {err}") from err
+        text = validate.file_text(path, f"map file {str(path)!r}", limit=_MAX_MAP_BYTES, error=WorldError,
+                                  kind=f"a map of {MAX_MAP_SIZE} x {MAX_MAP_SIZE} cells")
         try:
             return cls.from_text(text, cell_size=cell_size, name=path.stem)
         except MapFormatError as err:
@@ -196,5 +218,21 @@ class World:
             raise located from None
 
     def save(self, path: str | os.PathLike[str]) -> None:
-        """Write the map as a text file that :meth:`load` reads back to an equal world."""
-        Path(path).write_text(self.to_text(), encoding="utf-8")
+        """Write the map as a text file that :meth:`load` reads back to an equal world.
+
+        The file starts with the header ``map rows=R cols=C``, so that one cut short is refused.
+        """
+        write_text(path, f"map rows={self.rows} cols={self.cols}\n" + self.to_text())
+
+
+def _header(line: str) -> tuple[int, int]:
+    """(rows, cols) of a header line ``map rows=R cols=C``, each from 3 to MAX_MAP_SIZE."""
+    match = _HEADER.fullmatch(line.strip(" \t"))
+    if match is None:
+        raise MapFormatError("a first line starting with 'map' must read 'map rows=R cols=C', the map's size",
+                             line=1, column=1)
+    rows, cols = int(match.group(1)), int(match.group(2))
+    if not (MIN_MAP_SIZE <= rows <= MAX_MAP_SIZE and MIN_MAP_SIZE <= cols <= MAX_MAP_SIZE):
+        raise MapFormatError(f"the header declares {rows}x{cols} cells; allowed are {MIN_MAP_SIZE} to "
+                             f"{MAX_MAP_SIZE} rows and columns", line=1, column=1)
+    return rows, cols

@@ -337,7 +337,7 @@ def load_toml(path: str | Path) -> tuple[dict[str, Any], dict[str, dict[str, Any
             not TOML, nested too deeply, or has an unknown key or a variant name that is not a file name.
     """
     where = f"config {str(path)!r}"
-    text = validate.file_text(path, where, limit=MAX_CONFIG_BYTES)
+    text = validate.file_text(path, where, limit=MAX_CONFIG_BYTES, kind="a study config")
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:

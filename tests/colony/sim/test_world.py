@@ -100,3 +100,89 @@ def test_a_stray_carriage_return_is_named_on_its_own_line():
         World.from_text("#####\n#...#\n#.\r.#\n#####\n")
     # Windows line ends are line ends.
     assert World.from_text("#####\r\n#...#\r\n#####\r\n").rows == 3
+
+
+def test_a_saved_map_declares_its_size_and_refuses_to_load_cut_short(tmp_path):
+    world = World.from_text(TEXT)
+    path = tmp_path / "map.txt"
+    world.save(path)
+    text = path.read_text()
+    assert text.splitlines()[0] == "map rows=5 cols=8" and World.load(path) == world
+    cut = tmp_path / "cut.txt"
+    cut.write_text("".join(text.splitlines(keepends=True)[:4]))  # cut at a line's end: three rows of five
+    with pytest.raises(MapFormatError, match=r"cut.txt: line 5, column 1: the header declares 5 rows but the map "
+                                             r"holds 3 \(the file was cut short\?\)"):
+        World.load(cut)
+    narrow = text.replace("#......#", "#.....#")
+    with pytest.raises(MapFormatError, match="line 3, column 8: row has 7 cells but the header declares 8"):
+        World.from_text(narrow)
+    assert World.from_text(text.split("\n", 1)[1]) == world  # hand-drawn maps need no header
+
+
+@pytest.mark.parametrize(("header", "phrase"), [
+    ("map rows=1000000000 cols=5", "declares 1000000000x5 cells; allowed are 3 to 4096"),
+    ("map rows=5", "must read 'map rows=R cols=C'"),
+    ("map 5x8", "must read 'map rows=R cols=C'"),
+])
+def test_a_bad_header_is_refused_on_line_one(header, phrase):
+    with pytest.raises(MapFormatError, match=rf"line 1, column 1: .*{re.escape(phrase)}"):
+        World.from_text(header + "\n" + TEXT)
+
+
+def test_a_map_too_large_to_hold_is_refused_before_it_is_parsed(tmp_path):
+    import time
+
+    path = tmp_path / "huge.txt"
+    path.write_text(("#" * 6000 + "\n") * 6000)
+    start = time.process_time()
+    with pytest.raises(WorldError, match=r"huge.txt' is larger than .* bytes, more than a map of 4096 x 4096"):
+        World.load(path)
+    with pytest.raises(MapFormatError, match=r"line 1, column 1: the map is 3x5000 cells; at most 4096"):
+        World.from_text(("#" * 5000 + "\n") * 3)
+    assert time.process_time() - start < 1.0
+
+
+def test_a_large_map_loads_at_the_speed_of_its_text():
+    import time
+
+    rng = np.random.default_rng(0)
+    world = World(rng.random((2000, 2000)) < 0.3)
+    text = world.to_text()
+    start = time.process_time()
+    assert World.from_text(text) == world
+    assert time.process_time() - start < 5.0  # a per-cell Python loop takes 10 s and more
+
+
+def test_mutated_maps_are_refused_or_load_exactly_what_the_file_draws(tmp_path):
+    """Seeded mutations of a saved map: MapFormatError, or a world drawn cell for cell by the text, of the declared size."""
+    from colony.sim.worldgen import make_world
+    from mutation import Mutator, fuzz
+
+    world = make_world("maze", 24, seed=np.random.default_rng(3))
+    world.save(tmp_path / "maze.txt")
+    tokens = (b"map rows=24 cols=24\n", b"map rows=999999 cols=3\n", b"\r\n", b"\xff", b"\xc3\xa9", "\u2028".encode(),
+              b"#" * 24 + b"\n", b"." * 23 + b"\n", b"\n\n")
+
+    def load(data, index):
+        mutant = tmp_path / f"mutant_{index}.txt"  # a new name: rewriting one file waits for the disk each time
+        mutant.write_bytes(data)
+        try:
+            return World.load(mutant)
+        finally:
+            mutant.unlink()
+
+    def check(loaded, data):
+        lines = [line.removesuffix("\r") for line in data.decode().split("\n")]
+        if lines[0].startswith("map"):
+            declared = [int(part.split("=")[1]) for part in lines[0].split()[1:]]
+            assert [loaded.rows, loaded.cols] == declared
+            lines = lines[1:]
+        drawn = [line for line in lines if line.strip(" \t")]
+        inner = np.array([[c == "#" for c in line] for line in drawn])[1:-1, 1:-1]
+        np.testing.assert_array_equal(loaded.solid[::-1][1:-1, 1:-1], inner)
+
+    outcome = fuzz(load, (tmp_path / "maze.txt").read_bytes(), count=3000, mutator=Mutator(11, tokens),
+                   allowed=WorldError, check=check)
+    print(f"maps: {outcome}")
+    assert outcome.escapes == [], outcome.escapes[:5]
+    assert outcome.accepted > 5 and outcome.refused > 1000

@@ -181,7 +181,7 @@ def test_a_config_that_is_not_utf8_names_the_byte(tmp_path):
 def test_an_oversized_or_deeply_nested_config_is_refused(tmp_path):
     config = tmp_path / "big.toml"
     config.write_text("# " + "x" * (1 << 20) + "\n")
-    with pytest.raises(ConfigError, match="larger than 1,048,576 bytes"):
+    with pytest.raises(ConfigError, match="larger than 1,048,576 bytes, more than a study config holds"):
         load_toml(config)
     config.write_text("x = " + "[" * 100_000 + "]" * 100_000 + "\n")
     with pytest.raises(ConfigError, match="big.toml"):
