@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from collections.abc import Sequence
 
@@ -26,7 +27,12 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``colony`` console script; returns the exit status."""
+    """Entry point of the ``colony`` console script; returns the exit status.
+
+    Interrupted (Ctrl-C), a command cleans up and returns 130; run as the program (``argv``
+    None), it then ignores further Ctrl-C, so that one pressed again while the interpreter
+    exits changes neither the status nor the terminal's output.
+    """
     args = _parser().parse_args(argv)
     try:
         # The compute-heavy commands have --threads: one budget for the run and its workers.
@@ -39,6 +45,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"colony {args.command}: error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
+        if argv is None:
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
         print(f"colony {args.command}: interrupted", file=sys.stderr)
         return 130
 

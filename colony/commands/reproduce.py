@@ -33,7 +33,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from colony.study.config import config_from_mapping
     from colony.study.figures import effects_figure, figure4
-    from colony.commands.study_flags import check_study_out, config_from_args
+    from colony.commands.study_flags import config_from_args, print_tasks, study_output
     from colony.study.report import summary_lines, variant_report, write_results, write_robots_csv
     from colony.study.runner import Task, run_tasks
 
@@ -42,24 +42,24 @@ def run(args: argparse.Namespace) -> int:
         args.seeds = (args.seed,)
     base, _ = config_from_args(args)
     config = config_from_mapping(base)
-    out = check_study_out(args.out, "results.json", args)
-    tasks = [Task("default", config, s) for s in config.seeds]
-    summary = run_tasks(tasks, out, jobs=args.jobs, ray=args.ray, ray_address=args.ray_address,
-                        resume=args.resume, progress=not args.quiet)
-    results = list(summary.results.values())
-    report = variant_report(config, results)
-    written = [
-        write_results(report, out / "results.json"),
-        write_robots_csv({"default": results}, out / "robots.csv"),
-        figure4(report, out / "figure4_distance.png"),
-        effects_figure(report["findings"], out / "findings.png",
-                       title=f"Effect sizes over {len(results)} seeds"),
-    ]
-    written += _first_networks(config, results[0], out)
+    with study_output(args.out, "results.json", args) as out:
+        tasks = [Task("default", config, s) for s in config.seeds]
+        summary = run_tasks(tasks, out, jobs=args.jobs, ray=args.ray, ray_address=args.ray_address,
+                            resume=args.resume, progress=not args.quiet)
+        results = list(summary.results.values())
+        report = variant_report(config, results)
+        written = [
+            write_results(report, out / "results.json"),
+            write_robots_csv({"default": results}, out / "robots.csv"),
+            figure4(report, out / "figure4_distance.png"),
+            effects_figure(report["findings"], out / "findings.png",
+                           title=f"Effect sizes over {len(results)} seeds"),
+        ]
+        written += _first_networks(config, results[0], out)
     print(format_table(report["distance"]))
     print()
     print("\n".join(summary_lines(report)))
-    print(f"Tasks: {summary.computed} computed, {summary.reused} reused from {out / 'tasks'}")
+    print_tasks(summary, out, "reproduce")
     print(f"Wrote {', '.join(p.name for p in written)} to {out} in {time.perf_counter() - start:.1f} s")
     return 0
 

@@ -31,7 +31,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from colony.study.comparison import write_study
     from colony.study.config import config_from_mapping
-    from colony.commands.study_flags import check_study_out, config_from_args
+    from colony.commands.study_flags import config_from_args, print_tasks, study_output
     from colony.study.runner import Task, run_tasks
 
     start = time.perf_counter()
@@ -40,13 +40,13 @@ def run(args: argparse.Namespace) -> int:
         variants = {"base": {}}
     configs = {name: config_from_mapping({**base, **over}, where=f"{args.config} [variants.{name}]")
                for name, over in variants.items()}
-    out = check_study_out(args.out, "study.json", args)
-    tasks = [Task(name, config, s) for name, config in configs.items() for s in config.seeds]
-    summary = run_tasks(tasks, out, jobs=args.jobs, ray=args.ray, ray_address=args.ray_address,
-                        resume=args.resume, progress=not args.quiet)
-    by_variant = {name: [summary.results[(name, s)] for s in config.seeds] for name, config in configs.items()}
-    table, written = write_study(configs, by_variant, out)
+    with study_output(args.out, "study.json", args) as out:
+        tasks = [Task(name, config, s) for name, config in configs.items() for s in config.seeds]
+        summary = run_tasks(tasks, out, jobs=args.jobs, ray=args.ray, ray_address=args.ray_address,
+                            resume=args.resume, progress=not args.quiet)
+        by_variant = {name: [summary.results[(name, s)] for s in config.seeds] for name, config in configs.items()}
+        table, written = write_study(configs, by_variant, out)
     print(table)
-    print(f"Tasks: {summary.computed} computed, {summary.reused} reused from {out / 'tasks'}")
+    print_tasks(summary, out, "study")
     print(f"Wrote {', '.join(p.name for p in written)} to {out} in {time.perf_counter() - start:.1f} s")
     return 0

@@ -7,16 +7,24 @@ Every key of :class:`~colony.study.config.StudyConfig` is a flag (``train_steps`
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
-from typing import Any
-
 import shutil
+import sys
+from collections.abc import Iterator
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from colony.commands.arguments import check_new_output, integer_at_least, output_dir
+from colony.errors import ConfigError
+from colony.files import OutputLock
 from colony.study.config import StudyConfig, config_from_mapping, load_toml, parse_seeds
 
-__all__ = ["add_setting_flags", "add_run_flags", "settings_from_flags", "config_from_args", "check_study_out"]
+if TYPE_CHECKING:
+    from colony.study.runner import RunSummary
+
+__all__ = ["add_setting_flags", "add_run_flags", "settings_from_flags", "config_from_args", "study_output",
+           "print_tasks"]
 
 _HELP = {
     "seeds": "replicates, e.g. 0-9 or 3,5,20-29 (default: 0-9)",
@@ -104,21 +112,37 @@ def add_run_flags(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quiet", action="store_true", help="no progress bar (default: shown)")
 
 
-def check_study_out(path: str, marker: str, args: argparse.Namespace) -> Path:
-    """The --out folder, refused when it holds an earlier run's results unless --force or --resume."""
-    from colony.errors import ConfigError
+@contextlib.contextmanager
+def study_output(path: str, marker: str, args: argparse.Namespace) -> Iterator[Path]:
+    """The --out folder, this run's alone while the block runs (:class:`~colony.files.OutputLock`).
 
-    out = output_dir(path)
+    Refused: a folder another run is writing (naming its process), and, unless --force or
+    --resume, one that holds an earlier run's ``marker`` or task files. With --force the
+    earlier tasks are removed.
+    """
     if args.force and args.resume:
         raise ConfigError("--resume keeps an earlier run's tasks and --force replaces them; give one of them")
-    check_new_output(out / marker, force=args.force or args.resume)
-    tasks = out / "tasks"
-    if not (args.force or args.resume) and tasks.is_dir() and any(tasks.glob("*/seed_*.json")):
-        raise ConfigError(f"--out {path!r} holds finished tasks of an earlier run; give --resume to keep them "
-                          "or --force to start afresh")
-    if args.force and tasks.is_dir():
-        shutil.rmtree(tasks)
-    return out
+    out = output_dir(path)
+    with OutputLock.folder(out):
+        check_new_output(out / marker, force=args.force or args.resume)
+        tasks = out / "tasks"
+        if not (args.force or args.resume) and tasks.is_dir() and any(tasks.glob("*/seed_*.json")):
+            raise ConfigError(f"--out {path!r} holds finished tasks of an earlier run; give --resume to keep them "
+                              "or --force to start afresh")
+        if args.force and tasks.is_dir():
+            shutil.rmtree(tasks)
+        yield out
+
+
+def print_tasks(summary: RunSummary, out: Path, command: str, *, shown: int = 5) -> None:
+    """The tasks line of the summary, and on stderr each task file --resume found but could not reuse, and why."""
+    print(f"Tasks: {summary.computed} computed, {summary.reused} reused from {out / 'tasks'}")
+    refused = list(summary.recomputed.items())
+    for path, why in refused[:shown]:
+        print(f"colony {command}: recomputed {path}: the file {why}", file=sys.stderr)
+    if len(refused) > shown:
+        print(f"colony {command}: recomputed {len(refused) - shown} more task files that could not be reused",
+              file=sys.stderr)
 
 
 def settings_from_flags(args: argparse.Namespace) -> dict[str, Any]:
@@ -139,8 +163,6 @@ def config_from_args(args: argparse.Namespace, *, allow_variants: bool = False) 
     if path:
         base, variants = load_toml(path)
         if variants and not allow_variants:
-            from colony.errors import ConfigError
-
             raise ConfigError(f"config {path!r} has [variants.*]; run it with `colony study {path}`")
     base = {**base, **settings_from_flags(args)}
     config_from_mapping(base, where=str(path or "flags"))  # refuse a bad base before any work

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from colony.files import write_text
 from colony.sim.worldgen import WORLD_NAMES, WorldName
 from colony.study.config import StudyConfig
 from colony.study.figures import figure4, transfer_heatmap, variants_figure
@@ -85,7 +86,7 @@ def write_study(
         text += [f"== {name}", *summary_lines(report), ""]
     table = side_by_side(reports)
     written.append(out / "study.md")
-    (out / "study.md").write_text(table + "\n")
+    write_text(out / "study.md", table + "\n")
     study: dict[str, Any] = {"variants": {name: {"settings": r["settings"], "departures": r["departures"],
                                  "findings": r["findings"], "distance": r["distance"]}
                           for name, r in reports.items()}}
@@ -97,7 +98,7 @@ def write_study(
                                         title="Neural / rule mean distance (range over seeds)",
                                         label="neural / rule distance", annotations=notes))
     written.insert(0, out / "study.json")
-    (out / "study.json").write_text(json.dumps(study, indent=1) + "\n")
+    write_text(out / "study.json", json.dumps(study, indent=1) + "\n")
     written.append(write_robots_csv(results, out / "robots.csv"))
     written.append(variants_figure(reports, out / "variants.png"))
     return "\n".join(text) + "\n" + table, written

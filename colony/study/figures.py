@@ -13,6 +13,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.ticker import ScalarFormatter
 
+from colony.files import atomic_output
 from colony.sim.worldgen import WORLD_NAMES
 from colony.study.controllers import entry
 from colony.study.stats import Verdict
@@ -42,7 +43,8 @@ def figure4(report: Mapping[str, Any], path: Path) -> Path:
         ax.set_ylabel("distance travelled (cells)")
     figure.suptitle(f"Mean distance over {len(per_seed)} seeds (bars: all robots, dots: each seed's mean)",
                     fontsize=9)
-    figure.savefig(path, dpi=110)
+    with atomic_output(path) as aside:  # whole or not at all
+        figure.savefig(aside, dpi=110)
     return path
 
 
@@ -100,7 +102,8 @@ def _draw(findings_by_variant: Mapping[str, Sequence[Mapping[str, Any]]], path: 
     if not colour_by_verdict and len(variants) > 1:
         axes[0].legend(fontsize=7, loc="best", framealpha=0.8)
     figure.suptitle(title, fontsize=9)
-    figure.savefig(path, dpi=100)
+    with atomic_output(path) as aside:  # whole or not at all
+        figure.savefig(aside, dpi=100)
     return path
 
 
@@ -133,5 +136,6 @@ def transfer_heatmap(matrix: np.ndarray, rows: Sequence[str], cols: Sequence[str
             ax.text(j, i, text, ha="center", va="center", color="white", fontsize=8)
     figure.colorbar(image, ax=ax, label=label)
     ax.set_title(title, fontsize=9)
-    figure.savefig(path, dpi=110)
+    with atomic_output(path) as aside:  # whole or not at all
+        figure.savefig(aside, dpi=110)
     return path

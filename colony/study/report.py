@@ -3,9 +3,10 @@
 ``results.json`` holds ``distance`` (world -> controller -> mean, std, steps, stuck, pooled over
 every robot of every seed), ``per_seed`` (the same table per seed), ``findings`` (each claim's
 statistics, see :mod:`colony.study.stats`), ``settings`` (every setting), ``departures`` (the
-settings that differ from the paper's explicit ones), and per-seed ``recording`` and
-``training`` facts. Nothing in it depends on the backend, the job count or the wall time, so
-the same seeds give the same file byte for byte.
+settings that differ from the paper's explicit ones), per-seed ``recording`` and ``training``
+facts, and ``digest``, the SHA-256 of all the rest. Nothing in it depends on the backend, the
+job count or the wall time, so the same seeds give the same file byte for byte. It is written
+whole or not at all (aside, then renamed), as is robots.csv.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from colony.files import atomic_output, json_digest, write_text
 from colony.study.claims import CLAIMS, claims_for
 from colony.sim.worldgen import WORLD_NAMES
 from colony.study.config import StudyConfig, departures
@@ -83,15 +85,15 @@ def variant_report(config: StudyConfig, results: Sequence[Mapping[str, Any]]) ->
 
 
 def write_results(report: Mapping[str, Any], path: Path) -> Path:
-    """results.json."""
-    path.write_text(json.dumps(report, indent=1) + "\n")
+    """results.json, whole or not at all, with ``digest``: the SHA-256 of the rest (:func:`colony.files.json_digest`)."""
+    write_text(path, json.dumps({**report, "digest": json_digest(report)}, indent=1) + "\n")
     return path
 
 
 def write_robots_csv(results_by_variant: Mapping[str, Sequence[Mapping[str, Any]]], path: Path) -> Path:
     """The tidy per-robot table: [variant,] seed, world, controller, repetition, robot, distance, stuck."""
     with_variant = len(results_by_variant) > 1
-    with path.open("w", newline="") as handle:
+    with atomic_output(path) as aside, aside.open("w", newline="") as handle:
         writer = csv.writer(handle)
         head = ["seed", "world", "controller", "repetition", "robot", "distance", "stuck"]
         writer.writerow((["variant"] if with_variant else []) + head)

@@ -2,9 +2,16 @@
 
 Every task is independent and seeded by its own seed alone, so the backend and the number of
 jobs change only the wall time, never a result. Each finished task is written to
-``DIR/tasks/VARIANT/seed_N.json`` (JSON, atomically: written aside and renamed) as soon as it
-comes back; with ``resume`` a task whose file exists and was made with the same settings is
-read instead of recomputed, so a killed study loses only the tasks that were running.
+``DIR/tasks/VARIANT/seed_N.json`` (JSON with its digest, atomically: written aside and renamed)
+as soon as it comes back; with ``resume`` a task whose file checks out (digest, settings,
+every value: :mod:`colony.study.task_file`) is read instead of recomputed, so a killed study
+loses only the tasks that were running, and a file that does not check out is recomputed and
+named in :attr:`RunSummary.recomputed`.
+
+Interrupts: the worker processes do not see the terminal's Ctrl-C (they start with SIGINT
+blocked); this process stops them. On the first Ctrl-C (or any error) it terminates the
+workers, at most about a second later kills those left, and raises; Ctrl-C pressed again
+meanwhile waits for that clean-up instead of breaking it. Every task file written is whole.
 
 Workers share the thread budget (:mod:`colony.threads`): each of ``jobs`` workers starts with
 ``budget // jobs`` threads (at least one) in its environment, so its numba team is no larger,
@@ -16,13 +23,13 @@ from __future__ import annotations
 
 import collections
 import contextlib
-import json
 import multiprocessing
 import os
+import signal
 import threading
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -30,9 +37,9 @@ from tqdm import tqdm
 
 from colony import threads
 from colony.errors import ConfigError
-from colony.files import atomic_output
+from colony.study import task_file
 from colony.study.config import StudyConfig, config_from_mapping
-from colony.study.replicate import TASK_FORMAT, run_task
+from colony.study.replicate import run_task
 
 __all__ = ["Task", "RunSummary", "run_tasks", "warm", "task_path", "default_jobs"]
 
@@ -48,11 +55,15 @@ class Task:
 
 @dataclass(frozen=True, slots=True)
 class RunSummary:
-    """What :func:`run_tasks` did: results by (variant, seed), how many were computed and reused."""
+    """What :func:`run_tasks` did: results by (variant, seed), how many were computed and reused.
+
+    ``recomputed`` names the task files that were there but not reused, and why (with ``resume``).
+    """
 
     results: dict[tuple[str, int], dict[str, Any]]
     computed: int
     reused: int
+    recomputed: dict[Path, str] = field(default_factory=dict)
 
 
 def default_jobs() -> int:
@@ -61,27 +72,8 @@ def default_jobs() -> int:
 
 
 def task_path(out: Path, variant: str, seed: int) -> Path:
-    """Where a finished task is kept."""
-    return out / "tasks" / variant / f"seed_{seed}.json"
-
-
-def _write(path: Path, result: dict[str, Any]) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_output(path) as aside:
-        aside.write_text(json.dumps(result) + "\n")
-
-
-def _finished(path: Path, task: Task) -> dict[str, Any] | None:
-    """The task's stored result if it is complete and was made with the same settings."""
-    try:
-        result = json.loads(path.read_text())
-    except (OSError, ValueError):
-        return None
-    if not isinstance(result, dict) or result.get("format") != TASK_FORMAT:
-        return None
-    if result.get("key") != task.config.key() or result.get("seed") != task.seed:
-        return None
-    return result
+    """Where a finished task is kept (see :func:`colony.study.task_file.path`)."""
+    return task_file.path(out, variant, seed)
 
 
 def _run_settings(settings: dict[str, Any], seed: int) -> dict[str, Any]:
@@ -99,6 +91,38 @@ def warm() -> None:
 def _start_worker(budget: int) -> None:
     """A pool worker's start: its share of the thread budget (its first task loads the kernels, once)."""
     threads.set_threads(budget)
+
+
+@contextlib.contextmanager
+def _interrupts_blocked() -> Iterator[None]:
+    """SIGINT blocked in this thread while the block runs: a process started in it starts with SIGINT blocked.
+
+    A Ctrl-C meanwhile stays pending and arrives when the block ends.
+    """
+    if not hasattr(signal, "pthread_sigmask"):  # pragma: no cover - Windows has no signal masks
+        yield
+        return
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
+@contextlib.contextmanager
+def _interrupts_deferred() -> Iterator[None]:
+    """Ctrl-C waits while the block runs (workers being stopped); one that came is raised after it."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    came: list[int] = []
+    previous = signal.signal(signal.SIGINT, lambda number, frame: came.append(number))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous if previous is not None else signal.default_int_handler)
+    if came:
+        raise KeyboardInterrupt
 
 
 def _ray_task(settings: dict[str, Any], seed: int, budget: int) -> dict[str, Any]:
@@ -142,18 +166,22 @@ def run_tasks(
     if jobs < 1:
         raise ConfigError(f"--jobs {jobs}: allowed is an integer >= 1")
     results: dict[tuple[str, int], dict[str, Any]] = {}
+    recomputed: dict[Path, str] = {}
     todo: list[Task] = []
     for task in tasks:
-        done = _finished(task_path(out, task.variant, task.seed), task) if resume else None
+        path = task_path(out, task.variant, task.seed)
+        done, why = task_file.read(path, task.config, task.seed) if resume else (None, None)
         if done is not None:
             results[(task.variant, task.seed)] = done
         else:
             todo.append(task)
+            if why is not None:
+                recomputed[path] = why
     reused = len(results)
     bar = tqdm(total=len(tasks), initial=reused, disable=not progress, unit="task", desc="replicates")
 
     def finish(task: Task, result: dict[str, Any]) -> None:
-        _write(task_path(out, task.variant, task.seed), result)
+        task_file.write(task_path(out, task.variant, task.seed), result)
         results[(task.variant, task.seed)] = result
         bar.update(1)
 
@@ -172,7 +200,7 @@ def run_tasks(
     finally:
         bar.close()
     ordered = {(t.variant, t.seed): results[(t.variant, t.seed)] for t in tasks}
-    return RunSummary(results=ordered, computed=len(todo), reused=reused)
+    return RunSummary(results=ordered, computed=len(todo), reused=reused, recomputed=recomputed)
 
 
 Slot = Callable[[Task], "Future[dict[str, Any]]"]
@@ -185,6 +213,7 @@ def _here(task: Task) -> Future[dict[str, Any]]:
     A daemon thread, so that an interrupted run does not wait for the task it leaves behind.
     """
     future: Future[dict[str, Any]] = Future()
+    future.set_running_or_notify_cancel()  # running: cancel() leaves it be, so its result can always be set
 
     def run() -> None:
         try:
@@ -238,17 +267,37 @@ def _run_pool(todo: Sequence[Task], finish: Callable[[Task, dict[str, Any]], Non
                                initializer=_start_worker, initargs=(share,))
 
     def worker(task: Task) -> Future[dict[str, Any]]:
-        return pool.submit(_run_settings, task.config.settings(), task.seed)
+        with _interrupts_blocked():  # a worker it starts never sees the terminal's Ctrl-C
+            return pool.submit(_run_settings, task.config.settings(), task.seed)
 
     try:
         # The workers start at their first tasks, with their share in the environment before they import numba.
         with threads.budget(min(share, threads.team_size())), _environment(threads.worker_environment(share)):
             _run_slots(todo, [_here] + [worker] * (jobs - 1), finish, meanwhile)
     except BaseException:
-        pool.shutdown(wait=True, cancel_futures=True)
+        with _interrupts_deferred():
+            _stop_pool(pool)
         raise
     # Every task is back: the workers exit on their own while this process writes its report.
     pool.shutdown(wait=False)
+
+
+_GRACE_S = 1.0
+"""How long a terminated worker has to exit before it is killed, s."""
+
+
+def _stop_pool(pool: ProcessPoolExecutor) -> None:
+    """Stop every worker now (the tasks they run are lost; the finished ones are on disk)."""
+    # The pool's own table of its processes (Python 3.14 has terminate_workers() for this).
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    for process in processes:
+        process.terminate()
+    for process in processes:
+        process.join(_GRACE_S)
+        if process.is_alive():
+            process.kill()
+            process.join(_GRACE_S)
+    pool.shutdown(wait=True, cancel_futures=True)
 
 
 def _run_ray(todo: Sequence[Task], finish: Callable[[Task, dict[str, Any]], None], meanwhile: Callable[[], object],
@@ -267,18 +316,29 @@ def _run_ray(todo: Sequence[Task], finish: Callable[[Task, dict[str, Any]], None
         else:
             ray.init(num_cpus=max(1, jobs - 1), include_dashboard=False, log_to_driver=False,
                      runtime_env=environment)
+    refs: list[Any] = []
     try:
         # Each Ray worker loads the kernels on its first task and keeps them for the next ones.
         remote = ray.remote(num_cpus=share)(_ray_task)
 
         def worker(task: Task) -> Future[dict[str, Any]]:
-            return remote.remote(task.config.settings(), task.seed, share).future()
+            refs.append(remote.remote(task.config.settings(), task.seed, share))
+            return refs[-1].future()
 
         if address:  # the cluster decides how many run at once
             _run_slots(todo, [worker] * len(todo), finish, meanwhile)
         else:
             with threads.budget(min(share, threads.team_size())):
                 _run_slots(todo, [_here] + [worker] * (jobs - 1), finish, meanwhile)
+    except BaseException:
+        with _interrupts_deferred():
+            for ref in refs:  # on a cluster the tasks would run on after this driver left
+                with contextlib.suppress(Exception):
+                    ray.cancel(ref, force=True)
+            if started:
+                ray.shutdown()
+                started = False
+        raise
     finally:
         if started:
             ray.shutdown()

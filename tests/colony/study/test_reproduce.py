@@ -88,3 +88,78 @@ def test_comparisons_of_other_learners_never_count_as_the_papers_claims(results)
     lines = summary_lines({**summary, "findings": every + [failing]})
     assert any(line.startswith(f"All {len(every)} claims of the paper") for line in lines)
     assert any("1 lines compare further learned controllers" in line for line in lines)
+
+
+def test_a_second_run_aimed_at_the_same_out_is_refused_naming_the_first(tmp_path, capsys):
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "D"
+    first = subprocess.Popen([sys.executable, "-m", "colony.cli", "reproduce", "--out", str(out), "--quiet",
+                              "--seeds", "0-5", "--jobs", "1", "--resume", *TINY],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    lock = out / ".colony.lock"
+    deadline = time.monotonic() + 120
+    while not (lock.exists() and lock.read_text().endswith("\n")) and first.poll() is None \
+            and time.monotonic() < deadline:
+        time.sleep(0.02)
+    try:
+        assert json.loads(lock.read_text())["pid"] == first.pid
+        assert cli.main(["reproduce", "--out", str(out), "--quiet", "--seeds", "0-1", "--resume", "--trials", "2000",
+                         *TINY[:-4]]) == 2
+        err = capsys.readouterr().err
+        assert f"--out '{out}' is being written by another run: process {first.pid} (" in err
+        assert "reproduce --out" in err
+    finally:
+        stdout, stderr = first.communicate(timeout=600)
+    assert first.returncode == 0, stderr
+    assert json.loads((out / "results.json").read_text())["settings"]["seeds"] == list(range(6))
+    assert not lock.exists()
+
+
+def test_a_run_killed_holding_the_out_folder_does_not_lock_it_forever(results, tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "D"
+    killed = subprocess.Popen([sys.executable, "-m", "colony.cli", "reproduce", "--out", str(out), "--quiet",
+                               "--seeds", "0-5", "--jobs", "1", *TINY], stdout=subprocess.DEVNULL,
+                              stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 120
+    while not (out / ".colony.lock").exists() and killed.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.02)
+    killed.send_signal(signal.SIGKILL)
+    killed.wait(timeout=60)
+    assert (out / ".colony.lock").exists()
+    assert cli.main(["reproduce", "--out", str(out), "--quiet", "--seeds", "0-2", "--jobs", "1", "--resume",
+                     *TINY]) == 0
+    assert (out / "results.json").read_bytes() == (results[0] / "results.json").read_bytes()
+    assert not (out / ".colony.lock").exists()
+
+
+def test_a_failed_write_of_results_json_keeps_the_previous_one_and_names_the_file(results, tmp_path):
+    """The file-size limit of the process makes every write beyond 4 kB fail, as a full disk would."""
+    import shutil
+    import subprocess
+    import sys
+    import textwrap
+
+    out = tmp_path / "D"
+    shutil.copytree(results[0], out)
+    before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
+    assert len(before["results.json"]) > 4096
+    script = textwrap.dedent(f"""
+        import resource, signal, sys
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (4096, 4096))
+        from colony import cli
+        sys.exit(cli.main({["reproduce", "--out", str(out), "--quiet", "--seeds", "0-2", "--resume", *TINY]!r}))
+    """)
+    result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=600)
+    assert result.returncode == 2, result.stderr
+    assert f"colony reproduce: error: cannot write '{out / 'results.json'}': File too large" in result.stderr
+    assert "Traceback" not in result.stderr
+    assert {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()} == before  # nothing half-written, no temporaries

@@ -1,5 +1,6 @@
 """Backends agree bit for bit; a killed study resumes and recomputes only what was missing."""
 
+import contextlib
 import json
 import os
 import signal
@@ -12,7 +13,7 @@ import pytest
 from colony import cli
 from colony.study.config import StudyConfig
 
-from conftest import tiny_toml
+from conftest import TINY, tiny_toml
 
 
 def study_file(tmp_path, seeds="0-1", variants=True):
@@ -111,3 +112,54 @@ def test_pool_workers_and_this_process_share_the_thread_budget(tmp_path, monkeyp
     assert {r["budget"] for r in seen} == {1}
     # The worker's numba team, OpenMP and BLAS were sized to its share before they loaded.
     assert {(r["team"], r["omp"], r["openblas"]) for r in there} == {(1, "1", "1")}
+
+
+def live_processes(session):
+    """Pids of the processes of ``session`` still running (zombies, already dead, are left out)."""
+    from pathlib import Path
+
+    alive = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[3]) == session and fields[0] != "Z":
+            alive.append(int(stat.parent.name))
+    return alive
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc"), reason="reads the process table from /proc")
+@pytest.mark.parametrize("gap_s", [0.05, 0.4])
+def test_ctrl_c_twice_during_a_pool_run_stops_every_worker_with_130_and_resumable_tasks(tmp_path, gap_s):
+    from colony.study import task_file
+
+    config = study_file(tmp_path, seeds="0-9", variants=False)
+    out = tmp_path / "out"
+    command = [sys.executable, "-m", "colony.cli", "study", str(config), "--out", str(out), "--jobs", "2", "--quiet"]
+    # A session of its own, as a terminal's job: Ctrl-C reaches every process of it.
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               start_new_session=True)
+    tasks = out / "tasks"
+    deadline = time.monotonic() + 180
+    while not list(tasks.glob("*/seed_*.json")) and time.monotonic() < deadline and process.poll() is None:
+        time.sleep(0.02)
+    assert process.poll() is None, "the study should still be running"
+    os.killpg(process.pid, signal.SIGINT)
+    interrupted = time.monotonic()
+    time.sleep(gap_s)
+    with contextlib.suppress(ProcessLookupError):
+        os.killpg(process.pid, signal.SIGINT)
+    _, err = process.communicate(timeout=120)
+    stopped_s = time.monotonic() - interrupted
+    assert process.returncode == 130, err
+    assert err.strip() == "colony study: interrupted", err
+    assert stopped_s < 30, f"{stopped_s:.1f} s to stop"  # about 0.5 s on an idle machine; generous when loaded
+    assert live_processes(process.pid) == [], "a worker outlived the study"
+    finished = sorted(tasks.glob("*/seed_*.json"))
+    config_read = StudyConfig(seeds=tuple(range(10)), **TINY)
+    for path in finished:
+        assert task_file.read(path, config_read, int(path.stem.split("_")[1]))[1] is None, path
+    result = subprocess.run([*command, "--resume"], capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stderr
+    assert f"{10 - len(finished)} computed, {len(finished)} reused" in result.stdout
