@@ -25,17 +25,20 @@ T = TypeVar("T")
 
 
 def _bounds(low: float | None, high: float | None, *, above: float | None = None, below: float | None = None) -> str:
+    def shown(bound: float) -> str:  # integers exactly: 2**32 - 1 is 4294967295, not 4.29497e+09
+        return str(bound) if isinstance(bound, int) else f"{bound:g}"
+
     parts = []
     if low is not None and high is not None:
-        return f"from {low:g} to {high:g}"
+        return f"from {shown(low)} to {shown(high)}"
     if low is not None:
-        parts.append(f">= {low:g}")
+        parts.append(f">= {shown(low)}")
     if above is not None:
-        parts.append(f"> {above:g}")
+        parts.append(f"> {shown(above)}")
     if high is not None:
-        parts.append(f"<= {high:g}")
+        parts.append(f"<= {shown(high)}")
     if below is not None:
-        parts.append(f"< {below:g}")
+        parts.append(f"< {shown(below)}")
     return " and ".join(parts)
 
 

@@ -13,7 +13,8 @@ Examples::
     python tools/collect_from_robots.py --mock can --steps 500 --out mock.cds
 
 Each cycle pairs the sensor vector a robot reported with the wheel speeds the controller chose
-from it. An existing ``--out`` or ``--bus-log`` is refused unless ``--force`` is given. Both are
+from it. An existing ``--out`` or ``--bus-log`` is refused unless ``--force`` is given, and one
+another run is writing is refused naming that run's process. Both are
 written under a temporary name beside them (``run.partial-<pid>.cds``) and renamed when the run
 ends, also by Ctrl-C or SIGTERM (exit 130 or 143); a run that fails midway leaves them there,
 and so does SIGKILL or power loss, losing at most the last ``--flush-s`` of rows: rows are
@@ -125,7 +126,6 @@ def collect(args: argparse.Namespace, signals: Signals) -> int:
     calibration = Calibration(args.cell_mm)
     spec = RobotSpec()
     watchdog_s = check_timing(args, calibration, spec)
-    out, log = check_outputs(args)
     world_seed, controller_seed = np.random.SeedSequence(args.seed).spawn(2)
     controller: Controller = load_controller(
         args.controller, world=make_world("maze", seed=np.random.default_rng(world_seed)), spec=spec,
@@ -147,6 +147,7 @@ def collect(args: argparse.Namespace, signals: Signals) -> int:
         "units": "observations in cells (cell_mm millimetres each), actions in cells/s; robot holds robot ids",
         "valid": "a fresh reading of this cycle from a robot the link was driving",
     }
+    out, log = check_outputs(args)  # claimed from here on: committed, discarded or released below
     progress = Progress(not args.quiet)
     run = Run(robot_ids, link_config.period_s)
     link = writer = None
@@ -208,6 +209,7 @@ def collect(args: argparse.Namespace, signals: Signals) -> int:
                 output.discard()  # no robot answered: nothing was recorded
             elif output.partial.exists():
                 print(f"{PROG}: the run failed; what it recorded is in {output.partial}", file=sys.stderr)
+            output.release()
         raise
     for output in outputs:
         output.commit()

@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from colony import validate
-from colony.commands.arguments import check_new_output, integer_at_least, positive_number
+from colony.commands.arguments import check_new_output, check_output_file, integer_at_least, positive_number
 from colony.errors import ConfigError
 from colony.files import Staged
 from colony.hardware.calibration import Calibration
@@ -165,16 +165,23 @@ def check_source(args: argparse.Namespace, robot_ids: tuple[int, ...]) -> None:
 
 
 def check_outputs(args: argparse.Namespace) -> tuple[Output, Output | None]:
-    """The outputs, checked: new (or --force), writable, and none of them an input or the other output."""
+    """The outputs, claimed by this run and checked: new (or --force), writable, none of them an input or the other.
+
+    Each stays this run's until it is committed, discarded or released.
+    """
     out = Output("--out", args.out)
     inputs = [*(args.serial or ()), *([args.controller] if args.controller not in ("rule", "random") else [])]
     out.check(args.force, inputs)
     if not args.bus_log:
         return out, None
     log = Output("--bus-log", args.bus_log)
-    if log.path.resolve() == out.path.resolve():
-        raise ConfigError(f"--bus-log {args.bus_log!r} is also the --out file; give each its own name")
-    log.check(args.force, [*inputs, args.out])
+    try:
+        if log.path.resolve() == out.path.resolve():
+            raise ConfigError(f"--bus-log {args.bus_log!r} is also the --out file; give each its own name")
+        log.check(args.force, [*inputs, args.out])
+    except BaseException:
+        out.release()
+        raise
     return out, log
 
 
@@ -217,10 +224,17 @@ class Output(Staged):
         object.__setattr__(self, "option", option)
 
     def check(self, force: bool, inputs: Sequence[str]) -> None:
-        """Refuse an output that exists (unless ``force``), is an input, is a folder, or cannot be written."""
-        check_new_output(self.path, force=force, inputs=inputs, flag=self.option)
-        if self.partial.exists():
-            raise ConfigError(f"{self.option} {str(self.path)!r}: {str(self.partial)!r} is in the way (an "
-                              "earlier run's?); move it")
+        """Claim the output for this run, then refuse one that exists (unless ``force``), is an input, is a
+        folder, or cannot be written; another run writing it is refused naming that run's process."""
+        check_output_file(str(self.path), self.option)  # its folder exists: the claim's lock file goes there
+        self.claim(self.option)
+        try:
+            check_new_output(self.path, force=force, inputs=inputs, flag=self.option)
+            if self.partial.exists():
+                raise ConfigError(f"{self.option} {str(self.path)!r}: {str(self.partial)!r} is in the way (an "
+                                  "earlier run's?); move it")
+        except BaseException:
+            self.release()
+            raise
 
 

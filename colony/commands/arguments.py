@@ -13,7 +13,7 @@ import numpy as np
 
 from colony import validate
 from colony.errors import ConfigError
-from colony.files import atomic_output
+from colony.files import OutputLock, atomic_output
 
 if TYPE_CHECKING:
     from colony.control.controllers import Controller
@@ -28,7 +28,9 @@ __all__ = [
     "count",
     "integer_at_least",
     "load_controller",
+    "MAX_INTEGER",
     "natural",
+    "new_output",
     "output_dir",
     "check_output_file",
     "positive_number",
@@ -36,9 +38,24 @@ __all__ = [
 ]
 
 
-def integer_at_least(minimum: int):
-    """An argparse type: an integer >= ``minimum``, refused with a message that says so."""
-    return validate.command_line(validate.integer, int, low=minimum)
+MAX_INTEGER = 2**63 - 1
+"""Largest integer a flag takes (what numpy's int64 holds) unless it says less."""
+
+
+def integer_at_least(minimum: int, most: int = MAX_INTEGER):
+    """An argparse type: an integer from ``minimum`` to ``most``, refused with a message that says so.
+
+    Below ``minimum`` (or not a number) the message names the lower bound alone, above ``most`` both.
+    """
+    at_least = validate.command_line(validate.integer, int, low=minimum)
+    within = validate.command_line(validate.integer, int, low=minimum, high=most)
+
+    def convert(text: str) -> int:
+        at_least(text)
+        return within(text)
+
+    convert.__name__ = within.__name__  # argparse names the type in its message: "invalid integer value"
+    return convert
 
 
 def positive_number(text: str) -> float:
@@ -101,15 +118,15 @@ def output_dir(path: str) -> Path:
     return out
 
 
-def check_output_file(path: str) -> None:
+def check_output_file(path: str, flag: str = "--out") -> None:
     """Refuse an output file that cannot be written, before any work goes into it."""
     target = Path(path)
     if target.is_dir():
-        raise ConfigError(f"--out {path!r} is a folder; give a file name")
+        raise ConfigError(f"{flag} {path!r} is a folder; give a file name")
     if not target.parent.is_dir():
-        raise ConfigError(f"--out {path!r}: the folder {str(target.parent)!r} does not exist")
+        raise ConfigError(f"{flag} {path!r}: the folder {str(target.parent)!r} does not exist")
     if not os.access(target.parent, os.W_OK) or (target.exists() and not os.access(target, os.W_OK)):
-        raise ConfigError(f"--out {path!r} is not writable")
+        raise ConfigError(f"{flag} {path!r} is not writable")
 
 
 def check_new_output(
@@ -128,7 +145,7 @@ def check_new_output(
         ConfigError: naming the output, why, and what to do.
     """
     name = os.fspath(path)
-    check_output_file(name)
+    check_output_file(name, flag)
     target = Path(name)
     for source in inputs:
         with contextlib.suppress(OSError):  # an input that is not a file cannot be overwritten
@@ -137,6 +154,26 @@ def check_new_output(
     if target.exists() and not force:
         raise ConfigError(f"{flag} {name!r} exists; give --force to replace it, or another file name")
     return target
+
+
+@contextlib.contextmanager
+def new_output(
+    path: str | os.PathLike[str],
+    *,
+    force: bool,
+    inputs: Iterable[str | os.PathLike[str]] = (),
+    flag: str = "--out",
+) -> Iterator[Path]:
+    """:func:`check_new_output`, the output this run's alone while the block runs.
+
+    Raises:
+        OutputBusyError: another run is writing it (:class:`~colony.files.OutputLock`: the message
+            names that run's process).
+        ConfigError: as :func:`check_new_output`.
+    """
+    check_output_file(os.fspath(path), flag)  # its folder exists and is writable: the lock file goes there
+    with OutputLock.file(path, flag):
+        yield check_new_output(path, force=force, inputs=inputs, flag=flag)
 
 
 def recorded_robot(metadata: Mapping[str, Any]) -> RobotSpec:

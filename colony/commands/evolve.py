@@ -15,6 +15,7 @@ from pathlib import Path
 
 from colony.commands.arguments import add_threads_flag, check_output_file, count, natural, positive_number
 from colony.errors import ConfigError
+from colony.files import OutputLock, atomic_output, write_text
 
 __all__ = ["add_parser", "run", "output_paths"]
 
@@ -73,7 +74,7 @@ def _config(args: argparse.Namespace):
 def _write_curve(path: Path, curve) -> None:
     from colony.learning.evolution import CURVE_COLUMNS
 
-    with path.open("w", newline="", encoding="utf-8") as handle:
+    with atomic_output(path) as aside, aside.open("w", newline="", encoding="utf-8") as handle:
         writer = csv.writer(handle)
         writer.writerow(CURVE_COLUMNS)
         for row in curve:
@@ -94,7 +95,8 @@ def _plot_curve(path: Path, curve, optimizer: str) -> None:
     ax.set_ylabel("fitness, world units")
     ax.set_title(f"colony evolve ({optimizer})")
     ax.legend(fontsize="small")
-    figure.savefig(path, dpi=110)
+    with atomic_output(path) as aside:
+        figure.savefig(aside, dpi=110)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -104,19 +106,21 @@ def run(args: argparse.Namespace) -> int:
     paths = output_paths(args.out)
     if args.resume and args.force:
         raise ConfigError("--resume continues a run and --force starts one afresh; give one of them")
-    if not args.resume and not args.force:
-        present = [str(p) for key, p in paths.items() if key in ("weights", "state") and p.exists()]
-        if present:
-            raise ConfigError(f"{present[0]!r} exists; --resume to continue that run, or --force to start afresh")
     config = _config(args)
-    result = evolve(config, state_path=paths["state"], resume=args.resume, progress=not args.quiet)
-    result.controller.save(paths["weights"])
-    _write_curve(paths["curve"], result.curve)
-    _plot_curve(paths["plot"], result.curve, config.optimizer.value)
-    check = held_out(config, result.controller)
-    summary = {"config": config.to_dict(), "generations": result.generations, "resumed_from": result.resumed_from,
-               "seconds": float(result.curve[-1, 1]) if len(result.curve) else 0.0, "held_out": check}
-    paths["summary"].write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    with OutputLock.file(paths["weights"]):  # the run's claim on all its files
+        if not args.resume and not args.force:
+            present = [str(p) for key, p in paths.items() if key in ("weights", "state") and p.exists()]
+            if present:
+                raise ConfigError(f"{present[0]!r} exists; --resume to continue that run, or --force to start afresh")
+        result = evolve(config, state_path=paths["state"], resume=args.resume, progress=not args.quiet)
+        result.controller.save(paths["weights"])
+        _write_curve(paths["curve"], result.curve)
+        _plot_curve(paths["plot"], result.curve, config.optimizer.value)
+        check = held_out(config, result.controller)
+        summary = {"config": config.to_dict(), "generations": result.generations,
+                   "resumed_from": result.resumed_from,
+                   "seconds": float(result.curve[-1, 1]) if len(result.curve) else 0.0, "held_out": check}
+        write_text(paths["summary"], json.dumps(summary, indent=2) + "\n")
     print(f"evolved {result.generations} generations ({config.optimizer.value}); weights in {paths['weights']}")
     print(f"unseen {config.world} layouts, {check['robots']} robots, {config.steps} steps: network "
           f"{check['network_distance']:.1f} world units, {check['network_stuck']} stuck; rule controller "

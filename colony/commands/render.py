@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 
 import numpy as np
 from numpy.typing import NDArray
 
 from colony.commands.arguments import (
-    add_episode_flags, add_threads_flag, atomic_output, check_new_output, count, load_controller, natural,
-    output_dir,
+    add_episode_flags, add_threads_flag, atomic_output, count, load_controller, natural, new_output, output_dir,
 )
 from colony.errors import ConfigError
 
@@ -29,6 +29,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from colony.memory import check_memory
     from colony.sim import render
     from colony.sim.env import parallel_env
 
@@ -41,26 +42,31 @@ def run(args: argparse.Namespace) -> int:
     out = output_dir(args.out)
     name = env.swarm.world.name
     inputs = (args.world, args.controller)
-    png_path = check_new_output(out / f"{name}.png", force=args.force, inputs=inputs)
-    gif_path = check_new_output(out / f"{name}.gif", force=args.force, inputs=inputs) if args.gif else None
+    with contextlib.ExitStack() as claims:
+        png_path = claims.enter_context(new_output(out / f"{name}.png", force=args.force, inputs=inputs))
+        gif_path = claims.enter_context(new_output(out / f"{name}.gif", force=args.force, inputs=inputs)) \
+            if args.gif else None
 
-    def frame() -> NDArray[np.uint8]:
-        image = env.render()
-        if image is None:  # unreachable: the env was made with render_mode="rgb_array"
-            raise ConfigError("the environment rendered no frame")
-        return image
+        def frame() -> NDArray[np.uint8]:
+            image = env.render()
+            if image is None:  # unreachable: the env was made with render_mode="rgb_array"
+                raise ConfigError("the environment rendered no frame")
+            return image
 
-    frames = [frame()]
-    for step in range(1, args.steps + 1):
-        actions = controller.act(np.stack([observations[a] for a in env.agents]))
-        observations, *_ = env.step(dict(zip(env.agents, actions)))
-        if step % max(1, args.every) == 0 or step == args.steps:
-            frames.append(frame())
-    with atomic_output(png_path) as temporary:
-        render.save_png(frames[-1], temporary)
-    print(f"wrote {png_path}")
-    if gif_path is not None:
-        with atomic_output(gif_path) as temporary:
-            render.save_gif(frames, temporary)
-        print(f"wrote {gif_path} ({len(frames)} frames)")
+        frames = [frame()]
+        kept = args.steps // args.every + 2
+        check_memory(frames[0].nbytes * kept, f"--steps {args.steps} --every {args.every}: {kept} frames of "
+                                              f"{frames[0].shape[1]}x{frames[0].shape[0]} pixels")
+        for step in range(1, args.steps + 1):
+            actions = controller.act(np.stack([observations[a] for a in env.agents]))
+            observations, *_ = env.step(dict(zip(env.agents, actions)))
+            if step % max(1, args.every) == 0 or step == args.steps:
+                frames.append(frame())
+        with atomic_output(png_path) as temporary:
+            render.save_png(frames[-1], temporary)
+        print(f"wrote {png_path}")
+        if gif_path is not None:
+            with atomic_output(gif_path) as temporary:
+                render.save_gif(frames, temporary)
+            print(f"wrote {gif_path} ({len(frames)} frames)")
     return 0

@@ -5,9 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from colony.commands.arguments import (
-    add_threads_flag, atomic_output, check_new_output, count, natural, positive_number, recorded_robot,
-)
+from colony.commands.arguments import add_threads_flag, count, natural, new_output, positive_number, recorded_robot
 
 __all__ = ["add_parser", "run"]
 
@@ -32,20 +30,19 @@ def run(args: argparse.Namespace) -> int:
     from colony.learning.dataset import load_dataset
     from colony.learning.training import TrainingConfig, train
 
-    check_new_output(args.out, force=args.force, inputs=args.datasets)
-    dataset = load_dataset(args.datasets)
-    for name, part, rows in zip(args.datasets, dataset.metadata["parts"], dataset.metadata["part_rows"]):
-        if not part.get("complete", True):
-            print(f"colony train: warning: {name} is incomplete (its recording did not end cleanly); "
-                  f"training on the {rows} rows it holds", file=sys.stderr)
-    x, y = dataset.training_arrays()
-    spec = recorded_robot(dataset.metadata)
-    config = TrainingConfig(hidden=args.hidden, trials=args.trials, seed=args.seed,
-                            max_seconds=args.seconds)
-    result = train(x, y, config, input_scale=1.0 / spec.max_range, output_scale=spec.max_wheel_speed,
-                   progress=not args.quiet)
-    with atomic_output(args.out) as temporary:
-        result.controller.save(temporary)
+    with new_output(args.out, force=args.force, inputs=args.datasets):
+        dataset = load_dataset(args.datasets)
+        for name, part, rows in zip(args.datasets, dataset.metadata["parts"], dataset.metadata["part_rows"]):
+            if not part.get("complete", True):
+                print(f"colony train: warning: {name} is incomplete (its recording did not end cleanly); "
+                      f"training on the {rows} rows it holds", file=sys.stderr)
+        x, y = dataset.training_arrays()
+        spec = recorded_robot(dataset.metadata)
+        config = TrainingConfig(hidden=args.hidden, trials=args.trials, seed=args.seed,
+                                max_seconds=args.seconds)
+        result = train(x, y, config, input_scale=1.0 / spec.max_range, output_scale=spec.max_wheel_speed,
+                       progress=not args.quiet)
+        result.controller.save(args.out)  # whole or not at all: written aside and renamed
     print(f"trained on {len(x)} rows: error {result.base_error:.3g} -> {result.train_error:.3g} "
           f"({result.trials:,} trials, {result.stop_reason}); weights in {args.out}")
     return 0

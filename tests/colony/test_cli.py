@@ -152,19 +152,21 @@ def test_ctrl_c_while_recording_leaves_the_complete_file(tmp_path, monkeypatch):
     assert not (tmp_path / "stopped.cds.part").exists()
 
 
-def test_a_failed_training_keeps_the_old_weights(tmp_path, monkeypatch):
+def test_a_failed_training_keeps_the_old_weights(tmp_path, monkeypatch, capsys):
+    from colony.control import weights_file
 
     data = tmp_path / "run.cds"
     assert cli.main(record_args(data)) == 0
     weights = tmp_path / "net.npz"
     weights.write_bytes(b"an older network")
 
-    def broken_save(self, path):
-        open(path, "wb").write(b"half a network")
+    def broken_savez(handle, **arrays):
+        handle.write(b"half a network")
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(MLPController, "save", broken_save)
+    monkeypatch.setattr(weights_file.np, "savez", broken_savez)
     assert cli.main(["train", str(data), "--out", str(weights), "--trials", "50", "--quiet", "--force"]) == 2
+    assert f"cannot write controller file {weights}: No space left on device" in capsys.readouterr().err
     assert weights.read_bytes() == b"an older network"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["net.npz", "run.cds"]
 
@@ -213,3 +215,53 @@ def test_a_killed_recording_leaves_its_flushed_rows_and_the_old_output(tmp_path)
     kept = load_dataset(part)
     assert len(kept) >= 300 and kept.metadata["complete"] is False
     np.testing.assert_array_equal(kept.robot[:6], [0, 1, 2, 0, 1, 2])
+
+
+def test_a_step_count_beyond_what_a_recording_holds_is_a_message_not_a_traceback(tmp_path, capsys):
+    out = tmp_path / "r.cds"
+    with pytest.raises(SystemExit) as stop:
+        cli.main(["record", "--out", str(out), "--steps", "99999999999999999999"])
+    assert stop.value.code == 2
+    assert "argument --steps: must be an integer from 1 to 4294967295, got '99999999999999999999'" in \
+        capsys.readouterr().err
+    assert cli.main(["record", "--out", str(out), "--steps", "4294967295"]) == 2
+    err = capsys.readouterr().err
+    assert "--steps 4294967295 of --robots 10 would need about 1.6 TiB of memory" in err and "Traceback" not in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def integer_flags():
+    """(command, flag, type) of every integer flag of every subcommand."""
+    for command, sub in cli._parser()._subparsers._group_actions[0].choices.items():
+        for action in sub._actions:
+            if getattr(action.type, "__name__", None) == "integer":
+                yield command, action.option_strings[0], action.type
+
+
+@pytest.mark.parametrize(("command", "flag", "convert"), list(integer_flags()),
+                         ids=lambda v: v if isinstance(v, str) else "")
+def test_every_integer_flag_has_an_upper_bound(command, flag, convert):
+    import argparse
+
+    with pytest.raises(argparse.ArgumentTypeError, match=r"must be an integer from \d+ to \d+"):
+        convert("1" + "0" * 20)
+
+
+def test_a_second_run_on_the_same_output_file_is_refused_naming_the_first(tmp_path, capsys):
+    from test_files import holder
+
+    data = tmp_path / "run.cds"
+    assert cli.main(["record", "--out", str(data), "--steps", "3", "--robots", "2", "--size", "12"]) == 0
+    capsys.readouterr()
+    for argv, target in [(["record", "--steps", "3", "--force"], tmp_path / "r.cds"),
+                         (["train", str(data), "--trials", "100", "--quiet"], tmp_path / "w.npz"),
+                         (["evolve", "--generations", "1", "--quiet"], tmp_path / "e.npz")]:
+        first = holder(target)
+        try:
+            assert cli.main([*argv, "--out", str(target)]) == 2
+            err = capsys.readouterr().err
+            assert f"--out '{target}' is being written by another run: process {first.pid}" in err, err
+        finally:
+            first.stdin.close()
+            first.wait(timeout=60)
+        assert not target.exists()

@@ -76,3 +76,23 @@ def test_a_run_that_fails_midway_keeps_its_rows_under_the_temporary_name(tmp_pat
     assert out.read_bytes() == b"an earlier recording"
     kept = load_dataset(partial)
     assert kept.metadata["complete"] is False and len(kept) == 8 * 29
+
+
+def test_a_second_run_on_the_same_out_is_refused_naming_the_first(tmp_path, capsys):
+    import signal
+
+    from tool_runs import start_tool, wait_for_rows
+
+    first, out = start_tool(tmp_path, "--mock", "can", name="same.cds")
+    try:
+        wait_for_rows(first, out, 8)
+        assert main(["--mock", "can", "--out", str(out), "--force", *QUICK]) == 2
+        err = capsys.readouterr().err
+        assert f"--out {str(out)!r} is being written by another run: process {first.pid} (" in err, err
+    finally:
+        first.send_signal(signal.SIGINT)
+        stdout, stderr = first.communicate(timeout=120)
+    assert first.returncode == 130, stderr
+    rows = int(stdout.split(" rows written to ")[0].rsplit(" ", 1)[1])
+    assert len(load_dataset(out)) == rows >= 8  # every row of the run that wrote it
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["same.cds"]  # no lock file, no partial file left
