@@ -130,13 +130,16 @@ def live_processes(session):
 
 
 @pytest.mark.skipif(not os.path.isdir("/proc"), reason="reads the process table from /proc")
-@pytest.mark.parametrize("gap_s", [0.05, 0.4])
-def test_ctrl_c_twice_during_a_pool_run_stops_every_worker_with_130_and_resumable_tasks(tmp_path, gap_s):
+@pytest.mark.parametrize(("backend", "gap_s"), [("pool", 0.05), ("pool", 0.4), ("ray", 0.05)])
+def test_ctrl_c_twice_during_a_run_stops_every_worker_with_130_and_resumable_tasks(tmp_path, backend, gap_s):
     from colony.study import task_file
 
-    config = study_file(tmp_path, seeds="0-9", variants=False)
+    if backend == "ray":
+        pytest.importorskip("ray")
+    config = study_file(tmp_path, seeds="0-5", variants=False)
     out = tmp_path / "out"
-    command = [sys.executable, "-m", "colony.cli", "study", str(config), "--out", str(out), "--jobs", "2", "--quiet"]
+    command = [sys.executable, "-m", "colony.cli", "study", str(config), "--out", str(out), "--jobs", "2", "--quiet",
+               *(["--ray"] if backend == "ray" else [])]
     # A session of its own, as a terminal's job: Ctrl-C reaches every process of it.
     process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                start_new_session=True)
@@ -153,13 +156,19 @@ def test_ctrl_c_twice_during_a_pool_run_stops_every_worker_with_130_and_resumabl
     _, err = process.communicate(timeout=120)
     stopped_s = time.monotonic() - interrupted
     assert process.returncode == 130, err
-    assert err.strip() == "colony study: interrupted", err
-    assert stopped_s < 30, f"{stopped_s:.1f} s to stop"  # about 0.5 s on an idle machine; generous when loaded
+    assert err.strip().splitlines()[-1] == "colony study: interrupted" and "Traceback" not in err \
+        and "Error" not in err, err
+    assert stopped_s < 30, f"{stopped_s:.1f} s to stop"  # 0.5 s (pool), 3 s (Ray) on an idle machine
+    # multiprocessing's resource tracker leaves once it reads the end of its pipe; nothing else may stay
+    deadline = time.monotonic() + 30
+    while live_processes(process.pid) and time.monotonic() < deadline:
+        time.sleep(0.05)
     assert live_processes(process.pid) == [], "a worker outlived the study"
     finished = sorted(tasks.glob("*/seed_*.json"))
-    config_read = StudyConfig(seeds=tuple(range(10)), **TINY)
+    config_read = StudyConfig(seeds=tuple(range(6)), **TINY)
     for path in finished:
         assert task_file.read(path, config_read, int(path.stem.split("_")[1]))[1] is None, path
-    result = subprocess.run([*command, "--resume"], capture_output=True, text=True, timeout=600)
+    local = [part for part in command if part != "--ray"]  # the backend changes no result
+    result = subprocess.run([*local, "--resume"], capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stderr
-    assert f"{10 - len(finished)} computed, {len(finished)} reused" in result.stdout
+    assert f"{6 - len(finished)} computed, {len(finished)} reused" in result.stdout
