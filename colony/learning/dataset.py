@@ -39,7 +39,7 @@ from typing import Any, BinaryIO
 import numpy as np
 
 from colony import validate
-from colony.errors import ConfigError, DatasetError
+from colony.errors import ConfigError, DatasetError, OutputError
 from colony.files import Staged
 
 __all__ = ["FORMAT_VERSION", "Dataset", "DatasetWriter", "load_dataset", "row_dtype", "write_dataset"]
@@ -205,11 +205,14 @@ class DatasetWriter:
         file = self._file
         if file is None:
             raise DatasetError(f"dataset {str(self.path)!r} is closed")
-        file.write(data)
-        self.rows += rows  # counted as soon as the chunk is in the file, before a slow fsync
-        file.flush()
-        if self._fsync:
-            os.fsync(file.fileno())
+        try:
+            file.write(data)
+            self.rows += rows  # counted as soon as the chunk is in the file, before a slow fsync
+            file.flush()
+            if self._fsync:
+                os.fsync(file.fileno())
+        except OSError as err:  # a full disk: the rows flushed before this chunk are kept
+            raise OutputError(f"cannot write {str(self.partial_path)!r}: {err.strerror or err}") from err
 
     def append(
         self,
@@ -269,8 +272,11 @@ class DatasetWriter:
         A staged file stays at ``partial_path``: the run did not succeed, so ``path`` is left alone.
         """
         if self._file is not None:
-            self._file.close()
-            self._file = None
+            file, self._file = self._file, None
+            try:
+                file.close()
+            except OSError:  # what a full disk did not take; the error that brought us here says so
+                pass
 
 
 def write_dataset(path: str | os.PathLike[str], dataset: Dataset) -> Path:

@@ -265,3 +265,25 @@ def test_a_second_run_on_the_same_output_file_is_refused_naming_the_first(tmp_pa
             first.stdin.close()
             first.wait(timeout=60)
         assert not target.exists()
+
+
+def test_a_recording_that_fills_the_disk_names_its_file_and_keeps_the_rows_flushed(tmp_path):
+    """The file-size limit of the process makes writes beyond 64 kB fail, as a full disk would."""
+    import subprocess
+    import sys
+    import textwrap
+
+    out = tmp_path / "r.cds"
+    script = textwrap.dedent(f"""
+        import resource, signal, sys
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (65536, 65536))
+        from colony import cli
+        sys.exit(cli.main(["record", "--out", {str(out)!r}, "--steps", "2000", "--size", "20"]))
+    """)
+    result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=600)
+    assert result.returncode == 2, result.stderr
+    assert f"colony record: error: cannot write '{out}.part': File too large" in result.stderr
+    assert not out.exists()
+    kept = load_dataset(tmp_path / "r.cds.part")
+    assert 1000 < len(kept) < 20000 and kept.metadata["complete"] is False
