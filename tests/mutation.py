@@ -3,15 +3,23 @@
 A loader under test may refuse a mutated input only with the package's own errors; any other
 exception is an escape. :func:`fuzz` returns how many inputs were tried and every escape, with
 the index that regenerates its input (``Mutator(seed).mutate(original, index)``).
+
+The suite tries a few thousand inputs per loader, a few seconds each; ``COLONY_FUZZ_SCALE=10``
+in the environment tries ten times as many (the first inputs are the same ones).
 """
 
 from __future__ import annotations
 
+import os
 import traceback
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
+
+SCALE = int(os.environ.get("COLONY_FUZZ_SCALE", "1"))
+"""How many times the suite's count of inputs a fuzz run tries."""
 
 INTERESTING = (b"\x00", b"\xff", b"\xc3", b"\x80", b"\n", b"\r", b'"', b"'", b"[", b"]", b"{", b"}", b"=", b",",
                b"-", b".", b"0", b"9", b"#", b"\\", b" ")
@@ -73,13 +81,13 @@ class Outcome:
 def fuzz(load: Callable[[bytes, int], object], original: bytes, *, count: int, mutator: Mutator,
          allowed: type[BaseException] | tuple[type[BaseException], ...],
          check: Callable[[object, bytes], None] | None = None) -> Outcome:
-    """Feed ``count`` mutants of ``original`` to ``load(data, index)``.
+    """Feed ``count`` (times :data:`SCALE`) mutants of ``original`` to ``load(data, index)``.
 
     A mutant may be refused with ``allowed`` only; one accepted is passed, with its bytes, to
     ``check``, which raises AssertionError if what was loaded is wrong (a silent change).
     """
     outcome = Outcome()
-    for index in range(count):
+    for index in range(count * SCALE):
         data = mutator.mutate(original, index)
         outcome.tried += 1
         try:
@@ -95,3 +103,21 @@ def fuzz(load: Callable[[bytes, int], object], original: bytes, *, count: int, m
         if check is not None:
             check(loaded, data)
     return outcome
+
+
+def fuzz_files(load: Callable[[Path], object], original: bytes, folder: Path, suffix: str, *,
+               write: Callable[[Path, bytes], object] | None = None, **options) -> Outcome:
+    """:func:`fuzz` for a loader of files: each mutant is written to a file of its own in ``folder``, then removed.
+
+    A new name each time: rewriting one file waits for the disk on every input. ``write(path,
+    data)`` writes a mutant (default: its bytes as they are).
+    """
+    def load_mutant(data: bytes, index: int) -> object:
+        path = folder / f"mutant_{index}{suffix}"
+        (write or Path.write_bytes)(path, data)
+        try:
+            return load(path)
+        finally:
+            path.unlink()
+
+    return fuzz(load_mutant, original, **options)

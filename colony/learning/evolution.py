@@ -351,9 +351,9 @@ def _save_state(path: Path, config: EvolutionConfig, curve, candidates, fitness)
     """The state after a generation, whole (written aside and renamed) and with the digest of its members."""
     arrays = {"config": np.array(json.dumps(config.to_dict())), "curve": np.array(curve, dtype=np.float64),
               "candidates": np.array(candidates, dtype=np.float64), "fitness": np.array(fitness, dtype=np.float64)}
-    arrays["digest"] = np.array(_state_digest(arrays))
     with atomic_output(path) as tmp:  # its suffix is .npz, so np.savez adds none
-        np.savez(tmp, **arrays)
+        np.savez(tmp, config=arrays["config"], curve=arrays["curve"], candidates=arrays["candidates"],
+                 fitness=arrays["fitness"], digest=np.array(_state_digest(arrays)))
 
 
 def _load_state(path: Path, config: EvolutionConfig) -> tuple[list, list, list]:

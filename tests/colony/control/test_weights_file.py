@@ -185,28 +185,20 @@ def test_a_deflated_network_of_zeros_a_thousand_times_its_file_is_refused_unread
 
 def test_mutated_weights_files_are_refused_or_load_the_same_network(tmp_path):
     """Seeded mutations of a saved network (stored and deflated): ControllerFileError, or the network unchanged."""
-    from mutation import Mutator, fuzz
+    from mutation import Mutator, fuzz_files
 
     net = MLPController(np.linspace(-1, 1, 24).reshape(8, 3), np.linspace(-0.5, 0.5, 8).reshape(4, 2))
     net.save(tmp_path / "net.npz")
     tokens = (npy_header((10**9, 6, 102)), npy_header((7, 3), "|O"), b"PK\x03\x04", b"PK\x01\x02", b"\xff" * 8,
               b"\x00" * 8, b"'shape': (", b"<f8", b"|b1", b"True")
 
-    def load(data, index):
-        mutant = tmp_path / f"mutant_{index}.npz"  # a new name: rewriting one file waits for the disk each time
-        mutant.write_bytes(data)
-        try:
-            return MLPController.load(mutant)
-        finally:
-            mutant.unlink()
-
     def check(loaded, data):
         np.testing.assert_array_equal(loaded.to_chromosome(), net.to_chromosome())
 
     for compression in (zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED):
         good = rewritten(tmp_path / "net.npz", tmp_path / f"good{compression}.npz", {}, compression)
-        outcome = fuzz(load, good.read_bytes(), count=1000, mutator=Mutator(compression, tokens),
-                       allowed=ControllerFileError, check=check)
+        outcome = fuzz_files(MLPController.load, good.read_bytes(), tmp_path, ".npz", count=1000,
+                             mutator=Mutator(compression, tokens), allowed=ControllerFileError, check=check)
         print(f"weights ({'deflated' if compression else 'stored'}): {outcome}")
         assert outcome.escapes == [], outcome.escapes[:5]
         assert outcome.refused > 900

@@ -382,7 +382,7 @@ def test_metadata_that_cannot_describe_the_rows_is_refused(tmp_path, recording, 
 
 def test_mutated_metadata_is_refused_or_loads_the_same_rows(tmp_path, recording):
     """Seeded mutations of the metadata (its checksum made to match, so every one reaches the parser)."""
-    from mutation import Mutator, fuzz
+    from mutation import Mutator, fuzz_files
 
     expected = load_dataset(recording)
     meta = json.dumps({**META, "robot": {"max_range": 5.0}, "controller_params": {"threshold": 10.0}}).encode()
@@ -390,20 +390,14 @@ def test_mutated_metadata_is_refused_or_loads_the_same_rows(tmp_path, recording)
               b'"num_sensors": Infinity, ', b'"num_actions": 1e999, ', b'"num_sensors": 7.5, ', b"[" * 5000,
               b'"num_sensors": [], ', b"\xff", b"\xed\xa0\x80", b"7.5")
 
-    def load(data, index):
-        mutant = tmp_path / f"mutant_{index}.cds"  # a new name: rewriting one file waits for the disk each time
-        with_metadata(recording, mutant, data)
-        try:
-            return load_dataset(mutant)
-        finally:
-            mutant.unlink()
-
     def check(loaded, data):
         np.testing.assert_array_equal(loaded.observations, expected.observations)
         np.testing.assert_array_equal(loaded.actions, expected.actions)
         np.testing.assert_array_equal(loaded.step, expected.step)
 
-    outcome = fuzz(load, meta, count=3000, mutator=Mutator(9, tokens), allowed=DatasetError, check=check)
+    outcome = fuzz_files(load_dataset, meta, tmp_path, ".cds", count=5000, mutator=Mutator(9, tokens),
+                         write=lambda path, data: with_metadata(recording, path, data), allowed=DatasetError,
+                         check=check)
     print(f"recording metadata: {outcome}")
     assert outcome.escapes == [], outcome.escapes[:5]
     assert outcome.accepted > 150 and outcome.refused > 1000

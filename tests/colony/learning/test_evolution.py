@@ -233,7 +233,7 @@ def test_mutated_state_files_are_refused_or_resume_exactly(tmp_path, two_generat
     """Seeded mutations of a real state file: ConfigError, or exactly the generations that were saved."""
     import zipfile
 
-    from mutation import Mutator, fuzz
+    from mutation import Mutator, fuzz_files
 
     state, config = two_generations
     expected = evolution._load_state(state, config)
@@ -244,21 +244,13 @@ def test_mutated_state_files_are_refused_or_resume_exactly(tmp_path, two_generat
     tokens = (b"\x93NUMPY\x01\x00", b"'shape': (1000000000, 6, 102), ", b"|O", b"<U99999", b"PK\x01\x02", b"\xff" * 8,
               b"[1, 2]", b"NaN", b"\x00" * 16)
 
-    def load(data, index):
-        mutant = tmp_path / f"mutant_{index}.state.npz"  # a new name: rewriting one file waits for the disk
-        mutant.write_bytes(data)
-        try:
-            return evolution._load_state(mutant, config)
-        finally:
-            mutant.unlink()
-
     def check(loaded, data):
         for got, want in zip(loaded, expected):
             np.testing.assert_array_equal(np.array(got), np.array(want))
 
     for original in (state, deflated):
-        outcome = fuzz(load, original.read_bytes(), count=1000, mutator=Mutator(6, tokens), allowed=ConfigError,
-                       check=check)
+        outcome = fuzz_files(lambda path: evolution._load_state(path, config), original.read_bytes(), tmp_path,
+                             ".state.npz", count=2000, mutator=Mutator(6, tokens), allowed=ConfigError, check=check)
         print(f"evolve state ({original.name}): {outcome}")
         assert outcome.escapes == [], outcome.escapes[:5]
-        assert outcome.refused > 900
+        assert outcome.refused > 1800

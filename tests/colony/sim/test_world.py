@@ -156,20 +156,12 @@ def test_a_large_map_loads_at_the_speed_of_its_text():
 def test_mutated_maps_are_refused_or_load_exactly_what_the_file_draws(tmp_path):
     """Seeded mutations of a saved map: MapFormatError, or a world drawn cell for cell by the text, of the declared size."""
     from colony.sim.worldgen import make_world
-    from mutation import Mutator, fuzz
+    from mutation import Mutator, fuzz_files
 
     world = make_world("maze", 24, seed=np.random.default_rng(3))
     world.save(tmp_path / "maze.txt")
     tokens = (b"map rows=24 cols=24\n", b"map rows=999999 cols=3\n", b"\r\n", b"\xff", b"\xc3\xa9", "\u2028".encode(),
               b"#" * 24 + b"\n", b"." * 23 + b"\n", b"\n\n")
-
-    def load(data, index):
-        mutant = tmp_path / f"mutant_{index}.txt"  # a new name: rewriting one file waits for the disk each time
-        mutant.write_bytes(data)
-        try:
-            return World.load(mutant)
-        finally:
-            mutant.unlink()
 
     def check(loaded, data):
         lines = [line.removesuffix("\r") for line in data.decode().split("\n")]
@@ -181,8 +173,8 @@ def test_mutated_maps_are_refused_or_load_exactly_what_the_file_draws(tmp_path):
         inner = np.array([[c == "#" for c in line] for line in drawn])[1:-1, 1:-1]
         np.testing.assert_array_equal(loaded.solid[::-1][1:-1, 1:-1], inner)
 
-    outcome = fuzz(load, (tmp_path / "maze.txt").read_bytes(), count=3000, mutator=Mutator(11, tokens),
-                   allowed=WorldError, check=check)
+    outcome = fuzz_files(World.load, (tmp_path / "maze.txt").read_bytes(), tmp_path, ".txt", count=5000,
+                         mutator=Mutator(11, tokens), allowed=WorldError, check=check)
     print(f"maps: {outcome}")
     assert outcome.escapes == [], outcome.escapes[:5]
     assert outcome.accepted > 5 and outcome.refused > 1000

@@ -109,15 +109,10 @@ def test_mutated_study_configs_are_refused_with_config_errors_only(tmp_path):
     import warnings
 
     from colony import validate
-    from mutation import Mutator, fuzz
+    from mutation import Mutator, fuzz_files
 
-    def load(data, index):
-        path = tmp_path / f"mutant_{index}.toml"  # a new name: rewriting one file waits for the disk each time
-        path.write_bytes(data)
-        try:
-            base, variants = load_toml(path)
-        finally:
-            path.unlink()
+    def load(path):
+        base, variants = load_toml(path)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             return [config_from_mapping({**base, **over}, where=name) for name, over in (variants or {"": {}}).items()] \
@@ -127,8 +122,9 @@ def test_mutated_study_configs_are_refused_with_config_errors_only(tmp_path):
         for name in loaded[-1]:
             assert validate.path_component(name, "variant") == name
 
-    outcome = fuzz(load, STUDY_TOML, count=3000, mutator=Mutator(7, TOML_TOKENS), allowed=ConfigError, check=check)
-    print(outcome)
+    outcome = fuzz_files(load, STUDY_TOML, tmp_path, ".toml", count=3000, mutator=Mutator(7, TOML_TOKENS),
+                         allowed=ConfigError, check=check)
+    print(f"study TOML: {outcome}")
     assert outcome.escapes == [], outcome.escapes[:5]
     assert outcome.accepted > 30 and outcome.refused > 1000  # the mutants reach the checks of both kinds
 
