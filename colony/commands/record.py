@@ -37,14 +37,14 @@ def run(args: argparse.Namespace) -> int:
     from colony.sim.swarm import random_poses
 
     with new_output(args.out, force=args.force, inputs=(args.world, args.controller)):
-        check_memory(_BYTES_PER_ROBOT_STEP * args.robots * (args.steps + 1),
-                     f"--steps {args.steps} of --robots {args.robots}")
         spec = RobotSpec()
         world_seed, pose_seed, controller_seed = np.random.SeedSequence(args.seed).spawn(3)
         world = resolve_world(args.world, size=args.size, seed=np.random.default_rng(world_seed))
         controller = load_controller(args.controller, world=world, spec=spec,
                                      rng=np.random.default_rng(controller_seed))
         poses = random_poses(world, args.robots, np.random.default_rng(pose_seed))
+        check_memory(_BYTES_PER_ROBOT_STEP * args.robots * (args.steps + 1),
+                     f"--steps {args.steps} of --robots {args.robots}")
         meta = recording_metadata(world, controller, spec, seed=args.seed)
         # Staged: the rows go to <out>.part, renamed to --out when the run ends (Ctrl-C included);
         # a run that fails or is killed leaves --out as it was and its rows in the .part file.

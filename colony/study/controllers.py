@@ -22,6 +22,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from importlib import metadata
 
+from colony import validate
 from colony.control.random_speed import calibrated_random
 from colony.errors import ConfigError
 from colony.study.learners import Learned, LearningInput, evolved_network, gradient_network, paper_network
@@ -56,6 +57,7 @@ class ControllerEntry:
         if not isinstance(self.name, str) or not _NAME.fullmatch(self.name):
             raise ConfigError(f"controller name {self.name!r}: use lower-case letters, digits and '_', "
                               "starting with a letter")
+        validate.path_component(self.name, "controller name")  # it names files of the results: not 'con' or 'nul'
         if not callable(self.build):
             raise ConfigError(f"controller {self.name!r}: build must be a function of the replicate's LearningInput")
 

@@ -88,6 +88,9 @@ def test_the_registry_names_every_controller_and_refuses_a_clash(straight):
         register(ControllerEntry("straight", "other", "k", lambda data: Learned(Straight(1.0))))
     with pytest.raises(ConfigError, match="lower-case letters"):
         ControllerEntry("../escape", "x", "k", lambda data: None)
+    for device in ("con", "nul", "com1"):  # names of results' files: Windows keeps these for devices
+        with pytest.raises(ConfigError, match=f"controller name = '{device}': allowed is a single file name"):
+            ControllerEntry(device, "x", "k", lambda data: None)
     with pytest.raises(ConfigError, match="unknown controller 'nope'; registered are rule, random"):
         entry("nope")
     with pytest.raises(ConfigError, match="allowed is one of .*'straight'"):
