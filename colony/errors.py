@@ -11,6 +11,8 @@ Every class also inherits the builtin it refines, so callers may catch either::
      +-- ControllerFileError(ValueError)  a saved controller file is malformed
      +-- HardwareError(OSError)           the robots or their link cannot be used
      +-- MissingExtraError(ImportError)   an optional dependency (an extra such as colony[rl]) is not installed
+     +-- OutputError(OSError)             an output cannot be written (disk full, permissions)
+          +-- OutputBusyError(OSError)    another run is writing the same output (names its process)
 """
 
 from __future__ import annotations
@@ -25,6 +27,8 @@ __all__ = [
     "ControllerFileError",
     "HardwareError",
     "MissingExtraError",
+    "OutputError",
+    "OutputBusyError",
 ]
 
 
@@ -70,3 +74,15 @@ class HardwareError(ColonyError, OSError):
 
 class MissingExtraError(ColonyError, ImportError):
     """A feature needs an optional dependency that is not installed; the message names the pip command."""
+
+
+class OutputError(ColonyError, OSError):
+    """An output cannot be written: the message names the file and the reason (``errno`` is kept)."""
+
+
+class OutputBusyError(OutputError):
+    """Another run is writing the same output; ``pid`` is that run's process id."""
+
+    def __init__(self, message: str, *, pid: int | None = None):
+        super().__init__(message)
+        self.pid = pid

@@ -19,7 +19,8 @@ Examples::
     CAN_INTERFACE=socketcan CAN_CHANNEL=can0 python tools/collect_from_robots.py --duration 30 --out robots.cds
 
 Each cycle pairs the sensor vector a robot reported with the wheel speeds the controller chose
-from it. An existing ``--out`` or ``--bus-log`` is refused unless ``--force`` is given. Both are
+from it. An existing ``--out`` or ``--bus-log`` is refused unless ``--force`` is given, and one
+another run is writing is refused naming that run's process. Both are
 written under a temporary name beside them (``run.partial-<pid>.cds``) and renamed when the run
 ends, also by Ctrl-C or SIGTERM (exit 130 or 143); a run that fails midway leaves them there,
 and so does SIGKILL or power loss, losing at most the last ``--flush-s`` of rows: rows are
@@ -134,7 +135,6 @@ def collect(args: argparse.Namespace, signals: Signals) -> int:
     calibration = Calibration(args.cell_mm)
     spec = RobotSpec()
     watchdog_s = check_timing(args, calibration, spec)
-    out, log = check_outputs(args)
     world_seed, controller_seed = np.random.SeedSequence(args.seed).spawn(2)
     controller: Controller = load_controller(
         args.controller, world=make_world("maze", seed=np.random.default_rng(world_seed)), spec=spec,
@@ -159,6 +159,7 @@ def collect(args: argparse.Namespace, signals: Signals) -> int:
                  "odometry: (left, right) wheel travel since the robot's boot, mm, NaN before the first",
         "valid": "a fresh reading of this cycle from a robot the link was driving",
     }
+    out, log = check_outputs(args)  # claimed from here on: committed, discarded or released below
     progress = Progress(not args.quiet)
     run = Run(robot_ids, link_config.period_s)
     link = writer = None
@@ -223,6 +224,7 @@ def collect(args: argparse.Namespace, signals: Signals) -> int:
                 output.discard()  # no robot answered: nothing was recorded
             elif output.partial.exists():
                 print(f"{PROG}: the run failed; what it recorded is in {output.partial}", file=sys.stderr)
+            output.release()
         raise
     for output in outputs:
         output.commit()

@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from colony import validate
-from colony.commands.arguments import check_new_output, integer_at_least, positive_number
+from colony.commands.arguments import check_new_output, check_output_file, integer_at_least, positive_number
 from colony.errors import ConfigError
 from colony.files import Staged
 from colony.hardware.calibration import Calibration
@@ -231,9 +231,10 @@ def check_source(args: argparse.Namespace, robot_ids: tuple[int, ...]) -> None:
 
 
 def check_outputs(args: argparse.Namespace) -> tuple[Output | None, Output | None]:
-    """The outputs, checked: new (or --force), writable, and none of them an input or the other output.
+    """The outputs, claimed by this run and checked: new (or --force), writable, none of them an input or the other.
 
-    Without --out the run only drives the robots (``None``).
+    Without --out the run only drives the robots (``None``). Each stays this run's until it is
+    committed, discarded or released.
     """
     inputs = [*(args.serial or ()), *([args.controller] if args.controller not in ("rule", "random") else [])]
     out = None
@@ -243,9 +244,14 @@ def check_outputs(args: argparse.Namespace) -> tuple[Output | None, Output | Non
     if not args.bus_log:
         return out, None
     log = Output("--bus-log", args.bus_log)
-    if out is not None and log.path.resolve() == out.path.resolve():
-        raise ConfigError(f"--bus-log {args.bus_log!r} is also the --out file; give each its own name")
-    log.check(args.force, [*inputs, *([args.out] if args.out is not None else [])])
+    try:
+        if out is not None and log.path.resolve() == out.path.resolve():
+            raise ConfigError(f"--bus-log {args.bus_log!r} is also the --out file; give each its own name")
+        log.check(args.force, [*inputs, *([args.out] if args.out is not None else [])])
+    except BaseException:
+        if out is not None:
+            out.release()
+        raise
     return out, log
 
 
@@ -270,34 +276,35 @@ def check_timing(args: argparse.Namespace, calibration: Calibration, spec: Robot
     return watchdog_s
 
 
-class Output:
-    """An output of this run, staged (:class:`colony.files.Staged`) as ``run.partial-<pid>.cds`` beside ``path``.
+class Output(Staged):
+    """A :class:`colony.files.Staged` file of this run: ``run.partial-<pid>.cds`` beside ``path``.
 
     An interrupted run keeps its complete file, and a failed or killed one leaves its rows
     under a name that says whose they are.
     """
 
+    option: str
+
     def __init__(self, option: str, path: str) -> None:
-        self.option, self.path = option, Path(path)
-        keep = self.path.suffixes[-2:] if self.path.suffix.lower() == ".gz" else self.path.suffixes[-1:]
+        target = Path(path)
+        keep = target.suffixes[-2:] if target.suffix.lower() == ".gz" else target.suffixes[-1:]
         suffix = "".join(keep)  # kept last: python-can picks the log format by it
-        base = self.path.name[: len(self.path.name) - len(suffix)]
-        self.partial = self.path.with_name(f"{base}.partial-{os.getpid()}{suffix}")
-        self._staged = Staged(self.path, self.partial)
-
-    def commit(self) -> None:
-        """The partial file becomes ``path``."""
-        self._staged.commit()
-
-    def discard(self) -> None:
-        """The partial file is removed: nothing was recorded."""
-        self._staged.discard()
+        base = target.name[: len(target.name) - len(suffix)]
+        super().__init__(target, target.with_name(f"{base}.partial-{os.getpid()}{suffix}"))
+        object.__setattr__(self, "option", option)
 
     def check(self, force: bool, inputs: Sequence[str]) -> None:
-        """Refuse an output that exists (unless ``force``), is an input, is a folder, or cannot be written."""
-        check_new_output(self.path, force=force, inputs=inputs, flag=self.option)
-        if self.partial.exists():
-            raise ConfigError(f"{self.option} {str(self.path)!r}: {str(self.partial)!r} is in the way (an "
-                              "earlier run's?); move it")
+        """Claim the output for this run, then refuse one that exists (unless ``force``), is an input, is a
+        folder, or cannot be written; another run writing it is refused naming that run's process."""
+        check_output_file(str(self.path), self.option)  # its folder exists: the claim's lock file goes there
+        self.claim(self.option)
+        try:
+            check_new_output(self.path, force=force, inputs=inputs, flag=self.option)
+            if self.partial.exists():
+                raise ConfigError(f"{self.option} {str(self.path)!r}: {str(self.partial)!r} is in the way (an "
+                                  "earlier run's?); move it")
+        except BaseException:
+            self.release()
+            raise
 
 

@@ -41,7 +41,8 @@ from typing import Any, BinaryIO
 
 import numpy as np
 
-from colony.errors import DatasetError
+from colony import validate
+from colony.errors import ConfigError, DatasetError, OutputError
 from colony.files import Staged
 
 __all__ = ["COLUMNS", "FORMAT_VERSION", "Dataset", "DatasetWriter", "load_dataset", "row_dtype", "write_dataset"]
@@ -259,11 +260,14 @@ class DatasetWriter:
         file = self._file
         if file is None:
             raise DatasetError(f"dataset {str(self.path)!r} is closed")
-        file.write(data)
-        self.rows += rows  # counted as soon as the chunk is in the file, before a slow fsync
-        file.flush()
-        if self._fsync:
-            os.fsync(file.fileno())
+        try:
+            file.write(data)
+            self.rows += rows  # counted as soon as the chunk is in the file, before a slow fsync
+            file.flush()
+            if self._fsync:
+                os.fsync(file.fileno())
+        except OSError as err:  # a full disk: the rows flushed before this chunk are kept
+            raise OutputError(f"cannot write {str(self.partial_path)!r}: {err.strerror or err}") from err
 
     def append(
         self,
@@ -333,8 +337,11 @@ class DatasetWriter:
         A staged file stays at ``partial_path``: the run did not succeed, so ``path`` is left alone.
         """
         if self._file is not None:
-            self._file.close()
-            self._file = None
+            file, self._file = self._file, None
+            try:
+                file.close()
+            except OSError:  # what a full disk did not take; the error that brought us here says so
+                pass
 
 
 def write_dataset(path: str | os.PathLike[str], dataset: Dataset) -> Path:
@@ -399,6 +406,36 @@ def _check_torn_tail(path: Path, data: bytes, offset: int, number: int, before: 
     )
 
 
+MAX_WIDTH = 1024
+"""Most sensors, and most actions, a row may declare (the robots have 7 and 2)."""
+
+
+def _metadata(path: Path, raw: bytes, version: int) -> tuple[dict[str, Any], np.dtype]:
+    """The header's metadata, a JSON table whose sensor and action counts are integers from 1 to MAX_WIDTH
+    and whose optional columns (version 2) are among :data:`COLUMNS`."""
+    text = validate.text(raw, f"{path}: metadata", error=DatasetError)
+    try:
+        metadata = json.loads(text)
+    except ValueError as err:
+        raise DatasetError(f"{path}: metadata is not valid JSON: {err}") from None
+    except RecursionError:
+        raise DatasetError(f"{path}: metadata is not valid JSON: nested too deeply") from None
+    if not isinstance(metadata, dict):
+        raise DatasetError(f"{path}: metadata is a {type(metadata).__name__}, not a table")
+    missing = [key for key in ("num_sensors", "num_actions") if key not in metadata]
+    if missing:
+        raise DatasetError(f"{path}: metadata lacks {', '.join(missing)}; the rows cannot be read without it")
+    try:
+        widths = [validate.integer(metadata[key], key, low=1, high=MAX_WIDTH) for key in ("num_sensors", "num_actions")]
+    except ConfigError as err:
+        raise DatasetError(f"{path}: metadata {err}") from None
+    try:
+        columns = _columns(metadata) if version >= 2 else ()
+    except DatasetError as err:
+        raise DatasetError(f"{path}: metadata is not valid: {err}") from None
+    return metadata, row_dtype(widths[0], widths[1], columns)
+
+
 def _read_one(path: Path) -> Dataset:
     try:
         data = path.read_bytes()
@@ -418,12 +455,7 @@ def _read_one(path: Path) -> Dataset:
         raise DatasetError(
             f"{path} has dataset format version {version}; this colony reads versions {_READABLE[0]} to {_READABLE[-1]}"
         )
-    try:
-        metadata = json.loads(data[len(_MAGIC) + 6 : end].decode("utf-8"))
-        columns = _columns(metadata) if version >= 2 else ()
-        dtype = row_dtype(int(metadata["num_sensors"]), int(metadata["num_actions"]), columns)
-    except (ValueError, KeyError, TypeError, DatasetError) as err:
-        raise DatasetError(f"{path}: metadata is not valid: {err}") from err
+    metadata, dtype = _metadata(path, data[len(_MAGIC) + 6 : end], version)
     offset = end + 4
     chunks: list[np.ndarray] = []
     complete = False
@@ -456,9 +488,9 @@ def _read_one(path: Path) -> Dataset:
         step=record["step"].astype(np.int64),
         valid=record["valid"].astype(bool),
         metadata=metadata,
-        rewards=record["reward"].copy() if "reward" in columns else None,
-        poses=record["pose"].copy() if "pose" in columns else None,
-        odometry=record["odometry"].copy() if "odometry" in columns else None,
+        rewards=record["reward"].copy() if "reward" in (dtype.names or ()) else None,
+        poses=record["pose"].copy() if "pose" in (dtype.names or ()) else None,
+        odometry=record["odometry"].copy() if "odometry" in (dtype.names or ()) else None,
     )
 
 

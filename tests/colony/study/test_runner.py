@@ -1,5 +1,6 @@
 """Backends agree bit for bit; a killed study resumes and recomputes only what was missing."""
 
+import contextlib
 import json
 import os
 import signal
@@ -12,7 +13,7 @@ import pytest
 from colony import cli
 from colony.study.config import StudyConfig
 
-from conftest import tiny_toml
+from conftest import TINY, tiny_toml
 
 
 def study_file(tmp_path, seeds="0-1", variants=True):
@@ -130,3 +131,63 @@ def test_a_failing_task_ends_the_run_with_its_error_and_no_thread_traceback(tmp_
         if thread.name.startswith("colony-task-"):
             thread.join(30)
     assert uncaught == []
+
+
+def live_processes(session):
+    """Pids of the processes of ``session`` still running (zombies, already dead, are left out)."""
+    from pathlib import Path
+
+    alive = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[3]) == session and fields[0] != "Z":
+            alive.append(int(stat.parent.name))
+    return alive
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc"), reason="reads the process table from /proc")
+@pytest.mark.parametrize(("backend", "gap_s"), [("pool", 0.05), ("pool", 0.4), ("ray", 0.05)])
+def test_ctrl_c_twice_during_a_run_stops_every_worker_with_130_and_resumable_tasks(tmp_path, backend, gap_s):
+    from colony.study import task_file
+
+    if backend == "ray":
+        pytest.importorskip("ray")
+    config = study_file(tmp_path, seeds="0-5", variants=False)
+    out = tmp_path / "out"
+    command = [sys.executable, "-m", "colony.cli", "study", str(config), "--out", str(out), "--jobs", "2", "--quiet",
+               *(["--ray"] if backend == "ray" else [])]
+    # A session of its own, as a terminal's job: Ctrl-C reaches every process of it.
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               start_new_session=True)
+    tasks = out / "tasks"
+    deadline = time.monotonic() + 180
+    while not list(tasks.glob("*/seed_*.json")) and time.monotonic() < deadline and process.poll() is None:
+        time.sleep(0.02)
+    assert process.poll() is None, "the study should still be running"
+    os.killpg(process.pid, signal.SIGINT)
+    interrupted = time.monotonic()
+    time.sleep(gap_s)
+    with contextlib.suppress(ProcessLookupError):
+        os.killpg(process.pid, signal.SIGINT)
+    _, err = process.communicate(timeout=120)
+    stopped_s = time.monotonic() - interrupted
+    assert process.returncode == 130, err
+    assert err.strip().splitlines()[-1] == "colony study: interrupted" and "Traceback" not in err \
+        and "Error" not in err, err
+    assert stopped_s < 30, f"{stopped_s:.1f} s to stop"  # 0.5 s (pool), 3 s (Ray) on an idle machine
+    # multiprocessing's resource tracker leaves once it reads the end of its pipe; nothing else may stay
+    deadline = time.monotonic() + 30
+    while live_processes(process.pid) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert live_processes(process.pid) == [], "a worker outlived the study"
+    finished = sorted(tasks.glob("*/seed_*.json"))
+    config_read = StudyConfig(seeds=tuple(range(6)), **TINY)
+    for path in finished:
+        assert task_file.read(path, config_read, int(path.stem.split("_")[1]))[1] is None, path
+    local = [part for part in command if part != "--ray"]  # the backend changes no result
+    result = subprocess.run([*local, "--resume"], capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stderr
+    assert f"{6 - len(finished)} computed, {len(finished)} reused" in result.stdout
