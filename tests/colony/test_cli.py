@@ -286,4 +286,8 @@ def test_a_recording_that_fills_the_disk_names_its_file_and_keeps_the_rows_flush
     assert f"colony record: error: cannot write '{out}.part': File too large" in result.stderr
     assert not out.exists()
     kept = load_dataset(tmp_path / "r.cds.part")
-    assert 1000 < len(kept) < 20000 and kept.metadata["complete"] is False
+    from colony.learning.dataset import row_dtype
+
+    row_bytes = row_dtype(7, 2, ("reward", "pose")).itemsize  # a simulated recording keeps rewards and poses
+    assert kept.rewards is not None and kept.poses is not None and kept.metadata["complete"] is False
+    assert 65536 // (2 * row_bytes) < len(kept) < 65536 // row_bytes  # the chunks flushed before the limit
