@@ -22,7 +22,8 @@ __all__ = ["add_parser", "run", "output_paths"]
 def add_parser(sub: argparse._SubParsersAction) -> None:
     from colony.sim.worldgen import WORLD_NAMES
 
-    p = sub.add_parser("evolve", help="evolve an MLP controller on distance travelled (CMA-ES or the paper's mutation)")
+    p = sub.add_parser("evolve", help="evolve an MLP controller on a fitness measured in the world (CMA-ES or the "
+                                      "paper's mutation)")
     p.add_argument("--out", required=True, help="weights file to write (.npz); required")
     p.add_argument("--world", choices=WORLD_NAMES, default=None,
                    help="world the fitness is measured in, fresh layouts every generation (default: maze)")
@@ -31,6 +32,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--config", default=None,
                    help="TOML or JSON file of EvolutionConfig settings (penalties in world units, steps, "
                         "population, ...); flags given here override it (default: none, the defaults)")
+    p.add_argument("--fitness", choices=("distance", "floreano", "coverage"), default=None,
+                   help="what a network is scored on: distance travelled less penalties, Floreano and Mondada's "
+                        "V(1-sqrt(dv))(1-i), or grid cells visited (default: distance)")
     p.add_argument("--optimizer", choices=("cmaes", "mutation"), default=None,
                    help="cmaes (the cma package's CMA-ES) or mutation (the paper's eq. 6 operator as a "
                         "(1 + lambda) strategy) (default: cmaes)")
@@ -62,8 +66,8 @@ def output_paths(out: str) -> dict[str, Path]:
 def _config(args: argparse.Namespace):
     from colony.learning.evolution import EvolutionConfig
 
-    flags = {"world": args.world, "seed": args.seed, "optimizer": args.optimizer, "generations": args.generations,
-             "max_seconds": args.seconds}
+    flags = {"world": args.world, "seed": args.seed, "optimizer": args.optimizer, "fitness": args.fitness,
+             "generations": args.generations, "max_seconds": args.seconds}
     given = {k: v for k, v in flags.items() if v is not None}
     if args.config is not None:
         return EvolutionConfig.load(args.config, **given)
@@ -117,8 +121,10 @@ def run(args: argparse.Namespace) -> int:
     summary = {"config": config.to_dict(), "generations": result.generations, "resumed_from": result.resumed_from,
                "seconds": float(result.curve[-1, 1]) if len(result.curve) else 0.0, "held_out": check}
     paths["summary"].write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
-    print(f"evolved {result.generations} generations ({config.optimizer.value}); weights in {paths['weights']}")
+    print(f"evolved {result.generations} generations ({config.optimizer.value}, {config.fitness.value} fitness); "
+          f"weights in {paths['weights']}")
     print(f"unseen {config.world} layouts, {check['robots']} robots, {config.steps} steps: network "
-          f"{check['network_distance']:.1f} world units, {check['network_stuck']} stuck; rule controller "
-          f"{check['rule_distance']:.1f}, {check['rule_stuck']} stuck")
+          f"{check['network_distance']:.1f} world units, {check['network_cells']:.1f} cells, "
+          f"{check['network_stuck']} stuck; rule controller {check['rule_distance']:.1f}, "
+          f"{check['rule_cells']:.1f} cells, {check['rule_stuck']} stuck")
     return 0

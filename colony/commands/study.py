@@ -22,6 +22,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("config", help="study TOML file (see studies/)")
     p.add_argument("--out", required=True, help="results folder, created if missing")
+    p.add_argument("--baseline", default=None,
+                   help="variant every other is contrasted with, claim by claim on shared seeds (default: the first)")
     add_run_flags(p)
     add_threads_flag(p)
     add_setting_flags(p)
@@ -45,7 +47,7 @@ def run(args: argparse.Namespace) -> int:
     summary = run_tasks(tasks, out, jobs=args.jobs, ray=args.ray, ray_address=args.ray_address,
                         resume=args.resume, progress=not args.quiet)
     by_variant = {name: [summary.results[(name, s)] for s in config.seeds] for name, config in configs.items()}
-    table, written = write_study(configs, by_variant, out)
+    table, written = write_study(configs, by_variant, out, baseline=args.baseline)
     print(table)
     print(f"Tasks: {summary.computed} computed, {summary.reused} reused from {out / 'tasks'}")
     print(f"Wrote {', '.join(p.name for p in written)} to {out} in {time.perf_counter() - start:.1f} s")

@@ -48,6 +48,30 @@ class Trajectory:
         """(N,) total path length per robot, world units (the paper's metric)."""
         return self.travelled.sum(axis=0)
 
+    @property
+    def displacement(self) -> np.ndarray:
+        """(N,) straight-line distance from the start to the end position, world units."""
+        offset = self.poses[-1, :, :2] - self.poses[0, :, :2]
+        return np.hypot(offset[:, 0], offset[:, 1])
+
+    @property
+    def turning(self) -> np.ndarray:
+        """(N,) mean absolute heading change per step, radians (0 for a run of no steps)."""
+        if len(self.poses) < 2:
+            return np.zeros(self.poses.shape[1])
+        turn = np.diff(self.poses[:, :, 2], axis=0)
+        return np.abs(np.arctan2(np.sin(turn), np.cos(turn))).mean(axis=0)
+
+    def cells_visited(self, cell_size: float = 1.0) -> np.ndarray:
+        """(N,) int64 distinct grid cells each robot's centre occupied, the start included (coverage).
+
+        A robot circling in a patch covers few cells however far it drives; one that explores covers many.
+        """
+        cells = np.floor(self.poses[:, :, :2] / cell_size).astype(np.int64)
+        key = cells[..., 1] * (int(cells[..., 0].max()) + 1) + cells[..., 0]
+        ordered = np.sort(key, axis=0)
+        return 1 + (np.diff(ordered, axis=0) != 0).sum(axis=0)
+
     def stuck(self, cell_size: float = 1.0, window: int = STUCK_WINDOW) -> np.ndarray:
         """(N,) bool: robots that stayed within one cell of their final position for ``window`` steps.
 
@@ -57,6 +81,36 @@ class Trajectory:
         recent = self.poses[max(0, len(self.poses) - 1 - window) :, :, :2]
         offset = recent - recent[-1]
         return (np.hypot(offset[..., 0], offset[..., 1]) < cell_size).all(axis=0)
+
+    def stuck_steps(self, cell_size: float = 1.0, window: int = STUCK_WINDOW) -> np.ndarray:
+        """(T+1, N) bool: at step t the robot had stayed within one cell of its pose at t since step t - ``window``.
+
+        False for t < ``window``, whose window has not run yet. At t = T it equals :meth:`stuck`
+        for a run of at least ``window`` steps.
+        """
+        window = validate.integer(window, "window", low=0)
+        xy = self.poses[:, :, :2]
+        out = np.zeros(xy.shape[:2], dtype=bool)
+        if len(xy) <= window:
+            return out
+        later = xy[window:]
+        confined = np.ones(later.shape[:2], dtype=bool)
+        for k in range(1, window + 1):  # vectorised over steps and robots; window is ~100
+            offset = xy[window - k : len(xy) - k] - later
+            confined &= np.hypot(offset[..., 0], offset[..., 1]) < cell_size
+        out[window:] = confined
+        return out
+
+    def first_stuck(self, cell_size: float = 1.0, window: int = STUCK_WINDOW) -> np.ndarray:
+        """(N,) int64 the first step at which the robot was stuck (see :meth:`stuck_steps`), -1 if never."""
+        steps = self.stuck_steps(cell_size, window)
+        steps[0] = False
+        return np.where(steps.any(axis=0), steps.argmax(axis=0), -1).astype(np.int64)
+
+    def stuck_fraction(self, cell_size: float = 1.0, window: int = STUCK_WINDOW) -> np.ndarray:
+        """(N,) fraction of the T steps at which the robot was stuck (see :meth:`stuck_steps`)."""
+        steps = max(len(self.poses) - 1, 1)
+        return self.stuck_steps(cell_size, window)[1:].sum(axis=0) / steps
 
 
 def run(

@@ -5,13 +5,19 @@ The paper captures a rule controller by evolving its network on recorded example
 world. This is that other side, with the same network (shape, scaling, weights file) so
 everything that loads ``net.npz`` runs the result.
 
-Fitness of a candidate network: the mean over robots of
+Fitness of a candidate network (:class:`Fitness`), the mean over robots of one of
 
-    distance travelled - refused_penalty * refused moves - stuck_penalty * [ended stuck]
+* ``distance``: distance travelled - refused_penalty * refused moves - stuck_penalty * [ended
+  stuck] (distance in world units, the paper's measure; a refused move is a step the robot was
+  driven but a wall held it; stuck as :meth:`colony.control.rollout.Trajectory.stuck`);
+* ``floreano``: Floreano and Mondada's obstacle-avoidance fitness, the mean over steps of
+  ``V (1 - sqrt(dv)) (1 - i)`` (:func:`colony.learning.population.floreano_term`): fast,
+  straight, away from walls;
+* ``coverage``: grid cells visited (:attr:`PopulationResult.cells`), which a network circling
+  in a patch cannot raise by driving on;
 
-(distance in world units, the paper's measure; a refused move is a step the robot was driven
-but a wall held it; stuck as :meth:`colony.control.rollout.Trajectory.stuck`), averaged over
-``robots`` random starting poses in each of ``worlds`` layouts. With ``fresh_worlds`` every
+averaged over ``robots`` random starting poses in each of ``worlds`` layouts. Distance alone
+rewards circling as much as exploring; coverage does not. With ``fresh_worlds`` every
 generation draws new layouts (a network cannot learn one maze by heart); without it the
 layouts are drawn once from the seed and only the poses change. All candidates of a
 generation meet the same layouts and poses, and all run in one compiled call per layout
@@ -25,8 +31,8 @@ Optimisers (:class:`Optimizer`):
   generation mutates the parent ``population`` times with :func:`training_kernels.mutate`
   (the per-weight probability of eq. 6, the GA's normal step); the best child replaces the
   parent if its fitness is higher on this generation's layouts, where the parent is evaluated
-  again. Eq. 6's error is the shortfall from the longest possible path
-  (``max_wheel_speed * dt * steps``), ``E_base`` that of the initial network.
+  again. Eq. 6's error is the shortfall from the best possible fitness
+  (:attr:`EvolutionConfig.best_fitness`), ``E_base`` that of the initial network.
 
 Randomness: every generation's layouts, poses and samples come from its own
 :class:`numpy.random.SeedSequence` child ``(seed, generation)``, so a run is fixed by its seed
@@ -58,13 +64,14 @@ from colony.errors import ConfigError
 from colony.files import atomic_output
 from colony.learning.training import mutation_probability
 from colony.learning.training_kernels import mutate
-from colony.learning.population import evaluate_networks, evaluate_rule
+from colony.learning.population import PopulationResult, evaluate_networks, evaluate_rule
 from colony.sim.robot import RobotSpec
 from colony.sim.swarm import random_poses
 from colony.sim.world import World
 from colony.sim.worldgen import DEFAULT_WORLD_SIZE, WorldName, make_world
 
-__all__ = ["Optimizer", "EvolutionConfig", "EvolutionResult", "CURVE_COLUMNS", "evolve", "scenarios", "held_out"]
+__all__ = ["Optimizer", "Fitness", "EvolutionConfig", "EvolutionResult", "CURVE_COLUMNS", "evolve", "score",
+           "scenarios", "held_out"]
 
 CURVE_COLUMNS = ("generation", "seconds", "best", "mean", "centre", "centre_distance", "rule_distance")
 """Columns of the curve: generation, wall seconds since the run began (summed over resumed
@@ -85,12 +92,24 @@ class Optimizer(enum.StrEnum):
     MUTATION = "mutation"
 
 
+class Fitness(enum.StrEnum):
+    """What a candidate network is scored on (see the module docstring)."""
+
+    DISTANCE = "distance"
+    """Distance travelled less the refused-move and stuck penalties, world units."""
+    FLOREANO = "floreano"
+    """Floreano and Mondada's ``V (1 - sqrt(dv)) (1 - i)``, mean per step, in [-1, 1]."""
+    COVERAGE = "coverage"
+    """Grid cells visited per robot."""
+
+
 @dataclass(frozen=True, slots=True)
 class EvolutionConfig:
     """Everything a run depends on; read from a JSON or TOML file with :meth:`load`.
 
     Attributes:
         optimizer: ``cmaes`` or ``mutation``.
+        fitness: ``distance``, ``floreano`` or ``coverage`` (:class:`Fitness`).
         world: ``maze``, ``aggregate`` or ``empty``.
         world_size: side of each layout, cells.
         worlds: layouts per generation.
@@ -100,8 +119,8 @@ class EvolutionConfig:
         generations: generation budget.
         population: candidates per generation (CMA-ES lambda, or the (1 + lambda) children).
         max_seconds: wall-time budget, seconds, checked between generations; None for none.
-        refused_penalty: fitness lost per refused move, world units.
-        stuck_penalty: fitness lost by a robot that ends stuck, world units.
+        refused_penalty: ``distance`` fitness lost per refused move, world units.
+        stuck_penalty: ``distance`` fitness lost by a robot that ends stuck, world units.
         hidden: hidden units; with ``bias``, the paper's network as ``colony train`` makes it.
         bias: hidden and output units carry a bias.
         init_scale: initial weights uniform in ``[-init_scale, init_scale]``, as the GA's.
@@ -113,6 +132,7 @@ class EvolutionConfig:
     """
 
     optimizer: Optimizer = Optimizer.CMAES
+    fitness: Fitness = Fitness.DISTANCE
     world: str = "maze"
     world_size: int = DEFAULT_WORLD_SIZE
     worlds: int = 2
@@ -135,6 +155,7 @@ class EvolutionConfig:
     def __post_init__(self) -> None:
         set_ = object.__setattr__
         set_(self, "optimizer", validate.choice(self.optimizer, "EvolutionConfig.optimizer", Optimizer))
+        set_(self, "fitness", validate.choice(self.fitness, "EvolutionConfig.fitness", Fitness))
         set_(self, "world", validate.choice(self.world, "EvolutionConfig.world", WorldName))
         for name, low in (("world_size", 5), ("worlds", 1), ("robots", 1), ("steps", 1), ("generations", 1),
                           ("population", 2), ("hidden", 1), ("seed", 0)):
@@ -185,6 +206,7 @@ class EvolutionConfig:
         """The settings as JSON-ready values."""
         out = asdict(self)
         out["optimizer"] = self.optimizer.value
+        out["fitness"] = self.fitness.value
         return out
 
     @property
@@ -192,6 +214,15 @@ class EvolutionConfig:
         """The longest path a robot can travel in ``steps`` steps, world units."""
         spec = RobotSpec()
         return spec.max_wheel_speed * spec.dt * self.steps
+
+    @property
+    def best_fitness(self) -> float:
+        """The highest fitness a robot could reach: the longest path, 1, or the cells along the longest path."""
+        if self.fitness is Fitness.FLOREANO:
+            return 1.0
+        if self.fitness is Fitness.COVERAGE:
+            return math.floor(self.longest_path) + 1.0  # cells of side 1: generated worlds' cell size
+        return self.longest_path
 
 
 @dataclass(frozen=True, slots=True)
@@ -227,20 +258,28 @@ def scenarios(config: EvolutionConfig, key: int) -> list[tuple[World, NDArray[np
     return [(w, random_poses(w, config.robots, rng)) for w, rng in zip(worlds, rngs)]
 
 
+def score(config: EvolutionConfig, result: PopulationResult) -> NDArray[np.float64]:
+    """(P, R) fitness of every robot of a population run under ``config.fitness``."""
+    if config.fitness is Fitness.FLOREANO:
+        return result.floreano
+    if config.fitness is Fitness.COVERAGE:
+        return result.cells.astype(np.float64)
+    return result.distance - config.refused_penalty * result.refused - config.stuck_penalty * result.stuck
+
+
 def _evaluate(config: EvolutionConfig, chromosomes: NDArray, cases) -> tuple[NDArray, NDArray]:
     """(P,) fitness and (P,) mean distance of each chromosome over the cases."""
     fitness = np.zeros(len(chromosomes))
     distance = np.zeros(len(chromosomes))
     for world, poses in cases:
         r = evaluate_networks(world, chromosomes, poses, config.steps, n_hidden=config.hidden, bias=config.bias)
-        score = r.distance - config.refused_penalty * r.refused - config.stuck_penalty * r.stuck
-        fitness += score.mean(axis=1)
+        fitness += score(config, r).mean(axis=1)
         distance += r.distance.mean(axis=1)
     return fitness / len(cases), distance / len(cases)
 
 
 def held_out(config: EvolutionConfig, controller: MLPController, layouts: int = 5) -> dict[str, float]:
-    """Network and rule controller on ``layouts`` unseen layouts: mean distance (world units) and robots stuck."""
+    """Network and rule controller on ``layouts`` unseen layouts: mean distance (world units), cells visited, stuck."""
     cases = scenarios(EvolutionConfig.from_mapping({**config.to_dict(), "worlds": layouts}), _HELD_OUT)
     net = [evaluate_networks(w, controller.to_chromosome()[None], p, config.steps, n_hidden=controller.n_hidden,
                              bias=controller.bias, input_scale=controller.input_scale,
@@ -251,9 +290,11 @@ def held_out(config: EvolutionConfig, controller: MLPController, layouts: int = 
         "network_distance": float(np.mean([r.distance.mean() for r in net])),
         "network_stuck": int(sum(r.stuck.sum() for r in net)),
         "network_refused": float(np.mean([r.refused.mean() for r in net])),
+        "network_cells": float(np.mean([r.cells.mean() for r in net])),
         "rule_distance": float(np.mean([r.distance.mean() for r in rule])),
         "rule_stuck": int(sum(r.stuck.sum() for r in rule)),
         "rule_refused": float(np.mean([r.refused.mean() for r in rule])),
+        "rule_cells": float(np.mean([r.cells.mean() for r in rule])),
     }
 
 
@@ -316,9 +357,9 @@ class _OnePlusLambda:
         best = 1 + int(np.argmax(fitness[1:]))
         keep = best if fitness[best] > fitness[0] else 0
         self.parent = candidates[keep].copy()
-        self.shortfall = max(self.config.longest_path - float(fitness[keep]), 0.0)
+        self.shortfall = max(self.config.best_fitness - float(fitness[keep]), 0.0)
         if self.base_shortfall is None:
-            self.base_shortfall = max(self.config.longest_path - float(fitness[0]), 1e-12)
+            self.base_shortfall = max(self.config.best_fitness - float(fitness[0]), 1e-12)
 
     @property
     def centre(self) -> NDArray:

@@ -20,7 +20,11 @@ evaluates an unchanged candidate. Mutation sizes are normal with mean 0 and a me
 Error (eq. 5): the mean over outputs of the squared error, in scaled output units
 (``actions * output_scale**-1``), averaged over examples for the set's error.
 
-What a candidate is compared on (the paper leaves it open) is :class:`Acceptance`:
+What a candidate is compared on is :class:`Acceptance` (the paper's reading is ``"example"``:
+Section III mutates after each example, to keep a mutation "that reduces error for another
+training example"; :meth:`TrainingConfig.paper` and ``colony train`` use it with eq. 3's
+network without bias terms, while the library's defaults keep the project's faster-converging
+choice):
 
 * ``"dataset"`` (default): the candidate's error over the whole training set must be lower.
   The example presented only paces the trials. Evaluation is incremental: the hidden
@@ -63,6 +67,7 @@ __all__ = [
     "StopReason",
     "TrainingConfig",
     "TrainingResult",
+    "PAPER_TRAINING",
     "mutation_probability",
     "train",
 ]
@@ -88,6 +93,12 @@ class StopReason(enum.StrEnum):
     """The training error reached ``target_error``."""
     TIME = "time"
     """The wall-time budget ``max_seconds`` ran out."""
+
+
+PAPER_TRAINING = {"bias": False, "acceptance": Acceptance.EXAMPLE}
+"""The settings Section III states that the defaults of :class:`TrainingConfig` do not follow:
+eq. 3's network has no bias term, and a mutation made after an example is kept if it lowers that
+example's error."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -155,6 +166,11 @@ class TrainingConfig:
         set_(self, "init_scale", validate.real(self.init_scale, name("init_scale"), above=0))
         set_(self, "acceptance", validate.choice(self.acceptance, name("acceptance"), Acceptance))
         set_(self, "seed", validate.integer(self.seed, name("seed"), low=0))
+
+    @classmethod
+    def paper(cls, **changes: object) -> TrainingConfig:
+        """The paper's settings (:data:`PAPER_TRAINING` over the defaults), then ``changes``."""
+        return cls(**{**PAPER_TRAINING, **changes})  # type: ignore[arg-type]
 
 
 @dataclass(frozen=True, slots=True)

@@ -1,9 +1,11 @@
 """The paper's claims (Sections V-VI, Figure 4) as data: which world, which controllers, which direction.
 
-Each :class:`Claim` names what it compares; :mod:`colony.study.stats` turns a kind into a
-statistic, an effect size, a test and a verdict. Thresholds the paper does not state are not
-invented: "A travels farther than B" is tested against no difference, and "performs as well
-as" is an equivalence within the study's ``margin`` (the project's documented choice, 25%).
+Each :class:`Claim` names what it compares and on which :class:`Measure`;
+:mod:`colony.study.stats` turns a kind into a statistic, an effect size, a test and a verdict.
+Thresholds the paper does not state are not invented: "A travels farther than B" is tested
+against no difference, and "performs as well as" is non-inferiority: A / B above ``1 -
+margin`` (the project's documented choice, 25%). "Very quickly" has no threshold either: the
+random robots' time to stuck is compared with the rule robots'.
 """
 
 from __future__ import annotations
@@ -11,16 +13,38 @@ from __future__ import annotations
 import enum
 from dataclasses import dataclass
 
-__all__ = ["Kind", "Claim", "CLAIMS", "claims_for", "comparisons"]
+__all__ = ["Kind", "Measure", "Claim", "CLAIMS", "PAPER_FAMILY", "COMPARISON_FAMILY", "claims_for", "comparisons",
+           "families"]
+
+
+class Measure(enum.StrEnum):
+    """What is measured of each robot in a run (:class:`colony.control.rollout.Trajectory`)."""
+
+    DISTANCE = "distance"
+    """Path length travelled, cells (the paper's measure)."""
+    CELLS = "cells"
+    """Distinct grid cells visited (coverage): exploring, not circling."""
+    DISPLACEMENT = "displacement"
+    """Straight-line distance from start to end, cells."""
+    STUCK_FRACTION = "stuck_fraction"
+    """Fraction of the steps at which the robot had not left a cell for the last 100 steps."""
+    TURNING = "turning"
+    """Mean absolute heading change per step, radians."""
+
+    @property
+    def label(self) -> str:
+        """The measure in words."""
+        return {"distance": "distance", "cells": "cells visited", "displacement": "displacement",
+                "stuck_fraction": "fraction of steps stuck", "turning": "turning"}[self.value]
 
 
 class Kind(enum.StrEnum):
     """What a claim asserts, and so how it is measured."""
 
     FARTHER = "farther"
-    """A travels farther than B (paired per robot); effect: ratio of mean distances A / B."""
+    """A's mean measure exceeds B's (distance: travels farther); effect: ratio of means A / B."""
     AS_FAR = "as_far"
-    """A travels as far as B, within the margin; effect: ratio A / B, equivalence test."""
+    """A does at least as well as B but for the margin (non-inferiority); effect: ratio A / B."""
     MORE_SPREAD = "more_spread"
     """A's distances vary more across robots than B's; effect: ratio of standard deviations."""
     NEVER_STUCK = "never_stuck"
@@ -31,6 +55,8 @@ class Kind(enum.StrEnum):
     """Every controller's robots travel; effect: the smallest mean distance, cells."""
     FASTER_THAN_IN = "faster_than_in"
     """A travels farther per step in ``world`` than in ``other_world``; effect: ratio of speeds."""
+    STUCK_SOONER = "stuck_sooner"
+    """A's robots get stuck sooner than B's; effect: ratio of mean steps before first stuck A / B."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -44,6 +70,7 @@ class Claim:
         world: the world it is about.
         a, b: the controllers compared (``b`` empty when the claim is about ``a`` alone).
         other_world: the second world of a :attr:`Kind.FASTER_THAN_IN` claim.
+        measure: what :attr:`Kind.FARTHER`, :attr:`Kind.AS_FAR` and :attr:`Kind.MORE_SPREAD` compare.
     """
 
     key: str
@@ -53,6 +80,7 @@ class Claim:
     a: str = ""
     b: str = ""
     other_world: str = ""
+    measure: Measure = Measure.DISTANCE
 
     @property
     def controllers(self) -> tuple[str, ...]:
@@ -84,17 +112,40 @@ CLAIMS: tuple[Claim, ...] = (
     Claim("empty_all_move", "Empty: all three controllers move (Sec. VI)", Kind.ALL_MOVE, "empty"),
     Claim("empty_rule_faster", "Empty: rule travels faster than in Maze (Sec. VI)", Kind.FASTER_THAN_IN,
           "empty", "rule", other_world="maze"),
+    Claim("empty_rule_faster_aggregate", "Empty: rule travels faster than in Aggregate (Sec. VI)",
+          Kind.FASTER_THAN_IN, "empty", "rule", other_world="aggregate"),
+    Claim("maze_random_stuck_sooner", "Maze: random robots get stuck sooner than rule (Sec. VI)", Kind.STUCK_SOONER,
+          "maze", "random", "rule"),
+    Claim("aggregate_random_stuck_sooner", "Aggregate: random robots get stuck sooner than rule (Sec. VI)",
+          Kind.STUCK_SOONER, "aggregate", "random", "rule"),
 )
-"""The paper's claims, in the order of its Section VI."""
+"""The paper's claims, in the order of its Section VI: Figure 4's comparisons, then the
+rule robots' speed in Empty World against both other worlds ("than in either of the other
+environments") and the random robots' getting stuck "very quickly"."""
+
+PAPER_FAMILY = "the paper's claims"
+"""The Holm family of :data:`CLAIMS`."""
+COMPARISON_FAMILY = "comparisons"
+"""The Holm family of the further learned controllers' comparisons."""
 
 
 def comparisons(learner: str, *, paper_network: str = "neural") -> tuple[Claim, ...]:
     """The paper's claims about its network, asked of another learned controller, and how it compares with it.
 
     Not claims of the paper: they put a controller the paper does not have (a gradient fit, a
-    fitness-evolved network) through the same tests, so their verdicts read the same way.
+    fitness-evolved network) through the same tests, so their verdicts read the same way, and
+    ask whether it explores (cells visited) as well as it travels. For the paper's network
+    itself only the exploring ones.
     """
     n = paper_network
+    explores = (
+        Claim(f"maze_{learner}_cells_as_rule", f"Maze: {learner} covers as many cells as rule (comparison)",
+              Kind.AS_FAR, "maze", learner, "rule", measure=Measure.CELLS),
+        Claim(f"maze_{learner}_cells_vs_rule", f"Maze: {learner} covers more cells than rule (comparison)",
+              Kind.FARTHER, "maze", learner, "rule", measure=Measure.CELLS),
+    )
+    if learner == n:
+        return explores
     return (
         Claim(f"maze_{learner}_as_rule", f"Maze: {learner} performs as well as rule (comparison)", Kind.AS_FAR,
               "maze", learner, "rule"),
@@ -104,6 +155,7 @@ def comparisons(learner: str, *, paper_network: str = "neural") -> tuple[Claim, 
               Kind.NEVER_STUCK, "maze", learner),
         Claim(f"maze_{learner}_vs_{n}", f"Maze: {learner} travels farther than {n} (comparison)", Kind.FARTHER,
               "maze", learner, n),
+        *explores,
         Claim(f"aggregate_{learner}_as_rule", f"Aggregate: {learner} performs as well as rule (comparison)",
               Kind.AS_FAR, "aggregate", learner, "rule"),
         Claim(f"aggregate_{learner}_vs_rule", f"Aggregate: {learner} travels farther than rule (comparison)",
@@ -116,13 +168,20 @@ def comparisons(learner: str, *, paper_network: str = "neural") -> tuple[Claim, 
 def claims_for(controllers: tuple[str, ...], *, paper_network: str = "neural") -> tuple[Claim, ...]:
     """The claims a study with ``controllers`` can test (those about absent controllers are left out).
 
-    Learned controllers other than the paper's network and the reference ones (rule, random)
-    add their :func:`comparisons`.
+    The paper's network asks the exploring :func:`comparisons`; learned controllers other than
+    it and the reference ones (rule, random) add all of theirs. The paper's claims come first.
     """
     present = set(controllers)
     paper = tuple(c for c in CLAIMS if set(c.controllers) <= present and (c.kind is not Kind.ALL_MOVE
                                                                           or {"rule", "random", paper_network} <= present))
-    extra = tuple(c for learner in controllers if learner not in {"rule", "random", paper_network}
+    extra = tuple(c for learner in controllers if learner not in {"rule", "random"}
                   for c in comparisons(learner, paper_network=paper_network)
                   if set(c.controllers) <= present)
     return paper + extra
+
+
+def families(claims: tuple[Claim, ...]) -> dict[str, list[str]]:
+    """The Holm families of ``claims`` by name: the paper's claims, and the comparisons."""
+    paper = {c.key for c in CLAIMS}
+    return {PAPER_FAMILY: [c.key for c in claims if c.key in paper],
+            COMPARISON_FAMILY: [c.key for c in claims if c.key not in paper]}

@@ -1,14 +1,18 @@
-"""A study of several variants: each variant's report, and one table and figure of all their findings.
+"""A study of several variants: each variant's report, one table and figure of all their findings, and variant contrasts.
 
 The side-by-side table has one row per claim and one column per variant, each cell the
-verdict, the effect size and the pass rate. When the variants differ in ``train_world``
-(train in one world, test in all three on unseen layouts) it also draws the 3 x 3 heatmap of
-the neural controller's distance relative to the rule controller's.
+verdict, the effect size with its interval, the p-value and the pass rate. The contrasts
+test, for every claim and every variant against the baseline (the first variant unless
+named), whether the claim's effect differs between them on their shared seeds, paired by
+seed (:func:`contrasts`), so that "noise lowers it" rests on a test. When the variants differ
+in ``train_world`` (train in one world, test in all three on unseen layouts) it also draws the
+3 x 3 heatmap of the neural controller's distance relative to the rule controller's.
 """
 
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -18,11 +22,11 @@ import numpy as np
 from colony.sim.worldgen import WORLD_NAMES, WorldName
 from colony.study.config import StudyConfig
 from colony.study.figures import figure4, transfer_heatmap, variants_figure
-from colony.study.report import summary_lines, variant_report, write_results, write_robots_csv
-from colony.study.stats import Verdict
+from colony.study.report import format_p, summary_lines, variant_report, write_results, write_robots_csv
+from colony.study.stats import RATIO_KINDS, Verdict, holm, mean_interval, sign_flip_test
+from colony.study.claims import Kind
 
-__all__ = ["side_by_side", "transfer_matrix", "write_study"]
-
+__all__ = ["side_by_side", "transfer_matrix", "contrasts", "contrast_table", "write_study"]
 
 
 def side_by_side(reports: Mapping[str, Mapping[str, Any]]) -> str:
@@ -42,7 +46,109 @@ def side_by_side(reports: Mapping[str, Mapping[str, Any]]) -> str:
                 continue
             lo, hi = f["effect"]["ci"]
             cells.append(f"{Verdict(f['verdict']).short} {f['effect']['value']:.3g} [{lo:.3g}, {hi:.3g}] "
-                         f"{f['passes']}/{f['seeds']}")
+                         f"{format_p(f)} {f['passes']}/{f['seeds']}")
+        lines.append(f"| {text} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def _contrast_values(kind: Kind, base: Mapping[int, tuple[float, float]], other: Mapping[int, tuple[float, float]],
+                     seeds: Sequence[int]) -> np.ndarray | None:
+    """Per shared seed, the variant's per-seed effect against the baseline's: log ratio of ratios, or difference of differences."""
+    a0 = np.array([base[s][0] for s in seeds])
+    b0 = np.array([base[s][1] for s in seeds])
+    a1 = np.array([other[s][0] for s in seeds])
+    b1 = np.array([other[s][1] for s in seeds])
+    if kind in RATIO_KINDS:
+        if min(a0.min(), b0.min(), a1.min(), b1.min()) <= 0:
+            return None  # a ratio of 0 has no logarithm: no contrast
+        return np.log(a1 / b1) - np.log(a0 / b0)
+    return (a1 - b1) - (a0 - b0)
+
+
+def contrasts(reports: Mapping[str, Mapping[str, Any]], *, baseline: str | None = None, alpha: float = 0.05,
+              resamples: int = 9999, adjust: bool = True) -> list[dict[str, Any]]:
+    """Every claim's effect in each variant against ``baseline`` (default: the first), paired by shared seed.
+
+    For a ratio claim the per-seed contrast is ``log(a1 / b1) - log(a0 / b0)``; the effect is
+    its mean exponentiated, the factor by which the variant multiplies the baseline's per-seed
+    ratio (geometric mean over seeds), with a Student t interval. For a difference or a
+    fraction it is ``(a1 - b1) - (a0 - b0)``, the change in the effect. Each is tested
+    two-sided by flipping the signs of whole seeds; the p-values of the study's contrasts are
+    Holm-adjusted together unless ``adjust`` is off. Claims that compare the same per-seed
+    numbers (as far as / farther than) are tested once. ``direction`` is ``higher``, ``lower``
+    or ``n.s.``.
+    """
+    names = list(reports)
+    if not names:
+        return []
+    baseline = names[0] if baseline is None else baseline
+    if baseline not in reports:
+        from colony.errors import ConfigError
+
+        raise ConfigError(f"--baseline {baseline!r} is not a variant of this study; variants are {', '.join(names)}")
+    base = {f["key"]: f for f in reports[baseline]["findings"]}
+    out: list[dict[str, Any]] = []
+    for name in names:
+        if name == baseline:
+            continue
+        seen: set[tuple] = set()
+        for f in reports[name]["findings"]:
+            g = base.get(f["key"])
+            if g is None:
+                continue
+            kind = Kind(f["kind"])
+            b0 = {s["seed"]: (s["a"], s["b"]) for s in g["per_seed"]}
+            b1 = {s["seed"]: (s["a"], s["b"]) for s in f["per_seed"]}
+            seeds = sorted(set(b0) & set(b1))
+            identity = (kind in RATIO_KINDS, tuple(b0[s] for s in seeds), tuple(b1[s] for s in seeds))
+            if len(seeds) < 2 or identity in seen:
+                continue
+            seen.add(identity)
+            values = _contrast_values(kind, b0, b1, seeds)
+            if values is None:
+                continue
+            tested = sign_flip_test(values, "two-sided", resamples, len(out))
+            lo, hi = mean_interval(values, alpha).tolist()
+            ratio = kind in RATIO_KINDS
+            effect = math.exp(values.mean()) if ratio else float(values.mean())
+            ci = [math.exp(lo), math.exp(hi)] if ratio else [lo, hi]
+            out.append({"key": f["key"], "claim": f["claim"], "baseline": baseline, "variant": name,
+                        "effect": {"name": ("variant / baseline per-seed ratio (geometric mean)" if ratio
+                                            else "variant - baseline per-seed effect"),
+                                   "value": effect, "ci": ci, "null": 1.0 if ratio else 0.0},
+                        "seeds": len(seeds), "p_raw": tested.value, "p_value": tested.value,
+                        "p_floor": tested.floor, "adjustment": "none"})
+    if adjust and out:
+        for c, p in zip(out, holm([c["p_raw"] for c in out])):
+            c["p_value"] = p
+            c["adjustment"] = f"holm over {len(out)} contrasts"
+    for c in out:
+        lo, hi = c["effect"]["ci"]
+        null = c["effect"]["null"]
+        significant = c["p_value"] < alpha
+        c["direction"] = "higher" if significant and lo > null else "lower" if significant and hi < null else "n.s."
+    return out
+
+
+def contrast_table(found: Sequence[Mapping[str, Any]]) -> str:
+    """A Markdown table of contrasts: claims down, variants (against the baseline) across; effect [interval] p."""
+    if not found:
+        return ""
+    variants = list(dict.fromkeys(c["variant"] for c in found))
+    claims = dict.fromkeys(c["claim"] for c in found)
+    lines = [f"| claim: variant against {found[0]['baseline']} | " + " | ".join(variants) + " |",
+             "| --- |" + " --- |" * len(variants)]
+    for text in claims:
+        cells = []
+        for v in variants:
+            c = next((x for x in found if x["claim"] == text and x["variant"] == v), None)
+            if c is None:
+                cells.append("-")
+                continue
+            lo, hi = c["effect"]["ci"]
+            word = {"higher": "higher", "lower": "lower", "n.s.": "n.s."}[c["direction"]]
+            mark = "x" if c["effect"]["null"] == 1.0 else "+" if c["effect"]["value"] >= 0 else ""
+            cells.append(f"{word} {mark}{c['effect']['value']:.3g} [{lo:.3g}, {hi:.3g}] {format_p(c)}")
         lines.append(f"| {text} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -71,9 +177,10 @@ def transfer_matrix(
 
 
 def write_study(
-    configs: Mapping[str, StudyConfig], results: Mapping[str, Sequence[Mapping[str, Any]]], out: Path
+    configs: Mapping[str, StudyConfig], results: Mapping[str, Sequence[Mapping[str, Any]]], out: Path, *,
+    baseline: str | None = None,
 ) -> tuple[str, list[Path]]:
-    """Write every variant's outputs and the side-by-side table and figures; returns (printed text, paths)."""
+    """Write every variant's outputs, the side-by-side table, the contrasts and the figures; returns (printed text, paths)."""
     reports = {name: variant_report(configs[name], results[name]) for name in configs}
     written: list[Path] = []
     text = []
@@ -83,12 +190,18 @@ def write_study(
         write_results(report, folder / "results.json")
         figure4(report, folder / "figure4_distance.png")
         text += [f"== {name}", *summary_lines(report), ""]
+    first = configs[next(iter(configs))]
+    found = contrasts(reports, baseline=baseline, alpha=first.alpha, resamples=first.resamples, adjust=first.adjust)
     table = side_by_side(reports)
+    versus = contrast_table(found)
     written.append(out / "study.md")
-    (out / "study.md").write_text(table + "\n")
+    (out / "study.md").write_text(table + "\n" + (f"\n{versus}\n" if versus else ""))
     study: dict[str, Any] = {"variants": {name: {"settings": r["settings"], "departures": r["departures"],
-                                 "findings": r["findings"], "distance": r["distance"]}
-                          for name, r in reports.items()}}
+                                                 "choices": r["choices"], "findings": r["findings"],
+                                                 "distance": r["distance"], "behaviour": r["behaviour"],
+                                                 "training": r["training"]}
+                                          for name, r in reports.items()},
+                             "contrasts": found}
     transfer = transfer_matrix(configs, reports)
     if transfer is not None:
         matrix, rows, notes = transfer
@@ -100,4 +213,4 @@ def write_study(
     (out / "study.json").write_text(json.dumps(study, indent=1) + "\n")
     written.append(write_robots_csv(results, out / "robots.csv"))
     written.append(variants_figure(reports, out / "variants.png"))
-    return "\n".join(text) + "\n" + table, written
+    return "\n".join(text) + "\n" + table + (f"\n\n{versus}" if versus else ""), written

@@ -39,7 +39,9 @@ __all__ = [
     "config_from_mapping",
     "PAPER_MUTATION_RANGE",
     "PAPER_SETTINGS",
+    "READINGS",
     "departures",
+    "choices",
 ]
 
 PAPER_MUTATION_RANGE = (0.01, 0.05)
@@ -106,9 +108,15 @@ class StudyConfig:
         base_mutate_prob: BaseMutateProb of eq. 6; ``None`` (a key left out of the TOML) means the
             paper's 1 / n_weights. 0 is refused: the draw of "one or more" mutated weights would never end.
         init_scale: initial weights uniform in [-init_scale, init_scale].
-        margin: "performs as well as" means within this fraction of the rule controller's distance.
+        random_spread: the random controller's wheel-speed standard deviation, as a multiple of
+            the rule controller's (the paper states the mean only; 1 is the project's choice).
+        margin: "performs as well as" means no worse than this fraction below the rule
+            controller (non-inferiority: A / B above 1 - margin).
         alpha: significance level of every test; intervals are at 1 - alpha.
-        resamples: bootstrap resamples per interval.
+        resamples: random sign patterns per test beyond 16 seeds (fewer seeds: every pattern).
+        adjust: Holm-adjust the p-values of each family of claims (the paper's; the comparisons).
+        power: estimate every claim's power and the seeds it needs for 80% (without it, only
+            the claims that are not significant get the estimate).
     """
 
     seeds: tuple[int, ...] = tuple(range(10))
@@ -136,9 +144,12 @@ class StudyConfig:
     hb: float = 1.0
     base_mutate_prob: float | None = None
     init_scale: float = 0.1
+    random_spread: float = 1.0
     margin: float = 0.25
     alpha: float = 0.05
     resamples: int = 9999
+    adjust: bool = True
+    power: bool = False
     _warnings: tuple[str, ...] = field(default=(), repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -231,12 +242,21 @@ PAPER_SETTINGS: dict[str, tuple[Any, str]] = {
 }
 """Settings the paper states explicitly: value and where. A config that departs from one says so."""
 
+READINGS: dict[str, dict[Any, str]] = {
+    "repetitions": {
+        3: "'three simulations ... using ten robot agents' (Sec. V) read as three per controller and world, "
+           "each from new poses shared by the controllers",
+        1: "'three simulations ... using ten robot agents' (Sec. V) read as one per controller, three in all",
+    },
+}
+"""Settings whose statement in the paper reads two ways: each reading's value and what it takes the words to mean."""
+
 
 def departures(config: StudyConfig) -> list[str]:
     """The settings of ``config`` that differ from an explicit statement of the paper, in words."""
     out = []
     for name, (value, where) in PAPER_SETTINGS.items():
-        if getattr(config, name) != value:
+        if getattr(config, name) != value and getattr(config, name) not in READINGS.get(name, {}):
             out.append(f"{name} = {getattr(config, name)!r} (paper: {value!r}, {where})")
     if not 0.5 <= config.hb <= 2.0:
         out.append(f"hb = {config.hb!r} (paper: close to unity, Sec. III)")
@@ -246,7 +266,21 @@ def departures(config: StudyConfig) -> list[str]:
     return out
 
 
-_STATISTICS = ("margin", "alpha", "resamples")
+def choices(config: StudyConfig) -> list[str]:
+    """How ``config`` reads the paper where it reads two ways, and what it chose where the paper is silent."""
+    out = [f"{name} = {getattr(config, name)!r}: {readings[getattr(config, name)]}"
+           for name, readings in READINGS.items() if getattr(config, name) in readings]
+    out += [
+        f"random controller: each wheel's speed drawn afresh every step from N(mean, {config.random_spread:g} x "
+        "the rule controller's standard deviation) (the paper states the mean only)",
+        f"hidden = {config.hidden} units, {config.world_size} x {config.world_size} cell worlds, Rule 2 threshold "
+        f"{config.rule_threshold:g} cells, {config.trials:,} trials per network (the paper states none)",
+        f"'as well as' = non-inferiority within {config.margin:.0%}; stuck = not leaving a cell for 100 steps",
+    ]
+    return out
+
+
+_STATISTICS = ("margin", "alpha", "resamples", "adjust", "power")
 _INF = math.inf
 _RANGES: dict[str, tuple[str, float, float]] = {
     "robots": ("int", 1, 10_000),
@@ -269,9 +303,12 @@ _RANGES: dict[str, tuple[str, float, float]] = {
     "hb": ("float", 0.0, 100.0),
     "base_mutate_prob": ("prob", 1e-4, 1.0),
     "init_scale": ("float", 1e-6, 100.0),
+    "random_spread": ("float", 0.0, 10.0),
     "margin": ("float", 0.01, 0.99),
     "alpha": ("float", 1e-6, 0.5),
     "resamples": ("int", 99, 1_000_000),
+    "adjust": ("bool", 0, 0),
+    "power": ("bool", 0, 0),
 }
 """Allowed values per key: kind and inclusive range."""
 

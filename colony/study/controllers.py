@@ -22,6 +22,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from importlib import metadata
 
+from colony.control.controllers import RandomController
 from colony.control.random_speed import calibrated_random
 from colony.errors import ConfigError
 from colony.study.learners import Learned, LearningInput, evolved_network, gradient_network, paper_network
@@ -66,10 +67,12 @@ def _rule(data: LearningInput) -> Learned:
 
 
 def _random(data: LearningInput) -> Learned:
-    """Section IV: wheel speeds N(mean, spread) of the rule controller's in the training world."""
+    """Section IV: wheel speeds N(mean, spread) of the rule controller's in the training world (spread x random_spread)."""
     controller = calibrated_random(data.world, data.rule, data.spec, num_robots=data.config.robots,
                                    steps=data.config.steps[data.world.name], speed_rng=data.rng("speed"),
                                    draw_rng=data.rng("random"))
+    if data.config.random_spread != 1.0:
+        controller = RandomController(controller.mean, controller.spread * data.config.random_spread, controller.rng)
     return Learned(controller)
 
 

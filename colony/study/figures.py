@@ -15,21 +15,27 @@ from matplotlib.ticker import ScalarFormatter
 
 from colony.sim.worldgen import WORLD_NAMES
 from colony.study.controllers import entry
-from colony.study.stats import Verdict
+from colony.study.stats import RATIO_KINDS, Verdict
 
 __all__ = ["figure4", "effects_figure", "variants_figure", "transfer_heatmap"]
 
 
 
 def figure4(report: Mapping[str, Any], path: Path) -> Path:
-    """Figure 4: mean distance per controller and world (bars, std over all robots) with each seed's mean as a dot."""
+    """Figure 4 and coverage: mean distance (top) and cells visited (bottom) per controller and world.
+
+    Bars are pooled over all robots (distance with its standard deviation), dots each seed's mean.
+    """
     distance = report["distance"]
     per_seed = report["per_seed"]
-    figure = Figure(figsize=(3.3 * len(WORLD_NAMES), 3.6))
-    figure.subplots_adjust(left=0.07, right=0.99, bottom=0.2, top=0.85, wspace=0.3)
-    axes = figure.subplots(1, len(WORLD_NAMES), squeeze=False)[0]
+    behaviour = report.get("behaviour")
+    rows = 2 if behaviour is not None else 1
+    figure = Figure(figsize=(3.3 * len(WORLD_NAMES), 3.4 * rows + 0.3))
+    figure.subplots_adjust(left=0.07, right=0.99, bottom=0.12 if rows == 2 else 0.2, top=0.9, wspace=0.3,
+                           hspace=0.55)
+    axes = figure.subplots(rows, len(WORLD_NAMES), squeeze=False)
     jitter = np.random.default_rng(0)
-    for ax, world in zip(axes, WORLD_NAMES):
+    for ax, world in zip(axes[0], WORLD_NAMES):
         names = list(distance[world])
         x = np.arange(len(names))
         ax.bar(x, [distance[world][c]["mean"] for c in names], yerr=[distance[world][c]["std"] for c in names],
@@ -40,18 +46,31 @@ def figure4(report: Mapping[str, Any], path: Path) -> Path:
         ax.set_xticks(x, [entry(c).label for c in names], rotation=20)
         ax.set_title(f"{world.capitalize()} World ({distance[world][names[0]]['steps']} steps)")
         ax.set_ylabel("distance travelled (cells)")
-    figure.suptitle(f"Mean distance over {len(per_seed)} seeds (bars: all robots, dots: each seed's mean)",
-                    fontsize=9)
+    if behaviour is not None:
+        seeds_behaviour = report.get("per_seed_behaviour", {})
+        for ax, world in zip(axes[1], WORLD_NAMES):
+            names = list(behaviour[world])
+            x = np.arange(len(names))
+            ax.bar(x, [behaviour[world][c]["cells"] for c in names], color=[entry(c).colour for c in names],
+                   alpha=0.75)
+            for i, c in enumerate(names):
+                means = [table[world][c]["cells"] for table in seeds_behaviour.values()]
+                ax.scatter(i + jitter.uniform(-0.18, 0.18, len(means)), means, s=12, color="black", zorder=3)
+            ax.set_xticks(x, [entry(c).label for c in names], rotation=20)
+            ax.set_ylabel("cells visited per robot")
+    figure.suptitle(f"Mean distance{' and cells visited' if behaviour is not None else ''} over {len(per_seed)} "
+                    "seeds (bars: all robots, dots: each seed's mean)", fontsize=9)
     figure.savefig(path, dpi=110)
     return path
 
 
 _GROUPS = (
-    ("ratio (A / B); 1 = no difference", lambda f: f["effect"]["null"] == 1.0, True),
-    ("fraction of robots stuck; 0 = none", lambda f: "stuck" in f["effect"]["name"], False),
-    ("cells", lambda f: f["effect"]["name"].endswith("cells"), False),
+    ("ratio (A / B); 1 = no difference (non-inferiority: 1 - margin)", lambda f: f["kind"] in RATIO_KIND_NAMES, True),
+    ("fraction of robots stuck; 0 = none", lambda f: f["kind"] in ("never_stuck", "more_stuck"), False),
+    ("cells", lambda f: f["kind"] == "all_move", False),
 )
 """Claims are drawn in panels by the unit of their effect size: ratios, stuck fractions, distances."""
+RATIO_KIND_NAMES = {str(k) for k in RATIO_KINDS}
 
 
 def _grouped(keys: Sequence[str], first: Mapping[str, Mapping[str, Any]]) -> list[tuple[str, list[str], bool]]:
@@ -89,7 +108,7 @@ def _draw(findings_by_variant: Mapping[str, Sequence[Mapping[str, Any]]], path: 
                 ax.plot([f["effect"]["value"]], [y], Verdict(f["verdict"]).marker, color=colour,
                         label=name if (i == 0 and not colour_by_verdict) else None)
             ticks.append((-(i * (len(variants) + 1) + (len(variants) - 1) / 2), first[key]["claim"]))
-        ax.axvline(first[chosen[0]]["effect"]["null"], color="black", lw=0.8, ls=":")
+        ax.axvline(1.0 if log else 0.0, color="black", lw=0.8, ls=":")
         if log:
             ax.set_xscale("log")
             ax.xaxis.set_major_formatter(ScalarFormatter())

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from colony.control.controllers import Controller, RandomController, RuleController
-from colony.control.rollout import run_side_by_side
+from colony.control.rollout import Trajectory, run_side_by_side
 from colony.sim.robot import RobotSpec
 from colony.sim.swarm import Swarm, random_poses
 from colony.sim.world import World
@@ -33,10 +33,13 @@ from colony.study.config import Layouts, StudyConfig
 from colony.study.controllers import entry
 from colony.study.learners import LearningInput
 
-__all__ = ["Recording", "task_worlds", "record", "run_task", "TASK_FORMAT"]
+__all__ = ["Recording", "task_worlds", "record", "run_task", "TASK_FORMAT", "MEASURES"]
 
-TASK_FORMAT = 1
-"""Version of the task result layout written to a study's folder."""
+TASK_FORMAT = 2
+"""Version of the task result layout written to a study's folder (2: the behaviour measures)."""
+
+MEASURES = ("distance", "stuck", "cells", "displacement", "first_stuck", "stuck_fraction", "turning")
+"""What a task keeps of every robot of every run, (repetitions x robots) lists each (see :func:`run_task`)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -108,6 +111,23 @@ def _learner_seed(seed: int, name: str) -> int:
     return int(sequence.generate_state(1)[0])
 
 
+def _measures(trajectory: Trajectory, cell_size: float, shape: tuple[int, int]) -> dict[str, Any]:
+    """Every robot's :data:`MEASURES` as (repetitions x robots) lists, and the commanded speeds' mean and spread."""
+    values = {
+        "distance": trajectory.distance,
+        "stuck": trajectory.stuck(cell_size),
+        "cells": trajectory.cells_visited(cell_size),
+        "displacement": trajectory.displacement,
+        "first_stuck": trajectory.first_stuck(cell_size),
+        "stuck_fraction": trajectory.stuck_fraction(cell_size),
+        "turning": trajectory.turning,
+    }
+    out: dict[str, Any] = {name: values[name].reshape(shape).tolist() for name in MEASURES}
+    out["speed_mean"] = float(trajectory.actions.mean())
+    out["speed_std"] = float(trajectory.actions.std())
+    return out
+
+
 def run_task(config: StudyConfig, seed: int) -> dict[str, Any]:
     """Run one replicate; returns its per-robot results as plain JSON values.
 
@@ -152,15 +172,8 @@ def run_task(config: StudyConfig, seed: int) -> dict[str, Any]:
             rng=noise,
         )
         shape = (config.repetitions, config.robots)
-        worlds[w] = {"steps": config.steps[w], "controllers": {
-            c: {
-                "distance": trajectory.distance.reshape(shape).tolist(),
-                "stuck": trajectory.stuck(world.cell_size).reshape(shape).tolist(),
-                "speed_mean": float(trajectory.actions.mean()),
-                "speed_std": float(trajectory.actions.std()),
-            }
-            for c, trajectory in zip(names, runs)
-        }}
+        worlds[w] = {"steps": config.steps[w],
+                     "controllers": {c: _measures(trajectory, world.cell_size, shape) for c, trajectory in zip(names, runs)}}
     return {
         "format": TASK_FORMAT,
         "seed": seed,

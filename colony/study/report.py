@@ -1,11 +1,15 @@
 """A variant's outputs: results.json, the tidy robots.csv and the one-line-per-claim summary.
 
 ``results.json`` holds ``distance`` (world -> controller -> mean, std, steps, stuck, pooled over
-every robot of every seed), ``per_seed`` (the same table per seed), ``findings`` (each claim's
-statistics, see :mod:`colony.study.stats`), ``settings`` (every setting), ``departures`` (the
-settings that differ from the paper's explicit ones), and per-seed ``recording`` and
-``training`` facts. Nothing in it depends on the backend, the job count or the wall time, so
-the same seeds give the same file byte for byte.
+every robot of every seed), ``behaviour`` (world -> controller -> cells visited, displacement,
+fraction of steps stuck, turning, robots ever stuck and their median first step stuck, pooled),
+``per_seed`` and ``per_seed_behaviour`` (the two tables per seed), ``findings`` (each claim's statistics, see
+:mod:`colony.study.stats`, with a ``power`` estimate, :mod:`colony.study.power`, for claims not
+significant or for all with ``power``), ``adjustment`` (how p-values were adjusted),
+``settings`` (every setting), ``departures`` (the settings that differ from the paper's
+explicit ones), ``choices`` (how the paper was read where it is ambiguous or silent), and
+per-seed ``recording`` and ``training`` facts. Nothing in it depends on the backend, the job
+count or the wall time, so the same seeds give the same file byte for byte.
 """
 
 from __future__ import annotations
@@ -18,27 +22,39 @@ from typing import Any
 
 import numpy as np
 
-from colony.study.claims import CLAIMS, claims_for
+from colony.study import power
+from colony.study.claims import CLAIMS, PAPER_FAMILY, claims_for, families
 from colony.sim.worldgen import WORLD_NAMES
-from colony.study.config import StudyConfig, departures
-from colony.study.stats import HOLDS, SeedData, evaluate_all
+from colony.study.config import StudyConfig, choices, departures
+from colony.study.replicate import MEASURES
+from colony.study.stats import HOLDS, NOT_SIGNIFICANT, REFUTED, SeedData, evaluate_all
 
-__all__ = ["seed_data", "distance_table", "variant_report", "write_results", "write_robots_csv", "summary_lines"]
+__all__ = ["seed_data", "distance_table", "behaviour_table", "variant_report", "write_results", "write_robots_csv",
+           "summary_lines", "finding_line", "format_p", "CSV_COLUMNS"]
 
-UNITS = ("distance in cells (world units); stuck = robots that stayed within one cell of their final position "
-         "for the last 100 steps")
+UNITS = ("distance and displacement in cells (world units); cells = distinct grid cells visited; stuck = robots that "
+         "stayed within one cell of their final position for the last 100 steps; a robot is stuck at a step when it "
+         "had not left a cell of its pose there for the 100 steps before; turning in radians per step")
+
+CSV_COLUMNS = ("seed", "world", "controller", "repetition", "robot", *MEASURES)
+"""robots.csv's columns (after ``variant`` in a study of several variants)."""
+
+_INTEGER = {"stuck": int, "cells": int, "first_stuck": int}
 
 
 def seed_data(result: Mapping[str, Any]) -> SeedData:
-    """A task result as arrays: ``{world: {controller: {"distance", "stuck"}}}`` flattened (rep, robot)."""
+    """A task result as arrays: ``{world: {controller: {measure: (rep * robot,) array}}}``, plus ``"_steps"``."""
     out: dict[str, Any] = {"_steps": {w: result["worlds"][w]["steps"] for w in result["worlds"]}}
     for world, row in result["worlds"].items():
         out[world] = {
-            c: {"distance": np.asarray(cell["distance"], dtype=np.float64).ravel(),
-                "stuck": np.asarray(cell["stuck"], dtype=bool).ravel()}
+            c: {name: np.asarray(cell[name], dtype=bool if name == "stuck" else np.float64).ravel() for name in MEASURES}
             for c, cell in row["controllers"].items()
         }
     return out
+
+
+def _pooled(results: Sequence[Mapping[str, Any]], world: str, c: str, name: str) -> np.ndarray:
+    return np.concatenate([np.ravel(r["worlds"][world]["controllers"][c][name]) for r in results]).astype(np.float64)
 
 
 def distance_table(results: Sequence[Mapping[str, Any]]) -> dict[str, dict[str, dict[str, float]]]:
@@ -48,11 +64,36 @@ def distance_table(results: Sequence[Mapping[str, Any]]) -> dict[str, dict[str, 
         controllers = results[0]["worlds"][world]["controllers"]
         table[world] = {}
         for c in controllers:
-            d = np.concatenate([np.ravel(r["worlds"][world]["controllers"][c]["distance"]) for r in results])
-            stuck = sum(int(np.sum(r["worlds"][world]["controllers"][c]["stuck"])) for r in results)
+            d = _pooled(results, world, c, "distance")
+            stuck = int(_pooled(results, world, c, "stuck").sum())
             table[world][c] = {"mean": float(d.mean()), "std": float(d.std()),
                                "steps": results[0]["worlds"][world]["steps"], "stuck": stuck}
     return table
+
+
+def behaviour_table(results: Sequence[Mapping[str, Any]]) -> dict[str, dict[str, dict[str, float | None]]]:
+    """world -> controller -> mean cells, displacement, stuck fraction and turning; robots ever stuck, their median first step."""
+    table: dict[str, dict[str, dict[str, float | None]]] = {}
+    for world in WORLD_NAMES:
+        table[world] = {}
+        for c in results[0]["worlds"][world]["controllers"]:
+            first = _pooled(results, world, c, "first_stuck")
+            ever = first[first >= 0]
+            table[world][c] = {
+                "cells": float(_pooled(results, world, c, "cells").mean()),
+                "displacement": float(_pooled(results, world, c, "displacement").mean()),
+                "stuck_fraction": float(_pooled(results, world, c, "stuck_fraction").mean()),
+                "turning": float(_pooled(results, world, c, "turning").mean()),
+                "ever_stuck": int(len(ever)),
+                "first_stuck_median": float(np.median(ever)) if len(ever) else None,
+            }
+    return table
+
+
+def _robots(results: Sequence[Mapping[str, Any]]) -> int:
+    """Robots per controller and world in one seed (repetitions x robots)."""
+    cell = next(iter(results[0]["worlds"]["maze"]["controllers"].values()))
+    return int(np.size(cell["distance"]))
 
 
 def variant_report(config: StudyConfig, results: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
@@ -60,19 +101,34 @@ def variant_report(config: StudyConfig, results: Sequence[Mapping[str, Any]]) ->
     seeds = [int(r["seed"]) for r in results]
     data = [seed_data(r) for r in results]
     claims = claims_for(config.controllers)
+    groups = families(claims)
     findings = evaluate_all(claims, data, seeds, margin=config.margin, alpha=config.alpha,
-                            resamples=config.resamples)
+                            resamples=config.resamples, adjust_p=config.adjust, families=groups)
+    robots = _robots(results)
+    for k, f in enumerate(findings):
+        if config.power or f["verdict"] == NOT_SIGNIFICANT:
+            size = len(next(g for g in groups.values() if f["key"] in g)) if config.adjust else 1
+            estimate = power.estimate(f, margin=config.margin, alpha=config.alpha, family_size=size, robots=robots,
+                                      seed=k)
+            if estimate is not None:
+                f["power"] = estimate
     training = {
         str(r["seed"]): {name: {k: v for k, v in info.items() if k != "chromosome"}
                          for name, info in r["training"].items()}
         for r in results
     }
+    adjustment = ({name: {"method": "holm", "claims": keys} for name, keys in groups.items() if keys}
+                  if config.adjust else {"method": "none"})
     return {
         "distance": distance_table(results),
+        "behaviour": behaviour_table(results),
         "per_seed": {str(r["seed"]): distance_table([r]) for r in results},
+        "per_seed_behaviour": {str(r["seed"]): behaviour_table([r]) for r in results},
         "findings": findings,
+        "adjustment": adjustment,
         "settings": config.settings(),
         "departures": departures(config),
+        "choices": choices(config),
         "notes": list(config.notes),
         "recording": {str(r["seed"]): r["recording"] for r in results},
         "random_controller": {str(r["seed"]): {"mean": r["random_speed"][0], "spread": r["random_speed"][1]}
@@ -89,59 +145,109 @@ def write_results(report: Mapping[str, Any], path: Path) -> Path:
 
 
 def write_robots_csv(results_by_variant: Mapping[str, Sequence[Mapping[str, Any]]], path: Path) -> Path:
-    """The tidy per-robot table: [variant,] seed, world, controller, repetition, robot, distance, stuck."""
+    """The tidy per-robot table: [variant,] seed, world, controller, repetition, robot, then every measure."""
     with_variant = len(results_by_variant) > 1
     with path.open("w", newline="") as handle:
         writer = csv.writer(handle)
-        head = ["seed", "world", "controller", "repetition", "robot", "distance", "stuck"]
-        writer.writerow((["variant"] if with_variant else []) + head)
+        writer.writerow((["variant"] if with_variant else []) + list(CSV_COLUMNS))
         for variant, results in results_by_variant.items():
             for r in results:
                 for world, row in r["worlds"].items():
                     for c, cell in row["controllers"].items():
-                        for rep, (dists, stucks) in enumerate(zip(cell["distance"], cell["stuck"])):
-                            for robot, (d, s) in enumerate(zip(dists, stucks)):
-                                line = [r["seed"], world, c, rep, robot, repr(float(d)), int(bool(s))]
+                        columns = [np.asarray(cell[name]) for name in MEASURES]
+                        for rep in range(columns[0].shape[0]):
+                            for robot in range(columns[0].shape[1]):
+                                values = [_INTEGER[name](col[rep, robot]) if name in _INTEGER
+                                          else repr(float(col[rep, robot])) for name, col in zip(MEASURES, columns)]
+                                line = [r["seed"], world, c, rep, robot, *values]
                                 writer.writerow(([variant] if with_variant else []) + line)
     return path
 
 
-def _fmt(x: float) -> str:
-    return "nan" if not np.isfinite(x) else f"{x:.3g}"
+def _fmt(x: float | None) -> str:
+    return "nan" if x is None or not np.isfinite(x) else f"{x:.3g}"
+
+
+def format_p(f: Mapping[str, Any]) -> str:
+    """The finding's p-value as printed: ``p=0.012``, ``p<0.0001`` at a Monte Carlo floor, ``p=-`` without a test."""
+    if f["p_value"] is None:
+        return "p=-"
+    sign = "<" if f.get("p_floor") else "="
+    return f"p{sign}{f['p_value']:.2g}" if f["p_value"] < 0.001 else f"p{sign}{f['p_value']:.3g}"
+
+
+def _notes(f: Mapping[str, Any]) -> list[str]:
+    """What a finding's line alone does not say: counterexamples, a shortfall within the margin, power."""
+    out = []
+    if "counterexamples" in f:
+        c = f["counterexamples"]
+        out.append(f"{c['robots']} robots stuck on {c['seeds']} of {f['seeds']} seeds" if c["robots"]
+                   else f"no robot stuck on any of {f['seeds']} seeds")
+    if f.get("below_b") and f["verdict"] != HOLDS:
+        out.append("A is significantly below B (the interval lies below 1)")
+    alpha = 1.0 - f["effect"]["confidence"]
+    if f.get("adjustment", "none") != "none" and f["p_raw"] is not None and f["p_raw"] < alpha <= f["p_value"]:
+        out.append(f"raw p={f['p_raw']:.3g} before the Holm adjustment")
+    estimate = f.get("power")
+    if estimate is not None:
+        needed = estimate["seeds_needed"]
+        reach = (f"80% power needs about {needed} seeds" if needed is not None
+                 else f"80% power is not reached by {estimate['largest_tried']} seeds")
+        flag = "underpowered: " if f["verdict"] == NOT_SIGNIFICANT and estimate["power"] < estimate["target"] else ""
+        out.append(f"{flag}power {estimate['power']:.2f} at {estimate['seeds']} seeds, {reach} "
+                   "(the observed effect taken as true)")
+    return out
 
 
 def finding_line(f: Mapping[str, Any]) -> str:
-    """One claim: verdict, claim, effect [interval], p, pass rate."""
+    """One claim: verdict, claim, effect [interval], p, pass rate; its notes indented below."""
     e = f["effect"]
     lo, hi = e["ci"]
-    return (f"{f['verdict']:<15} {f['claim']:<62} effect {_fmt(e['value'])} [{_fmt(lo)}, {_fmt(hi)}]  "
-            f"p={f['p_value']:.3g}  holds on {f['passes']}/{f['seeds']} seeds")
+    line = (f"{f['verdict']:<15} {f['claim']:<62} effect {_fmt(e['value'])} [{_fmt(lo)}, {_fmt(hi)}]  "
+            f"{format_p(f)}  holds on {f['passes']}/{f['seeds']} seeds")
+    return "\n".join([line, *(" " * 18 + note for note in _notes(f))])
 
 
 def summary_lines(report: Mapping[str, Any]) -> list[str]:
-    """The printed summary: one line per claim, the overall verdict, and departures from the paper."""
+    """The printed summary: one line per claim, the overall verdict, departures and choices."""
     findings = report["findings"]
     seeds = report["settings"]["seeds"]
     conf = int(round(100 * (1 - report["settings"]["alpha"])))
-    lines = [f"Findings over {len(seeds)} seeds (effect [{conf}% bootstrap interval over seeds], paired "
-             f"sign-flip test p, seeds on which the claim holds):"]
-    lines += ["  " + finding_line(f) for f in findings]
+    adjusted = report["settings"].get("adjust", False)
+    p_text = ("p Holm-adjusted within each family (the paper's claims; the comparisons)" if adjusted
+              else "p unadjusted (--no-adjust)")
+    lines = [f"Findings over {len(seeds)} seeds (effect [{conf}% interval over seeds], sign-flip test {p_text}, "
+             "seeds on which the claim holds):"]
+    lines += ["  " + finding_line(f).replace("\n", "\n  ") for f in findings]
     paper_keys = {c.key for c in CLAIMS}
     claims = [f for f in findings if f["key"] in paper_keys]  # comparisons of other learners are not the paper's
     held = sum(f["verdict"] == HOLDS for f in claims)
+    family = f" ({PAPER_FAMILY} Holm-adjusted together)" if adjusted else ""
     if held == len(claims):
-        lines.append(f"All {len(claims)} claims of the paper checked here hold significantly over these seeds.")
+        lines.append(f"All {len(claims)} claims of the paper checked here hold significantly over these seeds{family}.")
     else:
         other = [f["verdict"] for f in claims if f["verdict"] != HOLDS]
         counts = ", ".join(f"{other.count(v)} {v}" for v in dict.fromkeys(other))
-        lines.append(f"{held} of {len(claims)} claims of the paper hold significantly; {counts}.")
+        lines.append(f"{held} of {len(claims)} claims of the paper hold significantly{family}; {counts}.")
+        refuted = [f for f in claims if f["verdict"] == REFUTED]
+        for f in refuted:
+            c = f["counterexamples"]
+            lines.append(f"Refuted by counterexample: {f['claim']}: {c['robots']} robots on {c['seeds']} of "
+                         f"{f['seeds']} seeds.")
+        weak = [f for f in claims if f["verdict"] == NOT_SIGNIFICANT and f.get("power")
+                and f["power"]["power"] < f["power"]["target"]]
+        if weak:
+            lines.append(f"{len(weak)} not significant result(s) are underpowered at {len(seeds)} seeds: "
+                         "absence of evidence, not evidence of absence.")
     if len(claims) < len(findings):
-        lines.append(f"The other {len(findings) - len(claims)} lines compare further learned controllers; "
-                     "they are not claims of the paper.")
+        lines.append(f"The other {len(findings) - len(claims)} lines compare further learned controllers or "
+                     "behaviours; they are not claims of the paper.")
     if report["departures"]:
         lines.append("Settings that depart from the paper's stated ones: " + "; ".join(report["departures"]))
     else:
-        lines.append("Every setting the paper states is the paper's.")
+        lines.append("No setting departs from one the paper states.")
+    if report.get("choices"):
+        lines.append("Where the paper is ambiguous or silent: " + "; ".join(report["choices"]) + ".")
     for note in report["notes"]:
         lines.append(f"Warning: {note}")
     return lines

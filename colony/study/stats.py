@@ -1,27 +1,41 @@
-"""Statistics of a claim over replicates: statistic, effect size with a bootstrap interval, test, verdict.
+"""Statistics of a claim over replicates: per-seed values, effect size with an interval, test, Holm adjustment, verdict.
 
 The unit of replication is the seed: each seed has its own worlds, recording and trained
 network, so seeds are independent while robots within a seed are not (they share a network
 and a layout). Within a seed the controllers' robots pair up by their shared starting poses,
-so a seed's comparison is the mean of its robots' paired differences.
+so a seed's comparison is one pair of numbers (A's and B's mean, say), paired across seeds.
 
-* Effect size: a ratio (A / B of mean distance, of spread, of speed) or a difference (of stuck
-  fractions), computed over the seeds, with a ``1 - alpha`` percentile interval from
-  :func:`scipy.stats.bootstrap` resampling whole seeds (paired: a seed's A and B stay together).
-* Test: :func:`scipy.stats.permutation_test` of the per-seed differences, flipping the sign of
-  whole seeds (exact when there are at most 2**16 sign patterns; otherwise ``resamples``
-  random ones from a fixed seed). "As well as" is two one-sided tests against the margin.
+* Effect size: a ratio A / B of means over the seeds (distance, cells, spread, speed, time to
+  stuck) or a mean (a stuck fraction, a difference of stuck fractions, the smallest distance),
+  with a ``1 - alpha`` interval computed from the seeds in closed form: a ratio's on the log
+  scale (delta method, Student t with seeds - 1 degrees of freedom), a stuck fraction's on the
+  logit scale (exact binomial bound when no robot or every robot is stuck), a difference's a
+  paired t interval. At 10 seeds they cover 93-95% on the simulated data of
+  ``tests/colony/study/test_stats.py`` (the percentile bootstrap covered 81-90%).
+* Test: flipping the sign of whole seeds' differences (:func:`sign_flip_test`), exact over all
+  2**n patterns up to 16 seeds, else ``resamples`` random patterns (a p-value at that method's
+  floor 1 / (resamples + 1) is reported as below it). A directional claim ("A travels farther")
+  is tested two-sided against no difference; "performs as well as" is a one-sided
+  non-inferiority test that A / B exceeds ``1 - margin``; "all move" is one-sided (distances
+  cannot be negative). A universal claim ("never stuck") has no test: one stuck robot refutes it.
+* Holm: the p-values of one family (the paper's claims; the comparisons of further learners)
+  are adjusted by Holm's step-down method (:func:`holm`); the ``p_value`` of a finding is the
+  adjusted one when ``adjust`` is on (the default), its ``p_raw`` the unadjusted one.
+* Verdict (:func:`decide`): ``holds`` when p < alpha and the interval lies wholly on the claim's
+  side of its null (1 - margin for non-inferiority); ``reversed`` when a directional claim's
+  p < alpha and the interval lies wholly on the other side, or a non-inferiority claim's
+  interval lies wholly below 1 - margin; ``refuted`` when a universal claim met a
+  counterexample; ``not significant`` otherwise.
 * Pass rate: the fraction of seeds on which the claim holds by its own measure.
-* Verdict: ``holds`` when the test is significant and the interval lies wholly on the claim's
-  side; ``reversed`` when both say the opposite; ``not significant`` otherwise.
 """
 
 from __future__ import annotations
 
 import enum
+import functools
 import math
-import warnings
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -29,7 +43,10 @@ from scipy import stats
 
 from colony.study.claims import Claim, Kind
 
-__all__ = ["Verdict", "HOLDS", "NOT_SIGNIFICANT", "REVERSED", "SeedData", "evaluate", "evaluate_all", "sign_flip_p"]
+__all__ = ["Verdict", "HOLDS", "NOT_SIGNIFICANT", "REVERSED", "REFUTED", "SeedData", "PValue", "EXACT_LIMIT",
+           "sign_flip_test", "sign_flip_p", "ratio_interval", "mean_interval", "fraction_interval", "holm",
+           "decide", "per_seed", "effect_of", "evaluate", "evaluate_all", "paired_values", "RATIO_KINDS",
+           "sign_patterns", "flipped_means", "count_extreme", "adjust"]
 
 
 class Verdict(enum.StrEnum):
@@ -41,6 +58,8 @@ class Verdict(enum.StrEnum):
     """Neither way at the study's alpha."""
     REVERSED = "reversed"
     """Significant against the claim."""
+    REFUTED = "refuted"
+    """A universal claim ("never") met a counterexample."""
 
     @property
     def short(self) -> str:
@@ -59,150 +78,349 @@ class Verdict(enum.StrEnum):
 
 
 _LOOK = {Verdict.HOLDS: ("holds", "#2a9d4b", "o"), Verdict.NOT_SIGNIFICANT: ("n.s.", "#888888", "s"),
-         Verdict.REVERSED: ("REVERSED", "#c0392b", "X")}
+         Verdict.REVERSED: ("REVERSED", "#c0392b", "X"), Verdict.REFUTED: ("REFUTED", "#7b241c", "P")}
 
 
-HOLDS, NOT_SIGNIFICANT, REVERSED = Verdict.HOLDS, Verdict.NOT_SIGNIFICANT, Verdict.REVERSED
+HOLDS, NOT_SIGNIFICANT, REVERSED, REFUTED = Verdict.HOLDS, Verdict.NOT_SIGNIFICANT, Verdict.REVERSED, Verdict.REFUTED
 
-SeedData = Mapping[str, Mapping[str, Mapping[str, np.ndarray]]]
-"""One seed's results: ``{world: {controller: {"distance": (R*N,) cells, "stuck": (R*N,) bool}}}``,
-robot k of every controller of a world started from the same pose; plus ``"steps"`` per world
-under the key ``"_steps"``."""
+SeedData = Mapping[str, Any]
+"""One seed's results: ``{world: {controller: {measure: (R*N,) array}}}`` with the measures of
+:class:`~colony.study.claims.Measure` plus ``"stuck"`` (bool, at the end) and ``"first_stuck"``
+(step, -1 never); robot k of every controller of a world started from the same pose; and
+``"_steps"``: test steps per world."""
 
-_EXACT_LIMIT = 16
+EXACT_LIMIT = 16
+"""Up to this many seeds the sign-flip test enumerates every sign pattern (2**16 = 65,536)."""
 
 
-def sign_flip_p(d: np.ndarray, alternative: str, resamples: int, seed: int) -> float:
-    """p-value of a mean of per-seed differences ``d`` against 0 by flipping the signs of whole seeds."""
+@dataclass(frozen=True, slots=True)
+class PValue:
+    """A sign-flip test's p-value and how it was reached.
+
+    Attributes:
+        value: the p-value; at the Monte Carlo floor, ``1 / (resamples + 1)``.
+        exact: every sign pattern was counted.
+        floor: Monte Carlo, and no random pattern was as extreme as the data: the p-value is
+            below ``value``, not equal to it.
+        patterns: sign patterns counted (2**n when exact).
+    """
+
+    value: float
+    exact: bool
+    floor: bool
+    patterns: int
+
+
+@functools.lru_cache(maxsize=4)
+def sign_patterns(n: int) -> np.ndarray:
+    """(2**n, n) every pattern of signs +-1 (read-only, cached)."""
+    bits = (np.arange(2**n, dtype=np.int64)[:, None] >> np.arange(n, dtype=np.int64)) & 1
+    out = 1.0 - 2.0 * bits
+    out.flags.writeable = False
+    return out
+
+
+def flipped_means(d: np.ndarray, signs: np.ndarray) -> np.ndarray:
+    """(..., S) means of ``d`` (..., n) under each of the (S, n) sign patterns."""
+    return d @ signs.T / d.shape[-1]
+
+
+def count_extreme(observed: np.ndarray, means: np.ndarray, alternative: str) -> np.ndarray:
+    """How many flipped means are at least as extreme as ``observed`` (..., 1), with a tolerance for ties."""
+    tol = 1e-9 * np.maximum(np.abs(observed), 1e-300)
+    if alternative == "greater":
+        return (means >= observed - tol).sum(axis=-1)
+    if alternative == "less":
+        return (means <= observed + tol).sum(axis=-1)
+    if alternative == "two-sided":
+        return (np.abs(means) >= np.abs(observed) - tol).sum(axis=-1)
+    raise ValueError(f"alternative {alternative!r}: allowed are 'greater', 'less', 'two-sided'")
+
+
+def sign_flip_test(d: Sequence[float] | np.ndarray, alternative: str, resamples: int, seed: int) -> PValue:
+    """p-value of the mean of per-seed differences ``d`` against 0 by flipping the signs of whole seeds.
+
+    Exact (every one of the 2**n patterns) for n <= :data:`EXACT_LIMIT`; otherwise ``resamples``
+    random patterns from ``seed``, p = (as extreme + 1) / (resamples + 1).
+    """
     d = np.asarray(d, dtype=np.float64)
     if len(d) < 2 or not np.any(d):
-        return 1.0
-    n_resamples = np.inf if len(d) <= _EXACT_LIMIT else resamples
-    result = stats.permutation_test(
-        (d,), lambda x, axis: np.mean(x, axis=axis), permutation_type="samples", vectorized=True,
-        alternative=alternative, n_resamples=n_resamples, rng=np.random.default_rng(seed),
-    )
-    return float(min(1.0, result.pvalue))
+        return PValue(1.0, True, False, 2 ** len(d))
+    scale = float(np.abs(d).max())
+    d = d / scale  # the test is scale-free; this keeps the tie tolerance meaningful
+    observed = np.array([d.mean()])
+    if len(d) <= EXACT_LIMIT:
+        signs = sign_patterns(len(d))
+        count = int(count_extreme(observed, flipped_means(d, signs), alternative))
+        return PValue(min(1.0, count / len(signs)), True, False, len(signs))
+    rng = np.random.default_rng(seed)
+    signs = rng.choice((-1.0, 1.0), size=(resamples, len(d)))
+    count = int(count_extreme(observed, flipped_means(d, signs), alternative))
+    return PValue(min(1.0, (count + 1) / (resamples + 1)), False, count == 0, resamples)
 
 
-def _ratio(a: np.ndarray, b: np.ndarray, axis: int = -1) -> np.ndarray:
+def sign_flip_p(d: Sequence[float] | np.ndarray, alternative: str, resamples: int, seed: int) -> float:
+    """:func:`sign_flip_test`'s p-value alone."""
+    return sign_flip_test(d, alternative, resamples, seed).value
+
+
+def _t(alpha: float, n: int) -> float:
+    return float(stats.t.ppf(1.0 - alpha / 2.0, n - 1))
+
+
+def ratio_interval(a: np.ndarray, b: np.ndarray, alpha: float) -> np.ndarray:
+    """(..., 2) ``1 - alpha`` interval of mean(a) / mean(b) over the last axis (seeds, paired).
+
+    On the log scale: ``log(mean a / mean b) +- t * se`` with the delta method's
+    ``se**2 = (var a / mean a**2 + var b / mean b**2 - 2 cov / (mean a mean b)) / n``, then
+    exponentiated, so the interval is as asymmetric as a ratio is. NaN for fewer than 2 seeds
+    or a mean that is not positive.
+    """
+    a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
+    n = a.shape[-1]
+    out = np.full(a.shape[:-1] + (2,), np.nan)
+    if n < 2:
+        return out
+    ma, mb = a.mean(axis=-1), b.mean(axis=-1)
+    va, vb = a.var(axis=-1, ddof=1), b.var(axis=-1, ddof=1)
+    cab = ((a - ma[..., None]) * (b - mb[..., None])).sum(axis=-1) / (n - 1)
     with np.errstate(divide="ignore", invalid="ignore"):
-        return np.mean(a, axis=axis) / np.mean(b, axis=axis)
+        variance = np.maximum(va / ma**2 + vb / mb**2 - 2.0 * cab / (ma * mb), 0.0) / n
+        centre = np.log(ma / mb)
+    half = _t(alpha, n) * np.sqrt(variance)
+    good = (ma > 0) & (mb > 0)
+    out[..., 0] = np.where(good, np.exp(centre - half), np.nan)
+    out[..., 1] = np.where(good, np.exp(centre + half), np.nan)
+    return out
 
 
-def _difference(a: np.ndarray, b: np.ndarray, axis: int = -1) -> np.ndarray:
-    return np.mean(a, axis=axis) - np.mean(b, axis=axis)
+def mean_interval(x: np.ndarray, alpha: float) -> np.ndarray:
+    """(..., 2) ``1 - alpha`` Student t interval of the mean over the last axis (a paired difference, say)."""
+    x = np.asarray(x, np.float64)
+    n = x.shape[-1]
+    out = np.full(x.shape[:-1] + (2,), np.nan)
+    if n < 2:
+        return out
+    half = _t(alpha, n) * x.std(axis=-1, ddof=1) / math.sqrt(n)
+    out[..., 0] = x.mean(axis=-1) - half
+    out[..., 1] = x.mean(axis=-1) + half
+    return out
 
 
-def _interval(a: np.ndarray, b: np.ndarray, statistic, alpha: float, resamples: int, seed: int) -> list[float]:
-    if len(a) < 2:
-        return [math.nan, math.nan]
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # degenerate (all-equal) resamples are expected, e.g. no robot stuck
-        ci = stats.bootstrap(
-            (a, b), statistic, paired=True, vectorized=True, method="percentile", confidence_level=1 - alpha,
-            n_resamples=resamples, rng=np.random.default_rng(seed),
-        ).confidence_interval
-    return [float(ci.low), float(ci.high)]
+def fraction_interval(x: np.ndarray, robots: int, alpha: float) -> np.ndarray:
+    """(..., 2) ``1 - alpha`` interval of a mean fraction over seeds (last axis), each of ``robots`` robots.
+
+    On the logit scale (delta method, Student t), so it stays in [0, 1] and reaches further on
+    the side away from 0 or 1, as a skewed fraction does. When every seed's fraction is 0 (or
+    1) the seeds tell nothing of their spread; the interval is then Clopper-Pearson's exact
+    binomial one over all ``n * robots`` robots, ``[0, 1 - (alpha / 2) ** (1 / (n robots))]``.
+    """
+    x = np.asarray(x, np.float64)
+    n = x.shape[-1]
+    out = np.full(x.shape[:-1] + (2,), np.nan)
+    if n < 2:
+        return out
+    m = x.mean(axis=-1)
+    se = x.std(axis=-1, ddof=1) / math.sqrt(n)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        centre = np.log(m / (1.0 - m))
+        half = _t(alpha, n) * se / (m * (1.0 - m))
+        low = 1.0 / (1.0 + np.exp(-(centre - half)))
+        high = 1.0 / (1.0 + np.exp(-(centre + half)))
+    bound = 1.0 - (alpha / 2.0) ** (1.0 / (n * robots))
+    none, every = m <= 0.0, m >= 1.0
+    out[..., 0] = np.select([none, every], [0.0, 1.0 - bound], low)
+    out[..., 1] = np.select([none, every], [bound, 1.0], high)
+    return out
 
 
-def _per_seed(claim: Claim, seeds: Sequence[SeedData]) -> tuple[np.ndarray, np.ndarray]:
-    """(a, b) per seed: the two numbers the claim compares on each seed."""
-    a, b = [], []
-    for data in seeds:
-        world = data[claim.world]
-        if claim.kind in (Kind.FARTHER, Kind.AS_FAR):
-            a.append(world[claim.a]["distance"].mean())
-            b.append(world[claim.b]["distance"].mean())
-        elif claim.kind is Kind.MORE_SPREAD:
-            a.append(world[claim.a]["distance"].std())
-            b.append(world[claim.b]["distance"].std())
-        elif claim.kind is Kind.NEVER_STUCK:
-            a.append(world[claim.a]["stuck"].mean())
-            b.append(0.0)
-        elif claim.kind is Kind.MORE_STUCK:
-            a.append(world[claim.a]["stuck"].mean())
-            b.append(world[claim.b]["stuck"].mean())
-        elif claim.kind is Kind.ALL_MOVE:
-            a.append(min(cell["distance"].mean() for cell in world.values()))
-            b.append(0.0)
-        elif claim.kind is Kind.FASTER_THAN_IN:
-            steps = data["_steps"]
-            a.append(world[claim.a]["distance"].mean() / steps[claim.world])
-            b.append(data[claim.other_world][claim.a]["distance"].mean() / steps[claim.other_world])
-    return np.array(a, dtype=np.float64), np.array(b, dtype=np.float64)
+def holm(p_values: Sequence[float | None]) -> list[float | None]:
+    """Holm's step-down adjustment of a family of p-values (``None``: a claim without a test, left out).
+
+    The k-th smallest of m p-values becomes ``max over j <= k of min(1, (m - j + 1) p_(j))``;
+    rejecting where the adjusted p < alpha keeps the chance of any false rejection in the
+    family at most alpha.
+    """
+    tested = [(p, i) for i, p in enumerate(p_values) if p is not None]
+    m = len(tested)
+    out: list[float | None] = [None] * len(p_values)
+    running = 0.0
+    for rank, (p, i) in enumerate(sorted(tested)):
+        running = max(running, min(1.0, (m - rank) * p))
+        out[i] = running
+    return out
 
 
-_RATIO_KINDS = (Kind.FARTHER, Kind.AS_FAR, Kind.MORE_SPREAD, Kind.FASTER_THAN_IN)
+_DIRECTIONAL = (Kind.FARTHER, Kind.MORE_SPREAD, Kind.MORE_STUCK, Kind.FASTER_THAN_IN, Kind.STUCK_SOONER)
+RATIO_KINDS = (Kind.FARTHER, Kind.AS_FAR, Kind.MORE_SPREAD, Kind.FASTER_THAN_IN, Kind.STUCK_SOONER)
+
+
+def decide(kind: Kind, p: float | None, ci: Sequence[float], null: float, alpha: float, *,
+           counterexamples: int = 0) -> Verdict:
+    """A claim's verdict from its (adjusted) p-value and interval; see the module docstring.
+
+    ``null`` is the value the claim is tested against: 1 for a ratio, 0 for a difference,
+    ``1 - margin`` for non-inferiority. A :attr:`Kind.STUCK_SOONER` claim asserts A / B < 1.
+    """
+    lo, hi = ci
+    if kind is Kind.NEVER_STUCK:
+        return REFUTED if counterexamples > 0 else HOLDS
+    significant = p is not None and p < alpha
+    if kind is Kind.AS_FAR:
+        if significant and lo > null:
+            return HOLDS
+        return REVERSED if hi < null else NOT_SIGNIFICANT
+    if kind is Kind.ALL_MOVE:
+        return HOLDS if significant and lo > null else NOT_SIGNIFICANT
+    above, below = lo > null, hi < null
+    claimed, against = (below, above) if kind is Kind.STUCK_SOONER else (above, below)
+    if significant and claimed:
+        return HOLDS
+    if significant and against:
+        return REVERSED
+    return NOT_SIGNIFICANT
+
+
+def _time_to_stuck(cell: Mapping[str, np.ndarray], steps: int) -> float:
+    """Mean steps before a robot first got stuck, a robot never stuck counting the whole run (restricted mean)."""
+    first = np.asarray(cell["first_stuck"])
+    return float(np.where(first >= 0, first, steps).mean())
+
+
+def paired_values(claim: Claim, data: SeedData) -> tuple[float, float]:
+    """(a, b): the two numbers the claim compares on one seed."""
+    world = data[claim.world]
+    measure = claim.measure.value
+    kind = claim.kind
+    if kind in (Kind.FARTHER, Kind.AS_FAR):
+        return float(world[claim.a][measure].mean()), float(world[claim.b][measure].mean())
+    if kind is Kind.MORE_SPREAD:
+        return float(world[claim.a][measure].std()), float(world[claim.b][measure].std())
+    if kind is Kind.NEVER_STUCK:
+        return float(world[claim.a]["stuck"].mean()), 0.0
+    if kind is Kind.MORE_STUCK:
+        return float(world[claim.a]["stuck"].mean()), float(world[claim.b]["stuck"].mean())
+    if kind is Kind.STUCK_SOONER:
+        steps = data["_steps"][claim.world]
+        return _time_to_stuck(world[claim.a], steps), _time_to_stuck(world[claim.b], steps)
+    if kind is Kind.ALL_MOVE:
+        return min(float(cell["distance"].mean()) for cell in world.values()), 0.0
+    if kind is Kind.FASTER_THAN_IN:
+        steps = data["_steps"]
+        return (float(world[claim.a]["distance"].mean()) / steps[claim.world],
+                float(data[claim.other_world][claim.a]["distance"].mean()) / steps[claim.other_world])
+    raise ValueError(f"claim kind {kind!r} has no per-seed values")  # pragma: no cover
+
+
+def per_seed(claim: Claim, seeds: Sequence[SeedData]) -> tuple[np.ndarray, np.ndarray]:
+    """(a, b) per seed: (n,) arrays of the two numbers the claim compares on each seed."""
+    pairs = [paired_values(claim, data) for data in seeds]
+    return np.array([p[0] for p in pairs], np.float64), np.array([p[1] for p in pairs], np.float64)
+
+
 _EFFECT_NAMES = {
-    Kind.FARTHER: "ratio of mean distance A / B",
-    Kind.AS_FAR: "ratio of mean distance A / B",
-    Kind.MORE_SPREAD: "ratio of distance standard deviation A / B",
+    Kind.FARTHER: "ratio of mean {measure} A / B",
+    Kind.AS_FAR: "ratio of mean {measure} A / B",
+    Kind.MORE_SPREAD: "ratio of {measure} standard deviation A / B",
     Kind.NEVER_STUCK: "fraction of A's robots stuck",
     Kind.MORE_STUCK: "stuck fraction A - B",
+    Kind.STUCK_SOONER: "ratio of mean steps before first stuck A / B",
     Kind.ALL_MOVE: "smallest mean distance of the controllers, cells",
     Kind.FASTER_THAN_IN: "ratio of distance per step, this world / other world",
 }
 
 
+def effect_of(kind: Kind, a: np.ndarray, b: np.ndarray, *, alpha: float, robots: int) -> tuple[float, list[float]]:
+    """The effect size over seeds and its ``1 - alpha`` interval (see the module docstring)."""
+    if kind in RATIO_KINDS:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            value = float(np.mean(a) / np.mean(b)) if np.mean(b) != 0 else math.nan
+        return value, ratio_interval(a, b, alpha).tolist()
+    if kind is Kind.NEVER_STUCK:
+        return float(np.mean(a)), fraction_interval(a, robots, alpha).tolist()
+    return float(np.mean(a - b)), mean_interval(a - b, alpha).tolist()
+
+
+def _test(kind: Kind, a: np.ndarray, b: np.ndarray, margin: float, resamples: int, seed: int) -> PValue | None:
+    """The claim's sign-flip test (None for a universal claim); see the module docstring."""
+    if kind is Kind.NEVER_STUCK:
+        return None
+    if kind is Kind.AS_FAR:
+        return sign_flip_test(a - (1.0 - margin) * b, "greater", resamples, seed)
+    if kind is Kind.ALL_MOVE:
+        return sign_flip_test(a, "greater", resamples, seed)
+    return sign_flip_test(a - b, "two-sided", resamples, seed)
+
+
+def _null(kind: Kind, margin: float) -> float:
+    if kind is Kind.AS_FAR:
+        return 1.0 - margin
+    return 1.0 if kind in RATIO_KINDS else 0.0
+
+
+def _passes(kind: Kind, a: np.ndarray, b: np.ndarray, margin: float) -> np.ndarray:
+    if kind is Kind.AS_FAR:
+        return a >= (1.0 - margin) * b
+    if kind is Kind.NEVER_STUCK:
+        return a == 0
+    if kind is Kind.ALL_MOVE:
+        return a > 0
+    if kind is Kind.STUCK_SOONER:
+        return a < b
+    return a > b
+
+
+_TESTS = {
+    Kind.AS_FAR: "one-sided sign-flip test that A / B exceeds {low:g} (non-inferiority, margin {margin:g})",
+    Kind.NEVER_STUCK: "universal: refuted by any stuck robot",
+    Kind.ALL_MOVE: "one-sided sign-flip test of the smallest mean distance > 0",
+}
+
+
 def evaluate(claim: Claim, seeds: Sequence[SeedData], seed_ids: Sequence[int], *, margin: float = 0.25,
              alpha: float = 0.05, resamples: int = 9999, rng_seed: int = 0) -> dict[str, Any]:
-    """The statistics and verdict of one claim over replicates (see the module docstring)."""
-    a, b = _per_seed(claim, seeds)
+    """The statistics of one claim over replicates, unadjusted (:func:`evaluate_all` adjusts a family)."""
+    a, b = per_seed(claim, seeds)
     kind = claim.kind
-    statistic = _ratio if kind in _RATIO_KINDS else _difference
-    null = 1.0 if kind in _RATIO_KINDS else 0.0
-    effect = float(statistic(a, b))
-    ci = _interval(a, b, statistic, alpha, resamples, rng_seed)
-    lo, hi = ci
-    if kind is Kind.AS_FAR:
-        low, high = 1.0 - margin, 1.0 + margin
-        p = max(sign_flip_p(a - low * b, "greater", resamples, rng_seed),
-                sign_flip_p(a - high * b, "less", resamples, rng_seed))
-        p_out = min(sign_flip_p(a - low * b, "less", resamples, rng_seed),
-                    sign_flip_p(a - high * b, "greater", resamples, rng_seed))
-        holds = p < alpha and low <= lo and hi <= high
-        against = p_out < alpha and (hi < low or lo > high)
-        passes = np.abs(a / np.where(b == 0, np.nan, b) - 1.0) <= margin
-        test = f"two one-sided sign-flip tests against {low:g} and {high:g} (equivalence)"
-    elif kind is Kind.NEVER_STUCK:
-        p = sign_flip_p(a, "greater", resamples, rng_seed)
-        holds = not np.any(a)
-        against = p < alpha and lo > 0
-        passes = a == 0
-        test = "sign-flip test that the stuck fraction exceeds 0 (p small: robots get stuck)"
-    elif kind is Kind.ALL_MOVE:
-        p = sign_flip_p(a, "greater", resamples, rng_seed)
-        holds = p < alpha and lo > 0
-        against = False
-        passes = a > 0
-        test = "one-sided sign-flip test of the smallest mean distance > 0"
-    else:
-        p = sign_flip_p(a - b, "two-sided", resamples, rng_seed)
-        holds = p < alpha and lo > null
-        against = p < alpha and hi < null
-        passes = a > b
-        test = "two-sided sign-flip test of the per-seed paired differences"
-    verdict = HOLDS if holds else REVERSED if against else NOT_SIGNIFICANT
+    robots = len(seeds[0][claim.world][claim.a]["stuck"]) if seeds and claim.a else 1
+    effect, ci = effect_of(kind, a, b, alpha=alpha, robots=robots)
+    null = _null(kind, margin)
+    tested = _test(kind, a, b, margin, resamples, rng_seed)
+    passes = _passes(kind, a, b, margin)
+    counter = {"robots": 0, "seeds": 0}
+    if kind is Kind.NEVER_STUCK:
+        stuck = [int(np.sum(data[claim.world][claim.a]["stuck"])) for data in seeds]
+        counter = {"robots": int(sum(stuck)), "seeds": int(sum(s > 0 for s in stuck))}
+    p = None if tested is None else tested.value
     out: dict[str, Any] = {
         "key": claim.key,
         "claim": claim.text,
         "kind": str(kind),
+        "measure": str(claim.measure),
         "world": claim.world,
         "a": claim.a,
         "b": claim.b,
         "statistic": {"a": float(a.mean()), "b": float(b.mean())},
-        "effect": {"name": _EFFECT_NAMES[kind], "value": effect, "ci": ci, "null": null,
-                   "confidence": 1 - alpha},
+        "effect": {"name": _EFFECT_NAMES[kind].format(measure=claim.measure.label), "value": effect, "ci": ci,
+                   "null": null, "confidence": 1 - alpha},
         "p_value": p,
-        "test": test,
-        "pass_rate": float(np.mean(passes)),
+        "p_raw": p,
+        "p_exact": None if tested is None else tested.exact,
+        "p_floor": None if tested is None else tested.floor,
+        "adjustment": "none",
+        "test": _TESTS.get(kind, "two-sided sign-flip test of the per-seed paired differences").format(
+            low=1.0 - margin, margin=margin),
+        "pass_rate": float(np.mean(passes)) if len(passes) else math.nan,
         "passes": int(np.sum(passes)),
         "seeds": len(a),
-        "verdict": verdict,
+        "verdict": decide(kind, p, ci, null, alpha, counterexamples=counter["robots"]),
         "per_seed": [{"seed": int(s), "a": float(x), "b": float(y), "passes": bool(ok)}
                      for s, x, y, ok in zip(seed_ids, a, b, passes)],
     }
+    if kind is Kind.NEVER_STUCK:
+        out["counterexamples"] = counter
+    if kind is Kind.AS_FAR:
+        out["below_b"] = bool(ci[1] < 1.0)  # significantly short of B, whether or not within the margin
     if kind is Kind.FARTHER:
         out["seeds_significant"] = _seeds_significant(claim, seeds, alpha)
     return out
@@ -211,8 +429,9 @@ def evaluate(claim: Claim, seeds: Sequence[SeedData], seed_ids: Sequence[int], *
 def _seeds_significant(claim: Claim, seeds: Sequence[SeedData], alpha: float) -> dict[str, int]:
     """On how many seeds a robot-paired Wilcoxon test is significant for, and against, the claim."""
     forward = backward = 0
+    measure = claim.measure.value
     for data in seeds:
-        d = data[claim.world][claim.a]["distance"] - data[claim.world][claim.b]["distance"]
+        d = data[claim.world][claim.a][measure] - data[claim.world][claim.b][measure]
         if len(d) < 2 or not np.any(d):
             continue
         forward += stats.wilcoxon(d, alternative="greater").pvalue < alpha
@@ -220,8 +439,33 @@ def _seeds_significant(claim: Claim, seeds: Sequence[SeedData], alpha: float) ->
     return {"for": int(forward), "against": int(backward)}
 
 
+def adjust(findings: list[dict[str, Any]], family: Sequence[int], *, alpha: float, name: str) -> None:
+    """Holm-adjust the p-values of ``findings[i]`` for i in ``family`` in place, and decide their verdicts again."""
+    adjusted = holm([findings[i]["p_raw"] for i in family])
+    tested = sum(p is not None for p in adjusted)
+    for i, p in zip(family, adjusted):
+        f = findings[i]
+        if p is None:
+            continue
+        f["p_value"] = p
+        f["adjustment"] = f"holm over {tested} claims ({name})"
+        f["verdict"] = decide(Kind(f["kind"]), p, f["effect"]["ci"], f["effect"]["null"], alpha)
+
+
 def evaluate_all(claims: Sequence[Claim], seeds: Sequence[SeedData], seed_ids: Sequence[int], *,
-                 margin: float, alpha: float, resamples: int) -> list[dict[str, Any]]:
-    """Every claim's statistics; the k-th claim's bootstrap and permutations use seed k, so results repeat."""
-    return [evaluate(c, seeds, seed_ids, margin=margin, alpha=alpha, resamples=resamples, rng_seed=k)
-            for k, c in enumerate(claims)]
+                 margin: float, alpha: float, resamples: int, adjust_p: bool = True,
+                 families: Mapping[str, Sequence[str]] | None = None) -> list[dict[str, Any]]:
+    """Every claim's statistics, Holm-adjusted per family (keys of claims) unless ``adjust_p`` is off.
+
+    The k-th claim's random sign patterns (beyond :data:`EXACT_LIMIT` seeds) use seed k, so
+    results repeat. ``families`` maps a family's name to its claims' keys; by default all
+    claims are one family.
+    """
+    findings = [evaluate(c, seeds, seed_ids, margin=margin, alpha=alpha, resamples=resamples, rng_seed=k)
+                for k, c in enumerate(claims)]
+    if adjust_p:
+        keys = [c.key for c in claims]
+        for name, members in (families or {"all": keys}).items():
+            family = [keys.index(k) for k in members if k in keys]
+            adjust(findings, family, alpha=alpha, name=name)
+    return findings

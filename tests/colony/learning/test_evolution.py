@@ -12,7 +12,8 @@ from colony.commands.evolve import output_paths
 from colony.control.mlp import MLPController
 from colony.errors import ConfigError
 from colony.learning import evolution
-from colony.learning.evolution import EvolutionConfig, Optimizer, evolve
+from colony.learning.evolution import EvolutionConfig, Fitness, Optimizer, evolve
+from colony.learning.population import evaluate_networks
 
 SMALL = dict(world_size=12, worlds=2, robots=2, steps=60, generations=4, population=4)
 
@@ -52,6 +53,45 @@ def test_a_standing_network_scores_minus_the_stuck_penalty():
     fitness, distance = evolution._evaluate(config, standing, evolution.scenarios(config, 0))
     assert distance[0] == 0.0
     assert fitness[0] == -7.5
+
+
+def _forward(config):
+    """A network that drives both wheels at 1 cell/s whatever it senses (its output biases), into walls."""
+    chromosome = np.zeros((1, MLPController.chromosome_length(7, config.hidden, 2, config.bias)))
+    chromosome[0, -2:] = 0.5
+    return chromosome
+
+
+def test_distance_fitness_subtracts_refused_moves_and_stuck_robots():
+    config = _config(refused_penalty=0.5, stuck_penalty=3.0, steps=150)
+    forward = _forward(config)
+    cases = evolution.scenarios(config, 0)
+    fitness, distance = evolution._evaluate(config, forward, cases)
+    runs = [evaluate_networks(w, forward, p, config.steps, n_hidden=config.hidden, bias=config.bias) for w, p in cases]
+    assert sum(r.refused.sum() for r in runs) > 0 and sum(r.stuck.sum() for r in runs) > 0  # both penalties bite
+    expected = np.mean([(r.distance - 0.5 * r.refused - 3.0 * r.stuck).mean() for r in runs])
+    assert fitness[0] == pytest.approx(expected, rel=1e-12)
+    assert distance[0] == pytest.approx(np.mean([r.distance.mean() for r in runs]), rel=1e-12)
+
+
+@pytest.mark.parametrize(("fitness", "measure"), [("coverage", "cells"), ("floreano", "floreano")])
+def test_coverage_and_floreano_fitness_are_the_runs_measures(fitness, measure):
+    config = _config(fitness=fitness, steps=150)
+    forward = _forward(config)
+    cases = evolution.scenarios(config, 0)
+    got, _ = evolution._evaluate(config, forward, cases)
+    runs = [evaluate_networks(w, forward, p, config.steps, n_hidden=config.hidden, bias=config.bias) for w, p in cases]
+    assert got[0] == pytest.approx(np.mean([getattr(r, measure).mean() for r in runs]), rel=1e-12)
+    assert got[0] != evolution._evaluate(_config(steps=150), forward, cases)[0][0]
+
+
+def test_the_best_possible_fitness_bounds_each_fitness():
+    assert _config(fitness="distance").best_fitness == pytest.approx(2.0 * 0.1 * 60)
+    assert _config(fitness="floreano").best_fitness == 1.0
+    assert _config(fitness="coverage").best_fitness == 13.0  # the cells along a 12-cell path, the start included
+    assert EvolutionConfig().fitness is Fitness(EvolutionConfig().to_dict()["fitness"])
+    with pytest.raises(ConfigError, match="fitness = 'speed': allowed is one of 'distance', 'floreano', 'coverage'"):
+        EvolutionConfig(fitness="speed")
 
 
 def test_mutation_follows_eq6_and_keeps_only_a_better_child():
@@ -116,6 +156,18 @@ def test_cli_writes_weights_curve_plot_state_and_resumes(tmp_path, capsys):
     assert (summary["resumed_from"], summary["generations"]) == (2, 3)
     assert cli.main(argv + ["--force", "--seed", "4"]) == 0
     assert json.loads(paths["summary"].read_text())["config"]["seed"] == 4
+    assert cli.main(argv + ["--force", "--fitness", "floreano"]) == 0
+    summary = json.loads(paths["summary"].read_text())
+    assert summary["config"]["fitness"] == "floreano"
+    assert summary["held_out"]["network_cells"] >= 1 and summary["held_out"]["rule_cells"] >= 1
+    assert "floreano fitness" in capsys.readouterr().out
+
+
+def test_the_cli_names_the_default_fitness(capsys):
+    with pytest.raises(SystemExit):
+        cli.main(["evolve", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert f"grid cells visited (default: {EvolutionConfig().fitness.value})" in text
 
 
 def test_the_study_runs_the_gradient_and_evolved_networks_beside_the_paper_network(monkeypatch):

@@ -11,7 +11,7 @@ from colony.control.controllers import Centre, RandomController, RuleController
 from colony.control.mlp import MLPController
 from colony.control.rollout import Trajectory, run
 from colony.errors import ConfigError
-from colony.learning.population import evaluate_controllers, evaluate_networks, evaluate_rule
+from colony.learning.population import evaluate_controllers, evaluate_networks, evaluate_rule, floreano_term
 
 STEPS = 150
 N_WEIGHTS = MLPController.chromosome_length(7, 10, 2)
@@ -123,9 +123,9 @@ def test_results_do_not_depend_on_the_thread_count(maze, interact):
         many = evaluate_networks(maze, chromosomes, poses, 60, interact=interact)
     finally:
         numba.set_num_threads(before)
-    np.testing.assert_array_equal(one.distance, many.distance)
-    np.testing.assert_array_equal(one.refused, many.refused)
-    np.testing.assert_array_equal(one.stuck, many.stuck)
+    for name in ("distance", "refused", "stuck", "cells", "displacement", "turning", "stuck_steps", "first_stuck",
+                 "floreano"):
+        np.testing.assert_array_equal(getattr(one, name), getattr(many, name), err_msg=name)
 
 
 @pytest.mark.parametrize("rule", [RuleController(), RuleController(gain=0.11, threshold=9.7, centre=Centre.BOTH)])
@@ -169,3 +169,85 @@ def test_bad_input_is_refused_with_the_value(maze):
         evaluate_networks(maze, np.zeros((1, N_WEIGHTS)), poses, -1)
     with pytest.raises(ConfigError, match="NaN"):
         evaluate_networks(maze, np.full((1, N_WEIGHTS), np.nan), poses, 5)
+
+
+class _Readings:
+    """A recorder keeping every step's readings and chosen actions."""
+
+    def __init__(self):
+        self.observations, self.actions = [], []
+
+    def append(self, observations, actions, robot_ids, step):
+        self.observations.append(np.array(observations))
+        self.actions.append(np.array(actions))
+
+
+def _assert_measures_match(result, p, trajectory, steps):
+    np.testing.assert_array_equal(result.cells[p], trajectory.cells_visited())
+    np.testing.assert_allclose(result.displacement[p], trajectory.displacement, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(result.turning[p], trajectory.turning, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(result.stuck_steps[p], trajectory.stuck_steps()[1:].sum(axis=0))
+    np.testing.assert_array_equal(result.first_stuck[p], trajectory.first_stuck())
+    np.testing.assert_array_equal(result.stuck_steps[p] / steps, trajectory.stuck_fraction())
+
+
+def test_behaviour_measures_equal_the_trajectorys(maze):
+    rng = np.random.default_rng(21)
+    chromosomes = _networks(4, seed=22)
+    poses = np.stack([colony.random_poses(maze, 5, rng) for _ in range(4)])
+    result = evaluate_networks(maze, chromosomes, poses, 400)
+    for p in range(4):
+        net = MLPController.from_chromosome(chromosomes[p])
+        readings = _Readings()
+        trajectory = run(maze, net, poses[p], 400, writer=readings)
+        _assert_measures_match(result, p, trajectory, 400)
+        # Floreano and Mondada's term from the recorded readings and actions, step by step.
+        wheels = np.clip(np.array(readings.actions, np.float64), -2.0, 2.0)
+        nearest = np.array(readings.observations, np.float64).min(axis=2)
+        term = ((wheels[..., 0] + wheels[..., 1]) / 4.0 * (1 - np.sqrt(np.abs(wheels[..., 0] - wheels[..., 1]) / 4.0))
+                * (nearest / 5.0))
+        np.testing.assert_allclose(result.floreano[p], term.mean(axis=0), rtol=1e-9, atol=1e-12)
+    # The comparison means something: some robots got stuck part-way, some explored.
+    assert (result.first_stuck > 0).any() and (result.first_stuck == -1).any()
+    assert result.cells.max() > 10 and (result.stuck_steps > 0).any()
+    rule = evaluate_rule(maze, poses[0], 400)
+    _assert_measures_match(rule, 0, run(maze, RuleController(), poses[0], 400), 400)
+
+
+def test_behaviour_measures_of_interacting_robots_equal_the_envs(maze):
+    rng = np.random.default_rng(23)
+    poses = colony.random_poses(maze, 6, rng, min_separation=0.5)
+    chromosomes = _networks(1, seed=24)
+    result = evaluate_networks(maze, chromosomes, poses[None], 300, interact=True)
+    net = MLPController.from_chromosome(chromosomes[0])
+    env = colony.parallel_env(world=maze, num_robots=6, max_cycles=300, interact=True)
+    obs, infos = env.reset(seed=0, options={"poses": poses})
+    history = [np.stack([infos[a]["pose"] for a in env.possible_agents])]
+    travelled = []
+    while env.agents:
+        actions = net.act(np.stack([obs[a] for a in env.agents]))
+        obs, rewards, _, _, infos = env.step(dict(zip(env.agents, actions)))
+        travelled.append([rewards[a] for a in env.possible_agents])
+        history.append(np.stack([infos[a]["pose"] for a in env.possible_agents]))
+    trajectory = Trajectory(np.array(history), np.array(travelled), np.zeros((300, 6, 2), np.float32))
+    _assert_measures_match(result, 0, trajectory, 300)
+
+
+def test_floreano_term_by_hand():
+    assert floreano_term(2.0, 2.0, 5.0, 2.0, 5.0) == 1.0  # full speed, straight, nothing in sight
+    assert floreano_term(2.0, -2.0, 5.0, 2.0, 5.0) == 0.0  # spinning on the spot
+    assert floreano_term(2.0, 1.0, 2.5, 2.0, 5.0) == pytest.approx(0.75 * 0.5 * 0.5)
+    assert floreano_term(-2.0, -2.0, 5.0, 2.0, 5.0) == -1.0  # backwards counts against
+    assert floreano_term(9.0, 9.0, 0.0, 2.0, 5.0) == 0.0  # clipped speed, touching a wall
+
+
+def test_a_robot_walled_in_is_stuck_from_the_window_on():
+    world = colony.make_world("empty", 8)
+    poses = np.array([[1.5, 1.5, np.pi]])  # facing the border: every forward move is refused
+    forward = np.zeros((1, N_WEIGHTS))
+    forward[:, -2:] = 0.5
+    r = evaluate_networks(world, forward, poses, 250, stuck_window=100)
+    assert r.distance[0, 0] < 1.0 and r.cells[0, 0] == 1 and r.displacement[0, 0] < 1.0
+    assert r.first_stuck[0, 0] == 100 and r.stuck_steps[0, 0] == 151  # steps 100..250
+    short = evaluate_networks(world, forward, poses, 60, stuck_window=100)
+    assert short.first_stuck[0, 0] == -1 and short.stuck_steps[0, 0] == 0 and short.stuck[0, 0]

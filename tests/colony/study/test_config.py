@@ -6,7 +6,8 @@ import pytest
 
 from colony import cli
 from colony.errors import ConfigError
-from colony.study.config import StudyConfig, config_from_mapping, departures, format_seeds, load_toml, parse_seeds
+from colony.study.config import (StudyConfig, choices, config_from_mapping, departures, format_seeds, load_toml,
+                                 parse_seeds)
 
 
 def test_defaults_are_the_papers_where_it_is_explicit():
@@ -82,3 +83,23 @@ def test_flags_override_the_config_file(tmp_path, capsys):
     path.write_text('seeds = "0-1"\n[variants.x]\nbias = true\n')
     assert cli.main(["reproduce", "--config", str(path), "--out", str(tmp_path / "o")]) == 2
     assert "colony study" in capsys.readouterr().err
+
+
+def test_one_simulation_per_controller_is_a_reading_of_the_paper_not_a_departure():
+    c = StudyConfig(repetitions=1)
+    assert departures(c) == []
+    assert any(text.startswith("repetitions = 1: 'three simulations") and "one per controller" in text
+               for text in choices(c))
+    assert any(text.startswith("repetitions = 3:") and "three per controller" in text for text in choices(StudyConfig()))
+    assert departures(StudyConfig(repetitions=2)) == [
+        "repetitions = 2 (paper: 3, three simulations per environment (Sec. V))"]
+
+
+def test_the_statistics_settings_do_not_change_a_tasks_key():
+    c = StudyConfig()
+    assert c.adjust is True and c.power is False and c.random_spread == 1.0
+    assert c.replace(adjust=False, power=True, margin=0.1).key() == c.key()
+    assert c.replace(random_spread=0.5).key() != c.key()  # the random controller changes the runs
+    assert any("N(mean, 0.5 x the rule controller's" in text for text in choices(c.replace(random_spread=0.5)))
+    with pytest.raises(ConfigError, match="adjust = 'yes'"):
+        StudyConfig(adjust="yes")

@@ -92,3 +92,44 @@ def test_interacting_robots_run_in_a_swarm_per_controller_and_repetition(tiny):
     together = [run_task(tiny.replace(interact=True), 0)["worlds"]["maze"]["controllers"] for _ in range(2)]
     assert together[0] == together[1]
     assert together[0]["rule"]["distance"] != apart
+
+
+def test_each_learner_draws_from_a_seed_of_its_own(tiny, monkeypatch):
+    """Two copies of the paper's learner under two names must train two different networks."""
+    monkeypatch.setitem(controllers.REGISTRY, "neural_twin",
+                        controllers.ControllerEntry("neural_twin", "copy", "k", controllers.entry("neural").build))
+    result = run_task(tiny.replace(controllers=("rule", "neural", "neural_twin")), 0)
+    assert result["training"]["neural"]["chromosome"] != result["training"]["neural_twin"]["chromosome"]
+
+
+def test_every_repetition_starts_from_new_poses(tiny):
+    """The rule controller is deterministic: repetitions from the same poses would travel the same."""
+    result = run_task(tiny.replace(repetitions=3), 0)
+    for world in ("maze", "aggregate", "empty"):
+        rows = result["worlds"][world]["controllers"]["rule"]["distance"]
+        assert rows[0] != rows[1] and rows[1] != rows[2] and rows[0] != rows[2]
+
+
+def test_a_task_keeps_every_behaviour_measure_of_every_robot(tiny):
+    from colony.study.replicate import MEASURES
+
+    config = tiny.replace(steps_maze=250)
+    result = run_task(config, 1)
+    cell = result["worlds"]["maze"]["controllers"]["random"]
+    assert set(MEASURES) <= set(cell)
+    shape = (config.repetitions, config.robots)
+    for name in MEASURES:
+        assert np.shape(cell[name]) == shape, name
+    first = np.array(cell["first_stuck"])
+    fraction = np.array(cell["stuck_fraction"])
+    # A robot stuck at the end was stuck from some step on; one never stuck spent no step stuck.
+    assert ((first >= 100) | (first == -1)).all() and (fraction[first == -1] == 0).all()
+    assert (first[np.array(cell["stuck"])] >= 100).all()
+    assert (np.array(cell["cells"]) >= 1).all()
+    assert (np.array(cell["displacement"]) <= np.array(cell["distance"]) + 1e-9).all()
+
+
+def test_the_random_spread_setting_scales_the_random_controllers_spread(tiny):
+    base = run_task(tiny.replace(controllers=("rule", "random")), 0)["random_speed"]
+    half = run_task(tiny.replace(controllers=("rule", "random"), random_spread=0.5), 0)["random_speed"]
+    assert half[0] == base[0] and half[1] == pytest.approx(0.5 * base[1])

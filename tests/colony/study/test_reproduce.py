@@ -23,7 +23,8 @@ def results(tmp_path_factory):
 
 def test_results_have_the_documented_shape(results):
     out, summary = results
-    assert set(summary) >= {"distance", "per_seed", "findings", "settings", "departures"}
+    assert set(summary) >= {"distance", "behaviour", "per_seed", "per_seed_behaviour", "findings", "adjustment",
+                            "settings", "departures", "choices"}
     assert list(summary["distance"]) == ["maze", "aggregate", "empty"]
     assert list(summary["per_seed"]) == ["0", "1", "2"]
     for world, row in summary["distance"].items():
@@ -35,10 +36,22 @@ def test_results_have_the_documented_shape(results):
             assert cell["stuck"] == sum(summary["per_seed"][s][world][name]["stuck"] for s in summary["per_seed"])
     assert summary["settings"]["seeds"] == [0, 1, 2] and summary["settings"]["trials"] == 3000
     for f in summary["findings"]:
-        assert f["verdict"] in ("holds", "not significant", "reversed")
-        assert f["seeds"] == 3 and len(f["per_seed"]) == 3 and 0 <= f["p_value"] <= 1
+        assert f["verdict"] in ("holds", "not significant", "reversed", "refuted")
+        assert f["seeds"] == 3 and len(f["per_seed"]) == 3
+        if f["kind"] == "never_stuck":
+            assert f["p_value"] is None and set(f["counterexamples"]) == {"robots", "seeds"}
+        else:
+            assert 0 <= f["p_raw"] <= f["p_value"] <= 1 and f["adjustment"].startswith("holm over")
         lo, hi = f["effect"]["ci"]
         assert lo <= hi
+    paper = summary["adjustment"]["the paper's claims"]
+    assert paper["method"] == "holm" and "aggregate_rule_vs_neural" in paper["claims"]
+    assert "maze_neural_cells_as_rule" in summary["adjustment"]["comparisons"]["claims"]
+    for world, row in summary["behaviour"].items():
+        for name, cell in row.items():
+            assert set(cell) == {"cells", "displacement", "stuck_fraction", "turning", "ever_stuck",
+                                 "first_stuck_median"}
+            assert cell["cells"] >= 1 and cell["displacement"] <= summary["distance"][world][name]["mean"] + 1e-9
     for name in ("figure4_distance.png", "findings.png"):
         assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     net = MLPController.load(out / "neural_controller.npz")
@@ -49,12 +62,15 @@ def test_robots_csv_is_a_tidy_table_matching_results(results):
     out, summary = results
     with (out / "robots.csv").open() as handle:
         rows = list(csv.DictReader(handle))
-    assert list(rows[0]) == ["seed", "world", "controller", "repetition", "robot", "distance", "stuck"]
+    assert list(rows[0]) == ["seed", "world", "controller", "repetition", "robot", "distance", "stuck", "cells",
+                             "displacement", "first_stuck", "stuck_fraction", "turning"]
     assert len(rows) == 3 * 3 * 3 * 2 * 3  # seeds x worlds x controllers x repetitions x robots
     maze_rule = [float(r["distance"]) for r in rows if r["world"] == "maze" and r["controller"] == "rule"]
     assert np.mean(maze_rule) == pytest.approx(summary["distance"]["maze"]["rule"]["mean"], rel=1e-12)
     stuck = sum(int(r["stuck"]) for r in rows if r["world"] == "aggregate" and r["controller"] == "random")
     assert stuck == summary["distance"]["aggregate"]["random"]["stuck"]
+    cells = [int(r["cells"]) for r in rows if r["world"] == "maze" and r["controller"] == "neural"]
+    assert np.mean(cells) == pytest.approx(summary["behaviour"]["maze"]["neural"]["cells"], rel=1e-12)
 
 
 def test_same_seeds_same_results_json(results, tmp_path):
@@ -69,22 +85,60 @@ def test_same_seeds_same_results_json(results, tmp_path):
 def test_the_summary_claims_all_reproduced_only_when_every_claim_holds(results, capsys):
     _, summary = results
     lines = summary_lines(summary)
+    assert lines[0].startswith("Findings over 3 seeds") and "Holm-adjusted" in lines[0]
     assert len([line for line in lines if "effect" in line and "p=" in line]) == len(summary["findings"])
     assert not any(line.startswith("All ") for line in lines)  # 3 seeds cannot make every claim significant
     every = {**summary, "findings": [{**f, "verdict": "holds"} for f in summary["findings"]]}
-    assert summary_lines(every)[-2].startswith(f"All {len(summary['findings'])} claims")
+    assert any(line.startswith(f"All {len(summary['findings']) - 2} claims of the paper")
+               for line in summary_lines(every))
     one_short = {**summary, "findings": [{**f, "verdict": "holds"} for f in summary["findings"][1:]]
                  + [{**summary["findings"][0], "verdict": "not significant"}]}
     assert not any(line.startswith("All ") for line in summary_lines(one_short))
     assert any("robots = 3 (paper: 10" in line for line in lines)  # departures are named
+    assert any("random controller: each wheel's speed drawn afresh every step" in line for line in lines)
+    assert not any("Every setting the paper states" in line for line in lines)
+
+
+def test_the_summary_counts_counterexamples_and_marks_underpowered_results(results):
+    _, summary = results
+    stuck = next(f for f in summary["findings"] if f["key"] == "maze_neural_never_stuck")
+    refuted = {**stuck, "verdict": "refuted", "counterexamples": {"robots": 4, "seeds": 2}}
+    others = [f for f in summary["findings"] if f["key"] != stuck["key"]]
+    lines = summary_lines({**summary, "findings": [refuted, *others]})
+    assert any("4 robots stuck on 2 of 3 seeds" in line for line in lines)
+    assert any(line == "Refuted by counterexample: Maze: neural robots never get stuck (Sec. VI): 4 robots on 2 of "
+               "3 seeds." for line in lines)
+    weak = [f for f in summary["findings"] if f["verdict"] == "not significant"]
+    assert weak and all("power" in f for f in weak)  # a claim not significant gets its power estimate
+    assert any("underpowered: power" in line for line in lines)
+    assert all("power" not in f for f in summary["findings"] if f["verdict"] != "not significant")
+
+
+def test_monte_carlo_p_values_print_as_below_their_floor():
+    from colony.study.report import format_p
+
+    assert format_p({"p_value": 1e-4, "p_floor": True}) == "p<0.0001"
+    assert format_p({"p_value": 0.0137, "p_floor": False}) == "p=0.0137"
+    assert format_p({"p_value": None}) == "p=-"
+
+
+def test_no_adjust_and_power_flags(tmp_path):
+    out = tmp_path / "plain"
+    assert cli.main(["reproduce", "--out", str(out), "--quiet", "--seeds", "0-1", "--jobs", "1", "--no-adjust",
+                     "--power", *TINY]) == 0
+    summary = json.loads((out / "results.json").read_text())
+    assert summary["adjustment"] == {"method": "none"} and summary["settings"]["adjust"] is False
+    tested = [f for f in summary["findings"] if f["p_value"] is not None]
+    assert all(f["p_value"] == f["p_raw"] and f["adjustment"] == "none" for f in tested)
+    assert all("power" in f for f in tested)  # --power: every claim with a test
 
 
 def test_comparisons_of_other_learners_never_count_as_the_papers_claims(results):
     _, summary = results
-    every = [{**f, "verdict": "holds"} for f in summary["findings"]]
+    paper = [{**f, "verdict": "holds"} for f in summary["findings"] if "(comparison)" not in f["claim"]]
     failing = {"key": "maze_gradient_as_rule", "claim": "Maze: gradient performs as well as rule (comparison)",
-               "verdict": "not significant", "effect": {"value": 0.5, "ci": [0.4, 0.6]}, "p_value": 0.3,
-               "passes": 0, "seeds": 3}
-    lines = summary_lines({**summary, "findings": every + [failing]})
-    assert any(line.startswith(f"All {len(every)} claims of the paper") for line in lines)
+               "verdict": "not significant", "effect": {"value": 0.5, "ci": [0.4, 0.6], "confidence": 0.95},
+               "p_value": 0.3, "p_raw": 0.3, "passes": 0, "seeds": 3}
+    lines = summary_lines({**summary, "findings": paper + [failing]})
+    assert any(line.startswith(f"All {len(paper)} claims of the paper") for line in lines)
     assert any("1 lines compare further learned controllers" in line for line in lines)
