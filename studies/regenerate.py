@@ -1,56 +1,327 @@
-"""Rerun every study under studies/ and refresh its tables and figures in docs/study.md.
+"""Rerun every study under studies/ and write docs/study.md from its numbers, prose included.
 
 Run from the repository root: ``python studies/regenerate.py [--jobs N] [--resume]``. Each
-study's full outputs go to ``results/studies/NAME`` (tasks, per-robot tables); its side-by-side
-table replaces the text between ``<!-- study:NAME -->`` and ``<!-- /study:NAME -->`` in
-docs/study.md, and its figures are copied to ``docs/study/``. The prose around the tables,
-the conclusions, is written by hand from them.
+study's full outputs go to ``results/studies/NAME`` (tasks, per-robot tables) and its figures
+to ``docs/study/``; ``studies/evolved_networks.py`` measures the fitness-evolved networks. The
+numbers the page uses are gathered into ``docs/study/values.json``, and ``docs/study.md`` is
+``studies/study.md.in`` rendered with them: every figure in the prose is a placeholder, and
+every qualitative word that rests on a result is guarded by a ``require``, so a rerun whose
+numbers no longer support a sentence stops with the sentence's line instead of leaving it
+wrong. ``tests/colony/study/test_study_doc.py`` renders the template with values.json again and
+checks the page is exactly that, so the prose cannot drift from its tables.
+
+Template syntax (``studies/study.md.in``):
+
+* ``{{PATH}}`` or ``{{PATH|FORMAT}}``: a value of values.json (and of the derived values, see
+  :func:`derive`), its keys joined by dots: ``paper_vs_project.paper.maze_neural_as_rule``
+  is that finding. FORMAT is a Python format spec (``.2f``, ``.0%``, ``,``) or one of
+  ``effect`` ("0.78 [0.61, 0.94]"), ``x`` ("1.25x [1.18, 1.32]"), ``pct`` ("18% [5%, 34%]"),
+  ``pp`` ("56 [53, 60] percentage points"), ``p`` ("p = 0.002"), ``verdict``, ``passes``
+  ("6 of 10 seeds"), ``list`` ("a, b and c"), ``minutes``.
+* ``{{require PATH OP VALUE}}``: renders nothing; stops the rendering unless the value at PATH
+  compares as stated (OP one of ``== != < <= > >= in notin``; VALUE a number or text).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import re
 import shutil
 import subprocess
 import sys
+import time
+from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 ROOT = Path(__file__).resolve().parent.parent
-STUDIES = ("paper_vs_project", "transfer", "robustness", "coverage", "budget", "learned")
+STUDIES = ("paper_vs_project", "random", "transfer", "robustness", "coverage", "budget", "learned")
 FIGURES = ("variants.png", "transfer_heatmap.png")
+FITNESSES = ("distance", "floreano", "coverage")
+TEMPLATE = ROOT / "studies" / "study.md.in"
+VALUES = ROOT / "docs" / "study" / "values.json"
+DOC = ROOT / "docs" / "study.md"
+SWEEP_MARGINS = (0.05, 0.10, 0.15, 0.20, 0.25, 0.30, 0.40)
+"""Non-inferiority margins of the docs' margin sweep."""
+
+
+class TemplateError(ValueError):
+    """A placeholder names no value, or a ``require`` no longer holds: the line to rewrite."""
+
+
+# -- gathering the numbers
+
+
+def _finding(f: Mapping[str, Any]) -> dict[str, Any]:
+    """The parts of a finding the page uses."""
+    lo, hi = f["effect"]["ci"]
+    out = {"claim": f["claim"], "kind": f["kind"], "verdict": f["verdict"], "effect": f["effect"]["value"],
+           "lo": lo, "hi": hi, "p": f["p_value"], "p_raw": f["p_raw"], "p_floor": bool(f.get("p_floor")),
+           "passes": f["passes"], "seeds": f["seeds"], "a": f["statistic"]["a"], "b": f["statistic"]["b"]}
+    if "counterexamples" in f:
+        out["stuck_robots"] = f["counterexamples"]["robots"]
+        out["stuck_seeds"] = f["counterexamples"]["seeds"]
+    if "power" in f:
+        out["power"] = f["power"]["power"]
+        out["seeds_needed"] = f["power"]["seeds_needed"]
+    if f["kind"] == "as_far":
+        out["below_b"] = f["below_b"]
+        out["per_seed"] = [[s["a"], s["b"]] for s in f["per_seed"]]
+    return out
+
+
+def _median(values: Sequence[float]) -> float:
+    ordered = sorted(values)
+    mid = len(ordered) // 2
+    return ordered[mid] if len(ordered) % 2 else 0.5 * (ordered[mid - 1] + ordered[mid])
+
+
+def _training(training: Mapping[str, Mapping[str, Any]]) -> dict[str, dict[str, float]]:
+    """learner -> fact -> median, min and max over seeds, for the numeric facts every seed has."""
+    out: dict[str, dict[str, float]] = {}
+    seeds = list(training.values())
+    for learner in seeds[0] if seeds else {}:
+        for fact in ("final_error", "held_out_action_error", "final_fitness"):
+            values = [s[learner][fact] for s in seeds if fact in s.get(learner, {})]
+            if len(values) == len(seeds):
+                out.setdefault(learner, {})[fact] = _median(values)
+                out[learner][f"{fact}_min"] = min(values)
+                out[learner][f"{fact}_max"] = max(values)
+    return out
+
+
+def collect(name: str, out: Path) -> dict[str, Any]:
+    """One study's numbers from its study.json and study.md."""
+    study = json.loads((out / "study.json").read_text())
+    tables = (out / "study.md").read_text().strip().split("\n\n")
+    variants = {}
+    for variant, report in study["variants"].items():
+        variants[variant] = {
+            "seeds": len(report["settings"]["seeds"]),
+            **{f["key"]: _finding(f) for f in report["findings"]},
+            "distance": report["distance"],
+            "behaviour": report["behaviour"],
+            "training": _training(report["training"]),
+        }
+    contrasts: dict[str, dict[str, Any]] = {}
+    for c in study.get("contrasts", []):
+        lo, hi = c["effect"]["ci"]
+        contrasts.setdefault(c["variant"], {})[c["key"]] = {
+            "effect": c["effect"]["value"], "lo": lo, "hi": hi, "p": c["p_value"], "p_floor": c["p_floor"],
+            "direction": c["direction"], "seeds": c["seeds"], "ratio": c["effect"]["null"] == 1.0}
+    baseline = study["contrasts"][0]["baseline"] if study.get("contrasts") else next(iter(variants))
+    return {"variants": variants, "baseline": baseline, "contrasts": contrasts,
+            "table": tables[0], "contrast_table": tables[1] if len(tables) > 1 else ""}
+
+
+def _evolved(folder: Path) -> dict[str, Any]:
+    summary = json.loads((folder / "summary.json").read_text())
+    nets = summary["networks"]
+    return {"rule": summary["rule"], "passes": summary["passes"], "networks": len(nets),
+            "seeds": {s: {k: v for k, v in n.items() if k != "evolve_seconds"} for s, n in nets.items()},
+            "failed": [s for s, n in nets.items() if not n["passes"]],
+            "circling": [s for s, n in nets.items() if n["cells"] < 0.5 * summary["rule"]["cells"]],
+            "cells_min": min(n["cells"] for n in nets.values()), "cells_max": max(n["cells"] for n in nets.values()),
+            "distance_min": min(n["distance"] for n in nets.values()),
+            "distance_max": max(n["distance"] for n in nets.values())}
+
+
+# -- values derived from the gathered ones (recomputed by the test from values.json)
+
+
+def _sweep(finding: Mapping[str, Any], alpha: float = 0.05) -> dict[str, dict[str, Any]]:
+    """The non-inferiority verdict of an 'as well as' finding at each of :data:`SWEEP_MARGINS` (unadjusted p)."""
+    import numpy as np
+
+    from colony.study.claims import Kind
+    from colony.study.stats import decide, ratio_interval, sign_flip_test
+
+    a = np.array([s[0] for s in finding["per_seed"]])
+    b = np.array([s[1] for s in finding["per_seed"]])
+    lo, hi = ratio_interval(a, b, alpha).tolist()
+    out = {}
+    for margin in SWEEP_MARGINS:
+        p = sign_flip_test(a - (1 - margin) * b, "greater", 9999, 0).value
+        out[f"{margin:.2f}"] = {"p": p, "verdict": str(decide(Kind.AS_FAR, p, (lo, hi), 1 - margin, alpha))}
+    return out
+
+
+def derive(values: Mapping[str, Any]) -> dict[str, Any]:
+    """What the prose says that is computed from the numbers rather than looked up.
+
+    Per study: ``differs.VARIANT`` the claims whose verdict differs from the first variant's;
+    ``holds_under.KEY`` the variants under which a claim holds; ``short_of_all.KEY`` the
+    variants under which it fails on some seed; ``sweep.VARIANT.KEY.MARGIN`` the margin sweep of
+    the 'as well as' findings.
+    """
+    out: dict[str, Any] = {}
+    for name in STUDIES:
+        if name not in values:
+            continue
+        variants = values[name]["variants"]
+        first = next(iter(variants))
+        keys = [k for k, v in variants[first].items() if isinstance(v, dict) and "verdict" in v]
+        findings = {v: {k: f for k, f in table.items() if isinstance(f, dict) and "verdict" in f}
+                    for v, table in variants.items()}
+        out[name] = {
+            "differs": {v: [findings[v][k]["claim"] for k in keys if k in findings[v]
+                            and findings[v][k]["verdict"] != findings[first][k]["verdict"]]
+                        for v in variants if v != first},
+            "holds_under": {k: [v for v in variants if k in findings[v] and findings[v][k]["verdict"] == "holds"]
+                            for k in keys},
+            "short_of_all": {k: [v for v in variants if k in findings[v]
+                                 and findings[v][k]["passes"] < findings[v][k]["seeds"]] for k in keys},
+            "sweep": {v: {k: _sweep(f) for k, f in findings[v].items() if f["kind"] == "as_far"} for v in variants},
+        }
+    return out
+
+
+# -- rendering
+
+
+_PLACEHOLDER = re.compile(r"\{\{(.*?)\}\}", re.S)
+
+
+def _lookup(values: Mapping[str, Any], path: str) -> Any:
+    node: Any = values
+    for part in path.strip().split("."):
+        if isinstance(node, Mapping) and part in node:
+            node = node[part]
+        elif isinstance(node, list) and part.isdigit() and int(part) < len(node):
+            node = node[int(part)]
+        else:
+            raise TemplateError(f"{{{{{path}}}}}: no value {part!r} there")
+    return node
+
+
+def _g(x: float) -> str:
+    return "nan" if x is None or not math.isfinite(x) else f"{x:.3g}"
+
+
+def _p(value: float | None, floor: bool = False) -> str:
+    if value is None:
+        return "no test"
+    if floor:
+        return f"p < {value:.2g}"
+    return f"p = {value:.2g}" if value < 0.001 else f"p = {value:.3g}"
+
+
+def _list(items: Sequence[Any]) -> str:
+    items = [f"`{i}`" if isinstance(i, str) and re.fullmatch(r"[a-z0-9_]+", i) else str(i) for i in items]
+    if not items:
+        return "none"
+    return items[0] if len(items) == 1 else ", ".join(items[:-1]) + " and " + items[-1]
+
+
+def _format(value: Any, spec: str) -> str:
+    spec = spec.strip()
+    if spec == "effect":
+        return f"{_g(value['effect'])} [{_g(value['lo'])}, {_g(value['hi'])}]"
+    if spec == "x":
+        return f"{_g(value['effect'])}x [{_g(value['lo'])}, {_g(value['hi'])}]"
+    if spec == "pct":
+        return f"{value['effect']:.0%} [{value['lo']:.0%}, {value['hi']:.0%}]"
+    if spec == "pp":
+        return (f"{100 * value['effect']:.0f} [{100 * value['lo']:.0f}, {100 * value['hi']:.0f}] "
+                "percentage points")
+    if spec == "p":
+        return _p(value["p"], value.get("p_floor", False))
+    if spec == "verdict":
+        return str(value["verdict"])
+    if spec == "passes":
+        return f"{value['passes']} of {value['seeds']} seeds"
+    if spec == "list":
+        return _list(value)
+    if spec == "minutes":
+        return f"{value / 60:.0f} minutes"
+    if spec:
+        return format(value, spec)
+    return _g(value) if isinstance(value, float) else str(value)
+
+
+def _require(values: Mapping[str, Any], text: str) -> None:
+    match = re.fullmatch(r"\s*require\s+(\S+)\s+(==|!=|<=|>=|<|>|in|notin)\s+(.+?)\s*", text, re.S)
+    if match is None:
+        raise TemplateError(f"{{{{{text}}}}}: write require PATH OP VALUE")
+    path, op, raw = match.groups()
+    got = _lookup(values, path)
+    try:
+        want: Any = float(raw)
+    except ValueError:
+        want = raw
+    ok = {"==": lambda: got == want, "!=": lambda: got != want, "<": lambda: got < want, "<=": lambda: got <= want,
+          ">": lambda: got > want, ">=": lambda: got >= want, "in": lambda: want in got,
+          "notin": lambda: want not in got}[op]()
+    if not ok:
+        raise TemplateError(f"{{{{{text.strip()}}}}} no longer holds ({path} is {got!r}): rewrite the sentence")
+
+
+def render(template: str, values: Mapping[str, Any]) -> str:
+    """``template`` with every placeholder filled from ``values`` (see the module docstring)."""
+    def fill(match: re.Match[str]) -> str:
+        body = match.group(1)
+        if body.strip().startswith("require "):
+            _require(values, body)
+            return ""
+        path, _, spec = body.partition("|")
+        return _format(_lookup(values, path), spec)
+
+    text = _PLACEHOLDER.sub(fill, template)
+    return re.sub(r"[ \t]+\n", "\n", text)  # a require at a line's end leaves no trailing blank
+
+
+def page(values: Mapping[str, Any], template: str | None = None) -> str:
+    """docs/study.md from values.json's contents."""
+    template = TEMPLATE.read_text() if template is None else template
+    return render(template, {**values, "derived": derive(values)})
+
+
+# -- running
+
+
+def _run(command: list[str]) -> None:
+    print("$", " ".join(command[1:]), flush=True)
+    subprocess.run(command, check=True, stdout=subprocess.DEVNULL, cwd=ROOT)
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--jobs", default=None, help="worker processes (default: all cores)")
-    parser.add_argument("--resume", action="store_true", help="keep finished tasks of an earlier run")
-    parser.add_argument("--only", nargs="*", default=STUDIES, help="studies to run (default: all)")
+    parser.add_argument("--resume", action="store_true", help="keep finished tasks and networks of an earlier run")
+    parser.add_argument("--only", nargs="*", default=STUDIES, help="studies to run (default: all; the others' "
+                                                                    "numbers are kept from values.json)")
+    parser.add_argument("--render-only", action="store_true", help="run nothing: render docs/study.md from "
+                                                                   "values.json")
     args = parser.parse_args(argv)
-    doc = ROOT / "docs" / "study.md"
-    text = doc.read_text()
-    figures = ROOT / "docs" / "study"
-    figures.mkdir(parents=True, exist_ok=True)
-    for name in args.only:
-        out = ROOT / "results" / "studies" / name
-        command = [sys.executable, "-m", "colony.cli", "study", str(ROOT / "studies" / f"{name}.toml"),
-                   "--out", str(out), "--quiet"]
-        command += ["--jobs", args.jobs] if args.jobs else []
-        command += ["--resume"] if args.resume else ["--force"]
-        print("$", " ".join(command[2:]), flush=True)
-        subprocess.run(command, check=True, stdout=subprocess.DEVNULL)
-        table = (out / "study.md").read_text().strip()
-        marker = re.compile(rf"(<!-- study:{name} -->\n).*?(<!-- /study:{name} -->)", re.S)
-        if not marker.search(text):
-            raise SystemExit(f"docs/study.md has no <!-- study:{name} --> ... <!-- /study:{name} --> block")
-        text = marker.sub(lambda m: m.group(1) + table + "\n" + m.group(2), text)
-        for figure in FIGURES:
-            if (out / figure).exists():
-                shutil.copyfile(out / figure, figures / f"{name}_{figure}")
-        first = next(iter(json.loads((out / "study.json").read_text())["variants"]))
-        shutil.copyfile(out / "variants" / first / "figure4_distance.png", figures / f"{name}_figure4_{first}.png")
-    doc.write_text(text)
+    start = time.perf_counter()
+    values: dict[str, Any] = json.loads(VALUES.read_text()) if VALUES.exists() else {}
+    if not args.render_only:
+        figures = ROOT / "docs" / "study"
+        figures.mkdir(parents=True, exist_ok=True)
+        for name in args.only:
+            out = ROOT / "results" / "studies" / name
+            command = [sys.executable, "-m", "colony.cli", "study", str(ROOT / "studies" / f"{name}.toml"),
+                       "--out", str(out), "--quiet"]
+            command += ["--jobs", args.jobs] if args.jobs else []
+            command += ["--resume"] if args.resume else ["--force"]
+            _run(command)
+            values[name] = collect(name, out)
+            for figure in FIGURES:
+                if (out / figure).exists():
+                    shutil.copyfile(out / figure, figures / f"{name}_{figure}")
+            first = next(iter(values[name]["variants"]))
+            shutil.copyfile(out / "variants" / first / "figure4_distance.png", figures / f"{name}_figure4_{first}.png")
+        evolved = ROOT / "results" / "evolved"
+        for fitness in FITNESSES:
+            _run([sys.executable, str(ROOT / "studies" / "evolved_networks.py"), "--fitness", fitness, "--out",
+                  str(evolved), *(["--jobs", args.jobs] if args.jobs else [])])
+            values.setdefault("evolved", {})[fitness] = _evolved(evolved / fitness)
+        values["regeneration"] = {"seconds": time.perf_counter() - start, "resumed": bool(args.resume),
+                                  "studies": list(args.only)}
+        VALUES.write_text(json.dumps(values, indent=1, sort_keys=True) + "\n")
+    DOC.write_text(page(values))
     return 0
 
 

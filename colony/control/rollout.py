@@ -95,9 +95,12 @@ class Trajectory:
             return out
         later = xy[window:]
         confined = np.ones(later.shape[:2], dtype=bool)
+        limit = cell_size * cell_size
         for k in range(1, window + 1):  # vectorised over steps and robots; window is ~100
             offset = xy[window - k : len(xy) - k] - later
-            confined &= np.hypot(offset[..., 0], offset[..., 1]) < cell_size
+            confined &= np.einsum("...i,...i->...", offset, offset) < limit
+            if not confined.any():  # a robot that keeps moving is ruled out within a few offsets
+                break
         out[window:] = confined
         return out
 

@@ -63,3 +63,8 @@ def test_non_inferiority_power_counts_the_margin():
     kwargs = dict(alpha=0.05, robots=1, rng=np.random.default_rng(6), level=0.05)
     assert power.power_at(Kind.AS_FAR, a, b, 10, margin=0.25, **kwargs) == 1.0
     assert power.power_at(Kind.AS_FAR, a, b, 10, margin=0.02, **kwargs) == 0.0
+    # Every seed above the margin, so the test always passes, but one seed far above it widens the
+    # interval below 0.75: only the resampled studies without that seed (0.9**10 = 35%) hold.
+    lone = np.array([76.0] * 9 + [300.0])
+    held = power.power_at(Kind.AS_FAR, lone, np.full(10, 100.0), 10, margin=0.25, **kwargs)
+    assert 0.25 < held < 0.5
