@@ -17,9 +17,11 @@ Template syntax (``studies/study.md.in``):
   is that finding. FORMAT is a Python format spec (``.2f``, ``.0%``, ``,``) or one of
   ``effect`` ("0.78 [0.61, 0.94]"), ``x`` ("1.25x [1.18, 1.32]"), ``pct`` ("18% [5%, 34%]"),
   ``pp`` ("56 [53, 60] percentage points"), ``p`` ("p = 0.002"), ``verdict``, ``passes``
-  ("6 of 10 seeds"), ``list`` ("a, b and c"), ``minutes``.
+  ("6 of 10 seeds"), ``list`` ("a, b and c"), ``minutes``, ``measures`` (a variant's table of
+  mean distance, robots stuck and cells visited per world and controller).
 * ``{{require PATH OP VALUE}}``: renders nothing; stops the rendering unless the value at PATH
-  compares as stated (OP one of ``== != < <= > >= in notin``; VALUE a number or text).
+  compares as stated (OP one of ``== != < <= > >= in notin``; VALUE a JSON value, another
+  PATH, or a bare word such as a verdict).
 """
 
 from __future__ import annotations
@@ -98,8 +100,11 @@ def collect(name: str, out: Path) -> dict[str, Any]:
     tables = (out / "study.md").read_text().strip().split("\n\n")
     variants = {}
     for variant, report in study["variants"].items():
+        settings = report["settings"]
         variants[variant] = {
-            "seeds": len(report["settings"]["seeds"]),
+            "seeds": len(settings["seeds"]),
+            "robots": len(settings["seeds"]) * settings["repetitions"] * settings["robots"],
+            "settings": {k: v for k, v in report["settings"].items() if k != "seeds"},
             **{f["key"]: _finding(f) for f in report["findings"]},
             "distance": report["distance"],
             "behaviour": report["behaviour"],
@@ -236,9 +241,23 @@ def _format(value: Any, spec: str) -> str:
         return _list(value)
     if spec == "minutes":
         return f"{value / 60:.0f} minutes"
+    if spec == "measures":
+        return _measures(value)
     if spec:
         return format(value, spec)
     return _g(value) if isinstance(value, float) else str(value)
+
+
+def _measures(variant: Mapping[str, Any]) -> str:
+    """A variant's pooled table: world down, controller across; mean distance (robots stuck at the end), cells visited."""
+    distance, behaviour = variant["distance"], variant["behaviour"]
+    names = list(next(iter(distance.values())))
+    lines = ["| world (steps) | " + " | ".join(names) + " |", "| --- |" + " --- |" * len(names)]
+    for world, row in distance.items():
+        steps = next(iter(row.values()))["steps"]
+        cells = [f"{row[c]['mean']:.1f} ({row[c]['stuck']}), {behaviour[world][c]['cells']:.1f}" for c in names]
+        lines.append(f"| {world.capitalize()} ({steps}) | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
 
 
 def _require(values: Mapping[str, Any], text: str) -> None:
@@ -247,10 +266,14 @@ def _require(values: Mapping[str, Any], text: str) -> None:
         raise TemplateError(f"{{{{{text}}}}}: write require PATH OP VALUE")
     path, op, raw = match.groups()
     got = _lookup(values, path)
+    want: Any
     try:
-        want: Any = float(raw)
+        want = json.loads(raw)  # a number, true/false/null, [] or a "quoted string"
     except ValueError:
-        want = raw
+        try:
+            want = _lookup(values, raw)  # another value of the page
+        except TemplateError:
+            want = raw  # a bare word: a verdict, a direction
     ok = {"==": lambda: got == want, "!=": lambda: got != want, "<": lambda: got < want, "<=": lambda: got <= want,
           ">": lambda: got > want, ">=": lambda: got >= want, "in": lambda: want in got,
           "notin": lambda: want not in got}[op]()

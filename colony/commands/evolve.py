@@ -1,4 +1,4 @@
-"""``colony evolve``: evolve the paper's network on a fitness measured in the world (CMA-ES or mutation).
+"""``colony evolve``: evolve the paper's network on a fitness measured in the world (cells visited by default).
 
 Writes, beside the weights file ``NAME.npz``: ``NAME.curve.csv`` (one row per generation, the
 columns of :data:`colony.learning.evolution.CURVE_COLUMNS`), ``NAME.curve.png`` (its plot),
@@ -32,9 +32,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--config", default=None,
                    help="TOML or JSON file of EvolutionConfig settings (penalties in world units, steps, "
                         "population, ...); flags given here override it (default: none, the defaults)")
-    p.add_argument("--fitness", choices=("distance", "floreano", "coverage"), default=None,
-                   help="what a network is scored on: distance travelled less penalties, Floreano and Mondada's "
-                        "V(1-sqrt(dv))(1-i), or grid cells visited (default: distance)")
+    p.add_argument("--fitness", choices=("coverage", "distance", "floreano"), default=None,
+                   help="what a network is scored on: grid cells visited, distance travelled less penalties, or "
+                        "Floreano and Mondada's V(1-sqrt(dv))(1-i) (default: coverage)")
     p.add_argument("--optimizer", choices=("cmaes", "mutation"), default=None,
                    help="cmaes (the cma package's CMA-ES) or mutation (the paper's eq. 6 operator as a "
                         "(1 + lambda) strategy) (default: cmaes)")

@@ -17,7 +17,10 @@ Fitness of a candidate network (:class:`Fitness`), the mean over robots of one o
   in a patch cannot raise by driving on;
 
 averaged over ``robots`` random starting poses in each of ``worlds`` layouts. Distance alone
-rewards circling as much as exploring; coverage does not. With ``fresh_worlds`` every
+rewards circling as much as exploring; coverage does not, and is the default: on defaults,
+seeds 0-9, 9 of 10 coverage-evolved networks cover at least as many cells and travel at least
+as far as the rule controller in ten unseen mazes, against 6 of 10 distance-evolved ones
+(``studies/evolved_networks.py``, docs/study.md section 7). With ``fresh_worlds`` every
 generation draws new layouts (a network cannot learn one maze by heart); without it the
 layouts are drawn once from the seed and only the poses change. All candidates of a
 generation meet the same layouts and poses, and all run in one compiled call per layout
@@ -109,7 +112,7 @@ class EvolutionConfig:
 
     Attributes:
         optimizer: ``cmaes`` or ``mutation``.
-        fitness: ``distance``, ``floreano`` or ``coverage`` (:class:`Fitness`).
+        fitness: ``coverage`` (default), ``distance`` or ``floreano`` (:class:`Fitness`).
         world: ``maze``, ``aggregate`` or ``empty``.
         world_size: side of each layout, cells.
         worlds: layouts per generation.
@@ -132,7 +135,7 @@ class EvolutionConfig:
     """
 
     optimizer: Optimizer = Optimizer.CMAES
-    fitness: Fitness = Fitness.DISTANCE
+    fitness: Fitness = Fitness.COVERAGE
     world: str = "maze"
     world_size: int = DEFAULT_WORLD_SIZE
     worlds: int = 2

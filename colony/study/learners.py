@@ -148,7 +148,8 @@ EVOLVE_GENERATIONS = 100
 
 
 def evolved_network(data: LearningInput) -> Learned:
-    """The network evolved on distance travelled in fresh layouts of the training world by CMA-ES; ignores the examples."""
+    """The network evolved by CMA-ES on ``colony evolve``'s default fitness (cells visited) in fresh layouts of the
+    training world; ignores the examples."""
     from colony.learning.evolution import EvolutionConfig, evolve
 
     c = data.config

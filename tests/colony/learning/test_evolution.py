@@ -48,7 +48,7 @@ def test_resumed_run_equals_an_uninterrupted_one(tmp_path, optimizer):
 
 
 def test_a_standing_network_scores_minus_the_stuck_penalty():
-    config = _config(stuck_penalty=7.5)
+    config = _config(fitness="distance", stuck_penalty=7.5)
     standing = np.zeros((1, MLPController.chromosome_length(7, 10, 2)))
     fitness, distance = evolution._evaluate(config, standing, evolution.scenarios(config, 0))
     assert distance[0] == 0.0
@@ -63,7 +63,7 @@ def _forward(config):
 
 
 def test_distance_fitness_subtracts_refused_moves_and_stuck_robots():
-    config = _config(refused_penalty=0.5, stuck_penalty=3.0, steps=150)
+    config = _config(fitness="distance", refused_penalty=0.5, stuck_penalty=3.0, steps=150)
     forward = _forward(config)
     cases = evolution.scenarios(config, 0)
     fitness, distance = evolution._evaluate(config, forward, cases)
@@ -82,7 +82,7 @@ def test_coverage_and_floreano_fitness_are_the_runs_measures(fitness, measure):
     got, _ = evolution._evaluate(config, forward, cases)
     runs = [evaluate_networks(w, forward, p, config.steps, n_hidden=config.hidden, bias=config.bias) for w, p in cases]
     assert got[0] == pytest.approx(np.mean([getattr(r, measure).mean() for r in runs]), rel=1e-12)
-    assert got[0] != evolution._evaluate(_config(steps=150), forward, cases)[0][0]
+    assert got[0] != evolution._evaluate(_config(fitness="distance", steps=150), forward, cases)[0][0]
 
 
 def test_the_best_possible_fitness_bounds_each_fitness():
@@ -95,7 +95,7 @@ def test_the_best_possible_fitness_bounds_each_fitness():
 
 
 def test_mutation_follows_eq6_and_keeps_only_a_better_child():
-    config = _config(optimizer="mutation", population=6)
+    config = _config(optimizer="mutation", fitness="distance", population=6)
     x0 = np.linspace(-0.1, 0.1, MLPController.chromosome_length(7, 10, 2))
     strategy = evolution._OnePlusLambda(config, x0)
     first = strategy.ask(0)
@@ -115,8 +115,8 @@ def test_mutation_follows_eq6_and_keeps_only_a_better_child():
 @pytest.mark.parametrize("optimizer", ["cmaes", "mutation"])
 def test_evolution_raises_the_distance_of_the_kept_network(optimizer):
     # Empty world, distance alone: the fitness rewards driving fast, at most 20 world units here.
-    config = _config(optimizer=optimizer, world="empty", world_size=16, worlds=1, robots=3, steps=100,
-                     generations=10, population=8, stuck_penalty=0.0, refused_penalty=0.0)
+    config = _config(optimizer=optimizer, fitness="distance", world="empty", world_size=16, worlds=1, robots=3,
+                     steps=100, generations=10, population=8, stuck_penalty=0.0, refused_penalty=0.0)
     curve = evolve(config).curve
     assert curve[-1, 5] > 3 * curve[0, 5]
     np.testing.assert_array_equal(curve[:, 4], curve[:, 5])  # no penalties: fitness is distance
@@ -167,7 +167,7 @@ def test_the_cli_names_the_default_fitness(capsys):
     with pytest.raises(SystemExit):
         cli.main(["evolve", "--help"])
     text = " ".join(capsys.readouterr().out.split())
-    assert f"grid cells visited (default: {EvolutionConfig().fitness.value})" in text
+    assert f"(default: {EvolutionConfig().fitness.value})" in text and "--fitness {coverage,distance,floreano}" in text
 
 
 def test_the_study_runs_the_gradient_and_evolved_networks_beside_the_paper_network(monkeypatch):
