@@ -16,7 +16,8 @@ Template syntax (``studies/study.md.in``):
   :func:`derive`), its keys joined by dots: ``paper_vs_project.paper.maze_neural_as_rule``
   is that finding. FORMAT is a Python format spec (``.2f``, ``.0%``, ``,``) or one of
   ``effect`` ("0.78 [0.61, 0.94]"), ``x`` ("1.25x [1.18, 1.32]"), ``pct`` ("18% [5%, 34%]"),
-  ``pp`` ("56 [53, 60] percentage points"), ``p`` ("p = 0.002"), ``verdict``, ``passes``
+  ``pp`` ("56 [53, 60] percentage points"), ``p`` ("p = 0.002"), ``verdict`` (``Verdict``
+  capitalised), ``passes``
   ("6 of 10 seeds"), ``list`` ("a, b and c"), ``minutes``, ``measures`` (a variant's table of
   mean distance, robots stuck and cells visited per world and controller).
 * ``{{require PATH OP VALUE}}``: renders nothing; stops the rendering unless the value at PATH
@@ -33,7 +34,6 @@ import re
 import shutil
 import subprocess
 import sys
-import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -149,24 +149,26 @@ def _sweep(finding: Mapping[str, Any], alpha: float = 0.05) -> dict[str, dict[st
     out = {}
     for margin in SWEEP_MARGINS:
         p = sign_flip_test(a - (1 - margin) * b, "greater", 9999, 0).value
-        out[f"{margin:.2f}"] = {"p": p, "verdict": str(decide(Kind.AS_FAR, p, (lo, hi), 1 - margin, alpha))}
+        out[f"{round(100 * margin)}"] = {"p": p, "verdict": str(decide(Kind.AS_FAR, p, (lo, hi), 1 - margin, alpha))}
     return out
 
 
 def derive(values: Mapping[str, Any]) -> dict[str, Any]:
     """What the prose says that is computed from the numbers rather than looked up.
 
-    Per study: ``differs.VARIANT`` the claims whose verdict differs from the first variant's;
+    Per study: ``differs.VARIANT`` the claims whose verdict differs from the baseline variant's;
     ``holds_under.KEY`` the variants under which a claim holds; ``short_of_all.KEY`` the
-    variants under which it fails on some seed; ``sweep.VARIANT.KEY.MARGIN`` the margin sweep of
-    the 'as well as' findings.
+    variants under which it fails on some seed; ``fails_under.KEY`` the variants under which it
+    does not hold; ``sweep.VARIANT.KEY.MARGIN`` the margin sweep of the 'as well as' findings
+    (MARGIN in percent: ``25``) and ``narrowest_margin.VARIANT.KEY`` the narrowest swept margin
+    at which one holds (percent; None if it holds at none).
     """
     out: dict[str, Any] = {}
     for name in STUDIES:
         if name not in values:
             continue
         variants = values[name]["variants"]
-        first = next(iter(variants))
+        first = values[name]["baseline"]
         keys = [k for k, v in variants[first].items() if isinstance(v, dict) and "verdict" in v]
         findings = {v: {k: f for k, f in table.items() if isinstance(f, dict) and "verdict" in f}
                     for v, table in variants.items()}
@@ -178,8 +180,13 @@ def derive(values: Mapping[str, Any]) -> dict[str, Any]:
                             for k in keys},
             "short_of_all": {k: [v for v in variants if k in findings[v]
                                  and findings[v][k]["passes"] < findings[v][k]["seeds"]] for k in keys},
+            "fails_under": {k: [v for v in variants if k in findings[v] and findings[v][k]["verdict"] != "holds"]
+                            for k in keys},
             "sweep": {v: {k: _sweep(f) for k, f in findings[v].items() if f["kind"] == "as_far"} for v in variants},
         }
+        out[name]["narrowest_margin"] = {
+            v: {k: next((int(m) for m, s in sweep.items() if s["verdict"] == "holds"), None) for k, sweep in table.items()}
+            for v, table in out[name]["sweep"].items()}
     return out
 
 
@@ -233,8 +240,9 @@ def _format(value: Any, spec: str) -> str:
                 "percentage points")
     if spec == "p":
         return _p(value["p"], value.get("p_floor", False))
-    if spec == "verdict":
-        return str(value["verdict"])
+    if spec in ("verdict", "Verdict"):
+        word = str(value["verdict"] if isinstance(value, Mapping) else value)
+        return word[0].upper() + word[1:] if spec == "Verdict" else word
     if spec == "passes":
         return f"{value['passes']} of {value['seeds']} seeds"
     if spec == "list":
@@ -289,7 +297,12 @@ def render(template: str, values: Mapping[str, Any]) -> str:
             _require(values, body)
             return ""
         path, _, spec = body.partition("|")
-        return _format(_lookup(values, path), spec)
+        try:
+            return _format(_lookup(values, path), spec)
+        except (KeyError, TypeError, ValueError) as err:
+            if isinstance(err, TemplateError):
+                raise
+            raise TemplateError(f"{{{{{body}}}}}: cannot format {err!r}") from err
 
     text = _PLACEHOLDER.sub(fill, template)
     return re.sub(r"[ \t]+\n", "\n", text)  # a require at a line's end leaves no trailing blank
@@ -309,6 +322,12 @@ def _run(command: list[str]) -> None:
     subprocess.run(command, check=True, stdout=subprocess.DEVNULL, cwd=ROOT)
 
 
+def task_seconds(out: Path) -> dict[str, float]:
+    """A study's computation: its tasks' own recorded seconds, summed (a resumed task keeps the time it took)."""
+    tasks = [json.loads(f.read_text()) for f in sorted((out / "tasks").glob("*/*.json"))]
+    return {"seconds": sum(task.get("seconds", 0.0) for task in tasks), "tasks": len(tasks)}
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--jobs", default=None, help="worker processes (default: all cores)")
@@ -318,8 +337,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--render-only", action="store_true", help="run nothing: render docs/study.md from "
                                                                    "values.json")
     args = parser.parse_args(argv)
-    start = time.perf_counter()
     values: dict[str, Any] = json.loads(VALUES.read_text()) if VALUES.exists() else {}
+    timing = values.get("regeneration", {})
     if not args.render_only:
         figures = ROOT / "docs" / "study"
         figures.mkdir(parents=True, exist_ok=True)
@@ -330,6 +349,7 @@ def main(argv: list[str] | None = None) -> int:
             command += ["--jobs", args.jobs] if args.jobs else []
             command += ["--resume"] if args.resume else ["--force"]
             _run(command)
+            timing.setdefault("studies", {})[name] = task_seconds(out)
             values[name] = collect(name, out)
             for figure in FIGURES:
                 if (out / figure).exists():
@@ -341,9 +361,13 @@ def main(argv: list[str] | None = None) -> int:
             _run([sys.executable, str(ROOT / "studies" / "evolved_networks.py"), "--fitness", fitness, "--out",
                   str(evolved), *(["--jobs", args.jobs] if args.jobs else [])])
             values.setdefault("evolved", {})[fitness] = _evolved(evolved / fitness)
-        values["regeneration"] = {"seconds": time.perf_counter() - start, "resumed": bool(args.resume),
-                                  "studies": list(args.only)}
-        VALUES.write_text(json.dumps(values, indent=1, sort_keys=True) + "\n")
+            summary = json.loads((evolved / fitness / "summary.json").read_text())
+            timing.setdefault("evolved", {})[fitness] = sum(n["evolve_seconds"] for n in summary["networks"].values())
+        timing["studies_seconds"] = sum(t["seconds"] for t in timing.get("studies", {}).values())
+        timing["evolved_seconds"] = sum(timing.get("evolved", {}).values())
+        timing["seconds"] = timing["studies_seconds"] + timing["evolved_seconds"]
+        values["regeneration"] = timing
+        VALUES.write_text(json.dumps(values, indent=1) + "\n")
     DOC.write_text(page(values))
     return 0
 

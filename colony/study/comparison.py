@@ -73,10 +73,12 @@ def contrasts(reports: Mapping[str, Mapping[str, Any]], *, baseline: str | None 
     its mean exponentiated, the factor by which the variant multiplies the baseline's per-seed
     ratio (geometric mean over seeds), with a Student t interval. For a difference or a
     fraction it is ``(a1 - b1) - (a0 - b0)``, the change in the effect. Each is tested
-    two-sided by flipping the signs of whole seeds; the p-values of the study's contrasts are
-    Holm-adjusted together unless ``adjust`` is off. Claims that compare the same per-seed
-    numbers (as far as / farther than) are tested once. ``direction`` is ``higher``, ``lower``
-    or ``n.s.``.
+    two-sided by flipping the signs of whole seeds; the p-values of one claim's contrasts (one
+    per variant) are Holm-adjusted together unless ``adjust`` is off: each claim asks whether
+    any variant changes it. A contrast that is zero on every seed (the variant leaves the
+    claim's per-seed effect as it was, as for a controller it does not touch) is no test:
+    ``identical``, direction ``same``, left out of the adjustment. Claims that compare the same per-seed numbers (as far as /
+    farther than) are tested once. ``direction`` is ``higher``, ``lower``, ``n.s.`` or ``same``.
     """
     names = list(reports)
     if not names:
@@ -113,25 +115,33 @@ def contrasts(reports: Mapping[str, Mapping[str, Any]], *, baseline: str | None 
             effect = math.exp(values.mean()) if ratio else float(values.mean())
             ci = [math.exp(lo), math.exp(hi)] if ratio else [lo, hi]
             out.append({"key": f["key"], "claim": f["claim"], "baseline": baseline, "variant": name,
+                        "identical": not np.any(values),
                         "effect": {"name": ("variant / baseline per-seed ratio (geometric mean)" if ratio
                                             else "variant - baseline per-seed effect"),
                                    "value": effect, "ci": ci, "null": 1.0 if ratio else 0.0},
                         "seeds": len(seeds), "p_raw": tested.value, "p_value": tested.value,
                         "p_floor": tested.floor, "adjustment": "none"})
-    if adjust and out:
-        for c, p in zip(out, holm([c["p_raw"] for c in out])):
-            c["p_value"] = p
-            c["adjustment"] = f"holm over {len(out)} contrasts"
+    if adjust:
+        for key in dict.fromkeys(c["key"] for c in out):  # one family per claim: its variants' contrasts
+            family = [c for c in out if c["key"] == key and not c["identical"]]
+            for c, p in zip(family, holm([c["p_raw"] for c in family])):
+                c["p_value"] = p
+                c["adjustment"] = f"holm over {len(family)} contrasts of this claim"
     for c in out:
         lo, hi = c["effect"]["ci"]
         null = c["effect"]["null"]
-        significant = c["p_value"] < alpha
-        c["direction"] = "higher" if significant and lo > null else "lower" if significant and hi < null else "n.s."
+        significant = c["p_value"] < alpha and not c["identical"]
+        c["direction"] = ("same" if c["identical"] else "higher" if significant and lo > null
+                          else "lower" if significant and hi < null else "n.s.")
     return out
 
 
 def contrast_table(found: Sequence[Mapping[str, Any]]) -> str:
-    """A Markdown table of contrasts: claims down, variants (against the baseline) across; effect [interval] p."""
+    """A Markdown table of contrasts: claims down, variants (against the baseline) across; effect [interval] p.
+
+    Claims that no variant changes (every contrast ``same runs``) are left out.
+    """
+    found = [c for c in found if not all(x["identical"] for x in found if x["key"] == c["key"])]
     if not found:
         return ""
     variants = list(dict.fromkeys(c["variant"] for c in found))
@@ -146,9 +156,11 @@ def contrast_table(found: Sequence[Mapping[str, Any]]) -> str:
                 cells.append("-")
                 continue
             lo, hi = c["effect"]["ci"]
-            word = {"higher": "higher", "lower": "lower", "n.s.": "n.s."}[c["direction"]]
+            if c["identical"]:
+                cells.append("same runs")
+                continue
             mark = "x" if c["effect"]["null"] == 1.0 else "+" if c["effect"]["value"] >= 0 else ""
-            cells.append(f"{word} {mark}{c['effect']['value']:.3g} [{lo:.3g}, {hi:.3g}] {format_p(c)}")
+            cells.append(f"{c['direction']} {mark}{c['effect']['value']:.3g} [{lo:.3g}, {hi:.3g}] {format_p(c)}")
         lines.append(f"| {text} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 

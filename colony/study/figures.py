@@ -64,13 +64,13 @@ def figure4(report: Mapping[str, Any], path: Path) -> Path:
     return path
 
 
+RATIO_KIND_NAMES = {str(k) for k in RATIO_KINDS}
 _GROUPS = (
     ("ratio (A / B); 1 = no difference (non-inferiority: 1 - margin)", lambda f: f["kind"] in RATIO_KIND_NAMES, True),
     ("fraction of robots stuck; 0 = none", lambda f: f["kind"] in ("never_stuck", "more_stuck"), False),
     ("cells", lambda f: f["kind"] == "all_move", False),
 )
 """Claims are drawn in panels by the unit of their effect size: ratios, stuck fractions, distances."""
-RATIO_KIND_NAMES = {str(k) for k in RATIO_KINDS}
 
 
 def _grouped(keys: Sequence[str], first: Mapping[str, Mapping[str, Any]]) -> list[tuple[str, list[str], bool]]:

@@ -99,12 +99,16 @@ def estimate(finding: Mapping[str, Any], *, margin: float, alpha: float, family_
     b = np.array([s["b"] for s in finding["per_seed"]])
     level = alpha / max(family_size, 1)
     rng = np.random.default_rng(seed)
-    kwargs = dict(margin=margin, level=level, alpha=alpha, robots=robots, simulations=simulations, rng=rng)
-    current = power_at(kind, a, b, finding["seeds"], **kwargs)
+
+    def at(n: int) -> float:
+        return power_at(kind, a, b, n, margin=margin, level=level, alpha=alpha, robots=robots,
+                        simulations=simulations, rng=rng)
+
+    current = at(finding["seeds"])
     curve: dict[int, float] = {}
     needed = None
     for n in grid:
-        curve[n] = power_at(kind, a, b, n, **kwargs)
+        curve[n] = at(n)
         if curve[n] >= TARGET:
             needed = n
             break

@@ -35,8 +35,10 @@ def test_a_variant_that_halves_the_ratio_on_every_seed_is_lower():
     assert c["direction"] == "lower" and c["seeds"] == 10 and c["baseline"] == "base"
     assert c["p_raw"] == pytest.approx(2 / 1024)
     assert by[("same", "r")]["direction"] == "n.s."
-    # Holm over the study's contrasts: 4 of them (2 variants x 2 claims).
-    assert c["p_value"] == pytest.approx(min(1.0, 4 * 2 / 1024)) and c["adjustment"] == "holm over 4 contrasts"
+    # Holm over one claim's contrasts (2 variants); the stuck claim's are identical runs, no test.
+    assert c["p_value"] == pytest.approx(2 * 2 / 1024) and c["adjustment"] == "holm over 2 contrasts of this claim"
+    assert by[("half", "s")]["identical"] and by[("half", "s")]["direction"] == "same"
+    assert by[("half", "s")]["adjustment"] == "none"
 
 
 def test_contrasts_pair_by_seed_not_by_position():
@@ -69,4 +71,5 @@ def test_the_tables_show_verdict_effect_interval_p_and_seeds():
     assert "| A farther than B | holds 1.4 [1.4, 1.4] p=0.00195 10/10 | REVERSED 0.7 [0.7, 0.7] p=0.00195 0/10 |" in table
     versus = contrast_table(contrasts(reports, resamples=999))
     assert versus.splitlines()[0] == "| claim: variant against one | two |"
-    assert "| A farther than B | lower x0.5 [0.5, 0.5] p=0.00391 |" in versus
+    assert "| A farther than B | lower x0.5 [0.5, 0.5] p=0.00195 |" in versus
+    assert "A never stuck" not in versus  # no variant changes it: left out

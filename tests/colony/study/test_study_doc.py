@@ -69,3 +69,25 @@ def test_a_require_that_no_longer_holds_stops_the_page(regenerate):
         regenerate.render("It holds.{{require s.f.verdict == reversed}}", values)
     with pytest.raises(regenerate.TemplateError, match="no value 'g'"):
         regenerate.render("{{s.g|x}}", values)
+
+
+def _finding(verdict, passes=10, kind="as_far", per_seed=None):
+    return {"claim": f"claim {verdict}", "kind": kind, "verdict": verdict, "passes": passes, "seeds": 10,
+            **({"per_seed": per_seed} if per_seed is not None else {})}
+
+
+def test_derived_values_list_the_variants_by_verdict_and_the_narrowest_margin(regenerate):
+    # Per seed the network travels 0.8 +- 0.01 of the rule controller: non-inferior from a 25% margin.
+    per_seed = [[100 * (0.8 + 0.01 * (-1) ** i), 100.0] for i in range(10)]
+    variants = {
+        "base": {"as": _finding("not significant", 5, per_seed=per_seed), "far": _finding("holds", 9, "farther")},
+        "other": {"as": _finding("holds", 10, per_seed=[[100.0, 100.0]] * 10), "far": _finding("not significant", 10, "farther")},
+    }
+    derived = regenerate.derive({"budget": {"baseline": "base", "variants": variants}})["budget"]
+    assert derived["differs"] == {"other": ["claim holds", "claim not significant"]}
+    assert derived["holds_under"] == {"as": ["other"], "far": ["base"]}
+    assert derived["fails_under"] == {"as": ["base"], "far": ["other"]}
+    assert derived["short_of_all"] == {"as": ["base"], "far": ["base"]}
+    assert derived["narrowest_margin"]["base"]["as"] == 25
+    assert derived["sweep"]["base"]["as"]["20"]["verdict"] == "not significant"
+    assert derived["narrowest_margin"]["other"]["as"] == 5
