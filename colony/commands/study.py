@@ -21,6 +21,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("config", help="study TOML file (see studies/)")
     p.add_argument("--out", required=True, help="results folder, created if missing")
+    p.add_argument("--baseline", default=None,
+                   help="variant every other is contrasted with, claim by claim on shared seeds (default: the first)")
     add_run_flags(p)
     add_setting_flags(p)
     p.set_defaults(run=run)
@@ -49,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
         by_variant = {name: [summary.results[(name, s)] for s in config.seeds] for name, config in configs.items()}
         from colony.study.comparison import write_study
 
-        table, written = write_study(configs, by_variant, out)
+        table, written = write_study(configs, by_variant, out, baseline=args.baseline)
     print(table)
     print_tasks(summary, out, "study")
     print(f"Wrote {', '.join(p.name for p in written)} to {out} in {time.perf_counter() - start:.1f} s")
