@@ -56,6 +56,8 @@ def test_a_robot_is_stuck_from_the_step_its_window_is_confined():
     assert first == 146 and stuck[first:, 0].all() and not stuck[:first, 0].any()
     assert t.stuck_fraction(window=100)[0] == pytest.approx((201 - first) / 200)
     assert t.stuck(window=100)[0]
+    # The default window is the study's 100 steps.
+    assert t.first_stuck().tolist() == [146] and t.stuck_fraction()[0] == pytest.approx((201 - 146) / 200)
     # A robot that keeps moving is never stuck; a run shorter than the window has no stuck step.
     assert t.first_stuck(window=100).tolist() == [first]
     assert _trajectory(moving).first_stuck(window=20).tolist() == [-1]

@@ -120,6 +120,22 @@ def test_absurd_weights_are_refused(tmp_path, value):
     assert not (tmp_path / "never.npz").exists()
 
 
+@pytest.mark.parametrize("key", ["input_scale", "output_scale"])
+@pytest.mark.parametrize("value", [0.0, -1.0])
+def test_a_scale_that_is_not_positive_is_refused(tmp_path, key, value):
+    good = saved(tmp_path / "good.npz")
+    with np.load(good) as npz:
+        arrays = {k: npz[k] for k in npz.files}
+    assert key in arrays
+    scale = np.ones_like(arrays[key])
+    scale[0] = value
+    arrays[key] = scale
+    with open(tmp_path / "w.npz", "wb") as fh:
+        np.savez(fh, **arrays)
+    with pytest.raises(ControllerFileError, match=rf"{key} must be > 0"):
+        MLPController.load(tmp_path / "w.npz")
+
+
 def test_a_recording_given_as_weights_is_named_as_one(tmp_path):
     from colony.learning.dataset import DatasetWriter
 

@@ -5,7 +5,7 @@ import pytest
 
 from colony.study.claims import Claim, Kind
 from colony.study.comparison import contrast_table, contrasts, side_by_side
-from colony.study.stats import evaluate
+from colony.study.stats import evaluate, holm
 
 RATIO = Claim("r", "A farther than B", Kind.FARTHER, "maze", "a", "b")
 STUCK = Claim("s", "A never stuck", Kind.NEVER_STUCK, "maze", "a")
@@ -73,3 +73,21 @@ def test_the_tables_show_verdict_effect_interval_p_and_seeds():
     assert versus.splitlines()[0] == "| claim: variant against one | two |"
     assert "| A farther than B | lower x0.5 [0.5, 0.5] p=0.00195 |" in versus
     assert "A never stuck" not in versus  # no variant changes it: left out
+
+
+def test_each_claims_contrasts_are_a_holm_family_of_their_own():
+    rng = np.random.default_rng(1)
+    b = rng.uniform(80, 120, 10)
+    ratios = rng.uniform(1.2, 1.6, 10)
+    base = _report(ratios * b, b)
+    half = _report(0.5 * ratios * b, b, stuck=[[1, 1]] * 10)
+    near = _report(ratios * b * rng.choice([0.9, 1.05], 10), b, stuck=[[1, 0], [0, 0]] * 5)
+    found = contrasts({"base": base, "half": half, "near": near}, resamples=999)
+    assert not any(c["identical"] for c in found) and len(found) == 4
+    for key in ("r", "s"):
+        family = [c for c in found if c["key"] == key]
+        assert [c["p_value"] for c in family] == pytest.approx(holm([c["p_raw"] for c in family]))
+        assert all(c["adjustment"] == "holm over 2 contrasts of this claim" for c in family)
+    raw = {(c["variant"], c["key"]): c["p_raw"] for c in contrasts({"base": base, "half": half, "near": near},
+                                                                     resamples=999, adjust=False)}
+    assert raw == {(c["variant"], c["key"]): c["p_raw"] for c in found}
