@@ -183,7 +183,8 @@ def _notes(f: Mapping[str, Any]) -> list[str]:
     out = []
     if "counterexamples" in f:
         c = f["counterexamples"]
-        out.append(f"{c['robots']} robots stuck on {c['seeds']} of {f['seeds']} seeds" if c["robots"]
+        robots = f"{c['robots']} robot{'s' if c['robots'] != 1 else ''}"
+        out.append(f"{robots} stuck on {c['seeds']} of {f['seeds']} seeds" if c["robots"]
                    else f"no robot stuck on any of {f['seeds']} seeds")
     if f.get("below_b") and f["verdict"] != HOLDS:
         out.append("A is significantly below B (the interval lies below 1)")
