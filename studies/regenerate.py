@@ -7,7 +7,8 @@ numbers the page uses are gathered into ``docs/study/values.json``, and ``docs/s
 ``studies/study.md.in`` rendered with them: every figure in the prose is a placeholder, and
 every qualitative word that rests on a result is guarded by a ``require``, so a rerun whose
 numbers no longer support a sentence stops with the sentence's line instead of leaving it
-wrong. ``tests/colony/study/test_study_doc.py`` renders the template with values.json again and
+wrong. The ``ppo`` study needs the ``rl`` extra (``pip install -e '.[rl]'``) and most of the
+time. ``tests/colony/study/test_study_doc.py`` renders the template with values.json again and
 checks the page is exactly that, so the prose cannot drift from its tables.
 
 Template syntax (``studies/study.md.in``):
@@ -39,7 +40,7 @@ from pathlib import Path
 from typing import Any
 
 ROOT = Path(__file__).resolve().parent.parent
-STUDIES = ("paper_vs_project", "random", "transfer", "robustness", "coverage", "budget", "learned")
+STUDIES = ("paper_vs_project", "random", "transfer", "robustness", "coverage", "budget", "learned", "ppo")
 FIGURES = ("variants.png", "transfer_heatmap.png")
 FITNESSES = ("distance", "floreano", "coverage")
 TEMPLATE = ROOT / "studies" / "study.md.in"
