@@ -127,9 +127,9 @@ def header(title: str, count: int) -> None:
     import colony
 
     primed = prime_kernel_cache()
-    count = colony.threads.parallel_threads()
-    if count > 1:
-        with colony.threads.numba_threads(count):
+    team = colony.threads.parallel_threads()
+    if team > 1:
+        with colony.threads.numba_threads(team):
             layer = numba.threading_layer()
     else:
         layer = "none (one thread)"

@@ -111,9 +111,10 @@ _RUN = (_BODY, FUNCTION_TYPE, types.float64[:, ::1], types.int64[::1], types.flo
         types.float64[:, ::1], types.float64[::1], types.int64[::1])
 """Argument types of the drivers: body, twin, params, owner, poses, steps, obs, scratch, ring, visited, tally,
 distance, refused."""
-_CELLS, _TURNING, _STUCK_STEPS, _FIRST_STUCK, _FLOREANO = range(5)
-"""Columns of ``tally``: cells visited, summed |heading change|, steps stuck, first step stuck, summed Floreano term."""
-_TALLY = 5
+_CELLS, _TURNING, _STUCK_STEPS, _FIRST_STUCK, _FLOREANO, _CONFINED = range(6)
+"""Columns of ``tally``: cells visited, summed |heading change|, steps stuck, first step stuck, summed Floreano
+term, and 1.0 while the robot is stuck at its latest pose (the stuck test's memory)."""
+_TALLY = 6
 _serial = numba.njit(cache=True, nogil=True)
 _parallel = numba.njit(cache=True, nogil=True, parallel=True)
 
@@ -164,14 +165,26 @@ def _record(i, p, x, y, old_heading, heading, cell_size, cols, ring, visited, ta
     tally[i, _TURNING] += abs(math.atan2(math.sin(turn), math.cos(turn)))
     window = keep - 1
     if p >= window:
-        # Stuck at p: every pose of the last ``window`` steps lies within a cell of this one.
-        # A moving robot leaves the cell within a few steps, so the scan mostly stops early.
-        confined = True
-        for k in range(1, window + 1):
-            other = (p - k) % keep
-            if not math.hypot(ring[i, other, 0] - x, ring[i, other, 1] - y) < cell_size:
-                confined = False
-                break
+        # Stuck at p: every pose of the last ``window`` steps lies within a cell of this one
+        # (squared distances, as Trajectory.stuck_steps compares them). A robot stuck at p - 1
+        # that has not moved since is stuck at p: its window lost a pose and gained a copy of
+        # one it had. Otherwise the poses are scanned back from p; a moving robot leaves the
+        # cell within a few steps, so the scan mostly stops early.
+        previous = slot - 1 if slot > 0 else keep - 1
+        if tally[i, _CONFINED] == 1.0 and ring[i, previous, 0] == x and ring[i, previous, 1] == y:
+            confined = True
+        else:
+            confined = True
+            limit = cell_size * cell_size
+            other = slot
+            for _ in range(window):
+                other = other - 1 if other > 0 else keep - 1
+                dx = ring[i, other, 0] - x
+                dy = ring[i, other, 1] - y
+                if not dx * dx + dy * dy < limit:
+                    confined = False
+                    break
+        tally[i, _CONFINED] = 1.0 if confined else 0.0
         if confined:
             tally[i, _STUCK_STEPS] += 1.0
             if tally[i, _FIRST_STUCK] < 0.0:
