@@ -171,9 +171,8 @@ def _record(i, p, x, y, old_heading, heading, cell_size, cols, ring, visited, ta
         # one it had. Otherwise the poses are scanned back from p; a moving robot leaves the
         # cell within a few steps, so the scan mostly stops early.
         previous = slot - 1 if slot > 0 else keep - 1
-        if tally[i, _CONFINED] == 1.0 and ring[i, previous, 0] == x and ring[i, previous, 1] == y:
-            confined = True
-        else:
+        confined = tally[i, _CONFINED] == 1.0 and ring[i, previous, 0] == x and ring[i, previous, 1] == y
+        if not confined:
             confined = True
             limit = cell_size * cell_size
             other = slot
