@@ -38,11 +38,10 @@ for budget in (1, colony.get_threads()):  # serial kernels first, the parallel o
     for interact in (False, True):
         poses = colony.random_poses(world, n, rng, min_separation=0.6 if interact else 0.0)
         swarm = colony.Swarm(world, poses, interact=interact)
-        for _ in range(4):  # the core's dispatcher loads and times each variant before it settles
-            swarm.step(swarm.sense()[:, :2])
+        swarm.step(swarm.sense()[:, :2])
         evaluate_rule(world, poses[:640], 2, interact=interact)
     evaluate_networks(world, rng.normal(0.0, 0.5, (64, 102)), np.stack([poses[:10]] * 64), 2)
-# Whatever the dispatcher chose, the parallel variants of the core run last.
+# The parallel variants of the core run last, whatever the budget.
 out = np.empty((n, 7), np.float32)
 with threads.numba_threads(max(1, colony.get_threads())):
     kernels._SENSE.parallel(swarm._solid, 1.0, swarm._poses, swarm._cos_a, swarm._sin_a, 5.0, 0.25, True, out)

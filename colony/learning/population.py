@@ -42,7 +42,6 @@ import numpy as np
 from numba import types
 from numpy.typing import ArrayLike, NDArray
 
-from colony import threads
 from colony.control.controllers import RuleController
 from colony.control.mlp import MLPController, pack_twin
 from colony.control.rollout import STUCK_WINDOW
@@ -50,19 +49,13 @@ from colony.control.twin import FUNCTION_TYPE, Twin, twin_of
 from colony import validate
 from colony.errors import ConfigError
 from colony.memory import check_memory
-from colony.sim.kernels import PARALLEL_THRESHOLD, move_robot, robot_blocked, sense_robot, sensor_directions
+from colony.sim import dispatch
+from colony.sim.kernels import move_robot, robot_blocked, sense_robot, sensor_directions
 from colony.sim.robot import RobotSpec
 from colony.sim.swarm import Swarm
 from colony.sim.world import World
 
 __all__ = ["PopulationResult", "evaluate_networks", "evaluate_controllers", "evaluate_rule", "floreano_term"]
-
-_CHUNK_ROBOTS = 8
-"""Robots per chunk of work handed to a thread."""
-_MIN_PARALLEL = 4 * _CHUNK_ROBOTS
-"""Independent robots below which the serial loop runs: fewer chunks than would keep two threads busy.
-Interacting robots meet after every step, so they go parallel only from the core's PARALLEL_THRESHOLD."""
-
 
 @dataclass(frozen=True, slots=True)
 class PopulationResult:
@@ -388,13 +381,11 @@ def _simulate(world: World, poses: NDArray, spec: RobotSpec, steps: int, interac
     args = (body, function, np.ascontiguousarray(params, dtype=np.float64), owner, flat, int(steps),
             np.empty((n, spec.num_sensors), dtype=np.float32), np.zeros((n, max(int(scratch), 1))), ring, visited,
             tally, distance, refused)
-    count = threads.parallel_threads() if n >= (PARALLEL_THRESHOLD if interact else _MIN_PARALLEL) else 1
+    # The core's rule: interacting robots' threads meet after every step, independent ones' only at the end.
+    count = dispatch.kernel_threads(n, 1 if interact else max(int(steps), 1))
     if count > 1:
-        kernel = _interacting_parallel if interact else _independent_parallel
-        # Small chunks handed out as threads free up: a thread slowed by other work on the machine
-        # holds up the rest by a few robots, not by half of them.
-        with threads.numba_threads(count), numba.parallel_chunksize(_CHUNK_ROBOTS):
-            _entry(kernel)(*args)
+        with dispatch.launch(n, count):
+            _entry(_interacting_parallel if interact else _independent_parallel)(*args)
     else:
         _entry(_interacting_serial if interact else _independent_serial)(*args)
     _confined(ring, steps % keep, min(steps, stuck_window) + 1, float(world.cell_size), stuck)

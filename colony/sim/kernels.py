@@ -4,8 +4,8 @@ These are the only implementation of the robots' physics. They work on plain arr
 (poses (N, 3) float64 ``x, y, heading`` in world units and radians; actions (N, 2)
 wheel speeds) so that :mod:`colony.sim.swarm` can batch any number of robots. Each kernel
 has a serial and a ``parallel`` (prange over robots) compilation, each from a function of its
-own; :mod:`colony.sim.dispatch` runs the serial one for small swarms and one-thread budgets, and
-otherwise whichever has lately been faster on this machine. The per-robot steps
+own; :mod:`colony.sim.dispatch` says which runs (serial for small swarms and one-thread budgets,
+else parallel in small chunks). The per-robot steps
 (:func:`sense_robot`, :func:`move_robot`, :func:`robot_blocked`) are compiled functions of
 their own, so other compiled loops (:mod:`colony.learning.population`) run the same physics.
 """

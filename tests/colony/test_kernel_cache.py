@@ -13,7 +13,7 @@ import pytest
 from numba.core.registry import CPUDispatcher
 
 import colony
-from colony.sim import kernels
+from colony.sim import dispatch, kernels
 
 
 def _dispatchers():
@@ -133,7 +133,7 @@ def test_a_budget_of_one_thread_never_calls_the_parallel_kernels(monkeypatch):
     from colony.sim.dispatch import Dispatch
 
     calls = []
-    for name in ("_SENSE", "_MOVE", "_BLOCK"):  # fresh choosers: no timing from earlier tests decides
+    for name in ("_SENSE", "_MOVE", "_BLOCK"):
         real = getattr(kernels, name)
         monkeypatch.setattr(kernels, name, Dispatch(real.serial, lambda *args, _name=name: calls.append(_name)))
     world = colony.make_world("empty", 40, seed=0)
@@ -146,8 +146,7 @@ def test_a_budget_of_one_thread_never_calls_the_parallel_kernels(monkeypatch):
         assert calls == []
         if numba.config.NUMBA_NUM_THREADS > 1:  # the same swarm on two threads takes the parallel kernels
             colony.set_threads(2)
-            for _ in range(4):  # the serial kernel is loaded and timed, then the parallel one
-                swarm.sense()
+            swarm.sense()
             assert "_SENSE" in calls
     finally:
         colony.set_threads(None)
@@ -159,7 +158,7 @@ def test_population_runs_serial_kernels_on_a_budget_of_one_thread(monkeypatch):
     from colony.learning import population
 
     world = colony.make_world("maze", 64, seed=0)
-    poses = colony.random_poses(world, population.PARALLEL_THRESHOLD, np.random.default_rng(1), min_separation=0.6)
+    poses = colony.random_poses(world, dispatch.PARALLEL_THRESHOLD, np.random.default_rng(1), min_separation=0.6)
     expected = {interact: population.evaluate_rule(world, poses, 30, interact=interact) for interact in (False, True)}
     for name in ("_independent_parallel", "_interacting_parallel"):
         monkeypatch.setattr(population, name, lambda *args, _name=name: pytest.fail(f"{_name} ran on one thread"))

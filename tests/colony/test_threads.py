@@ -82,8 +82,6 @@ def test_budget_is_restored_after_the_block():
 
 
 def test_kernels_run_on_the_budget_and_leave_numbas_count_as_it_was():
-    if numba.config.NUMBA_NUM_THREADS < 2:
-        pytest.skip("needs a numba team of two threads")
     colony.set_threads(1)
     assert threads.parallel_threads() == 1
     colony.set_threads(2)

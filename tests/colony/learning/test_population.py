@@ -11,6 +11,7 @@ from colony.control.controllers import Centre, RandomController, RuleController
 from colony.control.mlp import MLPController
 from colony.control.rollout import Trajectory, run
 from colony.errors import ConfigError
+from colony.sim import dispatch
 from colony.sim.robot import RobotSpec
 from colony.learning.population import evaluate_controllers, evaluate_networks, evaluate_rule, floreano_term
 
@@ -113,15 +114,13 @@ def test_a_network_does_the_same_alone_or_in_a_population(maze):
 
 @pytest.mark.parametrize("interact", [False, True])
 def test_results_do_not_depend_on_the_thread_count(monkeypatch, interact):
-    if numba.config.NUMBA_NUM_THREADS < 2:
-        pytest.skip("needs a numba team of two threads")
     from colony.learning import population
 
     world = colony.make_world("maze", 64, seed=1)
     rng = np.random.default_rng(8)
     chromosomes = _networks(8, seed=9)
     # Enough robots for the parallel loops (with interaction, the core's threshold), in many chunks.
-    per = population.PARALLEL_THRESHOLD // 8 if interact else 8
+    per = dispatch.PARALLEL_THRESHOLD // 8 if interact else 8
     poses = colony.random_poses(world, 8 * per, rng, min_separation=0.5).reshape(8, per, 3)
     ran = []
     for name in ("_independent_parallel", "_interacting_parallel", "_independent_serial", "_interacting_serial"):
