@@ -34,12 +34,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     exits changes neither the status nor the terminal's output.
     """
     args = _parser().parse_args(argv)
-    previous = threads.setting()
     try:
         # The compute-heavy commands have --threads: one budget for the run and its workers.
-        if getattr(args, "threads", None) is not None:
-            threads.set_threads(args.threads)
-        return int(args.run(args))
+        with threads.budget(getattr(args, "threads", None)):
+            return int(args.run(args))
     except ColonyError as err:
         print(f"colony {args.command}: error: {err}", file=sys.stderr)
         return 2
@@ -51,8 +49,6 @@ def main(argv: Sequence[str] | None = None) -> int:
             signal.signal(signal.SIGINT, signal.SIG_IGN)
         print(f"colony {args.command}: interrupted", file=sys.stderr)
         return 130
-    finally:
-        threads.set_threads(previous)
 
 
 if __name__ == "__main__":

@@ -7,8 +7,8 @@ thread the system has descheduled, and a process pool whose workers each start a
 runs ``jobs x cores`` threads on ``cores`` cores. colony therefore counts threads as one budget:
 
 * a process uses all the cores it may run on (its CPU affinity), or ``COLONY_THREADS``, or what
-  :func:`set_threads` says (``--threads`` on the command line); :func:`budget` sets it for the
-  calling thread alone, for a block;
+  :func:`set_threads` says (:func:`budget` for a block: ``--threads`` on the command line, a
+  study's task run in the calling process on its share);
 * a pool of ``jobs`` workers gives each ``budget // jobs`` threads (at least one), through the
   environment the worker starts with (:func:`worker_environment`), so its numba team is no larger;
 * a budget of one runs the serial kernels only: no thread team is ever started.
@@ -37,14 +37,12 @@ from colony.errors import ConfigError
 
 __all__ = [
     "ENV_VAR",
-    "available_cores",
     "budget",
     "get_threads",
     "numba_threads",
     "one_blas_thread",
     "parallel_threads",
     "set_threads",
-    "setting",
     "team_size",
     "worker_environment",
     "worker_threads",
@@ -54,13 +52,12 @@ ENV_VAR = "COLONY_THREADS"
 """Environment variable with the default thread budget of a colony process."""
 
 _process: int | None = None  # set_threads(); None: the default (ENV_VAR, else all available cores)
-_local = threading.local()  # .budget: a block's budget in this thread (budget())
 _team_lock = threading.Lock()
 _no_team: str | None = None  # why numba's team could not start, once it failed
 
 
 @functools.cache
-def available_cores() -> int:
+def _available_cores() -> int:
     """Cores this process may run on (its CPU affinity where the system has one)."""
     try:
         return len(os.sched_getaffinity(0))
@@ -80,6 +77,18 @@ def _check(n: object, where: str) -> int:
         return validate.integer(n, where, low=1)
     except ConfigError:
         raise ConfigError(f"{where} must be a whole number of threads >= 1, got {n!r}") from None
+
+
+def _within_team(n: object) -> int:
+    """``n`` as a budget this process can run: a whole number from 1 to numba's team."""
+    value = _check(n, "threads")
+    team = team_size()
+    if value > team:
+        raise ConfigError(
+            f"threads={value}: numba runs at most {team} threads in this process (NUMBA_NUM_THREADS={team}, "
+            f"fixed when numba was imported); give 1 to {team}, or set {ENV_VAR} before starting Python"
+        )
+    return value
 
 
 @functools.cache
@@ -105,54 +114,37 @@ def set_threads(n: int | None) -> int:
             (``NUMBA_NUM_THREADS``, fixed when numba was imported).
     """
     global _process
-    if n is None:
-        _process = None
-        return get_threads()
-    value = _check(n, "threads")
-    team = team_size()
-    if value > team:
-        raise ConfigError(
-            f"threads={value}: numba runs at most {team} threads in this process (NUMBA_NUM_THREADS={team}, "
-            f"fixed when numba was imported); give 1 to {team}, or set {ENV_VAR} before starting Python"
-        )
-    _process = value
-    return value
-
-
-def setting() -> int | None:
-    """What :func:`set_threads` last set (None: the default), to set it back later."""
-    return _process
+    _process = None if n is None else _within_team(n)
+    return get_threads()
 
 
 def get_threads() -> int:
-    """The calling thread's budget: :func:`budget`'s, else :func:`set_threads`', else ``COLONY_THREADS``,
-    else all cores; never more than numba's team in this process."""
-    override = getattr(_local, "budget", None)
-    if override is not None:
-        return override
+    """The process's budget: :func:`set_threads`', else ``COLONY_THREADS``, else all cores; never more
+    than numba's team in this process."""
     if _process is not None:
         return _process
     value = _from_environment(os.environ.get(ENV_VAR, ""))
-    return max(1, min(value if value is not None else available_cores(), team_size()))
+    return max(1, min(value if value is not None else _available_cores(), team_size()))
 
 
 @contextlib.contextmanager
 def budget(n: int | None) -> Iterator[int]:
-    """The calling thread's budget ``n`` inside the block (None: unchanged), set back after it.
+    """The process's budget ``n`` inside the block (None: unchanged), what was set before restored after it.
+
+    Process-wide like :func:`set_threads`: a thread the block starts (a study's task run in this
+    process) runs on it too.
 
     Raises:
         ConfigError: as :func:`set_threads`.
     """
-    saved = getattr(_local, "budget", None)
+    global _process
+    saved = _process
     try:
         if n is not None:
-            value = _check(n, "threads")
-            if value > team_size():
-                set_threads(value)  # raises, saying how to get a larger team
-            _local.budget = value
+            _process = _within_team(n)
         yield get_threads()
     finally:
-        _local.budget = saved
+        _process = saved
 
 
 def _start_team() -> None:
@@ -237,6 +229,9 @@ _BLAS_MIN_WORK = 65_536
 """Multiply-adds below which OpenBLAS never threads a product (its SMP_THRESHOLD_MIN)."""
 
 _blas = None  # threadpoolctl's view of the loaded BLAS libraries, found once
+_blas_lock = threading.Lock()
+_blas_users = 0  # blocks inside one_blas_thread, in every thread of the process
+_blas_limit = None  # threadpoolctl's limiter while _blas_users > 0; it restores BLAS's own count
 
 
 @contextlib.contextmanager
@@ -246,22 +241,30 @@ def one_blas_thread(work: int | None = None) -> Iterator[None]:
     BLAS splits a large product's sums differently on more threads, so results that must not
     depend on where they run (a study's task runs in this process or in a worker of one thread)
     come from one. Products too small for BLAS to thread skip the limit (setting it costs about
-    15 us), and so does a block inside another one. The limit is BLAS's own, for the whole process.
+    15 us). The limit is BLAS's own, for the whole process, so it is counted across threads: the
+    first block in sets it, the last one out lifts it, and a block in one thread never lifts it
+    under another's.
     """
-    global _blas
-    if (work is not None and work < _BLAS_MIN_WORK) or getattr(_local, "blas_limited", False):
+    global _blas, _blas_users, _blas_limit
+    if work is not None and work < _BLAS_MIN_WORK:
         yield
         return
-    if _blas is None:
-        from threadpoolctl import ThreadpoolController
+    with _blas_lock:
+        if _blas_users == 0:
+            if _blas is None:
+                from threadpoolctl import ThreadpoolController
 
-        _blas = ThreadpoolController().select(user_api="blas")
-    _local.blas_limited = True
+                _blas = ThreadpoolController().select(user_api="blas")
+            _blas_limit = _blas.limit(limits=1)
+        _blas_users += 1
     try:
-        with _blas.limit(limits=1):
-            yield
+        yield
     finally:
-        _local.blas_limited = False
+        with _blas_lock:
+            _blas_users -= 1
+            if _blas_users == 0 and _blas_limit is not None:
+                _blas_limit.restore_original_limits()
+                _blas_limit = None
 
 
 def _size_numba_team() -> None:

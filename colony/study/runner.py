@@ -207,8 +207,9 @@ Slot = Callable[[Task], "Future[dict[str, Any]]"]
 """Starts one task somewhere (this process, a pool worker, Ray) and returns its future."""
 
 
-def _here(share: int) -> Slot:
-    """Tasks run in a thread of this process, on ``share`` threads: the calling process is one of the jobs.
+def _here() -> Slot:
+    """Tasks run in a thread of this process, the calling process being one of the jobs; its budget is the
+    workers' share while they run (:func:`_run_pool`, :func:`_run_ray`).
 
     A daemon thread, so that an interrupted run does not wait for the task it leaves behind.
     """
@@ -219,8 +220,7 @@ def _here(share: int) -> Slot:
             if not future.set_running_or_notify_cancel():  # cancelled before it began
                 return
             try:
-                with threads.budget(min(share, threads.team_size())):
-                    result = _run_settings(task.config.settings(), task.seed)
+                result = _run_settings(task.config.settings(), task.seed)
             except BaseException as err:  # handed to the waiting thread, which raises it
                 future.set_exception(err)
             else:
@@ -282,8 +282,10 @@ def _run_pool(todo: Sequence[Task], finish: Callable[[Task, dict[str, Any]], Non
 
     try:
         # The workers start at their first tasks, with their share in the environment before they import numba.
-        _run_slots(todo, [_here(share)] + [worker] * (jobs - 1), finish, meanwhile,
-                   starting=_environment(threads.worker_environment(share)))
+        # This process's own task runs on a share too; its main thread only waits and writes task files meanwhile.
+        with threads.budget(share):
+            _run_slots(todo, [_here()] + [worker] * (jobs - 1), finish, meanwhile,
+                       starting=_environment(threads.worker_environment(share)))
     except BaseException:
         with _interrupts_deferred():
             _stop_pool(pool)
@@ -338,7 +340,8 @@ def _run_ray(todo: Sequence[Task], finish: Callable[[Task, dict[str, Any]], None
         if address:  # the cluster decides how many run at once
             _run_slots(todo, [worker] * len(todo), finish, meanwhile)
         else:
-            _run_slots(todo, [_here(share)] + [worker] * (jobs - 1), finish, meanwhile)
+            with threads.budget(share):
+                _run_slots(todo, [_here()] + [worker] * (jobs - 1), finish, meanwhile)
     except BaseException:
         with _interrupts_deferred():
             for ref in refs:  # on a cluster the tasks would run on after this driver left

@@ -33,7 +33,7 @@ def test_a_budget_beyond_numbas_team_says_how_to_get_one():
 
 def test_the_default_is_every_core_and_set_threads_none_restores_it():
     default = colony.get_threads()
-    assert default == min(threads.available_cores(), numba.config.NUMBA_NUM_THREADS)
+    assert default == min(len(os.sched_getaffinity(0)), numba.config.NUMBA_NUM_THREADS)
     assert colony.set_threads(1) == 1 == colony.get_threads()
     assert colony.set_threads(None) == default
 
@@ -46,7 +46,7 @@ def test_the_environment_variable_sets_the_default(monkeypatch):
     colony.set_threads(None)
     monkeypatch.setenv(threads.ENV_VAR, "many")
     with pytest.warns(RuntimeWarning, match="COLONY_THREADS='many' is not a whole number of threads"):
-        assert colony.get_threads() == min(threads.available_cores(), numba.config.NUMBA_NUM_THREADS)
+        assert colony.get_threads() == min(len(os.sched_getaffinity(0)), numba.config.NUMBA_NUM_THREADS)
 
 
 def test_the_environment_variable_sizes_numbas_team_in_a_new_process():
@@ -96,29 +96,63 @@ def test_kernels_run_on_the_budget_and_leave_numbas_count_as_it_was():
     assert numba.threading_layer() in ("tbb", "omp")  # thread-safe: never workqueue
 
 
-def test_a_block_budget_is_the_calling_threads_alone():
+def test_a_budget_block_holds_for_the_threads_it_starts_and_is_set_back():
     import threading
 
     colony.set_threads(1)
     seen = {}
-    inside, outside = threading.Event(), threading.Event()
+    with threads.budget(2):
+        worker = threading.Thread(target=lambda: seen.setdefault("other", colony.get_threads()))
+        worker.start()
+        worker.join(30)
+        assert colony.get_threads() == 2
+    assert seen["other"] == 2 and colony.get_threads() == 1
 
-    def other():
-        inside.wait(30)
-        seen["other"] = colony.get_threads()
-        outside.set()
 
-    worker = threading.Thread(target=other)
-    worker.start()
-    if numba.config.NUMBA_NUM_THREADS >= 2:
-        with threads.budget(2):
-            inside.set()
-            assert outside.wait(30)
-            assert colony.get_threads() == 2
-    else:
-        inside.set()
-    worker.join(30)
-    assert seen["other"] == 1 and colony.get_threads() == 1
+def test_a_budget_block_beyond_numbas_team_says_how_to_get_one():
+    team = numba.config.NUMBA_NUM_THREADS
+    with pytest.raises(ConfigError, match=f"at most {team} threads.*NUMBA_NUM_THREADS"), threads.budget(team + 1):
+        pass
+    assert colony.get_threads() == min(len(os.sched_getaffinity(0)), team)
+
+
+def _blas_threads():
+    from threadpoolctl import threadpool_info
+
+    return {lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"}
+
+
+def test_two_threads_never_lift_each_others_blas_limit():
+    import threading
+
+    import numpy as np
+
+    np.ones((2, 2)) @ np.ones((2, 2))  # BLAS loaded
+    before = _blas_threads()
+    first_in, second_in, first_out = threading.Event(), threading.Event(), threading.Event()
+    seen = {}
+
+    def first():
+        with threads.one_blas_thread():
+            first_in.set()
+            second_in.wait(30)
+        first_out.set()
+
+    def second():
+        first_in.wait(30)
+        with threads.one_blas_thread():
+            second_in.set()
+            first_out.wait(30)
+            seen["after the first left"] = _blas_threads()  # the first thread's block ended: still limited
+        seen["after both left"] = _blas_threads()
+
+    workers = [threading.Thread(target=first), threading.Thread(target=second)]
+    for worker in workers:
+        worker.start()
+    for worker in workers:
+        worker.join(30)
+    assert seen["after the first left"] <= {1}
+    assert seen["after both left"] == before
 
 
 class _Recorder:
@@ -127,9 +161,10 @@ class _Recorder:
 
     def limit(self, limits):
         self.limits.append(limits)
-        import contextlib
+        return self
 
-        return contextlib.nullcontext()
+    def restore_original_limits(self):
+        pass
 
 
 def test_large_network_products_run_on_one_blas_thread(monkeypatch):
