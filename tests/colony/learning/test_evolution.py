@@ -11,7 +11,7 @@ from colony import cli
 from colony.commands.evolve import output_paths
 from colony.control.mlp import MLPController
 from colony.errors import ConfigError
-from colony.learning import evolution
+from colony.learning import evolution, evolution_state, optimizers
 from colony.learning.evolution import EvolutionConfig, Fitness, Optimizer, evolve
 from colony.learning.population import evaluate_networks
 
@@ -97,7 +97,7 @@ def test_the_best_possible_fitness_bounds_each_fitness():
 def test_mutation_follows_eq6_and_keeps_only_a_better_child():
     config = _config(optimizer="mutation", fitness="distance", population=6)
     x0 = np.linspace(-0.1, 0.1, MLPController.chromosome_length(7, 10, 2))
-    strategy = evolution._OnePlusLambda(config, x0)
+    strategy = optimizers.OnePlusLambda(config, x0)
     first = strategy.ask(0)
     np.testing.assert_array_equal(first[0], x0)  # the parent is evaluated again beside its children
     # E_current = E_base: probability min(1, 1/n + HB) = 1, every weight mutates.
@@ -312,7 +312,7 @@ def test_mutated_state_files_are_refused_or_resume_exactly(tmp_path, two_generat
     from mutation import Mutator, fuzz_files
 
     state, config = two_generations
-    expected = evolution._load_state(state, config)
+    expected = evolution_state.load_state(state, config)
     deflated = tmp_path / "deflated.state.npz"
     with zipfile.ZipFile(state) as old, zipfile.ZipFile(deflated, "w", zipfile.ZIP_DEFLATED) as new:
         for name in old.namelist():
@@ -325,8 +325,13 @@ def test_mutated_state_files_are_refused_or_resume_exactly(tmp_path, two_generat
             np.testing.assert_array_equal(np.array(got), np.array(want))
 
     for original in (state, deflated):
-        outcome = fuzz_files(lambda path: evolution._load_state(path, config), original.read_bytes(), tmp_path,
+        outcome = fuzz_files(lambda path: evolution_state.load_state(path, config), original.read_bytes(), tmp_path,
                              ".state.npz", count=2000, mutator=Mutator(6, tokens), allowed=ConfigError, check=check)
         print(f"evolve state ({original.name}): {outcome}")
         assert outcome.escapes == [], outcome.escapes[:5]
         assert outcome.refused > 1800
+
+
+def test_a_setting_is_read_by_its_one_name():
+    with pytest.raises(ConfigError, match=r"unknown setting\(s\) \['n_hidden'\]"):
+        EvolutionConfig.from_mapping({"n_hidden": 5})
