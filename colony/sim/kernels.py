@@ -21,7 +21,8 @@ from colony.sim.dispatch import PARALLEL_THRESHOLD, Dispatch
 
 __all__ = [
     "PARALLEL_THRESHOLD",
-    "cast_ray", "sense", "move", "block_robots", "sense_robot", "move_robot", "robot_blocked", "sensor_directions",
+    "cast_ray", "sense", "move", "block_robots", "sense_robot", "move_robot", "robot_blocked", "hold_back",
+    "sensor_directions",
 ]
 
 _BIG = 1.0e300
@@ -252,7 +253,8 @@ def _move_parallel(solid, cell_size, poses, actions, wheel_base, dt, max_speed, 
 
 
 @numba.njit(cache=True, inline="always")
-def _hold_back(poses, new_poses, travelled, blocked, i):
+def hold_back(poses, new_poses, travelled, blocked, i):
+    """Robot i, if ``blocked``, keeps its old position and travels 0 this step (its new heading stands)."""
     if blocked[i]:
         new_poses[i, 0] = poses[i, 0]
         new_poses[i, 1] = poses[i, 1]
@@ -265,7 +267,7 @@ def _block_serial(poses, new_poses, travelled, limit, blocked):
     for i in range(poses.shape[0]):
         blocked[i] = robot_blocked(poses, new_poses, travelled, i, limit)
     for i in range(poses.shape[0]):
-        _hold_back(poses, new_poses, travelled, blocked, i)
+        hold_back(poses, new_poses, travelled, blocked, i)
 
 
 @_parallel
@@ -273,7 +275,7 @@ def _block_parallel(poses, new_poses, travelled, limit, blocked):
     for i in numba.prange(poses.shape[0]):
         blocked[i] = robot_blocked(poses, new_poses, travelled, i, limit)
     for i in numba.prange(poses.shape[0]):
-        _hold_back(poses, new_poses, travelled, blocked, i)
+        hold_back(poses, new_poses, travelled, blocked, i)
 
 
 _SENSE = Dispatch(_sense_serial, _sense_parallel)

@@ -43,7 +43,7 @@ def test_every_cached_kernel_is_compiled_from_a_function_of_its_own():
     # The walk found the kernels it is meant to guard.
     names = {name for name, _ in dispatchers}
     assert {"colony.sim.kernels._sense_serial", "colony.sim.kernels._sense_parallel",
-            "colony.learning.population._independent_serial", "colony.learning.training_kernels.full_eval"} <= names
+            "colony.learning.population_loops.independent_serial", "colony.learning.training_kernels.full_eval"} <= names
 
 
 _FILL = """
@@ -115,8 +115,8 @@ def test_small_swarms_stay_serial_after_another_process_cached_the_parallel_kern
     env.pop("COLONY_THREADS", None)
     run = dict(env=env, capture_output=True, text=True, timeout=600, check=True)
     subprocess.run([sys.executable, "-c", textwrap.dedent(_FILL)], **run)
-    for name in ("_sense_parallel", "_move_parallel", "_block_parallel", "_independent_parallel",
-                 "_interacting_parallel"):
+    for name in ("_sense_parallel", "_move_parallel", "_block_parallel", "independent_parallel",
+                 "interacting_parallel"):
         assert any(tmp_path.rglob(f"*.{name}-*.nbi")), f"the first process cached no {name}"
     out = subprocess.run([sys.executable, "-c", textwrap.dedent(_SMALL)], **run)
     seen = json.loads(out.stdout.strip().splitlines()[-1])
@@ -155,13 +155,13 @@ def test_a_budget_of_one_thread_never_calls_the_parallel_kernels(monkeypatch):
 def test_population_runs_serial_kernels_on_a_budget_of_one_thread(monkeypatch):
     import numpy as np
 
-    from colony.learning import population
+    from colony.learning import population, population_loops
 
     world = colony.make_world("maze", 64, seed=0)
     poses = colony.random_poses(world, dispatch.PARALLEL_THRESHOLD, np.random.default_rng(1), min_separation=0.6)
     expected = {interact: population.evaluate_rule(world, poses, 30, interact=interact) for interact in (False, True)}
-    for name in ("_independent_parallel", "_interacting_parallel"):
-        monkeypatch.setattr(population, name, lambda *args, _name=name: pytest.fail(f"{_name} ran on one thread"))
+    for name in ("independent_parallel", "interacting_parallel"):
+        monkeypatch.setattr(population_loops, name, lambda *args, _name=name: pytest.fail(f"{_name} ran on one thread"))
     colony.set_threads(1)
     try:
         for interact in (False, True):

@@ -114,7 +114,7 @@ def test_a_network_does_the_same_alone_or_in_a_population(maze):
 
 @pytest.mark.parametrize("interact", [False, True])
 def test_results_do_not_depend_on_the_thread_count(monkeypatch, interact):
-    from colony.learning import population
+    from colony.learning import population_loops
 
     world = colony.make_world("maze", 64, seed=1)
     rng = np.random.default_rng(8)
@@ -123,14 +123,14 @@ def test_results_do_not_depend_on_the_thread_count(monkeypatch, interact):
     per = dispatch.PARALLEL_THRESHOLD // 8 if interact else 8
     poses = colony.random_poses(world, 8 * per, rng, min_separation=0.5).reshape(8, per, 3)
     ran = []
-    for name in ("_independent_parallel", "_interacting_parallel", "_independent_serial", "_interacting_serial"):
-        monkeypatch.setattr(population, name, _logged(getattr(population, name), name, ran))
+    for name in ("independent_parallel", "interacting_parallel", "independent_serial", "interacting_serial"):
+        monkeypatch.setattr(population_loops, name, _logged(getattr(population_loops, name), name, ran))
     with colony.threads.budget(1):
         one = evaluate_networks(world, chromosomes, poses, 40, interact=interact)
     with colony.threads.budget(2):
         many = evaluate_networks(world, chromosomes, poses, 40, interact=interact)
     kind = "interacting" if interact else "independent"
-    assert ran == [f"_{kind}_serial", f"_{kind}_parallel"]
+    assert ran == [f"{kind}_serial", f"{kind}_parallel"]
     for name in ("distance", "refused", "stuck", "cells", "displacement", "turning", "stuck_steps", "first_stuck",
                  "floreano"):
         np.testing.assert_array_equal(getattr(one, name), getattr(many, name), err_msg=name)
