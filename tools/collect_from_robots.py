@@ -69,6 +69,7 @@ from colony.hardware.drive import HALTED, Drive
 from colony.learning.dataset import DatasetWriter
 from colony.sim.robot import RobotSpec
 from colony.sim.worldgen import make_world
+from colony.study.controllers import untrained
 from firmware_protocol import ProtocolError
 from firmware_protocol.host.link import LinkConfig
 from firmware_protocol.mock import FaultPlan
@@ -149,7 +150,7 @@ def collect(args: argparse.Namespace, signals: Signals) -> int:
         "cell_mm": args.cell_mm,
         "seed": args.seed,
         "world": f"mock:{args.mock_world}" if args.mock else "physical",
-        "controller": type(controller).__name__ if args.controller in ("rule", "random") else str(args.controller),
+        "controller": type(controller).__name__ if args.controller in untrained() else str(args.controller),
         "controller_params": controller.params() if hasattr(controller, "params") else {},
         "robot": asdict(spec),
         "num_sensors": spec.num_sensors,

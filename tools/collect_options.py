@@ -16,6 +16,7 @@ from colony.errors import ConfigError
 from colony.files import Staged
 from colony.hardware.calibration import Calibration
 from colony.sim.robot import RobotSpec
+from colony.study.controllers import untrained
 from firmware_protocol import COLONY_ROBOT_IDS
 from firmware_protocol.mock import FIRMWARES, FaultPlan
 from firmware_protocol.mock.faults import HARDWARE_HEALTH
@@ -128,7 +129,7 @@ def parser(prog: str, description: str) -> argparse.ArgumentParser:
                         help="with --mock: the mock robots run the Python firmware or the robots' C firmware, "
                              "compiled with the system C compiler (default python)")
     parser.add_argument("--controller", default="rule",
-                        help="rule, random, or a trained MLP weights file (.npz) (default rule)")
+                        help=f"{', '.join(untrained())}, or a trained MLP weights file (.npz) (default rule)")
     length = parser.add_mutually_exclusive_group()
     length.add_argument("--steps", type=integer_at_least(1), help="control cycles to run (default: give this "
                                                                    "or --duration)")
@@ -236,7 +237,7 @@ def check_outputs(args: argparse.Namespace) -> tuple[Output | None, Output | Non
     Without --out the run only drives the robots (``None``). Each stays this run's until it is
     committed, discarded or released.
     """
-    inputs = [*(args.serial or ()), *([args.controller] if args.controller not in ("rule", "random") else [])]
+    inputs = [*(args.serial or ()), *([args.controller] if args.controller not in untrained() else [])]
     out = None
     if args.out is not None:
         out = Output("--out", args.out)

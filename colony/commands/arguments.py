@@ -102,7 +102,10 @@ def load_controller(
         return calibrated_random(world, RuleController(), spec, speed_rng=rng, draw_rng=rng)
     path = Path(name)
     if not path.exists():
-        raise ConfigError(f"controller {name!r} is neither 'rule', 'random' nor an existing weights file (.npz)")
+        from colony.study.controllers import untrained
+
+        raise ConfigError(f"controller {name!r} is neither one of {', '.join(map(repr, untrained()))} "
+                          "nor an existing weights file (.npz)")
     return MLPController.load(path)
 
 

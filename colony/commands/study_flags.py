@@ -92,9 +92,9 @@ def add_setting_flags(parser: argparse.ArgumentParser) -> None:
         flag = "--" + f.name.replace("_", "-")
         text = _HELP[f.name].replace("%(default)s", str(default))
         if f.name == "controllers":
-            from colony.study.controllers import REGISTRY
+            from colony.study.controllers import names
 
-            text = text.format(registered=", ".join(REGISTRY))
+            text = text.format(registered=", ".join(names()))
         if isinstance(default, bool):
             group.add_argument(flag, dest=f.name, action=argparse.BooleanOptionalAction, default=None, help=text)
         else:
@@ -169,5 +169,9 @@ def config_from_args(args: argparse.Namespace, *, allow_variants: bool = False) 
         if variants and not allow_variants:
             raise ConfigError(f"config {path!r} has [variants.*]; run it with `colony study {path}`")
     base = {**base, **settings_from_flags(args)}
-    config_from_mapping(base, where=str(path or "flags"))  # refuse a bad base before any work
+    where = str(path or "flags")
+    from colony.study import controllers
+
+    # A bad base, or a controller not registered, is refused before any work.
+    controllers.check(config_from_mapping(base, where=where).controllers, f"{where}: controllers")
     return base, variants

@@ -105,8 +105,8 @@ class StudyConfig:
         actuator_noise: standard deviation of Gaussian noise added to each wheel speed, cells/s.
         interact: robots block and sense each other (paper: no); each controller and repetition
             then runs in its own swarm.
-        controllers: controllers compared: ``rule``, ``random`` and learned ones registered in
-            :mod:`colony.study.learners`.
+        controllers: controllers compared: ``rule``, ``random`` and learned ones, by their names in
+            the registry (:mod:`colony.study.controllers`, checked when a study starts).
         rule_threshold: Rule 2 fires when the summed readings fall below this, cells.
         hidden: hidden units of the network (paper: not stated).
         bias: bias terms in the network (paper, eq. 3: none).
@@ -174,13 +174,11 @@ class StudyConfig:
         set_(self, "train_world", validate.choice(self.train_world, "train_world", WorldName))
         set_(self, "test_layouts", validate.choice(self.test_layouts, "test_layouts", Layouts))
         set_(self, "acceptance", validate.choice(self.acceptance, "acceptance", Acceptance))
-        from colony.study.controllers import names
-
-        known = names()
+        # Only the names' form here: whether each is registered is checked when a study starts
+        # (colony.study.controllers.check), so that building a config loads no registry or plug-in.
         if not self.controllers or len(set(self.controllers)) != len(self.controllers):
-            raise ConfigError(f"controllers = {list(self.controllers)!r}: give distinct names among {list(known)}")
-        for name in self.controllers:
-            validate.choice(name, "controllers", known)
+            raise ConfigError(f"controllers = {list(self.controllers)!r}: give distinct names, e.g. "
+                              "['rule', 'random', 'neural']")
         if "rule" not in self.controllers:
             raise ConfigError(f"controllers = {list(self.controllers)!r}: 'rule' is needed (it is recorded and compared against)")
         if self.max_record_steps < self.train_steps:
@@ -202,13 +200,6 @@ class StudyConfig:
     def steps(self) -> dict[str, int]:
         """Test steps per world."""
         return {"maze": self.steps_maze, "aggregate": self.steps_aggregate, "empty": self.steps_empty}
-
-    @property
-    def learned(self) -> tuple[str, ...]:
-        """The controllers trained on the recorded examples, in the configured order."""
-        from colony.study.controllers import entry
-
-        return tuple(c for c in self.controllers if entry(c).learned)
 
     @property
     def notes(self) -> tuple[str, ...]:

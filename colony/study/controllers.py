@@ -18,7 +18,7 @@ entry points (``straight = "mypackage.controllers:STRAIGHT"``), which every proc
 from __future__ import annotations
 
 import re
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from importlib import metadata
 
@@ -28,7 +28,7 @@ from colony.control.random_speed import calibrated_random
 from colony.errors import ConfigError
 from colony.study.learners import Learned, LearningInput, evolved_network, gradient_network, paper_network, ppo_policy
 
-__all__ = ["ControllerEntry", "REGISTRY", "register", "entry", "names", "ENTRY_POINTS"]
+__all__ = ["ControllerEntry", "REGISTRY", "register", "entry", "names", "ENTRY_POINTS", "check", "learned", "untrained"]
 
 ENTRY_POINTS = "colony.controllers"
 """The entry-point group from which every process loads further registered controllers."""
@@ -141,3 +141,27 @@ def entry(name: str) -> ControllerEntry:
     if name not in REGISTRY:
         raise ConfigError(f"unknown controller {name!r}; registered are {', '.join(REGISTRY)}")
     return REGISTRY[name]
+
+
+def check(controllers: Sequence[str], where: str = "controllers") -> None:
+    """Refuse a controller name that is not registered (plug-ins included): a study checks this when it starts.
+
+    Raises:
+        ConfigError: naming the unknown controller and the registered ones.
+    """
+    known = names()
+    for name in controllers:
+        if name not in known:
+            raise ConfigError(f"{where}: unknown controller {name!r}; registered are {', '.join(known)} "
+                              f"(a plug-in registers more through the {ENTRY_POINTS!r} entry points)")
+
+
+def learned(controllers: Sequence[str]) -> tuple[str, ...]:
+    """Those of ``controllers`` trained on the recorded examples, in their order."""
+    return tuple(name for name in controllers if entry(name).learned)
+
+
+def untrained() -> tuple[str, ...]:
+    """Registered controllers built without a training set (``rule``, ``random``): what a command may name
+    besides a weights file."""
+    return tuple(name for name in names() if not entry(name).learned)

@@ -37,7 +37,7 @@ from tqdm import tqdm
 
 from colony import threads
 from colony.errors import ConfigError
-from colony.study import task_file
+from colony.study import controllers, task_file
 from colony.study.config import StudyConfig, config_from_mapping
 from colony.study.replicate import run_task
 
@@ -165,6 +165,8 @@ def run_tasks(
     jobs = default_jobs() if jobs is None else jobs
     if jobs < 1:
         raise ConfigError(f"--jobs {jobs}: allowed is an integer >= 1")
+    for task in tasks:  # the study starts here: every controller it names must be registered
+        controllers.check(task.config.controllers, f"variant {task.variant!r}: controllers")
     results: dict[tuple[str, int], dict[str, Any]] = {}
     recomputed: dict[Path, str] = {}
     todo: list[Task] = []

@@ -25,6 +25,7 @@ from colony.files import atomic_output, json_digest
 from colony.sim.robot import RobotSpec
 from colony.sim.worldgen import WORLD_NAMES
 from colony.study.config import StudyConfig
+from colony.study.controllers import learned
 from colony.study.replicate import TASK_FORMAT
 
 __all__ = ["path", "write", "read"]
@@ -93,7 +94,7 @@ def _check(result: Any, config: StudyConfig, seed: int) -> None:
         raise _Refused("random_speed is not [mean, spread]")
     for value in speed:
         _number(value, "random_speed")
-    training = _table(result.get("training"), "training", config.learned)
+    training = _table(result.get("training"), "training", learned(config.controllers))
     for name, info in training.items():
         _training(info, f"training.{name}")
     worlds = _table(result.get("worlds"), "worlds", [str(w) for w in WORLD_NAMES])

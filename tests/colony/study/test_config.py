@@ -49,7 +49,7 @@ def test_seeds_format_back():
     ("base_mutate_prob", 0.0, "could be 0 never ends"),
     ("base_mutate_prob", 1e-9, "number from 0.0001 to 1"),
     ("controllers", ("random", "neural"), "'rule' is needed"),
-    ("controllers", ("rule", "gradient_lbfgs"), "allowed is one of 'rule', 'random', 'neural'"),
+    ("controllers", ("rule", "rule"), "give distinct names"),
 ])
 def test_bad_values_name_key_value_and_range(key, value, allowed):
     with pytest.raises(ConfigError) as err:
@@ -203,3 +203,23 @@ def test_the_statistics_settings_do_not_change_a_tasks_key():
     assert any("N(mean, 0.5 x the rule controller's" in text for text in choices(c.replace(random_spread=0.5)))
     with pytest.raises(ConfigError, match="adjust = 'yes'"):
         StudyConfig(adjust="yes")
+
+
+def test_a_config_names_controllers_and_the_study_checks_them_against_the_registry(monkeypatch):
+    from colony.study import controllers
+
+    loaded = []
+    monkeypatch.setattr(controllers, "_load_plugins", lambda: loaded.append(1))
+    config = StudyConfig(controllers=("rule", "gradient_lbfgs"))  # built without the registry
+    assert loaded == []
+    with pytest.raises(ConfigError, match="unknown controller 'gradient_lbfgs'; registered are rule, random, neural"):
+        controllers.check(config.controllers)
+
+
+def test_a_study_refuses_an_unregistered_controller_before_any_work(tmp_path):
+    from colony.study.runner import Task, run_tasks
+
+    config = StudyConfig(seeds=(0,), controllers=("rule", "nope"))
+    with pytest.raises(ConfigError, match="variant 'default': controllers: unknown controller 'nope'"):
+        run_tasks([Task("default", config, 0)], tmp_path, jobs=1, progress=False)
+    assert not any(tmp_path.iterdir())

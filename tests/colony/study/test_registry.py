@@ -93,9 +93,10 @@ def test_the_registry_names_every_controller_and_refuses_a_clash(straight):
             ControllerEntry(device, "x", "k", lambda data: None)
     with pytest.raises(ConfigError, match="unknown controller 'nope'; registered are rule, random"):
         entry("nope")
-    with pytest.raises(ConfigError, match="allowed is one of .*'straight'"):
-        StudyConfig(controllers=("rule", "nope"))
-    assert StudyConfig(controllers=("rule", "straight")).learned == ("straight",)
+    with pytest.raises(ConfigError, match="unknown controller 'nope'; registered are .*'?straight"):
+        controllers.check(StudyConfig(controllers=("rule", "nope")).controllers)
+    assert controllers.learned(StudyConfig(controllers=("rule", "straight")).controllers) == ("straight",)
+    assert controllers.untrained()[:2] == ("rule", "random") and "straight" not in controllers.untrained()
 
 
 def test_a_broken_entry_point_is_named_and_tried_again(monkeypatch):
