@@ -26,11 +26,11 @@ def _entry_points():
     from firmware_protocol import Link
 
     assert colony.parallel_env is ColonyEnv  # a class: what it returns is itself
+    assert colony.vector_env is colony.rl.ColonyVectorEnv  # likewise
     yield colony.env
     yield colony.load_dataset
     yield colony.make_world
     yield colony.random_poses
-    yield colony.vector_env
     for cls in (colony.Swarm, ColonyEnv, Dataset, Link, colony.rl.ColonyVectorEnv):
         for name, member in inspect.getmembers(cls, inspect.isfunction):
             if not name.startswith("_"):

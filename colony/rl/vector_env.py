@@ -1,6 +1,6 @@
 """The colony as a Gymnasium ``VectorEnv`` over the batched core: one sub-environment per robot.
 
-:func:`vector_env` (also ``colony.vector_env``) documents the spaces, the autoreset semantics,
+:class:`ColonyVectorEnv` (also ``colony.vector_env``) documents the spaces, the autoreset semantics,
 seeding and every argument; ``help(colony.vector_env)`` shows it. The physics, the reward and
 the truncation are those of :func:`colony.parallel_env`, run by the same :class:`~colony.sim.swarm.Swarm`,
 without a dict per step: observations, actions and rewards stay (N, ...) arrays throughout.
@@ -39,7 +39,63 @@ def _positive(name: str, value: object) -> int:
 
 
 class ColonyVectorEnv(gymnasium.vector.VectorEnv):
-    """Gymnasium vector env of ``num_worlds`` x ``num_robots`` robots; :func:`vector_env` documents it."""
+    """The colony as a Gymnasium ``VectorEnv``: every robot is one sub-environment.
+
+    ``num_worlds`` worlds of ``num_robots`` robots each, N = ``num_worlds * num_robots`` rows,
+    world-major (row ``k * num_robots + i`` is robot i of world k). The physics, the reward and
+    the truncation are those of :func:`colony.parallel_env` (same arguments), stepped by one
+    :class:`~colony.sim.swarm.Swarm` per world; robots of different worlds never meet.
+
+    Spaces: ``single_observation_space`` ``Box(0, max_range, (7,), float32)``, range readings in
+    world units; ``single_action_space`` ``Box(-max_wheel_speed, max_wheel_speed, (2,), float32)``,
+    left and right wheel speeds in world units per second (clipped; NaN or infinity raise
+    :class:`~colony.errors.ActionError`). ``step`` takes (N, 2) actions and returns observations
+    (N, 7) float32, rewards (N,) float64 (path length travelled in the step, world units),
+    terminations (N,) bool (never), truncations (N,) bool (every robot of a world after
+    ``max_cycles`` steps) and infos ``{"pose": (N, 3) float64, "distance": (N,) float64}``, each
+    with its Gymnasium mask (``"_pose"``, ``"_distance"``).
+
+    Autoreset (Gymnasium 1.x, ``metadata["autoreset_mode"]``):
+        ``AutoresetMode.NEXT_STEP`` (default, as Gymnasium's own vector envs): the step that
+        truncates a world returns its last observations with ``truncations`` True; the next
+        ``step`` ignores that world's actions, starts its next episode and returns the first
+        observations, reward 0 and truncation False.
+        ``AutoresetMode.SAME_STEP``: the truncating step already returns the next episode's first
+        observations; the last ones are in ``infos["final_obs"]`` (object array of (7,) rows, None
+        elsewhere) and ``infos["final_info"]``, with masks ``"_final_obs"`` and ``"_final_info"``.
+
+    Seeding: ``reset(seed=s)`` seeds one ``numpy.random.Generator`` that draws, in order, every
+    generated world's layout, then every world's starting poses, then sensor noise and the poses
+    of later episodes; the same seed gives the same run, bit for bit. A later episode keeps its
+    world's layout (as ``parallel_env.reset()`` without a seed does) unless ``fresh_layouts``. With
+    one world, ``reset(seed=s)`` gives the same world and poses as ``parallel_env(...).reset(seed=s)``.
+    ``reset(options={"poses": (N, 3)})`` places every robot exactly (x, y, heading; free cells).
+
+    Args:
+        world: ``"maze"``, ``"aggregate"``, ``"empty"`` (generated from the seed), a
+            :class:`~colony.sim.world.World` or a text map path (the same in every world).
+        num_robots: robots per world (>= 1).
+        num_worlds: independent worlds in the vector env (>= 1).
+        world_size, max_cycles, interact, sensor_noise, robot, world_params, cell_size: as
+            :func:`colony.parallel_env`.
+        autoreset_mode: ``AutoresetMode.NEXT_STEP`` or ``AutoresetMode.SAME_STEP`` (or their values).
+        fresh_layouts: a generated world gets a new layout at every autoreset (from the same generator).
+
+    Raises:
+        ConfigError: an argument out of range; the message names it and the allowed values.
+
+    Example:
+
+        >>> import colony
+        >>> from colony.controllers import RuleController
+        >>> envs = colony.vector_env(world="maze", num_robots=1000, max_cycles=1000)
+        >>> observations, infos = envs.reset(seed=0)
+        >>> rule = RuleController()
+        >>> for _ in range(100):
+        ...     observations, rewards, terminations, truncations, infos = envs.step(rule.act(observations))
+        >>> observations.shape, rewards.shape, bool(truncations.any())
+        ((1000, 7), (1000,), False)
+    """
 
     metadata: dict[str, Any] = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
 
@@ -240,80 +296,5 @@ class ColonyVectorEnv(gymnasium.vector.VectorEnv):
         infos["_final_info"] = mask.copy()
 
 
-def vector_env(
-    world: str | os.PathLike[str] | World = "maze",
-    num_robots: int = 10,
-    *,
-    num_worlds: int = 1,
-    world_size: int = DEFAULT_WORLD_SIZE,
-    max_cycles: int = 1000,
-    interact: bool = False,
-    sensor_noise: float = 0.0,
-    robot: RobotSpec | None = None,
-    world_params: Mapping[str, Any] | None = None,
-    cell_size: float = 1.0,
-    autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
-    fresh_layouts: bool = False,
-) -> ColonyVectorEnv:
-    """The colony as a Gymnasium ``VectorEnv``: every robot is one sub-environment.
-
-    ``num_worlds`` worlds of ``num_robots`` robots each, N = ``num_worlds * num_robots`` rows,
-    world-major (row ``k * num_robots + i`` is robot i of world k). The physics, the reward and
-    the truncation are those of :func:`colony.parallel_env` (same arguments), stepped by one
-    :class:`~colony.sim.swarm.Swarm` per world; robots of different worlds never meet.
-
-    Spaces: ``single_observation_space`` ``Box(0, max_range, (7,), float32)``, range readings in
-    world units; ``single_action_space`` ``Box(-max_wheel_speed, max_wheel_speed, (2,), float32)``,
-    left and right wheel speeds in world units per second (clipped; NaN or infinity raise
-    :class:`~colony.errors.ActionError`). ``step`` takes (N, 2) actions and returns observations
-    (N, 7) float32, rewards (N,) float64 (path length travelled in the step, world units),
-    terminations (N,) bool (never), truncations (N,) bool (every robot of a world after
-    ``max_cycles`` steps) and infos ``{"pose": (N, 3) float64, "distance": (N,) float64}``, each
-    with its Gymnasium mask (``"_pose"``, ``"_distance"``).
-
-    Autoreset (Gymnasium 1.x, ``metadata["autoreset_mode"]``):
-        ``AutoresetMode.NEXT_STEP`` (default, as Gymnasium's own vector envs): the step that
-        truncates a world returns its last observations with ``truncations`` True; the next
-        ``step`` ignores that world's actions, starts its next episode and returns the first
-        observations, reward 0 and truncation False.
-        ``AutoresetMode.SAME_STEP``: the truncating step already returns the next episode's first
-        observations; the last ones are in ``infos["final_obs"]`` (object array of (7,) rows, None
-        elsewhere) and ``infos["final_info"]``, with masks ``"_final_obs"`` and ``"_final_info"``.
-
-    Seeding: ``reset(seed=s)`` seeds one ``numpy.random.Generator`` that draws, in order, every
-    generated world's layout, then every world's starting poses, then sensor noise and the poses
-    of later episodes; the same seed gives the same run, bit for bit. A later episode keeps its
-    world's layout (as ``parallel_env.reset()`` without a seed does) unless ``fresh_layouts``. With
-    one world, ``reset(seed=s)`` gives the same world and poses as ``parallel_env(...).reset(seed=s)``.
-    ``reset(options={"poses": (N, 3)})`` places every robot exactly (x, y, heading; free cells).
-
-    Args:
-        world: ``"maze"``, ``"aggregate"``, ``"empty"`` (generated from the seed), a
-            :class:`~colony.sim.world.World` or a text map path (the same in every world).
-        num_robots: robots per world (>= 1).
-        num_worlds: independent worlds in the vector env (>= 1).
-        world_size, max_cycles, interact, sensor_noise, robot, world_params, cell_size: as
-            :func:`colony.parallel_env`.
-        autoreset_mode: ``AutoresetMode.NEXT_STEP`` or ``AutoresetMode.SAME_STEP`` (or their values).
-        fresh_layouts: a generated world gets a new layout at every autoreset (from the same generator).
-
-    Raises:
-        ConfigError: an argument out of range; the message names it and the allowed values.
-
-    Example::
-
-        import numpy as np
-        import colony
-        from colony.controllers import RuleController
-
-        envs = colony.vector_env(world="maze", num_robots=1000, max_cycles=1000)
-        observations, infos = envs.reset(seed=0)
-        rule = RuleController()
-        for _ in range(100):
-            observations, rewards, terminations, truncations, infos = envs.step(rule.act(observations))
-    """
-    return ColonyVectorEnv(
-        world, num_robots, num_worlds=num_worlds, world_size=world_size, max_cycles=max_cycles, interact=interact,
-        sensor_noise=sensor_noise, robot=robot, world_params=world_params, cell_size=cell_size,
-        autoreset_mode=autoreset_mode, fresh_layouts=fresh_layouts,
-    )
+vector_env = ColonyVectorEnv
+"""``colony.vector_env``: the class itself, as ``colony.parallel_env`` is :class:`~colony.sim.env.ColonyEnv`."""

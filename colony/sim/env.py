@@ -94,18 +94,19 @@ class ColonyEnv(ParallelEnv[str, Observation, NDArray[np.float32]]):
     Raises:
         ConfigError: an argument out of range; the message names it and the allowed values.
 
-    Example::
+    Example:
 
-        import numpy as np
-        import colony
-        from colony.controllers import RuleController
-
-        env = colony.parallel_env(world="maze", num_robots=10, max_cycles=1000)
-        observations, infos = env.reset(seed=0)
-        rule = RuleController()
-        while env.agents:
-            actions = dict(zip(env.agents, rule.act(np.stack([observations[a] for a in env.agents]))))
-            observations, rewards, terminations, truncations, infos = env.step(actions)
+        >>> import numpy as np
+        >>> import colony
+        >>> from colony.controllers import RuleController
+        >>> env = colony.parallel_env(world="maze", num_robots=10, max_cycles=1000)
+        >>> observations, infos = env.reset(seed=0)
+        >>> rule = RuleController()
+        >>> while env.agents:
+        ...     actions = dict(zip(env.agents, rule.act(np.stack([observations[a] for a in env.agents]))))
+        ...     observations, rewards, terminations, truncations, infos = env.step(actions)
+        >>> len(truncations), all(truncations.values())
+        (10, True)
     """
 
     metadata: dict[str, Any] = {

@@ -14,7 +14,8 @@ from colony.rl.sb3 import ScaledObservations
 from colony.rl.ppo import PPOSettings, PolicyController, policy_controller, train_ppo
 from colony.study.learners import ppo_policy
 from colony.study.config import StudyConfig
-from colony.study.controllers import REGISTRY, learned
+from colony.study import controllers
+from colony.study.controllers import REGISTRY
 from colony.study.learners import LearningInput
 from colony.study.replicate import record
 
@@ -63,7 +64,7 @@ def test_training_with_the_same_seed_gives_the_same_policy():
 
 def test_the_study_learner_returns_a_controller_and_json_facts():
     config = StudyConfig(seeds=(0,), controllers=("rule", "ppo"), world_size=12, steps_maze=16, train_steps=5)
-    assert "ppo" in REGISTRY and learned(config.controllers) == ("ppo",)
+    assert "ppo" in REGISTRY and controllers.learned(config.controllers) == ("ppo",)
     world = colony.make_world("maze", 12, seed=0)
     rule = RuleController()
     recording = record(world, rule, colony.RobotSpec(), config, np.random.default_rng(0))
