@@ -18,7 +18,7 @@ from typing import Any
 from colony import validate
 from colony.errors import ConfigError
 from colony.sim.robot import RobotSpec
-from colony.sim.worldgen import DEFAULT_WORLD_SIZE, WorldName
+from colony.sim.worldgen import DEFAULT_WORLD_SIZE, MIN_WORLD_SIZE, WorldName
 
 __all__ = ["Optimizer", "Fitness", "EvolutionConfig"]
 
@@ -95,7 +95,7 @@ class EvolutionConfig:
         set_(self, "optimizer", validate.choice(self.optimizer, "EvolutionConfig.optimizer", Optimizer))
         set_(self, "fitness", validate.choice(self.fitness, "EvolutionConfig.fitness", Fitness))
         set_(self, "world", validate.choice(self.world, "EvolutionConfig.world", WorldName))
-        for name, low in (("world_size", 5), ("worlds", 1), ("robots", 1), ("steps", 1), ("generations", 1),
+        for name, low in (("world_size", MIN_WORLD_SIZE), ("worlds", 1), ("robots", 1), ("steps", 1), ("generations", 1),
                           ("population", 2), ("hidden", 1), ("seed", 0)):
             set_(self, name, validate.integer(getattr(self, name), f"EvolutionConfig.{name}", low=low))
         for name in ("fresh_worlds", "bias"):

@@ -63,6 +63,7 @@ from colony.memory import check_memory
 from colony.learning.training_kernels import Evaluation, dataset_trials, example_trials
 
 __all__ = [
+    "PAPER_MUTATION_RANGE",
     "Acceptance",
     "StopReason",
     "TrainingConfig",
@@ -94,6 +95,9 @@ class StopReason(enum.StrEnum):
     TIME = "time"
     """The wall-time budget ``max_seconds`` ran out."""
 
+
+PAPER_MUTATION_RANGE = (0.01, 0.05)
+"""Section III: mutation magnitudes were on average 1% to 5% of the initial weight magnitudes."""
 
 PAPER_TRAINING = {"bias": False, "acceptance": Acceptance.EXAMPLE}
 """The settings Section III states that the defaults of :class:`TrainingConfig` do not follow:
@@ -158,7 +162,7 @@ class TrainingConfig:
                                                         high=1))
         set_(self, "mutation_fraction", validate.real(self.mutation_fraction, name("mutation_fraction"), above=0,
                                                      high=1))
-        if not 0.01 <= self.mutation_fraction <= 0.05:
+        if not PAPER_MUTATION_RANGE[0] <= self.mutation_fraction <= PAPER_MUTATION_RANGE[1]:
             warnings.warn(
                 f"TrainingConfig.mutation_fraction = {self.mutation_fraction!r} lies outside the paper's "
                 "1% to 5% of the initial weight magnitude", stacklevel=3,

@@ -30,7 +30,7 @@ from colony.sim.robot import RobotSpec
 from colony.memory import check_memory
 from colony.sim.swarm import Swarm, check_separation, random_poses, robot_memory
 from colony.sim.world import World
-from colony.sim.worldgen import DEFAULT_WORLD_SIZE, WORLD_NAMES, resolve_world
+from colony.sim.worldgen import DEFAULT_WORLD_SIZE, MIN_WORLD_SIZE, WORLD_NAMES, resolve_world
 
 __all__ = ["ColonyEnv", "Observation", "StepResult", "env", "parallel_env"]
 
@@ -81,7 +81,7 @@ class ColonyEnv(ParallelEnv[str, Observation, NDArray[np.float32]]):
         world: ``"maze"``, ``"aggregate"``, ``"empty"`` (generated from the reset seed), a
             :class:`~colony.sim.world.World`, or the path of a text map (``#`` solid, ``.`` free).
         num_robots: n, the number of robots (>= 1).
-        world_size: side m of a generated world, in cells (>= 3; default 40).
+        world_size: side m of a generated world, in cells (>= 3, ``MIN_WORLD_SIZE``; default 40).
         max_cycles: steps before truncation (>= 1).
         render_mode: ``None``, ``"rgb_array"`` or ``"human"``.
         interact: robots are discs that block each other and show up on each other's sensors.
@@ -136,7 +136,7 @@ class ColonyEnv(ParallelEnv[str, Observation, NDArray[np.float32]]):
         if render_mode is not None:
             validate.choice(render_mode, "render_mode", self.metadata["render_modes"])
         sensor_noise = validate.real(sensor_noise, "sensor_noise", low=0)
-        world_size = validate.integer(world_size, "world_size", low=3)
+        world_size = validate.integer(world_size, "world_size", low=MIN_WORLD_SIZE)
         self.robot = robot if robot is not None else RobotSpec()
         self.world_source = world
         self.world_size = int(world_size)

@@ -17,6 +17,7 @@ from colony.sim.world import World
 
 __all__ = [
     "DEFAULT_WORLD_SIZE",
+    "MIN_WORLD_SIZE",
     "WORLD_NAMES",
     "WorldName",
     "maze_world",
@@ -30,6 +31,10 @@ __all__ = [
 DEFAULT_WORLD_SIZE = 40
 """Default side m of the m-by-m worlds, in cells; close to the look of the paper's Figure 2."""
 
+MIN_WORLD_SIZE = 3
+"""Smallest side of a generated world, cells: a solid outer ring around at least one free cell. The one
+floor every setting of a world's size (env, vector env, evolution, study) is checked against."""
+
 
 GENERATOR_BYTES_PER_CELL = 48
 """Memory a generator uses per cell, bytes: a dozen boolean grids of the flood fill and door
@@ -37,7 +42,7 @@ search, and (iy, ix) int64 indices of the free cells, in the generator and in th
 
 
 def _check_size(size: int) -> int:
-    size = validate.integer(size, "world_size", low=3)
+    size = validate.integer(size, "world_size", low=MIN_WORLD_SIZE)
     check_memory(size**2 * GENERATOR_BYTES_PER_CELL, f"a {size}x{size}-cell world")
     return size
 

@@ -27,8 +27,8 @@ from typing import Any
 
 from colony import validate
 from colony.errors import ConfigError
-from colony.learning.training import Acceptance
-from colony.sim.worldgen import WorldName
+from colony.learning.training import PAPER_MUTATION_RANGE, Acceptance
+from colony.sim.worldgen import MIN_WORLD_SIZE, WorldName
 
 __all__ = [
     "Layouts",
@@ -46,8 +46,6 @@ __all__ = [
     "choices",
 ]
 
-PAPER_MUTATION_RANGE = (0.01, 0.05)
-"""Section III: mutation magnitudes were on average 1% to 5% of the initial weight magnitudes."""
 
 
 class Layouts(enum.StrEnum):
@@ -287,7 +285,7 @@ _INF = math.inf
 _RANGES: dict[str, tuple[str, float, float]] = {
     "robots": ("int", 1, 10_000),
     "repetitions": ("int", 1, 1_000),
-    "world_size": ("int", 8, 1_000),
+    "world_size": ("int", MIN_WORLD_SIZE, 1_000),
     "train_steps": ("int", 1, 1_000_000),
     "min_corner_escapes": ("int", 0, 1_000_000),
     "max_record_steps": ("int", 1, 1_000_000),
