@@ -27,7 +27,7 @@ def test_errors_are_messages_not_tracebacks(tmp_path, capsys):
     assert cli.main(["train", str(tmp_path / "missing.cds"), "--out", str(tmp_path / "n.npz")]) == 2
     assert "does not exist" in capsys.readouterr().err
     assert cli.main(["render", "--controller", "nonsense.npz", "--out", str(tmp_path)]) == 2
-    assert "neither 'rule', 'random'" in capsys.readouterr().err
+    assert "neither one of 'rule', 'random' nor an existing weights file" in capsys.readouterr().err
 
 
 def test_training_uses_the_robot_the_data_was_recorded_with():

@@ -122,12 +122,14 @@ def _blas_threads():
     return {lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"}
 
 
-def test_two_threads_never_lift_each_others_blas_limit():
+def test_two_threads_never_lift_each_others_blas_limit(monkeypatch):
     import threading
 
     import numpy as np
 
     np.ones((2, 2)) @ np.ones((2, 2))  # BLAS loaded
+    # The libraries loaded now (scipy may have brought its own OpenBLAS since colony first looked).
+    monkeypatch.setattr(threads, "_blas", None)
     before = _blas_threads()
     first_in, second_in, first_out = threading.Event(), threading.Event(), threading.Event()
     seen = {}

@@ -47,7 +47,7 @@ def test_collect_train_and_drive_with_the_trained_controller(wire, firmware, tmp
     [
         (["--interface", "socketcan", "--channel", "nosuchcan0"], "cannot open CAN interface"),
         (["--serial", "/dev/nonexistent-tty"], "cannot open serial port"),
-        (["--mock", "can", "--controller", "missing.npz"], "neither 'rule', 'random'"),
+        (["--mock", "can", "--controller", "missing.npz"], "neither one of 'rule', 'random'"),
         (["--mock", "can", "--rate", "5000"], "loads the bus"),
         (["--mock", "serial", "--baudrate", "115200"], "115200"),
         (["--mock", "can", "--mock-faults", "drop"], "name=value"),
