@@ -54,6 +54,7 @@ ENV_VAR = "COLONY_THREADS"
 _process: int | None = None  # set_threads(); None: the default (ENV_VAR, else all available cores)
 _team_lock = threading.Lock()
 _no_team: str | None = None  # why numba's team could not start, once it failed
+_team_started = False  # numba's team runs (read without the lock: once True, it stays so)
 
 
 @functools.cache
@@ -152,21 +153,22 @@ def _start_team() -> None:
     import numba
     from numba.np.ufunc import parallel
 
+    global _team_started
     with _team_lock:
-        if getattr(parallel, "_is_initialized", False):
-            return
-        config = numba.config
-        if "NUMBA_THREADING_LAYER" in os.environ or getattr(config, "THREADING_LAYER") != "default":
-            numba.get_num_threads()  # the user's layer
-            return
-        try:
-            setattr(config, "THREADING_LAYER", "tbb")
-            numba.get_num_threads()
-        except (ValueError, ImportError):
-            # Read by libgomp when it loads, which is now.
-            os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
-            setattr(config, "THREADING_LAYER", "omp")
-            numba.get_num_threads()
+        if not getattr(parallel, "_is_initialized", False):
+            config = numba.config
+            if "NUMBA_THREADING_LAYER" in os.environ or getattr(config, "THREADING_LAYER") != "default":
+                numba.get_num_threads()  # the user's layer
+            else:
+                try:
+                    setattr(config, "THREADING_LAYER", "tbb")
+                    numba.get_num_threads()
+                except (ValueError, ImportError):
+                    # Read by libgomp when it loads, which is now.
+                    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+                    setattr(config, "THREADING_LAYER", "omp")
+                    numba.get_num_threads()
+        _team_started = True
 
 
 def parallel_threads() -> int:
@@ -178,35 +180,48 @@ def parallel_threads() -> int:
     return threads
 
 
-@contextlib.contextmanager
-def numba_threads(count: int) -> Iterator[int]:
+class numba_threads:
     """Run the block's parallel kernels on ``count`` threads of numba's team, started if need be.
 
+    ``with numba_threads(count) as used:`` gives the count used (1 where no team could start).
     numba's count is per calling thread; it is set back after the block, so a caller's own
-    ``numba.set_num_threads`` survives colony's kernels.
+    ``numba.set_num_threads`` survives colony's kernels. A class rather than a generator: the core
+    enters it around each of its kernel calls, where a generator's microseconds are a measurable
+    share of a step of 1,000 robots (``docs/performance.md``).
     """
-    global _no_team
-    import numba
 
-    if count <= 1:  # a serial kernel needs no team
-        yield 1
-        return
-    try:
-        _start_team()
-    except (ValueError, ImportError) as err:  # numba: "No threading layer could be loaded"
-        _no_team = str(err)
-        warnings.warn(f"colony runs its kernels on one thread: numba found no thread-safe threading layer "
-                      f"({_no_team.splitlines()[0]}); pip install tbb", RuntimeWarning, stacklevel=3)
-        count = 1
-    if count == 1 and _no_team is not None:
-        yield 1
-        return
-    previous = numba.get_num_threads()
-    numba.set_num_threads(count)
-    try:
-        yield count
-    finally:
-        numba.set_num_threads(previous)
+    __slots__ = ("count", "_restore")
+
+    def __init__(self, count: int) -> None:
+        self.count = count
+        self._restore = 0  # numba's count before the block; 0: nothing to set back
+
+    def __enter__(self) -> int:
+        global _no_team
+        if self.count <= 1 or _no_team is not None:  # a serial kernel needs no team
+            return 1
+        if not _team_started:
+            try:
+                _start_team()
+            except (ValueError, ImportError) as err:  # numba: "No threading layer could be loaded"
+                _no_team = str(err)
+                warnings.warn(f"colony runs its kernels on one thread: numba found no thread-safe threading layer "
+                              f"({_no_team.splitlines()[0]}); pip install tbb", RuntimeWarning, stacklevel=2)
+                return 1
+        import numba
+
+        previous = numba.get_num_threads()
+        if previous != self.count:
+            numba.set_num_threads(self.count)
+            self._restore = previous
+        return self.count
+
+    def __exit__(self, *exc: object) -> None:
+        if self._restore:
+            import numba
+
+            numba.set_num_threads(self._restore)
+            self._restore = 0
 
 
 def worker_threads(jobs: int) -> int:

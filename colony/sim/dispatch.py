@@ -20,8 +20,7 @@ variant (``docs/performance.md`` has the figures).
 
 from __future__ import annotations
 
-import contextlib
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from typing import Any
 
 from colony import threads
@@ -46,14 +45,31 @@ def kernel_threads(robots: int, steps: int = 1) -> int:
     return threads.parallel_threads()
 
 
-@contextlib.contextmanager
-def launch(robots: int, count: int) -> Iterator[None]:
-    """Run the block's parallel kernels over ``robots`` robots on ``count`` threads, in small dynamic chunks."""
-    import numba
+class launch:
+    """Run the block's parallel kernels over ``robots`` robots on ``count`` threads, in small dynamic chunks.
 
-    chunk = max(MIN_CHUNK_ROBOTS, robots // (max(count, 1) * _CHUNKS_PER_THREAD))
-    with threads.numba_threads(count), numba.parallel_chunksize(chunk):
-        yield
+    numba's chunk size (per calling thread) is set back after the block. A class, as
+    :class:`colony.threads.numba_threads` is: it is entered around every parallel kernel call.
+    """
+
+    __slots__ = ("chunk", "_team", "_restore")
+
+    def __init__(self, robots: int, count: int) -> None:
+        self.chunk = max(MIN_CHUNK_ROBOTS, robots // (max(count, 1) * _CHUNKS_PER_THREAD))
+        self._team = threads.numba_threads(count)
+        self._restore = 0
+
+    def __enter__(self) -> None:
+        import numba
+
+        self._team.__enter__()
+        self._restore = numba.set_parallel_chunksize(self.chunk)
+
+    def __exit__(self, *exc: object) -> None:
+        import numba
+
+        numba.set_parallel_chunksize(self._restore)
+        self._team.__exit__(*exc)
 
 
 class Dispatch:

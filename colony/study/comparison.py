@@ -23,9 +23,11 @@ from colony.files import write_text
 from colony.sim.worldgen import WORLD_NAMES, WorldName
 from colony.study.config import StudyConfig
 from colony.study.figures import figure4, transfer_heatmap, variants_figure
-from colony.study.report import format_p, summary_lines, variant_report, write_results, write_robots_csv
-from colony.study.stats import RATIO_KINDS, Verdict, holm, mean_interval, sign_flip_test
 from colony.study.claims import Kind
+from colony.study.finding import Finding
+from colony.study.kinds import KINDS, Scale
+from colony.study.report import format_p, summary_lines, variant_report, write_results, write_robots_csv
+from colony.study.stats import holm, mean_interval, sign_flip_test
 
 __all__ = ["side_by_side", "transfer_matrix", "contrasts", "contrast_table", "write_study"]
 
@@ -36,18 +38,18 @@ def side_by_side(reports: Mapping[str, Mapping[str, Any]]) -> str:
     claims: dict[str, str] = {}
     for report in reports.values():
         for f in report["findings"]:
-            claims.setdefault(f["key"], f["claim"])
+            claims.setdefault(f.key, f.claim)
     lines = ["| claim | " + " | ".join(names) + " |", "| --- |" + " --- |" * len(names)]
     for key, text in claims.items():
         cells = []
         for name in names:
-            f = next((g for g in reports[name]["findings"] if g["key"] == key), None)
+            f = next((g for g in reports[name]["findings"] if g.key == key), None)
             if f is None:
                 cells.append("-")
                 continue
-            lo, hi = f["effect"]["ci"]
-            cells.append(f"{Verdict(f['verdict']).short} {f['effect']['value']:.3g} [{lo:.3g}, {hi:.3g}] "
-                         f"{format_p(f)} {f['passes']}/{f['seeds']}")
+            lo, hi = f.effect.ci
+            cells.append(f"{f.verdict.short} {f.effect.value:.3g} [{lo:.3g}, {hi:.3g}] "
+                         f"{format_p(f.p_value, f.p_floor)} {f.passes}/{f.seeds}")
         lines.append(f"| {text} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -59,7 +61,7 @@ def _contrast_values(kind: Kind, base: Mapping[int, tuple[float, float]], other:
     b0 = np.array([base[s][1] for s in seeds])
     a1 = np.array([other[s][0] for s in seeds])
     b1 = np.array([other[s][1] for s in seeds])
-    if kind in RATIO_KINDS:
+    if KINDS[kind].scale is Scale.RATIO:
         if min(a0.min(), b0.min(), a1.min(), b1.min()) <= 0:
             return None  # a ratio of 0 has no logarithm: no contrast
         return np.log(a1 / b1) - np.log(a0 / b0)
@@ -89,21 +91,22 @@ def contrasts(reports: Mapping[str, Mapping[str, Any]], *, baseline: str | None 
         from colony.errors import ConfigError
 
         raise ConfigError(f"--baseline {baseline!r} is not a variant of this study; variants are {', '.join(names)}")
-    base = {f["key"]: f for f in reports[baseline]["findings"]}
+    base: dict[str, Finding] = {f.key: f for f in reports[baseline]["findings"]}
     out: list[dict[str, Any]] = []
     for name in names:
         if name == baseline:
             continue
         seen: set[tuple] = set()
         for f in reports[name]["findings"]:
-            g = base.get(f["key"])
+            g = base.get(f.key)
             if g is None:
                 continue
-            kind = Kind(f["kind"])
-            b0 = {s["seed"]: (s["a"], s["b"]) for s in g["per_seed"]}
-            b1 = {s["seed"]: (s["a"], s["b"]) for s in f["per_seed"]}
+            kind = f.kind
+            ratio = KINDS[kind].scale is Scale.RATIO
+            b0 = {s.seed: (s.a, s.b) for s in g.per_seed}
+            b1 = {s.seed: (s.a, s.b) for s in f.per_seed}
             seeds = sorted(set(b0) & set(b1))
-            identity = (kind in RATIO_KINDS, tuple(b0[s] for s in seeds), tuple(b1[s] for s in seeds))
+            identity = (ratio, tuple(b0[s] for s in seeds), tuple(b1[s] for s in seeds))
             if len(seeds) < 2 or identity in seen:
                 continue
             seen.add(identity)
@@ -112,10 +115,9 @@ def contrasts(reports: Mapping[str, Mapping[str, Any]], *, baseline: str | None 
                 continue
             tested = sign_flip_test(values, "two-sided", resamples, len(out))
             lo, hi = mean_interval(values, alpha).tolist()
-            ratio = kind in RATIO_KINDS
             effect = math.exp(values.mean()) if ratio else float(values.mean())
             ci = [math.exp(lo), math.exp(hi)] if ratio else [lo, hi]
-            out.append({"key": f["key"], "claim": f["claim"], "baseline": baseline, "variant": name,
+            out.append({"key": f.key, "claim": f.claim, "baseline": baseline, "variant": name,
                         "identical": not np.any(values),
                         "effect": {"name": ("variant / baseline per-seed ratio (geometric mean)" if ratio
                                             else "variant - baseline per-seed effect"),
@@ -161,7 +163,7 @@ def contrast_table(found: Sequence[Mapping[str, Any]]) -> str:
                 cells.append("same runs")
                 continue
             mark = "x" if c["effect"]["null"] == 1.0 else "+" if c["effect"]["value"] >= 0 else ""
-            cells.append(f"{c['direction']} {mark}{c['effect']['value']:.3g} [{lo:.3g}, {hi:.3g}] {format_p(c)}")
+            cells.append(f"{c['direction']} {mark}{c['effect']['value']:.3g} [{lo:.3g}, {hi:.3g}] {format_p(c['p_value'], c['p_floor'])}")
         lines.append(f"| {text} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -210,7 +212,8 @@ def write_study(
     written.append(out / "study.md")
     write_text(out / "study.md", table + "\n" + (f"\n{versus}\n" if versus else ""))
     study: dict[str, Any] = {"variants": {name: {"settings": r["settings"], "departures": r["departures"],
-                                                 "choices": r["choices"], "findings": r["findings"],
+                                                 "choices": r["choices"],
+                                                 "findings": [f.to_json() for f in r["findings"]],
                                                  "distance": r["distance"], "behaviour": r["behaviour"],
                                                  "training": r["training"]}
                                           for name, r in reports.items()},

@@ -16,7 +16,8 @@ from matplotlib.ticker import ScalarFormatter
 from colony.files import atomic_output
 from colony.sim.worldgen import WORLD_NAMES
 from colony.study.controllers import entry
-from colony.study.stats import RATIO_KINDS, Verdict
+from colony.study.finding import Finding
+from colony.study.kinds import KINDS, Unit
 
 __all__ = ["figure4", "effects_figure", "variants_figure", "transfer_heatmap"]
 
@@ -66,28 +67,20 @@ def figure4(report: Mapping[str, Any], path: Path) -> Path:
     return path
 
 
-RATIO_KIND_NAMES = {str(k) for k in RATIO_KINDS}
-_GROUPS = (
-    ("ratio (A / B); 1 = no difference (non-inferiority: 1 - margin)", lambda f: f["kind"] in RATIO_KIND_NAMES, True),
-    ("fraction of robots stuck; 0 = none", lambda f: f["kind"] in ("never_stuck", "more_stuck"), False),
-    ("cells", lambda f: f["kind"] == "all_move", False),
-)
-"""Claims are drawn in panels by the unit of their effect size: ratios, stuck fractions, distances."""
-
-
-def _grouped(keys: Sequence[str], first: Mapping[str, Mapping[str, Any]]) -> list[tuple[str, list[str], bool]]:
+def _grouped(keys: Sequence[str], first: Mapping[str, Finding]) -> list[tuple[str, list[str], bool]]:
+    """Claims in panels by the unit of their effect (ratios on a log axis, stuck fractions, distances)."""
     groups = []
-    for title, member, log in _GROUPS:
-        chosen = [k for k in keys if member(first[k])]
+    for unit in Unit:
+        chosen = [k for k in keys if KINDS[first[k].kind].unit is unit]
         if chosen:
-            groups.append((title, chosen, log))
+            groups.append((unit.value, chosen, unit is Unit.RATIO))
     return groups
 
 
-def _draw(findings_by_variant: Mapping[str, Sequence[Mapping[str, Any]]], path: Path, title: str,
+def _draw(findings_by_variant: Mapping[str, Sequence[Finding]], path: Path, title: str,
           *, colour_by_verdict: bool) -> Path:
     variants = list(findings_by_variant)
-    tables = {v: {f["key"]: f for f in fs} for v, fs in findings_by_variant.items()}
+    tables = {v: {f.key: f for f in fs} for v, fs in findings_by_variant.items()}
     first = tables[variants[0]]
     keys = list(first)
     groups = _grouped(keys, first)
@@ -104,12 +97,12 @@ def _draw(findings_by_variant: Mapping[str, Sequence[Mapping[str, Any]]], path: 
                 if f is None:
                     continue
                 y = -(i * (len(variants) + 1) + v)
-                lo, hi = f["effect"]["ci"]
-                colour = Verdict(f["verdict"]).colour if colour_by_verdict else palette[v % len(palette)]
+                lo, hi = f.effect.ci
+                colour = f.verdict.colour if colour_by_verdict else palette[v % len(palette)]
                 ax.plot([lo, hi], [y, y], color=colour, lw=2.5)
-                ax.plot([f["effect"]["value"]], [y], Verdict(f["verdict"]).marker, color=colour,
+                ax.plot([f.effect.value], [y], f.verdict.marker, color=colour,
                         label=name if (i == 0 and not colour_by_verdict) else None)
-            ticks.append((-(i * (len(variants) + 1) + (len(variants) - 1) / 2), first[key]["claim"]))
+            ticks.append((-(i * (len(variants) + 1) + (len(variants) - 1) / 2), first[key].claim))
         ax.axvline(1.0 if log else 0.0, color="black", lw=0.8, ls=":")
         if log:
             ax.set_xscale("log")
@@ -126,7 +119,7 @@ def _draw(findings_by_variant: Mapping[str, Sequence[Mapping[str, Any]]], path: 
     return path
 
 
-def effects_figure(findings: Sequence[Mapping[str, Any]], path: Path, *, title: str = "") -> Path:
+def effects_figure(findings: Sequence[Finding], path: Path, *, title: str = "") -> Path:
     """Every claim's effect size with its interval, coloured by verdict (green holds, grey n.s., red reversed)."""
     return _draw({"": findings}, path, title or "Effect size and 95% interval per claim", colour_by_verdict=True)
 

@@ -16,15 +16,15 @@ it. 400 resampled studies per size give the power to about +- 0.025. A universal
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
-from typing import Any
+from collections.abc import Sequence
 
 import numpy as np
 from scipy import stats
 
 from colony.study.claims import Kind
-from colony.study.stats import (RATIO_KINDS, count_extreme, flipped_means, fraction_interval, mean_interval,
-                                ratio_interval, sign_patterns)
+from colony.study.finding import Finding, Power
+from colony.study.kinds import KINDS
+from colony.study.stats import count_extreme, flipped_means, interval, sign_patterns
 
 __all__ = ["TARGET", "GRID", "SIMULATIONS", "power_at", "estimate"]
 
@@ -59,44 +59,32 @@ def power_at(kind: Kind, a: np.ndarray, b: np.ndarray, n: int, *, margin: float,
              robots: int, simulations: int = SIMULATIONS, rng: np.random.Generator) -> float:
     """The fraction of ``simulations`` studies of ``n`` seeds, drawn from the observed (a, b) pairs, in which the claim holds.
 
-    Holds as :func:`colony.study.stats.decide` says, with p below ``level`` and the
-    ``1 - alpha`` interval on the claim's side.
+    Holds as the kind's rule says (:meth:`colony.study.kinds.KindRule.claimed`), with p below
+    ``level`` and the ``1 - alpha`` interval on the claim's side. A universal claim has no power.
     """
+    rule = KINDS[kind]
+    if rule.alternative is None:
+        raise ValueError(f"a {kind} claim has no test, so no power")
     a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
     pick = rng.integers(0, len(a), size=(simulations, n))
     sa, sb = a[pick], b[pick]
-    if kind is Kind.AS_FAR:
-        p = _p_values(sa - (1.0 - margin) * sb, "greater")
-        low = ratio_interval(sa, sb, alpha)[:, 0]
-        holds = (p < level) & (low > 1.0 - margin)
-    elif kind is Kind.ALL_MOVE:
-        p = _p_values(sa, "greater")
-        holds = (p < level) & (mean_interval(sa, alpha)[:, 0] > 0.0)
-    else:
-        p = _p_values(sa - sb, "two-sided")
-        if kind in RATIO_KINDS:
-            ci, null = ratio_interval(sa, sb, alpha), 1.0
-        elif kind is Kind.NEVER_STUCK:
-            ci, null = fraction_interval(sa, robots, alpha), 0.0
-        else:
-            ci, null = mean_interval(sa - sb, alpha), 0.0
-        side = ci[:, 1] < null if kind is Kind.STUCK_SOONER else ci[:, 0] > null
-        holds = (p < level) & side
-    return float(np.mean(holds))
+    p = _p_values(rule.tested(sa, sb, margin), rule.alternative)
+    ci = interval(rule.scale, sa, sb, alpha=alpha, robots=robots)
+    return float(np.mean((p < level) & rule.claimed(ci[:, 0], ci[:, 1], rule.null(margin))))
 
 
-def estimate(finding: Mapping[str, Any], *, margin: float, alpha: float, family_size: int, robots: int,
-             grid: Sequence[int] = GRID, simulations: int = SIMULATIONS, seed: int = 0) -> dict[str, Any] | None:
+def estimate(finding: Finding, *, margin: float, alpha: float, family_size: int, robots: int,
+             grid: Sequence[int] = GRID, simulations: int = SIMULATIONS, seed: int = 0) -> Power | None:
     """A finding's power at its own seed count and over ``grid``, and the fewest seeds on the grid reaching :data:`TARGET`.
 
     None for a universal claim. ``seeds_needed`` is None when no seed count of the grid reaches
     the target (the observed effect is too small, or points against the claim).
     """
-    kind = Kind(finding["kind"])
-    if kind is Kind.NEVER_STUCK or finding["seeds"] < 2:
+    kind = finding.kind
+    if KINDS[kind].alternative is None or finding.seeds < 2:
         return None
-    a = np.array([s["a"] for s in finding["per_seed"]])
-    b = np.array([s["b"] for s in finding["per_seed"]])
+    a = np.array([s.a for s in finding.per_seed])
+    b = np.array([s.b for s in finding.per_seed])
     level = alpha / max(family_size, 1)
     rng = np.random.default_rng(seed)
 
@@ -104,7 +92,7 @@ def estimate(finding: Mapping[str, Any], *, margin: float, alpha: float, family_
         return power_at(kind, a, b, n, margin=margin, level=level, alpha=alpha, robots=robots,
                         simulations=simulations, rng=rng)
 
-    current = at(finding["seeds"])
+    current = at(finding.seeds)
     curve: dict[int, float] = {}
     needed = None
     for n in grid:
@@ -112,6 +100,6 @@ def estimate(finding: Mapping[str, Any], *, margin: float, alpha: float, family_
         if curve[n] >= TARGET:
             needed = n
             break
-    return {"target": TARGET, "level": level, "seeds": finding["seeds"], "power": current,
-            "curve": {str(n): p for n, p in curve.items()}, "seeds_needed": needed,
-            "largest_tried": max(grid), "method": "resampled seeds (the observed effect taken as true)"}
+    return Power(target=TARGET, level=level, seeds=finding.seeds, power=current,
+                 curve={str(n): p for n, p in curve.items()}, seeds_needed=needed, largest_tried=max(grid),
+                 method="resampled seeds (the observed effect taken as true)")

@@ -16,6 +16,7 @@ the same file byte for byte. It is written whole or not at all (aside, then rena
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -28,6 +29,7 @@ from colony.study import power
 from colony.study.claims import CLAIMS, PAPER_FAMILY, claims_for, families
 from colony.sim.worldgen import WORLD_NAMES
 from colony.study.config import StudyConfig, choices, departures
+from colony.study.finding import Finding
 from colony.study.replicate import MEASURES
 from colony.study.stats import HOLDS, NOT_SIGNIFICANT, REFUTED, SeedData, evaluate_all
 
@@ -108,12 +110,12 @@ def variant_report(config: StudyConfig, results: Sequence[Mapping[str, Any]]) ->
                             resamples=config.resamples, adjust_p=config.adjust, families=groups)
     robots = _robots(results)
     for k, f in enumerate(findings):
-        if config.power or f["verdict"] == NOT_SIGNIFICANT:
-            size = len(next(g for g in groups.values() if f["key"] in g)) if config.adjust else 1
+        if config.power or f.verdict == NOT_SIGNIFICANT:
+            size = len(next(g for g in groups.values() if f.key in g)) if config.adjust else 1
             estimate = power.estimate(f, margin=config.margin, alpha=config.alpha, family_size=size, robots=robots,
                                       seed=k)
             if estimate is not None:
-                f["power"] = estimate
+                findings[k] = dataclasses.replace(f, power=estimate)
     training = {
         str(r["seed"]): {name: {k: v for k, v in info.items() if k != "chromosome"}
                          for name, info in r["training"].items()}
@@ -142,7 +144,8 @@ def variant_report(config: StudyConfig, results: Sequence[Mapping[str, Any]]) ->
 
 def write_results(report: Mapping[str, Any], path: Path) -> Path:
     """results.json, whole or not at all, with ``digest``: the SHA-256 of the rest (:func:`colony.files.json_digest`)."""
-    write_text(path, json.dumps({**report, "digest": json_digest(report)}, indent=1) + "\n")
+    plain = {**report, "findings": [f.to_json() for f in report["findings"]]}
+    write_text(path, json.dumps({**plain, "digest": json_digest(plain)}, indent=1) + "\n")
     return path
 
 
@@ -170,50 +173,50 @@ def _fmt(x: float | None) -> str:
     return "nan" if x is None or not np.isfinite(x) else f"{x:.3g}"
 
 
-def format_p(f: Mapping[str, Any]) -> str:
-    """The finding's p-value as printed: ``p=0.012``, ``p<0.0001`` at a Monte Carlo floor, ``p=-`` without a test."""
-    if f["p_value"] is None:
+def format_p(p: float | None, floor: bool | None = False) -> str:
+    """A p-value as printed: ``p=0.012``, ``p<0.0001`` at a Monte Carlo ``floor``, ``p=-`` without a test."""
+    if p is None:
         return "p=-"
-    sign = "<" if f.get("p_floor") else "="
-    return f"p{sign}{f['p_value']:.2g}" if f["p_value"] < 0.001 else f"p{sign}{f['p_value']:.3g}"
+    sign = "<" if floor else "="
+    return f"p{sign}{p:.2g}" if p < 0.001 else f"p{sign}{p:.3g}"
 
 
-def _notes(f: Mapping[str, Any]) -> list[str]:
+def _notes(f: Finding) -> list[str]:
     """What a finding's line alone does not say: counterexamples, a shortfall within the margin, power."""
     out = []
-    if "counterexamples" in f:
-        c = f["counterexamples"]
-        robots = f"{c['robots']} robot{'s' if c['robots'] != 1 else ''}"
-        out.append(f"{robots} stuck on {c['seeds']} of {f['seeds']} seeds" if c["robots"]
-                   else f"no robot stuck on any of {f['seeds']} seeds")
-    if f.get("below_b") and f["verdict"] != HOLDS:
+    c = f.counterexamples
+    if c is not None:
+        robots = f"{c.robots} robot{'s' if c.robots != 1 else ''}"
+        out.append(f"{robots} stuck on {c.seeds} of {f.seeds} seeds" if c.robots
+                   else f"no robot stuck on any of {f.seeds} seeds")
+    if f.below_b and f.verdict != HOLDS:
         out.append("A is significantly below B (the interval lies below 1)")
-    alpha = 1.0 - f["effect"]["confidence"]
-    if f.get("adjustment", "none") != "none" and f["p_raw"] is not None and f["p_raw"] < alpha <= f["p_value"]:
-        out.append(f"raw p={f['p_raw']:.3g} before the Holm adjustment")
-    estimate = f.get("power")
+    alpha = 1.0 - f.effect.confidence
+    if f.adjustment != "none" and f.p_raw is not None and f.p_value is not None and f.p_raw < alpha <= f.p_value:
+        out.append(f"raw p={f.p_raw:.3g} before the Holm adjustment")
+    estimate = f.power
     if estimate is not None:
-        needed = estimate["seeds_needed"]
+        needed = estimate.seeds_needed
         reach = (f"80% power needs about {needed} seeds" if needed is not None
-                 else f"80% power is not reached by {estimate['largest_tried']} seeds")
-        flag = "underpowered: " if f["verdict"] == NOT_SIGNIFICANT and estimate["power"] < estimate["target"] else ""
-        out.append(f"{flag}power {estimate['power']:.2f} at {estimate['seeds']} seeds, {reach} "
+                 else f"80% power is not reached by {estimate.largest_tried} seeds")
+        flag = "underpowered: " if f.verdict == NOT_SIGNIFICANT and estimate.power < estimate.target else ""
+        out.append(f"{flag}power {estimate.power:.2f} at {estimate.seeds} seeds, {reach} "
                    "(the observed effect taken as true)")
     return out
 
 
-def finding_line(f: Mapping[str, Any]) -> str:
+def finding_line(f: Finding) -> str:
     """One claim: verdict, claim, effect [interval], p, pass rate; its notes indented below."""
-    e = f["effect"]
-    lo, hi = e["ci"]
-    line = (f"{f['verdict']:<15} {f['claim']:<62} effect {_fmt(e['value'])} [{_fmt(lo)}, {_fmt(hi)}]  "
-            f"{format_p(f)}  holds on {f['passes']}/{f['seeds']} seeds")
+    e = f.effect
+    lo, hi = e.ci
+    line = (f"{f.verdict:<15} {f.claim:<62} effect {_fmt(e.value)} [{_fmt(lo)}, {_fmt(hi)}]  "
+            f"{format_p(f.p_value, f.p_floor)}  holds on {f.passes}/{f.seeds} seeds")
     return "\n".join([line, *(" " * 18 + note for note in _notes(f))])
 
 
 def summary_lines(report: Mapping[str, Any]) -> list[str]:
     """The printed summary: one line per claim, the overall verdict, departures and choices."""
-    findings = report["findings"]
+    findings: Sequence[Finding] = report["findings"]
     seeds = report["settings"]["seeds"]
     conf = int(round(100 * (1 - report["settings"]["alpha"])))
     adjusted = report["settings"].get("adjust", False)
@@ -223,22 +226,21 @@ def summary_lines(report: Mapping[str, Any]) -> list[str]:
              "seeds on which the claim holds):"]
     lines += ["  " + finding_line(f).replace("\n", "\n  ") for f in findings]
     paper_keys = {c.key for c in CLAIMS}
-    claims = [f for f in findings if f["key"] in paper_keys]  # comparisons of other learners are not the paper's
-    held = sum(f["verdict"] == HOLDS for f in claims)
+    claims = [f for f in findings if f.key in paper_keys]  # comparisons of other learners are not the paper's
+    held = sum(f.verdict == HOLDS for f in claims)
     family = f" ({PAPER_FAMILY} Holm-adjusted together)" if adjusted else ""
     if held == len(claims):
         lines.append(f"All {len(claims)} claims of the paper checked here hold significantly over these seeds{family}.")
     else:
-        other = [f["verdict"] for f in claims if f["verdict"] != HOLDS]
+        other = [f.verdict for f in claims if f.verdict != HOLDS]
         counts = ", ".join(f"{other.count(v)} {v}" for v in dict.fromkeys(other))
         lines.append(f"{held} of {len(claims)} claims of the paper hold significantly{family}; {counts}.")
-        refuted = [f for f in claims if f["verdict"] == REFUTED]
-        for f in refuted:
-            c = f["counterexamples"]
-            lines.append(f"Refuted by counterexample: {f['claim']}: {c['robots']} robots on {c['seeds']} of "
-                         f"{f['seeds']} seeds.")
-        weak = [f for f in claims if f["verdict"] == NOT_SIGNIFICANT and f.get("power")
-                and f["power"]["power"] < f["power"]["target"]]
+        for f in claims:
+            if f.verdict == REFUTED and f.counterexamples is not None:
+                lines.append(f"Refuted by counterexample: {f.claim}: {f.counterexamples.robots} robots on "
+                             f"{f.counterexamples.seeds} of {f.seeds} seeds.")
+        weak = [f for f in claims if f.verdict == NOT_SIGNIFICANT and f.power is not None
+                and f.power.power < f.power.target]
         if weak:
             lines.append(f"{len(weak)} not significant result(s) are underpowered at {len(seeds)} seeds: "
                          "absence of evidence, not evidence of absence.")

@@ -30,10 +30,10 @@ def test_the_estimate_uses_bonferronis_level_and_finds_the_seeds_needed():
     rng = np.random.default_rng(2)
     f = _finding(rng.normal(2.0, 0.05, 10), rng.normal(1.0, 0.05, 10))
     one = power.estimate(f, margin=0.25, alpha=0.05, family_size=1, robots=1)
-    assert one["level"] == 0.05 and one["power"] == 1.0 and one["seeds_needed"] == 10
+    assert one.level == 0.05 and one.power == 1.0 and one.seeds_needed == 10
     many = power.estimate(f, margin=0.25, alpha=0.05, family_size=15, robots=1)
-    assert many["level"] == pytest.approx(0.05 / 15)
-    assert many["seeds_needed"] == 10  # 2/1024 < 0.0033: still enough at 10 seeds
+    assert many.level == pytest.approx(0.05 / 15)
+    assert many.seeds_needed == 10  # 2/1024 < 0.0033: still enough at 10 seeds
 
 
 def test_no_effect_reaches_no_power_and_a_small_one_needs_many_seeds():
@@ -41,12 +41,12 @@ def test_no_effect_reaches_no_power_and_a_small_one_needs_many_seeds():
     b = rng.normal(100.0, 5.0, 10)
     none = power.estimate(_finding(b + rng.normal(0.0, 5.0, 10) - 0.0, b), margin=0.25, alpha=0.05, family_size=1,
                           robots=1, simulations=200)
-    assert none["power"] < 0.3 and none["seeds_needed"] is None and none["largest_tried"] == max(power.GRID)
+    assert none.power < 0.3 and none.seeds_needed is None and none.largest_tried == max(power.GRID)
     ratios = np.array([1.2, 0.9, 1.15, 0.95, 1.1, 0.92, 1.18, 0.96, 1.05, 0.99])  # mean 1.04, sd 0.11
     small = power.estimate(_finding(b * ratios, b), margin=0.25, alpha=0.05, family_size=1, robots=1,
                            simulations=200)
-    assert small["power"] < 0.8 and small["seeds_needed"] is not None and small["seeds_needed"] > 10
-    assert small["curve"][str(small["seeds_needed"])] >= power.TARGET
+    assert small.power < 0.8 and small.seeds_needed is not None and small.seeds_needed > 10
+    assert small.curve[str(small.seeds_needed)] >= power.TARGET
 
 
 def test_a_universal_claim_has_no_power_estimate():

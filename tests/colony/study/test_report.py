@@ -2,14 +2,18 @@
 
 import pytest
 
-from colony.study.claims import CLAIMS
+from colony.study.claims import CLAIMS, Kind, Measure
+from colony.study.finding import Counterexamples, Effect, Finding
+from colony.study.kinds import Verdict
 from colony.study.report import finding_line, format_p, summary_lines
 
 
-def _finding(key="k", verdict="holds", p_value=0.004, p_raw=0.001, **extra):
-    return {"key": key, "claim": "Maze: A travels farther than B", "verdict": verdict, "p_value": p_value,
-            "p_raw": p_raw, "adjustment": "holm", "passes": 9, "seeds": 10,
-            "effect": {"value": 1.234, "ci": [1.1, 1.4], "confidence": 0.95}, **extra}
+def _finding(key="k", verdict="holds", p_value=0.004, p_raw=0.001, adjustment="holm", counterexamples=None):
+    return Finding(key=key, claim="Maze: A travels farther than B", kind=Kind.FARTHER, measure=Measure.DISTANCE,
+                   world="maze", a="a", b="b", mean_a=2.0, mean_b=1.0,
+                   effect=Effect("ratio", 1.234, (1.1, 1.4), 1.0, 0.95), p_value=p_value, p_raw=p_raw, p_exact=True,
+                   p_floor=False, adjustment=adjustment, test="two-sided", pass_rate=0.9, passes=9, seeds=10,
+                   verdict=Verdict(verdict), per_seed=(), counterexamples=counterexamples)
 
 
 @pytest.mark.parametrize(("robots", "seeds", "text"), [(1, 1, "1 robot stuck on 1 of 10 seeds"),
@@ -17,9 +21,9 @@ def _finding(key="k", verdict="holds", p_value=0.004, p_raw=0.001, **extra):
                                                        (0, 0, "no robot stuck on any of 10 seeds")])
 def test_a_universal_claims_counterexamples_are_counted_in_words_below_its_line(robots, seeds, text):
     finding = _finding(verdict="refuted" if robots else "holds", p_value=None, p_raw=None, adjustment="none",
-                       counterexamples={"robots": robots, "seeds": seeds})
+                       counterexamples=Counterexamples(robots, seeds))
     line, note = finding_line(finding).split("\n")
-    assert line.startswith(finding["verdict"]) and "p=-" in line and "holds on 9/10 seeds" in line
+    assert line.startswith(finding.verdict) and "p=-" in line and "holds on 9/10 seeds" in line
     assert note == " " * 18 + text
 
 
@@ -27,8 +31,9 @@ def test_a_findings_line_gives_effect_interval_p_and_pass_rate():
     line = finding_line(_finding())
     assert line == (f"{'holds':<15} {'Maze: A travels farther than B':<62} effect 1.23 [1.1, 1.4]  p=0.004  "
                     "holds on 9/10 seeds")
-    assert format_p(_finding(p_value=0.00012)) == "p=0.00012"
-    assert format_p(_finding(p_value=0.0001, p_floor=True)) == "p<0.0001"
+    assert format_p(0.00012) == "p=0.00012"
+    assert format_p(0.0001, floor=True) == "p<0.0001"
+    assert format_p(0.0137, floor=False) == "p=0.0137" and format_p(None) == "p=-"
 
 
 def test_a_p_value_the_holm_adjustment_lifted_over_alpha_is_noted_with_its_raw_value():
@@ -38,7 +43,7 @@ def test_a_p_value_the_holm_adjustment_lifted_over_alpha_is_noted_with_its_raw_v
 
 
 def _report(verdicts, departures=()):
-    universal = {"p_value": None, "p_raw": None, "adjustment": "none", "counterexamples": {"robots": 3, "seeds": 2}}
+    universal = {"p_value": None, "p_raw": None, "adjustment": "none", "counterexamples": Counterexamples(3, 2)}
     findings = [_finding(key=claim.key, verdict=verdict, **(universal if verdict == "refuted" else {"p_value": 0.01}))
                 for claim, verdict in zip(CLAIMS, verdicts)]
     return {"findings": findings, "settings": {"seeds": list(range(10)), "alpha": 0.05, "adjust": True},

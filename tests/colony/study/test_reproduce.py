@@ -1,6 +1,7 @@
 """``colony reproduce``: replicates over seeds, each claim's statistics, outputs a researcher can load."""
 
 import csv
+import dataclasses
 import json
 
 import numpy as np
@@ -8,6 +9,8 @@ import pytest
 
 from colony import cli
 from colony.control.mlp import MLPController
+from colony.study.finding import Finding
+from colony.study.kinds import Verdict
 from colony.study.report import summary_lines
 
 TINY = ["--robots", "3", "--repetitions", "2", "--world-size", "16", "--train-steps", "20", "--steps-maze", "60",
@@ -19,6 +22,12 @@ def results(tmp_path_factory):
     out = tmp_path_factory.mktemp("reproduce")
     assert cli.main(["reproduce", "--out", str(out), "--quiet", "--seeds", "0-2", "--jobs", "1", *TINY]) == 0
     return out, json.loads((out / "results.json").read_text())
+
+
+def _typed(summary, findings=None):
+    """``summary`` (results.json as read) with its findings typed, or replaced by ``findings``."""
+    return {**summary, "findings": [Finding.from_json(f) for f in summary["findings"]] if findings is None
+            else findings}
 
 
 def test_results_have_the_documented_shape(results):
@@ -84,15 +93,15 @@ def test_same_seeds_same_results_json(results, tmp_path):
 
 def test_the_summary_claims_all_reproduced_only_when_every_claim_holds(results, capsys):
     _, summary = results
-    lines = summary_lines(summary)
+    lines = summary_lines(_typed(summary))
     assert lines[0].startswith("Findings over 3 seeds") and "Holm-adjusted" in lines[0]
     assert len([line for line in lines if "effect" in line and "p=" in line]) == len(summary["findings"])
     assert not any(line.startswith("All ") for line in lines)  # 3 seeds cannot make every claim significant
-    every = {**summary, "findings": [{**f, "verdict": "holds"} for f in summary["findings"]]}
-    assert any(line.startswith(f"All {len(summary['findings']) - 2} claims of the paper")
-               for line in summary_lines(every))
-    one_short = {**summary, "findings": [{**f, "verdict": "holds"} for f in summary["findings"][1:]]
-                 + [{**summary["findings"][0], "verdict": "not significant"}]}
+    found = _typed(summary)["findings"]
+    every = _typed(summary, [dataclasses.replace(f, verdict=Verdict.HOLDS) for f in found])
+    assert any(line.startswith(f"All {len(found) - 2} claims of the paper") for line in summary_lines(every))
+    one_short = _typed(summary, [dataclasses.replace(f, verdict=Verdict.HOLDS) for f in found[1:]]
+                       + [dataclasses.replace(found[0], verdict=Verdict.NOT_SIGNIFICANT)])
     assert not any(line.startswith("All ") for line in summary_lines(one_short))
     assert any("robots = 3 (paper: 10" in line for line in lines)  # departures are named
     assert any("random controller: each wheel's speed drawn afresh every step" in line for line in lines)
@@ -102,9 +111,9 @@ def test_the_summary_claims_all_reproduced_only_when_every_claim_holds(results, 
 def test_the_summary_counts_counterexamples_and_marks_underpowered_results(results):
     _, summary = results
     stuck = next(f for f in summary["findings"] if f["key"] == "maze_neural_never_stuck")
-    refuted = {**stuck, "verdict": "refuted", "counterexamples": {"robots": 4, "seeds": 2}}
-    others = [f for f in summary["findings"] if f["key"] != stuck["key"]]
-    lines = summary_lines({**summary, "findings": [refuted, *others]})
+    refuted = Finding.from_json({**stuck, "verdict": "refuted", "counterexamples": {"robots": 4, "seeds": 2}})
+    others = [Finding.from_json(f) for f in summary["findings"] if f["key"] != stuck["key"]]
+    lines = summary_lines(_typed(summary, [refuted, *others]))
     assert any("4 robots stuck on 2 of 3 seeds" in line for line in lines)
     assert any(line == "Refuted by counterexample: Maze: neural robots never get stuck (Sec. VI): 4 robots on 2 of "
                "3 seeds." for line in lines)
@@ -114,12 +123,10 @@ def test_the_summary_counts_counterexamples_and_marks_underpowered_results(resul
     assert all("power" not in f for f in summary["findings"] if f["verdict"] != "not significant")
 
 
-def test_monte_carlo_p_values_print_as_below_their_floor():
-    from colony.study.report import format_p
-
-    assert format_p({"p_value": 1e-4, "p_floor": True}) == "p<0.0001"
-    assert format_p({"p_value": 0.0137, "p_floor": False}) == "p=0.0137"
-    assert format_p({"p_value": None}) == "p=-"
+def test_a_finding_reads_back_from_results_json_as_it_was_written(results):
+    _, summary = results
+    for f in summary["findings"]:
+        assert Finding.from_json(f).to_json() == f
 
 
 def test_no_adjust_and_power_flags(tmp_path):
@@ -135,11 +142,11 @@ def test_no_adjust_and_power_flags(tmp_path):
 
 def test_comparisons_of_other_learners_never_count_as_the_papers_claims(results):
     _, summary = results
-    paper = [{**f, "verdict": "holds"} for f in summary["findings"] if "(comparison)" not in f["claim"]]
-    failing = {"key": "maze_gradient_as_rule", "claim": "Maze: gradient performs as well as rule (comparison)",
-               "verdict": "not significant", "effect": {"value": 0.5, "ci": [0.4, 0.6], "confidence": 0.95},
-               "p_value": 0.3, "p_raw": 0.3, "passes": 0, "seeds": 3}
-    lines = summary_lines({**summary, "findings": paper + [failing]})
+    found = _typed(summary)["findings"]
+    paper = [dataclasses.replace(f, verdict=Verdict.HOLDS) for f in found if "(comparison)" not in f.claim]
+    failing = dataclasses.replace(found[0], key="maze_gradient_as_rule", verdict=Verdict.NOT_SIGNIFICANT,
+                                  claim="Maze: gradient performs as well as rule (comparison)")
+    lines = summary_lines(_typed(summary, paper + [failing]))
     assert any(line.startswith(f"All {len(paper)} claims of the paper") for line in lines)
     assert any("1 lines compare further learned controllers" in line for line in lines)
 

@@ -7,6 +7,7 @@ import pytest
 from scipy import stats as scipy_stats
 
 from colony.study.claims import CLAIMS, Claim, Kind, Measure, claims_for, families
+from colony.study.finding import Counterexamples
 from colony.study.stats import (EXACT_LIMIT, HOLDS, NOT_SIGNIFICANT, REFUTED, REVERSED, decide, evaluate,
                                 evaluate_all, fraction_interval, holm, mean_interval, ratio_interval, sign_flip_p,
                                 sign_flip_test)
@@ -175,11 +176,11 @@ def test_evaluate_all_adjusts_each_family_apart_and_can_be_turned_off():
     raw = 2 / 256
     adjusted = evaluate_all(claims, data, range(8), margin=0.25, alpha=0.05, resamples=999,
                             families={"one": ["c0", "c1"], "other": ["c2"]})
-    assert [f["p_value"] for f in adjusted] == pytest.approx([2 * raw, 2 * raw, raw])
-    assert all(f["p_raw"] == pytest.approx(raw) for f in adjusted)
-    assert adjusted[0]["adjustment"] == "holm over 2 claims (one)"
+    assert [f.p_value for f in adjusted] == pytest.approx([2 * raw, 2 * raw, raw])
+    assert all(f.p_raw == pytest.approx(raw) for f in adjusted)
+    assert adjusted[0].adjustment == "holm over 2 claims (one)"
     plain = evaluate_all(claims, data, range(8), margin=0.25, alpha=0.05, resamples=999, adjust_p=False)
-    assert [f["p_value"] for f in plain] == pytest.approx([raw] * 3) and plain[0]["adjustment"] == "none"
+    assert [f.p_value for f in plain] == pytest.approx([raw] * 3) and plain[0].adjustment == "none"
 
 
 def test_an_adjusted_p_above_alpha_makes_the_claim_not_significant():
@@ -187,7 +188,7 @@ def test_an_adjusted_p_above_alpha_makes_the_claim_not_significant():
     data = seeds_of([[3.0]] * 6, [[1.0]] * 6)  # raw 2/64 = 0.031: significant alone, not x4
     alone = evaluate_all(claims[:1], data, range(6), margin=0.25, alpha=0.05, resamples=999)
     together = evaluate_all(claims, data, range(6), margin=0.25, alpha=0.05, resamples=999)
-    assert alone[0]["verdict"] == HOLDS and together[0]["verdict"] == NOT_SIGNIFICANT
+    assert alone[0].verdict == HOLDS and together[0].verdict == NOT_SIGNIFICANT
 
 
 # -- verdicts
@@ -214,44 +215,44 @@ def test_non_inferiority_needs_the_interval_above_the_margin():
 
 def test_as_far_as_is_a_one_sided_non_inferiority_test():
     near = evaluate(AS_FAR, seeds_of([[96.0], [104.0]] * 4, [[100.0]] * 8), range(8), margin=0.25, resamples=999)
-    assert near["verdict"] == HOLDS and near["p_value"] == pytest.approx(1 / 256)  # one-sided: 1 of 256 patterns
-    assert near["effect"]["null"] == 0.75
+    assert near.verdict == HOLDS and near.p_value == pytest.approx(1 / 256)  # one-sided: 1 of 256 patterns
+    assert near.effect.null == 0.75
     better = evaluate(AS_FAR, seeds_of([[125.0]] * 8, [[100.0]] * 8), range(8), resamples=999)
-    assert better["verdict"] == HOLDS  # 1.25x the rule controller is at least as good
+    assert better.verdict == HOLDS  # 1.25x the rule controller is at least as good
     far = evaluate(AS_FAR, seeds_of([[50.0]] * 8, [[100.0]] * 8), range(8), margin=0.25, resamples=999)
-    assert far["verdict"] == REVERSED and far["effect"]["value"] == pytest.approx(0.5) and far["passes"] == 0
+    assert far.verdict == REVERSED and far.effect.value == pytest.approx(0.5) and far.passes == 0
     # Short of B by 20% on every seed: within the margin, so non-inferior, but significantly below B.
     short = evaluate(AS_FAR, seeds_of([[80.0], [81.0]] * 4, [[100.0]] * 8), range(8), margin=0.25, resamples=999)
-    assert short["verdict"] == HOLDS and short["below_b"]
+    assert short.verdict == HOLDS and short.below_b
     assert evaluate(AS_FAR, seeds_of([[80.0], [81.0]] * 4, [[100.0]] * 8), range(8), margin=0.1,
-                    resamples=999)["verdict"] == REVERSED
+                    resamples=999).verdict == REVERSED
 
 
 def test_a_consistent_difference_over_six_seeds_holds():
     a = [[12, 10, 11]] * 6
     b = [[6, 5, 4]] * 6
     f = evaluate(FARTHER, seeds_of(a, b), range(6), resamples=999)
-    assert f["effect"]["value"] == pytest.approx(11 / 5)
-    assert f["effect"]["ci"] == pytest.approx([11 / 5, 11 / 5])  # identical seeds: no uncertainty
-    assert f["p_value"] == pytest.approx(2 / 64) and f["p_exact"] and not f["p_floor"]
-    assert f["verdict"] == HOLDS and f["passes"] == 6 and f["pass_rate"] == 1.0
-    assert f["statistic"] == {"a": 11.0, "b": 5.0}
-    assert f["seeds_significant"] == {"for": 0, "against": 0}  # 3 robots: no per-seed Wilcoxon can reach 0.05
+    assert f.effect.value == pytest.approx(11 / 5)
+    assert f.effect.ci == pytest.approx([11 / 5, 11 / 5])  # identical seeds: no uncertainty
+    assert f.p_value == pytest.approx(2 / 64) and f.p_exact and not f.p_floor
+    assert f.verdict == HOLDS and f.passes == 6 and f.pass_rate == 1.0
+    assert (f.mean_a, f.mean_b) == (11.0, 5.0)
+    assert f.seeds_significant == (0, 0)  # 3 robots: no per-seed Wilcoxon can reach 0.05
     reverse = evaluate(FARTHER, seeds_of(b, a), range(6), resamples=999)
-    assert reverse["verdict"] == REVERSED and reverse["passes"] == 0
+    assert reverse.verdict == REVERSED and reverse.passes == 0
 
 
 def test_five_seeds_cannot_reach_significance_with_a_sign_flip_test():
     f = evaluate(FARTHER, seeds_of([[3.0]] * 5, [[1.0]] * 5), range(5), resamples=999)
-    assert f["p_value"] == pytest.approx(2 / 32) and f["verdict"] == NOT_SIGNIFICANT
+    assert f.p_value == pytest.approx(2 / 32) and f.verdict == NOT_SIGNIFICANT
 
 
 def test_mixed_directions_are_not_significant_and_pass_rate_counts_seeds():
     a = [[10.0], [10.0], [10.0], [4.0], [4.0], [4.0]]
     b = [[5.0]] * 6
     f = evaluate(FARTHER, seeds_of(a, b), range(6), resamples=999)
-    assert f["verdict"] == NOT_SIGNIFICANT and f["passes"] == 3 and f["pass_rate"] == 0.5
-    lo, hi = f["effect"]["ci"]
+    assert f.verdict == NOT_SIGNIFICANT and f.passes == 3 and f.pass_rate == 0.5
+    lo, hi = f.effect.ci
     assert lo < 1.0 < hi
 
 
@@ -259,24 +260,24 @@ def test_never_stuck_is_refuted_by_a_single_stuck_robot():
     claim = Claim("ns", "A never stuck", Kind.NEVER_STUCK, "maze", "a")
     d = [[1.0, 1.0]] * 6
     clean = evaluate(claim, seeds_of(d, d), range(6), resamples=999)
-    assert clean["verdict"] == HOLDS and clean["effect"]["value"] == 0.0 and clean["p_value"] is None
-    assert clean["counterexamples"] == {"robots": 0, "seeds": 0}
+    assert clean.verdict == HOLDS and clean.effect.value == 0.0 and clean.p_value is None
+    assert clean.counterexamples == Counterexamples(robots=0, seeds=0)
     one = evaluate(claim, seeds_of(d, d, stuck_a=[[1, 0]] + [[0, 0]] * 5), range(6), resamples=999)
-    assert one["verdict"] == REFUTED and one["counterexamples"] == {"robots": 1, "seeds": 1}
-    assert one["effect"]["value"] == pytest.approx(0.5 / 6)
+    assert one.verdict == REFUTED and one.counterexamples == Counterexamples(robots=1, seeds=1)
+    assert one.effect.value == pytest.approx(0.5 / 6)
     many = evaluate(claim, seeds_of(d, d, stuck_a=[[1, 1], [1, 0]] + [[0, 0]] * 4), range(6), resamples=999)
-    assert many["counterexamples"] == {"robots": 3, "seeds": 2}
+    assert many.counterexamples == Counterexamples(robots=3, seeds=2)
     # Holm leaves a claim without a test alone.
     both = evaluate_all([claim, FARTHER], seeds_of(d, d, stuck_a=[[1, 0]] * 6), range(6), margin=0.25,
                         alpha=0.05, resamples=999)
-    assert both[0]["verdict"] == REFUTED and both[0]["p_value"] is None
+    assert both[0].verdict == REFUTED and both[0].p_value is None
 
 
 def test_all_move_is_one_sided():
     claim = Claim("am", "all move", Kind.ALL_MOVE, "maze")
     f = evaluate(claim, seeds_of([[2.0, 3.0]] * 7, [[1.0, 1.5]] * 7), range(7), resamples=999)
-    assert f["p_value"] == pytest.approx(1 / 128) and f["verdict"] == HOLDS
-    assert f["statistic"]["a"] == pytest.approx(1.25)  # the smaller controller's mean
+    assert f.p_value == pytest.approx(1 / 128) and f.verdict == HOLDS
+    assert f.mean_a == pytest.approx(1.25)  # the smaller controller's mean
 
 
 def test_stuck_sooner_compares_the_mean_steps_before_first_stuck():
@@ -284,22 +285,22 @@ def test_stuck_sooner_compares_the_mean_steps_before_first_stuck():
     d = [[1.0, 1.0]] * 8
     first_a = [[150, -1]] * 8  # one robot stuck at step 150, one never (counts as 1000 steps)
     f = evaluate(claim, seeds_of(d, d, first_a=first_a, steps=1000), range(8), resamples=999)
-    assert f["statistic"] == {"a": 575.0, "b": 1000.0}
-    assert f["effect"]["value"] == pytest.approx(0.575) and f["verdict"] == HOLDS and f["passes"] == 8
+    assert (f.mean_a, f.mean_b) == (575.0, 1000.0)
+    assert f.effect.value == pytest.approx(0.575) and f.verdict == HOLDS and f.passes == 8
 
 
 def test_spread_compares_standard_deviations_per_seed():
     claim = Claim("sp", "A varies more", Kind.MORE_SPREAD, "maze", "a", "b")
     f = evaluate(claim, seeds_of([[0.0, 4.0]] * 6, [[1.0, 3.0]] * 6), range(6), resamples=999)
-    assert f["effect"]["value"] == pytest.approx(2.0) and f["verdict"] == HOLDS
+    assert f.effect.value == pytest.approx(2.0) and f.verdict == HOLDS
 
 
 def test_a_claim_on_cells_compares_cells_not_distance():
     claim = Claim("cv", "A covers more", Kind.FARTHER, "maze", "a", "b", measure=Measure.CELLS)
     # A travels less than B but covers three times the cells.
     f = evaluate(claim, seeds_of([[50.0]] * 6, [[100.0]] * 6, cells_a=[[300.0]] * 6), range(6), resamples=999)
-    assert f["effect"]["value"] == pytest.approx(3.0) and f["verdict"] == HOLDS
-    assert f["effect"]["name"] == "ratio of mean cells visited A / B"
+    assert f.effect.value == pytest.approx(3.0) and f.verdict == HOLDS
+    assert f.effect.name == "ratio of mean cells visited A / B"
 
 
 # -- the claims
@@ -337,7 +338,7 @@ def test_aggregate_rule_outperforms_neural_reads_rule_over_neural():
         "rule": {"distance": np.array([12.0, 13.0]), "stuck": np.zeros(2, bool)},
         "neural": {"distance": np.array([6.0, 7.0]), "stuck": np.zeros(2, bool)}}}] * 6
     f = evaluate(claim, data, range(6), resamples=999)
-    assert f["effect"]["value"] == pytest.approx(12.5 / 6.5) and f["verdict"] == HOLDS
+    assert f.effect.value == pytest.approx(12.5 / 6.5) and f.verdict == HOLDS
 
 
 def test_further_learners_get_the_papers_network_tests_as_comparisons():
