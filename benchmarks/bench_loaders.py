@@ -79,10 +79,10 @@ def main() -> None:
     worlds = {w: {"steps": config.steps[w], "controllers": {
         c: {"distance": rng.uniform(0, 100, shape).tolist(), "stuck": (rng.random(shape) < 0.1).tolist(),
             "speed_mean": 1.0, "speed_std": 0.5} for c in config.controllers}} for w in config.steps}
-    chromosome = rng.normal(size=MLPController.chromosome_length(7, config.hidden, 2, config.bias)).tolist()
+    chromosome = rng.normal(size=MLPController.chromosome_length(7, config.training.hidden, 2, config.training.bias)).tolist()
     result = {"format": 1, "seed": 0, "key": config.key(),
               "recording": {"steps": 50, "examples": 500, "corner_escapes": 20}, "random_speed": [1.2, 0.6],
-              "training": {"neural": {"n_hidden": config.hidden, "bias": config.bias, "chromosome": chromosome}},
+              "training": {"neural": {"n_hidden": config.training.hidden, "bias": config.training.bias, "chromosome": chromosome}},
               "worlds": worlds, "seconds": 12.0}
     task_file.write(folder / "seed_0.json", result)
 

@@ -59,7 +59,7 @@ def main(argv: list[str] | None = None) -> int:
     config = StudyConfig(seeds=tuple(range(args.tasks)))
     tasks = [Task("default", config, s) for s in config.seeds]
     warm()
-    print(f"Default task (trials {config.trials:,}, {config.robots} robots x {config.repetitions} repetitions), "
+    print(f"Default task (trials {config.training.trials:,}, {config.robots} robots x {config.repetitions} repetitions), "
           f"{len(tasks)} tasks per run")
     print(columns(k))
     one = quiet_and_loaded(_per_task(tasks, jobs=1), k, rounds=2)

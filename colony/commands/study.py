@@ -34,7 +34,7 @@ def _report_modules() -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from colony.study.config import config_from_mapping
+    from colony.study.config import config_from_mapping, layered
     from colony.commands.study_flags import config_from_args, print_tasks, study_output
     from colony.study.runner import Task, run_tasks
 
@@ -42,7 +42,7 @@ def run(args: argparse.Namespace) -> int:
     base, variants = config_from_args(args, allow_variants=True)
     if not variants:
         variants = {"base": {}}
-    configs = {name: config_from_mapping({**base, **over}, where=f"{args.config} [variants.{name}]")
+    configs = {name: config_from_mapping(layered(base, over), where=f"{args.config} [variants.{name}]")
                for name, over in variants.items()}
     with study_output(args.out, "study.json", args) as out:
         tasks = [Task(name, config, s) for name, config in configs.items() for s in config.seeds]

@@ -1,7 +1,9 @@
 """The study's settings as command-line flags, and the options shared by ``colony reproduce`` and ``colony study``.
 
 Every key of :class:`~colony.study.config.StudyConfig` is a flag (``train_steps`` ->
-``--train-steps``); a flag given on the command line overrides the same key of ``--config``.
+``--train-steps``), and so is every key of its ``[training]`` table (``--hidden``); a flag given
+on the command line overrides the same key of ``--config``. The ``[evolution]`` table is set in
+the config file only.
 """
 
 from __future__ import annotations
@@ -18,7 +20,8 @@ from typing import TYPE_CHECKING, Any
 from colony.commands.arguments import add_threads_flag, check_new_output, integer_at_least, output_dir
 from colony.errors import ConfigError
 from colony.files import OutputLock
-from colony.study.config import StudyConfig, config_from_mapping, load_toml, parse_seeds
+from colony.study.config import (TRAINING_KEYS, StudyConfig, config_from_mapping, layered, load_toml,
+                                 parse_seeds)
 
 if TYPE_CHECKING:
     from colony.study.runner import RunSummary
@@ -82,13 +85,25 @@ def _type(name: str, default: Any):
     return str
 
 
-def add_setting_flags(parser: argparse.ArgumentParser) -> None:
-    """One flag per setting; unset flags stay ``None`` so the config file or the default applies."""
-    group = parser.add_argument_group("settings (each also a key of --config)")
+def _settings() -> Iterator[tuple[str, Any]]:
+    """(key, default) of every setting that is a flag: the study's own keys, then its training config's."""
     for f in dataclasses.fields(StudyConfig):
-        if f.name.startswith("_"):
+        if f.name.startswith("_") or f.name == "evolution":
             continue
         default = f.default if f.default_factory is dataclasses.MISSING else f.default_factory()
+        if f.name == "training":
+            for name in TRAINING_KEYS:
+                yield name, getattr(default, name)
+        else:
+            yield f.name, default
+
+
+def add_setting_flags(parser: argparse.ArgumentParser) -> None:
+    """One flag per setting; unset flags stay ``None`` so the config file or the default applies."""
+    group = parser.add_argument_group("settings (each also a key of --config; --hidden ... --init-scale of its "
+                                      "[training] table)")
+    for name, default in _settings():
+        f = argparse.Namespace(name=name)
         flag = "--" + f.name.replace("_", "-")
         text = _HELP[f.name].replace("%(default)s", str(default))
         if f.name == "controllers":
@@ -150,12 +165,15 @@ def print_tasks(summary: RunSummary, out: Path, command: str, *, shown: int = 5)
 
 
 def settings_from_flags(args: argparse.Namespace) -> dict[str, Any]:
-    """The settings given as flags (those left unset are absent)."""
-    out = {}
-    for f in dataclasses.fields(StudyConfig):
-        value = getattr(args, f.name, None)
-        if not f.name.startswith("_") and value is not None:
-            out[f.name] = value
+    """The settings given as flags (those left unset are absent), the training ones in a ``training`` table."""
+    out: dict[str, Any] = {}
+    for name, _ in _settings():
+        value = getattr(args, name, None)
+        if value is not None:
+            if name in TRAINING_KEYS:
+                out.setdefault("training", {})[name] = value
+            else:
+                out[name] = value
     return out
 
 
@@ -168,7 +186,7 @@ def config_from_args(args: argparse.Namespace, *, allow_variants: bool = False) 
         base, variants = load_toml(path)
         if variants and not allow_variants:
             raise ConfigError(f"config {path!r} has [variants.*]; run it with `colony study {path}`")
-    base = {**base, **settings_from_flags(args)}
+    base = layered(base, settings_from_flags(args))
     where = str(path or "flags")
     from colony.study import controllers
 

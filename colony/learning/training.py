@@ -99,6 +99,11 @@ class StopReason(enum.StrEnum):
 PAPER_MUTATION_RANGE = (0.01, 0.05)
 """Section III: mutation magnitudes were on average 1% to 5% of the initial weight magnitudes."""
 
+MAX_HIDDEN = 1_000
+"""Most hidden units a network may have."""
+MAX_TRIALS = 1_000_000_000
+"""Largest trial budget (at about a million trials a minute, most of a day)."""
+
 PAPER_TRAINING = {"bias": False, "acceptance": Acceptance.EXAMPLE}
 """The settings Section III states that the defaults of :class:`TrainingConfig` do not follow:
 eq. 3's network has no bias term, and a mutation made after an example is kept if it lowers that
@@ -147,17 +152,18 @@ class TrainingConfig:
             return f"TrainingConfig.{field}"
 
         set_ = object.__setattr__
-        set_(self, "hidden", validate.integer(self.hidden, name("hidden"), low=1))
+        set_(self, "hidden", validate.integer(self.hidden, name("hidden"), low=1, high=MAX_HIDDEN))
         set_(self, "bias", validate.flag(self.bias, name("bias")))
         if self.trials is not None:
-            set_(self, "trials", validate.integer(self.trials, name("trials"), low=1))
+            set_(self, "trials", validate.integer(self.trials, name("trials"), low=1, high=MAX_TRIALS))
         set_(self, "target_error", validate.real(self.target_error, name("target_error"), low=0))
         if self.max_seconds is not None:
             set_(self, "max_seconds", validate.real(self.max_seconds, name("max_seconds"), above=0))
         if self.trials is None and self.max_seconds is None:
             raise ConfigError("TrainingConfig.trials and max_seconds cannot both be None (training would never stop)")
-        set_(self, "hb", validate.real(self.hb, name("hb"), low=0))
+        set_(self, "hb", validate.real(self.hb, name("hb"), low=0, high=100))
         if self.base_mutate_prob is not None:
+            # How near 0 it may be depends on the network's size: train() refuses one that expects too few mutations.
             set_(self, "base_mutate_prob", validate.real(self.base_mutate_prob, name("base_mutate_prob"), above=0,
                                                         high=1))
         set_(self, "mutation_fraction", validate.real(self.mutation_fraction, name("mutation_fraction"), above=0,
@@ -167,7 +173,7 @@ class TrainingConfig:
                 f"TrainingConfig.mutation_fraction = {self.mutation_fraction!r} lies outside the paper's "
                 "1% to 5% of the initial weight magnitude", stacklevel=3,
             )
-        set_(self, "init_scale", validate.real(self.init_scale, name("init_scale"), above=0))
+        set_(self, "init_scale", validate.real(self.init_scale, name("init_scale"), above=0, high=100))
         set_(self, "acceptance", validate.choice(self.acceptance, name("acceptance"), Acceptance))
         set_(self, "seed", validate.integer(self.seed, name("seed"), low=0))
 

@@ -6,9 +6,17 @@ one mutation after each example, BaseMutateProb = 1 / n_weights, HB = 1, mutatio
 of the initial weight magnitude. Where the paper is silent the project's documented choice
 is used (hidden units, world size, rule threshold, the trial budget, the equivalence margin).
 
+The learners' own settings are their own configs, held whole: ``training`` a
+:class:`~colony.learning.training.TrainingConfig` (the paper's genetic training; TOML table
+``[training]``), ``evolution`` an :class:`~colony.learning.evolution_config.EvolutionConfig`
+(the fitness-evolved network; table ``[evolution]``, its world, world size, steps and seed
+the study's own). Each knob is bounded where its config defines it.
+
 A config is read from TOML (:func:`load_toml`); every key is checked, an unknown key is
 refused, and a bad value raises :class:`~colony.errors.ConfigError` naming the key, the value
-and the allowed range. A mutation size outside the paper's 1-5% is allowed with a warning.
+and the allowed range. A training key at the top level of a file (the form before the
+``[training]`` table) is still read, with a deprecation warning naming its table. A mutation
+size outside the paper's 1-5% is allowed with a warning.
 """
 
 from __future__ import annotations
@@ -27,7 +35,8 @@ from typing import Any
 
 from colony import validate
 from colony.errors import ConfigError
-from colony.learning.training import PAPER_MUTATION_RANGE, Acceptance
+from colony.learning.evolution_config import EvolutionConfig
+from colony.learning.training import PAPER_MUTATION_RANGE, TrainingConfig
 from colony.sim.worldgen import MIN_WORLD_SIZE, WorldName
 
 __all__ = [
@@ -37,14 +46,34 @@ __all__ = [
     "format_seeds",
     "load_toml",
     "config_from_mapping",
-    "PAPER_MUTATION_RANGE",
-    "PAPER_SETTINGS",
-    "READINGS",
-    "departures",
     "MAX_SEEDS",
     "MAX_CONFIG_BYTES",
-    "choices",
+    "TRAINING_KEYS",
+    "EVOLUTION_KEYS",
+    "STUDY_TRIALS",
+    "layered",
 ]
+
+STUDY_TRIALS = 1_000_000
+"""Trials per network of a study's genetic training unless ``[training] trials`` says otherwise."""
+
+TRAINING_KEYS = ("hidden", "bias", "acceptance", "trials", "mutation_fraction", "hb", "base_mutate_prob", "init_scale")
+"""The :class:`~colony.learning.training.TrainingConfig` knobs a study sets (table ``[training]``); its
+seed is each replicate's, and a wall-time budget or an error target would make results depend on the machine."""
+
+EVOLUTION_KEYS = tuple(f.name for f in dataclasses.fields(EvolutionConfig)
+                       if f.name not in ("world", "world_size", "steps", "seed", "max_seconds"))
+"""The :class:`~colony.learning.evolution_config.EvolutionConfig` knobs a study sets (table ``[evolution]``):
+the world, its size, the steps and the seed are the study's and the replicate's; no wall-time budget."""
+
+
+def _study_training() -> TrainingConfig:
+    return TrainingConfig.paper(trials=STUDY_TRIALS)
+
+
+def _study_evolution() -> EvolutionConfig:
+    # The study's network is the paper's eq. 3, without bias terms, for every learner.
+    return EvolutionConfig(bias=False)
 
 
 
@@ -106,16 +135,11 @@ class StudyConfig:
         controllers: controllers compared: ``rule``, ``random`` and learned ones, by their names in
             the registry (:mod:`colony.study.controllers`, checked when a study starts).
         rule_threshold: Rule 2 fires when the summed readings fall below this, cells.
-        hidden: hidden units of the network (paper: not stated).
-        bias: bias terms in the network (paper, eq. 3: none).
-        acceptance: ``"example"``: a mutation made after an example is kept if it lowers that
-            example's error (eq. 5 per example, Section III); ``"dataset"``: if it lowers the whole set's.
-        trials: training budget, trials (one mutation each).
-        mutation_fraction: mean mutation magnitude / mean initial weight magnitude (paper: 1-5%).
-        hb: HB of eq. 6 (paper: close to 1).
-        base_mutate_prob: BaseMutateProb of eq. 6; ``None`` (a key left out of the TOML) means the
-            paper's 1 / n_weights. 0 is refused: the draw of "one or more" mutated weights would never end.
-        init_scale: initial weights uniform in [-init_scale, init_scale].
+        training: the genetic training of the paper's network (``[training]``: the keys of
+            :data:`TRAINING_KEYS`); by default the paper's settings (no bias, per-example acceptance,
+            BaseMutateProb 1 / n_weights) and :data:`STUDY_TRIALS` trials. Its seed is ignored.
+        evolution: the fitness-evolved network's run (``[evolution]``: the keys of
+            :data:`EVOLUTION_KEYS`); by default ``colony evolve``'s, without bias terms.
         random_spread: the random controller's wheel-speed standard deviation, as a multiple of
             the rule controller's (the paper states the mean only; 1 is the project's choice).
         margin: "performs as well as" means no worse than this fraction below the rule
@@ -144,14 +168,8 @@ class StudyConfig:
     interact: bool = False
     controllers: tuple[str, ...] = ("rule", "random", "neural")
     rule_threshold: float = 10.0
-    hidden: int = 10
-    bias: bool = False
-    acceptance: Acceptance = Acceptance.EXAMPLE
-    trials: int = 1_000_000
-    mutation_fraction: float = 0.03
-    hb: float = 1.0
-    base_mutate_prob: float | None = None
-    init_scale: float = 0.1
+    training: TrainingConfig = field(default_factory=_study_training)
+    evolution: EvolutionConfig = field(default_factory=_study_evolution)
     random_spread: float = 1.0
     margin: float = 0.25
     alpha: float = 0.05
@@ -171,7 +189,13 @@ class StudyConfig:
             set_(self, name, _check(name, getattr(self, name), kind, lo, hi))
         set_(self, "train_world", validate.choice(self.train_world, "train_world", WorldName))
         set_(self, "test_layouts", validate.choice(self.test_layouts, "test_layouts", Layouts))
-        set_(self, "acceptance", validate.choice(self.acceptance, "acceptance", Acceptance))
+        for table, config in (("training", TrainingConfig), ("evolution", EvolutionConfig)):
+            if not isinstance(getattr(self, table), config):
+                raise ConfigError(f"{table} = {getattr(self, table)!r}: give a {config.__name__} (a [{table}] table "
+                                  "in TOML)")
+        if self.training.trials is None:
+            raise ConfigError("[training] trials must be a number of trials: a study's results may not depend on "
+                              "the machine's speed")
         # Only the names' form here: whether each is registered is checked when a study starts
         # (colony.study.controllers.check), so that building a config loads no registry or plug-in.
         if not self.controllers or len(set(self.controllers)) != len(self.controllers):
@@ -186,12 +210,10 @@ class StudyConfig:
             )
         lo, hi = PAPER_MUTATION_RANGE
         notes = []
-        if not lo <= self.mutation_fraction <= hi:
-            notes.append(
-                f"mutation_fraction = {self.mutation_fraction:g} lies outside the paper's 1-5% "
-                f"({lo:g} to {hi:g}) of the initial weight magnitude"
-            )
-            warnings.warn(notes[-1], stacklevel=3)
+        fraction = self.training.mutation_fraction
+        if not lo <= fraction <= hi:  # TrainingConfig warned when it was made
+            notes.append(f"mutation_fraction = {fraction:g} lies outside the paper's 1-5% ({lo:g} to {hi:g}) "
+                         "of the initial weight magnitude")
         object.__setattr__(self, "_warnings", tuple(notes))
 
     @property
@@ -205,8 +227,21 @@ class StudyConfig:
         return self._warnings
 
     def settings(self, *, with_seeds: bool = True) -> dict[str, Any]:
-        """Every setting as plain JSON values (the ``settings`` of results.json)."""
-        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if not f.name.startswith("_")}
+        """Every setting as plain JSON values (the ``settings`` of results.json; :func:`config_from_mapping` reads it back).
+
+        The training knobs stand at the top level, as results.json has always held them;
+        ``evolution`` is there only when it departs from the default.
+        """
+        out: dict[str, Any] = {}
+        for f in dataclasses.fields(self):
+            if f.name == "training":
+                out.update({name: getattr(self.training, name) for name in TRAINING_KEYS})
+            elif f.name == "evolution":
+                table = {name: value for name, value in self.evolution.to_dict().items() if name in EVOLUTION_KEYS}
+                if self.evolution != _study_evolution():
+                    out["evolution"] = table
+            elif not f.name.startswith("_"):
+                out[f.name] = getattr(self, f.name)
         out["controllers"] = list(self.controllers)
         out["seeds"] = list(self.seeds)
         if not with_seeds:
@@ -219,65 +254,9 @@ class StudyConfig:
         return hashlib.sha256(json.dumps(task, sort_keys=True).encode()).hexdigest()[:16]
 
     def replace(self, **changes: Any) -> StudyConfig:
-        """A copy with ``changes`` applied and validated."""
-        return config_from_mapping({**self.settings(), **changes}, where="override")
-
-
-PAPER_SETTINGS: dict[str, tuple[Any, str]] = {
-    "robots": (10, "ten robot agents in every case (Sec. V)"),
-    "repetitions": (3, "three simulations per environment (Sec. V)"),
-    "train_world": ("maze", "training set derived in Maze World (Sec. IV)"),
-    "train_steps": (50, "training set from 50 time steps (Sec. IV)"),
-    "min_corner_escapes": (0, "a fixed 50-step recording (Sec. IV)"),
-    "test_layouts": ("training", "controllers used in the environments the data came from (Sec. I)"),
-    "steps_maze": (1000, "1000 time steps in Maze World (Sec. V)"),
-    "steps_aggregate": (1000, "1000 time steps in Aggregate World (Sec. V)"),
-    "steps_empty": (100, "100 time steps in Empty World (Sec. V)"),
-    "sensor_noise": (0.0, "exact range readings (Sec. II)"),
-    "actuator_noise": (0.0, "exact wheel motion (Sec. II)"),
-    "interact": (False, "the robot agents do not interact (Sec. V)"),
-    "bias": (False, "no bias term in eq. 3"),
-    "acceptance": ("example", "mutation after each example, kept if it reduces error for that example (Sec. III)"),
-    "base_mutate_prob": (None, "BaseMutateProb = one mutation out of all weights on average (Sec. III)"),
-}
-"""Settings the paper states explicitly: value and where. A config that departs from one says so."""
-
-READINGS: dict[str, dict[Any, str]] = {
-    "repetitions": {
-        3: "'three simulations ... using ten robot agents' (Sec. V) read as three per controller and world, "
-           "each from new poses shared by the controllers",
-        1: "'three simulations ... using ten robot agents' (Sec. V) read as one per controller, three in all",
-    },
-}
-"""Settings whose statement in the paper reads two ways: each reading's value and what it takes the words to mean."""
-
-
-def departures(config: StudyConfig) -> list[str]:
-    """The settings of ``config`` that differ from an explicit statement of the paper, in words."""
-    out = []
-    for name, (value, where) in PAPER_SETTINGS.items():
-        if getattr(config, name) != value and getattr(config, name) not in READINGS.get(name, {}):
-            out.append(f"{name} = {getattr(config, name)!r} (paper: {value!r}, {where})")
-    if not 0.5 <= config.hb <= 2.0:
-        out.append(f"hb = {config.hb!r} (paper: close to unity, Sec. III)")
-    lo, hi = PAPER_MUTATION_RANGE
-    if not lo <= config.mutation_fraction <= hi:
-        out.append(f"mutation_fraction = {config.mutation_fraction!r} (paper: {lo:g} to {hi:g}, Sec. III)")
-    return out
-
-
-def choices(config: StudyConfig) -> list[str]:
-    """How ``config`` reads the paper where it reads two ways, and what it chose where the paper is silent."""
-    out = [f"{name} = {getattr(config, name)!r}: {readings[getattr(config, name)]}"
-           for name, readings in READINGS.items() if getattr(config, name) in readings]
-    out += [
-        f"random controller: each wheel's speed drawn afresh every step from N(mean, {config.random_spread:g} x "
-        "the rule controller's standard deviation) (the paper states the mean only)",
-        f"hidden = {config.hidden} units, {config.world_size} x {config.world_size} cell worlds, Rule 2 threshold "
-        f"{config.rule_threshold:g} cells, {config.trials:,} trials per network (the paper states none)",
-        f"'as well as' = non-inferiority within {config.margin:.0%}; stuck = not leaving a cell for 100 steps",
-    ]
-    return out
+        """A copy with ``changes`` (keys as :func:`config_from_mapping` reads them) applied and validated."""
+        return config_from_mapping(layered(_nested(self.settings(), "override"), _nested(changes, "override")),
+                                   where="override")
 
 
 _STATISTICS = ("margin", "alpha", "resamples", "adjust", "power")
@@ -296,13 +275,6 @@ _RANGES: dict[str, tuple[str, float, float]] = {
     "actuator_noise": ("float", 0.0, 2.0),
     "interact": ("bool", 0, 0),
     "rule_threshold": ("float", 0.0, 35.0),
-    "hidden": ("int", 1, 1_000),
-    "bias": ("bool", 0, 0),
-    "trials": ("int", 1, 1_000_000_000),
-    "mutation_fraction": ("float", 1e-6, 1.0),
-    "hb": ("float", 0.0, 100.0),
-    "base_mutate_prob": ("prob", 1e-4, 1.0),
-    "init_scale": ("float", 1e-6, 100.0),
     "random_spread": ("float", 0.0, 10.0),
     "margin": ("float", 0.01, 0.99),
     "alpha": ("float", 1e-6, 0.5),
@@ -318,32 +290,72 @@ def _check(name: str, value: Any, kind: str, lo: float, hi: float) -> Any:
         return validate.flag(value, name)
     if kind == "int":
         return validate.integer(value, name, low=int(lo), high=int(hi))
-    if kind == "prob":
-        # None stands for the paper's 1 / n_weights; a value must keep a mutation likely enough
-        # that the zero-truncated draw of "one or more" mutated weights ends.
-        if value is None:
-            return None
-        try:
-            return validate.real(value, name, low=lo, high=hi)
-        except ConfigError as err:
-            raise ConfigError(f"{err} (leave the key out for the paper's 1 / n_weights); a mutation probability "
-                              "that could be 0 never ends the draw") from None
     return validate.real(value, name, low=lo, high=hi)
 
 
 _KEYS = tuple(f.name for f in dataclasses.fields(StudyConfig) if not f.name.startswith("_"))
+_TABLES = {"training": TRAINING_KEYS, "evolution": EVOLUTION_KEYS}
+
+
+def _nested(values: Mapping[str, Any], where: str) -> dict[str, Any]:
+    """``values`` with training keys given at the top level (results.json's form) moved into ``training``."""
+    out = {k: dict(v) if k in _TABLES and isinstance(v, Mapping) else v for k, v in values.items()
+           if k not in TRAINING_KEYS}
+    flat = {k: v for k, v in values.items() if k in TRAINING_KEYS}
+    if flat:
+        table = out.setdefault("training", {})
+        if not isinstance(table, dict):
+            raise ConfigError(f"{where}: training must be a table of {', '.join(TRAINING_KEYS)}")
+        both = sorted(set(flat) & set(table))
+        if both:
+            raise ConfigError(f"{where}: {both[0]!r} is given both at the top level and in [training]; give it once, "
+                              "in [training]")
+        table.update(flat)
+    return out
+
+
+def layered(base: Mapping[str, Any], *overrides: Mapping[str, Any]) -> dict[str, Any]:
+    """``base`` with each of ``overrides`` laid over it; a ``[training]`` or ``[evolution]`` table key by key."""
+    out = {k: dict(v) if k in _TABLES and isinstance(v, Mapping) else v for k, v in base.items()}
+    for over in overrides:
+        for key, value in over.items():
+            if key in _TABLES and isinstance(value, Mapping) and isinstance(out.get(key), dict):
+                out[key] = {**out[key], **value}
+            else:
+                out[key] = dict(value) if key in _TABLES and isinstance(value, Mapping) else value
+    return out
+
+
+def _table(values: Any, kind: type, where: str, name: str) -> Any:
+    """The learner config of a ``[name]`` table laid over the study's default one, unknown keys refused."""
+    if not isinstance(values, Mapping):
+        raise ConfigError(f"{where}: {name} must be a table of settings ([{name}]), got {values!r}")
+    unknown = sorted(set(values) - set(_TABLES[name]))
+    if unknown:
+        raise ConfigError(f"{where}: unknown key {unknown[0]!r} in [{name}]; known keys are {', '.join(_TABLES[name])}")
+    default = _study_training() if name == "training" else _study_evolution()
+    try:
+        return dataclasses.replace(default, **values)
+    except ConfigError as err:  # named as the study's file names it: "[training] trials = ..."
+        raise ConfigError(f"{where}: " + str(err).replace(f"{kind.__name__}.", f"[{name}] ", 1)) from None
 
 
 def config_from_mapping(values: Mapping[str, Any], *, where: str = "config") -> StudyConfig:
-    """A :class:`StudyConfig` from a mapping of keys to values, refusing unknown keys."""
+    """A :class:`StudyConfig` from a mapping of keys to values, refusing unknown keys.
+
+    ``training`` and ``evolution`` are tables of their configs' keys, laid over the study's
+    defaults; a training key may also stand at the top level, as :meth:`StudyConfig.settings` gives it.
+    """
+    values = _nested(values, where)
     unknown = sorted(set(values) - set(_KEYS))
     if unknown:
         raise ConfigError(f"{where}: unknown key {unknown[0]!r}; known keys are {', '.join(_KEYS)}")
-    values = dict(values)
-    for name in ("mutation_fraction", "hb", "base_mutate_prob", "init_scale", "sensor_noise", "actuator_noise",
-                 "rule_threshold", "margin", "alpha"):
+    for name in ("sensor_noise", "actuator_noise", "rule_threshold", "margin", "alpha"):
         if isinstance(values.get(name), int) and not isinstance(values.get(name), bool):
             values[name] = float(values[name])
+    for name, kind in (("training", TrainingConfig), ("evolution", EvolutionConfig)):
+        if name in values:
+            values[name] = _table(values[name], kind, where, name)
     return StudyConfig(**values)
 
 
@@ -379,10 +391,17 @@ def load_toml(path: str | Path) -> tuple[dict[str, Any], dict[str, dict[str, Any
         if folded.setdefault(name.casefold(), name) != name:
             raise ConfigError(f"{where}: variants {folded[name.casefold()]!r} and {name!r} differ only in case; "
                               "some file systems would keep their results in one folder")
-    for name, table in [("(top level)", data), *variants.items()]:
-        unknown = sorted(set(table) - set(_KEYS))
+    tables = {"(top level)": data, **{f"[variants.{name}]": table for name, table in variants.items()}}
+    for name, table in tables.items():
+        unknown = sorted(set(table) - set(_KEYS) - set(TRAINING_KEYS))
         if unknown:
             raise ConfigError(
                 f"{where}, {name}: unknown key {unknown[0]!r}; known keys are {', '.join(_KEYS)}"
             )
-    return data, variants
+        for key in (k for k in TRAINING_KEYS if k in table):
+            warnings.warn(f"{where}, {name}: the key {key!r} outside a [training] table is deprecated; write it as "
+                          f"{key} = ... under [training]{'' if name == '(top level)' else ' (' + name[1:-1] + '.training)'}",
+                          FutureWarning, stacklevel=2)
+        tables[name] = _nested(table, f"{where}, {name}")
+    base = tables.pop("(top level)")
+    return base, {name[len("[variants."):-1]: table for name, table in tables.items()}

@@ -69,18 +69,18 @@ Learner = Callable[[LearningInput], Learned]
 T = TypeVar("T")
 
 
-def shared_settings(study: StudyConfig, target: type[T], **given: Any) -> T:
-    """A ``target`` config with every setting it shares with the study's (a knob has one name in every
-    config), then ``given``."""
-    shared = {f.name for f in dataclasses.fields(target)} & {f.name for f in dataclasses.fields(study)}  # type: ignore[arg-type]
-    return target(**{name: getattr(study, name) for name in shared - set(given)}, **given)
+def shared_settings(source: Any, target: type[T], **given: Any) -> T:
+    """A ``target`` config with every setting it shares with the ``source`` config (a knob has one name in
+    every config), then ``given``."""
+    shared = {f.name for f in dataclasses.fields(target)} & {f.name for f in dataclasses.fields(source)}  # type: ignore[arg-type]
+    return target(**{name: getattr(source, name) for name in shared - set(given)}, **given)
 
 
 def paper_network(data: LearningInput) -> Learned:
     """The paper's network: an MLP fitted to the examples by its genetic algorithm (Section III)."""
-    from colony.learning.training import TrainingConfig, train
+    from colony.learning.training import train
 
-    training = shared_settings(data.config, TrainingConfig, seed=data.seed)
+    training = dataclasses.replace(data.config.training, seed=data.seed)
     result = train(
         data.observations, data.actions, training,
         input_scale=1.0 / data.spec.max_range, output_scale=data.spec.max_wheel_speed,
@@ -135,7 +135,7 @@ def gradient_network(data: LearningInput) -> Learned:
 
     c = data.config
     net = fit_gradient(data.observations, data.actions,
-                       shared_settings(c, GradientConfig, seed=data.seed),
+                       shared_settings(c.training, GradientConfig, seed=data.seed),
                        input_scale=1.0 / data.spec.max_range, output_scale=data.spec.max_wheel_speed)
     error = net.loss_and_gradient(net.to_chromosome(), data.observations / data.spec.max_range,
                                   data.actions / data.spec.max_wheel_speed)[0]
@@ -143,19 +143,15 @@ def gradient_network(data: LearningInput) -> Learned:
                          "n_hidden": net.n_hidden, "bias": bool(net.bias), "chromosome": net.to_chromosome().tolist()})
 
 
-EVOLVE_GENERATIONS = 100
-"""CMA-ES generations of the study's fitness-evolved network (``colony evolve``'s default budget)."""
-
-
 def evolved_network(data: LearningInput) -> Learned:
-    """The network evolved by CMA-ES on ``colony evolve``'s default fitness (cells visited) in fresh layouts of the
-    training world; ignores the examples."""
-    from colony.learning.evolution import EvolutionConfig, evolve
+    """The network evolved as the study's ``evolution`` says (by default CMA-ES on ``colony evolve``'s fitness,
+    cells visited, for ``colony evolve``'s generations) in fresh layouts of the training world, for the training
+    world's test steps; ignores the examples."""
+    from colony.learning.evolution import evolve
 
     c = data.config
-    config = EvolutionConfig(world=data.world.name, world_size=c.world_size, steps=c.steps[data.world.name],
-                             generations=EVOLVE_GENERATIONS, hidden=c.hidden, bias=c.bias,
-                             init_scale=c.init_scale, seed=data.seed)
+    config = dataclasses.replace(c.evolution, world=data.world.name, world_size=c.world_size,
+                                 steps=c.steps[data.world.name], seed=data.seed)
     result = evolve(config)
     net = result.controller
     return Learned(net, {"generations": result.generations, "final_fitness": float(result.curve[-1, 4]),

@@ -28,8 +28,9 @@ from colony.files import atomic_output, json_digest, write_text
 from colony.study import power
 from colony.study.claims import CLAIMS, PAPER_FAMILY, claims_for, families
 from colony.sim.worldgen import WORLD_NAMES
-from colony.study.config import StudyConfig, choices, departures
+from colony.study.config import StudyConfig
 from colony.study.finding import Finding
+from colony.study.paper_settings import choices, departures
 from colony.study.replicate import MEASURES
 from colony.study.stats import HOLDS, NOT_SIGNIFICANT, REFUTED, SeedData, evaluate_all
 

@@ -83,8 +83,9 @@ def _run_settings(settings: dict[str, Any], seed: int) -> dict[str, Any]:
 
 def warm() -> None:
     """Compile (or load from numba's disk cache) every kernel a task uses, with a tiny task."""
-    tiny = StudyConfig(seeds=(0,), robots=2, repetitions=1, world_size=12, train_steps=5, steps_maze=3,
-                       steps_aggregate=3, steps_empty=3, trials=20, resamples=99)
+    tiny = config_from_mapping({"seeds": (0,), "robots": 2, "repetitions": 1, "world_size": 12, "train_steps": 5,
+                                "steps_maze": 3, "steps_aggregate": 3, "steps_empty": 3, "resamples": 99,
+                                "training": {"trials": 20}})
     run_task(tiny, 0)
 
 

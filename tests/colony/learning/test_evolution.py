@@ -7,6 +7,7 @@ import json
 import numpy as np
 import pytest
 
+from colony.learning.training import TrainingConfig
 from colony import cli
 from colony.commands.evolve import output_paths
 from colony.control.mlp import MLPController
@@ -175,11 +176,11 @@ def test_the_study_runs_the_gradient_and_evolved_networks_beside_the_paper_netwo
     from colony.study.config import StudyConfig
     from colony.study.replicate import run_task
 
-    monkeypatch.setattr(learners, "EVOLVE_GENERATIONS", 2)
     monkeypatch.setattr(learners, "HELD_OUT_STEPS", 30)
     config = StudyConfig(seeds=(0,), robots=3, repetitions=2, world_size=16, train_steps=20, steps_maze=60,
-                         steps_aggregate=60, steps_empty=20, trials=3000, resamples=199,
-                         controllers=("rule", "random", "neural", "gradient", "evolved"))
+                         steps_aggregate=60, steps_empty=20, training=TrainingConfig.paper(trials=3000), resamples=199,
+                         controllers=("rule", "random", "neural", "gradient", "evolved"),
+                         evolution=EvolutionConfig(bias=False, generations=2))
     result = run_task(config, 0)
     for world in ("maze", "aggregate", "empty"):
         cells = result["worlds"][world]["controllers"]

@@ -6,15 +6,17 @@ import pytest
 
 from colony import cli
 from colony.errors import ConfigError
-from colony.study.config import (StudyConfig, choices, config_from_mapping, departures, format_seeds, load_toml,
-                                 parse_seeds)
+from colony.learning.training import TrainingConfig
+from colony.study.config import StudyConfig, config_from_mapping, format_seeds, load_toml, parse_seeds
+from colony.study.paper_settings import choices, departures
 
 
 def test_defaults_are_the_papers_where_it_is_explicit():
     c = StudyConfig()
     assert (c.robots, c.repetitions, c.train_world, c.train_steps) == (10, 3, "maze", 50)
     assert c.steps == {"maze": 1000, "aggregate": 1000, "empty": 100}
-    assert c.bias is False and c.acceptance == "example" and c.base_mutate_prob is None
+    assert c.training.bias is False and c.training.acceptance == "example" and c.training.base_mutate_prob is None
+    assert c.training.trials == 1_000_000 and c.evolution.bias is False  # the paper's eq. 3 for every learner
     assert c.seeds == tuple(range(10)) and c.controllers == ("rule", "random", "neural")
     assert departures(c) == []
     assert departures(c.replace(bias=True)) == ["bias = True (paper: False, no bias term in eq. 3)"]
@@ -39,15 +41,10 @@ def test_seeds_format_back():
 @pytest.mark.parametrize(("key", "value", "allowed"), [
     ("robots", 0, "integer from 1 to 10000"),
     ("robots", 2.5, "integer from 1"),
-    ("trials", True, "integer from 1"),
     ("sensor_noise", -0.1, "number from 0 to 5"),
     ("sensor_noise", float("nan"), "number from 0"),
-    ("bias", 1, "true or false"),
-    ("acceptance", "population", "'dataset', 'example'"),
     ("train_world", "forest", "'maze', 'aggregate', 'empty'"),
     ("test_layouts", "new", "'training', 'unseen'"),
-    ("base_mutate_prob", 0.0, "could be 0 never ends"),
-    ("base_mutate_prob", 1e-9, "number from 0.0001 to 1"),
     ("controllers", ("random", "neural"), "'rule' is needed"),
     ("controllers", ("rule", "rule"), "give distinct names"),
 ])
@@ -55,6 +52,59 @@ def test_bad_values_name_key_value_and_range(key, value, allowed):
     with pytest.raises(ConfigError) as err:
         StudyConfig(**{key: value})
     assert str(err.value).startswith(f"{key} = ") and allowed in str(err.value)
+
+
+@pytest.mark.parametrize(("key", "value", "allowed"), [
+    ("trials", True, "integer from 1 to 1000000000"),
+    ("hidden", 1001, "integer from 1 to 1000"),
+    ("bias", 1, "true or false"),
+    ("acceptance", "population", "'dataset', 'example'"),
+    ("base_mutate_prob", 0.0, "number > 0 and <= 1"),
+])
+def test_bad_training_values_name_the_training_key_and_its_one_bound(key, value, allowed):
+    for form in ({"training": {key: value}}, {key: value}):  # the [training] table, and results.json's settings
+        with pytest.raises(ConfigError) as err:
+            config_from_mapping(form)
+        assert str(err.value).startswith("config: [training]") and allowed in str(err.value)
+    with pytest.raises(ConfigError) as direct:  # the same bound where TrainingConfig is made directly
+        TrainingConfig(**{key: value})
+    assert allowed in str(direct.value)
+
+
+def test_a_study_refuses_a_wall_time_training_budget():
+    with pytest.raises(ConfigError, match="must be a number of trials"):
+        StudyConfig(training=TrainingConfig(trials=None, max_seconds=5.0))
+
+
+def test_the_evolution_table_sets_the_evolved_learners_config_but_not_the_studys_world_or_seed():
+    c = config_from_mapping({"evolution": {"generations": 7, "fitness": "distance"}})
+    assert (c.evolution.generations, c.evolution.fitness, c.evolution.bias) == (7, "distance", False)
+    assert c.settings()["evolution"]["generations"] == 7 and "evolution" not in StudyConfig().settings()
+    assert config_from_mapping(c.settings()) == c  # settings() reads back as the same config
+    assert c.key() != StudyConfig().key()  # the evolved runs change: a resumed task is not reused
+    for key in ("world_size", "steps", "seed", "max_seconds"):
+        with pytest.raises(ConfigError, match=f"unknown key {key!r} in \\[evolution\\]"):
+            config_from_mapping({"evolution": {key: 1}})
+    with pytest.raises(ConfigError, match="\\[evolution\\] generations"):
+        config_from_mapping({"evolution": {"generations": 0}})
+
+
+def test_a_training_key_outside_its_table_is_read_with_a_deprecation_naming_the_table(tmp_path):
+    path = tmp_path / "old.toml"
+    path.write_text('trials = 5000\n[variants.a]\nbias = true\n[variants.b.training]\nhidden = 4\n')
+    with pytest.warns(FutureWarning) as caught:
+        base, variants = load_toml(path)
+    texts = [str(w.message) for w in caught]
+    assert any("'trials' outside a [training] table is deprecated" in t and "under [training]" in t for t in texts)
+    assert any("'bias'" in t and "(variants.a.training)" in t for t in texts) and len(texts) == 2
+    assert base == {"training": {"trials": 5000}} and variants["a"] == {"training": {"bias": True}}
+    # A variant's [training] table is laid over the base's key by key, as the study command does.
+    from colony.study.config import layered
+
+    both = config_from_mapping(layered(base, variants["b"]))
+    assert (both.training.trials, both.training.hidden) == (5000, 4)
+    with pytest.raises(ConfigError, match="given both at the top level and in \\[training\\]"):
+        config_from_mapping({"trials": 10, "training": {"trials": 20}})
 
 
 def test_unknown_keys_are_refused(tmp_path):
@@ -67,12 +117,13 @@ def test_unknown_keys_are_refused(tmp_path):
 
 
 def test_mutation_size_outside_the_papers_range_warns_not_refuses():
-    with pytest.warns(UserWarning, match="outside the paper's 1-5%"):
-        c = StudyConfig(mutation_fraction=0.2)
+    with pytest.warns(UserWarning, match="outside the paper's 1% to 5%") as caught:
+        c = config_from_mapping({"training": {"mutation_fraction": 0.2}})
+    assert len(caught) == 1  # warned once, where the training config is made
     assert c.notes and "mutation_fraction" in departures(c)[-1]
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        StudyConfig(mutation_fraction=0.05)
+        config_from_mapping({"training": {"mutation_fraction": 0.05}})
 
 
 def test_flags_override_the_config_file(tmp_path, capsys):
@@ -80,7 +131,7 @@ def test_flags_override_the_config_file(tmp_path, capsys):
     path.write_text('robots = 0\n')
     assert cli.main(["reproduce", "--config", str(path), "--out", str(tmp_path / "o")]) == 2
     assert "robots = 0: allowed is an integer from 1" in capsys.readouterr().err
-    path.write_text('seeds = "0-1"\n[variants.x]\nbias = true\n')
+    path.write_text('seeds = "0-1"\n[variants.x.training]\nbias = true\n')
     assert cli.main(["reproduce", "--config", str(path), "--out", str(tmp_path / "o")]) == 2
     assert "colony study" in capsys.readouterr().err
 
@@ -91,6 +142,8 @@ world_size = 40
 train_world = "maze"
 sensor_noise = 0.1
 controllers = ["rule", "random", "neural"]
+
+[training]
 bias = false
 trials = 1_000_000
 
@@ -144,7 +197,7 @@ def test_a_variant_name_that_is_not_one_folder_name_is_refused_before_anything_i
 
 def test_variant_names_that_differ_only_in_case_are_refused(tmp_path):
     config = tmp_path / "v.toml"
-    config.write_text('[variants.Paper]\n[variants.paper]\nbias = true\n')
+    config.write_text('[variants.Paper]\n[variants.paper.training]\nbias = true\n')
     with pytest.raises(ConfigError, match="'Paper' and 'paper' differ only in case"):
         load_toml(config)
 

@@ -47,7 +47,7 @@ def straight(monkeypatch):
 
 
 TINY = dict(robots=3, repetitions=2, world_size=16, train_steps=20, steps_maze=60, steps_aggregate=60,
-            steps_empty=20, trials=3000, resamples=199)
+            steps_empty=20, trials=3000, resamples=199)  # flags: --trials sets [training] trials
 
 
 def test_a_registered_controller_runs_through_colony_reproduce(straight, tmp_path):

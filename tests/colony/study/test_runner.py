@@ -18,7 +18,7 @@ from conftest import TINY, tiny_toml
 
 def study_file(tmp_path, seeds="0-1", variants=True):
     path = tmp_path / "tiny.toml"
-    extra = "[variants.paper]\n[variants.bias]\nbias = true\n" if variants else ""
+    extra = "[variants.paper]\n[variants.bias.training]\nbias = true\n" if variants else ""
     path.write_text(f'seeds = "{seeds}"\n' + tiny_toml() + extra)
     return path
 
