@@ -22,6 +22,8 @@ if TYPE_CHECKING:
 
 __all__ = [
     "add_episode_flags",
+    "add_rerun_flags",
+    "check_rerun",
     "add_threads_flag",
     "atomic_output",
     "check_new_output",
@@ -84,6 +86,22 @@ def add_threads_flag(parser: argparse.ArgumentParser) -> None:
         help="threads colony's compiled kernels use, in all (default: all cores, or COLONY_THREADS); "
              "with --jobs J each worker gets THREADS // J, at least 1",
     )
+
+
+def add_rerun_flags(parser: argparse.ArgumentParser, *, resume: str, force: str) -> None:
+    """``--resume``, ``--force`` and ``--quiet``; ``resume`` and ``force`` say what they keep and replace.
+
+    The two are exclusive (:func:`check_rerun`); without either, a command refuses an earlier run's output.
+    """
+    parser.add_argument("--resume", action="store_true", help=f"{resume} (default: off)")
+    parser.add_argument("--force", action="store_true", help=f"{force} (default: off)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar (default: shown)")
+
+
+def check_rerun(args: argparse.Namespace, kept: str) -> None:
+    """Refuse ``--resume`` with ``--force``: one keeps an earlier run's ``kept``, the other replaces it."""
+    if args.resume and args.force:
+        raise ConfigError(f"--resume keeps what an earlier run left ({kept}) and --force replaces it; give one of them")
 
 
 def load_controller(

@@ -13,7 +13,8 @@ import csv
 import json
 from pathlib import Path
 
-from colony.commands.arguments import add_threads_flag, check_output_file, count, natural, positive_number
+from colony.commands.arguments import (add_rerun_flags, add_threads_flag, check_output_file, check_rerun, count,
+                                      natural, positive_number)
 from colony.errors import ConfigError
 from colony.files import OutputLock, atomic_output, write_text
 
@@ -21,32 +22,32 @@ __all__ = ["add_parser", "run", "output_paths"]
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
+    from colony.learning.evolution_config import EvolutionConfig, Fitness, Optimizer
     from colony.sim.worldgen import WORLD_NAMES
 
+    default = EvolutionConfig()
     p = sub.add_parser("evolve", help="evolve an MLP controller on a fitness measured in the world (CMA-ES or the "
                                       "paper's mutation)")
     p.add_argument("--out", required=True, help="weights file to write (.npz); required")
     p.add_argument("--world", choices=WORLD_NAMES, default=None,
-                   help="world the fitness is measured in, fresh layouts every generation (default: maze)")
+                   help=f"world the fitness is measured in, fresh layouts every generation (default: {default.world})")
     p.add_argument("--seed", type=natural, default=None,
-                   help="seed of the layouts, poses, initial weights and samples (default: 0)")
+                   help=f"seed of the layouts, poses, initial weights and samples (default: {default.seed})")
     p.add_argument("--config", default=None,
                    help="TOML or JSON file of EvolutionConfig settings (penalties in world units, steps, "
                         "population, ...); flags given here override it (default: none, the defaults)")
-    p.add_argument("--fitness", choices=("coverage", "distance", "floreano"), default=None,
+    p.add_argument("--fitness", choices=sorted(f.value for f in Fitness), default=None,
                    help="what a network is scored on: grid cells visited, distance travelled less penalties, or "
-                        "Floreano and Mondada's V(1-sqrt(dv))(1-i) (default: coverage)")
-    p.add_argument("--optimizer", choices=("cmaes", "mutation"), default=None,
+                        f"Floreano and Mondada's V(1-sqrt(dv))(1-i) (default: {default.fitness.value})")
+    p.add_argument("--optimizer", choices=sorted(o.value for o in Optimizer), default=None,
                    help="cmaes (the cma package's CMA-ES) or mutation (the paper's eq. 6 operator as a "
-                        "(1 + lambda) strategy) (default: cmaes)")
-    p.add_argument("--generations", type=count, default=None, help="generation budget, in generations (default: 100)")
+                        f"(1 + lambda) strategy) (default: {default.optimizer.value})")
+    p.add_argument("--generations", type=count, default=None,
+                   help=f"generation budget, in generations (default: {default.generations})")
     p.add_argument("--seconds", type=positive_number, default=None,
                    help="wall-time budget, in seconds, checked between generations (default: none)")
-    p.add_argument("--resume", action="store_true",
-                   help="continue from the state file beside --out after its last finished generation (default: off)")
-    p.add_argument("--force", action="store_true",
-                   help="start afresh even if --out or its state file exists, replacing them (default: off)")
-    p.add_argument("--quiet", action="store_true", help="no progress bar (default: shown)")
+    add_rerun_flags(p, resume="continue from the state file beside --out after its last finished generation",
+                    force="start afresh even if --out or its state file exists, replacing them")
     add_threads_flag(p)
     p.set_defaults(run=run)
 
@@ -108,8 +109,7 @@ def run(args: argparse.Namespace) -> int:
 
     check_output_file(args.out)
     paths = output_paths(args.out)
-    if args.resume and args.force:
-        raise ConfigError("--resume continues a run and --force starts one afresh; give one of them")
+    check_rerun(args, "state")
     config = _config(args)
     with OutputLock.file(paths["weights"]):  # the run's claim on all its files
         if not args.resume and not args.force:

@@ -17,7 +17,8 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from colony.commands.arguments import add_threads_flag, check_new_output, integer_at_least, output_dir
+from colony.commands.arguments import (add_rerun_flags, add_threads_flag, check_new_output, check_rerun,
+                                      integer_at_least, output_dir)
 from colony.errors import ConfigError
 from colony.files import OutputLock
 from colony.study.config import (TRAINING_KEYS, StudyConfig, config_from_mapping, layered, load_toml,
@@ -124,11 +125,8 @@ def add_run_flags(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--ray", action="store_true", help="run the tasks on Ray (pip install 'colony[cluster]')")
     parser.add_argument("--ray-address", default=None,
                         help="address of a running Ray cluster (default with --ray: a local Ray instance)")
-    parser.add_argument("--resume", action="store_true",
-                        help="keep the tasks already finished in --out instead of recomputing them")
-    parser.add_argument("--force", action="store_true",
-                        help="replace the results of an earlier run in --out (default: refuse them)")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar (default: shown)")
+    add_rerun_flags(parser, resume="keep the tasks already finished in --out instead of recomputing them",
+                    force="replace the results of an earlier run in --out (default: refuse them)")
 
 
 @contextlib.contextmanager
@@ -139,8 +137,7 @@ def study_output(path: str, marker: str, args: argparse.Namespace) -> Iterator[P
     --resume, one that holds an earlier run's ``marker`` or task files. With --force the
     earlier tasks are removed.
     """
-    if args.force and args.resume:
-        raise ConfigError("--resume keeps an earlier run's tasks and --force replaces them; give one of them")
+    check_rerun(args, "tasks")
     out = output_dir(path)
     with OutputLock.folder(out):
         check_new_output(out / marker, force=args.force or args.resume)

@@ -113,15 +113,13 @@ def _learner_seed(seed: int, name: str) -> int:
 
 def _measures(trajectory: Trajectory, cell_size: float, shape: tuple[int, int]) -> dict[str, Any]:
     """Every robot's :data:`MEASURES` as (repetitions x robots) lists, and the commanded speeds' mean and spread."""
-    stuck_at = trajectory.stuck_steps(cell_size)[1:]  # (T, N): stuck at steps 1..T
-    steps = max(len(stuck_at), 1)
     values = {
         "distance": trajectory.distance,
         "stuck": trajectory.stuck(cell_size),
         "cells": trajectory.cells_visited(cell_size),
         "displacement": trajectory.displacement,
-        "first_stuck": np.where(stuck_at.any(axis=0), stuck_at.argmax(axis=0) + 1, -1),
-        "stuck_fraction": stuck_at.sum(axis=0) / steps,
+        "first_stuck": trajectory.first_stuck(cell_size),
+        "stuck_fraction": trajectory.stuck_fraction(cell_size),
         "turning": trajectory.turning,
     }
     out: dict[str, Any] = {name: values[name].reshape(shape).tolist() for name in MEASURES}

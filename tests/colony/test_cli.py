@@ -291,3 +291,24 @@ def test_a_recording_that_fills_the_disk_names_its_file_and_keeps_the_rows_flush
     row_bytes = row_dtype(7, 2, ("reward", "pose")).itemsize  # a simulated recording keeps rewards and poses
     assert kept.rewards is not None and kept.poses is not None and kept.metadata["complete"] is False
     assert 65536 // (2 * row_bytes) < len(kept) < 65536 // row_bytes  # the chunks flushed before the limit
+
+
+@pytest.mark.parametrize("argv", [["evolve", "--out", "net.npz"], ["reproduce"], ["study", "s.toml"]])
+def test_resume_and_force_together_are_refused_alike_by_every_command_that_reruns(tmp_path, capsys, argv, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "s.toml").write_text('seeds = "0"\n')
+    assert cli.main([*argv, "--out", str(tmp_path / "out"), "--resume", "--force"]
+                    if argv[0] != "evolve" else [*argv, "--resume", "--force"]) == 2
+    assert "--resume keeps what an earlier run left" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists() and not (tmp_path / "net.npz").exists()
+
+
+def test_evolves_choices_and_defaults_are_the_configs(capsys):
+    from colony.learning.evolution_config import EvolutionConfig, Fitness, Optimizer
+
+    with pytest.raises(SystemExit):
+        cli.main(["evolve", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "--optimizer {" + ",".join(sorted(o.value for o in Optimizer)) + "}" in text
+    assert "--fitness {" + ",".join(sorted(f.value for f in Fitness)) + "}" in text
+    assert f"(default: {EvolutionConfig().generations})" in text and "--resume" in text and "--quiet" in text
