@@ -135,9 +135,10 @@ def _simulate(world: World, poses: NDArray, spec: RobotSpec, steps: int, interac
             np.empty((n, spec.num_sensors), dtype=np.float32), np.zeros((n, max(int(scratch), 1))), ring, visited,
             tally, distance, refused)
     # The core's rule: interacting robots' threads meet after every step, independent ones' only at the end.
-    count = dispatch.kernel_threads(n, 1 if interact else max(int(steps), 1))
+    between = 1 if interact else max(int(steps), 1)
+    count = dispatch.kernel_threads(n, between)
     if count > 1:
-        with dispatch.launch(n, count):
+        with dispatch.launch(n, count, between):
             loops.entry(loops.interacting_parallel if interact else loops.independent_parallel)(*args)
     else:
         loops.entry(loops.interacting_serial if interact else loops.independent_serial)(*args)

@@ -25,7 +25,7 @@ from typing import Any
 
 from colony import threads
 
-__all__ = ["PARALLEL_THRESHOLD", "MIN_CHUNK_ROBOTS", "Dispatch", "kernel_threads", "launch"]
+__all__ = ["PARALLEL_THRESHOLD", "MIN_CHUNK_ROBOTS", "MIN_CHUNK_STEPS", "Dispatch", "kernel_threads", "launch"]
 
 PARALLEL_THRESHOLD = 512
 """Robot-steps between two meetings of the threads below which the serial kernel runs: starting
@@ -33,6 +33,11 @@ threads costs more than the work."""
 
 MIN_CHUNK_ROBOTS = 8
 """Fewest robots in a chunk of work handed to a thread; a parallel run needs four chunks at least."""
+
+MIN_CHUNK_STEPS = 64
+"""Fewest robot-steps in a chunk: handing a thread a chunk costs about a microsecond, as much as a few
+dozen robots' sensing, so the core's one-step kernels take chunks of 64 robots (a 1,000-robot swarm
+in 16 chunks) while population evaluation's 1,000-step runs take them of 8."""
 
 _CHUNKS_PER_THREAD = 32
 """Chunks per thread of a large swarm: a descheduled thread holds up the others by 1/32 of its share."""
@@ -48,14 +53,18 @@ def kernel_threads(robots: int, steps: int = 1) -> int:
 class launch:
     """Run the block's parallel kernels over ``robots`` robots on ``count`` threads, in small dynamic chunks.
 
+    A chunk is at least :data:`MIN_CHUNK_ROBOTS` robots and :data:`MIN_CHUNK_STEPS` robot-steps
+    (the kernels' threads meet after every ``steps`` steps), and at most a 1/32 share of a thread's.
+
     numba's chunk size (per calling thread) is set back after the block. A class, as
     :class:`colony.threads.numba_threads` is: it is entered around every parallel kernel call.
     """
 
     __slots__ = ("chunk", "_team", "_restore")
 
-    def __init__(self, robots: int, count: int) -> None:
-        self.chunk = max(MIN_CHUNK_ROBOTS, robots // (max(count, 1) * _CHUNKS_PER_THREAD))
+    def __init__(self, robots: int, count: int, steps: int = 1) -> None:
+        self.chunk = max(MIN_CHUNK_ROBOTS, -(-MIN_CHUNK_STEPS // max(int(steps), 1)),
+                         robots // (max(count, 1) * _CHUNKS_PER_THREAD))
         self._team = threads.numba_threads(count)
         self._restore = 0
 

@@ -73,9 +73,13 @@ def test_launch_hands_out_small_chunks_and_sets_them_back(monkeypatch):
     monkeypatch.setattr(dispatch.threads, "numba_threads", lambda count: contextlib.nullcontext(count))
     with dispatch.launch(100_000, 2):
         seen.append(numba.get_parallel_chunksize())
-    with dispatch.launch(PARALLEL_THRESHOLD, 2):
+    with dispatch.launch(PARALLEL_THRESHOLD, 2):  # one step between meetings: chunks of 64 robot-steps
         seen.append(numba.get_parallel_chunksize())
-    assert seen == [100_000 // (2 * 32), MIN_CHUNK_ROBOTS]
+    with dispatch.launch(PARALLEL_THRESHOLD, 2, steps=1000):  # population runs: long robots, small chunks
+        seen.append(numba.get_parallel_chunksize())
+    with dispatch.launch(PARALLEL_THRESHOLD, 2, steps=4):
+        seen.append(numba.get_parallel_chunksize())
+    assert seen == [100_000 // (2 * 32), dispatch.MIN_CHUNK_STEPS, MIN_CHUNK_ROBOTS, dispatch.MIN_CHUNK_STEPS // 4]
     assert numba.get_parallel_chunksize() == 0
 
 
