@@ -57,21 +57,24 @@ class TemplateError(ValueError):
 # -- gathering the numbers
 
 
-def _finding(f: Mapping[str, Any]) -> dict[str, Any]:
-    """The parts of a finding the page uses."""
-    lo, hi = f["effect"]["ci"]
-    out = {"claim": f["claim"], "kind": f["kind"], "verdict": f["verdict"], "effect": f["effect"]["value"],
-           "lo": lo, "hi": hi, "p": f["p_value"], "p_raw": f["p_raw"], "p_floor": bool(f.get("p_floor")),
-           "passes": f["passes"], "seeds": f["seeds"], "a": f["statistic"]["a"], "b": f["statistic"]["b"]}
-    if "counterexamples" in f:
-        out["stuck_robots"] = f["counterexamples"]["robots"]
-        out["stuck_seeds"] = f["counterexamples"]["seeds"]
-    if "power" in f:
-        out["power"] = f["power"]["power"]
-        out["seeds_needed"] = f["power"]["seeds_needed"]
-    if f["kind"] == "as_far":
-        out["below_b"] = f["below_b"]
-        out["per_seed"] = [[s["a"], s["b"]] for s in f["per_seed"]]
+def _finding(data: Mapping[str, Any]) -> dict[str, Any]:
+    """The parts of a finding (as study.json holds it) the page uses."""
+    from colony.study.finding import Finding
+
+    f = Finding.from_json(data)
+    lo, hi = f.effect.ci
+    out = {"claim": f.claim, "kind": str(f.kind), "verdict": str(f.verdict), "effect": f.effect.value,
+           "lo": lo, "hi": hi, "p": f.p_value, "p_raw": f.p_raw, "p_floor": bool(f.p_floor),
+           "passes": f.passes, "seeds": f.seeds, "a": f.mean_a, "b": f.mean_b}
+    if f.counterexamples is not None:
+        out["stuck_robots"] = f.counterexamples.robots
+        out["stuck_seeds"] = f.counterexamples.seeds
+    if f.power is not None:
+        out["power"] = f.power.power
+        out["seeds_needed"] = f.power.seeds_needed
+    if f.kind == "as_far":
+        out["below_b"] = f.below_b
+        out["per_seed"] = [[s.a, s.b] for s in f.per_seed]
     return out
 
 
