@@ -92,13 +92,6 @@ class PopulationResult:
     floreano: NDArray[np.float64]
 
 
-# The core's rule (colony.sim.dispatch) for the population loops.
-_INDEPENDENT = dispatch.Dispatch(lambda *args: loops.entry(loops.independent_serial)(*args),
-                                 lambda *args: loops.entry(loops.independent_parallel)(*args))
-_INTERACTING = dispatch.Dispatch(lambda *args: loops.entry(loops.interacting_serial)(*args),
-                                 lambda *args: loops.entry(loops.interacting_parallel)(*args))
-
-
 def _start_poses(world: World, poses: ArrayLike, groups: int | None, spec: RobotSpec, interact: bool) -> NDArray:
     """(P, R, 3) validated poses, headings wrapped to [-pi, pi] as the Swarm does."""
     array = np.asarray(poses, dtype=np.float64)
@@ -141,8 +134,14 @@ def _simulate(world: World, poses: NDArray, spec: RobotSpec, steps: int, interac
     args = (body, function, np.ascontiguousarray(params, dtype=np.float64), owner, flat, int(steps),
             np.empty((n, spec.num_sensors), dtype=np.float32), np.zeros((n, max(int(scratch), 1))), ring, visited,
             tally, distance, refused)
-    # Interacting robots' threads meet after every step, independent ones' only at the end of the run.
-    (_INTERACTING if interact else _INDEPENDENT)(n, *args, steps=1 if interact else max(int(steps), 1))
+    # The core's rule: interacting robots' threads meet after every step, independent ones' only at the end.
+    between = 1 if interact else max(int(steps), 1)
+    count = dispatch.kernel_threads(n, between)
+    if count > 1:
+        with dispatch.launch(n, count, between):
+            loops.entry(loops.interacting_parallel if interact else loops.independent_parallel)(*args)
+    else:
+        loops.entry(loops.interacting_serial if interact else loops.independent_serial)(*args)
     loops.confined(ring, steps % keep, min(steps, stuck_window) + 1, float(world.cell_size), stuck)
     shape = (groups, robots)
     per_step = max(int(steps), 1)

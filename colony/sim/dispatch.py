@@ -2,48 +2,34 @@
 
 Each kernel of the core, and each population loop (:mod:`colony.learning.population`), has a
 serial and a parallel compilation that give the same numbers bit for bit (every robot's
-arithmetic is its own), so the choice changes only speed. The rule, by the work between two
-meetings of the threads (robots x the steps between barriers):
+arithmetic is its own), so the choice changes only speed. The rule (:func:`kernel_threads`):
+the serial one runs on a thread budget of one (:mod:`colony.threads`) and for work too small
+to pay for a thread team (fewer than :data:`PARALLEL_THRESHOLD` robot-steps between two
+meetings of the threads, or too few robots to cut into chunks); otherwise the parallel one
+runs on the budget, its robots handed out in small chunks as threads free up
+(:func:`launch`), so a thread the system deschedules does less work instead of holding up
+the others by half of it.
 
-* below :data:`PARALLEL_THRESHOLD` robot-steps, on fewer than 32 robots, or on a thread budget of
-  one (:mod:`colony.threads`): the serial kernel (:func:`kernel_threads`);
-* from :data:`SURE_THRESHOLD` robot-steps (milliseconds of work, longer than a scheduler's time
-  slice): the parallel kernel, untimed; a thread the system deschedules then costs a share of
-  the work, not the whole of it;
-* between the two (the core at about 1,000 robots, a step of a fraction of a millisecond): the
-  faster of the two as lately timed, per swarm size within a factor of two, the slower timed
-  again every :data:`RECHECK` calls. Quiet, two threads are faster there; beside other work a
-  thread descheduled while it holds a chunk stops the step for a whole time slice, and the
-  serial kernel is faster. No fixed rule can see which (``docs/performance.md``).
-
-A parallel kernel hands its robots out in small chunks as threads free up (:class:`launch`; a
-chunk holds at least :data:`MIN_CHUNK_STEPS` robot-steps). The timings are kept per
-:class:`Dispatch` under a lock, so threads that call kernels at once (the hardware env, the
-mock colony) share them safely.
+The rule holds no state, so threads that call kernels at once (the hardware env, the mock
+colony) need no lock. It replaced a dispatcher that timed both variants and re-timed the
+slower every 32 calls: on 2 cores, quiet and beside one CPU-bound process, both gave the same
+rates within the machine's noise for the core and the vector env, while population
+evaluation, a few long calls per generation, would have spent whole calls timing the slower
+variant (``docs/performance.md`` has the figures).
 """
 
 from __future__ import annotations
 
-import math
-import threading
-import time
 from collections.abc import Callable
 from typing import Any
 
 from colony import threads
 
-__all__ = ["PARALLEL_THRESHOLD", "SURE_THRESHOLD", "RECHECK", "MIN_CHUNK_ROBOTS", "MIN_CHUNK_STEPS", "Dispatch",
-           "kernel_threads", "launch"]
+__all__ = ["PARALLEL_THRESHOLD", "MIN_CHUNK_ROBOTS", "MIN_CHUNK_STEPS", "Dispatch", "kernel_threads", "launch"]
 
 PARALLEL_THRESHOLD = 512
 """Robot-steps between two meetings of the threads below which the serial kernel runs: starting
 threads costs more than the work."""
-
-SURE_THRESHOLD = 65_536
-"""Robot-steps between two meetings of the threads from which the parallel kernel runs untimed."""
-
-RECHECK = 32
-"""Calls between two timings of the variant not chosen, in the timed band."""
 
 MIN_CHUNK_ROBOTS = 8
 """Fewest robots in a chunk of work handed to a thread; a parallel run needs four chunks at least."""
@@ -96,67 +82,25 @@ class launch:
 
 
 class Dispatch:
-    """Runs ``serial(*args)`` or ``parallel(*args)`` over ``n`` robots, as the module's rule says.
+    """Runs ``serial(*args)`` or ``parallel(*args)`` for a swarm of ``n`` robots, as :func:`kernel_threads` says.
 
     Args:
         serial, parallel: two compilations of one kernel, giving the same results.
-        clock: seconds, monotonic (a parameter for tests).
     """
 
-    __slots__ = ("serial", "parallel", "_clock", "_lock", "_sizes", "_warm")
+    __slots__ = ("serial", "parallel")
 
-    def __init__(self, serial: Callable[..., Any], parallel: Callable[..., Any],
-                 clock: Callable[[], float] = time.perf_counter) -> None:
+    def __init__(self, serial: Callable[..., Any], parallel: Callable[..., Any]) -> None:
         self.serial = serial
         self.parallel = parallel
-        self._clock = clock
-        self._lock = threading.Lock()
-        # By (size class n.bit_length(), threads): [seconds of a serial call, of a parallel call, calls since a recheck].
-        self._sizes: dict[tuple[int, int], list[float]] = {}
-        self._warm = [False, False]  # a variant's first call compiles or loads it, and is not timed
 
-    def __call__(self, n: int, *args: Any, steps: int = 1) -> Any:
-        """The kernel over ``n`` robots whose threads meet after every ``steps`` steps."""
-        count = kernel_threads(n, steps)
+    def __call__(self, n: int, *args: Any) -> Any:
+        count = kernel_threads(n)
         if count == 1:
             return self.serial(*args)
-        if n * steps >= SURE_THRESHOLD:
-            return self._run(1, n, count, steps, args)
-        key = (n.bit_length(), count)
-        with self._lock:
-            state = self._sizes.setdefault(key, [math.nan, math.nan, 0.0])
-            serial_s, parallel_s, since = state
-            if math.isnan(parallel_s) or math.isnan(serial_s):
-                pick, recheck = int(math.isnan(parallel_s)), True  # each variant timed once, parallel first
-            elif since >= RECHECK:
-                pick, recheck, state[2] = int(serial_s <= parallel_s), True, 0.0
-            else:
-                pick, recheck, state[2] = int(parallel_s < serial_s), False, since + 1
-            warm = self._warm[pick]
-            self._warm[pick] = True
-        if not warm:
-            return self._run(pick, n, count, steps, args)
-        start = self._clock()
-        result = self._run(pick, n, count, steps, args)
-        elapsed = self._clock() - start
-        with self._lock:  # the chosen variant's time follows its calls smoothly; a recheck replaces the other's
-            previous = state[pick]
-            state[pick] = elapsed if recheck or math.isnan(previous) else 0.5 * (previous + elapsed)
-        return result
-
-    def _run(self, pick: int, n: int, count: int, steps: int, args: tuple) -> Any:
-        if not pick:
-            return self.serial(*args)
-        with launch(n, count, steps):
+        with launch(n, count):
             return self.parallel(*args)
 
-    def choice(self, n: int, steps: int = 1) -> str:
-        """``'serial'`` or ``'parallel'``: what a call for ``n`` robots would run now (rechecks aside)."""
-        count = kernel_threads(n, steps)
-        if count == 1:
-            return "serial"
-        with self._lock:
-            state = self._sizes.get((n.bit_length(), count))
-        if n * steps >= SURE_THRESHOLD or state is None or math.isnan(state[0]) or math.isnan(state[1]):
-            return "parallel"
-        return "serial" if state[0] <= state[1] else "parallel"
+    def choice(self, n: int) -> str:
+        """``'serial'`` or ``'parallel'``: what a call for ``n`` robots runs on this thread's budget."""
+        return "serial" if kernel_threads(n) == 1 else "parallel"

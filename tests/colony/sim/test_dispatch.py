@@ -56,66 +56,6 @@ def test_the_choice_and_the_call_agree_whatever_the_budget(budget):
             assert calls[-1] == chooser.choice(n), (threads, n)
 
 
-class FakeClock:
-    """Seconds that pass only inside the fake kernels: serial calls take ``serial``, parallel ones ``parallel``."""
-
-    def __init__(self, serial, parallel):
-        self.now, self.cost, self.calls = 0.0, {"serial": serial, "parallel": parallel}, []
-
-    def __call__(self):
-        return self.now
-
-    def kernel(self, name):
-        def run(*args):
-            self.calls.append(name)
-            self.now += self.cost[name]
-        return run
-
-
-def test_between_the_thresholds_the_faster_variant_runs_and_the_slower_is_timed_again(budget):
-    clock = FakeClock(serial=1.0, parallel=3.0)  # a descheduled thread: parallel is the slower here
-    chooser = Dispatch(clock.kernel("serial"), clock.kernel("parallel"), clock=clock)
-    n = 1000
-    for _ in range(4 + 2 * (dispatch.RECHECK + 1)):
-        chooser(n)
-    # Each variant's first call (compiling) untimed, then each timed once, parallel first.
-    assert clock.calls[:4] == ["parallel", "parallel", "serial", "serial"]
-    rest = clock.calls[4:]
-    assert rest.count("parallel") == 2 and rest.count("serial") == len(rest) - 2  # a recheck after every RECHECK calls
-    assert chooser.choice(n) == "serial" and chooser.choice(dispatch.SURE_THRESHOLD) == "parallel"
-    clock.cost["parallel"] = 0.5  # the neighbour has gone: the recheck finds parallel faster, and it stays
-    for _ in range(dispatch.RECHECK + 8):
-        chooser(n)
-    assert clock.calls[-5:] == ["parallel"] * 5 and chooser.choice(n) == "parallel"
-
-
-def test_from_the_sure_threshold_on_the_parallel_kernel_runs_untimed(budget):
-    clock = FakeClock(serial=1.0, parallel=3.0)
-    chooser = Dispatch(clock.kernel("serial"), clock.kernel("parallel"), clock=clock)
-    for _ in range(3 * dispatch.RECHECK):
-        chooser(dispatch.SURE_THRESHOLD)  # one step of 65,536 robots
-        chooser(100, steps=dispatch.SURE_THRESHOLD // 100 + 1)  # a population run: 100 robots, 656 steps
-    assert set(clock.calls) == {"parallel"}
-
-
-def test_two_threads_timing_one_kernel_at_once_keep_its_timings_whole(budget):
-    serial, parallel, calls = fake_kernels()
-    chooser = Dispatch(serial, parallel)
-
-    def work():
-        for k in range(2000):
-            chooser(600 + k % 900)  # size classes 10 and 11
-
-    workers = [threading.Thread(target=work) for _ in range(4)]
-    for worker in workers:
-        worker.start()
-    for worker in workers:
-        worker.join()
-    assert len(calls) == 8000
-    for serial_s, parallel_s, since in chooser._sizes.values():
-        assert serial_s >= 0 and parallel_s >= 0 and 0 <= since <= dispatch.RECHECK
-
-
 def test_small_swarms_never_ask_for_threads(monkeypatch):
     serial, parallel, calls = fake_kernels()
     chooser = Dispatch(serial, parallel)
