@@ -7,15 +7,14 @@ the serial one runs on a thread budget of one (:mod:`colony.threads`) and for wo
 to pay for a thread team (fewer than :data:`PARALLEL_THRESHOLD` robot-steps between two
 meetings of the threads, or too few robots to cut into chunks); otherwise the parallel one
 runs on the budget, its robots handed out in small chunks as threads free up
-(:func:`launch`), so a thread the system deschedules does less work instead of holding up
-the others by half of it.
+(:class:`launch`; a chunk holds at least :data:`MIN_CHUNK_STEPS` robot-steps), so a thread the
+system deschedules does less work instead of holding up the others by half of it.
 
 The rule holds no state, so threads that call kernels at once (the hardware env, the mock
 colony) need no lock. It replaced a dispatcher that timed both variants and re-timed the
-slower every 32 calls: on 2 cores, quiet and beside one CPU-bound process, both gave the same
-rates within the machine's noise for the core and the vector env, while population
-evaluation, a few long calls per generation, would have spent whole calls timing the slower
-variant (``docs/performance.md`` has the figures).
+slower every 32 calls; ``docs/performance.md`` has the figures that chose between them, and
+where each is ahead (the timing dispatcher at 1,000 robots beside other work, where it could
+fall back to the serial kernel).
 """
 
 from __future__ import annotations

@@ -328,6 +328,8 @@ def layered(base: Mapping[str, Any], *overrides: Mapping[str, Any]) -> dict[str,
 
 def _table(values: Any, kind: type, where: str, name: str) -> Any:
     """The learner config of a ``[name]`` table laid over the study's default one, unknown keys refused."""
+    if isinstance(values, kind):  # a config given whole (StudyConfig.replace(training=...))
+        return values
     if not isinstance(values, Mapping):
         raise ConfigError(f"{where}: {name} must be a table of settings ([{name}]), got {values!r}")
     unknown = sorted(set(values) - set(_TABLES[name]))
