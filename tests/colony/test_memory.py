@@ -41,12 +41,15 @@ def test_huge_swarms_are_refused_before_they_are_allocated(eight_gib):
         colony.parallel_env(world="empty", num_robots=10**8)
 
 
-def test_commands_refuse_sizes_beyond_the_machine(eight_gib, tmp_path, capsys):
+def test_commands_refuse_sizes_beyond_the_machine(eight_gib, tmp_path, capsys, monkeypatch):
     data = tmp_path / "run.cds"
     assert cli.main(["record", "--out", str(data), "--robots", "1000000000", "--size", "12"]) == 2
     assert "1000000000 robots would need about" in capsys.readouterr().err and not data.exists()
     assert cli.main(["record", "--out", str(data), "--steps", "3", "--robots", "2", "--size", "12"]) == 0
     weights = tmp_path / "net.npz"
     assert cli.main(["train", str(data), "--out", str(weights), "--hidden", "1000000000", "--quiet"]) == 2
-    assert "network of 1000000000 hidden units on 6 rows would need about" in capsys.readouterr().err
+    assert "hidden = 1000000000: allowed is an integer from 1 to 1000" in capsys.readouterr().err  # its bound
+    monkeypatch.setattr(memory, "machine_memory", lambda: 64 * 1024)  # a network within the bound, too big here
+    assert cli.main(["train", str(data), "--out", str(weights), "--hidden", "1000", "--quiet"]) == 2
+    assert "network of 1000 hidden units on 6 rows would need about" in capsys.readouterr().err
     assert not weights.exists()

@@ -7,7 +7,6 @@ import json
 import numpy as np
 import pytest
 
-from colony.learning.training import TrainingConfig
 from colony import cli
 from colony.commands.evolve import output_paths
 from colony.control.mlp import MLPController
@@ -15,6 +14,7 @@ from colony.errors import ConfigError
 from colony.learning import evolution, evolution_state, optimizers
 from colony.learning.evolution import EvolutionConfig, Fitness, Optimizer, evolve
 from colony.learning.population import evaluate_networks
+from colony.learning.training import TrainingConfig
 
 SMALL = dict(world_size=12, worlds=2, robots=2, steps=60, generations=4, population=4)
 
