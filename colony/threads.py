@@ -133,7 +133,8 @@ def budget(n: int | None) -> Iterator[int]:
     """The process's budget ``n`` inside the block (None: unchanged), what was set before restored after it.
 
     Process-wide like :func:`set_threads`: a thread the block starts (a study's task run in this
-    process) runs on it too.
+    process) runs on it too. Enter it from one thread at a time: blocks of two threads that
+    overlap would each restore what the other set.
 
     Raises:
         ConfigError: as :func:`set_threads`.

@@ -122,15 +122,33 @@ def _blas_threads():
     return {lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"}
 
 
+class _Limits:
+    """A stand-in for threadpoolctl's BLAS controller: the limit in force, as one process-wide value."""
+
+    def __init__(self):
+        self.threads = 2
+        self.calls = []
+
+    def limit(self, limits):
+        self.calls.append(("limit", limits))
+        original, self.threads = self.threads, limits
+        return _Restore(self, original)
+
+
+class _Restore:
+    def __init__(self, owner, original):
+        self.owner, self.original = owner, original
+
+    def restore_original_limits(self):
+        self.owner.calls.append(("restore", self.original))
+        self.owner.threads = self.original
+
+
 def test_two_threads_never_lift_each_others_blas_limit(monkeypatch):
     import threading
 
-    import numpy as np
-
-    np.ones((2, 2)) @ np.ones((2, 2))  # BLAS loaded
-    # The libraries loaded now (scipy may have brought its own OpenBLAS since colony first looked).
-    monkeypatch.setattr(threads, "_blas", None)
-    before = _blas_threads()
+    blas = _Limits()
+    monkeypatch.setattr(threads, "_blas", blas)
     first_in, second_in, first_out = threading.Event(), threading.Event(), threading.Event()
     seen = {}
 
@@ -145,16 +163,27 @@ def test_two_threads_never_lift_each_others_blas_limit(monkeypatch):
         with threads.one_blas_thread():
             second_in.set()
             first_out.wait(30)
-            seen["after the first left"] = _blas_threads()  # the first thread's block ended: still limited
-        seen["after both left"] = _blas_threads()
+            seen["after the first left"] = blas.threads  # the first thread's block ended: still limited
+        seen["after both left"] = blas.threads
 
     workers = [threading.Thread(target=first), threading.Thread(target=second)]
     for worker in workers:
         worker.start()
     for worker in workers:
         worker.join(30)
-    assert seen["after the first left"] <= {1}
-    assert seen["after both left"] == before
+    assert seen == {"after the first left": 1, "after both left": 2}
+    assert blas.calls == [("limit", 1), ("restore", 2)]  # set by the first block in, lifted by the last out
+
+
+def test_one_blas_thread_limits_the_real_blas_and_restores_it(monkeypatch):
+    import numpy as np
+
+    np.ones((2, 2)) @ np.ones((2, 2))  # BLAS loaded
+    monkeypatch.setattr(threads, "_blas", None)  # the libraries loaded now
+    before = _blas_threads()
+    with threads.one_blas_thread():
+        assert _blas_threads() == {1}
+    assert _blas_threads() == before
 
 
 class _Recorder:

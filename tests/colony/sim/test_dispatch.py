@@ -89,21 +89,23 @@ def test_two_threads_stepping_swarms_at_once_get_their_own_runs():
     n = 2 * PARALLEL_THRESHOLD
     poses = colony.random_poses(world, n, np.random.default_rng(6))
 
-    def run(out, budget):
-        with colony.threads.budget(budget):
-            swarm = colony.Swarm(world, poses)
-            for _ in range(20):
-                swarm.step(0.4 * swarm.sense()[:, [6, 0]])
-            out.append(swarm.poses.copy())
+    def run(out):
+        swarm = colony.Swarm(world, poses)
+        for _ in range(20):
+            swarm.step(0.4 * swarm.sense()[:, [6, 0]])
+        out.append(swarm.poses.copy())
 
     alone: list = []
-    run(alone, 1)
+    with colony.threads.budget(1):  # serial kernels
+        run(alone)
     together: list = [[], []]
-    workers = [threading.Thread(target=run, args=(together[k], 1 + k)) for k in range(2)]
-    for worker in workers:
-        worker.start()
-    for worker in workers:
-        worker.join()
+    # The budget is the process's: set once around both threads, never from two threads at once.
+    with colony.threads.budget(2):
+        workers = [threading.Thread(target=run, args=(together[k],)) for k in range(2)]
+        for worker in workers:
+            worker.start()
+        for worker in workers:
+            worker.join()
     for got in together:
         np.testing.assert_array_equal(got[0], alone[0])
 
