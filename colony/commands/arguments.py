@@ -22,6 +22,8 @@ if TYPE_CHECKING:
 
 __all__ = [
     "add_episode_flags",
+    "add_rerun_flags",
+    "check_rerun",
     "add_threads_flag",
     "atomic_output",
     "check_new_output",
@@ -86,6 +88,22 @@ def add_threads_flag(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def add_rerun_flags(parser: argparse.ArgumentParser, *, resume: str, force: str) -> None:
+    """``--resume``, ``--force`` and ``--quiet``; ``resume`` and ``force`` say what they keep and replace.
+
+    The two are exclusive (:func:`check_rerun`); without either, a command refuses an earlier run's output.
+    """
+    parser.add_argument("--resume", action="store_true", help=f"{resume} (default: off)")
+    parser.add_argument("--force", action="store_true", help=f"{force} (default: off)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar (default: shown)")
+
+
+def check_rerun(args: argparse.Namespace, kept: str) -> None:
+    """Refuse ``--resume`` with ``--force``: one keeps an earlier run's ``kept``, the other replaces it."""
+    if args.resume and args.force:
+        raise ConfigError(f"--resume keeps what an earlier run left ({kept}) and --force replaces it; give one of them")
+
+
 def load_controller(
     name: str, *, world: World | None = None, spec: RobotSpec | None = None, rng: np.random.Generator | None = None
 ) -> Controller:
@@ -102,7 +120,10 @@ def load_controller(
         return calibrated_random(world, RuleController(), spec, speed_rng=rng, draw_rng=rng)
     path = Path(name)
     if not path.exists():
-        raise ConfigError(f"controller {name!r} is neither 'rule', 'random' nor an existing weights file (.npz)")
+        from colony.study.controllers import untrained
+
+        raise ConfigError(f"controller {name!r} is neither one of {', '.join(map(repr, untrained()))} "
+                          "nor an existing weights file (.npz)")
     return MLPController.load(path)
 
 

@@ -1,7 +1,9 @@
 """The study's settings as command-line flags, and the options shared by ``colony reproduce`` and ``colony study``.
 
 Every key of :class:`~colony.study.config.StudyConfig` is a flag (``train_steps`` ->
-``--train-steps``); a flag given on the command line overrides the same key of ``--config``.
+``--train-steps``), and so is every key of its ``[training]`` table (``--hidden``); a flag given
+on the command line overrides the same key of ``--config``. The ``[evolution]`` table is set in
+the config file only.
 """
 
 from __future__ import annotations
@@ -15,10 +17,12 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from colony.commands.arguments import add_threads_flag, check_new_output, integer_at_least, output_dir
+from colony.commands.arguments import (add_rerun_flags, add_threads_flag, check_new_output, check_rerun,
+                                      integer_at_least, output_dir)
 from colony.errors import ConfigError
 from colony.files import OutputLock
-from colony.study.config import StudyConfig, config_from_mapping, load_toml, parse_seeds
+from colony.study.config import (TRAINING_KEYS, StudyConfig, config_from_mapping, layered, load_toml,
+                                 parse_seeds)
 
 if TYPE_CHECKING:
     from colony.study.runner import RunSummary
@@ -82,19 +86,31 @@ def _type(name: str, default: Any):
     return str
 
 
-def add_setting_flags(parser: argparse.ArgumentParser) -> None:
-    """One flag per setting; unset flags stay ``None`` so the config file or the default applies."""
-    group = parser.add_argument_group("settings (each also a key of --config)")
+def _settings() -> Iterator[tuple[str, Any]]:
+    """(key, default) of every setting that is a flag: the study's own keys, then its training config's."""
     for f in dataclasses.fields(StudyConfig):
-        if f.name.startswith("_"):
+        if f.name.startswith("_") or f.name == "evolution":
             continue
         default = f.default if f.default_factory is dataclasses.MISSING else f.default_factory()
+        if f.name == "training":
+            for name in TRAINING_KEYS:
+                yield name, getattr(default, name)
+        else:
+            yield f.name, default
+
+
+def add_setting_flags(parser: argparse.ArgumentParser) -> None:
+    """One flag per setting; unset flags stay ``None`` so the config file or the default applies."""
+    group = parser.add_argument_group("settings (each also a key of --config; --hidden ... --init-scale of its "
+                                      "[training] table)")
+    for name, default in _settings():
+        f = argparse.Namespace(name=name)
         flag = "--" + f.name.replace("_", "-")
         text = _HELP[f.name].replace("%(default)s", str(default))
         if f.name == "controllers":
-            from colony.study.controllers import REGISTRY
+            from colony.study.controllers import names
 
-            text = text.format(registered=", ".join(REGISTRY))
+            text = text.format(registered=", ".join(names()))
         if isinstance(default, bool):
             group.add_argument(flag, dest=f.name, action=argparse.BooleanOptionalAction, default=None, help=text)
         else:
@@ -109,11 +125,8 @@ def add_run_flags(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--ray", action="store_true", help="run the tasks on Ray (pip install 'colony[cluster]')")
     parser.add_argument("--ray-address", default=None,
                         help="address of a running Ray cluster (default with --ray: a local Ray instance)")
-    parser.add_argument("--resume", action="store_true",
-                        help="keep the tasks already finished in --out instead of recomputing them")
-    parser.add_argument("--force", action="store_true",
-                        help="replace the results of an earlier run in --out (default: refuse them)")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar (default: shown)")
+    add_rerun_flags(parser, resume="keep the tasks already finished in --out instead of recomputing them",
+                    force="replace the results of an earlier run in --out (default: refuse them)")
 
 
 @contextlib.contextmanager
@@ -124,8 +137,7 @@ def study_output(path: str, marker: str, args: argparse.Namespace) -> Iterator[P
     --resume, one that holds an earlier run's ``marker`` or task files. With --force the
     earlier tasks are removed.
     """
-    if args.force and args.resume:
-        raise ConfigError("--resume keeps an earlier run's tasks and --force replaces them; give one of them")
+    check_rerun(args, "tasks")
     out = output_dir(path)
     with OutputLock.folder(out):
         check_new_output(out / marker, force=args.force or args.resume)
@@ -150,12 +162,15 @@ def print_tasks(summary: RunSummary, out: Path, command: str, *, shown: int = 5)
 
 
 def settings_from_flags(args: argparse.Namespace) -> dict[str, Any]:
-    """The settings given as flags (those left unset are absent)."""
-    out = {}
-    for f in dataclasses.fields(StudyConfig):
-        value = getattr(args, f.name, None)
-        if not f.name.startswith("_") and value is not None:
-            out[f.name] = value
+    """The settings given as flags (those left unset are absent), the training ones in a ``training`` table."""
+    out: dict[str, Any] = {}
+    for name, _ in _settings():
+        value = getattr(args, name, None)
+        if value is not None:
+            if name in TRAINING_KEYS:
+                out.setdefault("training", {})[name] = value
+            else:
+                out[name] = value
     return out
 
 
@@ -168,6 +183,10 @@ def config_from_args(args: argparse.Namespace, *, allow_variants: bool = False) 
         base, variants = load_toml(path)
         if variants and not allow_variants:
             raise ConfigError(f"config {path!r} has [variants.*]; run it with `colony study {path}`")
-    base = {**base, **settings_from_flags(args)}
-    config_from_mapping(base, where=str(path or "flags"))  # refuse a bad base before any work
+    base = layered(base, settings_from_flags(args))
+    where = str(path or "flags")
+    from colony.study import controllers
+
+    # A bad base, or a controller not registered, is refused before any work.
+    controllers.check(config_from_mapping(base, where=where).controllers, f"{where}: controllers")
     return base, variants

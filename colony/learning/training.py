@@ -63,6 +63,7 @@ from colony.memory import check_memory
 from colony.learning.training_kernels import Evaluation, dataset_trials, example_trials
 
 __all__ = [
+    "PAPER_MUTATION_RANGE",
     "Acceptance",
     "StopReason",
     "TrainingConfig",
@@ -94,6 +95,14 @@ class StopReason(enum.StrEnum):
     TIME = "time"
     """The wall-time budget ``max_seconds`` ran out."""
 
+
+PAPER_MUTATION_RANGE = (0.01, 0.05)
+"""Section III: mutation magnitudes were on average 1% to 5% of the initial weight magnitudes."""
+
+MAX_HIDDEN = 1_000
+"""Most hidden units a network may have."""
+MAX_TRIALS = 1_000_000_000
+"""Largest trial budget (at about a million trials a minute, most of a day)."""
 
 PAPER_TRAINING = {"bias": False, "acceptance": Acceptance.EXAMPLE}
 """The settings Section III states that the defaults of :class:`TrainingConfig` do not follow:
@@ -143,27 +152,28 @@ class TrainingConfig:
             return f"TrainingConfig.{field}"
 
         set_ = object.__setattr__
-        set_(self, "hidden", validate.integer(self.hidden, name("hidden"), low=1))
+        set_(self, "hidden", validate.integer(self.hidden, name("hidden"), low=1, high=MAX_HIDDEN))
         set_(self, "bias", validate.flag(self.bias, name("bias")))
         if self.trials is not None:
-            set_(self, "trials", validate.integer(self.trials, name("trials"), low=1))
+            set_(self, "trials", validate.integer(self.trials, name("trials"), low=1, high=MAX_TRIALS))
         set_(self, "target_error", validate.real(self.target_error, name("target_error"), low=0))
         if self.max_seconds is not None:
             set_(self, "max_seconds", validate.real(self.max_seconds, name("max_seconds"), above=0))
         if self.trials is None and self.max_seconds is None:
             raise ConfigError("TrainingConfig.trials and max_seconds cannot both be None (training would never stop)")
-        set_(self, "hb", validate.real(self.hb, name("hb"), low=0))
+        set_(self, "hb", validate.real(self.hb, name("hb"), low=0, high=100))
         if self.base_mutate_prob is not None:
+            # How near 0 it may be depends on the network's size: train() refuses one that expects too few mutations.
             set_(self, "base_mutate_prob", validate.real(self.base_mutate_prob, name("base_mutate_prob"), above=0,
                                                         high=1))
         set_(self, "mutation_fraction", validate.real(self.mutation_fraction, name("mutation_fraction"), above=0,
                                                      high=1))
-        if not 0.01 <= self.mutation_fraction <= 0.05:
+        if not PAPER_MUTATION_RANGE[0] <= self.mutation_fraction <= PAPER_MUTATION_RANGE[1]:
             warnings.warn(
                 f"TrainingConfig.mutation_fraction = {self.mutation_fraction!r} lies outside the paper's "
                 "1% to 5% of the initial weight magnitude", stacklevel=3,
             )
-        set_(self, "init_scale", validate.real(self.init_scale, name("init_scale"), above=0))
+        set_(self, "init_scale", validate.real(self.init_scale, name("init_scale"), above=0, high=100))
         set_(self, "acceptance", validate.choice(self.acceptance, name("acceptance"), Acceptance))
         set_(self, "seed", validate.integer(self.seed, name("seed"), low=0))
 

@@ -30,7 +30,7 @@ from colony.sim.robot import RobotSpec
 from colony.memory import check_memory
 from colony.sim.swarm import Swarm, check_separation, random_poses, robot_memory
 from colony.sim.world import World
-from colony.sim.worldgen import DEFAULT_WORLD_SIZE, WORLD_NAMES, resolve_world
+from colony.sim.worldgen import DEFAULT_WORLD_SIZE, MIN_WORLD_SIZE, WORLD_NAMES, resolve_world
 
 __all__ = ["ColonyEnv", "Observation", "StepResult", "env", "parallel_env"]
 
@@ -81,7 +81,7 @@ class ColonyEnv(ParallelEnv[str, Observation, NDArray[np.float32]]):
         world: ``"maze"``, ``"aggregate"``, ``"empty"`` (generated from the reset seed), a
             :class:`~colony.sim.world.World`, or the path of a text map (``#`` solid, ``.`` free).
         num_robots: n, the number of robots (>= 1).
-        world_size: side m of a generated world, in cells (>= 3; default 40).
+        world_size: side m of a generated world, in cells (>= 3, ``MIN_WORLD_SIZE``; default 40).
         max_cycles: steps before truncation (>= 1).
         render_mode: ``None``, ``"rgb_array"`` or ``"human"``.
         interact: robots are discs that block each other and show up on each other's sensors.
@@ -94,18 +94,19 @@ class ColonyEnv(ParallelEnv[str, Observation, NDArray[np.float32]]):
     Raises:
         ConfigError: an argument out of range; the message names it and the allowed values.
 
-    Example::
+    Example:
 
-        import numpy as np
-        import colony
-        from colony.controllers import RuleController
-
-        env = colony.parallel_env(world="maze", num_robots=10, max_cycles=1000)
-        observations, infos = env.reset(seed=0)
-        rule = RuleController()
-        while env.agents:
-            actions = dict(zip(env.agents, rule.act(np.stack([observations[a] for a in env.agents]))))
-            observations, rewards, terminations, truncations, infos = env.step(actions)
+        >>> import numpy as np
+        >>> import colony
+        >>> from colony.controllers import RuleController
+        >>> env = colony.parallel_env(world="maze", num_robots=10, max_cycles=1000)
+        >>> observations, infos = env.reset(seed=0)
+        >>> rule = RuleController()
+        >>> while env.agents:
+        ...     actions = dict(zip(env.agents, rule.act(np.stack([observations[a] for a in env.agents]))))
+        ...     observations, rewards, terminations, truncations, infos = env.step(actions)
+        >>> len(truncations), all(truncations.values())
+        (10, True)
     """
 
     metadata: dict[str, Any] = {
@@ -135,7 +136,7 @@ class ColonyEnv(ParallelEnv[str, Observation, NDArray[np.float32]]):
         if render_mode is not None:
             validate.choice(render_mode, "render_mode", self.metadata["render_modes"])
         sensor_noise = validate.real(sensor_noise, "sensor_noise", low=0)
-        world_size = validate.integer(world_size, "world_size", low=3)
+        world_size = validate.integer(world_size, "world_size", low=MIN_WORLD_SIZE)
         self.robot = robot if robot is not None else RobotSpec()
         self.world_source = world
         self.world_size = int(world_size)

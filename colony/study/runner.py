@@ -37,7 +37,7 @@ from tqdm import tqdm
 
 from colony import threads
 from colony.errors import ConfigError
-from colony.study import task_file
+from colony.study import controllers, task_file
 from colony.study.config import StudyConfig, config_from_mapping
 from colony.study.replicate import run_task
 
@@ -83,8 +83,9 @@ def _run_settings(settings: dict[str, Any], seed: int) -> dict[str, Any]:
 
 def warm() -> None:
     """Compile (or load from numba's disk cache) every kernel a task uses, with a tiny task."""
-    tiny = StudyConfig(seeds=(0,), robots=2, repetitions=1, world_size=12, train_steps=5, steps_maze=3,
-                       steps_aggregate=3, steps_empty=3, trials=20, resamples=99)
+    tiny = config_from_mapping({"seeds": (0,), "robots": 2, "repetitions": 1, "world_size": 12, "train_steps": 5,
+                                "steps_maze": 3, "steps_aggregate": 3, "steps_empty": 3, "resamples": 99,
+                                "training": {"trials": 20}})
     run_task(tiny, 0)
 
 
@@ -165,6 +166,8 @@ def run_tasks(
     jobs = default_jobs() if jobs is None else jobs
     if jobs < 1:
         raise ConfigError(f"--jobs {jobs}: allowed is an integer >= 1")
+    for task in tasks:  # the study starts here: every controller it names must be registered
+        controllers.check(task.config.controllers, f"variant {task.variant!r}: controllers")
     results: dict[tuple[str, int], dict[str, Any]] = {}
     recomputed: dict[Path, str] = {}
     todo: list[Task] = []
@@ -207,8 +210,9 @@ Slot = Callable[[Task], "Future[dict[str, Any]]"]
 """Starts one task somewhere (this process, a pool worker, Ray) and returns its future."""
 
 
-def _here(share: int) -> Slot:
-    """Tasks run in a thread of this process, on ``share`` threads: the calling process is one of the jobs.
+def _here() -> Slot:
+    """Tasks run in a thread of this process, the calling process being one of the jobs; its budget is the
+    workers' share while they run (:func:`_run_pool`, :func:`_run_ray`).
 
     A daemon thread, so that an interrupted run does not wait for the task it leaves behind.
     """
@@ -219,8 +223,7 @@ def _here(share: int) -> Slot:
             if not future.set_running_or_notify_cancel():  # cancelled before it began
                 return
             try:
-                with threads.budget(min(share, threads.team_size())):
-                    result = _run_settings(task.config.settings(), task.seed)
+                result = _run_settings(task.config.settings(), task.seed)
             except BaseException as err:  # handed to the waiting thread, which raises it
                 future.set_exception(err)
             else:
@@ -282,8 +285,10 @@ def _run_pool(todo: Sequence[Task], finish: Callable[[Task, dict[str, Any]], Non
 
     try:
         # The workers start at their first tasks, with their share in the environment before they import numba.
-        _run_slots(todo, [_here(share)] + [worker] * (jobs - 1), finish, meanwhile,
-                   starting=_environment(threads.worker_environment(share)))
+        # This process's own task runs on a share too; its main thread only waits and writes task files meanwhile.
+        with threads.budget(share):
+            _run_slots(todo, [_here()] + [worker] * (jobs - 1), finish, meanwhile,
+                       starting=_environment(threads.worker_environment(share)))
     except BaseException:
         with _interrupts_deferred():
             _stop_pool(pool)
@@ -338,7 +343,8 @@ def _run_ray(todo: Sequence[Task], finish: Callable[[Task, dict[str, Any]], None
         if address:  # the cluster decides how many run at once
             _run_slots(todo, [worker] * len(todo), finish, meanwhile)
         else:
-            _run_slots(todo, [_here(share)] + [worker] * (jobs - 1), finish, meanwhile)
+            with threads.budget(share):
+                _run_slots(todo, [_here()] + [worker] * (jobs - 1), finish, meanwhile)
     except BaseException:
         with _interrupts_deferred():
             for ref in refs:  # on a cluster the tasks would run on after this driver left

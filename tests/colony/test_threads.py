@@ -33,7 +33,7 @@ def test_a_budget_beyond_numbas_team_says_how_to_get_one():
 
 def test_the_default_is_every_core_and_set_threads_none_restores_it():
     default = colony.get_threads()
-    assert default == min(threads.available_cores(), numba.config.NUMBA_NUM_THREADS)
+    assert default == min(len(os.sched_getaffinity(0)), numba.config.NUMBA_NUM_THREADS)
     assert colony.set_threads(1) == 1 == colony.get_threads()
     assert colony.set_threads(None) == default
 
@@ -46,7 +46,7 @@ def test_the_environment_variable_sets_the_default(monkeypatch):
     colony.set_threads(None)
     monkeypatch.setenv(threads.ENV_VAR, "many")
     with pytest.warns(RuntimeWarning, match="COLONY_THREADS='many' is not a whole number of threads"):
-        assert colony.get_threads() == min(threads.available_cores(), numba.config.NUMBA_NUM_THREADS)
+        assert colony.get_threads() == min(len(os.sched_getaffinity(0)), numba.config.NUMBA_NUM_THREADS)
 
 
 def test_the_environment_variable_sizes_numbas_team_in_a_new_process():
@@ -82,8 +82,6 @@ def test_budget_is_restored_after_the_block():
 
 
 def test_kernels_run_on_the_budget_and_leave_numbas_count_as_it_was():
-    if numba.config.NUMBA_NUM_THREADS < 2:
-        pytest.skip("needs a numba team of two threads")
     colony.set_threads(1)
     assert threads.parallel_threads() == 1
     colony.set_threads(2)
@@ -98,29 +96,94 @@ def test_kernels_run_on_the_budget_and_leave_numbas_count_as_it_was():
     assert numba.threading_layer() in ("tbb", "omp")  # thread-safe: never workqueue
 
 
-def test_a_block_budget_is_the_calling_threads_alone():
+def test_a_budget_block_holds_for_the_threads_it_starts_and_is_set_back():
     import threading
 
     colony.set_threads(1)
     seen = {}
-    inside, outside = threading.Event(), threading.Event()
+    with threads.budget(2):
+        worker = threading.Thread(target=lambda: seen.setdefault("other", colony.get_threads()))
+        worker.start()
+        worker.join(30)
+        assert colony.get_threads() == 2
+    assert seen["other"] == 2 and colony.get_threads() == 1
 
-    def other():
-        inside.wait(30)
-        seen["other"] = colony.get_threads()
-        outside.set()
 
-    worker = threading.Thread(target=other)
-    worker.start()
-    if numba.config.NUMBA_NUM_THREADS >= 2:
-        with threads.budget(2):
-            inside.set()
-            assert outside.wait(30)
-            assert colony.get_threads() == 2
-    else:
-        inside.set()
-    worker.join(30)
-    assert seen["other"] == 1 and colony.get_threads() == 1
+def test_a_budget_block_beyond_numbas_team_says_how_to_get_one():
+    team = numba.config.NUMBA_NUM_THREADS
+    with pytest.raises(ConfigError, match=f"at most {team} threads.*NUMBA_NUM_THREADS"), threads.budget(team + 1):
+        pass
+    assert colony.get_threads() == min(len(os.sched_getaffinity(0)), team)
+
+
+def _blas_threads():
+    from threadpoolctl import threadpool_info
+
+    return {lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"}
+
+
+class _Limits:
+    """A stand-in for threadpoolctl's BLAS controller: the limit in force, as one process-wide value."""
+
+    def __init__(self):
+        self.threads = 2
+        self.calls = []
+
+    def limit(self, limits):
+        self.calls.append(("limit", limits))
+        original, self.threads = self.threads, limits
+        return _Restore(self, original)
+
+
+class _Restore:
+    def __init__(self, owner, original):
+        self.owner, self.original = owner, original
+
+    def restore_original_limits(self):
+        self.owner.calls.append(("restore", self.original))
+        self.owner.threads = self.original
+
+
+def test_two_threads_never_lift_each_others_blas_limit(monkeypatch):
+    import threading
+
+    blas = _Limits()
+    monkeypatch.setattr(threads, "_blas", blas)
+    first_in, second_in, first_out = threading.Event(), threading.Event(), threading.Event()
+    seen = {}
+
+    def first():
+        with threads.one_blas_thread():
+            first_in.set()
+            second_in.wait(30)
+        first_out.set()
+
+    def second():
+        first_in.wait(30)
+        with threads.one_blas_thread():
+            second_in.set()
+            first_out.wait(30)
+            seen["after the first left"] = blas.threads  # the first thread's block ended: still limited
+        seen["after both left"] = blas.threads
+
+    workers = [threading.Thread(target=first), threading.Thread(target=second)]
+    for worker in workers:
+        worker.start()
+    for worker in workers:
+        worker.join(30)
+    assert seen == {"after the first left": 1, "after both left": 2}
+    assert blas.calls == [("limit", 1), ("restore", 2)]  # set by the first block in, lifted by the last out
+
+
+def test_one_blas_thread_limits_the_real_blas_and_restores_it(monkeypatch):
+    import numpy as np
+
+    np.ones((2, 2)) @ np.ones((2, 2))  # BLAS loaded
+    monkeypatch.setattr(threads, "_blas", None)  # the libraries loaded now
+    before = _blas_threads()
+    with threads.one_blas_thread():
+        assert _blas_threads() == {1}
+    assert _blas_threads() == before
 
 
 class _Recorder:
@@ -129,9 +192,10 @@ class _Recorder:
 
     def limit(self, limits):
         self.limits.append(limits)
-        import contextlib
+        return self
 
-        return contextlib.nullcontext()
+    def restore_original_limits(self):
+        pass
 
 
 def test_large_network_products_run_on_one_blas_thread(monkeypatch):

@@ -11,9 +11,10 @@ from colony import cli
 from colony.commands.evolve import output_paths
 from colony.control.mlp import MLPController
 from colony.errors import ConfigError
-from colony.learning import evolution
+from colony.learning import evolution, evolution_state, optimizers
 from colony.learning.evolution import EvolutionConfig, Fitness, Optimizer, evolve
 from colony.learning.population import evaluate_networks
+from colony.learning.training import TrainingConfig
 
 SMALL = dict(world_size=12, worlds=2, robots=2, steps=60, generations=4, population=4)
 
@@ -97,7 +98,7 @@ def test_the_best_possible_fitness_bounds_each_fitness():
 def test_mutation_follows_eq6_and_keeps_only_a_better_child():
     config = _config(optimizer="mutation", fitness="distance", population=6)
     x0 = np.linspace(-0.1, 0.1, MLPController.chromosome_length(7, 10, 2))
-    strategy = evolution._OnePlusLambda(config, x0)
+    strategy = optimizers.OnePlusLambda(config, x0)
     first = strategy.ask(0)
     np.testing.assert_array_equal(first[0], x0)  # the parent is evaluated again beside its children
     # E_current = E_base: probability min(1, 1/n + HB) = 1, every weight mutates.
@@ -175,11 +176,11 @@ def test_the_study_runs_the_gradient_and_evolved_networks_beside_the_paper_netwo
     from colony.study.config import StudyConfig
     from colony.study.replicate import run_task
 
-    monkeypatch.setattr(learners, "EVOLVE_GENERATIONS", 2)
     monkeypatch.setattr(learners, "HELD_OUT_STEPS", 30)
     config = StudyConfig(seeds=(0,), robots=3, repetitions=2, world_size=16, train_steps=20, steps_maze=60,
-                         steps_aggregate=60, steps_empty=20, trials=3000, resamples=199,
-                         controllers=("rule", "random", "neural", "gradient", "evolved"))
+                         steps_aggregate=60, steps_empty=20, training=TrainingConfig.paper(trials=3000), resamples=199,
+                         controllers=("rule", "random", "neural", "gradient", "evolved"),
+                         evolution=EvolutionConfig(bias=False, generations=2))
     result = run_task(config, 0)
     for world in ("maze", "aggregate", "empty"):
         cells = result["worlds"][world]["controllers"]
@@ -312,7 +313,7 @@ def test_mutated_state_files_are_refused_or_resume_exactly(tmp_path, two_generat
     from mutation import Mutator, fuzz_files
 
     state, config = two_generations
-    expected = evolution._load_state(state, config)
+    expected = evolution_state.load_state(state, config)
     deflated = tmp_path / "deflated.state.npz"
     with zipfile.ZipFile(state) as old, zipfile.ZipFile(deflated, "w", zipfile.ZIP_DEFLATED) as new:
         for name in old.namelist():
@@ -325,8 +326,13 @@ def test_mutated_state_files_are_refused_or_resume_exactly(tmp_path, two_generat
             np.testing.assert_array_equal(np.array(got), np.array(want))
 
     for original in (state, deflated):
-        outcome = fuzz_files(lambda path: evolution._load_state(path, config), original.read_bytes(), tmp_path,
+        outcome = fuzz_files(lambda path: evolution_state.load_state(path, config), original.read_bytes(), tmp_path,
                              ".state.npz", count=2000, mutator=Mutator(6, tokens), allowed=ConfigError, check=check)
         print(f"evolve state ({original.name}): {outcome}")
         assert outcome.escapes == [], outcome.escapes[:5]
         assert outcome.refused > 1800
+
+
+def test_a_setting_is_read_by_its_one_name():
+    with pytest.raises(ConfigError, match=r"unknown setting\(s\) \['n_hidden'\]"):
+        EvolutionConfig.from_mapping({"n_hidden": 5})

@@ -47,7 +47,7 @@ def straight(monkeypatch):
 
 
 TINY = dict(robots=3, repetitions=2, world_size=16, train_steps=20, steps_maze=60, steps_aggregate=60,
-            steps_empty=20, trials=3000, resamples=199)
+            steps_empty=20, trials=3000, resamples=199)  # flags: --trials sets [training] trials
 
 
 def test_a_registered_controller_runs_through_colony_reproduce(straight, tmp_path):
@@ -93,9 +93,10 @@ def test_the_registry_names_every_controller_and_refuses_a_clash(straight):
             ControllerEntry(device, "x", "k", lambda data: None)
     with pytest.raises(ConfigError, match="unknown controller 'nope'; registered are rule, random"):
         entry("nope")
-    with pytest.raises(ConfigError, match="allowed is one of .*'straight'"):
-        StudyConfig(controllers=("rule", "nope"))
-    assert StudyConfig(controllers=("rule", "straight")).learned == ("straight",)
+    with pytest.raises(ConfigError, match="unknown controller 'nope'; registered are .*'?straight"):
+        controllers.check(StudyConfig(controllers=("rule", "nope")).controllers)
+    assert controllers.learned(StudyConfig(controllers=("rule", "straight")).controllers) == ("straight",)
+    assert controllers.untrained()[:2] == ("rule", "random") and "straight" not in controllers.untrained()
 
 
 def test_a_broken_entry_point_is_named_and_tried_again(monkeypatch):
