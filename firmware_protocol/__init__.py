@@ -55,8 +55,15 @@ from firmware_protocol.wire.messages import (
     Command,
     EmergencyStop,
     Heartbeat,
+    Identity,
     Message,
     Odometry,
+    ReceiveCounters,
+    Release,
+    SafetyCounters,
+    SecureCommand,
+    SecureRelease,
+    Status,
     SensorHigh,
     SensorLow,
     SensorReport,
@@ -88,6 +95,7 @@ from firmware_protocol.wire.vocabulary import (
     CommandFlags,
     DropReason,
     HealthFlags,
+    LatchReason,
     MessageKind,
     RangeSentinel,
     RobotState,
@@ -98,9 +106,10 @@ from firmware_protocol.wire.vocabulary import (
 __all__ = [
     # messages
     "Message", "EmergencyStop", "Command", "SensorLow", "SensorHigh", "SensorReport", "Odometry",
-    "Heartbeat", "message_type", "NO_ECHO_RANGE_MM", "BLOCKED_RANGE_MM",
+    "Heartbeat", "Release", "Status", "ReceiveCounters", "SafetyCounters", "Identity", "SecureCommand",
+    "SecureRelease", "message_type", "NO_ECHO_RANGE_MM", "BLOCKED_RANGE_MM",
     # vocabulary
-    "MessageKind", "CommandFlags", "SensorStatus", "RobotState", "HealthFlags", "StopReason",
+    "MessageKind", "CommandFlags", "SensorStatus", "RobotState", "HealthFlags", "StopReason", "LatchReason",
     "RangeSentinel", "DropReason",
     # schema
     "PROTOCOL_VERSION", "SCHEMA_HASH", "LAYOUTS", "layout", "can_id", "BROADCAST_ID", "MAX_ROBOT_ID",

@@ -19,16 +19,21 @@ import numpy as np
 from firmware_protocol.wire.can_codec import encode_can
 from firmware_protocol.wire.codec import encode_payload
 from firmware_protocol.errors import EncodeError
-from firmware_protocol.wire.messages import Command, EmergencyStop, Heartbeat, Message, Odometry, SensorHigh, SensorLow, SensorReport, message_type
+from firmware_protocol.wire.messages import (
+    Command, EmergencyStop, Heartbeat, Identity, Message, Odometry, ReceiveCounters, Release, SafetyCounters,
+    SecureCommand, SecureRelease, SensorHigh, SensorLow, SensorReport, Status, message_type,
+)
 from firmware_protocol.wire.scaling import OutOfRange, to_code
 from firmware_protocol.wire.schema import LAYOUTS, PROTOCOL_VERSION, SCHEMA_HASH, I16, I24, I32, U12, Field, RANGE_MAX_MM, Role
 from firmware_protocol.wire.serial_frame import encode_frame
-from firmware_protocol.wire.vocabulary import CommandFlags, HealthFlags, MessageKind, RobotState, SensorStatus, StopReason
+from firmware_protocol.wire.vocabulary import (
+    CommandFlags, HealthFlags, LatchReason, MessageKind, RobotState, SensorStatus, StopReason,
+)
 
 __all__ = ["VECTORS_PATH", "golden_cases", "rounding_cases", "vectors_text", "load_vectors", "message_to_json", "message_from_json"]
 
 VECTORS_PATH = Path(__file__).resolve().parents[1] / "golden" / "vectors.json"
-_ALL_COMMAND = CommandFlags.ENABLE | CommandFlags.STOP | CommandFlags.CLEAR_FAULTS
+_ALL_COMMAND = CommandFlags.ENABLE | CommandFlags.STOP
 _ALL_STATUS = SensorStatus(sum(int(m) for m in SensorStatus))
 _ALL_HEALTH = HealthFlags(0b11111)
 _M = float(RANGE_MAX_MM)
@@ -40,11 +45,12 @@ def golden_cases() -> list[tuple[str, Message, int]]:
         ("emergency_stop_zero", EmergencyStop(StopReason.OPERATOR), 0),
         ("emergency_stop_max", EmergencyStop(StopReason.LINK_LOST), 65535),
         ("emergency_stop_typical", EmergencyStop(StopReason.HOST_SHUTDOWN), 17),
+        ("emergency_stop_unknown_reason", EmergencyStop(200), 18),
         ("command_zero", Command(1, 0, (0.0, 0.0), CommandFlags(0)), 0),
         ("command_min", Command(1, 0, (-32768.0, -32768.0), CommandFlags(0)), 0),
         ("command_max", Command(31, 65535, (32767.0, 32767.0), _ALL_COMMAND), 65535),
         ("command_typical", Command(3, 41, (120.0, -80.0), CommandFlags.ENABLE), 1234),
-        ("command_clearing", Command(8, 7, (-3.0, 200.0), CommandFlags.ENABLE | CommandFlags.CLEAR_FAULTS), 2),
+        ("command_stopping", Command(8, 7, (-3.0, 200.0), CommandFlags.STOP), 2),
         ("sensor_low_zero", SensorLow(1, 0, (0.0, 0.0, 0.0, 0.0)), 0),
         ("sensor_low_max", SensorLow(31, 65535, (_M, _M, _M, _M)), 65535),
         ("sensor_low_typical", SensorLow(5, 300, (251.0, 0.0, _M, 87.0), no_echo=0b0100, blocked=0b0010), 9),
@@ -70,6 +76,28 @@ def golden_cases() -> list[tuple[str, Message, int]]:
             Heartbeat(2, RobotState.STOPPED, HealthFlags.WATCHDOG_TRIPPED, 4711, 0xBEEF, PROTOCOL_VERSION, SCHEMA_HASH),
             77,
         ),
+        ("release_zero", Release(1, 0, 0, 0), 0),
+        ("release_max", Release(31, 65535, 65535, 65535), 65535),
+        ("release_typical", Release(4, 0xBEEF, 0x1234, 900), 5),
+        ("status_zero", Status(1, 0, 0), 0),
+        ("status_max", Status(31, 65535, 65535, LatchReason.STOP_INPUT, 15, 255, 255), 65535),
+        ("status_typical", Status(6, 0xBEEF, 0x1235, LatchReason.WATCHDOG, 2, 0, 1), 21),
+        ("receive_counters_zero", ReceiveCounters(1), 0),
+        ("receive_counters_max", ReceiveCounters(31, 65535, 65535, 65535, 65535), 65535),
+        ("receive_counters_typical", ReceiveCounters(7, 5000, 12, 3, 1), 33),
+        ("safety_counters_zero", SafetyCounters(1), 0),
+        ("safety_counters_max", SafetyCounters(31, 65535, 65535, 65535, 255, 255), 65535),
+        ("safety_counters_typical", SafetyCounters(2, 40, 300, 7, 1, 0), 44),
+        ("identity_zero", Identity(1, 0), 0),
+        ("identity_max", Identity(31, 0xFFFFFFFF, 0xFFFFFF, 255), 65535),
+        ("identity_typical", Identity(3, 0x9E3779B9, 0x0A1B2C, PROTOCOL_VERSION), 55),
+        ("secure_command_min", SecureCommand(1, 0, (-32768.0, -32768.0), CommandFlags(0), 0, 0), 0),
+        ("secure_command_zero", SecureCommand(1, 0, (0.0, 0.0), CommandFlags(0), 0, 0), 0),
+        ("secure_command_max", SecureCommand(31, 65535, (32767.0, -32768.0), _ALL_COMMAND, 0xFFFFFFFF, 0xFFFFFFFF), 65535),
+        ("secure_command_typical", SecureCommand(3, 41, (120.0, -80.0), CommandFlags.ENABLE, 123456789, 0x01234567), 66),
+        ("secure_release_zero", SecureRelease(1, 0, 0, 0, 0, 0), 0),
+        ("secure_release_max", SecureRelease(31, 65535, 65535, 65535, 0xFFFFFFFF, 0xFFFFFFFF), 65535),
+        ("secure_release_typical", SecureRelease(4, 0xBEEF, 0x1234, 900, 123456790, 0x89ABCDEF), 67),
     ]
 
 

@@ -33,7 +33,7 @@ MAX_SPEED_MM_S = 32767.0
 """Largest wheel speed magnitude a command carries, mm/s."""
 _STOP_SPEED = np.zeros(2, np.float32)
 _DRIVE = CommandFlags.ENABLE
-_DRIVE_CLEARING = CommandFlags.ENABLE | CommandFlags.CLEAR_FAULTS
+_DRIVE_CLEARING = CommandFlags.ENABLE  # to be replaced by a Release (protocol 3)
 _HALT = CommandFlags.STOP
 
 

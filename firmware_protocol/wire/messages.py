@@ -13,7 +13,7 @@ Constructors raise :class:`EncodeError` naming the field, the rule and the value
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar, TypeVar, Union
+from typing import ClassVar, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -28,6 +28,9 @@ from firmware_protocol.wire.field_checks import (
     checked_vector,
     frozen,
 )
+from firmware_protocol.wire.robot_status import Identity, ReceiveCounters, SafetyCounters, Status
+from firmware_protocol.wire.release_messages import Release, SecureCommand, SecureRelease
+from firmware_protocol.wire.value_object import ValueObject as _ValueObject, store as _set, trusted as _trusted
 from firmware_protocol.wire.schema import BROADCAST_ID, PROTOCOL_VERSION, RANGE_COUNT, RANGE_MAX_MM, SCHEMA_HASH
 from firmware_protocol.wire.vocabulary import (
     CommandFlags,
@@ -42,6 +45,13 @@ from firmware_protocol.wire.vocabulary import (
 __all__ = [
     "EmergencyStop",
     "Command",
+    "Release",
+    "SecureCommand",
+    "SecureRelease",
+    "Status",
+    "ReceiveCounters",
+    "SafetyCounters",
+    "Identity",
     "SensorLow",
     "SensorHigh",
     "SensorReport",
@@ -97,64 +107,32 @@ def _split_range_values(values: tuple) -> tuple[tuple[float, ...], int, int]:
     return tuple(ranges), no_echo, blocked
 
 
-_Message = TypeVar("_Message", bound="_ValueObject")
-
-
-def _trusted(cls: type[_Message], *values: object) -> _Message:
-    """Build a message from values the decoder has already checked and normalised."""
-    message = object.__new__(cls)
-    for name, value in zip(cls.__slots__, values):
-        object.__setattr__(message, name, value)
-    return message
-
-
-def _set(message: _ValueObject, **values: object) -> None:
-    """Store a constructor's checked values on its frozen message."""
-    for name, value in values.items():
-        object.__setattr__(message, name, value)
-
-
-class _ValueObject:
-    """Equality and hashing by value for slotted dataclasses whose fields may be numpy arrays."""
-
-    __slots__: tuple[str, ...] = ()
-
-    def __eq__(self, other: object) -> bool:
-        if type(other) is not type(self):
-            return NotImplemented
-        for name in self.__slots__:
-            mine, theirs = getattr(self, name), getattr(other, name)
-            if isinstance(mine, np.ndarray):
-                if not np.array_equal(mine, theirs):
-                    return False
-            elif mine != theirs:
-                return False
-        return True
-
-    def __hash__(self) -> int:
-        return hash(tuple(
-            (v.dtype.str, v.tobytes()) if isinstance(v, np.ndarray) else v
-            for v in (getattr(self, name) for name in self.__slots__)
-        ))
-
-
 @dataclass(frozen=True, slots=True, eq=False)
 class EmergencyStop(_ValueObject):
-    """Broadcast from the host: every robot brakes and latches STOPPED. CAN id 0x000."""
+    """Broadcast from the host: every robot brakes and latches STOPPED. CAN id 0x000.
+
+    ``reason`` is a :class:`StopReason`, or the plain int of a code no StopReason names (robots
+    stop on it all the same and count it unknown).
+    """
 
     kind: ClassVar[MessageKind] = MessageKind.EMERGENCY_STOP
     robot_id: ClassVar[int] = BROADCAST_ID
-    reason: StopReason = StopReason.OPERATOR
+    reason: StopReason | int = StopReason.OPERATOR
 
     def __post_init__(self) -> None:
-        _set(self, reason=checked_member("EmergencyStop", "reason", self.reason, StopReason))
+        reason = int(self.reason) if isinstance(self.reason, StopReason) else self.reason
+        code = checked_count("EmergencyStop", "reason", reason, 8)
+        _set(self, reason=StopReason(code) if code in _STOP_CODES else code)
 
     def _values(self) -> tuple:
-        return (self.reason,)
+        return (int(self.reason),)
 
     @classmethod
     def _from_values(cls, robot_id: int, values: tuple) -> EmergencyStop:
         return cls(values[0])
+
+
+_STOP_CODES = frozenset(int(member) for member in StopReason)
 
 
 @dataclass(frozen=True, slots=True, eq=False, init=False)
@@ -394,12 +372,16 @@ class Heartbeat(_ValueObject):
         version, schema_hash, boot_id, last_seq, state, errors = values
         return cls(robot_id, state, errors, last_seq, boot_id, version, schema_hash)
 
-
-Message = Union[EmergencyStop, Command, SensorLow, SensorHigh, SensorReport, Odometry, Heartbeat]
+Message = Union[
+    EmergencyStop, Command, SensorLow, SensorHigh, SensorReport, Odometry, Heartbeat, Release, Status,
+    ReceiveCounters, SafetyCounters, Identity, SecureCommand, SecureRelease,
+]
 """Any message of the protocol."""
 
-_TYPES: tuple[type[Message], ...] = (EmergencyStop, Command, SensorLow, SensorHigh, SensorReport, Odometry, Heartbeat)
-
+_TYPES: tuple[type[Message], ...] = (
+    EmergencyStop, Command, SensorLow, SensorHigh, SensorReport, Odometry, Heartbeat, Release, Status,
+    ReceiveCounters, SafetyCounters, Identity, SecureCommand, SecureRelease,
+)
 
 def message_type(kind: MessageKind) -> type[Message]:
     """Return the class of messages of ``kind``."""

@@ -27,6 +27,7 @@ from firmware_protocol.wire.vocabulary import (
     CommandFlags,
     Direction,
     HealthFlags,
+    LatchReason,
     MessageKind,
     RangeSentinel,
     RobotState,
@@ -59,7 +60,7 @@ __all__ = [
     "checksum_input",
 ]
 
-PROTOCOL_VERSION = 2
+PROTOCOL_VERSION = 3
 """Bumped on every incompatible change; travels in every heartbeat and serial frame header."""
 ROBOT_ID_BITS = 5
 MAX_ROBOT_ID = (1 << ROBOT_ID_BITS) - 1
@@ -138,7 +139,7 @@ class WireType:
         return (1 << (self.bits - 1)) - 1 if self.signed else (1 << self.bits) - 1
 
 
-U3, U4, U5, U8, U12, U16, U20 = (WireType(bits, False) for bits in (3, 4, 5, 8, 12, 16, 20))
+U3, U4, U5, U8, U12, U16, U20, U24, U32 = (WireType(bits, False) for bits in (3, 4, 5, 8, 12, 16, 20, 24, 32))
 I16, I24, I32 = WireType(16, True), WireType(24, True), WireType(32, True)
 
 
@@ -251,8 +252,9 @@ _SEQ = Field("seq", U16, Role.COUNT, "Sequence number of the control cycle")
 LAYOUTS: tuple[MessageLayout, ...] = (
     MessageLayout(
         MessageKind.EMERGENCY_STOP, "EmergencyStop", Direction.HOST_TO_ALL, 1,
-        (Field("reason", U8, Role.ENUM, "Why the host stops the colony", choices=StopReason),),
-        "Every robot brakes to zero and latches STOPPED until a command with CLEAR_FAULTS.",
+        (Field("reason", U8, Role.COUNT, "Why the host stops the colony: a StopReason; a robot stops on any code, "
+               "counting one it does not know"),),
+        "Every robot brakes to zero and latches STOPPED (any payload, any length) until a fresh Release.",
     ),
     MessageLayout(
         MessageKind.COMMAND, "Command", Direction.HOST_TO_ROBOT, 8,
@@ -260,10 +262,11 @@ LAYOUTS: tuple[MessageLayout, ...] = (
             Field("left_speed_mm_s", I16, Role.PHYSICAL, "Left wheel speed, forward positive", unit="mm/s"),
             Field("right_speed_mm_s", I16, Role.PHYSICAL, "Right wheel speed, forward positive", unit="mm/s"),
             _SEQ,
-            Field("flags", U8, Role.FLAGS, "Enable, stop, clear faults", choices=CommandFlags),
+            Field("flags", U8, Role.FLAGS, "Enable, stop", choices=CommandFlags),
             Field("crc8", U8, Role.CHECKSUM, "CRC-8/AUTOSAR of the CAN identifier and bytes 0..6"),
         ),
-        "Actuator vector for one robot and one control cycle; checked by its own CRC-8.",
+        "Actuator vector for one robot and one control cycle; checked by its own CRC-8, obeyed only if its "
+        "seq is newer than the newest the robot took, clamped to the robot's speed limit and ramp.",
     ),
     MessageLayout(
         MessageKind.SENSOR_LOW, "SensorLow", Direction.ROBOT_TO_HOST, 8,
@@ -305,11 +308,97 @@ LAYOUTS: tuple[MessageLayout, ...] = (
             Field("protocol_version", U8, Role.COUNT, "PROTOCOL_VERSION the firmware was built with"),
             Field("schema_hash", U16, Role.COUNT, "SCHEMA_HASH the firmware was built with"),
             Field("boot_id", U16, Role.COUNT, "Changes on every reset"),
-            Field("last_command_seq", U16, Role.COUNT, "Sequence number of the last command obeyed"),
+            Field("last_command_seq", U16, Role.COUNT, "Sequence number of the newest command taken, obeyed or not"),
             Field("state", U3, Role.ENUM, "Operating state", choices=RobotState),
             Field("errors", U5, Role.FLAGS, "Error flags, watchdog included", choices=HealthFlags),
         ),
         "Boot-up and periodic health; its first three fields keep their place in every version.",
+    ),
+    MessageLayout(
+        MessageKind.RELEASE, "Release", Direction.HOST_TO_ROBOT, 8,
+        (
+            Field("boot_id", U16, Role.COUNT, "The robot's current boot id, from its Status"),
+            Field("session", U16, Role.COUNT, "The robot's current session, from its Status"),
+            Field("first_seq", U16, Role.COUNT, "Commands are taken from this sequence number on"),
+            Field("reserved", U8, Role.RESERVED, "Zero"),
+            Field("crc8", U8, Role.CHECKSUM, "CRC-8/AUTOSAR of the CAN identifier and bytes 0..6"),
+        ),
+        "The deliberate reset: releases a latch (a FAULT once the hardware clears) and clears "
+        "WATCHDOG_TRIPPED only when boot_id and session are the robot's current ones, so no old frame "
+        "can; acts only while latched and is answered by a Status.",
+    ),
+    MessageLayout(
+        MessageKind.STATUS, "Status", Direction.ROBOT_TO_HOST, 8,
+        (
+            Field("boot_id", U16, Role.COUNT, "Changes on every reset, as the heartbeat's"),
+            Field("session", U16, Role.COUNT, "Random at boot, one more at every latch: what a Release must carry"),
+            Field("latch_reason", U4, Role.ENUM, "Why the robot is latched; NONE when released", choices=LatchReason),
+            Field("watchdog_trips", U4, Role.COUNT, "Watchdog trips since boot, modulo 16"),
+            Field("unknown_stops", U8, Role.COUNT, "Emergency stops with an unknown reason or length since boot, modulo 256"),
+            Field("bus_off_count", U8, Role.COUNT, "CAN bus-off recoveries since boot, modulo 256"),
+            Field("reserved", U8, Role.RESERVED, "Zero"),
+        ),
+        "The robot's safety state: sent at once on every latch and every release, with each heartbeat "
+        "while latched, else every status period.",
+    ),
+    MessageLayout(
+        MessageKind.RECEIVE_COUNTERS, "ReceiveCounters", Direction.ROBOT_TO_HOST, 8,
+        (
+            Field("frames", U16, Role.COUNT, "Frames to this robot or to all since boot, modulo 65536"),
+            Field("crc_failures", U16, Role.COUNT, "Of those, refused for a CRC-8 or CRC-16 mismatch, modulo 65536"),
+            Field("length_failures", U16, Role.COUNT, "Refused for a length, framing, version or field value, modulo 65536"),
+            Field("overruns", U16, Role.COUNT, "Frames lost to a full receive queue or an overlong serial frame, modulo 65536"),
+        ),
+        "What the robot received and refused; every status period.",
+    ),
+    MessageLayout(
+        MessageKind.SAFETY_COUNTERS, "SafetyCounters", Direction.ROBOT_TO_HOST, 8,
+        (
+            Field("speed_clamps", U16, Role.COUNT, "Commands whose speed was cut to the limit, modulo 65536"),
+            Field("ramp_clamps", U16, Role.COUNT, "Commands whose change was cut to the ramp, modulo 65536"),
+            Field("stale_commands", U16, Role.COUNT, "Commands refused as not newer than the newest taken, modulo 65536"),
+            Field("stale_releases", U8, Role.COUNT, "Releases refused for another boot id or session, modulo 256"),
+            Field("unauthenticated", U8, Role.COUNT, "Frames refused by a robot that requires authentication, modulo 256"),
+        ),
+        "What the robot's limits and freshness rules refused or cut; every status period.",
+    ),
+    MessageLayout(
+        MessageKind.IDENTITY, "Identity", Direction.ROBOT_TO_HOST, 8,
+        (
+            Field("unique_id", U32, Role.COUNT, "The robot's unique id from its hardware (e.g. a hash of the MCU's id)"),
+            Field("build_id", U24, Role.COUNT, "Build id of the firmware image"),
+            Field("protocol_version", U8, Role.COUNT, "PROTOCOL_VERSION the firmware was built with"),
+        ),
+        "Who the robot is: with each heartbeat while latched, else every status period; two unique ids "
+        "on one robot id are two robots flashed alike.",
+    ),
+    MessageLayout(
+        MessageKind.SECURE_COMMAND, "SecureCommand", Direction.HOST_TO_ROBOT, 16,
+        (
+            Field("left_speed_mm_s", I16, Role.PHYSICAL, "Left wheel speed, forward positive", unit="mm/s"),
+            Field("right_speed_mm_s", I16, Role.PHYSICAL, "Right wheel speed, forward positive", unit="mm/s"),
+            _SEQ,
+            Field("flags", U8, Role.FLAGS, "Enable, stop", choices=CommandFlags),
+            Field("reserved", U8, Role.RESERVED, "Zero"),
+            Field("freshness", U32, Role.COUNT, "Strictly increasing per robot within its boot (10 ms timestamp)"),
+            Field("mac", U32, Role.COUNT, "Keyed BLAKE2s, 4 bytes, of the identifier, boot id and bytes 0..11"),
+        ),
+        "A Command with a truncated MAC and a freshness value (serial and CAN FD); a robot built with a "
+        "key obeys only these.",
+        fd_only=True,
+    ),
+    MessageLayout(
+        MessageKind.SECURE_RELEASE, "SecureRelease", Direction.HOST_TO_ROBOT, 16,
+        (
+            Field("boot_id", U16, Role.COUNT, "The robot's current boot id, from its Status"),
+            Field("session", U16, Role.COUNT, "The robot's current session, from its Status"),
+            Field("first_seq", U16, Role.COUNT, "Commands are taken from this sequence number on"),
+            Field("reserved", U16, Role.RESERVED, "Zero"),
+            Field("freshness", U32, Role.COUNT, "Strictly increasing per robot within its boot (10 ms timestamp)"),
+            Field("mac", U32, Role.COUNT, "Keyed BLAKE2s, 4 bytes, of the identifier, boot id and bytes 0..11"),
+        ),
+        "A Release with a truncated MAC and a freshness value (serial and CAN FD).",
+        fd_only=True,
     ),
 )
 

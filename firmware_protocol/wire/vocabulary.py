@@ -18,6 +18,7 @@ __all__ = [
     "RobotState",
     "HealthFlags",
     "StopReason",
+    "LatchReason",
     "RangeSentinel",
     "DropReason",
 ]
@@ -33,6 +34,13 @@ class MessageKind(enum.IntEnum):
     SENSOR_REPORT = 4
     ODOMETRY = 5
     HEARTBEAT = 6
+    RELEASE = 7
+    STATUS = 8
+    RECEIVE_COUNTERS = 9
+    SAFETY_COUNTERS = 10
+    IDENTITY = 11
+    SECURE_COMMAND = 12
+    SECURE_RELEASE = 13
 
 
 class Direction(enum.Enum):
@@ -49,9 +57,7 @@ class CommandFlags(enum.IntFlag):
     ENABLE = 0x01
     """Motors may run; without it the robot holds its wheels at zero."""
     STOP = 0x02
-    """Brake to zero now, whatever the speeds say."""
-    CLEAR_FAULTS = 0x04
-    """Release the latch (since boot, emergency stop, watchdog) so this and later commands are obeyed."""
+    """Brake to zero now and latch STOPPED, whatever the speeds say; only a fresh Release frees it."""
 
 
 class SensorStatus(enum.IntFlag):
@@ -66,8 +72,8 @@ class SensorStatus(enum.IntFlag):
     MOTORS_ENABLED = 0x08
     """The motors were enabled when the ranges were read."""
     FAULT = 0x10
-    """The robot is in FAULT (see its heartbeat's errors): motors off until a CLEAR_FAULTS command
-    finds the fault gone. In every report, so the answer to a clearing command says whether it took."""
+    """The robot is in FAULT (see its heartbeat's errors): motors off until a fresh Release finds the
+    fault gone. In every report, so the answer to a release says whether it took."""
 
 
 class RobotState(enum.IntEnum):
@@ -80,17 +86,18 @@ class RobotState(enum.IntEnum):
     RUNNING = 2
     """Obeying commands, motors enabled."""
     STOPPED = 3
-    """Latched since boot, or by an emergency stop or the watchdog; wheels held at zero until CLEAR_FAULTS."""
+    """Latched (its Status says why: boot, emergency stop, a STOP command, the watchdog, the stop
+    input); wheels held at zero until a Release carrying the robot's current boot id and session."""
     FAULT = 4
-    """A hardware fault (MOTOR_FAULT): wheels held at zero, every command ignored until one with
-    CLEAR_FAULTS arrives while the hardware no longer reports the fault."""
+    """A hardware fault (MOTOR_FAULT): wheels held at zero, every command ignored until a fresh
+    Release arrives while the hardware no longer reports the fault."""
 
 
 class HealthFlags(enum.IntFlag):
     """Error flags reported in a heartbeat."""
 
     WATCHDOG_TRIPPED = 0x01
-    """No valid command arrived within the watchdog time; latched until CLEAR_FAULTS."""
+    """No valid command arrived within the watchdog time; latched until a fresh Release."""
     MOTOR_FAULT = 0x02
     """A motor driver reports a fault (over-current, stall, driver error): the robot goes to FAULT."""
     SENSOR_FAULT = 0x04
@@ -102,12 +109,31 @@ class HealthFlags(enum.IntFlag):
 
 
 class StopReason(enum.IntEnum):
-    """Why the host broadcast an emergency stop."""
+    """Why the host broadcast an emergency stop; a robot stops on any other code too, counting it unknown."""
 
     OPERATOR = 0
     HOST_SHUTDOWN = 1
     HOST_FAULT = 2
     LINK_LOST = 3
+
+
+class LatchReason(enum.IntEnum):
+    """Why a robot is latched, as its Status reports; NONE while released."""
+
+    NONE = 0
+    """Released: commands with ENABLE drive the wheels."""
+    BOOT = 1
+    """Not released since power-up or reset."""
+    EMERGENCY_STOP = 2
+    """An EmergencyStop frame (any payload) arrived."""
+    HOST_STOP = 3
+    """A command with STOP arrived."""
+    WATCHDOG = 4
+    """No command was obeyed within the watchdog time."""
+    MOTOR_FAULT = 5
+    """The motor driver reported a fault (state FAULT)."""
+    STOP_INPUT = 6
+    """The robot's hardware stop input is active (a button or a stop circuit)."""
 
 
 class RangeSentinel(enum.IntEnum):

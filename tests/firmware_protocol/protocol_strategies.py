@@ -22,6 +22,10 @@ from firmware_protocol import (
     SensorStatus,
     StopReason,
 )
+from firmware_protocol.wire.messages import (
+    Identity, ReceiveCounters, Release, SafetyCounters, SecureCommand, SecureRelease, Status,
+)
+from firmware_protocol.wire.vocabulary import LatchReason
 
 __all__ = ["PROPERTY", "robot_ids", "messages", "sensor_reports", "on_the_wire"]
 
@@ -57,7 +61,7 @@ sensor_reports = st.builds(
 )
 
 messages = st.one_of(
-    st.builds(EmergencyStop, st.sampled_from(list(StopReason))),
+    st.builds(EmergencyStop, st.integers(0, 255)),
     st.builds(
         Command, robot_ids, seqs,
         st.tuples(_floats(-32768.0, 32767.0), _floats(-32768.0, 32767.0)), _flags(CommandFlags),
@@ -72,6 +76,19 @@ messages = st.one_of(
         Heartbeat, robot_ids, st.sampled_from(list(RobotState)), _flags(HealthFlags), seqs, seqs,
         st.integers(0, 255), seqs,
     ),
+    st.builds(Release, robot_ids, seqs, seqs, seqs),
+    st.builds(
+        Status, robot_ids, seqs, seqs, st.sampled_from(list(LatchReason)), st.integers(0, 15), st.integers(0, 255),
+        st.integers(0, 255),
+    ),
+    st.builds(ReceiveCounters, robot_ids, seqs, seqs, seqs, seqs),
+    st.builds(SafetyCounters, robot_ids, seqs, seqs, seqs, st.integers(0, 255), st.integers(0, 255)),
+    st.builds(Identity, robot_ids, st.integers(0, 2**32 - 1), st.integers(0, 2**24 - 1), st.integers(0, 255)),
+    st.builds(
+        SecureCommand, robot_ids, seqs, st.tuples(_floats(-32768.0, 32767.0), _floats(-32768.0, 32767.0)),
+        _flags(CommandFlags), st.integers(0, 2**32 - 1), st.integers(0, 2**32 - 1),
+    ),
+    st.builds(SecureRelease, robot_ids, seqs, seqs, seqs, st.integers(0, 2**32 - 1), st.integers(0, 2**32 - 1)),
 )
 
 

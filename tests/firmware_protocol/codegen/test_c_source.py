@@ -54,7 +54,7 @@ def _python_readings(case: dict) -> dict[str, float]:
         if f.name.startswith("range_"):
             readings[f.name] = float(message.range_mm[int(f.name.split("_")[1]) - first])
         elif f.name.startswith(("left_", "right_")):
-            vector = message.speed_mm_s if message.kind is MessageKind.COMMAND else message.travel_mm
+            vector = message.travel_mm if message.kind is MessageKind.ODOMETRY else message.speed_mm_s
             readings[f.name] = float(vector[0 if f.name.startswith("left_") else 1])
     return readings
 

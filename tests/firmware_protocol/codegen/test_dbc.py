@@ -28,9 +28,11 @@ def test_database_has_one_frame_per_kind_and_every_robot_id_the_protocol_allows(
     assert (stop.name, stop.length, stop.is_extended_frame) == ("EmergencyStop", 1, False)
 
 
-def test_only_the_single_frame_sensor_report_is_fd():
+def test_only_the_layouts_too_long_for_classic_can_are_fd():
+    fd_names = {item.name for item in LAYOUTS if item.fd_only}
+    assert fd_names == {"SensorReport", "SecureCommand", "SecureRelease"}
     for message in DATABASE.messages:
-        assert message.is_fd == message.name.startswith("SensorReport"), message.name
+        assert message.is_fd == (message.name.rsplit("_", 1)[0] in fd_names), message.name
 
 
 def _wire_values(message) -> dict[str, float]:
@@ -79,7 +81,7 @@ def _python_values(message) -> dict[str, object]:
             sentinel = RangeSentinel.NO_ECHO if no_echo >> i & 1 else RangeSentinel.BLOCKED if blocked >> i & 1 else None
             values[f.name] = sentinel.name if sentinel else float(ranges[i])
         elif f.name.startswith(("left_", "right_")):
-            vector = message.speed_mm_s if message.kind is MessageKind.COMMAND else message.travel_mm
+            vector = message.travel_mm if message.kind is MessageKind.ODOMETRY else message.speed_mm_s
             values[f.name] = float(vector[0 if f.name.startswith("left_") else 1])
         else:
             values[f.name] = int(getattr(message, f.name))

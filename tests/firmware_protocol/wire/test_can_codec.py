@@ -104,7 +104,7 @@ def test_a_command_s_crc8_covers_its_identifier_so_another_robot_s_id_is_refused
 
 
 def test_every_single_bit_flip_of_a_command_payload_is_caught_by_its_crc8():
-    arbitration_id, data = encode_can(Command(5, 300, (-120.0, 75.0), CommandFlags.ENABLE | CommandFlags.CLEAR_FAULTS))
+    arbitration_id, data = encode_can(Command(5, 300, (-120.0, 75.0), CommandFlags.ENABLE | CommandFlags.STOP))
     for bit in range(8 * len(data)):
         flipped = bytearray(data)
         flipped[bit // 8] ^= 1 << (bit % 8)

@@ -19,7 +19,7 @@ from firmware_protocol import (
     layout,
 )
 from firmware_protocol.wire.crc import crc8
-from firmware_protocol.wire.schema import SCHEMA_HASH, PROTOCOL_VERSION, Role
+from firmware_protocol.wire.schema import SCHEMA_HASH, PROTOCOL_VERSION, Role, can_id, checksum_input
 from firmware_protocol.codegen.vectors import load_vectors, message_from_json
 
 from protocol_strategies import PROPERTY, messages
@@ -142,6 +142,8 @@ def test_every_reserved_field_is_checked():
         for f in layout(kind).fields:
             if f.role is Role.RESERVED:
                 payload = (1 << f.start).to_bytes(layout(kind).length, "little")
+                if layout(kind).checksum is not None:  # a correct CRC-8, so the reserved bit is what fails
+                    payload = payload[:-1] + bytes((crc8(checksum_input(can_id(kind, 1), payload)),))
                 with pytest.raises(DecodeError, match="reserved"):
                     decode_payload(kind, 1, payload)
 

@@ -20,6 +20,7 @@ from firmware_protocol import (
     encode_payload,
 )
 from firmware_protocol.errors import DecodeTypeError
+from firmware_protocol.wire.schema import PROTOCOL_VERSION
 from firmware_protocol.wire.cobs import cobs_decode
 
 COMMAND = Command(2, 9, (150.0, -150.0))
@@ -80,7 +81,7 @@ def test_bytes_bytearray_and_memoryview_are_accepted_by_every_decoder(wrap):
     assert CanDecoder().decode(CAN_ID, wrap(PAYLOAD)) == COMMAND
     assert decode_frame(wrap(WIRE[:-1])).message == COMMAND
     assert SerialDecoder().feed(wrap(WIRE)) == [COMMAND]
-    assert cobs_decode(wrap(WIRE[:-1]))[:3] == bytes([2, 1, 2])
+    assert cobs_decode(wrap(WIRE[:-1]))[:3] == bytes([PROTOCOL_VERSION, MessageKind.COMMAND, 2])
 
 
 def test_a_memoryview_of_wider_items_is_read_as_its_bytes():
