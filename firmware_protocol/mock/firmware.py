@@ -1,35 +1,50 @@
-"""What a robot's firmware does according to the protocol, as a sans-IO state machine.
+"""A robot's firmware as the protocol says, in Python: a sans-IO state machine over wire units.
 
-The caller passes messages, times and sensor readings in and sends the returned messages out;
-nothing here touches a port or a clock. The rules:
+:class:`MockRobotFirmware` implements :class:`~firmware_protocol.mock.robot_firmware.RobotFirmware`
+exactly as ``c/colony_firmware.c`` does (``docs/bridge.md``, and the design of issue 23): wire
+units in (CAN frames, or serial bytes in any chunking), decoded here with the Python codec,
+corrupt ones included; wire units out; times are the caller's seconds, turned into whole
+milliseconds on the robot's clock (from its first boot). The rules:
 
-- **Boot.** :meth:`MockRobotFirmware.boot` (power-up, and :meth:`reboot`) draws a new
-  ``boot_id``, zeroes odometry, disables the motors and returns a heartbeat in state BOOT;
-  from then on the robot is latched in STOPPED, "not enabled since boot", exactly as after a
-  watchdog trip (but without ``WATCHDOG_TRIPPED``): a host that missed the BOOT heartbeat and
-  still sends plain ENABLE commands cannot drive a robot that reset. Heartbeats follow every
-  ``heartbeat_s``.
-- **Commands.** Every Command to this robot is answered with a SensorReport of the command's
-  seq (the medium splits it into halves on classic CAN), whether obeyed or not; every
-  ``odometry_every``-th command also with an Odometry. A command is *obeyed* unless the robot
-  is latched. Obeying: CLEAR_FAULTS first releases a latch; then STOP brakes and disables the
-  motors (IDLE), ENABLE runs the wheels at the commanded speeds (RUNNING), and neither flag
-  holds them at zero (IDLE).
-- **Latch.** A boot, an EmergencyStop or the watchdog latches the robot in STOPPED: wheels at
-  zero, every command ignored except one carrying CLEAR_FAULTS. Exactly that re-enables a
-  robot: a Command with CLEAR_FAULTS | ENABLE releases the latch and drives in the same step.
-- **Watchdog.** While RUNNING, if no command has been obeyed for ``watchdog_s``, the wheels
-  stop, the state becomes STOPPED with ``WATCHDOG_TRIPPED`` in the heartbeat's errors (latched
-  until CLEAR_FAULTS) and a heartbeat goes out at once.
-- **Health.** :attr:`MockRobotFirmware.hardware` is what the robot's hardware reports
-  (MOTOR_FAULT, SENSOR_FAULT, LOW_BATTERY, BUS_ERROR), read before every command and timer.
-  MOTOR_FAULT puts the robot in FAULT: wheels at zero, latched like STOPPED, and CLEAR_FAULTS
-  leaves it only once the hardware no longer reports the fault, and sends a heartbeat at once, as
-  a newly reported SENSOR_FAULT or LOW_BATTERY does. BUS_ERROR waits for the next heartbeat
-  and stays in the errors until a heartbeat carried it. Reports carry SENSOR_FAULT while the hardware reports it, and FAULT while in FAULT.
+- **Boot**: new ``boot_id`` and ``session`` (independent 16-bit draws), wheels 0, latched
+  (STOPPED, latch reason BOOT); it sends its hello (a heartbeat in state BOOT), a Status, an
+  Identity and both counter messages.
+- **Latch** (emergency stop, a STOP command, the watchdog, a motor fault, the stop input):
+  wheels 0 at once; ``session`` one more when the robot was released, else only the reason
+  changes. A heartbeat (with Status and Identity) goes out at once, at every emergency stop and
+  whenever the state or reason changes.
+- **Command**: fresh when no command was taken yet or ``(seq - newest) mod 2**16`` is in
+  1..32767, else stale (counted, not obeyed, not answered). A fresh one is taken (the
+  heartbeat's ``last_command_seq``), answered by a report (and an odometry every
+  ``odometry_every``-th), and obeyed unless latched: STOP latches, no ENABLE idles (wheels 0 at
+  once), ENABLE runs at the speeds clamped to ``max_speed_mm_s`` and ramped at
+  ``ramp_mm_s_per_ms`` (elapsed whole ms since the last ramp step, at most ``watchdog_ms``).
+- **Release**: while latched, with the current ``boot_id`` and ``session`` and the stop input
+  inactive, frees the robot (FAULT only once the hardware's MOTOR_FAULT is gone); commands are
+  then taken from ``first_seq`` on. A wrong boot id or session is counted stale. Every Release
+  that decodes is answered by a Status.
+- **Authentication** (``auth_key``; ``require_auth``): SecureCommand / SecureRelease whose MAC
+  checks for this boot and whose freshness is newer than the last taken carry a command or
+  release; with ``require_auth`` plain ones are ignored. Anything else is counted unauthenticated.
+- **Heartbeats** every ``heartbeat_s``; with each one while latched a Status and an Identity;
+  with every ``status_every``-th one (the hello included) a Status, an Identity, a
+  ReceiveCounters and a SafetyCounters, in that order.
 
-``firmware_protocol/c/colony_firmware.c`` implements the same rules in C for the robots, and
-:class:`~firmware_protocol.mock.c_firmware.CRobotFirmware` runs it in the mock in place of this class.
+What it counts (:class:`~firmware_protocol.mock.robot_firmware.FirmwareCounters`), the C firmware
+alike:
+
+- CAN: a frame on id 0x000 (any length) is a stop: ``frames``; ``unknown_stops`` when its
+  length is not 1 or its reason no StopReason. A frame on this robot's Command, Release,
+  SecureCommand or SecureRelease id: ``frames``; refused for its length (or an FD-only kind on
+  classic CAN) or a field value: ``length_failures``; for its CRC-8: ``crc_failures`` (the
+  length is checked first). Other ids are other robots' and not counted.
+- Serial: bytes up to a 0x00 delimiter are a frame (empty ones skipped). More than
+  ``MAX_FRAME_LENGTH`` bytes: ``overruns``. Malformed COBS or shorter than a header and CRC:
+  ``frames`` and ``length_failures``; CRC-16 mismatch: ``frames`` and ``crc_failures`` (the
+  robot id of a frame that fails its CRC is not known: on a shared line every robot counts it).
+  A checked frame of kind 0 to robot 0 or this robot is a stop, any version and length,
+  counted as on CAN. A checked frame of a host kind to this robot: ``frames``; another protocol
+  version, a wrong length or a field value: ``length_failures``; CRC-8: ``crc_failures``.
 """
 
 from __future__ import annotations
@@ -38,238 +53,467 @@ import math
 
 import numpy as np
 
-from firmware_protocol.errors import SettingError
-from firmware_protocol.host.link_config import positive_number
-from firmware_protocol.wire.messages import RANGE_BITS, Command, EmergencyStop, Heartbeat, Message, Odometry, SensorReport
-from firmware_protocol.wire.schema import MAX_ROBOT_ID, PROTOCOL_VERSION, RANGE_COUNT, RANGE_MAX_MM, SCHEMA_HASH, is_robot_id
-from firmware_protocol.wire.vocabulary import CommandFlags, HealthFlags, RobotState, SensorStatus
+from firmware_protocol.errors import ChecksumError, DecodeError, SettingError
+from firmware_protocol.mock.robot_firmware import CanFrame, FirmwareCounters, FirmwareSnapshot, WireUnit
+from firmware_protocol.mock.settings import FirmwareSettings, firmware_settings
+from firmware_protocol.wire import auth
+from firmware_protocol.wire.can_codec import decode_can, encode_can
+from firmware_protocol.wire.cobs import unstuff
+from firmware_protocol.wire.codec import decode_known
+from firmware_protocol.wire.crc import crc16
+from firmware_protocol.wire.messages import (
+    RANGE_BITS, Command, Heartbeat, Identity, Message, Odometry, ReceiveCounters, Release, SafetyCounters,
+    SecureCommand, SecureRelease, SensorReport, Status,
+)
+from firmware_protocol.wire.schema import MAX_ROBOT_ID, RANGE_COUNT, RANGE_MAX_MM, is_robot_id
+from firmware_protocol.wire.serial_frame import CRC_LENGTH, HEADER_LENGTH, MAX_FRAME_LENGTH, encode_frame
+from firmware_protocol.wire.vocabulary import (
+    CommandFlags, HealthFlags, LatchReason, MessageKind, RobotState, SensorStatus, StopReason,
+)
 
 __all__ = ["MockRobotFirmware"]
 
-_BLOCKED_BELOW_MM = 0.0
+_HOST_KINDS = frozenset({MessageKind.COMMAND, MessageKind.RELEASE, MessageKind.SECURE_COMMAND, MessageKind.SECURE_RELEASE})
+_STOP_REASONS = frozenset(int(reason) for reason in StopReason)
+_KIND_BITS = 5
+_HALF = 1 << 15
+_NEW_FLAGS = HealthFlags.SENSOR_FAULT | HealthFlags.LOW_BATTERY | HealthFlags.MOTOR_FAULT
+_COUNTER_WIDTHS = {"watchdog_trips": 4, "unknown_stops": 8, "bus_off_count": 8}
 
 
 class MockRobotFirmware:
-    """One robot's firmware.
+    """One robot's firmware in Python.
 
     Args:
         robot_id: the robot's id, 1..31.
-        watchdog_s: command watchdog time, s (default 0.1: five 50 Hz periods; see ``MockColony``).
-        heartbeat_s: heartbeat period, s.
-        odometry_every: send an Odometry after every this many commands.
-        seed: seeds the boot ids; None draws fresh entropy.
-        protocol_version: the version its heartbeats claim (another one emulates old firmware).
-        schema_hash: the schema hash its heartbeats claim.
-
-    Attributes:
-        state: the heartbeat's operating state.
-        errors: the heartbeat's error flags.
-        boot_id: id of the current boot.
-        last_command_seq: seq of the last command obeyed.
-        speed_mm_s: (2,) float64 wheel speeds applied now, mm/s (left, right).
-        commands_received: commands addressed to this robot since boot, obeyed or not.
+        settings: what it is built with (default: :class:`FirmwareSettings`'s defaults).
+        seed: seeds its boot ids and sessions; None draws fresh entropy.
+        unique_id: what its Identity says its hardware's unique id is (u32).
+        wire: "can", "can_fd" or "serial": how it encodes what it sends (classic CAN: a sensor
+            report in two halves). ``require_auth`` on classic CAN is refused.
+        **overrides: settings by name (``watchdog_s=2.0``), checked as :class:`FirmwareSettings`.
     """
 
     def __init__(
         self,
         robot_id: int,
+        settings: FirmwareSettings | None = None,
         *,
-        watchdog_s: float = 0.1,
-        heartbeat_s: float = 0.1,
-        odometry_every: int = 1,
         seed: int | np.random.SeedSequence | None = None,
-        protocol_version: int = PROTOCOL_VERSION,
-        schema_hash: int = SCHEMA_HASH,
+        unique_id: int = 0,
+        wire: str = "can",
+        **overrides,
     ):
+        owner = type(self).__name__
         if not is_robot_id(robot_id):
-            raise SettingError(f"MockRobotFirmware.robot_id must be an int in 1..{MAX_ROBOT_ID}, got {robot_id!r}")
-        if type(odometry_every) is not int or odometry_every < 1:
-            raise SettingError(f"MockRobotFirmware.odometry_every must be an int >= 1, got {odometry_every!r}")
+            raise SettingError(f"{owner}.robot_id must be an int in 1..{MAX_ROBOT_ID}, got {robot_id!r}")
+        if type(unique_id) is not int or not 0 <= unique_id < 1 << 32:
+            raise SettingError(f"{owner}.unique_id must be an int in 0..2**32-1, got {unique_id!r}")
+        self.settings = firmware_settings(owner, settings, **overrides)
+        self.settings.check_wire(owner, wire)
         self.robot_id = robot_id
-        self.watchdog_s = positive_number("MockRobotFirmware", "watchdog_s", watchdog_s)
-        self.heartbeat_s = positive_number("MockRobotFirmware", "heartbeat_s", heartbeat_s)
-        self.odometry_every = odometry_every
-        self.protocol_version = protocol_version
-        self.schema_hash = schema_hash
+        self.unique_id = unique_id
+        self.wire = wire
+        s = self.settings
+        self._watchdog_ms, self._heartbeat_ms = s.watchdog_ms, s.heartbeat_ms
         self._rng = np.random.default_rng(seed)
+        self.hardware = HealthFlags(0)
+        """What the hardware reports now (MOTOR_FAULT, SENSOR_FAULT, LOW_BATTERY, BUS_ERROR); the mock sets it."""
+        self.stop_input = False
+        """The robot's hardware stop input (a button or stop circuit) is active; the mock sets it."""
         self.state = RobotState.BOOT
         self.errors = HealthFlags(0)
         self.boot_id: int | None = None
-        self.last_command_seq = 0
-        self.speed_mm_s = np.zeros(2)
-        self.commands_received = 0
+        self.session = 0
+        self.latch_reason = LatchReason.BOOT
         self.boots = 0
-        self.hardware = HealthFlags(0)
-        """What the hardware reports now (MOTOR_FAULT, SENSOR_FAULT, LOW_BATTERY, BUS_ERROR); the mock sets it."""
+        self.commands_received = 0
+        self.last_kick_s = -math.inf
+        self._epoch: float | None = None
+        self._now_ms = 0
+        self._counts = dict.fromkeys(FirmwareCounters.__dataclass_fields__, 0)
+        self._rx = bytearray()
+        self._rx_overflow = False
+        self._frame_seq = 0
+        self._reset_boot_state()
+
+    def _reset_boot_state(self) -> None:
+        self._applied = (0, 0)
+        self._target = (0, 0)
+        self._newest_seq: int | None = None
+        self._last_obeyed_ms: int | None = None
+        self._last_ramp_ms = 0
+        self._next_heartbeat_ms = 0
+        self._odometry_countdown = self.settings.odometry_every
+        self._status_countdown = 1  # the hello carries everything
+        self._last_freshness = 0
         self._bus_error = False
         self._travel_at_boot = np.zeros(2)
-        self._last_obeyed_s = 0.0
-        self._next_heartbeat_s = math.inf
 
-    # --- life cycle -----------------------------------------------------------------------
+    # --- RobotFirmware ----------------------------------------------------------------------
 
     @property
     def booted(self) -> bool:
-        """True once :meth:`boot` ran."""
         return self.boot_id is not None
 
     @property
     def latched(self) -> bool:
-        """True while STOPPED (boot, emergency stop, watchdog) or in FAULT: only CLEAR_FAULTS is obeyed."""
-        return self.state is RobotState.STOPPED or self.state is RobotState.FAULT
+        """True while STOPPED or in FAULT: wheels held at zero until a fresh Release."""
+        return self.state in (RobotState.STOPPED, RobotState.FAULT, RobotState.BOOT)
 
     @property
-    def last_obeyed_s(self) -> float:
-        """When the last command was obeyed (the watchdog counts from it), s; 0 before one."""
-        return self._last_obeyed_s
+    def speed_mm_s(self) -> np.ndarray:
+        """(2,) float64 wheel speeds applied now, mm/s (left, right)."""
+        return np.array(self._applied, dtype=np.float64)
 
     @property
-    def watchdog_tripped(self) -> bool:
-        """True while the watchdog trip is latched."""
-        return HealthFlags.WATCHDOG_TRIPPED in self.errors
+    def last_command_seq(self) -> int:
+        """The newest command taken (0 before one): what the heartbeat reports."""
+        return self._newest_seq if self._newest_seq is not None else 0
 
-    def boot(self, now_s: float, travel_mm: np.ndarray) -> list[Message]:
-        """Power up (again): new boot id, odometry from zero, motors off and latched; return the BOOT heartbeat.
+    @property
+    def counters(self) -> FirmwareCounters:
+        return FirmwareCounters(**self._counts)
 
-        ``travel_mm`` is the (2,) wheel travel the world reports now; odometry counts from it.
-        """
+    def boot(self, now_s: float, travel_mm: np.ndarray) -> list[WireUnit]:
+        """Power up or reset: new boot id and session, wheels 0, latched (BOOT); return the hello and what follows it."""
+        if self._epoch is None:
+            self._epoch = now_s
+        self._clock(now_s)
         previous = self.boot_id
         boot_id = int(self._rng.integers(0, 1 << 16))
         while boot_id == previous:
             boot_id = int(self._rng.integers(0, 1 << 16))
         self.boot_id = boot_id
+        self.session = int(self._rng.integers(0, 1 << 16))
         self.boots += 1
-        self.state = RobotState.BOOT
-        self.errors = HealthFlags(0)
-        self._bus_error = False
-        self.last_command_seq = 0
-        self.speed_mm_s = np.zeros(2)
-        self.commands_received = 0
+        self._counts = dict.fromkeys(self._counts, 0)
+        self._reset_boot_state()
         self._travel_at_boot = np.array(travel_mm, dtype=np.float64)
-        hello = self.heartbeat()
-        self._latch()  # not enabled since boot: only a command with CLEAR_FAULTS releases it
-        self._next_heartbeat_s = now_s + self.heartbeat_s
-        return [hello, *self._check_health(now_s)]
+        self.commands_received = 0
+        self._rx.clear()
+        self._rx_overflow = False
+        self.state = RobotState.STOPPED
+        self.latch_reason = LatchReason.BOOT
+        self.errors = HealthFlags(0)
+        out: list[Message] = []
+        self._heartbeat(out, state=RobotState.BOOT)
+        self._check_inputs(out)
+        return self._finish(out, now_s)
 
-    def reboot(self, now_s: float, travel_mm: np.ndarray) -> list[Message]:
-        """Reset, as a brown-out or a watchdog reset of the microcontroller would; same as :meth:`boot`."""
-        return self.boot(now_s, travel_mm)
+    def receive(self, unit: WireUnit, now_s: float, ranges_mm: np.ndarray, travel_mm: np.ndarray) -> list[WireUnit]:
+        """Take one wire unit from the host's side (any frame, valid or not) after running the timers; return the replies.
 
-    def heartbeat(self) -> Heartbeat:
-        """Return a heartbeat of the current state."""
-        return Heartbeat(
-            self.robot_id, self.state, self.errors, self.last_command_seq, self.boot_id or 0,
-            self.protocol_version, self.schema_hash,
-        )
-
-    # --- inputs ---------------------------------------------------------------------------
-
-    def receive(
-        self, message: Message, now_s: float, ranges_mm: np.ndarray, travel_mm: np.ndarray,
-    ) -> list[Message]:
-        """Handle a message from the host; return the replies.
-
-        ``ranges_mm`` (7,) are the current range readings, mm (NaN or negative: BLOCKED; above
-        4093 or infinite: NO_ECHO); ``travel_mm`` (2,) the world's wheel travel, mm.
+        ``ranges_mm`` (7,) are the range readings now, mm (NaN or negative: BLOCKED; above 4093
+        or infinite: NO_ECHO); ``travel_mm`` (2,) the world's wheel travel, mm.
         """
         if not self.booted:
             return []
-        replies = self.poll(now_s, travel_mm)
-        if type(message) is EmergencyStop:
-            self._latch()
-            replies.append(self._send_heartbeat(now_s))
-            return replies
-        if type(message) is not Command or message.robot_id != self.robot_id:
-            return replies
-        replies.extend(self._check_health(now_s))  # the hardware as it is when the command is obeyed
-        self.commands_received += 1
-        if CommandFlags.CLEAR_FAULTS in message.flags:
-            self.errors &= ~HealthFlags.WATCHDOG_TRIPPED
-            if self.state is RobotState.STOPPED or (
-                self.state is RobotState.FAULT and HealthFlags.MOTOR_FAULT not in self.hardware
-            ):
-                self.state = RobotState.IDLE
-        if not self.latched:
-            self._obey(message, now_s)
-        replies.append(self._report(message.seq, ranges_mm))
-        if self.commands_received % self.odometry_every == 0:
-            replies.append(self.odometry(message.seq, travel_mm))
-        return replies
+        self._clock(now_s)
+        out = self._timers()
+        if isinstance(unit, CanFrame):
+            self._on_can(unit, out, ranges_mm, travel_mm)
+        else:
+            self._on_serial(bytes(unit), out, ranges_mm, travel_mm)
+        return self._finish(out, now_s)
 
-    def poll(self, now_s: float, travel_mm: np.ndarray) -> list[Message]:
-        """Run the timers at ``now_s``: watchdog and periodic heartbeat; return what they send."""
+    def tick(self, now_s: float, travel_mm: np.ndarray) -> list[WireUnit]:
+        """Run the timers at ``now_s`` (stop input, health, watchdog, ramp, heartbeats); return what they send."""
         if not self.booted:
             return []
-        out: list[Message] = self._check_health(now_s)
-        if self.state is RobotState.RUNNING and now_s - self._last_obeyed_s > self.watchdog_s:
-            self.errors |= HealthFlags.WATCHDOG_TRIPPED
-            self._latch()
-            out.append(self._send_heartbeat(now_s))
-        elif now_s >= self._next_heartbeat_s:
-            due = self._next_heartbeat_s + self.heartbeat_s
-            out.append(self._send_heartbeat(now_s))
-            self._next_heartbeat_s = due if due > now_s else now_s + self.heartbeat_s
-        return out
+        self._clock(now_s)
+        return self._finish(self._timers(), now_s)
 
     def next_event_s(self) -> float:
-        """The time :meth:`poll` next has something to do (heartbeat due or watchdog expiry), s."""
-        if self.state is RobotState.RUNNING:
-            return min(self._next_heartbeat_s, self._last_obeyed_s + self.watchdog_s)
-        return self._next_heartbeat_s
+        """When :meth:`tick` next has something to do, s: 1 ms ahead while ramping."""
+        if self._epoch is None or not self.booted:
+            return math.inf
+        due = self._next_heartbeat_ms
+        if self.state is RobotState.RUNNING and self._last_obeyed_ms is not None:
+            due = min(due, self._last_obeyed_ms + self._watchdog_ms + 1)
+        if self._applied != self._target:
+            due = min(due, self._now_ms + 1)
+        return self._epoch + due / 1000.0
 
-    def odometry(self, seq: int, travel_mm: np.ndarray) -> Odometry:
-        """Return the wheel travel since boot answering command ``seq``, given the world's cumulative travel (2,) mm."""
-        return Odometry(self.robot_id, seq, np.asarray(travel_mm, dtype=np.float64) - self._travel_at_boot)
+    def snapshot(self) -> FirmwareSnapshot:
+        obeyed = 0.0 if self._last_obeyed_ms is None or self._epoch is None else self._epoch + self._last_obeyed_ms / 1000
+        return FirmwareSnapshot(
+            self.robot_id, self.state, self.errors, self.boot_id or 0, self.session, self.latch_reason,
+            self.last_command_seq, self.speed_mm_s, self.commands_received, obeyed, self.hardware, self.boots,
+            self.counters,
+        )
 
-    # --- rules ----------------------------------------------------------------------------
+    def note_overrun(self, count: int = 1) -> None:
+        """The receive queue before the firmware dropped ``count`` frames (the mock's hang queue does)."""
+        self._counts["overruns"] += count
 
-    def _obey(self, command: Command, now_s: float) -> None:
-        self.last_command_seq = command.seq
-        self._last_obeyed_s = now_s
-        if CommandFlags.STOP in command.flags or CommandFlags.ENABLE not in command.flags:
-            self.state = RobotState.IDLE
-            self.speed_mm_s = np.zeros(2)
+    # --- plumbing ---------------------------------------------------------------------------
+
+    def _clock(self, now_s: float) -> None:
+        epoch = self._epoch if self._epoch is not None else now_s
+        self._now_ms = max(self._now_ms, math.floor((now_s - epoch) * 1000.0 + 1e-6))
+
+    def _finish(self, out: list[Message], now_s: float) -> list[WireUnit]:
+        self.last_kick_s = now_s  # the call returned within its budget: the hardware watchdog is fed
+        return [unit for message in out for unit in self._encode(message)]
+
+    def _encode(self, message: Message) -> list[WireUnit]:
+        if self.wire == "serial":
+            seq = self._frame_seq
+            self._frame_seq = (seq + 1) & 0xFFFF
+            return [encode_frame(message, frame_seq=seq)]
+        if type(message) is SensorReport and self.wire == "can":
+            return [CanFrame(*encode_can(half), False) for half in message.halves()]
+        return [CanFrame(*encode_can(message), self.wire == "can_fd")]
+
+    # --- receiving --------------------------------------------------------------------------
+
+    def _on_can(self, frame: CanFrame, out: list[Message], ranges: np.ndarray, travel: np.ndarray) -> None:
+        ident = frame.arbitration_id
+        if ident == 0:
+            self._emergency_stop(frame.data, out)
+            return
+        if not 0 < ident < 1 << 11 or ident & MAX_ROBOT_ID != self.robot_id or (ident >> _KIND_BITS) not in _HOST_KINDS:
+            return
+        self._counts["frames"] += 1
+        try:
+            message = decode_can(ident, frame.data, is_fd=frame.fd)
+        except ChecksumError:
+            self._counts["crc_failures"] += 1
+            return
+        except DecodeError:
+            self._counts["length_failures"] += 1
+            return
+        self._on_message(message, out, ranges, travel)
+
+    def _on_serial(self, data: bytes, out: list[Message], ranges: np.ndarray, travel: np.ndarray) -> None:
+        start = 0
+        while start <= len(data):
+            end = data.find(0, start)
+            piece = data[start:] if end < 0 else data[start:end]
+            if not self._rx_overflow:
+                if len(self._rx) + len(piece) > MAX_FRAME_LENGTH:
+                    self._rx.clear()
+                    self._rx_overflow = True
+                else:
+                    self._rx += piece
+            if end < 0:
+                return
+            if self._rx_overflow:
+                self._counts["overruns"] += 1
+            elif self._rx:
+                self._on_frame(bytes(self._rx), out, ranges, travel)
+            self._rx.clear()
+            self._rx_overflow = False
+            start = end + 1
+
+    def _on_frame(self, encoded: bytes, out: list[Message], ranges: np.ndarray, travel: np.ndarray) -> None:
+        try:
+            raw = unstuff(encoded)
+        except DecodeError:
+            raw = b""
+        if len(raw) < HEADER_LENGTH + CRC_LENGTH:
+            self._counts["frames"] += 1
+            self._counts["length_failures"] += 1
+            return
+        body = raw[:-CRC_LENGTH]
+        if crc16(body) != int.from_bytes(raw[-CRC_LENGTH:], "big"):
+            self._counts["frames"] += 1
+            self._counts["crc_failures"] += 1
+            return
+        version, kind, robot_id = body[0], body[1], body[2]
+        payload = body[HEADER_LENGTH:]
+        if kind == MessageKind.EMERGENCY_STOP and robot_id in (0, self.robot_id):
+            self._emergency_stop(payload, out)
+            return
+        if robot_id != self.robot_id or kind not in _HOST_KINDS:
+            return
+        self._counts["frames"] += 1
+        if version != self.settings.protocol_version:
+            self._counts["length_failures"] += 1
+            return
+        try:
+            message = decode_known(MessageKind(kind), robot_id, payload)
+        except ChecksumError:
+            self._counts["crc_failures"] += 1
+            return
+        except DecodeError:
+            self._counts["length_failures"] += 1
+            return
+        self._on_message(message, out, ranges, travel)
+
+    def _on_message(self, message: Message, out: list[Message], ranges: np.ndarray, travel: np.ndarray) -> None:
+        kind = type(message)
+        key = self.settings.auth_key
+        if kind is SecureCommand or kind is SecureRelease:
+            if key is None or message.freshness <= self._last_freshness or not auth.verify(message, key, self.boot_id or 0):
+                self._counts["unauthenticated"] += 1
+                return
+            self._last_freshness = message.freshness
+            message = message.command if kind is SecureCommand else message.release
+        elif self.settings.require_auth:
+            self._counts["unauthenticated"] += 1
+            return
+        if type(message) is Command:
+            self._on_command(message, out, ranges, travel)
         else:
-            self.state = RobotState.RUNNING
-            self.speed_mm_s = command.speed_mm_s.astype(np.float64)
+            self._on_release(message, out)
 
-    def _latch(self) -> None:
-        if self.state is not RobotState.FAULT:
-            self.state = RobotState.STOPPED
-        self.speed_mm_s = np.zeros(2)
+    # --- rules ------------------------------------------------------------------------------
 
-    def _send_heartbeat(self, now_s: float) -> Heartbeat:
-        """A heartbeat now (BUS_ERROR then reported), the next one a period later."""
-        beat = self.heartbeat()
-        self._bus_error = False
+    def _emergency_stop(self, payload: bytes, out: list[Message]) -> None:
+        self._counts["frames"] += 1
+        if len(payload) != 1 or payload[0] not in _STOP_REASONS:
+            self._counts["unknown_stops"] += 1
+        self._latch(LatchReason.EMERGENCY_STOP, out, always_tell=True)
+
+    def _on_command(self, command: Command, out: list[Message], ranges: np.ndarray, travel: np.ndarray) -> None:
+        seq = command.seq
+        if self._newest_seq is not None and not 0 < (seq - self._newest_seq) & 0xFFFF < _HALF:
+            self._counts["stale_commands"] += 1
+            return
+        self._newest_seq = seq
+        self.commands_received += 1
+        self._check_inputs(out)
+        if not self.latched:
+            flags = command.flags
+            if CommandFlags.STOP in flags:
+                self._latch(LatchReason.HOST_STOP, out)
+            elif CommandFlags.ENABLE not in flags:
+                self.state = RobotState.IDLE
+                self._brake()
+                self._last_obeyed_ms = self._now_ms
+            else:
+                self.state = RobotState.RUNNING
+                self._last_obeyed_ms = self._now_ms
+                limit = self.settings.max_speed_mm_s
+                wanted = [int(v) for v in command.speed_mm_s.tolist()]
+                target = tuple(max(-limit, min(limit, v)) for v in wanted)
+                self._counts["speed_clamps"] += target != tuple(wanted)
+                self._target = (target[0], target[1])
+                self._ramp(count=True)
+        out.append(self._report(seq, ranges))
+        self._odometry_countdown -= 1
+        if self._odometry_countdown == 0:
+            self._odometry_countdown = self.settings.odometry_every
+            out.append(Odometry(self.robot_id, seq, np.asarray(travel, dtype=np.float64) - self._travel_at_boot))
+
+    def _on_release(self, release: Release, out: list[Message]) -> None:
+        if self.latched and not self.stop_input:
+            if release.boot_id != self.boot_id or release.session != self.session:
+                self._counts["stale_releases"] += 1
+            else:
+                self.errors &= ~HealthFlags.WATCHDOG_TRIPPED
+                if self.state is not RobotState.FAULT or HealthFlags.MOTOR_FAULT not in self.hardware:
+                    self.state = RobotState.IDLE
+                    self.latch_reason = LatchReason.NONE
+                    self._newest_seq = (release.first_seq - 1) & 0xFFFF
+                    self._brake()
+        out.append(self._status())
+
+    def _timers(self) -> list[Message]:
+        out: list[Message] = []
+        self._check_inputs(out)
+        now = self._now_ms
+        if (
+            self.state is RobotState.RUNNING and self._last_obeyed_ms is not None
+            and now - self._last_obeyed_ms > self._watchdog_ms
+        ):
+            self._counts["watchdog_trips"] += 1
+            self.errors |= HealthFlags.WATCHDOG_TRIPPED
+            self._latch(LatchReason.WATCHDOG, out, always_tell=True)
+        if self._applied != self._target:
+            self._ramp(count=False)
+        if now >= self._next_heartbeat_ms:
+            due = self._next_heartbeat_ms + self._heartbeat_ms
+            self._heartbeat(out)
+            self._next_heartbeat_ms = due if due > now else now + self._heartbeat_ms
+        return out
+
+    def _check_inputs(self, out: list[Message]) -> None:
+        """Read the stop input and the hardware's health: latch, FAULT, or a heartbeat at once for a new flag."""
+        if self.stop_input:
+            self._latch(LatchReason.STOP_INPUT, out)
+        before = self.errors
+        if HealthFlags.BUS_ERROR in self.hardware:
+            self._bus_error = True
         self.errors = self._current_errors()
-        self._next_heartbeat_s = now_s + self.heartbeat_s
-        return beat
+        if HealthFlags.MOTOR_FAULT in self.hardware and self.state is not RobotState.FAULT:
+            self._latch(LatchReason.MOTOR_FAULT, out)
+        elif self.errors & ~before & _NEW_FLAGS:
+            self._heartbeat(out)
+
+    def _latch(self, reason: LatchReason, out: list[Message], *, always_tell: bool = False) -> None:
+        state = RobotState.FAULT if reason is LatchReason.MOTOR_FAULT or self.state is RobotState.FAULT else RobotState.STOPPED
+        changed = state is not self.state or reason is not self.latch_reason
+        if not self.latched:
+            self.session = (self.session + 1) & 0xFFFF
+        self.state, self.latch_reason = state, reason
+        self._brake()
+        if changed or always_tell:
+            self._heartbeat(out)
+
+    def _brake(self) -> None:
+        """Wheels to zero at once: braking is never ramped."""
+        self._applied = self._target = (0, 0)
+        self._last_ramp_ms = self._now_ms
+
+    def _ramp(self, *, count: bool) -> None:
+        elapsed = min(self._now_ms - self._last_ramp_ms, self._watchdog_ms)
+        step = self.settings.ramp_mm_s_per_ms * elapsed
+        moved = tuple(max(v - step, min(v + step, t)) for v, t in zip(self._applied, self._target))
+        if count and moved != self._target:
+            self._counts["ramp_clamps"] += 1
+        self._applied = (moved[0], moved[1])
+        self._last_ramp_ms = self._now_ms
+
+    # --- what it says -------------------------------------------------------------------------
 
     def _current_errors(self) -> HealthFlags:
         hardware = self.hardware & ~HealthFlags.BUS_ERROR & ~HealthFlags.WATCHDOG_TRIPPED
         latched = self.errors & HealthFlags.WATCHDOG_TRIPPED
         return HealthFlags(latched | hardware | (HealthFlags.BUS_ERROR if self._bus_error else 0))
 
-    def _check_health(self, now_s: float) -> list[Message]:
-        """Read the hardware: FAULT on MOTOR_FAULT, and a heartbeat at once for any new flag."""
-        before = self.errors
-        if HealthFlags.BUS_ERROR in self.hardware:
-            self._bus_error = True
+    def _heartbeat(self, out: list[Message], state: RobotState | None = None) -> None:
+        """A heartbeat now (BUS_ERROR then reported), and what goes with it; the next one a period later."""
         self.errors = self._current_errors()
-        if HealthFlags.MOTOR_FAULT in self.hardware and self.state is not RobotState.FAULT:
-            self.state = RobotState.FAULT
-            self.speed_mm_s = np.zeros(2)
-            return [self._send_heartbeat(now_s)]
-        if self.errors & ~before & ~HealthFlags.BUS_ERROR:  # BUS_ERROR waits for the next heartbeat
-            return [self._send_heartbeat(now_s)]
-        return []
+        s = self.settings
+        out.append(Heartbeat(
+            self.robot_id, state if state is not None else self.state, self.errors, self.last_command_seq,
+            self.boot_id or 0, s.protocol_version, s.schema_hash,
+        ))
+        self._bus_error = False
+        self.errors = self._current_errors()
+        self._next_heartbeat_ms = self._now_ms + self._heartbeat_ms
+        self._status_countdown -= 1
+        full = self._status_countdown == 0
+        if full:
+            self._status_countdown = s.status_every
+        if full or self.latched:
+            out.append(self._status())
+            out.append(Identity(self.robot_id, self.unique_id, s.build_id, s.protocol_version))
+        if full:
+            c = self._counts
+            out.append(ReceiveCounters(
+                self.robot_id, *(c[name] & 0xFFFF for name in ("frames", "crc_failures", "length_failures", "overruns"))
+            ))
+            out.append(SafetyCounters(
+                self.robot_id, c["speed_clamps"] & 0xFFFF, c["ramp_clamps"] & 0xFFFF, c["stale_commands"] & 0xFFFF,
+                c["stale_releases"] & 0xFF, c["unauthenticated"] & 0xFF,
+            ))
+
+    def _status(self) -> Status:
+        c = self._counts
+        return Status(
+            self.robot_id, self.boot_id or 0, self.session, self.latch_reason,
+            *(c[name] & ((1 << width) - 1) for name, width in _COUNTER_WIDTHS.items()),
+        )
 
     def _report(self, seq: int, ranges_mm: np.ndarray) -> SensorReport:
         ranges = np.asarray(ranges_mm, dtype=np.float64)
         if ranges.shape != (RANGE_COUNT,):
             raise SettingError(f"ranges_mm must have shape ({RANGE_COUNT},), got {ranges.shape}")
-        blocked_mask = np.isnan(ranges) | (ranges < _BLOCKED_BELOW_MM)
+        blocked_mask = np.isnan(ranges) | (ranges < 0.0)
         no_echo_mask = ~blocked_mask & (ranges >= RANGE_MAX_MM + 0.5)
         flagged = blocked_mask | no_echo_mask
         status = SensorStatus.MOTORS_ENABLED if self.state is RobotState.RUNNING else SensorStatus(0)

@@ -77,6 +77,17 @@ class RobotFirmware(Protocol):
     robot_id: int
     hardware: HealthFlags
     """What the robot's hardware reports now (MOTOR_FAULT, SENSOR_FAULT, LOW_BATTERY, BUS_ERROR); the mock sets it."""
+    stop_input: bool
+    """The robot's hardware stop input is active (C: what HAL ``read_stop_input`` returns); the mock sets it."""
+
+    @property
+    def last_kick_s(self) -> float:
+        """When the firmware last kicked its hardware watchdog, s (-inf before it did).
+
+        Python: at the end of every call (boot, receive, tick); C: the mock HAL's ``kick_watchdog``
+        time, kicked at the end of a poll that took at most ``poll_budget_ms``.
+        """
+        ...
 
     @property
     def speed_mm_s(self) -> np.ndarray:
@@ -106,4 +117,8 @@ class RobotFirmware(Protocol):
 
     def snapshot(self) -> FirmwareSnapshot:
         """The firmware's state and counters now."""
+        ...
+
+    def note_overrun(self, count: int = 1) -> None:
+        """Count ``count`` frames the receive queue before the firmware dropped (C: ``colony_fw_note_overrun``)."""
         ...
