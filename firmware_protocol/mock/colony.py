@@ -1,8 +1,10 @@
 """A loopback colony: mock firmware for every robot, a plugged-in physics, served on a bus or ptys.
 
-Each robot runs the Python firmware (:class:`MockRobotFirmware`) or, with ``firmware="c"``, the
-robots' C firmware itself (:class:`~firmware_protocol.mock.c_firmware.CRobotFirmware`), which then
-reads the host's frames and writes its own as wire bytes.
+Each robot runs a :class:`~firmware_protocol.mock.robot_firmware.RobotFirmware` made by the
+firmware table (:mod:`firmware_protocol.mock.firmwares`: the Python firmware, or with
+``firmware="c"`` the robots' C firmware itself). Every wire unit the host puts on the wire, corrupt
+ones too, reaches the firmware of every robot that hears it, which decodes it itself; what a
+firmware sends goes on the wire as it sent it.
 
 Two threads run while it is started: the physics thread advances the world every ``dt_s`` with
 each robot's applied wheel speeds, and the I/O thread reads the host's frames, runs every
@@ -20,7 +22,7 @@ from __future__ import annotations
 import threading
 import time
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from typing import Any, cast
 
 import numpy as np
@@ -28,68 +30,21 @@ import numpy.typing as npt
 
 from firmware_protocol.errors import SettingError, SettingTypeError, UsageError
 from firmware_protocol.host.link_config import positive_number
-from firmware_protocol.wire.messages import Message
-from firmware_protocol.mock.physics import Physics
-from firmware_protocol.wire.schema import COLONY_ROBOT_IDS, SCHEMA_HASH
-from firmware_protocol.wire.vocabulary import HealthFlags, RobotState
-from firmware_protocol.mock.c_firmware import CRobotFirmware, SentFrame
 from firmware_protocol.mock.faults import HARDWARE_HEALTH, FaultCounters, FaultInjector, FaultPlan, OutgoingFrame
-from firmware_protocol.mock.firmware import MockRobotFirmware
+from firmware_protocol.mock.firmwares import FIRMWARES, firmware_kind
+from firmware_protocol.mock.hardware_watchdog import HardwareWatchdogs
 from firmware_protocol.mock.media import CanBusMedium, Medium, PtySerialMedium
+from firmware_protocol.mock.physics import Physics
+from firmware_protocol.mock.robot_firmware import RobotFirmware, WireUnit
+from firmware_protocol.mock.robot_snapshot import RobotSnapshot
+from firmware_protocol.mock.settings import firmware_settings, robot_settings
+from firmware_protocol.wire.schema import COLONY_ROBOT_IDS
+from firmware_protocol.wire.vocabulary import HealthFlags
 
 __all__ = ["MockColony", "RobotSnapshot", "FIRMWARES"]
 
-FIRMWARES = ("python", "c")
-"""The firmwares a mock robot can run: the Python state machine, or the robots' C code."""
-
 _IO_POLL_S = 0.005
 _JOIN_TIMEOUT_S = 2.0
-
-
-@dataclass(frozen=True, slots=True)
-class RobotSnapshot:
-    """One mock robot's firmware state at an instant.
-
-    Attributes:
-        robot_id: the robot.
-        state: operating state, as its heartbeat says.
-        errors: error flags, as its heartbeat says.
-        boot_id: id of the current boot.
-        last_command_seq: seq of the last command obeyed.
-        speed_mm_s: (2,) float64 wheel speeds applied, mm/s.
-        silent: the robot sends nothing.
-        commands_received: commands addressed to it since boot.
-        last_command_s: monotonic time it last obeyed a command, s (0 before one).
-        wheels_stopped_s: monotonic time its wheels last came to rest, s: the end of the last
-            physics tick that drove it (None: never stopped since the colony started).
-        moving: its wheels turned in the last physics tick.
-        hardware: the health flags its hardware reports (set by :meth:`MockColony.inject_health`).
-    """
-
-    robot_id: int
-    state: RobotState
-    errors: HealthFlags
-    boot_id: int
-    last_command_seq: int
-    speed_mm_s: np.ndarray
-    silent: bool
-    commands_received: int
-    last_command_s: float = 0.0
-    wheels_stopped_s: float | None = None
-    moving: bool = False
-    hardware: HealthFlags = HealthFlags(0)
-
-    def __post_init__(self) -> None:
-        speeds = np.array(self.speed_mm_s, dtype=np.float64)
-        if speeds.shape != (2,):
-            raise SettingError(f"RobotSnapshot.speed_mm_s must have shape (2,), got {speeds.shape}")
-        speeds.flags.writeable = False
-        object.__setattr__(self, "speed_mm_s", speeds)
-
-    @property
-    def watchdog_tripped(self) -> bool:
-        """True while the watchdog trip is latched."""
-        return HealthFlags.WATCHDOG_TRIPPED in self.errors
 
 
 class MockColony:
@@ -101,16 +56,21 @@ class MockColony:
         faults: what to inject into mock-to-host traffic (None: nothing).
         watchdog_s: every robot's command watchdog time, s. The default 0.1 s is the firmware's:
             five periods at 50 Hz, so four lost commands in a row are tolerated while a robot at
-            its top speed (200 mm/s) travels about 20 mm at most once its host is gone. A host
-            that stalls for 100 ms therefore stops every robot, as it must; tests that are not
-            about the watchdog pass a longer one (see docs/bridge.md).
+            its top speed travels about 30 mm at most once its host is gone. A host that stalls
+            for 100 ms therefore stops every robot, as it must; tests that are not about the
+            watchdog pass a longer one (see docs/bridge.md).
         heartbeat_s: every robot's heartbeat period, s.
         odometry_every: each robot sends an Odometry after every this many commands.
-        seed: seeds the robots' boot ids.
+        seed: seeds the robots' boot ids, sessions and (by default) unique ids.
         schema_hashes: robot id to the schema hash its firmware claims, to emulate robots
             flashed from another schema (default: this host's).
-        firmware: "python" (:class:`MockRobotFirmware`) or "c" (the robots' C firmware, built
-            with the system C compiler on first use; see ``firmware_protocol.mock.c_library``).
+        firmware: "python" or "c" (:data:`~firmware_protocol.mock.firmwares.FIRMWARES`).
+        max_speed_mm_s, ramp_mm_s_per_ms, status_every, build_id, auth_key, require_auth: the
+            firmware's build settings (:class:`~firmware_protocol.mock.settings.FirmwareSettings`).
+        hardware_watchdog_s: each robot's hardware watchdog, s: a firmware that has not kicked
+            it for this long is reset (see :meth:`hang`); None: no hardware watchdog.
+        unique_ids: robot id to the u32 unique id its Identity reports (give two robots one id
+            to emulate a duplicate); default distinct ids drawn from ``seed``.
     """
 
     def __init__(
@@ -125,45 +85,53 @@ class MockColony:
         seed: int = 0,
         schema_hashes: Mapping[int, int] | None = None,
         firmware: str = "python",
+        max_speed_mm_s: int = 300,
+        ramp_mm_s_per_ms: int = 20,
+        status_every: int = 10,
+        hardware_watchdog_s: float | None = 0.05,
+        unique_ids: Mapping[int, int] | None = None,
+        build_id: int = 0,
+        auth_key: bytes | None = None,
+        require_auth: bool = False,
     ):
-        if firmware not in FIRMWARES:
-            raise SettingError(f"firmware must be one of {FIRMWARES}, got {firmware!r}")
+        self._kind = firmware_kind(firmware)
         ids = tuple(robot_ids)
-        hashes = dict(schema_hashes or {})
-        if not set(hashes) <= set(ids):
-            raise SettingError(f"schema_hashes names robots {sorted(set(hashes) - set(ids))} not in {ids}")
         if not ids or len(set(ids)) != len(ids):
             raise SettingError(f"robot_ids must be distinct, at least one; got {ids!r}")
-        if faults is not None and isinstance(faults, FaultPlan):
+        if faults is not None and not isinstance(faults, FaultPlan):
+            raise SettingTypeError(f"faults must be a FaultPlan or None, got {type(faults).__name__}")
+        if faults is not None:
             strangers = sorted({robot for robot, _, _ in faults.health} - set(ids))
             if strangers:
                 raise SettingError(f"FaultPlan.health names robots {strangers} not in {ids}")
         if physics.num_robots != len(ids):
             raise SettingError(f"the physics has {physics.num_robots} robots, robot_ids names {len(ids)}: {ids}")
         positive_number("physics", "dt_s", physics.dt_s)
-        if faults is not None and not isinstance(faults, FaultPlan):
-            raise SettingTypeError(f"faults must be a FaultPlan or None, got {type(faults).__name__}")
+        if hardware_watchdog_s is not None:
+            hardware_watchdog_s = positive_number("MockColony", "hardware_watchdog_s", hardware_watchdog_s)
+        self.settings = firmware_settings(
+            "MockColony", watchdog_s=watchdog_s, heartbeat_s=heartbeat_s, odometry_every=odometry_every,
+            max_speed_mm_s=max_speed_mm_s, ramp_mm_s_per_ms=ramp_mm_s_per_ms, status_every=status_every,
+            build_id=build_id, auth_key=auth_key, require_auth=require_auth,
+        )
+        self._kind.prepare()
         self.physics = physics
         self.robot_ids = ids
+        self.firmware = self._kind.name
         self.faults = faults if faults is not None else FaultPlan()
-        seeds = np.random.SeedSequence(seed).spawn(len(ids))
-        self.firmware = firmware
-        kind = CRobotFirmware if firmware == "c" else MockRobotFirmware
-        self._firmware: list[MockRobotFirmware | CRobotFirmware] = [
-            kind(
-                robot_id, watchdog_s=watchdog_s, heartbeat_s=heartbeat_s, odometry_every=odometry_every,
-                seed=seeds[row], schema_hash=hashes.get(robot_id, SCHEMA_HASH),
-            )
-            for row, robot_id in enumerate(ids)
-        ]
+        self._seeds = np.random.SeedSequence(seed).spawn(len(ids) + 1)
+        self._robot_settings = robot_settings(self.settings, ids, self._seeds[-1], unique_ids, schema_hashes)
+        self.unique_ids = {robot: unique for robot, (_, unique) in self._robot_settings.items()}
+        self._firmware: list[RobotFirmware] = []
         self._row = {robot_id: row for row, robot_id in enumerate(ids)}
         self._lock = threading.Lock()
         self._stopping = threading.Event()
         self._threads: list[threading.Thread] = []
         self._medium: Medium | None = None
         self._injector: FaultInjector | None = None
+        self._watchdogs = HardwareWatchdogs(len(ids), hardware_watchdog_s)
         self._silent: set[int] = set()
-        self._outbox: list[Message | SentFrame] = []
+        self._outbox: list[tuple[int, WireUnit]] = []  # (row, unit) sent outside the I/O loop
         self._reboots = 0
         self._silenced = 0
         self._health_injections = 0
@@ -188,6 +156,7 @@ class MockColony:
 
         With ``fd`` robots send whole SensorReport frames (CAN FD), else two halves.
         """
+        self.settings.check_wire("MockColony.serve_can", "can_fd" if fd else "can")
         self._attach(CanBusMedium(self.robot_ids, channel, fd=fd, interface=interface, **bus_options))
 
     def serve_serial(self, shared: bool = True) -> list[str]:
@@ -200,18 +169,22 @@ class MockColony:
         return list(medium.paths)
 
     def _attach(self, medium: Medium) -> None:
-        if self._medium is not None:
+        if self._medium is not None or self._stopped:
             medium.close()
-            raise UsageError("this MockColony already serves a bus or terminals; make another")
-        if self._stopped:
+            raise UsageError(f"this MockColony {'is stopped' if self._stopped else 'already serves a wire'}; make another")
+        try:
+            self._firmware = [
+                self._kind.make(
+                    robot_id, self._robot_settings[robot_id][0], seed=self._seeds[row],
+                    unique_id=self.unique_ids[robot_id], wire=medium.wire,
+                )
+                for row, robot_id in enumerate(self.robot_ids)
+            ]
+        except BaseException:
             medium.close()
-            raise UsageError("this MockColony is stopped; make another")
+            raise
         self._medium = medium
         self._injector = FaultInjector(self.faults, serial=medium.serial, bus_error=medium.bus_error)
-        wire = "serial" if medium.serial else "can_fd" if getattr(medium, "fd", False) else "can"
-        for firmware in self._firmware:
-            if isinstance(firmware, CRobotFirmware):
-                firmware.use_wire(wire)
 
     # --- life cycle -----------------------------------------------------------------------
 
@@ -224,7 +197,7 @@ class MockColony:
         self.stop()
 
     def start(self) -> None:
-        """Boot every robot (each sends its BOOT heartbeat) and start the physics and I/O threads."""
+        """Boot every robot (each sends its hello) and start the physics and I/O threads."""
         if self._medium is None:
             raise UsageError("call serve_can() or serve_serial() before start()")
         if self._started or self._stopped:
@@ -236,7 +209,7 @@ class MockColony:
                 self._injector.start(now)
             self._health_due = sorted((now + at_s, self._row[robot], flags) for robot, at_s, flags in self.faults.health)
             for row, firmware in enumerate(self._firmware):
-                self._outbox.extend(firmware.boot(now, self._travel[row]))
+                self._send(row, firmware.boot(now, self._travel[row]))
         self._threads = [
             threading.Thread(target=self._guard, args=(self._physics_loop,), name="mock-colony-physics", daemon=True),
             threading.Thread(target=self._guard, args=(self._io_loop,), name="mock-colony-io", daemon=True),
@@ -258,48 +231,66 @@ class MockColony:
     # --- inspection and faults ------------------------------------------------------------
 
     def applied_speeds_mm_s(self) -> np.ndarray:
-        """Return the (R, 2) float64 wheel speeds the robots apply now, mm/s."""
+        """Return the (R, 2) float64 wheel speeds the robots' motors get now, mm/s (0 while reset)."""
         with self._lock:
-            return np.array([firmware.speed_mm_s for firmware in self._firmware], dtype=np.float64)
+            return self._speeds()
 
     def robot_state(self, robot_id: int) -> RobotSnapshot:
         """Return a snapshot of one robot's firmware."""
-        firmware = self._firmware[self._index(robot_id)]
+        row = self._index(robot_id)
+        firmware = self._running(row)
         with self._lock:
+            snap = firmware.snapshot()
             return RobotSnapshot(
-                robot_id, firmware.state, firmware.errors, firmware.boot_id or 0, firmware.last_command_seq,
-                firmware.speed_mm_s.copy(), robot_id in self._silent, firmware.commands_received,
-                firmware.last_obeyed_s, self._wheels_stopped_s.get(robot_id), bool(self._moving[self._row[robot_id]]),
-                firmware.hardware,
+                robot_id, snap.state, snap.errors, snap.boot_id, snap.last_command_seq, self._speeds()[row],
+                robot_id in self._silent, snap.commands_received, snap.last_obeyed_s,
+                self._wheels_stopped_s.get(robot_id), bool(self._moving[row]), snap.hardware, snap.session,
+                snap.latch_reason, snap.counters, self._watchdogs.resets[row], self._watchdogs.hung(row),
             )
 
     def reboot(self, robot_id: int) -> None:
-        """Reset one robot now: new boot id, motors off and latched until CLEAR_FAULTS, BOOT heartbeat sent."""
+        """Reset one robot now: new boot id and session, wheels 0, latched until a fresh Release."""
         row = self._index(robot_id)
+        firmware = self._running(row)
         with self._lock:
-            self._outbox.extend(self._firmware[row].reboot(time.monotonic(), self._travel[row]))
+            self._send(row, firmware.boot(time.monotonic(), self._travel[row]))
             self._reboots += 1
 
-    def inject_health(self, robot_id: int, flags: HealthFlags) -> None:
-        """Make one robot's hardware report ``flags`` from now on (``HealthFlags(0)`` clears them).
+    def hang(self, robot_id: int, duration_s: float) -> None:
+        """Hang one robot's firmware for ``duration_s`` from now, as a HAL call that does not return.
 
-        MOTOR_FAULT puts the robot in FAULT until a CLEAR_FAULTS command finds it cleared;
-        SENSOR_FAULT, LOW_BATTERY and BUS_ERROR are reported in its heartbeats (a heartbeat goes
-        out at once when a flag appears) and SENSOR_FAULT in its sensor reports.
+        The physics goes on with the speeds it last applied until its hardware watchdog resets it
+        (:mod:`~firmware_protocol.mock.hardware_watchdog`); without one they turn until the hang ends.
         """
+        row = self._index(robot_id)
+        self._running(row)
+        duration = positive_number("MockColony.hang", "duration_s", duration_s)
+        with self._lock:
+            self._watchdogs.hang(row, time.monotonic(), duration)
+
+    def press_stop(self, robot_id: int, pressed: bool = True) -> None:
+        """Make one robot's hardware stop input active (it latches, STOP_INPUT) or release it."""
+        row = self._index(robot_id)
+        firmware = self._running(row)
+        with self._lock:
+            firmware.stop_input = bool(pressed)
+            self._poll(row, time.monotonic())
+
+    def inject_health(self, robot_id: int, flags: HealthFlags) -> None:
+        """Make one robot's hardware report ``flags`` from now on (``HealthFlags(0)`` clears them): MOTOR_FAULT
+        latches it in FAULT; the others are reported in its heartbeats (and SENSOR_FAULT in its reports)."""
         row = self._index(robot_id)
         if not isinstance(flags, HealthFlags) or flags & ~HARDWARE_HEALTH:
             raise SettingError(f"inject_health takes HealthFlags of {HARDWARE_HEALTH!r}, got {flags!r}")
+        self._running(row)
         with self._lock:
             self._set_health(row, flags, time.monotonic())
 
     def _set_health(self, row: int, flags: HealthFlags, now_s: float) -> None:
         """With the lock held: the robot's hardware reports ``flags`` from ``now_s``; its firmware reads them at once."""
-        firmware = self._firmware[row]
-        firmware.hardware = flags
+        self._firmware[row].hardware = flags
         self._health_injections += flags != 0
-        if firmware.booted:
-            self._outbox.extend(firmware.poll(now_s, self._travel[row]))
+        self._poll(row, now_s)
 
     def silence(self, robot_id: int, silent: bool = True) -> None:
         """Make one robot send nothing (it still hears and obeys), or speak again."""
@@ -339,8 +330,32 @@ class MockColony:
     def _index(self, robot_id: int) -> int:
         try:
             return self._row[robot_id]
-        except KeyError:
+        except (KeyError, TypeError):
             raise SettingError(f"robot {robot_id!r} is not in this colony {self.robot_ids}") from None
+
+    def _running(self, row: int) -> RobotFirmware:
+        if not self._firmware:
+            raise UsageError("the robots' firmware exists once the colony serves: call serve_can() or serve_serial()")
+        return self._firmware[row]
+
+    # --- with the lock held -----------------------------------------------------------------
+
+    def _speeds(self) -> np.ndarray:
+        """(R, 2) float64 speeds the motors get: the firmware's, 0 for a robot held in reset."""
+        speeds = np.array([firmware.speed_mm_s for firmware in self._firmware], dtype=np.float64)
+        for row in range(len(self._firmware)):
+            if self._watchdogs.wheels_off(row):
+                speeds[row] = 0.0
+        return speeds
+
+    def _send(self, row: int, units: list[WireUnit]) -> None:
+        self._outbox.extend((row, unit) for unit in units)
+
+    def _poll(self, row: int, now_s: float) -> None:
+        """Run one robot's timers now, unless it hangs."""
+        firmware = self._firmware[row]
+        if firmware.booted and not self._watchdogs.hung(row):
+            self._send(row, firmware.tick(now_s, self._travel[row]))
 
     # --- threads --------------------------------------------------------------------------
 
@@ -364,17 +379,13 @@ class MockColony:
                 wait = start + tick * dt - time.monotonic()
             if self._stopping.wait(max(0.0, wait)):
                 return
-            # One tick is atomic for the firmware: a command is handled wholly before it (the tick
-            # drives with its speeds) or after it (its report sees the tick's world), never while
-            # a tick with the old speeds is under way that its report would not show.
-            # The firmware's timers run at the tick's time too, as a robot's timer interrupt would:
-            # no tick drives a robot whose watchdog expired, however late the I/O thread is.
+            # A tick is atomic for the firmware (a command is handled wholly before or after it), and
+            # its timers run at the tick's time: no tick drives a robot whose watchdog expired.
             tick_s = start + tick * dt
             with self._lock:
                 for row, firmware in enumerate(self._firmware):
-                    if firmware.next_event_s() <= tick_s:
-                        self._outbox.extend(firmware.poll(tick_s, self._travel[row]))
-                speeds = np.array([firmware.speed_mm_s for firmware in self._firmware], dtype=np.float64)
+                    self._send(row, self._watchdogs.step(row, firmware, tick_s, self._ranges[row], self._travel[row]))
+                speeds = self._speeds()
                 moving = cast("npt.NDArray[np.bool_]", speeds.any(axis=1))  # (R,) from (R, 2)
                 # A robot that came to rest did so when its last driven tick ended.
                 for row in np.flatnonzero(self._moving & ~moving).tolist():
@@ -388,7 +399,7 @@ class MockColony:
     def _io_loop(self) -> None:
         # The loop starts only after _attach has set both.
         medium, injector = cast(Medium, self._medium), cast(FaultInjector, self._injector)
-        firmware = self._firmware
+        firmware, watchdogs = self._firmware, self._watchdogs
         while not self._stopping.is_set():
             if self._hang_up:
                 self._hang_up = False
@@ -407,34 +418,29 @@ class MockColony:
                     _, row, flags = self._health_due.pop(0)
                     self._set_health(row, flags, now)
                 ranges, travel = self._ranges, self._travel
-                out: list[Message | SentFrame] = self._outbox
-                self._outbox = []
-                for port, message, wire in incoming:
-                    for robot_id in medium.recipients(port, message):
-                        if injector.unplugged(robot_id, now):
-                            injector.lose_incoming(message)
-                            continue
+                for port, unit in incoming:
+                    for robot_id in medium.recipients(port):
                         row = self._row[robot_id]
-                        robot = firmware[row]
-                        if isinstance(robot, CRobotFirmware):
-                            out.extend(robot.receive_wire(wire, now, ranges[row], travel[row]))
+                        if injector.unplugged(robot_id, now):
+                            for message in medium.host_messages(unit):
+                                injector.lose_incoming(message)
+                        elif watchdogs.hung(row):
+                            watchdogs.hold(row, unit)
                         else:
-                            out.extend(robot.receive(message, now, ranges[row], travel[row]))
+                            self._send(row, firmware[row].receive(unit, now, ranges[row], travel[row]))
                 for row, fw in enumerate(firmware):
                     if fw.next_event_s() <= now:
-                        out.extend(fw.poll(now, travel[row]))
-                for item in out:
-                    message = item.message if isinstance(item, SentFrame) else item
-                    if injector.unplugged(message.robot_id, now):
-                        injector.lose_outgoing(message)
-                        continue
-                    if message.robot_id in self._silent:
+                        self._poll(row, now)
+                out, self._outbox = self._outbox, []
+                for row, unit in out:
+                    robot_id = self.robot_ids[row]
+                    frame = medium.frame(robot_id, unit)
+                    if injector.unplugged(robot_id, now):
+                        injector.lose_outgoing(frame.message)
+                    elif robot_id in self._silent:
                         self._silenced += 1
-                        continue
-                    if isinstance(item, SentFrame):
-                        frames.append(medium.frame(item.message, item.wire))
                     else:
-                        frames.extend(medium.encode(item))
+                        frames.append(frame)
                 injector.submit(frames, now)
                 due = injector.due(now)
             if due:

@@ -1,8 +1,11 @@
 """The mock colony's side of the wire: a python-can bus (virtual or UDP multicast), or pseudo-terminal pairs.
 
-A medium reads the host's frames, says which robots hear each message, encodes the robots'
-messages into wire units (CAN frames or serial frame bytes) and writes them. It does no policy:
-the fault injector sits between encoding and writing.
+A medium only routes wire units: it reads whatever the host put on the wire (every CAN frame
+with an 11-bit identifier, or the serial bytes as they came, in chunks) and says which robots
+hear it (CAN: every robot hears every frame and filters by identifier; a shared line: every
+robot hears every chunk; one line per robot: its owner). The robots' firmware decodes what it
+hears itself. What a firmware sends goes on the wire as it is; the medium decodes it with the
+Python codec only to tell the fault injector which robot and seq it carries.
 """
 
 from __future__ import annotations
@@ -17,12 +20,13 @@ from typing import Any, ClassVar
 
 import can
 
-from firmware_protocol.wire.can_codec import CanDecoder, to_can_message
-from firmware_protocol.wire.messages import Command, EmergencyStop, Message, SensorReport
-from firmware_protocol.wire.schema import BROADCAST_ID
-from firmware_protocol.wire.serial_frame import FRAME_DELIMITER, SerialDecoder, encode_frame
-from firmware_protocol.transport.can_bus import CAN_ERR_BUSOFF
+from firmware_protocol.errors import DecodeError, UsageError
 from firmware_protocol.mock.faults import OutgoingFrame
+from firmware_protocol.mock.robot_firmware import CanFrame, WireUnit
+from firmware_protocol.transport.can_bus import CAN_ERR_BUSOFF
+from firmware_protocol.wire.can_codec import decode_can
+from firmware_protocol.wire.messages import Message
+from firmware_protocol.wire.serial_frame import FRAME_DELIMITER, SerialDecoder, decode_frame
 
 __all__ = ["Medium", "CanBusMedium", "PtySerialMedium"]
 
@@ -31,8 +35,6 @@ _MAX_DRAIN = 256
 _WRITE_STALL_S = 0.05
 _NOISE = b"\x55" * 7 + FRAME_DELIMITER
 """Line noise: COBS says 84 bytes follow but 6 do, so the host drops exactly one frame (FRAMING)."""
-_FROM_HOST = (Command, EmergencyStop)
-"""What the host sends the robots; everything else on a bus is another robot's."""
 
 
 class Medium(abc.ABC):
@@ -45,21 +47,26 @@ class Medium(abc.ABC):
         self.robot_ids = tuple(robot_ids)
         self.overruns = 0
 
+    @property
     @abc.abstractmethod
-    def receive(self, timeout_s: float) -> list[tuple[int, Message, Any]]:
-        """Wait up to ``timeout_s`` for the host; return (port, message, wire unit) of all that came.
-
-        The wire unit is what a robot's firmware receives: the ``can.Message``, or the serial
-        frame's bytes with their delimiter.
-        """
+    def wire(self) -> str:
+        """What the firmware speaks on it: "can", "can_fd" or "serial"."""
 
     @abc.abstractmethod
-    def encode(self, message: Message) -> list[OutgoingFrame]:
-        """Return the wire frames that carry one robot message."""
+    def receive(self, timeout_s: float) -> list[tuple[int, WireUnit]]:
+        """Wait up to ``timeout_s`` for the host; return (port, wire unit) of all that came, in order."""
 
     @abc.abstractmethod
-    def frame(self, message: Message, wire: Any) -> OutgoingFrame:
-        """Return a frame a firmware encoded itself (``(id, data, fd)`` on CAN, bytes on serial) ready to write."""
+    def recipients(self, port: int) -> tuple[int, ...]:
+        """Return the robots that hear what arrives on ``port``."""
+
+    @abc.abstractmethod
+    def host_messages(self, unit: WireUnit) -> list[Message]:
+        """The messages the Python codec finds in a unit the host sent (whole serial frames only), for counting."""
+
+    @abc.abstractmethod
+    def frame(self, robot_id: int, unit: WireUnit) -> OutgoingFrame:
+        """Return a wire unit a robot's firmware sent, ready to write, with the message it carries."""
 
     @abc.abstractmethod
     def write(self, units: Iterable[tuple[int, Any]]) -> None:
@@ -77,20 +84,14 @@ class Medium(abc.ABC):
     def close(self) -> None:
         """Release the bus or terminals."""
 
-    def recipients(self, port: int, message: Message) -> tuple[int, ...]:
-        """Return the robots that hear ``message`` arriving on ``port``."""
-        if message.robot_id == BROADCAST_ID:
-            return self.robot_ids
-        return (message.robot_id,) if message.robot_id in self.robot_ids else ()
-
 
 class CanBusMedium(Medium):
-    """A python-can bus: ``virtual`` (one process) or ``udp_multicast`` (across processes) on
-    ``channel``; classic CAN splits sensor reports in halves.
+    """A python-can bus: ``virtual`` (one process) or ``udp_multicast`` (across processes) on ``channel``.
 
-    Only the host's frames (commands, emergency stops) reach the firmware: on a bus that echoes
-    a sender's own frames (``udp_multicast`` on one machine does) the robots' frames are ignored.
-    ``bus_options`` go to ``can.Bus`` (for ``udp_multicast``: ``port``).
+    Every data frame with an 11-bit identifier reaches every robot's firmware (as a CAN
+    controller without acceptance filter would pass it), corrupt or not; extended, remote and
+    error frames do not (the controller drops them). ``bus_options`` go to ``can.Bus`` (for
+    ``udp_multicast``: ``port``).
     """
 
     serial = False
@@ -107,32 +108,40 @@ class CanBusMedium(Medium):
         else:
             bus_options = {"fd": fd, **bus_options}
         self.bus = can.Bus(interface=interface, channel=channel, **bus_options)
-        self._decoder = CanDecoder(robot_ids)
 
-    def receive(self, timeout_s: float) -> list[tuple[int, Message, Any]]:
+    @property
+    def wire(self) -> str:
+        return "can_fd" if self.fd else "can"
+
+    def receive(self, timeout_s: float) -> list[tuple[int, WireUnit]]:
         frame = self.bus.recv(timeout_s)
-        out: list[tuple[int, Message, Any]] = []
+        out: list[tuple[int, WireUnit]] = []
         drained = 0
         while frame is not None and drained < _MAX_DRAIN:
             drained += 1
-            message = self._decoder.decode_message(frame)
-            if message is None and _is_stop_identifier(frame):
-                message = EmergencyStop()  # whatever its payload: a stop is always safe
-            if type(message) in _FROM_HOST:
-                out.append((0, message, frame))  # type: ignore[arg-type]
+            if not (frame.is_extended_id or frame.is_remote_frame or frame.is_error_frame):
+                out.append((0, CanFrame(frame.arbitration_id, bytes(frame.data), bool(frame.is_fd))))
             frame = self.bus.recv(0)
         return out
 
-    def frame(self, message: Message, wire: Any) -> OutgoingFrame:
-        arbitration_id, data, fd = wire
-        return OutgoingFrame(message, can.Message(
-            arbitration_id=arbitration_id, data=data, is_extended_id=False, is_fd=fd, bitrate_switch=fd,
-        ))
+    def recipients(self, port: int) -> tuple[int, ...]:
+        return self.robot_ids
 
-    def encode(self, message: Message) -> list[OutgoingFrame]:
-        if type(message) is SensorReport and not self.fd:
-            return [OutgoingFrame(half, to_can_message(half)) for half in message.halves()]
-        return [OutgoingFrame(message, to_can_message(message))]
+    def host_messages(self, unit: WireUnit) -> list[Message]:
+        assert isinstance(unit, CanFrame)
+        try:
+            return [decode_can(unit.arbitration_id, unit.data, is_fd=unit.fd)]
+        except DecodeError:
+            return []
+
+    def frame(self, robot_id: int, unit: WireUnit) -> OutgoingFrame:
+        if not isinstance(unit, CanFrame):
+            raise UsageError(f"robot {robot_id}'s firmware sent {type(unit).__name__} on CAN, not a CanFrame")
+        message = decode_can(unit.arbitration_id, unit.data, is_fd=unit.fd)
+        return OutgoingFrame(message, can.Message(
+            arbitration_id=unit.arbitration_id, data=unit.data, is_extended_id=False, is_fd=unit.fd,
+            bitrate_switch=unit.fd,
+        ))
 
     def write(self, units: Iterable[tuple[int, Any]]) -> None:
         for _, frame in units:
@@ -148,10 +157,6 @@ class CanBusMedium(Medium):
 
     def close(self) -> None:
         self.bus.shutdown()
-
-
-def _is_stop_identifier(frame: can.Message) -> bool:
-    return frame.arbitration_id == 0 and not (frame.is_extended_id or frame.is_remote_frame or frame.is_error_frame)
 
 
 class PtySerialMedium(Medium):
@@ -180,19 +185,20 @@ class PtySerialMedium(Medium):
         except BaseException:
             self.close()
             raise
-        owners = [self.robot_ids] if shared else [(robot_id,) for robot_id in self.robot_ids]
-        self._decoders = [SerialDecoder(ids) for ids in owners]
         self._port_of = {robot_id: 0 if shared else i for i, robot_id in enumerate(self.robot_ids)}
-        self._frame_seq = dict.fromkeys(self.robot_ids, 0)
         self._broken = [False] * count
         self._hung_up = False
 
-    def receive(self, timeout_s: float) -> list[tuple[int, Message, Any]]:
+    @property
+    def wire(self) -> str:
+        return "serial"
+
+    def receive(self, timeout_s: float) -> list[tuple[int, WireUnit]]:
         if self._hung_up:
             time.sleep(timeout_s)
             return []
         ready, _, _ = select.select(self._masters, [], [], timeout_s)
-        out: list[tuple[int, Message, Any]] = []
+        out: list[tuple[int, WireUnit]] = []
         for port, master in enumerate(self._masters):
             if master not in ready:
                 continue
@@ -202,27 +208,21 @@ class PtySerialMedium(Medium):
                 continue
             except OSError:  # EIO: no process holds the terminal side open
                 continue
-            # The host's frames are canonical: encoding a decoded one gives back the bytes it sent.
-            out.extend(
-                (port, frame.message, encode_frame(frame.message, frame_seq=frame.frame_seq))
-                for frame in self._decoders[port].feed_frames(data)
-            )
+            if data:
+                out.append((port, data))
         return out
 
-    def recipients(self, port: int, message: Message) -> tuple[int, ...]:
-        if self.shared:
-            return super().recipients(port, message)
-        owner = self.robot_ids[port]
-        return (owner,) if message.robot_id in (BROADCAST_ID, owner) else ()
+    def recipients(self, port: int) -> tuple[int, ...]:
+        return self.robot_ids if self.shared else (self.robot_ids[port],)
 
-    def encode(self, message: Message) -> list[OutgoingFrame]:
-        robot_id = message.robot_id
-        seq = self._frame_seq[robot_id]
-        self._frame_seq[robot_id] = (seq + 1) & 0xFFFF
-        return [OutgoingFrame(message, encode_frame(message, frame_seq=seq), self._port_of[robot_id])]
+    def host_messages(self, unit: WireUnit) -> list[Message]:
+        decoder = SerialDecoder()
+        return decoder.feed(bytes(unit)[: bytes(unit).rfind(0) + 1])
 
-    def frame(self, message: Message, wire: Any) -> OutgoingFrame:
-        return OutgoingFrame(message, bytes(wire), self._port_of[message.robot_id])
+    def frame(self, robot_id: int, unit: WireUnit) -> OutgoingFrame:
+        if not isinstance(unit, bytes) or not unit.endswith(FRAME_DELIMITER):
+            raise UsageError(f"robot {robot_id}'s firmware sent {unit!r:.40} on serial, not one frame with its delimiter")
+        return OutgoingFrame(decode_frame(unit[:-1]).message, unit, self._port_of[robot_id])
 
     def write(self, units: Iterable[tuple[int, Any]]) -> None:
         if self._hung_up:

@@ -27,7 +27,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields, replace
+from collections.abc import Mapping
 from typing import Any
+
+import numpy as np
 
 from firmware_protocol.errors import SettingError
 from firmware_protocol.host.link_config import positive_number
@@ -141,3 +144,29 @@ def firmware_settings(owner: str, settings: FirmwareSettings | None = None, **ov
         object.__setattr__(probe, name, value)
     _validate(probe, owner)  # errors name the caller
     return replace(probe)
+
+
+def robot_settings(
+    settings: FirmwareSettings,
+    robot_ids: tuple[int, ...],
+    seed: np.random.SeedSequence,
+    unique_ids: Mapping[int, int] | None,
+    schema_hashes: Mapping[int, int] | None,
+) -> dict[int, tuple[FirmwareSettings, int]]:
+    """Each robot's settings (its schema hash) and unique id; unique ids not given are distinct draws from ``seed``."""
+    uniques, hashes = dict(unique_ids or {}), dict(schema_hashes or {})
+    for name, table in (("schema_hashes", hashes), ("unique_ids", uniques)):
+        if not set(table) <= set(robot_ids):
+            raise SettingError(f"MockColony.{name} names robots {sorted(set(table) - set(robot_ids))} not in {robot_ids}")
+    for robot, unique in uniques.items():
+        if type(unique) is not int or not 0 <= unique < 1 << 32:
+            raise SettingError(f"MockColony.unique_ids[{robot}] must be an int in 0..2**32-1, got {unique!r}")
+    drawn = np.random.default_rng(seed).choice(1 << 32, size=len(robot_ids), replace=False)
+    return {
+        robot: (
+            firmware_settings(f"MockColony.schema_hashes[{robot}]", settings, schema_hash=hashes[robot])
+            if robot in hashes else settings,
+            uniques.get(robot, int(drawn[row])),
+        )
+        for row, robot in enumerate(robot_ids)
+    }
