@@ -116,11 +116,11 @@ class CanBusMedium(Medium):
     def receive(self, timeout_s: float) -> list[tuple[int, WireUnit]]:
         frame = self.bus.recv(timeout_s)
         out: list[tuple[int, WireUnit]] = []
-        drained = 0
-        while frame is not None and drained < _MAX_DRAIN:
-            drained += 1
+        while frame is not None:
             if not (frame.is_extended_id or frame.is_remote_frame or frame.is_error_frame):
                 out.append((0, CanFrame(frame.arbitration_id, bytes(frame.data), bool(frame.is_fd))))
+            if len(out) >= _MAX_DRAIN:
+                break  # the rest next time: a frame taken off the bus is never dropped
             frame = self.bus.recv(0)
         return out
 
