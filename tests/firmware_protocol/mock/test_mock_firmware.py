@@ -1,182 +1,183 @@
-"""The mock firmware as a pure state machine: boot latch, enable, reports, watchdog latch, emergency stop."""
+"""The Python firmware as a sans-IO state machine over wire units: boot latch, Release, freshness, limits, emission."""
 
 import numpy as np
 import pytest
+from hypothesis import given, settings, strategies as st
 
-from firmware_protocol import (
-    SCHEMA_HASH,
-    Command,
-    CommandFlags,
-    EmergencyStop,
-    HealthFlags,
-    Heartbeat,
-    Odometry,
-    RobotState,
-    SensorReport,
-    SensorStatus,
+from firmware_protocol.mock import CanFrame, MockRobotFirmware, RobotFirmware
+from firmware_protocol.wire.can_codec import decode_can, encode_can
+from firmware_protocol.wire.messages import (
+    Command, EmergencyStop, Heartbeat, Identity, ReceiveCounters, Release, SafetyCounters, SensorHigh, SensorLow,
+    Status,
 )
-from firmware_protocol.mock import MockRobotFirmware
+from firmware_protocol.wire.vocabulary import CommandFlags, HealthFlags, LatchReason, RobotState
 
 RANGES = np.array([100, 200, 300, 400, 500, 600, 700], np.float32)
-TRAVEL = np.array([1000.0, 2000.0])
+TRAVEL = np.zeros(2)
 ENABLE = CommandFlags.ENABLE
-CLEAR = CommandFlags.ENABLE | CommandFlags.CLEAR_FAULTS
 
 
-def booted(**kw):
-    firmware = MockRobotFirmware(3, seed=1, **kw)
-    out = firmware.boot(0.0, TRAVEL)
-    return firmware, out
+def decoded(units):
+    return [decode_can(u.arbitration_id, u.data, is_fd=u.fd) for u in units]
 
 
-def command(firmware, seq, now, flags=ENABLE, speed=(100.0, -50.0), travel=TRAVEL, ranges=RANGES):
-    return firmware.receive(Command(3, seq, speed, flags), now, ranges, travel)
+def send(fw, message, now):
+    return decoded(fw.receive(CanFrame(*encode_can(message)), now, RANGES, TRAVEL))
 
 
-def of(kind, messages):
-    return [m for m in messages if type(m) is kind]
+def booted(**settings):
+    fw = MockRobotFirmware(3, seed=1, **settings)
+    return fw, decoded(fw.boot(0.0, TRAVEL))
 
 
-def test_boot_sends_a_boot_heartbeat_then_latches_with_motors_off():
-    firmware, out = booted()
-    assert [type(m) for m in out] == [Heartbeat] and out[0].state is RobotState.BOOT
-    assert out[0].schema_hash == SCHEMA_HASH and out[0].boot_id == firmware.boot_id
-    assert firmware.state is RobotState.STOPPED and firmware.latched and not firmware.speed_mm_s.any()
-    assert firmware.heartbeat().errors == HealthFlags(0)  # latched, but no watchdog trip to report
+def release(fw, first_seq, now):
+    return send(fw, Release(3, fw.boot_id, fw.session, first_seq), now)
 
 
-def test_a_booted_robot_is_driven_only_by_a_command_with_clear_faults():
-    firmware, _ = booted()
-    out = command(firmware, 1, 0.01)  # plain ENABLE: ignored, still answered
-    assert not firmware.speed_mm_s.any() and firmware.state is RobotState.STOPPED
-    assert of(SensorReport, out)[0].seq == 1 and of(SensorReport, out)[0].status == SensorStatus(0)
-    command(firmware, 2, 0.02, flags=CLEAR)
-    assert firmware.speed_mm_s.tolist() == [100.0, -50.0] and firmware.state is RobotState.RUNNING
+def test_it_is_a_robot_firmware_and_its_hello_is_heartbeat_status_identity_counters():
+    fw, out = booted(build_id=77)
+    assert isinstance(fw, RobotFirmware)
+    assert [type(m) for m in out] == [Heartbeat, Status, Identity, ReceiveCounters, SafetyCounters]
+    assert out[0].state is RobotState.BOOT and out[1].latch_reason is LatchReason.BOOT
+    assert out[1].boot_id == fw.boot_id and out[1].session == fw.session and out[2].build_id == 77
+    assert fw.state is RobotState.STOPPED and not fw.speed_mm_s.any()
 
 
-def test_after_a_reboot_a_plain_enable_leaves_the_wheels_at_zero():
-    firmware, _ = booted()
-    command(firmware, 1, 0.01, flags=CLEAR)
-    command(firmware, 2, 0.02)
-    assert firmware.speed_mm_s.any()
-    firmware.reboot(0.03, TRAVEL)
-    for seq in range(3, 8):  # a host that missed the BOOT heartbeat keeps sending ENABLE
-        out = command(firmware, seq, 0.01 * seq)
-        assert not firmware.speed_mm_s.any() and firmware.state is RobotState.STOPPED
-        assert SensorStatus.MOTORS_ENABLED not in of(SensorReport, out)[0].status
-    command(firmware, 8, 0.08, flags=CLEAR)
-    assert firmware.speed_mm_s.any() and firmware.last_command_seq == 8
+def test_after_boot_only_a_release_with_the_current_boot_and_session_frees_it():
+    fw, _ = booted()
+    send(fw, Command(3, 1, (100.0, 100.0), ENABLE), 0.01)
+    assert not fw.speed_mm_s.any()  # plain ENABLE: taken, not obeyed
+    out = send(fw, Release(3, fw.boot_id, (fw.session + 1) & 0xFFFF, 2), 0.02)
+    assert [type(m) for m in out] == [Status] and out[0].latch_reason is LatchReason.BOOT
+    assert fw.counters.stale_releases == 1
+    out = release(fw, 5, 0.03)
+    assert out[0].latch_reason is LatchReason.NONE and fw.state is RobotState.IDLE
+    send(fw, Command(3, 5, (100.0, 100.0), ENABLE), 0.2)
+    assert fw.speed_mm_s.tolist() == [100.0, 100.0] and fw.last_command_seq == 5
 
 
-def test_a_reboot_draws_a_new_boot_id_and_restarts_odometry():
-    firmware, out = booted()
-    command(firmware, 1, 0.01)
-    again = firmware.reboot(0.02, TRAVEL + 50)
-    assert again[0].boot_id != out[0].boot_id and again[0].state is RobotState.BOOT
-    assert not firmware.speed_mm_s.any() and firmware.last_command_seq == 0
-    assert firmware.odometry(3, TRAVEL + 60).travel_mm.tolist() == [10.0, 10.0]
+def test_a_latch_from_released_bumps_the_session_and_an_old_release_is_stale():
+    fw, _ = booted()
+    release(fw, 1, 0.01)
+    old = Release(3, fw.boot_id, fw.session, 1)
+    session = fw.session
+    out = send(fw, EmergencyStop(), 0.02)
+    assert [type(m) for m in out][:3] == [Heartbeat, Status, Identity]
+    assert fw.session == (session + 1) & 0xFFFF and fw.latch_reason is LatchReason.EMERGENCY_STOP
+    send(fw, EmergencyStop(), 0.03)  # already latched: the session stays
+    assert fw.session == (session + 1) & 0xFFFF
+    send(fw, old, 0.04)
+    assert fw.latched and fw.counters.stale_releases == 1
 
 
-def test_motors_stay_off_without_enable_and_every_command_is_answered_with_its_seq():
-    firmware, _ = booted()
-    out = command(firmware, 9, 0.01, flags=CommandFlags.CLEAR_FAULTS)
-    assert not firmware.speed_mm_s.any() and firmware.state is RobotState.IDLE
-    (report,) = of(SensorReport, out)
-    assert report.seq == 9 and np.array_equal(report.range_mm, RANGES) and report.status == SensorStatus(0)
-    out = command(firmware, 10, 0.02)
-    assert firmware.speed_mm_s.tolist() == [100.0, -50.0] and firmware.state is RobotState.RUNNING
-    assert of(SensorReport, out)[0].status == SensorStatus.MOTORS_ENABLED
-    assert firmware.last_command_seq == 10
+@pytest.mark.parametrize("seq, fresh", [(10, False), (9, False), (11, True), (10 + 32767, True), (10 + 32768, False)])
+def test_command_freshness_is_modulo_2_16(seq, fresh):
+    fw, _ = booted()
+    release(fw, 11, 0.01)  # newest = 10
+    out = send(fw, Command(3, seq & 0xFFFF, (0.0, 0.0), CommandFlags(0)), 0.02)
+    assert bool(out) is fresh and fw.counters.stale_commands == (not fresh)
 
 
-def test_stop_flag_brakes_and_disables_without_latching():
-    firmware, _ = booted()
-    command(firmware, 1, 0.01, flags=CLEAR)
-    command(firmware, 2, 0.02, flags=CommandFlags.STOP | ENABLE)
-    assert not firmware.speed_mm_s.any() and firmware.state is RobotState.IDLE
-    command(firmware, 3, 0.03)
-    assert firmware.speed_mm_s.any()
+def test_stop_flag_latches_host_stop_and_no_enable_idles_at_once():
+    fw, _ = booted()
+    release(fw, 1, 0.0)
+    send(fw, Command(3, 1, (200.0, 200.0), ENABLE), 0.1)
+    send(fw, Command(3, 2, (200.0, 200.0), CommandFlags(0)), 0.101)
+    assert fw.state is RobotState.IDLE and not fw.speed_mm_s.any()  # braking is never ramped
+    send(fw, Command(3, 3, (0.0, 0.0), CommandFlags.STOP | ENABLE), 0.102)
+    assert fw.latch_reason is LatchReason.HOST_STOP and fw.latched
 
 
-def test_odometry_follows_every_nth_command_counted_from_boot():
-    firmware, _ = booted(odometry_every=2)
-    counts = [len(of(Odometry, command(firmware, seq, 0.01 * seq, travel=TRAVEL + seq))) for seq in range(1, 5)]
-    assert counts == [0, 1, 0, 1]
-    command(firmware, 5, 0.05)
-    assert of(Odometry, command(firmware, 6, 0.06, travel=TRAVEL + 7))[0].travel_mm.tolist() == [7.0, 7.0]
+def test_speeds_are_clamped_to_the_limit_and_counted():
+    fw, _ = booted(max_speed_mm_s=150)
+    release(fw, 1, 0.0)
+    send(fw, Command(3, 1, (30000.0, -30000.0), ENABLE), 1.0)
+    assert fw.speed_mm_s.tolist() == [150.0, -150.0] and fw.counters.speed_clamps == 1
 
 
-def test_the_watchdog_trips_latches_and_only_clear_faults_re_enables():
-    firmware, _ = booted(watchdog_s=0.1)
-    command(firmware, 1, 1.0, flags=CLEAR)
-    assert firmware.poll(1.09, TRAVEL) == []
-    (trip,) = firmware.poll(1.11, TRAVEL)
-    assert trip.state is RobotState.STOPPED and HealthFlags.WATCHDOG_TRIPPED in trip.errors
-    assert not firmware.speed_mm_s.any()
-    out = command(firmware, 2, 1.2)  # ENABLE alone is ignored while latched, but still answered
-    assert not firmware.speed_mm_s.any() and firmware.last_command_seq == 1
-    assert of(SensorReport, out)[0].seq == 2 and of(SensorReport, out)[0].status == SensorStatus(0)
-    command(firmware, 3, 1.3, flags=CLEAR)
-    assert firmware.speed_mm_s.any() and not firmware.watchdog_tripped and firmware.last_command_seq == 3
-    assert firmware.heartbeat().errors == HealthFlags(0)
+def test_the_watchdog_latches_and_counts():
+    fw, _ = booted(watchdog_s=0.1, heartbeat_s=1.0)
+    release(fw, 1, 0.0)
+    send(fw, Command(3, 1, (100.0, 100.0), ENABLE), 0.5)
+    assert fw.next_event_s() == pytest.approx(0.601)
+    out = decoded(fw.tick(0.601, TRAVEL))
+    assert fw.latch_reason is LatchReason.WATCHDOG and HealthFlags.WATCHDOG_TRIPPED in fw.errors
+    assert Status in [type(m) for m in out] and fw.counters.watchdog_trips == 1 and not fw.speed_mm_s.any()
 
 
-def test_the_watchdog_is_not_armed_while_motors_are_off():
-    firmware, _ = booted(watchdog_s=0.1)
-    command(firmware, 1, 1.0, flags=CommandFlags.CLEAR_FAULTS)
-    assert not firmware.watchdog_tripped and all(not m.errors for m in firmware.poll(5.0, TRAVEL))
+def test_the_stop_input_latches_and_refuses_releases_while_active():
+    fw, _ = booted()
+    release(fw, 1, 0.0)
+    fw.stop_input = True
+    fw.tick(0.01, TRAVEL)
+    assert fw.latch_reason is LatchReason.STOP_INPUT
+    release(fw, 2, 0.02)
+    assert fw.latched and fw.counters.stale_releases == 0
+    fw.stop_input = False
+    release(fw, 2, 0.03)
+    assert not fw.latched
 
 
-def test_emergency_stop_latches_until_clear_faults():
-    firmware, _ = booted()
-    command(firmware, 1, 0.01, flags=CLEAR)
-    (beat,) = firmware.receive(EmergencyStop(), 0.02, RANGES, TRAVEL)
-    assert beat.state is RobotState.STOPPED and not firmware.speed_mm_s.any()
-    command(firmware, 2, 0.03)
-    assert not firmware.speed_mm_s.any()
-    command(firmware, 3, 0.04, flags=CLEAR)
-    assert firmware.state is RobotState.RUNNING
+def test_a_motor_fault_holds_fault_until_a_release_finds_it_gone():
+    fw, _ = booted()
+    release(fw, 1, 0.0)
+    fw.hardware = HealthFlags.MOTOR_FAULT
+    fw.tick(0.01, TRAVEL)
+    assert fw.state is RobotState.FAULT and fw.latch_reason is LatchReason.MOTOR_FAULT
+    release(fw, 2, 0.02)
+    assert fw.state is RobotState.FAULT
+    fw.hardware = HealthFlags(0)
+    release(fw, 2, 0.03)
+    assert fw.state is RobotState.IDLE
 
 
-def test_heartbeats_come_every_heartbeat_s():
-    firmware, _ = booted(heartbeat_s=0.1)
-    beats = [len(firmware.poll(t / 100, TRAVEL)) for t in range(1, 32)]
-    assert sum(beats) == 3 and firmware.next_event_s() == pytest.approx(0.4)
+def test_status_identity_and_counters_every_status_every_heartbeats_while_released():
+    fw, _ = booted(status_every=3, heartbeat_s=0.1, watchdog_s=5.0)
+    release(fw, 1, 0.0)
+    kinds = []
+    for k in range(1, 7):
+        kinds.append(tuple(type(m).__name__ for m in decoded(fw.tick(0.1 * k + 1e-4, TRAVEL))))
+    full = ("Heartbeat", "Status", "Identity", "ReceiveCounters", "SafetyCounters")
+    assert kinds.count(full) == 2 and kinds.count(("Heartbeat",)) == 4
 
 
-def test_commands_for_other_robots_are_ignored():
-    firmware, _ = booted()
-    assert firmware.receive(Command(4, 1, (1.0, 1.0)), 0.01, RANGES, TRAVEL) == []
-    assert firmware.commands_received == 0
+def test_classic_can_halves_the_report_and_refuses_require_auth():
+    fw, _ = booted()
+    out = send(fw, Command(3, 1, (0.0, 0.0), CommandFlags(0)), 0.01)
+    assert [type(m) for m in out][:2] == [SensorLow, SensorHigh]
+    with pytest.raises(ValueError, match="CAN FD or serial"):
+        MockRobotFirmware(3, auth_key=bytes(16), require_auth=True, wire="can")
 
 
-def test_out_of_range_readings_become_sentinels():
-    firmware, _ = booted()
-    ranges = np.array([np.nan, -1.0, 5000.0, np.inf, 0.0, 4093.0, 12.4], np.float32)
-    (report,) = of(SensorReport, command(firmware, 1, 0.01, ranges=ranges))
-    assert report.blocked == 0b11 and report.no_echo == 0b1100
-    assert report.range_mm.tolist() == [0.0, 0.0, 4093.0, 4093.0, 0.0, 4093.0, pytest.approx(12.4)]
+@pytest.mark.parametrize("name, value", [("max_speed_mm_s", 0), ("ramp_mm_s_per_ms", 1 << 15), ("status_every", 256),
+                                         ("watchdog_s", 66.0), ("odometry_every", 0), ("build_id", 1 << 24)])
+def test_settings_out_of_the_shared_bounds_are_refused_by_name(name, value):
+    with pytest.raises(ValueError, match=rf"^MockRobotFirmware\.{name} must"):
+        MockRobotFirmware(3, **{name: value})
 
 
-@pytest.mark.parametrize(("field", "value"), [("watchdog_s", 0), ("heartbeat_s", -1.0), ("odometry_every", 0)])
-def test_bad_settings_are_refused(field, value):
-    with pytest.raises(ValueError, match=field):
-        MockRobotFirmware(1, **{field: value})
-
-
-def test_the_default_watchdog_is_the_documented_one_and_stops_a_robot_within_it():
-    import inspect
-    import re
-    from pathlib import Path
-
-    from firmware_protocol.mock import MockColony
-
-    docs = (Path(__file__).resolve().parents[3] / "docs" / "bridge.md").read_text()
-    documented = float(re.search(r"\*\*The default watchdog is ([0-9.]+) s\*\*", docs).group(1))
-    assert inspect.signature(MockColony).parameters["watchdog_s"].default == documented
-    assert inspect.signature(MockRobotFirmware).parameters["watchdog_s"].default == documented
-    firmware, _ = booted()
-    command(firmware, 1, 1.0, flags=CLEAR)
-    assert firmware.poll(1.0 + documented * 0.99, TRAVEL) == [] and firmware.speed_mm_s.any()
-    tripped = firmware.poll(1.0 + documented * 1.01, TRAVEL)
-    assert firmware.watchdog_tripped and not firmware.speed_mm_s.any() and of(Heartbeat, tripped)
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.integers(0, 40), st.booleans(), st.integers(-1000, 1000), st.integers(-1000, 1000),
+                          st.sampled_from([ENABLE, CommandFlags(0), ENABLE, ENABLE])), min_size=1, max_size=60))
+def test_arbitrary_command_sequences_never_exceed_the_limit_or_the_ramp(steps):
+    ramp, limit = 5, 300
+    fw = MockRobotFirmware(3, seed=2, ramp_mm_s_per_ms=ramp, max_speed_mm_s=limit, watchdog_s=0.05)
+    fw.boot(0.0, TRAVEL)
+    release(fw, 1, 0.0)
+    now_ms, seq = 0, 1
+    previous, previous_ms = fw.speed_mm_s, 0
+    for gap_ms, is_command, left, right, flags in steps:
+        now_ms += gap_ms
+        if is_command:
+            send(fw, Command(3, seq, (float(left), float(right)), flags), now_ms / 1000)
+            seq += 1
+            if fw.latched:
+                release(fw, seq, now_ms / 1000)
+        else:
+            fw.tick(now_ms / 1000, TRAVEL)
+        applied = fw.speed_mm_s
+        assert np.abs(applied).max() <= limit
+        if (applied != previous).any():
+            braked = not applied.any()
+            assert braked or np.abs(applied - previous).max() <= ramp * (now_ms - previous_ms), (previous, applied)
+            previous, previous_ms = applied, now_ms
