@@ -248,4 +248,4 @@ def test_unauthenticated_commands_are_refused_and_counted(firmware):
         command = secure_command(Command(ROBOT, 1, (50.0, 50.0), CommandFlags.ENABLE), key, state.boot_id, 11)
         end.message(release, command, command)  # the second copy is a replay: its freshness is old
         assert eventually(lambda: end.mock.robot_state(ROBOT).counters.unauthenticated == 3)
-        assert end.mock.robot_state(ROBOT).speed_mm_s.tolist() == [50.0, 50.0]
+        assert eventually(lambda: end.mock.robot_state(ROBOT).speed_mm_s.tolist() == [50.0, 50.0])  # ramped up
