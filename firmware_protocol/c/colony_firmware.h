@@ -1,29 +1,35 @@
 /* The colony robot's firmware: the protocol's state machine, in portable C99.
  *
- * No heap, no floating point, fixed-size buffers; everything it touches is in one
+ * No heap, no floating point, no division, fixed-size buffers; everything it touches is in one
  * colony_firmware_t the caller owns. The robot team fills in a colony_hal_t (a clock in ms,
- * the 7 range sensors, the two wheels, odometry, health, and a way to send a CAN frame or
- * serial bytes) and calls, from its main loop:
+ * the 7 range sensors, the two wheels, odometry, health, a unique id, and a way to send a CAN
+ * frame or serial bytes; optionally a hardware watchdog and a stop input) and calls:
  *
- *     colony_fw_init(&fw, &hal, &config);   once
- *     colony_fw_boot(&fw);                   at power-up (sends the BOOT heartbeat)
- *     colony_fw_on_can(&fw, ...)             for every CAN frame received, or
+ *     colony_fw_init(&fw, &hal, &config);   once (refuses a wrong configuration)
+ *     colony_fw_boot(&fw);                   at power-up (hello: Heartbeat, Status, Identity)
+ *     colony_fw_can_isr(&fw, ...)            in the CAN receive interrupt, before any queue:
+ *                                            an emergency stop brakes and latches there
+ *     colony_fw_serial_isr(&fw, bytes, n)    likewise in the UART receive interrupt
+ *     colony_fw_on_can(&fw, ...)             from the main loop, for every other CAN frame, or
  *     colony_fw_on_serial(&fw, bytes, n)     for every chunk of serial bytes received
- *     colony_fw_poll(&fw);                   at least every millisecond or two: watchdog,
- *                                            heartbeats, health
+ *     colony_fw_poll(&fw);                   at least every millisecond or two: stops, health,
+ *                                            stop input, watchdog, ramp, heartbeats; kicks the
+ *                                            hardware watchdog when it finished within budget
  *
- * The rules (docs/bridge.md, "Robot firmware") are those of the Python mock firmware,
- * firmware_protocol/mock/firmware.py, and the mock colony runs this code in its place to hold it
- * to the same tests:
+ * The rules (docs/bridge.md, "Robot firmware"; notes of issue 23) are those of the Python mock
+ * firmware, firmware_protocol/mock/firmware.py, and the mock colony runs this code in its place:
  *
- * - Boot: new boot id, odometry from zero, wheels off, BOOT heartbeat, then latched STOPPED.
- * - Every command to this robot is answered by a sensor report of its seq (two halves on classic
- *   CAN), obeyed or not, and every odometry_every-th by an odometry of the same seq.
- * - Latch (boot, emergency stop, watchdog): wheels at zero, only CLEAR_FAULTS is obeyed.
- *   FAULT (the hardware reports MOTOR_FAULT): the same, and CLEAR_FAULTS leaves it only once the
- *   hardware no longer reports the fault.
- * - Watchdog: RUNNING with no obeyed command for watchdog_ms stops the wheels, latches STOPPED
- *   with WATCHDOG_TRIPPED and sends a heartbeat at once.
+ * - Boot: new boot id and session, odometry from zero, wheels off, latched (reason BOOT).
+ * - Latched (STOPPED or FAULT): wheels at zero; only a Release carrying the current boot id and
+ *   session leaves it (a FAULT only once the hardware no longer reports MOTOR_FAULT). The session
+ *   goes up by one at every latch from a released state, so no frame sent before it can release.
+ * - A command is taken only if its seq is newer than the newest taken (stale ones are counted,
+ *   not answered); it is clamped to max_speed_mm_s and ramped at ramp_mm_s_per_ms; braking to
+ *   zero (stop, latch, fault, watchdog, no ENABLE) is immediate.
+ * - Every command taken is answered by a sensor report of its seq (two halves on classic CAN),
+ *   obeyed or not, and every odometry_every-th by an odometry of the same seq.
+ * - Watchdog: RUNNING with no obeyed command for watchdog_ms brakes and latches (WATCHDOG).
+ * - With require_auth only SecureCommand/SecureRelease count, with a valid MAC and freshness.
  *
  * Reply-time budget: colony_fw_on_can / colony_fw_on_serial hand a command's replies to the
  * HAL's send function before they return, after a fixed amount of work (no loop depends on
@@ -36,6 +42,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#include "colony_auth.h"
 #include "colony_protocol.h"
 
 #ifdef __cplusplus
@@ -45,11 +52,27 @@ extern "C" {
 #define COLONY_FW_RANGE_COUNT 7u
 #define COLONY_FW_DEFAULT_WATCHDOG_MS 100u
 #define COLONY_FW_DEFAULT_HEARTBEAT_MS 100u
+#define COLONY_FW_DEFAULT_MAX_SPEED_MM_S 300u
+#define COLONY_FW_DEFAULT_RAMP_MM_S_PER_MS 20u
+#define COLONY_FW_DEFAULT_STATUS_EVERY 10u
+#define COLONY_FW_DEFAULT_POLL_BUDGET_MS 5u
+#define COLONY_FW_MAX_BUILD_ID 0xFFFFFFu
 /* Health bits the hardware reports through read_health (WATCHDOG_TRIPPED is the firmware's own). */
 #define COLONY_FW_HARDWARE_HEALTH (COLONY_HEALTH_FLAGS_MOTOR_FAULT | COLONY_HEALTH_FLAGS_SENSOR_FAULT | \
                                    COLONY_HEALTH_FLAGS_LOW_BATTERY | COLONY_HEALTH_FLAGS_BUS_ERROR)
 /* Sensor status bits the hardware reports through read_sensor_status. */
 #define COLONY_FW_HARDWARE_STATUS (COLONY_SENSOR_STATUS_BUMPER | COLONY_SENSOR_STATUS_STALE)
+
+/* Why the robot is latched (the wire's LatchReason). */
+enum colony_latch_reason {
+    COLONY_LATCH_NONE = 0,
+    COLONY_LATCH_BOOT = 1,
+    COLONY_LATCH_EMERGENCY_STOP = 2,
+    COLONY_LATCH_HOST_STOP = 3,
+    COLONY_LATCH_WATCHDOG = 4,
+    COLONY_LATCH_MOTOR_FAULT = 5,
+    COLONY_LATCH_STOP_INPUT = 6
+};
 
 typedef enum {
     COLONY_WIRE_CAN = 0,    /* classic CAN: a sensor report goes out as SensorLow + SensorHigh */
@@ -57,7 +80,8 @@ typedef enum {
     COLONY_WIRE_SERIAL = 2  /* COBS + CRC-16 frames on a byte stream */
 } colony_wire_t;
 
-/* What the robot team implements. Every function gets `context` back; none may block for long. */
+/* What the robot team implements. Every function gets `context` back; none may block for long
+ * (a poll that takes longer than poll_budget_ms does not kick the hardware watchdog). */
 typedef struct {
     void *context;
     /* A free-running millisecond clock; it may wrap at 2^32. */
@@ -67,19 +91,28 @@ typedef struct {
     void (*read_ranges)(void *context, uint16_t codes[COLONY_FW_RANGE_COUNT]);
     /* COLONY_SENSOR_STATUS_BUMPER and _STALE as the sensors say now; other bits are ignored. */
     uint8_t (*read_sensor_status)(void *context);
-    /* Apply wheel speeds, mm/s, forward positive; (0, 0) brakes. */
+    /* Apply wheel speeds, mm/s, forward positive; (0, 0) brakes. Also called from the receive
+     * interrupt (colony_fw_stop_from_isr) with (0, 0): it must be safe there. */
     void (*set_wheels)(void *context, int16_t left_mm_s, int16_t right_mm_s);
     /* Net wheel travel since power-up, mm (left, right), forward positive. */
     void (*read_odometry)(void *context, int32_t travel_mm[2]);
     /* COLONY_HEALTH_FLAGS_MOTOR_FAULT, _SENSOR_FAULT, _LOW_BATTERY as the hardware says now, and
      * _BUS_ERROR if the CAN controller went error-passive or bus-off since the last call. */
     uint8_t (*read_health)(void *context);
-    /* 16 bits of entropy for the boot id (an ADC's noise, a unique id hashed with a counter). */
+    /* 16 bits of entropy for the boot id and session (an ADC's noise, a unique id hashed with a counter). */
     uint16_t (*random16)(void *context);
+    /* This board's 32-bit unique id (e.g. the MCU's UID register hashed), sent in Identity. */
+    uint32_t (*unique_id)(void *context);
     /* Queue one CAN frame (11-bit id; fd: a CAN FD frame with bit-rate switch); 0 when queued. */
     int (*send_can)(void *context, uint16_t id, const uint8_t *data, uint8_t length, int fd);
     /* Queue bytes on the serial line; 0 when queued. */
     int (*send_serial)(void *context, const uint8_t *bytes, size_t length);
+    /* Optional (NULL: none). Reload the hardware watchdog; called at the end of a poll that took
+     * at most poll_budget_ms, so a HAL call that hangs lets the hardware reset the MCU. */
+    void (*kick_watchdog)(void *context);
+    /* Optional (NULL: none). Non-zero while a hardware stop input (a button, a safety relay's
+     * contact) is active: the robot latches (STOP_INPUT) and refuses a Release meanwhile. */
+    int (*read_stop_input)(void *context);
 } colony_hal_t;
 
 typedef struct {
@@ -90,31 +123,71 @@ typedef struct {
     uint16_t odometry_every;   /* an odometry after every this many commands; > 0, default 1 */
     uint8_t protocol_version;  /* what heartbeats claim: COLONY_PROTOCOL_VERSION unless emulating */
     uint16_t schema_hash;      /* likewise COLONY_SCHEMA_HASH */
+    uint16_t max_speed_mm_s;   /* every wheel speed is clamped to +-this; 1..32767, default 300 */
+    uint16_t ramp_mm_s_per_ms; /* a wheel's speed changes by at most this per ms; > 0, default 20 */
+    uint16_t status_every;     /* counters (and Status, Identity while released) every this many heartbeats; > 0, default 10 */
+    uint16_t poll_budget_ms;   /* a poll that takes longer does not kick the hardware watchdog; default 5 */
+    uint32_t build_id;         /* sent in Identity; 0..COLONY_FW_MAX_BUILD_ID */
+    uint8_t auth_key[COLONY_AUTH_KEY_BYTES]; /* the key of SecureCommand/SecureRelease MACs */
+    uint8_t require_auth;      /* non-zero: only authenticated commands and releases count (not on classic CAN) */
 } colony_fw_config_t;
 
-/* Counters of what the firmware received and refused, for a robot's own diagnostics. */
+/* What the firmware counted since boot (the wire carries them modulo their field's width). */
 typedef struct {
-    uint32_t frames;        /* CAN frames or serial frames addressed to this robot or to all */
-    uint32_t dropped;       /* of those, refused: bad length, CRC-16 or CRC-8, version, field values */
-    uint32_t send_failures; /* HAL send calls that returned non-zero */
+    uint32_t frames;          /* CAN or serial frames addressed to this robot or to all, valid or not */
+    uint32_t crc_failures;    /* of those, refused for a CRC-8 or CRC-16 mismatch */
+    uint32_t length_failures; /* refused for a length, framing, version or field value */
+    uint32_t overruns;        /* frames lost: overlong serial frames and what the HAL reported */
+    uint32_t speed_clamps;    /* commands with a wheel cut to max_speed_mm_s */
+    uint32_t ramp_clamps;     /* commands whose target the ramp could not reach at once */
+    uint32_t stale_commands;  /* commands not newer than the newest taken */
+    uint32_t stale_releases;  /* releases with another boot id or session */
+    uint32_t unauthenticated; /* commands and releases refused by the authentication rules */
+    uint32_t unknown_stops;   /* emergency stops with an unknown reason or a wrong length */
+    uint32_t watchdog_trips;
+    uint32_t bus_off_count;   /* CAN bus-off recoveries the HAL reported */
+    uint32_t send_failures;   /* HAL send calls that returned non-zero */
 } colony_fw_counters_t;
+
+/* Written only by the interrupt entry points (single writer; 32-bit reads are atomic on a Cortex-M). */
+typedef struct {
+    uint32_t stops;           /* stops latched in an interrupt */
+    uint32_t stop_frames;     /* of those, stop frames (counted in frames) */
+    uint32_t unknown_stops;
+    uint32_t overruns;        /* colony_fw_note_overrun */
+    uint32_t bus_offs;        /* colony_fw_note_bus_off */
+    uint8_t serial_used;      /* colony_fw_serial_isr sees the stream: it alone takes stop frames */
+    uint8_t rx_length;
+    uint8_t rx_overflow;
+    uint8_t rx[COLONY_MAX_FRAME];
+} colony_fw_isr_t;
 
 typedef struct {
     colony_hal_t hal;
     colony_fw_config_t config;
     colony_fw_counters_t counters;
+    volatile colony_fw_isr_t isr;
+    uint32_t isr_stops_taken;   /* isr.stops whose bookkeeping is done */
     uint8_t booted;
     uint8_t state;              /* enum colony_robot_state */
-    uint8_t watchdog_tripped;   /* latched until CLEAR_FAULTS */
+    uint8_t latch_reason;       /* enum colony_latch_reason */
+    uint8_t watchdog_tripped;   /* until an accepted Release */
     uint8_t bus_error;          /* BUS_ERROR seen since the last heartbeat */
     uint8_t hardware;           /* the last read_health */
+    uint8_t has_seq;            /* newest_seq holds a command's seq */
     uint16_t boot_id;
+    uint16_t session;
     uint16_t boots;
-    uint16_t last_command_seq;
-    uint32_t commands_received; /* since boot, obeyed or not */
+    uint16_t newest_seq;        /* the newest command taken: what heartbeats report */
+    uint16_t odometry_countdown;
+    uint16_t status_countdown;
+    uint32_t last_freshness;    /* of the newest authenticated frame taken in this boot */
+    uint32_t commands_received; /* commands taken since boot, obeyed or not */
     int16_t speed_mm_s[2];      /* applied now */
+    int16_t target_mm_s[2];     /* what the ramp moves toward */
     int32_t travel_at_boot[2];
     uint32_t last_obeyed_ms;
+    uint32_t last_ramp_ms;
     uint32_t next_heartbeat_ms;
     uint16_t frame_seq;         /* serial frame counter */
     uint8_t rx[COLONY_MAX_FRAME];
@@ -124,20 +197,44 @@ typedef struct {
 
 /* Fill `config` with the defaults for robot `robot_id` on `wire`. */
 void colony_fw_default_config(colony_fw_config_t *config, uint8_t robot_id, colony_wire_t wire);
-/* COLONY_OK, or COLONY_ERR_INVALID for a robot id, wire, timing or missing HAL function that is wrong. */
+/* COLONY_OK, or COLONY_ERR_INVALID for a robot id, wire, timing, limit or missing HAL function
+ * that is wrong, and for require_auth on classic CAN (secure frames need 16 bytes). */
 int colony_fw_init(colony_firmware_t *fw, const colony_hal_t *hal, const colony_fw_config_t *config);
-/* Power-up or reset: new boot id, odometry from here, wheels off, BOOT heartbeat, latched. */
+/* Power-up or reset: new boot id and session, odometry from here, wheels off, latched (BOOT). */
 void colony_fw_boot(colony_firmware_t *fw);
-/* Watchdog, heartbeats and health at the HAL's now; call at least every millisecond or two. */
+/* Stops from interrupts, health, stop input, watchdog, ramp and heartbeats at the HAL's now; then
+ * the hardware watchdog's kick if the poll took at most poll_budget_ms. Call every ms or two. */
 void colony_fw_poll(colony_firmware_t *fw);
-/* One received CAN frame (any identifier: only this robot's commands and the emergency stop act). */
+/* The bookkeeping of stops the interrupt entry points latched (latch reason, session, Heartbeat
+ * and Status); poll and on_can/on_serial do it first, a main loop may call it sooner. */
+void colony_fw_service(colony_firmware_t *fw);
+/* One received CAN frame (any identifier: only this robot's frames and the emergency stop act). */
 void colony_fw_on_can(colony_firmware_t *fw, uint16_t id, const uint8_t *data, uint8_t length, int fd);
 /* Received serial bytes, in any chunking; frames to other robots are ignored. */
 void colony_fw_on_serial(colony_firmware_t *fw, const uint8_t *bytes, size_t length);
+
+/* Interrupt-safe entry points. They touch only fw->isr and hal.set_wheels(0, 0). */
+/* Brake at once; the next poll/on_* latches (EMERGENCY_STOP) and tells the host. */
+void colony_fw_stop_from_isr(colony_firmware_t *fw);
+/* For every received CAN frame, before it is queued: 1 if it was an emergency stop (braked and
+ * latched: it need not be queued), else 0 (queue it for colony_fw_on_can). */
+int colony_fw_can_isr(colony_firmware_t *fw, uint16_t id, const uint8_t *data, uint8_t length);
+/* For every received serial chunk, before it is queued: finds stop frames in the stream (the
+ * main path then leaves stop frames to it). */
+void colony_fw_serial_isr(colony_firmware_t *fw, const uint8_t *bytes, size_t length);
+/* The HAL's receive queue dropped `frames` frames. */
+void colony_fw_note_overrun(colony_firmware_t *fw, uint32_t frames);
+/* The HAL recovered the CAN controller from bus-off. */
+void colony_fw_note_bus_off(colony_firmware_t *fw);
+
 /* Milliseconds from the HAL's now until colony_fw_poll next has something to do (0: now). */
 uint32_t colony_fw_ms_until_event(const colony_firmware_t *fw);
 /* The health bits a heartbeat would carry now. */
 uint8_t colony_fw_errors(const colony_firmware_t *fw);
+/* The counters now, the interrupt entry points' included. */
+void colony_fw_counters(const colony_firmware_t *fw, colony_fw_counters_t *out);
+/* 1 while latched (STOPPED or FAULT). */
+uint8_t colony_fw_latched(const colony_firmware_t *fw);
 
 #ifdef __cplusplus
 }

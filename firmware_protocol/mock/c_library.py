@@ -22,8 +22,8 @@ from firmware_protocol.errors import FirmwareBuildError
 __all__ = ["C_DIR", "SOURCES", "WARNINGS", "SANITIZERS", "LIBRARY_ENV", "build_library", "library_path", "load_library"]
 
 C_DIR = Path(__file__).resolve().parents[1] / "c"
-"""The C sources: the generated codec, the firmware and the mock's hardware layer."""
-SOURCES = ("colony_protocol.c", "colony_firmware.c", "colony_mock_hal.c")
+"""The C sources: the generated codec, the MAC, the firmware and the mock's hardware layer."""
+SOURCES = ("colony_protocol.c", "colony_auth.c", "colony_firmware.c", "colony_mock_hal.c")
 WARNINGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wconversion", "-Wshadow")
 SANITIZERS = ("-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-fno-omit-frame-pointer", "-g")
 LIBRARY_ENV = "COLONY_C_FIRMWARE_LIBRARY"
@@ -64,7 +64,7 @@ def build_library(folder: Path | str, *, sanitize: bool = False) -> Path:
     compiler = _compiler()
     flags = _flags(sanitize)
     digest = hashlib.sha256(" ".join([compiler, *flags]).encode())
-    for name in (*SOURCES, "colony_protocol.h", "colony_firmware.h"):
+    for name in (*SOURCES, "colony_protocol.h", "colony_auth.h", "colony_firmware.h"):
         digest.update((C_DIR / name).read_bytes())
     folder = Path(folder)
     target = folder / f"libcolony_firmware-{digest.hexdigest()[:16]}{'-sanitized' if sanitize else ''}.so"
@@ -115,18 +115,26 @@ def load_library(path: Path | None = None) -> ctypes.CDLL:
     except OSError as err:
         raise FirmwareBuildError(f"cannot load the C firmware library {path}: {err}") from err
     c = ctypes
+    u8, u16, u32, p = c.c_uint8, c.c_uint16, c.c_uint32, c.c_void_p
     signatures = {
         "colony_mock_robot_size": (c.c_size_t, []),
-        "colony_mock_robot_init": (c.c_int, [c.c_void_p, c.c_uint8, c.c_int, c.c_uint16, c.c_uint16, c.c_uint16, c.c_uint16]),
-        "colony_mock_robot_inputs": (None, [c.c_void_p, c.c_uint32, c.c_void_p, c.c_uint8, c.c_void_p, c.c_uint8]),
-        "colony_mock_robot_set_random": (None, [c.c_void_p, c.c_uint16]),
-        "colony_mock_robot_firmware": (c.c_void_p, [c.c_void_p]),
-        "colony_mock_robot_take_outbox": (c.c_size_t, [c.c_void_p, c.c_void_p, c.c_size_t]),
-        "colony_mock_robot_state": (None, [c.c_void_p, c.c_void_p]),
-        "colony_fw_boot": (None, [c.c_void_p]),
-        "colony_fw_poll": (None, [c.c_void_p]),
-        "colony_fw_on_can": (None, [c.c_void_p, c.c_uint16, c.c_char_p, c.c_uint8, c.c_int]),
-        "colony_fw_on_serial": (None, [c.c_void_p, c.c_char_p, c.c_size_t]),
+        "colony_mock_robot_init": (c.c_int, [p, u8, c.c_int, u16, u16, u16, u16, u8, u16, u16, u16, u16, u32, c.c_char_p,
+                                             u8, u32]),
+        "colony_mock_robot_inputs": (None, [p, u32, p, u8, p, u8, u8]),
+        "colony_mock_robot_set_random": (None, [p, u16]),
+        "colony_mock_robot_hang": (None, [p, u32]),
+        "colony_mock_robot_hold": (None, [p, u8]),
+        "colony_mock_robot_can_rx": (None, [p, u16, c.c_char_p, u8, c.c_int]),
+        "colony_mock_robot_serial_rx": (None, [p, c.c_char_p, c.c_size_t]),
+        "colony_mock_robot_drain": (None, [p]),
+        "colony_mock_robot_firmware": (p, [p]),
+        "colony_mock_robot_take_outbox": (c.c_size_t, [p, p, c.c_size_t]),
+        "colony_mock_robot_state": (None, [p, p]),
+        "colony_fw_boot": (None, [p]),
+        "colony_fw_poll": (None, [p]),
+        "colony_fw_on_can": (None, [p, u16, c.c_char_p, u8, c.c_int]),
+        "colony_fw_on_serial": (None, [p, c.c_char_p, c.c_size_t]),
+        "colony_auth_tag": (u32, [c.c_char_p, c.c_char_p, c.c_size_t]),
     }
     for name, (result, arguments) in signatures.items():
         function = getattr(library, name)

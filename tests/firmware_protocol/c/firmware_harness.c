@@ -1,9 +1,11 @@
 /* A stand-alone driver of colony_firmware.c for the sanitizer and timing tests.
  *
  * It runs one robot over each wire with a test HAL and feeds it, from a seeded generator, valid
- * commands, emergency stops, damaged and random CAN frames, serial bytes in random chunks with
- * garbage, health changes and clock jumps, checking after every step what must always hold: no
- * wheel turns unless RUNNING, every valid command is answered by exactly one report of its seq,
+ * commands (speeds over the whole i16 range), releases (current and stale), emergency stops with
+ * any payload, damaged and random CAN frames, serial bytes in random chunks with garbage, health
+ * changes and clock jumps, checking after every step what must always hold: no wheel turns unless
+ * RUNNING, no wheel beyond the speed limit, no change faster than the ramp except a brake to zero,
+ * every fresh valid command is answered by exactly one report of its seq and a stale one by none,
  * every frame sent decodes. Built with -fsanitize=address,undefined it also proves the code free of
  * out-of-bounds access and undefined behaviour on those inputs. Then it times the handling of
  * commands (colony_fw_on_can / colony_fw_on_serial until the replies are handed to the HAL) and
@@ -32,6 +34,8 @@ typedef struct {
     uint8_t health;
     uint8_t status;
     int16_t wheels[2];
+    uint32_t wheels_set_ms;
+    uint32_t kicks;
     uint32_t random;
     unsigned reports;
     uint16_t last_report_seq;
@@ -54,10 +58,22 @@ static void read_ranges(void *context, uint16_t codes[COLONY_FW_RANGE_COUNT])
     memcpy(codes, hal_of(context)->ranges, sizeof hal_of(context)->ranges);
 }
 static uint8_t read_sensor_status(void *context) { return hal_of(context)->status; }
+#define MAX_SPEED 300
+#define RAMP 20
+
+static long magnitude(long x) { return x < 0 ? -x : x; }
+
 static void set_wheels(void *context, int16_t left, int16_t right)
 {
-    hal_of(context)->wheels[0] = left;
-    hal_of(context)->wheels[1] = right;
+    test_hal_t *hal = hal_of(context);
+    long allowed = (long)RAMP * (long)(hal->now - hal->wheels_set_ms);
+    CHECK(magnitude(left) <= MAX_SPEED && magnitude(right) <= MAX_SPEED, "no wheel beyond the speed limit");
+    CHECK((left == 0 && right == 0) ||
+          (magnitude((long)left - hal->wheels[0]) <= allowed && magnitude((long)right - hal->wheels[1]) <= allowed),
+          "no wheel changes faster than the ramp, but to brake");
+    hal->wheels[0] = left;
+    hal->wheels[1] = right;
+    hal->wheels_set_ms = hal->now;
 }
 static void read_odometry(void *context, int32_t travel[2])
 {
@@ -66,6 +82,8 @@ static void read_odometry(void *context, int32_t travel[2])
 }
 static uint8_t read_health(void *context) { return hal_of(context)->health; }
 static uint16_t random16(void *context) { (void)context; return (uint16_t)next_random(); }
+static uint32_t unique_id(void *context) { (void)context; return 0xC0105EEDu; }
+static void kick_watchdog(void *context) { ++hal_of(context)->kicks; }
 
 static void note_payload(test_hal_t *hal, unsigned kind, const uint8_t *payload, size_t length)
 {
@@ -86,6 +104,19 @@ static void note_payload(test_hal_t *hal, unsigned kind, const uint8_t *payload,
     } else if (kind == COLONY_KIND_HEARTBEAT) {
         colony_heartbeat_t beat;
         CHECK(colony_heartbeat_unpack(&beat, payload, length) == COLONY_OK, "heartbeat decodes");
+    } else if (kind == COLONY_KIND_STATUS) {
+        colony_status_t status;
+        CHECK(colony_status_unpack(&status, payload, length) == COLONY_OK, "status decodes");
+    } else if (kind == COLONY_KIND_IDENTITY) {
+        colony_identity_t identity;
+        CHECK(colony_identity_unpack(&identity, payload, length) == COLONY_OK && identity.unique_id == 0xC0105EEDu,
+              "identity decodes");
+    } else if (kind == COLONY_KIND_RECEIVE_COUNTERS) {
+        colony_receive_counters_t counters;
+        CHECK(colony_receive_counters_unpack(&counters, payload, length) == COLONY_OK, "receive counters decode");
+    } else if (kind == COLONY_KIND_SAFETY_COUNTERS) {
+        colony_safety_counters_t counters;
+        CHECK(colony_safety_counters_unpack(&counters, payload, length) == COLONY_OK, "safety counters decode");
     } else if (kind == COLONY_KIND_ODOMETRY) {
         colony_odometry_t odometry;
         CHECK(colony_odometry_unpack(&odometry, payload, length) == COLONY_OK, "odometry decodes");
@@ -127,6 +158,9 @@ static colony_hal_t test_hal(test_hal_t *state)
     hal.read_odometry = read_odometry;
     hal.read_health = read_health;
     hal.random16 = random16;
+    hal.unique_id = unique_id;
+    hal.kick_watchdog = kick_watchdog;
+    hal.read_stop_input = NULL;
     hal.send_can = send_can;
     hal.send_serial = send_serial;
     return hal;
@@ -146,8 +180,9 @@ static void random_inputs(test_hal_t *hal)
 static void command_payload(uint8_t *payload, uint16_t seq, uint8_t flags)
 {
     colony_command_t command;
-    command.left_speed_mm_s = (int16_t)((int32_t)(next_random() % 601u) - 300);
-    command.right_speed_mm_s = (int16_t)((int32_t)(next_random() % 601u) - 300);
+    uint32_t wide = next_random() % 4u == 0u;
+    command.left_speed_mm_s = (int16_t)(wide ? (int32_t)(next_random() & 0xFFFFu) - 32768 : (int32_t)(next_random() % 701u) - 350);
+    command.right_speed_mm_s = (int16_t)(wide ? (int32_t)(next_random() & 0xFFFFu) - 32768 : (int32_t)(next_random() % 701u) - 350);
     command.seq = seq;
     command.flags = flags;
     (void)colony_command_pack(payload, COLONY_COMMAND_LENGTH, 3u, &command);
@@ -158,6 +193,7 @@ static void check_invariants(const colony_firmware_t *fw, const test_hal_t *hal)
     if (fw->state != COLONY_ROBOT_STATE_RUNNING) {
         CHECK(hal->wheels[0] == 0 && hal->wheels[1] == 0, "no wheel turns unless RUNNING");
     }
+    CHECK(colony_fw_latched(fw) == (fw->latch_reason != COLONY_LATCH_NONE), "a latch has a reason, a release none");
     if (hal->health & COLONY_HEALTH_FLAGS_MOTOR_FAULT) {
         CHECK(fw->state == COLONY_ROBOT_STATE_FAULT, "a motor fault means FAULT");
     }
@@ -205,25 +241,54 @@ static void run(colony_wire_t wire, unsigned long steps)
         uint8_t payload[COLONY_MAX_PAYLOAD + 8u];
         state.now += next_random() % 100u < 95u ? next_random() % 30u : 90u + next_random() % 200u;
         random_inputs(&state);
-        if (roll < 60u) {
+        if (roll < 55u) {
             unsigned before = state.reports;
-            static const uint8_t flags[] = {0x05u, 0x05u, 0x05u, 0x01u, 0x02u, 0x04u, 0x00u, 0x07u};
-            seq = (uint16_t)(seq + 1u);
-            command_payload(payload, seq, flags[next_random() % 8u]);
-            deliver(&fw, wire, COLONY_CAN_ID(COLONY_KIND_COMMAND, 3u), payload, COLONY_COMMAND_LENGTH, seq);
-            if (state.reports != before + 1u || state.last_report_seq != seq) {
-                printf("wire %d step %lu: %u reports, last seq %u, expected %u\n", (int)wire, step,
-                       state.reports - before, state.last_report_seq, seq);
+            static const uint8_t flags[] = {0x01u, 0x01u, 0x01u, 0x01u, 0x02u, 0x00u, 0x03u, 0x01u};
+            int stale = fw.has_seq && next_random() % 10u == 0u;
+            uint16_t sent = stale ? (uint16_t)(seq - next_random() % 40u) : (uint16_t)(seq + 1u);
+            uint32_t refused = fw.counters.stale_commands;
+            if (!stale) {
+                seq = sent;
             }
-            CHECK(state.reports == before + 1u && state.last_report_seq == seq, "one report of the command's seq");
+            command_payload(payload, sent, flags[next_random() % 8u]);
+            deliver(&fw, wire, COLONY_CAN_ID(COLONY_KIND_COMMAND, 3u), payload, COLONY_COMMAND_LENGTH, seq);
+            if (stale) {
+                CHECK(state.reports == before && fw.counters.stale_commands == refused + 1u,
+                      "a stale command is counted and answered by nothing");
+            } else {
+                CHECK(state.reports == before + 1u && state.last_report_seq == seq, "one report of the command's seq");
+            }
+        } else if (roll < 60u) {
+            colony_release_t release;
+            int current = next_random() % 4u != 0u;
+            int was_latched = colony_fw_latched(&fw);
+            uint16_t session = fw.session;
+            release.boot_id = fw.boot_id;
+            release.session = current ? fw.session : (uint16_t)(fw.session - 1u - next_random() % 3u);
+            release.first_seq = (uint16_t)(seq + 1u);
+            (void)colony_release_pack(payload, COLONY_RELEASE_LENGTH, 3u, &release);
+            deliver(&fw, wire, COLONY_CAN_ID(COLONY_KIND_RELEASE, 3u), payload, COLONY_RELEASE_LENGTH, seq);
+            CHECK(fw.session == session, "a release never moves the session");
+            if (!current) {
+                CHECK(colony_fw_latched(&fw) == was_latched, "an old session's release releases nothing");
+            } else if (was_latched && !(state.health & COLONY_HEALTH_FLAGS_MOTOR_FAULT)) {
+                CHECK(fw.state == COLONY_ROBOT_STATE_IDLE, "the current session's release releases");
+            }
         } else if (roll < 65u) {
-            payload[0] = (uint8_t)(next_random() % 4u);
-            deliver(&fw, wire, 0u, payload, 1u, seq);
+            uint16_t session = fw.session;
+            int was_latched = colony_fw_latched(&fw);
+            size_t length = next_random() % 4u == 0u ? next_random() % 9u : 1u;
+            payload[0] = (uint8_t)next_random();
+            if (wire == COLONY_WIRE_SERIAL) {
+                length = 1u; /* the encoder writes only well-formed stops */
+            }
+            deliver(&fw, wire, 0u, payload, length, seq);
             CHECK(fw.state == COLONY_ROBOT_STATE_STOPPED || fw.state == COLONY_ROBOT_STATE_FAULT, "a stop latches");
+            CHECK(fw.session == (uint16_t)(session + (was_latched ? 0u : 1u)), "a latch from released moves the session");
         } else if (roll < 75u) {
             unsigned before = state.reports;
             unsigned i;
-            command_payload(payload, (uint16_t)(seq + 1u), 0x05u);
+            command_payload(payload, (uint16_t)(seq + 1u), 0x01u);
             payload[next_random() % COLONY_COMMAND_LENGTH] ^= (uint8_t)(1u << (next_random() % 8u));
             deliver(&fw, wire, COLONY_CAN_ID(COLONY_KIND_COMMAND, 3u), payload, COLONY_COMMAND_LENGTH, seq);
             CHECK(state.reports == before, "a damaged command is answered by nothing");
@@ -245,7 +310,11 @@ static void run(colony_wire_t wire, unsigned long steps)
         } else if (roll < 81u) {
             colony_fw_boot(&fw);
         }
-        colony_fw_poll(&fw);
+        {
+            uint32_t kicks = state.kicks;
+            colony_fw_poll(&fw);
+            CHECK(state.kicks == kicks + 1u, "a poll within budget kicks the hardware watchdog");
+        }
         check_invariants(&fw, &state);
         CHECK(colony_fw_ms_until_event(&fw) <= 0xFFFFu, "the next event is within a timer's reach");
     }
@@ -270,17 +339,23 @@ static double time_commands(colony_wire_t wire)
     double best = 1e30;
     unsigned batch, i;
     uint16_t seq = 0u;
+    colony_release_t release;
     hal = test_hal(&state);
     colony_fw_default_config(&config, 3u, wire);
     (void)colony_fw_init(&fw, &hal, &config);
     colony_fw_boot(&fw);
+    release.boot_id = fw.boot_id;
+    release.session = fw.session;
+    release.first_seq = 1u;
+    (void)colony_release_pack(payload, sizeof payload, 3u, &release);
+    deliver(&fw, wire, COLONY_CAN_ID(COLONY_KIND_RELEASE, 3u), payload, COLONY_RELEASE_LENGTH, 0u);
     for (batch = 0u; batch < 30u; ++batch) {
         double start = seconds();
         double took;
         for (i = 0u; i < 1000u; ++i) {
             int n = 0;
             seq = (uint16_t)(seq + 1u);
-            command_payload(payload, seq, 0x05u);
+            command_payload(payload, seq, 0x01u);
             if (wire == COLONY_WIRE_SERIAL) {
                 n = colony_frame_encode(frame, sizeof frame, COLONY_KIND_COMMAND, 3u, seq, payload, sizeof payload);
                 colony_fw_on_serial(&fw, frame, (size_t)n);

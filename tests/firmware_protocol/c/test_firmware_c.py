@@ -18,14 +18,16 @@ from firmware_protocol.mock.c_library import C_DIR, SANITIZERS, WARNINGS
 HERE = Path(__file__).resolve().parent
 COMPILER = shutil.which("cc") or shutil.which("gcc")
 ARM = shutil.which("arm-none-eabi-gcc")
-FIRMWARE = [C_DIR / "colony_firmware.c", C_DIR / "colony_protocol.c"]
+FIRMWARE = [C_DIR / "colony_firmware.c", C_DIR / "colony_auth.c", C_DIR / "colony_protocol.c"]
 REPLY_BUDGET_NS = 1_000_000
 """docs/bridge.md's reply-time budget: a command's replies handed to the HAL within 1 ms of its frame."""
 HOST_MARGIN = 200
 """The host must meet the budget 200 times over: docs/bridge.md's estimate of how many more instructions a
 second this host retires than a 48 MHz Cortex-M0+."""
-FLASH_LIMIT, RAM_LIMIT = 8 * 1024, 1024
-"""The example robot image's flash and static RAM stay within what docs/bridge.md promises."""
+FLASH_LIMIT, RAM_LIMIT, STACK_LIMIT = 10 * 1024, 1024, 640
+"""The example robot image's flash, static RAM and worst call chain's stack stay within what docs/bridge.md promises."""
+LIBGCC_DIVISION = re.compile(r"__aeabi_(u?idiv|u?idivmod|u?ldivmod)|__(u?div|u?mod)[sd]i3")
+SOFT_FLOAT = re.compile(r"__aeabi_[fd]|__(add|sub|mul|div|neg|cmp|eq|ne|lt|le|gt|ge|unord)[sdt]f[23]|__(fix|float)")
 
 pytestmark = pytest.mark.skipif(COMPILER is None, reason="no C compiler (cc or gcc) on PATH")
 
@@ -104,27 +106,108 @@ def test_the_mock_runs_clean_under_asan_and_ubsan(tmp_path):
     assert result.stdout.split() == ["can", "ok", "can_fd", "ok", "serial", "ok"], result.stdout
 
 
-def _arm_build(tmp_path: Path, cpu: str) -> Path:
+ARM_FLAGS = ("-std=c99", "-mthumb", "-Os", "-Wall", "-Wextra", "-Werror", "-pedantic", "-ffunction-sections",
+             "-fdata-sections")
+OWN_CODE = [C_DIR / "colony_firmware.c", C_DIR / "colony_auth.c", C_DIR / "colony_hal_example.c"]
+"""The firmware's own code (the generated codec also holds physical-unit helpers in double the firmware never calls)."""
+
+
+def _arm_build(tmp_path: Path, cpu: str) -> tuple[Path, list[Path]]:
+    """The example robot image for ``cpu``, and its objects (each compiled with -fstack-usage)."""
+    objects = []
+    for source in [C_DIR / "colony_hal_example.c", *FIRMWARE]:
+        obj = tmp_path / f"{source.stem}-{cpu}.o"
+        result = subprocess.run([ARM, *ARM_FLAGS, f"-mcpu={cpu}", "-fstack-usage", f"-I{C_DIR}", "-c", str(source),
+                                 "-o", str(obj)], capture_output=True, text=True, check=False, timeout=120)
+        assert result.returncode == 0, result.stderr
+        objects.append(obj)
     elf = tmp_path / f"robot-{cpu}.elf"
     result = subprocess.run(
-        [ARM, "-std=c99", f"-mcpu={cpu}", "-mthumb", "-Os", "-Wall", "-Wextra", "-Werror", "-pedantic",
-         "-ffunction-sections", "-fdata-sections", "-Wl,--gc-sections", "--specs=nano.specs", "--specs=nosys.specs",
-         f"-I{C_DIR}", str(C_DIR / "colony_hal_example.c"), *map(str, FIRMWARE), "-o", str(elf)],
-        capture_output=True, text=True, check=False, timeout=120,
+        [ARM, f"-mcpu={cpu}", "-mthumb", "-Wl,--gc-sections", "--specs=nano.specs", "--specs=nosys.specs",
+         *map(str, objects), "-o", str(elf)], capture_output=True, text=True, check=False, timeout=120,
     )
     assert result.returncode == 0, result.stderr
-    return elf
+    return elf, objects
+
+
+def _undefined(tool: str, obj: Path) -> set[str]:
+    out = subprocess.run([tool, "-u", str(obj)], capture_output=True, text=True, check=True).stdout
+    return {line.split()[-1] for line in out.splitlines() if line.strip()}
+
+
+def _frames(objects: list[Path]) -> dict[str, int]:
+    """Each function's own stack frame, bytes, from the .su files -fstack-usage wrote (all static)."""
+    frames = {}
+    for obj in objects:
+        for line in obj.with_suffix(".su").read_text().splitlines():
+            where, size, kind = line.rsplit("\t", 2)
+            assert kind == "static", line  # no alloca, no variable-length array
+            frames[where.rsplit(":", 1)[-1]] = int(size)
+    return frames
+
+
+def _calls(tool: str, objects: list[Path]) -> dict[str, set[str]]:
+    """Who calls whom, from the objects' call relocations (the firmware calls the HAL through
+    pointers: those calls are charged apart)."""
+    calls: dict[str, set[str]] = {}
+    for obj in objects:
+        out = subprocess.run([tool, "-dr", str(obj)], capture_output=True, text=True, check=True).stdout
+        current = None
+        for line in out.splitlines():
+            head = re.match(r"^[0-9a-f]+ <([^>]+)>:", line)
+            if head:
+                current = head.group(1)
+                calls.setdefault(current, set())
+            elif current and (call := re.search(r"R_ARM_THM_(?:CALL|JUMP24)\s+(\S+)", line)):
+                calls[current].add(call.group(1))
+            elif current and re.search(r"\sblx\s", line):
+                calls[current].add(HAL)
+    return calls
+
+
+HAL = "<a HAL function>"
+
+
+def worst_stack(frames: dict[str, int], calls: dict[str, set[str]], root: str, hal_frame: int) -> int:
+    """The deepest chain of frames from ``root``; every indirect call (the HAL) is charged ``hal_frame``."""
+    frames = {**frames, HAL: hal_frame}
+    seen: dict[str, int] = {}
+
+    def depth(name: str, path: tuple[str, ...]) -> int:
+        if name in seen:
+            return seen[name]
+        assert name not in path, f"recursion through {name}"
+        below = max((depth(callee, (*path, name)) for callee in calls.get(name, ()) if callee in frames), default=0)
+        seen[name] = frames.get(name, 0) + below
+        return seen[name]
+
+    return depth(root, ())
 
 
 @pytest.mark.skipif(ARM is None, reason="no arm-none-eabi-gcc: apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi")
 @pytest.mark.parametrize("cpu", ["cortex-m0plus", "cortex-m4"])
-def test_the_firmware_builds_for_a_cortex_m_without_warnings_or_floating_point(tmp_path, cpu):
-    elf = _arm_build(tmp_path, cpu)
+def test_the_firmware_builds_for_a_cortex_m_without_warnings_division_or_floating_point(tmp_path, cpu):
+    elf, objects = _arm_build(tmp_path, cpu)
     sizes = subprocess.run([ARM.replace("gcc", "size"), str(elf)], capture_output=True, text=True, check=True).stdout
     text, data, bss = (int(n) for n in sizes.splitlines()[1].split()[:3])
     assert text + data <= FLASH_LIMIT and data + bss <= RAM_LIMIT, sizes
-    symbols = subprocess.run([ARM.replace("gcc", "nm"), str(elf)], capture_output=True, text=True, check=True).stdout
+    nm = ARM.replace("gcc", "nm")
+    symbols = subprocess.run([nm, str(elf)], capture_output=True, text=True, check=True).stdout
     names = {line.split()[-1] for line in symbols.splitlines() if line.strip()}
-    assert {"colony_fw_on_can", "colony_fw_poll", "main"} <= names
-    # No soft-float routine linked in: the firmware needs no floating point on the target.
-    assert not [n for n in names if re.match(r"__aeabi_[df]|__(add|sub|mul|div)[sd]f3", n)]
+    assert {"colony_fw_on_can", "colony_fw_poll", "colony_auth_tag", "main"} <= names
+    # Nothing in the image, and nothing the firmware's own objects ask for, is a libgcc division or
+    # a soft-float routine (the M0+ has no divider and neither core has a double FPU).
+    for obj in objects:
+        wanted = _undefined(nm, obj)
+        assert not {n for n in wanted if LIBGCC_DIVISION.match(n)}, (obj.name, wanted)
+        if obj.stem.rsplit("-", 1)[0] in {source.stem for source in OWN_CODE}:
+            assert not {n for n in wanted if SOFT_FLOAT.match(n)}, (obj.name, wanted)
+    assert not {n for n in names if LIBGCC_DIVISION.match(n) or SOFT_FLOAT.match(n)}, sorted(names)
+    # The worst stack from the interrupt entry and from the main loop's entry points, each HAL call
+    # charged 64 bytes; docs/bridge.md states the figure for the M0+.
+    frames, calls = _frames(objects), _calls(ARM.replace("gcc", "objdump"), objects)
+    roots = ("colony_fw_on_can", "colony_fw_on_serial", "colony_fw_poll", "colony_fw_boot", "board_can_received",
+             "colony_fw_serial_isr", "main")
+    worst = {root: worst_stack(frames, calls, root, 64) for root in roots}
+    print(cpu, "worst stack", worst, "flash", text + data, "ram", data + bss)
+    assert 0 < worst["main"] <= STACK_LIMIT and all(0 < n <= STACK_LIMIT for n in worst.values()), worst
