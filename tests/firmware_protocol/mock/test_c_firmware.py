@@ -1,194 +1,315 @@
-"""The C firmware (c/colony_firmware.c) in the mock: the Python firmware's behaviour, frame for frame."""
+"""The C firmware (c/colony_firmware.c) through its ctypes binding: the robot's safety rules, with
+every unit put to it as it is on the wire, corrupt ones too."""
 
-import can
+import hashlib
+import os
+import struct
+
 import numpy as np
 import pytest
-from protocol_strategies import on_the_wire
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from firmware_protocol import (
-    Command,
-    CommandFlags,
-    EmergencyStop,
-    FirmwareBuildError,
-    HealthFlags,
-    Heartbeat,
-    Odometry,
-    RobotState,
-    SensorReport,
-    SensorStatus,
-    encode_can,
-    encode_frame,
-    to_can_message,
-)
-from firmware_protocol.mock import CRobotFirmware, MockRobotFirmware
+from firmware_protocol import Command, CommandFlags, EmergencyStop, FirmwareBuildError, HealthFlags, RobotState
+from firmware_protocol import encode_can, encode_frame
+from firmware_protocol.mock import CRobotFirmware
 from firmware_protocol.mock import c_library
 from firmware_protocol.mock.c_firmware import range_codes
+from firmware_protocol.mock.robot_firmware import CanFrame, RobotFirmware
+from firmware_protocol.wire.auth import secure_command, secure_release
+from firmware_protocol.wire.cobs import cobs_encode
+from firmware_protocol.wire.crc import crc16
+from firmware_protocol.wire.messages import Release
+from firmware_protocol.wire.serial_frame import decode_frame
+from firmware_protocol.wire.can_codec import decode_can
+from firmware_protocol.wire.vocabulary import LatchReason
 
 pytestmark = pytest.mark.usefixtures("c_firmware_library")
 
 RANGES = np.array([100, 200, 300, 400, 500, 600, 700], np.float32)
 TRAVEL = np.array([1000.0, 2000.0])
-CLEAR = CommandFlags.ENABLE | CommandFlags.CLEAR_FAULTS
-FLAG_CHOICES = [CommandFlags(bits) for bits in range(8)]
-HEALTH_CHOICES = [HealthFlags(0)] * 6 + [
-    HealthFlags.MOTOR_FAULT, HealthFlags.SENSOR_FAULT, HealthFlags.LOW_BATTERY, HealthFlags.BUS_ERROR,
-    HealthFlags.MOTOR_FAULT | HealthFlags.LOW_BATTERY,
-]
+DRIVE = CommandFlags.ENABLE
+KEY = bytes(range(16))
 
 
-class AsMessages:
-    """The C firmware behind the Python firmware's interface: messages go in as wire units, come out decoded."""
+class Robot:
+    """One C robot on a wire, with the host's encoding at hand and a clock in whole ms."""
 
-    def __init__(self, robot_id, wire, **options):
-        self.c = CRobotFirmware(robot_id, **options)
-        self.c.use_wire(wire)
+    def __init__(self, wire="can", **options):
+        self.fw = CRobotFirmware(3, wire=wire, seed=7, **options)
         self.wire = wire
-        self.frame_seq = 0
+        self.ms = 0
+        self.sent = self.decoded(self.fw.boot(0.0, TRAVEL))
 
-    def __getattr__(self, name):
-        return getattr(self.c, name)
+    def unit(self, message):
+        if self.wire == "serial":
+            return encode_frame(message)
+        ident, data = encode_can(message)
+        return CanFrame(ident, bytes(data), self.wire == "can_fd")
+
+    def put(self, unit, after_ms=1):
+        self.ms += after_ms
+        return self.decoded(self.fw.receive(unit, self.ms / 1000, RANGES, TRAVEL))
+
+    def send(self, message, after_ms=1):
+        return self.put(self.unit(message), after_ms)
+
+    def tick(self, after_ms=1):
+        self.ms += after_ms
+        return self.decoded(self.fw.tick(self.ms / 1000, TRAVEL))
+
+    def release(self, first_seq=1):
+        snap = self.fw.snapshot()
+        return self.send(Release(3, snap.boot_id, snap.session, first_seq))
+
+    @staticmethod
+    def decoded(units):
+        return [decode_frame(u[:-1]).message if isinstance(u, bytes) else decode_can(u.arbitration_id, u.data, is_fd=u.fd)
+                for u in units]
 
     @property
-    def hardware(self):
-        return self.c.hardware
+    def speed(self):
+        return self.fw.speed_mm_s.tolist()
 
-    @hardware.setter
-    def hardware(self, flags):
-        self.c.hardware = flags
-
-    def _unit(self, message):
-        if self.wire.startswith("can"):
-            return to_can_message(message)
-        self.frame_seq += 1
-        return encode_frame(message, frame_seq=self.frame_seq)
-
-    def boot(self, now_s, travel_mm):
-        return [sent.message for sent in self.c.boot(now_s, travel_mm)]
-
-    def reboot(self, now_s, travel_mm):
-        return self.boot(now_s, travel_mm)
-
-    def receive(self, message, now_s, ranges_mm, travel_mm):
-        return [sent.message for sent in self.c.receive_wire(self._unit(message), now_s, ranges_mm, travel_mm)]
-
-    def poll(self, now_s, travel_mm):
-        return [sent.message for sent in self.c.poll(now_s, travel_mm)]
+    @property
+    def counters(self):
+        return self.fw.snapshot().counters
 
 
-def _steps(rng, count):
-    """A seeded scenario: time steps, host messages, hardware health, reboots, sensor readings, travel."""
-    now, travel, seq = 0.0, TRAVEL.copy(), 0
-    for _ in range(count):
-        # Whole milliseconds, never an elapsed time on a watchdog or heartbeat boundary (see the test).
-        now += (int(rng.integers(1, 30)) if rng.random() < 0.9 else int(rng.integers(95, 250))) / 1000.0
-        travel = travel + rng.integers(-20, 21, 2)
-        ranges = rng.uniform(-50.0, 4300.0, 7)
-        ranges[rng.random(7) < 0.1] = np.nan
-        roll = rng.random()
-        if roll < 0.75:
-            seq = (seq + 1) & 0xFFFF
-            speeds = rng.integers(-300, 301, 2).astype(float)
-            event = Command(3, seq, speeds, FLAG_CHOICES[int(rng.integers(0, 8))] if rng.random() < 0.3 else CLEAR)
-        elif roll < 0.8:
-            event = EmergencyStop()
-        elif roll < 0.9:
-            event = HEALTH_CHOICES[int(rng.integers(0, len(HEALTH_CHOICES)))]
-        elif roll < 0.92:
-            event = "reboot"
+def names(messages):
+    return [type(m).__name__ for m in messages]
+
+
+def test_the_binding_is_a_robot_firmware_and_boots_latched_with_its_hello():
+    robot = Robot("can_fd", unique_id=0xDEADBEEF, build_id=0x123456)
+    assert isinstance(robot.fw, RobotFirmware)
+    assert names(robot.sent) == ["Heartbeat", "Status", "Identity"]
+    status, identity = robot.sent[1], robot.sent[2]
+    snap = robot.fw.snapshot()
+    assert snap.state is RobotState.STOPPED and snap.latch_reason is LatchReason.BOOT
+    assert (status.boot_id, status.session, status.latch_reason) == (snap.boot_id, snap.session, LatchReason.BOOT)
+    assert (identity.unique_id, identity.build_id, identity.protocol_version) == (0xDEADBEEF, 0x123456, 3)
+    # Latched from boot: an ENABLE command is answered but drives nothing until a release.
+    assert names(robot.send(Command(3, 1, (50.0, 50.0), DRIVE))) == ["SensorReport", "Odometry"]
+    assert robot.speed == [0.0, 0.0]
+    assert names(robot.release(first_seq=2)) == ["Status"] and robot.fw.state is RobotState.IDLE
+    robot.send(Command(3, 2, (50.0, 50.0), DRIVE))
+    assert robot.speed == [50.0, 50.0] and robot.fw.latch_reason is LatchReason.NONE
+
+
+@pytest.mark.parametrize("length", [0, 1, 2, 5, 17, 64, 65, 100, 200])
+def test_the_c_mac_is_keyed_blake2s_as_hashlib_computes_it(length):
+    library = c_library.load_library()
+    rng = np.random.default_rng(length)
+    for _ in range(40):
+        key, data = rng.bytes(16), rng.bytes(int(rng.integers(0, length + 1)))
+        expected = int.from_bytes(hashlib.blake2s(data, key=key, digest_size=4).digest(), "little")
+        assert library.colony_auth_tag(key, data, len(data)) == expected, (key.hex(), data.hex())
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.integers(0, 120), st.integers(-32768, 32767), st.integers(-32768, 32767),
+                          st.sampled_from([0, 1, 1, 1, 2, 3]), st.sampled_from(["command", "tick", "release", "stop"])),
+                min_size=1, max_size=60),
+       st.sampled_from(["can", "serial"]))
+def test_arbitrary_command_sequences_never_exceed_the_speed_limit_nor_the_ramp(steps, wire):
+    robot = Robot(wire, max_speed_mm_s=250, ramp_mm_s_per_ms=7)
+    previous, changed_ms, seq = [0.0, 0.0], 0, 0
+    for after_ms, left, right, flags, what in steps:
+        if what == "command":
+            seq += 1
+            robot.send(Command(3, seq & 0xFFFF, (float(left), float(right)), CommandFlags(flags)), after_ms)
+        elif what == "release":
+            robot.release(first_seq=(seq + 1) & 0xFFFF)
+        elif what == "stop":
+            robot.send(EmergencyStop(), after_ms)
         else:
-            event = None  # the timers alone
-        yield now, travel, ranges, event
+            robot.tick(after_ms)
+        speed = robot.speed
+        assert max(abs(v) for v in speed) <= 250
+        if speed != previous:
+            if speed != [0.0, 0.0]:
+                allowed = 7 * (robot.ms - changed_ms)
+                assert all(abs(a - b) <= allowed for a, b in zip(speed, previous)), (previous, speed, allowed)
+            previous, changed_ms = speed, robot.ms
+
+
+def test_random_payloads_on_the_command_id_never_drive_a_wheel_beyond_the_limit():
+    robot = Robot("can")
+    robot.release()
+    rng = np.random.default_rng(3)
+    ident = encode_can(Command(3, 1, (0.0, 0.0)))[0]
+    fastest, driven = 0.0, 0
+    for k in range(20000):
+        if k % 2:
+            data = rng.bytes(8)
+        else:  # valid frames with any speeds: the CRC passes, only the clamp stands between them and the wheels
+            speeds = rng.integers(-32768, 32768, 2).astype(float)
+            data = encode_can(Command(3, k & 0xFFFF, speeds, DRIVE))[1]
+        robot.fw.receive(CanFrame(ident, bytes(data)), k / 1000, RANGES, TRAVEL)
+        speed = np.abs(robot.fw.speed_mm_s).max()
+        fastest = max(fastest, speed)
+        driven += speed > 0
+    assert driven > 1000 and fastest == 300.0
+    counters = robot.counters
+    assert counters.speed_clamps > 1000 and counters.crc_failures > 9000
+
+
+@pytest.mark.parametrize("wire", ["can", "serial"])
+def test_a_replayed_release_or_enable_never_releases_a_latch(wire):
+    robot = Robot(wire)
+    old = [robot.unit(Release(3, robot.fw.boot_id, robot.fw.session, 1))]
+    robot.put(old[0])
+    for seq in range(1, 6):
+        old.append(robot.unit(Command(3, seq, (100.0, 100.0), DRIVE)))
+        robot.put(old[-1], after_ms=20)
+    assert robot.speed == [100.0, 100.0]
+    session = robot.fw.session
+    robot.send(EmergencyStop())
+    assert robot.fw.state is RobotState.STOPPED and robot.fw.session == session + 1
+    for unit in old * 3:  # the host's frames before the stop, over and over
+        assert [m for m in robot.put(unit) if type(m).__name__.startswith("Sensor")] == []
+        assert robot.speed == [0.0, 0.0] and robot.fw.state is RobotState.STOPPED
+    counters = robot.counters
+    assert counters.stale_releases == 3 and counters.stale_commands == 15
+    # A release of the current session does it, and only commands after first_seq count.
+    robot.release(first_seq=100)
+    robot.put(old[-1])
+    assert robot.speed == [0.0, 0.0]
+    robot.send(Command(3, 100, (80.0, 80.0), DRIVE))
+    assert robot.speed == [80.0, 80.0]
+
+
+@pytest.mark.parametrize("wire", ["can", "serial"])
+@pytest.mark.parametrize("payload", [b"", b"\x07", b"\xff", bytes(8), b"\x00\x01"], ids=["empty", "7", "255", "long", "two"])
+def test_a_stop_with_an_unknown_reason_or_length_latches_and_is_counted(wire, payload):
+    robot = Robot(wire)
+    robot.release()
+    robot.send(Command(3, 1, (50.0, 50.0), DRIVE))
+    if wire == "can":
+        unit = CanFrame(0, payload)
+    else:
+        raw = struct.pack("<BBBH", 3, 0, 0, 9) + payload
+        unit = cobs_encode(raw + crc16(raw).to_bytes(2, "big")) + b"\x00"
+    out = robot.put(unit)
+    assert robot.fw.state is RobotState.STOPPED and robot.speed == [0.0, 0.0]
+    assert names(out)[:2] == ["Heartbeat", "Status"] and out[1].latch_reason is LatchReason.EMERGENCY_STOP
+    assert robot.counters.unknown_stops == 1 and out[1].unknown_stops == 1
+    robot.send(EmergencyStop())  # a known reason: latched again, not counted
+    assert robot.counters.unknown_stops == 1
+
+
+@pytest.mark.parametrize("wire", ["can", "serial"])
+def test_a_stop_latches_in_the_receive_interrupt_with_the_ring_full(wire):
+    robot = Robot(wire)
+    robot.release()
+    robot.send(Command(3, 1, (120.0, 120.0), DRIVE))
+    robot.fw.hold_receive(True)  # the main loop is busy: nothing leaves the ring
+    for seq in range(2, 40):
+        robot.send(Command(3, seq, (120.0, 120.0), DRIVE))
+    assert robot.counters.overruns > 0 and robot.speed == [120.0, 120.0]
+    robot.send(EmergencyStop())
+    assert robot.speed == [0.0, 0.0]  # braked in the interrupt, the main loop still held
+    robot.fw.hold_receive(False)
+    out = robot.tick()
+    assert robot.fw.state is RobotState.STOPPED and robot.fw.latch_reason is LatchReason.EMERGENCY_STOP
+    assert "Status" in names(out) and robot.speed == [0.0, 0.0]
+    if wire == "can":  # 38 commands while held: 16 fit the ring, 22 were dropped and reported
+        assert (robot.counters.overruns, robot.counters.frames) == (22, 1 + 1 + 16 + 1)
+
+
+def test_a_poll_over_its_budget_does_not_kick_the_hardware_watchdog():
+    robot = Robot("can", poll_budget_ms=5)
+    robot.tick()
+    kicks, kicked_at = robot.fw.kicks, robot.fw.last_kick_s
+    assert kicks >= 1 and kicked_at == pytest.approx(robot.ms / 1000)
+    robot.fw.hang(0.006)  # a HAL call that takes 6 ms
+    robot.tick()
+    assert robot.fw.kicks == kicks and robot.fw.last_kick_s == kicked_at
+    robot.fw.hang(0.005)  # within budget
+    robot.tick()
+    assert robot.fw.kicks == kicks + 1
+
+
+def test_a_hung_hal_call_while_driving_latches_on_the_software_watchdog_too():
+    robot = Robot("can")
+    robot.release()
+    robot.send(Command(3, 1, (60.0, 60.0), DRIVE))
+    robot.fw.hang(0.5)
+    robot.tick()
+    assert robot.speed == [0.0, 0.0] and robot.fw.latch_reason is LatchReason.WATCHDOG
+    assert robot.counters.watchdog_trips == 1 and HealthFlags.WATCHDOG_TRIPPED in robot.fw.errors
 
 
 @pytest.mark.parametrize("wire", ["can_fd", "serial"])
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_the_c_firmware_sends_what_the_python_firmware_sends_step_by_step(wire, seed):
-    # Boundaries: the C clock counts whole ms, the Python one floats. A watchdog of 100.5 ms is
-    # 100 ms in C and trips after 101 ms of silence in both; heartbeats (their schedule drifts by a
-    # float's rounding) are left to the link tests, so the periodic one is 10 s away here.
-    options = dict(watchdog_s=0.1005, heartbeat_s=10.0, odometry_every=3, seed=seed)
-    python, c = MockRobotFirmware(3, **options), AsMessages(3, wire, **options)
-    assert [on_the_wire(m) for m in python.boot(0.0, TRAVEL)] == c.boot(0.0, TRAVEL)
-    kinds = set()
-    for step, (now, travel, ranges, event) in enumerate(_steps(np.random.default_rng(seed), 3000)):
-        if isinstance(event, HealthFlags):
-            python.hardware = c.hardware = event
-            expected, got = python.poll(now, travel), c.poll(now, travel)
-        elif event == "reboot":
-            expected, got = python.reboot(now, travel), c.reboot(now, travel)
-        elif event is None:
-            expected, got = python.poll(now, travel), c.poll(now, travel)
+def test_a_robot_that_requires_authentication_takes_only_fresh_authentic_frames(wire):
+    robot = Robot(wire, auth_key=KEY, require_auth=True)
+    boot, session = robot.fw.boot_id, robot.fw.session
+    robot.send(Release(3, boot, session, 1))
+    robot.send(Command(3, 1, (50.0, 50.0), DRIVE))
+    assert robot.fw.state is RobotState.STOPPED and robot.counters.unauthenticated == 2
+    wrong = secure_release(Release(3, boot, session, 1), bytes(16), boot, 10)
+    robot.send(wrong)
+    assert robot.fw.state is RobotState.STOPPED and robot.counters.unauthenticated == 3
+    robot.send(secure_release(Release(3, boot, session, 1), KEY, boot, 10))
+    assert robot.fw.state is RobotState.IDLE
+    good = secure_command(Command(3, 1, (50.0, 50.0), DRIVE), KEY, boot, 11)
+    robot.send(good)
+    assert robot.speed == [50.0, 50.0]
+    robot.send(secure_command(Command(3, 2, (90.0, 90.0), DRIVE), KEY, boot, 11))  # freshness not above the last
+    robot.send(secure_command(Command(3, 3, (90.0, 90.0), DRIVE), KEY, boot ^ 1, 12))  # signed for another boot
+    assert robot.speed == [50.0, 50.0] and robot.counters.unauthenticated == 5
+    robot.send(EmergencyStop())  # the stop needs no MAC
+    assert robot.fw.state is RobotState.STOPPED
+
+
+def test_require_auth_on_classic_can_is_refused():
+    with pytest.raises(ValueError, match="CAN FD or serial"):
+        CRobotFirmware(3, wire="can", auth_key=KEY, require_auth=True)
+
+
+@pytest.mark.parametrize("wire", ["can", "serial"])
+def test_refused_counts_match_what_was_sent(wire):
+    robot = Robot(wire)
+    robot.release()
+    rng = np.random.default_rng(5)
+    crc, length = 0, 0
+    for seq in range(1, 41):
+        message = Command(3, seq, (10.0, 10.0), DRIVE)
+        if wire == "can":
+            ident, data = encode_can(message)
+            data = bytearray(data)
+            if seq % 2:
+                data[int(rng.integers(0, 7))] ^= 1 << int(rng.integers(0, 8))
+                crc += 1
+            else:
+                data = data[:int(rng.integers(0, 8))]
+                length += 1
+            unit = CanFrame(ident, bytes(data))
         else:
-            expected, got = python.receive(event, now, ranges, travel), c.receive(event, now, ranges, travel)
-        assert [on_the_wire(m) for m in expected] == got, f"step {step} at {now:.3f} s: {event!r}"
-        assert (c.state, c.errors, c.last_command_seq, c.commands_received, c.boot_id) == (
-            python.state, python.errors, python.last_command_seq, python.commands_received, python.boot_id,
-        ), f"step {step}"
-        assert np.array_equal(c.speed_mm_s, python.speed_mm_s), f"step {step}"
-        kinds.update((type(m).__name__, getattr(m, "state", None)) for m in got)
-    # The scenario reached every kind of answer and state, so the comparison covered them.
-    states = {state for name, state in kinds if name == "Heartbeat"}
-    assert {RobotState.BOOT, RobotState.STOPPED, RobotState.FAULT, RobotState.IDLE, RobotState.RUNNING} <= states
-    assert {("SensorReport", None), ("Odometry", None)} <= kinds
+            frame = bytearray(encode_frame(message))
+            if seq % 2:
+                frame[3] ^= 0x10 if frame[3] ^ 0x10 else 0x20  # a payload byte, never to a delimiter
+                crc += 1
+            else:
+                frame = frame[:5] + b"\x00"  # cut short
+                length += 1
+            unit = bytes(frame)
+        assert robot.put(unit) == [] or wire == "serial"
+    before = robot.counters
+    assert (before.crc_failures, before.length_failures) == (crc, length)
+    assert before.frames == 1 + 40  # the release, then every damaged frame
 
 
-def test_a_command_whose_crc8_fails_is_refused_counted_and_answered_by_nothing():
-    robot = AsMessages(3, "can")
-    robot.boot(0.0, TRAVEL)
-    arbitration_id, data = encode_can(Command(3, 1, (50.0, 50.0), CLEAR))
-    bad = can.Message(arbitration_id=arbitration_id, data=data[:-1] + bytes([data[-1] ^ 0x40]), is_extended_id=False)
-    assert robot.c.receive_wire(bad, 0.01, RANGES, TRAVEL) == []
-    assert robot.frames_refused == 1 and robot.commands_received == 0 and robot.state is RobotState.STOPPED
-    other = can.Message(arbitration_id=arbitration_id + 1, data=data, is_extended_id=False)  # robot 4's id
-    assert robot.c.receive_wire(other, 0.02, RANGES, TRAVEL) == [] and robot.frames_refused == 1
-    good = can.Message(arbitration_id=arbitration_id, data=data, is_extended_id=False)
-    out = robot.c.receive_wire(good, 0.03, RANGES, TRAVEL)
-    assert [type(s.message).__name__ for s in out] == ["SensorLow", "SensorHigh", "Odometry"]
-    assert robot.state is RobotState.RUNNING and robot.speed_mm_s.tolist() == [50.0, 50.0]
-
-
-@pytest.mark.parametrize("payload", [b"", b"\x07", bytes(8)], ids=["empty", "bad reason", "long"])
-def test_any_frame_on_the_emergency_stop_identifier_latches_the_c_firmware(payload):
-    robot = AsMessages(3, "can")
-    robot.boot(0.0, TRAVEL)
-    robot.receive(Command(3, 1, (50.0, 50.0), CLEAR), 0.01, RANGES, TRAVEL)
-    assert robot.state is RobotState.RUNNING
-    out = robot.c.receive_wire(can.Message(arbitration_id=0, data=payload, is_extended_id=False), 0.02, RANGES, TRAVEL)
-    assert robot.state is RobotState.STOPPED and not robot.speed_mm_s.any()
-    assert [type(s.message) for s in out] == [Heartbeat] and out[0].message.state is RobotState.STOPPED
-
-
-def test_serial_bytes_in_any_chunking_and_garbage_reach_the_c_decoder_as_frames():
-    robot = AsMessages(3, "serial")
-    robot.boot(0.0, TRAVEL)
-    stream = b"\x13\x37\x00" + encode_frame(Command(3, 7, (20.0, -20.0), CLEAR)) + b"\x01" * 300 + b"\x00"
-    stream += encode_frame(Command(5, 8, (1.0, 1.0), CLEAR)) + encode_frame(Command(3, 9, (30.0, 30.0)))
-    sent = []
-    for start in range(0, len(stream), 5):
-        sent += robot.c.receive_wire(stream[start:start + 5], 0.01, RANGES, TRAVEL)
-    reports = [s.message for s in sent if type(s.message) is SensorReport]
-    assert [r.seq for r in reports] == [7, 9]  # robot 5's frame is another robot's on a shared line
-    assert robot.speed_mm_s.tolist() == [30.0, 30.0]
-    assert robot.frames_refused == 2  # the garbage and the overlong run, each one frame
-    assert all(s.wire.endswith(b"\x00") and b"\x00" not in s.wire[:-1] for s in sent)
-
-
-def test_a_motor_fault_holds_the_c_firmware_in_fault_until_cleared_with_the_fault_gone():
-    robot = AsMessages(3, "can_fd")
-    robot.boot(0.0, TRAVEL)
-    robot.receive(Command(3, 1, (50.0, 50.0), CLEAR), 0.01, RANGES, TRAVEL)
-    robot.hardware = HealthFlags.MOTOR_FAULT
-    (beat,) = robot.poll(0.02, TRAVEL)
-    assert beat.state is RobotState.FAULT and beat.errors == HealthFlags.MOTOR_FAULT and not robot.speed_mm_s.any()
-    for seq, flags in ((2, CommandFlags.ENABLE), (3, CLEAR)):  # neither drives while the fault is there
-        report, _ = robot.receive(Command(3, seq, (50.0, 50.0), flags), 0.02 + seq / 100, RANGES, TRAVEL)
-        assert report.status == SensorStatus.FAULT and robot.state is RobotState.FAULT and not robot.speed_mm_s.any()
-    robot.hardware = HealthFlags(0)
-    report, _ = robot.receive(Command(3, 4, (50.0, 50.0), CommandFlags.ENABLE), 0.07, RANGES, TRAVEL)
-    assert robot.state is RobotState.FAULT  # a mended motor still needs CLEAR_FAULTS
-    report, odometry = robot.receive(Command(3, 5, (50.0, 50.0), CLEAR), 0.08, RANGES, TRAVEL)
-    assert report.status == SensorStatus.MOTORS_ENABLED and robot.state is RobotState.RUNNING
-    assert type(odometry) is Odometry and odometry.seq == 5
+def test_status_identity_and_counters_follow_every_status_every_th_heartbeat():
+    robot = Robot("can_fd", status_every=3, heartbeat_s=0.05)
+    robot.release()
+    robot.send(Command(3, 1, (0.0, 0.0), CommandFlags(0)))  # released, idle
+    beats = []
+    for _ in range(7):
+        beats.append(names(robot.tick(after_ms=50)))
+    periodic = ["Heartbeat", "Status", "Identity", "ReceiveCounters", "SafetyCounters"]
+    assert sorted(beats).count(periodic) == 2 and ["Heartbeat"] in beats
 
 
 def test_range_codes_follow_the_python_firmware():
@@ -205,7 +326,8 @@ def test_a_missing_compiler_or_library_is_a_clear_error(monkeypatch, tmp_path):
         c_library.library_path()
 
 
-@pytest.mark.parametrize("option", [dict(watchdog_s=70.0), dict(heartbeat_s=0.0001), dict(odometry_every=0)])
+@pytest.mark.parametrize("option", [dict(watchdog_s=70.0), dict(heartbeat_s=0.0001), dict(odometry_every=0),
+                                    dict(max_speed_mm_s=40000), dict(ramp_mm_s_per_ms=0), dict(auth_key=b"short")])
 def test_settings_the_c_firmware_cannot_hold_are_refused(option):
     with pytest.raises(ValueError, match="CRobotFirmware"):
         CRobotFirmware(3, **option)
