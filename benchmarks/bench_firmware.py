@@ -9,7 +9,8 @@ Prints, quiet and beside ``--neighbours`` CPU-bound processes (default 1):
   firmware (through ctypes): the unthrottled cycle rate, and at 50 Hz the reply time of a cycle
   (commands out to the last report in, ``CycleResult.elapsed_s``) at p50 and p99.
 
-Run: ``python benchmarks/bench_firmware.py`` (``--quick`` for short runs; ``--neighbours K``).
+Run: ``python benchmarks/bench_firmware.py`` (``--quick`` for short runs; ``--neighbours K``;
+``--commands-only`` for the per-command figures alone).
 """
 
 from __future__ import annotations
@@ -43,7 +44,7 @@ def build_harness(folder: Path) -> Path:
         raise SystemExit("bench_firmware needs a C compiler (cc or gcc)")
     binary = folder / "harness"
     subprocess.run([compiler, *WARNINGS, "-O2", f"-I{C_DIR}", str(HARNESS), str(C_DIR / "colony_firmware.c"),
-                    str(C_DIR / "colony_protocol.c"), "-o", str(binary)], check=True)
+                    str(C_DIR / "colony_auth.c"), str(C_DIR / "colony_protocol.c"), "-o", str(binary)], check=True)
     return binary
 
 
@@ -73,6 +74,7 @@ def colony_run(firmware: str, wire: str, cycles: int, period_s: float | None) ->
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="short runs")
+    parser.add_argument("--commands-only", action="store_true", help="only the C firmware's per-command handling time")
     add_arguments(parser)
     args = parser.parse_args(argv)
     count = args.neighbours
@@ -85,6 +87,8 @@ def main(argv: list[str] | None = None) -> int:
         for wire in ("can", "serial"):
             quiet, loaded = quiet_and_loaded(lambda: command_ns(binary, wire), count)
             print(row(f"{wire}", quiet, loaded, "ns"))
+        if args.commands_only:
+            return 0
         print()
         print(f"8 mock robots (fixed ranges), {free} cycles unthrottled, {paced} at 50 Hz")
         print(columns(count))
