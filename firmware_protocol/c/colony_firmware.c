@@ -377,6 +377,7 @@ void colony_fw_default_config(colony_fw_config_t *config, uint8_t robot_id, colo
 
 int colony_fw_init(colony_firmware_t *fw, const colony_hal_t *hal, const colony_fw_config_t *config)
 {
+    unsigned i;
     if (config->robot_id < 1u || config->robot_id > COLONY_MAX_ROBOT_ID || config->watchdog_ms == 0u ||
         config->heartbeat_ms == 0u || config->odometry_every == 0u || config->status_every == 0u ||
         config->max_speed_mm_s == 0u || config->max_speed_mm_s > MAX_SPEED_LIMIT ||
@@ -393,6 +394,12 @@ int colony_fw_init(colony_firmware_t *fw, const colony_hal_t *hal, const colony_
     memset(fw, 0, sizeof *fw);
     fw->hal = *hal;
     fw->config = *config;
+    for (i = 0u; i < COLONY_AUTH_KEY_BYTES; ++i) {
+        fw->has_key = (uint8_t)(fw->has_key | (config->auth_key[i] != 0u));
+    }
+    if (config->require_auth && !fw->has_key) {
+        return COLONY_ERR_INVALID;
+    }
     fw->state = COLONY_ROBOT_STATE_BOOT;
     return COLONY_OK;
 }
@@ -424,13 +431,14 @@ void colony_fw_boot(colony_firmware_t *fw)
     fw->last_freshness = 0u;
     fw->commands_received = 0u;
     fw->odometry_countdown = fw->config.odometry_every;
-    fw->status_countdown = fw->config.status_every;
+    fw->status_countdown = 1u; /* the hello carries Status, Identity and both counters */
     fw->rx_length = 0u;
     fw->rx_overflow = 0u;
     fw->hal.read_odometry(fw->hal.context, fw->travel_at_boot);
     brake(fw);
-    send_heartbeat(fw, COLONY_ROBOT_STATE_BOOT); /* the hello, with Status and Identity */
+    send_heartbeat(fw, COLONY_ROBOT_STATE_BOOT); /* the hello, with Status, Identity and the counters */
     check_health(fw);
+    check_stop_input(fw);
 }
 
 void colony_fw_poll(colony_firmware_t *fw)
@@ -526,6 +534,7 @@ static void on_command(colony_firmware_t *fw, const colony_command_t *command)
     fw->newest_seq = command->seq;
     fw->has_seq = 1u;
     check_health(fw);
+    check_stop_input(fw);
     ++fw->commands_received;
     if (!colony_fw_latched(fw)) {
         if (command->flags & COLONY_COMMAND_FLAGS_STOP) {
@@ -545,6 +554,7 @@ static void on_command(colony_firmware_t *fw, const colony_command_t *command)
 static void on_release(colony_firmware_t *fw, const colony_release_t *release)
 {
     check_health(fw);
+    check_stop_input(fw);
     if (!colony_fw_latched(fw)) {
         /* a Release acts only on a latch */
     } else if (fw->hal.read_stop_input != NULL && fw->hal.read_stop_input(fw->hal.context)) {
@@ -592,7 +602,8 @@ static int authentic(colony_firmware_t *fw, unsigned kind, const uint8_t *payloa
     signed_bytes[2] = (uint8_t)(fw->boot_id & 0xFFu);
     signed_bytes[3] = (uint8_t)(fw->boot_id >> 8);
     memcpy(signed_bytes + 4u, payload, SIGNED_BYTES);
-    if (colony_auth_tag(fw->config.auth_key, signed_bytes, sizeof signed_bytes) != mac || freshness <= fw->last_freshness) {
+    if (!fw->has_key || freshness <= fw->last_freshness ||
+        colony_auth_tag(fw->config.auth_key, signed_bytes, sizeof signed_bytes) != mac) {
         ++fw->counters.unauthenticated;
         return 0;
     }
@@ -604,20 +615,20 @@ static int authentic(colony_firmware_t *fw, unsigned kind, const uint8_t *payloa
 static void on_payload(colony_firmware_t *fw, unsigned kind, const uint8_t *payload, size_t length)
 {
     int status;
-    if (fw->config.require_auth && (kind == COLONY_KIND_COMMAND || kind == COLONY_KIND_RELEASE)) {
-        ++fw->counters.unauthenticated;
-        return;
-    }
     if (kind == COLONY_KIND_COMMAND) {
         colony_command_t command;
         status = colony_command_unpack(&command, fw->config.robot_id, payload, length);
-        if (status == COLONY_OK) {
+        if (status == COLONY_OK && fw->config.require_auth) {
+            ++fw->counters.unauthenticated; /* it checks out, but only a SecureCommand counts */
+        } else if (status == COLONY_OK) {
             on_command(fw, &command);
         }
     } else if (kind == COLONY_KIND_RELEASE) {
         colony_release_t release;
         status = colony_release_unpack(&release, fw->config.robot_id, payload, length);
-        if (status == COLONY_OK) {
+        if (status == COLONY_OK && fw->config.require_auth) {
+            ++fw->counters.unauthenticated;
+        } else if (status == COLONY_OK) {
             on_release(fw, &release);
         }
     } else if (kind == COLONY_KIND_SECURE_COMMAND) {
@@ -658,7 +669,6 @@ static int host_to_robot(unsigned kind)
 void colony_fw_on_can(colony_firmware_t *fw, uint16_t id, const uint8_t *data, uint8_t length, int fd)
 {
     unsigned kind = (unsigned)id >> COLONY_ROBOT_ID_BITS;
-    (void)fd;
     if (!fw->booted) {
         return;
     }
@@ -673,6 +683,10 @@ void colony_fw_on_can(colony_firmware_t *fw, uint16_t id, const uint8_t *data, u
         return; /* another robot's frame, or a robot-to-host frame */
     }
     ++fw->counters.frames;
+    if (!fd && (kind == COLONY_KIND_SECURE_COMMAND || kind == COLONY_KIND_SECURE_RELEASE)) {
+        ++fw->counters.length_failures; /* 16 bytes: CAN FD only */
+        return;
+    }
     on_payload(fw, kind, data, length);
 }
 
@@ -703,30 +717,43 @@ static int serial_stop(uint8_t robot_id, const uint8_t *encoded, size_t length, 
     return 1;
 }
 
+/* One serial frame (delimiter excluded, at most COLONY_MAX_FRAME bytes): COBS and CRC-16 first
+ * (a frame that fails them has no known address: every robot on the line counts it), then the
+ * stop, then the address, the protocol version and the payload (this robot's frames only). */
 static void on_frame(colony_firmware_t *fw, const uint8_t *encoded, size_t length)
 {
-    colony_frame_t frame;
-    size_t stop_length;
-    uint8_t reason;
-    int status;
-    int stop = serial_stop(fw->config.robot_id, encoded, length, &stop_length, &reason);
-    if (stop != 0) {
-        if (stop > 0 && !fw->isr.serial_used) { /* else the interrupt took it */
+    uint8_t raw[RAW_FRAME];
+    int decoded = colony_cobs_decode(raw, sizeof raw, encoded, length);
+    size_t body;
+    unsigned kind;
+    if (decoded < (int)(COLONY_FRAME_HEADER + COLONY_FRAME_CRC)) {
+        ++fw->counters.frames; /* malformed COBS, or shorter than a header and CRC */
+        ++fw->counters.length_failures;
+        return;
+    }
+    body = (size_t)decoded - COLONY_FRAME_CRC;
+    if (colony_crc16(raw, body, 0xFFFFu) != (uint16_t)((raw[body] << 8) | raw[body + 1u])) {
+        ++fw->counters.frames;
+        ++fw->counters.crc_failures;
+        return;
+    }
+    kind = raw[1];
+    if (kind == COLONY_KIND_EMERGENCY_STOP && (raw[2] == COLONY_BROADCAST_ID || raw[2] == fw->config.robot_id)) {
+        if (!fw->isr.serial_used) { /* else the interrupt took it */
             ++fw->counters.frames;
-            on_emergency_stop(fw, stop_length, reason);
+            on_emergency_stop(fw, body - COLONY_FRAME_HEADER, body > COLONY_FRAME_HEADER ? raw[COLONY_FRAME_HEADER] : 0u);
         }
         return;
     }
-    status = colony_frame_decode(&frame, encoded, length);
-    if (status == COLONY_OK && frame.robot_id != fw->config.robot_id) {
-        return; /* another robot's frame on a shared line */
+    if (raw[2] != fw->config.robot_id || !host_to_robot(kind)) {
+        return; /* another robot's frame on a shared line, or a robot-to-host frame */
     }
     ++fw->counters.frames;
-    if (status != COLONY_OK) {
-        refused(fw, status);
+    if (raw[0] != COLONY_PROTOCOL_VERSION) {
+        ++fw->counters.length_failures;
         return;
     }
-    on_payload(fw, frame.kind, frame.payload, frame.length);
+    on_payload(fw, kind, raw + COLONY_FRAME_HEADER, body - COLONY_FRAME_HEADER);
 }
 
 void colony_fw_on_serial(colony_firmware_t *fw, const uint8_t *bytes, size_t length)
@@ -740,8 +767,7 @@ void colony_fw_on_serial(colony_firmware_t *fw, const uint8_t *bytes, size_t len
         uint8_t byte = bytes[i];
         if (byte == 0u) {
             if (fw->rx_overflow) {
-                ++fw->counters.frames;
-                ++fw->counters.overruns;
+                ++fw->counters.overruns; /* never received whole: not a frame */
             } else if (fw->rx_length > 0u) {
                 on_frame(fw, fw->rx, fw->rx_length);
             }

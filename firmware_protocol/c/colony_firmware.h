@@ -175,6 +175,7 @@ typedef struct {
     uint8_t bus_error;          /* BUS_ERROR seen since the last heartbeat */
     uint8_t hardware;           /* the last read_health */
     uint8_t has_seq;            /* newest_seq holds a command's seq */
+    uint8_t has_key;            /* config.auth_key is not all zeros */
     uint16_t boot_id;
     uint16_t session;
     uint16_t boots;

@@ -134,6 +134,7 @@ def load_library(path: Path | None = None) -> ctypes.CDLL:
         "colony_fw_poll": (None, [p]),
         "colony_fw_on_can": (None, [p, u16, c.c_char_p, u8, c.c_int]),
         "colony_fw_on_serial": (None, [p, c.c_char_p, c.c_size_t]),
+        "colony_fw_note_overrun": (None, [p, u32]),
         "colony_auth_tag": (u32, [c.c_char_p, c.c_char_p, c.c_size_t]),
     }
     for name, (result, arguments) in signatures.items():

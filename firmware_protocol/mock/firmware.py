@@ -65,7 +65,7 @@ from firmware_protocol.wire.messages import (
     RANGE_BITS, Command, Heartbeat, Identity, Message, Odometry, ReceiveCounters, Release, SafetyCounters,
     SecureCommand, SecureRelease, SensorReport, Status,
 )
-from firmware_protocol.wire.schema import MAX_ROBOT_ID, RANGE_COUNT, RANGE_MAX_MM, is_robot_id
+from firmware_protocol.wire.schema import MAX_ROBOT_ID, PROTOCOL_VERSION, RANGE_COUNT, RANGE_MAX_MM, is_robot_id
 from firmware_protocol.wire.serial_frame import CRC_LENGTH, HEADER_LENGTH, MAX_FRAME_LENGTH, encode_frame
 from firmware_protocol.wire.vocabulary import (
     CommandFlags, HealthFlags, LatchReason, MessageKind, RobotState, SensorStatus, StopReason,
@@ -329,7 +329,7 @@ class MockRobotFirmware:
         if robot_id != self.robot_id or kind not in _HOST_KINDS:
             return
         self._counts["frames"] += 1
-        if version != self.settings.protocol_version:
+        if version != PROTOCOL_VERSION:  # what this codec speaks, whatever its heartbeats claim
             self._counts["length_failures"] += 1
             return
         try:
@@ -399,6 +399,7 @@ class MockRobotFirmware:
             out.append(Odometry(self.robot_id, seq, np.asarray(travel, dtype=np.float64) - self._travel_at_boot))
 
     def _on_release(self, release: Release, out: list[Message]) -> None:
+        self._check_inputs(out)
         if self.latched and not self.stop_input:
             if release.boot_id != self.boot_id or release.session != self.session:
                 self._counts["stale_releases"] += 1
@@ -431,9 +432,7 @@ class MockRobotFirmware:
         return out
 
     def _check_inputs(self, out: list[Message]) -> None:
-        """Read the stop input and the hardware's health: latch, FAULT, or a heartbeat at once for a new flag."""
-        if self.stop_input:
-            self._latch(LatchReason.STOP_INPUT, out)
+        """Read the hardware's health, then the stop input: FAULT, a heartbeat at once for a new flag, latch."""
         before = self.errors
         if HealthFlags.BUS_ERROR in self.hardware:
             self._bus_error = True
@@ -442,6 +441,8 @@ class MockRobotFirmware:
             self._latch(LatchReason.MOTOR_FAULT, out)
         elif self.errors & ~before & _NEW_FLAGS:
             self._heartbeat(out)
+        if self.stop_input:
+            self._latch(LatchReason.STOP_INPUT, out)
 
     def _latch(self, reason: LatchReason, out: list[Message], *, always_tell: bool = False) -> None:
         state = RobotState.FAULT if reason is LatchReason.MOTOR_FAULT or self.state is RobotState.FAULT else RobotState.STOPPED

@@ -14,7 +14,7 @@ from types import MappingProxyType
 
 import numpy as np
 
-from firmware_protocol.errors import SettingError, UsageError
+from firmware_protocol.errors import SettingError
 from firmware_protocol.mock.firmware import MockRobotFirmware
 from firmware_protocol.mock.robot_firmware import RobotFirmware
 from firmware_protocol.mock.settings import FirmwareSettings
@@ -39,11 +39,6 @@ class FirmwareKind:
 def _make_c(robot_id: int, settings: FirmwareSettings, *, seed: np.random.SeedSequence, unique_id: int, wire: str):
     from firmware_protocol.mock.c_firmware import CRobotFirmware
 
-    if not hasattr(CRobotFirmware, "tick"):
-        raise UsageError(
-            "the C binding (firmware_protocol/mock/c_firmware.py) does not implement RobotFirmware yet "
-            "(boot/receive/tick with wire units, settings=FirmwareSettings): it lands with branch 23-c"
-        )
     return CRobotFirmware(robot_id, settings, seed=seed, unique_id=unique_id, wire=wire)
 
 

@@ -18,7 +18,7 @@ poll_budget_ms         1..65535                    5            a poll longer th
 build_id               0..2**24-1                  0            the firmware build (Identity)
 protocol_version       0..255                      3            what its heartbeats claim
 schema_hash            0..65535                    SCHEMA_HASH  what its heartbeats claim
-auth_key               None or 16 bytes            None         the key of SecureCommand/SecureRelease
+auth_key               None or 16 bytes, not 0s    None         the key of SecureCommand/SecureRelease
 require_auth           bool                        False        ignore unauthenticated commands
 =====================  ==========================  ===========  =============================
 """
@@ -119,6 +119,8 @@ def _validate(settings: FirmwareSettings, owner: str) -> None:
     if key is not None:
         if not isinstance(key, (bytes, bytearray)) or len(key) != KEY_BYTES:
             raise SettingError(f"{owner}.auth_key must be None or {KEY_BYTES} bytes, got {key!r:.40}")
+        if not any(key):
+            raise SettingError(f"{owner}.auth_key of all zeros is no key (the C firmware's default); pass None")
         object.__setattr__(settings, "auth_key", bytes(key))
     if type(settings.require_auth) is not bool:
         raise SettingError(f"{owner}.require_auth must be a bool, got {settings.require_auth!r}")

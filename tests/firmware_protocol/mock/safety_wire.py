@@ -137,10 +137,14 @@ class Wire:
             for arbitration_id, data in units:
                 self.bus.send(can.Message(arbitration_id=arbitration_id, data=bytes(data), is_extended_id=False))
         else:
-            data = b"".join(units)
-            view = memoryview(data)
-            while view:
-                view = view[os.write(self.fd, view[:1024]):]
+            import select
+
+            view = memoryview(b"".join(units))
+            deadline = time.monotonic() + WAIT_S
+            while view:  # a mock whose I/O thread died reads nothing: fail, do not block for ever
+                assert self.mock.failure is None and time.monotonic() < deadline, self.mock.failure
+                if select.select([], [self.fd], [], 0.05)[1]:
+                    view = view[os.write(self.fd, view[:1024]):]
 
     def message(self, *messages: Message) -> None:
         self.send(*(self.unit(m) for m in messages))

@@ -83,7 +83,7 @@ def names(messages):
 def test_the_binding_is_a_robot_firmware_and_boots_latched_with_its_hello():
     robot = Robot("can_fd", unique_id=0xDEADBEEF, build_id=0x123456)
     assert isinstance(robot.fw, RobotFirmware)
-    assert names(robot.sent) == ["Heartbeat", "Status", "Identity"]
+    assert names(robot.sent) == ["Heartbeat", "Status", "Identity", "ReceiveCounters", "SafetyCounters"]
     status, identity = robot.sent[1], robot.sent[2]
     snap = robot.fw.snapshot()
     assert snap.state is RobotState.STOPPED and snap.latch_reason is LatchReason.BOOT

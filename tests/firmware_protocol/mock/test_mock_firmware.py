@@ -146,7 +146,9 @@ def test_classic_can_halves_the_report_and_refuses_require_auth():
     out = send(fw, Command(3, 1, (0.0, 0.0), CommandFlags(0)), 0.01)
     assert [type(m) for m in out][:2] == [SensorLow, SensorHigh]
     with pytest.raises(ValueError, match="CAN FD or serial"):
-        MockRobotFirmware(3, auth_key=bytes(16), require_auth=True, wire="can")
+        MockRobotFirmware(3, auth_key=bytes(range(16)), require_auth=True, wire="can")
+    with pytest.raises(ValueError, match="all zeros is no key"):
+        MockRobotFirmware(3, auth_key=bytes(16))
 
 
 @pytest.mark.parametrize("name, value", [("max_speed_mm_s", 0), ("ramp_mm_s_per_ms", 1 << 15), ("status_every", 256),

@@ -19,25 +19,11 @@ from firmware_protocol.wire.vocabulary import CommandFlags, LatchReason, Message
 from safety_wire import STOP_ID, RecordingPhysics, Wire, eventually, serial_frame, with_crc8
 
 
-def _c_ready() -> bool:
-    from firmware_protocol.mock.c_firmware import CRobotFirmware
-
-    return hasattr(CRobotFirmware, "tick")
-
-
-FIRMWARE_PARAMS = [
-    pytest.param(name, marks=pytest.mark.skipif(
-        name == "c" and not _c_ready(),
-        reason="waits for branch 23-c: CRobotFirmware implementing RobotFirmware (wire units, tick, snapshot, "
-               "FirmwareSettings, last_kick_s, stop_input)",
-    ))
-    for name in FIRMWARES
-]
 LIMIT = 300
 ROBOT = 3
 
 
-@pytest.fixture(params=FIRMWARE_PARAMS)
+@pytest.fixture(params=FIRMWARES)
 def firmware(request):
     if request.param == "c":
         request.getfixturevalue("c_firmware_library")
@@ -230,8 +216,6 @@ def test_corrupt_frames_reach_the_firmware_and_its_refusals_match_what_was_sent(
 
 
 def test_unauthenticated_commands_are_refused_and_counted(firmware):
-    if firmware == "c":
-        pytest.skip("waits for branch 23-c")
     key = bytes(range(16))
     mock = MockColony(RecordingPhysics(), firmware=firmware, auth_key=key, require_auth=True, watchdog_s=5.0)
     with pytest.raises(ValueError, match="CAN FD or serial"):
