@@ -568,6 +568,7 @@ static void on_release(colony_firmware_t *fw, const colony_release_t *release)
             fw->latch_reason = COLONY_LATCH_NONE;
             fw->newest_seq = (uint16_t)(release->first_seq - 1u);
             fw->has_seq = 1u;
+            brake(fw); /* the wheels are held at zero now: the ramp's clock starts here */
         }
     }
     send_status(fw);
@@ -672,7 +673,8 @@ void colony_fw_on_can(colony_firmware_t *fw, uint16_t id, const uint8_t *data, u
     if (!fw->booted) {
         return;
     }
-    colony_fw_service(fw);
+    /* No colony_fw_service here: frames queued before a stop the interrupt latched are older
+     * than it and are handled first (the wheels stay braked meanwhile); poll then latches. */
     if (id == COLONY_CAN_ID(COLONY_KIND_EMERGENCY_STOP, COLONY_BROADCAST_ID)) {
         /* Whatever its payload: a stop is always safe. */
         ++fw->counters.frames;
@@ -739,9 +741,14 @@ static void on_frame(colony_firmware_t *fw, const uint8_t *encoded, size_t lengt
     }
     kind = raw[1];
     if (kind == COLONY_KIND_EMERGENCY_STOP && (raw[2] == COLONY_BROADCAST_ID || raw[2] == fw->config.robot_id)) {
-        if (!fw->isr.serial_used) { /* else the interrupt took it */
+        if (!fw->isr.serial_used) {
             ++fw->counters.frames;
             on_emergency_stop(fw, body - COLONY_FRAME_HEADER, body > COLONY_FRAME_HEADER ? raw[COLONY_FRAME_HEADER] : 0u);
+        } else { /* the interrupt braked and counted it; latch here, in the stream's order */
+            if (isr_stop_pending(fw)) {
+                ++fw->isr_stops_taken;
+            }
+            latch_and_tell(fw, COLONY_LATCH_EMERGENCY_STOP);
         }
         return;
     }
@@ -762,8 +769,7 @@ void colony_fw_on_serial(colony_firmware_t *fw, const uint8_t *bytes, size_t len
     if (!fw->booted) {
         return;
     }
-    colony_fw_service(fw);
-    for (i = 0u; i < length; ++i) {
+    for (i = 0u; i < length; ++i) { /* no colony_fw_service first: see colony_fw_on_can */
         uint8_t byte = bytes[i];
         if (byte == 0u) {
             if (fw->rx_overflow) {

@@ -207,7 +207,9 @@ void colony_fw_boot(colony_firmware_t *fw);
  * the hardware watchdog's kick if the poll took at most poll_budget_ms. Call every ms or two. */
 void colony_fw_poll(colony_firmware_t *fw);
 /* The bookkeeping of stops the interrupt entry points latched (latch reason, session, Heartbeat
- * and Status); poll and on_can/on_serial do it first, a main loop may call it sooner. */
+ * and Status); poll does it first. A main loop calls it (or poll) after it has handed the frames
+ * queued before the stop to on_can/on_serial, never before: those frames are older than the stop
+ * (a Release among them must not undo it). Until then the wheels stay braked. */
 void colony_fw_service(colony_firmware_t *fw);
 /* One received CAN frame (any identifier: only this robot's frames and the emergency stop act). */
 void colony_fw_on_can(colony_firmware_t *fw, uint16_t id, const uint8_t *data, uint8_t length, int fd);
@@ -215,13 +217,14 @@ void colony_fw_on_can(colony_firmware_t *fw, uint16_t id, const uint8_t *data, u
 void colony_fw_on_serial(colony_firmware_t *fw, const uint8_t *bytes, size_t length);
 
 /* Interrupt-safe entry points. They touch only fw->isr and hal.set_wheels(0, 0). */
-/* Brake at once; the next poll/on_* latches (EMERGENCY_STOP) and tells the host. */
+/* Brake at once; the next poll (or colony_fw_service) latches (EMERGENCY_STOP) and tells the host. */
 void colony_fw_stop_from_isr(colony_firmware_t *fw);
 /* For every received CAN frame, before it is queued: 1 if it was an emergency stop (braked and
  * latched: it need not be queued), else 0 (queue it for colony_fw_on_can). */
 int colony_fw_can_isr(colony_firmware_t *fw, uint16_t id, const uint8_t *data, uint8_t length);
-/* For every received serial chunk, before it is queued: finds stop frames in the stream (the
- * main path then leaves stop frames to it). */
+/* For every received serial chunk, before it is queued: finds stop frames in the stream and
+ * brakes (the main path, meeting each stop frame later, latches there, in the stream's order,
+ * without counting it again). */
 void colony_fw_serial_isr(colony_firmware_t *fw, const uint8_t *bytes, size_t length);
 /* The HAL's receive queue dropped `frames` frames. */
 void colony_fw_note_overrun(colony_firmware_t *fw, uint32_t frames);

@@ -93,7 +93,7 @@ def test_the_binding_is_a_robot_firmware_and_boots_latched_with_its_hello():
     assert names(robot.send(Command(3, 1, (50.0, 50.0), DRIVE))) == ["SensorReport", "Odometry"]
     assert robot.speed == [0.0, 0.0]
     assert names(robot.release(first_seq=2)) == ["Status"] and robot.fw.state is RobotState.IDLE
-    robot.send(Command(3, 2, (50.0, 50.0), DRIVE))
+    robot.send(Command(3, 2, (50.0, 50.0), DRIVE), after_ms=5)  # the ramp's clock starts at the release
     assert robot.speed == [50.0, 50.0] and robot.fw.latch_reason is LatchReason.NONE
 
 
@@ -176,7 +176,7 @@ def test_a_replayed_release_or_enable_never_releases_a_latch(wire):
     robot.release(first_seq=100)
     robot.put(old[-1])
     assert robot.speed == [0.0, 0.0]
-    robot.send(Command(3, 100, (80.0, 80.0), DRIVE))
+    robot.send(Command(3, 100, (80.0, 80.0), DRIVE), after_ms=5)
     assert robot.speed == [80.0, 80.0]
 
 
@@ -218,6 +218,20 @@ def test_a_stop_latches_in_the_receive_interrupt_with_the_ring_full(wire):
         assert (robot.counters.overruns, robot.counters.frames) == (22, 1 + 1 + 16 + 1)
 
 
+@pytest.mark.parametrize("wire", ["can", "serial"])
+def test_a_release_queued_before_a_stop_does_not_undo_it(wire):
+    robot = Robot(wire)
+    robot.fw.hold_receive(True)  # the main loop is busy: the release and command wait in the ring
+    robot.release(first_seq=1)
+    robot.send(Command(3, 1, (120.0, 120.0), DRIVE))
+    robot.send(EmergencyStop())  # braked in the interrupt, ahead of the frames queued before it
+    assert robot.speed == [0.0, 0.0]
+    robot.fw.hold_receive(False)
+    robot.tick()
+    assert robot.fw.state is RobotState.STOPPED and robot.fw.latch_reason is LatchReason.EMERGENCY_STOP
+    assert robot.speed == [0.0, 0.0]
+
+
 def test_a_poll_over_its_budget_does_not_kick_the_hardware_watchdog():
     robot = Robot("can", poll_budget_ms=5)
     robot.tick()
@@ -254,7 +268,7 @@ def test_a_robot_that_requires_authentication_takes_only_fresh_authentic_frames(
     robot.send(secure_release(Release(3, boot, session, 1), KEY, boot, 10))
     assert robot.fw.state is RobotState.IDLE
     good = secure_command(Command(3, 1, (50.0, 50.0), DRIVE), KEY, boot, 11)
-    robot.send(good)
+    robot.send(good, after_ms=5)
     assert robot.speed == [50.0, 50.0]
     robot.send(secure_command(Command(3, 2, (90.0, 90.0), DRIVE), KEY, boot, 11))  # freshness not above the last
     robot.send(secure_command(Command(3, 3, (90.0, 90.0), DRIVE), KEY, boot ^ 1, 12))  # signed for another boot
