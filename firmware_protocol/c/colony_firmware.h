@@ -6,30 +6,62 @@
  * frame or serial bytes; optionally a hardware watchdog and a stop input) and calls:
  *
  *     colony_fw_init(&fw, &hal, &config);   once (refuses a wrong configuration)
- *     colony_fw_boot(&fw);                   at power-up (hello: Heartbeat, Status, Identity)
+ *     colony_fw_boot(&fw);                   at power-up (hello: Heartbeat, Status, Identity, counters)
  *     colony_fw_can_isr(&fw, ...)            in the CAN receive interrupt, before any queue:
  *                                            an emergency stop brakes and latches there
  *     colony_fw_serial_isr(&fw, bytes, n)    likewise in the UART receive interrupt
  *     colony_fw_on_can(&fw, ...)             from the main loop, for every other CAN frame, or
  *     colony_fw_on_serial(&fw, bytes, n)     for every chunk of serial bytes received
- *     colony_fw_poll(&fw);                   at least every millisecond or two: stops, health,
+ *     colony_fw_poll(&fw);                   after the queued frames, every ms or two: stops, health,
  *                                            stop input, watchdog, ramp, heartbeats; kicks the
  *                                            hardware watchdog when it finished within budget
  *
- * The rules (docs/bridge.md, "Robot firmware"; notes of issue 23) are those of the Python mock
- * firmware, firmware_protocol/mock/firmware.py, and the mock colony runs this code in its place:
+ * The rules, numbered as in the design of issue 23, are those of the Python mock firmware
+ * (firmware_protocol/mock/firmware.py has the same list; docs/bridge.md explains them), and the
+ * mock colony runs this code in its place; a test feeds both the same frames and compares:
  *
- * - Boot: new boot id and session, odometry from zero, wheels off, latched (reason BOOT).
- * - Latched (STOPPED or FAULT): wheels at zero; only a Release carrying the current boot id and
- *   session leaves it (a FAULT only once the hardware no longer reports MOTOR_FAULT). The session
- *   goes up by one at every latch from a released state, so no frame sent before it can release.
- * - A command is taken only if its seq is newer than the newest taken (stale ones are counted,
- *   not answered); it is clamped to max_speed_mm_s and ramped at ramp_mm_s_per_ms; braking to
- *   zero (stop, latch, fault, watchdog, no ENABLE) is immediate.
- * - Every command taken is answered by a sensor report of its seq (two halves on classic CAN),
- *   obeyed or not, and every odometry_every-th by an odometry of the same seq.
- * - Watchdog: RUNNING with no obeyed command for watchdog_ms brakes and latches (WATCHDOG).
- * - With require_auth only SecureCommand/SecureRelease count, with a valid MAC and freshness.
+ * - Boot: new boot id and session, odometry from zero, wheels off, latched (BOOT); the hello is
+ *   Heartbeat (state BOOT), Status, Identity, ReceiveCounters, SafetyCounters.
+ * - 1 Emergency stop: CAN id 0 any length; serial kind 0 to robot 0 or this robot whose CRC-16
+ *   checks, any version and length. It latches (EMERGENCY_STOP); unknown_stops when the payload
+ *   is not one byte of a StopReason. Heartbeat, Status, Identity at every stop. The interrupt
+ *   entry points brake at once; the bookkeeping follows in the stream's order (see below).
+ * - Latched (STOPPED or FAULT): wheels at zero. The session goes up by one at every latch from a
+ *   released state, so no frame sent before it can release.
+ * - 2 Command: taken only if its seq is newer than the newest taken (stale ones are counted,
+ *   not answered); every command taken is answered by a sensor report of its seq (two halves on
+ *   classic CAN), obeyed or not, and every odometry_every-th by an odometry. Clamped to
+ *   max_speed_mm_s (speed_clamps).
+ * - 3 Ramp: ramp_mm_s_per_ms times the ms since the last ramp update (at most watchdog_ms); an
+ *   update is an obeyed command, a poll's step, or a brake, an accepted Release included.
+ *   Braking to zero (stop, latch, fault, watchdog, no ENABLE) is immediate.
+ * - 4 Release: acts only while latched, with the current boot id and session and the stop input
+ *   inactive (a FAULT stays while MOTOR_FAULT does; WATCHDOG_TRIPPED is cleared either way).
+ *   Wrong boot id or session: stale_releases. Every Release that checks out gets a Status.
+ * - 5 Watchdog: RUNNING with no obeyed command for watchdog_ms brakes and latches (WATCHDOG).
+ *   The hardware watchdog is kicked at the end of a poll that took at most poll_budget_ms.
+ * - 6 Motor fault latches in FAULT. 7 Stop input: read at every poll, command and release,
+ *   after the health; it latches (STOP_INPUT), and a heartbeat goes out only when that changes.
+ * - 8 Authentication: a frame is decoded first (length, then CRC-8); then SecureCommand and
+ *   SecureRelease count only with a freshness above the last and a MAC that checks (an all-zero
+ *   auth_key is no key: none checks), and with require_auth a plain Command or Release is
+ *   ignored. Each refusal: unauthenticated.
+ * - 9 Status and Identity with every heartbeat while latched; Status, Identity and both counters
+ *   with every status_every-th heartbeat (all heartbeats count, the hello's and the latches').
+ *
+ * What it counts: each frame once, by the first check it fails. frames: CAN id 0 and this
+ * robot's Command/Release/SecureCommand/SecureRelease ids; serial: every frame that fails COBS,
+ * its minimum length or its CRC-16 (its address unknown: every robot on a shared line counts
+ * it), stops, and this robot's host-kind frames. length_failures: lengths, framing, another
+ * protocol version, a 16-byte kind on classic CAN, field values; crc_failures: CRC-8, CRC-16.
+ * overruns: serial frames longer than COLONY_MAX_FRAME (not counted in frames: never received
+ * whole) and what the HAL's queue dropped (colony_fw_note_overrun).
+ *
+ * Interrupts and order: colony_fw_can_isr / colony_fw_serial_isr brake for a stop before any
+ * queue, then the main loop hands the queued frames to on_can / on_serial and calls poll. Frames
+ * queued before the stop are older than it and are handled first (the wheels stay braked), then
+ * poll latches; on serial the main path latches when it meets the stop frame in the stream. So
+ * a Release that preceded a stop on the wire cannot undo it.
  *
  * Reply-time budget: colony_fw_on_can / colony_fw_on_serial hand a command's replies to the
  * HAL's send function before they return, after a fixed amount of work (no loop depends on
@@ -128,7 +160,7 @@ typedef struct {
     uint16_t status_every;     /* counters (and Status, Identity while released) every this many heartbeats; > 0, default 10 */
     uint16_t poll_budget_ms;   /* a poll that takes longer does not kick the hardware watchdog; default 5 */
     uint32_t build_id;         /* sent in Identity; 0..COLONY_FW_MAX_BUILD_ID */
-    uint8_t auth_key[COLONY_AUTH_KEY_BYTES]; /* the key of SecureCommand/SecureRelease MACs */
+    uint8_t auth_key[COLONY_AUTH_KEY_BYTES]; /* the key of SecureCommand/SecureRelease MACs; all zeros: no key */
     uint8_t require_auth;      /* non-zero: only authenticated commands and releases count (not on classic CAN) */
 } colony_fw_config_t;
 
@@ -199,7 +231,7 @@ typedef struct {
 /* Fill `config` with the defaults for robot `robot_id` on `wire`. */
 void colony_fw_default_config(colony_fw_config_t *config, uint8_t robot_id, colony_wire_t wire);
 /* COLONY_OK, or COLONY_ERR_INVALID for a robot id, wire, timing, limit or missing HAL function
- * that is wrong, and for require_auth on classic CAN (secure frames need 16 bytes). */
+ * that is wrong, and for require_auth on classic CAN (secure frames need 16 bytes) or without a key. */
 int colony_fw_init(colony_firmware_t *fw, const colony_hal_t *hal, const colony_fw_config_t *config);
 /* Power-up or reset: new boot id and session, odometry from here, wheels off, latched (BOOT). */
 void colony_fw_boot(colony_firmware_t *fw);

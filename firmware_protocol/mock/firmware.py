@@ -1,50 +1,66 @@
 """A robot's firmware as the protocol says, in Python: a sans-IO state machine over wire units.
 
 :class:`MockRobotFirmware` implements :class:`~firmware_protocol.mock.robot_firmware.RobotFirmware`
-exactly as ``c/colony_firmware.c`` does (``docs/bridge.md``, and the design of issue 23): wire
-units in (CAN frames, or serial bytes in any chunking), decoded here with the Python codec,
-corrupt ones included; wire units out; times are the caller's seconds, turned into whole
-milliseconds on the robot's clock (from its first boot). The rules:
+exactly as ``c/colony_firmware.c`` does: wire units in (CAN frames, or serial bytes in any
+chunking), decoded here with the Python codec, corrupt ones included; wire units out; times are
+the caller's seconds, turned into whole milliseconds on the robot's clock (from its first boot).
+``tests/firmware_protocol/mock/test_firmwares_agree.py`` feeds both firmwares the same units and
+asserts equal states, counters and replies. The rules, numbered as in the design of issue 23
+(``colony_firmware.h`` has the same list; ``docs/bridge.md`` explains them):
 
 - **Boot**: new ``boot_id`` and ``session`` (independent 16-bit draws), wheels 0, latched
-  (STOPPED, latch reason BOOT); it sends its hello (a heartbeat in state BOOT), a Status, an
-  Identity and both counter messages.
-- **Latch** (emergency stop, a STOP command, the watchdog, a motor fault, the stop input):
-  wheels 0 at once; ``session`` one more when the robot was released, else only the reason
-  changes. A heartbeat (with Status and Identity) goes out at once, at every emergency stop and
-  whenever the state or reason changes.
-- **Command**: fresh when no command was taken yet or ``(seq - newest) mod 2**16`` is in
+  (STOPPED, latch reason BOOT); the hello is a heartbeat in state BOOT, a Status, an Identity
+  and both counter messages (the counters' zero baseline); the stop input is read at once.
+- **1 Emergency stop**: any frame with the stop's identity latches (EMERGENCY_STOP) whatever its
+  payload: CAN id 0x000, any length; serial kind 0 to robot 0 or this robot whose CRC-16 checks,
+  any version and length. ``unknown_stops`` when the payload is not one byte of a StopReason.
+  Heartbeat, Status, Identity (and the counters when due) go out at every stop.
+- **Latch** (a stop, a STOP command, the watchdog, a motor fault, the stop input): wheels 0 at
+  once; ``session`` one more when the robot was released, else only the reason changes. A
+  heartbeat (with Status and Identity) goes out at once when the state or reason changes.
+- **2 Command**: fresh when no command was taken yet or ``(seq - newest) mod 2**16`` is in
   1..32767, else stale (counted, not obeyed, not answered). A fresh one is taken (the
   heartbeat's ``last_command_seq``), answered by a report (and an odometry every
   ``odometry_every``-th), and obeyed unless latched: STOP latches, no ENABLE idles (wheels 0 at
-  once), ENABLE runs at the speeds clamped to ``max_speed_mm_s`` and ramped at
-  ``ramp_mm_s_per_ms`` (elapsed whole ms since the last ramp step, at most ``watchdog_ms``).
-- **Release**: while latched, with the current ``boot_id`` and ``session`` and the stop input
-  inactive, frees the robot (FAULT only once the hardware's MOTOR_FAULT is gone); commands are
-  then taken from ``first_seq`` on. A wrong boot id or session is counted stale. Every Release
-  that decodes is answered by a Status.
-- **Authentication** (``auth_key``; ``require_auth``): SecureCommand / SecureRelease whose MAC
-  checks for this boot and whose freshness is newer than the last taken carry a command or
-  release; with ``require_auth`` plain ones are ignored. Anything else is counted unauthenticated.
-- **Heartbeats** every ``heartbeat_s``; with each one while latched a Status and an Identity;
-  with every ``status_every``-th one (the hello included) a Status, an Identity, a
-  ReceiveCounters and a SafetyCounters, in that order.
+  once), ENABLE runs at the speeds clamped to ``max_speed_mm_s`` (``speed_clamps``).
+- **3 Ramp**: the applied speed moves toward the target by at most ``ramp_mm_s_per_ms`` times
+  the whole ms since the last ramp update (at most ``watchdog_ms``); an update is an obeyed
+  command, a tick's step, or a brake, an accepted Release included (so the first command after
+  a release ramps from there). ``ramp_clamps`` when a command's target is not reached at once.
+- **4 Release**: while latched, with the current ``boot_id`` and ``session`` and the stop input
+  inactive, frees the robot (FAULT only once the hardware's MOTOR_FAULT is gone; the watchdog
+  trip is cleared either way); commands are then taken from ``first_seq`` on. A wrong boot id
+  or session is counted stale. Every Release that decodes is answered by a Status (stale ones,
+  ones the stop input refuses, ones to a released robot too).
+- **5 Watchdog**: RUNNING with no obeyed command for ``watchdog_ms`` latches (WATCHDOG). The
+  hardware watchdog is the mock's (:attr:`last_kick_s`: every call that returns kicks it).
+- **6 Motor fault** latches in FAULT. **7 Stop input**: read at every tick, command and release
+  (after the health): latches (STOP_INPUT), and a heartbeat goes out only when that changes.
+- **8 Authentication** (``auth_key``; ``require_auth``): a frame is decoded first (its length,
+  then its CRC-8), so a corrupt one is counted as corrupt. SecureCommand / SecureRelease whose
+  freshness is above the last taken and whose MAC checks for this boot carry a command or
+  release; a robot without a key takes none. With ``require_auth`` a plain Command or Release
+  that checks out is ignored. Every refusal here is ``unauthenticated``.
+- **9 What it says**: heartbeats every ``heartbeat_s``; with each one while latched a Status and
+  an Identity; with every ``status_every``-th heartbeat (every heartbeat counts, the hello's and
+  the latches' too) a Status, an Identity, a ReceiveCounters and a SafetyCounters, in that order.
 
 What it counts (:class:`~firmware_protocol.mock.robot_firmware.FirmwareCounters`), the C firmware
-alike:
+alike; each frame is counted once, by the first check it fails, so a robot team reads the bus's
+health off ``crc_failures`` / ``length_failures`` and a misconfigured host off ``unauthenticated``:
 
-- CAN: a frame on id 0x000 (any length) is a stop: ``frames``; ``unknown_stops`` when its
-  length is not 1 or its reason no StopReason. A frame on this robot's Command, Release,
-  SecureCommand or SecureRelease id: ``frames``; refused for its length (or an FD-only kind on
-  classic CAN) or a field value: ``length_failures``; for its CRC-8: ``crc_failures`` (the
-  length is checked first). Other ids are other robots' and not counted.
+- CAN: a frame on id 0x000 (any length) is a stop: ``frames``. A frame on this robot's Command,
+  Release, SecureCommand or SecureRelease id: ``frames``; refused for its length (or a 16-byte
+  kind on classic CAN) or a field value: ``length_failures``; for its CRC-8: ``crc_failures``
+  (the length is checked first). Other ids are other robots' and not counted.
 - Serial: bytes up to a 0x00 delimiter are a frame (empty ones skipped). More than
-  ``MAX_FRAME_LENGTH`` bytes: ``overruns``. Malformed COBS or shorter than a header and CRC:
-  ``frames`` and ``length_failures``; CRC-16 mismatch: ``frames`` and ``crc_failures`` (the
-  robot id of a frame that fails its CRC is not known: on a shared line every robot counts it).
-  A checked frame of kind 0 to robot 0 or this robot is a stop, any version and length,
-  counted as on CAN. A checked frame of a host kind to this robot: ``frames``; another protocol
-  version, a wrong length or a field value: ``length_failures``; CRC-8: ``crc_failures``.
+  ``MAX_FRAME_LENGTH`` bytes: ``overruns`` only (never received whole, like a frame the receive
+  queue dropped). Malformed COBS or shorter than a header and CRC: ``frames`` and
+  ``length_failures``; CRC-16 mismatch: ``frames`` and ``crc_failures`` (the address of a frame
+  that fails these is not known: on a shared line every robot counts it). Then a stop (rule 1);
+  then a frame of a host kind to this robot: ``frames``; a protocol version other than the
+  codec's, a wrong length or a field value: ``length_failures``; CRC-8: ``crc_failures``.
+- ``overruns`` also counts what the receive queue before the firmware dropped (:meth:`note_overrun`).
 """
 
 from __future__ import annotations
