@@ -56,6 +56,15 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="each robot's command watchdog, s (default: 0.1 s, the firmware's)")
     p.add_argument("--heartbeat-s", type=positive_number, default=0.1,
                    help="each robot's heartbeat period, s (default: 0.1 s)")
+    p.add_argument("--max-speed-mm-s", type=_firmware_setting("max_speed_mm_s"), default=300,
+                   help="the firmware's wheel speed limit, mm/s, an integer 1..32767: every command is clamped to "
+                        "it (default: 300)")
+    p.add_argument("--ramp-mm-s-per-ms", type=_firmware_setting("ramp_mm_s_per_ms"), default=20,
+                   help="the firmware's ramp, the largest change of a wheel's speed per ms, mm/s, an integer 1..32767 "
+                        "(default: 20, 400 mm/s per 20 ms control period)")
+    p.add_argument("--hardware-watchdog-s", type=_hardware_watchdog, default=0.05,
+                   help="each robot's hardware watchdog, s, 0.001..60, or off: a robot whose firmware has not kicked "
+                        "it for this long is reset, wheels stopped (default: 0.05 s)")
     p.add_argument("--firmware", choices=("python", "c"), default="python",
                    help="the robots' firmware: the mock's Python state machine, or the robots' C firmware "
                         "(firmware_protocol/c, built with the system C compiler) (default: python)")
@@ -72,6 +81,33 @@ def _udp_port(text: str) -> int:
     if not 1 <= port <= 65535:
         raise argparse.ArgumentTypeError(f"must be a UDP port 1..65535, got {text!r}")
     return port
+
+
+def _firmware_setting(name: str):
+    """An argparse type: an integer within the bounds the firmware settings table gives ``name``."""
+
+    def convert(text: str) -> int:
+        from firmware_protocol.mock.settings import SETTING_BOUNDS  # the one table both firmwares check
+
+        low, high = SETTING_BOUNDS[name]
+        return validate.command_line(validate.integer, int, low=low, high=high)(text)
+
+    convert.__name__ = "integer"
+    return convert
+
+
+_HARDWARE_WATCHDOG_MAX_S = 60.0
+"""Longer than any MCU's independent watchdog reaches (an STM32's IWDG: about 32 s)."""
+
+
+def _hardware_watchdog(text: str) -> float | None:
+    """An argparse type: seconds 0.001..60, or "off" (no hardware watchdog)."""
+    if text.strip().lower() in ("off", "none"):
+        return None
+    try:
+        return validate.command_line(validate.real, float, low=0.001, high=_HARDWARE_WATCHDOG_MAX_S)(text)
+    except argparse.ArgumentTypeError as err:
+        raise argparse.ArgumentTypeError(f"{err} (or off, for no hardware watchdog)") from None
 
 
 def _robot_ids(text: str) -> tuple[int, ...]:
@@ -154,7 +190,9 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         mock = simulated_colony(args.world, robot_ids=ids, seed=args.seed, calibration=Calibration(args.cell_mm),
-                                watchdog_s=args.watchdog_s, heartbeat_s=args.heartbeat_s, firmware=args.firmware)
+                                watchdog_s=args.watchdog_s, heartbeat_s=args.heartbeat_s, firmware=args.firmware,
+                                max_speed_mm_s=args.max_speed_mm_s, ramp_mm_s_per_ms=args.ramp_mm_s_per_ms,
+                                hardware_watchdog_s=args.hardware_watchdog_s)
     except (FirmwareBuildError, ValueError) as err:
         raise ConfigError(f"cannot start the mock robots: {err}") from err
     ending = threading.Event()
@@ -165,8 +203,11 @@ def run(args: argparse.Namespace) -> int:
     try:
         lines = _serve(mock, args, ids)
         with mock:
+            hardware = "off" if args.hardware_watchdog_s is None else f"{args.hardware_watchdog_s:g} s"
             print(f"{PROG}: robots {_id_text(ids)}, world {args.world} (seed {args.seed}), {args.firmware} firmware, "
-                  f"watchdog {args.watchdog_s:g} s, heartbeat {args.heartbeat_s:g} s", flush=True)
+                  f"watchdog {args.watchdog_s:g} s, heartbeat {args.heartbeat_s:g} s, speed limit "
+                  f"{args.max_speed_mm_s} mm/s, ramp {args.ramp_mm_s_per_ms} mm/s per ms, hardware watchdog {hardware}",
+                  flush=True)
             for line in lines:
                 print(line, flush=True)
             print("Ctrl-C or SIGTERM stops the robots.", flush=True)

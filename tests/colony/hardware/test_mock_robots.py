@@ -149,11 +149,31 @@ def test_options_of_the_other_wire_are_refused(argv, phrase, capsys):
 
 
 @pytest.mark.parametrize(("option", "value"), [("--robots", "1-100000000"), ("--robots", "0-3"), ("--port", "70000"),
-                                               ("--watchdog-s", "0"), ("--robots", "2,2")])
+                                               ("--watchdog-s", "0"), ("--robots", "2,2"), ("--max-speed-mm-s", "0"),
+                                               ("--max-speed-mm-s", "32768"), ("--ramp-mm-s-per-ms", "2.5"),
+                                               ("--hardware-watchdog-s", "0"), ("--hardware-watchdog-s", "61")])
 def test_bad_values_are_refused_naming_the_option(option, value, capsys):
     with pytest.raises(SystemExit) as exit_:
         main(["mock-robots", "--serial", option, value])
     assert exit_.value.code == 2 and option in capsys.readouterr().err
+
+
+def test_the_firmware_limits_and_the_hardware_watchdog_reach_the_mock(monkeypatch, capsys):
+    from colony.hardware import mock as hardware_mock
+
+    made = []
+    original = hardware_mock.simulated_colony
+
+    def recording(*args, **options):
+        made.append(options)
+        return original(*args, **options)
+
+    monkeypatch.setattr(hardware_mock, "simulated_colony", recording)
+    assert main(["mock-robots", "--serial", "--world", "empty", "--duration", "0.2", "--max-speed-mm-s", "150",
+                 "--ramp-mm-s-per-ms", "5", "--hardware-watchdog-s", "off"]) == 0
+    assert {k: made[0][k] for k in ("max_speed_mm_s", "ramp_mm_s_per_ms", "hardware_watchdog_s")} == {
+        "max_speed_mm_s": 150, "ramp_mm_s_per_ms": 5, "hardware_watchdog_s": None}
+    assert "speed limit 150 mm/s, ramp 5 mm/s per ms, hardware watchdog off" in capsys.readouterr().out
 
 
 def test_every_flag_has_a_help_text_with_its_default():
