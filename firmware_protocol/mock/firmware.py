@@ -359,21 +359,25 @@ class MockRobotFirmware:
         self._on_message(message, out, ranges, travel)
 
     def _on_message(self, message: Message, out: list[Message], ranges: np.ndarray, travel: np.ndarray) -> None:
-        kind = type(message)
         key = self.settings.auth_key
-        if kind is SecureCommand or kind is SecureRelease:
+        taken: Command | Release
+        if isinstance(message, (SecureCommand, SecureRelease)):
             if key is None or message.freshness <= self._last_freshness or not auth.verify(message, key, self.boot_id or 0):
                 self._counts["unauthenticated"] += 1
                 return
             self._last_freshness = message.freshness
-            message = message.command if kind is SecureCommand else message.release
+            taken = message.command if isinstance(message, SecureCommand) else message.release
         elif self.settings.require_auth:
             self._counts["unauthenticated"] += 1
             return
-        if type(message) is Command:
-            self._on_command(message, out, ranges, travel)
+        elif isinstance(message, (Command, Release)):
+            taken = message
+        else:  # _HOST_KINDS lets only these four through
+            return
+        if isinstance(taken, Command):
+            self._on_command(taken, out, ranges, travel)
         else:
-            self._on_release(message, out)
+            self._on_release(taken, out)
 
     # --- rules ------------------------------------------------------------------------------
 

@@ -216,8 +216,8 @@ class PtySerialMedium(Medium):
         return self.robot_ids if self.shared else (self.robot_ids[port],)
 
     def host_messages(self, unit: WireUnit) -> list[Message]:
-        decoder = SerialDecoder()
-        return decoder.feed(bytes(unit)[: bytes(unit).rfind(0) + 1])
+        assert isinstance(unit, bytes)
+        return SerialDecoder().feed(unit[: unit.rfind(0) + 1])
 
     def frame(self, robot_id: int, unit: WireUnit) -> OutgoingFrame:
         if not isinstance(unit, bytes) or not unit.endswith(FRAME_DELIMITER):
