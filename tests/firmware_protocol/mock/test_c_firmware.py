@@ -97,6 +97,21 @@ def test_the_binding_is_a_robot_firmware_and_boots_latched_with_its_hello():
     assert robot.speed == [50.0, 50.0] and robot.fw.latch_reason is LatchReason.NONE
 
 
+def test_the_colony_s_firmware_table_makes_it_from_firmware_settings():
+    from firmware_protocol.mock.firmwares import firmware_kind
+    from firmware_protocol.mock.settings import FirmwareSettings
+
+    fw = firmware_kind("c").make(3, FirmwareSettings(max_speed_mm_s=120, status_every=2), seed=np.random.SeedSequence(4),
+                                 unique_id=77, wire="serial")
+    assert isinstance(fw, RobotFirmware) and fw.settings.max_speed_mm_s == 120 and not fw.booted
+    assert fw.last_kick_s == -np.inf and fw.next_event_s() == np.inf
+    fw.boot(1.0, TRAVEL)
+    fw.tick(1.001, TRAVEL)
+    assert fw.last_kick_s == pytest.approx(1.001)  # a poll within its budget kicked
+    fw.note_overrun(3)
+    assert fw.snapshot().counters.overruns == 3 and fw.snapshot().counters.frames == 0
+
+
 @pytest.mark.parametrize("length", [0, 1, 2, 5, 17, 64, 65, 100, 200])
 def test_the_c_mac_is_keyed_blake2s_as_hashlib_computes_it(length):
     library = c_library.load_library()
