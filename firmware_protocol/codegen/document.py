@@ -18,7 +18,9 @@ from firmware_protocol.wire.schema import (
     can_id,
 )
 from firmware_protocol.wire.serial_frame import MAX_FRAME_LENGTH
-from firmware_protocol.wire.vocabulary import CommandFlags, DropReason, HealthFlags, RangeSentinel, RobotState, SensorStatus, StopReason
+from firmware_protocol.wire.vocabulary import (
+    CommandFlags, DropReason, HealthFlags, LatchReason, RangeSentinel, RobotState, SensorStatus, StopReason,
+)
 
 __all__ = ["protocol_page"]
 
@@ -102,7 +104,7 @@ opens a port, so the first frame is not glued to line noise.
 
 ## Wire margins
 
-Two properties of the wire were measured and decided on in protocol version 2:
+Two properties of the wire were measured and decided on in protocol version 2 (and hold in 3):
 
 - **A CAN payload has no checksum of its own.** Classic CAN protects every frame with a 15-bit CRC,
   bit stuffing and error frames in the controllers, so a frame damaged on the cable is destroyed
@@ -121,14 +123,44 @@ Two properties of the wire were measured and decided on in protocol version 2:
   (`SensorLow`, `Odometry`, `Heartbeat` fill 64 bits), a bad one costs one reading, never a
   motion, and each is cross-checked all the same (sensor halves pair only by equal `seq`, reports
   and odometry must carry the seq of a command the host sent, a heartbeat's schema hash must match).
-  `EmergencyStop` needs none: on CAN the firmware latches on any frame with identifier 0x000,
-  whatever its payload, since a stop is always safe.
+  `EmergencyStop` needs none: the firmware latches on any frame with identifier 0x000 (on serial:
+  any frame of kind 0 whose CRC-16 checks), whatever its payload or length, since a stop is always
+  safe; one whose reason is no `StopReason` or whose length is not 1 is counted as unknown.
 - **A serial frame with `00 00` appended kept a valid CRC-16.** CRC-16/CCITT-FALSE has no final XOR,
   so a message followed by its own CRC checks to zero, and so does that message followed by the CRC
   and any number of zero bytes read as a new CRC. **Decision:** the decoders (Python and C) check the
   payload length of a frame of this version and a known kind *before* its CRC; such a frame is
   dropped as `LENGTH`, never decoded. The CRC itself is unchanged, so the frame format stays
   simple for firmware.
+
+## Latches, releases and freshness (protocol version 3)
+
+A robot is *latched* (wheels held at zero, nothing obeyed) after a boot, an emergency stop, a
+command with `STOP`, a watchdog trip, a motor fault or its hardware stop input. It publishes a
+**session**, a 16-bit value drawn at random at boot and incremented at every latch, in its
+`Status` beside its boot id. Only a `Release` carrying the robot's current boot id *and* session
+frees it, so a release recorded before the latch is stale, is refused and counted
+(`stale_releases`); a robot in FAULT is freed only once its hardware no longer reports the fault.
+A release also sets where commands start (`first_seq`). A command is taken only when its `seq` is
+newer than the newest one taken (`0 < seq - newest < 32768`, modulo 65536); an older or repeated
+one is refused unanswered and counted (`stale_commands`), so replaying old commands does nothing.
+Wheel speeds are clamped on the robot to its speed limit and its ramp (build-time settings,
+`max_speed_mm_s` and `ramp_mm_s_per_ms`), whatever the command says; braking to zero is never
+ramped. A heartbeat's `last_command_seq` is the newest command the robot took, latched or not:
+the host believes a new boot id only in a heartbeat that names one of its recent commands, which
+a replayed or forged heartbeat cannot.
+
+## Who may command a robot
+
+| link | who can put a frame on it | what the protocol relies on | what it adds |
+|---|---|---|---|
+| classic CAN (a cable inside the arena) | any node on the cable | physical access: only the colony's robots and host are on the bus, and anyone on it is trusted. An 8-byte frame has no room for a MAC and a freshness value beside the actuator vector | CRC-8 over identifier and payload (a gateway's or a buggy node's wrong bytes are refused); seq freshness and sessions make *replayed* frames (a bus logger played back, a stuck gateway) harmless; the robot's own speed limit and ramp bound what any frame that passes can do. A malicious node on the cable can read a session and forge a release: classic CAN offers no protection against it |
+| serial over a cable | the two ends | as classic CAN | the same, and the frame's CRC-16 |
+| serial over a radio, CAN FD | anyone in range, any node | nothing: a radio is open to anyone | optional authentication: a robot built with a 16-byte key (`require_auth`) obeys only `SecureCommand` and `SecureRelease`, whose 4-byte MAC (keyed BLAKE2s over identifier, boot id and payload) and strictly increasing 32-bit freshness value (a 10 ms timestamp) an attacker without the key cannot make and a replay cannot renew; unauthenticated commands and releases are refused and counted (`unauthenticated`). The emergency stop is never authenticated: anyone may stop a robot |
+
+A 4-byte MAC lets a forger through once in about 4 x 10^9 tries, each of which the robot counts;
+the key is set at build time (off by default) and the host's `LinkConfig.auth_key` must match.
+No part of this is a certified safety function; `docs/safety.md` lists what stays outside it.
 
 ## Drop reasons
 
@@ -199,7 +231,7 @@ def protocol_page() -> str:
     for item in LAYOUTS:
         out += ["", f"### {item.name}", "", item.doc, ""] + _table(item)
     out += ["", "## Enumerations", ""]
-    for choices in (StopReason, RobotState, CommandFlags, SensorStatus, HealthFlags):
+    for choices in (StopReason, LatchReason, RobotState, CommandFlags, SensorStatus, HealthFlags):
         out.append(f"- `{choices.__name__}`: " + ", ".join(f"`{m.name}`={int(m)}" for m in choices))
     out += ["", _SERIAL.rstrip("\n"), ""]
     return "\n".join(out)
