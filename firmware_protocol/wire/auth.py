@@ -20,7 +20,7 @@ import time
 
 from firmware_protocol.errors import EncodeError
 from firmware_protocol.wire.codec import encode_payload
-from firmware_protocol.wire.release_messages import Release, SecureCommand, SecureRelease
+from firmware_protocol.wire.host_messages import Release, SecureCommand, SecureRelease
 from firmware_protocol.wire.schema import can_id
 
 __all__ = [

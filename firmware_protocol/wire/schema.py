@@ -32,7 +32,6 @@ from firmware_protocol.wire.vocabulary import (
     RangeSentinel,
     RobotState,
     SensorStatus,
-    StopReason,
 )
 
 __all__ = [

@@ -1,4 +1,4 @@
-"""The host's messages that move a robot out of a latch, and their authenticated forms.
+"""What the host sends: the emergency stop, commands, the release of a latch, and their authenticated forms.
 
 A :class:`Release` frees a latched robot only when it carries the robot's current boot id and
 session (from its :class:`~firmware_protocol.wire.robot_status.Status`), which no old frame does.
@@ -9,19 +9,72 @@ session (from its :class:`~firmware_protocol.wire.robot_status.Status`), which n
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, ClassVar
+from typing import ClassVar
 
 import numpy as np
 import numpy.typing as npt
 
 from firmware_protocol.wire.field_checks import check_robot_id, checked_count, checked_member, checked_vector, frozen
 from firmware_protocol.wire.value_object import ValueObject as _ValueObject, store as _set, trusted as _trusted
-from firmware_protocol.wire.vocabulary import CommandFlags, MessageKind
+from firmware_protocol.wire.schema import BROADCAST_ID
+from firmware_protocol.wire.vocabulary import CommandFlags, MessageKind, StopReason
 
-if TYPE_CHECKING:
-    from firmware_protocol.wire.messages import Command
+__all__ = ["EmergencyStop", "Command", "Release", "SecureCommand", "SecureRelease"]
 
-__all__ = ["Release", "SecureCommand", "SecureRelease"]
+
+@dataclass(frozen=True, slots=True, eq=False)
+class EmergencyStop(_ValueObject):
+    """Broadcast from the host: every robot brakes and latches STOPPED. CAN id 0x000.
+
+    ``reason`` is a :class:`StopReason`, or the plain int of a code no StopReason names (robots
+    stop on it all the same and count it unknown).
+    """
+
+    kind: ClassVar[MessageKind] = MessageKind.EMERGENCY_STOP
+    robot_id: ClassVar[int] = BROADCAST_ID
+    reason: StopReason | int = StopReason.OPERATOR
+
+    def __post_init__(self) -> None:
+        reason = int(self.reason) if isinstance(self.reason, StopReason) else self.reason
+        code = checked_count("EmergencyStop", "reason", reason, 8)
+        _set(self, reason=StopReason(code) if code in _STOP_CODES else code)
+
+    def _values(self) -> tuple:
+        return (int(self.reason),)
+
+    @classmethod
+    def _from_values(cls, robot_id: int, values: tuple) -> EmergencyStop:
+        return cls(values[0])
+
+
+_STOP_CODES = frozenset(int(member) for member in StopReason)
+
+
+@dataclass(frozen=True, slots=True, eq=False, init=False)
+class Command(_ValueObject):
+    """Actuator vector for robot ``robot_id``: ``speed_mm_s`` (2,) float32 mm/s, left then right."""
+
+    kind: ClassVar[MessageKind] = MessageKind.COMMAND
+    robot_id: int
+    seq: int
+    speed_mm_s: npt.NDArray[np.float32]
+    flags: CommandFlags
+
+    def __init__(self, robot_id: int, seq: int, speed_mm_s: npt.ArrayLike, flags: CommandFlags = CommandFlags.ENABLE):
+        check_robot_id("Command", robot_id)
+        _set(
+            self, robot_id=robot_id, seq=checked_count("Command", "seq", seq, 16),
+            speed_mm_s=checked_vector("Command", "speed_mm_s", speed_mm_s, 2, np.float32),
+            flags=checked_member("Command", "flags", flags, CommandFlags),
+        )
+
+    def _values(self) -> tuple:
+        left, right = self.speed_mm_s.tolist()
+        return (left, right, self.seq, self.flags)
+
+    @classmethod
+    def _from_values(cls, robot_id: int, values: tuple) -> Command:
+        return _trusted(cls, robot_id, values[2], frozen(values[0:2], np.float32), values[3])
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -80,8 +133,6 @@ class SecureCommand(_ValueObject):
     @property
     def command(self) -> Command:
         """The command it carries."""
-        from firmware_protocol.wire.messages import Command
-
         return Command(self.robot_id, self.seq, self.speed_mm_s, self.flags)
 
     def _values(self) -> tuple:
