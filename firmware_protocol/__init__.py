@@ -37,6 +37,7 @@ from firmware_protocol.errors import (
     ChecksumError,
     DecodeError,
     DecodeTypeError,
+    DuplicateRobotError,
     EncodeError,
     FirmwareBuildError,
     LinkError,
@@ -70,6 +71,8 @@ from firmware_protocol.wire.messages import (
     message_type,
 )
 from firmware_protocol.host.counters import LinkCounters
+from firmware_protocol.host.cycle_result import StopResult
+from firmware_protocol.host.robot_diagnostics import RobotDiagnostics
 from firmware_protocol.host.link import Link
 from firmware_protocol.host.link_config import LinkConfig
 from firmware_protocol.mock.physics import Physics
@@ -122,9 +125,11 @@ __all__ = [
     # errors
     "ProtocolError", "EncodeError", "DecodeError", "DecodeTypeError", "ChecksumError", "UnknownMessageError",
     "VersionMismatchError", "FirmwareBuildError", "LinkError", "TransportError", "BusLogError", "LinkTimeoutError",
+    "DuplicateRobotError",
     "SettingError", "SettingTypeError", "UsageError",
     # transports and the link
     "Transport", "TransportCounters", "CanTransport", "SerialTransport",
     "Link", "LinkConfig", "LinkSession", "CycleResult", "RobotStatus", "LinkCounters",
+    "StopResult", "RobotDiagnostics",
     "SequenceTracker", "SeqEvent", "Physics",
 ]

@@ -17,6 +17,7 @@ Every class also inherits the builtin it refines, so callers may catch either::
           +-- TransportError(OSError)          a bus or port failed: open, send, receive, bus-off
           |    +-- BusLogError(OSError)         a bus log (python-can listener) failed; the frame itself went through
           +-- LinkTimeoutError(TimeoutError)   robots did not answer in time (no heartbeat at start)
+          +-- DuplicateRobotError(ValueError)  two robots (two unique ids) answer on one robot id
 
 Decoders raise nothing outside this tree, whatever they are given. Transports translate
 driver exceptions (python-can, pyserial, OS) into :class:`TransportError` once, ``from`` the cause.
@@ -40,6 +41,7 @@ __all__ = [
     "TransportError",
     "BusLogError",
     "LinkTimeoutError",
+    "DuplicateRobotError",
 ]
 
 
@@ -110,3 +112,17 @@ class BusLogError(TransportError):
 
 class LinkTimeoutError(LinkError, TimeoutError):
     """Robots did not answer within the time allowed; the message names them."""
+
+
+class DuplicateRobotError(LinkError, ValueError):
+    """Two robots with different unique ids answer on one robot id; the message names the id and both unique ids.
+
+    Attributes:
+        robot_id: the robot id two robots share.
+        unique_ids: the unique ids heard on it, the first heard first.
+    """
+
+    def __init__(self, message: str, *, robot_id: int, unique_ids: tuple[int, ...]):
+        super().__init__(message)
+        self.robot_id = robot_id
+        self.unique_ids = unique_ids

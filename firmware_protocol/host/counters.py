@@ -10,6 +10,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from types import MappingProxyType
 
+from firmware_protocol.host.robot_diagnostics import RobotDiagnostics
 from firmware_protocol.wire.vocabulary import DropReason, HealthFlags, drop_counts
 
 __all__ = ["LinkCounters", "drop_counts", "health_counts", "REPORTED_HEALTH"]
@@ -21,6 +22,9 @@ REPORTED_HEALTH = (HealthFlags.MOTOR_FAULT, HealthFlags.SENSOR_FAULT, HealthFlag
 def health_counts(raised: Mapping[HealthFlags, int]) -> Mapping[HealthFlags, int]:
     """Return ``raised`` as a read-only mapping with every flag of :data:`REPORTED_HEALTH` a key (0 if absent)."""
     return MappingProxyType({flag: int(raised.get(flag, 0)) for flag in REPORTED_HEALTH})
+
+
+_MAPPINGS = ("dropped", "health_raised", "robots")
 
 
 @dataclass(frozen=True, slots=True)
@@ -57,6 +61,20 @@ class LinkCounters:
         health_raised: times each health flag of :data:`REPORTED_HEALTH` appeared in a robot's
             heartbeats (was absent from its previous one); every flag is a key.
         stale_odometry: odometry frames older than one already taken from the same robot (by seq), ignored.
+        speed_limited: (robot, cycle) pairs whose requested speeds the host cut to
+            ``max_speed_mm_s`` or the ramp before sending.
+        releases_sent: Release (or SecureRelease) frames sent by ``enable()``'s cycles.
+        replayed_heartbeats: heartbeats older than the robot's newest, or of another boot with a
+            sequence number this host did not send lately; ignored.
+        junk_heartbeats: heartbeats of another protocol version or schema from a trusted robot,
+            without evidence; ignored.
+        suspected_reboots: heartbeats of a new boot without evidence yet (a first hello, or a
+            replay of one); a real reboot is confirmed by the robot's next heartbeat.
+        replayed_statuses: Status frames of a boot not trusted, or with a session older than the
+            robot's newest; ignored.
+        duplicate_ids: Identity frames with a unique id other than the first heard on that robot id.
+        emergency_stops: emergency stop frames this host broadcast (each repeat counts).
+        robots: per robot id, what the robot said of itself (:class:`RobotDiagnostics`).
     """
 
     cycles: int = 0
@@ -81,16 +99,30 @@ class LinkCounters:
     faults: int = 0
     health_raised: Mapping[HealthFlags, int] = field(default_factory=lambda: health_counts({}))
     stale_odometry: int = 0
+    speed_limited: int = 0
+    releases_sent: int = 0
+    replayed_heartbeats: int = 0
+    junk_heartbeats: int = 0
+    suspected_reboots: int = 0
+    replayed_statuses: int = 0
+    duplicate_ids: int = 0
+    emergency_stops: int = 0
+    robots: Mapping[int, RobotDiagnostics] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         for item in fields(self):
-            if item.name in ("dropped", "health_raised"):
+            if item.name in _MAPPINGS:
                 continue
             value = getattr(self, item.name)
             if type(value) is not int or value < 0:
                 raise ValueError(f"LinkCounters.{item.name} must be an int >= 0, got {value!r}")
         object.__setattr__(self, "dropped", drop_counts(self.dropped))
         object.__setattr__(self, "health_raised", health_counts(self.health_raised))
+        robots = dict(self.robots)
+        for robot_id, diagnostics in robots.items():
+            if type(diagnostics) is not RobotDiagnostics or diagnostics.robot_id != robot_id:
+                raise ValueError(f"LinkCounters.robots[{robot_id!r}] must be the RobotDiagnostics of that robot, got {diagnostics!r}")
+        object.__setattr__(self, "robots", MappingProxyType(robots))
 
     @property
     def dropped_total(self) -> int:
@@ -98,8 +130,11 @@ class LinkCounters:
         return sum(self.dropped.values())
 
     def as_dict(self) -> dict[str, int]:
-        """Return the counters as a flat dict; drops appear as ``dropped_<reason>``, health flags as ``health_<flag>``."""
-        flat = {item.name: getattr(self, item.name) for item in fields(self) if item.name not in ("dropped", "health_raised")}
+        """Return the counters as a flat dict; drops appear as ``dropped_<reason>``, health flags as ``health_<flag>``.
+
+        The per-robot diagnostics (:attr:`robots`) are not in it: see :meth:`RobotDiagnostics.as_dict`.
+        """
+        flat = {item.name: getattr(self, item.name) for item in fields(self) if item.name not in _MAPPINGS}
         flat.update({f"dropped_{reason.name.lower()}": count for reason, count in self.dropped.items()})
         flat.update({f"health_{str(flag.name).lower()}": count for flag, count in self.health_raised.items()})
         return flat

@@ -24,17 +24,23 @@ from typing import cast
 
 import numpy as np
 
+from firmware_protocol.errors import BusLogError, LinkError, LinkTimeoutError, SettingError, TransportError
 from firmware_protocol.host.counters import LinkCounters
-from firmware_protocol.errors import BusLogError, LinkError, LinkTimeoutError, TransportError
+from firmware_protocol.host.cycle_result import StopResult
 from firmware_protocol.host.link_config import LinkConfig
-from firmware_protocol.wire.messages import Command, Heartbeat
 from firmware_protocol.host.robot_state import RobotStatus
 from firmware_protocol.host.session import CycleResult, LinkSession
 from firmware_protocol.transport.base import Transport
+from firmware_protocol.wire.messages import Command, Heartbeat, Identity, Message, SecureCommand, Status
+from firmware_protocol.wire.vocabulary import StopReason
 
-__all__ = ["Link", "LinkConfig", "CycleResult", "RobotStatus", "LinkCounters"]
+__all__ = ["Link", "LinkConfig", "CycleResult", "RobotStatus", "LinkCounters", "StopResult"]
 
 _RECV_POLL_S = 0.02
+_STOP_REPEAT_S = 0.02
+"""An emergency stop is sent again this often until every robot confirmed it, s."""
+_COMMANDS = (Command, SecureCommand)
+_WAKING = (Heartbeat, Status, Identity)
 _JOIN_TIMEOUT_S = 2.0
 _HELD_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
@@ -66,11 +72,21 @@ class Link:
     Args:
         transport: the bus or ports; owned by the link and closed by :meth:`stop`.
         config: robots, period, deadlines; the default drives robots 1..8 at 50 Hz.
+
+    Raises:
+        SettingError: ``config.auth_key`` is set but the transport carries only classic CAN frames.
     """
 
     def __init__(self, transport: Transport, config: LinkConfig | None = None):
         self.transport = transport
         self.config = config if config is not None else LinkConfig()
+        if self.config.auth_key is not None and not transport.long_frames:
+            raise SettingError(
+                f"LinkConfig.auth_key is set, but {type(transport).__name__} carries only classic CAN frames (8 bytes): "
+                "authenticated commands need CAN FD (CanTransport(fd=True)) or a serial link (SerialTransport)"
+            )
+        self.stop_result: StopResult | None = None
+        """What the emergency stop of :meth:`stop` brought back (None before it ran)."""
         self._session = LinkSession(self.config)
         self._lock = threading.RLock()
         self._wake = threading.Condition(self._lock)
@@ -91,13 +107,16 @@ class Link:
     # --- life cycle -----------------------------------------------------------------------
 
     def start(self) -> None:
-        """Wait for every robot's heartbeat, check its protocol, then enable all robots.
+        """Wait for every robot's heartbeat and Identity, check them, then enable all robots.
 
-        On failure the link is stopped (robots commanded to stop, transport closed) first.
+        Once every robot was heard, start() listens one ``heartbeat_s`` longer, so that a second
+        robot answering on an id (another unique id) is heard too. On failure the link is
+        stopped (robots commanded to stop, transport closed) first.
 
         Raises:
-            LinkTimeoutError: some robots sent no heartbeat within ``hello_timeout_s``; names them.
+            LinkTimeoutError: some robots sent no heartbeat or Identity within ``hello_timeout_s``; names them.
             VersionMismatchError: a robot speaks another protocol version or schema hash.
+            DuplicateRobotError: two robots (different unique ids) answer on one robot id; names both.
             LinkError: the link was stopped, or its receive thread died.
         """
         self._check_running()
@@ -107,19 +126,32 @@ class Link:
         self._rx_thread.start()
         try:
             with self._wake:
+                session = self._session
                 self._wake.wait_for(
-                    lambda: self._rx_error is not None or not self._session.missing_hello(),
+                    lambda: self._rx_error is not None or not (session.missing_hello() or session.missing_identity()),
                     timeout=self.config.hello_timeout_s,
                 )
                 self._raise_receive_error()
-                missing = self._session.missing_hello()
+                missing = session.missing_hello()
                 if missing:
                     raise LinkTimeoutError(
                         f"no heartbeat from robots {missing} within {self.config.hello_timeout_s} s "
                         f"(heard {sorted(set(self.config.robot_ids) - set(missing))}); check power, wiring, "
                         "bit rate and robot ids"
                     )
-                self._session.check_hello()
+                unnamed = session.missing_identity()
+                if unnamed:
+                    raise LinkTimeoutError(
+                        f"robots {unnamed} sent heartbeats but no Identity within {self.config.hello_timeout_s} s; "
+                        "they run firmware older than protocol 3: flash firmware built from this firmware_protocol"
+                    )
+                session.check_hello()
+                listen_until = time.monotonic() + self.config.heartbeat_s
+                while self._rx_error is None and (remaining := listen_until - time.monotonic()) > 0:
+                    self._wake.wait(remaining)  # a second robot on an id answers within a heartbeat
+                    session.check_hello()
+                self._raise_receive_error()
+                session.check_hello()
                 self._session.enable()
         except BaseException:
             self.stop()
@@ -128,35 +160,61 @@ class Link:
     def enable(self, robot_ids: Iterable[int] | None = None) -> None:
         """Drive robots again (all when None) from the next cycle, also after a watchdog trip, reboot or rejoin.
 
-        Their commands carry ENABLE | CLEAR_FAULTS until a report confirms the motors are enabled.
+        Each cycle sends each of them a Release (boot id and session of its newest Status) before
+        its ENABLE command, until a report confirms the motors are enabled.
 
         Raises:
             ValueError: a robot id is not in the colony.
             VersionMismatchError: a robot's current boot speaks another protocol or schema.
+            DuplicateRobotError: two unique ids answered on a robot's id.
         """
         self._check_running()
         with self._lock:
             self._session.enable(robot_ids, time.monotonic())
 
-    def stop(self) -> None:
-        """Broadcast an emergency stop, command every robot to stop, end the receive thread, close.
+    def emergency_stop(self, reason: StopReason | int = StopReason.OPERATOR, timeout_s: float = 0.5) -> StopResult:
+        """Broadcast an emergency stop and repeat it every 20 ms until every robot confirmed it latched.
 
-        Idempotent; safe in ``finally`` and from a signal handler. Each frame is sent on its own,
-        so a failing one (counted in ``transport_errors``, not raised) does not keep the others
-        back. On the main thread SIGINT and SIGTERM wait until the link is stopped; a stop cut short
-        anyway (an exception raised into it) is done again by the next call. A concurrent call
-        waits for the first and returns.
+        A robot confirms with a Status (of its trusted boot) received since the stop began, showing
+        it latched with a session not older than the one known before (newer, if it was
+        released). Every round also sends each robot a stop command. From here no robot is
+        driven until :meth:`enable`. Send failures are counted (``transport_errors``), not raised.
+
+        Args:
+            reason: the stop's reason code (any byte; robots stop on every code).
+            timeout_s: how long to repeat, s.
+
+        Returns:
+            which robots confirmed and which did not within ``timeout_s``.
+
+        Raises:
+            LinkError: the link is stopped.
         """
-        with self._stop_lock:
-            if self._stopped:
-                return
-            self._stopping.set()
-            with _signals_held():
-                self._shut_down()
+        self._check_running()
+        return self._emergency_stop(reason, timeout_s)
 
-    def _shut_down(self) -> None:
-        """Send the emergency stop and every robot's stop, each on its own; join the receive thread; close."""
-        for message in self._session.stop_messages():
+    def _emergency_stop(self, reason: StopReason | int, timeout_s: float) -> StopResult:
+        deadline = time.monotonic() + timeout_s
+        listening = self._rx_thread is not None
+        while True:
+            with self._lock:
+                messages = self._session.stop_messages(reason)
+            self._send_each(messages)
+            next_round = time.monotonic() + _STOP_REPEAT_S
+            with self._wake:
+                while True:
+                    result = self._session.stop_result()
+                    now = time.monotonic()
+                    alive = listening and self._rx_error is None and self._rx_thread is not None and self._rx_thread.is_alive()
+                    if result.all_confirmed or not alive or now >= deadline:
+                        return result
+                    if now >= next_round:
+                        break
+                    self._wake.wait(min(next_round, deadline) - now)
+
+    def _send_each(self, messages: list[Message]) -> None:
+        """Send each message on its own: a failing one (counted) does not keep the others back."""
+        for message in messages:
             try:
                 self.transport.send(message)
             except BusLogError:
@@ -164,8 +222,28 @@ class Link:
             except (TransportError, OSError):
                 self._session.note("transport_errors")
                 continue
-            if type(message) is Command:
+            if type(message) in _COMMANDS:
                 self._session.note("commands_sent")
+
+    def stop(self) -> None:
+        """Emergency-stop every robot (repeated until each confirms, up to ``stop_timeout_s``), end the receive thread, close.
+
+        The stop's outcome is kept in :attr:`stop_result`. Idempotent; safe in ``finally`` and
+        from a signal handler. Each frame is sent on its own, so a failing one (counted in
+        ``transport_errors``, not raised) does not keep the others back. On the main thread SIGINT
+        and SIGTERM wait until the link is stopped; a stop cut short anyway (an exception raised
+        into it) is done again by the next call. A concurrent call waits for the first and returns.
+        """
+        with self._stop_lock:
+            if self._stopped:
+                return
+            with _signals_held():
+                self._shut_down()
+
+    def _shut_down(self) -> None:
+        """Emergency-stop the robots; end and join the receive thread; close the transport."""
+        self.stop_result = self._emergency_stop(StopReason.HOST_SHUTDOWN, self.config.stop_timeout_s)
+        self._stopping.set()
         self._stopped = True
         thread = self._rx_thread
         if thread is not None and thread is not threading.current_thread():
@@ -203,7 +281,8 @@ class Link:
         Robots not driven (every status but ENABLED and STALE) are sent stop instead.
 
         Raises:
-            EncodeError: bad speeds (shape, NaN, beyond +-32767 mm/s); a ValueError too.
+            EncodeError: bad speeds (shape, NaN, beyond +-32767 mm/s); a ValueError too. Speeds
+                within that are cut to ``max_speed_mm_s`` and the ramp (counted ``speed_limited``).
             TransportError: the transport failed (now or in the receive thread: bus-off, port gone).
             LinkError: the receive thread died, or the link is not started or already stopped.
         """
@@ -215,6 +294,7 @@ class Link:
             self._raise_receive_error()
             started_s = time.monotonic()
             _, commands = self._session.open_cycle(speeds_mm_s, started_s)
+            sent = sum(type(message) in _COMMANDS for message in commands)
         try:
             self.transport.send_all(commands)
         except BaseException as err:
@@ -223,11 +303,11 @@ class Link:
                 if isinstance(err, (TransportError, OSError)):
                     self._session.note("transport_errors")
                 if isinstance(err, BusLogError):
-                    self._session.note("commands_sent", len(commands))  # on the bus; only the log failed
+                    self._session.note("commands_sent", sent)  # on the bus; only the log failed
             raise
         deadline = started_s + cast(float, self.config.deadline_s)  # LinkConfig fills in the default
         with self._wake:
-            self._session.note("commands_sent", len(commands))
+            self._session.note("commands_sent", sent)
             while not self._session.complete and self._rx_error is None and not self._stopping.is_set():
                 remaining = deadline - time.monotonic()
                 if remaining <= 0:
@@ -288,7 +368,7 @@ class Link:
                 if message is None:
                     continue
                 with self._lock:
-                    if self._session.receive(message, time.monotonic()) or type(message) is Heartbeat:
+                    if self._session.receive(message, time.monotonic()) or type(message) in _WAKING:
                         self._wake.notify_all()
         except BaseException as err:  # noqa: BLE001 - reported to the caller by the next cycle()
             if self._stopping.is_set():

@@ -22,18 +22,21 @@ from dataclasses import dataclass
 from typing import cast
 
 from firmware_protocol.errors import SettingError
+from firmware_protocol.wire.auth import KEY_BYTES
 from firmware_protocol.wire.schema import COLONY_ROBOT_IDS, MAX_ROBOT_ID, is_robot_id
 from firmware_protocol.wire.serial_frame import frame_wire_length
 from firmware_protocol.wire.vocabulary import MessageKind
 
 __all__ = [
     "LinkConfig", "positive_number", "WORST_CASE_FRAME_BITS", "SERIAL_BITS_PER_BYTE", "UNTHROTTLED_DEADLINE_S",
-    "DEADLINE_FRACTION",
+    "DEADLINE_FRACTION", "WIRE_MAX_SPEED_MM_S",
 ]
 
 WORST_CASE_FRAME_BITS = 135
 SERIAL_BITS_PER_BYTE = 10
 """Bits a byte takes on a serial line: start bit, 8 data bits, stop bit."""
+WIRE_MAX_SPEED_MM_S = 32767.0
+"""Largest wheel speed magnitude a command carries, mm/s."""
 UNTHROTTLED_DEADLINE_S = 0.005
 DEADLINE_FRACTION = 0.8
 """Default deadline as a fraction of the period: reports must be in before 80% of it has passed."""
@@ -87,6 +90,14 @@ class LinkConfig:
             line(s), and the budget is a line's (``bitrate`` is then unused).
         serial_per_robot: with ``serial_baudrate``, each robot has a port of its own, which
             carries only its traffic; False: all robots share one port.
+        max_speed_mm_s: largest wheel speed magnitude the host ever sends, mm/s (the firmware's
+            default limit; a larger one is allowed, the robot then cuts too).
+        ramp_mm_s_per_ms: largest change of a wheel's commanded speed per ms between two cycles,
+            mm/s per ms (per period_s, or per measured time between cycles when unthrottled).
+        stop_timeout_s: how long :meth:`Link.stop` repeats its emergency stop for every robot
+            to confirm it latched, s.
+        auth_key: None, or the robots' 16-byte key: the host then sends only SecureCommand and
+            SecureRelease (CAN FD or serial; a classic-CAN transport is refused).
     """
 
     robot_ids: tuple[int, ...] = tuple(COLONY_ROBOT_IDS)
@@ -101,6 +112,10 @@ class LinkConfig:
     first_seq: int = 0
     serial_baudrate: int | None = None
     serial_per_robot: bool = False
+    max_speed_mm_s: float = 300.0
+    ramp_mm_s_per_ms: float = 20.0
+    stop_timeout_s: float = 0.5
+    auth_key: bytes | None = None
 
     def __post_init__(self) -> None:
         ids = tuple(self.robot_ids)
@@ -137,8 +152,34 @@ class LinkConfig:
             raise SettingError(f"LinkConfig.serial_baudrate must be None or an int > 0 (baud), got {baud!r}")
         if type(self.serial_per_robot) is not bool:
             raise SettingError(f"LinkConfig.serial_per_robot must be True or False, got {self.serial_per_robot!r}")
+        self._check_safety()
         if self.period_s is not None and self.bus_load > self.max_bus_load:
             self._refuse_period()
+
+    def _check_safety(self) -> None:
+        positive_number("LinkConfig", "max_speed_mm_s", self.max_speed_mm_s)
+        if self.max_speed_mm_s > WIRE_MAX_SPEED_MM_S:
+            raise SettingError(
+                f"LinkConfig.max_speed_mm_s must be at most {WIRE_MAX_SPEED_MM_S} (what a command carries), "
+                f"got {self.max_speed_mm_s!r}"
+            )
+        positive_number("LinkConfig", "ramp_mm_s_per_ms", self.ramp_mm_s_per_ms)
+        positive_number("LinkConfig", "stop_timeout_s", self.stop_timeout_s)
+        key = self.auth_key
+        if key is not None and (not isinstance(key, (bytes, bytearray)) or len(key) != KEY_BYTES):
+            shown = f"{len(key)} bytes" if isinstance(key, (bytes, bytearray)) else type(key).__name__
+            raise SettingError(
+                f"LinkConfig.auth_key must be None or {KEY_BYTES} bytes (the key the robots were built with), got {shown}"
+            )
+        if key is not None:
+            object.__setattr__(self, "auth_key", bytes(key))
+
+    def __repr__(self) -> str:
+        fields_ = ", ".join(
+            f"{name}={'<key>' if name == 'auth_key' and value is not None else repr(value)}"
+            for name, value in ((item, getattr(self, item)) for item in self.__dataclass_fields__)
+        )
+        return f"LinkConfig({fields_})"
 
     def _refuse_period(self) -> None:
         period = cast(float, self.period_s)  # called only when period_s is set

@@ -7,16 +7,17 @@ Status transitions (the link applies them; see ``docs/bridge.md``)::
     ENABLED/STALE --heartbeat with WATCHDOG_TRIPPED---> WATCHDOG   (also from STOPPED)
     ENABLED/STALE --report without MOTORS_ENABLED-----> STOPPED    (once the robot confirmed enable())
     ENABLED/STALE --EmergencyStop seen on the bus-----> STOPPED    (another host's or an operator's)
-    any      --heartbeat with a new boot_id or BOOT---> REBOOTED  (UNKNOWN stays UNKNOWN)
+    any      --heartbeat of a new boot, with evidence--> REBOOTED  (UNKNOWN stays UNKNOWN; see robot_trust)
     ENABLED/STALE --no frame for offline_after_s------> OFFLINE
     OFFLINE  --heartbeat again (rejoin)---------------> REBOOTED (new boot), WATCHDOG (tripped),
                                                         STOPPED (latched), REJOINED (neither),
                                                         INCOMPATIBLE (another protocol or schema)
     any known --heartbeat in state FAULT, or a report---> FAULT     (a hardware fault: MOTOR_FAULT)
                with SensorStatus.FAULT
+    ENABLED/STALE --Identity with a second unique id--> INCOMPATIBLE (two robots answer on one id)
     REBOOTED/WATCHDOG/STOPPED/OFFLINE/REJOINED/FAULT --enable()--> ENABLED
                                                         (FAULT again if the robot's answer to
-                                                        CLEAR_FAULTS still says FAULT)
+                                                        the Release still says FAULT)
 
 Robots in any status but ENABLED and STALE are sent stop commands, never driven; ``enable()``
 refuses an INCOMPATIBLE robot as ``start()`` refuses it.
@@ -26,9 +27,10 @@ from __future__ import annotations
 
 import enum
 
-from firmware_protocol.wire.messages import Heartbeat
+from firmware_protocol.host.robot_diagnostics import DiagnosticsTracker
+from firmware_protocol.wire.messages import Heartbeat, Status
 from firmware_protocol.wire.sequence import SequenceTracker
-from firmware_protocol.wire.vocabulary import HealthFlags, RobotState
+from firmware_protocol.wire.vocabulary import HealthFlags
 
 __all__ = ["RobotStatus", "RobotRecord", "DRIVEN_STATUSES"]
 
@@ -54,7 +56,8 @@ class RobotStatus(enum.Enum):
     REJOINED = "rejoined"
     """Heard again after OFFLINE, its heartbeat compatible and showing no latch; sent stop until re-enabled."""
     INCOMPATIBLE = "incompatible"
-    """Heard again after OFFLINE speaking another protocol version or schema; never driven."""
+    """Heard again after OFFLINE speaking another protocol version or schema, or a second robot
+    (another unique id) answers on its id; never driven."""
     FAULT = "fault"
     """The robot reports a hardware fault (its state FAULT; its health flags say which); never driven
     until ``enable()`` and a report showing the robot left FAULT."""
@@ -70,37 +73,55 @@ class RobotRecord:
     Attributes:
         robot_id: the robot.
         status: the link's current verdict.
-        hello: the first heartbeat of the robot's current boot, or None before one came.
-        boot_id: boot id of that heartbeat.
-        last_heard_s: monotonic time of the last frame from the robot, s (None: never).
+        hello: the first heartbeat of the robot's current (trusted) boot, or None before one came.
+        boot_id: the trusted boot id (see :mod:`~firmware_protocol.host.robot_trust`).
+        newest_heartbeat_seq: the newest ``last_command_seq`` a believed heartbeat of this boot
+            carried that this host sent (None: none yet).
+        suspected_boot: a new boot id heard without evidence yet, or None.
+        robot_status: the newest believed Status of the trusted boot (what a Release carries).
+        held_status: the newest Status of another boot id (adopted if that boot is trusted later).
+        last_heard_s: monotonic time of the last believed frame from the robot, s (None: never).
         missed: consecutive closed cycles without a fresh report.
-        clearing: after ``enable()``, until a report of ``clear_seq`` or later says the motors
-            are enabled: commands carry CLEAR_FAULTS and heartbeats still showing the old
-            watchdog trip are ignored.
-        clear_seq: seq of the first command that carried CLEAR_FAULTS, or None before it went out.
+        releasing: after ``enable()``, until a report of ``release_seq`` or later says the motors
+            are enabled: each cycle sends a Release before the command, and heartbeats still
+            showing the old watchdog trip or fault are ignored.
+        release_seq: seq of the first cycle that sent a Release, or None before one went out.
         reports: sequence tracker of the robot's sensor reports; reset by :meth:`enable` and on reboot.
         first_report_seq: seq of the first report since ``reports`` was last reset (None before one).
-        health: error flags of the robot's latest heartbeat.
+        health: error flags of the robot's latest believed heartbeat.
         odometry_seq: seq of the newest odometry taken (None before one, and after a reset of ``reports``).
+        diagnostics: what the robot said of itself (identity, counters).
+        identified: an Identity came from the robot.
+        stop_baseline: during an emergency stop, (session, latched) of the robot's believed
+            Status when the stop began (None: none known); ``stop_confirmed`` once a believed
+            Status since shows it latched with a session not older (newer, if it was released).
     """
 
-    __slots__ = ("robot_id", "status", "hello", "boot_id", "last_state", "last_heard_s", "missed", "clearing", "clear_seq",
-                 "reports", "first_report_seq", "health", "odometry_seq")
+    __slots__ = ("robot_id", "status", "hello", "boot_id", "newest_heartbeat_seq", "suspected_boot", "robot_status",
+                 "held_status", "last_heard_s", "missed", "releasing", "release_seq", "reports", "first_report_seq",
+                 "health", "odometry_seq", "diagnostics", "identified", "stop_baseline", "stop_confirmed")
 
     def __init__(self, robot_id: int):
         self.robot_id = robot_id
         self.status = RobotStatus.UNKNOWN
         self.hello: Heartbeat | None = None
         self.boot_id: int | None = None
-        self.last_state: RobotState | None = None
+        self.newest_heartbeat_seq: int | None = None
+        self.suspected_boot: int | None = None
+        self.robot_status: Status | None = None
+        self.held_status: Status | None = None
         self.last_heard_s: float | None = None
         self.missed = 0
-        self.clearing = False
-        self.clear_seq: int | None = None
+        self.releasing = False
+        self.release_seq: int | None = None
         self.reports = SequenceTracker()
         self.first_report_seq: int | None = None
         self.health = HealthFlags(0)
         self.odometry_seq: int | None = None
+        self.diagnostics = DiagnosticsTracker(robot_id)
+        self.identified = False
+        self.stop_baseline: tuple[int, bool] | None = None
+        self.stop_confirmed = False
 
     @property
     def driven(self) -> bool:
@@ -108,14 +129,14 @@ class RobotRecord:
         return self.status in DRIVEN_STATUSES
 
     def enable(self) -> None:
-        """Mark the robot driven again; its commands carry CLEAR_FAULTS until it confirms.
+        """Mark the robot driven again; each cycle sends it a Release until it confirms.
 
         The report sequence tracker starts afresh: a robot re-enabled after a long silence must
         not have its new reports judged against numbers from before it.
         """
         self.status = RobotStatus.ENABLED
         self.missed = 0
-        self.clearing = True
-        self.clear_seq = None
+        self.releasing = True
+        self.release_seq = None
         self.reports.reset()
         self.odometry_seq = None

@@ -1,40 +1,57 @@
-"""The link's policy as a pure state machine: cycles, reports, heartbeats, statuses, counters.
+"""The link's policy as a pure state machine: cycles, reports, heartbeats, robot statuses, counters.
 
 :class:`LinkSession` is fed messages and times by :class:`~firmware_protocol.host.link.Link` (which
 owns the threads and the transport) and by tests directly. It never sleeps and never does I/O.
-One cycle: :meth:`LinkSession.open_cycle` returns the commands to send, :meth:`receive` takes
-whatever arrives and says when the cycle's reports are all in, :meth:`close_cycle` returns the
-:class:`CycleResult`.
+One cycle: :meth:`LinkSession.open_cycle` returns the messages to send (a Release before the
+command of each robot ``enable()`` is releasing), :meth:`receive` takes whatever arrives and says
+when the cycle's reports are all in, :meth:`close_cycle` returns the :class:`CycleResult`.
+Which robot frames are believed is :mod:`~firmware_protocol.host.robot_trust`'s rule; the speed
+limits are :mod:`~firmware_protocol.host.speed_limits`'; signing is :mod:`~firmware_protocol.host.signing`'s.
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterable
-from dataclasses import dataclass
 
 import numpy as np
-import numpy.typing as npt
 
+from firmware_protocol.errors import EncodeError, SettingError, UsageError
 from firmware_protocol.host.assembler import SensorAssembler
 from firmware_protocol.host.counters import REPORTED_HEALTH, LinkCounters
-from firmware_protocol.errors import EncodeError, SettingError, UsageError, VersionMismatchError
-from firmware_protocol.host.link_config import LinkConfig
-from firmware_protocol.wire.messages import (
-    RANGE_BITS, Command, EmergencyStop, Heartbeat, Message, Odometry, SensorHigh, SensorLow, SensorReport,
-)
+from firmware_protocol.host.cycle_result import CycleResult, StopResult
+from firmware_protocol.host.link_config import WIRE_MAX_SPEED_MM_S, LinkConfig
 from firmware_protocol.host.robot_state import RobotRecord, RobotStatus
+from firmware_protocol.host.robot_frames import RobotFrames
+from firmware_protocol.host.robot_trust import SentSeqs
+from firmware_protocol.host.signing import Signer
+from firmware_protocol.host.speed_limits import MAX_RAMP_INTERVAL_MS, SpeedLimiter
+from firmware_protocol.wire.messages import (
+    RANGE_BITS, Command, EmergencyStop, Heartbeat, Identity, Message, Odometry, ReceiveCounters, Release,
+    SafetyCounters, SensorHigh, SensorLow, SensorReport, Status,
+)
 from firmware_protocol.wire.schema import RANGE_COUNT
 from firmware_protocol.wire.sequence import WINDOW, SeqEvent, seq_distance
-from firmware_protocol.wire.vocabulary import CommandFlags, DropReason, HealthFlags, RobotState, SensorStatus, StopReason
+from firmware_protocol.wire.vocabulary import CommandFlags, DropReason, SensorStatus, StopReason
 
-__all__ = ["CycleResult", "LinkSession", "MAX_SPEED_MM_S"]
+__all__ = ["CycleResult", "LinkSession", "MAX_SPEED_MM_S", "StopResult"]
 
-MAX_SPEED_MM_S = 32767.0
-"""Largest wheel speed magnitude a command carries, mm/s."""
+MAX_SPEED_MM_S = WIRE_MAX_SPEED_MM_S
+"""Largest wheel speed magnitude a command carries, mm/s (the host sends at most ``LinkConfig.max_speed_mm_s``)."""
 _STOP_SPEED = np.zeros(2, np.float32)
 _DRIVE = CommandFlags.ENABLE
-_DRIVE_CLEARING = CommandFlags.ENABLE  # to be replaced by a Release (protocol 3)
 _HALT = CommandFlags.STOP
+_COUNTED = (
+    "cycles", "commands_sent", "reports_fresh", "reports_missing", "late_reports", "duplicates", "reordered",
+    "seq_gaps", "stale_cycles", "reboots", "watchdog_trips", "transport_errors", "deadline_misses",
+    "schedule_overruns", "heartbeats", "rejoins", "faults", "stale_odometry", "speed_limited", "releases_sent",
+    "replayed_heartbeats", "junk_heartbeats", "suspected_reboots", "replayed_statuses", "duplicate_ids",
+    "emergency_stops",
+)
+
+
+_FROM_ROBOTS = frozenset(
+    {SensorLow, SensorHigh, SensorReport, Odometry, Heartbeat, Status, Identity, ReceiveCounters, SafetyCounters}
+)
 
 
 def _readonly(array: np.ndarray) -> np.ndarray:
@@ -42,63 +59,11 @@ def _readonly(array: np.ndarray) -> np.ndarray:
     return array
 
 
-@dataclass(frozen=True, slots=True)
-class CycleResult:
-    """What one control cycle brought back; rows are robots in ``LinkConfig.robot_ids`` order.
-
-    Attributes:
-        seq: the cycle's sequence number (0..65535).
-        ranges_mm: (R, 7) float32 range readings, mm; NaN where not fresh.
-        fresh: (R,) bool, a complete report of this cycle's seq arrived by the deadline.
-        status: the link's verdict on each robot after the cycle.
-        travel_mm: (R, 2) float64 latest odometry (left, right) since the robot's boot, mm;
-            NaN before the first.
-        no_echo: (R, 7) bool, range flagged NO_ECHO (reads 4093 mm); False where not fresh.
-        blocked: (R, 7) bool, range flagged BLOCKED (reads 0 mm); False where not fresh.
-        sensor_status: (R,) uint8 :class:`SensorStatus` bits of each fresh report (STALE: the
-            robot says a range did not refresh; BUMPER; FAULT; ...); 0 where not fresh.
-        health: (R,) uint8 :class:`HealthFlags` of each robot's latest heartbeat (MOTOR_FAULT,
-            LOW_BATTERY, ...); 0 before one.
-        started_s: monotonic time the commands went out, s.
-        elapsed_s: from ``started_s`` until the cycle closed, s.
-        late_s: how far the cycle started after its slot on the schedule, s.
-    """
-
-    seq: int
-    ranges_mm: npt.NDArray[np.float32]
-    fresh: npt.NDArray[np.bool_]
-    status: tuple[RobotStatus, ...]
-    travel_mm: npt.NDArray[np.float64]
-    no_echo: npt.NDArray[np.bool_]
-    blocked: npt.NDArray[np.bool_]
-    sensor_status: npt.NDArray[np.uint8]
-    started_s: float
-    elapsed_s: float
-    late_s: float
-    health: npt.NDArray[np.uint8]
-
-    def __post_init__(self) -> None:
-        if type(self.seq) is not int or not 0 <= self.seq <= 0xFFFF:
-            raise SettingError(f"CycleResult.seq must be an int in 0..65535, got {self.seq!r}")
-        robots = len(self.status)
-        shapes = {
-            "ranges_mm": ((robots, RANGE_COUNT), np.float32), "fresh": ((robots,), np.bool_),
-            "travel_mm": ((robots, 2), np.float64), "no_echo": ((robots, RANGE_COUNT), np.bool_),
-            "blocked": ((robots, RANGE_COUNT), np.bool_), "sensor_status": ((robots,), np.uint8),
-            "health": ((robots,), np.uint8),
-        }
-        for name, (shape, dtype) in shapes.items():
-            value = getattr(self, name)
-            if not isinstance(value, np.ndarray) or value.shape != shape or value.dtype != dtype:
-                got = (value.shape, value.dtype) if isinstance(value, np.ndarray) else type(value).__name__
-                raise SettingError(f"CycleResult.{name} must be a {shape} {np.dtype(dtype).name} array, got {got}")
-
-
 class LinkSession:
     """The link's bookkeeping for one colony; pure and single-threaded (the caller locks).
 
     Args:
-        config: robots, deadlines and liveness limits.
+        config: robots, deadlines, liveness limits, speed limits and the key.
     """
 
     def __init__(self, config: LinkConfig):
@@ -117,13 +82,13 @@ class LinkSession:
         self._next_seq = config.first_seq
         self._open_seq: int | None = None
         self._waiting = 0
-        self._count = dict.fromkeys(
-            ("cycles", "commands_sent", "reports_fresh", "reports_missing", "late_reports", "duplicates",
-             "reordered", "seq_gaps", "stale_cycles", "reboots", "watchdog_trips", "transport_errors",
-             "deadline_misses", "schedule_overruns", "heartbeats", "rejoins", "faults", "stale_odometry"),
-            0,
-        )
+        self._previous_open_s: float | None = None
+        self._count = dict.fromkeys(_COUNTED, 0)
         self._health_raised = dict.fromkeys(REPORTED_HEALTH, 0)
+        self.sent = SentSeqs()
+        self.limiter = SpeedLimiter(robots, config.max_speed_mm_s, config.ramp_mm_s_per_ms)
+        self.signer = Signer(config.auth_key)
+        self.frames = RobotFrames(self.records, self._count, self._health_raised, self.sent, self.assembler.forget)
 
     # --- start-up -------------------------------------------------------------------------
 
@@ -131,20 +96,34 @@ class LinkSession:
         """Return the robots no heartbeat has come from yet."""
         return [robot_id for robot_id, record in self.records.items() if record.hello is None]
 
+    def missing_identity(self) -> list[int]:
+        """Return the robots no Identity has come from yet."""
+        return [robot_id for robot_id, record in self.records.items() if not record.identified]
+
     def check_hello(self) -> None:
-        """Raise :class:`VersionMismatchError` for the first robot whose heartbeat is incompatible."""
+        """Raise for the first robot whose heartbeat is incompatible, or on whose id two unique ids answered.
+
+        Raises:
+            VersionMismatchError: another protocol version or schema.
+            DuplicateRobotError: two Identity frames with different unique ids on one robot id.
+        """
         for record in self.records.values():
             if record.hello is not None:
                 record.hello.check_compatible()
+        self.frames.check_unique(self.robot_ids)
 
     def enable(self, robot_ids: Iterable[int] | None = None, now_s: float | None = None) -> None:
-        """Drive the robots (all when None) from the next cycle, clearing latched faults.
+        """Drive the robots (all when None) from the next cycle, releasing their latches.
 
-        With ``now_s`` a robot silent until then gets ``offline_after_s`` from ``now_s`` to be heard.
+        Each cycle then sends each of them a Release with its newest believed boot id and session
+        (first_seq: the cycle's seq) before its command, until a report of that cycle or later
+        says its motors are enabled. With ``now_s`` a robot silent until then gets
+        ``offline_after_s`` from ``now_s`` to be heard.
 
         Raises:
             ValueError: a robot id is not in the colony.
             VersionMismatchError: a robot's current boot speaks another protocol or schema.
+            DuplicateRobotError: two unique ids answered on a robot's id.
         """
         ids = self.robot_ids if robot_ids is None else tuple(robot_ids)
         unknown = [robot_id for robot_id in ids if robot_id not in self.records]
@@ -154,6 +133,8 @@ class LinkSession:
             hello = self.records[robot_id].hello
             if hello is not None:
                 hello.check_compatible()
+        self.frames.check_unique(ids)
+        self.frames.end_stop()
         for robot_id in ids:
             record = self.records[robot_id]
             record.enable()
@@ -172,8 +153,12 @@ class LinkSession:
         """True when every robot's report of the open cycle has arrived."""
         return self._waiting == 0
 
-    def open_cycle(self, speeds_mm_s: np.ndarray, now_s: float) -> tuple[int, list[Command]]:
-        """Start a cycle; return its seq and one command per robot (stop for robots not driven).
+    def open_cycle(self, speeds_mm_s: np.ndarray, now_s: float) -> tuple[int, list[Message]]:
+        """Start a cycle; return its seq and the messages to send, in order.
+
+        Per robot: a Release first while ``enable()`` is releasing it (once its Status is known),
+        then one command: the speeds within ``max_speed_mm_s`` and the ramp for a driven robot
+        (cuts counted in ``speed_limited``), stop for the others. Signed when the config has a key.
 
         Raises:
             EncodeError: ``speeds_mm_s`` is not (R, 2) finite numbers within +-32767 mm/s (a
@@ -184,22 +169,36 @@ class LinkSession:
         seq = self._next_seq
         self._next_seq = (seq + 1) & 0xFFFF
         self._open_seq = seq
+        self.sent.add(seq)
         self._waiting = len(self.robot_ids)
-        self._ranges.fill(np.nan)
-        self._fresh.fill(False)
-        self._no_echo.fill(False)
-        self._blocked.fill(False)
-        self._sensor_status.fill(0)
-        commands = []
-        for row, robot_id in enumerate(self.robot_ids):
-            record = self.records[robot_id]
-            if record.driven:
-                if record.clearing and record.clear_seq is None:
-                    record.clear_seq = seq
-                commands.append(Command(robot_id, seq, speeds[row], _DRIVE_CLEARING if record.clearing else _DRIVE))
-            else:
-                commands.append(Command(robot_id, seq, _STOP_SPEED, _HALT))
-        return seq, commands
+        for array in (self._ranges, self._fresh, self._no_echo, self._blocked, self._sensor_status):
+            array.fill(np.nan if array is self._ranges else 0)
+        records = [self.records[robot_id] for robot_id in self.robot_ids]
+        driven = np.array([record.driven for record in records])
+        releasing = np.array([record.releasing for record in records])
+        if self.config.period_s is not None:
+            interval_ms = self.config.period_s * 1e3
+        else:
+            previous = self._previous_open_s
+            interval_ms = 0.0 if previous is None else min((now_s - previous) * 1e3, MAX_RAMP_INTERVAL_MS)
+        self._previous_open_s = now_s
+        limited, cut = self.limiter.limit(speeds, driven, releasing, interval_ms)
+        self._count["speed_limited"] += cut
+        messages: list[Message] = []
+        for row, record in enumerate(records):
+            if not driven[row]:
+                messages.append(self.signer.sign(Command(record.robot_id, seq, _STOP_SPEED, _HALT), record.boot_id))
+                continue
+            if record.releasing:
+                if record.release_seq is None:
+                    record.release_seq = seq
+                known = record.robot_status
+                if known is not None:
+                    release = Release(record.robot_id, known.boot_id, known.session, seq)
+                    messages.append(self.signer.sign(release, record.boot_id))
+                    self._count["releases_sent"] += 1
+            messages.append(self.signer.sign(Command(record.robot_id, seq, limited[row], _DRIVE), record.boot_id))
+        return seq, messages
 
     def close_cycle(self, now_s: float, *, started_s: float, late_s: float) -> CycleResult:
         """End the open cycle at ``now_s`` and return what it brought back."""
@@ -233,14 +232,32 @@ class LinkSession:
             health=_readonly(np.array([int(self.records[r].health) for r in self.robot_ids], dtype=np.uint8)),
         )
 
-    def stop_messages(self) -> list[Message]:
-        """Return what shutdown sends: a broadcast emergency stop (the highest CAN priority) first,
-        then a stop command to every robot."""
+    # --- emergency stop -------------------------------------------------------------------
+
+    def stop_messages(self, reason: StopReason | int = StopReason.HOST_SHUTDOWN) -> list[Message]:
+        """Return one round of an emergency stop: the broadcast stop (the highest CAN priority) first,
+        then a stop command (a new seq, signed with a key) to every robot.
+
+        The first round begins the stop: every robot is no longer driven (STOPPED) and each
+        robot's believed session is noted; :meth:`stop_result` then says which confirmed. Send a
+        round every 20 ms until all did; ``enable()`` ends the stop.
+        """
+        self.frames.begin_stop()
         seq = self._next_seq
         self._next_seq = (seq + 1) & 0xFFFF
-        stops: list[Message] = [EmergencyStop(StopReason.HOST_SHUTDOWN)]
-        stops.extend(Command(robot_id, seq, _STOP_SPEED, _HALT) for robot_id in self.robot_ids)
+        self.sent.add(seq)
+        self._count["emergency_stops"] += 1
+        stops: list[Message] = [EmergencyStop(reason)]
+        stops.extend(
+            self.signer.sign(Command(robot_id, seq, _STOP_SPEED, _HALT), self.records[robot_id].boot_id)
+            for robot_id in self.robot_ids
+        )
         return stops
+
+    def stop_result(self) -> StopResult:
+        """Which robots confirmed the emergency stop in progress (none before one)."""
+        confirmed = tuple(r for r in self.robot_ids if self.frames.stopping and self.records[r].stop_confirmed)
+        return StopResult(confirmed=confirmed, unconfirmed=tuple(r for r in self.robot_ids if r not in confirmed))
 
     # --- received messages ----------------------------------------------------------------
 
@@ -253,18 +270,27 @@ class LinkSession:
                     other.status = RobotStatus.STOPPED
             return False
         record = self.records.get(message.robot_id)
-        if record is None or kind is Command:  # a command on the bus is no sign of the robot
+        if record is None or kind not in _FROM_ROBOTS:  # a command on the bus is no sign of the robot
             return False
-        record.last_heard_s = now_s
         if kind is SensorLow or kind is SensorHigh or kind is SensorReport:
+            if message.seq in self.sent:  # type: ignore[union-attr]
+                record.last_heard_s = now_s
             duplicates_before = self.assembler.dropped[DropReason.DUPLICATE]
             report = self.assembler.push(message)  # type: ignore[arg-type]
             self._count["duplicates"] += self.assembler.dropped[DropReason.DUPLICATE] - duplicates_before
             return report is not None and self._report(record, report)
         if kind is Heartbeat:
-            self._heartbeat(record, message)  # type: ignore[arg-type]
+            self.frames.heartbeat(record, message, now_s)  # type: ignore[arg-type]
+        elif kind is Status:
+            self.frames.status(record, message, now_s)  # type: ignore[arg-type]
+        elif kind is Identity:
+            self.frames.identity(record, message)  # type: ignore[arg-type]
         elif kind is Odometry:
+            if message.seq in self.sent:  # type: ignore[union-attr]
+                record.last_heard_s = now_s
             self._odometry(record, message)  # type: ignore[arg-type]
+        elif record.boot_id is not None:
+            record.diagnostics.take_counts(message)  # type: ignore[arg-type]
         return False
 
     def _odometry(self, record: RobotRecord, odometry: Odometry) -> None:
@@ -275,13 +301,6 @@ class LinkSession:
             return
         record.odometry_seq = odometry.seq
         self._travel[self._row[record.robot_id]] = odometry.travel_mm
-
-    def _fault(self, record: RobotRecord) -> None:
-        """The robot says it is in FAULT: never driven until enable() and its confirmation."""
-        record.clearing = False
-        if record.status not in (RobotStatus.FAULT, RobotStatus.UNKNOWN, RobotStatus.OFFLINE, RobotStatus.INCOMPATIBLE):
-            record.status = RobotStatus.FAULT
-            self._count["faults"] += 1
 
     def _report(self, record: RobotRecord, report: SensorReport) -> bool:
         row = self._row[record.robot_id]
@@ -307,18 +326,18 @@ class LinkSession:
                 self._count["seq_gaps"] -= 1  # counted a gap when a newer report overtook it: late, not lost
         self._count["seq_gaps"] += observation.skipped
         if (
-            record.clearing and record.clear_seq is not None and SensorStatus.MOTORS_ENABLED in report.status
-            and seq_distance(report.seq, record.clear_seq) >= 0
+            record.releasing and record.release_seq is not None and SensorStatus.MOTORS_ENABLED in report.status
+            and seq_distance(report.seq, record.release_seq) >= 0
         ):
-            record.clearing = False  # late or not, the robot confirms the clear took effect
+            record.releasing = False  # late or not, the robot confirms the release took effect
         if SensorStatus.FAULT in report.status and (
-            not record.clearing or (record.clear_seq is not None and seq_distance(report.seq, record.clear_seq) >= 0)
+            not record.releasing or (record.release_seq is not None and seq_distance(report.seq, record.release_seq) >= 0)
         ):
-            self._fault(record)  # in FAULT, or its answer to CLEAR_FAULTS says the fault is still there
+            self.frames.fault(record)  # in FAULT, or its answer to the Release says the fault is still there
         if not current:
             self._count["late_reports"] += 1
             return False
-        if record.driven and not record.clearing and SensorStatus.MOTORS_ENABLED not in report.status:
+        if record.driven and not record.releasing and SensorStatus.MOTORS_ENABLED not in report.status:
             record.status = RobotStatus.STOPPED  # latched by something the host did not send
         self._ranges[row] = report.range_mm
         self._no_echo[row] = (report.no_echo & RANGE_BITS) != 0
@@ -328,74 +347,6 @@ class LinkSession:
         self._count["reports_fresh"] += 1
         self._waiting -= 1
         return self._waiting == 0
-
-    def _heartbeat(self, record: RobotRecord, heartbeat: Heartbeat) -> None:
-        self._count["heartbeats"] += 1
-        for flag in REPORTED_HEALTH:
-            if flag in heartbeat.errors and flag not in record.health:
-                self._health_raised[flag] += 1
-        record.health = heartbeat.errors
-        rebooted = record.boot_id is not None and (
-            heartbeat.boot_id != record.boot_id
-            or (heartbeat.state is RobotState.BOOT and record.last_state is not RobotState.BOOT)
-        )
-        record.last_state = heartbeat.state
-        if record.hello is None or rebooted:
-            record.hello = heartbeat
-            record.boot_id = heartbeat.boot_id
-        if record.status is RobotStatus.OFFLINE:
-            self._rejoin(record, heartbeat, rebooted)
-            return
-        if rebooted:
-            self._count["reboots"] += 1
-            self.assembler.forget(record.robot_id)
-            record.reports.reset()
-            record.odometry_seq = None
-            record.clearing = False
-            if record.status is not RobotStatus.UNKNOWN:
-                record.status = RobotStatus.REBOOTED
-            return
-        if heartbeat.state is RobotState.FAULT and not record.clearing:
-            self._fault(record)  # while clearing, a heartbeat may predate the clear: its report tells
-            return
-        watched = record.driven or record.status is RobotStatus.STOPPED
-        if HealthFlags.WATCHDOG_TRIPPED in heartbeat.errors and watched and not record.clearing:
-            record.status = RobotStatus.WATCHDOG
-            self._count["watchdog_trips"] += 1
-
-    def _rejoin(self, record: RobotRecord, heartbeat: Heartbeat, rebooted: bool) -> None:
-        """Re-admit an OFFLINE robot heard again, through the checks of ``start()``; it is not driven until enable().
-
-        Its heartbeat must speak this host's protocol and schema (else INCOMPATIBLE, and
-        ``enable()`` refuses it); its status then says why it is stopped: REBOOTED (a new boot),
-        WATCHDOG (its watchdog tripped while it was unheard), STOPPED (latched otherwise) or REJOINED.
-        """
-        record.hello = heartbeat  # the checks and enable() look at the robot as it is now
-        record.boot_id = heartbeat.boot_id
-        record.clearing = False
-        if rebooted:
-            self._count["reboots"] += 1
-            self.assembler.forget(record.robot_id)
-            record.reports.reset()
-            record.odometry_seq = None
-        try:
-            heartbeat.check_compatible()
-        except VersionMismatchError:
-            record.status = RobotStatus.INCOMPATIBLE
-            return
-        self._count["rejoins"] += 1
-        if heartbeat.state is RobotState.FAULT:
-            record.status = RobotStatus.FAULT
-            self._count["faults"] += 1
-        elif rebooted:
-            record.status = RobotStatus.REBOOTED
-        elif HealthFlags.WATCHDOG_TRIPPED in heartbeat.errors:
-            record.status = RobotStatus.WATCHDOG
-            self._count["watchdog_trips"] += 1
-        elif heartbeat.state is RobotState.STOPPED:
-            record.status = RobotStatus.STOPPED
-        else:
-            record.status = RobotStatus.REJOINED
 
     # --- helpers --------------------------------------------------------------------------
 
@@ -435,5 +386,6 @@ class LinkSession:
             merged[reason] = merged.get(reason, 0) + count
         return LinkCounters(
             **self._count, dropped=merged, bus_errors=bus_errors, frame_gaps=frame_gaps, health_raised=self._health_raised,
+            robots={robot_id: record.diagnostics.snapshot() for robot_id, record in self.records.items()},
         )
 

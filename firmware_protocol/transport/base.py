@@ -75,6 +75,11 @@ class Transport(abc.ABC):
         self.close()
 
     @property
+    def long_frames(self) -> bool:
+        """True when the medium carries the 16-byte kinds (SecureCommand, SecureRelease): serial and CAN FD."""
+        return True
+
+    @property
     def closed(self) -> bool:
         """True once :meth:`close` was called."""
         return self._closed

@@ -91,6 +91,11 @@ class CanTransport(Transport):
             ) from err
 
     @property
+    def long_frames(self) -> bool:
+        """True on CAN FD (``fd=True``); classic CAN frames hold 8 bytes, too few for a signed command."""
+        return self.fd
+
+    @property
     def bus(self) -> can.BusABC:
         """The python-can bus the frames travel on."""
         return self._bus

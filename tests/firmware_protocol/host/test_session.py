@@ -10,6 +10,8 @@ from firmware_protocol import (
     EmergencyStop,
     Heartbeat,
     HealthFlags,
+    Identity,
+    LatchReason,
     LinkConfig,
     LinkSession,
     Odometry,
@@ -17,6 +19,8 @@ from firmware_protocol import (
     RobotStatus,
     SensorReport,
     SensorStatus,
+    Status,
+    StopReason,
     VersionMismatchError,
 )
 from firmware_protocol.wire.sequence import SeqEvent
@@ -29,6 +33,28 @@ def hello(robot_id, boot_id=7, state=RobotState.IDLE, errors=HealthFlags(0), **k
     return Heartbeat(robot_id, state, errors, boot_id=boot_id, **kw)
 
 
+def beat(session, robot_id, boot_id=7, state=RobotState.IDLE, errors=HealthFlags(0), **kw):
+    """A heartbeat as the robot sends it now: carrying the newest seq the host sent (fresh evidence)."""
+    return hello(robot_id, boot_id, state, errors, last_command_seq=(session._next_seq - 1) % 65536, **kw)
+
+
+def status(robot_id, boot_id=7, session=100, latch=LatchReason.BOOT):
+    return Status(robot_id, boot_id, session, latch)
+
+
+SENT = {}
+
+
+def release_to(robot_id):
+    return next(m for m in SENT["messages"] if m.robot_id == robot_id and type(m).__name__ == "Release")
+
+
+def released(robot_id):
+    """True when the last cycle sent ``robot_id`` a Release (of its believed boot and session) before its ENABLE command."""
+    kinds = [(type(m).__name__, getattr(m, "flags", None)) for m in SENT["messages"] if m.robot_id == robot_id]
+    return kinds == [("Release", None), ("Command", CommandFlags.ENABLE)]
+
+
 def report(robot_id, seq, motors=True, ranges=RANGES, **kw):
     status = SensorStatus.MOTORS_ENABLED if motors else SensorStatus(0)
     return SensorReport(robot_id, seq, ranges, status, **kw)
@@ -37,28 +63,38 @@ def report(robot_id, seq, motors=True, ranges=RANGES, **kw):
 def started(config=None):
     session = LinkSession(config or LinkConfig(robot_ids=IDS))
     for robot_id in IDS:
-        session.receive(hello(robot_id), 0.99)
+        session.receive(hello(robot_id, state=RobotState.BOOT), 0.99)
+        session.receive(status(robot_id), 0.99)
+        session.receive(Identity(robot_id, 0x1000 + robot_id, 5, 3), 0.99)
     session.check_hello()
     session.enable()
     return session
 
 
+def open_cycle(session, speeds, now):
+    seq, messages = session.open_cycle(speeds, now)
+    SENT["messages"] = messages
+    return seq, [m for m in messages if type(m) is Command]
+
+
 def run_cycle(session, now, answer=IDS, speeds=None, **kw):
-    seq, commands = session.open_cycle(np.full((len(IDS), 2), 50.0) if speeds is None else speeds, now)
+    seq, commands = open_cycle(session, np.full((len(IDS), 2), 50.0) if speeds is None else speeds, now)
     for robot_id in answer:
         session.receive(report(robot_id, seq, **kw), now)
     return commands, session.close_cycle(now + 0.001, started_s=now, late_s=0.0)
 
 
-def test_a_complete_cycle_delivers_every_report_and_drives_with_clear_faults_first():
+def test_a_complete_cycle_delivers_every_report_and_drives_with_a_release_first():
     session = started()
     commands, result = run_cycle(session, 1.0)
-    assert [c.flags for c in commands] == [CommandFlags.ENABLE | CommandFlags.CLEAR_FAULTS] * 3
+    assert all(released(robot_id) for robot_id in IDS)
+    assert [(m.boot_id, m.session, m.first_seq) for m in SENT["messages"][::2]] == [(7, 100, 0)] * 3
+    assert [c.flags for c in commands] == [CommandFlags.ENABLE] * 3
     assert result.fresh.all() and np.array_equal(result.ranges_mm[1], RANGES)
     assert result.status == (RobotStatus.ENABLED,) * 3
     commands, _ = run_cycle(session, 1.02)
-    assert [c.flags for c in commands] == [CommandFlags.ENABLE] * 3
-    assert session.counters({}, 0).reports_fresh == 6
+    assert SENT["messages"] == commands and [c.flags for c in commands] == [CommandFlags.ENABLE] * 3
+    assert session.counters({}, 0).reports_fresh == 6 and session.counters({}, 0).releases_sent == 3
 
 
 def test_a_missing_report_is_nan_not_zero_and_counted():
@@ -83,9 +119,9 @@ def test_stale_after_three_missed_cycles_and_back_on_a_fresh_report():
 
 def test_late_reordered_and_duplicate_reports_are_counted_and_not_delivered():
     session = started()
-    seq0, _ = session.open_cycle(np.zeros((3, 2)), 1.0)
+    seq0, _ = open_cycle(session, np.zeros((3, 2)), 1.0)
     session.close_cycle(1.01, started_s=1.0, late_s=0.0)
-    seq1, _ = session.open_cycle(np.zeros((3, 2)), 1.02)
+    seq1, _ = open_cycle(session, np.zeros((3, 2)), 1.02)
     session.receive(report(1, seq1), 1.02)
     session.receive(report(1, seq1), 1.02)  # duplicate
     session.receive(report(1, seq0), 1.02)  # reordered and late
@@ -126,7 +162,10 @@ def test_a_new_boot_id_marks_the_robot_rebooted_and_it_gets_stop_until_enabled()
     run_cycle(session, 1.0)
     seq, _ = session.open_cycle(np.zeros((3, 2)), 1.02)
     session.receive(report(2, seq).halves()[0], 1.02)
-    session.receive(hello(2, boot_id=8, state=RobotState.BOOT), 1.02)
+    session.receive(hello(2, boot_id=8, state=RobotState.BOOT), 1.02)  # a first hello: suspected, no evidence yet
+    session.receive(status(2, boot_id=8, session=555), 1.02)  # held for boot 8
+    assert session.records[2].status is RobotStatus.ENABLED and session.counters({}, 0).suspected_reboots == 1
+    session.receive(beat(session, 2, boot_id=8, state=RobotState.STOPPED), 1.025)  # took this host's command: believed
     assert session.assembler.waiting(2) == ()  # forgotten with the reboot
     session.close_cycle(1.03, started_s=1.02, late_s=0.0)
     commands, result = run_cycle(session, 1.04)
@@ -135,7 +174,7 @@ def test_a_new_boot_id_marks_the_robot_rebooted_and_it_gets_stop_until_enabled()
     assert session.counters({}, 0).reboots == 1
     session.enable([2])
     commands, result = run_cycle(session, 1.06)
-    assert commands[1].flags == CommandFlags.ENABLE | CommandFlags.CLEAR_FAULTS
+    assert released(2) and (release_to(2).boot_id, release_to(2).session) == (8, 555)
     assert result.status[1] is RobotStatus.ENABLED
 
 
@@ -143,31 +182,32 @@ def test_a_reboot_seen_only_in_a_periodic_heartbeat_is_driven_again_only_after_e
     session = started()
     run_cycle(session, 1.0)
     run_cycle(session, 1.02, motors=False)  # robot 2 reset, its BOOT heartbeat lost: motors off
-    session.receive(hello(2, boot_id=8, state=RobotState.STOPPED), 1.03)
+    session.receive(beat(session, 2, boot_id=8, state=RobotState.STOPPED), 1.03)
+    session.receive(status(2, boot_id=8, session=9), 1.03)
     for k in range(3):
         commands, result = run_cycle(session, 1.04 + 0.02 * k, motors=False)
         assert result.status[1] is RobotStatus.REBOOTED and commands[1].flags == CommandFlags.STOP
     session.enable([2])
     commands, _ = run_cycle(session, 1.2)
-    assert commands[1].flags == CommandFlags.ENABLE | CommandFlags.CLEAR_FAULTS
+    assert released(2) and commands[1].flags == CommandFlags.ENABLE
     assert session.counters({}, 0).reboots == 1
 
 
-def test_a_watchdog_heartbeat_stops_driving_and_the_old_flag_is_ignored_while_clearing():
+def test_a_watchdog_heartbeat_stops_driving_and_the_old_flag_is_ignored_while_releasing():
     session = started()
     run_cycle(session, 1.0)
-    tripped = hello(3, state=RobotState.STOPPED, errors=HealthFlags.WATCHDOG_TRIPPED)
+    tripped = beat(session, 3, state=RobotState.STOPPED, errors=HealthFlags.WATCHDOG_TRIPPED)
     session.receive(tripped, 1.01)
     commands, result = run_cycle(session, 1.02, answer=(1, 2))
     assert result.status[2] is RobotStatus.WATCHDOG and commands[2].flags == CommandFlags.STOP
     session.enable([3])
-    session.receive(tripped, 1.03)  # sent before the clear arrived
-    seq, commands = session.open_cycle(np.zeros((3, 2)), 1.04)
-    assert commands[2].flags == CommandFlags.ENABLE | CommandFlags.CLEAR_FAULTS
+    session.receive(tripped, 1.03)  # sent before the release arrived
+    seq, commands = open_cycle(session, np.zeros((3, 2)), 1.04)
+    assert released(3)
     session.receive(report(3, seq, motors=True), 1.04)
     session.close_cycle(1.05, started_s=1.04, late_s=0.0)
-    assert session.records[3].status is RobotStatus.ENABLED and not session.records[3].clearing
-    session.receive(tripped, 1.06)  # a new trip
+    assert session.records[3].status is RobotStatus.ENABLED and not session.records[3].releasing
+    session.receive(beat(session, 3, state=RobotState.STOPPED, errors=HealthFlags.WATCHDOG_TRIPPED), 1.06)  # a new trip
     assert session.records[3].status is RobotStatus.WATCHDOG
     assert session.counters({}, 0).watchdog_trips == 2
 
@@ -207,39 +247,40 @@ def test_an_older_odometry_arriving_after_a_newer_one_is_ignored_and_counted():
 
 def test_after_a_reboot_odometry_counts_from_its_first_seq_again():
     session = started()
+    run_cycle(session, 0.995)
     session.receive(Odometry(2, 500, (900.0, 900.0)), 1.0)
-    session.receive(hello(2, boot_id=8, state=RobotState.BOOT), 1.01)
+    session.receive(beat(session, 2, boot_id=8, state=RobotState.STOPPED), 1.01)
     session.receive(Odometry(2, 3, (1.0, 2.0)), 1.02)
     _, result = run_cycle(session, 1.03)
     assert result.travel_mm[1].tolist() == [1.0, 2.0] and session.counters({}, 0).stale_odometry == 0
 
 
-def test_a_fault_heartbeat_stops_driving_and_only_a_report_after_the_clear_re_admits():
+def test_a_fault_heartbeat_stops_driving_and_only_a_report_after_the_release_re_admits():
     session = started()
     run_cycle(session, 1.0)
-    session.receive(hello(2, state=RobotState.FAULT, errors=HealthFlags.MOTOR_FAULT), 1.01)
+    session.receive(beat(session, 2, state=RobotState.FAULT, errors=HealthFlags.MOTOR_FAULT), 1.01)
     commands, result = run_cycle(session, 1.02, answer=(1, 3))
     assert result.status[1] is RobotStatus.FAULT and commands[1].flags == CommandFlags.STOP
     assert result.health[1] == HealthFlags.MOTOR_FAULT and session.counters({}, 0).faults == 1
     session.enable([2])
-    # A heartbeat sent before the clear reached the robot still says FAULT: ignored while clearing.
-    session.receive(hello(2, state=RobotState.FAULT, errors=HealthFlags.MOTOR_FAULT), 1.03)
-    seq, commands = session.open_cycle(np.full((3, 2), 50.0), 1.04)
-    assert commands[1].flags == CommandFlags.ENABLE | CommandFlags.CLEAR_FAULTS
-    session.receive(SensorReport(2, seq, RANGES, SensorStatus.FAULT), 1.041)  # the clear did not take
+    # A heartbeat sent before the release reached the robot still says FAULT: ignored while releasing.
+    session.receive(beat(session, 2, state=RobotState.FAULT, errors=HealthFlags.MOTOR_FAULT), 1.03)
+    seq, commands = open_cycle(session, np.full((3, 2), 50.0), 1.04)
+    assert released(2)
+    session.receive(SensorReport(2, seq, RANGES, SensorStatus.FAULT), 1.041)  # the release did not take
     session.close_cycle(1.05, started_s=1.04, late_s=0.0)
     assert session.records[2].status is RobotStatus.FAULT and session.counters({}, 0).faults == 2
     session.enable([2])
     seq, _ = session.open_cycle(np.full((3, 2), 50.0), 1.06)
     session.receive(report(2, seq), 1.061)  # motors enabled, no FAULT: driven again
     result = session.close_cycle(1.07, started_s=1.06, late_s=0.0)
-    assert result.status[1] is RobotStatus.ENABLED and not session.records[2].clearing
+    assert result.status[1] is RobotStatus.ENABLED and not session.records[2].releasing
 
 
 def test_a_fault_report_before_any_heartbeat_says_so_is_enough():
     session = started()
     run_cycle(session, 1.0)
-    _, result = run_cycle(session, 1.02)  # confirmed: no longer clearing
+    _, result = run_cycle(session, 1.02)  # confirmed: no longer releasing
     seq, _ = session.open_cycle(np.full((3, 2), 50.0), 1.04)
     session.receive(SensorReport(3, seq, RANGES, SensorStatus.FAULT), 1.041)
     result = session.close_cycle(1.05, started_s=1.04, late_s=0.0)
@@ -250,7 +291,8 @@ def test_health_flags_are_counted_when_they_appear_not_while_they_stay():
     session = started()
     for at, errors in enumerate([HealthFlags.LOW_BATTERY, HealthFlags.LOW_BATTERY, HealthFlags(0),
                                  HealthFlags.LOW_BATTERY | HealthFlags.BUS_ERROR]):
-        session.receive(hello(1, errors=errors), 1.0 + at / 10)
+        run_cycle(session, 1.0 + at / 10)
+        session.receive(beat(session, 1, errors=errors), 1.01 + at / 10)
     raised = session.counters({}, 0).health_raised
     assert raised[HealthFlags.LOW_BATTERY] == 2 and raised[HealthFlags.BUS_ERROR] == 1
     assert raised[HealthFlags.MOTOR_FAULT] == raised[HealthFlags.SENSOR_FAULT] == 0
@@ -294,7 +336,7 @@ def test_an_incompatible_heartbeat_is_refused_naming_robot_and_hashes():
 
 def test_stop_messages_broadcast_the_emergency_stop_first_then_stop_every_robot():
     messages = started().stop_messages()
-    assert type(messages[0]) is EmergencyStop
+    assert type(messages[0]) is EmergencyStop and messages[0].reason is StopReason.HOST_SHUTDOWN
     assert [m.robot_id for m in messages[1:]] == list(IDS)
     assert all(type(m) is Command and m.flags == CommandFlags.STOP for m in messages[1:])
 
@@ -312,18 +354,18 @@ def test_another_hosts_commands_do_not_keep_a_silent_robot_online():
     assert result.status[2] is RobotStatus.OFFLINE
 
 
-def test_only_a_report_answering_a_clearing_command_confirms_the_clear():
+def test_only_a_report_answering_a_release_confirms_it():
     session = started()
     seq0, _ = session.open_cycle(np.zeros((3, 2)), 1.0)
     session.close_cycle(1.01, started_s=1.0, late_s=0.0)
-    session.receive(report(1, seq0, motors=True), 1.02)  # late, but it answers the clearing command
-    assert not session.records[1].clearing
+    session.receive(report(1, seq0, motors=True), 1.02)  # late, but it answers the released command
+    assert not session.records[1].releasing
     session.enable([1])
     seq1, _ = session.open_cycle(np.zeros((3, 2)), 1.04)
-    session.receive(report(1, (seq1 - 5) % 65536, motors=True), 1.04)  # from before the new clear
-    assert session.records[1].clearing
+    session.receive(report(1, (seq1 - 5) % 65536, motors=True), 1.04)  # from before the new release
+    assert session.records[1].releasing
     session.receive(report(1, seq1, motors=True), 1.04)
-    assert not session.records[1].clearing
+    assert not session.records[1].releasing
 
 
 def test_after_a_silence_of_over_half_the_sequence_range_new_reports_are_fresh_not_reordered():
@@ -363,14 +405,14 @@ def test_an_emergency_stop_seen_on_the_bus_stops_driving_every_robot_until_enabl
     assert all(c.flags == CommandFlags.STOP and not c.speed_mm_s.any() for c in commands)
     session.enable()
     commands, result = run_cycle(session, 1.04)
-    assert all(c.flags == CommandFlags.ENABLE | CommandFlags.CLEAR_FAULTS for c in commands)
+    assert all(released(robot_id) for robot_id in IDS)
     assert result.status == (RobotStatus.ENABLED,) * 3
 
 
-def test_a_driven_robot_reporting_its_motors_off_is_stopped_but_not_while_clearing():
+def test_a_driven_robot_reporting_its_motors_off_is_stopped_but_not_while_releasing():
     session = started()
-    _, result = run_cycle(session, 1.0, motors=False)  # the clear has not taken effect yet
-    assert result.status == (RobotStatus.ENABLED,) * 3 and all(r.clearing for r in session.records.values())
+    _, result = run_cycle(session, 1.0, motors=False)  # the release has not taken effect yet
+    assert result.status == (RobotStatus.ENABLED,) * 3 and all(r.releasing for r in session.records.values())
     run_cycle(session, 1.02)  # confirmed
     seq, _ = session.open_cycle(np.zeros((3, 2)), 1.04)
     for robot_id in IDS:
@@ -380,7 +422,7 @@ def test_a_driven_robot_reporting_its_motors_off_is_stopped_but_not_while_cleari
     commands, _ = run_cycle(session, 1.06)
     assert commands[1].flags == CommandFlags.STOP and commands[0].flags == CommandFlags.ENABLE
     # A watchdog trip reported afterwards is still a watchdog trip.
-    session.receive(hello(2, state=RobotState.STOPPED, errors=HealthFlags.WATCHDOG_TRIPPED), 1.07)
+    session.receive(beat(session, 2, state=RobotState.STOPPED, errors=HealthFlags.WATCHDOG_TRIPPED), 1.07)
     assert session.records[2].status is RobotStatus.WATCHDOG and session.counters({}, 0).watchdog_trips == 1
 
 
@@ -401,43 +443,45 @@ def offline(robot_id=3):
     run_cycle(session, 1.0)
     others = tuple(i for i in IDS if i != robot_id)
     for robot_id_ in others:
-        session.receive(hello(robot_id_), 1.55)
+        session.receive(beat(session, robot_id_), 1.55)
     _, result = run_cycle(session, 1.6, answer=others)
     assert result.status[IDS.index(robot_id)] is RobotStatus.OFFLINE
     return session
 
 
 @pytest.mark.parametrize(
-    ("heartbeat", "status"),
+    ("heartbeat", "expected"),
     [
-        (hello(3, state=RobotState.STOPPED, errors=HealthFlags.WATCHDOG_TRIPPED), RobotStatus.WATCHDOG),
-        (hello(3, state=RobotState.IDLE), RobotStatus.REJOINED),
-        (hello(3, state=RobotState.STOPPED), RobotStatus.STOPPED),  # latched by an emergency stop meanwhile
-        (hello(3, boot_id=8, state=RobotState.STOPPED), RobotStatus.REBOOTED),
+        (dict(state=RobotState.STOPPED, errors=HealthFlags.WATCHDOG_TRIPPED), RobotStatus.WATCHDOG),
+        (dict(state=RobotState.IDLE), RobotStatus.REJOINED),
+        (dict(state=RobotState.STOPPED), RobotStatus.STOPPED),  # latched by an emergency stop meanwhile
+        (dict(boot_id=8, state=RobotState.STOPPED), RobotStatus.REBOOTED),
     ],
 )
-def test_an_offline_robot_heard_again_is_readmitted_as_its_heartbeat_says_and_driven_after_enable(heartbeat, status):
+def test_an_offline_robot_heard_again_is_readmitted_as_its_heartbeat_says_and_driven_after_enable(heartbeat, expected):
     session = offline()
     session.receive(report(3, 40, motors=False), 1.7)  # a report alone carries no schema hash: no rejoin yet
     assert session.records[3].status is RobotStatus.OFFLINE
+    heartbeat = beat(session, 3, **heartbeat)
+    session.receive(status(3, heartbeat.boot_id, 300, LatchReason.WATCHDOG), 1.705)  # held if of a new boot
     session.receive(heartbeat, 1.71)
     commands, result = run_cycle(session, 1.72)
-    assert result.status[2] is status and commands[2].flags == CommandFlags.STOP  # not driven before enable()
+    assert result.status[2] is expected and commands[2].flags == CommandFlags.STOP  # not driven before enable()
     counters = session.counters({}, 0)
     assert counters.rejoins == 1
-    assert counters.watchdog_trips == (status is RobotStatus.WATCHDOG)
-    assert counters.reboots == (status is RobotStatus.REBOOTED)
+    assert counters.watchdog_trips == (expected is RobotStatus.WATCHDOG)
+    assert counters.reboots == (expected is RobotStatus.REBOOTED)
     session.receive(heartbeat, 1.73)  # the next heartbeat is no second rejoin
     assert session.counters({}, 0).rejoins == 1
     session.enable([3], 1.74)
     commands, result = run_cycle(session, 1.75)
-    assert commands[2].flags == CommandFlags.ENABLE | CommandFlags.CLEAR_FAULTS
+    assert released(3) and release_to(3).session == 300  # its newest believed Status
     assert result.status[2] is RobotStatus.ENABLED
 
 
 def test_an_offline_robot_heard_again_with_another_schema_is_not_readmitted():
     session = offline()
-    session.receive(hello(3, boot_id=9, schema_hash=SCHEMA_HASH ^ 0x0101), 1.7)
+    session.receive(beat(session, 3, boot_id=9, schema_hash=SCHEMA_HASH ^ 0x0101), 1.7)
     commands, result = run_cycle(session, 1.72)
     assert result.status[2] is RobotStatus.INCOMPATIBLE and commands[2].flags == CommandFlags.STOP
     assert session.counters({}, 0).rejoins == 0
