@@ -60,7 +60,8 @@ class LinkCounters:
         faults: times a robot went to FAULT (a heartbeat in state FAULT, or a report saying so).
         health_raised: times each health flag of :data:`REPORTED_HEALTH` appeared in a robot's
             heartbeats (was absent from its previous one); every flag is a key.
-        stale_odometry: odometry frames older than one already taken from the same robot (by seq), ignored.
+        stale_odometry: odometry frames older than one already taken from the same robot (by seq), or
+            answering no command this host sent lately; ignored.
         speed_limited: (robot, cycle) pairs whose requested speeds the host cut to
             ``max_speed_mm_s`` or the ramp before sending.
         releases_sent: Release (or SecureRelease) frames sent by ``enable()``'s cycles.
@@ -72,7 +73,8 @@ class LinkCounters:
             replay of one); a real reboot is confirmed by the robot's next heartbeat.
         replayed_statuses: Status frames of a boot not trusted, or with a session older than the
             robot's newest; ignored.
-        duplicate_ids: Identity frames with a unique id other than the first heard on that robot id.
+        duplicate_ids: Identity frames with a unique id other than the first heard on that robot id
+            (a second one heard twice stops driving the robot).
         emergency_stops: emergency stop frames this host broadcast (each repeat counts).
         robots: per robot id, what the robot said of itself (:class:`RobotDiagnostics`).
     """

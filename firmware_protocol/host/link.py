@@ -139,13 +139,13 @@ class Link:
                         f"(heard {sorted(set(self.config.robot_ids) - set(missing))}); check power, wiring, "
                         "bit rate and robot ids"
                     )
+                session.check_hello()
                 unnamed = session.missing_identity()
                 if unnamed:
                     raise LinkTimeoutError(
                         f"robots {unnamed} sent heartbeats but no Identity within {self.config.hello_timeout_s} s; "
                         "they run firmware older than protocol 3: flash firmware built from this firmware_protocol"
                     )
-                session.check_hello()
                 listen_until = time.monotonic() + self.config.heartbeat_s
                 while self._rx_error is None and (remaining := listen_until - time.monotonic()) > 0:
                     self._wake.wait(remaining)  # a second robot on an id answers within a heartbeat

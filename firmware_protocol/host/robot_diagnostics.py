@@ -30,7 +30,8 @@ class RobotDiagnostics:
     Attributes:
         robot_id: the robot.
         protocol_version, build_id, unique_id: from its Identity (the first unique id heard).
-        other_unique_ids: further unique ids heard on this robot id (a second robot flashed with it).
+        other_unique_ids: further unique ids heard on this robot id (a second robot flashed with
+            it), first heard first.
         boot_id, session, latch_reason: from its newest believed Status.
         boots: boots seen (each first report of a boot counts its counters in full).
         watchdog_trips ... unauthenticated: the robot's counters, accumulated over the boots seen
@@ -91,7 +92,7 @@ class DiagnosticsTracker:
         self._totals = dict.fromkeys(COUNTER_NAMES, 0)
         self._last: dict[str, int] = {}
         self._identity: Identity | None = None
-        self._others: list[int] = []
+        self._others: dict[int, int] = {}
         self._status: Status | None = None
         self._boots = 0
 
@@ -119,17 +120,18 @@ class DiagnosticsTracker:
             self._totals[name] += delta
             self._last[name] = value
 
-    def take_identity(self, identity: Identity) -> int | None:
-        """Note ``identity``; return the first unique id if this one differs from it (a duplicate), else None."""
+    def take_identity(self, identity: Identity) -> int:
+        """Note ``identity``; return how often its unique id was heard if it differs from the first (else 0)."""
         if self._identity is None:
             self._identity = identity
-            return None
+            return 0
         if identity.unique_id == self._identity.unique_id:
             self._identity = identity  # build and version as the robot says them now
-            return None
-        if identity.unique_id not in self._others and len(self._others) < _MAX_OTHERS:
-            self._others.append(identity.unique_id)
-        return self._identity.unique_id
+            return 0
+        if identity.unique_id not in self._others and len(self._others) >= _MAX_OTHERS:
+            return 1
+        self._others[identity.unique_id] = self._others.get(identity.unique_id, 0) + 1
+        return self._others[identity.unique_id]
 
     def snapshot(self) -> RobotDiagnostics:
         """Return the frozen view."""

@@ -16,6 +16,7 @@ from firmware_protocol.host.counters import REPORTED_HEALTH
 from firmware_protocol.host.robot_state import RobotRecord, RobotStatus
 from firmware_protocol.host.robot_trust import HeartbeatVerdict, SentSeqs, judge_heartbeat, status_trusted
 from firmware_protocol.wire.messages import Heartbeat, Identity, Status
+from firmware_protocol.wire.schema import PROTOCOL_VERSION
 from firmware_protocol.wire.sequence import seq_distance
 from firmware_protocol.wire.vocabulary import HealthFlags, RobotState
 
@@ -58,19 +59,24 @@ class RobotFrames:
             self._count["suspected_reboots"] += 1
             record.suspected_boot = heartbeat.boot_id
             return
-        record.last_heard_s = now_s
         for flag in REPORTED_HEALTH:
             if flag in heartbeat.errors and flag not in record.health:
                 self._health_raised[flag] += 1
         record.health = heartbeat.errors
-        rebooted = False
+        rebooted = alive = False
+        seq, newest = heartbeat.last_command_seq, record.newest_heartbeat_seq
         if verdict is HeartbeatVerdict.REBOOT:
             rebooted = record.boot_id is not None and heartbeat.boot_id != record.boot_id
             self._trust_boot(record, heartbeat)
-        elif heartbeat.last_command_seq in self._sent:
-            record.newest_heartbeat_seq = heartbeat.last_command_seq
+            alive = True
+        elif seq in self._sent and (newest is None or seq_distance(seq, newest) > 0):
+            record.newest_heartbeat_seq = seq
+            alive = True  # it took a command newer than any it said before: a replay cannot say that
+        if alive:
+            record.last_heard_s = now_s
         if record.status is RobotStatus.OFFLINE:
-            self._rejoin(record, heartbeat, rebooted)
+            if alive:
+                self._rejoin(record, heartbeat, rebooted)
             return
         if rebooted:
             self._count["reboots"] += 1
@@ -153,8 +159,7 @@ class RobotFrames:
     def status(self, record: RobotRecord, status: Status, now_s: float) -> None:
         """Take a Status: believed (the robot's newest), held for a boot not trusted yet, or replayed."""
         if status_trusted(record, status):
-            record.robot_status = status
-            record.last_heard_s = now_s
+            record.robot_status = status  # no sign of life: a replay of the newest Status would pass
             record.diagnostics.take_counts(status)
             if self.stopping and not record.stop_confirmed and status.latched:
                 baseline = record.stop_baseline
@@ -169,13 +174,19 @@ class RobotFrames:
             self._count["replayed_statuses"] += 1
 
     def identity(self, record: RobotRecord, identity: Identity) -> None:
-        """Take an Identity; a second unique id on the id stops driving the robot (INCOMPATIBLE)."""
+        """Take an Identity of this protocol version (others are ignored: junk, or firmware the
+        heartbeat check refuses anyway). A second unique id on the id, heard twice (a random
+        frame does not repeat; a second robot does), stops driving the robot (INCOMPATIBLE);
+        ``start()`` refuses it heard once."""
+        if identity.protocol_version != PROTOCOL_VERSION:
+            return
         record.identified = True
-        if record.diagnostics.take_identity(identity) is None:
+        heard = record.diagnostics.take_identity(identity)
+        if not heard:
             return
         self._count["duplicate_ids"] += 1
-        record.releasing = False
-        if record.status is not RobotStatus.UNKNOWN:
+        if heard >= 2 and record.status is not RobotStatus.UNKNOWN:
+            record.releasing = False
             record.status = RobotStatus.INCOMPATIBLE
 
     def check_unique(self, robot_ids: tuple[int, ...]) -> None:

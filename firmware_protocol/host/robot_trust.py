@@ -11,8 +11,10 @@ Verdicts on a heartbeat (:func:`judge_heartbeat`):
 ==========  ===================================================================================
 CURRENT     of the trusted boot, its ``last_command_seq`` sent lately and not older than the
             newest seen (or the robot took no command of this host yet): taken.
-REBOOT      of a new boot, its ``last_command_seq`` sent lately; or the robot has no trusted
-            boot yet (start), or the host sent nothing yet: the new boot is trusted.
+REBOOT      of a new boot, its ``last_command_seq`` sent lately and newer than the newest the
+            old boot reported (a restarted host counts from its first seq again, so an old
+            recording may carry a seq sent lately, but not a newer one); or the robot has no
+            trusted boot yet (start), or the host sent nothing yet: the new boot is trusted.
 SUSPECTED   of a new boot, but no evidence yet (a first hello, state BOOT, or
             ``last_command_seq`` 0): remembered; the robot's next heartbeat after the host's
             commands confirms it (a robot that really rebooted is latched meanwhile anyway).
@@ -86,8 +88,9 @@ def judge_heartbeat(record: RobotRecord, heartbeat: Heartbeat, sent: SentSeqs) -
     new_boot = heartbeat.boot_id != record.boot_id
     if not sent:  # nothing sent yet: no evidence possible, the newest boot heard is the one to release
         return HeartbeatVerdict.REBOOT if new_boot else HeartbeatVerdict.CURRENT
-    seq = heartbeat.last_command_seq
-    evidence = seq in sent and heartbeat.state is not RobotState.BOOT
+    seq, newest = heartbeat.last_command_seq, record.newest_heartbeat_seq
+    # A new boot took a command after the old boot last spoke: newer than its newest, and sent lately.
+    evidence = seq in sent and heartbeat.state is not RobotState.BOOT and (newest is None or seq_distance(seq, newest) > 0)
     if not heartbeat.compatible:
         return HeartbeatVerdict.REBOOT if new_boot and evidence else HeartbeatVerdict.JUNK
     if new_boot:
@@ -96,7 +99,6 @@ def judge_heartbeat(record: RobotRecord, heartbeat: Heartbeat, sent: SentSeqs) -
         if heartbeat.state is RobotState.BOOT or seq == 0:
             return HeartbeatVerdict.SUSPECTED
         return HeartbeatVerdict.REPLAYED
-    newest = record.newest_heartbeat_seq
     if newest is None:
         return HeartbeatVerdict.CURRENT  # the robot took none of this host's commands yet
     if seq not in sent or seq_distance(seq, newest) < 0:

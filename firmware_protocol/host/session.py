@@ -286,9 +286,11 @@ class LinkSession:
         elif kind is Identity:
             self.frames.identity(record, message)  # type: ignore[arg-type]
         elif kind is Odometry:
-            if message.seq in self.sent:  # type: ignore[union-attr]
+            if message.seq in self.sent:  # type: ignore[union-attr]  # else it answers no command of this host
                 record.last_heard_s = now_s
-            self._odometry(record, message)  # type: ignore[arg-type]
+                self._odometry(record, message)  # type: ignore[arg-type]
+            else:
+                self._count["stale_odometry"] += 1
         elif record.boot_id is not None:
             record.diagnostics.take_counts(message)  # type: ignore[arg-type]
         return False

@@ -21,6 +21,9 @@ MAX_RAMP_INTERVAL_MS = 100.0
 robots' default watchdog: a longer silence stops them anyway), ms."""
 
 
+_ROUNDING = 1e-6
+
+
 class SpeedLimiter:
     """Per robot, the previous command's speeds and the clamp of the next.
 
@@ -47,8 +50,8 @@ class SpeedLimiter:
         step = self.ramp_mm_s_per_ms * max(0.0, interval_ms)
         top = math.floor(self.max_speed_mm_s)
         previous = np.where((driven & ~from_zero)[:, None], self._previous, 0.0)
-        high = np.minimum(np.floor(previous + step), top)
-        low = np.maximum(np.ceil(previous - step), -top)
+        high = np.minimum(np.floor(previous + step + _ROUNDING), top)  # 4.9999999 ms of ramp is 5
+        low = np.maximum(np.ceil(previous - step - _ROUNDING), -top)
         wanted = np.rint(speeds_mm_s)
         limited = np.clip(wanted, low, high)
         limited[~driven] = 0.0

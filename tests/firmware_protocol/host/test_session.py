@@ -232,25 +232,28 @@ def test_odometry_is_the_latest_travel_and_nan_before_any():
 
 def test_an_older_odometry_arriving_after_a_newer_one_is_ignored_and_counted():
     session = started()
-    run_cycle(session, 1.0)
-    session.receive(Odometry(1, 10, (50.0, 60.0)), 1.01)
-    session.receive(Odometry(1, 9, (40.0, 45.0)), 1.011)  # delayed past its successor
-    session.receive(Odometry(1, 10, (40.0, 45.0)), 1.012)  # a repeat of the newest
-    _, result = run_cycle(session, 1.02)
+    for k in range(12):
+        run_cycle(session, 1.0 + 0.001 * k)  # seqs 0..11 sent
+    session.receive(Odometry(1, 10, (50.0, 60.0)), 1.02)
+    session.receive(Odometry(1, 9, (40.0, 45.0)), 1.021)  # delayed past its successor
+    session.receive(Odometry(1, 10, (40.0, 45.0)), 1.022)  # a repeat of the newest
+    _, result = run_cycle(session, 1.03)
     assert result.travel_mm[0].tolist() == [50.0, 60.0]
     assert session.counters({}, 0).stale_odometry == 2
     session.receive(Odometry(1, 11, (51.0, 61.0)), 1.03)
-    session.receive(Odometry(1, 40000, (1.0, 1.0)), 1.031)  # far from any recent seq: a restarted count
+    session.receive(Odometry(1, 40000, (1.0, 1.0)), 1.031)  # answers no command this host sent: junk or a replay
     _, result = run_cycle(session, 1.04)
-    assert result.travel_mm[0].tolist() == [1.0, 1.0] and session.counters({}, 0).stale_odometry == 2
+    assert result.travel_mm[0].tolist() == [51.0, 61.0] and session.counters({}, 0).stale_odometry == 3
 
 
 def test_after_a_reboot_odometry_counts_from_its_first_seq_again():
-    session = started()
+    session = started(LinkConfig(robot_ids=IDS, first_seq=500))
     run_cycle(session, 0.995)
     session.receive(Odometry(2, 500, (900.0, 900.0)), 1.0)
     session.receive(beat(session, 2, boot_id=8, state=RobotState.STOPPED), 1.01)
-    session.receive(Odometry(2, 3, (1.0, 2.0)), 1.02)
+    seq, _ = open_cycle(session, np.zeros((3, 2)), 1.02)
+    session.receive(Odometry(2, seq, (1.0, 2.0)), 1.021)
+    session.close_cycle(1.025, started_s=1.02, late_s=0.0)
     _, result = run_cycle(session, 1.03)
     assert result.travel_mm[1].tolist() == [1.0, 2.0] and session.counters({}, 0).stale_odometry == 0
 
@@ -463,8 +466,8 @@ def test_an_offline_robot_heard_again_is_readmitted_as_its_heartbeat_says_and_dr
     session.receive(report(3, 40, motors=False), 1.7)  # a report alone carries no schema hash: no rejoin yet
     assert session.records[3].status is RobotStatus.OFFLINE
     heartbeat = beat(session, 3, **heartbeat)
-    session.receive(status(3, heartbeat.boot_id, 300, LatchReason.WATCHDOG), 1.705)  # held if of a new boot
     session.receive(heartbeat, 1.71)
+    session.receive(status(3, heartbeat.boot_id, 300, LatchReason.WATCHDOG), 1.711)  # the robot's order
     commands, result = run_cycle(session, 1.72)
     assert result.status[2] is expected and commands[2].flags == CommandFlags.STOP  # not driven before enable()
     counters = session.counters({}, 0)
