@@ -80,6 +80,7 @@ class RobotRecord:
         suspected_boot: a new boot id heard without evidence yet, or None.
         robot_status: the newest believed Status of the trusted boot (what a Release carries).
         held_status: the newest Status of another boot id (adopted if that boot is trusted later).
+        newest_report_seq: the newest seq this host sent that a sensor report of the robot answered.
         last_heard_s: monotonic time of the last believed frame from the robot, s (None: never).
         missed: consecutive closed cycles without a fresh report.
         releasing: after ``enable()``, until a report of ``release_seq`` or later says the motors
@@ -98,7 +99,7 @@ class RobotRecord:
     """
 
     __slots__ = ("robot_id", "status", "hello", "boot_id", "newest_heartbeat_seq", "suspected_boot", "robot_status",
-                 "held_status", "last_heard_s", "missed", "releasing", "release_seq", "reports", "first_report_seq",
+                 "held_status", "newest_report_seq", "last_heard_s", "missed", "releasing", "release_seq", "reports", "first_report_seq",
                  "health", "odometry_seq", "diagnostics", "identified", "stop_baseline", "stop_confirmed")
 
     def __init__(self, robot_id: int):
@@ -110,6 +111,7 @@ class RobotRecord:
         self.suspected_boot: int | None = None
         self.robot_status: Status | None = None
         self.held_status: Status | None = None
+        self.newest_report_seq: int | None = None
         self.last_heard_s: float | None = None
         self.missed = 0
         self.releasing = False

@@ -11,10 +11,11 @@ Verdicts on a heartbeat (:func:`judge_heartbeat`):
 ==========  ===================================================================================
 CURRENT     of the trusted boot, its ``last_command_seq`` sent lately and not older than the
             newest seen (or the robot took no command of this host yet): taken.
-REBOOT      of a new boot, its ``last_command_seq`` sent lately and newer than the newest the
-            old boot reported (a restarted host counts from its first seq again, so an old
-            recording may carry a seq sent lately, but not a newer one); or the robot has no
-            trusted boot yet (start), or the host sent nothing yet: the new boot is trusted.
+REBOOT      of a new boot, its ``last_command_seq`` sent lately, newer than the newest the old
+            boot's heartbeats carried and not older than the robot's newest sensor report (a
+            restarted host counts from its first seq again, so an old recording may carry a
+            seq sent lately, but not one that new); or the robot has no trusted boot yet
+            (start), or the host sent nothing yet: the new boot is trusted.
 SUSPECTED   of a new boot, but no evidence yet (a first hello, state BOOT, or
             ``last_command_seq`` 0): remembered; the robot's next heartbeat after the host's
             commands confirms it (a robot that really rebooted is latched meanwhile anyway).
@@ -23,6 +24,10 @@ REPLAYED    compatible, but older than what the robot already said (or of anothe
 JUNK        another protocol version or schema from a robot already trusted, not fresh: counted
             and ignored (random payloads mostly land here).
 ==========  ===================================================================================
+
+What no rule here can tell from the truth is a forgery: on classic CAN (no authentication from
+robot to host) a sender who copies the host's newest seq off the bus can still make it believe
+a reboot. That denies service only: the robot is then not driven, and never moves on it.
 
 A :class:`~firmware_protocol.wire.robot_status.Status` is believed (:func:`status_trusted`) when
 it carries the trusted boot id and a session not older than the newest believed: a robot's
@@ -89,8 +94,14 @@ def judge_heartbeat(record: RobotRecord, heartbeat: Heartbeat, sent: SentSeqs) -
     if not sent:  # nothing sent yet: no evidence possible, the newest boot heard is the one to release
         return HeartbeatVerdict.REBOOT if new_boot else HeartbeatVerdict.CURRENT
     seq, newest = heartbeat.last_command_seq, record.newest_heartbeat_seq
-    # A new boot took a command after the old boot last spoke: newer than its newest, and sent lately.
-    evidence = seq in sent and heartbeat.state is not RobotState.BOOT and (newest is None or seq_distance(seq, newest) > 0)
+    # A new boot took a command after the old boot last spoke: sent lately, newer than the newest
+    # seq the old boot's heartbeats carried, and not older than the newest report heard.
+    reported = record.newest_report_seq
+    evidence = (
+        seq in sent and heartbeat.state is not RobotState.BOOT
+        and (newest is None or seq_distance(seq, newest) > 0)
+        and (reported is None or seq_distance(seq, reported) >= 0)
+    )
     if not heartbeat.compatible:
         return HeartbeatVerdict.REBOOT if new_boot and evidence else HeartbeatVerdict.JUNK
     if new_boot:

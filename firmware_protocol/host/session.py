@@ -180,7 +180,8 @@ class LinkSession:
             interval_ms = self.config.period_s * 1e3
         else:
             previous = self._previous_open_s
-            interval_ms = 0.0 if previous is None else min((now_s - previous) * 1e3, MAX_RAMP_INTERVAL_MS)
+            # The first cycle follows wheels at zero since before start: the longest interval counted.
+            interval_ms = MAX_RAMP_INTERVAL_MS if previous is None else min((now_s - previous) * 1e3, MAX_RAMP_INTERVAL_MS)
         self._previous_open_s = now_s
         limited, cut = self.limiter.limit(speeds, driven, releasing, interval_ms)
         self._count["speed_limited"] += cut
@@ -306,6 +307,9 @@ class LinkSession:
 
     def _report(self, record: RobotRecord, report: SensorReport) -> bool:
         row = self._row[record.robot_id]
+        newest = record.newest_report_seq
+        if report.seq in self.sent and (newest is None or seq_distance(report.seq, newest) > 0):
+            record.newest_report_seq = report.seq
         current = report.seq == self._open_seq and not self._fresh[row]
         observation = record.reports.observe(report.seq)
         if current and observation.event in (SeqEvent.DUPLICATE, SeqEvent.REORDERED):

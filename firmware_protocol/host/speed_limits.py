@@ -18,7 +18,7 @@ __all__ = ["SpeedLimiter", "MAX_RAMP_INTERVAL_MS"]
 
 MAX_RAMP_INTERVAL_MS = 100.0
 """Unthrottled, the measured time between two cycles counts for the ramp up to this (the
-robots' default watchdog: a longer silence stops them anyway), ms."""
+robots' default watchdog: a longer silence stops them anyway), ms; the first cycle counts it."""
 
 
 _ROUNDING = 1e-6
