@@ -20,7 +20,7 @@ from firmware_protocol.host.counters import REPORTED_HEALTH
 from firmware_protocol.host.link import RobotStatus
 from firmware_protocol.wire.vocabulary import HealthFlags
 
-__all__ = ["Progress", "Run", "Signals", "robots_text", "print_summary"]
+__all__ = ["Progress", "Run", "Signals", "robots_text", "print_summary", "stop_lines", "robot_line"]
 WHY = {
     RobotStatus.WATCHDOG: "their watchdog tripped (no command reached them in time: a host stall or lost commands)",
     RobotStatus.REBOOTED: "they rebooted",
@@ -239,5 +239,47 @@ def print_summary(prog: str, out: str | None, run: Run, link: Any, rows: int | N
     print(f"{prog}: {counters.reports_missing} readings missing ({counters.late_reports} late), "
           f"{counters.watchdog_trips} watchdog trips, {counters.reboots} reboots, {counters.rejoins} rejoins, "
           f"{counters.faults} faults, {run.reenables} re-enables")
+    print(f"{prog}: {counters.speed_limited} commands cut to the speed limit or ramp, "
+          f"{counters.replayed_heartbeats + counters.junk_heartbeats} heartbeats and {counters.replayed_statuses} "
+          f"statuses ignored as replayed or junk, {counters.duplicate_ids} identities of a second robot on an id")
     for line in run.stops([link.status[robot] for robot in run.ids.tolist()], reenable):
         print(f"{prog}: {line}")
+    for line in stop_lines(getattr(link, "stop_result", None)):
+        print(f"{prog}: {line}")
+    for robot_id in run.ids.tolist():
+        diagnostics = counters.robots.get(robot_id)
+        if diagnostics is not None:
+            print(f"{prog}: {robot_line(diagnostics)}")
+
+
+def stop_lines(result: Any) -> list[str]:
+    """What the closing emergency stop says: which robots confirmed they latched, which did not."""
+    if result is None:
+        return []
+    lines = []
+    if result.confirmed:
+        lines.append(f"emergency stop confirmed by {robots_text(list(result.confirmed))}")
+    if result.unconfirmed:
+        lines.append(f"emergency stop NOT confirmed by {robots_text(list(result.unconfirmed))}: check that they stand still")
+    return lines
+
+
+def robot_line(diagnostics: Any) -> str:
+    """One robot as it describes itself (a RobotDiagnostics): who it is, why it is latched, what it counted."""
+    def shown(value: Any, form: str) -> str:
+        return "?" if value is None else format(value, form)
+
+    latch = "?" if diagnostics.latch_reason is None else diagnostics.latch_reason.name.lower()
+    counts = ", ".join(
+        f"{name.replace('_', ' ')} {getattr(diagnostics, name)}" for name in _ROBOT_COUNTS if getattr(diagnostics, name)
+    )
+    others = "".join(f", ALSO unique id {unique:#010x} on this id" for unique in diagnostics.other_unique_ids)
+    return (f"robot {diagnostics.robot_id}: unique id {shown(diagnostics.unique_id, '#010x')}, build "
+            f"{shown(diagnostics.build_id, '#08x')}, protocol {shown(diagnostics.protocol_version, 'd')}, latch {latch}"
+            f"{others}; {counts or 'no faults counted'}")
+
+
+_ROBOT_COUNTS = (
+    "crc_failures", "length_failures", "overruns", "watchdog_trips", "unknown_stops", "bus_off_count",
+    "speed_clamps", "ramp_clamps", "stale_commands", "stale_releases", "unauthenticated",
+)

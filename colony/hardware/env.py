@@ -18,7 +18,10 @@ Infos                     ``"fresh"``: the reading is from this cycle; ``"status
                           ``"robot_id"``; ``"age"``: cycles since the last fresh reading;
                           ``"distance"``: cumulative odometry path; ``"no_echo"`` and
                           ``"blocked"``: (7,) bool sensor flags; ``"sensor_stale"``: the
-                          robot says a range did not refresh; ``"bumper"``: pressed
+                          robot says a range did not refresh; ``"bumper"``: pressed;
+                          ``"diagnostics"``: what the robot says of itself
+                          (:class:`~firmware_protocol.RobotDiagnostics` as a dict: unique
+                          id, build id, protocol version, latch reason, its counters)
 ========================  ===========================================================
 
 A robot whose reading is missing or stale keeps its last fresh reading, flagged with
@@ -154,6 +157,7 @@ class HardwareEnv(ParallelEnv):
 
     def _infos(self, result: Any) -> dict[str, dict[str, Any]]:
         fresh = np.asarray(result.fresh, dtype=bool)
+        robots = self.link.counters.robots
         return {
             agent: {
                 "fresh": bool(fresh[i]),
@@ -166,6 +170,7 @@ class HardwareEnv(ParallelEnv):
                 "sensor_stale": bool(result.sensor_status[i] & SensorStatus.STALE),
                 "bumper": bool(result.sensor_status[i] & SensorStatus.BUMPER),
                 "health": tuple(str(flag.name) for flag in HealthFlags if result.health[i] & flag),
+                "diagnostics": robots[self.robot_ids[i]].as_dict() if self.robot_ids[i] in robots else {},
             }
             for i, agent in enumerate(self.agents)
         }

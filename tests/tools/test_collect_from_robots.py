@@ -19,7 +19,11 @@ def test_collect_train_and_drive_with_the_trained_controller(wire, firmware, tmp
     # A long mock watchdog: this test is about the data path, and a stalled VM must not latch robots.
     assert main(["--mock", wire, "--mock-firmware", firmware, "--steps", "60", "--out", str(data), "--quiet",
                  "--mock-watchdog-s", "2"]) == 0
-    missing = number(capsys.readouterr().out, "readings missing")
+    out = capsys.readouterr().out
+    missing = number(out, "readings missing")
+    assert "emergency stop confirmed by robots 1-8" in out and "NOT confirmed" not in out
+    assert sum(line.startswith("collect_from_robots: robot ") and "unique id 0x" in line and "protocol 3" in line
+               for line in out.splitlines()) == 8
     recorded = load_dataset(data)
     assert len(recorded) == 8 * 60 and recorded.metadata["source"] == "hardware"
     assert recorded.metadata["mock_firmware"] == firmware

@@ -95,6 +95,10 @@ def test_hardware_env_matches_the_mock_robots_physics(colony_link):
         obs, rewards, terms, truncs, infos = env.step(forward)
         total += [rewards[a] for a in rewards]
     assert all(infos[a]["fresh"] for a in infos)
+    for agent, robot_id in zip(infos, range(1, 9)):  # what each robot says of itself
+        diagnostics = infos[agent]["diagnostics"]
+        assert (diagnostics["robot_id"], diagnostics["unique_id"]) == (robot_id, mock.unique_ids[robot_id])
+        assert diagnostics["protocol_version"] == 3 and diagnostics["crc_failures"] == 0
     # Truncation stops the robots and its last step reports where they stopped: the physics is at
     # rest now, so rewards and readings are compared with it at the same instant, exactly.
     assert not mock.applied_speeds_mm_s().any()

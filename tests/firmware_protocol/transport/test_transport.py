@@ -20,9 +20,12 @@ from firmware_protocol import (
     SensorLow,
     SensorReport,
     SerialTransport,
+    SerialDecoder,
     TransportError,
+    encode_can,
     encode_frame,
 )
+from firmware_protocol.mock.robot_firmware import CanFrame
 from firmware_protocol.mock.media import PtySerialMedium, CanBusMedium
 from firmware_protocol.transport import CAN_ERR_BUSOFF
 
@@ -49,10 +52,23 @@ def pair(request):
 
 
 def collect_peer(medium, count, timeout_s=5.0):
-    got, deadline = [], time.monotonic() + timeout_s
+    """(port, message) of what the host sent, as the robots' side decodes it (serial: across chunks)."""
+    got, deadline, decoders = [], time.monotonic() + timeout_s, {}
     while len(got) < count and time.monotonic() < deadline:
-        got.extend((port, message) for port, message, _ in medium.receive(0.05))
+        for port, unit in medium.receive(0.05):
+            if isinstance(unit, CanFrame):
+                got.extend((port, message) for message in medium.host_messages(unit))
+            else:
+                got.extend((port, message) for message in decoders.setdefault(port, SerialDecoder()).feed(unit))
     return got
+
+
+def robot_units(medium, message):
+    """The frames a robot sends for ``message``, ready for ``medium.write``."""
+    if isinstance(medium, CanBusMedium):
+        wires = [encode_can(part) for part in (message.halves() if type(message) is SensorReport and not medium.fd else [message])]
+        return [medium.frame(message.robot_id, CanFrame(i, d, medium.fd and len(d) > 8)) for i, d in wires]
+    return [medium.frame(message.robot_id, encode_frame(message, frame_seq=0))]
 
 
 def collect_host(host, count, timeout_s=5.0):
@@ -80,7 +96,7 @@ def test_host_messages_reach_the_robots(pair):
 def test_robot_messages_reach_the_host_as_decoded_not_assembled(pair):
     host, medium = pair
     messages = [Heartbeat(2, RobotState.IDLE, boot_id=5), Odometry(3, 4, (1.0, -2.0)), SensorReport(1, 9, RANGES)]
-    medium.write((f.port, f.wire) for m in messages for f in medium.encode(m))
+    medium.write((f.port, f.wire) for m in messages for f in robot_units(medium, m))
     split = isinstance(medium, CanBusMedium) and not medium.fd
     expected = messages[:2] + (list(messages[2].halves()) if split else [messages[2]])
     got = collect_host(host, len(expected))
