@@ -31,6 +31,7 @@ class RobotDouble:
         self.key = key
         self.freshness = 0
         self.releases_taken = 0
+        self.stop_input = False
 
     @property
     def latched(self):
@@ -76,7 +77,9 @@ class RobotDouble:
         elif kind not in (Command, Release):
             return []
         if kind is Release:
-            if self.latched and (message.boot_id, message.session) == (self.boot_id, self.session):
+            if self.stop_input:
+                self._latch(LatchReason.STOP_INPUT)
+            elif self.latched and (message.boot_id, message.session) == (self.boot_id, self.session):
                 self.latch = LatchReason.NONE
                 self.newest_seq = (message.first_seq - 1) & 0xFFFF
                 self.releases_taken += 1

@@ -68,6 +68,18 @@ def test_a_robot_not_driven_gets_zero_at_once_and_ramps_up_from_zero_when_releas
     assert commands_of(messages)[1].speed_mm_s.tolist() == [300.0, 300.0]  # first from 0: one period's ramp 400
 
 
+def test_a_robot_not_yet_released_is_commanded_from_zero_every_cycle():
+    session, robots = colony(LinkConfig(robot_ids=IDS, ramp_mm_s_per_ms=5))  # 100 mm/s per 20 ms cycle
+    robots[2].stop_input = True  # its stop button is pressed: every Release is refused
+    sent = []
+    for k in range(4):
+        messages, _ = cycle(session, robots, 1.0 + 0.02 * k, speeds=np.full((3, 2), 300.0))
+        sent.append([c.speed_mm_s[0] for c in commands_of(messages)])
+    assert [row[0] for row in sent] == [100, 200, 300, 300]  # released at once: ramps up
+    assert [row[1] for row in sent] == [100] * 4  # wheels at zero: never more than one step from zero
+    assert robots[2].latched and session.records[2].releasing
+
+
 def test_unthrottled_the_ramp_follows_the_measured_time_between_cycles():
     session, robots = colony(LinkConfig(robot_ids=IDS, period_s=None, ramp_mm_s_per_ms=1))
     cycle(session, robots, 1.0, speeds=np.zeros((3, 2)))
@@ -307,3 +319,13 @@ def test_a_key_must_be_16_bytes():
     with pytest.raises(ValueError, match="auth_key must be None or 16 bytes"):
         LinkConfig(auth_key=b"short")
     assert "<key>" in repr(LinkConfig(auth_key=KEY)) and repr(KEY) not in repr(LinkConfig(auth_key=KEY))
+
+
+def test_an_old_boot_s_heartbeat_with_a_seq_sent_lately_is_no_reboot_once_newer_reports_came():
+    session, robots = colony()
+    for k in range(3):  # seqs 0..2 answered by reports; no heartbeat since start
+        cycle(session, robots, 1.0 + 0.02 * k)
+    session.receive(Heartbeat(1, RobotState.RUNNING, last_command_seq=1, boot_id=98), 1.07)
+    assert session.records[1].status is RobotStatus.ENABLED and session.counters({}, 0).replayed_heartbeats == 1
+    session.receive(Heartbeat(1, RobotState.STOPPED, last_command_seq=2, boot_id=98), 1.07)  # as new as its reports
+    assert session.records[1].status is RobotStatus.REBOOTED
