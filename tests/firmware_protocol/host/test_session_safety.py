@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from firmware_protocol import (
-    Command, CommandFlags, DuplicateRobotError, EmergencyStop, Heartbeat, Identity, LatchReason, LinkConfig,
+    Command, CommandFlags, DuplicateRobotError, HealthFlags, EmergencyStop, Heartbeat, Identity, LatchReason, LinkConfig,
     LinkError, LinkSession, Odometry, ReceiveCounters, Release, RobotState, RobotStatus, SafetyCounters,
     SecureCommand, SecureRelease, SensorReport, SensorStatus, Status, StopReason, encode_can, decode_can,
 )
@@ -137,6 +137,9 @@ def test_replayed_heartbeats_and_statuses_interleaved_leave_every_robot_driven_i
     # ... and its later beats, recorded under a host that counted from seq 0 too: this host sent seq 5
     # lately, but the robots have taken newer commands since, so no reboot is believed.
     old += [Heartbeat(r, RobotState.RUNNING, last_command_seq=5, boot_id=98) for r in IDS]
+    # ... and this boot's from a trip and a fault it had early on (recorded at seq 3 and 4):
+    old += [Heartbeat(r, RobotState.STOPPED, HealthFlags.WATCHDOG_TRIPPED, last_command_seq=3, boot_id=7) for r in IDS]
+    old += [Heartbeat(r, RobotState.FAULT, HealthFlags.MOTOR_FAULT, last_command_seq=4, boot_id=7) for r in IDS]
     driven = 0
     for k in range(90):
         live = [m for robot in robots.values() for m in (robot.heartbeat(), robot.status())] if k % 5 == 4 else []
