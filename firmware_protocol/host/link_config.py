@@ -259,7 +259,8 @@ class LinkConfig:
             return per_port * SERIAL_BITS_PER_BYTE * sum(frame_wire_length(kind) for kind in kinds)
 
         heartbeats = bits((MessageKind.HEARTBEAT,)) / self.heartbeat_s
-        return _Traffic("host-to-robots", bits(_SERIAL_TO_ROBOTS), 0.0), _Traffic(
+        to_robots = (MessageKind.SECURE_COMMAND,) if self.auth_key is not None else _SERIAL_TO_ROBOTS
+        return _Traffic("host-to-robots", bits(to_robots), 0.0), _Traffic(
             "robots-to-host", bits(_SERIAL_TO_HOST), heartbeats,
         )
 

@@ -118,3 +118,16 @@ def test_the_link_and_the_mock_robots_check_positive_settings_alike(value):
 
 def test_positive_number_returns_a_float():
     assert positive_number("owner", "name", 2) == 2.0 and type(positive_number("owner", "name", 2)) is float
+
+
+def test_with_a_key_the_serial_budget_counts_signed_commands():
+    plain = LinkConfig(serial_baudrate=115_200, serial_per_robot=True, period_s=0.05)
+    signed = LinkConfig(serial_baudrate=115_200, serial_per_robot=True, period_s=0.05, auth_key=bytes(16))
+    assert signed._traffic()[0].cycle_bits > plain._traffic()[0].cycle_bits
+
+
+@pytest.mark.parametrize(("field", "value"), [("max_speed_mm_s", 0), ("max_speed_mm_s", 40000.0),
+                                               ("ramp_mm_s_per_ms", -1), ("stop_timeout_s", float("nan"))])
+def test_limits_are_checked_naming_the_field(field, value):
+    with pytest.raises(ValueError, match=f"LinkConfig.{field}"):
+        LinkConfig(**{field: value})
