@@ -485,7 +485,8 @@ def test_starting_and_stopping_100_times_leaves_no_threads_or_descriptors(wire):
     def once():
         mock = MockColony(ConstantPhysics(), heartbeat_s=0.02)
         transport = open_wire(wire, mock)
-        with Link(transport, LinkConfig(period_s=None, deadline_s=0.5)) as link, mock:
+        # The link listens one of the robots' heartbeat periods at start for a second robot on an id.
+        with mock, Link(transport, LinkConfig(period_s=None, deadline_s=0.5, heartbeat_s=0.02)) as link:
             link.start()
             link.cycle(SPEEDS)
 
