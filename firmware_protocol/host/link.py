@@ -152,7 +152,7 @@ class Link:
                     session.check_hello()
                 self._raise_receive_error()
                 session.check_hello()
-                self._session.enable()
+                self._session.enable(now_s=time.monotonic())  # heard during start(): online from now
         except BaseException:
             self.stop()
             raise

@@ -72,6 +72,8 @@ class RobotFrames:
         elif seq in self._sent and (newest is None or seq_distance(seq, newest) > 0):
             record.newest_heartbeat_seq = seq
             alive = True  # it took a command newer than any it said before: a replay cannot say that
+        elif seq == self._sent.newest:
+            alive = True  # the host sent nothing since (a pause): the robot's newest is the host's newest
         if alive:
             record.last_heard_s = now_s
         if record.status is RobotStatus.OFFLINE:

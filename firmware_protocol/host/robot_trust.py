@@ -69,6 +69,11 @@ class SentSeqs:
         self._order.append(seq)
         self._seen.add(seq)
 
+    @property
+    def newest(self) -> int | None:
+        """The seq of the newest round sent, or None before one."""
+        return self._order[-1] if self._order else None
+
     def __contains__(self, seq: object) -> bool:
         return seq in self._seen
 

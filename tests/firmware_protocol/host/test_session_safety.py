@@ -332,3 +332,13 @@ def test_an_old_boot_s_heartbeat_with_a_seq_sent_lately_is_no_reboot_once_newer_
     assert session.records[1].status is RobotStatus.ENABLED and session.counters({}, 0).replayed_heartbeats == 1
     session.receive(Heartbeat(1, RobotState.STOPPED, last_command_seq=2, boot_id=98), 1.07)  # as new as its reports
     assert session.records[1].status is RobotStatus.REBOOTED
+
+
+def test_a_pause_of_the_host_keeps_heartbeating_robots_online():
+    session, robots = colony(LinkConfig(robot_ids=IDS, offline_after_s=0.2))
+    cycle(session, robots, 1.0)
+    for k in range(5):  # no cycles for 0.5 s; the robots' heartbeats carry the host's newest seq
+        for robot in robots.values():
+            session.receive(robot.heartbeat(), 1.1 + 0.1 * k)
+    _, result = cycle(session, robots, 1.52)
+    assert result.status == (RobotStatus.ENABLED,) * 3
