@@ -11,6 +11,10 @@
  * commands (colony_fw_on_can / colony_fw_on_serial until the replies are handed to the HAL) and
  * prints the minimum over batches, in nanoseconds per command.
  *
+ * Serial runs twice: bytes straight to colony_fw_on_serial, then through colony_fw_serial_isr first.
+ * Before the runs, checks that need a HAL of their own: a stop landing during set_wheels, a send
+ * that overruns the poll budget, a stuck random16, optional HAL functions left NULL.
+ *
  * Usage: firmware_harness STEPS SEED; prints "steps N failures F", then "ns_per_command WIRE X".
  * firmware_harness 0 0 overflow (or signed) plants a bug on purpose: a sanitized build must abort.
  */
@@ -200,6 +204,18 @@ static void check_invariants(const colony_firmware_t *fw, const test_hal_t *hal)
     CHECK(fw->state <= COLONY_ROBOT_STATE_FAULT, "a known state");
 }
 
+/* In the third serial run every chunk goes through the receive interrupt's stop detector first, as
+ * the example HAL's UART interrupt does (the main loop then leaves stop frames to it). */
+static int serial_isr = 0;
+
+static void serial_bytes(colony_firmware_t *fw, const uint8_t *bytes, size_t length)
+{
+    if (serial_isr) {
+        colony_fw_serial_isr(fw, bytes, length);
+    }
+    colony_fw_on_serial(fw, bytes, length);
+}
+
 static void deliver(colony_firmware_t *fw, colony_wire_t wire, uint16_t id, const uint8_t *payload, size_t length,
                     uint16_t frame_seq)
 {
@@ -214,7 +230,7 @@ static void deliver(colony_firmware_t *fw, colony_wire_t wire, uint16_t id, cons
             if (chunk > (size_t)n - at) {
                 chunk = (size_t)n - at;
             }
-            colony_fw_on_serial(fw, frame + at, chunk);
+            serial_bytes(fw, frame + at, chunk);
             at += chunk;
         }
     } else {
@@ -297,8 +313,12 @@ static void run(colony_wire_t wire, unsigned long steps)
             }
             if (wire == COLONY_WIRE_SERIAL) {
                 static const uint8_t delimiter = 0u;
-                colony_fw_on_serial(&fw, payload, 1u + next_random() % sizeof payload);
-                colony_fw_on_serial(&fw, &delimiter, 1u); /* line noise ends at a delimiter, as the mock's does */
+                uint8_t noise[2u * COLONY_MAX_FRAME + 2u]; /* longer than any frame, too */
+                for (i = 0u; i < sizeof noise; ++i) {
+                    noise[i] = (uint8_t)(1u + next_random() % 255u);
+                }
+                serial_bytes(&fw, noise, 1u + next_random() % sizeof noise);
+                serial_bytes(&fw, &delimiter, 1u); /* line noise ends at a delimiter, as the mock's does */
             } else {
                 colony_fw_on_can(&fw, (uint16_t)(next_random() % 0x800u), payload, (uint8_t)(next_random() % 70u),
                                  (int)(next_random() & 1u));
@@ -318,6 +338,125 @@ static void run(colony_wire_t wire, unsigned long steps)
         check_invariants(&fw, &state);
         CHECK(colony_fw_ms_until_event(&fw) <= 0xFFFFu, "the next event is within a timer's reach");
     }
+}
+
+/* --- checks that need a HAL of their own -------------------------------------------------- */
+
+static colony_firmware_t *racing_fw = NULL;
+static int race_armed = 0;
+static int slow_send = 0;
+
+/* An interrupt's stop lands while the HAL is applying a non-zero speed: the stop brakes first, then
+ * the HAL's write of the old command completes. */
+static void racing_set_wheels(void *context, int16_t left, int16_t right)
+{
+    if (race_armed && (left != 0 || right != 0)) {
+        uint32_t since = hal_of(context)->wheels_set_ms;
+        race_armed = 0;
+        colony_fw_stop_from_isr(racing_fw);
+        hal_of(context)->wheels_set_ms = since; /* the ramp check spans the whole call */
+    }
+    set_wheels(context, left, right);
+}
+
+static int slow_send_can(void *context, uint16_t id, const uint8_t *data, uint8_t length, int fd)
+{
+    if (slow_send) {
+        hal_of(context)->now += 10u; /* the CAN controller's queue is stuck for 10 ms */
+    }
+    return send_can(context, id, data, length, fd);
+}
+
+static uint16_t stuck_random16(void *context) { (void)context; return 0x1234u; }
+
+static void release_now(colony_firmware_t *fw, uint16_t first_seq)
+{
+    uint8_t payload[COLONY_RELEASE_LENGTH];
+    colony_release_t release;
+    release.boot_id = fw->boot_id;
+    release.session = fw->session;
+    release.first_seq = first_seq;
+    (void)colony_release_pack(payload, sizeof payload, 3u, &release);
+    colony_fw_on_can(fw, COLONY_CAN_ID(COLONY_KIND_RELEASE, 3u), payload, COLONY_RELEASE_LENGTH, 0);
+}
+
+static void command_now(colony_firmware_t *fw, uint16_t seq, int16_t speed)
+{
+    uint8_t payload[COLONY_COMMAND_LENGTH];
+    colony_command_t command;
+    command.left_speed_mm_s = speed;
+    command.right_speed_mm_s = speed;
+    command.seq = seq;
+    command.flags = COLONY_COMMAND_FLAGS_ENABLE;
+    (void)colony_command_pack(payload, sizeof payload, 3u, &command);
+    colony_fw_on_can(fw, COLONY_CAN_ID(COLONY_KIND_COMMAND, 3u), payload, COLONY_COMMAND_LENGTH, 0);
+}
+
+static void unit_checks(void)
+{
+    colony_firmware_t fw;
+    colony_hal_t hal;
+    colony_fw_config_t config;
+    test_hal_t state;
+    uint32_t kicks;
+    uint16_t boot_id;
+
+    /* A stop an interrupt latches during the HAL's set_wheels call brakes again after it. */
+    hal = test_hal(&state);
+    hal.set_wheels = racing_set_wheels;
+    colony_fw_default_config(&config, 3u, COLONY_WIRE_CAN);
+    CHECK(colony_fw_init(&fw, &hal, &config) == COLONY_OK, "init");
+    racing_fw = &fw;
+    colony_fw_boot(&fw);
+    release_now(&fw, 1u);
+    state.now = 100u;
+    race_armed = 1;
+    command_now(&fw, 1u, 100);
+    CHECK(race_armed == 0 && state.wheels[0] == 0 && state.wheels[1] == 0 && fw.speed_mm_s[0] == 0,
+          "a stop latched during set_wheels brakes again after it");
+    colony_fw_poll(&fw);
+    CHECK(fw.state == COLONY_ROBOT_STATE_STOPPED && fw.latch_reason == COLONY_LATCH_EMERGENCY_STOP,
+          "the interrupt's stop latches at the next poll");
+
+    /* A poll whose heartbeat takes longer than the budget to send does not kick. */
+    hal = test_hal(&state);
+    hal.send_can = slow_send_can;
+    CHECK(colony_fw_init(&fw, &hal, &config) == COLONY_OK, "init");
+    colony_fw_boot(&fw);
+    state.now = 10u;
+    kicks = state.kicks;
+    colony_fw_poll(&fw);
+    CHECK(state.kicks == kicks + 1u, "a quick poll kicks");
+    state.now = 100u; /* a heartbeat is due */
+    slow_send = 1;
+    colony_fw_poll(&fw);
+    slow_send = 0;
+    CHECK(state.kicks == kicks + 1u, "a poll whose sending overran the budget does not kick");
+    colony_fw_poll(&fw);
+    CHECK(state.kicks == kicks + 2u, "the next quick poll kicks again");
+
+    /* A reboot shows as one even if the entropy source is stuck. */
+    hal = test_hal(&state);
+    hal.random16 = stuck_random16;
+    CHECK(colony_fw_init(&fw, &hal, &config) == COLONY_OK, "init");
+    colony_fw_boot(&fw);
+    boot_id = fw.boot_id;
+    colony_fw_boot(&fw);
+    CHECK(fw.boot_id != boot_id, "a reboot has a new boot id even from a stuck random16");
+
+    /* No hardware watchdog and no stop input: both optional. */
+    hal = test_hal(&state);
+    hal.kick_watchdog = NULL;
+    hal.read_stop_input = NULL;
+    CHECK(colony_fw_init(&fw, &hal, &config) == COLONY_OK, "init without the optional HAL functions");
+    colony_fw_boot(&fw);
+    colony_fw_poll(&fw);
+
+    /* Classic CAN cannot carry the secure frames. */
+    config.require_auth = 1u;
+    CHECK(colony_fw_init(&fw, &hal, &config) == COLONY_ERR_INVALID, "require_auth on classic CAN is refused");
+    config.wire = COLONY_WIRE_CAN_FD;
+    CHECK(colony_fw_init(&fw, &hal, &config) == COLONY_OK, "require_auth on CAN FD is taken");
 }
 
 static double seconds(void)
@@ -403,10 +542,14 @@ int main(int argc, char **argv)
     if (argc > 3 && strcmp(argv[3], "signed") == 0) {
         return planted_signed_overflow(1 + (int)steps) != 0;
     }
+    unit_checks();
     run(COLONY_WIRE_CAN, steps);
     run(COLONY_WIRE_CAN_FD, steps);
     run(COLONY_WIRE_SERIAL, steps);
-    printf("steps %lu failures %lu\n", 3u * steps, failures);
+    serial_isr = 1;
+    run(COLONY_WIRE_SERIAL, steps);
+    serial_isr = 0;
+    printf("steps %lu failures %lu\n", 4u * steps, failures);
     printf("ns_per_command can %.0f\n", time_commands(COLONY_WIRE_CAN));
     printf("ns_per_command serial %.0f\n", time_commands(COLONY_WIRE_SERIAL));
     return failures != 0;

@@ -63,7 +63,7 @@ def test_the_firmware_is_clean_under_asan_and_ubsan_on_random_traffic(harnesses,
                             timeout=300, check=False)
     assert result.returncode == 0, result.stdout + result.stderr
     assert "runtime error" not in result.stderr and "Sanitizer" not in result.stderr, result.stderr
-    assert "steps 60000 failures 0" in result.stdout
+    assert "steps 80000 failures 0" in result.stdout
 
 
 @pytest.mark.parametrize(("bug", "report"), [

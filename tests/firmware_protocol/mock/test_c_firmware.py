@@ -1,6 +1,7 @@
 """The C firmware (c/colony_firmware.c) through its ctypes binding: the robot's safety rules, with
 every unit put to it as it is on the wire, corrupt ones too."""
 
+import ctypes
 import hashlib
 import os
 import struct
@@ -11,6 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from firmware_protocol import Command, CommandFlags, EmergencyStop, FirmwareBuildError, HealthFlags, RobotState
+from firmware_protocol import SensorStatus, StopReason
 from firmware_protocol import encode_can, encode_frame
 from firmware_protocol.mock import CRobotFirmware
 from firmware_protocol.mock import c_library
@@ -331,3 +333,358 @@ def test_a_missing_compiler_or_library_is_a_clear_error(monkeypatch, tmp_path):
 def test_settings_the_c_firmware_cannot_hold_are_refused(option):
     with pytest.raises(ValueError, match="CRobotFirmware"):
         CRobotFirmware(3, **option)
+
+
+# --- Rules pinned down exactly (each kills hand-made mutants of the C code: tests/firmware_protocol/c/hand_mutations.py)
+
+
+def _toward(applied, target, step):
+    return [t if abs(t - a) <= step else a + step * (1 if t > a else -1) for a, t in zip(applied, target)]
+
+
+def test_the_ramp_moves_both_wheels_to_the_target_at_its_rate_on_polls_alone():
+    robot = Robot("can")
+    robot.release()
+    robot.send(Command(3, 1, (0.0, 0.0), CommandFlags(0)), after_ms=30)  # idle: the ramp's clock starts here
+    expected = [0.0, 0.0]
+    for seq, target, after_ms in ((2, [200.0, 60.0], 2), (3, [-50.0, 60.0], 1)):
+        robot.send(Command(3, seq, tuple(target), DRIVE), after_ms)
+        expected = _toward(expected, target, 20 * after_ms)
+        assert robot.speed == expected
+        while expected != target:  # only polls from here on, every 1 ms as next_event_s asks
+            assert robot.fw.next_event_s() == pytest.approx((robot.ms + 1) / 1000)
+            robot.tick()
+            expected = _toward(expected, target, 20)
+            assert robot.speed == expected, robot.ms
+        assert robot.fw.next_event_s() > (robot.ms + 1) / 1000 + 1e-9  # reached: no more 1 ms ticks
+    assert (robot.counters.ramp_clamps, robot.counters.speed_clamps) == (2, 0)
+
+
+def test_the_limit_and_the_ramp_count_exactly_the_commands_they_cut():
+    robot = Robot("can")
+    robot.release()
+    robot.send(Command(3, 1, (300.0, -300.0), DRIVE), after_ms=50)  # exactly at the limit, reachable at once
+    assert robot.speed == [300.0, -300.0]
+    assert (robot.counters.speed_clamps, robot.counters.ramp_clamps) == (0, 0)
+    robot.send(Command(3, 2, (-1000.0, 300.0), DRIVE), after_ms=30)  # -1000 cut to -300; both exactly one step away
+    assert robot.speed == [-300.0, 300.0]
+    assert (robot.counters.speed_clamps, robot.counters.ramp_clamps) == (1, 0)
+    robot.send(Command(3, 3, (300.0, 300.0), DRIVE), after_ms=1)
+    assert robot.speed == [-280.0, 300.0]
+    assert (robot.counters.speed_clamps, robot.counters.ramp_clamps) == (1, 1)
+
+
+def test_the_ramp_step_counts_at_most_watchdog_ms():
+    robot = Robot("can", ramp_mm_s_per_ms=1)  # watchdog 100 ms
+    robot.release()
+    robot.send(Command(3, 1, (250.0, -250.0), DRIVE), after_ms=500)
+    assert robot.speed == [100.0, -100.0]
+    robot.tick()
+    assert robot.speed == [101.0, -101.0]
+
+
+def test_braking_is_immediate_and_the_ramp_counts_from_the_brake():
+    robot = Robot("can")
+    robot.release()
+    robot.send(Command(3, 1, (100.0, 100.0), DRIVE), after_ms=50)
+    assert robot.speed == [100.0, 100.0]
+    robot.send(Command(3, 2, (100.0, 100.0), CommandFlags(0)), after_ms=2)  # no ENABLE: zero at once
+    assert robot.speed == [0.0, 0.0] and robot.fw.state is RobotState.IDLE
+    robot.send(Command(3, 3, (300.0, 300.0), DRIVE), after_ms=2)
+    assert robot.speed == [40.0, 40.0]  # 2 ms since the brake, not since the last ramp step
+
+
+def test_a_stop_command_latches_for_host_stop_tells_the_host_and_moves_the_session_once():
+    robot = Robot("can")
+    robot.release()
+    robot.send(Command(3, 1, (100.0, 100.0), DRIVE), after_ms=50)
+    session = robot.fw.session
+    out = robot.send(Command(3, 2, (100.0, 100.0), CommandFlags.STOP | DRIVE))
+    assert robot.speed == [0.0, 0.0] and robot.fw.state is RobotState.STOPPED
+    assert robot.fw.latch_reason is LatchReason.HOST_STOP and robot.fw.session == (session + 1) & 0xFFFF
+    assert names(out) == ["Heartbeat", "Status", "Identity", "SensorLow", "SensorHigh", "Odometry"]
+    assert (out[1].latch_reason, out[1].session) == (LatchReason.HOST_STOP, robot.fw.session)
+    robot.send(Command(3, 3, (0.0, 0.0), CommandFlags.STOP))  # already latched: the session stays
+    robot.send(EmergencyStop())
+    assert robot.fw.session == (session + 1) & 0xFFFF and robot.fw.latch_reason is LatchReason.EMERGENCY_STOP
+    robot.send(Command(3, 4, (100.0, 100.0), DRIVE))
+    assert robot.speed == [0.0, 0.0]
+
+
+def test_a_motor_fault_is_told_at_once_and_holds_through_stops_and_releases():
+    robot = Robot("can")
+    robot.release()
+    robot.send(Command(3, 1, (100.0, 100.0), DRIVE), after_ms=50)
+    robot.fw.hardware = HealthFlags.MOTOR_FAULT
+    out = robot.tick()
+    assert robot.speed == [0.0, 0.0] and robot.fw.state is RobotState.FAULT
+    assert names(out)[:2] == ["Heartbeat", "Status"] and out[0].state is RobotState.FAULT
+    assert out[1].latch_reason is LatchReason.MOTOR_FAULT
+    out = robot.send(EmergencyStop())
+    assert robot.fw.state is RobotState.FAULT and out[0].state is RobotState.FAULT
+    assert robot.fw.latch_reason is LatchReason.EMERGENCY_STOP
+    robot.release()  # the fault is still there
+    assert robot.fw.state is RobotState.FAULT
+    robot.fw.hardware = HealthFlags(0)
+    robot.release()
+    assert robot.fw.state is RobotState.IDLE and robot.fw.latch_reason is LatchReason.NONE
+
+
+def test_a_new_health_flag_is_told_once_at_once_and_bus_error_with_the_next_heartbeat_only():
+    robot = Robot("can")  # hello at 0 ms, heartbeats every 100 ms
+    robot.fw.hardware = HealthFlags.SENSOR_FAULT
+    out = robot.tick(after_ms=10)
+    assert names(out)[0] == "Heartbeat" and out[0].errors == HealthFlags.SENSOR_FAULT  # next one due at 110 ms
+    assert robot.tick(after_ms=10) == []  # told already
+    robot.fw.hardware = HealthFlags.SENSOR_FAULT | HealthFlags.BUS_ERROR
+    assert robot.tick(after_ms=10) == []  # a bus error waits for the heartbeat
+    robot.fw.hardware = HealthFlags.SENSOR_FAULT
+    assert robot.tick(after_ms=79) == []
+    out = robot.tick(after_ms=1)
+    assert names(out)[0] == "Heartbeat" and out[0].errors == HealthFlags.SENSOR_FAULT | HealthFlags.BUS_ERROR
+    out = robot.tick(after_ms=100)
+    assert names(out)[0] == "Heartbeat" and out[0].errors == HealthFlags.SENSOR_FAULT  # reported once
+
+
+def test_the_freshness_window_is_half_the_seq_space():
+    robot = Robot("can")
+    robot.release(first_seq=101)  # newest is 100
+    assert robot.send(Command(3, 100 + 0x8000, (0.0, 0.0), CommandFlags(0))) == []
+    assert robot.counters.stale_commands == 1
+    assert names(robot.send(Command(3, 100 + 0x7FFF, (0.0, 0.0), CommandFlags(0))))[0] == "SensorLow"
+    assert robot.send(Command(3, 100 + 0x7FFF, (0.0, 0.0), CommandFlags(0))) == []
+    assert robot.counters.stale_commands == 2 and robot.fw.last_command_seq == 100 + 0x7FFF
+
+
+@pytest.mark.parametrize("seq", [0, 1, 0x8000, 0xFFFF])
+def test_the_first_command_after_boot_is_fresh_whatever_its_seq(seq):
+    robot = Robot("can")
+    assert names(robot.send(Command(3, seq, (0.0, 0.0), DRIVE))) == ["SensorLow", "SensorHigh", "Odometry"]
+    assert robot.fw.last_command_seq == seq and robot.counters.stale_commands == 0
+
+
+def test_a_release_after_boot_makes_only_commands_from_first_seq_on_fresh():
+    robot = Robot("can")
+    robot.release(first_seq=100)
+    assert robot.send(Command(3, 50, (80.0, 80.0), DRIVE), after_ms=50) == []
+    assert robot.speed == [0.0, 0.0] and robot.counters.stale_commands == 1
+    robot.send(Command(3, 100, (80.0, 80.0), DRIVE))
+    assert robot.speed == [80.0, 80.0]
+
+
+def test_a_release_while_released_is_answered_and_ignored():
+    robot = Robot("can")
+    robot.release()
+    robot.send(Command(3, 10, (50.0, 50.0), DRIVE), after_ms=50)
+    out = robot.release(first_seq=1)
+    assert names(out) == ["Status"] and robot.fw.state is RobotState.RUNNING and robot.speed == [50.0, 50.0]
+    assert robot.send(Command(3, 5, (90.0, 90.0), DRIVE)) == [] and robot.speed == [50.0, 50.0]
+    assert robot.counters.stale_releases == 0
+
+
+def test_odometry_follows_every_odometry_every_th_command_and_counts_from_boot():
+    robot = Robot("can", odometry_every=3)  # booted at travel (1000, 2000)
+    odometry = []
+    for seq in range(1, 8):
+        robot.ms += 1
+        units = robot.fw.receive(robot.unit(Command(3, seq, (0.0, 0.0), CommandFlags(0))), robot.ms / 1000, RANGES,
+                                 np.array([1500.0, 2600.0]))
+        odometry += [(m.seq, m.travel_mm.tolist()) for m in robot.decoded(units) if type(m).__name__ == "Odometry"]
+    assert odometry == [(3, [500.0, 600.0]), (6, [500.0, 600.0])]
+
+
+def test_the_watchdog_trips_one_ms_after_watchdog_ms_and_every_obeyed_command_restarts_it():
+    robot = Robot("can")  # watchdog 100 ms
+    robot.release()
+    for seq in range(1, 11):
+        robot.send(Command(3, seq, (50.0, 50.0), DRIVE), after_ms=60)
+        assert robot.fw.state is RobotState.RUNNING, seq
+    robot.tick(after_ms=100)
+    assert robot.fw.state is RobotState.RUNNING and robot.speed == [50.0, 50.0]
+    out = robot.tick()
+    assert robot.fw.state is RobotState.STOPPED and robot.speed == [0.0, 0.0]
+    assert names(out)[:2] == ["Heartbeat", "Status"] and out[1].latch_reason is LatchReason.WATCHDOG
+    assert HealthFlags.WATCHDOG_TRIPPED in robot.fw.errors and out[1].watchdog_trips == 1
+    robot.release(first_seq=11)
+    assert robot.fw.state is RobotState.IDLE and HealthFlags.WATCHDOG_TRIPPED not in robot.fw.errors
+
+
+def test_the_stop_input_latches_is_told_once_and_holds_off_releases():
+    robot = Robot("can")
+    robot.fw.stop_input = True  # pressed while latched for BOOT: a new reason, told
+    out = robot.tick()
+    assert names(out)[:2] == ["Heartbeat", "Status"] and out[1].latch_reason is LatchReason.STOP_INPUT
+    robot.fw.stop_input = False
+    robot.release()
+    robot.send(Command(3, 1, (100.0, 100.0), DRIVE), after_ms=50)
+    robot.fw.stop_input = True
+    out = robot.tick()
+    assert robot.speed == [0.0, 0.0] and robot.fw.state is RobotState.STOPPED
+    assert names(out)[:2] == ["Heartbeat", "Status"] and robot.fw.latch_reason is LatchReason.STOP_INPUT
+    assert robot.tick() == []  # still pressed: told already
+    assert names(robot.release(first_seq=2)) == ["Status"]
+    assert robot.fw.state is RobotState.STOPPED and robot.counters.stale_releases == 0
+    robot.fw.stop_input = False
+    robot.release(first_seq=2)
+    assert robot.fw.state is RobotState.IDLE
+
+
+def test_heartbeats_keep_their_schedule_and_counters_follow_every_status_every_th():
+    robot = Robot("can", status_every=3)  # latched from boot: Status and Identity with every heartbeat
+    latched = ["Heartbeat", "Status", "Identity"]
+    periodic = [*latched, "ReceiveCounters", "SafetyCounters"]
+    # (after ms, what it sends): due every 100 ms from the hello at 0; a late poll does not move the schedule.
+    for after_ms, expected in ((99, []), (1, latched), (103, periodic), (96, []), (1, latched), (100, latched),
+                               (100, periodic)):
+        assert names(robot.tick(after_ms)) == expected, robot.ms
+
+
+def test_the_counters_sent_carry_what_the_interrupt_and_the_hal_counted():
+    robot = Robot("can_fd", status_every=1)
+    note_bus_off = robot.fw._lib.colony_fw_note_bus_off
+    note_bus_off.argtypes, note_bus_off.restype = [ctypes.c_void_p], None
+    boot, session = robot.fw.boot_id, robot.fw.session
+    robot.send(Release(3, boot, session ^ 1, 1))
+    robot.send(Release(3, boot ^ 1, session, 1))
+    robot.send(Release(3, boot, session, 1))
+    for seq in (1, 2, 2):
+        robot.send(Command(3, seq, (10.0, 10.0), DRIVE))
+    robot.fw.hold_receive(True)
+    for seq in range(3, 23):  # 16 fit the ring, 4 are dropped
+        robot.send(Command(3, seq, (10.0, 10.0), DRIVE))
+    robot.send(EmergencyStop(reason=200))  # taken in the interrupt
+    robot.fw.hold_receive(False)
+    robot.tick()
+    note_bus_off(robot.fw._fw)
+    note_bus_off(robot.fw._fw)
+    out = robot.tick(after_ms=100)
+    assert names(out) == ["Heartbeat", "Status", "Identity", "ReceiveCounters", "SafetyCounters"]
+    status, received, safety = out[1], out[3], out[4]
+    counters = robot.counters
+    assert (received.frames, received.overruns) == (counters.frames, counters.overruns) == (3 + 3 + 16 + 1, 4)
+    assert (safety.stale_releases, safety.stale_commands) == (2, 1)
+    assert (status.unknown_stops, status.bus_off_count, counters.bus_off_count) == (1, 2, 2)
+
+
+def test_a_sensor_report_says_motors_enabled_only_while_running_and_keeps_no_echo_and_blocked():
+    robot = Robot("can_fd")
+    robot.release()
+    ranges = np.array([100, 5000, np.nan, 400, 500, 600, 700], np.float32)  # 5000: no echo; nan: blocked
+
+    def report(seq, flags):
+        robot.ms += 50
+        units = robot.fw.receive(robot.unit(Command(3, seq, (20.0, 20.0), flags)), robot.ms / 1000, ranges, TRAVEL)
+        return next(m for m in robot.decoded(units) if type(m).__name__ == "SensorReport")
+
+    idle = report(1, CommandFlags(0))
+    assert SensorStatus.MOTORS_ENABLED not in idle.status and (idle.no_echo, idle.blocked) == (0b10, 0b100)
+    assert SensorStatus.MOTORS_ENABLED in report(2, DRIVE).status
+
+
+def _serial_stop(robot_id, payload, damage=False):
+    raw = struct.pack("<BBBH", 3, 0, robot_id, 9) + payload
+    check = crc16(raw) ^ (1 if damage else 0)
+    return cobs_encode(raw + check.to_bytes(2, "big")) + b"\x00"
+
+
+def test_a_stop_addressed_to_this_robot_latches_and_one_with_a_bad_crc_does_not():
+    robot = Robot("serial")
+    robot.release()
+    robot.send(Command(3, 1, (60.0, 60.0), DRIVE), after_ms=50)
+    robot.put(_serial_stop(4, b"\x00"))  # another robot's
+    robot.put(_serial_stop(3, b"\x00", damage=True))
+    assert robot.fw.state is RobotState.RUNNING and robot.counters.crc_failures == 1
+    robot.put(_serial_stop(3, b"\x00"))
+    assert robot.fw.state is RobotState.STOPPED and robot.fw.latch_reason is LatchReason.EMERGENCY_STOP
+
+
+@pytest.mark.parametrize("wire", ["can", "serial"])
+def test_the_main_loop_takes_stops_as_the_interrupt_does_when_the_hal_has_no_interrupt_path(wire):
+    # colony_fw_on_can / colony_fw_on_serial straight from the "main loop", no receive interrupt in between.
+    robot = Robot(wire)
+    lib, fw = robot.fw._lib, robot.fw._fw
+
+    def main_loop(unit):
+        if wire == "can":
+            lib.colony_fw_on_can(fw, unit.arbitration_id, unit.data, len(unit.data), 0)
+        else:
+            lib.colony_fw_on_serial(fw, unit, len(unit))
+        return robot.decoded(robot.fw._take())
+
+    snap = robot.fw.snapshot()
+    main_loop(robot.unit(Release(3, snap.boot_id, snap.session, 1)))
+    main_loop(robot.unit(Command(3, 1, (60.0, 60.0), DRIVE)))
+    assert robot.fw.state is RobotState.RUNNING
+    frames = robot.counters.frames
+    stop = CanFrame(0, b"\x00\x01") if wire == "can" else _serial_stop(3, b"\x00\x01")  # known byte, wrong length
+    out = main_loop(stop)
+    assert robot.fw.state is RobotState.STOPPED and robot.speed == [0.0, 0.0] and names(out)[:2] == ["Heartbeat", "Status"]
+    assert (robot.counters.unknown_stops, robot.counters.frames) == (1, frames + 1)
+    for reason in StopReason:
+        main_loop(robot.unit(EmergencyStop(reason)))
+    assert (robot.counters.unknown_stops, robot.counters.frames) == (1, frames + 1 + len(StopReason))
+
+
+@pytest.mark.parametrize("wire", ["can", "serial"])
+def test_a_stop_with_a_known_reason_is_not_counted_unknown(wire):
+    robot = Robot(wire)
+    for reason in StopReason:
+        robot.send(EmergencyStop(reason))
+    assert robot.counters.unknown_stops == 0 and robot.fw.latch_reason is LatchReason.EMERGENCY_STOP
+
+
+def test_an_overlong_serial_frame_is_dropped_and_counted_an_overrun():
+    robot = Robot("serial")
+    robot.release()
+    before = robot.counters
+    robot.put(b"\x55" * 20)
+    robot.put(b"\x55" * 20 + b"\x00")
+    after = robot.counters
+    assert (after.overruns, after.frames) == (before.overruns + 1, before.frames + 1)
+    assert (after.length_failures, after.crc_failures) == (before.length_failures, before.crc_failures)
+    assert names(robot.send(Command(3, 1, (0.0, 0.0), DRIVE))) == ["SensorReport", "Odometry"]
+
+
+def test_a_reboot_starts_the_counters_the_seq_and_the_freshness_afresh():
+    robot = Robot("serial", auth_key=KEY, require_auth=True)
+    boot, session = robot.fw.boot_id, robot.fw.session
+    robot.send(secure_release(Release(3, boot, session, 1), KEY, boot, 1000))
+    robot.send(secure_command(Command(3, 500, (50.0, 50.0), DRIVE), KEY, boot, 1001), after_ms=50)
+    robot.send(Command(3, 501, (50.0, 50.0), DRIVE))  # unauthenticated
+    assert robot.speed == [50.0, 50.0] and robot.counters.unauthenticated == 1
+    robot.ms += 1
+    robot.decoded(robot.fw.reboot(robot.ms / 1000, TRAVEL))
+    counters = robot.counters
+    assert (counters.unauthenticated, counters.frames, counters.speed_clamps) == (0, 0, 0)
+    boot, session = robot.fw.boot_id, robot.fw.session
+    robot.send(secure_release(Release(3, boot, session, 1), KEY, boot, 5))  # freshness from 0 again
+    assert robot.fw.state is RobotState.IDLE
+    robot.send(secure_command(Command(3, 3, (40.0, 40.0), DRIVE), KEY, boot, 6), after_ms=50)  # seq below the old boot's
+    assert robot.speed == [40.0, 40.0]
+
+
+def test_a_mac_differing_in_any_byte_is_refused():
+    robot = Robot("can_fd", auth_key=KEY, require_auth=True)
+    boot, session = robot.fw.boot_id, robot.fw.session
+    good = secure_release(Release(3, boot, session, 1), KEY, boot, 10)
+    ident, data = encode_can(good)
+    for byte in range(12, 16):  # the MAC's 4 bytes
+        damaged = bytearray(data)
+        damaged[byte] ^= 0x80
+        robot.put(CanFrame(ident, bytes(damaged), True))
+        assert robot.fw.state is RobotState.STOPPED, byte
+    assert robot.counters.unauthenticated == 4
+    robot.put(CanFrame(ident, bytes(data), True))
+    assert robot.fw.state is RobotState.IDLE
+
+
+def test_init_refuses_require_auth_on_classic_can_and_a_limit_beyond_the_wire():
+    library = c_library.load_library()
+    memory = ctypes.create_string_buffer(int(library.colony_mock_robot_size()))
+
+    def init(wire, require_auth, max_speed=300):
+        return library.colony_mock_robot_init(ctypes.addressof(memory), 3, wire, 100, 100, 1, 0, 3, max_speed, 20, 10,
+                                              5, 0, KEY, require_auth, 0)
+
+    assert init(0, 1) != 0 and init(1, 1) == 0 and init(2, 1) == 0 and init(0, 0) == 0
+    assert init(0, 0, 32767) == 0 and init(0, 0, 32768 & 0xFFFF) != 0 and init(0, 0, 0) != 0
