@@ -456,7 +456,9 @@ static void unit_checks(void)
     config.require_auth = 1u;
     CHECK(colony_fw_init(&fw, &hal, &config) == COLONY_ERR_INVALID, "require_auth on classic CAN is refused");
     config.wire = COLONY_WIRE_CAN_FD;
-    CHECK(colony_fw_init(&fw, &hal, &config) == COLONY_OK, "require_auth on CAN FD is taken");
+    CHECK(colony_fw_init(&fw, &hal, &config) == COLONY_ERR_INVALID, "require_auth without a key is refused");
+    config.auth_key[0] = 0x5Au; /* an all-zero key is no key */
+    CHECK(colony_fw_init(&fw, &hal, &config) == COLONY_OK, "require_auth on CAN FD with a key is taken");
 }
 
 static double seconds(void)

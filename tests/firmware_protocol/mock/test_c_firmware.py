@@ -562,9 +562,10 @@ def test_heartbeats_keep_their_schedule_and_counters_follow_every_status_every_t
     robot = Robot("can", status_every=3)  # latched from boot: Status and Identity with every heartbeat
     latched = ["Heartbeat", "Status", "Identity"]
     periodic = [*latched, "ReceiveCounters", "SafetyCounters"]
-    # (after ms, what it sends): due every 100 ms from the hello at 0; a late poll does not move the schedule.
-    for after_ms, expected in ((99, []), (1, latched), (103, periodic), (96, []), (1, latched), (100, latched),
-                               (100, periodic)):
+    # (after ms, what it sends): due every 100 ms from the hello at 0, which carries the counters and
+    # counts as the first of every status_every; a late poll does not move the schedule.
+    for after_ms, expected in ((99, []), (1, latched), (103, latched), (96, []), (1, periodic), (100, latched),
+                               (100, latched), (100, periodic)):
         assert names(robot.tick(after_ms)) == expected, robot.ms
 
 
@@ -662,14 +663,15 @@ def test_a_stop_with_a_known_reason_is_not_counted_unknown(wire):
     assert robot.counters.unknown_stops == 0 and robot.fw.latch_reason is LatchReason.EMERGENCY_STOP
 
 
-def test_an_overlong_serial_frame_is_dropped_and_counted_an_overrun():
+def test_an_overlong_serial_frame_is_dropped_and_counted_an_overrun_only():
     robot = Robot("serial")
     robot.release()
     before = robot.counters
     robot.put(b"\x55" * 20)
     robot.put(b"\x55" * 20 + b"\x00")
     after = robot.counters
-    assert (after.overruns, after.frames) == (before.overruns + 1, before.frames + 1)
+    # never received whole, like a frame the receive ring dropped: an overrun, not a frame
+    assert (after.overruns, after.frames) == (before.overruns + 1, before.frames)
     assert (after.length_failures, after.crc_failures) == (before.length_failures, before.crc_failures)
     assert names(robot.send(Command(3, 1, (0.0, 0.0), DRIVE))) == ["SensorReport", "Odometry"]
 
@@ -682,7 +684,7 @@ def test_a_reboot_starts_the_counters_the_seq_and_the_freshness_afresh():
     robot.send(Command(3, 501, (50.0, 50.0), DRIVE))  # unauthenticated
     assert robot.speed == [50.0, 50.0] and robot.counters.unauthenticated == 1
     robot.ms += 1
-    robot.decoded(robot.fw.reboot(robot.ms / 1000, TRAVEL))
+    robot.decoded(robot.fw.boot(robot.ms / 1000, TRAVEL))
     counters = robot.counters
     assert (counters.unauthenticated, counters.frames, counters.speed_clamps) == (0, 0, 0)
     boot, session = robot.fw.boot_id, robot.fw.session
