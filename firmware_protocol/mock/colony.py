@@ -423,7 +423,8 @@ class MockColony:
                         row = self._row[robot_id]
                         if injector.unplugged(robot_id, now):
                             for message in medium.host_messages(unit):
-                                injector.lose_incoming(message)
+                                if message.robot_id == robot_id:  # on a shared wire, others' commands are not its loss
+                                    injector.lose_incoming(message)
                         elif watchdogs.hung(row):
                             watchdogs.hold(row, unit)
                         else:

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from firmware_protocol.errors import SettingError
-from firmware_protocol.wire.messages import Command, Message, SensorHigh, SensorLow, SensorReport
+from firmware_protocol.wire.messages import Command, Message, SecureCommand, SensorHigh, SensorLow, SensorReport
 from firmware_protocol.wire.vocabulary import HealthFlags
 
 __all__ = ["FaultPlan", "FaultCounters", "FaultInjector", "OutgoingFrame"]
@@ -247,7 +247,7 @@ class FaultInjector:
 
     def lose_incoming(self, message: Message) -> None:
         """Count a host message an unplugged robot did not hear; a command's report will never come."""
-        if isinstance(message, Command):
+        if isinstance(message, (Command, SecureCommand)):
             self._count["unplugged_commands"] += 1
             self._damaged.add((message.robot_id, message.seq))
 

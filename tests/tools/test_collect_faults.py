@@ -95,8 +95,6 @@ def test_with_reenable_the_robots_are_driven_again_after_a_stall(monkeypatch, tm
     assert "would have resumed" not in printed
 
 
-@pytest.mark.xfail(reason="23-mock: an unplugged robot counts every command on the shared wire (8 per cycle) "
-                          "as its own unplugged command and damaged report; the link's missing reports are right", strict=False)
 @pytest.mark.parametrize("wire", ["can", "serial"])
 def test_an_unplugged_robot_rejoins_and_is_counted(wire, firmware, counted, tmp_path, capsys):
     out = tmp_path / "unplugged.cds"

@@ -282,8 +282,6 @@ def test_a_silent_robot_goes_offline_and_is_sent_stop(colony, wire):
 
 
 @pytest.mark.parametrize("wire", ["can", "serial"])
-@pytest.mark.xfail(reason="23-mock: an unplugged robot counts every command on the shared wire (8 per cycle) "
-                          "as its own unplugged command and damaged report; the link's missing reports are right", strict=False)
 def test_an_unplugged_robot_goes_offline_trips_and_rejoins_after_enable(colony, wire):
     # A robot watchdog shorter than the unplug: it trips while the host cannot reach it. Watchdog
     # and offline limits of a second: a stalled machine must not trip or lose the other robots.
@@ -307,8 +305,6 @@ def test_an_unplugged_robot_goes_offline_trips_and_rejoins_after_enable(colony, 
     assert counters.reports_missing - counters.late_reports == injected.damaged_reports > 0
 
 
-@pytest.mark.xfail(reason="23-mock: an unplugged robot counts every command on the shared wire (8 per cycle) "
-                          "as its own unplugged command and damaged report; the link's missing reports are right", strict=False)
 @pytest.mark.parametrize("wire", ["can", "serial"])
 def test_a_robot_unplugged_by_the_fault_plan_rejoins_with_its_watchdog_untripped(colony, wire):
     plan = FaultPlan(unplug=((3, 1.0, 2.0),), seed=16)  # robot 3, from 1 s after the mock started, for 2 s
