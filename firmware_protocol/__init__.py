@@ -37,6 +37,7 @@ from firmware_protocol.errors import (
     ChecksumError,
     DecodeError,
     DecodeTypeError,
+    DuplicateRobotError,
     EncodeError,
     FirmwareBuildError,
     LinkError,
@@ -55,14 +56,23 @@ from firmware_protocol.wire.messages import (
     Command,
     EmergencyStop,
     Heartbeat,
+    Identity,
     Message,
     Odometry,
+    ReceiveCounters,
+    Release,
+    SafetyCounters,
+    SecureCommand,
+    SecureRelease,
+    Status,
     SensorHigh,
     SensorLow,
     SensorReport,
     message_type,
 )
 from firmware_protocol.host.counters import LinkCounters
+from firmware_protocol.host.cycle_result import StopResult
+from firmware_protocol.host.robot_diagnostics import RobotDiagnostics
 from firmware_protocol.host.link import Link
 from firmware_protocol.host.link_config import LinkConfig
 from firmware_protocol.mock.physics import Physics
@@ -88,6 +98,7 @@ from firmware_protocol.wire.vocabulary import (
     CommandFlags,
     DropReason,
     HealthFlags,
+    LatchReason,
     MessageKind,
     RangeSentinel,
     RobotState,
@@ -98,9 +109,10 @@ from firmware_protocol.wire.vocabulary import (
 __all__ = [
     # messages
     "Message", "EmergencyStop", "Command", "SensorLow", "SensorHigh", "SensorReport", "Odometry",
-    "Heartbeat", "message_type", "NO_ECHO_RANGE_MM", "BLOCKED_RANGE_MM",
+    "Heartbeat", "Release", "Status", "ReceiveCounters", "SafetyCounters", "Identity", "SecureCommand",
+    "SecureRelease", "message_type", "NO_ECHO_RANGE_MM", "BLOCKED_RANGE_MM",
     # vocabulary
-    "MessageKind", "CommandFlags", "SensorStatus", "RobotState", "HealthFlags", "StopReason",
+    "MessageKind", "CommandFlags", "SensorStatus", "RobotState", "HealthFlags", "StopReason", "LatchReason",
     "RangeSentinel", "DropReason",
     # schema
     "PROTOCOL_VERSION", "SCHEMA_HASH", "LAYOUTS", "layout", "can_id", "BROADCAST_ID", "MAX_ROBOT_ID",
@@ -113,9 +125,11 @@ __all__ = [
     # errors
     "ProtocolError", "EncodeError", "DecodeError", "DecodeTypeError", "ChecksumError", "UnknownMessageError",
     "VersionMismatchError", "FirmwareBuildError", "LinkError", "TransportError", "BusLogError", "LinkTimeoutError",
+    "DuplicateRobotError",
     "SettingError", "SettingTypeError", "UsageError",
     # transports and the link
     "Transport", "TransportCounters", "CanTransport", "SerialTransport",
     "Link", "LinkConfig", "LinkSession", "CycleResult", "RobotStatus", "LinkCounters",
+    "StopResult", "RobotDiagnostics",
     "SequenceTracker", "SeqEvent", "Physics",
 ]

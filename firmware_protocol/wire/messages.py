@@ -13,7 +13,7 @@ Constructors raise :class:`EncodeError` naming the field, the rule and the value
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar, TypeVar, Union
+from typing import ClassVar, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -28,20 +28,28 @@ from firmware_protocol.wire.field_checks import (
     checked_vector,
     frozen,
 )
-from firmware_protocol.wire.schema import BROADCAST_ID, PROTOCOL_VERSION, RANGE_COUNT, RANGE_MAX_MM, SCHEMA_HASH
+from firmware_protocol.wire.robot_status import Identity, ReceiveCounters, SafetyCounters, Status
+from firmware_protocol.wire.host_messages import Command, EmergencyStop, Release, SecureCommand, SecureRelease
+from firmware_protocol.wire.value_object import ValueObject as _ValueObject, store as _set, trusted as _trusted
+from firmware_protocol.wire.schema import PROTOCOL_VERSION, RANGE_COUNT, RANGE_MAX_MM, SCHEMA_HASH
 from firmware_protocol.wire.vocabulary import (
-    CommandFlags,
     HealthFlags,
     MessageKind,
     RangeSentinel,
     RobotState,
     SensorStatus,
-    StopReason,
 )
 
 __all__ = [
     "EmergencyStop",
     "Command",
+    "Release",
+    "SecureCommand",
+    "SecureRelease",
+    "Status",
+    "ReceiveCounters",
+    "SafetyCounters",
+    "Identity",
     "SensorLow",
     "SensorHigh",
     "SensorReport",
@@ -95,93 +103,6 @@ def _split_range_values(values: tuple) -> tuple[tuple[float, ...], int, int]:
         else:
             ranges.append(value)
     return tuple(ranges), no_echo, blocked
-
-
-_Message = TypeVar("_Message", bound="_ValueObject")
-
-
-def _trusted(cls: type[_Message], *values: object) -> _Message:
-    """Build a message from values the decoder has already checked and normalised."""
-    message = object.__new__(cls)
-    for name, value in zip(cls.__slots__, values):
-        object.__setattr__(message, name, value)
-    return message
-
-
-def _set(message: _ValueObject, **values: object) -> None:
-    """Store a constructor's checked values on its frozen message."""
-    for name, value in values.items():
-        object.__setattr__(message, name, value)
-
-
-class _ValueObject:
-    """Equality and hashing by value for slotted dataclasses whose fields may be numpy arrays."""
-
-    __slots__: tuple[str, ...] = ()
-
-    def __eq__(self, other: object) -> bool:
-        if type(other) is not type(self):
-            return NotImplemented
-        for name in self.__slots__:
-            mine, theirs = getattr(self, name), getattr(other, name)
-            if isinstance(mine, np.ndarray):
-                if not np.array_equal(mine, theirs):
-                    return False
-            elif mine != theirs:
-                return False
-        return True
-
-    def __hash__(self) -> int:
-        return hash(tuple(
-            (v.dtype.str, v.tobytes()) if isinstance(v, np.ndarray) else v
-            for v in (getattr(self, name) for name in self.__slots__)
-        ))
-
-
-@dataclass(frozen=True, slots=True, eq=False)
-class EmergencyStop(_ValueObject):
-    """Broadcast from the host: every robot brakes and latches STOPPED. CAN id 0x000."""
-
-    kind: ClassVar[MessageKind] = MessageKind.EMERGENCY_STOP
-    robot_id: ClassVar[int] = BROADCAST_ID
-    reason: StopReason = StopReason.OPERATOR
-
-    def __post_init__(self) -> None:
-        _set(self, reason=checked_member("EmergencyStop", "reason", self.reason, StopReason))
-
-    def _values(self) -> tuple:
-        return (self.reason,)
-
-    @classmethod
-    def _from_values(cls, robot_id: int, values: tuple) -> EmergencyStop:
-        return cls(values[0])
-
-
-@dataclass(frozen=True, slots=True, eq=False, init=False)
-class Command(_ValueObject):
-    """Actuator vector for robot ``robot_id``: ``speed_mm_s`` (2,) float32 mm/s, left then right."""
-
-    kind: ClassVar[MessageKind] = MessageKind.COMMAND
-    robot_id: int
-    seq: int
-    speed_mm_s: npt.NDArray[np.float32]
-    flags: CommandFlags
-
-    def __init__(self, robot_id: int, seq: int, speed_mm_s: npt.ArrayLike, flags: CommandFlags = CommandFlags.ENABLE):
-        check_robot_id("Command", robot_id)
-        _set(
-            self, robot_id=robot_id, seq=checked_count("Command", "seq", seq, 16),
-            speed_mm_s=checked_vector("Command", "speed_mm_s", speed_mm_s, 2, np.float32),
-            flags=checked_member("Command", "flags", flags, CommandFlags),
-        )
-
-    def _values(self) -> tuple:
-        left, right = self.speed_mm_s.tolist()
-        return (left, right, self.seq, self.flags)
-
-    @classmethod
-    def _from_values(cls, robot_id: int, values: tuple) -> Command:
-        return _trusted(cls, robot_id, values[2], frozen(values[0:2], np.float32), values[3])
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -394,12 +315,16 @@ class Heartbeat(_ValueObject):
         version, schema_hash, boot_id, last_seq, state, errors = values
         return cls(robot_id, state, errors, last_seq, boot_id, version, schema_hash)
 
-
-Message = Union[EmergencyStop, Command, SensorLow, SensorHigh, SensorReport, Odometry, Heartbeat]
+Message = Union[
+    EmergencyStop, Command, SensorLow, SensorHigh, SensorReport, Odometry, Heartbeat, Release, Status,
+    ReceiveCounters, SafetyCounters, Identity, SecureCommand, SecureRelease,
+]
 """Any message of the protocol."""
 
-_TYPES: tuple[type[Message], ...] = (EmergencyStop, Command, SensorLow, SensorHigh, SensorReport, Odometry, Heartbeat)
-
+_TYPES: tuple[type[Message], ...] = (
+    EmergencyStop, Command, SensorLow, SensorHigh, SensorReport, Odometry, Heartbeat, Release, Status,
+    ReceiveCounters, SafetyCounters, Identity, SecureCommand, SecureRelease,
+)
 
 def message_type(kind: MessageKind) -> type[Message]:
     """Return the class of messages of ``kind``."""
