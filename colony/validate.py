@@ -14,12 +14,12 @@ import math
 import operator
 import os
 import re
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Mapping
 from typing import Any, TypeVar
 
 from colony.errors import ColonyError, ConfigError
 
-__all__ = ["integer", "real", "choice", "flag", "id_list", "path_component", "text", "file_text", "command_line"]
+__all__ = ["integer", "seed", "reset_options", "real", "choice", "flag", "id_list", "path_component", "text", "file_text", "command_line"]
 
 T = TypeVar("T")
 
@@ -60,6 +60,28 @@ def integer(value: Any, name: str, *, low: int | None = None, high: int | None =
     if (low is not None and number < low) or (high is not None and number > high):
         raise _refuse(name, value, allowed)
     return number
+
+
+def seed(value: Any, name: str = "seed") -> int | None:
+    """``value`` if it can seed a random generator: None (fresh entropy) or an integer >= 0."""
+    if value is None:
+        return None
+    try:
+        return integer(value, name, low=0)
+    except ConfigError:
+        raise _refuse(name, value, "None or an integer >= 0") from None
+
+
+def reset_options(options: Any, known: Iterable[str] = ("poses",)) -> dict[str, Any]:
+    """The options of an env's ``reset``: None or a dict; keys other than ``known`` are ignored, as
+    Gymnasium's and PettingZoo's checkers expect (they pass ``{"options": 1}``)."""
+    if options is None:
+        return {}
+    names = sorted(known)
+    allowed = "None or a dict of the keys " + ", ".join(repr(k) for k in names) + " (such as {'poses': array (n, 3)})"
+    if not isinstance(options, Mapping):
+        raise _refuse("options", options, allowed)
+    return dict(options)
 
 
 def real(value: Any, name: str, *, low: float | None = None, high: float | None = None, above: float | None = None,

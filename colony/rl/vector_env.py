@@ -18,6 +18,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
+from colony import validate
 from colony.errors import ActionError, ConfigError
 from colony.memory import check_memory
 from colony.sim.agents import robot_spaces
@@ -191,15 +192,15 @@ class ColonyVectorEnv(gymnasium.vector.VectorEnv):
         self, *, seed: int | None = None, options: Mapping[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
         """Start every world's episode: (N, 7) float32 observations and infos; see :func:`vector_env`."""
+        seed = validate.seed(seed)
+        options = validate.reset_options(options)
         first = self._np_random is None
         if seed is not None or first:
             self._np_random, self._np_random_seed = seeding.np_random(seed)
             rng = self._np_random
             fixed = self._settings.world
             self.worlds = [fixed if fixed is not None else self._new_world(rng) for _ in range(self.num_worlds)]
-        if options is not None and not isinstance(options, Mapping):
-            raise ConfigError(f"options must be a dict such as {{'poses': array (N, 3)}} or None; got {options!r}")
-        given = self._given_poses((options or {}).get("poses"))
+        given = self._given_poses(options.get("poses"))
         self._swarms = []
         readings = [self._start(k, None if given is None else given[self._rows(k)]) for k in range(self.num_worlds)]
         return self._stack(readings), self._infos()

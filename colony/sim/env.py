@@ -28,7 +28,7 @@ from colony.errors import ConfigError
 from colony.sim.agents import action_array, robot_spaces
 from colony.sim.robot import RobotSpec
 from colony.memory import check_memory
-from colony.sim.swarm import Swarm, check_separation, random_poses, robot_memory
+from colony.sim.swarm import Swarm, as_poses, check_separation, random_poses, robot_memory
 from colony.sim.world import World
 from colony.sim.worldgen import DEFAULT_WORLD_SIZE, MIN_WORLD_SIZE, WORLD_NAMES, resolve_world
 
@@ -137,6 +137,12 @@ class ColonyEnv(ParallelEnv[str, Observation, NDArray[np.float32]]):
             validate.choice(render_mode, "render_mode", self.metadata["render_modes"])
         sensor_noise = validate.real(sensor_noise, "sensor_noise", low=0)
         world_size = validate.integer(world_size, "world_size", low=MIN_WORLD_SIZE)
+        interact = validate.flag(interact, "interact")
+        cell_size = validate.real(cell_size, "cell_size", above=0)
+        if robot is not None and not isinstance(robot, RobotSpec):
+            raise ConfigError(f"robot = {robot!r}: allowed is None or a colony.sim.robot.RobotSpec")
+        if world_params is not None and not isinstance(world_params, Mapping):
+            raise ConfigError(f"world_params = {world_params!r}: allowed is None or a dict such as {{'density': 0.2}}")
         self.robot = robot if robot is not None else RobotSpec()
         self.world_source = world
         self.world_size = int(world_size)
@@ -189,6 +195,8 @@ class ColonyEnv(ParallelEnv[str, Observation, NDArray[np.float32]]):
         self, seed: int | None = None, options: Mapping[str, Any] | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, dict[str, Any]]]:
         """Start an episode; ``seed`` fixes the world (if generated), the poses and the noise."""
+        seed = validate.seed(seed)
+        options = validate.reset_options(options)
         if seed is not None or self._np_random is None:
             self._np_random, _ = seeding.np_random(seed)
             world_seed = int(self._np_random.integers(2**63))
@@ -205,25 +213,12 @@ class ColonyEnv(ParallelEnv[str, Observation, NDArray[np.float32]]):
         if world is None:  # unreachable: a named world is generated above, any other at construction
             raise ConfigError("no world to reset into")
         n = len(self.possible_agents)
-        if options is not None and not isinstance(options, Mapping):
-            raise ConfigError(f"options must be a dict such as {{'poses': array (n, 3)}} or None; got {options!r}")
-        poses = (options or {}).get("poses")
+        poses = options.get("poses")
         if poses is None:
             separation = 2 * self.robot.radius if self.interact else 0.0
             poses = random_poses(world, n, rng, min_separation=separation)
         else:
-            given = poses
-            try:
-                poses = np.asarray(given)
-            except (TypeError, ValueError):  # ragged rows
-                poses = np.asarray(given, dtype=object)
-            if poses.dtype.kind not in "iuf":
-                raise ConfigError(
-                    f"options['poses'] must be numbers (x, y in world units, heading in radians); got {given!r}"
-                )
-            poses = poses.astype(np.float64)
-            if poses.shape != (n, 3):
-                raise ConfigError(f"options['poses'] must have shape ({n}, 3); got {poses.shape}")
+            poses = as_poses(poses, world, name="options['poses']", count=n)
             if self.interact:
                 try:
                     check_separation(poses, self.robot.radius, label="robot_{}")

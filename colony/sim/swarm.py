@@ -26,7 +26,7 @@ from colony.memory import check_memory
 from colony.sim.robot import RobotSpec
 from colony.sim.world import World
 
-__all__ = ["Swarm", "check_robot_count", "check_separation", "random_poses", "robot_memory"]
+__all__ = ["Swarm", "as_poses", "check_robot_count", "check_separation", "random_poses", "robot_memory"]
 
 
 def _numbers(values: object) -> np.ndarray | None:
@@ -40,12 +40,22 @@ def _numbers(values: object) -> np.ndarray | None:
     return array.astype(np.float64, copy=False)
 
 
-def _as_poses(poses: np.ndarray, world: World, *, name: str = "poses") -> np.ndarray:
+def as_poses(poses: object, world: World, *, name: str = "poses", count: int | None = None) -> np.ndarray:
+    """``poses`` as (N, 3) float64 (N = ``count`` if given), each finite and in a free cell of ``world``.
+
+    The one parser of poses a user gives (a :class:`Swarm`, ``parallel_env().reset(options=...)``).
+
+    Raises:
+        ConfigError: naming ``name``, the bad row or shape, and what is allowed.
+    """
     array = _numbers(poses)
     if array is None:
         raise ConfigError(f"{name} must be numbers (x, y in world units, heading in radians); got {poses!r}")
     if array.ndim != 2 or array.shape[1] != 3:
-        raise ConfigError(f"{name} must have shape (N, 3) for x, y, heading; got {array.shape}")
+        raise ConfigError(f"{name} must have shape ({'N' if count is None else count}, 3) for x, y, heading; "
+                          f"got {array.shape}")
+    if count is not None and len(array) != count:
+        raise ConfigError(f"{name} must have shape ({count}, 3) for x, y, heading; got {array.shape}")
     if not np.isfinite(array).all():
         row = int(np.argwhere(~np.isfinite(array))[0, 0])
         raise ConfigError(f"{name}[{row}] = {array[row].tolist()} is not finite")
@@ -171,7 +181,7 @@ class Swarm:
         self.rng = rng
         self._solid = np.ascontiguousarray(world.solid)
         self._cos_a, self._sin_a = kernels.sensor_directions(self.spec.sensor_angles)
-        self._poses = _as_poses(poses, world)
+        self._poses = as_poses(poses, world)
         check_robot_count(len(self._poses), self.spec.num_sensors)
         if self.interact:
             check_separation(self._poses, self.spec.radius)
@@ -192,7 +202,7 @@ class Swarm:
 
     def set_poses(self, poses: np.ndarray) -> None:
         """Place the robots exactly; each pose must lie in a free cell (discs apart if interacting)."""
-        poses = _as_poses(poses, self.world)
+        poses = as_poses(poses, self.world)
         if len(poses) != self.num_robots:
             raise ConfigError(f"expected poses for {self.num_robots} robots, got {len(poses)}")
         if self.interact:

@@ -265,6 +265,9 @@ def resolve_world(
     """Turn a world name, map path or World into a World (named worlds generated from ``seed``)."""
     if isinstance(world, World):
         return world
+    if not isinstance(world, (str, os.PathLike)):
+        raise ConfigError(f"world = {world!r}: allowed is one of {', '.join(repr(w.value) for w in WORLD_NAMES)}, "
+                          "a text map's path or a colony.sim.world.World")
     if isinstance(world, str) and world in WORLD_NAMES:
         return make_world(world, size, seed=seed, cell_size=cell_size, **dict(params or {}))
     if isinstance(world, (str, os.PathLike)):

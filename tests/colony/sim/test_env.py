@@ -237,7 +237,7 @@ def test_actions_that_are_not_numbers_or_not_a_dict_are_refused(actions, phrase)
 
 def test_reset_options_and_poses_must_be_what_they_say():
     env = colony.parallel_env(world="empty", num_robots=2)
-    with pytest.raises(ConfigError, match=r"options must be a dict.*got \[1, 2\]"):
+    with pytest.raises(ConfigError, match=r"options = \[1, 2\]: allowed is None or a dict"):
         env.reset(seed=0, options=[1, 2])
     with pytest.raises(ConfigError, match="options\\['poses'\\] must be numbers"):
         env.reset(seed=0, options={"poses": [["a", "b", "c"], ["1", "2", "3"]]})
