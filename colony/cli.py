@@ -10,6 +10,7 @@ from collections.abc import Sequence
 from colony.commands import evolve, export, mock_robots, record, render, reproduce, study, train
 from colony.commands.arguments import integer_at_least, load_controller, positive_number, recorded_robot
 from colony.errors import ColonyError
+from colony.memory import out_of_memory
 from colony import threads
 
 __all__ = ["main", "load_controller", "integer_at_least", "positive_number", "recorded_robot"]
@@ -43,6 +44,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     except OSError as err:  # a disk that filled up or a file that vanished mid-run
         print(f"colony {args.command}: error: {err}", file=sys.stderr)
+        return 2
+    except MemoryError as err:  # an allocation no estimate foresaw: still one line, not a traceback
+        print(f"colony {args.command}: error: {out_of_memory(err)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         if argv is None:

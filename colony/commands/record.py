@@ -31,20 +31,21 @@ def run(args: argparse.Namespace) -> int:
     from colony.control.rollout import run as run_swarm
     from colony.memory import check_memory
     from colony.learning.recording import recording_metadata
-    from colony.learning.dataset import DatasetWriter
+    from colony.learning.dataset import DatasetWriter, row_dtype
     from colony.sim.worldgen import resolve_world
     from colony.sim.robot import RobotSpec
-    from colony.sim.swarm import random_poses
+    from colony.sim.swarm import random_poses, robot_memory
 
     with new_output(args.out, force=args.force, inputs=(args.world, args.controller)):
         spec = RobotSpec()
+        # Checked before the first allocation: the rollout's arrays and one step's chunk of rows (packed, then its bytes).
+        check_memory((_BYTES_PER_ROBOT_STEP * (args.steps + 1) + 2 * row_dtype(spec.num_sensors, 2, ("reward", "pose")).itemsize
+                      + robot_memory(1, spec.num_sensors)) * args.robots, f"--steps {args.steps} of --robots {args.robots}")
         world_seed, pose_seed, controller_seed = np.random.SeedSequence(args.seed).spawn(3)
         world = resolve_world(args.world, size=args.size, seed=np.random.default_rng(world_seed))
         controller = load_controller(args.controller, world=world, spec=spec,
                                      rng=np.random.default_rng(controller_seed))
         poses = random_poses(world, args.robots, np.random.default_rng(pose_seed))
-        check_memory(_BYTES_PER_ROBOT_STEP * args.robots * (args.steps + 1),
-                     f"--steps {args.steps} of --robots {args.robots}")
         meta = recording_metadata(world, controller, spec, seed=args.seed)
         # Staged: the rows go to <out>.part, renamed to --out when the run ends (Ctrl-C included);
         # a run that fails or is killed leaves --out as it was and its rows in the .part file.

@@ -39,8 +39,14 @@ def run(args: argparse.Namespace) -> int:
     observations, _ = env.reset(seed=int(env_seed.generate_state(1)[0]))
     controller = load_controller(args.controller, world=env.world, spec=env.robot,
                                  rng=np.random.default_rng(controller_seed))
+    world = env.swarm.world
+    kept = args.steps // args.every + 2
+    # Checked before the first frame is drawn: the kept frames, one being drawn, and a GIF's copy of them.
+    check_memory(render.frame_bytes(world) * ((2 if args.gif else 1) * kept + 4),
+                 f"--steps {args.steps} --every {args.every}{' --gif' if args.gif else ''}: {kept} frames of "
+                 f"{world.cols * render.PIXELS_PER_CELL}x{world.rows * render.PIXELS_PER_CELL} pixels")
     out = output_dir(args.out)
-    name = env.swarm.world.name
+    name = world.name
     inputs = (args.world, args.controller)
     with contextlib.ExitStack() as claims:
         png_path = claims.enter_context(new_output(out / f"{name}.png", force=args.force, inputs=inputs))
@@ -54,9 +60,6 @@ def run(args: argparse.Namespace) -> int:
             return image
 
         frames = [frame()]
-        kept = args.steps // args.every + 2
-        check_memory(frames[0].nbytes * kept, f"--steps {args.steps} --every {args.every}: {kept} frames of "
-                                              f"{frames[0].shape[1]}x{frames[0].shape[0]} pixels")
         for step in range(1, args.steps + 1):
             actions = controller.act(np.stack([observations[a] for a in env.agents]))
             observations, *_ = env.step(dict(zip(env.agents, actions)))

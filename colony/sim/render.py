@@ -9,10 +9,21 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw
 
+from colony.memory import check_memory
 from colony.sim.robot import RobotSpec
 from colony.sim.world import World
 
-__all__ = ["draw_frame", "save_png", "save_gif"]
+__all__ = ["draw_frame", "frame_bytes", "save_png", "save_gif"]
+
+PIXELS_PER_CELL = 12
+"""The pictures' scale: one cell is this many pixels across."""
+_DRAW_COPIES = 4
+"""Frame-sized arrays :func:`draw_frame` holds at its peak (the scaled rows, the image, the copy it returns)."""
+
+
+def frame_bytes(world: World, *, pixels_per_cell: int = PIXELS_PER_CELL) -> int:
+    """Bytes of one (rows * ppc, cols * ppc, 3) uint8 frame of ``world``."""
+    return world.rows * world.cols * int(pixels_per_cell) ** 2 * 3
 
 _FREE = (245, 245, 240)
 _SOLID = (60, 60, 70)
@@ -27,7 +38,7 @@ def draw_frame(
     readings: np.ndarray | None = None,
     spec: RobotSpec | None = None,
     *,
-    pixels_per_cell: int = 12,
+    pixels_per_cell: int = PIXELS_PER_CELL,
 ) -> np.ndarray:
     """Render the world, robots with heading and (optionally) their sensor rays.
 
@@ -43,6 +54,8 @@ def draw_frame(
     """
     spec = spec if spec is not None else RobotSpec()
     ppc = int(pixels_per_cell)
+    check_memory(_DRAW_COPIES * frame_bytes(world, pixels_per_cell=ppc),
+                 f"a {world.cols * ppc}x{world.rows * ppc}-pixel picture of a {world.cols}x{world.rows}-cell world")
     # Each cell becomes a ppc x ppc block; image row 0 is the top of the world.
     cells = np.where(world.solid[::-1, :, None], np.array(_SOLID, np.uint8), np.array(_FREE, np.uint8))
     image = Image.fromarray(np.repeat(np.repeat(cells, ppc, axis=0), ppc, axis=1).astype(np.uint8))

@@ -44,9 +44,99 @@ def test_huge_swarms_are_refused_before_they_are_allocated(eight_gib):
 def test_commands_refuse_sizes_beyond_the_machine(eight_gib, tmp_path, capsys):
     data = tmp_path / "run.cds"
     assert cli.main(["record", "--out", str(data), "--robots", "1000000000", "--size", "12"]) == 2
-    assert "1000000000 robots would need about" in capsys.readouterr().err and not data.exists()
+    assert "--robots 1000000000 would need about" in capsys.readouterr().err and not data.exists()
     assert cli.main(["record", "--out", str(data), "--steps", "3", "--robots", "2", "--size", "12"]) == 0
     weights = tmp_path / "net.npz"
     assert cli.main(["train", str(data), "--out", str(weights), "--hidden", "1000000000", "--quiet"]) == 2
     assert "network of 1000000000 hidden units on 6 rows would need about" in capsys.readouterr().err
     assert not weights.exists()
+
+
+def test_the_address_space_limit_counts_when_it_is_below_the_machine(monkeypatch, eight_gib):
+    mapped = memory._mapped()
+    monkeypatch.setattr(memory.resource, "getrlimit", lambda which: (mapped + GIB, memory.resource.RLIM_INFINITY))
+    limit = memory.memory_limit()
+    assert limit.source == "the address-space limit (ulimit -v) leaves"
+    assert 0.9 * GIB < limit.nbytes <= GIB
+    with pytest.raises(ConfigError, match=r"would need about 2.0 GiB of memory; the address-space limit "
+                                          r"\(ulimit -v\) leaves 1.0 GiB"):
+        memory.check_memory(2 * GIB, "a middling thing")
+
+
+def _cgroup(tmp_path, files):
+    for name, text in files.items():
+        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / name).write_text(text)
+    return tmp_path
+
+
+@pytest.mark.parametrize("files, left", [
+    ({"memory.max": f"{3 * GIB}\n", "memory.current": f"{GIB}\n"}, 2 * GIB),  # cgroup v2
+    ({"memory.max": "max\n", "memory.current": f"{GIB}\n"}, None),
+    ({"memory/memory.limit_in_bytes": f"{4 * GIB}\n", "memory/memory.usage_in_bytes": f"{GIB}\n"}, 3 * GIB),  # v1
+    ({"memory/memory.limit_in_bytes": f"{2**63 - 4096}\n"}, None),  # v1's "no limit"
+])
+def test_the_cgroup_limit_is_what_it_leaves_beside_its_use(tmp_path, files, left):
+    assert memory.cgroup_memory_left(_cgroup(tmp_path, files)) == left
+
+
+def test_the_smallest_limit_wins_and_is_named(monkeypatch, tmp_path, eight_gib):
+    monkeypatch.setattr(memory, "CGROUP_ROOT", _cgroup(tmp_path, {"memory.max": f"{GIB}", "memory.current": "0"}))
+    assert memory.memory_limit() == memory.Limit(GIB, "the cgroup's memory limit (memory.max) leaves")
+
+
+def test_render_refuses_a_huge_picture_before_drawing_a_frame(monkeypatch, tmp_path, capsys, eight_gib):
+    from colony.sim import render
+
+    size = 700  # 8400 x 8400 pixels, 202 MiB a frame
+    (tmp_path / "big.txt").write_text("\n".join(["#" * size] + ["#" + "." * (size - 2) + "#"] * (size - 2)
+                                                + ["#" * size]) + "\n")
+    drawn = []
+    monkeypatch.setattr(render, "draw_frame", lambda *a, **k: drawn.append(1))
+    assert cli.main(["render", "--world", str(tmp_path / "big.txt"), "--robots", "1", "--steps", "100",
+                     "--out", str(tmp_path / "out")]) == 2
+    assert "52 frames of 8400x8400 pixels would need about 11." in capsys.readouterr().err
+    assert drawn == [] and not (tmp_path / "out" / "big.png").exists()
+
+
+def test_a_frame_too_large_to_draw_is_refused_by_the_drawing_itself(eight_gib):
+    from colony.sim import render
+
+    world = colony.World(np.zeros((3000, 3000), dtype=bool))
+    with pytest.raises(ConfigError, match=r"a 36000x36000-pixel picture of a 3000x3000-cell world would need"):
+        render.draw_frame(world)
+
+
+def test_record_counts_the_rows_it_writes_before_allocating(eight_gib, tmp_path, capsys):
+    data = tmp_path / "run.cds"
+    assert cli.main(["record", "--out", str(data), "--robots", "20000000", "--steps", "2", "--size", "12"]) == 2
+    assert "--steps 2 of --robots 20000000 would need about 9." in capsys.readouterr().err and not data.exists()
+
+
+def test_a_memory_error_no_estimate_foresaw_is_one_line(monkeypatch, tmp_path, capsys):
+    from colony.commands import train
+
+    def run(args):
+        raise MemoryError("Unable to allocate 367. MiB for an array with shape (5000000,)\nand more")
+    monkeypatch.setattr(train, "run", run)
+    assert cli.main(["train", "x.cds", "--out", str(tmp_path / "w.npz")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("colony train: error: out of memory: Unable to allocate 367. MiB")
+    assert "use smaller sizes" in err
+
+
+def test_under_ulimit_v_a_large_recording_is_one_line_before_allocating(tmp_path):
+    import resource
+    import subprocess
+    import sys
+
+    def limit():
+        resource.setrlimit(resource.RLIMIT_AS, (2_000_000 * 1024, resource.RLIM_INFINITY))
+
+    out = tmp_path / "o.cds"
+    done = subprocess.run([sys.executable, "-m", "colony.cli", "record", "--robots", "5000000", "--steps", "2",
+                           "--out", str(out)], preexec_fn=limit, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2, done.stderr
+    assert done.stderr.count("\n") == 1
+    assert "the address-space limit (ulimit -v) leaves" in done.stderr
+    assert not out.exists() and not out.with_name("o.cds.part").exists()
