@@ -29,12 +29,17 @@ from typing import Any, TypeVar
 import numpy as np
 from numpy.typing import NDArray
 
+from colony import validate
 from colony.errors import ColonyError, ConfigError
 from colony.memory import check_memory, format_bytes
 
 __all__ = ["Archive", "read_archive", "INFLATION"]
 
 T = TypeVar("T")
+
+
+class _Refused(ColonyError):
+    """What :func:`colony.validate.regular_file` found, told again as the caller's error."""
 Fail = Callable[[str], ColonyError]
 
 INFLATION = 64.0
@@ -180,11 +185,13 @@ def read_archive(path: str | os.PathLike[str], fail: Fail, reader: Callable[[Arc
     """
     name = os.fspath(path)
     try:
-        with open(name, "rb") as handle:
+        with validate.regular_file(name, f"{kind} file", error=_Refused) as handle:
             size = os.fstat(handle.fileno()).st_size
             with zipfile.ZipFile(handle) as archive:
                 return reader(Archive(archive, size, fail, keys=keys, optional=optional, kind=kind,
                                       inflation=inflation, itemsize=itemsize))
+    except _Refused as err:
+        raise fail(str(err)) from None
     except ColonyError:
         raise
     except OSError as err:

@@ -14,12 +14,13 @@ import math
 import operator
 import os
 import re
+import stat
 from collections.abc import Callable, Iterable, Mapping
-from typing import Any, TypeVar
+from typing import Any, BinaryIO, TypeVar
 
 from colony.errors import ColonyError, ConfigError
 
-__all__ = ["integer", "seed", "reset_options", "real", "choice", "flag", "id_list", "path_component", "text", "file_text", "command_line"]
+__all__ = ["integer", "seed", "reset_options", "real", "choice", "flag", "id_list", "path_component", "text", "regular_file", "read_file", "file_text", "command_line"]
 
 T = TypeVar("T")
 
@@ -207,20 +208,58 @@ def text(data: bytes, name: str, *, error: type[ColonyError] = ConfigError) -> s
                     f"(line {line}, column {column}) cannot be decoded ({err.reason})") from None
 
 
-def file_text(path: str | os.PathLike[str], name: str, *, limit: int, error: type[ColonyError] = ConfigError,
-              kind: str = "a file of its kind") -> str:
-    """The UTF-8 text of the file ``path``, refused with ``error`` naming ``name`` if it is missing,
-    unreadable, larger than ``limit`` bytes (read no further: ``kind`` holds less) or not UTF-8 (see :func:`text`)."""
+def regular_file(path: str | os.PathLike[str], name: str, *, error: type[ColonyError] = ConfigError) -> BinaryIO:
+    """``path`` open for reading if it is a regular file; a device, FIFO, socket or folder is refused unread.
+
+    Opened without blocking (a FIFO with no writer would otherwise hang the open), then checked
+    with ``fstat`` on the open file, so the check and the read are of the same file.
+
+    Raises:
+        error: naming ``name``: missing, unreadable, or not a regular file.
+    """
     try:
-        with open(path, "rb") as handle:
-            data = handle.read(limit + 1)
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0))
     except FileNotFoundError:
         raise error(f"{name} does not exist") from None
     except OSError as err:
         raise error(f"cannot read {name}: {err.strerror or err}") from err
-    if len(data) > limit:
+    try:
+        mode = os.fstat(fd).st_mode
+        if not stat.S_ISREG(mode):
+            kind = ("a folder" if stat.S_ISDIR(mode) else "a FIFO (named pipe)" if stat.S_ISFIFO(mode)
+                    else "a device" if stat.S_ISCHR(mode) or stat.S_ISBLK(mode) else "a socket" if stat.S_ISSOCK(mode)
+                    else "not a regular file")
+            raise error(f"{name} is {kind}, not a regular file; give the path of a file")
+        if hasattr(os, "set_blocking"):
+            os.set_blocking(fd, True)
+        return os.fdopen(fd, "rb")
+    except BaseException:
+        os.close(fd)
+        raise
+
+
+def read_file(path: str | os.PathLike[str], name: str, *, limit: int | None = None,
+              error: type[ColonyError] = ConfigError, kind: str = "a file of its kind") -> bytes:
+    """The bytes of the regular file ``path`` (see :func:`regular_file`): at most what ``fstat`` says it
+    holds, and refused with ``error`` if that is more than ``limit`` bytes (read no further: ``kind`` holds less)."""
+    with regular_file(path, name, error=error) as handle:
+        try:
+            size = os.fstat(handle.fileno()).st_size
+            if limit is not None and size > limit:
+                raise error(f"{name} is larger than {limit:,} bytes, more than {kind} holds")
+            data = handle.read(size if limit is None else limit + 1)
+        except OSError as err:
+            raise error(f"cannot read {name}: {err.strerror or err}") from err
+    if limit is not None and len(data) > limit:  # it grew while we read
         raise error(f"{name} is larger than {limit:,} bytes, more than {kind} holds")
-    return text(data, name, error=error)
+    return data
+
+
+def file_text(path: str | os.PathLike[str], name: str, *, limit: int, error: type[ColonyError] = ConfigError,
+              kind: str = "a file of its kind") -> str:
+    """The UTF-8 text of the regular file ``path``, refused with ``error`` naming ``name`` if it is missing,
+    unreadable, not a regular file, larger than ``limit`` bytes or not UTF-8 (see :func:`read_file`, :func:`text`)."""
+    return text(read_file(path, name, limit=limit, error=error, kind=kind), name, error=error)
 
 
 def command_line(check: Callable[..., T], parse: Callable[[str], Any] = str, **bounds: Any) -> Callable[[str], T]:

@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from colony import validate
 from colony.errors import ConfigError, ControllerFileError, OutputError
 from colony.files import atomic_output
 from colony.memory import check_memory
@@ -124,8 +125,10 @@ def read(path: str | os.PathLike[str]) -> Weights:
         return ControllerFileError(f"{name}: {problem}")
 
     try:
-        with open(name, "rb") as fh:
+        with validate.regular_file(name, "controller file", error=ControllerFileError) as fh:
             head = fh.read(8)
+    except ControllerFileError as err:
+        raise fail(str(err)) from None
     except OSError as err:
         raise fail(f"cannot read controller file: {err.strerror or err}") from err
     if head == _RECORDING_MAGIC:

@@ -43,6 +43,7 @@ import numpy as np
 from colony import validate
 from colony.errors import ConfigError, DatasetError, OutputError
 from colony.files import Staged
+from colony.memory import check_memory, format_bytes
 from colony.learning.dataset_rows import COLUMNS, Dataset, columns_of, row_dtype
 
 __all__ = ["COLUMNS", "FORMAT_VERSION", "Dataset", "DatasetWriter", "load_dataset", "row_dtype", "write_dataset"]
@@ -305,12 +306,16 @@ def _metadata(path: Path, raw: bytes, version: int) -> tuple[dict[str, Any], np.
 
 
 def _read_one(path: Path) -> Dataset:
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError as err:
-        raise DatasetError(f"dataset file {str(path)!r} does not exist") from err
-    except OSError as err:
-        raise DatasetError(f"cannot read dataset file {str(path)!r}: {err}") from err
+    with validate.regular_file(path, f"dataset file {str(path)!r}", error=DatasetError) as handle:
+        size = os.fstat(handle.fileno()).st_size
+        try:
+            check_memory(2 * size, f"dataset file {str(path)!r} ({format_bytes(size)}) and its rows")
+        except ConfigError as err:
+            raise DatasetError(str(err)) from None
+        try:
+            data = handle.read(size)  # what the file held when opened; a writer still appending is read next time
+        except OSError as err:
+            raise DatasetError(f"cannot read dataset file {str(path)!r}: {err.strerror or err}") from err
     if not data.startswith(_MAGIC):
         raise DatasetError(f"{path} is not a colony dataset (no {_MAGIC!r} header)")
     if len(data) < len(_MAGIC) + 6:

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -21,6 +22,7 @@ import numpy as np
 
 from colony import validate
 from colony.control.mlp import MLPController
+from colony.errors import ConfigError
 from colony.files import atomic_output, json_digest
 from colony.sim.robot import RobotSpec
 from colony.sim.worldgen import WORLD_NAMES
@@ -28,7 +30,10 @@ from colony.study.config import StudyConfig
 from colony.study.controllers import learned
 from colony.study.replicate import TASK_FORMAT
 
-__all__ = ["path", "write", "read"]
+__all__ = ["path", "write", "read", "MAX_TASK_BYTES"]
+
+MAX_TASK_BYTES = 1 << 28
+"""Largest task file read (256 MiB): a study of 10,000 robots and 100 repetitions writes well under it."""
 
 
 def path(out: Path, variant: str, seed: int) -> Path:
@@ -54,11 +59,11 @@ def read(source: Path, config: StudyConfig, seed: int) -> tuple[dict[str, Any] |
 
     ``(None, None)`` when there is no file: the task was never finished.
     """
-    try:
-        text = source.read_text(encoding="utf-8")
-    except FileNotFoundError:
+    if not os.path.lexists(source):
         return None, None
-    except (OSError, ValueError) as err:
+    try:
+        text = validate.file_text(source, "it", limit=MAX_TASK_BYTES, kind="a task's result")
+    except ConfigError as err:
         return None, f"cannot be read ({err})"
     try:
         result = json.loads(text)
