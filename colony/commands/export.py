@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
+from typing import Any
 
 from colony.commands.arguments import atomic_output, check_new_output
 
@@ -28,13 +30,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from colony.errors import ConfigError
-    from colony.learning.dataset import load_dataset
 
     source = Path(args.recording)
     if args.to == "minari":
         from colony.export.minari_dataset import default_dataset_id, write_minari
 
-        dataset = load_dataset(source)
+        dataset = _loaded(source)
         dataset_id = args.dataset_id or default_dataset_id(dataset, source.stem)
         path = write_minari(dataset, dataset_id, args.out, force=args.force)
         root = path.parents[len(Path(dataset_id).parts) - 1]
@@ -48,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
     require_pyarrow()
     out = Path(args.out) if args.out is not None else source.with_suffix("." + args.to)
     check_new_output(out, force=args.force, inputs=(source,))
-    dataset = load_dataset(source)
+    dataset = _loaded(source)
     with atomic_output(out) as temporary:
         (write_parquet if args.to == "parquet" else write_csv)(dataset, temporary)
     written = [str(out)]
@@ -59,3 +60,13 @@ def run(args: argparse.Namespace) -> int:
         written.append(str(sidecar))
     print(f"exported {len(dataset)} rows of {source} to {' and '.join(written)}")
     return 0
+
+
+def _loaded(source: Path) -> Any:
+    """The recording at ``source``, what it lacks told on stderr."""
+    from colony.learning.dataset import load_dataset, load_notes
+
+    dataset = load_dataset(source)
+    for note in load_notes(str(source), dataset.metadata, len(dataset)):
+        print(f"colony export: {note}", file=sys.stderr)
+    return dataset

@@ -37,15 +37,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from colony.learning.dataset import load_dataset
+    from colony.learning.dataset import load_dataset, load_notes
     from colony.learning.training import TrainingConfig, train
 
     with new_output(args.out, force=args.force, inputs=args.datasets):
         dataset = load_dataset(args.datasets)
         for name, part, rows in zip(args.datasets, dataset.metadata["parts"], dataset.metadata["part_rows"]):
-            if not part.get("complete", True):
-                print(f"colony train: warning: {name} is incomplete (its recording did not end cleanly); "
-                      f"training on the {rows} rows it holds", file=sys.stderr)
+            for note in load_notes(name, part, rows):
+                print(f"colony train: {note}", file=sys.stderr)
         x, y = dataset.training_arrays()
         spec = recorded_robot(dataset.metadata)
         config = TrainingConfig.paper(hidden=args.hidden, trials=args.trials, seed=args.seed,

@@ -10,16 +10,25 @@ File layout (``.cds``, little-endian), written incrementally so that nothing flu
 =========  ==============================================================================
 header     ``b"COLONYDS"``, u16 format version, u32 metadata length, metadata (UTF-8
            JSON), u32 CRC-32 of everything before it
-chunk      ``b"CHNK"``, u32 row count, u32 payload length, payload (packed rows), u32
-           CRC-32 of the chunk's count, length and payload; repeated
-footer     ``b"DONE"``, u64 total rows, u32 CRC-32; written by a clean close
+chunk      ``b"CHNK"``, u32 index (0, 1, 2, ...), u32 the previous chunk's CRC (the header's
+           for chunk 0), u32 row count, u32 payload length, payload (packed rows), u32 CRC-32
+           of everything after the magic; repeated
+footer     ``b"DONE"``, u64 total rows, u32 chunk count, u32 the last chunk's CRC (the
+           header's if none), u32 CRC-32 of those; written by a clean close
 =========  ==============================================================================
+
+That is format version 3: each chunk names its place and the chunk before it, so a chunk
+reordered, duplicated, dropped or taken from another recording is found where it breaks the
+chain; the rows before it load, ``metadata["complete"]`` False and ``metadata["incomplete"]``
+saying why, and nothing after it is taken as if in order. Versions 1 and 2 (below) had chunks
+of ``b"CHNK"``, u32 row count, u32 payload length, payload, u32 CRC-32 and a footer of
+``b"DONE"``, u64 total rows, u32 CRC-32: they still load, with ``metadata["order_checked"]``
+False and ``metadata["incomplete"]`` unset (their chunks carry nothing to check order by).
 
 A row packs ``robot`` (u32), ``step`` (u32), ``valid`` (u8), ``observations`` (S x f32)
 and ``actions`` (A x f32); S and A are in the metadata (``num_sensors``, ``num_actions``).
-Format version 2 adds, after them, the optional columns the metadata's ``columns`` list names,
-in :data:`COLUMNS` order: ``reward`` (f64), ``pose`` (3 x f64) and ``odometry`` (2 x f64); a
-recording without them is written as version 1, and both versions load.
+Versions 2 and 3 add, after them, the optional columns the metadata's ``columns`` list names,
+in :data:`COLUMNS` order: ``reward`` (f64), ``pose`` (3 x f64) and ``odometry`` (2 x f64).
 A file whose last chunk is cut short or torn (power loss, SIGKILL) loads up to the last whole
 chunk, with ``metadata["complete"] = False``; so does a file whose writer was left by an
 exception other than KeyboardInterrupt (no footer). A torn tail is only a tail: a damaged chunk
@@ -34,6 +43,7 @@ import json
 import os
 import struct
 import zlib
+from dataclasses import dataclass
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any, BinaryIO
@@ -46,11 +56,11 @@ from colony.files import Staged
 from colony.memory import check_memory, format_bytes
 from colony.learning.dataset_rows import COLUMNS, Dataset, columns_of, row_dtype
 
-__all__ = ["COLUMNS", "FORMAT_VERSION", "Dataset", "DatasetWriter", "load_dataset", "row_dtype", "write_dataset"]
+__all__ = ["COLUMNS", "FORMAT_VERSION", "Dataset", "DatasetWriter", "load_dataset", "load_notes", "row_dtype", "write_dataset"]
 
-FORMAT_VERSION = 2
-"""The newest format version written (for recordings with optional columns; without them, 1)."""
-_READABLE = (1, 2)
+FORMAT_VERSION = 3
+"""The format version written: chunks that carry their index and their predecessor's checksum."""
+_READABLE = (1, 2, 3)
 _MAGIC = b"COLONYDS"
 _CHUNK = b"CHNK"
 _DONE = b"DONE"
@@ -62,6 +72,34 @@ def _crc(*parts: bytes) -> int:
     for part in parts:
         value = zlib.crc32(part, value)
     return value
+
+
+@dataclass(frozen=True, slots=True)
+class _Layout:
+    """Where a format version keeps a chunk's fields: the bytes before its payload, and its footer's length."""
+
+    head: int
+    footer: int
+    ordered: bool
+
+    def counts(self, data: bytes, offset: int) -> tuple[int, int]:
+        """A chunk's row count and payload length."""
+        return struct.unpack_from("<II", data, offset + self.head - 8)
+
+
+_UNORDERED = _Layout(head=12, footer=16, ordered=False)
+"""Versions 1 and 2: ``CHNK``, rows, length; footer ``DONE``, total, CRC."""
+_ORDERED = _Layout(head=20, footer=24, ordered=True)
+"""Version 3: ``CHNK``, index, previous CRC, rows, length; footer ``DONE``, total, chunks, last CRC, CRC."""
+
+
+@dataclass(frozen=True, slots=True)
+class _Chunk:
+    rows: np.ndarray
+    index: int | None
+    previous: int | None
+    crc: int
+    end: int
 
 
 class DatasetWriter:
@@ -102,13 +140,15 @@ class DatasetWriter:
         """The optional columns every :meth:`append` must give, in file order."""
         if self.columns:
             meta["columns"] = list(self.columns)
-        meta["format_version"] = version = FORMAT_VERSION if self.columns else 1
+        meta["format_version"] = version = FORMAT_VERSION
         self.path = Path(path)
         self.partial_path = self.path.with_name(self.path.name + ".part") if staged else self.path
         """Where the rows are written until a clean close (``path`` itself unless staged)."""
         self._dtype = row_dtype(int(meta["num_sensors"]), int(meta["num_actions"]), self.columns)
         self._fsync = fsync
         self.rows = 0
+        self._chunks = 0
+        self._previous = 0
         try:
             text = json.dumps(meta, sort_keys=True, allow_nan=False).encode("utf-8")
         except (TypeError, ValueError) as err:
@@ -123,15 +163,19 @@ class DatasetWriter:
             ) from err
         except OSError as err:
             raise DatasetError(f"cannot create dataset file {str(self.partial_path)!r}: {err}") from err
-        self._write(head + struct.pack("<I", _crc(head)))
+        self._previous = _crc(head)
+        self._write(head + struct.pack("<I", self._previous))
 
-    def _write(self, data: bytes, rows: int = 0) -> None:
+    def _write(self, data: bytes, rows: int = 0, crc: int | None = None) -> None:
         file = self._file
         if file is None:
             raise DatasetError(f"dataset {str(self.path)!r} is closed")
         try:
             file.write(data)
-            self.rows += rows  # counted as soon as the chunk is in the file, before a slow fsync
+            if crc is not None:  # a chunk: counted as soon as it is in the file, before a slow fsync
+                self.rows += rows
+                self._chunks += 1
+                self._previous = crc
             file.flush()
             if self._fsync:
                 os.fsync(file.fileno())
@@ -177,15 +221,16 @@ class DatasetWriter:
         except ValueError as err:
             raise DatasetError(f"rows do not match the recording's layout {self._dtype}: {err}") from err
         payload = record.tobytes()
-        counts = struct.pack("<II", rows, len(payload))
-        self._write(_CHUNK + counts + payload + struct.pack("<I", _crc(counts, payload)), rows)
+        fields = struct.pack("<IIII", self._chunks, self._previous, rows, len(payload))
+        crc = _crc(fields, payload)
+        self._write(_CHUNK + fields + payload + struct.pack("<I", crc), rows, crc)
 
     def close(self) -> None:
         """Write the footer and close the file (idempotent)."""
         if self._file is None:
             return
-        total = struct.pack("<Q", self.rows)
-        self._write(_DONE + total + struct.pack("<I", _crc(total)))
+        fields = struct.pack("<QII", self.rows, self._chunks, self._previous)
+        self._write(_DONE + fields + struct.pack("<I", _crc(fields)))
         self._file.close()
         self._file = None
         if self.partial_path != self.path:
@@ -222,29 +267,38 @@ def write_dataset(path: str | os.PathLike[str], dataset: Dataset) -> Path:
     return Path(path)
 
 
-def _chunk_at(data: bytes, offset: int, dtype: np.dtype) -> np.ndarray | None:
-    """The rows of the chunk starting at ``offset``, or None unless it is whole and its checksum holds."""
-    if data[offset : offset + 4] != _CHUNK or len(data) < offset + 16:
+def _chunk_at(data: bytes, offset: int, dtype: np.dtype, layout: _Layout) -> _Chunk | None:
+    """The chunk starting at ``offset``, or None unless it is whole and its checksum holds."""
+    if data[offset : offset + 4] != _CHUNK or len(data) < offset + layout.head + 4:
         return None
-    rows, size = struct.unpack_from("<II", data, offset + 4)
-    stop = offset + 12 + size + 4
+    rows, size = layout.counts(data, offset)
+    stop = offset + layout.head + size + 4
     if size != rows * dtype.itemsize or len(data) < stop:
         return None
-    payload = data[offset + 12 : stop - 4]
-    if struct.unpack_from("<I", data, stop - 4)[0] != _crc(data[offset + 4 : offset + 12], payload):
+    payload = data[offset + layout.head : stop - 4]
+    crc = struct.unpack_from("<I", data, stop - 4)[0]
+    if crc != _crc(data[offset + 4 : offset + layout.head], payload):
         return None
-    return np.frombuffer(payload, dtype=dtype)
+    index, previous = struct.unpack_from("<II", data, offset + 4) if layout.ordered else (None, None)
+    return _Chunk(np.frombuffer(payload, dtype=dtype), index, previous, crc, stop)
 
 
-def _footer_total(data: bytes) -> int | None:
-    """The row count of a whole, checksummed footer closing ``data``, or None."""
-    if len(data) < 16 or data[-16:-12] != _DONE:
+def _footer_at(data: bytes, offset: int, layout: _Layout) -> tuple[int, int | None, int | None] | None:
+    """A whole, checksummed footer at ``offset`` closing ``data``: its total rows, chunk count and
+    last chunk's CRC (None before version 3); None if there is none."""
+    if len(data) != offset + layout.footer or data[offset : offset + 4] != _DONE:
         return None
-    total = data[-12:-4]
-    return struct.unpack("<Q", total)[0] if struct.unpack_from("<I", data, len(data) - 4)[0] == _crc(total) else None
+    fields = data[offset + 4 : offset + layout.footer - 4]
+    if struct.unpack_from("<I", data, offset + layout.footer - 4)[0] != _crc(fields):
+        return None
+    if layout.ordered:
+        total, chunks, last = struct.unpack("<QII", fields)
+        return total, chunks, last
+    return struct.unpack("<Q", fields)[0], None, None
 
 
-def _check_torn_tail(path: Path, data: bytes, offset: int, number: int, before: int, dtype: np.dtype) -> None:
+def _check_torn_tail(path: Path, data: bytes, offset: int, number: int, before: int, dtype: np.dtype,
+                     layout: _Layout) -> None:
     """Refuse a bad chunk at ``offset`` unless it is a torn tail, the only damage a crash leaves.
 
     Any field of a chunk may be the damaged one (a length that claims more bytes than the file
@@ -254,16 +308,17 @@ def _check_torn_tail(path: Path, data: bytes, offset: int, number: int, before: 
     following = chunks_after = 0
     at = data.find(_CHUNK, offset + 1)
     while at != -1:
-        chunk = _chunk_at(data, at, dtype)
+        chunk = _chunk_at(data, at, dtype, layout)
         if chunk is None:
             at = data.find(_CHUNK, at + 1)
             continue
-        following += len(chunk)
+        following += len(chunk.rows)
         chunks_after += 1
-        at = data.find(_CHUNK, at + 12 + len(chunk) * dtype.itemsize + 4)
-    total = _footer_total(data[offset + 1 :])
-    declared = len(data) >= offset + 12 and data[offset : offset + 4] == _CHUNK
-    stop = offset + 12 + struct.unpack_from("<I", data, offset + 8)[0] + 4 if declared else offset + 12
+        at = data.find(_CHUNK, chunk.end)
+    footer = _footer_at(data, len(data) - layout.footer, layout) if len(data) - layout.footer > offset else None
+    total = footer[0] if footer is not None else None
+    declared = len(data) >= offset + layout.head and data[offset : offset + 4] == _CHUNK
+    stop = offset + layout.head + layout.counts(data, offset)[1] + 4 if declared else offset + layout.head
     if chunks_after == 0 and total is None and stop >= len(data):
         return  # cut short or torn at the very end: what a crash leaves
     found = f"{following} rows follow it in {chunks_after} intact chunk(s)"
@@ -329,31 +384,48 @@ def _read_one(path: Path) -> Dataset:
             f"{path} has dataset format version {version}; this colony reads versions {_READABLE[0]} to {_READABLE[-1]}"
         )
     metadata, dtype = _metadata(path, data[len(_MAGIC) + 6 : end], version)
+    layout = _ORDERED if version >= 3 else _UNORDERED
     offset = end + 4
     chunks: list[np.ndarray] = []
+    previous = struct.unpack_from("<I", data, end)[0]  # chunk 0 follows the header
     complete = False
+    incomplete: str | None = None
     while offset < len(data):
-        tag = data[offset : offset + 4]
-        if tag == _DONE and len(data) == offset + 16:
-            total = data[offset + 4 : offset + 12]
-            rows_read = sum(len(c) for c in chunks)
-            if struct.unpack_from("<I", data, offset + 12)[0] != _crc(total) or struct.unpack("<Q", total)[0] != rows_read:
+        rows_read = sum(len(c) for c in chunks)
+        if data[offset : offset + 4] == _DONE and len(data) == offset + layout.footer:
+            footer = _footer_at(data, offset, layout)
+            if footer is not None and layout.ordered and (footer[1] != len(chunks) or footer[2] != previous):
+                incomplete = (f"the footer at byte {offset} closes {footer[1]} chunks but follows {len(chunks)}: "
+                              f"chunks are missing before it; the {rows_read} rows before it are loaded")
+                break
+            if footer is None or footer[0] != rows_read:
                 raise DatasetError(
                     f"{path}: the footer does not match the {rows_read} rows read; the file was altered"
                 )
             complete = True
             break
-        if tag == _DONE and len(data) < offset + 16:
+        if data[offset : offset + 4] == _DONE and len(data) < offset + layout.footer:
             break  # a footer torn by a crash: every chunk before it is whole
-        chunk = _chunk_at(data, offset, dtype)
-        if chunk is not None:
-            chunks.append(chunk)
-            offset += 12 + len(chunk) * dtype.itemsize + 4
-            continue
-        _check_torn_tail(path, data, offset, len(chunks) + 1, sum(len(c) for c in chunks), dtype)
-        break
+        chunk = _chunk_at(data, offset, dtype, layout)
+        if chunk is None:
+            _check_torn_tail(path, data, offset, len(chunks) + 1, rows_read, dtype, layout)
+            break
+        if layout.ordered and (chunk.index != len(chunks) or chunk.previous != previous):
+            what = (f"chunk {chunk.index} where chunk {len(chunks)} belongs" if chunk.index != len(chunks)
+                    else f"chunk {chunk.index} that does not follow chunk {len(chunks) - 1} (from another recording?)"
+                    if chunks else "a chunk 0 that does not follow this header (from another recording?)")
+            incomplete = (f"found {what} at byte {offset}: chunks reordered, duplicated, missing or mixed; "
+                          f"the {rows_read} rows before it are loaded, nothing after it")
+            break
+        chunks.append(chunk.rows)
+        previous = chunk.crc
+        offset = chunk.end
     record = np.concatenate(chunks) if chunks else np.zeros(0, dtype=dtype)
+    metadata.pop("incomplete", None)  # what a loaded recording said, written again by write_dataset
     metadata["complete"] = complete
+    metadata["order_checked"] = layout.ordered
+    if incomplete is not None:
+        metadata["incomplete"] = incomplete
     return Dataset(
         observations=record["observations"].astype(np.float32),
         actions=record["actions"].astype(np.float32),
@@ -365,6 +437,20 @@ def _read_one(path: Path) -> Dataset:
         poses=record["pose"].copy() if "pose" in (dtype.names or ()) else None,
         odometry=record["odometry"].copy() if "odometry" in (dtype.names or ()) else None,
     )
+
+
+def load_notes(name: str, metadata: Mapping[str, Any], rows: int) -> list[str]:
+    """What a loaded recording's metadata says is missing, as lines a command prints (``name`` is its path,
+    ``rows`` the rows it loaded)."""
+    notes = []
+    if not metadata.get("complete", True):
+        why = metadata.get("incomplete", "its recording did not end cleanly")
+        notes.append(f"warning: {name} is incomplete ({why}); using the {rows} rows it "
+                     "holds in order")
+    if not metadata.get("order_checked", True):
+        notes.append(f"note: {name} is in format version {metadata.get('format_version')}, whose chunks carry no "
+                     "order check; record it again to have one")
+    return notes
 
 
 def load_dataset(path: str | os.PathLike[str] | Iterable[str | os.PathLike[str]]) -> Dataset:

@@ -111,13 +111,14 @@ def chunked_file(path, chunks=3, close=True):
     return path
 
 
-CHUNK_BYTES = 12 + 4 * row_dtype(7, 2).itemsize + 4
+CHUNK_BYTES = 20 + 4 * row_dtype(7, 2).itemsize + 4
+FOOTER_BYTES = 24
 
 
 def test_damage_in_the_middle_is_an_error_not_silent_loss(tmp_path):
     path = chunked_file(tmp_path / "flip.cds")
     raw = bytearray(path.read_bytes())
-    raw[-16 - CHUNK_BYTES - 10] ^= 0x01  # inside the second chunk's payload
+    raw[-FOOTER_BYTES - CHUNK_BYTES - 10] ^= 0x01  # inside the second chunk's payload
     path.write_bytes(bytes(raw))
     with pytest.raises(DatasetError, match=r"damaged chunk .*\(4 rows before it are intact\)"):
         load_dataset(path)
@@ -139,13 +140,14 @@ def test_a_torn_footer_loads_every_chunk_as_incomplete(tmp_path, cut):
     data = load_dataset(path)
     assert len(data) == 12 and data.metadata["complete"] is False
 
-def test_a_removed_chunk_is_caught_by_the_footer(tmp_path):
+def test_a_removed_last_chunk_is_caught_by_the_footer(tmp_path):
     path = chunked_file(tmp_path / "cut.cds")
     raw = path.read_bytes()
-    footer = raw[-16:]
-    path.write_bytes(raw[: -16 - CHUNK_BYTES] + footer)
-    with pytest.raises(DatasetError, match="footer does not match the 8 rows"):
-        load_dataset(path)
+    footer = raw[-FOOTER_BYTES:]
+    path.write_bytes(raw[: -FOOTER_BYTES - CHUNK_BYTES] + footer)
+    data = load_dataset(path)
+    assert len(data) == 8 and data.metadata["complete"] is False
+    assert "closes 3 chunks but follows 2: chunks are missing before it" in data.metadata["incomplete"]
 
 
 def test_a_run_that_raised_is_not_marked_complete(tmp_path):
@@ -258,14 +260,18 @@ def test_an_interrupt_during_fsync_still_leaves_a_consistent_file(tmp_path, monk
     assert data.metadata["complete"] is True and len(data) == 8
 
 
-# A chunk is b"CHNK", u32 row count, u32 payload length, payload, u32 CRC; the header ends where
-# the first chunk's magic starts.
+# A chunk is b"CHNK", u32 index, u32 previous CRC, u32 row count, u32 payload length, payload,
+# u32 CRC; the header ends where the first chunk's magic starts.
+LENGTH = 16
+"""Where a chunk's payload length is, from its magic."""
+
+
 def chunk_offsets(raw):
     offsets, at = [], raw.index(b"CHNK")
     while raw[at : at + 4] == b"CHNK":
         offsets.append(at)
-        rows_in, size = struct.unpack_from("<II", raw, at + 4)
-        at += 12 + size + 4
+        rows_in, size = struct.unpack_from("<II", raw, at + LENGTH - 4)
+        at += 20 + size + 4
     return offsets
 
 
@@ -273,7 +279,7 @@ def test_a_length_claiming_more_than_the_file_holds_is_damage_when_chunks_follow
     path = chunked_file(tmp_path / "length.cds", chunks=5)
     raw = bytearray(path.read_bytes())
     second = chunk_offsets(raw)[1]
-    raw[second + 8 + 3] ^= 0x10  # the payload length now claims ~256 MB
+    raw[second + LENGTH + 3] ^= 0x10  # the payload length now claims ~256 MB
     path.write_bytes(bytes(raw))
     with pytest.raises(DatasetError, match=rf"chunk 2 at byte {second}.*12 rows follow it") as caught:
         load_dataset(path)
@@ -284,7 +290,7 @@ def test_damage_to_the_last_chunk_before_the_footer_is_not_a_torn_tail(tmp_path)
     path = chunked_file(tmp_path / "last.cds", chunks=3)
     raw = bytearray(path.read_bytes())
     last = chunk_offsets(raw)[-1]
-    raw[last + 8 + 2] ^= 0x01
+    raw[last + LENGTH + 2] ^= 0x01
     path.write_bytes(bytes(raw))
     with pytest.raises(DatasetError, match=rf"chunk 3 at byte {last}.*0 rows follow it.*footer"):
         load_dataset(path)
@@ -294,14 +300,14 @@ def test_a_torn_tail_after_a_bad_length_still_loads_as_incomplete(tmp_path):
     path = chunked_file(tmp_path / "tail.cds", chunks=3, close=False)
     raw = bytearray(path.read_bytes())
     last = chunk_offsets(raw)[-1]
-    raw[last + 8 + 3] ^= 0x01  # nothing valid follows: a torn tail, as a crash leaves
+    raw[last + LENGTH + 3] ^= 0x01  # nothing valid follows: a torn tail, as a crash leaves
     path.write_bytes(bytes(raw))
     data = load_dataset(path)
     assert len(data) == 8 and data.metadata["complete"] is False
 
 
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(chunk=st.integers(0, 3), byte=st.integers(4, 11), bit=st.integers(0, 7))
+@given(chunk=st.integers(0, 3), byte=st.integers(4, 19), bit=st.integers(0, 7))
 def test_one_flipped_bit_in_a_chunk_count_or_length_never_loses_rows_silently(tmp_path, chunk, byte, bit):
     path = tmp_path / "flips.cds"
     if not path.exists():
@@ -346,12 +352,19 @@ def test_a_staged_writer_replaces_the_file_only_when_it_closes(tmp_path):
     assert len(load_dataset(part)) == 5  # never overwritten
 
 
+def rechain(raw: bytes) -> bytes:
+    """A version-3 file with every chunk's previous CRC, its own CRC and the footer made to match, in file order."""
+    from cds_bytes import rechain as chained
+
+    return chained(raw)
+
+
 def with_metadata(source, target, text: bytes):
-    """``source`` with its metadata replaced by ``text`` and the header's checksum made to match."""
+    """``source`` with its metadata replaced by ``text`` and every checksum made to match (an attacker's edit)."""
     raw = source.read_bytes()
     (meta_len,) = struct.unpack_from("<I", raw, 10)
     head = raw[:8] + struct.pack("<HI", FORMAT_VERSION, len(text)) + text
-    target.write_bytes(head + struct.pack("<I", zlib.crc32(head)) + raw[14 + meta_len + 4 :])
+    target.write_bytes(rechain(head + struct.pack("<I", zlib.crc32(head)) + raw[14 + meta_len + 4 :]))
     return target
 
 

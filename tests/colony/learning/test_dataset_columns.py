@@ -29,6 +29,7 @@ def test_a_version_1_recording_written_before_the_columns_loads_unchanged():
         valid.append(np.arange(4) != 1 if t == 1 else np.ones(4, bool))
     data = load_dataset(GOLDEN)
     assert data.metadata["format_version"] == 1 and data.metadata["complete"] is True
+    assert data.metadata["order_checked"] is False and "incomplete" not in data.metadata
     np.testing.assert_array_equal(data.observations, np.concatenate(observations))
     np.testing.assert_array_equal(data.actions, np.concatenate(actions))
     np.testing.assert_array_equal(data.valid, np.concatenate(valid))
@@ -36,10 +37,21 @@ def test_a_version_1_recording_written_before_the_columns_loads_unchanged():
     assert data.columns == () and data.rewards is None and data.poses is None and data.odometry is None
 
 
-def test_a_recording_without_columns_is_still_written_as_version_1(tmp_path):
+def test_every_recording_is_written_as_version_3_whose_order_is_checked(tmp_path):
     with DatasetWriter(tmp_path / "plain.cds", META) as writer:
         writer.append(np.zeros((2, 7)), np.zeros((2, 2)), [0, 1], 0)
-    assert load_dataset(tmp_path / "plain.cds").metadata["format_version"] == 1
+    meta = load_dataset(tmp_path / "plain.cds").metadata
+    assert meta["format_version"] == 3 and meta["order_checked"] is True and meta["complete"] is True
+
+
+def test_a_version_2_recording_still_loads_and_says_it_has_no_order_check():
+    data = load_dataset(GOLDEN.with_name("v2.cds"))  # written by colony 76fe32b's writer: see its note
+    rng = np.random.default_rng(0)
+    draws = [(rng.uniform(0, 5, (3, 7)), rng.uniform(-2, 2, (3, 2))) for _ in range(2)]
+    assert data.metadata["format_version"] == 2 and data.metadata["complete"] is True
+    assert data.metadata["order_checked"] is False
+    np.testing.assert_array_equal(data.observations, np.concatenate([o for o, _ in draws]).astype(np.float32))
+    np.testing.assert_array_equal(data.rewards, [0, 0, 0, 1, 1, 1])
 
 
 def test_a_simulated_run_records_each_steps_reward_and_pose(tmp_path):
@@ -50,7 +62,7 @@ def test_a_simulated_run_records_each_steps_reward_and_pose(tmp_path):
     with DatasetWriter(path, recording_metadata(world, RuleController(), spec, seed=0)) as writer:
         trajectory = run(world, RuleController(), poses, 30, spec, writer=writer)
     data = load_dataset(path)
-    assert data.metadata["format_version"] == 2 and data.columns == ("reward", "pose")
+    assert data.metadata["format_version"] == 3 and data.columns == ("reward", "pose")
     # Row (t, i) holds the pose robot i sensed at and the path its step travelled, to the bit.
     np.testing.assert_array_equal(data.poses.reshape(30, 5, 3), trajectory.poses[:-1])
     np.testing.assert_array_equal(data.rewards.reshape(30, 5), trajectory.travelled)
