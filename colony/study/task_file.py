@@ -14,7 +14,8 @@ from __future__ import annotations
 import json
 import math
 import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -76,6 +77,42 @@ def read(source: Path, config: StudyConfig, seed: int) -> tuple[dict[str, Any] |
     return {key: value for key, value in result.items() if key != "digest"}, None
 
 
+@dataclass(frozen=True, slots=True)
+class _Measure:
+    """What a stored measure of every robot may hold: ``kind`` (``f`` floats, ``i`` integers, ``b`` booleans),
+    and for numbers the range ``low(steps, longest)`` to ``high(steps, longest)``, ``longest`` a step's longest path."""
+
+    kind: str
+    low: Callable[[int, float], float] = lambda steps, longest: -math.inf
+    high: Callable[[int, float], float] = lambda steps, longest: math.inf
+    also: float | None = None
+    """One more value allowed outside the range (``first_stuck`` = -1: never stuck)."""
+    rule: str = ""
+
+
+MEASURE_RULES: dict[str, _Measure] = {
+    "distance": _Measure("f", lambda t, s: 0.0, lambda t, s: s * t * (1 + 1e-9),
+                         rule="the longest path a robot drives in {steps} steps"),
+    "stuck": _Measure("b"),
+    "cells": _Measure("i", lambda t, s: 1, lambda t, s: t + 1, rule="at least 1, at most one per step and the start"),
+    "displacement": _Measure("f", lambda t, s: 0.0, lambda t, s: s * t * (1 + 1e-9),
+                             rule="no farther than the longest path a robot drives in {steps} steps"),
+    "first_stuck": _Measure("i", lambda t, s: 1, lambda t, s: t, also=-1, rule="a step from 1 to {steps}, or -1"),
+    "stuck_fraction": _Measure("f", lambda t, s: 0.0, lambda t, s: 1.0, rule="a fraction"),
+    "turning": _Measure("f", lambda t, s: 0.0, lambda t, s: math.pi, rule="radians per step"),
+}
+"""Every measure a task stores per robot (:data:`colony.study.replicate.MEASURES`), as the report pools it."""
+
+TRAINING_FACTS: dict[str, tuple[str, float]] = {
+    "trials": ("count", 0), "accepted": ("count", 0), "generations": ("count", 0), "n_hidden": ("count", 1),
+    "base_error": ("number", 0.0), "final_error": ("number", 0.0), "held_out_action_error": ("number", 0.0),
+    "mutation_sigma": ("number", 0.0), "base_mutate_prob": ("number", 0.0), "final_fitness": ("number", -math.inf),
+    "bias": ("flag", 0),
+}
+"""The training facts the learners report and results.json copies: their kind and least value; any other fact
+must be a finite number, a flag, a short text or null."""
+
+
 def _check(result: Any, config: StudyConfig, seed: int) -> None:
     if not isinstance(result, dict):
         raise _Refused("is not a task's result")
@@ -87,49 +124,61 @@ def _check(result: Any, config: StudyConfig, seed: int) -> None:
         raise _Refused("does not match its digest: it was edited or damaged")
     if result.get("key") != config.key():
         raise _Refused("was made with other settings")
-    if result.get("seed") != seed:
+    if isinstance(result.get("seed"), bool) or result.get("seed") != seed:
         raise _Refused(f"holds seed {result.get('seed')!r}, not {seed}")
+    _table(result, "the result", ("format", "seed", "key", "recording", "random_speed", "training", "worlds",
+                                  "seconds", "digest"), exact=True)
     _number(result.get("seconds"), "seconds", low=0.0)
-    recording = _table(result.get("recording"), "recording", ("steps", "examples", "corner_escapes"))
+    recording = _table(result.get("recording"), "recording", ("steps", "examples", "corner_escapes"), exact=True)
     for key, value in recording.items():
         if isinstance(value, bool) or not isinstance(value, int) or value < 0:
             raise _Refused(f"recording.{key} = {value!r} is not a count")
     speed = result.get("random_speed")
     if not isinstance(speed, list) or len(speed) != 2:
         raise _Refused("random_speed is not [mean, spread]")
-    for value in speed:
-        _number(value, "random_speed")
-    training = _table(result.get("training"), "training", learned(config.controllers))
+    _number(speed[0], "random_speed mean")
+    _number(speed[1], "random_speed spread", low=0.0)
+    training = _table(result.get("training"), "training", learned(config.controllers), exact=True)
     for name, info in training.items():
         _training(info, f"training.{name}")
-    worlds = _table(result.get("worlds"), "worlds", [str(w) for w in WORLD_NAMES])
+    worlds = _table(result.get("worlds"), "worlds", [str(w) for w in WORLD_NAMES], exact=True)
     longest = RobotSpec().max_step
+    shape = (config.repetitions, config.robots)
     for world, entry in worlds.items():
-        entry = _table(entry, f"worlds.{world}", ("steps", "controllers"))
+        entry = _table(entry, f"worlds.{world}", ("steps", "controllers"), exact=True)
         steps = config.steps[world]
-        if entry["steps"] != steps:
+        if isinstance(entry["steps"], bool) or entry["steps"] != steps:
             raise _Refused(f"worlds.{world}.steps = {entry['steps']!r}; the settings give {steps}")
-        cells = _table(entry["controllers"], f"worlds.{world}.controllers", config.controllers)
+        cells = _table(entry["controllers"], f"worlds.{world}.controllers", config.controllers, exact=True)
         for name, cell in cells.items():
             where = f"worlds.{world}.controllers.{name}"
-            cell = _table(cell, where, ("distance", "stuck", "speed_mean", "speed_std"))
-            shape = (config.repetitions, config.robots)
-            distance = _array(cell["distance"], f"{where}.distance", "f", shape)
-            if np.any(distance < 0) or np.any(distance > longest * steps * (1 + 1e-9)):
-                raise _Refused(f"{where}.distance holds a value outside 0 to {longest * steps:g}, the longest path "
-                               f"a robot drives in {steps} steps")
-            _array(cell["stuck"], f"{where}.stuck", "b", shape)
+            cell = _table(cell, where, (*MEASURE_RULES, "speed_mean", "speed_std"), exact=True)
+            for measure, rule in MEASURE_RULES.items():
+                values = _array(cell[measure], f"{where}.{measure}", rule.kind, shape)
+                if rule.kind == "b":
+                    continue
+                low, high = rule.low(steps, longest), rule.high(steps, longest)
+                inside = (values >= low) & (values <= high)
+                if rule.also is not None:
+                    inside |= values == rule.also
+                if not inside.all():
+                    bad = values[~inside].flat[0].item()
+                    raise _Refused(f"{where}.{measure} holds a value outside {low:g} to {high:g} ({bad!r}: "
+                                   f"{rule.rule.format(steps=steps)})")
             _number(cell["speed_mean"], f"{where}.speed_mean")
             _number(cell["speed_std"], f"{where}.speed_std", low=0.0)
 
 
-def _table(value: Any, where: str, keys: Sequence[str]) -> dict[str, Any]:
-    """``value`` if it is a JSON object holding ``keys``."""
+def _table(value: Any, where: str, keys: Sequence[str], *, exact: bool = False) -> dict[str, Any]:
+    """``value`` if it is a JSON object holding ``keys`` (and, if ``exact``, nothing else)."""
     if not isinstance(value, dict):
         raise _Refused(f"{where} is not a table")
     missing = [key for key in keys if key not in value]
     if missing:
         raise _Refused(f"{where} lacks {missing[0]!r}")
+    extra = [key for key in value if key not in keys]
+    if exact and extra:
+        raise _Refused(f"{where} holds {extra[0]!r}, which this colony does not write there")
     return value
 
 
@@ -141,22 +190,38 @@ def _number(value: Any, where: str, *, low: float | None = None) -> float:
 
 
 def _array(value: Any, where: str, kind: str, shape: tuple[int, ...]) -> np.ndarray:
-    """``value`` as an array of ``kind`` (``f`` finite floats, ``b`` booleans) and ``shape``."""
+    """``value`` as an array of ``kind`` (``f`` finite numbers, ``i`` integers, ``b`` booleans) and ``shape``."""
     try:
         array = np.asarray(value)
-    except ValueError:
+    except (ValueError, OverflowError):
         raise _Refused(f"{where} is ragged; the settings give shape {shape}") from None
     if array.shape != shape:
         raise _Refused(f"{where} has shape {array.shape}; the settings give {shape}")
-    if array.dtype.kind != kind or (kind == "f" and not np.all(np.isfinite(array))):
-        raise _Refused(f"{where} holds values other than {'finite numbers' if kind == 'f' else 'true and false'}")
-    return array
+    allowed = {"f": "iuf", "i": "iu", "b": "b"}[kind]
+    if array.dtype.kind not in allowed or (kind == "f" and not np.all(np.isfinite(array))):
+        told = {"f": "finite numbers", "i": "integers", "b": "true and false"}[kind]
+        raise _Refused(f"{where} holds values other than {told}")
+    return array.astype(np.float64) if kind == "f" else array
 
 
 def _training(info: Any, where: str) -> None:
-    """A learned controller's facts; its chromosome, if kept, must build the network it names."""
+    """A learned controller's facts, each of its kind; its chromosome, if kept, must build the network it names."""
     if not isinstance(info, dict):
         raise _Refused(f"{where} is not a table")
+    for key, value in info.items():
+        if key == "chromosome":
+            continue
+        kind, least = TRAINING_FACTS.get(key, ("any", 0))
+        told = f"{where}.{key} = {value!r}"
+        if kind == "count" and (isinstance(value, bool) or not isinstance(value, int) or value < least):
+            raise _Refused(f"{told} is not a count >= {least:g}")
+        if kind == "number":
+            _number(value, f"{where}.{key}", low=least if math.isfinite(least) else None)
+        if kind == "flag" and not isinstance(value, bool):
+            raise _Refused(f"{told} is not true or false")
+        if kind == "any" and not (value is None or isinstance(value, bool) or (isinstance(value, str) and len(value) < 200)
+                                  or (isinstance(value, (int, float)) and math.isfinite(value))):
+            raise _Refused(f"{told} is not a finite number, a flag, a short text or null")
     if "chromosome" not in info:
         return
     hidden, bias = info.get("n_hidden"), info.get("bias")
