@@ -9,7 +9,10 @@
 - :class:`OutputLock`: a run's exclusive claim on an output file or folder; a second run aimed
   at it is refused with an error naming the first one's process.
 - :func:`json_digest`: the digest stored in the JSON files a later run reads back (task
-  results, ``results.json``), so that an edited or damaged file is recognised.
+  results, ``results.json``), so that a damaged file is recognised: a torn write, a flipped
+  bit, an edit that left the digest as it was. The digest has no key, so it cannot recognise
+  a deliberate edit whose author recomputed it; the proof against that is recomputation
+  (``colony study --resume --verify K``, ``--verify-all``: runs are deterministic).
 
 A write that fails raises :class:`~colony.errors.OutputError` naming the file and the reason.
 """
@@ -101,7 +104,8 @@ def write_text(path: str | os.PathLike[str], text: str) -> Path:
 
 
 def json_digest(value: Mapping[str, Any]) -> str:
-    """SHA-256 of ``value``'s JSON (keys sorted), its own ``"digest"`` key left out.
+    """SHA-256 of ``value``'s JSON (keys sorted), its own ``"digest"`` key left out: it finds damage, not edits
+    (anyone can recompute it; see the module's docstring).
 
     The same after a round trip through :func:`json.dumps` and :func:`json.loads`: floats are
     written by their shortest exact repr.

@@ -49,7 +49,8 @@ def run(args: argparse.Namespace) -> int:
     with study_output(args.out, "results.json", args) as out:
         tasks = [Task("default", config, s) for s in config.seeds]
         summary = run_tasks(tasks, out, jobs=args.jobs, ray=args.ray, ray_address=args.ray_address,
-                            resume=args.resume, progress=not args.quiet, meanwhile=_report_modules)
+                            resume=args.resume, progress=not args.quiet, meanwhile=_report_modules,
+                            verify=args.verify, verify_all=args.verify_all)
         from colony.study.figures import effects_figure, figure4
         from colony.study.report import summary_lines, variant_report, write_results, write_robots_csv
 

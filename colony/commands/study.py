@@ -47,7 +47,8 @@ def run(args: argparse.Namespace) -> int:
     with study_output(args.out, "study.json", args) as out:
         tasks = [Task(name, config, s) for name, config in configs.items() for s in config.seeds]
         summary = run_tasks(tasks, out, jobs=args.jobs, ray=args.ray, ray_address=args.ray_address,
-                            resume=args.resume, progress=not args.quiet, meanwhile=_report_modules)
+                            resume=args.resume, progress=not args.quiet, meanwhile=_report_modules,
+                            verify=args.verify, verify_all=args.verify_all)
         by_variant = {name: [summary.results[(name, s)] for s in config.seeds] for name, config in configs.items()}
         from colony.study.comparison import write_study
 

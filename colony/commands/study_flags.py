@@ -101,6 +101,10 @@ def add_setting_flags(parser: argparse.ArgumentParser) -> None:
             group.add_argument(flag, dest=f.name, type=_type(f.name, default), default=None, help=text)
 
 
+DEFAULT_VERIFY = 3
+"""Reused tasks ``--verify`` recomputes when it is given no number: a few tasks' time buys a check of the set."""
+
+
 def add_run_flags(parser: argparse.ArgumentParser) -> None:
     """--jobs, --threads, --ray, --ray-address, --resume, --force, --quiet."""
     parser.add_argument("--jobs", type=integer_at_least(1), default=None,
@@ -111,6 +115,12 @@ def add_run_flags(parser: argparse.ArgumentParser) -> None:
                         help="address of a running Ray cluster (default with --ray: a local Ray instance)")
     parser.add_argument("--resume", action="store_true",
                         help="keep the tasks already finished in --out instead of recomputing them")
+    parser.add_argument("--verify", type=integer_at_least(0), nargs="?", const=DEFAULT_VERIFY, default=0, metavar="K",
+                        help=f"with --resume, recompute K reused tasks drawn at random (default K: {DEFAULT_VERIFY}) and "
+                             "refuse the reused set if any differs from its file: a task file's digest finds "
+                             "damage, not a deliberate edit (default: none)")
+    parser.add_argument("--verify-all", action="store_true",
+                        help="with --resume, recompute every reused task and rewrite any that differs (default: off)")
     parser.add_argument("--force", action="store_true",
                         help="replace the results of an earlier run in --out (default: refuse them)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar (default: shown)")
@@ -126,6 +136,8 @@ def study_output(path: str, marker: str, args: argparse.Namespace) -> Iterator[P
     """
     if args.force and args.resume:
         raise ConfigError("--resume keeps an earlier run's tasks and --force replaces them; give one of them")
+    if (args.verify or args.verify_all) and not args.resume:
+        raise ConfigError("--verify and --verify-all check the tasks --resume reuses; give --resume too")
     out = output_dir(path)
     with OutputLock.folder(out):
         check_new_output(out / marker, force=args.force or args.resume)
@@ -140,7 +152,15 @@ def study_output(path: str, marker: str, args: argparse.Namespace) -> Iterator[P
 
 def print_tasks(summary: RunSummary, out: Path, command: str, *, shown: int = 5) -> None:
     """The tasks line of the summary, and on stderr each task file --resume found but could not reuse, and why."""
-    print(f"Tasks: {summary.computed} computed, {summary.reused} reused from {out / 'tasks'}")
+    checked = ""
+    if summary.verified:
+        same = len(summary.verified) - len(summary.differed)
+        checked = f" ({len(summary.verified)} of them recomputed to verify: {same} identical"
+        checked += f", {len(summary.differed)} differed and were rewritten)" if summary.differed else ")"
+    print(f"Tasks: {summary.computed} computed, {summary.reused} reused from {out / 'tasks'}{checked}")
+    for path in summary.differed:
+        print(f"colony {command}: rewrote {path}: recomputing it gave other results than the file held",
+              file=sys.stderr)
     refused = list(summary.recomputed.items())
     for path, why in refused[:shown]:
         print(f"colony {command}: recomputed {path}: the file {why}", file=sys.stderr)

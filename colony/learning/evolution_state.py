@@ -58,7 +58,8 @@ def load_state(path: Path, config: EvolutionConfig) -> tuple[list, list, list]:
     """The curve, candidates and fitness of a state file, every member checked before it is used.
 
     Checked: the archive (see :mod:`colony.npz`: sizes bounded before anything is inflated),
-    the digest (files written before digests have none), the saved config (a table of
+    the digest, which must be there (a state without one, written before digests were kept or
+    with it removed, is refused: its fitness could not be told from an edited one), the saved config (a table of
     settings equal to ``config`` but for the budget), and that every member has one row per
     generation, the shapes this config gives and finite values.
     """
@@ -76,7 +77,10 @@ def load_state(path: Path, config: EvolutionConfig) -> tuple[list, list, list]:
         for key, shape in (("curve", (generations, len(CURVE_COLUMNS))), ("candidates", (generations, width, n_w)),
                            ("fitness", (generations, width))):
             arrays[key] = archive.array(key, "f", shape).astype(np.float64, copy=False)
-        if archive.has("digest") and str(archive.array("digest", "U", ())) != _state_digest(arrays):
+        if not archive.has("digest"):
+            raise fail("it has no digest (written by a colony older than the digest, or the digest was removed), so "
+                       "damage to its fitness or candidates could not be found")
+        if str(archive.array("digest", "U", ())) != _state_digest(arrays):
             raise fail("its members do not match its digest (the file was edited or damaged)")
         return arrays
 

@@ -8,6 +8,14 @@ every value: :mod:`colony.study.task_file`) is read instead of recomputed, so a 
 loses only the tasks that were running, and a file that does not check out is recomputed and
 named in :attr:`RunSummary.recomputed`.
 
+What a digest proves: that a file is as its writer left it, or was changed by someone who
+recomputed the digest. It finds damage (a torn write, a flipped bit, an edit that left the
+digest alone), not a deliberate edit: the digest has no key. The proof is determinism: a task
+is a function of its settings and seed, so ``verify`` recomputes that many reused tasks, drawn
+at random by this run (an editor cannot know which), and refuses the reused set, naming the
+files, if any differs from its file by a bit (the wall time ``seconds`` aside);
+``verify_all`` recomputes every reused task and rewrites those that differ.
+
 Interrupts: the worker processes do not see the terminal's Ctrl-C (they start with SIGINT
 blocked); this process stops them. On the first Ctrl-C (or any error) it terminates the
 workers, at most about a second later kills those left, and raises; Ctrl-C pressed again
@@ -23,8 +31,10 @@ from __future__ import annotations
 
 import collections
 import contextlib
+import json
 import multiprocessing
 import os
+import random
 import signal
 import threading
 from collections.abc import Callable, Iterator, Mapping, Sequence
@@ -41,7 +51,7 @@ from colony.study import controllers, task_file
 from colony.study.config import StudyConfig, config_from_mapping
 from colony.study.replicate import run_task
 
-__all__ = ["Task", "RunSummary", "run_tasks", "warm", "task_path", "default_jobs"]
+__all__ = ["Task", "RunSummary", "VerifyError", "run_tasks", "warm", "task_path", "default_jobs"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -57,13 +67,28 @@ class Task:
 class RunSummary:
     """What :func:`run_tasks` did: results by (variant, seed), how many were computed and reused.
 
-    ``recomputed`` names the task files that were there but not reused, and why (with ``resume``).
+    ``recomputed`` names the task files that were there but not reused, and why (with ``resume``);
+    ``verified`` the reused task files recomputed to check them (with ``verify``), and ``differed``
+    those of them whose recomputation differed (rewritten with ``verify_all``).
     """
 
     results: dict[tuple[str, int], dict[str, Any]]
     computed: int
     reused: int
     recomputed: dict[Path, str] = field(default_factory=dict)
+    verified: tuple[Path, ...] = ()
+    differed: tuple[Path, ...] = ()
+
+
+class VerifyError(ConfigError):
+    """Reused task files that recomputing showed were not what their settings and seeds give."""
+
+
+def _same(stored: Mapping[str, Any], fresh: Mapping[str, Any]) -> bool:
+    """Whether a task's stored result is, bit for bit, what recomputing it gave (``seconds``, the wall time, aside)."""
+    def text(result: Mapping[str, Any]) -> str:
+        return json.dumps({k: v for k, v in result.items() if k not in ("seconds", "digest")}, sort_keys=True)
+    return text(stored) == text(json.loads(json.dumps(fresh)))
 
 
 def default_jobs() -> int:
@@ -156,15 +181,25 @@ def run_tasks(
     resume: bool = False,
     progress: bool = True,
     meanwhile: Callable[[], object] | None = None,
+    verify: int = 0,
+    verify_all: bool = False,
 ) -> RunSummary:
     """Run ``tasks`` (or read the finished ones with ``resume``) and write each to ``out``.
 
     ``meanwhile`` is called once while workers run the tasks (before them when they run in this
-    process): work the caller needs next, such as loading the modules of its report.
+    process): work the caller needs next, such as loading the modules of its report. With
+    ``resume``, ``verify`` reused tasks drawn at random (every one with ``verify_all``) are
+    recomputed and compared with their files.
+
+    Raises:
+        VerifyError: a verified task differs from its file (not with ``verify_all``, which rewrites it);
+            the message names the files. The tasks computed meanwhile are written.
     """
     jobs = default_jobs() if jobs is None else jobs
     if jobs < 1:
         raise ConfigError(f"--jobs {jobs}: allowed is an integer >= 1")
+    if isinstance(verify, bool) or not isinstance(verify, int) or verify < 0:
+        raise ConfigError(f"--verify {verify!r}: allowed is an integer >= 0")
     for task in tasks:  # the study starts here: every controller it names must be registered
         controllers.check(task.config.controllers, f"variant {task.variant!r}: controllers")
     results: dict[tuple[str, int], dict[str, Any]] = {}
@@ -180,10 +215,24 @@ def run_tasks(
             if why is not None:
                 recomputed[path] = why
     reused = len(results)
-    bar = tqdm(total=len(tasks), initial=reused, disable=not progress, unit="task", desc="replicates")
+    reused_tasks = [t for t in tasks if (t.variant, t.seed) in results]
+    checked = reused_tasks if verify_all else random.SystemRandom().sample(reused_tasks, min(verify, len(reused_tasks)))
+    checking = {(t.variant, t.seed) for t in checked}
+    differed: list[Path] = []
+    todo += checked
+    bar = tqdm(total=len(tasks) + len(checked), initial=reused, disable=not progress, unit="task", desc="replicates")
 
     def finish(task: Task, result: dict[str, Any]) -> None:
-        task_file.write(task_path(out, task.variant, task.seed), result)
+        path = task_path(out, task.variant, task.seed)
+        if (task.variant, task.seed) in checking and _same(results[(task.variant, task.seed)], result):
+            bar.update(1)
+            return
+        if (task.variant, task.seed) in checking:
+            differed.append(path)
+            if not verify_all:  # the stored file is kept, for the user to look at
+                bar.update(1)
+                return
+        task_file.write(path, result)
         results[(task.variant, task.seed)] = result
         bar.update(1)
 
@@ -201,8 +250,14 @@ def run_tasks(
             _run_pool(todo, finish, meanwhile, jobs)
     finally:
         bar.close()
+    if differed and not verify_all:
+        shown = ", ".join(str(p) for p in differed[:5]) + (f" and {len(differed) - 5} more" if len(differed) > 5 else "")
+        raise VerifyError(f"--verify recomputed {len(checked)} of the {reused} reused tasks and {len(differed)} "
+                          f"differ from their files: {shown}; those files were edited or made by other code, so no "
+                          "reused task is trusted: rerun with --verify-all to recompute every one")
     ordered = {(t.variant, t.seed): results[(t.variant, t.seed)] for t in tasks}
-    return RunSummary(results=ordered, computed=len(todo), reused=reused, recomputed=recomputed)
+    return RunSummary(results=ordered, computed=len(todo) - len(checked), reused=reused, recomputed=recomputed,
+                      verified=tuple(task_path(out, t.variant, t.seed) for t in checked), differed=tuple(differed))
 
 
 Slot = Callable[[Task], "Future[dict[str, Any]]"]

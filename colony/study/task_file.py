@@ -7,6 +7,9 @@ if its digest matches, it was made with the same settings and seed, and every va
 pools has the shape, type and range those settings give (distances finite, from 0 to the
 longest path a robot can drive); otherwise it says why, so that ``--resume`` recomputes the
 task and tells the user.
+
+The digest finds damage, not a deliberate edit (it has no key: an editor can recompute it);
+what finds a forged file is recomputing it, ``--resume --verify K`` (see :mod:`colony.study.runner`).
 """
 
 from __future__ import annotations

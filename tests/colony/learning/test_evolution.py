@@ -227,11 +227,16 @@ def two_generations(tmp_path_factory):
     return state, config
 
 
-def edited_state(source, target, **arrays):
-    """``source``'s members with ``arrays`` replaced, dropped (None) or added, saved as numpy saves them."""
+def edited_state(source, target, *, stamp=False, **arrays):
+    """``source``'s members with ``arrays`` replaced, dropped (None) or added, saved as numpy saves them;
+    with ``stamp``, the digest recomputed to match (as an editor who knows the format would)."""
+    from colony.learning.evolution_state import _state_digest
+
     with np.load(source) as data:
         members = {key: data[key] for key in data.files}
     members.update(arrays)
+    if stamp:
+        members["digest"] = np.array(_state_digest({k: members[k] for k in ("config", "curve", "candidates", "fitness")}))
     np.savez(target, **{key: value for key, value in members.items() if value is not None})
     return target
 
@@ -246,7 +251,7 @@ def edited_state(source, target, **arrays):
 ])
 def test_a_state_file_that_does_not_hold_together_is_refused(tmp_path, two_generations, change, message):
     state, config = two_generations
-    bad = edited_state(state, tmp_path / "bad.state.npz", digest=None, **change)  # as a file from before digests
+    bad = edited_state(state, tmp_path / "bad.state.npz", stamp=True, **change)
     with pytest.raises(ConfigError, match=rf"cannot resume from '.*bad.state.npz': {message}"):
         evolve(_config(generations=3), state_path=bad, resume=True)
 
@@ -255,9 +260,19 @@ def test_a_state_with_two_generations_of_history_and_four_of_curve_does_not_resu
     state, _ = two_generations
     with np.load(state) as data:
         curve = data["curve"]
-    bad = edited_state(state, tmp_path / "bad.state.npz", digest=None, curve=np.vstack([curve, curve]))
+    bad = edited_state(state, tmp_path / "bad.state.npz", stamp=True, curve=np.vstack([curve, curve]))
     with pytest.raises(ConfigError, match="curve must have shape"):
         evolve(_config(generations=6), state_path=bad, resume=True)
+
+
+def test_a_state_without_a_digest_is_refused_with_the_reason(tmp_path, two_generations):
+    state, config = two_generations
+    with np.load(state) as data:
+        fitness = data["fitness"] * 2  # an edit whose author removed the digest rather than recompute it
+    bad = edited_state(state, tmp_path / "bad.state.npz", digest=None, fitness=fitness)
+    with pytest.raises(ConfigError, match=r"cannot resume from '.*bad.state.npz': it has no digest \(written by a "
+                                          r"colony older than the digest, or the digest was removed\)"):
+        evolve(_config(generations=3), state_path=bad, resume=True)
 
 
 def test_an_edited_value_breaks_the_digest(tmp_path, two_generations):
