@@ -27,6 +27,7 @@ import os
 import secrets
 import socket
 import sys
+import time
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -194,7 +195,7 @@ class OutputLock:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            raise self._busy(_holder(fd)) from None
+            raise self._busy(_live_holder(fd)) from None
         except OSError as err:
             raise OutputError(f"cannot lock {str(self.lock_path)!r} to claim {self.flag} {str(self.target)!r}: "
                               f"{err.strerror or err}") from err
@@ -228,6 +229,39 @@ class OutputLock:
 
     def __exit__(self, *exc: object) -> None:
         self.release()
+
+
+_SIGNING_S = 0.5
+"""How long a run refused by a held lock waits for its holder to sign it, s (a holder signs right after locking)."""
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:  # another user's process: alive
+        return True
+    return True
+
+
+def _live_holder(fd: int) -> dict[str, Any]:
+    """What the lock file says of the run that holds it now.
+
+    A run that takes over a stale lock signs it just after locking; until then the file still
+    names the run that left it, which has ended. So a named process of this host that is not
+    alive is read again, for a moment, and never told as the holder.
+    """
+    deadline = time.monotonic() + _SIGNING_S
+    while True:
+        holder = _holder(fd)
+        pid = holder.get("pid")
+        here = holder.get("host") in (None, socket.gethostname())
+        if not isinstance(pid, int) or not here or _alive(pid):
+            return holder
+        if time.monotonic() > deadline:
+            return {}  # "a process that has not yet signed its lock file"
+        time.sleep(0.005)
 
 
 def _holder(fd: int) -> dict[str, Any]:

@@ -147,13 +147,20 @@ class World:
         columns, so a file cut short, even at a line's end, is refused instead of read as a
         smaller map. Declared or not, a map may have at most :data:`MAX_MAP_SIZE` rows and columns.
 
+        A leading byte-order mark (U+FEFF) is skipped and lines may end in ``\r\n``; a tab, a
+        lone ``\r`` or any other character in a row is refused, naming its line and column.
+        Blank lines at the end (spaces and tabs only) are ignored.
+
         Raises:
             MapFormatError: the map is empty, not rectangular, smaller than 3x3 or larger than
                 allowed, of another size than its header declares, uses a character other than
                 ``#`` and ``.``, or has no free cell; the message names the line and column.
         """
-        # Rows end at "\n" (or "\r\n") only: str.splitlines would also break rows at form feeds,
-        # \x1c-\x1e, \x85 and U+2028, hiding them, and at a stray "\r", misnumbering the lines.
+        # One rule (the README's "Worlds"): what editors add unseen is taken, a leading byte-order mark
+        # and "\r\n" line ends; anything that changes the drawing is refused where it is: a tab (of no
+        # fixed width), a lone "\r", any character but '#' and '.'. Rows end at "\n" (or "\r\n") only:
+        # str.splitlines would also break rows at form feeds, \x1c-\x1e, \x85 and U+2028, hiding them.
+        text = text.removeprefix(BOM)
         lines = [line.removesuffix("\r") for line in text.split("\n")]
         while lines and not lines[-1].strip(" \t"):
             lines.pop()
@@ -223,6 +230,10 @@ class World:
         The file starts with the header ``map rows=R cols=C``, so that one cut short is refused.
         """
         write_text(path, f"map rows={self.rows} cols={self.cols}\n" + self.to_text())
+
+
+BOM = "\ufeff"
+"""The byte-order mark some editors (Windows Notepad) put at the start of a UTF-8 file; a map may start with it."""
 
 
 def _header(line: str) -> tuple[int, int]:

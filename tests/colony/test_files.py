@@ -158,3 +158,35 @@ def test_the_digest_survives_a_json_round_trip_and_changes_with_any_value():
     edited["distance"][0][2] = 1468.3
     assert json_digest(edited) != digest
     assert json_digest({**value, "bias": 0}) != digest
+
+
+def test_a_refused_run_never_names_the_dead_process_of_a_stale_lock_as_the_holder(tmp_path):
+    """The holder signs a lock it took over just after locking it; a run refused in between reads the
+    dead run's name, which must not be told as the holder."""
+    import fcntl
+    import json
+    import os
+    import socket
+    import subprocess
+
+    from colony.errors import OutputBusyError
+    from colony.files import OutputLock
+
+    dead = subprocess.Popen(["true"])
+    dead.wait()
+    target = tmp_path / "out.cds"
+    lock_path = target.with_name("out.cds.lock")
+    lock_path.write_text(json.dumps({"pid": dead.pid, "host": socket.gethostname(), "command": "colony record"}))
+    holder = os.open(lock_path, os.O_RDWR)
+    try:
+        fcntl.flock(holder, fcntl.LOCK_EX | fcntl.LOCK_NB)  # the winner, not yet signed
+        with pytest.raises(OutputBusyError) as refused:
+            OutputLock.file(target).acquire()
+        assert refused.value.pid is None and str(dead.pid) not in str(refused.value)
+        assert "a process that has not yet signed its lock file" in str(refused.value)
+        os.pwrite(holder, json.dumps({"pid": os.getpid(), "host": socket.gethostname()}).ljust(200).encode(), 0)
+        with pytest.raises(OutputBusyError) as refused:  # once signed, the live holder is named
+            OutputLock.file(target).acquire()
+        assert refused.value.pid == os.getpid()
+    finally:
+        os.close(holder)

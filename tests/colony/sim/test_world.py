@@ -178,3 +178,22 @@ def test_mutated_maps_are_refused_or_load_exactly_what_the_file_draws(tmp_path):
     print(f"maps: {outcome}")
     assert outcome.escapes == [], outcome.escapes[:5]
     assert outcome.accepted > 5 and outcome.refused > 1000
+
+
+MAP = "#####\n#...#\n#.#.#\n#####\n"
+
+
+@pytest.mark.parametrize("text", ["\ufeff" + MAP, MAP.replace("\n", "\r\n"), "\ufeff" + MAP.replace("\n", "\r\n")])
+def test_what_editors_add_unseen_is_taken_a_bom_and_crlf(tmp_path, text):
+    (tmp_path / "m.txt").write_bytes(text.encode("utf-8"))
+    assert World.load(tmp_path / "m.txt") == World.from_text(MAP)
+
+
+@pytest.mark.parametrize("text, line, column, shown", [
+    ("#####\n#.\t.#\n#####\n", 2, 3, r"'\\t'"),
+    ("#####\n#..\r.#\n#####\n", 2, 4, r"'\\r'"),
+    ("#####\n#.\ufeff.#\n#####\n", 2, 3, r"'\\ufeff'"),  # a BOM is taken at the start only
+])
+def test_what_would_change_the_drawing_is_refused_where_it_is(text, line, column, shown):
+    with pytest.raises(MapFormatError, match=rf"line {line}, column {column}: unexpected character {shown}"):
+        World.from_text(text)

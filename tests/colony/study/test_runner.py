@@ -159,9 +159,14 @@ def test_ctrl_c_twice_during_a_run_stops_every_worker_with_130_and_resumable_tas
     out = tmp_path / "out"
     command = [sys.executable, "-m", "colony.cli", "study", str(config), "--out", str(out), "--jobs", "2", "--quiet",
                *(["--ray"] if backend == "ray" else [])]
+    # Every task but seed 0 waits for ever once done (held/sitecustomize.py, in the workers too), so the run
+    # cannot end before the signals arrive, however loaded the machine.
+    held = os.path.join(os.path.dirname(__file__), "held")
+    environment = {**os.environ, "COLONY_TEST_HOLD": "1",
+                   "PYTHONPATH": os.pathsep.join([held, *filter(None, [os.environ.get("PYTHONPATH")])])}
     # A session of its own, as a terminal's job: Ctrl-C reaches every process of it.
     process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                               start_new_session=True)
+                               start_new_session=True, env=environment)
     tasks = out / "tasks"
     deadline = time.monotonic() + 180
     while not list(tasks.glob("*/seed_*.json")) and time.monotonic() < deadline and process.poll() is None:
@@ -176,7 +181,7 @@ def test_ctrl_c_twice_during_a_run_stops_every_worker_with_130_and_resumable_tas
     stopped_s = time.monotonic() - interrupted
     assert process.returncode == 130, err
     assert err.strip().splitlines()[-1] == "colony study: interrupted" and "Traceback" not in err \
-        and "Error" not in err, err
+        and "Error" not in err and "resource_tracker" not in err and "leaked" not in err, err
     assert stopped_s < 30, f"{stopped_s:.1f} s to stop"  # 0.5 s (pool), 3 s (Ray) on an idle machine
     # multiprocessing's resource tracker leaves once it reads the end of its pipe; nothing else may stay
     deadline = time.monotonic() + 30
@@ -184,6 +189,7 @@ def test_ctrl_c_twice_during_a_run_stops_every_worker_with_130_and_resumable_tas
         time.sleep(0.05)
     assert live_processes(process.pid) == [], "a worker outlived the study"
     finished = sorted(tasks.glob("*/seed_*.json"))
+    assert [path.name for path in finished] == ["seed_0.json"]  # the others were held: the run outlasted the signals
     config_read = StudyConfig(seeds=tuple(range(6)), **TINY)
     for path in finished:
         assert task_file.read(path, config_read, int(path.stem.split("_")[1]))[1] is None, path
