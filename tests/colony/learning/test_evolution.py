@@ -350,3 +350,15 @@ def test_mutated_state_files_are_refused_or_resume_exactly(tmp_path, two_generat
 def test_a_setting_is_read_by_its_one_name():
     with pytest.raises(ConfigError, match=r"unknown setting\(s\) \['n_hidden'\]"):
         EvolutionConfig.from_mapping({"n_hidden": 5})
+
+
+def test_a_resumed_curve_counts_seconds_on_from_the_earlier_sessions(tmp_path, two_generations):
+    """The state says its two generations took 1000 s; the resumed generation's seconds count on from there."""
+    state, _ = two_generations
+    with np.load(state) as data:
+        curve = data["curve"].copy()
+    curve[:, 1] = [500.0, 1000.0]
+    resumed = edited_state(state, tmp_path / "long.state.npz", stamp=True, curve=curve)
+    result = evolve(_config(generations=3), state_path=resumed, resume=True)
+    assert result.curve[:2, 1].tolist() == [500.0, 1000.0]
+    assert 1000.0 < result.curve[2, 1] < 1000.0 + 600

@@ -59,3 +59,23 @@ def test_the_summary_counts_the_claims_that_fail_and_names_a_counterexample():
     assert any(line.startswith("Refuted by counterexample: Maze: A travels farther than B: 3 robots on 2 of 10")
                for line in lines)
     assert lines[-1] == "Settings that depart from the paper's stated ones: robots = 5 (paper: 10)"
+
+
+def _result(distances):
+    """A task result holding ``distances`` (repetitions x robots) for the rule controller in every world."""
+    from colony.sim.worldgen import WORLD_NAMES
+
+    cell = {"distance": distances, "stuck": [[False] * len(row) for row in distances]}
+    return {"worlds": {str(w): {"steps": 10, "controllers": {"rule": cell}} for w in WORLD_NAMES}}
+
+
+def test_the_pooled_standard_deviation_is_over_every_robot_of_every_seed_not_a_mean_of_per_seed_ones():
+    import numpy as np
+
+    from colony.study.report import distance_table
+
+    a, b = [[1.0, 1.0], [1.0, 1.0]], [[3.0, 5.0], [3.0, 5.0]]  # per seed: std 0 and 1; pooled: 1.6583...
+    pooled = distance_table([_result(a), _result(b)])["maze"]["rule"]
+    assert pooled["std"] == pytest.approx(float(np.std([1, 1, 1, 1, 3, 5, 3, 5])))
+    assert pooled["mean"] == pytest.approx(2.5)
+    assert distance_table([_result(b)])["maze"]["rule"]["std"] == pytest.approx(1.0)
