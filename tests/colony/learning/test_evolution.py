@@ -362,3 +362,21 @@ def test_a_resumed_curve_counts_seconds_on_from_the_earlier_sessions(tmp_path, t
     result = evolve(_config(generations=3), state_path=resumed, resume=True)
     assert result.curve[:2, 1].tolist() == [500.0, 1000.0]
     assert 1000.0 < result.curve[2, 1] < 1000.0 + 600
+
+
+def test_seeded_edits_of_a_states_fitness_are_refused_with_the_digest_kept_or_removed(tmp_path, two_generations):
+    """The attack on the optional digest: edited fitness in a state whose digest was removed (or left stale)."""
+    from mutation import SCALE
+
+    state, _ = two_generations
+    with np.load(state) as data:
+        fitness = data["fitness"]
+    rng = np.random.default_rng(25)
+    for trial in range(20 * SCALE):
+        edited = fitness.copy()
+        edited.flat[rng.integers(edited.size)] += rng.choice([1e-9, 0.5, 100.0])
+        removed = trial % 2 == 0
+        bad = edited_state(state, tmp_path / f"bad{trial}.state.npz", fitness=edited,
+                           **({"digest": None} if removed else {}))
+        with pytest.raises(ConfigError, match="it has no digest" if removed else "do not match its digest"):
+            evolve(_config(generations=3), state_path=bad, resume=True)
