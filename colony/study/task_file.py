@@ -204,7 +204,7 @@ def _array(value: Any, where: str, kind: str, shape: tuple[int, ...]) -> np.ndar
     if array.dtype.kind not in allowed or (kind == "f" and not np.all(np.isfinite(array))):
         told = {"f": "finite numbers", "i": "integers", "b": "true and false"}[kind]
         raise _Refused(f"{where} holds values other than {told}")
-    return array.astype(np.float64) if kind == "f" else array
+    return array
 
 
 def _training(info: Any, where: str) -> None:

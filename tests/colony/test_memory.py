@@ -140,3 +140,19 @@ def test_under_ulimit_v_a_large_recording_is_one_line_before_allocating(tmp_path
     assert done.stderr.count("\n") == 1
     assert "the address-space limit (ulimit -v) leaves" in done.stderr
     assert not out.exists() and not out.with_name("o.cds.part").exists()
+
+
+def test_the_address_space_already_mapped_is_what_proc_says():
+    from pathlib import Path
+    import os
+
+    pages = int(Path("/proc/self/statm").read_text().split()[0])
+    assert abs(memory._mapped() - pages * os.sysconf("SC_PAGE_SIZE")) < 64 * 2**20
+    assert memory._mapped() > 2**24  # an interpreter with numpy maps more than 16 MiB
+
+
+def test_out_of_memory_is_one_line_saying_what_to_do():
+    assert str(memory.out_of_memory(MemoryError())) == (
+        "out of memory; use smaller sizes (fewer robots, steps or frames, a smaller world) or raise the memory limit")
+    assert str(memory.out_of_memory(MemoryError("Unable to allocate 3 GiB\nmore"))).startswith(
+        "out of memory: Unable to allocate 3 GiB; use smaller sizes")

@@ -109,3 +109,45 @@ def test_seeded_shuffles_duplicates_and_drops_never_load_rows_out_of_order(tmp_p
             assert data.metadata["complete"] is footer, order
         loaded_prefix(data, intact)
     assert changed > 150 * SCALE
+
+
+def test_load_notes_say_what_a_recording_lacks(tmp_path):
+    from pathlib import Path
+
+    from colony.learning.dataset import load_notes
+
+    header, chunks, _ = split(recording(tmp_path / "a.cds").read_bytes())
+    (tmp_path / "b.cds").write_bytes(join(header, [chunks[k] for k in (0, 2)]))
+    reordered = load_dataset(tmp_path / "b.cds")
+    assert load_notes("b.cds", reordered.metadata, len(reordered)) == [
+        f"warning: b.cds is incomplete ({reordered.metadata['incomplete']}); using the 5 rows it holds in order"]
+    assert load_notes("a.cds", load_dataset(tmp_path / "a.cds").metadata, 30) == []
+    old = load_dataset(Path(__file__).parent / "golden" / "v2.cds")
+    assert load_notes("v2.cds", old.metadata, 6) == [
+        "note: v2.cds is in format version 2, whose chunks carry no order check; record it again to have one"]
+    assert load_notes("torn.cds", {"complete": False, "order_checked": True}, 4) == [
+        "warning: torn.cds is incomplete (its recording did not end cleanly); using the 4 rows it holds in order"]
+
+
+def test_export_of_an_old_recording_says_it_has_no_order_check(tmp_path, capsys):
+    from pathlib import Path
+
+    pytest.importorskip("pyarrow")
+    golden = Path(__file__).parent / "golden" / "v2.cds"
+    assert cli.main(["export", str(golden), "--to", "csv", "--out", str(tmp_path / "v2.csv")]) == 0
+    assert f"colony export: note: {golden} is in format version 2, whose chunks carry no order check" \
+        in capsys.readouterr().err
+
+
+def test_write_dataset_keeps_every_column_and_the_invalid_rows(tmp_path):
+    from colony.learning.dataset import write_dataset
+    from colony.learning.dataset_rows import Dataset
+
+    rng = np.random.default_rng(3)
+    source = Dataset(observations=rng.uniform(0, 5, (6, 7)).astype(np.float32),
+                     actions=rng.uniform(-2, 2, (6, 2)).astype(np.float32), robot=np.arange(6), step=np.zeros(6, int),
+                     valid=np.array([True, False] * 3), metadata=dict(META), rewards=np.arange(6.0))
+    back = load_dataset(write_dataset(tmp_path / "w.cds", source))
+    for name in ("observations", "actions", "robot", "step", "valid", "rewards"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(source, name))
+    assert back.columns == ("reward",)

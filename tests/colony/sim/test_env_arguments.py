@@ -15,8 +15,9 @@ from colony.errors import ConfigError
                                   lambda: colony.vector_env(num_robots=2, world_size=16)], ids=["parallel", "vector"])
 def test_a_bad_seed_is_a_config_error_naming_the_allowed_seeds(make, seed):
     env = make()
-    with pytest.raises(ConfigError, match=r"seed = .*allowed is None or an integer >= 0") as caught:
+    with pytest.raises(ConfigError) as caught:
         env.reset(seed=seed)
+    assert str(caught.value) == f"seed = {seed!r}: allowed is None or an integer >= 0"
     assert isinstance(caught.value, ValueError)
 
 
@@ -28,8 +29,10 @@ def test_a_world_of_the_wrong_kind_is_a_config_error_listing_the_worlds(world):
 
 @pytest.mark.parametrize("options", [[1, 2], "poses", 3])
 def test_reset_options_other_than_a_dict_are_refused(options):
-    with pytest.raises(ConfigError, match=r"options = .*allowed is None or a dict of the keys 'poses'"):
+    with pytest.raises(ConfigError) as caught:
         colony.parallel_env(num_robots=2, world_size=16).reset(seed=0, options=options)
+    assert str(caught.value) == (f"options = {options!r}: allowed is None or a dict of the keys 'poses' "
+                                 "(such as {'poses': array (n, 3)})")
 
 
 @pytest.mark.parametrize("poses, message", [

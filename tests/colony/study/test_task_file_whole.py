@@ -137,3 +137,65 @@ def test_the_task_as_written_goes_through_the_report(tmp_path, stored):
     goes_through_the_report(config, got, tmp_path)
     assert math.isfinite(report.behaviour_table([got])["maze"]["rule"]["turning"])
     assert STORED["other"]["seed"] == 2
+
+
+def _training_fact(name, key, value):
+    return lambda r: r["training"][name].__setitem__(key, value)
+
+
+@pytest.mark.parametrize("change", [
+    lambda r: _cell(r).__setitem__("speed_std", 0.0),  # a controller that never changes speed
+    lambda r: r.__setitem__("random_speed", [0.0, 0.0]),
+    lambda r: r.__setitem__("seconds", 0),
+    _training_fact("neural", "trials", 0),
+    _training_fact("neural", "final_error", 0.0),
+    _training_fact("neural", "note", None),
+    _training_fact("neural", "note", True),
+    _training_fact("neural", "note", "x" * 199),
+    _training_fact("neural", "note", -3.5),
+    _training_fact("neural", "final_fitness", -5.0),  # a fitness may be below zero
+    lambda r: _cell(r)["first_stuck"][0].__setitem__(0, -1),
+    lambda r: _cell(r)["first_stuck"][0].__setitem__(0, 60),
+    lambda r: _cell(r)["cells"][0].__setitem__(0, 61),
+    lambda r: _cell(r)["turning"][0].__setitem__(0, math.pi),
+])
+def test_values_at_the_edge_of_what_a_run_gives_are_accepted(tmp_path, stored, change):
+    config, result = stored
+    edited = copy.deepcopy(result)
+    change(edited)
+    got, why = accepted(tmp_path, config, edited)
+    assert why is None and got is not None
+
+
+@pytest.mark.parametrize("change, why", [
+    (_training_fact("neural", "n_hidden", 0), r"training.neural.n_hidden = 0 is not a count >= 1"),
+    (_training_fact("neural", "trials", -1), r"training.neural.trials = -1 is not a count >= 0"),
+    (_training_fact("neural", "accepted", True), r"training.neural.accepted = True is not a count"),
+    (_training_fact("neural", "final_error", -0.5), r"training.neural.final_error = -0.5 is not a finite number >= 0"),
+    (_training_fact("neural", "bias", 1), r"training.neural.bias = 1 is not true or false"),
+    (_training_fact("neural", "note", "x" * 200), r"training.neural.note = 'x+' is not a finite number, a flag, a short"),
+    (_training_fact("neural", "note", float("inf")), r"training.neural.note = inf is not a finite number"),
+    (_training_fact("neural", "n_hidden", 10_001), r"training.neural names no network \(n_hidden 10001"),
+    (lambda r: _cell(r).__setitem__("speed_std", -1e-9), r"speed_std = -1e-09 is not a finite number >= 0"),
+    (lambda r: r["training"].__setitem__("neural", []), r"training.neural is not a table"),
+])
+def test_training_facts_are_checked_by_kind(tmp_path, stored, change, why):
+    config, result = stored
+    edited = copy.deepcopy(result)
+    change(edited)
+    got, reason = accepted(tmp_path, config, edited)
+    assert got is None and reason is not None and re.search(why, reason), reason
+
+
+def test_a_network_with_bias_terms_is_checked_against_its_own_length(tmp_path, stored):
+    from colony.control.mlp import MLPController
+
+    config, result = stored
+    for bias in (True, False):
+        for hidden in (1, 3):
+            edited = copy.deepcopy(result)
+            info = edited["training"]["neural"]
+            info.update(n_hidden=hidden, bias=bias, chromosome=[0.1] * MLPController.chromosome_length(7, hidden, 2, bias))
+            assert accepted(tmp_path, config, edited)[1] is None
+            info["chromosome"] = info["chromosome"][:-1]
+            assert "chromosome has shape" in accepted(tmp_path, config, edited)[1]
