@@ -219,7 +219,7 @@ def test_non_npz_files_refused(tmp_path: Path):
     np.save(single, np.zeros(3))
     with pytest.raises(ControllerFileError, match="not an .npz archive"):
         MLPController.load(single)
-    with pytest.raises(ControllerFileError, match="cannot read"):
+    with pytest.raises(ControllerFileError, match="absent.npz: controller file does not exist"):
         MLPController.load(tmp_path / "absent.npz")
 
 
