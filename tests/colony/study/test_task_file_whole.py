@@ -158,6 +158,7 @@ def _training_fact(name, key, value):
     lambda r: _cell(r)["first_stuck"][0].__setitem__(0, 60),
     lambda r: _cell(r)["cells"][0].__setitem__(0, 61),
     lambda r: _cell(r)["turning"][0].__setitem__(0, math.pi),
+    lambda r: r["recording"].__setitem__("corner_escapes", 0),
 ])
 def test_values_at_the_edge_of_what_a_run_gives_are_accepted(tmp_path, stored, change):
     config, result = stored
@@ -178,6 +179,10 @@ def test_values_at_the_edge_of_what_a_run_gives_are_accepted(tmp_path, stored, c
     (_training_fact("neural", "n_hidden", 10_001), r"training.neural names no network \(n_hidden 10001"),
     (lambda r: _cell(r).__setitem__("speed_std", -1e-9), r"speed_std = -1e-09 is not a finite number >= 0"),
     (lambda r: r["training"].__setitem__("neural", []), r"training.neural is not a table"),
+    (lambda r: r.__setitem__("seconds", -1.0), r"seconds = -1.0 is not a finite number >= 0"),
+    (lambda r: _cell(r).__setitem__("speed_mean", True), r"speed_mean = True is not a finite number"),
+    (lambda r: r["recording"].__setitem__("injected", 1), r"recording holds 'injected'"),
+    (lambda r: r.__setitem__("injected", 1), r"the result holds 'injected'"),
 ])
 def test_training_facts_are_checked_by_kind(tmp_path, stored, change, why):
     config, result = stored
