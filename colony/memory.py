@@ -72,19 +72,22 @@ def _number(path: Path) -> int | None:
     return int(text) if text.isdigit() else None  # "max" (v2) is no limit
 
 
-def cgroup_memory_left(root: Path | None = None) -> int | None:
+def cgroup_memory_left(root: Path | None = None, membership: str | None = None) -> int | None:
     """What the cgroup's memory limit leaves beside its current use; None if there is no limit.
 
     cgroup v2 (``memory.max``, ``memory.current``) in this process's group and its parents, else
     v1 (``memory/memory.limit_in_bytes``, ``memory.usage_in_bytes``); a v1 "limit" of 2**60 or
-    more is the kernel's way of saying none.
+    more is the kernel's way of saying none. ``membership`` is the text of ``/proc/self/cgroup``
+    (read if not given).
     """
     root = CGROUP_ROOT if root is None else root
     groups: list[tuple[Path, str, str]] = []
-    try:
-        lines = Path("/proc/self/cgroup").read_text().splitlines()
-    except OSError:
-        lines = []
+    if membership is None:
+        try:
+            membership = Path("/proc/self/cgroup").read_text()
+        except OSError:
+            membership = ""
+    lines = membership.splitlines()
     for line in lines:
         _, controllers, path = line.split(":", 2) if line.count(":") >= 2 else ("", "", "")
         relative = path.lstrip("/")

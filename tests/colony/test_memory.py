@@ -156,3 +156,18 @@ def test_out_of_memory_is_one_line_saying_what_to_do():
         "out of memory; use smaller sizes (fewer robots, steps or frames, a smaller world) or raise the memory limit")
     assert str(memory.out_of_memory(MemoryError("Unable to allocate 3 GiB\nmore"))).startswith(
         "out of memory: Unable to allocate 3 GiB; use smaller sizes")
+
+
+@pytest.mark.parametrize("membership, files, left", [
+    ("0::/jobs/run7\n", {"jobs/run7/memory.max": f"{4 * GIB}", "jobs/run7/memory.current": f"{GIB}",
+                         "jobs/memory.max": f"{2 * GIB}", "jobs/memory.current": f"{GIB // 2}"}, GIB + GIB // 2),
+    ("0::/jobs/run7\n", {"jobs/run7/memory.max": "max", "jobs/memory.max": f"{2 * GIB}"}, 2 * GIB),
+    ("4:memory:/slice/job\n1:cpu:/other\n", {"memory/slice/job/memory.limit_in_bytes": f"{3 * GIB}",
+                                             "memory/slice/job/memory.usage_in_bytes": f"{GIB}"}, 2 * GIB),
+    ("4:cpu,memory:/slice/job\n", {"memory/slice/memory.limit_in_bytes": f"{GIB}"}, GIB),
+    ("1:cpu:/slice/job\n", {"cpu/slice/job/memory.limit_in_bytes": f"{GIB}"}, None),  # not the memory controller
+    ("0::/jobs/run7\n", {"memory.max": f"{5 * GIB}", "memory.current": f"{4 * GIB}",
+                         "jobs/run7/memory.max": f"{3 * GIB}"}, GIB),  # the root's own limit counts too
+])
+def test_the_cgroup_limit_is_the_smallest_room_in_the_group_and_its_parents(tmp_path, membership, files, left):
+    assert memory.cgroup_memory_left(_cgroup(tmp_path, files), membership) == left
