@@ -9,7 +9,10 @@
 - :class:`OutputLock`: a run's exclusive claim on an output file or folder; a second run aimed
   at it is refused with an error naming the first one's process.
 - :func:`json_digest`: the digest stored in the JSON files a later run reads back (task
-  results, ``results.json``), so that an edited or damaged file is recognised.
+  results, ``results.json``), so that a damaged file is recognised: a torn write, a flipped
+  bit, an edit that left the digest as it was. The digest has no key, so it cannot recognise
+  a deliberate edit whose author recomputed it; the proof against that is recomputation
+  (``colony study --resume --verify K``, ``--verify-all``: runs are deterministic).
 
 A write that fails raises :class:`~colony.errors.OutputError` naming the file and the reason.
 """
@@ -24,6 +27,7 @@ import os
 import secrets
 import socket
 import sys
+import time
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -101,7 +105,8 @@ def write_text(path: str | os.PathLike[str], text: str) -> Path:
 
 
 def json_digest(value: Mapping[str, Any]) -> str:
-    """SHA-256 of ``value``'s JSON (keys sorted), its own ``"digest"`` key left out.
+    """SHA-256 of ``value``'s JSON (keys sorted), its own ``"digest"`` key left out: it finds damage, not edits
+    (anyone can recompute it; see the module's docstring).
 
     The same after a round trip through :func:`json.dumps` and :func:`json.loads`: floats are
     written by their shortest exact repr.
@@ -190,7 +195,7 @@ class OutputLock:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            raise self._busy(_holder(fd)) from None
+            raise self._busy(_live_holder(fd)) from None
         except OSError as err:
             raise OutputError(f"cannot lock {str(self.lock_path)!r} to claim {self.flag} {str(self.target)!r}: "
                               f"{err.strerror or err}") from err
@@ -224,6 +229,39 @@ class OutputLock:
 
     def __exit__(self, *exc: object) -> None:
         self.release()
+
+
+_SIGNING_S = 0.5
+"""How long a run refused by a held lock waits for its holder to sign it, s (a holder signs right after locking)."""
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:  # another user's process: alive
+        return True
+    return True
+
+
+def _live_holder(fd: int) -> dict[str, Any]:
+    """What the lock file says of the run that holds it now.
+
+    A run that takes over a stale lock signs it just after locking; until then the file still
+    names the run that left it, which has ended. So a named process of this host that is not
+    alive is read again, for a moment, and never told as the holder.
+    """
+    deadline = time.monotonic() + _SIGNING_S
+    while True:
+        holder = _holder(fd)
+        pid = holder.get("pid")
+        here = holder.get("host") in (None, socket.gethostname())
+        if not isinstance(pid, int) or not here or _alive(pid):
+            return holder
+        if time.monotonic() > deadline:
+            return {}  # "a process that has not yet signed its lock file"
+        time.sleep(0.005)
 
 
 def _holder(fd: int) -> dict[str, Any]:

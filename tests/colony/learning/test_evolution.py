@@ -228,11 +228,16 @@ def two_generations(tmp_path_factory):
     return state, config
 
 
-def edited_state(source, target, **arrays):
-    """``source``'s members with ``arrays`` replaced, dropped (None) or added, saved as numpy saves them."""
+def edited_state(source, target, *, stamp=False, **arrays):
+    """``source``'s members with ``arrays`` replaced, dropped (None) or added, saved as numpy saves them;
+    with ``stamp``, the digest recomputed to match (as an editor who knows the format would)."""
+    from colony.learning.evolution_state import _state_digest
+
     with np.load(source) as data:
         members = {key: data[key] for key in data.files}
     members.update(arrays)
+    if stamp:
+        members["digest"] = np.array(_state_digest({k: members[k] for k in ("config", "curve", "candidates", "fitness")}))
     np.savez(target, **{key: value for key, value in members.items() if value is not None})
     return target
 
@@ -247,7 +252,7 @@ def edited_state(source, target, **arrays):
 ])
 def test_a_state_file_that_does_not_hold_together_is_refused(tmp_path, two_generations, change, message):
     state, config = two_generations
-    bad = edited_state(state, tmp_path / "bad.state.npz", digest=None, **change)  # as a file from before digests
+    bad = edited_state(state, tmp_path / "bad.state.npz", stamp=True, **change)
     with pytest.raises(ConfigError, match=rf"cannot resume from '.*bad.state.npz': {message}"):
         evolve(_config(generations=3), state_path=bad, resume=True)
 
@@ -256,9 +261,19 @@ def test_a_state_with_two_generations_of_history_and_four_of_curve_does_not_resu
     state, _ = two_generations
     with np.load(state) as data:
         curve = data["curve"]
-    bad = edited_state(state, tmp_path / "bad.state.npz", digest=None, curve=np.vstack([curve, curve]))
+    bad = edited_state(state, tmp_path / "bad.state.npz", stamp=True, curve=np.vstack([curve, curve]))
     with pytest.raises(ConfigError, match="curve must have shape"):
         evolve(_config(generations=6), state_path=bad, resume=True)
+
+
+def test_a_state_without_a_digest_is_refused_with_the_reason(tmp_path, two_generations):
+    state, config = two_generations
+    with np.load(state) as data:
+        fitness = data["fitness"] * 2  # an edit whose author removed the digest rather than recompute it
+    bad = edited_state(state, tmp_path / "bad.state.npz", digest=None, fitness=fitness)
+    with pytest.raises(ConfigError, match=r"cannot resume from '.*bad.state.npz': it has no digest \(written by a "
+                                          r"colony older than the digest, or the digest was removed\)"):
+        evolve(_config(generations=3), state_path=bad, resume=True)
 
 
 def test_an_edited_value_breaks_the_digest(tmp_path, two_generations):
@@ -336,3 +351,33 @@ def test_mutated_state_files_are_refused_or_resume_exactly(tmp_path, two_generat
 def test_a_setting_is_read_by_its_one_name():
     with pytest.raises(ConfigError, match=r"unknown setting\(s\) \['n_hidden'\]"):
         EvolutionConfig.from_mapping({"n_hidden": 5})
+
+
+def test_a_resumed_curve_counts_seconds_on_from_the_earlier_sessions(tmp_path, two_generations):
+    """The state says its two generations took 1000 s; the resumed generation's seconds count on from there."""
+    state, _ = two_generations
+    with np.load(state) as data:
+        curve = data["curve"].copy()
+    curve[:, 1] = [500.0, 1000.0]
+    resumed = edited_state(state, tmp_path / "long.state.npz", stamp=True, curve=curve)
+    result = evolve(_config(generations=3), state_path=resumed, resume=True)
+    assert result.curve[:2, 1].tolist() == [500.0, 1000.0]
+    assert 1000.0 < result.curve[2, 1] < 1000.0 + 600
+
+
+def test_seeded_edits_of_a_states_fitness_are_refused_with_the_digest_kept_or_removed(tmp_path, two_generations):
+    """The attack on the optional digest: edited fitness in a state whose digest was removed (or left stale)."""
+    from mutation import SCALE
+
+    state, _ = two_generations
+    with np.load(state) as data:
+        fitness = data["fitness"]
+    rng = np.random.default_rng(25)
+    for trial in range(20 * SCALE):
+        edited = fitness.copy()
+        edited.flat[rng.integers(edited.size)] += rng.choice([1e-9, 0.5, 100.0])
+        removed = trial % 2 == 0
+        bad = edited_state(state, tmp_path / f"bad{trial}.state.npz", fitness=edited,
+                           **({"digest": None} if removed else {}))
+        with pytest.raises(ConfigError, match="it has no digest" if removed else "do not match its digest"):
+            evolve(_config(generations=3), state_path=bad, resume=True)
