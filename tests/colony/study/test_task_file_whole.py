@@ -52,7 +52,8 @@ def accepted(tmp_path, config, result):
 def goes_through_the_report(config, result, tmp_path):
     results = [result, STORED["other"]]
     made = report.variant_report(config, results)
-    json.dumps(made, allow_nan=False)  # ValueError on a NaN or an infinity
+    plain = {**made, "findings": [finding.to_json() for finding in made["findings"]]}  # as results.json holds it
+    json.dumps(plain, allow_nan=False)  # ValueError on a NaN or an infinity
     report.write_robots_csv({"default": results}, tmp_path / "robots.csv")
     report.summary_lines(made)
 
