@@ -1,28 +1,13 @@
-"""Tiny study settings shared by the study tests: small worlds, few robots, short runs."""
+"""The tiny study settings (tests/colony/study/tiny_study.py) as a fixture."""
 
 import pytest
 
-from colony.learning.training import TrainingConfig
-from colony.study.config import TRAINING_KEYS, StudyConfig
+from colony.study.config import StudyConfig
 
-TINY = dict(robots=3, repetitions=2, world_size=16, train_steps=20, steps_maze=60, steps_aggregate=60,
-            steps_empty=20, training=TrainingConfig.paper(trials=3000), resamples=199)
+from tiny_study import TINY
 
 
 @pytest.fixture
 def tiny():
     """A StudyConfig that runs a task in well under a second."""
     return StudyConfig(seeds=(0, 1), **TINY)
-
-
-def tiny_toml(**extra) -> str:
-    """The tiny settings as TOML lines: the study's keys, then the [training] table (before any [variants])."""
-    values = {**TINY, **extra}
-    given, default = values.pop("training", StudyConfig().training), StudyConfig().training
-    training = {k: getattr(given, k) for k in TRAINING_KEYS if getattr(given, k) != getattr(default, k)}
-
-    def lines(table):
-        return "\n".join(f"{k} = {v!r}".replace("'", '"').replace("True", "true").replace("False", "false")
-                         for k, v in table.items()) + "\n"
-
-    return lines(values) + "[training]\n" + lines(training)

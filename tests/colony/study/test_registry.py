@@ -19,6 +19,8 @@ from colony.study.config import StudyConfig
 from colony.study.controllers import ControllerEntry, entry, register
 from colony.study.learners import Learned
 
+from tiny_study import TINY as TINY_STUDY
+
 
 
 @numba.njit
@@ -118,9 +120,7 @@ def test_the_random_controller_is_calibrated_over_the_test_worlds_steps_not_the_
     from colony.study.config import StudyConfig
     from colony.study.replicate import run_task
 
-    from conftest import TINY
-
-    config = StudyConfig(seeds=(0,), **{**TINY, "train_steps": 20, "steps_maze": 60})
+    config = StudyConfig(seeds=(0,), **{**TINY_STUDY, "train_steps": 20, "steps_maze": 60})
     calls = []
     real = controllers.calibrated_random
 

@@ -13,7 +13,7 @@ import pytest
 from colony import cli
 from colony.study.config import StudyConfig
 
-from conftest import TINY, tiny_toml
+from tiny_study import TINY, tiny_toml
 
 
 def study_file(tmp_path, seeds="0-1", variants=True):

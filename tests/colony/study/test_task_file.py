@@ -15,7 +15,7 @@ from colony.study import task_file
 from colony.study.config import StudyConfig
 from colony.study.runner import Task, run_tasks
 
-from conftest import TINY
+from tiny_study import TINY
 from test_reproduce import TINY as TINY_FLAGS
 
 

@@ -21,7 +21,7 @@ from colony.study import report, task_file
 from colony.study.config import StudyConfig
 from colony.study.runner import Task, run_tasks
 
-from conftest import TINY
+from tiny_study import TINY
 
 
 @pytest.fixture(scope="module")

@@ -10,7 +10,7 @@ import pytest
 from colony import cli
 from colony.files import json_digest
 
-from conftest import tiny_toml
+from tiny_study import tiny_toml
 
 
 def forge(path):

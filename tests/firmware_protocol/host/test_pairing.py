@@ -82,6 +82,9 @@ def test_a_robot_that_rebooted_while_offline_loses_its_half_assembled_report():
     session.close_cycle(1.601, started_s=1.6, late_s=0.0)
     assert session.records[3].status is RobotStatus.OFFLINE
     assert session.assembler.waiting(3) == (old_low,)
-    session.receive(hello(3, boot_id=8, state=RobotState.BOOT), 1.7)  # back, with a new boot
+    session.receive(hello(3, boot_id=8, state=RobotState.BOOT), 1.7)  # back, with a new boot: a hello is no evidence
+    seq, _ = session.open_cycle(np.full((3, 2), 50.0), 1.75)
+    # The new boot's heartbeat names the command it took: the reboot is believed, the old boot's half forgotten.
+    session.receive(Heartbeat(3, RobotState.STOPPED, HealthFlags(0), seq, boot_id=8), 1.76)
     assert session.records[3].status is RobotStatus.REBOOTED
     assert session.assembler.waiting(3) == ()

@@ -13,6 +13,7 @@ import pytest
 from firmware_protocol.mock import MockColony
 from firmware_protocol.mock.firmwares import FIRMWARES
 from firmware_protocol.wire.messages import Command, EmergencyStop, Release
+from firmware_protocol.wire.codec import encode_payload
 from firmware_protocol.wire.schema import can_id
 from firmware_protocol.wire.vocabulary import CommandFlags, LatchReason, MessageKind, RobotState, StopReason
 
@@ -76,11 +77,15 @@ def test_random_payloads_never_drive_a_wheel_beyond_the_limit(line):
                   for i, n in zip(rng.integers(1, 1 << 11, 500), rng.integers(0, 9, 500))]
     else:
         units += [bytes(rng.integers(1, 256, 40, dtype=np.uint8)) + b"\x00" for _ in range(200)]
+    # Last, one that checks out and asks for three times the limit: the wheels must get to the limit and stop there.
+    last = encode_payload(Command(ROBOT, 1502, (3.0 * LIMIT, -3.0 * LIMIT), CommandFlags.ENABLE))
+    ident = can_id(MessageKind.COMMAND, ROBOT)
+    units.append((ident, last) if end.wire == "can" else serial_frame(MessageKind.COMMAND, ROBOT, last))
     end.send(*units)
-    end.settle(ROBOT, 1502)
-    history = end.mock.physics.history()
-    assert np.abs(history).max() <= LIMIT
-    assert np.abs(history).max() == LIMIT  # the checked random commands did drive, at the limit: the limit was tested
+    end.settle(ROBOT, 1503)
+    assert eventually(lambda: end.mock.robot_state(ROBOT).speed_mm_s.tolist() == [LIMIT, -LIMIT])
+    assert eventually(lambda: np.abs(end.mock.physics.history()).max() == LIMIT)  # driven at the limit: it was tested
+    assert np.abs(end.mock.physics.history()).max() <= LIMIT
     assert end.mock.robot_state(ROBOT).counters.speed_clamps > 0
 
 
