@@ -45,22 +45,11 @@ asserts equal states, counters and replies. The rules, numbered as in the design
   an Identity; with every ``status_every``-th heartbeat (every heartbeat counts, the hello's and
   the latches' too) a Status, an Identity, a ReceiveCounters and a SafetyCounters, in that order.
 
-What it counts (:class:`~firmware_protocol.mock.robot_firmware.FirmwareCounters`), the C firmware
-alike; each frame is counted once, by the first check it fails, so a robot team reads the bus's
-health off ``crc_failures`` / ``length_failures`` and a misconfigured host off ``unauthenticated``:
-
-- CAN: a frame on id 0x000 (any length) is a stop: ``frames``. A frame on this robot's Command,
-  Release, SecureCommand or SecureRelease id: ``frames``; refused for its length (or a 16-byte
-  kind on classic CAN) or a field value: ``length_failures``; for its CRC-8: ``crc_failures``
-  (the length is checked first). Other ids are other robots' and not counted.
-- Serial: bytes up to a 0x00 delimiter are a frame (empty ones skipped). More than
-  ``MAX_FRAME_LENGTH`` bytes: ``overruns`` only (never received whole, like a frame the receive
-  queue dropped). Malformed COBS or shorter than a header and CRC: ``frames`` and
-  ``length_failures``; CRC-16 mismatch: ``frames`` and ``crc_failures`` (the address of a frame
-  that fails these is not known: on a shared line every robot counts it). Then a stop (rule 1);
-  then a frame of a host kind to this robot: ``frames``; a protocol version other than the
-  codec's, a wrong length or a field value: ``length_failures``; CRC-8: ``crc_failures``.
-- ``overruns`` also counts what the receive queue before the firmware dropped (:meth:`note_overrun`).
+What it counts (:class:`~firmware_protocol.mock.robot_firmware.FirmwareCounters`) is the C
+firmware's too: what it refuses on the wire (frames, CRC and length failures, overruns, unknown
+stops) is counted by its :class:`~firmware_protocol.mock.firmware_wire.FirmwareWire`, which also
+encodes its replies; what the rules refuse or cut (stale commands and releases, clamps, watchdog
+trips, unauthenticated frames) here. ``docs/bridge.md`` ("What it counts") has the table.
 """
 
 from __future__ import annotations
@@ -69,29 +58,22 @@ import math
 
 import numpy as np
 
-from firmware_protocol.errors import ChecksumError, DecodeError, SettingError
-from firmware_protocol.mock.robot_firmware import CanFrame, FirmwareCounters, FirmwareSnapshot, WireUnit
+from firmware_protocol.errors import SettingError
+from firmware_protocol.mock.firmware_wire import FirmwareWire, StopFrame
+from firmware_protocol.mock.robot_firmware import FirmwareCounters, FirmwareSnapshot, WireUnit
 from firmware_protocol.mock.settings import FirmwareSettings, firmware_settings
 from firmware_protocol.wire import auth
-from firmware_protocol.wire.can_codec import decode_can, encode_can
-from firmware_protocol.wire.cobs import unstuff
-from firmware_protocol.wire.codec import decode_known
-from firmware_protocol.wire.crc import crc16
 from firmware_protocol.wire.messages import (
     RANGE_BITS, Command, Heartbeat, Identity, Message, Odometry, ReceiveCounters, Release, SafetyCounters,
     SecureCommand, SecureRelease, SensorReport, Status,
 )
-from firmware_protocol.wire.schema import MAX_ROBOT_ID, PROTOCOL_VERSION, RANGE_COUNT, RANGE_MAX_MM, is_robot_id
-from firmware_protocol.wire.serial_frame import CRC_LENGTH, HEADER_LENGTH, MAX_FRAME_LENGTH, encode_frame
+from firmware_protocol.wire.schema import MAX_ROBOT_ID, RANGE_COUNT, RANGE_MAX_MM, is_robot_id
 from firmware_protocol.wire.vocabulary import (
-    CommandFlags, HealthFlags, LatchReason, MessageKind, RobotState, SensorStatus, StopReason,
+    CommandFlags, HealthFlags, LatchReason, RobotState, SensorStatus,
 )
 
 __all__ = ["MockRobotFirmware"]
 
-_HOST_KINDS = frozenset({MessageKind.COMMAND, MessageKind.RELEASE, MessageKind.SECURE_COMMAND, MessageKind.SECURE_RELEASE})
-_STOP_REASONS = frozenset(int(reason) for reason in StopReason)
-_KIND_BITS = 5
 _HALF = 1 << 15
 _NEW_FLAGS = HealthFlags.SENSOR_FAULT | HealthFlags.LOW_BATTERY | HealthFlags.MOTOR_FAULT
 _COUNTER_WIDTHS = {"watchdog_trips": 4, "unknown_stops": 8, "bus_off_count": 8}
@@ -148,9 +130,7 @@ class MockRobotFirmware:
         self._epoch: float | None = None
         self._now_ms = 0
         self._counts = dict.fromkeys(FirmwareCounters.__dataclass_fields__, 0)
-        self._rx = bytearray()
-        self._rx_overflow = False
-        self._frame_seq = 0
+        self._wire = FirmwareWire(robot_id, wire, self._counts)
         self._reset_boot_state()
 
     def _reset_boot_state(self) -> None:
@@ -203,12 +183,11 @@ class MockRobotFirmware:
         self.boot_id = boot_id
         self.session = int(self._rng.integers(0, 1 << 16))
         self.boots += 1
-        self._counts = dict.fromkeys(self._counts, 0)
+        self._counts.update(dict.fromkeys(self._counts, 0))  # in place: the wire counts into it too
         self._reset_boot_state()
         self._travel_at_boot = np.array(travel_mm, dtype=np.float64)
         self.commands_received = 0
-        self._rx.clear()
-        self._rx_overflow = False
+        self._wire.reset()
         self.state = RobotState.STOPPED
         self.latch_reason = LatchReason.BOOT
         self.errors = HealthFlags(0)
@@ -227,10 +206,11 @@ class MockRobotFirmware:
             return []
         self._clock(now_s)
         out = self._timers()
-        if isinstance(unit, CanFrame):
-            self._on_can(unit, out, ranges_mm, travel_mm)
-        else:
-            self._on_serial(bytes(unit), out, ranges_mm, travel_mm)
+        for received in self._wire.receive(unit):  # lazily: each frame counted when the one before is handled
+            if isinstance(received, StopFrame):
+                self._latch(LatchReason.EMERGENCY_STOP, out, always_tell=True)
+            else:
+                self._on_message(received, out, ranges_mm, travel_mm)
         return self._finish(out, now_s)
 
     def tick(self, now_s: float, travel_mm: np.ndarray) -> list[WireUnit]:
@@ -261,7 +241,7 @@ class MockRobotFirmware:
 
     def note_overrun(self, count: int = 1) -> None:
         """The receive queue before the firmware dropped ``count`` frames (the mock's hang queue does)."""
-        self._counts["overruns"] += count
+        self._wire.note_overrun(count)
 
     # --- plumbing ---------------------------------------------------------------------------
 
@@ -271,92 +251,9 @@ class MockRobotFirmware:
 
     def _finish(self, out: list[Message], now_s: float) -> list[WireUnit]:
         self.last_kick_s = now_s  # the call returned within its budget: the hardware watchdog is fed
-        return [unit for message in out for unit in self._encode(message)]
+        return [unit for message in out for unit in self._wire.encode(message)]
 
-    def _encode(self, message: Message) -> list[WireUnit]:
-        if self.wire == "serial":
-            seq = self._frame_seq
-            self._frame_seq = (seq + 1) & 0xFFFF
-            return [encode_frame(message, frame_seq=seq)]
-        if type(message) is SensorReport and self.wire == "can":
-            return [CanFrame(*encode_can(half), False) for half in message.halves()]
-        return [CanFrame(*encode_can(message), self.wire == "can_fd")]
-
-    # --- receiving --------------------------------------------------------------------------
-
-    def _on_can(self, frame: CanFrame, out: list[Message], ranges: np.ndarray, travel: np.ndarray) -> None:
-        ident = frame.arbitration_id
-        if ident == 0:
-            self._emergency_stop(frame.data, out)
-            return
-        if not 0 < ident < 1 << 11 or ident & MAX_ROBOT_ID != self.robot_id or (ident >> _KIND_BITS) not in _HOST_KINDS:
-            return
-        self._counts["frames"] += 1
-        try:
-            message = decode_can(ident, frame.data, is_fd=frame.fd)
-        except ChecksumError:
-            self._counts["crc_failures"] += 1
-            return
-        except DecodeError:
-            self._counts["length_failures"] += 1
-            return
-        self._on_message(message, out, ranges, travel)
-
-    def _on_serial(self, data: bytes, out: list[Message], ranges: np.ndarray, travel: np.ndarray) -> None:
-        start = 0
-        while start <= len(data):
-            end = data.find(0, start)
-            piece = data[start:] if end < 0 else data[start:end]
-            if not self._rx_overflow:
-                if len(self._rx) + len(piece) > MAX_FRAME_LENGTH:
-                    self._rx.clear()
-                    self._rx_overflow = True
-                else:
-                    self._rx += piece
-            if end < 0:
-                return
-            if self._rx_overflow:
-                self._counts["overruns"] += 1
-            elif self._rx:
-                self._on_frame(bytes(self._rx), out, ranges, travel)
-            self._rx.clear()
-            self._rx_overflow = False
-            start = end + 1
-
-    def _on_frame(self, encoded: bytes, out: list[Message], ranges: np.ndarray, travel: np.ndarray) -> None:
-        try:
-            raw = unstuff(encoded)
-        except DecodeError:
-            raw = b""
-        if len(raw) < HEADER_LENGTH + CRC_LENGTH:
-            self._counts["frames"] += 1
-            self._counts["length_failures"] += 1
-            return
-        body = raw[:-CRC_LENGTH]
-        if crc16(body) != int.from_bytes(raw[-CRC_LENGTH:], "big"):
-            self._counts["frames"] += 1
-            self._counts["crc_failures"] += 1
-            return
-        version, kind, robot_id = body[0], body[1], body[2]
-        payload = body[HEADER_LENGTH:]
-        if kind == MessageKind.EMERGENCY_STOP and robot_id in (0, self.robot_id):
-            self._emergency_stop(payload, out)
-            return
-        if robot_id != self.robot_id or kind not in _HOST_KINDS:
-            return
-        self._counts["frames"] += 1
-        if version != PROTOCOL_VERSION:  # what this codec speaks, whatever its heartbeats claim
-            self._counts["length_failures"] += 1
-            return
-        try:
-            message = decode_known(MessageKind(kind), robot_id, payload)
-        except ChecksumError:
-            self._counts["crc_failures"] += 1
-            return
-        except DecodeError:
-            self._counts["length_failures"] += 1
-            return
-        self._on_message(message, out, ranges, travel)
+    # --- rules ------------------------------------------------------------------------------
 
     def _on_message(self, message: Message, out: list[Message], ranges: np.ndarray, travel: np.ndarray) -> None:
         key = self.settings.auth_key
@@ -372,20 +269,12 @@ class MockRobotFirmware:
             return
         elif isinstance(message, (Command, Release)):
             taken = message
-        else:  # _HOST_KINDS lets only these four through
+        else:  # the wire passes on only these four
             return
         if isinstance(taken, Command):
             self._on_command(taken, out, ranges, travel)
         else:
             self._on_release(taken, out)
-
-    # --- rules ------------------------------------------------------------------------------
-
-    def _emergency_stop(self, payload: bytes, out: list[Message]) -> None:
-        self._counts["frames"] += 1
-        if len(payload) != 1 or payload[0] not in _STOP_REASONS:
-            self._counts["unknown_stops"] += 1
-        self._latch(LatchReason.EMERGENCY_STOP, out, always_tell=True)
 
     def _on_command(self, command: Command, out: list[Message], ranges: np.ndarray, travel: np.ndarray) -> None:
         seq = command.seq
