@@ -183,3 +183,19 @@ def test_arbitrary_command_sequences_never_exceed_the_limit_or_the_ramp(steps):
             braked = not applied.any()
             assert braked or np.abs(applied - previous).max() <= ramp * (now_ms - previous_ms), (previous, applied)
             previous, previous_ms = applied, now_ms
+
+
+def test_the_next_event_is_the_heartbeat_the_watchdog_or_one_ms_ahead_while_ramping():
+    fw = MockRobotFirmware(3, seed=1, watchdog_s=0.1, heartbeat_s=1.0)
+    assert fw.next_event_s() == float("inf")  # not booted: nothing to do
+    fw.boot(0.0, TRAVEL)
+    assert fw.next_event_s() == pytest.approx(1.0)  # latched: only the heartbeat
+    release(fw, 1, 0.0)
+    send(fw, Command(3, 1, (100.0, 100.0), ENABLE), 0.5)
+    assert fw.speed_mm_s.tolist() == [100.0, 100.0]
+    assert fw.next_event_s() == pytest.approx(0.601)  # running: the watchdog first
+    send(fw, Command(3, 2, (-100.0, -100.0), ENABLE), 0.501)  # 1 ms of ramp: 20 mm/s of the 200
+    assert fw.speed_mm_s.tolist() == [80.0, 80.0]
+    assert fw.next_event_s() == pytest.approx(0.502)  # ramping: every millisecond
+    fw.tick(0.502, TRAVEL)
+    assert fw.speed_mm_s.tolist() == [60.0, 60.0]
