@@ -312,3 +312,21 @@ def test_evolves_choices_and_defaults_are_the_configs(capsys):
     assert "--optimizer {" + ",".join(sorted(o.value for o in Optimizer)) + "}" in text
     assert "--fitness {" + ",".join(sorted(f.value for f in Fitness)) + "}" in text
     assert f"(default: {EvolutionConfig().generations})" in text and "--resume" in text and "--quiet" in text
+
+
+def test_rerun_flags_refuse_resume_with_force_and_take_each_alone_with_help_that_says_so():
+    import argparse
+
+    from colony.commands.arguments import add_rerun_flags, check_rerun
+    from colony.errors import ConfigError
+
+    parser = argparse.ArgumentParser()
+    add_rerun_flags(parser, resume="keep the finished tasks", force="replace an earlier run")
+    for flags in ([], ["--resume"], ["--force"], ["--quiet", "--resume"]):
+        check_rerun(parser.parse_args(flags), "tasks")  # none of these is refused
+    with pytest.raises(ConfigError, match="--resume keeps what an earlier run left \\(tasks\\) and --force replaces it"):
+        check_rerun(parser.parse_args(["--resume", "--force"]), "tasks")
+    text = " ".join(parser.format_help().split())
+    for line in ("--resume keep the finished tasks (default: off)", "--force replace an earlier run (default: off)",
+                 "--quiet no progress bar (default: shown)"):
+        assert line in text, text
