@@ -194,3 +194,21 @@ def test_a_c_firmware_that_cannot_be_built_is_a_clear_error(monkeypatch, tmp_pat
     assert main(["mock-robots", "--serial", "--firmware", "c", "--duration", "1"]) == 2
     err = capsys.readouterr().err
     assert "cannot start the mock robots" in err and "C firmware" in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize(("text", "seconds"), [("0.05", 0.05), ("0.001", 0.001), ("60", 60.0), (" off ", None),
+                                              ("None", None)])
+def test_hardware_watchdog_takes_seconds_in_its_bounds_or_off(text, seconds):
+    from colony.commands.mock_robots import _hardware_watchdog
+
+    assert _hardware_watchdog(text) == seconds
+
+
+@pytest.mark.parametrize("text", ["0", "0.0009", "60.5", "soon", "nan"])
+def test_hardware_watchdog_outside_its_bounds_is_refused_saying_off_is_allowed(text):
+    import argparse
+
+    from colony.commands.mock_robots import _hardware_watchdog
+
+    with pytest.raises(argparse.ArgumentTypeError, match=r"\(or off, for no hardware watchdog\)"):
+        _hardware_watchdog(text)
