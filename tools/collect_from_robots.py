@@ -67,6 +67,7 @@ from colony.errors import ColonyError, ConfigError
 from colony.hardware.calibration import Calibration
 from colony.hardware.drive import HALTED, Drive
 from colony.learning.dataset import DatasetWriter
+from colony.learning.recording import hardware_columns
 from colony.sim.robot import RobotSpec
 from colony.sim.worldgen import make_world
 from colony.study.controllers import untrained
@@ -155,9 +156,11 @@ def collect(args: argparse.Namespace, signals: Signals) -> int:
         "robot": asdict(spec),
         "num_sensors": spec.num_sensors,
         "num_actions": 2,
-        "columns": ["odometry"],
+        **hardware_columns(),
         "units": "observations in cells (cell_mm millimetres each), actions in cells/s; robot holds robot ids; "
-                 "odometry: (left, right) wheel travel since the robot's boot, mm, NaN before the first",
+                 "odometry: (left, right) wheel travel since the robot's boot, mm, NaN before the first; "
+                 "time: host clock when the cycle's commands went out, s since the Unix epoch; "
+                 "link: the link's view after the cycle (link_fields; status indexes link_statuses)",
         "valid": "a fresh reading of this cycle from a robot the link was driving",
     }
     out, log = check_outputs(args)  # claimed from here on: committed, discarded or released below
@@ -186,7 +189,7 @@ def collect(args: argparse.Namespace, signals: Signals) -> int:
                     result = link.cycle(calibration.speeds_to_mm_s(speeds))
                     drive = Drive.of(result, calibration, spec)  # docs/bridge.md: who is driven, with what
                     speeds = drive.act(controller, spec)
-                    run.add(result, drive.readings, speeds, drive.valid, drive.driven)
+                    run.add(result, drive.readings, speeds, drive.valid, drive.driven, link.counters)
                     halted = [robot for robot, status in zip(robot_ids, result.status) if status in HALTED]
                     if halted and args.reenable:
                         link.enable(halted)

@@ -16,6 +16,7 @@ import numpy as np
 
 from colony.hardware.drive import DRIVEN, HALTED
 from colony.learning.dataset import DatasetWriter
+from colony.learning.recording import HostClock, link_rows
 from firmware_protocol.host.counters import REPORTED_HEALTH
 from firmware_protocol.host.link import RobotStatus
 from firmware_protocol.wire.vocabulary import HealthFlags
@@ -139,7 +140,8 @@ class Run:
     def __init__(self, robot_ids: tuple[int, ...], period_s: float) -> None:
         self.ids = np.array(robot_ids, dtype=np.int64)
         self.period_s = period_s
-        self.parts: list[tuple[np.ndarray, np.ndarray, int, np.ndarray, np.ndarray]] = []
+        self.parts: list[tuple[np.ndarray, np.ndarray, int, np.ndarray, np.ndarray, float, np.ndarray]] = []
+        self.clock = HostClock()
         self.cycles = self.skipped = self.valid = self.reenables = 0
         self.driven = np.ones(len(robot_ids), dtype=bool)
         self.events: list[tuple[int, float, float, RobotStatus, int, int]] = []
@@ -150,9 +152,11 @@ class Run:
         self.start_s: float | None = None
 
     def add(self, result: Any, observations: np.ndarray, actions: np.ndarray, valid: np.ndarray,
-            driven: np.ndarray) -> None:
+            driven: np.ndarray, counters: Any) -> None:
+        """One cycle's rows; ``counters`` are the link's after it (for the ``link`` column)."""
         step = self.cycles
-        self.parts.append((observations, actions, step, valid, np.array(result.travel_mm, dtype=np.float64)))
+        self.parts.append((observations, actions, step, valid, np.array(result.travel_mm, dtype=np.float64),
+                           self.clock(result.started_s), link_rows(result, counters)))
         self.cycles += 1
         self.valid += int(valid.sum())
         if self.start_s is None:
@@ -179,6 +183,8 @@ class Run:
             np.repeat([p[2] for p in parts], n),
             np.concatenate([p[3] for p in parts]),
             odometry=np.concatenate([p[4] for p in parts]),
+            time=np.repeat([p[5] for p in parts], n),
+            link=np.concatenate([p[6] for p in parts]),
         )
 
     def stops(self, final: Sequence[RobotStatus], reenable: bool) -> list[str]:

@@ -4,7 +4,8 @@ Columns, in order: ``robot``, ``step``, ``valid``, ``obs_0`` ... ``obs_6`` (rang
 world units; NaN where not valid), ``left``, ``right`` (wheel speeds, world units per second),
 then those the recording holds of ``reward`` (world units), ``x``, ``y``, ``heading`` (pose
 the readings were sensed at; world units, radians) and ``odometry_left_mm``,
-``odometry_right_mm`` (wheel travel since the robot's boot). Parquet keeps the recording's
+``odometry_right_mm`` (wheel travel since the robot's boot), ``time`` (host clock, s since the Unix
+epoch) and ``link_status`` ... (the link's view: :data:`~colony.learning.dataset_rows.LINK_FIELDS`). Parquet keeps the recording's
 metadata as JSON under the schema key ``colony``; CSV gets it beside it in ``OUT.json``.
 """
 
@@ -18,10 +19,12 @@ import numpy as np
 
 from colony.errors import MissingExtraError
 from colony.learning.dataset import Dataset
+from colony.learning.dataset_rows import LINK_FIELDS
 
 __all__ = ["metadata_text", "require_pyarrow", "tidy_columns", "write_csv", "write_parquet"]
 
-_SPLIT = {"pose": ("x", "y", "heading"), "odometry": ("odometry_left_mm", "odometry_right_mm")}
+_SPLIT = {"pose": ("x", "y", "heading"), "odometry": ("odometry_left_mm", "odometry_right_mm"),
+          "link": tuple(f"link_{name}" for name in LINK_FIELDS)}
 
 
 def tidy_columns(dataset: Dataset) -> dict[str, np.ndarray]:

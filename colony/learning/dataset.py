@@ -28,7 +28,10 @@ False and ``metadata["incomplete"]`` unset (their chunks carry nothing to check 
 A row packs ``robot`` (u32), ``step`` (u32), ``valid`` (u8), ``observations`` (S x f32)
 and ``actions`` (A x f32); S and A are in the metadata (``num_sensors``, ``num_actions``).
 Versions 2 and 3 add, after them, the optional columns the metadata's ``columns`` list names,
-in :data:`COLUMNS` order: ``reward`` (f64), ``pose`` (3 x f64) and ``odometry`` (2 x f64).
+in :data:`COLUMNS` order: ``reward`` (f64), ``pose`` (3 x f64) and ``odometry`` (2 x f64); version 4
+(what is written now, version 3's layout) adds the robots' ``time`` (f64, host clock) and ``link``
+(``LINK_FIELDS`` x f64) to the columns a recording may declare, so a colony that reads up to
+version 3 refuses such a file by its version rather than by an unknown column.
 A file whose last chunk is cut short or torn (power loss, SIGKILL) loads up to the last whole
 chunk, with ``metadata["complete"] = False``; so does a file whose writer was left by an
 exception other than KeyboardInterrupt (no footer). A torn tail is only a tail: a damaged chunk
@@ -58,9 +61,10 @@ from colony.learning.dataset_rows import COLUMNS, Dataset, columns_of, row_dtype
 
 __all__ = ["COLUMNS", "FORMAT_VERSION", "Dataset", "DatasetWriter", "load_dataset", "load_notes", "row_dtype", "write_dataset"]
 
-FORMAT_VERSION = 3
-"""The format version written: chunks that carry their index and their predecessor's checksum."""
-_READABLE = (1, 2, 3)
+FORMAT_VERSION = 4
+"""The format version written: version 3's chunks (each carries its index and its predecessor's
+checksum), with the robots' ``time`` and ``link`` columns among those a recording may declare."""
+_READABLE = (1, 2, 3, 4)
 _MAGIC = b"COLONYDS"
 _CHUNK = b"CHNK"
 _DONE = b"DONE"
@@ -192,7 +196,7 @@ class DatasetWriter:
         **columns: np.ndarray,
     ) -> None:
         """Write one chunk: (R, S) observations, (R, A) actions, (R,) robot ids and steps, and each
-        declared optional column by name (``reward=`` (R,), ``pose=`` (R, 3), ``odometry=`` (R, 2))."""
+        declared optional column by name (``reward=`` (R,), ``pose=`` (R, 3), ``odometry=`` (R, 2), ``time=`` (R,), ``link=`` (R, len(LINK_FIELDS)))."""
         if self._file is None:
             raise DatasetError(f"dataset {str(self.path)!r} is closed")
         if set(columns) != set(self.columns):
@@ -355,6 +359,8 @@ def _metadata(path: Path, raw: bytes, version: int) -> tuple[dict[str, Any], np.
         raise DatasetError(f"{path}: metadata {err}") from None
     try:
         columns = columns_of(metadata) if version >= 2 else ()
+        if version < 4 and {"time", "link"} & set(columns):
+            raise DatasetError(f"columns 'time' and 'link' came with format version 4, not {version}")
     except DatasetError as err:
         raise DatasetError(f"{path}: metadata is not valid: {err}") from None
     return metadata, row_dtype(widths[0], widths[1], columns)
@@ -436,6 +442,8 @@ def _read_one(path: Path) -> Dataset:
         rewards=record["reward"].copy() if "reward" in (dtype.names or ()) else None,
         poses=record["pose"].copy() if "pose" in (dtype.names or ()) else None,
         odometry=record["odometry"].copy() if "odometry" in (dtype.names or ()) else None,
+        times=record["time"].copy() if "time" in (dtype.names or ()) else None,
+        link=record["link"].copy() if "link" in (dtype.names or ()) else None,
     )
 
 

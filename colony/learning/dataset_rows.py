@@ -13,13 +13,25 @@ import numpy as np
 
 from colony.errors import DatasetError
 
-__all__ = ["COLUMNS", "Dataset", "row_dtype", "columns_of"]
+__all__ = ["COLUMNS", "LINK_FIELDS", "Dataset", "row_dtype", "columns_of"]
 
-COLUMNS: dict[str, tuple[int, ...]] = {"reward": (), "pose": (3,), "odometry": (2,)}
+LINK_FIELDS = (
+    "status", "health", "cycles", "reports_missing", "late_reports", "dropped", "bus_errors", "deadline_misses",
+    "schedule_overruns", "watchdog_trips", "reboots", "rejoins", "faults", "speed_limited",
+)
+"""What the ``link`` column holds, in order: the robot's link status (its index in the metadata's
+``link_statuses``), the health flags of its latest heartbeat (``HealthFlags`` bits), then the link's
+counters (:class:`firmware_protocol.host.counters.LinkCounters`, ``dropped`` the total) after the cycle."""
+
+COLUMNS: dict[str, tuple[int, ...]] = {
+    "reward": (), "pose": (3,), "odometry": (2,), "time": (), "link": (len(LINK_FIELDS),),
+}
 """Optional float64 columns by name and per-row shape, in file order:
 ``reward`` the step's reward (the simulator's: path length travelled, world units);
 ``pose`` (3,) ``x, y, heading`` when the observation was sensed (world units, radians; simulation);
-``odometry`` (2,) ``left, right`` wheel travel since the robot's boot, mm (robots)."""
+``odometry`` (2,) ``left, right`` wheel travel since the robot's boot, mm (robots);
+``time`` the host's clock when the cycle's commands went out, s since the Unix epoch (robots; format 4);
+``link`` (:data:`LINK_FIELDS`,) the link's view of the robot after the cycle (robots; format 4)."""
 
 def row_dtype(num_sensors: int, num_actions: int, columns: Sequence[str] = ()) -> np.dtype:
     """The packed structured dtype of one recorded row, with the optional ``columns`` (names in :data:`COLUMNS`)."""
@@ -58,6 +70,8 @@ class Dataset:
         rewards: (R,) float64 reward of the step, or None where not recorded (see :data:`COLUMNS`).
         poses: (R, 3) float64 pose the observation was sensed at (simulation), or None.
         odometry: (R, 2) float64 wheel travel since boot, mm (robots), or None.
+        times: (R,) float64 host time of the row's cycle, s since the Unix epoch (robots), or None.
+        link: (R, len(LINK_FIELDS)) float64 link status, health and counters (robots), or None.
     """
 
     observations: np.ndarray
@@ -69,10 +83,12 @@ class Dataset:
     rewards: np.ndarray | None = None
     poses: np.ndarray | None = None
     odometry: np.ndarray | None = None
+    times: np.ndarray | None = None
+    link: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         rows = len(self.observations)
-        for name in ("actions", "robot", "step", "valid", "rewards", "poses", "odometry"):
+        for name in ("actions", "robot", "step", "valid", "rewards", "poses", "odometry", "times", "link"):
             if getattr(self, name) is not None and len(getattr(self, name)) != rows:
                 raise DatasetError(
                     f"dataset column {name!r} has {len(getattr(self, name))} rows, observations has {rows}"
@@ -83,7 +99,8 @@ class Dataset:
 
     def column(self, name: str) -> np.ndarray | None:
         """The optional column ``name`` of :data:`COLUMNS` (``reward`` is :attr:`rewards`), or None."""
-        return {"reward": self.rewards, "pose": self.poses, "odometry": self.odometry}[name]
+        return {"reward": self.rewards, "pose": self.poses, "odometry": self.odometry, "time": self.times,
+                "link": self.link}[name]
 
     @property
     def columns(self) -> tuple[str, ...]:
@@ -145,4 +162,6 @@ class Dataset:
             rewards=joined("reward"),
             poses=joined("pose"),
             odometry=joined("odometry"),
+            times=joined("time"),
+            link=joined("link"),
         )

@@ -10,7 +10,7 @@ from colony import DatasetError
 from colony.control.controllers import RuleController
 from colony.control.rollout import run, run_env
 from colony.learning.recording import recording_metadata
-from colony.learning.dataset import Dataset, DatasetWriter, load_dataset, write_dataset
+from colony.learning.dataset import FORMAT_VERSION, Dataset, DatasetWriter, load_dataset, write_dataset
 
 GOLDEN = Path(__file__).parent / "golden" / "v1.cds"
 META = {"source": "sim", "num_sensors": 7, "num_actions": 2}
@@ -37,11 +37,11 @@ def test_a_version_1_recording_written_before_the_columns_loads_unchanged():
     assert data.columns == () and data.rewards is None and data.poses is None and data.odometry is None
 
 
-def test_every_recording_is_written_as_version_3_whose_order_is_checked(tmp_path):
+def test_every_recording_is_written_in_the_current_version_whose_order_is_checked(tmp_path):
     with DatasetWriter(tmp_path / "plain.cds", META) as writer:
         writer.append(np.zeros((2, 7)), np.zeros((2, 2)), [0, 1], 0)
     meta = load_dataset(tmp_path / "plain.cds").metadata
-    assert meta["format_version"] == 3 and meta["order_checked"] is True and meta["complete"] is True
+    assert meta["format_version"] == FORMAT_VERSION == 4 and meta["order_checked"] is True and meta["complete"] is True
 
 
 def test_a_version_2_recording_still_loads_and_says_it_has_no_order_check():
@@ -62,7 +62,7 @@ def test_a_simulated_run_records_each_steps_reward_and_pose(tmp_path):
     with DatasetWriter(path, recording_metadata(world, RuleController(), spec, seed=0)) as writer:
         trajectory = run(world, RuleController(), poses, 30, spec, writer=writer)
     data = load_dataset(path)
-    assert data.metadata["format_version"] == 3 and data.columns == ("reward", "pose")
+    assert data.metadata["format_version"] == FORMAT_VERSION and data.columns == ("reward", "pose")
     # Row (t, i) holds the pose robot i sensed at and the path its step travelled, to the bit.
     np.testing.assert_array_equal(data.poses.reshape(30, 5, 3), trajectory.poses[:-1])
     np.testing.assert_array_equal(data.rewards.reshape(30, 5), trajectory.travelled)
@@ -109,13 +109,26 @@ def test_concatenation_keeps_a_column_some_parts_lack_as_nan(tmp_path):
     np.testing.assert_array_equal(again.odometry, joined.odometry)
 
 
-def test_a_mock_robot_recording_keeps_odometry(tmp_path):
+def test_a_mock_robot_recording_keeps_odometry_host_time_and_the_links_view(tmp_path):
+    import time
+
+    from colony.learning.dataset_rows import LINK_FIELDS
     from tools.collect_from_robots import main
 
     out = tmp_path / "mock.cds"
+    before = time.time()
     assert main(["--mock", "can", "--steps", "40", "--out", str(out), "--quiet", "--robots", "1,2"]) == 0
+    after = time.time()
     data = load_dataset(out)
-    assert data.columns == ("odometry",) and data.odometry.shape == (len(data), 2)
+    assert data.columns == ("odometry", "time", "link") and data.odometry.shape == (len(data), 2)
+    # Host time: one per cycle, both robots' rows alike, 50 Hz apart on the schedule, within the run.
+    times = data.times.reshape(40, 2)
+    assert (times[:, 0] == times[:, 1]).all() and before < times[0, 0] and times[-1, 0] < after
+    np.testing.assert_allclose(np.diff(times[:, 0]).mean(), 1 / 50, rtol=0.2)
+    assert data.link.shape == (len(data), len(LINK_FIELDS))
+    status = data.link[:, LINK_FIELDS.index("status")].astype(int)
+    assert {data.metadata["link_statuses"][code] for code in status} == {"enabled"}
+    np.testing.assert_array_equal(data.link[::2, LINK_FIELDS.index("cycles")], np.arange(1, 41))
     travel = data.odometry[data.robot == 1]
     known = np.isfinite(travel).all(axis=1)
     assert known[-10:].all() and np.abs(np.diff(travel[known], axis=0)).sum() > 0  # the wheels turned
