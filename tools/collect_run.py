@@ -16,7 +16,7 @@ import numpy as np
 
 from colony.hardware.drive import DRIVEN, HALTED
 from colony.learning.dataset import DatasetWriter
-from colony.learning.recording import HostClock, link_rows
+from colony.logs.link_view import HostClock, link_rows
 from firmware_protocol.host.counters import REPORTED_HEALTH
 from firmware_protocol.host.link import RobotStatus
 from firmware_protocol.wire.vocabulary import HealthFlags

@@ -1,4 +1,4 @@
-"""``colony export``: a recording (``.cds``) as a Minari dataset or a tidy Parquet or CSV table."""
+"""``colony export``: a recording (``.cds``) as a Minari dataset, a tidy Parquet or CSV table, or an MCAP file."""
 
 from __future__ import annotations
 
@@ -11,14 +11,17 @@ from colony.commands.arguments import atomic_output, check_new_output
 
 __all__ = ["add_parser", "run"]
 
-FORMATS = ("minari", "parquet", "csv")
+FORMATS = ("minari", "parquet", "csv", "mcap")
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("export", help="write a recording as a Minari dataset or a Parquet or CSV table")
+    p = sub.add_parser("export", help="write a recording as a Minari dataset, a Parquet or CSV table, or MCAP")
     p.add_argument("recording", help="the .cds recording to export")
     p.add_argument("--to", required=True, choices=FORMATS,
-                   help="minari: one episode per robot; parquet, csv: one row per robot per step")
+                   help="minari: one episode per robot; parquet, csv: one row per robot per step; mcap: every "
+                        "robot's scans, pose, wheel speeds, the map and diagnostics for Foxglove and ROS 2 (docs/bridge.md)")
+    p.add_argument("--schema", choices=("foxglove", "ros2"), default=None,
+                   help="mcap: foxglove (Foxglove's schemas, protobuf; the default) or ros2 (ROS 2 message types, CDR)")
     p.add_argument("--out", default=None,
                    help="parquet, csv: the file to write (default: RECORDING with the format's suffix); "
                         "minari: the datasets folder (default: Minari's, MINARI_DATASETS_PATH or ~/.minari/datasets)")
@@ -44,6 +47,10 @@ def run(args: argparse.Namespace) -> int:
         return 0
     if args.dataset_id is not None:
         raise ConfigError("--dataset-id names a Minari dataset; it goes with --to minari")
+    if args.schema is not None and args.to != "mcap":
+        raise ConfigError("--schema chooses an MCAP file's message types; it goes with --to mcap")
+    if args.to == "mcap":
+        return _export_mcap(args, source)
     from colony.export.table import metadata_text, require_pyarrow, write_csv, write_parquet
 
     require_pyarrow()
@@ -59,6 +66,26 @@ def run(args: argparse.Namespace) -> int:
             temporary.write_text(metadata_text(dataset))
         written.append(str(sidecar))
     print(f"exported {len(dataset)} rows of {source} to {' and '.join(written)}")
+    return 0
+
+
+def _export_mcap(args: argparse.Namespace, source: Path) -> int:
+    from colony.export.mcap_file import timeline_note, write_mcap
+    from colony.logs.foxglove_messages import import_foxglove
+
+    schema = args.schema or "foxglove"
+    if schema == "foxglove":
+        import_foxglove()  # refused before any file is claimed
+    out = Path(args.out) if args.out is not None else source.with_suffix(".mcap")
+    check_new_output(out, force=args.force, inputs=(source,))
+    dataset = _loaded(source)
+    note = timeline_note(dataset)
+    if note is not None:
+        print(f"colony export: note: {note}", file=sys.stderr)
+    with atomic_output(out) as temporary:
+        messages = write_mcap(dataset, temporary, schema=schema)
+    print(f"exported {len(dataset)} rows of {source} to {out} ({messages} messages, {schema} schemas); "
+          "open it in Foxglove (docs/bridge.md)")
     return 0
 
 

@@ -5,7 +5,7 @@ world units; NaN where not valid), ``left``, ``right`` (wheel speeds, world unit
 then those the recording holds of ``reward`` (world units), ``x``, ``y``, ``heading`` (pose
 the readings were sensed at; world units, radians) and ``odometry_left_mm``,
 ``odometry_right_mm`` (wheel travel since the robot's boot), ``time`` (host clock, s since the Unix
-epoch) and ``link_status`` ... (the link's view: :data:`~colony.learning.dataset_rows.LINK_FIELDS`). Parquet keeps the recording's
+epoch) and ``link_status`` ... (the link's view: :data:`~colony.logs.link_view.LINK_FIELDS`). Parquet keeps the recording's
 metadata as JSON under the schema key ``colony``; CSV gets it beside it in ``OUT.json``.
 """
 
@@ -19,7 +19,7 @@ import numpy as np
 
 from colony.errors import MissingExtraError
 from colony.learning.dataset import Dataset
-from colony.learning.dataset_rows import LINK_FIELDS
+from colony.logs.link_view import LINK_FIELDS
 
 __all__ = ["metadata_text", "require_pyarrow", "tidy_columns", "write_csv", "write_parquet"]
 

@@ -12,16 +12,10 @@ from typing import Any
 import numpy as np
 
 from colony.errors import DatasetError
+from colony.logs.link_view import LINK_FIELDS
 
 __all__ = ["COLUMNS", "LINK_FIELDS", "Dataset", "row_dtype", "columns_of"]
 
-LINK_FIELDS = (
-    "status", "health", "cycles", "reports_missing", "late_reports", "dropped", "bus_errors", "deadline_misses",
-    "schedule_overruns", "watchdog_trips", "reboots", "rejoins", "faults", "speed_limited",
-)
-"""What the ``link`` column holds, in order: the robot's link status (its index in the metadata's
-``link_statuses``), the health flags of its latest heartbeat (``HealthFlags`` bits), then the link's
-counters (:class:`firmware_protocol.host.counters.LinkCounters`, ``dropped`` the total) after the cycle."""
 
 COLUMNS: dict[str, tuple[int, ...]] = {
     "reward": (), "pose": (3,), "odometry": (2,), "time": (), "link": (len(LINK_FIELDS),),

@@ -1,0 +1,192 @@
+"""A recording (``.cds``) as an MCAP file that Foxglove and ROS 2's tools open.
+
+:func:`recording_scene` and :func:`recording_steps` read a :class:`~colony.learning.dataset.Dataset`
+as :mod:`colony.logs` sees a run; :func:`write_mcap` writes it with Foxglove's schemas (protobuf,
+the default) or ROS 2's message types (CDR). The channels are in :mod:`colony.logs`. Timeline:
+a simulated recording's step k is at ``k * dt`` s from the epoch's start; a robot recording's
+rows carry the host's clock (format 4), and an older one's step k is placed at ``k / rate_hz``.
+The recording's metadata is in the file's ``colony`` metadata record (JSON under ``recording``).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Iterator
+from dataclasses import fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from colony.errors import ConfigError, DatasetError, MissingExtraError
+from colony.learning.dataset import Dataset
+from colony.logs.link_view import LINK_FIELDS
+from colony.logs.odometry import DeadReckoning
+from colony.logs.steps import Scene, StepRows
+from colony.sim.robot import RobotSpec
+from colony.sim.world import World
+
+__all__ = ["SCHEMAS", "recording_scene", "recording_steps", "timeline_note", "write_mcap"]
+
+SCHEMAS = ("foxglove", "ros2")
+"""``foxglove``: Foxglove's protobuf schemas (foxglove-sdk); ``ros2``: ROS 2 message types in CDR."""
+
+
+def _spec(metadata: dict[str, Any]) -> RobotSpec:
+    robot = metadata.get("robot")
+    if not isinstance(robot, dict):
+        return RobotSpec()
+    known = {f.name for f in fields(RobotSpec)}
+    try:
+        return RobotSpec(**{k: v for k, v in robot.items() if k in known})
+    except (TypeError, ValueError) as err:
+        raise DatasetError(f"the recording's robot parameters are not valid: {err}") from err
+
+
+def _hardware(dataset: Dataset) -> bool:
+    return dataset.metadata.get("source") == "hardware"
+
+
+def _cell_mm(dataset: Dataset) -> float:
+    value = dataset.metadata.get("cell_mm")
+    if not isinstance(value, (int, float)) or not value > 0:
+        raise DatasetError(f"a robot recording needs cell_mm (mm per world unit) in its metadata; got {value!r}")
+    return float(value)
+
+
+def recording_scene(dataset: Dataset) -> Scene:
+    """What holds for the whole recording: its robots (ids in order), sensors, map and unit."""
+    metadata = dict(dataset.metadata)
+    if len(dataset) == 0:
+        raise ConfigError("the recording has no rows: nothing to export")
+    if "parts" in metadata:
+        raise ConfigError("an MCAP export takes one recording, not several concatenated")
+    world = None
+    if isinstance(metadata.get("world_map"), str):
+        world = World.from_text(metadata["world_map"], cell_size=float(metadata.get("cell_size", 1.0)),
+                                name=str(metadata.get("world", "recorded")))
+    hardware = _hardware(dataset)
+    statuses = tuple(metadata.get("link_statuses", ())) if dataset.link is not None else ()
+    return Scene(
+        robot_ids=tuple(int(r) for r in np.unique(dataset.robot)),
+        spec=_spec(metadata), world=world,
+        metres_per_unit=_cell_mm(dataset) / 1000.0 if hardware else 1.0,
+        dead_reckoned=hardware, link_statuses=statuses,
+    )
+
+
+def timeline_note(dataset: Dataset) -> str | None:
+    """What the export says of a recording's timeline when it is not the host's clock or ``step * dt``."""
+    if _hardware(dataset) and dataset.times is None:
+        return (f"the recording (format version {dataset.metadata.get('format_version')}) has no host times: "
+                f"step k is placed at k / rate_hz ({dataset.metadata.get('rate_hz')} Hz) from the epoch's start")
+    return None
+
+
+def _times_s(dataset: Dataset, spec: RobotSpec) -> np.ndarray:
+    """(R,) each row's time, s since the epoch (see the module docstring)."""
+    if not _hardware(dataset):
+        return dataset.step * spec.dt
+    if dataset.times is not None:
+        return dataset.times
+    rate = dataset.metadata.get("rate_hz")
+    if not isinstance(rate, (int, float)) or not rate > 0:
+        raise DatasetError(f"a robot recording without host times needs rate_hz in its metadata; got {rate!r}")
+    return dataset.step / float(rate)
+
+
+def recording_steps(dataset: Dataset, scene: Scene) -> Iterator[StepRows]:
+    """The recording's steps in order, every robot of ``scene`` in each (NaN where a robot has no row)."""
+    times_s = _times_s(dataset, scene.spec)
+    order = np.lexsort((dataset.robot, dataset.step))
+    steps = dataset.step[order]
+    starts = np.flatnonzero(np.r_[True, steps[1:] != steps[:-1]])
+    column = {robot: i for i, robot in enumerate(scene.robot_ids)}
+    n = len(scene.robot_ids)
+    reckoning = None
+    if scene.dead_reckoned and dataset.odometry is not None:
+        cell_mm = scene.metres_per_unit * 1000.0
+        reckoning = DeadReckoning(n, wheel_base=scene.spec.wheel_base, mm_per_unit=cell_mm,
+                                  max_speed_mm_s=scene.spec.max_wheel_speed * cell_mm)
+    poses = dataset.poses if not scene.dead_reckoned else None
+    for rows in np.split(order, starts[1:]):
+        at = np.array([column[int(r)] for r in dataset.robot[rows]])
+
+        def spread(values: np.ndarray, width: int) -> np.ndarray:
+            out = np.full((n, width), np.nan, dtype=values.dtype if values.dtype.kind == "f" else np.float64)
+            out[at] = values[rows].reshape(len(rows), width)
+            return out
+
+        time_s = float(times_s[rows[0]])
+        step_poses = spread(poses, 3) if poses is not None else None
+        if reckoning is not None and dataset.odometry is not None:
+            step_poses = reckoning.update(spread(dataset.odometry, 2), time_s)
+        yield StepRows(
+            time_ns=int(round(time_s * 1e9)), step=int(dataset.step[rows[0]]),
+            ranges=spread(dataset.observations, dataset.observations.shape[1]),
+            speeds=spread(dataset.actions, dataset.actions.shape[1]), poses=step_poses,
+            link=spread(dataset.link, len(LINK_FIELDS)) if dataset.link is not None else None,
+        )
+
+
+def write_mcap(dataset: Dataset, path: str | os.PathLike[str], *, schema: str = "foxglove") -> int:
+    """Write ``dataset`` as an MCAP file at ``path`` (replacing it) in ``schema`` (:data:`SCHEMAS`);
+    returns the messages written.
+
+    Raises:
+        MissingExtraError: foxglove-sdk (``foxglove``) or mcap-ros2-support (``ros2``) is not installed.
+        ConfigError: an unknown schema, or nothing to export.
+    """
+    if schema not in SCHEMAS:
+        raise ConfigError(f"unknown MCAP schema {schema!r}; choose one of {', '.join(SCHEMAS)}")
+    scene = recording_scene(dataset)
+    steps = recording_steps(dataset, scene)
+    metadata = {"recording": json.dumps(dict(dataset.metadata), sort_keys=True)}
+    if schema == "foxglove":
+        return _write_foxglove(scene, steps, Path(path), metadata)
+    return _write_ros2(scene, steps, Path(path), metadata)
+
+
+def _write_foxglove(scene: Scene, steps: Iterator[StepRows], path: Path, metadata: dict[str, str]) -> int:
+    from colony.logs.foxglove_messages import FoxgloveChannels, import_foxglove
+
+    foxglove = import_foxglove()
+    context = foxglove.Context()
+    writer = foxglove.open_mcap(str(path), allow_overwrite=True, context=context)
+    count = 0
+    try:
+        channels = FoxgloveChannels(scene, context)
+        writer.write_metadata("colony", metadata)
+        for index, rows in enumerate(steps):
+            if index == 0 and scene.world is not None:
+                channels.log_map(rows.time_ns)
+                count += 1
+            count += channels.log(rows)
+    finally:
+        writer.close()
+    return count
+
+
+def _write_ros2(scene: Scene, steps: Iterator[StepRows], path: Path, metadata: dict[str, str]) -> int:
+    try:
+        from mcap_ros2.writer import Writer
+    except ImportError as err:
+        raise MissingExtraError(f"ROS 2 MCAP output needs mcap-ros2-support: pip install -e '.[logs]' from a colony "
+                                f"checkout ({err})") from err
+    from colony.logs.ros2_messages import MESSAGE_DEFINITIONS, ros2_map, ros2_messages
+
+    count = 0
+    with open(path, "wb") as handle:
+        writer = Writer(handle)
+        schemas = {name: writer.register_msgdef(name, text) for name, text in MESSAGE_DEFINITIONS.items()}
+        writer.add_metadata("colony", metadata)
+        for index, rows in enumerate(steps):
+            messages = list(ros2_messages(scene, rows))
+            if index == 0 and (grid := ros2_map(scene, rows.time_ns)) is not None:
+                messages.insert(0, grid)
+            for topic, kind, message in messages:
+                writer.write_message(topic, schemas[kind], message, log_time=rows.time_ns, publish_time=rows.time_ns)
+                count += 1
+        writer.finish()
+    return count
