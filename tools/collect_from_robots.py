@@ -12,6 +12,9 @@ Examples::
     # no hardware: the built-in mock colony (simulated physics) over virtual CAN or a pty
     python tools/collect_from_robots.py --mock can --steps 500 --out mock.cds
 
+    # watch it in Foxglove while it runs (ws://127.0.0.1:8765), and keep what was shown as MCAP
+    python tools/collect_from_robots.py --mock can --duration 60 --live --live-mcap mock.mcap
+
     # the robots' C firmware in the mock, and a drive-only run (no --out: nothing recorded)
     python tools/collect_from_robots.py --mock can --mock-firmware c --controller net.npz --duration 30
 
@@ -62,12 +65,14 @@ from typing import Any
 import numpy as np
 
 from colony.commands.arguments import load_controller
+from colony.commands.live_flags import open_live
 from colony.control.controllers import Controller
 from colony.errors import ColonyError, ConfigError
 from colony.hardware.calibration import Calibration
 from colony.hardware.drive import HALTED, Drive
 from colony.learning.dataset import DatasetWriter
 from colony.learning.recording import hardware_columns
+from colony.logs.live import RobotsLive, robots_scene
 from colony.sim.robot import RobotSpec
 from colony.sim.worldgen import make_world
 from colony.study.controllers import untrained
@@ -172,6 +177,10 @@ def collect(args: argparse.Namespace, signals: Signals) -> int:
     try:
         with contextlib.ExitStack() as stack:
             try:
+                view = open_live(args, robots_scene(robot_ids, spec, args.cell_mm), prog=PROG)
+                live = RobotsLive(view, cell_mm=args.cell_mm) if view is not None else None
+                if view is not None:
+                    stack.callback(view.close)
                 transport = _open_transport(args, robot_ids, plan, log, watchdog_s, stack)
                 stack.callback(transport.close)
                 link = Link(transport, link_config)
@@ -190,6 +199,8 @@ def collect(args: argparse.Namespace, signals: Signals) -> int:
                     drive = Drive.of(result, calibration, spec)  # docs/bridge.md: who is driven, with what
                     speeds = drive.act(controller, spec)
                     run.add(result, drive.readings, speeds, drive.valid, drive.driven, link.counters)
+                    if live is not None:
+                        live.log_cycle(result, drive.readings, speeds, link.counters)
                     halted = [robot for robot, status in zip(robot_ids, result.status) if status in HALTED]
                     if halted and args.reenable:
                         link.enable(halted)

@@ -12,6 +12,7 @@ from typing import Any
 
 from colony import validate
 from colony.commands.arguments import check_new_output, check_output_file, integer_at_least, positive_number
+from colony.commands.live_flags import add_live_flags
 from colony.errors import ConfigError
 from colony.files import Staged
 from colony.hardware.calibration import Calibration
@@ -166,6 +167,7 @@ def parser(prog: str, description: str) -> argparse.ArgumentParser:
                         help="the robots' command watchdog, s; with --mock, the mock robots get it "
                              f"(default {_DEFAULT_WATCHDOG_S:g}, the firmware's)")
     parser.add_argument("--quiet", action="store_true", help="no progress line (default: a line on a terminal)")
+    add_live_flags(parser, simulated=False)
     return parser
 
 

@@ -7,6 +7,7 @@ import argparse
 import numpy as np
 
 from colony.commands.arguments import add_episode_flags, add_threads_flag, integer_at_least, load_controller, new_output
+from colony.commands.live_flags import add_live_flags, live_speed, open_live
 
 __all__ = ["add_parser", "run", "MAX_STEPS"]
 
@@ -24,6 +25,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", required=True, help="dataset file to write (.cds); required")
     p.add_argument("--force", action="store_true", help="replace an existing --out (default: refuse it)")
     add_threads_flag(p)
+    add_live_flags(p, simulated=True)
     p.set_defaults(run=run)
 
 
@@ -32,6 +34,7 @@ def run(args: argparse.Namespace) -> int:
     from colony.memory import check_memory
     from colony.learning.recording import recording_metadata
     from colony.learning.dataset import DatasetWriter, row_dtype
+    from colony.logs.live import LiveRecorder, SimulatorLive, simulator_scene
     from colony.sim.worldgen import resolve_world
     from colony.sim.robot import RobotSpec
     from colony.sim.swarm import random_poses, robot_memory
@@ -49,7 +52,13 @@ def run(args: argparse.Namespace) -> int:
         meta = recording_metadata(world, controller, spec, seed=args.seed)
         # Staged: the rows go to <out>.part, renamed to --out when the run ends (Ctrl-C included);
         # a run that fails or is killed leaves --out as it was and its rows in the .part file.
-        with DatasetWriter(args.out, meta, staged=True) as writer:
-            run_swarm(world, controller, poses, args.steps, spec, writer=writer)
+        view = open_live(args, simulator_scene(world, args.robots, spec), prog="colony record")
+        try:
+            with DatasetWriter(args.out, meta, staged=True) as writer:
+                recorder = writer if view is None else LiveRecorder(SimulatorLive(view, speed=live_speed(args)), writer)
+                run_swarm(world, controller, poses, args.steps, spec, writer=recorder)
+        finally:
+            if view is not None:
+                view.close()
     print(f"recorded {writer.rows} rows ({args.robots} robots x {args.steps} steps) to {args.out}")
     return 0

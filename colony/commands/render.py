@@ -11,6 +11,7 @@ from numpy.typing import NDArray
 from colony.commands.arguments import (
     add_episode_flags, add_threads_flag, atomic_output, count, load_controller, natural, new_output, output_dir,
 )
+from colony.commands.live_flags import add_live_flags, live_speed, open_live
 from colony.errors import ConfigError
 
 __all__ = ["add_parser", "run"]
@@ -25,10 +26,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", default="renders", help="output folder, created if missing (default: renders)")
     p.add_argument("--force", action="store_true", help="replace existing pictures in --out (default: refuse them)")
     add_threads_flag(p)
+    add_live_flags(p, simulated=True)
     p.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    from colony.logs.live import SimulatorLive, simulator_scene
     from colony.memory import check_memory
     from colony.sim import render
     from colony.sim.env import parallel_env
@@ -52,6 +55,11 @@ def run(args: argparse.Namespace) -> int:
         png_path = claims.enter_context(new_output(out / f"{name}.png", force=args.force, inputs=inputs))
         gif_path = claims.enter_context(new_output(out / f"{name}.gif", force=args.force, inputs=inputs)) \
             if args.gif else None
+        view = open_live(args, simulator_scene(world, args.robots, env.robot), prog="colony render")
+        live = None
+        if view is not None:
+            claims.callback(view.close)
+            live = SimulatorLive(view, speed=live_speed(args))
 
         def frame() -> NDArray[np.uint8]:
             image = env.render()
@@ -61,7 +69,10 @@ def run(args: argparse.Namespace) -> int:
 
         frames = [frame()]
         for step in range(1, args.steps + 1):
-            actions = controller.act(np.stack([observations[a] for a in env.agents]))
+            readings = np.stack([observations[a] for a in env.agents])
+            actions = controller.act(readings)
+            if live is not None:  # the readings, the speeds chosen from them, the poses they were sensed at
+                live.log_step(step - 1, readings, actions, env.swarm.poses)
             observations, *_ = env.step(dict(zip(env.agents, actions)))
             if step % max(1, args.every) == 0 or step == args.steps:
                 frames.append(frame())

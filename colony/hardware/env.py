@@ -24,6 +24,10 @@ Infos                     ``"fresh"``: the reading is from this cycle; ``"status
                           id, build id, protocol version, latch reason, its counters)
 ========================  ===========================================================
 
+``live=True`` streams every cycle to Foxglove (a WebSocket server on ``ws://127.0.0.1:8765``;
+pass a :class:`colony.logs.live.LiveView` for another address, a free port or an MCAP file
+alongside): the channels of ``colony export --to mcap``, poses dead-reckoned from odometry.
+
 A robot whose reading is missing or stale keeps its last fresh reading, flagged with
 ``fresh=False``; it is never zero-filled, and it is told to stand still until it reports
 again (no robot is driven blind). ``reset`` waits a few cycles for every robot's first
@@ -48,6 +52,7 @@ from colony import validate
 from colony.errors import ConfigError
 from colony.hardware.calibration import Calibration
 from colony.hardware.drive import Drive
+from colony.logs.live import LiveView, RobotsLive, robots_scene
 from colony.sim.robot import RobotSpec
 from firmware_protocol.host.link import Link, RobotStatus
 from firmware_protocol import HealthFlags, SensorStatus
@@ -72,6 +77,7 @@ class HardwareEnv(ParallelEnv):
         max_cycles: int = 1000,
         robot: RobotSpec | None = None,
         calibration: Calibration | None = None,
+        live: bool | LiveView = False,
     ) -> None:
         max_cycles = validate.integer(max_cycles, "max_cycles", low=1)
         self.link = link
@@ -94,6 +100,19 @@ class HardwareEnv(ParallelEnv):
         self._cycle = 0
         self._last_start: float | None = None
         self._drive: Drive | None = None  # the last cycle's policy: who the next command drives
+        self._live = self._live_view(live)
+        self.live_view: LiveView | None = self._live.view if self._live is not None else None
+        """The live view (``live=``), or None: its ``url`` is what to open in Foxglove."""
+
+    def _live_view(self, live: bool | LiveView) -> RobotsLive | None:
+        """``live=True``: a Foxglove WebSocket server on localhost's default port; a LiveView: that one."""
+        if live is False:
+            return None
+        if live is True:
+            live = LiveView(robots_scene(self.robot_ids, self.robot, self.calibration.cell_mm))
+        elif not isinstance(live, LiveView):
+            raise ConfigError(f"live must be True, False or a colony.logs.live.LiveView; got {live!r}")
+        return RobotsLive(live, cell_mm=self.calibration.cell_mm)
 
     def observation_space(self, agent: str) -> gymnasium.spaces.Box:
         """Range readings of one robot, world units; the same object every call."""
@@ -123,16 +142,19 @@ class HardwareEnv(ParallelEnv):
         # let infos say which have not: their observations are NaN until they do).
         for _ in range(_RESET_CYCLES):
             result = self.link.cycle(np.zeros((len(self.robot_ids), 2)))
-            self._absorb(result)
+            self._absorb(result, np.zeros((len(self.robot_ids), 2)))
             if np.isfinite(self._last).all():
                 break
         return dict(zip(self.agents, self._last.copy())), self._infos(result)
 
-    def _absorb(self, result: Any) -> np.ndarray:
-        """Take in a cycle's readings and odometry; returns (R,) odometry path since last cycle."""
+    def _absorb(self, result: Any, speeds: np.ndarray) -> np.ndarray:
+        """Take in a cycle's readings and odometry (and show them live, with the ``speeds`` sent in it,
+        world units per second); returns (R,) odometry path since last cycle."""
         self._drive = Drive.of(result, self.calibration, self.robot)
         fresh = self._drive.fresh
         ranges = self.calibration.ranges_from_mm(result.ranges_mm, self.robot)
+        if self._live is not None:
+            self._live.log_cycle(result, np.where(fresh[:, None], ranges, np.nan), speeds, self.link.counters)
         self._last[fresh] = ranges[fresh]
         self._age = np.where(fresh, 0, self._age + 1)
         travel = np.asarray(result.travel_mm, dtype=np.float64)
@@ -183,7 +205,7 @@ class HardwareEnv(ParallelEnv):
         # docs/bridge.md: a robot without a fresh reading it was driven on is told to stand still.
         speeds = self._drive.speeds(array, self.robot) if self._drive is not None else np.zeros_like(array)
         result = self.link.cycle(self.calibration.speeds_to_mm_s(speeds))
-        reward = self._absorb(result)
+        reward = self._absorb(result, speeds)
         self._cycle += 1
         agents = self.agents
         observations = dict(zip(agents, self._last.copy()))
@@ -198,7 +220,7 @@ class HardwareEnv(ParallelEnv):
             # so the last step's reward and observation are of the world at rest.
             for _ in range(_RESET_CYCLES):
                 result = self.link.cycle(np.zeros((len(self.robot_ids), 2)))
-                reward = reward + self._absorb(result)
+                reward = reward + self._absorb(result, np.zeros((len(self.robot_ids), 2)))
                 if np.asarray(result.fresh, dtype=bool).all():
                     break
             observations = dict(zip(agents, self._last.copy()))
@@ -213,8 +235,12 @@ class HardwareEnv(ParallelEnv):
         return None
 
     def close(self) -> None:
-        """Stop every robot and close the link (safe to call twice)."""
-        self.link.stop()
+        """Stop every robot and close the link, then the live view (safe to call twice)."""
+        try:
+            self.link.stop()
+        finally:
+            if self._live is not None:
+                self._live.view.close()
 
 
 def hardware_env(link: Link, **kwargs: Any) -> HardwareEnv:

@@ -1,0 +1,187 @@
+"""colony export --to mcap: a simulated, a mock-robot and an older robot recording, in both schemas,
+read back message for message and compared with the recording value for value."""
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("foxglove")
+pytest.importorskip("mcap_ros2")
+
+from colony import load_dataset  # noqa: E402
+from colony.cli import main as colony_main  # noqa: E402
+from colony.logs.link_view import LINK_FIELDS  # noqa: E402
+from colony.logs.odometry import DeadReckoning  # noqa: E402
+from colony.sim.robot import RobotSpec  # noqa: E402
+from colony.sim.world import World  # noqa: E402
+
+from mcap_read import read_mcap  # noqa: E402
+
+OLD = Path(__file__).parent / "golden" / "robots_v3.cds"  # written by b386678's collection tool (format 3)
+SCHEMAS = {
+    "foxglove": {"scan": "foxglove.LaserScan", "pose": "foxglove.PoseInFrame", "wheels": "foxglove.JointStates",
+                 "tf": "foxglove.FrameTransforms", "map": "foxglove.Grid", "diagnostics": "colony.DiagnosticArray"},
+    "ros2": {"scan": "sensor_msgs/msg/LaserScan", "pose": "geometry_msgs/msg/PoseStamped",
+             "wheels": "sensor_msgs/msg/JointState", "tf": "tf2_msgs/msg/TFMessage",
+             "map": "nav_msgs/msg/OccupancyGrid", "diagnostics": "diagnostic_msgs/msg/DiagnosticArray"},
+}
+
+
+@pytest.fixture(scope="module")
+def simulated(tmp_path_factory):
+    out = tmp_path_factory.mktemp("sim") / "sim.cds"
+    assert colony_main(["record", "--robots", "3", "--steps", "6", "--size", "12", "--seed", "4", "--out", str(out)]) == 0
+    return out
+
+
+@pytest.fixture(scope="module")
+def mock_robots(tmp_path_factory):
+    from tools.collect_from_robots import main
+
+    out = tmp_path_factory.mktemp("robots") / "robots.cds"
+    assert main(["--mock", "can", "--steps", "25", "--robots", "1,2", "--out", str(out), "--quiet"]) == 0
+    return out
+
+
+def _export(recording, schema, tmp_path, capsys):
+    out = tmp_path / f"{recording.stem}-{schema}.mcap"
+    assert colony_main(["export", str(recording), "--to", "mcap", "--schema", schema, "--out", str(out)]) == 0
+    assert f"to {out}" in capsys.readouterr().out
+    return read_mcap(out)
+
+
+def _by_robot(data):
+    """{robot: row indices in step order}, the steps in order."""
+    order = np.lexsort((data.robot, data.step))
+    return {int(r): order[data.robot[order] == r] for r in np.unique(data.robot)}, np.unique(data.step)
+
+
+def _check_common(data, messages, schemas, names, scale, times_ns, poses, pose_topic, pose_frame):
+    """Scans, wheel speeds, poses and transforms: one message per robot per step, value for value."""
+    rows, steps = _by_robot(data)
+    first, last = np.float32(np.deg2rad(-45)), np.float32(np.deg2rad(45))
+    for robot, mine in rows.items():
+        scans = messages[f"/robot_{robot}/scan"]
+        assert schemas[f"/robot_{robot}/scan"] == names["scan"] and len(scans) == len(steps) == len(mine)
+        for (log_time, scan), row in zip(scans, mine):
+            assert log_time == scan["stamp"] == times_ns[row]
+            assert scan["frame"] == f"robot_{robot}/base_link"
+            # REP 103: counter-clockwise from the right-most ray, 7 rays 15 degrees apart.
+            assert np.float32(scan["first"]) == first and np.float32(scan["last"]) == last
+            if "increment" in scan:
+                assert np.float32(scan["increment"]) == np.float32(np.deg2rad(15))
+            expected = (data.observations[row].astype(np.float64) * scale).astype(np.float32)
+            np.testing.assert_array_equal(np.asarray(scan["ranges"], dtype=np.float32), expected)
+        wheels = messages[f"/robot_{robot}/wheel_speeds"]
+        assert schemas[f"/robot_{robot}/wheel_speeds"] == names["wheels"] and len(wheels) == len(mine)
+        for (log_time, message), row in zip(wheels, mine):
+            assert log_time == message["stamp"] == times_ns[row] and message["names"] == ["left_wheel", "right_wheel"]
+            np.testing.assert_array_equal(message["velocity"], data.actions[row].astype(np.float64) * scale)
+        pose_messages = messages[pose_topic(robot)]
+        assert schemas[pose_topic(robot)] == names["pose"] and len(pose_messages) == len(mine)
+        for k, ((log_time, pose), row) in enumerate(zip(pose_messages, mine)):
+            assert log_time == pose["stamp"] == times_ns[row] and pose["frame"] == pose_frame(robot)
+            x, y, heading = poses[robot][k]
+            np.testing.assert_allclose([pose["x"], pose["y"], pose["z"]], [x * scale, y * scale, 0.0], rtol=0, atol=1e-12)
+            assert math.isclose(math.remainder(pose["heading"] - heading, 2 * math.pi), 0.0, abs_tol=1e-9)
+    transforms = messages["/tf"]
+    assert schemas["/tf"] == names["tf"] and len(transforms) == len(steps)
+    for k, (log_time, message) in enumerate(transforms):
+        assert [(parent, child) for _, parent, child, *_ in message["transforms"]] == [
+            (pose_frame(r), f"robot_{r}/base_link") for r in rows]
+        for (stamp, _, _, x, y, heading), robot in zip(message["transforms"], rows):
+            assert stamp == log_time == times_ns[rows[robot][k]]
+            np.testing.assert_allclose([x, y], np.asarray(poses[robot][k][:2]) * scale, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("schema", ["foxglove", "ros2"])
+def test_a_simulated_recording_reads_back_message_for_message(simulated, schema, tmp_path, capsys):
+    data = load_dataset(simulated)
+    messages, schemas, metadata = _export(simulated, schema, tmp_path, capsys)
+    names = SCHEMAS[schema]
+    times_ns = np.round(data.step * RobotSpec().dt * 1e9).astype(np.int64)  # the timeline: step x dt
+    rows, steps = _by_robot(data)
+    poses = {robot: data.poses[mine] for robot, mine in rows.items()}  # true poses, on the map
+    _check_common(data, messages, schemas, names, 1.0, times_ns, poses,
+                  pose_topic=lambda r: f"/robot_{r}/pose", pose_frame=lambda r: "map")
+    world = World.from_text(data.metadata["world_map"], cell_size=data.metadata["cell_size"])
+    (log_time, grid), = messages["/map"]
+    assert schemas["/map"] == names["map"] and log_time == grid["stamp"] == 0 and grid["frame"] == "map"
+    assert (grid["width"], grid["height"], grid["cell"]) == (world.cols, world.rows, world.cell_size)
+    # Row 0 is the bottom row of the world, as both Grid and OccupancyGrid read it.
+    np.testing.assert_array_equal(np.frombuffer(grid["data"], np.uint8).reshape(world.rows, world.cols),
+                                  np.where(world.solid, 100, 0))
+    assert "/diagnostics" not in messages  # no link in a simulation
+    assert set(messages) == {"/map", "/tf"} | {f"/robot_{r}/{c}" for r in range(3) for c in ("scan", "pose", "wheel_speeds")}
+    assert json.loads(metadata["colony"]["recording"])["world_map"] == data.metadata["world_map"]
+
+
+def _dead_reckoned(data):
+    rows, _ = _by_robot(data)
+    spec, cell_mm = RobotSpec(), float(data.metadata["cell_mm"])
+    reckoning = DeadReckoning(len(rows), wheel_base=spec.wheel_base, mm_per_unit=cell_mm,
+                              max_speed_mm_s=spec.max_wheel_speed * cell_mm)
+    times = data.times if data.times is not None else data.step / data.metadata["rate_hz"]
+    ids = list(rows)
+    steps = np.stack([rows[r] for r in ids], axis=1)  # (T, R) row indices
+    out = np.stack([reckoning.update(data.odometry[k], float(times[k[0]])) for k in steps])
+    return {robot: out[:, i] for i, robot in enumerate(ids)}
+
+
+@pytest.mark.parametrize("schema", ["foxglove", "ros2"])
+def test_a_mock_robot_recording_reads_back_with_dead_reckoned_poses_and_diagnostics(mock_robots, schema, tmp_path,
+                                                                                    capsys):
+    data = load_dataset(mock_robots)
+    messages, schemas, _ = _export(mock_robots, schema, tmp_path, capsys)
+    names = SCHEMAS[schema]
+    times_ns = np.round(data.times * 1e9).astype(np.int64)  # the host's clock
+    poses = _dead_reckoned(data)
+    assert any(np.abs(p[-1, :2]).max() > 0.1 for p in poses.values())  # the robots drove
+    _check_common(data, messages, schemas, names, data.metadata["cell_mm"] / 1000, times_ns, poses,
+                  pose_topic=lambda r: f"/robot_{r}/pose_dead_reckoned", pose_frame=lambda r: f"robot_{r}/odom")
+    assert "/map" not in messages  # the recording holds no map
+    rows, steps = _by_robot(data)
+    diagnostics = messages["/diagnostics"]
+    assert schemas["/diagnostics"] == names["diagnostics"] and len(diagnostics) == len(steps)
+    statuses = data.metadata["link_statuses"]
+    for k, (log_time, message) in enumerate(diagnostics):
+        assert [s[1] for s in message["status"]] == [f"robot_{r}" for r in rows]
+        for (level, _, text, hardware_id, values), robot in zip(message["status"], rows):
+            link = data.link[rows[robot][k]]
+            assert log_time == message["stamp"] == times_ns[rows[robot][k]] and hardware_id == str(robot)
+            assert values["status"] == text == statuses[int(link[0])] == "enabled" and level == 0
+            assert values["health"] == "ok"
+            assert {name: values[name] for name in LINK_FIELDS[2:]} == {
+                name: str(int(v)) for name, v in zip(LINK_FIELDS[2:], link[2:])}
+            assert values["cycles"] == str(k + 1)
+
+
+@pytest.mark.parametrize("schema", ["foxglove", "ros2"])
+def test_a_robot_recording_of_format_3_exports_on_a_timeline_of_its_rate(schema, tmp_path, capsys):
+    data = load_dataset(OLD)
+    assert data.metadata["format_version"] == 3 and data.times is None and data.link is None
+    out = tmp_path / "old.mcap"
+    assert colony_main(["export", str(OLD), "--to", "mcap", "--schema", schema, "--out", str(out)]) == 0
+    assert "no host times: step k is placed at k / rate_hz (50.0 Hz)" in capsys.readouterr().err
+    messages, schemas, _ = read_mcap(out)
+    times_ns = np.round(data.step / 50.0 * 1e9).astype(np.int64)
+    _check_common(data, messages, schemas, SCHEMAS[schema], data.metadata["cell_mm"] / 1000, times_ns,
+                  _dead_reckoned(data), pose_topic=lambda r: f"/robot_{r}/pose_dead_reckoned",
+                  pose_frame=lambda r: f"robot_{r}/odom")
+    assert "/diagnostics" not in messages  # an older recording has no link column
+
+
+def test_the_export_refuses_a_schema_without_mcap_and_an_existing_output(simulated, tmp_path, capsys):
+    assert colony_main(["export", str(simulated), "--to", "parquet", "--schema", "ros2",
+                        "--out", str(tmp_path / "x.parquet")]) == 2
+    assert "--schema chooses an MCAP file's message types; it goes with --to mcap" in capsys.readouterr().err
+    assert not (tmp_path / "x.parquet").exists()
+    out = tmp_path / "taken.mcap"
+    out.write_bytes(b"mine")
+    assert colony_main(["export", str(simulated), "--to", "mcap", "--out", str(out)]) == 2
+    assert "exists; give --force" in capsys.readouterr().err and out.read_bytes() == b"mine"
+    assert colony_main(["export", str(simulated), "--to", "mcap", "--out", str(out), "--force"]) == 0
+    assert out.read_bytes()[:8] == b"\x89MCAP0\r\n"
