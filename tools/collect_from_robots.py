@@ -178,7 +178,7 @@ def collect(args: argparse.Namespace, signals: Signals) -> int:
         with contextlib.ExitStack() as stack:
             try:
                 view = open_live(args, robots_scene(robot_ids, spec, args.cell_mm), prog=PROG)
-                live = RobotsLive(view, cell_mm=args.cell_mm) if view is not None else None
+                live = RobotsLive(view, cell_mm=args.cell_mm, clock=run.clock) if view is not None else None
                 if view is not None:
                     stack.callback(view.close)
                 transport = _open_transport(args, robot_ids, plan, log, watchdog_s, stack)

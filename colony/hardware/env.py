@@ -100,8 +100,8 @@ class HardwareEnv(ParallelEnv):
         self._cycle = 0
         self._last_start: float | None = None
         self._drive: Drive | None = None  # the last cycle's policy: who the next command drives
-        self._live = self._live_view(live)
-        self.live_view: LiveView | None = self._live.view if self._live is not None else None
+        self._stream = self._live_view(live)
+        self.live_view: LiveView | None = self._stream.view if self._stream is not None else None
         """The live view (``live=``), or None: its ``url`` is what to open in Foxglove."""
 
     def _live_view(self, live: bool | LiveView) -> RobotsLive | None:
@@ -153,8 +153,8 @@ class HardwareEnv(ParallelEnv):
         self._drive = Drive.of(result, self.calibration, self.robot)
         fresh = self._drive.fresh
         ranges = self.calibration.ranges_from_mm(result.ranges_mm, self.robot)
-        if self._live is not None:
-            self._live.log_cycle(result, np.where(fresh[:, None], ranges, np.nan), speeds, self.link.counters)
+        if self._stream is not None:
+            self._stream.log_cycle(result, np.where(fresh[:, None], ranges, np.nan), speeds, self.link.counters)
         self._last[fresh] = ranges[fresh]
         self._age = np.where(fresh, 0, self._age + 1)
         travel = np.asarray(result.travel_mm, dtype=np.float64)
@@ -239,8 +239,8 @@ class HardwareEnv(ParallelEnv):
         try:
             self.link.stop()
         finally:
-            if self._live is not None:
-                self._live.view.close()
+            if self._stream is not None:
+                self._stream.view.close()
 
 
 def hardware_env(link: Link, **kwargs: Any) -> HardwareEnv:

@@ -177,13 +177,14 @@ class LiveRecorder:
 
 
 class RobotsLive:
-    """A link's cycles for a :class:`LiveView`: host time, readings, the wheel speeds chosen, poses
-    dead-reckoned from odometry and the link's view."""
+    """A link's cycles for a :class:`LiveView`: host time (``clock``), readings, the wheel speeds chosen,
+    poses dead-reckoned from odometry and the link's view."""
 
-    def __init__(self, view: LiveView, *, cell_mm: float) -> None:
+    def __init__(self, view: LiveView, *, cell_mm: float, clock: HostClock | None = None) -> None:
         spec = view.scene.spec
         self.view = view
-        self._clock = HostClock()
+        self._clock = clock if clock is not None else HostClock()
+        """The host clock; the one a recording of the same run uses, so their times agree to the bit."""
         self._reckoning = DeadReckoning(len(view.scene.robot_ids), wheel_base=spec.wheel_base, mm_per_unit=cell_mm,
                                         max_speed_mm_s=spec.max_wheel_speed * cell_mm)
         self._step = 0

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import base64
+import contextlib
 import json
 import struct
 import time
@@ -21,9 +22,12 @@ class FoxgloveClient:
 
     def __init__(self, url: str, *, timeout_s: float = 30.0) -> None:
         self.timeout_s = timeout_s
-        self.socket = connect(url, subprotocols=[SUBPROTOCOL], open_timeout=timeout_s, max_size=None)
+        self._stack = contextlib.ExitStack()
+        self.socket = self._stack.enter_context(connect(url, subprotocols=[SUBPROTOCOL], open_timeout=timeout_s,
+                                                        max_size=None))
         self.channels: dict[str, dict[str, Any]] = {}
         self._subscriptions: dict[int, dict[str, Any]] = {}
+        self._waiting: dict[str, list[tuple[int, Any]]] = {}
 
     def wait_for_channels(self, topics: set[str]) -> dict[str, dict[str, Any]]:
         """Read control messages until every topic in ``topics`` is advertised (bounded by the timeout)."""
@@ -44,13 +48,14 @@ class FoxgloveClient:
     def next_message(self, topic: str) -> tuple[int, Any]:
         """(log time ns, decoded message) of the next message on ``topic`` (bounded by the timeout)."""
         deadline = time.monotonic() + self.timeout_s
-        while True:
+        while not self._waiting.get(topic):
             remaining = deadline - time.monotonic()
             if remaining <= 0:
                 raise TimeoutError(f"no message on {topic} within {self.timeout_s} s")
             found = self._take(self.socket.recv(timeout=remaining))
-            if found is not None and found[0]["topic"] == topic:
-                return found[1], decode(found[0], found[2])
+            if found is not None:  # kept for whoever asks for its topic
+                self._waiting.setdefault(found[0]["topic"], []).append((found[1], decode(found[0], found[2])))
+        return self._waiting[topic].pop(0)
 
     def _take(self, frame: str | bytes) -> tuple[dict[str, Any], int, bytes] | None:
         if isinstance(frame, str):
@@ -65,7 +70,7 @@ class FoxgloveClient:
         return self._subscriptions[sid], log_time, frame[13:]
 
     def close(self) -> None:
-        self.socket.close()
+        self._stack.close()
 
 
 def decode(channel: dict[str, Any], payload: bytes) -> Any:

@@ -1,0 +1,151 @@
+"""The live view: a WebSocket client subscribes (Foxglove WebSocket protocol) and decodes what a
+simulated run, mock robots through the collection tool and hardware_env(live=...) stream."""
+
+import threading
+import time
+
+import numpy as np
+import pytest
+
+pytest.importorskip("foxglove")
+pytest.importorskip("websockets")
+
+from colony import load_dataset  # noqa: E402
+from colony.cli import main as colony_main  # noqa: E402
+
+from foxglove_client import FoxgloveClient  # noqa: E402
+from mcap_read import read_mcap  # noqa: E402
+
+BOUND_S = 60.0
+"""How long any event may take on a loaded machine before the test fails."""
+
+
+class Background:
+    """A command's main(argv) on a thread; its printed live-view URL found in pytest's captured stdout."""
+
+    def __init__(self, main, argv, capsys):
+        self.capsys = capsys
+        self.printed = ""
+        self.status = None
+        self.error = None
+        self.thread = threading.Thread(target=self._run, args=(main, argv), daemon=True)
+        self.thread.start()
+
+    def _run(self, main, argv):
+        try:
+            self.status = main(argv)
+        except BaseException as err:  # handed to the test, which fails with it
+            self.error = err
+
+    def url(self):
+        deadline = time.monotonic() + BOUND_S
+        while time.monotonic() < deadline:
+            self.printed += self.capsys.readouterr().out
+            for word in self.printed.split():
+                if word.startswith("ws://"):
+                    return word.rstrip(":")
+            if self.error is not None or not self.thread.is_alive():
+                raise AssertionError(f"the command ended before its live view started: {self.error!r} {self.printed!r}")
+            time.sleep(0.01)  # polling the captured output, not waiting for the event itself
+        raise AssertionError(f"no live view URL printed within {BOUND_S} s: {self.printed!r}")
+
+    def join(self):
+        self.thread.join(BOUND_S)
+        assert not self.thread.is_alive(), f"the command did not end within {BOUND_S} s"
+        if self.error is not None:
+            raise self.error
+        return self.status
+
+
+def _subscribed(url, topics):
+    client = FoxgloveClient(url, timeout_s=BOUND_S)
+    client.wait_for_channels(set(topics))
+    for topic in topics:
+        client.subscribe(topic)
+    return client
+
+
+def test_a_live_simulated_run_is_received_and_decoded_and_matches_its_recording(tmp_path, capsys):
+    out, alongside = tmp_path / "run.cds", tmp_path / "live.mcap"
+    run = Background(colony_main, ["record", "--robots", "2", "--steps", "30", "--size", "12", "--out", str(out),
+                                   "--live", "--live-port", "0", "--live-wait", str(BOUND_S), "--live-speed", "5",
+                                   "--live-mcap", str(alongside)], capsys)
+    client = _subscribed(run.url(), ["/robot_1/scan", "/map"])
+    log_time, scan = client.next_message("/robot_1/scan")
+    _, grid = client.next_message("/map")
+    client.close()
+    assert run.join() == 0
+    data = load_dataset(out)
+    step = round(log_time / 1e9 / 0.1)  # the timeline is step x dt
+    row = np.flatnonzero((data.robot == 1) & (data.step == step))[0]
+    assert scan.frame_id == "robot_1/base_link" and np.isclose(scan.start_angle, -np.pi / 4)
+    np.testing.assert_array_equal(np.asarray(scan.ranges, np.float32), data.observations[row])
+    assert grid.column_count == 12 and len(grid.data) == 144
+    # What was streamed is in the MCAP file alongside: every step of both robots, the map once.
+    messages, _, _ = read_mcap(alongside)
+    assert len(messages["/robot_1/scan"]) == len(messages["/robot_0/scan"]) == 30
+    assert [t for t, _ in messages["/robot_1/scan"]].count(log_time) == 1
+    assert len(messages["/map"]) >= 1
+
+
+def test_live_mock_robots_are_received_and_decoded_with_their_diagnostics(tmp_path, capsys):
+    from tools.collect_from_robots import main
+
+    out = tmp_path / "robots.cds"
+    run = Background(main, ["--mock", "can", "--steps", "50", "--robots", "1,2", "--out", str(out), "--quiet",
+                            "--live", "--live-port", "0", "--live-wait", str(BOUND_S)], capsys)
+    client = _subscribed(run.url(), ["/robot_2/scan", "/diagnostics"])
+    log_time, scan = client.next_message("/robot_2/scan")
+    _, diagnostics = client.next_message("/diagnostics")
+    client.close()
+    assert run.join() == 0
+    data = load_dataset(out)
+    row = np.flatnonzero((data.robot == 2) & (np.round(data.times * 1e9).astype(np.int64) == log_time))[0]
+    expected = (data.observations[row].astype(np.float64) * data.metadata["cell_mm"] / 1000).astype(np.float32)
+    np.testing.assert_array_equal(np.asarray(scan.ranges, np.float32), expected)
+    assert [s["name"] for s in diagnostics["status"]] == ["robot_1", "robot_2"]
+    assert {s["message"] for s in diagnostics["status"]} == {"enabled"}
+
+
+def test_hardware_env_live_streams_scans_and_a_dead_reckoned_pose_that_follows_the_robot():
+    from colony.hardware.env import hardware_env
+    from colony.hardware.mock import serve, simulated_colony
+    from colony.logs.live import LiveView, robots_scene
+    from colony.sim.robot import RobotSpec
+    from firmware_protocol.host.link import Link, LinkConfig
+
+    mock = simulated_colony("empty", robot_ids=(1, 2), seed=5, watchdog_s=2.0)
+    link = Link(serve(mock, "can"), LinkConfig(robot_ids=(1, 2), hello_timeout_s=5.0))
+    view = LiveView(robots_scene((1, 2), RobotSpec(), 100.0), port=0)
+    env = hardware_env(link, max_cycles=40, live=view)
+    try:
+        assert env.live_view is view
+        client = _subscribed(view.url, ["/robot_1/scan", "/robot_1/pose_dead_reckoned"])
+        assert view.wait_for_client(BOUND_S)
+        start = mock.physics.poses()[0].copy()
+        env.reset()
+        _, scan = client.next_message("/robot_1/scan")
+        assert scan.frame_id == "robot_1/base_link" and len(scan.ranges) == 7
+        done = False
+        while not done:  # a left curve, then truncation's stand-still cycles
+            *_, truncations, _ = env.step({"robot_0": np.array([0.8, 1.2], np.float32),
+                                           "robot_1": np.zeros(2, np.float32)})
+            done = all(truncations.values())
+        end = mock.physics.poses()[0]
+        # Every cycle's pose was streamed (reset's, 40 steps, the stand-still ones): the last is at rest.
+        poses = [client.next_message("/robot_1/pose_dead_reckoned")[1] for _ in range(link.counters.cycles)]
+        pose = poses[-1]
+        client.close()
+    finally:
+        env.close()
+        mock.stop()
+    assert pose is not None and pose.frame_id == "robot_1/odom"
+    # The odom frame is where the robot stood at its first reading: placed there, the dead-reckoned
+    # pose lands where the simulated robot is (cells; the scene's metres are tenths of a cell here).
+    x, y = pose.pose.position.x / 0.1, pose.pose.position.y / 0.1
+    heading = 2 * np.arctan2(pose.pose.orientation.z, pose.pose.orientation.w)
+    c, s = np.cos(start[2]), np.sin(start[2])
+    assert np.hypot(x, y) > 0.3  # it drove
+    np.testing.assert_allclose([start[0] + c * x - s * y, start[1] + s * x + c * y], end[:2], atol=0.03)
+    assert abs(np.angle(np.exp(1j * (start[2] + heading - end[2])))) < 0.03
+
