@@ -149,3 +149,20 @@ def test_hardware_env_live_streams_scans_and_a_dead_reckoned_pose_that_follows_t
     np.testing.assert_allclose([start[0] + c * x - s * y, start[1] + s * x + c * y], end[:2], atol=0.03)
     assert abs(np.angle(np.exp(1j * (start[2] + heading - end[2])))) < 0.03
 
+
+
+def test_colony_render_live_streams_what_its_mcap_alongside_holds(tmp_path, capsys):
+    alongside = tmp_path / "render.mcap"
+    run = Background(colony_main, ["render", "--robots", "2", "--steps", "20", "--size", "12", "--out",
+                                   str(tmp_path / "pictures"), "--live", "--live-port", "0", "--live-wait",
+                                   str(BOUND_S), "--live-speed", "5", "--live-mcap", str(alongside)], capsys)
+    client = _subscribed(run.url(), ["/robot_0/scan", "/robot_0/pose"])
+    log_time, scan = client.next_message("/robot_0/scan")
+    _, pose = client.next_message("/robot_0/pose")
+    client.close()
+    assert run.join() == 0 and (tmp_path / "pictures" / "maze.png").exists()
+    messages, _, _ = read_mcap(alongside)
+    assert len(messages["/robot_0/scan"]) == 20  # one per step, the readings each action was chosen from
+    saved = dict(messages["/robot_0/scan"])[log_time]
+    np.testing.assert_array_equal(np.asarray(scan.ranges, np.float32), np.asarray(saved["ranges"], np.float32))
+    assert pose.frame_id == "map" and 0 < pose.pose.position.x < 12 and 0 < pose.pose.position.y < 12
