@@ -28,9 +28,10 @@ def add_live_flags(parser: argparse.ArgumentParser, *, simulated: bool) -> None:
     group.add_argument("--live-port", type=integer_at_least(0, 65535), default=None,
                        help=f"its port (default {DEFAULT_PORT}; 0 picks a free one, printed when it starts)")
     group.add_argument("--live-mcap", default=None, metavar="PATH",
-                       help="also write what is streamed as an MCAP file (an existing one is refused unless --force)")
+                       help="also write what is streamed as an MCAP file, refusing an existing one unless --force "
+                            "(default: none)")
     group.add_argument("--live-wait", type=positive_number, default=None, metavar="SECONDS",
-                       help="wait up to SECONDS for a Foxglove client to subscribe before the run starts "
+                       help="wait up to SECONDS, s, for a Foxglove client to subscribe before the run starts "
                             "(default: start at once)")
     if simulated:
         group.add_argument("--live-speed", type=positive_number, default=None,
