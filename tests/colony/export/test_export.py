@@ -101,3 +101,20 @@ def test_bad_requests_are_refused_by_name(recording, tmp_path, capsys, monkeypat
     assert "pip install 'colony[export]'" in capsys.readouterr().err
     with pytest.raises(MissingExtraError):
         write_minari(load_dataset(recording), "colony/x/y-v0", tmp_path)
+
+
+def test_a_robot_recordings_host_time_and_link_view_are_columns_of_the_table(tmp_path):
+    from colony.learning.dataset import write_dataset
+    from colony.logs.link_view import LINK_FIELDS
+
+    link = np.arange(2 * len(LINK_FIELDS), dtype=np.float64).reshape(2, len(LINK_FIELDS))
+    data = Dataset(np.zeros((2, 7), np.float32), np.zeros((2, 2), np.float32), np.array([4, 5]), np.array([0, 0]),
+                   np.ones(2, bool), {"source": "hardware", "num_sensors": 7, "num_actions": 2},
+                   odometry=np.ones((2, 2)), times=np.array([1.8e9, 1.8e9 + 0.5]), link=link)
+    path = write_dataset(tmp_path / "robots.cds", data)
+    assert cli.main(["export", str(path), "--to", "parquet"]) == 0
+    table = pq.read_table(path.with_suffix(".parquet"))
+    assert table.column_names[-1 - len(LINK_FIELDS):] == ["time", *(f"link_{name}" for name in LINK_FIELDS)]
+    np.testing.assert_array_equal(table["time"].to_numpy(), data.times)
+    for k, name in enumerate(LINK_FIELDS):
+        np.testing.assert_array_equal(table[f"link_{name}"].to_numpy(), link[:, k])
