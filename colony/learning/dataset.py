@@ -17,7 +17,7 @@ footer     ``b"DONE"``, u64 total rows, u32 chunk count, u32 the last chunk's CR
            header's if none), u32 CRC-32 of those; written by a clean close
 =========  ==============================================================================
 
-That is format version 3: each chunk names its place and the chunk before it, so a chunk
+That is format versions 3 and 4 (4 is written now; see below for what it adds): each chunk names its place and the chunk before it, so a chunk
 reordered, duplicated, dropped or taken from another recording is found where it breaks the
 chain; the rows before it load, ``metadata["complete"]`` False and ``metadata["incomplete"]``
 saying why, and nothing after it is taken as if in order. Versions 1 and 2 (below) had chunks
@@ -27,7 +27,7 @@ False and ``metadata["incomplete"]`` unset (their chunks carry nothing to check 
 
 A row packs ``robot`` (u32), ``step`` (u32), ``valid`` (u8), ``observations`` (S x f32)
 and ``actions`` (A x f32); S and A are in the metadata (``num_sensors``, ``num_actions``).
-Versions 2 and 3 add, after them, the optional columns the metadata's ``columns`` list names,
+Versions 2 to 4 add, after them, the optional columns the metadata's ``columns`` list names,
 in :data:`COLUMNS` order: ``reward`` (f64), ``pose`` (3 x f64) and ``odometry`` (2 x f64); version 4
 (what is written now, version 3's layout) adds the robots' ``time`` (f64, host clock) and ``link``
 (``LINK_FIELDS`` x f64) to the columns a recording may declare, so a colony that reads up to
