@@ -19,8 +19,8 @@ footer     ``b"DONE"``, u64 total rows, u32 chunk count, u32 the last chunk's CR
 
 That is format versions 3 and 4 (4 is written now; below, what it adds): each chunk names its
 place and the chunk before it, so a chunk reordered, duplicated, dropped or taken from another
-recording is found where it breaks the chain; the rows before it load, ``metadata["complete"]`` False and ``metadata["incomplete"]``
-saying why, and nothing after it is taken as if in order. Versions 1 and 2 (below) had chunks
+recording is found where it breaks the chain; the rows before it load, ``metadata["complete"]``
+False and ``metadata["incomplete"]`` saying why, and nothing after it is taken as if in order. Versions 1 and 2 (below) had chunks
 of ``b"CHNK"``, u32 row count, u32 payload length, payload, u32 CRC-32 and a footer of
 ``b"DONE"``, u64 total rows, u32 CRC-32: they still load, with ``metadata["order_checked"]``
 False and ``metadata["incomplete"]`` unset (their chunks carry nothing to check order by).
