@@ -48,8 +48,8 @@ def robots_scene(robot_ids: tuple[int, ...], spec: RobotSpec, cell_mm: float, wo
 class LiveView:
     """A Foxglove WebSocket server for one run's channels, and optionally an MCAP file of them.
 
-    Use as a context manager, or call :meth:`close` (idempotent). The map is sent when the run
-    starts and again to each client that subscribes to it later.
+    Use as a context manager, or call :meth:`close` (idempotent). The map is sent with the first
+    step and again with the step after each subscription to it, so a client that joins late has it.
 
     Raises:
         MissingExtraError: foxglove-sdk is not installed.
@@ -63,7 +63,7 @@ class LiveView:
         self._context = foxglove.Context()
         self._subscribed = threading.Event()
         self._map_time_ns: int | None = None
-        self._lock = threading.Lock()
+        self._map_wanted = threading.Event()
         self._writer = None
         self._server = None
         if mcap is not None:
@@ -93,18 +93,19 @@ class LiveView:
         return self._subscribed.wait(timeout_s)
 
     def log(self, rows: StepRows) -> None:
-        """Stream one step (the map first, with the first step)."""
-        with self._lock:
+        """Stream one step: the map first with the first step, and again before the step after a
+        client subscribed to it (from this thread: the server's own calls its listener)."""
+        if self._map_time_ns is None or self._map_wanted.is_set():
+            self._map_wanted.clear()
             if self._map_time_ns is None:
                 self._map_time_ns = rows.time_ns
-                self._channels.log_map(rows.time_ns)
-            self._channels.log(rows)
+            self._channels.log_map(self._map_time_ns)
+        self._channels.log(rows)
 
     def _subscribed_to(self, topic: str) -> None:
+        if topic == topics.MAP:
+            self._map_wanted.set()
         self._subscribed.set()
-        with self._lock:
-            if topic == topics.MAP and self._map_time_ns is not None:
-                self._channels.log_map(self._map_time_ns)
 
     def close(self) -> None:
         """Stop the server and finish the MCAP file."""

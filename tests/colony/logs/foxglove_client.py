@@ -52,10 +52,23 @@ class FoxgloveClient:
             remaining = deadline - time.monotonic()
             if remaining <= 0:
                 raise TimeoutError(f"no message on {topic} within {self.timeout_s} s")
-            found = self._take(self.socket.recv(timeout=remaining))
-            if found is not None:  # kept for whoever asks for its topic
-                self._waiting.setdefault(found[0]["topic"], []).append((found[1], decode(found[0], found[2])))
+            self.pump(remaining)  # kept for whoever asks for its topic
         return self._waiting[topic].pop(0)
+
+    def pump(self, timeout_s: float) -> bool:
+        """Queue the next frame that comes within ``timeout_s``; whether one came."""
+        try:
+            frame = self.socket.recv(timeout=timeout_s)
+        except TimeoutError:
+            return False
+        found = self._take(frame)
+        if found is not None:
+            self._waiting.setdefault(found[0]["topic"], []).append((found[1], decode(found[0], found[2])))
+        return True
+
+    def has(self, topic: str) -> bool:
+        """Whether a message of ``topic`` is queued."""
+        return bool(self._waiting.get(topic))
 
     def _take(self, frame: str | bytes) -> tuple[dict[str, Any], int, bytes] | None:
         if isinstance(frame, str):

@@ -166,3 +166,27 @@ def test_colony_render_live_streams_what_its_mcap_alongside_holds(tmp_path, caps
     saved = dict(messages["/robot_0/scan"])[log_time]
     np.testing.assert_array_equal(np.asarray(scan.ranges, np.float32), np.asarray(saved["ranges"], np.float32))
     assert pose.frame_id == "map" and 0 < pose.pose.position.x < 12 and 0 < pose.pose.position.y < 12
+
+
+def test_a_client_that_joins_late_still_gets_the_map():
+    from colony.logs.live import LiveView, SimulatorLive, simulator_scene
+    from colony.sim.robot import RobotSpec
+    from colony.sim.worldgen import make_world
+
+    world = make_world("maze", 10, seed=1)
+    with LiveView(simulator_scene(world, 1, RobotSpec()), port=0) as view:
+        live = SimulatorLive(view, speed=None)
+        step = np.zeros((1, 7), np.float32), np.zeros((1, 2)), np.array([[1.5, 1.5, 0.0]])
+        for k in range(3):  # the map went out with step 0, before anyone listened
+            live.log_step(k, *step)
+        client = _subscribed(view.url, ["/map"])
+        deadline = time.monotonic() + BOUND_S
+        k = 3
+        while not client.has("/map") and time.monotonic() < deadline:
+            live.log_step(k, *step)  # the map goes out again with the step after the subscription came in
+            k += 1
+            client.pump(0.05)
+        log_time, grid = client.next_message("/map")
+        client.close()
+    assert log_time == 0 and grid.column_count == 10  # the map as of the run's start
+    np.testing.assert_array_equal(np.frombuffer(grid.data, np.uint8).reshape(10, 10), np.where(world.solid, 100, 0))
