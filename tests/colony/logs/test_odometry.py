@@ -26,14 +26,30 @@ def test_opposite_wheels_turn_in_place_counter_clockwise_when_the_right_wheel_le
     np.testing.assert_allclose(pose, [[0.0, 0.0, np.pi / 2]], atol=1e-12)
 
 
-def test_a_constant_arc_ends_where_the_circle_says():
+@pytest.mark.parametrize("turns, end", [(0.25, (2.0, 2.0)), (0.5, (0.0, 4.0)), (0.75, (-2.0, 2.0))])
+def test_a_constant_arc_ends_where_the_circle_says(turns, end):
     reckoning = _reckoning()
-    radius, steps = 2.0, 200  # units; a half circle to the left, in small steps
-    left, right = (radius - 0.25) * np.pi * 100.0, (radius + 0.25) * np.pi * 100.0
+    radius, steps = 2.0, 400  # units; an arc to the left about (0, 2), in small steps
+    left, right = ((radius - 0.25) * 2 * np.pi * turns * 100.0, (radius + 0.25) * 2 * np.pi * turns * 100.0)
     for k in range(steps + 1):
         pose = reckoning.update(np.array([[left * k / steps, right * k / steps]]), 0.05 * k)
-    np.testing.assert_allclose(pose[0, :2], [0.0, 2 * radius], atol=1e-4)
-    assert np.isclose(abs(pose[0, 2]), np.pi)  # facing back, heading kept in [-pi, pi)
+    np.testing.assert_allclose(pose[0, :2], end, atol=1e-4)
+    assert np.isclose(np.angle(np.exp(1j * (pose[0, 2] - 2 * np.pi * turns))), 0.0, atol=1e-9)
+
+
+def test_the_heading_stays_within_minus_pi_and_pi_over_many_turns():
+    reckoning = _reckoning()
+    turn_mm = np.pi * 0.25 * 100.0  # each wheel's arc for half a turn in place
+    headings = [reckoning.update(np.array([[-turn_mm * k / 3, turn_mm * k / 3]]), 0.5 * k)[0, 2] for k in range(40)]
+    assert all(-np.pi <= h < np.pi for h in headings)
+    np.testing.assert_allclose(np.cos(headings), np.cos(np.pi / 3 * np.arange(40)), atol=1e-9)
+
+
+def test_one_robots_missing_reading_does_not_hold_the_others_back():
+    reckoning = _reckoning(2)
+    reckoning.update(np.array([[0.0, 0.0], [0.0, 0.0]]), 0.0)
+    pose = reckoning.update(np.array([[20.0, 20.0], [np.nan, 1.0]]), 0.1)
+    np.testing.assert_allclose(pose, [[0.2, 0.0, 0.0], [0.0, 0.0, 0.0]], atol=1e-12)
 
 
 def test_a_gap_in_the_readings_brings_its_travel_with_the_next_one():
@@ -60,8 +76,9 @@ def test_nothing_moves_before_the_first_reading_and_a_restart_of_the_odometry_mo
 @pytest.mark.parametrize("elapsed_s", [0.02, 1.0])
 def test_the_largest_drivable_step_counts_and_just_beyond_it_does_not(elapsed_s):
     limit_mm = 2 * 200.0 * (elapsed_s + 0.1)  # twice top speed over the time since, plus the slack
-    for travel, moved in ((limit_mm - 1e-6, True), (limit_mm + 1e-3, False)):
+    now_s = 1.8e9  # host clock times, s since the epoch
+    for travel, moved in ((limit_mm - 1e-3, True), (limit_mm + 1e-3, False)):
         reckoning = _reckoning()
-        reckoning.update(np.array([[0.0, 0.0]]), 0.0)
-        pose = reckoning.update(np.array([[travel, travel]]), elapsed_s)
+        reckoning.update(np.array([[0.0, 0.0]]), now_s)
+        pose = reckoning.update(np.array([[travel, travel]]), now_s + elapsed_s)
         assert bool(pose[0, 0] > 0) is moved
