@@ -1,0 +1,62 @@
+"""What both message builders share: each robot's diagnostic status, the occupancy grid, the scene's checks."""
+
+import numpy as np
+import pytest
+
+from colony.errors import ConfigError
+from colony.logs.link_view import LINK_FIELDS, link_statuses
+from colony.logs.steps import Scene, diagnostics, occupancy, quaternion
+from colony.sim.world import World
+from firmware_protocol.wire.vocabulary import HealthFlags
+
+STATUSES = link_statuses()
+
+
+def _row(status, health=0, counters=()):
+    row = np.zeros(len(LINK_FIELDS))
+    row[0] = STATUSES.index(status) if isinstance(status, str) else status
+    row[1] = int(health)
+    row[2:2 + len(counters)] = counters
+    return row
+
+
+@pytest.mark.parametrize("status, level", [
+    ("enabled", 0), ("stale", 1), ("rejoined", 1), ("unknown", 1), ("offline", 2), ("rebooted", 2),
+    ("watchdog", 2), ("stopped", 2), ("fault", 2), ("incompatible", 2),
+])
+def test_each_link_status_has_its_level_and_is_the_message(status, level):
+    scene = Scene(robot_ids=(7,), link_statuses=STATUSES)
+    (d,) = diagnostics(scene, _row(status)[None])
+    assert (d.level, d.name, d.message, d.hardware_id) == (level, "robot_7", status, "7")
+    assert dict(d.values)["status"] == status and dict(d.values)["health"] == "ok"
+
+
+def test_health_flags_raise_the_level_and_are_named_and_the_counters_are_values():
+    scene = Scene(robot_ids=(1, 2, 3), link_statuses=STATUSES)
+    counters = np.arange(1, len(LINK_FIELDS) - 1)
+    link = np.stack([_row("enabled", HealthFlags.LOW_BATTERY, counters), _row("enabled", HealthFlags.MOTOR_FAULT),
+                     _row("stale", HealthFlags.LOW_BATTERY | HealthFlags.BUS_ERROR)])
+    battery, motor, both = diagnostics(scene, link)
+    assert (battery.level, battery.message) == (1, "enabled (LOW_BATTERY)")
+    assert (motor.level, motor.message) == (2, "enabled (MOTOR_FAULT)")
+    assert both.level == 1 and dict(both.values)["health"] == "LOW_BATTERY, BUS_ERROR"
+    assert [k for k, _ in battery.values] == ["status", "health", *LINK_FIELDS[2:]]
+    assert [v for _, v in battery.values][2:] == [str(c) for c in counters]
+
+
+@pytest.mark.parametrize("code", [-1, len(STATUSES)])
+def test_a_status_code_the_recording_does_not_name_is_told_as_its_code(code):
+    (d,) = diagnostics(Scene(robot_ids=(1,), link_statuses=STATUSES), _row(code)[None])
+    assert d.message == f"code {code}" and d.level == 2
+
+
+def test_the_occupancy_grid_starts_at_the_bottom_row_and_the_quaternion_turns_about_z():
+    world = World(np.array([[True, False, False], [False, False, False], [False, False, True]]))  # row 0: bottom
+    np.testing.assert_array_equal(occupancy(world), [100, 0, 0, 0, 0, 0, 0, 0, 100])
+    np.testing.assert_allclose(quaternion(np.pi / 2), (0, 0, np.sqrt(0.5), np.sqrt(0.5)))
+
+
+@pytest.mark.parametrize("ids, scale", [((), 1.0), ((1, 1), 1.0), ((1,), 0.0), ((1,), float("nan"))])
+def test_a_scene_refuses_no_or_repeated_robots_and_a_unit_that_is_no_length(ids, scale):
+    with pytest.raises(ConfigError):
+        Scene(robot_ids=ids, metres_per_unit=scale)
