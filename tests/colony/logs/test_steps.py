@@ -51,8 +51,10 @@ def test_a_status_code_the_recording_does_not_name_is_told_as_its_code(code):
 
 
 def test_the_occupancy_grid_starts_at_the_bottom_row_and_the_quaternion_turns_about_z():
-    world = World(np.array([[True, False, False], [False, False, False], [False, False, True]]))  # row 0: bottom
-    np.testing.assert_array_equal(occupancy(world), [100, 0, 0, 0, 0, 0, 0, 0, 100])
+    solid = np.ones((4, 5), bool)  # a world's border is solid; inside, free cells at (row 1, col 1) and (2, 3)
+    solid[1, 1] = solid[2, 3] = False
+    grid = occupancy(World(solid)).reshape(4, 5)  # row 0 is the bottom row
+    assert grid[1, 1] == grid[2, 3] == 0 and (grid == 0).sum() == 2 and set(grid.ravel()) == {0, 100}
     np.testing.assert_allclose(quaternion(np.pi / 2), (0, 0, np.sqrt(0.5), np.sqrt(0.5)))
 
 
