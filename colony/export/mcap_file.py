@@ -97,8 +97,15 @@ def _times_s(dataset: Dataset, spec: RobotSpec) -> np.ndarray:
 
 
 def recording_steps(dataset: Dataset, scene: Scene) -> Iterator[StepRows]:
-    """The recording's steps in order, every robot of ``scene`` in each (NaN where a robot has no row)."""
-    times_s = _times_s(dataset, scene.spec)
+    """The recording's steps in order, every robot of ``scene`` in each (NaN where a robot has no row).
+
+    Raises:
+        DatasetError: at once, before any step: the metadata lacks what the timeline needs.
+    """
+    return _steps(dataset, scene, _times_s(dataset, scene.spec))
+
+
+def _steps(dataset: Dataset, scene: Scene, times_s: np.ndarray) -> Iterator[StepRows]:
     order = np.lexsort((dataset.robot, dataset.step))
     steps = dataset.step[order]
     starts = np.flatnonzero(np.r_[True, steps[1:] != steps[:-1]])

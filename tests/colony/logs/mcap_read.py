@@ -51,12 +51,18 @@ def plain(schema: str, m: Any) -> dict[str, Any]:
     """The values a test compares, by kind of message."""
     if schema == "sensor_msgs/msg/LaserScan":
         return {"stamp": _stamp(m.header.stamp), "frame": m.header.frame_id, "first": m.angle_min,
-                "last": m.angle_max, "increment": m.angle_increment, "ranges": list(m.ranges)}
+                "last": m.angle_max, "increment": m.angle_increment, "ranges": list(m.ranges),
+                "range_min": m.range_min, "range_max": m.range_max, "time_increment": m.time_increment,
+                "scan_time": m.scan_time, "intensities": list(m.intensities)}
     if schema == "foxglove.LaserScan":
+        assert (m.pose.position.x, m.pose.position.y, m.pose.position.z) == (0, 0, 0)  # at the robot's centre
+        assert (m.pose.orientation.z, m.pose.orientation.w) == (0, 1) and not list(m.intensities)
         return {"stamp": _stamp(m.timestamp), "frame": m.frame_id, "first": m.start_angle, "last": m.end_angle,
                 "ranges": list(m.ranges)}
     if schema == "sensor_msgs/msg/JointState":
-        return {"stamp": _stamp(m.header.stamp), "names": list(m.name), "velocity": list(m.velocity)}
+        assert not list(m.position) and not list(m.effort)
+        return {"stamp": _stamp(m.header.stamp), "frame": m.header.frame_id, "names": list(m.name),
+                "velocity": list(m.velocity)}
     if schema == "foxglove.JointStates":
         return {"stamp": _stamp(m.timestamp), "names": [j.name for j in m.joints], "velocity": [j.velocity for j in m.joints]}
     if schema == "geometry_msgs/msg/PoseStamped":
@@ -74,14 +80,19 @@ def plain(schema: str, m: Any) -> dict[str, Any]:
         return {"transforms": [(_stamp(t.timestamp), t.parent_frame_id, t.child_frame_id, t.translation.x,
                                 t.translation.y, _yaw(t.rotation)) for t in m.transforms]}
     if schema == "nav_msgs/msg/OccupancyGrid":
+        origin = m.info.origin
+        assert (origin.position.x, origin.position.y, origin.position.z, origin.orientation.w) == (0, 0, 0, 1)
+        assert _stamp(m.info.map_load_time) == _stamp(m.header.stamp)
         return {"stamp": _stamp(m.header.stamp), "frame": m.header.frame_id, "width": m.info.width,
                 "height": m.info.height, "cell": m.info.resolution, "data": bytes(v & 0xFF for v in m.data)}
     if schema == "foxglove.Grid":
         assert m.cell_size.x == m.cell_size.y and m.cell_stride == 1 and m.row_stride == m.column_count
-        assert [(f.name, f.offset) for f in m.fields] == [("occupancy", 0)]
+        assert [(f.name, f.offset, f.type) for f in m.fields] == [("occupancy", 0, 1)]  # UINT8
+        assert (m.pose.position.x, m.pose.position.y, m.pose.position.z, m.pose.orientation.w) == (0, 0, 0, 1)
         return {"stamp": _stamp(m.timestamp), "frame": m.frame_id, "width": m.column_count,
                 "height": len(m.data) // m.column_count, "cell": m.cell_size.x, "data": bytes(m.data)}
     if schema == "diagnostic_msgs/msg/DiagnosticArray":
+        assert m.header.frame_id == ""
         return {"stamp": _stamp(m.header.stamp), "status": [
             (s.level, s.name, s.message, s.hardware_id, {v.key: v.value for v in s.values}) for s in m.status]}
     if schema == "colony.DiagnosticArray":

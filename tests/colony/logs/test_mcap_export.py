@@ -49,8 +49,10 @@ def mock_robots(tmp_path_factory):
 def _export(recording, schema, tmp_path, capsys):
     out = tmp_path / f"{recording.stem}-{schema}.mcap"
     assert colony_main(["export", str(recording), "--to", "mcap", "--schema", schema, "--out", str(out)]) == 0
-    assert f"to {out}" in capsys.readouterr().out
-    return read_mcap(out)
+    printed = capsys.readouterr().out
+    messages, schemas, metadata = read_mcap(out)
+    assert f"to {out} ({sum(map(len, messages.values()))} messages, {schema} schemas)" in printed  # counts all
+    return messages, schemas, metadata
 
 
 def _by_robot(data):
@@ -71,14 +73,17 @@ def _check_common(data, messages, schemas, names, scale, times_ns, poses, pose_t
             assert scan["frame"] == f"robot_{robot}/base_link"
             # REP 103: counter-clockwise from the right-most ray, 7 rays 15 degrees apart.
             assert np.float32(scan["first"]) == first and np.float32(scan["last"]) == last
-            if "increment" in scan:
+            if "increment" in scan:  # ROS 2's LaserScan says more
                 assert np.float32(scan["increment"]) == np.float32(np.deg2rad(15))
+                assert scan["range_min"] == scan["time_increment"] == scan["scan_time"] == 0
+                assert scan["range_max"] == np.float32(5.0 * scale) and scan["intensities"] == []
             expected = (data.observations[row].astype(np.float64) * scale).astype(np.float32)
             np.testing.assert_array_equal(np.asarray(scan["ranges"], dtype=np.float32), expected)
         wheels = messages[f"/robot_{robot}/wheel_speeds"]
         assert schemas[f"/robot_{robot}/wheel_speeds"] == names["wheels"] and len(wheels) == len(mine)
         for (log_time, message), row in zip(wheels, mine):
             assert log_time == message["stamp"] == times_ns[row] and message["names"] == ["left_wheel", "right_wheel"]
+            assert message.get("frame", f"robot_{robot}/base_link") == f"robot_{robot}/base_link"
             np.testing.assert_array_equal(message["velocity"], data.actions[row].astype(np.float64) * scale)
         pose_messages = messages[pose_topic(robot)]
         assert schemas[pose_topic(robot)] == names["pose"] and len(pose_messages) == len(mine)
@@ -95,6 +100,7 @@ def _check_common(data, messages, schemas, names, scale, times_ns, poses, pose_t
         for (stamp, _, _, x, y, heading), robot in zip(message["transforms"], rows):
             assert stamp == log_time == times_ns[rows[robot][k]]
             np.testing.assert_allclose([x, y], np.asarray(poses[robot][k][:2]) * scale, rtol=0, atol=1e-12)
+            assert math.isclose(math.remainder(heading - poses[robot][k][2], 2 * math.pi), 0.0, abs_tol=1e-9)
 
 
 @pytest.mark.parametrize("schema", ["foxglove", "ros2"])

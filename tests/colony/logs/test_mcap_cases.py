@@ -1,0 +1,93 @@
+"""The MCAP export's edge cases on recordings made by hand: a robot missing a step, another robot
+geometry and cell size, the metadata a timeline needs, and what cannot be exported."""
+
+from dataclasses import asdict
+
+import numpy as np
+import pytest
+
+pytest.importorskip("foxglove")
+pytest.importorskip("mcap_ros2")
+
+from colony.errors import ConfigError, DatasetError  # noqa: E402
+from colony.export.mcap_file import write_mcap  # noqa: E402
+from colony.learning.dataset import Dataset  # noqa: E402
+from colony.sim.robot import RobotSpec  # noqa: E402
+from colony.sim.world import World  # noqa: E402
+
+from mcap_read import read_mcap  # noqa: E402
+
+SPEC = RobotSpec(max_range=3.0, sensor_spacing_deg=10.0, dt=0.25)
+
+
+def _simulated(robots, steps, *, drop=None, cell_size=0.5):
+    """Rows of robots x steps (the row (robot, step) ``drop`` left out), a 5x4 world of ``cell_size``."""
+    pairs = [(r, k) for k in range(steps) for r in robots if (r, k) != drop]
+    n = len(pairs)
+    solid = np.ones((4, 5), bool)
+    solid[1:3, 1:4] = False
+    world = World(solid, cell_size=cell_size)
+    return Dataset(
+        observations=np.arange(n * 7, dtype=np.float32).reshape(n, 7) / 10,
+        actions=np.arange(n * 2, dtype=np.float32).reshape(n, 2) / 4,
+        robot=np.array([r for r, _ in pairs]), step=np.array([k for _, k in pairs]), valid=np.ones(n, bool),
+        metadata={"source": "sim", "num_sensors": 7, "num_actions": 2, "robot": asdict(SPEC),
+                  "world_map": world.to_text(), "cell_size": cell_size},
+        poses=np.column_stack([np.full(n, 1.2), np.full(n, 0.8), np.linspace(0, 1, n)]),
+    )
+
+
+@pytest.mark.parametrize("schema", ["foxglove", "ros2"])
+def test_a_robot_without_a_row_at_a_step_shows_no_reading_there(schema, tmp_path):
+    data = _simulated((3, 5), 3, drop=(5, 1))
+    count = write_mcap(data, tmp_path / "gap.mcap", schema=schema)
+    messages, _, _ = read_mcap(tmp_path / "gap.mcap")
+    assert count == sum(map(len, messages.values()))
+    scans = [scan for _, scan in messages["/robot_5/scan"]]
+    assert len(scans) == 3 and np.isnan(scans[1]["ranges"]).all()  # NaN, never zeros or another robot's
+    np.testing.assert_array_equal(np.asarray(scans[2]["ranges"], np.float32), data.observations[-1])
+    times = [t for t, _ in messages["/robot_3/scan"]]
+    assert times == [0, 250_000_000, 500_000_000]  # step x dt of the recorded robot
+
+
+@pytest.mark.parametrize("schema", ["foxglove", "ros2"])
+def test_the_recorded_robot_and_world_set_the_scan_angles_and_the_grid(schema, tmp_path):
+    write_mcap(_simulated((0,), 2, cell_size=0.5), tmp_path / "one.mcap", schema=schema)
+    messages, _, _ = read_mcap(tmp_path / "one.mcap")
+    (_, scan), _ = messages["/robot_0/scan"]
+    assert np.float32(scan["first"]) == np.float32(np.deg2rad(-30)) and np.float32(scan["last"]) == np.float32(np.deg2rad(30))
+    if schema == "ros2":
+        assert np.float32(scan["increment"]) == np.float32(np.deg2rad(10)) and scan["range_max"] == 3.0
+    (_, grid), = messages["/map"]
+    assert (grid["width"], grid["height"], grid["cell"]) == (5, 4, 0.5)
+
+
+def _robots(**metadata):
+    n = 4
+    return Dataset(np.ones((n, 7), np.float32), np.zeros((n, 2), np.float32), np.array([1, 2, 1, 2]),
+                   np.array([0, 0, 1, 1]), np.ones(n, bool),
+                   {"source": "hardware", "num_sensors": 7, "num_actions": 2, **metadata},
+                   odometry=np.zeros((n, 2)))
+
+
+def test_what_cannot_be_exported_is_refused_saying_why(tmp_path):
+    out = tmp_path / "x.mcap"
+    with pytest.raises(ConfigError, match="unknown MCAP schema 'rosbag'; choose one of foxglove, ros2"):
+        write_mcap(_simulated((0,), 1), out, schema="rosbag")
+    empty = _simulated((0,), 1)
+    empty = Dataset(empty.observations[:0], empty.actions[:0], empty.robot[:0], empty.step[:0], empty.valid[:0],
+                    empty.metadata)
+    with pytest.raises(ConfigError, match="no rows"):
+        write_mcap(empty, out)
+    joined = Dataset.concatenate([_simulated((0,), 1), _simulated((0,), 1)])
+    with pytest.raises(ConfigError, match="one recording, not several"):
+        write_mcap(joined, out)
+    with pytest.raises(DatasetError, match="needs cell_mm"):
+        write_mcap(_robots(rate_hz=50.0), out)
+    with pytest.raises(DatasetError, match="needs rate_hz"):
+        write_mcap(_robots(cell_mm=100.0), out)
+    bad_robot = _simulated((0,), 1)
+    with pytest.raises(DatasetError, match="robot parameters are not valid"):
+        write_mcap(Dataset(bad_robot.observations, bad_robot.actions, bad_robot.robot, bad_robot.step, bad_robot.valid,
+                           {**bad_robot.metadata, "robot": {**asdict(SPEC), "max_range": -1.0}}), out)
+    assert not out.exists()
