@@ -20,6 +20,8 @@ topic                              Foxglove schema                              
 
 Lengths are metres and angles radians (REP 103): a simulated world unit is taken as a metre, a
 robot recording's as its ``cell_mm``. Scans sweep counter-clockwise from -45 to +45 degrees
-(7 rays, 15 degrees apart) in ``robot_<id>/base_link``. Needs the ``logs`` extra
-(``pip install -e '.[logs]'`` from a checkout).
+(7 rays, 15 degrees apart) in ``robot_<id>/base_link``. The message builders, the MCAP export
+and the live view need the ``logs`` extra (``pip install -e '.[logs]'`` from a checkout); the
+rest (:mod:`~colony.logs.link_view`, :mod:`~colony.logs.odometry`, :mod:`~colony.logs.steps`)
+needs nothing beyond colony.
 """
