@@ -23,7 +23,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--schema", choices=("foxglove", "ros2"), default=None,
                    help="mcap: foxglove (Foxglove's schemas, protobuf; the default) or ros2 (ROS 2 message types, CDR)")
     p.add_argument("--out", default=None,
-                   help="parquet, csv: the file to write (default: RECORDING with the format's suffix); "
+                   help="parquet, csv, mcap: the file to write (default: RECORDING with the format's suffix); "
                         "minari: the datasets folder (default: Minari's, MINARI_DATASETS_PATH or ~/.minari/datasets)")
     p.add_argument("--dataset-id", default=None,
                    help="minari: the dataset's id (default: colony/WORLD/RECORDING-v0)")
