@@ -67,7 +67,7 @@ def _subscribed(url, topics):
 
 def test_a_live_simulated_run_is_received_and_decoded_and_matches_its_recording(tmp_path, capsys):
     out, alongside = tmp_path / "run.cds", tmp_path / "live.mcap"
-    run = Background(colony_main, ["record", "--robots", "2", "--steps", "30", "--size", "12", "--out", str(out),
+    run = Background(colony_main, ["record", "--robots", "2", "--steps", "60", "--size", "12", "--out", str(out),
                                    "--live", "--live-port", "0", "--live-wait", str(BOUND_S), "--live-speed", "5",
                                    "--live-mcap", str(alongside)], capsys)
     client = _subscribed(run.url(), ["/robot_1/scan", "/map"])
@@ -83,7 +83,7 @@ def test_a_live_simulated_run_is_received_and_decoded_and_matches_its_recording(
     assert grid.column_count == 12 and len(grid.data) == 144
     # What was streamed is in the MCAP file alongside: every step of both robots, the map once.
     messages, _, _ = read_mcap(alongside)
-    assert len(messages["/robot_1/scan"]) == len(messages["/robot_0/scan"]) == 30
+    assert len(messages["/robot_1/scan"]) == len(messages["/robot_0/scan"]) == 60
     assert [t for t, _ in messages["/robot_1/scan"]].count(log_time) == 1
     assert len(messages["/map"]) >= 1
 
@@ -92,7 +92,7 @@ def test_live_mock_robots_are_received_and_decoded_with_their_diagnostics(tmp_pa
     from tools.collect_from_robots import main
 
     out = tmp_path / "robots.cds"
-    run = Background(main, ["--mock", "can", "--steps", "50", "--robots", "1,2", "--out", str(out), "--quiet",
+    run = Background(main, ["--mock", "can", "--steps", "75", "--robots", "1,2", "--out", str(out), "--quiet",
                             "--live", "--live-port", "0", "--live-wait", str(BOUND_S)], capsys)
     client = _subscribed(run.url(), ["/robot_2/scan", "/diagnostics"])
     log_time, scan = client.next_message("/robot_2/scan")
@@ -153,7 +153,7 @@ def test_hardware_env_live_streams_scans_and_a_dead_reckoned_pose_that_follows_t
 
 def test_colony_render_live_streams_what_its_mcap_alongside_holds(tmp_path, capsys):
     alongside = tmp_path / "render.mcap"
-    run = Background(colony_main, ["render", "--robots", "2", "--steps", "20", "--size", "12", "--out",
+    run = Background(colony_main, ["render", "--robots", "2", "--steps", "40", "--size", "12", "--out",
                                    str(tmp_path / "pictures"), "--live", "--live-port", "0", "--live-wait",
                                    str(BOUND_S), "--live-speed", "5", "--live-mcap", str(alongside)], capsys)
     client = _subscribed(run.url(), ["/robot_0/scan", "/robot_0/pose"])
@@ -162,7 +162,7 @@ def test_colony_render_live_streams_what_its_mcap_alongside_holds(tmp_path, caps
     client.close()
     assert run.join() == 0 and (tmp_path / "pictures" / "maze.png").exists()
     messages, _, _ = read_mcap(alongside)
-    assert len(messages["/robot_0/scan"]) == 20  # one per step, the readings each action was chosen from
+    assert len(messages["/robot_0/scan"]) == 40  # one per step, the readings each action was chosen from
     saved = dict(messages["/robot_0/scan"])[log_time]
     np.testing.assert_array_equal(np.asarray(scan.ranges, np.float32), np.asarray(saved["ranges"], np.float32))
     assert pose.frame_id == "map" and 0 < pose.pose.position.x < 12 and 0 < pose.pose.position.y < 12
