@@ -52,7 +52,12 @@ __all__ = [
     "EVOLUTION_KEYS",
     "STUDY_TRIALS",
     "layered",
+    "MarginBasis",
+    "STUCK_WINDOW_DEFAULT",
 ]
+
+STUCK_WINDOW_DEFAULT = 100
+"""Steps without leaving a cell that make a robot stuck unless ``stuck_window`` says otherwise."""
 
 STUDY_TRIALS = 1_000_000
 """Trials per network of a study's genetic training unless ``[training] trials`` says otherwise."""
@@ -75,6 +80,17 @@ def _study_evolution() -> EvolutionConfig:
     # The study's network is the paper's eq. 3, without bias terms, for every learner.
     return EvolutionConfig(bias=False)
 
+
+
+class MarginBasis(enum.StrEnum):
+    """Where the margin of "performs as well as" comes from."""
+
+    FIXED = "fixed"
+    """``margin`` as given, fixed in advance."""
+    HALF_RULE_ADVANTAGE = "half_rule_advantage"
+    """Half the rule controller's advantage over random on the same seeds, world and measure:
+    ``(1 - mean random / mean rule) / 2`` (the usual rule for a non-inferiority margin); ``margin``
+    where the study runs no random controller."""
 
 
 class Layouts(enum.StrEnum):
@@ -149,6 +165,14 @@ class StudyConfig:
         adjust: Holm-adjust the p-values of each family of claims (the paper's; the comparisons).
         power: estimate every claim's power and the seeds it needs for 80% (without it, only
             the claims that are not significant get the estimate).
+        margin_basis: where the equivalence margin comes from (:class:`MarginBasis`).
+        power_difference: the stated difference whose power is estimated beside the observed
+            effect's: a ratio of ``1 +- power_difference``, or a difference of that much.
+        families: further Holm families by name, each a list of claim keys (TOML table
+            ``[families]``); a comparison named in none is in its learner's own family, and the
+            paper's claims are always one family of their own.
+        stuck_window: a robot is stuck at a step when it has not left a cell for this many steps
+            before (a task setting: in :meth:`key` only when it departs from 100).
     """
 
     seeds: tuple[int, ...] = tuple(range(10))
@@ -176,6 +200,11 @@ class StudyConfig:
     resamples: int = 9999
     adjust: bool = True
     power: bool = False
+    # -- statistics and measures of the confirmatory study (margin basis, power difference, families, stuck window)
+    margin_basis: MarginBasis = MarginBasis.FIXED
+    power_difference: float = 0.10
+    families: tuple[tuple[str, tuple[str, ...]], ...] = ()
+    stuck_window: int = STUCK_WINDOW_DEFAULT
     _warnings: tuple[str, ...] = field(default=(), repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -189,6 +218,8 @@ class StudyConfig:
             set_(self, name, _check(name, getattr(self, name), kind, lo, hi))
         set_(self, "train_world", validate.choice(self.train_world, "train_world", WorldName))
         set_(self, "test_layouts", validate.choice(self.test_layouts, "test_layouts", Layouts))
+        set_(self, "margin_basis", validate.choice(self.margin_basis, "margin_basis", MarginBasis))
+        set_(self, "families", _families(self.families))
         for table, config in (("training", TrainingConfig), ("evolution", EvolutionConfig)):
             if not isinstance(getattr(self, table), config):
                 raise ConfigError(f"{table} = {getattr(self, table)!r}: give a {config.__name__} (a [{table}] table "
@@ -242,6 +273,7 @@ class StudyConfig:
                     out["evolution"] = table
             elif not f.name.startswith("_"):
                 out[f.name] = getattr(self, f.name)
+        out["families"] = {name: list(keys) for name, keys in self.families}
         out["controllers"] = list(self.controllers)
         out["seeds"] = list(self.seeds)
         if not with_seeds:
@@ -251,6 +283,8 @@ class StudyConfig:
     def key(self) -> str:
         """A digest of every setting a task's result depends on (seeds and statistics excluded)."""
         task = {k: v for k, v in self.settings(with_seeds=False).items() if k not in _STATISTICS}
+        if self.stuck_window == STUCK_WINDOW_DEFAULT:  # the keys of studies made before it was a setting
+            del task["stuck_window"]
         return hashlib.sha256(json.dumps(task, sort_keys=True).encode()).hexdigest()[:16]
 
     def replace(self, **changes: Any) -> StudyConfig:
@@ -259,7 +293,7 @@ class StudyConfig:
                                    where="override")
 
 
-_STATISTICS = ("margin", "alpha", "resamples", "adjust", "power")
+_STATISTICS = ("margin", "alpha", "resamples", "adjust", "power", "margin_basis", "power_difference", "families")
 _INF = math.inf
 _RANGES: dict[str, tuple[str, float, float]] = {
     "robots": ("int", 1, 10_000),
@@ -281,8 +315,30 @@ _RANGES: dict[str, tuple[str, float, float]] = {
     "resamples": ("int", 99, 1_000_000),
     "adjust": ("bool", 0, 0),
     "power": ("bool", 0, 0),
+    "power_difference": ("float", 0.001, 10.0),
+    "stuck_window": ("int", 1, 1_000_000),
 }
 """Allowed values per key: kind and inclusive range."""
+
+
+def _families(value: Any) -> tuple[tuple[str, tuple[str, ...]], ...]:
+    """``families`` as (name, claim keys) pairs, from a mapping (TOML) or pairs; a key in two families refused."""
+    items = value.items() if isinstance(value, Mapping) else value
+    try:
+        pairs = tuple((name, tuple(keys)) for name, keys in items)
+    except (TypeError, ValueError):
+        raise ConfigError(f"families = {value!r}: give a table of family names, each a list of claim keys, e.g. "
+                          "[families] learners = ['maze_evolved_vs_rule']") from None
+    seen: dict[str, str] = {}
+    for name, keys in pairs:
+        if not isinstance(name, str) or not name or not all(isinstance(k, str) and k for k in keys) or not keys:
+            raise ConfigError(f"families: {name!r} = {list(keys)!r}: give a name and a non-empty list of claim keys")
+        for k in keys:
+            if k in seen:
+                raise ConfigError(f"families: claim {k!r} is in both {seen[k]!r} and {name!r}; a claim belongs to "
+                                  "one family")
+            seen[k] = name
+    return pairs
 
 
 def _check(name: str, value: Any, kind: str, lo: float, hi: float) -> Any:
@@ -352,7 +408,7 @@ def config_from_mapping(values: Mapping[str, Any], *, where: str = "config") -> 
     unknown = sorted(set(values) - set(_KEYS))
     if unknown:
         raise ConfigError(f"{where}: unknown key {unknown[0]!r}; known keys are {', '.join(_KEYS)}")
-    for name in ("sensor_noise", "actuator_noise", "rule_threshold", "margin", "alpha"):
+    for name in ("sensor_noise", "actuator_noise", "rule_threshold", "margin", "alpha", "power_difference"):
         if isinstance(values.get(name), int) and not isinstance(values.get(name), bool):
             values[name] = float(values[name])
     for name, kind in (("training", TrainingConfig), ("evolution", EvolutionConfig)):

@@ -111,15 +111,18 @@ def _learner_seed(seed: int, name: str) -> int:
     return int(sequence.generate_state(1)[0])
 
 
-def _measures(trajectory: Trajectory, cell_size: float, shape: tuple[int, int]) -> dict[str, Any]:
-    """Every robot's :data:`MEASURES` as (repetitions x robots) lists, and the commanded speeds' mean and spread."""
+def _measures(trajectory: Trajectory, cell_size: float, shape: tuple[int, int], window: int) -> dict[str, Any]:
+    """Every robot's :data:`MEASURES` as (repetitions x robots) lists, and the commanded speeds' mean and spread.
+
+    ``window``: the steps without leaving a cell that make a robot stuck (``stuck_window``).
+    """
     values = {
         "distance": trajectory.distance,
-        "stuck": trajectory.stuck(cell_size),
+        "stuck": trajectory.stuck(cell_size, window),
         "cells": trajectory.cells_visited(cell_size),
         "displacement": trajectory.displacement,
-        "first_stuck": trajectory.first_stuck(cell_size),
-        "stuck_fraction": trajectory.stuck_fraction(cell_size),
+        "first_stuck": trajectory.first_stuck(cell_size, window),
+        "stuck_fraction": trajectory.stuck_fraction(cell_size, window),
         "turning": trajectory.turning,
     }
     out: dict[str, Any] = {name: values[name].reshape(shape).tolist() for name in MEASURES}
@@ -173,7 +176,7 @@ def run_task(config: StudyConfig, seed: int) -> dict[str, Any]:
         )
         shape = (config.repetitions, config.robots)
         worlds[w] = {"steps": config.steps[w],
-                     "controllers": {c: _measures(trajectory, world.cell_size, shape) for c, trajectory in zip(names, runs)}}
+                     "controllers": {c: _measures(trajectory, world.cell_size, shape, config.stuck_window) for c, trajectory in zip(names, runs)}}
     return {
         "format": TASK_FORMAT,
         "seed": seed,
