@@ -2,8 +2,8 @@
 
 Every key of :class:`~colony.study.config.StudyConfig` is a flag (``train_steps`` ->
 ``--train-steps``), and so is every key of its ``[training]`` table (``--hidden``); a flag given
-on the command line overrides the same key of ``--config``. The ``[evolution]`` table is set in
-the config file only.
+on the command line overrides the same key of ``--config``. The ``[evolution]`` and ``[families]``
+tables are set in the config file only.
 """
 
 from __future__ import annotations
@@ -63,6 +63,9 @@ _HELP = {
     "resamples": "random sign patterns per test beyond 16 seeds (default: 9999)",
     "adjust": "Holm-adjust each family of claims' p-values (default: on; --no-adjust: raw p)",
     "power": "estimate every claim's power and the seeds it needs for 80%% (default: only claims not significant)",
+    "margin_basis": "'fixed' (--margin) or 'half_rule_advantage' (half the rule's advantage over random, same seeds)",
+    "power_difference": "the stated difference whose power is estimated: ratio 1 +- this, or a difference (default: 0.1)",
+    "stuck_window": "a robot is stuck after this many steps without leaving a cell (default: 100)",
 }
 
 
@@ -89,7 +92,7 @@ def _type(name: str, default: Any):
 def _settings() -> Iterator[tuple[str, Any]]:
     """(key, default) of every setting that is a flag: the study's own keys, then its training config's."""
     for f in dataclasses.fields(StudyConfig):
-        if f.name.startswith("_") or f.name == "evolution":
+        if f.name.startswith("_") or f.name in ("evolution", "families"):  # tables: the config file only
             continue
         default = f.default if f.default_factory is dataclasses.MISSING else f.default_factory()
         if f.name == "training":
