@@ -13,8 +13,8 @@ from __future__ import annotations
 import enum
 from dataclasses import dataclass
 
-__all__ = ["Kind", "Measure", "Claim", "CLAIMS", "PAPER_FAMILY", "COMPARISON_FAMILY", "claims_for", "comparisons",
-           "families"]
+__all__ = ["Kind", "Measure", "Claim", "CLAIMS", "PAPER_FAMILY", "COMPARISON_FAMILY", "SUBSTANTIVE", "claims_for",
+           "comparisons", "families", "absent_from_paper_family"]
 
 
 class Measure(enum.StrEnum):
@@ -123,10 +123,15 @@ CLAIMS: tuple[Claim, ...] = (
 rule robots' speed in Empty World against both other worlds ("than in either of the other
 environments") and the random robots' getting stuck "very quickly"."""
 
+SUBSTANTIVE = frozenset({"maze_neural_as_rule", "maze_neural_spread", "maze_neural_never_stuck",
+                         "aggregate_rule_vs_neural"})
+"""The paper's substantive claims: its network against the rule controller. The others of
+:data:`CLAIMS` are controls (the random controller, Empty World), which the method could hardly fail."""
+
 PAPER_FAMILY = "the paper's claims"
-"""The Holm family of :data:`CLAIMS`."""
+"""The Holm family of :data:`CLAIMS`: always all of them, whatever else a study runs."""
 COMPARISON_FAMILY = "comparisons"
-"""The Holm family of the further learned controllers' comparisons."""
+"""The Holm families of the further learned controllers' comparisons: ``comparisons: LEARNER``, one per learner."""
 
 
 def comparisons(learner: str, *, paper_network: str = "neural") -> tuple[Claim, ...]:
@@ -180,8 +185,42 @@ def claims_for(controllers: tuple[str, ...], *, paper_network: str = "neural") -
     return paper + extra
 
 
-def families(claims: tuple[Claim, ...]) -> dict[str, list[str]]:
-    """The Holm families of ``claims`` by name: the paper's claims, and the comparisons."""
+def families(claims: tuple[Claim, ...], declared: tuple[tuple[str, tuple[str, ...]], ...] = ()) -> dict[str, list[str]]:
+    """The Holm families of ``claims`` by name, fixed by the study's definition, not by what else it runs.
+
+    The paper's claims are one family (:data:`PAPER_FAMILY`); each ``declared`` family (the
+    config's ``[families]``) holds the comparisons it names; every other comparison is in its
+    learner's own family, ``comparisons: LEARNER``, so a learner's p-values are the same
+    whichever other learners a study runs.
+
+    Raises:
+        ConfigError: a declared family names a paper claim (they are one family) or a claim the
+            study does not test.
+    """
+    from colony.errors import ConfigError
+
     paper = {c.key for c in CLAIMS}
-    return {PAPER_FAMILY: [c.key for c in claims if c.key in paper],
-            COMPARISON_FAMILY: [c.key for c in claims if c.key not in paper]}
+    present = {c.key for c in claims}
+    named: dict[str, str] = {}
+    for name, keys in declared:
+        for key in keys:
+            if key in paper:
+                raise ConfigError(f"families: {name!r} names {key!r}, a claim of the paper; the paper's claims are "
+                                  "one family of their own")
+            if key not in present:
+                raise ConfigError(f"families: {name!r} names {key!r}, which this study does not test; its "
+                                  f"comparisons are {', '.join(k for k in present if k not in paper) or 'none'}")
+            named[key] = name
+    out: dict[str, list[str]] = {PAPER_FAMILY: [c.key for c in claims if c.key in paper]}
+    out.update({name: [] for name, _ in declared})
+    for c in claims:
+        if c.key in paper:
+            continue
+        out.setdefault(named.get(c.key, f"{COMPARISON_FAMILY}: {c.a}"), []).append(c.key)
+    return {name: keys for name, keys in out.items() if keys}
+
+
+def absent_from_paper_family(claims: tuple[Claim, ...]) -> int:
+    """The paper's tested claims (all but "never stuck") a study cannot test for want of a controller: counted as p = 1."""
+    present = {c.key for c in claims}
+    return sum(c.key not in present for c in CLAIMS if c.kind is not Kind.NEVER_STUCK)

@@ -1,7 +1,15 @@
-"""Inference over seeds, whatever a claim means: the sign-flip test, closed-form intervals, Holm's adjustment.
+"""Inference over seeds, whatever a claim means: the sign-flip test and its inversion, closed-form intervals, Holm's adjustment.
 
 The seed is the unit of replication (:mod:`colony.study.stats`); every function here takes
 per-seed values along the last axis and knows nothing of claims.
+
+:class:`Inversion` is the sign-flip test of an effect against every null value at once. A
+pattern of signs flips a set F of seeds; for the null that the effect is theta, the flipped
+mean is at least the observed one exactly when theta is at least the pattern's threshold
+``t_F``: the mean of ``a - b`` over F for a difference, ``sum_F a / sum_F b`` for a ratio of
+means (b > 0; the test of ``a - theta b``). So one sorted list of thresholds gives the p-value
+at any null and the interval bound at any level, and "the interval excludes theta" and
+"p < level" are the same comparison: they cannot disagree.
 """
 
 from __future__ import annotations
@@ -14,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
-__all__ = ["EXACT_LIMIT", "PValue", "sign_patterns", "flipped_means", "count_extreme", "sign_flip_test", "sign_flip_p",
+__all__ = ["EXACT_LIMIT", "PValue", "Inversion", "invert", "holm_levels", "sign_patterns", "flipped_means", "count_extreme", "sign_flip_test", "sign_flip_p",
            "ratio_interval", "mean_interval", "fraction_interval", "holm"]
 
 EXACT_LIMIT = 16
@@ -176,4 +184,127 @@ def holm(p_values: Sequence[float | None]) -> list[float | None]:
     for rank, (p, i) in enumerate(sorted(tested)):
         running = max(running, min(1.0, (m - rank) * p))
         out[i] = running
+    return out
+
+
+def _patterns(n: int, resamples: int, seed: int) -> tuple[np.ndarray, bool]:
+    """The sign patterns the test counts: every one up to :data:`EXACT_LIMIT` seeds, else ``resamples`` drawn from ``seed``.
+
+    The random ones are :func:`sign_flip_test`'s, drawn the same way.
+    """
+    if n <= EXACT_LIMIT:
+        return sign_patterns(n), True
+    return np.random.default_rng(seed).choice((-1.0, 1.0), size=(resamples, n)), False
+
+
+@dataclass(frozen=True, slots=True)
+class Inversion:
+    """The sign-flip test of one effect against any null: sorted thresholds and the counts around them.
+
+    Attributes:
+        thresholds: (K,) sorted finite thresholds ``t_F`` of the patterns that flip some seed,
+            rounded to 12 significant digits of the data's scale so that exact ties (a seed's
+            difference of 0, a ratio of 1) stay exact.
+        always: patterns as extreme as the data at every null (those that flip no seed, and, in a
+            Monte Carlo test, the data itself).
+        total: the p-value's denominator (2**n exact; resamples + 1 Monte Carlo).
+        exact: every pattern counted.
+        scale: the thresholds' unit (the data's largest magnitude for a difference, 1 for a ratio).
+    """
+
+    thresholds: np.ndarray
+    always: int
+    total: int
+    exact: bool
+    scale: float
+
+    def p_greater(self, null: float) -> PValue:
+        """One-sided p that the effect exceeds ``null``: patterns with ``t_F <= null``."""
+        count = self.always + int(np.searchsorted(self.thresholds, null / self.scale, side="right"))
+        return self._p(count)
+
+    def p_less(self, null: float) -> PValue:
+        """One-sided p that the effect is below ``null``: patterns with ``t_F >= null``."""
+        count = self.always + len(self.thresholds) - int(np.searchsorted(self.thresholds, null / self.scale,
+                                                                          side="left"))
+        return self._p(count)
+
+    def p_two_sided(self, null: float) -> PValue:
+        """Two-sided p: twice the smaller one-sided p (the sign-flip distribution is symmetric), at most 1."""
+        g, s = self.p_greater(null), self.p_less(null)
+        low = g if g.value <= s.value else s
+        return PValue(min(1.0, 2.0 * low.value), low.exact, low.floor, low.patterns)
+
+    def _p(self, count: int) -> PValue:
+        extra = 0 if self.exact else 1
+        return PValue(min(1.0, count / self.total), self.exact, not self.exact and count == extra,
+                      self.total - extra)
+
+    def lower(self, level: float) -> float:
+        """The smallest null :meth:`p_greater` does not reject at ``level``: the interval's lower end (-inf: none)."""
+        j = math.ceil(level * self.total - self.always) - 1
+        if j < 0:
+            return -math.inf
+        return float(self.thresholds[j]) * self.scale if j < len(self.thresholds) else math.inf
+
+    def upper(self, level: float) -> float:
+        """The largest null :meth:`p_less` does not reject at ``level``: the interval's upper end (inf: none)."""
+        j = math.ceil(level * self.total - self.always) - 1
+        if j < 0:
+            return math.inf
+        return float(self.thresholds[-1 - j]) * self.scale if j < len(self.thresholds) else -math.inf
+
+    def two_sided(self, level: float) -> tuple[float, float]:
+        """The ``1 - level`` interval: the nulls :meth:`p_two_sided` does not reject at ``level``."""
+        return self.lower(level / 2.0), self.upper(level / 2.0)
+
+    def one_sided_pair(self, level: float) -> tuple[float, float]:
+        """The ``1 - 2 level`` interval whose ends are the one-sided bounds at ``level`` (TOST's)."""
+        return self.lower(level), self.upper(level)
+
+
+def invert(a: Sequence[float] | np.ndarray, b: Sequence[float] | np.ndarray | None, *, ratio: bool, resamples: int,
+           seed: int) -> Inversion | None:
+    """The :class:`Inversion` of the sign-flip test of mean(a) / mean(b) (``ratio``) or of mean(a - b) (b None: 0).
+
+    None when it has no meaning: fewer than 2 seeds, or a ratio with some ``b <= 0``.
+    """
+    a = np.asarray(a, np.float64)
+    b = np.zeros_like(a) if b is None else np.asarray(b, np.float64)
+    n = len(a)
+    if n < 2 or (ratio and np.any(b <= 0)):
+        return None
+    signs, exact = _patterns(n, resamples, seed)
+    flipped = (signs < 0).astype(np.float64)
+    size = flipped.sum(axis=1)
+    some = size > 0
+    if ratio:
+        t = (flipped[some] @ a) / (flipped[some] @ b)
+        scale = 1.0
+    else:
+        x = a - b
+        scale = float(np.abs(x).max()) or 1.0
+        t = (flipped[some] @ (x / scale)) / size[some]
+    t = np.sort(np.round(t, 12 - int(math.floor(math.log10(max(float(np.abs(t).max()), 1e-300))))))
+    always = int((~some).sum()) + (0 if exact else 1)
+    return Inversion(t, always, len(signs) + (0 if exact else 1), exact, scale)
+
+
+def holm_levels(p_values: Sequence[float | None], alpha: float) -> list[float | None]:
+    """The level Holm's procedure applied to each p-value: rejected exactly when ``p < level``.
+
+    A p-value Holm rejects at rank k of m (smallest first) was tested at ``alpha / (m - k + 1)``;
+    one it does not reject, at the level of the step where the procedure stopped. So a test
+    inverted at its level gives an interval that excludes the null exactly when the adjusted
+    p-value is below ``alpha`` (``None``: no test).
+    """
+    tested = sorted((p, i) for i, p in enumerate(p_values) if p is not None)
+    m = len(tested)
+    out: list[float | None] = [None] * len(p_values)
+    stopped: float | None = None
+    for rank, (p, i) in enumerate(tested):
+        level = alpha / (m - rank)
+        if stopped is None and p >= level:
+            stopped = level
+        out[i] = level if stopped is None else stopped
     return out

@@ -1,22 +1,24 @@
 """What each claim kind means, as data: one :class:`KindRule` per :class:`~colony.study.claims.Kind`.
 
 A claim kind fixes five things, and this table is the one place that says them: the two
-numbers a seed contributes (``values``), the effect size and its interval (``scale``), the
-test and its null (``rule``, which also says whether the null is shifted by the
-non-inferiority margin), the verdict (:meth:`KindRule.decide`), and what holding means when
-the power of a claim is estimated on resampled seeds (:meth:`KindRule.claimed`, the same
-condition as the verdict's, on arrays). :mod:`colony.study.stats`, :mod:`colony.study.power`,
-:mod:`colony.study.comparison` and :mod:`colony.study.figures` read it.
+numbers a seed contributes (``values``), the effect size (``scale``), the test and its null or
+equivalence bounds (``rule``), the interval (the test inverted at the level the test applied:
+:meth:`KindRule.interval`), and the verdict (:meth:`KindRule.decide`). :mod:`colony.study.stats`,
+:mod:`colony.study.power`, :mod:`colony.study.comparison` and :mod:`colony.study.figures` read it.
 
-The verdicts: ``holds`` when p < alpha and the interval lies wholly on the claim's side of its
-null; ``reversed`` when a directional claim's p < alpha and the interval lies wholly on the
-other side, or a non-inferiority claim's interval lies wholly below ``1 - margin``;
-``refuted`` when a universal claim met a counterexample; ``not significant`` otherwise.
+The verdicts: ``holds`` when p < alpha (adjusted) and the interval lies wholly on the claim's
+side of its null (within both bounds for equivalence); ``reversed`` when a directional
+claim's p < alpha and the interval lies wholly on the other side, or an equivalence
+interval lies wholly below ``1 - margin``; ``BELOW`` when an equivalence claim does not hold
+and the two-sided test of no difference finds A significantly below B; ``refuted`` when a
+universal claim met a counterexample; ``not significant`` otherwise. Because each interval is
+its test inverted, "the interval excludes the null" and "p < alpha" never disagree.
 """
 
 from __future__ import annotations
 
 import enum
+import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -24,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from colony.study.claims import Claim, Kind
+from colony.study.inference import Inversion, PValue
 
 __all__ = ["Verdict", "Scale", "Rule", "Unit", "KindRule", "KINDS", "SeedData"]
 
@@ -45,6 +48,8 @@ class Verdict(enum.StrEnum):
     """Significant against the claim."""
     REFUTED = "refuted"
     """A universal claim ("never") met a counterexample."""
+    BELOW = "significantly below"
+    """An equivalence claim not shown, with A significantly below B (two-sided test of no difference)."""
 
     @property
     def short(self) -> str:
@@ -63,18 +68,19 @@ class Verdict(enum.StrEnum):
 
 
 _LOOK = {Verdict.HOLDS: ("holds", "#2a9d4b", "o"), Verdict.NOT_SIGNIFICANT: ("n.s.", "#888888", "s"),
-         Verdict.REVERSED: ("REVERSED", "#c0392b", "X"), Verdict.REFUTED: ("REFUTED", "#7b241c", "P")}
+         Verdict.REVERSED: ("REVERSED", "#c0392b", "X"), Verdict.REFUTED: ("REFUTED", "#7b241c", "P"),
+         Verdict.BELOW: ("BELOW", "#d35400", "v")}
 
 
 class Scale(enum.Enum):
     """How the effect over seeds and its interval are computed from the per-seed (a, b)."""
 
     RATIO = "ratio"
-    """mean(a) / mean(b), interval on the log scale; null 1."""
+    """mean(a) / mean(b); null 1; interval: the sign-flip test of ``a - theta b`` inverted."""
     FRACTION = "fraction"
-    """mean(a), a fraction of robots, interval on the logit scale; null 0."""
+    """mean(a), a fraction of robots, no test: interval on the logit scale; null 0."""
     DIFFERENCE = "difference"
-    """mean(a - b), paired t interval; null 0."""
+    """mean(a - b); null 0; interval: the sign-flip test of ``a - b - theta`` inverted."""
 
 
 class Rule(enum.Enum):
@@ -84,8 +90,8 @@ class Rule(enum.Enum):
     """Directional, effect above the null; two-sided sign-flip test of a - b."""
     BELOW = "below"
     """Directional, effect below the null; two-sided sign-flip test of a - b."""
-    NON_INFERIOR = "non-inferior"
-    """a / b above ``1 - margin``; one-sided test of a - (1 - margin) b; reversed when wholly below."""
+    EQUIVALENT = "equivalent"
+    """a / b within ``[1 - margin, 1 / (1 - margin)]``: two one-sided tests (TOST), p the larger."""
     POSITIVE = "positive"
     """a above 0 (b is 0); one-sided test of a; never reversed."""
     UNIVERSAL = "universal"
@@ -95,7 +101,7 @@ class Rule(enum.Enum):
 class Unit(enum.Enum):
     """The unit of an effect: the figure panel it is drawn in."""
 
-    RATIO = "ratio (A / B); 1 = no difference (non-inferiority: 1 - margin)"
+    RATIO = "ratio (A / B); 1 = no difference (equivalence: within 1 - margin and 1 / (1 - margin))"
     STUCK = "fraction of robots stuck; 0 = none"
     CELLS = "cells"
 
@@ -158,53 +164,86 @@ class KindRule:
     rule: Rule
     unit: Unit
     effect_name: str
-    test_name: str = "two-sided sign-flip test of the per-seed paired differences"
+    test_name: str = "two-sided sign-flip test of the per-seed paired differences; interval: the test inverted"
 
     @property
     def alternative(self) -> str | None:
-        """The sign-flip test's alternative; None: no test."""
-        return {Rule.UNIVERSAL: None, Rule.NON_INFERIOR: "greater", Rule.POSITIVE: "greater"}.get(
+        """The sign-flip test's alternative at the (lower) null; None: no test."""
+        return {Rule.UNIVERSAL: None, Rule.EQUIVALENT: "greater", Rule.POSITIVE: "greater"}.get(
             self.rule, "two-sided")
 
+    @property
+    def ratio(self) -> bool:
+        """Whether the effect is a ratio of means (else a difference, or a fraction without a test)."""
+        return self.scale is Scale.RATIO
+
     def null(self, margin: float) -> float:
-        """The value the effect is tested against."""
-        if self.rule is Rule.NON_INFERIOR:
+        """The value the effect is tested against (the lower equivalence bound)."""
+        if self.rule is Rule.EQUIVALENT:
             return 1.0 - margin
         return 1.0 if self.scale is Scale.RATIO else 0.0
 
-    def tested(self, a: np.ndarray, b: np.ndarray, margin: float) -> np.ndarray:
-        """The per-seed values the sign-flip test flips (any leading axes: resampled studies)."""
-        if self.rule is Rule.NON_INFERIOR:
-            return a - (1.0 - margin) * b
+    def upper(self, margin: float) -> float | None:
+        """The upper equivalence bound ``1 / (1 - margin)`` (symmetric to the lower on the log scale); None otherwise."""
+        return 1.0 / (1.0 - margin) if self.rule is Rule.EQUIVALENT else None
+
+    def tested(self, a: np.ndarray, b: np.ndarray, null: float) -> np.ndarray:
+        """The per-seed values whose mean the sign-flip test compares with 0 for the null ``null`` (any leading axes)."""
+        if self.ratio:
+            return a - null * b
+        return a - b - null
+
+    def test(self, inversion: Inversion, margin: float) -> PValue:
+        """The claim's p-value: two-sided at the null, one-sided above 0, or TOST's larger one-sided p."""
+        if self.rule is Rule.EQUIVALENT:
+            low, high = inversion.p_greater(self.null(margin)), inversion.p_less(self.upper(margin) or 0.0)
+            return low if low.value >= high.value else high
         if self.rule is Rule.POSITIVE:
-            return a
-        return a - b
+            return inversion.p_greater(self.null(margin))
+        return inversion.p_two_sided(self.null(margin))
+
+    def one_sided(self) -> bool:
+        """Whether the interval's ends are one-sided bounds at the level (a ``1 - 2 level`` interval)."""
+        return self.rule in (Rule.EQUIVALENT, Rule.POSITIVE)
+
+    def interval(self, inversion: Inversion, level: float) -> tuple[float, float]:
+        """The test inverted at ``level``: excludes a null exactly when the test rejects it there."""
+        return inversion.one_sided_pair(level) if self.one_sided() else inversion.two_sided(level)
+
+    def confidence(self, level: float) -> float:
+        """The interval's confidence at the test's ``level``."""
+        return 1.0 - (2.0 * level if self.one_sided() else level)
 
     def passes(self, a: np.ndarray, b: np.ndarray, margin: float) -> np.ndarray:
         """Per seed, whether the claim holds by its own measure on that seed."""
-        if self.rule is Rule.NON_INFERIOR:
-            return a >= (1.0 - margin) * b
+        if self.rule is Rule.EQUIVALENT:
+            return (a >= (1.0 - margin) * b) & (a * (1.0 - margin) <= b)
         if self.rule is Rule.UNIVERSAL:
             return a == 0
         if self.rule is Rule.POSITIVE:
             return a > 0
         return a < b if self.rule is Rule.BELOW else a > b
 
-    def claimed(self, lo: Any, hi: Any, null: float) -> Any:
-        """Whether an interval ``[lo, hi]`` lies wholly on the claim's side of ``null`` (floats or arrays)."""
+    def claimed(self, lo: Any, hi: Any, null: float, upper: float | None = None) -> Any:
+        """Whether an interval ``[lo, hi]`` lies wholly on the claim's side of ``null`` (within both bounds: equivalence)."""
+        if self.rule is Rule.EQUIVALENT:
+            return (lo > null) & (hi < (math.inf if upper is None else upper))
         return hi < null if self.rule is Rule.BELOW else lo > null
 
     def decide(self, p: float | None, ci: tuple[float, float] | list[float], null: float, alpha: float, *,
-               counterexamples: int = 0) -> Verdict:
-        """The verdict from the (adjusted) p-value and interval; see the module docstring."""
+               counterexamples: int = 0, upper: float | None = None, below: bool = False) -> Verdict:
+        """The verdict from the (adjusted) p-value and the interval at the level that applied; see the module docstring.
+
+        ``below``: an equivalence claim's two-sided test found A significantly below B.
+        """
         if self.rule is Rule.UNIVERSAL:
             return Verdict.REFUTED if counterexamples > 0 else Verdict.HOLDS
         lo, hi = ci
         significant = p is not None and p < alpha
-        if significant and self.claimed(lo, hi, null):
+        if significant and self.claimed(lo, hi, null, upper):
             return Verdict.HOLDS
-        if self.rule is Rule.NON_INFERIOR:
-            return Verdict.REVERSED if hi < null else Verdict.NOT_SIGNIFICANT
+        if self.rule is Rule.EQUIVALENT:
+            return Verdict.REVERSED if hi < null else Verdict.BELOW if below else Verdict.NOT_SIGNIFICANT
         if self.rule is Rule.POSITIVE:
             return Verdict.NOT_SIGNIFICANT
         against = lo > null if self.rule is Rule.BELOW else hi < null
@@ -215,8 +254,9 @@ _RATIO_OF_MEANS = "ratio of mean {measure} A / B"
 
 KINDS: Mapping[Kind, KindRule] = {
     Kind.FARTHER: KindRule(_means, Scale.RATIO, Rule.ABOVE, Unit.RATIO, _RATIO_OF_MEANS),
-    Kind.AS_FAR: KindRule(_means, Scale.RATIO, Rule.NON_INFERIOR, Unit.RATIO, _RATIO_OF_MEANS,
-                          "one-sided sign-flip test that A / B exceeds {low:g} (non-inferiority, margin {margin:g})"),
+    Kind.AS_FAR: KindRule(_means, Scale.RATIO, Rule.EQUIVALENT, Unit.RATIO, _RATIO_OF_MEANS,
+                          "two one-sided sign-flip tests that A / B lies within [{low:.3g}, {high:.3g}] "
+                          "(equivalence, margin {margin:g}); BELOW by the two-sided test of 1"),
     Kind.MORE_SPREAD: KindRule(_spreads, Scale.RATIO, Rule.ABOVE, Unit.RATIO,
                                "ratio of {measure} standard deviation A / B"),
     Kind.NEVER_STUCK: KindRule(_stuck_alone, Scale.FRACTION, Rule.UNIVERSAL, Unit.STUCK,

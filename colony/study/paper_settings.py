@@ -70,6 +70,9 @@ def choices(config: StudyConfig) -> list[str]:
         f"hidden = {config.training.hidden} units, {config.world_size} x {config.world_size} cell worlds, Rule 2 "
         f"threshold {config.rule_threshold:g} cells, {config.training.trials:,} trials per network (the paper states "
         "none)",
-        f"'as well as' = non-inferiority within {config.margin:.0%}; stuck = not leaving a cell for 100 steps",
+        f"'as well as' = equivalence (two one-sided tests) within a margin of {config.margin:.0%}"
+        + (" or, where the study runs the random controller, half the rule controller's advantage over it"
+           if config.margin_basis == "half_rule_advantage" else " fixed in advance")
+        + f"; stuck = not leaving a cell for {config.stuck_window} steps",
     ]
     return out

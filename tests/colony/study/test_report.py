@@ -2,7 +2,9 @@
 
 import pytest
 
-from colony.study.claims import CLAIMS, Kind, Measure
+import dataclasses
+
+from colony.study.claims import CLAIMS, SUBSTANTIVE, Kind, Measure
 from colony.study.finding import Counterexamples, Effect, Finding
 from colony.study.kinds import Verdict
 from colony.study.report import finding_line, format_p, summary_lines
@@ -24,12 +26,12 @@ def test_a_universal_claims_counterexamples_are_counted_in_words_below_its_line(
                        counterexamples=Counterexamples(robots, seeds))
     line, note = finding_line(finding).split("\n")
     assert line.startswith(finding.verdict) and "p=-" in line and "holds on 9/10 seeds" in line
-    assert note == " " * 18 + text
+    assert note == " " * 20 + text
 
 
 def test_a_findings_line_gives_effect_interval_p_and_pass_rate():
     line = finding_line(_finding())
-    assert line == (f"{'holds':<15} {'Maze: A travels farther than B':<62} effect 1.23 [1.1, 1.4]  p=0.004  "
+    assert line == (f"{'holds':<19} {'Maze: A travels farther than B':<62} effect 1.23 [1.1, 1.4] 95.0%  p=0.004  "
                     "holds on 9/10 seeds")
     assert format_p(0.00012) == "p=0.00012"
     assert format_p(0.0001, floor=True) == "p<0.0001"
@@ -42,28 +44,46 @@ def test_a_p_value_the_holm_adjustment_lifted_over_alpha_is_noted_with_its_raw_v
     assert "\n" not in finding_line(_finding(p_value=0.01, p_raw=0.002))  # significant either way: no note
 
 
-def _report(verdicts, departures=()):
+def _report(verdicts, departures=(), claims=CLAIMS):
     universal = {"p_value": None, "p_raw": None, "adjustment": "none", "counterexamples": Counterexamples(3, 2)}
     findings = [_finding(key=claim.key, verdict=verdict, **(universal if verdict == "refuted" else {"p_value": 0.01}))
-                for claim, verdict in zip(CLAIMS, verdicts)]
+                for claim, verdict in zip(claims, verdicts)]
     return {"findings": findings, "settings": {"seeds": list(range(10)), "alpha": 0.05, "adjust": True},
             "departures": list(departures), "choices": [], "notes": []}
 
 
-def test_the_summary_says_whether_every_claim_of_the_paper_holds():
-    lines = summary_lines(_report(["holds"] * 3))
-    assert lines[0].startswith("Findings over 10 seeds (effect [95% interval over seeds], sign-flip test p Holm")
-    assert any(line.startswith("All 3 claims of the paper checked here hold significantly") for line in lines)
+def test_the_summary_counts_the_papers_substantive_and_control_claims_apart():
+    substantive = [c for c in CLAIMS if c.key in SUBSTANTIVE]
+    controls = [c for c in CLAIMS if c.key not in SUBSTANTIVE]
+    lines = summary_lines(_report(["holds", "not significant", "refuted", "holds", "holds", "holds"],
+                                  claims=substantive + controls[:2]))
+    assert lines[0].startswith("Findings over 10 seeds (effect [interval over seeds], sign-flip test, p Holm-adjusted")
+    text = "\n".join(lines)
+    assert ("The paper's substantive claims (its network against the rule controller): 2 of 4 hold "
+            "(1 not significant, 1 refuted)") in text
+    assert "The paper's control claims (the random controller, Empty World): 2 of 2 hold." in text
     assert lines[-1] == "No setting departs from one the paper states."
 
 
-def test_the_summary_counts_the_claims_that_fail_and_names_a_counterexample():
-    lines = summary_lines(_report(["holds", "refuted", "not significant"], departures=["robots = 5 (paper: 10)"]))
-    assert "1 of 3 claims of the paper hold significantly" in "\n".join(lines)
-    assert "1 refuted, 1 not significant." in "\n".join(lines)
+def test_the_summary_names_a_counterexample_and_a_claim_significantly_below():
+    lines = summary_lines(_report(["significantly below", "refuted"], departures=["robots = 5 (paper: 10)"],
+                                  claims=[c for c in CLAIMS if c.key in ("maze_neural_as_rule", "maze_neural_never_stuck")]))
     assert any(line.startswith("Refuted by counterexample: Maze: A travels farther than B: 3 robots on 2 of 10")
                for line in lines)
+    assert any(line.startswith("Significantly below: Maze: A travels farther than B: A / B = 1.23") for line in lines)
+    assert "0 of 2 hold (1 significantly below, 1 refuted)" in "\n".join(lines)
     assert lines[-1] == "Settings that depart from the paper's stated ones: robots = 5 (paper: 10)"
+
+
+def test_the_summary_heads_each_holm_family_with_its_size():
+    claims = [c for c in CLAIMS if c.key in SUBSTANTIVE]
+    report = _report(["holds"] * 4, claims=claims)
+    report["findings"] = [dataclasses.replace(f, family="the paper's claims" if i < 3 else "comparisons: x")
+                          for i, f in enumerate(report["findings"])]
+    report["adjustment"] = {"the paper's claims": {"not_run": 11}, "comparisons: x": {"not_run": 0}}
+    lines = summary_lines(report)
+    assert lines[1] == " the paper's claims: one Holm family of 14 tests, 11 not run here counted as p = 1"
+    assert lines[5] == " comparisons: x: one Holm family of 1 tests"
 
 
 def _result(distances):

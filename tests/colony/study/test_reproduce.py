@@ -45,17 +45,18 @@ def test_results_have_the_documented_shape(results):
             assert cell["stuck"] == sum(summary["per_seed"][s][world][name]["stuck"] for s in summary["per_seed"])
     assert summary["settings"]["seeds"] == [0, 1, 2] and summary["settings"]["trials"] == 3000
     for f in summary["findings"]:
-        assert f["verdict"] in ("holds", "not significant", "reversed", "refuted")
+        assert f["verdict"] in ("holds", "not significant", "reversed", "refuted", "significantly below")
         assert f["seeds"] == 3 and len(f["per_seed"]) == 3
         if f["kind"] == "never_stuck":
             assert f["p_value"] is None and set(f["counterexamples"]) == {"robots", "seeds"}
         else:
             assert 0 <= f["p_raw"] <= f["p_value"] <= 1 and f["adjustment"].startswith("holm over")
-        lo, hi = f["effect"]["ci"]
-        assert lo <= hi
+        lo, hi = f["effect"]["ci"]  # null: an end the test cannot bound at 3 seeds
+        assert lo is None or hi is None or lo <= hi
+        assert f["family"] in ("the paper's claims", "comparisons: neural") and (f["level"] is None) == (f["p_raw"] is None)
     paper = summary["adjustment"]["the paper's claims"]
     assert paper["method"] == "holm" and "aggregate_rule_vs_neural" in paper["claims"]
-    assert "maze_neural_cells_as_rule" in summary["adjustment"]["comparisons"]["claims"]
+    assert paper["not_run"] == 0 and "maze_neural_cells_as_rule" in summary["adjustment"]["comparisons: neural"]["claims"]
     for world, row in summary["behaviour"].items():
         for name, cell in row.items():
             assert set(cell) == {"cells", "displacement", "stuck_fraction", "turning", "ever_stuck",
@@ -96,13 +97,15 @@ def test_the_summary_claims_all_reproduced_only_when_every_claim_holds(results, 
     lines = summary_lines(_typed(summary))
     assert lines[0].startswith("Findings over 3 seeds") and "Holm-adjusted" in lines[0]
     assert len([line for line in lines if "effect" in line and "p=" in line]) == len(summary["findings"])
-    assert not any(line.startswith("All ") for line in lines)  # 3 seeds cannot make every claim significant
     found = _typed(summary)["findings"]
     every = _typed(summary, [dataclasses.replace(f, verdict=Verdict.HOLDS) for f in found])
-    assert any(line.startswith(f"All {len(found) - 2} claims of the paper") for line in summary_lines(every))
+    assert ("The paper's substantive claims (its network against the rule controller): 4 of 4 hold"
+            in summary_lines(every))
+    assert "The paper's control claims (the random controller, Empty World): 11 of 11 hold." in summary_lines(every)
     one_short = _typed(summary, [dataclasses.replace(f, verdict=Verdict.HOLDS) for f in found[1:]]
                        + [dataclasses.replace(found[0], verdict=Verdict.NOT_SIGNIFICANT)])
-    assert not any(line.startswith("All ") for line in summary_lines(one_short))
+    assert ("The paper's control claims (the random controller, Empty World): 10 of 11 hold (1 not significant)."
+            in summary_lines(one_short))
     assert any("robots = 3 (paper: 10" in line for line in lines)  # departures are named
     assert any("random controller: each wheel's speed drawn afresh every step" in line for line in lines)
     assert not any("Every setting the paper states" in line for line in lines)
@@ -117,10 +120,10 @@ def test_the_summary_counts_counterexamples_and_marks_underpowered_results(resul
     assert any("4 robots stuck on 2 of 3 seeds" in line for line in lines)
     assert any(line == "Refuted by counterexample: Maze: neural robots never get stuck (Sec. VI): 4 robots on 2 of "
                "3 seeds." for line in lines)
-    weak = [f for f in summary["findings"] if f["verdict"] == "not significant"]
+    weak = [f for f in summary["findings"] if f["verdict"] in ("not significant", "significantly below")]
     assert weak and all("power" in f for f in weak)  # a claim not significant gets its power estimate
     assert any("underpowered: power" in line for line in lines)
-    assert all("power" not in f for f in summary["findings"] if f["verdict"] != "not significant")
+    assert all("power" not in f for f in summary["findings"] if f not in weak)
 
 
 def test_a_finding_reads_back_from_results_json_as_it_was_written(results):
@@ -147,7 +150,7 @@ def test_comparisons_of_other_learners_never_count_as_the_papers_claims(results)
     failing = dataclasses.replace(found[0], key="maze_gradient_as_rule", verdict=Verdict.NOT_SIGNIFICANT,
                                   claim="Maze: gradient performs as well as rule (comparison)")
     lines = summary_lines(_typed(summary, paper + [failing]))
-    assert any(line.startswith(f"All {len(paper)} claims of the paper") for line in lines)
+    assert "The paper's control claims (the random controller, Empty World): 11 of 11 hold." in lines
     assert any("1 lines compare further learned controllers" in line for line in lines)
 
 

@@ -355,4 +355,7 @@ def test_further_learners_get_the_papers_network_tests_as_comparisons():
     assert {"maze_neural_cells_as_rule", "maze_neural_cells_vs_rule"} <= set(keys)  # the paper's network explores?
     groups = families(chosen)
     assert groups["the paper's claims"] == [c.key for c in CLAIMS]
-    assert set(groups["comparisons"]) == set(keys) - {c.key for c in CLAIMS}
+    assert set(groups) == {"the paper's claims", "comparisons: neural", "comparisons: gradient", "comparisons: evolved"}
+    for learner in ("neural", "gradient", "evolved"):  # each learner's comparisons are its own family
+        assert groups[f"comparisons: {learner}"] == [c.key for c in chosen if c.key not in groups["the paper's claims"]
+                                                      and c.a == learner]
