@@ -202,30 +202,29 @@ class Inversion:
     """The sign-flip test of one effect against any null: sorted thresholds and the counts around them.
 
     Attributes:
-        thresholds: (K,) sorted finite thresholds ``t_F`` of the patterns that flip some seed,
-            rounded to 12 significant digits of the data's scale so that exact ties (a seed's
-            difference of 0, a ratio of 1) stay exact.
+        thresholds: (K,) sorted finite thresholds ``t_F`` of the patterns that flip some seed, in
+            the effect's unit, rounded to 12 significant digits of the data's scale so that exact
+            ties (a seed's difference of 0, a ratio of 1) stay exact. The p-value at a null and the
+            interval's ends are read from this one array, so they agree to the bit.
         always: patterns as extreme as the data at every null (those that flip no seed, and, in a
             Monte Carlo test, the data itself).
         total: the p-value's denominator (2**n exact; resamples + 1 Monte Carlo).
         exact: every pattern counted.
-        scale: the thresholds' unit (the data's largest magnitude for a difference, 1 for a ratio).
     """
 
     thresholds: np.ndarray
     always: int
     total: int
     exact: bool
-    scale: float
 
     def p_greater(self, null: float) -> PValue:
         """One-sided p that the effect exceeds ``null``: patterns with ``t_F <= null``."""
-        count = self.always + int(np.searchsorted(self.thresholds, null / self.scale, side="right"))
+        count = self.always + int(np.searchsorted(self.thresholds, null, side="right"))
         return self._p(count)
 
     def p_less(self, null: float) -> PValue:
         """One-sided p that the effect is below ``null``: patterns with ``t_F >= null``."""
-        count = self.always + len(self.thresholds) - int(np.searchsorted(self.thresholds, null / self.scale,
+        count = self.always + len(self.thresholds) - int(np.searchsorted(self.thresholds, null,
                                                                           side="left"))
         return self._p(count)
 
@@ -245,14 +244,14 @@ class Inversion:
         j = math.ceil(level * self.total - self.always) - 1
         if j < 0:
             return -math.inf
-        return float(self.thresholds[j]) * self.scale if j < len(self.thresholds) else math.inf
+        return float(self.thresholds[j]) if j < len(self.thresholds) else math.inf
 
     def upper(self, level: float) -> float:
         """The largest null :meth:`p_less` does not reject at ``level``: the interval's upper end (inf: none)."""
         j = math.ceil(level * self.total - self.always) - 1
         if j < 0:
             return math.inf
-        return float(self.thresholds[-1 - j]) * self.scale if j < len(self.thresholds) else -math.inf
+        return float(self.thresholds[-1 - j]) if j < len(self.thresholds) else -math.inf
 
     def two_sided(self, level: float) -> tuple[float, float]:
         """The ``1 - level`` interval: the nulls :meth:`p_two_sided` does not reject at ``level``."""
@@ -285,9 +284,9 @@ def invert(a: Sequence[float] | np.ndarray, b: Sequence[float] | np.ndarray | No
         x = a - b
         scale = float(np.abs(x).max()) or 1.0
         t = (flipped[some] @ (x / scale)) / size[some]
-    t = np.sort(np.round(t, 12 - int(math.floor(math.log10(max(float(np.abs(t).max()), 1e-300))))))
+    t = np.sort(np.round(t, 12 - int(math.floor(math.log10(max(float(np.abs(t).max()), 1e-300)))))) * scale
     always = int((~some).sum()) + (0 if exact else 1)
-    return Inversion(t, always, len(signs) + (0 if exact else 1), exact, scale)
+    return Inversion(t, always, len(signs) + (0 if exact else 1), exact)
 
 
 def holm_levels(p_values: Sequence[float | None], alpha: float) -> list[float | None]:

@@ -235,6 +235,9 @@ def _notes(f: Finding, alpha: float = 0.05) -> list[str]:
     if f.below_b:
         which = "within the margin, yet " if f.verdict == HOLDS else ""
         out.append(f"{which}A is significantly below B: two-sided {format_p(f.p_below)} (raw {_fmt(f.p_below_raw)})")
+    elif f.p_below_raw is not None and f.p_below_raw < alpha and f.effect.value < 1:
+        out.append(f"A is below B by the raw two-sided test (p={f.p_below_raw:.3g}), not after the Holm adjustment "
+                   f"({format_p(f.p_below)})")
     if f.adjustment != "none" and f.p_raw is not None and f.p_value is not None and f.p_raw < alpha <= f.p_value:
         step = "" if f.level is None else f" (tested at its Holm step's level {f.level:.3g})"
         out.append(f"raw p={f.p_raw:.3g} before the Holm adjustment{step}")
