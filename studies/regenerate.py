@@ -40,14 +40,15 @@ from pathlib import Path
 from typing import Any
 
 ROOT = Path(__file__).resolve().parent.parent
-STUDIES = ("paper_vs_project", "random", "transfer", "robustness", "coverage", "budget", "learned", "ppo")
+STUDIES = ("paper_vs_project", "random", "transfer", "robustness", "coverage", "budget", "learned", "ppo",
+           "stuck_window", "confirm")
 FIGURES = ("variants.png", "transfer_heatmap.png")
 FITNESSES = ("distance", "floreano", "coverage")
 TEMPLATE = ROOT / "studies" / "study.md.in"
 VALUES = ROOT / "docs" / "study" / "values.json"
 DOC = ROOT / "docs" / "study.md"
-SWEEP_MARGINS = (0.05, 0.10, 0.15, 0.20, 0.25, 0.30, 0.40)
-"""Non-inferiority margins of the docs' margin sweep."""
+SWEEP_MARGINS = (0.05, 0.10, 0.15, 0.20, 0.25, 0.30, 0.35, 0.40, 0.45)
+"""Equivalence margins of the docs' margin sweep."""
 
 
 class TemplateError(ValueError):
@@ -65,16 +66,25 @@ def _finding(data: Mapping[str, Any]) -> dict[str, Any]:
     lo, hi = f.effect.ci
     out = {"claim": f.claim, "kind": str(f.kind), "verdict": str(f.verdict), "effect": f.effect.value,
            "lo": lo, "hi": hi, "p": f.p_value, "p_raw": f.p_raw, "p_floor": bool(f.p_floor),
-           "passes": f.passes, "seeds": f.seeds, "a": f.mean_a, "b": f.mean_b}
+           "passes": f.passes, "seeds": f.seeds, "a": f.mean_a, "b": f.mean_b,
+           "confidence": f.effect.confidence, "family": f.family, "level": f.level}
     if f.counterexamples is not None:
         out["stuck_robots"] = f.counterexamples.robots
         out["stuck_seeds"] = f.counterexamples.seeds
     if f.power is not None:
         out["power"] = f.power.power
         out["seeds_needed"] = f.power.seeds_needed
+        out["power_level"] = f.power.level
+        out["power_at_difference"] = f.power.power_at_difference
+        out["seeds_needed_at_difference"] = f.power.seeds_needed_at_difference
+        out["difference"] = f.power.difference
     if f.kind == "as_far":
         out["below_b"] = f.below_b
         out["per_seed"] = [[s.a, s.b] for s in f.per_seed]
+        out["margin"] = f.margin
+        out["upper"] = f.effect.upper
+        out["p_below"] = f.p_below
+        out["p_below_raw"] = f.p_below_raw
     return out
 
 
@@ -141,20 +151,49 @@ def _evolved(folder: Path) -> dict[str, Any]:
 
 
 def _sweep(finding: Mapping[str, Any], alpha: float = 0.05) -> dict[str, dict[str, Any]]:
-    """The non-inferiority verdict of an 'as well as' finding at each of :data:`SWEEP_MARGINS` (unadjusted p)."""
-    import numpy as np
-
+    """The equivalence verdict of an 'as well as' finding at each of :data:`SWEEP_MARGINS`, unadjusted (TOST at alpha)."""
     from colony.study.claims import Kind
-    from colony.study.stats import decide, ratio_interval, sign_flip_test
+    from colony.study.inference import invert
+    from colony.study.kinds import KINDS
 
-    a = np.array([s[0] for s in finding["per_seed"]])
-    b = np.array([s[1] for s in finding["per_seed"]])
-    lo, hi = ratio_interval(a, b, alpha).tolist()
+    a = [s[0] for s in finding["per_seed"]]
+    b = [s[1] for s in finding["per_seed"]]
+    rule = KINDS[Kind.AS_FAR]
+    inversion = invert(a, b, ratio=True, resamples=9999, seed=0)
+    below = inversion.two_sided(alpha)[1] < 1.0
     out = {}
     for margin in SWEEP_MARGINS:
-        p = sign_flip_test(a - (1 - margin) * b, "greater", 9999, 0).value
-        out[f"{round(100 * margin)}"] = {"p": p, "verdict": str(decide(Kind.AS_FAR, p, (lo, hi), 1 - margin, alpha))}
+        p = rule.test(inversion, margin).value
+        verdict = rule.decide(p, rule.interval(inversion, alpha), rule.null(margin), alpha, upper=rule.upper(margin),
+                              below=below)
+        out[f"{round(100 * margin)}"] = {"p": p, "verdict": str(verdict)}
     return out
+
+
+def _equivalence(finding: Mapping[str, Any], alpha: float = 0.05) -> dict[str, Any]:
+    """An 'as well as' finding's unadjusted intervals from its per-seed pairs: TOST's ``1 - 2 alpha`` and the two-sided ``1 - alpha``."""
+    from colony.study.inference import invert
+
+    a = [s[0] for s in finding["per_seed"]]
+    b = [s[1] for s in finding["per_seed"]]
+    inversion = invert(a, b, ratio=True, resamples=9999, seed=0)
+    lo, hi = inversion.one_sided_pair(alpha)
+    lo2, hi2 = inversion.two_sided(alpha)
+    p = inversion.p_two_sided(1.0)
+    return {"effect": finding["effect"], "lo": lo, "hi": hi, "two_sided": {"effect": finding["effect"], "lo": lo2,
+            "hi": hi2, "p": p.value, "p_floor": p.floor}, "below": hi2 < 1.0}
+
+
+def _counts(findings: Mapping[str, Mapping[str, Any]]) -> dict[str, int]:
+    """How many of the paper's substantive claims (network against rule) and control claims hold, of how many run."""
+    from colony.study.claims import CLAIMS, SUBSTANTIVE
+
+    paper = [k for k in (c.key for c in CLAIMS) if k in findings]
+    substantive = [k for k in paper if k in SUBSTANTIVE]
+    controls = [k for k in paper if k not in SUBSTANTIVE]
+    return {"substantive": sum(findings[k]["verdict"] == "holds" for k in substantive),
+            "substantive_of": len(substantive),
+            "controls": sum(findings[k]["verdict"] == "holds" for k in controls), "controls_of": len(controls)}
 
 
 def derive(values: Mapping[str, Any]) -> dict[str, Any]:
@@ -165,7 +204,12 @@ def derive(values: Mapping[str, Any]) -> dict[str, Any]:
     variants under which it fails on some seed; ``fails_under.KEY`` the variants under which it
     does not hold; ``sweep.VARIANT.KEY.MARGIN`` the margin sweep of the 'as well as' findings
     (MARGIN in percent: ``25``) and ``narrowest_margin.VARIANT.KEY`` the narrowest swept margin
-    at which one holds (percent; None if it holds at none).
+    at which one holds (percent; None if it holds at none); ``equivalence.VARIANT.KEY`` an 'as well
+    as' finding's unadjusted intervals recomputed from its seeds (``lo``, ``hi``: TOST's 90%;
+    ``two_sided``: the 95% one with its p; ``below``: that interval lies below 1);
+    ``counts.VARIANT`` the paper's substantive and control claims that hold, of those run;
+    ``half_rule_advantage.VARIANT`` half the rule controller's advantage over random in Maze
+    distance, ``(1 - random / rule) / 2`` (the margin the usual rule would give).
     """
     out: dict[str, Any] = {}
     for name in STUDIES:
@@ -187,6 +231,12 @@ def derive(values: Mapping[str, Any]) -> dict[str, Any]:
             "fails_under": {k: [v for v in variants if k in findings[v] and findings[v][k]["verdict"] != "holds"]
                             for k in keys},
             "sweep": {v: {k: _sweep(f) for k, f in findings[v].items() if f["kind"] == "as_far"} for v in variants},
+            "equivalence": {v: {k: _equivalence(f) for k, f in findings[v].items() if f["kind"] == "as_far"}
+                            for v in variants},
+            "counts": {v: _counts(findings[v]) for v in variants},
+            "half_rule_advantage": {v: 0.5 * (1.0 - findings[v]["maze_rule_vs_random"]["b"]
+                                              / findings[v]["maze_rule_vs_random"]["a"])
+                                    for v in variants if "maze_rule_vs_random" in findings[v]},
         }
         out[name]["narrowest_margin"] = {
             v: {k: next((int(m) for m, s in sweep.items() if s["verdict"] == "holds"), None) for k, sweep in table.items()}
@@ -340,6 +390,8 @@ def main(argv: list[str] | None = None) -> int:
                                                                     "numbers are kept from values.json)")
     parser.add_argument("--render-only", action="store_true", help="run nothing: render docs/study.md from "
                                                                    "values.json")
+    parser.add_argument("--skip-evolved", action="store_true", help="do not rerun studies/evolved_networks.py; keep "
+                                                                    "its numbers from values.json")
     args = parser.parse_args(argv)
     values: dict[str, Any] = json.loads(VALUES.read_text()) if VALUES.exists() else {}
     timing = values.get("regeneration", {})
@@ -361,7 +413,7 @@ def main(argv: list[str] | None = None) -> int:
             first = next(iter(values[name]["variants"]))
             shutil.copyfile(out / "variants" / first / "figure4_distance.png", figures / f"{name}_figure4_{first}.png")
         evolved = ROOT / "results" / "evolved"
-        for fitness in FITNESSES:
+        for fitness in () if args.skip_evolved else FITNESSES:
             _run([sys.executable, str(ROOT / "studies" / "evolved_networks.py"), "--fitness", fitness, "--out",
                   str(evolved), *(["--jobs", args.jobs] if args.jobs else [])])
             values.setdefault("evolved", {})[fitness] = _evolved(evolved / fitness)
