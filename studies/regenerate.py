@@ -208,10 +208,23 @@ def derive(values: Mapping[str, Any]) -> dict[str, Any]:
     as' finding's unadjusted intervals recomputed from its seeds (``lo``, ``hi``: TOST's 90%;
     ``two_sided``: the 95% one with its p; ``below``: that interval lies below 1);
     ``counts.VARIANT`` the paper's substantive and control claims that hold, of those run;
+    ``evolved.FITNESS``: its networks covering under half the rule's cells split into those
+    ``stuck`` (most of the time stuck) and those ``moving``, with the distance of each and the
+    range of the others' (``exploring_min``, ``exploring_max``);
     ``half_rule_advantage.VARIANT`` half the rule controller's advantage over random in Maze
     distance, ``(1 - random / rule) / 2`` (the margin the usual rule would give).
     """
     out: dict[str, Any] = {}
+    for fitness, table in values.get("evolved", {}).items():
+        nets, low = table["seeds"], table["circling"]
+        stuck = [s for s in low if nets[s]["stuck_fraction"] > 0.5]
+        moving = [s for s in low if s not in stuck]
+        exploring = [nets[s]["distance"] for s in nets if s not in low]
+        out.setdefault("evolved", {})[fitness] = {
+            "stuck": stuck, "moving": moving, "moving_distance": [round(nets[s]["distance"], 1) for s in moving],
+            "exploring_min": min(exploring, default=math.nan), "exploring_max": max(exploring, default=math.nan),
+            "moving_below_exploring": bool(moving) and bool(exploring)
+            and max(nets[s]["distance"] for s in moving) < min(exploring)}
     for name in STUDIES:
         if name not in values:
             continue

@@ -136,8 +136,14 @@ def _times_to_stuck(claim: Claim, data: SeedData) -> tuple[float, float]:
     return _time_to_stuck(world[claim.a], steps), _time_to_stuck(world[claim.b], steps)
 
 
+_PAPER_CONTROLLERS = ("rule", "random", "neural")
+"""The paper's "all three controllers": further learners a study runs are not among them."""
+
+
 def _least_distance(claim: Claim, data: SeedData) -> tuple[float, float]:
-    return min(float(cell["distance"].mean()) for cell in data[claim.world].values()), 0.0
+    world = data[claim.world]
+    names = [c for c in _PAPER_CONTROLLERS if c in world] or list(world)
+    return min(float(world[c]["distance"].mean()) for c in names), 0.0
 
 
 def _speeds(claim: Claim, data: SeedData) -> tuple[float, float]:
@@ -263,7 +269,7 @@ KINDS: Mapping[Kind, KindRule] = {
                                "fraction of A's robots stuck", "universal: refuted by any stuck robot"),
     Kind.MORE_STUCK: KindRule(_stuck_pair, Scale.DIFFERENCE, Rule.ABOVE, Unit.STUCK, "stuck fraction A - B"),
     Kind.ALL_MOVE: KindRule(_least_distance, Scale.DIFFERENCE, Rule.POSITIVE, Unit.CELLS,
-                            "smallest mean distance of the controllers, cells",
+                            "smallest mean distance of the paper's three controllers, cells",
                             "one-sided sign-flip test of the smallest mean distance > 0"),
     Kind.FASTER_THAN_IN: KindRule(_speeds, Scale.RATIO, Rule.ABOVE, Unit.RATIO,
                                   "ratio of distance per step, this world / other world"),

@@ -278,6 +278,11 @@ def test_all_move_is_one_sided():
     f = evaluate(claim, seeds_of([[2.0, 3.0]] * 7, [[1.0, 1.5]] * 7), range(7), resamples=999)
     assert f.p_value == pytest.approx(1 / 128) and f.verdict == HOLDS
     assert f.mean_a == pytest.approx(1.25)  # the smaller controller's mean
+    # "All three" are the paper's: a further learner that does not move leaves the claim alone.
+    three = [{"_steps": {"maze": 10}, "maze": {c: {"distance": np.full(2, d), "stuck": np.zeros(2, bool)}
+                                              for c, d in (("rule", 5.0), ("random", 2.0), ("neural", 3.0),
+                                                           ("evolved", 0.0))}}] * 7
+    assert evaluate(claim, three, range(7), resamples=999).mean_a == pytest.approx(2.0)
 
 
 def test_stuck_sooner_compares_the_mean_steps_before_first_stuck():
