@@ -180,8 +180,9 @@ def _equivalence(finding: Mapping[str, Any], alpha: float = 0.05) -> dict[str, A
     lo, hi = inversion.one_sided_pair(alpha)
     lo2, hi2 = inversion.two_sided(alpha)
     p = inversion.p_two_sided(1.0)
-    return {"effect": finding["effect"], "lo": lo, "hi": hi, "two_sided": {"effect": finding["effect"], "lo": lo2,
-            "hi": hi2, "p": p.value, "p_floor": p.floor}, "below": hi2 < 1.0}
+    effect = sum(a) / sum(b)
+    return {"effect": effect, "lo": lo, "hi": hi, "two_sided": {"effect": effect, "lo": lo2, "hi": hi2, "p": p.value,
+                                                                "p_floor": p.floor}, "below": hi2 < 1.0}
 
 
 def _counts(findings: Mapping[str, Mapping[str, Any]]) -> dict[str, int]:

@@ -77,7 +77,8 @@ def _finding(verdict, passes=10, kind="as_far", per_seed=None):
 
 
 def test_derived_values_list_the_variants_by_verdict_and_the_narrowest_margin(regenerate):
-    # Per seed the network travels 0.8 +- 0.01 of the rule controller: non-inferior from a 25% margin.
+    # Per seed the network travels 0.8 +- 0.01 of the rule controller: equivalent from a 25% margin, and
+    # significantly below the rule (two-sided) at every margin where equivalence is not shown.
     per_seed = [[100 * (0.8 + 0.01 * (-1) ** i), 100.0] for i in range(10)]
     variants = {
         "base": {"as": _finding("not significant", 5, per_seed=per_seed), "far": _finding("holds", 9, "farther")},
@@ -89,5 +90,9 @@ def test_derived_values_list_the_variants_by_verdict_and_the_narrowest_margin(re
     assert derived["fails_under"] == {"as": ["base"], "far": ["other"]}
     assert derived["short_of_all"] == {"as": ["base"], "far": ["base"]}
     assert derived["narrowest_margin"]["base"]["as"] == 25
-    assert derived["sweep"]["base"]["as"]["20"]["verdict"] == "not significant"
+    assert derived["sweep"]["base"]["as"]["20"]["verdict"] == "significantly below"
     assert derived["narrowest_margin"]["other"]["as"] == 5
+    assert derived["sweep"]["other"]["as"]["5"]["p"] == pytest.approx(1 / 1024)  # ratio exactly 1: TOST's smallest p
+    equivalent = derived["equivalence"]["base"]["as"]
+    assert equivalent["effect"] == pytest.approx(0.8) and equivalent["below"] and equivalent["two_sided"]["hi"] <= 0.81
+    assert equivalent["lo"] > equivalent["two_sided"]["lo"]  # TOST's 90% lies inside the 95% one
