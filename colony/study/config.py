@@ -325,7 +325,7 @@ def _families(value: Any) -> tuple[tuple[str, tuple[str, ...]], ...]:
     """``families`` as (name, claim keys) pairs, from a mapping (TOML) or pairs; a key in two families refused."""
     items = value.items() if isinstance(value, Mapping) else value
     try:
-        pairs = tuple((name, tuple(keys)) for name, keys in items)
+        pairs = tuple((name, tuple(keys) if isinstance(keys, (list, tuple)) else ()) for name, keys in items)
     except (TypeError, ValueError):
         raise ConfigError(f"families = {value!r}: give a table of family names, each a list of claim keys, e.g. "
                           "[families] learners = ['maze_evolved_vs_rule']") from None

@@ -1,13 +1,15 @@
 """StudyConfig: the paper's defaults, every key checked with a message naming key, value and range."""
 
 import warnings
+from pathlib import Path
 
 import pytest
 
 from colony import cli
 from colony.errors import ConfigError
 from colony.learning.training import TrainingConfig
-from colony.study.config import StudyConfig, config_from_mapping, format_seeds, load_toml, parse_seeds
+from colony.study.config import (MarginBasis, StudyConfig, config_from_mapping, format_seeds, layered, load_toml,
+                                 parse_seeds)
 from colony.study.paper_settings import choices, departures
 
 
@@ -252,6 +254,8 @@ def test_the_statistics_settings_do_not_change_a_tasks_key():
     c = StudyConfig()
     assert c.adjust is True and c.power is False and c.random_spread == 1.0
     assert c.replace(adjust=False, power=True, margin=0.1).key() == c.key()
+    assert c.replace(margin_basis="half_rule_advantage", power_difference=0.2,
+                     families={"f": ["maze_neural_cells_vs_rule"]}).key() == c.key()
     assert c.replace(random_spread=0.5).key() != c.key()  # the random controller changes the runs
     assert any("N(mean, 0.5 x the rule controller's" in text for text in choices(c.replace(random_spread=0.5)))
     with pytest.raises(ConfigError, match="adjust = 'yes'"):
@@ -276,3 +280,38 @@ def test_a_study_refuses_an_unregistered_controller_before_any_work(tmp_path):
     with pytest.raises(ConfigError, match="variant 'default': controllers: unknown controller 'nope'"):
         run_tasks([Task("default", config, 0)], tmp_path, jobs=1, progress=False)
     assert not any(tmp_path.iterdir())
+
+
+def test_the_confirmatory_studys_settings_are_read_and_leave_its_task_key_the_papers(tmp_path):
+    base, variants = load_toml(Path(__file__).resolve().parents[3] / "studies" / "confirm.toml")
+    c = config_from_mapping(layered(base, variants["confirm"]))
+    assert c.seeds == tuple(range(1000, 1040)) and c.margin == 0.41 and c.power_difference == 0.10
+    assert c.families == (("neural explores", ("maze_neural_cells_as_rule", "maze_neural_cells_vs_rule")),)
+    assert c.key() == StudyConfig().key()  # statistics only: the paper's tasks
+    assert config_from_mapping(c.settings()) == c and c.settings()["families"] == {
+        "neural explores": ["maze_neural_cells_as_rule", "maze_neural_cells_vs_rule"]}
+
+
+def test_the_stuck_window_enters_the_key_only_when_it_departs_from_100():
+    assert StudyConfig(stuck_window=100).key() == StudyConfig().key()
+    assert StudyConfig(stuck_window=50).key() != StudyConfig().key()
+    assert "stuck_window" in StudyConfig().settings()
+    with pytest.raises(ConfigError, match="stuck_window"):
+        StudyConfig(stuck_window=0)
+
+
+@pytest.mark.parametrize(("families", "match"), [
+    ({"a": ["x"], "b": ["x"]}, "in both 'a' and 'b'"),
+    ({"a": []}, "non-empty list"),
+    ({"a": "x"}, "non-empty list|give a name"),
+    ([1, 2], "give a table"),
+])
+def test_bad_families_are_refused_naming_the_problem(families, match):
+    with pytest.raises(ConfigError, match=match):
+        StudyConfig(families=families)
+
+
+def test_the_margin_basis_is_one_of_two():
+    assert StudyConfig(margin_basis="half_rule_advantage").margin_basis is MarginBasis.HALF_RULE_ADVANTAGE
+    with pytest.raises(ConfigError, match="margin_basis"):
+        StudyConfig(margin_basis="derived")
