@@ -219,9 +219,13 @@ def _seeds_significant(claim: Claim, seeds: Sequence[SeedData], alpha: float) ->
     return int(forward), int(backward)
 
 
+def _value(p: PValue | None) -> float | None:
+    return None if p is None else p.value
+
+
 def _family(raws: Sequence[_Raw], members: Sequence[int], *, alpha: float, name: str, absent: int) -> dict[int, Finding]:
     """Holm over one family: ``absent`` more members not tested here count as p = 1 (the family stays the study's)."""
-    ps: list[float | None] = [None if raws[i].p is None else raws[i].p.value for i in members] + [1.0] * absent
+    ps: list[float | None] = [_value(raws[i].p) for i in members] + [1.0] * absent
     adjusted, levels = holm(ps), holm_levels(ps, alpha)
     tested = sum(p is not None for p in ps)
     text = f"holm over {tested} claims ({name})" + (f", {absent} of them not run here counted as p = 1" if absent
@@ -234,7 +238,8 @@ def _family(raws: Sequence[_Raw], members: Sequence[int], *, alpha: float, name:
             swapped = list(ps)
             swapped[j] = raw.p_below.value
             below_p, below_level = holm(swapped)[j], holm_levels(swapped, alpha)[j]
-        out[i] = _finish(raw, alpha=alpha, level=alpha if levels[j] is None else levels[j], p=adjusted[j],
+        level = levels[j]
+        out[i] = _finish(raw, alpha=alpha, level=alpha if level is None else level, p=adjusted[j],
                          family=name, adjustment=text if raw.p is not None else "none",
                          below_level=below_level, p_below=below_p)
     return out
