@@ -41,7 +41,7 @@ from typing import Any
 
 ROOT = Path(__file__).resolve().parent.parent
 STUDIES = ("paper_vs_project", "random", "transfer", "robustness", "coverage", "budget", "learned", "ppo",
-           "stuck_window", "confirm")
+           "stuck_window", "run_length", "confirm")
 FIGURES = ("variants.png", "transfer_heatmap.png")
 FITNESSES = ("distance", "floreano", "coverage")
 TEMPLATE = ROOT / "studies" / "study.md.in"
@@ -185,6 +185,19 @@ def _equivalence(finding: Mapping[str, Any], alpha: float = 0.05) -> dict[str, A
                                                                 "p_floor": p.floor}, "below": hi2 < 1.0}
 
 
+def _ceiling(distance: Mapping[str, Mapping[str, Mapping[str, float]]]) -> dict[str, dict[str, float]]:
+    """world -> the distance ceiling of a run (steps x the longest step, cells) and each controller's mean as a fraction of it."""
+    from colony.sim.robot import RobotSpec
+
+    step = RobotSpec().max_step
+    out: dict[str, dict[str, float]] = {}
+    for world, row in distance.items():
+        cap = next(iter(row.values()))["steps"] * step
+        out[world] = {"cells": cap, **{c: cell["mean"] / cap for c, cell in row.items()},
+                      "shortfall": {c: 1.0 - cell["mean"] / cap for c, cell in row.items()}}
+    return out
+
+
 def _counts(findings: Mapping[str, Mapping[str, Any]]) -> dict[str, int]:
     """How many of the paper's substantive claims (network against rule) and control claims hold, of how many run."""
     from colony.study.claims import CLAIMS, SUBSTANTIVE
@@ -208,6 +221,9 @@ def derive(values: Mapping[str, Any]) -> dict[str, Any]:
     at which one holds (percent; None if it holds at none); ``equivalence.VARIANT.KEY`` an 'as well
     as' finding's unadjusted intervals recomputed from its seeds (``lo``, ``hi``: TOST's 90%;
     ``two_sided``: the 95% one with its p; ``below``: that interval lies below 1);
+    ``ceiling.VARIANT.WORLD``: ``cells``, the distance a run cannot exceed (steps x the longest
+    step of the default robot), each controller's mean distance as a fraction of it, and its
+    ``shortfall`` (1 - that fraction: a measure the ceiling does not compress);
     ``counts.VARIANT`` the paper's substantive and control claims that hold, of those run;
     ``evolved.FITNESS``: its networks covering under half the rule's cells split into those
     ``stuck`` (most of the time stuck) and those ``moving``, with the distance of each and the
@@ -248,6 +264,7 @@ def derive(values: Mapping[str, Any]) -> dict[str, Any]:
             "equivalence": {v: {k: _equivalence(f) for k, f in findings[v].items() if f["kind"] == "as_far"}
                             for v in variants},
             "counts": {v: _counts(findings[v]) for v in variants},
+            "ceiling": {v: _ceiling(variants[v]["distance"]) for v in variants},
             "half_rule_advantage": {v: 0.5 * (1.0 - findings[v]["maze_rule_vs_random"]["b"]
                                               / findings[v]["maze_rule_vs_random"]["a"])
                                     for v in variants if "maze_rule_vs_random" in findings[v]},

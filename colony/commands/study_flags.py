@@ -58,7 +58,7 @@ _HELP = {
     "base_mutate_prob": "BaseMutateProb of eq. 6 (default: 1 / n_weights, the paper's)",
     "init_scale": "initial weights uniform in [-s, s] (default: 0.1)",
     "random_spread": "random controller's speed spread, times the rule controller's (default: 1)",
-    "margin": "'as well as' means at most this fraction worse: non-inferiority (default: 0.25)",
+    "margin": "'as well as' means within 1 - margin and 1 / (1 - margin) of B: equivalence (default: 0.25)",
     "alpha": "significance level; intervals at 1 - alpha (default: 0.05)",
     "resamples": "random sign patterns per test beyond 16 seeds (default: 9999)",
     "adjust": "Holm-adjust each family of claims' p-values (default: on; --no-adjust: raw p)",

@@ -3,8 +3,9 @@
 Each :class:`Claim` names what it compares and on which :class:`Measure`;
 :mod:`colony.study.stats` turns a kind into a statistic, an effect size, a test and a verdict.
 Thresholds the paper does not state are not invented: "A travels farther than B" is tested
-against no difference, and "performs as well as" is non-inferiority: A / B above ``1 -
-margin`` (the project's documented choice, 25%). "Very quickly" has no threshold either: the
+against no difference, and "performs as well as" is equivalence: A / B within ``1 - margin``
+and ``1 / (1 - margin)`` (the margin fixed in advance, 25% by default, or derived: half the rule
+controller's advantage over random). "Very quickly" has no threshold either: the
 random robots' time to stuck is compared with the rule robots'.
 """
 
@@ -44,7 +45,7 @@ class Kind(enum.StrEnum):
     FARTHER = "farther"
     """A's mean measure exceeds B's (distance: travels farther); effect: ratio of means A / B."""
     AS_FAR = "as_far"
-    """A does at least as well as B but for the margin (non-inferiority); effect: ratio A / B."""
+    """A does as well as B within the margin (equivalence, two one-sided tests); effect: ratio A / B."""
     MORE_SPREAD = "more_spread"
     """A's distances vary more across robots than B's; effect: ratio of standard deviations."""
     NEVER_STUCK = "never_stuck"

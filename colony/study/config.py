@@ -89,7 +89,7 @@ class MarginBasis(enum.StrEnum):
     """``margin`` as given, fixed in advance."""
     HALF_RULE_ADVANTAGE = "half_rule_advantage"
     """Half the rule controller's advantage over random on the same seeds, world and measure:
-    ``(1 - mean random / mean rule) / 2`` (the usual rule for a non-inferiority margin); ``margin``
+    ``(1 - mean random / mean rule) / 2`` (the usual rule for a non-inferiority or equivalence margin); ``margin``
     where the study runs no random controller."""
 
 
@@ -158,9 +158,10 @@ class StudyConfig:
             :data:`EVOLUTION_KEYS`); by default ``colony evolve``'s, without bias terms.
         random_spread: the random controller's wheel-speed standard deviation, as a multiple of
             the rule controller's (the paper states the mean only; 1 is the project's choice).
-        margin: "performs as well as" means no worse than this fraction below the rule
-            controller (non-inferiority: A / B above 1 - margin).
-        alpha: significance level of every test; intervals are at 1 - alpha.
+        margin: "performs as well as" means A / B within ``1 - margin`` and ``1 / (1 - margin)``
+            (equivalence by two one-sided tests), unless ``margin_basis`` derives it.
+        alpha: significance level of every test (Holm-adjusted within each family); each interval
+            is its test inverted at the level that applied.
         resamples: random sign patterns per test beyond 16 seeds (fewer seeds: every pattern).
         adjust: Holm-adjust the p-values of each family of claims (the paper's; the comparisons).
         power: estimate every claim's power and the seeds it needs for 80% (without it, only

@@ -162,7 +162,7 @@ class KindRule:
         rule: the test, and the side of the null the claim asserts.
         unit: the effect's unit (its figure panel).
         effect_name: the effect in words, ``{measure}`` for the claim's measure.
-        test_name: the test in words, ``{low}`` and ``{margin}`` for the non-inferiority bound.
+        test_name: the test in words, ``{low}``, ``{high}`` and ``{margin}`` for the equivalence bounds.
     """
 
     values: Callable[[Claim, SeedData], tuple[float, float]]
