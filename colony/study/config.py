@@ -89,8 +89,8 @@ class MarginBasis(enum.StrEnum):
     """``margin`` as given, fixed in advance."""
     HALF_RULE_ADVANTAGE = "half_rule_advantage"
     """Half the rule controller's advantage over random on the same seeds, world and measure:
-    ``(1 - mean random / mean rule) / 2`` (the usual rule for a non-inferiority or equivalence margin); ``margin``
-    where the study runs no random controller."""
+    ``(1 - mean random / mean rule) / 2`` (the usual rule for a non-inferiority or equivalence
+    margin); ``margin`` where the study runs no random controller."""
 
 
 class Layouts(enum.StrEnum):
