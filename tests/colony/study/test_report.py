@@ -104,3 +104,27 @@ def test_the_pooled_standard_deviation_is_over_every_robot_of_every_seed_not_a_m
     assert pooled["std"] == pytest.approx(float(np.std([1, 1, 1, 1, 3, 5, 3, 5])))
     assert pooled["mean"] == pytest.approx(2.5)
     assert distance_table([_result(b)])["maze"]["rule"]["std"] == pytest.approx(1.0)
+
+
+def test_a_derived_margin_is_half_the_rule_controllers_advantage_over_random_on_the_same_seeds():
+    import numpy as np
+
+    from colony.study.claims import claims_for
+    from colony.study.config import StudyConfig
+    from colony.study.report import equivalence_margins
+
+    def seed(rule, random, neural):
+        cell = lambda d: {"distance": np.full(3, d), "cells": np.full(3, d / 2), "stuck": np.zeros(3, bool)}  # noqa: E731
+        return {"_steps": {"maze": 100}, "maze": {"rule": cell(rule), "random": cell(random), "neural": cell(neural)}}
+
+    data = [seed(100.0, 20.0, 80.0), seed(140.0, 20.0, 90.0)]  # rule 120, random 20: (1 - 20 / 120) / 2
+    claims = claims_for(("rule", "random", "neural"))
+    derived = equivalence_margins(StudyConfig(margin_basis="half_rule_advantage"), claims, data)
+    assert derived["maze_neural_as_rule"]["margin"] == pytest.approx((1 - 20 / 120) / 2)
+    assert derived["maze_neural_cells_as_rule"]["margin"] == pytest.approx((1 - 10 / 60) / 2)  # cells: its measure
+    assert "half the rule controller's advantage" in derived["maze_neural_as_rule"]["from"]
+    fixed = equivalence_margins(StudyConfig(margin=0.3), claims, data)
+    assert fixed["maze_neural_as_rule"] == {"margin": 0.3, "basis": "fixed", "from": "fixed in advance (margin)"}
+    alone = equivalence_margins(StudyConfig(margin=0.3, margin_basis="half_rule_advantage", controllers=("rule", "neural")),
+                                claims_for(("rule", "neural")), data)
+    assert alone["maze_neural_as_rule"]["margin"] == 0.3 and "no random controller" in alone["maze_neural_as_rule"]["from"]
