@@ -27,7 +27,8 @@ from colony.study.claims import Kind
 from colony.study.finding import Finding
 from colony.study.kinds import KINDS, Scale
 from colony.study.report import format_p, summary_lines, variant_report, write_results, write_robots_csv
-from colony.study.stats import holm, mean_interval, sign_flip_test
+from colony.study.inference import Inversion, holm_levels, invert
+from colony.study.stats import holm
 
 __all__ = ["side_by_side", "transfer_matrix", "contrasts", "contrast_table", "write_study"]
 
@@ -74,7 +75,8 @@ def contrasts(reports: Mapping[str, Mapping[str, Any]], *, baseline: str | None 
 
     For a ratio claim the per-seed contrast is ``log(a1 / b1) - log(a0 / b0)``; the effect is
     its mean exponentiated, the factor by which the variant multiplies the baseline's per-seed
-    ratio (geometric mean over seeds), with a Student t interval. For a difference or a
+    ratio (geometric mean over seeds), with the sign-flip test's interval (the test inverted at
+    the level its Holm step applied, so it excludes "no change" exactly when p < alpha). For a difference or a
     fraction it is ``(a1 - b1) - (a0 - b0)``, the change in the effect. Each is tested
     two-sided by flipping the signs of whole seeds; the p-values of one claim's contrasts (one
     per variant) are Holm-adjusted together unless ``adjust`` is off: each claim asks whether
@@ -93,6 +95,7 @@ def contrasts(reports: Mapping[str, Mapping[str, Any]], *, baseline: str | None 
         raise ConfigError(f"--baseline {baseline!r} is not a variant of this study; variants are {', '.join(names)}")
     base: dict[str, Finding] = {f.key: f for f in reports[baseline]["findings"]}
     out: list[dict[str, Any]] = []
+    inversions: list[tuple[Inversion, bool]] = []
     for name in names:
         if name == baseline:
             continue
@@ -113,23 +116,30 @@ def contrasts(reports: Mapping[str, Mapping[str, Any]], *, baseline: str | None 
             values = _contrast_values(kind, b0, b1, seeds)
             if values is None:
                 continue
-            tested = sign_flip_test(values, "two-sided", resamples, len(out))
-            lo, hi = mean_interval(values, alpha).tolist()
+            inversion = invert(values, None, ratio=False, resamples=resamples, seed=len(out))
+            assert inversion is not None  # two or more seeds
+            tested = inversion.p_two_sided(0.0)
             effect = math.exp(values.mean()) if ratio else float(values.mean())
-            ci = [math.exp(lo), math.exp(hi)] if ratio else [lo, hi]
+            inversions.append((inversion, ratio))
             out.append({"key": f.key, "claim": f.claim, "baseline": baseline, "variant": name,
                         "identical": not np.any(values),
                         "effect": {"name": ("variant / baseline per-seed ratio (geometric mean)" if ratio
                                             else "variant - baseline per-seed effect"),
-                                   "value": effect, "ci": ci, "null": 1.0 if ratio else 0.0},
+                                   "value": effect, "ci": [], "null": 1.0 if ratio else 0.0},
                         "seeds": len(seeds), "p_raw": tested.value, "p_value": tested.value,
-                        "p_floor": tested.floor, "adjustment": "none"})
+                        "p_floor": tested.floor, "adjustment": "none", "level": alpha})
     if adjust:
         for key in dict.fromkeys(c["key"] for c in out):  # one family per claim: its variants' contrasts
             family = [c for c in out if c["key"] == key and not c["identical"]]
-            for c, p in zip(family, holm([c["p_raw"] for c in family])):
+            ps: list[float | None] = [c["p_raw"] for c in family]
+            for c, p, level in zip(family, holm(ps), holm_levels(ps, alpha)):
                 c["p_value"] = p
+                c["level"] = level
                 c["adjustment"] = f"holm over {len(family)} contrasts of this claim"
+    for c, (inversion, ratio) in zip(out, inversions):  # the test inverted at the level that applied
+        lo, hi = inversion.two_sided(c["level"])
+        c["effect"]["ci"] = [math.exp(lo), math.exp(hi)] if ratio else [lo, hi]
+        c["effect"]["confidence"] = 1.0 - c["level"]
     for c in out:
         lo, hi = c["effect"]["ci"]
         null = c["effect"]["null"]

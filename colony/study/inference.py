@@ -284,7 +284,10 @@ def invert(a: Sequence[float] | np.ndarray, b: Sequence[float] | np.ndarray | No
         x = a - b
         scale = float(np.abs(x).max()) or 1.0
         t = (flipped[some] @ (x / scale)) / size[some]
-    t = np.sort(np.round(t, 12 - int(math.floor(math.log10(max(float(np.abs(t).max()), 1e-300)))))) * scale
+    top = float(np.abs(t).max()) if len(t) else 0.0
+    if top > 0:  # 12 significant digits of the largest (every threshold 0 when every difference is)
+        t = np.round(t, 12 - int(math.floor(math.log10(top))))
+    t = np.sort(t) * scale
     always = int((~some).sum()) + (0 if exact else 1)
     return Inversion(t, always, len(signs) + (0 if exact else 1), exact)
 

@@ -77,6 +77,8 @@ def test_exact_ties_stay_exact():
     assert inv.p_greater(0.0).value == pytest.approx(sign_flip_test(x, "greater", 99, 0).value)
     equal = invert(np.full(6, 5.0), np.full(6, 5.0), ratio=True, resamples=99, seed=0)
     assert equal.p_two_sided(1.0).value == 1.0 and equal.two_sided(0.05) == (1.0, 1.0)
+    none = invert(np.zeros(6), None, ratio=False, resamples=99, seed=0)  # no difference on any seed
+    assert none.p_two_sided(0.0).value == 1.0 and none.two_sided(0.05) == (0.0, 0.0)
 
 
 def _draw_ratio(rng, shape):
