@@ -264,7 +264,7 @@ def derive(values: Mapping[str, Any]) -> dict[str, Any]:
             "equivalence": {v: {k: _equivalence(f) for k, f in findings[v].items() if f["kind"] == "as_far"}
                             for v in variants},
             "counts": {v: _counts(findings[v]) for v in variants},
-            "ceiling": {v: _ceiling(variants[v]["distance"]) for v in variants},
+            "ceiling": {v: _ceiling(variants[v]["distance"]) for v in variants if "distance" in variants[v]},
             "half_rule_advantage": {v: 0.5 * (1.0 - findings[v]["maze_rule_vs_random"]["b"]
                                               / findings[v]["maze_rule_vs_random"]["a"])
                                     for v in variants if "maze_rule_vs_random" in findings[v]},
