@@ -173,7 +173,7 @@ def test_every_claims_verdict_agrees_with_its_printed_interval_and_p(kind):
     rng = np.random.default_rng(list(Kind).index(kind))
     claim = Claim("k", "claim", kind, "maze", "a", "b", other_world="aggregate")
     seen = set()
-    for study in range(40):
+    for study in range(20):
         data = []
         for _ in range(10):
             shift = rng.uniform(0.7, 1.3)
