@@ -182,7 +182,7 @@ def test_every_claims_verdict_agrees_with_its_printed_interval_and_p(kind):
                       "first_stuck": np.where(rng.random(4) < 0.5, 400 * shift, -1)},
                 "b": {"distance": rng.normal(100, 10, 4), "stuck": rng.random(4) < 0.4,
                       "first_stuck": np.where(rng.random(4) < 0.5, 400, -1)}} for w in ("maze", "aggregate")}})
-        f = evaluate(claim, data, range(10), margin=0.25, resamples=999, rng_seed=study)
+        f = evaluate(claim, data, range(10), margin=0.15, resamples=999, rng_seed=study)
         lo, hi = f.effect.ci
         null, upper = f.effect.null, f.effect.upper
         significant = f.p_value < 0.05
