@@ -213,3 +213,45 @@ def test_as_well_as_below_the_rule_says_so():
     over = evaluate(claim, [{**d, "maze": {"a": d["maze"]["b"], "b": d["maze"]["a"]}} for d in data], range(10),
                     margin=0.10, resamples=999)  # 1.25x: above the upper bound, not below
     assert over.verdict is Verdict.NOT_SIGNIFICANT and not over.below_b
+
+
+def test_an_inversions_p_values_say_whether_exact_or_at_the_monte_carlo_floor():
+    x = np.linspace(1.0, 2.0, 16)  # every seed positive: the smallest p of each test
+    exact = invert(x, None, ratio=False, resamples=999, seed=0)
+    assert exact.exact and exact.total == 2**16  # 16 seeds: still every pattern
+    p = exact.p_greater(0.0)
+    assert (p.value, p.exact, p.floor, p.patterns) == (1 / 2**16, True, False, 2**16)
+    drawn = invert(np.linspace(1.0, 2.0, 17), None, ratio=False, resamples=999, seed=0)
+    assert not drawn.exact and drawn.total == 1000
+    p = drawn.p_greater(0.0)
+    assert (p.value, p.exact, p.floor, p.patterns) == (1 / 1000, False, True, 999)
+    two = drawn.p_two_sided(0.0)
+    assert (two.value, two.floor, two.patterns) == (2 / 1000, True, 999)
+    assert not drawn.p_greater(1.9).floor  # patterns as extreme: not at the floor
+    assert invert([2.0, 3.0], [1.0, 1.0], ratio=True, resamples=99, seed=0) is not None  # two seeds suffice
+
+
+def test_holms_applied_level_stops_at_a_p_equal_to_its_step():
+    # 0.025 at the first step's 0.05 / 2 is not below it: Holm stops there, and 0.03 is not rejected at 0.05.
+    assert holm_levels([0.025, 0.03], 0.05) == [0.025, 0.025]
+
+
+def test_per_seed_passes_follow_each_rule():
+    a, b = np.array([0.5, 0.8, 1.0, 1.3, 2.0]), np.ones(5)
+    assert KINDS[Kind.AS_FAR].passes(a, b, 0.25).tolist() == [False, True, True, True, False]  # [0.75, 1.33]
+    assert KINDS[Kind.NEVER_STUCK].passes(np.array([0.0, 0.1]), np.zeros(2), 0.25).tolist() == [True, False]
+    assert KINDS[Kind.ALL_MOVE].passes(np.array([0.0, 0.5]), np.zeros(2), 0.25).tolist() == [False, True]
+    assert KINDS[Kind.STUCK_SOONER].passes(np.array([0.5, 1.0]), np.ones(2), 0.25).tolist() == [True, False]
+    assert KINDS[Kind.FARTHER].passes(np.array([1.0, 1.5]), np.ones(2), 0.25).tolist() == [False, True]
+
+
+def test_equivalence_takes_the_larger_one_sided_p_and_both_bounds():
+    rule = KINDS[Kind.AS_FAR]
+    b = np.full(10, 100.0)
+    above = invert(b * np.linspace(1.5, 1.6, 10), b, ratio=True, resamples=99, seed=0)  # above 1 / 0.75
+    p = rule.test(above, 0.25)
+    assert p.value == above.p_less(1 / 0.75).value and p.value == 1.0  # the upper test fails
+    below = invert(b * np.linspace(0.6, 0.7, 10), b, ratio=True, resamples=99, seed=0)
+    assert rule.test(below, 0.25).value == below.p_greater(0.75).value == 1.0
+    assert rule.decide(0.01, (1.2, 1.5), 0.75, 0.05, upper=1 / 0.75) is Verdict.NOT_SIGNIFICANT
+    assert rule.decide(0.01, (0.8, 1.2), 0.75, 0.05, upper=1 / 0.75) is Verdict.HOLDS

@@ -32,7 +32,8 @@ def test_the_estimate_uses_the_level_its_holm_step_applied_and_finds_the_seeds_n
     rng = np.random.default_rng(2)
     f = _finding(rng.normal(2.0, 0.05, 10), rng.normal(1.0, 0.05, 10))
     one = power.estimate(f, margin=0.25, alpha=0.05)
-    assert one.level == 0.05 and one.power == 1.0 and one.seeds_needed == 10
+    assert one.level == 0.05 and one.power == 1.0 and one.seeds_needed == 10 and one.seeds == 10
+    assert one.target == power.TARGET and one.difference is None and one.curve_at_difference is None
     assert "unadjusted" in one.method and "0.05" in one.method
     stepped = power.estimate(dataclasses.replace(f, level=0.05 / 15, family="fam"), margin=0.25, alpha=0.05)
     assert stepped.level == pytest.approx(0.05 / 15) and "Holm's step in 'fam'" in stepped.method
@@ -58,6 +59,8 @@ def test_the_power_at_a_stated_difference_rescales_the_seeds_to_it():
     assert wide.power == 1.0 and wide.difference == 0.10 and wide.power_at_difference > small.power_at_difference
     assert small.seeds_needed_at_difference is None or small.seeds_needed_at_difference > wide.seeds_needed_at_difference
     assert "stated difference of 0.1" in wide.method
+    assert wide.seeds_needed_at_difference in power.GRID
+    assert wide.curve_at_difference[str(wide.seeds_needed_at_difference)] >= power.TARGET
 
 
 def test_no_effect_reaches_no_power_and_a_small_one_needs_many_seeds():
@@ -91,3 +94,10 @@ def test_equivalence_power_counts_both_bounds_of_the_margin():
     above = b * rng.normal(1.2, 0.03, 10)
     assert power.power_at(Kind.AS_FAR, above, b, 10, margin=0.40, **kwargs) == 1.0
     assert power.power_at(Kind.AS_FAR, above, b, 10, margin=0.10, **kwargs) == 0.0
+    claim = Claim("k", "A as far as B", Kind.AS_FAR, "maze", "a", "b")
+    data = [{"_steps": {"maze": 100}, "maze": {"a": {"distance": np.array([x]), "stuck": np.zeros(1, bool)},
+                                               "b": {"distance": np.array([y]), "stuck": np.zeros(1, bool)}}}
+            for x, y in zip(above, b)]
+    f = evaluate(claim, data, range(10), resamples=999)
+    assert power.estimate(f, margin=0.40, alpha=0.05, grid=(10,)).power == 1.0  # the estimate uses its margin
+    assert power.estimate(f, margin=0.10, alpha=0.05, grid=(10,)).power == 0.0
