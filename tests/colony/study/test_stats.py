@@ -278,6 +278,11 @@ def test_all_move_is_one_sided():
     f = evaluate(claim, seeds_of([[2.0, 3.0]] * 7, [[1.0, 1.5]] * 7), range(7), resamples=999)
     assert f.p_value == pytest.approx(1 / 128) and f.verdict == HOLDS
     assert f.mean_a == pytest.approx(1.25)  # the smaller controller's mean
+    # "All three" are the paper's: a further learner that does not move leaves the claim alone.
+    three = [{"_steps": {"maze": 10}, "maze": {c: {"distance": np.full(2, d), "stuck": np.zeros(2, bool)}
+                                              for c, d in (("rule", 5.0), ("random", 2.0), ("neural", 3.0),
+                                                           ("evolved", 0.0))}}] * 7
+    assert evaluate(claim, three, range(7), resamples=999).mean_a == pytest.approx(2.0)
 
 
 def test_stuck_sooner_compares_the_mean_steps_before_first_stuck():
@@ -355,4 +360,7 @@ def test_further_learners_get_the_papers_network_tests_as_comparisons():
     assert {"maze_neural_cells_as_rule", "maze_neural_cells_vs_rule"} <= set(keys)  # the paper's network explores?
     groups = families(chosen)
     assert groups["the paper's claims"] == [c.key for c in CLAIMS]
-    assert set(groups["comparisons"]) == set(keys) - {c.key for c in CLAIMS}
+    assert set(groups) == {"the paper's claims", "comparisons: neural", "comparisons: gradient", "comparisons: evolved"}
+    for learner in ("neural", "gradient", "evolved"):  # each learner's comparisons are its own family
+        assert groups[f"comparisons: {learner}"] == [c.key for c in chosen if c.key not in groups["the paper's claims"]
+                                                      and c.a == learner]
