@@ -5,7 +5,7 @@ keys an entry by function, not by options); :mod:`colony.sim.dispatch` chooses b
 robot's sensing, motion and collision are the core's per-robot functions
 (:mod:`colony.sim.kernels`), so it moves exactly as under the env; the loops add the controller's
 compiled twin between them and tally each robot's behaviour (cells, turning, stuck steps,
-Floreano's term).
+Floreano's term), the per-step terms being the envs' rewards (:mod:`colony.sim.rewards`).
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ from numba import types
 
 from colony.control.twin import FUNCTION_TYPE
 from colony.sim.kernels import hold_back, move_robot, robot_blocked, sense_robot
+from colony.sim.rewards import floreano_term, visit_cell
 
 __all__ = ["floreano_term", "RUN", "TALLY", "CELLS", "TURNING", "STUCK_STEPS", "FIRST_STUCK", "FLOREANO", "CONFINED",
            "independent_serial", "independent_parallel", "interacting_serial", "interacting_parallel", "confined",
@@ -45,22 +46,6 @@ _parallel = numba.njit(cache=True, nogil=True, parallel=True)
 
 
 @numba.njit(cache=True, inline="always")
-def floreano_term(left, right, nearest, max_speed, max_range):
-    """Floreano and Mondada's per-step fitness ``V (1 - sqrt(dv)) (1 - i)`` of one robot.
-
-    ``V = (left + right) / (2 max_speed)`` (clipped wheel speeds; backwards counts against),
-    ``dv = |left - right| / (2 max_speed)`` and ``i = 1 - nearest / max_range``, the nearest
-    range reading as a proximity in [0, 1]. Rewards driving fast, straight and away from walls.
-    """
-    left = min(max(left, -max_speed), max_speed)
-    right = min(max(right, -max_speed), max_speed)
-    v = (left + right) / (2.0 * max_speed)
-    dv = abs(left - right) / (2.0 * max_speed)
-    proximity = 1.0 - min(max(nearest / max_range, 0.0), 1.0)
-    return v * (1.0 - math.sqrt(dv)) * (1.0 - proximity)
-
-
-@numba.njit(cache=True, inline="always")
 def _nearest(obs, i):
     best = obs[i, 0]
     for k in range(1, obs.shape[1]):
@@ -71,11 +56,8 @@ def _nearest(obs, i):
 
 @numba.njit(cache=True, inline="always")
 def _visit(i, x, y, cell_size, cols, visited, tally):
-    """Mark the cell of (x, y) visited by robot i, counting it the first time."""
-    cell = int(math.floor(y / cell_size)) * cols + int(math.floor(x / cell_size))
-    if visited[i, cell] == 0:
-        visited[i, cell] = 1
-        tally[i, CELLS] += 1.0
+    """Mark the cell of (x, y) visited by robot i, counting it the first time (the coverage reward's own rule)."""
+    tally[i, CELLS] += visit_cell(i, x, y, cell_size, cols, visited)
 
 
 @numba.njit(cache=True, inline="always")

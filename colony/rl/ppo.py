@@ -1,6 +1,7 @@
 """The study's ``ppo`` learner: Stable-Baselines3 PPO on the vector env, a fixed budget per seed.
 
-PPO maximises the env's reward (path length travelled) in fresh layouts of the training world's
+PPO maximises the env's reward (``PPOSettings.reward``: path length travelled by default, or
+``coverage`` or ``floreano``, :mod:`colony.sim.rewards`) in fresh layouts of the training world's
 kind; it never sees the rule controller's examples. The trained policy's deterministic action
 (the Gaussian's mean, clipped to the wheels' limit) becomes a :class:`PolicyController` that
 runs in NumPy, so testing it needs no PyTorch and costs what the paper's network costs.
@@ -16,8 +17,10 @@ from typing import Any
 
 import numpy as np
 
+from colony import validate
 from colony.errors import ConfigError
 from colony.rl import require_rl_extra
+from colony.sim.rewards import Reward
 from colony.sim.robot import RobotSpec
 
 
@@ -36,6 +39,7 @@ class PPOSettings:
         hidden: units of the policy's and the value function's two tanh layers.
         scale_observations: the networks see readings / max_range, in [0, 1] (folded into the
             first layer of the trained :class:`PolicyController`, which takes readings as they are).
+        reward: what the env rewards: ``distance``, ``coverage`` or ``floreano`` (:class:`~colony.sim.rewards.Reward`).
     """
 
     timesteps: int = 3_000_000
@@ -50,8 +54,10 @@ class PPOSettings:
     ent_coef: float = 0.0
     hidden: int = 64
     scale_observations: bool = True
+    reward: str = "distance"
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "reward", validate.choice(self.reward, "PPOSettings.reward", Reward).value)
         for name in ("timesteps", "num_worlds", "robots_per_world", "n_steps", "batch_size", "n_epochs", "hidden"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
@@ -135,7 +141,7 @@ def train_ppo(
     spec = RobotSpec()
     scale = 1.0 / spec.max_range if s.scale_observations else 1.0
     env: VecEnv = VecMonitor(sb3_vec_env(world, s.robots_per_world, num_worlds=s.num_worlds, world_size=world_size,
-                                         max_cycles=max_cycles, fresh_layouts=True))
+                                         max_cycles=max_cycles, fresh_layouts=True, reward=s.reward))
     if s.scale_observations:
         env = ScaledObservations(env, scale)
     start = time.perf_counter()

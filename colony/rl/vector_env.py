@@ -23,6 +23,7 @@ from colony.errors import ActionError, ConfigError
 from colony.memory import check_memory
 from colony.sim.agents import robot_spaces
 from colony.sim.env import ColonyEnv
+from colony.sim.rewards import Reward, StepReward
 from colony.sim.robot import RobotSpec
 from colony.sim.swarm import Swarm, check_separation, random_poses, robot_memory
 from colony.sim.world import World
@@ -51,7 +52,8 @@ class ColonyVectorEnv(gymnasium.vector.VectorEnv):
     world units; ``single_action_space`` ``Box(-max_wheel_speed, max_wheel_speed, (2,), float32)``,
     left and right wheel speeds in world units per second (clipped; NaN or infinity raise
     :class:`~colony.errors.ActionError`). ``step`` takes (N, 2) actions and returns observations
-    (N, 7) float32, rewards (N,) float64 (path length travelled in the step, world units),
+    (N, 7) float32, rewards (N,) float64 (``reward=``: path length travelled in the step, world units,
+    by default; see :func:`colony.parallel_env` for ``"coverage"`` and ``"floreano"``),
     terminations (N,) bool (never), truncations (N,) bool (every robot of a world after
     ``max_cycles`` steps) and infos ``{"pose": (N, 3) float64, "distance": (N,) float64}``, each
     with its Gymnasium mask (``"_pose"``, ``"_distance"``).
@@ -77,7 +79,7 @@ class ColonyVectorEnv(gymnasium.vector.VectorEnv):
             :class:`~colony.sim.world.World` or a text map path (the same in every world).
         num_robots: robots per world (>= 1).
         num_worlds: independent worlds in the vector env (>= 1).
-        world_size, max_cycles, interact, sensor_noise, robot, world_params, cell_size: as
+        world_size, max_cycles, interact, sensor_noise, robot, world_params, cell_size, reward: as
             :func:`colony.parallel_env`.
         autoreset_mode: ``AutoresetMode.NEXT_STEP`` or ``AutoresetMode.SAME_STEP`` (or their values).
         fresh_layouts: a generated world gets a new layout at every autoreset (from the same generator).
@@ -113,6 +115,7 @@ class ColonyVectorEnv(gymnasium.vector.VectorEnv):
         robot: RobotSpec | None = None,
         world_params: Mapping[str, Any] | None = None,
         cell_size: float = 1.0,
+        reward: Reward | str = Reward.DISTANCE,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         fresh_layouts: bool = False,
     ) -> None:
@@ -134,12 +137,13 @@ class ColonyVectorEnv(gymnasium.vector.VectorEnv):
         # resolves a fixed world (a map path, a World) once.
         self._settings = ColonyEnv(
             world=world, num_robots=1, world_size=world_size, max_cycles=max_cycles, interact=interact,
-            sensor_noise=sensor_noise, robot=robot, world_params=world_params, cell_size=cell_size,
+            sensor_noise=sensor_noise, robot=robot, world_params=world_params, cell_size=cell_size, reward=reward,
         )
         self.robot = self._settings.robot
         self.max_cycles = self._settings.max_cycles
         self.interact = self._settings.interact
         self.sensor_noise = self._settings.sensor_noise
+        self.reward = self._settings.reward
         self.fresh_layouts = bool(fresh_layouts)
         self._generated = isinstance(world, str) and world in WORLD_NAMES
         observations, actions = robot_spaces(self.robot, ["robot"])
@@ -149,6 +153,8 @@ class ColonyVectorEnv(gymnasium.vector.VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.worlds: list[World] = []
         self._swarms: list[Swarm] = []
+        self._rewards: list[StepReward] = []
+        self._sensed: list[np.ndarray] = []
         self._cycle = np.zeros(self.num_worlds, dtype=np.int64)
         self._distance = np.zeros(self.num_envs, dtype=np.float64)
         self._pending = np.zeros(self.num_worlds, dtype=bool)
@@ -179,19 +185,24 @@ class ColonyVectorEnv(gymnasium.vector.VectorEnv):
             poses = random_poses(self.worlds[k], self.robots_per_world, rng, min_separation=separation)
         swarm = Swarm(self.worlds[k], poses, self.robot, interact=self.interact, sensor_noise=self.sensor_noise,
                       rng=rng)
+        reward = StepReward(self.reward, self.worlds[k], swarm.poses, self.robot)
+        sensed = swarm.sense()
         if k < len(self._swarms):
-            self._swarms[k] = swarm
+            self._swarms[k], self._rewards[k], self._sensed[k] = swarm, reward, sensed
         else:
             self._swarms.append(swarm)
+            self._rewards.append(reward)
+            self._sensed.append(sensed)
         self._cycle[k] = 0
         self._distance[self._rows(k)] = 0.0
         self._pending[k] = False
-        return swarm.sense()
+        return sensed
 
     def reset(
         self, *, seed: int | None = None, options: Mapping[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
         """Start every world's episode: (N, 7) float32 observations and infos; see :func:`vector_env`."""
+        self._check_open()
         seed = validate.seed(seed)
         options = validate.reset_options(options)
         first = self._np_random is None
@@ -201,7 +212,7 @@ class ColonyVectorEnv(gymnasium.vector.VectorEnv):
             fixed = self._settings.world
             self.worlds = [fixed if fixed is not None else self._new_world(rng) for _ in range(self.num_worlds)]
         given = self._given_poses(options.get("poses"))
-        self._swarms = []
+        self._swarms, self._rewards, self._sensed = [], [], []
         readings = [self._start(k, None if given is None else given[self._rows(k)]) for k in range(self.num_worlds)]
         return self._stack(readings), self._infos()
 
@@ -241,6 +252,7 @@ class ColonyVectorEnv(gymnasium.vector.VectorEnv):
             ActionError: a wrong shape, or a value that is NaN, infinite or not a number.
             ConfigError: ``step`` before ``reset``.
         """
+        self._check_open()
         if not self._swarms:
             raise ConfigError("the environment has not been reset; call reset() first")
         shape = np.shape(actions)
@@ -258,10 +270,13 @@ class ColonyVectorEnv(gymnasium.vector.VectorEnv):
             if self._pending[k]:  # next-step autoreset: this step starts world k's next episode
                 readings.append(self._autoreset(k))
                 continue
-            rewards[rows] = swarm.step(actions[rows] if self.num_worlds > 1 else actions)
-            self._distance[rows] += rewards[rows]
+            chosen = actions[rows] if self.num_worlds > 1 else actions
+            travelled = swarm.step(chosen)
+            rewards[rows] = self._rewards[k](chosen, self._sensed[k], travelled, swarm.poses)
+            self._distance[rows] += travelled
             self._cycle[k] += 1
             observed = swarm.sense()
+            self._sensed[k] = observed
             if self._cycle[k] >= self.max_cycles:
                 truncations[rows] = True
                 if self.autoreset_mode is AutoresetMode.SAME_STEP:
@@ -274,6 +289,10 @@ class ColonyVectorEnv(gymnasium.vector.VectorEnv):
         if final:
             self._add_final(infos, final)
         return self._stack(readings), rewards, np.zeros(self.num_envs, dtype=bool), truncations, infos
+
+    def _check_open(self) -> None:
+        if self.closed:  # VectorEnv.close() sets it
+            raise ConfigError("the environment is closed; make a new one (colony.vector_env(...)) to run again")
 
     def _autoreset(self, k: int) -> np.ndarray:
         if self.fresh_layouts and self._generated:

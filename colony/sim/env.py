@@ -26,6 +26,7 @@ from colony.sim import render
 from colony import validate
 from colony.errors import ConfigError
 from colony.sim.agents import action_array, robot_spaces
+from colony.sim.rewards import Reward, StepReward
 from colony.sim.robot import RobotSpec
 from colony.memory import check_memory
 from colony.sim.swarm import Swarm, as_poses, check_separation, random_poses, robot_memory
@@ -62,8 +63,12 @@ class ColonyEnv(ParallelEnv[str, Observation, NDArray[np.float32]]):
     and right wheel speeds in world units per second (2 by default). Values beyond the limit are
     clipped; NaN, infinity, a wrong shape or a missing agent raise :class:`~colony.errors.ActionError`.
 
-    Reward: the path length the robot travelled in the step, world units (0 when the move
-    was refused). Terminations: never. Truncations: all agents after ``max_cycles`` steps.
+    Reward (``reward=``, :mod:`colony.sim.rewards`, the same terms as ``colony evolve``'s fitnesses):
+    ``"distance"`` (default), the path length the robot travelled in the step, world units (0 when
+    the move was refused); ``"coverage"``, 1 when the step ends in a cell the robot has not been in
+    this episode, else 0 (an episode's return + 1 is the cells visited); ``"floreano"``, Floreano and
+    Mondada's ``V (1 - sqrt(dv)) (1 - i)`` of the step's wheel speeds and the readings they were
+    chosen on, in [-1, 1]. Terminations: never. Truncations: all agents after ``max_cycles`` steps.
 
     Infos, per agent: ``"pose"`` (3,) float64 ``x, y, heading`` (world units, radians,
     counter-clockwise from +x); ``"distance"`` float, path length so far this episode.
@@ -90,6 +95,7 @@ class ColonyEnv(ParallelEnv[str, Observation, NDArray[np.float32]]):
             speed limit, sensors, time step ``dt`` = 0.1 s by default).
         world_params: extra arguments for the world generator (e.g. ``{"density": 0.2}``).
         cell_size: side of one cell, in world units.
+        reward: ``"distance"``, ``"coverage"`` or ``"floreano"`` (see Reward above).
 
     Raises:
         ConfigError: an argument out of range; the message names it and the allowed values.
@@ -128,6 +134,7 @@ class ColonyEnv(ParallelEnv[str, Observation, NDArray[np.float32]]):
         robot: RobotSpec | None = None,
         world_params: Mapping[str, Any] | None = None,
         cell_size: float = 1.0,
+        reward: Reward | str = Reward.DISTANCE,
     ) -> None:
         num_robots = validate.integer(num_robots, "num_robots", low=1)
         # Each agent has a name, two spaces and dict entries (about 1.6 kB measured), beside the core's arrays.
@@ -139,6 +146,7 @@ class ColonyEnv(ParallelEnv[str, Observation, NDArray[np.float32]]):
         world_size = validate.integer(world_size, "world_size", low=MIN_WORLD_SIZE)
         interact = validate.flag(interact, "interact")
         cell_size = validate.real(cell_size, "cell_size", above=0)
+        self.reward = validate.choice(reward, "reward", Reward)
         if robot is not None and not isinstance(robot, RobotSpec):
             raise ConfigError(f"robot = {robot!r}: allowed is None or a colony.sim.robot.RobotSpec")
         if world_params is not None and not isinstance(world_params, Mapping):
@@ -170,6 +178,8 @@ class ColonyEnv(ParallelEnv[str, Observation, NDArray[np.float32]]):
         self._cycle = 0
         self._distance = np.zeros(num_robots, dtype=np.float64)
         self._window: tuple[Any, Any] | None = None
+        self._reward: StepReward | None = None
+        self._closed = False
         extent = self.world.width if self.world else self.world_size * self.cell_size
         extent_y = self.world.height if self.world else self.world_size * self.cell_size
         low = np.tile(np.array([0.0, 0.0, -np.pi], dtype=np.float32), num_robots)
@@ -195,6 +205,7 @@ class ColonyEnv(ParallelEnv[str, Observation, NDArray[np.float32]]):
         self, seed: int | None = None, options: Mapping[str, Any] | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, dict[str, Any]]]:
         """Start an episode; ``seed`` fixes the world (if generated), the poses and the noise."""
+        self._check_open()
         seed = validate.seed(seed)
         options = validate.reset_options(options)
         if seed is not None or self._np_random is None:
@@ -237,6 +248,7 @@ class ColonyEnv(ParallelEnv[str, Observation, NDArray[np.float32]]):
         self._cycle = 0
         self._distance = np.zeros(n, dtype=np.float64)
         self._readings = self._swarm.sense()
+        self._reward = StepReward(self.reward, world, self._swarm.poses, self.robot)
         if self.render_mode == "human":
             self.render()
         return dict(zip(self.agents, self._readings)), self._infos()
@@ -253,18 +265,21 @@ class ColonyEnv(ParallelEnv[str, Observation, NDArray[np.float32]]):
 
         ``actions`` maps every live agent to its ``(left, right)`` wheel speeds; see :func:`parallel_env`.
         """
-        if self._swarm is None:
+        self._check_open()
+        if self._swarm is None or self._reward is None:
             raise ConfigError("the environment has not been reset; call reset() first")
         if not self.agents:
             raise ConfigError("the episode is over (all agents truncated); call reset()")
         swarm = self.swarm
-        travelled = swarm.step(action_array(actions, self.agents, self._live))
+        chosen = action_array(actions, self.agents, self._live)
+        sensed = self._readings
+        travelled = swarm.step(chosen)
         self._distance += travelled
         self._cycle += 1
         self._readings = swarm.sense()
         agents = self.agents
         observations = dict(zip(agents, self._readings))
-        rewards = dict(zip(agents, travelled.tolist()))
+        rewards = dict(zip(agents, self._reward(chosen, sensed, travelled, swarm.poses).tolist()))
         infos = self._infos()
         terminations = dict.fromkeys(agents, False)
         truncations = dict.fromkeys(agents, self._cycle >= self.max_cycles)
@@ -305,8 +320,13 @@ class ColonyEnv(ParallelEnv[str, Observation, NDArray[np.float32]]):
         self._window[0].canvas.draw_idle()
         plt.pause(1.0 / self.metadata["render_fps"])
 
+    def _check_open(self) -> None:
+        if self._closed:
+            raise ConfigError("the environment is closed; make a new one (colony.parallel_env(...)) to run again")
+
     def close(self) -> None:
-        """Close the render window, if any."""
+        """Close the render window, if any; ``reset`` and ``step`` then refuse (safe to call twice)."""
+        self._closed = True
         if self._window is not None:
             import matplotlib.pyplot as plt
 
