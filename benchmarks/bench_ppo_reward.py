@@ -52,14 +52,21 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--size", type=int, default=40)
     parser.add_argument("--steps", type=int, default=200, help="episode length, training and evaluation")
     parser.add_argument("--ent-coef", type=float, default=0.0)
+    parser.add_argument("--n-steps", type=int, default=getattr(PPOSettings(), "n_steps"))
+    parser.add_argument("--n-epochs", type=int, default=getattr(PPOSettings(), "n_epochs"))
+    parser.add_argument("--batch-size", type=int, default=getattr(PPOSettings(), "batch_size"))
+    parser.add_argument("--gamma", type=float, default=getattr(PPOSettings(), "gamma"))
+    parser.add_argument("--first-seed", type=int, default=0)
     args = parser.parse_args(argv)
-    settings = PPOSettings(timesteps=args.timesteps, reward=args.reward, ent_coef=args.ent_coef)
+    settings = PPOSettings(timesteps=args.timesteps, reward=args.reward, ent_coef=args.ent_coef, n_steps=args.n_steps,
+                           n_epochs=args.n_epochs, batch_size=args.batch_size, gamma=args.gamma)
     rule = RuleController()
     rows = []
-    print(f"PPO reward={args.reward}, {args.timesteps} agent-steps per seed, {args.world} {args.size}x{args.size}, "
+    print(f"PPO reward={args.reward}, {args.timesteps} agent-steps per seed, n_steps {args.n_steps}, "
+          f"n_epochs {args.n_epochs}, batch {args.batch_size}, gamma {args.gamma}, ent_coef {args.ent_coef}, {args.world} {args.size}x{args.size}, "
           f"{args.steps}-step episodes; evaluation: 5 unseen layouts x 20 robots per seed")
     print("seed  policy_cells  rule_cells  policy_distance  rule_distance  train_s")
-    for seed in range(args.seeds):
+    for seed in range(args.first_seed, args.first_seed + args.seeds):
         start = time.perf_counter()
         policy, _ = train_ppo(args.world, args.size, args.steps, seed, settings)
         seconds = time.perf_counter() - start

@@ -5,5 +5,6 @@ The code lives in :mod:`colony.control`; this module is the documented place use
 
 from colony.control.controllers import Centre, Controller, RandomController, RuleController, check_observations
 from colony.control.mlp import MLPController
+from colony.control.policy import PolicyController
 
-__all__ = ["Centre", "Controller", "MLPController", "RandomController", "RuleController", "check_observations"]
+__all__ = ["Centre", "Controller", "MLPController", "PolicyController", "RandomController", "RuleController", "check_observations"]

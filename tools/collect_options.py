@@ -129,7 +129,8 @@ def parser(prog: str, description: str) -> argparse.ArgumentParser:
                         help="with --mock: the mock robots run the Python firmware or the robots' C firmware, "
                              "compiled with the system C compiler (default python)")
     parser.add_argument("--controller", default="rule",
-                        help=f"{', '.join(untrained())}, or a trained MLP weights file (.npz) (default rule)")
+                        help=f"{', '.join(untrained())}, or a controller file (.npz): a trained network "
+                             "(MLPController.save) or a deep policy such as PPO's (PolicyController.save) (default rule)")
     length = parser.add_mutually_exclusive_group()
     length.add_argument("--steps", type=integer_at_least(1), help="control cycles to run (default: give this "
                                                                    "or --duration)")

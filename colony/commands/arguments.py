@@ -74,7 +74,8 @@ def add_episode_flags(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--world", default="maze", help="maze, aggregate, empty or a text map file (default: maze)")
     parser.add_argument("--robots", type=count, default=10, help="number of robots (default: 10)")
     parser.add_argument("--size", type=count, default=40, help="world side, in cells (default: 40)")
-    parser.add_argument("--controller", default="rule", help="rule, random or a weights file .npz (default: rule)")
+    parser.add_argument("--controller", default="rule", help="rule, random or a controller file .npz: a network (MLPController.save) or a "
+                             "deep policy (PolicyController.save) (default: rule)")
     parser.add_argument("--seed", type=natural, default=0,
                         help="seed of the world, poses and controller (default: 0)")
 
@@ -107,10 +108,14 @@ def check_rerun(args: argparse.Namespace, kept: str) -> None:
 def load_controller(
     name: str, *, world: World | None = None, spec: RobotSpec | None = None, rng: np.random.Generator | None = None
 ) -> Controller:
-    """``rule``, ``random`` (mean/spread measured from the rule controller in ``world``) or a weights file."""
+    """``rule``, ``random`` (mean/spread measured from the rule controller in ``world``) or a controller file.
+
+    A file is what ``MLPController.save`` (the paper's network) or ``PolicyController.save`` (a deep
+    policy, such as the PPO learner's) wrote; :func:`colony.control.saved.load_saved` tells them apart.
+    """
     from colony.control.controllers import RuleController
-    from colony.control.mlp import MLPController
     from colony.control.random_speed import calibrated_random
+    from colony.control.saved import load_saved
 
     if name == "rule":
         return RuleController()
@@ -123,8 +128,8 @@ def load_controller(
         from colony.study.controllers import untrained
 
         raise ConfigError(f"controller {name!r} is neither one of {', '.join(map(repr, untrained()))} "
-                          "nor an existing weights file (.npz)")
-    return MLPController.load(path)
+                          "nor an existing controller file (.npz: MLPController.save or PolicyController.save)")
+    return load_saved(path)
 
 
 def output_dir(path: str) -> Path:

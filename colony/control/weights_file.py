@@ -33,7 +33,7 @@ from colony.files import atomic_output
 from colony.memory import check_memory
 from colony.npz import Archive, read_archive
 
-__all__ = ["FILE_FORMAT", "FILE_VERSION", "MAX_ABS_VALUE", "Weights", "read", "write"]
+__all__ = ["FILE_FORMAT", "FILE_KEYS", "FILE_VERSION", "MAX_ABS_VALUE", "Weights", "read", "write"]
 
 FILE_FORMAT = "colony.mlp"
 FILE_VERSION = 1
@@ -46,7 +46,7 @@ hundred; at 1e6 every hidden unit is saturated for any reading, and values such 
 _RECORDING_MAGIC = b"COLONYDS"
 """How a ``.cds`` recording starts (colony.learning.dataset), named in the error for a mix-up."""
 
-_FILE_KEYS = frozenset(
+FILE_KEYS = frozenset(
     {"format", "version", "layer_sizes", "bias", "hidden_weights", "output_weights", "input_scale", "output_scale"}
 )
 
@@ -138,7 +138,7 @@ def read(path: str | os.PathLike[str]) -> Weights:
         )
     if head.startswith(np.lib.format.MAGIC_PREFIX):
         raise fail("not an .npz archive (a single .npy array?); save controllers with MLPController.save")
-    return read_archive(name, fail, lambda archive: _read_members(archive, fail), keys=_FILE_KEYS,
+    return read_archive(name, fail, lambda archive: _read_members(archive, fail), keys=FILE_KEYS,
                         kind=f"{FILE_FORMAT} (MLPController.save)")
 
 

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from colony import validate
+from colony.control.policy import PolicyController
 from colony.errors import ConfigError
 from colony.rl import require_rl_extra
 from colony.sim.rewards import Reward
@@ -70,33 +71,6 @@ class PPOSettings:
             raise ConfigError(f"PPOSettings.ent_coef must be a number >= 0, got {self.ent_coef!r}")
 
 
-class PolicyController:
-    """A trained PPO policy's deterministic action in NumPy: two tanh layers, a linear mean, clipped.
-
-    Args:
-        layers: ``[(W, b), ...]`` of the policy network, ``W`` (out, in) as PyTorch stores it;
-            every layer but the last is followed by tanh.
-        limit: the wheels' speed limit, world units per second; actions are clipped to it.
-    """
-
-    def __init__(self, layers: list[tuple[np.ndarray, np.ndarray]], limit: float) -> None:
-        self.layers = [(np.asarray(w, np.float32), np.asarray(b, np.float32)) for w, b in layers]
-        self.limit = float(limit)
-
-    def act(self, observations: np.ndarray) -> np.ndarray:
-        """(N, 7) range readings -> (N, 2) float32 wheel speeds ``left, right``, clipped to the limit."""
-        x = np.asarray(observations, dtype=np.float32)
-        for i, (w, b) in enumerate(self.layers):
-            x = x @ w.T + b
-            if i < len(self.layers) - 1:
-                x = np.tanh(x)
-        return np.clip(x, -self.limit, self.limit)
-
-    def params(self) -> dict[str, Any]:
-        """The layers as plain lists (JSON), as a recording's metadata keeps a controller's parameters."""
-        return {"layers": [[w.tolist(), b.tolist()] for w, b in self.layers], "limit": self.limit}
-
-
 def policy_controller(policy: Any, limit: float, *, input_scale: float = 1.0) -> PolicyController:
     """The deterministic action of an SB3 ``MlpPolicy`` (tanh layers, Gaussian mean) as a NumPy controller.
 
@@ -105,7 +79,19 @@ def policy_controller(policy: Any, limit: float, *, input_scale: float = 1.0) ->
     linear = [m for m in policy.mlp_extractor.policy_net if hasattr(m, "weight")] + [policy.action_net]
     layers = [(m.weight.detach().numpy().astype(np.float64), m.bias.detach().numpy().copy()) for m in linear]
     layers[0] = (layers[0][0] * input_scale, layers[0][1])
-    return PolicyController(layers, limit)
+    # SB3 puts one activation module after each hidden layer (net_arch, activation_fn); the mean is linear.
+    names = [_ACTIVATION_NAMES.get(type(m).__name__) for m in policy.mlp_extractor.policy_net
+             if not hasattr(m, "weight")]
+    if None in names or len(names) != len(linear) - 1:
+        kinds = [type(m).__name__ for m in policy.mlp_extractor.policy_net]
+        raise ConfigError(f"the policy's layers {kinds} are not dense layers each followed by one of "
+                          f"{sorted(_ACTIVATION_NAMES)}")
+    return PolicyController(layers, limit, [str(n) for n in names] + ["identity"])
+
+
+_ACTIVATION_NAMES = {"Tanh": "tanh", "ReLU": "relu", "LeakyReLU": "leaky_relu", "ELU": "elu", "Sigmoid": "sigmoid",
+                     "SiLU": "silu", "Identity": "identity"}
+"""PyTorch's activation modules (their default settings) by the name :class:`PolicyController` knows them."""
 
 
 @contextlib.contextmanager

@@ -288,3 +288,28 @@ def test_firmware_and_health_options_are_checked(argv, phrase, tmp_path, capsys)
     assert main([*argv, "--steps", "5", "--out", str(tmp_path / "x.cds"), "--quiet"]) == 2
     err = capsys.readouterr().err
     assert phrase in err and "Traceback" not in err and not (tmp_path / "x.cds").exists()
+
+
+def test_a_ppo_policy_trained_in_simulation_drives_the_mock_robots(tmp_path, capsys):
+    from colony.control.policy import PolicyController
+    from colony.rl.ppo import PPOSettings, train_ppo
+
+    trained, _ = train_ppo("maze", 12, 16, 0, PPOSettings(timesteps=256, num_worlds=1, robots_per_world=4,
+                                                            n_steps=32, batch_size=64, n_epochs=1))
+    path = tmp_path / "ppo.npz"
+    trained.save(path)
+    out = tmp_path / "ppo.cds"
+    assert main(["--mock", "can", "--steps", "500", "--controller", str(path), "--out", str(out),
+                 "--quiet", "--mock-watchdog-s", "2"]) == 0
+    assert "NOT confirmed" not in capsys.readouterr().out
+    recorded = load_dataset(out)
+    assert len(recorded) == 8 * 500 and recorded.metadata["controller"] == str(path)
+    # A quiet machine gives every row a fresh reading; a loaded one may miss a whole cycle now and then
+    # (the rule controller's runs too), so the test asks for nearly all and checks each of them.
+    valid = recorded.valid
+    assert valid.mean() > 0.9
+    assert np.isfinite(recorded.observations[valid]).all()
+    policy = PolicyController.load(path)
+    # The policy chose every valid row's speeds (cells/s, as the dataset keeps them).
+    np.testing.assert_allclose(recorded.actions[valid], policy.act(recorded.observations[valid]), atol=1e-6)
+    assert np.abs(recorded.actions[valid]).max() > 0  # a barely trained policy drives slowly, but drives
