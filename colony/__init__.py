@@ -9,7 +9,7 @@ forward range sensors in m-by-m grid worlds of solid and free cells.
 from colony.threads import get_threads, set_threads  # isort: skip
 from colony.learning.dataset import Dataset, load_dataset
 from colony.sim.env import ColonyEnv, env, parallel_env
-from colony.rl import sb3_vec_env, vector_env
+from colony.rl import aggregate_v0, empty_v0, maze_v0, sb3_vec_env, vector_env
 from colony.errors import (
     ActionError,
     ColonyError,
@@ -43,12 +43,15 @@ __all__ = [
     "WORLD_NAMES",
     "World",
     "WorldError",
+    "aggregate_v0",
     "aggregate_world",
+    "empty_v0",
     "empty_world",
     "env",
     "get_threads",
     "load_dataset",
     "make_world",
+    "maze_v0",
     "maze_world",
     "parallel_env",
     "random_poses",

@@ -10,7 +10,7 @@ Every class also inherits the builtin it refines, so callers may catch either::
      +-- DatasetError(ValueError)         a recorded dataset is missing, corrupt or of another version
      +-- ControllerFileError(ValueError)  a saved controller file is malformed
      +-- HardwareError(OSError)           the robots or their link cannot be used
-     +-- MissingExtraError(ImportError)   an optional dependency (an extra such as colony[rl]) is not installed
+     +-- MissingExtraError(ImportError)   an optional dependency (an extra such as colony-robots[rl]) is not installed
      +-- OutputError(OSError)             an output cannot be written (disk full, permissions)
           +-- OutputBusyError(OSError)    another run is writing the same output (names its process)
 """
@@ -29,6 +29,8 @@ __all__ = [
     "MissingExtraError",
     "OutputError",
     "OutputBusyError",
+    "DISTRIBUTION",
+    "install_hint",
 ]
 
 
@@ -74,6 +76,16 @@ class HardwareError(ColonyError, OSError):
 
 class MissingExtraError(ColonyError, ImportError):
     """A feature needs an optional dependency that is not installed; the message names the pip command."""
+
+
+DISTRIBUTION = "colony-robots"
+"""colony's distribution name (``pip install colony-robots``); the import package is ``colony``. The name
+``colony`` on the package index is another project."""
+
+
+def install_hint(extra: str) -> str:
+    """The command that installs colony's ``extra``: ``pip install -e '.[rl]'`` run in a colony checkout."""
+    return f"pip install -e '.[{extra}]' in a colony checkout (or pip install '{DISTRIBUTION}[{extra}]')"
 
 
 class OutputError(ColonyError, OSError):

@@ -12,6 +12,8 @@ from colony.commands.arguments import atomic_output, check_new_output
 __all__ = ["add_parser", "run"]
 
 FORMATS = ("minari", "parquet", "csv")
+MINARI_FOLDER = "minari_datasets"
+"""Where ``--to minari`` writes without ``--out``: this folder beside the recording."""
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -21,7 +23,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="minari: one episode per robot; parquet, csv: one row per robot per step")
     p.add_argument("--out", default=None,
                    help="parquet, csv: the file to write (default: RECORDING with the format's suffix); "
-                        "minari: the datasets folder (default: Minari's, MINARI_DATASETS_PATH or ~/.minari/datasets)")
+                        f"minari: the datasets folder, created if missing (default: {MINARI_FOLDER} beside "
+                        "RECORDING; Minari's own ~/.minari only if given)")
     p.add_argument("--dataset-id", default=None,
                    help="minari: the dataset's id (default: colony/WORLD/RECORDING-v0)")
     p.add_argument("--force", action="store_true", help="replace an existing output (default: refuse it)")
@@ -33,20 +36,25 @@ def run(args: argparse.Namespace) -> int:
 
     source = Path(args.recording)
     if args.to == "minari":
-        from colony.export.minari_dataset import default_dataset_id, write_minari
+        from colony.export.minari_dataset import default_dataset_id, recording_env_spec, write_minari
 
         dataset = _loaded(source)
         dataset_id = args.dataset_id or default_dataset_id(dataset, source.stem)
-        path = write_minari(dataset, dataset_id, args.out, force=args.force)
+        path = write_minari(dataset, dataset_id, args.out if args.out is not None else source.parent / MINARI_FOLDER,
+                            force=args.force)
         root = path.parents[len(Path(dataset_id).parts) - 1]
+        recover = ("; dataset.recover_environment() gives its env" if recording_env_spec(dataset) is not None
+                   else "; a robots' recording carries no env spec")
         print(f"exported {len(dataset)} rows of {source} to Minari dataset {dataset_id!r} ({path}), one episode "
-              f"per robot; load it with MINARI_DATASETS_PATH={root} and minari.load_dataset({dataset_id!r})")
+              f"per robot; load it with MINARI_DATASETS_PATH={root} and minari.load_dataset({dataset_id!r})"
+              f"{recover}")
         return 0
     if args.dataset_id is not None:
         raise ConfigError("--dataset-id names a Minari dataset; it goes with --to minari")
     from colony.export.table import metadata_text, require_pyarrow, write_csv, write_parquet
 
-    require_pyarrow()
+    if args.to == "parquet":
+        require_pyarrow()
     out = Path(args.out) if args.out is not None else source.with_suffix("." + args.to)
     check_new_output(out, force=args.force, inputs=(source,))
     dataset = _loaded(source)

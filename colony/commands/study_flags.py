@@ -126,7 +126,7 @@ def add_run_flags(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--jobs", type=integer_at_least(1), default=None,
                         help="local worker processes (default: all cores)")
     add_threads_flag(parser)
-    parser.add_argument("--ray", action="store_true", help="run the tasks on Ray (pip install 'colony[cluster]')")
+    parser.add_argument("--ray", action="store_true", help="run the tasks on Ray (pip install -e '.[cluster]' in a checkout)")
     parser.add_argument("--ray-address", default=None,
                         help="address of a running Ray cluster (default with --ray: a local Ray instance)")
     add_rerun_flags(parser, resume="keep the tasks already finished in --out instead of recomputing them",

@@ -4,5 +4,5 @@
 per step (:func:`~colony.export.table.tidy_columns`) and writes it as Parquet or CSV;
 :mod:`colony.export.minari_dataset` writes one Minari episode per robot (Minari has no
 multi-agent format). ``colony export RECORDING.cds --to minari|parquet|csv`` runs them. Both need
-pyarrow, Minari too for its format (``pip install 'colony[export]'``).
+pyarrow, Minari too for its format (``pip install -e '.[export]'`` in a checkout).
 """

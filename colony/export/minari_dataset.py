@@ -8,12 +8,15 @@ The last row's action and reward have no next observation, so Minari cannot hold
 tidy table (:mod:`colony.export.table`) keeps every row. Infos per step: ``robot``, ``step``
 and ``valid`` (T, 1) each, and ``pose`` (T, 3) or ``odometry`` (T, 2) where recorded. The recording's
 metadata is the dataset's ``description`` (JSON). Loaded with ``minari.load_dataset(dataset_id)``
-with ``MINARI_DATASETS_PATH`` set to the folder it was written to.
+with ``MINARI_DATASETS_PATH`` set to the folder it was written to. A simulated recording carries
+its env spec (:func:`recording_env_spec`: ``colony/Maze-v0`` and so on, in the recorded map), so
+``dataset.recover_environment()`` gives a one-robot env of the recording's world and robot.
 """
 
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import io
 import json
 import os
@@ -25,10 +28,10 @@ from typing import Any
 
 import numpy as np
 
-from colony.errors import ConfigError, MissingExtraError
+from colony.errors import ConfigError, MissingExtraError, install_hint
 from colony.learning.dataset import Dataset
 
-__all__ = ["default_dataset_id", "robot_episodes", "write_minari"]
+__all__ = ["default_dataset_id", "recording_env_spec", "robot_episodes", "write_minari"]
 
 
 def default_dataset_id(dataset: Dataset, stem: str) -> str:
@@ -71,6 +74,30 @@ def robot_episodes(dataset: Dataset) -> list[dict[str, Any]]:
     return episodes
 
 
+def recording_env_spec(dataset: Dataset) -> Any:
+    """The Gymnasium ``EnvSpec`` of the env a simulated recording was made in, None for a robots' recording.
+
+    The id is the recorded world's task (:func:`colony.rl.tasks.task_id`; ``colony/Maze-v0`` for a
+    map of any other name) and the kwargs fix its map (``world_map``), cell size, robot, sensor
+    noise and episode length (the recording's steps), so the recovered env is the recording's world.
+    """
+    import gymnasium
+
+    from colony.rl.tasks import maze_v0, task_id
+
+    meta = dataset.metadata
+    if meta.get("source") != "sim" or not isinstance(meta.get("world_map"), str):
+        return None
+    world = str(meta.get("world", ""))
+    spec = gymnasium.spec(task_id(world) or maze_v0.gym_id)
+    kwargs: dict[str, Any] = {**spec.kwargs, "world_map": meta["world_map"],
+                              "max_cycles": int(dataset.step.max()) + 1 if len(dataset) else 1}
+    for key in ("cell_size", "sensor_noise", "robot"):
+        if key in meta:
+            kwargs[key] = meta[key]
+    return dataclasses.replace(spec, kwargs=kwargs)
+
+
 @contextlib.contextmanager
 def _datasets_root(root: Path | None) -> Iterator[None]:
     """Minari's dataset folder (``MINARI_DATASETS_PATH``) set to ``root`` for the block."""
@@ -105,7 +132,7 @@ def write_minari(dataset: Dataset, dataset_id: str, root: str | os.PathLike[str]
         from minari.data_collector import EpisodeBuffer
         from minari.storage import get_dataset_path
     except ImportError as err:
-        raise MissingExtraError(f"exporting to Minari needs minari and pyarrow: pip install 'colony[export]' ({err})") from err
+        raise MissingExtraError(f"exporting to Minari needs minari and pyarrow: {install_hint('export')} ({err})") from err
     episodes = robot_episodes(dataset)
     if not episodes:
         raise ConfigError("the recording has no robot with two or more steps: a Minari episode needs a transition")
@@ -115,6 +142,7 @@ def write_minari(dataset: Dataset, dataset_id: str, root: str | os.PathLike[str]
     seed = dataset.metadata.get("seed")
     buffers = [EpisodeBuffer(id=i, seed=seed if isinstance(seed, int) else None, **episode)
                for i, episode in enumerate(episodes)]
+    env_spec = recording_env_spec(dataset)
     with _datasets_root(Path(root).resolve() if root is not None else None):
         path = Path(get_dataset_path(dataset_id))
         if path.exists():
@@ -123,9 +151,9 @@ def write_minari(dataset: Dataset, dataset_id: str, root: str | os.PathLike[str]
             with contextlib.redirect_stdout(io.StringIO()):  # Minari prints that it deleted it
                 minari.delete_dataset(dataset_id)
         with warnings.catch_warnings():
-            warnings.simplefilter("ignore", UserWarning)  # Minari asks for an author email and an env spec
+            warnings.simplefilter("ignore", UserWarning)  # Minari asks for an author email (and a robots' env spec)
             minari.create_dataset_from_buffers(
-                dataset_id, buffers, algorithm_name=str(dataset.metadata.get("controller", "unknown")),
+                dataset_id, buffers, env=env_spec, algorithm_name=str(dataset.metadata.get("controller", "unknown")),
                 author="colony export",
                 observation_space=gymnasium.spaces.Box(0.0, max_range, (dataset.observations.shape[1],), np.float32),
                 action_space=gymnasium.spaces.Box(-limit, limit, (dataset.actions.shape[1],), np.float32),

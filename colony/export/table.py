@@ -5,18 +5,20 @@ world units; NaN where not valid), ``left``, ``right`` (wheel speeds, world unit
 then those the recording holds of ``reward`` (world units), ``x``, ``y``, ``heading`` (pose
 the readings were sensed at; world units, radians) and ``odometry_left_mm``,
 ``odometry_right_mm`` (wheel travel since the robot's boot). Parquet keeps the recording's
-metadata as JSON under the schema key ``colony``; CSV gets it beside it in ``OUT.json``.
+metadata as JSON under the schema key ``colony``; CSV gets it beside it in ``OUT.json``. Parquet needs
+pyarrow (the ``export`` extra); CSV is written with the standard library.
 """
 
 from __future__ import annotations
 
+import csv
 import json
 import os
 from pathlib import Path
 
 import numpy as np
 
-from colony.errors import MissingExtraError
+from colony.errors import MissingExtraError, install_hint
 from colony.learning.dataset import Dataset
 
 __all__ = ["metadata_text", "require_pyarrow", "tidy_columns", "write_csv", "write_parquet"]
@@ -49,7 +51,7 @@ def require_pyarrow() -> None:
     try:
         import pyarrow  # noqa: F401
     except ImportError as err:
-        raise MissingExtraError(f"exporting a recording needs pyarrow: pip install 'colony[export]' ({err})") from err
+        raise MissingExtraError(f"exporting a recording needs pyarrow: {install_hint('export')} ({err})") from err
 
 
 def write_parquet(dataset: Dataset, path: str | os.PathLike[str]) -> Path:
@@ -64,13 +66,24 @@ def write_parquet(dataset: Dataset, path: str | os.PathLike[str]) -> Path:
 
 
 def write_csv(dataset: Dataset, path: str | os.PathLike[str]) -> Path:
-    """Write the tidy table as CSV with a header line (``pandas.read_csv`` reads it); see :func:`metadata_text`."""
-    require_pyarrow()
-    import pyarrow as pa
-    import pyarrow.csv as pcsv
+    """Write the tidy table as CSV with a header line (``pandas.read_csv`` reads it); see :func:`metadata_text`.
 
-    pcsv.write_csv(pa.table(tidy_columns(dataset)), path)
+    Needs nothing beyond numpy: each value is written as numpy prints it, the shortest text that reads
+    back as the same value of its dtype (float32 columns as float32), ``nan`` where missing.
+    """
+    columns = tidy_columns(dataset)
+    rows = len(dataset)
+    with open(path, "w", newline="") as fh:
+        writer = csv.writer(fh, lineterminator="\n")
+        writer.writerow(columns)
+        for start in range(0, rows, _CSV_CHUNK_ROWS):
+            text = [values[start:start + _CSV_CHUNK_ROWS].astype(str) for values in columns.values()]
+            writer.writerows(zip(*text))
     return Path(path)
+
+
+_CSV_CHUNK_ROWS = 1 << 16
+"""Rows turned into text at a time: the text of a chunk, not of the whole recording, is held."""
 
 
 def metadata_text(dataset: Dataset) -> str:

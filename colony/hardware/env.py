@@ -86,6 +86,7 @@ class HardwareEnv(ParallelEnv):
         self.agents: list[str] = []
         self._live: frozenset[str] = frozenset()
         self._started = False
+        self._closed = False
         n = len(self.robot_ids)
         self._last = np.full((n, self.robot.num_sensors), np.nan, dtype=np.float32)
         self._age = np.zeros(n, dtype=np.int64)
@@ -106,6 +107,7 @@ class HardwareEnv(ParallelEnv):
     def reset(self, seed: int | None = None, options: Mapping[str, Any] | None = None):
         """Start (first time) or re-enable the robots, stand still for one cycle and read them."""
         del seed, options  # the real world cannot be reseeded
+        self._check_open()
         if not self._started:
             self.link.start()
             self._started = True
@@ -177,6 +179,7 @@ class HardwareEnv(ParallelEnv):
 
     def step(self, actions: Mapping[str, Any]):
         """Send one command per robot, wait for the cycle's readings, and report them."""
+        self._check_open()
         if not self.agents:
             raise ConfigError("the episode is over (all agents truncated); call reset()")
         array = action_array(actions, self.agents, self._live)
@@ -212,8 +215,14 @@ class HardwareEnv(ParallelEnv):
         """The physical colony has no rendering; look at the robots."""
         return None
 
+    def _check_open(self) -> None:
+        if self._closed:
+            raise ConfigError("the environment is closed (its robots stopped); make a new one with "
+                              "colony.hardware_env(link) to drive them again")
+
     def close(self) -> None:
-        """Stop every robot and close the link (safe to call twice)."""
+        """Stop every robot and close the link (safe to call twice); ``reset`` and ``step`` then refuse."""
+        self._closed = True
         self.link.stop()
 
 

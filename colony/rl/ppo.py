@@ -115,7 +115,7 @@ def train_ppo(
     The same arguments give the same policy, bit for bit (PyTorch on one thread, seeded by ``seed``).
 
     Raises:
-        MissingExtraError: Stable-Baselines3 is not installed (``pip install 'colony[rl]'``).
+        MissingExtraError: Stable-Baselines3 is not installed (``pip install -e '.[rl]'`` in a checkout).
     """
     require_rl_extra("the ppo learner")
     from stable_baselines3 import PPO

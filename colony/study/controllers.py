@@ -102,7 +102,7 @@ for _entry in (
     ControllerEntry("neural", "neural network", "#55a868", paper_network),
     ControllerEntry("gradient", "gradient-fitted network", "#dd8452", gradient_network),
     ControllerEntry("evolved", "fitness-evolved network", "#8172b2", evolved_network),
-    # Needs the rl extra: without it, building one says pip install 'colony[rl]'.
+    # Needs the rl extra: without it, building one says how to install it.
     ControllerEntry("ppo", "PPO policy", "#937860", ppo_policy),
 ):
     register(_entry)

@@ -46,7 +46,7 @@ from typing import Any
 from tqdm import tqdm
 
 from colony import threads
-from colony.errors import ConfigError
+from colony.errors import ConfigError, install_hint
 from colony.study import controllers, task_file
 from colony.study.config import StudyConfig, config_from_mapping
 from colony.study.replicate import run_task
@@ -376,7 +376,7 @@ def _run_ray(todo: Sequence[Task], finish: Callable[[Task, dict[str, Any]], None
     try:
         import ray
     except ImportError:
-        raise ConfigError("--ray needs Ray: pip install 'colony[cluster]'") from None
+        raise ConfigError(f"--ray needs Ray: {install_hint('cluster')}") from None
     share = threads.worker_threads(jobs)
     started = not ray.is_initialized()
     if started:  # the job's workers start with their share of threads in their environment

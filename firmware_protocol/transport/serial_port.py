@@ -11,6 +11,7 @@ that arrives late or twice is no gap.
 
 from __future__ import annotations
 
+import os
 import select
 import threading
 import time
@@ -72,8 +73,9 @@ class SerialTransport(Transport):
     """Moves messages over serial ports.
 
     Args:
-        ports: one port shared by every robot, or one per robot (``ports[i]`` talks to
-            ``robot_ids[i]``); each a path, a pyserial URL, or an open ``serial.SerialBase``.
+        ports: one port shared by every robot (a path, a pyserial URL or an open
+            ``serial.SerialBase``, alone or in a one-item list), or one per robot (``ports[i]``
+            talks to ``robot_ids[i]``), each of those kinds.
         baudrate: line rate of ports opened here.
         robot_ids: the colony's robot ids.
         write_timeout_s: how long a write may block before it fails.
@@ -85,7 +87,7 @@ class SerialTransport(Transport):
 
     def __init__(
         self,
-        ports: Sequence[str | serial.SerialBase],
+        ports: str | serial.SerialBase | Sequence[str | serial.SerialBase],
         *,
         baudrate: int = 1_000_000,
         robot_ids: Iterable[int] = COLONY_ROBOT_IDS,
@@ -93,8 +95,10 @@ class SerialTransport(Transport):
     ):
         super().__init__()
         ids = tuple(robot_ids)
-        if isinstance(ports, (str, bytes)) or len(ports) == 0:
-            raise SettingError(f"ports must be a non-empty sequence of ports or URLs, got {ports!r}")
+        if isinstance(ports, (str, os.PathLike, serial.SerialBase)):  # one shared port
+            ports = [os.fspath(ports) if isinstance(ports, os.PathLike) else ports]
+        if isinstance(ports, bytes) or len(ports) == 0:
+            raise SettingError(f"ports must be a port, a URL, or a non-empty list of them, got {ports!r}")
         if len(ports) != 1 and len(ports) != len(ids):
             raise SettingError(
                 f"give one shared port or one port per robot: {len(ports)} ports for {len(ids)} robots {ids}"

@@ -49,6 +49,32 @@ def test_minari_loads_one_episode_per_robot_with_rewards_and_poses(recording, tm
                      "--dataset-id", "colony/maze/again-v0"]) == 0
 
 
+def test_a_simulated_recording_recovers_its_env_in_the_recorded_world(recording, tmp_path, monkeypatch, capsys):
+    assert cli.main(["export", str(recording), "--to", "minari"]) == 0  # no --out: beside the recording
+    root = recording.parent / "minari_datasets"
+    assert f"MINARI_DATASETS_PATH={root}" in capsys.readouterr().out
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(root))
+    loaded = minari.load_dataset("colony/maze/run-v0")
+    assert loaded.spec.env_spec.id == "colony/Maze-v0"
+    env = loaded.recover_environment()
+    data = load_dataset(recording)
+    assert env.spec.kwargs["max_cycles"] == STEPS
+    first = next(loaded.iterate_episodes())
+    # The recovered env is the recording's world: from robot 0's recorded pose it senses what the recording holds.
+    observation, _ = env.reset(seed=0, options={"poses": data.poses[data.robot == 0][:1]})
+    np.testing.assert_array_equal(observation, first.observations[0])
+    assert env.unwrapped.unwrapped_parallel.world.to_text() == data.metadata["world_map"]
+    observation, reward, _, _, _ = env.step(first.actions[0])
+    np.testing.assert_array_equal(observation, first.observations[1])
+    assert reward == first.rewards[0]
+
+
+def test_the_export_help_says_where_minari_datasets_go(capsys):
+    with pytest.raises(SystemExit):
+        cli.main(["export", "--help"])
+    assert "minari_datasets beside RECORDING" in " ".join(capsys.readouterr().out.split())
+
+
 def test_a_robot_recording_exports_with_nan_rewards_and_its_odometry(tmp_path, monkeypatch):
     data = Dataset(np.arange(28, dtype=np.float32).reshape(4, 7), np.ones((4, 2), np.float32), np.array([7, 9, 7, 9]),
                    np.array([0, 0, 1, 1]), np.array([True, False, True, True]), {"source": "hardware", "world": "physical"},
@@ -88,6 +114,18 @@ def test_the_tidy_table_has_every_row_and_value(recording, fmt, capsys):
     assert "--force" in capsys.readouterr().err
 
 
+def test_csv_is_written_without_pyarrow(recording, monkeypatch):
+    with monkeypatch.context() as patched:
+        patched.setitem(sys.modules, "pyarrow", None)
+        assert cli.main(["export", str(recording), "--to", "csv"]) == 0
+        assert cli.main(["export", str(recording), "--to", "parquet"]) == 2  # parquet still needs it
+    table = pcsv.read_csv(recording.with_suffix(".csv")).to_pydict()
+    data = load_dataset(recording)
+    assert table["valid"] == data.valid.tolist()
+    np.testing.assert_array_equal(np.float32(table["obs_0"]), data.observations[:, 0])
+    np.testing.assert_array_equal(table["x"], data.poses[:, 0])
+
+
 def test_bad_requests_are_refused_by_name(recording, tmp_path, capsys, monkeypatch):
     assert cli.main(["export", str(tmp_path / "none.cds"), "--to", "csv"]) == 2
     assert "does not exist" in capsys.readouterr().err
@@ -98,6 +136,6 @@ def test_bad_requests_are_refused_by_name(recording, tmp_path, capsys, monkeypat
         cli.main(["export", str(recording), "--to", "hdf5"])
     monkeypatch.setitem(sys.modules, "minari", None)
     assert cli.main(["export", str(recording), "--to", "minari", "--out", str(tmp_path)]) == 2
-    assert "pip install 'colony[export]'" in capsys.readouterr().err
+    assert "pip install -e '.[export]' in a colony checkout" in capsys.readouterr().err
     with pytest.raises(MissingExtraError):
         write_minari(load_dataset(recording), "colony/x/y-v0", tmp_path)

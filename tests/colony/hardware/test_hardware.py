@@ -80,6 +80,9 @@ def test_hardware_env_passes_the_parallel_api_test(colony_link):
         parallel_api_test(env, num_cycles=25)
     env.close()
     env.close()  # safe twice
+    for call in (lambda: env.step(dict.fromkeys(env.possible_agents, (0.0, 0.0))), env.reset):
+        with pytest.raises(ConfigError, match="closed"):
+            call()
 
 
 def test_hardware_env_matches_the_mock_robots_physics(colony_link):

@@ -206,6 +206,30 @@ def test_serial_needs_one_port_or_one_per_robot():
         SerialTransport(["loop://"] * 3)
 
 
+@pytest.mark.parametrize("shape", ["alone", "path", "open port"])
+def test_one_shared_serial_port_may_be_given_alone(shape, tmp_path):
+    import os
+    import pathlib
+    import pty
+
+    controller, device = pty.openpty()  # a real tty path, as /dev/pts/N
+    try:
+        path = os.ttyname(device)
+        given = {"alone": path, "path": pathlib.Path(path), "open port": serial.Serial(path, timeout=0)}[shape]
+        with SerialTransport(given, robot_ids=IDS) as host:
+            assert host.shared and len(host._ports) == 1
+            assert os.read(controller, 16) == b"\x00"  # the delimiter it writes on open reached the port
+    finally:
+        os.close(controller)
+        os.close(device)
+
+
+@pytest.mark.parametrize("ports", [b"/dev/pts/1", []])
+def test_serial_refuses_bytes_and_no_port(ports):
+    with pytest.raises(ValueError, match="a port, a URL, or a non-empty list"):
+        SerialTransport(ports)
+
+
 def test_serial_writes_a_delimiter_on_open_and_works_over_a_polled_url():
     port = serial.serial_for_url("loop://", timeout=0)
     with SerialTransport([port], robot_ids=IDS) as host:
