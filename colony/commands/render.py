@@ -17,7 +17,7 @@ __all__ = ["add_parser", "run"]
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("render", help="render a world and a short episode to PNG (and GIF)")
+    p = sub.add_parser("render", help="render a world and a short episode to PNG (its last frame) and GIF")
     add_episode_flags(p)
     p.add_argument("--steps", type=natural, default=100, help="episode length, in steps of dt (default: 100)")
     p.add_argument("--every", type=count, default=2, help="keep every k-th step as a GIF frame (default: 2)")
@@ -67,9 +67,10 @@ def run(args: argparse.Namespace) -> int:
                 frames.append(frame())
         with atomic_output(png_path) as temporary:
             render.save_png(frames[-1], temporary)
-        print(f"wrote {png_path}")
+        print(f"wrote {png_path} (the last frame: step {env.cycle} of {args.steps}, {args.robots} robots "
+              f"with ids, trails of {render.TRAIL_STEPS} steps and the step in its corner)")
         if gif_path is not None:
             with atomic_output(gif_path) as temporary:
                 render.save_gif(frames, temporary)
-            print(f"wrote {gif_path} ({len(frames)} frames)")
+            print(f"wrote {gif_path} ({len(frames)} frames: steps 0 to {env.cycle}, every {args.every})")
     return 0

@@ -13,7 +13,7 @@ import gymnasium
 import numpy as np
 from gymnasium.vector import AutoresetMode
 from stable_baselines3.common.vec_env.base_vec_env import (
-    VecEnv, VecEnvIndices, VecEnvObs, VecEnvStepReturn, VecEnvWrapper,
+    VecEnv, VecEnvIndices, VecEnvObs, VecEnvStepReturn, VecEnvWrapper, tile_images,
 )
 
 from colony.errors import ConfigError
@@ -30,13 +30,17 @@ class ColonySB3VecEnv(VecEnv):
     with ``done`` True, its last observation in ``infos[i]["terminal_observation"]`` and
     ``infos[i]["TimeLimit.truncated"]`` True (colony episodes end by truncation only), as SB3's
     own vector envs report it. Rewards are float32, as SB3 stores them.
+
+    With ``render_mode="rgb_array"``, ``get_images()`` gives each robot its world's frame (one
+    drawing per world, shared by its robots) and ``render()`` tiles one frame per world, so SB3's
+    ``VecVideoRecorder`` records every world side by side.
     """
 
     def __init__(self, env: ColonyVectorEnv) -> None:
         if env.autoreset_mode is not AutoresetMode.SAME_STEP:
             raise ConfigError("ColonySB3VecEnv needs a vector env with autoreset_mode=AutoresetMode.SAME_STEP")
         self.env = env
-        self.render_mode = None
+        self.render_mode = env.render_mode
         super().__init__(env.num_envs, env.single_observation_space, env.single_action_space)
         self._actions: np.ndarray | None = None
 
@@ -72,7 +76,7 @@ class ColonySB3VecEnv(VecEnv):
 
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
         """The vector env's attribute, once per index (every robot shares one env)."""
-        value = getattr(self.env, attr_name) if attr_name != "render_mode" else self.render_mode
+        value = getattr(self.env, attr_name)
         return [value for _ in self._indices(indices)]
 
     def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
@@ -86,8 +90,25 @@ class ColonySB3VecEnv(VecEnv):
     def env_is_wrapped(self, wrapper_class: type[gymnasium.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
         return [False for _ in self._indices(indices)]
 
+    def _world_frames(self) -> list[np.ndarray] | None:
+        if self.render_mode is None:
+            return None
+        frames = self.env.render(env_index=list(range(self.env.num_worlds)))
+        return list(frames) if isinstance(frames, tuple) else None
+
     def get_images(self) -> Sequence[np.ndarray | None]:
-        return [None for _ in range(self.num_envs)]
+        """Each robot's world's frame (H, W, 3) uint8, world-major; None each without a render mode."""
+        frames = self._world_frames()
+        if frames is None:
+            return [None for _ in range(self.num_envs)]
+        return [frames[i // self.env.robots_per_world] for i in range(self.num_envs)]
+
+    def render(self, mode: str | None = None) -> np.ndarray | None:
+        """One frame per world, tiled (SB3's ``tile_images``); None (with SB3's warning) without ``rgb_array``."""
+        if self.render_mode != "rgb_array" or mode not in (None, "rgb_array"):
+            return super().render(mode)
+        frames = self._world_frames()
+        return tile_images(frames) if frames else None  # type: ignore[arg-type]
 
 
 class ScaledObservations(VecEnvWrapper):

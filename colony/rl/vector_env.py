@@ -9,7 +9,7 @@ without a dict per step: observations, actions and rewards stay (N, ...) arrays 
 from __future__ import annotations
 
 import os
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import gymnasium
@@ -19,6 +19,7 @@ from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
 from colony import validate
+from colony.sim import render as drawing
 from colony.errors import ActionError, ConfigError
 from colony.memory import check_memory
 from colony.sim.agents import robot_spaces
@@ -83,6 +84,8 @@ class ColonyVectorEnv(gymnasium.vector.VectorEnv):
             :func:`colony.parallel_env`.
         autoreset_mode: ``AutoresetMode.NEXT_STEP`` or ``AutoresetMode.SAME_STEP`` (or their values).
         fresh_layouts: a generated world gets a new layout at every autoreset (from the same generator).
+        render_mode: ``None`` or ``"rgb_array"``: ``render(env_index=k)`` returns world k's frame (as
+            :func:`colony.parallel_env`'s: ids, trails, the step), ``render(env_index=[k, ...])`` a tuple.
 
     Raises:
         ConfigError: an argument out of range; the message names it and the allowed values.
@@ -100,7 +103,8 @@ class ColonyVectorEnv(gymnasium.vector.VectorEnv):
         ((1000, 7), (1000,), False)
     """
 
-    metadata: dict[str, Any] = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
+    metadata: dict[str, Any] = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": ["rgb_array"],
+                                "render_fps": 10}
 
     def __init__(
         self,
@@ -118,6 +122,7 @@ class ColonyVectorEnv(gymnasium.vector.VectorEnv):
         reward: Reward | str = Reward.DISTANCE,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         fresh_layouts: bool = False,
+        render_mode: str | None = None,
     ) -> None:
         self.robots_per_world = _positive("num_robots", num_robots)
         self.num_worlds = _positive("num_worlds", num_worlds)
@@ -132,6 +137,9 @@ class ColonyVectorEnv(gymnasium.vector.VectorEnv):
                 f"autoreset_mode must be AutoresetMode.NEXT_STEP or AutoresetMode.SAME_STEP, got {autoreset_mode!r}"
             )
         self.autoreset_mode = mode
+        if render_mode is not None:
+            validate.choice(render_mode, "render_mode", type(self).metadata["render_modes"])
+        self.render_mode = render_mode
         self.metadata = {**type(self).metadata, "autoreset_mode": mode}
         # One robot's parallel_env checks every other setting exactly as parallel_env does, and
         # resolves a fixed world (a map path, a World) once.
@@ -155,6 +163,7 @@ class ColonyVectorEnv(gymnasium.vector.VectorEnv):
         self._swarms: list[Swarm] = []
         self._rewards: list[StepReward] = []
         self._sensed: list[np.ndarray] = []
+        self._trails: list[drawing.Trails] = []
         self._cycle = np.zeros(self.num_worlds, dtype=np.int64)
         self._distance = np.zeros(self.num_envs, dtype=np.float64)
         self._pending = np.zeros(self.num_worlds, dtype=bool)
@@ -187,12 +196,16 @@ class ColonyVectorEnv(gymnasium.vector.VectorEnv):
                       rng=rng)
         reward = StepReward(self.reward, self.worlds[k], swarm.poses, self.robot)
         sensed = swarm.sense()
+        trails = drawing.Trails(self.robots_per_world, 0 if self.render_mode is None else drawing.TRAIL_STEPS)
+        if self.render_mode is not None:
+            trails.clear(swarm.poses)
         if k < len(self._swarms):
-            self._swarms[k], self._rewards[k], self._sensed[k] = swarm, reward, sensed
+            self._swarms[k], self._rewards[k], self._sensed[k], self._trails[k] = swarm, reward, sensed, trails
         else:
             self._swarms.append(swarm)
             self._rewards.append(reward)
             self._sensed.append(sensed)
+            self._trails.append(trails)
         self._cycle[k] = 0
         self._distance[self._rows(k)] = 0.0
         self._pending[k] = False
@@ -212,7 +225,7 @@ class ColonyVectorEnv(gymnasium.vector.VectorEnv):
             fixed = self._settings.world
             self.worlds = [fixed if fixed is not None else self._new_world(rng) for _ in range(self.num_worlds)]
         given = self._given_poses(options.get("poses"))
-        self._swarms, self._rewards, self._sensed = [], [], []
+        self._swarms, self._rewards, self._sensed, self._trails = [], [], [], []
         readings = [self._start(k, None if given is None else given[self._rows(k)]) for k in range(self.num_worlds)]
         return self._stack(readings), self._infos()
 
@@ -277,6 +290,8 @@ class ColonyVectorEnv(gymnasium.vector.VectorEnv):
             self._cycle[k] += 1
             observed = swarm.sense()
             self._sensed[k] = observed
+            if self.render_mode is not None:
+                self._trails[k].add(swarm.poses)
             if self._cycle[k] >= self.max_cycles:
                 truncations[rows] = True
                 if self.autoreset_mode is AutoresetMode.SAME_STEP:
@@ -289,6 +304,32 @@ class ColonyVectorEnv(gymnasium.vector.VectorEnv):
         if final:
             self._add_final(infos, final)
         return self._stack(readings), rewards, np.zeros(self.num_envs, dtype=bool), truncations, infos
+
+    def render(self, env_index: int | Sequence[int] = 0) -> np.ndarray | tuple[np.ndarray, ...] | None:  # type: ignore[override]
+        """World ``env_index``'s frame, (H, W, 3) uint8 (VMAS's name for the world), or a tuple for a sequence.
+
+        Robot ids are their rows, ``k * num_robots + i``; the caption names the world and its step.
+
+        Raises:
+            ConfigError: ``render`` before ``reset``, or a world index out of range.
+        """
+        if self.render_mode is None:
+            gymnasium.logger.warn("render() called with render_mode=None; pass render_mode='rgb_array'")
+            return None
+        if not self._swarms:
+            raise ConfigError("the environment has not been reset; call reset() first")
+        if not isinstance(env_index, (int, np.integer)):
+            return tuple(self._frame(k) for k in env_index)
+        return self._frame(env_index)
+
+    def _frame(self, k: Any) -> np.ndarray:
+        if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or not 0 <= k < self.num_worlds:
+            raise ConfigError(f"env_index must be a world index from 0 to {self.num_worlds - 1}, got {k!r}")
+        k = int(k)
+        rows = range(self._rows(k).start, self._rows(k).stop)
+        return drawing.draw_frame(self.worlds[k], self._swarms[k].poses, self._sensed[k], self.robot,
+                                  trails=self._trails[k].paths(), labels=[str(r) for r in rows],
+                                  caption=f"world {k} step {int(self._cycle[k])}")
 
     def _check_open(self) -> None:
         if self.closed:  # VectorEnv.close() sets it

@@ -80,7 +80,9 @@ class ColonyEnv(ParallelEnv[str, Observation, NDArray[np.float32]]):
     heading; in free cells, and two radii apart when ``interact``); other keys are ignored.
 
     Render modes: ``None``; ``"rgb_array"`` (``render()`` returns an (H, W, 3) uint8 frame);
-    ``"human"`` (a matplotlib window, redrawn every step).
+    ``"human"`` (a matplotlib window, redrawn every step). A frame shows the walls, each robot
+    with its heading, rays, id (its agent index) and the last ``TRAIL_STEPS`` steps of its path,
+    and the step in the top-left corner.
 
     Args:
         world: ``"maze"``, ``"aggregate"``, ``"empty"`` (generated from the reset seed), a
@@ -179,6 +181,7 @@ class ColonyEnv(ParallelEnv[str, Observation, NDArray[np.float32]]):
         self._distance = np.zeros(num_robots, dtype=np.float64)
         self._window: tuple[Any, Any] | None = None
         self._reward: StepReward | None = None
+        self._trails: render.Trails | None = None
         self._closed = False
         extent = self.world.width if self.world else self.world_size * self.cell_size
         extent_y = self.world.height if self.world else self.world_size * self.cell_size
@@ -193,6 +196,11 @@ class ColonyEnv(ParallelEnv[str, Observation, NDArray[np.float32]]):
     def action_space(self, agent: str) -> gymnasium.spaces.Box[np.float32]:
         """Wheel speeds of one robot, ``Box(-max, max, (2,), float32)``: left, right; the same object every call."""
         return self._action_spaces[agent]
+
+    @property
+    def cycle(self) -> int:
+        """Steps taken in this episode: the step a frame shows."""
+        return self._cycle
 
     @property
     def swarm(self) -> Swarm:
@@ -249,6 +257,9 @@ class ColonyEnv(ParallelEnv[str, Observation, NDArray[np.float32]]):
         self._distance = np.zeros(n, dtype=np.float64)
         self._readings = self._swarm.sense()
         self._reward = StepReward(self.reward, world, self._swarm.poses, self.robot)
+        if self.render_mode is not None:
+            self._trails = render.Trails(n)
+            self._trails.clear(self._swarm.poses)
         if self.render_mode == "human":
             self.render()
         return dict(zip(self.agents, self._readings)), self._infos()
@@ -281,6 +292,8 @@ class ColonyEnv(ParallelEnv[str, Observation, NDArray[np.float32]]):
         observations = dict(zip(agents, self._readings))
         rewards = dict(zip(agents, self._reward(chosen, sensed, travelled, swarm.poses).tolist()))
         infos = self._infos()
+        if self._trails is not None:
+            self._trails.add(swarm.poses)
         terminations = dict.fromkeys(agents, False)
         truncations = dict.fromkeys(agents, self._cycle >= self.max_cycles)
         if self._cycle >= self.max_cycles:
@@ -301,7 +314,10 @@ class ColonyEnv(ParallelEnv[str, Observation, NDArray[np.float32]]):
             return None
         if self.world is None or self._swarm is None:
             raise ConfigError("the environment has not been reset; call reset() first")
-        frame = render.draw_frame(self.world, self._swarm.poses, self._readings, self.robot)
+        frame = render.draw_frame(self.world, self._swarm.poses, self._readings, self.robot,
+                                  trails=self._trails.paths() if self._trails is not None else None,
+                                  labels=[str(i) for i in range(len(self.possible_agents))],
+                                  caption=f"step {self._cycle}")
         if self.render_mode == "rgb_array":
             return frame
         self._show(frame)

@@ -18,6 +18,8 @@ def test_record_train_and_render(tmp_path, capsys):
     args = ["render", "--out", str(renders), "--steps", "6", "--controller", str(weights), "--gif", "--size", "20"]
     assert cli.main(args) == 0
     assert (renders / "maze.png").exists() and (renders / "maze.gif").read_bytes()[:3] == b"GIF"
+    out = capsys.readouterr().out
+    assert "maze.png (the last frame: step 6 of 6" in out and "4 frames: steps 0 to 6, every 2" in out
 
 
 def test_errors_are_messages_not_tracebacks(tmp_path, capsys):
@@ -27,7 +29,7 @@ def test_errors_are_messages_not_tracebacks(tmp_path, capsys):
     assert cli.main(["train", str(tmp_path / "missing.cds"), "--out", str(tmp_path / "n.npz")]) == 2
     assert "does not exist" in capsys.readouterr().err
     assert cli.main(["render", "--controller", "nonsense.npz", "--out", str(tmp_path)]) == 2
-    assert "neither one of 'rule', 'random' nor an existing weights file" in capsys.readouterr().err
+    assert "neither one of 'rule', 'random' nor an existing controller file" in capsys.readouterr().err
 
 
 def test_training_uses_the_robot_the_data_was_recorded_with():

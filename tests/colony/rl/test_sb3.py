@@ -101,6 +101,6 @@ def test_importing_colony_and_its_study_imports_neither_sb3_nor_torch():
 
 def test_without_the_rl_extra_the_error_names_the_install_command(monkeypatch):
     monkeypatch.setitem(sys.modules, "stable_baselines3", None)  # import fails as when not installed
-    with pytest.raises(MissingExtraError, match=r"pip install 'colony\[rl\]'") as caught:
+    with pytest.raises(MissingExtraError, match=r"pip install -e '\.\[rl\]' in a colony checkout") as caught:
         colony.sb3_vec_env()
     assert isinstance(caught.value, ImportError)
