@@ -15,6 +15,9 @@ Examples::
     # the robots' C firmware in the mock, and a drive-only run (no --out: nothing recorded)
     python tools/collect_from_robots.py --mock can --mock-firmware c --controller net.npz --duration 30
 
+    # a deep policy trained in simulation (PolicyController.save, e.g. the PPO learner's) on the mock robots
+    python tools/collect_from_robots.py --mock can --controller ppo.npz --steps 500 --out ppo.cds
+
     # CAN from python-can's own configuration (~/.canrc, or CAN_INTERFACE and CAN_CHANNEL)
     CAN_INTERFACE=socketcan CAN_CHANNEL=can0 python tools/collect_from_robots.py --duration 30 --out robots.cds
 
