@@ -153,8 +153,9 @@ class PolicyController:
             arrays[f"weight_{k}"], arrays[f"bias_{k}"] = w, b
         try:
             with atomic_output(path) as aside, open(aside, "wb") as fh:
-                np.savez(fh, format=np.array(FILE_FORMAT), version=np.array(FILE_VERSION, dtype=np.int64),
-                         architecture=np.frombuffer(architecture, dtype=np.uint8), **arrays)
+                arrays.update(format=np.array(FILE_FORMAT), version=np.array(FILE_VERSION, dtype=np.int64),
+                              architecture=np.frombuffer(architecture, dtype=np.uint8))
+                np.savez(fh, **arrays)  # type: ignore[arg-type]  # numpy's stub reads **arrays as allow_pickle
         except OutputError as err:
             cause = err.__cause__ if isinstance(err.__cause__, OSError) else err
             raise fail(str(cause.strerror or cause)) from err

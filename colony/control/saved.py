@@ -17,7 +17,9 @@ from colony.npz import Archive, read_archive
 
 __all__ = ["FORMATS", "load_saved", "saved_format"]
 
-FORMATS = {weights_file.FILE_FORMAT: MLPController, policy.FILE_FORMAT: PolicyController}
+FORMATS: dict[str, type[MLPController] | type[PolicyController]] = {
+    weights_file.FILE_FORMAT: MLPController, policy.FILE_FORMAT: PolicyController,
+}
 """Each saved controller format by name, and the class whose ``load`` reads it."""
 
 

@@ -108,7 +108,7 @@ class ColonySB3VecEnv(VecEnv):
         if self.render_mode != "rgb_array" or mode not in (None, "rgb_array"):
             return super().render(mode)
         frames = self._world_frames()
-        return tile_images(frames) if frames else None  # type: ignore[arg-type]
+        return tile_images(frames) if frames else None
 
 
 class ScaledObservations(VecEnvWrapper):

@@ -139,7 +139,7 @@ class RobotEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         return (observations["robot_0"], rewards["robot_0"], terminations["robot_0"], truncations["robot_0"],
                 infos["robot_0"])
 
-    def render(self) -> np.ndarray | None:  # type: ignore[override]
+    def render(self) -> np.ndarray | None:
         """The current frame (``rgb_array``) or a window (``human``), as ``parallel_env.render``."""
         return self._env.render()
 

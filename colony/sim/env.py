@@ -277,7 +277,7 @@ class ColonyEnv(ParallelEnv[str, Observation, NDArray[np.float32]]):
         ``actions`` maps every live agent to its ``(left, right)`` wheel speeds; see :func:`parallel_env`.
         """
         self._check_open()
-        if self._swarm is None or self._reward is None:
+        if self._swarm is None or self._reward is None or self._readings is None:
             raise ConfigError("the environment has not been reset; call reset() first")
         if not self.agents:
             raise ConfigError("the episode is over (all agents truncated); call reset()")
