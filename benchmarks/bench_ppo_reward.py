@@ -56,14 +56,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--n-epochs", type=int, default=getattr(PPOSettings(), "n_epochs"))
     parser.add_argument("--batch-size", type=int, default=getattr(PPOSettings(), "batch_size"))
     parser.add_argument("--gamma", type=float, default=getattr(PPOSettings(), "gamma"))
+    parser.add_argument("--log-std-init", type=float, default=getattr(PPOSettings(), "log_std_init"))
     parser.add_argument("--first-seed", type=int, default=0)
     args = parser.parse_args(argv)
     settings = PPOSettings(timesteps=args.timesteps, reward=args.reward, ent_coef=args.ent_coef, n_steps=args.n_steps,
-                           n_epochs=args.n_epochs, batch_size=args.batch_size, gamma=args.gamma)
+                           n_epochs=args.n_epochs, batch_size=args.batch_size, gamma=args.gamma,
+                           log_std_init=args.log_std_init)
     rule = RuleController()
     rows = []
     print(f"PPO reward={args.reward}, {args.timesteps} agent-steps per seed, n_steps {args.n_steps}, "
-          f"n_epochs {args.n_epochs}, batch {args.batch_size}, gamma {args.gamma}, ent_coef {args.ent_coef}, {args.world} {args.size}x{args.size}, "
+          f"n_epochs {args.n_epochs}, batch {args.batch_size}, gamma {args.gamma}, ent_coef {args.ent_coef}, "
+          f"log_std_init {args.log_std_init}, {args.world} {args.size}x{args.size}, "
           f"{args.steps}-step episodes; evaluation: 5 unseen layouts x 20 robots per seed")
     print("seed  policy_cells  rule_cells  policy_distance  rule_distance  train_s")
     for seed in range(args.first_seed, args.first_seed + args.seeds):

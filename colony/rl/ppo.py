@@ -41,6 +41,9 @@ class PPOSettings:
         scale_observations: the networks see readings / max_range, in [0, 1] (folded into the
             first layer of the trained :class:`PolicyController`, which takes readings as they are).
         reward: what the env rewards: ``distance``, ``coverage`` or ``floreano`` (:class:`~colony.sim.rewards.Reward`).
+        log_std_init: the exploration noise's initial log standard deviation, wheel speed units
+            (SB3's ``log_std_init``); -1 (noise 0.37 of a top speed of 2) learns the sparse
+            ``coverage`` reward where 0 wanders (benchmarks/bench_ppo_reward.py).
     """
 
     timesteps: int = 3_000_000
@@ -56,6 +59,7 @@ class PPOSettings:
     hidden: int = 64
     scale_observations: bool = True
     reward: str = "distance"
+    log_std_init: float = 0.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "reward", validate.choice(self.reward, "PPOSettings.reward", Reward).value)
@@ -67,6 +71,9 @@ class PPOSettings:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and 0 < value <= 1):
                 raise ConfigError(f"PPOSettings.{name} must be a number in (0, 1], got {value!r}")
+        if isinstance(self.log_std_init, bool) or not isinstance(self.log_std_init, (int, float)) \
+                or not -5 <= self.log_std_init <= 2:
+            raise ConfigError(f"PPOSettings.log_std_init must be a number from -5 to 2, got {self.log_std_init!r}")
         if not (isinstance(self.ent_coef, (int, float)) and self.ent_coef >= 0):
             raise ConfigError(f"PPOSettings.ent_coef must be a number >= 0, got {self.ent_coef!r}")
 
@@ -135,7 +142,7 @@ def train_ppo(
         model = PPO(
             "MlpPolicy", env, seed=seed, device="cpu", n_steps=s.n_steps, batch_size=s.batch_size,
             n_epochs=s.n_epochs, learning_rate=s.learning_rate, gamma=s.gamma, gae_lambda=s.gae_lambda,
-            ent_coef=s.ent_coef, policy_kwargs={"net_arch": [s.hidden, s.hidden]},
+            ent_coef=s.ent_coef, policy_kwargs={"net_arch": [s.hidden, s.hidden], "log_std_init": float(s.log_std_init)},
         )
         model.learn(s.timesteps)
     seconds = time.perf_counter() - start

@@ -83,5 +83,22 @@ def test_settings_are_checked_and_a_missing_extra_named(monkeypatch):
     with pytest.raises(ConfigError, match="gamma"):
         PPOSettings(gamma=1.5)
     monkeypatch.setitem(sys.modules, "stable_baselines3", None)
-    with pytest.raises(MissingExtraError, match=r"ppo learner.*pip install 'colony\[rl\]'"):
+    with pytest.raises(MissingExtraError, match=r"ppo learner.*pip install -e '\.\[rl\]' in a colony checkout"):
         train_ppo("maze", 12, 16, 0, TINY)
+
+
+def test_the_reward_and_the_initial_noise_are_what_ppo_trains_on():
+    import dataclasses
+
+    base, info = train_ppo("maze", 12, 16, 7, TINY)
+    assert info["settings"]["reward"] == "distance" and info["settings"]["log_std_init"] == 0.0
+    for change in ({"reward": "coverage"}, {"reward": "floreano"}, {"log_std_init": -1.0}):
+        other, info = train_ppo("maze", 12, 16, 7, dataclasses.replace(TINY, **change))
+        assert all(info["settings"][k] == v for k, v in change.items())
+        assert any(not np.array_equal(w1, w2) for (w1, _), (w2, _) in zip(base.layers, other.layers)), change
+
+
+@pytest.mark.parametrize(("field", "value"), [("reward", "cells"), ("log_std_init", 3.0), ("log_std_init", True)])
+def test_a_bad_reward_or_noise_is_refused(field, value):
+    with pytest.raises(ConfigError, match=field):
+        PPOSettings(**{field: value})
