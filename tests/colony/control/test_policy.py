@@ -13,10 +13,10 @@ from colony.control.saved import load_saved
 from colony.errors import ConfigError, ControllerFileError
 
 
-def _policy(sizes=(7, 16, 8, 2), activations=None, seed=0, scale=1.0):
+def _policy(sizes=(7, 16, 8, 2), activations=None, seed=0, scale=1.0, limit=2.0):
     rng = np.random.default_rng(seed)
     layers = [(rng.normal(0, scale, (b, a)), rng.normal(0, scale, b)) for a, b in zip(sizes[:-1], sizes[1:])]
-    return PolicyController(layers, 2.0, activations)
+    return PolicyController(layers, limit, activations)
 
 
 def test_act_is_the_dense_stack_by_hand():
@@ -55,11 +55,11 @@ def test_every_activation_matches_pytorch(activation):
 def test_save_and_load_keep_every_layer_and_activation(sizes, tmp_path):
     names = sorted(ACTIVATIONS)
     activations = [names[k % len(names)] for k in range(len(sizes) - 1)]
-    policy = _policy(sizes, activations, seed=len(sizes))
+    policy = _policy(sizes, activations, seed=len(sizes), scale=3.0, limit=1.7)
     path = tmp_path / "policy.npz"
     policy.save(path)
     loaded = PolicyController.load(path)
-    assert loaded.activations == activations and loaded.limit == 2.0
+    assert loaded.activations == activations and loaded.limit == 1.7
     for (w, b), (w2, b2) in zip(policy.layers, loaded.layers, strict=True):
         np.testing.assert_array_equal(w, w2)
         np.testing.assert_array_equal(b, b2)

@@ -27,6 +27,9 @@ def test_a_frame_shows_the_trail_behind_each_robot_its_id_and_the_step():
     assert tuple(row[int(3.0 * ppc)]) == _TRAIL  # behind the robot, on its path
     assert tuple(row[int(1.5 * ppc)]) != _TRAIL  # not before it started
     plain = render.draw_frame(env.worlds[0], env.poses, None, env.robot)
+    beside = (slice(int((12 - 5.5 - 1.5) * ppc), int((12 - 5.5) * ppc)), slice(int(4.5 * ppc), int(6 * ppc)))
+    assert (frame[beside] == _LABEL).all(axis=-1).any()  # the robot's id, up and right of it
+    assert not (plain[beside] == _LABEL).all(axis=-1).any()
     assert (frame[:ppc] == _LABEL).all(axis=-1).any()  # the caption, top left
     assert not (plain[:ppc] == _LABEL).all(axis=-1).any()
     later = colony.vector_env("empty", 1, world_size=12, max_cycles=100, render_mode="rgb_array")
@@ -95,3 +98,13 @@ def test_sb3s_video_recorder_records_the_worlds(tmp_path):
         recorder.step(np.zeros((6, 2), np.float32))
     recorder.close()
     assert list(tmp_path.glob("*.mp4"))
+
+
+def test_trails_keep_the_last_steps_oldest_first():
+    trails = render.Trails(2, steps=4)
+    trails.clear(np.array([[0.0, 0.0, 0.0], [0.0, 1.0, 0.0]]))
+    assert trails.paths().shape == (2, 1, 2)
+    for x in range(1, 7):
+        trails.add(np.array([[x, 0.0, 0.0], [x, 1.0, 0.0]]))
+    np.testing.assert_array_equal(trails.paths()[0], [[3, 0], [4, 0], [5, 0], [6, 0]])
+    np.testing.assert_array_equal(trails.paths()[1, :, 1], [1, 1, 1, 1])
