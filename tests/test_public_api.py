@@ -9,10 +9,11 @@ DOCUMENTED = {
         "parallel_env", "env", "Swarm", "make_world", "random_poses", "load_dataset", "hardware_env",
         "World", "Cell", "RobotSpec", "Dataset", "ColonyEnv", "WORLD_NAMES", "maze_world", "aggregate_world",
         "empty_world", "ColonyError", "ConfigError", "ActionError", "DatasetError", "ControllerFileError",
-        "HardwareError", "MapFormatError", "WorldError", "vector_env", "sb3_vec_env",
+        "HardwareError", "MapFormatError", "WorldError", "vector_env", "sb3_vec_env", "maze_v0", "aggregate_v0",
+        "empty_v0",
     ],
     "colony.rl": ["vector_env", "sb3_vec_env", "ColonyVectorEnv"],
-    "colony.controllers": ["Controller", "RuleController", "RandomController", "MLPController"],
+    "colony.controllers": ["Controller", "RuleController", "RandomController", "MLPController", "PolicyController"],
     "colony.rollout": ["run_env", "run", "recording_metadata", "rule_speed_stats", "Trajectory"],
     "colony.cli": ["main", "load_controller", "integer_at_least", "positive_number"],
     "colony.hardware": ["Calibration", "HardwareEnv", "SimPhysics", "hardware_env"],
@@ -53,3 +54,17 @@ def test_both_packages_ship_the_typed_marker():
 
     for package in ("colony", "firmware_protocol"):
         assert files(package).joinpath("py.typed").is_file()
+
+
+def test_no_install_hint_names_the_package_index_s_other_colony():
+    """``pip install 'colony[rl]'`` would install Colony Framework: hints say how to install this project."""
+    import re
+    import tomllib
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    assert tomllib.loads((root / "pyproject.toml").read_text())["project"]["name"] == "colony-robots"
+    texts = [*root.joinpath("colony").rglob("*.py"), *root.joinpath("tools").rglob("*.py"), root / "README.md",
+             *root.joinpath("docs").glob("*.md")]
+    wrong = [str(p) for p in texts if re.search(r"pip install '?colony(\[|'| |$)", p.read_text(), re.M)]
+    assert wrong == []
