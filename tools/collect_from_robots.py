@@ -12,6 +12,9 @@ Examples::
     # no hardware: the built-in mock colony (simulated physics) over virtual CAN or a pty
     python tools/collect_from_robots.py --mock can --steps 500 --out mock.cds
 
+    # watch it in Foxglove while it runs (ws://127.0.0.1:8765), and keep what was shown as MCAP
+    python tools/collect_from_robots.py --mock can --duration 60 --live --live-mcap mock.mcap
+
     # the robots' C firmware in the mock, and a drive-only run (no --out: nothing recorded)
     python tools/collect_from_robots.py --mock can --mock-firmware c --controller net.npz --duration 30
 
@@ -65,11 +68,14 @@ from typing import Any
 import numpy as np
 
 from colony.commands.arguments import load_controller
+from colony.commands.live_flags import open_live
 from colony.control.controllers import Controller
 from colony.errors import ColonyError, ConfigError
 from colony.hardware.calibration import Calibration
 from colony.hardware.drive import HALTED, Drive
 from colony.learning.dataset import DatasetWriter
+from colony.learning.recording import hardware_columns
+from colony.logs.live import RobotsLive, robots_scene
 from colony.sim.robot import RobotSpec
 from colony.sim.worldgen import make_world
 from colony.study.controllers import untrained
@@ -158,9 +164,11 @@ def collect(args: argparse.Namespace, signals: Signals) -> int:
         "robot": asdict(spec),
         "num_sensors": spec.num_sensors,
         "num_actions": 2,
-        "columns": ["odometry"],
+        **hardware_columns(),
         "units": "observations in cells (cell_mm millimetres each), actions in cells/s; robot holds robot ids; "
-                 "odometry: (left, right) wheel travel since the robot's boot, mm, NaN before the first",
+                 "odometry: (left, right) wheel travel since the robot's boot, mm, NaN before the first; "
+                 "time: host clock when the cycle's commands went out, s since the Unix epoch; "
+                 "link: the link's view after the cycle (link_fields; status indexes link_statuses)",
         "valid": "a fresh reading of this cycle from a robot the link was driving",
     }
     out, log = check_outputs(args)  # claimed from here on: committed, discarded or released below
@@ -172,6 +180,10 @@ def collect(args: argparse.Namespace, signals: Signals) -> int:
     try:
         with contextlib.ExitStack() as stack:
             try:
+                view = open_live(args, robots_scene(robot_ids, spec, args.cell_mm), prog=PROG)
+                live = RobotsLive(view, cell_mm=args.cell_mm, clock=run.clock) if view is not None else None
+                if view is not None:
+                    stack.callback(view.close)
                 transport = _open_transport(args, robot_ids, plan, log, watchdog_s, stack)
                 stack.callback(transport.close)
                 link = Link(transport, link_config)
@@ -189,7 +201,9 @@ def collect(args: argparse.Namespace, signals: Signals) -> int:
                     result = link.cycle(calibration.speeds_to_mm_s(speeds))
                     drive = Drive.of(result, calibration, spec)  # docs/bridge.md: who is driven, with what
                     speeds = drive.act(controller, spec)
-                    run.add(result, drive.readings, speeds, drive.valid, drive.driven)
+                    run.add(result, drive.readings, speeds, drive.valid, drive.driven, link.counters)
+                    if live is not None:
+                        live.log_cycle(result, drive.readings, speeds, link.counters)
                     halted = [robot for robot, status in zip(robot_ids, result.status) if status in HALTED]
                     if halted and args.reenable:
                         link.enable(halted)
