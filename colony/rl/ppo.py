@@ -1,6 +1,7 @@
 """The study's ``ppo`` learner: Stable-Baselines3 PPO on the vector env, a fixed budget per seed.
 
-PPO maximises the env's reward (path length travelled) in fresh layouts of the training world's
+PPO maximises the env's reward (``PPOSettings.reward``: path length travelled by default, or
+``coverage`` or ``floreano``, :mod:`colony.sim.rewards`) in fresh layouts of the training world's
 kind; it never sees the rule controller's examples. The trained policy's deterministic action
 (the Gaussian's mean, clipped to the wheels' limit) becomes a :class:`PolicyController` that
 runs in NumPy, so testing it needs no PyTorch and costs what the paper's network costs.
@@ -16,8 +17,11 @@ from typing import Any
 
 import numpy as np
 
+from colony import validate
+from colony.control.policy import PolicyController
 from colony.errors import ConfigError
 from colony.rl import require_rl_extra
+from colony.sim.rewards import Reward
 from colony.sim.robot import RobotSpec
 
 
@@ -36,6 +40,10 @@ class PPOSettings:
         hidden: units of the policy's and the value function's two tanh layers.
         scale_observations: the networks see readings / max_range, in [0, 1] (folded into the
             first layer of the trained :class:`PolicyController`, which takes readings as they are).
+        reward: what the env rewards: ``distance``, ``coverage`` or ``floreano`` (:class:`~colony.sim.rewards.Reward`).
+        log_std_init: the exploration noise's initial log standard deviation, wheel speed units
+            (SB3's ``log_std_init``); -1 (noise 0.37 of a top speed of 2) learns the sparse
+            ``coverage`` reward where 0 wanders (benchmarks/bench_ppo_reward.py).
     """
 
     timesteps: int = 3_000_000
@@ -50,8 +58,11 @@ class PPOSettings:
     ent_coef: float = 0.0
     hidden: int = 64
     scale_observations: bool = True
+    reward: str = "distance"
+    log_std_init: float = 0.0
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "reward", validate.choice(self.reward, "PPOSettings.reward", Reward).value)
         for name in ("timesteps", "num_worlds", "robots_per_world", "n_steps", "batch_size", "n_epochs", "hidden"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
@@ -60,35 +71,11 @@ class PPOSettings:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and 0 < value <= 1):
                 raise ConfigError(f"PPOSettings.{name} must be a number in (0, 1], got {value!r}")
+        if isinstance(self.log_std_init, bool) or not isinstance(self.log_std_init, (int, float)) \
+                or not -5 <= self.log_std_init <= 2:
+            raise ConfigError(f"PPOSettings.log_std_init must be a number from -5 to 2, got {self.log_std_init!r}")
         if not (isinstance(self.ent_coef, (int, float)) and self.ent_coef >= 0):
             raise ConfigError(f"PPOSettings.ent_coef must be a number >= 0, got {self.ent_coef!r}")
-
-
-class PolicyController:
-    """A trained PPO policy's deterministic action in NumPy: two tanh layers, a linear mean, clipped.
-
-    Args:
-        layers: ``[(W, b), ...]`` of the policy network, ``W`` (out, in) as PyTorch stores it;
-            every layer but the last is followed by tanh.
-        limit: the wheels' speed limit, world units per second; actions are clipped to it.
-    """
-
-    def __init__(self, layers: list[tuple[np.ndarray, np.ndarray]], limit: float) -> None:
-        self.layers = [(np.asarray(w, np.float32), np.asarray(b, np.float32)) for w, b in layers]
-        self.limit = float(limit)
-
-    def act(self, observations: np.ndarray) -> np.ndarray:
-        """(N, 7) range readings -> (N, 2) float32 wheel speeds ``left, right``, clipped to the limit."""
-        x = np.asarray(observations, dtype=np.float32)
-        for i, (w, b) in enumerate(self.layers):
-            x = x @ w.T + b
-            if i < len(self.layers) - 1:
-                x = np.tanh(x)
-        return np.clip(x, -self.limit, self.limit)
-
-    def params(self) -> dict[str, Any]:
-        """The layers as plain lists (JSON), as a recording's metadata keeps a controller's parameters."""
-        return {"layers": [[w.tolist(), b.tolist()] for w, b in self.layers], "limit": self.limit}
 
 
 def policy_controller(policy: Any, limit: float, *, input_scale: float = 1.0) -> PolicyController:
@@ -99,7 +86,19 @@ def policy_controller(policy: Any, limit: float, *, input_scale: float = 1.0) ->
     linear = [m for m in policy.mlp_extractor.policy_net if hasattr(m, "weight")] + [policy.action_net]
     layers = [(m.weight.detach().numpy().astype(np.float64), m.bias.detach().numpy().copy()) for m in linear]
     layers[0] = (layers[0][0] * input_scale, layers[0][1])
-    return PolicyController(layers, limit)
+    # SB3 puts one activation module after each hidden layer (net_arch, activation_fn); the mean is linear.
+    names = [_ACTIVATION_NAMES.get(type(m).__name__) for m in policy.mlp_extractor.policy_net
+             if not hasattr(m, "weight")]
+    if None in names or len(names) != len(linear) - 1:
+        kinds = [type(m).__name__ for m in policy.mlp_extractor.policy_net]
+        raise ConfigError(f"the policy's layers {kinds} are not dense layers each followed by one of "
+                          f"{sorted(_ACTIVATION_NAMES)}")
+    return PolicyController(layers, limit, [str(n) for n in names] + ["identity"])
+
+
+_ACTIVATION_NAMES = {"Tanh": "tanh", "ReLU": "relu", "LeakyReLU": "leaky_relu", "ELU": "elu", "Sigmoid": "sigmoid",
+                     "SiLU": "silu", "Identity": "identity"}
+"""PyTorch's activation modules (their default settings) by the name :class:`PolicyController` knows them."""
 
 
 @contextlib.contextmanager
@@ -123,7 +122,7 @@ def train_ppo(
     The same arguments give the same policy, bit for bit (PyTorch on one thread, seeded by ``seed``).
 
     Raises:
-        MissingExtraError: Stable-Baselines3 is not installed (``pip install 'colony[rl]'``).
+        MissingExtraError: Stable-Baselines3 is not installed (``pip install -e '.[rl]'`` in a checkout).
     """
     require_rl_extra("the ppo learner")
     from stable_baselines3 import PPO
@@ -135,7 +134,7 @@ def train_ppo(
     spec = RobotSpec()
     scale = 1.0 / spec.max_range if s.scale_observations else 1.0
     env: VecEnv = VecMonitor(sb3_vec_env(world, s.robots_per_world, num_worlds=s.num_worlds, world_size=world_size,
-                                         max_cycles=max_cycles, fresh_layouts=True))
+                                         max_cycles=max_cycles, fresh_layouts=True, reward=s.reward))
     if s.scale_observations:
         env = ScaledObservations(env, scale)
     start = time.perf_counter()
@@ -143,7 +142,7 @@ def train_ppo(
         model = PPO(
             "MlpPolicy", env, seed=seed, device="cpu", n_steps=s.n_steps, batch_size=s.batch_size,
             n_epochs=s.n_epochs, learning_rate=s.learning_rate, gamma=s.gamma, gae_lambda=s.gae_lambda,
-            ent_coef=s.ent_coef, policy_kwargs={"net_arch": [s.hidden, s.hidden]},
+            ent_coef=s.ent_coef, policy_kwargs={"net_arch": [s.hidden, s.hidden], "log_std_init": float(s.log_std_init)},
         )
         model.learn(s.timesteps)
     seconds = time.perf_counter() - start
