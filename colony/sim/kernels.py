@@ -21,7 +21,7 @@ from colony.sim.dispatch import PARALLEL_THRESHOLD, Dispatch
 
 __all__ = [
     "PARALLEL_THRESHOLD",
-    "cast_ray", "sense", "move", "block_robots", "sense_robot", "move_robot", "robot_blocked", "hold_back",
+    "cast_ray", "sense", "move", "block_robots", "sense_robot", "move_robot", "arc", "robot_blocked", "hold_back",
     "sensor_directions",
 ]
 
@@ -154,14 +154,12 @@ def sense_robot(solid, cell_size, poses, i, cos_a, sin_a, max_t, radius, robots,
 
 
 @numba.njit(cache=True, inline="always")
-def move_robot(solid, cell_size, x, y, heading, left, right, wheel_base, dt, max_speed):
-    """One step of a robot at (x, y, heading) under clipped wheel speeds.
+def arc(x, y, heading, left, right, wheel_base, dt):
+    """The exact arc of one step at wheel speeds (left, right) from (x, y, heading), in open space.
 
-    Returns ``(x, y, heading, travelled, refused)``: a refused move (into or across a solid
-    cell) keeps the position, still turns, and travels 0.
+    Returns ``(x, y, heading, chord)``, the heading wrapped to [-pi, pi] and ``chord`` the signed
+    straight-line length of the step.
     """
-    left = min(max(left, -max_speed), max_speed)
-    right = min(max(right, -max_speed), max_speed)
     v = 0.5 * (left + right)
     omega = (right - left) / wheel_base
     half = 0.5 * omega * dt
@@ -173,6 +171,20 @@ def move_robot(solid, cell_size, x, y, heading, left, right, wheel_base, dt, max
     ny = y + chord * math.sin(direction)
     new_heading = heading + 2.0 * half
     new_heading = math.atan2(math.sin(new_heading), math.cos(new_heading))
+    return nx, ny, new_heading, chord
+
+
+@numba.njit(cache=True, inline="always")
+def move_robot(solid, cell_size, x, y, heading, left, right, wheel_base, dt, max_speed):
+    """One step of a robot at (x, y, heading) under clipped wheel speeds.
+
+    Returns ``(x, y, heading, travelled, refused)``: a refused move (into or across a solid
+    cell) keeps the position, still turns, and travels 0.
+    """
+    left = min(max(left, -max_speed), max_speed)
+    right = min(max(right, -max_speed), max_speed)
+    nx, ny, new_heading, chord = arc(x, y, heading, left, right, wheel_base, dt)
+    v = 0.5 * (left + right)
     ok = True
     length = abs(chord)
     if length > 0.0:
