@@ -12,6 +12,7 @@ from colony.control.controllers import Controller
 from colony import validate
 from colony.errors import ConfigError
 from colony.sim.robot import RobotSpec
+from colony.sim.robot_model import RobotModel
 from colony.sim.swarm import Swarm
 from colony.sim.world import World
 
@@ -131,15 +132,18 @@ def run(
     interact: bool = False,
     sensor_noise: float = 0.0,
     rng: np.random.Generator | None = None,
+    robot_model: Any = None,
 ) -> Trajectory:
     """Drive robots from ``poses`` for ``steps`` steps on the batched core (sense, act, move).
+
+    ``robot_model``: as :class:`~colony.sim.swarm.Swarm`'s (one model, or one per robot).
 
     With a ``writer``, every robot's sensor vector and chosen actions are recorded each step, with
     the columns the writer declares of ``reward`` (path travelled in the step) and ``pose`` (where
     the sensor vector was read).
     """
     steps = validate.integer(steps, "steps", low=0)
-    swarm = Swarm(world, poses, spec, interact=interact, sensor_noise=sensor_noise, rng=rng)
+    swarm = Swarm(world, poses, spec, interact=interact, sensor_noise=sensor_noise, rng=rng, robot_model=robot_model)
     n = swarm.num_robots
     history = np.empty((steps + 1, n, 3))
     history[0] = swarm.poses
@@ -181,6 +185,7 @@ def run_side_by_side(
     actuator_noise: float = 0.0,
     interact: bool = False,
     rng: np.random.Generator | None = None,
+    robot_model: Any = None,
 ) -> list[Trajectory]:
     """Run every controller from the same (R, N, 3) poses for ``steps`` steps; one Trajectory per controller.
 
@@ -190,6 +195,8 @@ def run_side_by_side(
     each other, so this equals separate runs); with ``interact`` each (controller, repetition)
     group of N robots runs in a swarm of its own. ``sensor_noise`` (cells) is added to each
     reading and ``actuator_noise`` (cells/s) to each commanded wheel speed, Gaussian, from ``rng``.
+    ``robot_model``: one :class:`~colony.sim.robot_model.RobotModel` for every robot, or a sequence of
+    R x N (repetition-major), robot k of every controller running the k-th.
     """
     poses = np.asarray(poses, dtype=np.float64)
     if poses.ndim != 3 or poses.shape[2] != 3:
@@ -209,6 +216,12 @@ def run_side_by_side(
     history = np.empty((steps + 1, len(controllers) * per, 3))
     travelled = np.empty((steps, len(controllers) * per))
     chosen = np.empty((steps, len(controllers) * per, 2), dtype=np.float32)
+    models: Any = robot_model
+    if robot_model is not None and not isinstance(robot_model, RobotModel):
+        models = tuple(robot_model)
+        if len(models) != per:
+            raise ConfigError(f"robot_model lists {len(models)} models for {per} robots (repetitions x N); give one, "
+                              "or one per robot")
     swarms, rows = [], []
     for c, reps_in in groups:
         if c is None:
@@ -217,7 +230,12 @@ def run_side_by_side(
         else:
             start = poses[reps_in[0]]
             index = c * per + reps_in[0] * n + np.arange(n)
-        swarms.append(Swarm(world, start, spec, interact=interact, sensor_noise=sensor_noise, rng=rng))
+        if isinstance(models, tuple):
+            group_models: Any = models * len(controllers) if c is None else models[reps_in[0] * n:(reps_in[0] + 1) * n]
+        else:
+            group_models = models
+        swarms.append(Swarm(world, start, spec, interact=interact, sensor_noise=sensor_noise, rng=rng,
+                            robot_model=group_models))
         rows.append(index)
     for swarm, index in zip(swarms, rows):
         history[0, index] = swarm.poses

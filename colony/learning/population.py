@@ -30,6 +30,11 @@ Shapes (P controllers, R robots each, W weights):
     poses: (P, R, 3) float64 ``x, y, heading`` (world units, radians); (R, 3) gives every
         controller the same starting poses (only without ``interact``).
     results: (P, R) arrays, see :class:`PopulationResult`.
+
+Robot models (:mod:`colony.sim.robot_model`): ``robot_model`` is one model for every robot, R
+models (robot slot r of every controller gets the r-th, so all candidates meet the same robots),
+or P x R (controller-major); the equations are the core's (:mod:`colony.sim.model_kernels`), and
+noise keys are drawn from ``rng`` as a :class:`~colony.sim.swarm.Swarm` of the P x R robots draws them.
 """
 
 from __future__ import annotations
@@ -51,7 +56,9 @@ from colony.sim import dispatch
 from colony.learning import population_loops as loops
 from colony.learning.population_loops import floreano_term
 from colony.sim.kernels import sensor_directions
+from colony.sim.model_kernels import ModelArrays
 from colony.sim.robot import RobotSpec
+from colony.sim.robot_model import RobotModel
 from colony.sim.swarm import Swarm
 from colony.sim.world import World
 
@@ -110,8 +117,34 @@ def _start_poses(world: World, poses: ArrayLike, groups: int | None, spec: Robot
     return np.array(swarm.poses, dtype=np.float64).reshape(array.shape)
 
 
+_NO_MODEL = (False, np.zeros((0, 12)), np.zeros((0, 5)), np.zeros((0, 1)), np.zeros((0, 1)), np.zeros((0, 2)),
+             np.zeros((0, 1, 2)), np.zeros((0, 2), dtype=np.int64), np.zeros(0, dtype=np.uint64))
+
+
+def _model(robot_model: RobotModel | Sequence[RobotModel] | None, spec: RobotSpec, groups: int, robots: int,
+           rng: np.random.Generator | None) -> tuple:
+    """The loops' model tuple (see :data:`colony.learning.population_loops.MODEL`) for P x R robots."""
+    if robot_model is None or (isinstance(robot_model, RobotModel) and robot_model.is_ideal):
+        return _NO_MODEL
+    if not isinstance(robot_model, RobotModel):
+        models = tuple(robot_model)
+        if len(models) == robots:
+            models = models * groups
+        elif len(models) != groups * robots:
+            raise ConfigError(f"robot_model lists {len(models)} models; give one, {robots} (one per robot slot) or "
+                              f"{groups * robots} (one per robot, controller-major)")
+        robot_model = models
+    arrays = ModelArrays.pack(robot_model, spec, groups * robots)
+    if all(m.is_ideal for m in arrays.models):
+        return _NO_MODEL
+    state = arrays.state(rng)
+    return (True, arrays.actuators, arrays.sensors, arrays.curve_distance, arrays.curve_reading, state.wheels,
+            state.queue, state.counts, state.keys)
+
+
 def _simulate(world: World, poses: NDArray, spec: RobotSpec, steps: int, interact: bool, stuck_window: int,
-              function, params: NDArray, scratch: int) -> PopulationResult:
+              function, params: NDArray, scratch: int, robot_model: RobotModel | Sequence[RobotModel] | None = None,
+              rng: np.random.Generator | None = None) -> PopulationResult:
     steps = validate.integer(steps, "steps", low=0)
     stuck_window = validate.integer(stuck_window, "stuck_window", low=0)
     groups, robots = poses.shape[:2]
@@ -131,7 +164,8 @@ def _simulate(world: World, poses: NDArray, spec: RobotSpec, steps: int, interac
     tally[:, loops.FIRST_STUCK] = -1.0
     body = (np.ascontiguousarray(world.solid), float(world.cell_size), cos_a, sin_a, spec.max_range / world.cell_size,
             float(spec.radius), float(spec.wheel_base), float(spec.dt), float(spec.max_wheel_speed))
-    args = (body, function, np.ascontiguousarray(params, dtype=np.float64), owner, flat, int(steps),
+    model = _model(robot_model, spec, groups, robots, rng)
+    args = (body, model, function, np.ascontiguousarray(params, dtype=np.float64), owner, flat, int(steps),
             np.empty((n, spec.num_sensors), dtype=np.float32), np.zeros((n, max(int(scratch), 1))), ring, visited,
             tally, distance, refused)
     # The core's rule: interacting robots' threads meet after every step, independent ones' only at the end.
@@ -169,6 +203,8 @@ def evaluate_networks(
     output_scale: ArrayLike | None = None,
     interact: bool = False,
     stuck_window: int = STUCK_WINDOW,
+    robot_model: RobotModel | Sequence[RobotModel] | None = None,
+    rng: np.random.Generator | None = None,
 ) -> PopulationResult:
     """Run P networks, each driving its R robots, for ``steps`` steps in one compiled call.
 
@@ -183,6 +219,8 @@ def evaluate_networks(
         output_scale: factor on outputs, world units/s; default ``spec.max_wheel_speed``.
         interact: all ``P x R`` robots are discs that see and block each other.
         stuck_window: steps of confinement that make a robot stuck.
+        robot_model: one model, R or P x R (see the module docstring); None: the ideal robot.
+        rng: the generator the noise keys are drawn from; needed when a model has noise or dropouts.
 
     Raises:
         ConfigError: shapes disagree, a pose lies in a solid cell, or a number is out of range.
@@ -204,7 +242,8 @@ def evaluate_networks(
     head = first.twin()
     params = np.stack([pack_twin(w, first.n_hidden, first.bias, first.input_scale, first.output_scale)
                        for w in weights]) if len(weights) else np.zeros((0, len(head.params)))
-    return _simulate(world, start, spec, steps, interact, stuck_window, head.function, params, head.scratch)
+    return _simulate(world, start, spec, steps, interact, stuck_window, head.function, params, head.scratch,
+                     robot_model, rng)
 
 
 def evaluate_controllers(
@@ -216,6 +255,8 @@ def evaluate_controllers(
     *,
     interact: bool = False,
     stuck_window: int = STUCK_WINDOW,
+    robot_model: RobotModel | Sequence[RobotModel] | None = None,
+    rng: np.random.Generator | None = None,
 ) -> PopulationResult:
     """Run P controllers with compiled twins (:mod:`colony.control.twin`) of one kind, R robots each.
 
@@ -239,7 +280,7 @@ def evaluate_controllers(
     spec = spec if spec is not None else RobotSpec()
     start = _start_poses(world, poses, len(controllers), spec, interact)
     return _simulate(world, start, spec, steps, interact, stuck_window, twins[0].function,
-                     np.stack([t.params for t in twins]), twins[0].scratch)
+                     np.stack([t.params for t in twins]), twins[0].scratch, robot_model, rng)
 
 
 def evaluate_rule(
@@ -251,11 +292,17 @@ def evaluate_rule(
     rule: RuleController | None = None,
     interact: bool = False,
     stuck_window: int = STUCK_WINDOW,
+    robot_model: RobotModel | Sequence[RobotModel] | None = None,
+    rng: np.random.Generator | None = None,
 ) -> PopulationResult:
-    """Run the rule controller on (G, R, 3) or (R, 3) poses in one compiled call; results (G, R)."""
+    """Run the rule controller on (G, R, 3) or (R, 3) poses in one compiled call; results (G, R).
+
+    ``robot_model`` and ``rng`` as :func:`evaluate_networks`.
+    """
     spec = spec if spec is not None else RobotSpec()
     found = (rule if rule is not None else RuleController()).twin()
     array = np.asarray(poses, dtype=np.float64)
     start = _start_poses(world, array[None] if array.ndim == 2 else array, None, spec, interact)
     params = np.broadcast_to(found.params, (len(start), len(found.params)))
-    return _simulate(world, start, spec, steps, interact, stuck_window, found.function, params, found.scratch)
+    return _simulate(world, start, spec, steps, interact, stuck_window, found.function, params, found.scratch,
+                     robot_model, rng)

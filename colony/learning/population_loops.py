@@ -18,8 +18,9 @@ from numba import types
 
 from colony.control.twin import FUNCTION_TYPE
 from colony.sim.kernels import hold_back, move_robot, robot_blocked, sense_robot
+from colony.sim.model_kernels import WHEEL_BASE, actuate_robot, model_readings
 
-__all__ = ["floreano_term", "RUN", "TALLY", "CELLS", "TURNING", "STUCK_STEPS", "FIRST_STUCK", "FLOREANO", "CONFINED",
+__all__ = ["floreano_term", "RUN", "MODEL", "TALLY", "CELLS", "TURNING", "STUCK_STEPS", "FIRST_STUCK", "FLOREANO", "CONFINED",
            "independent_serial", "independent_parallel", "interacting_serial", "interacting_parallel", "confined",
            "entry"]
 
@@ -31,11 +32,16 @@ __all__ = ["floreano_term", "RUN", "TALLY", "CELLS", "TURNING", "STUCK_STEPS", "
 # one byte per grid cell and robot, ``tally`` the per-robot sums of the columns below.
 BODY = types.Tuple((types.boolean[:, ::1], types.float64, types.float64[::1], types.float64[::1], types.float64,
                      types.float64, types.float64, types.float64, types.float64))
-RUN = (BODY, FUNCTION_TYPE, types.float64[:, ::1], types.int64[::1], types.float64[:, ::1], types.int64,
+MODEL = types.Tuple((types.boolean, types.float64[:, ::1], types.float64[:, ::1], types.float64[:, ::1],
+                     types.float64[:, ::1], types.float64[:, ::1], types.float64[:, :, ::1], types.int64[:, ::1],
+                     types.uint64[::1]))
+"""The robots' models (:mod:`colony.sim.model_kernels`): modelled (False: the ideal robot, untouched),
+actuators, sensors, curve distances, curve readings, and the state: wheels, queue, counts, keys."""
+RUN = (BODY, MODEL, FUNCTION_TYPE, types.float64[:, ::1], types.int64[::1], types.float64[:, ::1], types.int64,
         types.float32[:, ::1], types.float64[:, ::1], types.float64[:, :, ::1], types.uint8[:, ::1],
         types.float64[:, ::1], types.float64[::1], types.int64[::1])
-"""Argument types of the drivers: body, twin, params, owner, poses, steps, obs, scratch, ring, visited, tally,
-distance, refused."""
+"""Argument types of the drivers: body, model, twin, params, owner, poses, steps, obs, scratch, ring, visited,
+tally, distance, refused."""
 CELLS, TURNING, STUCK_STEPS, FIRST_STUCK, FLOREANO, CONFINED = range(6)
 """Columns of ``tally``: cells visited, summed |heading change|, steps stuck, first step stuck, summed Floreano
 term, and 1.0 while the robot is stuck at its latest pose (the stuck test's memory)."""
@@ -116,9 +122,13 @@ def _record(i, p, x, y, old_heading, heading, cell_size, cols, ring, visited, ta
 
 
 @numba.njit(cache=True, inline="always")
-def _run_robot(i, body, twin, params, owner, poses, steps, obs, scratch, ring, visited, tally, distance, refused):
+def _run_robot(i, body, model, twin, params, owner, poses, steps, obs, scratch, ring, visited, tally, distance,
+               refused):
     """Robot i through all steps, in place on poses (robots that do not interact)."""
     solid, cell_size, cos_a, sin_a, max_t, radius, wheel_base, dt, max_speed = body
+    modelled, act, sens, curve_d, curve_r, wheels, queue, counts, keys = model
+    if modelled:
+        wheel_base = act[i, WHEEL_BASE]
     cols = solid.shape[1]
     max_range = max_t * cell_size
     row = params[owner[i]]
@@ -129,8 +139,12 @@ def _run_robot(i, body, twin, params, owner, poses, steps, obs, scratch, ring, v
     _visit(i, poses[i, 0], poses[i, 1], cell_size, cols, visited, tally)
     for t in range(steps):
         sense_robot(solid, cell_size, poses, i, cos_a, sin_a, max_t, radius, False, obs)
+        if modelled:
+            model_readings(i, obs, sens, curve_d, curve_r, keys, counts, max_range)
         left, right = twin(row, obs, np.int64(i), scratch[i])
         tally[i, FLOREANO] += floreano_term(left, right, _nearest(obs, i), max_speed, max_range)
+        if modelled:
+            left, right = actuate_robot(i, left, right, act, wheels, queue, counts, max_speed)
         old = poses[i, 2]
         x, y, h, d, no = move_robot(
             solid, cell_size, poses[i, 0], poses[i, 1], poses[i, 2], left, right, wheel_base, dt, max_speed
@@ -147,29 +161,37 @@ def _run_robot(i, body, twin, params, owner, poses, steps, obs, scratch, ring, v
 
 
 @_serial
-def independent_serial(body, twin, params, owner, poses, steps, obs, scratch, ring, visited, tally, distance,
-                        refused):
+def independent_serial(body, model, twin, params, owner, poses, steps, obs, scratch, ring, visited, tally, distance,
+                       refused):
     for i in range(poses.shape[0]):
-        _run_robot(i, body, twin, params, owner, poses, steps, obs, scratch, ring, visited, tally, distance, refused)
+        _run_robot(i, body, model, twin, params, owner, poses, steps, obs, scratch, ring, visited, tally, distance,
+                   refused)
 
 
 @_parallel
-def independent_parallel(body, twin, params, owner, poses, steps, obs, scratch, ring, visited, tally, distance,
-                          refused):
+def independent_parallel(body, model, twin, params, owner, poses, steps, obs, scratch, ring, visited, tally, distance,
+                         refused):
     """Each thread runs whole robots through all steps."""
     for i in numba.prange(poses.shape[0]):
-        _run_robot(i, body, twin, params, owner, poses, steps, obs, scratch, ring, visited, tally, distance, refused)
+        _run_robot(i, body, model, twin, params, owner, poses, steps, obs, scratch, ring, visited, tally, distance,
+                   refused)
 
 
 # The interacting loop's per-robot phases are compiled as calls, not inlined: its step is
 # dominated by the O(N^2) pair tests anyway, and it builds in half the time.
 @numba.njit(cache=True)
-def _propose(i, body, twin, params, owner, poses, obs, scratch, new, travelled, held, tally):
+def _propose(i, body, model, twin, params, owner, poses, obs, scratch, new, travelled, held, tally):
     """Robot i senses every disc, acts and moves into ``new``; ``held``: its move was refused by a cell."""
     solid, cell_size, cos_a, sin_a, max_t, radius, wheel_base, dt, max_speed = body
+    modelled, act, sens, curve_d, curve_r, wheels, queue, counts, keys = model
     sense_robot(solid, cell_size, poses, i, cos_a, sin_a, max_t, radius, True, obs)
+    if modelled:
+        model_readings(i, obs, sens, curve_d, curve_r, keys, counts, max_t * cell_size)
     left, right = twin(params[owner[i]], obs, np.int64(i), scratch[i])
     tally[i, FLOREANO] += floreano_term(left, right, _nearest(obs, i), max_speed, max_t * cell_size)
+    if modelled:
+        left, right = actuate_robot(i, left, right, act, wheels, queue, counts, max_speed)
+        wheel_base = act[i, WHEEL_BASE]
     x, y, h, d, no = move_robot(
         solid, cell_size, poses[i, 0], poses[i, 1], poses[i, 2], left, right, wheel_base, dt, max_speed
     )
@@ -215,12 +237,12 @@ def _interacting_start(body, poses, ring, visited, tally):
 
 # Two passes as in kernels.block_robots: every robot is judged on the same new poses.
 @_serial
-def interacting_serial(body, twin, params, owner, poses, steps, obs, scratch, ring, visited, tally, distance,
+def interacting_serial(body, model, twin, params, owner, poses, steps, obs, scratch, ring, visited, tally, distance,
                         refused):
     (new, travelled, held, blocked), limit = _interacting_start(body, poses, ring, visited, tally)
     for t in range(steps):
         for i in range(poses.shape[0]):
-            _propose(i, body, twin, params, owner, poses, obs, scratch, new, travelled, held, tally)
+            _propose(i, body, model, twin, params, owner, poses, obs, scratch, new, travelled, held, tally)
         for i in range(poses.shape[0]):
             _judge(i, poses, new, travelled, limit, blocked)
         for i in range(poses.shape[0]):
@@ -228,13 +250,13 @@ def interacting_serial(body, twin, params, owner, poses, steps, obs, scratch, ri
 
 
 @_parallel
-def interacting_parallel(body, twin, params, owner, poses, steps, obs, scratch, ring, visited, tally, distance,
+def interacting_parallel(body, model, twin, params, owner, poses, steps, obs, scratch, ring, visited, tally, distance,
                           refused):
     """All robots sense and move, then moves into a disc are undone; the threads meet after each phase."""
     (new, travelled, held, blocked), limit = _interacting_start(body, poses, ring, visited, tally)
     for t in range(steps):
         for i in numba.prange(poses.shape[0]):
-            _propose(i, body, twin, params, owner, poses, obs, scratch, new, travelled, held, tally)
+            _propose(i, body, model, twin, params, owner, poses, obs, scratch, new, travelled, held, tally)
         for i in numba.prange(poses.shape[0]):
             _judge(i, poses, new, travelled, limit, blocked)
         for i in numba.prange(poses.shape[0]):

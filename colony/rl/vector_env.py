@@ -24,6 +24,7 @@ from colony.memory import check_memory
 from colony.sim.agents import robot_spaces
 from colony.sim.env import ColonyEnv
 from colony.sim.robot import RobotSpec
+from colony.sim.robot_model import draw_models, per_robot
 from colony.sim.swarm import Swarm, check_separation, random_poses, robot_memory
 from colony.sim.world import World
 from colony.sim.worldgen import DEFAULT_WORLD_SIZE, WORLD_NAMES, resolve_world
@@ -81,6 +82,9 @@ class ColonyVectorEnv(gymnasium.vector.VectorEnv):
             :func:`colony.parallel_env`.
         autoreset_mode: ``AutoresetMode.NEXT_STEP`` or ``AutoresetMode.SAME_STEP`` (or their values).
         fresh_layouts: a generated world gets a new layout at every autoreset (from the same generator).
+        robot_model: as :func:`colony.parallel_env`; a list gives one per robot of the N rows (world-major).
+        randomise_robot_model: every episode of a world draws its robots' models from the model's
+            standard errors (domain randomisation), from the same generator.
 
     Raises:
         ConfigError: an argument out of range; the message names it and the allowed values.
@@ -115,6 +119,8 @@ class ColonyVectorEnv(gymnasium.vector.VectorEnv):
         cell_size: float = 1.0,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         fresh_layouts: bool = False,
+        robot_model: Any = None,
+        randomise_robot_model: bool = False,
     ) -> None:
         self.robots_per_world = _positive("num_robots", num_robots)
         self.num_worlds = _positive("num_worlds", num_worlds)
@@ -141,6 +147,8 @@ class ColonyVectorEnv(gymnasium.vector.VectorEnv):
         self.interact = self._settings.interact
         self.sensor_noise = self._settings.sensor_noise
         self.fresh_layouts = bool(fresh_layouts)
+        self.robot_models = per_robot(robot_model, self.num_envs)
+        self.randomise_robot_model = validate.flag(randomise_robot_model, "randomise_robot_model")
         self._generated = isinstance(world, str) and world in WORLD_NAMES
         observations, actions = robot_spaces(self.robot, ["robot"])
         self.single_observation_space = observations["robot"]
@@ -177,8 +185,9 @@ class ColonyVectorEnv(gymnasium.vector.VectorEnv):
         if poses is None:
             separation = 2 * self.robot.radius if self.interact else 0.0
             poses = random_poses(self.worlds[k], self.robots_per_world, rng, min_separation=separation)
+        models = draw_models(self.robot_models[self._rows(k)], rng, self.randomise_robot_model)
         swarm = Swarm(self.worlds[k], poses, self.robot, interact=self.interact, sensor_noise=self.sensor_noise,
-                      rng=rng)
+                      rng=rng, robot_model=models)
         if k < len(self._swarms):
             self._swarms[k] = swarm
         else:

@@ -27,6 +27,7 @@ from colony import validate
 from colony.errors import ConfigError
 from colony.sim.agents import action_array, robot_spaces
 from colony.sim.robot import RobotSpec
+from colony.sim.robot_model import draw_models, per_robot
 from colony.memory import check_memory
 from colony.sim.swarm import Swarm, as_poses, check_separation, random_poses, robot_memory
 from colony.sim.world import World
@@ -90,6 +91,12 @@ class ColonyEnv(ParallelEnv[str, Observation, NDArray[np.float32]]):
             speed limit, sensors, time step ``dt`` = 0.1 s by default).
         world_params: extra arguments for the world generator (e.g. ``{"density": 0.2}``).
         cell_size: side of one cell, in world units.
+        robot_model: how the robots depart from the ideal one: a preset name (``"ideal"``, ``"worn"``,
+            ``"ir-sensors"``), a robot model TOML path, a :class:`~colony.sim.robot_model.RobotModel` or
+            distribution, or a list of n of these (one per robot); default ideal (the results of the
+            ideal simulator, bit for bit). Noise and dropouts are drawn from the reset seed.
+        randomise_robot_model: every reset draws each robot's model from the model's standard errors
+            (domain randomisation), from the reset seed's generator.
 
     Raises:
         ConfigError: an argument out of range; the message names it and the allowed values.
@@ -128,6 +135,9 @@ class ColonyEnv(ParallelEnv[str, Observation, NDArray[np.float32]]):
         robot: RobotSpec | None = None,
         world_params: Mapping[str, Any] | None = None,
         cell_size: float = 1.0,
+        *,
+        robot_model: Any = None,
+        randomise_robot_model: bool = False,
     ) -> None:
         num_robots = validate.integer(num_robots, "num_robots", low=1)
         # Each agent has a name, two spaces and dict entries (about 1.6 kB measured), beside the core's arrays.
@@ -152,6 +162,8 @@ class ColonyEnv(ParallelEnv[str, Observation, NDArray[np.float32]]):
         self.render_mode = render_mode
         self.interact = bool(interact)
         self.sensor_noise = float(sensor_noise)
+        self.robot_models = per_robot(robot_model, int(num_robots))
+        self.randomise_robot_model = validate.flag(randomise_robot_model, "randomise_robot_model")
         self.possible_agents = [f"robot_{i}" for i in range(int(num_robots))]
         self._observation_spaces, self._action_spaces = robot_spaces(self.robot, self.possible_agents)
         self.agents: list[str] = []
@@ -231,6 +243,7 @@ class ColonyEnv(ParallelEnv[str, Observation, NDArray[np.float32]]):
             interact=self.interact,
             sensor_noise=self.sensor_noise,
             rng=rng,
+            robot_model=draw_models(self.robot_models, rng, self.randomise_robot_model),
         )
         self.agents = self.possible_agents[:]
         self._live = frozenset(self.agents)

@@ -47,7 +47,7 @@ from colony.errors import ConfigError
 
 __all__ = [
     "RobotModel", "RobotModelDistribution", "PRESETS", "presets", "preset", "preset_distribution",
-    "resolve_robot_model", "FORMAT", "VERSION", "MAX_LATENCY_CYCLES", "MAX_CURVE_POINTS", "GROUPS",
+    "resolve_robot_model", "per_robot", "draw_models", "FORMAT", "VERSION", "MAX_LATENCY_CYCLES", "MAX_CURVE_POINTS", "GROUPS",
 ]
 
 FORMAT = "colony.robot_model"
@@ -478,3 +478,27 @@ def resolve_robot_model(value: Any, *, name: str = "robot_model") -> RobotModelD
                           "TOML file")
     raise ConfigError(f"{name} = {value!r}: give a preset name ({', '.join(PRESETS)}), a robot model TOML path or a "
                       "colony.sim.robot_model.RobotModel")
+
+
+def per_robot(value: Any, count: int, *, name: str = "robot_model") -> tuple[RobotModelDistribution, ...]:
+    """Each of ``count`` robots' model distribution: one value (see :func:`resolve_robot_model`) for all, or a
+    list or tuple of ``count`` such values (robot order)."""
+    if isinstance(value, (list, tuple)):
+        if len(value) != count:
+            raise ConfigError(f"{name} lists {len(value)} robot models for {count} robots; give one, or one per robot")
+        return tuple(resolve_robot_model(v, name=f"{name}[{i}]") for i, v in enumerate(value))
+    return (resolve_robot_model(value, name=name),) * count
+
+
+def draw_models(distributions: Sequence[RobotModelDistribution], rng: np.random.Generator,
+                randomise: bool) -> tuple[RobotModel, ...] | None:
+    """The models an episode runs: each robot's mean, or with ``randomise`` a draw from ``rng`` per robot.
+
+    None when every robot is ideal (the simulator's ideal kernels run); nothing is drawn from
+    ``rng`` unless some distribution is uncertain and ``randomise`` is set.
+    """
+    if randomise:
+        models = tuple(d.sample(rng) for d in distributions)
+    else:
+        models = tuple(d.mean for d in distributions)
+    return None if all(m.is_ideal for m in models) else models

@@ -17,13 +17,17 @@ Glossary of arrays (N robots, S sensors):
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
-from colony.sim import kernels
+from colony.sim import kernels, model_kernels
 from colony import validate
 from colony.errors import ActionError, ConfigError
 from colony.memory import check_memory
+from colony.sim.model_kernels import ModelArrays, ModelState
 from colony.sim.robot import RobotSpec
+from colony.sim.robot_model import RobotModel
 from colony.sim.world import World
 
 __all__ = ["Swarm", "as_poses", "check_robot_count", "check_separation", "random_poses", "robot_memory"]
@@ -157,7 +161,12 @@ class Swarm:
         interact: robots are discs of ``spec.radius`` that block each other and appear to
             each other's sensors (off in the paper).
         sensor_noise: standard deviation of Gaussian noise on each reading, world units.
-        rng: the generator noise is drawn from; required when ``sensor_noise`` > 0.
+        rng: the generator noise is drawn from; required when ``sensor_noise`` > 0 or the robot
+            model draws noise or dropouts (each robot's noise key is drawn from it here).
+        robot_model: how the robots depart from the ideal one (:class:`~colony.sim.robot_model.RobotModel`),
+            one for all or a sequence of N (robot order); None or the ideal model runs the ideal
+            kernels, bit for bit. The model's state (wheel speeds under lag, commands in flight
+            under latency) starts at rest.
     """
 
     def __init__(
@@ -169,6 +178,7 @@ class Swarm:
         interact: bool = False,
         sensor_noise: float = 0.0,
         rng: np.random.Generator | None = None,
+        robot_model: RobotModel | Sequence[RobotModel] | None = None,
     ) -> None:
         self.world = world
         self.spec = spec if spec is not None else RobotSpec()
@@ -187,6 +197,28 @@ class Swarm:
             check_separation(self._poses, self.spec.radius)
         self._spare = np.empty_like(self._poses)
         self.travelled = np.zeros(len(self._poses), dtype=np.float64)
+        self._model: ModelArrays | None = None
+        self._state: ModelState | None = None
+        if robot_model is not None and not (isinstance(robot_model, RobotModel) and robot_model.is_ideal):
+            if not isinstance(robot_model, RobotModel) and (isinstance(robot_model, (str, bytes))
+                                                            or not isinstance(robot_model, Sequence)):
+                raise ConfigError(f"robot_model = {robot_model!r}: give a RobotModel or a sequence of one per robot")
+            arrays = ModelArrays.pack(robot_model, self.spec, self.num_robots)
+            if not all(m.is_ideal for m in arrays.models):
+                self._model = arrays
+                self._state = arrays.state(rng)
+
+    @property
+    def robot_models(self) -> tuple[RobotModel, ...]:
+        """Each robot's model, robot order (the ideal model for every robot without one)."""
+        if self._model is None:
+            return (RobotModel.ideal(),) * self.num_robots
+        return self._model.models
+
+    @property
+    def model_state(self) -> ModelState | None:
+        """The robot models' state between steps (wheel speeds, commands in flight, counters); None when ideal."""
+        return self._state
 
     @property
     def num_robots(self) -> int:
@@ -210,21 +242,29 @@ class Swarm:
         self._poses = poses
         self._spare = np.empty_like(poses)
         self.travelled = np.zeros(len(poses), dtype=np.float64)
+        if self._state is not None:  # placed robots start at rest; the noise goes on from where it was
+            self._state.wheels[:] = 0.0
+            self._state.queue[:] = 0.0
 
     def sense(self) -> np.ndarray:
         """(N, S) float32 range readings at the current poses (paper step 1)."""
         out = np.empty((self.num_robots, self.spec.num_sensors), dtype=np.float32)
-        kernels.sense(
-            self._solid,
-            self.world.cell_size,
-            self._poses,
-            self._cos_a,
-            self._sin_a,
-            self.spec.max_range / self.world.cell_size,
-            self.spec.radius,
-            self.interact,
-            out,
-        )
+        if self._model is not None and self._state is not None:
+            model_kernels.sense_modelled(self._solid, self.world.cell_size, self._poses, self._cos_a, self._sin_a,
+                                         self.spec.max_range / self.world.cell_size, self.spec.radius, self.interact,
+                                         self._model, self._state, out)
+        else:
+            kernels.sense(
+                self._solid,
+                self.world.cell_size,
+                self._poses,
+                self._cos_a,
+                self._sin_a,
+                self.spec.max_range / self.world.cell_size,
+                self.spec.radius,
+                self.interact,
+                out,
+            )
         if self.sensor_noise > 0 and self.rng is not None:  # __init__ refuses noise without an rng
             out += self.rng.normal(0.0, self.sensor_noise, size=out.shape).astype(np.float32)
             np.clip(out, 0.0, np.float32(self.spec.max_range), out=out)
@@ -254,17 +294,21 @@ class Swarm:
         new = self._spare
         travelled = np.empty(self.num_robots, dtype=np.float64)
         spec = self.spec
-        kernels.move(
-            self._solid,
-            self.world.cell_size,
-            self._poses,
-            np.ascontiguousarray(actions),
-            spec.wheel_base,
-            spec.dt,
-            spec.max_wheel_speed,
-            new,
-            travelled,
-        )
+        if self._model is not None and self._state is not None:
+            model_kernels.move_modelled(self._solid, self.world.cell_size, self._poses, np.ascontiguousarray(actions),
+                                        self._model, self._state, spec.dt, spec.max_wheel_speed, new, travelled)
+        else:
+            kernels.move(
+                self._solid,
+                self.world.cell_size,
+                self._poses,
+                np.ascontiguousarray(actions),
+                spec.wheel_base,
+                spec.dt,
+                spec.max_wheel_speed,
+                new,
+                travelled,
+            )
         if self.interact:
             kernels.block_robots(self._poses, new, travelled, spec.radius)
         self._spare, self._poses = self._poses, new
