@@ -3,11 +3,13 @@
 Prints, in one run, after another process filled numba's cache with every kernel (``load.py``):
 the first-run cost with a cold and a warm cache; env-steps/s of the dict API; agent-steps/s of
 the batched core (``Swarm.sense`` + ``Swarm.step``) on the default thread budget; and at 100,000
-robots the core on 1 and 2 threads. Targets on 2 cores: the dict API at 10 robots keeps at least
+robots the core on 1 and 2 threads; the core with a robot model (worn actuators and IR sensors:
+lag, latency, dead band, response curve, noise, dropout) beside the ideal one. Targets on 2 cores: the dict API at 10 robots keeps at least
 40% of its quiet rate beside one neighbour; the core beside one neighbour never falls below 0.9x
-of its quiet single-thread rate; quiet, 2 threads over 1 is at least 1.8x at 100,000 robots.
+of its quiet single-thread rate; quiet, 2 threads over 1 is at least 1.8x at 100,000 robots; with a robot model the core keeps at
+least 0.7x of the ideal model's agent-steps/s, quiet and beside the neighbours.
 
-Run: ``python benchmarks/bench_sim.py [--quick] [--neighbours K]``.
+Run: ``python benchmarks/bench_sim.py [--quick] [--neighbours K] [--only robot-model]``.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from __future__ import annotations
 import argparse
 import os
 import resource
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -24,7 +27,8 @@ import numpy as np
 
 import colony
 from colony import Swarm, make_world, random_poses
-from load import add_arguments, columns, header, quiet_and_loaded, row, thread_scaling
+from colony.sim.robot_model import preset
+from load import add_arguments, columns, header, neighbours, quiet_and_loaded, row, thread_scaling
 
 
 def _rate(run, seconds: float) -> float:
@@ -46,11 +50,17 @@ def env_rate(num_robots: int, seconds: float) -> float:
     return _rate(lambda: env.step(actions), seconds)
 
 
-def core_rate(num_robots: int, seconds: float) -> float:
-    """agent-steps/s of ``Swarm.sense`` + ``Swarm.step`` (maze 64x64)."""
+FULL_MODEL = preset("worn").replace(**{name: getattr(preset("ir-sensors"), name) for name in (
+    "response_distance_wu", "response_reading_wu", "noise_sd_wu", "dead_zone_wu", "ceiling_wu",
+    "dropout_probability")}, name="worn + ir-sensors")
+"""Every part of the robot model at work: the worn preset's actuators and the ir-sensors preset's sensors."""
+
+
+def core_rate(num_robots: int, seconds: float, robot_model=None) -> float:
+    """agent-steps/s of ``Swarm.sense`` + ``Swarm.step`` (maze 64x64), with ``robot_model`` if given."""
     world = make_world("maze", 64, seed=0)
     rng = np.random.default_rng(0)
-    swarm = Swarm(world, random_poses(world, num_robots, rng))
+    swarm = Swarm(world, random_poses(world, num_robots, rng), robot_model=robot_model, rng=rng)
     actions = rng.uniform(-2, 2, size=(num_robots, 2))
 
     def step() -> None:
@@ -78,15 +88,43 @@ def first_run_seconds(cache_dir: str | None) -> float:
     return float(out.stdout.strip().splitlines()[-1])
 
 
+def robot_model_rates(seconds: float, k: int, rounds: int = 3) -> None:
+    """The core ideal and with :data:`FULL_MODEL`, quiet and beside ``k`` neighbours, and the ratios (target >= 0.7x).
+
+    The two are measured in turns within each round, so both meet the same load; medians of ``rounds``.
+    """
+    print(f"Batched core with a robot model ({FULL_MODEL.name}), {colony.get_threads()} threads")
+    for n in (1_000, 100_000):
+        rates: dict[tuple[str, bool], list[float]] = {}
+        for _ in range(rounds):
+            for loaded in (False, True) if k > 0 else (False,):
+                with neighbours(k if loaded else 0):
+                    rates.setdefault(("ideal", loaded), []).append(core_rate(n, seconds))
+                    rates.setdefault(("model", loaded), []).append(core_rate(n, seconds, FULL_MODEL))
+        median = {key: statistics.median(values) for key, values in rates.items()}
+        for kind in ("ideal", "model"):
+            print(row(f"{n:>7} robots, {kind}", median[(kind, False)], median.get((kind, True)), "agent-steps/s"))
+        ratio = f"  model / ideal at {n:,} robots: quiet {median[('model', False)] / median[('ideal', False)]:.2f}x"
+        if k > 0:
+            ratio += f", beside {k} neighbour(s) {median[('model', True)] / median[('ideal', True)]:.2f}x"
+        print(ratio + " (target >= 0.7x)")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="short measurement windows")
+    parser.add_argument("--only", choices=["robot-model"], default=None,
+                        help="measure only the core with and without a robot model")
     add_arguments(parser)
     args = parser.parse_args(argv)
     seconds = 0.5 if args.quick else 2.0
     k = args.neighbours
 
     header("colony simulator benchmark", k)
+    if args.only == "robot-model":
+        print(columns(k))
+        robot_model_rates(seconds, k)
+        return 0
     with tempfile.TemporaryDirectory() as cold:
         print(f"first run, cold numba cache : {first_run_seconds(cold):7.2f} s (compiles every kernel)")
     print(f"first run, warm numba cache : {first_run_seconds(None):7.2f} s\n")
@@ -101,6 +139,7 @@ def main(argv: list[str] | None = None) -> int:
         print(row(f"{n:>7} robots", quiet, loaded, "agent-steps/s"))
     print("Batched core at 100,000 robots by thread budget")
     thread_scaling(lambda: core_rate(100_000, seconds), k, "agent-steps/s")
+    robot_model_rates(seconds, k)
     peak_mib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"peak memory (max RSS): {peak_mib:.0f} MiB")
     return 0

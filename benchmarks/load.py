@@ -41,6 +41,8 @@ for budget in (1, colony.get_threads()):  # serial kernels first, the parallel o
         swarm.step(swarm.sense()[:, :2])
         evaluate_rule(world, poses[:640], 2, interact=interact)
     evaluate_networks(world, rng.normal(0.0, 0.5, (64, 102)), np.stack([poses[:10]] * 64), 2)
+    modelled = colony.Swarm(world, poses, robot_model=colony.sim.robot_model.preset("worn"), rng=rng)
+    modelled.step(modelled.sense()[:, :2])
 # The parallel variants of the core run last, whatever the budget.
 out = np.empty((n, 7), np.float32)
 with threads.numba_threads(max(1, colony.get_threads())):

@@ -18,7 +18,7 @@ from numba import types
 
 from colony.control.twin import FUNCTION_TYPE
 from colony.sim.kernels import hold_back, move_robot, robot_blocked, sense_robot
-from colony.sim.model_kernels import WHEEL_BASE, actuate_robot, model_readings
+from colony.sim.model_kernels import WHEEL_BASE, actuate_robot, model_readings, ray_reach
 
 __all__ = ["floreano_term", "RUN", "MODEL", "TALLY", "CELLS", "TURNING", "STUCK_STEPS", "FIRST_STUCK", "FLOREANO", "CONFINED",
            "independent_serial", "independent_parallel", "interacting_serial", "interacting_parallel", "confined",
@@ -32,11 +32,11 @@ __all__ = ["floreano_term", "RUN", "MODEL", "TALLY", "CELLS", "TURNING", "STUCK_
 # one byte per grid cell and robot, ``tally`` the per-robot sums of the columns below.
 BODY = types.Tuple((types.boolean[:, ::1], types.float64, types.float64[::1], types.float64[::1], types.float64,
                      types.float64, types.float64, types.float64, types.float64))
-MODEL = types.Tuple((types.boolean, types.float64[:, ::1], types.float64[:, ::1], types.float64[:, ::1],
-                     types.float64[:, ::1], types.float64[:, ::1], types.float64[:, :, ::1], types.int64[:, ::1],
-                     types.uint64[::1]))
+MODEL = types.Tuple((types.boolean, types.int64[::1], types.float64[:, ::1], types.float64[:, ::1],
+                     types.float64[:, ::1], types.float64[:, ::1], types.float64[:, ::1], types.float64[:, :, ::1],
+                     types.int64[:, ::1], types.uint64[::1]))
 """The robots' models (:mod:`colony.sim.model_kernels`): modelled (False: the ideal robot, untouched),
-actuators, sensors, curve distances, curve readings, and the state: wheels, queue, counts, keys."""
+each robot's model row, the actuator, sensor and curve tables, and the state: wheels, queue, counts, keys."""
 RUN = (BODY, MODEL, FUNCTION_TYPE, types.float64[:, ::1], types.int64[::1], types.float64[:, ::1], types.int64,
         types.float32[:, ::1], types.float64[:, ::1], types.float64[:, :, ::1], types.uint8[:, ::1],
         types.float64[:, ::1], types.float64[::1], types.int64[::1])
@@ -126,9 +126,12 @@ def _run_robot(i, body, model, twin, params, owner, poses, steps, obs, scratch, 
                refused):
     """Robot i through all steps, in place on poses (robots that do not interact)."""
     solid, cell_size, cos_a, sin_a, max_t, radius, wheel_base, dt, max_speed = body
-    modelled, act, sens, curve_d, curve_r, wheels, queue, counts, keys = model
+    modelled, index, act, sens, curve_d, curve_r, wheels, queue, counts, keys = model
+    reach = max_t
+    j = index[i] if modelled else 0
     if modelled:
-        wheel_base = act[i, WHEEL_BASE]
+        wheel_base = act[j, WHEEL_BASE]
+        reach = ray_reach(j, sens, max_t, cell_size)
     cols = solid.shape[1]
     max_range = max_t * cell_size
     row = params[owner[i]]
@@ -138,13 +141,13 @@ def _run_robot(i, body, model, twin, params, owner, poses, steps, obs, scratch, 
     ring[i, 0, 1] = poses[i, 1]
     _visit(i, poses[i, 0], poses[i, 1], cell_size, cols, visited, tally)
     for t in range(steps):
-        sense_robot(solid, cell_size, poses, i, cos_a, sin_a, max_t, radius, False, obs)
+        sense_robot(solid, cell_size, poses, i, cos_a, sin_a, reach, radius, False, obs)
         if modelled:
-            model_readings(i, obs, sens, curve_d, curve_r, keys, counts, max_range)
+            model_readings(i, j, obs, sens, curve_d, curve_r, keys, counts, max_range)
         left, right = twin(row, obs, np.int64(i), scratch[i])
         tally[i, FLOREANO] += floreano_term(left, right, _nearest(obs, i), max_speed, max_range)
         if modelled:
-            left, right = actuate_robot(i, left, right, act, wheels, queue, counts, max_speed)
+            left, right = actuate_robot(i, j, left, right, act, wheels, queue, counts, max_speed)
         old = poses[i, 2]
         x, y, h, d, no = move_robot(
             solid, cell_size, poses[i, 0], poses[i, 1], poses[i, 2], left, right, wheel_base, dt, max_speed
@@ -183,15 +186,17 @@ def independent_parallel(body, model, twin, params, owner, poses, steps, obs, sc
 def _propose(i, body, model, twin, params, owner, poses, obs, scratch, new, travelled, held, tally):
     """Robot i senses every disc, acts and moves into ``new``; ``held``: its move was refused by a cell."""
     solid, cell_size, cos_a, sin_a, max_t, radius, wheel_base, dt, max_speed = body
-    modelled, act, sens, curve_d, curve_r, wheels, queue, counts, keys = model
-    sense_robot(solid, cell_size, poses, i, cos_a, sin_a, max_t, radius, True, obs)
+    modelled, index, act, sens, curve_d, curve_r, wheels, queue, counts, keys = model
+    j = index[i] if modelled else 0
+    sense_robot(solid, cell_size, poses, i, cos_a, sin_a, ray_reach(j, sens, max_t, cell_size) if modelled else max_t,
+                radius, True, obs)
     if modelled:
-        model_readings(i, obs, sens, curve_d, curve_r, keys, counts, max_t * cell_size)
+        model_readings(i, j, obs, sens, curve_d, curve_r, keys, counts, max_t * cell_size)
     left, right = twin(params[owner[i]], obs, np.int64(i), scratch[i])
     tally[i, FLOREANO] += floreano_term(left, right, _nearest(obs, i), max_speed, max_t * cell_size)
     if modelled:
-        left, right = actuate_robot(i, left, right, act, wheels, queue, counts, max_speed)
-        wheel_base = act[i, WHEEL_BASE]
+        left, right = actuate_robot(i, j, left, right, act, wheels, queue, counts, max_speed)
+        wheel_base = act[j, WHEEL_BASE]
     x, y, h, d, no = move_robot(
         solid, cell_size, poses[i, 0], poses[i, 1], poses[i, 2], left, right, wheel_base, dt, max_speed
     )

@@ -6,17 +6,19 @@ a robot's state between steps (its wheels' speeds, the commands still in flight,
 reading counters) is a :class:`ModelState`.
 
 Random numbers: noise and dropout of robot i's k-th reading at its s-th sensing come from a
-counter-based generator (SplitMix64 of ``key_i`` and the counter), ``key_i`` drawn once per
-robot from the swarm's seeded ``numpy.random.Generator``. So a seed gives the same run at any
+counter-based generator (SplitMix64 of ``key_i`` and a counter, 64 bits per reading, see
+:func:`model_readings`), ``key_i`` drawn once per robot from the swarm's seeded ``numpy.random.Generator``. So a seed gives the same run at any
 thread budget, and the env and population evaluation, which count alike, give the same readings.
 
-Array layout (N robots):
-    actuators: (N, 12) float64, columns :data:`GAIN` (2), :data:`OFFSET` (2), :data:`BAND` (2),
+Array layout (N robots, U distinct models; robot i runs model ``index[i]``, so the tables stay
+small and in cache however many robots share them):
+    index: (N,) int64 each robot's row of the tables.
+    actuators: (U, 12) float64, columns :data:`GAIN` (2), :data:`OFFSET` (2), :data:`BAND` (2),
         :data:`ALPHA` (2, ``1 - exp(-dt / lag_s)``, 1 without lag), :data:`LIMIT` (2),
         :data:`LATENCY`, :data:`WHEEL_BASE`.
-    sensors: (N, 5) float64, columns :data:`NOISE`, :data:`DEAD_ZONE`, :data:`CEILING`,
+    sensors: (U, 5) float64, columns :data:`NOISE`, :data:`DEAD_ZONE`, :data:`CEILING`,
         :data:`DROPOUT`, :data:`POINTS` (response table length, 0: identity).
-    curve_distance, curve_reading: (N, M) float64 response tables, the first ``POINTS`` used.
+    curve_distance, curve_reading: (U, M) float64 response tables, the first ``POINTS`` used.
 """
 
 from __future__ import annotations
@@ -36,7 +38,7 @@ from colony.sim.robot_model import RobotModel
 
 __all__ = [
     "ModelArrays", "ModelState", "actuator_response", "sensor_response", "wheel_motion",
-    "actuate_robot", "model_readings", "sense_modelled", "move_modelled",
+    "actuate_robot", "model_readings", "ray_reach", "sensor_value", "sensor_mean", "beyond_ceiling", "sense_modelled", "move_modelled",
     "GAIN", "OFFSET", "BAND", "ALPHA", "LIMIT", "LATENCY", "WHEEL_BASE", "NOISE", "DEAD_ZONE", "CEILING",
     "DROPOUT", "POINTS",
 ]
@@ -52,6 +54,7 @@ NOISE, DEAD_ZONE, CEILING, DROPOUT, POINTS = range(5)
 class ModelArrays:
     """N robots' models as the kernels' arrays (see the module docstring); built by :meth:`pack`."""
 
+    index: np.ndarray
     actuators: np.ndarray
     sensors: np.ndarray
     curve_distance: np.ndarray
@@ -86,8 +89,7 @@ class ModelArrays:
             sens[j] = (m.noise_sd_wu, m.dead_zone_wu, m.ceiling_wu, m.dropout_probability, len(m.response_distance_wu))
             cd[j, :len(m.response_distance_wu)] = m.response_distance_wu
             cr[j, :len(m.response_reading_wu)] = m.response_reading_wu
-        return cls(np.ascontiguousarray(act[rows]), np.ascontiguousarray(sens[rows]), np.ascontiguousarray(cd[rows]),
-                   np.ascontiguousarray(cr[rows]), models)
+        return cls(rows, act, sens, cd, cr, models)
 
     @property
     def count(self) -> int:
@@ -97,12 +99,13 @@ class ModelArrays:
     @property
     def random(self) -> bool:
         """Whether any robot's readings draw random numbers."""
-        return bool((self.sensors[:, NOISE] > 0).any() or (self.sensors[:, DROPOUT] > 0).any())
+        used = self.sensors[np.unique(self.index)]
+        return bool((used[:, NOISE] > 0).any() or (used[:, DROPOUT] > 0).any())
 
     @property
     def max_latency(self) -> int:
         """Largest latency of the robots, cycles."""
-        return int(self.actuators[:, LATENCY].max()) if self.count else 0
+        return int(self.actuators[np.unique(self.index), LATENCY].max()) if self.count else 0
 
     def state(self, rng: np.random.Generator | None) -> ModelState:
         """A fresh state: wheels at rest, no command in flight, counters at 0, keys drawn from ``rng``.
@@ -123,9 +126,8 @@ class ModelArrays:
 
     def select(self, rows: slice) -> ModelArrays:
         """The arrays of robots ``rows`` (a world of a vector env)."""
-        return ModelArrays(np.ascontiguousarray(self.actuators[rows]), np.ascontiguousarray(self.sensors[rows]),
-                           np.ascontiguousarray(self.curve_distance[rows]),
-                           np.ascontiguousarray(self.curve_reading[rows]), self.models[rows])
+        return ModelArrays(np.ascontiguousarray(self.index[rows]), self.actuators, self.sensors, self.curve_distance,
+                           self.curve_reading, self.models[rows])
 
 
 @dataclass(frozen=True, slots=True)
@@ -172,9 +174,12 @@ def wheel_lag(previous, target, alpha):
 
 
 @numba.njit(cache=True, inline="always")
-def actuate_robot(i, left, right, act, wheels, queue, counts, max_speed):
-    """Robot i's wheel speeds this step under commands (left, right): latency, actuator, lag; updates its state."""
-    latency = int(act[i, LATENCY])
+def actuate_robot(i, j, left, right, act, wheels, queue, counts, max_speed):
+    """Robot i's wheel speeds this step under commands (left, right) and model row j: latency, actuator, lag.
+
+    Updates robot i's state (wheels, queue, counts).
+    """
+    latency = int(act[j, LATENCY])
     if latency > 0:
         slot = counts[i, 0] % latency
         late_left = queue[i, slot, 0]
@@ -184,10 +189,10 @@ def actuate_robot(i, left, right, act, wheels, queue, counts, max_speed):
         left = late_left
         right = late_right
     counts[i, 0] += 1
-    tl = wheel_target(left, act[i, GAIN], act[i, OFFSET], act[i, BAND], act[i, LIMIT], max_speed)
-    tr = wheel_target(right, act[i, GAIN + 1], act[i, OFFSET + 1], act[i, BAND + 1], act[i, LIMIT + 1], max_speed)
-    tl = wheel_lag(wheels[i, 0], tl, act[i, ALPHA])
-    tr = wheel_lag(wheels[i, 1], tr, act[i, ALPHA + 1])
+    tl = wheel_target(left, act[j, GAIN], act[j, OFFSET], act[j, BAND], act[j, LIMIT], max_speed)
+    tr = wheel_target(right, act[j, GAIN + 1], act[j, OFFSET + 1], act[j, BAND + 1], act[j, LIMIT + 1], max_speed)
+    tl = wheel_lag(wheels[i, 0], tl, act[j, ALPHA])
+    tr = wheel_lag(wheels[i, 1], tr, act[j, ALPHA + 1])
     wheels[i, 0] = tl
     wheels[i, 1] = tr
     return tl, tr
@@ -211,16 +216,38 @@ def _curve(d, xs, ys, points):
 
 
 @numba.njit(cache=True, inline="always")
-def sensor_value(d, noise, dead_zone, ceiling, dropout, xs, ys, points, max_range, z, u):
-    """One reading of a true distance ``d``, given a standard normal ``z`` (noise) and a uniform ``u`` (dropout)."""
+def beyond_ceiling(d, ceiling):
+    """Whether a true distance reads as nothing seen; compared in float32, as readings are kept."""
+    return np.float32(d) >= np.float32(ceiling)
+
+
+@numba.njit(cache=True, inline="always")
+def sensor_mean(d, dead_zone, xs, ys, points):
+    """The response to a true distance ``d`` seen by the sensor: dead zone, then the response curve."""
     if dead_zone > 0.0 and d < dead_zone:
         d = dead_zone
-    if d >= ceiling or (dropout > 0.0 and u < dropout):
+    return _curve(d, xs, ys, points)
+
+
+@numba.njit(cache=True, inline="always")
+def sensor_value(d, noise, dead_zone, ceiling, dropout, xs, ys, points, max_range, z, u):
+    """One reading of a true distance ``d``, given a standard normal ``z`` (noise) and a uniform ``u`` (dropout)."""
+    if beyond_ceiling(d, ceiling) or (dropout > 0.0 and u < dropout):
         return max_range
-    r = _curve(d, xs, ys, points)
+    r = sensor_mean(d, dead_zone, xs, ys, points)
     if noise > 0.0:
         r = r + noise * z
     return min(max(r, 0.0), max_range)
+
+
+@numba.njit(cache=True, inline="always")
+def ray_reach(j, sens, max_t, cell_size):
+    """How far the rays of a robot of model row j need to go, cells: to its ceiling when that is nearer than ``max_t``.
+
+    A ray stopped there reads at least the ceiling, as one cast further would, so the readings agree.
+    """
+    reach = sens[j, CEILING] / cell_size
+    return reach if reach < max_t else max_t
 
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
@@ -229,39 +256,66 @@ _MIX2 = np.uint64(0x94D049BB133111EB)
 _S30, _S27, _S31, _S11 = np.uint64(30), np.uint64(27), np.uint64(31), np.uint64(11)
 
 
+_LOW32 = np.uint64(0xFFFFFFFF)
+_S32 = np.uint64(32)
+
+
 @numba.njit(cache=True, inline="always")
-def _uniform(key, counter):
-    """A uniform in [0, 1) from SplitMix64 of ``key`` and ``counter`` (both uint64)."""
+def _bits(key, counter):
+    """SplitMix64 of ``key`` and ``counter`` (uint64): 64 well-mixed bits."""
     z = key + (counter + np.uint64(1)) * _GOLDEN
     z = (z ^ (z >> _S30)) * _MIX1
     z = (z ^ (z >> _S27)) * _MIX2
-    z = z ^ (z >> _S31)
-    return np.float64(z >> _S11) * (1.0 / 9007199254740992.0)
+    return z ^ (z >> _S31)
 
 
 @numba.njit(cache=True, inline="always")
-def _normal(key, counter):
-    """A standard normal (Box-Muller) from the uniforms at ``counter`` and ``counter + 1``."""
-    u1 = 1.0 - _uniform(key, counter)  # in (0, 1]
-    u2 = _uniform(key, counter + np.uint64(1))
-    return math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
+def normal_quantile(p):
+    """The standard normal quantile of p in (0, 1) (Acklam's rational approximation, relative error < 1.2e-9)."""
+    if p < 0.02425 or p > 0.97575:
+        q = math.sqrt(-2.0 * math.log(p if p < 0.5 else 1.0 - p))
+        x = ((((((-7.784894002430293e-03 * q - 3.223964580411365e-01) * q - 2.400758277161838e+00) * q
+                - 2.549732539343734e+00) * q + 4.374664141464968e+00) * q + 2.938163982698783e+00)
+             / ((((7.784695709041462e-03 * q + 3.224671290700398e-01) * q + 2.445134137142996e+00) * q
+                 + 3.754408661907416e+00) * q + 1.0))
+        return x if p < 0.5 else -x
+    q = p - 0.5
+    r = q * q
+    return ((((((-3.969683028665376e+01 * r + 2.209460984245205e+02) * r - 2.759285104469687e+02) * r
+               + 1.383577518672690e+02) * r - 3.066479806614716e+01) * r + 2.506628277459239e+00) * q
+            / (((((-5.447609879822406e+01 * r + 1.615858368580409e+02) * r - 1.556989798598866e+02) * r
+                 + 6.680131188771972e+01) * r - 1.328068155288572e+01) * r + 1.0))
 
 
 @numba.njit(cache=True, inline="always")
-def model_readings(i, out, sens, curve_d, curve_r, keys, counts, max_range):
-    """Turn robot i's true distances in ``out[i]`` (float32, world units) into its modelled readings."""
+def model_readings(i, j, out, sens, curve_d, curve_r, keys, counts, max_range):
+    """Turn robot i's true distances in ``out[i]`` (float32, world units) into readings of model row j.
+
+    Reading k of sensing s draws 64 bits at counter ``s S + k``: the high 32 give its noise (a
+    normal by the quantile of a uniform), the low 32 the uniform its dropout is decided by.
+    """
     sensors = out.shape[1]
-    noise = sens[i, NOISE]
-    dropout = sens[i, DROPOUT]
-    points = int(sens[i, POINTS])
+    noise = sens[j, NOISE]
+    dropout = sens[j, DROPOUT]
+    ceiling = sens[j, CEILING]
+    dead_zone = sens[j, DEAD_ZONE]
+    points = int(sens[j, POINTS])
+    random = noise > 0.0 or dropout > 0.0
     base = np.uint64(counts[i, 1]) * np.uint64(sensors)
     key = keys[i]
     for k in range(sensors):
-        counter = (base + np.uint64(k)) * np.uint64(3)
-        z = _normal(key, counter) if noise > 0.0 else 0.0
-        u = _uniform(key, counter + np.uint64(2)) if dropout > 0.0 else 1.0
-        out[i, k] = sensor_value(np.float64(out[i, k]), noise, sens[i, DEAD_ZONE], sens[i, CEILING], dropout,
-                                 curve_d[i], curve_r[i], points, max_range, z, u)
+        d = np.float64(out[i, k])
+        if beyond_ceiling(d, ceiling):
+            out[i, k] = max_range
+            continue
+        bits = _bits(key, base + np.uint64(k)) if random else np.uint64(0)
+        if dropout > 0.0 and (np.float64(bits & _LOW32) + 0.5) * (1.0 / 4294967296.0) < dropout:
+            out[i, k] = max_range
+            continue
+        r = sensor_mean(d, dead_zone, curve_d[j], curve_r[j], points)
+        if noise > 0.0:
+            r = r + noise * normal_quantile((np.float64(bits >> _S32) + 0.5) * (1.0 / 4294967296.0))
+        out[i, k] = min(max(r, 0.0), max_range)
     counts[i, 1] += 1
 
 
@@ -272,24 +326,31 @@ _parallel = numba.njit(cache=True, nogil=True, parallel=True)
 
 
 @_serial
-def _sense_serial(solid, cell_size, poses, cos_a, sin_a, max_t, radius, robots, sens, cd, cr, keys, counts, out):
+def _sense_serial(solid, cell_size, poses, cos_a, sin_a, max_t, radius, robots, index, sens, cd, cr, keys, counts,
+                 out):
     for i in range(poses.shape[0]):
-        sense_robot(solid, cell_size, poses, i, cos_a, sin_a, max_t, radius, robots, out)
-        model_readings(i, out, sens, cd, cr, keys, counts, max_t * cell_size)
+        j = index[i]
+        sense_robot(solid, cell_size, poses, i, cos_a, sin_a, ray_reach(j, sens, max_t, cell_size), radius, robots,
+                    out)
+        model_readings(i, j, out, sens, cd, cr, keys, counts, max_t * cell_size)
 
 
 @_parallel
-def _sense_parallel(solid, cell_size, poses, cos_a, sin_a, max_t, radius, robots, sens, cd, cr, keys, counts, out):
+def _sense_parallel(solid, cell_size, poses, cos_a, sin_a, max_t, radius, robots, index, sens, cd, cr, keys, counts,
+                 out):
     for i in numba.prange(poses.shape[0]):
-        sense_robot(solid, cell_size, poses, i, cos_a, sin_a, max_t, radius, robots, out)
-        model_readings(i, out, sens, cd, cr, keys, counts, max_t * cell_size)
+        j = index[i]
+        sense_robot(solid, cell_size, poses, i, cos_a, sin_a, ray_reach(j, sens, max_t, cell_size), radius, robots,
+                    out)
+        model_readings(i, j, out, sens, cd, cr, keys, counts, max_t * cell_size)
 
 
 @numba.njit(cache=True, inline="always")
-def _move_one(solid, cell_size, poses, actions, i, act, wheels, queue, counts, dt, max_speed, new_poses, travelled):
-    left, right = actuate_robot(i, actions[i, 0], actions[i, 1], act, wheels, queue, counts, max_speed)
+def _move_one(solid, cell_size, poses, actions, i, j, act, wheels, queue, counts, dt, max_speed, new_poses,
+              travelled):
+    left, right = actuate_robot(i, j, actions[i, 0], actions[i, 1], act, wheels, queue, counts, max_speed)
     nx, ny, nh, d, _ = move_robot(solid, cell_size, poses[i, 0], poses[i, 1], poses[i, 2], left, right,
-                                  act[i, WHEEL_BASE], dt, max_speed)
+                                  act[j, WHEEL_BASE], dt, max_speed)
     new_poses[i, 0] = nx
     new_poses[i, 1] = ny
     new_poses[i, 2] = nh
@@ -297,16 +358,18 @@ def _move_one(solid, cell_size, poses, actions, i, act, wheels, queue, counts, d
 
 
 @_serial
-def _move_serial(solid, cell_size, poses, actions, act, wheels, queue, counts, dt, max_speed, new_poses, travelled):
+def _move_serial(solid, cell_size, poses, actions, index, act, wheels, queue, counts, dt, max_speed, new_poses,
+                travelled):
     for i in range(poses.shape[0]):
-        _move_one(solid, cell_size, poses, actions, i, act, wheels, queue, counts, dt, max_speed, new_poses,
+        _move_one(solid, cell_size, poses, actions, i, index[i], act, wheels, queue, counts, dt, max_speed, new_poses,
                   travelled)
 
 
 @_parallel
-def _move_parallel(solid, cell_size, poses, actions, act, wheels, queue, counts, dt, max_speed, new_poses, travelled):
+def _move_parallel(solid, cell_size, poses, actions, index, act, wheels, queue, counts, dt, max_speed, new_poses,
+                travelled):
     for i in numba.prange(poses.shape[0]):
-        _move_one(solid, cell_size, poses, actions, i, act, wheels, queue, counts, dt, max_speed, new_poses,
+        _move_one(solid, cell_size, poses, actions, i, index[i], act, wheels, queue, counts, dt, max_speed, new_poses,
                   travelled)
 
 
@@ -317,14 +380,14 @@ _MOVE = Dispatch(_move_serial, _move_parallel)
 def sense_modelled(solid, cell_size, poses, cos_a, sin_a, max_t, radius, robots, arrays: ModelArrays,
                    state: ModelState, out) -> None:
     """:func:`colony.sim.kernels.sense` followed by each robot's sensor model, in one pass."""
-    _SENSE(len(poses), solid, cell_size, poses, cos_a, sin_a, max_t, radius, robots, arrays.sensors,
+    _SENSE(len(poses), solid, cell_size, poses, cos_a, sin_a, max_t, radius, robots, arrays.index, arrays.sensors,
            arrays.curve_distance, arrays.curve_reading, state.keys, state.counts, out)
 
 
 def move_modelled(solid, cell_size, poses, actions, arrays: ModelArrays, state: ModelState, dt, max_speed, new_poses,
                   travelled) -> None:
     """:func:`colony.sim.kernels.move` through each robot's actuators and effective wheel base."""
-    _MOVE(len(poses), solid, cell_size, poses, actions, arrays.actuators, state.wheels, state.queue, state.counts,
+    _MOVE(len(poses), solid, cell_size, poses, actions, arrays.index, arrays.actuators, state.wheels, state.queue, state.counts,
           dt, max_speed, new_poses, travelled)
 
 
@@ -333,7 +396,7 @@ def move_modelled(solid, cell_size, poses, actions, arrays: ModelArrays, state: 
 @numba.njit(cache=True)
 def _actuate_sequence(commands, act, wheels, queue, counts, max_speed, out):
     for t in range(commands.shape[0]):
-        left, right = actuate_robot(0, commands[t, 0], commands[t, 1], act, wheels, queue, counts, max_speed)
+        left, right = actuate_robot(0, 0, commands[t, 0], commands[t, 1], act, wheels, queue, counts, max_speed)
         out[t, 0] = left
         out[t, 1] = right
 
