@@ -315,10 +315,10 @@ class RobotModelDistribution:
                 continue
             drawn = rng.normal(np.asarray(mean, dtype=np.float64), sd)
             changes[name] = _keep_valid(name, drawn, self.mean)
-        model = self.mean.replace(**changes)
-        if model.ceiling_wu <= model.dead_zone_wu:
-            model = model.replace(ceiling_wu=model.dead_zone_wu * 1.01 + 1e-6)
-        return model
+        dead_zone = changes.get("dead_zone_wu", self.mean.dead_zone_wu)
+        if changes.get("ceiling_wu", self.mean.ceiling_wu) <= dead_zone:  # the ceiling stays beyond the dead zone
+            changes["ceiling_wu"] = dead_zone * 1.01 + 1e-6
+        return self.mean.replace(**changes)
 
     def samples(self, rng: np.random.Generator, count: int) -> tuple[RobotModel, ...]:
         """``count`` models drawn in turn from ``rng``."""

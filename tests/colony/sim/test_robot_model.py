@@ -1,0 +1,184 @@
+"""The robot model as a value: validation, presets, TOML files with standard errors, draws for randomisation."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from colony.errors import ConfigError
+from colony.sim.robot_model import (PRESETS, RobotModel, RobotModelDistribution, draw_models, per_robot, preset,
+                                    preset_distribution, presets, resolve_robot_model)
+
+
+def test_the_default_is_the_ideal_robot_and_only_it_is_ideal():
+    assert RobotModel() == RobotModel.ideal() and RobotModel.ideal().is_ideal
+    assert RobotModel(name="relabelled").is_ideal  # the name is not physics
+    for change in ({"wheel_gain": (1.0, 0.9)}, {"latency_cycles": 1}, {"lag_s": 0.1}, {"wheel_base_wu": 0.5},
+                   {"noise_sd_wu": 0.01}, {"dead_zone_wu": 0.1}, {"ceiling_wu": 4.0}, {"dropout_probability": 0.1},
+                   {"response_distance_wu": (0, 5), "response_reading_wu": (0, 4)}, {"speed_limit_wu_s": 1.0},
+                   {"dead_band_wu_s": 0.1}, {"wheel_offset_wu_s": (0.0, 0.1)}):
+        assert not RobotModel(**change).is_ideal, change
+
+
+def test_one_number_stands_for_both_wheels():
+    model = RobotModel(wheel_gain=0.8, lag_s=0.2)
+    assert model.wheel_gain == (0.8, 0.8) and model.lag_s == (0.2, 0.2)
+
+
+@pytest.mark.parametrize(("change", "words"), [
+    ({"wheel_gain": (1.0, 0.0)}, "wheel_gain[1] (right)"),
+    ({"wheel_gain": (1.0, 2.0, 3.0)}, "two numbers"),
+    ({"wheel_gain": "fast"}, "two numbers"),
+    ({"dead_band_wu_s": -0.1}, "dead_band_wu_s[0] (left)"),
+    ({"lag_s": (0.1, math.nan)}, "lag_s[1]"),
+    ({"speed_limit_wu_s": 0.0}, "or inf for no limit"),
+    ({"latency_cycles": 1.5}, "latency_cycles"),
+    ({"latency_cycles": 65}, "latency_cycles"),
+    ({"wheel_base_wu": 0.0}, "wheel_base_wu"),
+    ({"noise_sd_wu": -1.0}, "noise_sd_wu"),
+    ({"dropout_probability": 1.0}, "dropout_probability"),
+    ({"dead_zone_wu": 1.0, "ceiling_wu": 1.0}, "ceiling_wu"),
+    ({"response_distance_wu": (0.0, 1.0), "response_reading_wu": (0.0,)}, "one reading per distance"),
+    ({"response_distance_wu": (1.0,), "response_reading_wu": (1.0,)}, "at least two"),
+    ({"response_distance_wu": (0.0, 2.0, 2.0), "response_reading_wu": (0, 1, 2)}, "rise strictly"),
+    ({"response_distance_wu": (0.0, 1.0, 2.0), "response_reading_wu": (0, 2, 1)}, "monotone"),
+    ({"response_distance_wu": (0.0, -1.0), "response_reading_wu": (0, 1)}, "response_distance_wu[1]"),
+])
+def test_a_bad_parameter_is_refused_naming_it(change, words):
+    with pytest.raises(ConfigError, match=None) as caught:
+        RobotModel(**change)
+    assert words in str(caught.value)
+
+
+def test_a_falling_response_curve_is_allowed():
+    model = RobotModel(response_distance_wu=(0.0, 1.0, 5.0), response_reading_wu=(5.0, 2.0, 0.5))
+    assert model.response_reading_wu == (5.0, 2.0, 0.5)
+
+
+def test_presets_are_named_and_differ_where_their_names_say():
+    assert presets() == ("ideal", "worn", "ir-sensors")
+    assert preset("ideal").is_ideal
+    worn, ir = preset("worn"), preset("ir-sensors")
+    assert worn.wheel_gain[0] != worn.wheel_gain[1] and worn.latency_cycles >= 1 and min(worn.lag_s) > 0
+    assert ir.wheel_gain == (1.0, 1.0) and ir.ceiling_wu < math.inf and ir.dropout_probability > 0
+    assert len(ir.response_distance_wu) >= 2
+    with pytest.raises(ConfigError, match="'ideal', 'worn', 'ir-sensors'"):
+        preset("new")
+
+
+pairs = st.tuples(st.floats(0.05, 3.0), st.floats(0.05, 3.0))
+
+
+@st.composite
+def models(draw):
+    points = draw(st.integers(0, 5))
+    distances = tuple(sorted(set(draw(st.lists(st.floats(0.0, 10.0), min_size=points, max_size=points)))))
+    if len(distances) == 1:
+        distances = ()
+    readings = tuple(sorted(draw(st.lists(st.floats(0.0, 10.0), min_size=len(distances), max_size=len(distances)))))
+    dead_zone = draw(st.floats(0.0, 1.0))
+    return RobotModel(
+        wheel_gain=draw(pairs), wheel_offset_wu_s=draw(st.tuples(st.floats(-1, 1), st.floats(-1, 1))),
+        dead_band_wu_s=draw(st.tuples(st.floats(0, 0.5), st.floats(0, 0.5))), lag_s=draw(pairs),
+        latency_cycles=draw(st.integers(0, 64)),
+        speed_limit_wu_s=draw(st.tuples(st.floats(0.1, 5) | st.just(math.inf), st.floats(0.1, 5))),
+        wheel_base_wu=draw(st.none() | st.floats(0.1, 2.0)), response_distance_wu=distances,
+        response_reading_wu=readings, noise_sd_wu=draw(st.floats(0, 1)), dead_zone_wu=dead_zone,
+        ceiling_wu=draw(st.just(math.inf) | st.floats(dead_zone + 0.01, 10.0)),
+        dropout_probability=draw(st.floats(0.0, 0.99)), name=draw(st.sampled_from(["", "robot 3", "wörn"])),
+    )
+
+
+@settings(max_examples=60, deadline=None)
+@given(models(), st.floats(0.0, 0.5))
+def test_a_model_and_its_standard_errors_survive_a_toml_round_trip_exactly(model, error):
+    errors = {"wheel_gain": (error, error / 2), "latency_cycles": error, "noise_sd_wu": error,
+              "response_reading_wu": tuple([error] * len(model.response_reading_wu))}
+    original = RobotModelDistribution(model, errors)
+    again = RobotModelDistribution.from_toml(original.to_toml())
+    assert again == original and again.mean.name == model.name
+    assert again.mean.wheel_base_wu == model.wheel_base_wu  # None stays None
+
+
+def test_a_model_file_saves_and_loads(tmp_path):
+    path = tmp_path / "robot.toml"
+    preset_distribution("worn").save(path)
+    assert RobotModelDistribution.load(path) == preset_distribution("worn")
+    assert RobotModel.load(path) == preset("worn")
+    assert resolve_robot_model(str(path)) == preset_distribution("worn")
+    preset("ir-sensors").save(path)
+    assert RobotModelDistribution.load(path).is_exact and RobotModel.load(path) == preset("ir-sensors")
+
+
+@pytest.mark.parametrize(("text", "words"), [
+    ("format = 'other'\nversion = 1\n", "format = 'other'"),
+    ("format = 'colony.robot_model'\nversion = 2\n", "reads version 1"),
+    ("format = 'colony.robot_model'\nversion = 1\n[motors]\n", "unknown table [motors]"),
+    ("format = 'colony.robot_model'\nversion = 1\n[actuators]\ngain = 1\n", "unknown key 'gain' in [actuators]"),
+    ("format = 'colony.robot_model'\nversion = 1\n[sensors]\nnoise_sd_wu = -1\n", "noise_sd_wu"),
+    ("format = 'colony.robot_model'\nversion = 1\n[standard_error]\nspin = 1\n", "unknown parameter 'spin'"),
+    ("format = 'colony.robot_model'\nversion = 1\n[standard_error]\nlag_s = -1\n", "lag_s[0]"),
+    ("format = = 1", "not valid TOML"),
+])
+def test_a_bad_model_file_is_refused_naming_the_file_and_the_problem(tmp_path, text, words):
+    path = tmp_path / "bad.toml"
+    path.write_text(text, encoding="utf-8")
+    with pytest.raises(ConfigError) as caught:
+        RobotModelDistribution.load(path)
+    assert words in str(caught.value) and "bad.toml" in str(caught.value)
+
+
+def test_a_missing_file_or_unknown_name_is_refused():
+    with pytest.raises(ConfigError, match="robot model 'nowhere.toml'"):
+        resolve_robot_model("nowhere.toml")
+    with pytest.raises(ConfigError, match="give a preset"):
+        resolve_robot_model("shiny")
+    with pytest.raises(ConfigError, match="give a preset name"):
+        resolve_robot_model(3)
+
+
+def test_standard_errors_must_match_the_response_table():
+    with pytest.raises(ConfigError, match="2 values for 6 points"):
+        RobotModelDistribution(preset("ir-sensors"), {"response_reading_wu": (0.1, 0.1)})
+
+
+def test_draws_follow_the_standard_errors_and_the_seed():
+    dist = RobotModelDistribution(RobotModel(wheel_gain=(0.9, 0.8), lag_s=0.2, latency_cycles=2),
+                                  {"wheel_gain": (0.05, 0.0), "lag_s": (0.02, 0.02), "latency_cycles": 1.0})
+    drawn = dist.samples(np.random.default_rng(4), 2000)
+    left = np.array([m.wheel_gain[0] for m in drawn])
+    assert abs(left.mean() - 0.9) < 0.005 and abs(left.std() - 0.05) < 0.005
+    assert {m.wheel_gain[1] for m in drawn} == {0.8}  # no standard error: exact
+    latencies = np.array([m.latency_cycles for m in drawn])
+    assert set(latencies) <= set(range(0, 7)) and 0.6 < (latencies != 2).mean() < 0.7  # |N(0,1)| > 0.5
+    assert drawn == dist.samples(np.random.default_rng(4), 2000)
+    assert drawn != dist.samples(np.random.default_rng(5), 2000)
+
+
+def test_draws_stay_valid_far_out_in_the_tails():
+    dist = RobotModelDistribution(preset("ir-sensors"), {
+        "response_reading_wu": (3.0,) * 6, "response_distance_wu": (3.0,) * 6, "dead_zone_wu": 2.0,
+        "ceiling_wu": 3.0, "dropout_probability": 2.0, "noise_sd_wu": 1.0, "wheel_gain": 5.0})
+    for model in dist.samples(np.random.default_rng(0), 300):  # each is validated as it is made
+        assert 0 <= model.dropout_probability < 1 and min(model.wheel_gain) > 0
+        assert model.ceiling_wu > model.dead_zone_wu
+
+
+def test_an_exact_distribution_draws_nothing():
+    rng = np.random.default_rng(0)
+    assert PRESETS["ideal"].sample(rng) is PRESETS["ideal"].mean
+    assert rng.random() == np.random.default_rng(0).random()
+
+
+def test_per_robot_models_and_their_draws():
+    assert per_robot(None, 3) == (PRESETS["ideal"],) * 3
+    assert per_robot(["worn", "ideal"], 2) == (PRESETS["worn"], PRESETS["ideal"])
+    with pytest.raises(ConfigError, match="lists 2 robot models for 3 robots"):
+        per_robot(["worn", "ideal"], 3)
+    assert draw_models(per_robot("ideal", 4), np.random.default_rng(0), True) is None
+    means = draw_models(per_robot("worn", 2), np.random.default_rng(0), False)
+    assert means == (preset("worn"),) * 2
+    drawn = draw_models(per_robot("worn", 2), np.random.default_rng(0), True)
+    assert drawn is not None and drawn[0] != drawn[1] and preset("worn") not in drawn
