@@ -46,6 +46,15 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help=f"generation budget, in generations (default: {default.generations})")
     p.add_argument("--seconds", type=positive_number, default=None,
                    help="wall-time budget, in seconds, checked between generations (default: none)")
+    p.add_argument("--robot-model", default=None, metavar="FILE|PRESET",
+                   help="the robots the fitness is measured on: a preset (ideal, worn, ir-sensors) or a robot model "
+                        f"TOML file, e.g. from colony calibrate (default: {default.robot_model})")
+    p.add_argument("--randomise", action="store_true", default=None,
+                   help="domain randomisation: every evaluation episode draws each robot's model from the model's "
+                        "standard errors (default: off, the model's mean)")
+    p.add_argument("--eval-robot-model", default=None, metavar="FILE|PRESET",
+                   help="the robots the evolved network is checked on in unseen layouts (default: --robot-model's "
+                        "mean)")
     add_rerun_flags(p, resume="continue from the state file beside --out after its last finished generation",
                     force="start afresh even if --out or its state file exists, replacing them")
     add_threads_flag(p)
@@ -69,7 +78,8 @@ def _config(args: argparse.Namespace):
     from colony.learning.evolution import EvolutionConfig
 
     flags = {"world": args.world, "seed": args.seed, "optimizer": args.optimizer, "fitness": args.fitness,
-             "generations": args.generations, "max_seconds": args.seconds}
+             "generations": args.generations, "max_seconds": args.seconds, "robot_model": args.robot_model,
+             "randomise_robot_model": args.randomise}
     given = {k: v for k, v in flags.items() if v is not None}
     if args.config is not None:
         return EvolutionConfig.load(args.config, **given)
@@ -111,6 +121,10 @@ def run(args: argparse.Namespace) -> int:
     paths = output_paths(args.out)
     check_rerun(args, "state")
     config = _config(args)
+    if args.eval_robot_model is not None:
+        from colony.sim.robot_model import resolve_robot_model
+
+        resolve_robot_model(args.eval_robot_model, name="--eval-robot-model")  # refused before the run
     with OutputLock.file(paths["weights"]):  # the run's claim on all its files
         if not args.resume and not args.force:
             present = [str(p) for key, p in paths.items() if key in ("weights", "state") and p.exists()]
@@ -120,14 +134,16 @@ def run(args: argparse.Namespace) -> int:
         result.controller.save(paths["weights"])
         _write_curve(paths["curve"], result.curve)
         _plot_curve(paths["plot"], result.curve, config.optimizer.value)
-        check = held_out(config, result.controller)
+        check = held_out(config, result.controller, robot_model=args.eval_robot_model)
         summary = {"config": config.to_dict(), "generations": result.generations,
+                   "eval_robot_model": args.eval_robot_model or config.robot_model,
                    "resumed_from": result.resumed_from,
                    "seconds": float(result.curve[-1, 1]) if len(result.curve) else 0.0, "held_out": check}
         write_text(paths["summary"], json.dumps(summary, indent=2) + "\n")
     print(f"evolved {result.generations} generations ({config.optimizer.value}, {config.fitness.value} fitness); "
           f"weights in {paths['weights']}")
-    print(f"unseen {config.world} layouts, {check['robots']} robots, {config.steps} steps: network "
+    print(f"unseen {config.world} layouts, {check['robots']} robots ({args.eval_robot_model or config.robot_model} "
+          f"model), {config.steps} steps: network "
           f"{check['network_distance']:.1f} world units, {check['network_cells']:.1f} cells, "
           f"{check['network_stuck']} stuck; rule controller {check['rule_distance']:.1f}, "
           f"{check['rule_cells']:.1f} cells, {check['rule_stuck']} stuck")

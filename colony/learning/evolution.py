@@ -62,17 +62,20 @@ from colony.learning.evolution_state import CURVE_COLUMNS, load_state, save_stat
 from colony.learning.optimizers import Cmaes, OnePlusLambda
 from colony.learning.population import PopulationResult, evaluate_networks, evaluate_rule
 from colony.sim.robot import RobotSpec
+from colony.sim.robot_model import resolve_robot_model
 from colony.sim.swarm import random_poses
 from colony.sim.world import World
 from colony.sim.worldgen import make_world
 
 __all__ = ["Optimizer", "Fitness", "EvolutionConfig", "EvolutionResult", "CURVE_COLUMNS", "evolve", "score",
-           "scenarios", "held_out"]
+           "scenarios", "held_out", "robots"]
 
 _HELD_OUT = 2**31
 """SeedSequence key of the held-out layouts: no generation draws them."""
 _INIT = 2**31 + 1
 _FIXED = 2**31 + 2
+_MODELS = 1
+"""Second SeedSequence key of a generation's robot models and noise (0: its layouts and poses)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -117,24 +120,49 @@ def score(config: EvolutionConfig, result: PopulationResult) -> NDArray[np.float
     return result.distance - config.refused_penalty * result.refused - config.stuck_penalty * result.stuck
 
 
-def _evaluate(config: EvolutionConfig, chromosomes: NDArray, cases) -> tuple[NDArray, NDArray]:
-    """(P,) fitness and (P,) mean distance of each chromosome over the cases."""
+def robots(config: EvolutionConfig, key: int, cases, robot_model: object = None, randomise: bool | None = None) -> list:
+    """Per case, the ``(robot_model, rng)`` its robots run (``(None, None)``: the ideal robot, nothing drawn).
+
+    The config's model (or ``robot_model``); with ``randomise`` (default: the config's) each robot
+    of each case draws its own from the model's standard errors, all candidates meeting the same
+    draws. Models and noise come from the generation's own generator ``(seed, key, 1)``.
+    """
+    dist = resolve_robot_model(config.robot_model if robot_model is None else robot_model)
+    randomise = config.randomise_robot_model if randomise is None else randomise
+    if dist.mean.is_ideal and (not randomise or dist.is_exact):
+        return [(None, None)] * len(cases)
+    rng = np.random.default_rng(np.random.SeedSequence(config.seed, spawn_key=(key, _MODELS)))
+    return [(dist.samples(rng, len(poses)) if randomise else dist.mean, rng) for _, poses in cases]
+
+
+def _evaluate(config: EvolutionConfig, chromosomes: NDArray, cases, models: list | None = None
+              ) -> tuple[NDArray, NDArray]:
+    """(P,) fitness and (P,) mean distance of each chromosome over the cases, each with its robots' models
+    (:func:`robots`; default the ideal robot)."""
+    models = models if models is not None else [(None, None)] * len(cases)
     fitness = np.zeros(len(chromosomes))
     distance = np.zeros(len(chromosomes))
-    for world, poses in cases:
-        r = evaluate_networks(world, chromosomes, poses, config.steps, n_hidden=config.hidden, bias=config.bias)
+    for (world, poses), (model, rng) in zip(cases, models):
+        r = evaluate_networks(world, chromosomes, poses, config.steps, n_hidden=config.hidden, bias=config.bias,
+                              robot_model=model, rng=rng)
         fitness += score(config, r).mean(axis=1)
         distance += r.distance.mean(axis=1)
     return fitness / len(cases), distance / len(cases)
 
 
-def held_out(config: EvolutionConfig, controller: MLPController, layouts: int = 5) -> dict[str, float]:
-    """Network and rule controller on ``layouts`` unseen layouts: mean distance (world units), cells visited, stuck."""
+def held_out(config: EvolutionConfig, controller: MLPController, layouts: int = 5,
+             robot_model: object = None) -> dict[str, float]:
+    """Network and rule controller on ``layouts`` unseen layouts: mean distance (world units), cells visited, stuck.
+
+    The robots run ``robot_model`` (a preset, a TOML path or a model; default the config's), its mean, not drawn.
+    """
     cases = scenarios(EvolutionConfig.from_mapping({**config.to_dict(), "worlds": layouts}), _HELD_OUT)
     net = [evaluate_networks(w, controller.to_chromosome()[None], p, config.steps, n_hidden=controller.n_hidden,
                              bias=controller.bias, input_scale=controller.input_scale,
-                             output_scale=controller.output_scale) for w, p in cases]
-    rule = [evaluate_rule(w, p, config.steps) for w, p in cases]
+                             output_scale=controller.output_scale, robot_model=m, rng=r)
+           for (w, p), (m, r) in zip(cases, robots(config, _HELD_OUT, cases, robot_model, randomise=False))]
+    rule = [evaluate_rule(w, p, config.steps, robot_model=m, rng=r)
+            for (w, p), (m, r) in zip(cases, robots(config, _HELD_OUT, cases, robot_model, randomise=False))]
     return {
         "robots": int(sum(r.distance.size for r in net)),
         "network_distance": float(np.mean([r.distance.mean() for r in net])),
@@ -204,9 +232,11 @@ def evolve(
                 break
             candidates = strategy.ask(generation)
             cases = scenarios(config, generation)
+            models = robots(config, generation, cases)
             batch = np.vstack([candidates, strategy.centre[None]])
-            fitness, distance = _evaluate(config, batch, cases)
-            rule = float(np.mean([evaluate_rule(w, p, config.steps).distance.mean() for w, p in cases]))
+            fitness, distance = _evaluate(config, batch, cases, models)
+            rule = float(np.mean([evaluate_rule(w, p, config.steps, robot_model=m, rng=r).distance.mean()
+                                  for (w, p), (m, r) in zip(cases, models)]))
             row = [generation, offset + time.perf_counter() - start, fitness[:-1].max(), fitness[:-1].mean(),
                    fitness[-1], distance[-1], rule]
             strategy.tell(candidates, fitness[:-1])

@@ -18,6 +18,7 @@ from typing import Any
 from colony import validate
 from colony.errors import ConfigError
 from colony.sim.robot import RobotSpec
+from colony.sim.robot_model import resolve_robot_model
 from colony.sim.worldgen import DEFAULT_WORLD_SIZE, MIN_WORLD_SIZE, WorldName
 
 __all__ = ["Optimizer", "Fitness", "EvolutionConfig"]
@@ -67,6 +68,10 @@ class EvolutionConfig:
         mutation_fraction: mean mutation magnitude over the mean initial weight magnitude
             (the GA's rule; the paper used 0.01 to 0.05, fitness search wants more).
         seed: root of every random draw.
+        robot_model: the robots the fitness is measured on: a preset (``ideal``, ``worn``,
+            ``ir-sensors``) or a robot model TOML path (:mod:`colony.sim.robot_model`).
+        randomise_robot_model: every evaluation episode draws each robot's model from the model's
+            standard errors (domain randomisation), all candidates of a generation meeting the same draws.
     """
 
     optimizer: Optimizer = Optimizer.CMAES
@@ -89,6 +94,8 @@ class EvolutionConfig:
     hb: float = 1.0
     mutation_fraction: float = 0.5
     seed: int = 0
+    robot_model: str = "ideal"
+    randomise_robot_model: bool = False
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -98,7 +105,7 @@ class EvolutionConfig:
         for name, low in (("world_size", MIN_WORLD_SIZE), ("worlds", 1), ("robots", 1), ("steps", 1), ("generations", 1),
                           ("population", 2), ("hidden", 1), ("seed", 0)):
             set_(self, name, validate.integer(getattr(self, name), f"EvolutionConfig.{name}", low=low))
-        for name in ("fresh_worlds", "bias"):
+        for name in ("fresh_worlds", "bias", "randomise_robot_model"):
             set_(self, name, validate.flag(getattr(self, name), f"EvolutionConfig.{name}"))
         for name, positive in (("refused_penalty", False), ("stuck_penalty", False), ("init_scale", True),
                                ("sigma0", True), ("hb", False), ("mutation_fraction", True)):
@@ -106,6 +113,10 @@ class EvolutionConfig:
             set_(self, name, validate.real(getattr(self, name), f"EvolutionConfig.{name}", **bounds))
         if self.max_seconds is not None:
             set_(self, "max_seconds", validate.real(self.max_seconds, "EvolutionConfig.max_seconds", above=0))
+        if not isinstance(self.robot_model, str):
+            raise ConfigError(f"EvolutionConfig.robot_model = {self.robot_model!r}: give a preset name or a robot "
+                              "model TOML path")
+        resolve_robot_model(self.robot_model, name="EvolutionConfig.robot_model")  # refused now, not mid-run
 
     @classmethod
     def load(cls, path: str | os.PathLike[str], **overrides: Any) -> EvolutionConfig:

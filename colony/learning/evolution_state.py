@@ -93,7 +93,9 @@ def load_state(path: Path, config: EvolutionConfig) -> tuple[list, list, list]:
     if not isinstance(saved, dict):
         raise fail(f"its config is a {type(saved).__name__}, not a table of settings")
     budget = {"generations", "max_seconds"}
-    differs = sorted(k for k in config.to_dict() if k not in budget and saved.get(k) != config.to_dict()[k])
+    # A setting added since the file was written (the robot model) stands at its default there.
+    default = EvolutionConfig().to_dict()
+    differs = sorted(k for k in config.to_dict() if k not in budget and saved.get(k, default[k]) != config.to_dict()[k])
     if differs:
         raise ConfigError(f"cannot resume from {name!r}: it was run with other settings ({', '.join(differs)}); "
                           "resume with the same config, or start afresh with --force")

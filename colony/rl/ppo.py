@@ -116,11 +116,14 @@ def _torch_threads(n: int) -> Iterator[None]:
 
 
 def train_ppo(
-    world: str, world_size: int, max_cycles: int, seed: int, settings: PPOSettings | None = None,
+    world: str, world_size: int, max_cycles: int, seed: int, settings: PPOSettings | None = None, *,
+    robot_model: Any = None, randomise_robot_model: bool = False,
 ) -> tuple[PolicyController, dict[str, Any]]:
     """Train PPO on ``colony.sb3_vec_env`` in fresh layouts of ``world``; returns the policy and facts.
 
     The same arguments give the same policy, bit for bit (PyTorch on one thread, seeded by ``seed``).
+    ``robot_model`` and ``randomise_robot_model`` are :func:`colony.vector_env`'s (domain
+    randomisation: every episode draws each robot's model from the model's standard errors).
 
     Raises:
         MissingExtraError: Stable-Baselines3 is not installed (``pip install 'colony[rl]'``).
@@ -135,7 +138,8 @@ def train_ppo(
     spec = RobotSpec()
     scale = 1.0 / spec.max_range if s.scale_observations else 1.0
     env: VecEnv = VecMonitor(sb3_vec_env(world, s.robots_per_world, num_worlds=s.num_worlds, world_size=world_size,
-                                         max_cycles=max_cycles, fresh_layouts=True))
+                                         max_cycles=max_cycles, fresh_layouts=True, robot_model=robot_model,
+                                         randomise_robot_model=randomise_robot_model))
     if s.scale_observations:
         env = ScaledObservations(env, scale)
     start = time.perf_counter()

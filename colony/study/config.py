@@ -37,6 +37,7 @@ from colony import validate
 from colony.errors import ConfigError
 from colony.learning.evolution_config import EvolutionConfig
 from colony.learning.training import PAPER_MUTATION_RANGE, TrainingConfig
+from colony.sim.robot_model import presets, resolve_robot_model
 from colony.sim.worldgen import MIN_WORLD_SIZE, WorldName
 
 __all__ = [
@@ -62,9 +63,11 @@ TRAINING_KEYS = ("hidden", "bias", "acceptance", "trials", "mutation_fraction", 
 seed is each replicate's, and a wall-time budget or an error target would make results depend on the machine."""
 
 EVOLUTION_KEYS = tuple(f.name for f in dataclasses.fields(EvolutionConfig)
-                       if f.name not in ("world", "world_size", "steps", "seed", "max_seconds"))
+                       if f.name not in ("world", "world_size", "steps", "seed", "max_seconds", "robot_model",
+                                         "randomise_robot_model"))
 """The :class:`~colony.learning.evolution_config.EvolutionConfig` knobs a study sets (table ``[evolution]``):
-the world, its size, the steps and the seed are the study's and the replicate's; no wall-time budget."""
+the world, its size, the steps, the robot model and the seed are the study's and the replicate's; no wall-time
+budget."""
 
 
 def _study_training() -> TrainingConfig:
@@ -149,6 +152,12 @@ class StudyConfig:
         adjust: Holm-adjust the p-values of each family of claims (the paper's; the comparisons).
         power: estimate every claim's power and the seeds it needs for 80% (without it, only
             the claims that are not significant get the estimate).
+        robot_model: the robots the rule controller is recorded on and every controller is tested
+            on: a preset (``ideal``, ``worn``, ``ir-sensors``) or a robot model TOML path
+            (:mod:`colony.sim.robot_model`); the evolved network and PPO train on it too. A study
+            with the ideal robot keeps its task keys; another's key holds the model's contents.
+        randomise_robot_model: the evolved network and PPO train under domain randomisation, each
+            episode drawing each robot's model from the model's standard errors.
     """
 
     seeds: tuple[int, ...] = tuple(range(10))
@@ -176,6 +185,8 @@ class StudyConfig:
     resamples: int = 9999
     adjust: bool = True
     power: bool = False
+    robot_model: str = "ideal"
+    randomise_robot_model: bool = False
     _warnings: tuple[str, ...] = field(default=(), repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -193,6 +204,10 @@ class StudyConfig:
             if not isinstance(getattr(self, table), config):
                 raise ConfigError(f"{table} = {getattr(self, table)!r}: give a {config.__name__} (a [{table}] table "
                                   "in TOML)")
+        if not isinstance(self.robot_model, str):
+            raise ConfigError(f"robot_model = {self.robot_model!r}: give a preset name ({', '.join(presets())}) or "
+                              "the path of a robot model TOML file")
+        resolve_robot_model(self.robot_model)  # a missing or bad file is refused now, naming it
         if self.training.trials is None:
             raise ConfigError("[training] trials must be a number of trials: a study's results may not depend on "
                               "the machine's speed")
@@ -240,6 +255,8 @@ class StudyConfig:
                 table = {name: value for name, value in self.evolution.to_dict().items() if name in EVOLUTION_KEYS}
                 if self.evolution != _study_evolution():
                     out["evolution"] = table
+            elif f.name in _DEFAULT_OMITTED and getattr(self, f.name) == f.default:
+                continue  # the ideal robot, as every study before robot models ran: settings and keys unchanged
             elif not f.name.startswith("_"):
                 out[f.name] = getattr(self, f.name)
         out["controllers"] = list(self.controllers)
@@ -251,6 +268,8 @@ class StudyConfig:
     def key(self) -> str:
         """A digest of every setting a task's result depends on (seeds and statistics excluded)."""
         task = {k: v for k, v in self.settings(with_seeds=False).items() if k not in _STATISTICS}
+        if "robot_model" in task:  # what the robots are, not where the file lies: an edited file is a new task
+            task["robot_model"] = resolve_robot_model(self.robot_model).to_toml()
         return hashlib.sha256(json.dumps(task, sort_keys=True).encode()).hexdigest()[:16]
 
     def replace(self, **changes: Any) -> StudyConfig:
@@ -260,6 +279,8 @@ class StudyConfig:
 
 
 _STATISTICS = ("margin", "alpha", "resamples", "adjust", "power")
+_DEFAULT_OMITTED = ("robot_model", "randomise_robot_model")
+"""Settings left out of :meth:`StudyConfig.settings` (and so of the task key) at their defaults."""
 _INF = math.inf
 _RANGES: dict[str, tuple[str, float, float]] = {
     "robots": ("int", 1, 10_000),
@@ -281,6 +302,7 @@ _RANGES: dict[str, tuple[str, float, float]] = {
     "resamples": ("int", 99, 1_000_000),
     "adjust": ("bool", 0, 0),
     "power": ("bool", 0, 0),
+    "randomise_robot_model": ("bool", 0, 0),
 }
 """Allowed values per key: kind and inclusive range."""
 

@@ -151,7 +151,8 @@ def evolved_network(data: LearningInput) -> Learned:
 
     c = data.config
     config = dataclasses.replace(c.evolution, world=data.world.name, world_size=c.world_size,
-                                 steps=c.steps[data.world.name], seed=data.seed)
+                                 steps=c.steps[data.world.name], seed=data.seed, robot_model=c.robot_model,
+                                 randomise_robot_model=c.randomise_robot_model)
     result = evolve(config)
     net = result.controller
     return Learned(net, {"generations": result.generations, "final_fitness": float(result.curve[-1, 4]),
@@ -168,7 +169,9 @@ def ppo_policy(data: LearningInput, settings: Any = None) -> Learned:
 
     c = data.config
     controller, info = train_ppo(data.world.name, c.world_size, c.steps[data.world.name], data.seed,
-                                 settings if settings is not None else PPO_SETTINGS)
+                                 settings if settings is not None else PPO_SETTINGS,
+                                 robot_model=None if c.robot_model == "ideal" else c.robot_model,
+                                 randomise_robot_model=c.randomise_robot_model)
     info["held_out_action_error"] = held_out_action_error(controller, data)
     info["layers"] = controller.params()["layers"]
     return Learned(controller, info)

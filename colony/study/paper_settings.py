@@ -51,6 +51,8 @@ def departures(config: StudyConfig) -> list[str]:
     for name, (value, where) in PAPER_SETTINGS.items():
         if settings[name] != value and settings[name] not in READINGS.get(name, {}):
             out.append(f"{name} = {settings[name]!r} (paper: {value!r}, {where})")
+    if config.robot_model != "ideal":
+        out.append(f"robot_model = {config.robot_model!r} (paper: the ideal robot, exact motion and readings, Sec. II)")
     training = config.training
     if not 0.5 <= training.hb <= 2.0:
         out.append(f"hb = {training.hb!r} (paper: close to unity, Sec. III)")

@@ -26,6 +26,7 @@ import numpy as np
 from colony.control.controllers import Controller, RandomController, RuleController
 from colony.control.rollout import Trajectory, run_side_by_side
 from colony.sim.robot import RobotSpec
+from colony.sim.robot_model import RobotModel, resolve_robot_model
 from colony.sim.swarm import Swarm, random_poses
 from colony.sim.world import World
 from colony.sim.worldgen import WORLD_NAMES, WorldName, make_world
@@ -33,7 +34,7 @@ from colony.study.config import Layouts, StudyConfig
 from colony.study.controllers import entry
 from colony.study.learners import LearningInput
 
-__all__ = ["Recording", "task_worlds", "record", "run_task", "TASK_FORMAT", "MEASURES"]
+__all__ = ["Recording", "task_worlds", "record", "run_task", "robot_model", "TASK_FORMAT", "MEASURES"]
 
 TASK_FORMAT = 2
 """Version of the task result layout written to a study's folder (2: the behaviour measures)."""
@@ -87,7 +88,8 @@ def record(
     same as in the tests: the readings recorded are the noisy ones the robot acted on.
     """
     swarm = Swarm(world, _start_poses(world, config.robots, rng, config, spec), spec,
-                  interact=config.interact, sensor_noise=config.sensor_noise, rng=rng)
+                  interact=config.interact, sensor_noise=config.sensor_noise, rng=rng,
+                  robot_model=robot_model(config))
     xs, ys = [], []
     escapes = 0
     steps = 0
@@ -104,6 +106,12 @@ def record(
     x = np.concatenate(xs).astype(np.float64)
     y = np.concatenate(ys).astype(np.float64)
     return Recording(observations=x, actions=y, steps=steps, corner_escapes=escapes)
+
+
+def robot_model(config: StudyConfig) -> RobotModel | None:
+    """The robots a study records and tests on (the model's mean); None for the ideal robot."""
+    model = resolve_robot_model(config.robot_model).mean
+    return None if model.is_ideal else model
 
 
 def _learner_seed(seed: int, name: str) -> int:
@@ -169,7 +177,7 @@ def run_task(config: StudyConfig, seed: int) -> dict[str, Any]:
         runs = run_side_by_side(
             world, [controllers[c] for c in names], poses, config.steps[w], spec,
             sensor_noise=config.sensor_noise, actuator_noise=config.actuator_noise, interact=config.interact,
-            rng=noise,
+            rng=noise, robot_model=robot_model(config),
         )
         shape = (config.repetitions, config.robots)
         worlds[w] = {"steps": config.steps[w],
