@@ -63,6 +63,10 @@ _HELP = {
     "resamples": "random sign patterns per test beyond 16 seeds (default: 9999)",
     "adjust": "Holm-adjust each family of claims' p-values (default: on; --no-adjust: raw p)",
     "power": "estimate every claim's power and the seeds it needs for 80%% (default: only claims not significant)",
+    "robot_model": "the robots recorded and tested on: a preset (ideal, worn, ir-sensors) or a robot model TOML file "
+                   "(default: ideal)",
+    "randomise_robot_model": "the evolved network and PPO train under domain randomisation over the robot model's "
+                             "standard errors (default: off)",
 }
 
 
