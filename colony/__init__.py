@@ -21,6 +21,7 @@ from colony.errors import (
     WorldError,
 )
 from colony.sim.robot import RobotSpec
+from colony.sim.robot_model import RobotModel, RobotModelDistribution
 from colony.sim.swarm import Swarm, random_poses
 from colony.sim.world import Cell, World
 from colony.sim.worldgen import WORLD_NAMES, aggregate_world, empty_world, make_world, maze_world
@@ -38,6 +39,8 @@ __all__ = [
     "DatasetError",
     "HardwareError",
     "MapFormatError",
+    "RobotModel",
+    "RobotModelDistribution",
     "RobotSpec",
     "Swarm",
     "WORLD_NAMES",

@@ -117,7 +117,8 @@ def _start_poses(world: World, poses: ArrayLike, groups: int | None, spec: Robot
     return np.array(swarm.poses, dtype=np.float64).reshape(array.shape)
 
 
-_NO_MODEL = (False, np.zeros(0, dtype=np.int64), np.zeros((0, 12)), np.zeros((0, 5)), np.zeros((0, 1)), np.zeros((0, 1)), np.zeros((0, 2)),
+_NO_MODEL = (False, np.zeros(0, dtype=np.int64), np.zeros((0, 12)), np.zeros((0, 5)), np.zeros((0, 1)),
+             np.zeros((0, 1)), np.zeros((0, 2)),
              np.zeros((0, 1, 2)), np.zeros((0, 2), dtype=np.int64), np.zeros(0, dtype=np.uint64))
 
 
@@ -138,7 +139,8 @@ def _model(robot_model: RobotModel | Sequence[RobotModel] | None, spec: RobotSpe
     if all(m.is_ideal for m in arrays.models):
         return _NO_MODEL
     state = arrays.state(rng)
-    return (True, arrays.index, arrays.actuators, arrays.sensors, arrays.curve_distance, arrays.curve_reading, state.wheels,
+    return (True, arrays.index, arrays.actuators, arrays.sensors, arrays.curve_distance, arrays.curve_reading,
+            state.wheels,
             state.queue, state.counts, state.keys)
 
 

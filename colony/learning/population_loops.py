@@ -20,7 +20,8 @@ from colony.control.twin import FUNCTION_TYPE
 from colony.sim.kernels import hold_back, move_robot, robot_blocked, sense_robot
 from colony.sim.model_kernels import WHEEL_BASE, actuate_robot, model_readings, ray_reach
 
-__all__ = ["floreano_term", "RUN", "MODEL", "TALLY", "CELLS", "TURNING", "STUCK_STEPS", "FIRST_STUCK", "FLOREANO", "CONFINED",
+__all__ = ["floreano_term", "RUN", "MODEL",
+           "TALLY", "CELLS", "TURNING", "STUCK_STEPS", "FIRST_STUCK", "FLOREANO", "CONFINED",
            "independent_serial", "independent_parallel", "interacting_serial", "interacting_parallel", "confined",
            "entry"]
 

@@ -1,4 +1,6 @@
-"""The robot model's equations, compiled: one home for what a wheel and a range sensor do (:mod:`colony.sim.robot_model`).
+"""The robot model's equations, compiled: one home for what a wheel and a range sensor do.
+
+The model itself, its units and its file are :mod:`colony.sim.robot_model`.
 
 The simulator core (:class:`~colony.sim.swarm.Swarm`), population evaluation and a calibration
 fit all run these functions. Models are per robot, packed as arrays (:class:`ModelArrays`), and
@@ -7,8 +9,9 @@ reading counters) is a :class:`ModelState`.
 
 Random numbers: noise and dropout of robot i's k-th reading at its s-th sensing come from a
 counter-based generator (SplitMix64 of ``key_i`` and a counter, 64 bits per reading, see
-:func:`model_readings`), ``key_i`` drawn once per robot from the swarm's seeded ``numpy.random.Generator``. So a seed gives the same run at any
-thread budget, and the env and population evaluation, which count alike, give the same readings.
+:func:`model_readings`), ``key_i`` drawn once per robot from the swarm's seeded
+``numpy.random.Generator``. So a seed gives the same run at any thread budget, and the env and
+population evaluation, which count alike, give the same readings.
 
 Array layout (N robots, U distinct models; robot i runs model ``index[i]``, so the tables stay
 small and in cache however many robots share them):
@@ -38,7 +41,8 @@ from colony.sim.robot_model import RobotModel
 
 __all__ = [
     "ModelArrays", "ModelState", "actuator_response", "sensor_response", "wheel_motion",
-    "actuate_robot", "model_readings", "ray_reach", "sensor_value", "sensor_mean", "beyond_ceiling", "sense_modelled", "move_modelled",
+    "actuate_robot", "model_readings", "ray_reach", "sensor_value", "sensor_mean", "beyond_ceiling",
+    "sense_modelled", "move_modelled",
     "GAIN", "OFFSET", "BAND", "ALPHA", "LIMIT", "LATENCY", "WHEEL_BASE", "NOISE", "DEAD_ZONE", "CEILING",
     "DROPOUT", "POINTS",
 ]
@@ -387,7 +391,8 @@ def sense_modelled(solid, cell_size, poses, cos_a, sin_a, max_t, radius, robots,
 def move_modelled(solid, cell_size, poses, actions, arrays: ModelArrays, state: ModelState, dt, max_speed, new_poses,
                   travelled) -> None:
     """:func:`colony.sim.kernels.move` through each robot's actuators and effective wheel base."""
-    _MOVE(len(poses), solid, cell_size, poses, actions, arrays.index, arrays.actuators, state.wheels, state.queue, state.counts,
+    _MOVE(len(poses), solid, cell_size, poses, actions, arrays.index, arrays.actuators, state.wheels, state.queue,
+          state.counts,
           dt, max_speed, new_poses, travelled)
 
 

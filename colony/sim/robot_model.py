@@ -47,7 +47,8 @@ from colony.errors import ConfigError
 
 __all__ = [
     "RobotModel", "RobotModelDistribution", "PRESETS", "presets", "preset", "preset_distribution",
-    "resolve_robot_model", "per_robot", "draw_models", "FORMAT", "VERSION", "MAX_LATENCY_CYCLES", "MAX_CURVE_POINTS", "GROUPS",
+    "resolve_robot_model", "per_robot", "draw_models", "FORMAT", "VERSION", "MAX_LATENCY_CYCLES", "MAX_CURVE_POINTS",
+    "GROUPS",
 ]
 
 FORMAT = "colony.robot_model"
@@ -72,7 +73,7 @@ _PAIRS = ("wheel_gain", "wheel_offset_wu_s", "dead_band_wu_s", "lag_s", "speed_l
 _TABLES = ("response_distance_wu", "response_reading_wu")
 
 
-def _pair(value: Any, name: str, **bounds: float) -> tuple[float, float]:
+def _pair(value: Any, name: str, **bounds: Any) -> tuple[float, float]:
     """``value`` as a (left, right) pair of numbers within ``bounds`` (one number stands for both wheels)."""
     if isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool):
         value = (value, value)
@@ -82,7 +83,7 @@ def _pair(value: Any, name: str, **bounds: float) -> tuple[float, float]:
             _number(value[1], f"RobotModel.{name}[1] (right)", **bounds))
 
 
-def _number(value: Any, name: str, *, infinite: bool = False, **bounds: float) -> float:
+def _number(value: Any, name: str, *, infinite: bool = False, **bounds: Any) -> float:
     """A float within ``bounds``; ``infinite`` also allows +inf (no limit)."""
     if infinite and not isinstance(value, (bool, str)) and isinstance(value, (int, float, np.number)) \
             and float(value) == math.inf:
