@@ -412,8 +412,8 @@ def actuator_response(model: RobotModel, commands: np.ndarray, spec: RobotSpec |
     commands = np.ascontiguousarray(commands, dtype=np.float64)
     if commands.ndim != 2 or commands.shape[1] != 2:
         raise ConfigError(f"commands must have shape (T, 2) for left, right wheel speeds; got {commands.shape}")
-    arrays = ModelArrays.pack(model, spec, 1)
-    state = arrays.state(None) if not arrays.random else arrays.state(np.random.default_rng(0))
+    arrays = ModelArrays.pack(model.replace(noise_sd_wu=0.0, dropout_probability=0.0), spec, 1)  # wheels only
+    state = arrays.state(None)
     out = np.empty_like(commands)
     _actuate_sequence(commands, arrays.actuators, state.wheels, state.queue, state.counts, float(spec.max_wheel_speed),
                       out)
