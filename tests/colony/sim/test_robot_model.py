@@ -45,6 +45,15 @@ def test_one_number_stands_for_both_wheels():
     ({"response_distance_wu": (0.0, 2.0, 2.0), "response_reading_wu": (0, 1, 2)}, "rise strictly"),
     ({"response_distance_wu": (0.0, 1.0, 2.0), "response_reading_wu": (0, 2, 1)}, "monotone"),
     ({"response_distance_wu": (0.0, -1.0), "response_reading_wu": (0, 1)}, "response_distance_wu[1]"),
+    ({"response_distance_wu": (0.0, 0.5, 0.5), "response_reading_wu": (0, 1, 2)}, "point 2 (0.5) does not exceed"),
+    ({"response_distance_wu": "0 1", "response_reading_wu": (0, 1)}, "give a list of numbers"),
+    ({"response_distance_wu": tuple(range(65)), "response_reading_wu": tuple(range(65))}, "at most 64"),
+    ({"lag_s": -0.1}, "lag_s[0] (left)"),
+    ({"wheel_offset_wu_s": (0.0, math.inf)}, "wheel_offset_wu_s[1] (right)"),
+    ({"speed_limit_wu_s": (1.0, -1.0)}, "speed_limit_wu_s[1]"),
+    ({"latency_cycles": -1}, "latency_cycles"),
+    ({"dead_zone_wu": -0.1}, "RobotModel.dead_zone_wu"),
+    ({"name": 3}, "RobotModel.name"),
 ])
 def test_a_bad_parameter_is_refused_naming_it(change, words):
     with pytest.raises(ConfigError, match=None) as caught:
@@ -52,9 +61,13 @@ def test_a_bad_parameter_is_refused_naming_it(change, words):
     assert words in str(caught.value)
 
 
-def test_a_falling_response_curve_is_allowed():
+def test_a_falling_or_flat_response_curve_and_the_longest_table_are_allowed():
     model = RobotModel(response_distance_wu=(0.0, 1.0, 5.0), response_reading_wu=(5.0, 2.0, 0.5))
     assert model.response_reading_wu == (5.0, 2.0, 0.5)
+    assert RobotModel(response_distance_wu=(0, 1, 2), response_reading_wu=(5, 5, 2)).response_reading_wu == (5, 5, 2)
+    assert len(RobotModel(response_distance_wu=tuple(range(64)), response_reading_wu=(1,) * 64).response_distance_wu) \
+        == 64
+    assert RobotModel(latency_cycles=0, lag_s=0.0, dead_zone_wu=0.0).is_ideal
 
 
 def test_presets_are_named_and_differ_where_their_names_say():
@@ -130,6 +143,33 @@ def test_a_bad_model_file_is_refused_naming_the_file_and_the_problem(tmp_path, t
     assert words in str(caught.value) and "bad.toml" in str(caught.value)
 
 
+def test_an_oversized_file_is_refused(tmp_path):
+    path = tmp_path / "big.toml"
+    path.write_text("# " + "x" * (1 << 20) + "\n", encoding="utf-8")
+    with pytest.raises(ConfigError, match="larger than 1,048,576 bytes, more than a robot model holds"):
+        RobotModelDistribution.load(path)
+
+
+def test_an_error_in_a_file_names_the_file_once(tmp_path):
+    path = tmp_path / "bad.toml"
+    path.write_text("format = 'colony.robot_model'\nversion = 1\n[sensors]\nnoise_sd_wu = -1\n", encoding="utf-8")
+    with pytest.raises(ConfigError) as caught:
+        RobotModelDistribution.load(path)
+    assert str(caught.value).count("bad.toml") == 1 and "RobotModel.noise_sd_wu" in str(caught.value)
+
+
+def test_models_and_distributions_resolve_to_themselves():
+    assert resolve_robot_model(preset("worn")) == RobotModelDistribution(preset("worn"))
+    assert resolve_robot_model(PRESETS["worn"]) is PRESETS["worn"]
+    assert resolve_robot_model(None) is PRESETS["ideal"]
+    with pytest.raises(ConfigError, match=r"robot_model\[1\] = 'shiny'"):
+        per_robot(["worn", "shiny"], 2)
+    with pytest.raises(ConfigError, match="^robot_model = 'shiny'"):
+        per_robot("shiny", 2)
+    with pytest.raises(ConfigError, match="mean = None: give a RobotModel"):
+        RobotModelDistribution(None)  # type: ignore[arg-type]
+
+
 def test_a_missing_file_or_unknown_name_is_refused():
     with pytest.raises(ConfigError, match="robot model 'nowhere.toml'"):
         resolve_robot_model("nowhere.toml")
@@ -155,6 +195,37 @@ def test_draws_follow_the_standard_errors_and_the_seed():
     assert set(latencies) <= set(range(0, 7)) and 0.6 < (latencies != 2).mean() < 0.7  # |N(0,1)| > 0.5
     assert drawn == dist.samples(np.random.default_rng(4), 2000)
     assert drawn != dist.samples(np.random.default_rng(5), 2000)
+
+
+def test_every_uncertain_parameter_is_drawn_whatever_comes_before_it():
+    dist = RobotModelDistribution(RobotModel(lag_s=0.2, noise_sd_wu=0.05), {
+        "wheel_gain": (0.0, 0.0), "lag_s": (0.02, 0.02), "wheel_base_wu": 0.1, "noise_sd_wu": 0.01})
+    drawn = dist.samples(np.random.default_rng(1), 50)
+    assert len({m.lag_s for m in drawn}) == 50 and len({m.noise_sd_wu for m in drawn}) == 50
+    assert {m.wheel_base_wu for m in drawn} == {None}  # the spec's base: not known here, so exact
+    assert dist.samples(np.random.default_rng(1), 0) == ()
+
+
+def test_draws_are_kept_in_range_but_not_moved_when_they_are_in_it():
+    zero = RobotModelDistribution(RobotModel(), {"latency_cycles": 1.0, "dropout_probability": 0.05, "lag_s": 0.1,
+                                                 "dead_band_wu_s": 0.1, "noise_sd_wu": 0.05})
+    drawn = zero.samples(np.random.default_rng(2), 400)
+    # Half the draws fall below 0 and are kept at 0; a latency rounds to 0 below half a cycle (69%).
+    for name, zeros in (("latency_cycles", 0.69), ("dropout_probability", 0.5), ("noise_sd_wu", 0.5)):
+        values = np.array([getattr(m, name) for m in drawn])
+        assert (values >= 0).all() and abs((values == 0).mean() - zeros) < 0.1, name
+    lags = np.array([m.lag_s for m in drawn])
+    assert (lags >= 0).all() and 0.4 < (lags == 0).mean() < 0.6 and lags.max() < 0.5
+    ir = preset("ir-sensors")
+    near = RobotModelDistribution(ir, {"response_distance_wu": (0.01,) * 6, "response_reading_wu": (0.01,) * 6})
+    for model in near.samples(np.random.default_rng(3), 50):
+        assert np.abs(np.subtract(model.response_distance_wu, ir.response_distance_wu)).max() < 0.06
+        assert np.abs(np.subtract(model.response_reading_wu, ir.response_reading_wu)).max() < 0.06
+    falling = RobotModel(response_distance_wu=(0.0, 2.0, 4.0), response_reading_wu=(3.0, 2.95, 1.0))
+    for model in RobotModelDistribution(falling, {"response_reading_wu": (0.1, 0.1, 0.1)}).samples(
+            np.random.default_rng(4), 50):
+        assert model.response_reading_wu[0] >= model.response_reading_wu[1] >= model.response_reading_wu[2]
+        assert abs(model.response_reading_wu[0] - 3.0) < 0.5
 
 
 def test_draws_stay_valid_far_out_in_the_tails():
