@@ -16,12 +16,12 @@ becomes ``gain * command + offset``, clipped to ``speed_limit_wu_s``; the wheel 
 target with a first-order lag of time constant ``lag_s`` (exact for a command held over the
 step: ``v += (1 - exp(-dt / lag_s)) * (target - v)``), starting at rest. Kinematics: the
 wheels are ``wheel_base_wu`` apart in effect (larger than the geometric base when the robot slips
-in turns). Sensors, per reading: a true distance nearer than ``dead_zone_wu`` reads as at the
-dead zone; one at or beyond ``ceiling_wu`` reads the spec's ``max_range`` (nothing seen);
-otherwise the reading is the response curve (piecewise linear through ``response_distance_wu``
+in turns). Sensors, per reading: a true distance at or beyond ``ceiling_wu`` (compared in
+float32, as readings are kept) reads the spec's ``max_range`` (nothing seen), and so does a
+reading lost to ``dropout_probability``; one nearer than ``dead_zone_wu`` reads as at the dead
+zone; the reading is then the response curve (piecewise linear through ``response_distance_wu``
 -> ``response_reading_wu``, flat beyond its ends; no table: the true distance), plus Gaussian
-noise of ``noise_sd_wu``; with ``dropout_probability`` a reading is lost and reads ``max_range``;
-readings are clipped to ``[0, max_range]``.
+noise of ``noise_sd_wu``, clipped to ``[0, max_range]``.
 
 Files are TOML (:meth:`RobotModelDistribution.save`, :meth:`RobotModelDistribution.load`):
 tables ``[actuators]``, ``[kinematics]`` and ``[sensors]`` of the fields below, and
