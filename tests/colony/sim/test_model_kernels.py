@@ -58,6 +58,9 @@ def test_the_dead_band_stills_small_commands_only():
     model = RobotModel(dead_band_wu_s=0.15)
     assert drive(model, steady(0.1, -0.14))[1].sum() == 0.0
     assert drive(model, steady(0.2, 0.2))[1] == pytest.approx(np.full(30, 0.02), abs=1e-15)
+    assert drive(model, steady(0.15, 0.15))[1] == pytest.approx(np.full(30, 0.015), abs=1e-15)  # at the band: moves
+    drift = drive(RobotModel(wheel_offset_wu_s=0.1), steady(0.0, 0.0, 3))[1]  # no band: the offset acts on 0
+    assert drift == pytest.approx(np.full(3, 0.01), abs=1e-15)
 
 
 def test_an_offset_on_one_wheel_turns_a_straight_command():
