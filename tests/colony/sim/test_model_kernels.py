@@ -129,6 +129,18 @@ def test_dropouts_come_at_their_rate_and_read_nothing_seen():
     assert not (lost[0] == lost[1]).all()  # each sensing draws afresh
 
 
+def test_noise_and_dropouts_are_drawn_independently():
+    sd, p = 0.1, 0.3
+    swarm = facing_wall(np.full(1000, 2.5), RobotModel(noise_sd_wu=sd, dropout_probability=p),
+                        rng=np.random.default_rng(12))
+    true = facing_wall(np.full(1000, 2.5)).sense()
+    readings = np.stack([swarm.sense() for _ in range(3)])
+    kept = readings != SPEC.max_range
+    errors = (readings - true)[kept]
+    assert abs(kept.mean() - (1 - p)) < 0.02
+    assert abs(errors.mean()) < 4 * sd / math.sqrt(errors.size) and abs(errors.std() / sd - 1) < 0.04
+
+
 def test_a_noisy_model_needs_a_generator():
     with pytest.raises(ConfigError, match="seeded numpy.random.Generator"):
         facing_wall([1.0], RobotModel(noise_sd_wu=0.1))
