@@ -95,6 +95,9 @@ def test_readings_follow_the_response_curve():
     assert read == pytest.approx(np.interp(true.astype(np.float64), model.response_distance_wu,
                                            model.response_reading_wu), abs=1e-6)
     assert read.dtype == np.float32
+    short = RobotModel(response_distance_wu=(1.0, 2.0, 3.0), response_reading_wu=(1.5, 2.0, 2.2))
+    ends = facing_wall([0.4, 0.9, 1.5, 3.5, 4.5], short).sense()[:, MIDDLE]
+    assert ends.tolist() == pytest.approx([1.5, 1.5, 1.75, 2.2, 2.2], abs=1e-6)  # flat beyond both ends
 
 
 def test_the_dead_zone_reads_as_its_edge_and_the_ceiling_as_nothing_seen():
