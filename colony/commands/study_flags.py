@@ -66,6 +66,10 @@ _HELP = {
     "margin_basis": "'fixed' (--margin) or 'half_rule_advantage' (half the rule's advantage over random, same seeds)",
     "power_difference": "the stated difference whose power is estimated: ratio 1 +- this, or a difference (default: 0.1)",
     "stuck_window": "a robot is stuck after this many steps without leaving a cell (default: 100)",
+    "robot_model": "the robots recorded and tested on: a preset (ideal, worn, ir-sensors) or a robot model TOML file "
+                   "(default: ideal)",
+    "randomise_robot_model": "the evolved network and PPO train under domain randomisation over the robot model's "
+                             "standard errors (default: off)",
 }
 
 
