@@ -49,7 +49,18 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="with --can: CAN FD, a sensor report in one frame (default: classic CAN, two halves)")
     p.add_argument("--robots", type=_robot_ids, default=None, help="robot ids, e.g. 1-8 or 1,2,5 (default: 1-8)")
     p.add_argument("--world", default="maze", help="world the robots live in: maze, aggregate or empty (default: maze)")
-    p.add_argument("--seed", type=natural, default=0, help="seed of the world, the poses and the boot ids (default: 0)")
+    p.add_argument("--seed", type=natural, default=0,
+                   help="seed of the world, the poses, the boot ids and the robot models' variation (default: 0)")
+    p.add_argument("--robot-model", default=None, metavar="PRESET|FILE[,...]",
+                   help="the robots' own actuators and sensors: a preset (ideal, worn, ir-sensors) or a model file "
+                        "(.toml, as colony calibrate writes), or several joined by commas, given to the robots in turn "
+                        "(default: none, the simulator's ideal robot)")
+    p.add_argument("--robot-model-spread", type=_spread, default=0.0,
+                   help="vary each robot's model parameters by this relative standard deviation, drawn from --seed, "
+                        "0..0.5 (default: 0, every robot exactly its model)")
+    p.add_argument("--map", default=None, metavar="ARENA",
+                   help="put every robot at the start of a calibration arena (a built-in name such as bench, or an "
+                        "arena file) instead of --world (default: none)")
     p.add_argument("--cell-mm", type=positive_number, default=100.0,
                    help="millimetres per simulator cell (default: 100 mm)")
     p.add_argument("--watchdog-s", type=positive_number, default=0.1,
@@ -71,6 +82,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--duration", type=positive_number, default=None,
                    help="stop after this many seconds (default: run until Ctrl-C or SIGTERM)")
     p.set_defaults(run=run)
+
+
+def _spread(text: str) -> float:
+    return validate.command_line(validate.real, float, low=0, high=0.5)(text)
 
 
 def _udp_port(text: str) -> int:
@@ -176,8 +191,27 @@ class _TripReporter:
             self._driving.discard(robot_id)
 
 
+def mock_world(args: argparse.Namespace, ids: tuple[int, ...]) -> tuple[Any, Any, Any]:
+    """The mock's world (a name or an arena's map), poses (None: random) and robot models (None: ideal) from
+    ``--world``/``--map``, ``--robot-model``, ``--robot-model-spread`` and ``--seed``."""
+    from colony.hardware.arena import load_arena
+    from colony.hardware.mock_models import resolve_models
+
+    world, poses = args.world, None
+    if args.map is not None:
+        arena = load_arena(args.map)
+        world, poses = arena.world, arena.poses(len(ids))
+    model = None
+    if args.robot_model is not None:
+        model = resolve_models(args.robot_model, len(ids), seed=args.seed, spread=args.robot_model_spread)
+    elif args.robot_model_spread:
+        raise ConfigError("--robot-model-spread varies a --robot-model; give one (e.g. --robot-model ideal)")
+    return world, poses, model
+
+
 def run(args: argparse.Namespace) -> int:
     from colony.hardware.calibration import Calibration
+    from colony.hardware.mock_models import describe
     from colony.hardware.mock import simulated_colony
     from firmware_protocol import COLONY_ROBOT_IDS
 
@@ -188,8 +222,10 @@ def run(args: argparse.Namespace) -> int:
     ids = args.robots if args.robots is not None else tuple(COLONY_ROBOT_IDS)
     from firmware_protocol.errors import FirmwareBuildError
 
+    world, poses, model = mock_world(args, ids)
     try:
-        mock = simulated_colony(args.world, robot_ids=ids, seed=args.seed, calibration=Calibration(args.cell_mm),
+        mock = simulated_colony(world, robot_ids=ids, seed=args.seed, calibration=Calibration(args.cell_mm),
+                                poses=poses, robot_model=model,
                                 watchdog_s=args.watchdog_s, heartbeat_s=args.heartbeat_s, firmware=args.firmware,
                                 max_speed_mm_s=args.max_speed_mm_s, ramp_mm_s_per_ms=args.ramp_mm_s_per_ms,
                                 hardware_watchdog_s=args.hardware_watchdog_s)
@@ -204,7 +240,9 @@ def run(args: argparse.Namespace) -> int:
         lines = _serve(mock, args, ids)
         with mock:
             hardware = "off" if args.hardware_watchdog_s is None else f"{args.hardware_watchdog_s:g} s"
-            print(f"{PROG}: robots {_id_text(ids)}, world {args.world} (seed {args.seed}), {args.firmware} firmware, "
+            where = f"arena {args.map}" if args.map is not None else f"world {args.world}"
+            robots = "" if args.robot_model is None else f", robot model {describe(args.robot_model, args.robot_model_spread)}"
+            print(f"{PROG}: robots {_id_text(ids)}, {where} (seed {args.seed}){robots}, {args.firmware} firmware, "
                   f"watchdog {args.watchdog_s:g} s, heartbeat {args.heartbeat_s:g} s, speed limit "
                   f"{args.max_speed_mm_s} mm/s, ramp {args.ramp_mm_s_per_ms} mm/s per ms, hardware watchdog {hardware}",
                   flush=True)

@@ -108,12 +108,14 @@ class MLPController:
             ``1 / DEFAULT_MAX_RANGE`` so inputs lie in ``[0, 1]``.
         output_scale: scalar or ``(M,)`` factor on network outputs, cells/s; default
             ``DEFAULT_MAX_WHEEL_SPEED``.
+        period_s: the control period the network was trained at, s (default the simulator's step,
+            0.1 s); saved in its weights file, so the robots run it at that period or say how to resample.
 
     Raises:
         ConfigError: shapes disagree, or a value is not finite, or a scale is not > 0.
     """
 
-    __slots__ = ("_hidden_weights", "_output_weights", "_bias", "_input_scale", "_output_scale")
+    __slots__ = ("_hidden_weights", "_output_weights", "_bias", "_input_scale", "_output_scale", "period_s")
 
     def __init__(
         self,
@@ -123,7 +125,9 @@ class MLPController:
         bias: bool = True,
         input_scale: ArrayLike | None = None,
         output_scale: ArrayLike | None = None,
+        period_s: float = weights_file.DEFAULT_PERIOD_S,
     ) -> None:
+        self.period_s = validate.real(period_s, "period_s", above=0, high=3600)
         if not isinstance(bias, (bool, np.bool_)):
             raise ConfigError(f"bias must be True or False, got {bias!r}")
         wh = _weight_matrix(hidden_weights, "hidden_weights")
@@ -296,6 +300,7 @@ class MLPController:
             output_weights=self._output_weights,
             input_scale=self._input_scale,
             output_scale=self._output_scale,
+            period_s=self.period_s,
         )
 
     @classmethod
@@ -313,6 +318,7 @@ class MLPController:
             bias=weights.bias,
             input_scale=weights.input_scale,
             output_scale=weights.output_scale,
+            period_s=weights.period_s,
         )
 
     def loss_and_gradient(

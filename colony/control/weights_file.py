@@ -13,6 +13,8 @@ key                 dtype       shape              meaning
 ``output_weights``  float       (H + bias, M)      hidden-to-output weights
 ``input_scale``     float       (I,)               factor applied to raw observations, > 0
 ``output_scale``    float       (M,)               factor applied to network outputs, > 0
+``period_s``        float       ()                 optional: the control period the network was
+                                                   trained at, s (absent: the simulator's 0.1 s)
 ==================  ==========  =================  ==========================================
 """
 
@@ -33,7 +35,7 @@ from colony.files import atomic_output
 from colony.memory import check_memory
 from colony.npz import Archive, read_archive
 
-__all__ = ["FILE_FORMAT", "FILE_VERSION", "MAX_ABS_VALUE", "Weights", "read", "write"]
+__all__ = ["DEFAULT_PERIOD_S", "FILE_FORMAT", "FILE_VERSION", "MAX_ABS_VALUE", "Weights", "read", "write"]
 
 FILE_FORMAT = "colony.mlp"
 FILE_VERSION = 1
@@ -42,6 +44,10 @@ MAX_ABS_VALUE = 1e6
 """Largest magnitude a weight or scale in a file may have. Trained networks stay within a few
 hundred; at 1e6 every hidden unit is saturated for any reading, and values such as 1e300 make
 ``act()`` overflow to inf, so larger values mean a damaged file, not a network."""
+
+DEFAULT_PERIOD_S = 0.1
+"""The period of a file that does not say: the simulator's step (``RobotSpec.dt``), where every network
+without one was trained."""
 
 _RECORDING_MAGIC = b"COLONYDS"
 """How a ``.cds`` recording starts (colony.learning.dataset), named in the error for a mix-up."""
@@ -60,6 +66,7 @@ class Weights:
     output_weights: NDArray[np.float64]
     input_scale: NDArray[np.float64]
     output_scale: NDArray[np.float64]
+    period_s: float = DEFAULT_PERIOD_S
 
 
 def write(
@@ -70,6 +77,7 @@ def write(
     output_weights: NDArray[np.float64],
     input_scale: NDArray[np.float64],
     output_scale: NDArray[np.float64],
+    period_s: float = DEFAULT_PERIOD_S,
 ) -> None:
     """Write a weights file exactly at ``path`` (no suffix added), whole: written aside and renamed over it.
 
@@ -85,6 +93,8 @@ def write(
     for key, value in (("hidden_weights", hidden_weights), ("output_weights", output_weights),
                        ("input_scale", input_scale), ("output_scale", output_scale)):
         _check_values(key, np.asarray(value, dtype=np.float64), fail)  # never write what read() refuses
+    if not (math.isfinite(period_s) and 0 < period_s <= 3600):
+        raise fail(f"period_s must be a control period in s, 0 < period_s <= 3600, got {period_s!r}")
     if os.path.isdir(path):
         raise fail("it is a folder")
     try:
@@ -99,6 +109,7 @@ def write(
                 output_weights=output_weights,
                 input_scale=input_scale,
                 output_scale=output_scale,
+                period_s=np.array(float(period_s)),
             )
     except OutputError as err:
         cause = err.__cause__ if isinstance(err.__cause__, OSError) else err
@@ -139,7 +150,7 @@ def read(path: str | os.PathLike[str]) -> Weights:
     if head.startswith(np.lib.format.MAGIC_PREFIX):
         raise fail("not an .npz archive (a single .npy array?); save controllers with MLPController.save")
     return read_archive(name, fail, lambda archive: _read_members(archive, fail), keys=_FILE_KEYS,
-                        kind=f"{FILE_FORMAT} (MLPController.save)")
+                        optional=("period_s",), kind=f"{FILE_FORMAT} (MLPController.save)")
 
 
 def _read_members(members: Archive, fail: Callable[[str], ControllerFileError]) -> Weights:
@@ -172,7 +183,12 @@ def _read_members(members: Archive, fail: Callable[[str], ControllerFileError]) 
         value = members.array(key, "f", shape).astype(np.float64)
         _check_values(key, value, fail)
         arrays[key] = value
-    return Weights(bias=bias, **arrays)
+    period_s = DEFAULT_PERIOD_S
+    if members.has("period_s"):
+        period_s = float(_scalar(members.array("period_s", "f", None), "f", "period_s", fail))
+        if not (math.isfinite(period_s) and 0 < period_s <= 3600):
+            raise fail(f"period_s must be a control period in s, 0 < period_s <= 3600, got {period_s!r}")
+    return Weights(bias=bias, period_s=period_s, **arrays)
 
 
 def _check_values(key: str, value: NDArray[np.float64], fail: Callable[[str], ControllerFileError]) -> None:

@@ -11,7 +11,9 @@ import numpy as np
 from colony.errors import ConfigError
 from colony.hardware.calibration import Calibration
 from colony.hardware.physics import SimPhysics
+from colony.hardware.robot_physics import ModelArrays
 from colony.sim.robot import RobotSpec
+from colony.sim.world import World
 from colony.sim.worldgen import make_world
 from firmware_protocol import COLONY_ROBOT_IDS
 from firmware_protocol.mock import FaultPlan, MockColony
@@ -21,7 +23,7 @@ __all__ = ["simulated_colony", "serve"]
 
 
 def simulated_colony(
-    world: str = "maze",
+    world: str | World = "maze",
     *,
     robot_ids: Iterable[int] = COLONY_ROBOT_IDS,
     seed: int = 0,
@@ -29,21 +31,30 @@ def simulated_colony(
     calibration: Calibration | None = None,
     spec: RobotSpec | None = None,
     watchdog_s: float = 0.1,
+    poses: np.ndarray | None = None,
+    robot_model: ModelArrays | None = None,
     **mock_options: Any,
 ) -> MockColony:
-    """A MockColony whose robots live in a generated world of the simulator (not yet serving).
+    """A MockColony whose robots live in a world of the simulator (not yet serving).
 
-    Call :func:`serve` (or ``serve_can``/``serve_serial`` and ``start``) on the result;
-    ``mock_options`` go to :class:`~firmware_protocol.mock.MockColony` (e.g. ``schema_hashes``).
+    ``world`` is a generated world's name or a World; ``poses`` (R, 3) place the robots (default:
+    random free poses from ``seed``); ``robot_model`` gives each robot its own actuators and sensors
+    (:mod:`colony.hardware.mock_models`; default the simulator's ideal robot). Call :func:`serve`
+    (or ``serve_can``/``serve_serial`` and ``start``) on the result; ``mock_options`` go to
+    :class:`~firmware_protocol.mock.MockColony` (e.g. ``schema_hashes``).
     """
     ids = tuple(robot_ids)
-    world_seed, pose_seed = np.random.SeedSequence(seed).spawn(2)
+    # The third stream (the model's sensor noise) is spawned after the two that were always drawn.
+    world_seed, pose_seed, noise_seed = np.random.SeedSequence(seed).spawn(3)
     physics = SimPhysics(
-        make_world(world, seed=np.random.default_rng(world_seed)),
+        world if isinstance(world, World) else make_world(world, seed=np.random.default_rng(world_seed)),
+        poses,
         spec=spec,
         calibration=calibration,
         num_robots=len(ids),
         rng=np.random.default_rng(pose_seed),
+        model=robot_model,
+        noise_rng=np.random.default_rng(noise_seed),
     )
     return MockColony(physics, robot_ids=ids, faults=faults, seed=seed, watchdog_s=watchdog_s, **mock_options)
 

@@ -1,0 +1,98 @@
+"""The calibration routine: scripted wheel speeds that expose each part of a robot model.
+
+From the arena's start pose (facing a wall at a known distance) a robot drives slowly to the
+wall and back (the range sensors' response over known distances), spins both ways (heading
+against the walls: the effective wheel base), then steps each wheel alone through small to
+large speeds, forward and back (each wheel's gain, offset, dead band, lag and latency, from
+its odometry). Every segment ends at rest, so one segment's lag does not leak into the next's
+fit. Speeds are in world units (cells) per second.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from colony import validate
+from colony.errors import ConfigError
+
+__all__ = ["Segment", "Routine", "calibration_routine", "ROUTINES"]
+
+
+@dataclass(frozen=True, slots=True)
+class Segment:
+    """A stretch of constant wheel speeds.
+
+    Attributes:
+        kind: ``rest``, ``approach``, ``retreat``, ``spin`` or ``step`` (what the fit uses it for).
+        duration_s: how long, s.
+        left, right: wheel speeds, cells/s.
+    """
+
+    kind: str
+    duration_s: float
+    left: float
+    right: float
+
+
+@dataclass(frozen=True, slots=True)
+class Routine:
+    """Segments in order at a control period; ``speeds()`` is the (T, 2) command of every cycle."""
+
+    name: str
+    segments: tuple[Segment, ...]
+    period_s: float
+
+    def cycles(self) -> np.ndarray:
+        """(len(segments),) int64 cycles of each segment at ``period_s``."""
+        return np.array([max(1, round(s.duration_s / self.period_s)) for s in self.segments], dtype=np.int64)
+
+    def speeds(self) -> np.ndarray:
+        """(T, 2) float32 wheel speeds of every cycle, cells/s."""
+        counts = self.cycles()
+        rows = np.array([[s.left, s.right] for s in self.segments], dtype=np.float32)
+        return np.repeat(rows, counts, axis=0)
+
+    def kinds(self) -> np.ndarray:
+        """(T,) str kind of every cycle's segment."""
+        return np.repeat(np.array([s.kind for s in self.segments]), self.cycles())
+
+    def to_json(self) -> dict[str, Any]:
+        """What a recording's metadata keeps: the segments with their first cycle."""
+        counts = self.cycles()
+        starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+        return {
+            "name": self.name,
+            "period_s": self.period_s,
+            "segments": [
+                {"kind": s.kind, "first_step": int(first), "steps": int(n), "left": s.left, "right": s.right}
+                for s, first, n in zip(self.segments, starts, counts)
+            ],
+        }
+
+
+def calibration_routine(period_s: float, *, wall_cells: float, radius: float = 0.25) -> Routine:
+    """The routine of the module docstring at ``period_s`` for a start ``wall_cells`` from the wall."""
+    validate.real(period_s, "period_s", above=0)
+    reach = wall_cells - radius - 0.25  # stop a quarter cell short of touching the wall
+    if reach <= 0.5:
+        raise ConfigError(f"the start is {wall_cells:g} cells from the wall ahead; calibration needs at least "
+                          f"{radius + 0.75:g} to approach it")
+    approach = 0.5
+    rest = 0.6
+    segments = [Segment("rest", 1.0, 0.0, 0.0),
+                Segment("approach", reach / approach, approach, approach), Segment("rest", rest, 0.0, 0.0),
+                Segment("retreat", reach / approach, -approach, -approach), Segment("rest", rest, 0.0, 0.0),
+                Segment("spin", 3.0, -0.5, 0.5), Segment("rest", rest, 0.0, 0.0),
+                Segment("spin", 3.0, 0.5, -0.5), Segment("rest", rest, 0.0, 0.0)]
+    for wheel in (0, 1):
+        for speed in (0.1, 0.3, 0.8, 1.5, -0.8):
+            pair = (speed, 0.0) if wheel == 0 else (0.0, speed)
+            segments += [Segment("step", 1.0, *pair), Segment("rest", rest, 0.0, 0.0)]
+    return Routine("calibrate", tuple(segments), float(period_s))
+
+
+ROUTINES = ("calibrate",)
+"""The routines ``collect_from_robots.py --routine`` runs."""
