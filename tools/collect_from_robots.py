@@ -12,6 +12,9 @@ Examples::
     # no hardware: the built-in mock colony (simulated physics) over virtual CAN or a pty
     python tools/collect_from_robots.py --mock can --steps 500 --out mock.cds
 
+    # the calibration routine in the bench arena, on mock robots with worn motors (then: colony calibrate)
+    python tools/collect_from_robots.py --mock can --robot-model worn --routine calibrate --map bench --out cal.cds
+
     # the robots' C firmware in the mock, and a drive-only run (no --out: nothing recorded)
     python tools/collect_from_robots.py --mock can --mock-firmware c --controller net.npz --duration 30
 
@@ -65,7 +68,9 @@ from colony.commands.arguments import load_controller
 from colony.control.controllers import Controller
 from colony.errors import ColonyError, ConfigError
 from colony.hardware.calibration import Calibration
+from colony.hardware.arena import Arena, load_arena
 from colony.hardware.drive import HALTED, Drive
+from colony.hardware.routine import Routine, calibration_routine
 from colony.learning.dataset import DatasetWriter
 from colony.sim.robot import RobotSpec
 from colony.sim.worldgen import make_world
@@ -78,17 +83,17 @@ PROG = "collect_from_robots"
 
 if __package__:  # imported as tools.collect_from_robots
     from .collect_options import Output, check_outputs, check_source, check_timing, fault_plan, parse_faults
-    from .collect_options import parse_robot_ids, parser
+    from .collect_options import controller_cycles, parse_robot_ids, parser
     from .collect_run import Progress, Run, Signals, print_summary
 else:  # run as a script: its folder is on sys.path
     from collect_options import Output, check_outputs, check_source, check_timing, fault_plan, parse_faults
-    from collect_options import parse_robot_ids, parser
+    from collect_options import controller_cycles, parse_robot_ids, parser
     from collect_run import Progress, Run, Signals, print_summary
 
 __all__ = ["main", "parse_faults"]
 
 def _open_transport(args: argparse.Namespace, robot_ids: tuple[int, ...], plan: FaultPlan | None,
-                    log: Output | None, watchdog_s: float, stack: contextlib.ExitStack):
+                    log: Output | None, watchdog_s: float, stack: contextlib.ExitStack, arena: Arena | None = None):
     """The transport to the robots (and the mock, if any); the transport owns and stops the bus logger."""
     from firmware_protocol.transport import CanTransport, SerialTransport
 
@@ -103,10 +108,16 @@ def _open_transport(args: argparse.Namespace, robot_ids: tuple[int, ...], plan: 
     try:
         if args.mock:
             from colony.hardware.mock import serve, simulated_colony
+            from colony.hardware.mock_models import resolve_models
 
-            mock = simulated_colony(args.mock_world, robot_ids=robot_ids, seed=args.seed, faults=plan,
-                                    calibration=Calibration(args.cell_mm), watchdog_s=watchdog_s,
-                                    firmware=args.mock_firmware)
+            model = None
+            if args.robot_model is not None:
+                model = resolve_models(args.robot_model, len(robot_ids), seed=args.seed, spread=args.robot_model_spread)
+            mock = simulated_colony(arena.world if arena is not None else args.mock_world, robot_ids=robot_ids,
+                                    seed=args.seed, faults=plan, calibration=Calibration(args.cell_mm),
+                                    watchdog_s=watchdog_s, firmware=args.mock_firmware,
+                                    poses=arena.poses(len(robot_ids)) if arena is not None else None,
+                                    robot_model=model)
             stack.callback(mock.stop)
             return serve(mock, args.mock, listeners=tuple(listeners))
         if args.serial:
@@ -124,8 +135,11 @@ def collect(args: argparse.Namespace, signals: Signals) -> int:
     from firmware_protocol.host.link import Link
 
     # Everything is checked before any port, bus or file is opened.
+    arena, routine = _routine(args)
     if args.steps is None and args.duration is None:
-        raise ConfigError("say how long to run: --steps N or --duration SECONDS")
+        if routine is None:
+            raise ConfigError("say how long to run: --steps N or --duration SECONDS")
+        args.steps = len(routine.speeds()) + 1  # and one cycle more, to read the last command's effect
     robot_ids = parse_robot_ids(args.robots)
     check_source(args, robot_ids)
     plan = fault_plan(args)
@@ -134,13 +148,17 @@ def collect(args: argparse.Namespace, signals: Signals) -> int:
                              serial_baudrate=args.baudrate if serial else None,
                              serial_per_robot=serial and len(args.serial or ()) > 1)
     calibration = Calibration(args.cell_mm)
-    spec = RobotSpec()
+    # The recording's robot steps at the period the link actually runs (docs/bridge.md, one control period).
+    spec = RobotSpec(dt=link_config.period_s)
     watchdog_s = check_timing(args, calibration, spec)
     world_seed, controller_seed = np.random.SeedSequence(args.seed).spawn(2)
     controller: Controller = load_controller(
-        args.controller, world=make_world("maze", seed=np.random.default_rng(world_seed)), spec=spec,
+        args.controller, world=make_world("maze", seed=np.random.default_rng(world_seed)), spec=RobotSpec(),
         rng=np.random.default_rng(controller_seed),
     )
+    controller_period_s = getattr(controller, "period_s", None) if routine is None else None
+    every = controller_cycles(controller_period_s, link_config.period_s, args.resample)
+    script = routine.speeds() if routine is not None else None
     meta = {
         "source": "hardware",
         "transport": "mock-" + args.mock if args.mock else ("serial" if args.serial else f"can:{args.interface}"),
@@ -150,7 +168,8 @@ def collect(args: argparse.Namespace, signals: Signals) -> int:
         "cell_mm": args.cell_mm,
         "seed": args.seed,
         "world": f"mock:{args.mock_world}" if args.mock else "physical",
-        "controller": type(controller).__name__ if args.controller in untrained() else str(args.controller),
+        "controller": ("routine:" + routine.name if routine is not None
+                       else type(controller).__name__ if args.controller in untrained() else str(args.controller)),
         "controller_params": controller.params() if hasattr(controller, "params") else {},
         "robot": asdict(spec),
         "num_sensors": spec.num_sensors,
@@ -159,6 +178,11 @@ def collect(args: argparse.Namespace, signals: Signals) -> int:
         "units": "observations in cells (cell_mm millimetres each), actions in cells/s; robot holds robot ids; "
                  "odometry: (left, right) wheel travel since the robot's boot, mm, NaN before the first",
         "valid": "a fresh reading of this cycle from a robot the link was driving",
+        "control_period_s": link_config.period_s * every,
+        "resample": args.resample if every > 1 else None,
+        **({"routine": routine.to_json(), "arena": arena.to_json()} if routine is not None and arena is not None else {}),
+        **({"mock_robot_model": args.robot_model, "mock_robot_model_spread": args.robot_model_spread}
+           if args.mock and args.robot_model is not None else {}),
     }
     out, log = check_outputs(args)  # claimed from here on: committed, discarded or released below
     progress = Progress(not args.quiet)
@@ -169,7 +193,7 @@ def collect(args: argparse.Namespace, signals: Signals) -> int:
     try:
         with contextlib.ExitStack() as stack:
             try:
-                transport = _open_transport(args, robot_ids, plan, log, watchdog_s, stack)
+                transport = _open_transport(args, robot_ids, plan, log, watchdog_s, stack, arena)
                 stack.callback(transport.close)
                 link = Link(transport, link_config)
                 link.start()  # the robots answered and speak our protocol: only now is --out written
@@ -185,7 +209,13 @@ def collect(args: argparse.Namespace, signals: Signals) -> int:
                 ):
                     result = link.cycle(calibration.speeds_to_mm_s(speeds))
                     drive = Drive.of(result, calibration, spec)  # docs/bridge.md: who is driven, with what
-                    speeds = drive.act(controller, spec)
+                    if script is not None:
+                        wanted = script[run.cycles] if run.cycles < len(script) else np.zeros(2, dtype=np.float32)
+                        speeds = drive.speeds(np.tile(wanted, (len(robot_ids), 1)), spec)
+                    elif run.cycles % every == 0:
+                        speeds = drive.act(controller, spec)
+                    else:  # --resample hold: the controller's last speeds, for robots still driven
+                        speeds = drive.speeds(speeds, spec)
                     run.add(result, drive.readings, speeds, drive.valid, drive.driven)
                     halted = [robot for robot, status in zip(robot_ids, result.status) if status in HALTED]
                     if halted and args.reenable:
@@ -231,6 +261,26 @@ def collect(args: argparse.Namespace, signals: Signals) -> int:
         output.commit()
     print_summary(PROG, args.out, run, link, _rows(writer), args.reenable)
     return 0
+
+
+def _routine(args: argparse.Namespace) -> tuple[Arena | None, Routine | None]:
+    """The arena and the scripted routine of ``--routine``/``--map``, checked with the flags they exclude."""
+    if args.robot_model is not None and not args.mock:
+        raise ConfigError("--robot-model gives the mock robots a model of their own; it needs --mock can|serial "
+                          "(real robots have theirs: measure it with --routine calibrate and colony calibrate)")
+    if args.robot_model_spread and args.robot_model is None:
+        raise ConfigError("--robot-model-spread varies a --robot-model; give one (e.g. --robot-model ideal)")
+    if args.routine is None:
+        if args.map is not None and not args.mock:
+            raise ConfigError("--map names the arena of --routine calibrate (or the mock robots' start); give --routine "
+                              "calibrate, or --mock to start the mock robots there")
+        return (load_arena(args.map) if args.map is not None else None), None
+    if args.controller != "rule":
+        raise ConfigError(f"--routine {args.routine} drives the robots itself; drop --controller {args.controller}")
+    if args.resample is not None:
+        raise ConfigError("--resample is for a controller trained at another period; --routine runs at --rate")
+    arena = load_arena(args.map if args.map is not None else "bench")
+    return arena, calibration_routine(1.0 / args.rate, wall_cells=arena.wall_ahead, radius=RobotSpec().radius)
 
 
 def _rows(writer: DatasetWriter | None) -> int | None:

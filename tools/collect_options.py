@@ -15,6 +15,7 @@ from colony.commands.arguments import check_new_output, check_output_file, integ
 from colony.errors import ConfigError
 from colony.files import Staged
 from colony.hardware.calibration import Calibration
+from colony.hardware.routine import ROUTINES
 from colony.sim.robot import RobotSpec
 from colony.study.controllers import untrained
 from firmware_protocol import COLONY_ROBOT_IDS
@@ -166,7 +167,50 @@ def parser(prog: str, description: str) -> argparse.ArgumentParser:
                         help="the robots' command watchdog, s; with --mock, the mock robots get it "
                              f"(default {_DEFAULT_WATCHDOG_S:g}, the firmware's)")
     parser.add_argument("--quiet", action="store_true", help="no progress line (default: a line on a terminal)")
+    calibrate = parser.add_argument_group("calibration and robot models")
+    calibrate.add_argument("--routine", choices=ROUTINES, default=None,
+                           help="drive a scripted routine instead of a controller: calibrate (an approach to the wall "
+                                "and back, spins both ways, speed steps on each wheel) from the start of --map; its "
+                                "length is the routine's unless --steps cuts it (default: none, the controller)")
+    calibrate.add_argument("--map", default=None, metavar="ARENA",
+                           help="the calibration arena: a built-in name (bench) or an arena file (.toml); with --mock "
+                                "the robots start there (default: bench with --routine, else none)")
+    calibrate.add_argument("--robot-model", default=None, metavar="PRESET|FILE[,...]",
+                           help="with --mock: the mock robots' own actuators and sensors, a preset (ideal, worn, "
+                                "ir-sensors) or a model file, or several joined by commas, given in turn (default: none, "
+                                "the simulator's ideal robot)")
+    calibrate.add_argument("--robot-model-spread", type=_spread, default=0.0,
+                           help="with --robot-model: vary each robot's parameters by this relative standard deviation "
+                                "drawn from --seed, 0..0.5 (default 0)")
+    calibrate.add_argument("--resample", choices=("hold",), default=None,
+                           help="run a controller trained at another period than --rate's: hold evaluates it once every "
+                                "period/(1/rate) cycles and holds its speeds in between (the ratio must be whole) "
+                                "(default: refuse a mismatch)")
     return parser
+
+
+def _spread(text: str) -> float:
+    return validate.command_line(validate.real, float, low=0, high=0.5)(text)
+
+
+def controller_cycles(controller_period_s: float | None, link_period_s: float, resample: str | None) -> int:
+    """Link cycles per controller decision: 1 when the controller has no period or the periods agree,
+    the whole ratio with ``--resample hold``; a mismatch without it is refused."""
+    if controller_period_s is None or abs(controller_period_s - link_period_s) <= 1e-9 * link_period_s:
+        return 1
+    ratio = controller_period_s / link_period_s
+    whole = round(ratio)
+    if resample is None:
+        hint = (f"--resample hold to evaluate it every {whole} cycles" if whole >= 1 and abs(ratio - whole) < 1e-6
+                else f"--rate {1 / controller_period_s:g}")
+        raise ConfigError(
+            f"the controller was trained at a {controller_period_s:g} s period but --rate {1 / link_period_s:g} Hz "
+            f"runs a {link_period_s:g} s one; give {hint} (or retrain it at this period)")
+    if whole < 1 or abs(ratio - whole) > 1e-6:
+        raise ConfigError(
+            f"--resample hold needs the controller's period ({controller_period_s:g} s) to be a whole number of "
+            f"--rate periods ({link_period_s:g} s), got {ratio:.4g}; choose --rate {whole or 1}/{controller_period_s:g} Hz")
+    return whole
 
 
 def parse_robot_ids(text: str | None) -> tuple[int, ...]:

@@ -45,7 +45,7 @@ PRESETS = MappingProxyType({
                               "lag_s": (0.12, 0.08), "latency": 2, "wheel_base": 0.58, "noise": 0.01}),
     # Infrared range sensors: a compressive curve, a dead zone near the sensor, a short ceiling, noise and dropouts.
     "ir-sensors": MappingProxyType({**_IDEAL, "gain": (0.95, 0.97), "lag_s": (0.05, 0.05), "latency": 1,
-                                    "scale": 1.15, "exponent": 0.8, "bias": 0.05, "noise": 0.04, "dead_zone": 0.35,
+                                    "scale": 1.15, "exponent": 0.8, "bias": 0.05, "noise": 0.04, "dead_zone": 0.4,
                                     "ceiling": 3.0, "dropout": 0.02}),
 })
 """The named robot models the mock robots run (latency in 50 Hz control cycles)."""

@@ -2,8 +2,8 @@
 
 From the arena's start pose (facing a wall at a known distance) a robot drives slowly to the
 wall and back (the range sensors' response over known distances), spins both ways (heading
-against the walls: the effective wheel base), then steps each wheel alone through small to
-large speeds, forward and back (each wheel's gain, offset, dead band, lag and latency, from
+against the walls: the effective wheel base), then ramps each wheel alone slowly from rest
+(its dead band) and steps it through small to large speeds, forward and back (each wheel's gain, offset, dead band, lag and latency, from
 its odometry). Every segment ends at rest, so one segment's lag does not leak into the next's
 fit. Speeds are in world units (cells) per second.
 """
@@ -23,18 +23,21 @@ __all__ = ["Segment", "Routine", "calibration_routine", "ROUTINES"]
 
 @dataclass(frozen=True, slots=True)
 class Segment:
-    """A stretch of constant wheel speeds.
+    """A stretch of constant (or linearly ramped) wheel speeds.
 
     Attributes:
-        kind: ``rest``, ``approach``, ``retreat``, ``spin`` or ``step`` (what the fit uses it for).
+        kind: ``rest``, ``approach``, ``retreat``, ``spin``, ``step`` or ``ramp`` (what the fit uses it for).
         duration_s: how long, s.
-        left, right: wheel speeds, cells/s.
+        left, right: wheel speeds, cells/s (at the start, for a ramp).
+        left_end, right_end: a ramp's speeds at its end, cells/s (None: constant).
     """
 
     kind: str
     duration_s: float
     left: float
     right: float
+    left_end: float | None = None
+    right_end: float | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -51,9 +54,14 @@ class Routine:
 
     def speeds(self) -> np.ndarray:
         """(T, 2) float32 wheel speeds of every cycle, cells/s."""
-        counts = self.cycles()
-        rows = np.array([[s.left, s.right] for s in self.segments], dtype=np.float32)
-        return np.repeat(rows, counts, axis=0)
+        parts = []
+        for segment, n in zip(self.segments, self.cycles()):
+            start = np.array([segment.left, segment.right])
+            end = np.array([segment.left if segment.left_end is None else segment.left_end,
+                            segment.right if segment.right_end is None else segment.right_end])
+            share = np.arange(1, n + 1)[:, None] / n
+            parts.append(start + (end - start) * share)
+        return np.concatenate(parts).astype(np.float32)
 
     def kinds(self) -> np.ndarray:
         """(T,) str kind of every cycle's segment."""
@@ -67,7 +75,8 @@ class Routine:
             "name": self.name,
             "period_s": self.period_s,
             "segments": [
-                {"kind": s.kind, "first_step": int(first), "steps": int(n), "left": s.left, "right": s.right}
+                {"kind": s.kind, "first_step": int(first), "steps": int(n), "left": s.left, "right": s.right,
+                 **({"left_end": s.left_end, "right_end": s.right_end} if s.left_end is not None else {})}
                 for s, first, n in zip(self.segments, starts, counts)
             ],
         }
@@ -76,19 +85,22 @@ class Routine:
 def calibration_routine(period_s: float, *, wall_cells: float, radius: float = 0.25) -> Routine:
     """The routine of the module docstring at ``period_s`` for a start ``wall_cells`` from the wall."""
     validate.real(period_s, "period_s", above=0)
-    reach = wall_cells - radius - 0.25  # stop a quarter cell short of touching the wall
+    reach = wall_cells - radius - 0.05  # stop a twentieth of a cell short of touching the wall
     if reach <= 0.5:
         raise ConfigError(f"the start is {wall_cells:g} cells from the wall ahead; calibration needs at least "
                           f"{radius + 0.75:g} to approach it")
     approach = 0.5
     rest = 0.6
     segments = [Segment("rest", 1.0, 0.0, 0.0),
-                Segment("approach", reach / approach, approach, approach), Segment("rest", rest, 0.0, 0.0),
+                Segment("approach", (reach - 0.5) / approach, approach, approach),
+                Segment("approach", 0.5 / 0.2, 0.2, 0.2), Segment("rest", rest, 0.0, 0.0),
                 Segment("retreat", reach / approach, -approach, -approach), Segment("rest", rest, 0.0, 0.0),
                 Segment("spin", 3.0, -0.5, 0.5), Segment("rest", rest, 0.0, 0.0),
                 Segment("spin", 3.0, 0.5, -0.5), Segment("rest", rest, 0.0, 0.0)]
     for wheel in (0, 1):
-        for speed in (0.1, 0.3, 0.8, 1.5, -0.8):
+        ramp = Segment("ramp", 2.0, 0.0, 0.0, 0.4, 0.0) if wheel == 0 else Segment("ramp", 2.0, 0.0, 0.0, 0.0, 0.4)
+        segments += [ramp, Segment("rest", rest, 0.0, 0.0)]
+        for speed in (0.3, 0.8, 1.5, -0.8):
             pair = (speed, 0.0) if wheel == 0 else (0.0, speed)
             segments += [Segment("step", 1.0, *pair), Segment("rest", rest, 0.0, 0.0)]
     return Routine("calibrate", tuple(segments), float(period_s))

@@ -1,0 +1,126 @@
+"""``colony calibrate``: fit a robot model to a calibration recording (``collect_from_robots.py --routine calibrate``).
+
+Fits each robot and all of them pooled (:mod:`colony.hardware.model_fit`), writes the pooled model
+with every parameter's standard error, and each robot's own, to ``--out`` (TOML, what
+``--robot-model`` takes), prints a fit report and draws the residuals beside it (``NAME.residuals.png``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from colony.commands.arguments import check_new_output
+from colony.errors import ConfigError
+
+__all__ = ["add_parser", "run", "records_of"]
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("calibrate", help="fit a robot model (actuators, wheel base, sensors) to a calibration recording")
+    p.add_argument("recording", help="recording of collect_from_robots.py --routine calibrate (.cds)")
+    p.add_argument("--map", default=None, metavar="ARENA",
+                   help="the arena the routine ran in: a built-in name (bench) or an arena file (default: the one "
+                        "the recording names)")
+    p.add_argument("--out", required=True, help="model file to write (.toml); the residual plot goes beside it")
+    p.add_argument("--force", action="store_true", help="replace an existing --out (default: refuse it)")
+    p.set_defaults(run=run)
+
+
+def records_of(dataset: Any) -> tuple[list[Any], float, float]:
+    """Per-robot :class:`~colony.hardware.model_fit.RobotRecord` of a calibration recording, its period and cell size."""
+    from colony.hardware.model_fit import RobotRecord
+
+    meta = dataset.metadata
+    routine = meta.get("routine")
+    if not isinstance(routine, dict) or dataset.odometry is None:
+        raise ConfigError("this recording is not of the calibration routine (no 'routine' in its metadata, or no "
+                          "odometry); record one with collect_from_robots.py --routine calibrate")
+    period = float(meta.get("control_period_s") or routine["period_s"])
+    cell_mm = float(meta.get("cell_mm", 100.0))
+    total = max(s["first_step"] + s["steps"] for s in routine["segments"])
+    kinds = np.full(total + 1, "rest", dtype=object)
+    for segment in routine["segments"]:
+        kinds[segment["first_step"]:segment["first_step"] + segment["steps"]] = segment["kind"]
+    records = []
+    for robot in np.unique(dataset.robot):
+        rows = np.flatnonzero(dataset.robot == robot)
+        rows = rows[np.argsort(dataset.step[rows], kind="stable")]
+        steps = dataset.step[rows]
+        if len(steps) < 2 or np.any(np.diff(steps) != 1) or steps[0] != 0:
+            raise ConfigError(f"robot {int(robot)}: its rows are not one run from step 0 without gaps; record the "
+                              "routine again (was the recording cut or merged?)")
+        kind = np.where(steps < len(kinds), kinds[np.minimum(steps, len(kinds) - 1)], "rest").astype(str)
+        records.append(RobotRecord(int(robot), dataset.actions[rows].astype(np.float64), dataset.odometry[rows],
+                                   dataset.observations[rows].astype(np.float64), dataset.valid[rows], kind, period,
+                                   cell_mm))
+    return records, period, cell_mm
+
+
+def _shown(value: Any, error: Any) -> str:
+    if isinstance(value, (list, tuple)):
+        return ", ".join(_shown(v, e) for v, e in zip(value, error))
+    if isinstance(value, (int, np.integer)) and not isinstance(value, bool):
+        return f"{value}"
+    if error is None or (isinstance(error, float) and math.isnan(error)):
+        return f"{value:.4g} (not measured)"
+    return f"{value:.4g} ± {error:.2g}"
+
+
+def _plot(path: Path, fits: dict[str, Any]) -> None:
+    from matplotlib.figure import Figure
+
+    from colony.files import atomic_output
+
+    figure = Figure(figsize=(9.0, 3.4), layout="constrained")
+    odometry, readings, curve = figure.subplots(1, 3)
+    for label, fit in fits.items():
+        r = fit.residuals
+        odometry.hist(r["odometry"], bins=60, histtype="step", label=label)
+        readings.hist(r["readings"], bins=60, histtype="step", label=label)
+        curve.plot(r["distance"], r["readings"], ".", markersize=1.5, label=label)
+    odometry.set_xlabel("wheel speed residual, cells/s")
+    odometry.set_ylabel("cycles")
+    readings.set_xlabel("range residual, cells")
+    curve.set_xlabel("true distance, cells")
+    curve.set_ylabel("range residual, cells")
+    odometry.legend(fontsize="x-small")
+    figure.suptitle("colony calibrate: residuals (fitted minus measured)")
+    with atomic_output(path) as aside:
+        figure.savefig(aside, dpi=110)
+
+
+def run(args: argparse.Namespace) -> int:
+    from colony.hardware.arena import Arena, load_arena
+    from colony.hardware.mock_models import write_model_file
+    from colony.hardware.model_fit import fit_robot
+    from colony.learning.dataset import load_dataset
+    from colony.sim.robot import RobotSpec
+
+    out = check_new_output(args.out, force=args.force, inputs=[args.recording])
+    plot = out.with_name(out.stem + ".residuals.png")
+    dataset = load_dataset(args.recording)
+    records, period, cell_mm = records_of(dataset)
+    arena = load_arena(args.map) if args.map is not None else Arena.from_json(dataset.metadata.get("arena"),
+                                                                             "the recording's arena")
+    spec = RobotSpec(dt=period)
+    fits = {f"robot {r.robot_id}": fit_robot([r], arena, spec) for r in records}
+    pooled = fit_robot(records, arena, spec) if len(records) > 1 else next(iter(fits.values()))
+    print(f"colony calibrate: {len(records)} robots, {len(records[0].commands)} cycles each at {period:g} s, "
+          f"arena {arena.name}, {cell_mm:g} mm cells")
+    for label, fit in [*fits.items(), ("pooled", pooled)]:
+        print(f"{label}: odometry rms {fit.rms['odometry']:.3g} cells/s over {fit.samples['odometry']} wheel-cycles, "
+              f"ranges rms {fit.rms['readings']:.3g} cells over {fit.samples['readings']} readings")
+        for name, value in fit.params.items():
+            print(f"  {name:>10} = {_shown(value, fit.errors[name])}")
+    meta = {"recording": str(args.recording), "arena": arena.name, "period_s": period, "cell_mm": cell_mm,
+            "latency": "control cycles of period_s", "units": "cells, cells/s, s"}
+    write_model_file(out, pooled.params, pooled.errors, meta=meta,
+                     robots={r.robot_id: (f.params, f.errors) for r, f in zip(records, fits.values())})
+    _plot(plot, {**fits, **({"pooled": pooled} if len(records) > 1 else {})})
+    print(f"colony calibrate: model in {out}, residual plots in {plot}")
+    return 0

@@ -1,0 +1,1 @@
+"""``colony gap``: placeholder."""
