@@ -112,7 +112,7 @@ def _open_transport(args: argparse.Namespace, robot_ids: tuple[int, ...], plan: 
 
             model = None
             if args.robot_model is not None:
-                model = resolve_models(args.robot_model, len(robot_ids), seed=args.seed, spread=args.robot_model_spread)
+                model = resolve_models(args.robot_model, len(robot_ids), seed=args.seed, vary=args.robot_model_vary)
             mock = simulated_colony(arena.world if arena is not None else args.mock_world, robot_ids=robot_ids,
                                     seed=args.seed, faults=plan, calibration=Calibration(args.cell_mm),
                                     watchdog_s=watchdog_s, firmware=args.mock_firmware,
@@ -181,7 +181,7 @@ def collect(args: argparse.Namespace, signals: Signals) -> int:
         "control_period_s": link_config.period_s * every,
         "resample": args.resample if every > 1 else None,
         **({"routine": routine.to_json(), "arena": arena.to_json()} if routine is not None and arena is not None else {}),
-        **({"mock_robot_model": args.robot_model, "mock_robot_model_spread": args.robot_model_spread}
+        **({"mock_robot_model": args.robot_model, "mock_robot_model_vary": args.robot_model_vary}
            if args.mock and args.robot_model is not None else {}),
     }
     out, log = check_outputs(args)  # claimed from here on: committed, discarded or released below
@@ -268,8 +268,8 @@ def _routine(args: argparse.Namespace) -> tuple[Arena | None, Routine | None]:
     if args.robot_model is not None and not args.mock:
         raise ConfigError("--robot-model gives the mock robots a model of their own; it needs --mock can|serial "
                           "(real robots have theirs: measure it with --routine calibrate and colony calibrate)")
-    if args.robot_model_spread and args.robot_model is None:
-        raise ConfigError("--robot-model-spread varies a --robot-model; give one (e.g. --robot-model ideal)")
+    if args.robot_model_vary and args.robot_model is None:
+        raise ConfigError("--robot-model-vary draws each robot from a --robot-model; give one (e.g. --robot-model worn)")
     if args.routine is None:
         if args.map is not None and not args.mock:
             raise ConfigError("--map names the arena of --routine calibrate (or the mock robots' start); give --routine "

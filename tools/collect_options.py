@@ -179,18 +179,14 @@ def parser(prog: str, description: str) -> argparse.ArgumentParser:
                            help="with --mock: the mock robots' own actuators and sensors, a preset (ideal, worn, "
                                 "ir-sensors) or a model file, or several joined by commas, given in turn (default: none, "
                                 "the simulator's ideal robot)")
-    calibrate.add_argument("--robot-model-spread", type=_spread, default=0.0,
-                           help="with --robot-model: vary each robot's parameters by this relative standard deviation "
-                                "drawn from --seed, 0..0.5 (default 0)")
+    calibrate.add_argument("--robot-model-vary", action="store_true",
+                           help="with --robot-model: each robot draws its own model from its model's standard errors, "
+                                "from --seed (default: off, every robot exactly its model)")
     calibrate.add_argument("--resample", choices=("hold",), default=None,
                            help="run a controller trained at another period than --rate's: hold evaluates it once every "
                                 "period/(1/rate) cycles and holds its speeds in between (the ratio must be whole) "
                                 "(default: refuse a mismatch)")
     return parser
-
-
-def _spread(text: str) -> float:
-    return validate.command_line(validate.real, float, low=0, high=0.5)(text)
 
 
 def controller_cycles(controller_period_s: float | None, link_period_s: float, resample: str | None) -> int:

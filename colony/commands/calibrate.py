@@ -17,7 +17,7 @@ import numpy as np
 from colony.commands.arguments import check_new_output
 from colony.errors import ConfigError
 
-__all__ = ["add_parser", "run", "records_of"]
+__all__ = ["add_parser", "run", "records_of", "output_paths", "robot_path", "report_lines"]
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -63,12 +63,34 @@ def records_of(dataset: Any) -> tuple[list[Any], float, float]:
 
 def _shown(value: Any, error: Any) -> str:
     if isinstance(value, (list, tuple)):
-        return ", ".join(_shown(v, e) for v, e in zip(value, error))
+        if not value:
+            return "none (readings are the true distance)"
+        errors = error if isinstance(error, (list, tuple)) else [error] * len(value)
+        return ", ".join(_shown(v, e) for v, e in zip(value, errors))
+    if value is None:
+        return "the drawing's"
     if isinstance(value, (int, np.integer)) and not isinstance(value, bool):
         return f"{value}"
-    if error is None or (isinstance(error, float) and math.isnan(error)):
-        return f"{value:.4g} (not measured)"
-    return f"{value:.4g} ± {error:.2g}"
+    if not math.isfinite(float(value)):
+        return f"{value}"
+    if not error:
+        return f"{value:.4g}"
+    return f"{value:.4g} ± {float(error):.2g}"
+
+
+def report_lines(label: str, fit: Any) -> list[str]:
+    """A fit's report: its residuals, each parameter with its standard error, and what was not measured."""
+    from colony.sim.robot_model import GROUPS
+
+    lines = [f"{label}: odometry rms {fit.rms['odometry']:.3g} cells/s over {fit.samples['odometry']} wheel-cycles, "
+             f"ranges rms {fit.rms['readings']:.3g} cells over {fit.samples['readings']} readings"]
+    model, errors = fit.model.mean, fit.model.standard_error
+    for names in GROUPS.values():
+        for name in names:
+            error = errors.get(name, 0.0) if name != "response_distance_wu" else [0.0] * len(model.response_distance_wu)
+            lines.append(f"  {name:>22} = {_shown(getattr(model, name), error)}")
+    lines += [f"  note: {note}" for note in fit.notes]
+    return lines
 
 
 def _plot(path: Path, fits: dict[str, Any]) -> None:
@@ -76,7 +98,7 @@ def _plot(path: Path, fits: dict[str, Any]) -> None:
 
     from colony.files import atomic_output
 
-    figure = Figure(figsize=(9.0, 3.4), layout="constrained")
+    figure = Figure(figsize=(10.0, 3.4), layout="constrained")
     odometry, readings, curve = figure.subplots(1, 3)
     for label, fit in fits.items():
         r = fit.residuals
@@ -84,43 +106,66 @@ def _plot(path: Path, fits: dict[str, Any]) -> None:
         readings.hist(r["readings"], bins=60, histtype="step", label=label)
         curve.plot(r["distance"], r["readings"], ".", markersize=1.5, label=label)
     odometry.set_xlabel("wheel speed residual, cells/s")
-    odometry.set_ylabel("cycles")
+    odometry.set_ylabel("wheel-cycles")
     readings.set_xlabel("range residual, cells")
+    readings.set_ylabel("readings")
     curve.set_xlabel("true distance, cells")
     curve.set_ylabel("range residual, cells")
     odometry.legend(fontsize="x-small")
-    figure.suptitle("colony calibrate: residuals (fitted minus measured)")
+    figure.suptitle("colony calibrate: residuals (model minus measured)")
     with atomic_output(path) as aside:
         figure.savefig(aside, dpi=110)
 
 
+def output_paths(out: str) -> dict[str, Path]:
+    """What ``colony calibrate --out OUT`` writes: the pooled model, the report, the plot (robot files beside)."""
+    model = Path(out)
+    stem = model.with_suffix("") if model.suffix == ".toml" else model
+    return {"model": model, "report": stem.with_name(stem.name + ".fit.json"),
+            "plot": stem.with_name(stem.name + ".residuals.png")}
+
+
+def robot_path(out: str, robot_id: int) -> Path:
+    """Robot ``robot_id``'s own model file beside ``--out``: ``NAME.robot-3.toml``."""
+    model = Path(out)
+    stem = model.with_suffix("") if model.suffix == ".toml" else model
+    return stem.with_name(f"{stem.name}.robot-{robot_id}.toml")
+
+
 def run(args: argparse.Namespace) -> int:
+    import json
+
+    from colony.files import write_text
     from colony.hardware.arena import Arena, load_arena
-    from colony.hardware.mock_models import write_model_file
     from colony.hardware.model_fit import fit_robot
     from colony.learning.dataset import load_dataset
     from colony.sim.robot import RobotSpec
 
-    out = check_new_output(args.out, force=args.force, inputs=[args.recording])
-    plot = out.with_name(out.stem + ".residuals.png")
+    paths = output_paths(args.out)
+    check_new_output(paths["model"], force=args.force, inputs=[args.recording])
     dataset = load_dataset(args.recording)
     records, period, cell_mm = records_of(dataset)
     arena = load_arena(args.map) if args.map is not None else Arena.from_json(dataset.metadata.get("arena"),
                                                                              "the recording's arena")
     spec = RobotSpec(dt=period)
-    fits = {f"robot {r.robot_id}": fit_robot([r], arena, spec) for r in records}
+    fits = {r.robot_id: fit_robot([r], arena, spec) for r in records}
     pooled = fit_robot(records, arena, spec) if len(records) > 1 else next(iter(fits.values()))
     print(f"colony calibrate: {len(records)} robots, {len(records[0].commands)} cycles each at {period:g} s, "
-          f"arena {arena.name}, {cell_mm:g} mm cells")
-    for label, fit in [*fits.items(), ("pooled", pooled)]:
-        print(f"{label}: odometry rms {fit.rms['odometry']:.3g} cells/s over {fit.samples['odometry']} wheel-cycles, "
-              f"ranges rms {fit.rms['readings']:.3g} cells over {fit.samples['readings']} readings")
-        for name, value in fit.params.items():
-            print(f"  {name:>10} = {_shown(value, fit.errors[name])}")
-    meta = {"recording": str(args.recording), "arena": arena.name, "period_s": period, "cell_mm": cell_mm,
-            "latency": "control cycles of period_s", "units": "cells, cells/s, s"}
-    write_model_file(out, pooled.params, pooled.errors, meta=meta,
-                     robots={r.robot_id: (f.params, f.errors) for r, f in zip(records, fits.values())})
-    _plot(plot, {**fits, **({"pooled": pooled} if len(records) > 1 else {})})
-    print(f"colony calibrate: model in {out}, residual plots in {plot}")
+          f"arena {arena.name}, {cell_mm:g} mm cells; latencies in cycles of {period:g} s")
+    for robot, fit in fits.items():
+        print("\n".join(report_lines(f"robot {robot}", fit)))
+    if len(records) > 1:
+        print("\n".join(report_lines("pooled", pooled)))
+    pooled.model.save(paths["model"])
+    for robot, fit in fits.items():
+        fit.model.save(robot_path(args.out, robot))
+    summary = {"recording": str(args.recording), "arena": arena.name, "period_s": period, "cell_mm": cell_mm,
+               "robots": {str(robot): {"rms": fit.rms, "samples": fit.samples, "notes": list(fit.notes),
+                                       "model": str(robot_path(args.out, robot))} for robot, fit in fits.items()},
+               "pooled": {"rms": pooled.rms, "samples": pooled.samples, "notes": list(pooled.notes)}}
+    write_text(paths["report"], json.dumps(summary, indent=2) + "\n")
+    _plot(paths["plot"], {**{f"robot {k}": v for k, v in fits.items()}, **({"pooled": pooled} if len(records) > 1 else {})})
+    print(f"colony calibrate: pooled model in {paths['model']} (each robot's beside it: "
+          f"{robot_path(args.out, records[0].robot_id).name}, ...), report in {paths['report']}, residual plots in "
+          f"{paths['plot']}")
     return 0

@@ -55,9 +55,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="the robots' own actuators and sensors: a preset (ideal, worn, ir-sensors) or a model file "
                         "(.toml, as colony calibrate writes), or several joined by commas, given to the robots in turn "
                         "(default: none, the simulator's ideal robot)")
-    p.add_argument("--robot-model-spread", type=_spread, default=0.0,
-                   help="vary each robot's model parameters by this relative standard deviation, drawn from --seed, "
-                        "0..0.5 (default: 0, every robot exactly its model)")
+    p.add_argument("--robot-model-vary", action="store_true",
+                   help="each robot draws its own model from its model's standard errors, from --seed "
+                        "(default: off, every robot exactly its model)")
     p.add_argument("--map", default=None, metavar="ARENA",
                    help="put every robot at the start of a calibration arena (a built-in name such as bench, or an "
                         "arena file) instead of --world (default: none)")
@@ -82,10 +82,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--duration", type=positive_number, default=None,
                    help="stop after this many seconds (default: run until Ctrl-C or SIGTERM)")
     p.set_defaults(run=run)
-
-
-def _spread(text: str) -> float:
-    return validate.command_line(validate.real, float, low=0, high=0.5)(text)
 
 
 def _udp_port(text: str) -> int:
@@ -193,7 +189,7 @@ class _TripReporter:
 
 def mock_world(args: argparse.Namespace, ids: tuple[int, ...]) -> tuple[Any, Any, Any]:
     """The mock's world (a name or an arena's map), poses (None: random) and robot models (None: ideal) from
-    ``--world``/``--map``, ``--robot-model``, ``--robot-model-spread`` and ``--seed``."""
+    ``--world``/``--map``, ``--robot-model``, ``--robot-model-vary`` and ``--seed``."""
     from colony.hardware.arena import load_arena
     from colony.hardware.mock_models import resolve_models
 
@@ -203,9 +199,9 @@ def mock_world(args: argparse.Namespace, ids: tuple[int, ...]) -> tuple[Any, Any
         world, poses = arena.world, arena.poses(len(ids))
     model = None
     if args.robot_model is not None:
-        model = resolve_models(args.robot_model, len(ids), seed=args.seed, spread=args.robot_model_spread)
-    elif args.robot_model_spread:
-        raise ConfigError("--robot-model-spread varies a --robot-model; give one (e.g. --robot-model ideal)")
+        model = resolve_models(args.robot_model, len(ids), seed=args.seed, vary=args.robot_model_vary)
+    elif args.robot_model_vary:
+        raise ConfigError("--robot-model-vary draws each robot from a --robot-model; give one (e.g. --robot-model worn)")
     return world, poses, model
 
 
@@ -241,7 +237,7 @@ def run(args: argparse.Namespace) -> int:
         with mock:
             hardware = "off" if args.hardware_watchdog_s is None else f"{args.hardware_watchdog_s:g} s"
             where = f"arena {args.map}" if args.map is not None else f"world {args.world}"
-            robots = "" if args.robot_model is None else f", robot model {describe(args.robot_model, args.robot_model_spread)}"
+            robots = "" if args.robot_model is None else f", robot model {describe(args.robot_model, args.robot_model_vary)}"
             print(f"{PROG}: robots {_id_text(ids)}, {where} (seed {args.seed}){robots}, {args.firmware} firmware, "
                   f"watchdog {args.watchdog_s:g} s, heartbeat {args.heartbeat_s:g} s, speed limit "
                   f"{args.max_speed_mm_s} mm/s, ramp {args.ramp_mm_s_per_ms} mm/s per ms, hardware watchdog {hardware}",

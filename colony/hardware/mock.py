@@ -11,7 +11,7 @@ import numpy as np
 from colony.errors import ConfigError
 from colony.hardware.calibration import Calibration
 from colony.hardware.physics import SimPhysics
-from colony.hardware.robot_physics import ModelArrays
+from colony.sim.robot_model import RobotModel
 from colony.sim.robot import RobotSpec
 from colony.sim.world import World
 from colony.sim.worldgen import make_world
@@ -32,7 +32,7 @@ def simulated_colony(
     spec: RobotSpec | None = None,
     watchdog_s: float = 0.1,
     poses: np.ndarray | None = None,
-    robot_model: ModelArrays | None = None,
+    robot_model: tuple[RobotModel, ...] | None = None,
     **mock_options: Any,
 ) -> MockColony:
     """A MockColony whose robots live in a world of the simulator (not yet serving).
@@ -53,7 +53,7 @@ def simulated_colony(
         calibration=calibration,
         num_robots=len(ids),
         rng=np.random.default_rng(pose_seed),
-        model=robot_model,
+        robot_model=robot_model,
         noise_rng=np.random.default_rng(noise_seed),
     )
     return MockColony(physics, robot_ids=ids, faults=faults, seed=seed, watchdog_s=watchdog_s, **mock_options)

@@ -1,21 +1,25 @@
-"""Fit a robot model to a calibration routine's recording: least squares, with a standard error for each parameter.
+"""Fit a robot model (:class:`~colony.sim.robot_model.RobotModel`) to a calibration routine's recording:
+least squares, with a standard error for each parameter.
 
 Two fits, each where its data speak:
 
-* **Actuators**, per wheel, from odometry alone: each cycle's wheel travel against the commands
-  sent, through the model of :func:`colony.hardware.robot_physics.actuate`. Latency (whole cycles)
-  and the dead band (where the slow ramp leaves rest) are chosen by profile, the lag by a bounded
-  search, gain and offset by linear least squares; then ``scipy.optimize.least_squares`` refines
-  the continuous ones together and its Jacobian gives their standard errors.
+* **Actuators**, per wheel, from odometry alone: each cycle's wheel speed against the commands
+  sent. Latency (whole cycles) and the dead band (where the slow ramp leaves rest) are chosen by
+  profile, the lag by a bounded search, gain and offset by linear least squares; then
+  ``scipy.optimize.least_squares`` refines gains, offsets and lags together through the model's
+  own equations (:func:`colony.sim.model_kernels.actuator_response`), and its Jacobian gives their
+  standard errors (sigma^2 (J^T J)^-1).
 * **Kinematics and sensors** from the range readings: the robot's path is dead-reckoned from its
   odometry and the arena's start pose with the effective wheel base, the true distances are cast
-  in the known map, and the sensor curve (scale, exponent, bias, dead zone) and the wheel base
-  are fitted to the readings; the ceiling is the readings' clipped top, the noise the residuals'
-  spread, the dropout rate the share of readings lost where the curve promised one.
+  in the known map, and the response table (readings at fixed distances), the dead zone and the
+  wheel base are fitted to the readings, refined through
+  :func:`colony.sim.model_kernels.sensor_response`; the ceiling is where readings stop, the noise
+  the residuals' spread, the dropout rate the share of readings lost short of the ceiling.
 
-Arrays per robot (T cycles of the recording, in step order): ``commands`` (T, 2) cells/s sent
-in the next cycle (the recording's actions), ``travel`` (T, 2) odometry mm, ``readings`` (T, S)
-cells, ``valid`` (T,) bool.
+Arrays per robot (T cycles of the recording, in step order): ``commands`` (T, 2) cells/s sent in
+the next cycle (the recording's actions), ``travel`` (T, 2) odometry mm, ``readings`` (T, S)
+cells, ``valid`` (T,) bool. A latency counts cycles from a recorded action to the motion it
+causes, so it includes the one cycle a recorded action waits to be sent.
 """
 
 from __future__ import annotations
@@ -30,14 +34,19 @@ from scipy import optimize, signal
 from colony.errors import ConfigError
 from colony.hardware.arena import Arena
 from colony.sim import kernels
+from colony.sim.model_kernels import actuator_response, sensor_response
 from colony.sim.robot import RobotSpec
+from colony.sim.robot_model import RobotModel, RobotModelDistribution
 
-__all__ = ["RobotRecord", "Fit", "fit_actuators", "fit_sensors", "fit_robot", "dead_reckon", "MAX_LATENCY"]
+__all__ = ["RobotRecord", "Fit", "fit_actuators", "fit_sensors", "fit_robot", "dead_reckon", "MAX_LATENCY",
+           "CURVE_DISTANCES"]
 
 MAX_LATENCY = 8
 """Largest latency, in cycles, the fit considers."""
-_DROPPED = 1e-6
-"""A reading this close to the robot's reach is a dropout (or no echo), not a distance."""
+CURVE_DISTANCES = (0.0, 0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0, 5.0)
+"""Distances of the fitted response table, cells (those the data reach)."""
+_LOST = 1e-6
+"""A reading this close to the robot's reach is lost (a dropout, or beyond the ceiling), not a distance."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -56,19 +65,19 @@ class RobotRecord:
 
 @dataclass(frozen=True, slots=True)
 class Fit:
-    """Fitted parameters (as :mod:`colony.hardware.mock_models` names them), their standard errors,
-    and the residuals of each part (for the report and its plots)."""
+    """A fitted model with each parameter's standard error (``model.standard_error``; NaN where the routine
+    does not measure it), and the residuals of each part (for the report and its plots)."""
 
-    params: dict[str, object]
-    errors: dict[str, object]
+    model: RobotModelDistribution
     residuals: dict[str, np.ndarray] = field(default_factory=dict)
     rms: dict[str, float] = field(default_factory=dict)
     samples: dict[str, int] = field(default_factory=dict)
+    notes: tuple[str, ...] = ()
 
 
 def _increments(record: RobotRecord) -> tuple[np.ndarray, np.ndarray]:
     """(T, 2) wheel speeds of each cycle from odometry (cells/s; NaN where unknown) and (T, 2) the command
-    that drove it (the one sent the cycle before)."""
+    that drove it (the action recorded the cycle before)."""
     travel = np.asarray(record.travel, dtype=np.float64) / record.cell_mm
     speed = np.full_like(travel, np.nan)
     speed[1:] = np.diff(travel, axis=0) / record.period_s
@@ -78,7 +87,7 @@ def _increments(record: RobotRecord) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _lagged(u: np.ndarray, alpha: float) -> np.ndarray:
-    """First-order lag of a command sequence from rest: y_k = y_{k-1} + alpha (u_k - y_{k-1})."""
+    """First-order lag of a sequence from rest: y_k = y_{k-1} + alpha (u_k - y_{k-1})."""
     return signal.lfilter([alpha], [1.0, -(1.0 - alpha)], u)
 
 
@@ -86,35 +95,34 @@ def _delayed(u: np.ndarray, latency: int) -> np.ndarray:
     return np.concatenate([np.zeros(latency), u[: len(u) - latency]]) if latency else u
 
 
-def _wheel_prediction(u: np.ndarray, gain: float, offset: float, dead_band: float, alpha: float,
-                      latency: int) -> np.ndarray:
-    d = _delayed(u, latency)
-    target = np.where(np.abs(d) <= dead_band, 0.0, gain * d + offset * np.sign(d))
-    return _lagged(target, alpha)
-
-
 def _alpha(lag_s: float, period_s: float) -> float:
     return 1.0 if lag_s <= 0 else -math.expm1(-period_s / lag_s)
 
 
-def _wheel_fit(speed: np.ndarray, u: np.ndarray, period_s: float, latency: int) -> tuple[float, dict[str, float]]:
-    """Best SSR and parameters of one wheel at a given latency: dead band by profile, lag by bounded search,
-    gain and offset by linear least squares."""
+def _levels(u: np.ndarray) -> np.ndarray:
+    return np.unique(np.round(np.abs(u[u != 0]), 6))
+
+
+def _wheel_profile(speed: np.ndarray, u: np.ndarray, period_s: float, latency: int,
+                   bands: np.ndarray | None = None) -> tuple[float, dict[str, float]]:
+    """Best SSR and parameters of one wheel at a given latency: dead band by profile over ``bands`` (default:
+    the command levels up to 0.4 cells/s), lag by bounded search, gain and offset by linear least squares."""
     known = np.isfinite(speed)
-    levels = np.unique(np.round(np.abs(u[u != 0]), 6))
-    levels = levels[levels <= 0.3]
-    bands = np.concatenate([[0.0], 0.5 * (levels[1:] + levels[:-1]) if len(levels) > 1 else []])
-    bands = bands[:: max(1, len(bands) // 40)]
-    best = (math.inf, {})
+    if bands is None:
+        levels = _levels(u)
+        low = levels[levels <= 0.4]
+        bands = np.concatenate([[0.0], low[1:]]) if len(low) else np.array([0.0])  # a band between two levels
+        bands = bands[:: max(1, len(bands) // 30)]
+    d = _delayed(u, latency)
+    best: tuple[float, dict[str, float]] = (math.inf, {})
     for band in bands:
-        d = _delayed(u, latency)
-        moving = np.abs(d) > band
-        basis = np.stack([np.where(moving, d, 0.0), np.where(moving, np.sign(d), 0.0)], axis=1)
+        moving = np.abs(d) >= band
+        basis = np.stack([np.where(moving, d, 0.0), np.where(moving, 1.0, 0.0)], axis=1)
 
         def ssr(lag_s: float) -> tuple[float, np.ndarray]:
             alpha = _alpha(lag_s, period_s)
             columns = np.stack([_lagged(basis[:, 0], alpha), _lagged(basis[:, 1], alpha)], axis=1)[known]
-            coef, *_ = np.linalg.lstsq(columns, speed[known], rcond=None)
+            coef = _solve(columns, speed[known])
             return float(np.sum((columns @ coef - speed[known]) ** 2)), coef
 
         found = optimize.minimize_scalar(lambda lag: ssr(lag)[0], bounds=(0.0, 1.0), method="bounded",
@@ -122,73 +130,99 @@ def _wheel_fit(speed: np.ndarray, u: np.ndarray, period_s: float, latency: int) 
         lag = float(found.x) if ssr(float(found.x))[0] <= ssr(0.0)[0] else 0.0
         value, coef = ssr(lag)
         if value < best[0]:
-            best = (value, {"gain": float(coef[0]), "offset": float(coef[1]), "dead_band": float(band), "lag_s": lag})
+            best = (value, {"gain": float(coef[0]), "offset": float(coef[1]), "band": float(band), "lag": lag})
     return best
 
 
-def fit_actuators(records: Sequence[RobotRecord]) -> Fit:
-    """Gain, offset, dead band and lag of each wheel and the latency, from odometry (module docstring);
-    several robots' records are fitted as one (pooled)."""
-    parts = [_increments(record) for record in records]
-    speed = np.concatenate([p[0] for p in parts])
-    applied = np.concatenate([p[1] for p in parts])
-    period = records[0].period_s
-    per_latency = []
-    for latency in range(MAX_LATENCY + 1):
-        wheels = [_wheel_fit(speed[:, w], applied[:, w], period, latency) for w in (0, 1)]
-        per_latency.append((wheels[0][0] + wheels[1][0], latency, [w[1] for w in wheels]))
-    total, latency, wheels = min(per_latency, key=lambda item: item[0])
-    params: dict[str, object] = {"latency": latency}
-    errors: dict[str, object] = {"latency": 0}
-    residuals = []
-    for name in ("gain", "offset", "dead_band", "lag_s"):
-        params[name] = [0.0, 0.0]
-        errors[name] = [0.0, 0.0]
-    for w, found in enumerate(wheels):
-        known = np.isfinite(speed[:, w])
-        u = applied[:, w]
+def _solve(basis: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """Linear least squares by the normal equations (small, well-posed systems; a tiny ridge keeps a column
+    the data do not reach at zero)."""
+    gram = basis.T @ basis
+    gram[np.diag_indices_from(gram)] += 1e-9 * max(1.0, float(np.trace(gram)) / len(gram))
+    return np.linalg.solve(gram, basis.T @ values)
 
-        def residual(theta: np.ndarray) -> np.ndarray:
-            gain, offset, lag = theta
-            return (_wheel_prediction(u, gain, offset, found["dead_band"], _alpha(max(lag, 0.0), period), latency)
-                    - speed[:, w])[known]
 
-        start = np.array([found["gain"], found["offset"], found["lag_s"]])
-        solved = optimize.least_squares(residual, start, bounds=([1e-3, -1.0, 0.0], [10.0, 1.0, 2.0]),
-                                        x_scale=[0.1, 0.01, 0.01], diff_step=1e-4)
-        r = solved.fun
-        dof = max(1, len(r) - 4)
-        sigma2 = float(r @ r) / dof
-        cov = _covariance(solved.jac, sigma2)
-        gain, offset, lag = solved.x
-        for i, name in enumerate(("gain", "offset", "lag_s")):
-            params[name][w] = float((gain, offset, lag)[i])  # type: ignore[index]
-            errors[name][w] = float(math.sqrt(max(cov[i, i], 0.0)))  # type: ignore[index]
-        params["dead_band"][w] = found["dead_band"]  # type: ignore[index]
-        errors["dead_band"][w] = _band_error(u, found["dead_band"])  # type: ignore[index]
-        residuals.append(r)
-    joined = np.concatenate(residuals)
-    return Fit(params, errors, {"odometry": joined}, {"odometry": float(np.sqrt(np.mean(joined ** 2)))},
-               {"odometry": int(len(joined))})
+def _covariance(jac: np.ndarray, sigma2: float) -> np.ndarray:
+    """sigma^2 (J^T J)^-1, by the pseudo-inverse."""
+    return sigma2 * np.linalg.pinv(jac.T @ jac)
+
+
+def _errors(solved: optimize.OptimizeResult, extra_dof: int = 0) -> tuple[np.ndarray, float]:
+    r = solved.fun
+    dof = max(1, len(r) - len(solved.x) - extra_dof)
+    sigma2 = float(r @ r) / dof
+    return np.sqrt(np.maximum(np.diag(_covariance(solved.jac, sigma2)), 0.0)), sigma2
 
 
 def _band_error(u: np.ndarray, band: float) -> float:
-    """Half the gap between the command levels around the chosen dead band: what the data cannot tell apart."""
-    levels = np.unique(np.round(np.abs(u[u != 0]), 6))
-    below = levels[levels <= band]
-    above = levels[levels > band]
+    """Half the gap between the command levels about the chosen dead band: what the data cannot tell apart."""
+    levels = _levels(u)
+    below = levels[levels < band]
+    above = levels[levels >= band]
     low = below.max() if len(below) else 0.0
     high = above.min() if len(above) else band
     return float(0.5 * (high - low))
 
 
-def _covariance(jac: np.ndarray, sigma2: float) -> np.ndarray:
-    """sigma^2 (J^T J)^-1 by the pseudo-inverse (a parameter the data do not reach gets a huge or nan error)."""
-    jtj = jac.T @ jac
-    try:
-        return sigma2 * np.linalg.pinv(jtj)
-    except np.linalg.LinAlgError:
-        return np.full_like(jtj, np.nan)
+def fit_actuators(records: Sequence[RobotRecord], spec: RobotSpec) -> Fit:
+    """Gains, offsets, dead bands and lags of the wheels and the latency, from odometry (module docstring);
+    several robots' records are fitted as one (pooled)."""
+    parts = [_increments(record) for record in records]
+    speed = np.concatenate([p[0] for p in parts])
+    applied = np.concatenate([p[1] for p in parts])
+    period = records[0].period_s
+    # The latency by profile with a coarse dead band (the steps dominate the fit), then the band at it.
+    coarse = np.array([0.0, 0.1, 0.2])
+    candidates = []
+    for latency in range(MAX_LATENCY + 1):
+        wheels = [_wheel_profile(speed[:, w], applied[:, w], period, latency, coarse) for w in (0, 1)]
+        candidates.append((wheels[0][0] + wheels[1][0], latency))
+    latency = min(candidates)[1]
+    wheels = [_wheel_profile(speed[:, w], applied[:, w], period, latency)[1] for w in (0, 1)]
+    known = np.isfinite(speed).all(axis=1)
+    bands = tuple(w["band"] for w in wheels)
+    at_spec = RobotSpec(dt=period, max_wheel_speed=spec.max_wheel_speed, wheel_base=spec.wheel_base)
+    limit = float(spec.max_wheel_speed) + 1.0  # above any target: the routine does not reach a wheel's own limit
+
+    def model_of(theta: np.ndarray) -> RobotModel:
+        return RobotModel(wheel_gain=(theta[0], theta[1]), wheel_offset_wu_s=(theta[2], theta[3]),
+                          dead_band_wu_s=bands, lag_s=(max(theta[4], 0.0), max(theta[5], 0.0)),
+                          latency_cycles=latency, speed_limit_wu_s=(limit, limit))
+
+    top = float(spec.max_wheel_speed)
+
+    def predicted(theta: np.ndarray) -> np.ndarray:
+        # The model's actuator equations over whole arrays (colony.sim.model_kernels.actuator_response, which
+        # gives the reported residuals, is their reference); the records join at rest.
+        out = np.empty_like(applied)
+        for w in (0, 1):
+            d = np.clip(_delayed(applied[:, w], latency), -top, top)
+            target = np.where(np.abs(d) < bands[w], 0.0, np.clip(theta[w] * d + theta[2 + w], -limit, limit))
+            out[:, w] = _lagged(target, _alpha(max(theta[4 + w], 0.0), period))
+        return out
+
+    def residual(theta: np.ndarray) -> np.ndarray:
+        return (predicted(theta) - speed)[known].ravel()
+
+    start = np.array([wheels[0]["gain"], wheels[1]["gain"], wheels[0]["offset"], wheels[1]["offset"],
+                      wheels[0]["lag"], wheels[1]["lag"]])
+    solved = optimize.least_squares(residual, start, bounds=([1e-3, 1e-3, -1, -1, 0, 0], [10, 10, 1, 1, 2, 2]),
+                                    x_scale=[0.1, 0.1, 0.01, 0.01, 0.01, 0.01], diff_step=1e-4)
+    errors, _ = _errors(solved)
+    model = model_of(solved.x).replace(speed_limit_wu_s=(math.inf, math.inf))
+    # The reported residuals come from the model itself, each record run from rest.
+    r = np.concatenate([(actuator_response(model, applied_i, at_spec) - speed_i)[np.isfinite(speed_i).all(axis=1)]
+                        for speed_i, applied_i in parts]).ravel()
+    standard_error = {
+        "wheel_gain": (errors[0], errors[1]), "wheel_offset_wu_s": (errors[2], errors[3]),
+        "lag_s": (errors[4], errors[5]),
+        "dead_band_wu_s": tuple(_band_error(applied[:, w], bands[w]) for w in (0, 1)),
+        "latency_cycles": 0.0,
+    }
+    return Fit(RobotModelDistribution(model, standard_error), {"odometry": r},
+               {"odometry": float(np.sqrt(np.mean(r ** 2)))}, {"odometry": int(len(r))},
+               ("latency: chosen by profile over 0..8 cycles (whole cycles, no standard error)",
+                "speed limit: not reached by the routine (inf)"))
 
 
 def dead_reckon(record: RobotRecord, start: tuple[float, float, float], wheel_base: float) -> np.ndarray:
@@ -227,108 +261,186 @@ def _wall_part(record: RobotRecord) -> RobotRecord:
                        record.valid[:end], record.kinds[:end], record.period_s, record.cell_mm)
 
 
+def _hat_basis(d: np.ndarray, knots: np.ndarray) -> np.ndarray:
+    """(n, K) weights of piecewise-linear interpolation through ``knots`` (flat beyond the ends) at ``d``."""
+    d = np.clip(d, knots[0], knots[-1])
+    j = np.clip(np.searchsorted(knots, d, side="right"), 1, len(knots) - 1)
+    f = (d - knots[j - 1]) / (knots[j] - knots[j - 1])
+    out = np.zeros((len(d), len(knots)))
+    rows = np.arange(len(d))
+    out[rows, j - 1] = 1.0 - f
+    out[rows, j] += f
+    return out
+
+
+def _ceiling(distance: np.ndarray, lost: np.ndarray, max_range: float) -> float:
+    """The true distance from which readings are lost: fewest readings against it (lost short of it, seen beyond)."""
+    order = np.argsort(distance)
+    d, gone = distance[order], lost[order]
+    seen_beyond = np.cumsum((~gone)[::-1])[::-1]  # readings seen at or beyond each distance
+    lost_short = np.concatenate([[0], np.cumsum(gone)[:-1]])
+    cost = lost_short + seen_beyond
+    i = int(np.argmin(cost))
+    if seen_beyond[-1] and cost[i] >= (gone.sum()):  # nothing is lost for being far: no ceiling
+        return math.inf
+    if i == 0 or d[i] >= max_range - 1e-6:
+        return math.inf
+    return float(0.5 * (d[i - 1] + d[i]))
+
+
 def fit_sensors(records: Sequence[RobotRecord], arena: Arena, spec: RobotSpec) -> Fit:
-    """Wheel base and the range sensors' curve, dead zone, ceiling, noise and dropout rate (module docstring);
+    """Wheel base and the range sensors' table, dead zone, ceiling, noise and dropout rate (module docstring);
     several robots' records are fitted as one (pooled)."""
     parts = [_wall_part(record) for record in records]
     readings = np.concatenate([np.asarray(p.readings, dtype=np.float64) for p in parts])
     usable = np.concatenate([np.asarray(p.valid, dtype=bool) for p in parts])[:, None] & np.isfinite(readings)
-    dropped = usable & (readings >= spec.max_range - _DROPPED)
-    kept = usable & ~dropped
-    if kept.sum() < 50:
-        raise ConfigError(f"robots {[r.robot_id for r in records]}: only {int(kept.sum())} valid readings in the routine's wall and "
-                          "spin part; calibration needs the whole routine (--routine calibrate without --steps)")
-    top = float(readings[kept].max())
-    at_top = kept & (readings >= top - 1e-6)
-    ceiling = top if at_top.sum() >= 5 and top < spec.max_range - 0.05 else spec.max_range
-    fitted = kept & (readings < ceiling - 1e-6)
-
+    if usable.sum() < 50:
+        raise ConfigError(f"robots {[r.robot_id for r in records]}: only {int(usable.sum())} valid readings in the "
+                          "routine's wall and spin part; calibration needs the whole routine (--routine calibrate "
+                          "without --steps)")
+    lost = readings >= spec.max_range - _LOST
     cache: dict[float, np.ndarray] = {}
 
     def distances(wheel_base: float) -> np.ndarray:
         if wheel_base not in cache:
             poses = np.concatenate([dead_reckon(part, arena.start, wheel_base) for part in parts])
-            cache.clear()  # one at a time: the search moves on
+            cache.clear()
             cache[wheel_base] = _true_distances(arena, poses, spec)
         return cache[wheel_base]
 
-    def curve_residual(theta: np.ndarray, distance: np.ndarray, rows: np.ndarray) -> np.ndarray:
-        scale, exponent, bias, dead_zone = theta
-        value = np.clip(scale * np.maximum(distance, dead_zone) ** exponent + bias, 0.0, ceiling)
-        use = fitted & (distance < spec.max_range - 1e-6) & (value < ceiling - 1e-6)
-        chosen = fitted & rows[:, None]
-        return np.where(use, value - readings, 0.0)[chosen]
+    def table(distance: np.ndarray, ceiling: float, dead_zone: float, rows: np.ndarray):
+        """Linear least squares of the table's readings; (residuals, readings, knots, mask of the fitted)."""
+        short = usable & rows[:, None] & (distance < min(ceiling, spec.max_range - 1e-6))
+        seen = short & ~lost
+        d = np.maximum(distance[seen], dead_zone)
+        low, top = (float(d.min()), float(d.max())) if d.size else (dead_zone, dead_zone + 1.0)
+        grid = np.array(CURVE_DISTANCES)
+        # Knots where the data are: from the dead zone (or the last table distance short of the nearest
+        # reading) to the first one past the farthest; the curve is flat beyond its ends.
+        first = max(dead_zone, grid[grid <= low].max(initial=dead_zone))
+        inner = grid[(grid > first) & (grid < top)]
+        beyond = grid[grid >= top]
+        knots = np.unique(np.concatenate([[first], inner, beyond[:1] if len(beyond) else [top]]))
+        if len(knots) < 2:
+            knots = np.array([first, first + 1.0])
+        basis = _hat_basis(d, knots)
+        coef = _solve(basis, readings[seen])
+        # A reading lost short of the ceiling or seen beyond it counts as a capped miss, so that no wheel
+        # base or ceiling wins by pushing readings out of the fit.
+        beyond_seen = usable & rows[:, None] & ~lost & ~short
+        misses = int((short & lost).sum() + beyond_seen.sum())
+        return basis @ coef - readings[seen], coef, knots, seen, misses
 
     every = np.ones(len(readings), dtype=bool)
-
-    def residual(theta: np.ndarray) -> np.ndarray:
-        return curve_residual(theta[:4], distances(float(theta[4])), every)
-
-    lower = [0.2, 0.3, -1.0, 0.0, 0.5 * spec.wheel_base]
-    upper = [5.0, 3.0, 1.0, 1.0, 2.0 * spec.wheel_base]
-    robust = {"loss": "soft_l1", "f_scale": 0.1, "diff_step": 1e-3}
-
-    def curve(rows: np.ndarray, wheel_base: float) -> optimize.OptimizeResult:
-        distance = distances(wheel_base)
-        best = None
-        for dead_zone in (0.0, 0.3, 0.5):  # the dead zone's gradient is flat until it reaches the data: start on both sides
-            solved = optimize.least_squares(curve_residual, np.array([1.0, 1.0, 0.0, dead_zone]),
-                                            args=(distance, rows), bounds=(lower[:4], upper[:4]),
-                                            x_scale=[0.1, 0.1, 0.05, 0.05], **robust)
-            if best is None or solved.cost < best.cost:
-                best = solved
-        return best
-
     straight = np.concatenate([np.isin(p.kinds, ("approach", "retreat")) | (np.cumsum(p.kinds == "spin") == 0)
                                for p in parts])
-    # The curve first, on the straight runs (their headings hardly depend on the wheel base), then the wheel
-    # base by profile over the spins (their headings wrap: a local search from the drawing's would stop short),
-    # refined, the curve again on every reading, and a last joint step for the standard errors.
-    theta = curve(straight, spec.wheel_base).x
-    bases = np.linspace(lower[4], upper[4], 61)
-    costs = [float(np.sum(np.minimum(curve_residual(theta, distances(b), every) ** 2, 0.25))) for b in bases]
+    # The ceiling and the table first on the straight runs (their headings hardly depend on the wheel base),
+    # then the wheel base by profile over the spins (their headings wrap: a local search would stop short).
+    base = spec.wheel_base
+    distance = distances(base)
+    ceiling = _ceiling(distance[usable & straight[:, None]], lost[usable & straight[:, None]], spec.max_range)
+
+    def robust_cost(fitted: tuple) -> float:
+        return float(np.sum(np.minimum(fitted[0] ** 2, 0.04))) + 0.04 * fitted[4]
+
+    def best_dead_zone(distance: np.ndarray, rows: np.ndarray) -> float:
+        zones = np.linspace(0.0, 0.8, 33)
+        return float(zones[int(np.argmin([robust_cost(table(distance, ceiling, z, rows)) for z in zones]))])
+
+    zone = best_dead_zone(distance, straight)
+    bases = np.linspace(0.5 * base, 2.0 * base, 61)
+    costs = [robust_cost(table(distances(b), ceiling, zone, every)) for b in bases]
     i = int(np.argmin(costs))
-    found = optimize.minimize_scalar(
-        lambda b: float(np.sum(np.minimum(curve_residual(theta, distances(b), every) ** 2, 0.25))),
-        bounds=(bases[max(i - 1, 0)], bases[min(i + 1, len(bases) - 1)]), method="bounded", options={"xatol": 1e-5})
-    wheel_base = float(found.x)
-    theta = curve(every, wheel_base).x
-    best = optimize.least_squares(residual, np.append(theta, wheel_base), bounds=(lower, upper),
-                                  x_scale=[0.1, 0.1, 0.05, 0.05, 0.002], max_nfev=20, **robust)
-    r = best.fun
-    nonzero = r[r != 0.0]
-    dof = max(1, len(nonzero) - 5)
-    sigma2 = float(nonzero @ nonzero) / dof
-    cov = _covariance(best.jac, sigma2)
-    errors_list = [float(math.sqrt(max(c, 0.0))) for c in np.diag(cov)]
-    distance = distances(float(best.x[4]))
-    expected = usable & (distance < spec.max_range - 1e-6)
-    dropout = float((dropped & expected).sum() / max(1, expected.sum()))
-    noise = float(math.sqrt(sigma2))
-    scale, exponent, bias, dead_zone, wheel_base = (float(v) for v in best.x)
-    if not (fitted & (distance < dead_zone)).any():
-        dead_zone, errors_list[3] = 0.0, float("nan")  # the readings came no closer: not measured
-    n = int(expected.sum())
-    params = {"scale": scale, "exponent": exponent, "bias": bias, "dead_zone": dead_zone, "wheel_base": wheel_base,
-              "noise": noise, "ceiling": ceiling, "dropout": dropout}
-    errors = {"scale": errors_list[0], "exponent": errors_list[1], "bias": errors_list[2], "dead_zone": errors_list[3],
-              "wheel_base": errors_list[4], "noise": noise / math.sqrt(2 * max(1, dof)),
-              "ceiling": 0.0 if ceiling < spec.max_range else float("nan"),
-              "dropout": math.sqrt(max(dropout * (1 - dropout), 1e-12) / max(1, n))}
-    return Fit(params, errors, {"readings": nonzero, "distance": distance[fitted][r != 0.0]},
-               {"readings": noise}, {"readings": int(len(nonzero))})
+    found = optimize.minimize_scalar(lambda b: robust_cost(table(distances(b), ceiling, zone, every)),
+                                     bounds=(bases[max(i - 1, 0)], bases[min(i + 1, len(bases) - 1)]),
+                                     method="bounded", options={"xatol": 1e-5})
+    base = float(found.x)
+    distance = distances(base)
+    ceiling = _ceiling(distance[usable], lost[usable], spec.max_range)
+    zone = best_dead_zone(distance, every)
+    r, coef, knots, seen, _ = table(distance, ceiling, zone, every)
+    # Outliers (a corner passed between two cycles) are left out of the last fit, not of the report.
+    inliers = np.abs(r) < max(4.0 * 1.4826 * float(np.median(np.abs(r))), 1e-3)
+    coef = np.maximum.accumulate(coef) if coef[-1] >= coef[0] else np.minimum.accumulate(coef)
+    coef = np.maximum(coef, 0.0)
+
+    def model_of(theta: np.ndarray) -> RobotModel:
+        k = len(knots)
+        readings_k = np.asarray(theta[:k])
+        readings_k = np.maximum.accumulate(readings_k) if readings_k[-1] >= readings_k[0] else \
+            np.minimum.accumulate(readings_k)
+        return RobotModel(wheel_base_wu=float(theta[k + 1]), response_distance_wu=tuple(knots),
+                          response_reading_wu=tuple(np.maximum(readings_k, 0.0)), dead_zone_wu=float(theta[k]),
+                          ceiling_wu=ceiling)
+
+    d_seen = seen.copy()
+    d_seen[seen] = inliers
+
+    def residual(theta: np.ndarray) -> np.ndarray:
+        # The model's sensor equations over whole arrays (colony.sim.model_kernels.sensor_response, which gives
+        # the reported residuals, is their reference).
+        k = len(knots)
+        dist = np.maximum(distances(float(theta[k + 1]))[d_seen], theta[k])
+        return _hat_basis(dist, knots) @ theta[:k] - readings[d_seen]
+
+    start = np.concatenate([coef, [zone, base]])
+    k = len(knots)
+    lower = np.concatenate([np.zeros(k), [0.0, 0.5 * spec.wheel_base]])
+    upper = np.concatenate([np.full(k, spec.max_range), [max(0.0, knots[1] - 1e-6) if k > 1 else 1.0,
+                                                         2.0 * spec.wheel_base]])
+    start = np.clip(start, lower, upper)
+    solved = optimize.least_squares(residual, start, bounds=(lower, upper), diff_step=1e-4, max_nfev=10 * (k + 2),
+                                    x_scale=np.concatenate([np.full(k, 0.05), [0.02, 0.002]]))
+    errors, sigma2 = _errors(solved)
+    model = model_of(solved.x)
+    distance = distances(model.wheel_base_wu)
+    short = usable & (distance < min(ceiling, spec.max_range - 1e-6))
+    dropout = float((lost & short).sum() / max(1, short.sum()))
+    noise = math.sqrt(sigma2)
+    n = int(short.sum())
+    model = model.replace(noise_sd_wu=noise, dropout_probability=min(dropout, 0.99))
+    notes = []
+    nearest = float(np.min(distance[short & ~lost]))
+    zone_seen = model.dead_zone_wu > nearest + 0.01
+    if not zone_seen:
+        model = model.replace(dead_zone_wu=0.0)
+        notes.append(f"dead zone: none seen; the readings came no closer than {nearest:.3g} cells, so a dead zone "
+                     "nearer than that is not measured")
+    standard_error = {
+        "response_reading_wu": tuple(float(e) for e in errors[:k]),
+        "dead_zone_wu": float(errors[k]) if zone_seen else math.nan,
+        "wheel_base_wu": float(errors[k + 1]),
+        "noise_sd_wu": noise / math.sqrt(2 * max(1, len(solved.fun) - k - 2)),
+        "dropout_probability": math.sqrt(max(dropout * (1 - dropout), 1e-12) / max(1, n)),
+    }
+    if math.isfinite(ceiling):
+        standard_error["ceiling_wu"] = 0.02  # the routine's distances step about this finely past it
+    else:
+        notes.append("ceiling: readings were seen out to the sensors' reach (none)")
+    r = sensor_response(model.replace(noise_sd_wu=0.0, dropout_probability=0.0), distance[d_seen], spec) - readings[d_seen]
+    return Fit(RobotModelDistribution(model, _finite(standard_error)), {"readings": r, "distance": distance[d_seen]},
+               {"readings": float(np.sqrt(np.mean(r ** 2)))}, {"readings": int(len(r))}, tuple(notes))
 
 
-def _masked(residual: np.ndarray, fitted: np.ndarray, rows: np.ndarray) -> np.ndarray:
-    """The residuals (one per fitted reading) of the readings in ``rows`` only."""
-    return residual[np.broadcast_to(rows[:, None], fitted.shape)[fitted]]
+def _finite(errors: dict[str, object]) -> dict[str, object]:
+    """Standard errors a model file can hold (NaN: not measured, written as 0 and said in the notes)."""
+    out: dict[str, object] = {}
+    for key, value in errors.items():
+        array = np.nan_to_num(np.asarray(value, dtype=np.float64), nan=0.0, posinf=0.0)
+        out[key] = tuple(float(v) for v in array) if array.ndim else float(array)
+    return out
 
 
 def fit_robot(records: Sequence[RobotRecord], arena: Arena, spec: RobotSpec) -> Fit:
-    """Both fits of one robot's record (or of several robots' records, pooled)."""
-    actuators = fit_actuators(records)
+    """Both fits of one robot's record (or of several robots' records, pooled): one model."""
+    actuators = fit_actuators(records, spec)
     sensors = fit_sensors(records, arena, spec)
-    params = {**actuators.params, **sensors.params, "max_speed": [spec.max_wheel_speed] * 2}
-    errors = {**actuators.errors, **sensors.errors, "max_speed": [float("nan")] * 2}
-    return Fit(params, errors, {**actuators.residuals, **sensors.residuals}, {**actuators.rms, **sensors.rms},
-               {**actuators.samples, **sensors.samples})
+    a, s = actuators.model.mean, sensors.model.mean
+    model = a.replace(wheel_base_wu=s.wheel_base_wu, response_distance_wu=s.response_distance_wu,
+                      response_reading_wu=s.response_reading_wu, noise_sd_wu=s.noise_sd_wu,
+                      dead_zone_wu=s.dead_zone_wu, ceiling_wu=s.ceiling_wu,
+                      dropout_probability=s.dropout_probability)
+    errors = {**actuators.model.standard_error, **sensors.model.standard_error}
+    return Fit(RobotModelDistribution(model, errors), {**actuators.residuals, **sensors.residuals},
+               {**actuators.rms, **sensors.rms}, {**actuators.samples, **sensors.samples},
+               actuators.notes + sensors.notes)

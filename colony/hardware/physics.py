@@ -7,9 +7,8 @@ import threading
 import numpy as np
 
 from colony.errors import ConfigError
-
 from colony.hardware.calibration import Calibration
-from colony.hardware.robot_physics import ActuatorState, ModelArrays, actuate, nominal_wheels, read_sensors
+from colony.sim.robot_model import RobotModel
 from colony.sim.robot import RobotSpec
 from colony.sim.swarm import Swarm, random_poses
 from colony.sim.world import World
@@ -30,9 +29,10 @@ class SimPhysics:
         calibration: millimetres per world unit.
         num_robots: R when ``poses`` is None.
         rng: generator for random poses.
-        model: each robot's actuators, kinematics and sensors (:mod:`colony.hardware.robot_physics`),
-            at ``spec.dt`` cycles; None: the simulator's ideal robot.
-        noise_rng: generator of the model's sensor noise and dropouts (default seeded 0).
+        robot_model: each robot's actuators, kinematics and sensors (one per robot, latency in ticks of
+            ``spec.dt``), run by the simulator core; None: the ideal robot. Odometry counts the wheels'
+            own motion, as encoders do.
+        noise_rng: generator of the robot model's sensor noise keys (default seeded 0).
     """
 
     def __init__(
@@ -44,23 +44,21 @@ class SimPhysics:
         calibration: Calibration | None = None,
         num_robots: int = 8,
         rng: np.random.Generator | None = None,
-        model: ModelArrays | None = None,
+        robot_model: tuple[RobotModel, ...] | None = None,
         noise_rng: np.random.Generator | None = None,
     ) -> None:
         self.spec = spec if spec is not None else RobotSpec(dt=0.02)
         self.calibration = calibration if calibration is not None else Calibration()
         if poses is None:
             poses = random_poses(world, num_robots, rng if rng is not None else np.random.default_rng(0))
-        self.swarm = Swarm(world, poses, self.spec)
+        if robot_model is not None and len(robot_model) != len(poses):
+            raise ConfigError(f"robot_model lists {len(robot_model)} models for {len(poses)} robots; give one per robot")
+        self.swarm = Swarm(world, poses, self.spec, robot_model=robot_model,
+                           rng=noise_rng if noise_rng is not None else np.random.default_rng(0))
         self.dt_s = self.spec.dt
-        if model is not None and model.num_robots != self.swarm.num_robots:
-            raise ConfigError(f"the robot model is for {model.num_robots} robots, the physics has {self.swarm.num_robots}")
-        self.model = model
-        self._actuators = ActuatorState.at_rest(model) if model is not None else None
-        self._noise = noise_rng if noise_rng is not None else np.random.default_rng(0)
         self._lock = threading.Lock()
         self._travel_mm = np.zeros((self.swarm.num_robots, 2))
-        self._ranges_mm = self._read()
+        self._ranges_mm = self.calibration.ranges_to_mm(self.swarm.sense())
         self.distance = np.zeros(self.swarm.num_robots)
 
     @property
@@ -73,25 +71,16 @@ class SimPhysics:
         limit = self.spec.max_wheel_speed
         speeds = np.clip(np.asarray(speeds_mm_s, dtype=np.float64) / self.calibration.cell_mm, -limit, limit)
         with self._lock:
-            if self.model is not None and self._actuators is not None:
-                # The wheels turn as the model's motors make them; the simulator moves a robot of its own base.
-                speeds = actuate(self.model, self._actuators, speeds, self.dt_s)
-                travelled = self.swarm.step(nominal_wheels(self.model, speeds, self.spec.wheel_base))
-            else:
-                travelled = self.swarm.step(speeds)
+            travelled = self.swarm.step(speeds)
+            state = self.swarm.model_state
+            if state is not None:  # the wheels turn as the model's motors make them
+                speeds = np.clip(state.wheels, -limit, limit)
             # The wheels turn unless the move was refused (a wall ahead): a pivot in place turns them too.
             refused = (travelled == 0.0) & (speeds.sum(axis=1) != 0.0)
             moved = ~refused[:, None]
             self._travel_mm = self._travel_mm + np.where(moved, speeds * self.dt_s * self.calibration.cell_mm, 0.0)
             self.distance = self.distance + travelled
-            self._ranges_mm = self._read()
-
-    def _read(self) -> np.ndarray:
-        """(R, 7) float32 readings at the current poses, through the model's sensors if any, mm."""
-        truth = self.swarm.sense()
-        if self.model is None:
-            return self.calibration.ranges_to_mm(truth)
-        return self.calibration.ranges_to_mm(read_sensors(self.model, truth, self.spec.max_range, self._noise))
+            self._ranges_mm = self.calibration.ranges_to_mm(self.swarm.sense())
 
     def ranges_mm(self) -> np.ndarray:
         """(R, 7) float32 range readings at the current poses, mm."""

@@ -1,8 +1,8 @@
 """The calibration routine: scripted wheel speeds that expose each part of a robot model.
 
 From the arena's start pose (facing a wall at a known distance) a robot drives slowly to the
-wall and back (the range sensors' response over known distances), spins both ways (heading
-against the walls: the effective wheel base), then ramps each wheel alone slowly from rest
+wall (the range sensors' response over known distances), spins there both ways (heading against
+the near wall: the effective wheel base), drives back, then ramps each wheel alone slowly from rest
 (its dead band) and steps it through small to large speeds, forward and back (each wheel's gain, offset, dead band, lag and latency, from
 its odometry). Every segment ends at rest, so one segment's lag does not leak into the next's
 fit. Speeds are in world units (cells) per second.
@@ -94,9 +94,9 @@ def calibration_routine(period_s: float, *, wall_cells: float, radius: float = 0
     segments = [Segment("rest", 1.0, 0.0, 0.0),
                 Segment("approach", (reach - 0.5) / approach, approach, approach),
                 Segment("approach", 0.5 / 0.2, 0.2, 0.2), Segment("rest", rest, 0.0, 0.0),
-                Segment("retreat", reach / approach, -approach, -approach), Segment("rest", rest, 0.0, 0.0),
                 Segment("spin", 3.0, -0.5, 0.5), Segment("rest", rest, 0.0, 0.0),
-                Segment("spin", 3.0, 0.5, -0.5), Segment("rest", rest, 0.0, 0.0)]
+                Segment("spin", 3.0, 0.5, -0.5), Segment("rest", rest, 0.0, 0.0),
+                Segment("retreat", reach / approach, -approach, -approach), Segment("rest", rest, 0.0, 0.0)]
     for wheel in (0, 1):
         ramp = Segment("ramp", 2.0, 0.0, 0.0, 0.4, 0.0) if wheel == 0 else Segment("ramp", 2.0, 0.0, 0.0, 0.0, 0.4)
         segments += [ramp, Segment("rest", rest, 0.0, 0.0)]
