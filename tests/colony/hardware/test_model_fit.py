@@ -1,0 +1,99 @@
+"""Calibration recovers a hidden mock robot model from the routine's recording, for each preset."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from calibration_run import record_routine
+
+from colony.hardware.arena import load_arena
+from colony.hardware.model_fit import fit_robot
+from colony.commands.calibrate import records_of
+from colony.learning.dataset import load_dataset
+from colony.sim.model_kernels import sensor_response
+from colony.sim.robot import RobotSpec
+from colony.sim.robot_model import preset
+
+SPEC = RobotSpec(dt=0.02)
+LINK_CYCLES = 1
+"""A recorded action goes out with the next cycle: one cycle of latency the simulator's step does not have."""
+
+TOLERANCE = {
+    "wheel_gain": 0.02, "wheel_offset_wu_s": 0.01, "dead_band_wu_s": 0.01, "lag_s": 0.02, "wheel_base_wu": 0.01,
+    "curve_wu": 0.03, "noise_relative": 0.15, "ceiling_wu": 0.05, "dropout": 0.01,
+}
+"""How close the fit must come to the hidden model (units of each parameter)."""
+
+
+@pytest.fixture(scope="module", params=["ideal", "worn", "ir-sensors"])
+def fitted(request, tmp_path_factory):
+    truth = preset(request.param)
+    path = record_routine(tmp_path_factory.mktemp(request.param) / "cal.cds", load_arena("bench"), (truth,), seed=3)
+    dataset = load_dataset(path)
+    records, period, _ = records_of(dataset)
+    return truth, fit_robot(records, load_arena("bench"), RobotSpec(dt=period)), records[0]
+
+
+def test_the_actuators_are_recovered(fitted):
+    truth, fit, _ = fitted
+    model = fit.model.mean
+    assert model.latency_cycles == truth.latency_cycles + LINK_CYCLES
+    for name in ("wheel_gain", "wheel_offset_wu_s", "dead_band_wu_s", "lag_s"):
+        assert np.allclose(getattr(model, name), getattr(truth, name), atol=TOLERANCE[name]), name
+
+
+def test_the_wheel_base_is_recovered(fitted):
+    truth, fit, _ = fitted
+    expected = truth.wheel_base_wu if truth.wheel_base_wu is not None else SPEC.wheel_base
+    assert fit.model.mean.wheel_base_wu == pytest.approx(expected, abs=TOLERANCE["wheel_base_wu"])
+
+
+def test_the_sensor_curve_noise_ceiling_and_dropouts_are_recovered(fitted):
+    truth, fit, record = fitted
+    model = fit.model.mean
+    nearest = float(np.min(fit.residuals["distance"]))
+    far = min(truth.ceiling_wu, SPEC.max_range) - 0.05
+    d = np.linspace(nearest, far, 60)
+    exact = dict(noise_sd_wu=0.0, dropout_probability=0.0)
+    error = np.abs(sensor_response(model.replace(**exact), d, SPEC) - sensor_response(truth.replace(**exact), d, SPEC))
+    assert error.max() < TOLERANCE["curve_wu"]
+    if truth.noise_sd_wu > 0:
+        assert model.noise_sd_wu == pytest.approx(truth.noise_sd_wu, rel=TOLERANCE["noise_relative"])
+    else:
+        assert model.noise_sd_wu < 0.005  # the wire's millimetre steps only
+    if math.isinf(truth.ceiling_wu):
+        assert math.isinf(model.ceiling_wu)
+    else:
+        assert model.ceiling_wu == pytest.approx(truth.ceiling_wu, abs=TOLERANCE["ceiling_wu"])
+    assert model.dropout_probability == pytest.approx(truth.dropout_probability, abs=TOLERANCE["dropout"])
+
+
+def test_a_dead_zone_nearer_than_the_data_is_said_to_be_unmeasured(fitted):
+    truth, fit, _ = fitted
+    nearest = float(np.min(fit.residuals["distance"]))
+    if truth.dead_zone_wu < nearest:
+        assert fit.model.mean.dead_zone_wu == 0.0
+        assert any("dead zone" in note and "not measured" in note for note in fit.notes)
+    else:
+        assert fit.model.mean.dead_zone_wu == pytest.approx(truth.dead_zone_wu, abs=0.05)
+
+
+def test_every_fitted_parameter_has_a_standard_error_that_covers_the_truth(fitted):
+    truth, fit, _ = fitted
+    errors = fit.model.standard_error
+    for name in ("wheel_gain", "wheel_offset_wu_s", "lag_s", "wheel_base_wu", "response_reading_wu", "noise_sd_wu",
+                 "dropout_probability"):
+        assert name in errors and np.all(np.isfinite(errors[name])), name
+    gains = np.asarray(fit.model.mean.wheel_gain)
+    assert np.all(np.abs(gains - truth.wheel_gain) <= 5 * np.asarray(errors["wheel_gain"]) + 2e-3)
+
+
+def test_the_fit_residuals_are_the_models_own(fitted):
+    """The reported range residuals are the fitted model's mean readings minus the recorded ones."""
+    truth, fit, _ = fitted
+    r = fit.residuals["readings"]
+    assert len(r) == fit.samples["readings"] > 1000
+    assert fit.rms["readings"] == pytest.approx(float(np.sqrt(np.mean(r ** 2))))
+    assert fit.rms["readings"] < max(3 * truth.noise_sd_wu, 0.01)
