@@ -7,7 +7,7 @@ import signal
 import sys
 from collections.abc import Sequence
 
-from colony.commands import calibrate, evolve, export, mock_robots, record, render, reproduce, study, train
+from colony.commands import calibrate, evolve, export, gap, mock_robots, record, render, reproduce, study, train
 from colony.commands.arguments import integer_at_least, load_controller, positive_number, recorded_robot
 from colony.errors import ColonyError
 from colony.memory import out_of_memory
@@ -15,7 +15,7 @@ from colony import threads
 
 __all__ = ["main", "load_controller", "integer_at_least", "positive_number", "recorded_robot"]
 
-COMMANDS = (reproduce, study, render, record, train, evolve, export, mock_robots, calibrate)
+COMMANDS = (reproduce, study, render, record, train, evolve, export, mock_robots, calibrate, gap)
 """The subcommand modules, in the order ``colony --help`` lists them."""
 
 

@@ -51,6 +51,7 @@ def run(args: argparse.Namespace) -> int:
                                       max_seconds=args.seconds, bias=args.bias, acceptance=args.acceptance)
         result = train(x, y, config, input_scale=1.0 / spec.max_range, output_scale=spec.max_wheel_speed,
                        progress=not args.quiet)
+        result.controller.period_s = spec.dt  # the period the recording's rows were taken at
         result.controller.save(args.out)  # whole or not at all: written aside and renamed
     paper = "the paper's" if not config.bias and config.acceptance == "example" else "not the paper's"
     print(f"trained on {len(x)} rows ({'with' if config.bias else 'no'} bias, {config.acceptance} acceptance: "

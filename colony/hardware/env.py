@@ -9,6 +9,10 @@ Agents                    ``robot_0`` ... ``robot_{R-1}`` for the link's robot i
 Observation / action      as in the simulator: ``Box(0, max_range, (7,))`` and
                           ``Box(-max_wheel_speed, max_wheel_speed, (2,))``, world units
 Reward                    path length from the robot's odometry since the last step
+Period                    one step is one link cycle (``robot.dt``, default the link's
+                          ``period_s``); a robot whose ``dt`` is a whole number of link
+                          periods needs ``resample="hold"``: each step's speeds are
+                          held over that many cycles; any other mismatch is refused
 Termination               never; truncation after ``max_cycles`` steps
 Infos                     ``"fresh"``: the reading is from this cycle; ``"status"``: link
                           state (enabled, stale, offline, rejoined, rebooted, watchdog,
@@ -16,7 +20,9 @@ Infos                     ``"fresh"``: the reading is from this cycle; ``"status
                           the robot's latest heartbeat by name (``("LOW_BATTERY",)``; a
                           robot in ``"fault"`` is never driven until re-enabled);
                           ``"robot_id"``; ``"age"``: cycles since the last fresh reading;
-                          ``"distance"``: cumulative odometry path; ``"no_echo"`` and
+                          ``"distance"``: cumulative odometry path; ``"odometry_mm"``:
+                          (2,) wheel travel since the robot's boot (NaN before the
+                          first); ``"no_echo"`` and
                           ``"blocked"``: (7,) bool sensor flags; ``"sensor_stale"``: the
                           robot says a range did not refresh; ``"bumper"``: pressed;
                           ``"diagnostics"``: what the robot says of itself
@@ -72,10 +78,13 @@ class HardwareEnv(ParallelEnv):
         max_cycles: int = 1000,
         robot: RobotSpec | None = None,
         calibration: Calibration | None = None,
+        resample: str | None = None,
     ) -> None:
         max_cycles = validate.integer(max_cycles, "max_cycles", low=1)
         self.link = link
-        self.robot = robot if robot is not None else RobotSpec()
+        period_s = getattr(link.config, "period_s", None)
+        self.robot = robot if robot is not None else RobotSpec(dt=period_s if period_s else RobotSpec().dt)
+        self.cycles_per_step = _cycles_per_step(self.robot.dt, period_s, resample)
         self.calibration = calibration if calibration is not None else Calibration()
         self.calibration.check_top_speed(self.robot)
         self.robot_ids = tuple(link.config.robot_ids)
@@ -165,6 +174,7 @@ class HardwareEnv(ParallelEnv):
                 "robot_id": self.robot_ids[i],
                 "age": int(self._age[i]),
                 "distance": float(self._distance[i]),
+                "odometry_mm": self._travel[i].copy(),
                 "no_echo": np.asarray(result.no_echo[i], dtype=bool),
                 "blocked": np.asarray(result.blocked[i], dtype=bool),
                 "sensor_stale": bool(result.sensor_status[i] & SensorStatus.STALE),
@@ -180,10 +190,12 @@ class HardwareEnv(ParallelEnv):
         if not self.agents:
             raise ConfigError("the episode is over (all agents truncated); call reset()")
         array = action_array(actions, self.agents, self._live)
-        # docs/bridge.md: a robot without a fresh reading it was driven on is told to stand still.
-        speeds = self._drive.speeds(array, self.robot) if self._drive is not None else np.zeros_like(array)
-        result = self.link.cycle(self.calibration.speeds_to_mm_s(speeds))
-        reward = self._absorb(result)
+        reward = np.zeros(len(self.robot_ids))
+        for _ in range(self.cycles_per_step):  # resample="hold": the step's speeds held over its link cycles
+            # docs/bridge.md: a robot without a fresh reading it was driven on is told to stand still.
+            speeds = self._drive.speeds(array, self.robot) if self._drive is not None else np.zeros_like(array)
+            result = self.link.cycle(self.calibration.speeds_to_mm_s(speeds))
+            reward = reward + self._absorb(result)
         self._cycle += 1
         agents = self.agents
         observations = dict(zip(agents, self._last.copy()))
@@ -215,6 +227,23 @@ class HardwareEnv(ParallelEnv):
     def close(self) -> None:
         """Stop every robot and close the link (safe to call twice)."""
         self.link.stop()
+
+
+def _cycles_per_step(step_s: float, period_s: float | None, resample: str | None) -> int:
+    """Link cycles per env step: 1 when the robot's step is the link's period, the whole ratio with
+    ``resample="hold"``; any other mismatch is refused (one control period, docs/bridge.md)."""
+    if resample not in (None, "hold"):
+        raise ConfigError(f"resample must be None or 'hold', got {resample!r}")
+    if period_s is None or abs(step_s - period_s) <= 1e-9 * period_s:
+        return 1
+    ratio = step_s / period_s
+    whole = round(ratio)
+    if resample is None or whole < 1 or abs(ratio - whole) > 1e-6:
+        fix = (f"resample='hold' to hold each step's speeds over {whole} link cycles" if whole >= 1
+               and abs(ratio - whole) <= 1e-6 else "a step that is a whole number of link periods")
+        raise ConfigError(f"robot.dt = {step_s:g} s but the link cycles every {period_s:g} s; give a RobotSpec with "
+                          f"dt = {period_s:g}, or {fix}")
+    return whole
 
 
 def hardware_env(link: Link, **kwargs: Any) -> HardwareEnv:
