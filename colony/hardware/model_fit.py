@@ -45,6 +45,8 @@ MAX_LATENCY = 8
 """Largest latency, in cycles, the fit considers."""
 CURVE_DISTANCES = (0.0, 0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0, 5.0)
 """Distances of the fitted response table, cells (those the data reach)."""
+_NEAR_REACH = 0.1
+"""A ceiling this close to the sensors' reach is noise clipped at the reach (readings past it are lost anyway)."""
 _LOST = 1e-6
 """A reading this close to the robot's reach is lost (a dropout, or beyond the ceiling), not a distance."""
 
@@ -283,7 +285,7 @@ def _ceiling(distance: np.ndarray, lost: np.ndarray, max_range: float) -> float:
     i = int(np.argmin(cost))
     if seen_beyond[-1] and cost[i] >= (gone.sum()):  # nothing is lost for being far: no ceiling
         return math.inf
-    if i == 0 or d[i] >= max_range - 1e-6:
+    if i == 0 or d[i] >= max_range - _NEAR_REACH:
         return math.inf
     return float(0.5 * (d[i - 1] + d[i]))
 
