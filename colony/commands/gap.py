@@ -15,7 +15,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -86,6 +86,7 @@ def _transport(args: argparse.Namespace, ids: tuple[int, ...], world: Any, poses
     if args.mock:
         from colony.hardware.mock import serve, simulated_colony
         from colony.hardware.mock_models import resolve_models
+        from colony.hardware.physics import SimPhysics
 
         model = None
         if args.robot_model is not None:
@@ -93,7 +94,9 @@ def _transport(args: argparse.Namespace, ids: tuple[int, ...], world: Any, poses
         mock = simulated_colony(world, robot_ids=ids, seed=args.seed, poses=poses, robot_model=model,
                                 calibration=Calibration(args.cell_mm), watchdog_s=args.watchdog_s)
         stack.callback(mock.stop)
-        return serve(mock, args.mock), mock.physics.poses
+        physics = mock.physics
+        physics = cast(SimPhysics, physics)  # simulated_colony builds its own
+        return serve(mock, args.mock), physics.poses
     if args.robot_model is not None or args.robot_model_vary:
         raise ConfigError("--robot-model gives the mock robots a hidden model; it needs --mock can|serial")
     if args.serial:

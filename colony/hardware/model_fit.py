@@ -175,14 +175,14 @@ def fit_actuators(records: Sequence[RobotRecord], spec: RobotSpec) -> Fit:
     period = records[0].period_s
     # The latency by profile with a coarse dead band (the steps dominate the fit), then the band at it.
     coarse = np.array([0.0, 0.1, 0.2])
-    candidates = []
+    candidates: list[tuple[float, int]] = []
     for latency in range(MAX_LATENCY + 1):
-        wheels = [_wheel_profile(speed[:, w], applied[:, w], period, latency, coarse) for w in (0, 1)]
-        candidates.append((wheels[0][0] + wheels[1][0], latency))
+        cost = sum(_wheel_profile(speed[:, w], applied[:, w], period, latency, coarse)[0] for w in (0, 1))
+        candidates.append((cost, latency))
     latency = min(candidates)[1]
-    wheels = [_wheel_profile(speed[:, w], applied[:, w], period, latency)[1] for w in (0, 1)]
+    wheels: list[dict[str, float]] = [_wheel_profile(speed[:, w], applied[:, w], period, latency)[1] for w in (0, 1)]
     known = np.isfinite(speed).all(axis=1)
-    bands = tuple(w["band"] for w in wheels)
+    bands = (wheels[0]["band"], wheels[1]["band"])
     at_spec = RobotSpec(dt=period, max_wheel_speed=spec.max_wheel_speed, wheel_base=spec.wheel_base)
     limit = float(spec.max_wheel_speed) + 1.0  # above any target: the routine does not reach a wheel's own limit
 
@@ -395,7 +395,7 @@ def fit_sensors(records: Sequence[RobotRecord], arena: Arena, spec: RobotSpec) -
                                     x_scale=np.concatenate([np.full(k, 0.05), [0.02, 0.002]]))
     errors, sigma2 = _errors(solved)
     model = model_of(solved.x)
-    distance = distances(model.wheel_base_wu)
+    distance = distances(float(solved.x[len(knots) + 1]))
     short = usable & (distance < min(ceiling, spec.max_range - 1e-6))
     dropout = float((lost & short).sum() / max(1, short.sum()))
     noise = math.sqrt(sigma2)
