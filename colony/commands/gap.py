@@ -206,14 +206,16 @@ def run(args: argparse.Namespace) -> int:
         told = "" if error is None else "   " + ", ".join(
             "n/a" if math.isnan(error[k]) else f"{100 * error[k]:+.1f}%" for k in ("distance", "cells", "stuck_s"))
         print(f"{name:>22} {values['distance']:>10.2f} {values['cells']:>8.1f} {values['stuck_s']:>8.1f}{told}")
-    print(f"{PROG}: robots' link: {counters.reports_missing} readings missing, {counters.watchdog_trips} watchdog trips")
+    share = counters.reports_missing / max(1, counters.cycles * len(ids))
+    print(f"{PROG}: robots' link: {counters.reports_missing} readings missing ({100 * share:.1f}% of robot-cycles, "
+          f"each a cycle the robot stood still), {counters.watchdog_trips} watchdog trips")
     if args.out is not None:
         from colony.files import write_text
 
         write_text(args.out, json.dumps({"controller": args.controller, "period_s": decision_s, "rate_hz": args.rate,
                                          "seconds": args.seconds, "robots": list(ids), "world": args.world,
                                          "seed": args.seed, "model": args.model, "mock_robot_model": args.robot_model,
-                                         "means": rows, "prediction_error": errors,
+                                         "means": rows, "prediction_error": errors, "missing_share": share,
                                          "per_robot": {"distance": measured.distance.tolist(),
                                                        "cells": measured.cells.tolist(),
                                                        "stuck_s": measured.stuck_s.tolist()}}, indent=2) + "\n")

@@ -10,9 +10,10 @@ from tools.collect_from_robots import main
 from tools.collect_options import controller_cycles
 
 
-def test_the_routine_drives_the_mock_robots_from_the_arena_and_its_recording_says_so(tmp_path, capsys):
+def test_the_routine_drives_the_mock_robots_from_the_arena_and_its_recording_says_so(firmware, tmp_path, capsys):
     out = tmp_path / "cal.cds"
-    assert main(["--mock", "can", "--robots", "1-2", "--robot-model", "worn", "--routine", "calibrate", "--steps", "150",
+    assert main(["--mock", "can", "--mock-firmware", firmware, "--robots", "1-2", "--robot-model", "worn", "--routine",
+                 "calibrate", "--steps", "150",
                  "--out", str(out), "--quiet", "--mock-watchdog-s", "2"]) == 0
     recorded = load_dataset(out)
     meta = recorded.metadata

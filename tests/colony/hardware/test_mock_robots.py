@@ -212,3 +212,25 @@ def test_hardware_watchdog_outside_its_bounds_is_refused_saying_off_is_allowed(t
 
     with pytest.raises(argparse.ArgumentTypeError, match=r"\(or off, for no hardware watchdog\)"):
         _hardware_watchdog(text)
+
+
+def test_robot_models_and_the_arena_reach_the_mock(monkeypatch, capsys):
+    from colony.hardware import mock as hardware_mock
+    from colony.sim.robot_model import preset
+
+    made = []
+    original = hardware_mock.simulated_colony
+
+    def recording(*args, **options):
+        made.append((args, options))
+        return original(*args, **options)
+
+    monkeypatch.setattr(hardware_mock, "simulated_colony", recording)
+    assert main(["mock-robots", "--serial", "--robots", "1-3", "--map", "bench", "--robot-model", "worn,ir-sensors",
+                 "--duration", "0.2"]) == 0
+    (world,), options = made[0]
+    assert world.name == "bench" and options["poses"].tolist() == [[5.5, 4.5, 0.0]] * 3
+    assert options["robot_model"] == (preset("worn"), preset("ir-sensors"), preset("worn"))
+    assert "robots 1-3, arena bench (seed 0), robot model worn, ir-sensors, python firmware" in capsys.readouterr().out
+    assert main(["mock-robots", "--serial", "--robot-model-vary", "--duration", "0.2"]) == 2
+    assert "give one" in capsys.readouterr().err
