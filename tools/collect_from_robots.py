@@ -167,7 +167,8 @@ def collect(args: argparse.Namespace, signals: Signals) -> int:
         "rate_hz": args.rate,
         "cell_mm": args.cell_mm,
         "seed": args.seed,
-        "world": f"mock:{args.mock_world}" if args.mock else "physical",
+        "world": (f"arena:{arena.name}" if arena is not None else
+                  f"mock:{args.mock_world}" if args.mock else "physical"),
         "controller": ("routine:" + routine.name if routine is not None
                        else type(controller).__name__ if args.controller in untrained() else str(args.controller)),
         "controller_params": controller.params() if hasattr(controller, "params") else {},
