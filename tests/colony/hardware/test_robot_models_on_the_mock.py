@@ -105,3 +105,45 @@ def test_the_hardware_env_steps_at_the_link_period_or_holds_when_told():
         hardware_env(link, robot=RobotSpec(dt=0.05), resample="hold")
     with pytest.raises(ConfigError, match="resample"):
         hardware_env(link, robot=RobotSpec(dt=0.1), resample="linear")
+
+
+def test_the_routines_json_rebuilds_every_cycles_kind_and_speeds():
+    routine = calibration_routine(0.02, wall_cells=3.5)
+    data = routine.to_json()
+    assert data["name"] == "calibrate" and data["period_s"] == 0.02
+    kinds = np.empty(int(routine.cycles().sum()), dtype=object)
+    speeds = routine.speeds()
+    for segment in data["segments"]:
+        first, steps = segment["first_step"], segment["steps"]
+        kinds[first:first + steps] = segment["kind"]
+        end = (segment.get("left_end", segment["left"]), segment.get("right_end", segment["right"]))
+        assert speeds[first + steps - 1] == pytest.approx(end)
+    assert kinds.tolist() == routine.kinds().tolist()
+    # Approach at 0.5 cells/s, then the last half cell at 0.2, stopping 0.05 cells from the robot's body touching.
+    approach = [s for s in data["segments"] if s["kind"] == "approach"]
+    travelled = sum(s["steps"] * 0.02 * s["left"] for s in approach)
+    assert travelled == pytest.approx(3.5 - 0.25 - 0.05, abs=0.02)
+    assert calibration_routine(0.02, wall_cells=3.5, radius=0.1).speeds().shape[0] > len(speeds)
+
+
+@pytest.mark.parametrize(("data", "phrase"), [
+    ([1, 2], "must be a table"),
+    ({"map": "###\n#.#\n###\n", "start": [1.5, 1.5]}, "three numbers"),
+    ({"map": "###\n#.#\n###\n", "start": [1.5, True, 0]}, "three numbers"),
+    ({"map": 7, "start": [1.5, 1.5, 0]}, "map must be text"),
+    ({"map": "###\n#x#\n###\n", "start": [1.5, 1.5, 0]}, "unexpected character"),
+    ({"start": [1.5, 1.5, 0]}, "lacks map"),
+])
+def test_a_malformed_arena_is_refused_naming_what_is_wrong(data, phrase):
+    with pytest.raises(ConfigError, match=phrase):
+        Arena.from_json(data)
+
+
+def test_an_arena_start_must_be_three_finite_numbers():
+    world = ARENAS["bench"].world
+    with pytest.raises(ConfigError, match="3 finite numbers"):
+        Arena("x", world, (5.5, 4.5))  # type: ignore[arg-type]
+    with pytest.raises(ConfigError, match="3 finite numbers"):
+        Arena("x", world, (5.5, float("nan"), 0.0))
+    assert Arena.from_json({"map": "####\n#..#\n####\n", "start": [1.5, 1.5, 0]}).name == "custom"
+    assert Arena("x", world, (5.5, 4.5, math.pi / 2)).wall_ahead == pytest.approx(3.5)
