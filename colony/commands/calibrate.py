@@ -1,8 +1,11 @@
 """``colony calibrate``: fit a robot model to a calibration recording (``collect_from_robots.py --routine calibrate``).
 
 Fits each robot and all of them pooled (:mod:`colony.hardware.model_fit`), writes the pooled model
-with every parameter's standard error, and each robot's own, to ``--out`` (TOML, what
-``--robot-model`` takes), prints a fit report and draws the residuals beside it (``NAME.residuals.png``).
+with every parameter's standard error to ``--out`` (TOML, what ``--robot-model`` takes) with its
+latency in simulator steps (``--step-s``, default 0.1 s), the same at the recording's control
+period to ``NAME.control.toml`` and each robot's own to ``NAME.robot-N.toml`` (both for the mock
+robots and ``colony gap``, which run at that period), prints a fit report and draws the residuals
+beside it (``NAME.residuals.png``).
 """
 
 from __future__ import annotations
@@ -14,10 +17,10 @@ from typing import Any
 
 import numpy as np
 
-from colony.commands.arguments import check_new_output
+from colony.commands.arguments import check_new_output, positive_number
 from colony.errors import ConfigError
 
-__all__ = ["add_parser", "run", "records_of", "output_paths", "robot_path", "report_lines"]
+__all__ = ["add_parser", "run", "records_of", "output_paths", "robot_path", "report_lines", "at_step"]
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -27,6 +30,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="the arena the routine ran in: a built-in name (bench) or an arena file (default: the one "
                         "the recording names)")
     p.add_argument("--out", required=True, help="model file to write (.toml); the residual plot goes beside it")
+    p.add_argument("--step-s", type=positive_number, default=None,
+                   help="the simulator step --out's latency counts, s: the simulator's, where colony evolve, the "
+                        "study and the envs run the model (default: 0.1 s, RobotSpec.dt); NAME.control.toml beside it "
+                        "counts the recording's control period, for the mock robots and colony gap")
     p.add_argument("--force", action="store_true", help="replace an existing --out (default: refuse it)")
     p.set_defaults(run=run)
 
@@ -121,8 +128,17 @@ def output_paths(out: str) -> dict[str, Path]:
     """What ``colony calibrate --out OUT`` writes: the pooled model, the report, the plot (robot files beside)."""
     model = Path(out)
     stem = model.with_suffix("") if model.suffix == ".toml" else model
-    return {"model": model, "report": stem.with_name(stem.name + ".fit.json"),
-            "plot": stem.with_name(stem.name + ".residuals.png")}
+    return {"model": model, "control": stem.with_name(stem.name + ".control.toml"),
+            "report": stem.with_name(stem.name + ".fit.json"), "plot": stem.with_name(stem.name + ".residuals.png")}
+
+
+def at_step(model: Any, period_s: float, step_s: float) -> Any:
+    """``model`` (a RobotModelDistribution) with its latency counted in steps of ``step_s`` instead of
+    ``period_s`` (rounded: the latency a coarser step can hold; everything else is in seconds or units)."""
+    from colony.sim.robot_model import RobotModelDistribution
+
+    latency = int(round(model.mean.latency_cycles * period_s / step_s))
+    return RobotModelDistribution(model.mean.replace(latency_cycles=latency), model.standard_error)
 
 
 def robot_path(out: str, robot_id: int) -> Path:
@@ -156,16 +172,21 @@ def run(args: argparse.Namespace) -> int:
         print("\n".join(report_lines(f"robot {robot}", fit)))
     if len(records) > 1:
         print("\n".join(report_lines("pooled", pooled)))
-    pooled.model.save(paths["model"])
+    step_s = args.step_s if args.step_s is not None else RobotSpec().dt
+    at_step(pooled.model, period, step_s).save(paths["model"])
+    pooled.model.save(paths["control"])
     for robot, fit in fits.items():
         fit.model.save(robot_path(args.out, robot))
     summary = {"recording": str(args.recording), "arena": arena.name, "period_s": period, "cell_mm": cell_mm,
+               "model": {"file": str(paths["model"]), "step_s": step_s},
+               "control_model": {"file": str(paths["control"]), "step_s": period},
                "robots": {str(robot): {"rms": fit.rms, "samples": fit.samples, "notes": list(fit.notes),
                                        "model": str(robot_path(args.out, robot))} for robot, fit in fits.items()},
                "pooled": {"rms": pooled.rms, "samples": pooled.samples, "notes": list(pooled.notes)}}
     write_text(paths["report"], json.dumps(summary, indent=2) + "\n")
     _plot(paths["plot"], {**{f"robot {k}": v for k, v in fits.items()}, **({"pooled": pooled} if len(records) > 1 else {})})
-    print(f"colony calibrate: pooled model in {paths['model']} (each robot's beside it: "
-          f"{robot_path(args.out, records[0].robot_id).name}, ...), report in {paths['report']}, residual plots in "
-          f"{paths['plot']}")
+    print(f"colony calibrate: pooled model in {paths['model']} (latency in {step_s:g} s simulator steps: "
+          f"{int(round(pooled.model.mean.latency_cycles * period / step_s))}), and at the {period:g} s control period "
+          f"in {paths['control']} (each robot's: {robot_path(args.out, records[0].robot_id).name}, ...); report in "
+          f"{paths['report']}, residual plots in {paths['plot']}")
     return 0

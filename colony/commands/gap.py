@@ -32,7 +32,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                                    "cells, stuck time and each simulator's prediction error")
     p.add_argument("--controller", default="rule", help="rule, or a weights file (.npz) (default: rule)")
     p.add_argument("--model", default=None,
-                   help="the calibrated robot model (.toml, from colony calibrate) (default: none, no calibrated run)")
+                   help="the calibrated robot model at the robots' control period (NAME.control.toml from colony "
+                        "calibrate: the calibrated simulator runs at --rate) (default: none, no calibrated run)")
     robots = p.add_argument_group("the robots (choose one)")
     robots.add_argument("--mock", choices=("can", "serial"), help="mock robots over virtual CAN or a pty")
     robots.add_argument("--interface", help="python-can interface of the real robots (socketcan, pcan, ...)")

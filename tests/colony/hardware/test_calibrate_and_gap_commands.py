@@ -28,7 +28,10 @@ def test_calibrate_writes_the_pooled_and_each_robots_model_a_report_and_plots(re
     printed = capsys.readouterr().out
     assert "2 robots, 2086 cycles each at 0.02 s, arena bench" in printed
     assert "robot 1: odometry rms" in printed and "pooled: odometry rms" in printed and "wheel_gain = 0.92 ±" in printed
-    pooled = RobotModelDistribution.load(out)
+    pooled = RobotModelDistribution.load(tmp_path / "fit.control.toml")
+    # --out counts latency in the simulator's 0.1 s steps: the fitted two 0.02 s cycles round to none.
+    assert pooled.mean.latency_cycles == 2 and RobotModelDistribution.load(out).mean.latency_cycles == 0
+    assert RobotModelDistribution.load(out).mean.wheel_gain == pooled.mean.wheel_gain
     second = RobotModelDistribution.load(tmp_path / "fit.robot-2.toml")
     assert second.mean.wheel_gain == pytest.approx((0.9, 0.85), abs=0.02)
     assert pooled.standard_error["wheel_gain"][0] > 0
@@ -36,7 +39,7 @@ def test_calibrate_writes_the_pooled_and_each_robots_model_a_report_and_plots(re
     assert report["period_s"] == 0.02 and set(report["robots"]) == {"1", "2"}
     assert (tmp_path / "fit.residuals.png").read_bytes()[:4] == b"\x89PNG"
     # The file is a robot model the mock robots (and the simulator) take.
-    assert resolve_models(str(out), 2)[0] == pooled.mean
+    assert resolve_models(str(tmp_path / "fit.control.toml"), 2)[0] == pooled.mean
     assert cli.main(["calibrate", str(recording), "--out", str(out)]) == 2
     assert "exists" in capsys.readouterr().err
 
