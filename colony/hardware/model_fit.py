@@ -144,6 +144,18 @@ def _solve(basis: np.ndarray, values: np.ndarray) -> np.ndarray:
     return np.linalg.solve(gram, basis.T @ values)
 
 
+def _band_profile(speed: np.ndarray, u: np.ndarray, period_s: float, latency: int) -> dict[str, float]:
+    """One wheel's parameters with the dead band profiled on about 30 command levels, then on every level
+    next to the best of them (the ramp's levels are a few thousandths of a cell/s apart)."""
+    levels = _levels(u)
+    low = levels[levels <= 0.4]
+    bands = np.concatenate([[0.0], low[1:]]) if len(low) else np.array([0.0])  # a band between two levels
+    stride = max(1, len(bands) // 30)
+    _, coarse = _wheel_profile(speed, u, period_s, latency, bands[::stride])
+    i = int(np.searchsorted(bands, coarse["band"]))
+    return _wheel_profile(speed, u, period_s, latency, bands[max(0, i - stride):i + stride + 1])[1]
+
+
 def _covariance(jac: np.ndarray, sigma2: float) -> np.ndarray:
     """sigma^2 (J^T J)^-1, by the pseudo-inverse."""
     return sigma2 * np.linalg.pinv(jac.T @ jac)
@@ -180,7 +192,7 @@ def fit_actuators(records: Sequence[RobotRecord], spec: RobotSpec) -> Fit:
         cost = sum(_wheel_profile(speed[:, w], applied[:, w], period, latency, coarse)[0] for w in (0, 1))
         candidates.append((cost, latency))
     latency = min(candidates)[1]
-    wheels: list[dict[str, float]] = [_wheel_profile(speed[:, w], applied[:, w], period, latency)[1] for w in (0, 1)]
+    wheels: list[dict[str, float]] = [_band_profile(speed[:, w], applied[:, w], period, latency) for w in (0, 1)]
     known = np.isfinite(speed).all(axis=1)
     bands = (wheels[0]["band"], wheels[1]["band"])
     at_spec = RobotSpec(dt=period, max_wheel_speed=spec.max_wheel_speed, wheel_base=spec.wheel_base)
