@@ -58,6 +58,9 @@ def test_the_dead_band_stills_small_commands_only():
     model = RobotModel(dead_band_wu_s=0.15)
     assert drive(model, steady(0.1, -0.14))[1].sum() == 0.0
     assert drive(model, steady(0.2, 0.2))[1] == pytest.approx(np.full(30, 0.02), abs=1e-15)
+    assert drive(model, steady(0.15, 0.15))[1] == pytest.approx(np.full(30, 0.015), abs=1e-15)  # at the band: moves
+    drift = drive(RobotModel(wheel_offset_wu_s=0.1), steady(0.0, 0.0, 3))[1]  # no band: the offset acts on 0
+    assert drift == pytest.approx(np.full(3, 0.01), abs=1e-15)
 
 
 def test_an_offset_on_one_wheel_turns_a_straight_command():
@@ -92,6 +95,9 @@ def test_readings_follow_the_response_curve():
     assert read == pytest.approx(np.interp(true.astype(np.float64), model.response_distance_wu,
                                            model.response_reading_wu), abs=1e-6)
     assert read.dtype == np.float32
+    short = RobotModel(response_distance_wu=(1.0, 2.0, 3.0), response_reading_wu=(1.5, 2.0, 2.2))
+    ends = facing_wall([0.4, 0.9, 1.5, 3.5, 4.5], short).sense()[:, MIDDLE]
+    assert ends.tolist() == pytest.approx([1.5, 1.5, 1.75, 2.2, 2.2], abs=1e-6)  # flat beyond both ends
 
 
 def test_the_dead_zone_reads_as_its_edge_and_the_ceiling_as_nothing_seen():
@@ -124,6 +130,18 @@ def test_dropouts_come_at_their_rate_and_read_nothing_seen():
     assert abs(rate - p) < 4 * math.sqrt(p * (1 - p) / n)
     assert (readings[~lost] == np.broadcast_to(true, readings.shape)[~lost]).all()
     assert not (lost[0] == lost[1]).all()  # each sensing draws afresh
+
+
+def test_noise_and_dropouts_are_drawn_independently():
+    sd, p = 0.1, 0.3
+    swarm = facing_wall(np.full(1000, 2.5), RobotModel(noise_sd_wu=sd, dropout_probability=p),
+                        rng=np.random.default_rng(12))
+    true = facing_wall(np.full(1000, 2.5)).sense()
+    readings = np.stack([swarm.sense() for _ in range(3)])
+    kept = readings != SPEC.max_range
+    errors = (readings - true)[kept]
+    assert abs(kept.mean() - (1 - p)) < 0.02
+    assert abs(errors.mean()) < 4 * sd / math.sqrt(errors.size) and abs(errors.std() / sd - 1) < 0.04
 
 
 def test_a_noisy_model_needs_a_generator():
