@@ -6,7 +6,9 @@ import threading
 
 import numpy as np
 
+from colony.errors import ConfigError
 from colony.hardware.calibration import Calibration
+from colony.sim.robot_model import RobotModel
 from colony.sim.robot import RobotSpec
 from colony.sim.swarm import Swarm, random_poses
 from colony.sim.world import World
@@ -27,6 +29,10 @@ class SimPhysics:
         calibration: millimetres per world unit.
         num_robots: R when ``poses`` is None.
         rng: generator for random poses.
+        robot_model: each robot's actuators, kinematics and sensors (one per robot, latency in ticks of
+            ``spec.dt``), run by the simulator core; None: the ideal robot. Odometry counts the wheels'
+            own motion, as encoders do.
+        noise_rng: generator of the robot model's sensor noise keys (default seeded 0).
     """
 
     def __init__(
@@ -38,12 +44,17 @@ class SimPhysics:
         calibration: Calibration | None = None,
         num_robots: int = 8,
         rng: np.random.Generator | None = None,
+        robot_model: tuple[RobotModel, ...] | None = None,
+        noise_rng: np.random.Generator | None = None,
     ) -> None:
         self.spec = spec if spec is not None else RobotSpec(dt=0.02)
         self.calibration = calibration if calibration is not None else Calibration()
         if poses is None:
             poses = random_poses(world, num_robots, rng if rng is not None else np.random.default_rng(0))
-        self.swarm = Swarm(world, poses, self.spec)
+        if robot_model is not None and len(robot_model) != len(poses):
+            raise ConfigError(f"robot_model lists {len(robot_model)} models for {len(poses)} robots; give one per robot")
+        self.swarm = Swarm(world, poses, self.spec, robot_model=robot_model,
+                           rng=noise_rng if noise_rng is not None else np.random.default_rng(0))
         self.dt_s = self.spec.dt
         self._lock = threading.Lock()
         self._travel_mm = np.zeros((self.swarm.num_robots, 2))
@@ -61,6 +72,9 @@ class SimPhysics:
         speeds = np.clip(np.asarray(speeds_mm_s, dtype=np.float64) / self.calibration.cell_mm, -limit, limit)
         with self._lock:
             travelled = self.swarm.step(speeds)
+            state = self.swarm.model_state
+            if state is not None:  # the wheels turn as the model's motors make them
+                speeds = np.clip(state.wheels, -limit, limit)
             # The wheels turn unless the move was refused (a wall ahead): a pivot in place turns them too.
             refused = (travelled == 0.0) & (speeds.sum(axis=1) != 0.0)
             moved = ~refused[:, None]
