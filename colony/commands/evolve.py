@@ -38,7 +38,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         "population, ...); flags given here override it (default: none, the defaults)")
     p.add_argument("--fitness", choices=sorted(f.value for f in Fitness), default=None,
                    help="what a network is scored on: grid cells visited, distance travelled less penalties, or "
-                        f"Floreano and Mondada's V(1-sqrt(dv))(1-i) (default: {default.fitness.value})")
+                        "Floreano and Mondada's V(1-sqrt(dv))(1-i), or explore: the geometric mean of the fractions "
+                        "of the longest path travelled and of its cells visited "
+                        f"(default: {default.fitness.value})")
+    p.add_argument("--extra-worlds", type=_world_list, default=None,
+                   help="further worlds, comma-separated, whose layouts every generation adds to --world's "
+                        "(e.g. aggregate) (default: none)")
     p.add_argument("--optimizer", choices=sorted(o.value for o in Optimizer), default=None,
                    help="cmaes (the cma package's CMA-ES) or mutation (the paper's eq. 6 operator as a "
                         f"(1 + lambda) strategy) (default: {default.optimizer.value})")
@@ -65,11 +70,22 @@ def output_paths(out: str) -> dict[str, Path]:
     }
 
 
+def _world_list(text: str) -> list[str]:
+    """``"aggregate,empty"`` -> the world names, each checked."""
+    from colony.sim.worldgen import WORLD_NAMES
+
+    names = [part.strip() for part in text.split(",") if part.strip()]
+    unknown = [name for name in names if name not in WORLD_NAMES]
+    if not names or unknown:
+        raise argparse.ArgumentTypeError(f"{text!r}: give worlds from {', '.join(WORLD_NAMES)}, comma-separated")
+    return names
+
+
 def _config(args: argparse.Namespace):
     from colony.learning.evolution import EvolutionConfig
 
     flags = {"world": args.world, "seed": args.seed, "optimizer": args.optimizer, "fitness": args.fitness,
-             "generations": args.generations, "max_seconds": args.seconds}
+             "generations": args.generations, "max_seconds": args.seconds, "extra_worlds": args.extra_worlds}
     given = {k: v for k, v in flags.items() if v is not None}
     if args.config is not None:
         return EvolutionConfig.load(args.config, **given)

@@ -15,8 +15,12 @@ Fitness of a candidate network (:class:`Fitness`), the mean over robots of one o
   straight, away from walls;
 * ``coverage``: grid cells visited (:attr:`PopulationResult.cells`), which a network circling
   in a patch cannot raise by driving on;
+* ``explore``: ``sqrt(distance / L * cells / (floor(L) + 1))`` with ``L`` the longest path of
+  ``steps`` steps: the geometric mean of the fractions of the most a robot could travel and
+  cover, so neither circling (distance without cells) nor crawling (cells without distance) pays;
 
-averaged over ``robots`` random starting poses in each of ``worlds`` layouts. Distance alone
+averaged over ``robots`` random starting poses in each of ``worlds`` layouts (of ``world`` and
+of each of ``extra_worlds``). Distance alone
 rewards circling as much as exploring; coverage does not, and is the default (the comparison
 is ``studies/evolved_networks.py``, its results in docs/study.md section 7). With ``fresh_worlds`` every
 generation draws new layouts (a network cannot learn one maze by heart); without it the
@@ -45,6 +49,7 @@ identical), and the (1 + lambda) parent from the last generation.
 
 from __future__ import annotations
 
+import math
 import os
 import time
 from collections.abc import Callable
@@ -105,7 +110,17 @@ def scenarios(config: EvolutionConfig, key: int) -> list[tuple[World, NDArray[np
     else:
         worlds = _layouts(config, np.random.SeedSequence(config.seed, spawn_key=(_FIXED, 0)), config.worlds)
     rngs = [np.random.default_rng(s) for s in pose_seq.spawn(len(worlds))]
-    return [(w, random_poses(w, config.robots, rng)) for w, rng in zip(worlds, rngs)]
+    cases = [(w, random_poses(w, config.robots, rng)) for w, rng in zip(worlds, rngs)]
+    for index, name in enumerate(config.extra_worlds, start=1):
+        # Each further world from its own stream, so adding one leaves the first world's draws as they were.
+        kind = EvolutionConfig.from_mapping({**config.to_dict(), "world": name, "extra_worlds": []})
+        extra_seq, extra_poses = np.random.SeedSequence(config.seed, spawn_key=(key, index)).spawn(2)
+        if not (config.fresh_worlds or key >= _HELD_OUT):
+            extra_seq = np.random.SeedSequence(config.seed, spawn_key=(_FIXED, index))
+        layouts = _layouts(kind, extra_seq, config.worlds)
+        rngs = [np.random.default_rng(s) for s in extra_poses.spawn(len(layouts))]
+        cases += [(w, random_poses(w, config.robots, rng)) for w, rng in zip(layouts, rngs)]
+    return cases
 
 
 def score(config: EvolutionConfig, result: PopulationResult) -> NDArray[np.float64]:
@@ -114,6 +129,9 @@ def score(config: EvolutionConfig, result: PopulationResult) -> NDArray[np.float
         return result.floreano
     if config.fitness is Fitness.COVERAGE:
         return result.cells.astype(np.float64)
+    if config.fitness is Fitness.EXPLORE:
+        path = config.longest_path
+        return np.sqrt(result.distance / path * result.cells / (math.floor(path) + 1.0))
     return result.distance - config.refused_penalty * result.refused - config.stuck_penalty * result.stuck
 
 
@@ -129,8 +147,9 @@ def _evaluate(config: EvolutionConfig, chromosomes: NDArray, cases) -> tuple[NDA
 
 
 def held_out(config: EvolutionConfig, controller: MLPController, layouts: int = 5) -> dict[str, float]:
-    """Network and rule controller on ``layouts`` unseen layouts: mean distance (world units), cells visited, stuck."""
-    cases = scenarios(EvolutionConfig.from_mapping({**config.to_dict(), "worlds": layouts}), _HELD_OUT)
+    """Network and rule controller on ``layouts`` unseen layouts of ``config.world``: mean distance (world units), cells visited, stuck."""
+    cases = scenarios(EvolutionConfig.from_mapping({**config.to_dict(), "worlds": layouts, "extra_worlds": []}),
+                      _HELD_OUT)
     net = [evaluate_networks(w, controller.to_chromosome()[None], p, config.steps, n_hidden=controller.n_hidden,
                              bias=controller.bias, input_scale=controller.input_scale,
                              output_scale=controller.output_scale) for w, p in cases]

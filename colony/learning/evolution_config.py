@@ -39,6 +39,8 @@ class Fitness(enum.StrEnum):
     """Floreano and Mondada's ``V (1 - sqrt(dv)) (1 - i)``, mean per step, in [-1, 1]."""
     COVERAGE = "coverage"
     """Grid cells visited per robot."""
+    EXPLORE = "explore"
+    """Geometric mean of the fractions of the longest path travelled and of its cells visited, in [0, 1]."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -47,8 +49,10 @@ class EvolutionConfig:
 
     Attributes:
         optimizer: ``cmaes`` or ``mutation``.
-        fitness: ``coverage`` (default), ``distance`` or ``floreano`` (:class:`Fitness`).
+        fitness: ``coverage`` (default), ``distance``, ``floreano`` or ``explore`` (:class:`Fitness`).
         world: ``maze``, ``aggregate`` or ``empty``.
+        extra_worlds: further worlds whose layouts (``worlds`` of each) every generation adds to
+            ``world``'s, so the fitness is the mean over both kinds; none by default.
         world_size: side of each layout, cells.
         worlds: layouts per generation.
         fresh_worlds: new layouts every generation (else drawn once from the seed).
@@ -72,6 +76,7 @@ class EvolutionConfig:
     optimizer: Optimizer = Optimizer.CMAES
     fitness: Fitness = Fitness.COVERAGE
     world: str = "maze"
+    extra_worlds: tuple[str, ...] = ()
     world_size: int = DEFAULT_WORLD_SIZE
     worlds: int = 2
     fresh_worlds: bool = True
@@ -95,6 +100,7 @@ class EvolutionConfig:
         set_(self, "optimizer", validate.choice(self.optimizer, "EvolutionConfig.optimizer", Optimizer))
         set_(self, "fitness", validate.choice(self.fitness, "EvolutionConfig.fitness", Fitness))
         set_(self, "world", validate.choice(self.world, "EvolutionConfig.world", WorldName))
+        set_(self, "extra_worlds", _extra_worlds(self.extra_worlds, self.world))
         for name, low in (("world_size", MIN_WORLD_SIZE), ("worlds", 1), ("robots", 1), ("steps", 1), ("generations", 1),
                           ("population", 2), ("hidden", 1), ("seed", 0)):
             set_(self, name, validate.integer(getattr(self, name), f"EvolutionConfig.{name}", low=low))
@@ -141,6 +147,9 @@ class EvolutionConfig:
         out = asdict(self)
         out["optimizer"] = self.optimizer.value
         out["fitness"] = self.fitness.value
+        out["extra_worlds"] = [str(w) for w in self.extra_worlds]
+        if not self.extra_worlds:  # runs before the setting existed keep their settings' text
+            del out["extra_worlds"]
         return out
 
     @property
@@ -152,8 +161,19 @@ class EvolutionConfig:
     @property
     def best_fitness(self) -> float:
         """The highest fitness a robot could reach: the longest path, 1, or the cells along the longest path."""
-        if self.fitness is Fitness.FLOREANO:
+        if self.fitness in (Fitness.FLOREANO, Fitness.EXPLORE):
             return 1.0
         if self.fitness is Fitness.COVERAGE:
             return math.floor(self.longest_path) + 1.0  # cells of side 1: generated worlds' cell size
         return self.longest_path
+
+
+def _extra_worlds(value: Any, world: str) -> tuple[str, ...]:
+    """The further worlds of a run as a tuple of distinct world names, none of them ``world``."""
+    if isinstance(value, str) or not isinstance(value, (list, tuple)):
+        raise ConfigError(f"EvolutionConfig.extra_worlds = {value!r}: give a list of world names, e.g. ['aggregate']")
+    names = tuple(str(validate.choice(w, "EvolutionConfig.extra_worlds", WorldName)) for w in value)
+    if len(set(names)) != len(names) or world in names:
+        raise ConfigError(f"EvolutionConfig.extra_worlds = {list(names)!r}: give distinct worlds other than "
+                          f"world = {world!r}, whose layouts every generation has already")
+    return names

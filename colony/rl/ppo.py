@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Any
 
@@ -33,7 +33,9 @@ class PPOSettings:
         num_worlds, robots_per_world: the vector env: worlds x robots sub-environments.
         n_steps: steps of every robot per rollout (rollout = n_steps x robots).
         batch_size, n_epochs, learning_rate, gamma, gae_lambda, ent_coef: as SB3's ``PPO``.
-        hidden: units of the policy's and the value function's two tanh layers.
+        hidden: units of each of the policy's and the value function's tanh layers.
+        layers: tanh layers of each (the study's default two; one of 10 units is the paper's
+            network's shape, 7 x 10 x 2, with biases).
         scale_observations: the networks see readings / max_range, in [0, 1] (folded into the
             first layer of the trained :class:`PolicyController`, which takes readings as they are).
     """
@@ -49,10 +51,12 @@ class PPOSettings:
     gae_lambda: float = 0.95
     ent_coef: float = 0.0
     hidden: int = 64
+    layers: int = 2
     scale_observations: bool = True
 
     def __post_init__(self) -> None:
-        for name in ("timesteps", "num_worlds", "robots_per_world", "n_steps", "batch_size", "n_epochs", "hidden"):
+        for name in ("timesteps", "num_worlds", "robots_per_world", "n_steps", "batch_size", "n_epochs", "hidden",
+                     "layers"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ConfigError(f"PPOSettings.{name} must be a positive integer, got {value!r}")
@@ -115,12 +119,37 @@ def _torch_threads(n: int) -> Iterator[None]:
         torch.set_num_threads(before)
 
 
+def _checkpoints(model: Any, every: int, on_checkpoint: Callable[[int, PolicyController], None], limit: float,
+                 scale: float) -> Any:
+    """An SB3 callback handing ``on_checkpoint`` the policy after each rollout that crosses a multiple of ``every``."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class Checkpoints(BaseCallback):
+        def __init__(self) -> None:
+            super().__init__()
+            self.next = every
+
+        def _on_step(self) -> bool:
+            return True
+
+        def _on_rollout_end(self) -> None:
+            # Called before the rollout's update: the policy that gathered num_timesteps agent-steps.
+            if self.num_timesteps >= self.next:
+                on_checkpoint(self.num_timesteps, policy_controller(self.model.policy, limit, input_scale=scale))
+                self.next = (self.num_timesteps // every + 1) * every
+
+    return Checkpoints()
+
+
 def train_ppo(
-    world: str, world_size: int, max_cycles: int, seed: int, settings: PPOSettings | None = None,
+    world: str, world_size: int, max_cycles: int, seed: int, settings: PPOSettings | None = None, *,
+    checkpoint_every: int = 0, on_checkpoint: Callable[[int, PolicyController], None] | None = None,
 ) -> tuple[PolicyController, dict[str, Any]]:
     """Train PPO on ``colony.sb3_vec_env`` in fresh layouts of ``world``; returns the policy and facts.
 
     The same arguments give the same policy, bit for bit (PyTorch on one thread, seeded by ``seed``).
+    With ``on_checkpoint``, it is called with the agent-steps so far and the policy of that moment
+    each time a rollout ends past a multiple of ``checkpoint_every`` agent-steps (a learning curve).
 
     Raises:
         MissingExtraError: Stable-Baselines3 is not installed (``pip install 'colony[rl]'``).
@@ -143,9 +172,12 @@ def train_ppo(
         model = PPO(
             "MlpPolicy", env, seed=seed, device="cpu", n_steps=s.n_steps, batch_size=s.batch_size,
             n_epochs=s.n_epochs, learning_rate=s.learning_rate, gamma=s.gamma, gae_lambda=s.gae_lambda,
-            ent_coef=s.ent_coef, policy_kwargs={"net_arch": [s.hidden, s.hidden]},
+            ent_coef=s.ent_coef, policy_kwargs={"net_arch": [s.hidden] * s.layers},
         )
-        model.learn(s.timesteps)
+        callback = None
+        if on_checkpoint is not None and checkpoint_every > 0:
+            callback = _checkpoints(model, checkpoint_every, on_checkpoint, spec.max_wheel_speed, scale)
+        model.learn(s.timesteps, callback=callback)
     seconds = time.perf_counter() - start
     controller = policy_controller(model.policy, spec.max_wheel_speed, input_scale=scale)
     episodes = [float(e["r"]) / float(e["l"]) for e in model.ep_info_buffer or ()]

@@ -13,8 +13,8 @@ from __future__ import annotations
 import enum
 from dataclasses import dataclass
 
-__all__ = ["Kind", "Measure", "Claim", "CLAIMS", "PAPER_FAMILY", "COMPARISON_FAMILY", "claims_for", "comparisons",
-           "families"]
+__all__ = ["Kind", "Measure", "Claim", "CLAIMS", "PAPER_FAMILY", "COMPARISON_FAMILY", "PAIR_FAMILY", "claims_for",
+           "comparisons", "pair_claims", "families"]
 
 
 class Measure(enum.StrEnum):
@@ -127,6 +127,19 @@ PAPER_FAMILY = "the paper's claims"
 """The Holm family of :data:`CLAIMS`."""
 COMPARISON_FAMILY = "comparisons"
 """The Holm family of the further learned controllers' comparisons."""
+PAIR_FAMILY = "head to head"
+"""The Holm family of the claims of the study's ``pairs``."""
+PAIR_WORLDS = ("maze", "aggregate", "empty")
+
+
+def pair_claims(a: str, b: str) -> tuple[Claim, ...]:
+    """Learned controller ``a`` against ``b`` in every world, on distance and on cells visited (ratios A / B)."""
+    return tuple(claim for world in PAIR_WORLDS for claim in (
+        Claim(f"{world}_{a}_vs_{b}", f"{world.capitalize()}: {a} travels farther than {b} (head to head)", Kind.FARTHER,
+              world, a, b),
+        Claim(f"{world}_{a}_cells_vs_{b}", f"{world.capitalize()}: {a} covers more cells than {b} (head to head)",
+              Kind.FARTHER, world, a, b, measure=Measure.CELLS),
+    ))
 
 
 def comparisons(learner: str, *, paper_network: str = "neural") -> tuple[Claim, ...]:
@@ -165,11 +178,13 @@ def comparisons(learner: str, *, paper_network: str = "neural") -> tuple[Claim, 
     )
 
 
-def claims_for(controllers: tuple[str, ...], *, paper_network: str = "neural") -> tuple[Claim, ...]:
+def claims_for(controllers: tuple[str, ...], *, paper_network: str = "neural",
+               pairs: tuple[tuple[str, str], ...] = ()) -> tuple[Claim, ...]:
     """The claims a study with ``controllers`` can test (those about absent controllers are left out).
 
     The paper's network asks the exploring :func:`comparisons`; learned controllers other than
-    it and the reference ones (rule, random) add all of theirs. The paper's claims come first.
+    it and the reference ones (rule, random) add all of theirs; each of ``pairs`` adds its
+    :func:`pair_claims`. The paper's claims come first.
     """
     present = set(controllers)
     paper = tuple(c for c in CLAIMS if set(c.controllers) <= present and (c.kind is not Kind.ALL_MOVE
@@ -177,11 +192,17 @@ def claims_for(controllers: tuple[str, ...], *, paper_network: str = "neural") -
     extra = tuple(c for learner in controllers if learner not in {"rule", "random"}
                   for c in comparisons(learner, paper_network=paper_network)
                   if set(c.controllers) <= present)
-    return paper + extra
+    head = tuple(c for a, b in pairs for c in pair_claims(a, b) if {a, b} <= present)
+    return paper + extra + head
 
 
 def families(claims: tuple[Claim, ...]) -> dict[str, list[str]]:
-    """The Holm families of ``claims`` by name: the paper's claims, and the comparisons."""
+    """The Holm families of ``claims`` by name: the paper's claims, the comparisons, and the head-to-head pairs
+    (a family only when a study names pairs)."""
     paper = {c.key for c in CLAIMS}
-    return {PAPER_FAMILY: [c.key for c in claims if c.key in paper],
-            COMPARISON_FAMILY: [c.key for c in claims if c.key not in paper]}
+    head = {c.key for c in claims if c.text.endswith("(head to head)")}
+    out = {PAPER_FAMILY: [c.key for c in claims if c.key in paper],
+           COMPARISON_FAMILY: [c.key for c in claims if c.key not in paper and c.key not in head]}
+    if head:
+        out[PAIR_FAMILY] = [c.key for c in claims if c.key in head]
+    return out

@@ -10,7 +10,8 @@ The learners' own settings are their own configs, held whole: ``training`` a
 :class:`~colony.learning.training.TrainingConfig` (the paper's genetic training; TOML table
 ``[training]``), ``evolution`` an :class:`~colony.learning.evolution_config.EvolutionConfig`
 (the fitness-evolved network; table ``[evolution]``, its world, world size, steps and seed
-the study's own). Each knob is bounded where its config defines it.
+the study's own), ``ppo`` a :class:`~colony.rl.ppo.PPOSettings` (the ``ppo`` learner's budget and
+hyperparameters; table ``[ppo]``). Each knob is bounded where its config defines it.
 
 A config is read from TOML (:func:`load_toml`); every key is checked, an unknown key is
 refused, and a bad value raises :class:`~colony.errors.ConfigError` naming the key, the value
@@ -37,6 +38,7 @@ from colony import validate
 from colony.errors import ConfigError
 from colony.learning.evolution_config import EvolutionConfig
 from colony.learning.training import PAPER_MUTATION_RANGE, TrainingConfig
+from colony.rl.ppo import PPOSettings
 from colony.sim.worldgen import MIN_WORLD_SIZE, WorldName
 
 __all__ = [
@@ -50,6 +52,7 @@ __all__ = [
     "MAX_CONFIG_BYTES",
     "TRAINING_KEYS",
     "EVOLUTION_KEYS",
+    "PPO_KEYS",
     "STUDY_TRIALS",
     "layered",
 ]
@@ -65,6 +68,10 @@ EVOLUTION_KEYS = tuple(f.name for f in dataclasses.fields(EvolutionConfig)
                        if f.name not in ("world", "world_size", "steps", "seed", "max_seconds"))
 """The :class:`~colony.learning.evolution_config.EvolutionConfig` knobs a study sets (table ``[evolution]``):
 the world, its size, the steps and the seed are the study's and the replicate's; no wall-time budget."""
+
+
+PPO_KEYS = tuple(f.name for f in dataclasses.fields(PPOSettings))
+"""The :class:`~colony.rl.ppo.PPOSettings` knobs a study sets (table ``[ppo]``)."""
 
 
 def _study_training() -> TrainingConfig:
@@ -140,6 +147,12 @@ class StudyConfig:
             BaseMutateProb 1 / n_weights) and :data:`STUDY_TRIALS` trials. Its seed is ignored.
         evolution: the fitness-evolved network's run (``[evolution]``: the keys of
             :data:`EVOLUTION_KEYS`); by default ``colony evolve``'s, without bias terms.
+        ppo: the ``ppo`` learner's budget and hyperparameters (``[ppo]``: the keys of
+            :data:`PPO_KEYS`); by default :data:`colony.rl.ppo.PPO_SETTINGS`.
+        curve_points: learning curves: the learners measure this many checkpoints of their
+            training in held-out layouts (:mod:`colony.study.curves`); 0 (the default) for none.
+        pairs: learned controllers compared head to head, ``[[a, b], ...]``: a's distance and
+            cells against b's in every world, a Holm family of their own.
         random_spread: the random controller's wheel-speed standard deviation, as a multiple of
             the rule controller's (the paper states the mean only; 1 is the project's choice).
         margin: "performs as well as" means no worse than this fraction below the rule
@@ -170,6 +183,9 @@ class StudyConfig:
     rule_threshold: float = 10.0
     training: TrainingConfig = field(default_factory=_study_training)
     evolution: EvolutionConfig = field(default_factory=_study_evolution)
+    ppo: PPOSettings = field(default_factory=PPOSettings)
+    curve_points: int = 0
+    pairs: tuple[tuple[str, str], ...] = ()
     random_spread: float = 1.0
     margin: float = 0.25
     alpha: float = 0.05
@@ -189,7 +205,8 @@ class StudyConfig:
             set_(self, name, _check(name, getattr(self, name), kind, lo, hi))
         set_(self, "train_world", validate.choice(self.train_world, "train_world", WorldName))
         set_(self, "test_layouts", validate.choice(self.test_layouts, "test_layouts", Layouts))
-        for table, config in (("training", TrainingConfig), ("evolution", EvolutionConfig)):
+        set_(self, "pairs", _pairs(self.pairs, self.controllers))
+        for table, config in (("training", TrainingConfig), ("evolution", EvolutionConfig), ("ppo", PPOSettings)):
             if not isinstance(getattr(self, table), config):
                 raise ConfigError(f"{table} = {getattr(self, table)!r}: give a {config.__name__} (a [{table}] table "
                                   "in TOML)")
@@ -240,6 +257,12 @@ class StudyConfig:
                 table = {name: value for name, value in self.evolution.to_dict().items() if name in EVOLUTION_KEYS}
                 if self.evolution != _study_evolution():
                     out["evolution"] = table
+            elif f.name == "ppo":
+                if self.ppo != PPOSettings():  # a study that keeps the default keeps its settings' text and key
+                    out["ppo"] = {name: getattr(self.ppo, name) for name in PPO_KEYS}
+            elif f.name in _OMITTED_AT_DEFAULT:
+                if getattr(self, f.name) != f.default:
+                    out[f.name] = [list(p) for p in self.pairs] if f.name == "pairs" else getattr(self, f.name)
             elif not f.name.startswith("_"):
                 out[f.name] = getattr(self, f.name)
         out["controllers"] = list(self.controllers)
@@ -259,7 +282,9 @@ class StudyConfig:
                                    where="override")
 
 
-_STATISTICS = ("margin", "alpha", "resamples", "adjust", "power")
+_STATISTICS = ("margin", "alpha", "resamples", "adjust", "power", "pairs")
+_OMITTED_AT_DEFAULT = ("curve_points", "pairs")
+"""Settings added after studies had results: left out of the settings while they hold their default."""
 _INF = math.inf
 _RANGES: dict[str, tuple[str, float, float]] = {
     "robots": ("int", 1, 10_000),
@@ -281,6 +306,7 @@ _RANGES: dict[str, tuple[str, float, float]] = {
     "resamples": ("int", 99, 1_000_000),
     "adjust": ("bool", 0, 0),
     "power": ("bool", 0, 0),
+    "curve_points": ("int", 0, 1_000),
 }
 """Allowed values per key: kind and inclusive range."""
 
@@ -294,7 +320,27 @@ def _check(name: str, value: Any, kind: str, lo: float, hi: float) -> Any:
 
 
 _KEYS = tuple(f.name for f in dataclasses.fields(StudyConfig) if not f.name.startswith("_"))
-_TABLES = {"training": TRAINING_KEYS, "evolution": EVOLUTION_KEYS}
+_TABLES = {"training": TRAINING_KEYS, "evolution": EVOLUTION_KEYS, "ppo": PPO_KEYS}
+
+
+def _pairs(value: Any, controllers: tuple[str, ...]) -> tuple[tuple[str, str], ...]:
+    """``pairs`` as a tuple of (a, b) name pairs, each of two distinct learned controllers of the study."""
+    told = f"pairs = {value!r}: give a list of [a, b] pairs of the study's learned controllers, e.g. [['ppo', 'evolved']]"
+    if isinstance(value, str) or not isinstance(value, (list, tuple)):
+        raise ConfigError(told)
+    out = []
+    for pair in value:
+        if isinstance(pair, str) or not isinstance(pair, (list, tuple)) or len(pair) != 2 \
+                or not all(isinstance(n, str) for n in pair):
+            raise ConfigError(told)
+        a, b = pair
+        if a == b or {a, b} & {"rule", "random"} or not {a, b} <= set(controllers):
+            raise ConfigError(f"pairs: [{a!r}, {b!r}] must name two different learned controllers of controllers = "
+                              f"{list(controllers)!r}")
+        out.append((a, b))
+    if len(set(out)) != len(out):
+        raise ConfigError(f"pairs = {value!r}: a pair is given twice")
+    return tuple(out)
 
 
 def _nested(values: Mapping[str, Any], where: str) -> dict[str, Any]:
@@ -335,7 +381,7 @@ def _table(values: Any, kind: type, where: str, name: str) -> Any:
     unknown = sorted(set(values) - set(_TABLES[name]))
     if unknown:
         raise ConfigError(f"{where}: unknown key {unknown[0]!r} in [{name}]; known keys are {', '.join(_TABLES[name])}")
-    default = _study_training() if name == "training" else _study_evolution()
+    default = {"training": _study_training, "evolution": _study_evolution, "ppo": PPOSettings}[name]()
     try:
         return dataclasses.replace(default, **values)
     except ConfigError as err:  # named as the study's file names it: "[training] trials = ..."
@@ -355,7 +401,7 @@ def config_from_mapping(values: Mapping[str, Any], *, where: str = "config") -> 
     for name in ("sensor_noise", "actuator_noise", "rule_threshold", "margin", "alpha"):
         if isinstance(values.get(name), int) and not isinstance(values.get(name), bool):
             values[name] = float(values[name])
-    for name, kind in (("training", TrainingConfig), ("evolution", EvolutionConfig)):
+    for name, kind in (("training", TrainingConfig), ("evolution", EvolutionConfig), ("ppo", PPOSettings)):
         if name in values:
             values[name] = _table(values[name], kind, where, name)
     return StudyConfig(**values)

@@ -130,8 +130,12 @@ def _times_to_stuck(claim: Claim, data: SeedData) -> tuple[float, float]:
     return _time_to_stuck(world[claim.a], steps), _time_to_stuck(world[claim.b], steps)
 
 
+ALL_MOVE_CONTROLLERS = ("rule", "random", "neural")
+"""The three controllers "all three controllers move" is about (Sec. VI); a study's further learners are not."""
+
+
 def _least_distance(claim: Claim, data: SeedData) -> tuple[float, float]:
-    return min(float(cell["distance"].mean()) for cell in data[claim.world].values()), 0.0
+    return min(float(data[claim.world][name]["distance"].mean()) for name in ALL_MOVE_CONTROLLERS), 0.0
 
 
 def _speeds(claim: Claim, data: SeedData) -> tuple[float, float]:

@@ -86,7 +86,11 @@ def paper_network(data: LearningInput) -> Learned:
         input_scale=1.0 / data.spec.max_range, output_scale=data.spec.max_wheel_speed,
     )
     net = result.controller
+    curve = {}
+    if data.config.curve_points:  # demonstration agent-steps: the examples recorded
+        curve = {"curve": _paper_curve(data, training, net), "agent_steps": len(data.observations)}
     return Learned(net, {
+        **curve,
         "trials": result.trials,
         "accepted": result.accepted,
         "base_error": result.base_error,
@@ -98,6 +102,32 @@ def paper_network(data: LearningInput) -> Learned:
         "bias": bool(net.bias),
         "chromosome": net.to_chromosome().tolist(),
     })
+
+
+def _cases(data: LearningInput) -> Any:
+    from colony.study.curves import curve_cases
+
+    c = data.config
+    return curve_cases(data.world, c.world_size, c.robots, c.steps[data.world.name])
+
+
+def _paper_curve(data: LearningInput, training: Any, net: Controller) -> list[list[float]]:
+    """The paper's network trained as the study says on the first n examples, for the curve's n (demonstration
+    agent-steps, log-spaced from the paper's 50 steps' worth up to all of them); the last point is ``net``."""
+    from colony.learning.training import train
+    from colony.study.curves import checkpoints, curve_point
+
+    cases = _cases(data)
+    total = len(data.observations)
+    points = []
+    for n in checkpoints(total, data.config.curve_points, first=min(total, 50 * data.config.robots)):
+        if n < total:
+            net_n = train(data.observations[:n], data.actions[:n], training, input_scale=1.0 / data.spec.max_range,
+                          output_scale=data.spec.max_wheel_speed).controller
+        else:
+            net_n = net
+        points.append(curve_point(n, net_n, cases))
+    return points
 
 
 HELD_OUT_STEPS = 200
@@ -152,9 +182,27 @@ def evolved_network(data: LearningInput) -> Learned:
     c = data.config
     config = dataclasses.replace(c.evolution, world=data.world.name, world_size=c.world_size,
                                  steps=c.steps[data.world.name], seed=data.seed)
-    result = evolve(config)
+    # Every candidate and the kept mean run robots x steps in each layout of every world, each generation.
+    per_generation = (config.population + 1) * config.worlds * (1 + len(config.extra_worlds)) * config.robots \
+        * config.steps
+    curve: list[list[float]] = []
+    on_generation = None
+    if c.curve_points:
+        from colony.study.curves import curve_point
+
+        cases = _cases(data)
+        every = max(1, config.generations // c.curve_points)
+
+        def on_generation(row: Any, controller: Controller) -> None:
+            done = int(row[0]) + 1
+            if done % every == 0 or done == config.generations:
+                curve.append(curve_point(done * per_generation, controller, cases))
+
+    result = evolve(config, on_generation=on_generation)
     net = result.controller
-    return Learned(net, {"generations": result.generations, "final_fitness": float(result.curve[-1, 4]),
+    budget = {"curve": curve, "agent_steps": result.generations * per_generation} if c.curve_points else {}
+    return Learned(net, {**budget,
+                         "generations": result.generations, "final_fitness": float(result.curve[-1, 4]),
                          "held_out_action_error": held_out_action_error(net, data), "n_hidden": net.n_hidden,
                          "bias": bool(net.bias), "chromosome": net.to_chromosome().tolist()})
 
@@ -162,13 +210,26 @@ def evolved_network(data: LearningInput) -> Learned:
 def ppo_policy(data: LearningInput, settings: Any = None) -> Learned:
     """PPO trained on distance travelled in fresh layouts of the training world's kind (needs the rl extra).
 
-    ``settings`` are a :class:`colony.rl.ppo.PPOSettings` (default: the study's budget per seed).
+    ``settings`` are a :class:`colony.rl.ppo.PPOSettings` (default: the study's ``[ppo]``).
     """
-    from colony.rl.ppo import PPO_SETTINGS, train_ppo
+    from colony.rl.ppo import train_ppo
 
     c = data.config
-    controller, info = train_ppo(data.world.name, c.world_size, c.steps[data.world.name], data.seed,
-                                 settings if settings is not None else PPO_SETTINGS)
+    s = settings if settings is not None else c.ppo
+    curve: list[list[float]] = []
+    hook = {}
+    if c.curve_points:
+        from colony.study.curves import curve_point
+
+        cases = _cases(data)
+        hook = {"checkpoint_every": max(1, s.timesteps // c.curve_points),
+                "on_checkpoint": lambda steps, policy: curve.append(curve_point(steps, policy, cases))}
+    controller, info = train_ppo(data.world.name, c.world_size, c.steps[data.world.name], data.seed, s, **hook)
+    if c.curve_points:
+        # The trained policy is the last point, at the agent-steps it learned from.
+        curve = [p for p in curve if p[0] < info["timesteps"]] + [curve_point(info["timesteps"], controller, cases)]
+        info["curve"] = curve
+        info["agent_steps"] = info["timesteps"]
     info["held_out_action_error"] = held_out_action_error(controller, data)
     info["layers"] = controller.params()["layers"]
     return Learned(controller, info)

@@ -105,7 +105,7 @@ def variant_report(config: StudyConfig, results: Sequence[Mapping[str, Any]]) ->
     """Everything results.json holds for one variant, from its task results in seed order."""
     seeds = [int(r["seed"]) for r in results]
     data = [seed_data(r) for r in results]
-    claims = claims_for(config.controllers)
+    claims = claims_for(config.controllers, pairs=config.pairs)
     groups = families(claims)
     findings = evaluate_all(claims, data, seeds, margin=config.margin, alpha=config.alpha,
                             resamples=config.resamples, adjust_p=config.adjust, families=groups)

@@ -110,7 +110,8 @@ TRAINING_FACTS: dict[str, tuple[str, float]] = {
     "trials": ("count", 0), "accepted": ("count", 0), "generations": ("count", 0), "n_hidden": ("count", 1),
     "base_error": ("number", 0.0), "final_error": ("number", 0.0), "held_out_action_error": ("number", 0.0),
     "mutation_sigma": ("number", 0.0), "base_mutate_prob": ("number", 0.0), "final_fitness": ("number", -math.inf),
-    "bias": ("flag", 0),
+    "bias": ("flag", 0), "agent_steps": ("count", 0), "timesteps": ("count", 0),
+    "curve": ("curve", 0), "settings": ("settings", 0), "layers": ("layers", 0),
 }
 """The training facts the learners report and results.json copies: their kind and least value; any other fact
 must be a finite number, a flag, a short text or null."""
@@ -192,13 +193,14 @@ def _number(value: Any, where: str, *, low: float | None = None) -> float:
     return float(value)
 
 
-def _array(value: Any, where: str, kind: str, shape: tuple[int, ...]) -> np.ndarray:
-    """``value`` as an array of ``kind`` (``f`` finite numbers, ``i`` integers, ``b`` booleans) and ``shape``."""
+def _array(value: Any, where: str, kind: str, shape: tuple[int, ...] | None) -> np.ndarray:
+    """``value`` as an array of ``kind`` (``f`` finite numbers, ``i`` integers, ``b`` booleans) and ``shape``
+    (None: any 2-D shape)."""
     try:
         array = np.asarray(value)
     except (ValueError, OverflowError):
         raise _Refused(f"{where} is ragged; the settings give shape {shape}") from None
-    if array.shape != shape:
+    if (array.ndim != 2) if shape is None else (array.shape != shape):
         raise _Refused(f"{where} has shape {array.shape}; the settings give {shape}")
     allowed = {"f": "iuf", "i": "iu", "b": "b"}[kind]
     if array.dtype.kind not in allowed or (kind == "f" and not np.all(np.isfinite(array))):
@@ -222,6 +224,20 @@ def _training(info: Any, where: str) -> None:
             _number(value, f"{where}.{key}", low=least if math.isfinite(least) else None)
         if kind == "flag" and not isinstance(value, bool):
             raise _Refused(f"{told} is not true or false")
+        if kind == "curve":  # learning-curve points: agent-steps, distance, cells, stuck fraction
+            points = _array(value, f"{where}.{key}", "f", (len(value) if isinstance(value, list) else -1, 4))
+            if points[:, 0].min() < 0:
+                raise _Refused(f"{where}.{key} has a point at negative agent-steps")
+        if kind == "settings" and not (isinstance(value, dict) and len(value) < 100 and all(
+                isinstance(v, (bool, int, float)) and math.isfinite(v) for v in value.values())):
+            raise _Refused(f"{where}.{key} is not a table of finite numbers and flags")
+        if kind == "layers":  # a policy's [[W, b], ...]
+            if not isinstance(value, list) or not value or not all(isinstance(layer, list) and len(layer) == 2
+                                                                    for layer in value):
+                raise _Refused(f"{where}.{key} is not a list of [weights, biases] layers")
+            for i, (weights, biases) in enumerate(value):
+                rows = _array(weights, f"{where}.{key}[{i}] weights", "f", None)
+                _array(biases, f"{where}.{key}[{i}] biases", "f", (rows.shape[0],))
         if kind == "any" and not (value is None or isinstance(value, bool) or (isinstance(value, str) and len(value) < 200)
                                   or (isinstance(value, (int, float)) and math.isfinite(value))):
             raise _Refused(f"{told} is not a finite number, a flag, a short text or null")
