@@ -38,8 +38,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         "population, ...); flags given here override it (default: none, the defaults)")
     p.add_argument("--fitness", choices=sorted(f.value for f in Fitness), default=None,
                    help="what a network is scored on: grid cells visited, distance travelled less penalties, or "
-                        "Floreano and Mondada's V(1-sqrt(dv))(1-i), or explore: the geometric mean of the fractions "
-                        "of the longest path travelled and of its cells visited "
+                        "Floreano and Mondada's V(1-sqrt(dv))(1-i), or explore: the worst, over worlds and over distance and "
+                        "cells, of the network's measure as a multiple of the rule controller's "
                         f"(default: {default.fitness.value})")
     p.add_argument("--extra-worlds", type=_world_list, default=None,
                    help="further worlds, comma-separated, whose layouts every generation adds to --world's "

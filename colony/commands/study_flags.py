@@ -62,6 +62,8 @@ _HELP = {
     "alpha": "significance level; intervals at 1 - alpha (default: 0.05)",
     "resamples": "random sign patterns per test beyond 16 seeds (default: 9999)",
     "adjust": "Holm-adjust each family of claims' p-values (default: on; --no-adjust: raw p)",
+    "curve_points": "learning curves: checkpoints of each learner's training measured in held-out layouts "
+                    "(default: 0, none)",
     "power": "estimate every claim's power and the seeds it needs for 80%% (default: only claims not significant)",
 }
 
@@ -89,7 +91,7 @@ def _type(name: str, default: Any):
 def _settings() -> Iterator[tuple[str, Any]]:
     """(key, default) of every setting that is a flag: the study's own keys, then its training config's."""
     for f in dataclasses.fields(StudyConfig):
-        if f.name.startswith("_") or f.name == "evolution":
+        if f.name.startswith("_") or f.name in ("evolution", "ppo", "pairs"):  # tables and lists: --config only
             continue
         default = f.default if f.default_factory is dataclasses.MISSING else f.default_factory()
         if f.name == "training":

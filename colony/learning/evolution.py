@@ -15,9 +15,12 @@ Fitness of a candidate network (:class:`Fitness`), the mean over robots of one o
   straight, away from walls;
 * ``coverage``: grid cells visited (:attr:`PopulationResult.cells`), which a network circling
   in a patch cannot raise by driving on;
-* ``explore``: ``sqrt(distance / L * cells / (floor(L) + 1))`` with ``L`` the longest path of
-  ``steps`` steps: the geometric mean of the fractions of the most a robot could travel and
-  cover, so neither circling (distance without cells) nor crawling (cells without distance) pays;
+* ``explore``: travel and explore at least as the rule controller does, everywhere: in each
+  layout the network's mean distance and mean cells visited, each as a multiple of the rule
+  controller's from the same poses (:func:`explore_score`); the smaller of the two, averaged
+  over each world's layouts; the smallest over the worlds (``world`` and ``extra_worlds``). A
+  maximin over measures and worlds, so no surplus in one (cells in a maze) buys a shortfall in
+  another (cells in Aggregate World); neither circling nor crawling pays;
 
 averaged over ``robots`` random starting poses in each of ``worlds`` layouts (of ``world`` and
 of each of ``extra_worlds``). Distance alone
@@ -49,7 +52,6 @@ identical), and the (1 + lambda) parent from the last generation.
 
 from __future__ import annotations
 
-import math
 import os
 import time
 from collections.abc import Callable
@@ -71,7 +73,7 @@ from colony.sim.swarm import random_poses
 from colony.sim.world import World
 from colony.sim.worldgen import make_world
 
-__all__ = ["Optimizer", "Fitness", "EvolutionConfig", "EvolutionResult", "CURVE_COLUMNS", "evolve", "score",
+__all__ = ["Optimizer", "Fitness", "EvolutionConfig", "EvolutionResult", "CURVE_COLUMNS", "evolve", "score", "explore_score",
            "scenarios", "held_out"]
 
 _HELD_OUT = 2**31
@@ -130,19 +132,41 @@ def score(config: EvolutionConfig, result: PopulationResult) -> NDArray[np.float
     if config.fitness is Fitness.COVERAGE:
         return result.cells.astype(np.float64)
     if config.fitness is Fitness.EXPLORE:
-        path = config.longest_path
-        return np.sqrt(result.distance / path * result.cells / (math.floor(path) + 1.0))
+        raise ConfigError("the explore fitness scores a population against the rule controller per layout, not per "
+                          "robot: use explore_score")
     return result.distance - config.refused_penalty * result.refused - config.stuck_penalty * result.stuck
+
+
+def explore_score(results: list[PopulationResult], rules: list[PopulationResult], worlds: list[str]) -> NDArray[np.float64]:
+    """(P,) ``explore`` fitness: per layout ``min(distance / rule's, cells / rule's)`` (population means over
+    robots), averaged over each world's layouts, then the smallest over the worlds.
+
+    ``results[i]`` and ``rules[i]`` are the population and the rule controller in layout ``i``
+    from the same poses, ``worlds[i]`` its world's name.
+    """
+    per_world: dict[str, list[NDArray]] = {}
+    for r, rule, world in zip(results, rules, worlds):
+        ratios = np.minimum(r.distance.mean(axis=1) / max(float(rule.distance.mean()), 1e-9),
+                            r.cells.mean(axis=1) / float(rule.cells.mean()))
+        per_world.setdefault(world, []).append(ratios)
+    return np.min([np.mean(layouts, axis=0) for layouts in per_world.values()], axis=0)
 
 
 def _evaluate(config: EvolutionConfig, chromosomes: NDArray, cases) -> tuple[NDArray, NDArray]:
     """(P,) fitness and (P,) mean distance of each chromosome over the cases."""
     fitness = np.zeros(len(chromosomes))
     distance = np.zeros(len(chromosomes))
+    results = []
     for world, poses in cases:
         r = evaluate_networks(world, chromosomes, poses, config.steps, n_hidden=config.hidden, bias=config.bias)
-        fitness += score(config, r).mean(axis=1)
+        if config.fitness is Fitness.EXPLORE:
+            results.append(r)
+        else:
+            fitness += score(config, r).mean(axis=1)
         distance += r.distance.mean(axis=1)
+    if config.fitness is Fitness.EXPLORE:
+        rules = [evaluate_rule(w, p, config.steps) for w, p in cases]
+        return explore_score(results, rules, [w.name for w, _ in cases]), distance / len(cases)
     return fitness / len(cases), distance / len(cases)
 
 

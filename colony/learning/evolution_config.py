@@ -40,7 +40,8 @@ class Fitness(enum.StrEnum):
     COVERAGE = "coverage"
     """Grid cells visited per robot."""
     EXPLORE = "explore"
-    """Geometric mean of the fractions of the longest path travelled and of its cells visited, in [0, 1]."""
+    """The worst over worlds and over distance and cells of the network's measure as a multiple of the rule
+    controller's from the same poses."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -160,9 +161,12 @@ class EvolutionConfig:
 
     @property
     def best_fitness(self) -> float:
-        """The highest fitness a robot could reach: the longest path, 1, or the cells along the longest path."""
-        if self.fitness in (Fitness.FLOREANO, Fitness.EXPLORE):
+        """The highest fitness a robot could reach: the longest path, 1, or the cells along the longest path (explore:
+        twice the rule controller, a target rather than a ceiling)."""
+        if self.fitness is Fitness.FLOREANO:
             return 1.0
+        if self.fitness is Fitness.EXPLORE:
+            return 2.0  # no ceiling; the (1 + lambda) error counts the shortfall from twice the rule controller
         if self.fitness is Fitness.COVERAGE:
             return math.floor(self.longest_path) + 1.0  # cells of side 1: generated worlds' cell size
         return self.longest_path
