@@ -20,7 +20,8 @@ Template syntax (``studies/study.md.in``):
   ``pp`` ("56 [53, 60] percentage points"), ``p`` ("p = 0.002"), ``verdict`` (``Verdict``
   capitalised), ``passes``
   ("6 of 10 seeds"), ``list`` ("a, b and c"), ``minutes``, ``measures`` (a variant's table of
-  mean distance, robots stuck and cells visited per world and controller).
+  mean distance, robots stuck and cells visited per world and controller), ``stuck`` (its table of the
+  fraction of steps stuck).
 * ``{{require PATH OP VALUE}}``: renders nothing; stops the rendering unless the value at PATH
   compares as stated (OP one of ``== != < <= > >= in notin``; VALUE a JSON value, another
   PATH, or a bare word such as a verdict).
@@ -40,9 +41,19 @@ from pathlib import Path
 from typing import Any
 
 ROOT = Path(__file__).resolve().parent.parent
-STUDIES = ("paper_vs_project", "random", "transfer", "robustness", "coverage", "budget", "learned", "ppo")
+STUDIES = ("paper_vs_project", "random", "transfer", "robustness", "coverage", "budget", "learned", "ppo",
+           "budget_matched", "why_stuck")
 FIGURES = ("variants.png", "transfer_heatmap.png")
 FITNESSES = ("distance", "floreano", "coverage")
+EXPLORE_RUNS = {
+    # The explore fitness as it was chosen on seeds 0-9 (tuning), then on the held-out seeds and test
+    # layouts named in studies/study.md.in before they were run (held_out).
+    "tuning": ["--seeds", "0-9", "--reset-seeds", "901-910"],
+    "held_out": ["--seeds", "2000-2009", "--reset-seeds", "3001-3010"],
+}
+EXPLORE_FLAGS = ["--fitness", "explore", "--extra-worlds", "aggregate", "--layouts", "1", "--test-worlds",
+                 "maze,aggregate"]
+"""studies/evolved_networks.py's flags for the explore fitness (its networks in results/evolved/explore+aggregate_1)."""
 TEMPLATE = ROOT / "studies" / "study.md.in"
 VALUES = ROOT / "docs" / "study" / "values.json"
 DOC = ROOT / "docs" / "study.md"
@@ -89,7 +100,7 @@ def _training(training: Mapping[str, Mapping[str, Any]]) -> dict[str, dict[str, 
     out: dict[str, dict[str, float]] = {}
     seeds = list(training.values())
     for learner in seeds[0] if seeds else {}:
-        for fact in ("final_error", "held_out_action_error", "final_fitness"):
+        for fact in ("final_error", "held_out_action_error", "final_fitness", "agent_steps", "seconds"):
             values = [s[learner][fact] for s in seeds if fact in s.get(learner, {})]
             if len(values) == len(seeds):
                 out.setdefault(learner, {})[fact] = _median(values)
@@ -128,13 +139,54 @@ def collect(name: str, out: Path) -> dict[str, Any]:
 def _evolved(folder: Path) -> dict[str, Any]:
     summary = json.loads((folder / "summary.json").read_text())
     nets = summary["networks"]
+    robots = summary["robots"] * len(summary["reset_seeds"])
+    stuck = [s for s, n in nets.items() if n["stuck"] > robots / 2]
+    small = [s for s, n in nets.items() if n["cells"] < 0.5 * summary["rule"]["cells"] and s not in stuck]
+    exploring = [n["distance"] for s, n in nets.items() if n["passes"]]
     return {"rule": summary["rule"], "passes": summary["passes"], "networks": len(nets),
+            "stuck_seeds": stuck, "stuck_robots": [nets[s]["stuck"] for s in stuck], "robots": robots,
+            "stuck_distance": [nets[s]["distance"] for s in stuck],
+            "circling_moving": small, "circling_moving_distance": [nets[s]["distance"] for s in small],
+            "circling_moving_distance_max": max((nets[s]["distance"] for s in small), default=None),
+            "exploring_distance_min": min(exploring, default=None),
+            "exploring_distance_max": max(exploring, default=None),
             "seeds": {s: {k: v for k, v in n.items() if k != "evolve_seconds"} for s, n in nets.items()},
             "failed": [s for s, n in nets.items() if not n["passes"]],
             "circling": [s for s, n in nets.items() if n["cells"] < 0.5 * summary["rule"]["cells"]],
             "cells_min": min(n["cells"] for n in nets.values()), "cells_max": max(n["cells"] for n in nets.values()),
             "distance_min": min(n["distance"] for n in nets.values()),
             "distance_max": max(n["distance"] for n in nets.values())}
+
+
+def _explore(folder: Path) -> dict[str, Any]:
+    """The explore fitness's networks in both test worlds: per world the rule's measures, the passes and the
+    network / rule ratios with intervals; the count meeting the rule on both measures in every world."""
+    summary = json.loads((folder / "summary.json").read_text())
+    worlds = {w: {"rule": t["rule"], "passes": t["passes"], "ratio": t["ratio"],
+                  "failed": [s for s, n in t["networks"].items() if not n["passes"]],
+                  "cells_min": min(n["cells"] for n in t["networks"].values()),
+                  "distance_min": min(n["distance"] for n in t["networks"].values()),
+                  "stuck": sum(n["stuck"] for n in t["networks"].values())}
+              for w, t in summary["worlds"].items()}
+    seeds = summary["seeds"]
+    return {"seeds": f"{seeds[0]}-{seeds[-1]}" if seeds == list(range(seeds[0], seeds[-1] + 1)) else seeds,
+            "networks": len(seeds), "reset_seeds": f"{summary['reset_seeds'][0]}-{summary['reset_seeds'][-1]}",
+            "worlds": worlds, "every": summary["passes_every_world"], "every_world": summary["every_world"],
+            "failed": [str(s) for s in seeds if str(s) not in summary["every_world"]]}
+
+
+def _why_stuck(out: Path) -> dict[str, Any]:
+    """studies/why_stuck.py's analysis of the why_stuck study (its per-seed rows left out)."""
+    _run([sys.executable, str(ROOT / "studies" / "why_stuck.py"), "--results", str(out)])
+    analysis = json.loads((out / "analysis.json").read_text())
+    return {k: v for k, v in analysis.items() if k != "rows"}
+
+
+def _curves(out: Path) -> dict[str, Any]:
+    """studies/learning_curves.py's figure (docs/study/budget_matched_curves.png) and its medians."""
+    _run([sys.executable, str(ROOT / "studies" / "learning_curves.py"), "--out", str(out), "--figure",
+          str(ROOT / "docs" / "study" / "budget_matched_curves.png")])
+    return json.loads((out / "curves.json").read_text())
 
 
 # -- values derived from the gathered ones (recomputed by the test from values.json)
@@ -255,6 +307,8 @@ def _format(value: Any, spec: str) -> str:
         return f"{value / 60:.0f} minutes"
     if spec == "measures":
         return _measures(value)
+    if spec == "stuck":
+        return _stuck(value)
     if spec:
         return format(value, spec)
     return _g(value) if isinstance(value, float) else str(value)
@@ -269,6 +323,16 @@ def _measures(variant: Mapping[str, Any]) -> str:
         steps = next(iter(row.values()))["steps"]
         cells = [f"{row[c]['mean']:.1f} ({row[c]['stuck']}), {behaviour[world][c]['cells']:.1f}" for c in names]
         lines.append(f"| {world.capitalize()} ({steps}) | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def _stuck(variant: Mapping[str, Any]) -> str:
+    """A variant's pooled table of the fraction of steps robots spent stuck: world down, controller across."""
+    behaviour = variant["behaviour"]
+    names = list(next(iter(behaviour.values())))
+    lines = ["| world | " + " | ".join(names) + " |", "| --- |" + " --- |" * len(names)]
+    for world, row in behaviour.items():
+        lines.append(f"| {world.capitalize()} | " + " | ".join(f"{row[c]['stuck_fraction']:.3f}" for c in names) + " |")
     return "\n".join(lines)
 
 
@@ -360,6 +424,10 @@ def main(argv: list[str] | None = None) -> int:
                     shutil.copyfile(out / figure, figures / f"{name}_{figure}")
             first = next(iter(values[name]["variants"]))
             shutil.copyfile(out / "variants" / first / "figure4_distance.png", figures / f"{name}_figure4_{first}.png")
+            if name == "budget_matched":
+                values[name]["curves"] = _curves(out)
+            if name == "why_stuck":
+                values[name]["analysis"] = _why_stuck(out)
         evolved = ROOT / "results" / "evolved"
         for fitness in FITNESSES:
             _run([sys.executable, str(ROOT / "studies" / "evolved_networks.py"), "--fitness", fitness, "--out",
@@ -367,6 +435,14 @@ def main(argv: list[str] | None = None) -> int:
             values.setdefault("evolved", {})[fitness] = _evolved(evolved / fitness)
             summary = json.loads((evolved / fitness / "summary.json").read_text())
             timing.setdefault("evolved", {})[fitness] = sum(n["evolve_seconds"] for n in summary["networks"].values())
+        for run, seeds in EXPLORE_RUNS.items():
+            folder = ROOT / "results" / "evolved" / run
+            _run([sys.executable, str(ROOT / "studies" / "evolved_networks.py"), *EXPLORE_FLAGS, *seeds, "--out",
+                  str(folder), *(["--jobs", args.jobs] if args.jobs else [])])
+            values.setdefault("explore", {})[run] = _explore(folder / "explore+aggregate_1")
+            summary = json.loads((folder / "explore+aggregate_1" / "summary.json").read_text())
+            networks = summary["worlds"]["maze"]["networks"].values()
+            timing.setdefault("evolved", {})[f"explore_{run}"] = sum(n["evolve_seconds"] for n in networks)
         timing["studies_seconds"] = sum(t["seconds"] for t in timing.get("studies", {}).values())
         timing["evolved_seconds"] = sum(timing.get("evolved", {}).values())
         timing["seconds"] = timing["studies_seconds"] + timing["evolved_seconds"]
