@@ -23,7 +23,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-MEASURES = {1: "distance, cells", 2: "cells visited", 3: "fraction of steps stuck"}
+MEASURES = {1: "distance (cells)", 2: "cells visited", 3: "fraction of steps stuck"}
 UNITS = {"neural": "demonstration agent-steps", "evolved": "env agent-steps", "ppo": "env agent-steps"}
 
 

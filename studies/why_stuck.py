@@ -4,7 +4,8 @@ Reads the finished tasks of ``colony study studies/why_stuck.toml`` (the paper's
 40 seeds): per seed, the Maze robots of the paper's network that end stuck, and what might
 explain it:
 
-* the training set: examples recorded and corner escapes among them (Rule 2 firing);
+* the training set: the corner escapes among its examples (Rule 2 firing; the paper's 50
+  steps always give 500 examples);
 * the training error: eq. 5 on the training set at the end, and the action error on rule
   states of a held-out layout (``held_out_action_error``);
 * the network's response near walls, probed on a fixed set of rule-controller states in
@@ -44,7 +45,6 @@ NEAR_WALL_CELLS = 1.0
 """A state is near a wall when its shortest reading is below this, cells."""
 
 FEATURES = {
-    "examples": "examples recorded",
     "corner_escapes": "corner escapes recorded (Rule 2)",
     "final_error": "training error (eq. 5) at the end",
     "held_out_action_error": "action error on held-out rule states",
@@ -157,10 +157,13 @@ def analyse(tasks: list[dict[str, Any]]) -> dict[str, Any]:
         for key, adjusted in zip(features, holm([f[name] for f in features.values()])):
             features[key][name + "_holm"] = adjusted
     strongest = min(features, key=lambda k: features[k]["p_u_holm"])
+    ranges = {"0-9": range(0, 10), "10-29": range(10, 30), "30-39": range(30, 40)}
+    by_range = {name: sum(r["stuck"] == 0 for r in rows if r["seed"] in span) for name, span in ranges.items()}
     return {"seeds": len(rows), "never_stuck": int(never.sum()), "stuck_robots": int(stuck.sum()),
             "robots": int(sum(r["robots"] for r in rows)), "probe_states": int(len(obs)),
             "probe_corner_states": int(corner.sum()), "features": features, "strongest": strongest,
-            "separates": [k for k, f in features.items() if f["p_u_holm"] < 0.05], "rows": rows}
+            "separates": [k for k, f in features.items() if f["p_u_holm"] < 0.05], "never_stuck_by_range": by_range,
+            "rows": rows}
 
 
 def main(argv: list[str] | None = None) -> int:
