@@ -137,7 +137,11 @@ def collect(name: str, out: Path) -> dict[str, Any]:
 
 
 def _evolved(folder: Path) -> dict[str, Any]:
-    summary = json.loads((folder / "summary.json").read_text())
+    return evolved_values(json.loads((folder / "summary.json").read_text()))
+
+
+def evolved_values(summary: Mapping[str, Any]) -> dict[str, Any]:
+    """The page's numbers of one fitness from studies/evolved_networks.py's summary.json."""
     nets = summary["networks"]
     robots = summary["robots"] * len(summary["reset_seeds"])
     stuck = [s for s, n in nets.items() if n["stuck"] > robots / 2]
@@ -145,7 +149,7 @@ def _evolved(folder: Path) -> dict[str, Any]:
     exploring = [n["distance"] for s, n in nets.items() if n["passes"]]
     return {"rule": summary["rule"], "passes": summary["passes"], "networks": len(nets),
             "stuck_seeds": stuck, "stuck_robots": [nets[s]["stuck"] for s in stuck], "robots": robots,
-            "stuck_distance": [nets[s]["distance"] for s in stuck],
+            "stuck_distance": [round(nets[s]["distance"], 1) for s in stuck],
             "circling_moving": small, "circling_moving_distance": [nets[s]["distance"] for s in small],
             "circling_moving_distance_max": max((nets[s]["distance"] for s in small), default=None),
             "exploring_distance_min": min(exploring, default=None),
