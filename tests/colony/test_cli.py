@@ -330,3 +330,22 @@ def test_rerun_flags_refuse_resume_with_force_and_take_each_alone_with_help_that
     for line in ("--resume keep the finished tasks (default: off)", "--force replace an earlier run (default: off)",
                  "--quiet no progress bar (default: shown)"):
         assert line in text, text
+
+
+def test_evolve_takes_extra_worlds_as_a_checked_comma_list(capsys):
+    import argparse
+
+    from colony.commands.evolve import _config, _world_list
+
+    assert _world_list("aggregate, empty") == ["aggregate", "empty"]
+    for bad in ("moon", "", ","):
+        with pytest.raises(argparse.ArgumentTypeError, match="maze, aggregate, empty"):
+            _world_list(bad)
+    flags = dict(world=None, seed=None, optimizer=None, fitness="explore", generations=None, seconds=None,
+                 config=None)
+    config = _config(argparse.Namespace(**flags, extra_worlds=["aggregate"]))
+    assert config.extra_worlds == ("aggregate",) and config.fitness.value == "explore"
+    assert _config(argparse.Namespace(**flags, extra_worlds=None)).extra_worlds == ()
+    with pytest.raises(SystemExit):
+        cli.main(["evolve", "--out", "n.npz", "--extra-worlds", "moon"])
+    assert "--extra-worlds" in capsys.readouterr().err
