@@ -11,8 +11,10 @@ the count that does so in every test world (with its Clopper-Pearson interval) a
 ratio network / rule of each measure with its t interval over seeds. Run from the repository
 root::
 
-    python studies/evolved_networks.py [--fitness coverage] [--extra-worlds aggregate] [--seeds 0-9]
-        [--test-worlds maze,aggregate] [--reset-seeds 901-910] [--jobs 2] [--out results/evolved]
+    python studies/evolved_networks.py [--fitness coverage] [--extra-worlds aggregate] [--layouts 1]
+        [--seeds 0-9] [--test-worlds maze,aggregate] [--reset-seeds 901-910] [--jobs 2] [--out results/evolved]
+
+``--layouts N`` evolves with ``worlds = N`` layouts of each world per generation (NAME gains ``_N``).
 
 The figures are written to ``OUT/NAME/summary.json`` as well (its ``rule`` and ``networks``
 are the first test world's).

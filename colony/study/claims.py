@@ -130,14 +130,16 @@ COMPARISON_FAMILY = "comparisons"
 PAIR_FAMILY = "head to head"
 """The Holm family of the claims of the study's ``pairs``."""
 PAIR_WORLDS = ("maze", "aggregate", "empty")
+_HEAD_TO_HEAD = "(head to head)"
+"""How a pair claim's text ends: what :func:`families` knows it by."""
 
 
 def pair_claims(a: str, b: str) -> tuple[Claim, ...]:
     """Learned controller ``a`` against ``b`` in every world, on distance and on cells visited (ratios A / B)."""
     return tuple(claim for world in PAIR_WORLDS for claim in (
-        Claim(f"{world}_{a}_vs_{b}", f"{world.capitalize()}: {a} travels farther than {b} (head to head)", Kind.FARTHER,
+        Claim(f"{world}_{a}_vs_{b}", f"{world.capitalize()}: {a} travels farther than {b} {_HEAD_TO_HEAD}", Kind.FARTHER,
               world, a, b),
-        Claim(f"{world}_{a}_cells_vs_{b}", f"{world.capitalize()}: {a} covers more cells than {b} (head to head)",
+        Claim(f"{world}_{a}_cells_vs_{b}", f"{world.capitalize()}: {a} covers more cells than {b} {_HEAD_TO_HEAD}",
               Kind.FARTHER, world, a, b, measure=Measure.CELLS),
     ))
 
@@ -200,7 +202,7 @@ def families(claims: tuple[Claim, ...]) -> dict[str, list[str]]:
     """The Holm families of ``claims`` by name: the paper's claims, the comparisons, and the head-to-head pairs
     (a family only when a study names pairs)."""
     paper = {c.key for c in CLAIMS}
-    head = {c.key for c in claims if c.text.endswith("(head to head)")}
+    head = {c.key for c in claims if c.text.endswith(_HEAD_TO_HEAD)}
     out = {PAPER_FAMILY: [c.key for c in claims if c.key in paper],
            COMPARISON_FAMILY: [c.key for c in claims if c.key not in paper and c.key not in head]}
     if head:

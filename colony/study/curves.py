@@ -11,7 +11,6 @@ a replicate meets the same layouts and poses, so their curves are comparable poi
 from __future__ import annotations
 
 import zlib
-from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -70,7 +69,3 @@ def checkpoints(budget: int, points: int, first: int = 1) -> list[int]:
     out[-1] = budget
     return out
 
-
-def as_rows(points: Sequence[Sequence[float]]) -> list[list[float]]:
-    """Curve points as plain lists (results.json)."""
-    return [[float(v) for v in p] for p in points]

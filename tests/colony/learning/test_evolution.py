@@ -168,7 +168,7 @@ def test_the_cli_names_the_default_fitness(capsys):
     with pytest.raises(SystemExit):
         cli.main(["evolve", "--help"])
     text = " ".join(capsys.readouterr().out.split())
-    assert f"(default: {EvolutionConfig().fitness.value})" in text and "--fitness {coverage,distance,floreano}" in text
+    assert f"(default: {EvolutionConfig().fitness.value})" in text and "--fitness {coverage,distance,explore,floreano}" in text
 
 
 def test_the_study_runs_the_gradient_and_evolved_networks_beside_the_paper_network(monkeypatch):
