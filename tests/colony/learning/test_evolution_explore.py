@@ -18,15 +18,16 @@ def _result(distance, cells):
 
 
 def test_explore_is_the_worst_world_of_the_worse_measure_against_the_rule():
-    # Two candidates (rows), one robot each; the rule travels 10 and covers 20 cells in every layout.
+    # Three candidates (rows), one robot each; the rule travels 10 and covers 20 cells in every layout.
     rule = _result([[10.0]], [[20]])
-    maze = [_result([[20.0], [12.0]], [[60], [24]]), _result([[10.0], [12.0]], [[40], [24]])]
-    aggregate = _result([[15.0], [11.0]], [[10], [22]])
+    maze = [_result([[20.0], [12.0], [20.0]], [[60], [24], [60]]), _result([[10.0], [12.0], [8.0]], [[40], [24], [40]])]
+    aggregate = _result([[15.0], [11.0], [13.0]], [[10], [22], [30]])
     fitness = explore_score([*maze, aggregate], [rule] * 3, ["maze", "maze", "aggregate"])
     # Candidate 0: maze min(2, 3) and min(1, 2) average 1.5, but Aggregate's cells are half the rule's: 0.5.
     # Candidate 1: maze 1.2, Aggregate min(1.1, 1.1) = 1.1.
-    np.testing.assert_allclose(fitness, [0.5, 1.1])
-    assert fitness.argmax() == 1  # no surplus in mazes buys a shortfall in Aggregate World
+    # Candidate 2: maze layouts 2 and 0.8 average 1.4 (a world's layouts are averaged), Aggregate min(1.3, 1.5).
+    np.testing.assert_allclose(fitness, [0.5, 1.1, 1.3])
+    assert fitness.argmin() == 0  # no surplus in mazes buys a shortfall in Aggregate World
 
 
 def test_explore_cannot_be_scored_per_robot():
