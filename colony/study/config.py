@@ -381,7 +381,8 @@ def _table(values: Any, kind: type, where: str, name: str) -> Any:
     unknown = sorted(set(values) - set(_TABLES[name]))
     if unknown:
         raise ConfigError(f"{where}: unknown key {unknown[0]!r} in [{name}]; known keys are {', '.join(_TABLES[name])}")
-    default = {"training": _study_training, "evolution": _study_evolution, "ppo": PPOSettings}[name]()
+    defaults: dict[str, Any] = {"training": _study_training, "evolution": _study_evolution, "ppo": PPOSettings}
+    default = defaults[name]()
     try:
         return dataclasses.replace(default, **values)
     except ConfigError as err:  # named as the study's file names it: "[training] trials = ..."

@@ -121,11 +121,10 @@ def _paper_curve(data: LearningInput, training: Any, net: Controller) -> list[li
     total = len(data.observations)
     points = []
     for n in checkpoints(total, data.config.curve_points, first=min(total, 50 * data.config.robots)):
+        net_n: Controller = net
         if n < total:
             net_n = train(data.observations[:n], data.actions[:n], training, input_scale=1.0 / data.spec.max_range,
                           output_scale=data.spec.max_wheel_speed).controller
-        else:
-            net_n = net
         points.append(curve_point(n, net_n, cases))
     return points
 
@@ -217,14 +216,18 @@ def ppo_policy(data: LearningInput, settings: Any = None) -> Learned:
     c = data.config
     s = settings if settings is not None else c.ppo
     curve: list[list[float]] = []
-    hook = {}
+    every, on_checkpoint = 0, None
     if c.curve_points:
         from colony.study.curves import curve_point
 
         cases = _cases(data)
-        hook = {"checkpoint_every": max(1, s.timesteps // c.curve_points),
-                "on_checkpoint": lambda steps, policy: curve.append(curve_point(steps, policy, cases))}
-    controller, info = train_ppo(data.world.name, c.world_size, c.steps[data.world.name], data.seed, s, **hook)
+        every = max(1, s.timesteps // c.curve_points)
+
+        def on_checkpoint(steps: int, policy: Controller) -> None:
+            curve.append(curve_point(steps, policy, cases))
+
+    controller, info = train_ppo(data.world.name, c.world_size, c.steps[data.world.name], data.seed, s,
+                                 checkpoint_every=every, on_checkpoint=on_checkpoint)
     if c.curve_points:
         # The trained policy is the last point, at the agent-steps it learned from.
         curve = [p for p in curve if p[0] < info["timesteps"]] + [curve_point(info["timesteps"], controller, cases)]
