@@ -179,6 +179,14 @@ def _explore(folder: Path) -> dict[str, Any]:
             "failed": [str(s) for s in seeds if str(s) not in summary["every_world"]]}
 
 
+def smallest_p_values(study: Mapping[str, Any]) -> dict[str, float]:
+    """The smallest one-sided sign-flip p at the study's seeds (1 / 2^n), and Holm's floor over its head-to-head family."""
+    first = next(iter(study["variants"].values()))
+    heads = [k for k, f in first.items() if isinstance(f, dict) and str(f.get("claim", "")).endswith("(head to head)")]
+    smallest = 2.0 ** -first["seeds"]
+    return {"smallest_p": smallest, "smallest_holm_p": min(1.0, len(heads) * smallest)}
+
+
 def _why_stuck(out: Path) -> dict[str, Any]:
     """studies/why_stuck.py's analysis of the why_stuck study (its per-seed rows left out)."""
     _run([sys.executable, str(ROOT / "studies" / "why_stuck.py"), "--results", str(out)])
@@ -430,6 +438,7 @@ def main(argv: list[str] | None = None) -> int:
             shutil.copyfile(out / "variants" / first / "figure4_distance.png", figures / f"{name}_figure4_{first}.png")
             if name == "budget_matched":
                 values[name]["curves"] = _curves(out)
+                values[name].update(smallest_p_values(values[name]))
             if name == "why_stuck":
                 values[name]["analysis"] = _why_stuck(out)
         evolved = ROOT / "results" / "evolved"
