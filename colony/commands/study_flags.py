@@ -62,6 +62,8 @@ _HELP = {
     "alpha": "significance level; intervals at 1 - alpha (default: 0.05)",
     "resamples": "random sign patterns per test beyond 16 seeds (default: 9999)",
     "adjust": "Holm-adjust each family of claims' p-values (default: on; --no-adjust: raw p)",
+    "curve_points": "learning curves: checkpoints of each learner's training measured in held-out layouts "
+                    "(default: 0, none)",
     "power": "estimate every claim's power and the seeds it needs for 80%% (default: only claims not significant)",
     "margin_basis": "'fixed' (--margin) or 'half_rule_advantage' (half the rule's advantage over random, same seeds)",
     "power_difference": "the stated difference whose power is estimated: ratio 1 +- this, or a difference (default: 0.1)",
@@ -96,7 +98,7 @@ def _type(name: str, default: Any):
 def _settings() -> Iterator[tuple[str, Any]]:
     """(key, default) of every setting that is a flag: the study's own keys, then its training config's."""
     for f in dataclasses.fields(StudyConfig):
-        if f.name.startswith("_") or f.name in ("evolution", "families"):  # tables: the config file only
+        if f.name.startswith("_") or f.name in ("evolution", "families", "ppo", "pairs"):  # tables and lists: the config file only
             continue
         default = f.default if f.default_factory is dataclasses.MISSING else f.default_factory()
         if f.name == "training":

@@ -15,8 +15,15 @@ Fitness of a candidate network (:class:`Fitness`), the mean over robots of one o
   straight, away from walls;
 * ``coverage``: grid cells visited (:attr:`PopulationResult.cells`), which a network circling
   in a patch cannot raise by driving on;
+* ``explore``: travel and explore at least as the rule controller does, everywhere: in each
+  layout the network's mean distance and mean cells visited, each as a multiple of the rule
+  controller's from the same poses (:func:`explore_score`); the smaller of the two, averaged
+  over each world's layouts; the smallest over the worlds (``world`` and ``extra_worlds``). A
+  maximin over measures and worlds, so no surplus in one (cells in a maze) buys a shortfall in
+  another (cells in Aggregate World); neither circling nor crawling pays;
 
-averaged over ``robots`` random starting poses in each of ``worlds`` layouts. Distance alone
+averaged over ``robots`` random starting poses in each of ``worlds`` layouts (of ``world`` and
+of each of ``extra_worlds``). Distance alone
 rewards circling as much as exploring; coverage does not, and is the default (the comparison
 is ``studies/evolved_networks.py``, its results in docs/study.md section 7). With ``fresh_worlds`` every
 generation draws new layouts (a network cannot learn one maze by heart); without it the
@@ -67,7 +74,7 @@ from colony.sim.swarm import random_poses
 from colony.sim.world import World
 from colony.sim.worldgen import make_world
 
-__all__ = ["Optimizer", "Fitness", "EvolutionConfig", "EvolutionResult", "CURVE_COLUMNS", "evolve", "score",
+__all__ = ["Optimizer", "Fitness", "EvolutionConfig", "EvolutionResult", "CURVE_COLUMNS", "evolve", "score", "explore_score",
            "scenarios", "held_out", "robots"]
 
 _HELD_OUT = 2**31
@@ -108,7 +115,17 @@ def scenarios(config: EvolutionConfig, key: int) -> list[tuple[World, NDArray[np
     else:
         worlds = _layouts(config, np.random.SeedSequence(config.seed, spawn_key=(_FIXED, 0)), config.worlds)
     rngs = [np.random.default_rng(s) for s in pose_seq.spawn(len(worlds))]
-    return [(w, random_poses(w, config.robots, rng)) for w, rng in zip(worlds, rngs)]
+    cases = [(w, random_poses(w, config.robots, rng)) for w, rng in zip(worlds, rngs)]
+    for index, name in enumerate(config.extra_worlds, start=1):
+        # Each further world from its own stream, so adding one leaves the first world's draws as they were.
+        kind = EvolutionConfig.from_mapping({**config.to_dict(), "world": name, "extra_worlds": []})
+        extra_seq, extra_poses = np.random.SeedSequence(config.seed, spawn_key=(key, index)).spawn(2)
+        if not (config.fresh_worlds or key >= _HELD_OUT):
+            extra_seq = np.random.SeedSequence(config.seed, spawn_key=(_FIXED, index))
+        layouts = _layouts(kind, extra_seq, config.worlds)
+        rngs = [np.random.default_rng(s) for s in extra_poses.spawn(len(layouts))]
+        cases += [(w, random_poses(w, config.robots, rng)) for w, rng in zip(layouts, rngs)]
+    return cases
 
 
 def score(config: EvolutionConfig, result: PopulationResult) -> NDArray[np.float64]:
@@ -117,6 +134,9 @@ def score(config: EvolutionConfig, result: PopulationResult) -> NDArray[np.float
         return result.floreano
     if config.fitness is Fitness.COVERAGE:
         return result.cells.astype(np.float64)
+    if config.fitness is Fitness.EXPLORE:
+        raise ConfigError("the explore fitness scores a population against the rule controller per layout, not per "
+                          "robot: use explore_score")
     return result.distance - config.refused_penalty * result.refused - config.stuck_penalty * result.stuck
 
 
@@ -135,6 +155,21 @@ def robots(config: EvolutionConfig, key: int, cases, robot_model: object = None,
     return [(dist.samples(rng, len(poses)) if randomise else dist.mean, rng) for _, poses in cases]
 
 
+def explore_score(results: list[PopulationResult], rules: list[PopulationResult], worlds: list[str]) -> NDArray[np.float64]:
+    """(P,) ``explore`` fitness: per layout ``min(distance / rule's, cells / rule's)`` (population means over
+    robots), averaged over each world's layouts, then the smallest over the worlds.
+
+    ``results[i]`` and ``rules[i]`` are the population and the rule controller in layout ``i``
+    from the same poses, ``worlds[i]`` its world's name.
+    """
+    per_world: dict[str, list[NDArray]] = {}
+    for r, rule, world in zip(results, rules, worlds):
+        ratios = np.minimum(r.distance.mean(axis=1) / max(float(rule.distance.mean()), 1e-9),
+                            r.cells.mean(axis=1) / float(rule.cells.mean()))
+        per_world.setdefault(world, []).append(ratios)
+    return np.min([np.mean(layouts, axis=0) for layouts in per_world.values()], axis=0)
+
+
 def _evaluate(config: EvolutionConfig, chromosomes: NDArray, cases, models: list | None = None
               ) -> tuple[NDArray, NDArray]:
     """(P,) fitness and (P,) mean distance of each chromosome over the cases, each with its robots' models
@@ -142,21 +177,30 @@ def _evaluate(config: EvolutionConfig, chromosomes: NDArray, cases, models: list
     models = models if models is not None else [(None, None)] * len(cases)
     fitness = np.zeros(len(chromosomes))
     distance = np.zeros(len(chromosomes))
+    results = []
     for (world, poses), (model, rng) in zip(cases, models):
         r = evaluate_networks(world, chromosomes, poses, config.steps, n_hidden=config.hidden, bias=config.bias,
                               robot_model=model, rng=rng)
-        fitness += score(config, r).mean(axis=1)
+        if config.fitness is Fitness.EXPLORE:
+            results.append(r)
+        else:
+            fitness += score(config, r).mean(axis=1)
         distance += r.distance.mean(axis=1)
+    if config.fitness is Fitness.EXPLORE:
+        rules = [evaluate_rule(w, p, config.steps, robot_model=m, rng=r) for (w, p), (m, r) in zip(cases, models)]
+        return explore_score(results, rules, [w.name for w, _ in cases]), distance / len(cases)
     return fitness / len(cases), distance / len(cases)
 
 
 def held_out(config: EvolutionConfig, controller: MLPController, layouts: int = 5,
              robot_model: object = None) -> dict[str, float]:
-    """Network and rule controller on ``layouts`` unseen layouts: mean distance (world units), cells visited, stuck.
+    """Network and rule controller on ``layouts`` unseen layouts of ``config.world``: mean distance (world units),
+    cells visited, stuck.
 
     The robots run ``robot_model`` (a preset, a TOML path or a model; default the config's), its mean, not drawn.
     """
-    cases = scenarios(EvolutionConfig.from_mapping({**config.to_dict(), "worlds": layouts}), _HELD_OUT)
+    cases = scenarios(EvolutionConfig.from_mapping({**config.to_dict(), "worlds": layouts, "extra_worlds": []}),
+                      _HELD_OUT)
     net = [evaluate_networks(w, controller.to_chromosome()[None], p, config.steps, n_hidden=controller.n_hidden,
                              bias=controller.bias, input_scale=controller.input_scale,
                              output_scale=controller.output_scale, robot_model=m, rng=r)

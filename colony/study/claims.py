@@ -14,8 +14,8 @@ from __future__ import annotations
 import enum
 from dataclasses import dataclass
 
-__all__ = ["Kind", "Measure", "Claim", "CLAIMS", "PAPER_FAMILY", "COMPARISON_FAMILY", "SUBSTANTIVE", "claims_for",
-           "comparisons", "families", "absent_from_paper_family"]
+__all__ = ["Kind", "Measure", "Claim", "CLAIMS", "PAPER_FAMILY", "COMPARISON_FAMILY", "PAIR_FAMILY", "SUBSTANTIVE",
+           "claims_for", "comparisons", "pair_claims", "families", "absent_from_paper_family"]
 
 
 class Measure(enum.StrEnum):
@@ -133,6 +133,21 @@ PAPER_FAMILY = "the paper's claims"
 """The Holm family of :data:`CLAIMS`: always all of them, whatever else a study runs."""
 COMPARISON_FAMILY = "comparisons"
 """The Holm families of the further learned controllers' comparisons: ``comparisons: LEARNER``, one per learner."""
+PAIR_FAMILY = "head to head"
+"""The Holm family of the claims of the study's ``pairs``."""
+PAIR_WORLDS = ("maze", "aggregate", "empty")
+_HEAD_TO_HEAD = "(head to head)"
+"""How a pair claim's text ends: what :func:`families` knows it by."""
+
+
+def pair_claims(a: str, b: str) -> tuple[Claim, ...]:
+    """Learned controller ``a`` against ``b`` in every world, on distance and on cells visited (ratios A / B)."""
+    return tuple(claim for world in PAIR_WORLDS for claim in (
+        Claim(f"{world}_{a}_vs_{b}", f"{world.capitalize()}: {a} travels farther than {b} {_HEAD_TO_HEAD}", Kind.FARTHER,
+              world, a, b),
+        Claim(f"{world}_{a}_cells_vs_{b}", f"{world.capitalize()}: {a} covers more cells than {b} {_HEAD_TO_HEAD}",
+              Kind.FARTHER, world, a, b, measure=Measure.CELLS),
+    ))
 
 
 def comparisons(learner: str, *, paper_network: str = "neural") -> tuple[Claim, ...]:
@@ -171,11 +186,13 @@ def comparisons(learner: str, *, paper_network: str = "neural") -> tuple[Claim, 
     )
 
 
-def claims_for(controllers: tuple[str, ...], *, paper_network: str = "neural") -> tuple[Claim, ...]:
+def claims_for(controllers: tuple[str, ...], *, paper_network: str = "neural",
+               pairs: tuple[tuple[str, str], ...] = ()) -> tuple[Claim, ...]:
     """The claims a study with ``controllers`` can test (those about absent controllers are left out).
 
     The paper's network asks the exploring :func:`comparisons`; learned controllers other than
-    it and the reference ones (rule, random) add all of theirs. The paper's claims come first.
+    it and the reference ones (rule, random) add all of theirs; each of ``pairs`` adds its
+    :func:`pair_claims`. The paper's claims come first.
     """
     present = set(controllers)
     paper = tuple(c for c in CLAIMS if set(c.controllers) <= present and (c.kind is not Kind.ALL_MOVE
@@ -183,16 +200,18 @@ def claims_for(controllers: tuple[str, ...], *, paper_network: str = "neural") -
     extra = tuple(c for learner in controllers if learner not in {"rule", "random"}
                   for c in comparisons(learner, paper_network=paper_network)
                   if set(c.controllers) <= present)
-    return paper + extra
+    head = tuple(c for a, b in pairs for c in pair_claims(a, b) if {a, b} <= present)
+    return paper + extra + head
 
 
 def families(claims: tuple[Claim, ...], declared: tuple[tuple[str, tuple[str, ...]], ...] = ()) -> dict[str, list[str]]:
     """The Holm families of ``claims`` by name, fixed by the study's definition, not by what else it runs.
 
     The paper's claims are one family (:data:`PAPER_FAMILY`); each ``declared`` family (the
-    config's ``[families]``) holds the comparisons it names; every other comparison is in its
-    learner's own family, ``comparisons: LEARNER``, so a learner's p-values are the same
-    whichever other learners a study runs.
+    config's ``[families]``) holds the comparisons it names; the head-to-head claims of the
+    study's ``pairs`` are :data:`PAIR_FAMILY`; every other comparison is in its learner's own
+    family, ``comparisons: LEARNER``, so a learner's p-values are the same whichever other
+    learners a study runs.
 
     Raises:
         ConfigError: a declared family names a paper claim (they are one family) or a claim the
@@ -217,7 +236,8 @@ def families(claims: tuple[Claim, ...], declared: tuple[tuple[str, tuple[str, ..
     for c in claims:
         if c.key in paper:
             continue
-        out.setdefault(named.get(c.key, f"{COMPARISON_FAMILY}: {c.a}"), []).append(c.key)
+        own = PAIR_FAMILY if c.text.endswith(_HEAD_TO_HEAD) else f"{COMPARISON_FAMILY}: {c.a}"
+        out.setdefault(named.get(c.key, own), []).append(c.key)
     return {name: keys for name, keys in out.items() if keys}
 
 

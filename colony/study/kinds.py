@@ -136,13 +136,13 @@ def _times_to_stuck(claim: Claim, data: SeedData) -> tuple[float, float]:
     return _time_to_stuck(world[claim.a], steps), _time_to_stuck(world[claim.b], steps)
 
 
-_PAPER_CONTROLLERS = ("rule", "random", "neural")
-"""The paper's "all three controllers": further learners a study runs are not among them."""
+ALL_MOVE_CONTROLLERS = ("rule", "random", "neural")
+"""The three controllers "all three controllers move" is about (Sec. VI); a study's further learners are not."""
 
 
 def _least_distance(claim: Claim, data: SeedData) -> tuple[float, float]:
     world = data[claim.world]
-    names = [c for c in _PAPER_CONTROLLERS if c in world] or list(world)
+    names = [c for c in ALL_MOVE_CONTROLLERS if c in world] or list(world)
     return min(float(world[c]["distance"].mean()) for c in names), 0.0
 
 

@@ -141,7 +141,7 @@ def variant_report(config: StudyConfig, results: Sequence[Mapping[str, Any]]) ->
     """Everything results.json holds for one variant, from its task results in seed order."""
     seeds = [int(r["seed"]) for r in results]
     data = [seed_data(r) for r in results]
-    claims = claims_for(config.controllers)
+    claims = claims_for(config.controllers, pairs=config.pairs)
     groups = families(claims, config.families)
     absent = {PAPER_FAMILY: absent_from_paper_family(claims)}
     margins = equivalence_margins(config, claims, data)
