@@ -7,6 +7,8 @@ forward range sensors in m-by-m grid worlds of solid and free cells.
 
 # First: COLONY_THREADS, when set, sizes numba's thread team before anything imports numba.
 from colony.threads import get_threads, set_threads  # isort: skip
+# Then: every compiled kernel's disk cache stamped with all kernel modules' sources (colony.kernel_cache).
+import colony.kernel_cache  # isort: skip  # noqa: F401
 from colony.learning.dataset import Dataset, load_dataset
 from colony.sim.env import ColonyEnv, env, parallel_env
 from colony.rl import aggregate_v0, empty_v0, maze_v0, sb3_vec_env, vector_env
