@@ -46,7 +46,9 @@ def test_an_input_is_never_taken_as_an_output(tmp_path, capsys):
     genes = np.random.default_rng(0).normal(size=MLPController.chromosome_length(7, 10, 2))
     MLPController.from_chromosome(genes).save(weights)
     before = weights.read_bytes()
-    assert main(["--mock", "can", "--controller", str(weights), "--out", str(weights), "--force", *QUICK]) == 2
+    # --resample hold: the network's 0.1 s period is not the default --rate's; the outputs are what is tested
+    assert main(["--mock", "can", "--controller", str(weights), "--resample", "hold", "--out", str(weights), "--force",
+                 *QUICK]) == 2
     assert f"--out {str(weights)!r} is also an input" in capsys.readouterr().err
     assert weights.read_bytes() == before
     same = tmp_path / "same.asc"
