@@ -160,8 +160,11 @@ class EvolutionConfig:
         out["optimizer"] = self.optimizer.value
         out["fitness"] = self.fitness.value
         out["extra_worlds"] = [str(w) for w in self.extra_worlds]
-        if not self.extra_worlds:  # runs before the setting existed keep their settings' text
+        # Runs made before these settings existed keep their settings' text (and their stamps resume).
+        if not self.extra_worlds:
             del out["extra_worlds"]
+        if self.robot_model == "ideal" and not self.randomise_robot_model:
+            del out["robot_model"], out["randomise_robot_model"]
         return out
 
     @property

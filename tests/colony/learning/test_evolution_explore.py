@@ -66,3 +66,13 @@ def test_an_explore_run_keeps_the_network_that_meets_the_rule_best():
     assert result.generations == 2 and np.isfinite(result.curve[:, 2:5]).all()
     assert result.curve[:, 2].max() >= result.curve[:, 3].max()  # best >= mean, on the rule-relative scale
     assert 0 <= result.curve[-1, 4] < 5
+
+
+def test_an_ideal_robot_is_kept_out_of_the_settings_so_earlier_runs_resume():
+    # studies/evolved_networks.py and `colony evolve --resume` reuse a run whose stamped settings match.
+    assert not {"robot_model", "randomise_robot_model"} & set(EvolutionConfig().to_dict())
+    for config in (EvolutionConfig(robot_model="worn"), EvolutionConfig(randomise_robot_model=True)):
+        settings = config.to_dict()
+        assert (settings["robot_model"], settings["randomise_robot_model"]) == (config.robot_model,
+                                                                                config.randomise_robot_model)
+        assert EvolutionConfig.from_mapping(settings) == config
