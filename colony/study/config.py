@@ -80,6 +80,9 @@ budget."""
 
 PPO_KEYS = tuple(f.name for f in dataclasses.fields(PPOSettings))
 """The :class:`~colony.rl.ppo.PPOSettings` knobs a study sets (table ``[ppo]``)."""
+_PPO_LATER = {"reward": "distance", "log_std_init": 0.0}
+"""PPO knobs added after studies with a ``[ppo]`` table had results: in the settings (and the task key)
+only when they depart from these defaults."""
 
 
 def _study_training() -> TrainingConfig:
@@ -308,7 +311,8 @@ class StudyConfig:
                 continue  # the ideal robot, as every study before robot models ran: settings and keys unchanged
             elif f.name == "ppo":
                 if self.ppo != PPOSettings():  # a study that keeps the default keeps its settings' text and key
-                    out["ppo"] = {name: getattr(self.ppo, name) for name in PPO_KEYS}
+                    out["ppo"] = {name: getattr(self.ppo, name) for name in PPO_KEYS
+                                  if name not in _PPO_LATER or getattr(self.ppo, name) != _PPO_LATER[name]}
             elif f.name in _OMITTED_AT_DEFAULT:
                 if getattr(self, f.name) != f.default:
                     out[f.name] = [list(p) for p in self.pairs] if f.name == "pairs" else getattr(self, f.name)

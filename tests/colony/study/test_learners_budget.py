@@ -42,6 +42,15 @@ def test_pairs_must_name_two_learned_controllers_of_the_study(pairs, told):
         StudyConfig(controllers=("rule", "neural", "gradient"), pairs=pairs)
 
 
+def test_ppo_knobs_added_later_enter_the_settings_only_away_from_their_defaults():
+    # A [ppo] study run before reward and log_std_init existed keeps its task key.
+    table = config_from_mapping({"ppo": {"timesteps": 1000}})
+    assert not {"reward", "log_std_init"} & set(table.settings()["ppo"])
+    for change in ({"reward": "coverage"}, {"log_std_init": -1.0}):
+        changed = config_from_mapping({"ppo": {"timesteps": 1000, **change}})
+        assert changed.settings()["ppo"].items() >= change.items() and changed.key() != table.key()
+
+
 def test_a_ppo_table_is_checked_and_named_as_the_file_names_it():
     with pytest.raises(ConfigError, match=r"\[ppo\] layers"):
         config_from_mapping({"ppo": {"layers": 0}})
@@ -61,7 +70,8 @@ def test_pairs_are_a_family_of_their_own_so_the_comparisons_keep_theirs():
                                                           for m in ("distance", "cells")}
     assert all((c.a, c.b, c.kind) == ("ppo", "evolved", Kind.FARTHER) for c in head)
     groups = families(paired)
-    assert groups[COMPARISON_FAMILY] == families(alone)[COMPARISON_FAMILY]
+    assert {name: keys for name, keys in groups.items() if name != PAIR_FAMILY} == families(alone)
+    assert {f"{COMPARISON_FAMILY}: evolved", f"{COMPARISON_FAMILY}: ppo"} <= set(groups)
     assert groups[PAIR_FAMILY] == [c.key for c in head]
     assert PAIR_FAMILY not in families(alone)
 
