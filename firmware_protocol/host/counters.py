@@ -60,8 +60,9 @@ class LinkCounters:
         faults: times a robot went to FAULT (a heartbeat in state FAULT, or a report saying so).
         health_raised: times each health flag of :data:`REPORTED_HEALTH` appeared in a robot's
             heartbeats (was absent from its previous one); every flag is a key.
-        stale_odometry: odometry frames older than one already taken from the same robot (by seq), or
-            answering no command this host sent lately; ignored.
+        stale_odometry: odometry frames older than one already taken from the same robot (by seq),
+            answering no command this host sent lately, or sent while a reboot of the robot is
+            suspected but not yet confirmed; ignored.
         speed_limited: (robot, cycle) pairs whose requested speeds the host cut to
             ``max_speed_mm_s`` or the ramp before sending.
         releases_sent: Release (or SecureRelease) frames sent by ``enable()``'s cycles.

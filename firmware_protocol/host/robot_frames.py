@@ -76,6 +76,8 @@ class RobotFrames:
             alive = True  # the host sent nothing since (a pause): the robot's newest is the host's newest
         if alive:
             record.last_heard_s = now_s
+            if verdict is HeartbeatVerdict.CURRENT:
+                record.suspected_boot = None  # the trusted boot took a newer command: it still runs
         if record.status is RobotStatus.OFFLINE:
             if alive:
                 self._rejoin(record, heartbeat, rebooted)

@@ -88,7 +88,7 @@ class LinkSession:
         self.sent = SentSeqs()
         self.limiter = SpeedLimiter(robots, config.max_speed_mm_s, config.ramp_mm_s_per_ms)
         self.signer = Signer(config.auth_key)
-        self.frames = RobotFrames(self.records, self._count, self._health_raised, self.sent, self.assembler.forget)
+        self.frames = RobotFrames(self.records, self._count, self._health_raised, self.sent, self._forget_boot)
 
     # --- start-up -------------------------------------------------------------------------
 
@@ -296,8 +296,20 @@ class LinkSession:
             record.diagnostics.take_counts(message)  # type: ignore[arg-type]
         return False
 
+    def _forget_boot(self, robot_id: int) -> None:
+        """The robot rebooted: its sensor halves and wheel travel are of the old boot (travel counts from boot)."""
+        self.assembler.forget(robot_id)
+        self._travel[self._row[robot_id]] = np.nan
+
     def _odometry(self, record: RobotRecord, odometry: Odometry) -> None:
-        """Take the newest odometry by seq; one older than the newest taken arrived late and is ignored."""
+        """Take the newest odometry by seq; one older than the newest taken arrived late and is ignored.
+
+        While a reboot is suspected (a new boot's hello, not yet confirmed) odometry is ignored too:
+        it may count from the new boot, and read against the old boot's it would look like a drive.
+        """
+        if record.suspected_boot is not None:
+            self._count["stale_odometry"] += 1
+            return
         newest = record.odometry_seq
         if newest is not None and seq_distance(odometry.seq, newest) <= 0 and abs(seq_distance(odometry.seq, newest)) < WINDOW:
             self._count["stale_odometry"] += 1
