@@ -97,6 +97,8 @@ class Link:
         self._rx_error: BaseException | None = None
         self._t0: float | None = None
         self._slot = 0
+        self._deadline_s: float | None = None  # the open cycle's, while cycle() waits for its reports
+        self._drained_s = -float("inf")  # the receive thread found nothing waiting at this time, s
 
     def __enter__(self) -> Link:
         return self
@@ -305,14 +307,21 @@ class Link:
                 if isinstance(err, BusLogError):
                     self._session.note("commands_sent", sent)  # on the bus; only the log failed
             raise
-        deadline = started_s + cast(float, self.config.deadline_s)  # LinkConfig fills in the default
+        deadline_s = cast(float, self.config.deadline_s)  # LinkConfig fills in the default
+        deadline = started_s + deadline_s
+        # Reports that came by the deadline count even if the receive thread, starved on a busy
+        # machine, has not taken them yet: past the deadline, wait (at most another deadline_s)
+        # until it has found nothing more waiting.
+        give_up = deadline + deadline_s
         with self._wake:
             self._session.note("commands_sent", sent)
+            self._deadline_s = deadline
             while not self._session.complete and self._rx_error is None and not self._stopping.is_set():
-                remaining = deadline - time.monotonic()
-                if remaining <= 0:
+                now = time.monotonic()
+                if now >= give_up or (now >= deadline and self._drained_s >= deadline):
                     break
-                self._wake.wait(remaining)
+                self._wake.wait((deadline if now < deadline else give_up) - now)
+            self._deadline_s = None
             result = self._session.close_cycle(time.monotonic(), started_s=started_s, late_s=late_s)
             self._raise_receive_error()
         return result
@@ -364,8 +373,17 @@ class Link:
     def _receive_loop(self) -> None:
         try:
             while not self._stopping.is_set():
-                message = self.transport.recv(_RECV_POLL_S)
+                deadline = self._deadline_s
+                # While a cycle waits, wake at its deadline to tell it that nothing more came (once).
+                timeout = _RECV_POLL_S
+                if deadline is not None and self._drained_s < deadline:
+                    timeout = min(_RECV_POLL_S, max(0.0, deadline - time.monotonic()))
+                message = self.transport.recv(timeout)
                 if message is None:
+                    with self._wake:
+                        self._drained_s = time.monotonic()
+                        if self._deadline_s is not None:
+                            self._wake.notify_all()
                     continue
                 with self._lock:
                     if self._session.receive(message, time.monotonic()) or type(message) in _WAKING:

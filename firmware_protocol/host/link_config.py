@@ -77,7 +77,9 @@ class LinkConfig:
         robot_ids: the robots, in the order of the rows of every (R, ...) array.
         period_s: control period, s (default 50 Hz); None runs cycles back to back.
         deadline_s: how long a cycle waits for reports after sending its commands, s; default
-            0.8 * period_s, or 5 ms unthrottled.
+            0.8 * period_s, or 5 ms unthrottled. Reports that came by then but that a starved
+            receive thread had not read yet still count: the cycle waits up to another
+            ``deadline_s`` for the thread to catch up.
         stale_after: consecutive cycles without a fresh report after which a robot is STALE.
         offline_after_s: silence (no frame at all) after which a robot is OFFLINE, s.
         hello_timeout_s: how long ``start()`` waits for every robot's heartbeat, s.

@@ -603,3 +603,33 @@ def test_a_robot_in_fault_after_a_reboot_is_never_driven_by_enable(colony, wire)
         assert not mock.applied_speeds_mm_s()[1].any()
     assert result.status[1] is RobotStatus.FAULT and mock.robot_state(2).state is RobotState.FAULT
 
+
+
+class _StallingTransport(CanTransport):
+    """A CAN transport whose receive thread stalls once, as a starved thread on a busy machine does."""
+
+    stall_s = 0.0
+    stalling = threading.Event()
+
+    def _recv(self, timeout_s):
+        if self.stall_s:
+            stall, self.stall_s = self.stall_s, 0.0
+            self.stalling.set()
+            time.sleep(stall)
+        return super()._recv(timeout_s)
+
+
+def test_reports_that_came_by_the_deadline_count_though_the_receive_thread_took_them_late():
+    channel = unique_channel()
+    mock = MockColony(ConstantPhysics(), watchdog_s=5.0)
+    mock.serve_can(channel)
+    transport = _StallingTransport(interface="virtual", channel=channel)
+    transport.stalling = threading.Event()
+    with Link(transport, LinkConfig(period_s=None, deadline_s=1.0)) as link, mock:
+        link.start()
+        assert cycle_until(link, lambda r: r.fresh.all()).fresh.all()
+        transport.stall_s = 1.2
+        assert transport.stalling.wait(5.0)
+        result = link.cycle(SPEEDS)  # the robots answer at once; the link reads them 1.2 s later
+        assert result.elapsed_s >= 1.0 and result.fresh.all()
+        assert link.counters.late_reports == 0
