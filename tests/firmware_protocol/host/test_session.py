@@ -491,3 +491,33 @@ def test_an_offline_robot_heard_again_with_another_schema_is_not_readmitted():
     with pytest.raises(VersionMismatchError, match=f"robot 3 has schema hash {SCHEMA_HASH ^ 0x0101:#06x}"):
         session.enable([3])
     assert session.records[3].status is RobotStatus.INCOMPATIBLE
+
+
+def test_odometry_of_a_suspected_reboot_is_not_read_against_the_old_boot():
+    session = started()
+    seq, _ = open_cycle(session, np.zeros((3, 2)), 1.0)
+    session.receive(Odometry(2, seq, (900.0, 900.0)), 1.001)
+    session.close_cycle(1.005, started_s=1.0, late_s=0.0)
+    session.receive(hello(2, boot_id=8, state=RobotState.BOOT), 1.01)  # suspected: no evidence yet
+    seq, _ = open_cycle(session, np.zeros((3, 2)), 1.02)
+    session.receive(Odometry(2, seq, (0.0, 0.0)), 1.021)  # counts from the new boot
+    result = session.close_cycle(1.025, started_s=1.02, late_s=0.0)
+    assert result.travel_mm[1].tolist() == [900.0, 900.0] and session.counters({}, 0).stale_odometry == 1
+    seq, _ = open_cycle(session, np.zeros((3, 2)), 1.04)
+    session.receive(beat(session, 2, boot_id=8, state=RobotState.STOPPED), 1.041)  # confirmed
+    result = session.close_cycle(1.045, started_s=1.04, late_s=0.0)
+    assert result.status[1] is RobotStatus.REBOOTED and np.isnan(result.travel_mm[1]).all()
+    seq, _ = open_cycle(session, np.zeros((3, 2)), 1.06)
+    session.receive(Odometry(2, seq, (1.0, 2.0)), 1.061)
+    assert session.close_cycle(1.065, started_s=1.06, late_s=0.0).travel_mm[1].tolist() == [1.0, 2.0]
+
+
+def test_a_live_heartbeat_of_the_trusted_boot_ends_a_suspected_reboot():
+    session = started()
+    run_cycle(session, 1.0)
+    session.receive(hello(2, boot_id=8, state=RobotState.BOOT), 1.01)  # a replayed or forged BOOT hello
+    seq, _ = open_cycle(session, np.zeros((3, 2)), 1.02)
+    session.receive(beat(session, 2), 1.021)  # boot 7 took this cycle's command: it still runs
+    session.receive(Odometry(2, seq, (5.0, 6.0)), 1.022)
+    result = session.close_cycle(1.025, started_s=1.02, late_s=0.0)
+    assert result.travel_mm[1].tolist() == [5.0, 6.0] and result.status[1] is RobotStatus.ENABLED
