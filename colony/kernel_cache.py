@@ -67,13 +67,13 @@ def install(root: Path, modules: Sequence[str], package: str) -> None:
     paths = [root.joinpath(*name.split(".")[1:]).with_suffix(".py") for name in modules if name.startswith(package)]
     stamp = sources_digest(paths)
     prefix = str(root) + os.sep
-    classes = [c for c in caching.CacheImpl._locator_classes if getattr(c, "_colony_root", None) != prefix]
-    stamped = []
+    classes: list[type] = [c for c in caching.CacheImpl._locator_classes if getattr(c, "_colony_root", None) != prefix]
+    stamped: list[type] = []
     for base in (caching.UserProvidedCacheLocator, caching.InTreeCacheLocator, caching.UserWideCacheLocator):
         locator = _stamped(base, prefix, stamp)
-        locator._colony_root = prefix
+        setattr(locator, "_colony_root", prefix)
         stamped.append(locator)
-    caching.CacheImpl._locator_classes = stamped + classes
+    caching.CacheImpl._locator_classes = stamped + classes  # type: ignore[assignment]  # numba types it loosely
 
 
 install(Path(__file__).parent, KERNEL_MODULES, "colony")

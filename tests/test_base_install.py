@@ -21,7 +21,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-_IMPORT_NAMES = {"python-can": "can", "pyserial": "serial", "pillow": "PIL", "tbb": None}
+_IMPORT_NAMES = {"python-can": "can", "pyserial": "serial", "pillow": "PIL", "tomli-w": "tomli_w", "tbb": None}
 """Import name of a distribution whose module is named otherwise; None: a native library, no module."""
 
 

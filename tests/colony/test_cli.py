@@ -344,7 +344,7 @@ def test_evolve_takes_extra_worlds_as_a_checked_comma_list(capsys):
         with pytest.raises(argparse.ArgumentTypeError, match="maze, aggregate, empty"):
             _world_list(bad)
     flags = dict(world=None, seed=None, optimizer=None, fitness="explore", generations=None, seconds=None,
-                 config=None)
+                 config=None, robot_model=None, randomise=None)
     config = _config(argparse.Namespace(**flags, extra_worlds=["aggregate"]))
     assert config.extra_worlds == ("aggregate",) and config.fitness.value == "explore"
     assert _config(argparse.Namespace(**flags, extra_worlds=None)).extra_worlds == ()

@@ -59,7 +59,7 @@ def test_colony_evolve_takes_the_robot_model_flags(tmp_path, capsys):
     assert "--eval-robot-model = 'shiny'" in capsys.readouterr().err and not any(tmp_path.iterdir())
     assert cli.main(["evolve", "--out", str(tmp_path / "n.npz"), "--robot-model", "shiny"]) == 2
     assert "robot_model = 'shiny'" in capsys.readouterr().err and not any(tmp_path.iterdir())
-    flags = dict.fromkeys(("world", "seed", "optimizer", "fitness", "generations", "seconds", "config"))
+    flags = dict.fromkeys(("world", "seed", "optimizer", "fitness", "generations", "seconds", "config", "extra_worlds"))
     config = _config(argparse.Namespace(**flags, robot_model="worn", randomise=True))
     assert config.robot_model == "worn" and config.randomise_robot_model is True
     plain = _config(argparse.Namespace(**flags, robot_model=None, randomise=None))
