@@ -178,13 +178,9 @@ def parser(prog: str, description: str) -> argparse.ArgumentParser:
     calibrate.add_argument("--map", default=None, metavar="ARENA",
                            help="the calibration arena: a built-in name (bench) or an arena file (.toml); with --mock "
                                 "the robots start there (default: bench with --routine, else none)")
-    calibrate.add_argument("--robot-model", default=None, metavar="PRESET|FILE[,...]",
-                           help="with --mock: the mock robots' own actuators and sensors, a preset (ideal, worn, "
-                                "ir-sensors) or a model file, or several joined by commas, given in turn (default: none, "
-                                "the simulator's ideal robot)")
-    calibrate.add_argument("--robot-model-vary", action="store_true",
-                           help="with --robot-model: each robot draws its own model from its model's standard errors, "
-                                "from --seed (default: off, every robot exactly its model)")
+    from colony.hardware import mock_models
+
+    mock_models.add_flags(calibrate, when="with --mock: ")
     calibrate.add_argument("--resample", choices=("hold",), default=None,
                            help="run a controller trained at another period than --rate's: hold evaluates it once every "
                                 "period/(1/rate) cycles and holds its speeds in between (the ratio must be whole) "

@@ -51,13 +51,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--world", default="maze", help="world the robots live in: maze, aggregate or empty (default: maze)")
     p.add_argument("--seed", type=natural, default=0,
                    help="seed of the world, the poses, the boot ids and the robot models' variation (default: 0)")
-    p.add_argument("--robot-model", default=None, metavar="PRESET|FILE[,...]",
-                   help="the robots' own actuators and sensors: a preset (ideal, worn, ir-sensors) or a model file "
-                        "(.toml, as colony calibrate writes), or several joined by commas, given to the robots in turn "
-                        "(default: none, the simulator's ideal robot)")
-    p.add_argument("--robot-model-vary", action="store_true",
-                   help="each robot draws its own model from its model's standard errors, from --seed "
-                        "(default: off, every robot exactly its model)")
+    from colony.hardware import mock_models
+
+    mock_models.add_flags(p)
     p.add_argument("--map", default=None, metavar="ARENA",
                    help="put every robot at the start of a calibration arena (a built-in name such as bench, or an "
                         "arena file) instead of --world (default: none)")

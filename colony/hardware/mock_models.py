@@ -9,6 +9,8 @@ seed, the same robots). A model's latency counts the mock's physics ticks (the c
 
 from __future__ import annotations
 
+import argparse
+
 import numpy as np
 
 from colony.errors import ConfigError
@@ -35,3 +37,15 @@ def describe(text: str, vary: bool) -> str:
     """The models in a line: ``worn`` or ``worn, ideal (each robot drawn from its standard errors)``."""
     names = ", ".join(part.strip() for part in str(text).split(",") if part.strip())
     return names + (" (each robot drawn from its standard errors)" if vary else "")
+
+
+def add_flags(parser: argparse.ArgumentParser | argparse._ArgumentGroup, *, when: str = "") -> None:
+    """``--robot-model`` and ``--robot-model-vary``, as ``colony mock-robots`` and the collection tool's ``--mock``
+    take them; ``when`` starts each help text (e.g. ``"with --mock: "``)."""
+    parser.add_argument("--robot-model", default=None, metavar="PRESET|FILE[,...]",
+                        help=f"{when}the mock robots' own actuators and sensors: a preset ({', '.join(PRESETS)}) or a "
+                             "model file (.toml, as colony calibrate writes), or several joined by commas, given to "
+                             "the robots in turn (default: none, the simulator's ideal robot)")
+    parser.add_argument("--robot-model-vary", action="store_true",
+                        help=f"{when}with --robot-model, each robot draws its own model from its model's standard "
+                             "errors, from --seed (default: off, every robot exactly its model)")
