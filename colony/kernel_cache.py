@@ -32,10 +32,9 @@ KERNEL_MODULES = (
 
 
 def sources_digest(paths: Sequence[Path]) -> str:
-    """SHA-256 over the paths' names and contents, in order; a missing file counts as empty."""
+    """SHA-256 over the paths' contents, in order; a missing file (an install without sources) counts as empty."""
     digest = hashlib.sha256()
     for path in paths:
-        digest.update(str(path.name).encode() + b"\0")
         digest.update(path.read_bytes() if path.is_file() else b"")
         digest.update(b"\0")
     return digest.hexdigest()

@@ -104,3 +104,10 @@ def test_the_digest_changes_with_any_one_file(tmp_path):
         assert kernel_cache.sources_digest(paths) != before
         path.write_text(text)
     assert kernel_cache.sources_digest(paths) == before
+
+
+def test_a_missing_module_counts_as_empty_so_an_install_without_sources_still_imports(tmp_path):
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    (empty / "gone.py").write_text("")
+    assert kernel_cache.sources_digest([tmp_path / "gone.py"]) == kernel_cache.sources_digest([empty / "gone.py"])
