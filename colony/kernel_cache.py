@@ -48,7 +48,7 @@ def _stamped(base: type, root: str, stamp: str) -> type:
         return (base.get_source_stamp(self), stamp)
 
     def from_function(cls, py_func, py_file):
-        if not os.path.abspath(py_file).startswith(root):
+        if not os.path.realpath(py_file).startswith(root):
             return None
         return super(locator, cls).from_function(py_func, py_file)
 

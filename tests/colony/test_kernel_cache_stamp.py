@@ -104,3 +104,23 @@ def test_the_digest_changes_with_any_one_file(tmp_path):
         assert kernel_cache.sources_digest(paths) != before
         path.write_text(text)
     assert kernel_cache.sources_digest(paths) == before
+
+
+def test_a_package_reached_through_a_symlink_is_stamped(tmp_path):
+    # A venv or checkout under a symlinked directory: Python names the kernels' files by the link.
+    real = tmp_path / "real"
+    real.mkdir()
+    _package(real, 2)
+    link = tmp_path / "link"
+    link.symlink_to(real, target_is_directory=True)
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"), PYTHONPATH=os.pathsep.join(
+        [str(link), str(Path(colony.__file__).parent.parent)]))
+
+    def run() -> float:
+        out = subprocess.run([sys.executable, "-c", _MAIN, "stamped", str(link)], env=env, cwd=tmp_path,
+                             capture_output=True, text=True, timeout=300, check=True)
+        return float(out.stdout.split()[-1])
+
+    assert run() == 2.0
+    _edit_physics(link, 3)
+    assert run() == 3.0
