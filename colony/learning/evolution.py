@@ -82,7 +82,9 @@ _HELD_OUT = 2**31
 _INIT = 2**31 + 1
 _FIXED = 2**31 + 2
 _MODELS = 1
-"""Second SeedSequence key of a generation's robot models and noise (0: its layouts and poses)."""
+"""Second SeedSequence key of a generation's robot models and noise, ``(seed, key, 1)``: apart from its
+layouts and poses ``(seed, key)``; the extra worlds draw from children spawned from this same key, whose
+streams differ from their parent's."""
 
 
 @dataclass(frozen=True, slots=True)

@@ -102,12 +102,6 @@ def behaviour_table(results: Sequence[Mapping[str, Any]]) -> dict[str, dict[str,
     return table
 
 
-def _robots(results: Sequence[Mapping[str, Any]]) -> int:
-    """Robots per controller and world in one seed (repetitions x robots)."""
-    cell = next(iter(results[0]["worlds"]["maze"]["controllers"].values()))
-    return int(np.size(cell["distance"]))
-
-
 def equivalence_margins(config: StudyConfig, claims: Sequence[Claim], data: Sequence[SeedData]) -> dict[str, dict[str, Any]]:
     """Each "as well as" claim's margin and where it comes from (``margin_basis``).
 

@@ -111,3 +111,23 @@ def test_a_missing_module_counts_as_empty_so_an_install_without_sources_still_im
     empty.mkdir()
     (empty / "gone.py").write_text("")
     assert kernel_cache.sources_digest([tmp_path / "gone.py"]) == kernel_cache.sources_digest([empty / "gone.py"])
+
+
+def test_a_package_reached_through_a_symlink_is_stamped(tmp_path):
+    # A venv or checkout under a symlinked directory: Python names the kernels' files by the link.
+    real = tmp_path / "real"
+    real.mkdir()
+    _package(real, 2)
+    link = tmp_path / "link"
+    link.symlink_to(real, target_is_directory=True)
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"), PYTHONPATH=os.pathsep.join(
+        [str(link), str(Path(colony.__file__).parent.parent)]))
+
+    def run() -> float:
+        out = subprocess.run([sys.executable, "-c", _MAIN, "stamped", str(link)], env=env, cwd=tmp_path,
+                             capture_output=True, text=True, timeout=300, check=True)
+        return float(out.stdout.split()[-1])
+
+    assert run() == 2.0
+    _edit_physics(link, 3)
+    assert run() == 3.0
