@@ -416,12 +416,18 @@ def fit_sensors(records: Sequence[RobotRecord], arena: Arena, spec: RobotSpec) -
     notes = []
     nearest = float(np.min(distance[short & ~lost]))
     zone_seen = model.dead_zone_wu > nearest + 0.01
+    table_errors = tuple(float(e) for e in errors[:k])
     if not zone_seen:
         model = model.replace(dead_zone_wu=0.0)
         notes.append(f"dead zone: none seen; the readings came no closer than {nearest:.3g} cells, so a dead zone "
                      "nearer than that is not measured")
+        model, table_errors, extended = _extend_near(model, table_errors)
+        if extended:
+            notes.append(f"response nearer than {extended:g} cells: not measured; the curve goes on as the line of its "
+                         "first two points (not flat at the nearest reading, which would read every nearer wall as "
+                         f"{extended:g} cells away)")
     standard_error = {
-        "response_reading_wu": tuple(float(e) for e in errors[:k]),
+        "response_reading_wu": table_errors,
         "dead_zone_wu": float(errors[k]) if zone_seen else math.nan,
         "wheel_base_wu": float(errors[k + 1]),
         "noise_sd_wu": noise / math.sqrt(2 * max(1, len(solved.fun) - k - 2)),
@@ -434,6 +440,24 @@ def fit_sensors(records: Sequence[RobotRecord], arena: Arena, spec: RobotSpec) -
     r = sensor_response(model.replace(noise_sd_wu=0.0, dropout_probability=0.0), distance[d_seen], spec) - readings[d_seen]
     return Fit(RobotModelDistribution(model, _finite(standard_error)), {"readings": r, "distance": distance[d_seen]},
                {"readings": float(np.sqrt(np.mean(r ** 2)))}, {"readings": int(len(r))}, tuple(notes))
+
+
+def _extend_near(model: RobotModel, errors: tuple[float, ...]) -> tuple[RobotModel, tuple[float, ...], float]:
+    """The response table with the :data:`CURVE_DISTANCES` short of its first knot prepended on the line of its first
+    two points (readings at least 0, as monotone as the table), each with the first knot's standard error; and that
+    first knot's distance (0: nothing to extend)."""
+    knots, readings = np.asarray(model.response_distance_wu), np.asarray(model.response_reading_wu)
+    if len(knots) < 2:
+        return model, errors, 0.0
+    near = np.array([d for d in CURVE_DISTANCES if d < knots[0]])
+    if not near.size:
+        return model, errors, 0.0
+    slope = (readings[1] - readings[0]) / (knots[1] - knots[0])
+    added = np.maximum(readings[0] + slope * (near - knots[0]), 0.0)
+    added = np.minimum(added, readings[0]) if slope >= 0 else np.maximum(added, readings[0])
+    extended = model.replace(response_distance_wu=tuple(float(d) for d in np.concatenate([near, knots])),
+                             response_reading_wu=tuple(float(r) for r in np.concatenate([added, readings])))
+    return extended, (errors[0],) * len(near) + tuple(errors), float(knots[0])
 
 
 def _finite(errors: dict[str, object]) -> dict[str, object]:

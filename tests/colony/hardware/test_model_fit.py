@@ -97,3 +97,35 @@ def test_the_fit_residuals_are_the_models_own(fitted):
     assert len(r) == fit.samples["readings"] > 1000
     assert fit.rms["readings"] == pytest.approx(float(np.sqrt(np.mean(r ** 2))))
     assert fit.rms["readings"] < max(3 * truth.noise_sd_wu, 0.01)
+
+
+def test_the_curve_nearer_than_the_readings_goes_on_as_a_line_not_flat(fitted):
+    """A maze robot's walls are often nearer than the routine's nearest reading; the fitted simulator must not read them
+    as that far (a flat table there read every wall within a cell as a cell away)."""
+    truth, fit, _ = fitted
+    if truth.response_distance_wu or truth.dead_zone_wu:  # a nonlinear near response is not a line: not measured
+        return
+    nearest = float(np.min(fit.residuals["distance"]))
+    d = np.linspace(0.1, nearest, 30)
+    exact = dict(noise_sd_wu=0.0, dropout_probability=0.0)
+    error = np.abs(sensor_response(fit.model.mean.replace(**exact), d, SPEC) - d)
+    assert error.max() < 0.05
+    assert len(fit.model.standard_error["response_reading_wu"]) == len(fit.model.mean.response_reading_wu)
+    assert any("not measured" in note and "line of its first two points" in note for note in fit.notes)
+
+
+def test_the_near_extension_follows_the_first_segment_and_stops_at_zero():
+    from colony.hardware.model_fit import _extend_near
+    from colony.sim.robot_model import RobotModel
+
+    rising = RobotModel(response_distance_wu=(1.0, 1.5, 2.0), response_reading_wu=(0.7, 1.3, 1.8))
+    model, errors, first = _extend_near(rising, (0.1, 0.2, 0.3))
+    assert first == 1.0
+    assert model.response_distance_wu == (0.0, 0.25, 0.5, 0.75, 1.0, 1.5, 2.0)
+    assert np.allclose(model.response_reading_wu, (0.0, 0.0, 0.1, 0.4, 0.7, 1.3, 1.8))  # 0.7 + 1.2 (d - 1), at least 0
+    assert errors == (0.1, 0.1, 0.1, 0.1, 0.1, 0.2, 0.3)
+    falling = RobotModel(response_distance_wu=(0.5, 1.0), response_reading_wu=(3.0, 2.0))
+    model, _, _ = _extend_near(falling, (0.1, 0.1))
+    assert np.allclose(model.response_reading_wu, (4.0, 3.5, 3.0, 2.0))
+    whole = RobotModel(response_distance_wu=(0.0, 1.0), response_reading_wu=(0.0, 1.0))
+    assert _extend_near(whole, (0.1, 0.1)) == (whole, (0.1, 0.1), 0.0)
