@@ -421,7 +421,7 @@ def fit_sensors(records: Sequence[RobotRecord], arena: Arena, spec: RobotSpec) -
         model = model.replace(dead_zone_wu=0.0)
         notes.append(f"dead zone: none seen; the readings came no closer than {nearest:.3g} cells, so a dead zone "
                      "nearer than that is not measured")
-        model, table_errors, extended = _extend_near(model, table_errors)
+        model, table_errors, extended = _extend_near(model, table_errors, spec.max_range)
         if extended:
             notes.append(f"response nearer than {extended:g} cells: not measured; the curve goes on as the line of its "
                          "first two points (not flat at the nearest reading, which would read every nearer wall as "
@@ -442,10 +442,11 @@ def fit_sensors(records: Sequence[RobotRecord], arena: Arena, spec: RobotSpec) -
                {"readings": float(np.sqrt(np.mean(r ** 2)))}, {"readings": int(len(r))}, tuple(notes))
 
 
-def _extend_near(model: RobotModel, errors: tuple[float, ...]) -> tuple[RobotModel, tuple[float, ...], float]:
+def _extend_near(model: RobotModel, errors: tuple[float, ...],
+                 max_range: float) -> tuple[RobotModel, tuple[float, ...], float]:
     """The response table with the :data:`CURVE_DISTANCES` short of its first knot prepended on the line of its first
-    two points (readings at least 0, as monotone as the table), each with the first knot's standard error; and that
-    first knot's distance (0: nothing to extend)."""
+    two points (readings within 0 and ``max_range``), each with the first knot's standard error; and that first
+    knot's distance (0: nothing to extend)."""
     knots, readings = np.asarray(model.response_distance_wu), np.asarray(model.response_reading_wu)
     if len(knots) < 2:
         return model, errors, 0.0
@@ -453,8 +454,7 @@ def _extend_near(model: RobotModel, errors: tuple[float, ...]) -> tuple[RobotMod
     if not near.size:
         return model, errors, 0.0
     slope = (readings[1] - readings[0]) / (knots[1] - knots[0])
-    added = np.maximum(readings[0] + slope * (near - knots[0]), 0.0)
-    added = np.minimum(added, readings[0]) if slope >= 0 else np.maximum(added, readings[0])
+    added = np.clip(readings[0] + slope * (near - knots[0]), 0.0, max_range)
     extended = model.replace(response_distance_wu=tuple(float(d) for d in np.concatenate([near, knots])),
                              response_reading_wu=tuple(float(r) for r in np.concatenate([added, readings])))
     return extended, (errors[0],) * len(near) + tuple(errors), float(knots[0])

@@ -119,13 +119,15 @@ def test_the_near_extension_follows_the_first_segment_and_stops_at_zero():
     from colony.sim.robot_model import RobotModel
 
     rising = RobotModel(response_distance_wu=(1.0, 1.5, 2.0), response_reading_wu=(0.7, 1.3, 1.8))
-    model, errors, first = _extend_near(rising, (0.1, 0.2, 0.3))
+    model, errors, first = _extend_near(rising, (0.1, 0.2, 0.3), 5.0)
     assert first == 1.0
     assert model.response_distance_wu == (0.0, 0.25, 0.5, 0.75, 1.0, 1.5, 2.0)
     assert np.allclose(model.response_reading_wu, (0.0, 0.0, 0.1, 0.4, 0.7, 1.3, 1.8))  # 0.7 + 1.2 (d - 1), at least 0
     assert errors == (0.1, 0.1, 0.1, 0.1, 0.1, 0.2, 0.3)
     falling = RobotModel(response_distance_wu=(0.5, 1.0), response_reading_wu=(3.0, 2.0))
-    model, _, _ = _extend_near(falling, (0.1, 0.1))
+    model, _, _ = _extend_near(falling, (0.1, 0.1), 5.0)
     assert np.allclose(model.response_reading_wu, (4.0, 3.5, 3.0, 2.0))
+    model, _, _ = _extend_near(falling, (0.1, 0.1), 3.8)
+    assert np.allclose(model.response_reading_wu, (3.8, 3.5, 3.0, 2.0))  # no reading beyond the sensors' reach
     whole = RobotModel(response_distance_wu=(0.0, 1.0), response_reading_wu=(0.0, 1.0))
-    assert _extend_near(whole, (0.1, 0.1)) == (whole, (0.1, 0.1), 0.0)
+    assert _extend_near(whole, (0.1, 0.1), 5.0) == (whole, (0.1, 0.1), 0.0)
