@@ -14,7 +14,9 @@ Two fits, each where its data speak:
   in the known map, and the response table (readings at fixed distances), the dead zone and the
   wheel base are fitted to the readings, refined through
   :func:`colony.sim.model_kernels.sensor_response`; the ceiling is where readings stop, the noise
-  the residuals' spread, the dropout rate the share of readings lost short of the ceiling.
+  the residuals' spread, the dropout rate the share of readings lost short of the ceiling. Nearer
+  than the nearest reading (and no dead zone seen) the table goes on as the line of its first two
+  points, not flat: a maze brings walls nearer than the routine does.
 
 Arrays per robot (T cycles of the recording, in step order): ``commands`` (T, 2) cells/s sent in
 the next cycle (the recording's actions), ``travel`` (T, 2) odometry mm, ``readings`` (T, S)
