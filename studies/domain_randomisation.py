@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import time
@@ -44,11 +45,11 @@ ALPHA = 0.05
 
 def _run(command: list[str], log: Path) -> None:
     """Run one step with this tree first on the path, its output kept in ``log``; stop the study on failure."""
-    env = {**__import__("os").environ, "PYTHONPATH": str(ROOT)}
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
     started = time.monotonic()
     with log.open("w", encoding="utf-8") as handle:
         done = subprocess.run(command, stdout=handle, stderr=subprocess.STDOUT, env=env, cwd=ROOT, check=False)
-    print(f"  {' '.join(command[2:5])} ... ({time.monotonic() - started:.0f} s)", flush=True)
+    print(f"  {log.stem}: {time.monotonic() - started:.0f} s", flush=True)
     if done.returncode != 0:
         raise SystemExit(f"domain_randomisation: {' '.join(command)} failed (exit {done.returncode}); see {log}")
 
