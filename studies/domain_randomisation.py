@@ -122,8 +122,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"domain_randomisation: {args.preset} mock robots, seeds {args.seeds}, {args.generations} generations "
           f"each, {args.gap_seconds:g} s on the robots; files in {out}", flush=True)
     model = calibrate(out, args.preset)
-    distance = {"ideal": [], "dr": []}
-    predicted = {"ideal": [], "dr": []}
+    distance: dict[str, list[float]] = {"ideal": [], "dr": []}
+    predicted: dict[str, list[float]] = {"ideal": [], "dr": []}
     for seed in seeds:
         for name, fitted in (("ideal", None), ("dr", model)):
             figures = gap(out, evolve(out, name, seed, args.generations, fitted), model, args.preset, args.gap_seconds)
