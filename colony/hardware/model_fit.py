@@ -425,9 +425,10 @@ def fit_sensors(records: Sequence[RobotRecord], arena: Arena, spec: RobotSpec) -
                      "nearer than that is not measured")
         model, table_errors, extended = _extend_near(model, table_errors, spec.max_range)
         if extended:
-            notes.append(f"response nearer than {extended:g} cells: not measured; the curve goes on as the line of its "
+            cells = f"{extended:g} cell{'' if extended == 1 else 's'}"
+            notes.append(f"response nearer than {cells}: not measured; the curve goes on as the line of its "
                          "first two points (not flat at the nearest reading, which would read every nearer wall as "
-                         f"{extended:g} cells away)")
+                         f"{cells} away)")
     standard_error = {
         "response_reading_wu": table_errors,
         "dead_zone_wu": float(errors[k]) if zone_seen else math.nan,
