@@ -98,7 +98,7 @@ def _type(name: str, default: Any):
 def _settings() -> Iterator[tuple[str, Any]]:
     """(key, default) of every setting that is a flag: the study's own keys, then its training config's."""
     for f in dataclasses.fields(StudyConfig):
-        if f.name.startswith("_") or f.name in ("evolution", "families", "ppo", "pairs"):  # tables and lists: the config file only
+        if f.name.startswith("_") or f.name in ("evolution", "families", "ppo", "pairs", "controller_files"):  # tables and lists: the config file only
             continue
         default = f.default if f.default_factory is dataclasses.MISSING else f.default_factory()
         if f.name == "training":
@@ -217,5 +217,6 @@ def config_from_args(args: argparse.Namespace, *, allow_variants: bool = False) 
     from colony.study import controllers
 
     # A bad base, or a controller not registered, is refused before any work.
-    controllers.check(config_from_mapping(base, where=where).controllers, f"{where}: controllers")
+    config = config_from_mapping(base, where=where)
+    controllers.check(config.controllers, f"{where}: controllers", config.controller_files)
     return base, variants

@@ -27,6 +27,7 @@ import enum
 import hashlib
 import json
 import math
+import os
 import tomllib
 import warnings
 from collections.abc import Mapping
@@ -34,10 +35,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from colony import validate
-from colony.errors import ConfigError
+from colony.control.saved import load_saved
+from colony.errors import ConfigError, ControllerFileError
 from colony.learning.evolution_config import EvolutionConfig
 from colony.learning.training import PAPER_MUTATION_RANGE, TrainingConfig
+from colony.sim.robot import RobotSpec
 from colony.sim.robot_model import presets, resolve_robot_model
 from colony.rl.ppo import PPOSettings
 from colony.sim.worldgen import MIN_WORLD_SIZE, WorldName
@@ -162,7 +167,13 @@ class StudyConfig:
         interact: robots block and sense each other (paper: no); each controller and repetition
             then runs in its own swarm.
         controllers: controllers compared: ``rule``, ``random`` and learned ones, by their names in
-            the registry (:mod:`colony.study.controllers`, checked when a study starts).
+            the registry (:mod:`colony.study.controllers`, checked when a study starts), and those of
+            ``controller_files``.
+        controller_files: saved controllers run beside the registered ones, ``(name, path)`` pairs
+            (TOML table ``[controller_files]``, ``name = "path"``; a relative path is read from the
+            TOML's folder, here it must be absolute): a file ``PolicyController.save`` or
+            ``MLPController.save`` wrote, run as the controller ``name`` wherever ``controllers`` lists
+            it. The task key holds each listed file's SHA-256, not its path.
         rule_threshold: Rule 2 fires when the summed readings fall below this, cells.
         training: the genetic training of the paper's network (``[training]``: the keys of
             :data:`TRAINING_KEYS`); by default the paper's settings (no bias, per-example acceptance,
@@ -217,6 +228,7 @@ class StudyConfig:
     actuator_noise: float = 0.0
     interact: bool = False
     controllers: tuple[str, ...] = ("rule", "random", "neural")
+    controller_files: tuple[tuple[str, str], ...] = ()
     rule_threshold: float = 10.0
     training: TrainingConfig = field(default_factory=_study_training)
     evolution: EvolutionConfig = field(default_factory=_study_evolution)
@@ -237,6 +249,7 @@ class StudyConfig:
     robot_model: str = "ideal"
     randomise_robot_model: bool = False
     _warnings: tuple[str, ...] = field(default=(), repr=False, compare=False)
+    _digests: tuple[tuple[str, str], ...] = field(default=(), repr=False, compare=False)
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -252,6 +265,8 @@ class StudyConfig:
         set_(self, "margin_basis", validate.choice(self.margin_basis, "margin_basis", MarginBasis))
         set_(self, "families", _families(self.families))
         set_(self, "pairs", _pairs(self.pairs, self.controllers))
+        set_(self, "controller_files", _controller_files(self.controller_files))
+        set_(self, "_digests", tuple((name, _controller_file(name, path)) for name, path in self.controller_files))
         for table, config in (("training", TrainingConfig), ("evolution", EvolutionConfig), ("ppo", PPOSettings)):
             if not isinstance(getattr(self, table), config):
                 raise ConfigError(f"{table} = {getattr(self, table)!r}: give a {config.__name__} (a [{table}] table "
@@ -289,6 +304,11 @@ class StudyConfig:
         return {"maze": self.steps_maze, "aggregate": self.steps_aggregate, "empty": self.steps_empty}
 
     @property
+    def controller_digests(self) -> dict[str, str]:
+        """Each of ``controller_files``' SHA-256 (hex) by name, as the file was when this config was made."""
+        return dict(self._digests)
+
+    @property
     def notes(self) -> tuple[str, ...]:
         """Warnings about settings outside the paper's stated ranges."""
         return self._warnings
@@ -315,7 +335,8 @@ class StudyConfig:
                                   if name not in _PPO_LATER or getattr(self.ppo, name) != _PPO_LATER[name]}
             elif f.name in _OMITTED_AT_DEFAULT:
                 if getattr(self, f.name) != f.default:
-                    out[f.name] = [list(p) for p in self.pairs] if f.name == "pairs" else getattr(self, f.name)
+                    out[f.name] = ([list(p) for p in self.pairs] if f.name == "pairs" else
+                                   dict(self.controller_files) if f.name == "controller_files" else getattr(self, f.name))
             elif not f.name.startswith("_"):
                 out[f.name] = getattr(self, f.name)
         out["families"] = {name: list(keys) for name, keys in self.families}
@@ -332,6 +353,10 @@ class StudyConfig:
             del task["stuck_window"]
         if "robot_model" in task:  # what the robots are, not where the file lies: an edited file is a new task
             task["robot_model"] = resolve_robot_model(self.robot_model).to_toml()
+        task.pop("controller_files", None)
+        used = {name: digest for name, digest in self._digests if name in self.controllers}
+        if used:  # what each file run holds, not where it lies: an edited file is a new task, a moved one is not
+            task["controller_files"] = used
         return hashlib.sha256(json.dumps(task, sort_keys=True).encode()).hexdigest()[:16]
 
     def replace(self, **changes: Any) -> StudyConfig:
@@ -344,7 +369,7 @@ _STATISTICS = ("margin", "alpha", "resamples", "adjust", "power", "margin_basis"
                "pairs")
 _DEFAULT_OMITTED = ("robot_model", "randomise_robot_model")
 """Settings left out of :meth:`StudyConfig.settings` (and so of the task key) at their defaults."""
-_OMITTED_AT_DEFAULT = ("curve_points", "pairs")
+_OMITTED_AT_DEFAULT = ("curve_points", "pairs", "controller_files")
 """Settings added after studies had results: left out of the settings while they hold their default."""
 _INF = math.inf
 _RANGES: dict[str, tuple[str, float, float]] = {
@@ -405,6 +430,8 @@ def _check(name: str, value: Any, kind: str, lo: float, hi: float) -> Any:
 
 _KEYS = tuple(f.name for f in dataclasses.fields(StudyConfig) if not f.name.startswith("_"))
 _TABLES = {"training": TRAINING_KEYS, "evolution": EVOLUTION_KEYS, "ppo": PPO_KEYS}
+_LAYERED = (*_TABLES, "controller_files")
+"""Tables a variant or a flag lays over the base key by key."""
 
 
 def _pairs(value: Any, controllers: tuple[str, ...]) -> tuple[tuple[str, str], ...]:
@@ -427,6 +454,59 @@ def _pairs(value: Any, controllers: tuple[str, ...]) -> tuple[tuple[str, str], .
     return tuple(out)
 
 
+def _controller_files(value: Any) -> tuple[tuple[str, str], ...]:
+    """``controller_files`` as (name, path) pairs, from a mapping (TOML) or pairs; a name given twice refused."""
+    told = (f"controller_files = {value!r}: give a table of controller names, each the path of a saved controller "
+            "file, e.g. [controller_files] mine = \"policies/mine.npz\"")
+    if isinstance(value, Mapping):
+        value = tuple(value.items())
+    if isinstance(value, str) or not isinstance(value, (list, tuple)):
+        raise ConfigError(told)
+    out = []
+    for pair in value:
+        if isinstance(pair, str) or not isinstance(pair, (list, tuple)) or len(pair) != 2 \
+                or not isinstance(pair[0], str) or not isinstance(pair[1], (str, os.PathLike)):
+            raise ConfigError(told)
+        out.append((pair[0], os.fspath(pair[1])))
+    names = [name for name, _ in out]
+    if len(set(names)) != len(names):
+        raise ConfigError(f"controller_files = {value!r}: a name is given twice; give each file its own name")
+    return tuple(out)
+
+
+def _controller_file(name: str, path: str) -> str:
+    """The SHA-256 (hex) of the saved controller at ``path``, once it is known to drive the study's robots.
+
+    Raises:
+        ConfigError: a relative path, no such file, not a controller file, or one of other robots.
+    """
+    told = f"controller_files: {name} = {path!r}"
+    fix = "give a file that PolicyController.save or MLPController.save wrote (.npz)"
+    if not os.path.isabs(path):
+        raise ConfigError(f"{told} is a relative path; name the file in a study TOML (a relative path there is "
+                          "read from the TOML's folder) or give an absolute path")
+    if not os.path.isfile(path):
+        raise ConfigError(f"{told}: no such file; {fix} (in a study TOML a relative path is read from the TOML's "
+                          "folder)")
+    try:
+        controller = load_saved(path)
+    except ControllerFileError as err:
+        raise ConfigError(f"{told} is not a controller file ({err}); {fix}") from None
+    sensors = RobotSpec().num_sensors
+    try:
+        actions = controller.act(np.zeros((1, sensors), np.float32))
+    except ConfigError as err:
+        raise ConfigError(f"{told} does not take the study robots' {sensors} range readings ({err}); {fix} for "
+                          "them") from None
+    if np.shape(actions) != (1, 2):
+        raise ConfigError(f"{told} gives {np.shape(actions)[1:]} actions per robot, not the 2 wheel speeds; {fix}")
+    try:
+        with open(path, "rb") as fh:
+            return hashlib.file_digest(fh, "sha256").hexdigest()
+    except OSError as err:
+        raise ConfigError(f"{told} cannot be read: {err.strerror or err}") from None
+
+
 def _nested(values: Mapping[str, Any], where: str) -> dict[str, Any]:
     """``values`` with training keys given at the top level (results.json's form) moved into ``training``."""
     out = {k: dict(v) if k in _TABLES and isinstance(v, Mapping) else v for k, v in values.items()
@@ -445,14 +525,15 @@ def _nested(values: Mapping[str, Any], where: str) -> dict[str, Any]:
 
 
 def layered(base: Mapping[str, Any], *overrides: Mapping[str, Any]) -> dict[str, Any]:
-    """``base`` with each of ``overrides`` laid over it; a ``[training]`` or ``[evolution]`` table key by key."""
-    out = {k: dict(v) if k in _TABLES and isinstance(v, Mapping) else v for k, v in base.items()}
+    """``base`` with each of ``overrides`` laid over it; a ``[training]``, ``[evolution]``, ``[ppo]`` or
+    ``[controller_files]`` table key by key."""
+    out = {k: dict(v) if k in _LAYERED and isinstance(v, Mapping) else v for k, v in base.items()}
     for over in overrides:
         for key, value in over.items():
-            if key in _TABLES and isinstance(value, Mapping) and isinstance(out.get(key), dict):
+            if key in _LAYERED and isinstance(value, Mapping) and isinstance(out.get(key), dict):
                 out[key] = {**out[key], **value}
             else:
-                out[key] = dict(value) if key in _TABLES and isinstance(value, Mapping) else value
+                out[key] = dict(value) if key in _LAYERED and isinstance(value, Mapping) else value
     return out
 
 
@@ -492,6 +573,21 @@ def config_from_mapping(values: Mapping[str, Any], *, where: str = "config") -> 
     return StudyConfig(**values)
 
 
+def _from_folder(table: dict[str, Any], folder: Path) -> dict[str, Any]:
+    """``table`` with its relative file paths (``robot_model``, ``controller_files``) read from ``folder``, the
+    study TOML's: a study runs the same files from any working directory."""
+    out = dict(table)
+    model = out.get("robot_model")
+    if isinstance(model, str) and model not in presets() and not os.path.isabs(model) \
+            and (Path(model).suffix.lower() == ".toml" or (folder / model).exists()):
+        out["robot_model"] = str(folder / model)
+    files = out.get("controller_files")
+    if isinstance(files, dict):
+        out["controller_files"] = {name: str(folder / file) if isinstance(file, str) and not os.path.isabs(file)
+                                   else file for name, file in files.items()}
+    return out
+
+
 MAX_CONFIG_BYTES = 1 << 20
 """Largest study TOML read: a config is a few hundred bytes of settings."""
 
@@ -501,7 +597,8 @@ def load_toml(path: str | Path) -> tuple[dict[str, Any], dict[str, dict[str, Any
 
     Only the syntax, the key names and the variant names are checked here (each names a folder
     of the results, so it must be a single file name: :func:`colony.validate.path_component`);
-    values are checked when a :class:`StudyConfig` is built from them.
+    values are checked when a :class:`StudyConfig` is built from them. A relative path of a file
+    the study reads (``robot_model``, ``controller_files``) is made absolute from the file's folder.
 
     Raises:
         ConfigError: the file is missing, unreadable, over 1 MiB, not UTF-8 (naming the byte),
@@ -535,6 +632,6 @@ def load_toml(path: str | Path) -> tuple[dict[str, Any], dict[str, dict[str, Any
             warnings.warn(f"{where}, {name}: the key {key!r} outside a [training] table is deprecated; write it as "
                           f"{key} = ... under [training]{'' if name == '(top level)' else ' (' + name[1:-1] + '.training)'}",
                           FutureWarning, stacklevel=2)
-        tables[name] = _nested(table, f"{where}, {name}")
+        tables[name] = _nested(_from_folder(table, Path(path).absolute().parent), f"{where}, {name}")
     base = tables.pop("(top level)")
     return base, {name[len("[variants."):-1]: table for name, table in tables.items()}

@@ -13,22 +13,30 @@ and ``controllers = ["rule", "straight"]`` in a study's TOML (``--controllers ru
 An entry registered at run time is seen by this process only; for a study's worker processes,
 put the entry in a module of your own and name it in your package's ``colony.controllers``
 entry points (``straight = "mypackage.controllers:STRAIGHT"``), which every process loads.
+
+A saved controller (a file ``PolicyController.save`` or ``MLPController.save`` wrote) runs in a
+study without registering anything: its TOML names it in ``[controller_files]`` (``mine =
+"mine.npz"``) and lists ``mine`` in ``controllers``; :func:`file_entry` is its entry, and
+:func:`entry`, :func:`check` and :func:`learned` take the study's files beside the registry.
 """
 
 from __future__ import annotations
 
+import hashlib
 import re
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from importlib import metadata
 
 from colony import validate
 from colony.control.controllers import RandomController
 from colony.control.random_speed import calibrated_random
+from colony.control.saved import load_saved
 from colony.errors import ConfigError
 from colony.study.learners import Learned, LearningInput, evolved_network, gradient_network, paper_network, ppo_policy
 
-__all__ = ["ControllerEntry", "REGISTRY", "register", "entry", "names", "ENTRY_POINTS", "check", "learned", "untrained"]
+__all__ = ["ControllerEntry", "REGISTRY", "register", "entry", "names", "ENTRY_POINTS", "check", "learned", "untrained",
+           "file_entry", "FILE_COLOURS", "Files"]
 
 ENTRY_POINTS = "colony.controllers"
 """The entry-point group from which every process loads further registered controllers."""
@@ -131,34 +139,84 @@ def names() -> tuple[str, ...]:
     return tuple(REGISTRY)
 
 
-def entry(name: str) -> ControllerEntry:
-    """The entry of the controller called ``name``.
+Files = Mapping[str, str] | Sequence[tuple[str, str]]
+"""A study's saved controllers: name -> path (its ``controller_files``, or the ``settings`` that hold them)."""
+
+FILE_COLOURS = ("#da8bc3", "#ccb974", "#64b5cd", "#8c8c8c", "#a6761d", "#1b9e77")
+"""The figures' colours of a study's saved controllers, in the order the study names them (then again)."""
+
+
+def file_entry(name: str, path: str, index: int = 0) -> ControllerEntry:
+    """The entry of the saved controller at ``path`` run as ``name`` (the ``index``-th of its study's files).
+
+    Its build reads the file with :func:`colony.control.saved.load_saved` (what ``--controller FILE``
+    reads) and refuses a file whose SHA-256 is no longer the one the study's task key holds.
 
     Raises:
-        ConfigError: no controller of that name is registered.
+        ConfigError: ``name`` is not a controller name (lower case, digits, ``_``; a file name).
     """
+    def build(data: LearningInput) -> Learned:
+        controller = load_saved(path)
+        expected = data.config.controller_digests.get(name)
+        with open(path, "rb") as fh:
+            digest = hashlib.file_digest(fh, "sha256").hexdigest()
+        if expected is not None and digest != expected:
+            raise ConfigError(f"controller_files: {name} = {path!r} changed while the study ran (its SHA-256 is "
+                              f"{digest[:16]}..., the study's task key holds {expected[:16]}...); run the study again")
+        return Learned(controller)
+
+    try:
+        return ControllerEntry(name, name, FILE_COLOURS[index % len(FILE_COLOURS)], build, learned=False)
+    except ConfigError as err:
+        raise ConfigError(f"controller_files: {err}") from None
+
+
+def _files(files: Files) -> dict[str, str]:
+    return dict(files.items() if isinstance(files, Mapping) else files)
+
+
+def entry(name: str, files: Files = ()) -> ControllerEntry:
+    """The entry of the controller called ``name``: one of the study's saved controllers ``files``, or registered.
+
+    Raises:
+        ConfigError: no controller of that name is registered or among ``files``.
+    """
+    given = _files(files)
+    if name in given:
+        return file_entry(name, given[name], list(given).index(name))
     _load_plugins()
     if name not in REGISTRY:
-        raise ConfigError(f"unknown controller {name!r}; registered are {', '.join(REGISTRY)}")
+        raise ConfigError(f"unknown controller {name!r}; registered are {', '.join(REGISTRY)}"
+                          + (f", the study's files {', '.join(given)}" if given else ""))
     return REGISTRY[name]
 
 
-def check(controllers: Sequence[str], where: str = "controllers") -> None:
-    """Refuse a controller name that is not registered (plug-ins included): a study checks this when it starts.
+def check(controllers: Sequence[str], where: str = "controllers", files: Files = ()) -> None:
+    """Refuse a controller name that is neither registered (plug-ins included) nor one of the study's saved
+    controllers ``files``, and a file named as a registered controller is: a study checks this when it starts.
 
     Raises:
-        ConfigError: naming the unknown controller and the registered ones.
+        ConfigError: naming the unknown or clashing controller, and the registered ones.
     """
     known = names()
+    given = _files(files)
+    for index, name in enumerate(given):
+        file_entry(name, given[name], index)  # its name checked as a registered one's is
+        if name in known:
+            raise ConfigError(f"controller_files: {name!r} is the name of a registered controller; give the file "
+                              f"another name (e.g. {name + '_file'!r}) in [controller_files] and in controllers")
     for name in controllers:
-        if name not in known:
+        if name not in known and name not in given:
             raise ConfigError(f"{where}: unknown controller {name!r}; registered are {', '.join(known)} "
-                              f"(a plug-in registers more through the {ENTRY_POINTS!r} entry points)")
+                              f"(a plug-in registers more through the {ENTRY_POINTS!r} entry points; a saved "
+                              "controller file is named in [controller_files]"
+                              + (f", as {', '.join(map(repr, given))} are" if given else "") + ")")
 
 
-def learned(controllers: Sequence[str]) -> tuple[str, ...]:
-    """Those of ``controllers`` trained on the recorded examples, in their order."""
-    return tuple(name for name in controllers if entry(name).learned)
+def learned(controllers: Sequence[str], files: Files = ()) -> tuple[str, ...]:
+    """Those of ``controllers`` trained on the recorded examples, in their order (never a saved one of ``files``)."""
+    given = _files(files)
+    return tuple(name for name in controllers if name not in given and entry(name).learned)
 
 
 def untrained() -> tuple[str, ...]:

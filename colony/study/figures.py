@@ -30,6 +30,8 @@ def figure4(report: Mapping[str, Any], path: Path) -> Path:
     """
     distance = report["distance"]
     per_seed = report["per_seed"]
+    files = report.get("settings", {}).get("controller_files", {})
+    entries = {c: entry(c, files) for table in distance.values() for c in table}
     behaviour = report.get("behaviour")
     rows = 2 if behaviour is not None else 1
     figure = Figure(figsize=(3.3 * len(WORLD_NAMES), 3.4 * rows + 0.3))
@@ -41,11 +43,11 @@ def figure4(report: Mapping[str, Any], path: Path) -> Path:
         names = list(distance[world])
         x = np.arange(len(names))
         ax.bar(x, [distance[world][c]["mean"] for c in names], yerr=[distance[world][c]["std"] for c in names],
-               capsize=4, color=[entry(c).colour for c in names], alpha=0.75)
+               capsize=4, color=[entries[c].colour for c in names], alpha=0.75)
         for i, c in enumerate(names):
             means = [table[world][c]["mean"] for table in per_seed.values()]
             ax.scatter(i + jitter.uniform(-0.18, 0.18, len(means)), means, s=12, color="black", zorder=3)
-        ax.set_xticks(x, [entry(c).label for c in names], rotation=20)
+        ax.set_xticks(x, [entries[c].label for c in names], rotation=20)
         ax.set_title(f"{world.capitalize()} World ({distance[world][names[0]]['steps']} steps)")
         ax.set_ylabel("distance travelled (cells)")
     if behaviour is not None:
@@ -53,12 +55,12 @@ def figure4(report: Mapping[str, Any], path: Path) -> Path:
         for ax, world in zip(axes[1], WORLD_NAMES):
             names = list(behaviour[world])
             x = np.arange(len(names))
-            ax.bar(x, [behaviour[world][c]["cells"] for c in names], color=[entry(c).colour for c in names],
+            ax.bar(x, [behaviour[world][c]["cells"] for c in names], color=[entries[c].colour for c in names],
                    alpha=0.75)
             for i, c in enumerate(names):
                 means = [table[world][c]["cells"] for table in seeds_behaviour.values()]
                 ax.scatter(i + jitter.uniform(-0.18, 0.18, len(means)), means, s=12, color="black", zorder=3)
-            ax.set_xticks(x, [entry(c).label for c in names], rotation=20)
+            ax.set_xticks(x, [entries[c].label for c in names], rotation=20)
             ax.set_ylabel("cells visited per robot")
     figure.suptitle(f"Mean distance{' and cells visited' if behaviour is not None else ''} over {len(per_seed)} "
                     "seeds (bars: all robots, dots: each seed's mean)", fontsize=9)

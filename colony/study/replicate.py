@@ -160,7 +160,7 @@ def run_task(config: StudyConfig, seed: int) -> dict[str, Any]:
     training: dict[str, Any] = {}
     random_speed = [0.0, 0.0]
     for name in config.controllers:
-        registered = entry(name)
+        registered = entry(name, config.controller_files)
         built = registered.build(LearningInput(recording.observations, recording.actions, train_world, spec, rule,
                                                config, _learner_seed(seed, name), seeds))
         controllers[name] = built.controller

@@ -202,7 +202,8 @@ def run_tasks(
     if isinstance(verify, bool) or not isinstance(verify, int) or verify < 0:
         raise ConfigError(f"--verify {verify!r}: allowed is an integer >= 0")
     for task in tasks:  # the study starts here: every controller it names must be registered
-        controllers.check(task.config.controllers, f"variant {task.variant!r}: controllers")
+        controllers.check(task.config.controllers, f"variant {task.variant!r}: controllers",
+                          task.config.controller_files)
     results: dict[tuple[str, int], dict[str, Any]] = {}
     recomputed: dict[Path, str] = {}
     todo: list[Task] = []
@@ -225,6 +226,9 @@ def run_tasks(
 
     def finish(task: Task, result: dict[str, Any]) -> None:
         path = task_path(out, task.variant, task.seed)
+        if result.get("key") != task.config.key():  # a worker rebuilt the settings from files that changed since
+            raise ConfigError(f"variant {task.variant!r}, seed {task.seed}: a file the study reads (robot_model, "
+                              "controller_files) changed while the study ran; run it again")
         if (task.variant, task.seed) in checking and _same(results[(task.variant, task.seed)], result):
             bar.update(1)
             return

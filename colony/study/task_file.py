@@ -142,7 +142,7 @@ def _check(result: Any, config: StudyConfig, seed: int) -> None:
         raise _Refused("random_speed is not [mean, spread]")
     _number(speed[0], "random_speed mean")
     _number(speed[1], "random_speed spread", low=0.0)
-    training = _table(result.get("training"), "training", learned(config.controllers), exact=True)
+    training = _table(result.get("training"), "training", learned(config.controllers, config.controller_files), exact=True)
     for name, info in training.items():
         _training(info, f"training.{name}")
     worlds = _table(result.get("worlds"), "worlds", [str(w) for w in WORLD_NAMES], exact=True)
