@@ -13,7 +13,10 @@ The learners' own settings are their own configs, held whole: ``training`` a
 the study's own), ``ppo`` a :class:`~colony.rl.ppo.PPOSettings` (the ``ppo`` learner's budget and
 hyperparameters; table ``[ppo]``). Each knob is bounded where its config defines it.
 
-A config is read from TOML (:func:`load_toml`); every key is checked, an unknown key is
+A study may also run saved controllers (``[controller_files]``: a name per file that
+``PolicyController.save`` or ``MLPController.save`` wrote), its task key holding each file's
+SHA-256. A config is read from TOML (:func:`load_toml`), where a relative file path
+(``robot_model``, ``controller_files``) is read from the TOML's folder; every key is checked, an unknown key is
 refused, and a bad value raises :class:`~colony.errors.ConfigError` naming the key, the value
 and the allowed range. A training key at the top level of a file (the form before the
 ``[training]`` table) is still read, with a deprecation warning naming its table. A mutation
@@ -274,7 +277,11 @@ class StudyConfig:
         if not isinstance(self.robot_model, str):
             raise ConfigError(f"robot_model = {self.robot_model!r}: give a preset name ({', '.join(presets())}) or "
                               "the path of a robot model TOML file")
-        resolve_robot_model(self.robot_model)  # a missing or bad file is refused now, naming it
+        try:
+            resolve_robot_model(self.robot_model)  # a missing or bad file is refused now, naming it
+        except ConfigError as err:
+            raise type(err)(f"{err} (robot_model: in a study TOML a relative path is read from the TOML's "
+                            "folder)") from None
         if self.training.trials is None:
             raise ConfigError("[training] trials must be a number of trials: a study's results may not depend on "
                               "the machine's speed")
