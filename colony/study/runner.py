@@ -226,7 +226,7 @@ def run_tasks(
 
     def finish(task: Task, result: dict[str, Any]) -> None:
         path = task_path(out, task.variant, task.seed)
-        if result.get("key") != task.config.key():  # a worker rebuilt the settings from files that changed since
+        if "key" in result and result["key"] != task.config.key():  # a worker read files changed since
             raise ConfigError(f"variant {task.variant!r}, seed {task.seed}: a file the study reads (robot_model, "
                               "controller_files) changed while the study ran; run it again")
         if (task.variant, task.seed) in checking and _same(results[(task.variant, task.seed)], result):
