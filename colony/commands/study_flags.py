@@ -98,7 +98,8 @@ def _type(name: str, default: Any):
 def _settings() -> Iterator[tuple[str, Any]]:
     """(key, default) of every setting that is a flag: the study's own keys, then its training config's."""
     for f in dataclasses.fields(StudyConfig):
-        if f.name.startswith("_") or f.name in ("evolution", "families", "ppo", "pairs", "controller_files"):  # tables and lists: the config file only
+        if f.name.startswith("_") or f.name in ("evolution", "families", "ppo", "pairs",
+                                                "controller_files"):  # tables and lists: the config file only
             continue
         default = f.default if f.default_factory is dataclasses.MISSING else f.default_factory()
         if f.name == "training":

@@ -587,11 +587,12 @@ def _from_folder(table: dict[str, Any], folder: Path) -> dict[str, Any]:
     model = out.get("robot_model")
     if isinstance(model, str) and model not in presets() and not os.path.isabs(model) \
             and (Path(model).suffix.lower() == ".toml" or (folder / model).exists()):
-        out["robot_model"] = str(folder / model)
+        out["robot_model"] = os.path.normpath(folder / model)
     files = out.get("controller_files")
     if isinstance(files, dict):
-        out["controller_files"] = {name: str(folder / file) if isinstance(file, str) and not os.path.isabs(file)
-                                   else file for name, file in files.items()}
+        out["controller_files"] = {name: os.path.normpath(folder / file)
+                                   if isinstance(file, str) and not os.path.isabs(file) else file
+                                   for name, file in files.items()}
     return out
 
 
@@ -639,6 +640,6 @@ def load_toml(path: str | Path) -> tuple[dict[str, Any], dict[str, dict[str, Any
             warnings.warn(f"{where}, {name}: the key {key!r} outside a [training] table is deprecated; write it as "
                           f"{key} = ... under [training]{'' if name == '(top level)' else ' (' + name[1:-1] + '.training)'}",
                           FutureWarning, stacklevel=2)
-        tables[name] = _nested(_from_folder(table, Path(path).absolute().parent), f"{where}, {name}")
+        tables[name] = _nested(_from_folder(table, Path(os.path.abspath(path)).parent), f"{where}, {name}")
     base = tables.pop("(top level)")
     return base, {name[len("[variants."):-1]: table for name, table in tables.items()}

@@ -237,6 +237,7 @@ def test_colony_study_runs_a_saved_policy_as_the_policy_itself(tmp_path, monkeyp
                                                                      learned=False))
     direct = StudyConfig(seeds=(0, 1), controllers=("rule", "random", "direct"), **TINY)
     study = json.loads((out / "study.json").read_text())["variants"]["base"]
+    assert study["settings"]["controller_files"] == {"mine": str(tmp_path / "cfg" / "policies" / "mine.npz")}
     pooled = {w: {m: [] for m in MEASURES} for w in WORLD_NAMES}
     for seed in (0, 1):
         task = json.loads((out / "tasks" / "base" / f"seed_{seed}.json").read_text())
