@@ -172,7 +172,7 @@ def file_entry(name: str, path: str, index: int = 0) -> ControllerEntry:
 
 
 def _files(files: Files) -> dict[str, str]:
-    return dict(files.items() if isinstance(files, Mapping) else files)
+    return dict(files)
 
 
 def entry(name: str, files: Files = ()) -> ControllerEntry:

@@ -80,6 +80,18 @@ def test_a_relative_robot_model_path_is_read_from_the_configs_folder(tmp_path, m
     assert config_from_mapping({"robot_model": "models/robots.toml"}).key() != worn  # a flag's path: the cwd's
 
 
+def test_a_robot_model_file_of_another_suffix_beside_the_config_is_read_too(tmp_path, monkeypatch):
+    path = _config(tmp_path, 'robot_model = "robots.model"\n')
+    preset_distribution("worn").save(tmp_path / "cfg" / "robots.model")
+    monkeypatch.chdir(tmp_path)
+    assert _study(path).key() == config_from_mapping({"robot_model": "worn"}).key()
+
+
+def test_a_toml_controller_file_that_is_no_path_is_refused(tmp_path):
+    with pytest.raises(ConfigError, match="give a table of controller names"):
+        _study(_config(tmp_path, 'controllers = ["rule", "mine"]\n[controller_files]\nmine = 3\n'))
+
+
 def test_a_missing_relative_robot_model_is_named_where_it_was_looked_for(tmp_path, monkeypatch):
     path = _config(tmp_path, 'robot_model = "gone.toml"\n')
     monkeypatch.chdir(tmp_path)
@@ -153,6 +165,13 @@ def _input(config):
     ("mine.npz", r"give a table of controller names"),
     ({"mine": 3}, r"give a table of controller names"),
     ((("mine", "{tmp}/ok.npz"), ("mine", "{tmp}/ok.npz")), r"a name is given twice"),
+    (3, r"give a table of controller names"),
+    ((("mine",),), r"give a table of controller names"),
+    ((("mine", "{tmp}/ok.npz", "{tmp}/ok.npz"),), r"give a table of controller names"),
+    ((3,), r"give a table of controller names"),
+    ((("mine", 3),), r"give a table of controller names"),
+    (((3, "{tmp}/ok.npz"),), r"give a table of controller names"),
+    (["ab"], r"give a table of controller names"),
 ])
 def test_a_bad_controller_file_is_refused_naming_it_and_the_fix(tmp_path, files, words):
     (tmp_path / "text.npz").write_text("not an archive")
@@ -163,7 +182,7 @@ def test_a_bad_controller_file_is_refused_naming_it_and_the_fix(tmp_path, files,
     if isinstance(files, dict):
         files = {k: fill(v) for k, v in files.items()}
     elif isinstance(files, tuple):
-        files = tuple((a, fill(b)) for a, b in files)
+        files = tuple(tuple(fill(v) for v in pair) if isinstance(pair, tuple) else pair for pair in files)
     with pytest.raises(ConfigError, match=words):
         config_from_mapping({"controllers": ["rule", "mine"], "controller_files": files})
 
