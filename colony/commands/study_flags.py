@@ -46,8 +46,8 @@ _HELP = {
     "sensor_noise": "Gaussian noise on each range reading, standard deviation in cells (default: 0)",
     "actuator_noise": "Gaussian noise on each wheel speed, standard deviation in cells/s (default: 0)",
     "interact": "robots block and sense each other (paper: no)",
-    "controllers": "comma-separated controllers compared, among those registered: {registered} "
-                   "(default: rule,random,neural)",
+    "controllers": "comma-separated controllers compared, among those registered: {registered}, and the saved "
+                   "controllers the config file names in [controller_files] (default: rule,random,neural)",
     "rule_threshold": "Rule 2 fires below this summed reading, cells (default: 10)",
     "hidden": "hidden units (default: 10)",
     "bias": "bias terms in the network (paper, eq. 3: none)",
