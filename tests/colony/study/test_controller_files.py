@@ -213,6 +213,8 @@ def test_the_study_machinery_takes_a_file_controller_wherever_it_takes_a_name(tm
     assert learned(config.controllers, config.controller_files) == ("neural",)  # a file is not trained here
     assert [entry(n, files).colour for n in ("a", "b")] == list(FILE_COLOURS[:2])
     assert entry("a", files).label == "a" and not entry("a", files).learned
+    with pytest.raises(ConfigError, match=r"unknown controller 'c'; registered are rule, .*, the study's files a, b"):
+        entry("c", files)
     keys = {c.key for c in claims_for(config.controllers, pairs=config.pairs)}
     assert {"maze_a_as_rule", "maze_a_cells_as_rule", "maze_a_never_stuck", "aggregate_b_as_rule"} <= keys
     assert any("_a_" in k and "neural" in k for k in keys)  # the pair's own claims
