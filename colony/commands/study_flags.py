@@ -46,8 +46,8 @@ _HELP = {
     "sensor_noise": "Gaussian noise on each range reading, standard deviation in cells (default: 0)",
     "actuator_noise": "Gaussian noise on each wheel speed, standard deviation in cells/s (default: 0)",
     "interact": "robots block and sense each other (paper: no)",
-    "controllers": "comma-separated controllers compared, among those registered: {registered} "
-                   "(default: rule,random,neural)",
+    "controllers": "comma-separated controllers compared, among those registered: {registered}, and the saved "
+                   "controllers the config file names in [controller_files] (default: rule,random,neural)",
     "rule_threshold": "Rule 2 fires below this summed reading, cells (default: 10)",
     "hidden": "hidden units (default: 10)",
     "bias": "bias terms in the network (paper, eq. 3: none)",
@@ -98,7 +98,8 @@ def _type(name: str, default: Any):
 def _settings() -> Iterator[tuple[str, Any]]:
     """(key, default) of every setting that is a flag: the study's own keys, then its training config's."""
     for f in dataclasses.fields(StudyConfig):
-        if f.name.startswith("_") or f.name in ("evolution", "families", "ppo", "pairs"):  # tables and lists: the config file only
+        if f.name.startswith("_") or f.name in ("evolution", "families", "ppo", "pairs",
+                                                "controller_files"):  # tables and lists: the config file only
             continue
         default = f.default if f.default_factory is dataclasses.MISSING else f.default_factory()
         if f.name == "training":
@@ -217,5 +218,6 @@ def config_from_args(args: argparse.Namespace, *, allow_variants: bool = False) 
     from colony.study import controllers
 
     # A bad base, or a controller not registered, is refused before any work.
-    controllers.check(config_from_mapping(base, where=where).controllers, f"{where}: controllers")
+    config = config_from_mapping(base, where=where)
+    controllers.check(config.controllers, f"{where}: controllers", config.controller_files)
     return base, variants
