@@ -6,12 +6,15 @@ calibration to the figure:
 1. ``tools/collect_from_robots.py --mock can --robot-model PRESET --routine calibrate --map bench``
    records the calibration routine, and ``colony calibrate`` fits ``model.toml`` (at the
    simulator's 0.1 s step) and ``model.control.toml`` (at the robots' 0.02 s period), once.
-2. For each seed K: ``colony evolve --seed K --generations G`` in the ideal simulator
+2. For each seed K: ``colony evolve --seed K --generations G --fitness F`` in the ideal simulator
    (``ideal_K.npz``) and with ``--robot-model model.toml --randomise`` (``dr_K.npz``): the same
-   generations, population and episodes, so the same budget.
-3. Each network on the mock robots with the preset: ``colony gap --controller NET --model
-   model.control.toml --mock can --robot-model PRESET --seconds S`` (the robots' row is the
-   measurement; ``gap_ideal_K.json``, ``gap_dr_K.json``).
+   generations, population and episodes, so the same budget. The fitness defaults to
+   ``distance``, the measure the comparison is about (a network evolved for cells is scored on
+   something else than what is compared).
+3. Each network on the mock robots with the preset, in each world seed W of ``--gap-seeds``:
+   ``colony gap --controller NET --model model.control.toml --mock can --robot-model PRESET
+   --seconds S --seed W`` (the robots' row is the measurement, averaged over the world seeds;
+   ``gap_ideal_K_wW.json``, ``gap_dr_K_wW.json``), two runs at a time.
 
 Prints per seed the robots' mean distance under both networks and, over seeds, the paired mean
 difference DR - ideal with its 95% Student t interval and the sign-flip test's own 95% interval
@@ -20,7 +23,7 @@ DR travels at least as far. Every step's output is reused when present, so a rer
 is missing. Run from the repository root::
 
     python studies/domain_randomisation.py [--out results/dr] [--preset worn] [--seeds 0-9]
-        [--generations 100] [--gap-seconds 30]
+        [--generations 100] [--fitness distance] [--gap-seconds 30] [--gap-seeds 0-1]
 
 The figures are written to ``OUT/summary.json`` as well.
 """
@@ -33,6 +36,7 @@ import os
 import subprocess
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -70,24 +74,24 @@ def calibrate(out: Path, preset: str) -> Path:
     return model
 
 
-def evolve(out: Path, name: str, seed: int, generations: int, model: Path | None) -> Path:
+def evolve(out: Path, name: str, seed: int, generations: int, fitness: str, model: Path | None) -> Path:
     """``colony evolve`` of one seed, in the ideal simulator (``model`` None) or randomised over ``model``."""
     weights = out / f"{name}_{seed}.npz"
     if not weights.exists():
         extra = [] if model is None else ["--robot-model", str(model), "--randomise"]
-        _run(_colony("evolve", "--seed", str(seed), "--generations", str(generations), "--out", str(weights),
-                     "--quiet", "--force", *extra), out / f"{name}_{seed}.log")
+        _run(_colony("evolve", "--seed", str(seed), "--generations", str(generations), "--fitness", fitness,
+                     "--out", str(weights), "--quiet", "--force", *extra), out / f"{name}_{seed}.log")
     return weights
 
 
-def gap(out: Path, weights: Path, model: Path, preset: str, seconds: float) -> dict:
-    """``colony gap`` of one network on the mock robots with ``preset``: its JSON figures."""
-    figures = out / f"gap_{weights.stem}.json"
+def gap(out: Path, weights: Path, model: Path, preset: str, seconds: float, world_seed: int) -> dict:
+    """``colony gap`` of one network on the mock robots with ``preset`` in world ``world_seed``: its JSON figures."""
+    figures = out / f"gap_{weights.stem}_w{world_seed}.json"
     if not figures.exists():
         control = model.with_name(model.stem + ".control.toml")
         _run(_colony("gap", "--controller", str(weights), "--model", str(control), "--mock", "can",
-                     "--robot-model", preset, "--seconds", f"{seconds:g}", "--sim-runs", "2", "--out", str(figures)),
-             out / f"gap_{weights.stem}.log")
+                     "--robot-model", preset, "--seconds", f"{seconds:g}", "--seed", str(world_seed),
+                     "--sim-runs", "2", "--out", str(figures)), out / f"gap_{weights.stem}_w{world_seed}.log")
     return json.loads(figures.read_text(encoding="utf-8"))
 
 
@@ -113,27 +117,43 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--preset", default="worn", help="the mock robots' hidden model (default worn)")
     parser.add_argument("--seeds", default="0-9", help="evolution seeds (default 0-9)")
     parser.add_argument("--generations", type=int, default=100, help="generations of every evolve (default 100)")
+    parser.add_argument("--fitness", default="distance", choices=["coverage", "distance", "explore", "floreano"],
+                        help="what both arms evolve for (default distance, the measure compared)")
     parser.add_argument("--gap-seconds", type=float, default=30.0,
-                        help="how long each network runs on the robots, s (default 30)")
+                        help="how long each network runs on the robots in each world, s (default 30)")
+    parser.add_argument("--gap-seeds", default="0-1",
+                        help="world seeds each network runs on the robots in, averaged (default 0-1)")
     args = parser.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     seeds = list(id_list(args.seeds, "--seeds", low=0, high=10**6))
+    worlds = list(id_list(args.gap_seeds, "--gap-seeds", low=0, high=10**6))
     print(f"domain_randomisation: {args.preset} mock robots, seeds {args.seeds}, {args.generations} generations "
-          f"each, {args.gap_seconds:g} s on the robots; files in {out}", flush=True)
+          f"each ({args.fitness} fitness), {args.gap_seconds:g} s on the robots in each of world seeds "
+          f"{args.gap_seeds}; files in {out}", flush=True)
     model = calibrate(out, args.preset)
+    arms = (("ideal", None), ("dr", model))
+    networks = {(name, seed): evolve(out, name, seed, args.generations, args.fitness, fitted)
+                for seed in seeds for name, fitted in arms}
+    runs = [(name, seed, world) for seed in seeds for name, _ in arms for world in worlds]
+    with ThreadPoolExecutor(max_workers=2) as pool:  # the mock robots run in real time: two at once
+        measured = dict(zip(runs, pool.map(
+            lambda run: gap(out, networks[run[:2]], model, args.preset, args.gap_seconds, run[2]), runs)))
     distance: dict[str, list[float]] = {"ideal": [], "dr": []}
     predicted: dict[str, list[float]] = {"ideal": [], "dr": []}
     for seed in seeds:
-        for name, fitted in (("ideal", None), ("dr", model)):
-            figures = gap(out, evolve(out, name, seed, args.generations, fitted), model, args.preset, args.gap_seconds)
-            distance[name].append(figures["means"]["robots"]["distance"])
-            predicted[name].append(figures["means"].get("calibrated simulator", {}).get("distance", float("nan")))
+        for name, _ in arms:
+            figures = [measured[(name, seed, world)]["means"] for world in worlds]
+            distance[name].append(float(np.mean([f["robots"]["distance"] for f in figures])))
+            predicted[name].append(float(np.mean([f.get("calibrated simulator", {}).get("distance", float("nan"))
+                                                  for f in figures])))
     ideal, dr = np.array(distance["ideal"]), np.array(distance["dr"])
     summary = summarise(seeds, ideal, dr)
-    summary.update({"preset": args.preset, "generations": args.generations, "gap_seconds": args.gap_seconds,
+    summary.update({"preset": args.preset, "generations": args.generations, "fitness": args.fitness,
+                    "gap_seconds": args.gap_seconds, "gap_seeds": worlds,
                     "calibrated_prediction": predicted})
-    print(f"\nrobots' mean distance (world units) over {args.gap_seconds:g} s, {args.preset} mock robots")
+    print(f"\nrobots' mean distance (world units) over {args.gap_seconds:g} s, {args.preset} mock robots, mean of "
+          f"{len(worlds)} world seed(s)")
     print(f"{'seed':>5} {'ideal':>9} {'DR':>9} {'DR-ideal':>9}   calibrated sim's prediction (ideal, DR)")
     for i, seed in enumerate(seeds):
         print(f"{seed:>5} {ideal[i]:>9.2f} {dr[i]:>9.2f} {dr[i] - ideal[i]:>+9.2f}   "
