@@ -4,8 +4,9 @@ Fits each robot and all of them pooled (:mod:`colony.hardware.model_fit`), write
 with every parameter's standard error to ``--out`` (TOML, what ``--robot-model`` takes) with its
 latency in simulator steps (``--step-s``, default 0.1 s), the same at the recording's control
 period to ``NAME.control.toml`` and each robot's own to ``NAME.robot-N.toml`` (both for the mock
-robots and ``colony gap``, which run at that period), prints a fit report and draws the residuals
-beside it (``NAME.residuals.png``).
+robots and ``colony gap``, which run at that period); each file says the period its latency counts
+(``period_s``), which whatever loads it converts to its own step. It prints a fit report and draws
+the residuals beside it (``NAME.residuals.png``).
 """
 
 from __future__ import annotations
@@ -134,11 +135,11 @@ def output_paths(out: str) -> dict[str, Path]:
 
 def at_step(model: Any, period_s: float, step_s: float) -> Any:
     """``model`` (a RobotModelDistribution) with its latency counted in steps of ``step_s`` instead of
-    ``period_s`` (rounded: the latency a coarser step can hold; everything else is in seconds or units)."""
+    ``period_s``, and saying so (``period_s``): :meth:`~colony.sim.robot_model.RobotModel.at_step`, rounded to
+    the latency a coarser step can hold; everything else is in seconds or units."""
     from colony.sim.robot_model import RobotModelDistribution
 
-    latency = int(round(model.mean.latency_cycles * period_s / step_s))
-    return RobotModelDistribution(model.mean.replace(latency_cycles=latency), model.standard_error)
+    return RobotModelDistribution(model.mean.replace(period_s=period_s), model.standard_error).at_step(step_s)
 
 
 def robot_path(out: str, robot_id: int) -> Path:
@@ -156,11 +157,19 @@ def run(args: argparse.Namespace) -> int:
     from colony.hardware.model_fit import fit_robot
     from colony.learning.dataset import load_dataset
     from colony.sim.robot import RobotSpec
+    from colony.sim.robot_model import latency_at
 
     paths = output_paths(args.out)
     check_new_output(paths["model"], force=args.force, inputs=[args.recording])
     dataset = load_dataset(args.recording)
     records, period, cell_mm = records_of(dataset)
+    step_s = args.step_s if args.step_s is not None else RobotSpec().dt
+    try:
+        latency_at(0, period, step_s)
+    except ConfigError:
+        raise ConfigError(f"--step-s {step_s:g} is neither a whole multiple nor a whole fraction of the recording's "
+                          f"{period:g} s control period, so a latency in its cycles has no count of steps; give "
+                          f"--step-s {period * max(1, round(step_s / period)):g} (or leave it out for 0.1 s)") from None
     arena = load_arena(args.map) if args.map is not None else Arena.from_json(dataset.metadata.get("arena"),
                                                                              "the recording's arena")
     spec = RobotSpec(dt=period)
@@ -172,8 +181,8 @@ def run(args: argparse.Namespace) -> int:
         print("\n".join(report_lines(f"robot {robot}", fit)))
     if len(records) > 1:
         print("\n".join(report_lines("pooled", pooled)))
-    step_s = args.step_s if args.step_s is not None else RobotSpec().dt
-    at_step(pooled.model, period, step_s).save(paths["model"])
+    simulator = at_step(pooled.model, period, step_s)
+    simulator.save(paths["model"])
     pooled.model.save(paths["control"])
     for robot, fit in fits.items():
         fit.model.save(robot_path(args.out, robot))
@@ -186,7 +195,7 @@ def run(args: argparse.Namespace) -> int:
     write_text(paths["report"], json.dumps(summary, indent=2) + "\n")
     _plot(paths["plot"], {**{f"robot {k}": v for k, v in fits.items()}, **({"pooled": pooled} if len(records) > 1 else {})})
     print(f"colony calibrate: pooled model in {paths['model']} (latency in {step_s:g} s simulator steps: "
-          f"{int(round(pooled.model.mean.latency_cycles * period / step_s))}), and at the {period:g} s control period "
+          f"{simulator.mean.latency_cycles}), and at the {period:g} s control period "
           f"in {paths['control']} (each robot's: {robot_path(args.out, records[0].robot_id).name}, ...); report in "
           f"{paths['report']}, residual plots in {paths['plot']}")
     return 0

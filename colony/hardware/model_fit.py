@@ -184,7 +184,8 @@ def fit_actuators(records: Sequence[RobotRecord], spec: RobotSpec) -> Fit:
     """Gains, offsets, dead bands and lags of the wheels and the latency, from odometry (module docstring);
     several robots' records are fitted as one (pooled)."""
     parts = [_increments(record) for record in records]
-    speed = np.concatenate([p[0] for p in parts])
+    # The full-speed spins (from the first on) wait for the speed limit: the other parameters are fitted without them.
+    speed = np.concatenate([np.where(_from_top(record)[:, None], np.nan, p[0]) for record, p in zip(records, parts)])
     applied = np.concatenate([p[1] for p in parts])
     period = records[0].period_s
     # The latency by profile with a coarse dead band (the steps dominate the fit), then the band at it.
@@ -225,7 +226,9 @@ def fit_actuators(records: Sequence[RobotRecord], spec: RobotSpec) -> Fit:
     solved = optimize.least_squares(residual, start, bounds=([1e-3, 1e-3, -1, -1, 0, 0], [10, 10, 1, 1, 2, 2]),
                                     x_scale=[0.1, 0.1, 0.01, 0.01, 0.01, 0.01], diff_step=1e-4)
     errors, _ = _errors(solved)
-    model = model_of(solved.x).replace(speed_limit_wu_s=(math.inf, math.inf))
+    model = model_of(solved.x).replace(speed_limit_wu_s=(math.inf, math.inf), period_s=period)
+    limits, limit_errors, limit_notes = _speed_limits(model, records, parts, at_spec)
+    model = model.replace(speed_limit_wu_s=limits)
     # The reported residuals come from the model itself, each record run from rest.
     r = np.concatenate([(actuator_response(model, applied_i, at_spec) - speed_i)[np.isfinite(speed_i).all(axis=1)]
                         for speed_i, applied_i in parts]).ravel()
@@ -234,11 +237,110 @@ def fit_actuators(records: Sequence[RobotRecord], spec: RobotSpec) -> Fit:
         "lag_s": (errors[4], errors[5]),
         "dead_band_wu_s": tuple(_band_error(applied[:, w], bands[w]) for w in (0, 1)),
         "latency_cycles": 0.0,
+        "speed_limit_wu_s": limit_errors,
     }
     return Fit(RobotModelDistribution(model, standard_error), {"odometry": r},
                {"odometry": float(np.sqrt(np.mean(r ** 2)))}, {"odometry": int(len(r))},
-               ("latency: chosen by profile over 0..8 cycles (whole cycles, no standard error)",
-                "speed limit: not reached by the routine (inf)"))
+               ("latency: chosen by profile over 0..8 cycles (whole cycles, no standard error)", *limit_notes))
+
+
+def _from_top(record: RobotRecord) -> np.ndarray:
+    """(T,) bool: the cycles from the routine's first full-speed spin (kind ``top``) on."""
+    top = np.asarray(record.kinds) == "top"
+    return np.cumsum(top) > 0
+
+
+def _plateaus(record: RobotRecord, applied: np.ndarray, wheel: int, latency: int, settle: int) -> dict[float, np.ndarray]:
+    """Direction (+1, -1) -> (T,) bool: the cycles of ``record`` where ``wheel`` has run at its full-speed command
+    (with ``latency``) for at least ``settle`` cycles."""
+    top = _from_top(record)
+    commands = np.abs(np.asarray(record.commands, dtype=np.float64)[np.asarray(record.kinds) == "top", wheel])
+    if not len(commands) or commands.max() <= 0:
+        return {}
+    level = float(commands.max())
+    d = _delayed(applied[:, wheel], latency)
+    out = {}
+    for sign in (1.0, -1.0):
+        at = top & np.isclose(d, sign * level, rtol=0, atol=1e-9)
+        # Cycles since the run of full-speed commands began: index minus the index of the run's first cycle.
+        index = np.arange(len(at))
+        start = np.maximum.accumulate(np.where(at, np.where(np.concatenate([[True], ~at[:-1]]), index, 0), 0))
+        out[sign] = at & (index - start >= settle)
+    return out
+
+
+_CHUNKS = 4
+"""Each plateau's cycles are split into this many runs whose means give the plateau's standard error (batch
+means: successive odometry increments share their quantisation, so the cycles are not independent)."""
+_SHORTFALL = 0.005
+"""A plateau short of the unlimited response by less than this share of it is within the gain's own error."""
+_MIN_PLATEAU = 10
+"""Fewest settled cycles a plateau needs."""
+
+
+def _speed_limits(model: RobotModel, records: Sequence[RobotRecord], parts: Sequence[tuple[np.ndarray, np.ndarray]],
+                  spec: RobotSpec) -> tuple[tuple[float, float], tuple[float, float], list[str]]:
+    """Each wheel's speed limit from the full-speed plateaus: where the wheel settles short of the model's unlimited
+    response (gain x command + offset, through its lag) by more than three standard errors and
+    :data:`_SHORTFALL`, the limit at which the model's response over the plateau has the measured mean; inf
+    (not measured) elsewhere. Returns the limits, their standard errors (0 where inf) and a note per wheel."""
+    unlimited = [actuator_response(model, applied, spec) for _, applied in parts]
+    limits, errors, notes = [math.inf, math.inf], [0.0, 0.0], []
+    for wheel, side in enumerate(("left", "right")):
+        settle = math.ceil(6 * model.lag_s[wheel] / spec.dt)
+        plateaus = [_plateaus(record, applied, wheel, model.latency_cycles, settle)
+                    for record, (_, applied) in zip(records, parts)]
+        if not any(plateaus):
+            notes.append(f"speed limit, {side} wheel: not measured (inf); the recording has no full-speed step "
+                         "(record the routine again)")
+            continue
+        found, reached = [], []
+        for sign in (1.0, -1.0):
+            rows = [(p[sign] & np.isfinite(speed[:, wheel]), speed[:, wheel], free[:, wheel])
+                    for p, (speed, _), free in zip(plateaus, parts, unlimited) if sign in p]
+            if sum(int(m.sum()) for m, _, _ in rows) < _MIN_PLATEAU:
+                continue
+            measured = np.concatenate([v[m] for m, v, _ in rows])
+            free = np.concatenate([f[m] for m, _, f in rows])
+            chunks = [c.mean() for m, v, f in rows if m.sum() >= _CHUNKS
+                      for c in np.array_split((v - f)[m], _CHUNKS)]
+            error = float(np.std(chunks, ddof=1) / math.sqrt(len(chunks))) if len(chunks) > 1 else math.inf
+            shortfall = sign * float(free.mean() - measured.mean())
+            reached.append(abs(float(measured.mean())))
+            if shortfall > max(3 * error, _SHORTFALL * abs(float(free.mean()))):
+                found.append((_limit_at(model, wheel, sign * float(measured.mean()), parts, plateaus, sign, spec),
+                              error, "forward" if sign > 0 else "back"))
+        if not reached:
+            notes.append(f"speed limit, {side} wheel: not measured (inf); the full-speed step is too short to settle "
+                         f"through a {model.lag_s[wheel]:.3g} s lag")
+        elif not found:
+            notes.append(f"speed limit, {side} wheel: not measured (inf); at full speed the wheel reached "
+                         f"{max(reached):.3g} cells/s, what gain x command gives, so no limit below it")
+        else:
+            weights = np.array([1.0 / max(e, 1e-9) ** 2 for _, e, _ in found])
+            limits[wheel] = float(np.sum(weights * [v for v, _, _ in found]) / weights.sum())
+            errors[wheel] = float(1.0 / math.sqrt(weights.sum())) if min(e for _, e, _ in found) > 1e-9 else 0.0
+            notes.append(f"speed limit, {side} wheel: {limits[wheel]:.4g} cells/s, from the full-speed plateau "
+                         f"({' and '.join(d for _, _, d in found)}), where gain x command exceeds it")
+    return (limits[0], limits[1]), (errors[0], errors[1]), notes
+
+
+def _limit_at(model: RobotModel, wheel: int, mean: float, parts: Sequence[tuple[np.ndarray, np.ndarray]],
+              plateaus: Sequence[dict[float, np.ndarray]], sign: float, spec: RobotSpec) -> float:
+    """The ``wheel``'s limit at which the model's mean response over the plateaus (direction ``sign``) is ``mean``
+    (cells/s, in size)."""
+
+    def short(limit: float) -> float:
+        pair = tuple(limit if w == wheel else math.inf for w in (0, 1))
+        limited = model.replace(speed_limit_wu_s=pair)
+        values = np.concatenate([actuator_response(limited, applied, spec)[:, wheel][p[sign] & np.isfinite(v[:, wheel])]
+                                 for (v, applied), p in zip(parts, plateaus) if sign in p])
+        return sign * float(values.mean()) - mean
+
+    top = abs(model.wheel_gain[wheel]) * float(spec.max_wheel_speed) + abs(model.wheel_offset_wu_s[wheel]) + 1.0
+    if short(top) <= 0:
+        return top
+    return float(optimize.brentq(short, 1e-3, top, xtol=1e-6))
 
 
 def dead_reckon(record: RobotRecord, start: tuple[float, float, float], wheel_base: float) -> np.ndarray:

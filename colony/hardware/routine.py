@@ -4,7 +4,9 @@ From the arena's start pose (facing a wall at a known distance) a robot drives s
 wall (the range sensors' response over known distances), spins there both ways (heading against
 the near wall: the effective wheel base), drives back, then ramps each wheel alone slowly from rest
 (its dead band) and steps it through small to large speeds, forward and back (each wheel's gain, offset, dead band, lag and latency, from
-its odometry). Every segment ends at rest, so one segment's lag does not leak into the next's
+its odometry), and last spins in place at the top command speed both ways, long enough for the
+wheels to settle through their lag (each wheel's speed limit, where gain x command exceeds it,
+from the plateau). Every segment ends at rest, so one segment's lag does not leak into the next's
 fit. Speeds are in world units (cells) per second.
 """
 
@@ -17,8 +19,13 @@ import numpy as np
 
 from colony import validate
 from colony.errors import ConfigError
+from colony.sim.robot import RobotSpec
 
-__all__ = ["Segment", "Routine", "calibration_routine", "ROUTINES"]
+__all__ = ["Segment", "Routine", "calibration_routine", "ROUTINES", "TOP_STEP_S"]
+
+TOP_STEP_S = 3.0
+"""How long each full-speed spin lasts, s: a lag of 0.3 s settles within 0.5% in six time constants
+(1.8 s), which leaves over a second of plateau."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -26,7 +33,8 @@ class Segment:
     """A stretch of constant (or linearly ramped) wheel speeds.
 
     Attributes:
-        kind: ``rest``, ``approach``, ``retreat``, ``spin``, ``step`` or ``ramp`` (what the fit uses it for).
+        kind: ``rest``, ``approach``, ``retreat``, ``spin``, ``step``, ``ramp`` or ``top`` (what the fit uses it
+            for; ``top``: the full-speed spins, always last).
         duration_s: how long, s.
         left, right: wheel speeds, cells/s (at the start, for a ramp).
         left_end, right_end: a ramp's speeds at its end, cells/s (None: constant).
@@ -82,9 +90,12 @@ class Routine:
         }
 
 
-def calibration_routine(period_s: float, *, wall_cells: float, radius: float = 0.25) -> Routine:
-    """The routine of the module docstring at ``period_s`` for a start ``wall_cells`` from the wall."""
+def calibration_routine(period_s: float, *, wall_cells: float, radius: float = 0.25,
+                        top_speed: float = RobotSpec().max_wheel_speed) -> Routine:
+    """The routine of the module docstring at ``period_s`` for a start ``wall_cells`` from the wall; the last
+    spins command ``top_speed`` cells/s (default: ``RobotSpec.max_wheel_speed``, the largest command a robot takes)."""
     validate.real(period_s, "period_s", above=0)
+    validate.real(top_speed, "top_speed", above=0)
     reach = wall_cells - radius - 0.05  # stop a twentieth of a cell short of touching the wall
     if reach <= 0.5:
         raise ConfigError(f"the start is {wall_cells:g} cells from the wall ahead; calibration needs at least "
@@ -103,6 +114,8 @@ def calibration_routine(period_s: float, *, wall_cells: float, radius: float = 0
         for speed in (0.3, 0.8, 1.5, -0.8):
             pair = (speed, 0.0) if wheel == 0 else (0.0, speed)
             segments += [Segment("step", 1.0, *pair), Segment("rest", rest, 0.0, 0.0)]
+    for sign in (1.0, -1.0):
+        segments += [Segment("top", TOP_STEP_S, sign * top_speed, -sign * top_speed), Segment("rest", rest, 0.0, 0.0)]
     return Routine("calibrate", tuple(segments), float(period_s))
 
 

@@ -67,13 +67,16 @@ class ModelArrays:
 
     @classmethod
     def pack(cls, models: RobotModel | Sequence[RobotModel], spec: RobotSpec, count: int) -> ModelArrays:
-        """Arrays for ``count`` robots: one model for all, or a sequence of ``count`` models (robot order)."""
+        """Arrays for ``count`` robots: one model for all, or a sequence of ``count`` models (robot order); each
+        model's latency in steps of ``spec.dt`` (:meth:`RobotModel.at_step`, which refuses a period it cannot
+        convert)."""
         if isinstance(models, RobotModel):
             models = (models,) * count
         models = tuple(models)
         if len(models) != count or not all(isinstance(m, RobotModel) for m in models):
             raise ConfigError(f"robot_model: give one RobotModel, or a sequence of {count} (one per robot); got "
                               f"{len(models)} items")
+        models = tuple(m.at_step(spec.dt) for m in models)
         unique = {m: j for j, m in enumerate(dict.fromkeys(models))}
         rows = np.array([unique[m] for m in models], dtype=np.int64)
         table = list(unique)

@@ -7,8 +7,8 @@ every result of the ideal simulator stands bit for bit. The equations live in
 calibration fit all call.
 
 Units: ``_wu`` world units (cells unless ``cell_size`` says otherwise), ``_wu_s`` world units per
-second, ``_s`` seconds, ``_cycles`` control cycles (simulator steps of ``RobotSpec.dt``). A pair
-is ``(left, right)``.
+second, ``_s`` seconds, ``_cycles`` control cycles (of ``period_s``, or without one the simulator
+steps, ``RobotSpec.dt``, of whatever runs the model). A pair is ``(left, right)``.
 
 Actuators, per wheel, in order: the command (clipped to ``RobotSpec.max_wheel_speed``) waits
 ``latency_cycles`` steps; a command smaller in size than ``dead_band_wu_s`` gives 0, any other
@@ -26,7 +26,14 @@ noise of ``noise_sd_wu``, clipped to ``[0, max_range]``.
 Files are TOML (:meth:`RobotModelDistribution.save`, :meth:`RobotModelDistribution.load`):
 tables ``[actuators]``, ``[kinematics]`` and ``[sensors]`` of the fields below, and
 ``[standard_error]`` with each fitted parameter's standard error (the same keys), from which
-domain randomisation draws (:meth:`RobotModelDistribution.sample`).
+domain randomisation draws (:meth:`RobotModelDistribution.sample`); a top-level ``period_s``
+says what the latency's cycles are (absent: the steps of whatever simulator runs the model).
+
+One period: a model meets its simulator's step in :meth:`RobotModel.at_step`, which every loader
+calls (the kernels' :class:`~colony.sim.model_kernels.ModelArrays`, so ``Swarm``, the envs,
+population evaluation and the mock robots): a latency of ``period_s`` cycles is converted to
+steps when one period is a whole multiple of the other (to a finer step exactly, to a coarser one
+rounded to the nearest whole step) and refused otherwise, naming both periods.
 """
 
 from __future__ import annotations
@@ -48,7 +55,7 @@ from colony.errors import ConfigError
 __all__ = [
     "RobotModel", "RobotModelDistribution", "PRESETS", "presets", "preset", "preset_distribution",
     "resolve_robot_model", "per_robot", "draw_models", "FORMAT", "VERSION", "MAX_LATENCY_CYCLES", "MAX_CURVE_POINTS",
-    "GROUPS",
+    "GROUPS", "latency_at",
 ]
 
 FORMAT = "colony.robot_model"
@@ -124,6 +131,8 @@ class RobotModel:
         ceiling_wu: true distances at or beyond this read ``max_range`` (nothing seen), world units,
             > ``dead_zone_wu`` (inf: none).
         dropout_probability: chance that a reading is lost (reads ``max_range``), in [0, 1).
+        period_s: the control period ``latency_cycles`` counts, s, > 0; None: the step of whatever simulator runs
+            the model (see :meth:`at_step`).
         name: a label for reports (``"worn"``); not part of the physics.
 
     Raises:
@@ -143,6 +152,7 @@ class RobotModel:
     dead_zone_wu: float = 0.0
     ceiling_wu: float = math.inf
     dropout_probability: float = 0.0
+    period_s: float | None = None
     name: str = field(default="", compare=False)
 
     def __post_init__(self) -> None:
@@ -181,6 +191,8 @@ class RobotModel:
                                          above=self.dead_zone_wu))
         set_(self, "dropout_probability", validate.real(self.dropout_probability, "RobotModel.dropout_probability",
                                                         low=0, below=1))
+        if self.period_s is not None:
+            set_(self, "period_s", validate.real(self.period_s, "RobotModel.period_s", above=0))
         if not isinstance(self.name, str):
             raise ConfigError(f"RobotModel.name = {self.name!r}: give a string")
 
@@ -191,13 +203,28 @@ class RobotModel:
 
     @property
     def is_ideal(self) -> bool:
-        """True when the model changes nothing (the simulator then runs its ideal kernels)."""
-        return self == _IDEAL
+        """True when the model changes nothing (the simulator then runs its ideal kernels); its period aside."""
+        return self == _IDEAL or (self.period_s is not None and dataclasses.replace(self, period_s=None) == _IDEAL)
 
     @property
     def is_random(self) -> bool:
         """True when readings draw random numbers (noise or dropout)."""
         return self.noise_sd_wu > 0 or self.dropout_probability > 0
+
+    def at_step(self, step_s: float) -> RobotModel:
+        """This model in a simulator stepping ``step_s``: its latency counted in those steps (see the module
+        docstring); itself when it states no period or ``step_s`` is it.
+
+        Raises:
+            ConfigError: neither period is a whole multiple of the other (naming both, and what to do), or the
+                latency in the finer steps exceeds :data:`MAX_LATENCY_CYCLES`.
+        """
+        step = validate.real(step_s, "step_s", above=0)
+        if self.period_s is None or math.isclose(self.period_s, step, rel_tol=_SAME_PERIOD):
+            return self
+        where = f"robot model {self.name!r}" if self.name else "the robot model"
+        latency = latency_at(self.latency_cycles, self.period_s, step, where=where)
+        return dataclasses.replace(self, latency_cycles=latency, period_s=step)
 
     def replace(self, **changes: Any) -> RobotModel:
         """A copy with ``changes`` applied and validated."""
@@ -236,6 +263,39 @@ class RobotModel:
 
 
 _IDEAL = RobotModel()
+_SAME_PERIOD = 1e-6
+"""Relative tolerance within which two periods are one (0.1 / 0.02 is 5.000000000000001)."""
+
+
+def _whole(ratio: float) -> int:
+    """``ratio`` as a whole number >= 1, or 0 when it is not one."""
+    k = round(ratio)
+    return int(k) if k >= 1 and math.isclose(ratio, k, rel_tol=_SAME_PERIOD) else 0
+
+
+def latency_at(cycles: int, period_s: float, step_s: float, *, where: str = "the robot model") -> int:
+    """A latency of ``cycles`` periods of ``period_s`` in steps of ``step_s``: times k for a step k times finer,
+    divided by k and rounded to the nearest whole step (half to even) for one k times coarser.
+
+    Raises:
+        ConfigError: neither period is a whole multiple of the other, or the result exceeds
+            :data:`MAX_LATENCY_CYCLES`; the message names both periods and what to do.
+    """
+    coarser, finer = _whole(step_s / period_s), _whole(period_s / step_s)
+    if coarser:
+        return int(round(cycles / coarser))
+    if finer:
+        if cycles * finer > MAX_LATENCY_CYCLES:
+            raise ConfigError(f"{where}: its latency of {cycles} cycles of {period_s:g} s is {cycles * finer} steps "
+                              f"of {step_s:g} s, beyond the {MAX_LATENCY_CYCLES} a model holds; run the simulator "
+                              "at a coarser step")
+        return cycles * finer
+    raise ConfigError(f"{where}: its latency counts cycles of {period_s:g} s, but it runs in steps of {step_s:g} s, "
+                      f"and neither is a whole multiple of the other; run the simulator at a step that is (e.g. "
+                      f"{period_s:g} s or {period_s * max(1, round(step_s / period_s)):g} s), or write the model "
+                      "at this step (colony calibrate --step-s)")
+
+
 _KNOWN = tuple(name for names in GROUPS.values() for name in names)
 
 
@@ -321,6 +381,17 @@ class RobotModelDistribution:
             changes["ceiling_wu"] = dead_zone * 1.01 + 1e-6
         return self.mean.replace(**changes)
 
+    def at_step(self, step_s: float) -> RobotModelDistribution:
+        """The distribution in a simulator stepping ``step_s`` (:meth:`RobotModel.at_step`; a latency's standard
+        error scaled alike)."""
+        mean = self.mean.at_step(step_s)
+        if mean is self.mean:
+            return self
+        errors = dict(self.standard_error)
+        if "latency_cycles" in errors:
+            errors["latency_cycles"] = errors["latency_cycles"] * self.mean.period_s / mean.period_s
+        return RobotModelDistribution(mean, errors)
+
     def samples(self, rng: np.random.Generator, count: int) -> tuple[RobotModel, ...]:
         """``count`` models drawn in turn from ``rng``."""
         return tuple(self.sample(rng) for _ in range(validate.integer(count, "count", low=0)))
@@ -332,6 +403,8 @@ class RobotModelDistribution:
         document: dict[str, Any] = {"format": FORMAT, "version": VERSION}
         if self.mean.name:
             document["name"] = self.mean.name
+        if self.mean.period_s is not None:
+            document["period_s"] = self.mean.period_s
         document.update(self.mean.to_dict())
         document["standard_error"] = {k: list(v) if isinstance(v, tuple) else v for k, v in self.standard_error.items()}
         return tomli_w.dumps(document)
@@ -355,9 +428,17 @@ class RobotModelDistribution:
         errors = data.get("standard_error", {})
         if not isinstance(errors, Mapping):
             raise ConfigError(f"{where}: [standard_error] must be a table of parameter = standard error")
-        tables = {k: v for k, v in data.items() if k not in ("format", "version", "name", "standard_error")}
+        period = data.get("period_s")
+        if period is not None and (isinstance(period, bool) or not isinstance(period, (int, float))
+                                   or not math.isfinite(period) or period <= 0):
+            raise ConfigError(f"{where}: period_s = {period!r}: give the control period the latency counts, in "
+                              "seconds (> 0), or leave it out for the simulator's step")
+        tables = {k: v for k, v in data.items()
+                  if k not in ("format", "version", "name", "period_s", "standard_error")}
         try:
             mean = RobotModel.from_dict(tables, where=where, name=name)
+            if period is not None:
+                mean = mean.replace(period_s=float(period))
             return cls(mean, errors)
         except ConfigError as err:
             message = str(err)
