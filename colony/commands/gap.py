@@ -32,8 +32,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                                    "cells, stuck time and each simulator's prediction error")
     p.add_argument("--controller", default="rule", help="rule, or a weights file (.npz) (default: rule)")
     p.add_argument("--model", default=None,
-                   help="the calibrated robot model at the robots' control period (NAME.control.toml from colony "
-                        "calibrate: the calibrated simulator runs at --rate) (default: none, no calibrated run)")
+                   help="the calibrated robot model (NAME.control.toml from colony calibrate; the calibrated "
+                        "simulator runs at --rate, and a file stating another period has its latency converted) "
+                        "(default: none, no calibrated run)")
     robots = p.add_argument_group("the robots (choose one)")
     robots.add_argument("--mock", choices=("can", "serial"), help="mock robots over virtual CAN or a pty")
     robots.add_argument("--interface", help="python-can interface of the real robots (socketcan, pcan, ...)")
@@ -156,6 +157,10 @@ def _on_robots(args: argparse.Namespace, controller: Any, decision_s: float, wor
     return metrics(sampled, distance, decision_s, world.cell_size), counters
 
 
+def _cycles(count: int) -> str:
+    return f"{count} cycle{'' if count == 1 else 's'}"
+
+
 def _averaged(runs: list[Any]) -> dict[str, float]:
     means = [r.means() for r in runs]
     return {key: float(np.mean([m[key] for m in means])) for key in means[0]}
@@ -180,12 +185,16 @@ def run(args: argparse.Namespace) -> int:
     if abs(decision_s / control_s - round(decision_s / control_s)) > 1e-6:
         raise ConfigError(f"the controller's period {decision_s:g} s is not a whole number of --rate periods "
                           f"({control_s:g} s); choose --rate {round(decision_s / control_s) or 1}/{decision_s:g} Hz")
-    model = RobotModelDistribution.load(args.model).mean if args.model is not None else None
+    stated = RobotModelDistribution.load(args.model).mean if args.model is not None else None
+    model = stated.at_step(control_s) if stated is not None else None  # its latency in the robots' cycles
     world_seed, pose_seed, *sim_seeds = np.random.SeedSequence(args.seed).spawn(2 + 2 * args.sim_runs)
     world = _world(args, np.random.default_rng(world_seed))
     poses = random_poses(world, len(ids), np.random.default_rng(pose_seed))
     print(f"{PROG}: {args.controller} ({decision_s:g} s period), {len(ids)} robots, world {args.world} "
           f"(seed {args.seed}), {args.seconds:g} s each run; robots at {args.rate:g} Hz")
+    if stated is not None and stated.period_s is not None and model is not stated:
+        print(f"{PROG}: {args.model}'s latency, {_cycles(stated.latency_cycles)} of {stated.period_s:g} s, runs as "
+              f"{_cycles(model.latency_cycles)} of the robots' {control_s:g} s")
     for robot, pose in zip(ids, poses):
         print(f"{PROG}: robot {robot} starts at x {pose[0]:.2f}, y {pose[1]:.2f} cells, heading "
               f"{math.degrees(pose[2]):.0f} deg")

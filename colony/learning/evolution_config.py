@@ -123,7 +123,8 @@ class EvolutionConfig:
         if not isinstance(self.robot_model, str):
             raise ConfigError(f"EvolutionConfig.robot_model = {self.robot_model!r}: give a preset name or a robot "
                               "model TOML path")
-        resolve_robot_model(self.robot_model, name="EvolutionConfig.robot_model")  # refused now, not mid-run
+        # Refused now, not mid-run: a bad file, or a latency whose period the simulator's step cannot count.
+        resolve_robot_model(self.robot_model, name="EvolutionConfig.robot_model").mean.at_step(RobotSpec().dt)
 
     @classmethod
     def load(cls, path: str | os.PathLike[str], **overrides: Any) -> EvolutionConfig:

@@ -172,7 +172,7 @@ class ColonyEnv(ParallelEnv[str, Observation, NDArray[np.float32]]):
         self.render_mode = render_mode
         self.interact = bool(interact)
         self.sensor_noise = float(sensor_noise)
-        self.robot_models = per_robot(robot_model, int(num_robots))
+        self.robot_models = per_robot(robot_model, int(num_robots), step_s=self.robot.dt)
         self.randomise_robot_model = validate.flag(randomise_robot_model, "randomise_robot_model")
         self.possible_agents = [f"robot_{i}" for i in range(int(num_robots))]
         self._observation_spaces, self._action_spaces = robot_spaces(self.robot, self.possible_agents)

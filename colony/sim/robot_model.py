@@ -562,14 +562,21 @@ def resolve_robot_model(value: Any, *, name: str = "robot_model") -> RobotModelD
                       "colony.sim.robot_model.RobotModel")
 
 
-def per_robot(value: Any, count: int, *, name: str = "robot_model") -> tuple[RobotModelDistribution, ...]:
+def per_robot(value: Any, count: int, *, name: str = "robot_model",
+              step_s: float | None = None) -> tuple[RobotModelDistribution, ...]:
     """Each of ``count`` robots' model distribution: one value (see :func:`resolve_robot_model`) for all, or a
-    list or tuple of ``count`` such values (robot order)."""
+    list or tuple of ``count`` such values (robot order). With ``step_s``, a model whose period does not convert
+    to that step (:meth:`RobotModel.at_step`) is refused now rather than at the first episode."""
     if isinstance(value, (list, tuple)):
         if len(value) != count:
             raise ConfigError(f"{name} lists {len(value)} robot models for {count} robots; give one, or one per robot")
-        return tuple(resolve_robot_model(v, name=f"{name}[{i}]") for i, v in enumerate(value))
-    return (resolve_robot_model(value, name=name),) * count
+        out = tuple(resolve_robot_model(v, name=f"{name}[{i}]") for i, v in enumerate(value))
+    else:
+        out = (resolve_robot_model(value, name=name),) * count
+    if step_s is not None:
+        for distribution in {id(d): d for d in out}.values():
+            distribution.mean.at_step(step_s)
+    return out
 
 
 def draw_models(distributions: Sequence[RobotModelDistribution], rng: np.random.Generator,

@@ -26,11 +26,15 @@ def test_calibrate_writes_the_pooled_and_each_robots_model_a_report_and_plots(re
     out = tmp_path / "fit.toml"
     assert cli.main(["calibrate", str(recording), "--out", str(out)]) == 0
     printed = capsys.readouterr().out
-    assert "2 robots, 2086 cycles each at 0.02 s, arena bench" in printed
+    assert "2 robots, 2446 cycles each at 0.02 s, arena bench" in printed
     assert "robot 1: odometry rms" in printed and "pooled: odometry rms" in printed and "wheel_gain = 0.92 ±" in printed
     pooled = RobotModelDistribution.load(tmp_path / "fit.control.toml")
     # --out counts latency in the simulator's 0.1 s steps: the fitted two 0.02 s cycles round to none.
     assert pooled.mean.latency_cycles == 2 and RobotModelDistribution.load(out).mean.latency_cycles == 0
+    # Each file says which period its latency counts, so whatever loads it at another step converts it.
+    assert pooled.mean.period_s == 0.02 and RobotModelDistribution.load(out).mean.period_s == 0.1
+    assert RobotModelDistribution.load(tmp_path / "fit.robot-1.toml").mean.period_s == 0.02
+    assert pooled.mean.speed_limit_wu_s == pytest.approx((1.8, 1.6), abs=0.02)
     assert RobotModelDistribution.load(out).mean.wheel_gain == pooled.mean.wheel_gain
     second = RobotModelDistribution.load(tmp_path / "fit.robot-2.toml")
     assert second.mean.wheel_gain == pytest.approx((0.9, 0.85), abs=0.02)
@@ -44,6 +48,18 @@ def test_calibrate_writes_the_pooled_and_each_robots_model_a_report_and_plots(re
     assert "exists" in capsys.readouterr().err
 
 
+def test_calibrate_converts_to_a_step_a_whole_ratio_away_and_refuses_another(recording, tmp_path, capsys):
+    fine = tmp_path / "fine.toml"
+    assert cli.main(["calibrate", str(recording), "--out", str(fine), "--step-s", "0.01"]) == 0
+    assert "latency in 0.01 s simulator steps: 4" in capsys.readouterr().out
+    model = RobotModelDistribution.load(fine).mean
+    assert (model.latency_cycles, model.period_s) == (4, 0.01)
+    assert cli.main(["calibrate", str(recording), "--out", str(tmp_path / "odd.toml"), "--step-s", "0.03"]) == 2
+    err = capsys.readouterr().err
+    assert "--step-s 0.03 is neither a whole multiple nor a whole fraction of the recording's 0.02 s" in err
+    assert "give --step-s 0.04" in err and not (tmp_path / "odd.toml").exists()
+
+
 def test_calibrate_refuses_a_recording_of_no_routine(tmp_path, capsys):
     plain = tmp_path / "plain.cds"
     assert cli.main(["record", "--steps", "5", "--robots", "2", "--out", str(plain)]) == 0
@@ -54,12 +70,13 @@ def test_calibrate_refuses_a_recording_of_no_routine(tmp_path, capsys):
 
 def test_gap_reports_each_simulator_beside_the_robots(tmp_path, capsys):
     model = tmp_path / "worn.toml"
-    preset("worn").save(model)
+    preset("worn").replace(period_s=0.1).save(model)  # one cycle of 0.1 s: five of the robots' 0.02 s
     out = tmp_path / "gap.json"
     assert cli.main(["gap", "--model", str(model), "--mock", "can", "--robot-model", "worn", "--robots", "1-2",
                      "--seconds", "2", "--sim-runs", "1", "--watchdog-s", "2", "--world", "empty", "--out",
                      str(out)]) == 0
     printed = capsys.readouterr().out
+    assert "worn.toml's latency, 1 cycle of 0.1 s, runs as 5 cycles of the robots' 0.02 s" in printed
     for row in ("ideal simulator", "calibrated simulator", "robots"):
         assert row in printed
     figures = json.loads(out.read_text())
@@ -80,6 +97,10 @@ def test_gap_refuses_a_hidden_model_for_real_robots_and_an_odd_period(tmp_path, 
     MLPController(rng.normal(size=(8, 10)), rng.normal(size=(11, 2)), period_s=0.03).save(net)
     assert cli.main(["gap", "--controller", str(net), "--mock", "can", "--seconds", "1"]) == 2
     assert "not a whole number of --rate periods" in capsys.readouterr().err
+    odd = tmp_path / "odd.toml"
+    preset("worn").replace(period_s=0.03).save(odd)
+    assert cli.main(["gap", "--model", str(odd), "--mock", "can", "--seconds", "1"]) == 2
+    assert "cycles of 0.03 s, but it runs in steps of 0.02 s" in capsys.readouterr().err
 
 
 def test_a_weights_file_keeps_its_period_and_an_old_one_is_the_simulators(tmp_path):

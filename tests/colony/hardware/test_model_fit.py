@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -9,7 +10,7 @@ import pytest
 from calibration_run import record_routine
 
 from colony.hardware.arena import load_arena
-from colony.hardware.model_fit import fit_robot
+from colony.hardware.model_fit import fit_actuators, fit_robot
 from colony.commands.calibrate import records_of
 from colony.learning.dataset import load_dataset
 from colony.sim.model_kernels import sensor_response
@@ -22,7 +23,7 @@ LINK_CYCLES = 1
 
 TOLERANCE = {
     "wheel_gain": 0.02, "wheel_offset_wu_s": 0.01, "dead_band_wu_s": 0.01, "lag_s": 0.02, "wheel_base_wu": 0.01,
-    "curve_wu": 0.03, "noise_relative": 0.15, "ceiling_wu": 0.05, "dropout": 0.01,
+    "curve_wu": 0.03, "noise_relative": 0.15, "ceiling_wu": 0.05, "dropout": 0.01, "speed_limit_wu_s": 0.02,
 }
 """How close the fit must come to the hidden model (units of each parameter)."""
 
@@ -42,6 +43,48 @@ def test_the_actuators_are_recovered(fitted):
     assert model.latency_cycles == truth.latency_cycles + LINK_CYCLES
     for name in ("wheel_gain", "wheel_offset_wu_s", "dead_band_wu_s", "lag_s"):
         assert np.allclose(getattr(model, name), getattr(truth, name), atol=TOLERANCE[name]), name
+
+
+def _reached(model, wheel: int) -> float:
+    """The fastest a wheel of ``model`` is told to turn by the routine's full-speed spins (both ways), cells/s."""
+    top = SPEC.max_wheel_speed
+    return max(abs(model.wheel_gain[wheel] * c + model.wheel_offset_wu_s[wheel]) for c in (top, -top))
+
+
+def test_each_wheels_speed_limit_is_recovered_where_the_full_speed_spins_reach_it(fitted):
+    """worn's limits (1.8, 1.6) are below gain x top command (1.84 both ways; 1.63 back only): measured, each
+    within its tolerance and its standard error; ideal and ir-sensors have none (inf), and the fit says so."""
+    truth, fit, _ = fitted
+    model, errors = fit.model.mean, fit.model.standard_error["speed_limit_wu_s"]
+    for wheel, side in enumerate(("left", "right")):
+        if truth.speed_limit_wu_s[wheel] < _reached(truth, wheel):
+            assert model.speed_limit_wu_s[wheel] == pytest.approx(truth.speed_limit_wu_s[wheel],
+                                                                 abs=TOLERANCE["speed_limit_wu_s"]), side
+            assert 0 < errors[wheel] < 0.01
+            assert abs(model.speed_limit_wu_s[wheel] - truth.speed_limit_wu_s[wheel]) <= 5 * errors[wheel] + 2e-3
+            assert any(note.startswith(f"speed limit, {side} wheel: {model.speed_limit_wu_s[wheel]:.4g} cells/s")
+                       for note in fit.notes)
+        else:
+            assert math.isinf(model.speed_limit_wu_s[wheel]) and errors[wheel] == 0.0, side
+            assert any(note.startswith(f"speed limit, {side} wheel: not measured (inf)") for note in fit.notes)
+    assert fit.model.mean.period_s == pytest.approx(0.02)  # the latency counts the recording's cycles
+
+
+def test_a_limit_the_full_speed_spins_do_not_reach_stays_inf_and_one_they_do_is_measured(tmp_path):
+    truth = preset("worn").replace(speed_limit_wu_s=(1.75, 1.7))  # the right wheel reaches 1.63 at most
+    path = record_routine(tmp_path / "cal.cds", load_arena("bench"), (truth,), seed=4)
+    records, period, _ = records_of(load_dataset(path))
+    fit = fit_actuators(records, RobotSpec(dt=period))
+    left, right = fit.model.mean.speed_limit_wu_s
+    assert left == pytest.approx(1.75, abs=TOLERANCE["speed_limit_wu_s"]) and math.isinf(right)
+    assert any("right wheel: not measured (inf); at full speed the wheel reached 1.63" in note for note in fit.notes)
+    # A recording of the routine before it had full-speed spins: the limits are not measured, and the fit says why.
+    cut = [dataclasses.replace(r, **{k: getattr(r, k)[:int(np.argmax(r.kinds == "top"))]
+                                     for k in ("commands", "travel", "readings", "valid", "kinds")}) for r in records]
+    old = fit_actuators(cut, RobotSpec(dt=period))
+    assert all(math.isinf(v) for v in old.model.mean.speed_limit_wu_s)
+    assert sum("no full-speed step" in note for note in old.notes) == 2
+    assert old.model.mean.wheel_gain == pytest.approx(fit.model.mean.wheel_gain, abs=1e-3)
 
 
 def test_the_wheel_base_is_recovered(fitted):

@@ -47,6 +47,28 @@ def test_latency_of_two_cycles_delays_the_motion_exactly_two_steps():
     assert late_poses[2:] == pytest.approx(ideal_poses[:-2], abs=1e-9)
 
 
+def test_a_latency_stated_at_another_period_runs_converted_to_the_swarms_step():
+    commands = np.random.default_rng(2).uniform(-2, 2, (60, 2))
+    fine = RobotSpec(dt=0.02)
+
+    def run(model, spec):
+        swarm = Swarm(WORLD, np.array([(10.5, 20.5, 0.0)]), spec, robot_model=model)
+        return np.array([swarm.step(np.array([c]))[0] for c in commands]), swarm.robot_models[0]
+
+    stated, converted = run(RobotModel(latency_cycles=1, period_s=0.1, wheel_gain=0.9), fine)
+    counted, _ = run(RobotModel(latency_cycles=5, wheel_gain=0.9), fine)  # the same latency, counted in 0.02 s steps
+    assert converted.latency_cycles == 5 and (stated[:5] == 0).all() and stated[5] > 0
+    assert np.array_equal(stated, counted)
+    same, _ = run(RobotModel(latency_cycles=1, period_s=0.1, wheel_gain=0.9), SPEC)  # at its own period: as stated
+    assert np.array_equal(same, run(RobotModel(latency_cycles=1, wheel_gain=0.9), SPEC)[0])
+    with pytest.raises(ConfigError, match="cycles of 0.1 s, but it runs in steps of 0.03 s"):
+        Swarm(WORLD, np.array([(10.5, 20.5, 0.0)]), RobotSpec(dt=0.03),
+              robot_model=RobotModel(latency_cycles=1, period_s=0.1))
+    with pytest.raises(ConfigError, match="cycles of 0.02 s, but it runs in steps of 0.03 s"):
+        colony.parallel_env(num_robots=2, robot_model=RobotModel(latency_cycles=1, period_s=0.02),
+                            robot=RobotSpec(dt=0.03))
+
+
 def test_a_lagging_wheel_follows_the_first_order_response():
     tau = 0.3
     _, travelled = drive(RobotModel(lag_s=tau), steady(1.0, 1.0))

@@ -100,7 +100,8 @@ def models(draw):
         wheel_base_wu=draw(st.none() | st.floats(0.1, 2.0)), response_distance_wu=distances,
         response_reading_wu=readings, noise_sd_wu=draw(st.floats(0, 1)), dead_zone_wu=dead_zone,
         ceiling_wu=draw(st.just(math.inf) | st.floats(dead_zone + 0.01, 10.0)),
-        dropout_probability=draw(st.floats(0.0, 0.99)), name=draw(st.sampled_from(["", "robot 3", "wörn"])),
+        dropout_probability=draw(st.floats(0.0, 0.99)), period_s=draw(st.none() | st.floats(1e-3, 1.0)),
+        name=draw(st.sampled_from(["", "robot 3", "wörn"])),
     )
 
 
@@ -134,6 +135,9 @@ def test_a_model_file_saves_and_loads(tmp_path):
     ("format = 'colony.robot_model'\nversion = 1\n[standard_error]\nspin = 1\n", "unknown parameter 'spin'"),
     ("format = 'colony.robot_model'\nversion = 1\n[standard_error]\nlag_s = -1\n", "lag_s[0]"),
     ("format = = 1", "not valid TOML"),
+    ("format = 'colony.robot_model'\nversion = 1\nperiod_s = -0.02\n", "period_s = -0.02"),
+    ("format = 'colony.robot_model'\nversion = 1\nperiod_s = 'fast'\n", "period_s = 'fast'"),
+    ("format = 'colony.robot_model'\nversion = 1\nperiod_s = true\n", "period_s = True"),
 ])
 def test_a_bad_model_file_is_refused_naming_the_file_and_the_problem(tmp_path, text, words):
     path = tmp_path / "bad.toml"
@@ -253,3 +257,52 @@ def test_per_robot_models_and_their_draws():
     assert means == (preset("worn"),) * 2
     drawn = draw_models(per_robot("worn", 2), np.random.default_rng(0), True)
     assert drawn is not None and drawn[0] != drawn[1] and preset("worn") not in drawn
+
+
+def test_a_model_states_the_period_its_latency_counts_and_an_old_file_none(tmp_path):
+    path = tmp_path / "robot.toml"
+    RobotModel(latency_cycles=3, period_s=0.02).save(path)
+    assert "period_s = 0.02" in path.read_text(encoding="utf-8")
+    assert RobotModel.load(path).period_s == 0.02 and RobotModel.load(path).latency_cycles == 3
+    preset("worn").save(path)  # no period: written as before (a study's task key holds this text)
+    assert "period_s" not in path.read_text(encoding="utf-8") and RobotModel.load(path).period_s is None
+    assert RobotModel(latency_cycles=3, period_s=0.02) != RobotModel(latency_cycles=3, period_s=0.1)
+    assert RobotModel(period_s=0.02).is_ideal  # no latency: the period changes nothing
+    assert not RobotModel(latency_cycles=1, period_s=0.02).is_ideal
+
+
+@pytest.mark.parametrize(("cycles", "period_s", "step_s", "steps"), [
+    (2, 0.1, 0.02, 10),   # a step five times finer: exact
+    (1, 0.02, 0.02, 1),   # the same period
+    (7, 0.02, 0.1, 1),    # five times coarser: 1.4 steps, rounded
+    (8, 0.02, 0.1, 2),    # 1.6 steps
+    (5, 0.02, 0.1, 1),    # exactly one step
+    (3, 0.05, 0.1, 2),    # 1.5 steps, half to even
+    (0, 0.03, 0.3, 0),
+])
+def test_a_latency_is_converted_to_a_simulator_step_a_whole_ratio_away(cycles, period_s, step_s, steps):
+    model = RobotModel(latency_cycles=cycles, period_s=period_s, wheel_gain=0.9)
+    converted = model.at_step(step_s)
+    assert converted.latency_cycles == steps and converted.period_s == pytest.approx(step_s)
+    assert converted.wheel_gain == model.wheel_gain
+    assert RobotModel(latency_cycles=cycles, wheel_gain=0.9).at_step(step_s).latency_cycles == cycles  # no period
+
+
+@pytest.mark.parametrize(("model", "step_s", "words"), [
+    (RobotModel(latency_cycles=2, period_s=0.03), 0.1, ["cycles of 0.03 s", "steps of 0.1 s", "colony calibrate --step-s"]),
+    (RobotModel(latency_cycles=2, period_s=0.1), 0.04, ["cycles of 0.1 s", "steps of 0.04 s"]),
+    (RobotModel(latency_cycles=20, period_s=0.1, name="slow"), 0.02, ["robot model 'slow'", "100 steps of 0.02 s",
+                                                                     "beyond the 64"]),
+])
+def test_a_latency_that_does_not_convert_is_refused_naming_both_periods(model, step_s, words):
+    with pytest.raises(ConfigError) as caught:
+        model.at_step(step_s)
+    assert all(w in str(caught.value) for w in words), str(caught.value)
+
+
+def test_a_distributions_latency_error_converts_with_its_mean():
+    dist = RobotModelDistribution(RobotModel(latency_cycles=1, period_s=0.1), {"latency_cycles": 0.4, "lag_s": 0.01})
+    fine = dist.at_step(0.02)
+    assert fine.mean.latency_cycles == 5 and fine.standard_error["latency_cycles"] == pytest.approx(2.0)
+    assert fine.standard_error["lag_s"] == (0.01, 0.01)
+    assert dist.at_step(0.1) is dist and PRESETS["worn"].at_step(0.02) is PRESETS["worn"]
