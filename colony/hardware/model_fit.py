@@ -47,6 +47,8 @@ MAX_LATENCY = 8
 """Largest latency, in cycles, the fit considers."""
 CURVE_DISTANCES = (0.0, 0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0, 5.0)
 """Distances of the fitted response table, cells (those the data reach)."""
+_MIN_GAIN = 0.05
+"""A wheel whose odometry follows the commands less than this did not run the routine (a stopped robot)."""
 _NEAR_REACH = 0.1
 """A ceiling this close to the sensors' reach is noise clipped at the reach (readings past it are lost anyway)."""
 _LOST = 1e-6
@@ -223,6 +225,10 @@ def fit_actuators(records: Sequence[RobotRecord], spec: RobotSpec) -> Fit:
 
     start = np.array([wheels[0]["gain"], wheels[1]["gain"], wheels[0]["offset"], wheels[1]["offset"],
                       wheels[0]["lag"], wheels[1]["lag"]])
+    if not (start[:2] > _MIN_GAIN).all():
+        raise ConfigError(f"robots {[r.robot_id for r in records]}: the wheels hardly moved under the routine's "
+                          f"commands (gains {start[0]:.3g}, {start[1]:.3g}); was the run stopped (watchdog trips, an "
+                          "emergency stop in the collection tool's summary)? Record the routine again")
     solved = optimize.least_squares(residual, start, bounds=([1e-3, 1e-3, -1, -1, 0, 0], [10, 10, 1, 1, 2, 2]),
                                     x_scale=[0.1, 0.1, 0.01, 0.01, 0.01, 0.01], diff_step=1e-4)
     errors, _ = _errors(solved)

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from calibration_run import record_routine
 
+from colony.errors import ConfigError
 from colony.hardware.arena import load_arena
 from colony.hardware.model_fit import fit_actuators, fit_robot
 from colony.commands.calibrate import records_of
@@ -174,3 +175,11 @@ def test_the_near_extension_follows_the_first_segment_and_stops_at_zero():
     assert np.allclose(model.response_reading_wu, (3.8, 3.5, 3.0, 2.0))  # no reading beyond the sensors' reach
     whole = RobotModel(response_distance_wu=(0.0, 1.0), response_reading_wu=(0.0, 1.0))
     assert _extend_near(whole, (0.1, 0.1), 5.0) == (whole, (0.1, 0.1), 0.0)
+
+
+def test_a_run_whose_wheels_stood_still_is_refused_saying_why(tmp_path):
+    path = record_routine(tmp_path / "cal.cds", load_arena("bench"), (preset("ideal"),), seed=5)
+    records, period, _ = records_of(load_dataset(path))
+    still = [dataclasses.replace(r, travel=np.zeros_like(r.travel)) for r in records]  # a watchdog stopped them
+    with pytest.raises(ConfigError, match=r"robots \[1\]: the wheels hardly moved .* Record the routine again"):
+        fit_actuators(still, RobotSpec(dt=period))
