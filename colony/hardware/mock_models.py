@@ -3,8 +3,8 @@
 ``--robot-model`` takes a preset name or a robot model file (:mod:`colony.sim.robot_model`: what
 ``colony calibrate`` writes), or several joined by commas, given to the robots in turn. With
 ``vary`` each robot draws its own model from its model's standard errors, from the seed (the same
-seed, the same robots). A model's latency counts the mock's physics ticks (the control period,
-0.02 s at 50 Hz).
+seed, the same robots). A model's latency is converted to the mock's physics ticks (the control
+period, 0.02 s at 50 Hz) from the period its file states; a file stating none counts those ticks.
 """
 
 from __future__ import annotations

@@ -29,8 +29,8 @@ class SimPhysics:
         calibration: millimetres per world unit.
         num_robots: R when ``poses`` is None.
         rng: generator for random poses.
-        robot_model: each robot's actuators, kinematics and sensors (one per robot, latency in ticks of
-            ``spec.dt``), run by the simulator core; None: the ideal robot. Odometry counts the wheels'
+        robot_model: each robot's actuators, kinematics and sensors (one per robot, latency converted to
+            ticks of ``spec.dt`` from its ``period_s``, or counting them without one), run by the simulator core; None: the ideal robot. Odometry counts the wheels'
             own motion, as encoders do.
         noise_rng: generator of the robot model's sensor noise keys (default seeded 0).
     """

@@ -165,8 +165,10 @@ class Swarm:
             model draws noise or dropouts (each robot's noise key is drawn from it here).
         robot_model: how the robots depart from the ideal one (:class:`~colony.sim.robot_model.RobotModel`),
             one for all or a sequence of N (robot order); None or the ideal model runs the ideal
-            kernels, bit for bit. The model's state (wheel speeds under lag, commands in flight
-            under latency) starts at rest.
+            kernels, bit for bit. A model stating a ``period_s`` has its latency converted to steps
+            of ``spec.dt`` (:meth:`~colony.sim.robot_model.RobotModel.at_step`; refused when no whole
+            ratio apart). The model's state (wheel speeds under lag, commands in flight under
+            latency) starts at rest.
     """
 
     def __init__(

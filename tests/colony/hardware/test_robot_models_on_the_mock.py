@@ -54,6 +54,14 @@ def test_the_routine_ramps_steps_spins_and_comes_back_to_rest():
     assert segments[1]["first_step"] == segments[0]["steps"]
     with pytest.raises(ConfigError, match="needs at least"):
         calibration_routine(0.02, wall_cells=0.5)
+    # Last, the full-speed spins, one each way, each long enough to settle through the lag, then rest.
+    top = speeds[kinds == "top"]
+    assert np.all(np.abs(top) == RobotSpec().max_wheel_speed) and np.all(top[:, 0] == -top[:, 1])
+    assert {top[0, 0], top[-1, 0]} == {2.0, -2.0} and np.flatnonzero(kinds == "top").min() > np.flatnonzero(
+        kinds == "step").max()
+    assert len(top) == 2 * round(3.0 / 0.02) and np.all(kinds[-30:] == "rest")
+    assert routine.cycles().sum() * 0.02 < 50  # the whole routine
+    assert np.abs(calibration_routine(0.02, wall_cells=3.5, top_speed=1.5).speeds()).max() == 1.5
 
 
 def test_models_go_round_the_robots_and_drawn_ones_are_the_seeds():
@@ -88,6 +96,18 @@ def test_a_worn_robots_odometry_counts_what_its_wheels_did():
     assert 0.6 * 100 * worn.wheel_gain[1] < travel[1] < 100 * worn.wheel_gain[1]
     assert travel[0] > travel[1]  # the left wheel's gain is the larger
     assert physics.distance[0] * 100 == pytest.approx(travel.mean(), rel=1e-6)
+
+
+def test_a_mock_robot_runs_a_model_files_latency_converted_to_its_ticks(tmp_path):
+    stated = preset("worn").replace(latency_cycles=1, period_s=0.1)  # one cycle of 0.1 s: five 0.02 s ticks
+    stated.save(tmp_path / "worn.toml")
+    models = resolve_models(str(tmp_path / "worn.toml"), 2)
+    converted = _drive(models, ticks=60)
+    counted = _drive((preset("worn").replace(latency_cycles=5),) * 2, ticks=60)
+    assert converted.swarm.robot_models[0].latency_cycles == 5
+    assert np.array_equal(converted.wheel_travel_mm(), counted.wheel_travel_mm())
+    with pytest.raises(ConfigError, match="cycles of 0.03 s, but it runs in steps of 0.02 s"):
+        _drive((stated.replace(period_s=0.03),) * 2)
 
 
 def test_a_model_list_of_another_length_is_refused():
