@@ -8,7 +8,11 @@ Two fits, each where its data speak:
   profile, the lag by a bounded search, gain and offset by linear least squares; then
   ``scipy.optimize.least_squares`` refines gains, offsets and lags together through the model's
   own equations (:func:`colony.sim.model_kernels.actuator_response`), and its Jacobian gives their
-  standard errors (sigma^2 (J^T J)^-1).
+  standard errors (sigma^2 (J^T J)^-1). All of this leaves out the routine's last part, the
+  full-speed spins, from which each wheel's speed limit comes: where a wheel's plateau (after six
+  lag time constants) falls short of that model's unlimited response by more than three standard
+  errors (batch means) and 0.5%, the limit at which the model's response has the plateau's mean;
+  inf, and a note saying it is not measured, where gain x command never reaches one.
 * **Kinematics and sensors** from the range readings: the robot's path is dead-reckoned from its
   odometry and the arena's start pose with the effective wheel base, the true distances are cast
   in the known map, and the response table (readings at fixed distances), the dead zone and the
