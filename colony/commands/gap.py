@@ -192,7 +192,7 @@ def run(args: argparse.Namespace) -> int:
     poses = random_poses(world, len(ids), np.random.default_rng(pose_seed))
     print(f"{PROG}: {args.controller} ({decision_s:g} s period), {len(ids)} robots, world {args.world} "
           f"(seed {args.seed}), {args.seconds:g} s each run; robots at {args.rate:g} Hz")
-    if stated is not None and stated.period_s is not None and model is not stated:
+    if stated is not None and model is not None and model is not stated and stated.period_s is not None:
         print(f"{PROG}: {args.model}'s latency, {_cycles(stated.latency_cycles)} of {stated.period_s:g} s, runs as "
               f"{_cycles(model.latency_cycles)} of the robots' {control_s:g} s")
     for robot, pose in zip(ids, poses):
