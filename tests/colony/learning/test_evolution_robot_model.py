@@ -49,6 +49,16 @@ def test_a_bad_robot_model_is_refused_before_a_run():
         EvolutionConfig(randomise_robot_model=1)
 
 
+def test_a_model_whose_period_the_simulator_step_cannot_count_is_refused_before_a_run(tmp_path):
+    odd = tmp_path / "odd.toml"
+    preset("worn").replace(period_s=0.03).save(odd)
+    with pytest.raises(ConfigError, match="cycles of 0.03 s, but it runs in steps of 0.1 s"):
+        EvolutionConfig(robot_model=str(odd))
+    control = tmp_path / "control.toml"
+    preset("worn").replace(latency_cycles=5, period_s=0.02).save(control)  # five 0.02 s cycles: one 0.1 s step
+    assert EvolutionConfig(robot_model=str(control)).robot_model == str(control)
+
+
 def test_colony_evolve_takes_the_robot_model_flags(tmp_path, capsys):
     import argparse
 
