@@ -36,6 +36,7 @@ def test_calibrate_writes_the_pooled_and_each_robots_model_a_report_and_plots(re
     assert RobotModelDistribution.load(tmp_path / "fit.robot-1.toml").mean.period_s == 0.02
     assert pooled.mean.speed_limit_wu_s == pytest.approx((1.8, 1.6), abs=0.02)
     assert RobotModelDistribution.load(out).mean.wheel_gain == pooled.mean.wheel_gain
+    assert RobotModelDistribution.load(out).standard_error == pooled.standard_error  # randomisation draws from them
     second = RobotModelDistribution.load(tmp_path / "fit.robot-2.toml")
     assert second.mean.wheel_gain == pytest.approx((0.9, 0.85), abs=0.02)
     assert pooled.standard_error["wheel_gain"][0] > 0
