@@ -183,3 +183,23 @@ def test_a_run_whose_wheels_stood_still_is_refused_saying_why(tmp_path):
     still = [dataclasses.replace(r, travel=np.zeros_like(r.travel)) for r in records]  # a watchdog stopped them
     with pytest.raises(ConfigError, match=r"robots \[1\]: the wheels hardly moved .* Record the routine again"):
         fit_actuators(still, RobotSpec(dt=period))
+
+
+def test_a_plateau_is_the_full_speed_cycles_after_the_latency_and_the_settling():
+    from colony.hardware.model_fit import RobotRecord, _plateaus
+
+    kinds = np.array(["step"] * 5 + ["top"] * 8 + ["rest"] * 4 + ["top"] * 8 + ["rest"] * 4)
+    commands = np.zeros((len(kinds), 2))
+    commands[5:13] = (2.0, -2.0)
+    commands[17:25] = (-2.0, 2.0)
+    commands[:5] = (1.5, 1.5)  # a step just before the spins
+    applied = np.concatenate([np.zeros((1, 2)), commands[:-1]])  # a recorded action drives the next cycle
+    record = RobotRecord(1, commands, np.zeros((len(kinds), 2)), np.zeros((len(kinds), 7)), np.ones(len(kinds), bool),
+                         kinds, 0.02, 100.0)
+    plateaus = _plateaus(record, applied, 0, latency=1, settle=3)
+    assert np.flatnonzero(plateaus[1.0]).tolist() == [10, 11, 12, 13, 14]  # applied 6..13, late by one: 7..14
+    assert np.flatnonzero(plateaus[-1.0]).tolist() == [22, 23, 24, 25, 26]
+    right = _plateaus(record, applied, 1, latency=0, settle=0)
+    assert np.flatnonzero(right[-1.0]).tolist() == list(range(6, 14))
+    assert np.flatnonzero(right[1.0]).tolist() == list(range(18, 26))
+    assert _plateaus(dataclasses.replace(record, kinds=np.where(kinds == "top", "step", kinds)), applied, 0, 1, 3) == {}
