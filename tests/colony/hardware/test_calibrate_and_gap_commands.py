@@ -9,6 +9,7 @@ import pytest
 from calibration_run import record_routine
 
 from colony import cli
+from colony.commands.calibrate import at_step
 from colony.control.mlp import MLPController
 from colony.hardware.arena import load_arena
 from colony.hardware.mock_models import resolve_models
@@ -50,11 +51,12 @@ def test_calibrate_writes_the_pooled_and_each_robots_model_a_report_and_plots(re
 
 
 def test_calibrate_converts_to_a_step_a_whole_ratio_away_and_refuses_another(recording, tmp_path, capsys):
-    fine = tmp_path / "fine.toml"
-    assert cli.main(["calibrate", str(recording), "--out", str(fine), "--step-s", "0.01"]) == 0
-    assert "latency in 0.01 s simulator steps: 4" in capsys.readouterr().out
-    model = RobotModelDistribution.load(fine).mean
-    assert (model.latency_cycles, model.period_s) == (4, 0.01)
+    fitted = RobotModelDistribution(preset("worn").replace(latency_cycles=2), {"lag_s": 0.01})
+    fine = at_step(fitted, 0.02, 0.01)
+    assert (fine.mean.latency_cycles, fine.mean.period_s) == (4, 0.01) and fine.standard_error["lag_s"] == (0.01, 0.01)
+    coarse = at_step(fitted, 0.02, 0.1)
+    assert (coarse.mean.latency_cycles, coarse.mean.period_s) == (0, 0.1)
+    assert at_step(fitted, 0.02, 0.02).mean == fitted.mean.replace(period_s=0.02)
     assert cli.main(["calibrate", str(recording), "--out", str(tmp_path / "odd.toml"), "--step-s", "0.03"]) == 2
     err = capsys.readouterr().err
     assert "--step-s 0.03 is neither a whole multiple nor a whole fraction of the recording's 0.02 s" in err
