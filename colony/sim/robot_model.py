@@ -292,7 +292,7 @@ def latency_at(cycles: int, period_s: float, step_s: float, *, where: str = "the
         return cycles * finer
     raise ConfigError(f"{where}: its latency counts cycles of {period_s:g} s, but it runs in steps of {step_s:g} s, "
                       f"and neither is a whole multiple of the other; run the simulator at a step that is (e.g. "
-                      f"{period_s:g} s or {period_s * max(1, round(step_s / period_s)):g} s), or write the model "
+                      f"{period_s:g} s or {period_s * max(2, round(step_s / period_s)):g} s), or write the model "
                       "at this step (colony calibrate --step-s)")
 
 

@@ -8,8 +8,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from colony.errors import ConfigError
-from colony.sim.robot_model import (PRESETS, RobotModel, RobotModelDistribution, draw_models, per_robot, preset,
-                                    preset_distribution, presets, resolve_robot_model)
+from colony.sim.robot_model import (MAX_LATENCY_CYCLES, PRESETS, RobotModel, RobotModelDistribution, draw_models,
+                                    latency_at, per_robot, preset, preset_distribution, presets, resolve_robot_model)
 
 
 def test_the_default_is_the_ideal_robot_and_only_it_is_ideal():
@@ -298,6 +298,18 @@ def test_a_latency_that_does_not_convert_is_refused_naming_both_periods(model, s
     with pytest.raises(ConfigError) as caught:
         model.at_step(step_s)
     assert all(w in str(caught.value) for w in words), str(caught.value)
+
+
+def test_the_conversion_at_its_edges_and_what_a_refusal_suggests():
+    assert latency_at(3, 0.02, 0.02) == 3  # one period: nothing to convert (colony calibrate --step-s 0.02)
+    assert latency_at(32, 0.04, 0.02) == 64 == MAX_LATENCY_CYCLES  # the most a model holds
+    with pytest.raises(ConfigError, match=r"e\.g\. 0\.03 s or 0\.09 s"):  # the period, or its multiple nearest the step
+        latency_at(1, 0.03, 0.1)
+    with pytest.raises(ConfigError, match=r"e\.g\. 0\.1 s or 0\.2 s"):
+        latency_at(1, 0.1, 0.04)
+    for bad in (0.0, -0.1):
+        with pytest.raises(ConfigError, match="step_s"):
+            RobotModel(latency_cycles=1, period_s=0.1).at_step(bad)
 
 
 def test_a_distributions_latency_error_converts_with_its_mean():
