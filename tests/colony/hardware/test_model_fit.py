@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 from calibration_run import record_routine
 
+from colony.errors import ConfigError
 from colony.hardware.arena import load_arena
-from colony.hardware.model_fit import fit_robot
+from colony.hardware.model_fit import fit_actuators, fit_robot
 from colony.commands.calibrate import records_of
 from colony.learning.dataset import load_dataset
 from colony.sim.model_kernels import sensor_response
@@ -22,7 +24,7 @@ LINK_CYCLES = 1
 
 TOLERANCE = {
     "wheel_gain": 0.02, "wheel_offset_wu_s": 0.01, "dead_band_wu_s": 0.01, "lag_s": 0.02, "wheel_base_wu": 0.01,
-    "curve_wu": 0.03, "noise_relative": 0.15, "ceiling_wu": 0.05, "dropout": 0.01,
+    "curve_wu": 0.03, "noise_relative": 0.15, "ceiling_wu": 0.05, "dropout": 0.01, "speed_limit_wu_s": 0.02,
 }
 """How close the fit must come to the hidden model (units of each parameter)."""
 
@@ -42,6 +44,48 @@ def test_the_actuators_are_recovered(fitted):
     assert model.latency_cycles == truth.latency_cycles + LINK_CYCLES
     for name in ("wheel_gain", "wheel_offset_wu_s", "dead_band_wu_s", "lag_s"):
         assert np.allclose(getattr(model, name), getattr(truth, name), atol=TOLERANCE[name]), name
+
+
+def _reached(model, wheel: int) -> float:
+    """The fastest a wheel of ``model`` is told to turn by the routine's full-speed spins (both ways), cells/s."""
+    top = SPEC.max_wheel_speed
+    return max(abs(model.wheel_gain[wheel] * c + model.wheel_offset_wu_s[wheel]) for c in (top, -top))
+
+
+def test_each_wheels_speed_limit_is_recovered_where_the_full_speed_spins_reach_it(fitted):
+    """worn's limits (1.8, 1.6) are below gain x top command (1.84 both ways; 1.63 back only): measured, each
+    within its tolerance and its standard error; ideal and ir-sensors have none (inf), and the fit says so."""
+    truth, fit, _ = fitted
+    model, errors = fit.model.mean, fit.model.standard_error["speed_limit_wu_s"]
+    for wheel, side in enumerate(("left", "right")):
+        if truth.speed_limit_wu_s[wheel] < _reached(truth, wheel):
+            assert model.speed_limit_wu_s[wheel] == pytest.approx(truth.speed_limit_wu_s[wheel],
+                                                                 abs=TOLERANCE["speed_limit_wu_s"]), side
+            assert 0 < errors[wheel] < 0.01
+            assert abs(model.speed_limit_wu_s[wheel] - truth.speed_limit_wu_s[wheel]) <= 5 * errors[wheel] + 2e-3
+            assert any(note.startswith(f"speed limit, {side} wheel: {model.speed_limit_wu_s[wheel]:.4g} cells/s")
+                       for note in fit.notes)
+        else:
+            assert math.isinf(model.speed_limit_wu_s[wheel]) and errors[wheel] == 0.0, side
+            assert any(note.startswith(f"speed limit, {side} wheel: not measured (inf)") for note in fit.notes)
+    assert fit.model.mean.period_s == pytest.approx(0.02)  # the latency counts the recording's cycles
+
+
+def test_a_limit_the_full_speed_spins_do_not_reach_stays_inf_and_one_they_do_is_measured(tmp_path):
+    truth = preset("worn").replace(speed_limit_wu_s=(1.75, 1.7))  # the right wheel reaches 1.63 at most
+    path = record_routine(tmp_path / "cal.cds", load_arena("bench"), (truth,), seed=4)
+    records, period, _ = records_of(load_dataset(path))
+    fit = fit_actuators(records, RobotSpec(dt=period))
+    left, right = fit.model.mean.speed_limit_wu_s
+    assert left == pytest.approx(1.75, abs=TOLERANCE["speed_limit_wu_s"]) and math.isinf(right)
+    assert any("right wheel: not measured (inf); at full speed the wheel reached 1.63" in note for note in fit.notes)
+    # A recording of the routine before it had full-speed spins: the limits are not measured, and the fit says why.
+    cut = [dataclasses.replace(r, **{k: getattr(r, k)[:int(np.argmax(r.kinds == "top"))]
+                                     for k in ("commands", "travel", "readings", "valid", "kinds")}) for r in records]
+    old = fit_actuators(cut, RobotSpec(dt=period))
+    assert all(math.isinf(v) for v in old.model.mean.speed_limit_wu_s)
+    assert sum("no full-speed step" in note for note in old.notes) == 2
+    assert old.model.mean.wheel_gain == pytest.approx(fit.model.mean.wheel_gain, abs=1e-3)
 
 
 def test_the_wheel_base_is_recovered(fitted):
@@ -131,3 +175,31 @@ def test_the_near_extension_follows_the_first_segment_and_stops_at_zero():
     assert np.allclose(model.response_reading_wu, (3.8, 3.5, 3.0, 2.0))  # no reading beyond the sensors' reach
     whole = RobotModel(response_distance_wu=(0.0, 1.0), response_reading_wu=(0.0, 1.0))
     assert _extend_near(whole, (0.1, 0.1), 5.0) == (whole, (0.1, 0.1), 0.0)
+
+
+def test_a_run_whose_wheels_stood_still_is_refused_saying_why(tmp_path):
+    path = record_routine(tmp_path / "cal.cds", load_arena("bench"), (preset("ideal"),), seed=5)
+    records, period, _ = records_of(load_dataset(path))
+    still = [dataclasses.replace(r, travel=np.zeros_like(r.travel)) for r in records]  # a watchdog stopped them
+    with pytest.raises(ConfigError, match=r"robots \[1\]: the wheels hardly moved .* Record the routine again"):
+        fit_actuators(still, RobotSpec(dt=period))
+
+
+def test_a_plateau_is_the_full_speed_cycles_after_the_latency_and_the_settling():
+    from colony.hardware.model_fit import RobotRecord, _plateaus
+
+    kinds = np.array(["step"] * 5 + ["top"] * 8 + ["rest"] * 4 + ["top"] * 8 + ["rest"] * 4)
+    commands = np.zeros((len(kinds), 2))
+    commands[5:13] = (2.0, -2.0)
+    commands[17:25] = (-2.0, 2.0)
+    commands[:5] = (1.5, 1.5)  # a step just before the spins
+    applied = np.concatenate([np.zeros((1, 2)), commands[:-1]])  # a recorded action drives the next cycle
+    record = RobotRecord(1, commands, np.zeros((len(kinds), 2)), np.zeros((len(kinds), 7)), np.ones(len(kinds), bool),
+                         kinds, 0.02, 100.0)
+    plateaus = _plateaus(record, applied, 0, latency=1, settle=3)
+    assert np.flatnonzero(plateaus[1.0]).tolist() == [10, 11, 12, 13, 14]  # applied 6..13, late by one: 7..14
+    assert np.flatnonzero(plateaus[-1.0]).tolist() == [22, 23, 24, 25, 26]
+    right = _plateaus(record, applied, 1, latency=0, settle=0)
+    assert np.flatnonzero(right[-1.0]).tolist() == list(range(6, 14))
+    assert np.flatnonzero(right[1.0]).tolist() == list(range(18, 26))
+    assert _plateaus(dataclasses.replace(record, kinds=np.where(kinds == "top", "step", kinds)), applied, 0, 1, 3) == {}
