@@ -3,7 +3,8 @@
 The whole procedure on mock robots with a hidden preset (``--preset``, default ``worn``), from the
 calibration to the figure:
 
-1. ``tools/collect_from_robots.py --mock can --robot-model PRESET --routine calibrate --map bench``
+1. ``tools/collect_from_robots.py --mock can --robot-model PRESET --routine calibrate --map bench
+   --mock-watchdog-s 2``
    records the calibration routine, and ``colony calibrate`` fits ``model.toml`` (at the
    simulator's 0.1 s step) and ``model.control.toml`` (at the robots' 0.02 s period), once.
 2. For each seed K: ``colony evolve --seed K --generations G --fitness F`` in the ideal simulator
@@ -45,6 +46,9 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 ALPHA = 0.05
+WATCHDOG_S = 2.0
+"""The mock robots' command watchdog, s: long enough that a host late by a few cycles on a busy
+machine does not stop a robot mid-measurement (the firmware's default is 0.1 s)."""
 
 
 def _run(command: list[str], log: Path) -> None:
@@ -67,7 +71,8 @@ def calibrate(out: Path, preset: str) -> Path:
     recording, model = out / "cal.cds", out / "model.toml"
     if not recording.exists():
         _run([sys.executable, str(ROOT / "tools" / "collect_from_robots.py"), "--mock", "can", "--robot-model", preset,
-              "--robots", "1-2", "--routine", "calibrate", "--map", "bench", "--out", str(recording), "--quiet"],
+              "--robots", "1-2", "--routine", "calibrate", "--map", "bench", "--mock-watchdog-s", str(WATCHDOG_S),
+              "--out", str(recording), "--quiet"],
              out / "collect.log")
     if not model.exists():
         _run(_colony("calibrate", str(recording), "--map", "bench", "--out", str(model)), out / "calibrate.log")
@@ -91,6 +96,7 @@ def gap(out: Path, weights: Path, model: Path, preset: str, seconds: float, worl
         control = model.with_name(model.stem + ".control.toml")
         _run(_colony("gap", "--controller", str(weights), "--model", str(control), "--mock", "can",
                      "--robot-model", preset, "--seconds", f"{seconds:g}", "--seed", str(world_seed),
+                     "--watchdog-s", str(WATCHDOG_S),
                      "--sim-runs", "2", "--out", str(figures)), out / f"gap_{weights.stem}_w{world_seed}.log")
     return json.loads(figures.read_text(encoding="utf-8"))
 
