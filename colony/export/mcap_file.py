@@ -6,6 +6,8 @@ the default) or ROS 2's message types (CDR). The channels are in :mod:`colony.lo
 a simulated recording's step k is at ``k * dt`` s from the epoch's start; a robot recording's
 rows carry the host's clock (format 4), and an older one's step k is placed at ``k / rate_hz``.
 The recording's metadata is in the file's ``colony`` metadata record (JSON under ``recording``).
+``/map`` holds the map the recording keeps (:func:`recorded_world`): a simulated run's, the mock
+robots' (``collect_from_robots.py --mock``) or a calibration arena's; a run on robots elsewhere has none.
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ from colony.logs.steps import Scene, StepRows
 from colony.sim.robot import RobotSpec
 from colony.sim.world import World
 
-__all__ = ["SCHEMAS", "recording_scene", "recording_steps", "timeline_note", "write_mcap"]
+__all__ = ["SCHEMAS", "map_note", "recorded_world", "recording_scene", "recording_steps", "timeline_note", "write_mcap"]
 
 SCHEMAS = ("foxglove", "ros2")
 """``foxglove``: Foxglove's protobuf schemas (foxglove-sdk); ``ros2``: ROS 2 message types in CDR."""
@@ -62,10 +64,7 @@ def recording_scene(dataset: Dataset) -> Scene:
         raise ConfigError("the recording has no rows: nothing to export")
     if "parts" in metadata:
         raise ConfigError("an MCAP export takes one recording, not several concatenated")
-    world = None
-    if isinstance(metadata.get("world_map"), str):
-        world = World.from_text(metadata["world_map"], cell_size=float(metadata.get("cell_size", 1.0)),
-                                name=str(metadata.get("world", "recorded")))
+    world = recorded_world(metadata)
     hardware = _hardware(dataset)
     statuses = tuple(metadata.get("link_statuses", ())) if dataset.link is not None else ()
     return Scene(
@@ -74,6 +73,30 @@ def recording_scene(dataset: Dataset) -> Scene:
         metres_per_unit=_cell_mm(dataset) / 1000.0 if hardware else 1.0,
         dead_reckoned=hardware, link_statuses=statuses,
     )
+
+
+def recorded_world(metadata: dict[str, Any]) -> World | None:
+    """The map a recording says its robots ran in: its ``world_map`` (a simulated run, mock robots), else
+    the ``arena`` of a calibration routine; None when it keeps none (robots elsewhere)."""
+    if isinstance(metadata.get("world_map"), str):
+        return World.from_text(metadata["world_map"], cell_size=float(metadata.get("cell_size", 1.0)),
+                               name=str(metadata.get("world", "recorded")))
+    if "arena" in metadata:
+        from colony.hardware.arena import Arena
+
+        try:
+            return Arena.from_json(metadata["arena"], "the recording's arena").world
+        except ConfigError as err:
+            raise DatasetError(f"{err}; the recording's metadata is damaged") from err
+    return None
+
+
+def map_note(dataset: Dataset) -> str | None:
+    """What the export says when the recording keeps no map, so ``/map`` is not written."""
+    if recorded_world(dict(dataset.metadata)) is not None:
+        return None
+    return (f"the recording keeps no map (world {dataset.metadata.get('world', 'unknown')!r}): the export has no /map; "
+            "each robot's dead-reckoned pose is in its own odom frame")
 
 
 def timeline_note(dataset: Dataset) -> str | None:

@@ -19,7 +19,7 @@ from firmware_protocol import COLONY_ROBOT_IDS
 from firmware_protocol.mock import FaultPlan, MockColony
 from firmware_protocol.transport import CanTransport, SerialTransport, Transport
 
-__all__ = ["simulated_colony", "serve"]
+__all__ = ["mock_world", "simulated_colony", "serve"]
 
 
 def simulated_colony(
@@ -44,10 +44,9 @@ def simulated_colony(
     :class:`~firmware_protocol.mock.MockColony` (e.g. ``schema_hashes``).
     """
     ids = tuple(robot_ids)
-    # The third stream (the model's sensor noise) is spawned after the two that were always drawn.
-    world_seed, pose_seed, noise_seed = np.random.SeedSequence(seed).spawn(3)
+    _, pose_seed, noise_seed = _streams(seed)
     physics = SimPhysics(
-        world if isinstance(world, World) else make_world(world, seed=np.random.default_rng(world_seed)),
+        mock_world(world, seed),
         poses,
         spec=spec,
         calibration=calibration,
@@ -57,6 +56,19 @@ def simulated_colony(
         noise_rng=np.random.default_rng(noise_seed),
     )
     return MockColony(physics, robot_ids=ids, faults=faults, seed=seed, watchdog_s=watchdog_s, **mock_options)
+
+
+def _streams(seed: int) -> list[np.random.SeedSequence]:
+    """The mock's world, pose and sensor-noise streams (the third spawned after the two always drawn)."""
+    return np.random.SeedSequence(seed).spawn(3)
+
+
+def mock_world(world: str | World = "maze", seed: int = 0) -> World:
+    """The world :func:`simulated_colony` puts its robots in: ``world`` itself, or the world of that
+    name generated from ``seed`` (what a recording keeps as its map)."""
+    if isinstance(world, World):
+        return world
+    return make_world(world, seed=np.random.default_rng(_streams(seed)[0]))
 
 
 def serve(mock: MockColony, wire: str, *, listeners: tuple = ()) -> Transport:

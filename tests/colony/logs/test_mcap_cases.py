@@ -91,3 +91,28 @@ def test_what_cannot_be_exported_is_refused_saying_why(tmp_path):
         write_mcap(Dataset(bad_robot.observations, bad_robot.actions, bad_robot.robot, bad_robot.step, bad_robot.valid,
                            {**bad_robot.metadata, "robot": {**asdict(SPEC), "max_range": -1.0}}), out)
     assert not out.exists()
+
+
+@pytest.mark.parametrize("schema", ["foxglove", "ros2"])
+def test_a_robot_recording_of_a_calibration_arena_exports_the_arena_as_the_map(schema, tmp_path):
+    from colony.hardware.arena import ARENAS
+
+    bench = ARENAS["bench"]  # real robots on the bench: the recording keeps the arena, not a world_map
+    write_mcap(_robots(cell_mm=50.0, rate_hz=50.0, arena=bench.to_json()), tmp_path / "bench.mcap",
+               schema=schema)
+    messages, _, _ = read_mcap(tmp_path / "bench.mcap")
+    (_, grid), = messages["/map"]
+    assert (grid["width"], grid["height"], np.float32(grid["cell"])) == (10, 9, np.float32(0.05))
+    np.testing.assert_array_equal(np.frombuffer(grid["data"], np.uint8).reshape(9, 10),
+                                  np.where(bench.world.solid, 100, 0))
+    with pytest.raises(DatasetError, match="the recording's arena lacks start"):
+        write_mcap(_robots(cell_mm=50.0, rate_hz=50.0, arena={"map": bench.world.to_text()}), tmp_path / "x.mcap")
+
+
+def test_the_map_note_says_when_a_robot_recording_keeps_no_map():
+    from colony.export.mcap_file import map_note
+
+    assert map_note(_robots(cell_mm=50.0, world="physical")) == (
+        "the recording keeps no map (world 'physical'): the export has no /map; each robot's dead-reckoned pose "
+        "is in its own odom frame")
+    assert map_note(_simulated((0,), 1)) is None

@@ -38,18 +38,40 @@ def simulated(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def mock_robots(tmp_path_factory):
+def mock_run(tmp_path_factory):
+    """A mock-robot recording and the world the mock robots' physics ran in."""
+    import colony.hardware.mock as mock_module
     from tools.collect_from_robots import main
 
+    made, build = [], mock_module.simulated_colony
     out = tmp_path_factory.mktemp("robots") / "robots.cds"
-    assert main(["--mock", "can", "--steps", "25", "--robots", "1,2", "--out", str(out), "--quiet"]) == 0
-    return out
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(mock_module, "simulated_colony", lambda *a, **k: made.append(build(*a, **k)) or made[-1])
+        assert main(["--mock", "can", "--steps", "25", "--robots", "1,2", "--out", str(out), "--quiet"]) == 0
+    (mock,) = made
+    return out, mock.physics.swarm.world
+
+
+@pytest.fixture(scope="module")
+def mock_robots(mock_run):
+    return mock_run[0]
+
+
+def _check_map(messages, schemas, names, world, scale, stamp):
+    """One occupancy grid of ``world`` on /map, in metres, row 0 the bottom row (as Grid and OccupancyGrid read it)."""
+    (log_time, grid), = messages["/map"]
+    assert schemas["/map"] == names["map"] and log_time == grid["stamp"] == stamp and grid["frame"] == "map"
+    assert (grid["width"], grid["height"]) == (world.cols, world.rows)
+    assert np.float32(grid["cell"]) == np.float32(world.cell_size * scale)
+    np.testing.assert_array_equal(np.frombuffer(grid["data"], np.uint8).reshape(world.rows, world.cols),
+                                  np.where(world.solid, 100, 0))
 
 
 def _export(recording, schema, tmp_path, capsys):
     out = tmp_path / f"{recording.stem}-{schema}.mcap"
     assert colony_main(["export", str(recording), "--to", "mcap", "--schema", schema, "--out", str(out)]) == 0
-    printed = capsys.readouterr().out
+    printed, err = capsys.readouterr()
+    assert "keeps no map" not in err  # both recordings exported here keep theirs
     messages, schemas, metadata = read_mcap(out)
     assert f"to {out} ({sum(map(len, messages.values()))} messages, {schema} schemas)" in printed  # counts all
     return messages, schemas, metadata
@@ -114,12 +136,7 @@ def test_a_simulated_recording_reads_back_message_for_message(simulated, schema,
     _check_common(data, messages, schemas, names, 1.0, times_ns, poses,
                   pose_topic=lambda r: f"/robot_{r}/pose", pose_frame=lambda r: "map")
     world = World.from_text(data.metadata["world_map"], cell_size=data.metadata["cell_size"])
-    (log_time, grid), = messages["/map"]
-    assert schemas["/map"] == names["map"] and log_time == grid["stamp"] == 0 and grid["frame"] == "map"
-    assert (grid["width"], grid["height"], grid["cell"]) == (world.cols, world.rows, world.cell_size)
-    # Row 0 is the bottom row of the world, as both Grid and OccupancyGrid read it.
-    np.testing.assert_array_equal(np.frombuffer(grid["data"], np.uint8).reshape(world.rows, world.cols),
-                                  np.where(world.solid, 100, 0))
+    _check_map(messages, schemas, names, world, 1.0, 0)
     assert "/diagnostics" not in messages  # no link in a simulation
     assert set(messages) == {"/map", "/tf"} | {f"/robot_{r}/{c}" for r in range(3) for c in ("scan", "pose", "wheel_speeds")}
     assert json.loads(metadata["colony"]["recording"])["world_map"] == data.metadata["world_map"]
@@ -138,8 +155,9 @@ def _dead_reckoned(data):
 
 
 @pytest.mark.parametrize("schema", ["foxglove", "ros2"])
-def test_a_mock_robot_recording_reads_back_with_dead_reckoned_poses_and_diagnostics(mock_robots, schema, tmp_path,
+def test_a_mock_robot_recording_reads_back_with_dead_reckoned_poses_and_diagnostics(mock_run, schema, tmp_path,
                                                                                     capsys):
+    mock_robots, world = mock_run
     data = load_dataset(mock_robots)
     messages, schemas, _ = _export(mock_robots, schema, tmp_path, capsys)
     names = SCHEMAS[schema]
@@ -148,7 +166,8 @@ def test_a_mock_robot_recording_reads_back_with_dead_reckoned_poses_and_diagnost
     assert any(np.abs(p[-1, :2]).max() > 0.1 for p in poses.values())  # the robots drove
     _check_common(data, messages, schemas, names, data.metadata["cell_mm"] / 1000, times_ns, poses,
                   pose_topic=lambda r: f"/robot_{r}/pose_dead_reckoned", pose_frame=lambda r: f"robot_{r}/odom")
-    assert "/map" not in messages  # the recording holds no map
+    # The map the mock robots ran in, once, with the first step, in the recording's cells of cell_mm.
+    _check_map(messages, schemas, names, world, data.metadata["cell_mm"] / 1000, times_ns.min())
     rows, steps = _by_robot(data)
     diagnostics = messages["/diagnostics"]
     assert schemas["/diagnostics"] == names["diagnostics"] and len(diagnostics) == len(steps)
@@ -171,8 +190,11 @@ def test_a_robot_recording_of_format_3_exports_on_a_timeline_of_its_rate(schema,
     assert data.metadata["format_version"] == 3 and data.times is None and data.link is None
     out = tmp_path / "old.mcap"
     assert colony_main(["export", str(OLD), "--to", "mcap", "--schema", schema, "--out", str(out)]) == 0
-    assert "no host times: step k is placed at k / rate_hz (50.0 Hz)" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "no host times: step k is placed at k / rate_hz (50.0 Hz)" in err
+    assert "the recording keeps no map (world 'mock:maze'): the export has no /map" in err
     messages, schemas, _ = read_mcap(out)
+    assert "/map" not in messages
     times_ns = np.round(data.step / 50.0 * 1e9).astype(np.int64)
     _check_common(data, messages, schemas, SCHEMAS[schema], data.metadata["cell_mm"] / 1000, times_ns,
                   _dead_reckoned(data), pose_topic=lambda r: f"/robot_{r}/pose_dead_reckoned",
