@@ -65,7 +65,7 @@ import os
 import sys
 import time
 from collections.abc import Sequence
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from typing import Any
 
 import numpy as np
@@ -82,6 +82,7 @@ from colony.learning.dataset import DatasetWriter
 from colony.learning.recording import hardware_columns
 from colony.logs.live import RobotsLive, robots_scene
 from colony.sim.robot import RobotSpec
+from colony.sim.world import World
 from colony.sim.worldgen import make_world
 from colony.study.controllers import untrained
 from firmware_protocol import ProtocolError
@@ -102,7 +103,8 @@ else:  # run as a script: its folder is on sys.path
 __all__ = ["main", "parse_faults"]
 
 def _open_transport(args: argparse.Namespace, robot_ids: tuple[int, ...], plan: FaultPlan | None,
-                    log: Output | None, watchdog_s: float, stack: contextlib.ExitStack, arena: Arena | None = None):
+                    log: Output | None, watchdog_s: float, stack: contextlib.ExitStack, arena: Arena | None = None,
+                    world: World | None = None):
     """The transport to the robots (and the mock, if any); the transport owns and stops the bus logger."""
     from firmware_protocol.transport import CanTransport, SerialTransport
 
@@ -122,7 +124,7 @@ def _open_transport(args: argparse.Namespace, robot_ids: tuple[int, ...], plan: 
             model = None
             if args.robot_model is not None:
                 model = resolve_models(args.robot_model, len(robot_ids), seed=args.seed, vary=args.robot_model_vary)
-            mock = simulated_colony(arena.world if arena is not None else args.mock_world, robot_ids=robot_ids,
+            mock = simulated_colony(world if world is not None else args.mock_world, robot_ids=robot_ids,
                                     seed=args.seed, faults=plan, calibration=Calibration(args.cell_mm),
                                     watchdog_s=watchdog_s, firmware=args.mock_firmware,
                                     poses=arena.poses(len(robot_ids)) if arena is not None else None,
@@ -160,11 +162,19 @@ def collect(args: argparse.Namespace, signals: Signals) -> int:
     # The recording's robot steps at the period the link actually runs (docs/bridge.md, one control period).
     spec = RobotSpec(dt=link_config.period_s)
     watchdog_s = check_timing(args, calibration, spec)
+    # A robot that answers late (a loaded host) is waited for up to half its watchdog, which still
+    # leaves the other half for the next command to reach it.
+    link_config = replace(link_config, wait_limit_s=watchdog_s / 2)  # check_timing: at least a period
     world_seed, controller_seed = np.random.SeedSequence(args.seed).spawn(2)
     controller: Controller = load_controller(
         args.controller, world=make_world("maze", seed=np.random.default_rng(world_seed)), spec=RobotSpec(),
         rng=np.random.default_rng(controller_seed),
     )
+    world = None  # the mock robots' map, kept in the recording (real robots' is not known)
+    if args.mock:
+        from colony.hardware.mock import mock_world
+
+        world = mock_world(arena.world if arena is not None else args.mock_world, args.seed)
     controller_period_s = getattr(controller, "period_s", None) if routine is None else None
     every = controller_cycles(controller_period_s, link_config.period_s, args.resample)
     script = routine.speeds() if routine is not None else None
@@ -193,6 +203,7 @@ def collect(args: argparse.Namespace, signals: Signals) -> int:
         "control_period_s": link_config.period_s * every,
         "resample": args.resample if every > 1 else None,
         **({"routine": routine.to_json(), "arena": arena.to_json()} if routine is not None and arena is not None else {}),
+        **({"world_map": world.to_text(), "cell_size": world.cell_size} if world is not None else {}),
         **({"mock_robot_model": args.robot_model, "mock_robot_model_vary": args.robot_model_vary}
            if args.mock and args.robot_model is not None else {}),
     }
@@ -205,11 +216,11 @@ def collect(args: argparse.Namespace, signals: Signals) -> int:
     try:
         with contextlib.ExitStack() as stack:
             try:
-                view = open_live(args, robots_scene(robot_ids, spec, args.cell_mm), prog=PROG)
+                view = open_live(args, robots_scene(robot_ids, spec, args.cell_mm, world), prog=PROG)
                 live = RobotsLive(view, cell_mm=args.cell_mm, clock=run.clock) if view is not None else None
                 if view is not None:
                     stack.callback(view.close)
-                transport = _open_transport(args, robot_ids, plan, log, watchdog_s, stack, arena)
+                transport = _open_transport(args, robot_ids, plan, log, watchdog_s, stack, arena, world)
                 stack.callback(transport.close)
                 link = Link(transport, link_config)
                 link.start()  # the robots answered and speak our protocol: only now is --out written

@@ -34,7 +34,9 @@ class LinkCounters:
     Attributes:
         cycles: control cycles completed.
         commands_sent: commands put on the wire (one per robot and cycle, plus the stop at shutdown).
-        reports_fresh: (robot, cycle) pairs whose report of the cycle's seq came by the deadline.
+        reports_fresh: (robot, cycle) pairs whose report of the cycle's seq came before the cycle closed.
+        overtime_reports: fresh reports that came after their cycle's deadline, while it waited for
+            them (a robot answering late, or a starved receive thread; ``LinkConfig.wait_limit_s``).
         reports_missing: (robot, cycle) pairs without a fresh report.
         late_reports: reports that came after their cycle closed (or of no cycle of this link).
         duplicates: sensor data seen twice: whole reports by seq, plus halves the assembler
@@ -50,7 +52,7 @@ class LinkCounters:
             reason; every :class:`DropReason` is a key.
         bus_errors: CAN error frames received.
         transport_errors: transport failures seen by the link (send, receive, close).
-        deadline_misses: cycles that closed at their deadline with a report missing.
+        deadline_misses: cycles that closed with a report missing.
         schedule_overruns: cycles that started over a period late, so the schedule skipped ahead.
         heartbeats: heartbeats received.
         frame_gaps: frames missing from the robots' serial ``frame_seq`` sequences, as the
@@ -110,6 +112,7 @@ class LinkCounters:
     replayed_statuses: int = 0
     duplicate_ids: int = 0
     emergency_stops: int = 0
+    overtime_reports: int = 0
     robots: Mapping[int, RobotDiagnostics] = field(default_factory=dict)
 
     def __post_init__(self) -> None:

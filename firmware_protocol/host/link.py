@@ -99,6 +99,7 @@ class Link:
         self._slot = 0
         self._deadline_s: float | None = None  # the open cycle's, while cycle() waits for its reports
         self._drained_s = -float("inf")  # the receive thread found nothing waiting at this time, s
+        self._heard_s = -float("inf")  # the receive thread last took a frame at this time, s
 
     def __enter__(self) -> Link:
         return self
@@ -307,20 +308,21 @@ class Link:
                 if isinstance(err, BusLogError):
                     self._session.note("commands_sent", sent)  # on the bus; only the log failed
             raise
-        deadline_s = cast(float, self.config.deadline_s)  # LinkConfig fills in the default
-        deadline = started_s + deadline_s
-        # Reports that came by the deadline count even if the receive thread, starved on a busy
-        # machine, has not taken them yet: past the deadline, wait (at most another deadline_s)
-        # until it has found nothing more waiting.
-        give_up = deadline + deadline_s
+        deadline = started_s + cast(float, self.config.deadline_s)  # LinkConfig fills in the defaults
+        limit = started_s + cast(float, self.config.wait_limit_s)
+        # Past the deadline, wait (up to the limit) for the reports robots still owe, which a
+        # loaded machine delivers late, and until the receive thread has found nothing more
+        # waiting since it last took a frame.
         with self._wake:
             self._session.note("commands_sent", sent)
             self._deadline_s = deadline
             while not self._session.complete and self._rx_error is None and not self._stopping.is_set():
                 now = time.monotonic()
-                if now >= give_up or (now >= deadline and self._drained_s >= deadline):
+                if now >= limit:
                     break
-                self._wake.wait((deadline if now < deadline else give_up) - now)
+                if now >= deadline and not self._session.owed and self._drained_s >= max(deadline, self._heard_s):
+                    break
+                self._wake.wait((deadline if now < deadline else limit) - now)
             self._deadline_s = None
             result = self._session.close_cycle(time.monotonic(), started_s=started_s, late_s=late_s)
             self._raise_receive_error()
@@ -374,9 +376,10 @@ class Link:
         try:
             while not self._stopping.is_set():
                 deadline = self._deadline_s
-                # While a cycle waits, wake at its deadline to tell it that nothing more came (once).
+                # While a cycle waits, wake at its deadline, and past it after every frame taken, to
+                # tell it that nothing more came.
                 timeout = _RECV_POLL_S
-                if deadline is not None and self._drained_s < deadline:
+                if deadline is not None and self._drained_s < max(deadline, self._heard_s):
                     timeout = min(_RECV_POLL_S, max(0.0, deadline - time.monotonic()))
                 message = self.transport.recv(timeout)
                 if message is None:
@@ -386,7 +389,11 @@ class Link:
                             self._wake.notify_all()
                     continue
                 with self._lock:
-                    if self._session.receive(message, time.monotonic()) or type(message) in _WAKING:
+                    now = time.monotonic()
+                    self._heard_s = now
+                    completed = self._session.receive(message, now)
+                    overtime = self._deadline_s is not None and now >= self._deadline_s
+                    if completed or overtime or type(message) in _WAKING:
                         self._wake.notify_all()
         except BaseException as err:  # noqa: BLE001 - reported to the caller by the next cycle()
             if self._stopping.is_set():

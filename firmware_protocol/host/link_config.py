@@ -76,10 +76,8 @@ class LinkConfig:
     Attributes:
         robot_ids: the robots, in the order of the rows of every (R, ...) array.
         period_s: control period, s (default 50 Hz); None runs cycles back to back.
-        deadline_s: how long a cycle waits for reports after sending its commands, s; default
-            0.8 * period_s, or 5 ms unthrottled. Reports that came by then but that a starved
-            receive thread had not read yet still count: the cycle waits up to another
-            ``deadline_s`` for the thread to catch up.
+        deadline_s: how long a cycle waits for every robot's report after sending its commands,
+            s; default 0.8 * period_s, or 5 ms unthrottled.
         stale_after: consecutive cycles without a fresh report after which a robot is STALE.
         offline_after_s: silence (no frame at all) after which a robot is OFFLINE, s.
         hello_timeout_s: how long ``start()`` waits for every robot's heartbeat, s.
@@ -100,6 +98,13 @@ class LinkConfig:
             to confirm it latched, s.
         auth_key: None, or the robots' 16-byte key: the host then sends only SecureCommand and
             SecureRelease (CAN FD or serial; a classic-CAN transport is refused).
+        wait_limit_s: the longest a cycle waits after sending its commands, s; default 2 *
+            deadline_s. Past the deadline it waits only for the reports robots still owe
+            (:attr:`LinkSession.owed <firmware_protocol.host.session.LinkSession.owed>`: an
+            ENABLED robot's, whose odometry of the cycle has not come either) and for the receive
+            thread to take what came: a robot answering late (a loaded host) is read, a report
+            lost on the way is not waited for. A wait past the next slot makes the schedule skip
+            it (``schedule_overruns``).
     """
 
     robot_ids: tuple[int, ...] = tuple(COLONY_ROBOT_IDS)
@@ -118,6 +123,7 @@ class LinkConfig:
     ramp_mm_s_per_ms: float = 20.0
     stop_timeout_s: float = 0.5
     auth_key: bytes | None = None
+    wait_limit_s: float | None = None
 
     def __post_init__(self) -> None:
         ids = tuple(self.robot_ids)
@@ -137,6 +143,14 @@ class LinkConfig:
             raise SettingError(
                 f"LinkConfig.deadline_s = {self.deadline_s} s is longer than period_s = {self.period_s} s; "
                 "reports must be in before the next cycle starts"
+            )
+        if self.wait_limit_s is None:
+            object.__setattr__(self, "wait_limit_s", 2 * cast(float, self.deadline_s))
+        positive_number("LinkConfig", "wait_limit_s", self.wait_limit_s)
+        if cast(float, self.wait_limit_s) < cast(float, self.deadline_s):
+            raise SettingError(
+                f"LinkConfig.wait_limit_s = {self.wait_limit_s} s is shorter than deadline_s = {self.deadline_s} s; "
+                "a cycle waits at least until its deadline"
             )
         if type(self.stale_after) is not int or self.stale_after < 1:
             raise SettingError(f"LinkConfig.stale_after must be an int >= 1 (cycles), got {self.stale_after!r}")

@@ -12,6 +12,7 @@ limits are :mod:`~firmware_protocol.host.speed_limits`'; signing is :mod:`~firmw
 from __future__ import annotations
 
 from collections.abc import Iterable
+from typing import cast
 
 import numpy as np
 
@@ -45,7 +46,7 @@ _COUNTED = (
     "seq_gaps", "stale_cycles", "reboots", "watchdog_trips", "transport_errors", "deadline_misses",
     "schedule_overruns", "heartbeats", "rejoins", "faults", "stale_odometry", "speed_limited", "releases_sent",
     "replayed_heartbeats", "junk_heartbeats", "suspected_reboots", "replayed_statuses", "duplicate_ids",
-    "emergency_stops",
+    "emergency_stops", "overtime_reports",
 )
 
 
@@ -81,6 +82,7 @@ class LinkSession:
         self._travel = np.full((robots, 2), np.nan)
         self._next_seq = config.first_seq
         self._open_seq: int | None = None
+        self._deadline_s = 0.0  # the open cycle's, s
         self._waiting = 0
         self._previous_open_s: float | None = None
         self._count = dict.fromkeys(_COUNTED, 0)
@@ -153,6 +155,23 @@ class LinkSession:
         """True when every robot's report of the open cycle has arrived."""
         return self._waiting == 0
 
+    @property
+    def owed(self) -> bool:
+        """True while the open cycle still waits for a report a robot owes it: one ENABLED (driven and
+        answering lately), whose report of the cycle has not come, and from which the odometry of
+        the cycle's seq has not come either (a robot sends it right after the report, so once it is
+        in, that report was lost on the way and will not come)."""
+        seq = self._open_seq
+        if seq is None:
+            return False
+        for row, robot_id in enumerate(self.robot_ids):
+            record = self.records[robot_id]
+            if self._fresh[row] or record.status is not RobotStatus.ENABLED:
+                continue
+            if record.odometry_seq is None or seq_distance(record.odometry_seq, seq) < 0:
+                return True
+        return False
+
     def open_cycle(self, speeds_mm_s: np.ndarray, now_s: float) -> tuple[int, list[Message]]:
         """Start a cycle; return its seq and the messages to send, in order.
 
@@ -169,6 +188,7 @@ class LinkSession:
         seq = self._next_seq
         self._next_seq = (seq + 1) & 0xFFFF
         self._open_seq = seq
+        self._deadline_s = now_s + cast(float, self.config.deadline_s)
         self.sent.add(seq)
         self._waiting = len(self.robot_ids)
         for array in (self._ranges, self._fresh, self._no_echo, self._blocked, self._sensor_status):
@@ -279,7 +299,7 @@ class LinkSession:
             duplicates_before = self.assembler.dropped[DropReason.DUPLICATE]
             report = self.assembler.push(message)  # type: ignore[arg-type]
             self._count["duplicates"] += self.assembler.dropped[DropReason.DUPLICATE] - duplicates_before
-            return report is not None and self._report(record, report)
+            return report is not None and self._report(record, report, now_s)
         if kind is Heartbeat:
             self.frames.heartbeat(record, message, now_s)  # type: ignore[arg-type]
         elif kind is Status:
@@ -317,7 +337,7 @@ class LinkSession:
         record.odometry_seq = odometry.seq
         self._travel[self._row[record.robot_id]] = odometry.travel_mm
 
-    def _report(self, record: RobotRecord, report: SensorReport) -> bool:
+    def _report(self, record: RobotRecord, report: SensorReport, now_s: float) -> bool:
         row = self._row[record.robot_id]
         newest = record.newest_report_seq
         if report.seq in self.sent and (newest is None or seq_distance(report.seq, newest) > 0):
@@ -363,6 +383,7 @@ class LinkSession:
         self._sensor_status[row] = int(report.status)
         self._fresh[row] = True
         self._count["reports_fresh"] += 1
+        self._count["overtime_reports"] += now_s > self._deadline_s
         self._waiting -= 1
         return self._waiting == 0
 

@@ -301,15 +301,15 @@ def test_a_ppo_policy_trained_in_simulation_drives_the_mock_robots(tmp_path, cap
     out = tmp_path / "ppo.cds"
     assert main(["--mock", "can", "--steps", "500", "--controller", str(path), "--out", str(out),
                  "--quiet", "--mock-watchdog-s", "2"]) == 0
-    assert "NOT confirmed" not in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "NOT confirmed" not in printed and "4000 of 4000 rows valid (100%)" in printed
     recorded = load_dataset(out)
     assert len(recorded) == 8 * 500 and recorded.metadata["controller"] == str(path)
-    # A quiet machine gives every row a fresh reading; a loaded one may miss a whole cycle now and then
-    # (the rule controller's runs too), so the test asks for nearly all and checks each of them.
-    valid = recorded.valid
-    assert valid.mean() > 0.9
-    assert np.isfinite(recorded.observations[valid]).all()
+    # Every row is valid, on a loaded machine too: the link waits for the robots that answer late (up
+    # to half their watchdog), so each row holds its own cycle's reading and the time its commands went out.
+    assert recorded.valid.all() and np.isfinite(recorded.observations).all()
+    assert (np.diff(recorded.times.reshape(500, 8)[:, 0]) > 0).all()
     policy = PolicyController.load(path)
-    # The policy chose every valid row's speeds (cells/s, as the dataset keeps them).
-    np.testing.assert_allclose(recorded.actions[valid], policy.act(recorded.observations[valid]), atol=1e-6)
-    assert np.abs(recorded.actions[valid]).max() > 0  # a barely trained policy drives slowly, but drives
+    # The policy chose every row's speeds (cells/s, as the dataset keeps them).
+    np.testing.assert_allclose(recorded.actions, policy.act(recorded.observations), atol=1e-6)
+    assert np.abs(recorded.actions).max() > 0  # a barely trained policy drives slowly, but drives

@@ -404,6 +404,30 @@ def test_reports_delayed_over_a_period_are_late_not_lost(colony, wire):
         assert np.array_equal(result.ranges_mm[result.fresh], RANGES[result.fresh])
 
 
+@pytest.mark.parametrize("wire", ["can", "serial"])
+def test_robots_answering_after_the_deadline_are_waited_for_and_their_reports_are_fresh(colony, wire):
+    # Every frame 60 ms late, in order: the robots answer after the 10 ms deadline, within the limit.
+    config = LinkConfig(period_s=None, deadline_s=0.01, wait_limit_s=2.0, stale_after=1000)
+    mock, link = colony(wire, faults=FaultPlan(delay_s=(0.06, 0.06), seed=3), config=config)
+    results = [link.cycle(SPEEDS) for _ in range(5)]
+    assert all(r.fresh.all() and np.array_equal(r.ranges_mm, RANGES) and r.elapsed_s >= 0.06 for r in results)
+    counters = link.counters
+    assert (counters.overtime_reports, counters.late_reports, counters.deadline_misses) == (5 * R, 0, 0)
+
+
+def test_a_robot_that_stopped_answering_is_waited_for_until_it_is_stale(colony):
+    config = LinkConfig(period_s=None, deadline_s=0.01, wait_limit_s=0.5, stale_after=2, offline_after_s=30.0)
+    mock, link = colony("can", config=config)
+    cycle_until(link, lambda r: r.fresh.all())
+    mock.silence(4)
+    results = [link.cycle(SPEEDS) for _ in range(4)]
+    assert [r.status[3] for r in results] == [RobotStatus.ENABLED] + [RobotStatus.STALE] * 3
+    assert not any(r.fresh[3] for r in results) and all(r.fresh[[0, 1, 2, 4, 5, 6, 7]].all() for r in results)
+    # Owed while ENABLED: the cycle waits to its limit. Stale, it owes nothing: the cycle ends once the
+    # receive thread has found nothing more waiting, long before the limit (0.5 s against some 10 ms).
+    assert [r.elapsed_s >= 0.5 for r in results] == [True, True, False, False]
+
+
 def test_bus_errors_are_counted_and_survived(colony, wire):
     mock, link = colony(wire, faults=FaultPlan(bus_error_every=10))
     results = [link.cycle(SPEEDS) for _ in range(20)]

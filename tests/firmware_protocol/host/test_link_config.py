@@ -82,7 +82,7 @@ def test_the_serial_fields_come_after_the_existing_fields():
     assert names == [
         "robot_ids", "period_s", "deadline_s", "stale_after", "offline_after_s", "hello_timeout_s", "bitrate",
         "max_bus_load", "heartbeat_s", "first_seq", "serial_baudrate", "serial_per_robot",
-        "max_speed_mm_s", "ramp_mm_s_per_ms", "stop_timeout_s", "auth_key",
+        "max_speed_mm_s", "ramp_mm_s_per_ms", "stop_timeout_s", "auth_key", "wait_limit_s",
     ]
 
 

@@ -521,3 +521,39 @@ def test_a_live_heartbeat_of_the_trusted_boot_ends_a_suspected_reboot():
     session.receive(Odometry(2, seq, (5.0, 6.0)), 1.022)
     result = session.close_cycle(1.025, started_s=1.02, late_s=0.0)
     assert result.travel_mm[1].tolist() == [5.0, 6.0] and result.status[1] is RobotStatus.ENABLED
+
+
+def test_a_cycle_owes_the_reports_of_enabled_robots_until_they_or_their_odometry_come():
+    session = started()  # 50 Hz: the deadline is 16 ms after the commands
+    assert not session.owed  # no cycle open
+    seq, _ = open_cycle(session, np.zeros((3, 2)), 1.0)
+    assert session.owed
+    session.receive(report(1, seq), 1.005)
+    session.receive(Odometry(2, (seq - 1) % 65536, (1.0, 1.0)), 1.02)  # an older cycle's: no word on this one
+    assert session.owed
+    session.receive(Odometry(2, seq, (1.0, 1.0)), 1.02)  # sent after robot 2's report: that one was lost
+    session.receive(report(3, seq), 1.03)  # after the deadline, but owed: taken, fresh
+    assert not session.owed and not session.complete
+    result = session.close_cycle(1.031, started_s=1.0, late_s=0.0)
+    assert result.fresh.tolist() == [True, False, True] and np.array_equal(result.ranges_mm[2], RANGES)
+    c = session.counters({}, 0)
+    assert (c.reports_fresh, c.overtime_reports, c.late_reports, c.deadline_misses) == (2, 1, 0, 1)
+
+
+def test_a_stale_or_stopped_robot_owes_no_report():
+    session = started()
+    run_cycle(session, 1.0)
+    for k in range(3):
+        run_cycle(session, 1.02 + k * 0.02, answer=(1, 3))
+    seq, _ = open_cycle(session, np.zeros((3, 2)), 1.1)
+    assert session.records[2].status is RobotStatus.STALE
+    session.receive(report(1, seq), 1.1)
+    assert session.owed  # robot 3's
+    session.receive(report(3, seq), 1.1)
+    assert not session.owed and not session.complete  # robot 2, stale, is not waited for
+    session.close_cycle(1.11, started_s=1.1, late_s=0.0)
+    seq, _ = open_cycle(session, np.zeros((3, 2)), 1.12)
+    session.receive(report(1, seq), 1.12)
+    assert session.owed
+    session.receive(EmergencyStop(StopReason.OPERATOR), 1.12)  # an operator's: every driven robot STOPPED
+    assert session.records[3].status is RobotStatus.STOPPED and not session.owed
