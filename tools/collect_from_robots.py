@@ -33,8 +33,10 @@ another run is writing is refused naming that run's process. Both are
 written under a temporary name beside them (``run.partial-<pid>.cds``) and renamed when the run
 ends, also by Ctrl-C or SIGTERM (exit 130 or 143); a run that fails midway leaves them there,
 and so does SIGKILL or power loss, losing at most the last ``--flush-s`` of rows: rows are
-written in checksummed chunks. A robot whose reading is missing or stale is commanded to stand
-still and recorded with NaN readings and ``valid = False``, never as zeros. A robot in FAULT (its
+written in checksummed chunks. A robot that answers late (a loaded host) is waited for, up to
+half its watchdog, and its row is valid: ``time`` says when its cycle's commands went out. A
+robot whose reading is missing or stale is commanded to stand still and recorded with NaN
+readings and ``valid = False``, never as zeros. A robot in FAULT (its
 hardware reports MOTOR_FAULT) is never driven again in the run. Without ``--out`` the robots are
 driven and nothing is recorded. Motors are stopped on every exit path, and the run ends saying how
 many rows are valid and when and why robots stopped (a fault by its flags).

@@ -243,6 +243,7 @@ def print_summary(prog: str, out: str | None, run: Run, link: Any, rows: int | N
         print(f"{prog}: {run.cycles} cycles, {run.skipped} slots skipped, {rows} rows written to {out}; "
               f"{run.valid} of {rows} rows valid{share}")
     print(f"{prog}: {counters.reports_missing} readings missing ({counters.late_reports} late), "
+          f"{counters.overtime_reports} came after their deadline and were waited for, "
           f"{counters.watchdog_trips} watchdog trips, {counters.reboots} reboots, {counters.rejoins} rejoins, "
           f"{counters.faults} faults, {run.reenables} re-enables")
     print(f"{prog}: {counters.speed_limited} commands cut to the speed limit or ramp, "

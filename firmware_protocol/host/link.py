@@ -376,8 +376,8 @@ class Link:
         try:
             while not self._stopping.is_set():
                 deadline = self._deadline_s
-                # While a cycle waits, wake at its deadline, and past it after every frame taken, to
-                # tell it that nothing more came.
+                # While a cycle waits, wake at its deadline, and past it once after the frames taken,
+                # to tell it that nothing more came: then it ends unless a report is still owed.
                 timeout = _RECV_POLL_S
                 if deadline is not None and self._drained_s < max(deadline, self._heard_s):
                     timeout = min(_RECV_POLL_S, max(0.0, deadline - time.monotonic()))
@@ -391,9 +391,7 @@ class Link:
                 with self._lock:
                     now = time.monotonic()
                     self._heard_s = now
-                    completed = self._session.receive(message, now)
-                    overtime = self._deadline_s is not None and now >= self._deadline_s
-                    if completed or overtime or type(message) in _WAKING:
+                    if self._session.receive(message, now) or type(message) in _WAKING:
                         self._wake.notify_all()
         except BaseException as err:  # noqa: BLE001 - reported to the caller by the next cycle()
             if self._stopping.is_set():

@@ -23,6 +23,16 @@ def test_unthrottled_default_deadline_is_5_ms_and_skips_the_bus_check():
     assert config.deadline_s == 0.005 and config.bus_load == 0.0
 
 
+def test_a_cycle_waits_at_most_twice_its_deadline_unless_told_and_never_less_than_the_deadline():
+    assert LinkConfig().wait_limit_s == pytest.approx(0.032)
+    assert LinkConfig(period_s=None, deadline_s=0.05).wait_limit_s == pytest.approx(0.1)
+    assert LinkConfig(wait_limit_s=1.5).wait_limit_s == 1.5  # past the next slot: the schedule skips it
+    with pytest.raises(ValueError, match=r"LinkConfig.wait_limit_s = 0.01 s is shorter than deadline_s = 0.016 s"):
+        LinkConfig(wait_limit_s=0.01)
+    with pytest.raises(ValueError, match=r"LinkConfig.wait_limit_s must be a finite number > 0, got -1"):
+        LinkConfig(wait_limit_s=-1)
+
+
 def test_bus_load_counts_four_worst_case_frames_per_robot_and_heartbeats():
     config = LinkConfig(robot_ids=(1, 2), period_s=0.01, bitrate=1_000_000)
     expected = (4 * 2 * WORST_CASE_FRAME_BITS / 0.01 + 2 * WORST_CASE_FRAME_BITS / 0.1) / 1_000_000
