@@ -66,6 +66,13 @@ def _signals_held() -> Iterator[None]:
             signal.raise_signal(caught[0])
 
 
+def waited_enough(now_s: float, deadline_s: float, limit_s: float, owed: bool, drained_s: float, heard_s: float) -> bool:
+    """Whether a cycle whose reports are not all in stops waiting at ``now_s``: at its limit, or past its
+    deadline when no report is owed and the receive thread found nothing waiting (at ``drained_s``)
+    since the last frame it took (at ``heard_s``); times in s of one clock."""
+    return now_s >= limit_s or (now_s >= deadline_s and not owed and drained_s >= max(deadline_s, heard_s))
+
+
 class Link:
     """A session with a colony over one transport; a context manager whose exit calls :meth:`stop`.
 
@@ -318,9 +325,7 @@ class Link:
             self._deadline_s = deadline
             while not self._session.complete and self._rx_error is None and not self._stopping.is_set():
                 now = time.monotonic()
-                if now >= limit:
-                    break
-                if now >= deadline and not self._session.owed and self._drained_s >= max(deadline, self._heard_s):
+                if waited_enough(now, deadline, limit, self._session.owed, self._drained_s, self._heard_s):
                     break
                 self._wake.wait((deadline if now < deadline else limit) - now)
             self._deadline_s = None

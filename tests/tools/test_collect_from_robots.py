@@ -4,7 +4,7 @@ import re
 
 import numpy as np
 import pytest
-from tool_runs import capture_mocks, eventually, number
+from tool_runs import capture_links, capture_mocks, eventually, number
 
 from colony import cli, load_dataset
 from colony.hardware.mock import simulated_colony
@@ -288,6 +288,14 @@ def test_firmware_and_health_options_are_checked(argv, phrase, tmp_path, capsys)
     assert main([*argv, "--steps", "5", "--out", str(tmp_path / "x.cds"), "--quiet"]) == 2
     err = capsys.readouterr().err
     assert phrase in err and "Traceback" not in err and not (tmp_path / "x.cds").exists()
+
+
+@pytest.mark.parametrize(("flags", "limit_s"), [([], 0.05), (["--mock-watchdog-s", "0.4"], 0.2)])
+def test_a_late_robot_is_waited_for_up_to_half_its_watchdog(flags, limit_s, monkeypatch, tmp_path):
+    links = capture_links(monkeypatch)
+    assert main(["--mock", "can", "--steps", "3", "--out", str(tmp_path / "x.cds"), "--quiet", *flags]) == 0
+    (link,) = links
+    assert link.config.wait_limit_s == pytest.approx(limit_s) and link.config.deadline_s == pytest.approx(0.016)
 
 
 def test_a_ppo_policy_trained_in_simulation_drives_the_mock_robots(tmp_path, capsys):

@@ -12,6 +12,7 @@ pytest.importorskip("websockets")
 
 from colony import load_dataset  # noqa: E402
 from colony.cli import main as colony_main  # noqa: E402
+from colony.sim.world import World  # noqa: E402
 
 from foxglove_client import FoxgloveClient  # noqa: E402
 from mcap_read import read_mcap  # noqa: E402
@@ -94,12 +95,16 @@ def test_live_mock_robots_are_received_and_decoded_with_their_diagnostics(tmp_pa
     out = tmp_path / "robots.cds"
     run = Background(main, ["--mock", "can", "--steps", "75", "--robots", "1,2", "--out", str(out), "--quiet",
                             "--live", "--live-port", "0", "--live-wait", str(BOUND_S)], capsys)
-    client = _subscribed(run.url(), ["/robot_2/scan", "/diagnostics"])
+    client = _subscribed(run.url(), ["/robot_2/scan", "/diagnostics", "/map"])
     log_time, scan = client.next_message("/robot_2/scan")
     _, diagnostics = client.next_message("/diagnostics")
+    _, grid = client.next_message("/map")
     client.close()
     assert run.join() == 0
     data = load_dataset(out)
+    world = World.from_text(data.metadata["world_map"])  # the mock robots' map, as the recording keeps it
+    assert grid.column_count == world.cols and grid.frame_id == "map"
+    np.testing.assert_array_equal(np.frombuffer(grid.data, np.uint8), np.where(world.solid, 100, 0).ravel())
     row = np.flatnonzero((data.robot == 2) & (np.round(data.times * 1e9).astype(np.int64) == log_time))[0]
     expected = (data.observations[row].astype(np.float64) * data.metadata["cell_mm"] / 1000).astype(np.float32)
     np.testing.assert_array_equal(np.asarray(scan.ranges, np.float32), expected)

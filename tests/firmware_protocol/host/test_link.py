@@ -415,6 +415,23 @@ def test_robots_answering_after_the_deadline_are_waited_for_and_their_reports_ar
     assert (counters.overtime_reports, counters.late_reports, counters.deadline_misses) == (5 * R, 0, 0)
 
 
+@pytest.mark.parametrize(
+    ("now", "owed", "drained", "heard", "over"),
+    [
+        (0.5, False, 0.6, 0.0, False),   # before the deadline (1): every report is waited for
+        (1.5, True, 1.6, 0.0, False),    # past it, a report owed
+        (1.5, False, 0.9, 0.0, False),   # nothing owed, but the receive thread has not looked since the deadline
+        (1.5, False, 1.2, 1.3, False),   # it looked, then took a frame: what came behind it is read first
+        (1.5, False, 1.3, 1.2, True),    # nothing owed, nothing waiting since the last frame
+        (2.0, True, 0.0, 1.9, True),     # the limit (2), whatever is owed
+    ],
+)
+def test_a_cycle_waits_past_its_deadline_only_for_what_is_owed_or_still_waiting(now, owed, drained, heard, over):
+    from firmware_protocol.host.link import waited_enough
+
+    assert waited_enough(now, 1.0, 2.0, owed, drained, heard) is over
+
+
 def test_a_robot_that_stopped_answering_is_waited_for_until_it_is_stale(colony):
     config = LinkConfig(period_s=None, deadline_s=0.01, wait_limit_s=0.5, stale_after=2, offline_after_s=30.0)
     mock, link = colony("can", config=config)

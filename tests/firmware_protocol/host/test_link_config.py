@@ -27,6 +27,7 @@ def test_a_cycle_waits_at_most_twice_its_deadline_unless_told_and_never_less_tha
     assert LinkConfig().wait_limit_s == pytest.approx(0.032)
     assert LinkConfig(period_s=None, deadline_s=0.05).wait_limit_s == pytest.approx(0.1)
     assert LinkConfig(wait_limit_s=1.5).wait_limit_s == 1.5  # past the next slot: the schedule skips it
+    assert LinkConfig(period_s=None, deadline_s=0.05, wait_limit_s=0.05).wait_limit_s == 0.05  # no wait past it
     with pytest.raises(ValueError, match=r"LinkConfig.wait_limit_s = 0.01 s is shorter than deadline_s = 0.016 s"):
         LinkConfig(wait_limit_s=0.01)
     with pytest.raises(ValueError, match=r"LinkConfig.wait_limit_s must be a finite number > 0, got -1"):
