@@ -7,8 +7,8 @@ from hypothesis import given, settings, strategies as st
 from firmware_protocol.mock import CanFrame, MockRobotFirmware, RobotFirmware
 from firmware_protocol.wire.can_codec import decode_can, encode_can
 from firmware_protocol.wire.messages import (
-    Command, EmergencyStop, Heartbeat, Identity, ReceiveCounters, Release, SafetyCounters, SensorHigh, SensorLow,
-    Status,
+    Command, EmergencyStop, Heartbeat, Identity, Odometry, ReceiveCounters, Release, SafetyCounters, SensorHigh,
+    SensorLow, Status,
 )
 from firmware_protocol.wire.vocabulary import CommandFlags, HealthFlags, LatchReason, RobotState
 
@@ -149,6 +149,15 @@ def test_classic_can_halves_the_report_and_refuses_require_auth():
         MockRobotFirmware(3, auth_key=bytes(range(16)), require_auth=True, wire="can")
     with pytest.raises(ValueError, match="all zeros is no key"):
         MockRobotFirmware(3, auth_key=bytes(16))
+
+
+def test_a_command_is_answered_by_its_report_then_its_odometry():
+    # The host takes a seq's odometry without that seq's report as the report lost (LinkSession.owed);
+    # the C firmware answers alike (test_firmwares_agree).
+    fw, _ = booted()
+    out = send(fw, Command(3, 1, (0.0, 0.0), CommandFlags(0)), 0.01)
+    replies = [m for m in out if type(m) in (SensorLow, SensorHigh, Odometry)]
+    assert [type(m) for m in replies] == [SensorLow, SensorHigh, Odometry] and {m.seq for m in replies} == {1}
 
 
 @pytest.mark.parametrize("name, value", [("max_speed_mm_s", 0), ("ramp_mm_s_per_ms", 1 << 15), ("status_every", 256),
