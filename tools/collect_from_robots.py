@@ -34,7 +34,8 @@ written under a temporary name beside them (``run.partial-<pid>.cds``) and renam
 ends, also by Ctrl-C or SIGTERM (exit 130 or 143); a run that fails midway leaves them there,
 and so does SIGKILL or power loss, losing at most the last ``--flush-s`` of rows: rows are
 written in checksummed chunks. A robot that answers late (a loaded host) is waited for, up to
-half its watchdog, and its row is valid: ``time`` says when its cycle's commands went out. A
+five periods (at most half its watchdog), and its row is valid: ``time`` says when its cycle's
+commands went out. A
 robot whose reading is missing or stale is commanded to stand still and recorded with NaN
 readings and ``valid = False``, never as zeros. A robot in FAULT (its
 hardware reports MOTOR_FAULT) is never driven again in the run. Without ``--out`` the robots are
@@ -104,6 +105,9 @@ else:  # run as a script: its folder is on sys.path
 
 __all__ = ["main", "parse_faults"]
 
+_LATE_PERIODS = 5
+"""How many control periods after its commands a cycle waits, at most, for a robot that answers late."""
+
 def _open_transport(args: argparse.Namespace, robot_ids: tuple[int, ...], plan: FaultPlan | None,
                     log: Output | None, watchdog_s: float, stack: contextlib.ExitStack, arena: Arena | None = None,
                     world: World | None = None):
@@ -164,9 +168,11 @@ def collect(args: argparse.Namespace, signals: Signals) -> int:
     # The recording's robot steps at the period the link actually runs (docs/bridge.md, one control period).
     spec = RobotSpec(dt=link_config.period_s)
     watchdog_s = check_timing(args, calibration, spec)
-    # A robot that answers late (a loaded host) is waited for up to half its watchdog, which still
-    # leaves the other half for the next command to reach it.
-    link_config = replace(link_config, wait_limit_s=watchdog_s / 2)  # check_timing: at least a period
+    # A robot that answers late (a loaded host) is waited for up to _LATE_PERIODS periods, at most half
+    # its watchdog (the other half is left for the next command to reach it): a report lost with its
+    # odometry costs no more than that.
+    wait_limit_s = min(watchdog_s / 2, _LATE_PERIODS / args.rate)  # check_timing: at least a period
+    link_config = replace(link_config, wait_limit_s=wait_limit_s)
     world_seed, controller_seed = np.random.SeedSequence(args.seed).spawn(2)
     controller: Controller = load_controller(
         args.controller, world=make_world("maze", seed=np.random.default_rng(world_seed)), spec=RobotSpec(),

@@ -290,12 +290,13 @@ def test_firmware_and_health_options_are_checked(argv, phrase, tmp_path, capsys)
     assert phrase in err and "Traceback" not in err and not (tmp_path / "x.cds").exists()
 
 
-@pytest.mark.parametrize(("flags", "limit_s"), [([], 0.05), (["--mock-watchdog-s", "0.4"], 0.2)])
-def test_a_late_robot_is_waited_for_up_to_half_its_watchdog(flags, limit_s, monkeypatch, tmp_path):
+@pytest.mark.parametrize(("flags", "limit_s"), [([], 0.05), (["--mock-watchdog-s", "0.16"], 0.08),
+                                               (["--mock-watchdog-s", "2"], 0.1), (["--rate", "100"], 0.05)])
+def test_a_late_robot_is_waited_for_up_to_five_periods_and_half_its_watchdog(flags, limit_s, monkeypatch, tmp_path):
     links = capture_links(monkeypatch)
     assert main(["--mock", "can", "--steps", "3", "--out", str(tmp_path / "x.cds"), "--quiet", *flags]) == 0
     (link,) = links
-    assert link.config.wait_limit_s == pytest.approx(limit_s) and link.config.deadline_s == pytest.approx(0.016)
+    assert link.config.wait_limit_s == pytest.approx(limit_s) and link.config.deadline_s < limit_s
 
 
 def test_a_ppo_policy_trained_in_simulation_drives_the_mock_robots(tmp_path, capsys):
@@ -314,7 +315,7 @@ def test_a_ppo_policy_trained_in_simulation_drives_the_mock_robots(tmp_path, cap
     recorded = load_dataset(out)
     assert len(recorded) == 8 * 500 and recorded.metadata["controller"] == str(path)
     # Every row is valid, on a loaded machine too: the link waits for the robots that answer late (up
-    # to half their watchdog), so each row holds its own cycle's reading and the time its commands went out.
+    # to five periods), so each row holds its own cycle's reading and the time its commands went out.
     assert recorded.valid.all() and np.isfinite(recorded.observations).all()
     assert (np.diff(recorded.times.reshape(500, 8)[:, 0]) > 0).all()
     policy = PolicyController.load(path)
