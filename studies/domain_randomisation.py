@@ -106,13 +106,17 @@ def summarise(seeds: list[int], ideal: np.ndarray, dr: np.ndarray) -> dict:
     from colony.study.inference import invert, mean_interval, sign_flip_test
 
     d = dr - ideal
+    low = float(mean_interval(d, ALPHA)[0])
     flips = invert(dr, ideal, ratio=False, resamples=0, seed=0)
     sign_interval = flips.two_sided(ALPHA) if flips is not None else (float("nan"), float("nan"))
     return {"seeds": seeds, "ideal_distance": ideal.tolist(), "dr_distance": dr.tolist(),
             "mean_difference": float(d.mean()), "t_interval": [float(v) for v in mean_interval(d, ALPHA)],
             "sign_flip_interval": [float(v) for v in sign_interval],
             "sign_flip_p_two_sided": float(sign_flip_test(d, "two-sided", 0, 0).value),
-            "dr_at_least_as_far": int(np.sum(d >= 0)), "ratio_of_means": float(dr.mean() / ideal.mean())}
+            "dr_at_least_as_far": int(np.sum(d >= 0)), "ratio_of_means": float(dr.mean() / ideal.mean()),
+            # Non-inferiority read from the same interval: the largest shortfall of DR it leaves open,
+            # as a share of the ideal network's mean (0 when the interval lies above 0).
+            "largest_shortfall_share": max(0.0, -low) / float(ideal.mean())}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -171,6 +175,8 @@ def main(argv: list[str] | None = None) -> int:
           f"[{t_low:+.2f}, {t_high:+.2f}], sign-flip interval [{s_low:+.2f}, {s_high:+.2f}], exact sign-flip p "
           f"{summary['sign_flip_p_two_sided']:.3f} (two-sided); DR at least as far in "
           f"{summary['dr_at_least_as_far']} of {len(seeds)} seeds")
+    print(f"the 95% t interval leaves open a shortfall of DR of at most {100 * summary['largest_shortfall_share']:.1f}% "
+          f"of the ideal network's mean distance")
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     return 0
 

@@ -24,6 +24,14 @@ def test_the_difference_is_dr_minus_ideal_and_a_tie_counts_as_at_least_as_far():
     sd = np.std([2.0, 0.0, -1.0, 4.0], ddof=1)
     half = 3.182446305284263 * sd / 2.0  # t(0.975, 3 degrees of freedom), sqrt(4)
     assert summary["t_interval"] == pytest.approx([1.25 - half, 1.25 + half])
+    assert summary["largest_shortfall_share"] == pytest.approx((half - 1.25) / 25.0)  # ideal mean 25
+
+
+def test_no_shortfall_is_left_open_when_the_interval_lies_above_zero():
+    ideal = np.array([10.0, 20.0, 30.0, 40.0])
+    summary = study.summarise([0, 1, 2, 3], ideal, ideal + np.array([3.0, 4.0, 5.0, 4.0]))
+    assert summary["t_interval"][0] > 0
+    assert summary["largest_shortfall_share"] == 0.0
 
 
 def test_the_sign_flip_p_is_exact_over_every_pattern():
