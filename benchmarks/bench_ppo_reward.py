@@ -59,16 +59,20 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--batch-size", type=int, default=getattr(PPOSettings(), "batch_size"))
     parser.add_argument("--gamma", type=float, default=getattr(PPOSettings(), "gamma"))
     parser.add_argument("--log-std-init", type=float, default=getattr(PPOSettings(), "log_std_init"))
+    parser.add_argument("--use-sde", action="store_true", help="state-dependent exploration (PPOSettings.use_sde)")
+    parser.add_argument("--sde-sample-freq", type=int, default=getattr(PPOSettings(), "sde_sample_freq"))
     parser.add_argument("--first-seed", type=int, default=0)
     args = parser.parse_args(argv)
     settings = PPOSettings(timesteps=args.timesteps, reward=args.reward, ent_coef=args.ent_coef, n_steps=args.n_steps,
                            n_epochs=args.n_epochs, batch_size=args.batch_size, gamma=args.gamma,
-                           log_std_init=args.log_std_init)
+                           log_std_init=args.log_std_init, use_sde=args.use_sde,
+                           sde_sample_freq=args.sde_sample_freq)
     rule = RuleController()
     rows = []
     print(f"PPO reward={args.reward}, {args.timesteps} agent-steps per seed, n_steps {args.n_steps}, "
           f"n_epochs {args.n_epochs}, batch {args.batch_size}, gamma {args.gamma}, ent_coef {args.ent_coef}, "
-          f"log_std_init {args.log_std_init}, {args.world} {args.size}x{args.size}, "
+          f"log_std_init {args.log_std_init}, use_sde {args.use_sde} (every {args.sde_sample_freq}), "
+          f"{args.world} {args.size}x{args.size}, "
           f"{args.steps}-step episodes; evaluation: 5 unseen layouts x 20 robots per seed")
     print("seed  policy_cells  rule_cells  policy_distance  rule_distance  train_s")
     for seed in range(args.first_seed, args.first_seed + args.seeds):

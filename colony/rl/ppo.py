@@ -46,6 +46,11 @@ class PPOSettings:
         log_std_init: the exploration noise's initial log standard deviation, wheel speed units
             (SB3's ``log_std_init``); -1 (noise 0.37 of a top speed of 2) learns the sparse
             ``coverage`` reward where 0 wanders (benchmarks/bench_ppo_reward.py).
+        use_sde: SB3's generalized state-dependent exploration: the exploration noise is a function
+            of the observation, drawn anew every ``sde_sample_freq`` steps (-1: once per rollout),
+            so a robot explores by steady turns and runs rather than by per-step jitter that a
+            differential drive averages away.
+        sde_sample_freq: steps between noise draws with ``use_sde`` (SB3's name; -1 or a positive integer).
     """
 
     timesteps: int = 3_000_000
@@ -63,6 +68,8 @@ class PPOSettings:
     scale_observations: bool = True
     reward: str = "distance"
     log_std_init: float = 0.0
+    use_sde: bool = False
+    sde_sample_freq: int = -1
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "reward", validate.choice(self.reward, "PPOSettings.reward", Reward).value)
@@ -78,6 +85,12 @@ class PPOSettings:
         if isinstance(self.log_std_init, bool) or not isinstance(self.log_std_init, (int, float)) \
                 or not -5 <= self.log_std_init <= 2:
             raise ConfigError(f"PPOSettings.log_std_init must be a number from -5 to 2, got {self.log_std_init!r}")
+        if not isinstance(self.use_sde, bool):
+            raise ConfigError(f"PPOSettings.use_sde must be true or false, got {self.use_sde!r}")
+        if isinstance(self.sde_sample_freq, bool) or not isinstance(self.sde_sample_freq, int) \
+                or not (self.sde_sample_freq == -1 or self.sde_sample_freq >= 1):
+            raise ConfigError(f"PPOSettings.sde_sample_freq must be -1 (once per rollout) or a positive integer, "
+                              f"got {self.sde_sample_freq!r}")
         if not (isinstance(self.ent_coef, (int, float)) and self.ent_coef >= 0):
             raise ConfigError(f"PPOSettings.ent_coef must be a number >= 0, got {self.ent_coef!r}")
 
@@ -176,7 +189,8 @@ def train_ppo(
         model = PPO(
             "MlpPolicy", env, seed=seed, device="cpu", n_steps=s.n_steps, batch_size=s.batch_size,
             n_epochs=s.n_epochs, learning_rate=s.learning_rate, gamma=s.gamma, gae_lambda=s.gae_lambda,
-            ent_coef=s.ent_coef, policy_kwargs={"net_arch": [s.hidden] * s.layers, "log_std_init": float(s.log_std_init)},
+            ent_coef=s.ent_coef, use_sde=s.use_sde, sde_sample_freq=s.sde_sample_freq,
+            policy_kwargs={"net_arch": [s.hidden] * s.layers, "log_std_init": float(s.log_std_init)},
         )
         callback = None
         if on_checkpoint is not None and checkpoint_every > 0:

@@ -88,7 +88,7 @@ budget."""
 
 PPO_KEYS = tuple(f.name for f in dataclasses.fields(PPOSettings))
 """The :class:`~colony.rl.ppo.PPOSettings` knobs a study sets (table ``[ppo]``)."""
-_PPO_LATER = {"reward": "distance", "log_std_init": 0.0}
+_PPO_LATER = {"reward": "distance", "log_std_init": 0.0, "use_sde": False, "sde_sample_freq": -1}
 """PPO knobs added after studies with a ``[ppo]`` table had results: in the settings (and the task key)
 only when they depart from these defaults."""
 

@@ -92,13 +92,16 @@ def test_the_reward_and_the_initial_noise_are_what_ppo_trains_on():
 
     base, info = train_ppo("maze", 12, 16, 7, TINY)
     assert info["settings"]["reward"] == "distance" and info["settings"]["log_std_init"] == 0.0
-    for change in ({"reward": "coverage"}, {"reward": "floreano"}, {"log_std_init": -1.0}):
+    for change in ({"reward": "coverage"}, {"reward": "floreano"}, {"log_std_init": -1.0}, {"use_sde": True},
+                   {"use_sde": True, "sde_sample_freq": 4}):
         other, info = train_ppo("maze", 12, 16, 7, dataclasses.replace(TINY, **change))
         assert all(info["settings"][k] == v for k, v in change.items())
         assert any(not np.array_equal(w1, w2) for (w1, _), (w2, _) in zip(base.layers, other.layers)), change
 
 
-@pytest.mark.parametrize(("field", "value"), [("reward", "cells"), ("log_std_init", 3.0), ("log_std_init", True)])
+@pytest.mark.parametrize(("field", "value"), [("reward", "cells"), ("log_std_init", 3.0), ("log_std_init", True),
+                                               ("use_sde", 1), ("sde_sample_freq", 0), ("sde_sample_freq", -2),
+                                               ("sde_sample_freq", True), ("sde_sample_freq", 2.0)])
 def test_a_bad_reward_or_noise_is_refused(field, value):
     with pytest.raises(ConfigError, match=field):
         PPOSettings(**{field: value})
