@@ -5,7 +5,7 @@ policy and the rule controller from the same poses in the same unseen layouts (d
 the training never used) and prints, per seed and as a mean with a 95% t-interval over seeds,
 the cells each robot visited and the distance it travelled in an episode.
 
-    python benchmarks/bench_ppo_reward.py --reward coverage --seeds 5 --timesteps 2000000 --log-std-init -1
+    python benchmarks/bench_ppo_reward.py --reward coverage --seeds 5 --timesteps 2000000 --log-std-init -1 --use-sde
 
 (or one process per seed, ``--first-seed K --seeds 1``, to use more cores).
 """

@@ -44,8 +44,9 @@ class PPOSettings:
             first layer of the trained :class:`PolicyController`, which takes readings as they are).
         reward: what the env rewards: ``distance``, ``coverage`` or ``floreano`` (:class:`~colony.sim.rewards.Reward`).
         log_std_init: the exploration noise's initial log standard deviation, wheel speed units
-            (SB3's ``log_std_init``); -1 (noise 0.37 of a top speed of 2) learns the sparse
-            ``coverage`` reward where 0 wanders (benchmarks/bench_ppo_reward.py).
+            (SB3's ``log_std_init``); -1 (noise 0.37 of a top speed of 2) with ``use_sde`` learns
+            the sparse ``coverage`` reward on every seed tried, where 0 wanders
+            (benchmarks/bench_ppo_reward.py).
         use_sde: SB3's generalized state-dependent exploration: the exploration noise is a function
             of the observation, drawn anew every ``sde_sample_freq`` steps (-1: once per rollout),
             so a robot explores by steady turns and runs rather than by per-step jitter that a
