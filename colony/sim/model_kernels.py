@@ -76,10 +76,9 @@ class ModelArrays:
         if len(models) != count or not all(isinstance(m, RobotModel) for m in models):
             raise ConfigError(f"robot_model: give one RobotModel, or a sequence of {count} (one per robot); got "
                               f"{len(models)} items")
-        models = tuple(m.at_step(spec.dt) for m in models)
         unique = {m: j for j, m in enumerate(dict.fromkeys(models))}
         rows = np.array([unique[m] for m in models], dtype=np.int64)
-        table = list(unique)
+        table = [m.at_step(spec.dt) for m in unique]  # each distinct model once
         width = max([len(m.response_distance_wu) for m in table] + [1])
         act = np.empty((len(table), 12))
         sens = np.empty((len(table), 5))
@@ -96,7 +95,7 @@ class ModelArrays:
             sens[j] = (m.noise_sd_wu, m.dead_zone_wu, m.ceiling_wu, m.dropout_probability, len(m.response_distance_wu))
             cd[j, :len(m.response_distance_wu)] = m.response_distance_wu
             cr[j, :len(m.response_reading_wu)] = m.response_reading_wu
-        return cls(rows, act, sens, cd, cr, models)
+        return cls(rows, act, sens, cd, cr, tuple(table[j] for j in rows))
 
     @property
     def count(self) -> int:
