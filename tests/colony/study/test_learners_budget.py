@@ -110,6 +110,40 @@ def test_a_curve_point_measures_the_controller_in_held_out_layouts():
     assert still[1:] == [0.0, 1.0, pytest.approx(still[3])] and still[3] > 0.3  # never moves: one cell, stuck
 
 
+def test_a_curve_point_runs_the_studys_robots_model_noise_and_interaction():
+    from colony.control.rollout import run_side_by_side
+    from colony.sim.robot_model import preset
+
+    world = colony.make_world("maze", 16, seed=0)
+    ideal = curve_cases(world, 16, 4, 150)
+    rule = RuleController()
+    worn = preset("worn")
+    for settings in ({"robot_model": worn}, {"sensor_noise": 0.3}, {"actuator_noise": 0.3}, {"interact": True}):
+        cases = curve_cases(world, 16, 4, 150, **settings)
+        if "interact" not in settings:
+            assert all(np.array_equal(a[1], b[1]) for a, b in zip(cases.cases, ideal.cases))  # the same poses
+        point = curve_point(3, rule, cases)
+        assert point[1:] != curve_point(3, rule, ideal)[1:], settings
+        assert curve_point(3, rule, cases) == point  # every point meets the same noise draws
+        expected = []
+        for k, (w, poses) in enumerate(cases.cases):
+            rng = np.random.default_rng(cases.noise_seeds[k])
+            trajectory, = run_side_by_side(w, [rule], poses[None], 150, rng=rng, **settings)
+            expected.append(trajectory.distance.mean())
+        assert point[1] == pytest.approx(float(np.mean(expected)), rel=1e-12), settings
+
+
+def test_a_study_with_a_robot_model_measures_its_curves_on_that_model():
+    config = StudyConfig(**TINY, controllers=("rule", "neural"), robot_model="worn", curve_points=2)
+    data = _data(config)
+    curved = paper_network(data)
+    from colony.sim.robot_model import preset
+
+    on_worn = curve_point(0, curved.controller, curve_cases(data.world, config.world_size, config.robots,
+                                                            config.steps_maze, robot_model=preset("worn")))
+    assert curved.info["curve"][-1][1:] == on_worn[1:]
+
+
 def test_learners_report_curves_and_their_budget_only_when_asked():
     config = StudyConfig(**TINY, controllers=("rule", "neural", "evolved"),
                          evolution=dataclasses.replace(StudyConfig().evolution, generations=4, population=3, robots=2,
