@@ -109,8 +109,8 @@ _LATE_PERIODS = 5
 """How many control periods after its commands a cycle waits, at most, for a robot that answers late."""
 
 def _open_transport(args: argparse.Namespace, robot_ids: tuple[int, ...], plan: FaultPlan | None,
-                    log: Output | None, watchdog_s: float, stack: contextlib.ExitStack, arena: Arena | None = None,
-                    world: World | None = None):
+                    log: Output | None, watchdog_s: float, stack: contextlib.ExitStack,
+                    world: World | None = None, start_poses: np.ndarray | None = None):
     """The transport to the robots (and the mock, if any); the transport owns and stops the bus logger."""
     from firmware_protocol.transport import CanTransport, SerialTransport
 
@@ -133,7 +133,7 @@ def _open_transport(args: argparse.Namespace, robot_ids: tuple[int, ...], plan: 
             mock = simulated_colony(world if world is not None else args.mock_world, robot_ids=robot_ids,
                                     seed=args.seed, faults=plan, calibration=Calibration(args.cell_mm),
                                     watchdog_s=watchdog_s, firmware=args.mock_firmware,
-                                    poses=arena.poses(len(robot_ids)) if arena is not None else None,
+                                    poses=start_poses,
                                     robot_model=model)
             stack.callback(mock.stop)
             return serve(mock, args.mock, listeners=tuple(listeners))
@@ -178,11 +178,13 @@ def collect(args: argparse.Namespace, signals: Signals) -> int:
         args.controller, world=make_world("maze", seed=np.random.default_rng(world_seed)), spec=RobotSpec(),
         rng=np.random.default_rng(controller_seed),
     )
-    world = None  # the mock robots' map, kept in the recording (real robots' is not known)
+    world = start_poses = None  # the mock robots' map and start, kept in the recording (real robots' are not known)
     if args.mock:
-        from colony.hardware.mock import mock_world
+        from colony.hardware.mock import mock_start_poses, mock_world
 
         world = mock_world(arena.world if arena is not None else args.mock_world, args.seed)
+        start_poses = arena.poses(len(robot_ids)) if arena is not None else mock_start_poses(world, len(robot_ids),
+                                                                                               args.seed)
     controller_period_s = getattr(controller, "period_s", None) if routine is None else None
     every = controller_cycles(controller_period_s, link_config.period_s, args.resample)
     script = routine.speeds() if routine is not None else None
@@ -206,12 +208,15 @@ def collect(args: argparse.Namespace, signals: Signals) -> int:
         "units": "observations in cells (cell_mm millimetres each), actions in cells/s; robot holds robot ids; "
                  "odometry: (left, right) wheel travel since the robot's boot, mm, NaN before the first; "
                  "time: host clock when the cycle's commands went out, s since the Unix epoch; "
-                 "link: the link's view after the cycle (link_fields; status indexes link_statuses)",
+                 "link: the link's view after the cycle (link_fields; status indexes link_statuses); "
+                 "start_poses (mock robots): where each robot (by id) was placed, x, y in cells, heading in radians",
         "valid": "a fresh reading of this cycle from a robot the link was driving",
         "control_period_s": link_config.period_s * every,
         "resample": args.resample if every > 1 else None,
         **({"routine": routine.to_json(), "arena": arena.to_json()} if routine is not None and arena is not None else {}),
         **({"world_map": world.to_text(), "cell_size": world.cell_size} if world is not None else {}),
+        **({"start_poses": {str(robot): [float(v) for v in pose] for robot, pose in zip(robot_ids, start_poses)}}
+           if start_poses is not None else {}),
         **({"mock_robot_model": args.robot_model, "mock_robot_model_vary": args.robot_model_vary}
            if args.mock and args.robot_model is not None else {}),
     }
@@ -224,11 +229,11 @@ def collect(args: argparse.Namespace, signals: Signals) -> int:
     try:
         with contextlib.ExitStack() as stack:
             try:
-                view = open_live(args, robots_scene(robot_ids, spec, args.cell_mm, world), prog=PROG)
+                view = open_live(args, robots_scene(robot_ids, spec, args.cell_mm, world, start_poses), prog=PROG)
                 live = RobotsLive(view, cell_mm=args.cell_mm, clock=run.clock) if view is not None else None
                 if view is not None:
                     stack.callback(view.close)
-                transport = _open_transport(args, robot_ids, plan, log, watchdog_s, stack, arena, world)
+                transport = _open_transport(args, robot_ids, plan, log, watchdog_s, stack, world, start_poses)
                 stack.callback(transport.close)
                 link = Link(transport, link_config)
                 link.start()  # the robots answered and speak our protocol: only now is --out written

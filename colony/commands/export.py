@@ -78,7 +78,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _export_mcap(args: argparse.Namespace, source: Path) -> int:
-    from colony.export.mcap_file import map_note, timeline_note, write_mcap
+    from colony.export.mcap_file import map_note, placement_note, timeline_note, write_mcap
     from colony.logs.foxglove_messages import import_foxglove
 
     schema = args.schema or "foxglove"
@@ -87,7 +87,7 @@ def _export_mcap(args: argparse.Namespace, source: Path) -> int:
     out = Path(args.out) if args.out is not None else source.with_suffix(".mcap")
     check_new_output(out, force=args.force, inputs=(source,))
     dataset = _loaded(source)
-    for note in (timeline_note(dataset), map_note(dataset)):
+    for note in (timeline_note(dataset), map_note(dataset), placement_note(dataset)):
         if note is not None:
             print(f"colony export: note: {note}", file=sys.stderr)
     with atomic_output(out) as temporary:

@@ -8,6 +8,9 @@ rows carry the host's clock (format 4), and an older one's step k is placed at `
 The recording's metadata is in the file's ``colony`` metadata record (JSON under ``recording``).
 ``/map`` holds the map the recording keeps (:func:`recorded_world`): a simulated run's, the mock
 robots' (``collect_from_robots.py --mock``) or a calibration arena's; a run on robots elsewhere has none.
+``/tf_static`` places each robot's odom frame on the map (``map`` -> ``robot_<id>/odom``, REP 105) where the
+recording knows its start pose (:func:`recorded_start_poses`) and the robot stood still until its first
+odometry reading (:class:`~colony.logs.odometry.OdomStart`); elsewhere none is invented (:func:`placement_note`).
 """
 
 from __future__ import annotations
@@ -24,12 +27,13 @@ import numpy as np
 from colony.errors import ConfigError, DatasetError, MissingExtraError
 from colony.learning.dataset import Dataset
 from colony.logs.link_view import LINK_FIELDS
-from colony.logs.odometry import DeadReckoning
+from colony.logs.odometry import DeadReckoning, OdomStart
 from colony.logs.steps import Scene, StepRows
 from colony.sim.robot import RobotSpec
 from colony.sim.world import World
 
-__all__ = ["SCHEMAS", "map_note", "recorded_world", "recording_scene", "recording_steps", "timeline_note", "write_mcap"]
+__all__ = ["SCHEMAS", "map_note", "placement_note", "recorded_start_poses", "recorded_world", "recording_scene",
+           "recording_steps", "timeline_note", "write_mcap"]
 
 SCHEMAS = ("foxglove", "ros2")
 """``foxglove``: Foxglove's protobuf schemas (foxglove-sdk); ``ros2``: ROS 2 message types in CDR."""
@@ -67,12 +71,47 @@ def recording_scene(dataset: Dataset) -> Scene:
     world = recorded_world(metadata)
     hardware = _hardware(dataset)
     statuses = tuple(metadata.get("link_statuses", ())) if dataset.link is not None else ()
+    robot_ids = tuple(int(r) for r in np.unique(dataset.robot))
     return Scene(
-        robot_ids=tuple(int(r) for r in np.unique(dataset.robot)),
+        robot_ids=robot_ids,
         spec=_spec(metadata), world=world,
         metres_per_unit=_cell_mm(dataset) / 1000.0 if hardware else 1.0,
         dead_reckoned=hardware, link_statuses=statuses,
+        start_poses=recorded_start_poses(metadata, robot_ids) if hardware else (),
     )
+
+
+def recorded_start_poses(metadata: dict[str, Any], robot_ids: tuple[int, ...]) -> tuple[
+        tuple[float, float, float] | None, ...]:
+    """Where each of ``robot_ids`` was placed, ``(x, y, heading)`` (cells, radians): the recording's
+    ``start_poses`` (mock robots), else its calibration arena's start (every robot starts there); empty
+    when it keeps neither, None for a robot it does not name.
+
+    Raises:
+        DatasetError: ``start_poses`` or the arena is damaged.
+    """
+    poses = metadata.get("start_poses")
+    if poses is not None:
+        if not isinstance(poses, dict):
+            raise DatasetError(f"the recording's start_poses must map robot ids to [x, y, heading]; got {poses!r}")
+        out: list[tuple[float, float, float] | None] = []
+        for robot in robot_ids:
+            pose = poses.get(str(robot))
+            if pose is not None and not (isinstance(pose, list) and len(pose) == 3 and all(
+                    isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v) for v in pose)):
+                raise DatasetError(f"robot {robot}'s start pose in the recording must be [x, y, heading], "
+                                   f"three finite numbers; got {pose!r}: the recording's metadata is damaged")
+            out.append(None if pose is None else (float(pose[0]), float(pose[1]), float(pose[2])))
+        return tuple(out)
+    if "arena" in metadata:
+        from colony.hardware.arena import Arena
+
+        try:
+            start = Arena.from_json(metadata["arena"], "the recording's arena").start
+        except ConfigError as err:
+            raise DatasetError(f"{err}; the recording's metadata is damaged") from err
+        return tuple(start for _ in robot_ids)
+    return ()
 
 
 def recorded_world(metadata: dict[str, Any]) -> World | None:
@@ -97,6 +136,26 @@ def map_note(dataset: Dataset) -> str | None:
         return None
     return (f"the recording keeps no map (world {dataset.metadata.get('world', 'unknown')!r}): the export has no /map; "
             "each robot's dead-reckoned pose is in its own odom frame")
+
+
+def placement_note(dataset: Dataset) -> str | None:
+    """What the export says of a robot recording whose robots' odom frames it does not all place on the
+    map (no ``/tf_static`` transform for them), None where it places every one (or the poses are true)."""
+    if not _hardware(dataset):
+        return None
+    scene = recording_scene(dataset)
+    keep = "each robot's dead-reckoned pose stays in its own odom frame" + (", apart from /map" if scene.world is not None else "")
+    if not scene.placed:
+        return (f"the recording (format version {dataset.metadata.get('format_version')}) keeps no start poses: "
+                f"the export writes no transform from map to any robot's odom frame (no /tf_static); {keep}")
+    placed = {i for rows in recording_steps(dataset, scene) for i in rows.placed}
+    missing = [robot for i, robot in enumerate(scene.robot_ids) if i not in placed]
+    if not missing:
+        return None
+    return (f"robot{'s' if len(missing) > 1 else ''} {', '.join(map(str, missing))}: no start pose recorded, no "
+            f"odometry, or commanded to move before the first odometry reading, so the odom frame is not where "
+            f"the robot was placed; /tf_static places no odom frame of {'theirs' if len(missing) > 1 else 'its'}; "
+            f"{keep}")
 
 
 def timeline_note(dataset: Dataset) -> str | None:
@@ -140,6 +199,9 @@ def _steps(dataset: Dataset, scene: Scene, times_s: np.ndarray) -> Iterator[Step
         reckoning = DeadReckoning(n, wheel_base=scene.spec.wheel_base, mm_per_unit=cell_mm,
                                   max_speed_mm_s=scene.spec.max_wheel_speed * cell_mm)
     poses = dataset.poses if not scene.dead_reckoned else None
+    start = None
+    if scene.placed and dataset.odometry is not None:
+        start = OdomStart(np.array([pose is not None for pose in scene.start_poses]))
     for rows in np.split(order, starts[1:]):
         at = np.array([column[int(r)] for r in dataset.robot[rows]])
 
@@ -150,13 +212,20 @@ def _steps(dataset: Dataset, scene: Scene, times_s: np.ndarray) -> Iterator[Step
 
         time_s = float(times_s[rows[0]])
         step_poses = spread(poses, 3) if poses is not None else None
-        if reckoning is not None and dataset.odometry is not None:
-            step_poses = reckoning.update(spread(dataset.odometry, 2), time_s)
+        speeds = spread(dataset.actions, dataset.actions.shape[1])
+        placed: tuple[int, ...] = ()
+        if dataset.odometry is not None:
+            travel = spread(dataset.odometry, 2)
+            if reckoning is not None:
+                step_poses = reckoning.update(travel, time_s)
+            if start is not None:
+                placed = start.placed(travel)
+                start.commanded(speeds)
         yield StepRows(
             time_ns=int(round(time_s * 1e9)), step=int(dataset.step[rows[0]]),
             ranges=spread(dataset.observations, dataset.observations.shape[1]),
-            speeds=spread(dataset.actions, dataset.actions.shape[1]), poses=step_poses,
-            link=spread(dataset.link, len(LINK_FIELDS)) if dataset.link is not None else None,
+            speeds=speeds, poses=step_poses,
+            link=spread(dataset.link, len(LINK_FIELDS)) if dataset.link is not None else None, placed=placed,
         )
 
 
@@ -204,9 +273,11 @@ def _write_ros2(scene: Scene, steps: Iterator[StepRows], path: Path, metadata: d
     except ImportError as err:
         raise MissingExtraError(f"ROS 2 MCAP output needs mcap-ros2-support: pip install -e '.[logs]' from a colony "
                                 f"checkout ({err})") from err
-    from colony.logs.ros2_messages import MESSAGE_DEFINITIONS, ros2_map, ros2_messages
+    from colony.logs.ros2_messages import MESSAGE_DEFINITIONS, ros2_map, ros2_messages, ros2_placements
+    from colony.logs.steps import odom_placements
 
     count = 0
+    placements = []
     with open(path, "wb") as handle:
         writer = Writer(handle)
         schemas = {name: writer.register_msgdef(name, text) for name, text in MESSAGE_DEFINITIONS.items()}
@@ -215,6 +286,9 @@ def _write_ros2(scene: Scene, steps: Iterator[StepRows], path: Path, metadata: d
             messages = list(ros2_messages(scene, rows))
             if index == 0 and (grid := ros2_map(scene, rows.time_ns)) is not None:
                 messages.insert(0, grid)
+            if rows.placed:
+                placements.extend(odom_placements(scene, rows.placed, rows.time_ns))
+                messages.insert(0, ros2_placements(placements))
             for topic, kind, message in messages:
                 writer.write_message(topic, schemas[kind], message, log_time=rows.time_ns, publish_time=rows.time_ns)
                 count += 1

@@ -13,13 +13,14 @@ from colony.hardware.calibration import Calibration
 from colony.hardware.physics import SimPhysics
 from colony.sim.robot_model import RobotModel
 from colony.sim.robot import RobotSpec
+from colony.sim.swarm import random_poses
 from colony.sim.world import World
 from colony.sim.worldgen import make_world
 from firmware_protocol import COLONY_ROBOT_IDS
 from firmware_protocol.mock import FaultPlan, MockColony
 from firmware_protocol.transport import CanTransport, SerialTransport, Transport
 
-__all__ = ["mock_world", "simulated_colony", "serve"]
+__all__ = ["mock_start_poses", "mock_world", "simulated_colony", "serve"]
 
 
 def simulated_colony(
@@ -44,14 +45,14 @@ def simulated_colony(
     :class:`~firmware_protocol.mock.MockColony` (e.g. ``schema_hashes``).
     """
     ids = tuple(robot_ids)
-    _, pose_seed, noise_seed = _streams(seed)
+    noise_seed = _streams(seed)[2]
+    sim_world = mock_world(world, seed)
     physics = SimPhysics(
-        mock_world(world, seed),
-        poses,
+        sim_world,
+        poses if poses is not None else mock_start_poses(sim_world, len(ids), seed),
         spec=spec,
         calibration=calibration,
         num_robots=len(ids),
-        rng=np.random.default_rng(pose_seed),
         robot_model=robot_model,
         noise_rng=np.random.default_rng(noise_seed),
     )
@@ -69,6 +70,12 @@ def mock_world(world: str | World = "maze", seed: int = 0) -> World:
     if isinstance(world, World):
         return world
     return make_world(world, seed=np.random.default_rng(_streams(seed)[0]))
+
+
+def mock_start_poses(world: World, num_robots: int, seed: int = 0) -> np.ndarray:
+    """(R, 3) float64 where :func:`simulated_colony` places its robots in ``world`` (its :func:`mock_world`)
+    when given no poses: random free poses from ``seed`` (what a recording keeps as ``start_poses``)."""
+    return random_poses(world, num_robots, np.random.default_rng(_streams(seed)[1]))
 
 
 def serve(mock: MockColony, wire: str, *, listeners: tuple = ()) -> Transport:

@@ -10,7 +10,7 @@ import numpy as np
 
 from colony.errors import MissingExtraError
 from colony.logs import topics
-from colony.logs.steps import Scene, StepRows, diagnostics, occupancy, quaternion
+from colony.logs.steps import OdomPlacement, Scene, StepRows, diagnostics, occupancy, odom_placements, quaternion
 
 __all__ = ["DIAGNOSTICS_SCHEMA", "FoxgloveChannels", "import_foxglove"]
 
@@ -42,7 +42,8 @@ def import_foxglove() -> Any:
 
 
 class FoxgloveChannels:
-    """The channels of :mod:`colony.logs.topics` in ``context``; :meth:`log_map` once, :meth:`log` each step."""
+    """The channels of :mod:`colony.logs.topics` in ``context``; :meth:`log_map` once, :meth:`log` each step
+    (:meth:`log_placements` again for a client that joins late)."""
 
     def __init__(self, scene: Scene, context: Any) -> None:
         import_foxglove()
@@ -56,6 +57,8 @@ class FoxgloveChannels:
         self._wheels = [fc.JointStatesChannel(topics.wheels_topic(r), context=context) for r in ids]
         self._tf = fc.FrameTransformsChannel(topics.TF, context=context)
         self._map = fc.GridChannel(topics.MAP, context=context) if scene.world is not None else None
+        self._tf_static = fc.FrameTransformsChannel(topics.TF_STATIC, context=context) if scene.placed else None
+        self._placements: list[OdomPlacement] = []
         self._diagnostics = Channel(
             topics.DIAGNOSTICS, message_encoding="json", context=context,
             schema=Schema(name="colony.DiagnosticArray", encoding="jsonschema",
@@ -77,21 +80,38 @@ class FoxgloveChannels:
             data=occupancy(world).tobytes(),
         ), log_time=time_ns)
 
+    def log_placements(self) -> int:
+        """Every ``map`` -> odom transform placed so far on ``/tf_static``, each as of when it was placed
+        (one message, or none); returns the messages logged."""
+        from foxglove.messages import FrameTransform, FrameTransforms
+
+        if self._tf_static is None or not self._placements:
+            return 0
+        self._tf_static.log(FrameTransforms(transforms=[
+            FrameTransform(timestamp=_stamp(p.time_ns), parent_frame_id=p.parent, child_frame_id=p.child,
+                           translation=_position(p.x_m, p.y_m), rotation=_orientation(p.heading))
+            for p in self._placements]), log_time=max(p.time_ns for p in self._placements))
+        return 1
+
     def log(self, rows: StepRows) -> int:
-        """Every robot's scan, pose, wheel speeds and transform of one step, and the diagnostics;
-        returns the messages logged."""
+        """Every robot's scan, pose, wheel speeds and transform of one step, the diagnostics, and the
+        odom frames the step places on the map; returns the messages logged."""
         from foxglove.messages import (
             FrameTransform, FrameTransforms, JointState, JointStates, LaserScan, Pose, PoseInFrame,
         )
 
         scene, t = self.scene, rows.time_ns
         stamp = _stamp(t)
+        count = 0
+        if rows.placed:
+            self._placements.extend(odom_placements(scene, rows.placed, t))
+            count += self.log_placements()
         first, last, _ = scene.scan_angles()
         scale = scene.metres_per_unit
         ranges = np.asarray(rows.ranges, dtype=np.float64) * scale
         speeds = np.asarray(rows.speeds, dtype=np.float64) * scale
         transforms = []
-        count = 2 * len(scene.robot_ids)
+        count += 2 * len(scene.robot_ids)
         for i, robot in enumerate(scene.robot_ids):
             self._scans[i].log(LaserScan(timestamp=stamp, frame_id=topics.base_frame(robot), pose=_pose(0.0, 0.0, 0.0),
                                          start_angle=first, end_angle=last, ranges=ranges[i].tolist()), log_time=t)

@@ -20,7 +20,7 @@ from colony.errors import OutputError
 from colony.logs import topics
 from colony.logs.foxglove_messages import FoxgloveChannels, import_foxglove
 from colony.logs.link_view import HostClock, link_rows, link_statuses
-from colony.logs.odometry import DeadReckoning
+from colony.logs.odometry import DeadReckoning, OdomStart
 from colony.logs.steps import Scene, StepRows
 from colony.sim.robot import RobotSpec
 from colony.sim.world import World
@@ -39,17 +39,22 @@ def simulator_scene(world: World, num_robots: int, spec: RobotSpec) -> Scene:
     return Scene(robot_ids=tuple(range(num_robots)), spec=spec, world=world)
 
 
-def robots_scene(robot_ids: tuple[int, ...], spec: RobotSpec, cell_mm: float, world: World | None = None) -> Scene:
-    """A link's scene: its robots, poses dead-reckoned from odometry, ``cell_mm`` to a world unit, diagnostics."""
+def robots_scene(robot_ids: tuple[int, ...], spec: RobotSpec, cell_mm: float, world: World | None = None,
+                 start_poses: np.ndarray | None = None) -> Scene:
+    """A link's scene: its robots, poses dead-reckoned from odometry, ``cell_mm`` to a world unit, diagnostics;
+    ``start_poses`` (R, 3) where the robots were placed on ``world`` (cells, radians), if known (mock robots)."""
+    placed = () if start_poses is None else tuple(
+        (float(x), float(y), float(heading)) for x, y, heading in np.asarray(start_poses, dtype=np.float64))
     return Scene(robot_ids=tuple(robot_ids), spec=spec, world=world, metres_per_unit=cell_mm / 1000.0,
-                 dead_reckoned=True, link_statuses=link_statuses())
+                 dead_reckoned=True, link_statuses=link_statuses(), start_poses=placed)
 
 
 class LiveView:
     """A Foxglove WebSocket server for one run's channels, and optionally an MCAP file of them.
 
     Use as a context manager, or call :meth:`close` (idempotent). The map is sent with the first
-    step and again with the step after each subscription to it, so a client that joins late has it.
+    step and again with the step after each subscription to it, so a client that joins late has it;
+    so are the ``/tf_static`` transforms placed so far.
 
     Raises:
         MissingExtraError: foxglove-sdk is not installed.
@@ -64,6 +69,7 @@ class LiveView:
         self._subscribed = threading.Event()
         self._map_time_ns: int | None = None
         self._map_wanted = threading.Event()
+        self._placements_wanted = threading.Event()
         self._writer = None
         self._server = None
         if mcap is not None:
@@ -100,11 +106,16 @@ class LiveView:
             if self._map_time_ns is None:
                 self._map_time_ns = rows.time_ns
             self._channels.log_map(self._map_time_ns)
+        if self._placements_wanted.is_set() and not rows.placed:  # a step that places sends them all anyway
+            self._placements_wanted.clear()
+            self._channels.log_placements()
         self._channels.log(rows)
 
     def _subscribed_to(self, topic: str) -> None:
         if topic == topics.MAP:
             self._map_wanted.set()
+        elif topic == topics.TF_STATIC:
+            self._placements_wanted.set()
         self._subscribed.set()
 
     def close(self) -> None:
@@ -188,14 +199,19 @@ class RobotsLive:
         """The host clock; the one a recording of the same run uses, so their times agree to the bit."""
         self._reckoning = DeadReckoning(len(view.scene.robot_ids), wheel_base=spec.wheel_base, mm_per_unit=cell_mm,
                                         max_speed_mm_s=spec.max_wheel_speed * cell_mm)
+        self._start = OdomStart(np.array([pose is not None for pose in view.scene.start_poses], dtype=bool)
+                                if view.scene.placed else np.zeros(len(view.scene.robot_ids), dtype=bool))
         self._step = 0
 
     def log_cycle(self, result: Any, readings: np.ndarray, speeds: np.ndarray, counters: Any) -> None:
         """A cycle's (a CycleResult) (R, S) readings (world units, NaN where not valid), the (R, 2) speeds
         chosen from them (world units per second) and the link's counters after it."""
         time_s = self._clock(result.started_s)
-        poses = self._reckoning.update(np.asarray(result.travel_mm, dtype=np.float64), time_s)
+        travel = np.asarray(result.travel_mm, dtype=np.float64)
+        poses = self._reckoning.update(travel, time_s)
+        placed = self._start.placed(travel)
+        self._start.commanded(speeds)
         self.view.log(StepRows(time_ns=int(round(time_s * 1e9)), step=self._step,
                                ranges=np.asarray(readings, dtype=np.float32), speeds=np.asarray(speeds, dtype=np.float32),
-                               poses=poses, link=link_rows(result, counters)))
+                               poses=poses, link=link_rows(result, counters), placed=placed))
         self._step += 1

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["DeadReckoning"]
+__all__ = ["DeadReckoning", "OdomStart"]
 
 _SLACK_S = 0.1
 """Time added to a step's duration when telling a restart of the odometry (a reboot) from motion, s."""
@@ -46,3 +46,31 @@ class DeadReckoning:
         self._last[have] = travel[have]
         self._last_time_s[have] = time_s
         return self.poses.copy()
+
+
+class OdomStart:
+    """Which robots' odom frames lie at their start pose, step by step.
+
+    A robot's odom frame is where it stood at its first odometry reading (:class:`DeadReckoning`);
+    that is where it was placed if every wheel speed commanded to it before was zero. Per step,
+    :meth:`placed` takes the odometry first, then :meth:`commanded` the speeds chosen in that step
+    (sent in the next), as a link cycle has them.
+    """
+
+    def __init__(self, known: np.ndarray) -> None:
+        """``known``: (R,) bool, the robot's start pose is known."""
+        self._open = np.asarray(known, dtype=bool).copy()
+        self._moved = np.zeros(len(self._open), dtype=bool)
+        self.refused = np.zeros(len(self._open), dtype=bool)
+        """(R,) bool: the robot's first odometry reading came after a command to move: its odom frame is not placed."""
+
+    def placed(self, travel_mm: np.ndarray) -> tuple[int, ...]:
+        """The robots (indices) whose first odometry reading is this (R, 2) one (NaN: none) and who stood still till it."""
+        first = self._open & np.isfinite(np.asarray(travel_mm, dtype=np.float64)).all(axis=1)
+        self._open &= ~first
+        self.refused |= first & self._moved
+        return tuple(int(i) for i in np.flatnonzero(first & ~self._moved))
+
+    def commanded(self, speeds: np.ndarray) -> None:
+        """Take in the (R, 2) wheel speeds chosen this step; any but zero (NaN too: not known) may move the robot."""
+        self._moved |= ~(np.asarray(speeds, dtype=np.float64) == 0.0).all(axis=1)

@@ -9,9 +9,9 @@ from typing import Any
 import numpy as np
 
 from colony.logs import topics
-from colony.logs.steps import Scene, StepRows, diagnostics, occupancy, quaternion
+from colony.logs.steps import OdomPlacement, Scene, StepRows, diagnostics, occupancy, quaternion
 
-__all__ = ["MESSAGE_DEFINITIONS", "ros2_map", "ros2_messages"]
+__all__ = ["MESSAGE_DEFINITIONS", "ros2_map", "ros2_messages", "ros2_placements"]
 
 _SEP = "=" * 80 + "\n"
 _TIME = "int32 sec\nuint32 nanosec\n"
@@ -79,6 +79,17 @@ def ros2_map(scene: Scene, time_ns: int) -> tuple[str, str, dict[str, Any]] | No
                  "width": world.cols, "height": world.rows, "origin": _pose(0.0, 0.0, 0.0)},
         "data": occupancy(world).astype(np.int8).tolist(),
     }
+
+
+def ros2_placements(placements: list[OdomPlacement]) -> tuple[str, str, dict[str, Any]]:
+    """(topic, type, message) of ``/tf_static``: every ``map`` -> odom transform placed so far, each
+    stamped when it was placed (as tf2's static broadcaster sends all it holds)."""
+    transforms = []
+    for p in placements:
+        pose = _pose(p.x_m, p.y_m, p.heading)
+        transforms.append({"header": _header(p.time_ns, p.parent), "child_frame_id": p.child,
+                           "transform": {"translation": pose["position"], "rotation": pose["orientation"]}})
+    return topics.TF_STATIC, "tf2_msgs/msg/TFMessage", {"transforms": transforms}
 
 
 def ros2_messages(scene: Scene, rows: StepRows) -> Iterator[tuple[str, str, dict[str, Any]]]:

@@ -13,11 +13,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from colony.errors import ConfigError
+from colony.logs import topics
 from colony.logs.link_view import LINK_FIELDS
 from colony.sim.robot import RobotSpec
 from colony.sim.world import World
 
-__all__ = ["Diagnostic", "Scene", "StepRows", "diagnostics", "occupancy", "quaternion"]
+__all__ = [
+    "Diagnostic", "OdomPlacement", "Scene", "StepRows", "diagnostics", "occupancy", "odom_placements", "quaternion",
+]
 
 OCCUPIED = 100
 """An occupied cell's value in the occupancy grid (ROS's convention: 0 free, 100 occupied)."""
@@ -38,6 +41,9 @@ class Scene:
         dead_reckoned: poses are integrated from odometry, each in its robot's odom frame (robots),
             not the true poses on the map (simulation).
         link_statuses: the link statuses by code (robots), or empty where there is no link.
+        start_poses: per robot (dead-reckoned), ``(x, y, heading)`` (world units, radians) where it was
+            placed on the map, or None where that is not known; empty: none is known. A robot's odom
+            frame is there if it stood still until its first odometry reading (:class:`~colony.logs.odometry.OdomStart`).
     """
 
     robot_ids: tuple[int, ...]
@@ -46,12 +52,27 @@ class Scene:
     metres_per_unit: float = 1.0
     dead_reckoned: bool = False
     link_statuses: tuple[str, ...] = ()
+    start_poses: tuple[tuple[float, float, float] | None, ...] = ()
 
     def __post_init__(self) -> None:
         if not self.robot_ids or len(set(self.robot_ids)) != len(self.robot_ids):
             raise ConfigError(f"a scene needs distinct robot ids; got {self.robot_ids!r}")
         if not (np.isfinite(self.metres_per_unit) and self.metres_per_unit > 0):
             raise ConfigError(f"metres_per_unit must be a positive number of metres; got {self.metres_per_unit!r}")
+        if self.start_poses:
+            if not self.dead_reckoned:
+                raise ConfigError("start_poses place dead-reckoned robots' odom frames; a scene of true poses has none")
+            if len(self.start_poses) != len(self.robot_ids):
+                raise ConfigError(f"start_poses lists {len(self.start_poses)} poses for {len(self.robot_ids)} robots; "
+                                  "give one per robot (None where it is not known)")
+            for robot, pose in zip(self.robot_ids, self.start_poses):
+                if pose is not None and (len(pose) != 3 or not np.isfinite(np.asarray(pose, dtype=float)).all()):
+                    raise ConfigError(f"robot {robot}'s start pose must be x, y, heading (3 finite numbers); got {pose!r}")
+
+    @property
+    def placed(self) -> bool:
+        """Whether some robot's start pose is known, so ``/tf_static`` may place its odom frame on the map."""
+        return any(pose is not None for pose in self.start_poses)
 
     @property
     def has_link(self) -> bool:
@@ -76,6 +97,8 @@ class StepRows:
         speeds: (R, 2) float32 commanded wheel speeds (left, right), world units per second.
         poses: (R, 3) float64 ``x, y, heading`` (world units, radians), or None.
         link: (R, len(LINK_FIELDS)) float64 the link's view (robots), or None.
+        placed: the robots (indices into :attr:`Scene.robot_ids`) whose odom frame this step places
+            at their start pose on the map: their first odometry reading, taken standing still.
     """
 
     time_ns: int
@@ -84,6 +107,32 @@ class StepRows:
     speeds: np.ndarray
     poses: np.ndarray | None = None
     link: np.ndarray | None = None
+    placed: tuple[int, ...] = ()
+
+
+@dataclass(frozen=True, slots=True)
+class OdomPlacement:
+    """A robot's ``map`` -> ``robot_<id>/odom`` transform: its start pose, metres and radians (REP 105)."""
+
+    time_ns: int
+    parent: str
+    child: str
+    x_m: float
+    y_m: float
+    heading: float
+
+
+def odom_placements(scene: Scene, placed: tuple[int, ...], time_ns: int) -> list[OdomPlacement]:
+    """The transforms of the ``placed`` robots (indices into ``scene.robot_ids``) stamped ``time_ns``."""
+    out = []
+    for i in placed:
+        pose = scene.start_poses[i]
+        if pose is None:
+            raise ConfigError(f"robot {scene.robot_ids[i]} has no start pose to place its odom frame at")
+        x, y, heading = pose
+        out.append(OdomPlacement(time_ns, topics.MAP_FRAME, topics.odom_frame(scene.robot_ids[i]),
+                                 float(x) * scene.metres_per_unit, float(y) * scene.metres_per_unit, float(heading)))
+    return out
 
 
 def quaternion(heading: float) -> tuple[float, float, float, float]:

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
-__all__ = ["DIAGNOSTICS", "MAP", "MAP_FRAME", "TF", "WHEEL_NAMES", "base_frame", "odom_frame", "pose_frame",
-           "pose_topic", "scan_topic", "wheels_topic"]
+__all__ = ["DIAGNOSTICS", "MAP", "MAP_FRAME", "TF", "TF_STATIC", "WHEEL_NAMES", "base_frame", "odom_frame",
+           "pose_frame", "pose_topic", "scan_topic", "wheels_topic"]
 
 MAP = "/map"
 TF = "/tf"
+TF_STATIC = "/tf_static"
+"""Each robot's ``map`` -> ``robot_<id>/odom`` transform, where the run knows where its odom frame is on the map."""
 DIAGNOSTICS = "/diagnostics"
 MAP_FRAME = "map"
 WHEEL_NAMES = ("left_wheel", "right_wheel")
