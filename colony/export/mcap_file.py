@@ -144,7 +144,8 @@ def placement_note(dataset: Dataset) -> str | None:
     if not _hardware(dataset):
         return None
     scene = recording_scene(dataset)
-    keep = "each robot's dead-reckoned pose stays in its own odom frame" + (", apart from /map" if scene.world is not None else "")
+    keep = "each robot's dead-reckoned pose stays in its own odom frame"
+    keep += ", apart from /map" if scene.world is not None else ""
     if not scene.placed:
         return (f"the recording (format version {dataset.metadata.get('format_version')}) keeps no start poses: "
                 f"the export writes no transform from map to any robot's odom frame (no /tf_static); {keep}")

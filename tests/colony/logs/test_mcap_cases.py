@@ -105,6 +105,12 @@ def test_a_robot_recording_of_a_calibration_arena_exports_the_arena_as_the_map(s
     assert (grid["width"], grid["height"], np.float32(grid["cell"])) == (10, 9, np.float32(0.05))
     np.testing.assert_array_equal(np.frombuffer(grid["data"], np.uint8).reshape(9, 10),
                                   np.where(bench.world.solid, 100, 0))
+    # Every robot starts the routine at the arena's start: there its odom frame lies, in metres.
+    (_, placed), = messages["/tf_static"]
+    x, y, heading = bench.start
+    assert [t[1:] for t in placed["transforms"]] == [
+        ("map", f"robot_{r}/odom", pytest.approx(x * 0.05), pytest.approx(y * 0.05), pytest.approx(heading, abs=1e-12))
+        for r in (1, 2)]
     with pytest.raises(DatasetError, match="the recording's arena lacks start"):
         write_mcap(_robots(cell_mm=50.0, rate_hz=50.0, arena={"map": bench.world.to_text()}), tmp_path / "x.mcap")
 
@@ -116,3 +122,65 @@ def test_the_map_note_says_when_a_robot_recording_keeps_no_map():
         "the recording keeps no map (world 'physical'): the export has no /map; each robot's dead-reckoned pose "
         "is in its own odom frame")
     assert map_note(_simulated((0,), 1)) is None
+
+
+def _placed_robots(odometry, actions, **metadata):
+    """Robots 1 and 2 over three steps with these (3, 2, 2) odometry readings and speeds, placed at known poses."""
+    n = 6
+    return Dataset(np.ones((n, 7), np.float32), np.asarray(actions, np.float32).reshape(n, 2),
+                   np.array([1, 2] * 3), np.repeat([0, 1, 2], 2), np.ones(n, bool),
+                   {"source": "hardware", "num_sensors": 7, "num_actions": 2, "cell_mm": 100.0, "rate_hz": 10.0,
+                    "start_poses": {"1": [2.0, 3.0, 0.5], "2": [4.0, 1.0, -1.0]}, **metadata},
+                   odometry=np.asarray(odometry, np.float64).reshape(n, 2))
+
+
+@pytest.mark.parametrize("schema", ["foxglove", "ros2"])
+def test_an_odom_frame_is_placed_at_the_first_odometry_reading_of_a_robot_that_stood_still(schema, tmp_path):
+    from colony.export.mcap_file import placement_note
+
+    nan = [np.nan, np.nan]
+    # Robot 2's first odometry comes at step 2; it was told to stand still till then: placed at step 2.
+    still = _placed_robots([[[0, 0], nan], [[5, 5], nan], [[9, 9], [0, 0]]],
+                           [[[1, 1], [0, 0]], [[1, 1], [0, 0]], [[0, 0], [1, 1]]])
+    assert placement_note(still) is None
+    write_mcap(still, tmp_path / "still.mcap", schema=schema)
+    messages, _, _ = read_mcap(tmp_path / "still.mcap")
+    first, later = messages["/tf_static"]
+    assert (first[0], later[0]) == (0, 200_000_000)  # step k at k / rate_hz
+    assert [t[:3] for t in first[1]["transforms"]] == [(0, "map", "robot_1/odom")]
+    # Each message holds every odom frame placed so far, each as of when it was placed (as tf2's static broadcaster).
+    assert [t[:3] for t in later[1]["transforms"]] == [(0, "map", "robot_1/odom"), (200_000_000, "map", "robot_2/odom")]
+    np.testing.assert_allclose([t[3:] for t in later[1]["transforms"]], [[0.2, 0.3, 0.5], [0.4, 0.1, -1.0]], atol=1e-12)
+    # Robot 2 was told to move before its first odometry reading: its odom frame is not where it was placed.
+    moved = _placed_robots([[[0, 0], nan], [[5, 5], nan], [[9, 9], [0, 0]]],
+                           [[[1, 1], [0, 0]], [[1, 1], [0.5, 0]], [[0, 0], [1, 1]]])
+    write_mcap(moved, tmp_path / "moved.mcap", schema=schema)
+    messages, _, _ = read_mcap(tmp_path / "moved.mcap")
+    (_, only), = messages["/tf_static"]
+    assert [t[2] for t in only["transforms"]] == ["robot_1/odom"]
+    assert placement_note(moved).startswith("robot 2: no start pose recorded, no odometry, or commanded to move "
+                                            "before the first odometry reading")
+
+
+def test_start_poses_a_recording_does_not_keep_are_not_invented(tmp_path):
+    from colony.export.mcap_file import placement_note
+
+    zeros = np.zeros((3, 2, 2))
+    partial = _placed_robots(zeros, zeros, start_poses={"1": [2.0, 3.0, 0.5]})  # robot 2's is not known
+    write_mcap(partial, tmp_path / "partial.mcap")
+    messages, _, _ = read_mcap(tmp_path / "partial.mcap")
+    (_, only), = messages["/tf_static"]
+    assert [t[2] for t in only["transforms"]] == ["robot_1/odom"]
+    assert placement_note(partial).startswith("robot 2: no start pose recorded")
+    none = _placed_robots(zeros, zeros, start_poses=None)
+    none = Dataset(none.observations, none.actions, none.robot, none.step, none.valid,
+                   {k: v for k, v in none.metadata.items() if k != "start_poses"}, odometry=none.odometry)
+    write_mcap(none, tmp_path / "none.mcap")
+    messages, _, _ = read_mcap(tmp_path / "none.mcap")
+    assert "/tf_static" not in messages and "/tf" in messages
+    assert "keeps no start poses: the export writes no transform from map to any robot's odom frame" in placement_note(none)
+    assert placement_note(_simulated((0,), 1)) is None  # true poses are on the map already
+    with pytest.raises(DatasetError, match=r"robot 2's start pose in the recording must be \[x, y, heading\]"):
+        write_mcap(_placed_robots(zeros, zeros, start_poses={"2": [1.0, "north", 0.0]}), tmp_path / "x.mcap")
+    with pytest.raises(DatasetError, match="start_poses must map robot ids"):
+        write_mcap(_placed_robots(zeros, zeros, start_poses=[[1.0, 2.0, 0.0]]), tmp_path / "x.mcap")

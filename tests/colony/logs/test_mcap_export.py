@@ -39,17 +39,32 @@ def simulated(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def mock_run(tmp_path_factory):
-    """A mock-robot recording and the world the mock robots' physics ran in."""
+    """A mock-robot recording, the world the mock robots' physics ran in, and the physics' wheel travel
+    (mm) and true poses (cells) after every tick, the placed poses first."""
     import colony.hardware.mock as mock_module
     from tools.collect_from_robots import main
 
-    made, build = [], mock_module.simulated_colony
+    made, ticks, build = [], [], mock_module.simulated_colony
+
+    def watched(*args, **kwargs):
+        mock = build(*args, **kwargs)
+        physics, advance = mock.physics, mock.physics.advance
+        ticks.append((physics.wheel_travel_mm().copy(), physics.poses()))
+
+        def ticked(speeds):
+            advance(speeds)
+            ticks.append((physics.wheel_travel_mm().copy(), physics.poses()))
+
+        physics.advance = ticked
+        made.append(mock)
+        return mock
+
     out = tmp_path_factory.mktemp("robots") / "robots.cds"
     with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(mock_module, "simulated_colony", lambda *a, **k: made.append(build(*a, **k)) or made[-1])
+        patch.setattr(mock_module, "simulated_colony", watched)
         assert main(["--mock", "can", "--steps", "25", "--robots", "1,2", "--out", str(out), "--quiet"]) == 0
     (mock,) = made
-    return out, mock.physics.swarm.world
+    return out, mock.physics.swarm.world, ticks
 
 
 @pytest.fixture(scope="module")
@@ -71,7 +86,7 @@ def _export(recording, schema, tmp_path, capsys):
     out = tmp_path / f"{recording.stem}-{schema}.mcap"
     assert colony_main(["export", str(recording), "--to", "mcap", "--schema", schema, "--out", str(out)]) == 0
     printed, err = capsys.readouterr()
-    assert "keeps no map" not in err  # both recordings exported here keep theirs
+    assert "keeps no map" not in err and "/tf_static" not in err  # both recordings exported here keep theirs
     messages, schemas, metadata = read_mcap(out)
     assert f"to {out} ({sum(map(len, messages.values()))} messages, {schema} schemas)" in printed  # counts all
     return messages, schemas, metadata
@@ -157,7 +172,7 @@ def _dead_reckoned(data):
 @pytest.mark.parametrize("schema", ["foxglove", "ros2"])
 def test_a_mock_robot_recording_reads_back_with_dead_reckoned_poses_and_diagnostics(mock_run, schema, tmp_path,
                                                                                     capsys):
-    mock_robots, world = mock_run
+    mock_robots, world, _ = mock_run
     data = load_dataset(mock_robots)
     messages, schemas, _ = _export(mock_robots, schema, tmp_path, capsys)
     names = SCHEMAS[schema]
@@ -184,6 +199,55 @@ def test_a_mock_robot_recording_reads_back_with_dead_reckoned_poses_and_diagnost
             assert values["cycles"] == str(k + 1)
 
 
+def _compose(start, pose):
+    """``pose`` (x, y, heading) in the frame at ``start`` (x, y, heading), in start's frame."""
+    c, s = np.cos(start[2]), np.sin(start[2])
+    return np.array([start[0] + c * pose[0] - s * pose[1], start[1] + s * pose[0] + c * pose[1], start[2] + pose[2]])
+
+
+def _true_at(ticks, row, travel_mm):
+    """The mock's true pose of physics row ``row`` at the tick whose wheel travel a reading of ``travel_mm`` shows
+    (the wire rounds it to whole mm; a robot that did not move since has the same pose)."""
+    errors = [np.abs(travel[row] - travel_mm).max() for travel, _ in ticks]
+    best = int(np.argmin(errors))
+    assert errors[best] <= 1.0, f"no tick of the mock shows wheel travel {travel_mm}"
+    return ticks[best][1][row]
+
+
+@pytest.mark.parametrize("schema", ["foxglove", "ros2"])
+def test_the_static_transform_puts_each_dead_reckoned_pose_where_the_mock_robot_is(mock_run, schema, tmp_path,
+                                                                                  capsys):
+    mock_robots, _, ticks = mock_run
+    data = load_dataset(mock_robots)
+    messages, schemas, _ = _export(mock_robots, schema, tmp_path, capsys)
+    scale = data.metadata["cell_mm"] / 1000
+    placed = ticks[0][1]  # where the mock put robots 1 and 2 (physics rows 0 and 1)
+    assert data.metadata["start_poses"] == {"1": placed[0].tolist(), "2": placed[1].tolist()}
+    first_ns = int(np.round(data.times.min() * 1e9))
+    (log_time, message), = messages["/tf_static"]  # both robots' odometry came with the first cycle
+    assert schemas["/tf_static"] == SCHEMAS[schema]["tf"] and log_time == first_ns
+    starts = {}
+    assert len(message["transforms"]) == 2
+    for (stamp, parent, child, x, y, heading), robot, pose in zip(message["transforms"], (1, 2), placed):
+        assert (stamp, parent, child) == (first_ns, "map", f"robot_{robot}/odom")
+        np.testing.assert_allclose([x, y], pose[:2] * scale, rtol=0, atol=1e-12)
+        assert math.isclose(math.remainder(heading - pose[2], 2 * math.pi), 0.0, abs_tol=1e-9)
+        starts[robot] = np.array([x, y, heading])
+    rows, _ = _by_robot(data)
+    drove = 0.0
+    for row, robot in enumerate((1, 2)):
+        for k, (index, (_, pose)) in enumerate(zip(rows[robot], messages[f"/robot_{robot}/pose_dead_reckoned"])):
+            on_map = _compose(starts[robot], [pose["x"], pose["y"], pose["heading"]])
+            true = _true_at(ticks, row, data.odometry[index])
+            # Exact where it was placed; then integration, and the wire's whole mm: 1 mm of a wheel over the
+            # 50 mm wheel base turns 0.02 rad.
+            near_cells, near_rad = (1e-9, 1e-9) if k == 0 else (0.02, 0.03)
+            np.testing.assert_allclose(on_map[:2] / scale, true[:2], rtol=0, atol=near_cells)
+            assert abs(math.remainder(on_map[2] - true[2], 2 * math.pi)) <= near_rad
+            drove = max(drove, float(np.hypot(*(true[:2] - placed[row][:2]))))
+    assert drove > 0.1  # the robots drove away from where they were placed
+
+
 @pytest.mark.parametrize("schema", ["foxglove", "ros2"])
 def test_a_robot_recording_of_format_3_exports_on_a_timeline_of_its_rate(schema, tmp_path, capsys):
     data = load_dataset(OLD)
@@ -193,8 +257,10 @@ def test_a_robot_recording_of_format_3_exports_on_a_timeline_of_its_rate(schema,
     err = capsys.readouterr().err
     assert "no host times: step k is placed at k / rate_hz (50.0 Hz)" in err
     assert "the recording keeps no map (world 'mock:maze'): the export has no /map" in err
+    assert ("the recording (format version 3) keeps no start poses: the export writes no transform from map to "
+            "any robot's odom frame (no /tf_static)") in err
     messages, schemas, _ = read_mcap(out)
-    assert "/map" not in messages
+    assert "/map" not in messages and "/tf_static" not in messages
     times_ns = np.round(data.step / 50.0 * 1e9).astype(np.int64)
     _check_common(data, messages, schemas, SCHEMAS[schema], data.metadata["cell_mm"] / 1000, times_ns,
                   _dead_reckoned(data), pose_topic=lambda r: f"/robot_{r}/pose_dead_reckoned",
