@@ -95,13 +95,22 @@ def test_live_mock_robots_are_received_and_decoded_with_their_diagnostics(tmp_pa
     out = tmp_path / "robots.cds"
     run = Background(main, ["--mock", "can", "--steps", "75", "--robots", "1,2", "--out", str(out), "--quiet",
                             "--live", "--live-port", "0", "--live-wait", str(BOUND_S)], capsys)
-    client = _subscribed(run.url(), ["/robot_2/scan", "/diagnostics", "/map"])
+    client = _subscribed(run.url(), ["/robot_2/scan", "/diagnostics", "/map", "/tf_static"])
     log_time, scan = client.next_message("/robot_2/scan")
     _, diagnostics = client.next_message("/diagnostics")
     _, grid = client.next_message("/map")
+    _, placed = client.next_message("/tf_static")
     client.close()
     assert run.join() == 0
     data = load_dataset(out)
+    # The odom frames where the mock placed the robots (the recording's start_poses), in metres.
+    scale = data.metadata["cell_mm"] / 1000
+    assert [(t.parent_frame_id, t.child_frame_id) for t in placed.transforms] == [
+        ("map", "robot_1/odom"), ("map", "robot_2/odom")]
+    for transform, robot in zip(placed.transforms, ("1", "2")):
+        x, y, heading = data.metadata["start_poses"][robot]
+        assert (transform.translation.x, transform.translation.y) == pytest.approx((x * scale, y * scale), abs=1e-12)
+        assert 2 * np.arctan2(transform.rotation.z, transform.rotation.w) == pytest.approx(heading, abs=1e-12)
     world = World.from_text(data.metadata["world_map"])  # the mock robots' map, as the recording keeps it
     assert grid.column_count == world.cols and grid.frame_id == "map"
     np.testing.assert_array_equal(np.frombuffer(grid.data, np.uint8), np.where(world.solid, 100, 0).ravel())
@@ -195,3 +204,34 @@ def test_a_client_that_joins_late_still_gets_the_map():
         client.close()
     assert log_time == 0 and grid.column_count == 10  # the map as of the run's start
     np.testing.assert_array_equal(np.frombuffer(grid.data, np.uint8).reshape(10, 10), np.where(world.solid, 100, 0))
+
+
+def test_a_client_that_joins_late_still_gets_the_odom_frames_placed():
+    from colony.logs.live import LiveView, robots_scene
+    from colony.logs.steps import StepRows
+    from colony.sim.robot import RobotSpec
+    from colony.sim.worldgen import make_world
+
+    scene = robots_scene((3, 4), RobotSpec(), 100.0, make_world("empty", 8, seed=0),
+                         start_poses=np.array([[1.5, 2.5, 0.3], [4.0, 4.0, -2.0]]))
+
+    def rows(k, placed=()):
+        return StepRows(time_ns=k * 10**8, step=k, ranges=np.zeros((2, 7), np.float32), speeds=np.zeros((2, 2), np.float32),
+                        poses=np.zeros((2, 3)), placed=placed)
+
+    with LiveView(scene, port=0) as view:
+        view.log(rows(0, placed=(0,)))  # robot 3 is placed before anyone listens; robot 4 never is
+        client = _subscribed(view.url, ["/tf_static"])
+        deadline = time.monotonic() + BOUND_S
+        k = 1
+        while not client.has("/tf_static") and time.monotonic() < deadline:
+            view.log(rows(k))  # sent again with the step after the subscription came in
+            k += 1
+            client.pump(0.05)
+        log_time, placed = client.next_message("/tf_static")
+        client.close()
+    (transform,) = placed.transforms
+    assert log_time == 0 and transform.timestamp.seconds == transform.timestamp.nanos == 0  # as of when placed
+    assert (transform.parent_frame_id, transform.child_frame_id) == ("map", "robot_3/odom")
+    assert (transform.translation.x, transform.translation.y) == pytest.approx((0.15, 0.25), abs=1e-12)
+    assert 2 * np.arctan2(transform.rotation.z, transform.rotation.w) == pytest.approx(0.3, abs=1e-12)
