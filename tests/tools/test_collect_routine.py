@@ -20,6 +20,7 @@ def test_the_routine_drives_the_mock_robots_from_the_arena_and_its_recording_say
     assert meta["control_period_s"] == meta["robot"]["dt"] == pytest.approx(0.02) and meta["rate_hz"] == 50
     assert meta["controller"] == "routine:calibrate" and meta["arena"]["name"] == "bench"
     assert meta["mock_robot_model"] == "worn" and meta["routine"]["segments"][1]["kind"] == "approach"
+    assert meta["start_poses"] == {"1": [5.5, 4.5, 0.0], "2": [5.5, 4.5, 0.0]}  # the mock put both at the arena's start
     script = calibration_routine(0.02, wall_cells=3.5).speeds()[:150]
     for robot in (1, 2):
         rows = recorded.robot == robot

@@ -260,3 +260,15 @@ def test_a_faulty_robot_shows_its_health_in_the_infos_and_is_never_driven(wire, 
     finally:
         link.stop()
         mock.stop()
+
+
+def test_the_mock_places_its_robots_where_mock_start_poses_says_drawn_as_they_always_were():
+    from colony.hardware.mock import mock_start_poses, mock_world
+    from colony.sim.swarm import random_poses
+
+    mock = simulated_colony("maze", robot_ids=(1, 2, 3), seed=7)
+    # The pose stream is the second of the seed's three, as before start poses were recorded.
+    expected = random_poses(mock_world("maze", 7), 3, np.random.default_rng(np.random.SeedSequence(7).spawn(3)[1]))
+    np.testing.assert_array_equal(mock.physics.poses(), expected)
+    np.testing.assert_array_equal(mock_start_poses(mock.physics.swarm.world, 3, 7), expected)
+    assert not np.array_equal(mock_start_poses(mock.physics.swarm.world, 3, 8), expected)
