@@ -65,7 +65,8 @@ class OdomStart:
         """(R,) bool: the robot's first odometry reading came after a command to move: its odom frame is not placed."""
 
     def placed(self, travel_mm: np.ndarray) -> tuple[int, ...]:
-        """The robots (indices) whose first odometry reading is this (R, 2) one (NaN: none) and who stood still till it."""
+        """The robots (indices) whose first odometry reading is this (R, 2) one (NaN: none) and who stood
+        still until it."""
         first = self._open & np.isfinite(np.asarray(travel_mm, dtype=np.float64)).all(axis=1)
         self._open &= ~first
         self.refused |= first & self._moved

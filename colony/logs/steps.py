@@ -43,7 +43,8 @@ class Scene:
         link_statuses: the link statuses by code (robots), or empty where there is no link.
         start_poses: per robot (dead-reckoned), ``(x, y, heading)`` (world units, radians) where it was
             placed on the map, or None where that is not known; empty: none is known. A robot's odom
-            frame is there if it stood still until its first odometry reading (:class:`~colony.logs.odometry.OdomStart`).
+            frame is there if it stood still until its first odometry reading
+            (:class:`~colony.logs.odometry.OdomStart`).
     """
 
     robot_ids: tuple[int, ...]
@@ -67,7 +68,8 @@ class Scene:
                                   "give one per robot (None where it is not known)")
             for robot, pose in zip(self.robot_ids, self.start_poses):
                 if pose is not None and (len(pose) != 3 or not np.isfinite(np.asarray(pose, dtype=float)).all()):
-                    raise ConfigError(f"robot {robot}'s start pose must be x, y, heading (3 finite numbers); got {pose!r}")
+                    raise ConfigError(f"robot {robot}'s start pose must be x, y, heading (3 finite numbers); "
+                                      f"got {pose!r}")
 
     @property
     def placed(self) -> bool:

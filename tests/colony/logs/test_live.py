@@ -216,8 +216,8 @@ def test_a_client_that_joins_late_still_gets_the_odom_frames_placed():
                          start_poses=np.array([[1.5, 2.5, 0.3], [4.0, 4.0, -2.0]]))
 
     def rows(k, placed=()):
-        return StepRows(time_ns=k * 10**8, step=k, ranges=np.zeros((2, 7), np.float32), speeds=np.zeros((2, 2), np.float32),
-                        poses=np.zeros((2, 3)), placed=placed)
+        return StepRows(time_ns=k * 10**8, step=k, ranges=np.zeros((2, 7), np.float32),
+                        speeds=np.zeros((2, 2), np.float32), poses=np.zeros((2, 3)), placed=placed)
 
     with LiveView(scene, port=0) as view:
         view.log(rows(0, placed=(0,)))  # robot 3 is placed before anyone listens; robot 4 never is

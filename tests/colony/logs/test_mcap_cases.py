@@ -178,7 +178,8 @@ def test_start_poses_a_recording_does_not_keep_are_not_invented(tmp_path):
     write_mcap(none, tmp_path / "none.mcap")
     messages, _, _ = read_mcap(tmp_path / "none.mcap")
     assert "/tf_static" not in messages and "/tf" in messages
-    assert "keeps no start poses: the export writes no transform from map to any robot's odom frame" in placement_note(none)
+    assert "keeps no start poses: the export writes no transform from map to any robot's odom frame" in (
+        placement_note(none))
     assert placement_note(_simulated((0,), 1)) is None  # true poses are on the map already
     with pytest.raises(DatasetError, match=r"robot 2's start pose in the recording must be \[x, y, heading\]"):
         write_mcap(_placed_robots(zeros, zeros, start_poses={"2": [1.0, "north", 0.0]}), tmp_path / "x.mcap")

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from colony.logs.odometry import DeadReckoning
+from colony.logs.odometry import DeadReckoning, OdomStart
 
 
 def _reckoning(robots=1):
@@ -82,3 +82,18 @@ def test_the_largest_drivable_step_counts_and_just_beyond_it_does_not(elapsed_s)
         reckoning.update(np.array([[0.0, 0.0]]), now_s)
         pose = reckoning.update(np.array([[travel, travel]]), now_s + elapsed_s)
         assert bool(pose[0, 0] > 0) is moved
+
+
+def test_an_odom_frame_is_placed_at_a_first_reading_taken_standing_still_and_once():
+    nan = [np.nan, np.nan]
+    start = OdomStart(np.array([True, True, True, False]))
+    # Step 0: robots 0 and 3 read (3's start is not known); 1 and 2 have no odometry yet.
+    assert start.placed(np.array([[0, 0], nan, nan, [0, 0]])) == (0,)
+    start.commanded(np.array([[1, 1], [0, 0], [0.0, -0.5], [1, 1]]))  # robot 2 is told to turn
+    assert start.placed(np.array([[3, 3], [7, 7], [1, -1], [3, 3]])) == (1,)  # a first reading counts from boot
+    start.commanded(np.array([[0, 0], [np.nan, np.nan], [0, 0], [0, 0]]))
+    assert start.placed(np.array([[3, 3], [7, 7], [1, -1], [3, 3]])) == ()  # each robot once, at its first
+    assert start.refused.tolist() == [False, False, True, False]
+    later = OdomStart(np.array([True]))
+    later.commanded(np.array([[np.nan, np.nan]]))  # a speed not known may have moved it
+    assert later.placed(np.array([[0.0, 0.0]])) == () and later.refused.tolist() == [True]

@@ -5,7 +5,7 @@ import pytest
 
 from colony.errors import ConfigError
 from colony.logs.link_view import LINK_FIELDS, link_statuses
-from colony.logs.steps import Scene, diagnostics, occupancy, quaternion
+from colony.logs.steps import Scene, diagnostics, occupancy, odom_placements, quaternion
 from colony.sim.world import World
 from firmware_protocol.wire.vocabulary import HealthFlags
 
@@ -62,3 +62,24 @@ def test_the_occupancy_grid_starts_at_the_bottom_row_and_the_quaternion_turns_ab
 def test_a_scene_refuses_no_or_repeated_robots_and_a_unit_that_is_no_length(ids, scale):
     with pytest.raises(ConfigError):
         Scene(robot_ids=ids, metres_per_unit=scale)
+
+
+@pytest.mark.parametrize(("dead_reckoned", "poses", "phrase"), [
+    (False, ((1.0, 2.0, 0.0),), "a scene of true poses has none"),
+    (True, ((1.0, 2.0, 0.0),) * 2, "lists 2 poses for 1 robots"),
+    (True, ((1.0, np.nan, 0.0),), "robot 7's start pose must be x, y, heading"),
+    (True, ((1.0, 2.0),), "robot 7's start pose must be x, y, heading"),
+])
+def test_a_scene_refuses_start_poses_it_cannot_place(dead_reckoned, poses, phrase):
+    with pytest.raises(ConfigError, match=phrase):
+        Scene(robot_ids=(7,), dead_reckoned=dead_reckoned, start_poses=poses)
+
+
+def test_an_odom_frame_is_placed_at_the_start_pose_in_metres():
+    scene = Scene(robot_ids=(4, 9), metres_per_unit=0.05, dead_reckoned=True, start_poses=((2.0, 4.0, 1.5), None))
+    assert scene.placed and not Scene(robot_ids=(4,), dead_reckoned=True, start_poses=(None,)).placed
+    (placement,) = odom_placements(scene, (0,), 123)
+    assert (placement.time_ns, placement.parent, placement.child) == (123, "map", "robot_4/odom")
+    assert (placement.x_m, placement.y_m, placement.heading) == pytest.approx((0.1, 0.2, 1.5))
+    with pytest.raises(ConfigError, match="robot 9 has no start pose"):
+        odom_placements(scene, (1,), 0)
