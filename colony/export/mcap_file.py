@@ -153,10 +153,10 @@ def placement_note(dataset: Dataset) -> str | None:
     missing = [robot for i, robot in enumerate(scene.robot_ids) if i not in placed]
     if not missing:
         return None
-    return (f"robot{'s' if len(missing) > 1 else ''} {', '.join(map(str, missing))}: no start pose recorded, no "
-            f"odometry, or commanded to move before the first odometry reading, so the odom frame is not where "
-            f"the robot was placed; /tf_static places no odom frame of {'theirs' if len(missing) > 1 else 'its'}; "
-            f"{keep}")
+    many = len(missing) > 1
+    return (f"robot{'s' if many else ''} {', '.join(map(str, missing))}: no start pose recorded, no odometry, or "
+            f"commanded to move before the first odometry reading (the odom frame is not where the robot was "
+            f"placed): no /tf_static transform for {'them' if many else 'it'}; {keep}")
 
 
 def timeline_note(dataset: Dataset) -> str | None:

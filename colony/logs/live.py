@@ -106,9 +106,10 @@ class LiveView:
             if self._map_time_ns is None:
                 self._map_time_ns = rows.time_ns
             self._channels.log_map(self._map_time_ns)
-        if self._placements_wanted.is_set() and not rows.placed:  # a step that places sends them all anyway
+        if self._placements_wanted.is_set():
             self._placements_wanted.clear()
-            self._channels.log_placements()
+            if not rows.placed:  # a step that places sends them all anyway
+                self._channels.log_placements()
         self._channels.log(rows)
 
     def _subscribed_to(self, topic: str) -> None:

@@ -158,8 +158,10 @@ def test_an_odom_frame_is_placed_at_the_first_odometry_reading_of_a_robot_that_s
     messages, _, _ = read_mcap(tmp_path / "moved.mcap")
     (_, only), = messages["/tf_static"]
     assert [t[2] for t in only["transforms"]] == ["robot_1/odom"]
-    assert placement_note(moved).startswith("robot 2: no start pose recorded, no odometry, or commanded to move "
-                                            "before the first odometry reading")
+    assert placement_note(moved) == (
+        "robot 2: no start pose recorded, no odometry, or commanded to move before the first odometry reading (the "
+        "odom frame is not where the robot was placed): no /tf_static transform for it; each robot's dead-reckoned "
+        "pose stays in its own odom frame")
 
 
 def test_start_poses_a_recording_does_not_keep_are_not_invented(tmp_path):
@@ -173,13 +175,17 @@ def test_start_poses_a_recording_does_not_keep_are_not_invented(tmp_path):
     assert [t[2] for t in only["transforms"]] == ["robot_1/odom"]
     assert placement_note(partial).startswith("robot 2: no start pose recorded")
     none = _placed_robots(zeros, zeros, start_poses=None)
+    world = World(np.pad(np.zeros((2, 3), bool), 1, constant_values=True))
     none = Dataset(none.observations, none.actions, none.robot, none.step, none.valid,
-                   {k: v for k, v in none.metadata.items() if k != "start_poses"}, odometry=none.odometry)
+                   {**{k: v for k, v in none.metadata.items() if k != "start_poses"}, "world_map": world.to_text()},
+                   odometry=none.odometry)
     write_mcap(none, tmp_path / "none.mcap")
     messages, _, _ = read_mcap(tmp_path / "none.mcap")
     assert "/tf_static" not in messages and "/tf" in messages
-    assert "keeps no start poses: the export writes no transform from map to any robot's odom frame" in (
-        placement_note(none))
+    assert placement_note(none) == (
+        "the recording (format version None) keeps no start poses: the export writes no transform from map to any "
+        "robot's odom frame (no /tf_static); each robot's dead-reckoned pose stays in its own odom frame, apart "
+        "from /map")
     assert placement_note(_simulated((0,), 1)) is None  # true poses are on the map already
     with pytest.raises(DatasetError, match=r"robot 2's start pose in the recording must be \[x, y, heading\]"):
         write_mcap(_placed_robots(zeros, zeros, start_poses={"2": [1.0, "north", 0.0]}), tmp_path / "x.mcap")

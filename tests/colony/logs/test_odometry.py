@@ -94,6 +94,7 @@ def test_an_odom_frame_is_placed_at_a_first_reading_taken_standing_still_and_onc
     start.commanded(np.array([[0, 0], [np.nan, np.nan], [0, 0], [0, 0]]))
     assert start.placed(np.array([[3, 3], [7, 7], [1, -1], [3, 3]])) == ()  # each robot once, at its first
     assert start.refused.tolist() == [False, False, True, False]
-    later = OdomStart(np.array([True]))
-    later.commanded(np.array([[np.nan, np.nan]]))  # a speed not known may have moved it
-    assert later.placed(np.array([[0.0, 0.0]])) == () and later.refused.tolist() == [True]
+    later = OdomStart(np.array([True, True]))
+    later.commanded(np.array([[np.nan, np.nan], [0.3, 0.3]]))  # a speed not known may have moved it
+    later.commanded(np.zeros((2, 2)))  # standing still since does not bring it back
+    assert later.placed(np.array([[0.0, 0.0], [0.0, 0.0]])) == () and later.refused.tolist() == [True, True]
