@@ -192,7 +192,8 @@ def fit_actuators(records: Sequence[RobotRecord], spec: RobotSpec) -> Fit:
     parts = [_increments(record) for record in records]
     # The full-speed spins (from the first on) wait for the speed limit: the other parameters are fitted without them.
     speed = np.concatenate([np.where(_from_top(record)[:, None], np.nan, p[0]) for record, p in zip(records, parts)])
-    applied = np.concatenate([p[1] for p in parts])
+    # ...and their commands as rest, so a spin's lag does not run on into the next record's cycles (pooled).
+    applied = np.concatenate([np.where(_from_top(record)[:, None], 0.0, p[1]) for record, p in zip(records, parts)])
     period = records[0].period_s
     # The latency by profile with a coarse dead band (the steps dominate the fit), then the band at it.
     coarse = np.array([0.0, 0.1, 0.2])
@@ -350,6 +351,10 @@ def _limit_at(model: RobotModel, wheel: int, mean: float, parts: Sequence[tuple[
     top = abs(model.wheel_gain[wheel]) * float(spec.max_wheel_speed) + abs(model.wheel_offset_wu_s[wheel]) + 1.0
     if short(top) <= 0:
         return top
+    if short(1e-3) > 0:  # slower than any limit explains: the wheel stalled or was held
+        side = ("left", "right")[wheel]
+        raise ConfigError(f"the {side} wheel turned at {mean:.3g} cells/s in the full-speed spins, slower than any "
+                          "speed limit explains (it stalled or was held): free the robot and record the routine again")
     return float(optimize.brentq(short, 1e-3, top, xtol=1e-6))
 
 

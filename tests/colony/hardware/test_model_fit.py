@@ -185,6 +185,27 @@ def test_a_run_whose_wheels_stood_still_is_refused_saying_why(tmp_path):
         fit_actuators(still, RobotSpec(dt=period))
 
 
+def test_pooled_robots_meet_no_lag_carried_over_from_one_records_spins_into_the_next(tmp_path):
+    truth = preset("worn").replace(lag_s=(0.3, 0.3))  # a long lag: a spin's tail would outlast the rest after it
+    path = record_routine(tmp_path / "cal.cds", load_arena("bench"), (truth, truth), seed=4)
+    records, period, _ = records_of(load_dataset(path))
+    pooled = fit_actuators(records, RobotSpec(dt=period)).model.mean
+    assert pooled.wheel_gain == pytest.approx(truth.wheel_gain, abs=1e-3)
+    assert pooled.lag_s == pytest.approx(truth.lag_s, abs=2e-3)
+
+
+def test_a_wheel_that_stalls_in_the_full_speed_spins_is_refused_saying_why(tmp_path):
+    path = record_routine(tmp_path / "cal.cds", load_arena("bench"), (preset("worn"),), seed=4)
+    records, period, _ = records_of(load_dataset(path))
+    record = records[0]
+    first = int(np.argmax(record.kinds == "top"))
+    travel = np.array(record.travel, dtype=np.float64)
+    travel[first:, 0] = travel[first, 0]  # the left wheel stops turning from the first spin on
+    with pytest.raises(ConfigError, match=r"left wheel turned at 0 cells/s in the full-speed spins.*record the "
+                                          r"routine again"):
+        fit_actuators([dataclasses.replace(record, travel=travel)], RobotSpec(dt=period))
+
+
 def test_a_plateau_is_the_full_speed_cycles_after_the_latency_and_the_settling():
     from colony.hardware.model_fit import RobotRecord, _plateaus
 
