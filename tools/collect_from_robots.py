@@ -34,8 +34,8 @@ written under a temporary name beside them (``run.partial-<pid>.cds``) and renam
 ends, also by Ctrl-C or SIGTERM (exit 130 or 143); a run that fails midway leaves them there,
 and so does SIGKILL or power loss, losing at most the last ``--flush-s`` of rows: rows are
 written in checksummed chunks. A robot that answers late (a loaded host) is waited for, up to
-five periods (at most half its watchdog), and its row is valid: ``time`` says when its cycle's
-commands went out. A
+three periods (until it would count as stale; at most half its watchdog less a period), and its
+row is valid: ``time`` says when its cycle's commands went out. A
 robot whose reading is missing or stale is commanded to stand still and recorded with NaN
 readings and ``valid = False``, never as zeros. A robot in FAULT (its
 hardware reports MOTOR_FAULT) is never driven again in the run. Without ``--out`` the robots are
@@ -69,7 +69,7 @@ import sys
 import time
 from collections.abc import Sequence
 from dataclasses import asdict, replace
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -105,8 +105,6 @@ else:  # run as a script: its folder is on sys.path
 
 __all__ = ["main", "parse_faults"]
 
-_LATE_PERIODS = 5
-"""How many control periods after its commands a cycle waits, at most, for a robot that answers late."""
 
 def _open_transport(args: argparse.Namespace, robot_ids: tuple[int, ...], plan: FaultPlan | None,
                     log: Output | None, watchdog_s: float, stack: contextlib.ExitStack,
@@ -168,10 +166,12 @@ def collect(args: argparse.Namespace, signals: Signals) -> int:
     # The recording's robot steps at the period the link actually runs (docs/bridge.md, one control period).
     spec = RobotSpec(dt=link_config.period_s)
     watchdog_s = check_timing(args, calibration, spec)
-    # A robot that answers late (a loaded host) is waited for up to _LATE_PERIODS periods, at most half
-    # its watchdog (the other half is left for the next command to reach it): a report lost with its
-    # odometry costs no more than that.
-    wait_limit_s = min(watchdog_s / 2, _LATE_PERIODS / args.rate)  # check_timing: at least a period
+    # A robot that answers late (a loaded host) is waited for until it would count as stale, and at most
+    # until half its watchdog less one period has passed since its last command (which went out a period
+    # before this cycle's): a report lost with its odometry leaves the next command half the watchdog.
+    period_s = 1.0 / args.rate
+    wait_limit_s = max(cast(float, link_config.deadline_s),
+                       min(link_config.stale_after * period_s, watchdog_s / 2 - period_s))
     link_config = replace(link_config, wait_limit_s=wait_limit_s)
     world_seed, controller_seed = np.random.SeedSequence(args.seed).spawn(2)
     controller: Controller = load_controller(

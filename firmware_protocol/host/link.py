@@ -388,8 +388,9 @@ class Link:
                     timeout = min(_RECV_POLL_S, max(0.0, deadline - time.monotonic()))
                 message = self.transport.recv(timeout)
                 if message is None:
+                    empty_s = time.monotonic()  # when nothing was waiting, not when the lock came (a frame may be in by then)
                     with self._wake:
-                        self._drained_s = time.monotonic()
+                        self._drained_s = empty_s
                         if self._deadline_s is not None:
                             self._wake.notify_all()
                     continue

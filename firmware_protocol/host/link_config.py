@@ -99,7 +99,8 @@ class LinkConfig:
         auth_key: None, or the robots' 16-byte key: the host then sends only SecureCommand and
             SecureRelease (CAN FD or serial; a classic-CAN transport is refused).
         wait_limit_s: the longest a cycle waits after sending its commands, s; default 2 *
-            deadline_s. Past the deadline it waits only for the reports robots still owe
+            deadline_s, at most stale_after * period_s (no robot is commanded while a cycle
+            waits). Past the deadline it waits only for the reports robots still owe
             (:attr:`LinkSession.owed <firmware_protocol.host.session.LinkSession.owed>`: an
             ENABLED robot's, whose odometry of the cycle has not come either) and for the receive
             thread to take what came: a robot answering late (a loaded host) is read, a report
@@ -154,6 +155,13 @@ class LinkConfig:
             )
         if type(self.stale_after) is not int or self.stale_after < 1:
             raise SettingError(f"LinkConfig.stale_after must be an int >= 1 (cycles), got {self.stale_after!r}")
+        # While a cycle waits no robot is commanded or marked stale: no wait outlasts the time that makes one stale.
+        if self.period_s is not None and cast(float, self.wait_limit_s) > self.stale_after * self.period_s + 1e-12:
+            raise SettingError(
+                f"LinkConfig.wait_limit_s = {self.wait_limit_s} s is longer than stale_after x period_s = "
+                f"{self.stale_after * self.period_s:.4g} s: while a cycle waits no robot gets a command, so their "
+                "watchdogs would trip; give at most that"
+            )
         for name in ("offline_after_s", "hello_timeout_s", "heartbeat_s"):
             positive_number("LinkConfig", name, getattr(self, name))
         if type(self.bitrate) is not int or self.bitrate <= 0:

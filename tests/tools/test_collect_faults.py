@@ -8,7 +8,7 @@ import pytest
 from tool_runs import capture_links, capture_mocks, number
 
 from colony import load_dataset
-import tools.collect_from_robots as tool
+from firmware_protocol.host.link_config import LinkConfig
 from tools.collect_from_robots import main
 
 @pytest.fixture()
@@ -43,9 +43,10 @@ def test_faults_never_reach_the_recording_and_every_one_is_counted(counted, firm
     assert number(printed, "readings missing") == counters.reports_missing
     # The loop keeps its 50 Hz period through the faults: every slot of the 3 s either ran or was
     # skipped (a host stall skips slots instead of bunching them), and the tool says how many it skipped,
-    # but for the slots the last cycle spent waiting for a lost report (up to five: no cycle after it counts them).
+    # but for the slots the last cycle spent waiting for a lost report (until the robot would be stale: no cycle
+    # after it counts them).
     cycles, skipped = len(data) // 8, number(printed, "slots skipped")
-    assert 149 - tool._LATE_PERIODS <= cycles + skipped and cycles <= 151
+    assert 149 - LinkConfig().stale_after <= cycles + skipped and cycles <= 151
     assert (~data.valid).sum() == counters.reports_missing  # every missing reading is recorded as missing ...
     assert np.isnan(data.observations[~data.valid]).all()  # ... as NaN, never as zeros
     valid = data.observations[data.valid]

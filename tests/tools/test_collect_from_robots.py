@@ -290,9 +290,11 @@ def test_firmware_and_health_options_are_checked(argv, phrase, tmp_path, capsys)
     assert phrase in err and "Traceback" not in err and not (tmp_path / "x.cds").exists()
 
 
-@pytest.mark.parametrize(("flags", "limit_s"), [([], 0.05), (["--mock-watchdog-s", "0.16"], 0.08),
-                                               (["--mock-watchdog-s", "2"], 0.1), (["--rate", "100"], 0.05)])
-def test_a_late_robot_is_waited_for_up_to_five_periods_and_half_its_watchdog(flags, limit_s, monkeypatch, tmp_path):
+@pytest.mark.parametrize(("flags", "limit_s"), [([], 0.03), (["--mock-watchdog-s", "0.14"], 0.05),
+                                               (["--mock-watchdog-s", "2"], 0.06), (["--rate", "100"], 0.03),
+                                               (["--rate", "100", "--mock-watchdog-s", "0.07"], 0.025)])
+def test_a_late_robot_is_waited_for_until_stale_and_half_its_watchdog_less_a_period(flags, limit_s, monkeypatch,
+                                                                                     tmp_path):
     links = capture_links(monkeypatch)
     assert main(["--mock", "can", "--steps", "3", "--out", str(tmp_path / "x.cds"), "--quiet", *flags]) == 0
     (link,) = links

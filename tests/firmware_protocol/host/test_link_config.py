@@ -26,7 +26,10 @@ def test_unthrottled_default_deadline_is_5_ms_and_skips_the_bus_check():
 def test_a_cycle_waits_at_most_twice_its_deadline_unless_told_and_never_less_than_the_deadline():
     assert LinkConfig().wait_limit_s == pytest.approx(0.032)
     assert LinkConfig(period_s=None, deadline_s=0.05).wait_limit_s == pytest.approx(0.1)
-    assert LinkConfig(wait_limit_s=1.5).wait_limit_s == 1.5  # past the next slot: the schedule skips it
+    assert LinkConfig(wait_limit_s=0.06).wait_limit_s == 0.06  # past the next slot: the schedule skips it
+    with pytest.raises(ValueError, match=r"wait_limit_s = 0.061 s is longer than stale_after x period_s = 0.06 s"):
+        LinkConfig(wait_limit_s=0.061)
+    assert LinkConfig(wait_limit_s=0.1, stale_after=5).wait_limit_s == 0.1
     assert LinkConfig(period_s=None, deadline_s=0.05, wait_limit_s=0.05).wait_limit_s == 0.05  # no wait past it
     with pytest.raises(ValueError, match=r"LinkConfig.wait_limit_s = 0.01 s is shorter than deadline_s = 0.016 s"):
         LinkConfig(wait_limit_s=0.01)
