@@ -44,9 +44,9 @@ class PPOSettings:
             first layer of the trained :class:`PolicyController`, which takes readings as they are).
         reward: what the env rewards: ``distance``, ``coverage`` or ``floreano`` (:class:`~colony.sim.rewards.Reward`).
         log_std_init: the exploration noise's initial log standard deviation, wheel speed units
-            (SB3's ``log_std_init``); -1 (noise 0.37 of a top speed of 2) with ``use_sde`` learns
-            the sparse ``coverage`` reward on every seed tried, where 0 wanders
-            (benchmarks/bench_ppo_reward.py).
+            (SB3's ``log_std_init``; with ``use_sde`` it scales noise that also depends on the
+            policy's last hidden layer); -1 with ``use_sde`` learns the sparse ``coverage`` reward
+            on every seed tried, where 0 wanders (benchmarks/bench_ppo_reward.py).
         use_sde: SB3's generalized state-dependent exploration: the exploration noise is a function
             of the observation, drawn anew every ``sde_sample_freq`` steps (-1: once per rollout),
             so a robot explores by steady turns and runs rather than by per-step jitter that a
@@ -92,6 +92,9 @@ class PPOSettings:
                 or not (self.sde_sample_freq == -1 or self.sde_sample_freq >= 1):
             raise ConfigError(f"PPOSettings.sde_sample_freq must be -1 (once per rollout) or a positive integer, "
                               f"got {self.sde_sample_freq!r}")
+        if self.sde_sample_freq != -1 and not self.use_sde:
+            raise ConfigError(f"PPOSettings.sde_sample_freq = {self.sde_sample_freq} does nothing without use_sde: "
+                              "set use_sde = true, or leave sde_sample_freq at -1")
         if not (isinstance(self.ent_coef, (int, float)) and self.ent_coef >= 0):
             raise ConfigError(f"PPOSettings.ent_coef must be a number >= 0, got {self.ent_coef!r}")
 

@@ -101,7 +101,8 @@ def test_the_reward_and_the_initial_noise_are_what_ppo_trains_on():
 
 @pytest.mark.parametrize(("field", "value"), [("reward", "cells"), ("log_std_init", 3.0), ("log_std_init", True),
                                                ("use_sde", 1), ("sde_sample_freq", 0), ("sde_sample_freq", -2),
-                                               ("sde_sample_freq", True), ("sde_sample_freq", 2.0)])
+                                               ("sde_sample_freq", True), ("sde_sample_freq", 2.0),
+                                               ("sde_sample_freq", 4)])
 def test_a_bad_reward_or_noise_is_refused(field, value):
     with pytest.raises(ConfigError, match=field):
         PPOSettings(**{field: value})

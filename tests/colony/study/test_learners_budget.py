@@ -46,7 +46,7 @@ def test_ppo_knobs_added_later_enter_the_settings_only_away_from_their_defaults(
     # A [ppo] study run before reward, log_std_init and use_sde existed keeps its task key.
     table = config_from_mapping({"ppo": {"timesteps": 1000}})
     assert not {"reward", "log_std_init", "use_sde", "sde_sample_freq"} & set(table.settings()["ppo"])
-    for change in ({"reward": "coverage"}, {"log_std_init": -1.0}, {"use_sde": True}, {"sde_sample_freq": 8}):
+    for change in ({"reward": "coverage"}, {"log_std_init": -1.0}, {"use_sde": True}, {"use_sde": True, "sde_sample_freq": 8}):
         changed = config_from_mapping({"ppo": {"timesteps": 1000, **change}})
         assert changed.settings()["ppo"].items() >= change.items() and changed.key() != table.key()
 
