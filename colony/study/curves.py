@@ -14,10 +14,9 @@ from __future__ import annotations
 
 import zlib
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
-
-from typing import Any
 
 from colony.control.controllers import Controller
 from colony.control.rollout import run_side_by_side
