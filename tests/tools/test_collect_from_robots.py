@@ -316,8 +316,8 @@ def test_a_ppo_policy_trained_in_simulation_drives_the_mock_robots(tmp_path, cap
     assert "NOT confirmed" not in printed and "4000 of 4000 rows valid (100%)" in printed
     recorded = load_dataset(out)
     assert len(recorded) == 8 * 500 and recorded.metadata["controller"] == str(path)
-    # Every row is valid, on a loaded machine too: the link waits for the robots that answer late (up
-    # to five periods), so each row holds its own cycle's reading and the time its commands went out.
+    # Every row is valid, on a loaded machine too: the link waits for the robots that answer late (until
+    # they would be stale), so each row holds its own cycle's reading and the time its commands went out.
     assert recorded.valid.all() and np.isfinite(recorded.observations).all()
     assert (np.diff(recorded.times.reshape(500, 8)[:, 0]) > 0).all()
     policy = PolicyController.load(path)
