@@ -20,7 +20,7 @@ from typing import Any, cast
 import numpy as np
 
 from colony.commands.arguments import check_new_output, count, natural, positive_number
-from colony.errors import ConfigError
+from colony.errors import ConfigError, HardwareError
 
 __all__ = ["add_parser", "run"]
 
@@ -108,24 +108,47 @@ def _transport(args: argparse.Namespace, ids: tuple[int, ...], world: Any, poses
     return CanTransport(interface=args.interface, channel=args.channel, bitrate=args.bitrate, robot_ids=ids), None
 
 
+def _link_config(args: argparse.Namespace, ids: tuple[int, ...]) -> Any:
+    """The robots' link at ``--rate``, refused before any run when its line (``--bitrate``, or the serial
+    ports: one shared, or one per robot) cannot carry that many robots that often."""
+    from firmware_protocol.errors import SettingError
+    from firmware_protocol.host.link import LinkConfig
+
+    try:
+        return LinkConfig(robot_ids=ids, period_s=1.0 / args.rate, bitrate=args.bitrate, hello_timeout_s=5.0,
+                          serial_baudrate=1_000_000 if (args.serial or args.mock == "serial") else None,
+                          serial_per_robot=bool(args.serial) and len(args.serial) > 1)
+    except SettingError as err:
+        raise ConfigError(f"the robots' link: {err}") from err
+
+
 def _on_robots(args: argparse.Namespace, controller: Any, decision_s: float, world: Any, poses: np.ndarray,
-               ids: tuple[int, ...], wheel_base: float):
+               ids: tuple[int, ...], wheel_base: float, config: Any):
     """The controller on the robots for ``--seconds``: its decisions every ``decision_s``, held between."""
+    from firmware_protocol import ProtocolError
+
+    try:
+        return _drive(args, controller, decision_s, world, poses, ids, wheel_base, config)
+    except ProtocolError as err:  # the robots' link, translated once here
+        raise HardwareError(f"the robots' link failed: {err}") from err
+
+
+def _drive(args: argparse.Namespace, controller: Any, decision_s: float, world: Any, poses: np.ndarray,
+           ids: tuple[int, ...], wheel_base: float, config: Any):
     import contextlib
 
     from colony.hardware.calibration import Calibration
     from colony.hardware.env import HardwareEnv
     from colony.hardware.gap import metrics
     from colony.sim.robot import RobotSpec
-    from firmware_protocol.host.link import Link, LinkConfig
+    from firmware_protocol.host.link import Link
 
     decisions = int(round(args.seconds / decision_s))
     spec = RobotSpec(dt=decision_s)
     calibration = Calibration(args.cell_mm)
     with contextlib.ExitStack() as stack:
         transport, truth = _transport(args, ids, world, poses, stack)
-        link = Link(transport, LinkConfig(robot_ids=ids, period_s=1.0 / args.rate, hello_timeout_s=5.0,
-                                          serial_baudrate=1_000_000 if (args.serial or args.mock == "serial") else None))
+        link = Link(transport, config)
         env = HardwareEnv(link, max_cycles=decisions, robot=spec, calibration=calibration, resample="hold")
         stack.callback(env.close)
         observations, infos = env.reset()
@@ -185,6 +208,7 @@ def run(args: argparse.Namespace) -> int:
     if abs(decision_s / control_s - round(decision_s / control_s)) > 1e-6:
         raise ConfigError(f"the controller's period {decision_s:g} s is not a whole number of --rate periods "
                           f"({control_s:g} s); choose --rate {round(decision_s / control_s) or 1}/{decision_s:g} Hz")
+    link_config = _link_config(args, ids)
     stated = RobotModelDistribution.load(args.model).mean if args.model is not None else None
     model = stated.at_step(control_s) if stated is not None else None  # its latency in the robots' cycles
     world_seed, pose_seed, *sim_seeds = np.random.SeedSequence(args.seed).spawn(2 + 2 * args.sim_runs)
@@ -207,7 +231,7 @@ def run(args: argparse.Namespace) -> int:
             simulate(world, controller, poses, args.seconds, decision_s=decision_s, step_s=control_s,
                      robot_model=model, rng=np.random.default_rng(seed)) for seed in sim_seeds[args.sim_runs:]])
     wheel_base = model.wheel_base_wu if model is not None and model.wheel_base_wu else RobotSpec().wheel_base
-    measured, counters = _on_robots(args, controller, decision_s, world, poses, ids, wheel_base)
+    measured, counters = _on_robots(args, controller, decision_s, world, poses, ids, wheel_base, link_config)
     rows["robots"] = measured.means()
     errors = {name: prediction_error(values, rows["robots"]) for name, values in rows.items() if name != "robots"}
     print(f"{'':>22} {'distance':>10} {'cells':>8} {'stuck s':>8}   prediction error (distance, cells, stuck)")
