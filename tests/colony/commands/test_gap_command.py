@@ -306,3 +306,20 @@ def test_a_map_file_is_the_world(tmp_path, monkeypatch, capsys):
                      "--sim-runs", "1", "--watchdog-s", "2"]) == 0
     assert np.array_equal(worlds[0].solid, World.load(path).solid)
     assert f"world {path} (seed 0)" in capsys.readouterr().out
+
+
+def test_the_defaults_are_the_ones_the_help_states(capsys):
+    from colony.cli import _parser
+
+    args = vars(_parser().parse_args(["gap"]))
+    stated = {"controller": "rule", "model": None, "mock": None, "interface": None, "channel": None,
+              "bitrate": 1_000_000, "serial": None, "robot_model": None, "robot_model_vary": False, "robots": None,
+              "world": "maze", "seed": 0, "seconds": 60.0, "rate": 50.0, "cell_mm": 100.0, "watchdog_s": 0.1,
+              "sim_runs": 5, "out": None, "force": False}
+    assert {key: args[key] for key in stated} == stated
+    with pytest.raises(SystemExit):
+        _parser().parse_args(["gap", "--help"])
+    shown = " ".join(capsys.readouterr().out.split())
+    for text in ("(default: rule)", "(default 1000000)", "(default: maze)", "(default 0)", "(default 60)",
+                 "(default 50)", "(default 100)", "(default 0.1)", "(default 5)", "(default: 1-8)"):
+        assert text in shown
