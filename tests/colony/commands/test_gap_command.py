@@ -41,6 +41,7 @@ class Curve:
     def act(self, readings: np.ndarray) -> np.ndarray:
         if self.robots.mock is not None:  # the simulators call it too, before the robots run
             self.robots.truth.append(self.robots.mock.physics.poses())
+            self.robots.readings.append(np.array(readings))
         return np.tile(np.array(CURVE, np.float32), (len(readings), 1))
 
 
@@ -55,6 +56,7 @@ class Robots:
         self.links: list = []
         self.cell_mm = 100.0
         self.truth: list[np.ndarray] = []
+        self.readings: list[np.ndarray] = []
         self.opened: dict = {}
         self.sampled: np.ndarray | None = None
         draw, measure = swarm.random_poses, hardware_gap.metrics
@@ -154,6 +156,10 @@ def test_real_robots_on_can_are_dead_reckoned_from_odometry_in_the_cells_of_cell
     assert figures["missing_share"] == counters.reports_missing / (2 * counters.cycles)
     assert (f"robots' link: {counters.reports_missing} readings missing ({100 * figures['missing_share']:.1f}% of "
             "robot-cycles") in printed
+    _check_rows(figures, printed)
+    # A missing reading reaches the controller as nothing in range, never as a wall at zero.
+    readings = np.array(robots.readings)
+    assert np.isfinite(readings).all() and readings.min() > 0 and readings.max() == 5.0
 
 
 def test_real_robots_on_serial_are_dead_reckoned_with_the_models_wheel_base(robots, tmp_path, capsys):
@@ -169,10 +175,16 @@ def test_real_robots_on_serial_are_dead_reckoned_with_the_models_wheel_base(robo
     figures = json.loads(out.read_text())
     assert figures["model"] == str(model) and set(figures["prediction_error"]) == {"ideal simulator",
                                                                                   "calibrated simulator"}
-    printed = capsys.readouterr().out
+    _check_rows(figures, capsys.readouterr().out)
+
+
+def _check_rows(figures: dict, printed: str) -> None:
+    """Each simulator's printed row ends in its prediction errors as the JSON has them (never stuck: n/a)."""
     for name, error in figures["prediction_error"].items():
         row = next(line for line in printed.splitlines() if line.strip().startswith(name))
-        assert row.endswith(f"{100 * error['distance']:+.1f}%, {100 * error['cells']:+.1f}%, n/a")  # never stuck
+        means = figures["means"][name]
+        assert row.split()[-6:] == [f"{means['distance']:.2f}", f"{means['cells']:.1f}", f"{means['stuck_s']:.1f}",
+                                    f"{100 * error['distance']:+.1f}%,", f"{100 * error['cells']:+.1f}%,", "n/a"]
 
 
 def _refused(argv, capsys) -> str:
@@ -229,6 +241,8 @@ def test_a_period_no_whole_number_of_rate_periods_is_refused_with_a_rate_that_fi
     (["--serial", "/dev/robots", "--rate", "200"], "on one serial port loads"),
     ([arg for n in range(8) for arg in ("--serial", f"/dev/robot-{n}")] + ["--rate", "2000"],
      "on each robot's own serial port (one robot's traffic) loads"),
+    (["--serial", "/dev/robot-1", "--serial", "/dev/robot-2", "--robots", "1-2", "--rate", "20000"],
+     "on each robot's own serial port"),
 ])
 def test_a_rate_the_robots_line_cannot_carry_is_refused_before_any_run(argv, line, robots, capsys):
     # Eight robots: at 250 kbit/s a cycle takes 37.8 ms of the bus budget, at 1 Mbit/s 8.8 ms; one shared serial
@@ -323,3 +337,28 @@ def test_the_defaults_are_the_ones_the_help_states(capsys):
     for text in ("(default: rule)", "(default 1000000)", "(default: maze)", "(default 0)", "(default 60)",
                  "(default 50)", "(default 100)", "(default 0.1)", "(default 5)", "(default: 1-8)"):
         assert text in shown
+
+
+def test_mock_robots_get_the_hidden_models_start_poses_cells_and_watchdog_and_are_measured_where_they_are(
+        monkeypatch, capsys):
+    import colony.hardware.mock as mock_module
+    from colony.hardware.mock_models import resolve_models
+
+    made, sampled, starts = [], [], []
+    build, measure, draw = mock_module.simulated_colony, hardware_gap.metrics, swarm.random_poses
+    monkeypatch.setattr(mock_module, "simulated_colony",
+                        lambda *a, **k: made.append((a, k, build(*a, **k))) or made[-1][2])
+    monkeypatch.setattr(hardware_gap, "metrics",
+                        lambda poses, *a, **k: sampled.append(poses.copy()) or measure(poses, *a, **k))
+    monkeypatch.setattr(swarm, "random_poses", lambda *a, **k: starts.append(draw(*a, **k)) or starts[-1])
+    assert cli.main(["gap", "--mock", "can", "--robot-model", "worn", "--robot-model-vary", "--robots", "1-2",
+                     "--seed", "3", "--cell-mm", "80", "--watchdog-s", "1.5", "--world", "empty", "--seconds", "0.5",
+                     "--sim-runs", "1"]) == 0
+    (world,), options, mock = made[0]
+    assert options["robot_model"] == resolve_models("worn", 2, seed=3, vary=True)
+    assert options["robot_model"][0] != options["robot_model"][1]  # each robot drew its own
+    assert options["seed"] == 3 and options["watchdog_s"] == 1.5 and options["calibration"].cell_mm == 80
+    assert options["robot_ids"] == (1, 2) and np.array_equal(options["poses"], starts[0]) and world.name == "empty"
+    robots = sampled[-1]  # the last measured run is the robots': their own poses, from the start to where they stopped
+    assert np.isfinite(robots).all() and np.array_equal(robots[0], starts[0])
+    np.testing.assert_allclose(robots[-1], mock.physics.poses(), atol=0.05)

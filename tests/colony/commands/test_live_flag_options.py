@@ -38,14 +38,15 @@ def views(monkeypatch):
     return FakeView.made
 
 
-def _parsed(argv, *, simulated=True):
+def _parsed(argv, *, simulated=True, force_flag=True):
     parser = argparse.ArgumentParser(prog="test")
-    parser.add_argument("--force", action="store_true")
+    if force_flag:
+        parser.add_argument("--force", action="store_true")
     add_live_flags(parser, simulated=simulated)
     return parser.parse_args(argv)
 
 
-def test_live_alone_listens_on_this_machine_at_the_default_port_and_starts_at_once(views, capsys):
+def test_live_alone_serves_this_machine_at_the_default_port_and_starts_at_once(views, capsys):
     args = _parsed(["--live"])
     view = open_live(args, SCENE, prog="colony record")
     assert views == [view] and view.scene is SCENE
@@ -76,8 +77,10 @@ def test_a_wait_no_client_ends_says_so_and_the_run_starts_anyway(views, monkeypa
 def test_an_existing_live_mcap_is_refused_unless_force_which_overwrites_it(views, tmp_path):
     alongside = tmp_path / "live.mcap"
     alongside.write_bytes(b"recorded")
-    with pytest.raises(ConfigError, match="--live-mcap"):
+    with pytest.raises(ConfigError, match=r"^--live-mcap '.*live\.mcap' exists; give --force"):
         open_live(_parsed(["--live", "--live-mcap", str(alongside)]), SCENE, prog="p")
+    with pytest.raises(ConfigError, match="exists"):  # a command without --force never overwrites
+        open_live(_parsed(["--live", "--live-mcap", str(alongside)], force_flag=False), SCENE, prog="p")
     assert views == [] and alongside.read_bytes() == b"recorded"
     view = open_live(_parsed(["--live", "--live-mcap", str(alongside), "--force"]), SCENE, prog="p")
     assert view.overwrite is True and view.mcap == str(alongside)
