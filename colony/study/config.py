@@ -46,7 +46,7 @@ from colony.errors import ConfigError, ControllerFileError
 from colony.learning.evolution_config import EvolutionConfig
 from colony.learning.training import PAPER_MUTATION_RANGE, TrainingConfig
 from colony.sim.robot import RobotSpec
-from colony.sim.robot_model import presets, resolve_robot_model
+from colony.sim.robot_model import RobotModel, presets, resolve_robot_model
 from colony.rl.ppo import PPOSettings
 from colony.sim.worldgen import MIN_WORLD_SIZE, WorldName
 
@@ -309,6 +309,12 @@ class StudyConfig:
     def steps(self) -> dict[str, int]:
         """Test steps per world."""
         return {"maze": self.steps_maze, "aggregate": self.steps_aggregate, "empty": self.steps_empty}
+
+    @property
+    def test_robot_model(self) -> RobotModel | None:
+        """The robots a study records and tests on (its robot model's mean); None for the ideal robot."""
+        model = resolve_robot_model(self.robot_model).mean
+        return None if model.is_ideal else model
 
     @property
     def controller_digests(self) -> dict[str, str]:

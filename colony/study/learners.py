@@ -106,10 +106,9 @@ def paper_network(data: LearningInput) -> Learned:
 
 def _cases(data: LearningInput) -> Any:
     from colony.study.curves import curve_cases
-    from colony.study.replicate import robot_model
 
     c = data.config
-    return curve_cases(data.world, c.world_size, c.robots, c.steps[data.world.name], robot_model=robot_model(c),
+    return curve_cases(data.world, c.world_size, c.robots, c.steps[data.world.name], robot_model=c.test_robot_model,
                        sensor_noise=c.sensor_noise, actuator_noise=c.actuator_noise, interact=c.interact)
 
 

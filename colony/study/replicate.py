@@ -26,7 +26,7 @@ import numpy as np
 from colony.control.controllers import Controller, RandomController, RuleController
 from colony.control.rollout import Trajectory, run_side_by_side
 from colony.sim.robot import RobotSpec
-from colony.sim.robot_model import RobotModel, resolve_robot_model
+from colony.sim.robot_model import RobotModel
 from colony.sim.swarm import Swarm, random_poses
 from colony.sim.world import World
 from colony.sim.worldgen import WORLD_NAMES, WorldName, make_world
@@ -110,8 +110,7 @@ def record(
 
 def robot_model(config: StudyConfig) -> RobotModel | None:
     """The robots a study records and tests on (the model's mean); None for the ideal robot."""
-    model = resolve_robot_model(config.robot_model).mean
-    return None if model.is_ideal else model
+    return config.test_robot_model
 
 
 def _learner_seed(seed: int, name: str) -> int:
